@@ -1,0 +1,29 @@
+# Two commands on a fresh machine with python3 (3.10 to 3.13):
+#   make demo   the main job (creates .venv with the pinned dependencies first)
+#   make test   every test (same set-up)
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+
+.PHONY: demo test bench clean
+
+demo: $(STAMP)
+	$(PY) -m omp_sim.cli --config config/paper_circle.yaml --out runs/paper_circle
+
+test: $(STAMP)
+	tools/isolated $(PY) -m pytest
+
+bench: $(STAMP)
+	$(PY) bench/bench_core.py
+
+$(STAMP): requirements.txt setup.py setup.cfg package.xml
+	@$(PYTHON) -c 'import sys; v = sys.version_info[:2]; sys.exit(0 if (3, 10) <= v <= (3, 13) else \
+		"omp_backstepping needs CPython 3.10 to 3.13 (ROS 2 Jazzy wheels); $(PYTHON) is %d.%d. Try make PYTHON=python3.12" % v)'
+	@$(PYTHON) -m venv $(VENV) || { echo "python3 -m venv failed: on Debian/Ubuntu install python3-venv (apt-get install python3-venv)"; exit 1; }
+	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements.txt
+	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps -e .
+	@touch $@
+
+clean:
+	rm -rf $(VENV) build install log runs .pytest_cache

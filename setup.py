@@ -1,0 +1,28 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'omp_backstepping'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(include=['omp_control', 'omp_perception', 'omp_sim']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='omp_backstepping developers',
+    maintainer_email='omp-backstepping@users.noreply.github.com',
+    description='Backstepping path following for a three-omni-wheel mobile platform (ROS 2 Jazzy)',
+    license='MIT',
+    extras_require={'test': ['pytest']},
+    entry_points={
+        'console_scripts': [
+            'omp-sim = omp_sim.cli:main',
+        ],
+    },
+)
