@@ -1,0 +1,193 @@
+"""Kinematic and dynamic model of the three-omni-wheel platform (paper Sec. 2).
+
+Frames and symbols follow the paper: the posture is q_C = [x_C, y_C, theta_C] in the global
+frame OXY, the wheels sit at distance L from the centre C at 0, 120 and 240 deg of the moving
+frame CX0Y0 (eq 2), and wheel i drives along d_Wi, perpendicular to its spoke (eq 3, eq 5).
+
+Two forms of every map live here:
+
+* matrix functions (``H_inv``, ``H``, ``A_matrix``, ``B_matrix``...) that accept a scalar or an
+  array of headings and return numpy arrays, for analysis, vectorised post-processing and tests;
+* scalar functions (``drive_acceleration``, ``drive_voltage``) on plain floats, which the
+  controller and the plant call in their inner loops, where numpy's per-call overhead on 3x3
+  arrays would cost more than the arithmetic. The tests hold both forms equal.
+
+Units: lengths [m], angles [rad], time [s], voltages [V].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from omp_control.validation import choice, non_negative, positive
+
+#: Options for the third row of B: eq 7 divides the rotational equation by I (delta*L/I);
+#: eqs 8 and 9b print delta*L. See NOTES.md.
+B_ROW3_OPTIONS = ("eq7", "eq9b")
+
+# Angle of wheel i's drive direction d_Wi from the platform's x axis: 90, 210, 330 deg (eq 5).
+_DRIVE_ANGLES = tuple(math.pi / 2 + i * 2 * math.pi / 3 for i in range(3))  # [rad]
+_DRIVE_COS = tuple(math.cos(a) for a in _DRIVE_ANGLES)
+_DRIVE_SIN = tuple(math.sin(a) for a in _DRIVE_ANGLES)
+
+
+@dataclass(frozen=True)
+class PlatformParams:
+    """Geometry and dynamics of the platform (Table 1)."""
+
+    L: float = 0.18  # [m] wheel centre to platform centre C
+    r: float = 0.0364  # [m] wheel radius; inferred, the paper omits it (NOTES.md)
+    m: float = 4.5  # [kg] mass
+    I: float = 0.12  # [kg m^2] moment of inertia about C  # noqa: E741 (the paper's symbol)
+    delta: float = 0.8  # [N/V] motor force per volt at the wheel rim
+    beta: float = 0.01  # [N s/m] viscous friction coefficient of a wheel
+    b_row3: str = "eq7"  # third row of B: "eq7" (delta*L/I) or "eq9b" (delta*L, as printed)
+
+    def __post_init__(self):
+        for name in ("L", "r", "m", "I", "delta"):
+            positive(name, getattr(self, name))
+        non_negative("beta", self.beta)
+        choice("b_row3", self.b_row3, B_ROW3_OPTIONS)
+
+    @property
+    def rot_inertia(self) -> float:
+        """The divisor of B's third row: I for eq 7, 1 for eq 9b as printed. [kg m^2] or [1]."""
+        return self.I if self.b_row3 == "eq7" else 1.0
+
+    @property
+    def a_lin(self) -> float:
+        """A[0,0] = A[1,1] = -3 beta / (2 m) (eq 9a). [1/s]"""
+        return -3.0 * self.beta / (2.0 * self.m)
+
+    @property
+    def a_rot(self) -> float:
+        """A[2,2] = -3 beta L^2 / I (eq 9a). [1/s]"""
+        return -3.0 * self.beta * self.L**2 / self.I
+
+
+def wrap_angle(angle):
+    """Wrap an angle (scalar or array) [rad] into (-pi, pi]."""
+    if np.ndim(angle) == 0:
+        wrapped = math.remainder(float(angle), 2.0 * math.pi)  # in [-pi, pi]
+        return math.pi if wrapped == -math.pi else wrapped
+    wrapped = np.asarray(angle, dtype=float)
+    wrapped = np.remainder(wrapped + np.pi, 2.0 * np.pi) - np.pi  # in [-pi, pi)
+    return np.where(wrapped == -np.pi, np.pi, wrapped)
+
+
+# --- kinematics, matrix form -------------------------------------------------------------
+
+
+def rotation(theta):
+    """R(theta), moving frame to global frame (eq 1); shape (..., 2, 2)."""
+    c, s = np.cos(theta), np.sin(theta)
+    return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+
+
+def wheel_positions(L: float) -> np.ndarray:
+    """p_W1, p_W2, p_W3 in the moving frame (eq 2); shape (3, 2) [m]."""
+    return np.stack([rotation(i * 2 * np.pi / 3) @ np.array([L, 0.0]) for i in range(3)])
+
+
+def drive_directions(theta) -> np.ndarray:
+    """Unit drive directions d_W1..d_W3 in the global frame; shape (..., 3, 2).
+
+    Wheel i drives perpendicular to its spoke: d_Wi = R(theta + pi/2) p_Wi / L. At theta = 0
+    these are (0, 1), -(sqrt3, 1)/2, (sqrt3, -1)/2, the values printed in eq 3 (whose
+    d_Wi = R(theta) p_Wi / L omits the quarter turn). They are the first two columns of eq 5.
+    """
+    return H_inv(theta, 1.0)[..., :2]
+
+
+def H_inv(theta, L: float):
+    """H^-1(theta) of eq 5; z = H^-1 q_C' / r (eq 4). Shape (..., 3, 3)."""
+    theta = np.asarray(theta, dtype=float)
+    a, b = np.pi / 3 - theta, np.pi / 3 + theta
+    col_L = np.full_like(theta, L)
+    return np.stack(
+        [
+            np.stack([-np.sin(theta), np.cos(theta), col_L], -1),
+            np.stack([-np.sin(a), -np.cos(a), col_L], -1),
+            np.stack([np.sin(b), -np.cos(b), col_L], -1),
+        ],
+        -2,
+    )
+
+
+def H(theta, L: float):
+    """H(theta), the inverse of eq 5 in closed form; q_C' = r H z (eq 6). Shape (..., 3, 3).
+
+    The rows of H^-1 are [d_Wi^T, L] with unit d_Wi 120 deg apart, so sum d_Wi d_Wi^T = 3/2 I
+    and sum d_Wi = 0; hence H = [2/3 d_W1, 2/3 d_W2, 2/3 d_W3; 1/(3L), 1/(3L), 1/(3L)].
+    """
+    d = drive_directions(theta)  # (..., 3, 2)
+    top = (2.0 / 3.0) * np.swapaxes(d, -1, -2)  # (..., 2, 3)
+    bottom = np.full(top.shape[:-2] + (1, 3), 1.0 / (3.0 * L))
+    return np.concatenate([top, bottom], -2)
+
+
+def wheel_speeds(q_dot, theta, params: PlatformParams):
+    """z = [w1, w2, w3] = H^-1(theta) q_C' / r (eq 4) [rad/s]; q_dot shape (..., 3)."""
+    return np.einsum("...ij,...j->...i", H_inv(theta, params.L), np.asarray(q_dot, float)) / params.r
+
+
+def platform_velocity(z, theta, params: PlatformParams):
+    """q_C' = r H(theta) z (eq 6) [m/s, m/s, rad/s]; z shape (..., 3)."""
+    return params.r * np.einsum("...ij,...j->...i", H(theta, params.L), np.asarray(z, float))
+
+
+# --- dynamics, matrix form ---------------------------------------------------------------
+
+
+def A_matrix(params: PlatformParams) -> np.ndarray:
+    """A = diag(-3 beta/(2m), -3 beta/(2m), -3 beta L^2 / I) (eq 9a) [1/s]."""
+    return np.diag([params.a_lin, params.a_lin, params.a_rot])
+
+
+def B_matrix(theta, params: PlatformParams):
+    """B(theta) with x2' = A x2 + B u (eq 9); shape (..., 3, 3) [m/(s^2 V), rad/(s^2 V)].
+
+    Eq 7 gives B = delta M^-1 H^-T with M = diag(m, m, I); with ``b_row3="eq9b"`` the third row
+    is delta*L as printed in eqs 8 and 9b (M = diag(m, m, 1)).
+    """
+    M_inv = np.array([1.0 / params.m, 1.0 / params.m, 1.0 / params.rot_inertia])
+    return params.delta * M_inv[:, None] * np.swapaxes(H_inv(theta, params.L), -1, -2)
+
+
+def B_inv(theta, params: PlatformParams):
+    """B^-1(theta) = H^T M / delta in closed form; shape (..., 3, 3) [V s^2/m, V s^2/rad]."""
+    M = np.array([params.m, params.m, params.rot_inertia])
+    return np.swapaxes(H(theta, params.L), -1, -2) * M / params.delta
+
+
+# --- dynamics, scalar form for inner loops -----------------------------------------------
+
+
+def drive_acceleration(theta: float, u1: float, u2: float, u3: float, params: PlatformParams):
+    """B(theta) u (eq 9) on floats: the acceleration the voltages u produce [m/s^2, rad/s^2]."""
+    c, s = math.cos(theta), math.sin(theta)
+    (c1, c2, c3), (s1, s2, s3) = _DRIVE_COS, _DRIVE_SIN
+    # body-frame sum of u_i times drive direction, then rotate to the global frame
+    fx = u1 * c1 + u2 * c2 + u3 * c3
+    fy = u1 * s1 + u2 * s2 + u3 * s3
+    k = params.delta / params.m
+    return (
+        k * (c * fx - s * fy),
+        k * (s * fx + c * fy),
+        params.delta * params.L / params.rot_inertia * (u1 + u2 + u3),
+    )
+
+
+def drive_voltage(theta: float, a1: float, a2: float, a3: float, params: PlatformParams):
+    """B^-1(theta) a on floats: the voltages that produce acceleration a [V]."""
+    c, s = math.cos(theta), math.sin(theta)
+    k = 2.0 * params.m / (3.0 * params.delta)
+    k_rot = params.rot_inertia / (3.0 * params.L * params.delta) * a3
+    # body-frame components of the requested linear acceleration
+    bx = c * a1 + s * a2
+    by = -s * a1 + c * a2
+    (c1, c2, c3), (s1, s2, s3) = _DRIVE_COS, _DRIVE_SIN
+    return (k * (c1 * bx + s1 * by) + k_rot, k * (c2 * bx + s2 * by) + k_rot, k * (c3 * bx + s3 * by) + k_rot)
