@@ -1,0 +1,336 @@
+"""Reference paths by arc length, and the reference generator that moves along them.
+
+Every path is a smooth plane curve c(u) with its first three derivatives in closed form. An
+arc-length table (built once, on a fine grid of u) turns arc length s [m] into u, and the
+derivatives give, at any s,
+
+    position (x, y) [m], tangent heading psi [rad], curvature kappa [1/m], d kappa / ds [1/m^2].
+
+Closed paths wrap s modulo their length; open ones clamp it to [0, length]. ``closest`` finds
+the arc length of the point nearest a position (a table search refined by Newton steps).
+
+The platform's reference heading is the tangent (NOTES.md: the body moves along its own x
+axis), so a ``ReferenceGenerator`` moving at speed v_R gives (Sec. 3)
+
+    x_r   = [x, y, psi]
+    x_r'  = v_R [cos psi, sin psi, kappa]
+    x_r'' = v_R^2 [-kappa sin psi, kappa cos psi, d kappa / ds].
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+
+from omp_control.errors import ConfigError
+from omp_control.validation import choice, finite, positive, vector
+
+_TABLE_POINTS = 20001  # samples of the arc-length table per path
+_NEWTON_STEPS = 8  # refinement steps of ``closest``
+
+
+@dataclass(frozen=True)
+class PathSample:
+    """Path geometry at one or many arc lengths (arrays of the shape of s)."""
+
+    s: np.ndarray  # [m] arc length (wrapped or clamped)
+    x: np.ndarray  # [m]
+    y: np.ndarray  # [m]
+    heading: np.ndarray  # [rad] tangent direction psi, in (-pi, pi]
+    curvature: np.ndarray  # [1/m] kappa, positive when turning left
+    dcurvature: np.ndarray  # [1/m^2] d kappa / d s
+
+
+class Path(ABC):
+    """A smooth parametric curve c(u), u in [0, u_end], with an arc-length parameterisation."""
+
+    closed: bool
+
+    def __init__(self, u_end: float):
+        self._u_end = float(u_end)
+        u = np.linspace(0.0, self._u_end, _TABLE_POINTS)
+        speed = np.hypot(*self._curve(u)[1])
+        # cumulative arc length by the trapezoid rule; O(h^2) accurate on this grid
+        s = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(u))])
+        self._u_table, self._s_table, self._du_ds_table = u, s, 1.0 / speed
+        self._xy_table = self._curve(u)[0]
+        self.length = float(s[-1])  # [m]
+
+    @abstractmethod
+    def _curve(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """c(u) and its first three derivatives in u, each of shape (2, *u.shape)."""
+
+    def _u_of_s(self, s: np.ndarray) -> np.ndarray:
+        """Inverse of the arc-length table: cubic Hermite in s with du/ds = 1/|c'(u)| at the nodes."""
+        S, U, D = self._s_table, self._u_table, self._du_ds_table
+        j = np.clip(np.searchsorted(S, s, side="right") - 1, 0, len(S) - 2)
+        h = S[j + 1] - S[j]
+        t = (s - S[j]) / h
+        t2, t3 = t * t, t * t * t
+        return ((2 * t3 - 3 * t2 + 1) * U[j] + (t3 - 2 * t2 + t) * h * D[j]
+                + (-2 * t3 + 3 * t2) * U[j + 1] + (t3 - t2) * h * D[j + 1])
+
+    def normalize(self, s):
+        """Arc length wrapped into [0, length) for a closed path, clamped to [0, length] else."""
+        s = np.asarray(s, dtype=float)
+        return np.mod(s, self.length) if self.closed else np.clip(s, 0.0, self.length)
+
+    def sample(self, s) -> PathSample:
+        """Position, heading, curvature and its derivative at arc length(s) s [m]."""
+        s = self.normalize(s)
+        c, c1, c2, c3 = self._curve(self._u_of_s(s))
+        speed = np.hypot(c1[0], c1[1])
+        cross12 = c1[0] * c2[1] - c1[1] * c2[0]
+        cross13 = c1[0] * c3[1] - c1[1] * c3[0]
+        dot12 = c1[0] * c2[0] + c1[1] * c2[1]
+        kappa = cross12 / speed**3
+        dkappa_du = cross13 / speed**3 - 3.0 * cross12 * dot12 / speed**5
+        return PathSample(
+            s=s,
+            x=c[0],
+            y=c[1],
+            heading=np.arctan2(c1[1], c1[0]),
+            curvature=kappa,
+            dcurvature=dkappa_du / speed,
+        )
+
+    def closest(self, x: float, y: float) -> float:
+        """Arc length [m] of the point of the path nearest (x, y) [m]."""
+        p = np.array([x, y], dtype=float)
+        if not np.all(np.isfinite(p)):
+            raise ValueError(f"closest: position must be finite, got {(x, y)}")
+        k = int(np.argmin(np.sum((self._xy_table - p[:, None]) ** 2, axis=0)))
+        u = self._u_table[k]
+        # Newton steps on g(u) = c'(u) . (c(u) - p), the derivative of |c - p|^2 / 2
+        lo, hi = self._u_table[max(k - 1, 0)], self._u_table[min(k + 1, _TABLE_POINTS - 1)]
+        for _ in range(_NEWTON_STEPS):
+            c, c1, c2, _c3 = self._curve(np.array(u))
+            g = c1 @ (c - p)
+            dg = c1 @ c1 + c2 @ (c - p)
+            if dg <= 0.0:
+                break
+            u = float(np.clip(u - g / dg, lo, hi))
+        return float(np.interp(u, self._u_table, self._s_table))
+
+
+class Circle(Path):
+    """The paper's path (Sec. 6): radius R [m] about a centre, travelled ccw or cw."""
+
+    closed = True
+
+    def __init__(self, radius: float = 0.3, center: Sequence[float] = (0.0, 0.0), direction: str = "ccw",
+                 start_angle: float = 0.0):
+        positive("radius", radius)
+        choice("direction", direction, ("ccw", "cw"))
+        self.radius, self.center = float(radius), np.array(vector("center", center, 2))
+        self._sign = 1.0 if direction == "ccw" else -1.0
+        self._phi0 = finite("start_angle", start_angle)  # [rad] polar angle of s = 0
+        super().__init__(2.0 * math.pi * self.radius)
+
+    def _curve(self, u):
+        R, k = self.radius, self._sign / self.radius  # unit speed: u is arc length
+        phi = self._phi0 + k * u
+        c, s = np.cos(phi), np.sin(phi)
+        return (
+            np.stack([self.center[0] + R * c, self.center[1] + R * s]),
+            np.stack([-R * k * s, R * k * c]),
+            np.stack([-R * k**2 * c, -R * k**2 * s]),
+            np.stack([R * k**3 * s, -R * k**3 * c]),
+        )
+
+
+class Line(Path):
+    """A straight segment from ``start`` to ``end`` [m]."""
+
+    closed = False
+
+    def __init__(self, start: Sequence[float] = (0.0, 0.0), end: Sequence[float] = (1.0, 0.0)):
+        self.start, end = np.array(vector("start", start, 2)), np.array(vector("end", end, 2))
+        length = float(np.hypot(*(end - self.start)))
+        if length <= 0.0:
+            raise ConfigError("end", "must differ from start")
+        self._dir = (end - self.start) / length
+        super().__init__(length)
+
+    def _curve(self, u):
+        zero = np.zeros((2,) + np.shape(u))
+        return _col(self.start, u) + _col(self._dir, u) * u, _col(self._dir, u) * np.ones_like(u), zero, zero
+
+
+class Sinusoid(Path):
+    """y = amplitude * sin(2 pi x / wavelength) for x in [0, length], rotated and shifted."""
+
+    closed = False
+
+    def __init__(self, amplitude: float = 0.1, wavelength: float = 1.0, length: float = 2.0,
+                 origin: Sequence[float] = (0.0, 0.0), heading: float = 0.0):
+        positive("amplitude", amplitude)
+        positive("wavelength", wavelength)
+        positive("length", length)
+        self.amplitude, self._k = float(amplitude), 2.0 * math.pi / float(wavelength)
+        self.origin, heading = np.array(vector("origin", origin, 2)), finite("heading", heading)
+        self._rot = np.array([[math.cos(heading), -math.sin(heading)], [math.sin(heading), math.cos(heading)]])
+        super().__init__(float(length))
+
+    def _curve(self, u):
+        A, k = self.amplitude, self._k
+        one, zero = np.ones_like(u), np.zeros_like(u)
+        local = (
+            np.stack([u, A * np.sin(k * u)]),
+            np.stack([one, A * k * np.cos(k * u)]),
+            np.stack([zero, -A * k**2 * np.sin(k * u)]),
+            np.stack([zero, -A * k**3 * np.cos(k * u)]),
+        )
+        rotated = tuple(np.tensordot(self._rot, d, axes=1) for d in local)
+        return (rotated[0] + _col(self.origin, u),) + rotated[1:]
+
+
+class FigureEight(Path):
+    """Lemniscate of Gerono: (a sin u, a sin u cos u) about a centre; ``size`` a [m]."""
+
+    closed = True
+
+    def __init__(self, size: float = 0.5, center: Sequence[float] = (0.0, 0.0)):
+        positive("size", size)
+        self.size, self.center = float(size), np.array(vector("center", center, 2))
+        super().__init__(2.0 * math.pi)
+
+    def _curve(self, u):
+        a = self.size
+        s1, c1, s2, c2 = np.sin(u), np.cos(u), np.sin(2 * u), np.cos(2 * u)
+        return (
+            np.stack([self.center[0] + a * s1, self.center[1] + 0.5 * a * s2]),
+            np.stack([a * c1, a * c2]),
+            np.stack([-a * s1, -2 * a * s2]),
+            np.stack([-a * c1, -4 * a * c2]),
+        )
+
+
+class Waypoints(Path):
+    """A cubic spline through way-points [m], by chord length; periodic if ``closed``.
+
+    An open spline is natural (zero second derivative at both ends); a closed one joins its
+    last way-point back to the first with continuous curvature.
+    """
+
+    def __init__(self, points: Sequence[Sequence[float]], closed: bool = False):
+        try:
+            P = np.array(points, dtype=float)
+        except (TypeError, ValueError):
+            raise ConfigError("points", "must be a list of [x, y] pairs") from None
+        if P.ndim != 2 or P.shape[1] != 2 or len(P) < (3 if closed else 2):
+            raise ConfigError("points", f"must be at least {3 if closed else 2} [x, y] pairs")
+        if not np.all(np.isfinite(P)):
+            raise ConfigError("points", "must be finite (no NaN or inf)")
+        if not isinstance(closed, bool):
+            raise ConfigError("closed", f"must be true or false, got {closed!r}")
+        self.closed = closed
+        if closed and np.allclose(P[0], P[-1]):
+            P = P[:-1]
+        knots = np.vstack([P, P[:1]]) if closed else P
+        h = np.hypot(*np.diff(knots, axis=0).T)
+        if np.any(h <= 1e-9):
+            raise ConfigError("points", "consecutive way-points must differ")
+        self._knots, self._h = knots, h
+        self._t = np.concatenate([[0.0], np.cumsum(h)])
+        self._M = _spline_second_derivatives(knots, h, closed)
+        super().__init__(self._t[-1])
+
+    def _curve(self, u):
+        u = np.asarray(u, dtype=float)
+        i = np.clip(np.searchsorted(self._t, u, side="right") - 1, 0, len(self._h) - 1)
+        h, M0, M1, P0, P1 = self._h[i], self._M[i].T, self._M[i + 1].T, self._knots[i].T, self._knots[i + 1].T
+        a = u - self._t[i]  # distance into the segment
+        b = h - a
+        pos = M0 * b**3 / (6 * h) + M1 * a**3 / (6 * h) + (P0 / h - M0 * h / 6) * b + (P1 / h - M1 * h / 6) * a
+        d1 = -M0 * b**2 / (2 * h) + M1 * a**2 / (2 * h) + (P1 - P0) / h - (M1 - M0) * h / 6
+        d2 = M0 * b / h + M1 * a / h
+        d3 = (M1 - M0) / h
+        return pos, d1, d2, d3
+
+
+def _spline_second_derivatives(knots: np.ndarray, h: np.ndarray, closed: bool) -> np.ndarray:
+    """Second derivatives M_i at the knots of a natural (open) or periodic (closed) cubic spline."""
+    n = len(knots)  # closed: knots[-1] == knots[0]
+    slope = np.diff(knots, axis=0) / h[:, None]
+    if closed:
+        m = n - 1  # unknowns M_0..M_{m-1}, M_m = M_0
+        T, rhs = np.zeros((m, m)), np.zeros((m, 2))
+        for i in range(m):
+            prev = (i - 1) % m
+            T[i, prev] += h[prev] / 6
+            T[i, i] += (h[prev] + h[i]) / 3
+            T[i, (i + 1) % m] += h[i] / 6
+            rhs[i] = slope[i] - slope[prev]
+        M = np.linalg.solve(T, rhs)
+        return np.vstack([M, M[:1]])
+    M = np.zeros((n, 2))
+    if n > 2:
+        T, rhs = np.zeros((n - 2, n - 2)), np.zeros((n - 2, 2))
+        for j, i in enumerate(range(1, n - 1)):
+            if j > 0:
+                T[j, j - 1] = h[i - 1] / 6
+            T[j, j] = (h[i - 1] + h[i]) / 3
+            if j < n - 3:
+                T[j, j + 1] = h[i] / 6
+            rhs[j] = slope[i] - slope[i - 1]
+        M[1:-1] = np.linalg.solve(T, rhs)
+    return M
+
+
+# --- reference generator -----------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Reference:
+    """x_r, x_r', x_r'' for the controller; each of shape (..., 3) in (x, y, theta) order."""
+
+    x_r: np.ndarray  # [m, m, rad]; heading unwrapped along a time series
+    x_r_dot: np.ndarray  # [m/s, m/s, rad/s]
+    x_r_ddot: np.ndarray  # [m/s^2, m/s^2, rad/s^2]
+
+
+class ReferenceGenerator:
+    """Moves along ``path`` at constant speed v_R [m/s] from arc length s0 [m] at t = 0.
+
+    On an open path the reference stops at the end (x_r' = x_r'' = 0 from then on).
+    """
+
+    def __init__(self, path: Path, v_R: float, s0: float = 0.0):
+        positive("v_R", v_R)
+        self.path, self.v_R, self.s0 = path, float(v_R), finite("s0", s0)
+
+    def at(self, t) -> Reference:
+        """The reference at time(s) t [s]; for an array of times the heading is unwrapped."""
+        t = np.asarray(t, dtype=float)
+        s = self.s0 + self.v_R * t
+        moving = np.ones_like(s) if self.path.closed else ((s >= 0.0) & (s < self.path.length)).astype(float)
+        g = self.path.sample(s)
+        v, v2 = self.v_R * moving, self.v_R**2 * moving
+        heading = np.unwrap(g.heading) if g.heading.ndim else g.heading
+        cos, sin = np.cos(heading), np.sin(heading)
+        return Reference(
+            x_r=np.stack([g.x, g.y, heading], -1),
+            x_r_dot=np.stack([v * cos, v * sin, v * g.curvature], -1),
+            x_r_ddot=np.stack([-v2 * g.curvature * sin, v2 * g.curvature * cos, v2 * g.dcurvature], -1),
+        )
+
+
+# --- construction from configuration -----------------------------------------------------
+
+PATH_TYPES: dict[str, Callable[..., Path]] = {
+    "circle": Circle,
+    "line": Line,
+    "sinusoid": Sinusoid,
+    "figure_eight": FigureEight,
+    "waypoints": Waypoints,
+}
+
+
+def _col(v: np.ndarray, u) -> np.ndarray:
+    """A 2-vector shaped to broadcast against curve arrays of shape (2, *u.shape)."""
+    return v.reshape((2,) + (1,) * np.ndim(u))

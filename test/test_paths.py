@@ -1,0 +1,150 @@
+"""Reference paths: arc-length geometry, closest point, and the reference generator."""
+
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from omp_control.errors import ConfigError
+from omp_control.paths import Circle, FigureEight, Line, ReferenceGenerator, Sinusoid, Waypoints
+
+PATHS = {
+    "circle": lambda: Circle(0.3, (0.0, 0.0), "ccw"),
+    "circle_cw": lambda: Circle(0.5, (1.0, -2.0), "cw", start_angle=1.0),
+    "line": lambda: Line((0.0, 0.0), (1.0, 0.5)),
+    "sinusoid": lambda: Sinusoid(0.1, 0.8, 2.0, (0.2, 0.1), 0.4),
+    "figure_eight": lambda: FigureEight(0.6, (0.1, 0.2)),
+    "waypoints_open": lambda: Waypoints([[0, 0], [0.5, 0.2], [1.0, 0.0], [1.5, 0.4]]),
+    "waypoints_closed": lambda: Waypoints([[0, 0], [1, 0], [1.2, 0.8], [0.3, 1.1], [-0.3, 0.5]], closed=True),
+}
+
+
+@pytest.fixture(params=sorted(PATHS), scope="module")
+def path(request):
+    return PATHS[request.param]()
+
+
+def interior(path, n=40):
+    margin = 0.02 * path.length
+    return np.linspace(margin, path.length - margin, n)
+
+
+def test_unit_speed_in_arc_length(path):
+    s, h = interior(path), 1e-5
+    a, b = path.sample(s - h), path.sample(s + h)
+    speed = np.hypot(b.x - a.x, b.y - a.y) / (2 * h)
+    assert_allclose(speed, 1.0, atol=1e-6)
+
+
+def test_heading_curvature_and_its_derivative_are_consistent(path):
+    s, h = interior(path), 1e-4
+    a, m, b = path.sample(s - h), path.sample(s), path.sample(s + h)
+    heading_fd = np.arctan2(b.y - a.y, b.x - a.x)
+    assert_allclose(np.angle(np.exp(1j * (m.heading - heading_fd))), 0.0, atol=1e-6)
+    kappa_fd = np.angle(np.exp(1j * (b.heading - a.heading))) / (2 * h)
+    assert_allclose(m.curvature, kappa_fd, atol=1e-4 * max(1.0, np.abs(m.curvature).max()))
+    dkappa_fd = (b.curvature - a.curvature) / (2 * h)
+    assert_allclose(m.dcurvature, dkappa_fd, atol=1e-3 * max(1.0, np.abs(m.dcurvature).max()))
+
+
+def test_closest_recovers_the_foot_of_a_normal(path):
+    rng = np.random.default_rng(3)
+    s = rng.uniform(0.1 * path.length, 0.9 * path.length, 20)
+    g = path.sample(s)
+    offset = rng.uniform(-0.02, 0.02, s.shape)  # well inside the radius of curvature
+    x = g.x - offset * np.sin(g.heading)
+    y = g.y + offset * np.cos(g.heading)
+    found = np.array([path.closest(xi, yi) for xi, yi in zip(x, y)])
+    assert_allclose(found, s, atol=1e-7)
+
+
+def test_closed_paths_wrap_and_open_paths_clamp(path):
+    s = interior(path, 7)
+    if path.closed:
+        a, b = path.sample(s), path.sample(s + 3 * path.length)
+        assert_allclose([a.x, a.y, a.curvature], [b.x, b.y, b.curvature], atol=1e-9)
+        assert_allclose(np.angle(np.exp(1j * (a.heading - b.heading))), 0.0, atol=1e-9)
+        start, end = path.sample(0.0), path.sample(path.length - 1e-9)
+        assert_allclose([start.x, start.y], [end.x, end.y], atol=1e-8)
+    else:
+        end, beyond = path.sample(path.length), path.sample(path.length + 5.0)
+        assert_allclose([end.x, end.y], [beyond.x, beyond.y])
+        assert path.sample(-1.0).s == 0.0
+
+
+@pytest.mark.parametrize("direction, sign", [("ccw", 1.0), ("cw", -1.0)])
+def test_circle_is_the_papers(direction, sign):
+    c = Circle(0.3, (0.0, 0.0), direction)
+    assert c.length == pytest.approx(2 * math.pi * 0.3, rel=1e-12)
+    s = np.linspace(0, c.length, 9)[:-1]
+    g = c.sample(s)
+    polar = sign * s / 0.3
+    assert_allclose(g.x, 0.3 * np.cos(polar), atol=1e-12)
+    assert_allclose(g.y, 0.3 * np.sin(polar), atol=1e-12)
+    assert_allclose(np.cos(g.heading - (polar + sign * math.pi / 2)), 1.0, atol=1e-12)
+    assert_allclose(g.curvature, sign / 0.3, rtol=1e-12)
+    assert_allclose(g.dcurvature, 0.0, atol=1e-9)
+
+
+@pytest.mark.parametrize("closed", [False, True])
+def test_spline_passes_through_its_waypoints(closed):
+    pts = np.array([[0, 0], [1, 0.3], [2, -0.2], [2.5, 1.0]])
+    w = Waypoints(pts, closed=closed)
+    found = [w.sample(w.closest(*p)) for p in pts]
+    assert_allclose([[g.x, g.y] for g in found], pts, atol=1e-9)
+    if closed:  # curvature is continuous across the seam
+        assert w.sample(1e-6).curvature == pytest.approx(float(w.sample(w.length - 1e-6).curvature), abs=1e-3)
+    else:  # natural spline: no curvature at the ends
+        assert float(w.sample(0.0).curvature) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_reference_derivatives_are_time_derivatives(path):
+    v_R = 0.05
+    gen = ReferenceGenerator(path, v_R, s0=0.01 * path.length)
+    t_end = 0.9 * path.length / v_R
+    t, h = np.linspace(0.5, t_end, 60), 1e-3
+    a, m, b = gen.at(t - h), gen.at(t), gen.at(t + h)
+    x_r_dot_fd = (b.x_r - a.x_r) / (2 * h)
+    x_r_ddot_fd = (b.x_r_dot - a.x_r_dot) / (2 * h)
+    assert_allclose(m.x_r_dot, x_r_dot_fd, atol=1e-6)
+    assert_allclose(m.x_r_ddot, x_r_ddot_fd, atol=1e-5)
+    assert_allclose(np.hypot(m.x_r_dot[:, 0], m.x_r_dot[:, 1]), v_R, rtol=1e-12)
+
+
+def test_reference_heading_is_unwrapped_over_a_lap():
+    gen = ReferenceGenerator(Circle(0.3), 0.0127)
+    t = np.arange(0, 2 * 148.4, 0.075)
+    theta_r = gen.at(t).x_r[:, 2]
+    assert np.all(np.diff(theta_r) > 0)  # counter-clockwise: heading only grows
+    assert theta_r[-1] - theta_r[0] == pytest.approx(4 * math.pi, rel=1e-3)
+
+
+def test_reference_stops_at_the_end_of_an_open_path():
+    line = Line((0, 0), (1, 0))
+    ref = ReferenceGenerator(line, 0.1).at(np.array([5.0, 10.0, 20.0]))
+    assert_allclose(ref.x_r[:, 0], [0.5, 1.0, 1.0])
+    assert_allclose(ref.x_r_dot[1:], 0.0)
+    assert_allclose(ref.x_r_dot[0], [0.1, 0, 0])
+
+
+@pytest.mark.parametrize(
+    "build, field",
+    [
+        (lambda: Circle(radius=0.0), "radius"),
+        (lambda: Circle(radius=float("nan")), "radius"),
+        (lambda: Circle(direction="left"), "direction"),
+        (lambda: Circle(center=[0.0]), "center"),
+        (lambda: Line((0, 0), (0, 0)), "end"),
+        (lambda: Sinusoid(wavelength=-1.0), "wavelength"),
+        (lambda: FigureEight(size=float("inf")), "size"),
+        (lambda: Waypoints([[0, 0]]), "points"),
+        (lambda: Waypoints([[0, 0], [0, 0], [1, 1]]), "points"),
+        (lambda: Waypoints([[0, 0], [1, float("nan")]]), "points"),
+        (lambda: ReferenceGenerator(Circle(), v_R=0.0), "v_R"),
+    ],
+)
+def test_bad_path_parameters_name_the_field(build, field):
+    with pytest.raises(ConfigError) as err:
+        build()
+    assert err.value.field == field
