@@ -1,0 +1,90 @@
+"""The plant f(t, x, u, params) and its fixed-step RK4 integration."""
+
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from omp_control.errors import ConfigError
+from omp_control.model import A_matrix, B_matrix, PlatformParams
+from omp_sim.plant import Plant, f, saturate
+
+
+def textbook_rk4(x, u, params, dt, steps):
+    """The classical RK4 scheme on f, written the obvious way (the test oracle)."""
+    x = np.array(x, dtype=float)
+    for _ in range(steps):
+        k1 = np.array(f(0, x, u, params))
+        k2 = np.array(f(0, x + dt / 2 * k1, u, params))
+        k3 = np.array(f(0, x + dt / 2 * k2, u, params))
+        k4 = np.array(f(0, x + dt * k3, u, params))
+        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return x
+
+
+@pytest.mark.parametrize("b_row3", ["eq7", "eq9b"])
+@pytest.mark.parametrize("seed", range(3))
+def test_f_is_eq9(b_row3, seed):
+    rng = np.random.default_rng(seed)
+    params = PlatformParams(b_row3=b_row3)
+    x, u = rng.normal(size=6), rng.normal(size=3) * 6
+    dx = np.array(f(0.0, x, u, params))
+    assert_allclose(dx[:3], x[3:])  # x1' = x2
+    assert_allclose(dx[3:], A_matrix(params) @ x[3:] + B_matrix(x[2], params) @ u, atol=1e-12)
+
+
+@pytest.mark.parametrize("b_row3", ["eq7", "eq9b"])
+@pytest.mark.parametrize("dt, steps", [(1e-3, 75), (1e-3, 1), (5e-3, 40)])
+def test_advance_is_classical_rk4_of_f(b_row3, dt, steps):
+    rng = np.random.default_rng(11)
+    params = PlatformParams(b_row3=b_row3)
+    x0 = (0.2, -0.1, 0.7, 0.05, -0.02, 0.4)
+    plant = Plant(params, x0, dt)
+    x_ref = np.array(x0)
+    for _ in range(5):
+        u = tuple(rng.uniform(-12, 12, 3))
+        x_ref = textbook_rk4(x_ref, u, params, dt, steps)
+        plant.advance(u, steps)
+        assert_allclose(plant.x, x_ref, rtol=1e-12, atol=1e-14)
+    assert plant.t == pytest.approx(5 * steps * dt)
+
+
+def test_rk4_is_fourth_order():
+    params = PlatformParams()
+    x0, u, T = (0.0, 0.0, 0.0, 0.0, 0.0, 2.0), (3.0, -2.0, 1.0), 1.0
+    truth = Plant(params, x0, 1e-4)
+    truth.advance(u, 10_000)
+    errors = []
+    for dt in (0.1, 0.05):
+        p = Plant(params, x0, dt)
+        p.advance(u, round(T / dt))
+        errors.append(np.abs(np.array(p.x) - truth.x).max())
+    assert math.log2(errors[0] / errors[1]) == pytest.approx(4.0, abs=0.3)
+
+
+def test_constant_voltage_reaches_the_friction_limited_velocity():
+    """Zero net torque keeps the heading; the velocity settles at -A^-1 B u (eq 9)."""
+    params = PlatformParams()
+    u = (2.0, -1.0, -1.0)  # sums to zero: no rotation
+    plant = Plant(params, (0, 0, 0.4, 0, 0, 0), 1e-2)
+    plant.advance(u, 200_000)  # 2000 s, many time constants 2m/(3 beta) = 300 s
+    v_inf = -np.linalg.solve(A_matrix(params), B_matrix(0.4, params) @ u)
+    assert_allclose(plant.x[3:], v_inf, rtol=1e-2, atol=1e-9)
+    assert plant.x[2] == pytest.approx(0.4, abs=1e-12)
+
+
+@pytest.mark.parametrize("u, clipped", [
+    ((13.0, -20.0, 3.0), (12.0, -12.0, 3.0)),
+    ((12.0, -12.0, 0.0), (12.0, -12.0, 0.0)),
+    ((-1e9, 1e9, -11.9), (-12.0, 12.0, -11.9)),
+    ((float("nan"), float("inf"), float("-inf")), (0.0, 12.0, -12.0)),
+])
+def test_saturate_clips_each_voltage(u, clipped):
+    assert saturate(u, 12.0) == clipped
+
+
+@pytest.mark.parametrize("dt", [0.0, -1e-3, float("nan")])
+def test_bad_step_is_rejected(dt):
+    with pytest.raises(ConfigError, match="dt"):
+        Plant(PlatformParams(), (0,) * 6, dt)
