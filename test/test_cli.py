@@ -1,0 +1,144 @@
+"""omp-sim end to end: the run folder it writes, and one clean error line for bad input."""
+
+import csv
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path as FsPath
+
+import pytest
+import yaml
+
+from omp_sim.cli import main
+from omp_sim.figures import FIGURES
+from omp_sim.simulator import CSV_COLUMNS
+
+PAPER_CONFIG = FsPath(__file__).resolve().parents[1] / "config" / "paper_circle.yaml"
+SUMMARY_KEYS = {
+    "convergence_time_s", "steady_wheel_speeds_rad_s", "steady_linear_velocity_m_s",
+    "steady_angular_velocity_rad_s", "max_abs_error_after_convergence", "rms_error_after_convergence",
+}
+
+
+def test_run_folder_has_csv_summary_and_figures(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["--config", str(PAPER_CONFIG), "--out", str(out), "--duration", "12", "--period", "0.075"]) == 0
+    with open(out / "trajectory.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    assert tuple(rows[0]) == CSV_COLUMNS
+    assert len(rows) - 1 == 12 / 0.075 + 1
+    t = [float(r[0]) for r in rows[1:]]
+    assert t[1] == pytest.approx(0.075) and t[-1] == pytest.approx(12.0)
+    summary = json.loads((out / "summary.json").read_text())
+    assert SUMMARY_KEYS <= summary.keys()
+    assert len(summary["steady_wheel_speeds_rad_s"]) == 3
+    assert set(summary["max_abs_error_after_convergence"]) == {"x_m", "y_m", "theta_rad"}
+    assert 2.0 <= summary["convergence_time_s"] <= 5.0
+    for name in FIGURES:
+        png = out / f"{name}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 5000
+    printed = capsys.readouterr().out
+    assert "convergence time" in printed and "paper" in printed
+    assert [p.name for p in tmp_path.iterdir()] == ["run"]  # no temporary folder left behind
+
+
+def test_rerun_into_an_existing_folder_replaces_its_files(tmp_path):
+    out = tmp_path / "run"
+    args = ["--config", str(PAPER_CONFIG), "--out", str(out), "--period", "0.075", "--no-figures"]
+    assert main(args + ["--duration", "3"]) == 0
+    assert main(args + ["--duration", "6"]) == 0
+    assert json.loads((out / "summary.json").read_text())["run"]["duration_s"] == 6.0
+
+
+def mutate(tmp_path, change):
+    cfg = yaml.safe_load(PAPER_CONFIG.read_text())
+    change(cfg)
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    return path
+
+
+def setter(section, key, value):
+    return lambda cfg: cfg[section].__setitem__(key, value)
+
+
+def deleter(section, key):
+    return lambda cfg: cfg[section].pop(key)
+
+
+BAD = {
+    "unknown key": (setter("platform", "mass", 4.5), "platform.mass"),
+    "unknown section": (lambda cfg: cfg.__setitem__("camera", {}), "camera"),
+    "missing value": (deleter("platform", "m"), "platform.m"),
+    "null value": (setter("controller", "K1", None), "controller.K1"),
+    "missing section": (lambda cfg: cfg.pop("initial"), "initial"),
+    "zero mass": (setter("platform", "m", 0.0), "platform.m"),
+    "negative mass": (setter("platform", "m", -4.5), "platform.m"),
+    "zero inertia": (setter("platform", "I", 0), "platform.I"),
+    "negative radius": (setter("platform", "r", -0.0364), "platform.r"),
+    "zero period": (setter("controller", "period", 0.0), "controller.period"),
+    "period not a multiple of dt": (setter("controller", "period", 0.0015), "controller.period"),
+    "zero plant step": (setter("plant", "dt", 0.0), "plant.dt"),
+    "K1 not positive definite": (setter("controller", "K1", [1.2, -1.2, 1.9]), "controller.K1"),
+    "K2 not symmetric": (setter("controller", "K2", [[1, 2, 0], [0, 1, 0], [0, 0, 1]]), "controller.K2"),
+    "NaN": (setter("reference", "v_R", float("nan")), "reference.v_R"),
+    "inf": (setter("plant", "u_max", float("inf")), "plant.u_max"),
+    "NaN in a vector": (setter("initial", "pose", [0.35, float("nan"), 1.761]), "initial.pose"),
+    "unknown path type": (setter("path", "type", "spiral"), "path.type"),
+    "key of another path type": (setter("path", "wavelength", 1.0), "path.wavelength"),
+    "bad path value": (setter("path", "radius", -0.3), "path.radius"),
+    "string for a number": (setter("platform", "L", "0.18"), "platform.L"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_configuration_is_one_line_naming_the_field(case, tmp_path, capsys):
+    change, field = BAD[case]
+    out = tmp_path / "out"
+    code = main(["--config", str(mutate(tmp_path, change)), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.count("\n") == 1 and err.startswith(f"omp-sim: error: {field}: "), err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "make, field",
+    [
+        (lambda d: d / "missing.yaml", "config"),
+        (lambda d: d, "config"),  # a folder
+        (lambda d: (d / "broken.yaml").write_text("platform: [1, 2\n") and d / "broken.yaml", "config"),
+        (lambda d: (d / "list.yaml").write_text("- 1\n- 2\n") and d / "list.yaml", "config"),
+    ],
+)
+def test_unreadable_configuration(make, field, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["--config", str(make(tmp_path)), "--out", str(out)]) == 2
+    assert capsys.readouterr().err.startswith(f"omp-sim: error: {field}: ")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("option, value, field", [
+    ("--duration", "nan", "simulation.duration"),
+    ("--duration", "-1", "simulation.duration"),
+    ("--period", "inf", "controller.period"),
+    ("--period", "0.0004", "controller.period"),
+])
+def test_bad_overrides(option, value, field, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["--config", str(PAPER_CONFIG), "--out", str(out), option, value]) == 2
+    assert capsys.readouterr().err.startswith(f"omp-sim: error: {field}: ")
+    assert not out.exists()
+
+
+def test_console_script_prints_no_traceback(tmp_path):
+    """The installed entry point: exit status 2 and a single line on stderr."""
+    script = FsPath(sys.executable).parent / "omp-sim"
+    bad = mutate(tmp_path, setter("platform", "I", -0.12))
+    proc = subprocess.run([str(script), "--config", str(bad), "--out", str(tmp_path / "out")],
+                          capture_output=True, text=True, timeout=60, env=dict(os.environ))
+    assert proc.returncode == 2
+    assert proc.stderr == "omp-sim: error: platform.I: must be a finite number > 0, got -0.12\n"
+    assert "Traceback" not in proc.stdout + proc.stderr
+    assert not (tmp_path / "out").exists()
