@@ -1,34 +1,76 @@
 # The paper's simulation (Sec. 6, Table 1): a circle of R = 0.3 m about (0, 0), counter-clockwise,
 # at v_R = 0.0127 m/s, controller and plant at 1 ms, for one lap (2 pi R / v_R = 148.4 s).
-platform:
-  L: 0.18          # [m] wheel centre to platform centre (Table 1)
-  r: 0.0364        # [m] wheel radius: NOT in the paper, inferred from its steady wheel speeds (NOTES.md)
-  m: 4.5           # [kg] (Table 1)
-  I: 0.12          # [kg m^2] (Table 1)
-  delta: 0.8       # [N/V] motor coefficient (Table 1)
-  beta: 0.01       # [N s/m] motor friction coefficient (Table 1)
-  b_row3: eq7      # third row of B: eq7 = delta*L/I, eq9b = delta*L as printed
-controller:
-  K1: [1.2, 1.2, 1.9]             # [1/s] diagonal (Table 1)
-  K2: [4.3346, 4.3346, 4.9617]    # [1/s] diagonal (Table 1)
-  period: 0.001                   # [s] the paper's simulation step
-path:
-  type: circle
-  radius: 0.3        # [m]
-  center: [0.0, 0.0] # [m]
-  direction: ccw
-  start_angle: 0.0   # [rad] polar angle where the reference starts: (0.3, 0) heading +y
-reference:
-  v_R: 0.0127        # [m/s]
-  s0: 0.0            # [m]
-plant:
-  dt: 0.001          # [s] RK4 step
-  u_max: 12.0        # [V] supply of the motor drivers
-initial:
-  # Table 2 of the paper is unreadable apart from one heading of about 1.761 rad. We start the
-  # platform at rest, 5 cm outside and 3 cm behind the reference point (0.3, 0) with that
-  # heading: e_p(0) = (0.05 m, -0.03 m, 1.761 - pi/2 = 0.190 rad = 10.9 deg).
-  pose: [0.35, -0.03, 1.761]   # [m, m, rad]
-  velocity: [0.0, 0.0, 0.0]    # [m/s, m/s, rad/s]
-simulation:
-  duration: 148.4    # [s] one lap
+#
+# A ROS 2 parameters file: omp-sim and omp-launch read it, and every node takes it with
+#   ros2 run omp_backstepping <node> --ros-args --params-file config/paper_circle.yaml
+# Each node declares the parameters it uses. Doubles carry a decimal point (ROS types them).
+# config/paper_experiment.yaml, given after this file, turns it into the paper's experiment.
+/**:
+  ros__parameters:
+    platform:
+      L: 0.18          # [m] wheel centre to platform centre (Table 1)
+      r: 0.0364        # [m] wheel radius: NOT in the paper, inferred from its steady wheel speeds
+      m: 4.5           # [kg] (Table 1)
+      I: 0.12          # [kg m^2] (Table 1)
+      delta: 0.8       # [N/V] motor coefficient (Table 1)
+      beta: 0.01       # [N s/m] motor friction coefficient (Table 1)
+      b_row3: eq7      # third row of B: eq7 = delta*L/I, eq9b = delta*L as printed
+    controller:
+      K1: [1.2, 1.2, 1.9]             # [1/s] diagonal (Table 1)
+      K2: [4.3346, 4.3346, 4.9617]    # [1/s] diagonal (Table 1)
+      period: 0.001                   # [s] the paper's simulation step
+    path:
+      type: circle
+      radius: 0.3          # [m]
+      center: [0.0, 0.0]   # [m]
+      direction: ccw
+      start_angle: 0.0     # [rad] polar angle where the reference starts: (0.3, 0) heading +y
+    reference:
+      v_R: 0.0127          # [m/s]
+      s0: 0.0              # [m]
+    plant:
+      dt: 0.001            # [s] RK4 step
+      u_max: 12.0          # [V] supply of the motor drivers
+    initial:
+      # Table 2 of the paper is unreadable apart from one heading of about 1.761 rad. We start
+      # the platform at rest, 5 cm outside and 3 cm behind the reference point (0.3, 0) with
+      # that heading: e_p(0) = (0.05 m, -0.03 m, 1.761 - pi/2 = 0.190 rad = 10.9 deg).
+      pose: [0.35, -0.03, 1.761]   # [m, m, rad]
+      velocity: [0.0, 0.0, 0.0]    # [m/s, m/s, rad/s]
+    simulation:
+      duration: 148.4      # [s] one lap
+    # --- sensors and the node graph (Sec. 4-5) ---------------------------------------------
+    camera:                # OV7620 looking straight down at the line under the platform
+      width: 235           # [px] centre column (235 - 1) / 2 = 117, the paper's eq 24
+      height: 121          # [px]
+      metres_per_pixel: 0.0005     # [m/px] 11.7 cm x 6 cm of floor
+      mount_offset: [0.0, 0.0]     # [m] floor point under the image centre, platform frame
+      line_width: 0.019    # [m] black tape
+      floor_level: 200     # [grey]
+      line_level: 40       # [grey]
+      noise_std: 6.0       # [grey]
+    line_detector:
+      rows: [0.1, 0.9]     # [1] rows of A (far) and B (near), fractions of the height
+      band: 2              # [px] rows averaged either side
+      threshold: 120       # [grey]
+      min_pixels: 10       # [px]
+    compass:               # CMPS03
+      noise_std: 0.3       # [deg]
+      bias: 0.0            # [deg]
+      resolution: 0.1      # [deg]
+    magnetometer:
+      horizontal: 2.0e-5   # [T] north component
+      vertical: -4.0e-5    # [T] up component
+    encoder:
+      counts_per_rev: 20000  # [counts/rev] 500 lines x 4 (quadrature) x 10:1 gear
+    servo:
+      mode: voltage        # voltage (eq 20's u_i) or velocity (PI on the encoder speed)
+      kp: 2.0              # [V s/rad]
+      ki: 20.0             # [V/rad]
+    master:
+      error_source: ground_truth   # the paper's simulation; camera for its experiment
+    run:
+      seed: 1
+      mode: lockstep       # lockstep or realtime
+      rate: 1.0            # [1] realtime: simulated seconds per wall second
+      clock_start: 1.0     # [s] sim time of t = 0

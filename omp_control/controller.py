@@ -38,7 +38,7 @@ class ControlStep(NamedTuple):
 
 
 def gain_matrix(value, field: str) -> np.ndarray:
-    """A 3x3 symmetric positive definite gain [1/s] from a 3-vector (its diagonal) or a 3x3.
+    """A 3x3 symmetric positive definite gain [1/s] from 3 numbers (its diagonal), 9 (row by row) or a 3x3.
 
     Raises ConfigError naming ``field`` if the value is not finite, not symmetric or not
     positive definite.
@@ -46,11 +46,13 @@ def gain_matrix(value, field: str) -> np.ndarray:
     try:
         K = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise ConfigError(field, f"must be 3 numbers (a diagonal) or a 3x3 matrix, got {value!r}") from None
+        raise ConfigError(field, f"must be 3 numbers (a diagonal), 9 or a 3x3 matrix, got {value!r}") from None
     if K.shape == (3,):
         K = np.diag(K)
+    elif K.shape == (9,):
+        K = K.reshape(3, 3)
     if K.shape != (3, 3):
-        raise ConfigError(field, f"must be 3 numbers (a diagonal) or a 3x3 matrix, got shape {K.shape}")
+        raise ConfigError(field, f"must be 3 numbers (a diagonal), 9 or a 3x3 matrix, got shape {K.shape}")
     if not np.all(np.isfinite(K)):
         raise ConfigError(field, "must be finite (no NaN or inf)")
     if not np.allclose(K, K.T, rtol=0.0, atol=1e-12 * max(1.0, np.abs(K).max())):

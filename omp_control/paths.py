@@ -213,6 +213,9 @@ class FigureEight(Path):
 class Waypoints(Path):
     """A cubic spline through way-points [m], by chord length; periodic if ``closed``.
 
+    ``points`` is a list of [x, y] pairs or a flat list x0, y0, x1, y1, ... (as a ROS
+    parameter holds it).
+
     An open spline is natural (zero second derivative at both ends); a closed one joins its
     last way-point back to the first with continuous curvature.
     """
@@ -222,6 +225,8 @@ class Waypoints(Path):
             P = np.array(points, dtype=float)
         except (TypeError, ValueError):
             raise ConfigError("points", "must be a list of [x, y] pairs") from None
+        if P.ndim == 1 and len(P) % 2 == 0:
+            P = P.reshape(-1, 2)
         if P.ndim != 2 or P.shape[1] != 2 or len(P) < (3 if closed else 2):
             raise ConfigError("points", f"must be at least {3 if closed else 2} [x, y] pairs")
         if not np.all(np.isfinite(P)):

@@ -2,6 +2,8 @@
 
     omp-sim --config config/paper_circle.yaml --out runs/paper [--duration S] [--period S]
 
+(``--config`` may be repeated: later parameters files override earlier ones, as in ROS.)
+
 writes DIR/trajectory.csv, DIR/summary.json and DIR/*.png. A bad configuration or option
 prints one line, ``omp-sim: error: <field>: <what is wrong>``, and exits with status 2
 before anything is written; the run folder appears only once every file in it is complete.
@@ -30,7 +32,8 @@ EXIT_USAGE = 2
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="omp-sim", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--config", required=True, metavar="FILE", help="simulation configuration (YAML)")
+    parser.add_argument("--config", required=True, action="append", metavar="FILE",
+                        help="ROS 2 parameters file; repeat to override (later wins)")
     parser.add_argument("--out", required=True, metavar="DIR", help="run folder to write")
     parser.add_argument("--duration", type=float, metavar="S", help="simulated time [s] (default: the config's)")
     parser.add_argument("--period", type=float, metavar="S", help="control period [s] (default: the config's)")
@@ -55,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     summary = summarize(result.t, result.array("e_x", "e_y", "e_theta"), result.array("w1", "w2", "w3"),
                         result.velocity())
-    summary["run"] = {"config": str(args.config), "duration_s": cfg.duration, "period_s": cfg.period,
+    summary["run"] = {"config": [str(c) for c in args.config], "duration_s": cfg.duration, "period_s": cfg.period,
                       "plant_dt_s": cfg.dt}
     _write_run(out, result, summary, figures=not args.no_figures)
     print(format_summary(summary, cfg))

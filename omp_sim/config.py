@@ -1,25 +1,19 @@
-"""Simulation configuration: a YAML file read into a validated ``SimConfig``.
+"""Simulation configuration: a ROS 2 parameters file read into a validated ``SimConfig``.
 
-Sections and keys (units in brackets; * marks a required key):
-
-    platform:   L* [m], r* [m], m* [kg], I* [kg m^2], delta* [N/V], beta* [N s/m],
-                b_row3 ("eq7" | "eq9b", default eq7)
-    controller: K1*, K2* (3 numbers = diagonal, or a 3x3 matrix) [1/s], period* [s]
-    path:       type* (circle | line | sinusoid | figure_eight | waypoints) and that type's
-                keys (see omp_control.paths)
-    reference:  v_R* [m/s], s0 [m] (default 0)
-    plant:      dt* [s], u_max* [V]
-    initial:    pose* [x m, y m, theta rad], velocity [m/s, m/s, rad/s] (default at rest)
-    simulation: duration* [s]
-
-Every error is a ConfigError naming the dotted field (``platform.m``) at fault.
+The file's ``/**: ros__parameters:`` mapping holds the parameters of omp_control.params
+(sections platform, controller, path, reference, plant, initial, simulation, and for the
+sensor-level components and the node graph camera, line_detector, compass, magnetometer,
+encoder, servo, master, run). Several files may be given; later ones override earlier ones,
+as repeated ``--params-file`` options do in ROS. Every error is a ConfigError naming the
+dotted parameter (``platform.m``) at fault.
 """
 
 from __future__ import annotations
 
-import inspect
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path as FsPath
+from typing import Sequence
 
 import numpy as np
 import yaml
@@ -27,24 +21,16 @@ import yaml
 from omp_control.controller import gain_matrix
 from omp_control.errors import ConfigError
 from omp_control.model import PlatformParams
+from omp_control.params import CORE, GRAPH, ros_parameters, validate
 from omp_control.paths import PATH_TYPES, Path
-from omp_control.validation import finite, positive, vector
-
-_SCHEMA: dict[str, dict[str, bool]] = {  # section -> key -> required
-    "platform": {"L": True, "r": True, "m": True, "I": True, "delta": True, "beta": True, "b_row3": False},
-    "controller": {"K1": True, "K2": True, "period": True},
-    "path": {"type": True},  # plus the keys of the chosen type
-    "reference": {"v_R": True, "s0": False},
-    "plant": {"dt": True, "u_max": True},
-    "initial": {"pose": True, "velocity": False},
-    "simulation": {"duration": True},
-}
+from omp_control.validation import positive
 
 
 @dataclass(frozen=True)
 class SimConfig:
-    """Everything one closed-loop run needs, validated."""
+    """Everything one closed-loop run needs, validated; ``params`` keeps every flat parameter."""
 
+    params: dict
     platform: PlatformParams
     K1: np.ndarray  # [1/s] 3x3 symmetric positive definite
     K2: np.ndarray  # [1/s] 3x3 symmetric positive definite
@@ -60,13 +46,16 @@ class SimConfig:
 
     def with_overrides(self, duration: float | None = None, period: float | None = None) -> "SimConfig":
         """A copy with the simulated duration and/or control period replaced (validated)."""
-        fields = dict(self.__dict__)
+        changes = {}
         if duration is not None:
-            fields["duration"] = positive("simulation.duration", duration)
+            changes["duration"] = positive("simulation.duration", duration)
         if period is not None:
-            fields["period"] = positive("controller.period", period)
-        _check_period(fields["period"], fields["dt"], "controller.period")
-        return SimConfig(**fields)
+            changes["period"] = positive("controller.period", period)
+            check_period(changes["period"], self.dt)
+        params = dict(self.params)
+        params.update({"simulation.duration": changes.get("duration", self.duration),
+                       "controller.period": changes.get("period", self.period)})
+        return dataclasses.replace(self, params=params, **changes)
 
     @property
     def substeps(self) -> int:
@@ -74,85 +63,59 @@ class SimConfig:
         return round(self.period / self.dt)
 
 
-def load_config(path: str | FsPath) -> SimConfig:
-    """Read and validate a YAML configuration file."""
-    try:
-        text = FsPath(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as err:
-        raise ConfigError("config", f"cannot read {path}: {getattr(err, 'strerror', None) or err}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        raise ConfigError("config", f"{path} is not valid YAML: {str(err).splitlines()[0]}") from None
-    return config_from_dict(data)
+def read_parameters(paths: str | FsPath | Sequence[str | FsPath]) -> dict:
+    """The merged flat parameters of one or more parameters files (later files win)."""
+    merged = {}
+    for path in [paths] if isinstance(paths, (str, FsPath)) else paths:
+        try:
+            text = FsPath(path).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as err:
+            raise ConfigError("config", f"cannot read {path}: {getattr(err, 'strerror', None) or err}") from None
+        try:
+            document = yaml.safe_load(text)
+        except yaml.YAMLError as err:
+            raise ConfigError("config", f"{path} is not valid YAML: {str(err).splitlines()[0]}") from None
+        merged.update(ros_parameters(document))
+    return merged
 
 
-def config_from_dict(data) -> SimConfig:
-    """Validate a configuration already parsed into dicts and lists."""
-    if not isinstance(data, dict):
-        raise ConfigError("config", "must be a mapping of sections")
-    _reject_unknown("", data, _SCHEMA)
-    sec = {name: _section(data, name) for name in _SCHEMA}
-    path_keys = _path_keys(sec["path"])
-    for name, keys in _SCHEMA.items():
-        allowed = path_keys if name == "path" else keys
-        _reject_unknown(f"{name}.", sec[name], allowed)
-        for key, required in keys.items():
-            if required and sec[name].get(key) is None:
-                raise ConfigError(f"{name}.{key}", "missing value")
+def load_config(paths: str | FsPath | Sequence[str | FsPath]) -> SimConfig:
+    """Read and validate one or more parameters files."""
+    return config_from_parameters(read_parameters(paths))
 
-    platform = _prefixed("platform.", lambda: PlatformParams(**sec["platform"]))
-    K1 = _prefixed("controller.", lambda: gain_matrix(sec["controller"]["K1"], "K1"))
-    K2 = _prefixed("controller.", lambda: gain_matrix(sec["controller"]["K2"], "K2"))
-    path_args = {k: v for k, v in sec["path"].items() if k != "type"}
-    path = _prefixed("path.", lambda: PATH_TYPES[sec["path"]["type"]](**path_args))
-    dt = positive("plant.dt", sec["plant"]["dt"])
-    period = positive("controller.period", sec["controller"]["period"])
-    _check_period(period, dt, "controller.period")
+
+def config_from_parameters(flat: dict) -> SimConfig:
+    """Validate flat parameters (names as in omp_control.params) into a SimConfig."""
+    p = validate(flat, CORE + GRAPH)
+    platform = _prefixed("platform.", lambda: PlatformParams(**_section(p, "platform")))
+    K1 = gain_matrix(p["controller.K1"], "controller.K1")
+    K2 = gain_matrix(p["controller.K2"], "controller.K2")
+    path = build_path(p)
+    dt, period = p["plant.dt"], p["controller.period"]
+    check_period(period, dt)
     return SimConfig(
-        platform=platform,
-        K1=K1,
-        K2=K2,
-        period=period,
-        path=path,
-        v_R=positive("reference.v_R", sec["reference"]["v_R"]),
-        s0=finite("reference.s0", sec["reference"].get("s0", 0.0)),
-        dt=dt,
-        u_max=positive("plant.u_max", sec["plant"]["u_max"]),
-        pose0=vector("initial.pose", sec["initial"]["pose"], 3),
-        velocity0=vector("initial.velocity", sec["initial"].get("velocity", [0.0, 0.0, 0.0]), 3),
-        duration=positive("simulation.duration", sec["simulation"]["duration"]),
+        params=p, platform=platform, K1=K1, K2=K2, period=period, path=path,
+        v_R=p["reference.v_R"], s0=p["reference.s0"], dt=dt, u_max=p["plant.u_max"],
+        pose0=tuple(p["initial.pose"]), velocity0=tuple(p["initial.velocity"]),
+        duration=p["simulation.duration"],
     )
 
 
-def _check_period(period: float, dt: float, field: str) -> None:
+def build_path(p: dict) -> Path:
+    """The reference path of validated parameters (path.type and that type's keys)."""
+    args = {k: v for k, v in _section(p, "path").items() if k != "type"}
+    return _prefixed("path.", lambda: PATH_TYPES[p["path.type"]](**args))
+
+
+def check_period(period: float, dt: float) -> None:
     n = round(period / dt)
     if n < 1 or abs(n * dt - period) > 1e-9 * period:
-        raise ConfigError(field, f"must be a whole multiple of plant.dt = {dt} s, got {period} s")
+        raise ConfigError("controller.period", f"must be a whole multiple of plant.dt = {dt} s, got {period} s")
 
 
-def _section(data: dict, name: str) -> dict:
-    value = data.get(name)
-    if value is None:
-        raise ConfigError(name, "missing section")
-    if not isinstance(value, dict):
-        raise ConfigError(name, "must be a mapping")
-    return value
-
-
-def _reject_unknown(prefix: str, mapping: dict, allowed) -> None:
-    for key in mapping:
-        if key not in allowed:
-            raise ConfigError(f"{prefix}{key}", f"unknown key (expected one of: {', '.join(allowed)})")
-
-
-def _path_keys(section: dict) -> list[str]:
-    kind = section.get("type")
-    if kind is None:
-        raise ConfigError("path.type", "missing value")
-    if kind not in PATH_TYPES:
-        raise ConfigError("path.type", f"unknown path type {kind!r} (expected one of: {', '.join(PATH_TYPES)})")
-    return ["type", *inspect.signature(PATH_TYPES[kind]).parameters]
+def _section(p: dict, name: str) -> dict:
+    prefix = name + "."
+    return {k[len(prefix):]: v for k, v in p.items() if k.startswith(prefix)}
 
 
 def _prefixed(prefix: str, build):
@@ -160,4 +123,4 @@ def _prefixed(prefix: str, build):
     try:
         return build()
     except ConfigError as err:
-        raise ConfigError(prefix + err.field, err.message) from None
+        raise ConfigError(err.field if err.field.startswith(prefix) else prefix + err.field, err.message) from None

@@ -52,10 +52,10 @@ def test_rerun_into_an_existing_folder_replaces_its_files(tmp_path):
 
 
 def mutate(tmp_path, change):
-    cfg = yaml.safe_load(PAPER_CONFIG.read_text())
-    change(cfg)
+    document = yaml.safe_load(PAPER_CONFIG.read_text())
+    change(document["/**"]["ros__parameters"])
     path = tmp_path / "bad.yaml"
-    path.write_text(yaml.safe_dump(cfg))
+    path.write_text(yaml.safe_dump(document))
     return path
 
 
@@ -67,12 +67,20 @@ def deleter(section, key):
     return lambda cfg: cfg[section].pop(key)
 
 
+def write(path, text):
+    path.write_text(text)
+    return path
+
+
 BAD = {
     "unknown key": (setter("platform", "mass", 4.5), "platform.mass"),
-    "unknown section": (lambda cfg: cfg.__setitem__("camera", {}), "camera"),
+    "unknown section": (lambda cfg: cfg.__setitem__("gps", {"rate": 1.0}), "gps.rate"),
     "missing value": (deleter("platform", "m"), "platform.m"),
     "null value": (setter("controller", "K1", None), "controller.K1"),
-    "missing section": (lambda cfg: cfg.pop("initial"), "initial"),
+    "missing section": (lambda cfg: cfg.pop("initial"), "initial.pose"),
+    "K1 of the wrong length": (setter("controller", "K1", [1.2, 1.2]), "controller.K1"),
+    "integer for an integer parameter given as a double": (setter("camera", "width", 235.0), "camera.width"),
+    "unknown choice": (setter("servo", "mode", "torque"), "servo.mode"),
     "zero mass": (setter("platform", "m", 0.0), "platform.m"),
     "negative mass": (setter("platform", "m", -4.5), "platform.m"),
     "zero inertia": (setter("platform", "I", 0), "platform.I"),
@@ -87,6 +95,7 @@ BAD = {
     "NaN in a vector": (setter("initial", "pose", [0.35, float("nan"), 1.761]), "initial.pose"),
     "unknown path type": (setter("path", "type", "spiral"), "path.type"),
     "key of another path type": (setter("path", "wavelength", 1.0), "path.wavelength"),
+    "missing key of the path type": (deleter("path", "radius"), "path.radius"),
     "bad path value": (setter("path", "radius", -0.3), "path.radius"),
     "string for a number": (setter("platform", "L", "0.18"), "platform.L"),
 }
@@ -108,8 +117,10 @@ def test_bad_configuration_is_one_line_naming_the_field(case, tmp_path, capsys):
     [
         (lambda d: d / "missing.yaml", "config"),
         (lambda d: d, "config"),  # a folder
-        (lambda d: (d / "broken.yaml").write_text("platform: [1, 2\n") and d / "broken.yaml", "config"),
-        (lambda d: (d / "list.yaml").write_text("- 1\n- 2\n") and d / "list.yaml", "config"),
+        (lambda d: write(d / "broken.yaml", "platform: [1, 2\n"), "config"),
+        (lambda d: write(d / "list.yaml", "- 1\n- 2\n"), "config"),
+        (lambda d: write(d / "plain.yaml", "platform: {m: 4.5}\n"), "config"),
+        (lambda d: write(d / "node.yaml", "/**:\n  ros__parameters: {}\nmaster:\n  ros__parameters: {}\n"), "master"),
     ],
 )
 def test_unreadable_configuration(make, field, tmp_path, capsys):
@@ -132,6 +143,15 @@ def test_bad_overrides(option, value, field, tmp_path, capsys):
     assert not out.exists()
 
 
+def test_later_config_files_override_earlier_ones(tmp_path):
+    override = write(tmp_path / "short.yaml", "/**:\n  ros__parameters:\n    simulation:\n      duration: 2.5\n"
+                                                "    controller:\n      period: 0.075\n")
+    out = tmp_path / "run"
+    assert main(["--config", str(PAPER_CONFIG), "--config", str(override), "--out", str(out), "--no-figures"]) == 0
+    run = json.loads((out / "summary.json").read_text())["run"]
+    assert (run["duration_s"], run["period_s"]) == (2.5, 0.075)
+
+
 def test_console_script_prints_no_traceback(tmp_path):
     """The installed entry point: exit status 2 and a single line on stderr."""
     script = FsPath(sys.executable).parent / "omp-sim"
@@ -139,6 +159,6 @@ def test_console_script_prints_no_traceback(tmp_path):
     proc = subprocess.run([str(script), "--config", str(bad), "--out", str(tmp_path / "out")],
                           capture_output=True, text=True, timeout=60, env=dict(os.environ))
     assert proc.returncode == 2
-    assert proc.stderr == "omp-sim: error: platform.I: must be a finite number > 0, got -0.12\n"
+    assert proc.stderr == "omp-sim: error: platform.I: must be > 0, got -0.12\n"
     assert "Traceback" not in proc.stdout + proc.stderr
     assert not (tmp_path / "out").exists()
