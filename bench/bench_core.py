@@ -21,7 +21,7 @@ REPO = FsPath(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from omp_control.controller import BacksteppingController  # noqa: E402
-from omp_sim.config import load_config  # noqa: E402
+from omp_control.config import load_config  # noqa: E402
 from omp_sim.plant import Plant  # noqa: E402
 from omp_sim.simulator import simulate  # noqa: E402
 

@@ -65,8 +65,10 @@
       counts_per_rev: 20000  # [counts/rev] 500 lines x 4 (quadrature) x 10:1 gear
     servo:
       mode: voltage        # voltage (eq 20's u_i) or velocity (PI on the encoder speed)
-      kp: 2.0              # [V s/rad]
-      ki: 20.0             # [V/rad]
+      # 1 V accelerates the wheels by up to ~18 rad/s^2 (H^-1 B / r, coupled mode), so at a
+      # 75 ms loop kp must stay below 2 / (18 * 0.075) = 1.5 V s/rad; 0.5 leaves a margin
+      kp: 0.5              # [V s/rad]
+      ki: 2.0              # [V/rad]
     master:
       error_source: ground_truth   # the paper's simulation; camera for its experiment
     run:

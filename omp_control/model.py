@@ -191,3 +191,21 @@ def drive_voltage(theta: float, a1: float, a2: float, a3: float, params: Platfor
     by = -s * a1 + c * a2
     (c1, c2, c3), (s1, s2, s3) = _DRIVE_COS, _DRIVE_SIN
     return (k * (c1 * bx + s1 * by) + k_rot, k * (c2 * bx + s2 * by) + k_rot, k * (c3 * bx + s3 * by) + k_rot)
+
+
+def wheel_rates(theta: float, vx: float, vy: float, omega: float, params: PlatformParams):
+    """z = H^-1(theta) q_C' / r (eq 4) on floats [rad/s]."""
+    c, s = math.cos(theta), math.sin(theta)
+    bx, by = c * vx + s * vy, -s * vx + c * vy  # body-frame velocity
+    (c1, c2, c3), (s1, s2, s3) = _DRIVE_COS, _DRIVE_SIN
+    Lw, r = params.L * omega, params.r
+    return ((c1 * bx + s1 * by + Lw) / r, (c2 * bx + s2 * by + Lw) / r, (c3 * bx + s3 * by + Lw) / r)
+
+
+def platform_rates(theta: float, z1: float, z2: float, z3: float, params: PlatformParams):
+    """q_C' = r H(theta) z (eq 6) on floats [m/s, m/s, rad/s]."""
+    (c1, c2, c3), (s1, s2, s3) = _DRIVE_COS, _DRIVE_SIN
+    k = 2.0 * params.r / 3.0
+    bx, by = k * (c1 * z1 + c2 * z2 + c3 * z3), k * (s1 * z1 + s2 * z2 + s3 * z3)  # body frame
+    c, s = math.cos(theta), math.sin(theta)
+    return c * bx - s * by, s * bx + c * by, params.r * (z1 + z2 + z3) / (3.0 * params.L)

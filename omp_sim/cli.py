@@ -21,7 +21,7 @@ import tempfile
 from pathlib import Path as FsPath
 
 from omp_control.errors import ConfigError
-from omp_sim.config import SimConfig, load_config
+from omp_control.config import SimConfig, load_config
 from omp_sim.figures import write_figures
 from omp_sim.metrics import PAPER, summarize
 from omp_sim.progress import ProgressBar

@@ -21,6 +21,7 @@ from typing import Sequence
 
 from omp_control.errors import ConfigError
 from omp_control.model import PlatformParams, drive_acceleration
+from omp_control.servo import clip_voltage
 
 State = tuple[float, float, float, float, float, float]
 
@@ -43,13 +44,7 @@ def saturate(u: Sequence[float], u_max: float) -> tuple[float, float, float]:
 
     A NaN voltage is no command at all: it becomes 0 V (stop safe), never a rail.
     """
-    u1, u2, u3 = u
-    lo = -u_max
-    return (
-        u1 if lo <= u1 <= u_max else (u_max if u1 > u_max else (lo if u1 < lo else 0.0)),
-        u2 if lo <= u2 <= u_max else (u_max if u2 > u_max else (lo if u2 < lo else 0.0)),
-        u3 if lo <= u3 <= u_max else (u_max if u3 > u_max else (lo if u3 < lo else 0.0)),
-    )
+    return clip_voltage(u[0], u_max), clip_voltage(u[1], u_max), clip_voltage(u[2], u_max)
 
 
 class Plant:

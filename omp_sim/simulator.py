@@ -18,7 +18,7 @@ import numpy as np
 from omp_control.controller import BacksteppingController
 from omp_control.model import PlatformParams, platform_velocity, wheel_speeds
 from omp_control.paths import ReferenceGenerator
-from omp_sim.config import SimConfig
+from omp_control.config import SimConfig
 from omp_sim.plant import Plant, saturate
 
 #: Columns of trajectory.csv, in order (SI units, radians).
@@ -48,9 +48,9 @@ class SimResult:
         return platform_velocity(self.array("w1", "w2", "w3"), self.columns["theta"], self.platform)
 
     def write_csv(self, path: str | FsPath) -> None:
-        """trajectory.csv: a header of CSV_COLUMNS, then one row per step, 10 significant digits."""
-        np.savetxt(path, self.array(*CSV_COLUMNS), fmt="%.10g", delimiter=",", header=",".join(CSV_COLUMNS),
-                   comments="")
+        """trajectory.csv: a header (CSV_COLUMNS, then any extra columns), one row per step."""
+        names = list(self.columns)
+        np.savetxt(path, self.array(*names), fmt="%.10g", delimiter=",", header=",".join(names), comments="")
 
 
 def simulate(cfg: SimConfig, progress: Callable[[float], None] | None = None) -> SimResult:

@@ -11,7 +11,7 @@ from numpy.testing import assert_allclose
 from omp_control.controller import BacksteppingController
 from omp_control.model import PlatformParams
 from omp_control.paths import ReferenceGenerator
-from omp_sim.config import load_config
+from omp_control.config import load_config
 from omp_sim.metrics import PAPER, convergence_time, summarize
 from omp_sim.simulator import simulate
 from test_paths import PATHS

@@ -1,0 +1,81 @@
+"""The master unit (paper Sec. 5): builds e_p and x2 from its sensors, runs the control law.
+
+Error sources:
+
+* ``ground_truth`` (the paper's simulation): x1 and x2 are the true pose and velocity, the
+  reference moves along the path at v_R in time (trajectory tracking, as omp-sim);
+* ``camera`` (the paper's experiment): e_p comes from the camera's auxiliary errors and the
+  compass heading by eq 25, x2 from the measured wheel speeds by eq 6. The camera sees the
+  line's point nearest the platform, so the reference is that point (path following): its
+  heading is theta_C - e3 and its curvature comes from the path at an arc length the master
+  advances by the measured speed along the tangent.
+
+In ``voltage`` servo mode the commands are eq 20's u; in ``velocity`` mode they are the wheel
+speeds of the stabilising function alpha (eq 12) by eq 4, which the servos' PI loops track.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from omp_control.config import SimConfig
+from omp_control.controller import BacksteppingController, ControlStep
+from omp_control.model import platform_rates, wheel_rates
+from omp_control.paths import ReferenceGenerator
+
+ERROR_SOURCES = ("camera", "ground_truth")
+ZERO = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class MasterOutput:
+    """Commands for the three servos and what the law computed (None when it did not run)."""
+
+    command: tuple[float, float, float]  # [V] (voltage mode) or [rad/s] (velocity mode)
+    step: ControlStep | None
+    reason: str = ""  # why the platform is stopped, if it is
+
+
+class BacksteppingMaster:
+    def __init__(self, cfg: SimConfig):
+        self.cfg = cfg
+        self.error_source = cfg.params["master.error_source"]
+        self.servo_mode = cfg.params["servo.mode"]
+        self.controller = BacksteppingController(cfg.platform, cfg.K1, cfg.K2)
+        self.reference = ReferenceGenerator(cfg.path, cfg.v_R, cfg.s0)
+        self.s = cfg.s0  # [m] arc length of the camera-mode reference
+
+    def from_ground_truth(self, t: float, pose, twist) -> MasterOutput:
+        """The law on the true pose [m, m, rad] and velocity [m/s, m/s, rad/s] at time t [s]."""
+        ref = self.reference.at(t)
+        step = self.controller.compute(pose, twist, ref.x_r.tolist(), ref.x_r_dot.tolist(), ref.x_r_ddot.tolist())
+        return self._output(step, pose[2])
+
+    def from_sensors(self, e1: float, e2: float, e3: float, theta_c: float, wheel_speeds) -> MasterOutput:
+        """The law on the camera's auxiliary errors [m, m, rad], the compass heading [rad] and
+        the measured wheel speeds [rad/s]; advances the reference by one period."""
+        c, s = math.cos(theta_c), math.sin(theta_c)
+        e_x, e_y = e1 * c - e2 * s, e1 * s + e2 * c  # eq 25
+        P = self.cfg.platform
+        x2 = platform_rates(theta_c, *wheel_speeds, P)  # eq 6
+        theta_r = theta_c - e3
+        g = self.cfg.path.sample(self.s)
+        kappa, dkappa, v = float(g.curvature), float(g.dcurvature), self.cfg.v_R
+        cr, sr = math.cos(theta_r), math.sin(theta_r)
+        x_r_dot = (v * cr, v * sr, v * kappa)
+        x_r_ddot = (-v * v * kappa * sr, v * v * kappa * cr, v * v * dkappa)
+        # x1 - x_r must be e_p: place the reference at the origin and the platform at e_p
+        step = self.controller.compute((e_x, e_y, theta_c), x2, (0.0, 0.0, theta_r), x_r_dot, x_r_ddot)
+        self.s += (x2[0] * cr + x2[1] * sr) * self.cfg.period
+        return self._output(step, theta_c)
+
+    def stopped(self, reason: str) -> MasterOutput:
+        """Zero commands: 0 V, or a zero speed setpoint."""
+        return MasterOutput(ZERO, None, reason)
+
+    def _output(self, step: ControlStep, theta: float) -> MasterOutput:
+        if self.servo_mode == "voltage":
+            return MasterOutput(step.u, step)
+        return MasterOutput(wheel_rates(theta, *step.alpha, self.cfg.platform), step)  # eq 4 on alpha
+

@@ -1,0 +1,72 @@
+"""A slave unit (paper Sec. 5): one wheel's servo, its encoder speed and the voltage it applies.
+
+In ``voltage`` mode the servo applies the master's u_i of eq 20; in ``velocity`` mode it runs
+a PI loop from the master's wheel-speed setpoint to the speed it measures from its encoder.
+Either way the voltage is clipped to the supply. Readings and commands carry their stamps
+[ns]; a repeated stamp returns the result already computed for it (so a re-sent message
+changes nothing), an older one is ignored.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+SERVO_MODES = ("voltage", "velocity")
+
+
+@dataclass(frozen=True)
+class ServoParams:
+    mode: str  # "voltage" or "velocity"
+    kp: float  # [V s/rad] proportional gain of the velocity loop
+    ki: float  # [V/rad] integral gain of the velocity loop
+    u_max: float  # [V] supply
+
+    @classmethod
+    def from_params(cls, p: dict) -> "ServoParams":
+        return cls(p["servo.mode"], p["servo.kp"], p["servo.ki"], p["plant.u_max"])
+
+
+def clip_voltage(u: float, u_max: float) -> float:
+    """u clipped to [-u_max, u_max] [V]; NaN is no command and gives 0 V."""
+    if u != u:
+        return 0.0
+    return u_max if u > u_max else (-u_max if u < -u_max else u)
+
+
+class WheelServo:
+    def __init__(self, params: ServoParams):
+        self.params = params
+        self._reading: tuple[int, float] | None = None  # (stamp, angle) of the latest encoder reading
+        self.speed = 0.0  # [rad/s] measured wheel speed
+        self._command_stamp: int | None = None
+        self.voltage = 0.0  # [V] applied voltage
+        self._integral = 0.0  # [rad] integral of the speed error (velocity mode)
+
+    def measure(self, stamp: int, angle: float) -> float:
+        """Wheel speed [rad/s] from this encoder angle [rad] and the previous reading."""
+        if self._reading is not None:
+            last_stamp, last_angle = self._reading
+            if stamp <= last_stamp:
+                return self.speed
+            self.speed = (angle - last_angle) / ((stamp - last_stamp) * 1e-9)
+        self._reading = (stamp, angle)
+        return self.speed
+
+    def apply(self, stamp: int, command: float) -> float:
+        """The voltage [V] for the master's command (u_i [V] or a speed setpoint [rad/s])."""
+        if self._command_stamp is not None and stamp <= self._command_stamp:
+            return self.voltage
+        p = self.params
+        if p.mode == "voltage":
+            self.voltage = clip_voltage(command, p.u_max)
+        else:
+            dt = 0.0 if self._command_stamp is None else (stamp - self._command_stamp) * 1e-9
+            error = command - self.speed
+            integral = self._integral + error * dt
+            raw = p.kp * error + p.ki * integral
+            self.voltage = clip_voltage(raw, p.u_max)
+            if self.voltage == raw or math.copysign(1.0, raw) != math.copysign(1.0, error):
+                self._integral = integral  # anti-windup: hold the integral while pushing a rail
+        self._command_stamp = stamp
+        return self.voltage

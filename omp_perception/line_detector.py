@@ -1,0 +1,105 @@
+"""Camera line detector (paper Sec. 4, eq 24): the line's points A and B, m_x, e3 and e1, e2.
+
+For each of two image rows (A far, B near) the darkness below ``threshold`` of a few rows
+around it is summed per column; the largest dark run is the line and its darkness-weighted
+centroid is the point, to a fraction of a pixel. Then, as in eq 24,
+
+    e3 = arctan((x_A - x_B) / (y_A - y_B)).
+
+The midpoint column m_x is measured on the row half-way between A and B rather than averaged
+from x_A and x_B: on a curved line the chord AB misses the line at the midpoint by the
+sagitta (1.2 mm for the paper's 0.3 m circle and rows 2.7 cm either side), on the row it
+does not. The camera calibration (omp_perception.camera.CameraParams) turns the midpoint
+and the direction of AB into platform-frame terms: (e1, e2) is the vector from the line's
+point nearest the platform centre to the centre, in the platform frame [m]. For a camera
+centred on the platform this is eq 24's (c - m_x)(sin e3, cos e3) times metres per pixel, up
+to a factor cos e3 that the paper drops (1 - 1.4e-3 at 3 deg); the exact form also holds
+with a mount offset.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from omp_perception.camera import CameraParams
+
+
+@dataclass(frozen=True)
+class DetectorParams:
+    rows: tuple[float, float]  # [1] rows of A and B as fractions of the height
+    band: int  # [px] rows averaged either side
+    threshold: int  # [grey]
+    min_pixels: int  # [px]
+
+    @classmethod
+    def from_params(cls, p: dict) -> "DetectorParams":
+        return cls(tuple(p["line_detector.rows"]), p["line_detector.band"], p["line_detector.threshold"],
+                   p["line_detector.min_pixels"])
+
+
+@dataclass(frozen=True)
+class Detection:
+    """One frame's result. When ``found`` is False the other fields are NaN."""
+
+    found: bool
+    A: tuple[float, float]  # [px] (column, row) of point A
+    B: tuple[float, float]  # [px] (column, row) of point B
+    m_x: float  # [px] midpoint column
+    e1: float  # [m] platform-frame x of the error vector
+    e2: float  # [m] platform-frame y of the error vector
+    e3: float  # [rad] heading error theta - theta_r
+
+
+NOT_FOUND = Detection(False, (math.nan, math.nan), (math.nan, math.nan), math.nan, math.nan, math.nan, math.nan)
+
+
+class LineDetector:
+    def __init__(self, detector: DetectorParams, camera: CameraParams):
+        self.params, self.camera = detector, camera
+        h = camera.height
+        self._rows = tuple(int(round(f * (h - 1))) for f in detector.rows)
+        if self._rows[1] - self._rows[0] < 2:
+            raise ValueError("line_detector.rows: row A must be at least 2 rows above row B")
+        self._mid_row = 0.5 * (self._rows[0] + self._rows[1])
+
+    def detect(self, image: np.ndarray) -> Detection:
+        """Find the line in a mono8 image of the camera's size."""
+        (y_A, y_B), y_m = self._rows, self._mid_row
+        x_A, x_B = self._row_centroid(image, y_A), self._row_centroid(image, y_B)
+        m_x = self._row_centroid(image, int(y_m)) if y_m.is_integer() else None
+        if m_x is None and not y_m.is_integer():
+            lo, hi = self._row_centroid(image, int(y_m)), self._row_centroid(image, int(y_m) + 1)
+            m_x = None if lo is None or hi is None else 0.5 * (lo + hi)
+        if x_A is None or x_B is None or m_x is None:
+            return NOT_FOUND
+        e3 = math.atan((x_A - x_B) / (y_A - y_B))  # eq 24
+        # in platform-frame metres: the line through the midpoint along AB, and its point
+        # nearest the centre
+        ax, ay = self.camera.pixel_to_body(x_A, y_A)
+        bx, by = self.camera.pixel_to_body(x_B, y_B)
+        mx, my = self.camera.pixel_to_body(m_x, y_m)
+        dx, dy = ax - bx, ay - by
+        norm = math.hypot(dx, dy)
+        dx, dy = dx / norm, dy / norm
+        along = -(mx * dx + my * dy)
+        foot_x, foot_y = mx + along * dx, my + along * dy
+        return Detection(True, (x_A, float(y_A)), (x_B, float(y_B)), m_x, float(-foot_x), float(-foot_y), e3)
+
+    def _row_centroid(self, image: np.ndarray, row: int) -> float | None:
+        b = self.params.band
+        strip = image[max(0, row - b): row + b + 1].astype(np.int32)
+        darkness = np.clip(self.params.threshold - strip, 0, None)
+        if np.count_nonzero(darkness) < self.params.min_pixels:
+            return None
+        profile = darkness.sum(axis=0)
+        dark = np.concatenate([[False], profile > 0, [False]])
+        edges = np.flatnonzero(dark[1:] != dark[:-1])  # run starts and ends, alternating
+        starts, ends = edges[::2], edges[1::2]
+        weights = np.add.reduceat(profile, starts) if starts.size else np.zeros(0)
+        k = int(np.argmax(weights))
+        cols = np.arange(starts[k], ends[k])
+        w = profile[starts[k]:ends[k]]
+        return float((cols * w).sum() / w.sum())

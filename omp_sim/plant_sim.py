@@ -1,0 +1,94 @@
+"""The simulated platform with its sensors: what the plant_sim node publishes, period by period.
+
+``PlantSimulator`` holds the plant, integrates it over one control period from the applied
+voltages (1 ms RK4 steps), accumulates the wheel angles for the encoders (trapezoid rule on
+the wheel speeds of eq 4 at each step) and produces one ``SensorFrame`` per period: camera
+image, magnetic field, encoder angles and the ground truth. Period k is sim time
+t_k = k * period; its stamp is clock_start + t_k in integer nanoseconds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from omp_control.config import SimConfig
+from omp_control.model import wheel_rates
+from omp_perception.camera import CameraParams
+from omp_sim.plant import Plant, saturate
+from omp_sim.sensors import CAMERA_STREAM, CameraModel, encoder_angle, magnetic_field, rng_for
+
+
+def period_ns(cfg: SimConfig) -> int:
+    """The control period in whole nanoseconds."""
+    return round(cfg.period * 1e9)
+
+
+def stamp_of(cfg: SimConfig, k: int) -> int:
+    """Stamp [ns] of period k."""
+    return round(cfg.params["run.clock_start"] * 1e9) + k * period_ns(cfg)
+
+
+def period_of(cfg: SimConfig, stamp: int) -> int:
+    """Period index of a stamp [ns]; -1 if the stamp is not on a period boundary."""
+    k, rest = divmod(stamp - round(cfg.params["run.clock_start"] * 1e9), period_ns(cfg))
+    return k if rest == 0 and k >= 0 else -1
+
+
+@dataclass(frozen=True)
+class SensorFrame:
+    k: int  # period index
+    stamp: int  # [ns]
+    image: np.ndarray  # mono8 (height, width)
+    field: tuple[float, float, float]  # [T] platform frame
+    encoder_angles: tuple[float, float, float]  # [rad] whole encoder counts
+    pose: tuple[float, float, float]  # [m, m, rad] ground truth
+    twist: tuple[float, float, float]  # [m/s, m/s, rad/s] ground truth, global frame
+
+
+class PlantSimulator:
+    def __init__(self, cfg: SimConfig):
+        self.cfg = cfg
+        self.plant = Plant(cfg.platform, cfg.pose0 + cfg.velocity0, cfg.dt)
+        self.camera = CameraModel(CameraParams.from_params(cfg.params), cfg.path)
+        self.k = 0
+        self.wheel_angles = [0.0, 0.0, 0.0]  # [rad]
+        self.voltages = (0.0, 0.0, 0.0)  # [V] applied over the last period
+        p = cfg.params
+        self._seed, self._cpr = p["run.seed"], p["encoder.counts_per_rev"]
+        self._field = (p["magnetometer.horizontal"], p["magnetometer.vertical"])
+
+    @property
+    def t(self) -> float:
+        """Sim time of the current period [s]."""
+        return self.k * self.cfg.period
+
+    def frame(self) -> SensorFrame:
+        """The sensor readings at the current period."""
+        x = self.plant.x
+        pose, twist = x[:3], x[3:]
+        image = self.camera.render(pose, rng_for(self._seed, CAMERA_STREAM, self.k))
+        return SensorFrame(
+            k=self.k,
+            stamp=stamp_of(self.cfg, self.k),
+            image=image,
+            field=magnetic_field(pose[2], *self._field),
+            encoder_angles=tuple(encoder_angle(a, self._cpr) for a in self.wheel_angles),
+            pose=pose,
+            twist=twist,
+        )
+
+    def advance(self, voltages) -> None:
+        """Integrate one control period with these motor voltages [V] (clipped to the supply)."""
+        u = saturate(voltages, self.cfg.u_max)
+        plant, params, dt, angles = self.plant, self.cfg.platform, self.cfg.dt, self.wheel_angles
+        w0 = wheel_rates(plant.x[2], *plant.x[3:], params)
+        for _ in range(self.cfg.substeps):
+            x = plant.advance(u, 1)
+            w1 = wheel_rates(x[2], x[3], x[4], x[5], params)
+            for i in range(3):
+                angles[i] += 0.5 * (w0[i] + w1[i]) * dt
+            w0 = w1
+        self.voltages = u
+        self.k += 1

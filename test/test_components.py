@@ -1,0 +1,129 @@
+"""Servo, master and plant-simulator cores, and their composition in one process."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from omp_control.config import config_from_parameters, load_config
+from omp_control.master import BacksteppingMaster
+from omp_control.model import wheel_rates
+from omp_control.servo import ServoParams, WheelServo, clip_voltage
+from omp_sim.components import simulate_components
+from omp_sim.metrics import summarize
+from omp_sim.plant_sim import PlantSimulator, period_of, stamp_of
+from omp_sim.simulator import simulate
+from test_closed_loop import PAPER_CONFIG
+
+EXPERIMENT = PAPER_CONFIG.parent / "paper_experiment.yaml"
+MS = 1_000_000  # [ns]
+
+
+def config(*overrides, files=(PAPER_CONFIG,)):
+    cfg = load_config(list(files))
+    params = dict(cfg.params)
+    for name, value in overrides:
+        params[name] = value
+    return config_from_parameters(params)
+
+
+@pytest.mark.parametrize("u, clipped", [(3.0, 3.0), (13.0, 12.0), (-99.0, -12.0), (float("nan"), 0.0)])
+def test_clip_voltage(u, clipped):
+    assert clip_voltage(u, 12.0) == clipped
+
+
+def test_servo_speed_from_encoder_and_repeats_change_nothing():
+    servo = WheelServo(ServoParams("voltage", 0.0, 0.0, 12.0))
+    assert servo.measure(0, 1.0) == 0.0
+    assert servo.measure(75 * MS, 1.15) == pytest.approx(2.0)
+    assert servo.measure(75 * MS, 9.0) == pytest.approx(2.0)  # same stamp again: ignored
+    assert servo.measure(10 * MS, 9.0) == pytest.approx(2.0)  # older: ignored
+    assert servo.apply(75 * MS, 20.0) == 12.0
+    assert servo.apply(75 * MS, 1.0) == 12.0  # a repeated command is the same command
+    assert servo.apply(150 * MS, 1.0) == 1.0
+
+
+def test_velocity_servo_pi_and_anti_windup():
+    servo = WheelServo(ServoParams("velocity", kp=2.0, ki=10.0, u_max=12.0))
+    servo.measure(0, 0.0)
+    assert servo.apply(0, 1.0) == pytest.approx(2.0)  # kp * error, no integral yet
+    assert servo.apply(100 * MS, 1.0) == pytest.approx(2.0 + 10.0 * 0.1)
+    for k in range(2, 50):  # a huge setpoint saturates; the integral must not run away
+        servo.apply(k * 100 * MS, 100.0)
+    assert servo.voltage == 12.0
+    assert servo.apply(50 * 100 * MS, 0.0) < 12.0  # back off at once when the setpoint drops
+
+
+def test_stamps_and_periods():
+    cfg = load_config([PAPER_CONFIG, EXPERIMENT])
+    assert stamp_of(cfg, 0) == 1_000_000_000 and stamp_of(cfg, 3) == 1_225_000_000
+    assert period_of(cfg, 1_225_000_000) == 3
+    assert period_of(cfg, 1_225_000_001) == -1
+
+
+def test_plant_simulator_encoders_integrate_the_wheel_speeds():
+    cfg = config(("controller.period", 0.075), ("initial.velocity", [0.01, 0.02, 0.1]))
+    sim = PlantSimulator(cfg)
+    w0 = wheel_rates(sim.plant.x[2], *sim.plant.x[3:], cfg.platform)
+    for _ in range(4):
+        sim.advance((0.0, 0.0, 0.0))  # coasting: speeds decay slowly
+    w1 = wheel_rates(sim.plant.x[2], *sim.plant.x[3:], cfg.platform)
+    expected = 0.5 * (np.array(w0) + w1) * 0.3  # nearly linear decay over 0.3 s
+    assert_allclose(sim.wheel_angles, expected, rtol=1e-3)
+    frame = sim.frame()
+    assert frame.k == 4 and frame.stamp == 1_300_000_000
+    assert_allclose(frame.encoder_angles, sim.wheel_angles, atol=2 * math.pi / 20000)
+
+
+def test_ground_truth_components_equal_the_ideal_simulator():
+    cfg = load_config(PAPER_CONFIG).with_overrides(duration=10.0, period=0.075)
+    ideal, comps = simulate(cfg), simulate_components(cfg)
+    for name in ("x", "y", "theta", "e_x", "e_theta", "u1", "u3", "V2"):
+        assert_allclose(comps.columns[name], ideal.columns[name], rtol=1e-9, atol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def camera_run():
+    cfg = load_config([PAPER_CONFIG, EXPERIMENT]).with_overrides(duration=30.0)
+    return cfg, simulate_components(cfg)
+
+
+def test_camera_experiment_converges(camera_run):
+    cfg, r = camera_run
+    s = summarize(r.t, r.array("e_x", "e_y", "e_theta"), r.array("w1", "w2", "w3"), r.velocity())
+    assert s["convergence_time_s"] is not None and s["convergence_time_s"] < 5.0
+    assert r.columns["line_found"].min() == 1.0
+    assert np.abs(r.array("u1", "u2", "u3")).max() <= cfg.u_max
+
+
+def test_camera_e_p_against_the_true_e_p_after_convergence(camera_run):
+    _, r = camera_run
+    after = r.t >= 5.0
+    diff = np.abs(r.array("e_x_meas", "e_y_meas", "e_theta_meas") - r.array("e_x", "e_y", "e_theta"))[after]
+    assert diff[:, :2].max() <= 1e-3
+    assert diff[:, 2].max() <= math.radians(1.0)
+
+
+def test_the_same_seed_gives_the_same_run_and_another_seed_does_not():
+    base = load_config([PAPER_CONFIG, EXPERIMENT]).with_overrides(duration=3.0)
+    other = config_from_parameters({**base.params, "run.seed": 2})
+    a, b, c = simulate_components(base), simulate_components(base), simulate_components(other)
+    assert np.array_equal(a.array("u1", "u2", "u3"), b.array("u1", "u2", "u3"))
+    assert not np.array_equal(a.array("u1", "u2", "u3"), c.array("u1", "u2", "u3"))
+
+
+def test_velocity_mode_tracks_alpha_with_the_servo_loops():
+    cfg = config(("servo.mode", "velocity"), files=(PAPER_CONFIG, EXPERIMENT)).with_overrides(duration=30.0)
+    r = simulate_components(cfg)
+    s = summarize(r.t, r.array("e_x", "e_y", "e_theta"), r.array("w1", "w2", "w3"), r.velocity())
+    err = s["max_abs_error_after_convergence"]
+    assert s["convergence_time_s"] is not None, "velocity mode did not converge"
+    assert err["x_m"] <= 1e-3 and err["theta_rad"] <= math.radians(1.0)
+
+
+def test_master_stops_safe():
+    master = BacksteppingMaster(load_config([PAPER_CONFIG, EXPERIMENT]))
+    out = master.stopped("line lost")
+    assert out.command == (0.0, 0.0, 0.0) and out.step is None and out.reason == "line lost"

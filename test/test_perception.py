@@ -1,0 +1,124 @@
+"""Camera rendering, the line detector (eq 24) and the compass, against known geometry."""
+
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from omp_control.config import load_config
+from omp_control.paths import Circle, Line
+from omp_perception.camera import CameraParams
+from omp_perception.compass import CompassParams, heading
+from omp_perception.line_detector import DetectorParams, LineDetector
+from omp_sim.sensors import CameraModel, encoder_angle, magnetic_field, rng_for
+from test_closed_loop import PAPER_CONFIG
+
+P = load_config(PAPER_CONFIG).params
+CAM = CameraParams.from_params(P)
+DETECTOR = LineDetector(DetectorParams.from_params(P), CAM)
+
+
+def on_circle(phi, radial, heading_error, R=0.3):
+    """A pose `radial` outside the ccw circle at polar angle phi, heading `heading_error` off."""
+    return ((R + radial) * math.cos(phi), (R + radial) * math.sin(phi), phi + math.pi / 2 + heading_error)
+
+
+def measured_error(detection, theta):
+    """e_p from the detection by eq 25."""
+    c, s = math.cos(theta), math.sin(theta)
+    return (c * detection.e1 - s * detection.e2, s * detection.e1 + c * detection.e2, detection.e3)
+
+
+CASES = [(0.3, 0.0, 0.0), (1.0, 0.01, 0.0), (2.0, -0.02, 0.05), (4.0, 0.005, -0.1), (5.5, -0.015, 0.08)]
+
+
+@pytest.mark.parametrize("noisy", [False, True])
+@pytest.mark.parametrize("phi, radial, dtheta", CASES)
+def test_camera_e_p_matches_the_true_error_on_the_circle(phi, radial, dtheta, noisy):
+    pose = on_circle(phi, radial, dtheta)
+    image = CameraModel(CAM, Circle(0.3)).render(pose, rng_for(3, 1, 7) if noisy else None)
+    d = DETECTOR.detect(image)
+    assert d.found
+    true = (radial * math.cos(phi), radial * math.sin(phi), dtheta)
+    got = measured_error(d, pose[2])
+    assert_allclose(got[:2], true[:2], atol=1e-4)  # 0.1 mm
+    # eq 24's e3 is the chord's direction: on the 0.3 m arc it differs from the tangent at the
+    # nearest point by up to 0.22 deg at 4.6 deg and 1.5 cm off, and vanishes on the path
+    assert got[2] == pytest.approx(true[2], abs=math.radians(0.25))
+
+
+@pytest.mark.parametrize("offset", [(0.0, 0.0), (0.02, 0.0), (0.01, -0.015)])
+@pytest.mark.parametrize("lateral, dtheta", [(0.0, 0.0), (0.012, 0.0), (-0.008, 0.04)])
+def test_straight_line_with_mount_offset(offset, lateral, dtheta):
+    """On a straight line the geometry is exact: e_x, e_y to 0.05 mm, e3 to 0.06 deg (sub-pixel bias)."""
+    cam = CameraParams(**{**CAM.__dict__, "mount_offset": offset, "noise_std": 0.0})
+    det = LineDetector(DetectorParams.from_params(P), cam)
+    pose = (0.5, lateral, dtheta)  # line along +x through the origin
+    d = det.detect(CameraModel(cam, Line((-1.0, 0.0), (2.0, 0.0))).render(pose, None))
+    assert d.found
+    got = measured_error(d, dtheta)
+    assert_allclose(got[:2], (0.0, lateral), atol=5e-5)
+    assert got[2] == pytest.approx(dtheta, abs=1e-3)
+
+
+def test_detection_reduces_to_eq24_for_a_centred_camera():
+    pose = on_circle(1.2, 0.01, 0.03)
+    d = DETECTOR.detect(CameraModel(CAM, Circle(0.3)).render(pose, None))
+    (x_A, y_A), (x_B, y_B) = d.A, d.B
+    e3 = math.atan((x_A - x_B) / (y_A - y_B))
+    center = (CAM.width - 1) / 2  # 117, as in the paper
+    assert center == 117
+    e1, e2 = (center - d.m_x) * math.sin(e3), (center - d.m_x) * math.cos(e3)  # eq 24 [px]
+    assert d.e3 == e3
+    mpp = CAM.metres_per_pixel
+    assert_allclose((d.e1, d.e2), (e1 * mpp * math.cos(e3), e2 * mpp * math.cos(e3)), atol=1e-6)
+
+
+@pytest.mark.parametrize("name, image", [
+    ("blank floor", np.full((CAM.height, CAM.width), 200, np.uint8)),
+    ("noise only", np.clip(np.random.default_rng(0).normal(200, 6, (CAM.height, CAM.width)), 0, 255).astype(np.uint8)),
+])
+def test_no_line_is_reported(name, image):
+    d = DETECTOR.detect(image)
+    assert not d.found and math.isnan(d.e1)
+
+
+def test_platform_off_the_line_loses_it():
+    d = DETECTOR.detect(CameraModel(CAM, Circle(0.3)).render(on_circle(0.0, 0.2, 0.0), None))
+    assert not d.found
+
+
+def test_rendered_frames_are_a_function_of_their_period():
+    model, pose = CameraModel(CAM, Circle(0.3)), on_circle(0.5, 0.0, 0.0)
+    a, b, c = model.render(pose, rng_for(1, 1, 4)), model.render(pose, rng_for(1, 1, 4)), model.render(pose, rng_for(1, 1, 5))
+    assert np.array_equal(a, b) and not np.array_equal(a, c)
+    assert a.shape == (CAM.height, CAM.width) and a.dtype == np.uint8
+
+
+@pytest.mark.parametrize("theta", [0.0, 0.5, -2.0, 3.1, math.pi])
+def test_compass_reads_the_heading_to_its_resolution(theta):
+    bx, by, _ = magnetic_field(theta, 2e-5, -4e-5)
+    exact = CompassParams(noise_std=0.0, bias=0.0, resolution=0.1)
+    got = heading(bx, by, exact, None)
+    assert abs(math.remainder(got - theta, 2 * math.pi)) <= math.radians(0.05) + 1e-12
+    assert round(math.degrees(got) / 0.1, 6) == pytest.approx(round(math.degrees(got) / 0.1), abs=1e-6)
+
+
+def test_compass_bias_and_noise():
+    bx, by, _ = magnetic_field(0.3, 2e-5, -4e-5)
+    biased = CompassParams(noise_std=0.0, bias=2.0, resolution=0.1)
+    assert heading(bx, by, biased, None) == pytest.approx(0.3 + math.radians(2.0), abs=math.radians(0.05))
+    noisy = CompassParams(noise_std=1.0, bias=0.0, resolution=0.1)
+    errors = [math.degrees(heading(bx, by, noisy, rng_for(1, 2, k)) - 0.3) for k in range(2000)]
+    assert np.std(errors) == pytest.approx(1.0, rel=0.1)
+    assert abs(np.mean(errors)) < 0.1
+
+
+@pytest.mark.parametrize("angle", [0.0, 1e-4, 0.5, -0.7, 123.4])
+def test_encoder_reports_whole_counts(angle):
+    cpr = 20000
+    reported = encoder_angle(angle, cpr)
+    counts = reported * cpr / (2 * math.pi)
+    assert counts == pytest.approx(round(counts), abs=1e-6)
+    assert 0.0 <= angle - reported < 2 * math.pi / cpr
