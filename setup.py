@@ -7,7 +7,7 @@ package_name = 'omp_backstepping'
 setup(
     name=package_name,
     version='0.1.0',
-    packages=find_packages(include=['omp_control', 'omp_perception', 'omp_sim']),
+    packages=find_packages(include=['omp_control', 'omp_perception', 'omp_sim', 'omp_ros', 'omp_bag']),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -23,6 +23,12 @@ setup(
     entry_points={
         'console_scripts': [
             'omp-sim = omp_sim.cli:main',
+            'plant_sim = omp_sim.plant_node:main',
+            'line_detector = omp_perception.line_detector_node:main',
+            'compass = omp_perception.compass_node:main',
+            'wheel_servo = omp_control.wheel_servo_node:main',
+            'backstepping_master = omp_control.master_node:main',
+            'bag_recorder = omp_bag.recorder_node:main',
         ],
     },
 )

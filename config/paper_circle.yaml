@@ -7,6 +7,7 @@
 # config/paper_experiment.yaml, given after this file, turns it into the paper's experiment.
 /**:
   ros__parameters:
+    use_sim_time: true     # every node but plant_sim (the clock's source) runs on /clock
     platform:
       L: 0.18          # [m] wheel centre to platform centre (Table 1)
       r: 0.0364        # [m] wheel radius: NOT in the paper, inferred from its steady wheel speeds
@@ -71,8 +72,14 @@
       ki: 2.0              # [V/rad]
     master:
       error_source: ground_truth   # the paper's simulation; camera for its experiment
+    bag:                   # bag_recorder (bag.folder is given per run)
+      chunk_size: 262144   # [B]
+      flush_period: 0.5    # [s] wall: a killed recorder loses at most this
+      discovery_period: 0.2  # [s] wall
     run:
       seed: 1
       mode: lockstep       # lockstep or realtime
       rate: 1.0            # [1] realtime: simulated seconds per wall second
       clock_start: 1.0     # [s] sim time of t = 0
+      autostart: true      # plant_sim starts at once (omp-launch sets false and starts it)
+      resend_timeout: 0.5  # [s] lockstep: wall time before a lost frame is sent again

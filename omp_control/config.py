@@ -21,7 +21,7 @@ import yaml
 from omp_control.controller import gain_matrix
 from omp_control.errors import ConfigError
 from omp_control.model import PlatformParams
-from omp_control.params import CORE, GRAPH, ros_parameters, validate
+from omp_control.params import ALL, CORE, GRAPH, ros_parameters, validate
 from omp_control.paths import PATH_TYPES, Path
 from omp_control.validation import positive
 
@@ -84,9 +84,14 @@ def load_config(paths: str | FsPath | Sequence[str | FsPath]) -> SimConfig:
     return config_from_parameters(read_parameters(paths))
 
 
-def config_from_parameters(flat: dict) -> SimConfig:
-    """Validate flat parameters (names as in omp_control.params) into a SimConfig."""
-    p = validate(flat, CORE + GRAPH)
+def config_from_parameters(flat: dict, extra=GRAPH) -> SimConfig:
+    """Validate flat parameters (names as in omp_control.params) into a SimConfig.
+
+    ``extra``: the parameters required besides CORE (by default all of the graph's).
+    """
+    required = CORE + tuple(extra)
+    others = [s for s in ALL if s not in required]
+    p = validate({k: v for k, v in flat.items() if k != "use_sim_time"}, required, others)
     platform = _prefixed("platform.", lambda: PlatformParams(**_section(p, "platform")))
     K1 = gain_matrix(p["controller.K1"], "controller.K1")
     K2 = gain_matrix(p["controller.K2"], "controller.K2")

@@ -21,3 +21,7 @@ class ConfigError(OmpError, ValueError):
         self.field = field
         self.message = message
         super().__init__(f"{field}: {message}")
+
+
+class BadMessage(OmpError, ValueError):
+    """A message that must be dropped: malformed, non-finite or out of range (the reason)."""

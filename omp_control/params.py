@@ -185,8 +185,13 @@ def ros_parameters(document) -> dict:
     return flatten(section["ros__parameters"])
 
 
-def validate(flat: dict, specs) -> dict:
-    """Every spec present and valid, no unknown names; values converted. Path keys follow path.type."""
+def validate(flat: dict, specs, allowed=()) -> dict:
+    """Every spec present and valid, no unknown names; values converted. Path keys follow path.type.
+
+    ``allowed``: further specs that may be present (another node's parameters in a shared
+    file); they are checked when present and returned too.
+    """
+    optional = {s.name: s for s in allowed}
     specs = {s.name: s for s in specs}
     if PATH_TYPE.name in specs:
         kind = PATH_TYPE.check(flat[PATH_TYPE.name]) if PATH_TYPE.name in flat else None
@@ -194,10 +199,10 @@ def validate(flat: dict, specs) -> dict:
             raise ConfigError(PATH_TYPE.name, "missing value")
         specs.update({s.name: s for s in PATH_KEYS[kind]})
     for name in flat:
-        if name not in specs:
+        if name not in specs and name not in optional:
             hint = " (a key of another path type)" if name in ALL_PATH_KEYS else ""
             raise ConfigError(name, f"unknown parameter{hint}")
-    out = {}
+    out = {name: optional[name].check(value) for name, value in flat.items() if name in optional and name not in specs}
     for name, spec in specs.items():
         if flat.get(name) is None:
             raise ConfigError(name, "missing value")
@@ -241,6 +246,7 @@ SERVO = (
     _d("servo.kp", "V s/rad", "proportional gain of the velocity loop", low=0.0, high=1e4),
     _d("servo.ki", "V/rad", "integral gain of the velocity loop", low=0.0, high=1e5),
 )
+WHEEL = (_i("wheel", "1", "which wheel this servo drives (1, 2 or 3)", 1, 3),)
 MASTER = (
     _s("master.error_source", "camera and compass (the experiment) or ground truth (the simulation)",
        ("camera", "ground_truth")),
@@ -251,6 +257,25 @@ RUN = (
        ("lockstep", "realtime")),
     _d("run.rate", "1", "realtime mode: simulated seconds per wall second", high=1000.0, positive=True),
     _d("run.clock_start", "s", "sim time of t = 0 (ROS time 0 means unset)", high=1e6, positive=True),
+    _b("run.autostart", "plant_sim starts at once; false: it waits for its ~/start service"),
+    _d("run.resend_timeout", "s", "lockstep: wall time before plant_sim sends a frame again", high=60.0,
+       positive=True),
+)
+
+BAG = (
+    Spec("bag.folder", "string", "", "bag folder to create (given per run, no default)"),
+    _i("bag.chunk_size", "B", "MCAP chunk size", 1024, 64 * 1024 * 1024),
+    _d("bag.flush_period", "s", "wall time between flushes: what a killed recorder can lose", high=60.0,
+       positive=True),
+    _d("bag.discovery_period", "s", "wall time between looks for new topics", high=60.0, positive=True),
 )
 
 GRAPH = CAMERA + LINE_DETECTOR + COMPASS + MAGNETOMETER + ENCODER + SERVO + MASTER + RUN
+
+ALL = CORE + GRAPH + WHEEL + BAG  # every parameter but the path type's keys
+_BY_NAME = {s.name: s for s in ALL} | ALL_PATH_KEYS
+
+
+def pick(*names: str) -> tuple[Spec, ...]:
+    """The specs of these parameters, for a node that needs a few of a group."""
+    return tuple(_BY_NAME[n] for n in names)

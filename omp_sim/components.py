@@ -54,7 +54,7 @@ class Components:
         else:
             detection = self.detector.detect(frame.image)
             theta_c = heading(frame.field[0], frame.field[1], self.compass,
-                              rng_for(self.cfg.params["run.seed"], COMPASS_STREAM, frame.k))
+                              rng_for(self.cfg.params["run.seed"], COMPASS_STREAM, frame.stamp))
             out = (self.master.from_sensors(detection.e1, detection.e2, detection.e3, theta_c, speeds)
                    if detection.found else self.master.stopped("line lost"))
         applied = tuple(s.apply(frame.stamp, c) for s, c in zip(self.servos, out.command))

@@ -10,6 +10,7 @@ import numpy as np
 POSITION_TOLERANCE = 1e-3  # [m]
 HEADING_TOLERANCE = math.radians(1.0)  # [rad]
 STEADY_WINDOW = 10.0  # [s] steady-state figures are means over the last 10 s of a run
+FALLBACK_FROM = 5.0  # [s] "after convergence" when the band never holds (the paper: zero from ~4 s)
 
 #: What the paper reports (Sec. 6, Figs 9-17); see NOTES.md.
 PAPER = {
@@ -38,21 +39,32 @@ def summarize(t: np.ndarray, e_p: np.ndarray, wheel_speeds: np.ndarray, velocity
     """The summary.json figures from a run's time series.
 
     t (N,) [s]; e_p (N, 3) [m, m, rad]; wheel_speeds (N, 3) [rad/s]; velocity (N, 3), the
-    platform's q_C' [m/s, m/s, rad/s].
+    platform's q_C' [m/s, m/s, rad/s]. Rows with NaN errors (no measurement) are skipped.
+    When the 1 mm / 1 deg band never holds to the end (a noisy run), ``convergence_time_s``
+    is None and the "after convergence" figures are taken from t >= FALLBACK_FROM; the key
+    ``after_convergence_from`` says which was used.
     """
     t_c = convergence_time(t, e_p)
     steady = t >= t[-1] - STEADY_WINDOW
-    after = t >= t_c if t_c is not None else np.zeros_like(t, dtype=bool)
+    start = t_c if t_c is not None else FALLBACK_FROM
+    after = (t >= start) & np.all(np.isfinite(e_p), axis=1)
     err = np.abs(e_p[after])
+    speed = np.hypot(velocity[:, 0], velocity[:, 1])
 
     def per_axis(values):
         return None if values is None else {"x_m": values[0], "y_m": values[1], "theta_rad": values[2]}
 
+    def span(values):
+        return [float(values.min()), float(values.max())] if values.size else None
+
     return {
         "convergence_time_s": t_c,
+        "after_convergence_from": "convergence_time" if t_c is not None else f"t >= {FALLBACK_FROM:g} s",
         "steady_wheel_speeds_rad_s": wheel_speeds[steady].mean(axis=0).tolist(),
-        "steady_linear_velocity_m_s": float(np.hypot(velocity[steady, 0], velocity[steady, 1]).mean()),
+        "steady_linear_velocity_m_s": float(speed[steady].mean()),
         "steady_angular_velocity_rad_s": float(velocity[steady, 2].mean()),
         "max_abs_error_after_convergence": per_axis(err.max(axis=0).tolist() if err.size else None),
         "rms_error_after_convergence": per_axis(np.sqrt((err**2).mean(axis=0)).tolist() if err.size else None),
+        "linear_velocity_range_after_convergence_m_s": span(speed[t >= start]),
+        "angular_velocity_range_after_convergence_rad_s": span(velocity[t >= start, 2]),
     }

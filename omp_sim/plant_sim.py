@@ -52,7 +52,7 @@ class PlantSimulator:
         self.cfg = cfg
         self.plant = Plant(cfg.platform, cfg.pose0 + cfg.velocity0, cfg.dt)
         self.camera = CameraModel(CameraParams.from_params(cfg.params), cfg.path)
-        self.k = 0
+        self.steps = 0  # plant steps since t = 0
         self.wheel_angles = [0.0, 0.0, 0.0]  # [rad]
         self.voltages = (0.0, 0.0, 0.0)  # [V] applied over the last period
         p = cfg.params
@@ -60,18 +60,29 @@ class PlantSimulator:
         self._field = (p["magnetometer.horizontal"], p["magnetometer.vertical"])
 
     @property
+    def k(self) -> int:
+        """Index of the current (or last begun) control period."""
+        return self.steps // self.cfg.substeps
+
+    @property
     def t(self) -> float:
-        """Sim time of the current period [s]."""
-        return self.k * self.cfg.period
+        """Sim time of the plant [s]."""
+        return self.steps * self.cfg.dt
+
+    @property
+    def stamp(self) -> int:
+        """Sim time of the plant as a stamp [ns]."""
+        return round(self.cfg.params["run.clock_start"] * 1e9) + round(self.steps * self.cfg.dt * 1e9)
 
     def frame(self) -> SensorFrame:
-        """The sensor readings at the current period."""
+        """The sensor readings now (at a period boundary in the lockstep order)."""
         x = self.plant.x
         pose, twist = x[:3], x[3:]
-        image = self.camera.render(pose, rng_for(self._seed, CAMERA_STREAM, self.k))
+        stamp = self.stamp
+        image = self.camera.render(pose, rng_for(self._seed, CAMERA_STREAM, stamp))
         return SensorFrame(
             k=self.k,
-            stamp=stamp_of(self.cfg, self.k),
+            stamp=stamp,
             image=image,
             field=magnetic_field(pose[2], *self._field),
             encoder_angles=tuple(encoder_angle(a, self._cpr) for a in self.wheel_angles),
@@ -79,16 +90,18 @@ class PlantSimulator:
             twist=twist,
         )
 
-    def advance(self, voltages) -> None:
-        """Integrate one control period with these motor voltages [V] (clipped to the supply)."""
+    def advance(self, voltages, steps: int | None = None) -> None:
+        """Integrate with these motor voltages [V] (clipped to the supply) for ``steps`` plant
+        steps, by default one control period."""
         u = saturate(voltages, self.cfg.u_max)
         plant, params, dt, angles = self.plant, self.cfg.platform, self.cfg.dt, self.wheel_angles
+        steps = self.cfg.substeps if steps is None else steps
         w0 = wheel_rates(plant.x[2], *plant.x[3:], params)
-        for _ in range(self.cfg.substeps):
+        for _ in range(steps):
             x = plant.advance(u, 1)
             w1 = wheel_rates(x[2], x[3], x[4], x[5], params)
             for i in range(3):
                 angles[i] += 0.5 * (w0[i] + w1[i]) * dt
             w0 = w1
         self.voltages = u
-        self.k += 1
+        self.steps += steps

@@ -3,8 +3,8 @@
 The camera's geometry is its calibration, omp_perception.camera.CameraParams, which the line
 detector uses to read the image back.
 
-Noise is drawn from ``rng_for(seed, stream, k)``: a pure function of the period index k, so
-a frame sent twice is the same frame.
+Noise is drawn from ``rng_for(seed, stream, stamp)``: a pure function of the stamp [ns], so
+a frame sent twice is the same frame, and a node needs nothing but the message to draw it.
 """
 
 from __future__ import annotations
@@ -21,9 +21,9 @@ _SHIFT = 4  # fractional bits of cv2's sub-pixel drawing
 _SPACING_PX = 4  # [px] spacing of the drawn path points
 
 
-def rng_for(seed: int, stream: int, k: int) -> np.random.Generator:
-    """The noise generator of one sensor stream at period k."""
-    return np.random.default_rng((seed, stream, k))
+def rng_for(seed: int, stream: int, stamp: int) -> np.random.Generator:
+    """The noise generator of one sensor stream for the reading stamped ``stamp`` [ns]."""
+    return np.random.default_rng((seed, stream, stamp))
 
 
 class CameraModel:

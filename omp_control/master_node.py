@@ -1,0 +1,164 @@
+"""backstepping_master: the master unit. Every control period it builds the errors and
+runs the backstepping law, then commands the three wheel servos.
+
+master.error_source camera: waits for /camera/line, /compass/heading and /wheel_<i>/speed
+stamped for a period (run.mode realtime: acts on the camera frame with the latest heading
+and speeds), e_p by eq 25, x2 by eq 6. ground_truth: acts on /ground_truth/odom.
+Publishes with that stamp /wheel_commands (sensor_msgs/JointState: effort = u [V] in voltage
+mode, velocity = the wheel speeds of alpha [rad/s] in velocity mode) and its internals
+/master/e_p, /master/e_b, /master/lyapunov (geometry_msgs/Vector3Stamped). No line in view:
+zero commands. Inputs stamped for a period already answered get the same answer again.
+"""
+
+from __future__ import annotations
+
+import math
+
+from geometry_msgs.msg import Vector3Stamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from sensor_msgs.msg import Imu, JointState
+
+from omp_control.config import config_from_parameters
+from omp_control.errors import BadMessage
+from omp_control.master import BacksteppingMaster, MasterOutput
+from omp_control.params import CORE, MASTER, RUN, pick
+from omp_ros import qos, topics
+from omp_ros.msgs import finite, quaternion_to_yaw, stamp_ns, to_stamp
+from omp_ros.params import declare
+from omp_ros.runner import run
+
+EXTRA = pick("servo.mode") + MASTER + RUN
+
+
+class MasterNode(Node):
+    def __init__(self):
+        super().__init__("backstepping_master")
+        self.cfg = config_from_parameters(declare(self, CORE + EXTRA), extra=EXTRA)
+        self.core = BacksteppingMaster(self.cfg)
+        self.camera_mode = self.core.error_source == "camera"
+        self.lockstep = self.cfg.params["run.mode"] == "lockstep"
+        self.clock_start = round(self.cfg.params["run.clock_start"] * 1e9)
+        self.dropped = 0
+        self.pending: dict[int, dict] = {}  # stamp -> inputs received for it
+        self.last: tuple[int, MasterOutput] | None = None  # the last period answered
+        self.latest = {}  # realtime: the latest heading and speeds
+        self.pub_cmd = self.create_publisher(JointState, topics.COMMANDS, qos.RELIABLE)
+        self.pub_ep = self.create_publisher(Vector3Stamped, topics.E_P, qos.RELIABLE)
+        self.pub_eb = self.create_publisher(Vector3Stamped, topics.E_B, qos.RELIABLE)
+        self.pub_v = self.create_publisher(Vector3Stamped, topics.LYAPUNOV, qos.RELIABLE)
+        if self.camera_mode:
+            self.create_subscription(Vector3Stamped, topics.LINE, self.on_line, qos.SENSOR)
+            self.create_subscription(Imu, topics.HEADING, self.on_heading, qos.SENSOR)
+            for i in (1, 2, 3):
+                self.create_subscription(JointState, topics.wheel_speed(i), lambda m, i=i: self.on_speed(i, m),
+                                         qos.RELIABLE)
+        else:
+            self.create_subscription(Odometry, topics.ODOM, self.on_odom, qos.RELIABLE)
+
+    # --- inputs ---------------------------------------------------------------------------
+
+    def _drop(self, what: str, err: BadMessage) -> None:
+        self.dropped += 1
+        self.get_logger().warn(f"dropped {what} ({self.dropped} so far): {err}", throttle_duration_sec=5.0)
+
+    def on_line(self, msg: Vector3Stamped) -> None:
+        v = msg.vector
+        if all(math.isinf(c) and c > 0 for c in (v.x, v.y, v.z)):
+            line = None  # no line in view
+        else:
+            try:
+                line = finite(v.x, v.y, v.z)
+            except BadMessage as err:
+                return self._drop("line", err)
+        self._input(stamp_ns(msg.header.stamp), "line", line, trigger=True)
+
+    def on_heading(self, msg: Imu) -> None:
+        q = msg.orientation
+        try:
+            yaw = quaternion_to_yaw(*finite(q.x, q.y, q.z, q.w))
+        except BadMessage as err:
+            return self._drop("heading", err)
+        self._input(stamp_ns(msg.header.stamp), "heading", yaw)
+
+    def on_speed(self, i: int, msg: JointState) -> None:
+        try:
+            if len(msg.velocity) != 1:
+                raise BadMessage(f"wheel {i} speed: {len(msg.velocity)} values, expected 1")
+            (speed,) = finite(msg.velocity[0])
+        except BadMessage as err:
+            return self._drop("wheel speed", err)
+        self._input(stamp_ns(msg.header.stamp), f"w{i}", speed)
+
+    def on_odom(self, msg: Odometry) -> None:
+        p, q, tw = msg.pose.pose, msg.pose.pose.orientation, msg.twist.twist
+        try:
+            x, y, qx, qy, qz, qw, vx, vy, w = finite(p.position.x, p.position.y, q.x, q.y, q.z, q.w,
+                                                     tw.linear.x, tw.linear.y, tw.angular.z)
+        except BadMessage as err:
+            return self._drop("odometry", err)
+        theta = quaternion_to_yaw(qx, qy, qz, qw)
+        c, s = math.cos(theta), math.sin(theta)
+        stamp = stamp_ns(msg.header.stamp)
+        if self._repeat(stamp):
+            return
+        out = self.core.from_ground_truth((stamp - self.clock_start) * 1e-9, (x, y, theta),
+                                          (c * vx - s * vy, s * vx + c * vy, w))  # twist to the global frame
+        self._answer(stamp, out)
+
+    def _input(self, stamp: int, key: str, value, trigger: bool = False) -> None:
+        if self._repeat(stamp) or (self.last is not None and stamp < self.last[0]):
+            return
+        if key != "line":
+            self.latest[key] = value
+        inputs = self.pending.setdefault(stamp, {})
+        inputs[key] = value
+        complete = all(k in inputs for k in ("line", "heading", "w1", "w2", "w3"))
+        if complete or (not self.lockstep and trigger and all(k in self.latest for k in ("heading", "w1", "w2", "w3"))):
+            values = inputs if complete else {**self.latest, "line": inputs["line"]}
+            self._compute(stamp, values)
+
+    def _compute(self, stamp: int, v: dict) -> None:
+        for old in [s for s in self.pending if s <= stamp]:
+            del self.pending[old]
+        if v["line"] is None:
+            out = self.core.stopped("line lost")
+        else:
+            out = self.core.from_sensors(*v["line"], v["heading"], (v["w1"], v["w2"], v["w3"]))
+        self._answer(stamp, out)
+
+    def _repeat(self, stamp: int) -> bool:
+        """Inputs for the period just answered: send the same answer again."""
+        if self.last is not None and stamp == self.last[0]:
+            self._publish(*self.last)
+            return True
+        return False
+
+    # --- outputs ----------------------------------------------------------------------------
+
+    def _answer(self, stamp: int, out: MasterOutput) -> None:
+        self.last = (stamp, out)
+        self._publish(stamp, out)
+
+    def _publish(self, stamp: int, out: MasterOutput) -> None:
+        t = to_stamp(stamp)
+        cmd = JointState()
+        cmd.header.stamp = t
+        cmd.name = list(topics.WHEEL_NAMES)
+        if self.core.servo_mode == "voltage":
+            cmd.effort = list(out.command)
+        else:
+            cmd.velocity = list(out.command)
+        self.pub_cmd.publish(cmd)
+        if out.step is None:
+            return
+        for pub, (a, b, c) in ((self.pub_ep, out.step.e_p), (self.pub_eb, out.step.e_b),
+                               (self.pub_v, (out.step.V1, out.step.V2, 0.0))):
+            m = Vector3Stamped()
+            m.header.stamp = t
+            m.vector.x, m.vector.y, m.vector.z = a, b, c
+            pub.publish(m)
+
+
+def main(args=None):
+    return run(MasterNode, args, "backstepping_master")

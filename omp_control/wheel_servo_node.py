@@ -1,0 +1,86 @@
+"""wheel_servo: one slave unit (parameter ``wheel``: 1, 2 or 3), owning one motor.
+
+Subscribes /wheel_encoders (its wheel's angle) and /wheel_commands (its wheel's command:
+effort = u_i [V] in voltage mode, velocity = setpoint [rad/s] in velocity mode). Publishes,
+with the stamp of what it answers, /wheel_<i>/speed (velocity: the speed measured from the
+encoder [rad/s], position: the encoder angle [rad]) and /wheel_<i>/voltage (effort: the
+voltage it applies [V], the plant's input). Malformed or non-finite messages are counted
+and dropped; on shutdown it applies 0 V.
+"""
+
+from __future__ import annotations
+
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from omp_control.errors import BadMessage
+from omp_control.params import SERVO, WHEEL, pick
+from omp_control.servo import ServoParams, WheelServo
+from omp_ros import qos, topics
+from omp_ros.msgs import finite, stamp_ns, to_stamp
+from omp_ros.params import declare
+from omp_ros.runner import run
+
+
+class WheelServoNode(Node):
+    def __init__(self):
+        super().__init__("wheel_servo")
+        p = declare(self, WHEEL + SERVO + pick("plant.u_max"))
+        self.wheel = p["wheel"]
+        self.index = self.wheel - 1
+        self.name_ = topics.WHEEL_NAMES[self.index]
+        self.servo = WheelServo(ServoParams.from_params(p))
+        self.velocity_mode = self.servo.params.mode == "velocity"
+        self.dropped = 0
+        self.last_command_stamp = 0
+        self.pub_speed = self.create_publisher(JointState, topics.wheel_speed(self.wheel), qos.RELIABLE)
+        self.pub_voltage = self.create_publisher(JointState, topics.wheel_voltage(self.wheel), qos.RELIABLE)
+        self.create_subscription(JointState, topics.ENCODERS, self.on_encoders, qos.RELIABLE)
+        self.create_subscription(JointState, topics.COMMANDS, self.on_command, qos.RELIABLE)
+
+    def _entry(self, msg: JointState, field: str) -> float:
+        values = getattr(msg, field)
+        if len(values) != 3:
+            raise BadMessage(f"{field}: {len(values)} values, expected 3")
+        if list(msg.name) and list(msg.name) != list(topics.WHEEL_NAMES):
+            raise BadMessage(f"names {list(msg.name)}, expected {list(topics.WHEEL_NAMES)}")
+        return finite(values[self.index])[0]
+
+    def _drop(self, what: str, err: BadMessage) -> None:
+        self.dropped += 1
+        self.get_logger().warn(f"dropped {what} ({self.dropped} so far): {err}", throttle_duration_sec=5.0)
+
+    def on_encoders(self, msg: JointState) -> None:
+        try:
+            angle = self._entry(msg, "position")
+        except BadMessage as err:
+            return self._drop("encoder reading", err)
+        stamp = stamp_ns(msg.header.stamp)
+        speed = self.servo.measure(stamp, angle)
+        out = JointState()
+        out.header.stamp = msg.header.stamp
+        out.name, out.position, out.velocity = [self.name_], [angle], [speed]
+        self.pub_speed.publish(out)
+
+    def on_command(self, msg: JointState) -> None:
+        try:
+            command = self._entry(msg, "velocity" if self.velocity_mode else "effort")
+        except BadMessage as err:
+            return self._drop("command", err)
+        stamp = stamp_ns(msg.header.stamp)
+        self.publish_voltage(stamp, self.servo.apply(stamp, command))
+        self.last_command_stamp = max(self.last_command_stamp, stamp)
+
+    def publish_voltage(self, stamp: int, voltage: float) -> None:
+        out = JointState()
+        out.header.stamp = to_stamp(stamp)
+        out.name, out.effort = [self.name_], [voltage]
+        self.pub_voltage.publish(out)
+
+    def stop_safe(self) -> None:
+        """Apply 0 V (a last message stamped just after the last command)."""
+        self.publish_voltage(self.last_command_stamp + 1, 0.0)
+
+
+def main(args=None):
+    return run(WheelServoNode, args, "wheel_servo")

@@ -1,0 +1,62 @@
+"""line_detector: the camera's line, eq 24, on every image.
+
+Subscribes /camera/image_raw (mono8) and publishes, with the image's stamp,
+/camera/line (geometry_msgs/Vector3Stamped: e1 [m], e2 [m], e3 [rad]; all three +inf when
+no line is found, as REP 117 reports "no detection") and /camera/line_points
+(geometry_msgs/PolygonStamped: A, the midpoint and B in pixels; empty when no line).
+Malformed images are counted and dropped.
+"""
+
+from __future__ import annotations
+
+import math
+
+from geometry_msgs.msg import Point32, PolygonStamped, Vector3Stamped
+from rclpy.node import Node
+from sensor_msgs.msg import Image
+
+from omp_control.errors import BadMessage
+from omp_control.params import CAMERA, LINE_DETECTOR
+from omp_perception.camera import CameraParams
+from omp_perception.line_detector import DetectorParams, LineDetector
+from omp_ros import qos, topics
+from omp_ros.msgs import image_from_msg
+from omp_ros.params import declare
+from omp_ros.runner import run
+
+
+class LineDetectorNode(Node):
+    def __init__(self):
+        super().__init__("line_detector")
+        p = declare(self, CAMERA + LINE_DETECTOR)
+        self.camera = CameraParams.from_params(p)
+        self.detector = LineDetector(DetectorParams.from_params(p), self.camera)
+        self.dropped = 0
+        self.pub_line = self.create_publisher(Vector3Stamped, topics.LINE, qos.SENSOR)
+        self.pub_points = self.create_publisher(PolygonStamped, topics.LINE_POINTS, qos.SENSOR)
+        self.create_subscription(Image, topics.IMAGE, self.on_image, qos.SENSOR)
+
+    def on_image(self, msg: Image) -> None:
+        try:
+            image = image_from_msg(msg, (self.camera.height, self.camera.width))
+        except BadMessage as err:
+            self.dropped += 1
+            self.get_logger().warn(f"dropped image ({self.dropped} so far): {err}", throttle_duration_sec=5.0)
+            return
+        d = self.detector.detect(image)
+        line = Vector3Stamped()
+        line.header = msg.header
+        points = PolygonStamped()
+        points.header = msg.header
+        if d.found:
+            line.vector.x, line.vector.y, line.vector.z = d.e1, d.e2, d.e3
+            mid_row = 0.5 * (d.A[1] + d.B[1])
+            points.polygon.points = [Point32(x=float(c), y=float(r)) for c, r in (d.A, (d.m_x, mid_row), d.B)]
+        else:
+            line.vector.x = line.vector.y = line.vector.z = math.inf
+        self.pub_line.publish(line)
+        self.pub_points.publish(points)
+
+
+def main(args=None):
+    return run(LineDetectorNode, args, "line_detector")

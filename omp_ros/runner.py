@@ -1,0 +1,51 @@
+"""``main()`` of every node: init, spin, and a clean exit on SIGINT or SIGTERM.
+
+SIGINT and SIGTERM both end spin with KeyboardInterrupt (rclpy's own handlers are not
+installed, since they shut the context down at once): the node's ``stop_safe()``, if it has
+one, can still publish (a servo applies 0 V), then the node is destroyed and rclpy shut
+down, exit status 0. An ExternalShutdownException (the context shut down from elsewhere)
+ends it the same way. A configuration error is one line on stderr naming the parameter,
+exit status 2, before the node does anything.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+from typing import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from omp_control.errors import ConfigError
+
+EXIT_CONFIG = 2
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def run(make_node: Callable[[], Node], args=None, program: str = "") -> int:
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, _interrupt)
+    signal.signal(signal.SIGTERM, _interrupt)
+    node = None
+    try:
+        node = make_node()
+        rclpy.spin(node)
+    except ConfigError as err:
+        print(f"{program or 'node'}: error: {err}", file=sys.stderr, flush=True)
+        return EXIT_CONFIG
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            stop = getattr(node, "stop_safe", None)
+            if stop is not None and rclpy.ok():
+                stop()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

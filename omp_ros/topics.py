@@ -1,0 +1,26 @@
+"""Topic names of the graph, in one place."""
+
+CLOCK = "/clock"
+ODOM = "/ground_truth/odom"  # nav_msgs/Odometry: the true pose and twist (evaluation only)
+PATH = "/path"  # nav_msgs/Path: the reference path (visualisation)
+IMAGE = "/camera/image_raw"  # sensor_msgs/Image mono8
+MAG = "/imu/mag"  # sensor_msgs/MagneticField [T], platform frame
+ENCODERS = "/wheel_encoders"  # sensor_msgs/JointState: wheel_1..3 position [rad], whole counts
+LINE = "/camera/line"  # geometry_msgs/Vector3Stamped: e1 [m], e2 [m], e3 [rad]; all +inf: no line
+LINE_POINTS = "/camera/line_points"  # geometry_msgs/PolygonStamped: A, M, B [px]; empty: no line
+HEADING = "/compass/heading"  # sensor_msgs/Imu: orientation (yaw = heading)
+COMMANDS = "/wheel_commands"  # sensor_msgs/JointState: effort [V] or velocity [rad/s] per wheel
+E_P = "/master/e_p"  # geometry_msgs/Vector3Stamped: e_x [m], e_y [m], e_theta [rad]
+E_B = "/master/e_b"  # geometry_msgs/Vector3Stamped: e_b1 [m/s], e_b2 [m/s], e_b3 [rad/s]
+LYAPUNOV = "/master/lyapunov"  # geometry_msgs/Vector3Stamped: V1, V2
+WHEEL_NAMES = ("wheel_1", "wheel_2", "wheel_3")
+
+
+def wheel_speed(i: int) -> str:
+    """sensor_msgs/JointState of wheel i (1..3): velocity [rad/s] measured, position [rad]."""
+    return f"/wheel_{i}/speed"
+
+
+def wheel_voltage(i: int) -> str:
+    """sensor_msgs/JointState of wheel i (1..3): effort [V] applied to the motor."""
+    return f"/wheel_{i}/voltage"

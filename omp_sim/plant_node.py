@@ -1,0 +1,193 @@
+"""plant_sim: the simulated platform, its sensors and the clock of the graph.
+
+Subscribes /wheel_<i>/voltage (the voltage each servo applies) and publishes /clock, the
+sensor frame of every control period (/camera/image_raw, /imu/mag, /wheel_encoders), the
+ground truth /ground_truth/odom and the latched /path.
+
+run.mode lockstep: publish the frame of period k, wait until all three voltages stamped for
+it have arrived, integrate one period, publish period k + 1. A frame whose voltages have not
+come within run.resend_timeout (wall time) is sent again: noise is a function of the stamp,
+so it is the same frame, and every node answers a repeat with what it answered before.
+run.mode realtime: integrate in 1 ms steps paced to the wall clock times run.rate, publish
+/clock every step and a frame every period, applying whatever voltages came last.
+
+Either way the plant stops at simulation.duration and the node keeps running until it is
+told to stop. Unless run.autostart, it waits for its ~/start service (std_srvs/Trigger).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry, Path as PathMsg
+from rclpy.clock import Clock as RosClock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Image, JointState, MagneticField
+from std_srvs.srv import Trigger
+
+from omp_control.config import config_from_parameters
+from omp_control.errors import BadMessage
+from omp_control.params import CAMERA, CORE, ENCODER, MAGNETOMETER, RUN
+from omp_ros import qos, topics
+from omp_ros.msgs import finite, image_to_msg, stamp_ns, to_stamp, yaw_to_quaternion
+from omp_ros.params import declare
+from omp_ros.runner import run
+from omp_sim.plant_sim import PlantSimulator
+
+SPECS = CORE + CAMERA + MAGNETOMETER + ENCODER + RUN
+
+
+class PlantSimNode(Node):
+    def __init__(self):
+        super().__init__("plant_sim")
+        self.set_parameters([Parameter("use_sim_time", value=False)])  # the clock's source
+        self.cfg = config_from_parameters(declare(self, SPECS), extra=CAMERA + MAGNETOMETER + ENCODER + RUN)
+        p = self.cfg.params
+        self.sim = PlantSimulator(self.cfg)
+        self.lockstep = p["run.mode"] == "lockstep"
+        self.end_steps = round(self.cfg.duration / self.cfg.dt)
+        self.dropped = 0
+        self._lock = threading.Lock()
+        self._voltages = {}  # wheel index -> (stamp, voltage)
+        self._sent_at = 0.0  # wall time the current frame was sent
+        self._started = False
+
+        self.pub_clock = self.create_publisher(Clock, topics.CLOCK, 10)
+        self.pub_image = self.create_publisher(Image, topics.IMAGE, qos.SENSOR)
+        self.pub_mag = self.create_publisher(MagneticField, topics.MAG, qos.SENSOR)
+        self.pub_enc = self.create_publisher(JointState, topics.ENCODERS, qos.RELIABLE)
+        self.pub_odom = self.create_publisher(Odometry, topics.ODOM, qos.RELIABLE)
+        self.pub_path = self.create_publisher(PathMsg, topics.PATH, qos.LATCHED)
+        for i in (1, 2, 3):
+            self.create_subscription(JointState, topics.wheel_voltage(i),
+                                     lambda msg, i=i: self.on_voltage(i, msg), qos.RELIABLE)
+        self.create_service(Trigger, "~/start", self.on_start)
+        if self.lockstep:
+            self.create_timer(0.05, self.check_resend, clock=RosClock(clock_type=ClockType.STEADY_TIME))
+        if p["run.autostart"]:
+            self.start()
+
+    # --- starting -------------------------------------------------------------------------
+
+    def on_start(self, request, response):
+        response.success = self.start()
+        response.message = "started" if response.success else "already running"
+        return response
+
+    def start(self) -> bool:
+        with self._lock:
+            if self._started:
+                return False
+            self._started = True
+        self.publish_path()
+        if self.lockstep:
+            with self._lock:
+                self.publish_frame()
+        else:
+            threading.Thread(target=self.realtime_loop, name="plant_realtime", daemon=True).start()
+        self.get_logger().info(f"started ({self.cfg.params['run.mode']}, {self.cfg.duration:g} s)")
+        return True
+
+    # --- lockstep ---------------------------------------------------------------------------
+
+    def on_voltage(self, i: int, msg: JointState) -> None:
+        try:
+            if len(msg.effort) != 1:
+                raise BadMessage(f"wheel {i} voltage: {len(msg.effort)} efforts, expected 1")
+            (u,) = finite(msg.effort[0])
+        except BadMessage:
+            self.dropped += 1
+            return
+        with self._lock:
+            self._voltages[i] = (stamp_ns(msg.header.stamp), u)
+            if self.lockstep and self._started:
+                self.try_advance()
+
+    def try_advance(self) -> None:
+        """Advance one period once all three voltages for the current frame are in."""
+        stamp = self.sim.stamp
+        if self.sim.steps >= self.end_steps or any(self._voltages.get(i, (None,))[0] != stamp for i in (1, 2, 3)):
+            return
+        self.sim.advance(tuple(self._voltages[i][1] for i in (1, 2, 3)))
+        self.publish_frame()
+
+    def check_resend(self) -> None:
+        with self._lock:
+            if self._started and self.sim.steps < self.end_steps and \
+                    time.monotonic() - self._sent_at > self.cfg.params["run.resend_timeout"]:
+                self.publish_frame()
+
+    # --- realtime -------------------------------------------------------------------------
+
+    def realtime_loop(self) -> None:
+        rate, dt = self.cfg.params["run.rate"], self.cfg.dt
+        substeps = self.cfg.substeps
+        wall0 = time.monotonic()
+        while self.sim.steps < self.end_steps:
+            with self._lock:
+                if self.sim.steps % substeps == 0:
+                    self.publish_frame()
+                u = tuple(self._voltages.get(i, (0, 0.0))[1] for i in (1, 2, 3))
+                self.sim.advance(u, 1)
+                self.publish_clock()
+            delay = wall0 + self.sim.steps * dt / rate - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+        with self._lock:
+            self.publish_frame()
+
+    # --- publishing ---------------------------------------------------------------------------
+
+    def publish_clock(self) -> None:
+        self.pub_clock.publish(Clock(clock=to_stamp(self.sim.stamp)))
+
+    def publish_frame(self) -> None:
+        f = self.sim.frame()
+        stamp = to_stamp(f.stamp)
+        self.publish_clock()
+        odom = Odometry()
+        odom.header.stamp, odom.header.frame_id, odom.child_frame_id = stamp, "odom", "base_link"
+        x, y, theta = f.pose
+        odom.pose.pose.position.x, odom.pose.pose.position.y = x, y
+        q = yaw_to_quaternion(theta)
+        o = odom.pose.pose.orientation
+        o.x, o.y, o.z, o.w = q
+        c, s = math.cos(theta), math.sin(theta)
+        vx, vy, w = f.twist
+        odom.twist.twist.linear.x, odom.twist.twist.linear.y = c * vx + s * vy, -s * vx + c * vy  # body frame
+        odom.twist.twist.angular.z = w
+        self.pub_odom.publish(odom)
+        self.pub_image.publish(image_to_msg(f.image, f.stamp, "camera"))
+        mag = MagneticField()
+        mag.header.stamp, mag.header.frame_id = stamp, "base_link"
+        mag.magnetic_field.x, mag.magnetic_field.y, mag.magnetic_field.z = f.field
+        self.pub_mag.publish(mag)
+        enc = JointState()
+        enc.header.stamp = stamp
+        enc.name = list(topics.WHEEL_NAMES)
+        enc.position = list(f.encoder_angles)
+        self.pub_enc.publish(enc)
+        self._sent_at = time.monotonic()
+
+    def publish_path(self) -> None:
+        path = self.cfg.path
+        g = path.sample([i * path.length / 400 for i in range(401)])
+        msg = PathMsg()
+        msg.header.frame_id = "odom"
+        for x, y, h in zip(g.x, g.y, g.heading):
+            pose = PoseStamped()
+            pose.header.frame_id = "odom"
+            pose.pose.position.x, pose.pose.position.y = float(x), float(y)
+            o = pose.pose.orientation
+            o.x, o.y, o.z, o.w = yaw_to_quaternion(float(h))
+            msg.poses.append(pose)
+        self.pub_path.publish(msg)
+
+
+def main(args=None):
+    return run(PlantSimNode, args, "plant_sim")
