@@ -23,6 +23,7 @@ setup(
     entry_points={
         'console_scripts': [
             'omp-sim = omp_sim.cli:main',
+            'omp-launch = omp_sim.launch_cli:main',
             'plant_sim = omp_sim.plant_node:main',
             'line_detector = omp_perception.line_detector_node:main',
             'compass = omp_perception.compass_node:main',

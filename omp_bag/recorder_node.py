@@ -4,7 +4,9 @@ Every ``bag.discovery_period`` it looks for new topics (all but /rosout and
 /parameter_events), subscribes to each in raw (serialized) form with a QoS the publishers
 can all serve (reliable and transient local only where every publisher offers them, as
 rosbag2 does) and writes each message with log_time = receive time on the node's clock
-(sim time with use_sim_time) and publish_time = the publisher's send time. The bag is
+(sim time with use_sim_time; what comes before the first /clock is written at its time)
+and publish_time equal to it: rclpy's events executor, which the nodes spin with for speed,
+does not pass the message info that holds the send time (as in rosbag2 before Jazzy). The bag is
 flushed every ``bag.flush_period`` seconds of wall time, so a killed recorder loses at most
 that much; on SIGINT or SIGTERM it is finalised (summary, footer, metadata.yaml).
 
@@ -53,6 +55,7 @@ class BagRecorderNode(Node):
         p = declare(self, BAG)
         self.bag = BagWriter(p["bag.folder"], chunk_size=p["bag.chunk_size"])
         self.received = 0
+        self.early = []  # messages received before the clock started
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(p["bag.discovery_period"], self.discover, clock=wall)
         self.create_timer(p["bag.flush_period"], self.bag.flush, clock=wall)
@@ -69,14 +72,24 @@ class BagRecorderNode(Node):
             type_name = types[0]
             self.bag.add_topic(name, type_name, [offered_profile(q) for q in offers])
             self.create_subscription(message_class(type_name), name,
-                                     lambda data, info, name=name: self.on_message(name, data, info),
+                                     lambda data, name=name: self.on_message(name, data),
                                      request_for(offers), raw=True)
 
-    def on_message(self, topic: str, data: bytes, info) -> None:
+    def on_message(self, topic: str, data: bytes) -> None:
         self.received += 1
-        self.bag.write(topic, data, self.get_clock().now().nanoseconds, info["source_timestamp"])
+        now = self.get_clock().now().nanoseconds
+        if now == 0:  # sim time not started yet: keep it until the first /clock
+            self.early.append((topic, data))
+            return
+        for early_topic, early_data in self.early:
+            self.bag.write(early_topic, early_data, now)
+        self.early.clear()
+        self.bag.write(topic, data, now)
 
     def destroy_node(self) -> None:
+        now = max(self.get_clock().now().nanoseconds, 1)
+        for topic, data in self.early:
+            self.bag.write(topic, data, now)
         self.bag.close()
         super().destroy_node()
 

@@ -1,7 +1,9 @@
 """``main()`` of every node: init, spin, and a clean exit on SIGINT or SIGTERM.
 
-SIGINT and SIGTERM both end spin with KeyboardInterrupt (rclpy's own handlers are not
-installed, since they shut the context down at once): the node's ``stop_safe()``, if it has
+Nodes spin with rclpy's events executor (C++; twice the throughput of the Python executor
+here). SIGINT and SIGTERM both end spinning with KeyboardInterrupt (rclpy's own handlers are not
+installed, since they shut the context down at once; the executor waits at most 0.1 s at a
+time, so that Python's handler runs even when no message arrives): the node's ``stop_safe()``, if it has
 one, can still publish (a servo applies 0 V), then the node is destroyed and rclpy shut
 down, exit status 0. An ExternalShutdownException (the context shut down from elsewhere)
 ends it the same way. A configuration error is one line on stderr naming the parameter,
@@ -16,6 +18,7 @@ from typing import Callable
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
@@ -35,7 +38,10 @@ def run(make_node: Callable[[], Node], args=None, program: str = "") -> int:
     node = None
     try:
         node = make_node()
-        rclpy.spin(node)
+        executor = EventsExecutor()
+        executor.add_node(node)
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
     except ConfigError as err:
         print(f"{program or 'node'}: error: {err}", file=sys.stderr, flush=True)
         return EXIT_CONFIG

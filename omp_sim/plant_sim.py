@@ -17,7 +17,7 @@ from omp_control.config import SimConfig
 from omp_control.model import wheel_rates
 from omp_perception.camera import CameraParams
 from omp_sim.plant import Plant, saturate
-from omp_sim.sensors import CAMERA_STREAM, CameraModel, encoder_angle, magnetic_field, rng_for
+from omp_sim.sensors import CAMERA_STREAM, CameraModel, encoder_angle, magnetic_field, seed_for
 
 
 def period_ns(cfg: SimConfig) -> int:
@@ -79,7 +79,7 @@ class PlantSimulator:
         x = self.plant.x
         pose, twist = x[:3], x[3:]
         stamp = self.stamp
-        image = self.camera.render(pose, rng_for(self._seed, CAMERA_STREAM, stamp))
+        image = self.camera.render(pose, seed_for(self._seed, CAMERA_STREAM, stamp))
         return SensorFrame(
             k=self.k,
             stamp=stamp,

@@ -3,8 +3,9 @@
 The camera's geometry is its calibration, omp_perception.camera.CameraParams, which the line
 detector uses to read the image back.
 
-Noise is drawn from ``rng_for(seed, stream, stamp)``: a pure function of the stamp [ns], so
-a frame sent twice is the same frame, and a node needs nothing but the message to draw it.
+Noise is drawn from ``rng_for(seed, stream, stamp)`` (or, for the camera's pixels, OpenCV's
+generator seeded with ``seed_for(...)``): a pure function of the stamp [ns], so a frame sent
+twice is the same frame, and a node needs nothing but the message to draw it.
 """
 
 from __future__ import annotations
@@ -26,6 +27,11 @@ def rng_for(seed: int, stream: int, stamp: int) -> np.random.Generator:
     return np.random.default_rng((seed, stream, stamp))
 
 
+def seed_for(seed: int, stream: int, stamp: int) -> int:
+    """A 31-bit seed for one sensor stream and stamp (for OpenCV's generator)."""
+    return int(np.random.SeedSequence((seed, stream, stamp)).generate_state(1)[0] & 0x7FFFFFFF)
+
+
 class CameraModel:
     """Renders the mono8 image of the floor under the platform: the path as a dark line."""
 
@@ -39,8 +45,8 @@ class CameraModel:
         self._view_radius = half_diag + params.line_width  # [m] floor the image can show
         self._thickness = max(1, int(round(params.line_width / params.metres_per_pixel)))  # [px]
 
-    def render(self, pose, rng: np.random.Generator | None) -> np.ndarray:
-        """The image for platform pose (x, y, theta) [m, m, rad]; noise from rng if given."""
+    def render(self, pose, noise_seed: int | None) -> np.ndarray:
+        """The image for platform pose (x, y, theta) [m, m, rad]; pixel noise if a seed is given."""
         p = self.params
         x, y, theta = pose
         c, s = math.cos(theta), math.sin(theta)
@@ -59,9 +65,13 @@ class CameraModel:
             runs = np.split(fixed, np.flatnonzero(np.diff(near) != 1) + 1)  # contiguous pieces
             cv2.polylines(image, [r.reshape(-1, 1, 2) for r in runs], False, int(p.line_level),
                           self._thickness, cv2.LINE_AA, _SHIFT)
-        if rng is not None and p.noise_std > 0:
-            noisy = image + rng.normal(0.0, p.noise_std, image.shape)
-            image = np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
+        if noise_seed is not None and p.noise_std > 0:
+            noisy = np.empty(image.shape, dtype=np.float32)
+            cv2.setRNGSeed(noise_seed)  # OpenCV's generator: 10x faster than numpy's normals here
+            cv2.randn(noisy, 0.0, p.noise_std)
+            noisy += image
+            np.rint(noisy, out=noisy)
+            image = np.clip(noisy, 0, 255).astype(np.uint8)
         return image
 
 

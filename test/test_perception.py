@@ -11,7 +11,7 @@ from omp_control.paths import Circle, Line
 from omp_perception.camera import CameraParams
 from omp_perception.compass import CompassParams, heading
 from omp_perception.line_detector import DetectorParams, LineDetector
-from omp_sim.sensors import CameraModel, encoder_angle, magnetic_field, rng_for
+from omp_sim.sensors import CameraModel, encoder_angle, magnetic_field, rng_for, seed_for
 from test_closed_loop import PAPER_CONFIG
 
 P = load_config(PAPER_CONFIG).params
@@ -37,15 +37,16 @@ CASES = [(0.3, 0.0, 0.0), (1.0, 0.01, 0.0), (2.0, -0.02, 0.05), (4.0, 0.005, -0.
 @pytest.mark.parametrize("phi, radial, dtheta", CASES)
 def test_camera_e_p_matches_the_true_error_on_the_circle(phi, radial, dtheta, noisy):
     pose = on_circle(phi, radial, dtheta)
-    image = CameraModel(CAM, Circle(0.3)).render(pose, rng_for(3, 1, 7) if noisy else None)
+    image = CameraModel(CAM, Circle(0.3)).render(pose, seed_for(3, 1, 7) if noisy else None)
     d = DETECTOR.detect(image)
     assert d.found
     true = (radial * math.cos(phi), radial * math.sin(phi), dtheta)
     got = measured_error(d, pose[2])
     assert_allclose(got[:2], true[:2], atol=1e-4)  # 0.1 mm
     # eq 24's e3 is the chord's direction: on the 0.3 m arc it differs from the tangent at the
-    # nearest point by up to 0.22 deg at 4.6 deg and 1.5 cm off, and vanishes on the path
-    assert got[2] == pytest.approx(true[2], abs=math.radians(0.25))
+    # nearest point by up to 0.22 deg at 4.6 deg and 1.5 cm off (vanishing on the path), and
+    # the pixel noise adds some 0.04 deg
+    assert got[2] == pytest.approx(true[2], abs=math.radians(0.3))
 
 
 @pytest.mark.parametrize("offset", [(0.0, 0.0), (0.02, 0.0), (0.01, -0.015)])
@@ -91,8 +92,9 @@ def test_platform_off_the_line_loses_it():
 
 def test_rendered_frames_are_a_function_of_their_period():
     model, pose = CameraModel(CAM, Circle(0.3)), on_circle(0.5, 0.0, 0.0)
-    a, b, c = model.render(pose, rng_for(1, 1, 4)), model.render(pose, rng_for(1, 1, 4)), model.render(pose, rng_for(1, 1, 5))
+    a, b, c = (model.render(pose, seed_for(1, 1, s)) for s in (4, 4, 5))
     assert np.array_equal(a, b) and not np.array_equal(a, c)
+    assert np.std(a[:, :60].astype(float)) == pytest.approx(CAM.noise_std, rel=0.1)  # floor only
     assert a.shape == (CAM.height, CAM.width) and a.dtype == np.uint8
 
 

@@ -1,0 +1,108 @@
+"""``omp-launch``: the whole node graph, each node its own process, for one run.
+
+    omp-launch --config config/paper_circle.yaml --config config/paper_experiment.yaml \\
+        [--duration S] [--mode lockstep|realtime] [--rate X] [--record DIR | --no-record] [--seed N]
+
+Starts every node with a private ROS_DOMAIN_ID and discovery on localhost, waits until the
+graph is connected, runs for the duration, stops the nodes in order (SIGINT, then SIGTERM
+and SIGKILL after a grace time), finalises the bag, writes DIR/summary.json (the keys of
+omp-sim, from the recorded ground truth), DIR/trajectory.csv and the figures, and prints a
+summary beside the paper's figures. Exit status: 0; 2 for a bad configuration; 1 if a node
+failed (named on stderr).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from omp_control.config import config_from_parameters, read_parameters
+from omp_control.errors import ConfigError
+from omp_sim.bag_run import run_from_bag
+from omp_sim.cli import format_summary
+from omp_sim.figures import write_figures
+from omp_sim.launch import GraphRun, NodeFailed
+from omp_sim.metrics import summarize
+from omp_sim.progress import ProgressBar
+
+EXIT_FAILED, EXIT_USAGE = 1, 2
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="omp-launch", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--config", required=True, action="append", metavar="FILE",
+                        help="ROS 2 parameters file; repeat to override (later wins)")
+    parser.add_argument("--duration", type=float, metavar="S", help="simulated time [s]")
+    parser.add_argument("--mode", choices=("lockstep", "realtime"), help="timing mode")
+    parser.add_argument("--rate", type=float, metavar="X", help="realtime: sim seconds per wall second")
+    parser.add_argument("--seed", type=int, metavar="N", help="seed of every noise source")
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--record", metavar="DIR", help="run folder: bag, summary, figures (default runs/<time>)")
+    where.add_argument("--no-record", action="store_true", help="record nothing, print nothing but the run")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    overrides = {k: v for k, v in {"simulation.duration": args.duration, "run.mode": args.mode,
+                                   "run.rate": args.rate, "run.seed": args.seed}.items() if v is not None}
+    try:
+        flat = read_parameters(args.config)
+        cfg = config_from_parameters({**flat, **overrides})
+        run_dir = None if args.no_record else Path(args.record or f"runs/{time.strftime('%Y%m%d-%H%M%S')}")
+        if run_dir is not None and run_dir.exists() and any(run_dir.iterdir()):
+            raise ConfigError("--record", f"{run_dir} exists and is not empty")
+    except ConfigError as err:
+        print(f"omp-launch: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    if run_dir is not None:
+        (run_dir / "logs").mkdir(parents=True, exist_ok=True)
+    realtime = cfg.params["run.mode"] == "realtime"
+    run = GraphRun(cfg, [Path(c).resolve() for c in args.config], overrides,
+                   bag_folder=(run_dir / "bag").resolve() if run_dir else None,
+                   log_dir=run_dir / "logs" if run_dir else None)
+    failure = None
+    wall0 = time.monotonic()
+    wall = 0.0
+    try:
+        run.start()
+        wall0 = time.monotonic()
+        wall_budget = 60.0 + (cfg.duration / cfg.params["run.rate"] * 2 if realtime else cfg.duration * 2)
+        run.run_to_end(wall_budget, ProgressBar("omp-launch", delay=0.0) if realtime else None)
+        wall = time.monotonic() - wall0
+    except NodeFailed as err:
+        failure = err
+    except KeyboardInterrupt:
+        failure = NodeFailed("omp-launch", "interrupted")
+    finally:
+        codes = run.shutdown()
+    bad = [f"{name} exited with status {code}" for name, code in codes.items() if code != 0]
+    if failure is not None or bad:
+        print(f"omp-launch: error: {failure or bad[0]}", file=sys.stderr)
+        for line in bad:
+            print(f"omp-launch: {line}", file=sys.stderr)
+        return EXIT_FAILED
+    print(f"graph run: {cfg.duration:g} s of sim time in {wall:.2f} s of wall time once started "
+          f"(real-time factor {cfg.duration / wall:.1f}), {cfg.params['run.mode']}, "
+          f"error source {cfg.params['master.error_source']}")
+    if run_dir is None:
+        return 0
+    result = run_from_bag(run_dir / "bag", cfg)
+    summary = summarize(result.t, result.array("e_x", "e_y", "e_theta"), result.array("w1", "w2", "w3"),
+                        result.velocity())
+    summary["run"] = {"config": args.config, "duration_s": cfg.duration, "period_s": cfg.period,
+                      "mode": cfg.params["run.mode"], "error_source": cfg.params["master.error_source"],
+                      "seed": cfg.params["run.seed"], "wall_time_s": wall}
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    result.write_csv(run_dir / "trajectory.csv")
+    write_figures(result.columns, result.velocity(), run_dir)
+    print(format_summary(summary, cfg))
+    print(f"wrote {run_dir}/ (bag, summary.json, trajectory.csv, figures, logs)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
