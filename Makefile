@@ -9,7 +9,8 @@ STAMP  := $(VENV)/.installed
 .PHONY: demo test bench clean
 
 demo: $(STAMP)
-	$(PY) -m omp_sim.cli --config config/paper_circle.yaml --out runs/paper_circle
+	tools/isolated $(PY) -m omp_sim.launch_cli --config config/paper_circle.yaml --config config/paper_experiment.yaml \
+		--mode lockstep --record runs/demo-$$(date +%Y%m%d-%H%M%S)
 
 test: $(STAMP)
 	tools/isolated $(PY) -m pytest

@@ -52,7 +52,7 @@
       noise_std: 6.0       # [grey]
     line_detector:
       rows: [0.1, 0.9]     # [1] rows of A (far) and B (near), fractions of the height
-      band: 2              # [px] rows averaged either side
+      band: 6              # [px] rows averaged either side (13 rows: e3 noise -> angular speed noise)
       threshold: 120       # [grey]
       min_pixels: 10       # [px]
     compass:               # CMPS03
@@ -81,5 +81,6 @@
       mode: lockstep       # lockstep or realtime
       rate: 1.0            # [1] realtime: simulated seconds per wall second
       clock_start: 1.0     # [s] sim time of t = 0
+      clock_period: 0.005  # [s] realtime: /clock every 5 ms (every node wakes for each one)
       autostart: true      # plant_sim starts at once (omp-launch sets false and starts it)
       resend_timeout: 0.5  # [s] lockstep: wall time before a lost frame is sent again

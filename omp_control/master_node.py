@@ -2,8 +2,9 @@
 runs the backstepping law, then commands the three wheel servos.
 
 master.error_source camera: waits for /camera/line, /compass/heading and /wheel_<i>/speed
-stamped for a period (run.mode realtime: acts on the camera frame with the latest heading
-and speeds), e_p by eq 25, x2 by eq 6. ground_truth: acts on /ground_truth/odom.
+stamped for a period (run.mode realtime: at most INPUT_DEADLINE of wall time after the camera
+frame, then it acts with the latest heading and speeds), e_p by eq 25, x2 by eq 6.
+ground_truth: acts on /ground_truth/odom.
 Publishes with that stamp /wheel_commands (sensor_msgs/JointState: effort = u [V] in voltage
 mode, velocity = the wheel speeds of alpha [rad/s] in velocity mode) and its internals
 /master/e_p, /master/e_b, /master/lyapunov (geometry_msgs/Vector3Stamped). No line in view:
@@ -13,9 +14,11 @@ zero commands. Inputs stamped for a period already answered get the same answer 
 from __future__ import annotations
 
 import math
+import time
 
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
+from rclpy.clock import Clock as RosClock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
 
@@ -29,6 +32,7 @@ from omp_ros.params import declare
 from omp_ros.runner import run
 
 EXTRA = pick("servo.mode") + MASTER + RUN
+INPUT_DEADLINE = 0.01  # [s] wall: realtime, how long a camera frame waits for its period's other inputs
 
 
 class MasterNode(Node):
@@ -43,6 +47,7 @@ class MasterNode(Node):
         self.pending: dict[int, dict] = {}  # stamp -> inputs received for it
         self.last: tuple[int, MasterOutput] | None = None  # the last period answered
         self.latest = {}  # realtime: the latest heading and speeds
+        self.waiting: tuple[int, float] | None = None  # realtime: (stamp, wall time) of a frame short of inputs
         self.pub_cmd = self.create_publisher(JointState, topics.COMMANDS, qos.RELIABLE)
         self.pub_ep = self.create_publisher(Vector3Stamped, topics.E_P, qos.RELIABLE)
         self.pub_eb = self.create_publisher(Vector3Stamped, topics.E_B, qos.RELIABLE)
@@ -53,6 +58,8 @@ class MasterNode(Node):
             for i in (1, 2, 3):
                 self.create_subscription(JointState, topics.wheel_speed(i), lambda m, i=i: self.on_speed(i, m),
                                          qos.RELIABLE)
+            if not self.lockstep:
+                self.create_timer(0.002, self.check_deadline, clock=RosClock(clock_type=ClockType.STEADY_TIME))
         else:
             self.create_subscription(Odometry, topics.ODOM, self.on_odom, qos.RELIABLE)
 
@@ -113,10 +120,20 @@ class MasterNode(Node):
             self.latest[key] = value
         inputs = self.pending.setdefault(stamp, {})
         inputs[key] = value
-        complete = all(k in inputs for k in ("line", "heading", "w1", "w2", "w3"))
-        if complete or (not self.lockstep and trigger and all(k in self.latest for k in ("heading", "w1", "w2", "w3"))):
-            values = inputs if complete else {**self.latest, "line": inputs["line"]}
-            self._compute(stamp, values)
+        if all(k in inputs for k in ("line", "heading", "w1", "w2", "w3")):
+            self.waiting = None
+            self._compute(stamp, inputs)
+        elif trigger and not self.lockstep:
+            self.waiting = (stamp, time.monotonic())
+
+    def check_deadline(self) -> None:
+        """Realtime: a camera frame whose other inputs are late acts with the latest ones."""
+        if self.waiting is None or time.monotonic() - self.waiting[1] < INPUT_DEADLINE:
+            return
+        stamp, _ = self.waiting
+        self.waiting = None
+        if all(k in self.latest for k in ("heading", "w1", "w2", "w3")) and stamp in self.pending:
+            self._compute(stamp, {**self.latest, "line": self.pending[stamp]["line"]})
 
     def _compute(self, stamp: int, v: dict) -> None:
         for old in [s for s in self.pending if s <= stamp]:
@@ -128,9 +145,11 @@ class MasterNode(Node):
         self._answer(stamp, out)
 
     def _repeat(self, stamp: int) -> bool:
-        """Inputs for the period just answered: send the same answer again."""
+        """Inputs for the period just answered. Lockstep: the plant sent the frame again, send
+        the same answer again; realtime: a late input of that period, nothing to do."""
         if self.last is not None and stamp == self.last[0]:
-            self._publish(*self.last)
+            if self.lockstep:
+                self._publish(*self.last)
             return True
         return False
 

@@ -257,6 +257,8 @@ RUN = (
        ("lockstep", "realtime")),
     _d("run.rate", "1", "realtime mode: simulated seconds per wall second", high=1000.0, positive=True),
     _d("run.clock_start", "s", "sim time of t = 0 (ROS time 0 means unset)", high=1e6, positive=True),
+    _d("run.clock_period", "s", "realtime: sim time between /clock messages (a multiple of plant.dt, at most "
+                                "any timer's period)", high=1.0, positive=True),
     _b("run.autostart", "plant_sim starts at once; false: it waits for its ~/start service"),
     _d("run.resend_timeout", "s", "lockstep: wall time before plant_sim sends a frame again", high=60.0,
        positive=True),

@@ -48,6 +48,8 @@ def run(make_node: Callable[[], Node], args=None, program: str = "") -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # shutting down: a second signal must not
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)  # break the clean-up (SIGKILL still ends it)
         if node is not None:
             stop = getattr(node, "stop_safe", None)
             if stop is not None and rclpy.ok():

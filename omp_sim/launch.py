@@ -16,12 +16,14 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import rclpy
+import yaml
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -184,7 +186,7 @@ class NodeFailed(RuntimeError):
 
 @dataclass
 class GraphRun:
-    """One run of the graph. ``overrides`` are extra ``-p name:=value`` for every node."""
+    """One run of the graph. ``overrides``: parameters (dotted names) set for every node."""
 
     cfg: SimConfig
     config_files: list[Path]
@@ -220,11 +222,14 @@ class GraphRun:
 
     def start(self, connect_timeout: float = 60.0) -> None:
         """Start every node, wait until the graph is connected, start the plant."""
+        # overrides go in a parameters file of their own, given last: rcl lets a parameters
+        # file win over a -p for a name the file sets, and a later file over an earlier one
+        self._overrides_dir = tempfile.TemporaryDirectory(prefix="omp_launch_")
+        overrides = Path(self._overrides_dir.name) / "overrides.yaml"
+        write_parameters(overrides, {**self.overrides, "run.autostart": False})
         params = []
-        for f in self.config_files:
+        for f in [*self.config_files, overrides]:
             params += ["--params-file", str(f)]
-        for name, value in {**self.overrides, "run.autostart": False}.items():
-            params += ["-p", f"{name}:={_ros_value(value)}"]
         env = node_env(self.domain)
         for spec in graph_nodes(self.bag_folder is not None):
             extra = ["-p", f"bag.folder:={self.bag_folder}"] if spec.name == "bag_recorder" else []
@@ -300,13 +305,18 @@ class GraphRun:
         rclpy.try_shutdown(context=self.context)
         if self._lock_socket is not None:
             self._lock_socket.close()
+        if getattr(self, "_overrides_dir", None) is not None:
+            self._overrides_dir.cleanup()
         return self.exit_codes
 
 
-def _ros_value(value) -> str:
-    """A value as ros2 -p name:=value takes it (YAML)."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        return repr(value)
-    return str(value)
+def write_parameters(path: Path, flat: dict) -> None:
+    """A ROS 2 parameters file setting these dotted names for every node."""
+    nested: dict = {}
+    for name, value in flat.items():
+        *sections, key = name.split(".")
+        level = nested
+        for section in sections:
+            level = level.setdefault(section, {})
+        level[key] = value
+    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": nested}}, sort_keys=False), encoding="utf-8")

@@ -42,7 +42,9 @@ def summarize(t: np.ndarray, e_p: np.ndarray, wheel_speeds: np.ndarray, velocity
     platform's q_C' [m/s, m/s, rad/s]. Rows with NaN errors (no measurement) are skipped.
     When the 1 mm / 1 deg band never holds to the end (a noisy run), ``convergence_time_s``
     is None and the "after convergence" figures are taken from t >= FALLBACK_FROM; the key
-    ``after_convergence_from`` says which was used.
+    ``after_convergence_from`` says which was used. The velocity ranges (to set beside the
+    paper's experimental bands) start at the later of that and FALLBACK_FROM: the velocity
+    settles after the posture does.
     """
     t_c = convergence_time(t, e_p)
     steady = t >= t[-1] - STEADY_WINDOW
@@ -65,6 +67,7 @@ def summarize(t: np.ndarray, e_p: np.ndarray, wheel_speeds: np.ndarray, velocity
         "steady_angular_velocity_rad_s": float(velocity[steady, 2].mean()),
         "max_abs_error_after_convergence": per_axis(err.max(axis=0).tolist() if err.size else None),
         "rms_error_after_convergence": per_axis(np.sqrt((err**2).mean(axis=0)).tolist() if err.size else None),
-        "linear_velocity_range_after_convergence_m_s": span(speed[t >= start]),
-        "angular_velocity_range_after_convergence_rad_s": span(velocity[t >= start, 2]),
+        "velocity_ranges_from_s": max(start, FALLBACK_FROM),
+        "linear_velocity_range_after_convergence_m_s": span(speed[t >= max(start, FALLBACK_FROM)]),
+        "angular_velocity_range_after_convergence_rad_s": span(velocity[t >= max(start, FALLBACK_FROM), 2]),
     }

@@ -9,7 +9,8 @@ it have arrived, integrate one period, publish period k + 1. A frame whose volta
 come within run.resend_timeout (wall time) is sent again: noise is a function of the stamp,
 so it is the same frame, and every node answers a repeat with what it answered before.
 run.mode realtime: integrate in 1 ms steps paced to the wall clock times run.rate, publish
-/clock every step and a frame every period, applying whatever voltages came last.
+/clock every run.clock_period and a frame every period, applying at each step whatever
+voltages came last.
 
 Either way the plant stops at simulation.duration and the node keeps running until it is
 told to stop. Unless run.autostart, it waits for its ~/start service (std_srvs/Trigger).
@@ -127,6 +128,7 @@ class PlantSimNode(Node):
     def realtime_loop(self) -> None:
         rate, dt = self.cfg.params["run.rate"], self.cfg.dt
         substeps = self.cfg.substeps
+        clock_steps = max(1, round(self.cfg.params["run.clock_period"] / dt))
         wall0 = time.monotonic()
         while self.sim.steps < self.end_steps:
             with self._lock:
@@ -134,10 +136,11 @@ class PlantSimNode(Node):
                     self.publish_frame()
                 u = tuple(self._voltages.get(i, (0, 0.0))[1] for i in (1, 2, 3))
                 self.sim.advance(u, 1)
-                self.publish_clock()
-            delay = wall0 + self.sim.steps * dt / rate - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
+                if self.sim.steps % clock_steps == 0:
+                    self.publish_clock()
+            if self.sim.steps % clock_steps == 0 or self.sim.steps % substeps == 0:
+                delay = wall0 + self.sim.steps * dt / rate - time.monotonic()
+                time.sleep(max(delay, 0.0))  # also when behind: let the executor thread take the voltages
         with self._lock:
             self.publish_frame()
 

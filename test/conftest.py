@@ -1,0 +1,118 @@
+"""launch_testing-style fixtures: node processes on a private ROS domain, and a probe node.
+
+``domain`` holds a ROS_DOMAIN_ID for the test; ``start_node`` starts a console script as its
+own process on it (output collected, stopped at the end with SIGINT -> SIGTERM -> SIGKILL,
+and its exit status checked to be 0 unless the test took it); ``probe`` is an rclpy node of
+the test's own context on the same domain, to publish scripted inputs and await outputs.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+from omp_sim.launch import ManagedProcess, executable, node_env, reserve_domain_id
+
+REPO = Path(__file__).resolve().parents[1]
+PAPER = REPO / "config" / "paper_circle.yaml"
+EXPERIMENT = REPO / "config" / "paper_experiment.yaml"
+
+
+@pytest.fixture
+def domain():
+    number, sock = reserve_domain_id()
+    yield number
+    sock.close()
+
+
+@pytest.fixture
+def start_node(domain, tmp_path):
+    started: list[ManagedProcess] = []
+
+    def start(exe: str, *ros_args: str, config=(PAPER,), name: str | None = None) -> ManagedProcess:
+        argv = [executable(exe), "--ros-args"]
+        for f in config:
+            argv += ["--params-file", str(f)]
+        argv += list(ros_args)
+        proc = ManagedProcess(name or exe, argv, node_env(domain), tmp_path / f"{name or exe}.log")
+        started.append(proc)
+        return proc
+
+    yield start
+    failures = []
+    for proc in started:
+        if proc.returncode is None or not proc.stopped_by_us:
+            code = proc.stop()
+            if code != 0:
+                failures.append(f"{proc.name} exited with {code}:\n{proc.output()[-2000:]}")
+    assert not failures, "\n".join(failures)
+
+
+class Probe:
+    """A node of the test's own context; callbacks run on a background executor thread."""
+
+    def __init__(self, domain: int):
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = Node("test_probe", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._running = True
+        self._thread.start()
+
+    def _spin(self):
+        while self._running and self.context.ok():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def collect(self, msg_type, topic: str, qos) -> list:
+        """Every message that arrives on ``topic`` from now on, appended to the returned list."""
+        box: list = []
+        self.node.create_subscription(msg_type, topic, box.append, qos)
+        return box
+
+    def publisher(self, msg_type, topic: str, qos):
+        return self.node.create_publisher(msg_type, topic, qos)
+
+    def wait_for_subscribers(self, publisher, count: int = 1, timeout: float = 20.0) -> None:
+        wait_until(lambda: publisher.get_subscription_count() >= count, timeout, f"{count} subscriber(s)")
+
+    def exchange(self, publisher, msg, box: list, answered, timeout: float = 15.0, every: float = 0.2):
+        """Publish ``msg`` every ``every`` s until ``answered(box)`` (outputs can lag discovery)."""
+        deadline = time.monotonic() + timeout
+        while not answered(box):
+            if time.monotonic() > deadline:
+                raise AssertionError(f"no answer on {publisher.topic_name} after {timeout} s")
+            publisher.publish(msg)
+            end = time.monotonic() + every
+            while time.monotonic() < end and not answered(box):
+                time.sleep(0.01)
+
+    def close(self):
+        self._running = False
+        self._thread.join(timeout=2.0)
+        self.node.destroy_node()
+        self.executor.shutdown()
+        rclpy.try_shutdown(context=self.context)
+
+
+def wait_until(condition, timeout: float, what: str) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+        time.sleep(0.02)
+
+
+@pytest.fixture
+def probe(domain):
+    p = Probe(domain)
+    yield p
+    p.close()

@@ -1,0 +1,183 @@
+"""The whole graph as separate processes: convergence, determinism, offline equivalence, bags."""
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from numpy.testing import assert_allclose
+
+from conftest import EXPERIMENT, PAPER
+from omp_bag.reader import BagReader
+from omp_control.config import config_from_parameters, read_parameters
+from omp_ros import topics
+from omp_ros.msgs import stamp_ns
+from omp_sim.bag_run import run_from_bag
+from omp_sim.components import simulate_components
+from omp_sim.launch import GraphRun
+from omp_sim.launch_cli import main as launch_main
+from omp_sim.metrics import summarize
+
+DURATION = 20.0  # [s] of sim time per graph run
+
+
+def run_graph(folder: Path, *files, **overrides):
+    """One graph run recorded into folder/bag; (config, exit codes, SimResult from the bag)."""
+    overrides = {"simulation.duration": DURATION, **overrides}
+    cfg = config_from_parameters({**read_parameters(list(files)), **overrides})
+    (folder / "logs").mkdir(exist_ok=True)
+    run = GraphRun(cfg, list(files), overrides, bag_folder=folder / "bag", log_dir=folder / "logs")
+    try:
+        run.start()
+        wall = cfg.duration / cfg.params["run.rate"] if cfg.params["run.mode"] == "realtime" else cfg.duration
+        run.run_to_end(60.0 + 3 * wall)
+    finally:
+        codes = run.shutdown()
+    return cfg, codes, run_from_bag(folder / "bag", cfg)
+
+
+def summary_of(result):
+    return summarize(result.t, result.array("e_x", "e_y", "e_theta"), result.array("w1", "w2", "w3"),
+                     result.velocity())
+
+
+@pytest.fixture(scope="module")
+def camera_lockstep(tmp_path_factory):
+    return run_graph(tmp_path_factory.mktemp("camera_lockstep"), PAPER, EXPERIMENT)
+
+
+def test_every_node_exits_0_after_sigint(camera_lockstep):
+    _, codes, _ = camera_lockstep
+    assert set(codes) == {"plant_sim", "backstepping_master", "wheel_servo_1", "wheel_servo_2", "wheel_servo_3",
+                          "line_detector", "compass", "bag_recorder"}
+    assert all(code == 0 for code in codes.values()), codes
+
+
+def test_camera_lockstep_converges_within_the_papers_bands(camera_lockstep):
+    _, _, result = camera_lockstep
+    s = summary_of(result)
+    assert s["convergence_time_s"] is not None and s["convergence_time_s"] <= 5.0
+    err = s["max_abs_error_after_convergence"]
+    assert err["x_m"] <= 2.96e-3 and err["y_m"] <= 2.17e-3 and err["theta_rad"] <= math.radians(2.89)
+    lo, hi = s["linear_velocity_range_after_convergence_m_s"]
+    assert 0.0115 <= lo and hi <= 0.0159
+    lo, hi = s["angular_velocity_range_after_convergence_rad_s"]
+    assert 0.0407 <= lo and hi <= 0.0482
+
+
+def test_camera_e_p_matches_the_true_e_p(camera_lockstep):
+    cfg, _, r = camera_lockstep
+    after = (r.t >= 5.0) & (r.t <= DURATION - cfg.period)  # the last frame may race the shutdown
+    diff = np.abs(r.array("e_x_meas", "e_y_meas", "e_theta_meas") - r.array("e_x", "e_y", "e_theta"))[after]
+    assert np.all(np.isfinite(diff))
+    assert diff[:, :2].max() <= 1e-3 and diff[:, 2].max() <= math.radians(1.0)
+
+
+def test_lockstep_graph_reproduces_the_offline_components(camera_lockstep):
+    cfg, _, graph = camera_lockstep
+    offline = simulate_components(cfg)
+    n = len(offline.t)
+    assert len(graph.t) >= n
+    for name in ("x", "y", "theta", "u1", "u2", "u3", "e_b1", "e_b3", "V2"):
+        assert_allclose(graph.columns[name][:n], offline.columns[name], rtol=0, atol=1e-9, err_msg=name)
+
+
+def test_bag_is_read_by_rosbags_and_mcap_ros2(camera_lockstep, tmp_path):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    cfg, _, _ = camera_lockstep
+    folder = next(Path(p) for p in Path(tmp_path).parent.glob("camera_lockstep*/bag"))
+    meta = yaml.safe_load((folder / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    counts = {}
+    with Reader(folder) as reader:
+        assert reader.message_count == meta["message_count"]
+        for conn, _, raw in reader.messages():
+            typestore.deserialize_cdr(raw, conn.msgtype)
+            counts[conn.topic] = counts.get(conn.topic, 0) + 1
+    expected = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
+    assert counts == expected
+    for topic in (topics.CLOCK, topics.IMAGE, topics.COMMANDS, topics.LINE, topics.HEADING, topics.ODOM, topics.E_P):
+        assert counts.get(topic, 0) >= DURATION / cfg.period, topic
+    decoded = 0
+    with open(next(folder.glob("*.mcap")), "rb") as fh:
+        for schema, channel, message, ros_msg in make_reader(fh, decoder_factories=[DecoderFactory()]) \
+                .iter_decoded_messages():
+            assert schema.encoding == "ros2msg" and channel.message_encoding == "cdr"
+            assert "offered_qos_profiles" in channel.metadata and channel.metadata["topic_type_hash"].startswith("RIHS01_")
+            decoded += 1
+    assert decoded == meta["message_count"]
+
+
+def test_lockstep_runs_are_deterministic(camera_lockstep, tmp_path):
+    cfg, _, first = camera_lockstep
+    _, codes, second = run_graph(tmp_path, PAPER, EXPERIMENT)
+    assert all(c == 0 for c in codes.values())
+    n = round(DURATION / cfg.period)  # periods both runs completed (the last frame may race the shutdown)
+    for name in ("u1", "u2", "u3", "x", "theta"):
+        assert np.array_equal(first.columns[name][:n], second.columns[name][:n]), name
+
+    def commands(folder):
+        """The command of each period (a frame sent again is answered again, identically)."""
+        by_stamp = {}
+        for m in BagReader(folder).messages([topics.COMMANDS]):
+            msg = m.decode()
+            by_stamp.setdefault(stamp_ns(msg.header.stamp), m.data)
+            assert by_stamp[stamp_ns(msg.header.stamp)] == m.data  # a repeat is the same answer
+        return [by_stamp[s] for s in sorted(by_stamp)][:n]
+
+    bag1 = next(Path(p) for p in tmp_path.parent.glob("camera_lockstep*/bag"))
+    assert len(commands(bag1)) == n and commands(bag1) == commands(tmp_path / "bag")
+
+
+def test_ground_truth_lockstep_equals_the_offline_simulation(tmp_path):
+    cfg, codes, graph = run_graph(tmp_path, PAPER, EXPERIMENT, **{"master.error_source": "ground_truth"})
+    assert all(c == 0 for c in codes.values())
+    offline = simulate_components(cfg)
+    n = len(offline.t)
+    for name in ("x", "y", "theta", "u1", "u2", "u3"):
+        assert_allclose(graph.columns[name][:n], offline.columns[name], rtol=0, atol=1e-9, err_msg=name)
+    assert 2.0 <= summary_of(graph)["convergence_time_s"] <= 5.0
+
+
+@pytest.mark.parametrize("source", ["camera", "ground_truth"])
+def test_realtime_graph_converges(tmp_path, source):
+    """Paced to the wall clock, latencies and all: within the paper's bands from 5 s.
+
+    At rate 1: the 2-core machine keeps up to about rate 2 with nothing else running, so a
+    faster rate would test the machine's spare capacity rather than the graph.
+    """
+    cfg, codes, graph = run_graph(tmp_path, PAPER, EXPERIMENT, **{"run.mode": "realtime", "run.rate": 1.0,
+                                                                   "master.error_source": source,
+                                                                   "simulation.duration": 12.0})
+    assert all(c == 0 for c in codes.values()), codes
+    after = graph.t >= 5.0
+    err = np.abs(graph.array("e_x", "e_y", "e_theta")[after]).max(axis=0)
+    assert err[0] <= 2.96e-3 and err[1] <= 2.17e-3 and err[2] <= math.radians(2.89), err
+    assert graph.t[-1] >= 12.0 - cfg.period
+
+
+def test_omp_launch_end_to_end(tmp_path, capsys):
+    out = tmp_path / "run"
+    code = launch_main(["--config", str(PAPER), "--config", str(EXPERIMENT), "--duration", "8", "--record", str(out)])
+    printed = capsys.readouterr().out
+    assert code == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert {"convergence_time_s", "steady_wheel_speeds_rad_s", "max_abs_error_after_convergence",
+            "rms_error_after_convergence", "after_convergence_from"} <= summary.keys()
+    assert summary["run"]["error_source"] == "camera"
+    assert (out / "bag" / "metadata.yaml").is_file() and (out / "posture_error.png").stat().st_size > 5000
+    assert "paper" in printed and "real-time factor" in printed
+
+
+def test_omp_launch_rejects_a_bad_configuration(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("/**:\n  ros__parameters:\n    master:\n      error_source: lidar\n")
+    assert launch_main(["--config", str(PAPER), "--config", str(bad), "--no-record"]) == 2
+    assert capsys.readouterr().err.startswith("omp-launch: error: master.error_source: ")

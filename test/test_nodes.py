@@ -1,0 +1,176 @@
+"""Each node alone, as a real process: scripted inputs in over DDS, outputs checked, SIGINT -> 0."""
+
+import math
+import signal
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import Vector3Stamped
+from nav_msgs.msg import Odometry
+from numpy.testing import assert_allclose
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Image, Imu, JointState, MagneticField
+
+from conftest import EXPERIMENT, PAPER, wait_until
+from omp_control.config import load_config
+from omp_control.master import BacksteppingMaster
+from omp_perception.camera import CameraParams
+from omp_perception.line_detector import DetectorParams, LineDetector
+from omp_ros import qos, topics
+from omp_ros.msgs import image_to_msg, quaternion_to_yaw, stamp_ns, to_stamp, yaw_to_quaternion
+from omp_sim.sensors import CameraModel, magnetic_field
+
+CFG = load_config([PAPER, EXPERIMENT])
+S = 1_000_000_000
+
+
+def joint_state(stamp, **fields):
+    msg = JointState()
+    msg.header.stamp = to_stamp(stamp)
+    msg.name = list(topics.WHEEL_NAMES)
+    for k, v in fields.items():
+        setattr(msg, k, v)
+    return msg
+
+
+def test_line_detector_node(start_node, probe):
+    proc = start_node("line_detector")
+    lines = probe.collect(Vector3Stamped, topics.LINE, qos.SENSOR)
+    pub = probe.publisher(Image, topics.IMAGE, qos.SENSOR)
+    probe.wait_for_subscribers(pub)
+    cam = CameraParams.from_params(CFG.params)
+    pose = (0.3 + 0.01, 0.0, math.pi / 2 + 0.05)
+    image = CameraModel(cam, CFG.path).render(pose, None)
+    expected = LineDetector(DetectorParams.from_params(CFG.params), cam).detect(image)
+
+    def stamped(t):
+        return lambda box: any(stamp_ns(m.header.stamp) == t for m in box)
+
+    bad = image_to_msg(image, 5 * S, "camera")
+    bad.encoding = "rgb8"  # malformed: dropped, node keeps running
+    short = image_to_msg(image, 6 * S, "camera")
+    short.height += 1  # height * step != len(data)
+    probe.exchange(pub, image_to_msg(image, 4 * S, "camera"), lines, stamped(4 * S))  # linked up
+    for msg in (bad, short):
+        pub.publish(msg)
+    probe.exchange(pub, image_to_msg(image, 7 * S, "camera"), lines, stamped(7 * S))
+    probe.exchange(pub, image_to_msg(np.full_like(image, 200), 8 * S, "camera"), lines, stamped(8 * S))
+    assert not any(stamp_ns(m.header.stamp) in (5 * S, 6 * S) for m in lines)
+    found = next(m for m in lines if stamp_ns(m.header.stamp) == 7 * S)
+    lost = next(m for m in lines if stamp_ns(m.header.stamp) == 8 * S)
+    assert stamp_ns(found.header.stamp) == 7 * S and stamp_ns(lost.header.stamp) == 8 * S
+    assert_allclose([found.vector.x, found.vector.y, found.vector.z], [expected.e1, expected.e2, expected.e3],
+                    rtol=1e-12)
+    assert math.isinf(lost.vector.x) and math.isinf(lost.vector.z)
+    assert proc.stop() == 0
+
+
+def test_compass_node(start_node, probe):
+    proc = start_node("compass")
+    out = probe.collect(Imu, topics.HEADING, qos.SENSOR)
+    pub = probe.publisher(MagneticField, topics.MAG, qos.SENSOR)
+    probe.wait_for_subscribers(pub)
+    def field(k, theta):
+        msg = MagneticField()
+        msg.header.stamp = to_stamp(k * S)
+        msg.magnetic_field.x, msg.magnetic_field.y, msg.magnetic_field.z = magnetic_field(theta, 2e-5, -4e-5)
+        return msg
+
+    sigma = math.radians(CFG.params["compass.noise_std"])
+    for k, theta in ((1, 0.3), (2, -2.0)):
+        probe.exchange(pub, field(k, theta), out, lambda box: any(stamp_ns(m.header.stamp) == k * S for m in box))
+        msg = next(m for m in out if stamp_ns(m.header.stamp) == k * S)
+        q = msg.orientation
+        assert abs(math.remainder(quaternion_to_yaw(q.x, q.y, q.z, q.w) - theta, 2 * math.pi)) < 5 * sigma
+        assert msg.orientation_covariance[8] > 0 and msg.angular_velocity_covariance[0] == -1
+    pub.publish(field(3, float("nan")))  # dropped ...
+    probe.exchange(pub, field(4, 1.0), out, lambda box: any(stamp_ns(m.header.stamp) == 4 * S for m in box))
+    assert not any(stamp_ns(m.header.stamp) == 3 * S for m in out)  # ... and the node lives on
+    assert proc.stop() == 0
+
+
+def test_wheel_servo_node(start_node, probe):
+    proc = start_node("wheel_servo", "-p", "wheel:=2", name="wheel_servo_2")
+    speeds = probe.collect(JointState, topics.wheel_speed(2), qos.RELIABLE)
+    volts = probe.collect(JointState, topics.wheel_voltage(2), qos.RELIABLE)
+    enc = probe.publisher(JointState, topics.ENCODERS, qos.RELIABLE)
+    cmd = probe.publisher(JointState, topics.COMMANDS, qos.RELIABLE)
+    probe.wait_for_subscribers(enc)
+    probe.wait_for_subscribers(cmd)
+    def stamped(t):
+        return lambda box: any(stamp_ns(m.header.stamp) == t for m in box)
+
+    probe.exchange(enc, joint_state(S, position=[0.0, 1.0, 0.0]), speeds, stamped(S))
+    probe.exchange(enc, joint_state(S + 75_000_000, position=[0.0, 1.03, 0.0]), speeds, stamped(S + 75_000_000))
+    assert speeds[-1].velocity[0] == pytest.approx(0.03 / 0.075)
+    probe.exchange(cmd, joint_state(S, effort=[0.0, 3.5, 0.0]), volts, stamped(S))
+    cmd.publish(joint_state(2 * S, effort=[0.0, float("nan"), 0.0]))  # dropped
+    probe.exchange(cmd, joint_state(3 * S, effort=[0.0, 50.0, 0.0]), volts, stamped(3 * S))  # clipped
+    by_stamp = {stamp_ns(v.header.stamp): v.effort[0] for v in volts}
+    assert by_stamp == {S: 3.5, 3 * S: 12.0}
+    n = len(volts)
+    proc.proc.send_signal(signal.SIGINT)
+    wait_until(lambda: len(volts) > n, 10, "the stop-safe voltage")
+    assert volts[-1].effort[0] == 0.0  # stops safe
+    assert proc.stop() == 0
+
+
+def test_master_node_ground_truth(start_node, probe):
+    proc = start_node("backstepping_master")
+    cmds = probe.collect(JointState, topics.COMMANDS, qos.RELIABLE)
+    e_p = probe.collect(Vector3Stamped, topics.E_P, qos.RELIABLE)
+    pub = probe.publisher(Odometry, topics.ODOM, qos.RELIABLE)
+    probe.wait_for_subscribers(pub)
+    pose, twist = (0.35, -0.03, 1.761), (0.001, 0.002, 0.01)
+    msg = Odometry()
+    stamp = round(CFG.params["run.clock_start"] * S) + 3 * 1_000_000  # t = 3 ms
+    msg.header.stamp = to_stamp(stamp)
+    msg.pose.pose.position.x, msg.pose.pose.position.y = pose[:2]
+    o = msg.pose.pose.orientation
+    o.x, o.y, o.z, o.w = yaw_to_quaternion(pose[2])
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    msg.twist.twist.linear.x, msg.twist.twist.linear.y = c * twist[0] + s * twist[1], -s * twist[0] + c * twist[1]
+    msg.twist.twist.angular.z = twist[2]
+    probe.exchange(pub, msg, e_p, bool)
+    expected = BacksteppingMaster(load_config(PAPER)).from_ground_truth(0.003, pose, twist)
+    assert stamp_ns(cmds[0].header.stamp) == stamp
+    assert_allclose(cmds[0].effort, expected.command, rtol=1e-9)
+    assert_allclose([e_p[0].vector.x, e_p[0].vector.y, e_p[0].vector.z], expected.step.e_p, rtol=1e-9)
+    assert proc.stop() == 0
+
+
+def test_plant_sim_node_steps_when_the_voltages_arrive(start_node, probe):
+    proc = start_node("plant_sim")
+    clock = probe.collect(Clock, topics.CLOCK, 10)
+    encoders = probe.collect(JointState, topics.ENCODERS, qos.RELIABLE)
+    pubs = [probe.publisher(JointState, topics.wheel_voltage(i), qos.RELIABLE) for i in (1, 2, 3)]
+    for p in pubs:
+        probe.wait_for_subscribers(p)
+    wait_until(lambda: encoders, 15, "the first frame")  # sent again until the voltages come
+    first = stamp_ns(encoders[-1].header.stamp)
+    assert first == round(CFG.params["run.clock_start"] * S)
+    for i, p in enumerate(pubs):
+        m = joint_state(first, effort=[1.0])
+        m.name = [topics.WHEEL_NAMES[i]]
+        p.publish(m)
+    period = round(load_config(PAPER).period * S)
+    wait_until(lambda: stamp_ns(encoders[-1].header.stamp) == first + period, 10, "the next frame")
+    assert max(stamp_ns(c.clock) for c in clock) == first + period
+    assert proc.stop() == 0
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_node_exits_cleanly_on_signals(start_node, probe, sig):
+    proc = start_node("compass")
+    pub = probe.publisher(MagneticField, topics.MAG, qos.SENSOR)
+    probe.wait_for_subscribers(pub)
+    proc.proc.send_signal(sig)
+    assert proc.proc.wait(timeout=5) == 0
+    proc.stopped_by_us = True
+
+
+def test_bad_parameter_exits_2_naming_it(start_node):
+    proc = start_node("wheel_servo", "-p", "wheel:=2", "-p", "servo.mode:=torque")
+    assert proc.proc.wait(timeout=20) == 2
+    proc.stopped_by_us = True
+    assert "servo.mode: must be one of voltage, velocity" in proc.output()
