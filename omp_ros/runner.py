@@ -17,7 +17,7 @@ import sys
 from typing import Callable
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -38,7 +38,9 @@ def run(make_node: Callable[[], Node], args=None, program: str = "") -> int:
     node = None
     try:
         node = make_node()
-        executor = EventsExecutor()
+        # the events executor keeps the GIL while it waits: a node with a thread of its own
+        # (plant_sim in realtime) spins with the Python executor, which lets go of it
+        executor = SingleThreadedExecutor() if getattr(node, "runs_own_thread", False) else EventsExecutor()
         executor.add_node(node)
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.1)

@@ -51,6 +51,7 @@ class PlantSimNode(Node):
         p = self.cfg.params
         self.sim = PlantSimulator(self.cfg)
         self.lockstep = p["run.mode"] == "lockstep"
+        self.runs_own_thread = not self.lockstep  # the realtime loop (see omp_ros.runner)
         self.end_steps = round(self.cfg.duration / self.cfg.dt)
         self.dropped = 0
         self._lock = threading.Lock()
@@ -150,9 +151,21 @@ class PlantSimNode(Node):
         self.pub_clock.publish(Clock(clock=to_stamp(self.sim.stamp)))
 
     def publish_frame(self) -> None:
+        """The sensors of the current period: encoders and field first (the servos and the
+        compass answer while the line detector works on the image), ground truth last."""
         f = self.sim.frame()
         stamp = to_stamp(f.stamp)
         self.publish_clock()
+        enc = JointState()
+        enc.header.stamp = stamp
+        enc.name = list(topics.WHEEL_NAMES)
+        enc.position = list(f.encoder_angles)
+        self.pub_enc.publish(enc)
+        mag = MagneticField()
+        mag.header.stamp, mag.header.frame_id = stamp, "base_link"
+        mag.magnetic_field.x, mag.magnetic_field.y, mag.magnetic_field.z = f.field
+        self.pub_mag.publish(mag)
+        self.pub_image.publish(image_to_msg(f.image, f.stamp, "camera"))
         odom = Odometry()
         odom.header.stamp, odom.header.frame_id, odom.child_frame_id = stamp, "odom", "base_link"
         x, y, theta = f.pose
@@ -165,16 +178,6 @@ class PlantSimNode(Node):
         odom.twist.twist.linear.x, odom.twist.twist.linear.y = c * vx + s * vy, -s * vx + c * vy  # body frame
         odom.twist.twist.angular.z = w
         self.pub_odom.publish(odom)
-        self.pub_image.publish(image_to_msg(f.image, f.stamp, "camera"))
-        mag = MagneticField()
-        mag.header.stamp, mag.header.frame_id = stamp, "base_link"
-        mag.magnetic_field.x, mag.magnetic_field.y, mag.magnetic_field.z = f.field
-        self.pub_mag.publish(mag)
-        enc = JointState()
-        enc.header.stamp = stamp
-        enc.name = list(topics.WHEEL_NAMES)
-        enc.position = list(f.encoder_angles)
-        self.pub_enc.publish(enc)
         self._sent_at = time.monotonic()
 
     def publish_path(self) -> None:
