@@ -1,6 +1,7 @@
 """``omp-sim``: the offline closed-loop simulation, from a YAML configuration to a run folder.
 
     omp-sim --config config/paper_circle.yaml --out runs/paper [--duration S] [--period S]
+            [--mode ideal|components]
 
 (``--config`` may be repeated: later parameters files override earlier ones, as in ROS.)
 
@@ -25,6 +26,7 @@ from omp_control.config import SimConfig, load_config
 from omp_sim.figures import write_figures
 from omp_sim.metrics import PAPER, summarize
 from omp_sim.progress import ProgressBar
+from omp_sim.components import simulate_components
 from omp_sim.simulator import SimResult, simulate
 
 EXIT_USAGE = 2
@@ -37,6 +39,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", required=True, metavar="DIR", help="run folder to write")
     parser.add_argument("--duration", type=float, metavar="S", help="simulated time [s] (default: the config's)")
     parser.add_argument("--period", type=float, metavar="S", help="control period [s] (default: the config's)")
+    parser.add_argument("--mode", choices=("ideal", "components"), default="ideal",
+                        help="ideal: controller on the true state (the paper's simulation); components: the "
+                             "node graph's sensors, servos and master in one process (what the lockstep graph "
+                             "reproduces)")
     parser.add_argument("--no-figures", action="store_true", help="write the CSV and summary only")
     return parser
 
@@ -52,13 +58,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"omp-sim: error: {err}", file=sys.stderr)
         return EXIT_USAGE
     try:
-        result = simulate(cfg, progress=ProgressBar("omp-sim"))
+        run = simulate_components if args.mode == "components" else simulate
+        result = run(cfg, progress=ProgressBar("omp-sim"))
     except KeyboardInterrupt:
         print("omp-sim: interrupted, nothing written", file=sys.stderr)
         return 130
     summary = summarize(result.t, result.array("e_x", "e_y", "e_theta"), result.array("w1", "w2", "w3"),
                         result.velocity())
-    summary["run"] = {"config": [str(c) for c in args.config], "duration_s": cfg.duration, "period_s": cfg.period,
+    summary["run"] = {"config": [str(c) for c in args.config], "mode": args.mode, "duration_s": cfg.duration, "period_s": cfg.period,
                       "plant_dt_s": cfg.dt}
     _write_run(out, result, summary, figures=not args.no_figures)
     print(format_summary(summary, cfg))
@@ -109,7 +116,20 @@ def format_summary(summary: dict, cfg: SimConfig) -> str:
         lines.append(f"{'max |e_y| after convergence [mm]':34}{err['y_m'] * 1e3:12.3f}{'(' + format(band['y_m'] * 1e3, '.2f') + ')':>12}")
         lines.append(f"{'max |e_theta| after conv. [deg]':34}{math.degrees(err['theta_rad']):12.3f}"
                      f"{'(' + format(math.degrees(band['theta_rad']), '.2f') + ')':>12}")
-        lines.append("(bracketed: the paper's experimental error bands, camera and compass at 75 ms)")
+    if summary["convergence_time_s"] is None:
+        lines.append(f"(the 1 mm / 1 deg band never held to the end: figures from {summary['after_convergence_from']})")
+    for key, unit, paper_key, digits in (("linear_velocity_range_after_convergence_m_s", "m/s",
+                                          "linear_velocity_band_m_s", 4),
+                                         ("angular_velocity_range_after_convergence_rad_s", "rad/s",
+                                          "angular_velocity_band_rad_s", 4)):
+        span = summary.get(key)
+        if span is not None:
+            ours = f"{span[0]:.{digits}f}-{span[1]:.{digits}f}"
+            band = PAPER[paper_key]
+            label = f"{'speed' if unit == 'm/s' else 'angular speed'} from {summary['velocity_ranges_from_s']:g} s [{unit}]"
+            lines.append(f"{label:34}{ours:>14}{'(' + f'{band[0]:.4f}-{band[1]:.4f}' + ')':>17}")
+    if err is not None:
+        lines.append("(bracketed: the paper's experimental bands, camera and compass at 75 ms)")
     return "\n".join(lines)
 
 

@@ -152,6 +152,17 @@ def test_later_config_files_override_earlier_ones(tmp_path):
     assert (run["duration_s"], run["period_s"]) == (2.5, 0.075)
 
 
+def test_components_mode_runs_the_graphs_components(tmp_path):
+    out = tmp_path / "run"
+    experiment = PAPER_CONFIG.parent / "paper_experiment.yaml"
+    assert main(["--config", str(PAPER_CONFIG), "--config", str(experiment), "--out", str(out), "--mode", "components",
+                 "--duration", "6", "--no-figures"]) == 0
+    with open(out / "trajectory.csv", newline="") as fh:
+        header = next(csv.reader(fh))
+    assert header[:len(CSV_COLUMNS)] == list(CSV_COLUMNS) and "e_x_meas" in header and "line_found" in header
+    assert json.loads((out / "summary.json").read_text())["run"]["mode"] == "components"
+
+
 def test_console_script_prints_no_traceback(tmp_path):
     """The installed entry point: exit status 2 and a single line on stderr."""
     script = FsPath(sys.executable).parent / "omp-sim"
