@@ -24,6 +24,10 @@ setup(
         'console_scripts': [
             'omp-sim = omp_sim.cli:main',
             'omp-launch = omp_sim.launch_cli:main',
+            'omp-bag-info = omp_bag.info:main',
+            'omp-replay = omp_bag.replay:main',
+            'omp-plot = omp_sim.plot_cli:main',
+            'omp-report = omp_sim.report:main',
             'plant_sim = omp_sim.plant_node:main',
             'line_detector = omp_perception.line_detector_node:main',
             'compass = omp_perception.compass_node:main',

@@ -11,8 +11,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
 
+import yaml
 from mcap.exceptions import McapError
-from mcap.reader import NonSeekingReader, make_reader
+from mcap.reader import make_reader
+from mcap.stream_reader import StreamReader
 from mcap.records import Channel, Message, Schema
 
 from omp_bag import typesupport
@@ -78,7 +80,7 @@ class BagReader:
         collected: list[BagMessage] = []
         with open(self.path, "rb") as fh:
             try:
-                for record in NonSeekingReader(fh, validate_crcs=True).iter_records():
+                for record in StreamReader(fh, validate_crcs=True).records:
                     if isinstance(record, Schema):
                         schemas[record.id] = record
                     elif isinstance(record, Channel):
@@ -94,6 +96,28 @@ class BagReader:
         collected.sort(key=lambda m: m.log_time)
         yield from collected
 
-    def topics(self) -> dict[str, str]:
-        """Topic name -> type of every topic with at least one message."""
-        return {m.topic: m.type for m in self.messages()}
+    def channels(self) -> dict[str, tuple[str, list[dict]]]:
+        """Topic -> (type, offered QoS profiles as recorded) of every channel in the file."""
+        out = {}
+        with open(self.path, "rb") as fh:
+            try:
+                summary = make_reader(fh).get_summary()
+            except (McapError, ValueError, EOFError, OSError):
+                summary = None
+            if summary is not None:
+                chans, schemas = summary.channels.values(), summary.schemas
+            else:  # a damaged file: the records up to the damage
+                chans, schemas = [], {}
+                fh.seek(0)
+                try:
+                    for record in StreamReader(fh, validate_crcs=True).records:
+                        if isinstance(record, Schema):
+                            schemas[record.id] = record
+                        elif isinstance(record, Channel):
+                            chans.append(record)
+                except Exception:  # noqa: BLE001 - the damage: stop here
+                    pass
+        for ch in chans:
+            qos = yaml.safe_load(ch.metadata.get("offered_qos_profiles", "") or "[]") or []
+            out[ch.topic] = (schemas[ch.schema_id].name, qos)
+        return out

@@ -79,6 +79,18 @@ def read_parameters(paths: str | FsPath | Sequence[str | FsPath]) -> dict:
     return merged
 
 
+def write_parameters(path: str | FsPath, flat: dict) -> None:
+    """A ROS 2 parameters file setting these dotted names for every node ('/**')."""
+    nested: dict = {}
+    for name, value in flat.items():
+        *sections, key = name.split(".")
+        level = nested
+        for section in sections:
+            level = level.setdefault(section, {})
+        level[key] = value
+    FsPath(path).write_text(yaml.safe_dump({"/**": {"ros__parameters": nested}}, sort_keys=False), encoding="utf-8")
+
+
 def load_config(paths: str | FsPath | Sequence[str | FsPath]) -> SimConfig:
     """Read and validate one or more parameters files."""
     return config_from_parameters(read_parameters(paths))

@@ -22,7 +22,7 @@ import tempfile
 from pathlib import Path as FsPath
 
 from omp_control.errors import ConfigError
-from omp_control.config import SimConfig, load_config
+from omp_control.config import SimConfig, load_config, write_parameters
 from omp_sim.figures import write_figures
 from omp_sim.metrics import PAPER, summarize
 from omp_sim.progress import ProgressBar
@@ -67,18 +67,19 @@ def main(argv: list[str] | None = None) -> int:
                         result.velocity())
     summary["run"] = {"config": [str(c) for c in args.config], "mode": args.mode, "duration_s": cfg.duration, "period_s": cfg.period,
                       "plant_dt_s": cfg.dt}
-    _write_run(out, result, summary, figures=not args.no_figures)
+    _write_run(out, result, summary, cfg.params, figures=not args.no_figures)
     print(format_summary(summary, cfg))
     print(f"wrote {out}/")
     return 0
 
 
-def _write_run(out: FsPath, result: SimResult, summary: dict, figures: bool) -> None:
+def _write_run(out: FsPath, result: SimResult, summary: dict, params: dict, figures: bool) -> None:
     """Write every file into a temporary sibling folder, then move them into ``out``."""
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = FsPath(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
         result.write_csv(tmp / "trajectory.csv")
+        write_parameters(tmp / "params.yaml", params)
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
         if figures:
             write_figures(result.columns, result.velocity(), tmp)

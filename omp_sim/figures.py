@@ -1,4 +1,4 @@
-"""PNG figures of a run like the paper's Figs 9-12 and 16-17, from trajectory columns.
+"""PNG figures of a run like the paper's Figs 9-17, from trajectory columns.
 
 Works on the column dictionary of a SimResult or of a trajectory.csv read back, so the same
 figures can be drawn for any run that has those columns (see simulator.CSV_COLUMNS).
@@ -14,7 +14,10 @@ matplotlib.use("Agg")  # files only, no display
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-FIGURES = ("path", "posture_error", "backstepping_error", "wheel_speeds", "linear_velocity", "angular_velocity")
+from omp_sim.metrics import PAPER  # noqa: E402
+
+FIGURES = ("path", "posture_error", "backstepping_error", "wheel_speeds", "tracking_errors_bands", "linear_velocity",
+           "angular_velocity")
 
 
 def write_figures(cols: dict[str, np.ndarray], velocity: np.ndarray, out_dir: str | FsPath) -> list[FsPath]:
@@ -65,15 +68,37 @@ def write_figures(cols: dict[str, np.ndarray], velocity: np.ndarray, out_dir: st
     ax.grid(alpha=0.3)
     save(fig, "wheel_speeds")
 
-    fig, ax = plt.subplots(figsize=(7, 4))  # Fig 16
-    ax.plot(t, np.hypot(velocity[:, 0], velocity[:, 1]), lw=1)
-    ax.set(xlabel="t [s]", ylabel="v_C [m/s]", title="Linear velocity of the platform")
-    ax.grid(alpha=0.3)
-    save(fig, "linear_velocity")
+    band = PAPER["error_band"]  # Figs 13-15: the errors inside the paper's experimental bands
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(7, 6))
+    for ax, (name, scale, label, b) in zip(axes, [
+            ("e_x", 1e3, "e_x [mm]", band["x_m"] * 1e3), ("e_y", 1e3, "e_y [mm]", band["y_m"] * 1e3),
+            ("e_theta", 180 / np.pi, "e_theta [deg]", np.degrees(band["theta_rad"]))]):
+        ax.plot(t, cols[name] * scale, lw=1, label="ours")
+        if f"{name}_meas" in cols:
+            ax.plot(t, cols[f"{name}_meas"] * scale, lw=0.7, alpha=0.6, label="measured (camera, compass)")
+        for sign in (-1, 1):
+            ax.axhline(sign * b, color="C3", ls="--", lw=1, label="paper's experiment" if sign > 0 else None)
+        ax.set_ylim(-3 * b, 3 * b)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, loc="upper right")
+    axes[0].set_title("Tracking errors and the paper's experimental bands (Figs 13-15)")
+    axes[-1].set_xlabel("t [s]")
+    save(fig, "tracking_errors_bands")
 
-    fig, ax = plt.subplots(figsize=(7, 4))  # Fig 17
-    ax.plot(t, velocity[:, 2], lw=1)
-    ax.set(xlabel="t [s]", ylabel="w_C [rad/s]", title="Angular velocity of the platform")
-    ax.grid(alpha=0.3)
-    save(fig, "angular_velocity")
+    for name, values, unit, key, paper_value, title in (  # Figs 16-17
+            ("linear_velocity", np.hypot(velocity[:, 0], velocity[:, 1]), "v_C [m/s]", "linear_velocity_band_m_s",
+             PAPER["steady_linear_velocity_m_s"], "Linear velocity of the platform"),
+            ("angular_velocity", velocity[:, 2], "w_C [rad/s]", "angular_velocity_band_rad_s",
+             PAPER["steady_angular_velocity_rad_s"], "Angular velocity of the platform")):
+        fig, ax = plt.subplots(figsize=(7, 4))
+        ax.plot(t, values, lw=1, label="ours")
+        ax.axhline(paper_value, color="k", ls=":", lw=1, label="paper's simulation")
+        for edge in PAPER[key]:
+            ax.axhline(edge, color="C3", ls="--", lw=1)
+        ax.plot([], [], color="C3", ls="--", label="paper's experimental band")
+        ax.set(xlabel="t [s]", ylabel=unit, title=title)
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+        save(fig, name)
     return written

@@ -23,7 +23,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import rclpy
-import yaml
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -31,7 +30,7 @@ from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
-from omp_control.config import SimConfig
+from omp_control.config import SimConfig, write_parameters
 from omp_ros import topics
 from omp_ros.msgs import stamp_ns
 
@@ -308,15 +307,3 @@ class GraphRun:
         if getattr(self, "_overrides_dir", None) is not None:
             self._overrides_dir.cleanup()
         return self.exit_codes
-
-
-def write_parameters(path: Path, flat: dict) -> None:
-    """A ROS 2 parameters file setting these dotted names for every node."""
-    nested: dict = {}
-    for name, value in flat.items():
-        *sections, key = name.split(".")
-        level = nested
-        for section in sections:
-            level = level.setdefault(section, {})
-        level[key] = value
-    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": nested}}, sort_keys=False), encoding="utf-8")

@@ -19,7 +19,7 @@ import sys
 import time
 from pathlib import Path
 
-from omp_control.config import config_from_parameters, read_parameters
+from omp_control.config import config_from_parameters, read_parameters, write_parameters
 from omp_control.errors import ConfigError
 from omp_sim.bag_run import run_from_bag
 from omp_sim.cli import format_summary
@@ -98,9 +98,10 @@ def main(argv: list[str] | None = None) -> int:
                       "seed": cfg.params["run.seed"], "wall_time_s": wall}
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     result.write_csv(run_dir / "trajectory.csv")
+    write_parameters(run_dir / "params.yaml", cfg.params)
     write_figures(result.columns, result.velocity(), run_dir)
     print(format_summary(summary, cfg))
-    print(f"wrote {run_dir}/ (bag, summary.json, trajectory.csv, figures, logs)")
+    print(f"wrote {run_dir}/ (bag, params.yaml, summary.json, trajectory.csv, figures, logs)")
     return 0
 
 

@@ -1,0 +1,80 @@
+"""``omp-plot RUN --out DIR``: the paper's figures (Figs 9-17) from a recorded bag or a CSV.
+
+RUN is a bag folder (or its .mcap file) or a trajectory.csv of omp-sim or omp-launch. The
+run's parameters come from ``--config`` files or, by default, the ``params.yaml`` that
+omp-sim and omp-launch write into the run folder. The figures are drawn from the data: the
+errors from the recorded ground truth (a bag) or the CSV's columns, with the paper's
+experimental bands drawn in.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from omp_bag.errors import BagError
+from omp_control.config import SimConfig, load_config
+from omp_control.errors import ConfigError
+from omp_sim.bag_run import run_from_bag
+from omp_sim.figures import write_figures
+from omp_sim.simulator import CSV_COLUMNS, SimResult
+
+EXIT_USAGE = 2
+
+
+def run_folder_of(path: Path) -> Path:
+    """The run folder holding a CSV, a bag folder or a bag's .mcap file."""
+    path = path.resolve()
+    if path.suffix == ".csv":
+        return path.parent
+    if path.suffix == ".mcap":
+        path = path.parent
+    return path.parent
+
+
+def load_run(path: Path, cfg: SimConfig) -> SimResult:
+    """A SimResult from a trajectory.csv or a bag."""
+    if path.suffix == ".csv":
+        try:
+            data = np.genfromtxt(path, delimiter=",", names=True)
+        except (OSError, ValueError) as err:
+            raise ConfigError("RUN", f"cannot read {path}: {err}") from None
+        missing = [c for c in CSV_COLUMNS if data.dtype.names is None or c not in data.dtype.names]
+        if missing:
+            raise ConfigError("RUN", f"{path} has no column {missing[0]}")
+        return SimResult(columns={n: np.atleast_1d(data[n]) for n in data.dtype.names}, platform=cfg.platform)
+    try:
+        return run_from_bag(path, cfg)
+    except (BagError, ValueError) as err:
+        raise ConfigError("RUN", str(err)) from None
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="omp-plot", description=__doc__.split("\n\n")[0])
+    parser.add_argument("run", metavar="RUN", help="bag folder, .mcap file or trajectory.csv")
+    parser.add_argument("--out", required=True, metavar="DIR", help="folder for the PNG figures")
+    parser.add_argument("--config", action="append", metavar="FILE",
+                        help="parameters file(s) of the run (default: params.yaml of the run folder)")
+    args = parser.parse_args(argv)
+    path = Path(args.run)
+    try:
+        if not path.exists():
+            raise ConfigError("RUN", f"{path} does not exist")
+        files = args.config or [run_folder_of(path) / "params.yaml"]
+        cfg = load_config(files)
+        result = load_run(path, cfg)
+    except ConfigError as err:
+        print(f"omp-plot: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for written in write_figures(result.columns, result.velocity(), out):
+        print(written)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
