@@ -2,6 +2,7 @@
 
     omp-replay BAG [--rate R] [--start S] [--duration D] [--topics T ...] [--loop] [--clock]
                    [--delay S]
+    omp-replay BAG --through NODE [--config FILE ...] [--set NAME:=VALUE ...]
 
 Every message goes out once, in log-time order, with its recorded bytes, on a publisher of
 its recorded type and QoS (``offered_qos_profiles``, as rosbag2 plays), at its recorded time
@@ -12,6 +13,10 @@ nodes with use_sim_time run against the bag. A bag whose recorder was killed is 
 to the damage, and the command says how much it could not read. Ctrl-C stops it cleanly.
 Bad input (a missing path, a file that is not MCAP, a topic not in the bag): one error
 line, exit status 2.
+
+``--through NODE`` re-runs a node against the bag's recorded inputs instead (see
+omp_sim.through): with the run folder's params.yaml (or --config files) and --set changes,
+it prints how the node's outputs differ from the recorded ones.
 """
 
 from __future__ import annotations
@@ -20,6 +25,9 @@ import argparse
 import signal
 import sys
 import time
+from pathlib import Path
+
+import yaml
 
 import rclpy
 from rclpy.node import Node
@@ -100,7 +108,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--clock", action="store_true", help="publish /clock from the recorded time")
     parser.add_argument("--delay", type=float, default=0.5, metavar="S",
                         help="wall seconds to wait before playing, for subscribers to discover the publishers")
+    parser.add_argument("--through", metavar="NODE",
+                        help="re-run NODE (line_detector, compass, backstepping_master, wheel_servo) on the bag")
+    parser.add_argument("--config", action="append", metavar="FILE", help="--through: the run's parameters files")
+    parser.add_argument("--set", action="append", default=[], metavar="NAME:=VALUE",
+                        help="--through: change a parameter of the re-run node")
     args = parser.parse_args(argv)
+    if args.through:
+        return _through(args)
     try:
         if args.rate < 0 or args.start < 0 or args.delay < 0 or (args.duration is not None and args.duration <= 0):
             raise BagError("--rate, --start and --delay must be >= 0 and --duration > 0")
@@ -121,8 +136,10 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGINT, _interrupt)
     signal.signal(signal.SIGTERM, _interrupt)
     node = Replayer(channels, topics, args.clock)
+    started = None
     try:
         time.sleep(args.delay)  # let subscribers discover the publishers
+        started = time.monotonic()
         while True:
             node.play(messages, args.rate)
             if not args.loop:
@@ -133,7 +150,9 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        print(f"omp-replay: published {node.published} messages", file=sys.stderr)
+        elapsed = time.monotonic() - started if started is not None else 0.0
+        rate = f", {node.published / elapsed:.0f} messages/s" if elapsed > 0 else ""
+        print(f"omp-replay: published {node.published} messages in {elapsed:.3f} s{rate}", file=sys.stderr)
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
@@ -141,3 +160,31 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+def _through(args) -> int:
+    import tempfile
+
+    from omp_control.config import config_from_parameters, read_parameters
+    from omp_control.errors import ConfigError
+    from omp_sim.through import format_diffs, run_through
+
+    bag = Path(args.bag)
+    try:
+        BagReader(bag)
+        files = args.config or [(bag.parent if bag.is_dir() else bag.parent.parent) / "params.yaml"]
+        flat = read_parameters(files)
+        overrides = {}
+        for item in args.set:
+            name, sep, value = item.partition(":=")
+            if not sep:
+                raise ConfigError("--set", f"expected NAME:=VALUE, got {item!r}")
+            overrides[name] = yaml.safe_load(value)
+        params = config_from_parameters({**flat, **overrides}).params
+        with tempfile.TemporaryDirectory(prefix="omp_through_") as work:
+            diffs = run_through(bag, args.through, params, overrides, Path(work))
+    except (BagError, ConfigError, ValueError) as err:
+        print(f"omp-replay: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    print(format_diffs(args.through, diffs))
+    return 0

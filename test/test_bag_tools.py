@@ -165,3 +165,28 @@ def test_report_puts_our_numbers_beside_the_papers(run_dir, capsys):
     assert "0.2056" in text and "±2.96" in text and "0.0115 to 0.0159" in text
     assert "![posture_error](posture_error.png)" in text
     assert np.isfinite(summary["steady_linear_velocity_m_s"])
+
+
+@pytest.mark.parametrize("node", ["line_detector", "compass", "backstepping_master", "wheel_servo"])
+def test_through_a_node_reproduces_the_lockstep_recording(run_dir, domain, node):
+    proc = replay(run_dir / "bag", "--through", node, domain=domain)
+    assert proc.returncode == 0, proc.stderr
+    assert "identical to the recording" in proc.stdout, proc.stdout
+
+
+@pytest.mark.parametrize("node, change, differs, same", [
+    ("backstepping_master", "controller.K2:=[5.0, 5.0, 5.0]", "/wheel_commands", "/master/e_p"),
+    ("line_detector", "line_detector.threshold:=100", "/camera/line", None),
+])
+def test_through_shows_a_changed_parameter(run_dir, domain, node, change, differs, same):
+    proc = replay(run_dir / "bag", "--through", node, "--set", change, domain=domain)
+    assert proc.returncode == 0, proc.stderr
+    rows = {line.split()[0]: line.split() for line in proc.stdout.splitlines() if line.startswith("/")}
+    assert float(rows[differs][4]) > 0 and "DIFFERS" in proc.stdout
+    if same:
+        assert float(rows[same][4]) == 0  # e_p does not depend on K2
+
+
+def test_through_bad_node(run_dir, domain):
+    proc = replay(run_dir / "bag", "--through", "lidar", domain=domain)
+    assert proc.returncode == 2 and "--through: no node 'lidar'" in proc.stderr
