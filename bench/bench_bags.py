@@ -28,6 +28,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 
 from omp_bag.reader import BagReader  # noqa: E402
+from table import print_table  # noqa: E402
 from omp_bag.replay import qos_of, select  # noqa: E402
 from omp_bag.typesupport import message_class  # noqa: E402
 from omp_sim.launch import executable, node_env, reserve_domain_id  # noqa: E402
@@ -90,11 +91,7 @@ def main() -> None:
     assert plot_main([str(bag), "--out", str(work / "plots")]) == 0
     rows.append(("omp-plot on the one-lap bag", f"{time.perf_counter() - t0:.2f} s", ""))
 
-    print("omp_backstepping bag benchmark")
-    print(f"{'what':48} {'measured':>26} {'target':>10}")
-    for what, measured, target in rows:
-        print(f"{what:48} {measured:>26} {target:>10}")
-
+    print_table("omp_backstepping bag benchmark", rows)
 
 if __name__ == "__main__":
     main()

@@ -20,6 +20,7 @@ from pathlib import Path as FsPath
 REPO = FsPath(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from table import print_table  # noqa: E402
 from omp_control.controller import BacksteppingController  # noqa: E402
 from omp_control.config import load_config  # noqa: E402
 from omp_sim.plant import Plant  # noqa: E402
@@ -67,11 +68,7 @@ def main() -> None:
         rows.append((f"one lap, {period * 1e3:g} ms control, 1 ms plant", f"{wall:.3f} s = {cfg.duration / wall:.0f}x",
                      target))
 
-    print(f"omp_backstepping core benchmark -- Python {platform.python_version()}, {platform.machine()}")
-    print(f"{'what':40} {'measured (median)':>22} {'target':>10}")
-    for what, measured, target in rows:
-        print(f"{what:40} {measured:>22} {target:>10}")
-
+    print_table(f"omp_backstepping core benchmark -- Python {platform.python_version()}, {platform.machine()}", rows)
 
 if __name__ == "__main__":
     main()

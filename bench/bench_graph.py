@@ -26,6 +26,7 @@ sys.path.insert(0, str(REPO))
 
 from sensor_msgs.msg import Image, JointState  # noqa: E402
 
+from table import print_table  # noqa: E402
 from omp_control.config import config_from_parameters, read_parameters  # noqa: E402
 from omp_perception.camera import CameraParams  # noqa: E402
 from omp_perception.line_detector import DetectorParams, LineDetector  # noqa: E402
@@ -108,11 +109,7 @@ def main() -> None:
     image_times = np.array([arr["image"][s] for s in sorted(arr["image"])])
     image_jitter = np.abs(np.diff(image_times) - cfg.period) * 1e3
     rows.append(("realtime: |camera frame period - 75 ms|, p99", f"{np.percentile(image_jitter, 99):.2f} ms", ""))
-    print(f"omp_backstepping graph benchmark -- {os.cpu_count()} cores")
-    print(f"{'what':52} {'measured':>20} {'target':>10}")
-    for what, measured, target in rows:
-        print(f"{what:52} {measured:>20} {target:>10}")
-
+    print_table(f"omp_backstepping graph benchmark -- {os.cpu_count()} cores", rows)
 
 if __name__ == "__main__":
     main()
