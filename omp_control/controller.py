@@ -62,6 +62,23 @@ def gain_matrix(value, field: str) -> np.ndarray:
     return K
 
 
+def scale_to_limit(u: Sequence[float], u_max: float) -> Vec3:
+    """u scaled by one factor so that no |u_i| passes u_max [V]; a NaN or inf anywhere gives 0 V.
+
+    Clipping each wheel on its own would turn the platform's acceleration B u; one common
+    factor keeps its direction (only its size shrinks), so the platform still heads where
+    the control law asks.
+    """
+    u1, u2, u3 = u
+    if not (math.isfinite(u1) and math.isfinite(u2) and math.isfinite(u3)):
+        return 0.0, 0.0, 0.0
+    peak = max(abs(u1), abs(u2), abs(u3))
+    if peak <= u_max:
+        return u1, u2, u3
+    k = u_max / peak
+    return u1 * k, u2 * k, u3 * k
+
+
 class BacksteppingController:
     """The control law of eq 20 for a platform model and gains K1, K2 (Table 1).
 

@@ -10,7 +10,8 @@ Error sources:
   heading is theta_C - e3 and its curvature comes from the path at an arc length the master
   advances by the measured speed along the tangent.
 
-In ``voltage`` servo mode the commands are eq 20's u; in ``velocity`` mode they are the wheel
+In ``voltage`` servo mode the commands are eq 20's u, scaled down as a whole where a wheel
+would pass the supply (the direction of B u is kept); in ``velocity`` mode they are the wheel
 speeds of the stabilising function alpha (eq 12) by eq 4, which the servos' PI loops track.
 """
 
@@ -20,7 +21,7 @@ import math
 from dataclasses import dataclass
 
 from omp_control.config import SimConfig
-from omp_control.controller import BacksteppingController, ControlStep
+from omp_control.controller import BacksteppingController, ControlStep, scale_to_limit
 from omp_control.model import platform_rates, wheel_rates
 from omp_control.paths import ReferenceGenerator
 
@@ -76,6 +77,6 @@ class BacksteppingMaster:
 
     def _output(self, step: ControlStep, theta: float) -> MasterOutput:
         if self.servo_mode == "voltage":
-            return MasterOutput(step.u, step)
+            return MasterOutput(scale_to_limit(step.u, self.cfg.u_max), step)
         return MasterOutput(wheel_rates(theta, *step.alpha, self.cfg.platform), step)  # eq 4 on alpha
 

@@ -5,6 +5,11 @@ a PI loop from the master's wheel-speed setpoint to the speed it measures from i
 Either way the voltage is clipped to the supply. Readings and commands carry their stamps
 [ns]; a repeated stamp returns the result already computed for it (so a re-sent message
 changes nothing), an older one is ignored.
+
+Watchdog: on its first tick (``tick(now)``: each encoder reading, and a timer in realtime)
+after the last valid command is older than ``stale_after``, the servo applies exactly 0 V.
+A command already that old when it arrives is dropped, and so is a NaN or infinite one,
+which does not refresh the watchdog: a stream of fresh NaN commands still stops the wheel.
 """
 
 from __future__ import annotations
@@ -21,10 +26,12 @@ class ServoParams:
     kp: float  # [V s/rad] proportional gain of the velocity loop
     ki: float  # [V/rad] integral gain of the velocity loop
     u_max: float  # [V] supply
+    stale_after: float = math.inf  # [s] watchdog: command age that cuts the motor to 0 V
 
     @classmethod
     def from_params(cls, p: dict) -> "ServoParams":
-        return cls(p["servo.mode"], p["servo.kp"], p["servo.ki"], p["plant.u_max"])
+        return cls(p["servo.mode"], p["servo.kp"], p["servo.ki"], p["plant.u_max"],
+                   p["servo.stale_periods"] * p["controller.period"])
 
 
 def clip_voltage(u: float, u_max: float) -> float:
@@ -42,6 +49,9 @@ class WheelServo:
         self._command_stamp: int | None = None
         self.voltage = 0.0  # [V] applied voltage
         self._integral = 0.0  # [rad] integral of the speed error (velocity mode)
+        self._now: int | None = None  # [ns] the latest tick
+        self._stale_ns = params.stale_after * 1e9
+        self.dropped = 0  # commands refused: non-finite, or stale on arrival
 
     def measure(self, stamp: int, angle: float) -> float:
         """Wheel speed [rad/s] from this encoder angle [rad] and the previous reading."""
@@ -53,8 +63,12 @@ class WheelServo:
         self._reading = (stamp, angle)
         return self.speed
 
-    def apply(self, stamp: int, command: float) -> float:
-        """The voltage [V] for the master's command (u_i [V] or a speed setpoint [rad/s])."""
+    def apply(self, stamp: int, command: float) -> float | None:
+        """The voltage [V] for the master's command (u_i [V] or a speed setpoint [rad/s]);
+        None for a command refused (non-finite, or stale on arrival)."""
+        if not math.isfinite(command) or (self._now is not None and self._now - stamp > self._stale_ns):
+            self.dropped += 1
+            return None
         if self._command_stamp is not None and stamp <= self._command_stamp:
             return self.voltage
         p = self.params
@@ -70,3 +84,12 @@ class WheelServo:
                 self._integral = integral  # anti-windup: hold the integral while pushing a rail
         self._command_stamp = stamp
         return self.voltage
+
+    def tick(self, now: int) -> bool:
+        """The watchdog at time ``now`` [ns]; True when it has just cut the motor to 0 V."""
+        self._now = now if self._now is None else max(self._now, now)
+        age = math.inf if self._command_stamp is None else self._now - self._command_stamp
+        if self.voltage != 0.0 and age > self._stale_ns:
+            self.voltage, self._integral = 0.0, 0.0
+            return True
+        return False

@@ -5,7 +5,9 @@ effort = u_i [V] in voltage mode, velocity = setpoint [rad/s] in velocity mode).
 with the stamp of what it answers, /wheel_<i>/speed (velocity: the speed measured from the
 encoder [rad/s], position: the encoder angle [rad]) and /wheel_<i>/voltage (effort: the
 voltage it applies [V], the plant's input). Malformed or non-finite messages are counted
-and dropped; on shutdown it applies 0 V.
+and dropped; on shutdown it applies 0 V. Watchdog (omp_control.servo): 0 V on the first
+tick after its last valid command is servo.stale_periods control periods old; ticks are its
+encoder readings and, in realtime, a sim-time timer every 5 ms.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from omp_ros.runner import run
 class WheelServoNode(Node):
     def __init__(self):
         super().__init__("wheel_servo")
-        p = declare(self, WHEEL + SERVO + pick("plant.u_max"))
+        p = declare(self, WHEEL + SERVO + pick("plant.u_max", "controller.period", "run.mode"))
         self.wheel = p["wheel"]
         self.index = self.wheel - 1
         self.name_ = topics.WHEEL_NAMES[self.index]
@@ -37,6 +39,13 @@ class WheelServoNode(Node):
         self.pub_voltage = self.create_publisher(JointState, topics.wheel_voltage(self.wheel), qos.RELIABLE)
         self.create_subscription(JointState, topics.ENCODERS, self.on_encoders, qos.RELIABLE)
         self.create_subscription(JointState, topics.COMMANDS, self.on_command, qos.RELIABLE)
+        if p["run.mode"] == "realtime":
+            self.create_timer(0.005, self.on_timer)  # sim time
+
+    def on_timer(self) -> None:
+        now = self.get_clock().now().nanoseconds
+        if now > 0 and self.servo.tick(now):
+            self.publish_voltage(now, 0.0)
 
     def _entry(self, msg: JointState, field: str) -> float:
         values = getattr(msg, field)
@@ -57,6 +66,8 @@ class WheelServoNode(Node):
             return self._drop("encoder reading", err)
         stamp = stamp_ns(msg.header.stamp)
         speed = self.servo.measure(stamp, angle)
+        if self.servo.tick(stamp):
+            self.publish_voltage(stamp, 0.0)
         out = JointState()
         out.header.stamp = msg.header.stamp
         out.name, out.position, out.velocity = [self.name_], [angle], [speed]
@@ -68,7 +79,10 @@ class WheelServoNode(Node):
         except BadMessage as err:
             return self._drop("command", err)
         stamp = stamp_ns(msg.header.stamp)
-        self.publish_voltage(stamp, self.servo.apply(stamp, command))
+        voltage = self.servo.apply(stamp, command)
+        if voltage is None:
+            return self._drop("command", BadMessage("stale on arrival"))
+        self.publish_voltage(stamp, voltage)
         self.last_command_stamp = max(self.last_command_stamp, stamp)
 
     def publish_voltage(self, stamp: int, voltage: float) -> None:

@@ -48,6 +48,8 @@ class Components:
         """One period; returns (frame, master output, detection, applied voltages)."""
         frame = self.plant.frame()
         speeds = tuple(s.measure(frame.stamp, a) for s, a in zip(self.servos, frame.encoder_angles))
+        for servo in self.servos:
+            servo.tick(frame.stamp)  # the watchdog, on each encoder reading as in the node
         if self.master.error_source == "ground_truth":
             detection = None
             out = self.master.from_ground_truth(self.plant.t, frame.pose, frame.twist)
@@ -58,6 +60,7 @@ class Components:
             out = (self.master.from_sensors(detection.e1, detection.e2, detection.e3, theta_c, speeds)
                    if detection.found else self.master.stopped("line lost"))
         applied = tuple(s.apply(frame.stamp, c) for s, c in zip(self.servos, out.command))
+        applied = tuple(0.0 if v is None else v for v in applied)
         self.plant.advance(applied)
         return frame, out, detection, applied
 

@@ -1,7 +1,8 @@
 """Offline closed-loop simulation: reference, backstepping controller and plant in one process.
 
-The controller runs every ``period`` seconds on the true state and its output is held (zero-
-order hold) while the plant integrates ``period / dt`` RK4 steps. One row is recorded per
+The controller runs every ``period`` seconds on the true state; its output, scaled down as a
+whole where a wheel would pass the supply, is held (zero-order hold) while the plant
+integrates ``period / dt`` RK4 steps. One row is recorded per
 control step: the state at t_k, the reference at t_k, the errors and voltages computed at
 t_k (the voltages are the saturated ones actually applied over [t_k, t_k + period)).
 """
@@ -15,11 +16,11 @@ from typing import Callable
 
 import numpy as np
 
-from omp_control.controller import BacksteppingController
+from omp_control.controller import BacksteppingController, scale_to_limit
 from omp_control.model import PlatformParams, platform_velocity, wheel_speeds
 from omp_control.paths import ReferenceGenerator
 from omp_control.config import SimConfig
-from omp_sim.plant import Plant, saturate
+from omp_sim.plant import Plant
 
 #: Columns of trajectory.csv, in order (SI units, radians).
 CSV_COLUMNS = (
@@ -72,7 +73,7 @@ def simulate(cfg: SimConfig, progress: Callable[[float], None] | None = None) ->
     for k in range(n_steps):
         x = plant.x
         step = controller.compute(x[:3], x[3:], x_r[k], x_r_dot[k], x_r_ddot[k])
-        u = saturate(step.u, u_max)
+        u = scale_to_limit(step.u, u_max)
         rows.extend(x + step.e_p + step.e_b + u)
         rows.append(step.V2)
         if k + 1 < n_steps:

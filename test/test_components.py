@@ -45,6 +45,44 @@ def test_servo_speed_from_encoder_and_repeats_change_nothing():
     assert servo.apply(150 * MS, 1.0) == 1.0
 
 
+T = 75 * MS  # [ns] control period
+
+
+def watched_servo():
+    return WheelServo(ServoParams("voltage", 0.0, 0.0, 12.0, stale_after=4 * T * 1e-9))
+
+
+def test_watchdog_cuts_to_0V_on_the_first_tick_after_4_periods():
+    servo = watched_servo()
+    servo.tick(0)
+    assert servo.apply(0, 5.0) == 5.0
+    for k in range(1, 5):  # up to 4 periods old: still driving
+        assert not servo.tick(k * T) and servo.voltage == 5.0
+    assert servo.tick(5 * T) and servo.voltage == 0.0  # older than 4 periods: exactly 0 V
+    assert not servo.tick(6 * T)  # already cut
+
+
+def test_a_command_stale_on_arrival_is_dropped():
+    servo = watched_servo()
+    servo.tick(10 * T)
+    assert servo.apply(5 * T, 5.0) is None and servo.voltage == 0.0  # 5 periods old when it came
+    assert servo.apply(7 * T, 5.0) == 5.0  # 3 periods old: applied
+    assert servo.dropped == 1
+
+
+def test_fresh_nan_commands_do_not_refresh_the_watchdog():
+    servo = watched_servo()
+    servo.tick(0)
+    servo.apply(0, 5.0)
+    cut_at = None
+    for k in range(1, 10):
+        servo.tick(k * T)
+        assert servo.apply(k * T, float("nan")) is None
+        if servo.voltage == 0.0 and cut_at is None:
+            cut_at = k
+    assert cut_at == 5
+
+
 def test_velocity_servo_pi_and_anti_windup():
     servo = WheelServo(ServoParams("velocity", kp=2.0, ki=10.0, u_max=12.0))
     servo.measure(0, 0.0)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from omp_control.controller import BacksteppingController, gain_matrix
+from omp_control.controller import BacksteppingController, gain_matrix, scale_to_limit
 from omp_control.errors import ConfigError
 from omp_control.model import A_matrix, B_inv, B_matrix, PlatformParams
 from omp_sim.plant import f
@@ -126,3 +126,22 @@ def test_gains_must_be_symmetric_positive_definite(value, reason):
     with pytest.raises(ConfigError, match=reason) as err:
         gain_matrix(value, "K2")
     assert err.value.field == "K2"
+
+
+@pytest.mark.parametrize("u", [(20.0, -5.0, 3.0), (-30.0, 30.0, 1.0), (12.5, 1.0, -2.0)])
+@pytest.mark.parametrize("theta", [0.0, 1.3, -2.2])
+def test_saturation_keeps_the_direction_of_the_acceleration(u, theta):
+    params = PlatformParams()
+    scaled = scale_to_limit(u, 12.0)
+    assert max(abs(v) for v in scaled) == pytest.approx(12.0)
+    a, b = B_matrix(theta, params) @ np.array(u), B_matrix(theta, params) @ np.array(scaled)
+    assert_allclose(b / np.linalg.norm(b), a / np.linalg.norm(a), atol=1e-12)  # same direction
+    clipped = np.clip(u, -12, 12)  # what clipping each wheel alone would do: a turned direction
+    c = B_matrix(theta, params) @ clipped
+    assert np.linalg.norm(c / np.linalg.norm(c) - a / np.linalg.norm(a)) > 1e-3
+
+
+@pytest.mark.parametrize("u, expected", [((1.0, -2.0, 3.0), (1.0, -2.0, 3.0)), ((1.0, float("nan"), 0.0), (0.0, 0.0, 0.0)),
+                                         ((float("inf"), 1.0, 0.0), (0.0, 0.0, 0.0))])
+def test_saturation_leaves_small_commands_and_stops_on_nan(u, expected):
+    assert scale_to_limit(u, 12.0) == expected

@@ -181,3 +181,40 @@ def test_omp_launch_rejects_a_bad_configuration(tmp_path, capsys):
     bad.write_text("/**:\n  ros__parameters:\n    master:\n      error_source: lidar\n")
     assert launch_main(["--config", str(PAPER), "--config", str(bad), "--no-record"]) == 2
     assert capsys.readouterr().err.startswith("omp-launch: error: master.error_source: ")
+
+
+def test_a_node_killed_mid_run_stops_the_wheels_and_the_run(tmp_path):
+    """SIGKILL to the master in realtime: the servos' watchdogs put 0 V on every wheel within
+    4 periods, the launcher notices within 1 s, stops the rest in order and finalises the bag."""
+    import signal
+    import time as wall
+
+    from omp_sim.launch import NodeFailed
+
+    overrides = {"simulation.duration": 30.0, "run.mode": "realtime", "run.rate": 1.0}
+    cfg = config_from_parameters({**read_parameters([PAPER, EXPERIMENT]), **overrides})
+    (tmp_path / "logs").mkdir()
+    run = GraphRun(cfg, [PAPER, EXPERIMENT], overrides, bag_folder=tmp_path / "bag", log_dir=tmp_path / "logs")
+    try:
+        run.start()
+        deadline = wall.monotonic() + 30
+        while run.sim_time < 4.0 and wall.monotonic() < deadline:
+            run.executor.spin_once(timeout_sec=0.05)
+        run.processes["backstepping_master"].proc.send_signal(signal.SIGKILL)
+        killed = wall.monotonic()
+        with pytest.raises(NodeFailed) as failed:
+            run.run_to_end(60.0)
+        noticed = wall.monotonic() - killed
+    finally:
+        codes = run.shutdown()
+    assert failed.value.node == "backstepping_master" and noticed <= 1.0
+    assert all(code == 0 for name, code in codes.items() if name != "backstepping_master"), codes
+    assert (tmp_path / "bag" / "metadata.yaml").is_file()
+    reader = BagReader(tmp_path / "bag")
+    last_command = max(stamp_ns(m.decode().header.stamp) for m in reader.messages([topics.COMMANDS]))
+    for i in (1, 2, 3):
+        volts = [(stamp_ns(msg.header.stamp), msg.effort[0])
+                 for msg in (m.decode() for m in reader.messages([topics.wheel_voltage(i)]))]
+        cut = [s for s, v in volts if v == 0.0 and s > last_command]
+        assert cut, f"wheel {i} never got 0 V"
+        assert cut[0] - last_command <= 5 * round(cfg.period * 1e9)  # within 4 periods of going stale

@@ -90,7 +90,7 @@ def test_compass_node(start_node, probe):
 
 
 def test_wheel_servo_node(start_node, probe):
-    proc = start_node("wheel_servo", "-p", "wheel:=2", name="wheel_servo_2")
+    proc = start_node("wheel_servo", "-p", "wheel:=2", name="wheel_servo_2", config=(PAPER, EXPERIMENT))
     speeds = probe.collect(JointState, topics.wheel_speed(2), qos.RELIABLE)
     volts = probe.collect(JointState, topics.wheel_voltage(2), qos.RELIABLE)
     enc = probe.publisher(JointState, topics.ENCODERS, qos.RELIABLE)
@@ -112,6 +112,35 @@ def test_wheel_servo_node(start_node, probe):
     proc.proc.send_signal(signal.SIGINT)
     wait_until(lambda: len(volts) > n, 10, "the stop-safe voltage")
     assert volts[-1].effort[0] == 0.0  # stops safe
+    assert proc.stop() == 0
+
+
+def test_wheel_servo_watchdog_over_dds(start_node, probe):
+    """0 V on the first encoder tick after the last valid command is 4 periods old; NaN and
+    stale commands are dropped and do not refresh it."""
+    proc = start_node("wheel_servo", "-p", "wheel:=1", name="wheel_servo_1", config=(PAPER, EXPERIMENT))  # 75 ms
+    volts = probe.collect(JointState, topics.wheel_voltage(1), qos.RELIABLE)
+    speeds = probe.collect(JointState, topics.wheel_speed(1), qos.RELIABLE)
+    enc = probe.publisher(JointState, topics.ENCODERS, qos.RELIABLE)
+    cmd = probe.publisher(JointState, topics.COMMANDS, qos.RELIABLE)
+    probe.wait_for_subscribers(enc)
+    probe.wait_for_subscribers(cmd)
+    T = 75_000_000
+
+    def stamped(box, t):
+        return lambda b: any(stamp_ns(m.header.stamp) == t for m in b)
+
+    probe.exchange(enc, joint_state(S, position=[0.0, 0.0, 0.0]), speeds, stamped(speeds, S))
+    probe.exchange(cmd, joint_state(S, effort=[4.0, 0.0, 0.0]), volts, stamped(volts, S))
+    for k in range(1, 7):
+        cmd.publish(joint_state(S + k * T, effort=[float("nan"), 0.0, 0.0]))  # fresh, but NaN
+        probe.exchange(enc, joint_state(S + k * T, position=[0.0, 0.0, 0.0]), speeds, stamped(speeds, S + k * T))
+    wait_until(lambda: any(v.effort[0] == 0.0 for v in volts), 5, "the watchdog's 0 V")
+    cut = [stamp_ns(v.header.stamp) for v in volts if v.effort[0] == 0.0]
+    assert cut[0] == S + 5 * T  # the first tick after 4 periods
+    cmd.publish(joint_state(S + 1 * T, effort=[4.0, 0.0, 0.0]))  # 5 periods old when it comes: dropped
+    probe.exchange(cmd, joint_state(S + 6 * T, effort=[2.0, 0.0, 0.0]), volts, stamped(volts, S + 6 * T))
+    assert [v.effort[0] for v in volts if stamp_ns(v.header.stamp) == S + T] == []
     assert proc.stop() == 0
 
 
@@ -174,3 +203,30 @@ def test_bad_parameter_exits_2_naming_it(start_node):
     assert proc.proc.wait(timeout=20) == 2
     proc.stopped_by_us = True
     assert "servo.mode: must be one of voltage, velocity" in proc.output()
+
+
+@pytest.mark.parametrize("name, value, reason", [
+    ("compass.noise_std", -1.0, "out of range"),  # refused by the descriptor's FloatingPointRange
+    ("compass.resolution", 0.0, "out of range"),
+    ("compass.bias", float("nan"), ""),
+])
+def test_invalid_set_parameters_is_refused_and_the_old_value_stays(start_node, probe, name, value, reason):
+    from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
+    from rcl_interfaces.srv import GetParameters, SetParameters
+
+    start_node("compass")
+    set_client = probe.node.create_client(SetParameters, "/compass/set_parameters")
+    get_client = probe.node.create_client(GetParameters, "/compass/get_parameters")
+    wait_until(lambda: set_client.service_is_ready() and get_client.service_is_ready(), 20, "parameter services")
+
+    def call(client, request):
+        future = client.call_async(request)
+        wait_until(future.done, 10, "a service answer")
+        return future.result()
+
+    before = call(get_client, GetParameters.Request(names=[name])).values[0].double_value
+    request = SetParameters.Request(parameters=[ParameterMsg(
+        name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value))])
+    result = call(set_client, request).results[0]
+    assert not result.successful and reason in result.reason and result.reason
+    assert call(get_client, GetParameters.Request(names=[name])).values[0].double_value == before
