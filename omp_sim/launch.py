@@ -9,6 +9,7 @@ grace time (as launch does). ``ManagedProcess`` and ``reserve_domain_id`` are it
 
 from __future__ import annotations
 
+import itertools
 import os
 import re
 import shutil
@@ -38,9 +39,16 @@ DOMAIN_PORT_BASE = 22100  # a TCP port on loopback held per ROS_DOMAIN_ID in use
 GRACE = 5.0  # [s] wall time between SIGINT, SIGTERM and SIGKILL
 
 
+_reservations = itertools.count()
+
+
 def reserve_domain_id() -> tuple[int, socket.socket]:
-    """A ROS_DOMAIN_ID (1..100) no other run on this machine holds, and the socket holding it."""
-    start = os.getpid() % 100
+    """A ROS_DOMAIN_ID (1..100) no other run on this machine holds, and the socket holding it.
+
+    Successive reservations in one process move on (by 37) rather than take the id just
+    released: participants of a run that just ended can linger in discovery for a while.
+    """
+    start = (os.getpid() + 37 * next(_reservations)) % 100
     for offset in range(100):
         domain = (start + offset) % 100 + 1
         sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
