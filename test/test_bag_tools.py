@@ -190,3 +190,19 @@ def test_through_shows_a_changed_parameter(run_dir, domain, node, change, differ
 def test_through_bad_node(run_dir, domain):
     proc = replay(run_dir / "bag", "--through", "lidar", domain=domain)
     assert proc.returncode == 2 and "--through: no node 'lidar'" in proc.stderr
+
+
+def test_replay_stops_cleanly_on_ctrl_c(run_dir, domain):
+    import signal
+
+    proc = subprocess.Popen([executable("omp-replay"), str(run_dir / "bag"), "--loop", "--delay", "0"],
+                            env=node_env(domain), stderr=subprocess.PIPE, text=True)
+    time.sleep(3.0)  # playing, looping
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=10) == 0
+    assert "published" in proc.stderr.read()
+
+
+def test_replay_of_a_missing_bag(tmp_path, domain):
+    proc = replay(tmp_path / "nowhere", domain=domain)
+    assert proc.returncode == 2 and proc.stderr.startswith("omp-replay: error: ") and "no such bag" in proc.stderr
