@@ -54,7 +54,6 @@ class BagRecorderNode(Node):
         super().__init__("bag_recorder")
         p = declare(self, BAG)
         self.bag = BagWriter(p["bag.folder"], chunk_size=p["bag.chunk_size"])
-        self.received = 0
         self.early = []  # messages received before the clock started
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(p["bag.discovery_period"], self.discover, clock=wall)
@@ -76,7 +75,6 @@ class BagRecorderNode(Node):
                                      request_for(offers), raw=True)
 
     def on_message(self, topic: str, data: bytes) -> None:
-        self.received += 1
         now = self.get_clock().now().nanoseconds
         if now == 0:  # sim time not started yet: keep it until the first /clock
             self.early.append((topic, data))

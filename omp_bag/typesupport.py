@@ -58,11 +58,6 @@ def message_class(type_name: str):
         raise BagError(f"message type {type_name} is not installed") from None
 
 
-def type_name_of(msg_class) -> str:
-    """'pkg/msg/Type' of a message class."""
-    return f"{msg_class.__module__.split('.')[0]}/msg/{msg_class.__name__}"
-
-
 @functools.lru_cache(maxsize=None)
 def _msg_text(type_name: str) -> str:
     return _interface_file(type_name, ".msg").read_text(encoding="utf-8")

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import itertools
 import os
-import re
 import shutil
 import signal
 import socket
@@ -112,19 +111,6 @@ class ManagedProcess:
     def output(self) -> str:
         with self._cond:
             return "\n".join(self.lines)
-
-    def wait_for_output(self, pattern: str, timeout: float) -> bool:
-        """True once a line matching ``pattern`` has been printed, False after ``timeout``."""
-        regex = re.compile(pattern)
-        deadline = time.monotonic() + timeout
-        with self._cond:
-            while True:
-                if any(regex.search(line) for line in self.lines):
-                    return True
-                left = deadline - time.monotonic()
-                if left <= 0 or self.proc.poll() is not None:
-                    return any(regex.search(line) for line in self.lines)
-                self._cond.wait(min(left, 0.1))
 
     def stop(self, grace: float = GRACE) -> int:
         """SIGINT, then SIGTERM, then SIGKILL, ``grace`` seconds apart; the exit status."""

@@ -3,8 +3,8 @@
 ``PlantSimulator`` holds the plant, integrates it over one control period from the applied
 voltages (1 ms RK4 steps), accumulates the wheel angles for the encoders (trapezoid rule on
 the wheel speeds of eq 4 at each step) and produces one ``SensorFrame`` per period: camera
-image, magnetic field, encoder angles and the ground truth. Period k is sim time
-t_k = k * period; its stamp is clock_start + t_k in integer nanoseconds.
+image, magnetic field, encoder angles and the ground truth. The stamp of plant time
+t is clock_start + t in integer nanoseconds.
 """
 
 from __future__ import annotations
@@ -18,22 +18,6 @@ from omp_control.model import wheel_rates
 from omp_perception.camera import CameraParams
 from omp_sim.plant import Plant, saturate
 from omp_sim.sensors import CAMERA_STREAM, CameraModel, encoder_angle, magnetic_field, seed_for
-
-
-def period_ns(cfg: SimConfig) -> int:
-    """The control period in whole nanoseconds."""
-    return round(cfg.period * 1e9)
-
-
-def stamp_of(cfg: SimConfig, k: int) -> int:
-    """Stamp [ns] of period k."""
-    return round(cfg.params["run.clock_start"] * 1e9) + k * period_ns(cfg)
-
-
-def period_of(cfg: SimConfig, stamp: int) -> int:
-    """Period index of a stamp [ns]; -1 if the stamp is not on a period boundary."""
-    k, rest = divmod(stamp - round(cfg.params["run.clock_start"] * 1e9), period_ns(cfg))
-    return k if rest == 0 and k >= 0 else -1
 
 
 @dataclass(frozen=True)
@@ -54,7 +38,6 @@ class PlantSimulator:
         self.camera = CameraModel(CameraParams.from_params(cfg.params), cfg.path)
         self.steps = 0  # plant steps since t = 0
         self.wheel_angles = [0.0, 0.0, 0.0]  # [rad]
-        self.voltages = (0.0, 0.0, 0.0)  # [V] applied over the last period
         p = cfg.params
         self._seed, self._cpr = p["run.seed"], p["encoder.counts_per_rev"]
         self._field = (p["magnetometer.horizontal"], p["magnetometer.vertical"])
@@ -103,5 +86,4 @@ class PlantSimulator:
             for i in range(3):
                 angles[i] += 0.5 * (w0[i] + w1[i]) * dt
             w0 = w1
-        self.voltages = u
         self.steps += steps

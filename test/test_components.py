@@ -1,6 +1,5 @@
 """Servo, master and plant-simulator cores, and their composition in one process."""
 
-import dataclasses
 import math
 
 import numpy as np
@@ -13,7 +12,7 @@ from omp_control.model import wheel_rates
 from omp_control.servo import ServoParams, WheelServo, clip_voltage
 from omp_sim.components import simulate_components
 from omp_sim.metrics import summarize
-from omp_sim.plant_sim import PlantSimulator, period_of, stamp_of
+from omp_sim.plant_sim import PlantSimulator
 from omp_sim.simulator import simulate
 from test_closed_loop import PAPER_CONFIG
 
@@ -94,11 +93,14 @@ def test_velocity_servo_pi_and_anti_windup():
     assert servo.apply(50 * 100 * MS, 0.0) < 12.0  # back off at once when the setpoint drops
 
 
-def test_stamps_and_periods():
-    cfg = load_config([PAPER_CONFIG, EXPERIMENT])
-    assert stamp_of(cfg, 0) == 1_000_000_000 and stamp_of(cfg, 3) == 1_225_000_000
-    assert period_of(cfg, 1_225_000_000) == 3
-    assert period_of(cfg, 1_225_000_001) == -1
+def test_stamps_are_clock_start_plus_sim_time_in_whole_ns():
+    sim = PlantSimulator(load_config([PAPER_CONFIG, EXPERIMENT]))
+    assert sim.frame().stamp == 1_000_000_000
+    for _ in range(3):
+        sim.advance((0.0, 0.0, 0.0))
+    assert (sim.k, sim.stamp, sim.frame().stamp) == (3, 1_225_000_000, 1_225_000_000)
+    sim.advance((0.0, 0.0, 0.0), steps=1)  # realtime: one 1 ms step
+    assert sim.stamp == 1_226_000_000 and sim.k == 3
 
 
 def test_plant_simulator_encoders_integrate_the_wheel_speeds():
