@@ -33,6 +33,23 @@ def joint_state(stamp, **fields):
     return msg
 
 
+def stamped(t):
+    """A predicate: a message stamped t is in the box."""
+    return lambda box: any(stamp_ns(m.header.stamp) == t for m in box)
+
+
+def servo_under_test(start_node, probe, wheel):
+    """A wheel servo at the experiment's 75 ms, its outputs collected and its inputs linked up."""
+    proc = start_node("wheel_servo", "-p", f"wheel:={wheel}", name=f"wheel_servo_{wheel}", config=(PAPER, EXPERIMENT))
+    speeds = probe.collect(JointState, topics.wheel_speed(wheel), qos.RELIABLE)
+    volts = probe.collect(JointState, topics.wheel_voltage(wheel), qos.RELIABLE)
+    enc = probe.publisher(JointState, topics.ENCODERS, qos.RELIABLE)
+    cmd = probe.publisher(JointState, topics.COMMANDS, qos.RELIABLE)
+    probe.wait_for_subscribers(enc)
+    probe.wait_for_subscribers(cmd)
+    return proc, speeds, volts, enc, cmd
+
+
 def test_line_detector_node(start_node, probe):
     proc = start_node("line_detector")
     lines = probe.collect(Vector3Stamped, topics.LINE, qos.SENSOR)
@@ -42,9 +59,6 @@ def test_line_detector_node(start_node, probe):
     pose = (0.3 + 0.01, 0.0, math.pi / 2 + 0.05)
     image = CameraModel(cam, CFG.path).render(pose, None)
     expected = LineDetector(DetectorParams.from_params(CFG.params), cam).detect(image)
-
-    def stamped(t):
-        return lambda box: any(stamp_ns(m.header.stamp) == t for m in box)
 
     bad = image_to_msg(image, 5 * S, "camera")
     bad.encoding = "rgb8"  # malformed: dropped, node keeps running
@@ -78,28 +92,19 @@ def test_compass_node(start_node, probe):
 
     sigma = math.radians(CFG.params["compass.noise_std"])
     for k, theta in ((1, 0.3), (2, -2.0)):
-        probe.exchange(pub, field(k, theta), out, lambda box: any(stamp_ns(m.header.stamp) == k * S for m in box))
+        probe.exchange(pub, field(k, theta), out, stamped(k * S))
         msg = next(m for m in out if stamp_ns(m.header.stamp) == k * S)
         q = msg.orientation
         assert abs(math.remainder(quaternion_to_yaw(q.x, q.y, q.z, q.w) - theta, 2 * math.pi)) < 5 * sigma
         assert msg.orientation_covariance[8] > 0 and msg.angular_velocity_covariance[0] == -1
     pub.publish(field(3, float("nan")))  # dropped ...
-    probe.exchange(pub, field(4, 1.0), out, lambda box: any(stamp_ns(m.header.stamp) == 4 * S for m in box))
+    probe.exchange(pub, field(4, 1.0), out, stamped(4 * S))
     assert not any(stamp_ns(m.header.stamp) == 3 * S for m in out)  # ... and the node lives on
     assert proc.stop() == 0
 
 
 def test_wheel_servo_node(start_node, probe):
-    proc = start_node("wheel_servo", "-p", "wheel:=2", name="wheel_servo_2", config=(PAPER, EXPERIMENT))
-    speeds = probe.collect(JointState, topics.wheel_speed(2), qos.RELIABLE)
-    volts = probe.collect(JointState, topics.wheel_voltage(2), qos.RELIABLE)
-    enc = probe.publisher(JointState, topics.ENCODERS, qos.RELIABLE)
-    cmd = probe.publisher(JointState, topics.COMMANDS, qos.RELIABLE)
-    probe.wait_for_subscribers(enc)
-    probe.wait_for_subscribers(cmd)
-    def stamped(t):
-        return lambda box: any(stamp_ns(m.header.stamp) == t for m in box)
-
+    proc, speeds, volts, enc, cmd = servo_under_test(start_node, probe, 2)
     probe.exchange(enc, joint_state(S, position=[0.0, 1.0, 0.0]), speeds, stamped(S))
     probe.exchange(enc, joint_state(S + 75_000_000, position=[0.0, 1.03, 0.0]), speeds, stamped(S + 75_000_000))
     assert speeds[-1].velocity[0] == pytest.approx(0.03 / 0.075)
@@ -118,28 +123,19 @@ def test_wheel_servo_node(start_node, probe):
 def test_wheel_servo_watchdog_over_dds(start_node, probe):
     """0 V on the first encoder tick after the last valid command is 4 periods old; NaN and
     stale commands are dropped and do not refresh it."""
-    proc = start_node("wheel_servo", "-p", "wheel:=1", name="wheel_servo_1", config=(PAPER, EXPERIMENT))  # 75 ms
-    volts = probe.collect(JointState, topics.wheel_voltage(1), qos.RELIABLE)
-    speeds = probe.collect(JointState, topics.wheel_speed(1), qos.RELIABLE)
-    enc = probe.publisher(JointState, topics.ENCODERS, qos.RELIABLE)
-    cmd = probe.publisher(JointState, topics.COMMANDS, qos.RELIABLE)
-    probe.wait_for_subscribers(enc)
-    probe.wait_for_subscribers(cmd)
+    proc, speeds, volts, enc, cmd = servo_under_test(start_node, probe, 1)
     T = 75_000_000
 
-    def stamped(box, t):
-        return lambda b: any(stamp_ns(m.header.stamp) == t for m in b)
-
-    probe.exchange(enc, joint_state(S, position=[0.0, 0.0, 0.0]), speeds, stamped(speeds, S))
-    probe.exchange(cmd, joint_state(S, effort=[4.0, 0.0, 0.0]), volts, stamped(volts, S))
+    probe.exchange(enc, joint_state(S, position=[0.0, 0.0, 0.0]), speeds, stamped(S))
+    probe.exchange(cmd, joint_state(S, effort=[4.0, 0.0, 0.0]), volts, stamped(S))
     for k in range(1, 7):
         cmd.publish(joint_state(S + k * T, effort=[float("nan"), 0.0, 0.0]))  # fresh, but NaN
-        probe.exchange(enc, joint_state(S + k * T, position=[0.0, 0.0, 0.0]), speeds, stamped(speeds, S + k * T))
+        probe.exchange(enc, joint_state(S + k * T, position=[0.0, 0.0, 0.0]), speeds, stamped(S + k * T))
     wait_until(lambda: any(v.effort[0] == 0.0 for v in volts), 5, "the watchdog's 0 V")
     cut = [stamp_ns(v.header.stamp) for v in volts if v.effort[0] == 0.0]
     assert cut[0] == S + 5 * T  # the first tick after 4 periods
     cmd.publish(joint_state(S + 1 * T, effort=[4.0, 0.0, 0.0]))  # 5 periods old when it comes: dropped
-    probe.exchange(cmd, joint_state(S + 6 * T, effort=[2.0, 0.0, 0.0]), volts, stamped(volts, S + 6 * T))
+    probe.exchange(cmd, joint_state(S + 6 * T, effort=[2.0, 0.0, 0.0]), volts, stamped(S + 6 * T))
     assert [v.effort[0] for v in volts if stamp_ns(v.header.stamp) == S + T] == []
     assert proc.stop() == 0
 
