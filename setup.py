@@ -25,6 +25,7 @@ setup(
             'omp-sim = omp_sim.cli:main',
             'omp-launch = omp_sim.launch_cli:main',
             'omp-bag-info = omp_bag.info:main',
+            'omp-bag-repair = omp_bag.repair:main',
             'omp-replay = omp_bag.replay:main',
             'omp-plot = omp_sim.plot_cli:main',
             'omp-report = omp_sim.report:main',

@@ -7,8 +7,9 @@ rosbag2 does) and writes each message with log_time = receive time on the node's
 (sim time with use_sim_time; what comes before the first /clock is written at its time)
 and publish_time equal to it: rclpy's events executor, which the nodes spin with for speed,
 does not pass the message info that holds the send time (as in rosbag2 before Jazzy). The bag is
-flushed every ``bag.flush_period`` seconds of wall time, so a killed recorder loses at most
-that much; on SIGINT or SIGTERM it is finalised (summary, footer, metadata.yaml).
+flushed every ``bag.flush_period`` seconds of wall time and of recorded time (in lockstep
+the graph runs some 15 times faster than the wall clock), so a killed recorder loses at most
+that much of either; on SIGINT or SIGTERM it is finalised (summary, footer, metadata.yaml).
 
 Parameter ``bag.folder`` (required, no default) is the bag folder to create.
 """
@@ -55,6 +56,8 @@ class BagRecorderNode(Node):
         p = declare(self, BAG)
         self.bag = BagWriter(p["bag.folder"], chunk_size=p["bag.chunk_size"])
         self.early = []  # messages received before the clock started
+        self.flush_ns = round(p["bag.flush_period"] * 1e9)  # [ns] of recorded time between flushes
+        self.flushed_at = 0  # log time of the last flush
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(p["bag.discovery_period"], self.discover, clock=wall)
         self.create_timer(p["bag.flush_period"], self.bag.flush, clock=wall)
@@ -83,6 +86,9 @@ class BagRecorderNode(Node):
             self.bag.write(early_topic, early_data, now)
         self.early.clear()
         self.bag.write(topic, data, now)
+        if now - self.flushed_at >= self.flush_ns:
+            self.bag.flush()
+            self.flushed_at = now
 
     def destroy_node(self) -> None:
         now = max(self.get_clock().now().nanoseconds, 1)
