@@ -55,6 +55,8 @@
       band: 6              # [px] rows averaged either side (13 rows: e3 noise -> angular speed noise)
       threshold: 120       # [grey]
       min_pixels: 10       # [px]
+      width_tolerance: 2.0 # [1] a dark run 0.5x to 2x the line's width is the line (not a shadow)
+      lost_frames: 2       # [1] frames without the line before it reports the line lost
     compass:               # CMPS03
       noise_std: 0.3       # [deg]
       bias: 0.0            # [deg]
@@ -73,6 +75,9 @@
       stale_periods: 4     # [1] watchdog: 0 V once the last valid command is 4 periods old
     master:
       error_source: ground_truth   # the paper's simulation; camera for its experiment
+      line_lost_frames: 3  # [1] frames without the line before it stops (holding the last line till then)
+      line_resume_frames: 3  # [1] frames with the line in a row before it drives again
+      stale_periods: 3     # [1] realtime: zero commands once camera, compass or wheel speeds are 3 periods old
     bag:                   # bag_recorder (bag.folder is given per run)
       chunk_size: 262144   # [B]
       flush_period: 0.5    # [s] wall: a killed recorder loses at most this

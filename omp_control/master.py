@@ -10,6 +10,10 @@ Error sources:
   heading is theta_C - e3 and its curvature comes from the path at an arc length the master
   advances by the measured speed along the tangent.
 
+Line lost (camera): for up to ``master.line_lost_frames`` frames without the line the master
+holds the last line seen; then it stops the platform, and drives again only after
+``master.line_resume_frames`` frames with the line in a row (hysteresis).
+
 In ``voltage`` servo mode the commands are eq 20's u, scaled down as a whole where a wheel
 would pass the supply (the direction of B u is kept); in ``velocity`` mode they are the wheel
 speeds of the stabilising function alpha (eq 12) by eq 4, which the servos' PI loops track.
@@ -38,6 +42,35 @@ class MasterOutput:
     reason: str = ""  # why the platform is stopped, if it is
 
 
+class LineWatch:
+    """Stop after ``stop_after`` frames without the line; drive again after ``resume_after`` with it."""
+
+    def __init__(self, stop_after: int, resume_after: int):
+        self.stop_after, self.resume_after = stop_after, resume_after
+        self.missing = self.seen = 0
+        self.stopped = False
+
+    def update(self, found: bool) -> bool:
+        """Count this frame; True while the platform may drive."""
+        if found:
+            self.seen, self.missing = self.seen + 1, 0
+            if self.stopped and self.seen >= self.resume_after:
+                self.stopped = False
+        else:
+            self.missing, self.seen = self.missing + 1, 0
+            if self.missing >= self.stop_after:
+                self.stopped = True
+        return not self.stopped
+
+
+def stale_input(now: int, stamps: dict[str, int | None], limit: int) -> str | None:
+    """The first input (by name) whose latest stamp [ns] is older than ``limit`` [ns] at ``now``."""
+    for name, stamp in stamps.items():
+        if stamp is None or now - stamp > limit:
+            return name
+    return None
+
+
 class BacksteppingMaster:
     def __init__(self, cfg: SimConfig):
         self.cfg = cfg
@@ -46,6 +79,8 @@ class BacksteppingMaster:
         self.controller = BacksteppingController(cfg.platform, cfg.K1, cfg.K2)
         self.reference = ReferenceGenerator(cfg.path, cfg.v_R, cfg.s0)
         self.s = cfg.s0  # [m] arc length of the camera-mode reference
+        self.line_watch = LineWatch(cfg.params["master.line_lost_frames"], cfg.params["master.line_resume_frames"])
+        self.last_line: tuple[float, float, float] | None = None
 
     def from_ground_truth(self, t: float, pose, twist) -> MasterOutput:
         """The law on the true pose [m, m, rad] and velocity [m/s, m/s, rad/s] at time t [s]."""
@@ -70,6 +105,15 @@ class BacksteppingMaster:
         step = self.controller.compute((e_x, e_y, theta_c), x2, (0.0, 0.0, theta_r), x_r_dot, x_r_ddot)
         self.s += (x2[0] * cr + x2[1] * sr) * self.cfg.period
         return self._output(step, theta_c)
+
+    def from_camera(self, line, theta_c: float, wheel_speeds) -> MasterOutput:
+        """The camera-mode period: ``line`` is (e1, e2, e3) or None when the frame had no line."""
+        drive = self.line_watch.update(line is not None)
+        if line is not None:
+            self.last_line = tuple(line)
+        if not drive or self.last_line is None:
+            return self.stopped("line lost")
+        return self.from_sensors(*self.last_line, theta_c, wheel_speeds)
 
     def stopped(self, reason: str) -> MasterOutput:
         """Zero commands: 0 V, or a zero speed setpoint."""

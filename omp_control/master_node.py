@@ -7,8 +7,12 @@ frame, then it acts with the latest heading and speeds), e_p by eq 25, x2 by eq 
 ground_truth: acts on /ground_truth/odom.
 Publishes with that stamp /wheel_commands (sensor_msgs/JointState: effort = u [V] in voltage
 mode, velocity = the wheel speeds of alpha [rad/s] in velocity mode) and its internals
-/master/e_p, /master/e_b, /master/lyapunov (geometry_msgs/Vector3Stamped). No line in view:
-zero commands. Inputs stamped for a period already answered get the same answer again.
+/master/e_p, /master/e_b, /master/lyapunov (geometry_msgs/Vector3Stamped). Line lost: zero
+commands after master.line_lost_frames frames, back with hysteresis (omp_control.master).
+Realtime: zero commands while the camera, the compass or a wheel speed is older than
+master.stale_periods periods, back on fresh data. Each stop and resumption is reported on
+/diagnostics naming the cause. Inputs stamped for a period already answered get the same
+answer again.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ from __future__ import annotations
 import math
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock as RosClock, ClockType
@@ -24,10 +29,10 @@ from sensor_msgs.msg import Imu, JointState
 
 from omp_control.config import config_from_parameters
 from omp_control.errors import BadMessage
-from omp_control.master import BacksteppingMaster, MasterOutput
+from omp_control.master import BacksteppingMaster, MasterOutput, stale_input
 from omp_control.params import CORE, MASTER, RUN, pick
 from omp_ros import qos, topics
-from omp_ros.msgs import finite, quaternion_to_yaw, stamp_ns, to_stamp
+from omp_ros.msgs import diagnostic, finite, quaternion_to_yaw, stamp_ns, to_stamp
 from omp_ros.params import declare
 from omp_ros.runner import run
 
@@ -52,6 +57,10 @@ class MasterNode(Node):
         self.pub_ep = self.create_publisher(Vector3Stamped, topics.E_P, qos.RELIABLE)
         self.pub_eb = self.create_publisher(Vector3Stamped, topics.E_B, qos.RELIABLE)
         self.pub_v = self.create_publisher(Vector3Stamped, topics.LYAPUNOV, qos.RELIABLE)
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
+        self.reported = ""  # the stop reason last reported ("" = driving)
+        self.stamps = {"camera": None, "compass": None, "wheel speeds": None}  # realtime: latest of each
+        self.stale_ns = self.cfg.params["master.stale_periods"] * round(self.cfg.period * 1e9)
         if self.camera_mode:
             self.create_subscription(Vector3Stamped, topics.LINE, self.on_line, qos.SENSOR)
             self.create_subscription(Imu, topics.HEADING, self.on_heading, qos.SENSOR)
@@ -60,6 +69,7 @@ class MasterNode(Node):
                                          qos.RELIABLE)
             if not self.lockstep:
                 self.create_timer(0.002, self.check_deadline, clock=RosClock(clock_type=ClockType.STEADY_TIME))
+                self.create_timer(self.cfg.period, self.check_stale)  # sim time
         else:
             self.create_subscription(Odometry, topics.ODOM, self.on_odom, qos.RELIABLE)
 
@@ -118,6 +128,9 @@ class MasterNode(Node):
             return
         if key != "line":
             self.latest[key] = value
+        kind = "camera" if key == "line" else "compass" if key == "heading" else "wheel speeds"
+        if key in ("line", "heading") or all(k in self.latest for k in ("w1", "w2", "w3")):
+            self.stamps[kind] = stamp
         inputs = self.pending.setdefault(stamp, {})
         inputs[key] = value
         if all(k in inputs for k in ("line", "heading", "w1", "w2", "w3")):
@@ -125,6 +138,16 @@ class MasterNode(Node):
             self._compute(stamp, inputs)
         elif trigger and not self.lockstep:
             self.waiting = (stamp, time.monotonic())
+
+    def check_stale(self) -> None:
+        """Realtime: zero commands while an input is older than master.stale_periods periods."""
+        now = self.get_clock().now().nanoseconds
+        if now == 0 or self.last is None:
+            return  # not started
+        cause = stale_input(now, self.stamps, self.stale_ns)
+        if cause is not None:
+            self._publish(now, self.core.stopped(f"{cause} stale"))
+            self._report(now, f"{cause} stale")
 
     def check_deadline(self) -> None:
         """Realtime: a camera frame whose other inputs are late acts with the latest ones."""
@@ -138,11 +161,7 @@ class MasterNode(Node):
     def _compute(self, stamp: int, v: dict) -> None:
         for old in [s for s in self.pending if s <= stamp]:
             del self.pending[old]
-        if v["line"] is None:
-            out = self.core.stopped("line lost")
-        else:
-            out = self.core.from_sensors(*v["line"], v["heading"], (v["w1"], v["w2"], v["w3"]))
-        self._answer(stamp, out)
+        self._answer(stamp, self.core.from_camera(v["line"], v["heading"], (v["w1"], v["w2"], v["w3"])))
 
     def _repeat(self, stamp: int) -> bool:
         """Inputs for the period just answered. Lockstep: the plant sent the frame again, send
@@ -158,6 +177,14 @@ class MasterNode(Node):
     def _answer(self, stamp: int, out: MasterOutput) -> None:
         self.last = (stamp, out)
         self._publish(stamp, out)
+        self._report(stamp, out.reason)
+
+    def _report(self, stamp: int, reason: str) -> None:
+        """A diagnostic when the master stops (naming the cause) or drives again."""
+        if reason != self.reported:
+            self.reported = reason
+            self.pub_diag.publish(diagnostic(stamp, "backstepping_master: commands", not reason,
+                                             f"stopped: {reason}" if reason else "driving"))
 
     def _publish(self, stamp: int, out: MasterOutput) -> None:
         t = to_stamp(stamp)

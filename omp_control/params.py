@@ -230,6 +230,9 @@ LINE_DETECTOR = (
     _i("line_detector.band", "px", "rows averaged on either side of each detection row", 0, 64),
     _i("line_detector.threshold", "grey", "pixels darker than this belong to the line", 1, 255),
     _i("line_detector.min_pixels", "px", "dark pixels a band needs to count as seeing the line", 1, 100000),
+    _d("line_detector.width_tolerance", "1", "a dark run is the line if its width is within this factor of "
+                                            "camera.line_width (either way)", low=1.0, high=100.0),
+    _i("line_detector.lost_frames", "1", "frames without the line before the detector reports it lost", 1, 1000),
 )
 COMPASS = (
     _d("compass.noise_std", "deg", "standard deviation of the heading noise", low=0.0, high=180.0),
@@ -252,6 +255,10 @@ WHEEL = (_i("wheel", "1", "which wheel this servo drives (1, 2 or 3)", 1, 3),)
 MASTER = (
     _s("master.error_source", "camera and compass (the experiment) or ground truth (the simulation)",
        ("camera", "ground_truth")),
+    _i("master.line_lost_frames", "1", "camera frames without the line before the master stops the platform "
+                                       "(until then it holds the last line seen)", 1, 1000),
+    _i("master.line_resume_frames", "1", "frames with the line in a row before it drives again (hysteresis)", 1, 1000),
+    _i("master.stale_periods", "1", "realtime: commands zero once an input is older than this many periods", 1, 1000),
 )
 RUN = (
     _i("run.seed", "1", "seed of every noise source", 0, 2**31 - 1),

@@ -1,7 +1,9 @@
 """Camera line detector (paper Sec. 4, eq 24): the line's points A and B, m_x, e3 and e1, e2.
 
 For each of two image rows (A far, B near) the darkness below ``threshold`` of a few rows
-around it is summed per column; the largest dark run is the line and its darkness-weighted
+around it is summed per column; the largest dark run is the line if its width is that of
+the line on the floor (within ``width_tolerance``; an all-dark frame, a shadow or scattered
+noise is not; a run cut by the image's edge may be narrower), and its darkness-weighted
 centroid is the point, to a fraction of a pixel. Then, as in eq 24,
 
     e3 = arctan((x_A - x_B) / (y_A - y_B)).
@@ -33,11 +35,13 @@ class DetectorParams:
     band: int  # [px] rows averaged either side
     threshold: int  # [grey]
     min_pixels: int  # [px]
+    width_tolerance: float = math.inf  # [1] the line's run is within this factor of its expected width
+    lost_frames: int = 1  # [1] frames without the line before it is reported lost
 
     @classmethod
     def from_params(cls, p: dict) -> "DetectorParams":
         return cls(tuple(p["line_detector.rows"]), p["line_detector.band"], p["line_detector.threshold"],
-                   p["line_detector.min_pixels"])
+                   p["line_detector.min_pixels"], p["line_detector.width_tolerance"], p["line_detector.lost_frames"])
 
 
 @dataclass(frozen=True)
@@ -64,6 +68,24 @@ class LineDetector:
         if self._rows[1] - self._rows[0] < 2:
             raise ValueError("line_detector.rows: row A must be at least 2 rows above row B")
         self._mid_row = 0.5 * (self._rows[0] + self._rows[1])
+        width = camera.line_width / camera.metres_per_pixel  # [px] expected run width
+        self._widths = (width / detector.width_tolerance, width * detector.width_tolerance)
+        self.missing = 0  # frames in a row without the line
+        self._last_stamp: int | None = None
+
+    @property
+    def lost(self) -> bool:
+        """The line has been missing for ``lost_frames`` frames in a row (the detector's flag)."""
+        return self.missing >= self.params.lost_frames
+
+    def track(self, image: np.ndarray, stamp: int | None = None) -> Detection:
+        """detect(), counting the frames in a row without the line (for ``lost``); a frame sent
+        again with the stamp it had (a lockstep resend) is not counted twice."""
+        d = self.detect(image)
+        if stamp is None or stamp != self._last_stamp:
+            self.missing = 0 if d.found else self.missing + 1
+        self._last_stamp = stamp
+        return d
 
     def detect(self, image: np.ndarray) -> Detection:
         """Find the line in a mono8 image of the camera's size."""
@@ -100,6 +122,11 @@ class LineDetector:
         starts, ends = edges[::2], edges[1::2]
         weights = np.add.reduceat(profile, starts) if starts.size else np.zeros(0)
         k = int(np.argmax(weights))
+        lo, hi = self._widths
+        cut = starts[k] == 0 or ends[k] == len(profile)  # the line leaves the image: only part of it shows
+        width = ends[k] - starts[k]
+        if width > hi or (width < lo and not cut):  # a dark floor, a shadow, noise: not the line
+            return None
         cols = np.arange(starts[k], ends[k])
         w = profile[starts[k]:ends[k]]
         return float((cols * w).sum() / w.sum())

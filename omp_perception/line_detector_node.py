@@ -3,14 +3,16 @@
 Subscribes /camera/image_raw (mono8) and publishes, with the image's stamp,
 /camera/line (geometry_msgs/Vector3Stamped: e1 [m], e2 [m], e3 [rad]; all three +inf when
 no line is found, as REP 117 reports "no detection") and /camera/line_points
-(geometry_msgs/PolygonStamped: A, the midpoint and B in pixels; empty when no line).
-Malformed images are counted and dropped.
+(geometry_msgs/PolygonStamped: A, the midpoint and B in pixels; empty when no line), and on
+/diagnostics when the line is lost (line_detector.lost_frames frames in a row without it)
+and when it is back. Malformed images are counted and dropped.
 """
 
 from __future__ import annotations
 
 import math
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Point32, PolygonStamped, Vector3Stamped
 from rclpy.node import Node
 from sensor_msgs.msg import Image
@@ -20,7 +22,7 @@ from omp_control.params import CAMERA, LINE_DETECTOR
 from omp_perception.camera import CameraParams
 from omp_perception.line_detector import DetectorParams, LineDetector
 from omp_ros import qos, topics
-from omp_ros.msgs import image_from_msg
+from omp_ros.msgs import diagnostic, image_from_msg, stamp_ns
 from omp_ros.params import declare
 from omp_ros.runner import run
 
@@ -34,6 +36,8 @@ class LineDetectorNode(Node):
         self.dropped = 0
         self.pub_line = self.create_publisher(Vector3Stamped, topics.LINE, qos.SENSOR)
         self.pub_points = self.create_publisher(PolygonStamped, topics.LINE_POINTS, qos.SENSOR)
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
+        self.reported_lost = False
         self.create_subscription(Image, topics.IMAGE, self.on_image, qos.SENSOR)
 
     def on_image(self, msg: Image) -> None:
@@ -43,7 +47,12 @@ class LineDetectorNode(Node):
             self.dropped += 1
             self.get_logger().warn(f"dropped image ({self.dropped} so far): {err}", throttle_duration_sec=5.0)
             return
-        d = self.detector.detect(image)
+        d = self.detector.track(image, stamp_ns(msg.header.stamp))
+        if self.detector.lost != self.reported_lost:
+            self.reported_lost = self.detector.lost
+            message = f"line lost ({self.detector.missing} frames without it)" if self.reported_lost else "line found"
+            self.pub_diag.publish(diagnostic(stamp_ns(msg.header.stamp), "line_detector: line",
+                                             not self.reported_lost, message))
         line = Vector3Stamped()
         line.header = msg.header
         points = PolygonStamped()

@@ -69,3 +69,14 @@ def yaw_to_quaternion(yaw: float) -> tuple[float, float, float, float]:
 
 def quaternion_to_yaw(x: float, y: float, z: float, w: float) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def diagnostic(stamp: int, name: str, ok: bool, message: str):
+    """A DiagnosticArray with one status: OK, or WARN with the cause."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    array = DiagnosticArray()
+    array.header.stamp = to_stamp(stamp)
+    level = DiagnosticStatus.OK if ok else DiagnosticStatus.WARN
+    array.status = [DiagnosticStatus(level=level, name=name, message=message, hardware_id="omp_backstepping")]
+    return array

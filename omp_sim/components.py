@@ -54,11 +54,11 @@ class Components:
             detection = None
             out = self.master.from_ground_truth(self.plant.t, frame.pose, frame.twist)
         else:
-            detection = self.detector.detect(frame.image)
+            detection = self.detector.track(frame.image, frame.stamp)
             theta_c = heading(frame.field[0], frame.field[1], self.compass,
                               rng_for(self.cfg.params["run.seed"], COMPASS_STREAM, frame.stamp))
-            out = (self.master.from_sensors(detection.e1, detection.e2, detection.e3, theta_c, speeds)
-                   if detection.found else self.master.stopped("line lost"))
+            line = (detection.e1, detection.e2, detection.e3) if detection.found else None
+            out = self.master.from_camera(line, theta_c, speeds)
         applied = tuple(s.apply(frame.stamp, c) for s, c in zip(self.servos, out.command))
         applied = tuple(0.0 if v is None else v for v in applied)
         self.plant.advance(applied)

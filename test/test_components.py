@@ -167,3 +167,33 @@ def test_master_stops_safe():
     master = BacksteppingMaster(load_config([PAPER_CONFIG, EXPERIMENT]))
     out = master.stopped("line lost")
     assert out.command == (0.0, 0.0, 0.0) and out.step is None and out.reason == "line lost"
+
+
+def test_line_watch_stops_after_m_and_resumes_with_hysteresis():
+    from omp_control.master import LineWatch
+
+    watch = LineWatch(stop_after=3, resume_after=3)
+    seen = [True, False, False, False, True, True, False, True, True, True, True]
+    drive = [watch.update(s) for s in seen]
+    assert drive == [True, True, True, False, False, False, False, False, False, True, True]
+
+
+def test_master_holds_the_last_line_then_stops():
+    cfg = load_config([PAPER_CONFIG, EXPERIMENT])  # line_lost_frames 3, line_resume_frames 3
+    master = BacksteppingMaster(cfg)
+    speeds = (0.2, -0.09, 0.51)
+    first = master.from_camera((0.001, 0.002, 0.01), 1.6, speeds)
+    held = [master.from_camera(None, 1.6, speeds) for _ in range(2)]
+    assert all(h.step is not None and h.step.e_p == first.step.e_p for h in held)  # the last line, held
+    assert master.from_camera(None, 1.6, speeds).reason == "line lost"  # the 3rd frame without it
+    assert master.from_camera((0.001, 0.002, 0.01), 1.6, speeds).reason == "line lost"  # not yet back
+    assert master.from_camera((0.001, 0.002, 0.01), 1.6, speeds).command == (0.0, 0.0, 0.0)
+    assert master.from_camera((0.001, 0.002, 0.01), 1.6, speeds).step is not None  # 3 frames in a row
+
+
+def test_stale_input_names_the_first_old_one():
+    from omp_control.master import stale_input
+
+    assert stale_input(100, {"camera": 90, "compass": 95}, limit=20) is None
+    assert stale_input(100, {"camera": 70, "compass": 95}, limit=20) == "camera"
+    assert stale_input(100, {"camera": 90, "compass": None}, limit=20) == "compass"

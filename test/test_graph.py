@@ -101,7 +101,8 @@ def test_bag_is_read_by_rosbags_and_mcap_ros2(camera_lockstep, tmp_path):
         for conn, _, raw in reader.messages():
             typestore.deserialize_cdr(raw, conn.msgtype)
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
-    expected = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
+    expected = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]
+                if t["message_count"]}  # a topic with no message (/diagnostics of a smooth run) has none to read
     assert counts == expected
     for topic in (topics.CLOCK, topics.IMAGE, topics.COMMANDS, topics.LINE, topics.HEADING, topics.ODOM, topics.E_P):
         assert counts.get(topic, 0) >= DURATION / cfg.period, topic

@@ -2,6 +2,7 @@
 
 import math
 import signal
+import time
 
 import numpy as np
 import pytest
@@ -226,3 +227,72 @@ def test_invalid_set_parameters_is_refused_and_the_old_value_stays(start_node, p
     result = call(set_client, request).results[0]
     assert not result.successful and reason in result.reason and result.reason
     assert call(get_client, GetParameters.Request(names=[name])).values[0].double_value == before
+
+
+def test_line_detector_reports_the_line_lost_on_diagnostics(start_node, probe):
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    start_node("line_detector")
+    diags = probe.collect(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
+    pub = probe.publisher(Image, topics.IMAGE, qos.SENSOR)
+    probe.wait_for_subscribers(pub)
+    wait_until(lambda: probe.node.count_publishers(topics.DIAGNOSTICS) >= 1, 10, "the detector's diagnostics")
+    blank = np.full((121, 235), 200, np.uint8)
+    sent = []
+    for k in range(1, 200):  # distinct frames without a line until the (reliable) diagnostic comes
+        sent.append(k * S)
+        pub.publish(image_to_msg(blank, k * S, "camera"))
+        time.sleep(0.05)
+        if diags:
+            break
+    wait_until(lambda: diags, 5, "a diagnostic")
+    status = diags[0].status[0]
+    assert status.level == DiagnosticStatus.WARN and status.message == "line lost (2 frames without it)"
+    assert stamp_ns(diags[0].header.stamp) in sent[1:]  # at the second frame without a line it saw
+
+
+def test_realtime_master_stops_on_stale_inputs_and_says_which(start_node, probe, tmp_path):
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    from omp_control.config import write_parameters
+
+    realtime = tmp_path / "realtime.yaml"
+    write_parameters(realtime, {"run.mode": "realtime"})
+    start_node("backstepping_master", config=(PAPER, EXPERIMENT, realtime))
+    cmds = probe.collect(JointState, topics.COMMANDS, qos.RELIABLE)
+    diags = probe.collect(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
+    clock = probe.publisher(Clock, topics.CLOCK, 10)
+    line = probe.publisher(Vector3Stamped, topics.LINE, qos.SENSOR)
+    heading = probe.publisher(Imu, topics.HEADING, qos.SENSOR)
+    speed = [probe.publisher(JointState, topics.wheel_speed(i), qos.RELIABLE) for i in (1, 2, 3)]
+    for p in (clock, line, heading, *speed):
+        probe.wait_for_subscribers(p)
+    t0 = 2 * S
+    imu = Imu()
+    imu.header.stamp = to_stamp(t0)
+    imu.orientation.z, imu.orientation.w = yaw_to_quaternion(1.6)[2:]
+    v = Vector3Stamped()
+    v.header.stamp = to_stamp(t0)
+    v.vector.x, v.vector.y, v.vector.z = 0.001, 0.002, 0.01
+    deadline = time.monotonic() + 15
+    while not stamped(t0)(cmds):  # every input of the period, again until answered (best effort)
+        assert time.monotonic() < deadline, "no command for the period"
+        clock.publish(Clock(clock=to_stamp(t0)))
+        for i, p in enumerate(speed):
+            m = joint_state(t0, velocity=[0.2])
+            m.name = [topics.WHEEL_NAMES[i]]
+            p.publish(m)
+        heading.publish(imu)
+        line.publish(v)
+        time.sleep(0.2)
+    assert any(e != 0.0 for e in cmds[-1].effort)  # driving
+    for k in range(1, 80):  # sim time goes on, the inputs do not
+        clock.publish(Clock(clock=to_stamp(t0 + k * 5_000_000)))
+        time.sleep(0.005)
+    wait_until(lambda: any(d.status[0].level == DiagnosticStatus.WARN for d in diags), 5, "a stale diagnostic")
+    warn = next(d.status[0] for d in diags if d.status[0].level == DiagnosticStatus.WARN)
+    assert warn.message == "stopped: camera stale"
+    stopped = [c for c in cmds if stamp_ns(c.header.stamp) > t0]
+    assert stopped and all(e == 0.0 for c in stopped for e in c.effort)
+    first = min(stamp_ns(c.header.stamp) for c in stopped)
+    assert first - t0 <= 4 * 75_000_000  # within one check after 3 periods

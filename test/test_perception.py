@@ -124,3 +124,54 @@ def test_encoder_reports_whole_counts(angle):
     counts = reported * cpr / (2 * math.pi)
     assert counts == pytest.approx(round(counts), abs=1e-6)
     assert 0.0 <= angle - reported < 2 * math.pi / cpr
+
+
+def synthetic(kind):
+    """A frame of the line 4 mm left of the centre, changed as ``kind`` says (or no line at all)."""
+    import cv2
+
+    pose = on_circle(1.0, -0.004, 0.0)
+    image = CameraModel(CAM, Circle(0.3)).render(pose, seed_for(5, 1, 1))
+    rng = np.random.default_rng(3)
+    if kind == "blank floor":
+        return np.full_like(image, 200), None
+    if kind == "all dark":
+        return np.full_like(image, 30), None
+    if kind == "noise":
+        return np.clip(rng.normal(160, 60, image.shape), 0, 255).astype(np.uint8), None
+    if kind == "glare spots":  # saturated reflections on the floor, off the line
+        for c in ((20, 30), (200, 90), (215, 20)):
+            cv2.circle(image, c, 12, 255, -1)
+    elif kind == "gamma 0.5":
+        image = (255 * (image / 255.0) ** 0.5).astype(np.uint8)
+    elif kind == "gamma 2":
+        image = (255 * (image / 255.0) ** 2.0).astype(np.uint8)
+    elif kind == "blurred":
+        image = cv2.GaussianBlur(image, (9, 9), 3.0)
+    return image, pose
+
+
+@pytest.mark.parametrize("kind", ["blank floor", "all dark", "noise", "glare spots", "gamma 0.5", "gamma 2", "blurred"])
+def test_synthetic_frames_give_the_line_or_nothing(kind):
+    image, pose = synthetic(kind)
+    d = DETECTOR.detect(image)
+    if pose is None:
+        assert not d.found, kind  # never a line where there is none
+    else:
+        assert d.found, kind
+        true = (-0.004 * math.cos(1.0), -0.004 * math.sin(1.0))
+        assert_allclose(measured_error(d, pose[2])[:2], true, atol=2e-4)
+
+
+def test_the_detector_flags_the_line_lost_after_n_frames():
+    det = LineDetector(DetectorParams.from_params(P), CAM)  # lost_frames: 2
+    line, _ = synthetic("blurred")
+    blank, _ = synthetic("blank floor")
+    flags = []
+    for stamp, image in enumerate((line, blank, blank, blank, line)):
+        det.track(image, stamp)
+        flags.append(det.lost)
+    assert flags == [False, False, True, True, False]
+    det.track(blank, 10)
+    det.track(blank, 10)  # the same frame sent again: still one frame without the line
+    assert not det.lost
