@@ -1,0 +1,64 @@
+"""Message conversion and the checks that drop malformed input before it reaches the core."""
+
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from omp_control.errors import BadMessage
+from omp_ros.msgs import finite, image_from_msg, image_to_msg, quaternion_to_yaw, stamp_ns, to_stamp, yaw_to_quaternion
+
+IMAGE = (np.arange(121 * 235) % 251).astype(np.uint8).reshape(121, 235)
+
+
+def test_image_round_trip():
+    msg = image_to_msg(IMAGE, 1_234_000_000, "camera")
+    assert np.array_equal(image_from_msg(msg, IMAGE.shape), IMAGE)
+    assert stamp_ns(msg.header.stamp) == 1_234_000_000
+
+
+def test_padded_rows_are_read_by_step():
+    msg = image_to_msg(IMAGE, 0, "camera")
+    padded = np.zeros((121, 240), np.uint8)
+    padded[:, :235] = IMAGE
+    msg.step, msg.data = 240, padded.tobytes()
+    assert np.array_equal(image_from_msg(msg, IMAGE.shape), IMAGE)
+
+
+def change(**fields):
+    msg = image_to_msg(IMAGE, 0, "camera")
+    for k, v in fields.items():
+        setattr(msg, k, v)
+    return msg
+
+
+@pytest.mark.parametrize("msg, reason", [
+    (change(encoding="rgb8"), "encoding"),
+    (change(height=122), r"height \* step"),
+    (change(step=200), "step 200 < width"),
+    (change(height=0, data=b""), "out of range"),
+    (change(width=0), "out of range"),
+    (change(height=5000, width=5000, step=5000), "out of range"),
+    (change(width=200, step=200, data=bytes(200 * 121)), "expected 235x121"),
+])
+def test_malformed_images_are_rejected_with_the_reason(msg, reason):
+    with pytest.raises(BadMessage, match=reason):
+        image_from_msg(msg, IMAGE.shape)
+
+
+@pytest.mark.parametrize("ns", [0, 1, 999_999_999, 1_000_000_000, 123_456_789_012])
+def test_stamps_round_trip(ns):
+    assert stamp_ns(to_stamp(ns)) == ns
+
+
+@pytest.mark.parametrize("yaw", [0.0, 1.0, -2.5, math.pi - 1e-9])
+def test_yaw_round_trip(yaw):
+    assert quaternion_to_yaw(*yaw_to_quaternion(yaw)) == pytest.approx(yaw, abs=1e-12)
+
+
+@pytest.mark.parametrize("values", [(1.0, float("nan")), (float("inf"),), (0.0, -float("inf"))])
+def test_non_finite_values_are_bad_messages(values):
+    with pytest.raises(BadMessage):
+        finite(*values)
+    assert_allclose(finite(1.0, 2.0), (1.0, 2.0))
