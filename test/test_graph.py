@@ -184,9 +184,11 @@ def test_omp_launch_rejects_a_bad_configuration(tmp_path, capsys):
     assert capsys.readouterr().err.startswith("omp-launch: error: master.error_source: ")
 
 
-def test_a_node_killed_mid_run_stops_the_wheels_and_the_run(tmp_path):
-    """SIGKILL to the master in realtime: the servos' watchdogs put 0 V on every wheel within
-    4 periods, the launcher notices within 1 s, stops the rest in order and finalises the bag."""
+@pytest.mark.parametrize("victim", ["backstepping_master", "line_detector", "compass"])
+def test_a_node_killed_mid_run_stops_the_wheels_and_the_run(tmp_path, victim):
+    """SIGKILL to a node in realtime: 0 V on every wheel within 4 periods (the master dead: the
+    servos' watchdogs; its camera or compass dead: the master's stale-input stop), the launcher
+    notices within 1 s, stops the rest in order and finalises the bag."""
     import signal
     import time as wall
 
@@ -201,18 +203,20 @@ def test_a_node_killed_mid_run_stops_the_wheels_and_the_run(tmp_path):
         deadline = wall.monotonic() + 30
         while run.sim_time < 4.0 and wall.monotonic() < deadline:
             run.executor.spin_once(timeout_sec=0.05)
-        run.processes["backstepping_master"].proc.send_signal(signal.SIGKILL)
+        run.processes[victim].proc.send_signal(signal.SIGKILL)
         killed = wall.monotonic()
         with pytest.raises(NodeFailed) as failed:
             run.run_to_end(60.0)
         noticed = wall.monotonic() - killed
     finally:
         codes = run.shutdown()
-    assert failed.value.node == "backstepping_master" and noticed <= 1.0
-    assert all(code == 0 for name, code in codes.items() if name != "backstepping_master"), codes
+    assert failed.value.node == victim and noticed <= 1.0
+    assert all(code == 0 for name, code in codes.items() if name != victim), codes
     assert (tmp_path / "bag" / "metadata.yaml").is_file()
     reader = BagReader(tmp_path / "bag")
-    last_command = max(stamp_ns(m.decode().header.stamp) for m in reader.messages([topics.COMMANDS]))
+    driving = [stamp_ns(msg.header.stamp) for msg in (m.decode() for m in reader.messages([topics.COMMANDS]))
+               if any(e != 0.0 for e in msg.effort)]
+    last_command = max(driving)
     for i in (1, 2, 3):
         volts = [(stamp_ns(msg.header.stamp), msg.effort[0])
                  for msg in (m.decode() for m in reader.messages([topics.wheel_voltage(i)]))]
