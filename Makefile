@@ -18,6 +18,7 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(PY) bench/bench_core.py
 	tools/isolated $(PY) bench/bench_graph.py
+	tools/isolated $(PY) bench/bench_bags.py
 
 $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	@$(PYTHON) -c 'import sys; v = sys.version_info[:2]; sys.exit(0 if (3, 10) <= v <= (3, 13) else \
