@@ -87,7 +87,7 @@ class ManagedProcess:
     def __init__(self, name: str, argv: list[str], env: dict, log: Path | None = None):
         self.name, self.argv = name, argv
         self.lines: list[str] = []
-        self._cond = threading.Condition()
+        self._lock = threading.Lock()
         self._log = open(log, "w", encoding="utf-8") if log else None
         self.proc = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                      stdin=subprocess.DEVNULL)
@@ -97,9 +97,8 @@ class ManagedProcess:
 
     def _read(self) -> None:
         for line in self.proc.stdout:
-            with self._cond:
+            with self._lock:
                 self.lines.append(line.rstrip("\n"))
-                self._cond.notify_all()
             if self._log:
                 self._log.write(line)
                 self._log.flush()
@@ -109,7 +108,7 @@ class ManagedProcess:
         return self.proc.poll()
 
     def output(self) -> str:
-        with self._cond:
+        with self._lock:
             return "\n".join(self.lines)
 
     def stop(self, grace: float = GRACE) -> int:

@@ -4,7 +4,7 @@ The controller runs every ``period`` seconds on the true state; its output, scal
 whole where a wheel would pass the supply, is held (zero-order hold) while the plant
 integrates ``period / dt`` RK4 steps. One row is recorded per
 control step: the state at t_k, the reference at t_k, the errors and voltages computed at
-t_k (the voltages are the saturated ones actually applied over [t_k, t_k + period)).
+t_k (the voltages are those actually applied over [t_k, t_k + period), after the scaling).
 """
 
 from __future__ import annotations
