@@ -63,7 +63,8 @@ def gain_matrix(value, field: str) -> np.ndarray:
 
 
 def scale_to_limit(u: Sequence[float], u_max: float) -> Vec3:
-    """u scaled by one factor so that no |u_i| passes u_max [V]; a NaN or inf anywhere gives 0 V.
+    """u scaled by one factor so that no |u_i| passes u_max (voltages [V], or wheel speeds
+    [rad/s]); a NaN or inf anywhere gives zeros.
 
     Clipping each wheel on its own would turn the platform's acceleration B u; one common
     factor keeps its direction (only its size shrinks), so the platform still heads where
@@ -76,7 +77,8 @@ def scale_to_limit(u: Sequence[float], u_max: float) -> Vec3:
     if peak <= u_max:
         return u1, u2, u3
     k = u_max / peak
-    return u1 * k, u2 * k, u3 * k
+    lo = -u_max  # the clamp only takes off rounding: the peak wheel times k can land one ulp past u_max
+    return max(lo, min(u_max, u1 * k)), max(lo, min(u_max, u2 * k)), max(lo, min(u_max, u3 * k))
 
 
 class BacksteppingController:

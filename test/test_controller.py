@@ -145,3 +145,12 @@ def test_saturation_keeps_the_direction_of_the_acceleration(u, theta):
                                          ((float("inf"), 1.0, 0.0), (0.0, 0.0, 0.0))])
 def test_saturation_leaves_small_commands_and_stops_on_nan(u, expected):
     assert scale_to_limit(u, 12.0) == expected
+
+
+@pytest.mark.parametrize("u", [(-24.515934065934065, 12.269820806921356, 12.87413523703469),
+                               (1e308, -3e307, 2.0), (-7.3, 0.1, 7.2999999)])
+@pytest.mark.parametrize("limit", [12.0, 20.0, 0.3])
+def test_saturation_never_passes_the_limit_by_rounding(u, limit):
+    scaled = scale_to_limit(u, limit)
+    assert max(abs(v) for v in scaled) <= limit  # exactly: a driver rejects 12.000000000000002 V
+    assert max(abs(v) for v in scaled) == pytest.approx(min(limit, max(abs(v) for v in u)))
