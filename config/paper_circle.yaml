@@ -72,6 +72,7 @@
       # 75 ms loop kp must stay below 2 / (18 * 0.075) = 1.5 V s/rad; 0.5 leaves a margin
       kp: 0.5              # [V s/rad]
       ki: 2.0              # [V/rad]
+      max_speed: 20.0      # [rad/s] fastest wheel (0.73 m/s at the rim); the run needs 0.6
       stale_periods: 4     # [1] watchdog: 0 V once the last valid command is 4 periods old
     master:
       error_source: ground_truth   # the paper's simulation; camera for its experiment

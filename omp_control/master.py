@@ -12,11 +12,13 @@ Error sources:
 
 Line lost (camera): for up to ``master.line_lost_frames`` frames without the line the master
 holds the last line seen; then it stops the platform, and drives again only after
-``master.line_resume_frames`` frames with the line in a row (hysteresis).
+``master.line_resume_frames`` frames with the line in a row (hysteresis). Errors so large
+that V2 (eq 16) is not finite stop it too.
 
 In ``voltage`` servo mode the commands are eq 20's u, scaled down as a whole where a wheel
 would pass the supply (the direction of B u is kept); in ``velocity`` mode they are the wheel
-speeds of the stabilising function alpha (eq 12) by eq 4, which the servos' PI loops track.
+speeds of the stabilising function alpha (eq 12) by eq 4, scaled the same way to
+servo.max_speed, which the servos' PI loops track.
 """
 
 from __future__ import annotations
@@ -120,7 +122,10 @@ class BacksteppingMaster:
         return MasterOutput(ZERO, None, reason)
 
     def _output(self, step: ControlStep, theta: float) -> MasterOutput:
+        if not math.isfinite(step.V2):  # errors past the float range (V2 sums their squares)
+            return self.stopped("errors out of range")
         if self.servo_mode == "voltage":
             return MasterOutput(scale_to_limit(step.u, self.cfg.u_max), step)
-        return MasterOutput(wheel_rates(theta, *step.alpha, self.cfg.platform), step)  # eq 4 on alpha
+        w = wheel_rates(theta, *step.alpha, self.cfg.platform)  # eq 4 on alpha
+        return MasterOutput(scale_to_limit(w, self.cfg.params["servo.max_speed"]), step)
 

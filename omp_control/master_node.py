@@ -12,7 +12,9 @@ commands after master.line_lost_frames frames, back with hysteresis (omp_control
 Realtime: zero commands while the camera, the compass or a wheel speed is older than
 master.stale_periods periods, back on fresh data. Each stop and resumption is reported on
 /diagnostics naming the cause. Inputs stamped for a period already answered get the same
-answer again.
+answer again. Malformed, non-finite or implausible inputs are counted and dropped: a line
+further than LINE_RANGE, a wheel speed above servo.max_speed, an orientation that is no unit
+quaternion, a stamp that is no time or more than omp_ros.msgs.CLOCK_TOLERANCE off the clock.
 """
 
 from __future__ import annotations
@@ -32,12 +34,13 @@ from omp_control.errors import BadMessage
 from omp_control.master import BacksteppingMaster, MasterOutput, stale_input
 from omp_control.params import CORE, MASTER, RUN, pick
 from omp_ros import qos, topics
-from omp_ros.msgs import diagnostic, finite, quaternion_to_yaw, stamp_ns, to_stamp
+from omp_ros.msgs import checked_stamp, checked_yaw, diagnostic, finite, to_stamp
 from omp_ros.params import declare
 from omp_ros.runner import run
 
-EXTRA = pick("servo.mode") + MASTER + RUN
+EXTRA = pick("servo.mode", "servo.max_speed") + MASTER + RUN
 INPUT_DEADLINE = 0.01  # [s] wall: realtime, how long a camera frame waits for its period's other inputs
+LINE_RANGE = (1.0, 1.0, math.pi)  # [m, m, rad] largest |e1|, |e2|, |e3| a camera under the platform can see
 
 
 class MasterNode(Node):
@@ -61,6 +64,7 @@ class MasterNode(Node):
         self.reported = ""  # the stop reason last reported ("" = driving)
         self.stamps = {"camera": None, "compass": None, "wheel speeds": None}  # realtime: latest of each
         self.stale_ns = self.cfg.params["master.stale_periods"] * round(self.cfg.period * 1e9)
+        self.max_speed = self.cfg.params["servo.max_speed"]  # [rad/s]
         if self.camera_mode:
             self.create_subscription(Vector3Stamped, topics.LINE, self.on_line, qos.SENSOR)
             self.create_subscription(Imu, topics.HEADING, self.on_heading, qos.SENSOR)
@@ -81,51 +85,62 @@ class MasterNode(Node):
 
     def on_line(self, msg: Vector3Stamped) -> None:
         v = msg.vector
-        if all(math.isinf(c) and c > 0 for c in (v.x, v.y, v.z)):
-            line = None  # no line in view
-        else:
-            try:
+        try:
+            stamp = self._stamp(msg)
+            if all(math.isinf(c) and c > 0 for c in (v.x, v.y, v.z)):
+                line = None  # no line in view
+            else:
                 line = finite(v.x, v.y, v.z)
-            except BadMessage as err:
-                return self._drop("line", err)
-        self._input(stamp_ns(msg.header.stamp), "line", line, trigger=True)
+                if any(abs(e) > limit for e, limit in zip(line, LINE_RANGE)):
+                    raise BadMessage(f"line {line} out of the camera's range {LINE_RANGE}")
+        except BadMessage as err:
+            return self._drop("line", err)
+        self._input(stamp, "line", line, trigger=True)
 
     def on_heading(self, msg: Imu) -> None:
         q = msg.orientation
         try:
-            yaw = quaternion_to_yaw(*finite(q.x, q.y, q.z, q.w))
+            stamp = self._stamp(msg)
+            yaw = checked_yaw(q.x, q.y, q.z, q.w)
         except BadMessage as err:
             return self._drop("heading", err)
-        self._input(stamp_ns(msg.header.stamp), "heading", yaw)
+        self._input(stamp, "heading", yaw)
 
     def on_speed(self, i: int, msg: JointState) -> None:
         try:
             if len(msg.velocity) != 1:
                 raise BadMessage(f"wheel {i} speed: {len(msg.velocity)} values, expected 1")
             (speed,) = finite(msg.velocity[0])
+            if abs(speed) > self.max_speed:
+                raise BadMessage(f"wheel {i} speed {speed} rad/s above servo.max_speed {self.max_speed}")
+            stamp = self._stamp(msg)
         except BadMessage as err:
             return self._drop("wheel speed", err)
-        self._input(stamp_ns(msg.header.stamp), f"w{i}", speed)
+        self._input(stamp, f"w{i}", speed)
 
     def on_odom(self, msg: Odometry) -> None:
         p, q, tw = msg.pose.pose, msg.pose.pose.orientation, msg.twist.twist
         try:
-            x, y, qx, qy, qz, qw, vx, vy, w = finite(p.position.x, p.position.y, q.x, q.y, q.z, q.w,
-                                                     tw.linear.x, tw.linear.y, tw.angular.z)
+            x, y, vx, vy, w = finite(p.position.x, p.position.y, tw.linear.x, tw.linear.y, tw.angular.z)
+            theta = checked_yaw(q.x, q.y, q.z, q.w)
+            stamp = self._stamp(msg)
         except BadMessage as err:
             return self._drop("odometry", err)
-        theta = quaternion_to_yaw(qx, qy, qz, qw)
         c, s = math.cos(theta), math.sin(theta)
-        stamp = stamp_ns(msg.header.stamp)
         if self._repeat(stamp):
             return
         out = self.core.from_ground_truth((stamp - self.clock_start) * 1e-9, (x, y, theta),
                                           (c * vx - s * vy, s * vx + c * vy, w))  # twist to the global frame
         self._answer(stamp, out)
 
+    def _stamp(self, msg) -> int:
+        return checked_stamp(msg.header.stamp, self.get_clock().now().nanoseconds)
+
     def _input(self, stamp: int, key: str, value, trigger: bool = False) -> None:
         if self._repeat(stamp) or (self.last is not None and stamp < self.last[0]):
             return
+        for old in [s for s in self.pending if s < stamp - self.stale_ns]:
+            del self.pending[old]  # periods that never completed
         if key != "line":
             self.latest[key] = value
         kind = "camera" if key == "line" else "compass" if key == "heading" else "wheel speeds"

@@ -248,6 +248,8 @@ SERVO = (
     _s("servo.mode", "voltage: apply eq 20's u_i; velocity: PI loop on the encoder speed", ("voltage", "velocity")),
     _d("servo.kp", "V s/rad", "proportional gain of the velocity loop", low=0.0, high=1e4),
     _d("servo.ki", "V/rad", "integral gain of the velocity loop", low=0.0, high=1e5),
+    _d("servo.max_speed", "rad/s", "fastest wheel speed: velocity setpoints are scaled to it, measured speeds "
+                                   "above it are dropped", high=1e4, positive=True),
     _i("servo.stale_periods", "1", "watchdog: 0 V once the last valid command is older than this many control "
                                    "periods", 1, 1000),
 )

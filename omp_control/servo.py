@@ -10,6 +10,9 @@ Watchdog: on its first tick (``tick(now)``: each encoder reading, and a timer in
 after the last valid command is older than ``stale_after``, the servo applies exactly 0 V.
 A command already that old when it arrives is dropped, and so is a NaN or infinite one,
 which does not refresh the watchdog: a stream of fresh NaN commands still stops the wheel.
+The ticks are the servo's clock: a command before the first tick, or stamped more than
+``stale_after`` ahead of the latest, is dropped too. A command answers a period whose encoder
+reading the servo has had; one from the future would never grow old.
 """
 
 from __future__ import annotations
@@ -51,7 +54,8 @@ class WheelServo:
         self._integral = 0.0  # [rad] integral of the speed error (velocity mode)
         self._now: int | None = None  # [ns] the latest tick
         self._stale_ns = params.stale_after * 1e9
-        self.dropped = 0  # commands refused: non-finite, or stale on arrival
+        self.dropped = 0  # commands refused
+        self.refused = ""  # why the latest refused command was
 
     def measure(self, stamp: int, angle: float) -> float:
         """Wheel speed [rad/s] from this encoder angle [rad] and the previous reading."""
@@ -59,16 +63,29 @@ class WheelServo:
             last_stamp, last_angle = self._reading
             if stamp <= last_stamp:
                 return self.speed
-            self.speed = (angle - last_angle) / ((stamp - last_stamp) * 1e-9)
+            speed = (angle - last_angle) / ((stamp - last_stamp) * 1e-9)
+            if not math.isfinite(speed):
+                return self.speed  # an absurd jump (angles near the float limit): no reading
+            self.speed = speed
         self._reading = (stamp, angle)
         return self.speed
 
+    @property
+    def now(self) -> int | None:
+        """The servo's clock [ns]: its latest tick (None before the first)."""
+        return self._now
+
     def apply(self, stamp: int, command: float) -> float | None:
         """The voltage [V] for the master's command (u_i [V] or a speed setpoint [rad/s]);
-        None for a command refused (non-finite, or stale on arrival)."""
-        if not math.isfinite(command) or (self._now is not None and self._now - stamp > self._stale_ns):
-            self.dropped += 1
-            return None
+        None for a command refused (``refused`` says why)."""
+        if not math.isfinite(command):
+            return self._refuse(f"non-finite command {command}")
+        if self._now is None:
+            return self._refuse("no clock yet (no encoder reading)")
+        if self._now - stamp > self._stale_ns:
+            return self._refuse("stale on arrival")
+        if stamp - self._now > self._stale_ns:
+            return self._refuse("stamped ahead of the servo's clock")
         if self._command_stamp is not None and stamp <= self._command_stamp:
             return self.voltage
         p = self.params
@@ -84,6 +101,11 @@ class WheelServo:
                 self._integral = integral  # anti-windup: hold the integral while pushing a rail
         self._command_stamp = stamp
         return self.voltage
+
+    def _refuse(self, reason: str) -> None:
+        self.dropped += 1
+        self.refused = reason
+        return None
 
     def tick(self, now: int) -> bool:
         """The watchdog at time ``now`` [ns]; True when it has just cut the motor to 0 V."""

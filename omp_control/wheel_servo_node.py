@@ -19,7 +19,7 @@ from omp_control.errors import BadMessage
 from omp_control.params import SERVO, WHEEL, pick
 from omp_control.servo import ServoParams, WheelServo
 from omp_ros import qos, topics
-from omp_ros.msgs import finite, stamp_ns, to_stamp
+from omp_ros.msgs import checked_stamp, finite, to_stamp
 from omp_ros.params import declare
 from omp_ros.runner import run
 
@@ -62,9 +62,9 @@ class WheelServoNode(Node):
     def on_encoders(self, msg: JointState) -> None:
         try:
             angle = self._entry(msg, "position")
+            stamp = checked_stamp(msg.header.stamp, self.get_clock().now().nanoseconds)
         except BadMessage as err:
             return self._drop("encoder reading", err)
-        stamp = stamp_ns(msg.header.stamp)
         speed = self.servo.measure(stamp, angle)
         if self.servo.tick(stamp):
             self.publish_voltage(stamp, 0.0)
@@ -76,12 +76,12 @@ class WheelServoNode(Node):
     def on_command(self, msg: JointState) -> None:
         try:
             command = self._entry(msg, "velocity" if self.velocity_mode else "effort")
+            stamp = checked_stamp(msg.header.stamp, self.get_clock().now().nanoseconds)
         except BadMessage as err:
             return self._drop("command", err)
-        stamp = stamp_ns(msg.header.stamp)
         voltage = self.servo.apply(stamp, command)
         if voltage is None:
-            return self._drop("command", BadMessage("stale on arrival"))
+            return self._drop("command", BadMessage(self.servo.refused))
         self.publish_voltage(stamp, voltage)
         self.last_command_stamp = max(self.last_command_stamp, stamp)
 

@@ -22,7 +22,7 @@ from omp_control.params import CAMERA, LINE_DETECTOR
 from omp_perception.camera import CameraParams
 from omp_perception.line_detector import DetectorParams, LineDetector
 from omp_ros import qos, topics
-from omp_ros.msgs import diagnostic, image_from_msg, stamp_ns
+from omp_ros.msgs import checked_stamp, diagnostic, image_from_msg
 from omp_ros.params import declare
 from omp_ros.runner import run
 
@@ -43,15 +43,16 @@ class LineDetectorNode(Node):
     def on_image(self, msg: Image) -> None:
         try:
             image = image_from_msg(msg, (self.camera.height, self.camera.width))
+            stamp = checked_stamp(msg.header.stamp, self.get_clock().now().nanoseconds)
         except BadMessage as err:
             self.dropped += 1
             self.get_logger().warn(f"dropped image ({self.dropped} so far): {err}", throttle_duration_sec=5.0)
             return
-        d = self.detector.track(image, stamp_ns(msg.header.stamp))
+        d = self.detector.track(image, stamp)
         if self.detector.lost != self.reported_lost:
             self.reported_lost = self.detector.lost
             message = f"line lost ({self.detector.missing} frames without it)" if self.reported_lost else "line found"
-            self.pub_diag.publish(diagnostic(stamp_ns(msg.header.stamp), "line_detector: line",
+            self.pub_diag.publish(diagnostic(stamp, "line_detector: line",
                                              not self.reported_lost, message))
         line = Vector3Stamped()
         line.header = msg.header

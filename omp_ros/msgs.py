@@ -15,10 +15,24 @@ from sensor_msgs.msg import Image
 from omp_control.errors import BadMessage
 
 MAX_IMAGE_PIXELS = 4096 * 4096
+UNIT_TOLERANCE = 1e-3  # [1] on |q|^2 of a received quaternion
+CLOCK_TOLERANCE = 1.0  # [s] a message stamped further than this from the receiver's clock is dropped
 
 
 def stamp_ns(stamp: Time) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def checked_stamp(stamp: Time, clock_ns: int = 0) -> int:
+    """stamp_ns of a received message's stamp, or BadMessage if it is no time at all or, when
+    the receiver's clock runs (``clock_ns`` > 0), more than CLOCK_TOLERANCE off it: a stamp
+    from the future would make every later message look old."""
+    if stamp.sec < 0 or stamp.nanosec >= 1_000_000_000:
+        raise BadMessage(f"stamp {stamp.sec} s {stamp.nanosec} ns is no time (negative, or nanosec >= 1e9)")
+    ns = stamp_ns(stamp)
+    if clock_ns > 0 and abs(ns - clock_ns) > CLOCK_TOLERANCE * 1e9:
+        raise BadMessage(f"stamp {ns} ns more than {CLOCK_TOLERANCE} s off the clock ({clock_ns} ns)")
+    return ns
 
 
 def to_stamp(ns: int) -> Time:
@@ -69,6 +83,15 @@ def yaw_to_quaternion(yaw: float) -> tuple[float, float, float, float]:
 
 def quaternion_to_yaw(x: float, y: float, z: float, w: float) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def checked_yaw(x: float, y: float, z: float, w: float) -> float:
+    """The yaw [rad] of a received orientation, or BadMessage unless it is a finite unit quaternion."""
+    finite(x, y, z, w)
+    norm2 = x * x + y * y + z * z + w * w
+    if not abs(norm2 - 1.0) <= UNIT_TOLERANCE:
+        raise BadMessage(f"orientation ({x}, {y}, {z}, {w}) is not a unit quaternion (|q|^2 = {norm2})")
+    return quaternion_to_yaw(x, y, z, w)
 
 
 def diagnostic(stamp: int, name: str, ok: bool, message: str):

@@ -35,7 +35,7 @@ from omp_control.config import config_from_parameters
 from omp_control.errors import BadMessage
 from omp_control.params import CAMERA, CORE, ENCODER, MAGNETOMETER, RUN
 from omp_ros import qos, topics
-from omp_ros.msgs import finite, image_to_msg, stamp_ns, to_stamp, yaw_to_quaternion
+from omp_ros.msgs import checked_stamp, finite, image_to_msg, to_stamp, yaw_to_quaternion
 from omp_ros.params import declare
 from omp_ros.runner import run
 from omp_sim.plant_sim import PlantSimulator
@@ -102,11 +102,12 @@ class PlantSimNode(Node):
             if len(msg.effort) != 1:
                 raise BadMessage(f"wheel {i} voltage: {len(msg.effort)} efforts, expected 1")
             (u,) = finite(msg.effort[0])
+            stamp = checked_stamp(msg.header.stamp)
         except BadMessage:
             self.dropped += 1
             return
         with self._lock:
-            self._voltages[i] = (stamp_ns(msg.header.stamp), u)
+            self._voltages[i] = (stamp, u)
             if self.lockstep and self._started:
                 self.try_advance()
 

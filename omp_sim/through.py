@@ -105,7 +105,8 @@ def run_through(bag: Path, node: str, params: dict, overrides: dict, work: Path,
     missing = [t for t in wire.inputs if t not in channels]
     if missing:
         raise ValueError(f"--through {node}: the bag has no {missing[0]}")
-    write_parameters(work / "params.yaml", {**params, **overrides, "run.mode": "lockstep"})
+    # sim time, with no /clock: the node's clock stays unset, as the recorded stamps need
+    write_parameters(work / "params.yaml", {**params, **overrides, "run.mode": "lockstep", "use_sim_time": True})
     domain, lock = reserve_domain_id()
     procs = [ManagedProcess(f"{exe}{i}", [executable(exe), "--ros-args", "--params-file", str(work / "params.yaml"),
                                           *extra], node_env(domain), work / f"{exe}{i}.log")

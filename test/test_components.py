@@ -39,6 +39,7 @@ def test_servo_speed_from_encoder_and_repeats_change_nothing():
     assert servo.measure(75 * MS, 1.15) == pytest.approx(2.0)
     assert servo.measure(75 * MS, 9.0) == pytest.approx(2.0)  # same stamp again: ignored
     assert servo.measure(10 * MS, 9.0) == pytest.approx(2.0)  # older: ignored
+    servo.tick(75 * MS)
     assert servo.apply(75 * MS, 20.0) == 12.0
     assert servo.apply(75 * MS, 1.0) == 12.0  # a repeated command is the same command
     assert servo.apply(150 * MS, 1.0) == 1.0
@@ -82,9 +83,28 @@ def test_fresh_nan_commands_do_not_refresh_the_watchdog():
     assert cut_at == 5
 
 
+def test_commands_before_the_first_tick_or_from_the_future_are_dropped():
+    servo = watched_servo()
+    assert servo.apply(0, 5.0) is None and servo.refused.startswith("no clock")  # no encoder reading yet
+    servo.tick(10 * T)
+    assert servo.apply(15 * T, 5.0) is None and "ahead" in servo.refused  # would never grow old
+    assert servo.voltage == 0.0
+    assert servo.apply(14 * T, 5.0) == 5.0  # 4 periods ahead: still the servo's time
+    assert servo.dropped == 2
+
+
+def test_an_absurd_encoder_jump_is_no_reading():
+    servo = watched_servo()
+    servo.measure(0, -1e308)
+    servo.measure(T, 1e308)  # the difference overflows
+    assert servo.speed == 0.0
+    assert servo.measure(2 * T, -1e308 + 1e293) == pytest.approx(1e293 / (2 * T * 1e-9), rel=0.01)  # against the last good one
+
+
 def test_velocity_servo_pi_and_anti_windup():
     servo = WheelServo(ServoParams("velocity", kp=2.0, ki=10.0, u_max=12.0))
     servo.measure(0, 0.0)
+    servo.tick(0)
     assert servo.apply(0, 1.0) == pytest.approx(2.0)  # kp * error, no integral yet
     assert servo.apply(100 * MS, 1.0) == pytest.approx(2.0 + 10.0 * 0.1)
     for k in range(2, 50):  # a huge setpoint saturates; the integral must not run away

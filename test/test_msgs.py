@@ -6,8 +6,11 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from builtin_interfaces.msg import Time
+
 from omp_control.errors import BadMessage
-from omp_ros.msgs import finite, image_from_msg, image_to_msg, quaternion_to_yaw, stamp_ns, to_stamp, yaw_to_quaternion
+from omp_ros.msgs import (checked_stamp, checked_yaw, finite, image_from_msg, image_to_msg, quaternion_to_yaw, stamp_ns,
+                          to_stamp, yaw_to_quaternion)
 
 IMAGE = (np.arange(121 * 235) % 251).astype(np.uint8).reshape(121, 235)
 
@@ -62,3 +65,28 @@ def test_non_finite_values_are_bad_messages(values):
     with pytest.raises(BadMessage):
         finite(*values)
     assert_allclose(finite(1.0, 2.0), (1.0, 2.0))
+
+
+@pytest.mark.parametrize("sec, nanosec, clock, reason", [
+    (-1, 0, 0, "no time"), (5, 10**9, 0, "no time"), (2**31 - 1, 2**32 - 1, 0, "no time"),
+    (10, 0, 5 * 10**9, "off the clock"), (3, 0, 5 * 10**9, "off the clock")])
+def test_stamps_that_are_no_time_or_off_the_clock_are_refused(sec, nanosec, clock, reason):
+    with pytest.raises(BadMessage, match=reason):
+        checked_stamp(Time(sec=sec, nanosec=nanosec), clock)
+
+
+@pytest.mark.parametrize("sec, nanosec, clock", [(5, 999_999_999, 0), (5, 0, 5 * 10**9 + 999_999_999), (2**31 - 1, 0, 0)])
+def test_valid_stamps_pass(sec, nanosec, clock):
+    assert checked_stamp(Time(sec=sec, nanosec=nanosec), clock) == sec * 10**9 + nanosec
+
+
+@pytest.mark.parametrize("q", [(0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 1e308, 1e308), (0.0, 0.0, 0.5, 0.5),
+                               (0.0, 0.0, float("nan"), 1.0), (float("inf"), 0.0, 0.0, 1.0)])
+def test_orientations_that_are_no_unit_quaternion_are_refused(q):
+    with pytest.raises(BadMessage):
+        checked_yaw(*q)
+
+
+@pytest.mark.parametrize("yaw", [0.0, 1.3, -3.0])
+def test_unit_quaternions_give_their_yaw(yaw):
+    assert checked_yaw(*yaw_to_quaternion(yaw)) == pytest.approx(yaw)

@@ -111,9 +111,12 @@ def test_wheel_servo_node(start_node, probe):
     assert speeds[-1].velocity[0] == pytest.approx(0.03 / 0.075)
     probe.exchange(cmd, joint_state(S, effort=[0.0, 3.5, 0.0]), volts, stamped(S))
     cmd.publish(joint_state(2 * S, effort=[0.0, float("nan"), 0.0]))  # dropped
+    cmd.publish(joint_state(3 * S, effort=[0.0, 5.0, 0.0]))  # dropped: ahead of the servo's clock (1.075 s)
+    t = 29 * S // 10
+    probe.exchange(enc, joint_state(t, position=[0.0, 1.03, 0.0]), speeds, stamped(t))  # watchdog: 0 V at t
     probe.exchange(cmd, joint_state(3 * S, effort=[0.0, 50.0, 0.0]), volts, stamped(3 * S))  # clipped
     by_stamp = {stamp_ns(v.header.stamp): v.effort[0] for v in volts}
-    assert by_stamp == {S: 3.5, 3 * S: 12.0}
+    assert by_stamp == {S: 3.5, t: 0.0, 3 * S: 12.0}
     n = len(volts)
     proc.proc.send_signal(signal.SIGINT)
     wait_until(lambda: len(volts) > n, 10, "the stop-safe voltage")
