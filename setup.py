@@ -19,7 +19,7 @@ setup(
     maintainer_email='omp-backstepping@users.noreply.github.com',
     description='Backstepping path following for a three-omni-wheel mobile platform (ROS 2 Jazzy)',
     license='MIT',
-    extras_require={'test': ['pytest']},
+    extras_require={'test': ['pytest', 'hypothesis']},
     entry_points={
         'console_scripts': [
             'omp-sim = omp_sim.cli:main',
