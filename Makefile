@@ -19,6 +19,7 @@ bench: $(STAMP)
 	$(PY) bench/bench_core.py
 	tools/isolated $(PY) bench/bench_graph.py
 	tools/isolated $(PY) bench/bench_bags.py
+	tools/isolated $(PY) bench/bench_robustness.py
 
 $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	@$(PYTHON) -c 'import sys; v = sys.version_info[:2]; sys.exit(0 if (3, 10) <= v <= (3, 13) else \

@@ -32,6 +32,12 @@
     plant:
       dt: 0.001            # [s] RK4 step
       u_max: 12.0          # [V] supply of the motor drivers
+      # the true platform over the controller's model (platform above): 1 = the model is right
+      scale_m: 1.0
+      scale_I: 1.0
+      scale_delta: 1.0
+      scale_beta: 1.0
+      scale_r: 1.0
     initial:
       # Table 2 of the paper is unreadable apart from one heading of about 1.761 rad. We start
       # the platform at rest, 5 cm outside and 3 cm behind the reference point (0.3, 0) with
@@ -66,19 +72,22 @@
       vertical: -4.0e-5    # [T] up component
     encoder:
       counts_per_rev: 20000  # [counts/rev] 500 lines x 4 (quadrature) x 10:1 gear
+    sensors:
+      delay_periods: 0     # [1] extra latency: frames hold what the sensors read this many periods before
     servo:
       mode: voltage        # voltage (eq 20's u_i) or velocity (PI on the encoder speed)
       # 1 V accelerates the wheels by up to ~18 rad/s^2 (H^-1 B / r, coupled mode), so at a
       # 75 ms loop kp must stay below 2 / (18 * 0.075) = 1.5 V s/rad; 0.5 leaves a margin
       kp: 0.5              # [V s/rad]
       ki: 2.0              # [V/rad]
-      max_speed: 20.0      # [rad/s] fastest wheel (0.73 m/s at the rim); the run needs 0.6
+      max_speed: 20.0      # [rad/s] velocity mode: fastest setpoint (0.73 m/s at the rim); the run needs 0.6
       stale_periods: 4     # [1] watchdog: 0 V once the last valid command is 4 periods old
     master:
       error_source: ground_truth   # the paper's simulation; camera for its experiment
       line_lost_frames: 3  # [1] frames without the line before it stops (holding the last line till then)
       line_resume_frames: 3  # [1] frames with the line in a row before it drives again
       stale_periods: 3     # [1] realtime: zero commands once camera, compass or wheel speeds are 3 periods old
+      latency_periods: 0   # [1] camera: sensor latency it compensates (predicts on by the model); the paper: 0
     bag:                   # bag_recorder (bag.folder is given per run)
       chunk_size: 262144   # [B]
       flush_period: 0.5    # [s] wall: a killed recorder loses at most this

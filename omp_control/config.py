@@ -31,7 +31,8 @@ class SimConfig:
     """Everything one closed-loop run needs, validated; ``params`` keeps every flat parameter."""
 
     params: dict
-    platform: PlatformParams
+    platform: PlatformParams  # the controller's model (Table 1)
+    plant_platform: PlatformParams  # the plant's: the model with plant.scale_* applied
     K1: np.ndarray  # [1/s] 3x3 symmetric positive definite
     K2: np.ndarray  # [1/s] 3x3 symmetric positive definite
     period: float  # [s] control period (zero-order hold)
@@ -105,13 +106,15 @@ def config_from_parameters(flat: dict, extra=GRAPH) -> SimConfig:
     others = [s for s in ALL if s not in required]
     p = validate({k: v for k, v in flat.items() if k != "use_sim_time"}, required, others)
     platform = _prefixed("platform.", lambda: PlatformParams(**_section(p, "platform")))
+    plant_platform = dataclasses.replace(platform, **{k: getattr(platform, k) * p[f"plant.scale_{k}"]
+                                                      for k in ("m", "I", "delta", "beta", "r")})
     K1 = gain_matrix(p["controller.K1"], "controller.K1")
     K2 = gain_matrix(p["controller.K2"], "controller.K2")
     path = build_path(p)
     dt, period = p["plant.dt"], p["controller.period"]
     check_period(period, dt)
     return SimConfig(
-        params=p, platform=platform, K1=K1, K2=K2, period=period, path=path,
+        params=p, platform=platform, plant_platform=plant_platform, K1=K1, K2=K2, period=period, path=path,
         v_R=p["reference.v_R"], s0=p["reference.s0"], dt=dt, u_max=p["plant.u_max"],
         pose0=tuple(p["initial.pose"]), velocity0=tuple(p["initial.velocity"]),
         duration=p["simulation.duration"],

@@ -15,6 +15,12 @@ holds the last line seen; then it stops the platform, and drives again only afte
 ``master.line_resume_frames`` frames with the line in a row (hysteresis). Errors so large
 that V2 (eq 16) is not finite stop it too.
 
+Latency (camera, ``master.latency_periods`` = d > 0): sensors that report d periods late
+make the loop see an old platform; the master then runs the law on a prediction, the
+platform d periods on from what it measured by the model of eq 9 under the voltages it sent
+since, and the reference d periods on along its arc (a Smith-predictor-like compensation;
+the paper has none).
+
 In ``voltage`` servo mode the commands are eq 20's u, scaled down as a whole where a wheel
 would pass the supply (the direction of B u is kept); in ``velocity`` mode they are the wheel
 speeds of the stabilising function alpha (eq 12) by eq 4, scaled the same way to
@@ -26,10 +32,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from collections import deque
+
 from omp_control.config import SimConfig
+from omp_control.errors import ConfigError
 from omp_control.controller import BacksteppingController, ControlStep, scale_to_limit
 from omp_control.model import platform_rates, wheel_rates
 from omp_control.paths import ReferenceGenerator
+from omp_sim.plant import Plant
 
 ERROR_SOURCES = ("camera", "ground_truth")
 ZERO = (0.0, 0.0, 0.0)
@@ -83,6 +93,11 @@ class BacksteppingMaster:
         self.s = cfg.s0  # [m] arc length of the camera-mode reference
         self.line_watch = LineWatch(cfg.params["master.line_lost_frames"], cfg.params["master.line_resume_frames"])
         self.last_line: tuple[float, float, float] | None = None
+        self.latency = cfg.params["master.latency_periods"]  # [periods] sensor latency it compensates
+        if self.latency and self.servo_mode != "voltage":
+            raise ConfigError("master.latency_periods", "compensation needs servo.mode voltage (it replays the "
+                                                        "voltages sent)")
+        self.sent = deque([ZERO] * self.latency, maxlen=self.latency)  # the commands of the last periods [V]
 
     def from_ground_truth(self, t: float, pose, twist) -> MasterOutput:
         """The law on the true pose [m, m, rad] and velocity [m/s, m/s, rad/s] at time t [s]."""
@@ -101,12 +116,35 @@ class BacksteppingMaster:
         g = self.cfg.path.sample(self.s)
         kappa, dkappa, v = float(g.curvature), float(g.dcurvature), self.cfg.v_R
         cr, sr = math.cos(theta_r), math.sin(theta_r)
-        x_r_dot = (v * cr, v * sr, v * kappa)
-        x_r_ddot = (-v * v * kappa * sr, v * v * kappa * cr, v * v * dkappa)
         # x1 - x_r must be e_p: place the reference at the origin and the platform at e_p
-        step = self.controller.compute((e_x, e_y, theta_c), x2, (0.0, 0.0, theta_r), x_r_dot, x_r_ddot)
-        self.s += (x2[0] * cr + x2[1] * sr) * self.cfg.period
+        x1, x_r = (e_x, e_y, theta_c), (0.0, 0.0, theta_r)
+        if self.latency:
+            x1, x2, x_r = self._predict(x1, x2, theta_r, v, kappa)
+        c_r, s_r = math.cos(x_r[2]), math.sin(x_r[2])
+        x_r_dot = (v * c_r, v * s_r, v * kappa)
+        x_r_ddot = (-v * v * kappa * s_r, v * v * kappa * c_r, v * v * dkappa)
+        step = self.controller.compute(x1, x2, x_r, x_r_dot, x_r_ddot)
+        s = self.s + (x2[0] * cr + x2[1] * sr) * self.cfg.period
+        if math.isfinite(s):  # absurd (finite) wheel speeds must not leave the reference at inf
+            self.s = s
         return self._output(step, theta_c)
+
+    def _predict(self, x1, x2, theta_r: float, v: float, kappa: float):
+        """Latency compensation: the platform and the reference ``latency`` periods on from
+        what the sensors saw, by the model (eq 9) under the voltages sent since (each held a
+        period) and by the reference's arc of curvature kappa [1/m] at v [m/s]."""
+        model = Plant(self.cfg.platform, (*x1, *x2), self.cfg.dt)
+        for u in self.sent:
+            model.advance(u, self.cfg.substeps)
+        x = model.x
+        tau = self.latency * self.cfg.period  # [s]
+        turn = v * kappa * tau  # [rad]
+        if abs(turn) > 1e-12:
+            dx = (math.sin(theta_r + turn) - math.sin(theta_r)) / kappa
+            dy = (math.cos(theta_r) - math.cos(theta_r + turn)) / kappa
+        else:
+            dx, dy = v * tau * math.cos(theta_r), v * tau * math.sin(theta_r)
+        return x[:3], x[3:], (dx, dy, theta_r + turn)
 
     def from_camera(self, line, theta_c: float, wheel_speeds) -> MasterOutput:
         """The camera-mode period: ``line`` is (e1, e2, e3) or None when the frame had no line."""
@@ -114,8 +152,12 @@ class BacksteppingMaster:
         if line is not None:
             self.last_line = tuple(line)
         if not drive or self.last_line is None:
-            return self.stopped("line lost")
-        return self.from_sensors(*self.last_line, theta_c, wheel_speeds)
+            out = self.stopped("line lost")
+        else:
+            out = self.from_sensors(*self.last_line, theta_c, wheel_speeds)
+        if self.latency:
+            self.sent.append(out.command)
+        return out
 
     def stopped(self, reason: str) -> MasterOutput:
         """Zero commands: 0 V, or a zero speed setpoint."""

@@ -13,7 +13,7 @@ Realtime: zero commands while the camera, the compass or a wheel speed is older 
 master.stale_periods periods, back on fresh data. Each stop and resumption is reported on
 /diagnostics naming the cause. Inputs stamped for a period already answered get the same
 answer again. Malformed, non-finite or implausible inputs are counted and dropped: a line
-further than LINE_RANGE, a wheel speed above servo.max_speed, an orientation that is no unit
+further than LINE_RANGE, an orientation that is no unit
 quaternion, a stamp that is no time or more than omp_ros.msgs.CLOCK_TOLERANCE off the clock.
 """
 
@@ -63,8 +63,8 @@ class MasterNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
         self.reported = ""  # the stop reason last reported ("" = driving)
         self.stamps = {"camera": None, "compass": None, "wheel speeds": None}  # realtime: latest of each
+        self.wheel_stamps: dict[str, int] = {}  # realtime: latest stamp of each wheel's speed
         self.stale_ns = self.cfg.params["master.stale_periods"] * round(self.cfg.period * 1e9)
-        self.max_speed = self.cfg.params["servo.max_speed"]  # [rad/s]
         if self.camera_mode:
             self.create_subscription(Vector3Stamped, topics.LINE, self.on_line, qos.SENSOR)
             self.create_subscription(Imu, topics.HEADING, self.on_heading, qos.SENSOR)
@@ -111,8 +111,6 @@ class MasterNode(Node):
             if len(msg.velocity) != 1:
                 raise BadMessage(f"wheel {i} speed: {len(msg.velocity)} values, expected 1")
             (speed,) = finite(msg.velocity[0])
-            if abs(speed) > self.max_speed:
-                raise BadMessage(f"wheel {i} speed {speed} rad/s above servo.max_speed {self.max_speed}")
             stamp = self._stamp(msg)
         except BadMessage as err:
             return self._drop("wheel speed", err)
@@ -143,9 +141,12 @@ class MasterNode(Node):
             del self.pending[old]  # periods that never completed
         if key != "line":
             self.latest[key] = value
-        kind = "camera" if key == "line" else "compass" if key == "heading" else "wheel speeds"
-        if key in ("line", "heading") or all(k in self.latest for k in ("w1", "w2", "w3")):
-            self.stamps[kind] = stamp
+        if key in ("line", "heading"):
+            self.stamps["camera" if key == "line" else "compass"] = stamp
+        else:  # the wheel speeds are as old as the oldest wheel's (a dead servo's goes stale)
+            self.wheel_stamps[key] = max(stamp, self.wheel_stamps.get(key, stamp))
+            if len(self.wheel_stamps) == 3:
+                self.stamps["wheel speeds"] = min(self.wheel_stamps.values())
         inputs = self.pending.setdefault(stamp, {})
         inputs[key] = value
         if all(k in inputs for k in ("line", "heading", "w1", "w2", "w3")):

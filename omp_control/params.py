@@ -117,7 +117,9 @@ REFERENCE = (
 PLANT = (
     _d("plant.dt", "s", "plant integration step (RK4)", high=1.0, positive=True),
     _d("plant.u_max", "V", "motor voltage limit (supply)", high=1e3, positive=True),
-)
+) + tuple(  # the true platform against the controller's model: robustness to a wrong model
+    _d(f"plant.scale_{name}", "1", f"the plant's {name} over the model's platform.{name} (1: the model is right)",
+       high=10.0, positive=True) for name in ("m", "I", "delta", "beta", "r"))
 INITIAL = (
     _a("initial.pose", "m, m, rad", "initial posture x, y, theta", (3,)),
     _a("initial.velocity", "m/s, m/s, rad/s", "initial velocity", (3,)),
@@ -244,12 +246,14 @@ MAGNETOMETER = (
     _d("magnetometer.vertical", "T", "vertical (up) component of the Earth's field", low=-1e-3, high=1e-3),
 )
 ENCODER = (_i("encoder.counts_per_rev", "counts/rev", "encoder counts per wheel revolution", 1, 10**9),)
+SENSORS = (_i("sensors.delay_periods", "1", "extra latency of camera, compass and encoders: each frame holds "
+                                         "what they read this many control periods earlier", 0, 100),)
 SERVO = (
     _s("servo.mode", "voltage: apply eq 20's u_i; velocity: PI loop on the encoder speed", ("voltage", "velocity")),
     _d("servo.kp", "V s/rad", "proportional gain of the velocity loop", low=0.0, high=1e4),
     _d("servo.ki", "V/rad", "integral gain of the velocity loop", low=0.0, high=1e5),
-    _d("servo.max_speed", "rad/s", "fastest wheel speed: velocity setpoints are scaled to it, measured speeds "
-                                   "above it are dropped", high=1e4, positive=True),
+    _d("servo.max_speed", "rad/s", "velocity mode: the fastest wheel speed setpoint (all three are scaled to "
+                                   "it)", high=1e4, positive=True),
     _i("servo.stale_periods", "1", "watchdog: 0 V once the last valid command is older than this many control "
                                    "periods", 1, 1000),
 )
@@ -261,6 +265,8 @@ MASTER = (
                                        "(until then it holds the last line seen)", 1, 1000),
     _i("master.line_resume_frames", "1", "frames with the line in a row before it drives again (hysteresis)", 1, 1000),
     _i("master.stale_periods", "1", "realtime: commands zero once an input is older than this many periods", 1, 1000),
+    _i("master.latency_periods", "1", "camera: sensor latency to compensate, in periods (0: none); it predicts "
+                                      "the platform that far on by the model and the voltages sent", 0, 100),
 )
 RUN = (
     _i("run.seed", "1", "seed of every noise source", 0, 2**31 - 1),
@@ -283,7 +289,7 @@ BAG = (
     _d("bag.discovery_period", "s", "wall time between looks for new topics", high=60.0, positive=True),
 )
 
-GRAPH = CAMERA + LINE_DETECTOR + COMPASS + MAGNETOMETER + ENCODER + SERVO + MASTER + RUN
+GRAPH = CAMERA + LINE_DETECTOR + COMPASS + MAGNETOMETER + ENCODER + SENSORS + SERVO + MASTER + RUN
 
 ALL = CORE + GRAPH + WHEEL + BAG  # every parameter but the path type's keys
 _BY_NAME = {s.name: s for s in ALL} | ALL_PATH_KEYS

@@ -4,7 +4,8 @@ From a bag of the graph: the ground truth (/ground_truth/odom) gives t, the pose
 twist; the errors are computed from it against the reference the master used (the moving
 reference for ground_truth, the path's nearest point for camera); the wheel speeds follow
 by eq 4; voltages, e_b and V2 are what the servos and the master published for each period
-(NaN where a message is missing), and e_x_meas.. what the master measured.
+(NaN where a message is missing), e_x_meas.. what the master measured and cmd1.. what it
+commanded (/wheel_commands: effort [V], or velocity [rad/s] in velocity mode).
 """
 
 from __future__ import annotations
@@ -26,7 +27,8 @@ from omp_sim.simulator import CSV_COLUMNS, SimResult
 def run_from_bag(bag, cfg: SimConfig) -> SimResult:
     reader = BagReader(bag)
     voltage_topics = {topics.wheel_voltage(i): i - 1 for i in (1, 2, 3)}
-    wanted = [topics.ODOM, topics.E_P, topics.E_B, topics.LYAPUNOV, *voltage_topics]
+    wanted = [topics.ODOM, topics.E_P, topics.E_B, topics.LYAPUNOV, topics.COMMANDS, *voltage_topics]
+    command_field = "effort" if cfg.params["servo.mode"] == "voltage" else "velocity"
     odom, per_stamp = {}, {}
     for m in reader.messages(wanted):
         msg = m.decode()
@@ -41,6 +43,8 @@ def run_from_bag(bag, cfg: SimConfig) -> SimResult:
             row = per_stamp.setdefault(stamp, {})
             if m.topic in voltage_topics:
                 row[f"u{voltage_topics[m.topic] + 1}"] = msg.effort[0]
+            elif m.topic == topics.COMMANDS:
+                row[m.topic] = tuple(getattr(msg, command_field))
             else:
                 row[m.topic] = (msg.vector.x, msg.vector.y, msg.vector.z)
     if not odom:
@@ -56,7 +60,7 @@ def run_from_bag(bag, cfg: SimConfig) -> SimResult:
         err[:, 2] = wrap_angle(err[:, 2])
     else:
         x_r, err = path_following_errors(cfg.path, pose)
-    w = wheel_speeds(X[:, 3:], theta, cfg.platform)
+    w = wheel_speeds(X[:, 3:], theta, cfg.plant_platform)
     nan3 = (math.nan,) * 3
 
     def series(key, default=math.nan):
@@ -65,7 +69,9 @@ def run_from_bag(bag, cfg: SimConfig) -> SimResult:
     e_b = np.array([per_stamp.get(s, {}).get(topics.E_B, nan3) for s in stamps])
     V = np.array([per_stamp.get(s, {}).get(topics.LYAPUNOV, nan3) for s in stamps])
     e_meas = np.array([per_stamp.get(s, {}).get(topics.E_P, nan3) for s in stamps])
+    cmd = np.array([per_stamp.get(s, {}).get(topics.COMMANDS, nan3) for s in stamps])
     cols = [t, *pose.T, *x_r.T, *err.T, *e_b.T, *w.T, series("u1"), series("u2"), series("u3"), V[:, 1]]
     columns = dict(zip(CSV_COLUMNS, cols))
-    columns.update(e_x_meas=e_meas[:, 0], e_y_meas=e_meas[:, 1], e_theta_meas=e_meas[:, 2])
-    return SimResult(columns=columns, platform=cfg.platform)
+    columns.update(e_x_meas=e_meas[:, 0], e_y_meas=e_meas[:, 1], e_theta_meas=e_meas[:, 2],
+                   cmd1=cmd[:, 0], cmd2=cmd[:, 1], cmd3=cmd[:, 2])
+    return SimResult(columns=columns, platform=cfg.plant_platform)

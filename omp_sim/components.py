@@ -8,7 +8,8 @@ graph reproduces this trajectory (to rounding: messages carry float64 and mono8 
 Besides the columns of omp_sim.simulator.CSV_COLUMNS (the errors there are the true ones,
 against the reference the master uses: the moving reference for ground_truth, the path's
 nearest point for camera), the result has what the master measured: e_x_meas, e_y_meas,
-e_theta_meas, and a ``line_found`` column.
+e_theta_meas, a ``line_found`` column, and the master's commands cmd1, cmd2, cmd3 (before
+the servos: [V], or [rad/s] in velocity mode).
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from omp_sim.plant_sim import PlantSimulator
 from omp_sim.sensors import COMPASS_STREAM, rng_for
 from omp_sim.simulator import CSV_COLUMNS, SimResult
 
-MEASURED_COLUMNS = ("e_x_meas", "e_y_meas", "e_theta_meas", "line_found")
+MEASURED_COLUMNS = ("e_x_meas", "e_y_meas", "e_theta_meas", "line_found", "cmd1", "cmd2", "cmd3")
 
 
 class Components:
@@ -79,7 +80,7 @@ def simulate_components(cfg: SimConfig, progress: Callable[[float], None] | None
     """Run every component of the graph in one process from t = 0 to cfg.duration."""
     comps = Components(cfg)
     n_steps = int(np.floor(cfg.duration / cfg.period + 1e-9)) + 1
-    rows = array("d")  # state (6), measured e_p (3), e_b (3), applied u (3), V2, line found
+    rows = array("d")  # state (6), measured e_p (3), e_b (3), applied u (3), V2, line found, commands (3)
     nan3 = (np.nan, np.nan, np.nan)
     report_every = max(1, n_steps // 100)
     for k in range(n_steps):
@@ -88,12 +89,13 @@ def simulate_components(cfg: SimConfig, progress: Callable[[float], None] | None
         rows.extend(frame.pose + frame.twist + (step.e_p if step else nan3) + (step.e_b if step else nan3) + applied)
         rows.append(step.V2 if step else np.nan)
         rows.append(1.0 if detection is None or detection.found else 0.0)
+        rows.extend(out.command)
         if progress is not None and k % report_every == 0:
             progress(k / n_steps)
     if progress is not None:
         progress(1.0)
 
-    R = np.frombuffer(rows, dtype=float).reshape(n_steps, 17)
+    R = np.frombuffer(rows, dtype=float).reshape(n_steps, 20)
     t = np.arange(n_steps) * cfg.period
     pose = R[:, :3]
     if comps.master.error_source == "ground_truth":
@@ -102,8 +104,8 @@ def simulate_components(cfg: SimConfig, progress: Callable[[float], None] | None
         err[:, 2] = wrap_angle(err[:, 2])
     else:
         x_r, err = path_following_errors(cfg.path, pose)
-    w = wheel_speeds(R[:, 3:6], R[:, 2], cfg.platform)
+    w = wheel_speeds(R[:, 3:6], R[:, 2], cfg.plant_platform)
     cols = [t, *pose.T, *x_r.T, *err.T, *R[:, 9:12].T, *w.T, *R[:, 12:15].T, R[:, 15]]
     columns = dict(zip(CSV_COLUMNS, cols))
-    columns.update(zip(MEASURED_COLUMNS, [*R[:, 6:9].T, R[:, 16]]))
-    return SimResult(columns=columns, platform=cfg.platform)
+    columns.update(zip(MEASURED_COLUMNS, [*R[:, 6:9].T, R[:, 16], *R[:, 17:20].T]))
+    return SimResult(columns=columns, platform=cfg.plant_platform)

@@ -4,7 +4,10 @@
 voltages (1 ms RK4 steps), accumulates the wheel angles for the encoders (trapezoid rule on
 the wheel speeds of eq 4 at each step) and produces one ``SensorFrame`` per period: camera
 image, magnetic field, encoder angles and the ground truth. The stamp of plant time
-t is clock_start + t in integer nanoseconds.
+t is clock_start + t in integer nanoseconds. With sensors.delay_periods = d, the camera,
+the field and the encoders of period k show what they read at period k - d (period 0 before
+that), stamped k: a sensor latency the controller does not know of. The ground truth is never
+delayed.
 """
 
 from __future__ import annotations
@@ -34,13 +37,15 @@ class SensorFrame:
 class PlantSimulator:
     def __init__(self, cfg: SimConfig):
         self.cfg = cfg
-        self.plant = Plant(cfg.platform, cfg.pose0 + cfg.velocity0, cfg.dt)
+        self.plant = Plant(cfg.plant_platform, cfg.pose0 + cfg.velocity0, cfg.dt)
         self.camera = CameraModel(CameraParams.from_params(cfg.params), cfg.path)
         self.steps = 0  # plant steps since t = 0
         self.wheel_angles = [0.0, 0.0, 0.0]  # [rad]
         p = cfg.params
         self._seed, self._cpr = p["run.seed"], p["encoder.counts_per_rev"]
         self._field = (p["magnetometer.horizontal"], p["magnetometer.vertical"])
+        self._delay = p["sensors.delay_periods"]  # [periods]
+        self._history: dict[int, tuple] = {}  # period -> (pose, wheel angles) the sensors read then
 
     @property
     def k(self) -> int:
@@ -61,14 +66,18 @@ class PlantSimulator:
         """The sensor readings now (at a period boundary in the lockstep order)."""
         x = self.plant.x
         pose, twist = x[:3], x[3:]
-        stamp = self.stamp
-        image = self.camera.render(pose, seed_for(self._seed, CAMERA_STREAM, stamp))
+        stamp, k = self.stamp, self.k
+        self._history[k] = (pose, tuple(self.wheel_angles))
+        for old in [j for j in self._history if j < k - self._delay]:
+            del self._history[old]
+        seen, angles = self._history[min(self._history)]  # period k - delay (or the first)
+        image = self.camera.render(seen, seed_for(self._seed, CAMERA_STREAM, stamp))
         return SensorFrame(
-            k=self.k,
+            k=k,
             stamp=stamp,
             image=image,
-            field=magnetic_field(pose[2], *self._field),
-            encoder_angles=tuple(encoder_angle(a, self._cpr) for a in self.wheel_angles),
+            field=magnetic_field(seen[2], *self._field),
+            encoder_angles=tuple(encoder_angle(a, self._cpr) for a in angles),
             pose=pose,
             twist=twist,
         )
@@ -77,7 +86,7 @@ class PlantSimulator:
         """Integrate with these motor voltages [V] (clipped to the supply) for ``steps`` plant
         steps, by default one control period."""
         u = saturate(voltages, self.cfg.u_max)
-        plant, params, dt, angles = self.plant, self.cfg.platform, self.cfg.dt, self.wheel_angles
+        plant, params, dt, angles = self.plant, self.cfg.plant_platform, self.cfg.dt, self.wheel_angles
         steps = self.cfg.substeps if steps is None else steps
         w0 = wheel_rates(plant.x[2], *plant.x[3:], params)
         for _ in range(steps):

@@ -45,7 +45,7 @@ def load_run(path: Path, cfg: SimConfig) -> SimResult:
         missing = [c for c in CSV_COLUMNS if data.dtype.names is None or c not in data.dtype.names]
         if missing:
             raise ConfigError("RUN", f"{path} has no column {missing[0]}")
-        return SimResult(columns={n: np.atleast_1d(data[n]) for n in data.dtype.names}, platform=cfg.platform)
+        return SimResult(columns={n: np.atleast_1d(data[n]) for n in data.dtype.names}, platform=cfg.plant_platform)
     try:
         return run_from_bag(path, cfg)
     except (BagError, ValueError) as err:

@@ -60,7 +60,7 @@ def simulate(cfg: SimConfig, progress: Callable[[float], None] | None = None) ->
     ``progress``, if given, is called with the fraction done (0 to 1) a hundred times a run.
     """
     controller = BacksteppingController(cfg.platform, cfg.K1, cfg.K2)
-    plant = Plant(cfg.platform, cfg.pose0 + cfg.velocity0, cfg.dt)
+    plant = Plant(cfg.plant_platform, cfg.pose0 + cfg.velocity0, cfg.dt)
     n_steps = int(np.floor(cfg.duration / cfg.period + 1e-9)) + 1
     t = np.arange(n_steps) * cfg.period
     # the reference depends on time only: compute it for every step at once
@@ -84,6 +84,6 @@ def simulate(cfg: SimConfig, progress: Callable[[float], None] | None = None) ->
         progress(1.0)
 
     R = np.frombuffer(rows, dtype=float).reshape(n_steps, 16)
-    w = wheel_speeds(R[:, 3:6], R[:, 2], cfg.platform)
+    w = wheel_speeds(R[:, 3:6], R[:, 2], cfg.plant_platform)
     cols = [t, R[:, 0], R[:, 1], R[:, 2], *ref.x_r.T, *R[:, 6:9].T, *R[:, 9:12].T, *w.T, *R[:, 12:15].T, R[:, 15]]
-    return SimResult(columns=dict(zip(CSV_COLUMNS, cols)), platform=cfg.platform)
+    return SimResult(columns=dict(zip(CSV_COLUMNS, cols)), platform=cfg.plant_platform)

@@ -108,10 +108,11 @@ def test_converges_from_a_grid_of_start_poses(paper_cfg, path_name, b_row3, peri
     s0 = 0.05 * path.length
     start = ReferenceGenerator(path, v_R, s0).at(0.0).x_r
     duration = 15.0
+    platform = PlatformParams(b_row3=b_row3, r=paper_cfg.platform.r)
     for dx, dy, dth in GRID:
         cfg = dataclasses.replace(
             paper_cfg,
-            platform=PlatformParams(b_row3=b_row3, r=paper_cfg.platform.r),
+            platform=platform, plant_platform=platform,
             path=path, v_R=v_R, s0=s0, period=period, duration=duration,
             pose0=(start[0] + dx, start[1] + dy, start[2] + dth),
         )

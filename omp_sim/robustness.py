@@ -1,0 +1,82 @@
+"""Robustness of the control: the plant, the sensors and the supply off from what the
+controller assumes (issue 5), with the camera and compass as the error source.
+
+Each case is a set of parameter changes to the paper's experiment (config/paper_circle.yaml
+with config/paper_experiment.yaml): the plant's m, I, delta, beta off by +-30 % from the
+controller's model (plant.scale_*), the wheel radius by +-5 %, compass noise and bias, one
+and two periods of extra sensor latency, and a 6 V supply. ``case_figures`` gives the
+largest and RMS path-following errors over t >= WINDOW_FROM (every case has converged by
+then) and the largest command the master sent.
+
+The tests hold every bounded case to BOUND, the 1 mm / 1 deg convergence band of
+omp_sim.metrics, from WINDOW_FROM on. Two periods of extra latency (150 ms on top of the
+75 ms hold) are more than the paper's gains stand: that loop oscillates and loses the line
+again and again, and each time the master stops the platform (fail safe) until it is back,
+so that case is only held to its limits. With master.latency_periods = 2 the master predicts
+across the latency, and the same plant stays in the band (also with a 30 % heavier plant,
+which the prediction does not know of).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from omp_sim.simulator import SimResult
+
+WINDOW_FROM = 10.0  # [s] errors are taken from here on (the nominal run converges in 3 s)
+BOUND = {"x_m": 1e-3, "y_m": 1e-3, "theta_rad": math.radians(1.0)}  # [m, m, rad] the convergence band
+
+
+@dataclass(frozen=True)
+class Case:
+    name: str
+    overrides: dict  # dotted parameter names -> values
+    bounded: bool = True  # False: the loop is known to lose the line (see the README)
+
+
+def _scaled(name: str, factor: float) -> Case:
+    return Case(f"plant {name} {factor - 1:+.0%}", {f"plant.scale_{name}": factor})
+
+
+CASES = (
+    Case("nominal (the model is right)", {}),
+    *(_scaled(name, f) for name in ("m", "I", "delta", "beta") for f in (0.7, 1.3)),
+    *(_scaled("r", f) for f in (0.95, 1.05)),
+    Case("compass noise 1 deg", {"compass.noise_std": 1.0}),
+    Case("compass bias +3 deg", {"compass.bias": 3.0}),
+    Case("sensor delay 1 period", {"sensors.delay_periods": 1}),
+    Case("sensor delay 2 periods", {"sensors.delay_periods": 2}, bounded=False),
+    Case("sensor delay 2 periods, compensated", {"sensors.delay_periods": 2, "master.latency_periods": 2}),
+    Case("sensor delay 2 periods, compensated, m +30%",
+         {"sensors.delay_periods": 2, "master.latency_periods": 2, "plant.scale_m": 1.3}),
+    Case("6 V supply", {"plant.u_max": 6.0}),
+    Case("1 V supply (saturates at the start)", {"plant.u_max": 1.0}),
+)
+
+
+@dataclass(frozen=True)
+class CaseFigures:
+    max_error: dict  # "x_m", "y_m", "theta_rad": largest |error| over t >= WINDOW_FROM
+    rms_error: dict  # the same, RMS
+    max_command: float  # largest |command| of the master over the run [V] (or [rad/s]); inf if one was
+
+    def within(self, bound: dict = BOUND) -> bool:
+        return all(self.max_error[k] <= bound[k] for k in bound)
+
+
+def case_figures(result: SimResult) -> CaseFigures:
+    """The figures of a run (offline components or a recorded graph run)."""
+    keys = ("x_m", "y_m", "theta_rad")
+    window = result.t >= WINDOW_FROM
+    e = np.abs(result.array("e_x", "e_y", "e_theta")[window])
+    commands = result.array("cmd1", "cmd2", "cmd3")
+    if not np.all(np.isfinite(e)):
+        raise ValueError("non-finite errors in the run")
+    return CaseFigures(
+        max_error=dict(zip(keys, e.max(axis=0).tolist())),
+        rms_error=dict(zip(keys, np.sqrt((e**2).mean(axis=0)).tolist())),
+        max_command=float(np.nanmax(np.abs(commands))),
+    )
