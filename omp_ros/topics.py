@@ -13,6 +13,7 @@ COMMANDS = "/wheel_commands"  # sensor_msgs/JointState: effort [V] or velocity [
 E_P = "/master/e_p"  # geometry_msgs/Vector3Stamped: e_x [m], e_y [m], e_theta [rad]
 E_B = "/master/e_b"  # geometry_msgs/Vector3Stamped: e_b1 [m/s], e_b2 [m/s], e_b3 [rad/s]
 LYAPUNOV = "/master/lyapunov"  # geometry_msgs/Vector3Stamped: V1, V2
+APPLIED = "/plant/applied_voltages"  # sensor_msgs/JointState: effort [V] the motors get over the period
 DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/DiagnosticArray: line lost, stale inputs (on change)
 WHEEL_NAMES = ("wheel_1", "wheel_2", "wheel_3")
 

@@ -10,7 +10,10 @@ come within run.resend_timeout (wall time) is sent again: noise is a function of
 so it is the same frame, and every node answers a repeat with what it answered before.
 run.mode realtime: integrate in 1 ms steps paced to the wall clock times run.rate, publish
 /clock every run.clock_period and a frame every period, applying at each step whatever
-voltages came last.
+voltages came last; a wheel whose last voltage is more than servo.stale_periods periods old
+gets 0 V (the motor driver's own timeout: a dead servo does not leave its motor running).
+Either way /plant/applied_voltages has, stamped for each period, the voltages the motors get
+from its start.
 
 Either way the plant stops at simulation.duration and the node keeps running until it is
 told to stop. Unless run.autostart, it waits for its ~/start service (std_srvs/Trigger).
@@ -33,21 +36,23 @@ from std_srvs.srv import Trigger
 
 from omp_control.config import config_from_parameters
 from omp_control.errors import BadMessage
-from omp_control.params import CAMERA, CORE, ENCODER, MAGNETOMETER, RUN
+from omp_control.params import CAMERA, CORE, ENCODER, MAGNETOMETER, RUN, SENSORS, pick
 from omp_ros import qos, topics
 from omp_ros.msgs import checked_stamp, finite, image_to_msg, to_stamp, yaw_to_quaternion
 from omp_ros.params import declare
 from omp_ros.runner import run
+from omp_sim.plant import saturate
 from omp_sim.plant_sim import PlantSimulator
 
-SPECS = CORE + CAMERA + MAGNETOMETER + ENCODER + RUN
+SENSING = CAMERA + MAGNETOMETER + ENCODER + SENSORS + pick("servo.stale_periods") + RUN
+SPECS = CORE + SENSING
 
 
 class PlantSimNode(Node):
     def __init__(self):
         super().__init__("plant_sim")
         self.set_parameters([Parameter("use_sim_time", value=False)])  # the clock's source
-        self.cfg = config_from_parameters(declare(self, SPECS), extra=CAMERA + MAGNETOMETER + ENCODER + RUN)
+        self.cfg = config_from_parameters(declare(self, SPECS), extra=SENSING)
         p = self.cfg.params
         self.sim = PlantSimulator(self.cfg)
         self.lockstep = p["run.mode"] == "lockstep"
@@ -56,6 +61,7 @@ class PlantSimNode(Node):
         self.dropped = 0
         self._lock = threading.Lock()
         self._voltages = {}  # wheel index -> (stamp, voltage)
+        self._driver_timeout = p["servo.stale_periods"] * round(self.cfg.period * 1e9)  # [ns] realtime
         self._sent_at = 0.0  # wall time the current frame was sent
         self._started = False
 
@@ -65,6 +71,7 @@ class PlantSimNode(Node):
         self.pub_enc = self.create_publisher(JointState, topics.ENCODERS, qos.RELIABLE)
         self.pub_odom = self.create_publisher(Odometry, topics.ODOM, qos.RELIABLE)
         self.pub_path = self.create_publisher(PathMsg, topics.PATH, qos.LATCHED)
+        self.pub_applied = self.create_publisher(JointState, topics.APPLIED, qos.RELIABLE)
         for i in (1, 2, 3):
             self.create_subscription(JointState, topics.wheel_voltage(i),
                                      lambda msg, i=i: self.on_voltage(i, msg), qos.RELIABLE)
@@ -116,7 +123,9 @@ class PlantSimNode(Node):
         stamp = self.sim.stamp
         if self.sim.steps >= self.end_steps or any(self._voltages.get(i, (None,))[0] != stamp for i in (1, 2, 3)):
             return
-        self.sim.advance(tuple(self._voltages[i][1] for i in (1, 2, 3)))
+        u = tuple(self._voltages[i][1] for i in (1, 2, 3))
+        self.publish_applied(stamp, u)
+        self.sim.advance(u)
         self.publish_frame()
 
     def check_resend(self) -> None:
@@ -134,9 +143,10 @@ class PlantSimNode(Node):
         wall0 = time.monotonic()
         while self.sim.steps < self.end_steps:
             with self._lock:
+                u = self.driven()
                 if self.sim.steps % substeps == 0:
                     self.publish_frame()
-                u = tuple(self._voltages.get(i, (0, 0.0))[1] for i in (1, 2, 3))
+                    self.publish_applied(self.sim.stamp, u)
                 self.sim.advance(u, 1)
                 if self.sim.steps % clock_steps == 0:
                     self.publish_clock()
@@ -146,7 +156,19 @@ class PlantSimNode(Node):
         with self._lock:
             self.publish_frame()
 
+    def driven(self) -> tuple[float, float, float]:
+        """Realtime: each wheel's latest voltage [V], or 0 V once it is older than the driver's timeout."""
+        now = self.sim.stamp
+        latest = (self._voltages.get(i) for i in (1, 2, 3))
+        return tuple(0.0 if v is None or now - v[0] > self._driver_timeout else v[1] for v in latest)
+
     # --- publishing ---------------------------------------------------------------------------
+
+    def publish_applied(self, stamp: int, u) -> None:
+        msg = JointState()
+        msg.header.stamp = to_stamp(stamp)
+        msg.name, msg.effort = list(topics.WHEEL_NAMES), list(saturate(u, self.cfg.u_max))
+        self.pub_applied.publish(msg)
 
     def publish_clock(self) -> None:
         self.pub_clock.publish(Clock(clock=to_stamp(self.sim.stamp)))

@@ -184,11 +184,13 @@ def test_omp_launch_rejects_a_bad_configuration(tmp_path, capsys):
     assert capsys.readouterr().err.startswith("omp-launch: error: master.error_source: ")
 
 
-@pytest.mark.parametrize("victim", ["backstepping_master", "line_detector", "compass"])
+@pytest.mark.parametrize("victim", ["backstepping_master", "line_detector", "compass", "wheel_servo_2", "plant_sim"])
 def test_a_node_killed_mid_run_stops_the_wheels_and_the_run(tmp_path, victim):
     """SIGKILL to a node in realtime: 0 V on every wheel within 4 periods (the master dead: the
-    servos' watchdogs; its camera or compass dead: the master's stale-input stop), the launcher
-    notices within 1 s, stops the rest in order and finalises the bag."""
+    servos' watchdogs; its camera or compass dead: the master's stale-input stop; a servo dead:
+    the plant's driver timeout on its wheel, the master's stale wheel speeds on the others;
+    the plant dead: each servo's last word is 0 V), the launcher notices within 1 s, stops the
+    rest in order and finalises the bag."""
     import signal
     import time as wall
 
@@ -214,12 +216,43 @@ def test_a_node_killed_mid_run_stops_the_wheels_and_the_run(tmp_path, victim):
     assert all(code == 0 for name, code in codes.items() if name != victim), codes
     assert (tmp_path / "bag" / "metadata.yaml").is_file()
     reader = BagReader(tmp_path / "bag")
+    T = round(cfg.period * 1e9)
+
+    def voltages(i):
+        return [(stamp_ns(msg.header.stamp), msg.effort[0])
+                for msg in (m.decode() for m in reader.messages([topics.wheel_voltage(i)]))]
+
+    if victim == "plant_sim":  # nothing left to drive; the servos stop safe on shutdown
+        assert all(voltages(i)[-1][1] == 0.0 for i in (1, 2, 3))
+        return
+    if victim.startswith("wheel_servo"):  # what the plant applied, period by period, until it was stopped
+        dead_last = max(s for s, _ in voltages(int(victim[-1])))
+        applied = [(stamp_ns(msg.header.stamp), list(msg.effort))
+                   for msg in (m.decode() for m in reader.messages([topics.APPLIED]))]
+        assert all(v == 0.0 for s, u in applied if s > dead_last + 4 * T for v in u)  # (test_nodes: the timeout)
+        assert any(v != 0.0 for s, u in applied if s <= dead_last for v in u)  # it was driving before
+        return
     driving = [stamp_ns(msg.header.stamp) for msg in (m.decode() for m in reader.messages([topics.COMMANDS]))
                if any(e != 0.0 for e in msg.effort)]
     last_command = max(driving)
     for i in (1, 2, 3):
-        volts = [(stamp_ns(msg.header.stamp), msg.effort[0])
-                 for msg in (m.decode() for m in reader.messages([topics.wheel_voltage(i)]))]
-        cut = [s for s, v in volts if v == 0.0 and s > last_command]
+        cut = [s for s, v in voltages(i) if v == 0.0 and s > last_command]
         assert cut, f"wheel {i} never got 0 V"
-        assert cut[0] - last_command <= 5 * round(cfg.period * 1e9)  # within 4 periods of going stale
+        assert cut[0] - last_command <= 5 * T  # within 4 periods of going stale
+
+
+def test_graph_runs_a_wrong_model_and_late_sensors_as_the_components_do(tmp_path):
+    """Robustness cases reach the nodes: plant mass +30 %, wheel radius -5 % and one period of
+    sensor latency; the lockstep graph still equals the offline components, in the band."""
+    from omp_sim.robustness import BOUND, case_figures
+
+    overrides = {"plant.scale_m": 1.3, "plant.scale_r": 0.95, "sensors.delay_periods": 1, "simulation.duration": 15.0}
+    cfg, codes, graph = run_graph(tmp_path, PAPER, EXPERIMENT, **overrides)
+    assert all(code == 0 for code in codes.values()), codes
+    offline = simulate_components(cfg)
+    n = min(len(graph.t), len(offline.t))
+    assert n >= len(offline.t) - 1  # the last frame may race the shutdown
+    for name in ("x", "y", "theta", "u1", "u2", "u3", "cmd1", "cmd3"):
+        assert_allclose(graph.columns[name][:n], offline.columns[name][:n], rtol=0, atol=1e-9, err_msg=name)
+    f = case_figures(graph)
+    assert f.within(BOUND) and f.max_command <= cfg.u_max

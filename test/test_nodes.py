@@ -13,7 +13,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, Imu, JointState, MagneticField
 
 from conftest import EXPERIMENT, PAPER, wait_until
-from omp_control.config import load_config
+from omp_control.config import load_config, write_parameters
 from omp_control.master import BacksteppingMaster
 from omp_perception.camera import CameraParams
 from omp_perception.line_detector import DetectorParams, LineDetector
@@ -23,6 +23,7 @@ from omp_sim.sensors import CameraModel, magnetic_field
 
 CFG = load_config([PAPER, EXPERIMENT])
 S = 1_000_000_000
+T_EXP = round(CFG.period * S)  # [ns] the experiment's 75 ms period
 
 
 def joint_state(stamp, **fields):
@@ -185,6 +186,39 @@ def test_plant_sim_node_steps_when_the_voltages_arrive(start_node, probe):
     period = round(load_config(PAPER).period * S)
     wait_until(lambda: stamp_ns(encoders[-1].header.stamp) == first + period, 10, "the next frame")
     assert max(stamp_ns(c.clock) for c in clock) == first + period
+    assert proc.stop() == 0
+
+
+def test_plant_sim_cuts_a_silent_servos_motor_after_4_periods(start_node, probe, tmp_path):
+    """Realtime: the motor driver's own timeout. Wheels 1 and 3 keep answering each frame,
+    wheel 2 falls silent: its motor gets 0 V from the first period more than 4 periods after
+    its last voltage; the others keep theirs."""
+    overrides = tmp_path / "realtime.yaml"
+    write_parameters(overrides, {"run.mode": "realtime", "run.rate": 1.0, "simulation.duration": 30.0})
+    proc = start_node("plant_sim", config=(PAPER, EXPERIMENT, overrides))
+    applied = probe.collect(JointState, topics.APPLIED, qos.RELIABLE)
+    pubs = {i: probe.publisher(JointState, topics.wheel_voltage(i), qos.RELIABLE) for i in (1, 2, 3)}
+    silent_from = [None]
+
+    def answer(enc):
+        stamp = stamp_ns(enc.header.stamp)
+        for i, pub in pubs.items():
+            if i == 2 and silent_from[0] is not None and stamp >= silent_from[0]:
+                continue
+            msg = joint_state(stamp, effort=[2.0 * i])
+            msg.name = [topics.WHEEL_NAMES[i - 1]]
+            pub.publish(msg)
+
+    probe.node.create_subscription(JointState, topics.ENCODERS, answer, qos.RELIABLE)
+    wait_until(lambda: sum(1 for m in applied if m.effort[1] == 4.0) >= 5, 20, "wheel 2 driven")
+    silent_from[0] = stamp_ns(applied[-1].header.stamp) + T_EXP
+    wait_until(lambda: applied and stamp_ns(applied[-1].header.stamp) > silent_from[0] + 8 * T_EXP, 20, "8 periods")
+    last_2 = max(stamp_ns(m.header.stamp) for m in applied if m.effort[1] == 4.0)
+    after = [m for m in applied if stamp_ns(m.header.stamp) > last_2]
+    cut = [stamp_ns(m.header.stamp) for m in after if m.effort[1] == 0.0]
+    assert cut and cut[0] - last_2 <= 5 * T_EXP  # the first frame more than 4 periods on
+    assert all(m.effort[1] == 0.0 for m in after if stamp_ns(m.header.stamp) >= cut[0])
+    assert all(m.effort[0] == 2.0 and m.effort[2] == 6.0 for m in after if stamp_ns(m.header.stamp) >= cut[0])
     assert proc.stop() == 0
 
 
