@@ -50,7 +50,8 @@ def test_bag_info_counts_every_topic(run_dir, capsys):
     info = bag_info(run_dir / "bag")
     assert info.count == int(meta.split("message_count: ")[1].split()[0])
     assert "Topic: /wheel_commands" in printed and "Type: sensor_msgs/msg/JointState" in printed
-    assert info.topics["/camera/image_raw"].rate() == pytest.approx(1 / 0.075, rel=0.02)
+    # from log times over a 6 s run: a frame logged a period late at either end is 2.5 %
+    assert info.topics["/camera/image_raw"].rate() == pytest.approx(1 / 0.075, rel=0.05)
     assert "Damaged" not in printed
 
 

@@ -254,9 +254,17 @@ def test_invalid_set_parameters_is_refused_and_the_old_value_stays(start_node, p
     wait_until(lambda: set_client.service_is_ready() and get_client.service_is_ready(), 20, "parameter services")
 
     def call(client, request):
-        future = client.call_async(request)
-        wait_until(future.done, 10, "a service answer")
-        return future.result()
+        """The answer; asked again if it is lost (the reply can go out before the server
+        has matched the client's reader, just after discovery)."""
+        for _ in range(3):
+            future = client.call_async(request)
+            deadline = time.monotonic() + 5.0
+            while not future.done() and time.monotonic() < deadline:
+                time.sleep(0.02)
+            if future.done():
+                return future.result()
+            client.remove_pending_request(future)
+        raise AssertionError(f"no answer from {client.srv_name} after 3 tries")
 
     before = call(get_client, GetParameters.Request(names=[name])).values[0].double_value
     request = SetParameters.Request(parameters=[ParameterMsg(
