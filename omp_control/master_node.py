@@ -34,7 +34,7 @@ from omp_control.errors import BadMessage
 from omp_control.master import BacksteppingMaster, MasterOutput, stale_input
 from omp_control.params import CORE, MASTER, RUN, pick
 from omp_ros import qos, topics
-from omp_ros.msgs import checked_stamp, checked_yaw, diagnostic, finite, to_stamp
+from omp_ros.msgs import checked_yaw, diagnostic, finite, received_stamp, to_stamp
 from omp_ros.params import declare
 from omp_ros.runner import run
 
@@ -86,7 +86,7 @@ class MasterNode(Node):
     def on_line(self, msg: Vector3Stamped) -> None:
         v = msg.vector
         try:
-            stamp = self._stamp(msg)
+            stamp = received_stamp(self, msg)
             if all(math.isinf(c) and c > 0 for c in (v.x, v.y, v.z)):
                 line = None  # no line in view
             else:
@@ -100,7 +100,7 @@ class MasterNode(Node):
     def on_heading(self, msg: Imu) -> None:
         q = msg.orientation
         try:
-            stamp = self._stamp(msg)
+            stamp = received_stamp(self, msg)
             yaw = checked_yaw(q.x, q.y, q.z, q.w)
         except BadMessage as err:
             return self._drop("heading", err)
@@ -111,7 +111,7 @@ class MasterNode(Node):
             if len(msg.velocity) != 1:
                 raise BadMessage(f"wheel {i} speed: {len(msg.velocity)} values, expected 1")
             (speed,) = finite(msg.velocity[0])
-            stamp = self._stamp(msg)
+            stamp = received_stamp(self, msg)
         except BadMessage as err:
             return self._drop("wheel speed", err)
         self._input(stamp, f"w{i}", speed)
@@ -121,7 +121,7 @@ class MasterNode(Node):
         try:
             x, y, vx, vy, w = finite(p.position.x, p.position.y, tw.linear.x, tw.linear.y, tw.angular.z)
             theta = checked_yaw(q.x, q.y, q.z, q.w)
-            stamp = self._stamp(msg)
+            stamp = received_stamp(self, msg)
         except BadMessage as err:
             return self._drop("odometry", err)
         c, s = math.cos(theta), math.sin(theta)
@@ -130,9 +130,6 @@ class MasterNode(Node):
         out = self.core.from_ground_truth((stamp - self.clock_start) * 1e-9, (x, y, theta),
                                           (c * vx - s * vy, s * vx + c * vy, w))  # twist to the global frame
         self._answer(stamp, out)
-
-    def _stamp(self, msg) -> int:
-        return checked_stamp(msg.header.stamp, self.get_clock().now().nanoseconds)
 
     def _input(self, stamp: int, key: str, value, trigger: bool = False) -> None:
         if self._repeat(stamp) or (self.last is not None and stamp < self.last[0]):

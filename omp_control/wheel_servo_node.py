@@ -19,7 +19,7 @@ from omp_control.errors import BadMessage
 from omp_control.params import SERVO, WHEEL, pick
 from omp_control.servo import ServoParams, WheelServo
 from omp_ros import qos, topics
-from omp_ros.msgs import checked_stamp, finite, to_stamp
+from omp_ros.msgs import finite, received_stamp, to_stamp
 from omp_ros.params import declare
 from omp_ros.runner import run
 
@@ -62,7 +62,7 @@ class WheelServoNode(Node):
     def on_encoders(self, msg: JointState) -> None:
         try:
             angle = self._entry(msg, "position")
-            stamp = checked_stamp(msg.header.stamp, self.get_clock().now().nanoseconds)
+            stamp = received_stamp(self, msg)
         except BadMessage as err:
             return self._drop("encoder reading", err)
         speed = self.servo.measure(stamp, angle)
@@ -76,7 +76,7 @@ class WheelServoNode(Node):
     def on_command(self, msg: JointState) -> None:
         try:
             command = self._entry(msg, "velocity" if self.velocity_mode else "effort")
-            stamp = checked_stamp(msg.header.stamp, self.get_clock().now().nanoseconds)
+            stamp = received_stamp(self, msg)
         except BadMessage as err:
             return self._drop("command", err)
         voltage = self.servo.apply(stamp, command)

@@ -17,7 +17,7 @@ from omp_control.errors import BadMessage
 from omp_control.params import COMPASS, pick
 from omp_perception.compass import CompassParams, heading
 from omp_ros import qos, topics
-from omp_ros.msgs import checked_stamp, finite, yaw_to_quaternion
+from omp_ros.msgs import finite, received_stamp, yaw_to_quaternion
 from omp_ros.params import declare
 from omp_ros.runner import run
 from omp_sim.sensors import COMPASS_STREAM, rng_for
@@ -40,7 +40,7 @@ class CompassNode(Node):
             bx, by, _ = finite(f.x, f.y, f.z)
             if bx == 0.0 and by == 0.0:
                 raise BadMessage("no horizontal field")
-            stamp = checked_stamp(msg.header.stamp, self.get_clock().now().nanoseconds)
+            stamp = received_stamp(self, msg)
         except BadMessage as err:
             self.dropped += 1
             self.get_logger().warn(f"dropped field ({self.dropped} so far): {err}", throttle_duration_sec=5.0)

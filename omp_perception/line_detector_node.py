@@ -22,7 +22,7 @@ from omp_control.params import CAMERA, LINE_DETECTOR
 from omp_perception.camera import CameraParams
 from omp_perception.line_detector import DetectorParams, LineDetector
 from omp_ros import qos, topics
-from omp_ros.msgs import checked_stamp, diagnostic, image_from_msg
+from omp_ros.msgs import diagnostic, image_from_msg, received_stamp
 from omp_ros.params import declare
 from omp_ros.runner import run
 
@@ -43,7 +43,7 @@ class LineDetectorNode(Node):
     def on_image(self, msg: Image) -> None:
         try:
             image = image_from_msg(msg, (self.camera.height, self.camera.width))
-            stamp = checked_stamp(msg.header.stamp, self.get_clock().now().nanoseconds)
+            stamp = received_stamp(self, msg)
         except BadMessage as err:
             self.dropped += 1
             self.get_logger().warn(f"dropped image ({self.dropped} so far): {err}", throttle_duration_sec=5.0)

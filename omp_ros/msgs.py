@@ -35,6 +35,11 @@ def checked_stamp(stamp: Time, clock_ns: int = 0) -> int:
     return ns
 
 
+def received_stamp(node, msg) -> int:
+    """checked_stamp of a message's header stamp against the receiving node's clock."""
+    return checked_stamp(msg.header.stamp, node.get_clock().now().nanoseconds)
+
+
 def to_stamp(ns: int) -> Time:
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
