@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import threading
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -18,6 +19,7 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
+from omp_control.config import write_parameters
 from omp_sim.launch import ManagedProcess, executable, node_env, reserve_domain_id
 
 REPO = Path(__file__).resolve().parents[1]
@@ -116,3 +118,37 @@ def probe(domain):
     p = Probe(domain)
     yield p
     p.close()
+
+
+@contextmanager
+def in_process(node_class, tmp_path, domain, overrides=None, config=(PAPER, EXPERIMENT)):
+    """A node built in this process on the default context, with ``overrides`` (dotted names)
+    as a last parameters file; yields (node, out): out[topic] collects what it publishes, for
+    callbacks the test calls directly."""
+    argv = ["--ros-args"]
+    files = list(config)
+    if overrides:
+        write_parameters(tmp_path / "overrides.yaml", overrides)
+        files.append(tmp_path / "overrides.yaml")
+    for f in files:
+        argv += ["--params-file", str(f)]
+    rclpy.init(args=argv, domain_id=domain)
+    node = None
+    try:
+        node = node_class()
+        out: dict[str, list] = {}
+        for pub in node.publishers:
+            pub.publish = out.setdefault(pub.topic_name, []).append
+        yield node, out
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def drain(out: dict, topic: str) -> list:
+    """What the node published on ``topic`` since the last drain."""
+    box = out.get(topic, [])
+    got = list(box)
+    box.clear()
+    return got

@@ -5,19 +5,17 @@ no exception escapes a callback, nothing non-finite or out of its limit comes ou
 command above the supply, no speed setpoint above servo.max_speed), and each node still does
 its job on good input afterwards.
 
-The nodes are built in this process and their callbacks called directly; what they publish is
-captured at their publishers, so that a thousand messages take seconds instead of a DDS round
+The nodes are built in this process (conftest.in_process) and their callbacks called directly;
+what they publish is captured at their publishers, so that a thousand messages take seconds instead of a DDS round
 trip each. The examples are derandomized: every run feeds the same messages.
 """
 
 from __future__ import annotations
 
 import math
-from contextlib import contextmanager
 
 import numpy as np
 import pytest
-import rclpy
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Vector3Stamped
 from hypothesis import HealthCheck, given, settings, strategies as st
@@ -25,10 +23,10 @@ from nav_msgs.msg import Odometry
 from rclpy.time import Time as RosTime
 from sensor_msgs.msg import Image, Imu, JointState, MagneticField
 
-from conftest import EXPERIMENT, PAPER
+from conftest import EXPERIMENT, PAPER, drain, in_process
 from omp_bag.reader import BagReader
 from omp_bag.recorder_node import BagRecorderNode
-from omp_control.config import load_config, write_parameters
+from omp_control.config import load_config
 from omp_control.master_node import MasterNode
 from omp_control.wheel_servo_node import WheelServoNode
 from omp_perception.compass_node import CompassNode
@@ -141,36 +139,6 @@ def images(draw):
 
 
 # --- nodes in this process, their publishers captured ------------------------------------------
-
-@contextmanager
-def in_process(node_class, tmp_path, domain, overrides=None, config=(PAPER, EXPERIMENT)):
-    argv = ["--ros-args"]
-    files = list(config)
-    if overrides:
-        write_parameters(tmp_path / "overrides.yaml", overrides)
-        files.append(tmp_path / "overrides.yaml")
-    for f in files:
-        argv += ["--params-file", str(f)]
-    rclpy.init(args=argv, domain_id=domain)
-    node = None
-    try:
-        node = node_class()
-        out: dict[str, list] = {}
-        for pub in node.publishers:
-            pub.publish = out.setdefault(pub.topic_name, []).append
-        yield node, out
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-
-
-def drain(out: dict, topic: str) -> list:
-    box = out.get(topic, [])
-    got = list(box)
-    box.clear()
-    return got
-
 
 def assert_commands_safe(msgs, field: str, limit: float) -> None:
     for m in msgs:

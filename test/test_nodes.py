@@ -12,7 +12,7 @@ from numpy.testing import assert_allclose
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, Imu, JointState, MagneticField
 
-from conftest import EXPERIMENT, PAPER, wait_until
+from conftest import EXPERIMENT, PAPER, drain, in_process, wait_until
 from omp_control.config import load_config, write_parameters
 from omp_control.master import BacksteppingMaster
 from omp_perception.camera import CameraParams
@@ -220,6 +220,41 @@ def test_plant_sim_cuts_a_silent_servos_motor_after_4_periods(start_node, probe,
     assert all(m.effort[1] == 0.0 for m in after if stamp_ns(m.header.stamp) >= cut[0])
     assert all(m.effort[0] == 2.0 and m.effort[2] == 6.0 for m in after if stamp_ns(m.header.stamp) >= cut[0])
     assert proc.stop() == 0
+
+
+def test_master_stops_when_one_wheel_speed_goes_stale(tmp_path, domain):
+    """Realtime: wheels 1 and 3 keep reporting, wheel 2 falls silent (its servo died). The
+    wheel speeds are as old as the oldest wheel's, so after master.stale_periods periods the
+    master commands zero and names the cause."""
+    from rclpy.time import Time as RosTime
+
+    from omp_control.master_node import MasterNode
+
+    with in_process(MasterNode, tmp_path, domain, {"run.mode": "realtime"}) as (node, out):
+        clock = node.get_clock()
+        for k in range(1, 10):
+            t = S + k * T_EXP
+            clock.set_ros_time_override(RosTime(nanoseconds=t))
+            line = Vector3Stamped()
+            line.header.stamp = to_stamp(t)
+            line.vector.x, line.vector.y, line.vector.z = 0.002, 0.0, 0.01
+            heading = Imu()
+            heading.header.stamp = to_stamp(t)
+            o = heading.orientation
+            o.x, o.y, o.z, o.w = yaw_to_quaternion(math.pi / 2)
+            node.on_line(line)
+            node.on_heading(heading)
+            for i in (1, 2, 3):
+                if i != 2 or k <= 3:  # wheel 2's last speed is for period 3
+                    msg = joint_state(t, velocity=[0.1])
+                    msg.name = [topics.WHEEL_NAMES[i - 1]]
+                    node.on_speed(i, msg)
+            node.check_deadline()
+            node.check_stale()
+        reports = [m.status[0].message for m in drain(out, topics.DIAGNOSTICS)]
+        assert reports and reports[-1] == "stopped: wheel speeds stale", reports
+        commands = drain(out, topics.COMMANDS)
+        assert all(e == 0.0 for e in commands[-1].effort)
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
