@@ -9,7 +9,7 @@ STAMP  := $(VENV)/.installed
 .PHONY: demo test bench clean
 
 demo: $(STAMP)
-	tools/isolated $(PY) -m omp_sim.launch_cli --config config/paper_circle.yaml --config config/paper_experiment.yaml \
+	tools/isolated $(PY) -m omp_cli.launch --config config/paper_circle.yaml --config config/paper_experiment.yaml \
 		--mode lockstep --record runs/demo-$$(date +%Y%m%d-%H%M%S)
 
 test: $(STAMP)

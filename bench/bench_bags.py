@@ -29,11 +29,11 @@ from rclpy.node import Node  # noqa: E402
 
 from omp_bag.reader import BagReader  # noqa: E402
 from table import print_table  # noqa: E402
-from omp_bag.replay import qos_of, select  # noqa: E402
-from omp_bag.typesupport import message_class  # noqa: E402
-from omp_sim.launch import executable, node_env, reserve_domain_id  # noqa: E402
-from omp_sim.launch_cli import main as launch_main  # noqa: E402
-from omp_sim.plot_cli import main as plot_main  # noqa: E402
+from omp_ros.replay import qos_of, select  # noqa: E402
+from omp_ros.msgs import message_class  # noqa: E402
+from omp_ros.processes import executable, node_env, reserve_domain_id  # noqa: E402
+from omp_cli.launch import main as launch_main  # noqa: E402
+from omp_cli.plot import main as plot_main  # noqa: E402
 
 CONFIG = ["--config", str(REPO / "config" / "paper_circle.yaml"), "--config", str(REPO / "config" / "paper_experiment.yaml")]
 

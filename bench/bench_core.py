@@ -2,7 +2,7 @@
 
     .venv/bin/python bench/bench_core.py [--laps N]
 
-Prints a table. Targets (issue 2, 2-core machine): controller step <= 20 us (median over at
+Prints a table. Targets (2-core machine): controller step <= 20 us (median over at
 least 100 000 calls); one lap of the paper's circle (148.4 s, 1 ms plant, 1 ms control) at
 least 200x faster than real time. Timings are never asserted in tests.
 """
@@ -15,16 +15,16 @@ import platform
 import statistics
 import sys
 import time
-from pathlib import Path as FsPath
+from pathlib import Path
 
-REPO = FsPath(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from table import print_table  # noqa: E402
 from omp_control.controller import BacksteppingController  # noqa: E402
 from omp_control.config import load_config  # noqa: E402
-from omp_sim.plant import Plant  # noqa: E402
-from omp_sim.simulator import simulate  # noqa: E402
+from omp_control.dynamics import Plant  # noqa: E402
+from omp_sim.ideal import simulate  # noqa: E402
 
 BATCH = 1000
 

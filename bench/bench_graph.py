@@ -2,7 +2,7 @@
 
     tools/isolated .venv/bin/python bench/bench_graph.py [--lap S] [--realtime S]
 
-Prints a table. Targets (issue 3, 2-core machine): lockstep real-time factor for one lap
+Prints a table. Targets (2-core machine): lockstep real-time factor for one lap
 >= 30; realtime: p99 of |master period - 75 ms| <= 2 ms, image stamp to wheel command
 p50 <= 3 ms; line detector <= 0.5 ms a frame. Realtime figures (rate 1) use the send times
 DDS reports with each message (source_timestamp, the system clock of the publishing
@@ -32,8 +32,9 @@ from omp_perception.camera import CameraParams  # noqa: E402
 from omp_perception.line_detector import DetectorParams, LineDetector  # noqa: E402
 from omp_ros import qos, topics  # noqa: E402
 from omp_ros.msgs import stamp_ns  # noqa: E402
-from omp_sim.launch import GraphRun  # noqa: E402
-from omp_sim.sensors import CameraModel, seed_for  # noqa: E402
+from omp_ros.supervisor import GraphRun  # noqa: E402
+from omp_perception.noise import seed_for  # noqa: E402
+from omp_sim.sensors import CameraModel  # noqa: E402
 
 FILES = [REPO / "config" / "paper_circle.yaml", REPO / "config" / "paper_experiment.yaml"]
 

@@ -1,4 +1,4 @@
-"""Robustness table (issue 5): every case of omp_sim.robustness run through the lockstep
+"""Robustness table: every case of omp_sim.robustness run through the lockstep
 node graph with the camera and compass as the error source (the paper's experiment).
 
     tools/isolated .venv/bin/python bench/bench_robustness.py [--duration S] [--offline]
@@ -21,10 +21,10 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from omp_control.config import config_from_parameters, read_parameters  # noqa: E402
-from omp_sim.bag_run import run_from_bag  # noqa: E402
+from omp_ros.recorded import trajectory_from_bag  # noqa: E402
 from omp_sim.components import simulate_components  # noqa: E402
-from omp_sim.launch import GraphRun  # noqa: E402
-from omp_sim.robustness import BOUND, CASES, WINDOW_FROM, case_figures  # noqa: E402
+from omp_ros.supervisor import GraphRun  # noqa: E402
+from omp_sim.robustness import BOUND, CASES, WINDOW_FROM, case_metrics  # noqa: E402
 
 FILES = [REPO / "config" / "paper_circle.yaml", REPO / "config" / "paper_experiment.yaml"]
 
@@ -38,7 +38,7 @@ def graph_result(cfg, overrides: dict, work: Path):
         codes = run.shutdown()
     if any(codes.values()):
         raise RuntimeError(f"graph exited with {codes}")
-    return run_from_bag(work / "bag", cfg)
+    return trajectory_from_bag(work / "bag", cfg)
 
 
 def main() -> None:
@@ -61,7 +61,7 @@ def main() -> None:
         else:
             with tempfile.TemporaryDirectory(prefix="omp_robustness_") as work:
                 result = graph_result(cfg, overrides, Path(work))
-        f = case_figures(result)
+        f = case_metrics(result)
         mx, rms = f.max_error, f.rms_error
         print(f"{case.name:44} {mx['x_m'] * 1e3:8.3f} {mx['y_m'] * 1e3:8.3f} {math.degrees(mx['theta_rad']):8.3f} "
               f"{rms['x_m'] * 1e3:8.3f} {rms['y_m'] * 1e3:8.3f} {math.degrees(rms['theta_rad']):8.3f} "

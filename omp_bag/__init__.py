@@ -1,1 +1,2 @@
-"""rosbag2-compatible MCAP bags: write (the recorder), read back (also bags cut short)."""
+"""Bag I/O beside the ROS plumbing: rosbag2-compatible MCAP bags written, read back (also
+bags cut short), described and repaired. The only layer that imports mcap; no rclpy."""

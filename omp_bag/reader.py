@@ -17,7 +17,6 @@ from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 from mcap.records import Channel, Message, Schema
 
-from omp_bag import typesupport
 from omp_bag.errors import BagError
 
 
@@ -28,11 +27,6 @@ class BagMessage:
     data: bytes  # CDR
     log_time: int  # [ns]
     publish_time: int  # [ns]
-
-    def decode(self):
-        from rclpy.serialization import deserialize_message
-
-        return deserialize_message(self.data, typesupport.message_class(self.type))
 
 
 def mcap_file(path: str | Path) -> Path:

@@ -1,4 +1,4 @@
-"""Message types by name: their class, their complete .msg definition and their type hash.
+"""Message types by name: their complete .msg definition and their type hash.
 
 A type name is ``pkg/msg/Type``. Definitions come from ``<share>/pkg/msg/Type.msg`` (the
 share folders of AMENT_PREFIX_PATH, then this interpreter's prefix, where the pip-installed
@@ -10,7 +10,6 @@ text, then each dependency not yet written, depth first in sorted order, after a
 from __future__ import annotations
 
 import functools
-import importlib
 import json
 import os
 import re
@@ -47,15 +46,6 @@ def _interface_file(type_name: str, suffix: str) -> Path:
         if candidate.is_file():
             return candidate
     raise BagError(f"no {name}{suffix} for {type_name} in {', '.join(map(str, _share_dirs()))}")
-
-
-def message_class(type_name: str):
-    """The Python class of a message type."""
-    pkg, name = split(type_name)
-    try:
-        return getattr(importlib.import_module(f"{pkg}.msg"), name)
-    except (ImportError, AttributeError):
-        raise BagError(f"message type {type_name} is not installed") from None
 
 
 @functools.lru_cache(maxsize=None)

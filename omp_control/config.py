@@ -1,6 +1,6 @@
 """Simulation configuration: a ROS 2 parameters file read into a validated ``SimConfig``.
 
-The file's ``/**: ros__parameters:`` mapping holds the parameters of omp_control.params
+The file's ``/**: ros__parameters:`` mapping holds the parameters of omp_control.parameters
 (sections platform, controller, path, reference, plant, initial, simulation, and for the
 sensor-level components and the node graph camera, line_detector, compass, magnetometer,
 encoder, servo, master, run). Several files may be given; later ones override earlier ones,
@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from pathlib import Path as FsPath
+from pathlib import Path
 from typing import Sequence
 
 import numpy as np
@@ -21,9 +21,12 @@ import yaml
 from omp_control.controller import gain_matrix
 from omp_control.errors import ConfigError
 from omp_control.model import PlatformParams
-from omp_control.params import ALL, CORE, GRAPH, ros_parameters, validate
-from omp_control.paths import PATH_TYPES, Path
+from omp_control.parameters import ALL, CORE, GRAPH, ros_parameters, validate
+from omp_control.paths import PATH_TYPES, ReferencePath
 from omp_control.validation import positive
+
+
+PATH_SECTION = "path."  # the reference path's parameters: path.type and that type's keys
 
 
 @dataclass(frozen=True)
@@ -36,7 +39,7 @@ class SimConfig:
     K1: np.ndarray  # [1/s] 3x3 symmetric positive definite
     K2: np.ndarray  # [1/s] 3x3 symmetric positive definite
     period: float  # [s] control period (zero-order hold)
-    path: Path
+    path: ReferencePath
     v_R: float  # [m/s] reference speed
     s0: float  # [m] reference arc length at t = 0
     dt: float  # [s] plant integration step
@@ -63,24 +66,36 @@ class SimConfig:
         """Plant steps per control period."""
         return round(self.period / self.dt)
 
+    @property
+    def periods(self) -> int:
+        """Control periods of a run: t = 0, period, ... up to the duration, both ends included."""
+        return int(np.floor(self.duration / self.period + 1e-9)) + 1
 
-def read_parameters(paths: str | FsPath | Sequence[str | FsPath]) -> dict:
-    """The merged flat parameters of one or more parameters files (later files win)."""
+
+def read_parameters(paths: str | Path | Sequence[str | Path]) -> dict:
+    """The merged flat parameters of one or more parameters files (later files win).
+
+    A file with a ``path`` section replaces the path of the files before it as a whole: its
+    path.type may be another, whose keys the earlier path's would not fit.
+    """
     merged = {}
-    for path in [paths] if isinstance(paths, (str, FsPath)) else paths:
+    for path in [paths] if isinstance(paths, (str, Path)) else paths:
         try:
-            text = FsPath(path).read_text(encoding="utf-8")
+            text = Path(path).read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as err:
             raise ConfigError("config", f"cannot read {path}: {getattr(err, 'strerror', None) or err}") from None
         try:
             document = yaml.safe_load(text)
         except yaml.YAMLError as err:
             raise ConfigError("config", f"{path} is not valid YAML: {str(err).splitlines()[0]}") from None
-        merged.update(ros_parameters(document))
+        flat = ros_parameters(document)
+        if any(name.startswith(PATH_SECTION) for name in flat):
+            merged = {name: value for name, value in merged.items() if not name.startswith(PATH_SECTION)}
+        merged.update(flat)
     return merged
 
 
-def write_parameters(path: str | FsPath, flat: dict) -> None:
+def write_parameters(path: str | Path, flat: dict) -> None:
     """A ROS 2 parameters file setting these dotted names for every node ('/**')."""
     nested: dict = {}
     for name, value in flat.items():
@@ -89,16 +104,16 @@ def write_parameters(path: str | FsPath, flat: dict) -> None:
         for section in sections:
             level = level.setdefault(section, {})
         level[key] = value
-    FsPath(path).write_text(yaml.safe_dump({"/**": {"ros__parameters": nested}}, sort_keys=False), encoding="utf-8")
+    Path(path).write_text(yaml.safe_dump({"/**": {"ros__parameters": nested}}, sort_keys=False), encoding="utf-8")
 
 
-def load_config(paths: str | FsPath | Sequence[str | FsPath]) -> SimConfig:
+def load_config(paths: str | Path | Sequence[str | Path]) -> SimConfig:
     """Read and validate one or more parameters files."""
     return config_from_parameters(read_parameters(paths))
 
 
 def config_from_parameters(flat: dict, extra=GRAPH) -> SimConfig:
-    """Validate flat parameters (names as in omp_control.params) into a SimConfig.
+    """Validate flat parameters (names as in omp_control.parameters) into a SimConfig.
 
     ``extra``: the parameters required besides CORE (by default all of the graph's).
     """
@@ -121,7 +136,7 @@ def config_from_parameters(flat: dict, extra=GRAPH) -> SimConfig:
     )
 
 
-def build_path(p: dict) -> Path:
+def build_path(p: dict) -> ReferencePath:
     """The reference path of validated parameters (path.type and that type's keys)."""
     args = {k: v for k, v in _section(p, "path").items() if k != "type"}
     return _prefixed("path.", lambda: PATH_TYPES[p["path.type"]](**args))

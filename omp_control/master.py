@@ -39,7 +39,7 @@ from omp_control.errors import ConfigError
 from omp_control.controller import BacksteppingController, ControlStep, scale_to_limit
 from omp_control.model import platform_rates, wheel_rates
 from omp_control.paths import ReferenceGenerator
-from omp_sim.plant import Plant
+from omp_control.dynamics import Plant
 
 ERROR_SOURCES = ("camera", "ground_truth")
 ZERO = (0.0, 0.0, 0.0)

@@ -25,7 +25,7 @@ import numpy as np
 from omp_control.validation import choice, non_negative, positive
 
 #: Options for the third row of B: eq 7 divides the rotational equation by I (delta*L/I);
-#: eqs 8 and 9b print delta*L. See NOTES.md.
+#: eqs 8 and 9b print delta*L (docs/paper.md).
 B_ROW3_OPTIONS = ("eq7", "eq9b")
 
 # Angle of wheel i's drive direction d_Wi from the platform's x axis: 90, 210, 330 deg (eq 5).
@@ -36,15 +36,19 @@ _DRIVE_SIN = tuple(math.sin(a) for a in _DRIVE_ANGLES)
 
 @dataclass(frozen=True)
 class PlatformParams:
-    """Geometry and dynamics of the platform (Table 1)."""
+    """Geometry and dynamics of the platform (Table 1); the values come from the configuration.
 
-    L: float = 0.18  # [m] wheel centre to platform centre C
-    r: float = 0.0364  # [m] wheel radius; inferred, the paper omits it (NOTES.md)
-    m: float = 4.5  # [kg] mass
-    I: float = 0.12  # [kg m^2] moment of inertia about C  # noqa: E741 (the paper's symbol)
-    delta: float = 0.8  # [N/V] motor force per volt at the wheel rim
-    beta: float = 0.01  # [N s/m] viscous friction coefficient of a wheel
-    b_row3: str = "eq7"  # third row of B: "eq7" (delta*L/I) or "eq9b" (delta*L, as printed)
+    config/paper_circle.yaml holds the paper's: L 0.18 m, m 4.5 kg, I 0.12 kg m^2, delta 0.8
+    N/V, beta 0.01 N s/m, and r 0.0364 m, which the paper omits (inferred: docs/paper.md).
+    """
+
+    L: float  # [m] wheel centre to platform centre C
+    r: float  # [m] wheel radius
+    m: float  # [kg] mass
+    I: float  # [kg m^2] moment of inertia about C  # noqa: E741 (the paper's symbol)
+    delta: float  # [N/V] motor force per volt at the wheel rim
+    beta: float  # [N s/m] viscous friction coefficient of a wheel
+    b_row3: str  # third row of B: "eq7" (delta*L/I) or "eq9b" (delta*L, as printed)
 
     def __post_init__(self):
         for name in ("L", "r", "m", "I", "delta"):
@@ -200,6 +204,18 @@ def wheel_rates(theta: float, vx: float, vy: float, omega: float, params: Platfo
     (c1, c2, c3), (s1, s2, s3) = _DRIVE_COS, _DRIVE_SIN
     Lw, r = params.L * omega, params.r
     return ((c1 * bx + s1 * by + Lw) / r, (c2 * bx + s2 * by + Lw) / r, (c3 * bx + s3 * by + Lw) / r)
+
+
+def body_to_world(theta: float, vx: float, vy: float) -> tuple[float, float]:
+    """A platform-frame (body) velocity [m/s] turned into the global frame by R(theta) (eq 1)."""
+    c, s = math.cos(theta), math.sin(theta)
+    return c * vx - s * vy, s * vx + c * vy
+
+
+def world_to_body(theta: float, vx: float, vy: float) -> tuple[float, float]:
+    """A global-frame velocity [m/s] in the platform frame: R(theta)^T times it (eq 1)."""
+    c, s = math.cos(theta), math.sin(theta)
+    return c * vx + s * vy, -s * vx + c * vy
 
 
 def platform_rates(theta: float, z1: float, z2: float, z3: float, params: PlatformParams):

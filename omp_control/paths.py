@@ -9,7 +9,7 @@ derivatives give, at any s,
 Closed paths wrap s modulo their length; open ones clamp it to [0, length]. ``closest`` finds
 the arc length of the point nearest a position (a table search refined by Newton steps).
 
-The platform's reference heading is the tangent (NOTES.md: the body moves along its own x
+The platform's reference heading is the tangent (docs/paper.md: the body moves along its own x
 axis), so a ``ReferenceGenerator`` moving at speed v_R gives (Sec. 3)
 
     x_r   = [x, y, psi]
@@ -27,7 +27,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from omp_control.errors import ConfigError
-from omp_control.validation import choice, finite, positive, vector
+from omp_control.validation import choice, finite_number, positive, vector
 
 _TABLE_POINTS = 20001  # samples of the arc-length table per path
 _NEWTON_STEPS = 8  # refinement steps of ``closest``
@@ -45,8 +45,8 @@ class PathSample:
     dcurvature: np.ndarray  # [1/m^2] d kappa / d s
 
 
-class Path(ABC):
-    """A smooth parametric curve c(u), u in [0, u_end], with an arc-length parameterisation."""
+class ReferencePath(ABC):
+    """A reference path: a smooth parametric curve c(u), u in [0, u_end], with an arc-length parameterisation."""
 
     closed: bool
 
@@ -117,7 +117,7 @@ class Path(ABC):
         return float(np.interp(u, self._u_table, self._s_table))
 
 
-class Circle(Path):
+class Circle(ReferencePath):
     """The paper's path (Sec. 6): radius R [m] about a centre, travelled ccw or cw."""
 
     closed = True
@@ -128,7 +128,7 @@ class Circle(Path):
         choice("direction", direction, ("ccw", "cw"))
         self.radius, self.center = float(radius), np.array(vector("center", center, 2))
         self._sign = 1.0 if direction == "ccw" else -1.0
-        self._phi0 = finite("start_angle", start_angle)  # [rad] polar angle of s = 0
+        self._phi0 = finite_number("start_angle", start_angle)  # [rad] polar angle of s = 0
         super().__init__(2.0 * math.pi * self.radius)
 
     def _curve(self, u):
@@ -143,7 +143,7 @@ class Circle(Path):
         )
 
 
-class Line(Path):
+class Line(ReferencePath):
     """A straight segment from ``start`` to ``end`` [m]."""
 
     closed = False
@@ -161,7 +161,7 @@ class Line(Path):
         return _col(self.start, u) + _col(self._dir, u) * u, _col(self._dir, u) * np.ones_like(u), zero, zero
 
 
-class Sinusoid(Path):
+class Sinusoid(ReferencePath):
     """y = amplitude * sin(2 pi x / wavelength) for x in [0, length], rotated and shifted."""
 
     closed = False
@@ -172,7 +172,7 @@ class Sinusoid(Path):
         positive("wavelength", wavelength)
         positive("length", length)
         self.amplitude, self._k = float(amplitude), 2.0 * math.pi / float(wavelength)
-        self.origin, heading = np.array(vector("origin", origin, 2)), finite("heading", heading)
+        self.origin, heading = np.array(vector("origin", origin, 2)), finite_number("heading", heading)
         self._rot = np.array([[math.cos(heading), -math.sin(heading)], [math.sin(heading), math.cos(heading)]])
         super().__init__(float(length))
 
@@ -189,7 +189,7 @@ class Sinusoid(Path):
         return (rotated[0] + _col(self.origin, u),) + rotated[1:]
 
 
-class FigureEight(Path):
+class FigureEight(ReferencePath):
     """Lemniscate of Gerono: (a sin u, a sin u cos u) about a centre; ``size`` a [m]."""
 
     closed = True
@@ -210,7 +210,7 @@ class FigureEight(Path):
         )
 
 
-class Waypoints(Path):
+class Waypoints(ReferencePath):
     """A cubic spline through way-points [m], by chord length; periodic if ``closed``.
 
     ``points`` is a list of [x, y] pairs or a flat list x0, y0, x1, y1, ... (as a ROS
@@ -305,9 +305,9 @@ class ReferenceGenerator:
     On an open path the reference stops at the end (x_r' = x_r'' = 0 from then on).
     """
 
-    def __init__(self, path: Path, v_R: float, s0: float = 0.0):
+    def __init__(self, path: ReferencePath, v_R: float, s0: float = 0.0):
         positive("v_R", v_R)
-        self.path, self.v_R, self.s0 = path, float(v_R), finite("s0", s0)
+        self.path, self.v_R, self.s0 = path, float(v_R), finite_number("s0", s0)
 
     def at(self, t) -> Reference:
         """The reference at time(s) t [s]; for an array of times the heading is unwrapped."""
@@ -327,7 +327,7 @@ class ReferenceGenerator:
 
 # --- construction from configuration -----------------------------------------------------
 
-PATH_TYPES: dict[str, Callable[..., Path]] = {
+PATH_TYPES: dict[str, Callable[..., ReferencePath]] = {
     "circle": Circle,
     "line": Line,
     "sinusoid": Sinusoid,

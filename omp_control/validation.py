@@ -9,7 +9,7 @@ import numpy as np
 from omp_control.errors import ConfigError
 
 
-def finite(field: str, value) -> float:
+def finite_number(field: str, value) -> float:
     """A finite real number (bool rejected), or a ConfigError naming ``field``."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
             or not math.isfinite(value):
@@ -19,14 +19,14 @@ def finite(field: str, value) -> float:
 
 def positive(field: str, value) -> float:
     """A finite number > 0."""
-    if finite(field, value) <= 0.0:
+    if finite_number(field, value) <= 0.0:
         raise ConfigError(field, f"must be a finite number > 0, got {value!r}")
     return float(value)
 
 
 def non_negative(field: str, value) -> float:
     """A finite number >= 0."""
-    if finite(field, value) < 0.0:
+    if finite_number(field, value) < 0.0:
         raise ConfigError(field, f"must be a finite number >= 0, got {value!r}")
     return float(value)
 
@@ -35,7 +35,7 @@ def vector(field: str, value, n: int) -> tuple[float, ...]:
     """A list of n finite numbers."""
     if not isinstance(value, (list, tuple, np.ndarray)) or len(value) != n:
         raise ConfigError(field, f"must be a list of {n} numbers, got {value!r}")
-    return tuple(finite(field, v) for v in value)
+    return tuple(finite_number(field, v) for v in value)
 
 
 def choice(field: str, value, options) -> str:

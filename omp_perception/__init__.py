@@ -1,0 +1,2 @@
+"""Perception, above the core: the camera's calibration and line detector (eq 24), the
+compass, and sensor noise as a function of the reading's stamp."""

@@ -1,18 +1,31 @@
-"""Conversions between messages and the core's numbers, with the checks that guard them.
+"""Messages: the builders every node and test uses, the conversions to the core's numbers with
+the checks that guard them, and messages by type name (classes, decoding recorded bytes).
 
-Every ``*_from_msg`` raises BadMessage (with the reason) for a malformed or non-finite
-message; nodes count and drop those, so nothing bad reaches a motor command.
+Every ``checked_*`` and ``*_from_msg`` raises BadMessage (with the reason) for a malformed,
+non-finite or implausible message; nodes count and drop those, so nothing bad reaches a
+motor command.
 """
 
 from __future__ import annotations
 
+import importlib
 import math
+from typing import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from sensor_msgs.msg import Image
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import Quaternion, Vector3Stamped
+from nav_msgs.msg import Odometry
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import Image, JointState
 
+from omp_bag.errors import BagError
+from omp_bag.reader import BagMessage
+from omp_bag.typesupport import split
 from omp_control.errors import BadMessage
+from omp_control.model import body_to_world, world_to_body
+from omp_ros import topics
 
 MAX_IMAGE_PIXELS = 4096 * 4096
 UNIT_TOLERANCE = 1e-3  # [1] on |q|^2 of a received quaternion
@@ -44,7 +57,7 @@ def to_stamp(ns: int) -> Time:
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
-def finite(*values: float) -> tuple[float, ...]:
+def checked_finite(*values: float) -> tuple[float, ...]:
     """The values, or BadMessage if any is NaN or infinite."""
     for v in values:
         if not math.isfinite(v):
@@ -86,25 +99,90 @@ def yaw_to_quaternion(yaw: float) -> tuple[float, float, float, float]:
     return 0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0)
 
 
+def quaternion(yaw: float) -> Quaternion:
+    """The orientation of a heading yaw [rad] (a rotation about z)."""
+    x, y, z, w = yaw_to_quaternion(yaw)
+    return Quaternion(x=x, y=y, z=z, w=w)
+
+
 def quaternion_to_yaw(x: float, y: float, z: float, w: float) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 def checked_yaw(x: float, y: float, z: float, w: float) -> float:
     """The yaw [rad] of a received orientation, or BadMessage unless it is a finite unit quaternion."""
-    finite(x, y, z, w)
+    checked_finite(x, y, z, w)
     norm2 = x * x + y * y + z * z + w * w
     if not abs(norm2 - 1.0) <= UNIT_TOLERANCE:
         raise BadMessage(f"orientation ({x}, {y}, {z}, {w}) is not a unit quaternion (|q|^2 = {norm2})")
     return quaternion_to_yaw(x, y, z, w)
 
 
-def diagnostic(stamp: int, name: str, ok: bool, message: str):
+def diagnostic(stamp: int, name: str, ok: bool, message: str) -> DiagnosticArray:
     """A DiagnosticArray with one status: OK, or WARN with the cause."""
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-
     array = DiagnosticArray()
     array.header.stamp = to_stamp(stamp)
     level = DiagnosticStatus.OK if ok else DiagnosticStatus.WARN
     array.status = [DiagnosticStatus(level=level, name=name, message=message, hardware_id="omp_backstepping")]
     return array
+
+
+# --- builders ---------------------------------------------------------------------------------
+
+
+def joint_state(stamp: int, names: Sequence[str], position: Sequence[float] = (), velocity: Sequence[float] = (),
+                effort: Sequence[float] = ()) -> JointState:
+    """A JointState stamped ``stamp`` [ns]: the wheels' angles [rad], speeds [rad/s] or voltages [V]."""
+    msg = JointState()
+    msg.header.stamp = to_stamp(stamp)
+    msg.name = list(names)
+    msg.position, msg.velocity, msg.effort = [float(v) for v in position], [float(v) for v in velocity], \
+        [float(v) for v in effort]
+    return msg
+
+
+def vector3_stamped(stamp: int, x: float, y: float, z: float, frame_id: str = "") -> Vector3Stamped:
+    """A Vector3Stamped stamped ``stamp`` [ns] (the camera's line, the master's e_p, e_b, V1 and V2)."""
+    msg = Vector3Stamped()
+    msg.header.stamp, msg.header.frame_id = to_stamp(stamp), frame_id
+    msg.vector.x, msg.vector.y, msg.vector.z = float(x), float(y), float(z)
+    return msg
+
+
+def odometry(stamp: int, pose: Sequence[float], twist: Sequence[float]) -> Odometry:
+    """nav_msgs/Odometry of a pose (x, y, theta) [m, m, rad] and a global-frame twist (x', y',
+    theta') [m/s, m/s, rad/s] in the odom frame; the message's twist is in the body frame (REP 105)."""
+    msg = Odometry()
+    msg.header.stamp, msg.header.frame_id, msg.child_frame_id = to_stamp(stamp), topics.ODOM_FRAME, topics.BASE_FRAME
+    x, y, theta = pose
+    msg.pose.pose.position.x, msg.pose.pose.position.y = float(x), float(y)
+    msg.pose.pose.orientation = quaternion(theta)
+    vx, vy = world_to_body(theta, twist[0], twist[1])
+    msg.twist.twist.linear.x, msg.twist.twist.linear.y, msg.twist.twist.angular.z = vx, vy, float(twist[2])
+    return msg
+
+
+def odometry_state(msg: Odometry) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """The pose (x, y, theta) and the global-frame twist of an Odometry; BadMessage unless finite
+    with a unit quaternion."""
+    p, q, tw = msg.pose.pose, msg.pose.pose.orientation, msg.twist.twist
+    x, y, vx, vy, w = checked_finite(p.position.x, p.position.y, tw.linear.x, tw.linear.y, tw.angular.z)
+    theta = checked_yaw(q.x, q.y, q.z, q.w)
+    return (x, y, theta), (*body_to_world(theta, vx, vy), w)
+
+
+# --- messages by type name --------------------------------------------------------------------
+
+
+def message_class(type_name: str):
+    """The Python class of a message type ``pkg/msg/Type``."""
+    pkg, name = split(type_name)
+    try:
+        return getattr(importlib.import_module(f"{pkg}.msg"), name)
+    except (ImportError, AttributeError):
+        raise BagError(f"message type {type_name} is not installed") from None
+
+
+def decode(message: BagMessage):
+    """The message object of a recorded message's CDR bytes."""
+    return deserialize_message(message.data, message_class(message.type))

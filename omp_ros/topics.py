@@ -17,6 +17,11 @@ APPLIED = "/plant/applied_voltages"  # sensor_msgs/JointState: effort [V] the mo
 DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/DiagnosticArray: line lost, stale inputs (on change)
 WHEEL_NAMES = ("wheel_1", "wheel_2", "wheel_3")
 
+# frames (REP 105), carried by frame_id: the world, the platform, the camera
+ODOM_FRAME = "odom"
+BASE_FRAME = "base_link"
+CAMERA_FRAME = "camera"
+
 
 def wheel_speed(i: int) -> str:
     """sensor_msgs/JointState of wheel i (1..3): velocity [rad/s] measured, position [rad]."""

@@ -5,33 +5,30 @@ the compass; the master's commands; each servo's applied voltage; the plant adva
 period. These are the same core objects the nodes wrap, with the same seeds, so the lockstep
 graph reproduces this trajectory (to rounding: messages carry float64 and mono8 exactly).
 
-Besides the columns of omp_sim.simulator.CSV_COLUMNS (the errors there are the true ones,
-against the reference the master uses: the moving reference for ground_truth, the path's
-nearest point for camera), the result has what the master measured: e_x_meas, e_y_meas,
-e_theta_meas, a ``line_found`` column, and the master's commands cmd1, cmd2, cmd3 (before
-the servos: [V], or [rad/s] in velocity mode).
+Besides the columns of omp_sim.trajectory.CSV_COLUMNS (the errors there are the true ones,
+against the reference the master uses: omp_sim.trajectory.true_errors), the result has the
+MEASURED_COLUMNS: what the master measured, whether the camera saw the line, and the
+master's commands before the servos.
 """
 
 from __future__ import annotations
 
 from array import array
-from typing import Callable
 
 import numpy as np
 
 from omp_control.config import SimConfig
 from omp_control.master import BacksteppingMaster
-from omp_control.model import wheel_speeds, wrap_angle
-from omp_control.paths import Path, ReferenceGenerator
 from omp_control.servo import ServoParams, WheelServo
 from omp_perception.camera import CameraParams
 from omp_perception.compass import CompassParams, heading
 from omp_perception.line_detector import DetectorParams, LineDetector
-from omp_sim.plant_sim import PlantSimulator
-from omp_sim.sensors import COMPASS_STREAM, rng_for
-from omp_sim.simulator import CSV_COLUMNS, SimResult
+from omp_perception.noise import COMPASS_STREAM, rng_for
+from omp_sim.plant import PlantSimulator
+from omp_sim.trajectory import MEASURED_COLUMNS, periods, Progress, trajectory, Trajectory, true_errors
 
-MEASURED_COLUMNS = ("e_x_meas", "e_y_meas", "e_theta_meas", "line_found", "cmd1", "cmd2", "cmd3")
+ROW = 20  # numbers recorded per period: state (6), measured e_p (3), e_b (3), applied u (3), V2,
+#           line found, commands (3)
 
 
 class Components:
@@ -66,46 +63,23 @@ class Components:
         return frame, out, detection, applied
 
 
-def path_following_errors(path: Path, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Nearest path point (x_r, y_r, theta_r) and error (pose - it, heading wrapped) per row."""
-    s = np.array([path.closest(x, y) for x, y in pose[:, :2]])
-    g = path.sample(s)
-    ref = np.stack([g.x, g.y, np.unwrap(g.heading)], axis=1)
-    err = pose - ref
-    err[:, 2] = wrap_angle(err[:, 2])
-    return ref, err
-
-
-def simulate_components(cfg: SimConfig, progress: Callable[[float], None] | None = None) -> SimResult:
+def simulate_components(cfg: SimConfig, progress: Progress | None = None) -> Trajectory:
     """Run every component of the graph in one process from t = 0 to cfg.duration."""
     comps = Components(cfg)
-    n_steps = int(np.floor(cfg.duration / cfg.period + 1e-9)) + 1
-    rows = array("d")  # state (6), measured e_p (3), e_b (3), applied u (3), V2, line found, commands (3)
+    n = cfg.periods
+    rows = array("d")
     nan3 = (np.nan, np.nan, np.nan)
-    report_every = max(1, n_steps // 100)
-    for k in range(n_steps):
+    for _ in periods(n, progress):
         frame, out, detection, applied = comps.step()
         step = out.step
         rows.extend(frame.pose + frame.twist + (step.e_p if step else nan3) + (step.e_b if step else nan3) + applied)
         rows.append(step.V2 if step else np.nan)
         rows.append(1.0 if detection is None or detection.found else 0.0)
         rows.extend(out.command)
-        if progress is not None and k % report_every == 0:
-            progress(k / n_steps)
-    if progress is not None:
-        progress(1.0)
-
-    R = np.frombuffer(rows, dtype=float).reshape(n_steps, 20)
-    t = np.arange(n_steps) * cfg.period
+    R = np.frombuffer(rows, dtype=float).reshape(n, ROW)
+    t = np.arange(n) * cfg.period
     pose = R[:, :3]
-    if comps.master.error_source == "ground_truth":
-        x_r = ReferenceGenerator(cfg.path, cfg.v_R, cfg.s0).at(t).x_r
-        err = pose - x_r
-        err[:, 2] = wrap_angle(err[:, 2])
-    else:
-        x_r, err = path_following_errors(cfg.path, pose)
-    w = wheel_speeds(R[:, 3:6], R[:, 2], cfg.plant_platform)
-    cols = [t, *pose.T, *x_r.T, *err.T, *R[:, 9:12].T, *w.T, *R[:, 12:15].T, R[:, 15]]
-    columns = dict(zip(CSV_COLUMNS, cols))
-    columns.update(zip(MEASURED_COLUMNS, [*R[:, 6:9].T, R[:, 16], *R[:, 17:20].T]))
-    return SimResult(columns=columns, platform=cfg.plant_platform)
+    x_r, err = true_errors(cfg, t, pose)
+    measured = dict(zip(MEASURED_COLUMNS, [*R[:, 6:9].T, R[:, 16], *R[:, 17:20].T]))
+    return trajectory(t, pose, R[:, 3:6], x_r, err, R[:, 9:12], R[:, 12:15], R[:, 15], cfg.plant_platform,
+                      measured)

@@ -6,13 +6,15 @@ import math
 
 import numpy as np
 
+from omp_sim.trajectory import Trajectory
+
 #: The convergence band: |e_x| and |e_y| within 1 mm, |e_theta| within 1 deg.
 POSITION_TOLERANCE = 1e-3  # [m]
 HEADING_TOLERANCE = math.radians(1.0)  # [rad]
 STEADY_WINDOW = 10.0  # [s] steady-state figures are means over the last 10 s of a run
 FALLBACK_FROM = 5.0  # [s] "after convergence" when the band never holds (the paper: zero from ~4 s)
 
-#: What the paper reports (Sec. 6, Figs 9-17); see NOTES.md.
+#: What the paper reports (Sec. 6, Figs 9-17; docs/paper.md).
 PAPER = {
     "convergence_time_s": 4.0,  # "errors go to zero from about 4 seconds"
     "steady_wheel_speeds_rad_s": (0.2056, -0.0929, 0.5120),
@@ -71,3 +73,9 @@ def summarize(t: np.ndarray, e_p: np.ndarray, wheel_speeds: np.ndarray, velocity
         "linear_velocity_range_after_convergence_m_s": span(speed[t >= max(start, FALLBACK_FROM)]),
         "angular_velocity_range_after_convergence_rad_s": span(velocity[t >= max(start, FALLBACK_FROM), 2]),
     }
+
+
+def trajectory_summary(result: Trajectory) -> dict:
+    """``summarize`` of a run's trajectory: its true errors, wheel speeds and velocity."""
+    return summarize(result.t, result.array("e_x", "e_y", "e_theta"), result.array("w1", "w2", "w3"),
+                     result.velocity())

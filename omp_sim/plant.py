@@ -1,101 +1,99 @@
-"""The platform as a continuous-time plant, x' = f(t, x, u, params) (eqs 6-9).
+"""The simulated platform with its sensors: what the plant_sim node publishes, period by period.
 
-State x (6):  [x_C, y_C, theta_C, x_C', y_C', theta_C']   [m, m, rad, m/s, m/s, rad/s]
-              i.e. [x1; x2] of eq 9
-Input u (3):  motor voltages [u1, u2, u3]                  [V]
-Output:       the state (the sensors are modelled elsewhere)
-Parameters:   omp_control.model.PlatformParams (L, r, m, I, delta, beta, b_row3)
-
-    x1' = x2                       (eq 9, first line)
-    x2' = A x2 + B(theta_C) u      (eq 9, second line; A of eq 9a, B of eq 7 or 9b)
-
-``Plant`` integrates f with the classical fourth-order Runge-Kutta method and a fixed step
-(1 ms by default), the input held constant over each step (zero-order hold from the
-controller).
+``PlantSimulator`` holds the plant, integrates it over one control period from the applied
+voltages (1 ms RK4 steps), accumulates the wheel angles for the encoders (trapezoid rule on
+the wheel speeds of eq 4 at each step) and produces one ``SensorFrame`` per period: camera
+image, magnetic field, encoder angles and the ground truth. The stamp of plant time
+t is clock_start + t in integer nanoseconds. With sensors.delay_periods = d, the camera,
+the field and the encoders of period k show what they read at period k - d (period 0 before
+that), stamped k: a sensor latency the controller does not know of. The ground truth is never
+delayed.
 """
 
 from __future__ import annotations
 
-import math
-from typing import Sequence
+from dataclasses import dataclass
 
-from omp_control.errors import ConfigError
-from omp_control.model import PlatformParams, drive_acceleration
-from omp_control.servo import clip_voltage
+import numpy as np
 
-State = tuple[float, float, float, float, float, float]
-
-
-def f(t: float, x: Sequence[float], u: Sequence[float], params: PlatformParams) -> State:
-    """Time derivative of the state (autonomous: t is accepted for the f(t, x, u) convention)."""
-    ax, ay, atheta = drive_acceleration(x[2], u[0], u[1], u[2], params)
-    return (
-        x[3],
-        x[4],
-        x[5],
-        params.a_lin * x[3] + ax,
-        params.a_lin * x[4] + ay,
-        params.a_rot * x[5] + atheta,
-    )
+from omp_control.config import SimConfig
+from omp_control.model import wheel_rates
+from omp_perception.camera import CameraParams
+from omp_control.dynamics import Plant, saturate
+from omp_perception.noise import CAMERA_STREAM, seed_for
+from omp_sim.sensors import CameraModel, encoder_angle, magnetic_field
 
 
-def saturate(u: Sequence[float], u_max: float) -> tuple[float, float, float]:
-    """Clip each motor voltage to [-u_max, u_max] [V], as a driver on a supply of u_max does.
+@dataclass(frozen=True)
+class SensorFrame:
+    k: int  # period index
+    stamp: int  # [ns]
+    image: np.ndarray  # mono8 (height, width)
+    field: tuple[float, float, float]  # [T] platform frame
+    encoder_angles: tuple[float, float, float]  # [rad] whole encoder counts
+    pose: tuple[float, float, float]  # [m, m, rad] ground truth
+    twist: tuple[float, float, float]  # [m/s, m/s, rad/s] ground truth, global frame
 
-    A NaN voltage is no command at all: it becomes 0 V (stop safe), never a rail.
-    """
-    return clip_voltage(u[0], u_max), clip_voltage(u[1], u_max), clip_voltage(u[2], u_max)
 
+class PlantSimulator:
+    def __init__(self, cfg: SimConfig):
+        self.cfg = cfg
+        self.plant = Plant(cfg.plant_platform, cfg.pose0 + cfg.velocity0, cfg.dt)
+        self.camera = CameraModel(CameraParams.from_params(cfg.params), cfg.path)
+        self.steps = 0  # plant steps since t = 0
+        self.wheel_angles = [0.0, 0.0, 0.0]  # [rad]
+        p = cfg.params
+        self._seed, self._cpr = p["run.seed"], p["encoder.counts_per_rev"]
+        self._field = (p["magnetometer.horizontal"], p["magnetometer.vertical"])
+        self._delay = p["sensors.delay_periods"]  # [periods]
+        self._history: dict[int, tuple] = {}  # period -> (pose, wheel angles) the sensors read then
 
-class Plant:
-    """Holds the plant's state and integrates it with fixed RK4 steps of ``dt`` [s]."""
-
-    def __init__(self, params: PlatformParams, x0: Sequence[float], dt: float = 1e-3):
-        if not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0.0:
-            raise ConfigError("dt", f"must be a finite number > 0, got {dt!r}")
-        if len(x0) != 6 or not all(math.isfinite(v) for v in x0):
-            raise ConfigError("x0", f"must be 6 finite numbers, got {x0!r}")
-        self.params, self.dt = params, float(dt)
-        self._a, self._c = params.a_lin, params.a_rot  # diagonal of A (eq 9a) [1/s]
-        self.steps = 0  # integration steps taken since t = 0
-        self.x: State = tuple(float(v) for v in x0)
-
-    def advance(self, u: Sequence[float], steps: int) -> State:
-        """Apply voltages u [V] for ``steps`` RK4 steps of f; returns the new state.
-
-        This is the classical RK4 scheme on f written out with the input held: the body-frame
-        drive force and the torque term of B u do not change during the hold, so they are
-        computed once, and each stage only rotates the force by its own stage heading.
-        """
-        h, a, c = self.dt, self._a, self._c
-        h2, h6 = 0.5 * h, h / 6.0
-        # B u = [R(theta) (delta/m) F_body; (delta L / I) sum u] (eq 7): F_body at theta = 0
-        fx, fy, tau = drive_acceleration(0.0, u[0], u[1], u[2], self.params)
-        X, Y, th, vx, vy, w = self.x
-        cos, sin = math.cos, math.sin
-        for _ in range(steps):
-            ct, st = cos(th), sin(th)
-            ax1, ay1, aw1 = a * vx + ct * fx - st * fy, a * vy + st * fx + ct * fy, c * w + tau
-            vx2, vy2, w2, th2 = vx + h2 * ax1, vy + h2 * ay1, w + h2 * aw1, th + h2 * w
-            ct, st = cos(th2), sin(th2)
-            ax2, ay2, aw2 = a * vx2 + ct * fx - st * fy, a * vy2 + st * fx + ct * fy, c * w2 + tau
-            vx3, vy3, w3, th3 = vx + h2 * ax2, vy + h2 * ay2, w + h2 * aw2, th + h2 * w2
-            ct, st = cos(th3), sin(th3)
-            ax3, ay3, aw3 = a * vx3 + ct * fx - st * fy, a * vy3 + st * fx + ct * fy, c * w3 + tau
-            vx4, vy4, w4, th4 = vx + h * ax3, vy + h * ay3, w + h * aw3, th + h * w3
-            ct, st = cos(th4), sin(th4)
-            ax4, ay4, aw4 = a * vx4 + ct * fx - st * fy, a * vy4 + st * fx + ct * fy, c * w4 + tau
-            X += h6 * (vx + 2.0 * (vx2 + vx3) + vx4)
-            Y += h6 * (vy + 2.0 * (vy2 + vy3) + vy4)
-            th += h6 * (w + 2.0 * (w2 + w3) + w4)
-            vx += h6 * (ax1 + 2.0 * (ax2 + ax3) + ax4)
-            vy += h6 * (ay1 + 2.0 * (ay2 + ay3) + ay4)
-            w += h6 * (aw1 + 2.0 * (aw2 + aw3) + aw4)
-        self.x = (X, Y, th, vx, vy, w)
-        self.steps += steps
-        return self.x
+    @property
+    def k(self) -> int:
+        """Index of the current (or last begun) control period."""
+        return self.steps // self.cfg.substeps
 
     @property
     def t(self) -> float:
-        """Plant time [s]: the number of steps taken times dt."""
-        return self.steps * self.dt
+        """Sim time of the plant [s]."""
+        return self.steps * self.cfg.dt
+
+    @property
+    def stamp(self) -> int:
+        """Sim time of the plant as a stamp [ns]."""
+        return round(self.cfg.params["run.clock_start"] * 1e9) + round(self.steps * self.cfg.dt * 1e9)
+
+    def frame(self) -> SensorFrame:
+        """The sensor readings now (at a period boundary in the lockstep order)."""
+        x = self.plant.x
+        pose, twist = x[:3], x[3:]
+        stamp, k = self.stamp, self.k
+        self._history[k] = (pose, tuple(self.wheel_angles))
+        for old in [j for j in self._history if j < k - self._delay]:
+            del self._history[old]
+        seen, angles = self._history[min(self._history)]  # period k - delay (or the first)
+        image = self.camera.render(seen, seed_for(self._seed, CAMERA_STREAM, stamp))
+        return SensorFrame(
+            k=k,
+            stamp=stamp,
+            image=image,
+            field=magnetic_field(seen[2], *self._field),
+            encoder_angles=tuple(encoder_angle(a, self._cpr) for a in angles),
+            pose=pose,
+            twist=twist,
+        )
+
+    def advance(self, voltages, steps: int | None = None) -> None:
+        """Integrate with these motor voltages [V] (clipped to the supply) for ``steps`` plant
+        steps, by default one control period."""
+        u = saturate(voltages, self.cfg.u_max)
+        plant, params, dt, angles = self.plant, self.cfg.plant_platform, self.cfg.dt, self.wheel_angles
+        steps = self.cfg.substeps if steps is None else steps
+        w0 = wheel_rates(plant.x[2], *plant.x[3:], params)
+        for _ in range(steps):
+            x = plant.advance(u, 1)
+            w1 = wheel_rates(x[2], x[3], x[4], x[5], params)
+            for i in range(3):
+                angles[i] += 0.5 * (w0[i] + w1[i]) * dt
+            w0 = w1
+        self.steps += steps

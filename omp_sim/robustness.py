@@ -1,10 +1,10 @@
 """Robustness of the control: the plant, the sensors and the supply off from what the
-controller assumes (issue 5), with the camera and compass as the error source.
+controller assumes, with the camera and compass as the error source.
 
 Each case is a set of parameter changes to the paper's experiment (config/paper_circle.yaml
 with config/paper_experiment.yaml): the plant's m, I, delta, beta off by +-30 % from the
 controller's model (plant.scale_*), the wheel radius by +-5 %, compass noise and bias, one
-and two periods of extra sensor latency, and a 6 V supply. ``case_figures`` gives the
+and two periods of extra sensor latency, and a 6 V supply. ``case_metrics`` gives the
 largest and RMS path-following errors over t >= WINDOW_FROM (every case has converged by
 then) and the largest command the master sent.
 
@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from omp_sim.simulator import SimResult
+from omp_sim.trajectory import Trajectory
 
 WINDOW_FROM = 10.0  # [s] errors are taken from here on (the nominal run converges in 3 s)
 BOUND = {"x_m": 1e-3, "y_m": 1e-3, "theta_rad": math.radians(1.0)}  # [m, m, rad] the convergence band
@@ -58,7 +58,7 @@ CASES = (
 
 
 @dataclass(frozen=True)
-class CaseFigures:
+class CaseMetrics:
     max_error: dict  # "x_m", "y_m", "theta_rad": largest |error| over t >= WINDOW_FROM
     rms_error: dict  # the same, RMS
     max_command: float  # largest |command| of the master over the run [V] (or [rad/s]); inf if one was
@@ -67,7 +67,7 @@ class CaseFigures:
         return all(self.max_error[k] <= bound[k] for k in bound)
 
 
-def case_figures(result: SimResult) -> CaseFigures:
+def case_metrics(result: Trajectory) -> CaseMetrics:
     """The figures of a run (offline components or a recorded graph run)."""
     keys = ("x_m", "y_m", "theta_rad")
     window = result.t >= WINDOW_FROM
@@ -75,7 +75,7 @@ def case_figures(result: SimResult) -> CaseFigures:
     commands = result.array("cmd1", "cmd2", "cmd3")
     if not np.all(np.isfinite(e)):
         raise ValueError("non-finite errors in the run")
-    return CaseFigures(
+    return CaseMetrics(
         max_error=dict(zip(keys, e.max(axis=0).tolist())),
         rms_error=dict(zip(keys, np.sqrt((e**2).mean(axis=0)).tolist())),
         max_command=float(np.nanmax(np.abs(commands))),

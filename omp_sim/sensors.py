@@ -1,41 +1,29 @@
 """Sensor models of the simulated platform: downward camera, magnetometer, wheel encoders.
 
 The camera's geometry is its calibration, omp_perception.camera.CameraParams, which the line
-detector uses to read the image back.
-
-Noise is drawn from ``rng_for(seed, stream, stamp)`` (or, for the camera's pixels, OpenCV's
-generator seeded with ``seed_for(...)``): a pure function of the stamp [ns], so a frame sent
-twice is the same frame, and a node needs nothing but the message to draw it.
+detector uses to read the image back. The pixel noise is a function of the frame's stamp
+(omp_perception.noise), so a frame sent twice is the same frame.
 """
 
 from __future__ import annotations
 
 import math
+
 import cv2
 import numpy as np
 
-from omp_control.paths import Path
+from omp_control.paths import ReferencePath
 from omp_perception.camera import CameraParams
 
-CAMERA_STREAM, COMPASS_STREAM = 1, 2  # noise stream ids
 _SHIFT = 4  # fractional bits of cv2's sub-pixel drawing
 _SPACING_PX = 4  # [px] spacing of the drawn path points
 
-
-def rng_for(seed: int, stream: int, stamp: int) -> np.random.Generator:
-    """The noise generator of one sensor stream for the reading stamped ``stamp`` [ns]."""
-    return np.random.default_rng((seed, stream, stamp))
-
-
-def seed_for(seed: int, stream: int, stamp: int) -> int:
-    """A 31-bit seed for one sensor stream and stamp (for OpenCV's generator)."""
-    return int(np.random.SeedSequence((seed, stream, stamp)).generate_state(1)[0] & 0x7FFFFFFF)
 
 
 class CameraModel:
     """Renders the mono8 image of the floor under the platform: the path as a dark line."""
 
-    def __init__(self, params: CameraParams, path: Path):
+    def __init__(self, params: CameraParams, path: ReferencePath):
         self.params = params
         # the path every 4 pixels: on the paper's circle the chords then miss it by 0.003 px
         n = max(2, int(math.ceil(path.length / (_SPACING_PX * params.metres_per_pixel))) + 1)

@@ -8,23 +8,10 @@ the test's own context on the same domain, to publish scripted inputs and await 
 
 from __future__ import annotations
 
-import threading
-import time
-from contextlib import contextmanager
-from pathlib import Path
-
 import pytest
-import rclpy
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 
-from omp_control.config import write_parameters
-from omp_sim.launch import ManagedProcess, executable, node_env, reserve_domain_id
-
-REPO = Path(__file__).resolve().parents[1]
-PAPER = REPO / "config" / "paper_circle.yaml"
-EXPERIMENT = REPO / "config" / "paper_experiment.yaml"
+from helpers import PAPER, Probe
+from omp_ros.processes import executable, ManagedProcess, node_env, reserve_domain_id
 
 
 @pytest.fixture
@@ -57,98 +44,8 @@ def start_node(domain, tmp_path):
     assert not failures, "\n".join(failures)
 
 
-class Probe:
-    """A node of the test's own context; callbacks run on a background executor thread."""
-
-    def __init__(self, domain: int):
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain)
-        self.node = Node("test_probe", context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._running = True
-        self._thread.start()
-
-    def _spin(self):
-        while self._running and self.context.ok():
-            self.executor.spin_once(timeout_sec=0.05)
-
-    def collect(self, msg_type, topic: str, qos) -> list:
-        """Every message that arrives on ``topic`` from now on, appended to the returned list."""
-        box: list = []
-        self.node.create_subscription(msg_type, topic, box.append, qos)
-        return box
-
-    def publisher(self, msg_type, topic: str, qos):
-        return self.node.create_publisher(msg_type, topic, qos)
-
-    def wait_for_subscribers(self, publisher, count: int = 1, timeout: float = 20.0) -> None:
-        wait_until(lambda: publisher.get_subscription_count() >= count, timeout, f"{count} subscriber(s)")
-
-    def exchange(self, publisher, msg, box: list, answered, timeout: float = 15.0, every: float = 0.2):
-        """Publish ``msg`` every ``every`` s until ``answered(box)`` (outputs can lag discovery)."""
-        deadline = time.monotonic() + timeout
-        while not answered(box):
-            if time.monotonic() > deadline:
-                raise AssertionError(f"no answer on {publisher.topic_name} after {timeout} s")
-            publisher.publish(msg)
-            end = time.monotonic() + every
-            while time.monotonic() < end and not answered(box):
-                time.sleep(0.01)
-
-    def close(self):
-        self._running = False
-        self._thread.join(timeout=2.0)
-        self.node.destroy_node()
-        self.executor.shutdown()
-        rclpy.try_shutdown(context=self.context)
-
-
-def wait_until(condition, timeout: float, what: str) -> None:
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-        time.sleep(0.02)
-
-
 @pytest.fixture
 def probe(domain):
     p = Probe(domain)
     yield p
     p.close()
-
-
-@contextmanager
-def in_process(node_class, tmp_path, domain, overrides=None, config=(PAPER, EXPERIMENT)):
-    """A node built in this process on the default context, with ``overrides`` (dotted names)
-    as a last parameters file; yields (node, out): out[topic] collects what it publishes, for
-    callbacks the test calls directly."""
-    argv = ["--ros-args"]
-    files = list(config)
-    if overrides:
-        write_parameters(tmp_path / "overrides.yaml", overrides)
-        files.append(tmp_path / "overrides.yaml")
-    for f in files:
-        argv += ["--params-file", str(f)]
-    rclpy.init(args=argv, domain_id=domain)
-    node = None
-    try:
-        node = node_class()
-        out: dict[str, list] = {}
-        for pub in node.publishers:
-            pub.publish = out.setdefault(pub.topic_name, []).append
-        yield node, out
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-
-
-def drain(out: dict, topic: str) -> list:
-    """What the node published on ``topic`` since the last drain."""
-    box = out.get(topic, [])
-    got = list(box)
-    box.clear()
-    return got

@@ -4,6 +4,7 @@ import csv
 import json
 import shutil
 import subprocess
+import sys
 import time
 
 import numpy as np
@@ -12,17 +13,20 @@ from geometry_msgs.msg import Vector3Stamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from conftest import EXPERIMENT, PAPER, wait_until
-from omp_bag.info import bag_info, format_info
-from omp_bag.info import main as info_main
+from helpers import EXPERIMENT, PAPER, wait_until
+from omp_bag.info import bag_info
+from omp_cli.bag_info import format_info
+from omp_cli.bag_info import main as info_main
 from omp_bag.reader import BagReader
-from omp_bag.replay import qos_of
+from omp_ros.replay import qos_of
 from omp_ros import topics
-from omp_sim.figures import FIGURES
-from omp_sim.launch import executable, node_env
-from omp_sim.launch_cli import main as launch_main
-from omp_sim.plot_cli import main as plot_main
-from omp_sim.report import main as report_main
+from omp_cli.figures import FIGURES
+from omp_ros.processes import executable, node_env
+from omp_cli.launch import main as launch_main
+from omp_cli.plot import main as plot_main
+from omp_cli.report import main as report_main
+
+pytestmark = pytest.mark.nodes  # node processes over DDS
 
 
 @pytest.fixture(scope="module")
@@ -63,10 +67,11 @@ def test_bag_info_bad_input(make, tmp_path, capsys):
 
 
 def test_a_bag_cut_short_reads_up_to_the_cut(run_dir, truncated):
-    full = list(BagReader(run_dir / "bag").messages())
+    intact = BagReader(run_dir / "bag")
+    full = list(intact.messages())
     reader = BagReader(truncated)
     cut = list(reader.messages())
-    assert reader.damaged and reader.unread_bytes >= 0
+    assert reader.damaged and not intact.damaged
     assert 0.3 * len(full) < len(cut) < len(full)
     full_by_key = {(m.topic, m.log_time, m.data) for m in full}
     assert all((m.topic, m.log_time, m.data) in full_by_key for m in cut)
@@ -186,6 +191,14 @@ def test_through_shows_a_changed_parameter(run_dir, domain, node, change, differ
     assert float(rows[differs][4]) > 0 and "DIFFERS" in proc.stdout
     if same:
         assert float(rows[same][4]) == 0  # e_p does not depend on K2
+
+
+def test_through_runs_as_a_module(run_dir, domain):
+    """``python -m omp_cli.replay`` is the same program as omp-replay, --through included."""
+    proc = subprocess.run([sys.executable, "-m", "omp_cli.replay", str(run_dir / "bag"), "--through", "compass"],
+                          env=node_env(domain), capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "identical to the recording" in proc.stdout
 
 
 def test_through_bad_node(run_dir, domain):

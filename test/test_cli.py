@@ -1,20 +1,23 @@
 """omp-sim end to end: the run folder it writes, and one clean error line for bad input."""
 
+import ast
 import csv
 import json
 import os
+import re
 import subprocess
 import sys
-from pathlib import Path as FsPath
+from pathlib import Path
 
 import pytest
 import yaml
 
-from omp_sim.cli import main
-from omp_sim.figures import FIGURES
-from omp_sim.simulator import CSV_COLUMNS
+from omp_cli.sim import main
+from omp_cli.figures import FIGURES
+from omp_sim.trajectory import CSV_COLUMNS
 
-PAPER_CONFIG = FsPath(__file__).resolve().parents[1] / "config" / "paper_circle.yaml"
+from helpers import PAPER as PAPER_CONFIG, REPO
+
 SUMMARY_KEYS = {
     "convergence_time_s", "steady_wheel_speeds_rad_s", "steady_linear_velocity_m_s",
     "steady_angular_velocity_rad_s", "max_abs_error_after_convergence", "rms_error_after_convergence",
@@ -165,7 +168,7 @@ def test_components_mode_runs_the_graphs_components(tmp_path):
 
 def test_console_script_prints_no_traceback(tmp_path):
     """The installed entry point: exit status 2 and a single line on stderr."""
-    script = FsPath(sys.executable).parent / "omp-sim"
+    script = Path(sys.executable).parent / "omp-sim"
     bad = mutate(tmp_path, setter("platform", "I", -0.12))
     proc = subprocess.run([str(script), "--config", str(bad), "--out", str(tmp_path / "out")],
                           capture_output=True, text=True, timeout=60, env=dict(os.environ))
@@ -173,3 +176,49 @@ def test_console_script_prints_no_traceback(tmp_path):
     assert proc.stderr == "omp-sim: error: platform.I: must be > 0, got -0.12\n"
     assert "Traceback" not in proc.stdout + proc.stderr
     assert not (tmp_path / "out").exists()
+
+
+COMMANDS = sorted(p.stem for p in (REPO / "omp_cli").glob("*.py")
+                  if "__main__" in p.read_text(encoding="utf-8"))
+
+
+def test_every_command_has_its_module():
+    entry_points = (REPO / "setup.py").read_text(encoding="utf-8")
+    commands = set(re.findall(r"'omp-([a-z-]+) = omp_cli\.([a-z_]+):main'", entry_points))
+    assert commands and all(command.replace("-", "_") == module for command, module in commands)
+    assert {module for _, module in commands} == set(COMMANDS)
+
+
+@pytest.mark.parametrize("module", COMMANDS)
+def test_a_command_module_ends_with_its_main_guard(module):
+    """``python -m omp_cli.<command>`` runs the whole command: nothing it needs may come after the guard."""
+    tree = ast.parse((REPO / "omp_cli" / f"{module}.py").read_text(encoding="utf-8"))
+    guards = [i for i, node in enumerate(tree.body) if isinstance(node, ast.If) and "__main__" in ast.unparse(node.test)]
+    assert guards == [len(tree.body) - 1]
+
+
+@pytest.mark.parametrize("module", COMMANDS)
+def test_a_command_runs_as_a_module(module):
+    proc = subprocess.run([sys.executable, "-m", f"omp_cli.{module}", "--help"], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 0 and proc.stdout.startswith("usage: omp-"), proc.stderr
+
+
+TRACKS = sorted((REPO / "config").glob("track_*.yaml"))
+
+
+def test_there_is_a_track_for_every_path_type():
+    types = {yaml.safe_load(t.read_text())["/**"]["ros__parameters"]["path"]["type"] for t in TRACKS}
+    assert types | {"circle"} == {"circle", "line", "sinusoid", "figure_eight", "waypoints"}
+
+
+@pytest.mark.parametrize("track", TRACKS, ids=lambda p: p.stem)
+def test_a_track_layered_on_the_paper_runs_and_converges(track, tmp_path, capsys):
+    """The track's path section replaces the circle's (another path.type), and the paper's law
+    takes the platform into the 1 mm / 1 deg band within 5 s."""
+    out = tmp_path / "run"
+    assert main(["--config", str(PAPER_CONFIG), "--config", str(track), "--out", str(out), "--no-figures"]) == 0
+    params = yaml.safe_load((out / "params.yaml").read_text())["/**"]["ros__parameters"]
+    assert params["path"] == yaml.safe_load(track.read_text())["/**"]["ros__parameters"]["path"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["convergence_time_s"] is not None and summary["convergence_time_s"] <= 5.0

@@ -2,21 +2,21 @@
 
 import dataclasses
 import math
-from pathlib import Path as FsPath
+from pathlib import Path
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from helpers import PAPER_PLATFORM
 from omp_control.controller import BacksteppingController
 from omp_control.model import PlatformParams
 from omp_control.paths import ReferenceGenerator
 from omp_control.config import load_config
-from omp_sim.metrics import PAPER, convergence_time, summarize
-from omp_sim.simulator import simulate
-from test_paths import PATHS
+from omp_sim.metrics import convergence_time, PAPER, trajectory_summary
+from omp_sim.ideal import simulate
+from helpers import PAPER as PAPER_CONFIG, PATHS
 
-PAPER_CONFIG = FsPath(__file__).resolve().parents[1] / "config" / "paper_circle.yaml"
 
 
 @pytest.fixture(scope="module")
@@ -27,8 +27,7 @@ def paper_cfg():
 @pytest.fixture(scope="module")
 def paper_run(paper_cfg):
     result = simulate(paper_cfg)
-    return result, summarize(result.t, result.array("e_x", "e_y", "e_theta"), result.array("w1", "w2", "w3"),
-                             result.velocity())
+    return result, trajectory_summary(result)
 
 
 def test_paper_config_is_one_lap_at_1ms(paper_cfg):
@@ -108,7 +107,7 @@ def test_converges_from_a_grid_of_start_poses(paper_cfg, path_name, b_row3, peri
     s0 = 0.05 * path.length
     start = ReferenceGenerator(path, v_R, s0).at(0.0).x_r
     duration = 15.0
-    platform = PlatformParams(b_row3=b_row3, r=paper_cfg.platform.r)
+    platform = dataclasses.replace(PAPER_PLATFORM, b_row3=b_row3)
     for dx, dy, dth in GRID:
         cfg = dataclasses.replace(
             paper_cfg,

@@ -11,10 +11,10 @@ from omp_control.master import BacksteppingMaster
 from omp_control.model import wheel_rates
 from omp_control.servo import ServoParams, WheelServo, clip_voltage
 from omp_sim.components import simulate_components
-from omp_sim.metrics import summarize
-from omp_sim.plant_sim import PlantSimulator
-from omp_sim.simulator import simulate
-from test_closed_loop import PAPER_CONFIG
+from omp_sim.metrics import trajectory_summary
+from omp_sim.plant import PlantSimulator
+from omp_sim.ideal import simulate
+from helpers import PAPER as PAPER_CONFIG
 
 EXPERIMENT = PAPER_CONFIG.parent / "paper_experiment.yaml"
 MS = 1_000_000  # [ns]
@@ -152,7 +152,7 @@ def camera_run():
 
 def test_camera_experiment_converges(camera_run):
     cfg, r = camera_run
-    s = summarize(r.t, r.array("e_x", "e_y", "e_theta"), r.array("w1", "w2", "w3"), r.velocity())
+    s = trajectory_summary(r)
     assert s["convergence_time_s"] is not None and s["convergence_time_s"] < 5.0
     assert r.columns["line_found"].min() == 1.0
     assert np.abs(r.array("u1", "u2", "u3")).max() <= cfg.u_max
@@ -177,7 +177,7 @@ def test_the_same_seed_gives_the_same_run_and_another_seed_does_not():
 def test_velocity_mode_tracks_alpha_with_the_servo_loops():
     cfg = config(("servo.mode", "velocity"), files=(PAPER_CONFIG, EXPERIMENT)).with_overrides(duration=30.0)
     r = simulate_components(cfg)
-    s = summarize(r.t, r.array("e_x", "e_y", "e_theta"), r.array("w1", "w2", "w3"), r.velocity())
+    s = trajectory_summary(r)
     err = s["max_abs_error_after_convergence"]
     assert s["convergence_time_s"] is not None, "velocity mode did not converge"
     assert err["x_m"] <= 1e-3 and err["theta_rad"] <= math.radians(1.0)

@@ -1,15 +1,17 @@
 """The backstepping law (eqs 10-23) against a literal numpy transcription of the paper."""
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from helpers import PAPER_PLATFORM
 from omp_control.controller import BacksteppingController, gain_matrix, scale_to_limit
 from omp_control.errors import ConfigError
-from omp_control.model import A_matrix, B_inv, B_matrix, PlatformParams
-from omp_sim.plant import f
+from omp_control.model import A_matrix, B_inv, B_matrix
+from omp_control.dynamics import f
 
 K1, K2 = [1.2, 1.2, 1.9], [4.3346, 4.3346, 4.9617]  # Table 1
 
@@ -41,7 +43,7 @@ def random_case(rng):
 @pytest.mark.parametrize("seed", range(3))
 def test_compute_equals_the_printed_law(b_row3, diagonal_gains, seed):
     rng = np.random.default_rng(seed)
-    params = PlatformParams(b_row3=b_row3)
+    params = dataclasses.replace(PAPER_PLATFORM, b_row3=b_row3)
     k1, k2 = (np.diag(K1), np.diag(K2)) if diagonal_gains else (random_spd(rng), random_spd(rng))
     ctl = BacksteppingController(params, k1, k2)
     for _ in range(25):
@@ -61,7 +63,7 @@ def test_compute_equals_the_printed_law(b_row3, diagonal_gains, seed):
 def test_closed_loop_derivatives_are_eq22_and_eq21(b_row3, seed):
     """With u of eq 20 applied to the model, e_b' = -e_p - K2 e_b and V2' = -e_p'K1e_p - e_b'K2e_b."""
     rng = np.random.default_rng(seed)
-    params = PlatformParams(b_row3=b_row3)
+    params = dataclasses.replace(PAPER_PLATFORM, b_row3=b_row3)
     k1, k2 = random_spd(rng), random_spd(rng)
     ctl = BacksteppingController(params, k1, k2)
     x1, x2, x_r, x_r_dot, x_r_ddot = random_case(rng)
@@ -79,7 +81,7 @@ def test_closed_loop_derivatives_are_eq22_and_eq21(b_row3, seed):
 
 
 def test_error_dynamics_is_eq23_and_stable():
-    ctl = BacksteppingController(PlatformParams(), K1, K2)
+    ctl = BacksteppingController(PAPER_PLATFORM, K1, K2)
     M = ctl.error_dynamics()
     assert_allclose(M[:3, :3], -np.diag(K1))
     assert_allclose(M[:3, 3:], np.eye(3))
@@ -90,7 +92,7 @@ def test_error_dynamics_is_eq23_and_stable():
 
 @pytest.mark.parametrize("offset", [2 * math.pi, -2 * math.pi, 4 * math.pi])
 def test_heading_error_is_wrapped(offset):
-    ctl = BacksteppingController(PlatformParams(), K1, K2)
+    ctl = BacksteppingController(PAPER_PLATFORM, K1, K2)
     args = dict(x2=(0, 0, 0), x_r=(0, 0, 0.5), x_r_dot=(0, 0, 0), x_r_ddot=(0, 0, 0))
     near = ctl.compute(x1=(0.01, 0, 0.6), **args)
     far = ctl.compute(x1=(0.01, 0, 0.6 + offset), **args)
@@ -100,7 +102,7 @@ def test_heading_error_is_wrapped(offset):
 
 def test_at_rest_on_the_reference_only_feedforward_remains():
     """Zero error on a straight line at constant speed: u only balances the friction A x2."""
-    params = PlatformParams()
+    params = PAPER_PLATFORM
     ctl = BacksteppingController(params, K1, K2)
     v = np.array([0.02, 0.0, 0.0])
     step = ctl.compute((0.1, 0.0, 0.3), v, (0.1, 0.0, 0.3), v, (0, 0, 0))
@@ -131,7 +133,7 @@ def test_gains_must_be_symmetric_positive_definite(value, reason):
 @pytest.mark.parametrize("u", [(20.0, -5.0, 3.0), (-30.0, 30.0, 1.0), (12.5, 1.0, -2.0)])
 @pytest.mark.parametrize("theta", [0.0, 1.3, -2.2])
 def test_saturation_keeps_the_direction_of_the_acceleration(u, theta):
-    params = PlatformParams()
+    params = PAPER_PLATFORM
     scaled = scale_to_limit(u, 12.0)
     assert max(abs(v) for v in scaled) == pytest.approx(12.0)
     a, b = B_matrix(theta, params) @ np.array(u), B_matrix(theta, params) @ np.array(scaled)

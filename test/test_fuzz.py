@@ -23,19 +23,21 @@ from nav_msgs.msg import Odometry
 from rclpy.time import Time as RosTime
 from sensor_msgs.msg import Image, Imu, JointState, MagneticField
 
-from conftest import EXPERIMENT, PAPER, drain, in_process
+from helpers import EXPERIMENT, PAPER, drain, in_process
 from omp_bag.reader import BagReader
-from omp_bag.recorder_node import BagRecorderNode
+from omp_nodes.bag_recorder import BagRecorderNode
 from omp_control.config import load_config
-from omp_control.master_node import MasterNode
-from omp_control.wheel_servo_node import WheelServoNode
-from omp_perception.compass_node import CompassNode
-from omp_perception.line_detector_node import LineDetectorNode
+from omp_nodes.backstepping_master import MasterNode
+from omp_nodes.wheel_servo import WheelServoNode
+from omp_nodes.compass import CompassNode
+from omp_nodes.line_detector import LineDetectorNode
 from omp_ros import topics
 from omp_ros.msgs import image_to_msg, stamp_ns, to_stamp, yaw_to_quaternion
-from omp_sim.plant_node import PlantSimNode
+from omp_nodes.plant_sim import PlantSimNode
 from omp_sim.sensors import CameraModel
 from omp_perception.camera import CameraParams
+
+pytestmark = pytest.mark.nodes  # node processes over DDS
 
 CFG = load_config([PAPER, EXPERIMENT])
 U_MAX = CFG.u_max  # [V]

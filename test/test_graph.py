@@ -9,22 +9,24 @@ import pytest
 import yaml
 from numpy.testing import assert_allclose
 
-from conftest import EXPERIMENT, PAPER
+from helpers import EXPERIMENT, PAPER, REPO
 from omp_bag.reader import BagReader
 from omp_control.config import config_from_parameters, read_parameters
 from omp_ros import topics
-from omp_ros.msgs import stamp_ns
-from omp_sim.bag_run import run_from_bag
+from omp_ros.msgs import decode, stamp_ns
+from omp_ros.recorded import trajectory_from_bag
 from omp_sim.components import simulate_components
-from omp_sim.launch import GraphRun
-from omp_sim.launch_cli import main as launch_main
-from omp_sim.metrics import summarize
+from omp_ros.supervisor import GraphRun
+from omp_cli.launch import main as launch_main
+from omp_sim.metrics import trajectory_summary
+
+pytestmark = pytest.mark.nodes  # node processes over DDS
 
 DURATION = 20.0  # [s] of sim time per graph run
 
 
 def run_graph(folder: Path, *files, **overrides):
-    """One graph run recorded into folder/bag; (config, exit codes, SimResult from the bag)."""
+    """One graph run recorded into folder/bag; (config, exit codes, Trajectory from the bag, the bag)."""
     overrides = {"simulation.duration": DURATION, **overrides}
     cfg = config_from_parameters({**read_parameters(list(files)), **overrides})
     (folder / "logs").mkdir(exist_ok=True)
@@ -35,12 +37,7 @@ def run_graph(folder: Path, *files, **overrides):
         run.run_to_end(60.0 + 3 * wall)
     finally:
         codes = run.shutdown()
-    return cfg, codes, run_from_bag(folder / "bag", cfg)
-
-
-def summary_of(result):
-    return summarize(result.t, result.array("e_x", "e_y", "e_theta"), result.array("w1", "w2", "w3"),
-                     result.velocity())
+    return cfg, codes, trajectory_from_bag(folder / "bag", cfg), folder / "bag"
 
 
 @pytest.fixture(scope="module")
@@ -49,15 +46,15 @@ def camera_lockstep(tmp_path_factory):
 
 
 def test_every_node_exits_0_after_sigint(camera_lockstep):
-    _, codes, _ = camera_lockstep
+    _, codes, _, _ = camera_lockstep
     assert set(codes) == {"plant_sim", "backstepping_master", "wheel_servo_1", "wheel_servo_2", "wheel_servo_3",
                           "line_detector", "compass", "bag_recorder"}
     assert all(code == 0 for code in codes.values()), codes
 
 
 def test_camera_lockstep_converges_within_the_papers_bands(camera_lockstep):
-    _, _, result = camera_lockstep
-    s = summary_of(result)
+    _, _, result, _ = camera_lockstep
+    s = trajectory_summary(result)
     assert s["convergence_time_s"] is not None and s["convergence_time_s"] <= 5.0
     err = s["max_abs_error_after_convergence"]
     assert err["x_m"] <= 2.96e-3 and err["y_m"] <= 2.17e-3 and err["theta_rad"] <= math.radians(2.89)
@@ -68,7 +65,7 @@ def test_camera_lockstep_converges_within_the_papers_bands(camera_lockstep):
 
 
 def test_camera_e_p_matches_the_true_e_p(camera_lockstep):
-    cfg, _, r = camera_lockstep
+    cfg, _, r, _ = camera_lockstep
     after = (r.t >= 5.0) & (r.t <= DURATION - cfg.period)  # the last frame may race the shutdown
     diff = np.abs(r.array("e_x_meas", "e_y_meas", "e_theta_meas") - r.array("e_x", "e_y", "e_theta"))[after]
     assert np.all(np.isfinite(diff))
@@ -76,7 +73,7 @@ def test_camera_e_p_matches_the_true_e_p(camera_lockstep):
 
 
 def test_lockstep_graph_reproduces_the_offline_components(camera_lockstep):
-    cfg, _, graph = camera_lockstep
+    cfg, _, graph, _ = camera_lockstep
     offline = simulate_components(cfg)
     n = len(offline.t)
     assert len(graph.t) >= n
@@ -90,8 +87,7 @@ def test_bag_is_read_by_rosbags_and_mcap_ros2(camera_lockstep, tmp_path):
     from rosbags.rosbag2 import Reader
     from rosbags.typesys import Stores, get_typestore
 
-    cfg, _, _ = camera_lockstep
-    folder = next(Path(p) for p in Path(tmp_path).parent.glob("camera_lockstep*/bag"))
+    cfg, _, _, folder = camera_lockstep
     meta = yaml.safe_load((folder / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
     typestore = get_typestore(Stores.ROS2_JAZZY)
@@ -117,8 +113,8 @@ def test_bag_is_read_by_rosbags_and_mcap_ros2(camera_lockstep, tmp_path):
 
 
 def test_lockstep_runs_are_deterministic(camera_lockstep, tmp_path):
-    cfg, _, first = camera_lockstep
-    _, codes, second = run_graph(tmp_path, PAPER, EXPERIMENT)
+    cfg, _, first, bag1 = camera_lockstep
+    _, codes, second, _ = run_graph(tmp_path, PAPER, EXPERIMENT)
     assert all(c == 0 for c in codes.values())
     n = round(DURATION / cfg.period)  # periods both runs completed (the last frame may race the shutdown)
     for name in ("u1", "u2", "u3", "x", "theta"):
@@ -128,23 +124,35 @@ def test_lockstep_runs_are_deterministic(camera_lockstep, tmp_path):
         """The command of each period (a frame sent again is answered again, identically)."""
         by_stamp = {}
         for m in BagReader(folder).messages([topics.COMMANDS]):
-            msg = m.decode()
+            msg = decode(m)
             by_stamp.setdefault(stamp_ns(msg.header.stamp), m.data)
             assert by_stamp[stamp_ns(msg.header.stamp)] == m.data  # a repeat is the same answer
         return [by_stamp[s] for s in sorted(by_stamp)][:n]
 
-    bag1 = next(Path(p) for p in tmp_path.parent.glob("camera_lockstep*/bag"))
     assert len(commands(bag1)) == n and commands(bag1) == commands(tmp_path / "bag")
 
 
+def test_a_track_of_its_own_through_the_graph(tmp_path):
+    """A way-point oval layered on the paper's experiment: the nodes take the later path, and the
+    lockstep graph equals the offline components and converges."""
+    cfg, codes, graph, _ = run_graph(tmp_path, PAPER, EXPERIMENT, REPO / "config" / "track_waypoints.yaml")
+    assert all(code == 0 for code in codes.values()), codes
+    assert cfg.params["path.type"] == "waypoints"
+    offline = simulate_components(cfg)
+    n = len(offline.t)
+    for name in ("x", "y", "theta", "u1", "u2", "u3"):
+        assert_allclose(graph.columns[name][:n], offline.columns[name], rtol=0, atol=1e-9, err_msg=name)
+    assert trajectory_summary(graph)["convergence_time_s"] <= 5.0
+
+
 def test_ground_truth_lockstep_equals_the_offline_simulation(tmp_path):
-    cfg, codes, graph = run_graph(tmp_path, PAPER, EXPERIMENT, **{"master.error_source": "ground_truth"})
+    cfg, codes, graph, _ = run_graph(tmp_path, PAPER, EXPERIMENT, **{"master.error_source": "ground_truth"})
     assert all(c == 0 for c in codes.values())
     offline = simulate_components(cfg)
     n = len(offline.t)
     for name in ("x", "y", "theta", "u1", "u2", "u3"):
         assert_allclose(graph.columns[name][:n], offline.columns[name], rtol=0, atol=1e-9, err_msg=name)
-    assert 2.0 <= summary_of(graph)["convergence_time_s"] <= 5.0
+    assert 2.0 <= trajectory_summary(graph)["convergence_time_s"] <= 5.0
 
 
 @pytest.mark.parametrize("source", ["camera", "ground_truth"])
@@ -154,7 +162,7 @@ def test_realtime_graph_converges(tmp_path, source):
     At rate 1: the 2-core machine keeps up to about rate 2 with nothing else running, so a
     faster rate would test the machine's spare capacity rather than the graph.
     """
-    cfg, codes, graph = run_graph(tmp_path, PAPER, EXPERIMENT, **{"run.mode": "realtime", "run.rate": 1.0,
+    cfg, codes, graph, _ = run_graph(tmp_path, PAPER, EXPERIMENT, **{"run.mode": "realtime", "run.rate": 1.0,
                                                                    "master.error_source": source,
                                                                    "simulation.duration": 12.0})
     assert all(c == 0 for c in codes.values()), codes
@@ -194,7 +202,7 @@ def test_a_node_killed_mid_run_stops_the_wheels_and_the_run(tmp_path, victim):
     import signal
     import time as wall
 
-    from omp_sim.launch import NodeFailed
+    from omp_ros.supervisor import NodeFailed
 
     overrides = {"simulation.duration": 30.0, "run.mode": "realtime", "run.rate": 1.0}
     cfg = config_from_parameters({**read_parameters([PAPER, EXPERIMENT]), **overrides})
@@ -220,7 +228,7 @@ def test_a_node_killed_mid_run_stops_the_wheels_and_the_run(tmp_path, victim):
 
     def voltages(i):
         return [(stamp_ns(msg.header.stamp), msg.effort[0])
-                for msg in (m.decode() for m in reader.messages([topics.wheel_voltage(i)]))]
+                for msg in (decode(m) for m in reader.messages([topics.wheel_voltage(i)]))]
 
     if victim == "plant_sim":  # nothing left to drive; the servos stop safe on shutdown
         assert all(voltages(i)[-1][1] == 0.0 for i in (1, 2, 3))
@@ -228,11 +236,11 @@ def test_a_node_killed_mid_run_stops_the_wheels_and_the_run(tmp_path, victim):
     if victim.startswith("wheel_servo"):  # what the plant applied, period by period, until it was stopped
         dead_last = max(s for s, _ in voltages(int(victim[-1])))
         applied = [(stamp_ns(msg.header.stamp), list(msg.effort))
-                   for msg in (m.decode() for m in reader.messages([topics.APPLIED]))]
+                   for msg in (decode(m) for m in reader.messages([topics.APPLIED]))]
         assert all(v == 0.0 for s, u in applied if s > dead_last + 4 * T for v in u)  # (test_nodes: the timeout)
         assert any(v != 0.0 for s, u in applied if s <= dead_last for v in u)  # it was driving before
         return
-    driving = [stamp_ns(msg.header.stamp) for msg in (m.decode() for m in reader.messages([topics.COMMANDS]))
+    driving = [stamp_ns(msg.header.stamp) for msg in (decode(m) for m in reader.messages([topics.COMMANDS]))
                if any(e != 0.0 for e in msg.effort)]
     last_command = max(driving)
     for i in (1, 2, 3):
@@ -244,15 +252,15 @@ def test_a_node_killed_mid_run_stops_the_wheels_and_the_run(tmp_path, victim):
 def test_graph_runs_a_wrong_model_and_late_sensors_as_the_components_do(tmp_path):
     """Robustness cases reach the nodes: plant mass +30 %, wheel radius -5 % and one period of
     sensor latency; the lockstep graph still equals the offline components, in the band."""
-    from omp_sim.robustness import BOUND, case_figures
+    from omp_sim.robustness import BOUND, case_metrics
 
     overrides = {"plant.scale_m": 1.3, "plant.scale_r": 0.95, "sensors.delay_periods": 1, "simulation.duration": 15.0}
-    cfg, codes, graph = run_graph(tmp_path, PAPER, EXPERIMENT, **overrides)
+    cfg, codes, graph, _ = run_graph(tmp_path, PAPER, EXPERIMENT, **overrides)
     assert all(code == 0 for code in codes.values()), codes
     offline = simulate_components(cfg)
     n = min(len(graph.t), len(offline.t))
     assert n >= len(offline.t) - 1  # the last frame may race the shutdown
     for name in ("x", "y", "theta", "u1", "u2", "u3", "cmd1", "cmd3"):
         assert_allclose(graph.columns[name][:n], offline.columns[name][:n], rtol=0, atol=1e-9, err_msg=name)
-    f = case_figures(graph)
+    f = case_metrics(graph)
     assert f.within(BOUND) and f.max_command <= cfg.u_max

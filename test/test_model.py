@@ -1,11 +1,13 @@
 """Kinematics (eqs 1-6) and dynamics (eqs 7-9) of the platform model."""
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from helpers import PAPER_PLATFORM
 from omp_control.errors import ConfigError
 from omp_control.model import (
     A_matrix,
@@ -26,7 +28,7 @@ from omp_control.model import (
 
 RNG = np.random.default_rng(7)
 HEADINGS = [0.0, 0.3, -1.2, math.pi / 2, math.pi, 2.5, -3.0, 7.0]
-P = PlatformParams()
+P = PAPER_PLATFORM
 
 
 def test_wheel_positions_are_eq2():
@@ -101,7 +103,7 @@ def test_A_is_eq9a():
 @pytest.mark.parametrize("b_row3, row3", [("eq7", 0.8 * 0.18 / 0.12), ("eq9b", 0.8 * 0.18)])
 @pytest.mark.parametrize("theta", HEADINGS)
 def test_B_matches_eq8_term_by_term(b_row3, row3, theta):
-    p = PlatformParams(b_row3=b_row3)
+    p = dataclasses.replace(PAPER_PLATFORM, b_row3=b_row3)
     k = p.delta / p.m
     a, b = math.pi / 3 - theta, math.pi / 3 + theta
     expected = [
@@ -117,7 +119,7 @@ def test_B_matches_eq8_term_by_term(b_row3, row3, theta):
 @pytest.mark.parametrize("seed", range(4))
 def test_scalar_forms_equal_matrix_forms(b_row3, seed):
     rng = np.random.default_rng(seed)
-    p = PlatformParams(b_row3=b_row3, m=rng.uniform(1, 10), I=rng.uniform(0.05, 1), L=rng.uniform(0.1, 0.4))
+    p = dataclasses.replace(PAPER_PLATFORM, b_row3=b_row3, m=rng.uniform(1, 10), I=rng.uniform(0.05, 1), L=rng.uniform(0.1, 0.4))
     for _ in range(20):
         theta, u, acc = rng.uniform(-7, 7), rng.normal(size=3) * 5, rng.normal(size=3)
         assert_allclose(drive_acceleration(theta, *u, p), B_matrix(theta, p) @ u, atol=1e-12)
@@ -131,7 +133,7 @@ def test_scalar_forms_equal_matrix_forms(b_row3, seed):
 )
 def test_bad_parameters_are_rejected_naming_the_field(field, value):
     with pytest.raises(ConfigError) as err:
-        PlatformParams(**{field: value})
+        dataclasses.replace(PAPER_PLATFORM, **{field: value})
     assert err.value.field == field
     assert str(err.value).startswith(f"{field}: ")
 

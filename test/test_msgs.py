@@ -9,7 +9,7 @@ from numpy.testing import assert_allclose
 from builtin_interfaces.msg import Time
 
 from omp_control.errors import BadMessage
-from omp_ros.msgs import (checked_stamp, checked_yaw, finite, image_from_msg, image_to_msg, quaternion_to_yaw, stamp_ns,
+from omp_ros.msgs import (checked_stamp, checked_finite, checked_yaw, image_from_msg, image_to_msg, quaternion_to_yaw, stamp_ns,
                           to_stamp, yaw_to_quaternion)
 
 IMAGE = (np.arange(121 * 235) % 251).astype(np.uint8).reshape(121, 235)
@@ -63,8 +63,8 @@ def test_yaw_round_trip(yaw):
 @pytest.mark.parametrize("values", [(1.0, float("nan")), (float("inf"),), (0.0, -float("inf"))])
 def test_non_finite_values_are_bad_messages(values):
     with pytest.raises(BadMessage):
-        finite(*values)
-    assert_allclose(finite(1.0, 2.0), (1.0, 2.0))
+        checked_finite(*values)
+    assert_allclose(checked_finite(1.0, 2.0), (1.0, 2.0))
 
 
 @pytest.mark.parametrize("sec, nanosec, clock, reason", [

@@ -12,7 +12,7 @@ from numpy.testing import assert_allclose
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, Imu, JointState, MagneticField
 
-from conftest import EXPERIMENT, PAPER, drain, in_process, wait_until
+from helpers import EXPERIMENT, PAPER, drain, in_process, wait_until
 from omp_control.config import load_config, write_parameters
 from omp_control.master import BacksteppingMaster
 from omp_perception.camera import CameraParams
@@ -20,6 +20,8 @@ from omp_perception.line_detector import DetectorParams, LineDetector
 from omp_ros import qos, topics
 from omp_ros.msgs import image_to_msg, quaternion_to_yaw, stamp_ns, to_stamp, yaw_to_quaternion
 from omp_sim.sensors import CameraModel, magnetic_field
+
+pytestmark = pytest.mark.nodes  # node processes over DDS
 
 CFG = load_config([PAPER, EXPERIMENT])
 S = 1_000_000_000
@@ -74,7 +76,7 @@ def test_line_detector_node(start_node, probe):
     assert not any(stamp_ns(m.header.stamp) in (5 * S, 6 * S) for m in lines)
     found = next(m for m in lines if stamp_ns(m.header.stamp) == 7 * S)
     lost = next(m for m in lines if stamp_ns(m.header.stamp) == 8 * S)
-    assert stamp_ns(found.header.stamp) == 7 * S and stamp_ns(lost.header.stamp) == 8 * S
+    assert found.header.frame_id == lost.header.frame_id == "camera"  # the image's frame, kept
     assert_allclose([found.vector.x, found.vector.y, found.vector.z], [expected.e1, expected.e2, expected.e3],
                     rtol=1e-12)
     assert math.isinf(lost.vector.x) and math.isinf(lost.vector.z)
@@ -228,7 +230,7 @@ def test_master_stops_when_one_wheel_speed_goes_stale(tmp_path, domain):
     master commands zero and names the cause."""
     from rclpy.time import Time as RosTime
 
-    from omp_control.master_node import MasterNode
+    from omp_nodes.backstepping_master import MasterNode
 
     with in_process(MasterNode, tmp_path, domain, {"run.mode": "realtime"}) as (node, out):
         clock = node.get_clock()

@@ -11,11 +11,13 @@ import shutil
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
-from pathlib import Path as FsPath
+from pathlib import Path
 
 import pytest
 
-REPO = FsPath(__file__).resolve().parents[1]
+pytestmark = pytest.mark.nodes  # a colcon build and an installed executable
+
+REPO = Path(__file__).resolve().parents[1]
 PKG = "omp_backstepping"
 IGNORE = shutil.ignore_patterns(".git", ".venv", "build", "install", "log", "runs", "__pycache__", "*.egg-info",
                                 ".pytest_cache")
@@ -62,8 +64,8 @@ def test_ament_index_finds_the_package_and_its_config(workspace):
     env_before = os.environ.get("AMENT_PREFIX_PATH")
     os.environ["AMENT_PREFIX_PATH"] = str(prefix)
     try:
-        assert FsPath(get_package_prefix(PKG)) == prefix
-        share = FsPath(get_package_share_directory(PKG))
+        assert Path(get_package_prefix(PKG)) == prefix
+        share = Path(get_package_share_directory(PKG))
     finally:
         if env_before is None:
             os.environ.pop("AMENT_PREFIX_PATH")

@@ -7,17 +7,9 @@ import pytest
 from numpy.testing import assert_allclose
 
 from omp_control.errors import ConfigError
+from helpers import PATHS
 from omp_control.paths import Circle, FigureEight, Line, ReferenceGenerator, Sinusoid, Waypoints
 
-PATHS = {
-    "circle": lambda: Circle(0.3, (0.0, 0.0), "ccw"),
-    "circle_cw": lambda: Circle(0.5, (1.0, -2.0), "cw", start_angle=1.0),
-    "line": lambda: Line((0.0, 0.0), (1.0, 0.5)),
-    "sinusoid": lambda: Sinusoid(0.1, 0.8, 2.0, (0.2, 0.1), 0.4),
-    "figure_eight": lambda: FigureEight(0.6, (0.1, 0.2)),
-    "waypoints_open": lambda: Waypoints([[0, 0], [0.5, 0.2], [1.0, 0.0], [1.5, 0.4]]),
-    "waypoints_closed": lambda: Waypoints([[0, 0], [1, 0], [1.2, 0.8], [0.3, 1.1], [-0.3, 0.5]], closed=True),
-}
 
 
 @pytest.fixture(params=sorted(PATHS), scope="module")

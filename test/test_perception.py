@@ -11,8 +11,9 @@ from omp_control.paths import Circle, Line
 from omp_perception.camera import CameraParams
 from omp_perception.compass import CompassParams, heading
 from omp_perception.line_detector import DetectorParams, LineDetector
-from omp_sim.sensors import CameraModel, encoder_angle, magnetic_field, rng_for, seed_for
-from test_closed_loop import PAPER_CONFIG
+from omp_perception.noise import rng_for, seed_for
+from omp_sim.sensors import CameraModel, encoder_angle, magnetic_field
+from helpers import PAPER as PAPER_CONFIG
 
 P = load_config(PAPER_CONFIG).params
 CAM = CameraParams.from_params(P)

@@ -1,14 +1,16 @@
 """The plant f(t, x, u, params) and its fixed-step RK4 integration."""
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from helpers import PAPER_PLATFORM
 from omp_control.errors import ConfigError
-from omp_control.model import A_matrix, B_matrix, PlatformParams
-from omp_sim.plant import Plant, f, saturate
+from omp_control.model import A_matrix, B_matrix
+from omp_control.dynamics import Plant, f, saturate
 
 
 def textbook_rk4(x, u, params, dt, steps):
@@ -27,7 +29,7 @@ def textbook_rk4(x, u, params, dt, steps):
 @pytest.mark.parametrize("seed", range(3))
 def test_f_is_eq9(b_row3, seed):
     rng = np.random.default_rng(seed)
-    params = PlatformParams(b_row3=b_row3)
+    params = dataclasses.replace(PAPER_PLATFORM, b_row3=b_row3)
     x, u = rng.normal(size=6), rng.normal(size=3) * 6
     dx = np.array(f(0.0, x, u, params))
     assert_allclose(dx[:3], x[3:])  # x1' = x2
@@ -38,7 +40,7 @@ def test_f_is_eq9(b_row3, seed):
 @pytest.mark.parametrize("dt, steps", [(1e-3, 75), (1e-3, 1), (5e-3, 40)])
 def test_advance_is_classical_rk4_of_f(b_row3, dt, steps):
     rng = np.random.default_rng(11)
-    params = PlatformParams(b_row3=b_row3)
+    params = dataclasses.replace(PAPER_PLATFORM, b_row3=b_row3)
     x0 = (0.2, -0.1, 0.7, 0.05, -0.02, 0.4)
     plant = Plant(params, x0, dt)
     x_ref = np.array(x0)
@@ -51,7 +53,7 @@ def test_advance_is_classical_rk4_of_f(b_row3, dt, steps):
 
 
 def test_rk4_is_fourth_order():
-    params = PlatformParams()
+    params = PAPER_PLATFORM
     x0, u, T = (0.0, 0.0, 0.0, 0.0, 0.0, 2.0), (3.0, -2.0, 1.0), 1.0
     truth = Plant(params, x0, 1e-4)
     truth.advance(u, 10_000)
@@ -65,7 +67,7 @@ def test_rk4_is_fourth_order():
 
 def test_constant_voltage_reaches_the_friction_limited_velocity():
     """Zero net torque keeps the heading; the velocity settles at -A^-1 B u (eq 9)."""
-    params = PlatformParams()
+    params = PAPER_PLATFORM
     u = (2.0, -1.0, -1.0)  # sums to zero: no rotation
     plant = Plant(params, (0, 0, 0.4, 0, 0, 0), 1e-2)
     plant.advance(u, 200_000)  # 2000 s, many time constants 2m/(3 beta) = 300 s
@@ -87,4 +89,4 @@ def test_saturate_clips_each_voltage(u, clipped):
 @pytest.mark.parametrize("dt", [0.0, -1e-3, float("nan")])
 def test_bad_step_is_rejected(dt):
     with pytest.raises(ConfigError, match="dt"):
-        Plant(PlatformParams(), (0,) * 6, dt)
+        Plant(PAPER_PLATFORM, (0,) * 6, dt)

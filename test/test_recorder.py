@@ -10,12 +10,14 @@ import yaml
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from conftest import wait_until
+from helpers import wait_until
 from omp_bag.reader import BagReader
-from omp_bag.repair import main as repair_main
+from omp_cli.bag_repair import main as repair_main
 from omp_ros import qos
-from omp_ros.msgs import to_stamp
-from omp_sim.launch import executable, node_env
+from omp_ros.msgs import decode, to_stamp
+from omp_ros.processes import executable, node_env
+
+pytestmark = pytest.mark.nodes  # node processes over DDS
 
 TOPIC = "/test/joints"
 RATE = 100.0  # [Hz] published, with /clock advancing 1/RATE each message
@@ -39,7 +41,7 @@ def publish_for(probe, recorder, n: int):
 
 
 def positions(bag):
-    return [m.decode().position[0] for m in BagReader(bag).messages([TOPIC])]
+    return [decode(m).position[0] for m in BagReader(bag).messages([TOPIC])]
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
@@ -73,7 +75,7 @@ def test_sigkill_loses_at_most_a_second_and_the_bag_can_be_repaired(start_node, 
     reader = BagReader(bag)
     kept = [m for m in reader.messages([TOPIC])]
     assert reader.damaged
-    assert [m.decode().position[0] for m in kept] == [float(k) for k in range(len(kept))]  # a prefix, intact
+    assert [decode(m).position[0] for m in kept] == [float(k) for k in range(len(kept))]  # a prefix, intact
     assert kept and last - kept[-1].log_time <= 1_000_000_000  # at most the last second lost
     replay = subprocess.run([executable("omp-replay"), str(bag), "--rate", "0", "--delay", "0"],
                             env=node_env(domain), capture_output=True, text=True, timeout=60)

@@ -1,4 +1,4 @@
-"""Robustness of the control (issue 5): every case of omp_sim.robustness, offline with the
+"""Robustness of the control: every case of omp_sim.robustness, offline with the
 graph's components and the camera; the graph itself on two of them."""
 
 import math
@@ -6,10 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from conftest import EXPERIMENT, PAPER
+from helpers import EXPERIMENT, PAPER
 from omp_control.config import config_from_parameters, read_parameters
 from omp_sim.components import simulate_components
-from omp_sim.robustness import BOUND, CASES, case_figures
+from omp_sim.robustness import BOUND, CASES, case_metrics
 
 DURATION = 40.0  # [s]
 
@@ -23,7 +23,7 @@ def case_config(case, duration=DURATION):
 def test_case_stays_in_the_convergence_band_and_the_limits(case):
     cfg = case_config(case)
     result = simulate_components(cfg)
-    f = case_figures(result)
+    f = case_metrics(result)
     assert f.within(BOUND), (case.name, f.max_error)
     assert f.max_command <= cfg.u_max
     assert np.abs(result.array("u1", "u2", "u3")).max() <= cfg.u_max
@@ -50,7 +50,7 @@ def test_two_periods_of_latency_fail_safe():
     case = next(c for c in CASES if not c.bounded)
     cfg = case_config(case, 60.0)
     result = simulate_components(cfg)
-    f = case_figures(result)
+    f = case_metrics(result)
     assert not f.within(BOUND)
     assert math.isfinite(f.max_command) and f.max_command <= cfg.u_max
     lost = result.columns["line_found"] == 0.0

@@ -14,19 +14,16 @@ failed (named on stderr).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 
-from omp_control.config import config_from_parameters, read_parameters, write_parameters
+from omp_cli.progress import ProgressBar
+from omp_cli.run_folder import format_summary, summary_of, write_run
+from omp_control.config import config_from_parameters, read_parameters
 from omp_control.errors import ConfigError
-from omp_sim.bag_run import run_from_bag
-from omp_sim.cli import format_summary
-from omp_sim.figures import write_figures
-from omp_sim.launch import GraphRun, NodeFailed
-from omp_sim.metrics import summarize
-from omp_sim.progress import ProgressBar
+from omp_ros.recorded import trajectory_from_bag
+from omp_ros.supervisor import GraphRun, NodeFailed
 
 EXIT_FAILED, EXIT_USAGE = 1, 2
 
@@ -90,16 +87,11 @@ def main(argv: list[str] | None = None) -> int:
           f"error source {cfg.params['master.error_source']}")
     if run_dir is None:
         return 0
-    result = run_from_bag(run_dir / "bag", cfg)
-    summary = summarize(result.t, result.array("e_x", "e_y", "e_theta"), result.array("w1", "w2", "w3"),
-                        result.velocity())
-    summary["run"] = {"config": args.config, "duration_s": cfg.duration, "period_s": cfg.period,
-                      "mode": cfg.params["run.mode"], "error_source": cfg.params["master.error_source"],
-                      "seed": cfg.params["run.seed"], "wall_time_s": wall}
-    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
-    result.write_csv(run_dir / "trajectory.csv")
-    write_parameters(run_dir / "params.yaml", cfg.params)
-    write_figures(result.columns, result.velocity(), run_dir)
+    result = trajectory_from_bag(run_dir / "bag", cfg)
+    summary = summary_of(result, {"config": args.config, "duration_s": cfg.duration, "period_s": cfg.period,
+                                  "mode": cfg.params["run.mode"], "error_source": cfg.params["master.error_source"],
+                                  "seed": cfg.params["run.seed"], "wall_time_s": wall})
+    write_run(run_dir, result, summary, cfg.params)
     print(format_summary(summary, cfg))
     print(f"wrote {run_dir}/ (bag, params.yaml, summary.json, trajectory.csv, figures, logs)")
     return 0

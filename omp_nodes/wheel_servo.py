@@ -12,35 +12,38 @@ encoder readings and, in realtime, a sim-time timer every 5 ms.
 
 from __future__ import annotations
 
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from omp_control.errors import BadMessage
-from omp_control.params import SERVO, WHEEL, pick
+from omp_control.parameters import pick, SERVO, WHEEL
 from omp_control.servo import ServoParams, WheelServo
 from omp_ros import qos, topics
-from omp_ros.msgs import finite, received_stamp, to_stamp
-from omp_ros.params import declare
+from omp_ros.declare import declare
+from omp_ros.msgs import checked_finite, joint_state, received_stamp
+from omp_ros.node import OmpNode
 from omp_ros.runner import run
 
+WATCHDOG_PERIOD = 0.005  # [s] sim time: realtime, the watchdog's timer
 
-class WheelServoNode(Node):
+
+class WheelServoNode(OmpNode):
+    NAME = 'wheel_servo'
+
     def __init__(self):
-        super().__init__("wheel_servo")
-        p = declare(self, WHEEL + SERVO + pick("plant.u_max", "controller.period", "run.mode"))
-        self.wheel = p["wheel"]
+        super().__init__()
+        p = declare(self, WHEEL + SERVO + pick('plant.u_max', 'controller.period', 'run.mode'))
+        self.wheel = p['wheel']
         self.index = self.wheel - 1
-        self.name_ = topics.WHEEL_NAMES[self.index]
+        self.joint = topics.WHEEL_NAMES[self.index]
         self.servo = WheelServo(ServoParams.from_params(p))
-        self.velocity_mode = self.servo.params.mode == "velocity"
-        self.dropped = 0
+        self.velocity_mode = self.servo.params.mode == 'velocity'
         self.last_command_stamp = 0
         self.pub_speed = self.create_publisher(JointState, topics.wheel_speed(self.wheel), qos.RELIABLE)
         self.pub_voltage = self.create_publisher(JointState, topics.wheel_voltage(self.wheel), qos.RELIABLE)
         self.create_subscription(JointState, topics.ENCODERS, self.on_encoders, qos.RELIABLE)
         self.create_subscription(JointState, topics.COMMANDS, self.on_command, qos.RELIABLE)
-        if p["run.mode"] == "realtime":
-            self.create_timer(0.005, self.on_timer)  # sim time
+        if p['run.mode'] == 'realtime':
+            self.create_timer(WATCHDOG_PERIOD, self.on_timer)  # sim time
 
     def on_timer(self) -> None:
         now = self.get_clock().now().nanoseconds
@@ -50,46 +53,36 @@ class WheelServoNode(Node):
     def _entry(self, msg: JointState, field: str) -> float:
         values = getattr(msg, field)
         if len(values) != 3:
-            raise BadMessage(f"{field}: {len(values)} values, expected 3")
+            raise BadMessage(f'{field}: {len(values)} values, expected 3')
         if list(msg.name) and list(msg.name) != list(topics.WHEEL_NAMES):
-            raise BadMessage(f"names {list(msg.name)}, expected {list(topics.WHEEL_NAMES)}")
-        return finite(values[self.index])[0]
-
-    def _drop(self, what: str, err: BadMessage) -> None:
-        self.dropped += 1
-        self.get_logger().warn(f"dropped {what} ({self.dropped} so far): {err}", throttle_duration_sec=5.0)
+            raise BadMessage(f'names {list(msg.name)}, expected {list(topics.WHEEL_NAMES)}')
+        return checked_finite(values[self.index])[0]
 
     def on_encoders(self, msg: JointState) -> None:
         try:
-            angle = self._entry(msg, "position")
+            angle = self._entry(msg, 'position')
             stamp = received_stamp(self, msg)
         except BadMessage as err:
-            return self._drop("encoder reading", err)
+            return self.drop('encoder reading', err)
         speed = self.servo.measure(stamp, angle)
         if self.servo.tick(stamp):
             self.publish_voltage(stamp, 0.0)
-        out = JointState()
-        out.header.stamp = msg.header.stamp
-        out.name, out.position, out.velocity = [self.name_], [angle], [speed]
-        self.pub_speed.publish(out)
+        self.pub_speed.publish(joint_state(stamp, (self.joint,), position=(angle,), velocity=(speed,)))
 
     def on_command(self, msg: JointState) -> None:
         try:
-            command = self._entry(msg, "velocity" if self.velocity_mode else "effort")
+            command = self._entry(msg, 'velocity' if self.velocity_mode else 'effort')
             stamp = received_stamp(self, msg)
         except BadMessage as err:
-            return self._drop("command", err)
+            return self.drop('command', err)
         voltage = self.servo.apply(stamp, command)
         if voltage is None:
-            return self._drop("command", BadMessage(self.servo.refused))
+            return self.drop('command', BadMessage(self.servo.refused))
         self.publish_voltage(stamp, voltage)
         self.last_command_stamp = max(self.last_command_stamp, stamp)
 
     def publish_voltage(self, stamp: int, voltage: float) -> None:
-        out = JointState()
-        out.header.stamp = to_stamp(stamp)
-        out.name, out.effort = [self.name_], [voltage]
-        self.pub_voltage.publish(out)
+        self.pub_voltage.publish(joint_state(stamp, (self.joint,), effort=(voltage,)))
 
     def stop_safe(self) -> None:
         """Apply 0 V (a last message stamped just after the last command)."""
@@ -97,4 +90,4 @@ class WheelServoNode(Node):
 
 
 def main(args=None):
-    return run(WheelServoNode, args, "wheel_servo")
+    return run(WheelServoNode, args)

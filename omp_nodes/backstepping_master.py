@@ -2,9 +2,9 @@
 runs the backstepping law, then commands the three wheel servos.
 
 master.error_source camera: waits for /camera/line, /compass/heading and /wheel_<i>/speed
-stamped for a period (run.mode realtime: at most INPUT_DEADLINE of wall time after the camera
-frame, then it acts with the latest heading and speeds), e_p by eq 25, x2 by eq 6.
-ground_truth: acts on /ground_truth/odom.
+stamped for a period (an exact-time synchroniser; run.mode realtime: at most INPUT_DEADLINE
+of wall time after the camera frame, then it acts with the latest heading and speeds), e_p
+by eq 25, x2 by eq 6. ground_truth: acts on /ground_truth/odom.
 Publishes with that stamp /wheel_commands (sensor_msgs/JointState: effort = u [V] in voltage
 mode, velocity = the wheel speeds of alpha [rad/s] in velocity mode) and its internals
 /master/e_p, /master/e_b, /master/lyapunov (geometry_msgs/Vector3Stamped). Line lost: zero
@@ -13,8 +13,8 @@ Realtime: zero commands while the camera, the compass or a wheel speed is older 
 master.stale_periods periods, back on fresh data. Each stop and resumption is reported on
 /diagnostics naming the cause. Inputs stamped for a period already answered get the same
 answer again. Malformed, non-finite or implausible inputs are counted and dropped: a line
-further than LINE_RANGE, an orientation that is no unit
-quaternion, a stamp that is no time or more than omp_ros.msgs.CLOCK_TOLERANCE off the clock.
+further than LINE_RANGE, an orientation that is no unit quaternion, a stamp that is no time
+or more than omp_ros.msgs.CLOCK_TOLERANCE off the clock.
 """
 
 from __future__ import annotations
@@ -25,34 +25,38 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
-from rclpy.clock import Clock as RosClock, ClockType
-from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
 
 from omp_control.config import config_from_parameters
 from omp_control.errors import BadMessage
 from omp_control.master import BacksteppingMaster, MasterOutput, stale_input
-from omp_control.params import CORE, MASTER, RUN, pick
+from omp_control.parameters import CORE, MASTER, pick, RUN
+from omp_control.sync import ExactTimeSync
 from omp_ros import qos, topics
-from omp_ros.msgs import checked_yaw, diagnostic, finite, received_stamp, to_stamp
-from omp_ros.params import declare
+from omp_ros.declare import declare
+from omp_ros.msgs import (checked_finite, checked_yaw, diagnostic, joint_state, odometry_state,
+                          received_stamp, vector3_stamped)
+from omp_ros.node import OmpNode
 from omp_ros.runner import run
 
-EXTRA = pick("servo.mode", "servo.max_speed") + MASTER + RUN
+EXTRA = pick('servo.mode', 'servo.max_speed') + MASTER + RUN
 INPUT_DEADLINE = 0.01  # [s] wall: realtime, how long a camera frame waits for its period's other inputs
-LINE_RANGE = (1.0, 1.0, math.pi)  # [m, m, rad] largest |e1|, |e2|, |e3| a camera under the platform can see
+LINE_RANGE = (1.0, 1.0, math.pi)  # [m, m, rad] largest |e1|, |e2|, |e3| a camera under the platform sees
+CAMERA_INPUTS = ('line', 'heading', 'w1', 'w2', 'w3')  # what one camera-mode period needs
 
 
-class MasterNode(Node):
+class MasterNode(OmpNode):
+    NAME = 'backstepping_master'
+
     def __init__(self):
-        super().__init__("backstepping_master")
+        super().__init__()
         self.cfg = config_from_parameters(declare(self, CORE + EXTRA), extra=EXTRA)
         self.core = BacksteppingMaster(self.cfg)
-        self.camera_mode = self.core.error_source == "camera"
-        self.lockstep = self.cfg.params["run.mode"] == "lockstep"
-        self.clock_start = round(self.cfg.params["run.clock_start"] * 1e9)
-        self.dropped = 0
-        self.pending: dict[int, dict] = {}  # stamp -> inputs received for it
+        self.camera_mode = self.core.error_source == 'camera'
+        self.lockstep = self.cfg.params['run.mode'] == 'lockstep'
+        self.clock_start = round(self.cfg.params['run.clock_start'] * 1e9)
+        self.stale_ns = self.cfg.params['master.stale_periods'] * round(self.cfg.period * 1e9)
+        self.sync = ExactTimeSync(CAMERA_INPUTS, max_age=self.stale_ns)
         self.last: tuple[int, MasterOutput] | None = None  # the last period answered
         self.latest = {}  # realtime: the latest heading and speeds
         self.waiting: tuple[int, float] | None = None  # realtime: (stamp, wall time) of a frame short of inputs
@@ -61,27 +65,20 @@ class MasterNode(Node):
         self.pub_eb = self.create_publisher(Vector3Stamped, topics.E_B, qos.RELIABLE)
         self.pub_v = self.create_publisher(Vector3Stamped, topics.LYAPUNOV, qos.RELIABLE)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
-        self.reported = ""  # the stop reason last reported ("" = driving)
-        self.stamps = {"camera": None, "compass": None, "wheel speeds": None}  # realtime: latest of each
+        self.reported = ''  # the stop reason last reported ('' = driving)
+        self.stamps = {'camera': None, 'compass': None, 'wheel speeds': None}  # realtime: latest of each
         self.wheel_stamps: dict[str, int] = {}  # realtime: latest stamp of each wheel's speed
-        self.stale_ns = self.cfg.params["master.stale_periods"] * round(self.cfg.period * 1e9)
         if self.camera_mode:
             self.create_subscription(Vector3Stamped, topics.LINE, self.on_line, qos.SENSOR)
             self.create_subscription(Imu, topics.HEADING, self.on_heading, qos.SENSOR)
-            for i in (1, 2, 3):
-                self.create_subscription(JointState, topics.wheel_speed(i), lambda m, i=i: self.on_speed(i, m),
-                                         qos.RELIABLE)
+            self.subscribe_wheels(JointState, topics.wheel_speed, self.on_speed, qos.RELIABLE)
             if not self.lockstep:
-                self.create_timer(0.002, self.check_deadline, clock=RosClock(clock_type=ClockType.STEADY_TIME))
+                self.steady_timer(0.002, self.check_deadline)
                 self.create_timer(self.cfg.period, self.check_stale)  # sim time
         else:
             self.create_subscription(Odometry, topics.ODOM, self.on_odom, qos.RELIABLE)
 
     # --- inputs ---------------------------------------------------------------------------
-
-    def _drop(self, what: str, err: BadMessage) -> None:
-        self.dropped += 1
-        self.get_logger().warn(f"dropped {what} ({self.dropped} so far): {err}", throttle_duration_sec=5.0)
 
     def on_line(self, msg: Vector3Stamped) -> None:
         v = msg.vector
@@ -90,12 +87,12 @@ class MasterNode(Node):
             if all(math.isinf(c) and c > 0 for c in (v.x, v.y, v.z)):
                 line = None  # no line in view
             else:
-                line = finite(v.x, v.y, v.z)
+                line = checked_finite(v.x, v.y, v.z)
                 if any(abs(e) > limit for e, limit in zip(line, LINE_RANGE)):
                     raise BadMessage(f"line {line} out of the camera's range {LINE_RANGE}")
         except BadMessage as err:
-            return self._drop("line", err)
-        self._input(stamp, "line", line, trigger=True)
+            return self.drop('line', err)
+        self._input(stamp, 'line', line, trigger=True)
 
     def on_heading(self, msg: Imu) -> None:
         q = msg.orientation
@@ -103,50 +100,42 @@ class MasterNode(Node):
             stamp = received_stamp(self, msg)
             yaw = checked_yaw(q.x, q.y, q.z, q.w)
         except BadMessage as err:
-            return self._drop("heading", err)
-        self._input(stamp, "heading", yaw)
+            return self.drop('heading', err)
+        self._input(stamp, 'heading', yaw)
 
     def on_speed(self, i: int, msg: JointState) -> None:
         try:
             if len(msg.velocity) != 1:
-                raise BadMessage(f"wheel {i} speed: {len(msg.velocity)} values, expected 1")
-            (speed,) = finite(msg.velocity[0])
+                raise BadMessage(f'wheel {i} speed: {len(msg.velocity)} values, expected 1')
+            (speed,) = checked_finite(msg.velocity[0])
             stamp = received_stamp(self, msg)
         except BadMessage as err:
-            return self._drop("wheel speed", err)
-        self._input(stamp, f"w{i}", speed)
+            return self.drop('wheel speed', err)
+        self._input(stamp, f'w{i}', speed)
 
     def on_odom(self, msg: Odometry) -> None:
-        p, q, tw = msg.pose.pose, msg.pose.pose.orientation, msg.twist.twist
         try:
-            x, y, vx, vy, w = finite(p.position.x, p.position.y, tw.linear.x, tw.linear.y, tw.angular.z)
-            theta = checked_yaw(q.x, q.y, q.z, q.w)
+            pose, twist = odometry_state(msg)
             stamp = received_stamp(self, msg)
         except BadMessage as err:
-            return self._drop("odometry", err)
-        c, s = math.cos(theta), math.sin(theta)
+            return self.drop('odometry', err)
         if self._repeat(stamp):
             return
-        out = self.core.from_ground_truth((stamp - self.clock_start) * 1e-9, (x, y, theta),
-                                          (c * vx - s * vy, s * vx + c * vy, w))  # twist to the global frame
-        self._answer(stamp, out)
+        self._answer(stamp, self.core.from_ground_truth((stamp - self.clock_start) * 1e-9, pose, twist))
 
     def _input(self, stamp: int, key: str, value, trigger: bool = False) -> None:
         if self._repeat(stamp) or (self.last is not None and stamp < self.last[0]):
             return
-        for old in [s for s in self.pending if s < stamp - self.stale_ns]:
-            del self.pending[old]  # periods that never completed
-        if key != "line":
+        if key != 'line':
             self.latest[key] = value
-        if key in ("line", "heading"):
-            self.stamps["camera" if key == "line" else "compass"] = stamp
+        if key in ('line', 'heading'):
+            self.stamps['camera' if key == 'line' else 'compass'] = stamp
         else:  # the wheel speeds are as old as the oldest wheel's (a dead servo's goes stale)
             self.wheel_stamps[key] = max(stamp, self.wheel_stamps.get(key, stamp))
             if len(self.wheel_stamps) == 3:
-                self.stamps["wheel speeds"] = min(self.wheel_stamps.values())
-        inputs = self.pending.setdefault(stamp, {})
-        inputs[key] = value
-        if all(k in inputs for k in ("line", "heading", "w1", "w2", "w3")):
+                self.stamps['wheel speeds'] = min(self.wheel_stamps.values())
+        inputs = self.sync.add(stamp, key, value)
+        if inputs is not None:
             self.waiting = None
             self._compute(stamp, inputs)
         elif trigger and not self.lockstep:
@@ -159,8 +148,8 @@ class MasterNode(Node):
             return  # not started
         cause = stale_input(now, self.stamps, self.stale_ns)
         if cause is not None:
-            self._publish(now, self.core.stopped(f"{cause} stale"))
-            self._report(now, f"{cause} stale")
+            self._publish(now, self.core.stopped(f'{cause} stale'))
+            self._report(now, f'{cause} stale')
 
     def check_deadline(self) -> None:
         """Realtime: a camera frame whose other inputs are late acts with the latest ones."""
@@ -168,13 +157,13 @@ class MasterNode(Node):
             return
         stamp, _ = self.waiting
         self.waiting = None
-        if all(k in self.latest for k in ("heading", "w1", "w2", "w3")) and stamp in self.pending:
-            self._compute(stamp, {**self.latest, "line": self.pending[stamp]["line"]})
+        group = self.sync.group(stamp)
+        if all(k in self.latest for k in CAMERA_INPUTS if k != 'line') and group is not None:
+            self._compute(stamp, {**self.latest, 'line': group['line']})
 
     def _compute(self, stamp: int, v: dict) -> None:
-        for old in [s for s in self.pending if s <= stamp]:
-            del self.pending[old]
-        self._answer(stamp, self.core.from_camera(v["line"], v["heading"], (v["w1"], v["w2"], v["w3"])))
+        self.sync.discard_through(stamp)
+        self._answer(stamp, self.core.from_camera(v['line'], v['heading'], (v['w1'], v['w2'], v['w3'])))
 
     def _repeat(self, stamp: int) -> bool:
         """Inputs for the period just answered. Lockstep: the plant sent the frame again, send
@@ -196,28 +185,18 @@ class MasterNode(Node):
         """A diagnostic when the master stops (naming the cause) or drives again."""
         if reason != self.reported:
             self.reported = reason
-            self.pub_diag.publish(diagnostic(stamp, "backstepping_master: commands", not reason,
-                                             f"stopped: {reason}" if reason else "driving"))
+            self.pub_diag.publish(diagnostic(stamp, 'backstepping_master: commands', not reason,
+                                             f'stopped: {reason}' if reason else 'driving'))
 
     def _publish(self, stamp: int, out: MasterOutput) -> None:
-        t = to_stamp(stamp)
-        cmd = JointState()
-        cmd.header.stamp = t
-        cmd.name = list(topics.WHEEL_NAMES)
-        if self.core.servo_mode == "voltage":
-            cmd.effort = list(out.command)
-        else:
-            cmd.velocity = list(out.command)
-        self.pub_cmd.publish(cmd)
+        field = 'effort' if self.core.servo_mode == 'voltage' else 'velocity'
+        self.pub_cmd.publish(joint_state(stamp, topics.WHEEL_NAMES, **{field: out.command}))
         if out.step is None:
             return
-        for pub, (a, b, c) in ((self.pub_ep, out.step.e_p), (self.pub_eb, out.step.e_b),
-                               (self.pub_v, (out.step.V1, out.step.V2, 0.0))):
-            m = Vector3Stamped()
-            m.header.stamp = t
-            m.vector.x, m.vector.y, m.vector.z = a, b, c
-            pub.publish(m)
+        self.pub_ep.publish(vector3_stamped(stamp, *out.step.e_p))
+        self.pub_eb.publish(vector3_stamped(stamp, *out.step.e_b))
+        self.pub_v.publish(vector3_stamped(stamp, out.step.V1, out.step.V2, 0.0))
 
 
 def main(args=None):
-    return run(MasterNode, args, "backstepping_master")
+    return run(MasterNode, args)

@@ -25,12 +25,12 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from omp_bag.reader import BagMessage, BagReader
-from omp_bag.replay import qos_of
-from omp_bag.typesupport import message_class
+from omp_ros.replay import qos_of
+from omp_ros.msgs import message_class
 from omp_control.config import write_parameters
 from omp_ros import topics
-from omp_ros.msgs import stamp_ns
-from omp_sim.launch import ManagedProcess, executable, node_env, reserve_domain_id
+from omp_ros.msgs import decode, stamp_ns
+from omp_ros.processes import executable, ManagedProcess, node_env, reserve_domain_id
 
 
 @dataclass(frozen=True)
@@ -140,7 +140,7 @@ def run_through(bag: Path, node: str, params: dict, overrides: dict, work: Path,
             raise RuntimeError(f"--through {node}: the node did not come up")
         periods: dict[int, list[BagMessage]] = {}
         for m in reader.messages(wire.inputs):
-            periods.setdefault(stamp_ns(m.decode().header.stamp), []).append(m)
+            periods.setdefault(stamp_ns(decode(m).header.stamp), []).append(m)
         for stamp, inputs in sorted(periods.items()):
             expected = [t for t in wire.answers if _answers(t, inputs)]
             for _ in range(tries):
@@ -176,7 +176,7 @@ def compare(reader: BagReader, outputs, produced: dict[str, dict[int, object]], 
     diffs = {t: TopicDiff(produced=len(produced[t])) for t in outputs}
     recorded = {t: {} for t in outputs}
     for m in reader.messages(outputs):
-        msg = m.decode()
+        msg = decode(m)
         if stamp_ns(msg.header.stamp) in fed:
             recorded[m.topic].setdefault(stamp_ns(msg.header.stamp), msg)
     for t in outputs:

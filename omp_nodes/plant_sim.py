@@ -5,15 +5,16 @@ sensor frame of every control period (/camera/image_raw, /imu/mag, /wheel_encode
 ground truth /ground_truth/odom and the latched /path.
 
 run.mode lockstep: publish the frame of period k, wait until all three voltages stamped for
-it have arrived, integrate one period, publish period k + 1. A frame whose voltages have not
-come within run.resend_timeout (wall time) is sent again: noise is a function of the stamp,
-so it is the same frame, and every node answers a repeat with what it answered before.
+it have arrived (an exact-time synchroniser), integrate one period, publish period k + 1. A
+frame whose voltages have not come within run.resend_timeout (wall time) is sent again:
+noise is a function of the stamp, so it is the same frame, and every node answers a repeat
+with what it answered before.
 run.mode realtime: integrate in 1 ms steps paced to the wall clock times run.rate, publish
 /clock every run.clock_period and a frame every period, applying at each step whatever
 voltages came last; a wheel whose last voltage is more than servo.stale_periods periods old
 gets 0 V (the motor driver's own timeout: a dead servo does not leave its motor running).
 Either way /plant/applied_voltages has, stamped for each period, the voltages the motors get
-from its start.
+from its start. Malformed or non-finite voltages are counted and dropped.
 
 Either way the plant stops at simulation.duration and the node keeps running until it is
 told to stop. Unless run.autostart, it waits for its ~/start service (std_srvs/Trigger).
@@ -21,47 +22,51 @@ told to stop. Unless run.autostart, it waits for its ~/start service (std_srvs/T
 
 from __future__ import annotations
 
-import math
 import threading
 import time
 
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path as PathMsg
-from rclpy.clock import Clock as RosClock, ClockType
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, JointState, MagneticField
 from std_srvs.srv import Trigger
 
 from omp_control.config import config_from_parameters
+from omp_control.dynamics import saturate
 from omp_control.errors import BadMessage
-from omp_control.params import CAMERA, CORE, ENCODER, MAGNETOMETER, RUN, SENSORS, pick
+from omp_control.parameters import CAMERA, CORE, ENCODER, MAGNETOMETER, pick, RUN, SENSORS
+from omp_control.sync import ExactTimeSync
 from omp_ros import qos, topics
-from omp_ros.msgs import checked_stamp, finite, image_to_msg, to_stamp, yaw_to_quaternion
-from omp_ros.params import declare
+from omp_ros.declare import declare
+from omp_ros.msgs import (checked_finite, checked_stamp, image_to_msg, joint_state, odometry,
+                          quaternion, to_stamp)
+from omp_ros.node import OmpNode
 from omp_ros.runner import run
-from omp_sim.plant import saturate
-from omp_sim.plant_sim import PlantSimulator
+from omp_sim.plant import PlantSimulator
 
-SENSING = CAMERA + MAGNETOMETER + ENCODER + SENSORS + pick("servo.stale_periods") + RUN
+SENSING = CAMERA + MAGNETOMETER + ENCODER + SENSORS + pick('servo.stale_periods') + RUN
 SPECS = CORE + SENSING
+RESEND_CHECK_PERIOD = 0.05  # [s] wall: lockstep, how often it looks whether to send a frame again
+PATH_POSES = 400  # segments of the /path message
 
 
-class PlantSimNode(Node):
+class PlantSimNode(OmpNode):
+    NAME = 'plant_sim'
+
     def __init__(self):
-        super().__init__("plant_sim")
-        self.set_parameters([Parameter("use_sim_time", value=False)])  # the clock's source
+        super().__init__()
+        self.set_parameters([Parameter('use_sim_time', value=False)])  # the clock's source
         self.cfg = config_from_parameters(declare(self, SPECS), extra=SENSING)
         p = self.cfg.params
         self.sim = PlantSimulator(self.cfg)
-        self.lockstep = p["run.mode"] == "lockstep"
+        self.lockstep = p['run.mode'] == 'lockstep'
         self.runs_own_thread = not self.lockstep  # the realtime loop (see omp_ros.runner)
         self.end_steps = round(self.cfg.duration / self.cfg.dt)
-        self.dropped = 0
         self._lock = threading.Lock()
-        self._voltages = {}  # wheel index -> (stamp, voltage)
-        self._driver_timeout = p["servo.stale_periods"] * round(self.cfg.period * 1e9)  # [ns] realtime
+        self._driver_timeout = p['servo.stale_periods'] * round(self.cfg.period * 1e9)  # [ns]
+        self._voltages = ExactTimeSync((1, 2, 3), max_age=self._driver_timeout)  # lockstep
+        self._latest: dict[int, tuple[int, float]] = {}  # realtime: wheel -> (stamp, voltage)
         self._sent_at = 0.0  # wall time the current frame was sent
         self._started = False
 
@@ -72,20 +77,18 @@ class PlantSimNode(Node):
         self.pub_odom = self.create_publisher(Odometry, topics.ODOM, qos.RELIABLE)
         self.pub_path = self.create_publisher(PathMsg, topics.PATH, qos.LATCHED)
         self.pub_applied = self.create_publisher(JointState, topics.APPLIED, qos.RELIABLE)
-        for i in (1, 2, 3):
-            self.create_subscription(JointState, topics.wheel_voltage(i),
-                                     lambda msg, i=i: self.on_voltage(i, msg), qos.RELIABLE)
-        self.create_service(Trigger, "~/start", self.on_start)
+        self.subscribe_wheels(JointState, topics.wheel_voltage, self.on_voltage, qos.RELIABLE)
+        self.create_service(Trigger, '~/start', self.on_start)
         if self.lockstep:
-            self.create_timer(0.05, self.check_resend, clock=RosClock(clock_type=ClockType.STEADY_TIME))
-        if p["run.autostart"]:
+            self.steady_timer(RESEND_CHECK_PERIOD, self.check_resend)
+        if p['run.autostart']:
             self.start()
 
     # --- starting -------------------------------------------------------------------------
 
     def on_start(self, request, response):
         response.success = self.start()
-        response.message = "started" if response.success else "already running"
+        response.message = 'started' if response.success else 'already running'
         return response
 
     def start(self) -> bool:
@@ -98,7 +101,7 @@ class PlantSimNode(Node):
             with self._lock:
                 self.publish_frame()
         else:
-            threading.Thread(target=self.realtime_loop, name="plant_realtime", daemon=True).start()
+            threading.Thread(target=self.realtime_loop, name='plant_realtime', daemon=True).start()
         self.get_logger().info(f"started ({self.cfg.params['run.mode']}, {self.cfg.duration:g} s)")
         return True
 
@@ -107,23 +110,23 @@ class PlantSimNode(Node):
     def on_voltage(self, i: int, msg: JointState) -> None:
         try:
             if len(msg.effort) != 1:
-                raise BadMessage(f"wheel {i} voltage: {len(msg.effort)} efforts, expected 1")
-            (u,) = finite(msg.effort[0])
+                raise BadMessage(f'wheel {i} voltage: {len(msg.effort)} efforts, expected 1')
+            (u,) = checked_finite(msg.effort[0])
             stamp = checked_stamp(msg.header.stamp)
-        except BadMessage:
-            self.dropped += 1
-            return
+        except BadMessage as err:
+            return self.drop('voltage', err)
         with self._lock:
-            self._voltages[i] = (stamp, u)
-            if self.lockstep and self._started:
-                self.try_advance()
+            self._latest[i] = (stamp, u)
+            if self.lockstep:
+                voltages = self._voltages.add(stamp, i, u)
+                if voltages is not None and self._started:
+                    self.try_advance(stamp, voltages)
 
-    def try_advance(self) -> None:
-        """Advance one period once all three voltages for the current frame are in."""
-        stamp = self.sim.stamp
-        if self.sim.steps >= self.end_steps or any(self._voltages.get(i, (None,))[0] != stamp for i in (1, 2, 3)):
+    def try_advance(self, stamp: int, voltages: dict) -> None:
+        """Advance one period with the three voltages stamped for the current frame."""
+        if self.sim.steps >= self.end_steps or stamp != self.sim.stamp:
             return
-        u = tuple(self._voltages[i][1] for i in (1, 2, 3))
+        u = (voltages[1], voltages[2], voltages[3])
         self.publish_applied(stamp, u)
         self.sim.advance(u)
         self.publish_frame()
@@ -131,15 +134,15 @@ class PlantSimNode(Node):
     def check_resend(self) -> None:
         with self._lock:
             if self._started and self.sim.steps < self.end_steps and \
-                    time.monotonic() - self._sent_at > self.cfg.params["run.resend_timeout"]:
+                    time.monotonic() - self._sent_at > self.cfg.params['run.resend_timeout']:
                 self.publish_frame()
 
     # --- realtime -------------------------------------------------------------------------
 
     def realtime_loop(self) -> None:
-        rate, dt = self.cfg.params["run.rate"], self.cfg.dt
+        rate, dt = self.cfg.params['run.rate'], self.cfg.dt
         substeps = self.cfg.substeps
-        clock_steps = max(1, round(self.cfg.params["run.clock_period"] / dt))
+        clock_steps = max(1, round(self.cfg.params['run.clock_period'] / dt))
         wall0 = time.monotonic()
         while self.sim.steps < self.end_steps:
             with self._lock:
@@ -159,16 +162,13 @@ class PlantSimNode(Node):
     def driven(self) -> tuple[float, float, float]:
         """Realtime: each wheel's latest voltage [V], or 0 V once it is older than the driver's timeout."""
         now = self.sim.stamp
-        latest = (self._voltages.get(i) for i in (1, 2, 3))
+        latest = (self._latest.get(i) for i in (1, 2, 3))
         return tuple(0.0 if v is None or now - v[0] > self._driver_timeout else v[1] for v in latest)
 
     # --- publishing ---------------------------------------------------------------------------
 
     def publish_applied(self, stamp: int, u) -> None:
-        msg = JointState()
-        msg.header.stamp = to_stamp(stamp)
-        msg.name, msg.effort = list(topics.WHEEL_NAMES), list(saturate(u, self.cfg.u_max))
-        self.pub_applied.publish(msg)
+        self.pub_applied.publish(joint_state(stamp, topics.WHEEL_NAMES, effort=saturate(u, self.cfg.u_max)))
 
     def publish_clock(self) -> None:
         self.pub_clock.publish(Clock(clock=to_stamp(self.sim.stamp)))
@@ -177,46 +177,29 @@ class PlantSimNode(Node):
         """The sensors of the current period: encoders and field first (the servos and the
         compass answer while the line detector works on the image), ground truth last."""
         f = self.sim.frame()
-        stamp = to_stamp(f.stamp)
         self.publish_clock()
-        enc = JointState()
-        enc.header.stamp = stamp
-        enc.name = list(topics.WHEEL_NAMES)
-        enc.position = list(f.encoder_angles)
-        self.pub_enc.publish(enc)
+        self.pub_enc.publish(joint_state(f.stamp, topics.WHEEL_NAMES, position=f.encoder_angles))
         mag = MagneticField()
-        mag.header.stamp, mag.header.frame_id = stamp, "base_link"
+        mag.header.stamp, mag.header.frame_id = to_stamp(f.stamp), topics.BASE_FRAME
         mag.magnetic_field.x, mag.magnetic_field.y, mag.magnetic_field.z = f.field
         self.pub_mag.publish(mag)
-        self.pub_image.publish(image_to_msg(f.image, f.stamp, "camera"))
-        odom = Odometry()
-        odom.header.stamp, odom.header.frame_id, odom.child_frame_id = stamp, "odom", "base_link"
-        x, y, theta = f.pose
-        odom.pose.pose.position.x, odom.pose.pose.position.y = x, y
-        q = yaw_to_quaternion(theta)
-        o = odom.pose.pose.orientation
-        o.x, o.y, o.z, o.w = q
-        c, s = math.cos(theta), math.sin(theta)
-        vx, vy, w = f.twist
-        odom.twist.twist.linear.x, odom.twist.twist.linear.y = c * vx + s * vy, -s * vx + c * vy  # body frame
-        odom.twist.twist.angular.z = w
-        self.pub_odom.publish(odom)
+        self.pub_image.publish(image_to_msg(f.image, f.stamp, topics.CAMERA_FRAME))
+        self.pub_odom.publish(odometry(f.stamp, f.pose, f.twist))
         self._sent_at = time.monotonic()
 
     def publish_path(self) -> None:
         path = self.cfg.path
-        g = path.sample([i * path.length / 400 for i in range(401)])
+        g = path.sample([i * path.length / PATH_POSES for i in range(PATH_POSES + 1)])
         msg = PathMsg()
-        msg.header.frame_id = "odom"
+        msg.header.frame_id = topics.ODOM_FRAME
         for x, y, h in zip(g.x, g.y, g.heading):
             pose = PoseStamped()
-            pose.header.frame_id = "odom"
+            pose.header.frame_id = topics.ODOM_FRAME
             pose.pose.position.x, pose.pose.position.y = float(x), float(y)
-            o = pose.pose.orientation
-            o.x, o.y, o.z, o.w = yaw_to_quaternion(float(h))
+            pose.pose.orientation = quaternion(float(h))
             msg.poses.append(pose)
         self.pub_path.publish(msg)
 
 
 def main(args=None):
-    return run(PlantSimNode, args, "plant_sim")
+    return run(PlantSimNode, args)

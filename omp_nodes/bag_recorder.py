@@ -16,14 +16,13 @@ Parameter ``bag.folder`` (required, no default) is the bag folder to create.
 
 from __future__ import annotations
 
-from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from omp_bag.typesupport import message_class
-from omp_bag.writer import INFINITE, BagWriter
-from omp_control.params import BAG
-from omp_ros.params import declare
+from omp_bag.writer import BagWriter, INFINITE
+from omp_control.parameters import BAG
+from omp_ros.declare import declare
+from omp_ros.msgs import message_class
+from omp_ros.node import OmpNode
 from omp_ros.runner import run
 
 IGNORED = {"/rosout", "/parameter_events"}
@@ -50,17 +49,18 @@ def request_for(offers: list[QoSProfile]) -> QoSProfile:
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
 
-class BagRecorderNode(Node):
+class BagRecorderNode(OmpNode):
+    NAME = "bag_recorder"
+
     def __init__(self):
-        super().__init__("bag_recorder")
+        super().__init__()
         p = declare(self, BAG)
         self.bag = BagWriter(p["bag.folder"], chunk_size=p["bag.chunk_size"])
         self.early = []  # messages received before the clock started
         self.flush_ns = round(p["bag.flush_period"] * 1e9)  # [ns] of recorded time between flushes
         self.flushed_at = 0  # log time of the last flush
-        wall = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(p["bag.discovery_period"], self.discover, clock=wall)
-        self.create_timer(p["bag.flush_period"], self.bag.flush, clock=wall)
+        self.steady_timer(p["bag.discovery_period"], self.discover)
+        self.steady_timer(p["bag.flush_period"], self.bag.flush)
         self.discover()
         self.get_logger().info(f"recording into {self.bag.folder}")
 
@@ -99,4 +99,4 @@ class BagRecorderNode(Node):
 
 
 def main(args=None):
-    return run(BagRecorderNode, args, "bag_recorder")
+    return run(BagRecorderNode, args)

@@ -14,26 +14,27 @@ import math
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Point32, PolygonStamped, Vector3Stamped
-from rclpy.node import Node
 from sensor_msgs.msg import Image
 
 from omp_control.errors import BadMessage
-from omp_control.params import CAMERA, LINE_DETECTOR
+from omp_control.parameters import CAMERA, LINE_DETECTOR
 from omp_perception.camera import CameraParams
 from omp_perception.line_detector import DetectorParams, LineDetector
 from omp_ros import qos, topics
-from omp_ros.msgs import diagnostic, image_from_msg, received_stamp
-from omp_ros.params import declare
+from omp_ros.declare import declare
+from omp_ros.msgs import diagnostic, image_from_msg, received_stamp, vector3_stamped
+from omp_ros.node import OmpNode
 from omp_ros.runner import run
 
 
-class LineDetectorNode(Node):
+class LineDetectorNode(OmpNode):
+    NAME = 'line_detector'
+
     def __init__(self):
-        super().__init__("line_detector")
+        super().__init__()
         p = declare(self, CAMERA + LINE_DETECTOR)
         self.camera = CameraParams.from_params(p)
         self.detector = LineDetector(DetectorParams.from_params(p), self.camera)
-        self.dropped = 0
         self.pub_line = self.create_publisher(Vector3Stamped, topics.LINE, qos.SENSOR)
         self.pub_points = self.create_publisher(PolygonStamped, topics.LINE_POINTS, qos.SENSOR)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
@@ -45,28 +46,24 @@ class LineDetectorNode(Node):
             image = image_from_msg(msg, (self.camera.height, self.camera.width))
             stamp = received_stamp(self, msg)
         except BadMessage as err:
-            self.dropped += 1
-            self.get_logger().warn(f"dropped image ({self.dropped} so far): {err}", throttle_duration_sec=5.0)
-            return
+            return self.drop('image', err)
         d = self.detector.track(image, stamp)
         if self.detector.lost != self.reported_lost:
             self.reported_lost = self.detector.lost
-            message = f"line lost ({self.detector.missing} frames without it)" if self.reported_lost else "line found"
-            self.pub_diag.publish(diagnostic(stamp, "line_detector: line",
-                                             not self.reported_lost, message))
-        line = Vector3Stamped()
-        line.header = msg.header
+            message = f'line lost ({self.detector.missing} frames without it)' if self.reported_lost \
+                else 'line found'
+            self.pub_diag.publish(diagnostic(stamp, 'line_detector: line', not self.reported_lost, message))
         points = PolygonStamped()
         points.header = msg.header
         if d.found:
-            line.vector.x, line.vector.y, line.vector.z = d.e1, d.e2, d.e3
+            line = vector3_stamped(stamp, d.e1, d.e2, d.e3, msg.header.frame_id)
             mid_row = 0.5 * (d.A[1] + d.B[1])
             points.polygon.points = [Point32(x=float(c), y=float(r)) for c, r in (d.A, (d.m_x, mid_row), d.B)]
         else:
-            line.vector.x = line.vector.y = line.vector.z = math.inf
+            line = vector3_stamped(stamp, math.inf, math.inf, math.inf, msg.header.frame_id)
         self.pub_line.publish(line)
         self.pub_points.publish(points)
 
 
 def main(args=None):
-    return run(LineDetectorNode, args, "line_detector")
+    return run(LineDetectorNode, args)

@@ -13,14 +13,12 @@ import argparse
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from omp_bag.errors import BagError
 from omp_control.config import SimConfig, load_config
 from omp_control.errors import ConfigError
-from omp_sim.bag_run import run_from_bag
-from omp_sim.figures import write_figures
-from omp_sim.simulator import CSV_COLUMNS, SimResult
+from omp_ros.recorded import trajectory_from_bag
+from omp_cli.figures import write_figures
+from omp_sim.trajectory import Trajectory
 
 EXIT_USAGE = 2
 
@@ -35,19 +33,12 @@ def run_folder_of(path: Path) -> Path:
     return path.parent
 
 
-def load_run(path: Path, cfg: SimConfig) -> SimResult:
-    """A SimResult from a trajectory.csv or a bag."""
+def load_run(path: Path, cfg: SimConfig) -> Trajectory:
+    """A Trajectory from a trajectory.csv or a bag."""
     if path.suffix == ".csv":
-        try:
-            data = np.genfromtxt(path, delimiter=",", names=True)
-        except (OSError, ValueError) as err:
-            raise ConfigError("RUN", f"cannot read {path}: {err}") from None
-        missing = [c for c in CSV_COLUMNS if data.dtype.names is None or c not in data.dtype.names]
-        if missing:
-            raise ConfigError("RUN", f"{path} has no column {missing[0]}")
-        return SimResult(columns={n: np.atleast_1d(data[n]) for n in data.dtype.names}, platform=cfg.plant_platform)
+        return Trajectory.read_csv(path, cfg.plant_platform)
     try:
-        return run_from_bag(path, cfg)
+        return trajectory_from_bag(path, cfg)
     except (BagError, ValueError) as err:
         raise ConfigError("RUN", str(err)) from None
 

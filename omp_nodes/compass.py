@@ -10,24 +10,28 @@ from __future__ import annotations
 
 import math
 
-from rclpy.node import Node
 from sensor_msgs.msg import Imu, MagneticField
 
 from omp_control.errors import BadMessage
-from omp_control.params import COMPASS, pick
+from omp_control.parameters import COMPASS, pick
 from omp_perception.compass import CompassParams, heading
+from omp_perception.noise import COMPASS_STREAM, rng_for
 from omp_ros import qos, topics
-from omp_ros.msgs import finite, received_stamp, yaw_to_quaternion
-from omp_ros.params import declare
+from omp_ros.declare import declare
+from omp_ros.msgs import checked_finite, quaternion, received_stamp
+from omp_ros.node import OmpNode
 from omp_ros.runner import run
-from omp_sim.sensors import COMPASS_STREAM, rng_for
 
-class CompassNode(Node):
+UNKNOWN_VARIANCE = 1e6  # [rad^2] roll and pitch: the compass does not measure them
+
+
+class CompassNode(OmpNode):
+    NAME = 'compass'
+
     def __init__(self):
-        super().__init__("compass")
-        p = declare(self, COMPASS + pick("run.seed"))
-        self.params, self.seed = CompassParams.from_params(p), p["run.seed"]
-        self.dropped = 0
+        super().__init__()
+        p = declare(self, COMPASS + pick('run.seed'))
+        self.params, self.seed = CompassParams.from_params(p), p['run.seed']
         sigma = math.radians(self.params.noise_std)
         resolution = math.radians(self.params.resolution)
         self.variance = sigma**2 + resolution**2 / 12.0  # [rad^2] noise plus rounding
@@ -37,25 +41,22 @@ class CompassNode(Node):
     def on_field(self, msg: MagneticField) -> None:
         f = msg.magnetic_field
         try:
-            bx, by, _ = finite(f.x, f.y, f.z)
+            bx, by, _ = checked_finite(f.x, f.y, f.z)
             if bx == 0.0 and by == 0.0:
-                raise BadMessage("no horizontal field")
+                raise BadMessage('no horizontal field')
             stamp = received_stamp(self, msg)
         except BadMessage as err:
-            self.dropped += 1
-            self.get_logger().warn(f"dropped field ({self.dropped} so far): {err}", throttle_duration_sec=5.0)
-            return
+            return self.drop('field', err)
         yaw = heading(bx, by, self.params, rng_for(self.seed, COMPASS_STREAM, stamp))
         out = Imu()
         out.header = msg.header
-        o = out.orientation
-        o.x, o.y, o.z, o.w = yaw_to_quaternion(yaw)
+        out.orientation = quaternion(yaw)
         out.orientation_covariance[8] = self.variance
-        out.orientation_covariance[0] = out.orientation_covariance[4] = 1e6  # roll, pitch unknown
+        out.orientation_covariance[0] = out.orientation_covariance[4] = UNKNOWN_VARIANCE
         out.angular_velocity_covariance[0] = -1.0
         out.linear_acceleration_covariance[0] = -1.0
         self.pub.publish(out)
 
 
 def main(args=None):
-    return run(CompassNode, args, "compass")
+    return run(CompassNode, args)

@@ -15,7 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from omp_control.errors import ConfigError
-from omp_control.validation import finite
+from omp_control.validation import finite_number
 
 POSITIVE_FLOOR = 1e-12  # ROS range floor standing for "> 0"
 
@@ -65,7 +65,7 @@ class Spec:
         return [self._number(v) for v in value]
 
     def _number(self, value) -> float:
-        value = finite(self.name, value)
+        value = finite_number(self.name, value)
         self._range(value)
         return value
 

@@ -1,4 +1,4 @@
-"""Declaring a node's parameters from the project's parameter table (omp_control.params).
+"""Declaring a node's parameters from the project's parameter table (omp_control.parameters).
 
 Every parameter gets a descriptor with its type, unit and description and, for numbers, its
 range, so that ``ros2 param describe`` tells what it is and ``set_parameters`` outside the
@@ -15,7 +15,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from omp_control.errors import ConfigError
-from omp_control.params import ALL_PATH_KEYS, PATH_KEYS, PATH_TYPE, Spec
+from omp_control.parameters import ALL_PATH_KEYS, PATH_KEYS, PATH_TYPE, Spec
 
 _TYPES = {
     "double": Parameter.Type.DOUBLE,

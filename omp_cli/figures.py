@@ -1,12 +1,12 @@
 """PNG figures of a run like the paper's Figs 9-17, from trajectory columns.
 
-Works on the column dictionary of a SimResult or of a trajectory.csv read back, so the same
-figures can be drawn for any run that has those columns (see simulator.CSV_COLUMNS).
+Works on the column dictionary of a Trajectory or of a trajectory.csv read back, so the same
+figures can be drawn for any run that has those columns (see omp_sim.trajectory.CSV_COLUMNS).
 """
 
 from __future__ import annotations
 
-from pathlib import Path as FsPath
+from pathlib import Path
 
 import matplotlib
 
@@ -20,9 +20,9 @@ FIGURES = ("path", "posture_error", "backstepping_error", "wheel_speeds", "track
            "angular_velocity")
 
 
-def write_figures(cols: dict[str, np.ndarray], velocity: np.ndarray, out_dir: str | FsPath) -> list[FsPath]:
-    """Write the six figures into ``out_dir``; velocity is q_C' (N, 3). Returns the paths."""
-    out_dir = FsPath(out_dir)
+def write_figures(cols: dict[str, np.ndarray], velocity: np.ndarray, out_dir: str | Path) -> list[Path]:
+    """Write the seven figures (FIGURES) into ``out_dir``; velocity is q_C' (N, 3). Returns the paths."""
+    out_dir = Path(out_dir)
     t = cols["t"]
     written = []
 

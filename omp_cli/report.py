@@ -14,7 +14,7 @@ import math
 import sys
 from pathlib import Path
 
-from omp_sim.figures import FIGURES
+from omp_cli.figures import FIGURES
 from omp_sim.metrics import PAPER
 
 EXIT_USAGE = 2

@@ -1,0 +1,1 @@
+"""The graph's nodes, one per file, each module named after its executable (its ``main``)."""

@@ -1,0 +1,51 @@
+"""OmpNode: the base of every node of the graph.
+
+What each node needs around its core object, written once: dropping a bad message (counted,
+and logged with its reason at most every few seconds), timers on the steady wall clock (for
+waits that must not stop with sim time), one subscription per wheel, and the two hooks the
+runner (omp_ros.runner) calls: ``runs_own_thread`` picks the executor, ``stop_safe`` runs on
+a stop before the node is destroyed.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+
+from omp_control.errors import BadMessage
+
+DROP_LOG_PERIOD = 5.0  # [s] wall: at most one log line per this period about dropped messages
+
+
+class OmpNode(Node):
+    """A node of the graph; ``NAME`` is its default node name (and its executable's)."""
+
+    NAME = ''
+    #: True for a node with a thread of its own (the realtime plant): rclpy's events executor
+    #: keeps the GIL while it waits, so such a node spins with the Python executor instead.
+    runs_own_thread = False
+
+    def __init__(self):
+        super().__init__(self.NAME)
+        self.dropped = 0  # messages refused since the start
+
+    def drop(self, what: str, err: BadMessage) -> None:
+        """Count a refused message and log why (throttled)."""
+        self.dropped += 1
+        self.get_logger().warn(f'dropped {what} ({self.dropped} so far): {err}',
+                               throttle_duration_sec=DROP_LOG_PERIOD)
+
+    def steady_timer(self, period: float, callback: Callable[[], None]):
+        """A timer every ``period`` [s] of wall time, whatever the node's (sim) clock does."""
+        return self.create_timer(period, callback, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def subscribe_wheels(self, msg_type, topic_of: Callable[[int], str],
+                         callback: Callable[[int, object], None], qos) -> None:
+        """One subscription per wheel i = 1, 2, 3 to ``topic_of(i)``; ``callback(i, msg)``."""
+        for i in (1, 2, 3):
+            self.create_subscription(msg_type, topic_of(i), lambda msg, i=i: callback(i, msg), qos)
+
+    def stop_safe(self) -> None:
+        """What the node does on a stop while it can still publish (by default, nothing)."""

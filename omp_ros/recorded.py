@@ -1,0 +1,67 @@
+"""A recorded run as a trajectory: what omp-launch summarises and omp-plot draws.
+
+From a bag of the graph: the ground truth (/ground_truth/odom) gives t, the pose and the
+twist; the errors are computed from it against the reference the master used
+(omp_sim.trajectory.true_errors); the wheel speeds follow by eq 4; voltages, e_b and V2 are
+what the servos and the master published for each period (NaN where a message is missing),
+e_x_meas.. what the master measured and cmd1.. what it commanded (/wheel_commands: effort
+[V], or velocity [rad/s] in velocity mode).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from omp_bag.reader import BagReader
+from omp_control.config import SimConfig
+from omp_control.errors import BadMessage
+from omp_ros import topics
+from omp_ros.msgs import decode, odometry_state, stamp_ns
+from omp_sim.trajectory import trajectory, Trajectory, true_errors
+
+NAN3 = (math.nan,) * 3
+
+
+def trajectory_from_bag(bag, cfg: SimConfig) -> Trajectory:
+    """The trajectory of a bag recorded from the graph run with ``cfg``, one row per /ground_truth/odom."""
+    reader = BagReader(bag)
+    voltage_topics = {topics.wheel_voltage(i): f'u{i}' for i in (1, 2, 3)}
+    wanted = [topics.ODOM, topics.E_P, topics.E_B, topics.LYAPUNOV, topics.COMMANDS, *voltage_topics]
+    command_field = 'effort' if cfg.params['servo.mode'] == 'voltage' else 'velocity'
+    odom, per_stamp = {}, {}
+    for m in reader.messages(wanted):
+        msg = decode(m)
+        stamp = stamp_ns(msg.header.stamp)
+        if m.topic == topics.ODOM:
+            try:
+                odom[stamp] = odometry_state(msg)
+            except BadMessage:
+                continue  # not a state: no row
+        else:
+            row = per_stamp.setdefault(stamp, {})
+            if m.topic in voltage_topics:
+                row[voltage_topics[m.topic]] = msg.effort[0]
+            elif m.topic == topics.COMMANDS:
+                row[m.topic] = tuple(getattr(msg, command_field))
+            else:
+                row[m.topic] = (msg.vector.x, msg.vector.y, msg.vector.z)
+    if not odom:
+        raise ValueError(f'{bag}: no {topics.ODOM} messages')
+    stamps = sorted(odom)
+    t = (np.array(stamps) - round(cfg.params['run.clock_start'] * 1e9)) * 1e-9
+    pose = np.array([odom[s][0] for s in stamps])
+    pose[:, 2] = np.unwrap(pose[:, 2])
+    twist = np.array([odom[s][1] for s in stamps])
+    x_r, err = true_errors(cfg, t, pose)
+
+    def series(key, default=NAN3):
+        return np.array([per_stamp.get(s, {}).get(key, default) for s in stamps], dtype=float)
+
+    u = np.column_stack([series(f'u{i}', math.nan) for i in (1, 2, 3)])
+    e_meas, cmd = series(topics.E_P), series(topics.COMMANDS)
+    measured = dict(e_x_meas=e_meas[:, 0], e_y_meas=e_meas[:, 1], e_theta_meas=e_meas[:, 2],
+                    cmd1=cmd[:, 0], cmd2=cmd[:, 1], cmd3=cmd[:, 2])
+    return trajectory(t, pose, twist, x_r, err, series(topics.E_B), u, series(topics.LYAPUNOV)[:, 1],
+                      cfg.plant_platform, measured)

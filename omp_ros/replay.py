@@ -1,0 +1,108 @@
+"""Republishing a bag's messages with their recorded types, QoS and timing (``omp-replay``).
+
+``Replayer`` publishes every message once, in log-time order, with its recorded bytes, on a
+publisher of its recorded type and QoS (``offered_qos_profiles``, as rosbag2 plays), at its
+recorded time scaled by 1/rate from the start of the replay (rate 0: as fast as possible),
+and /clock from the recorded times if asked, so that nodes with use_sim_time run against the
+bag. ``replay`` does it as a program does: rclpy up, Ctrl-C stopping it cleanly.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from omp_bag.reader import BagMessage
+from omp_ros import topics
+from omp_ros.msgs import message_class, to_stamp
+from omp_ros.runner import interruptible
+
+LAST_MESSAGES_WAIT = 0.2  # [s] wall: after the last message, for it to go out
+
+
+def qos_of(offered: list[dict]) -> QoSProfile:
+    """A publisher QoS for the recorded offers (the first; depth at least 10 for keep_last)."""
+    if not offered:
+        return QoSProfile(depth=10)
+    o = offered[0]
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_ALL if o.get("history") == "keep_all" else HistoryPolicy.KEEP_LAST,
+        depth=max(10, int(o.get("depth") or 0)),
+        reliability=ReliabilityPolicy.BEST_EFFORT if o.get("reliability") == "best_effort"
+        else ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if o.get("durability") == "transient_local"
+        else DurabilityPolicy.VOLATILE)
+
+
+def select(messages: list[BagMessage], start: float, duration: float | None) -> list[BagMessage]:
+    """The messages in [t0 + start, t0 + start + duration] of the bag's first log time t0."""
+    if not messages:
+        return []
+    t0 = messages[0].log_time + round(start * 1e9)
+    t1 = None if duration is None else t0 + round(duration * 1e9)
+    return [m for m in messages if m.log_time >= t0 and (t1 is None or m.log_time <= t1)]
+
+
+class Replayer(Node):
+    def __init__(self, channels: dict, topic_names: list[str], clock: bool):
+        super().__init__("omp_replay")
+        self.pubs = {t: self.create_publisher(message_class(channels[t][0]), t, qos_of(channels[t][1]))
+                     for t in topic_names}
+        self.clock_pub = self.create_publisher(Clock, topics.CLOCK, 10) if clock else None
+        self.published = 0
+
+    def play(self, messages: list[BagMessage], rate: float) -> None:
+        """Publish on schedule: message i at wall0 + (t_i - t_0) / rate."""
+        if not messages:
+            return
+        wall0, t0 = time.monotonic(), messages[0].log_time
+        last_clock = None
+        for m in messages:
+            if rate > 0:
+                delay = wall0 + (m.log_time - t0) * 1e-9 / rate - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+            if self.clock_pub is not None and m.log_time != last_clock:
+                self.clock_pub.publish(Clock(clock=to_stamp(m.log_time)))
+                last_clock = m.log_time
+            self.pubs[m.topic].publish(m.data)
+            self.published += 1
+
+
+@dataclass(frozen=True)
+class ReplayStats:
+    published: int  # messages sent
+    elapsed: float  # [s] wall, from the first message on
+
+    @property
+    def rate(self) -> float:
+        """Messages a wall second (0 if nothing was timed)."""
+        return self.published / self.elapsed if self.elapsed > 0 else 0.0
+
+
+def replay(messages: list[BagMessage], channels: dict, topic_names: list[str], rate: float, loop: bool,
+           clock: bool, delay: float) -> ReplayStats:
+    """Publish ``messages`` (again and again if ``loop``) until done or Ctrl-C, after ``delay``
+    [s] of wall time for subscribers to discover the publishers."""
+    started = None
+    with interruptible(['--ros-args']):
+        node = Replayer(channels, topic_names, clock)
+        try:
+            time.sleep(delay)
+            started = time.monotonic()
+            while True:
+                node.play(messages, rate)
+                if not loop:
+                    break
+            time.sleep(LAST_MESSAGES_WAIT)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            elapsed = time.monotonic() - started if started is not None else 0.0
+            published = node.published
+            node.destroy_node()
+    return ReplayStats(published, elapsed)

@@ -1,0 +1,48 @@
+"""The paper's simulation: reference, backstepping controller and plant in one process.
+
+The controller runs every ``period`` seconds on the true state; its output, scaled down as a
+whole where a wheel would pass the supply, is held (zero-order hold) while the plant
+integrates ``period / dt`` RK4 steps. One row is recorded per control step: the state at t_k,
+the reference at t_k, the errors and voltages computed at t_k (the voltages are those
+actually applied over [t_k, t_k + period), after the scaling).
+"""
+
+from __future__ import annotations
+
+from array import array
+
+import numpy as np
+
+from omp_control.config import SimConfig
+from omp_control.controller import BacksteppingController, scale_to_limit
+from omp_control.dynamics import Plant
+from omp_control.paths import ReferenceGenerator
+from omp_sim.trajectory import periods, Progress, trajectory, Trajectory
+
+ROW = 16  # numbers recorded per period: state (6), e_p (3), e_b (3), applied u (3), V2
+
+
+def simulate(cfg: SimConfig, progress: Progress | None = None) -> Trajectory:
+    """Run the closed loop of ``cfg`` from t = 0 to cfg.duration.
+
+    ``progress``, if given, is called with the fraction done (0 to 1) a hundred times a run.
+    """
+    controller = BacksteppingController(cfg.platform, cfg.K1, cfg.K2)
+    plant = Plant(cfg.plant_platform, cfg.pose0 + cfg.velocity0, cfg.dt)
+    n = cfg.periods
+    t = np.arange(n) * cfg.period
+    # the reference depends on time only: compute it for every step at once
+    ref = ReferenceGenerator(cfg.path, cfg.v_R, cfg.s0).at(t)
+    x_r, x_r_dot, x_r_ddot = ref.x_r.tolist(), ref.x_r_dot.tolist(), ref.x_r_ddot.tolist()
+    rows = array('d')
+    for k in periods(n, progress):
+        x = plant.x
+        step = controller.compute(x[:3], x[3:], x_r[k], x_r_dot[k], x_r_ddot[k])
+        u = scale_to_limit(step.u, cfg.u_max)
+        rows.extend(x + step.e_p + step.e_b + u)
+        rows.append(step.V2)
+        if k + 1 < n:
+            plant.advance(u, cfg.substeps)
+    R = np.frombuffer(rows, dtype=float).reshape(n, ROW)
+    return trajectory(t, R[:, 0:3], R[:, 3:6], ref.x_r, R[:, 6:9], R[:, 9:12], R[:, 12:15], R[:, 15],
+                      cfg.plant_platform)
