@@ -7,8 +7,11 @@ package_name = 'omp_backstepping'
 setup(
     name=package_name,
     version='0.1.0',
-    packages=find_packages(include=['omp_control', 'omp_perception', 'omp_sim', 'omp_bag', 'omp_ros', 'omp_nodes',
-                                    'omp_cli']),
+    packages=find_packages(
+        include=[
+            'omp_control', 'omp_perception', 'omp_sim', 'omp_bag', 'omp_ros', 'omp_nodes',
+            'omp_cli']
+    ),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

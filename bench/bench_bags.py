@@ -1,4 +1,5 @@
-"""Bag benchmarks: replay throughput, replay timing against the recorded schedule, omp-plot.
+"""
+Bag benchmarks: replay throughput, replay timing against the recorded schedule, omp-plot.
 
     tools/isolated .venv/bin/python bench/bench_bags.py
 
@@ -10,63 +11,67 @@ time, and compares the send times with the recorded schedule (target: p99 of the
 
 from __future__ import annotations
 
+from pathlib import Path
 import re
 import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
 
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from omp_bag.reader import BagReader  # noqa: E402
+from omp_cli.launch import main as launch_main  # noqa: E402
+from omp_cli.plot import main as plot_main  # noqa: E402
+from omp_ros.msgs import message_class  # noqa: E402
+from omp_ros.processes import executable, node_env, reserve_domain_id  # noqa: E402
+from omp_ros.replay import qos_of, select  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
-
-from omp_bag.reader import BagReader  # noqa: E402
 from table import print_table  # noqa: E402
-from omp_ros.replay import qos_of, select  # noqa: E402
-from omp_ros.msgs import message_class  # noqa: E402
-from omp_ros.processes import executable, node_env, reserve_domain_id  # noqa: E402
-from omp_cli.launch import main as launch_main  # noqa: E402
-from omp_cli.plot import main as plot_main  # noqa: E402
 
-CONFIG = ["--config", str(REPO / "config" / "paper_circle.yaml"), "--config", str(REPO / "config" / "paper_experiment.yaml")]
+CONFIG = ['--config', str(REPO / 'config' / 'paper_circle.yaml'),
+          '--config', str(REPO / 'config' / 'paper_experiment.yaml')]
 
 
 def main() -> None:
-    work = Path(tempfile.mkdtemp(prefix="omp_bench_bags_"))
-    assert launch_main([*CONFIG, "--record", str(work / "run")]) == 0
-    bag = work / "run" / "bag"
+    work = Path(tempfile.mkdtemp(prefix='omp_bench_bags_'))
+    assert launch_main([*CONFIG, '--record', str(work / 'run')]) == 0
+    bag = work / 'run' / 'bag'
     reader = BagReader(bag)
     count = sum(1 for _ in reader.messages())
-    rows = [("one-lap bag", f"{count} messages, {next(bag.glob('*.mcap')).stat().st_size / 2**20:.1f} MiB", "")]
+    size = next(bag.glob('*.mcap')).stat().st_size / 2**20  # [MiB]
+    rows = [('one-lap bag', f'{count} messages, {size:.1f} MiB', '')]
 
     domain, lock = reserve_domain_id()
-    out = subprocess.run([executable("omp-replay"), str(bag), "--rate", "0", "--delay", "0"], env=node_env(domain),
-                         capture_output=True, text=True, timeout=600).stderr
-    rate = re.search(r"([0-9]+) messages/s", out).group(1)
-    rows.append(("replay, no pacing", f"{rate} messages/s", ""))
+    out = subprocess.run(
+        [executable('omp-replay'), str(bag), '--rate', '0', '--delay', '0'], env=node_env(domain),
+        capture_output=True, text=True, timeout=600).stderr
+    rate = re.search(r'([0-9]+) messages/s', out).group(1)
+    rows.append(('replay, no pacing', f'{rate} messages/s', ''))
 
     channels = reader.channels()
-    wanted = sorted(t for t in channels if t != "/clock")
+    wanted = sorted(t for t in channels if t != '/clock')
     window = select(list(reader.messages(wanted)), start=10.0, duration=20.0)
     context = Context()
     rclpy.init(context=context, domain_id=domain)
-    node = Node("bench_probe", context=context)
+    node = Node('bench_probe', context=context)
     sent = []
     for t in wanted:
-        node.create_subscription(message_class(channels[t][0]), t, lambda data, info, t=t: sent.append(
-            (t, data, info["source_timestamp"])), qos_of(channels[t][1]), raw=True)
+        node.create_subscription(
+            message_class(channels[t][0]), t,
+            lambda data, info, t=t: sent.append((t, data, info['source_timestamp'])),
+            qos_of(channels[t][1]), raw=True)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    proc = subprocess.Popen([executable("omp-replay"), str(bag), "--rate", "1", "--start", "10", "--duration", "20",
-                             "--topics", *wanted, "--delay", "2"], env=node_env(domain),
-                            stderr=subprocess.PIPE, text=True)
+    argv = [executable('omp-replay'), str(bag), '--rate', '1', '--start', '10', '--duration', '20',
+            '--topics', *wanted, '--delay', '2']
+    proc = subprocess.Popen(argv, env=node_env(domain), stderr=subprocess.PIPE, text=True)
     while proc.poll() is None:
         executor.spin_once(timeout_sec=0.01)
     end = time.monotonic() + 2
@@ -79,19 +84,22 @@ def main() -> None:
     rec = np.array([p[0] for p in pairs], dtype=np.int64)
     got = np.array([p[1] for p in pairs], dtype=np.int64)
     error = np.abs((got - got[0]) - (rec - rec[0])) * 1e-6  # [ms]
-    rows.append(("replay at rate 1: messages received / sent", f"{len(pairs)} / {len(window)}", ""))
-    rows.append(("replay at rate 1: |send time - schedule|, p50", f"{np.percentile(error, 50):.3f} ms", ""))
-    rows.append(("replay at rate 1: |send time - schedule|, p99", f"{np.percentile(error, 99):.3f} ms", "<= 1 ms"))
+    rows.append(
+        ('replay at rate 1: messages received / sent', f'{len(pairs)} / {len(window)}', ''))
+    for p, target in ((50, ''), (99, '<= 1 ms')):
+        rows.append((f'replay at rate 1: |send time - schedule|, p{p}',
+                     f'{np.percentile(error, p):.3f} ms', target))
     node.destroy_node()
     executor.shutdown()
     rclpy.try_shutdown(context=context)
     lock.close()
 
     t0 = time.perf_counter()
-    assert plot_main([str(bag), "--out", str(work / "plots")]) == 0
-    rows.append(("omp-plot on the one-lap bag", f"{time.perf_counter() - t0:.2f} s", ""))
+    assert plot_main([str(bag), '--out', str(work / 'plots')]) == 0
+    rows.append(('omp-plot on the one-lap bag', f'{time.perf_counter() - t0:.2f} s', ''))
 
-    print_table("omp_backstepping bag benchmark", rows)
+    print_table('omp_backstepping bag benchmark', rows)
 
-if __name__ == "__main__":
+
+if __name__ == '__main__':
     main()

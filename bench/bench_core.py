@@ -1,4 +1,5 @@
-"""Core benchmarks: controller step time and the offline simulator's real-time factor.
+"""
+Core benchmarks: controller step time and the offline simulator's real-time factor.
 
     .venv/bin/python bench/bench_core.py [--laps N]
 
@@ -11,20 +12,20 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+from pathlib import Path
 import platform
 import statistics
 import sys
 import time
-from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from table import print_table  # noqa: E402
-from omp_control.controller import BacksteppingController  # noqa: E402
 from omp_control.config import load_config  # noqa: E402
+from omp_control.controller import BacksteppingController  # noqa: E402
 from omp_control.dynamics import Plant  # noqa: E402
 from omp_sim.ideal import simulate  # noqa: E402
+from table import print_table  # noqa: E402
 
 BATCH = 1000
 
@@ -41,23 +42,25 @@ def per_call_us(fn, batches: int) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--laps", type=int, default=5, help="laps to time for the real-time factor (median)")
-    parser.add_argument("--calls", type=int, default=200_000, help="controller calls (>= 100 000)")
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument(
+        '--laps', type=int, default=5, help='laps to time for the real-time factor (median)')
+    parser.add_argument('--calls', type=int, default=200_000, help='controller calls (>= 100 000)')
     args = parser.parse_args()
 
-    cfg = load_config(REPO / "config" / "paper_circle.yaml")
+    cfg = load_config(REPO / 'config' / 'paper_circle.yaml')
     ctl = BacksteppingController(cfg.platform, cfg.K1, cfg.K2)
     x1, x2 = (0.35, -0.03, 1.761), (0.001, 0.002, 0.01)
     x_r, x_r_dot, x_r_ddot = (0.3, 0.0, 1.5708), (0.0, 0.0127, 0.0423), (-5.4e-4, 0.0, 0.0)
-    step_us = per_call_us(lambda: ctl.compute(x1, x2, x_r, x_r_dot, x_r_ddot), max(100, args.calls // BATCH))
+    step_us = per_call_us(
+        lambda: ctl.compute(x1, x2, x_r, x_r_dot, x_r_ddot), max(100, args.calls // BATCH))
     plant = Plant(cfg.platform, x1 + x2, cfg.dt)
     u = (0.1, -1.4, 0.0)
     plant_us = per_call_us(lambda: plant.advance(u, 1), 100)
 
-    rows = [("controller step (eq 10-20)", f"{step_us:.2f} us", "<= 20 us"),
-            ("plant RK4 step (1 ms)", f"{plant_us:.2f} us", "")]
-    for period, target in ((1e-3, ">= 200x"), (75e-3, "")):
+    rows = [('controller step (eq 10-20)', f'{step_us:.2f} us', '<= 20 us'),
+            ('plant RK4 step (1 ms)', f'{plant_us:.2f} us', '')]
+    for period, target in ((1e-3, '>= 200x'), (75e-3, '')):
         run_cfg = dataclasses.replace(cfg, period=period)
         walls = []
         for _ in range(args.laps):
@@ -65,10 +68,15 @@ def main() -> None:
             simulate(run_cfg)
             walls.append(time.perf_counter() - t0)
         wall = statistics.median(walls)
-        rows.append((f"one lap, {period * 1e3:g} ms control, 1 ms plant", f"{wall:.3f} s = {cfg.duration / wall:.0f}x",
-                     target))
+        rows.append(
+            (
+                f'one lap, {period * 1e3:g} ms control, 1 ms plant',
+                f'{wall:.3f} s = {cfg.duration / wall:.0f}x', target)
+        )
 
-    print_table(f"omp_backstepping core benchmark -- Python {platform.python_version()}, {platform.machine()}", rows)
+    print_table('omp_backstepping core benchmark -- '
+                f'Python {platform.python_version()}, {platform.machine()}', rows)
 
-if __name__ == "__main__":
+
+if __name__ == '__main__':
     main()

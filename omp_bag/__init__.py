@@ -1,2 +1,6 @@
-"""Bag I/O beside the ROS plumbing: rosbag2-compatible MCAP bags written, read back (also
-bags cut short), described and repaired. The only layer that imports mcap; no rclpy."""
+"""
+Bag I/O beside the ROS plumbing.
+
+Rosbag2-compatible MCAP bags written, read back (also bags cut short), described and repaired. The
+only layer that imports mcap; no rclpy.
+"""

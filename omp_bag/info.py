@@ -1,4 +1,5 @@
-"""What is in a bag: per topic its type, message count, first and last log time and mean rate.
+"""
+What is in a bag: per topic its type, message count, first and last log time and mean rate.
 
 A bag whose recorder was killed (no summary) is read up to the damage; ``BagInfo`` says so
 and how many bytes could not be read.
@@ -9,13 +10,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from omp_bag.errors import BagError
 from omp_bag.reader import BagReader
 
 
 @dataclass
 class TopicStats:
-    type: str
+    type_name: str  # pkg/msg/Type
     count: int = 0
     first: int | None = None
     last: int | None = None
@@ -51,7 +51,7 @@ def bag_info(path) -> BagInfo:
     reader = BagReader(path)
     info = BagInfo(reader.path)
     for m in reader.messages():
-        stats = info.topics.setdefault(m.topic, TopicStats(m.type))
+        stats = info.topics.setdefault(m.topic, TopicStats(m.type_name))
         stats.count += 1
         stats.first = m.log_time if stats.first is None else stats.first
         stats.last = m.log_time

@@ -1,4 +1,5 @@
-"""Making a bag whose recorder was killed whole again.
+"""
+Making a bag whose recorder was killed whole again.
 
 Reads the MCAP file up to the damage, writes every schema, channel (with its recorded QoS
 and type hash) and message into a new, complete file (summary, footer) with the ``rosbag2``
@@ -9,11 +10,10 @@ metadata record, writes metadata.yaml, and keeps the damaged file beside it as
 from __future__ import annotations
 
 import os
+from pathlib import Path
 import shutil
 import tempfile
-from pathlib import Path
 
-from omp_bag.errors import BagError
 from omp_bag.reader import BagReader
 from omp_bag.writer import BagWriter
 
@@ -33,7 +33,7 @@ def repair(bag) -> tuple[bool, int]:
                 writer.add_topic(topic, type_name, qos)
             for m in messages:
                 writer.write(m.topic, m.data, m.log_time, m.publish_time)
-        os.replace(reader.path, reader.path.with_name(reader.path.name + ".damaged"))
+        os.replace(reader.path, reader.path.with_name(reader.path.name + '.damaged'))
         shutil.move(str(rebuilt / writer.file_name), str(reader.path))
-        shutil.move(str(rebuilt / "metadata.yaml"), str(folder / "metadata.yaml"))
+        shutil.move(str(rebuilt / 'metadata.yaml'), str(folder / 'metadata.yaml'))
     return True, len(messages)

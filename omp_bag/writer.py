@@ -1,4 +1,5 @@
-"""BagWriter: a rosbag2 (storage: mcap) bag folder, written message by message.
+"""
+BagWriter: a rosbag2 (storage: mcap) bag folder, written message by message.
 
 The folder holds ``<name>_0.mcap`` and, once closed, ``metadata.yaml`` (version 9). The MCAP
 file has the ``ros2`` profile, one ``ros2msg`` schema per type with its complete definition,
@@ -17,49 +18,53 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
 from mcap.writer import CompressionType, Writer
-
 from omp_bag import typesupport
 from omp_bag.errors import BagError
+import yaml
 
-INFINITE = {"sec": 9223372036, "nsec": 854775807}  # RMW_DURATION_INFINITE
-ROS_DISTRO = "jazzy"
+INFINITE = {'sec': 9223372036, 'nsec': 854775807}  # RMW_DURATION_INFINITE
+ROS_DISTRO = 'jazzy'
 
 
-def qos_profile(history="keep_last", depth=10, reliability="reliable", durability="volatile") -> dict:
+def qos_profile(
+    history='keep_last', depth=10, reliability='reliable', durability='volatile'
+) -> dict:
     """One offered QoS profile as rosbag2 writes it (version 9: string enums)."""
-    return {"history": history, "depth": depth, "reliability": reliability, "durability": durability,
-            "deadline": dict(INFINITE), "lifespan": dict(INFINITE), "liveliness": "automatic",
-            "liveliness_lease_duration": dict(INFINITE), "avoid_ros_namespace_conventions": False}
+    return {
+        'history': history, 'depth': depth, 'reliability': reliability, 'durability': durability,
+        'deadline': dict(INFINITE), 'lifespan': dict(INFINITE), 'liveliness': 'automatic',
+        'liveliness_lease_duration': dict(INFINITE), 'avoid_ros_namespace_conventions': False}
 
 
 @dataclass
 class _Topic:
     name: str
-    type: str
+    type_name: str  # pkg/msg/Type
     qos: list
     channel_id: int
     count: int = 0
-    type_hash: str = field(default="")
+    type_hash: str = field(default='')
 
 
 class BagWriter:
+    """A rosbag2 bag folder being written: topics declared, messages added, closed once."""
+
     def __init__(self, folder: str | Path, chunk_size: int = 256 * 1024):
         self.folder = Path(folder)
         if self.folder.exists() and any(self.folder.iterdir()):
-            raise BagError(f"{self.folder} exists and is not empty")
+            raise BagError(f'{self.folder} exists and is not empty')
         self.folder.mkdir(parents=True, exist_ok=True)
-        self.file_name = f"{self.folder.name}_0.mcap"
-        self._fh = open(self.folder / self.file_name, "wb")
+        self.file_name = f'{self.folder.name}_0.mcap'
+        self._fh = open(self.folder / self.file_name, 'wb')
         self._mcap = Writer(self._fh, chunk_size=chunk_size, compression=CompressionType.NONE)
-        self._mcap.start(profile="ros2", library="omp_backstepping")
+        self._mcap.start(profile='ros2', library='omp_backstepping')
         self._schemas: dict[str, int] = {}
         self.topics: dict[str, _Topic] = {}
         self._first = self._last = None
         self._closed = False
 
-    def __enter__(self) -> "BagWriter":
+    def __enter__(self) -> 'BagWriter':
         return self
 
     def __exit__(self, *exc) -> None:
@@ -71,19 +76,23 @@ class BagWriter:
             return
         if type_name not in self._schemas:
             self._schemas[type_name] = self._mcap.register_schema(
-                name=type_name, encoding="ros2msg", data=typesupport.definition(type_name).encode())
+                name=type_name, encoding='ros2msg', data=typesupport.definition(type_name).encode()
+            )
         type_hash = typesupport.type_hash(type_name)
         channel = self._mcap.register_channel(
-            topic=name, message_encoding="cdr", schema_id=self._schemas[type_name],
-            metadata={"offered_qos_profiles": yaml.safe_dump(offered_qos, sort_keys=False),
-                      "topic_type_hash": type_hash})
+            topic=name, message_encoding='cdr', schema_id=self._schemas[type_name],
+            metadata={'offered_qos_profiles': yaml.safe_dump(offered_qos, sort_keys=False),
+                      'topic_type_hash': type_hash})
         self.topics[name] = _Topic(name, type_name, offered_qos, channel, type_hash=type_hash)
 
-    def write(self, topic: str, data: bytes, log_time: int, publish_time: int | None = None) -> None:
+    def write(
+        self, topic: str, data: bytes, log_time: int, publish_time: int | None = None
+    ) -> None:
         """One serialized (CDR) message; times in ns since the epoch (or sim time)."""
         t = self.topics[topic]
-        self._mcap.add_message(channel_id=t.channel_id, log_time=log_time, data=data,
-                               publish_time=log_time if publish_time is None else publish_time, sequence=t.count)
+        self._mcap.add_message(
+            channel_id=t.channel_id, log_time=log_time, data=data,
+            publish_time=log_time if publish_time is None else publish_time, sequence=t.count)
         t.count += 1
         self._first = log_time if self._first is None else min(self._first, log_time)
         self._last = log_time if self._last is None else max(self._last, log_time)
@@ -94,29 +103,39 @@ class BagWriter:
             self._mcap.flush()
 
     def metadata(self) -> dict:
-        """The bag's metadata.yaml content (rosbag2 version 9)."""
+        """Return the bag's metadata.yaml content (rosbag2 version 9)."""
         start = self._first or 0
         duration = (self._last - self._first) if self._first is not None else 0
         count = sum(t.count for t in self.topics.values())
-        return {"rosbag2_bagfile_information": {
-            "version": 9,
-            "storage_identifier": "mcap",
-            "duration": {"nanoseconds": duration},
-            "starting_time": {"nanoseconds_since_epoch": start},
-            "message_count": count,
-            "topics_with_message_count": [
-                {"topic_metadata": {"name": t.name, "type": t.type, "serialization_format": "cdr",
-                                    "offered_qos_profiles": t.qos, "type_description_hash": t.type_hash},
-                 "message_count": t.count}
-                for t in self.topics.values()],
-            "compression_format": "",
-            "compression_mode": "",
-            "relative_file_paths": [self.file_name],
-            "files": [{"path": self.file_name, "starting_time": {"nanoseconds_since_epoch": start},
-                       "duration": {"nanoseconds": duration}, "message_count": count}],
-            "custom_data": {},
-            "ros_distro": ROS_DISTRO,
-        }}
+        return {
+            'rosbag2_bagfile_information': {
+                'version': 9,
+                'storage_identifier': 'mcap',
+                'duration': {'nanoseconds': duration},
+                'starting_time': {'nanoseconds_since_epoch': start},
+                'message_count': count,
+                'topics_with_message_count': [
+                    {
+                        'topic_metadata': {
+                            'name': t.name, 'type': t.type_name, 'serialization_format': 'cdr',
+                            'offered_qos_profiles': t.qos, 'type_description_hash': t.type_hash},
+                        'message_count': t.count,
+                    }
+                    for t in self.topics.values()
+                ],
+                'compression_format': '',
+                'compression_mode': '',
+                'relative_file_paths': [self.file_name],
+                'files': [
+                    {
+                        'path': self.file_name,
+                        'starting_time': {'nanoseconds_since_epoch': start},
+                        'duration': {'nanoseconds': duration}, 'message_count': count}
+                ],
+                'custom_data': {},
+                'ros_distro': ROS_DISTRO,
+            }
+        }
 
     def close(self) -> None:
         """Finish the MCAP file (summary, footer) and write metadata.yaml; idempotent."""
@@ -124,7 +143,7 @@ class BagWriter:
             return
         self._closed = True
         text = yaml.safe_dump(self.metadata(), sort_keys=False)
-        self._mcap.add_metadata("rosbag2", {"serialized_metadata": text})
+        self._mcap.add_metadata('rosbag2', {'serialized_metadata': text})
         self._mcap.finish()
         self._fh.close()
-        (self.folder / "metadata.yaml").write_text(text, encoding="utf-8")
+        (self.folder / 'metadata.yaml').write_text(text, encoding='utf-8')

@@ -1,4 +1,5 @@
-"""``omp-bag-info BAG``: what is in a bag, like ``ros2 bag info``, with each topic's mean rate.
+"""
+``omp-bag-info BAG``: what is in a bag, like ``ros2 bag info``, with each topic's mean rate.
 
 BAG is the bag folder or its .mcap file. A bag whose recorder was killed (no summary) is
 read up to the damage and the output says how much could not be read. A path that does not
@@ -19,37 +20,43 @@ EXIT_USAGE = 2
 def format_info(info: BagInfo) -> str:
     size = info.path.stat().st_size
     lines = [
-        f"Files:             {info.path.name}",
-        f"Bag size:          {size / 2**20:.1f} MiB",
-        "Storage id:        mcap",
-        f"Duration:          {(info.end - info.start) * 1e-9:.9f}s",
-        f"Start:             {info.start * 1e-9:.9f}",
-        f"End:               {info.end * 1e-9:.9f}",
-        f"Messages:          {info.count}",
-        "Topic information:",
+        f'Files:             {info.path.name}',
+        f'Bag size:          {size / 2**20:.1f} MiB',
+        'Storage id:        mcap',
+        f'Duration:          {(info.end - info.start) * 1e-9:.9f}s',
+        f'Start:             {info.start * 1e-9:.9f}',
+        f'End:               {info.end * 1e-9:.9f}',
+        f'Messages:          {info.count}',
+        'Topic information:',
     ]
     width = max((len(n) for n in info.topics), default=0)
     for name in sorted(info.topics):
         t = info.topics[name]
-        lines.append(f"  Topic: {name:<{width}} | Type: {t.type} | Count: {t.count} | Rate: {t.rate():.2f} Hz | "
-                     "Serialization Format: cdr")
+        lines.append(
+            f'  Topic: {name:<{width}} | Type: {t.type_name} | Count: {t.count} | '
+            f'Rate: {t.rate():.2f} Hz | '
+            'Serialization Format: cdr'
+        )
     if info.damaged:
-        lines.append(f"Damaged: no summary (recorder killed?); read up to the damage, {info.unread_bytes} bytes unread")
-    return "\n".join(lines)
+        lines.append(
+            'Damaged: no summary (recorder killed?); read up to the damage, '
+            f'{info.unread_bytes} bytes unread'
+        )
+    return '\n'.join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="omp-bag-info", description=__doc__.split("\n\n")[0])
-    parser.add_argument("bag", metavar="BAG", help="bag folder or .mcap file")
+    parser = argparse.ArgumentParser(prog='omp-bag-info', description=__doc__.split('\n\n')[0])
+    parser.add_argument('bag', metavar='BAG', help='bag folder or .mcap file')
     args = parser.parse_args(argv)
     try:
         info = bag_info(args.bag)
     except BagError as err:
-        print(f"omp-bag-info: error: {err}", file=sys.stderr)
+        print(f'omp-bag-info: error: {err}', file=sys.stderr)
         return EXIT_USAGE
     print(format_info(info))
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

@@ -1,4 +1,5 @@
-"""``omp-bag-repair BAG``: make a bag whose recorder was killed whole again.
+"""
+``omp-bag-repair BAG``: make a bag whose recorder was killed whole again.
 
 Reads the MCAP file up to the damage and writes a complete one (summary, footer, the
 ``rosbag2`` metadata record) with metadata.yaml, keeping the damaged file beside it as
@@ -17,17 +18,21 @@ EXIT_USAGE = 2
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="omp-bag-repair", description=__doc__.split("\n\n")[0])
-    parser.add_argument("bag", metavar="BAG", help="bag folder or its .mcap file")
+    parser = argparse.ArgumentParser(prog='omp-bag-repair', description=__doc__.split('\n\n')[0])
+    parser.add_argument('bag', metavar='BAG', help='bag folder or its .mcap file')
     args = parser.parse_args(argv)
     try:
         damaged, kept = repair(args.bag)
     except BagError as err:
-        print(f"omp-bag-repair: error: {err}", file=sys.stderr)
+        print(f'omp-bag-repair: error: {err}', file=sys.stderr)
         return EXIT_USAGE
-    print(f"repaired: {kept} messages kept" if damaged else f"not damaged ({kept} messages): nothing to do")
+    print(
+        f'repaired: {kept} messages kept'
+        if damaged
+        else f'not damaged ({kept} messages): nothing to do'
+    )
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

@@ -1,4 +1,5 @@
-"""PNG figures of a run like the paper's Figs 9-17, from trajectory columns.
+"""
+PNG figures of a run like the paper's Figs 9-17, from trajectory columns.
 
 Works on the column dictionary of a Trajectory or of a trajectory.csv read back, so the same
 figures can be drawn for any run that has those columns (see omp_sim.trajectory.CSV_COLUMNS).
@@ -10,94 +11,115 @@ from pathlib import Path
 
 import matplotlib
 
-matplotlib.use("Agg")  # files only, no display
+matplotlib.use('Agg')  # files only, no display
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-
 from omp_sim.metrics import PAPER  # noqa: E402
 
-FIGURES = ("path", "posture_error", "backstepping_error", "wheel_speeds", "tracking_errors_bands", "linear_velocity",
-           "angular_velocity")
+FIGURES = (
+    'path', 'posture_error', 'backstepping_error', 'wheel_speeds', 'tracking_errors_bands',
+    'linear_velocity', 'angular_velocity')
 
 
-def write_figures(cols: dict[str, np.ndarray], velocity: np.ndarray, out_dir: str | Path) -> list[Path]:
-    """Write the seven figures (FIGURES) into ``out_dir``; velocity is q_C' (N, 3). Returns the paths."""
+def write_figures(
+    cols: dict[str, np.ndarray], velocity: np.ndarray, out_dir: str | Path
+) -> list[Path]:
+    """
+    Write the seven figures (FIGURES) into ``out_dir``; velocity is q_C' (N, 3).
+
+    Returns the paths.
+    """
     out_dir = Path(out_dir)
-    t = cols["t"]
+    t = cols['t']
     written = []
 
     def save(fig, name):
         fig.tight_layout()
-        path = out_dir / f"{name}.png"
+        path = out_dir / f'{name}.png'
         fig.savefig(path, dpi=110)
         plt.close(fig)
         written.append(path)
 
     fig, ax = plt.subplots(figsize=(5.5, 5.5))  # Fig 9
-    ax.plot(cols["x_r"], cols["y_r"], "k--", lw=1, label="reference")
-    ax.plot(cols["x"], cols["y"], "C0", lw=1.2, label="platform")
-    ax.plot(cols["x"][0], cols["y"][0], "C0o", ms=4, label="start")
-    ax.set(xlabel="x [m]", ylabel="y [m]", title="Path following", aspect="equal")
-    ax.legend(loc="best", fontsize=8)
-    save(fig, "path")
+    ax.plot(cols['x_r'], cols['y_r'], 'k--', lw=1, label='reference')
+    ax.plot(cols['x'], cols['y'], 'C0', lw=1.2, label='platform')
+    ax.plot(cols['x'][0], cols['y'][0], 'C0o', ms=4, label='start')
+    ax.set(xlabel='x [m]', ylabel='y [m]', title='Path following', aspect='equal')
+    ax.legend(loc='best', fontsize=8)
+    save(fig, 'path')
 
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=(7, 6))  # Fig 10
     for ax, (name, scale, label) in zip(
-        axes, [("e_x", 1e3, "e_x [mm]"), ("e_y", 1e3, "e_y [mm]"), ("e_theta", 180 / np.pi, "e_theta [deg]")]
+        axes,
+        [
+            ('e_x', 1e3, 'e_x [mm]'), ('e_y', 1e3, 'e_y [mm]'),
+            ('e_theta', 180 / np.pi, 'e_theta [deg]')],
     ):
         ax.plot(t, cols[name] * scale, lw=1)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-    axes[0].set_title("Posture tracking error e_p")
-    axes[-1].set_xlabel("t [s]")
-    save(fig, "posture_error")
+    axes[0].set_title('Posture tracking error e_p')
+    axes[-1].set_xlabel('t [s]')
+    save(fig, 'posture_error')
 
     fig, ax = plt.subplots(figsize=(7, 4))  # Fig 11
-    for name, label in [("e_b1", "e_b1 [m/s]"), ("e_b2", "e_b2 [m/s]"), ("e_b3", "e_b3 [rad/s]")]:
+    for name, label in [('e_b1', 'e_b1 [m/s]'), ('e_b2', 'e_b2 [m/s]'), ('e_b3', 'e_b3 [rad/s]')]:
         ax.plot(t, cols[name], lw=1, label=label)
-    ax.set(xlabel="t [s]", ylabel="e_b [m/s, rad/s]", title="Backstepping error e_b")
+    ax.set(xlabel='t [s]', ylabel='e_b [m/s, rad/s]', title='Backstepping error e_b')
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    save(fig, "backstepping_error")
+    save(fig, 'backstepping_error')
 
     fig, ax = plt.subplots(figsize=(7, 4))  # Fig 12
-    for name in ("w1", "w2", "w3"):
+    for name in ('w1', 'w2', 'w3'):
         ax.plot(t, cols[name], lw=1, label=name)
-    ax.set(xlabel="t [s]", ylabel="wheel speed [rad/s]", title="Angular velocities of the wheels")
+    ax.set(xlabel='t [s]', ylabel='wheel speed [rad/s]', title='Angular velocities of the wheels')
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    save(fig, "wheel_speeds")
+    save(fig, 'wheel_speeds')
 
-    band = PAPER["error_band"]  # Figs 13-15: the errors inside the paper's experimental bands
+    band = PAPER['error_band']  # Figs 13-15: the errors inside the paper's experimental bands
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=(7, 6))
-    for ax, (name, scale, label, b) in zip(axes, [
-            ("e_x", 1e3, "e_x [mm]", band["x_m"] * 1e3), ("e_y", 1e3, "e_y [mm]", band["y_m"] * 1e3),
-            ("e_theta", 180 / np.pi, "e_theta [deg]", np.degrees(band["theta_rad"]))]):
-        ax.plot(t, cols[name] * scale, lw=1, label="ours")
-        if f"{name}_meas" in cols:
-            ax.plot(t, cols[f"{name}_meas"] * scale, lw=0.7, alpha=0.6, label="measured (camera, compass)")
+    for ax, (name, scale, label, b) in zip(
+        axes,
+        [
+            ('e_x', 1e3, 'e_x [mm]', band['x_m'] * 1e3),
+            ('e_y', 1e3, 'e_y [mm]', band['y_m'] * 1e3),
+            ('e_theta', 180 / np.pi, 'e_theta [deg]', np.degrees(band['theta_rad']))],
+    ):
+        ax.plot(t, cols[name] * scale, lw=1, label='ours')
+        if f'{name}_meas' in cols:
+            ax.plot(
+                t, cols[f'{name}_meas'] * scale, lw=0.7, alpha=0.6,
+                label='measured (camera, compass)')
         for sign in (-1, 1):
-            ax.axhline(sign * b, color="C3", ls="--", lw=1, label="paper's experiment" if sign > 0 else None)
+            ax.axhline(
+                sign * b, color='C3', ls='--', lw=1,
+                label="paper's experiment" if sign > 0 else None)
         ax.set_ylim(-3 * b, 3 * b)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7, loc="upper right")
+    axes[0].legend(fontsize=7, loc='upper right')
     axes[0].set_title("Tracking errors and the paper's experimental bands (Figs 13-15)")
-    axes[-1].set_xlabel("t [s]")
-    save(fig, "tracking_errors_bands")
+    axes[-1].set_xlabel('t [s]')
+    save(fig, 'tracking_errors_bands')
 
     for name, values, unit, key, paper_value, title in (  # Figs 16-17
-            ("linear_velocity", np.hypot(velocity[:, 0], velocity[:, 1]), "v_C [m/s]", "linear_velocity_band_m_s",
-             PAPER["steady_linear_velocity_m_s"], "Linear velocity of the platform"),
-            ("angular_velocity", velocity[:, 2], "w_C [rad/s]", "angular_velocity_band_rad_s",
-             PAPER["steady_angular_velocity_rad_s"], "Angular velocity of the platform")):
+        (
+            'linear_velocity', np.hypot(velocity[:, 0], velocity[:, 1]), 'v_C [m/s]',
+            'linear_velocity_band_m_s', PAPER['steady_linear_velocity_m_s'],
+            'Linear velocity of the platform'),
+        (
+            'angular_velocity', velocity[:, 2], 'w_C [rad/s]', 'angular_velocity_band_rad_s',
+            PAPER['steady_angular_velocity_rad_s'], 'Angular velocity of the platform'),
+    ):
         fig, ax = plt.subplots(figsize=(7, 4))
-        ax.plot(t, values, lw=1, label="ours")
-        ax.axhline(paper_value, color="k", ls=":", lw=1, label="paper's simulation")
+        ax.plot(t, values, lw=1, label='ours')
+        ax.axhline(paper_value, color='k', ls=':', lw=1, label="paper's simulation")
         for edge in PAPER[key]:
-            ax.axhline(edge, color="C3", ls="--", lw=1)
-        ax.plot([], [], color="C3", ls="--", label="paper's experimental band")
-        ax.set(xlabel="t [s]", ylabel=unit, title=title)
+            ax.axhline(edge, color='C3', ls='--', lw=1)
+        ax.plot([], [], color='C3', ls='--', label="paper's experimental band")
+        ax.set(xlabel='t [s]', ylabel=unit, title=title)
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
         save(fig, name)

@@ -1,7 +1,9 @@
-"""``omp-launch``: the whole node graph, each node its own process, for one run.
+r"""
+``omp-launch``: the whole node graph, each node its own process, for one run.
 
-    omp-launch --config config/paper_circle.yaml --config config/paper_experiment.yaml \\
-        [--duration S] [--mode lockstep|realtime] [--rate X] [--record DIR | --no-record] [--seed N]
+    omp-launch --config config/paper_circle.yaml --config config/paper_experiment.yaml \
+        [--duration S] [--mode lockstep|realtime] [--rate X] [--record DIR | --no-record]
+        [--seed N]
 
 Starts every node with a private ROS_DOMAIN_ID and discovery on localhost, waits until the
 graph is connected, runs for the duration, stops the nodes in order (SIGINT, then SIGTERM
@@ -14,9 +16,9 @@ failed (named on stderr).
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 import sys
 import time
-from pathlib import Path
 
 from omp_cli.progress import ProgressBar
 from omp_cli.run_folder import format_summary, summary_of, write_run
@@ -29,73 +31,90 @@ EXIT_FAILED, EXIT_USAGE = 1, 2
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="omp-launch", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--config", required=True, action="append", metavar="FILE",
-                        help="ROS 2 parameters file; repeat to override (later wins)")
-    parser.add_argument("--duration", type=float, metavar="S", help="simulated time [s]")
-    parser.add_argument("--mode", choices=("lockstep", "realtime"), help="timing mode")
-    parser.add_argument("--rate", type=float, metavar="X", help="realtime: sim seconds per wall second")
-    parser.add_argument("--seed", type=int, metavar="N", help="seed of every noise source")
+    parser = argparse.ArgumentParser(prog='omp-launch', description=__doc__.split('\n\n')[0])
+    parser.add_argument('--config', required=True, action='append', metavar='FILE',
+                        help='ROS 2 parameters file; repeat to override (later wins)')
+    parser.add_argument('--duration', type=float, metavar='S', help='simulated time [s]')
+    parser.add_argument('--mode', choices=('lockstep', 'realtime'), help='timing mode')
+    parser.add_argument(
+        '--rate', type=float, metavar='X', help='realtime: sim seconds per wall second')
+    parser.add_argument('--seed', type=int, metavar='N', help='seed of every noise source')
     where = parser.add_mutually_exclusive_group()
-    where.add_argument("--record", metavar="DIR", help="run folder: bag, summary, figures (default runs/<time>)")
-    where.add_argument("--no-record", action="store_true", help="record nothing, print nothing but the run")
+    where.add_argument(
+        '--record', metavar='DIR', help='run folder: bag, summary, figures (default runs/<time>)')
+    where.add_argument(
+        '--no-record', action='store_true', help='record nothing, print nothing but the run')
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    overrides = {k: v for k, v in {"simulation.duration": args.duration, "run.mode": args.mode,
-                                   "run.rate": args.rate, "run.seed": args.seed}.items() if v is not None}
+    overrides = {
+        k: v
+        for k, v in {
+            'simulation.duration': args.duration, 'run.mode': args.mode, 'run.rate': args.rate,
+            'run.seed': args.seed}.items()
+        if v is not None
+    }
     try:
         flat = read_parameters(args.config)
         cfg = config_from_parameters({**flat, **overrides})
-        run_dir = None if args.no_record else Path(args.record or f"runs/{time.strftime('%Y%m%d-%H%M%S')}")
+        run_dir = (
+            None
+            if args.no_record
+            else Path(args.record or f'runs/{time.strftime("%Y%m%d-%H%M%S")}')
+        )
         if run_dir is not None and run_dir.exists() and any(run_dir.iterdir()):
-            raise ConfigError("--record", f"{run_dir} exists and is not empty")
+            raise ConfigError('--record', f'{run_dir} exists and is not empty')
     except ConfigError as err:
-        print(f"omp-launch: error: {err}", file=sys.stderr)
+        print(f'omp-launch: error: {err}', file=sys.stderr)
         return EXIT_USAGE
     if run_dir is not None:
-        (run_dir / "logs").mkdir(parents=True, exist_ok=True)
-    realtime = cfg.params["run.mode"] == "realtime"
+        (run_dir / 'logs').mkdir(parents=True, exist_ok=True)
+    realtime = cfg.params['run.mode'] == 'realtime'
     run = GraphRun(cfg, [Path(c).resolve() for c in args.config], overrides,
-                   bag_folder=(run_dir / "bag").resolve() if run_dir else None,
-                   log_dir=run_dir / "logs" if run_dir else None)
+                   bag_folder=(run_dir / 'bag').resolve() if run_dir else None,
+                   log_dir=run_dir / 'logs' if run_dir else None)
     failure = None
     wall0 = time.monotonic()
     wall = 0.0
     try:
         run.start()
         wall0 = time.monotonic()
-        wall_budget = 60.0 + (cfg.duration / cfg.params["run.rate"] * 2 if realtime else cfg.duration * 2)
-        run.run_to_end(wall_budget, ProgressBar("omp-launch", delay=0.0) if realtime else None)
+        wall_budget = 60.0 + (
+            cfg.duration / cfg.params['run.rate'] * 2 if realtime else cfg.duration * 2)
+        run.run_to_end(wall_budget, ProgressBar('omp-launch', delay=0.0) if realtime else None)
         wall = time.monotonic() - wall0
     except NodeFailed as err:
         failure = err
     except KeyboardInterrupt:
-        failure = NodeFailed("omp-launch", "interrupted")
+        failure = NodeFailed('omp-launch', 'interrupted')
     finally:
         codes = run.shutdown()
-    bad = [f"{name} exited with status {code}" for name, code in codes.items() if code != 0]
+    bad = [f'{name} exited with status {code}' for name, code in codes.items() if code != 0]
     if failure is not None or bad:
-        print(f"omp-launch: error: {failure or bad[0]}", file=sys.stderr)
+        print(f'omp-launch: error: {failure or bad[0]}', file=sys.stderr)
         for line in bad:
-            print(f"omp-launch: {line}", file=sys.stderr)
+            print(f'omp-launch: {line}', file=sys.stderr)
         return EXIT_FAILED
-    print(f"graph run: {cfg.duration:g} s of sim time in {wall:.2f} s of wall time once started "
+    print(f'graph run: {cfg.duration:g} s of sim time in {wall:.2f} s of wall time once started '
           f"(real-time factor {cfg.duration / wall:.1f}), {cfg.params['run.mode']}, "
           f"error source {cfg.params['master.error_source']}")
     if run_dir is None:
         return 0
-    result = trajectory_from_bag(run_dir / "bag", cfg)
-    summary = summary_of(result, {"config": args.config, "duration_s": cfg.duration, "period_s": cfg.period,
-                                  "mode": cfg.params["run.mode"], "error_source": cfg.params["master.error_source"],
-                                  "seed": cfg.params["run.seed"], "wall_time_s": wall})
+    result = trajectory_from_bag(run_dir / 'bag', cfg)
+    summary = summary_of(
+        result,
+        {
+            'config': args.config, 'duration_s': cfg.duration, 'period_s': cfg.period,
+            'mode': cfg.params['run.mode'], 'error_source': cfg.params['master.error_source'],
+            'seed': cfg.params['run.seed'], 'wall_time_s': wall},
+    )
     write_run(run_dir, result, summary, cfg.params)
     print(format_summary(summary, cfg))
-    print(f"wrote {run_dir}/ (bag, params.yaml, summary.json, trajectory.csv, figures, logs)")
+    print(f'wrote {run_dir}/ (bag, params.yaml, summary.json, trajectory.csv, figures, logs)')
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

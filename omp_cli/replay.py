@@ -1,4 +1,5 @@
-"""``omp-replay BAG``: republish a recorded bag with its types, QoS and timing.
+"""
+``omp-replay BAG``: republish a recorded bag with its types, QoS and timing.
 
     omp-replay BAG [--rate R] [--start S] [--duration D] [--topics T ...] [--loop] [--clock]
                    [--delay S]
@@ -22,11 +23,9 @@ it prints how the node's outputs differ from the recorded ones.
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 import sys
 import tempfile
-from pathlib import Path
-
-import yaml
 
 from omp_bag.errors import BagError
 from omp_bag.reader import BagReader
@@ -35,48 +34,68 @@ from omp_control.errors import ConfigError
 from omp_ros import topics
 from omp_ros.replay import replay, select
 from omp_ros.through import format_diffs, run_through
+import yaml
 
 EXIT_USAGE = 2
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="omp-replay", description=__doc__.split("\n\n")[0])
-    parser.add_argument("bag", metavar="BAG", help="bag folder or .mcap file")
-    parser.add_argument("--rate", type=float, default=1.0, help="time scale (0: as fast as possible)")
-    parser.add_argument("--start", type=float, default=0.0, metavar="S", help="skip the first S seconds")
-    parser.add_argument("--duration", type=float, metavar="D", help="replay D seconds")
-    parser.add_argument("--topics", nargs="+", metavar="T", help="only these topics")
-    parser.add_argument("--loop", action="store_true", help="replay again and again until Ctrl-C")
-    parser.add_argument("--clock", action="store_true", help="publish /clock from the recorded time")
-    parser.add_argument("--delay", type=float, default=0.5, metavar="S",
-                        help="wall seconds to wait before playing, for subscribers to discover the publishers")
-    parser.add_argument("--through", metavar="NODE",
-                        help="re-run NODE (line_detector, compass, backstepping_master, wheel_servo) on the bag")
-    parser.add_argument("--config", action="append", metavar="FILE", help="--through: the run's parameters files")
-    parser.add_argument("--set", action="append", default=[], metavar="NAME:=VALUE",
-                        help="--through: change a parameter of the re-run node")
+    parser = argparse.ArgumentParser(prog='omp-replay', description=__doc__.split('\n\n')[0])
+    parser.add_argument('bag', metavar='BAG', help='bag folder or .mcap file')
+    parser.add_argument(
+        '--rate', type=float, default=1.0, help='time scale (0: as fast as possible)')
+    parser.add_argument(
+        '--start', type=float, default=0.0, metavar='S', help='skip the first S seconds')
+    parser.add_argument('--duration', type=float, metavar='D', help='replay D seconds')
+    parser.add_argument('--topics', nargs='+', metavar='T', help='only these topics')
+    parser.add_argument('--loop', action='store_true', help='replay again and again until Ctrl-C')
+    parser.add_argument(
+        '--clock', action='store_true', help='publish /clock from the recorded time')
+    parser.add_argument(
+        '--delay', type=float, default=0.5, metavar='S',
+        help='wall seconds to wait before playing, for subscribers to discover the publishers')
+    parser.add_argument(
+        '--through', metavar='NODE',
+        help='re-run NODE (line_detector, compass, backstepping_master, wheel_servo) on the bag')
+    parser.add_argument(
+        '--config', action='append', metavar='FILE', help="--through: the run's parameters files")
+    parser.add_argument('--set', action='append', default=[], metavar='NAME:=VALUE',
+                        help='--through: change a parameter of the re-run node')
     args = parser.parse_args(argv)
     if args.through:
         return _through(args)
     try:
-        if args.rate < 0 or args.start < 0 or args.delay < 0 or (args.duration is not None and args.duration <= 0):
-            raise BagError("--rate, --start and --delay must be >= 0 and --duration > 0")
+        if (
+            args.rate < 0
+            or args.start < 0
+            or args.delay < 0
+            or (args.duration is not None and args.duration <= 0)
+        ):
+            raise BagError('--rate, --start and --delay must be >= 0 and --duration > 0')
         reader = BagReader(args.bag)
         channels = reader.channels()
-        names = args.topics or sorted(t for t in channels if not (args.clock and t == topics.CLOCK))
+        names = args.topics or sorted(
+            t for t in channels if not (args.clock and t == topics.CLOCK))
         for t in names:
             if t not in channels:
-                raise BagError(f"topic {t} is not in the bag (it has: {', '.join(sorted(channels))})")
+                raise BagError(
+                    f'topic {t} is not in the bag (it has: {", ".join(sorted(channels))})')
         messages = select(list(reader.messages(names)), args.start, args.duration)
     except BagError as err:
-        print(f"omp-replay: error: {err}", file=sys.stderr)
+        print(f'omp-replay: error: {err}', file=sys.stderr)
         return EXIT_USAGE
     if reader.damaged:
-        print(f"omp-replay: the bag has no summary (its recorder was killed?): replaying the {len(messages)} "
-              f"messages before the damage; {reader.unread_bytes} bytes could not be read", file=sys.stderr)
+        print(
+            'omp-replay: the bag has no summary (its recorder was killed?): replaying the '
+            f'{len(messages)} '
+            f'messages before the damage; {reader.unread_bytes} bytes could not be read',
+            file=sys.stderr,
+        )
     stats = replay(messages, channels, names, args.rate, args.loop, args.clock, args.delay)
-    rate = f", {stats.rate:.0f} messages/s" if stats.elapsed > 0 else ""
-    print(f"omp-replay: published {stats.published} messages in {stats.elapsed:.3f} s{rate}", file=sys.stderr)
+    rate = f', {stats.rate:.0f} messages/s' if stats.elapsed > 0 else ''
+    print(
+        f'omp-replay: published {stats.published} messages in {stats.elapsed:.3f} s{rate}',
+        file=sys.stderr)
     return 0
 
 
@@ -84,23 +103,24 @@ def _through(args) -> int:
     bag = Path(args.bag)
     try:
         BagReader(bag)
-        files = args.config or [(bag.parent if bag.is_dir() else bag.parent.parent) / "params.yaml"]
+        files = args.config or [
+            (bag.parent if bag.is_dir() else bag.parent.parent) / 'params.yaml']
         flat = read_parameters(files)
         overrides = {}
         for item in args.set:
-            name, sep, value = item.partition(":=")
+            name, sep, value = item.partition(':=')
             if not sep:
-                raise ConfigError("--set", f"expected NAME:=VALUE, got {item!r}")
+                raise ConfigError('--set', f'expected NAME:=VALUE, got {item!r}')
             overrides[name] = yaml.safe_load(value)
         params = config_from_parameters({**flat, **overrides}).params
-        with tempfile.TemporaryDirectory(prefix="omp_through_") as work:
+        with tempfile.TemporaryDirectory(prefix='omp_through_') as work:
             diffs = run_through(bag, args.through, params, overrides, Path(work))
     except (BagError, ConfigError, ValueError) as err:
-        print(f"omp-replay: error: {err}", file=sys.stderr)
+        print(f'omp-replay: error: {err}', file=sys.stderr)
         return EXIT_USAGE
     print(format_diffs(args.through, diffs))
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

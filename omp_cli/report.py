@@ -1,4 +1,5 @@
-"""``omp-report RUN_DIR``: RUN_DIR/report.md, our figures and numbers beside the paper's.
+"""
+``omp-report RUN_DIR``: RUN_DIR/report.md, our figures and numbers beside the paper's.
 
 RUN_DIR is a folder written by omp-sim or omp-launch (summary.json, the figures). The report
 has a table of convergence time, steady wheel speeds and velocities, errors after convergence
@@ -11,8 +12,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 from pathlib import Path
+import sys
 
 from omp_cli.figures import FIGURES
 from omp_sim.metrics import PAPER
@@ -21,71 +22,86 @@ EXIT_USAGE = 2
 
 
 def _num(value, fmt: str) -> str:
-    return "never" if value is None else format(value, fmt)
+    return 'never' if value is None else format(value, fmt)
 
 
 def report(summary: dict, figures: list[str]) -> str:
-    """The report's Markdown."""
-    run = summary.get("run", {})
-    err, rms = summary.get("max_abs_error_after_convergence"), summary.get("rms_error_after_convergence")
-    band = PAPER["error_band"]
+    """Return the report's Markdown."""
+    run = summary.get('run', {})
+    err, rms = (
+        summary.get('max_abs_error_after_convergence'), summary.get('rms_error_after_convergence'))
+    band = PAPER['error_band']
     rows = [
-        ("convergence time (1 mm / 1 deg band) [s]", _num(summary["convergence_time_s"], ".3f"), "about 4"),
+        (
+            'convergence time (1 mm / 1 deg band) [s]', _num(summary['convergence_time_s'], '.3f'),
+            'about 4'),
     ]
-    for i, (ours, paper) in enumerate(zip(summary["steady_wheel_speeds_rad_s"], PAPER["steady_wheel_speeds_rad_s"])):
-        rows.append((f"steady w{i + 1} [rad/s]", f"{ours:.4f}", f"{paper:.4f}"))
-    rows.append(("steady linear speed [m/s]", f"{summary['steady_linear_velocity_m_s']:.5f}",
+    for i, (ours, paper) in enumerate(
+            zip(summary['steady_wheel_speeds_rad_s'], PAPER['steady_wheel_speeds_rad_s'])):
+        rows.append((f'steady w{i + 1} [rad/s]', f'{ours:.4f}', f'{paper:.4f}'))
+    rows.append(('steady linear speed [m/s]', f"{summary['steady_linear_velocity_m_s']:.5f}",
                  f"{PAPER['steady_linear_velocity_m_s']:.4f}"))
-    rows.append(("steady angular speed [rad/s]", f"{summary['steady_angular_velocity_rad_s']:.5f}",
+    rows.append(('steady angular speed [rad/s]', f"{summary['steady_angular_velocity_rad_s']:.5f}",
                  f"{PAPER['steady_angular_velocity_rad_s']:.4f}"))
     if err is not None:
-        for key, unit, scale in (("x_m", "mm", 1e3), ("y_m", "mm", 1e3), ("theta_rad", "deg", 180 / math.pi)):
-            axis = key.split("_")[0]
-            rows.append((f"max / RMS \\|e_{axis}\\| after convergence [{unit}]",
-                         f"{err[key] * scale:.3f} / {rms[key] * scale:.3f}", f"within ±{band[key] * scale:.2f}"))
-    for key, paper_key, unit in (("linear_velocity_range_after_convergence_m_s", "linear_velocity_band_m_s", "m/s"),
-                                 ("angular_velocity_range_after_convergence_rad_s", "angular_velocity_band_rad_s",
-                                  "rad/s")):
+        for key, unit, scale in (
+                ('x_m', 'mm', 1e3), ('y_m', 'mm', 1e3), ('theta_rad', 'deg', 180 / math.pi)):
+            axis = key.split('_')[0]
+            rows.append(
+                (
+                    f'max / RMS \\|e_{axis}\\| after convergence [{unit}]',
+                    f'{err[key] * scale:.3f} / {rms[key] * scale:.3f}',
+                    f'within ±{band[key] * scale:.2f}')
+            )
+    for key, paper_key, unit in (
+        ('linear_velocity_range_after_convergence_m_s', 'linear_velocity_band_m_s', 'm/s'),
+        ('angular_velocity_range_after_convergence_rad_s', 'angular_velocity_band_rad_s', 'rad/s')
+    ):
         span = summary.get(key)
         if span is not None:
             lo, hi = PAPER[paper_key]
             rows.append((f"{'speed' if unit == 'm/s' else 'angular speed'} range [{unit}]",
-                         f"{span[0]:.4f} to {span[1]:.4f}", f"{lo:.4f} to {hi:.4f}"))
+                         f'{span[0]:.4f} to {span[1]:.4f}', f'{lo:.4f} to {hi:.4f}'))
     lines = [
-        "# Run report",
-        "",
-        f"Run: {json.dumps(run)}" if run else "",
-        "",
-        f"Errors after convergence are taken from: {summary.get('after_convergence_from', 'convergence_time')}. "
-        "The paper's error and velocity bands are those of its experiment (camera and compass at 75 ms); its "
-        "convergence time and steady values are those of its simulation.",
-        "",
-        "| | ours | paper |",
-        "|---|---|---|",
-        *[f"| {a} | {b} | {c} |" for a, b, c in rows],
-        "",
-        "## Figures",
-        "",
-        *[f"![{name}]({name}.png)\n" for name in figures],
+        '# Run report',
+        '',
+        f'Run: {json.dumps(run)}' if run else '',
+        '',
+        'Errors after convergence are taken from: '
+        f'{summary.get("after_convergence_from", "convergence_time")}. '
+        "The paper's error and velocity bands are those of its experiment (camera and compass at "
+        '75 ms); its '
+        'convergence time and steady values are those of its simulation.',
+        '',
+        '| | ours | paper |',
+        '|---|---|---|',
+        *[f'| {a} | {b} | {c} |' for a, b, c in rows],
+        '',
+        '## Figures',
+        '',
+        *[f'![{name}]({name}.png)\n' for name in figures],
     ]
-    return "\n".join(lines)
+    return '\n'.join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="omp-report", description=__doc__.split("\n\n")[0])
-    parser.add_argument("run_dir", metavar="RUN_DIR", help="folder written by omp-sim or omp-launch")
+    parser = argparse.ArgumentParser(prog='omp-report', description=__doc__.split('\n\n')[0])
+    parser.add_argument(
+        'run_dir', metavar='RUN_DIR', help='folder written by omp-sim or omp-launch')
     args = parser.parse_args(argv)
     run_dir = Path(args.run_dir)
     try:
-        summary = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))
+        summary = json.loads((run_dir / 'summary.json').read_text(encoding='utf-8'))
     except (OSError, ValueError) as err:
-        print(f"omp-report: error: RUN_DIR: cannot read {run_dir / 'summary.json'}: {err}", file=sys.stderr)
+        print(
+            f'omp-report: error: RUN_DIR: cannot read {run_dir / "summary.json"}: {err}',
+            file=sys.stderr)
         return EXIT_USAGE
-    figures = [name for name in FIGURES if (run_dir / f"{name}.png").is_file()]
-    (run_dir / "report.md").write_text(report(summary, figures) + "\n", encoding="utf-8")
-    print(run_dir / "report.md")
+    figures = [name for name in FIGURES if (run_dir / f'{name}.png').is_file()]
+    (run_dir / 'report.md').write_text(report(summary, figures) + '\n', encoding='utf-8')
+    print(run_dir / 'report.md')
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

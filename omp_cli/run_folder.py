@@ -1,4 +1,5 @@
-"""A run folder: its summary against the paper's figures, and the files every run writes.
+"""
+A run folder: its summary against the paper's figures, and the files every run writes.
 
 ``summary_of`` gives summary.json's figures of merit for a trajectory, ``format_summary`` the
 one-screen table of them beside the paper's, ``write_run`` the run's files (trajectory.csv,
@@ -10,9 +11,9 @@ from __future__ import annotations
 import json
 import math
 import os
+from pathlib import Path
 import shutil
 import tempfile
-from pathlib import Path
 
 from omp_cli.figures import write_figures
 from omp_control.config import SimConfig, write_parameters
@@ -21,24 +22,32 @@ from omp_sim.trajectory import Trajectory
 
 
 def summary_of(result: Trajectory, run: dict | None = None) -> dict:
-    """summary.json: the figures of merit of ``result`` (omp_sim.metrics) and, if given, ``run``
-    (what was run)."""
+    """
+    Return summary.json's content.
+
+    The figures of merit of ``result`` (omp_sim.metrics) and, if given, ``run`` (what was run).
+    """
     summary = trajectory_summary(result)
     if run is not None:
-        summary["run"] = run
+        summary['run'] = run
     return summary
 
 
-def write_run(out: Path, result: Trajectory, summary: dict, params: dict, figures: bool = True) -> None:
-    """trajectory.csv, params.yaml, summary.json and the figures, written into a temporary
-    sibling folder and then moved into ``out`` (created, or added to): a run folder shows no
-    half-written file."""
+def write_run(
+    out: Path, result: Trajectory, summary: dict, params: dict, figures: bool = True
+) -> None:
+    """
+    Write trajectory.csv, params.yaml, summary.json and the figures into ``out``.
+
+    They are written into a temporary sibling folder, then moved into ``out`` (created, or added
+    to): a run folder shows no half-written file.
+    """
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    tmp = Path(tempfile.mkdtemp(prefix=f'.{out.name}.', dir=out.parent))
     try:
-        result.write_csv(tmp / "trajectory.csv")
-        write_parameters(tmp / "params.yaml", params)
-        (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+        result.write_csv(tmp / 'trajectory.csv')
+        write_parameters(tmp / 'params.yaml', params)
+        (tmp / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n', encoding='utf-8')
         if figures:
             write_figures(result.columns, result.velocity(), tmp)
         if not out.exists():
@@ -51,42 +60,44 @@ def write_run(out: Path, result: Trajectory, summary: dict, params: dict, figure
 
 
 def format_summary(summary: dict, cfg: SimConfig) -> str:
-    """A one-screen table of our figures beside the paper's."""
+    """Return a one-screen table of our figures beside the paper's."""
+    def row(label: str, ours: str, paper: str, widths=(12, 12)) -> str:
+        return f'{label:34}{ours:>{widths[0]}}{paper:>{widths[1]}}'
 
-    def num(value, fmt):
-        return "never" if value is None else format(value, fmt)
-
-    ws, pws = summary["steady_wheel_speeds_rad_s"], PAPER["steady_wheel_speeds_rad_s"]
+    t_c = summary['convergence_time_s']
     lines = [
-        f"run: {cfg.duration:g} s simulated, control period {cfg.period * 1e3:g} ms, plant step {cfg.dt * 1e3:g} ms",
-        f"{'':34}{'ours':>12}{'paper':>12}",
-        f"{'convergence time [s]':34}{num(summary['convergence_time_s'], '12.3f')}{'~4':>12}",
+        f'run: {cfg.duration:g} s simulated, control period {cfg.period * 1e3:g} ms, '
+        f'plant step {cfg.dt * 1e3:g} ms',
+        row('', 'ours', 'paper'),
+        row('convergence time [s]', 'never' if t_c is None else f'{t_c:.3f}', '~4'),
     ]
-    for i in range(3):
-        lines.append(f"{f'steady w{i + 1} [rad/s]':34}{ws[i]:12.4f}{pws[i]:12.4f}")
-    lines.append(f"{'steady linear speed [m/s]':34}{summary['steady_linear_velocity_m_s']:12.5f}"
-                 f"{PAPER['steady_linear_velocity_m_s']:12.5f}")
-    lines.append(f"{'steady angular speed [rad/s]':34}{summary['steady_angular_velocity_rad_s']:12.5f}"
-                 f"{PAPER['steady_angular_velocity_rad_s']:12.5f}")
-    err = summary["max_abs_error_after_convergence"]
+    for i, (ours, paper) in enumerate(zip(summary['steady_wheel_speeds_rad_s'],
+                                          PAPER['steady_wheel_speeds_rad_s'])):
+        lines.append(row(f'steady w{i + 1} [rad/s]', f'{ours:.4f}', f'{paper:.4f}'))
+    for label, key in (('steady linear speed [m/s]', 'steady_linear_velocity_m_s'),
+                       ('steady angular speed [rad/s]', 'steady_angular_velocity_rad_s')):
+        lines.append(row(label, f'{summary[key]:.5f}', f'{PAPER[key]:.5f}'))
+    err = summary['max_abs_error_after_convergence']
     if err is not None:
-        band = PAPER["error_band"]
-        lines.append(f"{'max |e_x| after convergence [mm]':34}{err['x_m'] * 1e3:12.3f}{'(' + format(band['x_m'] * 1e3, '.2f') + ')':>12}")
-        lines.append(f"{'max |e_y| after convergence [mm]':34}{err['y_m'] * 1e3:12.3f}{'(' + format(band['y_m'] * 1e3, '.2f') + ')':>12}")
-        lines.append(f"{'max |e_theta| after conv. [deg]':34}{math.degrees(err['theta_rad']):12.3f}"
-                     f"{'(' + format(math.degrees(band['theta_rad']), '.2f') + ')':>12}")
-    if summary["convergence_time_s"] is None:
-        lines.append(f"(the 1 mm / 1 deg band never held to the end: figures from {summary['after_convergence_from']})")
-    for key, unit, paper_key, digits in (("linear_velocity_range_after_convergence_m_s", "m/s",
-                                          "linear_velocity_band_m_s", 4),
-                                         ("angular_velocity_range_after_convergence_rad_s", "rad/s",
-                                          "angular_velocity_band_rad_s", 4)):
+        band = PAPER['error_band']
+        for label, key, scale in (('max |e_x| after convergence [mm]', 'x_m', 1e3),
+                                  ('max |e_y| after convergence [mm]', 'y_m', 1e3),
+                                  ('max |e_theta| after conv. [deg]', 'theta_rad', 180 / math.pi)):
+            lines.append(row(label, f'{err[key] * scale:.3f}', f'({band[key] * scale:.2f})'))
+    if t_c is None:
+        lines.append('(the 1 mm / 1 deg band never held to the end: figures from '
+                     f'{summary["after_convergence_from"]})')
+    for what, unit, key, paper_key in (
+            ('speed', 'm/s', 'linear_velocity_range_after_convergence_m_s',
+             'linear_velocity_band_m_s'),
+            ('angular speed', 'rad/s', 'angular_velocity_range_after_convergence_rad_s',
+             'angular_velocity_band_rad_s')):
         span = summary.get(key)
         if span is not None:
-            ours = f"{span[0]:.{digits}f}-{span[1]:.{digits}f}"
-            band = PAPER[paper_key]
-            label = f"{'speed' if unit == 'm/s' else 'angular speed'} from {summary['velocity_ranges_from_s']:g} s [{unit}]"
-            lines.append(f"{label:34}{ours:>14}{'(' + f'{band[0]:.4f}-{band[1]:.4f}' + ')':>17}")
+            lo, hi = PAPER[paper_key]
+            label = f'{what} from {summary["velocity_ranges_from_s"]:g} s [{unit}]'
+            ours, paper = f'{span[0]:.4f}-{span[1]:.4f}', f'({lo:.4f}-{hi:.4f})'
+            lines.append(row(label, ours, paper, (14, 17)))
     if err is not None:
         lines.append("(bracketed: the paper's experimental bands, camera and compass at 75 ms)")
-    return "\n".join(lines)
+    return '\n'.join(lines)

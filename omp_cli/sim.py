@@ -1,4 +1,5 @@
-"""``omp-sim``: the offline closed-loop simulation, from a YAML configuration to a run folder.
+"""
+``omp-sim``: the offline closed-loop simulation, from a YAML configuration to a run folder.
 
     omp-sim --config config/paper_circle.yaml --out runs/paper [--duration S] [--period S]
             [--mode ideal|components]
@@ -13,8 +14,8 @@ before anything is written; the run folder appears only once every file in it is
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
+import sys
 
 from omp_cli.progress import ProgressBar
 from omp_cli.run_folder import format_summary, summary_of, write_run
@@ -27,17 +28,23 @@ EXIT_USAGE = 2
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="omp-sim", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--config", required=True, action="append", metavar="FILE",
-                        help="ROS 2 parameters file; repeat to override (later wins)")
-    parser.add_argument("--out", required=True, metavar="DIR", help="run folder to write")
-    parser.add_argument("--duration", type=float, metavar="S", help="simulated time [s] (default: the config's)")
-    parser.add_argument("--period", type=float, metavar="S", help="control period [s] (default: the config's)")
-    parser.add_argument("--mode", choices=("ideal", "components"), default="ideal",
-                        help="ideal: controller on the true state (the paper's simulation); components: the "
-                             "node graph's sensors, servos and master in one process (what the lockstep graph "
-                             "reproduces)")
-    parser.add_argument("--no-figures", action="store_true", help="write the CSV and summary only")
+    parser = argparse.ArgumentParser(prog='omp-sim', description=__doc__.split('\n\n')[0])
+    parser.add_argument('--config', required=True, action='append', metavar='FILE',
+                        help='ROS 2 parameters file; repeat to override (later wins)')
+    parser.add_argument('--out', required=True, metavar='DIR', help='run folder to write')
+    parser.add_argument(
+        '--duration', type=float, metavar='S', help="simulated time [s] (default: the config's)")
+    parser.add_argument(
+        '--period', type=float, metavar='S', help="control period [s] (default: the config's)")
+    parser.add_argument(
+        '--mode',
+        choices=('ideal', 'components'),
+        default='ideal',
+        help="ideal: controller on the true state (the paper's simulation); components: the "
+        "node graph's sensors, servos and master in one process (what the lockstep graph "
+        'reproduces)',
+    )
+    parser.add_argument('--no-figures', action='store_true', help='write the CSV and summary only')
     return parser
 
 
@@ -47,23 +54,27 @@ def main(argv: list[str] | None = None) -> int:
     try:
         cfg = load_config(args.config).with_overrides(duration=args.duration, period=args.period)
         if out.exists() and not out.is_dir():
-            raise ConfigError("--out", f"{out} exists and is not a folder")
+            raise ConfigError('--out', f'{out} exists and is not a folder')
     except ConfigError as err:
-        print(f"omp-sim: error: {err}", file=sys.stderr)
+        print(f'omp-sim: error: {err}', file=sys.stderr)
         return EXIT_USAGE
     try:
-        run = simulate_components if args.mode == "components" else simulate
-        result = run(cfg, progress=ProgressBar("omp-sim"))
+        run = simulate_components if args.mode == 'components' else simulate
+        result = run(cfg, progress=ProgressBar('omp-sim'))
     except KeyboardInterrupt:
-        print("omp-sim: interrupted, nothing written", file=sys.stderr)
+        print('omp-sim: interrupted, nothing written', file=sys.stderr)
         return 130
-    summary = summary_of(result, {"config": [str(c) for c in args.config], "mode": args.mode,
-                                  "duration_s": cfg.duration, "period_s": cfg.period, "plant_dt_s": cfg.dt})
+    summary = summary_of(
+        result,
+        {
+            'config': [str(c) for c in args.config], 'mode': args.mode, 'duration_s': cfg.duration,
+            'period_s': cfg.period, 'plant_dt_s': cfg.dt},
+    )
     write_run(out, result, summary, cfg.params, figures=not args.no_figures)
     print(format_summary(summary, cfg))
-    print(f"wrote {out}/")
+    print(f'wrote {out}/')
     return 0
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

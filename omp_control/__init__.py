@@ -1,4 +1,5 @@
-"""The platform and the law: the pure numeric core at the bottom of the package.
+"""
+The platform and the law: the pure numeric core at the bottom of the package.
 
 The model of eqs 1-9 and its RK4 integration (the master predicts with it, the simulator
 integrates it), the backstepping controller (eqs 10-23), the reference paths, the servo and

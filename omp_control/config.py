@@ -1,4 +1,5 @@
-"""Simulation configuration: a ROS 2 parameters file read into a validated ``SimConfig``.
+"""
+Simulation configuration: a ROS 2 parameters file read into a validated ``SimConfig``.
 
 The file's ``/**: ros__parameters:`` mapping holds the parameters of omp_control.parameters
 (sections platform, controller, path, reference, plant, initial, simulation, and for the
@@ -16,17 +17,15 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
-import yaml
-
 from omp_control.controller import gain_matrix
 from omp_control.errors import ConfigError
 from omp_control.model import PlatformParams
 from omp_control.parameters import ALL, CORE, GRAPH, ros_parameters, validate
 from omp_control.paths import PATH_TYPES, ReferencePath
 from omp_control.validation import positive
+import yaml
 
-
-PATH_SECTION = "path."  # the reference path's parameters: path.type and that type's keys
+PATH_SECTION = 'path.'  # the reference path's parameters: path.type and that type's keys
 
 
 @dataclass(frozen=True)
@@ -48,17 +47,19 @@ class SimConfig:
     velocity0: tuple[float, float, float]  # [m/s, m/s, rad/s] initial velocity x2(0)
     duration: float  # [s]
 
-    def with_overrides(self, duration: float | None = None, period: float | None = None) -> "SimConfig":
-        """A copy with the simulated duration and/or control period replaced (validated)."""
+    def with_overrides(
+        self, duration: float | None = None, period: float | None = None
+    ) -> 'SimConfig':
+        """Return a copy with the simulated duration and/or control period replaced (validated)."""
         changes = {}
         if duration is not None:
-            changes["duration"] = positive("simulation.duration", duration)
+            changes['duration'] = positive('simulation.duration', duration)
         if period is not None:
-            changes["period"] = positive("controller.period", period)
-            check_period(changes["period"], self.dt)
+            changes['period'] = positive('controller.period', period)
+            check_period(changes['period'], self.dt)
         params = dict(self.params)
-        params.update({"simulation.duration": changes.get("duration", self.duration),
-                       "controller.period": changes.get("period", self.period)})
+        params.update({'simulation.duration': changes.get('duration', self.duration),
+                       'controller.period': changes.get('period', self.period)})
         return dataclasses.replace(self, params=params, **changes)
 
     @property
@@ -73,7 +74,8 @@ class SimConfig:
 
 
 def read_parameters(paths: str | Path | Sequence[str | Path]) -> dict:
-    """The merged flat parameters of one or more parameters files (later files win).
+    """
+    Return the merged flat parameters of one or more parameters files (later files win).
 
     A file with a ``path`` section replaces the path of the files before it as a whole: its
     path.type may be another, whose keys the earlier path's would not fit.
@@ -81,30 +83,34 @@ def read_parameters(paths: str | Path | Sequence[str | Path]) -> dict:
     merged = {}
     for path in [paths] if isinstance(paths, (str, Path)) else paths:
         try:
-            text = Path(path).read_text(encoding="utf-8")
+            text = Path(path).read_text(encoding='utf-8')
         except (OSError, UnicodeDecodeError) as err:
-            raise ConfigError("config", f"cannot read {path}: {getattr(err, 'strerror', None) or err}") from None
+            raise ConfigError(
+                'config', f'cannot read {path}: {getattr(err, "strerror", None) or err}') from None
         try:
             document = yaml.safe_load(text)
         except yaml.YAMLError as err:
-            raise ConfigError("config", f"{path} is not valid YAML: {str(err).splitlines()[0]}") from None
+            raise ConfigError(
+                'config', f'{path} is not valid YAML: {str(err).splitlines()[0]}') from None
         flat = ros_parameters(document)
         if any(name.startswith(PATH_SECTION) for name in flat):
-            merged = {name: value for name, value in merged.items() if not name.startswith(PATH_SECTION)}
+            merged = {
+                name: value for name, value in merged.items() if not name.startswith(PATH_SECTION)}
         merged.update(flat)
     return merged
 
 
 def write_parameters(path: str | Path, flat: dict) -> None:
-    """A ROS 2 parameters file setting these dotted names for every node ('/**')."""
+    """Write a ROS 2 parameters file setting these dotted names for every node ('/**')."""
     nested: dict = {}
     for name, value in flat.items():
-        *sections, key = name.split(".")
+        *sections, key = name.split('.')
         level = nested
         for section in sections:
             level = level.setdefault(section, {})
         level[key] = value
-    Path(path).write_text(yaml.safe_dump({"/**": {"ros__parameters": nested}}, sort_keys=False), encoding="utf-8")
+    Path(path).write_text(
+        yaml.safe_dump({'/**': {'ros__parameters': nested}}, sort_keys=False), encoding='utf-8')
 
 
 def load_config(paths: str | Path | Sequence[str | Path]) -> SimConfig:
@@ -113,43 +119,45 @@ def load_config(paths: str | Path | Sequence[str | Path]) -> SimConfig:
 
 
 def config_from_parameters(flat: dict, extra=GRAPH) -> SimConfig:
-    """Validate flat parameters (names as in omp_control.parameters) into a SimConfig.
+    """
+    Validate flat parameters (names as in omp_control.parameters) into a SimConfig.
 
     ``extra``: the parameters required besides CORE (by default all of the graph's).
     """
     required = CORE + tuple(extra)
     others = [s for s in ALL if s not in required]
-    p = validate({k: v for k, v in flat.items() if k != "use_sim_time"}, required, others)
-    platform = _prefixed("platform.", lambda: PlatformParams(**_section(p, "platform")))
-    plant_platform = dataclasses.replace(platform, **{k: getattr(platform, k) * p[f"plant.scale_{k}"]
-                                                      for k in ("m", "I", "delta", "beta", "r")})
-    K1 = gain_matrix(p["controller.K1"], "controller.K1")
-    K2 = gain_matrix(p["controller.K2"], "controller.K2")
+    p = validate({k: v for k, v in flat.items() if k != 'use_sim_time'}, required, others)
+    platform = _prefixed('platform.', lambda: PlatformParams(**_section(p, 'platform')))
+    scaled = ('m', 'I', 'delta', 'beta', 'r')  # the plant's: the model's times plant.scale_*
+    plant_platform = dataclasses.replace(
+        platform, **{k: getattr(platform, k) * p[f'plant.scale_{k}'] for k in scaled})
+    K1 = gain_matrix(p['controller.K1'], 'controller.K1')
+    K2 = gain_matrix(p['controller.K2'], 'controller.K2')
     path = build_path(p)
-    dt, period = p["plant.dt"], p["controller.period"]
+    dt, period = p['plant.dt'], p['controller.period']
     check_period(period, dt)
     return SimConfig(
-        params=p, platform=platform, plant_platform=plant_platform, K1=K1, K2=K2, period=period, path=path,
-        v_R=p["reference.v_R"], s0=p["reference.s0"], dt=dt, u_max=p["plant.u_max"],
-        pose0=tuple(p["initial.pose"]), velocity0=tuple(p["initial.velocity"]),
-        duration=p["simulation.duration"],
-    )
+        params=p, platform=platform, plant_platform=plant_platform, K1=K1, K2=K2, period=period,
+        path=path, v_R=p['reference.v_R'], s0=p['reference.s0'], dt=dt, u_max=p['plant.u_max'],
+        pose0=tuple(p['initial.pose']), velocity0=tuple(p['initial.velocity']),
+        duration=p['simulation.duration'])
 
 
 def build_path(p: dict) -> ReferencePath:
-    """The reference path of validated parameters (path.type and that type's keys)."""
-    args = {k: v for k, v in _section(p, "path").items() if k != "type"}
-    return _prefixed("path.", lambda: PATH_TYPES[p["path.type"]](**args))
+    """Return the reference path of validated parameters (path.type and that type's keys)."""
+    args = {k: v for k, v in _section(p, 'path').items() if k != 'type'}
+    return _prefixed('path.', lambda: PATH_TYPES[p['path.type']](**args))
 
 
 def check_period(period: float, dt: float) -> None:
     n = round(period / dt)
     if n < 1 or abs(n * dt - period) > 1e-9 * period:
-        raise ConfigError("controller.period", f"must be a whole multiple of plant.dt = {dt} s, got {period} s")
+        raise ConfigError(
+            'controller.period', f'must be a whole multiple of plant.dt = {dt} s, got {period} s')
 
 
 def _section(p: dict, name: str) -> dict:
-    prefix = name + "."
+    prefix = name + '.'
     return {k[len(prefix):]: v for k, v in p.items() if k.startswith(prefix)}
 
 
@@ -158,4 +166,6 @@ def _prefixed(prefix: str, build):
     try:
         return build()
     except ConfigError as err:
-        raise ConfigError(err.field if err.field.startswith(prefix) else prefix + err.field, err.message) from None
+        raise ConfigError(
+            err.field if err.field.startswith(prefix) else prefix + err.field, err.message
+        ) from None

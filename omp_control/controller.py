@@ -1,4 +1,5 @@
-"""Backstepping path-following controller (paper Sec. 3, eqs 10-23).
+"""
+Backstepping path-following controller (paper Sec. 3, eqs 10-23).
 
 Step 1 takes the posture x1 = q_C to the reference x_r through the virtual control alpha;
 step 2 takes the velocity x2 = q_C' to alpha through the motor voltages u. With the law of
@@ -19,9 +20,8 @@ import math
 from typing import NamedTuple, Sequence
 
 import numpy as np
-
 from omp_control.errors import ConfigError
-from omp_control.model import PlatformParams, drive_voltage
+from omp_control.model import drive_voltage, PlatformParams
 
 Vec3 = tuple[float, float, float]
 
@@ -38,7 +38,10 @@ class ControlStep(NamedTuple):
 
 
 def gain_matrix(value, field: str) -> np.ndarray:
-    """A 3x3 symmetric positive definite gain [1/s] from 3 numbers (its diagonal), 9 (row by row) or a 3x3.
+    """
+    Return a 3x3 symmetric positive definite gain [1/s].
+
+    From 3 numbers (its diagonal), 9 (row by row) or a 3x3.
 
     Raises ConfigError naming ``field`` if the value is not finite, not symmetric or not
     positive definite.
@@ -46,25 +49,29 @@ def gain_matrix(value, field: str) -> np.ndarray:
     try:
         K = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise ConfigError(field, f"must be 3 numbers (a diagonal), 9 or a 3x3 matrix, got {value!r}") from None
+        raise ConfigError(
+            field, f'must be 3 numbers (a diagonal), 9 or a 3x3 matrix, got {value!r}') from None
     if K.shape == (3,):
         K = np.diag(K)
     elif K.shape == (9,):
         K = K.reshape(3, 3)
     if K.shape != (3, 3):
-        raise ConfigError(field, f"must be 3 numbers (a diagonal), 9 or a 3x3 matrix, got shape {K.shape}")
+        raise ConfigError(
+            field, f'must be 3 numbers (a diagonal), 9 or a 3x3 matrix, got shape {K.shape}')
     if not np.all(np.isfinite(K)):
-        raise ConfigError(field, "must be finite (no NaN or inf)")
+        raise ConfigError(field, 'must be finite (no NaN or inf)')
     if not np.allclose(K, K.T, rtol=0.0, atol=1e-12 * max(1.0, np.abs(K).max())):
-        raise ConfigError(field, "must be symmetric")
+        raise ConfigError(field, 'must be symmetric')
     if np.linalg.eigvalsh(K).min() <= 0.0:
-        raise ConfigError(field, "must be positive definite")
+        raise ConfigError(field, 'must be positive definite')
     return K
 
 
 def scale_to_limit(u: Sequence[float], u_max: float) -> Vec3:
-    """u scaled by one factor so that no |u_i| passes u_max (voltages [V], or wheel speeds
-    [rad/s]); a NaN or inf anywhere gives zeros.
+    """
+    Scale u by one factor so that no |u_i| passes u_max (voltages [V], or wheel speeds [rad/s]).
+
+    A NaN or inf anywhere gives zeros.
 
     Clipping each wheel on its own would turn the platform's acceleration B u; one common
     factor keeps its direction (only its size shrinks), so the platform still heads where
@@ -77,12 +84,14 @@ def scale_to_limit(u: Sequence[float], u_max: float) -> Vec3:
     if peak <= u_max:
         return u1, u2, u3
     k = u_max / peak
-    lo = -u_max  # the clamp only takes off rounding: the peak wheel times k can land one ulp past u_max
+    # the clamp only takes off rounding: the peak wheel times k can land one ulp past u_max
+    lo = -u_max
     return max(lo, min(u_max, u1 * k)), max(lo, min(u_max, u2 * k)), max(lo, min(u_max, u3 * k))
 
 
 class BacksteppingController:
-    """The control law of eq 20 for a platform model and gains K1, K2 (Table 1).
+    """
+    The control law of eq 20 for a platform model and gains K1, K2 (Table 1).
 
     K1 and K2 are given as 3-vectors (diagonals) or 3x3 matrices and must be symmetric
     positive definite; ``compute`` is the one method a control loop calls.
@@ -90,8 +99,8 @@ class BacksteppingController:
 
     def __init__(self, params: PlatformParams, K1, K2):
         self.params = params
-        self.K1 = gain_matrix(K1, "K1")  # [1/s]
-        self.K2 = gain_matrix(K2, "K2")  # [1/s]
+        self.K1 = gain_matrix(K1, 'K1')  # [1/s]
+        self.K2 = gain_matrix(K2, 'K2')  # [1/s]
         # eq 20 with alpha of eq 12 substituted (K1 x_r' - K1 alpha = K1^2 e_p) reads
         #   u = B^-1 (x_r'' + (K1^2 - I) e_p - A x2 - (K1 + K2) e_b)
         # the three matrices, flattened row by row, for the inner loop
@@ -108,12 +117,14 @@ class BacksteppingController:
         x_r_dot: Sequence[float],
         x_r_ddot: Sequence[float],
     ) -> ControlStep:
-        """Motor voltages for posture x1 [m, m, rad] and velocity x2 [m/s, m/s, rad/s].
+        """
+        Motor voltages for posture x1 [m, m, rad] and velocity x2 [m/s, m/s, rad/s].
 
         x_r, x_r_dot, x_r_ddot: reference posture and its first two time derivatives.
         """
         # eq 10, heading error wrapped so that a full turn is no error
-        ep0, ep1, ep2 = x1[0] - x_r[0], x1[1] - x_r[1], math.remainder(x1[2] - x_r[2], 2.0 * math.pi)
+        ep0, ep1 = x1[0] - x_r[0], x1[1] - x_r[1]
+        ep2 = math.remainder(x1[2] - x_r[2], 2.0 * math.pi)
         k = self._K1
         alpha = (  # eq 12: alpha = -K1 e_p + x_r'
             x_r_dot[0] - (k[0] * ep0 + k[1] * ep1 + k[2] * ep2),
@@ -124,18 +135,18 @@ class BacksteppingController:
         # eq 20: u = B^-1 (K1 x_r' + x_r'' - e_p - A x2 - K1 e_b - K1 alpha - K2 e_b)
         #          = B^-1 (x_r'' + (K1^2 - I) e_p - A x2 - (K1 + K2) e_b)
         p, q, A = self._K1K1_minus_I, self._K1_plus_K2, self._A
-        u = drive_voltage(
-            x1[2],
-            x_r_ddot[0] + p[0] * ep0 + p[1] * ep1 + p[2] * ep2 - A[0] * x2[0] - (q[0] * eb0 + q[1] * eb1 + q[2] * eb2),
-            x_r_ddot[1] + p[3] * ep0 + p[4] * ep1 + p[5] * ep2 - A[1] * x2[1] - (q[3] * eb0 + q[4] * eb1 + q[5] * eb2),
-            x_r_ddot[2] + p[6] * ep0 + p[7] * ep1 + p[8] * ep2 - A[2] * x2[2] - (q[6] * eb0 + q[7] * eb1 + q[8] * eb2),
-            self.params,
-        )
+        a0 = x_r_ddot[0] + p[0] * ep0 + p[1] * ep1 + p[2] * ep2 - A[0] * x2[0] \
+            - (q[0] * eb0 + q[1] * eb1 + q[2] * eb2)
+        a1 = x_r_ddot[1] + p[3] * ep0 + p[4] * ep1 + p[5] * ep2 - A[1] * x2[1] \
+            - (q[3] * eb0 + q[4] * eb1 + q[5] * eb2)
+        a2 = x_r_ddot[2] + p[6] * ep0 + p[7] * ep1 + p[8] * ep2 - A[2] * x2[2] \
+            - (q[6] * eb0 + q[7] * eb1 + q[8] * eb2)
+        u = drive_voltage(x1[2], a0, a1, a2, self.params)
         V1 = 0.5 * (ep0 * ep0 + ep1 * ep1 + ep2 * ep2)  # eq 14
         V2 = V1 + 0.5 * (eb0 * eb0 + eb1 * eb1 + eb2 * eb2)  # eq 16
         return ControlStep(u, (ep0, ep1, ep2), (eb0, eb1, eb2), alpha, V1, V2)
 
     def error_dynamics(self) -> np.ndarray:
-        """The closed-loop matrix of eq 23, [[-K1, I], [-I, -K2]] (6x6) [1/s]."""
+        """Return the closed-loop matrix of eq 23, [[-K1, I], [-I, -K2]] (6x6) [1/s]."""
         eye = np.eye(3)
         return np.block([[-self.K1, eye], [-eye, -self.K2]])

@@ -1,4 +1,5 @@
-"""The platform as a continuous-time plant, x' = f(t, x, u, params) (eqs 6-9).
+"""
+The platform as a continuous-time plant, x' = f(t, x, u, params) (eqs 6-9).
 
 State x (6):  [x_C, y_C, theta_C, x_C', y_C', theta_C']   [m, m, rad, m/s, m/s, rad/s]
               i.e. [x1; x2] of eq 9
@@ -20,14 +21,14 @@ import math
 from typing import Sequence
 
 from omp_control.errors import ConfigError
-from omp_control.model import PlatformParams, drive_acceleration
+from omp_control.model import drive_acceleration, PlatformParams
 from omp_control.servo import clip_voltage
 
 State = tuple[float, float, float, float, float, float]
 
 
 def f(t: float, x: Sequence[float], u: Sequence[float], params: PlatformParams) -> State:
-    """Time derivative of the state (autonomous: t is accepted for the f(t, x, u) convention)."""
+    """Return x', the time derivative of the state (autonomous: t is accepted, not used)."""
     ax, ay, atheta = drive_acceleration(x[2], u[0], u[1], u[2], params)
     return (
         x[3],
@@ -40,7 +41,8 @@ def f(t: float, x: Sequence[float], u: Sequence[float], params: PlatformParams) 
 
 
 def saturate(u: Sequence[float], u_max: float) -> tuple[float, float, float]:
-    """Clip each motor voltage to [-u_max, u_max] [V], as a driver on a supply of u_max does.
+    """
+    Clip each motor voltage to [-u_max, u_max] [V], as a driver on a supply of u_max does.
 
     A NaN voltage is no command at all: it becomes 0 V (stop safe), never a rail.
     """
@@ -52,16 +54,17 @@ class Plant:
 
     def __init__(self, params: PlatformParams, x0: Sequence[float], dt: float = 1e-3):
         if not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0.0:
-            raise ConfigError("dt", f"must be a finite number > 0, got {dt!r}")
+            raise ConfigError('dt', f'must be a finite number > 0, got {dt!r}')
         if len(x0) != 6 or not all(math.isfinite(v) for v in x0):
-            raise ConfigError("x0", f"must be 6 finite numbers, got {x0!r}")
+            raise ConfigError('x0', f'must be 6 finite numbers, got {x0!r}')
         self.params, self.dt = params, float(dt)
         self._a, self._c = params.a_lin, params.a_rot  # diagonal of A (eq 9a) [1/s]
         self.steps = 0  # integration steps taken since t = 0
         self.x: State = tuple(float(v) for v in x0)
 
     def advance(self, u: Sequence[float], steps: int) -> State:
-        """Apply voltages u [V] for ``steps`` RK4 steps of f; returns the new state.
+        """
+        Apply voltages u [V] for ``steps`` RK4 steps of f; returns the new state.
 
         This is the classical RK4 scheme on f written out with the input held: the body-frame
         drive force and the torque term of B u do not change during the hold, so they are

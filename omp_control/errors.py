@@ -1,4 +1,5 @@
-"""The package's own exceptions.
+"""
+The package's own exceptions.
 
 Every error a user can cause with a configuration, a parameter or an input file is one of
 these, and carries the name of the field at fault so that a command-line front end can print
@@ -11,7 +12,8 @@ class OmpError(Exception):
 
 
 class ConfigError(OmpError, ValueError):
-    """A configuration value is missing, unknown, of the wrong type or out of range.
+    """
+    A configuration value is missing, unknown, of the wrong type or out of range.
 
     ``field`` is the dotted path of the offending entry (``platform.m``, ``controller.K1``);
     ``str(err)`` is ``"<field>: <message>"``.
@@ -20,7 +22,7 @@ class ConfigError(OmpError, ValueError):
     def __init__(self, field: str, message: str):
         self.field = field
         self.message = message
-        super().__init__(f"{field}: {message}")
+        super().__init__(f'{field}: {message}')
 
 
 class BadMessage(OmpError, ValueError):

@@ -1,4 +1,5 @@
-"""The master unit (paper Sec. 5): builds e_p and x2 from its sensors, runs the control law.
+"""
+The master unit (paper Sec. 5): builds e_p and x2 from its sensors, runs the control law.
 
 Error sources:
 
@@ -29,19 +30,18 @@ servo.max_speed, which the servos' PI loops track.
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-
 from collections import deque
+from dataclasses import dataclass
+import math
 
 from omp_control.config import SimConfig
-from omp_control.errors import ConfigError
 from omp_control.controller import BacksteppingController, ControlStep, scale_to_limit
+from omp_control.dynamics import Plant
+from omp_control.errors import ConfigError
 from omp_control.model import platform_rates, wheel_rates
 from omp_control.paths import ReferenceGenerator
-from omp_control.dynamics import Plant
 
-ERROR_SOURCES = ("camera", "ground_truth")
+ERROR_SOURCES = ('camera', 'ground_truth')
 ZERO = (0.0, 0.0, 0.0)
 
 
@@ -51,11 +51,15 @@ class MasterOutput:
 
     command: tuple[float, float, float]  # [V] (voltage mode) or [rad/s] (velocity mode)
     step: ControlStep | None
-    reason: str = ""  # why the platform is stopped, if it is
+    reason: str = ''  # why the platform is stopped, if it is
 
 
 class LineWatch:
-    """Stop after ``stop_after`` frames without the line; drive again after ``resume_after`` with it."""
+    """
+    Stop after ``stop_after`` frames without the line.
+
+    Drive again after ``resume_after`` with it.
+    """
 
     def __init__(self, stop_after: int, resume_after: int):
         self.stop_after, self.resume_after = stop_after, resume_after
@@ -76,7 +80,7 @@ class LineWatch:
 
 
 def stale_input(now: int, stamps: dict[str, int | None], limit: int) -> str | None:
-    """The first input (by name) whose latest stamp [ns] is older than ``limit`` [ns] at ``now``."""
+    """Return the first input (by name) whose latest stamp is over ``limit`` [ns] old at now."""
     for name, stamp in stamps.items():
         if stamp is None or now - stamp > limit:
             return name
@@ -84,30 +88,43 @@ def stale_input(now: int, stamps: dict[str, int | None], limit: int) -> str | No
 
 
 class BacksteppingMaster:
+    """The master unit: from the error source to the servos' commands, period by period."""
+
     def __init__(self, cfg: SimConfig):
         self.cfg = cfg
-        self.error_source = cfg.params["master.error_source"]
-        self.servo_mode = cfg.params["servo.mode"]
+        self.error_source = cfg.params['master.error_source']
+        self.servo_mode = cfg.params['servo.mode']
         self.controller = BacksteppingController(cfg.platform, cfg.K1, cfg.K2)
         self.reference = ReferenceGenerator(cfg.path, cfg.v_R, cfg.s0)
         self.s = cfg.s0  # [m] arc length of the camera-mode reference
-        self.line_watch = LineWatch(cfg.params["master.line_lost_frames"], cfg.params["master.line_resume_frames"])
+        self.line_watch = LineWatch(
+            cfg.params['master.line_lost_frames'], cfg.params['master.line_resume_frames'])
         self.last_line: tuple[float, float, float] | None = None
-        self.latency = cfg.params["master.latency_periods"]  # [periods] sensor latency it compensates
-        if self.latency and self.servo_mode != "voltage":
-            raise ConfigError("master.latency_periods", "compensation needs servo.mode voltage (it replays the "
-                                                        "voltages sent)")
-        self.sent = deque([ZERO] * self.latency, maxlen=self.latency)  # the commands of the last periods [V]
+        # [periods] sensor latency it compensates
+        self.latency = cfg.params['master.latency_periods']
+        if self.latency and self.servo_mode != 'voltage':
+            raise ConfigError(
+                'master.latency_periods',
+                'compensation needs servo.mode voltage (it replays the voltages sent)')
+        # the commands of the last periods [V]
+        self.sent = deque([ZERO] * self.latency, maxlen=self.latency)
 
     def from_ground_truth(self, t: float, pose, twist) -> MasterOutput:
-        """The law on the true pose [m, m, rad] and velocity [m/s, m/s, rad/s] at time t [s]."""
+        """Run the law on the true pose [m, m, rad] and velocity [m/s, m/s, rad/s] at t [s]."""
         ref = self.reference.at(t)
-        step = self.controller.compute(pose, twist, ref.x_r.tolist(), ref.x_r_dot.tolist(), ref.x_r_ddot.tolist())
+        step = self.controller.compute(
+            pose, twist, ref.x_r.tolist(), ref.x_r_dot.tolist(), ref.x_r_ddot.tolist())
         return self._output(step, pose[2])
 
-    def from_sensors(self, e1: float, e2: float, e3: float, theta_c: float, wheel_speeds) -> MasterOutput:
-        """The law on the camera's auxiliary errors [m, m, rad], the compass heading [rad] and
-        the measured wheel speeds [rad/s]; advances the reference by one period."""
+    def from_sensors(
+        self, e1: float, e2: float, e3: float, theta_c: float, wheel_speeds
+    ) -> MasterOutput:
+        """
+        Run the law on the camera's auxiliary errors, the compass and the wheel speeds.
+
+        e1, e2, e3 [m, m, rad], the compass heading theta_c [rad] and the measured wheel speeds
+        [rad/s]; the reference advances by one period.
+        """
         c, s = math.cos(theta_c), math.sin(theta_c)
         e_x, e_y = e1 * c - e2 * s, e1 * s + e2 * c  # eq 25
         P = self.cfg.platform
@@ -130,9 +147,13 @@ class BacksteppingMaster:
         return self._output(step, theta_c)
 
     def _predict(self, x1, x2, theta_r: float, v: float, kappa: float):
-        """Latency compensation: the platform and the reference ``latency`` periods on from
-        what the sensors saw, by the model (eq 9) under the voltages sent since (each held a
-        period) and by the reference's arc of curvature kappa [1/m] at v [m/s]."""
+        """
+        Latency compensation.
+
+        The platform and the reference ``latency`` periods on from what the sensors saw, by the
+        model (eq 9) under the voltages sent since (each held a period) and by the reference's arc
+        of curvature kappa [1/m] at v [m/s].
+        """
         model = Plant(self.cfg.platform, (*x1, *x2), self.cfg.dt)
         for u in self.sent:
             model.advance(u, self.cfg.substeps)
@@ -147,12 +168,16 @@ class BacksteppingMaster:
         return x[:3], x[3:], (dx, dy, theta_r + turn)
 
     def from_camera(self, line, theta_c: float, wheel_speeds) -> MasterOutput:
-        """The camera-mode period: ``line`` is (e1, e2, e3) or None when the frame had no line."""
+        """
+        Run the camera-mode period.
+
+        ``line`` is (e1, e2, e3) or None when the frame had no line.
+        """
         drive = self.line_watch.update(line is not None)
         if line is not None:
             self.last_line = tuple(line)
         if not drive or self.last_line is None:
-            out = self.stopped("line lost")
+            out = self.stopped('line lost')
         else:
             out = self.from_sensors(*self.last_line, theta_c, wheel_speeds)
         if self.latency:
@@ -165,9 +190,8 @@ class BacksteppingMaster:
 
     def _output(self, step: ControlStep, theta: float) -> MasterOutput:
         if not math.isfinite(step.V2):  # errors past the float range (V2 sums their squares)
-            return self.stopped("errors out of range")
-        if self.servo_mode == "voltage":
+            return self.stopped('errors out of range')
+        if self.servo_mode == 'voltage':
             return MasterOutput(scale_to_limit(step.u, self.cfg.u_max), step)
         w = wheel_rates(theta, *step.alpha, self.cfg.platform)  # eq 4 on alpha
-        return MasterOutput(scale_to_limit(w, self.cfg.params["servo.max_speed"]), step)
-
+        return MasterOutput(scale_to_limit(w, self.cfg.params['servo.max_speed']), step)

@@ -1,4 +1,5 @@
-"""Kinematic and dynamic model of the three-omni-wheel platform (paper Sec. 2).
+"""
+Kinematic and dynamic model of the three-omni-wheel platform (paper Sec. 2).
 
 Frames and symbols follow the paper: the posture is q_C = [x_C, y_C, theta_C] in the global
 frame OXY, the wheels sit at distance L from the centre C at 0, 120 and 240 deg of the moving
@@ -17,16 +18,15 @@ Units: lengths [m], angles [rad], time [s], voltages [V].
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 
 import numpy as np
-
 from omp_control.validation import choice, non_negative, positive
 
 #: Options for the third row of B: eq 7 divides the rotational equation by I (delta*L/I);
 #: eqs 8 and 9b print delta*L (docs/paper.md).
-B_ROW3_OPTIONS = ("eq7", "eq9b")
+B_ROW3_OPTIONS = ('eq7', 'eq9b')
 
 # Angle of wheel i's drive direction d_Wi from the platform's x axis: 90, 210, 330 deg (eq 5).
 _DRIVE_ANGLES = tuple(math.pi / 2 + i * 2 * math.pi / 3 for i in range(3))  # [rad]
@@ -36,7 +36,8 @@ _DRIVE_SIN = tuple(math.sin(a) for a in _DRIVE_ANGLES)
 
 @dataclass(frozen=True)
 class PlatformParams:
-    """Geometry and dynamics of the platform (Table 1); the values come from the configuration.
+    """
+    Geometry and dynamics of the platform (Table 1); the values come from the configuration.
 
     config/paper_circle.yaml holds the paper's: L 0.18 m, m 4.5 kg, I 0.12 kg m^2, delta 0.8
     N/V, beta 0.01 N s/m, and r 0.0364 m, which the paper omits (inferred: docs/paper.md).
@@ -51,24 +52,28 @@ class PlatformParams:
     b_row3: str  # third row of B: "eq7" (delta*L/I) or "eq9b" (delta*L, as printed)
 
     def __post_init__(self):
-        for name in ("L", "r", "m", "I", "delta"):
+        for name in ('L', 'r', 'm', 'I', 'delta'):
             positive(name, getattr(self, name))
-        non_negative("beta", self.beta)
-        choice("b_row3", self.b_row3, B_ROW3_OPTIONS)
+        non_negative('beta', self.beta)
+        choice('b_row3', self.b_row3, B_ROW3_OPTIONS)
 
     @property
     def rot_inertia(self) -> float:
-        """The divisor of B's third row: I for eq 7, 1 for eq 9b as printed. [kg m^2] or [1]."""
-        return self.I if self.b_row3 == "eq7" else 1.0
+        """
+        Return the divisor of B's third row: I for eq 7, 1 for eq 9b as printed.
+
+        [kg m^2] or [1].
+        """
+        return self.I if self.b_row3 == 'eq7' else 1.0
 
     @property
     def a_lin(self) -> float:
-        """A[0,0] = A[1,1] = -3 beta / (2 m) (eq 9a). [1/s]"""
+        """A[0,0] = A[1,1] = -3 beta / (2 m) (eq 9a). [1/s]."""
         return -3.0 * self.beta / (2.0 * self.m)
 
     @property
     def a_rot(self) -> float:
-        """A[2,2] = -3 beta L^2 / I (eq 9a). [1/s]"""
+        """A[2,2] = -3 beta L^2 / I (eq 9a). [1/s]."""
         return -3.0 * self.beta * self.L**2 / self.I
 
 
@@ -97,7 +102,8 @@ def wheel_positions(L: float) -> np.ndarray:
 
 
 def drive_directions(theta) -> np.ndarray:
-    """Unit drive directions d_W1..d_W3 in the global frame; shape (..., 3, 2).
+    """
+    Return the unit drive directions d_W1..d_W3 in the global frame; shape (..., 3, 2).
 
     Wheel i drives perpendicular to its spoke: d_Wi = R(theta + pi/2) p_Wi / L. At theta = 0
     these are (0, 1), -(sqrt3, 1)/2, (sqrt3, -1)/2, the values printed in eq 3 (whose
@@ -122,7 +128,8 @@ def H_inv(theta, L: float):
 
 
 def H(theta, L: float):
-    """H(theta), the inverse of eq 5 in closed form; q_C' = r H z (eq 6). Shape (..., 3, 3).
+    """
+    Return the inverse of eq 5's H^-1 in closed form; q_C' = r H z (eq 6). Shape (..., 3, 3).
 
     The rows of H^-1 are [d_Wi^T, L] with unit d_Wi 120 deg apart, so sum d_Wi d_Wi^T = 3/2 I
     and sum d_Wi = 0; hence H = [2/3 d_W1, 2/3 d_W2, 2/3 d_W3; 1/(3L), 1/(3L), 1/(3L)].
@@ -134,25 +141,28 @@ def H(theta, L: float):
 
 
 def wheel_speeds(q_dot, theta, params: PlatformParams):
-    """z = [w1, w2, w3] = H^-1(theta) q_C' / r (eq 4) [rad/s]; q_dot shape (..., 3)."""
-    return np.einsum("...ij,...j->...i", H_inv(theta, params.L), np.asarray(q_dot, float)) / params.r
+    """Return z = [w1, w2, w3] = H^-1(theta) q_C' / r (eq 4) [rad/s]; q_dot shape (..., 3)."""
+    return (
+        np.einsum('...ij,...j->...i', H_inv(theta, params.L), np.asarray(q_dot, float)) / params.r
+    )
 
 
 def platform_velocity(z, theta, params: PlatformParams):
     """q_C' = r H(theta) z (eq 6) [m/s, m/s, rad/s]; z shape (..., 3)."""
-    return params.r * np.einsum("...ij,...j->...i", H(theta, params.L), np.asarray(z, float))
+    return params.r * np.einsum('...ij,...j->...i', H(theta, params.L), np.asarray(z, float))
 
 
 # --- dynamics, matrix form ---------------------------------------------------------------
 
 
 def A_matrix(params: PlatformParams) -> np.ndarray:
-    """A = diag(-3 beta/(2m), -3 beta/(2m), -3 beta L^2 / I) (eq 9a) [1/s]."""
+    """Return A = diag(-3 beta/(2m), -3 beta/(2m), -3 beta L^2 / I) (eq 9a) [1/s]."""
     return np.diag([params.a_lin, params.a_lin, params.a_rot])
 
 
 def B_matrix(theta, params: PlatformParams):
-    """B(theta) with x2' = A x2 + B u (eq 9); shape (..., 3, 3) [m/(s^2 V), rad/(s^2 V)].
+    """
+    B(theta) with x2' = A x2 + B u (eq 9); shape (..., 3, 3) [m/(s^2 V), rad/(s^2 V)].
 
     Eq 7 gives B = delta M^-1 H^-T with M = diag(m, m, I); with ``b_row3="eq9b"`` the third row
     is delta*L as printed in eqs 8 and 9b (M = diag(m, m, 1)).
@@ -194,26 +204,34 @@ def drive_voltage(theta: float, a1: float, a2: float, a3: float, params: Platfor
     bx = c * a1 + s * a2
     by = -s * a1 + c * a2
     (c1, c2, c3), (s1, s2, s3) = _DRIVE_COS, _DRIVE_SIN
-    return (k * (c1 * bx + s1 * by) + k_rot, k * (c2 * bx + s2 * by) + k_rot, k * (c3 * bx + s3 * by) + k_rot)
+    return (
+        k * (c1 * bx + s1 * by) + k_rot,
+        k * (c2 * bx + s2 * by) + k_rot,
+        k * (c3 * bx + s3 * by) + k_rot,
+    )
 
 
 def wheel_rates(theta: float, vx: float, vy: float, omega: float, params: PlatformParams):
-    """z = H^-1(theta) q_C' / r (eq 4) on floats [rad/s]."""
+    """Return z = H^-1(theta) q_C' / r (eq 4) on floats [rad/s]."""
     c, s = math.cos(theta), math.sin(theta)
     bx, by = c * vx + s * vy, -s * vx + c * vy  # body-frame velocity
     (c1, c2, c3), (s1, s2, s3) = _DRIVE_COS, _DRIVE_SIN
     Lw, r = params.L * omega, params.r
-    return ((c1 * bx + s1 * by + Lw) / r, (c2 * bx + s2 * by + Lw) / r, (c3 * bx + s3 * by + Lw) / r)
+    return (
+        (c1 * bx + s1 * by + Lw) / r,
+        (c2 * bx + s2 * by + Lw) / r,
+        (c3 * bx + s3 * by + Lw) / r,
+    )
 
 
 def body_to_world(theta: float, vx: float, vy: float) -> tuple[float, float]:
-    """A platform-frame (body) velocity [m/s] turned into the global frame by R(theta) (eq 1)."""
+    """Turn a platform-frame (body) velocity [m/s] into the global frame by R(theta) (eq 1)."""
     c, s = math.cos(theta), math.sin(theta)
     return c * vx - s * vy, s * vx + c * vy
 
 
 def world_to_body(theta: float, vx: float, vy: float) -> tuple[float, float]:
-    """A global-frame velocity [m/s] in the platform frame: R(theta)^T times it (eq 1)."""
+    """Turn a global-frame velocity [m/s] into the platform frame: R(theta)^T times it (eq 1)."""
     c, s = math.cos(theta), math.sin(theta)
     return c * vx + s * vy, -s * vx + c * vy
 

@@ -1,4 +1,5 @@
-"""The project's parameters: one table of every configuration entry, with type, unit and range.
+"""
+The project's parameters: one table of every configuration entry, with type, unit and range.
 
 A configuration file is a ROS 2 parameters file: its ``/**: ros__parameters:`` mapping holds
 every parameter (nested mappings flatten to dotted names, ``platform.m``), so the same file
@@ -36,32 +37,36 @@ class Spec:
     even: bool = False  # a double_array of x, y pairs
 
     def check(self, value):
-        """The value converted to its Python type, or a ConfigError naming the parameter."""
+        """Return the value converted to its Python type, or a ConfigError naming the parameter."""
         name = self.name
-        if self.kind == "double":
+        if self.kind == 'double':
             return self._number(value)
-        if self.kind == "integer":
+        if self.kind == 'integer':
             if isinstance(value, bool) or not isinstance(value, int):
-                raise ConfigError(name, f"must be an integer, got {value!r}")
+                raise ConfigError(name, f'must be an integer, got {value!r}')
             self._range(value)
             return value
-        if self.kind == "string":
+        if self.kind == 'string':
             if not isinstance(value, str):
-                raise ConfigError(name, f"must be a string, got {value!r}")
+                raise ConfigError(name, f'must be a string, got {value!r}')
             if self.choices and value not in self.choices:
                 raise ConfigError(name, f"must be one of {', '.join(self.choices)}, got {value!r}")
             return value
-        if self.kind == "bool":
+        if self.kind == 'bool':
             if not isinstance(value, bool):
-                raise ConfigError(name, f"must be true or false, got {value!r}")
+                raise ConfigError(name, f'must be true or false, got {value!r}')
             return value
         if not isinstance(value, (list, tuple)):
-            raise ConfigError(name, f"must be a list of numbers, got {value!r}")
+            raise ConfigError(name, f'must be a list of numbers, got {value!r}')
         if self.lengths and len(value) not in self.lengths:
-            raise ConfigError(name, f"must be a list of {' or '.join(map(str, self.lengths))} numbers, "
-                                    f"got {len(value)}")
+            raise ConfigError(
+                name,
+                f'must be a list of {" or ".join(map(str, self.lengths))} numbers, '
+                f'got {len(value)}',
+            )
         if self.even and (len(value) % 2 or not value):
-            raise ConfigError(name, f"must be a list of x, y pairs (an even count), got {len(value)} numbers")
+            raise ConfigError(
+                name, f'must be a list of x, y pairs (an even count), got {len(value)} numbers')
         return [self._number(v) for v in value]
 
     def _number(self, value) -> float:
@@ -71,87 +76,94 @@ class Spec:
 
     def _range(self, value) -> None:
         if self.positive and value <= 0:
-            raise ConfigError(self.name, f"must be > 0, got {value!r}")
-        if (self.low is not None and value < self.low) or (self.high is not None and value > self.high):
-            raise ConfigError(self.name, f"must be in [{self.low:g}, {self.high:g}] {self.unit}, got {value!r}")
+            raise ConfigError(self.name, f'must be > 0, got {value!r}')
+        if (self.low is not None and value < self.low) or (
+                self.high is not None and value > self.high):
+            raise ConfigError(
+                self.name, f'must be in [{self.low:g}, {self.high:g}] {self.unit}, got {value!r}')
 
     @property
     def ros_low(self) -> float | None:
-        return POSITIVE_FLOOR if self.positive and (self.low is None or self.low <= 0) else self.low
+        return (
+            POSITIVE_FLOOR if self.positive and (self.low is None or self.low <= 0) else self.low)
 
 
 def _d(name, unit, description, low=None, high=None, positive=False):
-    return Spec(name, "double", unit, description, low, high, positive)
+    return Spec(name, 'double', unit, description, low, high, positive)
 
 
 def _a(name, unit, description, lengths=(), even=False):
-    return Spec(name, "double_array", unit, description, lengths=lengths, even=even)
+    return Spec(name, 'double_array', unit, description, lengths=lengths, even=even)
 
 
 def _s(name, description, choices):
-    return Spec(name, "string", "", description, choices=tuple(choices))
+    return Spec(name, 'string', '', description, choices=tuple(choices))
 
 
 def _i(name, unit, description, low, high):
-    return Spec(name, "integer", unit, description, low, high)
+    return Spec(name, 'integer', unit, description, low, high)
 
 
 PLATFORM = (
-    _d("platform.L", "m", "wheel centre to platform centre (Table 1)", high=10.0, positive=True),
-    _d("platform.r", "m", "wheel radius (inferred: the paper omits it)", high=1.0, positive=True),
-    _d("platform.m", "kg", "platform mass (Table 1)", high=1e4, positive=True),
-    _d("platform.I", "kg m^2", "moment of inertia about the centre (Table 1)", high=1e4, positive=True),
-    _d("platform.delta", "N/V", "motor force per volt (Table 1)", high=1e4, positive=True),
-    _d("platform.beta", "N s/m", "motor viscous friction (Table 1)", low=0.0, high=1e4),
-    _s("platform.b_row3", "third row of B: eq7 (delta L / I) or eq9b (delta L, as printed)", ("eq7", "eq9b")),
+    _d('platform.L', 'm', 'wheel centre to platform centre (Table 1)', high=10.0, positive=True),
+    _d('platform.r', 'm', 'wheel radius (inferred: the paper omits it)', high=1.0, positive=True),
+    _d('platform.m', 'kg', 'platform mass (Table 1)', high=1e4, positive=True),
+    _d('platform.I', 'kg m^2', 'moment of inertia about the centre (Table 1)',
+       high=1e4, positive=True),
+    _d('platform.delta', 'N/V', 'motor force per volt (Table 1)', high=1e4, positive=True),
+    _d('platform.beta', 'N s/m', 'motor viscous friction (Table 1)', low=0.0, high=1e4),
+    _s('platform.b_row3', 'third row of B: eq7 (delta L / I) or eq9b (delta L, as printed)',
+       ('eq7', 'eq9b')),
 )
 CONTROLLER = (
-    _a("controller.K1", "1/s", "gain K1: 3 numbers (diagonal) or 9 (3x3 row by row), SPD", (3, 9)),
-    _a("controller.K2", "1/s", "gain K2: 3 numbers (diagonal) or 9 (3x3 row by row), SPD", (3, 9)),
-    _d("controller.period", "s", "control period (zero-order hold)", high=10.0, positive=True),
+    _a('controller.K1', '1/s', 'gain K1: 3 numbers (diagonal) or 9 (3x3 row by row), SPD', (3, 9)),
+    _a('controller.K2', '1/s', 'gain K2: 3 numbers (diagonal) or 9 (3x3 row by row), SPD', (3, 9)),
+    _d('controller.period', 's', 'control period (zero-order hold)', high=10.0, positive=True),
 )
 REFERENCE = (
-    _d("reference.v_R", "m/s", "reference speed along the path", high=100.0, positive=True),
-    _d("reference.s0", "m", "arc length of the reference at t = 0", low=-1e6, high=1e6),
+    _d('reference.v_R', 'm/s', 'reference speed along the path', high=100.0, positive=True),
+    _d('reference.s0', 'm', 'arc length of the reference at t = 0', low=-1e6, high=1e6),
 )
 PLANT = (
-    _d("plant.dt", "s", "plant integration step (RK4)", high=1.0, positive=True),
-    _d("plant.u_max", "V", "motor voltage limit (supply)", high=1e3, positive=True),
+    _d('plant.dt', 's', 'plant integration step (RK4)', high=1.0, positive=True),
+    _d('plant.u_max', 'V', 'motor voltage limit (supply)', high=1e3, positive=True),
 ) + tuple(  # the true platform against the controller's model: robustness to a wrong model
-    _d(f"plant.scale_{name}", "1", f"the plant's {name} over the model's platform.{name} (1: the model is right)",
-       high=10.0, positive=True) for name in ("m", "I", "delta", "beta", "r"))
+    _d(f'plant.scale_{name}', '1',
+       f"the plant's {name} over the model's platform.{name} (1: the model is right)",
+       high=10.0, positive=True) for name in ('m', 'I', 'delta', 'beta', 'r'))
 INITIAL = (
-    _a("initial.pose", "m, m, rad", "initial posture x, y, theta", (3,)),
-    _a("initial.velocity", "m/s, m/s, rad/s", "initial velocity", (3,)),
+    _a('initial.pose', 'm, m, rad', 'initial posture x, y, theta', (3,)),
+    _a('initial.velocity', 'm/s, m/s, rad/s', 'initial velocity', (3,)),
 )
-SIMULATION = (_d("simulation.duration", "s", "simulated time", high=1e7, positive=True),)
+SIMULATION = (_d('simulation.duration', 's', 'simulated time', high=1e7, positive=True),)
 
-PATH_TYPE = _s("path.type", "reference path", ("circle", "line", "sinusoid", "figure_eight", "waypoints"))
+PATH_TYPE = _s('path.type', 'reference path',
+               ('circle', 'line', 'sinusoid', 'figure_eight', 'waypoints'))
 PATH_KEYS = {
-    "circle": (
-        _d("path.radius", "m", "circle radius", high=1e4, positive=True),
-        _a("path.center", "m", "circle centre x, y", (2,)),
-        _s("path.direction", "direction of travel", ("ccw", "cw")),
-        _d("path.start_angle", "rad", "polar angle of arc length 0", low=-100.0, high=100.0),
+    'circle': (
+        _d('path.radius', 'm', 'circle radius', high=1e4, positive=True),
+        _a('path.center', 'm', 'circle centre x, y', (2,)),
+        _s('path.direction', 'direction of travel', ('ccw', 'cw')),
+        _d('path.start_angle', 'rad', 'polar angle of arc length 0', low=-100.0, high=100.0),
     ),
-    "line": (
-        _a("path.start", "m", "start point x, y", (2,)),
-        _a("path.end", "m", "end point x, y", (2,)),
+    'line': (
+        _a('path.start', 'm', 'start point x, y', (2,)),
+        _a('path.end', 'm', 'end point x, y', (2,)),
     ),
-    "sinusoid": (
-        _d("path.amplitude", "m", "amplitude", high=1e4, positive=True),
-        _d("path.wavelength", "m", "wavelength", high=1e4, positive=True),
-        _d("path.length", "m", "extent along the axis", high=1e5, positive=True),
-        _a("path.origin", "m", "start point x, y", (2,)),
-        _d("path.heading", "rad", "direction of the axis", low=-100.0, high=100.0),
+    'sinusoid': (
+        _d('path.amplitude', 'm', 'amplitude', high=1e4, positive=True),
+        _d('path.wavelength', 'm', 'wavelength', high=1e4, positive=True),
+        _d('path.length', 'm', 'extent along the axis', high=1e5, positive=True),
+        _a('path.origin', 'm', 'start point x, y', (2,)),
+        _d('path.heading', 'rad', 'direction of the axis', low=-100.0, high=100.0),
     ),
-    "figure_eight": (
-        _d("path.size", "m", "half width of the lemniscate", high=1e4, positive=True),
-        _a("path.center", "m", "centre x, y", (2,)),
+    'figure_eight': (
+        _d('path.size', 'm', 'half width of the lemniscate', high=1e4, positive=True),
+        _a('path.center', 'm', 'centre x, y', (2,)),
     ),
-    "waypoints": (
-        _a("path.points", "m", "way-points x0, y0, x1, y1, ...", even=True),
-        Spec("path.closed", "bool", "", "join the last way-point back to the first"),
+    'waypoints': (
+        _a('path.points', 'm', 'way-points x0, y0, x1, y1, ...', even=True),
+        Spec('path.closed', 'bool', '', 'join the last way-point back to the first'),
     ),
 }
 
@@ -161,34 +173,36 @@ CORE = PLATFORM + CONTROLLER + (PATH_TYPE,) + REFERENCE + PLANT + INITIAL + SIMU
 ALL_PATH_KEYS = {spec.name: spec for specs in PATH_KEYS.values() for spec in specs}
 
 
-def flatten(mapping: dict, prefix: str = "") -> dict:
+def flatten(mapping: dict, prefix: str = '') -> dict:
     """Nested mappings to dotted names: {"platform": {"m": 4.5}} -> {"platform.m": 4.5}."""
     flat = {}
     for key, value in mapping.items():
-        name = f"{prefix}{key}"
+        name = f'{prefix}{key}'
         if isinstance(value, dict):
-            flat.update(flatten(value, name + "."))
+            flat.update(flatten(value, name + '.'))
         else:
             flat[name] = value
     return flat
 
 
 def ros_parameters(document) -> dict:
-    """The flat parameters of a parameters-file document (its ``/**: ros__parameters:``)."""
-    if not isinstance(document, dict) or "/**" not in document:
-        raise ConfigError("config", "must be a ROS 2 parameters file with a '/**: ros__parameters:' section")
-    extra = [k for k in document if k != "/**"]
+    """Return the flat parameters of a parameters-file document (its ``/**: ros__parameters:``)."""
+    if not isinstance(document, dict) or '/**' not in document:
+        raise ConfigError(
+            'config', "must be a ROS 2 parameters file with a '/**: ros__parameters:' section")
+    extra = [k for k in document if k != '/**']
     if extra:
         raise ConfigError(extra[0], "unknown section (only '/**' is read)")
-    section = document["/**"]
-    if not isinstance(section, dict) or set(section) != {"ros__parameters"} or not isinstance(
-            section["ros__parameters"], dict):
-        raise ConfigError("/**", "must hold exactly one mapping, 'ros__parameters'")
-    return flatten(section["ros__parameters"])
+    section = document['/**']
+    if not isinstance(section, dict) or set(section) != {'ros__parameters'} or not isinstance(
+            section['ros__parameters'], dict):
+        raise ConfigError('/**', "must hold exactly one mapping, 'ros__parameters'")
+    return flatten(section['ros__parameters'])
 
 
 def validate(flat: dict, specs, allowed=()) -> dict:
-    """Every spec present and valid, no unknown names; values converted. Path keys follow path.type.
+    """
+    Every spec present and valid, no unknown names; values converted. Path keys follow path.type.
 
     ``allowed``: further specs that may be present (another node's parameters in a shared
     file); they are checked when present and returned too.
@@ -198,95 +212,123 @@ def validate(flat: dict, specs, allowed=()) -> dict:
     if PATH_TYPE.name in specs:
         kind = PATH_TYPE.check(flat[PATH_TYPE.name]) if PATH_TYPE.name in flat else None
         if kind is None:
-            raise ConfigError(PATH_TYPE.name, "missing value")
+            raise ConfigError(PATH_TYPE.name, 'missing value')
         specs.update({s.name: s for s in PATH_KEYS[kind]})
     for name in flat:
         if name not in specs and name not in optional:
-            hint = " (a key of another path type)" if name in ALL_PATH_KEYS else ""
-            raise ConfigError(name, f"unknown parameter{hint}")
-    out = {name: optional[name].check(value) for name, value in flat.items() if name in optional and name not in specs}
+            hint = ' (a key of another path type)' if name in ALL_PATH_KEYS else ''
+            raise ConfigError(name, f'unknown parameter{hint}')
+    out = {
+        name: optional[name].check(value)
+        for name, value in flat.items()
+        if name in optional and name not in specs
+    }
     for name, spec in specs.items():
         if flat.get(name) is None:
-            raise ConfigError(name, "missing value")
+            raise ConfigError(name, 'missing value')
         out[name] = spec.check(flat[name])
     return out
 
 
 def _b(name, description):
-    return Spec(name, "bool", "", description)
+    return Spec(name, 'bool', '', description)
 
 
 #: Sensor-level components and the node graph (Sec. 4-5 hardware).
 CAMERA = (
-    _i("camera.width", "px", "image width; the centre column is (width - 1) / 2 (the paper's 117)", 8, 4096),
-    _i("camera.height", "px", "image height", 8, 4096),
-    _d("camera.metres_per_pixel", "m/px", "floor distance per pixel (calibration)", high=0.1, positive=True),
-    _a("camera.mount_offset", "m", "floor point under the image centre, in the platform frame x, y", (2,)),
-    _d("camera.line_width", "m", "width of the dark line on the floor", high=1.0, positive=True),
-    _i("camera.floor_level", "grey", "grey level of the floor", 0, 255),
-    _i("camera.line_level", "grey", "grey level of the line", 0, 255),
-    _d("camera.noise_std", "grey", "standard deviation of the pixel noise", low=0.0, high=128.0),
+    _i('camera.width', 'px',
+       "image width; the centre column is (width - 1) / 2 (the paper's 117)", 8, 4096),
+    _i('camera.height', 'px', 'image height', 8, 4096),
+    _d('camera.metres_per_pixel', 'm/px', 'floor distance per pixel (calibration)',
+       high=0.1, positive=True),
+    _a('camera.mount_offset', 'm',
+       'floor point under the image centre, in the platform frame x, y', (2,)),
+    _d('camera.line_width', 'm', 'width of the dark line on the floor', high=1.0, positive=True),
+    _i('camera.floor_level', 'grey', 'grey level of the floor', 0, 255),
+    _i('camera.line_level', 'grey', 'grey level of the line', 0, 255),
+    _d('camera.noise_std', 'grey', 'standard deviation of the pixel noise', low=0.0, high=128.0),
 )
 LINE_DETECTOR = (
-    _a("line_detector.rows", "1", "image rows of points A and B as fractions of the height (0 = top)", (2,)),
-    _i("line_detector.band", "px", "rows averaged on either side of each detection row", 0, 64),
-    _i("line_detector.threshold", "grey", "pixels darker than this belong to the line", 1, 255),
-    _i("line_detector.min_pixels", "px", "dark pixels a band needs to count as seeing the line", 1, 100000),
-    _d("line_detector.width_tolerance", "1", "a dark run is the line if its width is within this factor of "
-                                            "camera.line_width (either way)", low=1.0, high=100.0),
-    _i("line_detector.lost_frames", "1", "frames without the line before the detector reports it lost", 1, 1000),
+    _a('line_detector.rows', '1',
+       'image rows of points A and B as fractions of the height (0 = top)', (2,)),
+    _i('line_detector.band', 'px', 'rows averaged on either side of each detection row', 0, 64),
+    _i('line_detector.threshold', 'grey', 'pixels darker than this belong to the line', 1, 255),
+    _i('line_detector.min_pixels', 'px', 'dark pixels a band needs to count as seeing the line',
+       1, 100000),
+    _d('line_detector.width_tolerance', '1',
+       'a dark run is the line if its width is within this factor of camera.line_width '
+       '(either way)', low=1.0, high=100.0),
+    _i('line_detector.lost_frames', '1',
+       'frames without the line before the detector reports it lost', 1, 1000),
 )
 COMPASS = (
-    _d("compass.noise_std", "deg", "standard deviation of the heading noise", low=0.0, high=180.0),
-    _d("compass.bias", "deg", "constant heading bias", low=-180.0, high=180.0),
-    _d("compass.resolution", "deg", "heading resolution (CMPS03: 0.1 deg)", high=90.0, positive=True),
+    _d('compass.noise_std', 'deg', 'standard deviation of the heading noise', low=0.0, high=180.0),
+    _d('compass.bias', 'deg', 'constant heading bias', low=-180.0, high=180.0),
+    _d('compass.resolution', 'deg', 'heading resolution (CMPS03: 0.1 deg)',
+       high=90.0, positive=True),
 )
 MAGNETOMETER = (
-    _d("magnetometer.horizontal", "T", "horizontal (north) component of the Earth's field", high=1e-3, positive=True),
-    _d("magnetometer.vertical", "T", "vertical (up) component of the Earth's field", low=-1e-3, high=1e-3),
+    _d('magnetometer.horizontal', 'T', "horizontal (north) component of the Earth's field",
+       high=1e-3, positive=True),
+    _d('magnetometer.vertical', 'T', "vertical (up) component of the Earth's field",
+       low=-1e-3, high=1e-3),
 )
-ENCODER = (_i("encoder.counts_per_rev", "counts/rev", "encoder counts per wheel revolution", 1, 10**9),)
-SENSORS = (_i("sensors.delay_periods", "1", "extra latency of camera, compass and encoders: each frame holds "
-                                         "what they read this many control periods earlier", 0, 100),)
+ENCODER = (
+    _i('encoder.counts_per_rev', 'counts/rev', 'encoder counts per wheel revolution', 1, 10**9),
+)
+SENSORS = (
+    _i('sensors.delay_periods', '1', 'extra latency of camera, compass and encoders: each frame '
+       'holds what they read this many control periods earlier', 0, 100),
+)
 SERVO = (
-    _s("servo.mode", "voltage: apply eq 20's u_i; velocity: PI loop on the encoder speed", ("voltage", "velocity")),
-    _d("servo.kp", "V s/rad", "proportional gain of the velocity loop", low=0.0, high=1e4),
-    _d("servo.ki", "V/rad", "integral gain of the velocity loop", low=0.0, high=1e5),
-    _d("servo.max_speed", "rad/s", "velocity mode: the fastest wheel speed setpoint (all three are scaled to "
-                                   "it)", high=1e4, positive=True),
-    _i("servo.stale_periods", "1", "watchdog: 0 V once the last valid command is older than this many control "
-                                   "periods", 1, 1000),
+    _s('servo.mode', "voltage: apply eq 20's u_i; velocity: PI loop on the encoder speed",
+       ('voltage', 'velocity')),
+    _d('servo.kp', 'V s/rad', 'proportional gain of the velocity loop', low=0.0, high=1e4),
+    _d('servo.ki', 'V/rad', 'integral gain of the velocity loop', low=0.0, high=1e5),
+    _d('servo.max_speed', 'rad/s',
+       'velocity mode: the fastest wheel speed setpoint (all three are scaled to it)',
+       high=1e4, positive=True),
+    _i('servo.stale_periods', '1',
+       'watchdog: 0 V once the last valid command is older than this many control periods',
+       1, 1000),
 )
-WHEEL = (_i("wheel", "1", "which wheel this servo drives (1, 2 or 3)", 1, 3),)
+WHEEL = (_i('wheel', '1', 'which wheel this servo drives (1, 2 or 3)', 1, 3),)
 MASTER = (
-    _s("master.error_source", "camera and compass (the experiment) or ground truth (the simulation)",
-       ("camera", "ground_truth")),
-    _i("master.line_lost_frames", "1", "camera frames without the line before the master stops the platform "
-                                       "(until then it holds the last line seen)", 1, 1000),
-    _i("master.line_resume_frames", "1", "frames with the line in a row before it drives again (hysteresis)", 1, 1000),
-    _i("master.stale_periods", "1", "realtime: commands zero once an input is older than this many periods", 1, 1000),
-    _i("master.latency_periods", "1", "camera: sensor latency to compensate, in periods (0: none); it predicts "
-                                      "the platform that far on by the model and the voltages sent", 0, 100),
+    _s('master.error_source',
+       'camera and compass (the experiment) or ground truth (the simulation)',
+       ('camera', 'ground_truth')),
+    _i('master.line_lost_frames', '1', 'camera frames without the line before the master stops '
+       'the platform (until then it holds the last line seen)', 1, 1000),
+    _i('master.line_resume_frames', '1',
+       'frames with the line in a row before it drives again (hysteresis)', 1, 1000),
+    _i('master.stale_periods', '1',
+       'realtime: commands zero once an input is older than this many periods', 1, 1000),
+    _i('master.latency_periods', '1', 'camera: sensor latency to compensate, in periods (0: '
+       'none); it predicts the platform that far on by the model and the voltages sent', 0, 100),
 )
 RUN = (
-    _i("run.seed", "1", "seed of every noise source", 0, 2**31 - 1),
-    _s("run.mode", "lockstep: deterministic, as fast as possible; realtime: paced to the wall clock",
-       ("lockstep", "realtime")),
-    _d("run.rate", "1", "realtime mode: simulated seconds per wall second", high=1000.0, positive=True),
-    _d("run.clock_start", "s", "sim time of t = 0 (ROS time 0 means unset)", high=1e6, positive=True),
-    _d("run.clock_period", "s", "realtime: sim time between /clock messages (a multiple of plant.dt, at most "
-                                "any timer's period)", high=1.0, positive=True),
-    _b("run.autostart", "plant_sim starts at once; false: it waits for its ~/start service"),
-    _d("run.resend_timeout", "s", "lockstep: wall time before plant_sim sends a frame again", high=60.0,
-       positive=True),
+    _i('run.seed', '1', 'seed of every noise source', 0, 2**31 - 1),
+    _s('run.mode',
+       'lockstep: deterministic, as fast as possible; realtime: paced to the wall clock',
+       ('lockstep', 'realtime')),
+    _d('run.rate', '1', 'realtime mode: simulated seconds per wall second',
+       high=1000.0, positive=True),
+    _d('run.clock_start', 's', 'sim time of t = 0 (ROS time 0 means unset)',
+       high=1e6, positive=True),
+    _d('run.clock_period', 's', 'realtime: sim time between /clock messages (a multiple of '
+       "plant.dt, at most any timer's period)", high=1.0, positive=True),
+    _b('run.autostart', 'plant_sim starts at once; false: it waits for its ~/start service'),
+    _d('run.resend_timeout', 's', 'lockstep: wall time before plant_sim sends a frame again',
+       high=60.0, positive=True),
 )
 
 BAG = (
-    Spec("bag.folder", "string", "", "bag folder to create (given per run, no default)"),
-    _i("bag.chunk_size", "B", "MCAP chunk size", 1024, 64 * 1024 * 1024),
-    _d("bag.flush_period", "s", "wall time between flushes: what a killed recorder can lose", high=60.0,
-       positive=True),
-    _d("bag.discovery_period", "s", "wall time between looks for new topics", high=60.0, positive=True),
+    Spec('bag.folder', 'string', '', 'bag folder to create (given per run, no default)'),
+    _i('bag.chunk_size', 'B', 'MCAP chunk size', 1024, 64 * 1024 * 1024),
+    _d('bag.flush_period', 's', 'wall time between flushes: what a killed recorder can lose',
+       high=60.0, positive=True),
+    _d('bag.discovery_period', 's', 'wall time between looks for new topics',
+       high=60.0, positive=True),
 )
 
 GRAPH = CAMERA + LINE_DETECTOR + COMPASS + MAGNETOMETER + ENCODER + SENSORS + SERVO + MASTER + RUN
@@ -296,5 +338,5 @@ _BY_NAME = {s.name: s for s in ALL} | ALL_PATH_KEYS
 
 
 def pick(*names: str) -> tuple[Spec, ...]:
-    """The specs of these parameters, for a node that needs a few of a group."""
+    """Return the specs of these parameters, for a node that needs a few of a group."""
     return tuple(_BY_NAME[n] for n in names)

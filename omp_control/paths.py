@@ -1,4 +1,5 @@
-"""Reference paths by arc length, and the reference generator that moves along them.
+"""
+Reference paths by arc length, and the reference generator that moves along them.
 
 Every path is a smooth plane curve c(u) with its first three derivatives in closed form. An
 arc-length table (built once, on a fine grid of u) turns arc length s [m] into u, and the
@@ -19,13 +20,12 @@ axis), so a ``ReferenceGenerator`` moving at speed v_R gives (Sec. 3)
 
 from __future__ import annotations
 
-import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+import math
 from typing import Callable, Sequence
 
 import numpy as np
-
 from omp_control.errors import ConfigError
 from omp_control.validation import choice, finite_number, positive, vector
 
@@ -46,7 +46,11 @@ class PathSample:
 
 
 class ReferencePath(ABC):
-    """A reference path: a smooth parametric curve c(u), u in [0, u_end], with an arc-length parameterisation."""
+    """
+    A reference path.
+
+    A smooth parametric curve c(u), u in [0, u_end], with an arc-length parameterisation.
+    """
 
     closed: bool
 
@@ -65,9 +69,13 @@ class ReferencePath(ABC):
         """c(u) and its first three derivatives in u, each of shape (2, *u.shape)."""
 
     def _u_of_s(self, s: np.ndarray) -> np.ndarray:
-        """Inverse of the arc-length table: cubic Hermite in s with du/ds = 1/|c'(u)| at the nodes."""
+        """
+        Inverse of the arc-length table.
+
+        Cubic Hermite in s with du/ds = 1/|c'(u)| at the nodes.
+        """
         S, U, D = self._s_table, self._u_table, self._du_ds_table
-        j = np.clip(np.searchsorted(S, s, side="right") - 1, 0, len(S) - 2)
+        j = np.clip(np.searchsorted(S, s, side='right') - 1, 0, len(S) - 2)
         h = S[j + 1] - S[j]
         t = (s - S[j]) / h
         t2, t3 = t * t, t * t * t
@@ -102,7 +110,7 @@ class ReferencePath(ABC):
         """Arc length [m] of the point of the path nearest (x, y) [m]."""
         p = np.array([x, y], dtype=float)
         if not np.all(np.isfinite(p)):
-            raise ValueError(f"closest: position must be finite, got {(x, y)}")
+            raise ValueError(f'closest: position must be finite, got {(x, y)}')
         k = int(np.argmin(np.sum((self._xy_table - p[:, None]) ** 2, axis=0)))
         u = self._u_table[k]
         # Newton steps on g(u) = c'(u) . (c(u) - p), the derivative of |c - p|^2 / 2
@@ -122,13 +130,13 @@ class Circle(ReferencePath):
 
     closed = True
 
-    def __init__(self, radius: float = 0.3, center: Sequence[float] = (0.0, 0.0), direction: str = "ccw",
-                 start_angle: float = 0.0):
-        positive("radius", radius)
-        choice("direction", direction, ("ccw", "cw"))
-        self.radius, self.center = float(radius), np.array(vector("center", center, 2))
-        self._sign = 1.0 if direction == "ccw" else -1.0
-        self._phi0 = finite_number("start_angle", start_angle)  # [rad] polar angle of s = 0
+    def __init__(self, radius: float = 0.3, center: Sequence[float] = (0.0, 0.0),
+                 direction: str = 'ccw', start_angle: float = 0.0):
+        positive('radius', radius)
+        choice('direction', direction, ('ccw', 'cw'))
+        self.radius, self.center = float(radius), np.array(vector('center', center, 2))
+        self._sign = 1.0 if direction == 'ccw' else -1.0
+        self._phi0 = finite_number('start_angle', start_angle)  # [rad] polar angle of s = 0
         super().__init__(2.0 * math.pi * self.radius)
 
     def _curve(self, u):
@@ -149,16 +157,21 @@ class Line(ReferencePath):
     closed = False
 
     def __init__(self, start: Sequence[float] = (0.0, 0.0), end: Sequence[float] = (1.0, 0.0)):
-        self.start, end = np.array(vector("start", start, 2)), np.array(vector("end", end, 2))
+        self.start, end = np.array(vector('start', start, 2)), np.array(vector('end', end, 2))
         length = float(np.hypot(*(end - self.start)))
         if length <= 0.0:
-            raise ConfigError("end", "must differ from start")
+            raise ConfigError('end', 'must differ from start')
         self._dir = (end - self.start) / length
         super().__init__(length)
 
     def _curve(self, u):
         zero = np.zeros((2,) + np.shape(u))
-        return _col(self.start, u) + _col(self._dir, u) * u, _col(self._dir, u) * np.ones_like(u), zero, zero
+        return (
+            _col(self.start, u) + _col(self._dir, u) * u,
+            _col(self._dir, u) * np.ones_like(u),
+            zero,
+            zero,
+        )
 
 
 class Sinusoid(ReferencePath):
@@ -168,12 +181,14 @@ class Sinusoid(ReferencePath):
 
     def __init__(self, amplitude: float = 0.1, wavelength: float = 1.0, length: float = 2.0,
                  origin: Sequence[float] = (0.0, 0.0), heading: float = 0.0):
-        positive("amplitude", amplitude)
-        positive("wavelength", wavelength)
-        positive("length", length)
+        positive('amplitude', amplitude)
+        positive('wavelength', wavelength)
+        positive('length', length)
         self.amplitude, self._k = float(amplitude), 2.0 * math.pi / float(wavelength)
-        self.origin, heading = np.array(vector("origin", origin, 2)), finite_number("heading", heading)
-        self._rot = np.array([[math.cos(heading), -math.sin(heading)], [math.sin(heading), math.cos(heading)]])
+        self.origin = np.array(vector('origin', origin, 2))
+        heading = finite_number('heading', heading)
+        self._rot = np.array(
+            [[math.cos(heading), -math.sin(heading)], [math.sin(heading), math.cos(heading)]])
         super().__init__(float(length))
 
     def _curve(self, u):
@@ -195,8 +210,8 @@ class FigureEight(ReferencePath):
     closed = True
 
     def __init__(self, size: float = 0.5, center: Sequence[float] = (0.0, 0.0)):
-        positive("size", size)
-        self.size, self.center = float(size), np.array(vector("center", center, 2))
+        positive('size', size)
+        self.size, self.center = float(size), np.array(vector('center', center, 2))
         super().__init__(2.0 * math.pi)
 
     def _curve(self, u):
@@ -211,7 +226,8 @@ class FigureEight(ReferencePath):
 
 
 class Waypoints(ReferencePath):
-    """A cubic spline through way-points [m], by chord length; periodic if ``closed``.
+    """
+    A cubic spline through way-points [m], by chord length; periodic if ``closed``.
 
     ``points`` is a list of [x, y] pairs or a flat list x0, y0, x1, y1, ... (as a ROS
     parameter holds it).
@@ -224,22 +240,22 @@ class Waypoints(ReferencePath):
         try:
             P = np.array(points, dtype=float)
         except (TypeError, ValueError):
-            raise ConfigError("points", "must be a list of [x, y] pairs") from None
+            raise ConfigError('points', 'must be a list of [x, y] pairs') from None
         if P.ndim == 1 and len(P) % 2 == 0:
             P = P.reshape(-1, 2)
         if P.ndim != 2 or P.shape[1] != 2 or len(P) < (3 if closed else 2):
-            raise ConfigError("points", f"must be at least {3 if closed else 2} [x, y] pairs")
+            raise ConfigError('points', f'must be at least {3 if closed else 2} [x, y] pairs')
         if not np.all(np.isfinite(P)):
-            raise ConfigError("points", "must be finite (no NaN or inf)")
+            raise ConfigError('points', 'must be finite (no NaN or inf)')
         if not isinstance(closed, bool):
-            raise ConfigError("closed", f"must be true or false, got {closed!r}")
+            raise ConfigError('closed', f'must be true or false, got {closed!r}')
         self.closed = closed
         if closed and np.allclose(P[0], P[-1]):
             P = P[:-1]
         knots = np.vstack([P, P[:1]]) if closed else P
         h = np.hypot(*np.diff(knots, axis=0).T)
         if np.any(h <= 1e-9):
-            raise ConfigError("points", "consecutive way-points must differ")
+            raise ConfigError('points', 'consecutive way-points must differ')
         self._knots, self._h = knots, h
         self._t = np.concatenate([[0.0], np.cumsum(h)])
         self._M = _spline_second_derivatives(knots, h, closed)
@@ -247,11 +263,13 @@ class Waypoints(ReferencePath):
 
     def _curve(self, u):
         u = np.asarray(u, dtype=float)
-        i = np.clip(np.searchsorted(self._t, u, side="right") - 1, 0, len(self._h) - 1)
-        h, M0, M1, P0, P1 = self._h[i], self._M[i].T, self._M[i + 1].T, self._knots[i].T, self._knots[i + 1].T
+        i = np.clip(np.searchsorted(self._t, u, side='right') - 1, 0, len(self._h) - 1)
+        h, M0, M1 = self._h[i], self._M[i].T, self._M[i + 1].T
+        P0, P1 = self._knots[i].T, self._knots[i + 1].T
         a = u - self._t[i]  # distance into the segment
         b = h - a
-        pos = M0 * b**3 / (6 * h) + M1 * a**3 / (6 * h) + (P0 / h - M0 * h / 6) * b + (P1 / h - M1 * h / 6) * a
+        pos = (M0 * b**3 / (6 * h) + M1 * a**3 / (6 * h)
+               + (P0 / h - M0 * h / 6) * b + (P1 / h - M1 * h / 6) * a)
         d1 = -M0 * b**2 / (2 * h) + M1 * a**2 / (2 * h) + (P1 - P0) / h - (M1 - M0) * h / 6
         d2 = M0 * b / h + M1 * a / h
         d3 = (M1 - M0) / h
@@ -259,7 +277,7 @@ class Waypoints(ReferencePath):
 
 
 def _spline_second_derivatives(knots: np.ndarray, h: np.ndarray, closed: bool) -> np.ndarray:
-    """Second derivatives M_i at the knots of a natural (open) or periodic (closed) cubic spline."""
+    """Return M_i, the second derivatives at the knots of a natural or periodic cubic spline."""
     n = len(knots)  # closed: knots[-1] == knots[0]
     slope = np.diff(knots, axis=0) / h[:, None]
     if closed:
@@ -300,20 +318,29 @@ class Reference:
 
 
 class ReferenceGenerator:
-    """Moves along ``path`` at constant speed v_R [m/s] from arc length s0 [m] at t = 0.
+    """
+    Moves along ``path`` at constant speed v_R [m/s] from arc length s0 [m] at t = 0.
 
     On an open path the reference stops at the end (x_r' = x_r'' = 0 from then on).
     """
 
     def __init__(self, path: ReferencePath, v_R: float, s0: float = 0.0):
-        positive("v_R", v_R)
-        self.path, self.v_R, self.s0 = path, float(v_R), finite_number("s0", s0)
+        positive('v_R', v_R)
+        self.path, self.v_R, self.s0 = path, float(v_R), finite_number('s0', s0)
 
     def at(self, t) -> Reference:
-        """The reference at time(s) t [s]; for an array of times the heading is unwrapped."""
+        """
+        Return the reference at time(s) t [s].
+
+        For an array of times the heading is unwrapped.
+        """
         t = np.asarray(t, dtype=float)
         s = self.s0 + self.v_R * t
-        moving = np.ones_like(s) if self.path.closed else ((s >= 0.0) & (s < self.path.length)).astype(float)
+        moving = (
+            np.ones_like(s)
+            if self.path.closed
+            else ((s >= 0.0) & (s < self.path.length)).astype(float)
+        )
         g = self.path.sample(s)
         v, v2 = self.v_R * moving, self.v_R**2 * moving
         heading = np.unwrap(g.heading) if g.heading.ndim else g.heading
@@ -321,21 +348,22 @@ class ReferenceGenerator:
         return Reference(
             x_r=np.stack([g.x, g.y, heading], -1),
             x_r_dot=np.stack([v * cos, v * sin, v * g.curvature], -1),
-            x_r_ddot=np.stack([-v2 * g.curvature * sin, v2 * g.curvature * cos, v2 * g.dcurvature], -1),
+            x_r_ddot=np.stack(
+                [-v2 * g.curvature * sin, v2 * g.curvature * cos, v2 * g.dcurvature], -1),
         )
 
 
 # --- construction from configuration -----------------------------------------------------
 
 PATH_TYPES: dict[str, Callable[..., ReferencePath]] = {
-    "circle": Circle,
-    "line": Line,
-    "sinusoid": Sinusoid,
-    "figure_eight": FigureEight,
-    "waypoints": Waypoints,
+    'circle': Circle,
+    'line': Line,
+    'sinusoid': Sinusoid,
+    'figure_eight': FigureEight,
+    'waypoints': Waypoints,
 }
 
 
 def _col(v: np.ndarray, u) -> np.ndarray:
-    """A 2-vector shaped to broadcast against curve arrays of shape (2, *u.shape)."""
+    """Return a 2-vector shaped to broadcast against curve arrays of shape (2, *u.shape)."""
     return v.reshape((2,) + (1,) * np.ndim(u))

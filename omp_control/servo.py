@@ -1,4 +1,5 @@
-"""A slave unit (paper Sec. 5): one wheel's servo, its encoder speed and the voltage it applies.
+"""
+A slave unit (paper Sec. 5): one wheel's servo, its encoder speed and the voltage it applies.
 
 In ``voltage`` mode the servo applies the master's u_i of eq 20; in ``velocity`` mode it runs
 a PI loop from the master's wheel-speed setpoint to the speed it measures from its encoder.
@@ -17,10 +18,10 @@ reading the servo has had; one from the future would never grow old.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 
-SERVO_MODES = ("voltage", "velocity")
+SERVO_MODES = ('voltage', 'velocity')
 
 
 @dataclass(frozen=True)
@@ -32,22 +33,25 @@ class ServoParams:
     stale_after: float = math.inf  # [s] watchdog: command age that cuts the motor to 0 V
 
     @classmethod
-    def from_params(cls, p: dict) -> "ServoParams":
-        return cls(p["servo.mode"], p["servo.kp"], p["servo.ki"], p["plant.u_max"],
-                   p["servo.stale_periods"] * p["controller.period"])
+    def from_params(cls, p: dict) -> 'ServoParams':
+        return cls(p['servo.mode'], p['servo.kp'], p['servo.ki'], p['plant.u_max'],
+                   p['servo.stale_periods'] * p['controller.period'])
 
 
 def clip_voltage(u: float, u_max: float) -> float:
-    """u clipped to [-u_max, u_max] [V]; NaN is no command and gives 0 V."""
+    """Clip u to [-u_max, u_max] [V]; NaN is no command and gives 0 V."""
     if u != u:
         return 0.0
     return u_max if u > u_max else (-u_max if u < -u_max else u)
 
 
 class WheelServo:
+    """One slave unit: its encoder speed, its watchdog and the voltage it applies."""
+
     def __init__(self, params: ServoParams):
         self.params = params
-        self._reading: tuple[int, float] | None = None  # (stamp, angle) of the latest encoder reading
+        # (stamp, angle) of the latest encoder reading
+        self._reading: tuple[int, float] | None = None
         self.speed = 0.0  # [rad/s] measured wheel speed
         self._command_stamp: int | None = None
         self.voltage = 0.0  # [V] applied voltage
@@ -55,7 +59,7 @@ class WheelServo:
         self._now: int | None = None  # [ns] the latest tick
         self._stale_ns = params.stale_after * 1e9
         self.dropped = 0  # commands refused
-        self.refused = ""  # why the latest refused command was
+        self.refused = ''  # why the latest refused command was
 
     def measure(self, stamp: int, angle: float) -> float:
         """Wheel speed [rad/s] from this encoder angle [rad] and the previous reading."""
@@ -72,24 +76,27 @@ class WheelServo:
 
     @property
     def now(self) -> int | None:
-        """The servo's clock [ns]: its latest tick (None before the first)."""
+        """Return the servo's clock [ns]: its latest tick (None before the first)."""
         return self._now
 
     def apply(self, stamp: int, command: float) -> float | None:
-        """The voltage [V] for the master's command (u_i [V] or a speed setpoint [rad/s]);
-        None for a command refused (``refused`` says why)."""
+        """
+        Return the voltage [V] for the master's command (u_i [V] or a speed setpoint [rad/s]).
+
+        None for a command refused (``refused`` says why).
+        """
         if not math.isfinite(command):
-            return self._refuse(f"non-finite command {command}")
+            return self._refuse(f'non-finite command {command}')
         if self._now is None:
-            return self._refuse("no clock yet (no encoder reading)")
+            return self._refuse('no clock yet (no encoder reading)')
         if self._now - stamp > self._stale_ns:
-            return self._refuse("stale on arrival")
+            return self._refuse('stale on arrival')
         if stamp - self._now > self._stale_ns:
             return self._refuse("stamped ahead of the servo's clock")
         if self._command_stamp is not None and stamp <= self._command_stamp:
             return self.voltage
         p = self.params
-        if p.mode == "voltage":
+        if p.mode == 'voltage':
             self.voltage = clip_voltage(command, p.u_max)
         else:
             dt = 0.0 if self._command_stamp is None else (stamp - self._command_stamp) * 1e-9
@@ -108,7 +115,7 @@ class WheelServo:
         return None
 
     def tick(self, now: int) -> bool:
-        """The watchdog at time ``now`` [ns]; True when it has just cut the motor to 0 V."""
+        """Run the watchdog at time ``now`` [ns]; True when it has just cut the motor to 0 V."""
         self._now = now if self._now is None else max(self._now, now)
         age = math.inf if self._command_stamp is None else self._now - self._command_stamp
         if self.voltage != 0.0 and age > self._stale_ns:

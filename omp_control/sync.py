@@ -1,4 +1,5 @@
-"""Exact-time synchronisation: a period's inputs, collected until every one stamped for it is in.
+"""
+Exact-time synchronisation: a period's inputs, collected until every one stamped for it is in.
 
 The master waits for the camera line, the compass heading and the three wheel speeds stamped
 for one control period; the plant waits for the three voltages stamped for its frame. Both
@@ -24,7 +25,8 @@ class ExactTimeSync:
     def add(self, stamp: int, key: Hashable, value) -> dict | None:
         """Take one input; the complete group of ``stamp`` (then forgotten) or None."""
         if key not in self.keys:
-            raise KeyError(f"{key!r} is not one of the synchronised inputs {sorted(map(str, self.keys))}")
+            raise KeyError(
+                f'{key!r} is not one of the synchronised inputs {sorted(map(str, self.keys))}')
         for old in [s for s in self._groups if s < stamp - self.max_age]:
             del self._groups[old]  # periods that never completed
         group = self._groups.setdefault(stamp, {})
@@ -35,7 +37,7 @@ class ExactTimeSync:
         return None
 
     def group(self, stamp: int) -> dict | None:
-        """What has arrived for ``stamp`` so far (None if nothing is pending for it)."""
+        """Return what has arrived for ``stamp`` so far (None if nothing is pending for it)."""
         return self._groups.get(stamp)
 
     def discard_through(self, stamp: int) -> None:
@@ -44,5 +46,5 @@ class ExactTimeSync:
             del self._groups[old]
 
     def __len__(self) -> int:
-        """The number of stamps with inputs pending."""
+        """Return the number of stamps with inputs pending."""
         return len(self._groups)

@@ -1,5 +1,8 @@
-"""backstepping_master: the master unit. Every control period it builds the errors and
-runs the backstepping law, then commands the three wheel servos.
+"""
+backstepping_master: the master unit.
+
+Every control period it builds the errors and runs the backstepping law, then commands the three
+wheel servos.
 
 master.error_source camera: waits for /camera/line, /compass/heading and /wheel_<i>/speed
 stamped for a period (an exact-time synchroniser; run.mode realtime: at most INPUT_DEADLINE
@@ -25,8 +28,6 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
-from sensor_msgs.msg import Imu, JointState
-
 from omp_control.config import config_from_parameters
 from omp_control.errors import BadMessage
 from omp_control.master import BacksteppingMaster, MasterOutput, stale_input
@@ -34,14 +35,18 @@ from omp_control.parameters import CORE, MASTER, pick, RUN
 from omp_control.sync import ExactTimeSync
 from omp_ros import qos, topics
 from omp_ros.declare import declare
-from omp_ros.msgs import (checked_finite, checked_yaw, diagnostic, joint_state, odometry_state,
-                          received_stamp, vector3_stamped)
+from omp_ros.msgs import (
+    checked_finite, checked_yaw, diagnostic, joint_state, odometry_state, received_stamp,
+    vector3_stamped)
 from omp_ros.node import OmpNode
 from omp_ros.runner import run
+from sensor_msgs.msg import Imu, JointState
 
 EXTRA = pick('servo.mode', 'servo.max_speed') + MASTER + RUN
-INPUT_DEADLINE = 0.01  # [s] wall: realtime, how long a camera frame waits for its period's other inputs
-LINE_RANGE = (1.0, 1.0, math.pi)  # [m, m, rad] largest |e1|, |e2|, |e3| a camera under the platform sees
+# [s] wall: realtime, how long a camera frame waits for its period's other inputs
+INPUT_DEADLINE = 0.01
+# [m, m, rad] largest |e1|, |e2|, |e3| a camera under the platform sees
+LINE_RANGE = (1.0, 1.0, math.pi)
 CAMERA_INPUTS = ('line', 'heading', 'w1', 'w2', 'w3')  # what one camera-mode period needs
 
 
@@ -59,14 +64,16 @@ class MasterNode(OmpNode):
         self.sync = ExactTimeSync(CAMERA_INPUTS, max_age=self.stale_ns)
         self.last: tuple[int, MasterOutput] | None = None  # the last period answered
         self.latest = {}  # realtime: the latest heading and speeds
-        self.waiting: tuple[int, float] | None = None  # realtime: (stamp, wall time) of a frame short of inputs
+        # realtime: (stamp, wall time) of a frame short of inputs
+        self.waiting: tuple[int, float] | None = None
         self.pub_cmd = self.create_publisher(JointState, topics.COMMANDS, qos.RELIABLE)
         self.pub_ep = self.create_publisher(Vector3Stamped, topics.E_P, qos.RELIABLE)
         self.pub_eb = self.create_publisher(Vector3Stamped, topics.E_B, qos.RELIABLE)
         self.pub_v = self.create_publisher(Vector3Stamped, topics.LYAPUNOV, qos.RELIABLE)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
         self.reported = ''  # the stop reason last reported ('' = driving)
-        self.stamps = {'camera': None, 'compass': None, 'wheel speeds': None}  # realtime: latest of each
+        # realtime: latest of each
+        self.stamps = {'camera': None, 'compass': None, 'wheel speeds': None}
         self.wheel_stamps: dict[str, int] = {}  # realtime: latest stamp of each wheel's speed
         if self.camera_mode:
             self.create_subscription(Vector3Stamped, topics.LINE, self.on_line, qos.SENSOR)
@@ -121,7 +128,8 @@ class MasterNode(OmpNode):
             return self.drop('odometry', err)
         if self._repeat(stamp):
             return
-        self._answer(stamp, self.core.from_ground_truth((stamp - self.clock_start) * 1e-9, pose, twist))
+        self._answer(
+            stamp, self.core.from_ground_truth((stamp - self.clock_start) * 1e-9, pose, twist))
 
     def _input(self, stamp: int, key: str, value, trigger: bool = False) -> None:
         if self._repeat(stamp) or (self.last is not None and stamp < self.last[0]):
@@ -163,11 +171,16 @@ class MasterNode(OmpNode):
 
     def _compute(self, stamp: int, v: dict) -> None:
         self.sync.discard_through(stamp)
-        self._answer(stamp, self.core.from_camera(v['line'], v['heading'], (v['w1'], v['w2'], v['w3'])))
+        self._answer(
+            stamp, self.core.from_camera(v['line'], v['heading'], (v['w1'], v['w2'], v['w3'])))
 
     def _repeat(self, stamp: int) -> bool:
-        """Inputs for the period just answered. Lockstep: the plant sent the frame again, send
-        the same answer again; realtime: a late input of that period, nothing to do."""
+        """
+        Answer inputs for the period just answered. Lockstep.
+
+        The plant sent the frame again, send the same answer again; realtime: a late input of that
+        period, nothing to do.
+        """
         if self.last is not None and stamp == self.last[0]:
             if self.lockstep:
                 self._publish(*self.last)
@@ -182,7 +195,7 @@ class MasterNode(OmpNode):
         self._report(stamp, out.reason)
 
     def _report(self, stamp: int, reason: str) -> None:
-        """A diagnostic when the master stops (naming the cause) or drives again."""
+        """Publish a diagnostic when the master stops (naming the cause) or drives again."""
         if reason != self.reported:
             self.reported = reason
             self.pub_diag.publish(diagnostic(stamp, 'backstepping_master: commands', not reason,

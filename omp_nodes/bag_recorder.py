@@ -1,4 +1,5 @@
-"""bag_recorder: records every topic of the graph into a rosbag2-compatible MCAP bag.
+"""
+bag_recorder: records every topic of the graph into a rosbag2-compatible MCAP bag.
 
 Every ``bag.discovery_period`` it looks for new topics (all but /rosout and
 /parameter_events), subscribes to each in raw (serialized) form with a QoS the publishers
@@ -16,53 +17,60 @@ Parameter ``bag.folder`` (required, no default) is the bag folder to create.
 
 from __future__ import annotations
 
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-
 from omp_bag.writer import BagWriter, INFINITE
 from omp_control.parameters import BAG
 from omp_ros.declare import declare
 from omp_ros.msgs import message_class
 from omp_ros.node import OmpNode
 from omp_ros.runner import run
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-IGNORED = {"/rosout", "/parameter_events"}
+IGNORED = {'/rosout', '/parameter_events'}
 
 
 def _duration(d) -> dict:
     ns = d.nanoseconds
-    return dict(INFINITE) if ns >= 9223372036854775807 or ns < 0 else {"sec": ns // 10**9, "nsec": ns % 10**9}
+    return (
+        dict(INFINITE)
+        if ns >= 9223372036854775807 or ns < 0
+        else {'sec': ns // 10**9, 'nsec': ns % 10**9}
+    )
 
 
 def offered_profile(qos: QoSProfile) -> dict:
-    """A publisher's QoS as rosbag2 writes it into offered_qos_profiles."""
-    return {"history": qos.history.name.lower(), "depth": qos.depth, "reliability": qos.reliability.name.lower(),
-            "durability": qos.durability.name.lower(), "deadline": _duration(qos.deadline),
-            "lifespan": _duration(qos.lifespan), "liveliness": qos.liveliness.name.lower(),
-            "liveliness_lease_duration": _duration(qos.liveliness_lease_duration),
-            "avoid_ros_namespace_conventions": qos.avoid_ros_namespace_conventions}
+    """Return a publisher's QoS as rosbag2 writes it into offered_qos_profiles."""
+    return {
+        'history': qos.history.name.lower(), 'depth': qos.depth,
+        'reliability': qos.reliability.name.lower(), 'durability': qos.durability.name.lower(),
+        'deadline': _duration(qos.deadline), 'lifespan': _duration(qos.lifespan),
+        'liveliness': qos.liveliness.name.lower(),
+        'liveliness_lease_duration': _duration(qos.liveliness_lease_duration),
+        'avoid_ros_namespace_conventions': qos.avoid_ros_namespace_conventions}
 
 
 def request_for(offers: list[QoSProfile]) -> QoSProfile:
     reliable = all(o.reliability == ReliabilityPolicy.RELIABLE for o in offers)
     latched = all(o.durability == DurabilityPolicy.TRANSIENT_LOCAL for o in offers)
-    return QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+    return QoSProfile(
+        depth=100,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
 
 class BagRecorderNode(OmpNode):
-    NAME = "bag_recorder"
+    NAME = 'bag_recorder'
 
     def __init__(self):
         super().__init__()
         p = declare(self, BAG)
-        self.bag = BagWriter(p["bag.folder"], chunk_size=p["bag.chunk_size"])
+        self.bag = BagWriter(p['bag.folder'], chunk_size=p['bag.chunk_size'])
         self.early = []  # messages received before the clock started
-        self.flush_ns = round(p["bag.flush_period"] * 1e9)  # [ns] of recorded time between flushes
+        self.flush_ns = round(p['bag.flush_period'] * 1e9)  # [ns] of recorded time between flushes
         self.flushed_at = 0  # log time of the last flush
-        self.steady_timer(p["bag.discovery_period"], self.discover)
-        self.steady_timer(p["bag.flush_period"], self.bag.flush)
+        self.steady_timer(p['bag.discovery_period'], self.discover)
+        self.steady_timer(p['bag.flush_period'], self.bag.flush)
         self.discover()
-        self.get_logger().info(f"recording into {self.bag.folder}")
+        self.get_logger().info(f'recording into {self.bag.folder}')
 
     def discover(self) -> None:
         for name, types in self.get_topic_names_and_types():

@@ -1,4 +1,5 @@
-"""compass: a CMPS03-like heading from the magnetic field.
+"""
+compass: a CMPS03-like heading from the magnetic field.
 
 Subscribes /imu/mag and publishes /compass/heading (sensor_msgs/Imu with the field's stamp:
 orientation = the heading as a yaw, its variance from the noise and the resolution;
@@ -10,8 +11,6 @@ from __future__ import annotations
 
 import math
 
-from sensor_msgs.msg import Imu, MagneticField
-
 from omp_control.errors import BadMessage
 from omp_control.parameters import COMPASS, pick
 from omp_perception.compass import CompassParams, heading
@@ -21,6 +20,7 @@ from omp_ros.declare import declare
 from omp_ros.msgs import checked_finite, quaternion, received_stamp
 from omp_ros.node import OmpNode
 from omp_ros.runner import run
+from sensor_msgs.msg import Imu, MagneticField
 
 UNKNOWN_VARIANCE = 1e6  # [rad^2] roll and pitch: the compass does not measure them
 

@@ -1,4 +1,5 @@
-"""line_detector: the camera's line, eq 24, on every image.
+"""
+line_detector: the camera's line, eq 24, on every image.
 
 Subscribes /camera/image_raw (mono8) and publishes, with the image's stamp,
 /camera/line (geometry_msgs/Vector3Stamped: e1 [m], e2 [m], e3 [rad]; all three +inf when
@@ -14,8 +15,6 @@ import math
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Point32, PolygonStamped, Vector3Stamped
-from sensor_msgs.msg import Image
-
 from omp_control.errors import BadMessage
 from omp_control.parameters import CAMERA, LINE_DETECTOR
 from omp_perception.camera import CameraParams
@@ -25,6 +24,7 @@ from omp_ros.declare import declare
 from omp_ros.msgs import diagnostic, image_from_msg, received_stamp, vector3_stamped
 from omp_ros.node import OmpNode
 from omp_ros.runner import run
+from sensor_msgs.msg import Image
 
 
 class LineDetectorNode(OmpNode):
@@ -50,15 +50,20 @@ class LineDetectorNode(OmpNode):
         d = self.detector.track(image, stamp)
         if self.detector.lost != self.reported_lost:
             self.reported_lost = self.detector.lost
-            message = f'line lost ({self.detector.missing} frames without it)' if self.reported_lost \
+            message = (
+                f'line lost ({self.detector.missing} frames without it)'
+                if self.reported_lost
                 else 'line found'
-            self.pub_diag.publish(diagnostic(stamp, 'line_detector: line', not self.reported_lost, message))
+            )
+            self.pub_diag.publish(
+                diagnostic(stamp, 'line_detector: line', not self.reported_lost, message))
         points = PolygonStamped()
         points.header = msg.header
         if d.found:
             line = vector3_stamped(stamp, d.e1, d.e2, d.e3, msg.header.frame_id)
             mid_row = 0.5 * (d.A[1] + d.B[1])
-            points.polygon.points = [Point32(x=float(c), y=float(r)) for c, r in (d.A, (d.m_x, mid_row), d.B)]
+            points.polygon.points = [
+                Point32(x=float(c), y=float(r)) for c, r in (d.A, (d.m_x, mid_row), d.B)]
         else:
             line = vector3_stamped(stamp, math.inf, math.inf, math.inf, msg.header.frame_id)
         self.pub_line.publish(line)

@@ -1,4 +1,5 @@
-"""plant_sim: the simulated platform, its sensors and the clock of the graph.
+"""
+plant_sim: the simulated platform, its sensors and the clock of the graph.
 
 Subscribes /wheel_<i>/voltage (the voltage each servo applies) and publishes /clock, the
 sensor frame of every control period (/camera/image_raw, /imu/mag, /wheel_encoders), the
@@ -26,24 +27,24 @@ import threading
 import time
 
 from geometry_msgs.msg import PoseStamped
-from nav_msgs.msg import Odometry, Path as PathMsg
+from nav_msgs.msg import Odometry
+from nav_msgs.msg import Path as PathMsg
+from omp_control.config import config_from_parameters
+from omp_control.dynamics import saturate
+from omp_control.errors import BadMessage
+from omp_control.parameters import (CAMERA, CORE, ENCODER, MAGNETOMETER, pick, RUN, SENSORS)
+from omp_control.sync import ExactTimeSync
+from omp_ros import qos, topics
+from omp_ros.declare import declare
+from omp_ros.msgs import (
+    checked_finite, checked_stamp, image_to_msg, joint_state, odometry, quaternion, to_stamp)
+from omp_ros.node import OmpNode
+from omp_ros.runner import run
+from omp_sim.plant import PlantSimulator
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, JointState, MagneticField
 from std_srvs.srv import Trigger
-
-from omp_control.config import config_from_parameters
-from omp_control.dynamics import saturate
-from omp_control.errors import BadMessage
-from omp_control.parameters import CAMERA, CORE, ENCODER, MAGNETOMETER, pick, RUN, SENSORS
-from omp_control.sync import ExactTimeSync
-from omp_ros import qos, topics
-from omp_ros.declare import declare
-from omp_ros.msgs import (checked_finite, checked_stamp, image_to_msg, joint_state, odometry,
-                          quaternion, to_stamp)
-from omp_ros.node import OmpNode
-from omp_ros.runner import run
-from omp_sim.plant import PlantSimulator
 
 SENSING = CAMERA + MAGNETOMETER + ENCODER + SENSORS + pick('servo.stale_periods') + RUN
 SPECS = CORE + SENSING
@@ -155,27 +156,38 @@ class PlantSimNode(OmpNode):
                     self.publish_clock()
             if self.sim.steps % clock_steps == 0 or self.sim.steps % substeps == 0:
                 delay = wall0 + self.sim.steps * dt / rate - time.monotonic()
-                time.sleep(max(delay, 0.0))  # also when behind: let the executor thread take the voltages
+                # also when behind: let the executor thread take the voltages
+                time.sleep(max(delay, 0.0))
         with self._lock:
             self.publish_frame()
 
     def driven(self) -> tuple[float, float, float]:
-        """Realtime: each wheel's latest voltage [V], or 0 V once it is older than the driver's timeout."""
+        """
+        Return each wheel's latest voltage [V] (realtime).
+
+        A voltage older than the driver's timeout is 0 V.
+        """
         now = self.sim.stamp
         latest = (self._latest.get(i) for i in (1, 2, 3))
-        return tuple(0.0 if v is None or now - v[0] > self._driver_timeout else v[1] for v in latest)
+        return tuple(
+            0.0 if v is None or now - v[0] > self._driver_timeout else v[1] for v in latest)
 
     # --- publishing ---------------------------------------------------------------------------
 
     def publish_applied(self, stamp: int, u) -> None:
-        self.pub_applied.publish(joint_state(stamp, topics.WHEEL_NAMES, effort=saturate(u, self.cfg.u_max)))
+        self.pub_applied.publish(
+            joint_state(stamp, topics.WHEEL_NAMES, effort=saturate(u, self.cfg.u_max)))
 
     def publish_clock(self) -> None:
         self.pub_clock.publish(Clock(clock=to_stamp(self.sim.stamp)))
 
     def publish_frame(self) -> None:
-        """The sensors of the current period: encoders and field first (the servos and the
-        compass answer while the line detector works on the image), ground truth last."""
+        """
+        Publish the sensors of the current period.
+
+        Encoders and field first (the servos and the compass answer while the line detector works
+        on the image), ground truth last.
+        """
         f = self.sim.frame()
         self.publish_clock()
         self.pub_enc.publish(joint_state(f.stamp, topics.WHEEL_NAMES, position=f.encoder_angles))

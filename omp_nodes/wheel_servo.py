@@ -1,4 +1,5 @@
-"""wheel_servo: one slave unit (parameter ``wheel``: 1, 2 or 3), owning one motor.
+"""
+wheel_servo: one slave unit (parameter ``wheel``: 1, 2 or 3), owning one motor.
 
 Subscribes /wheel_encoders (its wheel's angle) and /wheel_commands (its wheel's command:
 effort = u_i [V] in voltage mode, velocity = setpoint [rad/s] in velocity mode). Publishes,
@@ -12,8 +13,6 @@ encoder readings and, in realtime, a sim-time timer every 5 ms.
 
 from __future__ import annotations
 
-from sensor_msgs.msg import JointState
-
 from omp_control.errors import BadMessage
 from omp_control.parameters import pick, SERVO, WHEEL
 from omp_control.servo import ServoParams, WheelServo
@@ -22,6 +21,7 @@ from omp_ros.declare import declare
 from omp_ros.msgs import checked_finite, joint_state, received_stamp
 from omp_ros.node import OmpNode
 from omp_ros.runner import run
+from sensor_msgs.msg import JointState
 
 WATCHDOG_PERIOD = 0.005  # [s] sim time: realtime, the watchdog's timer
 
@@ -38,8 +38,10 @@ class WheelServoNode(OmpNode):
         self.servo = WheelServo(ServoParams.from_params(p))
         self.velocity_mode = self.servo.params.mode == 'velocity'
         self.last_command_stamp = 0
-        self.pub_speed = self.create_publisher(JointState, topics.wheel_speed(self.wheel), qos.RELIABLE)
-        self.pub_voltage = self.create_publisher(JointState, topics.wheel_voltage(self.wheel), qos.RELIABLE)
+        self.pub_speed = self.create_publisher(
+            JointState, topics.wheel_speed(self.wheel), qos.RELIABLE)
+        self.pub_voltage = self.create_publisher(
+            JointState, topics.wheel_voltage(self.wheel), qos.RELIABLE)
         self.create_subscription(JointState, topics.ENCODERS, self.on_encoders, qos.RELIABLE)
         self.create_subscription(JointState, topics.COMMANDS, self.on_command, qos.RELIABLE)
         if p['run.mode'] == 'realtime':
@@ -67,7 +69,8 @@ class WheelServoNode(OmpNode):
         speed = self.servo.measure(stamp, angle)
         if self.servo.tick(stamp):
             self.publish_voltage(stamp, 0.0)
-        self.pub_speed.publish(joint_state(stamp, (self.joint,), position=(angle,), velocity=(speed,)))
+        self.pub_speed.publish(
+            joint_state(stamp, (self.joint,), position=(angle,), velocity=(speed,)))
 
     def on_command(self, msg: JointState) -> None:
         try:

@@ -1,4 +1,5 @@
-"""Camera calibration: how image pixels map to the floor under the platform (eqs 24-25).
+"""
+Camera calibration: how image pixels map to the floor under the platform (eqs 24-25).
 
 The paper does not state it. Here the camera looks straight down; the floor point under the
 image centre is the platform-frame point ``mount_offset``; image rows grow towards the
@@ -27,10 +28,11 @@ class CameraParams:
     noise_std: float  # [grey]
 
     @classmethod
-    def from_params(cls, p: dict) -> "CameraParams":
-        return cls(p["camera.width"], p["camera.height"], p["camera.metres_per_pixel"],
-                   tuple(p["camera.mount_offset"]), p["camera.line_width"], p["camera.floor_level"],
-                   p["camera.line_level"], p["camera.noise_std"])
+    def from_params(cls, p: dict) -> 'CameraParams':
+        return cls(
+            p['camera.width'], p['camera.height'], p['camera.metres_per_pixel'],
+            tuple(p['camera.mount_offset']), p['camera.line_width'], p['camera.floor_level'],
+            p['camera.line_level'], p['camera.noise_std'])
 
     @property
     def center(self) -> tuple[float, float]:

@@ -1,4 +1,5 @@
-"""Camera line detector (paper Sec. 4, eq 24): the line's points A and B, m_x, e3 and e1, e2.
+"""
+Camera line detector (paper Sec. 4, eq 24): the line's points A and B, m_x, e3 and e1, e2.
 
 For each of two image rows (A far, B near) the darkness below ``threshold`` of a few rows
 around it is summed per column; the largest dark run is the line if its width is that of
@@ -21,11 +22,10 @@ with a mount offset.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 
 import numpy as np
-
 from omp_perception.camera import CameraParams
 
 
@@ -35,13 +35,16 @@ class DetectorParams:
     band: int  # [px] rows averaged either side
     threshold: int  # [grey]
     min_pixels: int  # [px]
-    width_tolerance: float = math.inf  # [1] the line's run is within this factor of its expected width
+    # [1] the line's run is within this factor of its expected width
+    width_tolerance: float = math.inf
     lost_frames: int = 1  # [1] frames without the line before it is reported lost
 
     @classmethod
-    def from_params(cls, p: dict) -> "DetectorParams":
-        return cls(tuple(p["line_detector.rows"]), p["line_detector.band"], p["line_detector.threshold"],
-                   p["line_detector.min_pixels"], p["line_detector.width_tolerance"], p["line_detector.lost_frames"])
+    def from_params(cls, p: dict) -> 'DetectorParams':
+        return cls(
+            tuple(p['line_detector.rows']), p['line_detector.band'], p['line_detector.threshold'],
+            p['line_detector.min_pixels'], p['line_detector.width_tolerance'],
+            p['line_detector.lost_frames'])
 
 
 @dataclass(frozen=True)
@@ -57,16 +60,19 @@ class Detection:
     e3: float  # [rad] heading error theta - theta_r
 
 
-NOT_FOUND = Detection(False, (math.nan, math.nan), (math.nan, math.nan), math.nan, math.nan, math.nan, math.nan)
+NOT_FOUND = Detection(
+    False, (math.nan, math.nan), (math.nan, math.nan), math.nan, math.nan, math.nan, math.nan)
 
 
 class LineDetector:
+    """Eq 24 on mono8 frames of one camera, with the count of frames without the line."""
+
     def __init__(self, detector: DetectorParams, camera: CameraParams):
         self.params, self.camera = detector, camera
         h = camera.height
         self._rows = tuple(int(round(f * (h - 1))) for f in detector.rows)
         if self._rows[1] - self._rows[0] < 2:
-            raise ValueError("line_detector.rows: row A must be at least 2 rows above row B")
+            raise ValueError('line_detector.rows: row A must be at least 2 rows above row B')
         self._mid_row = 0.5 * (self._rows[0] + self._rows[1])
         width = camera.line_width / camera.metres_per_pixel  # [px] expected run width
         self._widths = (width / detector.width_tolerance, width * detector.width_tolerance)
@@ -75,12 +81,15 @@ class LineDetector:
 
     @property
     def lost(self) -> bool:
-        """The line has been missing for ``lost_frames`` frames in a row (the detector's flag)."""
+        """Return the detector's flag: the line missing for ``lost_frames`` frames in a row."""
         return self.missing >= self.params.lost_frames
 
     def track(self, image: np.ndarray, stamp: int | None = None) -> Detection:
-        """detect(), counting the frames in a row without the line (for ``lost``); a frame sent
-        again with the stamp it had (a lockstep resend) is not counted twice."""
+        """
+        Detect the line, counting the frames in a row without it (for ``lost``).
+
+        A frame sent again with the stamp it had (a lockstep resend) is not counted twice.
+        """
         d = self.detect(image)
         if stamp is None or stamp != self._last_stamp:
             self.missing = 0 if d.found else self.missing + 1
@@ -108,7 +117,8 @@ class LineDetector:
         dx, dy = dx / norm, dy / norm
         along = -(mx * dx + my * dy)
         foot_x, foot_y = mx + along * dx, my + along * dy
-        return Detection(True, (x_A, float(y_A)), (x_B, float(y_B)), m_x, float(-foot_x), float(-foot_y), e3)
+        return Detection(
+            True, (x_A, float(y_A)), (x_B, float(y_B)), m_x, float(-foot_x), float(-foot_y), e3)
 
     def _row_centroid(self, image: np.ndarray, row: int) -> float | None:
         b = self.params.band
@@ -123,7 +133,8 @@ class LineDetector:
         weights = np.add.reduceat(profile, starts) if starts.size else np.zeros(0)
         k = int(np.argmax(weights))
         lo, hi = self._widths
-        cut = starts[k] == 0 or ends[k] == len(profile)  # the line leaves the image: only part of it shows
+        # the line leaves the image: only part of it shows
+        cut = starts[k] == 0 or ends[k] == len(profile)
         width = ends[k] - starts[k]
         if width > hi or (width < lo and not cut):  # a dark floor, a shadow, noise: not the line
             return None

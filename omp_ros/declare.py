@@ -1,4 +1,5 @@
-"""Declaring a node's parameters from the project's parameter table (omp_control.parameters).
+"""
+Declaring a node's parameters from the project's parameter table (omp_control.parameters).
 
 Every parameter gets a descriptor with its type, unit and description and, for numbers, its
 range, so that ``ros2 param describe`` tells what it is and ``set_parameters`` outside the
@@ -9,32 +10,33 @@ missing or invalid one.
 
 from __future__ import annotations
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from omp_control.errors import ConfigError
+from omp_control.parameters import ALL_PATH_KEYS, PATH_KEYS, PATH_TYPE, Spec
+from rcl_interfaces.msg import (
+    FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from omp_control.errors import ConfigError
-from omp_control.parameters import ALL_PATH_KEYS, PATH_KEYS, PATH_TYPE, Spec
-
 _TYPES = {
-    "double": Parameter.Type.DOUBLE,
-    "integer": Parameter.Type.INTEGER,
-    "string": Parameter.Type.STRING,
-    "bool": Parameter.Type.BOOL,
-    "double_array": Parameter.Type.DOUBLE_ARRAY,
+    'double': Parameter.Type.DOUBLE,
+    'integer': Parameter.Type.INTEGER,
+    'string': Parameter.Type.STRING,
+    'bool': Parameter.Type.BOOL,
+    'double_array': Parameter.Type.DOUBLE_ARRAY,
 }
 
 
 def descriptor(spec: Spec) -> ParameterDescriptor:
-    unit = f" [{spec.unit}]" if spec.unit else ""
-    choices = f" (one of: {', '.join(spec.choices)})" if spec.choices else ""
+    unit = f' [{spec.unit}]' if spec.unit else ''
+    choices = f" (one of: {', '.join(spec.choices)})" if spec.choices else ''
     d = ParameterDescriptor(name=spec.name, type=_TYPES[spec.kind].value,
-                            description=f"{spec.description}{unit}{choices}", read_only=False)
-    if spec.kind == "double" and spec.ros_low is not None and spec.high is not None:
-        d.floating_point_range = [FloatingPointRange(from_value=float(spec.ros_low), to_value=float(spec.high),
-                                                     step=0.0)]
-    elif spec.kind == "integer" and spec.low is not None and spec.high is not None:
+                            description=f'{spec.description}{unit}{choices}', read_only=False)
+    if spec.kind == 'double' and spec.ros_low is not None and spec.high is not None:
+        d.floating_point_range = [
+            FloatingPointRange(from_value=float(spec.ros_low), to_value=float(spec.high), step=0.0)
+        ]
+    elif spec.kind == 'integer' and spec.low is not None and spec.high is not None:
         d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
     return d
 
@@ -58,8 +60,8 @@ def _declare_one(node: Node, spec: Spec):
     try:
         value = node.get_parameter(spec.name).value
     except ParameterUninitializedException:
-        raise ConfigError(spec.name, "missing value (give it in the parameters file)") from None
-    if spec.kind == "double_array":
+        raise ConfigError(spec.name, 'missing value (give it in the parameters file)') from None
+    if spec.kind == 'double_array':
         value = list(value)
     return spec.check(value)
 
@@ -71,7 +73,7 @@ def _check_update(params, specs: dict) -> SetParametersResult:
         if spec is None:
             continue
         try:
-            spec.check(list(p.value) if spec.kind == "double_array" else p.value)
+            spec.check(list(p.value) if spec.kind == 'double_array' else p.value)
         except ConfigError as err:
             return SetParametersResult(successful=False, reason=str(err))
     return SetParametersResult(successful=True)

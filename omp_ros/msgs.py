@@ -1,5 +1,8 @@
-"""Messages: the builders every node and test uses, the conversions to the core's numbers with
-the checks that guard them, and messages by type name (classes, decoding recorded bytes).
+"""
+Messages.
+
+The builders every node and test uses, the conversions to the core's numbers with the checks that
+guard them, and messages by type name (classes, decoding recorded bytes).
 
 Every ``checked_*`` and ``*_from_msg`` raises BadMessage (with the reason) for a malformed,
 non-finite or implausible message; nodes count and drop those, so nothing bad reaches a
@@ -12,24 +15,24 @@ import importlib
 import math
 from typing import Sequence
 
-import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Quaternion, Vector3Stamped
 from nav_msgs.msg import Odometry
-from rclpy.serialization import deserialize_message
-from sensor_msgs.msg import Image, JointState
-
+import numpy as np
 from omp_bag.errors import BagError
 from omp_bag.reader import BagMessage
 from omp_bag.typesupport import split
 from omp_control.errors import BadMessage
 from omp_control.model import body_to_world, world_to_body
 from omp_ros import topics
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import Image, JointState
 
 MAX_IMAGE_PIXELS = 4096 * 4096
 UNIT_TOLERANCE = 1e-3  # [1] on |q|^2 of a received quaternion
-CLOCK_TOLERANCE = 1.0  # [s] a message stamped further than this from the receiver's clock is dropped
+# [s] a message stamped further than this from the receiver's clock is dropped
+CLOCK_TOLERANCE = 1.0
 
 
 def stamp_ns(stamp: Time) -> int:
@@ -37,14 +40,20 @@ def stamp_ns(stamp: Time) -> int:
 
 
 def checked_stamp(stamp: Time, clock_ns: int = 0) -> int:
-    """stamp_ns of a received message's stamp, or BadMessage if it is no time at all or, when
-    the receiver's clock runs (``clock_ns`` > 0), more than CLOCK_TOLERANCE off it: a stamp
-    from the future would make every later message look old."""
+    """
+    Return stamp_ns of a received message's stamp.
+
+    BadMessage if it is no time at all or, when the receiver's clock runs (``clock_ns`` > 0),
+    more than CLOCK_TOLERANCE off it: a stamp from the future would make every later message
+    look old.
+    """
     if stamp.sec < 0 or stamp.nanosec >= 1_000_000_000:
-        raise BadMessage(f"stamp {stamp.sec} s {stamp.nanosec} ns is no time (negative, or nanosec >= 1e9)")
+        raise BadMessage(
+            f'stamp {stamp.sec} s {stamp.nanosec} ns is no time (negative, or nanosec >= 1e9)')
     ns = stamp_ns(stamp)
     if clock_ns > 0 and abs(ns - clock_ns) > CLOCK_TOLERANCE * 1e9:
-        raise BadMessage(f"stamp {ns} ns more than {CLOCK_TOLERANCE} s off the clock ({clock_ns} ns)")
+        raise BadMessage(
+            f'stamp {ns} ns more than {CLOCK_TOLERANCE} s off the clock ({clock_ns} ns)')
     return ns
 
 
@@ -58,26 +67,26 @@ def to_stamp(ns: int) -> Time:
 
 
 def checked_finite(*values: float) -> tuple[float, ...]:
-    """The values, or BadMessage if any is NaN or infinite."""
+    """Return the values, or raise BadMessage if any is NaN or infinite."""
     for v in values:
         if not math.isfinite(v):
-            raise BadMessage(f"non-finite value {v}")
+            raise BadMessage(f'non-finite value {v}')
     return values
 
 
 def image_from_msg(msg: Image, shape: tuple[int, int] | None = None) -> np.ndarray:
-    """A mono8 image as a (height, width) uint8 array (a view of the message's data)."""
-    if msg.encoding != "mono8":
-        raise BadMessage(f"encoding {msg.encoding!r}, expected mono8")
+    """Return a mono8 image as a (height, width) uint8 array (a view of the message's data)."""
+    if msg.encoding != 'mono8':
+        raise BadMessage(f'encoding {msg.encoding!r}, expected mono8')
     h, w, step = msg.height, msg.width, msg.step
     if h == 0 or w == 0 or h * w > MAX_IMAGE_PIXELS:
-        raise BadMessage(f"image size {w}x{h} out of range")
+        raise BadMessage(f'image size {w}x{h} out of range')
     if step < w:
-        raise BadMessage(f"step {step} < width {w} (1 byte a pixel)")
+        raise BadMessage(f'step {step} < width {w} (1 byte a pixel)')
     if h * step != len(msg.data):
-        raise BadMessage(f"height * step = {h * step} != {len(msg.data)} bytes of data")
+        raise BadMessage(f'height * step = {h * step} != {len(msg.data)} bytes of data')
     if shape is not None and (h, w) != shape:
-        raise BadMessage(f"image size {w}x{h}, expected {shape[1]}x{shape[0]}")
+        raise BadMessage(f'image size {w}x{h}, expected {shape[1]}x{shape[0]}')
     data = np.frombuffer(msg.data, dtype=np.uint8).reshape(h, step)
     return data[:, :w]
 
@@ -87,7 +96,7 @@ def image_to_msg(image: np.ndarray, stamp: int, frame_id: str) -> Image:
     msg.header.stamp = to_stamp(stamp)
     msg.header.frame_id = frame_id
     msg.height, msg.width = image.shape
-    msg.encoding = "mono8"
+    msg.encoding = 'mono8'
     msg.is_bigendian = 0
     msg.step = image.shape[1]
     msg.data = image.tobytes()
@@ -100,7 +109,7 @@ def yaw_to_quaternion(yaw: float) -> tuple[float, float, float, float]:
 
 
 def quaternion(yaw: float) -> Quaternion:
-    """The orientation of a heading yaw [rad] (a rotation about z)."""
+    """Return the orientation of a heading yaw [rad] (a rotation about z)."""
     x, y, z, w = yaw_to_quaternion(yaw)
     return Quaternion(x=x, y=y, z=z, w=w)
 
@@ -110,39 +119,52 @@ def quaternion_to_yaw(x: float, y: float, z: float, w: float) -> float:
 
 
 def checked_yaw(x: float, y: float, z: float, w: float) -> float:
-    """The yaw [rad] of a received orientation, or BadMessage unless it is a finite unit quaternion."""
+    """
+    Return the yaw [rad] of a received orientation.
+
+    BadMessage unless it is a finite unit quaternion.
+    """
     checked_finite(x, y, z, w)
     norm2 = x * x + y * y + z * z + w * w
     if not abs(norm2 - 1.0) <= UNIT_TOLERANCE:
-        raise BadMessage(f"orientation ({x}, {y}, {z}, {w}) is not a unit quaternion (|q|^2 = {norm2})")
+        raise BadMessage(
+            f'orientation ({x}, {y}, {z}, {w}) is not a unit quaternion (|q|^2 = {norm2})')
     return quaternion_to_yaw(x, y, z, w)
 
 
 def diagnostic(stamp: int, name: str, ok: bool, message: str) -> DiagnosticArray:
-    """A DiagnosticArray with one status: OK, or WARN with the cause."""
+    """Return a DiagnosticArray with one status: OK, or WARN with the cause."""
     array = DiagnosticArray()
     array.header.stamp = to_stamp(stamp)
     level = DiagnosticStatus.OK if ok else DiagnosticStatus.WARN
-    array.status = [DiagnosticStatus(level=level, name=name, message=message, hardware_id="omp_backstepping")]
+    array.status = [
+        DiagnosticStatus(level=level, name=name, message=message, hardware_id='omp_backstepping')]
     return array
 
 
 # --- builders ---------------------------------------------------------------------------------
 
 
-def joint_state(stamp: int, names: Sequence[str], position: Sequence[float] = (), velocity: Sequence[float] = (),
-                effort: Sequence[float] = ()) -> JointState:
-    """A JointState stamped ``stamp`` [ns]: the wheels' angles [rad], speeds [rad/s] or voltages [V]."""
+def joint_state(
+        stamp: int, names: Sequence[str], position: Sequence[float] = (),
+        velocity: Sequence[float] = (), effort: Sequence[float] = ()) -> JointState:
+    """
+    Return a JointState stamped ``stamp`` [ns].
+
+    The wheels' angles [rad], speeds [rad/s] or voltages [V].
+    """
     msg = JointState()
     msg.header.stamp = to_stamp(stamp)
     msg.name = list(names)
-    msg.position, msg.velocity, msg.effort = [float(v) for v in position], [float(v) for v in velocity], \
-        [float(v) for v in effort]
+    msg.position, msg.velocity, msg.effort = (
+        [float(v) for v in position], [float(v) for v in velocity], [float(v) for v in effort])
     return msg
 
 
-def vector3_stamped(stamp: int, x: float, y: float, z: float, frame_id: str = "") -> Vector3Stamped:
-    """A Vector3Stamped stamped ``stamp`` [ns] (the camera's line, the master's e_p, e_b, V1 and V2)."""
+def vector3_stamped(
+    stamp: int, x: float, y: float, z: float, frame_id: str = ''
+) -> Vector3Stamped:
+    """Return a Vector3Stamped stamped ``stamp`` [ns]: the camera's line, e_p, e_b, V1 and V2."""
     msg = Vector3Stamped()
     msg.header.stamp, msg.header.frame_id = to_stamp(stamp), frame_id
     msg.vector.x, msg.vector.y, msg.vector.z = float(x), float(y), float(z)
@@ -150,23 +172,33 @@ def vector3_stamped(stamp: int, x: float, y: float, z: float, frame_id: str = ""
 
 
 def odometry(stamp: int, pose: Sequence[float], twist: Sequence[float]) -> Odometry:
-    """nav_msgs/Odometry of a pose (x, y, theta) [m, m, rad] and a global-frame twist (x', y',
-    theta') [m/s, m/s, rad/s] in the odom frame; the message's twist is in the body frame (REP 105)."""
+    """
+    Return the nav_msgs/Odometry of a pose and a twist, in the odom frame.
+
+    The pose is (x, y, theta) [m, m, rad], the twist (x', y', theta') [m/s, m/s, rad/s] in the
+    global frame; the message's twist is in the body frame (REP 105).
+    """
     msg = Odometry()
-    msg.header.stamp, msg.header.frame_id, msg.child_frame_id = to_stamp(stamp), topics.ODOM_FRAME, topics.BASE_FRAME
+    msg.header.stamp, msg.header.frame_id, msg.child_frame_id = (
+        to_stamp(stamp), topics.ODOM_FRAME, topics.BASE_FRAME)
     x, y, theta = pose
     msg.pose.pose.position.x, msg.pose.pose.position.y = float(x), float(y)
     msg.pose.pose.orientation = quaternion(theta)
     vx, vy = world_to_body(theta, twist[0], twist[1])
-    msg.twist.twist.linear.x, msg.twist.twist.linear.y, msg.twist.twist.angular.z = vx, vy, float(twist[2])
+    msg.twist.twist.linear.x, msg.twist.twist.linear.y, msg.twist.twist.angular.z = (
+        vx, vy, float(twist[2]))
     return msg
 
 
 def odometry_state(msg: Odometry) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
-    """The pose (x, y, theta) and the global-frame twist of an Odometry; BadMessage unless finite
-    with a unit quaternion."""
+    """
+    Return the pose (x, y, theta) and the global-frame twist of an Odometry.
+
+    BadMessage unless finite with a unit quaternion.
+    """
     p, q, tw = msg.pose.pose, msg.pose.pose.orientation, msg.twist.twist
-    x, y, vx, vy, w = checked_finite(p.position.x, p.position.y, tw.linear.x, tw.linear.y, tw.angular.z)
+    x, y, vx, vy, w = checked_finite(
+        p.position.x, p.position.y, tw.linear.x, tw.linear.y, tw.angular.z)
     theta = checked_yaw(q.x, q.y, q.z, q.w)
     return (x, y, theta), (*body_to_world(theta, vx, vy), w)
 
@@ -175,14 +207,14 @@ def odometry_state(msg: Odometry) -> tuple[tuple[float, float, float], tuple[flo
 
 
 def message_class(type_name: str):
-    """The Python class of a message type ``pkg/msg/Type``."""
+    """Return the Python class of a message type ``pkg/msg/Type``."""
     pkg, name = split(type_name)
     try:
-        return getattr(importlib.import_module(f"{pkg}.msg"), name)
+        return getattr(importlib.import_module(f'{pkg}.msg'), name)
     except (ImportError, AttributeError):
-        raise BagError(f"message type {type_name} is not installed") from None
+        raise BagError(f'message type {type_name} is not installed') from None
 
 
 def decode(message: BagMessage):
-    """The message object of a recorded message's CDR bytes."""
-    return deserialize_message(message.data, message_class(message.type))
+    """Return the message object of a recorded message's CDR bytes."""
+    return deserialize_message(message.data, message_class(message.type_name))

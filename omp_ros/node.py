@@ -1,4 +1,5 @@
-"""OmpNode: the base of every node of the graph.
+"""
+OmpNode: the base of every node of the graph.
 
 What each node needs around its core object, written once: dropping a bad message (counted,
 and logged with its reason at most every few seconds), timers on the steady wall clock (for
@@ -11,10 +12,9 @@ from __future__ import annotations
 
 from typing import Callable
 
+from omp_control.errors import BadMessage
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-
-from omp_control.errors import BadMessage
 
 DROP_LOG_PERIOD = 5.0  # [s] wall: at most one log line per this period about dropped messages
 
@@ -38,7 +38,7 @@ class OmpNode(Node):
                                throttle_duration_sec=DROP_LOG_PERIOD)
 
     def steady_timer(self, period: float, callback: Callable[[], None]):
-        """A timer every ``period`` [s] of wall time, whatever the node's (sim) clock does."""
+        """Create a timer every ``period`` [s] of wall time, whatever the node's clock does."""
         return self.create_timer(period, callback, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def subscribe_wheels(self, msg_type, topic_of: Callable[[int], str],
@@ -48,4 +48,4 @@ class OmpNode(Node):
             self.create_subscription(msg_type, topic_of(i), lambda msg, i=i: callback(i, msg), qos)
 
     def stop_safe(self) -> None:
-        """What the node does on a stop while it can still publish (by default, nothing)."""
+        """Act on a stop while the node can still publish (by default, nothing)."""

@@ -1,5 +1,8 @@
-"""Child processes of a run: a private ROS domain, the environment, the executables, and a
-process whose output is collected and which stops as launch stops its processes.
+"""
+Child processes of a run.
+
+A private ROS domain, the environment, the executables, and a process whose output is collected and
+which stops as launch stops its processes.
 
 ``reserve_domain_id`` holds a ROS_DOMAIN_ID for a run (by a loopback port, so parallel runs
 never share one), ``node_env`` is the environment of a graph process (that domain, discovery
@@ -12,13 +15,13 @@ from __future__ import annotations
 
 import itertools
 import os
+from pathlib import Path
 import shutil
 import signal
 import socket
 import subprocess
 import sys
 import threading
-from pathlib import Path
 
 DOMAIN_PORT_BASE = 22100  # a TCP port on loopback held per ROS_DOMAIN_ID in use
 GRACE = 5.0  # [s] wall time between SIGINT, SIGTERM and SIGKILL
@@ -28,7 +31,8 @@ _reservations = itertools.count()
 
 
 def reserve_domain_id() -> tuple[int, socket.socket]:
-    """A ROS_DOMAIN_ID (1..100) no other run on this machine holds, and the socket holding it.
+    """
+    Return a ROS_DOMAIN_ID (1..100) no other run on this machine holds, and the socket holding it.
 
     Successive reservations in one process move on (by 37) rather than take the id just
     released: participants of a run that just ended can linger in discovery for a while.
@@ -38,33 +42,34 @@ def reserve_domain_id() -> tuple[int, socket.socket]:
         domain = (start + offset) % 100 + 1
         sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         try:
-            sock.bind(("127.0.0.1", DOMAIN_PORT_BASE + domain))
+            sock.bind(('127.0.0.1', DOMAIN_PORT_BASE + domain))
             return domain, sock
         except OSError:
             sock.close()
-    raise RuntimeError("no free ROS_DOMAIN_ID in 1..100")
+    raise RuntimeError('no free ROS_DOMAIN_ID in 1..100')
 
 
 def node_env(domain: int) -> dict:
-    """The environment of a graph process: private domain, discovery on localhost only."""
+    """Return the environment of a graph process: private domain, discovery on localhost only."""
     env = dict(os.environ)
-    env.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
+    env.update(
+        ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
     return env
 
 
 def executable(name: str) -> str:
-    """A console script of this package: beside this interpreter, on PATH, or under lib/."""
+    """Return a console script of this package: beside this interpreter, on PATH, or under lib/."""
     here = Path(sys.executable).parent / name
     if here.is_file():
         return str(here)
     found = shutil.which(name)
     if found:
         return found
-    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
-        candidate = Path(prefix) / "lib" / "omp_backstepping" / name
+    for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
+        candidate = Path(prefix) / 'lib' / 'omp_backstepping' / name
         if candidate.is_file():
             return str(candidate)
-    raise FileNotFoundError(f"executable {name} not found (is omp_backstepping installed?)")
+    raise FileNotFoundError(f'executable {name} not found (is omp_backstepping installed?)')
 
 
 class ManagedProcess:
@@ -74,17 +79,18 @@ class ManagedProcess:
         self.name, self.argv = name, argv
         self.lines: list[str] = []
         self._lock = threading.Lock()
-        self._log = open(log, "w", encoding="utf-8") if log else None
-        self.proc = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                     stdin=subprocess.DEVNULL)
-        self._reader = threading.Thread(target=self._read, name=f"out-{name}", daemon=True)
+        self._log = open(log, 'w', encoding='utf-8') if log else None
+        self.proc = subprocess.Popen(
+            argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+            stdin=subprocess.DEVNULL)
+        self._reader = threading.Thread(target=self._read, name=f'out-{name}', daemon=True)
         self._reader.start()
         self.stopped_by_us = False
 
     def _read(self) -> None:
         for line in self.proc.stdout:
             with self._lock:
-                self.lines.append(line.rstrip("\n"))
+                self.lines.append(line.rstrip('\n'))
             if self._log:
                 self._log.write(line)
                 self._log.flush()
@@ -95,7 +101,7 @@ class ManagedProcess:
 
     def output(self) -> str:
         with self._lock:
-            return "\n".join(self.lines)
+            return '\n'.join(self.lines)
 
     def stop(self, grace: float = GRACE) -> int:
         """SIGINT, then SIGTERM, then SIGKILL, ``grace`` seconds apart; the exit status."""

@@ -1,4 +1,5 @@
-"""A recorded run as a trajectory: what omp-launch summarises and omp-plot draws.
+"""
+A recorded run as a trajectory: what omp-launch summarises and omp-plot draws.
 
 From a bag of the graph: the ground truth (/ground_truth/odom) gives t, the pose and the
 twist; the errors are computed from it against the reference the master used
@@ -13,22 +14,22 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
 from omp_bag.reader import BagReader
 from omp_control.config import SimConfig
 from omp_control.errors import BadMessage
 from omp_ros import topics
 from omp_ros.msgs import decode, odometry_state, stamp_ns
-from omp_sim.trajectory import trajectory, Trajectory, true_errors
+from omp_sim.trajectory import Trajectory, trajectory, true_errors
 
 NAN3 = (math.nan,) * 3
 
 
 def trajectory_from_bag(bag, cfg: SimConfig) -> Trajectory:
-    """The trajectory of a bag recorded from the graph run with ``cfg``, one row per /ground_truth/odom."""
+    """Return the trajectory of a bag of a graph run with ``cfg``: a row per /ground_truth/odom."""
     reader = BagReader(bag)
     voltage_topics = {topics.wheel_voltage(i): f'u{i}' for i in (1, 2, 3)}
-    wanted = [topics.ODOM, topics.E_P, topics.E_B, topics.LYAPUNOV, topics.COMMANDS, *voltage_topics]
+    wanted = [topics.ODOM, topics.E_P, topics.E_B, topics.LYAPUNOV, topics.COMMANDS,
+              *voltage_topics]
     command_field = 'effort' if cfg.params['servo.mode'] == 'voltage' else 'velocity'
     odom, per_stamp = {}, {}
     for m in reader.messages(wanted):
@@ -61,7 +62,8 @@ def trajectory_from_bag(bag, cfg: SimConfig) -> Trajectory:
 
     u = np.column_stack([series(f'u{i}', math.nan) for i in (1, 2, 3)])
     e_meas, cmd = series(topics.E_P), series(topics.COMMANDS)
-    measured = dict(e_x_meas=e_meas[:, 0], e_y_meas=e_meas[:, 1], e_theta_meas=e_meas[:, 2],
-                    cmd1=cmd[:, 0], cmd2=cmd[:, 1], cmd3=cmd[:, 2])
-    return trajectory(t, pose, twist, x_r, err, series(topics.E_B), u, series(topics.LYAPUNOV)[:, 1],
-                      cfg.plant_platform, measured)
+    measured = {'e_x_meas': e_meas[:, 0], 'e_y_meas': e_meas[:, 1], 'e_theta_meas': e_meas[:, 2],
+                'cmd1': cmd[:, 0], 'cmd2': cmd[:, 1], 'cmd3': cmd[:, 2]}
+    return trajectory(
+        t, pose, twist, x_r, err, series(topics.E_B), u, series(topics.LYAPUNOV)[:, 1],
+        cfg.plant_platform, measured)

@@ -1,4 +1,5 @@
-"""Republishing a bag's messages with their recorded types, QoS and timing (``omp-replay``).
+"""
+Republishing a bag's messages with their recorded types, QoS and timing (``omp-replay``).
 
 ``Replayer`` publishes every message once, in log-time order, with its recorded bytes, on a
 publisher of its recorded type and QoS (``offered_qos_profiles``, as rosbag2 plays), at its
@@ -9,37 +10,45 @@ bag. ``replay`` does it as a program does: rclpy up, Ctrl-C stopping it cleanly.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
-
-from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock
+import time
 
 from omp_bag.reader import BagMessage
 from omp_ros import topics
 from omp_ros.msgs import message_class, to_stamp
 from omp_ros.runner import interruptible
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 
 LAST_MESSAGES_WAIT = 0.2  # [s] wall: after the last message, for it to go out
 
 
 def qos_of(offered: list[dict]) -> QoSProfile:
-    """A publisher QoS for the recorded offers (the first; depth at least 10 for keep_last)."""
+    """
+    Return a publisher QoS for the recorded offers (the first.
+
+    Depth at least 10 for keep_last).
+    """
     if not offered:
         return QoSProfile(depth=10)
     o = offered[0]
     return QoSProfile(
-        history=HistoryPolicy.KEEP_ALL if o.get("history") == "keep_all" else HistoryPolicy.KEEP_LAST,
-        depth=max(10, int(o.get("depth") or 0)),
-        reliability=ReliabilityPolicy.BEST_EFFORT if o.get("reliability") == "best_effort"
+        history=HistoryPolicy.KEEP_ALL
+        if o.get('history') == 'keep_all'
+        else HistoryPolicy.KEEP_LAST,
+        depth=max(10, int(o.get('depth') or 0)),
+        reliability=ReliabilityPolicy.BEST_EFFORT
+        if o.get('reliability') == 'best_effort'
         else ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if o.get("durability") == "transient_local"
-        else DurabilityPolicy.VOLATILE)
+        durability=DurabilityPolicy.TRANSIENT_LOCAL
+        if o.get('durability') == 'transient_local'
+        else DurabilityPolicy.VOLATILE,
+    )
 
 
 def select(messages: list[BagMessage], start: float, duration: float | None) -> list[BagMessage]:
-    """The messages in [t0 + start, t0 + start + duration] of the bag's first log time t0."""
+    """Return the messages in [t0 + start, t0 + start + duration], t0 the first log time."""
     if not messages:
         return []
     t0 = messages[0].log_time + round(start * 1e9)
@@ -48,10 +57,14 @@ def select(messages: list[BagMessage], start: float, duration: float | None) -> 
 
 
 class Replayer(Node):
+    """A node that publishes recorded messages on publishers of their recorded type and QoS."""
+
     def __init__(self, channels: dict, topic_names: list[str], clock: bool):
-        super().__init__("omp_replay")
-        self.pubs = {t: self.create_publisher(message_class(channels[t][0]), t, qos_of(channels[t][1]))
-                     for t in topic_names}
+        super().__init__('omp_replay')
+        self.pubs = {
+            t: self.create_publisher(message_class(channels[t][0]), t, qos_of(channels[t][1]))
+            for t in topic_names
+        }
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, 10) if clock else None
         self.published = 0
 
@@ -84,10 +97,13 @@ class ReplayStats:
         return self.published / self.elapsed if self.elapsed > 0 else 0.0
 
 
-def replay(messages: list[BagMessage], channels: dict, topic_names: list[str], rate: float, loop: bool,
-           clock: bool, delay: float) -> ReplayStats:
-    """Publish ``messages`` (again and again if ``loop``) until done or Ctrl-C, after ``delay``
-    [s] of wall time for subscribers to discover the publishers."""
+def replay(messages: list[BagMessage], channels: dict, topic_names: list[str], rate: float,
+           loop: bool, clock: bool, delay: float) -> ReplayStats:
+    """
+    Publish ``messages`` (again and again if ``loop``) until done or Ctrl-C.
+
+    It waits ``delay`` [s] of wall time first, for subscribers to discover the publishers.
+    """
     started = None
     with interruptible(['--ros-args']):
         node = Replayer(channels, topic_names, clock)

@@ -1,4 +1,5 @@
-"""``main()`` of every node: init, spin, and a clean exit on SIGINT or SIGTERM.
+"""
+``main()`` of every node: init, spin, and a clean exit on SIGINT or SIGTERM.
 
 Nodes spin with rclpy's events executor (C++; twice the throughput of the Python executor
 here); a node that ``runs_own_thread`` spins with the Python executor instead (the events
@@ -13,17 +14,16 @@ line on stderr naming the parameter, exit status 2, before the node does anythin
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 import signal
 import sys
-from contextlib import contextmanager
 
+from omp_control.errors import ConfigError
+from omp_ros.node import OmpNode
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
-
-from omp_control.errors import ConfigError
-from omp_ros.node import OmpNode
 
 EXIT_CONFIG = 2
 SPIN_SLICE = 0.1  # [s] wall: the longest the executor waits before Python's signal handlers run
@@ -35,8 +35,11 @@ def _interrupt(signum, frame):
 
 @contextmanager
 def interruptible(args=None):
-    """rclpy initialised with SIGINT and SIGTERM raising KeyboardInterrupt; on leaving, a
-    second signal is ignored (it must not break the clean-up) and rclpy is shut down."""
+    """
+    Initialise rclpy with SIGINT and SIGTERM raising KeyboardInterrupt.
+
+    On leaving, a second signal is ignored (it must not break the clean-up) and rclpy is shut down.
+    """
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, _interrupt)
     signal.signal(signal.SIGTERM, _interrupt)

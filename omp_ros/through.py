@@ -1,4 +1,5 @@
-"""Re-running a node against a recorded bag: ``omp-replay BAG --through NODE``.
+"""
+Re-running a node against a recorded bag: ``omp-replay BAG --through NODE``.
 
 A fresh instance of NODE (line_detector, compass, backstepping_master, or wheel_servo for
 the three servos) runs as its own process on a private domain with the run's parameters
@@ -13,24 +14,22 @@ the recorded outputs exactly; a changed parameter shows as a difference.
 
 from __future__ import annotations
 
-import math
-import time
 from dataclasses import dataclass
+import math
 from pathlib import Path
+import time
 
 import numpy as np
+from omp_bag.reader import BagMessage, BagReader
+from omp_control.config import write_parameters
+from omp_ros import topics
+from omp_ros.msgs import decode, message_class, stamp_ns
+from omp_ros.processes import executable, ManagedProcess, node_env, reserve_domain_id
+from omp_ros.replay import qos_of
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-
-from omp_bag.reader import BagMessage, BagReader
-from omp_ros.replay import qos_of
-from omp_ros.msgs import message_class
-from omp_control.config import write_parameters
-from omp_ros import topics
-from omp_ros.msgs import decode, stamp_ns
-from omp_ros.processes import executable, ManagedProcess, node_env, reserve_domain_id
 
 
 @dataclass(frozen=True)
@@ -44,35 +43,43 @@ class Wiring:
 
 
 def wiring(node: str, error_source: str) -> Wiring:
-    if node == "line_detector":
-        return Wiring((("line_detector", ()),), (topics.IMAGE,), (topics.LINE, topics.LINE_POINTS), (topics.LINE,))
-    if node == "compass":
-        return Wiring((("compass", ()),), (topics.MAG,), (topics.HEADING,), (topics.HEADING,))
-    if node == "backstepping_master":
+    if node == 'line_detector':
+        return Wiring(
+            (('line_detector', ()),), (topics.IMAGE,), (topics.LINE, topics.LINE_POINTS),
+            (topics.LINE,))
+    if node == 'compass':
+        return Wiring((('compass', ()),), (topics.MAG,), (topics.HEADING,), (topics.HEADING,))
+    if node == 'backstepping_master':
         inputs = ((topics.LINE, topics.HEADING, *(topics.wheel_speed(i) for i in (1, 2, 3)))
-                  if error_source == "camera" else (topics.ODOM,))
-        return Wiring((("backstepping_master", ()),), inputs,
-                      (topics.COMMANDS, topics.E_P, topics.E_B, topics.LYAPUNOV), (topics.COMMANDS,))
-    if node == "wheel_servo":
-        servos = tuple(("wheel_servo", ("-p", f"wheel:={i}", "-r", f"__node:=wheel_servo_{i}")) for i in (1, 2, 3))
-        outs = tuple(t for i in (1, 2, 3) for t in (topics.wheel_speed(i), topics.wheel_voltage(i)))
+                  if error_source == 'camera' else (topics.ODOM,))
+        return Wiring(
+            (('backstepping_master', ()),), inputs,
+            (topics.COMMANDS, topics.E_P, topics.E_B, topics.LYAPUNOV), (topics.COMMANDS,))
+    if node == 'wheel_servo':
+        servos = tuple(
+            ('wheel_servo', ('-p', f'wheel:={i}', '-r', f'__node:=wheel_servo_{i}'))
+            for i in (1, 2, 3)
+        )
+        outs = tuple(
+            t for i in (1, 2, 3) for t in (topics.wheel_speed(i), topics.wheel_voltage(i)))
         return Wiring(servos, (topics.ENCODERS, topics.COMMANDS), outs, outs)
-    raise ValueError(f"--through: no node {node!r} (line_detector, compass, backstepping_master, wheel_servo)")
+    raise ValueError(
+        f'--through: no node {node!r} (line_detector, compass, backstepping_master, wheel_servo)')
 
 
 def numbers(msg) -> np.ndarray:
     """Every number of a graph message, flattened (the fields the nodes compute)."""
     name = type(msg).__name__
-    if name == "Vector3Stamped":
+    if name == 'Vector3Stamped':
         return np.array([msg.vector.x, msg.vector.y, msg.vector.z])
-    if name == "JointState":
+    if name == 'JointState':
         return np.array([*msg.position, *msg.velocity, *msg.effort], dtype=float)
-    if name == "Imu":
+    if name == 'Imu':
         o = msg.orientation
         return np.array([o.x, o.y, o.z, o.w, *msg.orientation_covariance])
-    if name == "PolygonStamped":
+    if name == 'PolygonStamped':
         return np.array([c for p in msg.polygon.points for c in (p.x, p.y, p.z)], dtype=float)
-    raise ValueError(f"no comparison for {name}")
+    raise ValueError(f'no comparison for {name}')
 
 
 def difference(a: np.ndarray, b: np.ndarray) -> float:
@@ -97,23 +104,29 @@ class TopicDiff:
         return math.sqrt(self.sq_sum / self.matched) if self.matched else 0.0
 
 
-def run_through(bag: Path, node: str, params: dict, overrides: dict, work: Path, answer_timeout: float = 1.0,
-                tries: int = 10) -> dict[str, TopicDiff]:
+def run_through(bag: Path, node: str, params: dict, overrides: dict, work: Path,
+                answer_timeout: float = 1.0, tries: int = 10) -> dict[str, TopicDiff]:
     reader = BagReader(bag)
     channels = reader.channels()
-    wire = wiring(node, params["master.error_source"])
+    wire = wiring(node, params['master.error_source'])
     missing = [t for t in wire.inputs if t not in channels]
     if missing:
-        raise ValueError(f"--through {node}: the bag has no {missing[0]}")
+        raise ValueError(f'--through {node}: the bag has no {missing[0]}')
     # sim time, with no /clock: the node's clock stays unset, as the recorded stamps need
-    write_parameters(work / "params.yaml", {**params, **overrides, "run.mode": "lockstep", "use_sim_time": True})
+    write_parameters(
+        work / 'params.yaml', {**params, **overrides, 'run.mode': 'lockstep', 'use_sim_time': True}
+    )
     domain, lock = reserve_domain_id()
-    procs = [ManagedProcess(f"{exe}{i}", [executable(exe), "--ros-args", "--params-file", str(work / "params.yaml"),
-                                          *extra], node_env(domain), work / f"{exe}{i}.log")
-             for i, (exe, extra) in enumerate(wire.processes)]
+    procs = [
+        ManagedProcess(
+            f'{exe}{i}',
+            [executable(exe), '--ros-args', '--params-file', str(work / 'params.yaml'), *extra],
+            node_env(domain), work / f'{exe}{i}.log')
+        for i, (exe, extra) in enumerate(wire.processes)
+    ]
     context = Context()
     rclpy.init(context=context, domain_id=domain)
-    probe = Node("omp_through", context=context)
+    probe = Node('omp_through', context=context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(probe)
     produced: dict[str, dict[int, object]] = {t: {} for t in wire.outputs}
@@ -121,23 +134,30 @@ def run_through(bag: Path, node: str, params: dict, overrides: dict, work: Path,
         pubs = {t: probe.create_publisher(message_class(channels[t][0]), t, qos_of(channels[t][1]))
                 for t in wire.inputs}
         for t in wire.outputs:
-            type_name = channels[t][0] if t in channels else "sensor_msgs/msg/JointState"
-            probe.create_subscription(message_class(type_name), t,
-                                      lambda m, t=t: produced[t].setdefault(stamp_ns(m.header.stamp), m),
-                                      qos_of(channels.get(t, (None, []))[1]))
+            type_name = channels[t][0] if t in channels else 'sensor_msgs/msg/JointState'
+            probe.create_subscription(
+                message_class(type_name), t,
+                lambda m, t=t: produced[t].setdefault(stamp_ns(m.header.stamp), m),
+                qos_of(channels.get(t, (None, []))[1]))
 
         def spin_until(done, timeout):
             end = time.monotonic() + timeout
             while not done() and time.monotonic() < end:
                 for p in procs:
                     if p.returncode is not None:
-                        raise RuntimeError(f"{p.name} exited with {p.returncode}:\n{p.output()[-1500:]}")
+                        raise RuntimeError(
+                            f'{p.name} exited with {p.returncode}:\n{p.output()[-1500:]}')
                 executor.spin_once(timeout_sec=0.01)
             return done()
 
-        if not spin_until(lambda: all(p.get_subscription_count() >= len(procs) for p in pubs.values()) and all(
-                probe.count_publishers(t) >= 1 for t in wire.answers), 60.0):
-            raise RuntimeError(f"--through {node}: the node did not come up")
+        if not spin_until(
+            lambda: (
+                all(p.get_subscription_count() >= len(procs) for p in pubs.values())
+                and all(probe.count_publishers(t) >= 1 for t in wire.answers)
+            ),
+            60.0,
+        ):
+            raise RuntimeError(f'--through {node}: the node did not come up')
         periods: dict[int, list[BagMessage]] = {}
         for m in reader.messages(wire.inputs):
             periods.setdefault(stamp_ns(decode(m).header.stamp), []).append(m)
@@ -160,19 +180,27 @@ def run_through(bag: Path, node: str, params: dict, overrides: dict, work: Path,
 
 
 def _answers(topic: str, inputs: list[BagMessage]) -> bool:
-    """Whether ``topic`` answers this period's inputs (a servo answers commands with voltages and
-    encoders with speeds)."""
+    """
+    Return whether ``topic`` answers this period's inputs.
+
+    A servo answers commands with voltages and encoders with speeds.
+    """
     given = {m.topic for m in inputs}
-    if topic.endswith("/voltage"):
+    if topic.endswith('/voltage'):
         return topics.COMMANDS in given
-    if topic.endswith("/speed"):
+    if topic.endswith('/speed'):
         return topics.ENCODERS in given
     return True
 
 
-def compare(reader: BagReader, outputs, produced: dict[str, dict[int, object]], fed: set[int]) -> dict[str, TopicDiff]:
-    """Recorded against produced outputs, for the periods whose inputs were fed (a servo's last
-    0 V on shutdown, for one, answers no recorded input)."""
+def compare(
+    reader: BagReader, outputs, produced: dict[str, dict[int, object]], fed: set[int]
+) -> dict[str, TopicDiff]:
+    """
+    Compare recorded against produced outputs, for the periods whose inputs were fed.
+
+    A servo's last 0 V on shutdown, for one, answers no recorded input.
+    """
     diffs = {t: TopicDiff(produced=len(produced[t])) for t in outputs}
     recorded = {t: {} for t in outputs}
     for m in reader.messages(outputs):
@@ -194,10 +222,16 @@ def compare(reader: BagReader, outputs, produced: dict[str, dict[int, object]], 
 
 
 def format_diffs(node: str, diffs: dict[str, TopicDiff]) -> str:
-    lines = [f"--through {node}: outputs against the recorded ones (matched by stamp)",
-             f"{'topic':24} {'recorded':>9} {'produced':>9} {'matched':>8} {'max diff':>12} {'rms diff':>12}"]
+    lines = [
+        f'--through {node}: outputs against the recorded ones (matched by stamp)',
+        f'{"topic":24} {"recorded":>9} {"produced":>9} {"matched":>8} '
+        f'{"max diff":>12} {"rms diff":>12}'
+    ]
     for t, d in diffs.items():
-        lines.append(f"{t:24} {d.recorded:9d} {d.produced:9d} {d.matched:8d} {d.max_diff:12.3g} {d.rms:12.3g}")
+        lines.append(
+            f'{t:24} {d.recorded:9d} {d.produced:9d} {d.matched:8d} '
+            f'{d.max_diff:12.3g} {d.rms:12.3g}'
+        )
     same = all(d.max_diff == 0 and d.matched == d.recorded for d in diffs.values())
-    lines.append("identical to the recording" if same else "DIFFERS from the recording")
-    return "\n".join(lines)
+    lines.append('identical to the recording' if same else 'DIFFERS from the recording')
+    return '\n'.join(lines)

@@ -1,33 +1,35 @@
 """Topic names of the graph, in one place."""
 
-CLOCK = "/clock"
-ODOM = "/ground_truth/odom"  # nav_msgs/Odometry: the true pose and twist (evaluation only)
-PATH = "/path"  # nav_msgs/Path: the reference path (visualisation)
-IMAGE = "/camera/image_raw"  # sensor_msgs/Image mono8
-MAG = "/imu/mag"  # sensor_msgs/MagneticField [T], platform frame
-ENCODERS = "/wheel_encoders"  # sensor_msgs/JointState: wheel_1..3 position [rad], whole counts
-LINE = "/camera/line"  # geometry_msgs/Vector3Stamped: e1 [m], e2 [m], e3 [rad]; all +inf: no line
-LINE_POINTS = "/camera/line_points"  # geometry_msgs/PolygonStamped: A, M, B [px]; empty: no line
-HEADING = "/compass/heading"  # sensor_msgs/Imu: orientation (yaw = heading)
-COMMANDS = "/wheel_commands"  # sensor_msgs/JointState: effort [V] or velocity [rad/s] per wheel
-E_P = "/master/e_p"  # geometry_msgs/Vector3Stamped: e_x [m], e_y [m], e_theta [rad]
-E_B = "/master/e_b"  # geometry_msgs/Vector3Stamped: e_b1 [m/s], e_b2 [m/s], e_b3 [rad/s]
-LYAPUNOV = "/master/lyapunov"  # geometry_msgs/Vector3Stamped: V1, V2
-APPLIED = "/plant/applied_voltages"  # sensor_msgs/JointState: effort [V] the motors get over the period
-DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/DiagnosticArray: line lost, stale inputs (on change)
-WHEEL_NAMES = ("wheel_1", "wheel_2", "wheel_3")
+CLOCK = '/clock'
+ODOM = '/ground_truth/odom'  # nav_msgs/Odometry: the true pose and twist (evaluation only)
+PATH = '/path'  # nav_msgs/Path: the reference path (visualisation)
+IMAGE = '/camera/image_raw'  # sensor_msgs/Image mono8
+MAG = '/imu/mag'  # sensor_msgs/MagneticField [T], platform frame
+ENCODERS = '/wheel_encoders'  # sensor_msgs/JointState: wheel_1..3 position [rad], whole counts
+LINE = '/camera/line'  # geometry_msgs/Vector3Stamped: e1 [m], e2 [m], e3 [rad]; all +inf: no line
+LINE_POINTS = '/camera/line_points'  # geometry_msgs/PolygonStamped: A, M, B [px]; empty: no line
+HEADING = '/compass/heading'  # sensor_msgs/Imu: orientation (yaw = heading)
+COMMANDS = '/wheel_commands'  # sensor_msgs/JointState: effort [V] or velocity [rad/s] per wheel
+E_P = '/master/e_p'  # geometry_msgs/Vector3Stamped: e_x [m], e_y [m], e_theta [rad]
+E_B = '/master/e_b'  # geometry_msgs/Vector3Stamped: e_b1 [m/s], e_b2 [m/s], e_b3 [rad/s]
+LYAPUNOV = '/master/lyapunov'  # geometry_msgs/Vector3Stamped: V1, V2
+# sensor_msgs/JointState: effort [V] the motors get over the period
+APPLIED = '/plant/applied_voltages'
+# diagnostic_msgs/DiagnosticArray: line lost, stale inputs (on change)
+DIAGNOSTICS = '/diagnostics'
+WHEEL_NAMES = ('wheel_1', 'wheel_2', 'wheel_3')
 
 # frames (REP 105), carried by frame_id: the world, the platform, the camera
-ODOM_FRAME = "odom"
-BASE_FRAME = "base_link"
-CAMERA_FRAME = "camera"
+ODOM_FRAME = 'odom'
+BASE_FRAME = 'base_link'
+CAMERA_FRAME = 'camera'
 
 
 def wheel_speed(i: int) -> str:
     """sensor_msgs/JointState of wheel i (1..3): velocity [rad/s] measured, position [rad]."""
-    return f"/wheel_{i}/speed"
+    return f'/wheel_{i}/speed'
 
 
 def wheel_voltage(i: int) -> str:
     """sensor_msgs/JointState of wheel i (1..3): effort [V] applied to the motor."""
-    return f"/wheel_{i}/voltage"
+    return f'/wheel_{i}/voltage'

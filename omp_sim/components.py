@@ -1,4 +1,5 @@
-"""The node graph's components composed in one process, in the graph's lockstep order.
+"""
+The node graph's components composed in one process, in the graph's lockstep order.
 
 Period k: the plant's sensor frame; each servo's encoder speed; the camera line detector and
 the compass; the master's commands; each servo's applied voltage; the plant advances one
@@ -16,7 +17,6 @@ from __future__ import annotations
 from array import array
 
 import numpy as np
-
 from omp_control.config import SimConfig
 from omp_control.master import BacksteppingMaster
 from omp_control.servo import ServoParams, WheelServo
@@ -25,7 +25,8 @@ from omp_perception.compass import CompassParams, heading
 from omp_perception.line_detector import DetectorParams, LineDetector
 from omp_perception.noise import COMPASS_STREAM, rng_for
 from omp_sim.plant import PlantSimulator
-from omp_sim.trajectory import MEASURED_COLUMNS, periods, Progress, trajectory, Trajectory, true_errors
+from omp_sim.trajectory import (
+    MEASURED_COLUMNS, periods, Progress, Trajectory, trajectory, true_errors)
 
 ROW = 20  # numbers recorded per period: state (6), measured e_p (3), e_b (3), applied u (3), V2,
 #           line found, commands (3)
@@ -37,7 +38,8 @@ class Components:
     def __init__(self, cfg: SimConfig):
         self.cfg = cfg
         self.plant = PlantSimulator(cfg)
-        self.detector = LineDetector(DetectorParams.from_params(cfg.params), CameraParams.from_params(cfg.params))
+        self.detector = LineDetector(
+            DetectorParams.from_params(cfg.params), CameraParams.from_params(cfg.params))
         self.compass = CompassParams.from_params(cfg.params)
         self.servos = [WheelServo(ServoParams.from_params(cfg.params)) for _ in range(3)]
         self.master = BacksteppingMaster(cfg)
@@ -45,16 +47,17 @@ class Components:
     def step(self):
         """One period; returns (frame, master output, detection, applied voltages)."""
         frame = self.plant.frame()
-        speeds = tuple(s.measure(frame.stamp, a) for s, a in zip(self.servos, frame.encoder_angles))
+        speeds = tuple(
+            s.measure(frame.stamp, a) for s, a in zip(self.servos, frame.encoder_angles))
         for servo in self.servos:
             servo.tick(frame.stamp)  # the watchdog, on each encoder reading as in the node
-        if self.master.error_source == "ground_truth":
+        if self.master.error_source == 'ground_truth':
             detection = None
             out = self.master.from_ground_truth(self.plant.t, frame.pose, frame.twist)
         else:
             detection = self.detector.track(frame.image, frame.stamp)
             theta_c = heading(frame.field[0], frame.field[1], self.compass,
-                              rng_for(self.cfg.params["run.seed"], COMPASS_STREAM, frame.stamp))
+                              rng_for(self.cfg.params['run.seed'], COMPASS_STREAM, frame.stamp))
             line = (detection.e1, detection.e2, detection.e3) if detection.found else None
             out = self.master.from_camera(line, theta_c, speeds)
         applied = tuple(s.apply(frame.stamp, c) for s, c in zip(self.servos, out.command))
@@ -67,12 +70,13 @@ def simulate_components(cfg: SimConfig, progress: Progress | None = None) -> Tra
     """Run every component of the graph in one process from t = 0 to cfg.duration."""
     comps = Components(cfg)
     n = cfg.periods
-    rows = array("d")
+    rows = array('d')
     nan3 = (np.nan, np.nan, np.nan)
     for _ in periods(n, progress):
         frame, out, detection, applied = comps.step()
         step = out.step
-        rows.extend(frame.pose + frame.twist + (step.e_p if step else nan3) + (step.e_b if step else nan3) + applied)
+        rows.extend(frame.pose + frame.twist + (step.e_p if step else nan3)
+                    + (step.e_b if step else nan3) + applied)
         rows.append(step.V2 if step else np.nan)
         rows.append(1.0 if detection is None or detection.found else 0.0)
         rows.extend(out.command)
@@ -81,5 +85,6 @@ def simulate_components(cfg: SimConfig, progress: Progress | None = None) -> Tra
     pose = R[:, :3]
     x_r, err = true_errors(cfg, t, pose)
     measured = dict(zip(MEASURED_COLUMNS, [*R[:, 6:9].T, R[:, 16], *R[:, 17:20].T]))
-    return trajectory(t, pose, R[:, 3:6], x_r, err, R[:, 9:12], R[:, 12:15], R[:, 15], cfg.plant_platform,
-                      measured)
+    return trajectory(
+        t, pose, R[:, 3:6], x_r, err, R[:, 9:12], R[:, 12:15], R[:, 15], cfg.plant_platform,
+        measured)

@@ -1,4 +1,5 @@
-"""The paper's simulation: reference, backstepping controller and plant in one process.
+"""
+The paper's simulation: reference, backstepping controller and plant in one process.
 
 The controller runs every ``period`` seconds on the true state; its output, scaled down as a
 whole where a wheel would pass the supply, is held (zero-order hold) while the plant
@@ -12,18 +13,18 @@ from __future__ import annotations
 from array import array
 
 import numpy as np
-
 from omp_control.config import SimConfig
 from omp_control.controller import BacksteppingController, scale_to_limit
 from omp_control.dynamics import Plant
 from omp_control.paths import ReferenceGenerator
-from omp_sim.trajectory import periods, Progress, trajectory, Trajectory
+from omp_sim.trajectory import periods, Progress, Trajectory, trajectory
 
 ROW = 16  # numbers recorded per period: state (6), e_p (3), e_b (3), applied u (3), V2
 
 
 def simulate(cfg: SimConfig, progress: Progress | None = None) -> Trajectory:
-    """Run the closed loop of ``cfg`` from t = 0 to cfg.duration.
+    """
+    Run the closed loop of ``cfg`` from t = 0 to cfg.duration.
 
     ``progress``, if given, is called with the fraction done (0 to 1) a hundred times a run.
     """
@@ -44,5 +45,6 @@ def simulate(cfg: SimConfig, progress: Progress | None = None) -> Trajectory:
         if k + 1 < n:
             plant.advance(u, cfg.substeps)
     R = np.frombuffer(rows, dtype=float).reshape(n, ROW)
-    return trajectory(t, R[:, 0:3], R[:, 3:6], ref.x_r, R[:, 6:9], R[:, 9:12], R[:, 12:15], R[:, 15],
-                      cfg.plant_platform)
+    return trajectory(
+        t, R[:, 0:3], R[:, 3:6], ref.x_r, R[:, 6:9], R[:, 9:12], R[:, 12:15], R[:, 15],
+        cfg.plant_platform)

@@ -5,40 +5,42 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
 from omp_sim.trajectory import Trajectory
 
 #: The convergence band: |e_x| and |e_y| within 1 mm, |e_theta| within 1 deg.
 POSITION_TOLERANCE = 1e-3  # [m]
 HEADING_TOLERANCE = math.radians(1.0)  # [rad]
 STEADY_WINDOW = 10.0  # [s] steady-state figures are means over the last 10 s of a run
-FALLBACK_FROM = 5.0  # [s] "after convergence" when the band never holds (the paper: zero from ~4 s)
+# [s] "after convergence" when the band never holds (the paper: zero from ~4 s)
+FALLBACK_FROM = 5.0
 
 #: What the paper reports (Sec. 6, Figs 9-17; docs/paper.md).
 PAPER = {
-    "convergence_time_s": 4.0,  # "errors go to zero from about 4 seconds"
-    "steady_wheel_speeds_rad_s": (0.2056, -0.0929, 0.5120),
-    "steady_linear_velocity_m_s": 0.0127,
-    "steady_angular_velocity_rad_s": 0.0423,
-    "error_band": {"x_m": 2.96e-3, "y_m": 2.17e-3, "theta_rad": math.radians(2.89)},  # experiment
-    "linear_velocity_band_m_s": (0.0115, 0.0159),  # experiment, Fig 16
-    "angular_velocity_band_rad_s": (0.0407, 0.0482),  # experiment, Fig 17
+    'convergence_time_s': 4.0,  # "errors go to zero from about 4 seconds"
+    'steady_wheel_speeds_rad_s': (0.2056, -0.0929, 0.5120),
+    'steady_linear_velocity_m_s': 0.0127,
+    'steady_angular_velocity_rad_s': 0.0423,
+    'error_band': {'x_m': 2.96e-3, 'y_m': 2.17e-3, 'theta_rad': math.radians(2.89)},  # experiment
+    'linear_velocity_band_m_s': (0.0115, 0.0159),  # experiment, Fig 16
+    'angular_velocity_band_rad_s': (0.0407, 0.0482),  # experiment, Fig 17
 }
 
 
 def convergence_time(t: np.ndarray, e_p: np.ndarray) -> float | None:
     """First time after which the errors stay in the 1 mm / 1 deg band to the end, or None."""
-    inside = (np.abs(e_p[:, 0]) <= POSITION_TOLERANCE) & (np.abs(e_p[:, 1]) <= POSITION_TOLERANCE) & (
-        np.abs(e_p[:, 2]) <= HEADING_TOLERANCE
-    )
+    inside = ((np.abs(e_p[:, 0]) <= POSITION_TOLERANCE) & (np.abs(e_p[:, 1]) <= POSITION_TOLERANCE)
+              & (np.abs(e_p[:, 2]) <= HEADING_TOLERANCE))
     if not inside[-1]:
         return None
     outside = np.flatnonzero(~inside)
     return float(t[0] if outside.size == 0 else t[outside[-1] + 1])
 
 
-def summarize(t: np.ndarray, e_p: np.ndarray, wheel_speeds: np.ndarray, velocity: np.ndarray) -> dict:
-    """The summary.json figures from a run's time series.
+def summarize(
+    t: np.ndarray, e_p: np.ndarray, wheel_speeds: np.ndarray, velocity: np.ndarray
+) -> dict:
+    """
+    Return the summary.json figures from a run's time series.
 
     t (N,) [s]; e_p (N, 3) [m, m, rad]; wheel_speeds (N, 3) [rad/s]; velocity (N, 3), the
     platform's q_C' [m/s, m/s, rad/s]. Rows with NaN errors (no measurement) are skipped.
@@ -56,26 +58,33 @@ def summarize(t: np.ndarray, e_p: np.ndarray, wheel_speeds: np.ndarray, velocity
     speed = np.hypot(velocity[:, 0], velocity[:, 1])
 
     def per_axis(values):
-        return None if values is None else {"x_m": values[0], "y_m": values[1], "theta_rad": values[2]}
+        if values is None:
+            return None
+        return {'x_m': values[0], 'y_m': values[1], 'theta_rad': values[2]}
 
     def span(values):
         return [float(values.min()), float(values.max())] if values.size else None
 
     return {
-        "convergence_time_s": t_c,
-        "after_convergence_from": "convergence_time" if t_c is not None else f"t >= {FALLBACK_FROM:g} s",
-        "steady_wheel_speeds_rad_s": wheel_speeds[steady].mean(axis=0).tolist(),
-        "steady_linear_velocity_m_s": float(speed[steady].mean()),
-        "steady_angular_velocity_rad_s": float(velocity[steady, 2].mean()),
-        "max_abs_error_after_convergence": per_axis(err.max(axis=0).tolist() if err.size else None),
-        "rms_error_after_convergence": per_axis(np.sqrt((err**2).mean(axis=0)).tolist() if err.size else None),
-        "velocity_ranges_from_s": max(start, FALLBACK_FROM),
-        "linear_velocity_range_after_convergence_m_s": span(speed[t >= max(start, FALLBACK_FROM)]),
-        "angular_velocity_range_after_convergence_rad_s": span(velocity[t >= max(start, FALLBACK_FROM), 2]),
+        'convergence_time_s': t_c,
+        'after_convergence_from': 'convergence_time' if t_c is not None else
+                                  f't >= {FALLBACK_FROM:g} s',
+        'steady_wheel_speeds_rad_s': wheel_speeds[steady].mean(axis=0).tolist(),
+        'steady_linear_velocity_m_s': float(speed[steady].mean()),
+        'steady_angular_velocity_rad_s': float(velocity[steady, 2].mean()),
+        'max_abs_error_after_convergence': per_axis(
+            err.max(axis=0).tolist() if err.size else None),
+        'rms_error_after_convergence': per_axis(
+            np.sqrt((err**2).mean(axis=0)).tolist() if err.size else None),
+        'velocity_ranges_from_s': max(start, FALLBACK_FROM),
+        'linear_velocity_range_after_convergence_m_s': span(speed[t >= max(start, FALLBACK_FROM)]),
+        'angular_velocity_range_after_convergence_rad_s': span(
+            velocity[t >= max(start, FALLBACK_FROM), 2]),
     }
 
 
 def trajectory_summary(result: Trajectory) -> dict:
     """``summarize`` of a run's trajectory: its true errors, wheel speeds and velocity."""
-    return summarize(result.t, result.array("e_x", "e_y", "e_theta"), result.array("w1", "w2", "w3"),
-                     result.velocity())
+    return summarize(
+        result.t, result.array('e_x', 'e_y', 'e_theta'), result.array('w1', 'w2', 'w3'),
+        result.velocity())

@@ -1,4 +1,5 @@
-"""The simulated platform with its sensors: what the plant_sim node publishes, period by period.
+"""
+The simulated platform with its sensors: what the plant_sim node publishes, period by period.
 
 ``PlantSimulator`` holds the plant, integrates it over one control period from the applied
 voltages (1 ms RK4 steps), accumulates the wheel angles for the encoders (trapezoid rule on
@@ -15,11 +16,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
 from omp_control.config import SimConfig
+from omp_control.dynamics import Plant, saturate
 from omp_control.model import wheel_rates
 from omp_perception.camera import CameraParams
-from omp_control.dynamics import Plant, saturate
 from omp_perception.noise import CAMERA_STREAM, seed_for
 from omp_sim.sensors import CameraModel, encoder_angle, magnetic_field
 
@@ -36,6 +36,8 @@ class SensorFrame:
 
 
 class PlantSimulator:
+    """The plant and its sensors, advanced one control period (or a step) at a time."""
+
     def __init__(self, cfg: SimConfig):
         self.cfg = cfg
         self.plant = Plant(cfg.plant_platform, cfg.pose0 + cfg.velocity0, cfg.dt)
@@ -43,10 +45,11 @@ class PlantSimulator:
         self.steps = 0  # plant steps since t = 0
         self.wheel_angles = [0.0, 0.0, 0.0]  # [rad]
         p = cfg.params
-        self._seed, self._cpr = p["run.seed"], p["encoder.counts_per_rev"]
-        self._field = (p["magnetometer.horizontal"], p["magnetometer.vertical"])
-        self._delay = p["sensors.delay_periods"]  # [periods]
-        self._history: dict[int, tuple] = {}  # period -> (pose, wheel angles) the sensors read then
+        self._seed, self._cpr = p['run.seed'], p['encoder.counts_per_rev']
+        self._field = (p['magnetometer.horizontal'], p['magnetometer.vertical'])
+        self._delay = p['sensors.delay_periods']  # [periods]
+        # period -> (pose, wheel angles) the sensors read then
+        self._history: dict[int, tuple] = {}
 
     @property
     def k(self) -> int:
@@ -61,10 +64,11 @@ class PlantSimulator:
     @property
     def stamp(self) -> int:
         """Sim time of the plant as a stamp [ns]."""
-        return round(self.cfg.params["run.clock_start"] * 1e9) + round(self.steps * self.cfg.dt * 1e9)
+        return round(self.cfg.params['run.clock_start'] * 1e9) + round(
+            self.steps * self.cfg.dt * 1e9)
 
     def frame(self) -> SensorFrame:
-        """The sensor readings now (at a period boundary in the lockstep order)."""
+        """Return the sensor readings now (at a period boundary in the lockstep order)."""
         x = self.plant.x
         pose, twist = x[:3], x[3:]
         stamp, k = self.stamp, self.k
@@ -84,10 +88,14 @@ class PlantSimulator:
         )
 
     def advance(self, voltages, steps: int | None = None) -> None:
-        """Integrate with these motor voltages [V] (clipped to the supply) for ``steps`` plant
-        steps, by default one control period."""
+        """
+        Integrate with these motor voltages [V], clipped to the supply.
+
+        For ``steps`` plant steps, by default one control period.
+        """
         u = saturate(voltages, self.cfg.u_max)
-        plant, params, dt, angles = self.plant, self.cfg.plant_platform, self.cfg.dt, self.wheel_angles
+        plant, params, dt, angles = (
+            self.plant, self.cfg.plant_platform, self.cfg.dt, self.wheel_angles)
         steps = self.cfg.substeps if steps is None else steps
         w0 = wheel_rates(plant.x[2], *plant.x[3:], params)
         for _ in range(steps):

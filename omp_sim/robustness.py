@@ -1,5 +1,8 @@
-"""Robustness of the control: the plant, the sensors and the supply off from what the
-controller assumes, with the camera and compass as the error source.
+"""
+Robustness of the control.
+
+The plant, the sensors and the supply off from what the controller assumes, with the camera and
+compass as the error source.
 
 Each case is a set of parameter changes to the paper's experiment (config/paper_circle.yaml
 with config/paper_experiment.yaml): the plant's m, I, delta, beta off by +-30 % from the
@@ -19,15 +22,15 @@ which the prediction does not know of).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 
 import numpy as np
-
 from omp_sim.trajectory import Trajectory
 
 WINDOW_FROM = 10.0  # [s] errors are taken from here on (the nominal run converges in 3 s)
-BOUND = {"x_m": 1e-3, "y_m": 1e-3, "theta_rad": math.radians(1.0)}  # [m, m, rad] the convergence band
+# [m, m, rad] the convergence band
+BOUND = {'x_m': 1e-3, 'y_m': 1e-3, 'theta_rad': math.radians(1.0)}
 
 
 @dataclass(frozen=True)
@@ -38,22 +41,25 @@ class Case:
 
 
 def _scaled(name: str, factor: float) -> Case:
-    return Case(f"plant {name} {factor - 1:+.0%}", {f"plant.scale_{name}": factor})
+    return Case(f'plant {name} {factor - 1:+.0%}', {f'plant.scale_{name}': factor})
 
 
 CASES = (
-    Case("nominal (the model is right)", {}),
-    *(_scaled(name, f) for name in ("m", "I", "delta", "beta") for f in (0.7, 1.3)),
-    *(_scaled("r", f) for f in (0.95, 1.05)),
-    Case("compass noise 1 deg", {"compass.noise_std": 1.0}),
-    Case("compass bias +3 deg", {"compass.bias": 3.0}),
-    Case("sensor delay 1 period", {"sensors.delay_periods": 1}),
-    Case("sensor delay 2 periods", {"sensors.delay_periods": 2}, bounded=False),
-    Case("sensor delay 2 periods, compensated", {"sensors.delay_periods": 2, "master.latency_periods": 2}),
-    Case("sensor delay 2 periods, compensated, m +30%",
-         {"sensors.delay_periods": 2, "master.latency_periods": 2, "plant.scale_m": 1.3}),
-    Case("6 V supply", {"plant.u_max": 6.0}),
-    Case("1 V supply (saturates at the start)", {"plant.u_max": 1.0}),
+    Case('nominal (the model is right)', {}),
+    *(_scaled(name, f) for name in ('m', 'I', 'delta', 'beta') for f in (0.7, 1.3)),
+    *(_scaled('r', f) for f in (0.95, 1.05)),
+    Case('compass noise 1 deg', {'compass.noise_std': 1.0}),
+    Case('compass bias +3 deg', {'compass.bias': 3.0}),
+    Case('sensor delay 1 period', {'sensors.delay_periods': 1}),
+    Case('sensor delay 2 periods', {'sensors.delay_periods': 2}, bounded=False),
+    Case(
+        'sensor delay 2 periods, compensated',
+        {'sensors.delay_periods': 2, 'master.latency_periods': 2}),
+    Case(
+        'sensor delay 2 periods, compensated, m +30%',
+        {'sensors.delay_periods': 2, 'master.latency_periods': 2, 'plant.scale_m': 1.3}),
+    Case('6 V supply', {'plant.u_max': 6.0}),
+    Case('1 V supply (saturates at the start)', {'plant.u_max': 1.0}),
 )
 
 
@@ -61,20 +67,21 @@ CASES = (
 class CaseMetrics:
     max_error: dict  # "x_m", "y_m", "theta_rad": largest |error| over t >= WINDOW_FROM
     rms_error: dict  # the same, RMS
-    max_command: float  # largest |command| of the master over the run [V] (or [rad/s]); inf if one was
+    # largest |command| of the master over the run [V] (or [rad/s]); inf if one was
+    max_command: float
 
     def within(self, bound: dict = BOUND) -> bool:
         return all(self.max_error[k] <= bound[k] for k in bound)
 
 
 def case_metrics(result: Trajectory) -> CaseMetrics:
-    """The figures of a run (offline components or a recorded graph run)."""
-    keys = ("x_m", "y_m", "theta_rad")
+    """Return the metrics of a run (offline components or a recorded graph run)."""
+    keys = ('x_m', 'y_m', 'theta_rad')
     window = result.t >= WINDOW_FROM
-    e = np.abs(result.array("e_x", "e_y", "e_theta")[window])
-    commands = result.array("cmd1", "cmd2", "cmd3")
+    e = np.abs(result.array('e_x', 'e_y', 'e_theta')[window])
+    commands = result.array('cmd1', 'cmd2', 'cmd3')
     if not np.all(np.isfinite(e)):
-        raise ValueError("non-finite errors in the run")
+        raise ValueError('non-finite errors in the run')
     return CaseMetrics(
         max_error=dict(zip(keys, e.max(axis=0).tolist())),
         rms_error=dict(zip(keys, np.sqrt((e**2).mean(axis=0)).tolist())),

@@ -1,4 +1,5 @@
-"""Sensor models of the simulated platform: downward camera, magnetometer, wheel encoders.
+"""
+Sensor models of the simulated platform: downward camera, magnetometer, wheel encoders.
 
 The camera's geometry is its calibration, omp_perception.camera.CameraParams, which the line
 detector uses to read the image back. The pixel noise is a function of the frame's stamp
@@ -11,13 +12,11 @@ import math
 
 import cv2
 import numpy as np
-
 from omp_control.paths import ReferencePath
 from omp_perception.camera import CameraParams
 
 _SHIFT = 4  # fractional bits of cv2's sub-pixel drawing
 _SPACING_PX = 4  # [px] spacing of the drawn path points
-
 
 
 class CameraModel:
@@ -34,14 +33,19 @@ class CameraModel:
         self._thickness = max(1, int(round(params.line_width / params.metres_per_pixel)))  # [px]
 
     def render(self, pose, noise_seed: int | None) -> np.ndarray:
-        """The image for platform pose (x, y, theta) [m, m, rad]; pixel noise if a seed is given."""
+        """
+        Return the image for platform pose (x, y, theta) [m, m, rad].
+
+        Pixel noise if a seed is given.
+        """
         p = self.params
         x, y, theta = pose
         c, s = math.cos(theta), math.sin(theta)
         ox, oy = p.mount_offset
-        centre = np.array([x + c * ox - s * oy, y + s * ox + c * oy])  # floor under the image centre
+        # floor under the image centre
+        centre = np.array([x + c * ox - s * oy, y + s * ox + c * oy])
         rel = self._points - centre
-        near = np.flatnonzero(np.einsum("ij,ij->i", rel, rel) <= self._view_radius**2)
+        near = np.flatnonzero(np.einsum('ij,ij->i', rel, rel) <= self._view_radius**2)
         image = np.full((p.height, p.width), p.floor_level, dtype=np.uint8)
         if near.size:
             # body-frame offsets from the image centre, then pixels (columns to +y, rows to -x)
@@ -69,5 +73,9 @@ def magnetic_field(theta: float, horizontal: float, vertical: float) -> tuple[fl
 
 
 def encoder_angle(angle: float, counts_per_rev: int) -> float:
-    """The wheel angle [rad] an incremental encoder reports: whole counts times 2 pi / counts."""
+    """
+    Return the wheel angle [rad] an incremental encoder reports.
+
+    Whole counts times 2 pi / counts.
+    """
     return math.floor(angle * counts_per_rev / (2.0 * math.pi)) * (2.0 * math.pi / counts_per_rev)

@@ -1,4 +1,5 @@
-"""A run's time series, one row per control period: what every loop, a bag and a CSV yield.
+"""
+A run's time series, one row per control period: what every loop, a bag and a CSV yield.
 
 ``Trajectory`` is built by ``trajectory(...)`` from per-period records (the offline loops'
 rows, a bag's messages) in one place, so every source has the same columns in the same
@@ -18,20 +19,19 @@ from pathlib import Path
 from typing import Callable, Iterator
 
 import numpy as np
-
 from omp_control.config import SimConfig
 from omp_control.errors import ConfigError
-from omp_control.model import PlatformParams, platform_velocity, wheel_speeds, wrap_angle
+from omp_control.model import (platform_velocity, PlatformParams, wheel_speeds, wrap_angle)
 from omp_control.paths import ReferenceGenerator, ReferencePath
 
 #: Columns of trajectory.csv, in order (SI units, radians).
 CSV_COLUMNS = (
-    "t", "x", "y", "theta", "x_r", "y_r", "theta_r", "e_x", "e_y", "e_theta",
-    "e_b1", "e_b2", "e_b3", "w1", "w2", "w3", "u1", "u2", "u3", "V2",
+    't', 'x', 'y', 'theta', 'x_r', 'y_r', 'theta_r', 'e_x', 'e_y', 'e_theta',
+    'e_b1', 'e_b2', 'e_b3', 'w1', 'w2', 'w3', 'u1', 'u2', 'u3', 'V2',
 )
 #: What the master measured (e_p by eq 25; NaN while stopped), whether the camera saw the
 #: line (1/0), and what it commanded before the servos ([V], or [rad/s] in velocity mode).
-MEASURED_COLUMNS = ("e_x_meas", "e_y_meas", "e_theta_meas", "line_found", "cmd1", "cmd2", "cmd3")
+MEASURED_COLUMNS = ('e_x_meas', 'e_y_meas', 'e_theta_meas', 'line_found', 'cmd1', 'cmd2', 'cmd3')
 
 Progress = Callable[[float], None]
 
@@ -48,12 +48,13 @@ class Trajectory:
         return self.columns['t']
 
     def array(self, *names: str) -> np.ndarray:
-        """The named columns stacked as an (N, len(names)) array."""
+        """Return the named columns stacked as an (N, len(names)) array."""
         return np.stack([self.columns[n] for n in names], axis=-1)
 
     def velocity(self) -> np.ndarray:
         """Platform velocity q_C' (N, 3) from the wheel speeds by eq 6 [m/s, m/s, rad/s]."""
-        return platform_velocity(self.array('w1', 'w2', 'w3'), self.columns['theta'], self.platform)
+        return platform_velocity(
+            self.array('w1', 'w2', 'w3'), self.columns['theta'], self.platform)
 
     def write_csv(self, path: str | Path) -> None:
         """trajectory.csv: a header (CSV_COLUMNS, then any extra columns), one row per period."""
@@ -63,7 +64,11 @@ class Trajectory:
 
     @classmethod
     def read_csv(cls, path: str | Path, platform: PlatformParams) -> 'Trajectory':
-        """A trajectory.csv read back; ConfigError (field RUN) if it is unreadable or lacks a column."""
+        """
+        Return a trajectory.csv read back.
+
+        ConfigError (field RUN) if it is unreadable or lacks a column.
+        """
         try:
             data = np.genfromtxt(path, delimiter=',', names=True)
         except (OSError, ValueError) as err:
@@ -76,7 +81,10 @@ class Trajectory:
 
 def trajectory(t, pose, twist, x_r, e_p, e_b, u, V2, platform: PlatformParams,
                measured: dict[str, np.ndarray] | None = None) -> Trajectory:
-    """The columns of per-period records; arrays of N rows (pose, twist, x_r, e_p, e_b, u: N x 3).
+    """
+    Return the columns of per-period records; arrays of N rows (pose, twist, x_r, e_p, e_b, u.
+
+    N x 3).
 
     The twist is the true one in the global frame [m/s, m/s, rad/s]; the wheel speeds follow
     from it by eq 4 with the plant's platform.
@@ -101,7 +109,8 @@ def path_following_errors(path: ReferencePath, pose: np.ndarray) -> tuple[np.nda
 
 
 def true_errors(cfg: SimConfig, t: np.ndarray, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The reference and the true errors of a run of the graph's master, per row.
+    """
+    Return the reference and the true errors of a run of the graph's master, per row.
 
     Against the reference the master follows: the reference moving at v_R in time for the
     ground-truth source (trajectory tracking), the path's nearest point for the camera

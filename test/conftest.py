@@ -1,4 +1,5 @@
-"""launch_testing-style fixtures: node processes on a private ROS domain, and a probe node.
+"""
+launch_testing-style fixtures: node processes on a private ROS domain, and a probe node.
 
 ``domain`` holds a ROS_DOMAIN_ID for the test; ``start_node`` starts a console script as its
 own process on it (output collected, stopped at the end with SIGINT -> SIGTERM -> SIGKILL,
@@ -8,10 +9,9 @@ the test's own context on the same domain, to publish scripted inputs and await 
 
 from __future__ import annotations
 
-import pytest
-
 from helpers import PAPER, Probe
 from omp_ros.processes import executable, ManagedProcess, node_env, reserve_domain_id
+import pytest
 
 
 @pytest.fixture
@@ -25,12 +25,14 @@ def domain():
 def start_node(domain, tmp_path):
     started: list[ManagedProcess] = []
 
-    def start(exe: str, *ros_args: str, config=(PAPER,), name: str | None = None) -> ManagedProcess:
-        argv = [executable(exe), "--ros-args"]
+    def start(
+        exe: str, *ros_args: str, config=(PAPER,), name: str | None = None
+    ) -> ManagedProcess:
+        argv = [executable(exe), '--ros-args']
         for f in config:
-            argv += ["--params-file", str(f)]
+            argv += ['--params-file', str(f)]
         argv += list(ros_args)
-        proc = ManagedProcess(name or exe, argv, node_env(domain), tmp_path / f"{name or exe}.log")
+        proc = ManagedProcess(name or exe, argv, node_env(domain), tmp_path / f'{name or exe}.log')
         started.append(proc)
         return proc
 
@@ -40,8 +42,8 @@ def start_node(domain, tmp_path):
         if proc.returncode is None or not proc.stopped_by_us:
             code = proc.stop()
             if code != 0:
-                failures.append(f"{proc.name} exited with {code}:\n{proc.output()[-2000:]}")
-    assert not failures, "\n".join(failures)
+                failures.append(f'{proc.name} exited with {code}:\n{proc.output()[-2000:]}')
+    assert not failures, '\n'.join(failures)
 
 
 @pytest.fixture

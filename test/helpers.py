@@ -1,38 +1,40 @@
-"""What the tests share, besides their fixtures (conftest.py): the shipped configurations,
-the paper's platform, the reference paths every path test runs on, a probe node of the
-test's own, and helpers to wait for and collect what a node publishes.
+"""
+What the tests share, besides their fixtures (conftest.py).
+
+The shipped configurations, the paper's platform, the reference paths every path test runs on, a
+probe node of the test's own, and helpers to wait for and collect what a node publishes.
 """
 
 from __future__ import annotations
 
-import threading
-import time
 from contextlib import contextmanager
 from pathlib import Path
+import threading
+import time
 
+from omp_control.config import load_config, write_parameters
+from omp_control.paths import Circle, FigureEight, Line, Sinusoid, Waypoints
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-from omp_control.config import load_config, write_parameters
-from omp_control.paths import Circle, FigureEight, Line, Sinusoid, Waypoints
-
 REPO = Path(__file__).resolve().parents[1]
-PAPER = REPO / "config" / "paper_circle.yaml"
-EXPERIMENT = REPO / "config" / "paper_experiment.yaml"
+PAPER = REPO / 'config' / 'paper_circle.yaml'
+EXPERIMENT = REPO / 'config' / 'paper_experiment.yaml'
 #: The paper's platform (Table 1, r inferred) as config/paper_circle.yaml gives it.
 PAPER_PLATFORM = load_config(PAPER).platform
 
 #: One of each path type (and a clockwise circle, and a closed way-point loop).
 PATHS = {
-    "circle": lambda: Circle(0.3, (0.0, 0.0), "ccw"),
-    "circle_cw": lambda: Circle(0.5, (1.0, -2.0), "cw", start_angle=1.0),
-    "line": lambda: Line((0.0, 0.0), (1.0, 0.5)),
-    "sinusoid": lambda: Sinusoid(0.1, 0.8, 2.0, (0.2, 0.1), 0.4),
-    "figure_eight": lambda: FigureEight(0.6, (0.1, 0.2)),
-    "waypoints_open": lambda: Waypoints([[0, 0], [0.5, 0.2], [1.0, 0.0], [1.5, 0.4]]),
-    "waypoints_closed": lambda: Waypoints([[0, 0], [1, 0], [1.2, 0.8], [0.3, 1.1], [-0.3, 0.5]], closed=True),
+    'circle': lambda: Circle(0.3, (0.0, 0.0), 'ccw'),
+    'circle_cw': lambda: Circle(0.5, (1.0, -2.0), 'cw', start_angle=1.0),
+    'line': lambda: Line((0.0, 0.0), (1.0, 0.5)),
+    'sinusoid': lambda: Sinusoid(0.1, 0.8, 2.0, (0.2, 0.1), 0.4),
+    'figure_eight': lambda: FigureEight(0.6, (0.1, 0.2)),
+    'waypoints_open': lambda: Waypoints([[0, 0], [0.5, 0.2], [1.0, 0.0], [1.5, 0.4]]),
+    'waypoints_closed': lambda: Waypoints(
+        [[0, 0], [1, 0], [1.2, 0.8], [0.3, 1.1], [-0.3, 0.5]], closed=True),
 }
 
 
@@ -42,7 +44,7 @@ class Probe:
     def __init__(self, domain: int):
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain)
-        self.node = Node("test_probe", context=self.context)
+        self.node = Node('test_probe', context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
@@ -63,14 +65,16 @@ class Probe:
         return self.node.create_publisher(msg_type, topic, qos)
 
     def wait_for_subscribers(self, publisher, count: int = 1, timeout: float = 20.0) -> None:
-        wait_until(lambda: publisher.get_subscription_count() >= count, timeout, f"{count} subscriber(s)")
+        wait_until(
+            lambda: publisher.get_subscription_count() >= count, timeout, f'{count} subscriber(s)')
 
-    def exchange(self, publisher, msg, box: list, answered, timeout: float = 15.0, every: float = 0.2):
-        """Publish ``msg`` every ``every`` s until ``answered(box)`` (outputs can lag discovery)."""
+    def exchange(
+            self, publisher, msg, box: list, answered, timeout: float = 15.0, every: float = 0.2):
+        """Publish ``msg`` every ``every`` s until ``answered(box)`` (outputs lag discovery)."""
         deadline = time.monotonic() + timeout
         while not answered(box):
             if time.monotonic() > deadline:
-                raise AssertionError(f"no answer on {publisher.topic_name} after {timeout} s")
+                raise AssertionError(f'no answer on {publisher.topic_name} after {timeout} s')
             publisher.publish(msg)
             end = time.monotonic() + every
             while time.monotonic() < end and not answered(box):
@@ -88,22 +92,25 @@ def wait_until(condition, timeout: float, what: str) -> None:
     deadline = time.monotonic() + timeout
     while not condition():
         if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+            raise AssertionError(f'timed out after {timeout} s waiting for {what}')
         time.sleep(0.02)
 
 
 @contextmanager
 def in_process(node_class, tmp_path, domain, overrides=None, config=(PAPER, EXPERIMENT)):
-    """A node built in this process on the default context, with ``overrides`` (dotted names)
-    as a last parameters file; yields (node, out): out[topic] collects what it publishes, for
-    callbacks the test calls directly."""
-    argv = ["--ros-args"]
+    """
+    Build a node in this process on the default context, for callbacks the test calls directly.
+
+    ``overrides`` (dotted names) are a last parameters file. Yields (node, out): out[topic]
+    collects what the node publishes.
+    """
+    argv = ['--ros-args']
     files = list(config)
     if overrides:
-        write_parameters(tmp_path / "overrides.yaml", overrides)
-        files.append(tmp_path / "overrides.yaml")
+        write_parameters(tmp_path / 'overrides.yaml', overrides)
+        files.append(tmp_path / 'overrides.yaml')
     for f in files:
-        argv += ["--params-file", str(f)]
+        argv += ['--params-file', str(f)]
     rclpy.init(args=argv, domain_id=domain)
     node = None
     try:
@@ -119,7 +126,7 @@ def in_process(node_class, tmp_path, domain, overrides=None, config=(PAPER, EXPE
 
 
 def drain(out: dict, topic: str) -> list:
-    """What the node published on ``topic`` since the last drain."""
+    """Return what the node published on ``topic`` since the last drain."""
     box = out.get(topic, [])
     got = list(box)
     box.clear()

@@ -4,60 +4,64 @@ import ast
 import csv
 import json
 import os
+from pathlib import Path
 import re
 import subprocess
 import sys
-from pathlib import Path
 
+from helpers import PAPER as PAPER_CONFIG
+from helpers import REPO
+from omp_cli.figures import FIGURES
+from omp_cli.sim import main
+from omp_sim.trajectory import CSV_COLUMNS
 import pytest
 import yaml
 
-from omp_cli.sim import main
-from omp_cli.figures import FIGURES
-from omp_sim.trajectory import CSV_COLUMNS
-
-from helpers import PAPER as PAPER_CONFIG, REPO
-
 SUMMARY_KEYS = {
-    "convergence_time_s", "steady_wheel_speeds_rad_s", "steady_linear_velocity_m_s",
-    "steady_angular_velocity_rad_s", "max_abs_error_after_convergence", "rms_error_after_convergence",
+    'convergence_time_s',
+    'steady_wheel_speeds_rad_s',
+    'steady_linear_velocity_m_s',
+    'steady_angular_velocity_rad_s',
+    'max_abs_error_after_convergence',
+    'rms_error_after_convergence',
 }
 
 
 def test_run_folder_has_csv_summary_and_figures(tmp_path, capsys):
-    out = tmp_path / "run"
-    assert main(["--config", str(PAPER_CONFIG), "--out", str(out), "--duration", "12", "--period", "0.075"]) == 0
-    with open(out / "trajectory.csv", newline="") as fh:
+    out = tmp_path / 'run'
+    assert main(['--config', str(PAPER_CONFIG), '--out', str(out), '--duration', '12', '--period',
+                 '0.075']) == 0
+    with open(out / 'trajectory.csv', newline='') as fh:
         rows = list(csv.reader(fh))
     assert tuple(rows[0]) == CSV_COLUMNS
     assert len(rows) - 1 == 12 / 0.075 + 1
     t = [float(r[0]) for r in rows[1:]]
     assert t[1] == pytest.approx(0.075) and t[-1] == pytest.approx(12.0)
-    summary = json.loads((out / "summary.json").read_text())
+    summary = json.loads((out / 'summary.json').read_text())
     assert SUMMARY_KEYS <= summary.keys()
-    assert len(summary["steady_wheel_speeds_rad_s"]) == 3
-    assert set(summary["max_abs_error_after_convergence"]) == {"x_m", "y_m", "theta_rad"}
-    assert 2.0 <= summary["convergence_time_s"] <= 5.0
+    assert len(summary['steady_wheel_speeds_rad_s']) == 3
+    assert set(summary['max_abs_error_after_convergence']) == {'x_m', 'y_m', 'theta_rad'}
+    assert 2.0 <= summary['convergence_time_s'] <= 5.0
     for name in FIGURES:
-        png = out / f"{name}.png"
-        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 5000
+        png = out / f'{name}.png'
+        assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and png.stat().st_size > 5000
     printed = capsys.readouterr().out
-    assert "convergence time" in printed and "paper" in printed
-    assert [p.name for p in tmp_path.iterdir()] == ["run"]  # no temporary folder left behind
+    assert 'convergence time' in printed and 'paper' in printed
+    assert [p.name for p in tmp_path.iterdir()] == ['run']  # no temporary folder left behind
 
 
 def test_rerun_into_an_existing_folder_replaces_its_files(tmp_path):
-    out = tmp_path / "run"
-    args = ["--config", str(PAPER_CONFIG), "--out", str(out), "--period", "0.075", "--no-figures"]
-    assert main(args + ["--duration", "3"]) == 0
-    assert main(args + ["--duration", "6"]) == 0
-    assert json.loads((out / "summary.json").read_text())["run"]["duration_s"] == 6.0
+    out = tmp_path / 'run'
+    args = ['--config', str(PAPER_CONFIG), '--out', str(out), '--period', '0.075', '--no-figures']
+    assert main(args + ['--duration', '3']) == 0
+    assert main(args + ['--duration', '6']) == 0
+    assert json.loads((out / 'summary.json').read_text())['run']['duration_s'] == 6.0
 
 
 def mutate(tmp_path, change):
     document = yaml.safe_load(PAPER_CONFIG.read_text())
-    change(document["/**"]["ros__parameters"])
-    path = tmp_path / "bad.yaml"
+    change(document['/**']['ros__parameters'])
+    path = tmp_path / 'bad.yaml'
     path.write_text(yaml.safe_dump(document))
     return path
 
@@ -76,149 +80,175 @@ def write(path, text):
 
 
 BAD = {
-    "unknown key": (setter("platform", "mass", 4.5), "platform.mass"),
-    "unknown section": (lambda cfg: cfg.__setitem__("gps", {"rate": 1.0}), "gps.rate"),
-    "missing value": (deleter("platform", "m"), "platform.m"),
-    "null value": (setter("controller", "K1", None), "controller.K1"),
-    "missing section": (lambda cfg: cfg.pop("initial"), "initial.pose"),
-    "K1 of the wrong length": (setter("controller", "K1", [1.2, 1.2]), "controller.K1"),
-    "integer for an integer parameter given as a double": (setter("camera", "width", 235.0), "camera.width"),
-    "unknown choice": (setter("servo", "mode", "torque"), "servo.mode"),
-    "zero mass": (setter("platform", "m", 0.0), "platform.m"),
-    "negative mass": (setter("platform", "m", -4.5), "platform.m"),
-    "zero inertia": (setter("platform", "I", 0), "platform.I"),
-    "negative radius": (setter("platform", "r", -0.0364), "platform.r"),
-    "zero period": (setter("controller", "period", 0.0), "controller.period"),
-    "period not a multiple of dt": (setter("controller", "period", 0.0015), "controller.period"),
-    "zero plant step": (setter("plant", "dt", 0.0), "plant.dt"),
-    "K1 not positive definite": (setter("controller", "K1", [1.2, -1.2, 1.9]), "controller.K1"),
-    "K2 not symmetric": (setter("controller", "K2", [[1, 2, 0], [0, 1, 0], [0, 0, 1]]), "controller.K2"),
-    "NaN": (setter("reference", "v_R", float("nan")), "reference.v_R"),
-    "inf": (setter("plant", "u_max", float("inf")), "plant.u_max"),
-    "NaN in a vector": (setter("initial", "pose", [0.35, float("nan"), 1.761]), "initial.pose"),
-    "unknown path type": (setter("path", "type", "spiral"), "path.type"),
-    "key of another path type": (setter("path", "wavelength", 1.0), "path.wavelength"),
-    "missing key of the path type": (deleter("path", "radius"), "path.radius"),
-    "bad path value": (setter("path", "radius", -0.3), "path.radius"),
-    "string for a number": (setter("platform", "L", "0.18"), "platform.L"),
+    'unknown key': (setter('platform', 'mass', 4.5), 'platform.mass'),
+    'unknown section': (lambda cfg: cfg.__setitem__('gps', {'rate': 1.0}), 'gps.rate'),
+    'missing value': (deleter('platform', 'm'), 'platform.m'),
+    'null value': (setter('controller', 'K1', None), 'controller.K1'),
+    'missing section': (lambda cfg: cfg.pop('initial'), 'initial.pose'),
+    'K1 of the wrong length': (setter('controller', 'K1', [1.2, 1.2]), 'controller.K1'),
+    'integer for an integer parameter given as a double': (
+        setter('camera', 'width', 235.0), 'camera.width'),
+    'unknown choice': (setter('servo', 'mode', 'torque'), 'servo.mode'),
+    'zero mass': (setter('platform', 'm', 0.0), 'platform.m'),
+    'negative mass': (setter('platform', 'm', -4.5), 'platform.m'),
+    'zero inertia': (setter('platform', 'I', 0), 'platform.I'),
+    'negative radius': (setter('platform', 'r', -0.0364), 'platform.r'),
+    'zero period': (setter('controller', 'period', 0.0), 'controller.period'),
+    'period not a multiple of dt': (setter('controller', 'period', 0.0015), 'controller.period'),
+    'zero plant step': (setter('plant', 'dt', 0.0), 'plant.dt'),
+    'K1 not positive definite': (setter('controller', 'K1', [1.2, -1.2, 1.9]), 'controller.K1'),
+    'K2 not symmetric': (
+        setter('controller', 'K2', [[1, 2, 0], [0, 1, 0], [0, 0, 1]]), 'controller.K2'),
+    'NaN': (setter('reference', 'v_R', float('nan')), 'reference.v_R'),
+    'inf': (setter('plant', 'u_max', float('inf')), 'plant.u_max'),
+    'NaN in a vector': (setter('initial', 'pose', [0.35, float('nan'), 1.761]), 'initial.pose'),
+    'unknown path type': (setter('path', 'type', 'spiral'), 'path.type'),
+    'key of another path type': (setter('path', 'wavelength', 1.0), 'path.wavelength'),
+    'missing key of the path type': (deleter('path', 'radius'), 'path.radius'),
+    'bad path value': (setter('path', 'radius', -0.3), 'path.radius'),
+    'string for a number': (setter('platform', 'L', '0.18'), 'platform.L'),
 }
 
 
-@pytest.mark.parametrize("case", sorted(BAD))
+@pytest.mark.parametrize('case', sorted(BAD))
 def test_bad_configuration_is_one_line_naming_the_field(case, tmp_path, capsys):
     change, field = BAD[case]
-    out = tmp_path / "out"
-    code = main(["--config", str(mutate(tmp_path, change)), "--out", str(out)])
+    out = tmp_path / 'out'
+    code = main(['--config', str(mutate(tmp_path, change)), '--out', str(out)])
     err = capsys.readouterr().err
     assert code == 2
-    assert err.count("\n") == 1 and err.startswith(f"omp-sim: error: {field}: "), err
+    assert err.count('\n') == 1 and err.startswith(f'omp-sim: error: {field}: '), err
     assert not out.exists()
 
 
 @pytest.mark.parametrize(
-    "make, field",
+    'make, field',
     [
-        (lambda d: d / "missing.yaml", "config"),
-        (lambda d: d, "config"),  # a folder
-        (lambda d: write(d / "broken.yaml", "platform: [1, 2\n"), "config"),
-        (lambda d: write(d / "list.yaml", "- 1\n- 2\n"), "config"),
-        (lambda d: write(d / "plain.yaml", "platform: {m: 4.5}\n"), "config"),
-        (lambda d: write(d / "node.yaml", "/**:\n  ros__parameters: {}\nmaster:\n  ros__parameters: {}\n"), "master"),
+        (lambda d: d / 'missing.yaml', 'config'),
+        (lambda d: d, 'config'),  # a folder
+        (lambda d: write(d / 'broken.yaml', 'platform: [1, 2\n'), 'config'),
+        (lambda d: write(d / 'list.yaml', '- 1\n- 2\n'), 'config'),
+        (lambda d: write(d / 'plain.yaml', 'platform: {m: 4.5}\n'), 'config'),
+        (
+            lambda d: write(
+                d / 'node.yaml', '/**:\n  ros__parameters: {}\nmaster:\n  ros__parameters: {}\n'),
+            'master',
+        ),
     ],
 )
 def test_unreadable_configuration(make, field, tmp_path, capsys):
-    out = tmp_path / "out"
-    assert main(["--config", str(make(tmp_path)), "--out", str(out)]) == 2
-    assert capsys.readouterr().err.startswith(f"omp-sim: error: {field}: ")
+    out = tmp_path / 'out'
+    assert main(['--config', str(make(tmp_path)), '--out', str(out)]) == 2
+    assert capsys.readouterr().err.startswith(f'omp-sim: error: {field}: ')
     assert not out.exists()
 
 
-@pytest.mark.parametrize("option, value, field", [
-    ("--duration", "nan", "simulation.duration"),
-    ("--duration", "-1", "simulation.duration"),
-    ("--period", "inf", "controller.period"),
-    ("--period", "0.0004", "controller.period"),
-])
+@pytest.mark.parametrize('option, value, field', [
+    ('--duration', 'nan', 'simulation.duration'), ('--duration', '-1', 'simulation.duration'),
+    ('--period', 'inf', 'controller.period'), ('--period', '0.0004', 'controller.period')])
 def test_bad_overrides(option, value, field, tmp_path, capsys):
-    out = tmp_path / "out"
-    assert main(["--config", str(PAPER_CONFIG), "--out", str(out), option, value]) == 2
-    assert capsys.readouterr().err.startswith(f"omp-sim: error: {field}: ")
+    out = tmp_path / 'out'
+    assert main(['--config', str(PAPER_CONFIG), '--out', str(out), option, value]) == 2
+    assert capsys.readouterr().err.startswith(f'omp-sim: error: {field}: ')
     assert not out.exists()
 
 
 def test_later_config_files_override_earlier_ones(tmp_path):
-    override = write(tmp_path / "short.yaml", "/**:\n  ros__parameters:\n    simulation:\n      duration: 2.5\n"
-                                                "    controller:\n      period: 0.075\n")
-    out = tmp_path / "run"
-    assert main(["--config", str(PAPER_CONFIG), "--config", str(override), "--out", str(out), "--no-figures"]) == 0
-    run = json.loads((out / "summary.json").read_text())["run"]
-    assert (run["duration_s"], run["period_s"]) == (2.5, 0.075)
+    override = write(
+        tmp_path / 'short.yaml',
+        '/**:\n  ros__parameters:\n    simulation:\n      duration: 2.5\n'
+        '    controller:\n      period: 0.075\n',
+    )
+    out = tmp_path / 'run'
+    assert main(['--config', str(PAPER_CONFIG), '--config', str(override), '--out', str(out),
+                 '--no-figures']) == 0
+    run = json.loads((out / 'summary.json').read_text())['run']
+    assert (run['duration_s'], run['period_s']) == (2.5, 0.075)
 
 
 def test_components_mode_runs_the_graphs_components(tmp_path):
-    out = tmp_path / "run"
-    experiment = PAPER_CONFIG.parent / "paper_experiment.yaml"
-    assert main(["--config", str(PAPER_CONFIG), "--config", str(experiment), "--out", str(out), "--mode", "components",
-                 "--duration", "6", "--no-figures"]) == 0
-    with open(out / "trajectory.csv", newline="") as fh:
+    out = tmp_path / 'run'
+    experiment = PAPER_CONFIG.parent / 'paper_experiment.yaml'
+    assert main(['--config', str(PAPER_CONFIG), '--config', str(experiment), '--out', str(out),
+                 '--mode', 'components', '--duration', '6', '--no-figures']) == 0
+    with open(out / 'trajectory.csv', newline='') as fh:
         header = next(csv.reader(fh))
-    assert header[:len(CSV_COLUMNS)] == list(CSV_COLUMNS) and "e_x_meas" in header and "line_found" in header
-    assert json.loads((out / "summary.json").read_text())["run"]["mode"] == "components"
+    assert (
+        header[: len(CSV_COLUMNS)] == list(CSV_COLUMNS)
+        and 'e_x_meas' in header
+        and 'line_found' in header
+    )
+    assert json.loads((out / 'summary.json').read_text())['run']['mode'] == 'components'
 
 
 def test_console_script_prints_no_traceback(tmp_path):
     """The installed entry point: exit status 2 and a single line on stderr."""
-    script = Path(sys.executable).parent / "omp-sim"
-    bad = mutate(tmp_path, setter("platform", "I", -0.12))
-    proc = subprocess.run([str(script), "--config", str(bad), "--out", str(tmp_path / "out")],
+    script = Path(sys.executable).parent / 'omp-sim'
+    bad = mutate(tmp_path, setter('platform', 'I', -0.12))
+    proc = subprocess.run([str(script), '--config', str(bad), '--out', str(tmp_path / 'out')],
                           capture_output=True, text=True, timeout=60, env=dict(os.environ))
     assert proc.returncode == 2
-    assert proc.stderr == "omp-sim: error: platform.I: must be > 0, got -0.12\n"
-    assert "Traceback" not in proc.stdout + proc.stderr
-    assert not (tmp_path / "out").exists()
+    assert proc.stderr == 'omp-sim: error: platform.I: must be > 0, got -0.12\n'
+    assert 'Traceback' not in proc.stdout + proc.stderr
+    assert not (tmp_path / 'out').exists()
 
 
-COMMANDS = sorted(p.stem for p in (REPO / "omp_cli").glob("*.py")
-                  if "__main__" in p.read_text(encoding="utf-8"))
+COMMANDS = sorted(p.stem for p in (REPO / 'omp_cli').glob('*.py')
+                  if '__main__' in p.read_text(encoding='utf-8'))
 
 
 def test_every_command_has_its_module():
-    entry_points = (REPO / "setup.py").read_text(encoding="utf-8")
+    entry_points = (REPO / 'setup.py').read_text(encoding='utf-8')
     commands = set(re.findall(r"'omp-([a-z-]+) = omp_cli\.([a-z_]+):main'", entry_points))
-    assert commands and all(command.replace("-", "_") == module for command, module in commands)
+    assert commands and all(command.replace('-', '_') == module for command, module in commands)
     assert {module for _, module in commands} == set(COMMANDS)
 
 
-@pytest.mark.parametrize("module", COMMANDS)
+@pytest.mark.parametrize('module', COMMANDS)
 def test_a_command_module_ends_with_its_main_guard(module):
-    """``python -m omp_cli.<command>`` runs the whole command: nothing it needs may come after the guard."""
-    tree = ast.parse((REPO / "omp_cli" / f"{module}.py").read_text(encoding="utf-8"))
-    guards = [i for i, node in enumerate(tree.body) if isinstance(node, ast.If) and "__main__" in ast.unparse(node.test)]
+    """
+    ``python -m omp_cli.<command>`` runs the whole command.
+
+    Nothing it needs may come after the guard.
+    """
+    tree = ast.parse((REPO / 'omp_cli' / f'{module}.py').read_text(encoding='utf-8'))
+    guards = [
+        i
+        for i, node in enumerate(tree.body)
+        if isinstance(node, ast.If) and '__main__' in ast.unparse(node.test)
+    ]
     assert guards == [len(tree.body) - 1]
 
 
-@pytest.mark.parametrize("module", COMMANDS)
+@pytest.mark.parametrize('module', COMMANDS)
 def test_a_command_runs_as_a_module(module):
-    proc = subprocess.run([sys.executable, "-m", f"omp_cli.{module}", "--help"], capture_output=True, text=True,
-                          timeout=60)
-    assert proc.returncode == 0 and proc.stdout.startswith("usage: omp-"), proc.stderr
+    proc = subprocess.run(
+        [sys.executable, '-m', f'omp_cli.{module}', '--help'], capture_output=True, text=True,
+        timeout=60)
+    assert proc.returncode == 0 and proc.stdout.startswith('usage: omp-'), proc.stderr
 
 
-TRACKS = sorted((REPO / "config").glob("track_*.yaml"))
+TRACKS = sorted((REPO / 'config').glob('track_*.yaml'))
 
 
 def test_there_is_a_track_for_every_path_type():
-    types = {yaml.safe_load(t.read_text())["/**"]["ros__parameters"]["path"]["type"] for t in TRACKS}
-    assert types | {"circle"} == {"circle", "line", "sinusoid", "figure_eight", "waypoints"}
+    types = {
+        yaml.safe_load(t.read_text())['/**']['ros__parameters']['path']['type'] for t in TRACKS}
+    assert types | {'circle'} == {'circle', 'line', 'sinusoid', 'figure_eight', 'waypoints'}
 
 
-@pytest.mark.parametrize("track", TRACKS, ids=lambda p: p.stem)
+@pytest.mark.parametrize('track', TRACKS, ids=lambda p: p.stem)
 def test_a_track_layered_on_the_paper_runs_and_converges(track, tmp_path, capsys):
-    """The track's path section replaces the circle's (another path.type), and the paper's law
-    takes the platform into the 1 mm / 1 deg band within 5 s."""
-    out = tmp_path / "run"
-    assert main(["--config", str(PAPER_CONFIG), "--config", str(track), "--out", str(out), "--no-figures"]) == 0
-    params = yaml.safe_load((out / "params.yaml").read_text())["/**"]["ros__parameters"]
-    assert params["path"] == yaml.safe_load(track.read_text())["/**"]["ros__parameters"]["path"]
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["convergence_time_s"] is not None and summary["convergence_time_s"] <= 5.0
+    """
+    Run a track layered on the paper: its path replaces the circle's, and the law converges.
+
+    The path.type is another, and the paper's law takes the platform into the 1 mm / 1 deg band
+    within 5 s.
+    """
+    out = tmp_path / 'run'
+    assert main(['--config', str(PAPER_CONFIG), '--config', str(track), '--out', str(out),
+                 '--no-figures']) == 0
+    params = yaml.safe_load((out / 'params.yaml').read_text())['/**']['ros__parameters']
+    assert params['path'] == yaml.safe_load(track.read_text())['/**']['ros__parameters']['path']
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['convergence_time_s'] is not None and summary['convergence_time_s'] <= 5.0

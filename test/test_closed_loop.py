@@ -2,29 +2,25 @@
 
 import dataclasses
 import math
-from pathlib import Path
 
+from helpers import PAPER as PAPER_CONFIG
+from helpers import PAPER_PLATFORM, PATHS
 import numpy as np
-import pytest
 from numpy.testing import assert_allclose
-
-from helpers import PAPER_PLATFORM
-from omp_control.controller import BacksteppingController
-from omp_control.model import PlatformParams
-from omp_control.paths import ReferenceGenerator
 from omp_control.config import load_config
-from omp_sim.metrics import convergence_time, PAPER, trajectory_summary
+from omp_control.controller import BacksteppingController
+from omp_control.paths import ReferenceGenerator
 from omp_sim.ideal import simulate
-from helpers import PAPER as PAPER_CONFIG, PATHS
+from omp_sim.metrics import convergence_time, PAPER, trajectory_summary
+import pytest
 
 
-
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def paper_cfg():
     return load_config(PAPER_CONFIG)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def paper_run(paper_cfg):
     result = simulate(paper_cfg)
     return result, trajectory_summary(result)
@@ -37,24 +33,25 @@ def test_paper_config_is_one_lap_at_1ms(paper_cfg):
 
 def test_paper_convergence_time(paper_run):
     _, summary = paper_run
-    assert 2.0 <= summary["convergence_time_s"] <= 5.0
+    assert 2.0 <= summary['convergence_time_s'] <= 5.0
 
 
 def test_paper_steady_wheel_speeds(paper_run):
     _, summary = paper_run
-    assert_allclose(summary["steady_wheel_speeds_rad_s"], PAPER["steady_wheel_speeds_rad_s"], rtol=0.02)
+    assert_allclose(
+        summary['steady_wheel_speeds_rad_s'], PAPER['steady_wheel_speeds_rad_s'], rtol=0.02)
 
 
 def test_paper_steady_velocities(paper_run):
     _, summary = paper_run
-    assert summary["steady_linear_velocity_m_s"] == pytest.approx(0.0127, rel=0.01)
-    assert summary["steady_angular_velocity_rad_s"] == pytest.approx(0.0423, rel=0.01)
+    assert summary['steady_linear_velocity_m_s'] == pytest.approx(0.0127, rel=0.01)
+    assert summary['steady_angular_velocity_rad_s'] == pytest.approx(0.0423, rel=0.01)
 
 
 def test_paper_run_stays_converged_and_unsaturated(paper_run, paper_cfg):
     result, summary = paper_run
-    assert summary["max_abs_error_after_convergence"]["x_m"] <= 1e-3
-    assert np.abs(result.array("u1", "u2", "u3")).max() < paper_cfg.u_max
+    assert summary['max_abs_error_after_convergence']['x_m'] <= 1e-3
+    assert np.abs(result.array('u1', 'u2', 'u3')).max() < paper_cfg.u_max
 
 
 # V2 may rise by no more than this per 1 ms step: the zero-order hold makes the sampled loop
@@ -64,7 +61,7 @@ V2_STEP_TOLERANCE = 1e-12
 
 def test_lyapunov_V2_never_increases_at_1ms(paper_run):
     result, _ = paper_run
-    V2 = result.columns["V2"]
+    V2 = result.columns['V2']
     assert np.diff(V2).max() <= V2_STEP_TOLERANCE
     assert V2[-1] < 1e-6 * V2[0]
 
@@ -72,7 +69,7 @@ def test_lyapunov_V2_never_increases_at_1ms(paper_run):
 def test_measured_error_rates_match_eq23(paper_run, paper_cfg):
     """Central differences of (e_p, e_b) along the run equal [[-K1, I], [-I, -K2]] (e_p, e_b)."""
     result, _ = paper_run
-    E = result.array("e_x", "e_y", "e_theta", "e_b1", "e_b2", "e_b3")
+    E = result.array('e_x', 'e_y', 'e_theta', 'e_b1', 'e_b2', 'e_b3')
     T = paper_cfg.period
     rate = (E[2:] - E[:-2]) / (2 * T)
     M = BacksteppingController(paper_cfg.platform, paper_cfg.K1, paper_cfg.K2).error_dynamics()
@@ -86,11 +83,11 @@ def test_measured_error_rates_match_eq23(paper_run, paper_cfg):
 
 
 def test_heading_error_is_wrapped_across_laps(paper_cfg):
-    """theta grows without bound on the circle; e_theta stays small after a full turn."""
+    """Theta grows without bound on the circle; e_theta stays small after a full turn."""
     cfg = dataclasses.replace(paper_cfg, duration=160.0, period=0.075)
     result = simulate(cfg)
-    assert result.columns["theta"][-1] > 2 * math.pi + math.pi / 2
-    assert np.abs(result.columns["e_theta"][-200:]).max() < math.radians(1.0)
+    assert result.columns['theta'][-1] > 2 * math.pi + math.pi / 2
+    assert np.abs(result.columns['e_theta'][-200:]).max() < math.radians(1.0)
 
 
 # --- convergence over grids of start poses -----------------------------------------------
@@ -98,9 +95,9 @@ def test_heading_error_is_wrapped_across_laps(paper_cfg):
 GRID = [(dx, dy, dth) for dx in (-0.05, 0.05) for dy in (-0.04, 0.04) for dth in (-0.3, 0.3)]
 
 
-@pytest.mark.parametrize("period", [1e-3, 75e-3])
-@pytest.mark.parametrize("b_row3", ["eq7", "eq9b"])
-@pytest.mark.parametrize("path_name", sorted(PATHS))
+@pytest.mark.parametrize('period', [1e-3, 75e-3])
+@pytest.mark.parametrize('b_row3', ['eq7', 'eq9b'])
+@pytest.mark.parametrize('path_name', sorted(PATHS))
 def test_converges_from_a_grid_of_start_poses(paper_cfg, path_name, b_row3, period):
     path = PATHS[path_name]()
     v_R = 0.02  # [m/s]
@@ -116,7 +113,7 @@ def test_converges_from_a_grid_of_start_poses(paper_cfg, path_name, b_row3, peri
             pose0=(start[0] + dx, start[1] + dy, start[2] + dth),
         )
         result = simulate(cfg)
-        e = result.array("e_x", "e_y", "e_theta")
+        e = result.array('e_x', 'e_y', 'e_theta')
         t_c = convergence_time(result.t, e)
         assert t_c is not None and t_c < 10.0, (path_name, (dx, dy, dth), t_c)
-        assert np.abs(result.array("u1", "u2", "u3")).max() <= cfg.u_max
+        assert np.abs(result.array('u1', 'u2', 'u3')).max() <= cfg.u_max

@@ -2,21 +2,20 @@
 
 import math
 
+from helpers import PAPER as PAPER_CONFIG
 import numpy as np
-import pytest
 from numpy.testing import assert_allclose
-
 from omp_control.config import config_from_parameters, load_config
 from omp_control.master import BacksteppingMaster
 from omp_control.model import wheel_rates
-from omp_control.servo import ServoParams, WheelServo, clip_voltage
+from omp_control.servo import clip_voltage, ServoParams, WheelServo
 from omp_sim.components import simulate_components
+from omp_sim.ideal import simulate
 from omp_sim.metrics import trajectory_summary
 from omp_sim.plant import PlantSimulator
-from omp_sim.ideal import simulate
-from helpers import PAPER as PAPER_CONFIG
+import pytest
 
-EXPERIMENT = PAPER_CONFIG.parent / "paper_experiment.yaml"
+EXPERIMENT = PAPER_CONFIG.parent / 'paper_experiment.yaml'
 MS = 1_000_000  # [ns]
 
 
@@ -28,13 +27,14 @@ def config(*overrides, files=(PAPER_CONFIG,)):
     return config_from_parameters(params)
 
 
-@pytest.mark.parametrize("u, clipped", [(3.0, 3.0), (13.0, 12.0), (-99.0, -12.0), (float("nan"), 0.0)])
+@pytest.mark.parametrize(
+    'u, clipped', [(3.0, 3.0), (13.0, 12.0), (-99.0, -12.0), (float('nan'), 0.0)])
 def test_clip_voltage(u, clipped):
     assert clip_voltage(u, 12.0) == clipped
 
 
 def test_servo_speed_from_encoder_and_repeats_change_nothing():
-    servo = WheelServo(ServoParams("voltage", 0.0, 0.0, 12.0))
+    servo = WheelServo(ServoParams('voltage', 0.0, 0.0, 12.0))
     assert servo.measure(0, 1.0) == 0.0
     assert servo.measure(75 * MS, 1.15) == pytest.approx(2.0)
     assert servo.measure(75 * MS, 9.0) == pytest.approx(2.0)  # same stamp again: ignored
@@ -49,7 +49,7 @@ T = 75 * MS  # [ns] control period
 
 
 def watched_servo():
-    return WheelServo(ServoParams("voltage", 0.0, 0.0, 12.0, stale_after=4 * T * 1e-9))
+    return WheelServo(ServoParams('voltage', 0.0, 0.0, 12.0, stale_after=4 * T * 1e-9))
 
 
 def test_watchdog_cuts_to_0V_on_the_first_tick_after_4_periods():
@@ -77,7 +77,7 @@ def test_fresh_nan_commands_do_not_refresh_the_watchdog():
     cut_at = None
     for k in range(1, 10):
         servo.tick(k * T)
-        assert servo.apply(k * T, float("nan")) is None
+        assert servo.apply(k * T, float('nan')) is None
         if servo.voltage == 0.0 and cut_at is None:
             cut_at = k
     assert cut_at == 5
@@ -85,9 +85,10 @@ def test_fresh_nan_commands_do_not_refresh_the_watchdog():
 
 def test_commands_before_the_first_tick_or_from_the_future_are_dropped():
     servo = watched_servo()
-    assert servo.apply(0, 5.0) is None and servo.refused.startswith("no clock")  # no encoder reading yet
+    # no encoder reading yet
+    assert servo.apply(0, 5.0) is None and servo.refused.startswith('no clock')
     servo.tick(10 * T)
-    assert servo.apply(15 * T, 5.0) is None and "ahead" in servo.refused  # would never grow old
+    assert servo.apply(15 * T, 5.0) is None and 'ahead' in servo.refused  # would never grow old
     assert servo.voltage == 0.0
     assert servo.apply(14 * T, 5.0) == 5.0  # 4 periods ahead: still the servo's time
     assert servo.dropped == 2
@@ -98,11 +99,12 @@ def test_an_absurd_encoder_jump_is_no_reading():
     servo.measure(0, -1e308)
     servo.measure(T, 1e308)  # the difference overflows
     assert servo.speed == 0.0
-    assert servo.measure(2 * T, -1e308 + 1e293) == pytest.approx(1e293 / (2 * T * 1e-9), rel=0.01)  # against the last good one
+    # against the last good one
+    assert servo.measure(2 * T, -1e308 + 1e293) == pytest.approx(1e293 / (2 * T * 1e-9), rel=0.01)
 
 
 def test_velocity_servo_pi_and_anti_windup():
-    servo = WheelServo(ServoParams("velocity", kp=2.0, ki=10.0, u_max=12.0))
+    servo = WheelServo(ServoParams('velocity', kp=2.0, ki=10.0, u_max=12.0))
     servo.measure(0, 0.0)
     servo.tick(0)
     assert servo.apply(0, 1.0) == pytest.approx(2.0)  # kp * error, no integral yet
@@ -124,7 +126,7 @@ def test_stamps_are_clock_start_plus_sim_time_in_whole_ns():
 
 
 def test_plant_simulator_encoders_integrate_the_wheel_speeds():
-    cfg = config(("controller.period", 0.075), ("initial.velocity", [0.01, 0.02, 0.1]))
+    cfg = config(('controller.period', 0.075), ('initial.velocity', [0.01, 0.02, 0.1]))
     sim = PlantSimulator(cfg)
     w0 = wheel_rates(sim.plant.x[2], *sim.plant.x[3:], cfg.platform)
     for _ in range(4):
@@ -140,11 +142,11 @@ def test_plant_simulator_encoders_integrate_the_wheel_speeds():
 def test_ground_truth_components_equal_the_ideal_simulator():
     cfg = load_config(PAPER_CONFIG).with_overrides(duration=10.0, period=0.075)
     ideal, comps = simulate(cfg), simulate_components(cfg)
-    for name in ("x", "y", "theta", "e_x", "e_theta", "u1", "u3", "V2"):
+    for name in ('x', 'y', 'theta', 'e_x', 'e_theta', 'u1', 'u3', 'V2'):
         assert_allclose(comps.columns[name], ideal.columns[name], rtol=1e-9, atol=1e-12)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def camera_run():
     cfg = load_config([PAPER_CONFIG, EXPERIMENT]).with_overrides(duration=30.0)
     return cfg, simulate_components(cfg)
@@ -153,40 +155,42 @@ def camera_run():
 def test_camera_experiment_converges(camera_run):
     cfg, r = camera_run
     s = trajectory_summary(r)
-    assert s["convergence_time_s"] is not None and s["convergence_time_s"] < 5.0
-    assert r.columns["line_found"].min() == 1.0
-    assert np.abs(r.array("u1", "u2", "u3")).max() <= cfg.u_max
+    assert s['convergence_time_s'] is not None and s['convergence_time_s'] < 5.0
+    assert r.columns['line_found'].min() == 1.0
+    assert np.abs(r.array('u1', 'u2', 'u3')).max() <= cfg.u_max
 
 
 def test_camera_e_p_against_the_true_e_p_after_convergence(camera_run):
     _, r = camera_run
     after = r.t >= 5.0
-    diff = np.abs(r.array("e_x_meas", "e_y_meas", "e_theta_meas") - r.array("e_x", "e_y", "e_theta"))[after]
+    diff = np.abs(
+        r.array('e_x_meas', 'e_y_meas', 'e_theta_meas') - r.array('e_x', 'e_y', 'e_theta'))[after]
     assert diff[:, :2].max() <= 1e-3
     assert diff[:, 2].max() <= math.radians(1.0)
 
 
 def test_the_same_seed_gives_the_same_run_and_another_seed_does_not():
     base = load_config([PAPER_CONFIG, EXPERIMENT]).with_overrides(duration=3.0)
-    other = config_from_parameters({**base.params, "run.seed": 2})
+    other = config_from_parameters({**base.params, 'run.seed': 2})
     a, b, c = simulate_components(base), simulate_components(base), simulate_components(other)
-    assert np.array_equal(a.array("u1", "u2", "u3"), b.array("u1", "u2", "u3"))
-    assert not np.array_equal(a.array("u1", "u2", "u3"), c.array("u1", "u2", "u3"))
+    assert np.array_equal(a.array('u1', 'u2', 'u3'), b.array('u1', 'u2', 'u3'))
+    assert not np.array_equal(a.array('u1', 'u2', 'u3'), c.array('u1', 'u2', 'u3'))
 
 
 def test_velocity_mode_tracks_alpha_with_the_servo_loops():
-    cfg = config(("servo.mode", "velocity"), files=(PAPER_CONFIG, EXPERIMENT)).with_overrides(duration=30.0)
+    cfg = config(('servo.mode', 'velocity'), files=(PAPER_CONFIG, EXPERIMENT)).with_overrides(
+        duration=30.0)
     r = simulate_components(cfg)
     s = trajectory_summary(r)
-    err = s["max_abs_error_after_convergence"]
-    assert s["convergence_time_s"] is not None, "velocity mode did not converge"
-    assert err["x_m"] <= 1e-3 and err["theta_rad"] <= math.radians(1.0)
+    err = s['max_abs_error_after_convergence']
+    assert s['convergence_time_s'] is not None, 'velocity mode did not converge'
+    assert err['x_m'] <= 1e-3 and err['theta_rad'] <= math.radians(1.0)
 
 
 def test_master_stops_safe():
     master = BacksteppingMaster(load_config([PAPER_CONFIG, EXPERIMENT]))
-    out = master.stopped("line lost")
-    assert out.command == (0.0, 0.0, 0.0) and out.step is None and out.reason == "line lost"
+    out = master.stopped('line lost')
+    assert out.command == (0.0, 0.0, 0.0) and out.step is None and out.reason == 'line lost'
 
 
 def test_line_watch_stops_after_m_and_resumes_with_hysteresis():
@@ -204,16 +208,19 @@ def test_master_holds_the_last_line_then_stops():
     speeds = (0.2, -0.09, 0.51)
     first = master.from_camera((0.001, 0.002, 0.01), 1.6, speeds)
     held = [master.from_camera(None, 1.6, speeds) for _ in range(2)]
-    assert all(h.step is not None and h.step.e_p == first.step.e_p for h in held)  # the last line, held
-    assert master.from_camera(None, 1.6, speeds).reason == "line lost"  # the 3rd frame without it
-    assert master.from_camera((0.001, 0.002, 0.01), 1.6, speeds).reason == "line lost"  # not yet back
+    # the last line, held
+    assert all(h.step is not None and h.step.e_p == first.step.e_p for h in held)
+    assert master.from_camera(None, 1.6, speeds).reason == 'line lost'  # the 3rd frame without it
+    # not yet back
+    assert master.from_camera((0.001, 0.002, 0.01), 1.6, speeds).reason == 'line lost'
     assert master.from_camera((0.001, 0.002, 0.01), 1.6, speeds).command == (0.0, 0.0, 0.0)
-    assert master.from_camera((0.001, 0.002, 0.01), 1.6, speeds).step is not None  # 3 frames in a row
+    # 3 frames in a row
+    assert master.from_camera((0.001, 0.002, 0.01), 1.6, speeds).step is not None
 
 
 def test_stale_input_names_the_first_old_one():
     from omp_control.master import stale_input
 
-    assert stale_input(100, {"camera": 90, "compass": 95}, limit=20) is None
-    assert stale_input(100, {"camera": 70, "compass": 95}, limit=20) == "camera"
-    assert stale_input(100, {"camera": 90, "compass": None}, limit=20) == "compass"
+    assert stale_input(100, {'camera': 90, 'compass': 95}, limit=20) is None
+    assert stale_input(100, {'camera': 70, 'compass': 95}, limit=20) == 'camera'
+    assert stale_input(100, {'camera': 90, 'compass': None}, limit=20) == 'compass'

@@ -3,15 +3,14 @@
 import dataclasses
 import math
 
-import numpy as np
-import pytest
-from numpy.testing import assert_allclose
-
 from helpers import PAPER_PLATFORM
+import numpy as np
+from numpy.testing import assert_allclose
 from omp_control.controller import BacksteppingController, gain_matrix, scale_to_limit
+from omp_control.dynamics import f
 from omp_control.errors import ConfigError
 from omp_control.model import A_matrix, B_inv, B_matrix
-from omp_control.dynamics import f
+import pytest
 
 K1, K2 = [1.2, 1.2, 1.9], [4.3346, 4.3346, 4.9617]  # Table 1
 
@@ -29,18 +28,20 @@ def paper_law(params, K1, K2, x1, x2, x_r, x_r_dot, x_r_ddot):
     alpha = -K1 @ e_p + x_r_dot
     e_b = np.asarray(x2) - alpha
     A = A_matrix(params)
-    u = B_inv(x1[2], params) @ (K1 @ x_r_dot + x_r_ddot - e_p - A @ x2 - K1 @ e_b - K1 @ alpha - K2 @ e_b)
+    u = B_inv(x1[2], params) @ (
+        K1 @ x_r_dot + x_r_ddot - e_p - A @ x2 - K1 @ e_b - K1 @ alpha - K2 @ e_b)
     return u, e_p, e_b, alpha
 
 
 def random_case(rng):
-    return (rng.normal(size=3) * [0.3, 0.3, 2], rng.normal(size=3) * 0.1, rng.normal(size=3) * [0.3, 0.3, 2],
-            rng.normal(size=3) * 0.05, rng.normal(size=3) * 0.01)
+    return (
+        rng.normal(size=3) * [0.3, 0.3, 2], rng.normal(size=3) * 0.1,
+        rng.normal(size=3) * [0.3, 0.3, 2], rng.normal(size=3) * 0.05, rng.normal(size=3) * 0.01)
 
 
-@pytest.mark.parametrize("b_row3", ["eq7", "eq9b"])
-@pytest.mark.parametrize("diagonal_gains", [True, False])
-@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize('b_row3', ['eq7', 'eq9b'])
+@pytest.mark.parametrize('diagonal_gains', [True, False])
+@pytest.mark.parametrize('seed', range(3))
 def test_compute_equals_the_printed_law(b_row3, diagonal_gains, seed):
     rng = np.random.default_rng(seed)
     params = dataclasses.replace(PAPER_PLATFORM, b_row3=b_row3)
@@ -58,10 +59,14 @@ def test_compute_equals_the_printed_law(b_row3, diagonal_gains, seed):
         assert step.V2 == pytest.approx(0.5 * e_p @ e_p + 0.5 * e_b @ e_b, rel=1e-12)
 
 
-@pytest.mark.parametrize("b_row3", ["eq7", "eq9b"])
-@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize('b_row3', ['eq7', 'eq9b'])
+@pytest.mark.parametrize('seed', range(4))
 def test_closed_loop_derivatives_are_eq22_and_eq21(b_row3, seed):
-    """With u of eq 20 applied to the model, e_b' = -e_p - K2 e_b and V2' = -e_p'K1e_p - e_b'K2e_b."""
+    """
+    Hold eqs 21 and 22 on the model under eq 20's u.
+
+    e_b' = -e_p - K2 e_b and V2' = -e_p' K1 e_p - e_b' K2 e_b.
+    """
     rng = np.random.default_rng(seed)
     params = dataclasses.replace(PAPER_PLATFORM, b_row3=b_row3)
     k1, k2 = random_spd(rng), random_spd(rng)
@@ -90,10 +95,10 @@ def test_error_dynamics_is_eq23_and_stable():
     assert np.linalg.eigvals(M).real.max() < 0
 
 
-@pytest.mark.parametrize("offset", [2 * math.pi, -2 * math.pi, 4 * math.pi])
+@pytest.mark.parametrize('offset', [2 * math.pi, -2 * math.pi, 4 * math.pi])
 def test_heading_error_is_wrapped(offset):
     ctl = BacksteppingController(PAPER_PLATFORM, K1, K2)
-    args = dict(x2=(0, 0, 0), x_r=(0, 0, 0.5), x_r_dot=(0, 0, 0), x_r_ddot=(0, 0, 0))
+    args = {'x2': (0, 0, 0), 'x_r': (0, 0, 0.5), 'x_r_dot': (0, 0, 0), 'x_r_ddot': (0, 0, 0)}
     near = ctl.compute(x1=(0.01, 0, 0.6), **args)
     far = ctl.compute(x1=(0.01, 0, 0.6 + offset), **args)
     assert far.e_p[2] == pytest.approx(0.1, abs=1e-12)
@@ -112,26 +117,26 @@ def test_at_rest_on_the_reference_only_feedforward_remains():
 
 
 @pytest.mark.parametrize(
-    "value, reason",
+    'value, reason',
     [
-        ([1.0, -1.0, 1.0], "positive definite"),
-        ([1.0, 0.0, 1.0], "positive definite"),
-        ([[1, 0.5, 0], [0, 1, 0], [0, 0, 1]], "symmetric"),
-        ([[1, 2, 0], [2, 1, 0], [0, 0, 1]], "positive definite"),
-        ([1.0, float("nan"), 1.0], "finite"),
-        ([1.0, float("inf"), 1.0], "finite"),
-        ([1.0, 1.0], "3 numbers"),
-        ("fast", "3 numbers"),
+        ([1.0, -1.0, 1.0], 'positive definite'),
+        ([1.0, 0.0, 1.0], 'positive definite'),
+        ([[1, 0.5, 0], [0, 1, 0], [0, 0, 1]], 'symmetric'),
+        ([[1, 2, 0], [2, 1, 0], [0, 0, 1]], 'positive definite'),
+        ([1.0, float('nan'), 1.0], 'finite'),
+        ([1.0, float('inf'), 1.0], 'finite'),
+        ([1.0, 1.0], '3 numbers'),
+        ('fast', '3 numbers'),
     ],
 )
 def test_gains_must_be_symmetric_positive_definite(value, reason):
     with pytest.raises(ConfigError, match=reason) as err:
-        gain_matrix(value, "K2")
-    assert err.value.field == "K2"
+        gain_matrix(value, 'K2')
+    assert err.value.field == 'K2'
 
 
-@pytest.mark.parametrize("u", [(20.0, -5.0, 3.0), (-30.0, 30.0, 1.0), (12.5, 1.0, -2.0)])
-@pytest.mark.parametrize("theta", [0.0, 1.3, -2.2])
+@pytest.mark.parametrize('u', [(20.0, -5.0, 3.0), (-30.0, 30.0, 1.0), (12.5, 1.0, -2.0)])
+@pytest.mark.parametrize('theta', [0.0, 1.3, -2.2])
 def test_saturation_keeps_the_direction_of_the_acceleration(u, theta):
     params = PAPER_PLATFORM
     scaled = scale_to_limit(u, 12.0)
@@ -143,15 +148,21 @@ def test_saturation_keeps_the_direction_of_the_acceleration(u, theta):
     assert np.linalg.norm(c / np.linalg.norm(c) - a / np.linalg.norm(a)) > 1e-3
 
 
-@pytest.mark.parametrize("u, expected", [((1.0, -2.0, 3.0), (1.0, -2.0, 3.0)), ((1.0, float("nan"), 0.0), (0.0, 0.0, 0.0)),
-                                         ((float("inf"), 1.0, 0.0), (0.0, 0.0, 0.0))])
+@pytest.mark.parametrize(
+    'u, expected',
+    [
+        ((1.0, -2.0, 3.0), (1.0, -2.0, 3.0)),
+        ((1.0, float('nan'), 0.0), (0.0, 0.0, 0.0)),
+        ((float('inf'), 1.0, 0.0), (0.0, 0.0, 0.0)),
+    ],
+)
 def test_saturation_leaves_small_commands_and_stops_on_nan(u, expected):
     assert scale_to_limit(u, 12.0) == expected
 
 
-@pytest.mark.parametrize("u", [(-24.515934065934065, 12.269820806921356, 12.87413523703469),
+@pytest.mark.parametrize('u', [(-24.515934065934065, 12.269820806921356, 12.87413523703469),
                                (1e308, -3e307, 2.0), (-7.3, 0.1, 7.2999999)])
-@pytest.mark.parametrize("limit", [12.0, 20.0, 0.3])
+@pytest.mark.parametrize('limit', [12.0, 20.0, 0.3])
 def test_saturation_never_passes_the_limit_by_rounding(u, limit):
     scaled = scale_to_limit(u, limit)
     assert max(abs(v) for v in scaled) <= limit  # exactly: a driver rejects 12.000000000000002 V

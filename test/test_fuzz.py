@@ -1,47 +1,48 @@
-"""Every subscriber callback of every node, fed 1000 generated messages (hypothesis).
+"""
+Every subscriber callback of every node, fed 1000 generated messages (hypothesis).
 
 NaN, inf, extremes, empty and over-long arrays, wrong names, odd stamps and malformed images:
 no exception escapes a callback, nothing non-finite or out of its limit comes out (no motor
 command above the supply, no speed setpoint above servo.max_speed), and each node still does
 its job on good input afterwards.
 
-The nodes are built in this process (conftest.in_process) and their callbacks called directly;
-what they publish is captured at their publishers, so that a thousand messages take seconds instead of a DDS round
-trip each. The examples are derandomized: every run feeds the same messages.
+The nodes are built in this process (helpers.in_process) and their callbacks called directly;
+what they publish is captured at their publishers, so that a thousand messages take seconds
+instead of a DDS round trip each. The examples are derandomized: every run feeds the same messages.
 """
 
 from __future__ import annotations
 
 import math
 
-import numpy as np
-import pytest
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Vector3Stamped
-from hypothesis import HealthCheck, given, settings, strategies as st
+from helpers import drain, EXPERIMENT, in_process, PAPER
+from hypothesis import given, HealthCheck, settings
+from hypothesis import strategies as st
 from nav_msgs.msg import Odometry
-from rclpy.time import Time as RosTime
-from sensor_msgs.msg import Image, Imu, JointState, MagneticField
-
-from helpers import EXPERIMENT, PAPER, drain, in_process
+import numpy as np
 from omp_bag.reader import BagReader
-from omp_nodes.bag_recorder import BagRecorderNode
 from omp_control.config import load_config
 from omp_nodes.backstepping_master import MasterNode
-from omp_nodes.wheel_servo import WheelServoNode
+from omp_nodes.bag_recorder import BagRecorderNode
 from omp_nodes.compass import CompassNode
 from omp_nodes.line_detector import LineDetectorNode
+from omp_nodes.plant_sim import PlantSimNode
+from omp_nodes.wheel_servo import WheelServoNode
+from omp_perception.camera import CameraParams
 from omp_ros import topics
 from omp_ros.msgs import image_to_msg, stamp_ns, to_stamp, yaw_to_quaternion
-from omp_nodes.plant_sim import PlantSimNode
 from omp_sim.sensors import CameraModel
-from omp_perception.camera import CameraParams
+import pytest
+from rclpy.time import Time as RosTime
+from sensor_msgs.msg import Image, Imu, JointState, MagneticField
 
 pytestmark = pytest.mark.nodes  # node processes over DDS
 
 CFG = load_config([PAPER, EXPERIMENT])
 U_MAX = CFG.u_max  # [V]
-SPEED_MAX = CFG.params["servo.max_speed"]  # [rad/s]
+SPEED_MAX = CFG.params['servo.max_speed']  # [rad/s]
 S = 1_000_000_000
 PERIOD = round(CFG.period * S)  # [ns]
 CLOCK0 = S  # [ns] run.clock_start
@@ -50,19 +51,30 @@ FUZZ = settings(max_examples=1000, deadline=None, derandomize=True, database=Non
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
 EXTREMES = [math.nan, math.inf, -math.inf, 0.0, -0.0, 1e308, -1e308, 5e-324, 1e-300, 1e9, -1e9]
-numbers = st.one_of(st.floats(), st.sampled_from(EXTREMES), st.floats(-2.0, 2.0))  # and plausible sizes
+# and plausible sizes
+numbers = st.one_of(st.floats(), st.sampled_from(EXTREMES), st.floats(-2.0, 2.0))
 over_long = st.tuples(st.lists(numbers, min_size=1, max_size=3), st.integers(4, 5000)).map(
     lambda t: (t[0] * t[1])[:t[1]])  # a few values repeated (drawing thousands is slow)
-arrays = st.one_of(st.lists(numbers, min_size=3, max_size=3), st.lists(numbers, max_size=5), over_long)
+arrays = st.one_of(
+    st.lists(numbers, min_size=3, max_size=3), st.lists(numbers, max_size=5), over_long)
 yaws = st.floats(-10.0, 10.0)  # [rad]
-names = st.one_of(st.just(list(topics.WHEEL_NAMES)), st.just([]),
-                  st.lists(st.sampled_from(["wheel_1", "wheel_2", "wheel_3", "", "x" * 300]), max_size=4))
+names = st.one_of(
+    st.just(list(topics.WHEEL_NAMES)), st.just([]),
+    st.lists(st.sampled_from(['wheel_1', 'wheel_2', 'wheel_3', '', 'x' * 300]), max_size=4))
 # stamps: mostly the periods of a short run (so that inputs of one period meet), some anywhere
 periods = st.integers(0, 40).map(lambda k: to_stamp(CLOCK0 + k * PERIOD))
-stamps = st.one_of(periods, periods, periods,
-                   st.builds(Time, sec=st.one_of(st.sampled_from([-2**31, -1, 0, 2**31 - 1]), st.integers(-2**31, 2**31 - 1)),
-                             nanosec=st.one_of(st.sampled_from([0, 10**9 - 1, 10**9, 2**32 - 1]),
-                                               st.integers(0, 2**32 - 1))))
+stamps = st.one_of(
+    periods,
+    periods,
+    periods,
+    st.builds(
+        Time,
+        sec=st.one_of(
+            st.sampled_from([-(2**31), -1, 0, 2**31 - 1]), st.integers(-(2**31), 2**31 - 1)),
+        nanosec=st.one_of(
+            st.sampled_from([0, 10**9 - 1, 10**9, 2**32 - 1]), st.integers(0, 2**32 - 1)),
+    ),
+)
 
 
 def joint_state(stamp: Time, name, **arrays_) -> JointState:
@@ -76,15 +88,19 @@ def joint_state(stamp: Time, name, **arrays_) -> JointState:
 
 @st.composite
 def joint_states(draw, one_value=False):
-    """JointStates with any of position, velocity, effort; ``one_value``: their arrays mostly of 1."""
+    """
+    Generate JointStates with any of position, velocity, effort.
+
+    With ``one_value`` their arrays are mostly of one value.
+    """
     value = st.one_of(st.lists(numbers, min_size=1, max_size=1), arrays) if one_value else arrays
-    fields = {f: draw(value) for f in ("position", "velocity", "effort") if draw(st.booleans())}
+    fields = {f: draw(value) for f in ('position', 'velocity', 'effort') if draw(st.booleans())}
     return joint_state(draw(stamps), draw(names), **fields)
 
 
 @st.composite
 def stamped_triples(draw, msg_type, field: str):
-    """A message of ``msg_type`` with a generated stamp and generated x, y, z in ``field``."""
+    """Return a ``msg_type`` with a generated stamp and generated x, y, z in ``field``."""
     msg = msg_type()
     msg.header.stamp = draw(stamps)
     v = getattr(msg, field)
@@ -98,7 +114,8 @@ def imus(draw):
     msg.header.stamp = draw(stamps)
     o = msg.orientation
     if draw(st.booleans()):
-        o.x, o.y, o.z, o.w = yaw_to_quaternion(draw(yaws)) if draw(st.booleans()) else (0.0, 0.0, 0.0, 1.0)
+        o.x, o.y, o.z, o.w = (
+            yaw_to_quaternion(draw(yaws)) if draw(st.booleans()) else (0.0, 0.0, 0.0, 1.0))
     else:
         o.x, o.y, o.z, o.w = (draw(numbers) for _ in range(4))
     return msg
@@ -110,7 +127,9 @@ def odometries(draw):
     msg.header.stamp = draw(stamps)
     p, q, tw = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
     p.x, p.y = draw(numbers), draw(numbers)
-    q.x, q.y, q.z, q.w = yaw_to_quaternion(draw(yaws)) if draw(st.booleans()) else (draw(numbers) for _ in range(4))
+    q.x, q.y, q.z, q.w = (
+        yaw_to_quaternion(draw(yaws)) if draw(st.booleans()) else (draw(numbers) for _ in range(4))
+    )
     tw.linear.x, tw.linear.y, tw.angular.z = draw(numbers), draw(numbers), draw(numbers)
     return msg
 
@@ -121,18 +140,22 @@ CAMERA = CameraParams.from_params(CFG.params)
 @st.composite
 def images(draw):
     """Malformed images of every kind, and well-formed ones of noise or of the floor and line."""
-    kind = draw(st.sampled_from(["malformed", "noise", "scene"]))
+    kind = draw(st.sampled_from(['malformed', 'noise', 'scene']))
     stamp = stamp_ns(draw(periods))
-    if kind == "scene":
-        pose = (draw(st.floats(0.25, 0.35)), draw(st.floats(-0.05, 0.05)), draw(st.floats(-math.pi, math.pi)))
-        return image_to_msg(CameraModel(CAMERA, CFG.path).render(pose, draw(st.integers(0, 2**31 - 1))), stamp, "camera")
-    if kind == "noise":
+    if kind == 'scene':
+        pose = (
+            draw(st.floats(0.25, 0.35)), draw(st.floats(-0.05, 0.05)),
+            draw(st.floats(-math.pi, math.pi)))
+        return image_to_msg(
+            CameraModel(CAMERA, CFG.path).render(pose, draw(st.integers(0, 2**31 - 1))), stamp,
+            'camera')
+    if kind == 'noise':
         rng = np.random.default_rng(draw(st.integers(0, 2**32)))
         image = rng.integers(0, 256, (CAMERA.height, CAMERA.width), dtype=np.uint8)
-        return image_to_msg(image, stamp, "camera")
+        return image_to_msg(image, stamp, 'camera')
     msg = Image()
     msg.header.stamp = draw(stamps)
-    msg.encoding = draw(st.sampled_from(["mono8", "mono16", "rgb8", "bgr8", "", "8UC1"]))
+    msg.encoding = draw(st.sampled_from(['mono8', 'mono16', 'rgb8', 'bgr8', '', '8UC1']))
     msg.height = draw(st.sampled_from([0, 1, CAMERA.height, CAMERA.height + 1, 2**32 - 1]))
     msg.width = draw(st.sampled_from([0, 1, CAMERA.width, CAMERA.width - 1, 2**32 - 1]))
     msg.step = draw(st.sampled_from([0, msg.width, msg.width + 3, 3 * msg.width, 2**32 - 1]))
@@ -156,17 +179,17 @@ def assert_finite_vectors(msgs) -> None:
 
 # --- wheel servo --------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("mode", ["voltage", "velocity"])
+@pytest.mark.parametrize('mode', ['voltage', 'velocity'])
 def test_wheel_servo_survives_generated_messages(tmp_path, domain, mode):
-    overrides = {"wheel": 2, "servo.mode": mode}
+    overrides = {'wheel': 2, 'servo.mode': mode}
     with in_process(WheelServoNode, tmp_path, domain, overrides) as (node, out):
         voltage_topic, speed_topic = topics.wheel_voltage(2), topics.wheel_speed(2)
 
         @FUZZ
-        @given(st.sampled_from(["encoders", "command"]), joint_states())
+        @given(st.sampled_from(['encoders', 'command']), joint_states())
         def feed(which, msg):
-            (node.on_encoders if which == "encoders" else node.on_command)(msg)
-            assert_commands_safe(drain(out, voltage_topic), "effort", U_MAX)
+            (node.on_encoders if which == 'encoders' else node.on_command)(msg)
+            assert_commands_safe(drain(out, voltage_topic), 'effort', U_MAX)
             for m in drain(out, speed_topic):
                 assert math.isfinite(m.position[0]) and math.isfinite(m.velocity[0])
 
@@ -174,7 +197,8 @@ def test_wheel_servo_survives_generated_messages(tmp_path, domain, mode):
         assert node.dropped > 0
         # still a servo: a valid command after a fresh encoder reading is applied
         t = node.servo.now + PERIOD  # the next period on the servo's clock
-        node.on_encoders(joint_state(to_stamp(t), list(topics.WHEEL_NAMES), position=[0.0, 0.0, 0.0]))
+        node.on_encoders(
+            joint_state(to_stamp(t), list(topics.WHEEL_NAMES), position=[0.0, 0.0, 0.0]))
         node.on_command(joint_state(to_stamp(t), list(topics.WHEEL_NAMES), effort=[1.0, 2.0, 3.0],
                                     velocity=[0.1, 0.2, 0.3]))
         applied = drain(out, voltage_topic)
@@ -197,10 +221,10 @@ def heading_msg(t: Time, yaw: float) -> Imu:
     return msg
 
 
-@pytest.mark.parametrize("mode", ["voltage", "velocity"])
+@pytest.mark.parametrize('mode', ['voltage', 'velocity'])
 def test_master_camera_callbacks_survive_generated_messages(tmp_path, domain, mode):
-    with in_process(MasterNode, tmp_path, domain, {"servo.mode": mode}) as (node, out):
-        field, limit = ("effort", U_MAX) if mode == "voltage" else ("velocity", SPEED_MAX)
+    with in_process(MasterNode, tmp_path, domain, {'servo.mode': mode}) as (node, out):
+        field, limit = ('effort', U_MAX) if mode == 'voltage' else ('velocity', SPEED_MAX)
         period = [0]
         answered = []
         clock = node.get_clock()
@@ -208,21 +232,32 @@ def test_master_camera_callbacks_survive_generated_messages(tmp_path, domain, mo
         @FUZZ
         @given(st.data())
         def feed(data):
-            """One period's five inputs in any order, each plausible (any size the checks let
-            through) or generated."""
+            """
+            Feed one period's five inputs in any order.
+
+            Each is plausible (any size the checks let through) or generated.
+            """
             period[0] += 1
             t = to_stamp(CLOCK0 + period[0] * PERIOD)
             clock.set_ros_time_override(RosTime(nanoseconds=stamp_ns(t)))  # as /clock does
             plausible = st.floats(-0.9, 0.9)  # [m] and [rad]
-            good = lambda: data.draw(st.integers(0, 9)) < 8  # noqa: E731  (so that many periods complete)
+            # mostly plausible, so that many periods complete
+            good = lambda: data.draw(st.integers(0, 9)) < 8  # noqa: E731
             inputs = [
-                lambda: node.on_line(line_msg(t, data.draw(st.tuples(plausible, plausible, plausible)))
-                                     if good() else data.draw(stamped_triples(Vector3Stamped, "vector"))),
-                lambda: node.on_heading(heading_msg(t, data.draw(yaws)) if good()
-                                        else data.draw(imus())),
+                lambda: node.on_line(
+                    line_msg(t, data.draw(st.tuples(plausible, plausible, plausible)))
+                    if good()
+                    else data.draw(stamped_triples(Vector3Stamped, 'vector'))
+                ),
+                lambda: node.on_heading(
+                    heading_msg(t, data.draw(yaws)) if good() else data.draw(imus())),
             ] + [
-                lambda i=i: node.on_speed(i, joint_state(t, [], velocity=[data.draw(st.floats(-SPEED_MAX, SPEED_MAX))])
-                                          if good() else data.draw(joint_states(one_value=True)))
+                lambda i=i: node.on_speed(
+                    i,
+                    joint_state(t, [], velocity=[data.draw(st.floats(-SPEED_MAX, SPEED_MAX))])
+                    if good()
+                    else data.draw(joint_states(one_value=True)),
+                )
                 for i in (1, 2, 3)
             ]
             for feed_one in data.draw(st.permutations(inputs)):
@@ -237,7 +272,7 @@ def test_master_camera_callbacks_survive_generated_messages(tmp_path, domain, mo
         assert node.dropped > 0 and sum(answered) > 100  # it drove on many of the periods
         # still a master: after line_resume_frames good periods it drives again
         last = node.last[0]
-        for k in range(1, CFG.params["master.line_resume_frames"] + 2):
+        for k in range(1, CFG.params['master.line_resume_frames'] + 2):
             t = to_stamp(last + k * PERIOD)
             clock.set_ros_time_override(RosTime(nanoseconds=stamp_ns(t)))
             node.on_line(line_msg(t, (0.002, 0.0, 0.01)))
@@ -246,7 +281,8 @@ def test_master_camera_callbacks_survive_generated_messages(tmp_path, domain, mo
                 node.on_speed(i, joint_state(t, [topics.WHEEL_NAMES[i - 1]], velocity=[0.1 * i]))
         commands = drain(out, topics.COMMANDS)
         assert_commands_safe(commands, field, limit)
-        assert stamp_ns(commands[-1].header.stamp) == stamp_ns(t) and any(getattr(commands[-1], field))
+        assert stamp_ns(commands[-1].header.stamp) == stamp_ns(t) and any(
+            getattr(commands[-1], field))
 
 
 def test_master_ground_truth_callback_survives_generated_messages(tmp_path, domain):
@@ -255,7 +291,7 @@ def test_master_ground_truth_callback_survives_generated_messages(tmp_path, doma
         @given(odometries())
         def feed(msg):
             node.on_odom(msg)
-            assert_commands_safe(drain(out, topics.COMMANDS), "effort", U_MAX)
+            assert_commands_safe(drain(out, topics.COMMANDS), 'effort', U_MAX)
             for topic in (topics.E_P, topics.E_B, topics.LYAPUNOV):
                 assert_finite_vectors(drain(out, topic))
 
@@ -287,7 +323,7 @@ def test_line_detector_survives_generated_images(tmp_path, domain):
 def test_compass_survives_generated_fields(tmp_path, domain):
     with in_process(CompassNode, tmp_path, domain) as (node, out):
         @FUZZ
-        @given(stamped_triples(MagneticField, "magnetic_field"))
+        @given(stamped_triples(MagneticField, 'magnetic_field'))
         def feed(msg):
             node.on_field(msg)
             for m in drain(out, topics.HEADING):
@@ -308,7 +344,8 @@ def test_plant_survives_generated_voltages(tmp_path, domain):
         def feed(i, data):
             msg = data.draw(joint_states(one_value=True))
             if data.draw(st.booleans()):
-                msg.header.stamp = to_stamp(node.sim.stamp)  # the frame it waits for: it may advance
+                # the frame it waits for: it may advance
+                msg.header.stamp = to_stamp(node.sim.stamp)
             node.on_voltage(i, msg)
             assert all(math.isfinite(v) for v in node.sim.plant.x)
             for m in drain(out, topics.ENCODERS):
@@ -321,20 +358,24 @@ def test_plant_survives_generated_voltages(tmp_path, domain):
         assert node.dropped > 0
         k = node.sim.k  # still a plant: the three voltages of its frame advance it one period
         for i in (1, 2, 3):
-            node.on_voltage(i, joint_state(to_stamp(node.sim.stamp), [topics.WHEEL_NAMES[i - 1]], effort=[1.0]))
+            node.on_voltage(
+                i, joint_state(to_stamp(node.sim.stamp), [topics.WHEEL_NAMES[i - 1]], effort=[1.0])
+            )
         assert node.sim.k == k + 1
 
 
 def test_recorder_survives_generated_messages(tmp_path, domain):
-    folder = tmp_path / "bag"
-    with in_process(BagRecorderNode, tmp_path, domain, {"bag.folder": str(folder)}, config=(PAPER,)) as (node, _):
-        node.bag.add_topic("/fuzz", "sensor_msgs/msg/JointState", [])
+    folder = tmp_path / 'bag'
+    with in_process(
+        BagRecorderNode, tmp_path, domain, {'bag.folder': str(folder)}, config=(PAPER,)
+    ) as (node, _):
+        node.bag.add_topic('/fuzz', 'sensor_msgs/msg/JointState', [])
         written = []
 
         @FUZZ
         @given(st.binary(max_size=4096))
         def feed(data):
-            node.on_message("/fuzz", data)
+            node.on_message('/fuzz', data)
             written.append(data)
 
         feed()

@@ -4,21 +4,20 @@ import json
 import math
 from pathlib import Path
 
-import numpy as np
-import pytest
-import yaml
-from numpy.testing import assert_allclose
-
 from helpers import EXPERIMENT, PAPER, REPO
+import numpy as np
+from numpy.testing import assert_allclose
 from omp_bag.reader import BagReader
+from omp_cli.launch import main as launch_main
 from omp_control.config import config_from_parameters, read_parameters
 from omp_ros import topics
 from omp_ros.msgs import decode, stamp_ns
 from omp_ros.recorded import trajectory_from_bag
-from omp_sim.components import simulate_components
 from omp_ros.supervisor import GraphRun
-from omp_cli.launch import main as launch_main
+from omp_sim.components import simulate_components
 from omp_sim.metrics import trajectory_summary
+import pytest
+import yaml
 
 pytestmark = pytest.mark.nodes  # node processes over DDS
 
@@ -26,48 +25,59 @@ DURATION = 20.0  # [s] of sim time per graph run
 
 
 def run_graph(folder: Path, *files, **overrides):
-    """One graph run recorded into folder/bag; (config, exit codes, Trajectory from the bag, the bag)."""
-    overrides = {"simulation.duration": DURATION, **overrides}
+    """
+    One graph run recorded into folder/bag.
+
+    (config, exit codes, Trajectory from the bag, the bag).
+    """
+    overrides = {'simulation.duration': DURATION, **overrides}
     cfg = config_from_parameters({**read_parameters(list(files)), **overrides})
-    (folder / "logs").mkdir(exist_ok=True)
-    run = GraphRun(cfg, list(files), overrides, bag_folder=folder / "bag", log_dir=folder / "logs")
+    (folder / 'logs').mkdir(exist_ok=True)
+    run = GraphRun(cfg, list(files), overrides, bag_folder=folder / 'bag', log_dir=folder / 'logs')
     try:
         run.start()
-        wall = cfg.duration / cfg.params["run.rate"] if cfg.params["run.mode"] == "realtime" else cfg.duration
+        wall = (
+            cfg.duration / cfg.params['run.rate']
+            if cfg.params['run.mode'] == 'realtime'
+            else cfg.duration
+        )
         run.run_to_end(60.0 + 3 * wall)
     finally:
         codes = run.shutdown()
-    return cfg, codes, trajectory_from_bag(folder / "bag", cfg), folder / "bag"
+    return cfg, codes, trajectory_from_bag(folder / 'bag', cfg), folder / 'bag'
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def camera_lockstep(tmp_path_factory):
-    return run_graph(tmp_path_factory.mktemp("camera_lockstep"), PAPER, EXPERIMENT)
+    return run_graph(tmp_path_factory.mktemp('camera_lockstep'), PAPER, EXPERIMENT)
 
 
 def test_every_node_exits_0_after_sigint(camera_lockstep):
     _, codes, _, _ = camera_lockstep
-    assert set(codes) == {"plant_sim", "backstepping_master", "wheel_servo_1", "wheel_servo_2", "wheel_servo_3",
-                          "line_detector", "compass", "bag_recorder"}
+    assert set(codes) == {
+        'plant_sim', 'backstepping_master', 'wheel_servo_1', 'wheel_servo_2', 'wheel_servo_3',
+        'line_detector', 'compass', 'bag_recorder'}
     assert all(code == 0 for code in codes.values()), codes
 
 
 def test_camera_lockstep_converges_within_the_papers_bands(camera_lockstep):
     _, _, result, _ = camera_lockstep
     s = trajectory_summary(result)
-    assert s["convergence_time_s"] is not None and s["convergence_time_s"] <= 5.0
-    err = s["max_abs_error_after_convergence"]
-    assert err["x_m"] <= 2.96e-3 and err["y_m"] <= 2.17e-3 and err["theta_rad"] <= math.radians(2.89)
-    lo, hi = s["linear_velocity_range_after_convergence_m_s"]
+    assert s['convergence_time_s'] is not None and s['convergence_time_s'] <= 5.0
+    err = s['max_abs_error_after_convergence']
+    assert (
+        err['x_m'] <= 2.96e-3 and err['y_m'] <= 2.17e-3 and err['theta_rad'] <= math.radians(2.89))
+    lo, hi = s['linear_velocity_range_after_convergence_m_s']
     assert 0.0115 <= lo and hi <= 0.0159
-    lo, hi = s["angular_velocity_range_after_convergence_rad_s"]
+    lo, hi = s['angular_velocity_range_after_convergence_rad_s']
     assert 0.0407 <= lo and hi <= 0.0482
 
 
 def test_camera_e_p_matches_the_true_e_p(camera_lockstep):
     cfg, _, r, _ = camera_lockstep
     after = (r.t >= 5.0) & (r.t <= DURATION - cfg.period)  # the last frame may race the shutdown
-    diff = np.abs(r.array("e_x_meas", "e_y_meas", "e_theta_meas") - r.array("e_x", "e_y", "e_theta"))[after]
+    diff = np.abs(
+        r.array('e_x_meas', 'e_y_meas', 'e_theta_meas') - r.array('e_x', 'e_y', 'e_theta'))[after]
     assert np.all(np.isfinite(diff))
     assert diff[:, :2].max() <= 1e-3 and diff[:, 2].max() <= math.radians(1.0)
 
@@ -77,51 +87,60 @@ def test_lockstep_graph_reproduces_the_offline_components(camera_lockstep):
     offline = simulate_components(cfg)
     n = len(offline.t)
     assert len(graph.t) >= n
-    for name in ("x", "y", "theta", "u1", "u2", "u3", "e_b1", "e_b3", "V2"):
-        assert_allclose(graph.columns[name][:n], offline.columns[name], rtol=0, atol=1e-9, err_msg=name)
+    for name in ('x', 'y', 'theta', 'u1', 'u2', 'u3', 'e_b1', 'e_b3', 'V2'):
+        assert_allclose(
+            graph.columns[name][:n], offline.columns[name], rtol=0, atol=1e-9, err_msg=name)
 
 
 def test_bag_is_read_by_rosbags_and_mcap_ros2(camera_lockstep, tmp_path):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
     from rosbags.rosbag2 import Reader
-    from rosbags.typesys import Stores, get_typestore
+    from rosbags.typesys import get_typestore, Stores
 
     cfg, _, _, folder = camera_lockstep
-    meta = yaml.safe_load((folder / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
+    meta = yaml.safe_load((folder / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert meta['version'] == 9 and meta['storage_identifier'] == 'mcap'
     typestore = get_typestore(Stores.ROS2_JAZZY)
     counts = {}
     with Reader(folder) as reader:
-        assert reader.message_count == meta["message_count"]
+        assert reader.message_count == meta['message_count']
         for conn, _, raw in reader.messages():
             typestore.deserialize_cdr(raw, conn.msgtype)
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
-    expected = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]
-                if t["message_count"]}  # a topic with no message (/diagnostics of a smooth run) has none to read
+    expected = {
+        t['topic_metadata']['name']: t['message_count']
+        for t in meta['topics_with_message_count']
+        # a topic with no message (/diagnostics of a smooth run) has none to read
+        if t['message_count']
+    }
     assert counts == expected
-    for topic in (topics.CLOCK, topics.IMAGE, topics.COMMANDS, topics.LINE, topics.HEADING, topics.ODOM, topics.E_P):
+    for topic in (
+            topics.CLOCK, topics.IMAGE, topics.COMMANDS, topics.LINE, topics.HEADING, topics.ODOM,
+            topics.E_P):
         assert counts.get(topic, 0) >= DURATION / cfg.period, topic
     decoded = 0
-    with open(next(folder.glob("*.mcap")), "rb") as fh:
-        for schema, channel, message, ros_msg in make_reader(fh, decoder_factories=[DecoderFactory()]) \
-                .iter_decoded_messages():
-            assert schema.encoding == "ros2msg" and channel.message_encoding == "cdr"
-            assert "offered_qos_profiles" in channel.metadata and channel.metadata["topic_type_hash"].startswith("RIHS01_")
+    with open(next(folder.glob('*.mcap')), 'rb') as fh:
+        for schema, channel, message, ros_msg in make_reader(
+                fh, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            assert schema.encoding == 'ros2msg' and channel.message_encoding == 'cdr'
+            assert 'offered_qos_profiles' in channel.metadata and channel.metadata[
+                'topic_type_hash'].startswith('RIHS01_')
             decoded += 1
-    assert decoded == meta["message_count"]
+    assert decoded == meta['message_count']
 
 
 def test_lockstep_runs_are_deterministic(camera_lockstep, tmp_path):
     cfg, _, first, bag1 = camera_lockstep
     _, codes, second, _ = run_graph(tmp_path, PAPER, EXPERIMENT)
     assert all(c == 0 for c in codes.values())
-    n = round(DURATION / cfg.period)  # periods both runs completed (the last frame may race the shutdown)
-    for name in ("u1", "u2", "u3", "x", "theta"):
+    # periods both runs completed (the last frame may race the shutdown)
+    n = round(DURATION / cfg.period)
+    for name in ('u1', 'u2', 'u3', 'x', 'theta'):
         assert np.array_equal(first.columns[name][:n], second.columns[name][:n]), name
 
     def commands(folder):
-        """The command of each period (a frame sent again is answered again, identically)."""
+        """Return the command of each period (a frame sent again is answered identically)."""
         by_stamp = {}
         for m in BagReader(folder).messages([topics.COMMANDS]):
             msg = decode(m)
@@ -129,85 +148,111 @@ def test_lockstep_runs_are_deterministic(camera_lockstep, tmp_path):
             assert by_stamp[stamp_ns(msg.header.stamp)] == m.data  # a repeat is the same answer
         return [by_stamp[s] for s in sorted(by_stamp)][:n]
 
-    assert len(commands(bag1)) == n and commands(bag1) == commands(tmp_path / "bag")
+    assert len(commands(bag1)) == n and commands(bag1) == commands(tmp_path / 'bag')
 
 
 def test_a_track_of_its_own_through_the_graph(tmp_path):
-    """A way-point oval layered on the paper's experiment: the nodes take the later path, and the
-    lockstep graph equals the offline components and converges."""
-    cfg, codes, graph, _ = run_graph(tmp_path, PAPER, EXPERIMENT, REPO / "config" / "track_waypoints.yaml")
+    """
+    A way-point oval layered on the paper's experiment.
+
+    The nodes take the later path, and the lockstep graph equals the offline components and
+    converges.
+    """
+    cfg, codes, graph, _ = run_graph(
+        tmp_path, PAPER, EXPERIMENT, REPO / 'config' / 'track_waypoints.yaml')
     assert all(code == 0 for code in codes.values()), codes
-    assert cfg.params["path.type"] == "waypoints"
+    assert cfg.params['path.type'] == 'waypoints'
     offline = simulate_components(cfg)
     n = len(offline.t)
-    for name in ("x", "y", "theta", "u1", "u2", "u3"):
-        assert_allclose(graph.columns[name][:n], offline.columns[name], rtol=0, atol=1e-9, err_msg=name)
-    assert trajectory_summary(graph)["convergence_time_s"] <= 5.0
+    for name in ('x', 'y', 'theta', 'u1', 'u2', 'u3'):
+        assert_allclose(
+            graph.columns[name][:n], offline.columns[name], rtol=0, atol=1e-9, err_msg=name)
+    assert trajectory_summary(graph)['convergence_time_s'] <= 5.0
 
 
 def test_ground_truth_lockstep_equals_the_offline_simulation(tmp_path):
-    cfg, codes, graph, _ = run_graph(tmp_path, PAPER, EXPERIMENT, **{"master.error_source": "ground_truth"})
+    cfg, codes, graph, _ = run_graph(
+        tmp_path, PAPER, EXPERIMENT, **{'master.error_source': 'ground_truth'})
     assert all(c == 0 for c in codes.values())
     offline = simulate_components(cfg)
     n = len(offline.t)
-    for name in ("x", "y", "theta", "u1", "u2", "u3"):
-        assert_allclose(graph.columns[name][:n], offline.columns[name], rtol=0, atol=1e-9, err_msg=name)
-    assert 2.0 <= trajectory_summary(graph)["convergence_time_s"] <= 5.0
+    for name in ('x', 'y', 'theta', 'u1', 'u2', 'u3'):
+        assert_allclose(
+            graph.columns[name][:n], offline.columns[name], rtol=0, atol=1e-9, err_msg=name)
+    assert 2.0 <= trajectory_summary(graph)['convergence_time_s'] <= 5.0
 
 
-@pytest.mark.parametrize("source", ["camera", "ground_truth"])
+@pytest.mark.parametrize('source', ['camera', 'ground_truth'])
 def test_realtime_graph_converges(tmp_path, source):
-    """Paced to the wall clock, latencies and all: within the paper's bands from 5 s.
+    """
+    Paced to the wall clock, latencies and all: within the paper's bands from 5 s.
 
     At rate 1: the 2-core machine keeps up to about rate 2 with nothing else running, so a
     faster rate would test the machine's spare capacity rather than the graph.
     """
-    cfg, codes, graph, _ = run_graph(tmp_path, PAPER, EXPERIMENT, **{"run.mode": "realtime", "run.rate": 1.0,
-                                                                   "master.error_source": source,
-                                                                   "simulation.duration": 12.0})
+    cfg, codes, graph, _ = run_graph(
+        tmp_path,
+        PAPER,
+        EXPERIMENT,
+        **{
+            'run.mode': 'realtime', 'run.rate': 1.0, 'master.error_source': source,
+            'simulation.duration': 12.0},
+    )
     assert all(c == 0 for c in codes.values()), codes
     after = graph.t >= 5.0
-    err = np.abs(graph.array("e_x", "e_y", "e_theta")[after]).max(axis=0)
+    err = np.abs(graph.array('e_x', 'e_y', 'e_theta')[after]).max(axis=0)
     assert err[0] <= 2.96e-3 and err[1] <= 2.17e-3 and err[2] <= math.radians(2.89), err
     assert graph.t[-1] >= 12.0 - cfg.period
 
 
 def test_omp_launch_end_to_end(tmp_path, capsys):
-    out = tmp_path / "run"
-    code = launch_main(["--config", str(PAPER), "--config", str(EXPERIMENT), "--duration", "8", "--record", str(out)])
+    out = tmp_path / 'run'
+    code = launch_main(
+        [
+            '--config', str(PAPER), '--config', str(EXPERIMENT), '--duration', '8', '--record',
+            str(out)]
+    )
     printed = capsys.readouterr().out
     assert code == 0
-    summary = json.loads((out / "summary.json").read_text())
-    assert {"convergence_time_s", "steady_wheel_speeds_rad_s", "max_abs_error_after_convergence",
-            "rms_error_after_convergence", "after_convergence_from"} <= summary.keys()
-    assert summary["run"]["error_source"] == "camera"
-    assert (out / "bag" / "metadata.yaml").is_file() and (out / "posture_error.png").stat().st_size > 5000
-    assert "paper" in printed and "real-time factor" in printed
+    summary = json.loads((out / 'summary.json').read_text())
+    assert {'convergence_time_s', 'steady_wheel_speeds_rad_s', 'max_abs_error_after_convergence',
+            'rms_error_after_convergence', 'after_convergence_from'} <= summary.keys()
+    assert summary['run']['error_source'] == 'camera'
+    assert (out / 'bag' / 'metadata.yaml').is_file() and (
+        out / 'posture_error.png'
+    ).stat().st_size > 5000
+    assert 'paper' in printed and 'real-time factor' in printed
 
 
 def test_omp_launch_rejects_a_bad_configuration(tmp_path, capsys):
-    bad = tmp_path / "bad.yaml"
-    bad.write_text("/**:\n  ros__parameters:\n    master:\n      error_source: lidar\n")
-    assert launch_main(["--config", str(PAPER), "--config", str(bad), "--no-record"]) == 2
-    assert capsys.readouterr().err.startswith("omp-launch: error: master.error_source: ")
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('/**:\n  ros__parameters:\n    master:\n      error_source: lidar\n')
+    assert launch_main(['--config', str(PAPER), '--config', str(bad), '--no-record']) == 2
+    assert capsys.readouterr().err.startswith('omp-launch: error: master.error_source: ')
 
 
-@pytest.mark.parametrize("victim", ["backstepping_master", "line_detector", "compass", "wheel_servo_2", "plant_sim"])
+@pytest.mark.parametrize(
+    'victim', ['backstepping_master', 'line_detector', 'compass', 'wheel_servo_2', 'plant_sim'])
 def test_a_node_killed_mid_run_stops_the_wheels_and_the_run(tmp_path, victim):
-    """SIGKILL to a node in realtime: 0 V on every wheel within 4 periods (the master dead: the
-    servos' watchdogs; its camera or compass dead: the master's stale-input stop; a servo dead:
-    the plant's driver timeout on its wheel, the master's stale wheel speeds on the others;
-    the plant dead: each servo's last word is 0 V), the launcher notices within 1 s, stops the
-    rest in order and finalises the bag."""
+    """
+    Kill a node in realtime: 0 V on every wheel within 4 periods, and the run stops in order.
+
+    Who stops the wheels: the master dead, the servos' watchdogs; its camera or compass dead, the
+    master's stale-input stop; a servo dead, the plant's driver timeout on its wheel and the
+    master's stale wheel speeds on the others; the plant dead, each servo's last word is 0 V.
+    The launcher notices within 1 s, stops the rest in order and finalises the bag.
+    """
     import signal
     import time as wall
 
     from omp_ros.supervisor import NodeFailed
 
-    overrides = {"simulation.duration": 30.0, "run.mode": "realtime", "run.rate": 1.0}
+    overrides = {'simulation.duration': 30.0, 'run.mode': 'realtime', 'run.rate': 1.0}
     cfg = config_from_parameters({**read_parameters([PAPER, EXPERIMENT]), **overrides})
-    (tmp_path / "logs").mkdir()
-    run = GraphRun(cfg, [PAPER, EXPERIMENT], overrides, bag_folder=tmp_path / "bag", log_dir=tmp_path / "logs")
+    (tmp_path / 'logs').mkdir()
+    run = GraphRun(
+        cfg, [PAPER, EXPERIMENT], overrides, bag_folder=tmp_path / 'bag', log_dir=tmp_path / 'logs'
+    )
     try:
         run.start()
         deadline = wall.monotonic() + 30
@@ -222,45 +267,58 @@ def test_a_node_killed_mid_run_stops_the_wheels_and_the_run(tmp_path, victim):
         codes = run.shutdown()
     assert failed.value.node == victim and noticed <= 1.0
     assert all(code == 0 for name, code in codes.items() if name != victim), codes
-    assert (tmp_path / "bag" / "metadata.yaml").is_file()
-    reader = BagReader(tmp_path / "bag")
+    assert (tmp_path / 'bag' / 'metadata.yaml').is_file()
+    reader = BagReader(tmp_path / 'bag')
     T = round(cfg.period * 1e9)
 
     def voltages(i):
         return [(stamp_ns(msg.header.stamp), msg.effort[0])
                 for msg in (decode(m) for m in reader.messages([topics.wheel_voltage(i)]))]
 
-    if victim == "plant_sim":  # nothing left to drive; the servos stop safe on shutdown
+    if victim == 'plant_sim':  # nothing left to drive; the servos stop safe on shutdown
         assert all(voltages(i)[-1][1] == 0.0 for i in (1, 2, 3))
         return
-    if victim.startswith("wheel_servo"):  # what the plant applied, period by period, until it was stopped
+    # what the plant applied, period by period, until it was stopped
+    if victim.startswith('wheel_servo'):
         dead_last = max(s for s, _ in voltages(int(victim[-1])))
         applied = [(stamp_ns(msg.header.stamp), list(msg.effort))
                    for msg in (decode(m) for m in reader.messages([topics.APPLIED]))]
-        assert all(v == 0.0 for s, u in applied if s > dead_last + 4 * T for v in u)  # (test_nodes: the timeout)
-        assert any(v != 0.0 for s, u in applied if s <= dead_last for v in u)  # it was driving before
+        # (test_nodes: the timeout)
+        assert all(v == 0.0 for s, u in applied if s > dead_last + 4 * T for v in u)
+        # it was driving before
+        assert any(v != 0.0 for s, u in applied if s <= dead_last for v in u)
         return
-    driving = [stamp_ns(msg.header.stamp) for msg in (decode(m) for m in reader.messages([topics.COMMANDS]))
-               if any(e != 0.0 for e in msg.effort)]
+    driving = [
+        stamp_ns(msg.header.stamp)
+        for msg in (decode(m) for m in reader.messages([topics.COMMANDS]))
+        if any(e != 0.0 for e in msg.effort)
+    ]
     last_command = max(driving)
     for i in (1, 2, 3):
         cut = [s for s, v in voltages(i) if v == 0.0 and s > last_command]
-        assert cut, f"wheel {i} never got 0 V"
+        assert cut, f'wheel {i} never got 0 V'
         assert cut[0] - last_command <= 5 * T  # within 4 periods of going stale
 
 
 def test_graph_runs_a_wrong_model_and_late_sensors_as_the_components_do(tmp_path):
-    """Robustness cases reach the nodes: plant mass +30 %, wheel radius -5 % and one period of
-    sensor latency; the lockstep graph still equals the offline components, in the band."""
+    """
+    Robustness cases reach the nodes.
+
+    Plant mass +30 %, wheel radius -5 % and one period of sensor latency; the lockstep graph still
+    equals the offline components, in the band.
+    """
     from omp_sim.robustness import BOUND, case_metrics
 
-    overrides = {"plant.scale_m": 1.3, "plant.scale_r": 0.95, "sensors.delay_periods": 1, "simulation.duration": 15.0}
+    overrides = {
+        'plant.scale_m': 1.3, 'plant.scale_r': 0.95, 'sensors.delay_periods': 1,
+        'simulation.duration': 15.0}
     cfg, codes, graph, _ = run_graph(tmp_path, PAPER, EXPERIMENT, **overrides)
     assert all(code == 0 for code in codes.values()), codes
     offline = simulate_components(cfg)
     n = min(len(graph.t), len(offline.t))
     assert n >= len(offline.t) - 1  # the last frame may race the shutdown
-    for name in ("x", "y", "theta", "u1", "u2", "u3", "cmd1", "cmd3"):
-        assert_allclose(graph.columns[name][:n], offline.columns[name][:n], rtol=0, atol=1e-9, err_msg=name)
+    for name in ('x', 'y', 'theta', 'u1', 'u2', 'u3', 'cmd1', 'cmd3'):
+        assert_allclose(
+            graph.columns[name][:n], offline.columns[name][:n], rtol=0, atol=1e-9, err_msg=name)
     f = case_metrics(graph)
     assert f.within(BOUND) and f.max_command <= cfg.u_max

@@ -3,28 +3,26 @@
 import dataclasses
 import math
 
-import numpy as np
-import pytest
-from numpy.testing import assert_allclose
-
 from helpers import PAPER_PLATFORM
+import numpy as np
+from numpy.testing import assert_allclose
 from omp_control.errors import ConfigError
 from omp_control.model import (
     A_matrix,
     B_inv,
     B_matrix,
-    H,
-    H_inv,
-    PlatformParams,
     drive_acceleration,
     drive_directions,
     drive_voltage,
+    H,
+    H_inv,
     platform_velocity,
     rotation,
     wheel_positions,
     wheel_speeds,
     wrap_angle,
 )
+import pytest
 
 RNG = np.random.default_rng(7)
 HEADINGS = [0.0, 0.3, -1.2, math.pi / 2, math.pi, 2.5, -3.0, 7.0]
@@ -33,8 +31,9 @@ P = PAPER_PLATFORM
 
 def test_wheel_positions_are_eq2():
     L = 0.18
-    assert_allclose(wheel_positions(L), [[L, 0], [-L / 2, L * math.sqrt(3) / 2], [-L / 2, -L * math.sqrt(3) / 2]],
-                    atol=1e-15)
+    assert_allclose(
+        wheel_positions(L),
+        [[L, 0], [-L / 2, L * math.sqrt(3) / 2], [-L / 2, -L * math.sqrt(3) / 2]], atol=1e-15)
 
 
 def test_drive_directions_at_zero_heading_are_eq3():
@@ -42,13 +41,13 @@ def test_drive_directions_at_zero_heading_are_eq3():
     assert_allclose(drive_directions(0.0), [[0, 1], [-s3 / 2, -0.5], [s3 / 2, -0.5]], atol=1e-15)
 
 
-@pytest.mark.parametrize("theta", HEADINGS)
+@pytest.mark.parametrize('theta', HEADINGS)
 def test_drive_direction_is_perpendicular_to_the_spoke(theta):
     spokes = wheel_positions(1.0) @ rotation(theta).T  # global-frame unit spokes
     assert_allclose(drive_directions(theta), spokes @ rotation(math.pi / 2).T, atol=1e-14)
 
 
-@pytest.mark.parametrize("theta", HEADINGS)
+@pytest.mark.parametrize('theta', HEADINGS)
 def test_H_inv_matches_eq5_term_by_term(theta):
     L = 0.18
     expected = [
@@ -59,8 +58,8 @@ def test_H_inv_matches_eq5_term_by_term(theta):
     assert_allclose(H_inv(theta, L), expected, atol=1e-15)
 
 
-@pytest.mark.parametrize("theta", HEADINGS)
-@pytest.mark.parametrize("L", [0.18, 0.05, 1.3])
+@pytest.mark.parametrize('theta', HEADINGS)
+@pytest.mark.parametrize('L', [0.18, 0.05, 1.3])
 def test_H_is_the_inverse_of_H_inv(theta, L):
     assert_allclose(H(theta, L) @ H_inv(theta, L), np.eye(3), atol=1e-13)
     assert_allclose(H(theta, L), np.linalg.inv(H_inv(theta, L)), atol=1e-12)
@@ -75,7 +74,7 @@ def test_matrix_functions_broadcast_over_headings():
         assert_allclose(B_matrix(theta, P)[k], B_matrix(th, P))
 
 
-@pytest.mark.parametrize("seed", range(5))
+@pytest.mark.parametrize('seed', range(5))
 def test_wheel_speed_round_trip_eq4_eq6(seed):
     rng = np.random.default_rng(seed)
     theta = rng.uniform(-10, 10, 50)
@@ -97,11 +96,12 @@ def test_circle_steady_wheel_speeds_follow_from_r():
 
 
 def test_A_is_eq9a():
-    assert_allclose(A_matrix(P), np.diag([-3 * 0.01 / 9.0, -3 * 0.01 / 9.0, -3 * 0.01 * 0.18**2 / 0.12]))
+    assert_allclose(
+        A_matrix(P), np.diag([-3 * 0.01 / 9.0, -3 * 0.01 / 9.0, -3 * 0.01 * 0.18**2 / 0.12]))
 
 
-@pytest.mark.parametrize("b_row3, row3", [("eq7", 0.8 * 0.18 / 0.12), ("eq9b", 0.8 * 0.18)])
-@pytest.mark.parametrize("theta", HEADINGS)
+@pytest.mark.parametrize('b_row3, row3', [('eq7', 0.8 * 0.18 / 0.12), ('eq9b', 0.8 * 0.18)])
+@pytest.mark.parametrize('theta', HEADINGS)
 def test_B_matches_eq8_term_by_term(b_row3, row3, theta):
     p = dataclasses.replace(PAPER_PLATFORM, b_row3=b_row3)
     k = p.delta / p.m
@@ -115,11 +115,13 @@ def test_B_matches_eq8_term_by_term(b_row3, row3, theta):
     assert_allclose(B_inv(theta, p) @ B_matrix(theta, p), np.eye(3), atol=1e-12)
 
 
-@pytest.mark.parametrize("b_row3", ["eq7", "eq9b"])
-@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize('b_row3', ['eq7', 'eq9b'])
+@pytest.mark.parametrize('seed', range(4))
 def test_scalar_forms_equal_matrix_forms(b_row3, seed):
     rng = np.random.default_rng(seed)
-    p = dataclasses.replace(PAPER_PLATFORM, b_row3=b_row3, m=rng.uniform(1, 10), I=rng.uniform(0.05, 1), L=rng.uniform(0.1, 0.4))
+    p = dataclasses.replace(
+        PAPER_PLATFORM, b_row3=b_row3, m=rng.uniform(1, 10), I=rng.uniform(0.05, 1),
+        L=rng.uniform(0.1, 0.4))
     for _ in range(20):
         theta, u, acc = rng.uniform(-7, 7), rng.normal(size=3) * 5, rng.normal(size=3)
         assert_allclose(drive_acceleration(theta, *u, p), B_matrix(theta, p) @ u, atol=1e-12)
@@ -127,21 +129,23 @@ def test_scalar_forms_equal_matrix_forms(b_row3, seed):
 
 
 @pytest.mark.parametrize(
-    "field, value",
-    [("m", 0.0), ("m", -4.5), ("I", 0.0), ("r", -0.01), ("L", float("nan")), ("delta", float("inf")),
-     ("beta", -0.1), ("r", "0.03"), ("m", True), ("b_row3", "eq8")],
+    'field, value',
+    [
+        ('m', 0.0), ('m', -4.5), ('I', 0.0), ('r', -0.01), ('L', float('nan')),
+        ('delta', float('inf')), ('beta', -0.1), ('r', '0.03'), ('m', True), ('b_row3', 'eq8')],
 )
 def test_bad_parameters_are_rejected_naming_the_field(field, value):
     with pytest.raises(ConfigError) as err:
         dataclasses.replace(PAPER_PLATFORM, **{field: value})
     assert err.value.field == field
-    assert str(err.value).startswith(f"{field}: ")
+    assert str(err.value).startswith(f'{field}: ')
 
 
 @pytest.mark.parametrize(
-    "angle, wrapped",
-    [(0.0, 0.0), (math.pi, math.pi), (-math.pi, math.pi), (3 * math.pi, math.pi), (2 * math.pi + 0.1, 0.1),
-     (-2 * math.pi - 0.1, -0.1), (math.pi + 0.2, -math.pi + 0.2)],
+    'angle, wrapped',
+    [
+        (0.0, 0.0), (math.pi, math.pi), (-math.pi, math.pi), (3 * math.pi, math.pi),
+        (2 * math.pi + 0.1, 0.1), (-2 * math.pi - 0.1, -0.1), (math.pi + 0.2, -math.pi + 0.2)],
 )
 def test_wrap_angle_into_minus_pi_pi(angle, wrapped):
     assert wrap_angle(angle) == pytest.approx(wrapped, abs=1e-12)

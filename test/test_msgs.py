@@ -2,27 +2,28 @@
 
 import math
 
-import numpy as np
-import pytest
-from numpy.testing import assert_allclose
-
 from builtin_interfaces.msg import Time
-
+import numpy as np
+from numpy.testing import assert_allclose
 from omp_control.errors import BadMessage
-from omp_ros.msgs import (checked_stamp, checked_finite, checked_yaw, image_from_msg, image_to_msg, quaternion_to_yaw, stamp_ns,
-                          to_stamp, yaw_to_quaternion)
+from omp_control.model import body_to_world, world_to_body
+from omp_ros.msgs import (
+    checked_finite, checked_stamp, checked_yaw, image_from_msg, image_to_msg, joint_state,
+    odometry, odometry_state, quaternion, quaternion_to_yaw, stamp_ns, to_stamp, vector3_stamped,
+    yaw_to_quaternion)
+import pytest
 
 IMAGE = (np.arange(121 * 235) % 251).astype(np.uint8).reshape(121, 235)
 
 
 def test_image_round_trip():
-    msg = image_to_msg(IMAGE, 1_234_000_000, "camera")
+    msg = image_to_msg(IMAGE, 1_234_000_000, 'camera')
     assert np.array_equal(image_from_msg(msg, IMAGE.shape), IMAGE)
     assert stamp_ns(msg.header.stamp) == 1_234_000_000
 
 
 def test_padded_rows_are_read_by_step():
-    msg = image_to_msg(IMAGE, 0, "camera")
+    msg = image_to_msg(IMAGE, 0, 'camera')
     padded = np.zeros((121, 240), np.uint8)
     padded[:, :235] = IMAGE
     msg.step, msg.data = 240, padded.tobytes()
@@ -30,63 +31,108 @@ def test_padded_rows_are_read_by_step():
 
 
 def change(**fields):
-    msg = image_to_msg(IMAGE, 0, "camera")
+    msg = image_to_msg(IMAGE, 0, 'camera')
     for k, v in fields.items():
         setattr(msg, k, v)
     return msg
 
 
-@pytest.mark.parametrize("msg, reason", [
-    (change(encoding="rgb8"), "encoding"),
-    (change(height=122), r"height \* step"),
-    (change(step=200), "step 200 < width"),
-    (change(height=0, data=b""), "out of range"),
-    (change(width=0), "out of range"),
-    (change(height=5000, width=5000, step=5000), "out of range"),
-    (change(width=200, step=200, data=bytes(200 * 121)), "expected 235x121"),
-])
+@pytest.mark.parametrize('msg, reason', [
+    (change(encoding='rgb8'), 'encoding'), (change(height=122), r'height \* step'),
+    (change(step=200), 'step 200 < width'), (change(height=0, data=b''), 'out of range'),
+    (change(width=0), 'out of range'),
+    (change(height=5000, width=5000, step=5000), 'out of range'),
+    (change(width=200, step=200, data=bytes(200 * 121)), 'expected 235x121')])
 def test_malformed_images_are_rejected_with_the_reason(msg, reason):
     with pytest.raises(BadMessage, match=reason):
         image_from_msg(msg, IMAGE.shape)
 
 
-@pytest.mark.parametrize("ns", [0, 1, 999_999_999, 1_000_000_000, 123_456_789_012])
+@pytest.mark.parametrize('ns', [0, 1, 999_999_999, 1_000_000_000, 123_456_789_012])
 def test_stamps_round_trip(ns):
     assert stamp_ns(to_stamp(ns)) == ns
 
 
-@pytest.mark.parametrize("yaw", [0.0, 1.0, -2.5, math.pi - 1e-9])
+@pytest.mark.parametrize('yaw', [0.0, 1.0, -2.5, math.pi - 1e-9])
 def test_yaw_round_trip(yaw):
     assert quaternion_to_yaw(*yaw_to_quaternion(yaw)) == pytest.approx(yaw, abs=1e-12)
 
 
-@pytest.mark.parametrize("values", [(1.0, float("nan")), (float("inf"),), (0.0, -float("inf"))])
+@pytest.mark.parametrize('values', [(1.0, float('nan')), (float('inf'),), (0.0, -float('inf'))])
 def test_non_finite_values_are_bad_messages(values):
     with pytest.raises(BadMessage):
         checked_finite(*values)
     assert_allclose(checked_finite(1.0, 2.0), (1.0, 2.0))
 
 
-@pytest.mark.parametrize("sec, nanosec, clock, reason", [
-    (-1, 0, 0, "no time"), (5, 10**9, 0, "no time"), (2**31 - 1, 2**32 - 1, 0, "no time"),
-    (10, 0, 5 * 10**9, "off the clock"), (3, 0, 5 * 10**9, "off the clock")])
+@pytest.mark.parametrize('sec, nanosec, clock, reason', [
+    (-1, 0, 0, 'no time'), (5, 10**9, 0, 'no time'), (2**31 - 1, 2**32 - 1, 0, 'no time'),
+    (10, 0, 5 * 10**9, 'off the clock'), (3, 0, 5 * 10**9, 'off the clock')])
 def test_stamps_that_are_no_time_or_off_the_clock_are_refused(sec, nanosec, clock, reason):
     with pytest.raises(BadMessage, match=reason):
         checked_stamp(Time(sec=sec, nanosec=nanosec), clock)
 
 
-@pytest.mark.parametrize("sec, nanosec, clock", [(5, 999_999_999, 0), (5, 0, 5 * 10**9 + 999_999_999), (2**31 - 1, 0, 0)])
+@pytest.mark.parametrize(
+    'sec, nanosec, clock',
+    [(5, 999_999_999, 0), (5, 0, 5 * 10**9 + 999_999_999), (2**31 - 1, 0, 0)])
 def test_valid_stamps_pass(sec, nanosec, clock):
     assert checked_stamp(Time(sec=sec, nanosec=nanosec), clock) == sec * 10**9 + nanosec
 
 
-@pytest.mark.parametrize("q", [(0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 1e308, 1e308), (0.0, 0.0, 0.5, 0.5),
-                               (0.0, 0.0, float("nan"), 1.0), (float("inf"), 0.0, 0.0, 1.0)])
+@pytest.mark.parametrize(
+    'q',
+    [
+        (0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 1e308, 1e308), (0.0, 0.0, 0.5, 0.5),
+        (0.0, 0.0, float('nan'), 1.0), (float('inf'), 0.0, 0.0, 1.0)],
+)
 def test_orientations_that_are_no_unit_quaternion_are_refused(q):
     with pytest.raises(BadMessage):
         checked_yaw(*q)
 
 
-@pytest.mark.parametrize("yaw", [0.0, 1.3, -3.0])
+@pytest.mark.parametrize('yaw', [0.0, 1.3, -3.0])
 def test_unit_quaternions_give_their_yaw(yaw):
     assert checked_yaw(*yaw_to_quaternion(yaw)) == pytest.approx(yaw)
+
+
+@pytest.mark.parametrize('theta', [0.0, 0.7, -2.5, math.pi])
+def test_body_and_world_velocities_turn_by_the_heading(theta):
+    vx, vy = body_to_world(theta, 0.3, -0.1)
+    assert_allclose((vx, vy), (0.3 * math.cos(theta) + 0.1 * math.sin(theta),
+                               0.3 * math.sin(theta) - 0.1 * math.cos(theta)), atol=1e-15)
+    assert_allclose(world_to_body(theta, vx, vy), (0.3, -0.1), atol=1e-15)
+
+
+@pytest.mark.parametrize(('pose', 'twist'), [((0.35, -0.03, 1.761), (0.001, 0.002, 0.01)),
+                                             ((-1.0, 2.0, -3.0), (0.0, -0.5, -0.2))])
+def test_odometry_round_trip_keeps_the_global_twist(pose, twist):
+    msg = odometry(1_500_000_000, pose, twist)
+    assert (msg.header.frame_id, msg.child_frame_id) == ('odom', 'base_link')
+    assert stamp_ns(msg.header.stamp) == 1_500_000_000
+    assert_allclose((msg.twist.twist.linear.x, msg.twist.twist.linear.y),
+                    world_to_body(pose[2], twist[0], twist[1]))  # REP 105: body frame
+    got_pose, got_twist = odometry_state(msg)
+    assert_allclose(got_pose, pose, atol=1e-12)
+    assert_allclose(got_twist, twist, atol=1e-15)
+
+
+def test_odometry_state_refuses_what_is_no_state():
+    msg = odometry(1, (0.0, 0.0, 0.0), (float('nan'), 0.0, 0.0))
+    with pytest.raises(BadMessage, match='non-finite'):
+        odometry_state(msg)
+    msg = odometry(1, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    msg.pose.pose.orientation.w = 2.0
+    with pytest.raises(BadMessage, match='unit quaternion'):
+        odometry_state(msg)
+
+
+def test_builders_stamp_and_fill_what_they_are_given():
+    js = joint_state(3_000_000_001, ('wheel_1', 'wheel_2'), effort=(1, 2.5))
+    assert stamp_ns(js.header.stamp) == 3_000_000_001 and list(js.name) == ['wheel_1', 'wheel_2']
+    assert list(js.effort) == [1.0, 2.5] and not js.position and not js.velocity
+    v = vector3_stamped(7, 0.1, 0.2, math.inf, 'camera')
+    assert (stamp_ns(v.header.stamp), v.header.frame_id) == (7, 'camera')
+    assert (v.vector.x, v.vector.y, v.vector.z) == (0.1, 0.2, math.inf)
+    q = quaternion(1.2)
+    assert (q.x, q.y, q.z, q.w) == yaw_to_quaternion(1.2)

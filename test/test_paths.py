@@ -2,17 +2,15 @@
 
 import math
 
-import numpy as np
-import pytest
-from numpy.testing import assert_allclose
-
-from omp_control.errors import ConfigError
 from helpers import PATHS
-from omp_control.paths import Circle, FigureEight, Line, ReferenceGenerator, Sinusoid, Waypoints
+import numpy as np
+from numpy.testing import assert_allclose
+from omp_control.errors import ConfigError
+from omp_control.paths import (Circle, FigureEight, Line, ReferenceGenerator, Sinusoid, Waypoints)
+import pytest
 
 
-
-@pytest.fixture(params=sorted(PATHS), scope="module")
+@pytest.fixture(params=sorted(PATHS), scope='module')
 def path(request):
     return PATHS[request.param]()
 
@@ -65,7 +63,7 @@ def test_closed_paths_wrap_and_open_paths_clamp(path):
         assert path.sample(-1.0).s == 0.0
 
 
-@pytest.mark.parametrize("direction, sign", [("ccw", 1.0), ("cw", -1.0)])
+@pytest.mark.parametrize('direction, sign', [('ccw', 1.0), ('cw', -1.0)])
 def test_circle_is_the_papers(direction, sign):
     c = Circle(0.3, (0.0, 0.0), direction)
     assert c.length == pytest.approx(2 * math.pi * 0.3, rel=1e-12)
@@ -79,14 +77,15 @@ def test_circle_is_the_papers(direction, sign):
     assert_allclose(g.dcurvature, 0.0, atol=1e-9)
 
 
-@pytest.mark.parametrize("closed", [False, True])
+@pytest.mark.parametrize('closed', [False, True])
 def test_spline_passes_through_its_waypoints(closed):
     pts = np.array([[0, 0], [1, 0.3], [2, -0.2], [2.5, 1.0]])
     w = Waypoints(pts, closed=closed)
     found = [w.sample(w.closest(*p)) for p in pts]
     assert_allclose([[g.x, g.y] for g in found], pts, atol=1e-9)
     if closed:  # curvature is continuous across the seam
-        assert w.sample(1e-6).curvature == pytest.approx(float(w.sample(w.length - 1e-6).curvature), abs=1e-3)
+        assert w.sample(1e-6).curvature == pytest.approx(
+            float(w.sample(w.length - 1e-6).curvature), abs=1e-3)
     else:  # natural spline: no curvature at the ends
         assert float(w.sample(0.0).curvature) == pytest.approx(0.0, abs=1e-9)
 
@@ -121,19 +120,19 @@ def test_reference_stops_at_the_end_of_an_open_path():
 
 
 @pytest.mark.parametrize(
-    "build, field",
+    'build, field',
     [
-        (lambda: Circle(radius=0.0), "radius"),
-        (lambda: Circle(radius=float("nan")), "radius"),
-        (lambda: Circle(direction="left"), "direction"),
-        (lambda: Circle(center=[0.0]), "center"),
-        (lambda: Line((0, 0), (0, 0)), "end"),
-        (lambda: Sinusoid(wavelength=-1.0), "wavelength"),
-        (lambda: FigureEight(size=float("inf")), "size"),
-        (lambda: Waypoints([[0, 0]]), "points"),
-        (lambda: Waypoints([[0, 0], [0, 0], [1, 1]]), "points"),
-        (lambda: Waypoints([[0, 0], [1, float("nan")]]), "points"),
-        (lambda: ReferenceGenerator(Circle(), v_R=0.0), "v_R"),
+        (lambda: Circle(radius=0.0), 'radius'),
+        (lambda: Circle(radius=float('nan')), 'radius'),
+        (lambda: Circle(direction='left'), 'direction'),
+        (lambda: Circle(center=[0.0]), 'center'),
+        (lambda: Line((0, 0), (0, 0)), 'end'),
+        (lambda: Sinusoid(wavelength=-1.0), 'wavelength'),
+        (lambda: FigureEight(size=float('inf')), 'size'),
+        (lambda: Waypoints([[0, 0]]), 'points'),
+        (lambda: Waypoints([[0, 0], [0, 0], [1, 1]]), 'points'),
+        (lambda: Waypoints([[0, 0], [1, float('nan')]]), 'points'),
+        (lambda: ReferenceGenerator(Circle(), v_R=0.0), 'v_R'),
     ],
 )
 def test_bad_path_parameters_name_the_field(build, field):

@@ -2,10 +2,9 @@
 
 import math
 
+from helpers import PAPER as PAPER_CONFIG
 import numpy as np
-import pytest
 from numpy.testing import assert_allclose
-
 from omp_control.config import load_config
 from omp_control.paths import Circle, Line
 from omp_perception.camera import CameraParams
@@ -13,7 +12,7 @@ from omp_perception.compass import CompassParams, heading
 from omp_perception.line_detector import DetectorParams, LineDetector
 from omp_perception.noise import rng_for, seed_for
 from omp_sim.sensors import CameraModel, encoder_angle, magnetic_field
-from helpers import PAPER as PAPER_CONFIG
+import pytest
 
 P = load_config(PAPER_CONFIG).params
 CAM = CameraParams.from_params(P)
@@ -21,8 +20,10 @@ DETECTOR = LineDetector(DetectorParams.from_params(P), CAM)
 
 
 def on_circle(phi, radial, heading_error, R=0.3):
-    """A pose `radial` outside the ccw circle at polar angle phi, heading `heading_error` off."""
-    return ((R + radial) * math.cos(phi), (R + radial) * math.sin(phi), phi + math.pi / 2 + heading_error)
+    """Return a pose `radial` outside the ccw circle at polar angle phi, `heading_error` off."""
+    return (
+        (R + radial) * math.cos(phi), (R + radial) * math.sin(phi),
+        phi + math.pi / 2 + heading_error)
 
 
 def measured_error(detection, theta):
@@ -31,11 +32,12 @@ def measured_error(detection, theta):
     return (c * detection.e1 - s * detection.e2, s * detection.e1 + c * detection.e2, detection.e3)
 
 
-CASES = [(0.3, 0.0, 0.0), (1.0, 0.01, 0.0), (2.0, -0.02, 0.05), (4.0, 0.005, -0.1), (5.5, -0.015, 0.08)]
+CASES = [
+    (0.3, 0.0, 0.0), (1.0, 0.01, 0.0), (2.0, -0.02, 0.05), (4.0, 0.005, -0.1), (5.5, -0.015, 0.08)]
 
 
-@pytest.mark.parametrize("noisy", [False, True])
-@pytest.mark.parametrize("phi, radial, dtheta", CASES)
+@pytest.mark.parametrize('noisy', [False, True])
+@pytest.mark.parametrize('phi, radial, dtheta', CASES)
 def test_camera_e_p_matches_the_true_error_on_the_circle(phi, radial, dtheta, noisy):
     pose = on_circle(phi, radial, dtheta)
     image = CameraModel(CAM, Circle(0.3)).render(pose, seed_for(3, 1, 7) if noisy else None)
@@ -50,11 +52,15 @@ def test_camera_e_p_matches_the_true_error_on_the_circle(phi, radial, dtheta, no
     assert got[2] == pytest.approx(true[2], abs=math.radians(0.3))
 
 
-@pytest.mark.parametrize("offset", [(0.0, 0.0), (0.02, 0.0), (0.01, -0.015)])
-@pytest.mark.parametrize("lateral, dtheta", [(0.0, 0.0), (0.012, 0.0), (-0.008, 0.04)])
+@pytest.mark.parametrize('offset', [(0.0, 0.0), (0.02, 0.0), (0.01, -0.015)])
+@pytest.mark.parametrize('lateral, dtheta', [(0.0, 0.0), (0.012, 0.0), (-0.008, 0.04)])
 def test_straight_line_with_mount_offset(offset, lateral, dtheta):
-    """On a straight line the geometry is exact: e_x, e_y to 0.05 mm, e3 to 0.06 deg (sub-pixel bias)."""
-    cam = CameraParams(**{**CAM.__dict__, "mount_offset": offset, "noise_std": 0.0})
+    """
+    On a straight line the geometry is exact.
+
+    e_x, e_y to 0.05 mm, e3 to 0.06 deg (sub-pixel bias).
+    """
+    cam = CameraParams(**{**CAM.__dict__, 'mount_offset': offset, 'noise_std': 0.0})
     det = LineDetector(DetectorParams.from_params(P), cam)
     pose = (0.5, lateral, dtheta)  # line along +x through the origin
     d = det.detect(CameraModel(cam, Line((-1.0, 0.0), (2.0, 0.0))).render(pose, None))
@@ -77,10 +83,18 @@ def test_detection_reduces_to_eq24_for_a_centred_camera():
     assert_allclose((d.e1, d.e2), (e1 * mpp * math.cos(e3), e2 * mpp * math.cos(e3)), atol=1e-6)
 
 
-@pytest.mark.parametrize("name, image", [
-    ("blank floor", np.full((CAM.height, CAM.width), 200, np.uint8)),
-    ("noise only", np.clip(np.random.default_rng(0).normal(200, 6, (CAM.height, CAM.width)), 0, 255).astype(np.uint8)),
-])
+@pytest.mark.parametrize(
+    'name, image',
+    [
+        ('blank floor', np.full((CAM.height, CAM.width), 200, np.uint8)),
+        (
+            'noise only',
+            np.clip(
+                np.random.default_rng(0).normal(200, 6, (CAM.height, CAM.width)), 0, 255
+            ).astype(np.uint8),
+        ),
+    ],
+)
 def test_no_line_is_reported(name, image):
     d = DETECTOR.detect(image)
     assert not d.found and math.isnan(d.e1)
@@ -99,26 +113,28 @@ def test_rendered_frames_are_a_function_of_their_period():
     assert a.shape == (CAM.height, CAM.width) and a.dtype == np.uint8
 
 
-@pytest.mark.parametrize("theta", [0.0, 0.5, -2.0, 3.1, math.pi])
+@pytest.mark.parametrize('theta', [0.0, 0.5, -2.0, 3.1, math.pi])
 def test_compass_reads_the_heading_to_its_resolution(theta):
     bx, by, _ = magnetic_field(theta, 2e-5, -4e-5)
     exact = CompassParams(noise_std=0.0, bias=0.0, resolution=0.1)
     got = heading(bx, by, exact, None)
     assert abs(math.remainder(got - theta, 2 * math.pi)) <= math.radians(0.05) + 1e-12
-    assert round(math.degrees(got) / 0.1, 6) == pytest.approx(round(math.degrees(got) / 0.1), abs=1e-6)
+    assert round(math.degrees(got) / 0.1, 6) == pytest.approx(
+        round(math.degrees(got) / 0.1), abs=1e-6)
 
 
 def test_compass_bias_and_noise():
     bx, by, _ = magnetic_field(0.3, 2e-5, -4e-5)
     biased = CompassParams(noise_std=0.0, bias=2.0, resolution=0.1)
-    assert heading(bx, by, biased, None) == pytest.approx(0.3 + math.radians(2.0), abs=math.radians(0.05))
+    assert heading(bx, by, biased, None) == pytest.approx(
+        0.3 + math.radians(2.0), abs=math.radians(0.05))
     noisy = CompassParams(noise_std=1.0, bias=0.0, resolution=0.1)
     errors = [math.degrees(heading(bx, by, noisy, rng_for(1, 2, k)) - 0.3) for k in range(2000)]
     assert np.std(errors) == pytest.approx(1.0, rel=0.1)
     assert abs(np.mean(errors)) < 0.1
 
 
-@pytest.mark.parametrize("angle", [0.0, 1e-4, 0.5, -0.7, 123.4])
+@pytest.mark.parametrize('angle', [0.0, 1e-4, 0.5, -0.7, 123.4])
 def test_encoder_reports_whole_counts(angle):
     cpr = 20000
     reported = encoder_angle(angle, cpr)
@@ -128,31 +144,32 @@ def test_encoder_reports_whole_counts(angle):
 
 
 def synthetic(kind):
-    """A frame of the line 4 mm left of the centre, changed as ``kind`` says (or no line at all)."""
+    """Return a frame of the line 4 mm left of the centre, changed as ``kind`` says."""
     import cv2
 
     pose = on_circle(1.0, -0.004, 0.0)
     image = CameraModel(CAM, Circle(0.3)).render(pose, seed_for(5, 1, 1))
     rng = np.random.default_rng(3)
-    if kind == "blank floor":
+    if kind == 'blank floor':
         return np.full_like(image, 200), None
-    if kind == "all dark":
+    if kind == 'all dark':
         return np.full_like(image, 30), None
-    if kind == "noise":
+    if kind == 'noise':
         return np.clip(rng.normal(160, 60, image.shape), 0, 255).astype(np.uint8), None
-    if kind == "glare spots":  # saturated reflections on the floor, off the line
+    if kind == 'glare spots':  # saturated reflections on the floor, off the line
         for c in ((20, 30), (200, 90), (215, 20)):
             cv2.circle(image, c, 12, 255, -1)
-    elif kind == "gamma 0.5":
+    elif kind == 'gamma 0.5':
         image = (255 * (image / 255.0) ** 0.5).astype(np.uint8)
-    elif kind == "gamma 2":
+    elif kind == 'gamma 2':
         image = (255 * (image / 255.0) ** 2.0).astype(np.uint8)
-    elif kind == "blurred":
+    elif kind == 'blurred':
         image = cv2.GaussianBlur(image, (9, 9), 3.0)
     return image, pose
 
 
-@pytest.mark.parametrize("kind", ["blank floor", "all dark", "noise", "glare spots", "gamma 0.5", "gamma 2", "blurred"])
+@pytest.mark.parametrize(
+    'kind', ['blank floor', 'all dark', 'noise', 'glare spots', 'gamma 0.5', 'gamma 2', 'blurred'])
 def test_synthetic_frames_give_the_line_or_nothing(kind):
     image, pose = synthetic(kind)
     d = DETECTOR.detect(image)
@@ -166,8 +183,8 @@ def test_synthetic_frames_give_the_line_or_nothing(kind):
 
 def test_the_detector_flags_the_line_lost_after_n_frames():
     det = LineDetector(DetectorParams.from_params(P), CAM)  # lost_frames: 2
-    line, _ = synthetic("blurred")
-    blank, _ = synthetic("blank floor")
+    line, _ = synthetic('blurred')
+    blank, _ = synthetic('blank floor')
     flags = []
     for stamp, image in enumerate((line, blank, blank, blank, line)):
         det.track(image, stamp)

@@ -3,18 +3,17 @@
 import dataclasses
 import math
 
-import numpy as np
-import pytest
-from numpy.testing import assert_allclose
-
 from helpers import PAPER_PLATFORM
+import numpy as np
+from numpy.testing import assert_allclose
+from omp_control.dynamics import f, Plant, saturate
 from omp_control.errors import ConfigError
 from omp_control.model import A_matrix, B_matrix
-from omp_control.dynamics import Plant, f, saturate
+import pytest
 
 
 def textbook_rk4(x, u, params, dt, steps):
-    """The classical RK4 scheme on f, written the obvious way (the test oracle)."""
+    """Return the classical RK4 scheme on f, written the obvious way (the test oracle)."""
     x = np.array(x, dtype=float)
     for _ in range(steps):
         k1 = np.array(f(0, x, u, params))
@@ -25,8 +24,8 @@ def textbook_rk4(x, u, params, dt, steps):
     return x
 
 
-@pytest.mark.parametrize("b_row3", ["eq7", "eq9b"])
-@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize('b_row3', ['eq7', 'eq9b'])
+@pytest.mark.parametrize('seed', range(3))
 def test_f_is_eq9(b_row3, seed):
     rng = np.random.default_rng(seed)
     params = dataclasses.replace(PAPER_PLATFORM, b_row3=b_row3)
@@ -36,8 +35,8 @@ def test_f_is_eq9(b_row3, seed):
     assert_allclose(dx[3:], A_matrix(params) @ x[3:] + B_matrix(x[2], params) @ u, atol=1e-12)
 
 
-@pytest.mark.parametrize("b_row3", ["eq7", "eq9b"])
-@pytest.mark.parametrize("dt, steps", [(1e-3, 75), (1e-3, 1), (5e-3, 40)])
+@pytest.mark.parametrize('b_row3', ['eq7', 'eq9b'])
+@pytest.mark.parametrize('dt, steps', [(1e-3, 75), (1e-3, 1), (5e-3, 40)])
 def test_advance_is_classical_rk4_of_f(b_row3, dt, steps):
     rng = np.random.default_rng(11)
     params = dataclasses.replace(PAPER_PLATFORM, b_row3=b_row3)
@@ -76,17 +75,15 @@ def test_constant_voltage_reaches_the_friction_limited_velocity():
     assert plant.x[2] == pytest.approx(0.4, abs=1e-12)
 
 
-@pytest.mark.parametrize("u, clipped", [
-    ((13.0, -20.0, 3.0), (12.0, -12.0, 3.0)),
-    ((12.0, -12.0, 0.0), (12.0, -12.0, 0.0)),
+@pytest.mark.parametrize('u, clipped', [
+    ((13.0, -20.0, 3.0), (12.0, -12.0, 3.0)), ((12.0, -12.0, 0.0), (12.0, -12.0, 0.0)),
     ((-1e9, 1e9, -11.9), (-12.0, 12.0, -11.9)),
-    ((float("nan"), float("inf"), float("-inf")), (0.0, 12.0, -12.0)),
-])
+    ((float('nan'), float('inf'), float('-inf')), (0.0, 12.0, -12.0))])
 def test_saturate_clips_each_voltage(u, clipped):
     assert saturate(u, 12.0) == clipped
 
 
-@pytest.mark.parametrize("dt", [0.0, -1e-3, float("nan")])
+@pytest.mark.parametrize('dt', [0.0, -1e-3, float('nan')])
 def test_bad_step_is_rejected(dt):
-    with pytest.raises(ConfigError, match="dt"):
+    with pytest.raises(ConfigError, match='dt'):
         Plant(PAPER_PLATFORM, (0,) * 6, dt)

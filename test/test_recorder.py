@@ -1,41 +1,42 @@
-"""The recorder under signals: SIGINT and SIGTERM lose nothing; SIGKILL loses at most ~1 s,
-and omp-bag-repair makes the bag whole again."""
+"""
+The recorder under signals: SIGINT and SIGTERM lose nothing.
+
+SIGKILL loses at most ~1 s, and omp-bag-repair makes the bag whole again.
+"""
 
 import signal
 import subprocess
 import time
 
-import pytest
-import yaml
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
-
 from helpers import wait_until
 from omp_bag.reader import BagReader
 from omp_cli.bag_repair import main as repair_main
 from omp_ros import qos
-from omp_ros.msgs import decode, to_stamp
+from omp_ros.msgs import decode, joint_state, to_stamp
 from omp_ros.processes import executable, node_env
+import pytest
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+import yaml
 
 pytestmark = pytest.mark.nodes  # node processes over DDS
 
-TOPIC = "/test/joints"
+TOPIC = '/test/joints'
 RATE = 100.0  # [Hz] published, with /clock advancing 1/RATE each message
 
 
 def publish_for(probe, recorder, n: int):
-    """n messages on TOPIC and /clock, paced at RATE, after the recorder subscribed to both."""
-    clock = probe.publisher(Clock, "/clock", 10)
+    """Publish n messages on TOPIC and /clock, at RATE, once the recorder subscribed to both."""
+    clock = probe.publisher(Clock, '/clock', 10)
     pub = probe.publisher(JointState, TOPIC, qos.RELIABLE)
-    wait_until(lambda: pub.get_subscription_count() >= 1 and clock.get_subscription_count() >= 1, 20, "the recorder")
+    wait_until(
+        lambda: pub.get_subscription_count() >= 1 and clock.get_subscription_count() >= 1, 20,
+        'the recorder')
     start = time.monotonic()
     for k in range(n):
         t = 1_000_000_000 + round(k * 1e9 / RATE)
         clock.publish(Clock(clock=to_stamp(t)))
-        msg = JointState()
-        msg.header.stamp = to_stamp(t)
-        msg.name, msg.position = ["j"], [float(k)]
-        pub.publish(msg)
+        pub.publish(joint_state(t, ['j'], position=[k]))
         time.sleep(max(0.0, start + (k + 1) / RATE - time.monotonic()))
     return 1_000_000_000 + round((n - 1) * 1e9 / RATE)
 
@@ -44,47 +45,52 @@ def positions(bag):
     return [decode(m).position[0] for m in BagReader(bag).messages([TOPIC])]
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_sigint_or_sigterm_loses_nothing(start_node, probe, tmp_path, sig):
-    bag = tmp_path / "bag"
-    proc = start_node("bag_recorder", "-p", f"bag.folder:={bag}")
+    bag = tmp_path / 'bag'
+    proc = start_node('bag_recorder', '-p', f'bag.folder:={bag}')
     publish_for(probe, proc, 300)
     time.sleep(0.5)  # what was sent is delivered
     proc.proc.send_signal(sig)
     assert proc.proc.wait(timeout=10) == 0
     proc.stopped_by_us = True
     assert positions(bag) == [float(k) for k in range(300)]  # every message, once, in order
-    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    counts = {
+        t['topic_metadata']['name']: t['message_count'] for t in meta['topics_with_message_count']}
     assert counts[TOPIC] == 300
     reader = BagReader(bag)
     list(reader.messages())
     assert not reader.damaged  # the summary and footer were written
 
 
-def test_sigkill_loses_at_most_a_second_and_the_bag_can_be_repaired(start_node, probe, tmp_path, domain):
+def test_sigkill_loses_at_most_a_second_and_the_bag_can_be_repaired(
+        start_node, probe, tmp_path, domain):
     from rosbags.rosbag2 import Reader
 
-    bag = tmp_path / "bag"
-    proc = start_node("bag_recorder", "-p", f"bag.folder:={bag}")
+    bag = tmp_path / 'bag'
+    proc = start_node('bag_recorder', '-p', f'bag.folder:={bag}')
     last = publish_for(probe, proc, 400)  # 4 s
     proc.proc.send_signal(signal.SIGKILL)
     proc.proc.wait(timeout=10)
     proc.stopped_by_us = True
-    assert not (bag / "metadata.yaml").exists()
+    assert not (bag / 'metadata.yaml').exists()
     reader = BagReader(bag)
-    kept = [m for m in reader.messages([TOPIC])]
+    kept = list(reader.messages([TOPIC]))
     assert reader.damaged
-    assert [decode(m).position[0] for m in kept] == [float(k) for k in range(len(kept))]  # a prefix, intact
+    # a prefix, intact
+    assert [decode(m).position[0] for m in kept] == [float(k) for k in range(len(kept))]
     assert kept and last - kept[-1].log_time <= 1_000_000_000  # at most the last second lost
-    replay = subprocess.run([executable("omp-replay"), str(bag), "--rate", "0", "--delay", "0"],
+    replay = subprocess.run([executable('omp-replay'), str(bag), '--rate', '0', '--delay', '0'],
                             env=node_env(domain), capture_output=True, text=True, timeout=60)
-    assert replay.returncode == 0 and "could not be read" in replay.stderr
+    assert replay.returncode == 0 and 'could not be read' in replay.stderr
 
     assert repair_main([str(bag)]) == 0
-    assert (bag / "metadata.yaml").is_file() and list(bag.glob("*.mcap.damaged"))
+    assert (bag / 'metadata.yaml').is_file() and list(bag.glob('*.mcap.damaged'))
     repaired = BagReader(bag)
-    assert [m.data for m in repaired.messages([TOPIC])] == [m.data for m in kept] and not repaired.damaged
+    assert [m.data for m in repaired.messages([TOPIC])] == [
+        m.data for m in kept
+    ] and not repaired.damaged
     with Reader(bag) as r:  # a reader the project did not write
         assert sum(1 for c, _, _ in r.messages() if c.topic == TOPIC) == len(kept)
     assert repair_main([str(bag)]) == 0  # a whole bag: nothing to do
