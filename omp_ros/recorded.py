@@ -1,12 +1,12 @@
 """
 A recorded run as a trajectory: what omp-launch summarises and omp-plot draws.
 
-From a bag of the graph: the ground truth (/ground_truth/odom) gives t, the pose and the
-twist; the errors are computed from it against the reference the master used
-(omp_sim.trajectory.true_errors); the wheel speeds follow by eq 4; voltages, e_b and V2 are
-what the servos and the master published for each period (NaN where a message is missing),
-e_x_meas.. what the master measured and cmd1.. what it commanded (/wheel_commands: effort
-[V], or velocity [rad/s] in velocity mode).
+From a bag of the graph: the ground truth (/ground_truth/odom) from t = 0 to the run's
+duration gives t, the pose and the twist; the errors are computed from it against the
+reference the master used (omp_sim.trajectory.true_errors); the wheel speeds follow by eq 4;
+voltages, e_b and V2 are what the servos and the master published for each period (NaN where a
+message is missing), e_x_meas.. what the master measured and cmd1.. what it commanded
+(/wheel_commands: effort [V], or velocity [rad/s] in velocity mode).
 """
 
 from __future__ import annotations
@@ -48,10 +48,14 @@ def trajectory_from_bag(bag, cfg: SimConfig) -> Trajectory:
                 row[m.topic] = tuple(getattr(msg, command_field))
             else:
                 row[m.topic] = (msg.vector.x, msg.vector.y, msg.vector.z)
-    if not odom:
+    start = round(cfg.params['run.clock_start'] * 1e9)  # [ns]
+    # the plant's last frame lies past the duration, and whether the recorder has it when the
+    # run stops is a race: the run is its periods from t = 0 to the duration, as offline
+    end = start + round(cfg.duration * 1e9)
+    stamps = sorted(s for s in odom if s <= end)
+    if not stamps:
         raise ValueError(f'{bag}: no {topics.ODOM} messages')
-    stamps = sorted(odom)
-    t = (np.array(stamps) - round(cfg.params['run.clock_start'] * 1e9)) * 1e-9
+    t = (np.array(stamps) - start) * 1e-9
     pose = np.array([odom[s][0] for s in stamps])
     pose[:, 2] = np.unwrap(pose[:, 2])
     twist = np.array([odom[s][1] for s in stamps])

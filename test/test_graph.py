@@ -86,7 +86,7 @@ def test_lockstep_graph_reproduces_the_offline_components(camera_lockstep):
     cfg, _, graph, _ = camera_lockstep
     offline = simulate_components(cfg)
     n = len(offline.t)
-    assert len(graph.t) >= n
+    assert len(graph.t) == n  # the periods from 0 to the duration, as offline
     for name in ('x', 'y', 'theta', 'u1', 'u2', 'u3', 'e_b1', 'e_b3', 'V2'):
         assert_allclose(
             graph.columns[name][:n], offline.columns[name], rtol=0, atol=1e-9, err_msg=name)
