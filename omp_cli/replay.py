@@ -29,7 +29,7 @@ import tempfile
 
 from omp_bag.errors import BagError
 from omp_bag.reader import BagReader
-from omp_control.config import config_from_parameters, read_parameters
+from omp_control.config import config_from_parameters, ParametersLoader, read_parameters
 from omp_control.errors import ConfigError
 from omp_ros import topics
 from omp_ros.replay import replay, select
@@ -111,7 +111,7 @@ def _through(args) -> int:
             name, sep, value = item.partition(':=')
             if not sep:
                 raise ConfigError('--set', f'expected NAME:=VALUE, got {item!r}')
-            overrides[name] = yaml.safe_load(value)
+            overrides[name] = yaml.load(value, Loader=ParametersLoader)
         params = config_from_parameters({**flat, **overrides}).params
         with tempfile.TemporaryDirectory(prefix='omp_through_') as work:
             diffs = run_through(bag, args.through, params, overrides, Path(work))

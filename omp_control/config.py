@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+import math
 from pathlib import Path
+import re
 from typing import Sequence
 
 import numpy as np
@@ -22,10 +24,33 @@ from omp_control.errors import ConfigError
 from omp_control.model import PlatformParams
 from omp_control.parameters import ALL, CORE, GRAPH, ros_parameters, validate
 from omp_control.paths import PATH_TYPES, ReferencePath
-from omp_control.validation import positive
 import yaml
 
 PATH_SECTION = 'path.'  # the reference path's parameters: path.type and that type's keys
+# [B] memory a run's trajectory takes a period: 27 float64 columns, held about four times over
+# (the rows as recorded, the columns, the CSV being written, the summary's slices)
+BYTES_PER_PERIOD = 27 * 8 * 4
+MAX_RUN_BYTES = 4 * 2**30  # [B] the largest trajectory a run may hold (4 GiB)
+
+
+class ParametersLoader(yaml.SafeLoader):
+    """
+    YAML as rcl reads a parameters file: 1e-1 and 1.0e12 are numbers, not strings.
+
+    PyYAML's safe loader follows YAML 1.1, whose floats need a dot and a signed exponent; rcl
+    takes any scalar that parses as a double. Integers stay integers.
+    """
+
+
+_FLOAT = 'tag:yaml.org,2002:float'
+ParametersLoader.yaml_implicit_resolvers = {
+    first: [r for r in resolvers if r[0] != _FLOAT]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+ParametersLoader.add_implicit_resolver(_FLOAT, re.compile(r"""^(?:
+      [-+]?(?:[0-9][0-9_]*)?\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+    | [-+]?[0-9][0-9_]*[eE][-+]?[0-9]+
+    | [-+]?\.(?:inf|Inf|INF)
+    | \.(?:nan|NaN|NAN))$""", re.X), list('-+0123456789.'))
 
 
 @dataclass(frozen=True)
@@ -47,20 +72,18 @@ class SimConfig:
     velocity0: tuple[float, float, float]  # [m/s, m/s, rad/s] initial velocity x2(0)
     duration: float  # [s]
 
-    def with_overrides(
-        self, duration: float | None = None, period: float | None = None
-    ) -> 'SimConfig':
-        """Return a copy with the simulated duration and/or control period replaced (validated)."""
-        changes = {}
-        if duration is not None:
-            changes['duration'] = positive('simulation.duration', duration)
-        if period is not None:
-            changes['period'] = positive('controller.period', period)
-            check_period(changes['period'], self.dt)
-        params = dict(self.params)
-        params.update({'simulation.duration': changes.get('duration', self.duration),
-                       'controller.period': changes.get('period', self.period)})
-        return dataclasses.replace(self, params=params, **changes)
+    def with_overrides(self, duration: float | None = None,
+                       period: float | None = None) -> 'SimConfig':
+        """
+        Return a copy with the simulated duration and/or control period replaced.
+
+        The new values pass the parameter table as a file's would (range, a whole number of
+        plant steps, the run's size).
+        """
+        changes = {name: value for name, value in (('simulation.duration', duration),
+                                                   ('controller.period', period))
+                   if value is not None}
+        return config_from_parameters({**self.params, **changes}, extra=())
 
     @property
     def substeps(self) -> int:
@@ -88,7 +111,7 @@ def read_parameters(paths: str | Path | Sequence[str | Path]) -> dict:
             raise ConfigError(
                 'config', f'cannot read {path}: {getattr(err, "strerror", None) or err}') from None
         try:
-            document = yaml.safe_load(text)
+            document = yaml.load(text, Loader=ParametersLoader)
         except yaml.YAMLError as err:
             raise ConfigError(
                 'config', f'{path} is not valid YAML: {str(err).splitlines()[0]}') from None
@@ -136,6 +159,7 @@ def config_from_parameters(flat: dict, extra=GRAPH) -> SimConfig:
     path = build_path(p)
     dt, period = p['plant.dt'], p['controller.period']
     check_period(period, dt)
+    check_size(p['simulation.duration'], period)
     return SimConfig(
         params=p, platform=platform, plant_platform=plant_platform, K1=K1, K2=K2, period=period,
         path=path, v_R=p['reference.v_R'], s0=p['reference.s0'], dt=dt, u_max=p['plant.u_max'],
@@ -147,6 +171,18 @@ def build_path(p: dict) -> ReferencePath:
     """Return the reference path of validated parameters (path.type and that type's keys)."""
     args = {k: v for k, v in _section(p, 'path').items() if k != 'type'}
     return _prefixed('path.', lambda: PATH_TYPES[p['path.type']](**args))
+
+
+def check_size(duration: float, period: float) -> None:
+    """Refuse a run whose trajectory would not fit in MAX_RUN_BYTES of memory."""
+    periods = math.floor(duration / period + 1e-9) + 1
+    size = periods * BYTES_PER_PERIOD
+    if size > MAX_RUN_BYTES:
+        raise ConfigError(
+            'simulation.duration',
+            f'{duration:g} s at {period:g} s a period is {periods} periods, a trajectory of '
+            f'about {size / 2**30:.3g} GiB in memory (at most {MAX_RUN_BYTES / 2**30:g} GiB): '
+            'shorten the run or lengthen controller.period')
 
 
 def check_period(period: float, dt: float) -> None:

@@ -79,8 +79,22 @@ class Spec:
             raise ConfigError(self.name, f'must be > 0, got {value!r}')
         if (self.low is not None and value < self.low) or (
                 self.high is not None and value > self.high):
-            raise ConfigError(
-                self.name, f'must be in [{self.low:g}, {self.high:g}] {self.unit}, got {value!r}')
+            raise ConfigError(self.name, f'must be {self.interval}, got {value!r}')
+
+    @property
+    def interval(self) -> str:
+        """Return the values allowed, in words: 'in [1, 1000]', 'in (0, 10] s', '<= 60 s'."""
+        unit = '' if self.unit in ('', '1') else f' {self.unit}'
+        open_low = self.positive and (self.low is None or self.low <= 0)
+        if self.high is None:
+            if open_low:
+                return '> 0'
+            return 'finite' if self.low is None else f'>= {self.low:g}{unit}'
+        if open_low:
+            return f'in (0, {self.high:g}]{unit}'
+        if self.low is None:
+            return f'<= {self.high:g}{unit}'
+        return f'in [{self.low:g}, {self.high:g}]{unit}'
 
     @property
     def ros_low(self) -> float | None:

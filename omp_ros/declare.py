@@ -10,14 +10,19 @@ missing or invalid one.
 
 from __future__ import annotations
 
+import re
+
 from omp_control.errors import ConfigError
 from omp_control.parameters import ALL_PATH_KEYS, PATH_KEYS, PATH_TYPE, Spec
 from rcl_interfaces.msg import (
     FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
-from rclpy.exceptions import ParameterUninitializedException
+from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
+                              ParameterUninitializedException)
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+KIND_WORDS = {'double': 'a number', 'integer': 'an integer', 'string': 'a string',
+              'bool': 'true or false', 'double_array': 'a list of numbers'}
 _TYPES = {
     'double': Parameter.Type.DOUBLE,
     'integer': Parameter.Type.INTEGER,
@@ -56,7 +61,16 @@ def declare(node: Node, specs) -> dict:
 
 
 def _declare_one(node: Node, spec: Spec):
-    node.declare_parameter(spec.name, _TYPES[spec.kind], descriptor(spec))
+    try:
+        node.declare_parameter(spec.name, _TYPES[spec.kind], descriptor(spec))
+    except InvalidParameterTypeException as err:  # "... to 'abc' of type 'STRING', ..."
+        given = re.search(r"to '(.*)' of type '(\w+)'", str(err))
+        got = f'{given.group(1)} ({given.group(2).lower()})' if given else 'another type'
+        raise ConfigError(spec.name, f'must be {KIND_WORDS[spec.kind]}, got {got}') from None
+    except InvalidParameterValueException as err:  # "Invalid parameter value (7) for ..."
+        given = re.search(r'value \((.*?)\) for parameter', str(err))
+        got = given.group(1) if given else 'a value out of range'
+        raise ConfigError(spec.name, f'must be {spec.interval}, got {got}') from None
     try:
         value = node.get_parameter(spec.name).value
     except ParameterUninitializedException:

@@ -18,14 +18,18 @@ from contextlib import contextmanager
 import signal
 import sys
 
+from omp_control.config import ParametersLoader
 from omp_control.errors import ConfigError
 from omp_ros.node import OmpNode
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.signals import SignalHandlerOptions
+import yaml
 
 EXIT_CONFIG = 2
+RCLError = rclpy_implementation.RCLError  # what rcl raises for arguments it refuses
 SPIN_SLICE = 0.1  # [s] wall: the longest the executor waits before Python's signal handlers run
 
 
@@ -53,6 +57,32 @@ def interruptible(args=None):
 
 def run(node_class: type[OmpNode], args=None) -> int:
     """Build ``node_class`` and spin it until a stop; the process's exit status."""
+    problem = params_file_problem(sys.argv[1:] if args is None else list(args))
+    if problem is not None:  # said here in one line, before rcl logs its own
+        print(f'{node_class.NAME}: error: --params-file: {problem}', file=sys.stderr, flush=True)
+        return EXIT_CONFIG
+    try:
+        return _run(node_class, args)
+    except RCLError as err:  # rcl refused the arguments: a params file it cannot parse, ...
+        reason = str(err).split(', at ')[0]  # without the C source locations
+        print(f'{node_class.NAME}: error: ros-args: {reason}', file=sys.stderr, flush=True)
+        return EXIT_CONFIG
+
+
+def params_file_problem(argv: list[str]) -> str | None:
+    """Return why a ``--params-file`` of these arguments cannot be read as YAML, or None."""
+    for path in (argv[i + 1] for i, arg in enumerate(argv[:-1]) if arg == '--params-file'):
+        try:
+            with open(path, encoding='utf-8') as fh:
+                yaml.load(fh, Loader=ParametersLoader)
+        except (OSError, UnicodeDecodeError) as err:
+            return f'cannot read {path}: {getattr(err, "strerror", None) or err}'
+        except yaml.YAMLError as err:
+            return f'{path} is not valid YAML: {str(err).splitlines()[0]}'
+    return None
+
+
+def _run(node_class: type[OmpNode], args) -> int:
     node = None
     with interruptible(args):
         try:

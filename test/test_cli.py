@@ -145,7 +145,9 @@ def test_unreadable_configuration(make, field, tmp_path, capsys):
 
 @pytest.mark.parametrize('option, value, field', [
     ('--duration', 'nan', 'simulation.duration'), ('--duration', '-1', 'simulation.duration'),
-    ('--period', 'inf', 'controller.period'), ('--period', '0.0004', 'controller.period')])
+    ('--period', 'inf', 'controller.period'), ('--period', '0.0004', 'controller.period'),
+    ('--period', '1000000', 'controller.period'),  # past the table's 10 s, as in a file
+    ('--duration', '1e7', 'simulation.duration')])  # 1e10 periods: too large to hold
 def test_bad_overrides(option, value, field, tmp_path, capsys):
     out = tmp_path / 'out'
     assert main(['--config', str(PAPER_CONFIG), '--out', str(out), option, value]) == 2

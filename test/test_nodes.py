@@ -286,11 +286,22 @@ def test_node_exits_cleanly_on_signals(start_node, probe, sig):
     proc.stopped_by_us = True
 
 
-def test_bad_parameter_exits_2_naming_it(start_node):
-    proc = start_node('wheel_servo', '-p', 'wheel:=2', '-p', 'servo.mode:=torque')
+@pytest.mark.parametrize(('text', 'line'), [
+    ('servo: {mode: torque}', 'servo.mode: must be one of voltage, velocity'),
+    ('servo: {kp: -2.0}', 'servo.kp: must be in [0, 10000] V s/rad, got -2.0'),  # out of range
+    ('servo: {stale_periods: many}', 'servo.stale_periods: must be an integer, got many'),
+    ('servo: [kp', '--params-file: '),  # no YAML
+    (None, '--params-file: cannot read '),  # no file
+])
+def test_bad_parameter_exits_2_naming_it_in_one_line(start_node, tmp_path, text, line):
+    bad = tmp_path / 'bad.yaml'
+    if text is not None:
+        bad.write_text(f'/**:\n  ros__parameters:\n    {text}\n')
+    proc = start_node('wheel_servo', '-p', 'wheel:=2', config=(PAPER, bad))
     assert proc.proc.wait(timeout=20) == 2
     proc.stopped_by_us = True
-    assert 'servo.mode: must be one of voltage, velocity' in proc.output()
+    lines = proc.output().strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f'wheel_servo: error: {line}'), lines
 
 
 @pytest.mark.parametrize('name, value, reason', [
