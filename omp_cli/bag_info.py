@@ -8,13 +8,10 @@ exist or a file that is not MCAP: one error line, exit status 2.
 
 from __future__ import annotations
 
-import argparse
 import sys
 
-from omp_bag.errors import BagError
 from omp_bag.info import bag_info, BagInfo
-
-EXIT_USAGE = 2
+from omp_cli.command import command, Parser
 
 
 def format_info(info: BagInfo) -> str:
@@ -46,16 +43,15 @@ def format_info(info: BagInfo) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='omp-bag-info', description=__doc__.split('\n\n')[0])
+    parser = Parser(prog='omp-bag-info', description=__doc__.split('\n\n')[0])
     parser.add_argument('bag', metavar='BAG', help='bag folder or .mcap file')
     args = parser.parse_args(argv)
-    try:
-        info = bag_info(args.bag)
-    except BagError as err:
-        print(f'omp-bag-info: error: {err}', file=sys.stderr)
-        return EXIT_USAGE
-    print(format_info(info))
-    return 0
+
+    def show() -> int:
+        print(format_info(bag_info(args.bag)), flush=True)
+        return 0
+
+    return command('omp-bag-info', show)
 
 
 if __name__ == '__main__':

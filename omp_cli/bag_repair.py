@@ -8,30 +8,24 @@ Reads the MCAP file up to the damage and writes a complete one (summary, footer,
 
 from __future__ import annotations
 
-import argparse
 import sys
 
-from omp_bag.errors import BagError
 from omp_bag.repair import repair
-
-EXIT_USAGE = 2
+from omp_cli.command import command, Parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='omp-bag-repair', description=__doc__.split('\n\n')[0])
+    parser = Parser(prog='omp-bag-repair', description=__doc__.split('\n\n')[0])
     parser.add_argument('bag', metavar='BAG', help='bag folder or its .mcap file')
     args = parser.parse_args(argv)
-    try:
+
+    def fix() -> int:
         damaged, kept = repair(args.bag)
-    except BagError as err:
-        print(f'omp-bag-repair: error: {err}', file=sys.stderr)
-        return EXIT_USAGE
-    print(
-        f'repaired: {kept} messages kept'
-        if damaged
-        else f'not damaged ({kept} messages): nothing to do'
-    )
-    return 0
+        print(f'repaired: {kept} messages kept' if damaged else
+              f'not damaged ({kept} messages): nothing to do')
+        return 0
+
+    return command('omp-bag-repair', fix)
 
 
 if __name__ == '__main__':

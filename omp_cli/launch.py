@@ -15,11 +15,11 @@ failed (named on stderr).
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 import sys
 import time
 
+from omp_cli.command import checked_folder, Parser
 from omp_cli.progress import ProgressBar
 from omp_cli.run_folder import format_summary, summary_of, write_run
 from omp_control.config import config_from_parameters, read_parameters
@@ -30,8 +30,8 @@ from omp_ros.supervisor import GraphRun, NodeFailed
 EXIT_FAILED, EXIT_USAGE = 1, 2
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog='omp-launch', description=__doc__.split('\n\n')[0])
+def build_parser() -> Parser:
+    parser = Parser(prog='omp-launch', description=__doc__.split('\n\n')[0])
     parser.add_argument('--config', required=True, action='append', metavar='FILE',
                         help='ROS 2 parameters file; repeat to override (later wins)')
     parser.add_argument('--duration', type=float, metavar='S', help='simulated time [s]')
@@ -49,23 +49,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    overrides = {
-        k: v
-        for k, v in {
-            'simulation.duration': args.duration, 'run.mode': args.mode, 'run.rate': args.rate,
-            'run.seed': args.seed}.items()
-        if v is not None
-    }
+    options = {'simulation.duration': args.duration, 'run.mode': args.mode, 'run.rate': args.rate,
+               'run.seed': args.seed}
+    overrides = {name: value for name, value in options.items() if value is not None}
     try:
         flat = read_parameters(args.config)
         cfg = config_from_parameters({**flat, **overrides})
-        run_dir = (
-            None
-            if args.no_record
-            else Path(args.record or f'runs/{time.strftime("%Y%m%d-%H%M%S")}')
-        )
-        if run_dir is not None and run_dir.exists() and any(run_dir.iterdir()):
-            raise ConfigError('--record', f'{run_dir} exists and is not empty')
+        run_dir = None
+        if not args.no_record:
+            run_dir = Path(args.record or f'runs/{time.strftime("%Y%m%d-%H%M%S")}')
+            checked_folder('--record', run_dir)
     except ConfigError as err:
         print(f'omp-launch: error: {err}', file=sys.stderr)
         return EXIT_USAGE

@@ -22,13 +22,13 @@ it prints how the node's outputs differ from the recorded ones.
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 import sys
 import tempfile
 
 from omp_bag.errors import BagError
 from omp_bag.reader import BagReader
+from omp_cli.command import command, EXIT_USAGE, finite, non_negative, Parser
 from omp_control.config import config_from_parameters, ParametersLoader, read_parameters
 from omp_control.errors import ConfigError
 from omp_ros import topics
@@ -36,23 +36,21 @@ from omp_ros.replay import replay, select
 from omp_ros.through import format_diffs, run_through
 import yaml
 
-EXIT_USAGE = 2
-
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='omp-replay', description=__doc__.split('\n\n')[0])
+    parser = Parser(prog='omp-replay', description=__doc__.split('\n\n')[0])
     parser.add_argument('bag', metavar='BAG', help='bag folder or .mcap file')
-    parser.add_argument(
-        '--rate', type=float, default=1.0, help='time scale (0: as fast as possible)')
-    parser.add_argument(
-        '--start', type=float, default=0.0, metavar='S', help='skip the first S seconds')
-    parser.add_argument('--duration', type=float, metavar='D', help='replay D seconds')
+    parser.add_argument('--rate', type=non_negative, default=1.0,
+                        help='time scale (0: as fast as possible)')
+    parser.add_argument('--start', type=non_negative, default=0.0, metavar='S',
+                        help='skip the first S seconds')
+    parser.add_argument('--duration', type=finite, metavar='D', help='replay D seconds')
     parser.add_argument('--topics', nargs='+', metavar='T', help='only these topics')
     parser.add_argument('--loop', action='store_true', help='replay again and again until Ctrl-C')
     parser.add_argument(
         '--clock', action='store_true', help='publish /clock from the recorded time')
     parser.add_argument(
-        '--delay', type=float, default=0.5, metavar='S',
+        '--delay', type=non_negative, default=0.5, metavar='S',
         help='wall seconds to wait before playing, for subscribers to discover the publishers')
     parser.add_argument(
         '--through', metavar='NODE',
@@ -63,39 +61,35 @@ def main(argv: list[str] | None = None) -> int:
                         help='--through: change a parameter of the re-run node')
     args = parser.parse_args(argv)
     if args.through:
-        return _through(args)
-    try:
-        if (
-            args.rate < 0
-            or args.start < 0
-            or args.delay < 0
-            or (args.duration is not None and args.duration <= 0)
-        ):
-            raise BagError('--rate, --start and --delay must be >= 0 and --duration > 0')
-        reader = BagReader(args.bag)
-        channels = reader.channels()
-        names = args.topics or sorted(
-            t for t in channels if not (args.clock and t == topics.CLOCK))
-        for t in names:
-            if t not in channels:
-                raise BagError(
-                    f'topic {t} is not in the bag (it has: {", ".join(sorted(channels))})')
-        messages = select(list(reader.messages(names)), args.start, args.duration)
-    except BagError as err:
-        print(f'omp-replay: error: {err}', file=sys.stderr)
-        return EXIT_USAGE
+        return command('omp-replay', lambda: _through(args))
+    if args.config or args.set:
+        parser.error('--config and --set go with --through')
+    if args.duration is not None and args.duration <= 0:
+        parser.error(f'argument --duration: must be > 0, got {args.duration:g}')
+    return command('omp-replay', lambda: _replay(args))
+
+
+def _replay(args) -> int:
+    reader = BagReader(args.bag)
+    channels = reader.channels()
+    names = args.topics or sorted(t for t in channels if not (args.clock and t == topics.CLOCK))
+    for t in names:
+        if t not in channels:
+            raise BagError(f'topic {t} is not in the bag (it has: {", ".join(sorted(channels))})')
+    recorded = list(reader.messages(names))
+    messages = select(recorded, args.start, args.duration)
+    if recorded and not messages:
+        span = (recorded[-1].log_time - recorded[0].log_time) * 1e-9
+        raise ConfigError('--start', f'{args.start:g} s is past the end: the bag spans '
+                                     f'{span:.3f} s')
     if reader.damaged:
-        print(
-            'omp-replay: the bag has no summary (its recorder was killed?): replaying the '
-            f'{len(messages)} '
-            f'messages before the damage; {reader.unread_bytes} bytes could not be read',
-            file=sys.stderr,
-        )
+        print('omp-replay: the bag has no summary (its recorder was killed?): replaying the '
+              f'{len(messages)} messages before the damage; {reader.unread_bytes} bytes could '
+              'not be read', file=sys.stderr)
     stats = replay(messages, channels, names, args.rate, args.loop, args.clock, args.delay)
     rate = f', {stats.rate:.0f} messages/s' if stats.elapsed > 0 else ''
-    print(
-        f'omp-replay: published {stats.published} messages in {stats.elapsed:.3f} s{rate}',
-        file=sys.stderr)
+    print(f'omp-replay: published {stats.published} messages in {stats.elapsed:.3f} s{rate}',
+          file=sys.stderr)
     return 0
 
 

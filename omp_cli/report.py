@@ -9,16 +9,15 @@ followed by the figures.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 from pathlib import Path
 import sys
 
+from omp_cli.command import command, Parser
 from omp_cli.figures import FIGURES
+from omp_control.errors import ConfigError
 from omp_sim.metrics import PAPER
-
-EXIT_USAGE = 2
 
 
 def _num(value, fmt: str) -> str:
@@ -27,7 +26,7 @@ def _num(value, fmt: str) -> str:
 
 def report(summary: dict, figures: list[str]) -> str:
     """Return the report's Markdown."""
-    run = summary.get('run', {})
+    run = summary.get('run') if isinstance(summary.get('run'), dict) else {}
     err, rms = (
         summary.get('max_abs_error_after_convergence'), summary.get('rms_error_after_convergence'))
     band = PAPER['error_band']
@@ -84,19 +83,57 @@ def report(summary: dict, figures: list[str]) -> str:
     return '\n'.join(lines)
 
 
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _is_numbers(value, n: int) -> bool:
+    return isinstance(value, list) and len(value) == n and all(map(_is_number, value))
+
+
+def _is_per_axis(value) -> bool:
+    axes = ('x_m', 'y_m', 'theta_rad')
+    return isinstance(value, dict) and all(_is_number(value.get(k)) for k in axes)
+
+
+#: What a summary.json of omp-sim or omp-launch holds, key by key (None where a run has no value).
+SUMMARY = {
+    'convergence_time_s': lambda v: v is None or _is_number(v),
+    'steady_wheel_speeds_rad_s': lambda v: _is_numbers(v, 3),
+    'steady_linear_velocity_m_s': _is_number,
+    'steady_angular_velocity_rad_s': _is_number,
+    'max_abs_error_after_convergence': lambda v: v is None or _is_per_axis(v),
+    'rms_error_after_convergence': lambda v: v is None or _is_per_axis(v),
+    'linear_velocity_range_after_convergence_m_s': lambda v: v is None or _is_numbers(v, 2),
+    'angular_velocity_range_after_convergence_rad_s': lambda v: v is None or _is_numbers(v, 2),
+}
+
+
+def read_summary(path: Path) -> dict:
+    """Return the summary.json at ``path``, or a ConfigError saying what it lacks."""
+    try:
+        summary = json.loads(path.read_text(encoding='utf-8'))
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        reason = getattr(err, 'strerror', None) or err
+        raise ConfigError('RUN_DIR', f'cannot read {path}: {reason}') from None
+    if not isinstance(summary, dict):
+        raise ConfigError('RUN_DIR', f'{path} is not a summary of omp-sim or omp-launch')
+    for key, valid in SUMMARY.items():
+        if not valid(summary.get(key)):
+            raise ConfigError('RUN_DIR', f'{path}: {key} is missing or not what a run writes')
+    return summary
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='omp-report', description=__doc__.split('\n\n')[0])
+    parser = Parser(prog='omp-report', description=__doc__.split('\n\n')[0])
     parser.add_argument(
         'run_dir', metavar='RUN_DIR', help='folder written by omp-sim or omp-launch')
     args = parser.parse_args(argv)
-    run_dir = Path(args.run_dir)
-    try:
-        summary = json.loads((run_dir / 'summary.json').read_text(encoding='utf-8'))
-    except (OSError, ValueError) as err:
-        print(
-            f'omp-report: error: RUN_DIR: cannot read {run_dir / "summary.json"}: {err}',
-            file=sys.stderr)
-        return EXIT_USAGE
+    return command('omp-report', lambda: write_report(Path(args.run_dir)))
+
+
+def write_report(run_dir: Path) -> int:
+    summary = read_summary(run_dir / 'summary.json')
     figures = [name for name in FIGURES if (run_dir / f'{name}.png').is_file()]
     (run_dir / 'report.md').write_text(report(summary, figures) + '\n', encoding='utf-8')
     print(run_dir / 'report.md')

@@ -33,23 +33,28 @@ def summary_of(result: Trajectory, run: dict | None = None) -> dict:
     return summary
 
 
-def write_run(
-    out: Path, result: Trajectory, summary: dict, params: dict, figures: bool = True
-) -> None:
+def write_run(out: Path, result: Trajectory, summary: dict, params: dict, figures: bool = True,
+              replace: bool = False) -> None:
     """
     Write trajectory.csv, params.yaml, summary.json and the figures into ``out``.
 
-    They are written into a temporary sibling folder, then moved into ``out`` (created, or added
-    to): a run folder shows no half-written file.
+    They are written into a temporary sibling folder, then moved into ``out``: a run folder
+    shows no half-written file. ``out`` is created, replaced whole (``replace``), or added to
+    (omp-launch's folder, which holds the bag and the logs).
     """
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f'.{out.name}.', dir=out.parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    tmp.chmod(0o777 & ~umask)  # a folder like any other the user makes, not mkdtemp's 0700
     try:
         result.write_csv(tmp / 'trajectory.csv')
         write_parameters(tmp / 'params.yaml', params)
         (tmp / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n', encoding='utf-8')
         if figures:
             write_figures(result.columns, result.velocity(), tmp)
+        if replace and out.exists():
+            shutil.rmtree(out)
         if not out.exists():
             os.replace(tmp, out)
             return

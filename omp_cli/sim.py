@@ -9,29 +9,29 @@
 writes DIR/trajectory.csv, DIR/summary.json and DIR/*.png. A bad configuration or option
 prints one line, ``omp-sim: error: <field>: <what is wrong>``, and exits with status 2
 before anything is written; the run folder appears only once every file in it is complete.
+A folder that holds anything already is refused, or with ``--overwrite`` replaced whole.
 """
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 import sys
 
+from omp_cli.command import checked_folder, command, Parser
 from omp_cli.progress import ProgressBar
 from omp_cli.run_folder import format_summary, summary_of, write_run
 from omp_control.config import load_config
-from omp_control.errors import ConfigError
 from omp_sim.components import simulate_components
 from omp_sim.ideal import simulate
 
-EXIT_USAGE = 2
 
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog='omp-sim', description=__doc__.split('\n\n')[0])
+def build_parser() -> Parser:
+    parser = Parser(prog='omp-sim', description=__doc__.split('\n\n')[0])
     parser.add_argument('--config', required=True, action='append', metavar='FILE',
                         help='ROS 2 parameters file; repeat to override (later wins)')
     parser.add_argument('--out', required=True, metavar='DIR', help='run folder to write')
+    parser.add_argument('--overwrite', action='store_true',
+                        help='replace the run folder whole if it holds anything already')
     parser.add_argument(
         '--duration', type=float, metavar='S', help="simulated time [s] (default: the config's)")
     parser.add_argument(
@@ -50,27 +50,22 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    out = Path(args.out)
-    try:
-        cfg = load_config(args.config).with_overrides(duration=args.duration, period=args.period)
-        if out.exists() and not out.is_dir():
-            raise ConfigError('--out', f'{out} exists and is not a folder')
-    except ConfigError as err:
-        print(f'omp-sim: error: {err}', file=sys.stderr)
-        return EXIT_USAGE
+    return command('omp-sim', lambda: run_sim(args))
+
+
+def run_sim(args) -> int:
+    out = checked_folder('--out', Path(args.out), may_hold=args.overwrite)
+    cfg = load_config(args.config).with_overrides(duration=args.duration, period=args.period)
     try:
         run = simulate_components if args.mode == 'components' else simulate
         result = run(cfg, progress=ProgressBar('omp-sim'))
     except KeyboardInterrupt:
         print('omp-sim: interrupted, nothing written', file=sys.stderr)
         return 130
-    summary = summary_of(
-        result,
-        {
-            'config': [str(c) for c in args.config], 'mode': args.mode, 'duration_s': cfg.duration,
-            'period_s': cfg.period, 'plant_dt_s': cfg.dt},
-    )
-    write_run(out, result, summary, cfg.params, figures=not args.no_figures)
+    summary = summary_of(result, {'config': [str(c) for c in args.config], 'mode': args.mode,
+                                  'duration_s': cfg.duration, 'period_s': cfg.period,
+                                  'plant_dt_s': cfg.dt})
+    write_run(out, result, summary, cfg.params, figures=not args.no_figures, replace=True)
     print(format_summary(summary, cfg))
     print(f'wrote {out}/')
     return 0

@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterator
+import warnings
 
 import numpy as np
 from omp_control.config import SimConfig
@@ -70,12 +71,18 @@ class Trajectory:
         ConfigError (field RUN) if it is unreadable or lacks a column.
         """
         try:
-            data = np.genfromtxt(path, delimiter=',', names=True)
+            with warnings.catch_warnings():
+                warnings.simplefilter('ignore')  # an empty file: said below
+                data = np.genfromtxt(path, delimiter=',', names=True)
+        except IndexError:  # numpy's word for a file with no line at all
+            raise ConfigError('RUN', f'{path} is empty') from None
         except (OSError, ValueError) as err:
             raise ConfigError('RUN', f'cannot read {path}: {err}') from None
         missing = [c for c in CSV_COLUMNS if data.dtype.names is None or c not in data.dtype.names]
         if missing:
             raise ConfigError('RUN', f'{path} has no column {missing[0]}')
+        if data.size == 0:
+            raise ConfigError('RUN', f'{path} has a header but no rows')
         return cls({n: np.atleast_1d(data[n]) for n in data.dtype.names}, platform)
 
 

@@ -50,12 +50,39 @@ def test_run_folder_has_csv_summary_and_figures(tmp_path, capsys):
     assert [p.name for p in tmp_path.iterdir()] == ['run']  # no temporary folder left behind
 
 
-def test_rerun_into_an_existing_folder_replaces_its_files(tmp_path):
+def test_a_folder_holding_a_run_is_refused_or_replaced_whole(tmp_path, capsys):
     out = tmp_path / 'run'
-    args = ['--config', str(PAPER_CONFIG), '--out', str(out), '--period', '0.075', '--no-figures']
+    args = ['--config', str(PAPER_CONFIG), '--out', str(out), '--period', '0.075']
     assert main(args + ['--duration', '3']) == 0
-    assert main(args + ['--duration', '6']) == 0
+    (out / 'notes.txt').write_text('mine')
+    capsys.readouterr()
+    assert main(args + ['--duration', '6', '--no-figures']) == 2
+    assert capsys.readouterr().err == f'omp-sim: error: --out: {out} exists and is not empty\n'
+    assert json.loads((out / 'summary.json').read_text())['run']['duration_s'] == 3.0  # untouched
+    assert main(args + ['--duration', '6', '--no-figures', '--overwrite']) == 0
     assert json.loads((out / 'summary.json').read_text())['run']['duration_s'] == 6.0
+    assert sorted(p.name for p in out.iterdir()) == [
+        'params.yaml', 'summary.json', 'trajectory.csv']
+
+
+def test_the_run_folder_is_made_as_the_user_makes_folders(tmp_path):
+    out = tmp_path / 'run'
+    args = ['--config', str(PAPER_CONFIG), '--out', str(out), '--duration', '1', '--no-figures']
+    umask = os.umask(0o022)
+    try:
+        assert main(args) == 0
+    finally:
+        os.umask(umask)
+    assert out.stat().st_mode & 0o777 == 0o755
+
+
+@pytest.mark.parametrize('make', [lambda d: d / 'file' / 'sub', lambda d: d / 'file'])
+def test_an_out_folder_through_a_file_is_refused(tmp_path, capsys, make):
+    (tmp_path / 'file').write_text('not a folder')
+    out = make(tmp_path)
+    assert main(['--config', str(PAPER_CONFIG), '--out', str(out), '--duration', '1']) == 2
+    err = capsys.readouterr().err
+    assert err.startswith('omp-sim: error: --out: ') and err.count('\n') == 1
 
 
 def mutate(tmp_path, change):

@@ -1,0 +1,81 @@
+"""
+What every command shares: one error line and exit status 2 for bad input, never a traceback.
+
+``Parser`` is argparse's parser with its usage error in one line; ``finite`` and
+``non_negative`` are option types that refuse NaN and inf (argparse's float takes them);
+``checked_folder`` vets a folder a command will write; ``command`` runs a command's body,
+turning the project's errors into that one line and a closed pipe (``omp-bag-info BAG |
+head``) into a quiet end.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+from pathlib import Path
+import sys
+from typing import Callable
+
+from omp_bag.errors import BagError
+from omp_control.errors import ConfigError
+
+EXIT_USAGE = 2
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse's parser, whose usage errors are one line: ``prog: error: what``, exit 2."""
+
+    def error(self, message: str):
+        self.exit(EXIT_USAGE, f'{self.prog}: error: {message}\n')
+
+
+def finite(text: str) -> float:
+    """Return the option's value as a finite number (argparse's float takes nan and inf)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'must be a number, got {text!r}') from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f'must be a finite number, got {text!r}')
+    return value
+
+
+def non_negative(text: str) -> float:
+    """Return the option's value as a finite number >= 0."""
+    value = finite(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f'must be >= 0, got {text!r}')
+    return value
+
+
+def checked_folder(option: str, path: Path, may_hold: bool = False) -> Path:
+    """
+    Return ``path`` if a command can make it its output folder, else raise ConfigError.
+
+    The folder may not exist yet, but nothing on its way may be a file; an existing folder must
+    be empty unless ``may_hold``.
+    """
+    if path.exists() and not path.is_dir():
+        raise ConfigError(option, f'{path} exists and is not a folder')
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise ConfigError(option, f'{parent} is a file, not a folder')
+            break
+    if not may_hold and path.is_dir() and any(path.iterdir()):
+        raise ConfigError(option, f'{path} exists and is not empty')
+    return path
+
+
+def command(prog: str, body: Callable[[], int]) -> int:
+    """Run a command's body; its exit status (2 with one line for the project's errors)."""
+    try:
+        return body()
+    except (ConfigError, BagError) as err:
+        print(f'{prog}: error: {err}', file=sys.stderr, flush=True)
+        return EXIT_USAGE
+    except BrokenPipeError:  # the reader went away (``| head``): nothing more to say
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
