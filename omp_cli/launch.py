@@ -97,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     result = trajectory_from_bag(run_dir / 'bag', cfg)
     summary = summary_of(
-        result,
+        result, cfg,
         {
             'config': args.config, 'duration_s': cfg.duration, 'period_s': cfg.period,
             'mode': cfg.params['run.mode'], 'error_source': cfg.params['master.error_source'],

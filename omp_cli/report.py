@@ -35,13 +35,13 @@ def report(summary: dict, figures: list[str]) -> str:
             'convergence time (1 mm / 1 deg band) [s]', _num(summary['convergence_time_s'], '.3f'),
             'about 4'),
     ]
-    for i, (ours, paper) in enumerate(
-            zip(summary['steady_wheel_speeds_rad_s'], PAPER['steady_wheel_speeds_rad_s'])):
-        rows.append((f'steady w{i + 1} [rad/s]', f'{ours:.4f}', f'{paper:.4f}'))
-    rows.append(('steady linear speed [m/s]', f"{summary['steady_linear_velocity_m_s']:.5f}",
-                 f"{PAPER['steady_linear_velocity_m_s']:.4f}"))
-    rows.append(('steady angular speed [rad/s]', f"{summary['steady_angular_velocity_rad_s']:.5f}",
-                 f"{PAPER['steady_angular_velocity_rad_s']:.4f}"))
+    if summary['steady_wheel_speeds_rad_s'] is not None:
+        for i, (ours, paper) in enumerate(
+                zip(summary['steady_wheel_speeds_rad_s'], PAPER['steady_wheel_speeds_rad_s'])):
+            rows.append((f'steady w{i + 1} [rad/s]', f'{ours:.4f}', f'{paper:.4f}'))
+        for label, key in (('steady linear speed [m/s]', 'steady_linear_velocity_m_s'),
+                           ('steady angular speed [rad/s]', 'steady_angular_velocity_rad_s')):
+            rows.append((label, f'{summary[key]:.5f}', f'{PAPER[key]:.4f}'))
     if err is not None:
         for key, unit, scale in (
                 ('x_m', 'mm', 1e3), ('y_m', 'mm', 1e3), ('theta_rad', 'deg', 180 / math.pi)):
@@ -61,20 +61,26 @@ def report(summary: dict, figures: list[str]) -> str:
             lo, hi = PAPER[paper_key]
             rows.append((f"{'speed' if unit == 'm/s' else 'angular speed'} range [{unit}]",
                          f'{span[0]:.4f} to {span[1]:.4f}', f'{lo:.4f} to {hi:.4f}'))
+    papers = summary.get('papers_case', True) is not False  # summaries before the key: the paper's
+    if papers:
+        compared = ("The paper's error and velocity bands are those of its experiment (camera and "
+                    'compass at 75 ms); its convergence time and steady values are those of its '
+                    'simulation.')
+        table = ['| | ours | paper |', '|---|---|---|',
+                 *[f'| {a} | {b} | {c} |' for a, b, c in rows]]
+    else:
+        compared = "This is not the paper's circle at its speed: nothing is set beside it."
+        table = ['| | ours |', '|---|---|', *[f'| {a} | {b} |' for a, b, _ in rows]]
     lines = [
         '# Run report',
         '',
         f'Run: {json.dumps(run)}' if run else '',
         '',
         'Errors after convergence are taken from: '
-        f'{summary.get("after_convergence_from", "convergence_time")}. '
-        "The paper's error and velocity bands are those of its experiment (camera and compass at "
-        '75 ms); its '
-        'convergence time and steady values are those of its simulation.',
+        f'{summary.get("after_convergence_from", "convergence_time")}. ' + compared,
+        *[f'Note: {note}.' for note in summary.get('notes', []) if isinstance(note, str)],
         '',
-        '| | ours | paper |',
-        '|---|---|---|',
-        *[f'| {a} | {b} | {c} |' for a, b, c in rows],
+        *table,
         '',
         '## Figures',
         '',
@@ -99,9 +105,9 @@ def _is_per_axis(value) -> bool:
 #: What a summary.json of omp-sim or omp-launch holds, key by key (None where a run has no value).
 SUMMARY = {
     'convergence_time_s': lambda v: v is None or _is_number(v),
-    'steady_wheel_speeds_rad_s': lambda v: _is_numbers(v, 3),
-    'steady_linear_velocity_m_s': _is_number,
-    'steady_angular_velocity_rad_s': _is_number,
+    'steady_wheel_speeds_rad_s': lambda v: v is None or _is_numbers(v, 3),
+    'steady_linear_velocity_m_s': lambda v: v is None or _is_number(v),
+    'steady_angular_velocity_rad_s': lambda v: v is None or _is_number(v),
     'max_abs_error_after_convergence': lambda v: v is None or _is_per_axis(v),
     'rms_error_after_convergence': lambda v: v is None or _is_per_axis(v),
     'linear_velocity_range_after_convergence_m_s': lambda v: v is None or _is_numbers(v, 2),
@@ -119,7 +125,7 @@ def read_summary(path: Path) -> dict:
     if not isinstance(summary, dict):
         raise ConfigError('RUN_DIR', f'{path} is not a summary of omp-sim or omp-launch')
     for key, valid in SUMMARY.items():
-        if not valid(summary.get(key)):
+        if key not in summary or not valid(summary[key]):
             raise ConfigError('RUN_DIR', f'{path}: {key} is missing or not what a run writes')
     return summary
 

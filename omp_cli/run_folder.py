@@ -17,17 +17,19 @@ import tempfile
 
 from omp_cli.figures import write_figures
 from omp_control.config import SimConfig, write_parameters
-from omp_sim.metrics import PAPER, trajectory_summary
+from omp_sim.metrics import is_papers_case, PAPER, trajectory_summary
 from omp_sim.trajectory import Trajectory
 
 
-def summary_of(result: Trajectory, run: dict | None = None) -> dict:
+def summary_of(result: Trajectory, cfg: SimConfig, run: dict | None = None) -> dict:
     """
     Return summary.json's content.
 
-    The figures of merit of ``result`` (omp_sim.metrics) and, if given, ``run`` (what was run).
+    The figures of merit of ``result`` (omp_sim.metrics), whether ``cfg`` is the paper's case
+    (only then are they set beside the paper's) and, if given, ``run`` (what was run).
     """
     summary = trajectory_summary(result)
+    summary['papers_case'] = is_papers_case(cfg.params)
     if run is not None:
         summary['run'] = run
     return summary
@@ -65,9 +67,15 @@ def write_run(out: Path, result: Trajectory, summary: dict, params: dict, figure
 
 
 def format_summary(summary: dict, cfg: SimConfig) -> str:
-    """Return a one-screen table of our figures beside the paper's."""
-    def row(label: str, ours: str, paper: str, widths=(12, 12)) -> str:
-        return f'{label:34}{ours:>{widths[0]}}{paper:>{widths[1]}}'
+    """
+    Return a one-screen table of our figures, beside the paper's on the paper's case.
+
+    Only what the run supports is printed; the summary's notes say why the rest is missing.
+    """
+    papers = summary.get('papers_case', False)
+
+    def row(label: str, ours: str, paper: str = '', widths=(12, 12)) -> str:
+        return f'{label:34}{ours:>{widths[0]}}{paper if papers else "":>{widths[1]}}'.rstrip()
 
     t_c = summary['convergence_time_s']
     lines = [
@@ -76,22 +84,24 @@ def format_summary(summary: dict, cfg: SimConfig) -> str:
         row('', 'ours', 'paper'),
         row('convergence time [s]', 'never' if t_c is None else f'{t_c:.3f}', '~4'),
     ]
-    for i, (ours, paper) in enumerate(zip(summary['steady_wheel_speeds_rad_s'],
-                                          PAPER['steady_wheel_speeds_rad_s'])):
-        lines.append(row(f'steady w{i + 1} [rad/s]', f'{ours:.4f}', f'{paper:.4f}'))
-    for label, key in (('steady linear speed [m/s]', 'steady_linear_velocity_m_s'),
-                       ('steady angular speed [rad/s]', 'steady_angular_velocity_rad_s')):
-        lines.append(row(label, f'{summary[key]:.5f}', f'{PAPER[key]:.5f}'))
+    if summary['steady_wheel_speeds_rad_s'] is not None:
+        for i, (ours, paper) in enumerate(zip(summary['steady_wheel_speeds_rad_s'],
+                                              PAPER['steady_wheel_speeds_rad_s'])):
+            lines.append(row(f'steady w{i + 1} [rad/s]', f'{ours:.4f}', f'{paper:.4f}'))
+        for label, key in (('steady linear speed [m/s]', 'steady_linear_velocity_m_s'),
+                           ('steady angular speed [rad/s]', 'steady_angular_velocity_rad_s')):
+            lines.append(row(label, f'{summary[key]:.5f}', f'{PAPER[key]:.5f}'))
     err = summary['max_abs_error_after_convergence']
     if err is not None:
         band = PAPER['error_band']
-        for label, key, scale in (('max |e_x| after convergence [mm]', 'x_m', 1e3),
-                                  ('max |e_y| after convergence [mm]', 'y_m', 1e3),
-                                  ('max |e_theta| after conv. [deg]', 'theta_rad', 180 / math.pi)):
+        after = 'after convergence' if t_c is not None else \
+            f'from {summary["after_convergence_from"].split(">= ")[-1]}'
+        for axis, key, scale, unit in (('x', 'x_m', 1e3, 'mm'), ('y', 'y_m', 1e3, 'mm'),
+                                       ('theta', 'theta_rad', 180 / math.pi, 'deg')):
+            label = f'max |e_{axis}| {after} [{unit}]'
+            if len(label) > 34:
+                label = f'max |e_{axis}| after conv. [{unit}]'
             lines.append(row(label, f'{err[key] * scale:.3f}', f'({band[key] * scale:.2f})'))
-    if t_c is None:
-        lines.append('(the 1 mm / 1 deg band never held to the end: figures from '
-                     f'{summary["after_convergence_from"]})')
     for what, unit, key, paper_key in (
             ('speed', 'm/s', 'linear_velocity_range_after_convergence_m_s',
              'linear_velocity_band_m_s'),
@@ -103,6 +113,9 @@ def format_summary(summary: dict, cfg: SimConfig) -> str:
             label = f'{what} from {summary["velocity_ranges_from_s"]:g} s [{unit}]'
             ours, paper = f'{span[0]:.4f}-{span[1]:.4f}', f'({lo:.4f}-{hi:.4f})'
             lines.append(row(label, ours, paper, (14, 17)))
-    if err is not None:
+    if papers and err is not None:
         lines.append("(bracketed: the paper's experimental bands, camera and compass at 75 ms)")
+    if not papers:
+        lines.append("(not the paper's circle at its speed: nothing to set beside the paper's)")
+    lines += [f'({note})' for note in summary.get('notes', [])]
     return '\n'.join(lines)

@@ -62,9 +62,9 @@ def run_sim(args) -> int:
     except KeyboardInterrupt:
         print('omp-sim: interrupted, nothing written', file=sys.stderr)
         return 130
-    summary = summary_of(result, {'config': [str(c) for c in args.config], 'mode': args.mode,
-                                  'duration_s': cfg.duration, 'period_s': cfg.period,
-                                  'plant_dt_s': cfg.dt})
+    summary = summary_of(result, cfg, {'config': [str(c) for c in args.config],
+                                       'mode': args.mode, 'duration_s': cfg.duration,
+                                       'period_s': cfg.period, 'plant_dt_s': cfg.dt})
     write_run(out, result, summary, cfg.params, figures=not args.no_figures, replace=True)
     print(format_summary(summary, cfg))
     print(f'wrote {out}/')

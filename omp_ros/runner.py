@@ -3,11 +3,12 @@
 
 Nodes spin with rclpy's events executor (C++; twice the throughput of the Python executor
 here); a node that ``runs_own_thread`` spins with the Python executor instead (the events
-executor keeps the GIL while it waits). SIGINT and SIGTERM both end spinning with
-KeyboardInterrupt (rclpy's own handlers are not installed, since they shut the context down
-at once; the executor waits at most SPIN_SLICE at a time, so that Python's handler runs even
-when no message arrives): the node's ``stop_safe()`` can still publish (a servo applies 0 V),
-then the node is destroyed and rclpy shut down, exit status 0. An ExternalShutdownException
+executor keeps the GIL while it waits). SIGINT and SIGTERM both end spinning: their handler
+sets a flag that the spin loop reads between slices of at most SPIN_SLICE (rclpy's own
+handlers are not installed, since they shut the context down at once; an exception raised in
+a callback would be logged by the executor as a fatal error). Then the node's ``stop_safe()``
+can still publish (a servo applies 0 V), the node is destroyed and rclpy shut down, exit
+status 0. An ExternalShutdownException
 (the context shut down from elsewhere) ends it the same way. A configuration error is one
 line on stderr naming the parameter, exit status 2, before the node does anything.
 """
@@ -17,6 +18,7 @@ from __future__ import annotations
 from contextlib import contextmanager
 import signal
 import sys
+import threading
 
 from omp_control.config import ParametersLoader
 from omp_control.errors import ConfigError
@@ -38,15 +40,15 @@ def _interrupt(signum, frame):
 
 
 @contextmanager
-def interruptible(args=None):
+def interruptible(args=None, handler=_interrupt):
     """
-    Initialise rclpy with SIGINT and SIGTERM raising KeyboardInterrupt.
+    Initialise rclpy with ``handler`` on SIGINT and SIGTERM (by default: KeyboardInterrupt).
 
     On leaving, a second signal is ignored (it must not break the clean-up) and rclpy is shut down.
     """
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, _interrupt)
-    signal.signal(signal.SIGTERM, _interrupt)
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
     try:
         yield
     finally:
@@ -84,17 +86,18 @@ def params_file_problem(argv: list[str]) -> str | None:
 
 def _run(node_class: type[OmpNode], args) -> int:
     node = None
-    with interruptible(args):
+    stop = threading.Event()  # SIGINT or SIGTERM came
+    with interruptible(args, handler=lambda signum, frame: stop.set()):
         try:
             node = node_class()
             executor = SingleThreadedExecutor() if node.runs_own_thread else EventsExecutor()
             executor.add_node(node)
-            while rclpy.ok():
+            while rclpy.ok() and not stop.is_set():
                 executor.spin_once(timeout_sec=SPIN_SLICE)
         except ConfigError as err:
             print(f'{node_class.NAME}: error: {err}', file=sys.stderr, flush=True)
             return EXIT_CONFIG
-        except (KeyboardInterrupt, ExternalShutdownException):
+        except ExternalShutdownException:
             pass
         finally:
             if node is not None:

@@ -13,6 +13,8 @@ HEADING_TOLERANCE = math.radians(1.0)  # [rad]
 STEADY_WINDOW = 10.0  # [s] steady-state figures are means over the last 10 s of a run
 # [s] "after convergence" when the band never holds (the paper: zero from ~4 s)
 FALLBACK_FROM = 5.0
+MIN_SPAN = 2.0  # [s] the least stretch of a converged run that steady figures are taken over
+MIN_RANGE_SPAN = 0.5  # [s] the least stretch a speed range is taken over
 
 #: What the paper reports (Sec. 6, Figs 9-17; docs/paper.md).
 PAPER = {
@@ -24,6 +26,16 @@ PAPER = {
     'linear_velocity_band_m_s': (0.0115, 0.0159),  # experiment, Fig 16
     'angular_velocity_band_rad_s': (0.0407, 0.0482),  # experiment, Fig 17
 }
+
+
+#: The paper's case (Sec. 6): its circle at its speed. Only a run of it is compared with the paper.
+PAPER_CASE = {'path.type': 'circle', 'path.radius': 0.3, 'path.center': [0.0, 0.0],
+              'path.direction': 'ccw', 'reference.v_R': 0.0127}
+
+
+def is_papers_case(params: dict) -> bool:
+    """Return whether the parameters run the paper's case (its path and speed, any gains)."""
+    return all(params.get(name) == value for name, value in PAPER_CASE.items())
 
 
 def convergence_time(t: np.ndarray, e_p: np.ndarray) -> float | None:
@@ -51,7 +63,15 @@ def summarize(
     settles after the posture does.
     """
     t_c = convergence_time(t, e_p)
-    steady = t >= t[-1] - STEADY_WINDOW
+    notes = []
+    # steady figures: over the last STEADY_WINDOW, and only after convergence
+    steady_from = max(t[-1] - STEADY_WINDOW, t_c if t_c is not None else math.inf)
+    steady = t >= steady_from
+    if t_c is None:
+        notes.append('no steady figures: the errors never stayed in the 1 mm / 1 deg band')
+    elif t[-1] - steady_from < MIN_SPAN:
+        notes.append(f'no steady figures: the run ends {t[-1] - t_c:.3g} s after converging '
+                     f'(at least {MIN_SPAN:g} s needed)')
     start = t_c if t_c is not None else FALLBACK_FROM
     after = (t >= start) & np.all(np.isfinite(e_p), axis=1)
     err = np.abs(e_p[after])
@@ -65,21 +85,29 @@ def summarize(
     def span(values):
         return [float(values.min()), float(values.max())] if values.size else None
 
+    ranges_from = max(start, FALLBACK_FROM)
+    ranged = t >= ranges_from
+    if t[-1] - ranges_from < MIN_RANGE_SPAN:
+        ranged = np.zeros_like(ranged)
+        notes.append(f'no speed ranges: the run has less than {MIN_RANGE_SPAN:g} s after '
+                     f'{ranges_from:g} s')
+    has_steady = t_c is not None and t[-1] - steady_from >= MIN_SPAN
     return {
         'convergence_time_s': t_c,
         'after_convergence_from': 'convergence_time' if t_c is not None else
                                   f't >= {FALLBACK_FROM:g} s',
-        'steady_wheel_speeds_rad_s': wheel_speeds[steady].mean(axis=0).tolist(),
-        'steady_linear_velocity_m_s': float(speed[steady].mean()),
-        'steady_angular_velocity_rad_s': float(velocity[steady, 2].mean()),
+        'steady_wheel_speeds_rad_s': wheel_speeds[steady].mean(axis=0).tolist() if has_steady
+        else None,
+        'steady_linear_velocity_m_s': float(speed[steady].mean()) if has_steady else None,
+        'steady_angular_velocity_rad_s': float(velocity[steady, 2].mean()) if has_steady else None,
         'max_abs_error_after_convergence': per_axis(
             err.max(axis=0).tolist() if err.size else None),
         'rms_error_after_convergence': per_axis(
             np.sqrt((err**2).mean(axis=0)).tolist() if err.size else None),
-        'velocity_ranges_from_s': max(start, FALLBACK_FROM),
-        'linear_velocity_range_after_convergence_m_s': span(speed[t >= max(start, FALLBACK_FROM)]),
-        'angular_velocity_range_after_convergence_rad_s': span(
-            velocity[t >= max(start, FALLBACK_FROM), 2]),
+        'velocity_ranges_from_s': ranges_from,
+        'linear_velocity_range_after_convergence_m_s': span(speed[ranged]),
+        'angular_velocity_range_after_convergence_rad_s': span(velocity[ranged, 2]),
+        'notes': notes,
     }
 
 

@@ -281,3 +281,37 @@ def test_a_track_layered_on_the_paper_runs_and_converges(track, tmp_path, capsys
     assert params['path'] == yaml.safe_load(track.read_text())['/**']['ros__parameters']['path']
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['convergence_time_s'] is not None and summary['convergence_time_s'] <= 5.0
+
+
+def test_a_short_run_prints_only_what_it_supports(tmp_path, capsys):
+    out = tmp_path / 'run'
+    assert main(['--config', str(PAPER_CONFIG), '--out', str(out), '--duration', '1',
+                 '--no-figures']) == 0
+    printed = capsys.readouterr().out
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['steady_wheel_speeds_rad_s'] is None and summary['convergence_time_s'] is None
+    assert summary['linear_velocity_range_after_convergence_m_s'] is None
+    assert 'steady w2' not in printed and 'speed from' not in printed
+    assert '(no steady figures: the errors never stayed in the 1 mm / 1 deg band)' in printed
+    assert 'no speed ranges' in printed
+
+
+def test_a_run_that_did_not_converge_says_where_its_errors_are_from(tmp_path, capsys):
+    weak = write(tmp_path / 'weak.yaml', '/**:\n  ros__parameters:\n    plant: {u_max: 0.02}\n')
+    out = tmp_path / 'run'
+    assert main(['--config', str(PAPER_CONFIG), '--config', str(weak), '--out', str(out),
+                 '--duration', '8', '--no-figures']) == 0  # 0.02 V: too weak to converge in 8 s
+    printed = capsys.readouterr().out
+    assert json.loads((out / 'summary.json').read_text())['convergence_time_s'] is None
+    assert 'max |e_x| from 5 s [mm]' in printed and 'after conv' not in printed
+
+
+@pytest.mark.parametrize('track', [t for t in TRACKS if 'line' in t.stem], ids=lambda p: p.stem)
+def test_only_the_papers_case_is_set_beside_the_paper(track, tmp_path, capsys):
+    out = tmp_path / 'run'
+    assert main(['--config', str(PAPER_CONFIG), '--config', str(track), '--out', str(out),
+                 '--duration', '20', '--no-figures']) == 0
+    printed = capsys.readouterr().out
+    assert 'paper' not in printed.splitlines()[1] and '0.2056' not in printed
+    assert "(not the paper's circle at its speed: nothing to set beside the paper's)" in printed
+    assert json.loads((out / 'summary.json').read_text())['papers_case'] is False

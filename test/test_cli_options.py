@@ -10,20 +10,23 @@ import contextlib
 import io
 import itertools
 import json
+import subprocess
 
 from helpers import PAPER
 from hypothesis import given, HealthCheck, settings, strategies as st
 from omp_bag.writer import BagWriter, qos_profile
-from omp_cli import bag_info, bag_repair, launch, plot, replay, report, sim
+from omp_cli import bag_info, bag_repair, launch, plot, report, sim
 from omp_ros.msgs import joint_state
+from omp_ros.processes import executable, node_env
 import pytest
 from rclpy.serialization import serialize_message
 
-pytestmark = pytest.mark.nodes  # omp-replay starts rclpy in this process
+pytestmark = pytest.mark.nodes  # omp-replay runs as a process over DDS
 
 OPTIONS = settings(
     max_examples=60, deadline=None, derandomize=True, database=None,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture,
+                           HealthCheck.differing_executors])
 WORDS = ['nan', 'inf', '-inf', '-1', '0', '-0', '1e-1', '1e300', '1.0e12', 'abc', '', ' ', '0x10',
          '2', '0.5', '0.075', '--', '-']
 values = st.one_of(st.sampled_from(WORDS), st.text(max_size=6))
@@ -155,12 +158,16 @@ def test_omp_bag_tools_on_any_path(data, files, tmp_path):
     assert_clean(*run(tool, [path]))
 
 
-@settings(OPTIONS, max_examples=40)
+@settings(OPTIONS, max_examples=25)
 @given(data=st.data())
-def test_omp_replay_options(data, files, tmp_path):
+def test_omp_replay_options(data, files, tmp_path, domain):
+    """omp-replay as its own process (it starts rclpy): exit 0 or 2, one line, no traceback."""
     argv = data.draw(argv_of({
         '--rate': values, '--start': st.one_of(values, st.sampled_from(['0', '1', '1000'])),
         '--duration': values, '--topics': st.sampled_from(['/wheel_commands', '/none']),
         '--set': values, '--config': path_of(files, tmp_path), '--clock': st.none()},
         [path_of(files, tmp_path)]))
-    assert_clean(*run(replay.main, argv + ['--delay', '0']))
+    proc = subprocess.run([executable('omp-replay'), *argv, '--delay', '0'], env=node_env(domain),
+                          capture_output=True, text=True, timeout=60)
+    assert 'Traceback' not in proc.stderr, proc.stderr
+    assert_clean(proc.returncode, proc.stderr)

@@ -60,6 +60,16 @@ def test_every_node_exits_0_after_sigint(camera_lockstep):
     assert all(code == 0 for code in codes.values()), codes
 
 
+def test_a_clean_shutdown_logs_nothing_alarming(camera_lockstep):
+    _, _, _, bag = camera_lockstep
+    logs = sorted((bag.parent / 'logs').glob('*.log'))
+    assert len(logs) == 8
+    for log in logs:
+        text = log.read_text()
+        assert 'Traceback' not in text and '[FATAL]' not in text and '[ERROR]' not in text, (
+            log.name, text[-2000:])
+
+
 def test_camera_lockstep_converges_within_the_papers_bands(camera_lockstep):
     _, _, result, _ = camera_lockstep
     s = trajectory_summary(result)
