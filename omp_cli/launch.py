@@ -19,7 +19,7 @@ from pathlib import Path
 import sys
 import time
 
-from omp_cli.command import checked_folder, Parser
+from omp_cli.command import checked_folder, EXIT_USAGE, Parser
 from omp_cli.progress import ProgressBar
 from omp_cli.run_folder import format_summary, summary_of, write_run
 from omp_control.config import config_from_parameters, read_parameters
@@ -27,7 +27,7 @@ from omp_control.errors import ConfigError
 from omp_ros.recorded import trajectory_from_bag
 from omp_ros.supervisor import GraphRun, NodeFailed
 
-EXIT_FAILED, EXIT_USAGE = 1, 2
+EXIT_FAILED = 1  # a node failed
 
 
 def build_parser() -> Parser:

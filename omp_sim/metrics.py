@@ -67,9 +67,10 @@ def summarize(
     # steady figures: over the last STEADY_WINDOW, and only after convergence
     steady_from = max(t[-1] - STEADY_WINDOW, t_c if t_c is not None else math.inf)
     steady = t >= steady_from
+    has_steady = t_c is not None and t[-1] - steady_from >= MIN_SPAN
     if t_c is None:
         notes.append('no steady figures: the errors never stayed in the 1 mm / 1 deg band')
-    elif t[-1] - steady_from < MIN_SPAN:
+    elif not has_steady:
         notes.append(f'no steady figures: the run ends {t[-1] - t_c:.3g} s after converging '
                      f'(at least {MIN_SPAN:g} s needed)')
     start = t_c if t_c is not None else FALLBACK_FROM
@@ -91,7 +92,6 @@ def summarize(
         ranged = np.zeros_like(ranged)
         notes.append(f'no speed ranges: the run has less than {MIN_RANGE_SPAN:g} s after '
                      f'{ranges_from:g} s')
-    has_steady = t_c is not None and t[-1] - steady_from >= MIN_SPAN
     return {
         'convergence_time_s': t_c,
         'after_convergence_from': 'convergence_time' if t_c is not None else
