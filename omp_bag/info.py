@@ -1,8 +1,8 @@
 """
 What is in a bag: per topic its type, message count, first and last log time and mean rate.
 
-A bag whose recorder was killed (no summary) is read up to the damage; ``BagInfo`` says so
-and how many bytes could not be read.
+Only the messages that can be trusted are counted; ``problems`` says what is damaged, what was
+lost with it and how the counts fall short of what the bag says it holds (omp_bag.reader).
 """
 
 from __future__ import annotations
@@ -29,10 +29,14 @@ class TopicStats:
 
 @dataclass
 class BagInfo:
-    path: Path
+    files: list[Path]
     topics: dict[str, TopicStats] = field(default_factory=dict)
-    damaged: bool = False
+    problems: list[str] = field(default_factory=list)  # a line each; empty for a whole bag
     unread_bytes: int = 0
+
+    @property
+    def damaged(self) -> bool:
+        return bool(self.problems)
 
     @property
     def count(self) -> int:
@@ -49,11 +53,13 @@ class BagInfo:
 
 def bag_info(path) -> BagInfo:
     reader = BagReader(path)
-    info = BagInfo(reader.path)
+    info = BagInfo(reader.files)
+    for topic, (type_name, _) in reader.channels().items():
+        info.topics[topic] = TopicStats(type_name)
     for m in reader.messages():
-        stats = info.topics.setdefault(m.topic, TopicStats(m.type_name))
+        stats = info.topics[m.topic]
         stats.count += 1
         stats.first = m.log_time if stats.first is None else stats.first
         stats.last = m.log_time
-    info.damaged, info.unread_bytes = reader.damaged, reader.unread_bytes
+    info.problems, info.unread_bytes = reader.problems(), reader.unread_bytes
     return info

@@ -6,7 +6,8 @@ file has the ``ros2`` profile, one ``ros2msg`` schema per type with its complete
 one ``cdr`` channel per topic with the ``offered_qos_profiles`` (YAML) and
 ``topic_type_hash`` metadata rosbag2 writes, and a ``rosbag2`` metadata record holding the
 same YAML as metadata.yaml. Chunks close at ``chunk_size`` bytes or on ``flush()``, so a
-writer that is killed loses at most the chunk in progress.
+writer that is killed loses at most the chunk in progress; every chunk, the data section and
+the summary carry their CRCs.
 
     with BagWriter("runs/x/bag") as bag:
         bag.add_topic("/clock", "rosgraph_msgs/msg/Clock", [qos_dict])
@@ -38,7 +39,7 @@ def qos_profile(
 
 
 @dataclass
-class _Topic:
+class Topic:
     name: str
     type_name: str  # pkg/msg/Type
     qos: list
@@ -47,20 +48,69 @@ class _Topic:
     type_hash: str = field(default='')
 
 
+@dataclass(frozen=True)
+class FileStats:
+    path: str  # the file's name in the bag folder
+    first: int | None  # [ns] log time of its first message (None: it has none)
+    last: int | None  # [ns] of its last
+    count: int  # messages
+
+
+def metadata(topics: list[Topic], files: list[FileStats]) -> dict:
+    """Return the metadata.yaml content (rosbag2 version 9) of a bag of these topics and files."""
+    def span(first, last):
+        return ({'nanoseconds_since_epoch': first or 0},
+                {'nanoseconds': 0 if first is None else last - first})
+
+    firsts = [f.first for f in files if f.first is not None]
+    start, duration = span(min(firsts, default=None),
+                           max((f.last for f in files if f.last is not None), default=None))
+    return {
+        'rosbag2_bagfile_information': {
+            'version': 9,
+            'storage_identifier': 'mcap',
+            'duration': duration,
+            'starting_time': start,
+            'message_count': sum(f.count for f in files),
+            'topics_with_message_count': [
+                {
+                    'topic_metadata': {
+                        'name': t.name, 'type': t.type_name, 'serialization_format': 'cdr',
+                        'offered_qos_profiles': t.qos, 'type_description_hash': t.type_hash},
+                    'message_count': t.count,
+                }
+                for t in topics
+            ],
+            'compression_format': '',
+            'compression_mode': '',
+            'relative_file_paths': [f.path for f in files],
+            'files': [
+                {'path': f.path, 'starting_time': span(f.first, f.last)[0],
+                 'duration': span(f.first, f.last)[1], 'message_count': f.count}
+                for f in files
+            ],
+            'custom_data': {},
+            'ros_distro': ROS_DISTRO,
+        }
+    }
+
+
 class BagWriter:
     """A rosbag2 bag folder being written: topics declared, messages added, closed once."""
 
-    def __init__(self, folder: str | Path, chunk_size: int = 256 * 1024):
+    def __init__(self, folder: str | Path, chunk_size: int = 256 * 1024,
+                 file_name: str | None = None):
         self.folder = Path(folder)
         if self.folder.exists() and any(self.folder.iterdir()):
             raise BagError(f'{self.folder} exists and is not empty')
         self.folder.mkdir(parents=True, exist_ok=True)
-        self.file_name = f'{self.folder.name}_0.mcap'
+        self.file_name = file_name or f'{self.folder.name}_0.mcap'
         self._fh = open(self.folder / self.file_name, 'wb')
-        self._mcap = Writer(self._fh, chunk_size=chunk_size, compression=CompressionType.NONE)
+        self._mcap = Writer(self._fh, chunk_size=chunk_size, compression=CompressionType.NONE,
+                            enable_data_crcs=True)
         self._mcap.start(profile='ros2', library='omp_backstepping')
         self._schemas: dict[str, int] = {}
-        self.topics: dict[str, _Topic] = {}
+        self.topics: dict[str, Topic] = {}
         self._first = self._last = None
         self._closed = False
 
@@ -70,20 +120,26 @@ class BagWriter:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def add_topic(self, name: str, type_name: str, offered_qos: list[dict]) -> None:
-        """Declare a topic (its type 'pkg/msg/Type' and the QoS profiles its publishers offer)."""
+    def add_topic(self, name: str, type_name: str, offered_qos: list[dict],
+                  definition: bytes | None = None, type_hash: str | None = None) -> None:
+        """
+        Declare a topic: its type 'pkg/msg/Type' and the QoS profiles its publishers offer.
+
+        The type's definition and hash come from its installed .msg unless given (as a bag
+        being copied has them).
+        """
         if name in self.topics:
             return
         if type_name not in self._schemas:
             self._schemas[type_name] = self._mcap.register_schema(
-                name=type_name, encoding='ros2msg', data=typesupport.definition(type_name).encode()
-            )
-        type_hash = typesupport.type_hash(type_name)
+                name=type_name, encoding='ros2msg',
+                data=definition or typesupport.definition(type_name).encode())
+        type_hash = type_hash or typesupport.type_hash(type_name)
         channel = self._mcap.register_channel(
             topic=name, message_encoding='cdr', schema_id=self._schemas[type_name],
             metadata={'offered_qos_profiles': yaml.safe_dump(offered_qos, sort_keys=False),
                       'topic_type_hash': type_hash})
-        self.topics[name] = _Topic(name, type_name, offered_qos, channel, type_hash=type_hash)
+        self.topics[name] = Topic(name, type_name, offered_qos, channel, type_hash=type_hash)
 
     def write(
         self, topic: str, data: bytes, log_time: int, publish_time: int | None = None
@@ -104,38 +160,9 @@ class BagWriter:
 
     def metadata(self) -> dict:
         """Return the bag's metadata.yaml content (rosbag2 version 9)."""
-        start = self._first or 0
-        duration = (self._last - self._first) if self._first is not None else 0
         count = sum(t.count for t in self.topics.values())
-        return {
-            'rosbag2_bagfile_information': {
-                'version': 9,
-                'storage_identifier': 'mcap',
-                'duration': {'nanoseconds': duration},
-                'starting_time': {'nanoseconds_since_epoch': start},
-                'message_count': count,
-                'topics_with_message_count': [
-                    {
-                        'topic_metadata': {
-                            'name': t.name, 'type': t.type_name, 'serialization_format': 'cdr',
-                            'offered_qos_profiles': t.qos, 'type_description_hash': t.type_hash},
-                        'message_count': t.count,
-                    }
-                    for t in self.topics.values()
-                ],
-                'compression_format': '',
-                'compression_mode': '',
-                'relative_file_paths': [self.file_name],
-                'files': [
-                    {
-                        'path': self.file_name,
-                        'starting_time': {'nanoseconds_since_epoch': start},
-                        'duration': {'nanoseconds': duration}, 'message_count': count}
-                ],
-                'custom_data': {},
-                'ros_distro': ROS_DISTRO,
-            }
-        }
+        return metadata(list(self.topics.values()),
+                        [FileStats(self.file_name, self._first, self._last, count)])
 
     def close(self) -> None:
         """Finish the MCAP file (summary, footer) and write metadata.yaml; idempotent."""

@@ -1,9 +1,11 @@
 """
 ``omp-bag-info BAG``: what is in a bag, like ``ros2 bag info``, with each topic's mean rate.
 
-BAG is the bag folder or its .mcap file. A bag whose recorder was killed (no summary) is
-read up to the damage and the output says how much could not be read. A path that does not
-exist or a file that is not MCAP: one error line, exit status 2.
+BAG is the bag folder or one .mcap file. Only messages that can be trusted are counted; a
+damaged bag (a chunk failing its CRC, a record that cannot be read, a file cut short, files
+missing or unlisted) gets a line per damage with what was lost, and how the counts fall short
+of metadata.yaml. A path that does not exist or a file that is not MCAP: one error line, exit
+status 2.
 """
 
 from __future__ import annotations
@@ -15,9 +17,9 @@ from omp_cli.command import command, Parser
 
 
 def format_info(info: BagInfo) -> str:
-    size = info.path.stat().st_size
+    size = sum(f.stat().st_size for f in info.files)
     lines = [
-        f'Files:             {info.path.name}',
+        f'Files:             {", ".join(f.name for f in info.files)}',
         f'Bag size:          {size / 2**20:.1f} MiB',
         'Storage id:        mcap',
         f'Duration:          {(info.end - info.start) * 1e-9:.9f}s',
@@ -35,10 +37,9 @@ def format_info(info: BagInfo) -> str:
             'Serialization Format: cdr'
         )
     if info.damaged:
-        lines.append(
-            'Damaged: no summary (recorder killed?); read up to the damage, '
-            f'{info.unread_bytes} bytes unread'
-        )
+        lines.append(f'Damaged:           {info.unread_bytes} bytes could not be read; '
+                     'omp-bag-repair makes the bag whole')
+        lines += [f'  {problem}' for problem in info.problems]
     return '\n'.join(lines)
 
 

@@ -1,9 +1,11 @@
 """
-``omp-bag-repair BAG``: make a bag whose recorder was killed whole again.
+``omp-bag-repair BAG``: make a damaged bag whole again, keeping what it was beside it.
 
-Reads the MCAP file up to the damage and writes a complete one (summary, footer, the
-``rosbag2`` metadata record) with metadata.yaml, keeping the damaged file beside it as
-``<name>.damaged`` (omp_bag.repair). A bag that is not damaged is left as it is.
+Each damaged .mcap file is rewritten with every message that can be trusted into a complete
+file, the damaged one kept as ``<name>.damaged``; a bag folder gets a new metadata.yaml, the
+old one kept as ``metadata.yaml.damaged``; a loose .mcap file gets no metadata.yaml
+(omp_bag.repair). It prints what was wrong and what was kept. A bag with nothing wrong is
+left as it is.
 """
 
 from __future__ import annotations
@@ -20,9 +22,14 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     def fix() -> int:
-        damaged, kept = repair(args.bag)
-        print(f'repaired: {kept} messages kept' if damaged else
-              f'not damaged ({kept} messages): nothing to do')
+        done = repair(args.bag)
+        if not done.problems:
+            print(f'not damaged ({done.kept} messages): nothing to do')
+            return 0
+        for problem in done.problems:
+            print(f'found: {problem}')
+        saved = f'; the old kept as {", ".join(done.saved)}' if done.saved else ''
+        print(f'repaired: {done.kept} messages kept; wrote {", ".join(done.written)}{saved}')
         return 0
 
     return command('omp-bag-repair', fix)

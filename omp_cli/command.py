@@ -3,7 +3,8 @@ What every command shares: one error line and exit status 2 for bad input, never
 
 ``Parser`` is argparse's parser with its usage error in one line; ``finite`` and
 ``non_negative`` are option types that refuse NaN and inf (argparse's float takes them);
-``checked_folder`` vets a folder a command will write; ``command`` runs a command's body,
+``checked_folder`` vets a folder a command will write; ``warn_of`` says what is wrong with a
+bag a command works on (it goes on with what is intact); ``command`` runs a command's body,
 turning the project's errors into that one line and a closed pipe (``omp-bag-info BAG |
 head``) into a quiet end.
 """
@@ -66,6 +67,12 @@ def checked_folder(option: str, path: Path, may_hold: bool = False) -> Path:
     if not may_hold and path.is_dir() and any(path.iterdir()):
         raise ConfigError(option, f'{path} exists and is not empty')
     return path
+
+
+def warn_of(prog: str, reader) -> None:
+    """Say on stderr, a line each, what is wrong with the bag a command works on."""
+    for problem in reader.problems():
+        print(f'{prog}: warning: {problem}', file=sys.stderr, flush=True)
 
 
 def command(prog: str, body: Callable[[], int]) -> int:

@@ -14,7 +14,7 @@ from pathlib import Path
 import sys
 
 from omp_bag.reader import BagReader
-from omp_cli.command import checked_folder, command, Parser
+from omp_cli.command import checked_folder, command, Parser, warn_of
 from omp_cli.figures import write_figures
 from omp_control.config import load_config, SimConfig
 from omp_control.errors import ConfigError
@@ -43,11 +43,13 @@ def resolve(path: Path) -> tuple[Path, Path]:
 
 
 def load_run(path: Path, cfg: SimConfig) -> Trajectory:
-    """Return a Trajectory from a trajectory.csv or a bag."""
+    """Return a Trajectory from a trajectory.csv or a bag (saying what is wrong with it)."""
     if path.suffix == '.csv':
         return Trajectory.read_csv(path, cfg.plant_platform)
+    reader = BagReader(path)
+    warn_of('omp-plot', reader)
     try:
-        return trajectory_from_bag(path, cfg)
+        return trajectory_from_bag(reader, cfg)
     except ValueError as err:
         raise ConfigError('RUN', str(err)) from None
 

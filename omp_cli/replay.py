@@ -10,8 +10,9 @@ its recorded type and QoS (``offered_qos_profiles``, as rosbag2 plays), at its r
 scaled by 1/R from the start of the replay (``--rate 0``: as fast as possible). ``--start``
 and ``--duration`` [s, from the bag's start] cut a window; ``--topics`` picks topics;
 ``--clock`` publishes /clock from the recorded times (and not the recorded /clock), so that
-nodes with use_sim_time run against the bag. A bag whose recorder was killed is replayed up
-to the damage, and the command says how much it could not read. Ctrl-C stops it cleanly.
+nodes with use_sim_time run against the bag. Of a damaged bag only the messages that can be
+trusted are replayed (a chunk failing its CRC is left out whole), and the command says what
+is damaged and what was lost, a warning line each. Ctrl-C stops it cleanly.
 Bad input (a missing path, a file that is not MCAP, a topic not in the bag): one error
 line, exit status 2.
 
@@ -28,7 +29,7 @@ import tempfile
 
 from omp_bag.errors import BagError
 from omp_bag.reader import BagReader
-from omp_cli.command import command, EXIT_USAGE, finite, non_negative, Parser
+from omp_cli.command import command, EXIT_USAGE, finite, non_negative, Parser, warn_of
 from omp_control.config import config_from_parameters, ParametersLoader, read_parameters
 from omp_control.errors import ConfigError
 from omp_ros import topics
@@ -82,10 +83,7 @@ def _replay(args) -> int:
         span = (recorded[-1].log_time - recorded[0].log_time) * 1e-9
         raise ConfigError('--start', f'{args.start:g} s is past the end: the bag spans '
                                      f'{span:.3f} s')
-    if reader.damaged:
-        print('omp-replay: the bag has no summary (its recorder was killed?): replaying the '
-              f'{len(messages)} messages before the damage; {reader.unread_bytes} bytes could '
-              'not be read', file=sys.stderr)
+    warn_of('omp-replay', reader)
     stats = replay(messages, channels, names, args.rate, args.loop, args.clock, args.delay)
     rate = f', {stats.rate:.0f} messages/s' if stats.elapsed > 0 else ''
     print(f'omp-replay: published {stats.published} messages in {stats.elapsed:.3f} s{rate}',
@@ -96,7 +94,8 @@ def _replay(args) -> int:
 def _through(args) -> int:
     bag = Path(args.bag)
     try:
-        BagReader(bag)
+        reader = BagReader(bag)
+        warn_of('omp-replay', reader)
         files = args.config or [
             (bag.parent if bag.is_dir() else bag.parent.parent) / 'params.yaml']
         flat = read_parameters(files)
@@ -108,7 +107,7 @@ def _through(args) -> int:
             overrides[name] = yaml.load(value, Loader=ParametersLoader)
         params = config_from_parameters({**flat, **overrides}).params
         with tempfile.TemporaryDirectory(prefix='omp_through_') as work:
-            diffs = run_through(bag, args.through, params, overrides, Path(work))
+            diffs = run_through(reader, args.through, params, overrides, Path(work))
     except (BagError, ConfigError, ValueError) as err:
         print(f'omp-replay: error: {err}', file=sys.stderr)
         return EXIT_USAGE

@@ -12,6 +12,7 @@ message is missing), e_x_meas.. what the master measured and cmd1.. what it comm
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 from omp_bag.reader import BagReader
@@ -24,9 +25,9 @@ from omp_sim.trajectory import Trajectory, trajectory, true_errors
 NAN3 = (math.nan,) * 3
 
 
-def trajectory_from_bag(bag, cfg: SimConfig) -> Trajectory:
+def trajectory_from_bag(bag: BagReader | str | Path, cfg: SimConfig) -> Trajectory:
     """Return the trajectory of a bag of a graph run with ``cfg``: a row per /ground_truth/odom."""
-    reader = BagReader(bag)
+    reader = bag if isinstance(bag, BagReader) else BagReader(bag)
     voltage_topics = {topics.wheel_voltage(i): f'u{i}' for i in (1, 2, 3)}
     wanted = [topics.ODOM, topics.E_P, topics.E_B, topics.LYAPUNOV, topics.COMMANDS,
               *voltage_topics]
@@ -54,7 +55,7 @@ def trajectory_from_bag(bag, cfg: SimConfig) -> Trajectory:
     end = start + round(cfg.duration * 1e9)
     stamps = sorted(s for s in odom if s <= end)
     if not stamps:
-        raise ValueError(f'{bag}: no {topics.ODOM} messages')
+        raise ValueError(f'{reader.path}: no {topics.ODOM} messages')
     t = (np.array(stamps) - start) * 1e-9
     pose = np.array([odom[s][0] for s in stamps])
     pose[:, 2] = np.unwrap(pose[:, 2])

@@ -104,9 +104,8 @@ class TopicDiff:
         return math.sqrt(self.sq_sum / self.matched) if self.matched else 0.0
 
 
-def run_through(bag: Path, node: str, params: dict, overrides: dict, work: Path,
+def run_through(reader: BagReader, node: str, params: dict, overrides: dict, work: Path,
                 answer_timeout: float = 1.0, tries: int = 10) -> dict[str, TopicDiff]:
-    reader = BagReader(bag)
     channels = reader.channels()
     wire = wiring(node, params['master.error_source'])
     missing = [t for t in wire.inputs if t not in channels]

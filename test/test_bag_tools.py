@@ -2,6 +2,7 @@
 
 import csv
 import json
+from pathlib import Path
 import shutil
 import subprocess
 import sys
@@ -9,6 +10,7 @@ import time
 
 from geometry_msgs.msg import Vector3Stamped
 from helpers import EXPERIMENT, PAPER, wait_until
+from mcap.reader import make_reader
 import numpy as np
 from omp_bag.info import bag_info
 from omp_bag.reader import BagReader
@@ -19,6 +21,7 @@ from omp_cli.launch import main as launch_main
 from omp_cli.plot import main as plot_main
 from omp_cli.report import main as report_main
 from omp_ros import topics
+from omp_ros.msgs import message_class
 from omp_ros.processes import executable, node_env
 from omp_ros.replay import qos_of
 import pytest
@@ -130,7 +133,56 @@ def test_replay_with_clock_publishes_the_recorded_time(run_dir, probe, domain):
 def test_replay_of_a_bag_cut_short_says_what_it_lost(truncated, domain):
     proc = replay(truncated, '--rate', '0', '--delay', '0', domain=domain)
     assert proc.returncode == 0
-    assert 'could not be read' in proc.stderr
+    assert 'omp-replay: warning: bag_0.mcap byte ' in proc.stderr and 'cut short' in proc.stderr
+
+
+@pytest.fixture(scope='module')
+def corrupted(run_dir, tmp_path_factory):
+    """Return a copy of the run folder, 64 bytes overwritten amid its bag's middle chunk."""
+    folder = Path(shutil.copytree(run_dir, tmp_path_factory.mktemp('corrupted') / 'run'))
+    mcap = next((folder / 'bag').glob('*.mcap'))
+    with open(mcap, 'rb') as fh:
+        index = sorted(make_reader(fh).get_summary().chunk_indexes,
+                       key=lambda c: c.chunk_start_offset)
+    chunk = index[len(index) // 2]
+    raw = bytearray(mcap.read_bytes())
+    middle = chunk.chunk_start_offset + chunk.chunk_length // 2
+    raw[middle:middle + 64] = bytes(64)
+    mcap.write_bytes(bytes(raw))
+    return folder
+
+
+def test_replay_of_a_corrupted_bag_sends_only_what_can_be_trusted(
+        run_dir, corrupted, probe, domain):
+    wanted = [topics.COMMANDS, topics.IMAGE]
+    intact, damaged = BagReader(run_dir / 'bag'), BagReader(corrupted / 'bag')
+    trusted = {t: [m.data for m in damaged.messages([t])] for t in wanted}
+    whole = {t: [m.data for m in intact.messages([t])] for t in wanted}
+    assert all(len(trusted[t]) < len(whole[t]) for t in wanted)  # the chunk held both
+    got = {t: [] for t in wanted}
+    channels = damaged.channels()
+    for t in wanted:
+        probe.node.create_subscription(
+            message_class(channels[t][0]), t, lambda data, t=t: got[t].append(data),
+            qos_of(channels[t][1]), raw=True)
+    proc = replay(corrupted / 'bag', '--topics', *wanted, '--rate', '4', '--delay', '2',
+                  domain=domain)
+    assert proc.returncode == 0 and 'omp-replay: warning: ' in proc.stderr
+    assert 'fails its CRC check' in proc.stderr and 'missing ' in proc.stderr
+    wait_until(lambda: len(got[topics.COMMANDS]) >= len(trusted[topics.COMMANDS]), 10,
+               'the commands')
+    assert got[topics.COMMANDS] == trusted[topics.COMMANDS]  # reliable: all, once, in order
+    assert set(got[topics.IMAGE]) <= set(trusted[topics.IMAGE])  # best effort: no damaged one
+
+
+def test_plot_and_through_of_a_corrupted_bag_say_so_and_go_on(corrupted, tmp_path, capsys,
+                                                              domain):
+    assert plot_main([str(corrupted / 'bag'), '--out', str(tmp_path / 'figs')]) == 0
+    err = capsys.readouterr().err
+    assert 'omp-plot: warning: ' in err and 'fails its CRC check' in err
+    assert all((tmp_path / 'figs' / f'{name}.png').is_file() for name in FIGURES)
+    proc = replay(corrupted / 'bag', '--through', 'compass', domain=domain)
+    assert proc.returncode == 0 and 'omp-replay: warning: ' in proc.stderr, proc.stderr
 
 
 @pytest.mark.parametrize('args, says', [

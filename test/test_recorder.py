@@ -83,7 +83,7 @@ def test_sigkill_loses_at_most_a_second_and_the_bag_can_be_repaired(
     assert kept and last - kept[-1].log_time <= 1_000_000_000  # at most the last second lost
     replay = subprocess.run([executable('omp-replay'), str(bag), '--rate', '0', '--delay', '0'],
                             env=node_env(domain), capture_output=True, text=True, timeout=60)
-    assert replay.returncode == 0 and 'could not be read' in replay.stderr
+    assert replay.returncode == 0 and 'no summary or footer' in replay.stderr
 
     assert repair_main([str(bag)]) == 0
     assert (bag / 'metadata.yaml').is_file() and list(bag.glob('*.mcap.damaged'))
