@@ -86,7 +86,10 @@
       error_source: ground_truth   # the paper's simulation; camera for its experiment
       line_lost_frames: 3  # [1] frames without the line before it stops (holding the last line till then)
       line_resume_frames: 3  # [1] frames with the line in a row before it drives again
-      stale_periods: 3     # [1] realtime: zero commands once camera, compass or wheel speeds are 3 periods old
+      stale_periods: 3     # [1] realtime: a controlled stop once camera, compass or wheel speeds are 3 periods old
+      rest_speed: 0.0003   # [m/s] controlled stop: at rest (0 V) below 0.3 mm/s ...
+      rest_rate: 0.002     # [rad/s] ... and 0.002 rad/s (the encoders resolve 0.15 mm/s, 0.0003 rad/s)
+      brake_gain: 0.5      # [1] controlled stop: half the speed off each period near rest (stable with 2 periods of unknown latency)
       latency_periods: 0   # [1] camera: sensor latency it compensates (predicts on by the model); the paper: 0
     bag:                   # bag_recorder (bag.folder is given per run)
       chunk_size: 262144   # [B]

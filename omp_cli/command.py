@@ -21,6 +21,7 @@ from typing import Callable
 from omp_bag.errors import BagError
 from omp_control.errors import ConfigError
 
+EXIT_FAILED = 1  # the run failed: a node failed, or the platform stopped and never drove again
 EXIT_USAGE = 2
 
 

@@ -19,15 +19,13 @@ from pathlib import Path
 import sys
 import time
 
-from omp_cli.command import checked_folder, EXIT_USAGE, Parser
+from omp_cli.command import checked_folder, EXIT_FAILED, EXIT_USAGE, Parser
 from omp_cli.progress import ProgressBar
 from omp_cli.run_folder import format_summary, summary_of, write_run
 from omp_control.config import config_from_parameters, read_parameters
 from omp_control.errors import ConfigError
 from omp_ros.recorded import trajectory_from_bag
 from omp_ros.supervisor import GraphRun, NodeFailed
-
-EXIT_FAILED = 1  # a node failed
 
 
 def build_parser() -> Parser:
@@ -106,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
     write_run(run_dir, result, summary, cfg.params)
     print(format_summary(summary, cfg))
     print(f'wrote {run_dir}/ (bag, params.yaml, summary.json, trajectory.csv, figures, logs)')
-    return 0
+    return EXIT_FAILED if summary['failed'] else 0
 
 
 if __name__ == '__main__':

@@ -1,8 +1,9 @@
 """
 A run folder: its summary against the paper's figures, and the files every run writes.
 
-``summary_of`` gives summary.json's figures of merit for a trajectory, ``format_summary`` the
-one-screen table of them beside the paper's, ``write_run`` the run's files (trajectory.csv,
+``summary_of`` gives summary.json's figures of merit for a trajectory (with its controlled
+stops and whether the run failed), ``format_summary`` the one-screen table of them beside the
+paper's, ``write_run`` the run's files (trajectory.csv,
 params.yaml, summary.json, the PNG figures), for omp-sim and omp-launch alike.
 """
 
@@ -28,7 +29,7 @@ def summary_of(result: Trajectory, cfg: SimConfig, run: dict | None = None) -> d
     The figures of merit of ``result`` (omp_sim.metrics), whether ``cfg`` is the paper's case
     (only then are they set beside the paper's) and, if given, ``run`` (what was run).
     """
-    summary = trajectory_summary(result)
+    summary = trajectory_summary(result, cfg.params)
     summary['papers_case'] = is_papers_case(cfg.params)
     if run is not None:
         summary['run'] = run
@@ -118,4 +119,22 @@ def format_summary(summary: dict, cfg: SimConfig) -> str:
     if not papers:
         lines.append("(not the paper's circle at its speed: nothing to set beside the paper's)")
     lines += [f'({note})' for note in summary.get('notes', [])]
+    lines += format_stops(summary.get('stops', []))
+    if summary.get('failed'):
+        lines.append(f"RUN FAILED: {summary['failed']}")
     return '\n'.join(lines)
+
+
+def format_stops(stops: list[dict], shown: int = 5) -> list[str]:
+    """Return a line for each of the first ``shown`` controlled stops, and how many more."""
+    lines = []
+    for stop in stops[:shown]:
+        rest = ('never at rest' if stop['rest_s'] is None else
+                f"at rest {stop['rest_s']:.3f} s and {stop['distance_m'] * 1e3:.1f} mm on")
+        again = ('never drove again' if stop['resumed_s'] is None else
+                 f"drove again at {stop['resumed_s']:.3f} s")
+        lines.append(f"controlled stop at {stop['at_s']:.3f} s from {stop['speed_m_s']:.4f} m/s:"
+                     f' {rest}; {again}')
+    if len(stops) > shown:
+        lines.append(f'... and {len(stops) - shown} more controlled stops')
+    return lines

@@ -9,6 +9,8 @@
 writes DIR/trajectory.csv, DIR/summary.json and DIR/*.png. A bad configuration or option
 prints one line, ``omp-sim: error: <field>: <what is wrong>``, and exits with status 2
 before anything is written; the run folder appears only once every file in it is complete.
+A run in which the platform had to stop and never drove again is written whole and exits
+with status 1 (``RUN FAILED`` says why).
 A folder that holds anything already is refused, or with ``--overwrite`` replaced whole.
 """
 
@@ -17,7 +19,7 @@ from __future__ import annotations
 from pathlib import Path
 import sys
 
-from omp_cli.command import checked_folder, command, Parser
+from omp_cli.command import checked_folder, command, EXIT_FAILED, Parser
 from omp_cli.progress import ProgressBar
 from omp_cli.run_folder import format_summary, summary_of, write_run
 from omp_control.config import load_config
@@ -68,7 +70,7 @@ def run_sim(args) -> int:
     write_run(out, result, summary, cfg.params, figures=not args.no_figures, replace=True)
     print(format_summary(summary, cfg))
     print(f'wrote {out}/')
-    return 0
+    return EXIT_FAILED if summary['failed'] else 0
 
 
 if __name__ == '__main__':

@@ -14,7 +14,12 @@ Error sources:
 Line lost (camera): for up to ``master.line_lost_frames`` frames without the line the master
 holds the last line seen; then it stops the platform, and drives again only after
 ``master.line_resume_frames`` frames with the line in a row (hysteresis). Errors so large
-that V2 (eq 16) is not finite stop it too.
+that V2 (eq 16) is not finite stop it too, and so does a stale input (the node's check).
+A stop is a controlled stop (omp_control.stop): in voltage mode the master brakes the
+platform to rest within the supply by the model of eq 9, from the measured wheel speeds (or
+the model's prediction of them when they are stale), then commands 0 V; in velocity mode it
+sets every wheel speed to 0, which the servos' PI loops hold within their supply. The
+servos' watchdog, 0 V once commands stop coming, stays the last resort.
 
 Latency (camera, ``master.latency_periods`` = d > 0): sensors that report d periods late
 make the loop see an old platform; the master then runs the law on a prediction, the
@@ -40,6 +45,7 @@ from omp_control.dynamics import Plant
 from omp_control.errors import ConfigError
 from omp_control.model import platform_rates, wheel_rates
 from omp_control.paths import ReferenceGenerator
+from omp_control.stop import Brake, BrakeParams
 
 ERROR_SOURCES = ('camera', 'ground_truth')
 ZERO = (0.0, 0.0, 0.0)
@@ -108,13 +114,18 @@ class BacksteppingMaster:
                 'compensation needs servo.mode voltage (it replays the voltages sent)')
         # the commands of the last periods [V]
         self.sent = deque([ZERO] * self.latency, maxlen=self.latency)
+        p = cfg.params
+        self.brake = Brake(BrakeParams(
+            cfg.platform, cfg.period, cfg.u_max, p['master.rest_speed'], p['master.rest_rate'],
+            averaged=self.error_source == 'camera', gain=p['master.brake_gain'],
+            latency=self.latency, dt=cfg.dt))
 
     def from_ground_truth(self, t: float, pose, twist) -> MasterOutput:
         """Run the law on the true pose [m, m, rad] and velocity [m/s, m/s, rad/s] at t [s]."""
         ref = self.reference.at(t)
         step = self.controller.compute(
             pose, twist, ref.x_r.tolist(), ref.x_r_dot.tolist(), ref.x_r_ddot.tolist())
-        return self._output(step, pose[2])
+        return self._output(step, pose[2], wheel_rates(pose[2], *twist, self.cfg.platform))
 
     def from_sensors(
         self, e1: float, e2: float, e3: float, theta_c: float, wheel_speeds
@@ -144,7 +155,7 @@ class BacksteppingMaster:
         s = self.s + (x2[0] * cr + x2[1] * sr) * self.cfg.period
         if math.isfinite(s):  # absurd (finite) wheel speeds must not leave the reference at inf
             self.s = s
-        return self._output(step, theta_c)
+        return self._output(step, theta_c, wheel_speeds)
 
     def _predict(self, x1, x2, theta_r: float, v: float, kappa: float):
         """
@@ -177,21 +188,30 @@ class BacksteppingMaster:
         if line is not None:
             self.last_line = tuple(line)
         if not drive or self.last_line is None:
-            out = self.stopped('line lost')
+            out = self.stopped('line lost', wheel_speeds)
         else:
             out = self.from_sensors(*self.last_line, theta_c, wheel_speeds)
         if self.latency:
             self.sent.append(out.command)
         return out
 
-    def stopped(self, reason: str) -> MasterOutput:
-        """Zero commands: 0 V, or a zero speed setpoint."""
-        return MasterOutput(ZERO, None, reason)
+    def stopped(self, reason: str, wheel_speeds=None) -> MasterOutput:
+        """
+        Return the controlled stop's commands for one period, the stop's reason with them.
 
-    def _output(self, step: ControlStep, theta: float) -> MasterOutput:
+        Voltage mode: the brake's voltages from the wheel speeds [rad/s] (None: stale, the
+        model's prediction), 0 V at rest; velocity mode: a zero speed setpoint.
+        """
+        if self.servo_mode != 'voltage':
+            return MasterOutput(ZERO, None, reason)
+        return MasterOutput(self.brake.command(wheel_speeds), None, reason)
+
+    def _output(self, step: ControlStep, theta: float, wheel_speeds) -> MasterOutput:
         if not math.isfinite(step.V2):  # errors past the float range (V2 sums their squares)
-            return self.stopped('errors out of range')
+            return self.stopped('errors out of range', wheel_speeds)
         if self.servo_mode == 'voltage':
-            return MasterOutput(scale_to_limit(step.u, self.cfg.u_max), step)
+            u = scale_to_limit(step.u, self.cfg.u_max)
+            self.brake.observe(wheel_speeds, u)
+            return MasterOutput(u, step)
         w = wheel_rates(theta, *step.alpha, self.cfg.platform)  # eq 4 on alpha
         return MasterOutput(scale_to_limit(w, self.cfg.params['servo.max_speed']), step)

@@ -316,7 +316,14 @@ MASTER = (
     _i('master.line_resume_frames', '1',
        'frames with the line in a row before it drives again (hysteresis)', 1, 1000),
     _i('master.stale_periods', '1',
-       'realtime: commands zero once an input is older than this many periods', 1, 1000),
+       'realtime: a controlled stop once an input is older than this many periods', 1, 1000),
+    _d('master.rest_speed', 'm/s', 'controlled stop: the platform is at rest (0 V) below this '
+       'speed (and below master.rest_rate)', high=10.0, positive=True),
+    _d('master.rest_rate', 'rad/s', 'controlled stop: the turn rate below which it is at rest',
+       high=100.0, positive=True),
+    _d('master.brake_gain', '1', 'controlled stop: share of the speed taken off each period '
+       'near rest (1: deadbeat; below 0.62 stays stable with 2 periods of unknown latency)',
+       high=1.0, positive=True),
     _i('master.latency_periods', '1', 'camera: sensor latency to compensate, in periods (0: '
        'none); it predicts the platform that far on by the model and the voltages sent', 0, 100),
 )

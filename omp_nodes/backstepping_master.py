@@ -10,14 +10,16 @@ of wall time after the camera frame, then it acts with the latest heading and sp
 by eq 25, x2 by eq 6. ground_truth: acts on /ground_truth/odom.
 Publishes with that stamp /wheel_commands (sensor_msgs/JointState: effort = u [V] in voltage
 mode, velocity = the wheel speeds of alpha [rad/s] in velocity mode) and its internals
-/master/e_p, /master/e_b, /master/lyapunov (geometry_msgs/Vector3Stamped). Line lost: zero
-commands after master.line_lost_frames frames, back with hysteresis (omp_control.master).
-Realtime: zero commands while the camera, the compass or a wheel speed is older than
-master.stale_periods periods, back on fresh data. Each stop and resumption is reported on
-/diagnostics naming the cause. Inputs stamped for a period already answered get the same
-answer again. Malformed, non-finite or implausible inputs are counted and dropped: a line
-further than LINE_RANGE, an orientation that is no unit quaternion, a stamp that is no time
-or more than omp_ros.msgs.CLOCK_TOLERANCE off the clock.
+/master/e_p, /master/e_b, /master/lyapunov (geometry_msgs/Vector3Stamped). Line lost: a
+controlled stop after master.line_lost_frames frames (braking to rest within the supply, then
+0 V: omp_control.stop), back with hysteresis (omp_control.master). Realtime: a controlled stop
+while the camera, the compass or a wheel speed is older than master.stale_periods periods
+(on the model's prediction of the wheel speeds when those are stale), back on fresh data.
+Each stop and resumption is reported on /diagnostics naming the cause. Inputs stamped for a
+period already answered get the same answer again. Malformed, non-finite or implausible
+inputs are counted and dropped: a line further than LINE_RANGE, an orientation that is no
+unit quaternion, a stamp that is no time or more than omp_ros.msgs.CLOCK_TOLERANCE off the
+clock.
 """
 
 from __future__ import annotations
@@ -150,13 +152,16 @@ class MasterNode(OmpNode):
             self.waiting = (stamp, time.monotonic())
 
     def check_stale(self) -> None:
-        """Realtime: zero commands while an input is older than master.stale_periods periods."""
+        """Realtime: a controlled stop while an input is master.stale_periods periods old."""
         now = self.get_clock().now().nanoseconds
         if now == 0 or self.last is None:
             return  # not started
         cause = stale_input(now, self.stamps, self.stale_ns)
         if cause is not None:
-            self._publish(now, self.core.stopped(f'{cause} stale'))
+            fresh = stale_input(now, {'wheel speeds': self.stamps['wheel speeds']},
+                                self.stale_ns) is None
+            speeds = tuple(self.latest[f'w{i}'] for i in (1, 2, 3)) if fresh else None
+            self._publish(now, self.core.stopped(f'{cause} stale', speeds))
             self._report(now, f'{cause} stale')
 
     def check_deadline(self) -> None:

@@ -111,8 +111,62 @@ def summarize(
     }
 
 
-def trajectory_summary(result: Trajectory) -> dict:
-    """``summarize`` of a run's trajectory: its true errors, wheel speeds and velocity."""
-    return summarize(
+def stop_events(t: np.ndarray, stopped: np.ndarray, position: np.ndarray,
+                velocity: np.ndarray, rest_speed: float, rest_rate: float) -> list[dict]:
+    """
+    Return each controlled stop of a run: when, from what speed, how far and long to rest.
+
+    t (N,) [s]; stopped (N,) bool, the periods the master stopped the platform in; position
+    (N, 2) [m]; velocity (N, 3) [m/s, m/s, rad/s]. A stop is a stretch of stopped periods; the
+    platform is at rest from the first of them with its speed under twice rest_speed [m/s] and
+    its turn rate under twice rest_rate [rad/s] (the band the brake holds it in: it keeps to
+    0 V until its estimate passes twice the limits, omp_control.stop); the distance is the
+    path from the stop's first period to that one. ``rest_s`` and ``distance_m`` are None if it
+    never came to rest, ``resumed_s`` None if it never drove again.
+    """
+    speed = np.hypot(velocity[:, 0], velocity[:, 1])
+    resting = (speed < 2 * rest_speed) & (np.abs(velocity[:, 2]) < 2 * rest_rate)
+    path = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(position, axis=0).T))])
+    edges = np.diff(np.concatenate([[0], stopped.astype(np.int8), [0]]))
+    events = []
+    for k0, k1 in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
+        rest = np.flatnonzero(resting[k0:k1])
+        kr = k0 + rest[0] if rest.size else None
+        events.append({
+            'at_s': float(t[k0]), 'speed_m_s': float(speed[k0]),
+            'rest_s': None if kr is None else float(t[kr] - t[k0]),
+            'distance_m': None if kr is None else float(path[kr] - path[k0]),
+            'resumed_s': float(t[k1]) if k1 < len(t) else None})
+    return events
+
+
+def failure(stops: list[dict]) -> str | None:
+    """Return why a run failed: it had to stop and never drove again (or never came to rest)."""
+    for stop in stops:
+        if stop['rest_s'] is None and stop['resumed_s'] is None:
+            return f"stopped at {stop['at_s']:.3f} s and never came to rest"
+    if stops and stops[-1]['resumed_s'] is None:
+        return f"stopped at {stops[-1]['at_s']:.3f} s and never drove again"
+    return None
+
+
+def trajectory_summary(result: Trajectory, params: dict) -> dict:
+    """
+    Return ``summarize`` of a run's trajectory, with its controlled stops and whether it failed.
+
+    The true errors, wheel speeds and velocity; the stops (``stop_events``, at rest under the
+    run's ``params`` master.rest_speed and master.rest_rate) where the run has the master's
+    measurements: a period is stopped when the master measured no e_p.
+    """
+    rest_speed, rest_rate = params['master.rest_speed'], params['master.rest_rate']
+    velocity = result.velocity()
+    summary = summarize(
         result.t, result.array('e_x', 'e_y', 'e_theta'), result.array('w1', 'w2', 'w3'),
-        result.velocity())
+        velocity)
+    stops = []
+    if 'e_x_meas' in result.columns:
+        stops = stop_events(result.t, np.isnan(result.columns['e_x_meas']),
+                            result.array('x', 'y'), velocity, rest_speed, rest_rate)
+    summary['stops'] = stops
+    summary['failed'] = failure(stops)
+    return summary

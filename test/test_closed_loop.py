@@ -23,7 +23,7 @@ def paper_cfg():
 @pytest.fixture(scope='module')
 def paper_run(paper_cfg):
     result = simulate(paper_cfg)
-    return result, trajectory_summary(result)
+    return result, trajectory_summary(result, paper_cfg.params)
 
 
 def test_paper_config_is_one_lap_at_1ms(paper_cfg):

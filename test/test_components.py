@@ -7,7 +7,7 @@ import numpy as np
 from numpy.testing import assert_allclose
 from omp_control.config import config_from_parameters, load_config
 from omp_control.master import BacksteppingMaster
-from omp_control.model import wheel_rates
+from omp_control.model import drive_acceleration, platform_rates, wheel_rates
 from omp_control.servo import clip_voltage, ServoParams, WheelServo
 from omp_sim.components import simulate_components
 from omp_sim.ideal import simulate
@@ -154,7 +154,7 @@ def camera_run():
 
 def test_camera_experiment_converges(camera_run):
     cfg, r = camera_run
-    s = trajectory_summary(r)
+    s = trajectory_summary(r, cfg.params)
     assert s['convergence_time_s'] is not None and s['convergence_time_s'] < 5.0
     assert r.columns['line_found'].min() == 1.0
     assert np.abs(r.array('u1', 'u2', 'u3')).max() <= cfg.u_max
@@ -181,7 +181,7 @@ def test_velocity_mode_tracks_alpha_with_the_servo_loops():
     cfg = config(('servo.mode', 'velocity'), files=(PAPER_CONFIG, EXPERIMENT)).with_overrides(
         duration=30.0)
     r = simulate_components(cfg)
-    s = trajectory_summary(r)
+    s = trajectory_summary(r, cfg.params)
     err = s['max_abs_error_after_convergence']
     assert s['convergence_time_s'] is not None, 'velocity mode did not converge'
     assert err['x_m'] <= 1e-3 and err['theta_rad'] <= math.radians(1.0)
@@ -213,7 +213,10 @@ def test_master_holds_the_last_line_then_stops():
     assert master.from_camera(None, 1.6, speeds).reason == 'line lost'  # the 3rd frame without it
     # not yet back
     assert master.from_camera((0.001, 0.002, 0.01), 1.6, speeds).reason == 'line lost'
-    assert master.from_camera((0.001, 0.002, 0.01), 1.6, speeds).command == (0.0, 0.0, 0.0)
+    # stopped, the wheels still turning: braking against the motion; at rest: 0 V
+    braking = master.from_camera((0.001, 0.002, 0.01), 1.6, speeds).command
+    v = platform_rates(0.0, *speeds, cfg.platform)
+    assert np.dot(drive_acceleration(0.0, *braking, cfg.platform), v) < 0
     # 3 frames in a row
     assert master.from_camera((0.001, 0.002, 0.01), 1.6, speeds).step is not None
 

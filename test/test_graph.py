@@ -71,8 +71,8 @@ def test_a_clean_shutdown_logs_nothing_alarming(camera_lockstep):
 
 
 def test_camera_lockstep_converges_within_the_papers_bands(camera_lockstep):
-    _, _, result, _ = camera_lockstep
-    s = trajectory_summary(result)
+    cfg, _, result, _ = camera_lockstep
+    s = trajectory_summary(result, cfg.params)
     assert s['convergence_time_s'] is not None and s['convergence_time_s'] <= 5.0
     err = s['max_abs_error_after_convergence']
     assert (
@@ -177,7 +177,7 @@ def test_a_track_of_its_own_through_the_graph(tmp_path):
     for name in ('x', 'y', 'theta', 'u1', 'u2', 'u3'):
         assert_allclose(
             graph.columns[name][:n], offline.columns[name], rtol=0, atol=1e-9, err_msg=name)
-    assert trajectory_summary(graph)['convergence_time_s'] <= 5.0
+    assert trajectory_summary(graph, cfg.params)['convergence_time_s'] <= 5.0
 
 
 def test_ground_truth_lockstep_equals_the_offline_simulation(tmp_path):
@@ -189,7 +189,7 @@ def test_ground_truth_lockstep_equals_the_offline_simulation(tmp_path):
     for name in ('x', 'y', 'theta', 'u1', 'u2', 'u3'):
         assert_allclose(
             graph.columns[name][:n], offline.columns[name], rtol=0, atol=1e-9, err_msg=name)
-    assert 2.0 <= trajectory_summary(graph)['convergence_time_s'] <= 5.0
+    assert 2.0 <= trajectory_summary(graph, cfg.params)['convergence_time_s'] <= 5.0
 
 
 @pytest.mark.parametrize('source', ['camera', 'ground_truth'])

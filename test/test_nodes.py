@@ -249,14 +249,14 @@ def test_master_stops_when_one_wheel_speed_goes_stale(tmp_path, domain):
     Realtime: wheels 1 and 3 keep reporting, wheel 2 falls silent (its servo died).
 
     The wheel speeds are as old as the oldest wheel's, so after master.stale_periods periods the
-    master commands zero and names the cause.
+    master stops (braking on the model's prediction, then 0 V) and names the cause.
     """
     from omp_nodes.backstepping_master import MasterNode
     from rclpy.time import Time as RosTime
 
     with in_process(MasterNode, tmp_path, domain, {'run.mode': 'realtime'}) as (node, out):
         clock = node.get_clock()
-        for k in range(1, 10):
+        for k in range(1, 30):
             t = S + k * T_EXP
             clock.set_ros_time_override(RosTime(nanoseconds=t))
             line = vector3_stamped(t, 0.002, 0.0, 0.01)
@@ -404,7 +404,7 @@ def test_realtime_master_stops_on_stale_inputs_and_says_which(start_node, probe,
         line.publish(v)
         time.sleep(0.2)
     assert any(e != 0.0 for e in cmds[-1].effort)  # driving
-    for k in range(1, 80):  # sim time goes on, the inputs do not
+    for k in range(1, 240):  # sim time goes on, the inputs do not
         clock.publish(Clock(clock=to_stamp(t0 + k * 5_000_000)))
         time.sleep(0.005)
     wait_until(
@@ -412,7 +412,12 @@ def test_realtime_master_stops_on_stale_inputs_and_says_which(start_node, probe,
         'a stale diagnostic')
     warn = next(d.status[0] for d in diags if d.status[0].level == DiagnosticStatus.WARN)
     assert warn.message == 'stopped: camera stale'
-    stopped = [c for c in cmds if stamp_ns(c.header.stamp) > t0]
-    assert stopped and all(e == 0.0 for c in stopped for e in c.effort)
+    stopped = sorted((c for c in cmds if stamp_ns(c.header.stamp) > t0),
+                     key=lambda c: stamp_ns(c.header.stamp))
+    # a controlled stop on the model's prediction (the wheel speeds are stale too): braking
+    # within the supply, then at rest by the model, 0 V
+    braking = [i for i, c in enumerate(stopped) if any(c.effort)]
+    assert braking == list(range(len(braking))) and len(stopped) > len(braking) + 2
+    assert all(abs(e) <= 12.0 for c in stopped for e in c.effort)
     first = min(stamp_ns(c.header.stamp) for c in stopped)
     assert first - t0 <= 4 * 75_000_000  # within one check after 3 periods

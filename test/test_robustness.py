@@ -11,6 +11,7 @@ from helpers import EXPERIMENT, PAPER
 import numpy as np
 from omp_control.config import config_from_parameters, read_parameters
 from omp_sim.components import simulate_components
+from omp_sim.metrics import trajectory_summary
 from omp_sim.robustness import BOUND, case_metrics, CASES
 import pytest
 
@@ -55,8 +56,8 @@ def test_two_periods_of_latency_fail_safe():
     """
     The unbounded case: the loop oscillates and loses the line, again and again.
 
-    Every time, after master.line_lost_frames frames without it, the master commands exactly zero,
-    and no command ever passes the limit.
+    Every time, after master.line_lost_frames frames without it, the master stops (a controlled
+    stop); no command ever passes the limit; the run ends at rest, and failed.
     """
     case = next(c for c in CASES if not c.bounded)
     cfg = case_config(case, 60.0)
@@ -69,7 +70,11 @@ def test_two_periods_of_latency_fail_safe():
     # the m-th frame in a row without the line
     run_of_m = np.convolve(lost, np.ones(m), 'full')[:len(lost)] == m
     assert run_of_m.sum() >= 3
-    assert np.all(result.array('cmd1', 'cmd2', 'cmd3')[run_of_m] == 0.0)
+    assert np.all(np.isnan(result.columns['e_x_meas'][run_of_m]))  # stopped: the law not run
+    summary = trajectory_summary(result, cfg.params)
+    assert summary['failed'] and summary['stops'][-1]['rest_s'] is not None
+    v = result.velocity()[-1]
+    assert math.hypot(v[0], v[1]) < cfg.params['master.rest_speed'] * 2
 
 
 def test_latency_compensation_sees_the_platform_of_now():
