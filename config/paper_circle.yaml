@@ -103,3 +103,4 @@
       clock_period: 0.005  # [s] realtime: /clock every 5 ms (every node wakes for each one)
       autostart: true      # plant_sim starts at once (omp-launch sets false and starts it)
       resend_timeout: 0.5  # [s] lockstep: wall time before a lost frame is sent again
+      silent_periods: 5    # [1] omp-launch: a node silent for more than 5 periods fails the run

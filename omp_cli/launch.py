@@ -10,7 +10,8 @@ graph is connected, runs for the duration, stops the nodes in order (SIGINT, the
 and SIGKILL after a grace time), finalises the bag, writes DIR/summary.json (the keys of
 omp-sim, from the recorded ground truth), DIR/trajectory.csv and the figures, and prints a
 summary beside the paper's figures. Exit status: 0; 2 for a bad configuration; 1 if a node
-failed (named on stderr).
+failed, or published nothing for more than run.silent_periods periods (named on stderr), or
+the platform had to stop and never drove again (the run folder is written all the same).
 """
 
 from __future__ import annotations
@@ -91,8 +92,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f'graph run: {cfg.duration:g} s of sim time in {wall:.2f} s of wall time once started '
           f"(real-time factor {cfg.duration / wall:.1f}), {cfg.params['run.mode']}, "
           f"error source {cfg.params['master.error_source']}")
+    silences = run.silences
+    for silence in silences:
+        print(f'omp-launch: error: {silence}', file=sys.stderr)
     if run_dir is None:
-        return 0
+        return EXIT_FAILED if silences else 0
     result = trajectory_from_bag(run_dir / 'bag', cfg)
     summary = summary_of(
         result, cfg,
@@ -100,6 +104,7 @@ def main(argv: list[str] | None = None) -> int:
             'config': args.config, 'duration_s': cfg.duration, 'period_s': cfg.period,
             'mode': cfg.params['run.mode'], 'error_source': cfg.params['master.error_source'],
             'seed': cfg.params['run.seed'], 'wall_time_s': wall},
+        silences,
     )
     write_run(run_dir, result, summary, cfg.params)
     print(format_summary(summary, cfg))

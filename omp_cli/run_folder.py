@@ -22,14 +22,22 @@ from omp_sim.metrics import is_papers_case, PAPER, trajectory_summary
 from omp_sim.trajectory import Trajectory
 
 
-def summary_of(result: Trajectory, cfg: SimConfig, run: dict | None = None) -> dict:
+def summary_of(result: Trajectory, cfg: SimConfig, run: dict | None = None,
+               silences: list = ()) -> dict:
     """
     Return summary.json's content.
 
     The figures of merit of ``result`` (omp_sim.metrics), whether ``cfg`` is the paper's case
-    (only then are they set beside the paper's) and, if given, ``run`` (what was run).
+    (only then are they set beside the paper's) and, if given, ``run`` (what was run). A graph
+    run's ``silences`` (omp_ros.supervisor.Silence: nodes that published nothing for too long)
+    fail it.
     """
     summary = trajectory_summary(result, cfg.params)
+    summary['silences'] = [
+        {'node': s.node, 'from_s': s.start, 'to_s': s.end, 'periods': s.periods}
+        for s in silences]
+    if silences and not summary['failed']:
+        summary['failed'] = str(silences[0])
     summary['papers_case'] = is_papers_case(cfg.params)
     if run is not None:
         summary['run'] = run
@@ -120,6 +128,8 @@ def format_summary(summary: dict, cfg: SimConfig) -> str:
         lines.append("(not the paper's circle at its speed: nothing to set beside the paper's)")
     lines += [f'({note})' for note in summary.get('notes', [])]
     lines += format_stops(summary.get('stops', []))
+    lines += [f"silent: {s['node']} published nothing from {s['from_s']:.3f} s to "
+              f"{s['to_s']:.3f} s ({s['periods']} periods)" for s in summary.get('silences', [])]
     if summary.get('failed'):
         lines.append(f"RUN FAILED: {summary['failed']}")
     return '\n'.join(lines)

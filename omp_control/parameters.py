@@ -341,6 +341,8 @@ RUN = (
     _b('run.autostart', 'plant_sim starts at once; false: it waits for its ~/start service'),
     _d('run.resend_timeout', 's', 'lockstep: wall time before plant_sim sends a frame again',
        high=60.0, positive=True),
+    _i('run.silent_periods', '1', 'omp-launch: a node that publishes nothing for more than '
+       'this many periods of sim time fails the run', 1, 10**6),
 )
 
 BAG = (

@@ -3,20 +3,28 @@ OmpNode: the base of every node of the graph.
 
 What each node needs around its core object, written once: dropping a bad message (counted,
 and logged with its reason at most every few seconds), timers on the steady wall clock (for
-waits that must not stop with sim time), one subscription per wheel, and the two hooks the
+waits that must not stop with sim time), one subscription per wheel, the two hooks the
 runner (omp_ros.runner) calls: ``runs_own_thread`` picks the executor, ``stop_safe`` runs on
-a stop before the node is destroyed.
+a stop before the node is destroyed; and the ``~/matched_links`` service (std_srvs/Trigger),
+whose message is a JSON list of ``[kind, topic, matched]``, one per publisher ('pub': the
+subscriptions DDS has matched to it) and subscription ('sub': the publishers). An endpoint
+shows in the ROS graph before DDS has matched it, and a best-effort message sent before the
+match is lost: a graph that looks connected can still drop the first seconds of camera
+frames, so a supervisor compares these counts with the graph (omp_ros.supervisor).
 """
 
 from __future__ import annotations
 
+import json
 from typing import Callable
 
 from omp_control.errors import BadMessage
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from std_srvs.srv import Trigger
 
 DROP_LOG_PERIOD = 5.0  # [s] wall: at most one log line per this period about dropped messages
+OWN_TOPICS = ('/rosout', '/parameter_events')  # every node's: not links of the graph
 
 
 class OmpNode(Node):
@@ -30,6 +38,17 @@ class OmpNode(Node):
     def __init__(self):
         super().__init__(self.NAME)
         self.dropped = 0  # messages refused since the start
+        self.create_service(Trigger, '~/matched_links', self.on_matched_links)
+
+    def matched_links(self) -> list[tuple[str, str, int]]:
+        """Return (kind, topic, how many DDS has matched) for each publisher and subscription."""
+        out = [('pub', p.topic_name, p.get_subscription_count()) for p in self.publishers]
+        out += [('sub', s.topic_name, s.get_publisher_count()) for s in self.subscriptions]
+        return [link for link in out if link[1] not in OWN_TOPICS]
+
+    def on_matched_links(self, request, response):
+        response.success, response.message = True, json.dumps(self.matched_links())
+        return response
 
     def drop(self, what: str, err: BadMessage) -> None:
         """Count a refused message and log why (throttled)."""

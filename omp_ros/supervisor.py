@@ -7,17 +7,29 @@ run waits until the graph is connected, starts the plant, follows /clock to the 
 run, and stops the processes in order, each with SIGINT, then SIGTERM and SIGKILL after a
 grace time (as launch does). It is not a ROS launch file: it plays that part where the
 machine has no ``ros2 launch``.
+
+Connected means matched: before it starts the plant, every node's ``~/matched_links``
+(omp_ros.node) must show DDS matched to as many endpoints as the graph shows on each of its
+topics.
+It also listens to each node's output (``heartbeats``): a node whose output's stamps leave a
+gap of more than run.silent_periods periods of sim time (from t = 0 to the end) was silent,
+and ``silences`` says which, from when to when. A run ends once the last period's frame
+(/ground_truth/odom) and the master's answer to it (/wheel_commands) have come, so that the
+last period never races the shutdown.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import json
 from pathlib import Path
 import tempfile
 import time
 
+from geometry_msgs.msg import Vector3Stamped
+from nav_msgs.msg import Odometry
 from omp_control.config import SimConfig, write_parameters
-from omp_ros import topics
+from omp_ros import qos, topics
 from omp_ros.msgs import stamp_ns
 from omp_ros.processes import (executable, GRACE, ManagedProcess, node_env, reserve_domain_id)
 import rclpy
@@ -26,7 +38,10 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
+
+END_WAIT = 5.0  # [s] wall: how long the end waits for the last period's frame and answer
 
 
 @dataclass(frozen=True)
@@ -75,6 +90,32 @@ def expected_links(cfg: SimConfig) -> list[tuple[str, str, str]]:
     return links
 
 
+def heartbeats(cfg: SimConfig) -> dict[str, tuple[str, type, object]]:
+    """Node -> (topic, type, QoS) of the output that shows it at work, every period."""
+    beats = {'plant_sim': (topics.ODOM, Odometry, qos.RELIABLE),
+             'backstepping_master': (topics.COMMANDS, JointState, qos.RELIABLE)}
+    beats.update({f'wheel_servo_{i}': (topics.wheel_voltage(i), JointState, qos.RELIABLE)
+                  for i in (1, 2, 3)})
+    if cfg.params['master.error_source'] == 'camera':
+        beats['line_detector'] = (topics.LINE, Vector3Stamped, qos.SENSOR)
+        beats['compass'] = (topics.HEADING, Imu, qos.SENSOR)
+    return beats
+
+
+@dataclass(frozen=True)
+class Silence:
+    """A node that published nothing from one stamp to the next (or to the run's end)."""
+
+    node: str
+    start: float  # [s] of the run: its last output before the gap (0: none yet)
+    end: float  # [s] of the run: its next output (the run's end if none came)
+    periods: int  # the gap in control periods
+
+    def __str__(self) -> str:
+        return (f'{self.node} published nothing from {self.start:.3f} s to {self.end:.3f} s '
+                f'of the run ({self.periods} periods)')
+
+
 class NodeFailed(RuntimeError):
     """A node of the graph died, exited non-zero or never came up (``node`` names it)."""
 
@@ -107,10 +148,38 @@ class GraphRun:
         self.executor.add_node(self.node)
         self.clock_ns = 0
         self.node.create_subscription(Clock, topics.CLOCK, self._on_clock, QoSProfile(depth=10))
-        self.end_ns = round((self.cfg.params['run.clock_start'] + self.cfg.duration) * 1e9)
+        self.start_ns = round(self.cfg.params['run.clock_start'] * 1e9)
+        self.end_ns = self.start_ns + round(self.cfg.duration * 1e9)
+        self.period_ns = round(self.cfg.period * 1e9)
+        self.silent_ns = self.cfg.params['run.silent_periods'] * self.period_ns
+        self.last_output: dict[str, int | None] = {}  # node -> its latest output's stamp [ns]
+        self.gaps: list[tuple[str, int, int]] = []  # (node, from, to) [ns], each too long
+        for name, (topic, kind, profile) in heartbeats(self.cfg).items():
+            self.last_output[name] = None
+            self.node.create_subscription(
+                kind, topic, lambda msg, name=name: self._on_output(name, msg), profile)
 
     def _on_clock(self, msg: Clock) -> None:
         self.clock_ns = max(self.clock_ns, stamp_ns(msg.clock))
+
+    def _on_output(self, name: str, msg) -> None:
+        stamp = stamp_ns(msg.header.stamp)
+        last = self.last_output[name]
+        since = self.start_ns if last is None else last
+        if stamp - since > self.silent_ns:
+            self.gaps.append((name, since, stamp))
+        self.last_output[name] = stamp if last is None else max(last, stamp)
+
+    @property
+    def silences(self) -> list[Silence]:
+        """Every gap of more than run.silent_periods periods in a node's output, to the end."""
+        gaps = list(self.gaps)
+        for name, last in self.last_output.items():
+            since = self.start_ns if last is None else last
+            if self.end_ns - since > self.silent_ns:
+                gaps.append((name, since, self.end_ns))
+        return [Silence(name, (a - self.start_ns) * 1e-9, (b - self.start_ns) * 1e-9,
+                        round((b - a) / self.period_ns)) for name, a, b in gaps]
 
     @property
     def sim_time(self) -> float:
@@ -136,6 +205,7 @@ class GraphRun:
             log = self.log_dir / f'{spec.name}.log' if self.log_dir else None
             self.processes[spec.name] = ManagedProcess(spec.name, argv, env, log)
         self.wait_connected(connect_timeout)
+        self.wait_matched(connect_timeout)
         client = self.node.create_client(Trigger, '/plant_sim/start')
         self.spin_until(
             client.service_is_ready, connect_timeout, lambda: ('plant_sim', 'no ~/start service'))
@@ -161,16 +231,52 @@ class GraphRun:
 
         self.spin_until(lambda: missing() is None, timeout, lambda: missing() or ('graph', '?'))
 
+    def wait_matched(self, timeout: float) -> None:
+        """Wait until DDS has matched every node's endpoints to all the graph shows."""
+        clients = {name: self.node.create_client(Trigger, f'/{name}/matched_links')
+                   for name in self.processes}
+        pending = {}
+        answers = dict.fromkeys(clients, 'no answer yet')
+
+        def matched() -> bool:
+            for name, client in clients.items():
+                future = pending.get(name)
+                if future is not None and future.done():
+                    answers[name] = self._short_of_the_graph(future.result().message)
+                    del pending[name]
+                if answers[name] is not True and name not in pending and client.service_is_ready():
+                    pending[name] = client.call_async(Trigger.Request())
+            return all(a is True for a in answers.values())
+
+        def unmatched():
+            name = next(n for n, a in answers.items() if a is not True)
+            return name, f'links not matched: {answers[name]}'
+
+        self.spin_until(matched, timeout, unmatched)
+
+    def _short_of_the_graph(self, message: str):
+        """Return True if a node's matched links reach the graph's counts, else what is short."""
+        for kind, topic, have in json.loads(message):
+            want = (self.node.count_subscribers(topic) if kind == 'pub'
+                    else self.node.count_publishers(topic))
+            if have < want:
+                ends = 'subscriptions' if kind == 'pub' else 'publishers'
+                return f'{topic}: {have} of {want} {ends} matched'
+        return True
+
     def spin_until(self, done, timeout: float, describe) -> None:
         """
         Spin until done().
 
-        After ``timeout``, raise NodeFailed naming describe()'s (node, what is missing).
+        After ``timeout``, raise NodeFailed naming describe()'s (node, what is missing); with
+        no ``describe``, just return.
         """
         deadline = time.monotonic() + timeout
         while not done():
             self.check_processes()
             if time.monotonic() > deadline:
+                if describe is None:
+                    return
                 node, what = describe()
                 raise NodeFailed(node, f'graph not ready after {timeout:g} s: {what}')
             self.executor.spin_once(timeout_sec=0.05)
@@ -186,7 +292,12 @@ class GraphRun:
                 raise NodeFailed(name, f'exited with status {code} during the run\n{tail}')
 
     def run_to_end(self, wall_timeout: float, progress=None) -> None:
-        """Spin until /clock reaches the end of the run; NodeFailed if a node dies first."""
+        """
+        Spin until /clock reaches the end of the run; NodeFailed if a node dies first.
+
+        Then, for up to END_WAIT of wall time, until the last period's frame and the master's
+        answer to it have come (if not, ``silences`` says so).
+        """
         deadline = time.monotonic() + wall_timeout
         while self.clock_ns < self.end_ns:
             self.check_processes()
@@ -199,6 +310,9 @@ class GraphRun:
             self.executor.spin_once(timeout_sec=0.05)
             if progress is not None:
                 progress(self.sim_time / self.cfg.duration)
+        last = ('plant_sim', 'backstepping_master')
+        self.spin_until(lambda: all((self.last_output[n] or 0) >= self.end_ns for n in last),
+                        END_WAIT, None)
 
     # --- stopping ---------------------------------------------------------------------------
 

@@ -2,12 +2,15 @@
 
 import json
 import math
+import os
 from pathlib import Path
+import signal
 
 from helpers import EXPERIMENT, PAPER, REPO
 import numpy as np
 from numpy.testing import assert_allclose
 from omp_bag.reader import BagReader
+from omp_cli import launch
 from omp_cli.launch import main as launch_main
 from omp_control.config import config_from_parameters, read_parameters
 from omp_ros import topics
@@ -26,7 +29,7 @@ DURATION = 20.0  # [s] of sim time per graph run
 
 def run_graph(folder: Path, *files, **overrides):
     """
-    One graph run recorded into folder/bag.
+    One graph run recorded into folder/bag, in which no node fell silent.
 
     (config, exit codes, Trajectory from the bag, the bag).
     """
@@ -42,6 +45,7 @@ def run_graph(folder: Path, *files, **overrides):
             else cfg.duration
         )
         run.run_to_end(60.0 + 3 * wall)
+        assert not run.silences, [str(s) for s in run.silences]
     finally:
         codes = run.shutdown()
     return cfg, codes, trajectory_from_bag(folder / 'bag', cfg), folder / 'bag'
@@ -50,6 +54,57 @@ def run_graph(folder: Path, *files, **overrides):
 @pytest.fixture(scope='module')
 def camera_lockstep(tmp_path_factory):
     return run_graph(tmp_path_factory.mktemp('camera_lockstep'), PAPER, EXPERIMENT)
+
+
+def test_a_lockstep_run_has_every_period_to_its_end(camera_lockstep, run_whole):
+    """The last period's frame never races the shutdown: one row per period, t = 0 to the end."""
+    for cfg, result in ((camera_lockstep[0], camera_lockstep[2]), run_whole):
+        assert len(result.t) == cfg.periods
+        assert_allclose(result.t, np.arange(cfg.periods) * cfg.period, atol=1e-9)
+
+
+@pytest.fixture(scope='module')
+def run_whole(tmp_path_factory):
+    """Run in lockstep for a whole number of periods (6 s = 80 of 75 ms)."""
+    cfg, _, result, _ = run_graph(tmp_path_factory.mktemp('whole'), PAPER, EXPERIMENT,
+                                  **{'simulation.duration': 6.0})
+    assert cfg.periods == 81
+    return cfg, result
+
+
+def test_a_silent_node_fails_the_run_and_is_named(tmp_path, monkeypatch, capsys):
+    """
+    Realtime: the line detector frozen (SIGSTOP) for 1.5 s of a 6 s run, then let go.
+
+    The run goes on (the master stops the platform while the camera is stale), and
+    omp-launch names the silent node and how long, fails the run and exits 1.
+    """
+    class FrozenDetector(launch.GraphRun):
+        """The graph run, its line detector frozen from 1.5 s to 3 s of sim time."""
+
+        def run_to_end(self, wall_timeout, progress=None):
+            pid = self.processes['line_detector'].proc.pid
+            self.spin_until(lambda: self.sim_time >= 1.5, 30.0, None)
+            os.kill(pid, signal.SIGSTOP)
+            try:
+                self.spin_until(lambda: self.sim_time >= 3.0, 30.0, None)
+            finally:
+                os.kill(pid, signal.SIGCONT)
+            super().run_to_end(wall_timeout, progress)
+
+    monkeypatch.setattr(launch, 'GraphRun', FrozenDetector)
+    out = tmp_path / 'run'
+    code = launch.main(['--config', str(PAPER), '--config', str(EXPERIMENT), '--mode', 'realtime',
+                        '--duration', '6', '--record', str(out)])
+    err = capsys.readouterr().err
+    summary = json.loads((out / 'summary.json').read_text())
+    assert code == 1 and 'omp-launch: error: line_detector published nothing from ' in err
+    [silence] = [s for s in summary['silences'] if s['node'] == 'line_detector']
+    # from its last frame before the freeze to the first it took after (its queue kept the
+    # last few best-effort frames from before 3 s)
+    assert 1.3 <= silence['from_s'] <= 1.6 and 2.3 <= silence['to_s'] <= 3.5
+    assert silence['periods'] >= 10 and summary['failed']
+    assert any(s['at_s'] >= 1.5 for s in summary['stops'])  # the master stopped meanwhile
 
 
 def test_every_node_exits_0_after_sigint(camera_lockstep):

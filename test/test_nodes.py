@@ -421,3 +421,26 @@ def test_realtime_master_stops_on_stale_inputs_and_says_which(start_node, probe,
     assert all(abs(e) <= 12.0 for c in stopped for e in c.effort)
     first = min(stamp_ns(c.header.stamp) for c in stopped)
     assert first - t0 <= 4 * 75_000_000  # within one check after 3 periods
+
+
+def test_a_node_says_how_many_endpoints_dds_matched_to_each_of_its_own(probe, tmp_path, domain):
+    """A subscription whose QoS the publisher cannot serve shows in the graph, never matched."""
+    import json
+
+    from omp_nodes.compass import CompassNode
+    from std_srvs.srv import Trigger
+
+    with in_process(CompassNode, tmp_path, domain) as (node, _):
+        def heading_matches():
+            response = node.on_matched_links(Trigger.Request(), Trigger.Response())
+            links = {(kind, topic): n for kind, topic, n in json.loads(response.message)}
+            assert ('sub', topics.MAG) in links  # its input too
+            return links[('pub', topics.HEADING)]
+
+        assert heading_matches() == 0
+        probe.collect(Imu, topics.HEADING, qos.SENSOR)  # best effort, as offered: it matches
+        wait_until(lambda: heading_matches() == 1, 20, 'the match')
+        probe.collect(Imu, topics.HEADING, qos.RELIABLE)  # asks more than a sensor offers
+        wait_until(lambda: node.count_subscribers(topics.HEADING) == 2, 20, 'the graph')
+        time.sleep(1.0)  # time enough for a match that will not come
+        assert heading_matches() == 1  # 1 of the 2 the graph shows: a supervisor would wait
