@@ -9,6 +9,15 @@ centroid is the point, to a fraction of a pixel. Then, as in eq 24,
 
     e3 = arctan((x_A - x_B) / (y_A - y_B)).
 
+Once it has the line, the detector tracks it: in each row it takes the run of the line's
+width nearest the column the line had there in the last frame (within a line's width), so
+that a second line in view (a junction, the other branch of a crossing) is not taken for it;
+and a row where the line runs into something wider than itself that covers that column (a
+crossing line, a shadow band) is held: its column is the last one, moved as the rows that do
+see the line moved (the line goes straight through). A frame needs one row that sees the
+line (an all-dark frame has none); a frame without the line ends the track, and the next
+one starts afresh from the largest run in each row.
+
 The midpoint column m_x is measured on the row half-way between A and B rather than averaged
 from x_A and x_B: on a curved line the chord AB misses the line at the midpoint by the
 sagitta (1.2 mm for the paper's 0.3 m circle and rows 2.7 cm either side), on the row it
@@ -58,6 +67,7 @@ class Detection:
     e1: float  # [m] platform-frame x of the error vector
     e2: float  # [m] platform-frame y of the error vector
     e3: float  # [rad] heading error theta - theta_r
+    held: int = 0  # rows held at the tracked line's column (a crossing line covers them)
 
 
 NOT_FOUND = Detection(
@@ -76,6 +86,11 @@ class LineDetector:
         self._mid_row = 0.5 * (self._rows[0] + self._rows[1])
         width = camera.line_width / camera.metres_per_pixel  # [px] expected run width
         self._widths = (width / detector.width_tolerance, width * detector.width_tolerance)
+        self._gate = width  # [px] how far from its last column a tracked line's run may be
+        y_m = self._mid_row
+        self._measured_rows = (self._rows[0], self._rows[1]) + (
+            (int(y_m),) if y_m.is_integer() else (int(y_m), int(y_m) + 1))
+        self._track: dict[int, float] | None = None  # row -> the line's last column [px]
         self.missing = 0  # frames in a row without the line
         self._last_stamp: int | None = None
 
@@ -90,22 +105,29 @@ class LineDetector:
 
         A frame sent again with the stamp it had (a lockstep resend) is not counted twice.
         """
-        d = self.detect(image)
+        d, self._track = self._detect(image, self._track)
         if stamp is None or stamp != self._last_stamp:
             self.missing = 0 if d.found else self.missing + 1
         self._last_stamp = stamp
         return d
 
     def detect(self, image: np.ndarray) -> Detection:
-        """Find the line in a mono8 image of the camera's size."""
+        """Find the line in a mono8 image of the camera's size, afresh (no track)."""
+        return self._detect(image, None)[0]
+
+    def _detect(self, image: np.ndarray, track: dict[int, float] | None):
+        """Return the frame's Detection and the track it leaves (row -> column, or None)."""
         (y_A, y_B), y_m = self._rows, self._mid_row
-        x_A, x_B = self._row_centroid(image, y_A), self._row_centroid(image, y_B)
-        m_x = self._row_centroid(image, int(y_m)) if y_m.is_integer() else None
-        if m_x is None and not y_m.is_integer():
-            lo, hi = self._row_centroid(image, int(y_m)), self._row_centroid(image, int(y_m) + 1)
-            m_x = None if lo is None or hi is None else 0.5 * (lo + hi)
-        if x_A is None or x_B is None or m_x is None:
-            return NOT_FOUND
+        cols = self._columns(image, track)
+        if cols is None:
+            return NOT_FOUND, None
+        held = sum(1 for c in cols.values() if c is None)
+        if held:  # where a crossing line covers a row: the last column, moved as the rest moved
+            seen = {r: c for r, c in cols.items() if c is not None}
+            shift = sum(c - track[r] for r, c in seen.items()) / len(seen)
+            cols = {r: (track[r] + shift if c is None else c) for r, c in cols.items()}
+        x_A, x_B = cols[y_A], cols[y_B]
+        m_x = cols[int(y_m)] if y_m.is_integer() else 0.5 * (cols[int(y_m)] + cols[int(y_m) + 1])
         e3 = math.atan((x_A - x_B) / (y_A - y_B))  # eq 24
         # in platform-frame metres: the line through the midpoint along AB, and its point
         # nearest the centre
@@ -118,26 +140,75 @@ class LineDetector:
         along = -(mx * dx + my * dy)
         foot_x, foot_y = mx + along * dx, my + along * dy
         return Detection(
-            True, (x_A, float(y_A)), (x_B, float(y_B)), m_x, float(-foot_x), float(-foot_y), e3)
+            True, (x_A, float(y_A)), (x_B, float(y_B)), m_x, float(-foot_x), float(-foot_y), e3,
+            held), cols
 
-    def _row_centroid(self, image: np.ndarray, row: int) -> float | None:
+    def _columns(self, image: np.ndarray, track) -> dict[int, float | None] | None:
+        """
+        Return the line's column in each measured row (None: held), or None without the line.
+
+        Tracking: the run nearest the track's column; afresh: the largest run of the line's width.
+        """
+        cols = {}
+        for row in self._measured_rows:
+            runs = self._runs(image, row)
+            if track is None:
+                cols[row] = self._largest(runs)
+                if cols[row] is None:
+                    return None
+                continue
+            col, kind = self._nearest(runs, track[row])
+            if kind is None:
+                return None
+            cols[row] = col if kind == 'seen' else None
+        if all(c is None for c in cols.values()):
+            return None  # every row covered: an all-dark floor, not a crossing
+        return cols
+
+    def _runs(self, image: np.ndarray, row: int) -> list[tuple[int, int, float, float]]:
+        """Return the dark runs of a row's band: (start, end, weight, centroid column) [px]."""
         b = self.params.band
         strip = image[max(0, row - b): row + b + 1].astype(np.int32)
         darkness = np.clip(self.params.threshold - strip, 0, None)
         if np.count_nonzero(darkness) < self.params.min_pixels:
-            return None
+            return []
         profile = darkness.sum(axis=0)
         dark = np.concatenate([[False], profile > 0, [False]])
         edges = np.flatnonzero(dark[1:] != dark[:-1])  # run starts and ends, alternating
-        starts, ends = edges[::2], edges[1::2]
-        weights = np.add.reduceat(profile, starts) if starts.size else np.zeros(0)
-        k = int(np.argmax(weights))
+        runs = []
+        for start, end in zip(edges[::2], edges[1::2]):
+            w = profile[start:end]
+            weight = float(w.sum())
+            runs.append((int(start), int(end), weight,
+                         float((np.arange(start, end) * w).sum() / weight)))
+        return runs
+
+    def _fits(self, run, width_px: int) -> bool:
+        """Whether a run has the line's width (a run the image's edge cuts may be narrower)."""
+        start, end = run[0], run[1]
         lo, hi = self._widths
-        # the line leaves the image: only part of it shows
-        cut = starts[k] == 0 or ends[k] == len(profile)
-        width = ends[k] - starts[k]
-        if width > hi or (width < lo and not cut):  # a dark floor, a shadow, noise: not the line
+        cut = start == 0 or end == width_px
+        return (end - start) <= hi and ((end - start) >= lo or cut)
+
+    def _largest(self, runs) -> float | None:
+        if not runs:
             return None
-        cols = np.arange(starts[k], ends[k])
-        w = profile[starts[k]:ends[k]]
-        return float((cols * w).sum() / w.sum())
+        run = max(runs, key=lambda r: r[2])
+        # a dark floor, a shadow, noise: not the line
+        return run[3] if self._fits(run, self.camera.width) else None
+
+    def _nearest(self, runs, last: float) -> tuple[float | None, str | None]:
+        """
+        Return the line in a row, tracked from its last column ``last`` [px].
+
+        (column, 'seen') for the run of the line's width nearest it (within a line's width);
+        (None, 'held') for a wider run over it; (None, None): the line is not in this row.
+        """
+        fitting = [r for r in runs if self._fits(r, self.camera.width)]
+        if fitting:
+            run = min(fitting, key=lambda r: abs(r[3] - last))
+            if abs(run[3] - last) <= self._gate:
+                return run[3], 'seen'
+        if any(r[0] <= last < r[1] and not self._fits(r, self.camera.width) for r in runs):
+            return None, 'held'
+        return None, None

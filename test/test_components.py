@@ -227,3 +227,20 @@ def test_stale_input_names_the_first_old_one():
     assert stale_input(100, {'camera': 90, 'compass': 95}, limit=20) is None
     assert stale_input(100, {'camera': 70, 'compass': 95}, limit=20) == 'camera'
     assert stale_input(100, {'camera': 90, 'compass': None}, limit=20) == 'compass'
+
+
+@pytest.mark.parametrize('branch', [0.0, 0.5])
+def test_the_camera_loop_drives_straight_through_the_figure_eights_crossing(branch):
+    """From 5 cm before the crossing to 10 cm past it: the line never lost, no stop."""
+    base = load_config([PAPER_CONFIG, EXPERIMENT, PAPER_CONFIG.parent / 'track_figure_eight.yaml'])
+    s0 = (branch * base.path.length - 0.05) % base.path.length
+    g = base.path.sample(s0)
+    cfg = config_from_parameters({
+        **base.params, 'reference.s0': s0, 'simulation.duration': 12.0,
+        'initial.pose': [float(g.x), float(g.y), float(g.heading)]})
+    r = simulate_components(cfg)
+    assert r.columns['line_found'].min() == 1.0
+    assert trajectory_summary(r, cfg.params)['stops'] == []
+    assert np.hypot(r.columns['x'][-1], r.columns['y'][-1]) > 0.08  # past the crossing
+    err = np.abs(r.array('e_x', 'e_y', 'e_theta')).max(axis=0)
+    assert err[0] <= 1e-3 and err[1] <= 1e-3 and err[2] <= math.radians(1.0)

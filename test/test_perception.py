@@ -6,7 +6,7 @@ from helpers import PAPER as PAPER_CONFIG
 import numpy as np
 from numpy.testing import assert_allclose
 from omp_control.config import load_config
-from omp_control.paths import Circle, Line
+from omp_control.paths import Circle, FigureEight, Line
 from omp_perception.camera import CameraParams
 from omp_perception.compass import CompassParams, heading
 from omp_perception.line_detector import DetectorParams, LineDetector
@@ -193,3 +193,57 @@ def test_the_detector_flags_the_line_lost_after_n_frames():
     det.track(blank, 10)
     det.track(blank, 10)  # the same frame sent again: still one frame without the line
     assert not det.lost
+
+
+def through(path, s_values, lateral=0.001, dtheta=0.02, seed=None):
+    """Return (pose, image) along a path at arc lengths s, `lateral` left of it, `dtheta` off."""
+    model = CameraModel(CAM, path)
+    g = path.sample(np.asarray(s_values))
+    for k, (x, y, h) in enumerate(zip(g.x, g.y, g.heading)):
+        pose = (x - lateral * math.sin(h), y + lateral * math.cos(h), h + dtheta)
+        yield pose, model.render(pose, None if seed is None else seed_for(seed, 1, k))
+
+
+@pytest.mark.parametrize('noisy', [False, True])
+@pytest.mark.parametrize('branch', [0.0, 0.5])  # the crossing on the way out and on the way back
+def test_the_tracked_line_goes_straight_through_a_crossing(noisy, branch):
+    """Every 1 mm from 6 cm before the figure-eight's crossing to 6 cm after it."""
+    path = FigureEight(0.4)
+    s_c = branch * path.length  # the crossing, at the centre
+    det = LineDetector(DetectorParams.from_params(P), CAM)
+    held = 0
+    s = s_c + np.arange(-0.06, 0.0605, 0.001)
+    for pose, image in through(path, s, seed=9 if noisy else None):
+        d = det.track(image)
+        assert d.found
+        held += d.held > 0
+        e = measured_error(d, pose[2])
+        h = pose[2] - 0.02
+        assert_allclose(e[:2], (-0.001 * math.sin(h), 0.001 * math.cos(h)), atol=3e-4)
+        assert e[2] == pytest.approx(0.02, abs=math.radians(0.6))
+    assert held >= 20  # the other branch covered a row for part of the way
+    centre = next(image for _, image in through(path, [s_c]))
+    assert not DETECTOR.detect(centre).found  # afresh, two lines in view: no guess
+
+
+def test_a_second_line_in_view_does_not_pull_the_tracked_one():
+    """Two parallel lines 3 cm apart (a junction's branch): the track stays on its own."""
+    ours, other = Line((0.0, 0.0), (1.0, 0.0)), Line((0.0, 0.03), (1.0, 0.03))
+    det = LineDetector(DetectorParams.from_params(P), CAM)
+    first = CameraModel(CAM, ours).render((0.2, 0.004, 0.0), None)
+    assert det.track(first).found
+    for x in np.arange(0.2, 0.3, 0.005):
+        pose = (x, 0.004, 0.0)
+        both = np.minimum(CameraModel(CAM, ours).render(pose, None),
+                          CameraModel(CAM, other).render(pose, None))
+        d = det.track(both)
+        assert d.found and measured_error(d, 0.0)[1] == pytest.approx(0.004, abs=2e-4)
+
+
+def test_a_track_does_not_turn_an_all_dark_frame_into_a_line():
+    det = LineDetector(DetectorParams.from_params(P), CAM)
+    line, _ = synthetic('blurred')
+    dark, _ = synthetic('all dark')
+    assert det.track(line).found
+    assert not det.track(dark).found
+    assert det.track(line).found  # afresh again
