@@ -89,6 +89,9 @@
       stale_periods: 3     # [1] realtime: a controlled stop once camera, compass or wheel speeds are 3 periods old
       rest_speed: 0.0003   # [m/s] controlled stop: at rest (0 V) below 0.3 mm/s ...
       rest_rate: 0.002     # [rad/s] ... and 0.002 rad/s (the encoders resolve 0.15 mm/s, 0.0003 rad/s)
+      along_track_q: 1.0e-6         # [m^2/s] camera: odometry's along-track error grows 1 mm/sqrt(s)
+      along_track_heading_std: 0.005  # [rad] camera: 0.3 deg, the compass's noise
+      along_track_s0_std: 0.05      # [m] camera: the platform starts within some 5 cm of reference.s0
       brake_gain: 0.5      # [1] controlled stop: half the speed off each period near rest (stable with 2 periods of unknown latency)
       latency_periods: 0   # [1] camera: sensor latency it compensates (predicts on by the model); the paper: 0
     bag:                   # bag_recorder (bag.folder is given per run)

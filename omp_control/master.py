@@ -8,8 +8,8 @@ Error sources:
 * ``camera`` (the paper's experiment): e_p comes from the camera's auxiliary errors and the
   compass heading by eq 25, x2 from the measured wheel speeds by eq 6. The camera sees the
   line's point nearest the platform, so the reference is that point (path following): its
-  heading is theta_C - e3 and its curvature comes from the path at an arc length the master
-  advances by the measured speed along the tangent.
+  heading is theta_C - e3 and its curvature comes from the path at the arc length the master
+  estimates for it (omp_control.along_track: odometry corrected by the line's heading).
 
 Line lost (camera): for up to ``master.line_lost_frames`` frames without the line the master
 holds the last line seen; then it stops the platform, and drives again only after
@@ -39,6 +39,7 @@ from collections import deque
 from dataclasses import dataclass
 import math
 
+from omp_control.along_track import AlongTrackParams, ArcLengthEstimator
 from omp_control.config import SimConfig
 from omp_control.controller import BacksteppingController, ControlStep, scale_to_limit
 from omp_control.dynamics import Plant
@@ -102,7 +103,10 @@ class BacksteppingMaster:
         self.servo_mode = cfg.params['servo.mode']
         self.controller = BacksteppingController(cfg.platform, cfg.K1, cfg.K2)
         self.reference = ReferenceGenerator(cfg.path, cfg.v_R, cfg.s0)
-        self.s = cfg.s0  # [m] arc length of the camera-mode reference
+        p = cfg.params
+        self.along = ArcLengthEstimator(cfg.path, cfg.s0, AlongTrackParams(
+            q=p['master.along_track_q'], R=p['master.along_track_heading_std']**2,
+            P0=p['master.along_track_s0_std']**2))
         self.line_watch = LineWatch(
             cfg.params['master.line_lost_frames'], cfg.params['master.line_resume_frames'])
         self.last_line: tuple[float, float, float] | None = None
@@ -114,7 +118,6 @@ class BacksteppingMaster:
                 'compensation needs servo.mode voltage (it replays the voltages sent)')
         # the commands of the last periods [V]
         self.sent = deque([ZERO] * self.latency, maxlen=self.latency)
-        p = cfg.params
         self.brake = Brake(BrakeParams(
             cfg.platform, cfg.period, cfg.u_max, p['master.rest_speed'], p['master.rest_rate'],
             averaged=self.error_source == 'camera', gain=p['master.brake_gain'],
@@ -141,7 +144,8 @@ class BacksteppingMaster:
         P = self.cfg.platform
         x2 = platform_rates(theta_c, *wheel_speeds, P)  # eq 6
         theta_r = theta_c - e3
-        g = self.cfg.path.sample(self.s)
+        self.along.correct(theta_r)
+        g = self.cfg.path.sample(self.along.s)
         kappa, dkappa, v = float(g.curvature), float(g.dcurvature), self.cfg.v_R
         cr, sr = math.cos(theta_r), math.sin(theta_r)
         # x1 - x_r must be e_p: place the reference at the origin and the platform at e_p
@@ -152,9 +156,8 @@ class BacksteppingMaster:
         x_r_dot = (v * c_r, v * s_r, v * kappa)
         x_r_ddot = (-v * v * kappa * s_r, v * v * kappa * c_r, v * v * dkappa)
         step = self.controller.compute(x1, x2, x_r, x_r_dot, x_r_ddot)
-        s = self.s + (x2[0] * cr + x2[1] * sr) * self.cfg.period
-        if math.isfinite(s):  # absurd (finite) wheel speeds must not leave the reference at inf
-            self.s = s
+        # odometry for the next period: the speed along the line, the offset to its left
+        self.along.predict(x2[0] * cr + x2[1] * sr, -e_x * sr + e_y * cr, self.cfg.period)
         return self._output(step, theta_c, wheel_speeds)
 
     def _predict(self, x1, x2, theta_r: float, v: float, kappa: float):

@@ -321,6 +321,13 @@ MASTER = (
        'speed (and below master.rest_rate)', high=10.0, positive=True),
     _d('master.rest_rate', 'rad/s', 'controlled stop: the turn rate below which it is at rest',
        high=100.0, positive=True),
+    _d('master.along_track_q', 'm^2/s', "camera: growth rate of the along-track estimate's "
+       'variance under odometry', high=1.0, positive=True),
+    _d('master.along_track_heading_std', 'rad', "camera: standard deviation of the line's "
+       'measured heading (compass and camera), for the along-track estimate', high=1.0,
+       positive=True),
+    _d('master.along_track_s0_std', 'm', 'camera: standard deviation of the start arc length '
+       '(reference.s0) against where the platform really is', high=100.0, positive=True),
     _d('master.brake_gain', '1', 'controlled stop: share of the speed taken off each period '
        'near rest (1: deadbeat; below 0.62 stays stable with 2 periods of unknown latency)',
        high=1.0, positive=True),

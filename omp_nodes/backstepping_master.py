@@ -10,7 +10,8 @@ of wall time after the camera frame, then it acts with the latest heading and sp
 by eq 25, x2 by eq 6. ground_truth: acts on /ground_truth/odom.
 Publishes with that stamp /wheel_commands (sensor_msgs/JointState: effort = u [V] in voltage
 mode, velocity = the wheel speeds of alpha [rad/s] in velocity mode) and its internals
-/master/e_p, /master/e_b, /master/lyapunov (geometry_msgs/Vector3Stamped). Line lost: a
+/master/e_p, /master/e_b, /master/lyapunov and, in camera mode, /master/arc_length (its
+along-track estimate; geometry_msgs/Vector3Stamped). Line lost: a
 controlled stop after master.line_lost_frames frames (braking to rest within the supply, then
 0 V: omp_control.stop), back with hysteresis (omp_control.master). Realtime: a controlled stop
 while the camera, the compass or a wheel speed is older than master.stale_periods periods
@@ -72,6 +73,8 @@ class MasterNode(OmpNode):
         self.pub_ep = self.create_publisher(Vector3Stamped, topics.E_P, qos.RELIABLE)
         self.pub_eb = self.create_publisher(Vector3Stamped, topics.E_B, qos.RELIABLE)
         self.pub_v = self.create_publisher(Vector3Stamped, topics.LYAPUNOV, qos.RELIABLE)
+        if self.camera_mode:
+            self.pub_arc = self.create_publisher(Vector3Stamped, topics.ARC_LENGTH, qos.RELIABLE)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
         self.reported = ''  # the stop reason last reported ('' = driving)
         # realtime: latest of each
@@ -214,6 +217,10 @@ class MasterNode(OmpNode):
         self.pub_ep.publish(vector3_stamped(stamp, *out.step.e_p))
         self.pub_eb.publish(vector3_stamped(stamp, *out.step.e_b))
         self.pub_v.publish(vector3_stamped(stamp, out.step.V1, out.step.V2, 0.0))
+        if self.camera_mode:
+            along = self.core.along
+            kappa = float(self.cfg.path.sample(along.s).curvature)
+            self.pub_arc.publish(vector3_stamped(stamp, along.s, along.std, kappa))
 
 
 def main(args=None):

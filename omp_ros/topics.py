@@ -13,6 +13,10 @@ COMMANDS = '/wheel_commands'  # sensor_msgs/JointState: effort [V] or velocity [
 E_P = '/master/e_p'  # geometry_msgs/Vector3Stamped: e_x [m], e_y [m], e_theta [rad]
 E_B = '/master/e_b'  # geometry_msgs/Vector3Stamped: e_b1 [m/s], e_b2 [m/s], e_b3 [rad/s]
 LYAPUNOV = '/master/lyapunov'  # geometry_msgs/Vector3Stamped: V1, V2
+# geometry_msgs/Vector3Stamped (camera mode): the arc length s [m] of the line's point nearest
+# the platform as the master estimates it, its standard deviation [m], the path's curvature
+# there [1/m]
+ARC_LENGTH = '/master/arc_length'
 # sensor_msgs/JointState: effort [V] the motors get over the period
 APPLIED = '/plant/applied_voltages'
 # diagnostic_msgs/DiagnosticArray: line lost, stale inputs (on change)

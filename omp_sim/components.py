@@ -28,8 +28,8 @@ from omp_sim.plant import PlantSimulator
 from omp_sim.trajectory import (
     MEASURED_COLUMNS, periods, Progress, Trajectory, trajectory, true_errors)
 
-ROW = 20  # numbers recorded per period: state (6), measured e_p (3), e_b (3), applied u (3), V2,
-#           line found, commands (3)
+ROW = 21  # numbers recorded per period: state (6), measured e_p (3), e_b (3), applied u (3), V2,
+#           line found, commands (3), the master's arc length estimate
 
 
 class Components:
@@ -80,11 +80,12 @@ def simulate_components(cfg: SimConfig, progress: Progress | None = None) -> Tra
         rows.append(step.V2 if step else np.nan)
         rows.append(1.0 if detection is None or detection.found else 0.0)
         rows.extend(out.command)
+        rows.append(np.nan if detection is None else comps.master.along.s)
     R = np.frombuffer(rows, dtype=float).reshape(n, ROW)
     t = np.arange(n) * cfg.period
     pose = R[:, :3]
     x_r, err = true_errors(cfg, t, pose)
-    measured = dict(zip(MEASURED_COLUMNS, [*R[:, 6:9].T, R[:, 16], *R[:, 17:20].T]))
+    measured = dict(zip(MEASURED_COLUMNS, [*R[:, 6:9].T, R[:, 16], *R[:, 17:20].T, R[:, 20]]))
     return trajectory(
         t, pose, R[:, 3:6], x_r, err, R[:, 9:12], R[:, 12:15], R[:, 15], cfg.plant_platform,
         measured)

@@ -31,8 +31,11 @@ CSV_COLUMNS = (
     'e_b1', 'e_b2', 'e_b3', 'w1', 'w2', 'w3', 'u1', 'u2', 'u3', 'V2',
 )
 #: What the master measured (e_p by eq 25; NaN while stopped), whether the camera saw the
-#: line (1/0), and what it commanded before the servos ([V], or [rad/s] in velocity mode).
-MEASURED_COLUMNS = ('e_x_meas', 'e_y_meas', 'e_theta_meas', 'line_found', 'cmd1', 'cmd2', 'cmd3')
+#: line (1/0), what it commanded before the servos ([V], or [rad/s] in velocity mode), and
+#: its estimate of the arc length of the line's point nearest the platform ([m]; camera mode,
+#: NaN with ground truth: omp_control.along_track).
+MEASURED_COLUMNS = ('e_x_meas', 'e_y_meas', 'e_theta_meas', 'line_found', 'cmd1', 'cmd2', 'cmd3',
+                    's_est')
 
 Progress = Callable[[float], None]
 
