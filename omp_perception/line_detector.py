@@ -9,6 +9,8 @@ centroid is the point, to a fraction of a pixel. Then, as in eq 24,
 
     e3 = arctan((x_A - x_B) / (y_A - y_B)).
 
+Afresh, it takes in rows A and B the runs of the line's width most in line with the platform
+(two branches of a crossing in view: the one it heads along), if the middle row agrees.
 Once it has the line, the detector tracks it: in each row it takes the run of the line's
 width nearest the column the line had there in the last frame (within a line's width), so
 that a second line in view (a junction, the other branch of a crossing) is not taken for it;
@@ -16,7 +18,7 @@ and a row where the line runs into something wider than itself that covers that 
 crossing line, a shadow band) is held: its column is the last one, moved as the rows that do
 see the line moved (the line goes straight through). A frame needs one row that sees the
 line (an all-dark frame has none); a frame without the line ends the track, and the next
-one starts afresh from the largest run in each row.
+one starts afresh.
 
 The midpoint column m_x is measured on the row half-way between A and B rather than averaged
 from x_A and x_B: on a curved line the chord AB misses the line at the midpoint by the
@@ -69,6 +71,8 @@ class Detection:
     e3: float  # [rad] heading error theta - theta_r
     held: int = 0  # rows held at the tracked line's column (a crossing line covers them)
 
+
+MIN_FILL = 0.5  # [1] the least share of dark pixels in a run of the line (noise: specks)
 
 NOT_FOUND = Detection(
     False, (math.nan, math.nan), (math.nan, math.nan), math.nan, math.nan, math.nan, math.nan)
@@ -149,14 +153,11 @@ class LineDetector:
 
         Tracking: the run nearest the track's column; afresh: the largest run of the line's width.
         """
+        runs_of = {row: self._runs(image, row) for row in self._measured_rows}
+        if track is None:
+            return self._fresh(runs_of)
         cols = {}
-        for row in self._measured_rows:
-            runs = self._runs(image, row)
-            if track is None:
-                cols[row] = self._largest(runs)
-                if cols[row] is None:
-                    return None
-                continue
+        for row, runs in runs_of.items():
             col, kind = self._nearest(runs, track[row])
             if kind is None:
                 return None
@@ -165,37 +166,76 @@ class LineDetector:
             return None  # every row covered: an all-dark floor, not a crossing
         return cols
 
-    def _runs(self, image: np.ndarray, row: int) -> list[tuple[int, int, float, float]]:
-        """Return the dark runs of a row's band: (start, end, weight, centroid column) [px]."""
+    def _fresh(self, runs_of: dict) -> dict[int, float | None] | None:
+        """
+        Find the line afresh: two rows' runs of its width most in line with the platform.
+
+        In each row the candidates are the runs of the line's width with at least half the
+        darkness of the row's darkest run (a branch of a crossing, not a speck; none where a
+        wider run is the darkest: noise, a dark floor). Of two rows, A and B if
+        both have some (else a mid row and one of them), the pair of candidates closest to the
+        platform's heading is the line, if every other row agrees: a run of its width within a
+        line's width of the line through the pair, or a wider run over it (held). Two lines in
+        view that cross under the camera give the branch the platform heads along.
+        """
+        width = self.camera.width
+        candidates = {}
+        for row, runs in runs_of.items():
+            top = max((r[2] for r in runs), default=0.0)
+            candidates[row] = [r[3] for r in runs if self._fits(r, width) and r[2] >= 0.5 * top]
+        y_A, y_B = self._rows
+        middle = [r for r in self._measured_rows if r not in (y_A, y_B)]
+        for r1, r2 in ((y_A, y_B), *((m, y_B) for m in middle), *((y_A, m) for m in middle)):
+            pairs = [(a, b) for a in candidates[r1] for b in candidates[r2]]
+            if not pairs:
+                continue
+            c1, c2 = min(pairs, key=lambda p: abs(p[0] - p[1]))
+            cols = {r1: c1, r2: c2}
+            for row in self._measured_rows:
+                if row not in cols:
+                    expected = c2 + (c1 - c2) * (row - r2) / (r1 - r2)
+                    col, kind = self._nearest(runs_of[row], expected)
+                    if kind is None:
+                        return None
+                    cols[row] = expected if col is None else col  # held: on the line
+            return cols
+        return None
+
+    def _runs(self, image: np.ndarray, row: int) -> list[tuple[int, int, float, float, float]]:
+        """
+        Return the dark runs of a row's band.
+
+        Each is (start, end, weight, centroid column, fill): columns [px], its summed darkness,
+        and the share of its pixels that are dark.
+        """
         b = self.params.band
         strip = image[max(0, row - b): row + b + 1].astype(np.int32)
         darkness = np.clip(self.params.threshold - strip, 0, None)
         if np.count_nonzero(darkness) < self.params.min_pixels:
             return []
         profile = darkness.sum(axis=0)
+        count = np.count_nonzero(darkness, axis=0)
         dark = np.concatenate([[False], profile > 0, [False]])
         edges = np.flatnonzero(dark[1:] != dark[:-1])  # run starts and ends, alternating
         runs = []
         for start, end in zip(edges[::2], edges[1::2]):
             w = profile[start:end]
             weight = float(w.sum())
+            fill = float(count[start:end].sum()) / ((end - start) * strip.shape[0])
             runs.append((int(start), int(end), weight,
-                         float((np.arange(start, end) * w).sum() / weight)))
+                         float((np.arange(start, end) * w).sum() / weight), fill))
         return runs
 
     def _fits(self, run, width_px: int) -> bool:
-        """Whether a run has the line's width (a run the image's edge cuts may be narrower)."""
+        """
+        Whether a run is the line's: its width, and solid (not the specks of noise).
+
+        A run the image's edge cuts may be narrower.
+        """
         start, end = run[0], run[1]
         lo, hi = self._widths
         cut = start == 0 or end == width_px
-        return (end - start) <= hi and ((end - start) >= lo or cut)
-
-    def _largest(self, runs) -> float | None:
-        if not runs:
-            return None
-        run = max(runs, key=lambda r: r[2])
-        # a dark floor, a shadow, noise: not the line
-        return run[3] if self._fits(run, self.camera.width) else None
+        return (end - start) <= hi and ((end - start) >= lo or cut) and run[4] >= MIN_FILL
 
     def _nearest(self, runs, last: float) -> tuple[float | None, str | None]:
         """

@@ -229,11 +229,12 @@ def test_stale_input_names_the_first_old_one():
     assert stale_input(100, {'camera': 90, 'compass': None}, limit=20) == 'compass'
 
 
+@pytest.mark.parametrize('before', [0.05, 0.01, 0.0])  # [m] from the crossing: 1 cm, on it
 @pytest.mark.parametrize('branch', [0.0, 0.5])
-def test_the_camera_loop_drives_straight_through_the_figure_eights_crossing(branch):
-    """From 5 cm before the crossing to 10 cm past it: the line never lost, no stop."""
+def test_the_camera_loop_drives_straight_through_the_figure_eights_crossing(branch, before):
+    """Started before the crossing or on it (two lines in view), to well past it: no loss."""
     base = load_config([PAPER_CONFIG, EXPERIMENT, PAPER_CONFIG.parent / 'track_figure_eight.yaml'])
-    s0 = (branch * base.path.length - 0.05) % base.path.length
+    s0 = (branch * base.path.length - before) % base.path.length
     g = base.path.sample(s0)
     cfg = config_from_parameters({
         **base.params, 'reference.s0': s0, 'simulation.duration': 12.0,
@@ -241,6 +242,9 @@ def test_the_camera_loop_drives_straight_through_the_figure_eights_crossing(bran
     r = simulate_components(cfg)
     assert r.columns['line_found'].min() == 1.0
     assert trajectory_summary(r, cfg.params)['stops'] == []
-    assert np.hypot(r.columns['x'][-1], r.columns['y'][-1]) > 0.08  # past the crossing
-    err = np.abs(r.array('e_x', 'e_y', 'e_theta')).max(axis=0)
+    off_centre = np.hypot(r.columns['x'], r.columns['y'])
+    assert off_centre[-1] > 0.08  # past the crossing
+    # the true errors, where the nearest point is on one branch only (on the crossing it can
+    # be either's)
+    err = np.abs(r.array('e_x', 'e_y', 'e_theta')[off_centre > 0.02]).max(axis=0)
     assert err[0] <= 1e-3 and err[1] <= 1e-3 and err[2] <= math.radians(1.0)

@@ -222,8 +222,10 @@ def test_the_tracked_line_goes_straight_through_a_crossing(noisy, branch):
         assert_allclose(e[:2], (-0.001 * math.sin(h), 0.001 * math.cos(h)), atol=3e-4)
         assert e[2] == pytest.approx(0.02, abs=math.radians(0.6))
     assert held >= 20  # the other branch covered a row for part of the way
-    centre = next(image for _, image in through(path, [s_c]))
-    assert not DETECTOR.detect(centre).found  # afresh, two lines in view: no guess
+    for s in s_c + np.array([-0.03, -0.01, 0.0, 0.01, 0.03]):  # afresh: the branch it heads along
+        pose, image = next(through(path, [s]))
+        d = DETECTOR.detect(image)
+        assert d.found and measured_error(d, pose[2])[2] == pytest.approx(0.02, abs=0.01)
 
 
 def test_a_second_line_in_view_does_not_pull_the_tracked_one():
