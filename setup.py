@@ -33,6 +33,7 @@ setup(
             'omp-replay = omp_cli.replay:main',
             'omp-plot = omp_cli.plot:main',
             'omp-report = omp_cli.report:main',
+            'omp-track = omp_cli.track:main',
             'plant_sim = omp_nodes.plant_sim:main',
             'line_detector = omp_nodes.line_detector:main',
             'compass = omp_nodes.compass:main',

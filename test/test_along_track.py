@@ -20,6 +20,9 @@ PARAMS = AlongTrackParams(q=CFG.params['master.along_track_q'],
                           R=CFG.params['master.along_track_heading_std']**2,
                           P0=CFG.params['master.along_track_s0_std']**2)
 T = CFG.period  # [s]
+#: The paper's circle and every track file in config/
+TRACKS = ('circle', 'circle_cw', 'line', 'sinusoid', 'figure_eight', 'waypoints',
+          'waypoints_open')
 
 
 def wrapped(path, d):
@@ -94,14 +97,14 @@ def test_headings_that_fit_nowhere_are_refused_then_it_starts_over():
 def tracks():
     """Return the camera loop's run on each track configuration (75 ms, camera and compass)."""
     runs = {}
-    for name in ('circle', 'line', 'sinusoid', 'figure_eight', 'waypoints'):
+    for name in TRACKS:
         extra = [] if name == 'circle' else [PAPER.parent / f'track_{name}.yaml']
         cfg = load_config([PAPER, EXPERIMENT, *extra])
         runs[name] = (cfg, simulate_components(cfg))
     return runs
 
 
-@pytest.mark.parametrize('name', ['circle', 'line', 'sinusoid', 'figure_eight', 'waypoints'])
+@pytest.mark.parametrize('name', TRACKS)
 def test_the_camera_loop_on_every_track_holds_the_band_from_10_s(tracks, name):
     """The curvature fed forward at the estimate: within 1 mm, 1 mm and 1 deg from 10 s."""
     cfg, r = tracks[name]

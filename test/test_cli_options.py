@@ -15,7 +15,7 @@ import subprocess
 from helpers import PAPER
 from hypothesis import given, HealthCheck, settings, strategies as st
 from omp_bag.writer import BagWriter, qos_profile
-from omp_cli import bag_info, bag_repair, launch, plot, report, sim
+from omp_cli import bag_info, bag_repair, launch, plot, report, sim, track
 from omp_ros.msgs import joint_state
 from omp_ros.processes import executable, node_env
 import pytest
@@ -66,6 +66,7 @@ def files(tmp_path_factory):
     assert sim.main(['--config', str(PAPER), '--config', str(short), '--out', str(root / 'run'),
                      '--no-figures']) == 0
     (root / 'text.txt').write_text('not a bag')
+    (root / 'points.csv').write_text('x,y\n0,0\n0.3,0.1\n0.6,0\n')
     (root / 'empty.csv').write_text('')
     (root / 'header.csv').write_text('t,x\n')
     (root / 'cut.mcap').write_bytes((root / 'bag' / 'bag_0.mcap').read_bytes()[:300])
@@ -77,6 +78,7 @@ def path_of(files, tmp_path):
     """Draw paths: the inputs, a missing one, a fresh one under the test's folder."""
     names = ['bag', 'bag/bag_0.mcap', 'run', 'run/trajectory.csv', 'run/summary.json',
              'run/params.yaml', 'text.txt', 'empty.csv', 'header.csv', 'cut.mcap', 'short.yaml',
+             'points.csv',
              'missing', 'text.txt/sub']
     return st.one_of(st.sampled_from([str(files / n) for n in names]),
                      st.builds(lambda: str(tmp_path / f'new{next(_counter)}')))
@@ -138,6 +140,15 @@ summaries = st.recursive(
     lambda inner: st.one_of(st.lists(inner, max_size=3),
                             st.dictionaries(st.sampled_from(list(report.SUMMARY) + ['run']),
                                             inner, max_size=8)), max_leaves=12)
+
+
+@OPTIONS
+@given(data=st.data())
+def test_omp_track_options(data, files, tmp_path):
+    paths = path_of(files, tmp_path)
+    argv = data.draw(argv_of({'--speed': values, '--offset': values, '--closed': st.none()},
+                             [paths, st.just('--out'), paths]))
+    assert_clean(*run(track.main, argv))
 
 
 @OPTIONS
