@@ -56,6 +56,9 @@
       floor_level: 200     # [grey]
       line_level: 40       # [grey]
       noise_std: 6.0       # [grey]
+    track:                 # the line on the floor
+      dash_length: 0.0     # [m] 0: a solid line (else dashes this long ...)
+      gap_length: 0.0      # [m] ... this far apart)
     line_detector:
       rows: [0.1, 0.9]     # [1] rows of A (far) and B (near), fractions of the height
       band: 6              # [px] rows averaged either side (13 rows: e3 noise -> angular speed noise)

@@ -361,7 +361,13 @@ BAG = (
        high=60.0, positive=True),
 )
 
-GRAPH = CAMERA + LINE_DETECTOR + COMPASS + MAGNETOMETER + ENCODER + SENSORS + SERVO + MASTER + RUN
+TRACK = (
+    _d('track.dash_length', 'm', 'the line on the floor is dashes this long (0: a solid line)',
+       low=0.0, high=100.0),
+    _d('track.gap_length', 'm', 'between the dashes, gaps this long', low=0.0, high=100.0),
+)
+GRAPH = (CAMERA + TRACK + LINE_DETECTOR + COMPASS + MAGNETOMETER + ENCODER + SENSORS + SERVO
+         + MASTER + RUN)
 
 ALL = CORE + GRAPH + WHEEL + BAG  # every parameter but the path type's keys
 _BY_NAME = {s.name: s for s in ALL} | ALL_PATH_KEYS

@@ -32,7 +32,8 @@ from nav_msgs.msg import Path as PathMsg
 from omp_control.config import config_from_parameters
 from omp_control.dynamics import saturate
 from omp_control.errors import BadMessage
-from omp_control.parameters import (CAMERA, CORE, ENCODER, MAGNETOMETER, pick, RUN, SENSORS)
+from omp_control.parameters import (
+    CAMERA, CORE, ENCODER, MAGNETOMETER, pick, RUN, SENSORS, TRACK)
 from omp_control.sync import ExactTimeSync
 from omp_ros import qos, topics
 from omp_ros.declare import declare
@@ -46,7 +47,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, JointState, MagneticField
 from std_srvs.srv import Trigger
 
-SENSING = CAMERA + MAGNETOMETER + ENCODER + SENSORS + pick('servo.stale_periods') + RUN
+SENSING = (CAMERA + TRACK + MAGNETOMETER + ENCODER + SENSORS + pick('servo.stale_periods')
+           + RUN)
 SPECS = CORE + SENSING
 RESEND_CHECK_PERIOD = 0.05  # [s] wall: lockstep, how often it looks whether to send a frame again
 PATH_POSES = 400  # segments of the /path message

@@ -14,11 +14,11 @@ Afresh, it takes in rows A and B the runs of the line's width most in line with 
 Once it has the line, the detector tracks it: in each row it takes the run of the line's
 width nearest the column the line had there in the last frame (within a line's width), so
 that a second line in view (a junction, the other branch of a crossing) is not taken for it;
-and a row where the line runs into something wider than itself that covers that column (a
-crossing line, a shadow band) is held: its column is the last one, moved as the rows that do
-see the line moved (the line goes straight through). A frame needs one row that sees the
-line (an all-dark frame has none); a frame without the line ends the track, and the next
-one starts afresh.
+and a row where it does not see the line (something wider than the line over that column: a
+crossing line, a shadow band; or nothing: a gap of a dashed line) is held: its column is the
+last one, moved as the rows that do see the line moved (the line goes straight through). A
+frame needs one row that sees the line (an all-dark frame, a blank floor have none); a frame
+without the line ends the track, and the next one starts afresh.
 
 The midpoint column m_x is measured on the row half-way between A and B rather than averaged
 from x_A and x_B: on a curved line the chord AB misses the line at the midpoint by the
@@ -72,7 +72,8 @@ class Detection:
     held: int = 0  # rows held at the tracked line's column (a crossing line covers them)
 
 
-MIN_FILL = 0.5  # [1] the least share of dark pixels in a run of the line (noise: specks)
+MIN_FILL = 0.8  # [1] the least share of dark pixels in a run of the line (noise: specks;
+#                 a dash end across a row's band: part of it)
 
 NOT_FOUND = Detection(
     False, (math.nan, math.nan), (math.nan, math.nan), math.nan, math.nan, math.nan, math.nan)
@@ -158,10 +159,8 @@ class LineDetector:
             return self._fresh(runs_of)
         cols = {}
         for row, runs in runs_of.items():
-            col, kind = self._nearest(runs, track[row])
-            if kind is None:
-                return None
-            cols[row] = col if kind == 'seen' else None
+            col, _ = self._nearest(runs, track[row])
+            cols[row] = col  # None: held
         if all(c is None for c in cols.values()):
             return None  # every row covered: an all-dark floor, not a crossing
         return cols
@@ -175,7 +174,8 @@ class LineDetector:
         wider run is the darkest: noise, a dark floor). Of two rows, A and B if
         both have some (else a mid row and one of them), the pair of candidates closest to the
         platform's heading is the line, if every other row agrees: a run of its width within a
-        line's width of the line through the pair, or a wider run over it (held). Two lines in
+        line's width of the line through the pair, a wider run over it (held), or nothing of
+        the line's width in that row (the gap of a dashed line). Two lines in
         view that cross under the camera give the branch the platform heads along.
         """
         width = self.camera.width
@@ -195,9 +195,9 @@ class LineDetector:
                 if row not in cols:
                     expected = c2 + (c1 - c2) * (row - r2) / (r1 - r2)
                     col, kind = self._nearest(runs_of[row], expected)
-                    if kind is None:
-                        return None
-                    cols[row] = expected if col is None else col  # held: on the line
+                    if kind == 'elsewhere':
+                        return None  # the rows do not agree: no line
+                    cols[row] = expected if col is None else col  # covered, or a dash's gap
             return cols
         return None
 
@@ -242,7 +242,9 @@ class LineDetector:
         Return the line in a row, tracked from its last column ``last`` [px].
 
         (column, 'seen') for the run of the line's width nearest it (within a line's width);
-        (None, 'held') for a wider run over it; (None, None): the line is not in this row.
+        else (None, 'covered'): a wider run over it (a crossing line, a shadow band);
+        (None, 'elsewhere'): a run of the line's width, but not there (another line); or
+        (None, 'gap'): nothing of the line's width in the row (a dashed line's gap, its end).
         """
         fitting = [r for r in runs if self._fits(r, self.camera.width)]
         if fitting:
@@ -250,5 +252,5 @@ class LineDetector:
             if abs(run[3] - last) <= self._gate:
                 return run[3], 'seen'
         if any(r[0] <= last < r[1] and not self._fits(r, self.camera.width) for r in runs):
-            return None, 'held'
-        return None, None
+            return None, 'covered'
+        return None, 'elsewhere' if fitting else 'gap'

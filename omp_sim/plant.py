@@ -41,7 +41,9 @@ class PlantSimulator:
     def __init__(self, cfg: SimConfig):
         self.cfg = cfg
         self.plant = Plant(cfg.plant_platform, cfg.pose0 + cfg.velocity0, cfg.dt)
-        self.camera = CameraModel(CameraParams.from_params(cfg.params), cfg.path)
+        p = cfg.params
+        self.camera = CameraModel(CameraParams.from_params(p), cfg.path,
+                                  p['track.dash_length'], p['track.gap_length'])
         self.steps = 0  # plant steps since t = 0
         self.wheel_angles = [0.0, 0.0, 0.0]  # [rad]
         p = cfg.params

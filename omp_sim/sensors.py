@@ -20,14 +20,25 @@ _SPACING_PX = 4  # [px] spacing of the drawn path points
 
 
 class CameraModel:
-    """Renders the mono8 image of the floor under the platform: the path as a dark line."""
+    """
+    Renders the mono8 image of the floor under the platform: the path as a dark line.
 
-    def __init__(self, params: CameraParams, path: ReferencePath):
+    Every part of the path in view is drawn (both branches of a crossing). With a
+    ``dash_length`` [m] the line is dashes that long from arc length 0, ``gap_length`` [m]
+    apart.
+    """
+
+    def __init__(self, params: CameraParams, path: ReferencePath, dash_length: float = 0.0,
+                 gap_length: float = 0.0):
         self.params = params
         # the path every 4 pixels: on the paper's circle the chords then miss it by 0.003 px
         n = max(2, int(math.ceil(path.length / (_SPACING_PX * params.metres_per_pixel))) + 1)
-        g = path.sample(np.linspace(0.0, path.length, n))
+        s = np.linspace(0.0, path.length, n)
+        g = path.sample(s)
         self._points = np.stack([g.x, g.y], axis=1)  # [m]
+        self._drawn = np.ones(n, dtype=bool)  # the points on the line (not in a gap)
+        if dash_length > 0.0 and gap_length > 0.0:
+            self._drawn = np.mod(s, dash_length + gap_length) < dash_length
         half_diag = 0.5 * math.hypot(params.width, params.height) * params.metres_per_pixel
         self._view_radius = half_diag + params.line_width  # [m] floor the image can show
         self._thickness = max(1, int(round(params.line_width / params.metres_per_pixel)))  # [px]
@@ -45,7 +56,8 @@ class CameraModel:
         # floor under the image centre
         centre = np.array([x + c * ox - s * oy, y + s * ox + c * oy])
         rel = self._points - centre
-        near = np.flatnonzero(np.einsum('ij,ij->i', rel, rel) <= self._view_radius**2)
+        near = np.flatnonzero(
+            (np.einsum('ij,ij->i', rel, rel) <= self._view_radius**2) & self._drawn)
         image = np.full((p.height, p.width), p.floor_level, dtype=np.uint8)
         if near.size:
             # body-frame offsets from the image centre, then pixels (columns to +y, rows to -x)

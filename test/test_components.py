@@ -248,3 +248,13 @@ def test_the_camera_loop_drives_straight_through_the_figure_eights_crossing(bran
     # be either's)
     err = np.abs(r.array('e_x', 'e_y', 'e_theta')[off_centre > 0.02]).max(axis=0)
     assert err[0] <= 1e-3 and err[1] <= 1e-3 and err[2] <= math.radians(1.0)
+
+
+def test_the_camera_loop_follows_a_dashed_circle():
+    """Dashes 5 cm long, gaps of 2 cm: the line in every frame, within the band from 10 s."""
+    cfg = config(('track.dash_length', 0.05), ('track.gap_length', 0.02),
+                 files=(PAPER_CONFIG, EXPERIMENT))
+    r = simulate_components(cfg)
+    assert r.columns['line_found'].min() == 1.0
+    err = np.abs(r.array('e_x', 'e_y', 'e_theta')[r.t >= 10.0]).max(axis=0)
+    assert err[0] <= 1e-3 and err[1] <= 1e-3 and err[2] <= math.radians(1.0), err

@@ -235,6 +235,26 @@ def test_a_track_of_its_own_through_the_graph(tmp_path):
     assert trajectory_summary(graph, cfg.params)['convergence_time_s'] <= 5.0
 
 
+def test_the_figure_eights_crossing_through_the_graph(tmp_path):
+    """Started 1 cm before the crossing, both branches in view: straight through, as offline."""
+    track = REPO / 'config' / 'track_figure_eight.yaml'
+    base = config_from_parameters(read_parameters([PAPER, EXPERIMENT, track]))
+    s0 = base.path.length - 0.01
+    g = base.path.sample(s0)
+    cfg, codes, graph, bag = run_graph(
+        tmp_path, PAPER, EXPERIMENT, track, **{
+            'simulation.duration': 8.0, 'reference.s0': s0,
+            'initial.pose': [float(g.x), float(g.y), float(g.heading)]})
+    assert all(code == 0 for code in codes.values()), codes
+    lines = [decode(m).vector for m in BagReader(bag).messages([topics.LINE])]
+    assert len(lines) >= cfg.periods and all(math.isfinite(v.x) for v in lines)  # never lost
+    offline = simulate_components(cfg)
+    for name in ('x', 'y', 'theta', 'u1', 'u2', 'u3', 's_est'):
+        assert_allclose(graph.columns[name], offline.columns[name], rtol=0, atol=1e-9,
+                        err_msg=name)
+    assert np.hypot(graph.columns['x'][-1], graph.columns['y'][-1]) > 0.05  # past it
+
+
 def test_ground_truth_lockstep_equals_the_offline_simulation(tmp_path):
     cfg, codes, graph, _ = run_graph(
         tmp_path, PAPER, EXPERIMENT, **{'master.error_source': 'ground_truth'})

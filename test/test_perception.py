@@ -249,3 +249,42 @@ def test_a_track_does_not_turn_an_all_dark_frame_into_a_line():
     assert det.track(line).found
     assert not det.track(dark).found
     assert det.track(line).found  # afresh again
+
+
+@pytest.mark.parametrize('noisy', [False, True])
+@pytest.mark.parametrize('dash, gap', [(0.05, 0.02), (0.03, 0.03), (0.1, 0.04)])
+def test_a_dashed_line_is_tracked_across_its_gaps(dash, gap, noisy):
+    """Every 2 mm over 30 cm of a dashed circle: found in every frame, gaps held."""
+    circle = Circle(0.3)
+    model = CameraModel(CAM, circle, dash, gap)
+    det = LineDetector(DetectorParams.from_params(P), CAM)
+    held = 0
+    for k, s in enumerate(np.arange(0.0, 0.3, 0.002)):
+        pose = on_circle(s / 0.3, 0.002, 0.01)
+        image = model.render(pose, seed_for(4, 1, k) if noisy else None)
+        d = det.track(image)
+        assert d.found, s
+        held += d.held > 0
+        e = measured_error(d, pose[2])
+        assert_allclose(e[:2], (0.002 * math.cos(s / 0.3), 0.002 * math.sin(s / 0.3)), atol=4e-4)
+    assert held > 10  # its gaps passed under the rows
+
+
+def test_a_gap_longer_than_the_view_is_no_line():
+    """Dashes 6 cm long 10 cm apart: in the middle of a gap no row sees the line."""
+    model = CameraModel(CAM, Line((0.0, 0.0), (1.0, 0.0)), 0.06, 0.10)
+    det = LineDetector(DetectorParams.from_params(P), CAM)
+    assert det.track(model.render((0.03, 0.0, 0.0), None)).found  # on a dash
+    assert not det.track(model.render((0.11, 0.0, 0.0), None)).found  # 5 cm into the gap
+
+
+def test_the_end_of_a_line_is_where_the_line_is_lost():
+    """Driving off the end of a line: found while a row still sees it, then lost."""
+    model = CameraModel(CAM, Line((0.0, 0.0), (0.5, 0.0)))
+    det = LineDetector(DetectorParams.from_params(P), CAM)
+    found = [det.track(model.render((x, 0.0, 0.0), None)).found
+             for x in np.arange(0.4, 0.6, 0.005)]
+    last = np.flatnonzero(found).max()
+    assert all(found[:last + 1]) and not any(found[last + 1:])
+    view = CAM.height * CAM.metres_per_pixel / 2  # [m] the image reaches this far either side
+    assert 0.5 + 0.3 * view <= 0.4 + last * 0.005 <= 0.5 + view  # to the far rows' last sight
