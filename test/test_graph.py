@@ -99,11 +99,12 @@ def test_a_silent_node_fails_the_run_and_is_named(tmp_path, monkeypatch, capsys)
     err = capsys.readouterr().err
     summary = json.loads((out / 'summary.json').read_text())
     assert code == 1 and 'omp-launch: error: line_detector published nothing from ' in err
-    [silence] = [s for s in summary['silences'] if s['node'] == 'line_detector']
-    # from its last frame before the freeze to the first it took after (its queue kept the
-    # last few best-effort frames from before 3 s)
-    assert 1.3 <= silence['from_s'] <= 1.6 and 2.3 <= silence['to_s'] <= 3.5
-    assert silence['periods'] >= 10 and summary['failed']
+    # from its last frame before the freeze to the first it took after: its queue kept the
+    # last few best-effort frames from before 3 s, and catching up can leave a second gap
+    silent = [s for s in summary['silences'] if s['node'] == 'line_detector']
+    assert silent and 1.3 <= silent[0]['from_s'] <= 1.6 and 2.3 <= silent[0]['to_s'] <= 3.5
+    assert all(1.3 <= s['from_s'] and s['to_s'] <= 3.8 for s in silent), silent
+    assert sum(s['periods'] for s in silent) >= 10 and summary['failed']
     assert any(s['at_s'] >= 1.5 for s in summary['stops'])  # the master stopped meanwhile
 
 
