@@ -30,7 +30,7 @@ def trajectory_from_bag(bag: BagReader | str | Path, cfg: SimConfig) -> Trajecto
     reader = bag if isinstance(bag, BagReader) else BagReader(bag)
     voltage_topics = {topics.wheel_voltage(i): f'u{i}' for i in (1, 2, 3)}
     wanted = [topics.ODOM, topics.E_P, topics.E_B, topics.LYAPUNOV, topics.COMMANDS,
-              topics.ARC_LENGTH, *voltage_topics]
+              topics.ARC_LENGTH, topics.LINE, *voltage_topics]
     command_field = 'effort' if cfg.params['servo.mode'] == 'voltage' else 'velocity'
     odom, per_stamp = {}, {}
     for m in reader.messages(wanted):
@@ -70,6 +70,8 @@ def trajectory_from_bag(bag: BagReader | str | Path, cfg: SimConfig) -> Trajecto
     measured = {'e_x_meas': e_meas[:, 0], 'e_y_meas': e_meas[:, 1], 'e_theta_meas': e_meas[:, 2],
                 'cmd1': cmd[:, 0], 'cmd2': cmd[:, 1], 'cmd3': cmd[:, 2],
                 's_est': series(topics.ARC_LENGTH)[:, 0]}
+    if cfg.params['master.error_source'] == 'camera':  # all +inf: the frame had no line
+        measured['line_found'] = np.isfinite(series(topics.LINE, (math.inf,) * 3)[:, 0]) * 1.0
     return trajectory(
         t, pose, twist, x_r, err, series(topics.E_B), u, series(topics.LYAPUNOV)[:, 1],
         cfg.plant_platform, measured)

@@ -140,8 +140,14 @@ def stop_events(t: np.ndarray, stopped: np.ndarray, position: np.ndarray,
     return events
 
 
-def failure(stops: list[dict]) -> str | None:
-    """Return why a run failed: it had to stop and never drove again (or never came to rest)."""
+def failure(stops: list[dict], line_seen: bool | None = None) -> str | None:
+    """
+    Return why a run failed: it had to stop and never drove again (or never came to rest).
+
+    ``line_seen`` False: the camera never saw the line, so the platform never started.
+    """
+    if stops and line_seen is False:
+        return 'the line was never in view: the platform stayed stopped from the start'
     for stop in stops:
         if stop['rest_s'] is None and stop['resumed_s'] is None:
             return f"stopped at {stop['at_s']:.3f} s and never came to rest"
@@ -156,7 +162,8 @@ def trajectory_summary(result: Trajectory, params: dict) -> dict:
 
     The true errors, wheel speeds and velocity; the stops (``stop_events``, at rest under the
     run's ``params`` master.rest_speed and master.rest_rate) where the run has the master's
-    measurements: a period is stopped when the master measured no e_p.
+    measurements: a period is stopped when the master measured no e_p; with the camera's
+    ``line_found``, a run whose camera never saw the line says so.
     """
     rest_speed, rest_rate = params['master.rest_speed'], params['master.rest_rate']
     velocity = result.velocity()
@@ -168,5 +175,6 @@ def trajectory_summary(result: Trajectory, params: dict) -> dict:
         stops = stop_events(result.t, np.isnan(result.columns['e_x_meas']),
                             result.array('x', 'y'), velocity, rest_speed, rest_rate)
     summary['stops'] = stops
-    summary['failed'] = failure(stops)
+    seen = result.columns.get('line_found')
+    summary['failed'] = failure(stops, None if seen is None else bool(np.any(seen == 1.0)))
     return summary

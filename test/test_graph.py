@@ -310,6 +310,18 @@ def test_omp_launch_end_to_end(tmp_path, capsys):
     assert 'paper' in printed and 'real-time factor' in printed
 
 
+def test_omp_launch_says_when_the_line_was_never_in_view(tmp_path, capsys):
+    off = tmp_path / 'off.yaml'
+    off.write_text('/**:\n  ros__parameters:\n    initial: {pose: [0.5, 0.0, 1.6]}\n')
+    code = launch_main(['--config', str(PAPER), '--config', str(EXPERIMENT), '--config', str(off),
+                        '--duration', '2', '--record', str(tmp_path / 'run')])
+    printed = capsys.readouterr().out
+    assert code == 1
+    assert 'RUN FAILED: the line was never in view: the platform stayed stopped' in printed
+    summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
+    assert summary['failed'].startswith('the line was never in view')
+
+
 def test_omp_launch_rejects_a_bad_configuration(tmp_path, capsys):
     bad = tmp_path / 'bad.yaml'
     bad.write_text('/**:\n  ros__parameters:\n    master:\n      error_source: lidar\n')

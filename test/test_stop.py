@@ -213,3 +213,18 @@ def test_stop_events_from_the_periods_the_master_stopped_in():
     assert failure(events[:1]) is None
     assert failure([{**events[1], 'rest_s': None, 'distance_m': None}]) == (
         'stopped at 0.600 s and never came to rest')
+    assert failure(events, line_seen=False) == (
+        'the line was never in view: the platform stayed stopped from the start')
+    assert failure(events, line_seen=True) == failure(events)
+
+
+def test_a_start_with_no_line_in_view_stays_stopped_and_says_so():
+    """Started 20 cm off the circle: the camera sees floor only; the platform never moves."""
+    cfg = config_from_parameters({**CFG.params, 'simulation.duration': 3.0,
+                                  'initial.pose': [0.5, 0.0, 1.6]})
+    result = simulate_components(cfg)
+    summary = trajectory_summary(result, cfg.params)
+    assert summary['failed'] == ('the line was never in view: the platform stayed stopped from '
+                                 'the start')
+    assert np.all(result.array('u1', 'u2', 'u3') == 0.0)
+    assert np.allclose(result.array('x', 'y'), [0.5, 0.0])
