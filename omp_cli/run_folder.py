@@ -122,6 +122,9 @@ def format_summary(summary: dict, cfg: SimConfig) -> str:
             label = f'{what} from {summary["velocity_ranges_from_s"]:g} s [{unit}]'
             ours, paper = f'{span[0]:.4f}-{span[1]:.4f}', f'({lo:.4f}-{hi:.4f})'
             lines.append(row(label, ours, paper, (14, 17)))
+    if summary.get('along_track_error_max_m') is not None:
+        lines.append(row(f"along-track error from {summary['along_track_error_from_s']:g} s [mm]",
+                         f"{summary['along_track_error_max_m'] * 1e3:.1f}"))
     if papers and err is not None:
         lines.append("(bracketed: the paper's experimental bands, camera and compass at 75 ms)")
     if not papers:

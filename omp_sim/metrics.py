@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from omp_control.config import build_path
+from omp_control.paths import ReferencePath
 from omp_sim.trajectory import Trajectory
 
 #: The convergence band: |e_x| and |e_y| within 1 mm, |e_theta| within 1 deg.
@@ -156,6 +158,27 @@ def failure(stops: list[dict], line_seen: bool | None = None) -> str | None:
     return None
 
 
+def along_track_error(result: Trajectory, path: ReferencePath) -> tuple[float, float] | None:
+    """
+    Return how far the master's along-track estimate strays: (largest |error| [m], from [s]).
+
+    Against the arc length of the path's point nearest the platform, over t >= STEADY_WINDOW
+    (10 s), or over the whole run if it is shorter; on a closed path the shorter way round.
+    None without estimates (the ground-truth source).
+    """
+    s_est = result.columns.get('s_est')
+    if s_est is None or not np.any(np.isfinite(s_est)):
+        return None
+    start = STEADY_WINDOW if result.t[-1] > STEADY_WINDOW else 0.0
+    rows = (result.t >= start) & np.isfinite(s_est)
+    truth = np.array([path.closest(x, y) for x, y in
+                      zip(result.columns['x'][rows], result.columns['y'][rows])])
+    err = s_est[rows] - truth
+    if path.closed:
+        err = np.mod(err + path.length / 2, path.length) - path.length / 2
+    return float(np.abs(err).max()), start
+
+
 def trajectory_summary(result: Trajectory, params: dict) -> dict:
     """
     Return ``summarize`` of a run's trajectory, with its controlled stops and whether it failed.
@@ -163,9 +186,11 @@ def trajectory_summary(result: Trajectory, params: dict) -> dict:
     The true errors, wheel speeds and velocity; the stops (``stop_events``, at rest under the
     run's ``params`` master.rest_speed and master.rest_rate) where the run has the master's
     measurements: a period is stopped when the master measured no e_p; with the camera's
-    ``line_found``, a run whose camera never saw the line says so.
+    ``line_found``, a run whose camera never saw the line says so; and, with the camera, how
+    far the along-track estimate strays (``along_track_error``).
     """
     rest_speed, rest_rate = params['master.rest_speed'], params['master.rest_rate']
+    along = along_track_error(result, build_path(params))
     velocity = result.velocity()
     summary = summarize(
         result.t, result.array('e_x', 'e_y', 'e_theta'), result.array('w1', 'w2', 'w3'),
@@ -174,6 +199,8 @@ def trajectory_summary(result: Trajectory, params: dict) -> dict:
     if 'e_x_meas' in result.columns:
         stops = stop_events(result.t, np.isnan(result.columns['e_x_meas']),
                             result.array('x', 'y'), velocity, rest_speed, rest_rate)
+    summary['along_track_error_max_m'], summary['along_track_error_from_s'] = (
+        along if along is not None else (None, None))
     summary['stops'] = stops
     seen = result.columns.get('line_found')
     summary['failed'] = failure(stops, None if seen is None else bool(np.any(seen == 1.0)))

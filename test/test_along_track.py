@@ -121,3 +121,15 @@ def test_the_along_track_estimate_follows_the_truth_on_curved_tracks(tracks, nam
     truth = np.array([cfg.path.closest(x, y) for x, y in zip(r.columns['x'], r.columns['y'])])
     err = np.array([wrapped(cfg.path, d) for d in r.columns['s_est'] - truth])
     assert np.abs(err[r.t >= 10.0]).max() <= bound
+
+
+def test_the_summary_reports_how_far_the_estimate_strays(tracks):
+    from omp_sim.ideal import simulate
+    from omp_sim.metrics import trajectory_summary
+
+    cfg, r = tracks['figure_eight']
+    s = trajectory_summary(r, cfg.params)
+    assert s['along_track_error_from_s'] == 10.0 and 1e-4 < s['along_track_error_max_m'] <= 5e-3
+    ideal = load_config([PAPER])
+    s = trajectory_summary(simulate(ideal.with_overrides(duration=2.0)), ideal.params)
+    assert s['along_track_error_max_m'] is None  # the ground truth: no estimate
