@@ -178,11 +178,10 @@ class LineDetector:
         the line's width in that row (the gap of a dashed line). Two lines in
         view that cross under the camera give the branch the platform heads along.
         """
-        width = self.camera.width
         candidates = {}
         for row, runs in runs_of.items():
             top = max((r[2] for r in runs), default=0.0)
-            candidates[row] = [r[3] for r in runs if self._fits(r, width) and r[2] >= 0.5 * top]
+            candidates[row] = [r[3] for r in runs if self._fits(r) and r[2] >= 0.5 * top]
         y_A, y_B = self._rows
         middle = [r for r in self._measured_rows if r not in (y_A, y_B)]
         for r1, r2 in ((y_A, y_B), *((m, y_B) for m in middle), *((y_A, m) for m in middle)):
@@ -226,7 +225,7 @@ class LineDetector:
                          float((np.arange(start, end) * w).sum() / weight), fill))
         return runs
 
-    def _fits(self, run, width_px: int) -> bool:
+    def _fits(self, run) -> bool:
         """
         Whether a run is the line's: its width, and solid (not the specks of noise).
 
@@ -234,10 +233,10 @@ class LineDetector:
         """
         start, end = run[0], run[1]
         lo, hi = self._widths
-        cut = start == 0 or end == width_px
+        cut = start == 0 or end == self.camera.width
         return (end - start) <= hi and ((end - start) >= lo or cut) and run[4] >= MIN_FILL
 
-    def _nearest(self, runs, last: float) -> tuple[float | None, str | None]:
+    def _nearest(self, runs, last: float) -> tuple[float | None, str]:
         """
         Return the line in a row, tracked from its last column ``last`` [px].
 
@@ -246,11 +245,11 @@ class LineDetector:
         (None, 'elsewhere'): a run of the line's width, but not there (another line); or
         (None, 'gap'): nothing of the line's width in the row (a dashed line's gap, its end).
         """
-        fitting = [r for r in runs if self._fits(r, self.camera.width)]
+        fitting = [r for r in runs if self._fits(r)]
         if fitting:
             run = min(fitting, key=lambda r: abs(r[3] - last))
             if abs(run[3] - last) <= self._gate:
                 return run[3], 'seen'
-        if any(r[0] <= last < r[1] and not self._fits(r, self.camera.width) for r in runs):
+        if any(r[0] <= last < r[1] and not self._fits(r) for r in runs):
             return None, 'covered'
         return None, 'elsewhere' if fitting else 'gap'
