@@ -66,6 +66,7 @@
       min_pixels: 10       # [px]
       width_tolerance: 2.0 # [1] a dark run 0.5x to 2x the line's width is the line (not a shadow)
       lost_frames: 2       # [1] frames without the line before it reports the line lost
+      curvature_rows: 7    # [1] rows from A to B fitted for the line's curvature (0: none)
     compass:               # CMPS03
       noise_std: 0.3       # [deg]
       bias: 0.0            # [deg]
@@ -95,6 +96,8 @@
       along_track_q: 1.0e-6         # [m^2/s] camera: odometry's along-track error grows 1 mm/sqrt(s)
       along_track_heading_std: 0.005  # [rad] camera: 0.3 deg, the compass's noise
       along_track_s0_std: 0.05      # [m] camera: the platform starts within some 5 cm of reference.s0
+      curvature_source: path  # camera: the curvature fed forward (path, camera or fused)
+      camera_curvature_std: 0.07  # [1/m] camera: the curvature measured on the 0.3 m circle
       brake_gain: 0.5      # [1] controlled stop: half the speed off each period near rest (stable with 2 periods of unknown latency)
       latency_periods: 0   # [1] camera: sensor latency it compensates (predicts on by the model); the paper: 0
     bag:                   # bag_recorder (bag.folder is given per run)

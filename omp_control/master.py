@@ -8,8 +8,14 @@ Error sources:
 * ``camera`` (the paper's experiment): e_p comes from the camera's auxiliary errors and the
   compass heading by eq 25, x2 from the measured wheel speeds by eq 6. The camera sees the
   line's point nearest the platform, so the reference is that point (path following): its
-  heading is theta_C - e3 and its curvature comes from the path at the arc length the master
-  estimates for it (omp_control.along_track: odometry corrected by the line's heading).
+  heading is theta_C - e3 and its curvature is, by ``master.curvature_source``, the path's at
+  the arc length the master estimates for it (``path``; omp_control.along_track: odometry
+  corrected by the line's heading), the camera's measurement of the line's curvature
+  (``camera``), or the two weighted by their variances (``fused``: the path's is as
+  uncertain as its slope dkappa/ds times the arc length's standard deviation, the camera's
+  has ``master.camera_curvature_std``). Where the camera has no curvature (too few rows
+  see the line) the path's is used; the curvature's change along the arc always comes from
+  the path.
 
 Line lost (camera): for up to ``master.line_lost_frames`` frames without the line the master
 holds the last line seen; then it stops the platform, and drives again only after
@@ -107,9 +113,12 @@ class BacksteppingMaster:
         self.along = ArcLengthEstimator(cfg.path, cfg.s0, AlongTrackParams(
             q=p['master.along_track_q'], R=p['master.along_track_heading_std']**2,
             P0=p['master.along_track_s0_std']**2))
+        self.curvature_source = p['master.curvature_source']
+        self.camera_curvature_var = p['master.camera_curvature_std']**2  # [1/m^2]
         self.line_watch = LineWatch(
             cfg.params['master.line_lost_frames'], cfg.params['master.line_resume_frames'])
         self.last_line: tuple[float, float, float] | None = None
+        self.last_kappa = math.nan  # [1/m] the camera's curvature of the last line seen
         # [periods] sensor latency it compensates
         self.latency = cfg.params['master.latency_periods']
         if self.latency and self.servo_mode != 'voltage':
@@ -131,13 +140,15 @@ class BacksteppingMaster:
         return self._output(step, pose[2], wheel_rates(pose[2], *twist, self.cfg.platform))
 
     def from_sensors(
-        self, e1: float, e2: float, e3: float, theta_c: float, wheel_speeds
+        self, e1: float, e2: float, e3: float, theta_c: float, wheel_speeds,
+        kappa_c: float = math.nan
     ) -> MasterOutput:
         """
         Run the law on the camera's auxiliary errors, the compass and the wheel speeds.
 
-        e1, e2, e3 [m, m, rad], the compass heading theta_c [rad] and the measured wheel speeds
-        [rad/s]; the reference advances by one period.
+        e1, e2, e3 [m, m, rad], the compass heading theta_c [rad], the measured wheel speeds
+        [rad/s] and the line's curvature the camera measured kappa_c [1/m] (NaN: none); the
+        reference advances by one period.
         """
         c, s = math.cos(theta_c), math.sin(theta_c)
         e_x, e_y = e1 * c - e2 * s, e1 * s + e2 * c  # eq 25
@@ -146,7 +157,8 @@ class BacksteppingMaster:
         theta_r = theta_c - e3
         self.along.correct(theta_r)
         g = self.cfg.path.sample(self.along.s)
-        kappa, dkappa, v = float(g.curvature), float(g.dcurvature), self.cfg.v_R
+        dkappa, v = float(g.dcurvature), self.cfg.v_R
+        kappa = self._curvature(float(g.curvature), dkappa, kappa_c)
         cr, sr = math.cos(theta_r), math.sin(theta_r)
         # x1 - x_r must be e_p: place the reference at the origin and the platform at e_p
         x1, x_r = (e_x, e_y, theta_c), (0.0, 0.0, theta_r)
@@ -159,6 +171,21 @@ class BacksteppingMaster:
         # odometry for the next period: the speed along the line, the offset to its left
         self.along.predict(x2[0] * cr + x2[1] * sr, -e_x * sr + e_y * cr, self.cfg.period)
         return self._output(step, theta_c, wheel_speeds)
+
+    def _curvature(self, kappa_p: float, dkappa: float, kappa_c: float) -> float:
+        """
+        Return the reference's curvature [1/m] by ``master.curvature_source``.
+
+        kappa_p is the path's at the estimated arc length, dkappa its slope [1/m^2], kappa_c
+        the camera's (NaN: none).
+        """
+        if self.curvature_source == 'path' or not math.isfinite(kappa_c):
+            return kappa_p
+        if self.curvature_source == 'camera':
+            return kappa_c
+        var_p = (dkappa * self.along.std)**2  # [1/m^2]
+        var_c = self.camera_curvature_var
+        return (kappa_p * var_c + kappa_c * var_p) / (var_c + var_p)
 
     def _predict(self, x1, x2, theta_r: float, v: float, kappa: float):
         """
@@ -181,19 +208,22 @@ class BacksteppingMaster:
             dx, dy = v * tau * math.cos(theta_r), v * tau * math.sin(theta_r)
         return x[:3], x[3:], (dx, dy, theta_r + turn)
 
-    def from_camera(self, line, theta_c: float, wheel_speeds) -> MasterOutput:
+    def from_camera(self, line, theta_c: float, wheel_speeds,
+                    kappa_c: float = math.nan) -> MasterOutput:
         """
         Run the camera-mode period.
 
-        ``line`` is (e1, e2, e3) or None when the frame had no line.
+        ``line`` is (e1, e2, e3) or None when the frame had no line; kappa_c [1/m] the line's
+        curvature the camera measured in it (NaN: none).
         """
         drive = self.line_watch.update(line is not None)
         if line is not None:
             self.last_line = tuple(line)
+            self.last_kappa = kappa_c
         if not drive or self.last_line is None:
             out = self.stopped('line lost', wheel_speeds)
         else:
-            out = self.from_sensors(*self.last_line, theta_c, wheel_speeds)
+            out = self.from_sensors(*self.last_line, theta_c, wheel_speeds, self.last_kappa)
         if self.latency:
             self.sent.append(out.command)
         return out

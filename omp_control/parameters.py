@@ -274,6 +274,9 @@ LINE_DETECTOR = (
        '(either way)', low=1.0, high=100.0),
     _i('line_detector.lost_frames', '1',
        'frames without the line before the detector reports it lost', 1, 1000),
+    _i('line_detector.curvature_rows', '1',
+       "rows spread from A to B whose columns are fitted for the line's curvature "
+       '(0: none; else 3 or more)', 0, 64),
 )
 COMPASS = (
     _d('compass.noise_std', 'deg', 'standard deviation of the heading noise', low=0.0, high=180.0),
@@ -328,6 +331,11 @@ MASTER = (
        positive=True),
     _d('master.along_track_s0_std', 'm', 'camera: standard deviation of the start arc length '
        '(reference.s0) against where the platform really is', high=100.0, positive=True),
+    _s('master.curvature_source', "camera: the reference's curvature fed forward: the path's at "
+       "the along-track estimate (path), the camera's measurement of the line's (camera), or "
+       'the two weighted by their variances (fused)', ('path', 'camera', 'fused')),
+    _d('master.camera_curvature_std', '1/m', "camera: standard deviation of the camera's "
+       'curvature measurement (for fused)', high=1e3, positive=True),
     _d('master.brake_gain', '1', 'controlled stop: share of the speed taken off each period '
        'near rest (1: deadbeat; below 0.62 stays stable with 2 periods of unknown latency)',
        high=1.0, positive=True),

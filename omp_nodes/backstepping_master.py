@@ -5,9 +5,10 @@ Every control period it builds the errors and runs the backstepping law, then co
 wheel servos.
 
 master.error_source camera: waits for /camera/line, /compass/heading and /wheel_<i>/speed
-stamped for a period (an exact-time synchroniser; run.mode realtime: at most INPUT_DEADLINE
-of wall time after the camera frame, then it acts with the latest heading and speeds), e_p
-by eq 25, x2 by eq 6. ground_truth: acts on /ground_truth/odom.
+(and /camera/line_curvature unless master.curvature_source is path) stamped for a period
+(an exact-time synchroniser; run.mode realtime: at most INPUT_DEADLINE of wall time after
+the camera frame, then it acts with the latest heading and speeds), e_p by eq 25, x2 by
+eq 6. ground_truth: acts on /ground_truth/odom.
 Publishes with that stamp /wheel_commands (sensor_msgs/JointState: effort = u [V] in voltage
 mode, velocity = the wheel speeds of alpha [rad/s] in velocity mode) and its internals
 /master/e_p, /master/e_b, /master/lyapunov and, in camera mode, /master/arc_length (its
@@ -64,7 +65,9 @@ class MasterNode(OmpNode):
         self.lockstep = self.cfg.params['run.mode'] == 'lockstep'
         self.clock_start = round(self.cfg.params['run.clock_start'] * 1e9)
         self.stale_ns = self.cfg.params['master.stale_periods'] * round(self.cfg.period * 1e9)
-        self.sync = ExactTimeSync(CAMERA_INPUTS, max_age=self.stale_ns)
+        self.camera_curvature = self.core.curvature_source != 'path'
+        self.inputs = CAMERA_INPUTS + (('kappa',) if self.camera_curvature else ())
+        self.sync = ExactTimeSync(self.inputs, max_age=self.stale_ns)
         self.last: tuple[int, MasterOutput] | None = None  # the last period answered
         self.latest = {}  # realtime: the latest heading and speeds
         # realtime: (stamp, wall time) of a frame short of inputs
@@ -82,6 +85,9 @@ class MasterNode(OmpNode):
         self.wheel_stamps: dict[str, int] = {}  # realtime: latest stamp of each wheel's speed
         if self.camera_mode:
             self.create_subscription(Vector3Stamped, topics.LINE, self.on_line, qos.SENSOR)
+            if self.camera_curvature:
+                self.create_subscription(
+                    Vector3Stamped, topics.LINE_CURVATURE, self.on_curvature, qos.SENSOR)
             self.create_subscription(Imu, topics.HEADING, self.on_heading, qos.SENSOR)
             self.subscribe_wheels(JointState, topics.wheel_speed, self.on_speed, qos.RELIABLE)
             if not self.lockstep:
@@ -105,6 +111,18 @@ class MasterNode(OmpNode):
         except BadMessage as err:
             return self.drop('line', err)
         self._input(stamp, 'line', line, trigger=True)
+
+    def on_curvature(self, msg: Vector3Stamped) -> None:
+        v = msg.vector
+        try:
+            stamp = received_stamp(self, msg)
+            if all(math.isinf(c) and c > 0 for c in (v.x, v.y, v.z)):
+                kappa = math.nan  # none measured
+            else:
+                kappa, _, _ = checked_finite(v.x, v.y, v.z)
+        except BadMessage as err:
+            return self.drop('line curvature', err)
+        self._input(stamp, 'kappa', kappa)
 
     def on_heading(self, msg: Imu) -> None:
         q = msg.orientation
@@ -139,7 +157,7 @@ class MasterNode(OmpNode):
     def _input(self, stamp: int, key: str, value, trigger: bool = False) -> None:
         if self._repeat(stamp) or (self.last is not None and stamp < self.last[0]):
             return
-        if key != 'line':
+        if key not in ('line', 'kappa'):
             self.latest[key] = value
         if key in ('line', 'heading'):
             self.stamps['camera' if key == 'line' else 'compass'] = stamp
@@ -175,12 +193,14 @@ class MasterNode(OmpNode):
         self.waiting = None
         group = self.sync.group(stamp)
         if all(k in self.latest for k in CAMERA_INPUTS if k != 'line') and group is not None:
-            self._compute(stamp, {**self.latest, 'line': group['line']})
+            self._compute(stamp, {**self.latest, 'line': group['line'],
+                                  'kappa': group.get('kappa', math.nan)})
 
     def _compute(self, stamp: int, v: dict) -> None:
         self.sync.discard_through(stamp)
         self._answer(
-            stamp, self.core.from_camera(v['line'], v['heading'], (v['w1'], v['w2'], v['w3'])))
+            stamp, self.core.from_camera(v['line'], v['heading'], (v['w1'], v['w2'], v['w3']),
+                                         v.get('kappa', math.nan)))
 
     def _repeat(self, stamp: int) -> bool:
         """

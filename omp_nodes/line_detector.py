@@ -4,7 +4,9 @@ line_detector: the camera's line, eq 24, on every image.
 Subscribes /camera/image_raw (mono8) and publishes, with the image's stamp,
 /camera/line (geometry_msgs/Vector3Stamped: e1 [m], e2 [m], e3 [rad]; all three +inf when
 no line is found, as REP 117 reports "no detection") and /camera/line_points
-(geometry_msgs/PolygonStamped: A, the midpoint and B in pixels; empty when no line), and on
+(geometry_msgs/PolygonStamped: A, the midpoint and B in pixels; empty when no line),
+/camera/line_curvature (geometry_msgs/Vector3Stamped: the line's curvature [1/m] fitted over
+line_detector.curvature_rows rows and the rows fitted; all +inf when there is none), and on
 /diagnostics when the line is lost (line_detector.lost_frames frames in a row without it)
 and when it is back. Malformed images are counted and dropped.
 """
@@ -37,6 +39,8 @@ class LineDetectorNode(OmpNode):
         self.detector = LineDetector(DetectorParams.from_params(p), self.camera)
         self.pub_line = self.create_publisher(Vector3Stamped, topics.LINE, qos.SENSOR)
         self.pub_points = self.create_publisher(PolygonStamped, topics.LINE_POINTS, qos.SENSOR)
+        self.pub_curvature = self.create_publisher(
+            Vector3Stamped, topics.LINE_CURVATURE, qos.SENSOR)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
         self.reported_lost = False
         self.create_subscription(Image, topics.IMAGE, self.on_image, qos.SENSOR)
@@ -66,7 +70,13 @@ class LineDetectorNode(OmpNode):
                 Point32(x=float(c), y=float(r)) for c, r in (d.A, (d.m_x, mid_row), d.B)]
         else:
             line = vector3_stamped(stamp, math.inf, math.inf, math.inf, msg.header.frame_id)
+        if math.isfinite(d.kappa):
+            curvature = vector3_stamped(stamp, d.kappa, float(d.fitted), 0.0, msg.header.frame_id)
+        else:
+            curvature = vector3_stamped(
+                stamp, math.inf, math.inf, math.inf, msg.header.frame_id)
         self.pub_line.publish(line)
+        self.pub_curvature.publish(curvature)
         self.pub_points.publish(points)
 
 

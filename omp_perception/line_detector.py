@@ -36,6 +36,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 
+import cv2
 import numpy as np
 from omp_perception.camera import CameraParams
 
@@ -49,13 +50,14 @@ class DetectorParams:
     # [1] the line's run is within this factor of its expected width
     width_tolerance: float = math.inf
     lost_frames: int = 1  # [1] frames without the line before it is reported lost
+    curvature_rows: int = 0  # [1] rows from A to B fitted for the line's curvature (0: none)
 
     @classmethod
     def from_params(cls, p: dict) -> 'DetectorParams':
         return cls(
             tuple(p['line_detector.rows']), p['line_detector.band'], p['line_detector.threshold'],
             p['line_detector.min_pixels'], p['line_detector.width_tolerance'],
-            p['line_detector.lost_frames'])
+            p['line_detector.lost_frames'], p['line_detector.curvature_rows'])
 
 
 @dataclass(frozen=True)
@@ -70,6 +72,8 @@ class Detection:
     e2: float  # [m] platform-frame y of the error vector
     e3: float  # [rad] heading error theta - theta_r
     held: int = 0  # rows held at the tracked line's column (a crossing line covers them)
+    kappa: float = math.nan  # [1/m] the line's curvature under the platform (NaN: not measured)
+    fitted: int = 0  # [1] rows that saw the line, fitted for kappa
 
 
 MIN_FILL = 0.8  # [1] the least share of dark pixels in a run of the line (noise: specks;
@@ -85,6 +89,8 @@ class LineDetector:
     def __init__(self, detector: DetectorParams, camera: CameraParams):
         self.params, self.camera = detector, camera
         h = camera.height
+        self._columns_px = np.arange(camera.width)  # [px]
+        self._threshold = np.full((h, camera.width), detector.threshold, dtype=np.uint8)
         self._rows = tuple(int(round(f * (h - 1))) for f in detector.rows)
         if self._rows[1] - self._rows[0] < 2:
             raise ValueError('line_detector.rows: row A must be at least 2 rows above row B')
@@ -93,8 +99,18 @@ class LineDetector:
         self._widths = (width / detector.width_tolerance, width * detector.width_tolerance)
         self._gate = width  # [px] how far from its last column a tracked line's run may be
         y_m = self._mid_row
-        self._measured_rows = (self._rows[0], self._rows[1]) + (
-            (int(y_m),) if y_m.is_integer() else (int(y_m), int(y_m) + 1))
+        rows = [self._rows[0], self._rows[1]] + (
+            [int(y_m)] if y_m.is_integer() else [int(y_m), int(y_m) + 1])
+        n = detector.curvature_rows
+        if n and n < 3:
+            raise ValueError('line_detector.curvature_rows: a curvature needs 3 rows or more')
+        spread = np.rint(np.linspace(self._rows[0], self._rows[1], n)).astype(int).tolist()
+        self._measured_rows = tuple(rows + sorted(set(spread) - set(rows)))
+        self._fit_rows = self._measured_rows if n else ()
+        b = detector.band
+        self._bands = (  # [px] each measured row's band: image rows lo to hi - 1
+            np.array([max(0, r - b) for r in self._measured_rows]),
+            np.array([min(h, r + b + 1) for r in self._measured_rows]))
         self._track: dict[int, float] | None = None  # row -> the line's last column [px]
         self.missing = 0  # frames in a row without the line
         self._last_stamp: int | None = None
@@ -127,6 +143,7 @@ class LineDetector:
         if cols is None:
             return NOT_FOUND, None
         held = sum(1 for c in cols.values() if c is None)
+        fit = [(r, cols[r]) for r in self._fit_rows if cols[r] is not None]
         if held:  # where a crossing line covers a row: the last column, moved as the rest moved
             seen = {r: c for r, c in cols.items() if c is not None}
             shift = sum(c - track[r] for r, c in seen.items()) / len(seen)
@@ -144,9 +161,27 @@ class LineDetector:
         dx, dy = dx / norm, dy / norm
         along = -(mx * dx + my * dy)
         foot_x, foot_y = mx + along * dx, my + along * dy
+        kappa = self._curvature(fit, foot_x) if len(fit) >= 3 else math.nan
         return Detection(
             True, (x_A, float(y_A)), (x_B, float(y_B)), m_x, float(-foot_x), float(-foot_y), e3,
-            held), cols
+            held, kappa, len(fit) if math.isfinite(kappa) else 0), cols
+
+    def _curvature(self, seen: list[tuple[int, float]], x0: float) -> float:
+        """
+        Return the curvature [1/m] at platform-frame x0 [m] of the line through the rows seen.
+
+        A parabola y = p0 + p1 u + p2 u^2, u = x - x0, fitted by least squares to the rows'
+        points on the floor (x ahead, y to the left), has at u = 0 the curvature
+        2 p2 / (1 + p1^2)^(3/2); positive where the line bends left, as the path's does.
+        """
+        rows, cols = np.array(seen, dtype=float).T
+        x, y = self.camera.pixel_to_body(cols, rows)
+        u = x - x0
+        powers = u[:, None] ** np.arange(5)  # u^0 .. u^4
+        S = powers.sum(axis=0)
+        normal = np.array([S[0:3], S[1:4], S[2:5]])  # the normal equations' matrix
+        _, p1, p2 = np.linalg.solve(normal, powers[:, :3].T @ y)
+        return float(2.0 * p2 / (1.0 + p1 * p1)**1.5)
 
     def _columns(self, image: np.ndarray, track) -> dict[int, float | None] | None:
         """
@@ -154,7 +189,7 @@ class LineDetector:
 
         Tracking: the run nearest the track's column; afresh: the largest run of the line's width.
         """
-        runs_of = {row: self._runs(image, row) for row in self._measured_rows}
+        runs_of = self._runs(image)
         if track is None:
             return self._fresh(runs_of)
         cols = {}
@@ -200,29 +235,39 @@ class LineDetector:
             return cols
         return None
 
-    def _runs(self, image: np.ndarray, row: int) -> list[tuple[int, int, float, float, float]]:
+    def _runs(self, image: np.ndarray) -> dict[int, list[tuple[int, int, float, float, float]]]:
         """
-        Return the dark runs of a row's band.
+        Return the dark runs of each measured row's band, by row.
 
         Each is (start, end, weight, centroid column, fill): columns [px], its summed darkness,
-        and the share of its pixels that are dark.
+        and the share of its pixels that are dark. Every band at once: its column sums, then
+        running sums along each band for its runs.
         """
-        b = self.params.band
-        strip = image[max(0, row - b): row + b + 1].astype(np.int32)
-        darkness = np.clip(self.params.threshold - strip, 0, None)
-        if np.count_nonzero(darkness) < self.params.min_pixels:
-            return []
-        profile = darkness.sum(axis=0)
-        count = np.count_nonzero(darkness, axis=0)
-        dark = np.concatenate([[False], profile > 0, [False]])
-        edges = np.flatnonzero(dark[1:] != dark[:-1])  # run starts and ends, alternating
-        runs = []
-        for start, end in zip(edges[::2], edges[1::2]):
-            w = profile[start:end]
-            weight = float(w.sum())
-            fill = float(count[start:end].sum()) / ((end - start) * strip.shape[0])
-            runs.append((int(start), int(end), weight,
-                         float((np.arange(start, end) * w).sum() / weight), fill))
+        w = image.shape[1]
+        darkness = cv2.subtract(self._threshold, image)  # saturates at 0
+        # per pixel its darkness and whether it is dark (0 or 1)
+        both = cv2.merge([darkness, cv2.compare(darkness, 0, cv2.CMP_GT) // 255])
+        lo, hi = self._bands
+        sums = np.concatenate([cv2.reduce(both[a:b], 0, cv2.REDUCE_SUM, dtype=cv2.CV_32S)
+                               for a, b in zip(lo, hi)])  # (rows, w, 2)
+        profile, count = sums[:, :, 0], sums[:, :, 1]
+        dark = np.zeros((len(lo), w + 2), dtype=np.int8)
+        dark[:, 1:-1] = profile > 0
+        step = np.diff(dark, axis=1)
+        row_of, starts = np.nonzero(step == 1)
+        _, ends = np.nonzero(step == -1)  # in the same order as the starts
+        along = np.zeros((3, len(lo), w + 1))
+        np.cumsum(np.stack([profile, profile * self._columns_px, count]), axis=2,
+                  out=along[:, :, 1:])
+        weight, moment, pixels = along[:, row_of, ends] - along[:, row_of, starts]
+        fill = pixels / ((ends - starts) * (hi - lo)[row_of])
+        enough = count.sum(axis=1) >= self.params.min_pixels
+        runs = {row: [] for row in self._measured_rows}
+        for k, i in enumerate(row_of.tolist()):
+            if enough[i]:
+                runs[self._measured_rows[i]].append((
+                    int(starts[k]), int(ends[k]), float(weight[k]),
+                    float(moment[k] / weight[k]), float(fill[k])))
         return runs
 
     def _fits(self, run) -> bool:

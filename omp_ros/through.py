@@ -42,16 +42,19 @@ class Wiring:
     answers: tuple[str, ...]
 
 
-def wiring(node: str, error_source: str) -> Wiring:
+def wiring(node: str, params: dict) -> Wiring:
+    """Return what ``node`` takes and gives under its parameters ``params``."""
     if node == 'line_detector':
         return Wiring(
-            (('line_detector', ()),), (topics.IMAGE,), (topics.LINE, topics.LINE_POINTS),
-            (topics.LINE,))
+            (('line_detector', ()),), (topics.IMAGE,),
+            (topics.LINE, topics.LINE_CURVATURE, topics.LINE_POINTS), (topics.LINE,))
     if node == 'compass':
         return Wiring((('compass', ()),), (topics.MAG,), (topics.HEADING,), (topics.HEADING,))
     if node == 'backstepping_master':
-        inputs = ((topics.LINE, topics.HEADING, *(topics.wheel_speed(i) for i in (1, 2, 3)))
-                  if error_source == 'camera' else (topics.ODOM,))
+        curvature = (topics.LINE_CURVATURE,) if params['master.curvature_source'] != 'path' else ()
+        inputs = ((topics.LINE, *curvature, topics.HEADING,
+                   *(topics.wheel_speed(i) for i in (1, 2, 3)))
+                  if params['master.error_source'] == 'camera' else (topics.ODOM,))
         return Wiring(
             (('backstepping_master', ()),), inputs,
             (topics.COMMANDS, topics.E_P, topics.E_B, topics.LYAPUNOV), (topics.COMMANDS,))
@@ -107,7 +110,7 @@ class TopicDiff:
 def run_through(reader: BagReader, node: str, params: dict, overrides: dict, work: Path,
                 answer_timeout: float = 1.0, tries: int = 10) -> dict[str, TopicDiff]:
     channels = reader.channels()
-    wire = wiring(node, params['master.error_source'])
+    wire = wiring(node, {**params, **overrides})
     missing = [t for t in wire.inputs if t not in channels]
     if missing:
         raise ValueError(f'--through {node}: the bag has no {missing[0]}')

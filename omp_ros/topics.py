@@ -7,6 +7,9 @@ IMAGE = '/camera/image_raw'  # sensor_msgs/Image mono8
 MAG = '/imu/mag'  # sensor_msgs/MagneticField [T], platform frame
 ENCODERS = '/wheel_encoders'  # sensor_msgs/JointState: wheel_1..3 position [rad], whole counts
 LINE = '/camera/line'  # geometry_msgs/Vector3Stamped: e1 [m], e2 [m], e3 [rad]; all +inf: no line
+# geometry_msgs/Vector3Stamped: the line's curvature kappa [1/m] under the platform, the rows
+# fitted for it [1], 0; all +inf: no curvature (no line, or too few rows saw it)
+LINE_CURVATURE = '/camera/line_curvature'
 LINE_POINTS = '/camera/line_points'  # geometry_msgs/PolygonStamped: A, M, B [px]; empty: no line
 HEADING = '/compass/heading'  # sensor_msgs/Imu: orientation (yaw = heading)
 COMMANDS = '/wheel_commands'  # sensor_msgs/JointState: effort [V] or velocity [rad/s] per wheel

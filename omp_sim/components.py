@@ -59,7 +59,7 @@ class Components:
             theta_c = heading(frame.field[0], frame.field[1], self.compass,
                               rng_for(self.cfg.params['run.seed'], COMPASS_STREAM, frame.stamp))
             line = (detection.e1, detection.e2, detection.e3) if detection.found else None
-            out = self.master.from_camera(line, theta_c, speeds)
+            out = self.master.from_camera(line, theta_c, speeds, detection.kappa)
         applied = tuple(s.apply(frame.stamp, c) for s, c in zip(self.servos, out.command))
         applied = tuple(0.0 if v is None else v for v in applied)
         self.plant.advance(applied)

@@ -219,15 +219,18 @@ def test_lockstep_runs_are_deterministic(camera_lockstep, tmp_path):
 
 def test_a_track_of_its_own_through_the_graph(tmp_path):
     """
-    A way-point oval layered on the paper's experiment.
+    A way-point oval layered on the paper's experiment, the curvature fed forward fused.
 
-    The nodes take the later path, and the lockstep graph equals the offline components and
-    converges.
+    The nodes take the later path, the master the camera's curvature, and the lockstep graph
+    equals the offline components and converges.
     """
-    cfg, codes, graph, _ = run_graph(
-        tmp_path, PAPER, EXPERIMENT, REPO / 'config' / 'track_waypoints.yaml')
+    cfg, codes, graph, bag = run_graph(
+        tmp_path, PAPER, EXPERIMENT, REPO / 'config' / 'track_waypoints.yaml',
+        **{'master.curvature_source': 'fused'})
     assert all(code == 0 for code in codes.values()), codes
     assert cfg.params['path.type'] == 'waypoints'
+    kappa = [decode(m).vector.x for m in BagReader(bag).messages([topics.LINE_CURVATURE])]
+    assert len(kappa) >= cfg.periods and all(math.isfinite(k) for k in kappa)
     offline = simulate_components(cfg)
     n = len(offline.t)
     for name in ('x', 'y', 'theta', 'u1', 'u2', 'u3'):

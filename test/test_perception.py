@@ -288,3 +288,36 @@ def test_the_end_of_a_line_is_where_the_line_is_lost():
     assert all(found[:last + 1]) and not any(found[last + 1:])
     view = CAM.height * CAM.metres_per_pixel / 2  # [m] the image reaches this far either side
     assert 0.5 + 0.3 * view <= 0.4 + last * 0.005 <= 0.5 + view  # to the far rows' last sight
+
+
+@pytest.mark.parametrize('noisy', [False, True])
+@pytest.mark.parametrize('path', [Circle(0.15), Circle(0.3), Circle(0.6),
+                                  Circle(0.3, direction='cw'), Line((0.0, 0.0), (1.0, 0.2))],
+                         ids=['circle 0.15', 'circle 0.3', 'circle 0.6', 'circle 0.3 cw', 'line'])
+def test_the_detector_measures_the_lines_curvature(path, noisy):
+    """
+    Over rows across the frame: the path's curvature, its sign (left is +) included.
+
+    The rows see a thick line, whose cuts centre slightly off its middle curve: 1.2 % sharper
+    at 0.15 m.
+    """
+    det = LineDetector(DetectorParams.from_params(P), CAM)
+    s = np.linspace(0.05, min(path.length, 1.0) - 0.05, 40)
+    got = np.array([det.track(image).kappa for _, image in
+                    through(path, s, lateral=0.002, dtheta=0.03, seed=2 if noisy else None)])
+    kappa = path.sample(s).curvature
+    assert_allclose(got, kappa, rtol=0.015, atol=0.3 if noisy else 0.03)
+    assert_allclose(np.mean(got), np.mean(kappa), rtol=0.015, atol=0.03)
+
+
+def test_no_curvature_without_its_rows():
+    """curvature_rows 0: none measured; fewer than 3 rows cannot give one."""
+    import dataclasses
+
+    params = DetectorParams.from_params(P)
+    image = next(through(Circle(0.3), [0.5]))[1]
+    d = LineDetector(dataclasses.replace(params, curvature_rows=0), CAM).detect(image)
+    assert d.found and math.isnan(d.kappa) and d.fitted == 0
+    assert DETECTOR.detect(image).fitted == 7
+    with pytest.raises(ValueError, match='line_detector.curvature_rows'):
+        LineDetector(dataclasses.replace(params, curvature_rows=2), CAM)
