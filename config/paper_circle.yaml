@@ -56,9 +56,25 @@
       floor_level: 200     # [grey]
       line_level: 40       # [grey]
       noise_std: 6.0       # [grey]
+      shadow_depth: 0.0    # [1] share of the light the platform's shadow takes (0: none)
+      shadow_angle: 1.5708 # [rad] from the image centre into the shadow (pi/2: to the left)
+      shadow_offset: 0.01  # [m] its edge this far from the image centre
+      shadow_edge: 0.005   # [m] penumbra
+      glare_level: 0.0     # [grey] a lamp's reflection adds this at its centre (0: none)
+      glare_radius: 0.008  # [m] its spot's standard deviation
+      glare_offset: [0.0, 0.0]  # [m] platform-frame floor point of its centre
+      vignetting: 0.0      # [1] light lost at the image's corners
+      exposure: 0.0        # [s] shutter time: motion blur (0: none)
     track:                 # the line on the floor
       dash_length: 0.0     # [m] 0: a solid line (else dashes this long ...)
       gap_length: 0.0      # [m] ... this far apart)
+      section_width: 0.0   # [m] every other section of tape this wide (0: one width) ...
+      section_length: 0.0  # [m] ... sections this long
+      branch_at: 0.0       # [m] a straight spur leaves the track here ...
+      branch_angle: 0.0    # [rad] ... at this angle to it ...
+      branch_length: 0.0   # [m] ... this long (0: no spur)
+      texture_level: 0.0   # [grey] floor texture's standard deviation (0: plain) ...
+      texture_scale: 0.005 # [m] ... its grain
     line_detector:
       rows: [0.1, 0.9]     # [1] rows of A (far) and B (near), fractions of the height
       band: 6              # [px] rows averaged either side (13 rows: e3 noise -> angular speed noise)
@@ -66,6 +82,7 @@
       min_pixels: 10       # [px]
       width_tolerance: 2.0 # [1] a dark run 0.5x to 2x the line's width is the line (not a shadow)
       lost_frames: 2       # [1] frames without the line before it reports the line lost
+      contrast: 0.0        # [1] dark: below the row neighbourhood by this share (0: threshold)
       curvature_rows: 7    # [1] rows from A to B fitted for the line's curvature (0: none)
     compass:               # CMPS03
       noise_std: 0.3       # [deg]

@@ -14,6 +14,7 @@ range starts just above zero. Arrays are 1-D (ROS parameters cannot nest lists):
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
 
 from omp_control.errors import ConfigError
 from omp_control.validation import finite_number
@@ -261,6 +262,23 @@ CAMERA = (
     _i('camera.floor_level', 'grey', 'grey level of the floor', 0, 255),
     _i('camera.line_level', 'grey', 'grey level of the line', 0, 255),
     _d('camera.noise_std', 'grey', 'standard deviation of the pixel noise', low=0.0, high=128.0),
+    _d('camera.shadow_depth', '1', "share of the light the platform's own shadow takes "
+       '(0: no shadow)', low=0.0, high=1.0),
+    _d('camera.shadow_angle', 'rad', 'platform-frame direction from the image centre into the '
+       'shadow (0: ahead, pi/2: to the left)', low=-10.0, high=10.0),
+    _d('camera.shadow_offset', 'm', "distance of the shadow's edge from the image centre, that "
+       'way', low=-1.0, high=1.0),
+    _d('camera.shadow_edge', 'm', "width of the shadow edge's penumbra", high=1.0, positive=True),
+    _d('camera.glare_level', 'grey', "brightness a lamp's reflection adds at its centre "
+       '(0: no glare)', low=0.0, high=1000.0),
+    _d('camera.glare_radius', 'm', "standard deviation of the reflection's spot", high=1.0,
+       positive=True),
+    _a('camera.glare_offset', 'm', "platform-frame floor point of the reflection's centre x, y",
+       (2,)),
+    _d('camera.vignetting', '1', "share of the light lost at the image's corners", low=0.0,
+       high=1.0),
+    _d('camera.exposure', 's', 'shutter time: the motion blur of the floor moving under the '
+       'camera (0: none)', low=0.0, high=1.0),
 )
 LINE_DETECTOR = (
     _a('line_detector.rows', '1',
@@ -274,6 +292,9 @@ LINE_DETECTOR = (
        '(either way)', low=1.0, high=100.0),
     _i('line_detector.lost_frames', '1',
        'frames without the line before the detector reports it lost', 1, 1000),
+    _d('line_detector.contrast', '1', 'a pixel darker than its row neighbourhood by this share '
+       'is dark (shadows, vignetting, glare: the light changes; 0: the fixed threshold)',
+       low=0.0, high=1.0),
     _i('line_detector.curvature_rows', '1',
        "rows spread from A to B whose columns are fitted for the line's curvature "
        '(0: none; else 3 or more)', 0, 64),
@@ -373,6 +394,18 @@ TRACK = (
     _d('track.dash_length', 'm', 'the line on the floor is dashes this long (0: a solid line)',
        low=0.0, high=100.0),
     _d('track.gap_length', 'm', 'between the dashes, gaps this long', low=0.0, high=100.0),
+    _d('track.section_width', 'm', 'every other section of the line is tape this wide '
+       '(0: one width, camera.line_width)', low=0.0, high=1.0),
+    _d('track.section_length', 'm', 'length of those sections along the track', low=0.0,
+       high=100.0),
+    _d('track.branch_at', 'm', 'arc length where a straight spur leaves the track (a junction)',
+       low=0.0, high=1e4),
+    _d('track.branch_angle', 'rad', "the spur's heading from the track's (+: to the left)",
+       low=-math.pi, high=math.pi),
+    _d('track.branch_length', 'm', "the spur's length (0: no spur)", low=0.0, high=100.0),
+    _d('track.texture_level', 'grey', "standard deviation of the floor's texture (0: a plain "
+       'floor)', low=0.0, high=128.0),
+    _d('track.texture_scale', 'm', "grain of the floor's texture", high=1.0, positive=True),
 )
 GRAPH = (CAMERA + TRACK + LINE_DETECTOR + COMPASS + MAGNETOMETER + ENCODER + SENSORS + SERVO
          + MASTER + RUN)

@@ -9,16 +9,25 @@ centroid is the point, to a fraction of a pixel. Then, as in eq 24,
 
     e3 = arctan((x_A - x_B) / (y_A - y_B)).
 
+With ``contrast`` > 0 the threshold is not fixed but follows the light: a pixel is dark when
+it is darker by that share than the floor beside it (``_local_threshold``), and its darkness
+counts as a share of that light, so that a shadow, vignetting or a glare's halo, which change
+the light over the frame, do not change what is the line. The contrast must lie between the
+deepest shadow's depth (a shadow is no line) and the line's own (1 - line / floor grey).
+
 Afresh, it takes in rows A and B the runs of the line's width most in line with the platform
 (two branches of a crossing in view: the one it heads along), if the middle row agrees.
 Once it has the line, the detector tracks it: in each row it takes the run of the line's
 width nearest the column the line had there in the last frame (within a line's width), so
 that a second line in view (a junction, the other branch of a crossing) is not taken for it;
-and a row where it does not see the line (something wider than the line over that column: a
-crossing line, a shadow band; or nothing: a gap of a dashed line) is held: its column is the
-last one, moved as the rows that do see the line moved (the line goes straight through). A
-frame needs one row that sees the line (an all-dark frame, a blank floor have none); a frame
-without the line ends the track, and the next one starts afresh.
+a run wider than the line over its column is either a wider section of tape (it grew on both
+sides alike, or keeps its extent) or the line with something merged into it from one side (a
+spur leaving the track, a line beside it), when the line is the line's width of it from the
+edge that stayed; and a row where it does not see the line (something wider than the line
+over that column: a crossing line, a shadow band; or nothing: a gap of a dashed line) is
+held: its column is the last one, moved as the rows that do see the line moved (the line goes
+straight through). A frame needs one row that sees the line (an all-dark frame, a blank floor
+have none); a frame without the line ends the track, and the next one starts afresh.
 
 The midpoint column m_x is measured on the row half-way between A and B rather than averaged
 from x_A and x_B: on a curved line the chord AB misses the line at the midpoint by the
@@ -29,6 +38,11 @@ point nearest the platform centre to the centre, in the platform frame [m]. For 
 centred on the platform this is eq 24's (c - m_x)(sin e3, cos e3) times metres per pixel, up
 to a factor cos e3 that the paper drops (1 - 1.4e-3 at 3 deg); the exact form also holds
 with a mount offset.
+
+With ``curvature_rows`` = n the detector also measures rows spread evenly from A to B and
+fits a parabola through the floor points of every measured row that sees the line; its
+curvature at the point nearest the platform is the line's (``Detection.kappa``, NaN with
+fewer than 3 rows).
 """
 
 from __future__ import annotations
@@ -51,13 +65,15 @@ class DetectorParams:
     width_tolerance: float = math.inf
     lost_frames: int = 1  # [1] frames without the line before it is reported lost
     curvature_rows: int = 0  # [1] rows from A to B fitted for the line's curvature (0: none)
+    contrast: float = 0.0  # [1] dark: below the row neighbourhood's brightest by this share
 
     @classmethod
     def from_params(cls, p: dict) -> 'DetectorParams':
         return cls(
             tuple(p['line_detector.rows']), p['line_detector.band'], p['line_detector.threshold'],
             p['line_detector.min_pixels'], p['line_detector.width_tolerance'],
-            p['line_detector.lost_frames'], p['line_detector.curvature_rows'])
+            p['line_detector.lost_frames'], p['line_detector.curvature_rows'],
+            p['line_detector.contrast'])
 
 
 @dataclass(frozen=True)
@@ -76,11 +92,68 @@ class Detection:
     fitted: int = 0  # [1] rows that saw the line, fitted for kappa
 
 
+WIDENING = (0.04, 0.06)  # [1] a run is the line's whole width up to the first share more, and
+#                          wider than the line beyond the second (clean runs: within 3 %)
+SPREAD = (0.2, 0.3)  # [1] the same, from edge to edge (which the noise widens by a few px)
+SETTLE = (2, 5, 1.4)  # [px, 1, 1] a run wider than the line (up to the third share of its
+#                      width) that keeps its extent within the first for the second many
+#                      frames is a wider tape (a spur merging widens it every frame)
+MERGED = 2.2  # [1] a run over the line up to this share of its width is the line and another
+#               merged (wider: a crossing line over it, held); with every row under such runs,
+#               the frame keeps the track
+SYMMETRIC = 0.4  # [1] a run grew on both sides alike: the lesser growth is this share of the
+GROWN = 3  # [px]     greater one, and at least this
+_SHRINK = 4  # [1] the light is estimated on rows shrunk this many columns to one
 MIN_FILL = 0.8  # [1] the least share of dark pixels in a run of the line (noise: specks;
 #                 a dash end across a row's band: part of it)
 
 NOT_FOUND = Detection(
     False, (math.nan, math.nan), (math.nan, math.nan), math.nan, math.nan, math.nan, math.nan)
+
+
+def _edges(run) -> tuple:
+    """
+    Return the line's edges in a run: (start, end, centroid) [px], and the settling.
+
+    That is (the extent [px] of the wider run it has been merged in, frames since), none yet.
+    """
+    return run[0], run[1], run[3], 0.0, 0
+
+
+def _moved(edges, col: float, settling=None) -> tuple:
+    """Return the line's ``edges`` moved to centroid ``col`` [px] (and a new ``settling``)."""
+    shift = col - edges[2]
+    return (edges[0] + shift, edges[1] + shift, col, *(settling or edges[3:]))
+
+
+def _symmetric(run, edges) -> bool:
+    """
+    Whether a run grew on both sides alike from the line's ``edges`` (start, end, centroid).
+
+    The lesser growth is at least SYMMETRIC of the greater and GROWN px: a wider section of
+    tape, not something merged into the line from one side.
+    """
+    grew_left, grew_right = edges[0] - run[0], run[1] - edges[1]  # [px]
+    return min(grew_left, grew_right) >= max(GROWN, SYMMETRIC * max(grew_left, grew_right))
+
+
+def _beside(run, edges, sums) -> float | None:
+    """
+    Return the line's column [px] in a run that grew on one side, or None.
+
+    The centroid of the line's width of the run from the edge that grew less (to a fraction
+    of a pixel, as a whole run's), with the skew of the line's own centroid; None where that
+    is more than half a line's width from where the line was.
+    """
+    start, end, centroid = edges[:3]
+    width = int(round(end - start))
+    a = run[0] if start - run[0] <= run[1] - end else run[1] - width
+    a = min(max(a, 0), sums.shape[1] - 1 - width)  # within the image
+    weight, moment = sums[:, a + width] - sums[:, a]
+    if weight <= 0:
+        return None
+    col = float(moment / weight) + centroid - 0.5 * (start + end - 1)
+    return col if abs(col - centroid) <= 0.5 * width else None
 
 
 class LineDetector:
@@ -95,9 +168,14 @@ class LineDetector:
         if self._rows[1] - self._rows[0] < 2:
             raise ValueError('line_detector.rows: row A must be at least 2 rows above row B')
         self._mid_row = 0.5 * (self._rows[0] + self._rows[1])
-        width = camera.line_width / camera.metres_per_pixel  # [px] expected run width
+        self._width = width = camera.line_width / camera.metres_per_pixel  # [px] the line's
         self._widths = (width / detector.width_tolerance, width * detector.width_tolerance)
         self._gate = width  # [px] how far from its last column a tracked line's run may be
+        # [px] a row's reach either side, past the widest run the line may be (shrunk 4:1):
+        # the brightest pixel within it is the floor beside the line
+        self._reach_small = max(1, int(math.ceil(
+            min(self._widths[1], camera.width / 2) / _SHRINK)))
+        self._side = np.ones((1, self._reach_small + 1), dtype=np.uint8)
         y_m = self._mid_row
         rows = [self._rows[0], self._rows[1]] + (
             [int(y_m)] if y_m.is_integer() else [int(y_m), int(y_m) + 1])
@@ -111,7 +189,12 @@ class LineDetector:
         self._bands = (  # [px] each measured row's band: image rows lo to hi - 1
             np.array([max(0, r - b) for r in self._measured_rows]),
             np.array([min(h, r + b + 1) for r in self._measured_rows]))
-        self._track: dict[int, float] | None = None  # row -> the line's last column [px]
+        self._masks = np.zeros((len(self._measured_rows), h), dtype=np.float32)  # band x row
+        for k, (lo, hi) in enumerate(zip(*self._bands)):
+            self._masks[k, lo:hi] = 1.0
+        self._band_rows = np.flatnonzero(self._masks.any(axis=0))  # the image rows measured
+        # by row, the line's last column [px] and its edges' offsets from it [px] (or None)
+        self._track: tuple[dict, dict] | None = None
         self.missing = 0  # frames in a row without the line
         self._last_stamp: int | None = None
 
@@ -136,18 +219,20 @@ class LineDetector:
         """Find the line in a mono8 image of the camera's size, afresh (no track)."""
         return self._detect(image, None)[0]
 
-    def _detect(self, image: np.ndarray, track: dict[int, float] | None):
-        """Return the frame's Detection and the track it leaves (row -> column, or None)."""
+    def _detect(self, image: np.ndarray, track: tuple[dict, dict] | None):
+        """Return the frame's Detection and the track it leaves (columns and edges, or None)."""
         (y_A, y_B), y_m = self._rows, self._mid_row
-        cols = self._columns(image, track)
-        if cols is None:
+        found = self._columns(image, track)
+        if found is None:
             return NOT_FOUND, None
+        cols, edges = found
         held = sum(1 for c in cols.values() if c is None)
         fit = [(r, cols[r]) for r in self._fit_rows if cols[r] is not None]
         if held:  # where a crossing line covers a row: the last column, moved as the rest moved
+            last = track[0]
             seen = {r: c for r, c in cols.items() if c is not None}
-            shift = sum(c - track[r] for r, c in seen.items()) / len(seen)
-            cols = {r: (track[r] + shift if c is None else c) for r, c in cols.items()}
+            shift = sum(c - last[r] for r, c in seen.items()) / len(seen) if seen else 0.0
+            cols = {r: (last[r] + shift if c is None else c) for r, c in cols.items()}
         x_A, x_B = cols[y_A], cols[y_B]
         m_x = cols[int(y_m)] if y_m.is_integer() else 0.5 * (cols[int(y_m)] + cols[int(y_m) + 1])
         e3 = math.atan((x_A - x_B) / (y_A - y_B))  # eq 24
@@ -164,7 +249,7 @@ class LineDetector:
         kappa = self._curvature(fit, foot_x) if len(fit) >= 3 else math.nan
         return Detection(
             True, (x_A, float(y_A)), (x_B, float(y_B)), m_x, float(-foot_x), float(-foot_y), e3,
-            held, kappa, len(fit) if math.isfinite(kappa) else 0), cols
+            held, kappa, len(fit) if math.isfinite(kappa) else 0), (cols, edges)
 
     def _curvature(self, seen: list[tuple[int, float]], x0: float) -> float:
         """
@@ -183,22 +268,36 @@ class LineDetector:
         _, p1, p2 = np.linalg.solve(normal, powers[:, :3].T @ y)
         return float(2.0 * p2 / (1.0 + p1 * p1)**1.5)
 
-    def _columns(self, image: np.ndarray, track) -> dict[int, float | None] | None:
+    def _columns(self, image: np.ndarray, track):
         """
-        Return the line's column in each measured row (None: held), or None without the line.
+        Return the line in each measured row, or None without the line.
 
-        Tracking: the run nearest the track's column; afresh: the largest run of the line's width.
+        That is (columns, edges): by row, the line's column [px] (None: held) and its edges'
+        offsets from it (None: not yet seen). Tracking: the run nearest the track's column;
+        afresh: runs of the line's width most in line with the platform.
         """
-        runs_of = self._runs(image)
+        runs_of, sums = self._runs(image)
         if track is None:
             return self._fresh(runs_of)
-        cols = {}
-        for row, runs in runs_of.items():
-            col, _ = self._nearest(runs, track[row])
-            cols[row] = col  # None: held
-        if all(c is None for c in cols.values()):
-            return None  # every row covered: an all-dark floor, not a crossing
-        return cols
+        last, last_edges = track
+        found = {row: self._nearest(runs, last[row], last_edges[row], sums[row])
+                 for row, runs in runs_of.items()}
+        cols = {row: f[0] for row, f in found.items()}
+        others = {row: f[3] for row, f in found.items() if f[3] is not None}
+        # a merged row whose run could also be a wider tape askew: the column nearer the curve
+        # through the rows that see the line (3 or more)
+        clear = [(row, c) for row, c in cols.items() if found[row][1] in ('seen', 'wider')]
+        if others and len(clear) >= 3:
+            rows, columns = np.array(clear, dtype=float).T
+            curve = np.polynomial.Polynomial.fit(rows, columns, 2)
+            for row, other in others.items():
+                if abs(other - curve(row)) < abs(cols[row] - curve(row)):
+                    cols[row] = other
+        if all(c is None for c in cols.values()) and not all(
+                any(r[0] <= last[row] < r[1] and r[5] <= MERGED * self._width for r in runs)
+                for row, runs in runs_of.items()):
+            return None  # every row covered, not all by a line merged: no line (all dark)
+        return cols, {row: f[2] for row, f in found.items()}
 
     def _fresh(self, runs_of: dict) -> dict[int, float | None] | None:
         """
@@ -216,41 +315,50 @@ class LineDetector:
         candidates = {}
         for row, runs in runs_of.items():
             top = max((r[2] for r in runs), default=0.0)
-            candidates[row] = [r[3] for r in runs if self._fits(r) and r[2] >= 0.5 * top]
+            candidates[row] = [r for r in runs if self._fits(r) and r[2] >= 0.5 * top]
         y_A, y_B = self._rows
         middle = [r for r in self._measured_rows if r not in (y_A, y_B)]
         for r1, r2 in ((y_A, y_B), *((m, y_B) for m in middle), *((y_A, m) for m in middle)):
             pairs = [(a, b) for a in candidates[r1] for b in candidates[r2]]
             if not pairs:
                 continue
-            c1, c2 = min(pairs, key=lambda p: abs(p[0] - p[1]))
-            cols = {r1: c1, r2: c2}
+            a, b = min(pairs, key=lambda p: abs(p[0][3] - p[1][3]))
+            c1, c2 = a[3], b[3]
+            cols, edges = {r1: c1, r2: c2}, {r1: _edges(a), r2: _edges(b)}
             for row in self._measured_rows:
                 if row not in cols:
                     expected = c2 + (c1 - c2) * (row - r2) / (r1 - r2)
-                    col, kind = self._nearest(runs_of[row], expected)
+                    col, kind, edges[row], _ = self._nearest(runs_of[row], expected)
                     if kind == 'elsewhere':
                         return None  # the rows do not agree: no line
                     cols[row] = expected if col is None else col  # covered, or a dash's gap
-            return cols
+            return cols, edges
         return None
 
-    def _runs(self, image: np.ndarray) -> dict[int, list[tuple[int, int, float, float, float]]]:
+    def _runs(self, image: np.ndarray):
         """
-        Return the dark runs of each measured row's band, by row.
+        Return the dark runs of each measured row's band, by row, and the bands' running sums.
 
-        Each is (start, end, weight, centroid column, fill): columns [px], its summed darkness,
-        and the share of its pixels that are dark. Every band at once: its column sums, then
-        running sums along each band for its runs.
+        Each run is (start, end, weight, centroid column, fill, breadth): columns [px], its
+        summed darkness, the share of its pixels that are dark, and its darkness over its
+        darkest column's [px] (its width as a solid line, which the noise at its edges hardly
+        changes). The running sums (of the darkness, and of it times the column, from column 0
+        to each column) give any span's centroid. Every band's column sums at once (a product
+        with the bands' row masks; exact, the sums are whole numbers below 2^24), then running
+        sums along the bands for the runs.
         """
         w = image.shape[1]
-        darkness = cv2.subtract(self._threshold, image)  # saturates at 0
-        # per pixel its darkness and whether it is dark (0 or 1)
-        both = cv2.merge([darkness, cv2.compare(darkness, 0, cv2.CMP_GT) // 255])
         lo, hi = self._bands
-        sums = np.concatenate([cv2.reduce(both[a:b], 0, cv2.REDUCE_SUM, dtype=cv2.CV_32S)
-                               for a, b in zip(lo, hi)])  # (rows, w, 2)
-        profile, count = sums[:, :, 0], sums[:, :, 1]
+        if self.params.contrast > 0.0:
+            # as a share of the light there (255: black), so that a line half in shadow weighs
+            # as much on either side
+            threshold = self._local_threshold(image)
+            darkness = cv2.divide(cv2.subtract(threshold, image), threshold, scale=255.0)
+        else:
+            darkness = cv2.subtract(self._threshold, image)  # saturates at 0
+        dark_px = cv2.compare(darkness, 0, cv2.CMP_GT)  # 255 where dark
+        sums = self._masks @ np.hstack([darkness, dark_px]).astype(np.float32)
+        profile, count = sums[:, :w], sums[:, w:] / 255.0  # (rows, w) each
         dark = np.zeros((len(lo), w + 2), dtype=np.int8)
         dark[:, 1:-1] = profile > 0
         step = np.diff(dark, axis=1)
@@ -261,14 +369,42 @@ class LineDetector:
                   out=along[:, :, 1:])
         weight, moment, pixels = along[:, row_of, ends] - along[:, row_of, starts]
         fill = pixels / ((ends - starts) * (hi - lo)[row_of])
+        flat = np.concatenate([profile, np.zeros((len(lo), 1))], axis=1).ravel()
+        offset = row_of * (w + 1)
+        spans = np.stack([starts + offset, ends + offset], 1).ravel()
+        peak = np.maximum.reduceat(flat, spans)[::2]  # each run's darkest column
         enough = count.sum(axis=1) >= self.params.min_pixels
         runs = {row: [] for row in self._measured_rows}
         for k, i in enumerate(row_of.tolist()):
             if enough[i]:
                 runs[self._measured_rows[i]].append((
                     int(starts[k]), int(ends[k]), float(weight[k]),
-                    float(moment[k] / weight[k]), float(fill[k])))
-        return runs
+                    float(moment[k] / weight[k]), float(fill[k]), float(weight[k] / peak[k])))
+        return runs, {row: along[:2, i] for i, row in enumerate(self._measured_rows)}
+
+    def _local_threshold(self, image: np.ndarray) -> np.ndarray:
+        """
+        Return the threshold of each pixel of the bands [grey], from the light around it.
+
+        The floor's brightness at a pixel is the darker of the brightest pixels within reach on
+        its left and on its right (the floor either side of a line; in a shadow's edge, the
+        side the pixel is on), on the rows shrunk 4:1 (which also averages the noise); within
+        reach of the image's edge, the inner side's (a line the edge cuts has no floor on the
+        outer side). The pixel is dark below ``1 - contrast`` times that: with a contrast
+        above a shadow's depth, a shadow's edge is not dark, while the line in it is.
+        """
+        h, w = image.shape
+        rows = self._band_rows
+        small = cv2.resize(image[rows], (w // _SHRINK, rows.size), interpolation=cv2.INTER_AREA)
+        reach = self._reach_small
+        left = cv2.dilate(small, self._side, anchor=(reach, 0))
+        right = cv2.dilate(small, self._side, anchor=(0, 0))
+        floor = np.minimum(left, right)
+        floor[:, :reach], floor[:, -reach:] = right[:, :reach], left[:, -reach:]
+        scaled = cv2.convertScaleAbs(floor, alpha=1.0 - self.params.contrast)
+        threshold = np.zeros((h, w), dtype=np.uint8)
+        threshold[rows] = cv2.resize(scaled, (w, rows.size), interpolation=cv2.INTER_LINEAR)
+        return threshold
 
     def _fits(self, run) -> bool:
         """
@@ -281,20 +417,57 @@ class LineDetector:
         cut = start == 0 or end == self.camera.width
         return (end - start) <= hi and ((end - start) >= lo or cut) and run[4] >= MIN_FILL
 
-    def _nearest(self, runs, last: float) -> tuple[float | None, str]:
+    def _widened(self, run) -> bool:
+        """Whether a run is wider than the line (camera.line_width): solid, or edge to edge."""
+        return (run[5] > self._width * (1.0 + WIDENING[1])
+                or run[1] - run[0] > self._width * (1.0 + SPREAD[1]))
+
+    def _whole(self, run) -> bool:
+        """Whether a run is the line's width: nothing merged into it yet."""
+        return (run[5] <= self._width * (1.0 + WIDENING[0])
+                and run[1] - run[0] <= self._width * (1.0 + SPREAD[0]))
+
+    def _nearest(self, runs, last: float, edges=None, sums=None):
         """
         Return the line in a row, tracked from its last column ``last`` [px].
 
-        (column, 'seen') for the run of the line's width nearest it (within a line's width);
-        else (None, 'covered'): a wider run over it (a crossing line, a shadow band);
-        (None, 'elsewhere'): a run of the line's width, but not there (another line); or
-        (None, 'gap'): nothing of the line's width in the row (a dashed line's gap, its end).
+        That is (column, kind, edges, other). ``edges`` are the line's edges, centroid and
+        settling (``_edges``) when last seen whole in the row, moved with it since: (column,
+        'seen', edges) for the run of the line's width nearest it (within a line's width). A
+        run wider than the line over its last column, up to MERGED line widths, is the line
+        too: if it grew on both sides alike, or kept its extent for SETTLE frames, it is a
+        wider section of tape (its centroid, 'wider', and its edges the line's from now on);
+        else something merged into the line on the side that grew more (a spur leaving the
+        track, a line beside it), and the line is the line's width of it from the other edge
+        (``sums``, the row's running sums: 'merged', with ``other`` the run's own centroid if
+        it could be a wider tape entering askew, for the rows that see the line to choose).
+        Else (None, 'covered'): a wider run over it (a crossing line, a shadow band); (None,
+        'elsewhere'): a run of the line's width, but not there (another line); or (None,
+        'gap'): nothing of the line's width in the row (a dashed line's gap, its end).
         """
         fitting = [r for r in runs if self._fits(r)]
-        if fitting:
-            run = min(fitting, key=lambda r: abs(r[3] - last))
-            if abs(run[3] - last) <= self._gate:
-                return run[3], 'seen'
-        if any(r[0] <= last < r[1] and not self._fits(r) for r in runs):
-            return None, 'covered'
-        return None, 'elsewhere' if fitting else 'gap'
+        near = min(fitting, key=lambda r: abs(r[3] - last)) if fitting else None
+        if near is not None and abs(near[3] - last) > self._gate:
+            near = None
+        if near is not None and not self._widened(near):
+            whole = self._whole(near) or edges is None  # not already merging
+            return near[3], 'seen', _edges(near) if whole else _moved(edges, near[3]), None
+        if near is not None and edges is None:
+            return near[3], 'wider', edges, None
+        if edges is not None:
+            for r in runs:
+                if r[0] <= last < r[1] and self._widened(r) and r[5] <= MERGED * self._width:
+                    edges = _moved(edges, last)
+                    span, (span0, frames) = r[1] - r[0], edges[3:]
+                    frames = frames + 1 if frames and abs(span - span0) <= SETTLE[0] else 1
+                    tape = self._fits(r) and span <= SETTLE[2] * self._width
+                    if tape and (_symmetric(r, edges) or frames >= SETTLE[1]):
+                        return r[3], 'wider', _edges(r), None  # the line's new width
+                    col = _beside(r, edges, sums)
+                    if col is not None:
+                        return col, 'merged', _moved(
+                            edges, col, (span if frames == 1 else span0, frames)), (
+                                r[3] if tape else None)
+        if any(r[0] <= last < r[1] for r in runs):
+            return None, 'covered', edges, None
+        return None, 'elsewhere' if fitting else 'gap', edges, None

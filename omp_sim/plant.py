@@ -21,7 +21,7 @@ from omp_control.dynamics import Plant, saturate
 from omp_control.model import wheel_rates
 from omp_perception.camera import CameraParams
 from omp_perception.noise import CAMERA_STREAM, seed_for
-from omp_sim.sensors import CameraModel, encoder_angle, magnetic_field
+from omp_sim.sensors import CameraModel, encoder_angle, magnetic_field, Scene, TrackFeatures
 
 
 @dataclass(frozen=True)
@@ -42,8 +42,9 @@ class PlantSimulator:
         self.cfg = cfg
         self.plant = Plant(cfg.plant_platform, cfg.pose0 + cfg.velocity0, cfg.dt)
         p = cfg.params
-        self.camera = CameraModel(CameraParams.from_params(p), cfg.path,
-                                  p['track.dash_length'], p['track.gap_length'])
+        self.camera = CameraModel(
+            CameraParams.from_params(p), cfg.path, TrackFeatures.from_params(p),
+            Scene.from_params(p), p['run.seed'])
         self.steps = 0  # plant steps since t = 0
         self.wheel_angles = [0.0, 0.0, 0.0]  # [rad]
         p = cfg.params
@@ -74,11 +75,12 @@ class PlantSimulator:
         x = self.plant.x
         pose, twist = x[:3], x[3:]
         stamp, k = self.stamp, self.k
-        self._history[k] = (pose, tuple(self.wheel_angles))
+        self._history[k] = (pose, twist, tuple(self.wheel_angles))
         for old in [j for j in self._history if j < k - self._delay]:
             del self._history[old]
-        seen, angles = self._history[min(self._history)]  # period k - delay (or the first)
-        image = self.camera.render(seen, seed_for(self._seed, CAMERA_STREAM, stamp))
+        # period k - delay (or the first)
+        seen, moving, angles = self._history[min(self._history)]
+        image = self.camera.render(seen, seed_for(self._seed, CAMERA_STREAM, stamp), moving)
         return SensorFrame(
             k=k,
             stamp=stamp,

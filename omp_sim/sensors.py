@@ -4,10 +4,25 @@ Sensor models of the simulated platform: downward camera, magnetometer, wheel en
 The camera's geometry is its calibration, omp_perception.camera.CameraParams, which the line
 detector uses to read the image back. The pixel noise is a function of the frame's stamp
 (omp_perception.noise), so a frame sent twice is the same frame.
+
+Besides the line, the camera model renders what real tracks and cameras add, each off by
+default (``TrackFeatures``: on the floor; ``Scene``: light and optics):
+
+* on the floor: dashes, sections of another width of tape, a straight spur leaving the
+  track (a junction's second line), and a floor texture (seeded value noise, fixed to the
+  floor, so that it moves through the image as the platform drives);
+* in the light: the platform's own shadow over part of the view (a soft-edged half-plane
+  fixed to the platform), a glare spot (a lamp's reflection: a Gaussian of added brightness,
+  saturating), vignetting (light falling off towards the corners as (r / r_corner)^2);
+* in the optics: motion blur, the floor's motion under the image centre over the exposure.
+
+Each frame: the line drawn on the floor (anti-aliased), the texture on the floor around it,
+the light (shadow and vignetting as a gain, then glare), the blur, then the pixel noise.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 import math
 
 import cv2
@@ -17,37 +32,135 @@ from omp_perception.camera import CameraParams
 
 _SHIFT = 4  # fractional bits of cv2's sub-pixel drawing
 _SPACING_PX = 4  # [px] spacing of the drawn path points
+_LATTICE = 256  # [1] the texture's lattice repeats every this many grains
+
+
+@dataclass(frozen=True)
+class TrackFeatures:
+    """What the track on the floor has besides a solid line of camera.line_width."""
+
+    dash_length: float = 0.0  # [m] the line is dashes this long (0: solid)
+    gap_length: float = 0.0  # [m] this far apart
+    section_width: float = 0.0  # [m] every other section of the line is this wide (0: none)
+    section_length: float = 0.0  # [m] the sections' length along the track
+    branch_at: float = 0.0  # [m] arc length where a straight spur leaves the track
+    branch_angle: float = 0.0  # [rad] its heading from the track's there (+: to the left)
+    branch_length: float = 0.0  # [m] its length (0: no spur)
+    texture_level: float = 0.0  # [grey] standard deviation of the floor's texture (0: none)
+    texture_scale: float = 0.005  # [m] the texture's grain
+
+    @classmethod
+    def from_params(cls, p: dict) -> 'TrackFeatures':
+        return cls(*(p[f'track.{name}'] for name in cls.__dataclass_fields__))
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Light and optics of the camera: shadow, glare, vignetting, motion blur."""
+
+    shadow_depth: float = 0.0  # [1] share of the light the platform's shadow takes (0: none)
+    shadow_angle: float = 0.0  # [rad] platform-frame direction from the image centre into it
+    shadow_offset: float = 0.0  # [m] distance of its edge from the image centre that way
+    shadow_edge: float = 0.005  # [m] width of the edge's penumbra
+    glare_level: float = 0.0  # [grey] brightness a lamp's reflection adds at its centre
+    glare_radius: float = 0.01  # [m] its standard deviation
+    glare_offset: tuple[float, float] = (0.0, 0.0)  # [m] platform-frame floor point, centre
+    vignetting: float = 0.0  # [1] share of the light lost at the image's corners
+    exposure: float = 0.0  # [s] the shutter's open time: motion blur (0: none)
+
+    @classmethod
+    def from_params(cls, p: dict) -> 'Scene':
+        values = {name: p[f'camera.{name}'] for name in cls.__dataclass_fields__}
+        values['glare_offset'] = tuple(values['glare_offset'])
+        return cls(**values)
 
 
 class CameraModel:
     """
-    Renders the mono8 image of the floor under the platform: the path as a dark line.
+    Renders the mono8 image of the floor under the platform: the track as a dark line.
 
-    Every part of the path in view is drawn (both branches of a crossing). With a
-    ``dash_length`` [m] the line is dashes that long from arc length 0, ``gap_length`` [m]
-    apart.
+    Every part of the track in view is drawn (both branches of a crossing, a spur). Dashes
+    start at arc length 0, and so do the sections (the first of camera.line_width).
     """
 
-    def __init__(self, params: CameraParams, path: ReferencePath, dash_length: float = 0.0,
-                 gap_length: float = 0.0):
-        self.params = params
+    def __init__(self, params: CameraParams, path: ReferencePath,
+                 track: TrackFeatures = TrackFeatures(), scene: Scene = Scene(), seed: int = 0):
+        self.params, self.track, self.scene = params, track, scene
+        mpp = params.metres_per_pixel
         # the path every 4 pixels: on the paper's circle the chords then miss it by 0.003 px
-        n = max(2, int(math.ceil(path.length / (_SPACING_PX * params.metres_per_pixel))) + 1)
+        n = max(2, int(math.ceil(path.length / (_SPACING_PX * mpp))) + 1)
         s = np.linspace(0.0, path.length, n)
         g = path.sample(s)
-        self._points = np.stack([g.x, g.y], axis=1)  # [m]
-        self._drawn = np.ones(n, dtype=bool)  # the points on the line (not in a gap)
-        if dash_length > 0.0 and gap_length > 0.0:
-            self._drawn = np.mod(s, dash_length + gap_length) < dash_length
-        half_diag = 0.5 * math.hypot(params.width, params.height) * params.metres_per_pixel
-        self._view_radius = half_diag + params.line_width  # [m] floor the image can show
-        self._thickness = max(1, int(round(params.line_width / params.metres_per_pixel)))  # [px]
+        points = [np.stack([g.x, g.y], axis=1)]  # [m]
+        drawn = np.ones(n, dtype=bool)  # the points on the line (not in a gap)
+        if track.dash_length > 0.0 and track.gap_length > 0.0:
+            drawn = np.mod(s, track.dash_length + track.gap_length) < track.dash_length
+        width = np.full(n, params.line_width)  # [m]
+        if track.section_width > 0.0 and track.section_length > 0.0:
+            width[np.floor(s / track.section_length) % 2 == 1] = track.section_width
+        pieces = [np.zeros(n, dtype=int)]  # which polyline a point belongs to
+        if track.branch_length > 0.0:
+            b = path.sample(track.branch_at)
+            h = float(b.heading) + track.branch_angle
+            u = np.linspace(0.0, track.branch_length,
+                            max(2, int(math.ceil(track.branch_length / (_SPACING_PX * mpp))) + 1))
+            points.append(np.stack([float(b.x) + u * math.cos(h), float(b.y) + u * math.sin(h)],
+                                   axis=1))
+            drawn = np.concatenate([drawn, np.ones(u.size, dtype=bool)])
+            width = np.concatenate([width, np.full(u.size, params.line_width)])
+            pieces.append(np.ones(u.size, dtype=int))
+        self._points = np.concatenate(points)
+        self._drawn, self._piece = drawn, np.concatenate(pieces)
+        self._thickness = np.maximum(1, np.rint(width / mpp)).astype(int)  # [px]
+        half_diag = 0.5 * math.hypot(params.width, params.height) * mpp
+        self._view_radius = half_diag + float(width.max())  # [m] floor the image can show
+        # platform-frame floor point of every pixel, relative to the image centre [m]
+        rows, cols = np.mgrid[0:params.height, 0:params.width].astype(np.float32)
+        uc, vc = params.center
+        self._bx, self._by = (vc - rows) * mpp, (cols - uc) * mpp
+        self._gain = self._light_gain()  # [1] per pixel: shadow and vignetting
+        self._glare = self._glare_map()  # [grey] per pixel
+        self._lattice = None
+        if track.texture_level > 0.0:
+            # bilinear value noise of N(0, 1) lattice values has a std of 2/3 midway
+            rng = np.random.default_rng([seed, 0x7E47])
+            self._lattice = (rng.standard_normal((_LATTICE, _LATTICE)) * 1.5
+                             * track.texture_level).astype(np.float32)
+        self._plain = (self._lattice is None and self._gain is None and self._glare is None
+                       and scene.exposure == 0.0)
 
-    def render(self, pose, noise_seed: int | None) -> np.ndarray:
+    def _light_gain(self) -> np.ndarray | None:
+        sc = self.scene
+        if sc.shadow_depth == 0.0 and sc.vignetting == 0.0:
+            return None
+        gain = np.ones(self._bx.shape, dtype=np.float32)
+        if sc.shadow_depth > 0.0:
+            ox, oy = self.params.mount_offset
+            into = ((self._bx + ox) * math.cos(sc.shadow_angle)
+                    + (self._by + oy) * math.sin(sc.shadow_angle)) - sc.shadow_offset  # [m]
+            # [1] 0 in the light, 1 in the shadow; smooth over the penumbra
+            shade = np.clip(0.5 + into / max(sc.shadow_edge, 1e-9), 0.0, 1.0)
+            gain *= 1.0 - sc.shadow_depth * shade * shade * (3.0 - 2.0 * shade)
+        if sc.vignetting > 0.0:
+            r2 = self._bx**2 + self._by**2
+            gain *= 1.0 - sc.vignetting * r2 / r2.max()
+        return gain
+
+    def _glare_map(self) -> np.ndarray | None:
+        sc = self.scene
+        if sc.glare_level == 0.0:
+            return None
+        ox, oy = self.params.mount_offset
+        gx, gy = sc.glare_offset
+        d2 = (self._bx + ox - gx)**2 + (self._by + oy - gy)**2
+        return (sc.glare_level * np.exp(-0.5 * d2 / sc.glare_radius**2)).astype(np.float32)
+
+    def render(self, pose, noise_seed: int | None, twist=(0.0, 0.0, 0.0)) -> np.ndarray:
         """
         Return the image for platform pose (x, y, theta) [m, m, rad].
 
-        Pixel noise if a seed is given.
+        Pixel noise if a seed is given; twist (global x, y velocity [m/s] and turn rate
+        [rad/s]) for the motion blur.
         """
         p = self.params
         x, y, theta = pose
@@ -55,28 +168,88 @@ class CameraModel:
         ox, oy = p.mount_offset
         # floor under the image centre
         centre = np.array([x + c * ox - s * oy, y + s * ox + c * oy])
-        rel = self._points - centre
-        near = np.flatnonzero(
-            (np.einsum('ij,ij->i', rel, rel) <= self._view_radius**2) & self._drawn)
         image = np.full((p.height, p.width), p.floor_level, dtype=np.uint8)
-        if near.size:
-            # body-frame offsets from the image centre, then pixels (columns to +y, rows to -x)
-            bx = c * rel[near, 0] + s * rel[near, 1]
-            by = -s * rel[near, 0] + c * rel[near, 1]
-            uc, vc = p.center
-            pix = np.stack([uc + by / p.metres_per_pixel, vc - bx / p.metres_per_pixel], axis=1)
-            fixed = np.round(pix * (1 << _SHIFT)).astype(np.int32)
-            runs = np.split(fixed, np.flatnonzero(np.diff(near) != 1) + 1)  # contiguous pieces
-            cv2.polylines(image, [r.reshape(-1, 1, 2) for r in runs], False, int(p.line_level),
-                          self._thickness, cv2.LINE_AA, _SHIFT)
+        self._draw_line(image, centre, c, s)
+        if self._plain:
+            out = image
+        else:
+            out = self._effects(image, centre, c, s, twist)
         if noise_seed is not None and p.noise_std > 0:
             noisy = np.empty(image.shape, dtype=np.float32)
             cv2.setRNGSeed(noise_seed)  # OpenCV's generator: 10x faster than numpy's normals here
             cv2.randn(noisy, 0.0, p.noise_std)
-            noisy += image
-            np.rint(noisy, out=noisy)
-            image = np.clip(noisy, 0, 255).astype(np.uint8)
-        return image
+            noisy += out
+            out = noisy
+        if out is image:
+            return image
+        np.rint(out, out=out)
+        return np.clip(out, 0, 255).astype(np.uint8)
+
+    def _draw_line(self, image: np.ndarray, centre: np.ndarray, c: float, s: float) -> None:
+        """Draw the track's points in view, in pieces of one polyline and one width each."""
+        p = self.params
+        rel = self._points - centre
+        near = np.flatnonzero(
+            (np.einsum('ij,ij->i', rel, rel) <= self._view_radius**2) & self._drawn)
+        if not near.size:
+            return
+        # body-frame offsets from the image centre, then pixels (columns to +y, rows to -x)
+        bx = c * rel[near, 0] + s * rel[near, 1]
+        by = -s * rel[near, 0] + c * rel[near, 1]
+        uc, vc = p.center
+        pix = np.stack([uc + by / p.metres_per_pixel, vc - bx / p.metres_per_pixel], axis=1)
+        fixed = np.round(pix * (1 << _SHIFT)).astype(np.int32)
+        thickness, piece = self._thickness[near], self._piece[near]
+        # a new piece where the points stop being neighbours, the polyline or the width changes
+        breaks = np.flatnonzero((np.diff(near) != 1) | (np.diff(piece) != 0)
+                                | (np.diff(thickness) != 0)) + 1
+        starts = np.concatenate([[0], breaks])
+        for t in np.unique(thickness):
+            runs = [r for r, k in zip(np.split(fixed, breaks), starts) if thickness[k] == t]
+            cv2.polylines(image, [r.reshape(-1, 1, 2) for r in runs], False, int(p.line_level),
+                          int(t), cv2.LINE_AA, _SHIFT)
+
+    def _effects(self, image: np.ndarray, centre: np.ndarray, c: float, s: float,
+                 twist) -> np.ndarray:
+        """Return the drawn image [grey] with the texture, the light and the blur, as float32."""
+        p, sc = self.params, self.scene
+        out = image.astype(np.float32)
+        if self._lattice is not None:
+            # the line's coverage of each pixel, then the textured floor around it
+            span = float(p.floor_level - p.line_level) or 1.0
+            cover = (p.floor_level - out) / span
+            scale = self.track.texture_scale
+            wx = ((centre[0] + c * self._bx - s * self._by) / scale).astype(np.float32)
+            wy = ((centre[1] + s * self._bx + c * self._by) / scale).astype(np.float32)
+            texture = cv2.remap(self._lattice, np.mod(wx, _LATTICE), np.mod(wy, _LATTICE),
+                                cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
+            out += texture * (1.0 - cover)
+        if self._gain is not None:
+            out *= self._gain
+        if self._glare is not None:
+            out += self._glare
+        if sc.exposure > 0.0:
+            out = self._blur(out, c, s, twist)
+        return out
+
+    def _blur(self, image: np.ndarray, c: float, s: float, twist) -> np.ndarray:
+        """Smear the image along the floor's motion under its centre over the exposure."""
+        p = self.params
+        vx, vy, omega = twist
+        ox, oy = p.mount_offset
+        # the floor point under the image centre moves, seen from the platform, by -(v + w x r)
+        ux = -(c * vx + s * vy - omega * oy) * self.scene.exposure  # [m] platform x
+        uy = -(-s * vx + c * vy + omega * ox) * self.scene.exposure  # [m] platform y
+        du, dv = uy / p.metres_per_pixel, -ux / p.metres_per_pixel  # [px] columns, rows
+        half = int(math.ceil(0.5 * max(abs(du), abs(dv))))
+        if half == 0:
+            return image  # at rest
+        size = 2 * half + 1
+        kernel = np.zeros((size, size), dtype=np.float32)
+        ends = [(half - 0.5 * du, half - 0.5 * dv), (half + 0.5 * du, half + 0.5 * dv)]
+        a, b = (tuple(int(round(v * (1 << _SHIFT))) for v in e) for e in ends)
+        cv2.line(kernel, a, b, 1.0, 1, cv2.LINE_AA, _SHIFT)
+        return cv2.filter2D(image, -1, kernel / kernel.sum(), borderType=cv2.BORDER_REPLICATE)
 
 
 def magnetic_field(theta: float, horizontal: float, vertical: float) -> tuple[float, float, float]:

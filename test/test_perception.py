@@ -11,7 +11,7 @@ from omp_perception.camera import CameraParams
 from omp_perception.compass import CompassParams, heading
 from omp_perception.line_detector import DetectorParams, LineDetector
 from omp_perception.noise import rng_for, seed_for
-from omp_sim.sensors import CameraModel, encoder_angle, magnetic_field
+from omp_sim.sensors import CameraModel, encoder_angle, magnetic_field, TrackFeatures
 import pytest
 
 P = load_config(PAPER_CONFIG).params
@@ -256,7 +256,7 @@ def test_a_track_does_not_turn_an_all_dark_frame_into_a_line():
 def test_a_dashed_line_is_tracked_across_its_gaps(dash, gap, noisy):
     """Every 2 mm over 30 cm of a dashed circle: found in every frame, gaps held."""
     circle = Circle(0.3)
-    model = CameraModel(CAM, circle, dash, gap)
+    model = CameraModel(CAM, circle, TrackFeatures(dash_length=dash, gap_length=gap))
     det = LineDetector(DetectorParams.from_params(P), CAM)
     held = 0
     for k, s in enumerate(np.arange(0.0, 0.3, 0.002)):
@@ -272,7 +272,8 @@ def test_a_dashed_line_is_tracked_across_its_gaps(dash, gap, noisy):
 
 def test_a_gap_longer_than_the_view_is_no_line():
     """Dashes 6 cm long 10 cm apart: in the middle of a gap no row sees the line."""
-    model = CameraModel(CAM, Line((0.0, 0.0), (1.0, 0.0)), 0.06, 0.10)
+    model = CameraModel(CAM, Line((0.0, 0.0), (1.0, 0.0)),
+                        TrackFeatures(dash_length=0.06, gap_length=0.10))
     det = LineDetector(DetectorParams.from_params(P), CAM)
     assert det.track(model.render((0.03, 0.0, 0.0), None)).found  # on a dash
     assert not det.track(model.render((0.11, 0.0, 0.0), None)).found  # 5 cm into the gap

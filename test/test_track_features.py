@@ -1,0 +1,208 @@
+"""
+What real tracks and cameras add to the line: rendered where they are, and the detector's answer.
+
+Each feature on synthetic frames (the camera model drawing it from the whole track): it is
+where its parameters put it; the tracked line is found in every frame along it, close to the
+truth; a frame without the line gives no line. Then the camera loop with every feature of
+config/camera_features.yaml on, and a spur leaving the track.
+"""
+
+import dataclasses
+import math
+
+from helpers import EXPERIMENT, PAPER
+import numpy as np
+from numpy.testing import assert_allclose
+from omp_control.config import config_from_parameters, load_config
+from omp_control.paths import Circle, Line
+from omp_perception.camera import CameraParams
+from omp_perception.line_detector import DetectorParams, LineDetector
+from omp_perception.noise import seed_for
+from omp_sim.components import simulate_components
+from omp_sim.sensors import CameraModel, Scene, TrackFeatures
+import pytest
+
+P = load_config(PAPER).params
+CAM = CameraParams.from_params(P)
+FEATURES = PAPER.parent / 'camera_features.yaml'
+LIGHT = load_config([PAPER, EXPERIMENT, FEATURES]).params  # the light-following detector's
+CONTRAST = LIGHT['line_detector.contrast']
+CIRCLE = Circle(0.3)
+
+
+def detector(contrast: float = CONTRAST) -> LineDetector:
+    return LineDetector(dataclasses.replace(DetectorParams.from_params(P), contrast=contrast),
+                        CAM)
+
+
+def on_circle(s: float, lateral: float = 0.002, dtheta: float = 0.01):
+    """Return a pose ``lateral`` outside the paper's circle at arc length s, ``dtheta`` off."""
+    phi = s / 0.3
+    r = 0.3 + lateral
+    return r * math.cos(phi), r * math.sin(phi), phi + math.pi / 2 + dtheta
+
+
+def cols(image, row):
+    """Return the columns of a row darker than half-way between floor and line."""
+    return np.flatnonzero(image[row] < 0.5 * (CAM.floor_level + CAM.line_level))
+
+
+# --- the camera model ---------------------------------------------------------------------
+
+def test_sections_of_wider_tape_are_drawn_that_wide():
+    model = CameraModel(CAM, Line((0.0, 0.0), (1.0, 0.0)),
+                        TrackFeatures(section_width=0.028, section_length=0.2))
+    narrow = cols(model.render((0.1, 0.0, 0.0), None), 60)
+    wide = cols(model.render((0.3, 0.0, 0.0), None), 60)  # 0.2 to 0.4 m: the wider tape
+    assert narrow.size * CAM.metres_per_pixel == pytest.approx(0.019, abs=0.001)
+    assert wide.size * CAM.metres_per_pixel == pytest.approx(0.028, abs=0.001)
+
+
+def test_a_spur_is_drawn_leaving_the_track_at_its_angle():
+    model = CameraModel(CAM, Line((0.0, 0.0), (1.0, 0.0)),
+                        TrackFeatures(branch_at=0.2, branch_angle=0.5, branch_length=0.2))
+    image = model.render((0.25, 0.0, 0.0), None)  # 5 cm past the junction
+    runs = np.split(cols(image, 60), np.flatnonzero(np.diff(cols(image, 60)) > 1) + 1)
+    assert len(runs) == 2  # the track and, to its left (higher columns), the spur
+    offset = (runs[1].mean() - runs[0].mean()) * CAM.metres_per_pixel
+    assert offset == pytest.approx(0.05 * math.tan(0.5), abs=0.002)
+
+
+def test_the_floor_texture_is_seeded_fixed_to_the_floor_and_as_strong_as_set():
+    track = TrackFeatures(texture_level=10.0, texture_scale=0.004)
+    far = (5.0, 5.0, 0.3)  # nothing of the track in view
+    a = CameraModel(CAM, CIRCLE, track, seed=1).render(far, None)
+    assert np.array_equal(a, CameraModel(CAM, CIRCLE, track, seed=1).render(far, None))
+    assert not np.array_equal(a, CameraModel(CAM, CIRCLE, track, seed=2).render(far, None))
+    assert np.std(a.astype(float)) == pytest.approx(10.0, rel=0.35)
+    # driven 20 px ahead, the floor it sees has moved 20 rows down the image
+    ahead = CameraModel(CAM, CIRCLE, track, seed=1).render(
+        (5.0 + 20 * CAM.metres_per_pixel * math.cos(0.3),
+         5.0 + 20 * CAM.metres_per_pixel * math.sin(0.3), 0.3), None)
+    assert np.abs(ahead[30:].astype(int) - a[10:-20].astype(int)).mean() < 1.0
+
+
+def test_shadow_glare_and_vignetting_light_the_floor_as_set():
+    far = (5.0, 5.0, 0.0)
+    floor = CAM.floor_level
+    shadow = CameraModel(CAM, CIRCLE, scene=Scene(shadow_depth=0.5, shadow_angle=math.pi / 2,
+                                                  shadow_offset=0.0)).render(far, None)
+    assert shadow[60, -5] == pytest.approx(0.5 * floor, abs=1)  # the left (high columns)
+    assert shadow[60, 5] == floor
+    glare = CameraModel(CAM, CIRCLE, scene=Scene(glare_level=40.0, glare_radius=0.005,
+                                                 glare_offset=(0.0, 0.02))).render(far, None)
+    v, u = np.unravel_index(np.argmax(glare), glare.shape)
+    assert glare[v, u] == pytest.approx(floor + 40, abs=1)
+    assert_allclose(CAM.pixel_to_body(u, v), (0.0, 0.02), atol=CAM.metres_per_pixel)
+    vignetted = CameraModel(CAM, CIRCLE, scene=Scene(vignetting=0.3)).render(far, None)
+    assert vignetted[0, 0] == pytest.approx(0.7 * floor, abs=1)
+    assert vignetted[60, 117] == floor
+
+
+@pytest.mark.parametrize('speed', [0.0, 0.05, 0.1])  # [m/s] sideways, to the platform's left
+def test_motion_blur_smears_the_line_by_the_distance_driven_in_the_exposure(speed):
+    model = CameraModel(CAM, Line((0.0, 0.0), (1.0, 0.0)), scene=Scene(exposure=0.02))
+    image = model.render((0.5, 0.0, 0.0), None, (0.0, speed, 0.0))
+    row = image[60].astype(float)
+    edge = np.flatnonzero((row > CAM.line_level + 10) & (row < CAM.floor_level - 10))
+    smear = speed * 0.02 / CAM.metres_per_pixel  # [px]
+    assert len(edge) == pytest.approx(2 * (smear + 1), abs=2.5)  # two edges, each smeared
+
+
+# --- the detector on them -------------------------------------------------------------------
+
+#: each feature as a real floor has it, and how close to the truth the tracked line stays
+#: (e_p [m], e3 [rad]) on 30 cm of the noisy circle, 2 mm a frame
+CASES = {
+    # a joint between widths passes askew through a row's band: a frame or two off
+    'sections': (TrackFeatures(section_width=0.025, section_length=0.05), Scene(),
+                 (1e-3, math.radians(2.0))),
+    'texture': (TrackFeatures(texture_level=10.0, texture_scale=0.004), Scene(),
+                (3e-4, math.radians(0.5))),
+    'shadow beside': (TrackFeatures(), Scene(shadow_depth=0.5, shadow_angle=math.pi / 2,
+                                             shadow_offset=0.02), (3e-4, math.radians(0.5))),
+    'shadow across': (TrackFeatures(), Scene(shadow_depth=0.5, shadow_angle=0.0),
+                      (3e-4, math.radians(0.5))),
+    'shadow along': (TrackFeatures(), Scene(shadow_depth=0.5, shadow_angle=0.8,
+                                            shadow_offset=0.005), (2.5e-3, math.radians(0.6))),
+    'glare': (TrackFeatures(), Scene(glare_level=60.0, glare_radius=0.006,
+                                     glare_offset=(0.015, -0.035)), (3e-4, math.radians(0.5))),
+    'vignetting': (TrackFeatures(), Scene(vignetting=0.3), (3e-4, math.radians(0.5))),
+    'motion blur': (TrackFeatures(), Scene(exposure=0.02), (3e-4, math.radians(0.5))),
+}
+
+
+@pytest.mark.parametrize('name', CASES)
+def test_the_line_is_found_in_every_frame_with_each_feature(name):
+    track, scene, (e_p, e3) = CASES[name]
+    model = CameraModel(CAM, CIRCLE, track, scene, seed=3)
+    det = detector()
+    for k, s in enumerate(np.arange(0.0, 0.3, 0.002)):
+        pose = on_circle(s)
+        twist = (-0.1 * math.sin(s / 0.3), 0.1 * math.cos(s / 0.3), 0.1 / 0.3)  # 0.1 m/s
+        d = det.track(model.render(pose, seed_for(4, 1, k), twist))
+        assert d.found, (name, s)
+        c, sn = math.cos(pose[2]), math.sin(pose[2])
+        phi = s / 0.3
+        err = (c * d.e1 - sn * d.e2 - 0.002 * math.cos(phi), sn * d.e1 + c * d.e2
+               - 0.002 * math.sin(phi))
+        assert math.hypot(*err) <= e_p, (name, s, err)
+        assert abs(d.e3 - 0.01) <= e3, (name, s, d.e3)
+
+
+def test_a_shadow_deeper_than_the_threshold_allows_needs_the_light_following_one():
+    """Half the light gone over the line's left half: 100 grey, below the fixed 120."""
+    scene = Scene(shadow_depth=0.5, shadow_angle=math.pi / 2, shadow_offset=-0.004)
+    model = CameraModel(CAM, Line((-1.0, 0.0), (2.0, 0.0)), scene=scene)
+    image = model.render((0.5, 0.0, 0.0), seed_for(1, 1, 1))
+    assert not detector(0.0).detect(image).found  # the shadowed floor is dark: no line
+    d = detector().detect(image)
+    assert d.found and abs(d.e2) <= 2.5e-3  # half the line in shadow: its centre off a little
+
+
+@pytest.mark.parametrize('name', CASES)
+def test_no_line_is_found_where_there_is_none_with_each_feature(name):
+    """The platform 20 cm off the track, and a blank floor: never a line."""
+    track, scene, _ = CASES[name]
+    for path in (CIRCLE, Line((5.0, 5.0), (5.1, 5.0))):
+        model = CameraModel(CAM, path, track, scene, seed=3)
+        for k, s in enumerate(np.arange(0.0, 0.3, 0.03)):
+            image = model.render(on_circle(s, lateral=0.2), seed_for(4, 1, k), (0.1, 0.0, 0.3))
+            assert not detector().detect(image).found, (name, s)
+            assert not detector(0.0).detect(image).found or name.startswith('shadow'), (name, s)
+
+
+# --- the camera loop ------------------------------------------------------------------------
+
+def band_from(r, after: float = 10.0) -> np.ndarray:
+    return np.abs(r.array('e_x', 'e_y', 'e_theta')[r.t >= after]).max(axis=0)
+
+
+@pytest.mark.parametrize('track', [None, 'figure_eight'])
+def test_the_camera_loop_with_every_feature_holds_the_papers_band(track):
+    """config/camera_features.yaml: within the experiment's 2.96 mm, 2.17 mm, 2.89 deg."""
+    files = [PAPER, EXPERIMENT, FEATURES]
+    if track:
+        files.append(PAPER.parent / f'track_{track}.yaml')
+    cfg = config_from_parameters({**load_config(files).params, 'simulation.duration': 40.0})
+    r = simulate_components(cfg)
+    err = band_from(r)
+    assert err[0] <= 2.96e-3 and err[1] <= 2.17e-3 and err[2] <= math.radians(2.89), err
+    assert r.columns['line_found'].min() == 1.0
+
+
+@pytest.mark.parametrize('angle', [0.4, -0.4])  # [rad] to the left, to the right
+def test_the_loop_drives_on_past_a_spur(angle):
+    """A spur leaves the track 70 cm on: the platform stays on the track and settles again."""
+    base = load_config([PAPER, EXPERIMENT]).params
+    cfg = config_from_parameters({**base, 'track.branch_at': 0.7, 'track.branch_angle': angle,
+                                  'track.branch_length': 0.15, 'simulation.duration': 85.0})
+    r = simulate_components(cfg)
+    assert r.columns['line_found'].min() == 1.0
+    s = np.array([cfg.path.closest(x, y) for x, y in zip(r.columns['x'], r.columns['y'])])
+    past = (r.t >= 10.0) & (s > 0.9)  # the spur behind it
+    assert past.any()
+    err = np.abs(r.array('e_x', 'e_y', 'e_theta')[past]).max(axis=0)
+    assert err[0] <= 1e-3 and err[1] <= 1e-3 and err[2] <= math.radians(1.0), err
+    after = r.t >= 10.0
+    assert np.hypot(r.columns['e_x'], r.columns['e_y'])[after].max() <= 5e-3  # not the spur
