@@ -185,6 +185,9 @@ class LineDetector:
         spread = np.rint(np.linspace(self._rows[0], self._rows[1], n)).astype(int).tolist()
         self._measured_rows = tuple(rows + sorted(set(spread) - set(rows)))
         self._fit_rows = self._measured_rows if n else ()
+        # rows to find the line in afresh, two by two: A and B first, then further apart first
+        pairs = [(a, b) for a in self._measured_rows for b in self._measured_rows if a < b]
+        self._pairs = sorted(pairs, key=lambda p: (p != self._rows, p[0] - p[1]))
         b = detector.band
         self._bands = (  # [px] each measured row's band: image rows lo to hi - 1
             np.array([max(0, r - b) for r in self._measured_rows]),
@@ -306,7 +309,8 @@ class LineDetector:
         In each row the candidates are the runs of the line's width with at least half the
         darkness of the row's darkest run (a branch of a crossing, not a speck; none where a
         wider run is the darkest: noise, a dark floor). Of two rows, A and B if
-        both have some (else a mid row and one of them), the pair of candidates closest to the
+        both have some (else the two furthest apart that have: a dash's end, a line cut by
+        the image's edge), the pair of candidates closest to the
         platform's heading is the line, if every other row agrees: a run of its width within a
         line's width of the line through the pair, a wider run over it (held), or nothing of
         the line's width in that row (the gap of a dashed line). Two lines in
@@ -316,9 +320,7 @@ class LineDetector:
         for row, runs in runs_of.items():
             top = max((r[2] for r in runs), default=0.0)
             candidates[row] = [r for r in runs if self._fits(r) and r[2] >= 0.5 * top]
-        y_A, y_B = self._rows
-        middle = [r for r in self._measured_rows if r not in (y_A, y_B)]
-        for r1, r2 in ((y_A, y_B), *((m, y_B) for m in middle), *((y_A, m) for m in middle)):
+        for r1, r2 in self._pairs:
             pairs = [(a, b) for a in candidates[r1] for b in candidates[r2]]
             if not pairs:
                 continue

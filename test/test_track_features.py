@@ -206,3 +206,19 @@ def test_the_loop_drives_on_past_a_spur(angle):
     assert err[0] <= 1e-3 and err[1] <= 1e-3 and err[2] <= math.radians(1.0), err
     after = r.t >= 10.0
     assert np.hypot(r.columns['e_x'], r.columns['e_y'])[after].max() <= 5e-3  # not the spur
+
+
+def test_a_start_with_the_line_cut_by_the_image_edge_and_a_dash_end_finds_it():
+    """
+    The oval's start 5 cm off a dashed line (3 cm dashes, 3 cm gaps).
+
+    Rows A and B see no run of the line's width (a dash's end, the image's edge): two middle
+    rows find the line, and the loop follows the dashes.
+    """
+    base = load_config([PAPER, EXPERIMENT, PAPER.parent / 'track_waypoints.yaml']).params
+    cfg = config_from_parameters({**base, 'track.dash_length': 0.03, 'track.gap_length': 0.03,
+                                  'simulation.duration': 40.0})
+    r = simulate_components(cfg)
+    assert r.columns['line_found'].min() == 1.0  # from the first frame on
+    err = band_from(r)
+    assert err[0] <= 2.96e-3 and err[1] <= 2.17e-3 and err[2] <= math.radians(2.89), err
