@@ -1,0 +1,160 @@
+"""
+The camera on real tracks: every track, each track feature, and the detector's cost per frame.
+
+    .venv/bin/python bench/bench_camera.py [--passes N]
+
+1. Every track configuration of config/ with the camera and compass at 75 ms (the graph's
+   components, as test/test_along_track.py runs them), on a plain floor and with every
+   feature of config/camera_features.yaml: the largest true errors from 10 s, the frames
+   without the line, and the along-track estimate's worst error from 10 s.
+2. Each feature alone on the paper's circle (the light-following detector of
+   config/camera_features.yaml), and a spur leaving the track either way.
+3. The detector per 235 x 121 frame over a lap's frames: the paper's fixed threshold on a
+   plain floor, and the light-following one with every feature on (a spur and wider tape
+   included), each the best of N passes, beside the camera model's rendering of the same
+   frames. Target: <= 0.5 ms a frame with every feature on.
+"""
+
+from __future__ import annotations
+
+import argparse
+from concurrent.futures import ProcessPoolExecutor
+import math
+import os
+from pathlib import Path
+import sys
+import time
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+import numpy as np  # noqa: E402
+from omp_control.config import config_from_parameters, load_config  # noqa: E402
+from omp_perception.camera import CameraParams  # noqa: E402
+from omp_perception.line_detector import DetectorParams, LineDetector  # noqa: E402
+from omp_perception.noise import seed_for  # noqa: E402
+from omp_sim.components import simulate_components  # noqa: E402
+from omp_sim.metrics import trajectory_summary  # noqa: E402
+from omp_sim.sensors import CameraModel, Scene, TrackFeatures  # noqa: E402
+from table import print_table  # noqa: E402
+
+CONFIG = REPO / 'config'
+BASE = [CONFIG / 'paper_circle.yaml', CONFIG / 'paper_experiment.yaml']
+FEATURES = CONFIG / 'camera_features.yaml'
+TRACKS = ['circle', 'circle_cw', 'line', 'sinusoid', 'figure_eight', 'waypoints',
+          'waypoints_open']
+AFTER = 10.0  # [s] errors from here on
+#: each feature alone, on top of the light-following detector (the levels of camera_features)
+ALONE = {
+    'plain floor': {},
+    'tape 25 mm every other 30 cm': {'track.section_width': 0.025, 'track.section_length': 0.3},
+    'floor texture 10 grey': {'track.texture_level': 10.0, 'track.texture_scale': 0.004},
+    "platform's shadow 35 %": {'camera.shadow_depth': 0.35},
+    'glare 60 grey': {'camera.glare_level': 60.0},
+    'vignetting 20 %': {'camera.vignetting': 0.2},
+    'motion blur 10 ms': {'camera.exposure': 0.01},
+    'spur 23 deg to the left': {'track.branch_at': 0.7, 'track.branch_angle': 0.4,
+                                'track.branch_length': 0.15},
+    'spur 23 deg to the right': {'track.branch_at': 0.7, 'track.branch_angle': -0.4,
+                                 'track.branch_length': 0.15},
+}
+OFF = {'track.section_width': 0.0, 'track.texture_level': 0.0, 'camera.shadow_depth': 0.0,
+       'camera.glare_level': 0.0, 'camera.vignetting': 0.0, 'camera.exposure': 0.0,
+       'track.branch_length': 0.0}
+
+
+def run(files, overrides: dict) -> tuple:
+    """Return (errors from AFTER [m, m, rad], frames without the line, along-track error [m])."""
+    cfg = config_from_parameters({**load_config(files).params, **overrides})
+    r = simulate_components(cfg)
+    err = np.abs(r.array('e_x', 'e_y', 'e_theta')[r.t >= AFTER]).max(axis=0)
+    lost = int((r.columns['line_found'] == 0).sum())
+    return err, lost, trajectory_summary(r, cfg.params)['along_track_error_max_m'], cfg.duration
+
+
+def track_case(args):
+    name, featured = args
+    files = BASE + ([FEATURES] if featured else [])
+    if name != 'circle':
+        files.append(CONFIG / f'track_{name}.yaml')
+    return (name, featured) + run(files, {})
+
+
+def feature_case(name):
+    return (name,) + run(BASE + [FEATURES], {**OFF, **ALONE[name]})
+
+
+def frames(featured: bool, n: int = 200):
+    """Return (camera model, poses, twists) of n frames along the circle, 2 mm beside it."""
+    p = load_config(BASE + ([FEATURES] if featured else [])).params
+    if featured:
+        p = {**p, 'track.branch_at': 0.3, 'track.branch_length': 0.15,
+             'track.section_length': 0.15}
+    cam = CameraParams.from_params(p)
+    model = CameraModel(cam, config_from_parameters(p).path, TrackFeatures.from_params(p),
+                        Scene.from_params(p), p['run.seed'])
+    s = np.linspace(0.0, 0.6, n)
+    poses = [(0.302 * math.cos(a), 0.302 * math.sin(a), a + math.pi / 2 + 0.01) for a in s / 0.3]
+    twists = [(-0.0127 * math.sin(a), 0.0127 * math.cos(a), 0.0127 / 0.3) for a in s / 0.3]
+    return p, cam, model, poses, twists
+
+
+def per_frame(fn, items, passes: int) -> float:
+    """Return the best of ``passes`` passes of fn over items, per item [ms]."""
+    best = math.inf
+    for _ in range(passes):
+        t0 = time.perf_counter()
+        for item in items:
+            fn(item)
+        best = min(best, (time.perf_counter() - t0) / len(items))
+    return best * 1e3
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--passes', type=int, default=5, help='timing passes (best is kept)')
+    args = parser.parse_args()
+    with ProcessPoolExecutor(os.cpu_count() or 1) as pool:
+        tracks = list(pool.map(track_case, [(t, f) for t in TRACKS for f in (False, True)]))
+        alone = list(pool.map(feature_case, ALONE))
+    print(f'camera and compass at 75 ms; errors and along-track error from {AFTER:g} s')
+    print(f"{'track':<16} {'floor':<9} {'run [s]':>7} {'e_x [mm]':>9} {'e_y [mm]':>9} "
+          f"{'e_th [deg]':>10} {'lost':>5} {'along [mm]':>10}")
+    for name, featured, err, lost, along, duration in tracks:
+        print(f"{name:<16} {'features' if featured else 'plain':<9} {duration:>7g} "
+              f'{err[0] * 1e3:>9.3f} {err[1] * 1e3:>9.3f} {math.degrees(err[2]):>10.3f} '
+              f'{lost:>5} {along * 1e3:>10.1f}')
+    print()
+    print('each feature alone on the circle, light-following detector')
+    print(f"{'feature':<30} {'e_x [mm]':>9} {'e_y [mm]':>9} {'e_th [deg]':>10} {'lost':>5}")
+    for name, err, lost, _, _ in alone:
+        print(f'{name:<30} {err[0] * 1e3:>9.3f} {err[1] * 1e3:>9.3f} '
+              f'{math.degrees(err[2]):>10.3f} {lost:>5}')
+    print()
+    rows = []
+    p0, cam0, model0, poses0, twists0 = frames(False)
+    p1, cam1, model1, poses1, twists1 = frames(True)
+    images0 = [model0.render(q, seed_for(1, 1, k)) for k, q in enumerate(poses0)]
+    images1 = [model1.render(q, seed_for(1, 1, k), w)
+               for k, (q, w) in enumerate(zip(poses1, twists1))]
+    fixed = LineDetector(DetectorParams.from_params(p0), cam0)
+    light = LineDetector(DetectorParams.from_params(p1), cam1)
+    t_fixed = per_frame(fixed.track, images0, args.passes)
+    t_light = per_frame(light.track, images1, args.passes)
+    found = sum(light.track(im).found for im in images1)
+    rows.append(('detector, fixed threshold, plain floor', f'{t_fixed:.3f} ms', ''))
+    rows.append(('detector, following the light, every feature', f'{t_light:.3f} ms',
+                 '<= 0.5 ms'))
+    rows.append(('  ratio to the fixed threshold', f'{t_light / t_fixed:.2f}', ''))
+    rows.append(('  frames with the line found', f'{found} of {len(images1)}', 'all'))
+    t_r0 = per_frame(lambda k: model0.render(poses0[k], seed_for(1, 1, k)),
+                     range(len(poses0)), args.passes)
+    t_r1 = per_frame(lambda k: model1.render(poses1[k], seed_for(1, 1, k), twists1[k]),
+                     range(len(poses1)), args.passes)
+    rows.append(('camera model, plain floor', f'{t_r0:.3f} ms', ''))
+    rows.append(('camera model, every feature', f'{t_r1:.3f} ms', ''))
+    print_table(f'camera per frame -- {os.cpu_count()} cores', rows)
+
+
+if __name__ == '__main__':
+    main()
