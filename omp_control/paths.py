@@ -106,12 +106,24 @@ class ReferencePath(ABC):
             dcurvature=dkappa_du / speed,
         )
 
-    def closest(self, x: float, y: float) -> float:
-        """Arc length [m] of the point of the path nearest (x, y) [m]."""
+    def closest(self, x: float, y: float, near: float | None = None,
+                reach: float = 0.05) -> float:
+        """
+        Arc length [m] of the point of the path nearest (x, y) [m].
+
+        With ``near`` [m], of the points within ``reach`` [m] of arc of it (the branch a
+        platform is on where the path crosses itself).
+        """
         p = np.array([x, y], dtype=float)
         if not np.all(np.isfinite(p)):
             raise ValueError(f'closest: position must be finite, got {(x, y)}')
-        k = int(np.argmin(np.sum((self._xy_table - p[:, None]) ** 2, axis=0)))
+        d2 = np.sum((self._xy_table - p[:, None]) ** 2, axis=0)
+        if near is not None:
+            gap = np.abs(self._s_table - near)
+            if self.closed:
+                gap = np.minimum(gap, self.length - gap)
+            d2 = np.where(gap <= reach, d2, np.inf)
+        k = int(np.argmin(d2))
         u = self._u_table[k]
         # Newton steps on g(u) = c'(u) . (c(u) - p), the derivative of |c - p|^2 / 2
         lo, hi = self._u_table[max(k - 1, 0)], self._u_table[min(k + 1, _TABLE_POINTS - 1)]
@@ -123,6 +135,27 @@ class ReferencePath(ABC):
                 break
             u = float(np.clip(u - g / dg, lo, hi))
         return float(np.interp(u, self._u_table, self._s_table))
+
+
+def closest_along(path: ReferencePath, x, y, theta=None, reach: float = 0.05) -> np.ndarray:
+    """
+    Return the arc lengths [m] of the nearest points of a path to a trajectory x, y [m].
+
+    Each within ``reach`` [m] of arc of the one before, so that through a crossing they stay
+    on the branch the trajectory is on; the first, given the headings ``theta`` [rad], of
+    the points within a millimetre as near as the nearest, the one the path heads most as the
+    first heading (on a crossing: the branch it heads along).
+    """
+    s = []
+    for xi, yi in zip(x, y):
+        near = s[-1] if s else None
+        if near is None and theta is not None:
+            grid = path.sample(np.linspace(0.0, path.length, 4000))
+            d = np.hypot(grid.x - xi, grid.y - yi)  # [m]
+            along = np.where(d <= d.min() + 1e-3, np.cos(grid.heading - theta[0]), -np.inf)
+            near = float(grid.s[int(np.argmax(along))])
+        s.append(path.closest(xi, yi, near, reach))
+    return np.array(s)
 
 
 class Circle(ReferencePath):

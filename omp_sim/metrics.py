@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 from omp_control.config import build_path
-from omp_control.paths import ReferencePath
+from omp_control.paths import closest_along, ReferencePath
 from omp_sim.trajectory import Trajectory
 
 #: The convergence band: |e_x| and |e_y| within 1 mm, |e_theta| within 1 deg.
@@ -171,8 +171,8 @@ def along_track_error(result: Trajectory, path: ReferencePath) -> tuple[float, f
         return None
     start = STEADY_WINDOW if result.t[-1] > STEADY_WINDOW else 0.0
     rows = (result.t >= start) & np.isfinite(s_est)
-    truth = np.array([path.closest(x, y) for x, y in
-                      zip(result.columns['x'][rows], result.columns['y'][rows])])
+    truth = closest_along(path, result.columns['x'], result.columns['y'],
+                          result.columns['theta'])[rows]  # on its branch
     err = s_est[rows] - truth
     if path.closed:
         err = np.mod(err + path.length / 2, path.length) - path.length / 2

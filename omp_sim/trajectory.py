@@ -23,7 +23,7 @@ import numpy as np
 from omp_control.config import SimConfig
 from omp_control.errors import ConfigError
 from omp_control.model import (platform_velocity, PlatformParams, wheel_speeds, wrap_angle)
-from omp_control.paths import ReferenceGenerator, ReferencePath
+from omp_control.paths import closest_along, ReferenceGenerator, ReferencePath
 
 #: Columns of trajectory.csv, in order (SI units, radians).
 CSV_COLUMNS = (
@@ -109,8 +109,12 @@ def trajectory(t, pose, twist, x_r, e_p, e_b, u, V2, platform: PlatformParams,
 
 
 def path_following_errors(path: ReferencePath, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Nearest path point (x_r, y_r, theta_r) and error (pose - it, heading wrapped) per row."""
-    s = np.array([path.closest(x, y) for x, y in pose[:, :2]])
+    """
+    Nearest path point (x_r, y_r, theta_r) and error (pose - it, heading wrapped) per row.
+
+    Followed from row to row, so that through a crossing it is on the platform's branch.
+    """
+    s = closest_along(path, pose[:, 0], pose[:, 1], pose[:, 2])
     g = path.sample(s)
     ref = np.stack([g.x, g.y, np.unwrap(g.heading)], axis=1)
     err = pose - ref

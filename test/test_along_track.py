@@ -12,6 +12,7 @@ from helpers import EXPERIMENT, PAPER, PATHS
 import numpy as np
 from omp_control.along_track import AlongTrackParams, ArcLengthEstimator
 from omp_control.config import load_config
+from omp_control.paths import closest_along
 from omp_sim.components import simulate_components
 import pytest
 
@@ -118,7 +119,7 @@ def test_the_camera_loop_on_every_track_holds_the_band_from_10_s(tracks, name):
     ('circle', 4e-3), ('sinusoid', 8e-3), ('figure_eight', 5e-3), ('waypoints', 8e-3)])
 def test_the_along_track_estimate_follows_the_truth_on_curved_tracks(tracks, name, bound):
     cfg, r = tracks[name]
-    truth = np.array([cfg.path.closest(x, y) for x, y in zip(r.columns['x'], r.columns['y'])])
+    truth = closest_along(cfg.path, r.columns['x'], r.columns['y'], r.columns['theta'])
     err = np.array([wrapped(cfg.path, d) for d in r.columns['s_est'] - truth])
     assert np.abs(err[r.t >= 10.0]).max() <= bound
 

@@ -6,7 +6,8 @@ from helpers import PATHS
 import numpy as np
 from numpy.testing import assert_allclose
 from omp_control.errors import ConfigError
-from omp_control.paths import (Circle, FigureEight, Line, ReferenceGenerator, Sinusoid, Waypoints)
+from omp_control.paths import (
+    Circle, closest_along, FigureEight, Line, ReferenceGenerator, Sinusoid, Waypoints)
 import pytest
 
 
@@ -139,3 +140,26 @@ def test_bad_path_parameters_name_the_field(build, field):
     with pytest.raises(ConfigError) as err:
         build()
     assert err.value.field == field
+
+
+def test_the_nearest_points_along_a_trajectory_stay_on_its_branch_through_a_crossing():
+    """Through the figure-eight's centre, the nearest point anywhere jumps to the other branch."""
+    path = FigureEight(0.4)
+    s = np.linspace(path.length - 0.03, path.length + 0.03, 61) % path.length
+    g = path.sample(s)
+    x, y = g.x + 1e-4, g.y  # a hair off the branch: at the centre both are as near
+    along = closest_along(path, x, y)
+    d = (along - s + path.length / 2) % path.length - path.length / 2
+    assert np.abs(d).max() < 1e-3
+    anywhere = np.array([path.closest(xi, yi) for xi, yi in zip(x, y)])
+    assert np.abs((anywhere - s + path.length / 2) % path.length - path.length / 2).max() > 0.1
+
+
+@pytest.mark.parametrize('heading, branch', [(0.25 * math.pi, 0.0), (0.75 * math.pi, 0.5)])
+def test_a_trajectory_starting_on_the_crossing_is_on_the_branch_it_heads_along(heading, branch):
+    path = FigureEight(0.4)
+    along = closest_along(path, [0.0, 0.001 * math.cos(heading)], [0.0, 0.001 * math.sin(heading)],
+                          [heading, heading])
+    s = branch * path.length
+    assert abs((along[0] - s + path.length / 2) % path.length - path.length / 2) < 1e-3
+    assert float(path.sample(along[1]).heading) == pytest.approx(heading, abs=0.05)

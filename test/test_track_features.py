@@ -14,7 +14,7 @@ from helpers import EXPERIMENT, PAPER
 import numpy as np
 from numpy.testing import assert_allclose
 from omp_control.config import config_from_parameters, load_config
-from omp_control.paths import Circle, Line
+from omp_control.paths import Circle, closest_along, Line
 from omp_perception.camera import CameraParams
 from omp_perception.line_detector import DetectorParams, LineDetector
 from omp_perception.noise import seed_for
@@ -199,7 +199,7 @@ def test_the_loop_drives_on_past_a_spur(angle):
                                   'track.branch_length': 0.15, 'simulation.duration': 85.0})
     r = simulate_components(cfg)
     assert r.columns['line_found'].min() == 1.0
-    s = np.array([cfg.path.closest(x, y) for x, y in zip(r.columns['x'], r.columns['y'])])
+    s = closest_along(cfg.path, r.columns['x'], r.columns['y'], r.columns['theta'])
     past = (r.t >= 10.0) & (s > 0.9)  # the spur behind it
     assert past.any()
     err = np.abs(r.array('e_x', 'e_y', 'e_theta')[past]).max(axis=0)
