@@ -6,16 +6,20 @@ The camera loop over curvature and speed: tracks with radii down to 0.13 m, 0.01
 Circles of 0.15, 0.3 and 0.6 m radius, and the sinusoid (4.5 m of it) and figure-eight of
 config/, each at 0.01, 0.03 and 0.1 m/s. Each case is the
 graph's components in one process (camera and compass at 75 ms, as the paper's experiment),
-the platform started on the line 2 mm beside it; it prints the largest true errors
-from 10 s, the frames without the line and whether the case holds the 1 mm / 1 deg band and
-the paper's experimental bands (2.96 mm, 2.17 mm, 2.89 deg). Target: the 1 mm / 1 deg band
-for radii down to 0.15 m and speeds from 0.01 to 0.1 m/s.
+the platform started on the line 2 mm beside it, once with the law run on what the frame saw
+(the paper) and once on where the platform will be when the period ends
+(master.latency_periods 1: the model and the voltages sent); it prints the largest true
+errors from 10 s, the frames without the line and whether the case holds the 1 mm / 1 deg
+band and the paper's experimental bands (2.96 mm, 2.17 mm, 2.89 deg). Target: the 1 mm /
+1 deg band for radii down to 0.15 m and speeds from 0.01 to 0.1 m/s.
 """
 
 from __future__ import annotations
 
 import argparse
+from concurrent.futures import ProcessPoolExecutor
 import math
+import os
 from pathlib import Path
 import sys
 
@@ -37,7 +41,7 @@ SPEEDS = (0.01, 0.03, 0.1)  # [m/s]
 AFTER = 10.0  # [s] errors from here on
 
 
-def case(files: list[str], overrides: dict, speed: float, duration: float):
+def case(files: list[str], overrides: dict, speed: float, duration: float, ahead: int = 0):
     """Return (the sharpest curve's radius [m], the largest errors from AFTER, lost frames)."""
     base = load_config(FILES + [REPO / 'config' / f for f in files])
     cfg = config_from_parameters({**base.params, **overrides})
@@ -49,7 +53,7 @@ def case(files: list[str], overrides: dict, speed: float, duration: float):
         'simulation.duration': duration if cfg.path.closed else min(
             duration, (cfg.path.length - 2 * s0) / speed),
         'initial.pose': [float(g.x) + 0.002 * math.sin(h), float(g.y) - 0.002 * math.cos(h), h],
-        'initial.velocity': [0.0, 0.0, 0.0]})
+        'initial.velocity': [0.0, 0.0, 0.0], 'master.latency_periods': ahead})
     kappa = np.abs(cfg.path.sample(np.linspace(0.0, cfg.path.length, 2000)).curvature)
     r = simulate_components(cfg)
     err = np.abs(r.array('e_x', 'e_y', 'e_theta')[r.t >= AFTER]).max(axis=0)
@@ -57,24 +61,31 @@ def case(files: list[str], overrides: dict, speed: float, duration: float):
     return 1.0 / kappa.max(), err, lost
 
 
+def _case(args):
+    return case(*args)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--duration', type=float, default=40.0, help='sim time per case [s]')
     args = parser.parse_args()
     band = PAPER['error_band']
-    print(f'camera loop, 75 ms, up to {args.duration:g} s a case; errors from {AFTER:g} s')
-    print(f"{'track':<14} {'R min [m]':>9} {'speed [m/s]':>11} {'e_x [mm]':>9} {'e_y [mm]':>9} "
-          f"{'e_th [deg]':>10} {'lost':>5}  1 mm / 1 deg  paper's bands")
-    for name, files, overrides in TRACKS:
-        for speed in SPEEDS:
-            radius, err, lost = case(files, overrides, speed, args.duration)
-            tight = err[0] <= 1e-3 and err[1] <= 1e-3 and err[2] <= math.radians(1.0)
-            paper = (err[0] <= band['x_m'] and err[1] <= band['y_m']
-                     and err[2] <= band['theta_rad'])
-            print(f'{name:<14} {radius:>9.3f} {speed:>11g} {err[0] * 1e3:>9.3f} '
-                  f'{err[1] * 1e3:>9.3f} '
-                  f'{math.degrees(err[2]):>10.3f} {lost:>5}  {"yes" if tight else "NO":<12}  '
-                  f'{"yes" if paper else "NO"}')
+    jobs = [(name, files, overrides, speed, ahead) for name, files, overrides in TRACKS
+            for speed in SPEEDS for ahead in (0, 1)]
+    with ProcessPoolExecutor(os.cpu_count() or 1) as pool:
+        results = pool.map(_case, [(f, o, s, args.duration, a) for _, f, o, s, a in jobs])
+    print(f'camera loop, 75 ms, up to {args.duration:g} s a case; errors from {AFTER:g} s; '
+          'ahead: the law on the platform a period on')
+    print(f"{'track':<14} {'R min [m]':>9} {'speed [m/s]':>11} {'ahead':>5} {'e_x [mm]':>9} "
+          f"{'e_y [mm]':>9} {'e_th [deg]':>10} {'lost':>5}  1 mm / 1 deg  paper's bands")
+    for (name, _, _, speed, ahead), (radius, err, lost) in zip(jobs, results):
+        tight = err[0] <= 1e-3 and err[1] <= 1e-3 and err[2] <= math.radians(1.0)
+        paper = (err[0] <= band['x_m'] and err[1] <= band['y_m']
+                 and err[2] <= band['theta_rad'])
+        print(f"{name:<14} {radius:>9.3f} {speed:>11g} {'yes' if ahead else 'no':>5} "
+              f'{err[0] * 1e3:>9.3f} {err[1] * 1e3:>9.3f} '
+              f'{math.degrees(err[2]):>10.3f} {lost:>5}  {"yes" if tight else "NO":<12}  '
+              f'{"yes" if paper else "NO"}')
 
 
 if __name__ == '__main__':
