@@ -259,6 +259,20 @@ def test_the_figure_eights_crossing_through_the_graph(tmp_path):
     assert np.hypot(graph.columns['x'][-1], graph.columns['y'][-1]) > 0.05  # past it
 
 
+def test_every_camera_feature_through_the_graph(tmp_path):
+    """config/camera_features.yaml and a spur: the nodes render and see what offline does."""
+    features = REPO / 'config' / 'camera_features.yaml'
+    cfg, codes, graph, _ = run_graph(
+        tmp_path, PAPER, EXPERIMENT, features, **{
+            'simulation.duration': 6.0, 'track.branch_at': 0.0, 'track.branch_length': 0.15})
+    assert all(code == 0 for code in codes.values()), codes
+    assert cfg.params['line_detector.contrast'] > 0 and cfg.params['camera.exposure'] > 0
+    offline = simulate_components(cfg)
+    for name in ('x', 'y', 'theta', 'u1', 'u2', 'u3', 's_est'):
+        assert_allclose(graph.columns[name], offline.columns[name], rtol=0, atol=1e-9,
+                        err_msg=name)
+
+
 def test_ground_truth_lockstep_equals_the_offline_simulation(tmp_path):
     cfg, codes, graph, _ = run_graph(
         tmp_path, PAPER, EXPERIMENT, **{'master.error_source': 'ground_truth'})
