@@ -20,6 +20,8 @@ bench: $(STAMP)
 	tools/isolated $(PY) bench/bench_graph.py
 	tools/isolated $(PY) bench/bench_bags.py
 	tools/isolated $(PY) bench/bench_robustness.py
+	$(PY) bench/bench_tracks.py
+	$(PY) bench/bench_camera.py
 
 $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	@$(PYTHON) -c 'import sys; v = sys.version_info[:2]; sys.exit(0 if (3, 10) <= v <= (3, 13) else \

@@ -142,9 +142,9 @@ def closest_along(path: ReferencePath, x, y, theta=None, reach: float = 0.05) ->
     Return the arc lengths [m] of the nearest points of a path to a trajectory x, y [m].
 
     Each within ``reach`` [m] of arc of the one before, so that through a crossing they stay
-    on the branch the trajectory is on; the first, given the headings ``theta`` [rad], of
-    the points within a millimetre as near as the nearest, the one the path heads most as the
-    first heading (on a crossing: the branch it heads along).
+    on the branch the trajectory is on; the first, given the headings ``theta`` [rad], near
+    the one of the points within a centimetre as near as the nearest that the path heads most
+    as the first heading (started on a crossing: the branch it heads along).
     """
     s = []
     for xi, yi in zip(x, y):
@@ -152,7 +152,7 @@ def closest_along(path: ReferencePath, x, y, theta=None, reach: float = 0.05) ->
         if near is None and theta is not None:
             grid = path.sample(np.linspace(0.0, path.length, 4000))
             d = np.hypot(grid.x - xi, grid.y - yi)  # [m]
-            along = np.where(d <= d.min() + 1e-3, np.cos(grid.heading - theta[0]), -np.inf)
+            along = np.where(d <= d.min() + 0.01, np.cos(grid.heading - theta[0]), -np.inf)
             near = float(grid.s[int(np.argmax(along))])
         s.append(path.closest(xi, yi, near, reach))
     return np.array(s)

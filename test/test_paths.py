@@ -155,11 +155,15 @@ def test_the_nearest_points_along_a_trajectory_stay_on_its_branch_through_a_cros
     assert np.abs((anywhere - s + path.length / 2) % path.length - path.length / 2).max() > 0.1
 
 
+@pytest.mark.parametrize('beside', [0.0, 0.002, -0.004])  # [m] to the left of its branch
 @pytest.mark.parametrize('heading, branch', [(0.25 * math.pi, 0.0), (0.75 * math.pi, 0.5)])
-def test_a_trajectory_starting_on_the_crossing_is_on_the_branch_it_heads_along(heading, branch):
+def test_a_trajectory_starting_on_the_crossing_is_on_the_branch_it_heads_along(
+        heading, branch, beside):
+    """Beside its branch at the crossing, it is on the other one: still the branch it heads."""
     path = FigureEight(0.4)
-    along = closest_along(path, [0.0, 0.001 * math.cos(heading)], [0.0, 0.001 * math.sin(heading)],
-                          [heading, heading])
+    x0, y0 = -beside * math.sin(heading), beside * math.cos(heading)
+    along = closest_along(path, [x0, x0 + 0.001 * math.cos(heading)],
+                          [y0, y0 + 0.001 * math.sin(heading)], [heading, heading])
     s = branch * path.length
     assert abs((along[0] - s + path.length / 2) % path.length - path.length / 2) < 1e-3
     assert float(path.sample(along[1]).heading) == pytest.approx(heading, abs=0.05)
