@@ -3,6 +3,9 @@ PNG figures of a run like the paper's Figs 9-17, from trajectory columns.
 
 Works on the column dictionary of a Trajectory or of a trajectory.csv read back, so the same
 figures can be drawn for any run that has those columns (see omp_sim.trajectory.CSV_COLUMNS).
+A camera run (with the master's along-track estimate ``s_est``) also gets ALONG_TRACK: the
+estimate's error against the arc length of the path's point nearest the platform, on its
+branch.
 """
 
 from __future__ import annotations
@@ -14,20 +17,23 @@ import matplotlib
 matplotlib.use('Agg')  # files only, no display
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from omp_sim.metrics import PAPER  # noqa: E402
+from omp_control.paths import closest_along, ReferencePath  # noqa: E402
+from omp_sim.metrics import PAPER, STEADY_WINDOW  # noqa: E402
 
 FIGURES = (
     'path', 'posture_error', 'backstepping_error', 'wheel_speeds', 'tracking_errors_bands',
     'linear_velocity', 'angular_velocity')
+ALONG_TRACK = 'along_track'
 
 
 def write_figures(
-    cols: dict[str, np.ndarray], velocity: np.ndarray, out_dir: str | Path
+    cols: dict[str, np.ndarray], velocity: np.ndarray, out_dir: str | Path,
+    path: ReferencePath | None = None
 ) -> list[Path]:
     """
     Write the seven figures (FIGURES) into ``out_dir``; velocity is q_C' (N, 3).
 
-    Returns the paths.
+    With the run's ``path``, a camera run's ALONG_TRACK too. Returns the paths.
     """
     out_dir = Path(out_dir)
     t = cols['t']
@@ -123,4 +129,19 @@ def write_figures(
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
         save(fig, name)
+
+    s_est = cols.get('s_est')
+    if path is not None and s_est is not None and np.isfinite(s_est).any():
+        truth = closest_along(path, cols['x'], cols['y'], cols['theta'])
+        err = s_est - truth
+        if path.closed:
+            err = np.mod(err + path.length / 2, path.length) - path.length / 2
+        fig, ax = plt.subplots(figsize=(7, 4))
+        ax.plot(t, err * 1e3, lw=1)
+        ax.axvline(STEADY_WINDOW, color='k', ls=':', lw=1, label='summary from here')
+        ax.set(xlabel='t [s]', ylabel='s_est - s [mm]',
+               title="The master's along-track estimate against the truth")
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+        save(fig, ALONG_TRACK)
     return written

@@ -71,7 +71,7 @@ def plot(args) -> int:
     cfg = load_config(args.config or [run_folder / 'params.yaml'])
     result = load_run(data, cfg)
     out.mkdir(parents=True, exist_ok=True)
-    for written in write_figures(result.columns, result.velocity(), out):
+    for written in write_figures(result.columns, result.velocity(), out, cfg.path):
         print(written)
     return 0
 

@@ -17,7 +17,7 @@ import shutil
 import tempfile
 
 from omp_cli.figures import write_figures
-from omp_control.config import SimConfig, write_parameters
+from omp_control.config import build_path, SimConfig, write_parameters
 from omp_sim.metrics import is_papers_case, PAPER, trajectory_summary
 from omp_sim.trajectory import Trajectory
 
@@ -63,7 +63,7 @@ def write_run(out: Path, result: Trajectory, summary: dict, params: dict, figure
         write_parameters(tmp / 'params.yaml', params)
         (tmp / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n', encoding='utf-8')
         if figures:
-            write_figures(result.columns, result.velocity(), tmp)
+            write_figures(result.columns, result.velocity(), tmp, build_path(params))
         if replace and out.exists():
             shutil.rmtree(out)
         if not out.exists():

@@ -11,7 +11,8 @@ import sys
 
 from helpers import PAPER as PAPER_CONFIG
 from helpers import REPO
-from omp_cli.figures import FIGURES
+import numpy as np
+from omp_cli.figures import ALONG_TRACK, FIGURES
 from omp_cli.sim import main
 from omp_sim.trajectory import CSV_COLUMNS
 import pytest
@@ -45,6 +46,7 @@ def test_run_folder_has_csv_summary_and_figures(tmp_path, capsys):
     for name in FIGURES:
         png = out / f'{name}.png'
         assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and png.stat().st_size > 5000
+    assert not (out / f'{ALONG_TRACK}.png').exists()  # the ground truth: no estimate
     printed = capsys.readouterr().out
     assert 'convergence time' in printed and 'paper' in printed
     assert [p.name for p in tmp_path.iterdir()] == ['run']  # no temporary folder left behind
@@ -208,6 +210,17 @@ def test_components_mode_runs_the_graphs_components(tmp_path):
         and 'line_found' in header
     )
     assert json.loads((out / 'summary.json').read_text())['run']['mode'] == 'components'
+
+
+def test_a_camera_run_draws_its_along_track_estimate_against_the_truth(tmp_path):
+    import matplotlib.image
+
+    out = tmp_path / 'run'
+    experiment = PAPER_CONFIG.parent / 'paper_experiment.yaml'
+    assert main(['--config', str(PAPER_CONFIG), '--config', str(experiment), '--out', str(out),
+                 '--mode', 'components', '--duration', '6']) == 0
+    png = matplotlib.image.imread(out / f'{ALONG_TRACK}.png')
+    assert png.shape[0] > 300 and np.ptp(png[..., :3]) > 0.5  # a figure, not a blank
 
 
 def test_console_script_prints_no_traceback(tmp_path):
