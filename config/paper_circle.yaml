@@ -20,6 +20,14 @@
       K1: [1.2, 1.2, 1.9]             # [1/s] diagonal (Table 1)
       K2: [4.3346, 4.3346, 4.9617]    # [1/s] diagonal (Table 1)
       period: 0.001                   # [s] the paper's simulation step
+      law: backstepping               # eq 20 (computed_torque, sliding_mode: omp_control.laws)
+      # the other laws' gains, with the error poles of eq 23 for Table 1's K1, K2
+      # (-1.56 and -3.97 /s on x, y; -2.27 and -4.59 /s on theta)
+      kp: [6.2, 6.2, 10.43]           # [1/s^2] computed_torque
+      kd: [5.53, 5.53, 6.86]          # [1/s] computed_torque
+      smc_lambda: [1.56, 1.56, 2.27]  # [1/s] sliding_mode: the surface's slow pole
+      smc_gain: [0.05, 0.05, 0.2]     # [m/s^2, m/s^2, rad/s^2] sliding_mode: reaching gain
+      smc_boundary: [0.0125, 0.0125, 0.05]  # [m/s, m/s, rad/s] sliding_mode: K / phi = 4 /s
     path:
       type: circle
       radius: 0.3          # [m]

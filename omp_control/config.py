@@ -21,6 +21,7 @@ from typing import Sequence
 import numpy as np
 from omp_control.controller import gain_matrix
 from omp_control.errors import ConfigError
+from omp_control.laws import make_law
 from omp_control.model import PlatformParams
 from omp_control.parameters import ALL, CORE, GRAPH, ros_parameters, validate
 from omp_control.paths import PATH_TYPES, ReferencePath
@@ -156,6 +157,7 @@ def config_from_parameters(flat: dict, extra=GRAPH) -> SimConfig:
         platform, **{k: getattr(platform, k) * p[f'plant.scale_{k}'] for k in scaled})
     K1 = gain_matrix(p['controller.K1'], 'controller.K1')
     K2 = gain_matrix(p['controller.K2'], 'controller.K2')
+    make_law(platform, p)  # controller.law is known and its gains are valid
     path = build_path(p)
     dt, period = p['plant.dt'], p['controller.period']
     check_period(period, dt)

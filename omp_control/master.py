@@ -47,9 +47,10 @@ import math
 
 from omp_control.along_track import AlongTrackParams, ArcLengthEstimator
 from omp_control.config import SimConfig
-from omp_control.controller import BacksteppingController, ControlStep, scale_to_limit
+from omp_control.controller import ControlStep, scale_to_limit
 from omp_control.dynamics import Plant
 from omp_control.errors import ConfigError
+from omp_control.laws import make_law
 from omp_control.model import platform_rates, wheel_rates
 from omp_control.paths import ReferenceGenerator
 from omp_control.stop import Brake, BrakeParams
@@ -107,7 +108,7 @@ class BacksteppingMaster:
         self.cfg = cfg
         self.error_source = cfg.params['master.error_source']
         self.servo_mode = cfg.params['servo.mode']
-        self.controller = BacksteppingController(cfg.platform, cfg.K1, cfg.K2)
+        self.controller = make_law(cfg.platform, cfg.params)  # controller.law
         self.reference = ReferenceGenerator(cfg.path, cfg.v_R, cfg.s0)
         p = cfg.params
         self.along = ArcLengthEstimator(cfg.path, cfg.s0, AlongTrackParams(

@@ -134,6 +134,15 @@ CONTROLLER = (
     _a('controller.K1', '1/s', 'gain K1: 3 numbers (diagonal) or 9 (3x3 row by row), SPD', (3, 9)),
     _a('controller.K2', '1/s', 'gain K2: 3 numbers (diagonal) or 9 (3x3 row by row), SPD', (3, 9)),
     _d('controller.period', 's', 'control period (zero-order hold)', high=10.0, positive=True),
+    Spec('controller.law', 'string', '', 'control law: backstepping (eq 20), computed_torque, '
+         'sliding_mode, or one registered as an omp_backstepping.laws entry point'),
+    _a('controller.kp', '1/s^2', 'computed_torque: proportional gain on e_p, diagonal', (3,)),
+    _a('controller.kd', '1/s', 'computed_torque: derivative gain on e_p, diagonal', (3,)),
+    _a('controller.smc_lambda', '1/s', 'sliding_mode: surface slope Lambda, diagonal', (3,)),
+    _a('controller.smc_gain', 'm/s^2, m/s^2, rad/s^2', 'sliding_mode: reaching gain K, '
+       'diagonal', (3,)),
+    _a('controller.smc_boundary', 'm/s, m/s, rad/s', 'sliding_mode: boundary layer phi '
+       '(against chattering), diagonal', (3,)),
 )
 REFERENCE = (
     _d('reference.v_R', 'm/s', 'reference speed along the path', high=100.0, positive=True),

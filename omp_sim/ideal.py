@@ -1,5 +1,5 @@
 """
-The paper's simulation: reference, backstepping controller and plant in one process.
+The paper's simulation: reference, controller (controller.law) and plant in one process.
 
 The controller runs every ``period`` seconds on the true state; its output, scaled down as a
 whole where a wheel would pass the supply, is held (zero-order hold) while the plant
@@ -14,8 +14,9 @@ from array import array
 
 import numpy as np
 from omp_control.config import SimConfig
-from omp_control.controller import BacksteppingController, scale_to_limit
+from omp_control.controller import scale_to_limit
 from omp_control.dynamics import Plant
+from omp_control.laws import make_law
 from omp_control.paths import ReferenceGenerator
 from omp_sim.trajectory import periods, Progress, Trajectory, trajectory
 
@@ -28,7 +29,7 @@ def simulate(cfg: SimConfig, progress: Progress | None = None) -> Trajectory:
 
     ``progress``, if given, is called with the fraction done (0 to 1) a hundred times a run.
     """
-    controller = BacksteppingController(cfg.platform, cfg.K1, cfg.K2)
+    controller = make_law(cfg.platform, cfg.params)  # controller.law
     plant = Plant(cfg.plant_platform, cfg.pose0 + cfg.velocity0, cfg.dt)
     n = cfg.periods
     t = np.arange(n) * cfg.period

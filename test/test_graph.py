@@ -259,6 +259,18 @@ def test_the_figure_eights_crossing_through_the_graph(tmp_path):
     assert np.hypot(graph.columns['x'][-1], graph.columns['y'][-1]) > 0.05  # past it
 
 
+@pytest.mark.parametrize('law', ['computed_torque', 'sliding_mode'])
+def test_another_law_through_the_graph(tmp_path, law):
+    """controller.law: the master node runs the law the components run, to 1e-9."""
+    cfg, codes, graph, _ = run_graph(
+        tmp_path, PAPER, EXPERIMENT, **{'simulation.duration': 6.0, 'controller.law': law})
+    assert all(code == 0 for code in codes.values()), codes
+    offline = simulate_components(cfg)
+    for name in ('x', 'y', 'theta', 'u1', 'u2', 'u3'):
+        assert_allclose(graph.columns[name], offline.columns[name], rtol=0, atol=1e-9,
+                        err_msg=name)
+
+
 def test_every_camera_feature_through_the_graph(tmp_path):
     """config/camera_features.yaml and a spur: the nodes render and see what offline does."""
     features = REPO / 'config' / 'camera_features.yaml'

@@ -1,0 +1,121 @@
+"""
+The control laws behind one interface: each does what its equations say, and follows the path.
+
+On the model (eq 9) each law's voltages give the acceleration its error dynamics ask for;
+each converges on the paper's circle in its simulation and with the camera at 75 ms; bad
+gains and unknown names are refused naming the field; a law of one's own registers by entry
+point.
+"""
+
+from importlib.metadata import EntryPoint
+import math
+
+from helpers import EXPERIMENT, PAPER
+import numpy as np
+from numpy.testing import assert_allclose
+from omp_control import laws
+from omp_control.config import config_from_parameters, load_config
+from omp_control.controller import ControlStep
+from omp_control.dynamics import f
+from omp_control.errors import ConfigError
+from omp_sim.components import simulate_components
+from omp_sim.ideal import simulate
+from omp_sim.metrics import trajectory_summary
+import pytest
+
+BASE = load_config(PAPER).params
+CFG = config_from_parameters(BASE)
+STATES = [((0.31, 0.02, 1.7), (0.001, 0.012, 0.05)), ((-0.2, 0.25, 3.9), (-0.01, 0.0, -0.02))]
+REFERENCE = ((0.3, 0.0, math.pi / 2), (0.0, 0.0127, 0.0423), (-0.00054, 0.0, 0.0))
+
+
+def law(name: str, **gains):
+    return laws.make_law(CFG.platform, {**BASE, 'controller.law': name, **gains})
+
+
+def acceleration(step: ControlStep, x1, x2) -> np.ndarray:
+    """Return the model's x2' (eq 9) under the step's voltages."""
+    return np.array(f(0.0, (*x1, *x2), step.u, CFG.platform)[3:])
+
+
+@pytest.mark.parametrize('x1, x2', STATES)
+def test_computed_torque_gives_the_pd_error_dynamics_on_the_model(x1, x2):
+    ct = law('computed_torque')
+    x_r, x_r_dot, x_r_ddot = REFERENCE
+    step = ct.compute(x1, x2, x_r, x_r_dot, x_r_ddot)
+    ep, ev = np.array(step.e_p), np.array(x2) - np.array(x_r_dot)
+    kp, kd = np.array(BASE['controller.kp']), np.array(BASE['controller.kd'])
+    # e_p'' = x2' - x_r'' = -Kd e_p' - Kp e_p
+    assert_allclose(acceleration(step, x1, x2) - x_r_ddot, -kd * ev - kp * ep, atol=1e-12)
+
+
+@pytest.mark.parametrize('x1, x2', STATES)
+def test_sliding_mode_reaches_its_surface_at_its_gain(x1, x2):
+    sm = law('sliding_mode')
+    x_r, x_r_dot, x_r_ddot = REFERENCE
+    step = sm.compute(x1, x2, x_r, x_r_dot, x_r_ddot)
+    lam, K = np.array(BASE['controller.smc_lambda']), np.array(BASE['controller.smc_gain'])
+    phi = np.array(BASE['controller.smc_boundary'])
+    ev = np.array(x2) - np.array(x_r_dot)
+    s = np.array(step.e_b)
+    assert_allclose(s, ev + lam * np.array(step.e_p), atol=1e-15)
+    # s' = e_v' + Lambda e_p' = -K sat(s / phi)
+    s_dot = acceleration(step, x1, x2) - x_r_ddot + lam * ev
+    assert_allclose(s_dot, -K * np.clip(s / phi, -1.0, 1.0), atol=1e-12)
+
+
+@pytest.mark.parametrize('name', ['backstepping', 'computed_torque', 'sliding_mode'])
+def test_each_law_follows_the_papers_circle(name):
+    """The paper's simulation (1 ms, ground truth) and the camera and compass at 75 ms."""
+    cfg = config_from_parameters({**BASE, 'controller.law': name, 'simulation.duration': 20.0})
+    s = trajectory_summary(simulate(cfg), cfg.params)
+    assert s['convergence_time_s'] <= 5.0
+    camera = load_config([PAPER, EXPERIMENT]).params
+    cfg = config_from_parameters({**camera, 'controller.law': name, 'simulation.duration': 25.0})
+    r = simulate_components(cfg)
+    err = np.abs(r.array('e_x', 'e_y', 'e_theta')[r.t >= 10.0]).max(axis=0)
+    assert err[0] <= 1e-3 and err[1] <= 1e-3 and err[2] <= math.radians(1.0), err
+
+
+def test_the_laws_differ():
+    """The same state: three laws, three answers (the selection is not a no-op)."""
+    x1, x2 = STATES[0]
+    u = {name: law(name).compute(x1, x2, *REFERENCE).u for name in laws.BUILT_IN}
+    assert len({tuple(np.round(v, 9)) for v in u.values()}) == 3
+
+
+@pytest.mark.parametrize('name, value, field', [
+    ('controller.law', 'lqr', 'controller.law'),
+    ('controller.kp', [1.0, -1.0, 1.0], 'controller.kp'),
+    ('controller.smc_boundary', [0.01, 0.0, 0.05], 'controller.smc_boundary'),
+])
+def test_an_unknown_law_or_a_bad_gain_is_refused_naming_the_field(name, value, field):
+    overrides = {name: value}
+    if name != 'controller.law':
+        overrides['controller.law'] = 'computed_torque' if 'kp' in name else 'sliding_mode'
+    with pytest.raises(ConfigError) as err:
+        config_from_parameters({**BASE, **overrides})
+    assert err.value.field == field
+
+
+class OneOfMine:
+    """A user's law: P on e_p into the backstepping law's own voltages, halved."""
+
+    def __init__(self, platform, params):
+        self.inner = laws.make_law(platform, {**params, 'controller.law': 'backstepping'})
+
+    def compute(self, *args):
+        step = self.inner.compute(*args)
+        return step._replace(u=tuple(0.5 * u for u in step.u))
+
+
+def test_a_law_of_ones_own_registers_by_entry_point(monkeypatch):
+    mine = EntryPoint('mine', f'{__name__}:OneOfMine', laws.ENTRY_POINTS)
+    monkeypatch.setattr(laws, 'entry_points',
+                        lambda group: [mine] if group == laws.ENTRY_POINTS else [])
+    assert 'mine' in laws.available()
+    x1, x2 = STATES[0]
+    u = law('mine').compute(x1, x2, *REFERENCE).u
+    assert_allclose(u, 0.5 * np.array(law('backstepping').compute(x1, x2, *REFERENCE).u))
+    cfg = config_from_parameters({**BASE, 'controller.law': 'mine', 'simulation.duration': 1.0})
+    assert len(simulate(cfg).t) == cfg.periods
