@@ -28,6 +28,8 @@
       smc_lambda: [1.56, 1.56, 2.27]  # [1/s] sliding_mode: the surface's slow pole
       smc_gain: [0.05, 0.05, 0.2]     # [m/s^2, m/s^2, rad/s^2] sliding_mode: reaching gain
       smc_boundary: [0.0125, 0.0125, 0.05]  # [m/s, m/s, rad/s] sliding_mode: K / phi = 4 /s
+      kin_kp: [1.2, 1.2, 1.9]         # [1/s] kinematic_p: K1's P on the posture
+      kin_kv: [4.3346, 4.3346, 4.9617]  # [1/s] kinematic_p: K2's rate for the velocity (volts)
     path:
       type: circle
       radius: 0.3          # [m]

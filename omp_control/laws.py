@@ -17,6 +17,10 @@ of eqs 14 and 16; for the others a measure of the errors). ``controller.law`` pi
   u = B^-1 (x_r'' - Lambda e_v - K sat(s / phi) - A x2), sat(z) = clip(z, -1, 1): a boundary
   layer phi against chattering (Slotine and Li, Applied Nonlinear Control, 1991, Sec. 7.2);
   e_b is s, alpha = x_r' - Lambda e_p.
+* ``kinematic_p``: the reference velocity fed forward plus P on x, y and heading,
+  alpha = x_r' - Kp e_p, the shape of WPILib's HolonomicDriveController (the wheel speeds of
+  alpha are what servos in velocity mode track); in voltage mode the voltages bring the
+  velocity to alpha at the rate Kv, u = B^-1 (Kv (alpha - x2) - A x2); e_b = x2 - alpha.
 
 All gains are diagonals, per axis x, y, theta. A law of one's own is one class with
 ``compute``, made by a factory ``f(platform, params)`` (the model's PlatformParams and the
@@ -57,7 +61,7 @@ def _diagonal(params: dict, name: str) -> tuple[float, float, float]:
     return float(K[0, 0]), float(K[1, 1]), float(K[2, 2])
 
 
-def _step(p: PlatformParams, x1, x2, ep, ev, accel, alpha, e_b) -> ControlStep:
+def _step(p: PlatformParams, x1, x2, ep, accel, alpha, e_b) -> ControlStep:
     """Return the step: the voltages B^-1 (accel - A x2) and the errors."""
     A = (p.a_lin, p.a_lin, p.a_rot)  # diagonal of A (eq 9a) [1/s]
     u = drive_voltage(x1[2], *(accel[i] - A[i] * x2[i] for i in range(3)), p)
@@ -81,7 +85,7 @@ class ComputedTorque:
         ep, ev = _errors(x1, x2, x_r, x_r_dot)
         accel = tuple(x_r_ddot[i] - self.kd[i] * ev[i] - self.kp[i] * ep[i] for i in range(3))
         alpha = tuple(x_r_dot[i] - self.kp[i] / self.kd[i] * ep[i] for i in range(3))
-        return _step(self.platform, x1, x2, ep, ev, accel, alpha, ev)
+        return _step(self.platform, x1, x2, ep, accel, alpha, ev)
 
 
 class SlidingMode:
@@ -97,7 +101,21 @@ class SlidingMode:
             x_r_ddot[i] - self.lam[i] * ev[i]
             - self.gain[i] * max(-1.0, min(1.0, s[i] / self.boundary[i])) for i in range(3))
         alpha = tuple(x_r_dot[i] - self.lam[i] * ep[i] for i in range(3))
-        return _step(self.platform, x1, x2, ep, ev, accel, alpha, s)
+        return _step(self.platform, x1, x2, ep, accel, alpha, s)
+
+
+class KinematicP:
+    """Feed-forward plus P on the posture (gain Kp [1/s]), a velocity loop Kv [1/s] in volts."""
+
+    def __init__(self, platform: PlatformParams, kp, kv):
+        self.platform, self.kp, self.kv = platform, kp, kv
+
+    def compute(self, x1, x2, x_r, x_r_dot, x_r_ddot) -> ControlStep:
+        ep, _ = _errors(x1, x2, x_r, x_r_dot)
+        alpha = tuple(x_r_dot[i] - self.kp[i] * ep[i] for i in range(3))
+        e_b = tuple(x2[i] - alpha[i] for i in range(3))
+        accel = tuple(-self.kv[i] * e_b[i] for i in range(3))
+        return _step(self.platform, x1, x2, ep, accel, alpha, e_b)
 
 
 BUILT_IN: dict[str, Callable[[PlatformParams, dict], ControlLaw]] = {
@@ -105,6 +123,8 @@ BUILT_IN: dict[str, Callable[[PlatformParams, dict], ControlLaw]] = {
         platform, p['controller.K1'], p['controller.K2']),
     'computed_torque': lambda platform, p: ComputedTorque(
         platform, _diagonal(p, 'controller.kp'), _diagonal(p, 'controller.kd')),
+    'kinematic_p': lambda platform, p: KinematicP(
+        platform, _diagonal(p, 'controller.kin_kp'), _diagonal(p, 'controller.kin_kv')),
     'sliding_mode': lambda platform, p: SlidingMode(
         platform, _diagonal(p, 'controller.smc_lambda'), _diagonal(p, 'controller.smc_gain'),
         _diagonal(p, 'controller.smc_boundary')),

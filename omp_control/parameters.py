@@ -135,7 +135,10 @@ CONTROLLER = (
     _a('controller.K2', '1/s', 'gain K2: 3 numbers (diagonal) or 9 (3x3 row by row), SPD', (3, 9)),
     _d('controller.period', 's', 'control period (zero-order hold)', high=10.0, positive=True),
     Spec('controller.law', 'string', '', 'control law: backstepping (eq 20), computed_torque, '
-         'sliding_mode, or one registered as an omp_backstepping.laws entry point'),
+         'sliding_mode, kinematic_p, or one registered as an omp_backstepping.laws entry point'),
+    _a('controller.kin_kp', '1/s', 'kinematic_p: P gain on e_p, diagonal', (3,)),
+    _a('controller.kin_kv', '1/s', 'kinematic_p: voltage mode, rate at which the velocity is '
+       'brought to the commanded one, diagonal', (3,)),
     _a('controller.kp', '1/s^2', 'computed_torque: proportional gain on e_p, diagonal', (3,)),
     _a('controller.kd', '1/s', 'computed_torque: derivative gain on e_p, diagonal', (3,)),
     _a('controller.smc_lambda', '1/s', 'sliding_mode: surface slope Lambda, diagonal', (3,)),

@@ -64,7 +64,28 @@ def test_sliding_mode_reaches_its_surface_at_its_gain(x1, x2):
     assert_allclose(s_dot, -K * np.clip(s / phi, -1.0, 1.0), atol=1e-12)
 
 
-@pytest.mark.parametrize('name', ['backstepping', 'computed_torque', 'sliding_mode'])
+@pytest.mark.parametrize('x1, x2', STATES)
+def test_kinematic_p_commands_feed_forward_plus_p_and_tracks_it_at_its_rate(x1, x2):
+    kin = law('kinematic_p')
+    x_r, x_r_dot, x_r_ddot = REFERENCE
+    step = kin.compute(x1, x2, x_r, x_r_dot, x_r_ddot)
+    kp, kv = np.array(BASE['controller.kin_kp']), np.array(BASE['controller.kin_kv'])
+    assert_allclose(step.alpha, np.array(x_r_dot) - kp * np.array(step.e_p), atol=1e-15)
+    assert_allclose(acceleration(step, x1, x2), -kv * (np.array(x2) - step.alpha), atol=1e-12)
+
+
+def test_kinematic_p_drives_velocity_servos_with_its_wheel_speeds():
+    """The shape of WPILib's holonomic controller: the servos' PI loops track alpha."""
+    camera = load_config([PAPER, EXPERIMENT]).params
+    cfg = config_from_parameters({**camera, 'controller.law': 'kinematic_p',
+                                  'servo.mode': 'velocity', 'simulation.duration': 25.0})
+    r = simulate_components(cfg)
+    err = np.abs(r.array('e_x', 'e_y', 'e_theta')[r.t >= 10.0]).max(axis=0)
+    assert err[0] <= 1e-3 and err[1] <= 1e-3 and err[2] <= math.radians(1.0), err
+
+
+@pytest.mark.parametrize('name', ['backstepping', 'computed_torque', 'sliding_mode',
+                                  'kinematic_p'])
 def test_each_law_follows_the_papers_circle(name):
     """The paper's simulation (1 ms, ground truth) and the camera and compass at 75 ms."""
     cfg = config_from_parameters({**BASE, 'controller.law': name, 'simulation.duration': 20.0})
@@ -78,10 +99,10 @@ def test_each_law_follows_the_papers_circle(name):
 
 
 def test_the_laws_differ():
-    """The same state: three laws, three answers (the selection is not a no-op)."""
+    """The same state: each law its own answer (the selection is not a no-op)."""
     x1, x2 = STATES[0]
     u = {name: law(name).compute(x1, x2, *REFERENCE).u for name in laws.BUILT_IN}
-    assert len({tuple(np.round(v, 9)) for v in u.values()}) == 3
+    assert len({tuple(np.round(v, 9)) for v in u.values()}) == len(laws.BUILT_IN) == 4
 
 
 @pytest.mark.parametrize('name, value, field', [
