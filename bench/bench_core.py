@@ -21,6 +21,7 @@ import time
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from omp_control import laws  # noqa: E402
 from omp_control.config import load_config  # noqa: E402
 from omp_control.controller import BacksteppingController  # noqa: E402
 from omp_control.dynamics import Plant  # noqa: E402
@@ -60,6 +61,19 @@ def main() -> None:
 
     rows = [('controller step (eq 10-20)', f'{step_us:.2f} us', '<= 20 us'),
             ('plant RK4 step (1 ms)', f'{plant_us:.2f} us', '')]
+    for name in laws.BUILT_IN:  # every law, one period's step, beside backstepping's
+        law = laws.make_law(cfg.platform, {**cfg.params, 'controller.law': name})
+        batches = 10 if name == 'mppi' else 100
+        calls = 1 if name == 'mppi' else BATCH
+        times = []
+        for _ in range(batches):
+            t0 = time.perf_counter()
+            for _ in range(calls):
+                law.compute(x1, x2, x_r, x_r_dot, x_r_ddot)
+            times.append((time.perf_counter() - t0) / calls * 1e6)
+        us = statistics.median(times)
+        target = '<= 20 ms' if name == 'mppi' else '<= 20 us'
+        rows.append((f'  law {name}, a step', f'{us:.1f} us = {us / step_us:.1f}x', target))
     for period, target in ((1e-3, '>= 200x'), (75e-3, '')):
         run_cfg = dataclasses.replace(cfg, period=period)
         walls = []

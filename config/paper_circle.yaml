@@ -29,6 +29,13 @@
       smc_gain: [0.05, 0.05, 0.2]     # [m/s^2, m/s^2, rad/s^2] sliding_mode: reaching gain
       smc_boundary: [0.0125, 0.0125, 0.05]  # [m/s, m/s, rad/s] sliding_mode: K / phi = 4 /s
       kin_kp: [1.2, 1.2, 1.9]         # [1/s] kinematic_p: K1's P on the posture
+      mppi_samples: 1000              # [1] mppi: sequences a period
+      mppi_horizon: 10                # [1] mppi: steps of mppi_dt ...
+      mppi_dt: 0.075                  # [s] ... 0.75 s ahead
+      mppi_noise: 0.1                 # [V] mppi: the samples' voltage noise
+      mppi_temperature: 30.0          # [1] mppi: softmax temperature
+      mppi_q: [1.0e+6, 1.0e+6, 3.0e+4]  # [1/m^2, 1/m^2, 1/rad^2] mppi: 1 mm costs 1, 1 deg 9
+      mppi_r: [1.0e+4, 1.0e+4, 1.0e+3]  # [s^2/m^2, .., s^2/rad^2] mppi: 1 cm/s costs 1, 0.1 rad/s 10
       kin_kv: [4.3346, 4.3346, 4.9617]  # [1/s] kinematic_p: K2's rate for the velocity (volts)
     path:
       type: circle

@@ -135,8 +135,21 @@ CONTROLLER = (
     _a('controller.K2', '1/s', 'gain K2: 3 numbers (diagonal) or 9 (3x3 row by row), SPD', (3, 9)),
     _d('controller.period', 's', 'control period (zero-order hold)', high=10.0, positive=True),
     Spec('controller.law', 'string', '', 'control law: backstepping (eq 20), computed_torque, '
-         'sliding_mode, kinematic_p, or one registered as an omp_backstepping.laws entry point'),
+         'sliding_mode, kinematic_p, mppi, or one registered as an omp_backstepping.laws '
+         'entry point'),
     _a('controller.kin_kp', '1/s', 'kinematic_p: P gain on e_p, diagonal', (3,)),
+    _i('controller.mppi_samples', '1', 'mppi: voltage sequences rolled out each period', 1,
+       100000),
+    _i('controller.mppi_horizon', '1', 'mppi: steps of mppi_dt rolled out', 1, 1000),
+    _d('controller.mppi_dt', 's', 'mppi: step of the rollouts', high=10.0, positive=True),
+    _d('controller.mppi_noise', 'V', "mppi: standard deviation of the samples' voltage noise",
+       high=1000.0, positive=True),
+    _d('controller.mppi_temperature', '1', 'mppi: temperature of the softmax over the costs',
+       high=1e12, positive=True),
+    _a('controller.mppi_q', '1/m^2, 1/m^2, 1/rad^2', 'mppi: weight of e_p in the cost, '
+       'diagonal', (3,)),
+    _a('controller.mppi_r', 's^2/m^2, s^2/m^2, s^2/rad^2', 'mppi: weight of the velocity error '
+       'in the cost, diagonal', (3,)),
     _a('controller.kin_kv', '1/s', 'kinematic_p: voltage mode, rate at which the velocity is '
        'brought to the commanded one, diagonal', (3,)),
     _a('controller.kp', '1/s^2', 'computed_torque: proportional gain on e_p, diagonal', (3,)),

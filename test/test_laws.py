@@ -98,11 +98,34 @@ def test_each_law_follows_the_papers_circle(name):
     assert err[0] <= 1e-3 and err[1] <= 1e-3 and err[2] <= math.radians(1.0), err
 
 
+def test_mppi_is_repeatable_for_a_seed_and_warm_started():
+    x1, x2 = STATES[0]
+    a, b, c = law('mppi'), law('mppi'), law('mppi', **{'run.seed': 7})
+    ua = [a.compute(x1, x2, *REFERENCE).u for _ in range(3)]
+    assert ua == [b.compute(x1, x2, *REFERENCE).u for _ in range(3)]
+    assert ua != [c.compute(x1, x2, *REFERENCE).u for _ in range(3)]
+    assert ua[0] != ua[1]  # the plan carries over and is refined
+    assert np.abs(np.array(ua)).max() <= BASE['plant.u_max']
+
+
+def test_mppi_follows_the_papers_circle():
+    """At 75 ms, in the simulation on the true state and with the camera and compass."""
+    over = {'controller.law': 'mppi', 'controller.period': 0.075, 'simulation.duration': 20.0}
+    cfg = config_from_parameters({**BASE, **over})
+    s = trajectory_summary(simulate(cfg), cfg.params)
+    assert s['convergence_time_s'] <= 10.0
+    camera = load_config([PAPER, EXPERIMENT]).params
+    cfg = config_from_parameters({**camera, **over, 'simulation.duration': 25.0})
+    r = simulate_components(cfg)
+    err = np.abs(r.array('e_x', 'e_y', 'e_theta')[r.t >= 10.0]).max(axis=0)
+    assert err[0] <= 1e-3 and err[1] <= 1e-3 and err[2] <= math.radians(1.0), err
+
+
 def test_the_laws_differ():
     """The same state: each law its own answer (the selection is not a no-op)."""
     x1, x2 = STATES[0]
     u = {name: law(name).compute(x1, x2, *REFERENCE).u for name in laws.BUILT_IN}
-    assert len({tuple(np.round(v, 9)) for v in u.values()}) == len(laws.BUILT_IN) == 4
+    assert len({tuple(np.round(v, 9)) for v in u.values()}) == len(laws.BUILT_IN) == 5
 
 
 @pytest.mark.parametrize('name, value, field', [
