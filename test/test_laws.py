@@ -33,6 +33,16 @@ def law(name: str, **gains):
     return laws.make_law(CFG.platform, {**BASE, 'controller.law': name, **gains})
 
 
+def step_at(name: str, x1, x2) -> ControlStep:
+    """Return law ``name``'s step at posture x1, velocity x2 and REFERENCE."""
+    return law(name).compute(x1, x2, *REFERENCE)
+
+
+def gains(*names: str) -> list[np.ndarray]:
+    """Return the table's controller gains of these names."""
+    return [np.array(BASE[f'controller.{name}']) for name in names]
+
+
 def acceleration(step: ControlStep, x1, x2) -> np.ndarray:
     """Return the model's x2' (eq 9) under the step's voltages."""
     return np.array(f(0.0, (*x1, *x2), step.u, CFG.platform)[3:])
@@ -40,22 +50,17 @@ def acceleration(step: ControlStep, x1, x2) -> np.ndarray:
 
 @pytest.mark.parametrize('x1, x2', STATES)
 def test_computed_torque_gives_the_pd_error_dynamics_on_the_model(x1, x2):
-    ct = law('computed_torque')
-    x_r, x_r_dot, x_r_ddot = REFERENCE
-    step = ct.compute(x1, x2, x_r, x_r_dot, x_r_ddot)
+    step, (_, x_r_dot, x_r_ddot) = step_at('computed_torque', x1, x2), REFERENCE
     ep, ev = np.array(step.e_p), np.array(x2) - np.array(x_r_dot)
-    kp, kd = np.array(BASE['controller.kp']), np.array(BASE['controller.kd'])
+    kp, kd = gains('kp', 'kd')
     # e_p'' = x2' - x_r'' = -Kd e_p' - Kp e_p
     assert_allclose(acceleration(step, x1, x2) - x_r_ddot, -kd * ev - kp * ep, atol=1e-12)
 
 
 @pytest.mark.parametrize('x1, x2', STATES)
 def test_sliding_mode_reaches_its_surface_at_its_gain(x1, x2):
-    sm = law('sliding_mode')
-    x_r, x_r_dot, x_r_ddot = REFERENCE
-    step = sm.compute(x1, x2, x_r, x_r_dot, x_r_ddot)
-    lam, K = np.array(BASE['controller.smc_lambda']), np.array(BASE['controller.smc_gain'])
-    phi = np.array(BASE['controller.smc_boundary'])
+    step, (_, x_r_dot, x_r_ddot) = step_at('sliding_mode', x1, x2), REFERENCE
+    lam, K, phi = gains('smc_lambda', 'smc_gain', 'smc_boundary')
     ev = np.array(x2) - np.array(x_r_dot)
     s = np.array(step.e_b)
     assert_allclose(s, ev + lam * np.array(step.e_p), atol=1e-15)
@@ -66,10 +71,8 @@ def test_sliding_mode_reaches_its_surface_at_its_gain(x1, x2):
 
 @pytest.mark.parametrize('x1, x2', STATES)
 def test_kinematic_p_commands_feed_forward_plus_p_and_tracks_it_at_its_rate(x1, x2):
-    kin = law('kinematic_p')
-    x_r, x_r_dot, x_r_ddot = REFERENCE
-    step = kin.compute(x1, x2, x_r, x_r_dot, x_r_ddot)
-    kp, kv = np.array(BASE['controller.kin_kp']), np.array(BASE['controller.kin_kv'])
+    step, (_, x_r_dot, _) = step_at('kinematic_p', x1, x2), REFERENCE
+    kp, kv = gains('kin_kp', 'kin_kv')
     assert_allclose(step.alpha, np.array(x_r_dot) - kp * np.array(step.e_p), atol=1e-15)
     assert_allclose(acceleration(step, x1, x2), -kv * (np.array(x2) - step.alpha), atol=1e-12)
 
@@ -124,7 +127,7 @@ def test_mppi_follows_the_papers_circle():
 def test_the_laws_differ():
     """The same state: each law its own answer (the selection is not a no-op)."""
     x1, x2 = STATES[0]
-    u = {name: law(name).compute(x1, x2, *REFERENCE).u for name in laws.BUILT_IN}
+    u = {name: step_at(name, x1, x2).u for name in laws.BUILT_IN}
     assert len({tuple(np.round(v, 9)) for v in u.values()}) == len(laws.BUILT_IN) == 5
 
 
