@@ -244,9 +244,8 @@ def test_the_camera_loop_drives_straight_through_the_figure_eights_crossing(bran
     assert trajectory_summary(r, cfg.params)['stops'] == []
     off_centre = np.hypot(r.columns['x'], r.columns['y'])
     assert off_centre[-1] > 0.08  # past the crossing
-    # the true errors, where the nearest point is on one branch only (on the crossing it can
-    # be either's)
-    err = np.abs(r.array('e_x', 'e_y', 'e_theta')[off_centre > 0.02]).max(axis=0)
+    # the true errors, against the branch it is on (omp_control.paths.closest_along), through
+    err = np.abs(r.array('e_x', 'e_y', 'e_theta')).max(axis=0)
     assert err[0] <= 1e-3 and err[1] <= 1e-3 and err[2] <= math.radians(1.0)
 
 
