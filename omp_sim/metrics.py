@@ -50,6 +50,41 @@ def convergence_time(t: np.ndarray, e_p: np.ndarray) -> float | None:
     return float(t[0] if outside.size == 0 else t[outside[-1] + 1])
 
 
+def control_metrics(t: np.ndarray, e_p: np.ndarray, u: np.ndarray, u_max: float) -> dict:
+    """
+    Return the figures that compare control laws on one run, per axis x, y, theta.
+
+    t (N,) [s]; e_p (N, 3) [m, m, rad]; u (N, 3) the applied voltages [V]; u_max [V]. The
+    integrals are trapezoidal over the rows with finite errors: IAE = int |e| dt [m s, rad s],
+    ISE = int e^2 dt [m^2 s, rad^2 s], ITAE = int t |e| dt [m s^2, rad s^2]; the control
+    energy int |u|^2 dt [V^2 s]; the share of periods with a wheel at the supply; the
+    convergence time (the 1 mm / 1 deg band to the end, or None: not converged) and the
+    largest and RMS errors from it.
+    """
+    rows = np.all(np.isfinite(e_p), axis=1)
+    t, e, u = t[rows], e_p[rows], u[rows]
+    t_c = convergence_time(t, e) if t.size else None
+    after = t >= t_c if t_c is not None else np.zeros(t.shape, dtype=bool)
+    axes = ('x', 'y', 'theta')
+    out = {
+        'iae': dict(zip(axes, np.trapezoid(np.abs(e), t, axis=0).tolist())),
+        'ise': dict(zip(axes, np.trapezoid(e * e, t, axis=0).tolist())),
+        'itae': dict(zip(axes, np.trapezoid(t[:, None] * np.abs(e), t, axis=0).tolist())),
+        'energy_v2_s': float(np.trapezoid((u * u).sum(axis=1), t)),
+        'saturated_share': float(np.mean(np.abs(u).max(axis=1) >= u_max * (1 - 1e-9)))
+        if t.size else 0.0,
+        'convergence_time_s': t_c,
+        'converged': t_c is not None,
+        'max_after_convergence': None,
+        'rms_after_convergence': None,
+    }
+    if after.any():
+        out['max_after_convergence'] = dict(zip(axes, np.abs(e[after]).max(axis=0).tolist()))
+        out['rms_after_convergence'] = dict(zip(
+            axes, np.sqrt(np.mean(e[after]**2, axis=0)).tolist()))
+    return out
+
+
 def summarize(
     t: np.ndarray, e_p: np.ndarray, wheel_speeds: np.ndarray, velocity: np.ndarray
 ) -> dict:
@@ -186,8 +221,9 @@ def trajectory_summary(result: Trajectory, params: dict) -> dict:
     The true errors, wheel speeds and velocity; the stops (``stop_events``, at rest under the
     run's ``params`` master.rest_speed and master.rest_rate) where the run has the master's
     measurements: a period is stopped when the master measured no e_p; with the camera's
-    ``line_found``, a run whose camera never saw the line says so; and, with the camera, how
-    far the along-track estimate strays (``along_track_error``).
+    ``line_found``, a run whose camera never saw the line says so; with the camera, how
+    far the along-track estimate strays (``along_track_error``); and under ``control`` the
+    figures that compare control laws (``control_metrics``).
     """
     rest_speed, rest_rate = params['master.rest_speed'], params['master.rest_rate']
     along = along_track_error(result, build_path(params))
@@ -204,4 +240,7 @@ def trajectory_summary(result: Trajectory, params: dict) -> dict:
     summary['stops'] = stops
     seen = result.columns.get('line_found')
     summary['failed'] = failure(stops, None if seen is None else bool(np.any(seen == 1.0)))
+    summary['control'] = control_metrics(
+        result.t, result.array('e_x', 'e_y', 'e_theta'), result.array('u1', 'u2', 'u3'),
+        params['plant.u_max'])
     return summary

@@ -117,3 +117,26 @@ def test_converges_from_a_grid_of_start_poses(paper_cfg, path_name, b_row3, peri
         t_c = convergence_time(result.t, e)
         assert t_c is not None and t_c < 10.0, (path_name, (dx, dy, dth), t_c)
         assert np.abs(result.array('u1', 'u2', 'u3')).max() <= cfg.u_max
+
+
+def test_control_metrics_integrate_the_errors_and_the_voltages():
+    """With e = exp(-t): IAE 1, ISE 1/2, ITAE 1; u = 2 V on one wheel: 4 V^2 s a second."""
+    from omp_sim.metrics import control_metrics
+
+    t = np.linspace(0.0, 40.0, 40001)
+    e = np.stack([np.exp(-t), 2 * np.exp(-t), 0.01 * np.exp(-t)], axis=1)
+    u = np.zeros((t.size, 3))
+    u[:, 0] = 2.0
+    u[t >= 30.0, 1] = 12.0  # the last quarter at the supply
+    m = control_metrics(t, e, u, u_max=12.0)
+    assert_allclose(list(m['iae'].values()), [1.0, 2.0, 0.01], rtol=1e-6)
+    assert_allclose(list(m['ise'].values()), [0.5, 2.0, 0.5e-4], rtol=1e-6)
+    assert_allclose(list(m['itae'].values()), [1.0, 2.0, 0.01], rtol=1e-6)
+    assert m['energy_v2_s'] == pytest.approx(4.0 * 40.0 + 144.0 * 10.0, rel=1e-4)
+    assert m['saturated_share'] == pytest.approx(0.25, abs=1e-4)
+    # |e_y| = 2 exp(-t) <= 1 mm from ln(2000) = 7.6 s on
+    assert m['converged'] and m['convergence_time_s'] == pytest.approx(math.log(2000), abs=1e-3)
+    assert m['max_after_convergence']['y'] == pytest.approx(1e-3, rel=1e-3)
+    e[-1] = 0.5  # ends outside the band: not converged, no figures after convergence
+    m = control_metrics(t, e, u, u_max=12.0)
+    assert not m['converged'] and m['max_after_convergence'] is None

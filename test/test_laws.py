@@ -94,6 +94,9 @@ def test_each_law_follows_the_papers_circle(name):
     cfg = config_from_parameters({**BASE, 'controller.law': name, 'simulation.duration': 20.0})
     s = trajectory_summary(simulate(cfg), cfg.params)
     assert s['convergence_time_s'] <= 5.0
+    control = s['control']  # the arena's figures for the run
+    assert control['converged'] and control['convergence_time_s'] == s['convergence_time_s']
+    assert 0.0 < control['iae']['x'] < 0.05 * 5.0 and control['energy_v2_s'] > 0.0
     camera = load_config([PAPER, EXPERIMENT]).params
     cfg = config_from_parameters({**camera, 'controller.law': name, 'simulation.duration': 25.0})
     r = simulate_components(cfg)
