@@ -25,6 +25,7 @@ from omp_control.laws import make_law
 from omp_control.model import PlatformParams
 from omp_control.parameters import ALL, CORE, GRAPH, ros_parameters, validate
 from omp_control.paths import PATH_TYPES, ReferencePath
+from omp_control.validation import detector_rows
 import yaml
 
 PATH_SECTION = 'path.'  # the reference path's parameters: path.type and that type's keys
@@ -158,6 +159,9 @@ def config_from_parameters(flat: dict, extra=GRAPH) -> SimConfig:
     K1 = gain_matrix(p['controller.K1'], 'controller.K1')
     K2 = gain_matrix(p['controller.K2'], 'controller.K2')
     make_law(platform, p)  # controller.law is known and its gains are valid
+    if 'line_detector.rows' in p:  # the graph's: checked before any node starts
+        detector_rows(p['line_detector.rows'], p['camera.height'],
+                      p['line_detector.curvature_rows'])
     path = build_path(p)
     dt, period = p['plant.dt'], p['controller.period']
     check_period(period, dt)

@@ -52,6 +52,7 @@ import math
 
 import cv2
 import numpy as np
+from omp_control.validation import detector_rows
 from omp_perception.camera import CameraParams
 
 
@@ -65,7 +66,7 @@ class DetectorParams:
     width_tolerance: float = math.inf
     lost_frames: int = 1  # [1] frames without the line before it is reported lost
     curvature_rows: int = 0  # [1] rows from A to B fitted for the line's curvature (0: none)
-    contrast: float = 0.0  # [1] dark: below the row neighbourhood's brightest by this share
+    contrast: float = 0.0  # [1] dark: below the floor beside it by this share (0: threshold)
 
     @classmethod
     def from_params(cls, p: dict) -> 'DetectorParams':
@@ -164,9 +165,7 @@ class LineDetector:
         h = camera.height
         self._columns_px = np.arange(camera.width)  # [px]
         self._threshold = np.full((h, camera.width), detector.threshold, dtype=np.uint8)
-        self._rows = tuple(int(round(f * (h - 1))) for f in detector.rows)
-        if self._rows[1] - self._rows[0] < 2:
-            raise ValueError('line_detector.rows: row A must be at least 2 rows above row B')
+        self._rows = detector_rows(detector.rows, h, detector.curvature_rows)
         self._mid_row = 0.5 * (self._rows[0] + self._rows[1])
         self._width = width = camera.line_width / camera.metres_per_pixel  # [px] the line's
         self._widths = (width / detector.width_tolerance, width * detector.width_tolerance)
@@ -180,8 +179,6 @@ class LineDetector:
         rows = [self._rows[0], self._rows[1]] + (
             [int(y_m)] if y_m.is_integer() else [int(y_m), int(y_m) + 1])
         n = detector.curvature_rows
-        if n and n < 3:
-            raise ValueError('line_detector.curvature_rows: a curvature needs 3 rows or more')
         spread = np.rint(np.linspace(self._rows[0], self._rows[1], n)).astype(int).tolist()
         self._measured_rows = tuple(rows + sorted(set(spread) - set(rows)))
         self._fit_rows = self._measured_rows if n else ()
@@ -196,7 +193,8 @@ class LineDetector:
         for k, (lo, hi) in enumerate(zip(*self._bands)):
             self._masks[k, lo:hi] = 1.0
         self._band_rows = np.flatnonzero(self._masks.any(axis=0))  # the image rows measured
-        # by row, the line's last column [px] and its edges' offsets from it [px] (or None)
+        # by row, the line's last column [px] and its edges (_edges: start, end, centroid
+        # [px] and the settling; None: not yet seen)
         self._track: tuple[dict, dict] | None = None
         self.missing = 0  # frames in a row without the line
         self._last_stamp: int | None = None
@@ -275,8 +273,8 @@ class LineDetector:
         """
         Return the line in each measured row, or None without the line.
 
-        That is (columns, edges): by row, the line's column [px] (None: held) and its edges'
-        offsets from it (None: not yet seen). Tracking: the run nearest the track's column;
+        That is (columns, edges): by row, the line's column [px] (None: held) and its edges
+        (``_edges``; None: not yet seen). Tracking: the run nearest the track's column;
         afresh: runs of the line's width most in line with the platform.
         """
         runs_of, sums = self._runs(image)
@@ -302,7 +300,7 @@ class LineDetector:
             return None  # every row covered, not all by a line merged: no line (all dark)
         return cols, {row: f[2] for row, f in found.items()}
 
-    def _fresh(self, runs_of: dict) -> dict[int, float | None] | None:
+    def _fresh(self, runs_of: dict) -> tuple[dict, dict] | None:
         """
         Find the line afresh: two rows' runs of its width most in line with the platform.
 

@@ -322,3 +322,15 @@ def test_no_curvature_without_its_rows():
     assert DETECTOR.detect(image).fitted == 7
     with pytest.raises(ValueError, match='line_detector.curvature_rows'):
         LineDetector(dataclasses.replace(params, curvature_rows=2), CAM)
+
+
+@pytest.mark.parametrize('name, value', [('line_detector.curvature_rows', 2),
+                                         ('line_detector.rows', [0.5, 0.505])])
+def test_detector_rows_that_cannot_work_are_refused_with_the_configuration(name, value):
+    """Before any node starts: one ConfigError naming the field."""
+    from omp_control.config import config_from_parameters
+    from omp_control.errors import ConfigError
+
+    with pytest.raises(ConfigError) as err:
+        config_from_parameters({**P, name: value})
+    assert err.value.field == name
