@@ -74,7 +74,12 @@ def _diagonal(params: dict, name: str) -> tuple[float, float, float]:
 def _step(p: PlatformParams, x1, x2, ep, accel, alpha, e_b) -> ControlStep:
     """Return the step: the voltages B^-1 (accel - A x2) and the errors."""
     A = (p.a_lin, p.a_lin, p.a_rot)  # diagonal of A (eq 9a) [1/s]
-    u = drive_voltage(x1[2], *(accel[i] - A[i] * x2[i] for i in range(3)), p)
+    return _result(drive_voltage(x1[2], *(accel[i] - A[i] * x2[i] for i in range(3)), p),
+                   ep, e_b, alpha)
+
+
+def _result(u, ep, e_b, alpha) -> ControlStep:
+    """Return the step of voltages u with V1 = |e_p|^2 / 2 and V2 = V1 + |e_b|^2 / 2."""
     V1 = 0.5 * sum(e * e for e in ep)
     return ControlStep(u, ep, e_b, alpha, V1, V1 + 0.5 * sum(e * e for e in e_b))
 
@@ -164,8 +169,7 @@ class MPPI:
         u = tuple(float(c) for c in self.plan[0])
         self.plan = np.vstack([self.plan[1:], self.plan[-1:]])  # warm start, shifted a step
         alpha = tuple(x_r_dot[i] - ep[i] / (self.horizon * self.dt) for i in range(3))
-        V1 = 0.5 * sum(e * e for e in ep)
-        return ControlStep(u, ep, ev, alpha, V1, V1 + 0.5 * sum(e * e for e in ev))
+        return _result(u, ep, ev, alpha)
 
 
 BUILT_IN: dict[str, Callable[[PlatformParams, dict], ControlLaw]] = {

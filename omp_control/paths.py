@@ -146,15 +146,16 @@ def closest_along(path: ReferencePath, x, y, theta=None, reach: float = 0.05) ->
     the one of the points within a centimetre as near as the nearest that the path heads most
     as the first heading (started on a crossing: the branch it heads along).
     """
+    near = None
+    if theta is not None and len(x):
+        grid = path.sample(np.linspace(0.0, path.length, 4000))
+        d = np.hypot(grid.x - x[0], grid.y - y[0])  # [m]
+        along = np.where(d <= d.min() + 0.01, np.cos(grid.heading - theta[0]), -np.inf)
+        near = float(grid.s[int(np.argmax(along))])
     s = []
     for xi, yi in zip(x, y):
-        near = s[-1] if s else None
-        if near is None and theta is not None:
-            grid = path.sample(np.linspace(0.0, path.length, 4000))
-            d = np.hypot(grid.x - xi, grid.y - yi)  # [m]
-            along = np.where(d <= d.min() + 0.01, np.cos(grid.heading - theta[0]), -np.inf)
-            near = float(grid.s[int(np.argmax(along))])
-        s.append(path.closest(xi, yi, near, reach))
+        near = path.closest(xi, yi, near, reach)
+        s.append(near)
     return np.array(s)
 
 

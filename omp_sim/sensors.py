@@ -204,8 +204,9 @@ class CameraModel:
         breaks = np.flatnonzero((np.diff(near) != 1) | (np.diff(piece) != 0)
                                 | (np.diff(thickness) != 0)) + 1
         starts = np.concatenate([[0], breaks])
+        pieces = np.split(fixed, breaks)
         for t in np.unique(thickness):
-            runs = [r for r, k in zip(np.split(fixed, breaks), starts) if thickness[k] == t]
+            runs = [r for r, k in zip(pieces, starts) if thickness[k] == t]
             cv2.polylines(image, [r.reshape(-1, 1, 2) for r in runs], False, int(p.line_level),
                           int(t), cv2.LINE_AA, _SHIFT)
 
