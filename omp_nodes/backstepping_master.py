@@ -51,7 +51,13 @@ EXTRA = pick('servo.mode', 'servo.max_speed') + MASTER + RUN
 INPUT_DEADLINE = 0.01
 # [m, m, rad] largest |e1|, |e2|, |e3| a camera under the platform sees
 LINE_RANGE = (1.0, 1.0, math.pi)
+KAPPA_RANGE = 1000.0  # [1/m] largest line curvature a camera sees (a 1 mm radius)
 CAMERA_INPUTS = ('line', 'heading', 'w1', 'w2', 'w3')  # what one camera-mode period needs
+
+
+def none_detected(v) -> bool:
+    """Whether a detector's Vector3 reports nothing found: all three +inf (REP 117)."""
+    return all(math.isinf(c) and c > 0 for c in (v.x, v.y, v.z))
 
 
 class MasterNode(OmpNode):
@@ -65,9 +71,9 @@ class MasterNode(OmpNode):
         self.lockstep = self.cfg.params['run.mode'] == 'lockstep'
         self.clock_start = round(self.cfg.params['run.clock_start'] * 1e9)
         self.stale_ns = self.cfg.params['master.stale_periods'] * round(self.cfg.period * 1e9)
-        self.camera_curvature = self.core.curvature_source != 'path'
-        self.inputs = CAMERA_INPUTS + (('kappa',) if self.camera_curvature else ())
-        self.sync = ExactTimeSync(self.inputs, max_age=self.stale_ns)
+        camera_curvature = self.core.curvature_source != 'path'
+        self.sync = ExactTimeSync(CAMERA_INPUTS + (('kappa',) if camera_curvature else ()),
+                                  max_age=self.stale_ns)
         self.last: tuple[int, MasterOutput] | None = None  # the last period answered
         self.latest = {}  # realtime: the latest heading and speeds
         # realtime: (stamp, wall time) of a frame short of inputs
@@ -85,7 +91,7 @@ class MasterNode(OmpNode):
         self.wheel_stamps: dict[str, int] = {}  # realtime: latest stamp of each wheel's speed
         if self.camera_mode:
             self.create_subscription(Vector3Stamped, topics.LINE, self.on_line, qos.SENSOR)
-            if self.camera_curvature:
+            if camera_curvature:
                 self.create_subscription(
                     Vector3Stamped, topics.LINE_CURVATURE, self.on_curvature, qos.SENSOR)
             self.create_subscription(Imu, topics.HEADING, self.on_heading, qos.SENSOR)
@@ -102,7 +108,7 @@ class MasterNode(OmpNode):
         v = msg.vector
         try:
             stamp = received_stamp(self, msg)
-            if all(math.isinf(c) and c > 0 for c in (v.x, v.y, v.z)):
+            if none_detected(v):
                 line = None  # no line in view
             else:
                 line = checked_finite(v.x, v.y, v.z)
@@ -116,10 +122,12 @@ class MasterNode(OmpNode):
         v = msg.vector
         try:
             stamp = received_stamp(self, msg)
-            if all(math.isinf(c) and c > 0 for c in (v.x, v.y, v.z)):
+            if none_detected(v):
                 kappa = math.nan  # none measured
             else:
                 kappa, _, _ = checked_finite(v.x, v.y, v.z)
+                if abs(kappa) > KAPPA_RANGE:
+                    raise BadMessage(f'line curvature {kappa} 1/m beyond {KAPPA_RANGE} 1/m')
         except BadMessage as err:
             return self.drop('line curvature', err)
         self._input(stamp, 'kappa', kappa)

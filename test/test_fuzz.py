@@ -285,6 +285,21 @@ def test_master_camera_callbacks_survive_generated_messages(tmp_path, domain, mo
             getattr(commands[-1], field))
 
 
+@pytest.mark.parametrize('kappa, dropped', [
+    (3.3, False), (math.inf, True), (math.nan, True), (1e6, True), (-2e3, True)])
+def test_master_drops_a_line_curvature_no_camera_sees(tmp_path, domain, kappa, dropped):
+    """Fused curvature: non-finite or beyond a 1 mm radius is counted and dropped."""
+    overrides = {'master.curvature_source': 'fused'}
+    with in_process(MasterNode, tmp_path, domain, overrides) as (node, _):
+        t = to_stamp(CLOCK0 + PERIOD)
+        node.get_clock().set_ros_time_override(RosTime(nanoseconds=stamp_ns(t)))
+        before = node.dropped
+        node.on_curvature(line_msg(t, (kappa, 7.0, 0.0)))
+        assert node.dropped == before + dropped
+        node.on_curvature(line_msg(t, (math.inf, math.inf, math.inf)))
+        assert node.dropped == before + dropped  # "none measured" is no bad message
+
+
 def test_master_ground_truth_callback_survives_generated_messages(tmp_path, domain):
     with in_process(MasterNode, tmp_path, domain, config=(PAPER,)) as (node, out):
         @FUZZ
