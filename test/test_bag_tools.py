@@ -138,13 +138,20 @@ def test_replay_of_a_bag_cut_short_says_what_it_lost(truncated, domain):
 
 @pytest.fixture(scope='module')
 def corrupted(run_dir, tmp_path_factory):
-    """Return a copy of the run folder, 64 bytes overwritten amid its bag's middle chunk."""
+    """
+    Return a copy of the run folder, 64 bytes overwritten amid a chunk of its bag's middle.
+
+    The chunk nearest the middle that holds commands and images (which chunk holds what
+    follows the recorder's wall-time flushes).
+    """
     folder = Path(shutil.copytree(run_dir, tmp_path_factory.mktemp('corrupted') / 'run'))
     mcap = next((folder / 'bag').glob('*.mcap'))
     with open(mcap, 'rb') as fh:
-        index = sorted(make_reader(fh).get_summary().chunk_indexes,
-                       key=lambda c: c.chunk_start_offset)
-    chunk = index[len(index) // 2]
+        summary = make_reader(fh).get_summary()
+    index = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+    both = {i for i, c in summary.channels.items() if c.topic in (topics.COMMANDS, topics.IMAGE)}
+    chunk = min((c for c in index if both <= set(c.message_index_offsets)),
+                key=lambda c: abs(index.index(c) - len(index) // 2))
     raw = bytearray(mcap.read_bytes())
     middle = chunk.chunk_start_offset + chunk.chunk_length // 2
     raw[middle:middle + 64] = bytes(64)
