@@ -29,6 +29,7 @@ from omp_sim.ideal import simulate  # noqa: E402
 from table import print_table  # noqa: E402
 
 BATCH = 1000
+SLOW = {'mpc': '<= 5 ms', 'mppi': '<= 20 ms'}  # the predictive laws' targets a step
 
 
 def per_call_us(fn, batches: int) -> float:
@@ -63,8 +64,8 @@ def main() -> None:
             ('plant RK4 step (1 ms)', f'{plant_us:.2f} us', '')]
     for name in laws.BUILT_IN:  # every law, one period's step, beside backstepping's
         law = laws.make_law(cfg.platform, {**cfg.params, 'controller.law': name})
-        batches = 10 if name == 'mppi' else 100
-        calls = 1 if name == 'mppi' else BATCH
+        batches = 10 if name in SLOW else 100
+        calls = 1 if name in SLOW else BATCH
         times = []
         for _ in range(batches):
             t0 = time.perf_counter()
@@ -72,7 +73,7 @@ def main() -> None:
                 law.compute(x1, x2, x_r, x_r_dot, x_r_ddot)
             times.append((time.perf_counter() - t0) / calls * 1e6)
         us = statistics.median(times)
-        target = '<= 20 ms' if name == 'mppi' else '<= 20 us'
+        target = SLOW.get(name, '<= 20 us')
         rows.append((f'  law {name}, a step', f'{us:.1f} us = {us / step_us:.1f}x', target))
     for period, target in ((1e-3, '>= 200x'), (75e-3, '')):
         run_cfg = dataclasses.replace(cfg, period=period)

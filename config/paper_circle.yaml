@@ -20,7 +20,7 @@
       K1: [1.2, 1.2, 1.9]             # [1/s] diagonal (Table 1)
       K2: [4.3346, 4.3346, 4.9617]    # [1/s] diagonal (Table 1)
       period: 0.001                   # [s] the paper's simulation step
-      law: backstepping               # eq 20 (computed_torque, sliding_mode: omp_control.laws)
+      law: backstepping               # eq 20 (the others: omp_control.laws)
       # the other laws' gains, with the error poles of eq 23 for Table 1's K1, K2
       # (-1.56 and -3.97 /s on x, y; -2.27 and -4.59 /s on theta)
       kp: [6.2, 6.2, 10.43]           # [1/s^2] computed_torque
@@ -37,6 +37,12 @@
       mppi_q: [1.0e+6, 1.0e+6, 3.0e+4]  # [1/m^2, 1/m^2, 1/rad^2] mppi: 1 mm costs 1, 1 deg 9
       mppi_r: [1.0e+4, 1.0e+4, 1.0e+3]  # [s^2/m^2, .., s^2/rad^2] mppi: 1 cm/s costs 1, 0.1 rad/s 10
       kin_kv: [4.3346, 4.3346, 4.9617]  # [1/s] kinematic_p: K2's rate for the velocity (volts)
+      mpc_horizon: 10                 # [1] mpc: steps of mpc_dt ...
+      mpc_dt: 0.075                   # [s] ... 0.75 s ahead
+      mpc_q: [1.0e+6, 1.0e+6, 3.0e+4]   # [1/m^2, 1/m^2, 1/rad^2] mpc: 1 mm costs 1, 1 deg 9
+      mpc_qv: [1.0e+4, 1.0e+4, 1.0e+3]  # [s^2/m^2, .., s^2/rad^2] mpc: 1 cm/s costs 1
+      mpc_r: [1.0, 1.0, 1.0]          # [1/V^2] mpc: 1 V off the feed-forward costs 1
+      mpc_max_iter: 200               # [1] mpc: solver iterations a period, at most
     path:
       type: circle
       radius: 0.3          # [m]

@@ -135,7 +135,7 @@ CONTROLLER = (
     _a('controller.K2', '1/s', 'gain K2: 3 numbers (diagonal) or 9 (3x3 row by row), SPD', (3, 9)),
     _d('controller.period', 's', 'control period (zero-order hold)', high=10.0, positive=True),
     Spec('controller.law', 'string', '', 'control law: backstepping (eq 20), computed_torque, '
-         'sliding_mode, kinematic_p, mppi, or one registered as an omp_backstepping.laws '
+         'sliding_mode, kinematic_p, mpc, mppi, or one registered as an omp_backstepping.laws '
          'entry point'),
     _a('controller.kin_kp', '1/s', 'kinematic_p: P gain on e_p, diagonal', (3,)),
     _i('controller.mppi_samples', '1', 'mppi: voltage sequences rolled out each period', 1,
@@ -150,6 +150,16 @@ CONTROLLER = (
        'diagonal', (3,)),
     _a('controller.mppi_r', 's^2/m^2, s^2/m^2, s^2/rad^2', 'mppi: weight of the velocity error '
        'in the cost, diagonal', (3,)),
+    _i('controller.mpc_horizon', '1', 'mpc: steps of mpc_dt in the horizon', 1, 200),
+    _d('controller.mpc_dt', 's', 'mpc: step of the horizon', high=10.0, positive=True),
+    _a('controller.mpc_q', '1/m^2, 1/m^2, 1/rad^2', 'mpc: weight of e_p in the cost, diagonal',
+       (3,)),
+    _a('controller.mpc_qv', 's^2/m^2, s^2/m^2, s^2/rad^2', 'mpc: weight of the velocity error '
+       'in the cost, diagonal', (3,)),
+    _a('controller.mpc_r', '1/V^2', 'mpc: weight of the voltages off the feed-forward, '
+       'diagonal', (3,)),
+    _i('controller.mpc_max_iter', '1', "mpc: the solver's iterations a period, at most", 1,
+       100000),
     _a('controller.kin_kv', '1/s', 'kinematic_p: voltage mode, rate at which the velocity is '
        'brought to the commanded one, diagonal', (3,)),
     _a('controller.kp', '1/s^2', 'computed_torque: proportional gain on e_p, diagonal', (3,)),

@@ -259,7 +259,8 @@ def test_the_figure_eights_crossing_through_the_graph(tmp_path):
     assert np.hypot(graph.columns['x'][-1], graph.columns['y'][-1]) > 0.05  # past it
 
 
-@pytest.mark.parametrize('law', ['computed_torque', 'sliding_mode', 'kinematic_p', 'mppi'])
+@pytest.mark.parametrize(
+    'law', ['computed_torque', 'sliding_mode', 'kinematic_p', 'mpc', 'mppi'])
 def test_another_law_through_the_graph(tmp_path, law):
     """controller.law: the master node runs the law the components run, to 1e-9."""
     cfg, codes, graph, _ = run_graph(

@@ -114,9 +114,52 @@ def test_mppi_is_repeatable_for_a_seed_and_warm_started():
     assert np.abs(np.array(ua)).max() <= BASE['plant.u_max']
 
 
-def test_mppi_follows_the_papers_circle():
+def test_mpc_on_the_reference_sends_the_feed_forward():
+    """Without an error the plan is the reference's own voltages: acceleration x_r''."""
+    x_r, x_r_dot, x_r_ddot = REFERENCE
+    step = law('mpc').compute(x_r, x_r_dot, *REFERENCE)
+    assert_allclose(acceleration(step, x_r, x_r_dot), x_r_ddot, atol=1e-7)
+    assert step.V2 == 0.0
+
+
+def test_mpc_is_linear_in_small_errors_and_keeps_its_limits_for_large_ones():
+    x_r, x_r_dot, x_r_ddot = REFERENCE
+    u_ff = np.array(law('mpc').compute(x_r, x_r_dot, *REFERENCE).u)
+    dz = np.array([0.001, -0.0005, 0.002])  # [m, m, rad]
+
+    def du(k):
+        x1 = np.array(x_r) + k * dz
+        return np.array(law('mpc').compute(x1, x_r_dot, *REFERENCE).u) - u_ff
+    assert_allclose(du(2.0), 2.0 * du(1.0), rtol=1e-4)
+    assert_allclose(du(-1.0), -du(1.0), rtol=1e-4)
+    # far off, the voltages ride the supply's limit, and the whole plan keeps within it
+    mpc = law('mpc')
+    step = mpc.compute(np.array(x_r) + (0.3, -0.2, 1.0), x_r_dot, *REFERENCE)
+    u_max = BASE['plant.u_max']
+    assert np.abs(step.u).max() == pytest.approx(u_max, rel=1e-3)
+    first = np.array(step.u)
+    assert np.dot(first, first) > 0.0 and np.all(np.abs(first) <= u_max)
+
+
+def test_mpc_warm_starts_from_its_last_plan():
+    """A period on, where its plan said: its shifted plan solves in fewer iterations."""
+    r0, r1, r2 = (np.array(v) for v in REFERENCE)
+    mpc = law('mpc')
+    mpc.compute(r0 + (0.01, -0.005, 0.05), r1, r0, r1, r2)
+    dt = BASE['controller.mpc_dt']  # [s]
+    ahead = (r0 + r1 * dt + 0.5 * r2 * dt * dt, r1 + r2 * dt, r2)  # the reference a step on
+    z1 = mpc.x[:6]  # the plan's first state: the errors a step on
+    state = (ahead[0] + z1[:3], ahead[1] + z1[3:])
+    mpc.compute(*state, *ahead)
+    cold = law('mpc')
+    cold.compute(*state, *ahead)
+    assert 0 < mpc.iterations < cold.iterations
+
+
+@pytest.mark.parametrize('name', ['mpc', 'mppi'])
+def test_the_predictive_laws_follow_the_papers_circle(name):
     """At 75 ms, in the simulation on the true state and with the camera and compass."""
-    over = {'controller.law': 'mppi', 'controller.period': 0.075, 'simulation.duration': 20.0}
+    over = {'controller.law': name, 'controller.period': 0.075, 'simulation.duration': 20.0}
     cfg = config_from_parameters({**BASE, **over})
     s = trajectory_summary(simulate(cfg), cfg.params)
     assert s['convergence_time_s'] <= 10.0
@@ -131,7 +174,7 @@ def test_the_laws_differ():
     """The same state: each law its own answer (the selection is not a no-op)."""
     x1, x2 = STATES[0]
     u = {name: step_at(name, x1, x2).u for name in laws.BUILT_IN}
-    assert len({tuple(np.round(v, 9)) for v in u.values()}) == len(laws.BUILT_IN) == 5
+    assert len({tuple(np.round(v, 9)) for v in u.values()}) == len(laws.BUILT_IN) == 6
 
 
 @pytest.mark.parametrize('name, value, field', [

@@ -1,0 +1,67 @@
+"""
+``mppi``: sampling-based MPC in the manner of Nav2's MPPI.
+
+Model-predictive path integral control (Williams et al., Information theoretic MPC for
+model-based reinforcement learning, ICRA 2017): each period K sequences of voltages, the last
+period's plan plus Gaussian noise, are rolled out through eq 9 (semi-implicit Euler,
+``mppi_dt``) over the horizon, against the reference carried ahead by its first two
+derivatives; each scores q |e_p|^2 + r |e_v|^2 summed over the horizon, and the new plan is
+their average weighted by exp(-cost / temperature). The plan's first voltages are sent and
+the plan shifted (warm start). The noise is seeded by run.seed, so that a run is repeatable.
+e_b = e_v, alpha = x_r' - e_p / (the horizon).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from omp_control.controller import ControlStep
+from omp_control.laws.common import diagonal, errors, result
+from omp_control.model import B_matrix, PlatformParams
+
+
+class MPPI:
+    """Sampling-based MPC: batched rollouts of eq 9 in numpy, softmax-weighted (see above)."""
+
+    def __init__(self, platform: PlatformParams, samples: int, horizon: int, dt: float,
+                 noise: float, temperature: float, q, r, u_max: float, seed: int):
+        self.platform, self.samples, self.horizon, self.dt = platform, samples, horizon, dt
+        self.noise, self.temperature, self.u_max = noise, temperature, u_max
+        self.q, self.r = np.array(q), np.array(r)
+        self.A = np.array([platform.a_lin, platform.a_lin, platform.a_rot])  # [1/s]
+        self.plan = np.zeros((horizon, 3))  # [V] the voltages planned over the horizon
+        self.rng = np.random.default_rng([seed, 0x4D505049])
+        self.tau = dt * np.arange(1, horizon + 1)[:, None]  # [s] the horizon's steps
+
+    def compute(self, x1, x2, x_r, x_r_dot, x_r_ddot) -> ControlStep:
+        ep, ev = errors(x1, x2, x_r, x_r_dot)
+        r0, r1, r2 = np.array(x_r), np.array(x_r_dot), np.array(x_r_ddot)
+        ref = r0 + r1 * self.tau + 0.5 * r2 * self.tau**2  # the reference ahead
+        ref_v = r1 + r2 * self.tau
+        noise = self.rng.normal(0.0, self.noise, (self.samples, self.horizon, 3))
+        v = np.clip(self.plan + noise, -self.u_max, self.u_max)  # [V] (K, H, 3)
+        pos = np.tile(np.array(x1, dtype=float), (self.samples, 1))
+        vel = np.tile(np.array(x2, dtype=float), (self.samples, 1))
+        cost = np.zeros(self.samples)
+        for k in range(self.horizon):
+            accel = self.A * vel + np.einsum('kij,kj->ki', B_matrix(pos[:, 2], self.platform),
+                                             v[:, k])
+            vel = vel + self.dt * accel  # eq 9, semi-implicit Euler
+            pos = pos + self.dt * vel
+            e = pos - ref[k]
+            e[:, 2] = np.remainder(e[:, 2] + np.pi, 2.0 * np.pi) - np.pi
+            cost += (self.q * e * e).sum(axis=1) + (self.r * (vel - ref_v[k])**2).sum(axis=1)
+        w = np.exp(-(cost - cost.min()) / self.temperature)
+        self.plan = np.einsum('k,khj->hj', w / w.sum(), v)
+        u = tuple(float(c) for c in self.plan[0])
+        self.plan = np.vstack([self.plan[1:], self.plan[-1:]])  # warm start, shifted a step
+        alpha = tuple(x_r_dot[i] - ep[i] / (self.horizon * self.dt) for i in range(3))
+        return result(u, ep, ev, alpha)
+
+
+def make(platform: PlatformParams, params: dict) -> MPPI:
+    """Return the law with the controller.mppi_* parameters, plant.u_max and run.seed."""
+    return MPPI(
+        platform, params['controller.mppi_samples'], params['controller.mppi_horizon'],
+        params['controller.mppi_dt'], params['controller.mppi_noise'],
+        params['controller.mppi_temperature'], diagonal(params, 'controller.mppi_q'),
+        diagonal(params, 'controller.mppi_r'), params['plant.u_max'], params['run.seed'])
