@@ -156,6 +156,15 @@ def test_mpc_warm_starts_from_its_last_plan():
     assert 0 < mpc.iterations < cold.iterations
 
 
+def test_mppi_at_a_period_shorter_than_its_step_shifts_its_plan_by_the_period():
+    """At 10 ms with 75 ms steps: a plan shifted a whole step each period would run ahead."""
+    over = {'controller.law': 'mppi', 'controller.period': 0.01, 'simulation.duration': 3.0}
+    camera = load_config([PAPER, EXPERIMENT]).params
+    r = simulate_components(config_from_parameters({**camera, **over}))
+    late = r.t >= 2.0
+    assert np.hypot(r.columns['e_x'], r.columns['e_y'])[late].max() <= 1e-3
+
+
 @pytest.mark.parametrize('name', ['mpc', 'mppi'])
 def test_the_predictive_laws_follow_the_papers_circle(name):
     """At 75 ms, in the simulation on the true state and with the camera and compass."""

@@ -7,7 +7,8 @@ period's plan plus Gaussian noise, are rolled out through eq 9 (semi-implicit Eu
 ``mppi_dt``) over the horizon, against the reference carried ahead by its first two
 derivatives; each scores q |e_p|^2 + r |e_v|^2 summed over the horizon, and the new plan is
 their average weighted by exp(-cost / temperature). The plan's first voltages are sent and
-the plan shifted (warm start). The noise is seeded by run.seed, so that a run is repeatable.
+the plan shifted by the control period (warm start; interpolated between its steps when the
+period is not ``mppi_dt``). The noise is seeded by run.seed, so that a run is repeatable.
 e_b = e_v, alpha = x_r' - e_p / (the horizon).
 """
 
@@ -18,12 +19,16 @@ from omp_control.controller import ControlStep
 from omp_control.laws.common import diagonal, errors, result
 from omp_control.model import B_matrix, PlatformParams
 
+#: the gains a tuning may change (omp_sim.tuning)
+TUNABLE = ('controller.mppi_q', 'controller.mppi_noise', 'controller.mppi_temperature')
+
 
 class MPPI:
     """Sampling-based MPC: batched rollouts of eq 9 in numpy, softmax-weighted (see above)."""
 
     def __init__(self, platform: PlatformParams, samples: int, horizon: int, dt: float,
-                 noise: float, temperature: float, q, r, u_max: float, seed: int):
+                 noise: float, temperature: float, q, r, u_max: float, seed: int,
+                 period: float):
         self.platform, self.samples, self.horizon, self.dt = platform, samples, horizon, dt
         self.noise, self.temperature, self.u_max = noise, temperature, u_max
         self.q, self.r = np.array(q), np.array(r)
@@ -31,6 +36,9 @@ class MPPI:
         self.plan = np.zeros((horizon, 3))  # [V] the voltages planned over the horizon
         self.rng = np.random.default_rng([seed, 0x4D505049])
         self.tau = dt * np.arange(1, horizon + 1)[:, None]  # [s] the horizon's steps
+        steps = np.arange(horizon, dtype=float)
+        # [steps] where each step of the next period's plan lies on this period's
+        self.shift = (steps, np.minimum(steps + period / dt, horizon - 1))
 
     def compute(self, x1, x2, x_r, x_r_dot, x_r_ddot) -> ControlStep:
         ep, ev = errors(x1, x2, x_r, x_r_dot)
@@ -53,15 +61,17 @@ class MPPI:
         w = np.exp(-(cost - cost.min()) / self.temperature)
         self.plan = np.einsum('k,khj->hj', w / w.sum(), v)
         u = tuple(float(c) for c in self.plan[0])
-        self.plan = np.vstack([self.plan[1:], self.plan[-1:]])  # warm start, shifted a step
+        steps, ahead = self.shift  # warm start: the plan a period on
+        self.plan = np.stack([np.interp(ahead, steps, self.plan[:, j]) for j in range(3)], 1)
         alpha = tuple(x_r_dot[i] - ep[i] / (self.horizon * self.dt) for i in range(3))
         return result(u, ep, ev, alpha)
 
 
 def make(platform: PlatformParams, params: dict) -> MPPI:
-    """Return the law with the controller.mppi_* parameters, plant.u_max and run.seed."""
+    """Return the law with the controller.mppi_* parameters, period, plant.u_max, run.seed."""
     return MPPI(
         platform, params['controller.mppi_samples'], params['controller.mppi_horizon'],
         params['controller.mppi_dt'], params['controller.mppi_noise'],
         params['controller.mppi_temperature'], diagonal(params, 'controller.mppi_q'),
-        diagonal(params, 'controller.mppi_r'), params['plant.u_max'], params['run.seed'])
+        diagonal(params, 'controller.mppi_r'), params['plant.u_max'], params['run.seed'],
+        params['controller.period'])
