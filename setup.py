@@ -34,6 +34,8 @@ setup(
             'omp-plot = omp_cli.plot:main',
             'omp-report = omp_cli.report:main',
             'omp-track = omp_cli.track:main',
+            'omp-compare = omp_cli.compare:main',
+            'omp-tune = omp_cli.tune:main',
             'plant_sim = omp_nodes.plant_sim:main',
             'line_detector = omp_nodes.line_detector:main',
             'compass = omp_nodes.compass:main',

@@ -4,17 +4,20 @@ A run folder: its summary against the paper's figures, and the files every run w
 ``summary_of`` gives summary.json's figures of merit for a trajectory (with its controlled
 stops and whether the run failed), ``format_summary`` the one-screen table of them beside the
 paper's, ``write_run`` the run's files (trajectory.csv,
-params.yaml, summary.json, the PNG figures), for omp-sim and omp-launch alike.
+params.yaml, summary.json, the PNG figures), for omp-sim and omp-launch alike, through
+``staged``, which every command writing a folder uses.
 """
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 import json
 import math
 import os
 from pathlib import Path
 import shutil
 import tempfile
+from typing import Iterator
 
 from omp_cli.figures import write_figures
 from omp_control.config import build_path, SimConfig, write_parameters
@@ -44,14 +47,14 @@ def summary_of(result: Trajectory, cfg: SimConfig, run: dict | None = None,
     return summary
 
 
-def write_run(out: Path, result: Trajectory, summary: dict, params: dict, figures: bool = True,
-              replace: bool = False) -> None:
+@contextmanager
+def staged(out: Path, replace: bool = False) -> Iterator[Path]:
     """
-    Write trajectory.csv, params.yaml, summary.json and the figures into ``out``.
+    Yield a temporary sibling folder of ``out``; once the block ends well, move it into ``out``.
 
-    They are written into a temporary sibling folder, then moved into ``out``: a run folder
-    shows no half-written file. ``out`` is created, replaced whole (``replace``), or added to
-    (omp-launch's folder, which holds the bag and the logs).
+    An output folder so shows no half-written file, and nothing at all when the block fails.
+    ``out`` is created, replaced whole (``replace``), or added to (omp-launch's folder, which
+    holds the bag and the logs).
     """
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f'.{out.name}.', dir=out.parent))
@@ -59,11 +62,7 @@ def write_run(out: Path, result: Trajectory, summary: dict, params: dict, figure
     os.umask(umask)
     tmp.chmod(0o777 & ~umask)  # a folder like any other the user makes, not mkdtemp's 0700
     try:
-        result.write_csv(tmp / 'trajectory.csv')
-        write_parameters(tmp / 'params.yaml', params)
-        (tmp / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n', encoding='utf-8')
-        if figures:
-            write_figures(result.columns, result.velocity(), tmp, build_path(params))
+        yield tmp
         if replace and out.exists():
             shutil.rmtree(out)
         if not out.exists():
@@ -73,6 +72,17 @@ def write_run(out: Path, result: Trajectory, summary: dict, params: dict, figure
             os.replace(item, out / item.name)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def write_run(out: Path, result: Trajectory, summary: dict, params: dict, figures: bool = True,
+              replace: bool = False) -> None:
+    """Write trajectory.csv, params.yaml, summary.json and the figures into ``out`` (staged)."""
+    with staged(out, replace) as tmp:
+        result.write_csv(tmp / 'trajectory.csv')
+        write_parameters(tmp / 'params.yaml', params)
+        (tmp / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n', encoding='utf-8')
+        if figures:
+            write_figures(result.columns, result.velocity(), tmp, build_path(params))
 
 
 def format_summary(summary: dict, cfg: SimConfig) -> str:

@@ -125,8 +125,12 @@ def read_parameters(paths: str | Path | Sequence[str | Path]) -> dict:
     return merged
 
 
-def write_parameters(path: str | Path, flat: dict) -> None:
-    """Write a ROS 2 parameters file setting these dotted names for every node ('/**')."""
+def write_parameters(path: str | Path, flat: dict, header: str = '') -> None:
+    """
+    Write a ROS 2 parameters file setting these dotted names for every node ('/**').
+
+    ``header``: comment lines to open it with (each written with a leading '# ').
+    """
     nested: dict = {}
     for name, value in flat.items():
         *sections, key = name.split('.')
@@ -134,8 +138,11 @@ def write_parameters(path: str | Path, flat: dict) -> None:
         for section in sections:
             level = level.setdefault(section, {})
         level[key] = value
+    comments = ''.join(f'# {line}'.rstrip() + '\n' for line in header.splitlines())
     Path(path).write_text(
-        yaml.safe_dump({'/**': {'ros__parameters': nested}}, sort_keys=False), encoding='utf-8')
+        comments + yaml.safe_dump({'/**': {'ros__parameters': nested}}, sort_keys=False,
+                                  default_flow_style=None),
+        encoding='utf-8')
 
 
 def load_config(paths: str | Path | Sequence[str | Path]) -> SimConfig:

@@ -66,9 +66,10 @@ class Components:
         return frame, out, detection, applied
 
 
-def simulate_components(cfg: SimConfig, progress: Progress | None = None) -> Trajectory:
-    """Run every component of the graph in one process from t = 0 to cfg.duration."""
-    comps = Components(cfg)
+def simulate_components(cfg: SimConfig, progress: Progress | None = None,
+                        comps: Components | None = None) -> Trajectory:
+    """Run every component of the graph (``comps``, or new ones) from t = 0 to cfg.duration."""
+    comps = Components(cfg) if comps is None else comps
     n = cfg.periods
     rows = array('d')
     nan3 = (np.nan, np.nan, np.nan)

@@ -25,8 +25,9 @@ ENTRY_POINTS in its package's metadata, e.g. in setup.py::
 
     entry_points={'omp_backstepping.laws': ['my_law = my_package.my_law:make']}
 
-and selected by ``controller.law: my_law``. A law's module is imported only when it is
-chosen (mpc's solver is not loaded by a run of another law).
+and selected by ``controller.law: my_law``. A module-level ``TUNABLE``, the names of the
+gains that a tuning may change, lets omp-tune tune it like the others. A law's module is
+imported only when it is chosen (mpc's solver is not loaded by a run of another law).
 """
 
 from __future__ import annotations
@@ -58,15 +59,23 @@ def available() -> list[str]:
     return sorted(set(BUILT_IN) | {ep.name for ep in entry_points(group=ENTRY_POINTS)})
 
 
+def _factory(name: str):
+    """Return the factory of the law ``name`` and its module (ConfigError if there is none)."""
+    if name in BUILT_IN:
+        module = import_module(BUILT_IN[name])
+        return module.make, module
+    found = [ep for ep in entry_points(group=ENTRY_POINTS) if ep.name == name]
+    if not found:
+        raise ConfigError('controller.law', f'no law {name!r} (known: {", ".join(available())})')
+    factory = found[0].load()
+    return factory, import_module(factory.__module__)
+
+
 def make_law(platform: PlatformParams, params: dict) -> ControlLaw:
     """Return the law ``controller.law`` names, its gains from the table (ConfigError if bad)."""
-    name = params['controller.law']
-    if name in BUILT_IN:
-        factory = import_module(BUILT_IN[name]).make
-    else:
-        found = [ep for ep in entry_points(group=ENTRY_POINTS) if ep.name == name]
-        if not found:
-            raise ConfigError('controller.law',
-                              f'no law {name!r} (known: {", ".join(available())})')
-        factory = found[0].load()
-    return factory(platform, params)
+    return _factory(params['controller.law'])[0](platform, params)
+
+
+def tunable(name: str) -> tuple[str, ...]:
+    """Return the parameters a tuning of law ``name`` may change: its module's ``TUNABLE``."""
+    return tuple(getattr(_factory(name)[1], 'TUNABLE', ()))

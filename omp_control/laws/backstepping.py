@@ -9,6 +9,9 @@ from __future__ import annotations
 from omp_control.controller import BacksteppingController
 from omp_control.model import PlatformParams
 
+#: the gains a tuning may change (omp_sim.tuning)
+TUNABLE = ('controller.K1', 'controller.K2')
+
 
 def make(platform: PlatformParams, params: dict) -> BacksteppingController:
     """Return eq 20 with controller.K1 and controller.K2 [1/s]."""

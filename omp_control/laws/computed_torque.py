@@ -15,6 +15,9 @@ from omp_control.controller import ControlStep
 from omp_control.laws.common import accelerating, diagonal, errors
 from omp_control.model import PlatformParams
 
+#: the gains a tuning may change (omp_sim.tuning)
+TUNABLE = ('controller.kp', 'controller.kd')
+
 
 class ComputedTorque:
     """Feedback linearisation of eq 9 with PD on e_p: gains Kp [1/s^2] and Kd [1/s]."""

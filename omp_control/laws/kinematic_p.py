@@ -13,6 +13,9 @@ from omp_control.controller import ControlStep
 from omp_control.laws.common import accelerating, diagonal, errors
 from omp_control.model import PlatformParams
 
+#: the gains a tuning may change (omp_sim.tuning)
+TUNABLE = ('controller.kin_kp', 'controller.kin_kv')
+
 
 class KinematicP:
     """Feed-forward plus P on the posture (gain Kp [1/s]), a velocity loop Kv [1/s] in volts."""

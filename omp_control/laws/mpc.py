@@ -38,6 +38,9 @@ from omp_control.model import B_inv, B_matrix, PlatformParams
 import osqp
 from scipy import sparse
 
+#: the gains a tuning may change (omp_sim.tuning)
+TUNABLE = ('controller.mpc_q', 'controller.mpc_qv')
+
 SETTINGS = {
     'eps_abs': 1e-6, 'eps_rel': 1e-6,  # [1] the QP's tolerances: well below a millimetre's cost
     'adaptive_rho_interval': 25,  # [iterations] fixed, so that the solution is repeatable

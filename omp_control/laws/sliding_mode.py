@@ -15,6 +15,9 @@ from omp_control.controller import ControlStep
 from omp_control.laws.common import accelerating, diagonal, errors
 from omp_control.model import PlatformParams
 
+#: the gains a tuning may change (omp_sim.tuning)
+TUNABLE = ('controller.smc_lambda', 'controller.smc_gain', 'controller.smc_boundary')
+
 
 class SlidingMode:
     """Sliding surface on e_p with a boundary layer: Lambda [1/s], K [m/s^2], phi [m/s]."""
