@@ -14,6 +14,7 @@ import re
 
 from omp_control.errors import ConfigError
 from omp_control.parameters import ALL_PATH_KEYS, PATH_KEYS, PATH_TYPE, Spec
+from omp_control.registry import LAW, own_parameters
 from rcl_interfaces.msg import (
     FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
@@ -47,15 +48,24 @@ def descriptor(spec: Spec) -> ParameterDescriptor:
 
 
 def declare(node: Node, specs) -> dict:
-    """Declare the parameters of ``specs`` (path keys after path.type) and return their values."""
-    specs = list(specs)
+    """
+    Declare the parameters of ``specs`` and return their values.
+
+    The path type's keys follow path.type, the chosen law's own parameters controller.law.
+    """
+    specs, own = list(specs), []
     values = {}
     for spec in specs:
         values[spec.name] = _declare_one(node, spec)
         if spec is PATH_TYPE:
             for path_spec in PATH_KEYS[values[spec.name]]:
                 values[path_spec.name] = _declare_one(node, path_spec)
-    by_name = {s.name: s for s in specs} | {n: s for n, s in ALL_PATH_KEYS.items() if n in values}
+        if spec.name == LAW:  # the chosen law's own parameters (omp_control.registry)
+            own = list(own_parameters(values[spec.name]))
+            for law_spec in own:
+                values[law_spec.name] = _declare_one(node, law_spec)
+    by_name = {s.name: s for s in specs + own} | {
+        n: s for n, s in ALL_PATH_KEYS.items() if n in values}
     node.add_on_set_parameters_callback(lambda params: _check_update(params, by_name))
     return values
 

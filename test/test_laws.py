@@ -7,10 +7,10 @@ gains and unknown names are refused naming the field; a law of one's own registe
 point.
 """
 
-from importlib.metadata import EntryPoint
 import math
+import sys
 
-from helpers import EXPERIMENT, PAPER
+from helpers import EXPERIMENT, in_process, PAPER
 import numpy as np
 from numpy.testing import assert_allclose
 from omp_control import laws
@@ -18,10 +18,12 @@ from omp_control.config import config_from_parameters, load_config
 from omp_control.controller import ControlStep
 from omp_control.dynamics import f
 from omp_control.errors import ConfigError
+from omp_nodes.backstepping_master import MasterNode
 from omp_sim.components import simulate_components
 from omp_sim.ideal import simulate
 from omp_sim.metrics import trajectory_summary
 import pytest
+from rclpy.parameter import Parameter
 
 BASE = load_config(PAPER).params
 CFG = config_from_parameters(BASE)
@@ -186,38 +188,89 @@ def test_the_laws_differ():
     assert len({tuple(np.round(v, 9)) for v in u.values()}) == len(laws.BUILT_IN) == 6
 
 
-@pytest.mark.parametrize('name, value, field', [
-    ('controller.law', 'lqr', 'controller.law'),
-    ('controller.kp', [1.0, -1.0, 1.0], 'controller.kp'),
-    ('controller.smc_boundary', [0.01, 0.0, 0.05], 'controller.smc_boundary'),
+@pytest.mark.parametrize('law, name, value', [
+    ('lqr', 'controller.law', 'lqr'),
+    ('computed_torque', 'controller.kp', [1.0, -1.0, 1.0]),
+    ('sliding_mode', 'controller.smc_boundary', [0.01, 0.0, 0.05]),
+    ('kinematic_p', 'controller.kin_kv', [1.0, 1.0]),
+    ('mpc', 'controller.mpc_r', [1.0, 0.0, 1.0]),
+    ('mpc', 'controller.mpc_horizon', 0),
+    ('mpc', 'controller.mpc_dt', -0.075),
+    ('mppi', 'controller.mppi_q', [1.0, 1.0, float('nan')]),
+    ('mppi', 'controller.mppi_samples', 0),
 ])
-def test_an_unknown_law_or_a_bad_gain_is_refused_naming_the_field(name, value, field):
-    overrides = {name: value}
-    if name != 'controller.law':
-        overrides['controller.law'] = 'computed_torque' if 'kp' in name else 'sliding_mode'
+def test_an_unknown_law_or_a_bad_gain_is_refused_naming_the_field(law, name, value):
     with pytest.raises(ConfigError) as err:
-        config_from_parameters({**BASE, **overrides})
-    assert err.value.field == field
+        config_from_parameters({**BASE, 'controller.law': law, name: value})
+    assert err.value.field == name
 
 
-class OneOfMine:
-    """A user's law: P on e_p into the backstepping law's own voltages, halved."""
+MY_LAW = """
+from omp_control.laws import make_law
+from omp_control.parameters import Spec
 
+PARAMETERS = (Spec('controller.my_share', 'double', '1',
+                   'my_law: share of the backstepping voltages sent', 0.0, 1.0),)
+TUNABLE = ('controller.my_share',)
+
+
+class Shared:
     def __init__(self, platform, params):
-        self.inner = laws.make_law(platform, {**params, 'controller.law': 'backstepping'})
+        self.inner = make_law(platform, {**params, 'controller.law': 'backstepping'})
+        self.share = params['controller.my_share']
 
     def compute(self, *args):
         step = self.inner.compute(*args)
-        return step._replace(u=tuple(0.5 * u for u in step.u))
+        return step._replace(u=tuple(self.share * u for u in step.u))
 
 
-def test_a_law_of_ones_own_registers_by_entry_point(monkeypatch):
-    mine = EntryPoint('mine', f'{__name__}:OneOfMine', laws.ENTRY_POINTS)
-    monkeypatch.setattr(laws, 'entry_points',
-                        lambda group: [mine] if group == laws.ENTRY_POINTS else [])
+def make(platform, params):
+    return Shared(platform, params)
+"""
+
+
+@pytest.fixture
+def my_law(tmp_path, monkeypatch):
+    """Install a user's law as its package would: one file and an entry point."""
+    site = tmp_path / 'site'
+    (site / 'my_law-1.0.dist-info').mkdir(parents=True)
+    (site / 'my_law.py').write_text(MY_LAW, encoding='utf-8')
+    (site / 'my_law-1.0.dist-info' / 'METADATA').write_text(
+        'Metadata-Version: 2.1\nName: my_law\nVersion: 1.0\n', encoding='utf-8')
+    (site / 'my_law-1.0.dist-info' / 'entry_points.txt').write_text(
+        f'[{laws.ENTRY_POINTS}]\nmine = my_law:make\n', encoding='utf-8')
+    monkeypatch.syspath_prepend(str(site))
+    yield site
+    sys.modules.pop('my_law', None)
+
+
+def test_a_law_of_ones_own_registers_by_entry_point_with_its_own_parameters(my_law):
     assert 'mine' in laws.available()
+    assert laws.tunable('mine') == ('controller.my_share',)
     x1, x2 = STATES[0]
-    u = law('mine').compute(x1, x2, *REFERENCE).u
-    assert_allclose(u, 0.5 * np.array(law('backstepping').compute(x1, x2, *REFERENCE).u))
-    cfg = config_from_parameters({**BASE, 'controller.law': 'mine', 'simulation.duration': 1.0})
+    u = law('mine', **{'controller.my_share': 0.25}).compute(x1, x2, *REFERENCE).u
+    assert_allclose(u, 0.25 * np.array(law('backstepping').compute(x1, x2, *REFERENCE).u))
+    over = {'controller.law': 'mine', 'controller.my_share': 0.5, 'simulation.duration': 1.0}
+    cfg = config_from_parameters({**BASE, **over})
+    assert cfg.params['controller.my_share'] == 0.5
     assert len(simulate(cfg).t) == cfg.periods
+
+
+@pytest.mark.parametrize('share, what', [(None, 'missing value'), (1.5, 'must be in [0, 1]')])
+def test_a_law_of_ones_own_has_its_parameters_checked_like_the_tables(my_law, share, what):
+    over = {'controller.law': 'mine'}
+    if share is not None:
+        over['controller.my_share'] = share
+    with pytest.raises(ConfigError) as err:
+        config_from_parameters({**BASE, **over})
+    assert err.value.field == 'controller.my_share' and what in str(err.value)
+
+
+def test_the_master_node_declares_a_chosen_laws_own_parameters(my_law, tmp_path, domain):
+    over = {'controller.law': 'mine', 'controller.my_share': 0.5}
+    with in_process(MasterNode, tmp_path, domain, over) as (node, _):
+        assert node.get_parameter('controller.my_share').value == 0.5
+        described = node.describe_parameter('controller.my_share')
+        assert '[1]' in described.description and described.floating_point_range
+        refused = node.set_parameters([Parameter('controller.my_share', value=2.0)])
+        assert not refused[0].successful

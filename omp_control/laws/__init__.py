@@ -25,25 +25,20 @@ ENTRY_POINTS in its package's metadata, e.g. in setup.py::
 
     entry_points={'omp_backstepping.laws': ['my_law = my_package.my_law:make']}
 
-and selected by ``controller.law: my_law``. A module-level ``TUNABLE``, the names of the
-gains that a tuning may change, lets omp-tune tune it like the others. A law's module is
-imported only when it is chosen (mpc's solver is not loaded by a run of another law).
+and selected by ``controller.law: my_law``. Its module may name its own parameters
+(``PARAMETERS``) and the gains a tuning may change (``TUNABLE``): omp_control.registry,
+which finds every law, says how.
 """
 
 from __future__ import annotations
 
-from importlib import import_module
-from importlib.metadata import entry_points
 from typing import Protocol, Sequence
 
 from omp_control.controller import ControlStep
-from omp_control.errors import ConfigError
 from omp_control.model import PlatformParams
+from omp_control.registry import available, BUILT_IN, ENTRY_POINTS, find, tunable
 
-ENTRY_POINTS = 'omp_backstepping.laws'
-#: the built-in laws: name -> the module whose ``make(platform, params)`` builds it
-BUILT_IN = {name: f'omp_control.laws.{name}' for name in (
-    'backstepping', 'computed_torque', 'sliding_mode', 'kinematic_p', 'mpc', 'mppi')}
+__all__ = ['available', 'BUILT_IN', 'ControlLaw', 'ENTRY_POINTS', 'make_law', 'tunable']
 
 
 class ControlLaw(Protocol):
@@ -54,28 +49,6 @@ class ControlLaw(Protocol):
         """Return the law's step for posture x1, velocity x2 and the reference."""
 
 
-def available() -> list[str]:
-    """Return the names of every law: the built-in ones and those registered as entry points."""
-    return sorted(set(BUILT_IN) | {ep.name for ep in entry_points(group=ENTRY_POINTS)})
-
-
-def _factory(name: str):
-    """Return the factory of the law ``name`` and its module (ConfigError if there is none)."""
-    if name in BUILT_IN:
-        module = import_module(BUILT_IN[name])
-        return module.make, module
-    found = [ep for ep in entry_points(group=ENTRY_POINTS) if ep.name == name]
-    if not found:
-        raise ConfigError('controller.law', f'no law {name!r} (known: {", ".join(available())})')
-    factory = found[0].load()
-    return factory, import_module(factory.__module__)
-
-
 def make_law(platform: PlatformParams, params: dict) -> ControlLaw:
     """Return the law ``controller.law`` names, its gains from the table (ConfigError if bad)."""
-    return _factory(params['controller.law'])[0](platform, params)
-
-
-def tunable(name: str) -> tuple[str, ...]:
-    """Return the parameters a tuning of law ``name`` may change: its module's ``TUNABLE``."""
-    return tuple(getattr(_factory(name)[1], 'TUNABLE', ()))
+    return find(params['controller.law'])[0](platform, params)

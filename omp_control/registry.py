@@ -1,0 +1,58 @@
+"""
+Where control laws are found: the built-in ones by module, the others by entry point.
+
+A law is a module (or any object's module) with a factory ``make(platform, params)``; the
+built-in ones are the modules of omp_control.laws, the others are registered under the
+entry-point group ENTRY_POINTS by the package that holds them. Besides its factory, a law's
+module may name
+
+* ``PARAMETERS``: the law's own parameters, omp_control.parameters.Spec each (names under
+  ``controller.``, a unit, a range), required and checked like the table's whenever the law
+  is chosen, and declared by the nodes that run it;
+* ``TUNABLE``: the names of the gains a tuning may change (omp_sim.tuning).
+
+Modules are imported by name only when a law is asked for, so that choosing one law loads
+nothing of the others (mpc's solver, say).
+"""
+
+from __future__ import annotations
+
+from importlib import import_module
+from importlib.metadata import entry_points
+from types import ModuleType
+from typing import Callable
+
+from omp_control.errors import ConfigError
+
+ENTRY_POINTS = 'omp_backstepping.laws'
+LAW = 'controller.law'  # the parameter that picks the law
+#: the built-in laws: name -> the module whose ``make(platform, params)`` builds it
+BUILT_IN = {name: f'omp_control.laws.{name}' for name in (
+    'backstepping', 'computed_torque', 'sliding_mode', 'kinematic_p', 'mpc', 'mppi')}
+
+
+def available() -> list[str]:
+    """Return the names of every law: the built-in ones and those registered as entry points."""
+    return sorted(set(BUILT_IN) | {ep.name for ep in entry_points(group=ENTRY_POINTS)})
+
+
+def find(name: str) -> tuple[Callable, ModuleType]:
+    """Return the factory of the law ``name`` and its module (ConfigError if there is none)."""
+    if name in BUILT_IN:
+        module = import_module(BUILT_IN[name])
+        return module.make, module
+    found = [ep for ep in entry_points(group=ENTRY_POINTS) if ep.name == name]
+    if not found:
+        raise ConfigError(LAW, f'no law {name!r} (known: {", ".join(available())})')
+    factory = found[0].load()
+    return factory, import_module(factory.__module__)
+
+
+def own_parameters(name: str) -> tuple:
+    """Return the Specs of the law ``name``'s own parameters (its module's PARAMETERS)."""
+    return tuple(getattr(find(name)[1], 'PARAMETERS', ()))
+
+
+def tunable(name: str) -> tuple[str, ...]:
+    """Return the parameters a tuning of law ``name`` may change: its module's ``TUNABLE``."""
+    return tuple(getattr(find(name)[1], 'TUNABLE', ()))
