@@ -6,7 +6,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench clean
+.PHONY: demo test bench compare clean
 
 demo: $(STAMP)
 	tools/isolated $(PY) -m omp_cli.launch --config config/paper_circle.yaml --config config/paper_experiment.yaml \
@@ -22,6 +22,11 @@ bench: $(STAMP)
 	tools/isolated $(PY) bench/bench_robustness.py
 	$(PY) bench/bench_tracks.py
 	$(PY) bench/bench_camera.py
+
+# the control laws against each other, each with its tuned gains (README, "Control laws compared")
+compare: $(STAMP)
+	$(PY) -m omp_cli.compare --config config/paper_circle.yaml --config config/paper_experiment.yaml \
+		--config config/tuned_gains.yaml --out runs/compare-$$(date +%Y%m%d-%H%M%S)
 
 $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	@$(PYTHON) -c 'import sys; v = sys.version_info[:2]; sys.exit(0 if (3, 10) <= v <= (3, 13) else \

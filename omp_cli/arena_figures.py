@@ -105,7 +105,9 @@ def write_arena_figures(rows: Sequence[dict], series: dict, out_dir: str | Path)
                 ratio[i, j] = v / best
     fig, ax = plt.subplots(figsize=(1.0 + 0.75 * len(scenarios), 1.2 + 0.5 * len(laws)))
     shown = np.log10(np.where(np.isnan(ratio), 1.0, ratio))
-    image = ax.imshow(np.ma.masked_where(np.isnan(ratio), shown), cmap='RdYlGn_r', vmin=0.0,
+    cmap = plt.get_cmap('RdYlGn_r').copy()
+    cmap.set_bad('lightgrey')  # no score
+    image = ax.imshow(np.ma.masked_where(np.isnan(ratio), shown), cmap=cmap, vmin=0.0,
                       vmax=1.0, aspect='auto')
     for i in range(len(laws)):
         for j in range(len(scenarios)):

@@ -137,7 +137,8 @@ def report(rows: list[dict], summary: dict, figures: list[str]) -> str:
         'Compute times are measured in the loop.', '',
         '## The laws', '', headline(summary), '',
         '## Who wins where', '',
-        '| scenario | what | winner | margin (runner-up / winner) | ' + ' | '.join(laws) + ' |',
+        '| scenario | what | winner (= a tie within 1 %) | margin (runner-up / winner) | '
+        + ' | '.join(laws) + ' |',
         '|---|---|---|---|' + '---|' * len(laws)]
     by = {(r['law'], r['scenario']): r for r in rows}
     for name, s in summary['scenarios'].items():
@@ -148,7 +149,8 @@ def report(rows: list[dict], summary: dict, figures: list[str]) -> str:
             cells.append(
                 f'{value:.1f}' if value < FAILED else ('failed' if row and row['failed']
                                                        else 'not converged'))
-        lines.append(f'| {name} | {what.get(name, "")} | {s["winner"] or "none"} | '
+        winners = ' = '.join(s['winners']) or 'none'
+        lines.append(f'| {name} | {what.get(name, "")} | {winners} | '
                      f'{_f(s["margin"], ".2f")}{"x" if s["margin"] else ""} | '
                      + ' | '.join(cells) + ' |')
     failures = [(r['law'], r['scenario'], r['failed']) for r in rows if r['failed']]

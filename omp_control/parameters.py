@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import math
 
 from omp_control.errors import ConfigError
-from omp_control.registry import LAW, own_parameters
+from omp_control.registry import LAW, own_parameters, registered_parameters
 from omp_control.validation import finite_number
 
 POSITIVE_FLOOR = 1e-12  # ROS range floor standing for "> 0"
@@ -257,7 +257,8 @@ def validate(flat: dict, specs, allowed=()) -> dict:
 
     ``allowed``: further specs that may be present (another node's parameters in a shared
     file); they are checked when present and returned too. With controller.law, the chosen
-    law's own parameters (omp_control.registry) are required too.
+    law's own parameters (omp_control.registry) are required too, and those of the other
+    registered laws allowed.
     """
     optional = {s.name: s for s in allowed}
     specs = {s.name: s for s in specs}
@@ -268,6 +269,7 @@ def validate(flat: dict, specs, allowed=()) -> dict:
         specs.update({s.name: s for s in PATH_KEYS[kind]})
     if LAW in specs and isinstance(flat.get(LAW), str):
         specs.update({s.name: s for s in own_parameters(flat[LAW])})
+        optional.update({s.name: s for s in registered_parameters() if s.name not in specs})
     for name in flat:
         if name not in specs and name not in optional:
             hint = ' (a key of another path type)' if name in ALL_PATH_KEYS else ''

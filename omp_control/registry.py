@@ -8,7 +8,8 @@ module may name
 
 * ``PARAMETERS``: the law's own parameters, omp_control.parameters.Spec each (names under
   ``controller.``, a unit, a range), required and checked like the table's whenever the law
-  is chosen, and declared by the nodes that run it;
+  is chosen, and declared by the nodes that run it; while another law is chosen they may
+  stay in a parameters file (checked when present), as the table's gains of the other laws;
 * ``TUNABLE``: the names of the gains a tuning may change (omp_sim.tuning).
 
 Modules are imported by name only when a law is asked for, so that choosing one law loads
@@ -51,6 +52,12 @@ def find(name: str) -> tuple[Callable, ModuleType]:
 def own_parameters(name: str) -> tuple:
     """Return the Specs of the law ``name``'s own parameters (its module's PARAMETERS)."""
     return tuple(getattr(find(name)[1], 'PARAMETERS', ()))
+
+
+def registered_parameters() -> tuple:
+    """Return the own parameters of every law registered by entry point (see above)."""
+    return tuple(spec for name in available() if name not in BUILT_IN
+                 for spec in own_parameters(name))
 
 
 def tunable(name: str) -> tuple[str, ...]:

@@ -44,6 +44,7 @@ LATE_FROM = 10.0  # [s] the late errors (max_late, rms_late) are taken from here
 W_U = 1.0  # [1/V^2] the score's weight of the control energy
 POSITION_UNIT, HEADING_UNIT = 1e-3, math.radians(1.0)  # [m], [rad] the score's units
 FAILED = 1e6  # [s] the score of a run that failed or never converged
+TIE = 0.01  # [1] scores within 1 % of the best share the win
 
 
 @dataclass(frozen=True)
@@ -213,8 +214,9 @@ def standings(rows: Sequence[dict], baseline: str = 'backstepping') -> dict:
     """
     Return who wins where: per scenario and per law, from ``compare``'s rows.
 
-    Per scenario: each law's score, the winner (the lowest score of the runs that converged)
-    and its margin (the runner-up's score over the winner's). Per law: the scenarios it
+    Per scenario: each law's score, the winners (the lowest score of the runs that converged,
+    and every other within TIE of it: laws with the same error dynamics tie) and the margin
+    (the best score outside them over the lowest). Per law: the scenarios it
     converged on and won, the median of its score over the best in each scenario (over the
     scenarios it converged on), its largest errors after convergence, and its compute time a
     step (the median of its runs' medians, the largest p99) with its ratio to ``baseline``'s
@@ -227,17 +229,18 @@ def standings(rows: Sequence[dict], baseline: str = 'backstepping') -> dict:
     for s in scenarios:
         scores = {law: score(by[law, s]) for law in laws if (law, s) in by}
         ranked = sorted((v, law) for law, v in scores.items() if v < FAILED)
+        tied = [law for v, law in ranked if v <= ranked[0][0] * (1.0 + TIE)]
+        rest = ranked[len(tied):]
         per_scenario[s] = {
-            'scores': scores,
-            'winner': ranked[0][1] if ranked else None,
-            'margin': ranked[1][0] / ranked[0][0] if len(ranked) > 1 else None}
+            'scores': scores, 'winners': tied,
+            'margin': rest[0][0] / ranked[0][0] if rest else None}
     base_p50 = None
     per_law = {}
     for law in laws:
         mine = [by[law, s] for s in scenarios if (law, s) in by]
         ok = [r for r in mine if r['converged']]
         ratios = [score(r) / per_scenario[r['scenario']]['scores'][
-            per_scenario[r['scenario']]['winner']] for r in ok]
+            per_scenario[r['scenario']]['winners'][0]] for r in ok]
 
         def worst(key):
             values = [r[key] for r in ok if r[key] is not None]
@@ -251,7 +254,7 @@ def standings(rows: Sequence[dict], baseline: str = 'backstepping') -> dict:
             base_p50 = p50
         per_law[law] = {
             'runs': len(mine), 'converged': len(ok),
-            'wins': sum(1 for s in scenarios if per_scenario[s]['winner'] == law),
+            'wins': sum(1 for s in scenarios if law in per_scenario[s]['winners']),
             'failed_on': [r['scenario'] for r in mine if not r['converged']],
             'median_score_over_best': float(np.median(ratios)) if ratios else None,
             'median_max_late_xy_m': median('max_late_xy'),

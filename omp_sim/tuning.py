@@ -7,7 +7,8 @@ control energy (omp_sim.arena.score). The optimiser: Nelder-Mead (scipy.optimize
 on the logarithms of the law's TUNABLE gains (omp_control.laws.tunable), a diagonal as two
 numbers (x and y together, and theta), started from the table's values with a first simplex
 a factor 2 off each, kept within a factor SPAN of them, and stopped after ``budget``
-closed-loop runs; the best run seen is the result. Everything is deterministic: the same
+closed-loop runs (gains out of their range count as failed runs); the best run seen is the
+result. Everything is deterministic: the same
 inputs give the same gains.
 """
 
@@ -22,7 +23,7 @@ from typing import Sequence
 import numpy as np
 from omp_control.errors import ConfigError
 from omp_control.laws import tunable
-from omp_sim.arena import BY_NAME, run_case, scenario_config, score
+from omp_sim.arena import BY_NAME, FAILED, run_case, scenario_config, score
 from scipy.optimize import minimize
 
 SCENARIO = 'circle'
@@ -94,8 +95,12 @@ def tune(files: Sequence[Path | str], law: str, budget: int = BUDGET,
         if len(seen) >= budget:
             raise _Spent
         gains = _gains(base, knobs, z)
-        cfg = scenario_config(files, BY_NAME[SCENARIO], law, gains, duration)
-        seen.append((score(run_case(cfg)[0]), gains))
+        try:
+            cfg = scenario_config(files, BY_NAME[SCENARIO], law, gains, duration)
+        except ConfigError:  # out of the gain's range: no run, the score of a failed one
+            seen.append((FAILED, gains))
+        else:
+            seen.append((score(run_case(cfg)[0]), gains))
         return seen[-1][0]
 
     z0 = np.zeros(len(knobs))

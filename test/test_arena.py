@@ -90,14 +90,17 @@ def _row(law, scenario, iae, converged=True, p50=10.0):
 def test_the_standings_follow_from_the_scores():
     rows = [_row('backstepping', 'a', 10.0), _row('backstepping', 'b', 30.0),
             _row('mpc', 'a', 20.0, p50=500.0), _row('mpc', 'b', 15.0, p50=700.0),
-            _row('mppi', 'a', 5.0, converged=False, p50=3000.0), _row('mppi', 'b', 60.0)]
+            _row('mppi', 'a', 5.0, converged=False, p50=3000.0), _row('mppi', 'b', 60.0),
+            _row('computed_torque', 'a', 10.05), _row('computed_torque', 'b', 30.0)]
     s = arena.standings(rows)
-    assert s['scenarios']['a']['winner'] == 'backstepping'  # mppi's 5 never converged
+    # mppi's 5 never converged; computed torque's 10.05 ties within 1 %
+    assert s['scenarios']['a']['winners'] == ['backstepping', 'computed_torque']
     assert s['scenarios']['a']['margin'] == pytest.approx(2.0)
-    assert s['scenarios']['b']['winner'] == 'mpc'
+    assert s['scenarios']['b']['winners'] == ['mpc']
     assert s['scenarios']['b']['margin'] == pytest.approx(2.0)
     law = s['laws']
-    assert (law['backstepping']['wins'], law['mpc']['wins'], law['mppi']['wins']) == (1, 1, 0)
+    assert (law['backstepping']['wins'], law['computed_torque']['wins'], law['mpc']['wins'],
+            law['mppi']['wins']) == (1, 1, 1, 0)
     assert law['mppi']['converged'] == 1 and law['mppi']['failed_on'] == ['a']
     assert law['backstepping']['median_score_over_best'] == pytest.approx(1.5)  # 1 and 2
     assert law['mppi']['median_score_over_best'] == pytest.approx(4.0)

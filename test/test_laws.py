@@ -14,11 +14,12 @@ from helpers import EXPERIMENT, in_process, PAPER
 import numpy as np
 from numpy.testing import assert_allclose
 from omp_control import laws
-from omp_control.config import config_from_parameters, load_config
+from omp_control.config import config_from_parameters, load_config, write_parameters
 from omp_control.controller import ControlStep
 from omp_control.dynamics import f
 from omp_control.errors import ConfigError
 from omp_nodes.backstepping_master import MasterNode
+from omp_sim import arena, tuning
 from omp_sim.components import simulate_components
 from omp_sim.ideal import simulate
 from omp_sim.metrics import trajectory_summary
@@ -274,3 +275,15 @@ def test_the_master_node_declares_a_chosen_laws_own_parameters(my_law, tmp_path,
         assert '[1]' in described.description and described.floating_point_range
         refused = node.set_parameters([Parameter('controller.my_share', value=2.0)])
         assert not refused[0].successful
+
+
+def test_a_law_of_ones_own_is_tuned_and_compared_like_the_others(my_law, tmp_path):
+    """Its parameters stay in the file while another law runs: compared beside backstepping."""
+    mine = tmp_path / 'mine.yaml'
+    write_parameters(mine, {'controller.law': 'mine', 'controller.my_share': 0.5})
+    files = [PAPER, EXPERIMENT, mine]
+    tuned = tuning.tune(files, 'mine', budget=3, duration=3.0)
+    assert tuned.evaluations == 3 and set(tuned.gains) == {'controller.my_share'}
+    rows, _ = arena.compare(files, ['mine', 'backstepping'], ['circle'], duration=3.0)
+    assert [r['law'] for r in rows] == ['mine', 'backstepping']
+    assert rows[0]['iae_x'] != rows[1]['iae_x']
