@@ -61,6 +61,16 @@
       scale_delta: 1.0
       scale_beta: 1.0
       scale_r: 1.0
+      # a real floor (omp_sim.floor), all off: config/paper_floor.yaml turns them on
+      dead_zone: 0.0       # [V] motor dead-zone
+      coulomb: 0.0         # [N] Coulomb friction a wheel
+      ripple: 0.0          # [1] omni rollers: relative change of the effective radius ...
+      rollers: 12          # [1] ... with this many rollers a row
+      mu: 0.0              # [1] traction coefficient (0: no limit)
+      floor_slope: 0.0     # [rad] floor unevenness: RMS slope ...
+      floor_wavelength: 0.5  # [m] ... of waves this long
+      backlash: 0.0        # [rad] gear backlash at the wheel ...
+      backlash_speed: 2.0  # [rad/(s V)] ... crossed at this speed a volt
     initial:
       # Table 2 of the paper is unreadable apart from one heading of about 1.761 rad. We start
       # the platform at rest, 5 cm outside and 3 cm behind the reference point (0.3, 0) with
@@ -114,6 +124,7 @@
     magnetometer:
       horizontal: 2.0e-5   # [T] north component
       vertical: -4.0e-5    # [T] up component
+      hard_iron: [0.0, 0.0]  # [T] the platform's own field at the compass, platform frame
     encoder:
       counts_per_rev: 20000  # [counts/rev] 500 lines x 4 (quadrature) x 10:1 gear
     sensors:

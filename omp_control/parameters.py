@@ -181,7 +181,25 @@ PLANT = (
 ) + tuple(  # the true platform against the controller's model: robustness to a wrong model
     _d(f'plant.scale_{name}', '1',
        f"the plant's {name} over the model's platform.{name} (1: the model is right)",
-       high=10.0, positive=True) for name in ('m', 'I', 'delta', 'beta', 'r'))
+       high=10.0, positive=True) for name in ('m', 'I', 'delta', 'beta', 'r')) + (
+    # a real floor (omp_sim.floor), each off at 0
+    _d('plant.dead_zone', 'V', 'motor dead-zone: no force below it (0: none)', low=0.0,
+       high=100.0),
+    _d('plant.coulomb', 'N', "Coulomb friction against each wheel's rim speed (0: none)",
+       low=0.0, high=1e3),
+    _d('plant.ripple', '1', "omni rollers: relative change of a wheel's effective radius "
+       '(0: none)', low=0.0, high=0.5),
+    _i('plant.rollers', '1', 'omni rollers a row round a wheel (the ripple a turn)', 1, 100),
+    _d('plant.mu', '1', "traction coefficient: a wheel's force stays within mu m g / 3 "
+       '(0: no limit)', low=0.0, high=10.0),
+    _d('plant.floor_slope', 'rad', "floor unevenness: the height field's RMS slope (0: flat)",
+       low=0.0, high=0.5),
+    _d('plant.floor_wavelength', 'm', "floor unevenness: the height field's wavelength",
+       high=100.0, positive=True),
+    _d('plant.backlash', 'rad', 'gear backlash at the wheel (0: none)', low=0.0, high=1.0),
+    _d('plant.backlash_speed', 'rad/(s V)', 'backlash: motor speed across the gap a volt',
+       high=1e4, positive=True),
+)
 INITIAL = (
     _a('initial.pose', 'm, m, rad', 'initial posture x, y, theta', (3,)),
     _a('initial.velocity', 'm/s, m/s, rad/s', 'initial velocity', (3,)),
@@ -351,6 +369,8 @@ MAGNETOMETER = (
        high=1e-3, positive=True),
     _d('magnetometer.vertical', 'T', "vertical (up) component of the Earth's field",
        low=-1e-3, high=1e-3),
+    _a('magnetometer.hard_iron', 'T', "the platform's own field at the compass (its motors' "
+       'magnets), platform frame x, y: a deviation of the heading that turns with it', (2,)),
 )
 ENCODER = (
     _i('encoder.counts_per_rev', 'counts/rev', 'encoder counts per wheel revolution', 1, 10**9),

@@ -15,9 +15,9 @@ from array import array
 import numpy as np
 from omp_control.config import SimConfig
 from omp_control.controller import scale_to_limit
-from omp_control.dynamics import Plant
 from omp_control.laws import make_law
 from omp_control.paths import ReferenceGenerator
+from omp_sim.floor import make_plant
 from omp_sim.trajectory import periods, Progress, Trajectory, trajectory
 
 ROW = 16  # numbers recorded per period: state (6), e_p (3), e_b (3), applied u (3), V2
@@ -30,7 +30,7 @@ def simulate(cfg: SimConfig, progress: Progress | None = None) -> Trajectory:
     ``progress``, if given, is called with the fraction done (0 to 1) a hundred times a run.
     """
     controller = make_law(cfg.platform, cfg.params)  # controller.law
-    plant = Plant(cfg.plant_platform, cfg.pose0 + cfg.velocity0, cfg.dt)
+    plant = make_plant(cfg)  # eq 9, or with the floor's disturbances
     n = cfg.periods
     t = np.arange(n) * cfg.period
     # the reference depends on time only: compute it for every step at once

@@ -17,10 +17,11 @@ from dataclasses import dataclass
 
 import numpy as np
 from omp_control.config import SimConfig
-from omp_control.dynamics import Plant, saturate
+from omp_control.dynamics import saturate
 from omp_control.model import wheel_rates
 from omp_perception.camera import CameraParams
 from omp_perception.noise import CAMERA_STREAM, seed_for
+from omp_sim.floor import make_plant, RoughPlant
 from omp_sim.sensors import CameraModel, encoder_angle, magnetic_field, Scene, TrackFeatures
 
 
@@ -40,7 +41,8 @@ class PlantSimulator:
 
     def __init__(self, cfg: SimConfig):
         self.cfg = cfg
-        self.plant = Plant(cfg.plant_platform, cfg.pose0 + cfg.velocity0, cfg.dt)
+        self.plant = make_plant(cfg)  # eq 9, or with the floor's disturbances (omp_sim.floor)
+        self.rough = isinstance(self.plant, RoughPlant)
         p = cfg.params
         self.camera = CameraModel(
             CameraParams.from_params(p), cfg.path, TrackFeatures.from_params(p),
@@ -50,6 +52,7 @@ class PlantSimulator:
         p = cfg.params
         self._seed, self._cpr = p['run.seed'], p['encoder.counts_per_rev']
         self._field = (p['magnetometer.horizontal'], p['magnetometer.vertical'])
+        self._hard_iron = tuple(p['magnetometer.hard_iron'])  # [T]
         self._delay = p['sensors.delay_periods']  # [periods]
         # period -> (pose, wheel angles) the sensors read then
         self._history: dict[int, tuple] = {}
@@ -85,11 +88,16 @@ class PlantSimulator:
             k=k,
             stamp=stamp,
             image=image,
-            field=magnetic_field(seen[2], *self._field),
+            field=magnetic_field(seen[2], *self._field, self._slope(seen), self._hard_iron),
             encoder_angles=tuple(encoder_angle(a, self._cpr) for a in angles),
             pose=pose,
             twist=twist,
         )
+
+    def _slope(self, pose) -> tuple[float, float]:
+        """Return the floor's gradient under the platform at ``pose`` (0, 0 on a flat floor)."""
+        field = getattr(self.plant, 'field', None)
+        return (0.0, 0.0) if field is None else field.gradient(pose[0], pose[1])
 
     def advance(self, voltages, steps: int | None = None) -> None:
         """
@@ -101,6 +109,11 @@ class PlantSimulator:
         plant, params, dt, angles = (
             self.plant, self.cfg.plant_platform, self.cfg.dt, self.wheel_angles)
         steps = self.cfg.substeps if steps is None else steps
+        if self.rough:  # its wheels' angles are its own, with the ripple and the gears' play
+            plant.advance(u, steps)
+            self.wheel_angles[:] = plant.encoder_angles
+            self.steps += steps
+            return
         w0 = wheel_rates(plant.x[2], *plant.x[3:], params)
         for _ in range(steps):
             x = plant.advance(u, 1)

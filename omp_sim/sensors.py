@@ -253,9 +253,26 @@ class CameraModel:
         return cv2.filter2D(image, -1, kernel / kernel.sum(), borderType=cv2.BORDER_REPLICATE)
 
 
-def magnetic_field(theta: float, horizontal: float, vertical: float) -> tuple[float, float, float]:
-    """Earth's field [T] in the platform frame at heading theta; north is the global +y axis."""
-    return horizontal * math.sin(theta), horizontal * math.cos(theta), vertical
+def magnetic_field(theta: float, horizontal: float, vertical: float,
+                   slope: tuple[float, float] = (0.0, 0.0),
+                   hard_iron: tuple[float, float] = (0.0, 0.0)) -> tuple[float, float, float]:
+    """
+    Return Earth's field [T] in the platform frame at heading theta; north is the global +y.
+
+    ``slope``: the floor's gradient (dh/dx, dh/dy) under the platform [1], which tilts the
+    platform and with it the compass (the CMPS03 is not tilt-compensated): its x and y axes
+    rise by the slope along them, so that they pick up the vertical field, some 2 deg of
+    heading a degree of slope here. ``hard_iron`` [T]: a field fixed to the platform (x, y),
+    which the compass adds to Earth's: a heading error of the classic one-cycle deviation.
+    """
+    c, s = math.cos(theta), math.sin(theta)
+    rise_x = c * slope[0] + s * slope[1]  # [1] the slope along the platform's x axis
+    rise_y = c * slope[1] - s * slope[0]  # [1] and along its y axis
+    return ((horizontal * s + vertical * rise_x) / math.sqrt(1.0 + rise_x * rise_x)
+            + hard_iron[0],
+            (horizontal * c + vertical * rise_y) / math.sqrt(1.0 + rise_y * rise_y)
+            + hard_iron[1],
+            vertical - horizontal * slope[1])
 
 
 def encoder_angle(angle: float, counts_per_rev: int) -> float:
