@@ -22,6 +22,7 @@ bench: $(STAMP)
 	tools/isolated $(PY) bench/bench_robustness.py
 	$(PY) bench/bench_tracks.py
 	$(PY) bench/bench_camera.py
+	$(PY) bench/bench_batch.py
 
 # the control laws against each other, each with its tuned gains (README, "Control laws compared")
 compare: $(STAMP)

@@ -25,7 +25,8 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
-  <!-- mcap and osqp (the mpc law's solver) have no rosdep key: requirements.txt pins them -->
+  <!-- mcap, osqp (the mpc law's solver) and numba (the batch simulator) come from pip:
+       requirements.txt pins them -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
