@@ -1,7 +1,8 @@
 """
 What every command shares: one error line and exit status 2 for bad input, never a traceback.
 
-``Parser`` is argparse's parser with its usage error in one line; ``finite`` and
+``Parser`` is argparse's parser with its usage error in one line; ``add_jobs`` and
+``add_folder`` add the options commands share; ``finite`` and
 ``non_negative`` are option types that refuse NaN and inf (argparse's float takes them);
 ``checked_folder`` vets a folder a command will write; ``warn_of`` says what is wrong with a
 bag a command works on (it goes on with what is intact); ``command`` runs a command's body,
@@ -68,6 +69,21 @@ def checked_folder(option: str, path: Path, may_hold: bool = False) -> Path:
     if not may_hold and path.is_dir() and any(path.iterdir()):
         raise ConfigError(option, f'{path} exists and is not empty')
     return path
+
+
+def add_jobs(parser: argparse.ArgumentParser) -> None:
+    """Add ``--jobs N``, the worker processes of a command (one a core by default)."""
+    parser.add_argument('--jobs', type=int, default=os.cpu_count() or 1, metavar='N',
+                        help='worker processes (default: one a core)')
+
+
+def add_folder(parser: argparse.ArgumentParser, what: str = 'folder to write',
+               no_figures: str = 'write no PNG figures') -> None:
+    """Add ``--out DIR``, ``--overwrite`` and ``--no-figures``, for a command writing a folder."""
+    parser.add_argument('--out', required=True, metavar='DIR', help=what)
+    parser.add_argument('--overwrite', action='store_true',
+                        help='replace the folder whole if it holds anything already')
+    parser.add_argument('--no-figures', action='store_true', help=no_figures)
 
 
 def warn_of(prog: str, reader) -> None:

@@ -28,7 +28,7 @@ import sys
 import time
 
 from omp_cli.arena_figures import write_arena_figures
-from omp_cli.command import checked_folder, command, Parser
+from omp_cli.command import add_folder, add_jobs, checked_folder, command, Parser
 from omp_cli.progress import ProgressBar
 from omp_cli.run_folder import staged
 from omp_control.errors import ConfigError
@@ -46,12 +46,8 @@ def build_parser() -> Parser:
                         help='scenarios (default: every one: ' + ', '.join(BY_NAME) + ')')
     parser.add_argument('--duration', type=float, default=DURATION, metavar='S',
                         help=f'simulated time of a run at most [s] (default {DURATION:g})')
-    parser.add_argument('--jobs', type=int, default=os.cpu_count() or 1, metavar='N',
-                        help='worker processes (default: one a core)')
-    parser.add_argument('--out', required=True, metavar='DIR', help='folder to write')
-    parser.add_argument('--overwrite', action='store_true',
-                        help='replace the folder whole if it holds anything already')
-    parser.add_argument('--no-figures', action='store_true', help='write no PNG figures')
+    add_jobs(parser)
+    add_folder(parser)
     return parser
 
 

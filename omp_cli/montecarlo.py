@@ -18,12 +18,11 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 from pathlib import Path
 import sys
 import time
 
-from omp_cli.command import checked_folder, command, Parser
+from omp_cli.command import add_folder, add_jobs, checked_folder, command, Parser
 from omp_cli.montecarlo_figures import write_montecarlo_figures
 from omp_cli.progress import ProgressBar
 from omp_cli.run_folder import staged
@@ -41,14 +40,10 @@ def build_parser() -> Parser:
     parser.add_argument('--runs', type=int, metavar='N',
                         help="runs (default: the grid's size)")
     parser.add_argument('--seed', type=int, default=1, metavar='S', help='seed (default 1)')
-    parser.add_argument('--jobs', type=int, default=os.cpu_count() or 1, metavar='N',
-                        help='worker processes (default: one a core)')
+    add_jobs(parser)
     parser.add_argument('--shard', type=int, default=SHARD, metavar='N',
                         help=f'runs a worker takes at once (default {SHARD})')
-    parser.add_argument('--out', required=True, metavar='DIR', help='folder to write')
-    parser.add_argument('--overwrite', action='store_true',
-                        help='replace the folder whole if it holds anything already')
-    parser.add_argument('--no-figures', action='store_true', help='write no PNG figures')
+    add_folder(parser)
     return parser
 
 

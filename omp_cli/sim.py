@@ -19,7 +19,7 @@ from __future__ import annotations
 from pathlib import Path
 import sys
 
-from omp_cli.command import checked_folder, command, EXIT_FAILED, Parser
+from omp_cli.command import add_folder, checked_folder, command, EXIT_FAILED, Parser
 from omp_cli.progress import ProgressBar
 from omp_cli.run_folder import format_summary, summary_of, write_run
 from omp_control.config import load_config
@@ -31,9 +31,7 @@ def build_parser() -> Parser:
     parser = Parser(prog='omp-sim', description=__doc__.split('\n\n')[0])
     parser.add_argument('--config', required=True, action='append', metavar='FILE',
                         help='ROS 2 parameters file; repeat to override (later wins)')
-    parser.add_argument('--out', required=True, metavar='DIR', help='run folder to write')
-    parser.add_argument('--overwrite', action='store_true',
-                        help='replace the run folder whole if it holds anything already')
+    add_folder(parser, 'run folder to write', 'write the CSV and summary only')
     parser.add_argument(
         '--duration', type=float, metavar='S', help="simulated time [s] (default: the config's)")
     parser.add_argument(
@@ -46,7 +44,6 @@ def build_parser() -> Parser:
         "node graph's sensors, servos and master in one process (what the lockstep graph "
         'reproduces)',
     )
-    parser.add_argument('--no-figures', action='store_true', help='write the CSV and summary only')
     return parser
 
 

@@ -18,7 +18,7 @@ import os
 from pathlib import Path
 import sys
 
-from omp_cli.command import command, Parser
+from omp_cli.command import add_jobs, command, Parser
 from omp_control.config import load_config, write_parameters
 from omp_control.errors import ConfigError
 from omp_control.laws import available
@@ -35,8 +35,7 @@ def build_parser() -> Parser:
                         help=f'closed-loop runs a law (default {BUDGET})')
     parser.add_argument('--duration', type=float, default=DURATION, metavar='S',
                         help=f'simulated time of a run [s] (default {DURATION:g})')
-    parser.add_argument('--jobs', type=int, default=os.cpu_count() or 1, metavar='N',
-                        help='worker processes (default: one a core)')
+    add_jobs(parser)
     parser.add_argument('--out', required=True, metavar='FILE.yaml', help='parameters file')
     parser.add_argument('--overwrite', action='store_true', help='replace FILE.yaml')
     return parser
