@@ -2,7 +2,7 @@
 ``omp-montecarlo``: many closed loops with drawn starts and plants, and their statistics.
 
     omp-montecarlo --config config/paper_circle.yaml --draws config/draws_start.yaml
-                   --runs N --seed S --out DIR [--jobs N] [--shard N]
+                   --runs N --seed S --out DIR [--jobs N] [--shard N] [--cluster local|ADDRESS]
 
 Each run is the paper's simulation (the law on the true state) from the configuration with
 the draws of the draws file (omp_sim.montecarlo says what may be drawn and how; a grid maps
@@ -10,8 +10,11 @@ a region of attraction). DIR gets ``runs.csv`` (a row a run, written as shards f
 that memory stays bounded), ``summary.json`` (success rate, percentiles of the convergence
 time and the errors after it, how it was run) and the figures ``histograms.png`` and, for a
 grid over start.e_x and start.e_y, ``region.png`` (the share of runs that converged from
-each start). The numbers do not depend on --jobs or --shard. Bad options or draws print one
-line and exit with status 2 before anything runs; DIR appears only once it is complete.
+each start). With ``--cluster`` the shards run on Dask's distributed scheduler (``local``: a
+LocalCluster on this machine; or a scheduler's address, ``tcp://host:8786``, whose workers
+have this package installed). The numbers do not depend on --jobs, --shard or --cluster. Bad
+options or draws print one line and exit with status 2 before anything runs; DIR appears
+only once it is complete.
 """
 
 from __future__ import annotations
@@ -43,6 +46,9 @@ def build_parser() -> Parser:
     add_jobs(parser)
     parser.add_argument('--shard', type=int, default=SHARD, metavar='N',
                         help=f'runs a worker takes at once (default {SHARD})')
+    parser.add_argument('--cluster', metavar='local|ADDRESS',
+                        help="run the shards on Dask's distributed scheduler: local (a "
+                        'LocalCluster of --jobs workers) or a scheduler address')
     add_folder(parser)
     return parser
 
@@ -83,7 +89,8 @@ def run_montecarlo(args) -> int:
                 writer = csv.DictWriter(f, ROW_FIELDS)
                 writer.writeheader()
                 for row in montecarlo(args.config, draws, runs, args.seed, args.jobs,
-                                      args.shard, ProgressBar('omp-montecarlo')):
+                                      args.shard, ProgressBar('omp-montecarlo'),
+                                      args.cluster):
                     writer.writerow(row)
                     rows.append({k: row[k] for k in ROW_FIELDS})
         except KeyboardInterrupt:
@@ -91,7 +98,7 @@ def run_montecarlo(args) -> int:
             raise SystemExit(130) from None
         summary = {'runs': runs, 'seed': args.seed, 'config': [str(c) for c in args.config],
                    'draws': {'draws': draws.distributions, 'grid': draws.grid},
-                   'jobs': args.jobs, 'shard': args.shard,
+                   'jobs': args.jobs, 'shard': args.shard, 'cluster': args.cluster,
                    'wall_s': time.monotonic() - start, **statistics(rows)}
         (tmp / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n', encoding='utf-8')
         if not args.no_figures:

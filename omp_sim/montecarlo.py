@@ -11,8 +11,9 @@ of values (``grid:``, every combination of them: a region of attraction):
 
 A distribution is ``{uniform: [low, high]}``, ``{normal: [mean, std]}`` or ``{fixed: v}``;
 with a grid, run i starts from its point i (modulo the grid's size) and draws the rest.
-Run i draws from numpy's generator seeded (seed, i), so that a run's numbers do not depend on
-how the runs are split into shards or spread over workers. Each run is the paper's simulation
+Run i draws each name from numpy's generator seeded (seed, i, the name's place in NAMES), so
+that a run's numbers depend neither on how the runs are split into shards or spread over
+workers nor on the order of the draws file. Each run is the paper's simulation
 (omp_sim.ideal: the law on the true state) from the configuration with its draws; shards of
 runs that can share a batch run in omp_sim.batch's lockstep arrays, the others one by one.
 Each run yields a row of ROW_FIELDS: its draws, whether it converged (the 1 mm / 1 deg band
@@ -22,6 +23,7 @@ to the end), the convergence time, the largest and RMS errors after it, the cont
 from __future__ import annotations
 
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
 import dataclasses
 from dataclasses import dataclass
 import itertools
@@ -96,8 +98,8 @@ class Draws:
             point = next(itertools.islice(itertools.product(*self.grid.values()),
                                           i % self.grid_size, None))
             out.update(zip(self.grid, point))
-        rng = np.random.default_rng((seed, i))
         for name, (kind, v) in self.distributions.items():
+            rng = np.random.default_rng((seed, i, NAMES.index(name)))  # a stream a name
             out[name] = (float(rng.uniform(v[0], v[1])) if kind == 'uniform' else
                          float(rng.normal(v[0], v[1])) if kind == 'normal' else v[0])
         return out
@@ -165,24 +167,52 @@ def _shard(args) -> list[dict]:
 
 
 def montecarlo(files: Sequence[Path | str], draws: Draws, runs: int, seed: int, jobs: int = 1,
-               shard: int = SHARD, progress: Callable[[float], None] | None = None
-               ) -> Iterator[dict]:
+               shard: int = SHARD, progress: Callable[[float], None] | None = None,
+               cluster: str | None = None) -> Iterator[dict]:
     """
     Yield the rows of ``runs`` runs in run order, shard by shard, as they are done.
 
-    ``jobs`` worker processes take a shard each; the rows do not depend on ``jobs`` or
-    ``shard``. The first shard's configurations are checked before any worker starts.
+    ``jobs`` worker processes on this machine take a shard each, or with ``cluster`` the
+    workers of Dask's distributed scheduler: ``local`` starts a LocalCluster of ``jobs``
+    workers, anything else is a scheduler's address (``tcp://host:8786``). The rows do not
+    depend on ``jobs``, ``shard`` or where they ran. The first run's configuration is
+    checked before any worker starts.
     """
     files = [str(f) for f in files]
     run_config(load_config(files), draws.run(seed, 0))
-    shards = [range(a, min(a + shard, runs)) for a in range(0, runs, shard)]
-    done = 0
-    with ProcessPoolExecutor(max(1, jobs)) as pool:
-        for rows in pool.map(_shard, [(files, draws, seed, s) for s in shards]):
+    work = [(files, draws, seed, range(a, min(a + shard, runs))) for a in range(0, runs, shard)]
+    with (_dask(cluster, jobs) if cluster else _pool(jobs)) as run_all:
+        done = 0
+        for rows in run_all(work):
             yield from rows
             done += len(rows)
             if progress is not None:
                 progress(done / runs)
+
+
+@contextmanager
+def _pool(jobs: int):
+    """Yield a map of shards over ``jobs`` local worker processes, in order."""
+    with ProcessPoolExecutor(max(1, jobs)) as pool:
+        yield lambda work: pool.map(_shard, work)
+
+
+@contextmanager
+def _dask(cluster: str, jobs: int):
+    """Yield a map of shards over Dask's workers (a LocalCluster, or at an address), in order."""
+    from distributed import Client, LocalCluster  # only where a cluster is asked for
+    local = (LocalCluster(n_workers=max(1, jobs), threads_per_worker=1, processes=True,
+                          dashboard_address=None) if cluster == 'local' else None)
+    try:
+        with Client(local if local is not None else cluster) as client:
+            def run_all(work):
+                # pure=False: a shard is work to do, not a value to share between calls
+                for future in client.map(_shard, work, pure=False):
+                    yield future.result()
+            yield run_all
+    finally:
+        if local is not None:
+            local.close()
 
 
 def statistics(rows: Sequence[dict]) -> dict:

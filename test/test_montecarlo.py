@@ -70,6 +70,8 @@ SPEC = {'draws': {'start.e_x': {'uniform': [-0.05, 0.05]}, 'plant.scale_m': {'no
 def test_a_runs_draws_depend_on_the_seed_and_its_number_only():
     d = mc.Draws.from_mapping(SPEC)
     assert d.run(1, 7) == d.run(1, 7) != d.run(2, 7)
+    reordered = mc.Draws.from_mapping({'draws': dict(reversed(SPEC['draws'].items()))})
+    assert reordered.run(1, 7) == d.run(1, 7)  # not on the order of the file
     assert d.run(1, 7)['start.e_theta'] == 0.2 and d.run(1, 7)['start.e_y'] == 0.0
     assert abs(d.run(1, 3)['start.e_x']) <= 0.05 and d.run(1, 3)['plant.scale_I'] == 1.0
 
@@ -80,6 +82,23 @@ def test_the_rows_do_not_depend_on_shards_or_workers():
     a = list(mc.montecarlo(files, d, 7, seed=5, jobs=1, shard=7))
     b = list(mc.montecarlo(files, d, 7, seed=5, jobs=2, shard=3))
     assert a == b and [r['run'] for r in a] == list(range(7))
+
+
+@pytest.mark.nodes  # Dask's scheduler and workers are processes
+def test_a_dask_cluster_gives_the_same_rows(tmp_path):
+    d = mc.Draws.from_mapping(SPEC)
+    files = [PAPER, EXPERIMENT]
+    here = list(mc.montecarlo(files, d, 5, seed=2, jobs=1, shard=2))
+    assert list(mc.montecarlo(files, d, 5, seed=2, jobs=2, shard=2, cluster='local')) == here
+    draws = tmp_path / 'draws.yaml'
+    draws.write_text(yaml.safe_dump(SPEC), encoding='utf-8')
+    out = tmp_path / 'mc'
+    assert montecarlo_main(['--config', str(PAPER), '--config', str(EXPERIMENT), '--draws',
+                            str(draws), '--runs', '5', '--seed', '2', '--cluster', 'local',
+                            '--jobs', '2', '--no-figures', '--out', str(out)]) == 0
+    with open(out / 'runs.csv', encoding='utf-8') as f:
+        assert [float(r['start.e_x']) for r in csv.DictReader(f)] == [
+            r['start.e_x'] for r in here]
 
 
 def test_a_grid_visits_every_point_and_is_reproducible():
