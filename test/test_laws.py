@@ -140,8 +140,8 @@ def test_mpc_is_linear_in_small_errors_and_keeps_its_limits_for_large_ones():
     step = mpc.compute(np.array(x_r) + (0.3, -0.2, 1.0), x_r_dot, *REFERENCE)
     u_max = BASE['plant.u_max']
     assert np.abs(step.u).max() == pytest.approx(u_max, rel=1e-3)
-    first = np.array(step.u)
-    assert np.dot(first, first) > 0.0 and np.all(np.abs(first) <= u_max)
+    assert np.abs(mpc.plan).max() <= u_max * (1.0 + 1e-4)  # the solver's tolerance
+    assert np.abs(mpc.plan).max() >= u_max * (1.0 - 1e-3)
 
 
 def test_mpc_warm_starts_from_its_last_plan():

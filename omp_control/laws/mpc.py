@@ -73,6 +73,7 @@ class MPC:
                           max_iter=max_iter, **SETTINGS)
         self.x = None  # the last solution, for the warm start
         self.iterations = 0  # the solver's, in the last period
+        self.plan = np.zeros((horizon, 3))  # [V] the voltages planned in the last period
 
     def _pattern(self):
         """Return the rows and columns of every value of the constraint matrix."""
@@ -135,7 +136,8 @@ class MPC:
             self.solver.warm_start(x=np.concatenate([z[1:], z[-1:], du[1:], du[-1:]], axis=None))
         solution = self.solver.solve(raise_error=False)  # at max_iter: the iterate reached
         self.x, self.iterations = solution.x, solution.info.iter
-        u = u_r[0] + self.x[self.nz:self.nz + 3]
+        self.plan = u_r + self.x[self.nz:].reshape(self.N, 3)  # [V] over the horizon
+        u = self.plan[0]
         alpha = tuple(float(c) for c in r1 + r2 * dt + self.x[3:6])  # x_r' + e_v at step 1
         return result(tuple(float(c) for c in np.clip(u, -self.u_max, self.u_max)), ep, ev,
                       alpha)
