@@ -1,8 +1,8 @@
 """
 What every command shares: one error line and exit status 2 for bad input, never a traceback.
 
-``Parser`` is argparse's parser with its usage error in one line; ``add_jobs`` and
-``add_folder`` add the options commands share; ``finite`` and
+``Parser`` is argparse's parser with its usage error in one line; ``add_jobs``,
+``add_cluster`` and ``add_folder`` add the options commands share; ``finite`` and
 ``non_negative`` are option types that refuse NaN and inf (argparse's float takes them);
 ``checked_folder`` vets a folder a command will write; ``warn_of`` says what is wrong with a
 bag a command works on (it goes on with what is intact); ``command`` runs a command's body,
@@ -75,6 +75,13 @@ def add_jobs(parser: argparse.ArgumentParser) -> None:
     """Add ``--jobs N``, the worker processes of a command (one a core by default)."""
     parser.add_argument('--jobs', type=int, default=os.cpu_count() or 1, metavar='N',
                         help='worker processes (default: one a core)')
+
+
+def add_cluster(parser: argparse.ArgumentParser) -> None:
+    """Add ``--cluster local|ADDRESS``: the runs on Dask's scheduler (omp_sim.engine)."""
+    parser.add_argument('--cluster', metavar='local|ADDRESS',
+                        help="run on Dask's distributed scheduler: local (a LocalCluster of "
+                        '--jobs workers) or a scheduler address (tcp://host:8786)')
 
 
 def add_folder(parser: argparse.ArgumentParser, what: str = 'folder to write',

@@ -3,7 +3,7 @@
 
     omp-compare --config config/paper_circle.yaml --config config/paper_experiment.yaml
                 [--config config/tuned_gains.yaml] [--laws a,b,...] [--scenarios a,b,...]
-                [--duration S] [--jobs N] --out DIR
+                [--duration S] [--jobs N] [--cluster local|ADDRESS] --out DIR
 
 Every law (default: every one) runs every scenario of omp_sim.arena (default: every one;
 each is the configuration with a track file found beside the first --config, and changes)
@@ -11,9 +11,9 @@ through the node graph's components, for 60 s or the track's own run. DIR gets
 ``results.csv`` (a row a law and scenario: omp_sim.arena.ROW_FIELDS), ``summary.json`` (who
 wins where: omp_sim.arena.standings, and how the comparison was run), ``report.md`` (the
 tables) and the figures of omp_cli.arena_figures. Compute times are measured in the loop,
-with ``--jobs`` runs at once; their ratio to backstepping's is the figure to compare across
-machines. Bad options print one line and exit with status 2 before anything runs; DIR
-appears only once every file in it is complete.
+with ``--jobs`` runs at once (or on Dask's workers with ``--cluster``); their ratio to
+backstepping's is the figure to compare across machines. Bad options print one line and exit
+with status 2 before anything runs; DIR appears only once every file in it is complete.
 """
 
 from __future__ import annotations
@@ -28,7 +28,8 @@ import sys
 import time
 
 from omp_cli.arena_figures import write_arena_figures
-from omp_cli.command import add_folder, add_jobs, checked_folder, command, Parser
+from omp_cli.command import (
+    add_cluster, add_folder, add_jobs, checked_folder, command, Parser)
 from omp_cli.progress import ProgressBar
 from omp_cli.run_folder import staged
 from omp_control.errors import ConfigError
@@ -47,6 +48,7 @@ def build_parser() -> Parser:
     parser.add_argument('--duration', type=float, default=DURATION, metavar='S',
                         help=f'simulated time of a run at most [s] (default {DURATION:g})')
     add_jobs(parser)
+    add_cluster(parser)
     add_folder(parser)
     return parser
 
@@ -67,7 +69,8 @@ def run_compare(args) -> int:
     start = time.monotonic()
     try:
         rows, series = compare(args.config, laws, scenarios, args.jobs, duration=args.duration,
-                               progress=ProgressBar('omp-compare', delay=0.0))
+                               progress=ProgressBar('omp-compare', delay=0.0),
+                               cluster=args.cluster)
     except KeyboardInterrupt:
         print('omp-compare: interrupted, nothing written', file=sys.stderr)
         return 130
@@ -75,7 +78,7 @@ def run_compare(args) -> int:
     table = standings(rows)
     summary = {
         'laws': laws, 'scenarios': scenarios, 'config': [str(c) for c in args.config],
-        'duration_s': args.duration, 'jobs': args.jobs, 'wall_s': wall,
+        'duration_s': args.duration, 'jobs': args.jobs, 'cluster': args.cluster, 'wall_s': wall,
         'python': platform.python_version(), 'machine': platform.machine(),
         'cpu_count': os.cpu_count(), **table}
     with staged(out, replace=args.overwrite) as tmp:

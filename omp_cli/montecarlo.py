@@ -25,7 +25,7 @@ from pathlib import Path
 import sys
 import time
 
-from omp_cli.command import add_folder, add_jobs, checked_folder, command, Parser
+from omp_cli.command import add_cluster, add_folder, add_jobs, checked_folder, command, Parser
 from omp_cli.montecarlo_figures import write_montecarlo_figures
 from omp_cli.progress import ProgressBar
 from omp_cli.run_folder import staged
@@ -46,9 +46,7 @@ def build_parser() -> Parser:
     add_jobs(parser)
     parser.add_argument('--shard', type=int, default=SHARD, metavar='N',
                         help=f'runs a worker takes at once (default {SHARD})')
-    parser.add_argument('--cluster', metavar='local|ADDRESS',
-                        help="run the shards on Dask's distributed scheduler: local (a "
-                        'LocalCluster of --jobs workers) or a scheduler address')
+    add_cluster(parser)
     add_folder(parser)
     return parser
 

@@ -26,7 +26,6 @@ band and stayed there (omp_sim.metrics.convergence_time). omp_sim.tuning minimis
 from __future__ import annotations
 
 from array import array
-from concurrent.futures import as_completed, ProcessPoolExecutor
 from dataclasses import dataclass, field
 import math
 from pathlib import Path
@@ -37,6 +36,7 @@ import numpy as np
 from omp_control.config import config_from_parameters, load_config, SimConfig
 from omp_control.errors import ConfigError
 from omp_sim.components import Components, simulate_components
+from omp_sim.engine import run_map
 from omp_sim.metrics import trajectory_summary
 
 DURATION = 60.0  # [s] a run: 60 s, or the track's own run where that is shorter
@@ -189,9 +189,13 @@ def _job(args) -> tuple[dict, dict]:
 
 def compare(files: Sequence[Path | str], laws: Sequence[str], scenarios: Sequence[str],
             jobs: int = 1, extra: dict | None = None, duration: float = DURATION,
-            progress: Callable[[float], None] | None = None) -> tuple[list[dict], dict]:
+            progress: Callable[[float], None] | None = None,
+            cluster: str | None = None) -> tuple[list[dict], dict]:
     """
-    Run every law on every scenario (``jobs`` worker processes); rows in law, scenario order.
+    Run every law on every scenario; rows in law, scenario order.
+
+    The runs go to ``jobs`` local worker processes, or the workers of ``cluster``
+    (omp_sim.engine.run_map).
 
     Returns the rows and {(law, scenario): error series}. Every configuration is built (and
     so checked) before the first run starts.
@@ -200,13 +204,11 @@ def compare(files: Sequence[Path | str], laws: Sequence[str], scenarios: Sequenc
     for law, s in cases:
         scenario_config(files, BY_NAME[s], law, extra, duration)
     out = {}
-    with ProcessPoolExecutor(max(1, jobs)) as pool:
-        futures = {pool.submit(_job, ([str(f) for f in files], s, law, extra, duration)): (law, s)
-                   for law, s in cases}
-        for done, future in enumerate(as_completed(futures), 1):
-            out[futures[future]] = future.result()
-            if progress is not None:
-                progress(done / len(cases))
+    work = [([str(f) for f in files], s, law, extra, duration) for law, s in cases]
+    for done, (case, result) in enumerate(zip(cases, run_map(_job, work, jobs, cluster)), 1):
+        out[case] = result
+        if progress is not None:
+            progress(done / len(cases))
     return [out[c][0] for c in cases], {c: out[c][1] for c in cases}
 
 

@@ -22,8 +22,6 @@ to the end), the convergence time, the largest and RMS errors after it, the cont
 
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor
-from contextlib import contextmanager
 import dataclasses
 from dataclasses import dataclass
 import itertools
@@ -36,6 +34,7 @@ from omp_control.config import load_config, SimConfig
 from omp_control.errors import ConfigError
 from omp_control.paths import ReferenceGenerator
 from omp_sim.batch import batchable, simulate_batch
+from omp_sim.engine import run_map
 from omp_sim.ideal import simulate
 from omp_sim.metrics import control_metrics
 
@@ -172,47 +171,20 @@ def montecarlo(files: Sequence[Path | str], draws: Draws, runs: int, seed: int, 
     """
     Yield the rows of ``runs`` runs in run order, shard by shard, as they are done.
 
-    ``jobs`` worker processes on this machine take a shard each, or with ``cluster`` the
-    workers of Dask's distributed scheduler: ``local`` starts a LocalCluster of ``jobs``
-    workers, anything else is a scheduler's address (``tcp://host:8786``). The rows do not
-    depend on ``jobs``, ``shard`` or where they ran. The first run's configuration is
+    The shards go to ``jobs`` local worker processes, or the workers of ``cluster``
+    (omp_sim.engine.run_map). The rows do not depend on ``jobs``, ``shard`` or where they
+    ran. The first run's configuration is
     checked before any worker starts.
     """
     files = [str(f) for f in files]
     run_config(load_config(files), draws.run(seed, 0))
     work = [(files, draws, seed, range(a, min(a + shard, runs))) for a in range(0, runs, shard)]
-    with (_dask(cluster, jobs) if cluster else _pool(jobs)) as run_all:
-        done = 0
-        for rows in run_all(work):
-            yield from rows
-            done += len(rows)
-            if progress is not None:
-                progress(done / runs)
-
-
-@contextmanager
-def _pool(jobs: int):
-    """Yield a map of shards over ``jobs`` local worker processes, in order."""
-    with ProcessPoolExecutor(max(1, jobs)) as pool:
-        yield lambda work: pool.map(_shard, work)
-
-
-@contextmanager
-def _dask(cluster: str, jobs: int):
-    """Yield a map of shards over Dask's workers (a LocalCluster, or at an address), in order."""
-    from distributed import Client, LocalCluster  # only where a cluster is asked for
-    local = (LocalCluster(n_workers=max(1, jobs), threads_per_worker=1, processes=True,
-                          dashboard_address=None) if cluster == 'local' else None)
-    try:
-        with Client(local if local is not None else cluster) as client:
-            def run_all(work):
-                # pure=False: a shard is work to do, not a value to share between calls
-                for future in client.map(_shard, work, pure=False):
-                    yield future.result()
-            yield run_all
-    finally:
-        if local is not None:
-            local.close()
+    done = 0
+    for rows in run_map(_shard, work, jobs, cluster):
+        yield from rows
+        done += len(rows)
+        if progress is not None:
+            progress(done / runs)
 
 
 def statistics(rows: Sequence[dict]) -> dict:

@@ -14,7 +14,6 @@ inputs give the same gains.
 
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 import math
 from pathlib import Path
@@ -24,6 +23,7 @@ import numpy as np
 from omp_control.errors import ConfigError
 from omp_control.laws import tunable
 from omp_sim.arena import BY_NAME, FAILED, run_case, scenario_config, score
+from omp_sim.engine import run_map
 from scipy.optimize import minimize
 
 SCENARIO = 'circle'
@@ -124,6 +124,5 @@ def tune_all(files: Sequence[Path | str], laws: Sequence[str], budget: int = BUD
     """Tune every law of ``laws`` (one worker process a law, ``jobs`` at once), in order."""
     for law in laws:
         _knobs(scenario_config(files, BY_NAME[SCENARIO], law).params, tunable(law))
-    with ProcessPoolExecutor(max(1, jobs)) as pool:
-        return list(pool.map(_job, [([str(f) for f in files], law, budget, duration)
-                                    for law in laws]))
+    return list(run_map(_job, [([str(f) for f in files], law, budget, duration)
+                               for law in laws], jobs))

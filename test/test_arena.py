@@ -191,3 +191,17 @@ def test_a_figure_of_each_scenario_and_law(tmp_path):
     assert write_arena_figures(rows, series, tmp_path) == [
         'errors.png', 'metrics.png', 'heatmap.png']
     assert all((tmp_path / f).stat().st_size > 1000 for f in ('errors.png', 'heatmap.png'))
+
+
+@pytest.mark.nodes  # Dask's scheduler and workers are processes
+def test_omp_compare_on_a_dask_cluster_gives_the_same_rows(tmp_path):
+    argv = ['--config', str(PAPER), '--config', str(EXPERIMENT), '--laws', 'kinematic_p',
+            '--scenarios', 'circle,line', '--duration', '3', '--jobs', '2', '--no-figures']
+    assert compare_main([*argv, '--out', str(tmp_path / 'here')]) == 0
+    assert compare_main([*argv, '--cluster', 'local', '--out', str(tmp_path / 'dask')]) == 0
+
+    def rows(name):
+        with open(tmp_path / name / 'results.csv', encoding='utf-8') as f:
+            return [{k: v for k, v in r.items() if not k.startswith('compute_')}
+                    for r in csv.DictReader(f)]
+    assert rows('dask') == rows('here') and len(rows('here')) == 2
