@@ -100,9 +100,12 @@ def test_a_silent_node_fails_the_run_and_is_named(tmp_path, monkeypatch, capsys)
     summary = json.loads((out / 'summary.json').read_text())
     assert code == 1 and 'omp-launch: error: line_detector published nothing from ' in err
     # from its last frame before the freeze to the first it took after: its queue kept the
-    # last few best-effort frames from before 3 s, and catching up can leave a second gap
+    # last few best-effort frames from before 3 s, and catching up can leave a second gap.
+    # The freeze begins once this process has seen 1.5 s on /clock, which on a loaded
+    # machine can be some periods after the plant got there (seen: 1.8 s)
     silent = [s for s in summary['silences'] if s['node'] == 'line_detector']
-    assert silent and 1.3 <= silent[0]['from_s'] <= 1.6 and 2.3 <= silent[0]['to_s'] <= 3.5
+    assert silent and 1.3 <= silent[0]['from_s'] <= 2.2 and 2.3 <= silent[0]['to_s'] <= 3.5
+    assert silent[0]['to_s'] - silent[0]['from_s'] >= 0.5, silent
     assert all(1.3 <= s['from_s'] and s['to_s'] <= 3.8 for s in silent), silent
     assert sum(s['periods'] for s in silent) >= 10 and summary['failed']
     assert any(s['at_s'] >= 1.5 for s in summary['stops'])  # the master stopped meanwhile
