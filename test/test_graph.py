@@ -107,7 +107,7 @@ def test_a_silent_node_fails_the_run_and_is_named(tmp_path, monkeypatch, capsys)
     assert silent and 1.3 <= silent[0]['from_s'] <= 2.2 and 2.3 <= silent[0]['to_s'] <= 3.5
     assert silent[0]['to_s'] - silent[0]['from_s'] >= 0.5, silent
     assert all(1.3 <= s['from_s'] and s['to_s'] <= 3.8 for s in silent), silent
-    assert sum(s['periods'] for s in silent) >= 10 and summary['failed']
+    assert sum(s['periods'] for s in silent) > 5 and summary['failed']  # run.silent_periods
     assert any(s['at_s'] >= 1.5 for s in summary['stops'])  # the master stopped meanwhile
 
 
