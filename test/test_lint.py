@@ -23,6 +23,7 @@ SOURCES = [
         'omp_cli',
         'test',
         'bench',
+        'launch',
         'setup.py',
     )
 ]

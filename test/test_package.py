@@ -91,7 +91,9 @@ def test_ament_index_finds_the_package_and_its_config(workspace):
         else:
             os.environ['AMENT_PREFIX_PATH'] = env_before
     assert (share / 'package.xml').is_file()
-    assert (share / 'config' / 'paper_circle.yaml').is_file()
+    assert sorted(p.name for p in (share / 'config').iterdir()) == sorted(
+        p.name for p in (REPO / 'config').glob('*.yaml'))
+    assert (share / 'launch' / 'graph.launch.py').is_file()
     assert (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages' / PKG).is_file()
 
 
