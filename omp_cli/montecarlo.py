@@ -29,9 +29,9 @@ from omp_cli.command import add_cluster, add_folder, add_jobs, checked_folder, c
 from omp_cli.montecarlo_figures import write_montecarlo_figures
 from omp_cli.progress import ProgressBar
 from omp_cli.run_folder import staged
+from omp_control.config import read_yaml
 from omp_control.errors import ConfigError
 from omp_sim.montecarlo import Draws, montecarlo, ROW_FIELDS, SHARD, statistics
-import yaml
 
 
 def build_parser() -> Parser:
@@ -58,16 +58,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def read_draws(path: str) -> Draws:
     """Return the draws of a draws file (ConfigError naming what is wrong)."""
-    try:
-        text = Path(path).read_text(encoding='utf-8')
-    except OSError as err:
-        raise ConfigError('--draws', f'cannot read {path}: {err.strerror}') from None
-    try:
-        spec = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        raise ConfigError('--draws', f'{path} is not valid YAML: {str(err).splitlines()[0]}'
-                          ) from None
-    return Draws.from_mapping(spec)
+    return Draws.from_mapping(read_yaml(path, '--draws'))
 
 
 def run_montecarlo(args) -> int:

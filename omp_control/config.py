@@ -98,6 +98,20 @@ class SimConfig:
         return int(np.floor(self.duration / self.period + 1e-9)) + 1
 
 
+def read_yaml(path: str | Path, field: str, loader=yaml.SafeLoader):
+    """Return the parsed YAML file ``path``, or a ConfigError naming ``field`` and the cause."""
+    try:
+        text = Path(path).read_text(encoding='utf-8')
+    except (OSError, UnicodeDecodeError) as err:
+        raise ConfigError(
+            field, f'cannot read {path}: {getattr(err, "strerror", None) or err}') from None
+    try:
+        return yaml.load(text, Loader=loader)
+    except yaml.YAMLError as err:
+        raise ConfigError(
+            field, f'{path} is not valid YAML: {str(err).splitlines()[0]}') from None
+
+
 def read_parameters(paths: str | Path | Sequence[str | Path]) -> dict:
     """
     Return the merged flat parameters of one or more parameters files (later files win).
@@ -107,17 +121,7 @@ def read_parameters(paths: str | Path | Sequence[str | Path]) -> dict:
     """
     merged = {}
     for path in [paths] if isinstance(paths, (str, Path)) else paths:
-        try:
-            text = Path(path).read_text(encoding='utf-8')
-        except (OSError, UnicodeDecodeError) as err:
-            raise ConfigError(
-                'config', f'cannot read {path}: {getattr(err, "strerror", None) or err}') from None
-        try:
-            document = yaml.load(text, Loader=ParametersLoader)
-        except yaml.YAMLError as err:
-            raise ConfigError(
-                'config', f'{path} is not valid YAML: {str(err).splitlines()[0]}') from None
-        flat = ros_parameters(document)
+        flat = ros_parameters(read_yaml(path, 'config', ParametersLoader))
         if any(name.startswith(PATH_SECTION) for name in flat):
             merged = {
                 name: value for name, value in merged.items() if not name.startswith(PATH_SECTION)}

@@ -167,6 +167,8 @@ def test_omp_montecarlo_writes_its_study(tmp_path, capsys):
 
 @pytest.mark.parametrize('argv, field', [
     (['--draws', str(REPO / 'config' / 'missing.yaml')], '--draws'),
+    (['--draws', str(REPO / 'config')], '--draws'),  # a folder
+    (['--draws', str(REPO / 'resource' / 'omp_backstepping')], 'draws'),  # empty: no mapping
     (['--draws', str(REPO / 'config' / 'draws_start.yaml'), '--runs', '0'], '--runs'),
     (['--draws', str(REPO / 'config' / 'draws_start.yaml')], '--runs'),  # no grid: say how many
     (['--draws', str(REPO / 'config' / 'draws_start.yaml'), '--runs', '4', '--jobs', '0'],
@@ -183,3 +185,27 @@ def test_omp_montecarlo_refuses_bad_input_writing_nothing(argv, field, tmp_path,
 def test_the_draws_files_of_config_are_valid(name):
     d = mc.Draws.from_mapping(yaml.safe_load((REPO / 'config' / name).read_text()))
     assert d.distributions or d.grid
+
+
+def test_a_draws_file_that_is_not_text_is_one_line(tmp_path, capsys):
+    binary = tmp_path / 'draws.yaml'
+    binary.write_bytes(bytes(range(256)))
+    assert montecarlo_main(['--config', str(PAPER), '--draws', str(binary), '--runs', '2',
+                            '--out', str(tmp_path / 'mc')]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith('omp-montecarlo: error: --draws: cannot read') and err.count('\n') == 1
+
+
+@pytest.mark.nodes  # a Dask client
+def test_a_scheduler_that_cannot_be_reached_is_one_line_writing_nothing(
+        tmp_path, capsys, monkeypatch):
+    from omp_sim import engine
+    monkeypatch.setattr(engine, 'CONNECT_TIMEOUT', 2.0)
+    out = tmp_path / 'mc'
+    assert montecarlo_main(['--config', str(PAPER), '--draws',
+                            str(REPO / 'config' / 'draws_start.yaml'), '--runs', '2',
+                            '--cluster', 'tcp://127.0.0.1:9', '--out', str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith('omp-montecarlo: error: cluster: cannot reach a scheduler') and \
+        err.count('\n') == 1
+    assert not out.exists()
