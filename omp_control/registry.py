@@ -18,8 +18,10 @@ nothing of the others (mpc's solver, say).
 
 from __future__ import annotations
 
+from functools import lru_cache
 from importlib import import_module
 from importlib.metadata import entry_points
+import sys
 from types import ModuleType
 from typing import Callable
 
@@ -32,9 +34,19 @@ BUILT_IN = {name: f'omp_control.laws.{name}' for name in (
     'backstepping', 'computed_torque', 'sliding_mode', 'kinematic_p', 'mpc', 'mppi')}
 
 
+@lru_cache(maxsize=8)
+def _registered(search_path: tuple[str, ...]) -> tuple:
+    """Return the laws' entry points on ``search_path`` (sys.path: scanned once for each)."""
+    return tuple(entry_points(group=ENTRY_POINTS))
+
+
+def _entry_points() -> tuple:
+    return _registered(tuple(sys.path))
+
+
 def available() -> list[str]:
     """Return the names of every law: the built-in ones and those registered as entry points."""
-    return sorted(set(BUILT_IN) | {ep.name for ep in entry_points(group=ENTRY_POINTS)})
+    return sorted(set(BUILT_IN) | {ep.name for ep in _entry_points()})
 
 
 def find(name: str) -> tuple[Callable, ModuleType]:
@@ -42,7 +54,7 @@ def find(name: str) -> tuple[Callable, ModuleType]:
     if name in BUILT_IN:
         module = import_module(BUILT_IN[name])
         return module.make, module
-    found = [ep for ep in entry_points(group=ENTRY_POINTS) if ep.name == name]
+    found = [ep for ep in _entry_points() if ep.name == name]
     if not found:
         raise ConfigError(LAW, f'no law {name!r} (known: {", ".join(available())})')
     factory = found[0].load()
