@@ -148,6 +148,7 @@
       along_track_heading_std: 0.005  # [rad] camera: 0.3 deg, the compass's noise
       along_track_s0_std: 0.05      # [m] camera: the platform starts within some 5 cm of reference.s0
       curvature_source: path  # camera: the curvature fed forward (path, camera or fused)
+      cmd_vel: 'off'       # /cmd_vel (body twist): off, alpha (eq 12) or reached (by u over the period)
       camera_curvature_std: 0.07  # [1/m] camera: the curvature measured on the 0.3 m circle
       brake_gain: 0.5      # [1] controlled stop: half the speed off each period near rest (stable with 2 periods of unknown latency)
       latency_periods: 0   # [1] camera: sensor latency it compensates (predicts on by the model); the paper: 0

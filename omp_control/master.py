@@ -51,11 +51,11 @@ from omp_control.controller import ControlStep, scale_to_limit
 from omp_control.dynamics import Plant
 from omp_control.errors import ConfigError
 from omp_control.laws import make_law
-from omp_control.model import platform_rates, wheel_rates
+from omp_control.model import platform_rates, wheel_rates, world_to_body
 from omp_control.paths import ReferenceGenerator
 from omp_control.stop import Brake, BrakeParams
 
-ERROR_SOURCES = ('camera', 'ground_truth')
+ERROR_SOURCES = ('camera', 'ground_truth', 'odometry')
 ZERO = (0.0, 0.0, 0.0)
 
 
@@ -66,6 +66,8 @@ class MasterOutput:
     command: tuple[float, float, float]  # [V] (voltage mode) or [rad/s] (velocity mode)
     step: ControlStep | None
     reason: str = ''  # why the platform is stopped, if it is
+    # [m/s, m/s, rad/s] the body velocity for /cmd_vel (master.cmd_vel; 0 when stopped)
+    twist: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 class LineWatch:
@@ -108,6 +110,7 @@ class BacksteppingMaster:
         self.cfg = cfg
         self.error_source = cfg.params['master.error_source']
         self.servo_mode = cfg.params['servo.mode']
+        self.cmd_vel = cfg.params['master.cmd_vel']
         self.controller = make_law(cfg.platform, cfg.params)  # controller.law
         self.reference = ReferenceGenerator(cfg.path, cfg.v_R, cfg.s0)
         p = cfg.params
@@ -133,8 +136,12 @@ class BacksteppingMaster:
             averaged=self.error_source == 'camera', gain=p['master.brake_gain'],
             latency=self.latency, dt=cfg.dt))
 
-    def from_ground_truth(self, t: float, pose, twist) -> MasterOutput:
-        """Run the law on the true pose [m, m, rad] and velocity [m/s, m/s, rad/s] at t [s]."""
+    def from_pose(self, t: float, pose, twist) -> MasterOutput:
+        """
+        Run the law on a pose [m, m, rad] and velocity [m/s, m/s, rad/s] at t [s].
+
+        The ground truth, or the odometry's estimate of them (error_source odometry).
+        """
         ref = self.reference.at(t)
         step = self.controller.compute(
             pose, twist, ref.x_r.tolist(), ref.x_r_dot.tolist(), ref.x_r_ddot.tolist())
@@ -243,9 +250,29 @@ class BacksteppingMaster:
     def _output(self, step: ControlStep, theta: float, wheel_speeds) -> MasterOutput:
         if not math.isfinite(step.V2):  # errors past the float range (V2 sums their squares)
             return self.stopped('errors out of range', wheel_speeds)
+        u = scale_to_limit(step.u, self.cfg.u_max)
+        twist = self._twist(step, u, theta, wheel_speeds)
         if self.servo_mode == 'voltage':
-            u = scale_to_limit(step.u, self.cfg.u_max)
             self.brake.observe(wheel_speeds, u)
-            return MasterOutput(u, step)
+            return MasterOutput(u, step, twist=twist)
         w = wheel_rates(theta, *step.alpha, self.cfg.platform)  # eq 4 on alpha
-        return MasterOutput(scale_to_limit(w, self.cfg.params['servo.max_speed']), step)
+        return MasterOutput(scale_to_limit(w, self.cfg.params['servo.max_speed']), step,
+                            twist=twist)
+
+    def _twist(self, step: ControlStep, u, theta: float, wheel_speeds):
+        """
+        Return the body velocity [m/s, m/s, rad/s] for /cmd_vel by ``master.cmd_vel``.
+
+        alpha: eq 12's alpha turned into the body frame at theta [rad]; reached: the velocity
+        the voltages u [V] (within the supply) bring the model (eq 9) to over one period from
+        the velocity of the wheel speeds [rad/s] (eq 6), in the body frame of the period's end.
+        """
+        if self.cmd_vel == 'off':
+            return ZERO
+        if self.cmd_vel == 'alpha':
+            return (*world_to_body(theta, step.alpha[0], step.alpha[1]), step.alpha[2])
+        model = Plant(self.cfg.platform,
+                      (0.0, 0.0, theta, *platform_rates(theta, *wheel_speeds, self.cfg.platform)),
+                      self.cfg.dt)
+        x = model.advance(u, self.cfg.substeps)
+        return (*world_to_body(x[2], x[3], x[4]), float(x[5]))

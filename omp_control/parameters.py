@@ -394,8 +394,9 @@ SERVO = (
 WHEEL = (_i('wheel', '1', 'which wheel this servo drives (1, 2 or 3)', 1, 3),)
 MASTER = (
     _s('master.error_source',
-       'camera and compass (the experiment) or ground truth (the simulation)',
-       ('camera', 'ground_truth')),
+       'camera and compass (the experiment), ground truth (the simulation) or the pose of '
+       "nav_msgs/Odometry on /odom (a robot's odometry or localisation)",
+       ('camera', 'ground_truth', 'odometry')),
     _i('master.line_lost_frames', '1', 'camera frames without the line before the master stops '
        'the platform (until then it holds the last line seen)', 1, 1000),
     _i('master.line_resume_frames', '1',
@@ -413,6 +414,10 @@ MASTER = (
        positive=True),
     _d('master.along_track_s0_std', 'm', 'camera: standard deviation of the start arc length '
        '(reference.s0) against where the platform really is', high=100.0, positive=True),
+    _s('master.cmd_vel', 'geometry_msgs/TwistStamped on /cmd_vel, body frame, for a base that '
+       "turns a twist into wheel speeds: none (off), the law's alpha of eq 12 (alpha), or the "
+       'velocity its voltages reach over the period on the model, eq 9 (reached)',
+       ('off', 'alpha', 'reached')),
     _s('master.curvature_source', "camera: the reference's curvature fed forward: the path's at "
        "the along-track estimate (path), the camera's measurement of the line's (camera), or "
        'the two weighted by their variances (fused)', ('path', 'camera', 'fused')),

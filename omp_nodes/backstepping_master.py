@@ -8,9 +8,12 @@ master.error_source camera: waits for /camera/line, /compass/heading and /wheel_
 (and /camera/line_curvature unless master.curvature_source is path) stamped for a period
 (an exact-time synchroniser; run.mode realtime: at most INPUT_DEADLINE of wall time after
 the camera frame, then it acts with the latest heading and speeds), e_p by eq 25, x2 by
-eq 6. ground_truth: acts on /ground_truth/odom.
+eq 6. ground_truth: acts on /ground_truth/odom; odometry: on /odom (nav_msgs/Odometry from
+any robot's odometry or localisation, in the path's frame).
 Publishes with that stamp /wheel_commands (sensor_msgs/JointState: effort = u [V] in voltage
-mode, velocity = the wheel speeds of alpha [rad/s] in velocity mode) and its internals
+mode, velocity = the wheel speeds of alpha [rad/s] in velocity mode), with master.cmd_vel
+alpha or reached /cmd_vel (geometry_msgs/TwistStamped in base_link: alpha of eq 12, or what
+its voltages reach over the period; zero while stopped), and its internals
 /master/e_p, /master/e_b, /master/lyapunov and, in camera mode, /master/arc_length (its
 along-track estimate; geometry_msgs/Vector3Stamped). Line lost: a
 controlled stop after master.line_lost_frames frames (braking to rest within the supply, then
@@ -30,7 +33,7 @@ import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import Vector3Stamped
+from geometry_msgs.msg import TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from omp_control.config import config_from_parameters
 from omp_control.errors import BadMessage
@@ -41,7 +44,7 @@ from omp_ros import qos, topics
 from omp_ros.declare import declare
 from omp_ros.msgs import (
     checked_finite, checked_yaw, diagnostic, joint_state, odometry_state, received_stamp,
-    vector3_stamped)
+    to_stamp, vector3_stamped)
 from omp_ros.node import OmpNode
 from omp_ros.runner import run
 from sensor_msgs.msg import Imu, JointState
@@ -79,6 +82,8 @@ class MasterNode(OmpNode):
         # realtime: (stamp, wall time) of a frame short of inputs
         self.waiting: tuple[int, float] | None = None
         self.pub_cmd = self.create_publisher(JointState, topics.COMMANDS, qos.RELIABLE)
+        if self.core.cmd_vel != 'off':
+            self.pub_twist = self.create_publisher(TwistStamped, topics.CMD_VEL, qos.RELIABLE)
         self.pub_ep = self.create_publisher(Vector3Stamped, topics.E_P, qos.RELIABLE)
         self.pub_eb = self.create_publisher(Vector3Stamped, topics.E_B, qos.RELIABLE)
         self.pub_v = self.create_publisher(Vector3Stamped, topics.LYAPUNOV, qos.RELIABLE)
@@ -100,7 +105,8 @@ class MasterNode(OmpNode):
                 self.steady_timer(0.002, self.check_deadline)
                 self.create_timer(self.cfg.period, self.check_stale)  # sim time
         else:
-            self.create_subscription(Odometry, topics.ODOM, self.on_odom, qos.RELIABLE)
+            self.create_subscription(Odometry, topics.pose_input(self.core.error_source),
+                                     self.on_odom, qos.RELIABLE)
 
     # --- inputs ---------------------------------------------------------------------------
 
@@ -160,7 +166,7 @@ class MasterNode(OmpNode):
         if self._repeat(stamp):
             return
         self._answer(
-            stamp, self.core.from_ground_truth((stamp - self.clock_start) * 1e-9, pose, twist))
+            stamp, self.core.from_pose((stamp - self.clock_start) * 1e-9, pose, twist))
 
     def _input(self, stamp: int, key: str, value, trigger: bool = False) -> None:
         if self._repeat(stamp) or (self.last is not None and stamp < self.last[0]):
@@ -240,6 +246,12 @@ class MasterNode(OmpNode):
     def _publish(self, stamp: int, out: MasterOutput) -> None:
         field = 'effort' if self.core.servo_mode == 'voltage' else 'velocity'
         self.pub_cmd.publish(joint_state(stamp, topics.WHEEL_NAMES, **{field: out.command}))
+        if self.core.cmd_vel != 'off':
+            twist = TwistStamped()
+            twist.header.stamp, twist.header.frame_id = to_stamp(stamp), topics.BASE_FRAME
+            t = twist.twist
+            t.linear.x, t.linear.y, t.angular.z = (float(v) for v in out.twist)
+            self.pub_twist.publish(twist)
         if out.step is None:
             return
         self.pub_ep.publish(vector3_stamped(stamp, *out.step.e_p))

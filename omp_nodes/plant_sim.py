@@ -3,7 +3,8 @@ plant_sim: the simulated platform, its sensors and the clock of the graph.
 
 Subscribes /wheel_<i>/voltage (the voltage each servo applies) and publishes /clock, the
 sensor frame of every control period (/camera/image_raw, /imu/mag, /wheel_encoders), the
-ground truth /ground_truth/odom and the latched /path.
+ground truth /ground_truth/odom, the wheel odometry /odom (dead reckoning on the encoders by
+eqs 4-6 from the initial pose: it drifts, as a real robot's does) and the latched /path.
 
 run.mode lockstep: publish the frame of period k, wait until all three voltages stamped for
 it have arrived (an exact-time synchroniser), integrate one period, publish period k + 1. A
@@ -78,6 +79,7 @@ class PlantSimNode(OmpNode):
         self.pub_mag = self.create_publisher(MagneticField, topics.MAG, qos.SENSOR)
         self.pub_enc = self.create_publisher(JointState, topics.ENCODERS, qos.RELIABLE)
         self.pub_odom = self.create_publisher(Odometry, topics.ODOM, qos.RELIABLE)
+        self.pub_wheel_odom = self.create_publisher(Odometry, topics.WHEEL_ODOM, qos.RELIABLE)
         self.pub_path = self.create_publisher(PathMsg, topics.PATH, qos.LATCHED)
         self.pub_applied = self.create_publisher(JointState, topics.APPLIED, qos.RELIABLE)
         self.subscribe_wheels(JointState, topics.wheel_voltage, self.on_voltage, qos.RELIABLE)
@@ -198,6 +200,7 @@ class PlantSimNode(OmpNode):
         mag.magnetic_field.x, mag.magnetic_field.y, mag.magnetic_field.z = f.field
         self.pub_mag.publish(mag)
         self.pub_image.publish(image_to_msg(f.image, f.stamp, topics.CAMERA_FRAME))
+        self.pub_wheel_odom.publish(odometry(f.stamp, f.odom_pose, f.odom_twist))
         self.pub_odom.publish(odometry(f.stamp, f.pose, f.twist))
         self._sent_at = time.monotonic()
 

@@ -86,7 +86,8 @@ def expected_links(cfg: SimConfig) -> list[tuple[str, str, str]]:
         links += [
             (topics.wheel_speed(i), f'wheel_servo_{i}', 'backstepping_master') for i in (1, 2, 3)]
     else:
-        links.append((topics.ODOM, 'plant_sim', 'backstepping_master'))
+        links.append((topics.pose_input(cfg.params['master.error_source']), 'plant_sim',
+                      'backstepping_master'))
     return links
 
 

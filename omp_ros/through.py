@@ -54,7 +54,8 @@ def wiring(node: str, params: dict) -> Wiring:
         curvature = (topics.LINE_CURVATURE,) if params['master.curvature_source'] != 'path' else ()
         inputs = ((topics.LINE, *curvature, topics.HEADING,
                    *(topics.wheel_speed(i) for i in (1, 2, 3)))
-                  if params['master.error_source'] == 'camera' else (topics.ODOM,))
+                  if params['master.error_source'] == 'camera'
+                  else (topics.pose_input(params['master.error_source']),))
         return Wiring(
             (('backstepping_master', ()),), inputs,
             (topics.COMMANDS, topics.E_P, topics.E_B, topics.LYAPUNOV), (topics.COMMANDS,))

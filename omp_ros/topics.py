@@ -2,6 +2,9 @@
 
 CLOCK = '/clock'
 ODOM = '/ground_truth/odom'  # nav_msgs/Odometry: the true pose and twist (evaluation only)
+# nav_msgs/Odometry: the platform's wheel odometry (dead reckoning on its encoders, eqs 4-6),
+# or a robot's own odometry or localisation for the master's error_source odometry
+WHEEL_ODOM = '/odom'
 PATH = '/path'  # nav_msgs/Path: the reference path (visualisation)
 IMAGE = '/camera/image_raw'  # sensor_msgs/Image mono8
 MAG = '/imu/mag'  # sensor_msgs/MagneticField [T], platform frame
@@ -12,6 +15,9 @@ LINE = '/camera/line'  # geometry_msgs/Vector3Stamped: e1 [m], e2 [m], e3 [rad];
 LINE_CURVATURE = '/camera/line_curvature'
 LINE_POINTS = '/camera/line_points'  # geometry_msgs/PolygonStamped: A, M, B [px]; empty: no line
 HEADING = '/compass/heading'  # sensor_msgs/Imu: orientation (yaw = heading)
+# geometry_msgs/TwistStamped, base_link: the body velocity for a base that takes a twist
+# (master.cmd_vel alpha or reached; zero while stopped)
+CMD_VEL = '/cmd_vel'
 COMMANDS = '/wheel_commands'  # sensor_msgs/JointState: effort [V] or velocity [rad/s] per wheel
 E_P = '/master/e_p'  # geometry_msgs/Vector3Stamped: e_x [m], e_y [m], e_theta [rad]
 E_B = '/master/e_b'  # geometry_msgs/Vector3Stamped: e_b1 [m/s], e_b2 [m/s], e_b3 [rad/s]
@@ -30,6 +36,11 @@ WHEEL_NAMES = ('wheel_1', 'wheel_2', 'wheel_3')
 ODOM_FRAME = 'odom'
 BASE_FRAME = 'base_link'
 CAMERA_FRAME = 'camera'
+
+
+def pose_input(error_source: str) -> str:
+    """Return the nav_msgs/Odometry topic the master acts on under master.error_source."""
+    return WHEEL_ODOM if error_source == 'odometry' else ODOM
 
 
 def wheel_speed(i: int) -> str:

@@ -53,7 +53,10 @@ class Components:
             servo.tick(frame.stamp)  # the watchdog, on each encoder reading as in the node
         if self.master.error_source == 'ground_truth':
             detection = None
-            out = self.master.from_ground_truth(self.plant.t, frame.pose, frame.twist)
+            out = self.master.from_pose(self.plant.t, frame.pose, frame.twist)
+        elif self.master.error_source == 'odometry':
+            detection = None
+            out = self.master.from_pose(self.plant.t, frame.odom_pose, frame.odom_twist)
         else:
             detection = self.detector.track(frame.image, frame.stamp)
             theta_c = heading(frame.field[0], frame.field[1], self.compass,

@@ -4,7 +4,8 @@ The simulated platform with its sensors: what the plant_sim node publishes, peri
 ``PlantSimulator`` holds the plant, integrates it over one control period from the applied
 voltages (1 ms RK4 steps), accumulates the wheel angles for the encoders (trapezoid rule on
 the wheel speeds of eq 4 at each step) and produces one ``SensorFrame`` per period: camera
-image, magnetic field, encoder angles and the ground truth. The stamp of plant time
+image, magnetic field, encoder angles, the wheel odometry (omp_control.odometry: dead reckoning
+on the encoders from the initial pose) and the ground truth. The stamp of plant time
 t is clock_start + t in integer nanoseconds. With sensors.delay_periods = d, the camera,
 the field and the encoders of period k show what they read at period k - d (period 0 before
 that), stamped k: a sensor latency the controller does not know of. The ground truth is never
@@ -19,6 +20,7 @@ import numpy as np
 from omp_control.config import SimConfig
 from omp_control.dynamics import saturate
 from omp_control.model import wheel_rates
+from omp_control.odometry import WheelOdometry
 from omp_perception.camera import CameraParams
 from omp_perception.noise import CAMERA_STREAM, seed_for
 from omp_sim.floor import make_plant, RoughPlant
@@ -34,6 +36,8 @@ class SensorFrame:
     encoder_angles: tuple[float, float, float]  # [rad] whole encoder counts
     pose: tuple[float, float, float]  # [m, m, rad] ground truth
     twist: tuple[float, float, float]  # [m/s, m/s, rad/s] ground truth, global frame
+    odom_pose: tuple[float, float, float]  # [m, m, rad] wheel odometry from the encoders
+    odom_twist: tuple[float, float, float]  # [m/s, m/s, rad/s] the same, global frame
 
 
 class PlantSimulator:
@@ -56,6 +60,9 @@ class PlantSimulator:
         self._delay = p['sensors.delay_periods']  # [periods]
         # period -> (pose, wheel angles) the sensors read then
         self._history: dict[int, tuple] = {}
+        # dead reckoning on the controller's model from the encoders, from the initial pose
+        self.odometry = WheelOdometry(cfg.platform, p['initial.pose'])
+        self._odom_k = 0  # the period the odometry has reached
 
     @property
     def k(self) -> int:
@@ -84,14 +91,20 @@ class PlantSimulator:
         # period k - delay (or the first)
         seen, moving, angles = self._history[min(self._history)]
         image = self.camera.render(seen, seed_for(self._seed, CAMERA_STREAM, stamp), moving)
+        encoders = tuple(encoder_angle(a, self._cpr) for a in angles)
+        if k > self._odom_k:  # a frame sent again leaves the odometry where it is
+            self.odometry.update(encoders, (k - self._odom_k) * self.cfg.period)
+            self._odom_k = k
         return SensorFrame(
             k=k,
             stamp=stamp,
             image=image,
             field=magnetic_field(seen[2], *self._field, self._slope(seen), self._hard_iron),
-            encoder_angles=tuple(encoder_angle(a, self._cpr) for a in angles),
+            encoder_angles=encoders,
             pose=pose,
             twist=twist,
+            odom_pose=self.odometry.pose,
+            odom_twist=self.odometry.twist,
         )
 
     def _slope(self, pose) -> tuple[float, float]:

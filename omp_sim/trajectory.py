@@ -127,10 +127,10 @@ def true_errors(cfg: SimConfig, t: np.ndarray, pose: np.ndarray) -> tuple[np.nda
     Return the reference and the true errors of a run of the graph's master, per row.
 
     Against the reference the master follows: the reference moving at v_R in time for the
-    ground-truth source (trajectory tracking), the path's nearest point for the camera
-    (path following).
+    ground-truth and odometry sources (trajectory tracking), the path's nearest point for the
+    camera (path following).
     """
-    if cfg.params['master.error_source'] == 'ground_truth':
+    if cfg.params['master.error_source'] != 'camera':
         x_r = ReferenceGenerator(cfg.path, cfg.v_R, cfg.s0).at(t).x_r
         err = pose - x_r
         err[:, 2] = wrap_angle(err[:, 2])

@@ -301,6 +301,28 @@ def test_ground_truth_lockstep_equals_the_offline_simulation(tmp_path):
     assert 2.0 <= trajectory_summary(graph, cfg.params)['convergence_time_s'] <= 5.0
 
 
+def test_wheel_odometry_and_cmd_vel_through_the_graph(tmp_path):
+    """plant_sim's /odom feeds the master, which also sends /cmd_vel: as the components do."""
+    cfg, codes, graph, bag = run_graph(
+        tmp_path, PAPER, EXPERIMENT, **{'master.error_source': 'odometry',
+                                        'master.cmd_vel': 'reached', 'simulation.duration': 8.0})
+    assert all(c == 0 for c in codes.values())
+    offline = simulate_components(cfg)
+    n = len(offline.t)
+    for name in ('x', 'y', 'theta', 'u1', 'u2', 'u3'):
+        assert_allclose(
+            graph.columns[name][:n], offline.columns[name], rtol=0, atol=1e-9, err_msg=name)
+    odom, twists = {}, {}
+    for m in BagReader(bag).messages([topics.WHEEL_ODOM, topics.CMD_VEL]):
+        msg = decode(m)
+        (odom if m.topic == topics.WHEEL_ODOM else twists)[stamp_ns(msg.header.stamp)] = msg
+    assert len(odom) >= n and len(twists) >= n
+    first = odom[min(odom)]
+    assert (first.header.frame_id, first.child_frame_id) == (topics.ODOM_FRAME, topics.BASE_FRAME)
+    assert {m.header.frame_id for m in twists.values()} == {topics.BASE_FRAME}
+    assert any(m.twist.linear.x != 0.0 for m in twists.values())
+
+
 @pytest.mark.parametrize('source', ['camera', 'ground_truth'])
 def test_realtime_graph_converges(tmp_path, source):
     """

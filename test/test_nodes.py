@@ -176,7 +176,7 @@ def test_master_node_ground_truth(start_node, probe):
     stamp = round(CFG.params['run.clock_start'] * S) + 3 * 1_000_000  # t = 3 ms
     msg = odometry(stamp, pose, twist)
     probe.exchange(pub, msg, e_p, bool)
-    expected = BacksteppingMaster(load_config(PAPER)).from_ground_truth(0.003, pose, twist)
+    expected = BacksteppingMaster(load_config(PAPER)).from_pose(0.003, pose, twist)
     assert stamp_ns(cmds[0].header.stamp) == stamp
     assert_allclose(cmds[0].effort, expected.command, rtol=1e-9)
     assert_allclose(
