@@ -149,6 +149,8 @@
       along_track_s0_std: 0.05      # [m] camera: the platform starts within some 5 cm of reference.s0
       curvature_source: path  # camera: the curvature fed forward (path, camera or fused)
       cmd_vel: 'off'       # /cmd_vel (body twist): off, alpha (eq 12) or reached (by u over the period)
+      plan_crossings: false  # a path on /plan that crosses itself is refused
+      plan_blend: 2.0      # [s] a path on /plan takes over in 2 s, smoothly
       camera_curvature_std: 0.07  # [1/m] camera: the curvature measured on the 0.3 m circle
       brake_gain: 0.5      # [1] controlled stop: half the speed off each period near rest (stable with 2 periods of unknown latency)
       latency_periods: 0   # [1] camera: sensor latency it compensates (predicts on by the model); the paper: 0

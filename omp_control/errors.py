@@ -27,3 +27,11 @@ class ConfigError(OmpError, ValueError):
 
 class BadMessage(OmpError, ValueError):
     """A message that must be dropped: malformed, non-finite or out of range (the reason)."""
+
+
+class PlanRefused(OmpError, ValueError):
+    """A path handed over at runtime that the master cannot follow; ``reason`` says why."""
+
+    def __init__(self, reason: str):
+        self.reason = reason
+        super().__init__(reason)

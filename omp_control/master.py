@@ -49,10 +49,11 @@ from omp_control.along_track import AlongTrackParams, ArcLengthEstimator
 from omp_control.config import SimConfig
 from omp_control.controller import ControlStep, scale_to_limit
 from omp_control.dynamics import Plant
-from omp_control.errors import ConfigError
+from omp_control.errors import ConfigError, PlanRefused
 from omp_control.laws import make_law
 from omp_control.model import platform_rates, wheel_rates, world_to_body
 from omp_control.paths import ReferenceGenerator
+from omp_control.plan import BlendedReference, plan_path
 from omp_control.stop import Brake, BrakeParams
 
 ERROR_SOURCES = ('camera', 'ground_truth', 'odometry')
@@ -135,6 +136,21 @@ class BacksteppingMaster:
             cfg.platform, cfg.period, cfg.u_max, p['master.rest_speed'], p['master.rest_rate'],
             averaged=self.error_source == 'camera', gain=p['master.brake_gain'],
             latency=self.latency, dt=cfg.dt))
+
+    def replan(self, t: float, points, frame_id: str, frame: str):
+        """
+        Follow the path through ``points`` [(x, y) m] from t [s] on, blending over plan_blend.
+
+        Returns the new path; raises PlanRefused (and keeps the old path) if it cannot be
+        followed (omp_control.plan.plan_path), or in camera mode, which follows the line on
+        the floor.
+        """
+        if self.error_source == 'camera':
+            raise PlanRefused('error_source camera follows the line on the floor, not /plan')
+        p = self.cfg.params
+        path = plan_path(points, frame_id, frame, p['master.plan_crossings'])
+        self.reference = BlendedReference(self.reference, path, t, p['master.plan_blend'])
+        return path
 
     def from_pose(self, t: float, pose, twist) -> MasterOutput:
         """

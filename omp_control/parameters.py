@@ -414,6 +414,10 @@ MASTER = (
        positive=True),
     _d('master.along_track_s0_std', 'm', 'camera: standard deviation of the start arc length '
        '(reference.s0) against where the platform really is', high=100.0, positive=True),
+    _b('master.plan_crossings', 'a path on /plan may cross itself (a figure-eight); false: '
+       'such a path is refused'),
+    _d('master.plan_blend', 's', 'a path on /plan takes over from the old one over this long '
+       '(smoothly: no jump in the commands)', high=3600.0),
     _s('master.cmd_vel', 'geometry_msgs/TwistStamped on /cmd_vel, body frame, for a base that '
        "turns a twist into wheel speeds: none (off), the law's alpha of eq 12 (alpha), or the "
        'velocity its voltages reach over the period on the model, eq 9 (reached)',

@@ -9,7 +9,10 @@ master.error_source camera: waits for /camera/line, /compass/heading and /wheel_
 (an exact-time synchroniser; run.mode realtime: at most INPUT_DEADLINE of wall time after
 the camera frame, then it acts with the latest heading and speeds), e_p by eq 25, x2 by
 eq 6. ground_truth: acts on /ground_truth/odom; odometry: on /odom (nav_msgs/Odometry from
-any robot's odometry or localisation, in the path's frame).
+any robot's odometry or localisation, in the path's frame). Either way it follows the latest
+nav_msgs/Path on /plan (omp_control.plan: a spline through its poses, taken over smoothly
+within master.plan_blend); a path it cannot follow is refused on /diagnostics with the reason,
+and the old one kept.
 Publishes with that stamp /wheel_commands (sensor_msgs/JointState: effort = u [V] in voltage
 mode, velocity = the wheel speeds of alpha [rad/s] in velocity mode), with master.cmd_vel
 alpha or reached /cmd_vel (geometry_msgs/TwistStamped in base_link: alpha of eq 12, or what
@@ -35,8 +38,9 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
+from nav_msgs.msg import Path as PathMsg
 from omp_control.config import config_from_parameters
-from omp_control.errors import BadMessage
+from omp_control.errors import BadMessage, PlanRefused
 from omp_control.master import BacksteppingMaster, MasterOutput, stale_input
 from omp_control.parameters import CORE, MASTER, pick, RUN
 from omp_control.sync import ExactTimeSync
@@ -107,6 +111,8 @@ class MasterNode(OmpNode):
         else:
             self.create_subscription(Odometry, topics.pose_input(self.core.error_source),
                                      self.on_odom, qos.RELIABLE)
+            self.create_subscription(PathMsg, topics.PLAN, self.on_plan, qos.RELIABLE)
+        self.plans_refused = 0
 
     # --- inputs ---------------------------------------------------------------------------
 
@@ -167,6 +173,24 @@ class MasterNode(OmpNode):
             return
         self._answer(
             stamp, self.core.from_pose((stamp - self.clock_start) * 1e-9, pose, twist))
+
+    def on_plan(self, msg: PathMsg) -> None:
+        """Follow a planner's path from now on, or refuse it (the old one kept) saying why."""
+        now = self.get_clock().now().nanoseconds
+        points = [(p.pose.position.x, p.pose.position.y) for p in msg.poses]
+        try:
+            path = self.core.replan(max(now - self.clock_start, 0) * 1e-9, points,
+                                    msg.header.frame_id, topics.ODOM_FRAME)
+        except PlanRefused as err:
+            self.plans_refused += 1
+            self.get_logger().warn(f'plan refused ({self.plans_refused} so far): {err.reason}')
+            self.pub_diag.publish(diagnostic(now, 'backstepping_master: plan', False,
+                                             f'refused: {err.reason}; the old path kept'))
+            return
+        self.pub_diag.publish(diagnostic(
+            now, 'backstepping_master: plan', True,
+            f'following {len(points)} poses, {path.length:.3f} m'
+            f"{', closed' if path.closed else ''}"))
 
     def _input(self, stamp: int, key: str, value, trigger: bool = False) -> None:
         if self._repeat(stamp) or (self.last is not None and stamp < self.last[0]):

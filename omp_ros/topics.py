@@ -6,6 +6,7 @@ ODOM = '/ground_truth/odom'  # nav_msgs/Odometry: the true pose and twist (evalu
 # or a robot's own odometry or localisation for the master's error_source odometry
 WHEEL_ODOM = '/odom'
 PATH = '/path'  # nav_msgs/Path: the reference path (visualisation)
+PLAN = '/plan'  # nav_msgs/Path: a path to follow from now on (error_source ground_truth, odometry)
 IMAGE = '/camera/image_raw'  # sensor_msgs/Image mono8
 MAG = '/imu/mag'  # sensor_msgs/MagneticField [T], platform frame
 ENCODERS = '/wheel_encoders'  # sensor_msgs/JointState: wheel_1..3 position [rad], whole counts

@@ -9,9 +9,11 @@ has answered the last. The master process, fed from /odom, must bring it onto th
 
 import math
 
-from geometry_msgs.msg import TwistStamped
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, TwistStamped
 from helpers import EXPERIMENT, PAPER, REPO
 from nav_msgs.msg import Odometry
+from nav_msgs.msg import Path as PathMsg
 import numpy as np
 from omp_control.config import config_from_parameters, read_parameters, write_parameters
 from omp_control.model import body_to_world, wrap_angle
@@ -45,8 +47,12 @@ class LaggingBase:
         return (*body_to_world(self.pose[2], self.v[0], self.v[1]), self.v[2])
 
 
-def drive(probe, cfg, base, periods: int):
-    """Run the lockstep exchange: /clock and /odom of period k out, /cmd_vel of k back."""
+def drive(probe, cfg, base, periods: int, each_period=None):
+    """
+    Run the lockstep exchange: /clock and /odom of period k out, /cmd_vel of k back.
+
+    ``each_period(k)`` runs after the clock of period k is out.
+    """
     clock = probe.publisher(Clock, topics.CLOCK, 10)
     odom = probe.publisher(Odometry, topics.WHEEL_ODOM, qos.RELIABLE)
     twists = probe.collect(TwistStamped, topics.CMD_VEL, qos.RELIABLE)
@@ -60,6 +66,8 @@ def drive(probe, cfg, base, periods: int):
         tick.clock = to_stamp(stamp)
 
         clock.publish(tick)  # the clock first: the master checks stamps against it
+        if each_period is not None:
+            each_period(k)
 
         def answered(box, stamp=stamp):
             return any(stamp_ns(m.header.stamp) == stamp for m in box)
@@ -90,4 +98,53 @@ def test_the_master_brings_a_base_of_its_own_onto_the_path(
     late = t >= seconds - 10.0
     assert np.abs(err[late, :2]).max() < 1e-3, np.abs(err[late]).max(axis=0)
     assert np.abs(err[late, 2]).max() < math.radians(1.0)
+    assert proc.stop() == 0
+
+
+def path_message(points, frame_id='odom'):
+    msg = PathMsg()
+    msg.header.frame_id = frame_id
+    for x, y in points:
+        pose = PoseStamped()
+        pose.header.frame_id = frame_id
+        pose.pose.position.x, pose.pose.position.y = float(x), float(y)
+        msg.poses.append(pose)
+    return msg
+
+
+TH = np.linspace(0.0, 2.0 * math.pi, 61)
+SHIFTED = np.column_stack([0.02 + 0.32 * np.cos(TH), 0.32 * np.sin(TH)])  # 2 cm over, 2 cm out
+BAD = {  # what each refusal names
+    'empty': path_message([]),
+    'too short': path_message([(0.3, 0.0)]),
+    'non-finite': path_message([(0.3, 0.0), (math.nan, 0.1), (0.2, 0.2)]),
+    "frame 'map'": path_message(SHIFTED, 'map'),
+    'self-intersecting': path_message([(0, 0), (1, 0), (1, 1), (0.5, -0.5)]),
+}
+
+
+def test_a_path_on_plan_mid_run_is_followed_and_bad_ones_refused(start_node, probe, tmp_path):
+    overrides = {'master.error_source': 'odometry', 'master.cmd_vel': 'alpha'}
+    write_parameters(tmp_path / 'robot.yaml', overrides)
+    cfg = config_from_parameters({**read_parameters([PAPER, EXPERIMENT]), **overrides})
+    proc = start_node('backstepping_master', config=(PAPER, EXPERIMENT, tmp_path / 'robot.yaml'))
+    plan = probe.publisher(PathMsg, topics.PLAN, qos.RELIABLE)
+    reports = probe.collect(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
+    probe.wait_for_subscribers(plan)
+    base = LaggingBase(cfg.params['initial.pose'])
+
+    def planner(k):
+        if k == 100:  # 7.5 s: on the paper's circle by now
+            plan.publish(path_message(SHIFTED))
+        if k == 200:
+            for msg in BAD.values():
+                plan.publish(msg)
+    poses = drive(probe, cfg, base, 400, planner)
+    said = [m.status[0].message for m in reports if m.status[0].name.endswith('plan')]
+    assert said[0].startswith('following 61 poses') and 'closed' in said[0]
+    assert len(said) == 1 + len(BAD)
+    for reason, message in zip(BAD, said[1:]):
+        assert message.startswith('refused: ' + reason) and 'old path kept' in message
+    late = poses[-80:]  # the last 6 s: on the planned circle, whatever came after it
+    assert np.abs(np.hypot(late[:, 0] - 0.02, late[:, 1]) - 0.32).max() < 1e-3
     assert proc.stop() == 0
