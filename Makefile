@@ -6,7 +6,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench compare clean
+.PHONY: demo test bench compare floor clean
 
 demo: $(STAMP)
 	tools/isolated $(PY) -m omp_cli.launch --config config/paper_circle.yaml --config config/paper_experiment.yaml \
@@ -28,6 +28,12 @@ bench: $(STAMP)
 compare: $(STAMP)
 	$(PY) -m omp_cli.compare --config config/paper_circle.yaml --config config/paper_experiment.yaml \
 		--config config/tuned_gains.yaml --out runs/compare-$$(date +%Y%m%d-%H%M%S)
+
+# the experiment's camera lap on the calibrated floor, its figures beside the paper's bands
+floor: $(STAMP)
+	$(PY) -m omp_cli.sim --mode components --config config/paper_circle.yaml \
+		--config config/paper_experiment.yaml --config config/camera_features.yaml \
+		--config config/paper_floor.yaml --out runs/floor-$$(date +%Y%m%d-%H%M%S)
 
 $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	@$(PYTHON) -c 'import sys; v = sys.version_info[:2]; sys.exit(0 if (3, 10) <= v <= (3, 13) else \

@@ -1,20 +1,29 @@
 """
-Calibrate a real floor's disturbances to the paper's experiment: the study behind paper_floor.
+Calibrate a real floor to the paper's experiment: the study behind config/paper_floor.yaml.
 
-    .venv/bin/python bench/calibrate_floor.py [--runs N] [--duration S]
+    .venv/bin/python bench/calibrate_floor.py [--runs N] [--duration S] [--seeds N]
+        [--speed-weight W]
+    .venv/bin/python bench/calibrate_floor.py --sensitivity [--duration S] [--seeds N]
 
-The backstepping camera loop of the experiment (config/paper_circle.yaml with
-config/paper_experiment.yaml, Table 1's gains) on the plant of omp_sim.floor; Nelder-Mead on
-the logarithms of the motors' dead-zone, the Coulomb friction, the rollers' ripple and the
-gears' backlash (traction mu 0.6, 12 rollers, a floor sloping 0.0005 rad RMS held), against
-the squared log-ratios of five figures to the paper's: the largest |e_x|, |e_y|, |e_theta|
-after convergence (Figs 13-15) and the widths of the speed and angular speed ranges (Figs
-16-17). Prints each run and the best set, to be written into config/paper_floor.yaml.
+The backstepping camera loop of the experiment (config/paper_circle.yaml,
+config/paper_experiment.yaml and config/camera_features.yaml's taped line on a grained floor,
+Table 1's gains) on the plant of omp_sim.floor. Nelder-Mead on the logarithms of the motors'
+dead-zone, the Coulomb friction, the floor's slope and the width of the tape sections (the
+rollers' ripple, the gears' backlash and the traction held at KNOBS' values), against the
+squared log-ratios of omp_sim.metrics.experiment_figures to the paper's: the largest |e_x|,
+|e_y|, |e_theta| the master measured (Figs 13-15), and, weighted by --speed-weight, the widths
+of the speed and angular speed ranges (Figs 16-17), averaged over the laps of --seeds seeds
+(the noise and the floor differ; run in parallel). Prints each evaluation (its ratios to the
+paper, each the seeds' median) and the best set, the one config/paper_floor.yaml holds.
+
+--sensitivity: the figures (the seeds' medians) with each of config/paper_floor.yaml's
+disturbances alone on the taped, grained track, then all together: which one dominates.
 """
 
 from __future__ import annotations
 
 import argparse
+from concurrent.futures import ProcessPoolExecutor
 import math
 from pathlib import Path
 import sys
@@ -25,60 +34,100 @@ sys.path.insert(0, str(REPO))
 import numpy as np  # noqa: E402
 from omp_control.config import config_from_parameters, load_config  # noqa: E402
 from omp_sim.components import simulate_components  # noqa: E402
-from omp_sim.metrics import PAPER, trajectory_summary  # noqa: E402
+from omp_sim.metrics import (  # noqa: E402
+    experiment_figures, EXPERIMENT_FROM, paper_experiment_figures)
 from scipy.optimize import minimize  # noqa: E402
 
-FILES = [REPO / 'config' / 'paper_circle.yaml', REPO / 'config' / 'paper_experiment.yaml']
-KNOBS = {'plant.dead_zone': 0.05, 'plant.coulomb': 0.005, 'plant.ripple': 0.02,
-         'plant.backlash': 0.02}  # the start [V, N, 1, rad]
-HELD = {'plant.mu': 0.6, 'plant.rollers': 12, 'plant.floor_slope': 0.0005}
+FILES = [REPO / 'config' / name for name in
+         ('paper_circle.yaml', 'paper_experiment.yaml', 'camera_features.yaml')]
+FLOOR = REPO / 'config' / 'paper_floor.yaml'
+#: each disturbance of the floor, by the parameters that make it (the rest held off)
+DISTURBANCES = {
+    'dead-zone': ('plant.dead_zone',), 'Coulomb friction': ('plant.coulomb',),
+    'floor slope': ('plant.floor_slope', 'plant.floor_wavelength'),
+    'roller ripple': ('plant.ripple', 'plant.rollers'),
+    'backlash': ('plant.backlash', 'plant.backlash_speed'), 'traction': ('plant.mu',),
+    'tape sections': ('track.section_width',)}
+KNOBS = {'plant.dead_zone': 0.0447, 'plant.coulomb': 0.01, 'plant.floor_slope': 0.000481,
+         'track.section_width': 0.025}  # the start [V, N, rad, m]
+HELD = {'plant.ripple': 0.04, 'plant.rollers': 12, 'plant.backlash': 0.02, 'plant.mu': 0.6}
 
 
-def figures(params: dict) -> np.ndarray | None:
-    """Return max |e_x| [m], |e_y| [m], |e_theta| [rad], speed and rate range widths, or None."""
-    r = simulate_components(config_from_parameters(params))
-    s = trajectory_summary(r, params)
-    err = s['max_abs_error_after_convergence']
-    v = s['linear_velocity_range_after_convergence_m_s']
-    w = s['angular_velocity_range_after_convergence_rad_s']
-    if s['failed'] or err is None or v is None or w is None:
-        return None  # the run failed: no figures to set beside the paper's
-    return np.array([err['x_m'], err['y_m'], err['theta_rad'], v[1] - v[0], w[1] - w[0]])
+def figures(params: dict) -> np.ndarray:
+    """Return experiment_figures of a run of ``params`` (NaN where the run has none)."""
+    ours = experiment_figures(simulate_components(config_from_parameters(params)))
+    return np.full(5, np.nan) if ours is None else ours
 
 
-def paper() -> np.ndarray:
-    band = PAPER['error_band']
-    v, w = PAPER['linear_velocity_band_m_s'], PAPER['angular_velocity_band_rad_s']
-    return np.array([band['x_m'], band['y_m'], band['theta_rad'], v[1] - v[0], w[1] - w[0]])
+def medians(params: dict, seeds: int, pool) -> np.ndarray:
+    """Return the seeds' median figures of ``params`` (run.seed 1..seeds)."""
+    runs = list(pool.map(figures, [{**params, 'run.seed': s} for s in range(1, seeds + 1)]))
+    return np.median(np.array(runs), axis=0)
+
+
+def sensitivity(duration: float, seeds: int) -> None:
+    """Print the figures with each disturbance of config/paper_floor.yaml alone, then all."""
+    floor = load_config(FILES + [FLOOR]).params
+    plain = {**load_config(FILES).params, 'simulation.duration': duration}
+    plain['track.section_width'] = plain['camera.line_width']  # tape as wide as the line
+    target = paper_experiment_figures()
+    rows = [('none (the track of camera_features.yaml)', plain)]
+    for name, fields in DISTURBANCES.items():
+        value = ', '.join(f'{f.split(".")[1]} {floor[f]:g}' for f in fields)
+        rows.append((f'{name} ({value})', {**plain, **{f: floor[f] for f in fields}}))
+    rows.append(('all: config/paper_floor.yaml', {**floor, 'simulation.duration': duration}))
+    print(f'medians of {seeds} seeds over {duration:g} s, from {EXPERIMENT_FROM:g} s; '
+          'the ratio to the paper in brackets')
+    print('| disturbance | max abs e_x [mm] | max abs e_y [mm] | max abs e_theta [deg] '
+          '| speed range [mm/s] | angular speed range [rad/s] |')
+    print('|---|---|---|---|---|---|')
+    scale = np.array([1e3, 1e3, math.degrees(1.0), 1e3, 1.0])
+    with ProcessPoolExecutor(2) as pool:
+        for name, params in rows:
+            ours = medians(params, seeds, pool)
+            print(f'| {name} | ' + ' | '.join(
+                f'{o * s:.3g} ({o / t:.2f})' for o, s, t in zip(ours, scale, target)) + ' |',
+                flush=True)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--runs', type=int, default=40, help='closed-loop runs')
-    parser.add_argument('--duration', type=float, default=60.0, help='sim time a run [s]')
+    parser.add_argument('--duration', type=float, default=148.4, help='sim time a run [s]')
+    parser.add_argument('--seeds', type=int, default=3, help='runs an evaluation (run.seed 1..N)')
+    parser.add_argument('--speed-weight', type=float, default=0.1,
+                        help="weight of the speed ranges' misfit against the errors'")
+    parser.add_argument('--sensitivity', action='store_true',
+                        help="each of config/paper_floor.yaml's disturbances alone, then all")
     args = parser.parse_args()
+    if args.sensitivity:
+        return sensitivity(args.duration, args.seeds)
     base = {**load_config(FILES).params, **HELD, 'simulation.duration': args.duration}
-    target, names = paper(), list(KNOBS)
+    target, names = paper_experiment_figures(), list(KNOBS)
+    weight = np.array([1.0, 1.0, 1.0, args.speed_weight, args.speed_weight])
     seen = []
+    pool = ProcessPoolExecutor(2)
 
     def cost(z):
         params = {**base, **{n: float(f'{KNOBS[n] * math.exp(v):.3g}') for n, v in zip(names, z)}}
-        ours = figures(params)
-        if ours is None:
-            ours = np.full(len(target), np.nan)
-        J = float(np.sum(np.log(np.maximum(ours, 1e-12) / target) ** 2)) if np.all(
-            np.isfinite(ours)) else 1e3
+        runs = np.array(list(pool.map(
+            figures, [{**params, 'run.seed': s} for s in range(1, args.seeds + 1)])))
+        misfit = np.sum(weight * np.log(runs / target) ** 2, axis=1)
+        J = float(np.mean(misfit)) if np.all(np.isfinite(misfit)) else 1e3
+        ours = np.median(runs, axis=0)
         seen.append((J, {n: params[n] for n in names}, ours))
-        print(f'{len(seen):3d} J {J:7.3f}  ' + '  '.join(f'{n[6:]} {params[n]:.3g}' for n in names)
-              + '  ->  ' + ' '.join(f'{o / t:.2f}' for o, t in zip(ours, target)), flush=True)
+        ratios = ' '.join(f'{o / t:.2f}' for o, t in zip(ours, target))
+        print(f'{len(seen):3d} J {J:7.3f}  ' + '  '.join(f'{n} {params[n]:.3g}' for n in names)
+              + '  ->  ' + ratios, flush=True)
         return J
 
     z0 = np.zeros(len(names))
-    simplex = np.vstack([z0, z0 + math.log(2) * np.eye(len(z0))])
+    simplex = np.vstack([z0, z0 + math.log(1.5) * np.eye(len(z0))])
     minimize(cost, z0, method='Nelder-Mead',
              options={'maxfev': args.runs, 'initial_simplex': simplex})
+    pool.shutdown()
     J, best, ours = min(seen, key=lambda s: s[0])
-    print('best', J, best, 'ratios to the paper', np.round(ours / target, 2).tolist())
+    print('best', f'{J:.3f}', best, 'ratios to the paper', np.round(ours / target, 2).tolist())
 
 
 if __name__ == '__main__':

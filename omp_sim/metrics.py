@@ -85,6 +85,42 @@ def control_metrics(t: np.ndarray, e_p: np.ndarray, u: np.ndarray, u_max: float)
     return out
 
 
+#: The experiment's figures (Figs 13-17) are taken from here: the errors "go to zero from
+#: about 4 seconds", and at 10 s the platform has settled on any floor this project models.
+EXPERIMENT_FROM = 10.0  # [s]
+
+
+def paper_experiment_figures() -> np.ndarray:
+    """Return the paper's experiment as ``experiment_figures`` (Figs 13-17) [m, m, rad, .., ..]."""
+    band = PAPER['error_band']
+    v, w = PAPER['linear_velocity_band_m_s'], PAPER['angular_velocity_band_rad_s']
+    return np.array([band['x_m'], band['y_m'], band['theta_rad'], v[1] - v[0], w[1] - w[0]])
+
+
+def experiment_figures(result: Trajectory, start: float = EXPERIMENT_FROM) -> np.ndarray | None:
+    """
+    Return what the paper's experiment plots of a camera run, from ``start`` [s], or None.
+
+    As a real platform can know them: the largest |e_x|, |e_y|, |e_theta| the master measured
+    (eq 25, from the camera's e1, e2, e3 and the compass; Figs 13-15), and the widths of the
+    ranges of the speed and the angular speed of eq 6 from the wheels (Figs 16-17), in the
+    order [m, m, rad, m/s, rad/s]; the raw series (the paper's were "filtered by low pass
+    filter", Sec. 6, of no stated kind). None when the run has no measured errors from
+    ``start``.
+    """
+    if 'e_x_meas' not in result.columns:
+        raise ValueError("experiment_figures needs a run with the master's measurements")
+    after = result.t >= start
+    measured = result.array('e_x_meas', 'e_y_meas', 'e_theta_meas')[after]
+    measured = measured[np.all(np.isfinite(measured), axis=1)]  # periods without the line
+    if not measured.size:
+        return None
+    velocity = result.velocity()[after]
+    return np.concatenate([np.abs(measured).max(axis=0),
+                           np.ptp([np.hypot(velocity[:, 0], velocity[:, 1]), velocity[:, 2]],
+                                  axis=1)])
+
+
 def summarize(
     t: np.ndarray, e_p: np.ndarray, wheel_speeds: np.ndarray, velocity: np.ndarray
 ) -> dict:

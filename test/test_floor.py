@@ -10,13 +10,14 @@ floor pulls the platform downhill and tilts its compass, the gears' play delays 
 
 import math
 
-from helpers import EXPERIMENT, PAPER
+from helpers import EXPERIMENT, PAPER, REPO
 import numpy as np
 from numpy.testing import assert_allclose
 from omp_control.config import config_from_parameters, load_config
 from omp_control.dynamics import Plant
 from omp_sim.components import simulate_components
 from omp_sim.floor import dead_zone, Floor, G, HeightField, make_plant, RoughPlant
+from omp_sim.metrics import experiment_figures, paper_experiment_figures
 from omp_sim.sensors import magnetic_field
 import pytest
 
@@ -148,3 +149,29 @@ def test_the_camera_loop_on_a_rough_floor_through_the_components():
     r = simulate_components(cfg)
     err = np.abs(r.array('e_x', 'e_y')[r.t >= 10.0]).max()
     assert 1e-3 < err < 1e-2
+
+
+FLOOR_FILES = [PAPER, EXPERIMENT, REPO / 'config' / 'camera_features.yaml',
+               REPO / 'config' / 'paper_floor.yaml']
+
+
+@pytest.mark.parametrize('seed', [1, 4])
+def test_the_calibrated_floor_reproduces_the_experiments_bands(seed):
+    """
+    The backstepping camera lap on config/paper_floor.yaml: Figs 13-15's bands within 1.5x.
+
+    What the master measured, from 10 s to the end of the lap; on eq 9's floor the same lap
+    stays two orders of magnitude inside them.
+    """
+    base = load_config(FLOOR_FILES[:3]).params
+    lap = 2 * math.pi * base['path.radius'] / base['reference.v_R']  # [s]
+    paper = paper_experiment_figures()
+    ours = experiment_figures(simulate_components(config_from_parameters(
+        {**load_config(FLOOR_FILES).params, 'simulation.duration': lap, 'run.seed': seed})))
+    ratio = ours / paper
+    assert np.all((ratio[:3] >= 1 / 1.5) & (ratio[:3] <= 1.5)), ratio
+    assert ratio[3] < 2.5  # the speed's range: as wide as Fig 16's to 2.5x
+    clean = experiment_figures(simulate_components(config_from_parameters(
+        {**base, 'simulation.duration': 40.0, 'run.seed': seed,
+         'track.section_width': base['camera.line_width']})))
+    assert np.all(clean[:2] / paper[:2] < 0.2), clean / paper
