@@ -9,8 +9,8 @@ compass, three wheel servos, the master, the recorder when ``record`` names a ba
 and the plant, which starts the clock), each with the parameters files of ``config``
 (comma-separated; a name without a folder is one of the package's share/config files) and
 the launch arguments on top: ``mode`` (run.mode: lockstep or realtime) and ``error_source``
-(master.error_source: camera or ground_truth). Unlike omp-launch it does not supervise the
-run (no silence check, no summary): stop it with Ctrl-C.
+(master.error_source: camera, ground_truth or odometry). Unlike omp-launch it does not
+supervise the run (no silence check, no summary): stop it with Ctrl-C.
 """
 
 import os
@@ -52,8 +52,9 @@ def generate_launch_description():
                               description='parameters files, comma-separated (later wins)'),
         DeclareLaunchArgument('mode', default_value='lockstep',
                               description='run.mode: lockstep or realtime'),
-        DeclareLaunchArgument('error_source', default_value='camera',
-                              description='master.error_source: camera or ground_truth'),
+        DeclareLaunchArgument(
+            'error_source', default_value='camera',
+            description='master.error_source: camera, ground_truth or odometry'),
         DeclareLaunchArgument('record', default_value='',
                               description='bag folder for the recorder (empty: none)'),
         OpaqueFunction(function=_nodes),

@@ -5,6 +5,7 @@ Subscribes /camera/image_raw (mono8) and publishes, with the image's stamp,
 /camera/line (geometry_msgs/Vector3Stamped: e1 [m], e2 [m], e3 [rad]; all three +inf when
 no line is found, as REP 117 reports "no detection") and /camera/line_points
 (geometry_msgs/PolygonStamped: A, the midpoint and B in pixels; empty when no line),
+/camera/line_marker (visualization_msgs/ImageMarker: the same points, for an image view),
 /camera/line_curvature (geometry_msgs/Vector3Stamped: the line's curvature [1/m] fitted over
 line_detector.curvature_rows rows and the rows fitted; all +inf when there is none), and on
 /diagnostics when the line is lost (line_detector.lost_frames frames in a row without it)
@@ -16,7 +17,7 @@ from __future__ import annotations
 import math
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import Point32, PolygonStamped, Vector3Stamped
+from geometry_msgs.msg import Point, Point32, PolygonStamped, Vector3Stamped
 from omp_control.errors import BadMessage
 from omp_control.parameters import CAMERA, LINE_DETECTOR
 from omp_perception.camera import CameraParams
@@ -27,6 +28,8 @@ from omp_ros.msgs import diagnostic, image_from_msg, received_stamp, vector3_sta
 from omp_ros.node import OmpNode
 from omp_ros.runner import run
 from sensor_msgs.msg import Image
+from std_msgs.msg import ColorRGBA
+from visualization_msgs.msg import ImageMarker
 
 
 class LineDetectorNode(OmpNode):
@@ -39,6 +42,7 @@ class LineDetectorNode(OmpNode):
         self.detector = LineDetector(DetectorParams.from_params(p), self.camera)
         self.pub_line = self.create_publisher(Vector3Stamped, topics.LINE, qos.SENSOR)
         self.pub_points = self.create_publisher(PolygonStamped, topics.LINE_POINTS, qos.SENSOR)
+        self.pub_marker = self.create_publisher(ImageMarker, topics.LINE_MARKER, qos.SENSOR)
         self.pub_curvature = self.create_publisher(
             Vector3Stamped, topics.LINE_CURVATURE, qos.SENSOR)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
@@ -78,6 +82,20 @@ class LineDetectorNode(OmpNode):
         self.pub_line.publish(line)
         self.pub_curvature.publish(curvature)
         self.pub_points.publish(points)
+        self.pub_marker.publish(image_marker(points))
+
+
+def image_marker(points: PolygonStamped) -> ImageMarker:
+    """Return the detected points as an ImageMarker for an image view (none: no line)."""
+    marker = ImageMarker()
+    marker.header = points.header
+    marker.ns, marker.id, marker.type, marker.action = (
+        'line', 0, ImageMarker.POINTS, ImageMarker.ADD)
+    marker.scale = 4.0  # [px]
+    marker.outline_color = ColorRGBA(r=1.0, g=0.2, b=0.1, a=1.0)
+    marker.points = [Point(x=p.x, y=p.y) for p in points.polygon.points]
+    marker.outline_colors = [marker.outline_color] * len(marker.points)
+    return marker
 
 
 def main(args=None):

@@ -4,7 +4,9 @@ plant_sim: the simulated platform, its sensors and the clock of the graph.
 Subscribes /wheel_<i>/voltage (the voltage each servo applies) and publishes /clock, the
 sensor frame of every control period (/camera/image_raw, /imu/mag, /wheel_encoders), the
 ground truth /ground_truth/odom, the wheel odometry /odom (dead reckoning on the encoders by
-eqs 4-6 from the initial pose: it drifts, as a real robot's does) and the latched /path.
+eqs 4-6 from the initial pose: it drifts, as a real robot's does), /markers (the platform, its
+wheels and camera footprint and the track for a 3D view: omp_ros.markers) and the latched
+/path.
 
 run.mode lockstep: publish the frame of period k, wait until all three voltages stamped for
 it have arrived (an exact-time synchroniser), integrate one period, publish period k + 1. A
@@ -36,8 +38,10 @@ from omp_control.errors import BadMessage
 from omp_control.parameters import (
     CAMERA, CORE, ENCODER, MAGNETOMETER, pick, RUN, SENSORS, TRACK)
 from omp_control.sync import ExactTimeSync
+from omp_perception.camera import CameraParams
 from omp_ros import qos, topics
 from omp_ros.declare import declare
+from omp_ros.markers import marker_array
 from omp_ros.msgs import (
     checked_finite, checked_stamp, image_to_msg, joint_state, odometry, quaternion, to_stamp)
 from omp_ros.node import OmpNode
@@ -47,6 +51,7 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, JointState, MagneticField
 from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
 
 SENSING = (CAMERA + TRACK + MAGNETOMETER + ENCODER + SENSORS + pick('servo.stale_periods')
            + RUN)
@@ -80,6 +85,8 @@ class PlantSimNode(OmpNode):
         self.pub_enc = self.create_publisher(JointState, topics.ENCODERS, qos.RELIABLE)
         self.pub_odom = self.create_publisher(Odometry, topics.ODOM, qos.RELIABLE)
         self.pub_wheel_odom = self.create_publisher(Odometry, topics.WHEEL_ODOM, qos.RELIABLE)
+        self.pub_markers = self.create_publisher(MarkerArray, topics.MARKERS, qos.RELIABLE)
+        self._camera = CameraParams.from_params(p)
         self.pub_path = self.create_publisher(PathMsg, topics.PATH, qos.LATCHED)
         self.pub_applied = self.create_publisher(JointState, topics.APPLIED, qos.RELIABLE)
         self.subscribe_wheels(JointState, topics.wheel_voltage, self.on_voltage, qos.RELIABLE)
@@ -202,6 +209,8 @@ class PlantSimNode(OmpNode):
         self.pub_image.publish(image_to_msg(f.image, f.stamp, topics.CAMERA_FRAME))
         self.pub_wheel_odom.publish(odometry(f.stamp, f.odom_pose, f.odom_twist))
         self.pub_odom.publish(odometry(f.stamp, f.pose, f.twist))
+        self.pub_markers.publish(marker_array(
+            f.stamp, f.k, f.pose, self.cfg.plant_platform, self._camera, self.cfg.path))
         self._sent_at = time.monotonic()
 
     def publish_path(self) -> None:

@@ -6,6 +6,9 @@ ODOM = '/ground_truth/odom'  # nav_msgs/Odometry: the true pose and twist (evalu
 # or a robot's own odometry or localisation for the master's error_source odometry
 WHEEL_ODOM = '/odom'
 PATH = '/path'  # nav_msgs/Path: the reference path (visualisation)
+# visualization_msgs/MarkerArray in odom: the platform, its wheels, the camera's footprint, the
+# track (omp_ros.markers)
+MARKERS = '/markers'
 PLAN = '/plan'  # nav_msgs/Path: a path to follow from now on (error_source ground_truth, odometry)
 IMAGE = '/camera/image_raw'  # sensor_msgs/Image mono8
 MAG = '/imu/mag'  # sensor_msgs/MagneticField [T], platform frame
@@ -15,6 +18,8 @@ LINE = '/camera/line'  # geometry_msgs/Vector3Stamped: e1 [m], e2 [m], e3 [rad];
 # fitted for it [1], 0; all +inf: no curvature (no line, or too few rows saw it)
 LINE_CURVATURE = '/camera/line_curvature'
 LINE_POINTS = '/camera/line_points'  # geometry_msgs/PolygonStamped: A, M, B [px]; empty: no line
+# visualization_msgs/ImageMarker: A, M, B as points over /camera/image_raw (an image view)
+LINE_MARKER = '/camera/line_marker'
 HEADING = '/compass/heading'  # sensor_msgs/Imu: orientation (yaw = heading)
 # geometry_msgs/TwistStamped, base_link: the body velocity for a base that takes a twist
 # (master.cmd_vel alpha or reached; zero while stopped)

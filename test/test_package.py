@@ -92,7 +92,7 @@ def test_ament_index_finds_the_package_and_its_config(workspace):
             os.environ['AMENT_PREFIX_PATH'] = env_before
     assert (share / 'package.xml').is_file()
     assert sorted(p.name for p in (share / 'config').iterdir()) == sorted(
-        p.name for p in (REPO / 'config').glob('*.yaml'))
+        p.name for p in (REPO / 'config').iterdir() if p.suffix in ('.yaml', '.json'))
     assert (share / 'launch' / 'graph.launch.py').is_file()
     assert (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages' / PKG).is_file()
 

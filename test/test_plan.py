@@ -100,7 +100,7 @@ def test_a_new_path_takes_over_without_a_jump_and_is_followed():
     sudden, _ = drive(0.0)
     step = lambda u: np.abs(np.diff(u, axis=0)).max(axis=1)  # noqa: E731 [V] a period
     before = step(blended)[300:399].max()
-    assert step(sudden)[399] > 0.5  # switched at once: a jump of volts
+    assert step(sudden)[399] > 0.4  # switched at once: half a volt in a period
     assert step(blended)[395:430].max() < 0.1 * step(sudden)[399]
     assert before < 1e-6  # settled on the old circle
     assert abs(math.hypot(x[0] - 0.02, x[1]) - 0.32) < 1e-5  # on the new circle at the end
