@@ -33,6 +33,7 @@ setup(
             'omp-bag-repair = omp_cli.bag_repair:main',
             'omp-replay = omp_cli.replay:main',
             'omp-plot = omp_cli.plot:main',
+            'omp-animate = omp_cli.animate:main',
             'omp-report = omp_cli.report:main',
             'omp-track = omp_cli.track:main',
             'omp-compare = omp_cli.compare:main',

@@ -44,6 +44,14 @@ def finite(text: str) -> float:
     return value
 
 
+def positive(text: str) -> float:
+    """Return the option's value as a finite number > 0."""
+    value = finite(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f'must be > 0, got {text!r}')
+    return value
+
+
 def non_negative(text: str) -> float:
     """Return the option's value as a finite number >= 0."""
     value = finite(text)

@@ -42,12 +42,12 @@ def resolve(path: Path) -> tuple[Path, Path]:
     return path, (path.parent if path.is_dir() else path.parent.parent)
 
 
-def load_run(path: Path, cfg: SimConfig) -> Trajectory:
-    """Return a Trajectory from a trajectory.csv or a bag (saying what is wrong with it)."""
+def load_run(path: Path, cfg: SimConfig, prog: str = 'omp-plot') -> Trajectory:
+    """Return a Trajectory from a trajectory.csv or a bag (``prog`` says what is wrong)."""
     if path.suffix == '.csv':
         return Trajectory.read_csv(path, cfg.plant_platform)
     reader = BagReader(path)
-    warn_of('omp-plot', reader)
+    warn_of(prog, reader)
     try:
         return trajectory_from_bag(reader, cfg)
     except ValueError as err:

@@ -12,7 +12,7 @@ from numpy.testing import assert_allclose
 from omp_bag.reader import BagReader
 from omp_cli import launch
 from omp_cli.launch import main as launch_main
-from omp_control.config import config_from_parameters, read_parameters
+from omp_control.config import config_from_parameters, read_parameters, write_parameters
 from omp_ros import topics
 from omp_ros.msgs import decode, stamp_ns
 from omp_ros.recorded import trajectory_from_bag
@@ -197,6 +197,48 @@ def test_bag_is_read_by_rosbags_and_mcap_ros2(camera_lockstep, tmp_path):
                 'topic_type_hash'].startswith('RIHS01_')
             decoded += 1
     assert decoded == meta['message_count']
+
+
+def test_the_markers_follow_the_ground_truth_and_the_layout_names_what_the_bag_holds(
+        camera_lockstep):
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import get_typestore, Stores
+
+    cfg, _, _, folder = camera_lockstep
+    store = get_typestore(Stores.ROS2_JAZZY)
+    first = {}  # topic -> its first message, decoded by rosbags
+    truth, drawn, annotated = {}, {}, 0
+    with Reader(folder) as reader:
+        for conn, _, raw in reader.messages():
+            msg = store.deserialize_cdr(raw, conn.msgtype)
+            first.setdefault(conn.topic, msg)
+            if conn.topic == topics.ODOM:
+                truth[stamp_ns(msg.header.stamp)] = (msg.pose.pose.position.x,
+                                                     msg.pose.pose.position.y)
+            elif conn.topic == topics.MARKERS:
+                body = next(m for m in msg.markers if m.ns == 'platform' and m.id == 0)
+                drawn[stamp_ns(body.header.stamp)] = (body.pose.position.x, body.pose.position.y)
+            elif conn.topic == topics.LINE_MARKER:
+                annotated += len(msg.points) == 3
+    assert len(drawn) >= DURATION / cfg.period and annotated >= DURATION / cfg.period
+    for stamp, xy in drawn.items():
+        assert_allclose(xy, truth[stamp], atol=1e-12)
+    layout = json.loads((REPO / 'config' / 'foxglove_layout.json').read_text())
+    named = set()
+    for config in layout['configById'].values():
+        image = config.get('imageMode')
+        named |= set(config.get('topics', {})) | (
+            {image['imageTopic'], *image['annotations']} if image else set())
+        for path in config.get('paths', []):
+            topic, _, field = path['value'].partition('.')
+            named.add(topic)
+            value = first[topic]
+            for part in field.replace(']', '').split('.'):
+                name, _, index = part.partition('[')
+                value = getattr(value, name)
+                value = value[int(index)] if index else value
+            assert isinstance(float(value), float), path['value']
+    assert named <= set(first), named - set(first)
 
 
 def test_lockstep_runs_are_deterministic(camera_lockstep, tmp_path):
@@ -475,3 +517,40 @@ def test_graph_runs_a_wrong_model_and_late_sensors_as_the_components_do(tmp_path
             graph.columns[name][:n], offline.columns[name][:n], rtol=0, atol=1e-9, err_msg=name)
     f = case_metrics(graph)
     assert f.within(BOUND) and f.max_command <= cfg.u_max
+
+
+def test_omp_animate_draws_the_recorded_run(camera_lockstep, tmp_path, capsys):
+    """A short bag as a GIF: a frame per speedup / fps of the run, the platform where it was."""
+    from omp_cli.animate import (
+        Animator, BODY, camera_frames, frame_times, main as animate_main)
+    from PIL import Image
+
+    cfg, _, result, folder = camera_lockstep
+    out = tmp_path / 'run.gif'
+    write_parameters(tmp_path / 'params.yaml', cfg.params)
+    config = ['--config', str(tmp_path / 'params.yaml')]
+    assert animate_main([str(folder), *config, '--out', str(out), '--speedup', '4',
+                         '--fps', '2']) == 0
+    times = frame_times(result, 4.0, 2.0)
+    assert len(times) == math.floor((result.t[-1] - result.t[0]) / 2.0) + 1 >= 10
+    assert f'{len(times)} frames' in capsys.readouterr().out
+    gif = Image.open(out)
+    assert gif.n_frames == len(times)
+    # find the platform's disc in each frame of the GIF and take it back to metres
+    animator = Animator(result, cfg, times, camera_frames(BagReader(folder), cfg, times))
+    animator.draw(0)
+    animator.fig.canvas.draw()
+    to_data = animator.ax.transData.inverted()
+    height = animator.fig.canvas.get_width_height()[1]
+    box = animator.ax.get_window_extent()
+    disc = np.round(np.array(BODY) * 255)  # its face, over the track and the trail
+    for i, t in enumerate(times):
+        gif.seek(i)
+        rgb = np.asarray(gif.convert('RGB'), dtype=int)
+        rows, cols = np.nonzero(np.abs(rgb - disc).max(axis=2) <= 10)
+        inside = (cols >= box.x0) & (cols <= box.x1)  # the left panel only
+        x, y = to_data.transform((cols[inside].mean(), height - rows[inside].mean()))
+        true = np.interp(t, result.t, result.columns['x']), np.interp(
+            t, result.t, result.columns['y'])
+        assert math.hypot(x - true[0], y - true[1]) < 0.005, (t, (x, y), true)
+    assert animator.camera.images and animator.camera.points  # the frames and the points read
