@@ -21,9 +21,11 @@ from omp_ros.declare import declare
 from omp_ros.msgs import checked_finite, joint_state, received_stamp
 from omp_ros.node import OmpNode
 from omp_ros.runner import run
+from rclpy.duration import Duration
 from sensor_msgs.msg import JointState
 
 WATCHDOG_PERIOD = 0.005  # [s] sim time: realtime, the watchdog's timer
+LAST_WORD_WAIT = 0.5  # [s] wall: at most this long for the last 0 V to be acknowledged
 
 
 class WheelServoNode(OmpNode):
@@ -88,8 +90,10 @@ class WheelServoNode(OmpNode):
         self.pub_voltage.publish(joint_state(stamp, (self.joint,), effort=(voltage,)))
 
     def stop_safe(self) -> None:
-        """Apply 0 V (a last message stamped just after the last command)."""
+        """Apply 0 V (a last message stamped just after the last command), and see it arrive."""
         self.publish_voltage(self.last_command_stamp + 1, 0.0)
+        # the process ends next: wait until the plant and the recorder have the 0 V
+        self.pub_voltage.wait_for_all_acked(Duration(seconds=LAST_WORD_WAIT))
 
 
 def main(args=None):
