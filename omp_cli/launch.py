@@ -3,7 +3,8 @@ r"""
 
     omp-launch --config config/paper_circle.yaml --config config/paper_experiment.yaml \
         [--duration S] [--mode lockstep|realtime] [--rate X] [--record DIR | --no-record]
-        [--seed N]
+        [--seed N] [--nodes NAME,... --domain N [--discovery subnet] [--peers ADDR;ADDR]
+        [--recorded-elsewhere]]
 
 Starts every node with a private ROS_DOMAIN_ID and discovery on localhost, waits until the
 graph is connected, runs for the duration, stops the nodes in order (SIGINT, then SIGTERM
@@ -12,10 +13,18 @@ omp-sim, from the recorded ground truth), DIR/trajectory.csv and the figures, an
 summary beside the paper's figures. Exit status: 0; 2 for a bad configuration; 1 if a node
 failed, or published nothing for more than run.silent_periods periods (named on stderr), or
 the platform had to stop and never drove again (the run folder is written all the same).
+
+A graph across machines: each machine runs ``omp-launch --nodes`` with the nodes it holds
+and the same ``--domain``, ``--discovery subnet`` (or ``--peers``); each waits until the
+whole graph is connected, the one with plant_sim starts the plant, and each stops its own
+nodes at the end. The one with bag_recorder gives ``--record DIR``, the others
+``--recorded-elsewhere`` (wait for the recorder) or ``--no-record``.
 """
 
 from __future__ import annotations
 
+import argparse
+import os
 from pathlib import Path
 import sys
 import time
@@ -25,8 +34,9 @@ from omp_cli.progress import ProgressBar
 from omp_cli.run_folder import format_summary, summary_of, write_run
 from omp_control.config import config_from_parameters, read_parameters
 from omp_control.errors import ConfigError
+from omp_ros.processes import discovery_env, DISCOVERY_RANGES
 from omp_ros.recorded import trajectory_from_bag
-from omp_ros.supervisor import GraphRun, NodeFailed
+from omp_ros.supervisor import graph_nodes, GraphRun, NodeFailed
 
 
 def build_parser() -> Parser:
@@ -43,7 +53,62 @@ def build_parser() -> Parser:
         '--record', metavar='DIR', help='run folder: bag, summary, figures (default runs/<time>)')
     where.add_argument(
         '--no-record', action='store_true', help='record nothing, print nothing but the run')
+    where.add_argument(
+        '--recorded-elsewhere', action='store_true',
+        help="a graph across machines: another machine's omp-launch runs the recorder; wait "
+             'for it')
+    split = parser.add_argument_group('a graph across machines')
+    split.add_argument(
+        '--nodes', type=node_list, metavar='NAME,...',
+        help=f'start only these nodes here ({", ".join(NODE_NAMES)}); the others run on '
+             'another machine, started by its own omp-launch with the same --domain')
+    split.add_argument('--domain', type=domain_id, metavar='N',
+                       help='ROS_DOMAIN_ID, the same on every machine (default: a free one)')
+    split.add_argument('--discovery', choices=DISCOVERY_RANGES, default='localhost',
+                       help='ROS_AUTOMATIC_DISCOVERY_RANGE (default localhost: this machine)')
+    split.add_argument('--peers', default='', metavar='ADDR;ADDR',
+                       help='ROS_STATIC_PEERS: the other machines, where multicast does not go')
     return parser
+
+
+NODE_NAMES = tuple(spec.name for spec in graph_nodes(record=True))
+
+
+def node_list(text: str) -> frozenset[str]:
+    """Return --nodes as a set of the graph's node names."""
+    names = frozenset(n.strip() for n in text.split(',') if n.strip())
+    unknown = sorted(names - set(NODE_NAMES))
+    if unknown or not names:
+        raise argparse.ArgumentTypeError(
+            f'no node {", ".join(unknown) or "given"}: the graph has {", ".join(NODE_NAMES)}')
+    return names
+
+
+def domain_id(text: str) -> int:
+    """Return --domain as a ROS_DOMAIN_ID (0 to 101, the ids Fast DDS's ports allow)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'must be a whole number, got {text!r}') from None
+    if not 0 <= value <= 101:
+        raise argparse.ArgumentTypeError(f'must be 0 to 101, got {value}')
+    return value
+
+
+def check_split(args) -> None:
+    """Raise ConfigError for a graph across machines its options cannot make."""
+    here = args.nodes
+    if here is None:
+        if args.recorded_elsewhere:
+            raise ConfigError('--recorded-elsewhere', 'needs --nodes (the graph is all here)')
+        return
+    if args.domain is None:
+        raise ConfigError('--domain', 'a graph across machines needs the same --domain on each')
+    if 'bag_recorder' in here and (args.no_record or args.recorded_elsewhere):
+        raise ConfigError('--nodes', 'bag_recorder is here: give --record DIR (or leave it out)')
+    if 'bag_recorder' not in here and not (args.no_record or args.recorded_elsewhere):
+        raise ConfigError('--record', 'bag_recorder is not in --nodes: give --recorded-elsewhere '
+                                      'or --no-record')
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -52,10 +117,11 @@ def main(argv: list[str] | None = None) -> int:
                'run.seed': args.seed}
     overrides = {name: value for name, value in options.items() if value is not None}
     try:
+        check_split(args)
         flat = read_parameters(args.config)
         cfg = config_from_parameters({**flat, **overrides})
         run_dir = None
-        if not args.no_record:
+        if not (args.no_record or args.recorded_elsewhere):
             run_dir = Path(args.record or f'runs/{time.strftime("%Y%m%d-%H%M%S")}')
             checked_folder('--record', run_dir)
     except ConfigError as err:
@@ -64,9 +130,13 @@ def main(argv: list[str] | None = None) -> int:
     if run_dir is not None:
         (run_dir / 'logs').mkdir(parents=True, exist_ok=True)
     realtime = cfg.params['run.mode'] == 'realtime'
+    discovery = discovery_env(args.discovery, args.peers)
+    os.environ.update(discovery)  # this process's own participant, too
     run = GraphRun(cfg, [Path(c).resolve() for c in args.config], overrides,
                    bag_folder=(run_dir / 'bag').resolve() if run_dir else None,
-                   log_dir=run_dir / 'logs' if run_dir else None)
+                   log_dir=run_dir / 'logs' if run_dir else None, domain=args.domain,
+                   nodes=args.nodes, discovery=discovery,
+                   recorded=run_dir is not None or args.recorded_elsewhere)
     failure = None
     wall0 = time.monotonic()
     wall = 0.0

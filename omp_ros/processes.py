@@ -6,9 +6,9 @@ which stops as launch stops its processes.
 
 ``reserve_domain_id`` holds a ROS_DOMAIN_ID for a run (by a loopback port, so parallel runs
 never share one), ``node_env`` is the environment of a graph process (that domain, discovery
-on localhost only), ``executable`` finds a console script of this package, and
-``ManagedProcess`` runs one, collecting its output and stopping it with SIGINT, then SIGTERM
-and SIGKILL after a grace time.
+on localhost only unless ``discovery_env`` widens it), ``executable`` finds a console script
+of this package, and ``ManagedProcess`` runs one, collecting its output and stopping it with
+SIGINT, then SIGTERM and SIGKILL after a grace time.
 """
 
 from __future__ import annotations
@@ -49,11 +49,36 @@ def reserve_domain_id() -> tuple[int, socket.socket]:
     raise RuntimeError('no free ROS_DOMAIN_ID in 1..100')
 
 
-def node_env(domain: int) -> dict:
-    """Return the environment of a graph process: private domain, discovery on localhost only."""
+DISCOVERY_RANGES = ('localhost', 'subnet', 'system_default')
+
+
+def discovery_env(reach: str = 'localhost', peers: str = '') -> dict:
+    """
+    Return the environment variables of DDS discovery for a graph on one or more machines.
+
+    ``reach`` is ROS_AUTOMATIC_DISCOVERY_RANGE (localhost: this machine only; subnet: the
+    machines on this one's networks), ``peers`` ROS_STATIC_PEERS (addresses reached even
+    where multicast is not: ';'-separated). Beyond localhost, Fast DDS is held to UDP
+    (FASTDDS_BUILTIN_TRANSPORTS): processes of two network namespaces on one host would
+    otherwise pass their data through shared memory, as no two machines can.
+    """
+    if reach not in DISCOVERY_RANGES:
+        raise ValueError(f'discovery range {reach!r}: one of {", ".join(DISCOVERY_RANGES)}')
+    env = {'ROS_AUTOMATIC_DISCOVERY_RANGE': reach.upper(), 'ROS_STATIC_PEERS': peers}
+    if reach != 'localhost':
+        env['FASTDDS_BUILTIN_TRANSPORTS'] = 'UDPv4'
+    return env
+
+
+def node_env(domain: int, discovery: dict | None = None) -> dict:
+    """
+    Return the environment of a graph process: its domain and discovery.
+
+    By default discovery is on localhost only; ``discovery`` (``discovery_env``) widens it.
+    """
     env = dict(os.environ)
-    env.update(
-        ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
+    env.update(ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED='1',
+               **(discovery if discovery is not None else discovery_env()))
     return env
 
 

@@ -8,6 +8,11 @@ run, and stops the processes in order, each with SIGINT, then SIGTERM and SIGKIL
 grace time (as launch does). It is not a ROS launch file: it plays that part where the
 machine has no ``ros2 launch``.
 
+A graph can span machines (``nodes``: those this run starts; ``discovery``: how far DDS
+looks; the same ``domain`` on every machine): each machine's run waits for the whole graph,
+links to the other machine's nodes included, the one with plant_sim starts the plant, and
+each follows /clock to the end and stops its own nodes.
+
 Connected means matched: before it starts the plant, every node's ``~/matched_links``
 (omp_ros.node) must show DDS matched to as many endpoints as the graph shows on each of its
 topics.
@@ -22,6 +27,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 import json
+import os
 from pathlib import Path
 import tempfile
 import time
@@ -135,6 +141,12 @@ class GraphRun:
     bag_folder: Path | None = None
     log_dir: Path | None = None
     domain: int | None = None
+    # a graph across machines: the nodes this run starts (None: all), the discovery
+    # (omp_ros.processes.discovery_env; None: this machine only), and whether the graph
+    # records, here or elsewhere (None: here, if bag_folder is given)
+    nodes: frozenset[str] | None = None
+    discovery: dict | None = None
+    recorded: bool | None = None
     processes: dict[str, ManagedProcess] = field(default_factory=dict)
     exit_codes: dict[str, int] = field(default_factory=dict)
 
@@ -142,9 +154,12 @@ class GraphRun:
         self._lock_socket = None
         if self.domain is None:
             self.domain, self._lock_socket = reserve_domain_id()
+        if self.recorded is None:
+            self.recorded = self.bag_folder is not None
         self.context = Context()
         rclpy.init(context=self.context, domain_id=self.domain)
-        self.node = Node('omp_launch', context=self.context)
+        # one supervisor on each machine of a graph: each its own name
+        self.node = Node(f'omp_launch_{os.getpid()}', context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.clock_ns = 0
@@ -199,14 +214,18 @@ class GraphRun:
         params = []
         for f in [*self.config_files, overrides]:
             params += ['--params-file', str(f)]
-        env = node_env(self.domain)
+        env = node_env(self.domain, self.discovery)
         for spec in graph_nodes(self.bag_folder is not None):
+            if self.nodes is not None and spec.name not in self.nodes:
+                continue  # it runs on another machine
             extra = ['-p', f'bag.folder:={self.bag_folder}'] if spec.name == 'bag_recorder' else []
             argv = [executable(spec.executable), '--ros-args', *params, *spec.arguments, *extra]
             log = self.log_dir / f'{spec.name}.log' if self.log_dir else None
             self.processes[spec.name] = ManagedProcess(spec.name, argv, env, log)
         self.wait_connected(connect_timeout)
         self.wait_matched(connect_timeout)
+        if 'plant_sim' not in self.processes:
+            return  # the machine with the plant starts it
         client = self.node.create_client(Trigger, '/plant_sim/start')
         self.spin_until(
             client.service_is_ready, connect_timeout, lambda: ('plant_sim', 'no ~/start service'))
@@ -216,7 +235,7 @@ class GraphRun:
 
     def wait_connected(self, timeout: float) -> None:
         links = expected_links(self.cfg)
-        recording = self.bag_folder is not None
+        recording = self.recorded
 
         def missing():
             for topic, pub, sub in links:
