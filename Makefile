@@ -23,6 +23,7 @@ bench: $(STAMP)
 	$(PY) bench/bench_tracks.py
 	$(PY) bench/bench_camera.py
 	$(PY) bench/bench_batch.py
+	tools/isolated $(PY) bench/bench_compression.py
 
 # the control laws against each other, each with its tuned gains (README, "Control laws compared")
 compare: $(STAMP)

@@ -158,6 +158,10 @@
       chunk_size: 262144   # [B]
       flush_period: 0.5    # [s] wall: a killed recorder loses at most this
       discovery_period: 0.2  # [s] wall
+      compression: zstd    # MCAP chunks: none, lz4 or zstd (README, "Bags": the measurements)
+      max_size: 0          # [B] a new file every this much (0: one file)
+      max_duration: 0.0    # [s] a new file every this much recorded time (0: one file)
+      min_free: 104857600  # [B] stop recording, the bag finalised, below 100 MiB free
     run:
       seed: 1
       mode: lockstep       # lockstep or realtime

@@ -123,7 +123,8 @@ class BagReader:
     @property
     def damaged(self) -> bool:
         """Whether anything is wrong: damage in a file, a note, or a shortfall."""
-        return bool(self.damage or self.notes or self.shortfall() is not None)
+        return bool(self.damage or self.notes or self.file_disagreements()
+                    or self.shortfall() is not None)
 
     @property
     def unread_bytes(self) -> int:
@@ -202,9 +203,25 @@ class BagReader:
                 max(s.statistics.message_end_time for s in stats))
         return counts, span, 'its summary'
 
+    def file_disagreements(self) -> list[str]:
+        """Return, a line each, each file whose messages differ from its metadata.yaml entry."""
+        listed = {}
+        for entry in (self.metadata or {}).get('files') or []:
+            try:
+                listed[str(entry['path'])] = int(entry['message_count'])
+            except (KeyError, TypeError, ValueError):
+                continue  # an entry without counts says nothing to hold a file to
+        lines = []
+        for scan in self.scans:
+            expected = listed.get(scan.path.name)
+            if expected is not None and expected != len(scan.messages):
+                lines.append(f'{scan.path.name} holds {len(scan.messages)} messages where '
+                             f'{METADATA} says {expected}')
+        return lines
+
     def problems(self) -> list[str]:
-        """Return every damage, note and shortfall in words, a line each."""
-        lines = [str(d) for d in self.damage] + list(self.notes)
+        """Return every damage, note, file disagreement and shortfall in words, a line each."""
+        lines = [str(d) for d in self.damage] + list(self.notes) + self.file_disagreements()
         shortfall = self.shortfall()
         if shortfall is not None:
             lines.append(str(shortfall))

@@ -28,8 +28,9 @@ from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.records import (
     Channel, Chunk, DataEnd, Footer, Header, Message, MessageIndex, Schema, Statistics)
-from mcap.stream_reader import breakup_chunk
+from mcap.stream_reader import breakup_chunk, get_chunk_data_stream
 from omp_bag.errors import BagError
+from zstandard import ZstdError
 
 MAGIC = b'\x89MCAP0\r\n'
 PREFIX = 9  # [byte] a record's opcode (1) and content length (8)
@@ -37,8 +38,9 @@ FOOTER_SIZE = PREFIX + 20  # [byte] the footer record: summary start, offset sta
 PRIVATE = 0x80  # opcodes from here up are private records, skipped by the MCAP spec
 _DATA_END = bytes([Opcode.DATA_END]) + (4).to_bytes(8, 'little')  # opcode, length
 # what a parser raises on bytes that are not the record they claim to be
+# (a compressed chunk's damage: zstandard's ZstdError, lz4's RuntimeError)
 UNREADABLE = (McapError, ValueError, struct.error, OverflowError, UnicodeDecodeError,
-              KeyError, IndexError, MemoryError)
+              KeyError, IndexError, MemoryError, RuntimeError, ZstdError)
 _READERS = {
     Opcode.HEADER: Header.read, Opcode.SCHEMA: Schema.read, Opcode.CHANNEL: Channel.read,
     Opcode.CHUNK: Chunk.read, Opcode.MESSAGE_INDEX: MessageIndex.read,
@@ -193,8 +195,12 @@ class _Scanner:
         try:
             records = breakup_chunk(chunk, validate_crc=True)
         except UNREADABLE as err:
-            what = ('a chunk fails its CRC check' if 'crc' in str(err).lower()
-                    else f'a chunk cannot be read ({err})')
+            if 'crc' in str(err).lower():
+                what = 'a chunk fails its CRC check'
+            elif chunk.compression:  # damaged compressed data seldom decompresses at all
+                what = f'a {chunk.compression} chunk cannot be decompressed ({err})'
+            else:
+                what = f'a chunk cannot be read ({err})'
             # its time span from its header until its message index says more exactly
             d = self.damage(pos, end - pos, what, start=chunk.message_start_time,
                             end=chunk.message_end_time)
@@ -249,10 +255,12 @@ class _Scanner:
             return False
         try:
             chunk = Chunk.read(ReadDataStream(BytesIO(self.data[at + PREFIX:end])))
+            if chunk.uncompressed_crc == 0:
+                return False  # nothing to be sure by
+            _, size = get_chunk_data_stream(chunk, validate_crc=True)  # lz4, zstd or none
         except UNREADABLE:
             return False
-        return chunk.uncompressed_crc != 0 and chunk.uncompressed_size == len(chunk.data) and (
-            zlib.crc32(chunk.data) == chunk.uncompressed_crc)
+        return size == chunk.uncompressed_size
 
 
 def _parse(op: int, body: bytes):

@@ -1,15 +1,25 @@
 """
 BagWriter: a rosbag2 (storage: mcap) bag folder, written message by message.
 
-The folder holds ``<name>_0.mcap`` and, once closed, ``metadata.yaml`` (version 9). The MCAP
-file has the ``ros2`` profile, one ``ros2msg`` schema per type with its complete definition,
-one ``cdr`` channel per topic with the ``offered_qos_profiles`` (YAML) and
-``topic_type_hash`` metadata rosbag2 writes, and a ``rosbag2`` metadata record holding the
-same YAML as metadata.yaml. Chunks close at ``chunk_size`` bytes or on ``flush()``, so a
-writer that is killed loses at most the chunk in progress; every chunk, the data section and
-the summary carry their CRCs.
+The folder holds ``<name>_0.mcap`` (then ``<name>_1.mcap`` ... when it splits) and, once
+closed, ``metadata.yaml`` (version 9) listing every file with its messages and time span.
+Each MCAP file has the ``ros2`` profile, one ``ros2msg`` schema per type with its complete
+definition, one ``cdr`` channel per topic with the ``offered_qos_profiles`` (YAML) and
+``topic_type_hash`` metadata rosbag2 writes; the last file also a ``rosbag2`` metadata record
+holding the same YAML as metadata.yaml. Chunks close at ``chunk_size`` bytes or on
+``flush()``, so a writer that is killed loses at most the chunk in progress; every chunk, the
+data section and the summary carry their CRCs.
 
-    with BagWriter("runs/x/bag") as bag:
+``compression`` (COMPRESSION: none, lz4, zstd) compresses each chunk, as rosbag2's MCAP
+storage presets do: the compression is the storage's own, so metadata.yaml's
+``compression_format`` stays empty (rosbag2's is for compressing whole files or messages)
+and every MCAP reader reads the files as they are. Splitting is rosbag2's: a new file once
+the current one holds ``max_bytes`` [B] (max_bagfile_size; it is checked as chunks are
+written, so a file passes it by at most a chunk) or spans ``max_duration`` [ns] of log time
+(max_bagfile_duration); 0 never splits. Each file is whole on its own: it declares every
+topic declared before it.
+
+    with BagWriter("runs/x/bag", compression="zstd", max_bytes=100 * 2**20) as bag:
         bag.add_topic("/clock", "rosgraph_msgs/msg/Clock", [qos_dict])
         bag.write("/clock", cdr_bytes, log_time_ns, publish_time_ns)
 """
@@ -25,6 +35,8 @@ from omp_bag.errors import BagError
 import yaml
 
 INFINITE = {'sec': 9223372036, 'nsec': 854775807}  # RMW_DURATION_INFINITE
+COMPRESSION = {'none': CompressionType.NONE, 'lz4': CompressionType.LZ4,
+               'zstd': CompressionType.ZSTD}
 ROS_DISTRO = 'jazzy'
 
 
@@ -43,9 +55,10 @@ class Topic:
     name: str
     type_name: str  # pkg/msg/Type
     qos: list
-    channel_id: int
+    channel_id: int  # in the current file
     count: int = 0
     type_hash: str = field(default='')
+    definition: bytes = field(default=b'', repr=False)  # its ros2msg schema
 
 
 @dataclass(frozen=True)
@@ -99,26 +112,62 @@ class BagWriter:
     """A rosbag2 bag folder being written: topics declared, messages added, closed once."""
 
     def __init__(self, folder: str | Path, chunk_size: int = 256 * 1024,
-                 file_name: str | None = None):
+                 file_name: str | None = None, compression: str = 'none', max_bytes: int = 0,
+                 max_duration: int = 0):
+        if compression not in COMPRESSION:
+            raise BagError(f'compression {compression!r}: none, lz4 or zstd')
+        if max_bytes < 0 or max_duration < 0:
+            raise BagError(f'a split at {max_bytes} B or {max_duration} ns: must be >= 0')
+        if file_name is not None and (max_bytes or max_duration):
+            raise BagError(f'{file_name}: a bag of one named file does not split')
         self.folder = Path(folder)
         if self.folder.exists() and any(self.folder.iterdir()):
             raise BagError(f'{self.folder} exists and is not empty')
         self.folder.mkdir(parents=True, exist_ok=True)
-        self.file_name = file_name or f'{self.folder.name}_0.mcap'
+        self.chunk_size, self.compression = chunk_size, compression
+        self.max_bytes, self.max_duration = max_bytes, max_duration
+        self._named = file_name
+        self.topics: dict[str, Topic] = {}
+        self.files: list[FileStats] = []  # the files finished
+        self._closed = False
+        self._open()
+
+    def _file_name(self) -> str:
+        return self._named or f'{self.folder.name}_{len(self.files)}.mcap'
+
+    def _open(self) -> None:
+        """Start the next file, declaring every topic declared so far."""
+        self.file_name = self._file_name()
         self._fh = open(self.folder / self.file_name, 'wb')
-        self._mcap = Writer(self._fh, chunk_size=chunk_size, compression=CompressionType.NONE,
-                            enable_data_crcs=True)
+        self._mcap = Writer(self._fh, chunk_size=self.chunk_size,
+                            compression=COMPRESSION[self.compression], enable_data_crcs=True)
         self._mcap.start(profile='ros2', library='omp_backstepping')
         self._schemas: dict[str, int] = {}
-        self.topics: dict[str, Topic] = {}
         self._first = self._last = None
-        self._closed = False
+        self._count = 0
+        for t in self.topics.values():
+            self._register(t)
+
+    def _finish(self) -> None:
+        """Finish the current file (summary, footer) and count it among the files."""
+        self._mcap.finish()
+        self._fh.close()
+        self.files.append(FileStats(self.file_name, self._first, self._last, self._count))
 
     def __enter__(self) -> 'BagWriter':
         return self
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+    def _register(self, t: Topic) -> None:
+        if t.type_name not in self._schemas:
+            self._schemas[t.type_name] = self._mcap.register_schema(
+                name=t.type_name, encoding='ros2msg', data=t.definition)
+        t.channel_id = self._mcap.register_channel(
+            topic=t.name, message_encoding='cdr', schema_id=self._schemas[t.type_name],
+            metadata={'offered_qos_profiles': yaml.safe_dump(t.qos, sort_keys=False),
+                      'topic_type_hash': t.type_hash})
 
     def add_topic(self, name: str, type_name: str, offered_qos: list[dict],
                   definition: bytes | None = None, type_hash: str | None = None) -> None:
@@ -130,26 +179,32 @@ class BagWriter:
         """
         if name in self.topics:
             return
-        if type_name not in self._schemas:
-            self._schemas[type_name] = self._mcap.register_schema(
-                name=type_name, encoding='ros2msg',
-                data=definition or typesupport.definition(type_name).encode())
-        type_hash = type_hash or typesupport.type_hash(type_name)
-        channel = self._mcap.register_channel(
-            topic=name, message_encoding='cdr', schema_id=self._schemas[type_name],
-            metadata={'offered_qos_profiles': yaml.safe_dump(offered_qos, sort_keys=False),
-                      'topic_type_hash': type_hash})
-        self.topics[name] = Topic(name, type_name, offered_qos, channel, type_hash=type_hash)
+        t = Topic(name, type_name, offered_qos, -1,
+                  type_hash=type_hash or typesupport.type_hash(type_name),
+                  definition=definition or typesupport.definition(type_name).encode())
+        self._register(t)
+        self.topics[name] = t
+
+    def _due(self, log_time: int) -> bool:
+        """Whether the current file is full (by size or by span) before this message."""
+        if not self._count:
+            return False
+        return bool((self.max_bytes and self._fh.tell() >= self.max_bytes) or (
+            self.max_duration and log_time - self._first >= self.max_duration))
 
     def write(
         self, topic: str, data: bytes, log_time: int, publish_time: int | None = None
     ) -> None:
         """One serialized (CDR) message; times in ns since the epoch (or sim time)."""
+        if self._due(log_time):
+            self._finish()
+            self._open()
         t = self.topics[topic]
         self._mcap.add_message(
             channel_id=t.channel_id, log_time=log_time, data=data,
             publish_time=log_time if publish_time is None else publish_time, sequence=t.count)
         t.count += 1
+        self._count += 1
         self._first = log_time if self._first is None else min(self._first, log_time)
         self._last = log_time if self._last is None else max(self._last, log_time)
 
@@ -159,18 +214,18 @@ class BagWriter:
             self._mcap.flush()
 
     def metadata(self) -> dict:
-        """Return the bag's metadata.yaml content (rosbag2 version 9)."""
-        count = sum(t.count for t in self.topics.values())
-        return metadata(list(self.topics.values()),
-                        [FileStats(self.file_name, self._first, self._last, count)])
+        """Return the bag's metadata.yaml content (rosbag2 version 9), every file listed."""
+        files = list(self.files)
+        if not self._closed:
+            files.append(FileStats(self.file_name, self._first, self._last, self._count))
+        return metadata(list(self.topics.values()), files)
 
     def close(self) -> None:
-        """Finish the MCAP file (summary, footer) and write metadata.yaml; idempotent."""
+        """Finish the last MCAP file and write metadata.yaml; idempotent."""
         if self._closed:
             return
-        self._closed = True
         text = yaml.safe_dump(self.metadata(), sort_keys=False)
         self._mcap.add_metadata('rosbag2', {'serialized_metadata': text})
-        self._mcap.finish()
-        self._fh.close()
+        self._finish()
+        self._closed = True
         (self.folder / 'metadata.yaml').write_text(text, encoding='utf-8')

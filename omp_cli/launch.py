@@ -3,7 +3,8 @@ r"""
 
     omp-launch --config config/paper_circle.yaml --config config/paper_experiment.yaml \
         [--duration S] [--mode lockstep|realtime] [--rate X] [--record DIR | --no-record]
-        [--seed N] [--nodes NAME,... --domain N [--discovery subnet] [--peers ADDR;ADDR]
+        [--seed N] [--compression none|lz4|zstd] [--split-size B] [--split-duration S]
+        [--nodes NAME,... --domain N [--discovery subnet] [--peers ADDR;ADDR]
         [--recorded-elsewhere]]
 
 Starts every node with a private ROS_DOMAIN_ID and discovery on localhost, waits until the
@@ -29,7 +30,8 @@ from pathlib import Path
 import sys
 import time
 
-from omp_cli.command import checked_folder, EXIT_FAILED, EXIT_USAGE, Parser
+from omp_bag.writer import COMPRESSION
+from omp_cli.command import checked_folder, EXIT_FAILED, EXIT_USAGE, non_negative, Parser
 from omp_cli.progress import ProgressBar
 from omp_cli.run_folder import format_summary, summary_of, write_run
 from omp_control.config import config_from_parameters, read_parameters
@@ -48,6 +50,12 @@ def build_parser() -> Parser:
     parser.add_argument(
         '--rate', type=float, metavar='X', help='realtime: sim seconds per wall second')
     parser.add_argument('--seed', type=int, metavar='N', help='seed of every noise source')
+    parser.add_argument('--compression', choices=tuple(COMPRESSION),
+                        help="the bag's chunk compression (bag.compression)")
+    parser.add_argument('--split-size', type=whole_bytes, metavar='B',
+                        help='a new bag file every B bytes (bag.max_size; 0: never)')
+    parser.add_argument('--split-duration', type=non_negative, metavar='S',
+                        help='a new bag file every S s of recorded time (bag.max_duration)')
     where = parser.add_mutually_exclusive_group()
     where.add_argument(
         '--record', metavar='DIR', help='run folder: bag, summary, figures (default runs/<time>)')
@@ -84,6 +92,18 @@ def node_list(text: str) -> frozenset[str]:
     return names
 
 
+def whole_bytes(text: str) -> int:
+    """Return a size in bytes, a whole number >= 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'must be a whole number of bytes, got {text!r}') \
+            from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f'must be >= 0, got {value}')
+    return value
+
+
 def domain_id(text: str) -> int:
     """Return --domain as a ROS_DOMAIN_ID (0 to 101, the ids Fast DDS's ports allow)."""
     try:
@@ -114,7 +134,8 @@ def check_split(args) -> None:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     options = {'simulation.duration': args.duration, 'run.mode': args.mode, 'run.rate': args.rate,
-               'run.seed': args.seed}
+               'run.seed': args.seed, 'bag.compression': args.compression,
+               'bag.max_size': args.split_size, 'bag.max_duration': args.split_duration}
     overrides = {name: value for name, value in options.items() if value is not None}
     try:
         check_split(args)

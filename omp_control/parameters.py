@@ -458,6 +458,14 @@ BAG = (
        high=60.0, positive=True),
     _d('bag.discovery_period', 's', 'wall time between looks for new topics',
        high=60.0, positive=True),
+    _s('bag.compression', "MCAP chunk compression (rosbag2's storage presets: zstd, lz4)",
+       ('none', 'lz4', 'zstd')),
+    _i('bag.max_size', 'B', "split to a new file once one holds this much (rosbag2's "
+       'max_bagfile_size; 0: never)', 0, 2**62),
+    _d('bag.max_duration', 's', 'split to a new file once one spans this much recorded time '
+       "(rosbag2's max_bagfile_duration; 0: never)", low=0.0, high=1e9),
+    _i('bag.min_free', 'B', 'stop recording (the bag finalised) when the disk has less free '
+       'space than this', 0, 2**62),
 )
 
 TRACK = (

@@ -12,15 +12,25 @@ flushed every ``bag.flush_period`` seconds of wall time and of recorded time (in
 the graph runs some 15 times faster than the wall clock), so a killed recorder loses at most
 that much of either; on SIGINT or SIGTERM it is finalised (summary, footer, metadata.yaml).
 
-Parameter ``bag.folder`` (required, no default) is the bag folder to create.
+Parameter ``bag.folder`` (required, no default) is the bag folder to create;
+``bag.compression`` compresses the MCAP chunks (lz4, zstd) and ``bag.max_size`` [B] and
+``bag.max_duration`` [s] split the bag into files as rosbag2 does (omp_bag.writer). At each
+flush it looks at the disk: with less than ``bag.min_free`` [B] free it finalises the bag,
+says so in its log and on /diagnostics, and records nothing more (it keeps running, so that
+the run goes on). On shutdown it logs what it wrote and the CPU time it took.
 """
 
 from __future__ import annotations
 
+import shutil
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
 from omp_bag.writer import BagWriter, INFINITE
 from omp_control.parameters import BAG
+from omp_ros import qos, topics
 from omp_ros.declare import declare
-from omp_ros.msgs import message_class
+from omp_ros.msgs import diagnostic, message_class
 from omp_ros.node import OmpNode
 from omp_ros.runner import run
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -63,12 +73,18 @@ class BagRecorderNode(OmpNode):
     def __init__(self):
         super().__init__()
         p = declare(self, BAG)
-        self.bag = BagWriter(p['bag.folder'], chunk_size=p['bag.chunk_size'])
+        self.bag = BagWriter(
+            p['bag.folder'], chunk_size=p['bag.chunk_size'], compression=p['bag.compression'],
+            max_bytes=p['bag.max_size'], max_duration=round(p['bag.max_duration'] * 1e9))
+        self.min_free = p['bag.min_free']  # [B]
+        self.stopped = ''  # why it stopped recording ('' = recording)
+        self.cpu0 = time.process_time()
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
         self.early = []  # messages received before the clock started
         self.flush_ns = round(p['bag.flush_period'] * 1e9)  # [ns] of recorded time between flushes
         self.flushed_at = 0  # log time of the last flush
         self.steady_timer(p['bag.discovery_period'], self.discover)
-        self.steady_timer(p['bag.flush_period'], self.bag.flush)
+        self.steady_timer(p['bag.flush_period'], self.flush)
         self.discover()
         self.get_logger().info(f'recording into {self.bag.folder}')
 
@@ -85,7 +101,28 @@ class BagRecorderNode(OmpNode):
                                      lambda data, name=name: self.on_message(name, data),
                                      request_for(offers), raw=True)
 
+    def flush(self) -> None:
+        """Push the chunk in progress to the disk, and stop if the disk is nearly full."""
+        if self.stopped:
+            return
+        self.bag.flush()
+        free = shutil.disk_usage(self.bag.folder).free
+        if free < self.min_free:
+            self.stop(f'{free / 2**20:.0f} MiB left on the disk, less than bag.min_free '
+                      f'({self.min_free / 2**20:.0f} MiB)')
+
+    def stop(self, reason: str) -> None:
+        """Finalise the bag and record nothing more, saying why."""
+        self.bag.close()
+        self.stopped = reason
+        message = f'recording stopped, {self.bag.folder} finalised: {reason}'
+        self.get_logger().error(message)
+        self.pub_diag.publish(diagnostic(
+            max(self.get_clock().now().nanoseconds, 1), 'bag_recorder: bag', False, message))
+
     def on_message(self, topic: str, data: bytes) -> None:
+        if self.stopped:
+            return
         now = self.get_clock().now().nanoseconds
         if now == 0:  # sim time not started yet: keep it until the first /clock
             self.early.append((topic, data))
@@ -95,14 +132,20 @@ class BagRecorderNode(OmpNode):
         self.early.clear()
         self.bag.write(topic, data, now)
         if now - self.flushed_at >= self.flush_ns:
-            self.bag.flush()
+            self.flush()
             self.flushed_at = now
 
     def destroy_node(self) -> None:
-        now = max(self.get_clock().now().nanoseconds, 1)
-        for topic, data in self.early:
-            self.bag.write(topic, data, now)
-        self.bag.close()
+        if not self.stopped:
+            now = max(self.get_clock().now().nanoseconds, 1)
+            for topic, data in self.early:
+                self.bag.write(topic, data, now)
+            self.bag.close()
+        files = self.bag.files
+        self.get_logger().info(
+            f'wrote {sum(f.count for f in files)} messages into {len(files)} file(s), '
+            f'{sum((self.bag.folder / f.path).stat().st_size for f in files)} B '
+            f'({self.bag.compression}); CPU {time.process_time() - self.cpu0:.3f} s')
         super().destroy_node()
 
 

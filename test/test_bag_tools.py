@@ -136,6 +136,11 @@ def test_replay_of_a_bag_cut_short_says_what_it_lost(truncated, domain):
     assert 'omp-replay: warning: bag_0.mcap byte ' in proc.stderr and 'cut short' in proc.stderr
 
 
+#: what the tools say of the corrupted chunk: the recorder compresses with zstd by default, and
+#: zstd finds the damage before the chunk's CRC can
+DAMAGED_CHUNK = 'a zstd chunk cannot be decompressed'
+
+
 @pytest.fixture(scope='module')
 def corrupted(run_dir, tmp_path_factory):
     """
@@ -175,7 +180,7 @@ def test_replay_of_a_corrupted_bag_sends_only_what_can_be_trusted(
     proc = replay(corrupted / 'bag', '--topics', *wanted, '--rate', '4', '--delay', '2',
                   domain=domain)
     assert proc.returncode == 0 and 'omp-replay: warning: ' in proc.stderr
-    assert 'fails its CRC check' in proc.stderr and 'missing ' in proc.stderr
+    assert DAMAGED_CHUNK in proc.stderr and 'missing ' in proc.stderr
     wait_until(lambda: len(got[topics.COMMANDS]) >= len(trusted[topics.COMMANDS]), 10,
                'the commands')
     assert got[topics.COMMANDS] == trusted[topics.COMMANDS]  # reliable: all, once, in order
@@ -186,7 +191,7 @@ def test_plot_and_through_of_a_corrupted_bag_say_so_and_go_on(corrupted, tmp_pat
                                                               domain):
     assert plot_main([str(corrupted / 'bag'), '--out', str(tmp_path / 'figs')]) == 0
     err = capsys.readouterr().err
-    assert 'omp-plot: warning: ' in err and 'fails its CRC check' in err
+    assert 'omp-plot: warning: ' in err and DAMAGED_CHUNK in err
     assert all((tmp_path / 'figs' / f'{name}.png').is_file() for name in FIGURES)
     proc = replay(corrupted / 'bag', '--through', 'compass', domain=domain)
     assert proc.returncode == 0 and 'omp-replay: warning: ' in proc.stderr, proc.stderr

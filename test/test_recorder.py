@@ -94,3 +94,42 @@ def test_sigkill_loses_at_most_a_second_and_the_bag_can_be_repaired(
     with Reader(bag) as r:  # a reader the project did not write
         assert sum(1 for c, _, _ in r.messages() if c.topic == TOPIC) == len(kept)
     assert repair_main([str(bag)]) == 0  # a whole bag: nothing to do
+
+
+def test_a_disk_too_full_stops_the_recording_cleanly(start_node, probe, tmp_path):
+    """Below bag.min_free the bag is finalised and said so; the node runs on and exits 0."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from omp_ros import topics
+
+    bag = tmp_path / 'bag'
+    reports = probe.collect(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
+    proc = start_node('bag_recorder', '-p', f'bag.folder:={bag}', '-p',
+                      f'bag.min_free:={2**62}')  # more than any disk has
+    publish_for(probe, proc, 150)
+    wait_until(lambda: (bag / 'metadata.yaml').is_file(), 10, 'the bag finalised')
+    wait_until(lambda: reports, 10, 'the diagnostic')
+    assert 'recording stopped' in reports[0].status[0].message
+    assert 'bag.min_free' in reports[0].status[0].message
+    kept = positions(bag)
+    assert kept == [float(k) for k in range(len(kept))]  # what it has, intact and in order
+    reader = BagReader(bag)
+    list(reader.messages())
+    assert not reader.damaged  # finalised: summary, footer, metadata.yaml agree
+    publish_for(probe, proc, 50)  # after the stop: nothing more is written, nothing breaks
+    assert proc.stop() == 0
+    assert positions(bag) == kept
+    assert 'recording stopped' in proc.output()
+
+
+@pytest.mark.parametrize('compression', ['lz4', 'zstd'])
+def test_the_recorder_compresses_and_splits(start_node, probe, tmp_path, compression):
+    bag = tmp_path / 'bag'
+    proc = start_node('bag_recorder', '-p', f'bag.folder:={bag}', '-p',
+                      f'bag.compression:={compression}', '-p', 'bag.max_duration:=1.0')
+    publish_for(probe, proc, 300)  # 3 s of /clock
+    time.sleep(0.5)
+    assert proc.stop() == 0
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert len(meta['relative_file_paths']) >= 3
+    assert positions(bag) == [float(k) for k in range(300)]
+    assert f'({compression}); CPU' in proc.output()
