@@ -4,11 +4,14 @@ Robustness table.
 Every case of omp_sim.robustness run through the lockstep node graph with the camera and compass as
 the error source (the paper's experiment).
 
-    tools/isolated .venv/bin/python bench/bench_robustness.py [--duration S] [--offline]
+    tools/isolated .venv/bin/python bench/bench_robustness.py [--duration S]
+        [--offline [--jobs N] [--cluster local|ADDRESS]]
 
 Prints, per case, the largest and RMS path-following errors over t >= 10 s and the largest
-command of the master (from the bag). --offline runs the graph's components in one process
-instead (the same numbers to 1e-9, in a fraction of the time).
+command of the master (from the bag). --offline runs the graph's components instead (the
+same numbers to 1e-9, in a fraction of the time), the cases spread over the engine of
+omp-montecarlo and omp-compare (omp_sim.engine: --jobs local workers, or a Dask cluster),
+the same numbers whatever the workers.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from omp_control.config import config_from_parameters, read_parameters  # noqa: 
 from omp_ros.recorded import trajectory_from_bag  # noqa: E402
 from omp_ros.supervisor import GraphRun  # noqa: E402
 from omp_sim.components import simulate_components  # noqa: E402
+from omp_sim.engine import run_map  # noqa: E402
 from omp_sim.robustness import BOUND, case_metrics, CASES, WINDOW_FROM  # noqa: E402
 
 FILES = [REPO / 'config' / 'paper_circle.yaml', REPO / 'config' / 'paper_experiment.yaml']
@@ -44,11 +48,26 @@ def graph_result(cfg, overrides: dict, work: Path):
     return trajectory_from_bag(work / 'bag', cfg)
 
 
+def graph_metrics(overrides: dict):
+    """Return the case metrics of the lockstep graph run with ``overrides``."""
+    cfg = config_from_parameters({**read_parameters(FILES), **overrides})
+    with tempfile.TemporaryDirectory(prefix='omp_robustness_') as work:
+        return case_metrics(graph_result(cfg, overrides, Path(work)))
+
+
+def offline_metrics(overrides: dict):
+    """Return the case metrics of the components run with ``overrides`` (in a worker)."""
+    cfg = config_from_parameters({**read_parameters(FILES), **overrides})
+    return case_metrics(simulate_components(cfg))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--duration', type=float, default=60.0, help='each run [s of sim time]')
     parser.add_argument(
-        '--offline', action='store_true', help='the components in one process, not the graph')
+        '--offline', action='store_true', help='the components in workers, not the graph')
+    parser.add_argument('--jobs', type=int, default=2, help='--offline: local workers')
+    parser.add_argument('--cluster', help='--offline: a Dask scheduler (local: a LocalCluster)')
     args = parser.parse_args()
     where = 'offline components' if args.offline else 'lockstep graph'
     print(f'robustness, {where}, camera + compass, {args.duration:g} s a case; '
@@ -58,22 +77,20 @@ def main() -> None:
           f'{"rms e_y":>8} {"rms e_th":>8} {"max cmd":>8}  in band')
     print(f'{"":44} {"[mm]":>8} {"[mm]":>8} {"[deg]":>8} {"[mm]":>8} {"[mm]":>8} {"[deg]":>8} '
           f'{"[V]":>8}')
-    for case in CASES:
-        overrides = {'simulation.duration': args.duration, 'run.mode': 'lockstep',
-                     **case.overrides}
-        cfg = config_from_parameters({**read_parameters(FILES), **overrides})
-        t0 = time.monotonic()
-        if args.offline:
-            result = simulate_components(cfg)
-        else:
-            with tempfile.TemporaryDirectory(prefix='omp_robustness_') as work:
-                result = graph_result(cfg, overrides, Path(work))
-        m = case_metrics(result)
+    every = [{'simulation.duration': args.duration, 'run.mode': 'lockstep', **case.overrides}
+             for case in CASES]
+    if args.offline:
+        metrics = run_map(offline_metrics, every, args.jobs, args.cluster)
+    else:
+        metrics = (graph_metrics(overrides) for overrides in every)
+    t0 = time.monotonic()
+    for case, m in zip(CASES, metrics):
         cells = ' '.join(f'{e["x_m"] * 1e3:8.3f} {e["y_m"] * 1e3:8.3f} '
                          f'{math.degrees(e["theta_rad"]):8.3f}'
                          for e in (m.max_error, m.rms_error))
         print(f'{case.name:44} {cells} {m.max_command:8.2f}  {"yes" if m.within() else "NO"}   '
               f'({time.monotonic() - t0:.1f} s)', flush=True)
+        t0 = time.monotonic()
 
 
 if __name__ == '__main__':
