@@ -331,15 +331,20 @@ def test_every_camera_feature_through_the_graph(tmp_path):
                         err_msg=name)
 
 
-def test_ground_truth_lockstep_equals_the_offline_simulation(tmp_path):
-    cfg, codes, graph, _ = run_graph(
-        tmp_path, PAPER, EXPERIMENT, **{'master.error_source': 'ground_truth'})
-    assert all(c == 0 for c in codes.values())
+def assert_like_the_components(cfg, graph) -> None:
+    """Assert that every period of a graph run equals the offline components' to 1e-9."""
     offline = simulate_components(cfg)
     n = len(offline.t)
     for name in ('x', 'y', 'theta', 'u1', 'u2', 'u3'):
         assert_allclose(
             graph.columns[name][:n], offline.columns[name], rtol=0, atol=1e-9, err_msg=name)
+
+
+def test_ground_truth_lockstep_equals_the_offline_simulation(tmp_path):
+    cfg, codes, graph, _ = run_graph(
+        tmp_path, PAPER, EXPERIMENT, **{'master.error_source': 'ground_truth'})
+    assert all(c == 0 for c in codes.values())
+    assert_like_the_components(cfg, graph)
     assert 2.0 <= trajectory_summary(graph, cfg.params)['convergence_time_s'] <= 5.0
 
 
@@ -349,11 +354,8 @@ def test_wheel_odometry_and_cmd_vel_through_the_graph(tmp_path):
         tmp_path, PAPER, EXPERIMENT, **{'master.error_source': 'odometry',
                                         'master.cmd_vel': 'reached', 'simulation.duration': 8.0})
     assert all(c == 0 for c in codes.values())
-    offline = simulate_components(cfg)
-    n = len(offline.t)
-    for name in ('x', 'y', 'theta', 'u1', 'u2', 'u3'):
-        assert_allclose(
-            graph.columns[name][:n], offline.columns[name], rtol=0, atol=1e-9, err_msg=name)
+    assert_like_the_components(cfg, graph)
+    n = round(cfg.duration / cfg.period)
     odom, twists = {}, {}
     for m in BagReader(bag).messages([topics.WHEEL_ODOM, topics.CMD_VEL]):
         msg = decode(m)
