@@ -121,7 +121,7 @@ def test_a_disk_too_full_stops_the_recording_cleanly(start_node, probe, tmp_path
     assert 'recording stopped' in proc.output()
 
 
-@pytest.mark.parametrize('compression', ['lz4', 'zstd'])
+@pytest.mark.parametrize('compression', ['lz4'])  # zstd: the default, in every graph bag
 def test_the_recorder_compresses_and_splits(start_node, probe, tmp_path, compression):
     bag = tmp_path / 'bag'
     proc = start_node('bag_recorder', '-p', f'bag.folder:={bag}', '-p',

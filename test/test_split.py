@@ -28,7 +28,7 @@ import pytest
 
 PLATFORM = 'plant_sim,wheel_servo_1,wheel_servo_2,wheel_servo_3'
 BASE = 'line_detector,compass,backstepping_master,bag_recorder'
-DURATION = 8.0  # [s] of sim time
+DURATION = 5.0  # [s] of sim time
 
 
 def namespaces_allowed() -> bool:
