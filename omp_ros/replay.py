@@ -17,11 +17,15 @@ from omp_bag.reader import BagMessage
 from omp_ros import topics
 from omp_ros.msgs import message_class, to_stamp
 from omp_ros.runner import interruptible
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-LAST_MESSAGES_WAIT = 0.2  # [s] wall: after the last message, for it to go out
+LAST_MESSAGES_WAIT = 5.0  # [s] wall: at most this long for the subscribers to have all
+# [messages] a publisher's history: a subscriber that falls behind loses nothing (the depth is
+# the publisher's own, not a QoS its subscribers must match)
+REPLAY_DEPTH = 1000
 
 
 def qos_of(offered: list[dict]) -> QoSProfile:
@@ -47,6 +51,19 @@ def qos_of(offered: list[dict]) -> QoSProfile:
     )
 
 
+def replay_qos(offered: list[dict]) -> QoSProfile:
+    """
+    Return the QoS a replayed topic is published with: the recorded one (``qos_of``).
+
+    Volatile ones get a history of REPLAY_DEPTH, so that a subscriber slower than the replay
+    loses nothing (a latched topic keeps its depth: that is what a late subscriber gets).
+    """
+    qos = qos_of(offered)
+    if qos.durability == DurabilityPolicy.VOLATILE and qos.history == HistoryPolicy.KEEP_LAST:
+        qos.depth = max(qos.depth, REPLAY_DEPTH)
+    return qos
+
+
 def select(messages: list[BagMessage], start: float, duration: float | None) -> list[BagMessage]:
     """Return the messages in [t0 + start, t0 + start + duration], t0 the first log time."""
     if not messages:
@@ -62,7 +79,7 @@ class Replayer(Node):
     def __init__(self, channels: dict, topic_names: list[str], clock: bool):
         super().__init__('omp_replay')
         self.pubs = {
-            t: self.create_publisher(message_class(channels[t][0]), t, qos_of(channels[t][1]))
+            t: self.create_publisher(message_class(channels[t][0]), t, replay_qos(channels[t][1]))
             for t in topic_names
         }
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, 10) if clock else None
@@ -114,7 +131,9 @@ def replay(messages: list[BagMessage], channels: dict, topic_names: list[str], r
                 node.play(messages, rate)
                 if not loop:
                     break
-            time.sleep(LAST_MESSAGES_WAIT)
+            deadline = time.monotonic() + LAST_MESSAGES_WAIT
+            for pub in node.pubs.values():  # reliable ones: until every subscriber has all
+                pub.wait_for_all_acked(Duration(seconds=max(0.0, deadline - time.monotonic())))
         except KeyboardInterrupt:
             pass
         finally:

@@ -8,7 +8,6 @@ import subprocess
 import sys
 import time
 
-from geometry_msgs.msg import Vector3Stamped
 from helpers import EXPERIMENT, PAPER, wait_until
 from mcap.reader import make_reader
 import numpy as np
@@ -26,7 +25,6 @@ from omp_ros.processes import executable, node_env
 from omp_ros.replay import qos_of
 import pytest
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
 
 pytestmark = pytest.mark.nodes  # node processes over DDS
 
@@ -89,15 +87,26 @@ def replay(bag, *args, domain):
         text=True, timeout=120)
 
 
+def collect_raw(probe, channels: dict, topic: str) -> list:
+    """
+    Return the list the probe appends each message of a replayed topic to (CDR bytes).
+
+    With the topic's recorded QoS, but a deep queue: what DDS delivers is kept until this busy
+    process gets to it (a queue of 10 drops the oldest when it falls behind).
+    """
+    box: list = []
+    deep = qos_of(channels[topic][1])
+    deep.depth = 1000
+    probe.node.create_subscription(message_class(channels[topic][0]), topic, box.append, deep,
+                                   raw=True)
+    return box
+
+
 def test_replay_into_another_process_every_message_once_in_order(run_dir, probe, domain):
     reader = BagReader(run_dir / 'bag')
     channels = reader.channels()
     wanted = [topics.COMMANDS, topics.E_P]
-    got = {t: [] for t in wanted}
-    for t in wanted:
-        probe.node.create_subscription(
-            JointState if t == topics.COMMANDS else Vector3Stamped, t,
-            lambda data, t=t: got[t].append(data), qos_of(channels[t][1]), raw=True)
+    got = {t: collect_raw(probe, channels, t) for t in wanted}
     t0 = time.monotonic()
     proc = replay(
         run_dir / 'bag', '--topics', *wanted, '--rate', '2', '--delay', '2', domain=domain)
@@ -137,8 +146,8 @@ def test_replay_of_a_bag_cut_short_says_what_it_lost(truncated, domain):
 
 
 #: what the tools say of the corrupted chunk: the recorder compresses with zstd by default, and
-#: zstd finds the damage before the chunk's CRC can
-DAMAGED_CHUNK = 'a zstd chunk cannot be decompressed'
+#: zstd finds most damage before the chunk's CRC can
+DAMAGED_CHUNK = ('a zstd chunk cannot be decompressed', 'a chunk fails its CRC check')
 
 
 @pytest.fixture(scope='module')
@@ -171,16 +180,12 @@ def test_replay_of_a_corrupted_bag_sends_only_what_can_be_trusted(
     trusted = {t: [m.data for m in damaged.messages([t])] for t in wanted}
     whole = {t: [m.data for m in intact.messages([t])] for t in wanted}
     assert all(len(trusted[t]) < len(whole[t]) for t in wanted)  # the chunk held both
-    got = {t: [] for t in wanted}
     channels = damaged.channels()
-    for t in wanted:
-        probe.node.create_subscription(
-            message_class(channels[t][0]), t, lambda data, t=t: got[t].append(data),
-            qos_of(channels[t][1]), raw=True)
+    got = {t: collect_raw(probe, channels, t) for t in wanted}
     proc = replay(corrupted / 'bag', '--topics', *wanted, '--rate', '4', '--delay', '2',
                   domain=domain)
     assert proc.returncode == 0 and 'omp-replay: warning: ' in proc.stderr
-    assert DAMAGED_CHUNK in proc.stderr and 'missing ' in proc.stderr
+    assert any(s in proc.stderr for s in DAMAGED_CHUNK) and 'missing ' in proc.stderr
     wait_until(lambda: len(got[topics.COMMANDS]) >= len(trusted[topics.COMMANDS]), 10,
                'the commands')
     assert got[topics.COMMANDS] == trusted[topics.COMMANDS]  # reliable: all, once, in order
@@ -191,7 +196,7 @@ def test_plot_and_through_of_a_corrupted_bag_say_so_and_go_on(corrupted, tmp_pat
                                                               domain):
     assert plot_main([str(corrupted / 'bag'), '--out', str(tmp_path / 'figs')]) == 0
     err = capsys.readouterr().err
-    assert 'omp-plot: warning: ' in err and DAMAGED_CHUNK in err
+    assert 'omp-plot: warning: ' in err and any(s in err for s in DAMAGED_CHUNK)
     assert all((tmp_path / 'figs' / f'{name}.png').is_file() for name in FIGURES)
     proc = replay(corrupted / 'bag', '--through', 'compass', domain=domain)
     assert proc.returncode == 0 and 'omp-replay: warning: ' in proc.stderr, proc.stderr
