@@ -25,7 +25,7 @@ from rclpy.duration import Duration
 from sensor_msgs.msg import JointState
 
 WATCHDOG_PERIOD = 0.005  # [s] sim time: realtime, the watchdog's timer
-LAST_WORD_WAIT = 0.5  # [s] wall: at most this long for the last 0 V to be acknowledged
+LAST_WORD_WAIT = 0.2  # [s] wall: at most this long for the last 0 V to be acknowledged
 
 
 class WheelServoNode(OmpNode):

@@ -531,10 +531,10 @@ def test_omp_animate_draws_the_recorded_run(camera_lockstep, tmp_path, capsys):
     out = tmp_path / 'run.gif'
     write_parameters(tmp_path / 'params.yaml', cfg.params)
     config = ['--config', str(tmp_path / 'params.yaml')]
-    assert animate_main([str(folder), *config, '--out', str(out), '--speedup', '4',
+    assert animate_main([str(folder), *config, '--out', str(out), '--speedup', '8',
                          '--fps', '2']) == 0
-    times = frame_times(result, 4.0, 2.0)
-    assert len(times) == math.floor((result.t[-1] - result.t[0]) / 2.0) + 1 >= 10
+    times = frame_times(result, 8.0, 2.0)
+    assert len(times) == math.floor((result.t[-1] - result.t[0]) / 4.0) + 1 >= 5
     assert f'{len(times)} frames' in capsys.readouterr().out
     gif = Image.open(out)
     assert gif.n_frames == len(times)

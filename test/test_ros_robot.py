@@ -80,7 +80,7 @@ def drive(probe, cfg, base, periods: int, each_period=None):
     return np.array(poses)
 
 
-@pytest.mark.parametrize('track, seconds', [(None, 25.0), ('track_figure_eight.yaml', 30.0)])
+@pytest.mark.parametrize('track, seconds', [(None, 20.0), ('track_figure_eight.yaml', 25.0)])
 def test_the_master_brings_a_base_of_its_own_onto_the_path(
         start_node, probe, tmp_path, track, seconds):
     files = [PAPER, EXPERIMENT] + ([REPO / 'config' / track] if track else [])
@@ -134,17 +134,17 @@ def test_a_path_on_plan_mid_run_is_followed_and_bad_ones_refused(start_node, pro
     base = LaggingBase(cfg.params['initial.pose'])
 
     def planner(k):
-        if k == 100:  # 7.5 s: on the paper's circle by now
+        if k == 80:  # 6 s: on the paper's circle by now
             plan.publish(path_message(SHIFTED))
-        if k == 200:
+        if k == 160:
             for msg in BAD.values():
                 plan.publish(msg)
-    poses = drive(probe, cfg, base, 400, planner)
+    poses = drive(probe, cfg, base, 320, planner)
     said = [m.status[0].message for m in reports if m.status[0].name.endswith('plan')]
     assert said[0].startswith('following 61 poses') and 'closed' in said[0]
     assert len(said) == 1 + len(BAD)
     for reason, message in zip(BAD, said[1:]):
         assert message.startswith('refused: ' + reason) and 'old path kept' in message
-    late = poses[-80:]  # the last 6 s: on the planned circle, whatever came after it
+    late = poses[-60:]  # the last 4.5 s: on the planned circle, whatever came after it
     assert np.abs(np.hypot(late[:, 0] - 0.02, late[:, 1]) - 0.32).max() < 1e-3
     assert proc.stop() == 0

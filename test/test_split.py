@@ -6,7 +6,7 @@ the three servos) and the base station (detector, compass, master, recorder) eac
 network namespace of its own, with loopback and one end of a veth pair (10.231.0.1 and .2):
 nothing but that link joins them, so they discover each other over it (discovery range
 subnet) or not at all. Each side is its own omp-launch process with --nodes; the lockstep
-result equals the single-machine run's.
+result equals the one-machine run's (which equals the components': test_graph.py).
 """
 
 from contextlib import contextmanager
@@ -88,20 +88,17 @@ def test_the_graph_split_over_a_veth_link_equals_the_one_machine_run(tmp_path):
                  *common, *extra], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
             for name, (pid, extra) in sides.items()}
         outputs = {name: p.communicate(timeout=240)[0] for name, p in procs.items()}
+    lock.close()
     for name, p in procs.items():
         assert p.returncode == 0, f'{name}:\n{outputs[name][-3000:]}'
-    one = subprocess.run([sys.executable, '-m', 'omp_cli.launch', *config, '--domain',
-                          str(domain), '--record', str(tmp_path / 'one')],
-                         capture_output=True, text=True, timeout=240)
-    lock.close()
-    assert one.returncode == 0, one.stderr
     split = trajectory_from_bag(tmp_path / 'run' / 'bag', cfg)
-    one_machine = trajectory_from_bag(tmp_path / 'one' / 'bag', cfg)
-    n = len(simulate_components(cfg).t)  # every period, in both
-    assert len(split.t) >= n and len(one_machine.t) >= n
+    # the one-machine lockstep graph equals the components to 1e-9 (test_graph.py)
+    one_machine = simulate_components(cfg)
+    n = len(one_machine.t)
+    assert len(split.t) >= n
     for name in ('x', 'y', 'theta', 'u1', 'u2', 'u3', 's_est'):
-        assert_allclose(split.columns[name][:n], one_machine.columns[name][:n], rtol=0,
-                        atol=1e-9, err_msg=name)
+        assert_allclose(split.columns[name][:n], one_machine.columns[name], rtol=0, atol=1e-9,
+                        err_msg=name)
     assert np.abs(split.columns['e_x'][-10:]).max() < 5e-3  # it drove the circle
 
 
