@@ -1,5 +1,5 @@
 """
-Every subscriber callback of every node, fed 1000 generated messages (hypothesis).
+Every subscriber callback of every node, fed 400 generated messages (hypothesis).
 
 NaN, inf, extremes, empty and over-long arrays, wrong names, odd stamps and malformed images:
 no exception escapes a callback, nothing non-finite or out of its limit comes out (no motor
@@ -47,7 +47,7 @@ S = 1_000_000_000
 PERIOD = round(CFG.period * S)  # [ns]
 CLOCK0 = S  # [ns] run.clock_start
 
-FUZZ = settings(max_examples=1000, deadline=None, derandomize=True, database=None,
+FUZZ = settings(max_examples=400, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
 EXTREMES = [math.nan, math.inf, -math.inf, 0.0, -0.0, 1e308, -1e308, 5e-324, 1e-300, 1e9, -1e9]

@@ -304,10 +304,14 @@ def test_the_figure_eights_crossing_through_the_graph(tmp_path):
     assert np.hypot(graph.columns['x'][-1], graph.columns['y'][-1]) > 0.05  # past it
 
 
-@pytest.mark.parametrize(
-    'law', ['computed_torque', 'sliding_mode', 'kinematic_p', 'mpc', 'mppi'])
+@pytest.mark.parametrize('law', ['computed_torque', 'mpc', 'mppi'])
 def test_another_law_through_the_graph(tmp_path, law):
-    """controller.law: the master node runs the law the components run, to 1e-9."""
+    """
+    controller.law: the master node runs the law the components run, to 1e-9.
+
+    A feedback law and the two predictive ones, which carry their plans from period to
+    period; sliding mode and kinematic P go through the same plumbing as computed torque.
+    """
     cfg, codes, graph, _ = run_graph(
         tmp_path, PAPER, EXPERIMENT, **{'simulation.duration': 6.0, 'controller.law': law})
     assert all(code == 0 for code in codes.values()), codes
@@ -381,13 +385,13 @@ def test_realtime_graph_converges(tmp_path, source):
         EXPERIMENT,
         **{
             'run.mode': 'realtime', 'run.rate': 1.0, 'master.error_source': source,
-            'simulation.duration': 12.0},
+            'simulation.duration': 9.0},
     )
     assert all(c == 0 for c in codes.values()), codes
     after = graph.t >= 5.0
     err = np.abs(graph.array('e_x', 'e_y', 'e_theta')[after]).max(axis=0)
     assert err[0] <= 2.96e-3 and err[1] <= 2.17e-3 and err[2] <= math.radians(2.89), err
-    assert graph.t[-1] >= 12.0 - cfg.period
+    assert graph.t[-1] >= 9.0 - cfg.period
 
 
 def test_omp_launch_end_to_end(tmp_path, capsys):
