@@ -22,7 +22,6 @@ import socket
 import subprocess
 import sys
 import threading
-import time
 
 DOMAIN_PORT_BASE = 22100  # a TCP port on loopback held per ROS_DOMAIN_ID in use
 GRACE = 5.0  # [s] wall time between SIGINT, SIGTERM and SIGKILL
@@ -131,35 +130,17 @@ class ManagedProcess:
 
     def stop(self, grace: float = GRACE) -> int:
         """SIGINT, then SIGTERM, then SIGKILL, ``grace`` seconds apart; the exit status."""
-        return stop_together([self], grace)[0]
-
-    def _finished(self) -> int:
+        self.stopped_by_us = True
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            if self.proc.poll() is not None:
+                break
+            self.proc.send_signal(sig)
+            try:
+                self.proc.wait(timeout=grace)
+            except subprocess.TimeoutExpired:
+                continue
         code = self.proc.wait()
         self._reader.join(timeout=2.0)
         if self._log:
             self._log.close()
         return code
-
-
-def stop_together(processes, grace: float = GRACE) -> list[int]:
-    """
-    Stop processes at once: SIGINT to each, then SIGTERM, then SIGKILL to those left.
-
-    ``grace`` [s] apart; returns their exit statuses, in order. Processes that do not depend
-    on each other's last words stop in the time of the slowest, not of all of them.
-    """
-    for p in processes:
-        p.stopped_by_us = True
-    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-        running = [p for p in processes if p.proc.poll() is None]
-        if not running:
-            break
-        for p in running:
-            p.proc.send_signal(sig)
-        deadline = time.monotonic() + grace
-        for p in running:
-            try:
-                p.proc.wait(timeout=max(0.0, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                continue
-    return [p._finished() for p in processes]

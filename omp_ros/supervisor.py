@@ -37,8 +37,7 @@ from nav_msgs.msg import Odometry
 from omp_control.config import SimConfig, write_parameters
 from omp_ros import qos, topics
 from omp_ros.msgs import stamp_ns
-from omp_ros.processes import (
-    executable, GRACE, ManagedProcess, node_env, reserve_domain_id, stop_together)
+from omp_ros.processes import (executable, GRACE, ManagedProcess, node_env, reserve_domain_id)
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
@@ -74,11 +73,10 @@ def graph_nodes(record: bool) -> list[NodeSpec]:
     return nodes
 
 
-#: Shut down in this order: stop the world first, the recorder last so that it keeps all;
-#: the nodes of one stage stop together
+#: Shut down in this order: stop the world first, the recorder last so that it keeps all.
 STOP_ORDER = (
-    ('plant_sim',), ('backstepping_master',), ('wheel_servo_1', 'wheel_servo_2', 'wheel_servo_3'),
-    ('line_detector', 'compass'), ('bag_recorder',))
+    'plant_sim', 'backstepping_master', 'wheel_servo_1', 'wheel_servo_2', 'wheel_servo_3',
+    'line_detector', 'compass', 'bag_recorder')
 
 
 def expected_links(cfg: SimConfig) -> list[tuple[str, str, str]]:
@@ -339,11 +337,11 @@ class GraphRun:
     # --- stopping ---------------------------------------------------------------------------
 
     def shutdown(self, grace: float = GRACE) -> dict[str, int]:
-        """Stop every process, stage by stage of STOP_ORDER; their exit statuses."""
-        for stage in STOP_ORDER:
-            names = [n for n in stage if n in self.processes and n not in self.exit_codes]
-            codes = stop_together([self.processes[n] for n in names], grace)
-            self.exit_codes.update(zip(names, codes))
+        """Stop every process in STOP_ORDER; their exit statuses."""
+        for name in STOP_ORDER:
+            proc = self.processes.get(name)
+            if proc is not None and name not in self.exit_codes:
+                self.exit_codes[name] = proc.stop(grace)
         self.node.destroy_node()
         self.executor.shutdown()
         rclpy.try_shutdown(context=self.context)
