@@ -14,6 +14,7 @@ from omp_control.along_track import AlongTrackParams, ArcLengthEstimator
 from omp_control.config import load_config
 from omp_control.paths import closest_along
 from omp_sim.components import simulate_components
+from omp_sim.engine import run_map
 import pytest
 
 CFG = load_config([PAPER, EXPERIMENT])
@@ -94,15 +95,17 @@ def test_headings_that_fit_nowhere_are_refused_then_it_starts_over():
     assert est.s == pytest.approx(truth, abs=1e-3)
 
 
+def camera_lap(name: str):
+    """Return (config, run) of the camera loop on one track configuration (in a worker)."""
+    extra = [] if name == 'circle' else [PAPER.parent / f'track_{name}.yaml']
+    cfg = load_config([PAPER, EXPERIMENT, *extra])
+    return cfg, simulate_components(cfg)
+
+
 @pytest.fixture(scope='module')
 def tracks():
     """Return the camera loop's run on each track configuration (75 ms, camera and compass)."""
-    runs = {}
-    for name in TRACKS:
-        extra = [] if name == 'circle' else [PAPER.parent / f'track_{name}.yaml']
-        cfg = load_config([PAPER, EXPERIMENT, *extra])
-        runs[name] = (cfg, simulate_components(cfg))
-    return runs
+    return dict(zip(TRACKS, run_map(camera_lap, TRACKS, jobs=2)))
 
 
 @pytest.mark.parametrize('name', TRACKS)

@@ -457,7 +457,7 @@ def test_a_node_killed_mid_run_stops_the_wheels_and_the_run(tmp_path, victim):
     try:
         run.start()
         deadline = wall.monotonic() + 30
-        while run.sim_time < 4.0 and wall.monotonic() < deadline:
+        while run.sim_time < 3.0 and wall.monotonic() < deadline:
             run.executor.spin_once(timeout_sec=0.05)
         run.processes[victim].proc.send_signal(signal.SIGKILL)
         killed = wall.monotonic()
