@@ -9,8 +9,8 @@ setup(
     version='0.1.0',
     packages=find_packages(
         include=[
-            'omp_control', 'omp_perception', 'omp_sim', 'omp_bag', 'omp_ros', 'omp_nodes',
-            'omp_cli']
+            'omp_control', 'omp_perception', 'omp_sim', 'omp_studies', 'omp_bag', 'omp_ros',
+            'omp_nodes', 'omp_cli']
     ),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),

@@ -6,7 +6,7 @@ The batch engine against the serial simulator, and the memory of a large Monte-C
 Both halves of the first measurement are taken side by side in this run: N one-lap runs of
 the paper's circle (148.4 s, 75 ms control, 1 ms plant) with the starts and plants of
 config/draws_start.yaml, once one after the other through omp_sim.ideal.simulate (what
-``omp-sim`` runs) and once through omp_sim.montecarlo (omp_sim.batch's compiled lockstep
+``omp-sim`` runs) and once through omp_studies.montecarlo (omp_sim.batch's compiled lockstep
 loops, one worker process a core); it checks that both give the same rows. Then a study of
 --big runs through the engine, its rows streamed, with the peak memory of the processes.
 Targets: 256 runs at least 20x faster than serially; 10 000 runs in under 2 GB.
@@ -26,8 +26,8 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from omp_control.config import load_config, write_parameters  # noqa: E402
-from omp_sim import montecarlo as mc  # noqa: E402
 from omp_sim.ideal import simulate  # noqa: E402
+from omp_studies import montecarlo as mc  # noqa: E402
 import yaml  # noqa: E402
 
 

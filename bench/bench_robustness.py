@@ -1,8 +1,8 @@
 """
 Robustness table.
 
-Every case of omp_sim.robustness run through the lockstep node graph with the camera and compass as
-the error source (the paper's experiment).
+Every case of omp_studies.robustness run through the lockstep node graph with the camera and
+compass as the error source (the paper's experiment).
 
     tools/isolated .venv/bin/python bench/bench_robustness.py [--duration S]
         [--offline [--jobs N] [--cluster local|ADDRESS]]
@@ -10,7 +10,7 @@ the error source (the paper's experiment).
 Prints, per case, the largest and RMS path-following errors over t >= 10 s and the largest
 command of the master (from the bag). --offline runs the graph's components instead (the
 same numbers to 1e-9, in a fraction of the time), the cases spread over the engine of
-omp-montecarlo and omp-compare (omp_sim.engine: --jobs local workers, or a Dask cluster),
+omp-montecarlo and omp-compare (omp_studies.engine: --jobs local workers, or a Dask cluster),
 the same numbers whatever the workers.
 """
 
@@ -30,8 +30,8 @@ from omp_control.config import config_from_parameters, read_parameters  # noqa: 
 from omp_ros.recorded import trajectory_from_bag  # noqa: E402
 from omp_ros.supervisor import GraphRun  # noqa: E402
 from omp_sim.components import simulate_components  # noqa: E402
-from omp_sim.engine import run_map  # noqa: E402
-from omp_sim.robustness import BOUND, case_metrics, CASES, WINDOW_FROM  # noqa: E402
+from omp_studies.engine import run_map  # noqa: E402
+from omp_studies.robustness import BOUND, case_metrics, CASES, WINDOW_FROM  # noqa: E402
 
 FILES = [REPO / 'config' / 'paper_circle.yaml', REPO / 'config' / 'paper_experiment.yaml']
 

@@ -1,4 +1,4 @@
-# What each run of omp-montecarlo draws (omp_sim.montecarlo): the platform starts at rest
+# What each run of omp-montecarlo draws (omp_studies.montecarlo): the platform starts at rest
 # within 10 cm and 30 deg of the reference, on a plant within 10 % of the controller's model.
 draws:
   start.e_x: {uniform: [-0.1, 0.1]}        # [m]

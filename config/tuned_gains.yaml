@@ -1,7 +1,7 @@
-# Tuned gains of the control laws: omp-tune, one procedure for every law (omp_sim.tuning):
+# Tuned gains of the control laws: omp-tune, one procedure for every law (omp_studies.tuning):
 # Nelder-Mead on the gains' logarithms, 80 closed-loop runs a law, on the
 # 'circle' scenario (20 s) of paper_circle.yaml, paper_experiment.yaml,
-# against the arena's score J [s] (omp_sim.arena.score). Give this file after those.
+# against the arena's score J [s] (omp_studies.arena.score). Give this file after those.
 #
 # law                J, table   J, tuned  runs
 # backstepping          57.61      30.00    80

@@ -1,5 +1,5 @@
 """
-PNG figures of a comparison of control laws (omp-compare), from omp_sim.arena's results.
+PNG figures of a comparison of control laws (omp-compare), from omp_studies.arena's results.
 
 ERRORS: the position error of every law against time, one panel a scenario, all laws on one
 axis; METRICS: bar charts of each figure of merit, a bar a law (the median over the scenarios
@@ -18,7 +18,7 @@ import matplotlib
 matplotlib.use('Agg')  # files only, no display
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from omp_sim.arena import FAILED, score  # noqa: E402
+from omp_studies.arena import FAILED, score  # noqa: E402
 
 ERRORS, METRICS, HEATMAP = 'errors', 'metrics', 'heatmap'
 #: (row key, label, scale) of the bar charts

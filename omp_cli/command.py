@@ -86,7 +86,7 @@ def add_jobs(parser: argparse.ArgumentParser) -> None:
 
 
 def add_cluster(parser: argparse.ArgumentParser) -> None:
-    """Add ``--cluster local|ADDRESS``: the runs on Dask's scheduler (omp_sim.engine)."""
+    """Add ``--cluster local|ADDRESS``: the runs on Dask's scheduler (omp_studies.engine)."""
     parser.add_argument('--cluster', metavar='local|ADDRESS',
                         help="run on Dask's distributed scheduler: local (a LocalCluster of "
                         '--jobs workers) or a scheduler address (tcp://host:8786)')

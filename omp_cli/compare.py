@@ -5,11 +5,11 @@
                 [--config config/tuned_gains.yaml] [--laws a,b,...] [--scenarios a,b,...]
                 [--duration S] [--jobs N] [--cluster local|ADDRESS] --out DIR
 
-Every law (default: every one) runs every scenario of omp_sim.arena (default: every one;
+Every law (default: every one) runs every scenario of omp_studies.arena (default: every one;
 each is the configuration with a track file found beside the first --config, and changes)
 through the node graph's components, for 60 s or the track's own run. DIR gets
-``results.csv`` (a row a law and scenario: omp_sim.arena.ROW_FIELDS), ``summary.json`` (who
-wins where: omp_sim.arena.standings, and how the comparison was run), ``report.md`` (the
+``results.csv`` (a row a law and scenario: omp_studies.arena.ROW_FIELDS), ``summary.json`` (who
+wins where: omp_studies.arena.standings, and how the comparison was run), ``report.md`` (the
 tables) and the figures of omp_cli.arena_figures. Compute times are measured in the loop,
 with ``--jobs`` runs at once (or on Dask's workers with ``--cluster``); their ratio to
 backstepping's is the figure to compare across machines. Bad options print one line and exit
@@ -34,7 +34,7 @@ from omp_cli.progress import ProgressBar
 from omp_cli.run_folder import staged
 from omp_control.errors import ConfigError
 from omp_control.laws import available
-from omp_sim.arena import (
+from omp_studies.arena import (
     BY_NAME, compare, DURATION, FAILED, pick, ROW_FIELDS, SCENARIOS, score, standings)
 
 

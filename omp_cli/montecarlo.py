@@ -5,7 +5,7 @@
                    --runs N --seed S --out DIR [--jobs N] [--shard N] [--cluster local|ADDRESS]
 
 Each run is the paper's simulation (the law on the true state) from the configuration with
-the draws of the draws file (omp_sim.montecarlo says what may be drawn and how; a grid maps
+the draws of the draws file (omp_studies.montecarlo says what may be drawn and how; a grid maps
 a region of attraction). DIR gets ``runs.csv`` (a row a run, written as shards finish, so
 that memory stays bounded), ``summary.json`` (success rate, percentiles of the convergence
 time and the errors after it, how it was run) and the figures ``histograms.png`` and, for a
@@ -31,7 +31,7 @@ from omp_cli.progress import ProgressBar
 from omp_cli.run_folder import staged
 from omp_control.config import read_yaml
 from omp_control.errors import ConfigError
-from omp_sim.montecarlo import Draws, montecarlo, ROW_FIELDS, SHARD, statistics
+from omp_studies.montecarlo import Draws, montecarlo, ROW_FIELDS, SHARD, statistics
 
 
 def build_parser() -> Parser:

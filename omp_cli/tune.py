@@ -4,7 +4,7 @@
     omp-tune --config config/paper_circle.yaml --config config/paper_experiment.yaml
              [--laws a,b,...] [--budget N] [--duration S] [--jobs N] --out FILE.yaml
 
-Each law's TUNABLE gains are tuned by omp_sim.tuning (Nelder-Mead on their logarithms, the
+Each law's TUNABLE gains are tuned by omp_studies.tuning (Nelder-Mead on their logarithms, the
 same budget of closed-loop runs for each, on the paper's circle with the camera and compass
 at 75 ms, against the arena's score over error and voltage). FILE.yaml, given after the
 configuration, runs every law with its tuned gains; its opening comments say how it was made
@@ -22,8 +22,8 @@ from omp_cli.command import add_jobs, command, Parser
 from omp_control.config import load_config, write_parameters
 from omp_control.errors import ConfigError
 from omp_control.laws import available
-from omp_sim.arena import pick
-from omp_sim.tuning import BUDGET, DURATION, SCENARIO, tune_all
+from omp_studies.arena import pick
+from omp_studies.tuning import BUDGET, DURATION, SCENARIO, tune_all
 
 
 def build_parser() -> Parser:
@@ -62,11 +62,12 @@ def run_tune(args) -> int:
         print('omp-tune: interrupted, nothing written', file=sys.stderr)
         return 130
     lines = [
-        'Tuned gains of the control laws: omp-tune, one procedure for every law (omp_sim.tuning):',
+        'Tuned gains of the control laws: omp-tune, one procedure for every law '
+        '(omp_studies.tuning):',
         f"Nelder-Mead on the gains' logarithms, {args.budget} closed-loop runs a law, on the",
         f"'{SCENARIO}' scenario ({args.duration:g} s) of " + ', '.join(
             Path(c).name for c in args.config) + ',',
-        "against the arena's score J [s] (omp_sim.arena.score). Give this file after those.",
+        "against the arena's score J [s] (omp_studies.arena.score). Give this file after those.",
         '',
         f"{'law':<16} {'J, table':>10} {'J, tuned':>10} {'runs':>5}"]
     gains = {}

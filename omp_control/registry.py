@@ -10,7 +10,7 @@ module may name
   ``controller.``, a unit, a range), required and checked like the table's whenever the law
   is chosen, and declared by the nodes that run it; while another law is chosen they may
   stay in a parameters file (checked when present), as the table's gains of the other laws;
-* ``TUNABLE``: the names of the gains a tuning may change (omp_sim.tuning).
+* ``TUNABLE``: the names of the gains a tuning may change (omp_studies.tuning).
 
 Modules are imported by name only when a law is asked for, so that choosing one law loads
 nothing of the others (mpc's solver, say).

@@ -7,7 +7,7 @@ with its gains and the controller's model. Each run has its own start (initial.p
 initial.velocity) and its own plant (plant.scale_*), which is what Monte-Carlo draws change.
 Every run's loop, period by period the law (eq 20) on the true state and the plant (eq 9,
 the RK4 scheme of omp_control.dynamics.Plant, the voltages held over the period), is
-compiled by numba (one thread; omp_sim.montecarlo spreads batches over worker processes).
+compiled by numba (one thread; omp_studies.montecarlo spreads batches over worker processes).
 Each run's trajectory equals omp_sim.ideal.simulate's for its configuration to 1e-9
 (tested).
 
@@ -88,7 +88,7 @@ def _loop(state, x_r, x_r_dot, x_r_ddot, K1, K1K1_I, K1_K2, A, model, u_max, dri
     wrapped), alpha (eq 12), e_b (eq 11), the voltages B^-1 (eq 20) scaled to the supply by
     one factor (omp_control.controller.scale_to_limit), recorded in ``rows`` (period, run,
     16), then the plant's RK4 steps with them held. ``model``: the controller's m, delta,
-    rot_inertia, L. One thread: worker processes share the cores out (omp_sim.montecarlo).
+    rot_inertia, L. One thread: worker processes share the cores out (omp_studies.montecarlo).
     """
     n, N = rows.shape[0], rows.shape[1]
     m, delta, inertia, L = model[0], model[1], model[2], model[3]

@@ -14,7 +14,7 @@ from omp_control.along_track import AlongTrackParams, ArcLengthEstimator
 from omp_control.config import load_config
 from omp_control.paths import closest_along
 from omp_sim.components import simulate_components
-from omp_sim.engine import run_map
+from omp_studies.engine import run_map
 import pytest
 
 CFG = load_config([PAPER, EXPERIMENT])

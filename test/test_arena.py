@@ -15,7 +15,7 @@ from numpy.testing import assert_allclose
 from omp_cli.compare import main as compare_main
 from omp_control.config import load_config
 from omp_control.errors import ConfigError
-from omp_sim import arena
+from omp_studies import arena
 import pytest
 
 FILES = [PAPER, EXPERIMENT]

@@ -508,7 +508,7 @@ def test_graph_runs_a_wrong_model_and_late_sensors_as_the_components_do(tmp_path
     Plant mass +30 %, wheel radius -5 % and one period of sensor latency; the lockstep graph still
     equals the offline components, in the band.
     """
-    from omp_sim.robustness import BOUND, case_metrics
+    from omp_studies.robustness import BOUND, case_metrics
 
     overrides = {
         'plant.scale_m': 1.3, 'plant.scale_r': 0.95, 'sensors.delay_periods': 1,

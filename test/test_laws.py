@@ -19,10 +19,10 @@ from omp_control.controller import ControlStep
 from omp_control.dynamics import f
 from omp_control.errors import ConfigError
 from omp_nodes.backstepping_master import MasterNode
-from omp_sim import arena, tuning
 from omp_sim.components import simulate_components
 from omp_sim.ideal import simulate
 from omp_sim.metrics import trajectory_summary
+from omp_studies import arena, tuning
 import pytest
 from rclpy.parameter import Parameter
 

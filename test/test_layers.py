@@ -5,9 +5,9 @@ Every import is read from the source (ast, nothing is imported), and one against
 cycle, or a library outside its layer fails, naming the two files.
 
 The order (README, "Layout"), bottom first: the platform and the law (omp_control), perception
-(omp_perception), the simulation (omp_sim), bag I/O (omp_bag), ROS plumbing (omp_ros), the
-nodes (omp_nodes), the command-line tools (omp_cli). A module may import its own package and
-the packages below it; imports inside functions count too.
+(omp_perception), the simulation (omp_sim), the studies on it (omp_studies), bag I/O (omp_bag),
+ROS plumbing (omp_ros), the nodes (omp_nodes), the command-line tools (omp_cli). A module may
+import its own package and the packages below it; imports inside functions count too.
 """
 
 from __future__ import annotations
@@ -18,7 +18,8 @@ from pathlib import Path
 from helpers import REPO
 import pytest
 
-LAYERS = ('omp_control', 'omp_perception', 'omp_sim', 'omp_bag', 'omp_ros', 'omp_nodes', 'omp_cli')
+LAYERS = ('omp_control', 'omp_perception', 'omp_sim', 'omp_studies', 'omp_bag', 'omp_ros',
+          'omp_nodes', 'omp_cli')
 ROS_MESSAGES = (
     'builtin_interfaces', 'diagnostic_msgs', 'geometry_msgs', 'nav_msgs', 'rcl_interfaces',
     'rosgraph_msgs', 'sensor_msgs', 'std_srvs')

@@ -17,6 +17,7 @@ SOURCES = [
         'omp_control',
         'omp_perception',
         'omp_sim',
+        'omp_studies',
         'omp_bag',
         'omp_ros',
         'omp_nodes',

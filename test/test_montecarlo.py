@@ -14,9 +14,9 @@ import numpy as np
 from omp_cli.montecarlo import main as montecarlo_main
 from omp_control.config import config_from_parameters, load_config
 from omp_control.errors import ConfigError
-from omp_sim import montecarlo as mc
 from omp_sim.batch import batchable, simulate_batch
 from omp_sim.ideal import simulate
+from omp_studies import montecarlo as mc
 import pytest
 import yaml
 
@@ -199,7 +199,7 @@ def test_a_draws_file_that_is_not_text_is_one_line(tmp_path, capsys):
 @pytest.mark.nodes  # a Dask client
 def test_a_scheduler_that_cannot_be_reached_is_one_line_writing_nothing(
         tmp_path, capsys, monkeypatch):
-    from omp_sim import engine
+    from omp_studies import engine
     monkeypatch.setattr(engine, 'CONNECT_TIMEOUT', 2.0)
     out = tmp_path / 'mc'
     assert montecarlo_main(['--config', str(PAPER), '--draws',

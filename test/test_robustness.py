@@ -1,7 +1,7 @@
 """
 Robustness of the control.
 
-Every case of omp_sim.robustness, offline with the graph's components and the camera; the graph
+Every case of omp_studies.robustness, offline with the graph's components and the camera; the graph
 itself on two of them.
 """
 
@@ -12,7 +12,7 @@ import numpy as np
 from omp_control.config import config_from_parameters, read_parameters
 from omp_sim.components import simulate_components
 from omp_sim.metrics import trajectory_summary
-from omp_sim.robustness import BOUND, case_metrics, CASES
+from omp_studies.robustness import BOUND, case_metrics, CASES
 import pytest
 
 DURATION = 40.0  # [s]

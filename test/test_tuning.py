@@ -12,7 +12,7 @@ from omp_cli.tune import main as tune_main
 from omp_control.config import load_config, read_parameters
 from omp_control.errors import ConfigError
 from omp_control.laws import BUILT_IN, tunable
-from omp_sim import arena, tuning
+from omp_studies import arena, tuning
 import pytest
 
 FILES = [PAPER, EXPERIMENT]

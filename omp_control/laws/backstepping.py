@@ -9,7 +9,7 @@ from __future__ import annotations
 from omp_control.controller import BacksteppingController
 from omp_control.model import PlatformParams
 
-#: the gains a tuning may change (omp_sim.tuning)
+#: the gains a tuning may change (omp_studies.tuning)
 TUNABLE = ('controller.K1', 'controller.K2')
 
 

@@ -13,7 +13,7 @@ from omp_control.controller import ControlStep
 from omp_control.laws.common import accelerating, diagonal, errors
 from omp_control.model import PlatformParams
 
-#: the gains a tuning may change (omp_sim.tuning)
+#: the gains a tuning may change (omp_studies.tuning)
 TUNABLE = ('controller.kin_kp', 'controller.kin_kv')
 
 

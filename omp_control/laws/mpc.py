@@ -38,7 +38,7 @@ from omp_control.model import B_inv, B_matrix, PlatformParams
 import osqp
 from scipy import sparse
 
-#: the gains a tuning may change (omp_sim.tuning)
+#: the gains a tuning may change (omp_studies.tuning)
 TUNABLE = ('controller.mpc_q', 'controller.mpc_qv')
 
 SETTINGS = {

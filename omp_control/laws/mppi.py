@@ -19,7 +19,7 @@ from omp_control.controller import ControlStep
 from omp_control.laws.common import diagonal, errors, result
 from omp_control.model import B_matrix, PlatformParams
 
-#: the gains a tuning may change (omp_sim.tuning)
+#: the gains a tuning may change (omp_studies.tuning)
 TUNABLE = ('controller.mppi_q', 'controller.mppi_noise', 'controller.mppi_temperature')
 
 

@@ -20,7 +20,7 @@ One number ranks the runs, the score [s]
 
 (a millimetre held for a second costs as much as a volt on each of the wheels for a third of
 one), and FAILED for a run the master had to stop, or one that never reached the 1 mm / 1 deg
-band and stayed there (omp_sim.metrics.convergence_time). omp_sim.tuning minimises it.
+band and stayed there (omp_sim.metrics.convergence_time). omp_studies.tuning minimises it.
 """
 
 from __future__ import annotations
@@ -36,8 +36,8 @@ import numpy as np
 from omp_control.config import config_from_parameters, load_config, SimConfig
 from omp_control.errors import ConfigError
 from omp_sim.components import Components, simulate_components
-from omp_sim.engine import run_map
 from omp_sim.metrics import trajectory_summary
+from omp_studies.engine import run_map
 
 DURATION = 60.0  # [s] a run: 60 s, or the track's own run where that is shorter
 LATE_FROM = 10.0  # [s] the late errors (max_late, rms_late) are taken from here on
@@ -195,7 +195,7 @@ def compare(files: Sequence[Path | str], laws: Sequence[str], scenarios: Sequenc
     Run every law on every scenario; rows in law, scenario order.
 
     The runs go to ``jobs`` local worker processes, or the workers of ``cluster``
-    (omp_sim.engine.run_map).
+    (omp_studies.engine.run_map).
 
     Returns the rows and {(law, scenario): error series}. Every configuration is built (and
     so checked) before the first run starts.

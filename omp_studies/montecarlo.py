@@ -34,9 +34,9 @@ from omp_control.config import load_config, SimConfig
 from omp_control.errors import ConfigError
 from omp_control.paths import ReferenceGenerator
 from omp_sim.batch import batchable, simulate_batch
-from omp_sim.engine import run_map
 from omp_sim.ideal import simulate
 from omp_sim.metrics import control_metrics
+from omp_studies.engine import run_map
 
 START = ('start.e_x', 'start.e_y', 'start.e_theta')
 SCALES = tuple(f'plant.scale_{n}' for n in ('m', 'I', 'delta', 'beta', 'r'))
@@ -172,7 +172,7 @@ def montecarlo(files: Sequence[Path | str], draws: Draws, runs: int, seed: int, 
     Yield the rows of ``runs`` runs in run order, shard by shard, as they are done.
 
     The shards go to ``jobs`` local worker processes, or the workers of ``cluster``
-    (omp_sim.engine.run_map). The rows do not depend on ``jobs``, ``shard`` or where they
+    (omp_studies.engine.run_map). The rows do not depend on ``jobs``, ``shard`` or where they
     ran. The first run's configuration is
     checked before any worker starts.
     """

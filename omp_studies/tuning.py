@@ -1,9 +1,9 @@
 """
 One tuning procedure for every control law: the same optimiser, budget, scenario and cost.
 
-The scenario: omp_sim.arena's ``circle`` (the paper's circle with the camera and compass at
+The scenario: omp_studies.arena's ``circle`` (the paper's circle with the camera and compass at
 75 ms) for DURATION. The cost of a run: the arena's score J [s] over the errors and the
-control energy (omp_sim.arena.score). The optimiser: Nelder-Mead (scipy.optimize.minimize)
+control energy (omp_studies.arena.score). The optimiser: Nelder-Mead (scipy.optimize.minimize)
 on the logarithms of the law's TUNABLE gains (omp_control.laws.tunable), a diagonal as two
 numbers (x and y together, and theta), started from the table's values with a first simplex
 a factor 2 off each, kept within a factor SPAN of them, and stopped after ``budget``
@@ -22,8 +22,8 @@ from typing import Sequence
 import numpy as np
 from omp_control.errors import ConfigError
 from omp_control.laws import tunable
-from omp_sim.arena import BY_NAME, FAILED, run_case, scenario_config, score
-from omp_sim.engine import run_map
+from omp_studies.arena import BY_NAME, FAILED, run_case, scenario_config, score
+from omp_studies.engine import run_map
 from scipy.optimize import minimize
 
 SCENARIO = 'circle'
