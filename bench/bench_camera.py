@@ -91,8 +91,8 @@ def frames(featured: bool, n: int = 200):
         p = {**p, 'track.branch_at': 0.3, 'track.branch_length': 0.15,
              'track.section_length': 0.15}
     cam = CameraParams.from_params(p)
-    model = CameraModel(cam, config_from_parameters(p).path, TrackFeatures.from_params(p),
-                        Scene.from_params(p), p['run.seed'])
+    model = CameraModel(cam, config_from_parameters(p).path, Scene.from_params(p),
+                        TrackFeatures.from_params(p), p['run.seed'])
     s = np.linspace(0.0, 0.6, n)
     poses = [(0.302 * math.cos(a), 0.302 * math.sin(a), a + math.pi / 2 + 0.01) for a in s / 0.3]
     twists = [(-0.0127 * math.sin(a), 0.0127 * math.cos(a), 0.0127 / 0.3) for a in s / 0.3]

@@ -32,7 +32,7 @@ from omp_perception.noise import seed_for  # noqa: E402
 from omp_ros import qos, topics  # noqa: E402
 from omp_ros.msgs import stamp_ns  # noqa: E402
 from omp_ros.supervisor import GraphRun  # noqa: E402
-from omp_sim.sensors import CameraModel  # noqa: E402
+from omp_sim.sensors import CameraModel, Scene  # noqa: E402
 from sensor_msgs.msg import Image, JointState  # noqa: E402
 from table import print_table  # noqa: E402
 
@@ -123,7 +123,8 @@ def main() -> None:
     p = cfg.params
     cam = CameraParams.from_params(p)
     det = LineDetector(DetectorParams.from_params(p), cam)
-    image = CameraModel(cam, cfg.path).render((0.3, 0.0, np.pi / 2), seed_for(1, 1, 1))
+    scene = Scene.from_params(p)
+    image = CameraModel(cam, cfg.path, scene).render((0.3, 0.0, np.pi / 2), seed_for(1, 1, 1))
     per = []
     for _ in range(50):
         t0 = time.perf_counter()

@@ -23,16 +23,12 @@ class CameraParams:
     metres_per_pixel: float  # [m/px]
     mount_offset: tuple[float, float]  # [m] platform-frame floor point under the image centre
     line_width: float  # [m]
-    floor_level: int  # [grey]
-    line_level: int  # [grey]
-    noise_std: float  # [grey]
 
     @classmethod
     def from_params(cls, p: dict) -> 'CameraParams':
         return cls(
             p['camera.width'], p['camera.height'], p['camera.metres_per_pixel'],
-            tuple(p['camera.mount_offset']), p['camera.line_width'], p['camera.floor_level'],
-            p['camera.line_level'], p['camera.noise_std'])
+            tuple(p['camera.mount_offset']), p['camera.line_width'])
 
     @property
     def center(self) -> tuple[float, float]:

@@ -49,8 +49,8 @@ class PlantSimulator:
         self.rough = isinstance(self.plant, RoughPlant)
         p = cfg.params
         self.camera = CameraModel(
-            CameraParams.from_params(p), cfg.path, TrackFeatures.from_params(p),
-            Scene.from_params(p), p['run.seed'])
+            CameraParams.from_params(p), cfg.path, Scene.from_params(p),
+            TrackFeatures.from_params(p), p['run.seed'])
         self.steps = 0  # plant steps since t = 0
         self.wheel_angles = [0.0, 0.0, 0.0]  # [rad]
         p = cfg.params

@@ -2,8 +2,10 @@
 Sensor models of the simulated platform: downward camera, magnetometer, wheel encoders.
 
 The camera's geometry is its calibration, omp_perception.camera.CameraParams, which the line
-detector uses to read the image back. The pixel noise is a function of the frame's stamp
-(omp_perception.noise), so a frame sent twice is the same frame.
+detector uses to read the image back; what the image shows besides (the grey levels of the
+floor and the line, the pixel noise, the light and the optics) is the renderer's ``Scene``.
+The pixel noise is a function of the frame's stamp (omp_perception.noise), so a frame sent
+twice is the same frame.
 
 Besides the line, the camera model renders what real tracks and cameras add, each off by
 default (``TrackFeatures``: on the floor; ``Scene``: light and optics):
@@ -56,8 +58,16 @@ class TrackFeatures:
 
 @dataclass(frozen=True)
 class Scene:
-    """Light and optics of the camera: shadow, glare, vignetting, motion blur."""
+    """
+    What the camera sees besides the geometry: grey levels, pixel noise, light and optics.
 
+    The levels and the noise always apply; the shadow, the glare, the vignetting and the
+    motion blur are off by default.
+    """
+
+    floor_level: int  # [grey] the floor's
+    line_level: int  # [grey] the line's
+    noise_std: float  # [grey] standard deviation of the pixel noise
     shadow_depth: float = 0.0  # [1] share of the light the platform's shadow takes (0: none)
     shadow_angle: float = 0.0  # [rad] platform-frame direction from the image centre into it
     shadow_offset: float = 0.0  # [m] distance of its edge from the image centre that way
@@ -83,8 +93,8 @@ class CameraModel:
     start at arc length 0, and so do the sections (the first of camera.line_width).
     """
 
-    def __init__(self, params: CameraParams, path: ReferencePath,
-                 track: TrackFeatures = TrackFeatures(), scene: Scene = Scene(), seed: int = 0):
+    def __init__(self, params: CameraParams, path: ReferencePath, scene: Scene,
+                 track: TrackFeatures = TrackFeatures(), seed: int = 0):
         self.params, self.track, self.scene = params, track, scene
         mpp = params.metres_per_pixel
         # the path every 4 pixels: on the paper's circle the chords then miss it by 0.003 px
@@ -162,22 +172,22 @@ class CameraModel:
         Pixel noise if a seed is given; twist (global x, y velocity [m/s] and turn rate
         [rad/s]) for the motion blur.
         """
-        p = self.params
+        p, sc = self.params, self.scene
         x, y, theta = pose
         c, s = math.cos(theta), math.sin(theta)
         ox, oy = p.mount_offset
         # floor under the image centre
         centre = np.array([x + c * ox - s * oy, y + s * ox + c * oy])
-        image = np.full((p.height, p.width), p.floor_level, dtype=np.uint8)
+        image = np.full((p.height, p.width), sc.floor_level, dtype=np.uint8)
         self._draw_line(image, centre, c, s)
         if self._plain:
             out = image
         else:
             out = self._effects(image, centre, c, s, twist)
-        if noise_seed is not None and p.noise_std > 0:
+        if noise_seed is not None and sc.noise_std > 0:
             noisy = np.empty(image.shape, dtype=np.float32)
             cv2.setRNGSeed(noise_seed)  # OpenCV's generator: 10x faster than numpy's normals here
-            cv2.randn(noisy, 0.0, p.noise_std)
+            cv2.randn(noisy, 0.0, sc.noise_std)
             noisy += out
             out = noisy
         if out is image:
@@ -207,18 +217,18 @@ class CameraModel:
         pieces = np.split(fixed, breaks)
         for t in np.unique(thickness):
             runs = [r for r, k in zip(pieces, starts) if thickness[k] == t]
-            cv2.polylines(image, [r.reshape(-1, 1, 2) for r in runs], False, int(p.line_level),
-                          int(t), cv2.LINE_AA, _SHIFT)
+            cv2.polylines(image, [r.reshape(-1, 1, 2) for r in runs], False,
+                          int(self.scene.line_level), int(t), cv2.LINE_AA, _SHIFT)
 
     def _effects(self, image: np.ndarray, centre: np.ndarray, c: float, s: float,
                  twist) -> np.ndarray:
         """Return the drawn image [grey] with the texture, the light and the blur, as float32."""
-        p, sc = self.params, self.scene
+        sc = self.scene
         out = image.astype(np.float32)
         if self._lattice is not None:
             # the line's coverage of each pixel, then the textured floor around it
-            span = float(p.floor_level - p.line_level) or 1.0
-            cover = (p.floor_level - out) / span
+            span = float(sc.floor_level - sc.line_level) or 1.0
+            cover = (sc.floor_level - out) / span
             scale = self.track.texture_scale
             wx = ((centre[0] + c * self._bx - s * self._by) / scale).astype(np.float32)
             wy = ((centre[1] + s * self._bx + c * self._by) / scale).astype(np.float32)

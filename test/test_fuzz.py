@@ -33,7 +33,7 @@ from omp_nodes.wheel_servo import WheelServoNode
 from omp_perception.camera import CameraParams
 from omp_ros import topics
 from omp_ros.msgs import image_to_msg, stamp_ns, to_stamp, yaw_to_quaternion
-from omp_sim.sensors import CameraModel
+from omp_sim.sensors import CameraModel, Scene
 import pytest
 from rclpy.time import Time as RosTime
 from sensor_msgs.msg import Image, Imu, JointState, MagneticField
@@ -135,6 +135,7 @@ def odometries(draw):
 
 
 CAMERA = CameraParams.from_params(CFG.params)
+SCENE = Scene.from_params(CFG.params)
 
 
 @st.composite
@@ -146,9 +147,8 @@ def images(draw):
         pose = (
             draw(st.floats(0.25, 0.35)), draw(st.floats(-0.05, 0.05)),
             draw(st.floats(-math.pi, math.pi)))
-        return image_to_msg(
-            CameraModel(CAMERA, CFG.path).render(pose, draw(st.integers(0, 2**31 - 1))), stamp,
-            'camera')
+        image = CameraModel(CAMERA, CFG.path, SCENE).render(pose, draw(st.integers(0, 2**31 - 1)))
+        return image_to_msg(image, stamp, 'camera')
     if kind == 'noise':
         rng = np.random.default_rng(draw(st.integers(0, 2**32)))
         image = rng.integers(0, 256, (CAMERA.height, CAMERA.width), dtype=np.uint8)

@@ -20,7 +20,7 @@ from omp_perception.line_detector import DetectorParams, LineDetector
 from omp_ros import qos, topics
 from omp_ros.msgs import (image_to_msg, joint_state, odometry, quaternion, quaternion_to_yaw,
                           stamp_ns, to_stamp, vector3_stamped)
-from omp_sim.sensors import CameraModel, magnetic_field
+from omp_sim.sensors import CameraModel, magnetic_field, Scene
 import pytest
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, Imu, JointState, MagneticField
@@ -63,7 +63,7 @@ def test_line_detector_node(start_node, probe):
     probe.wait_for_subscribers(pub)
     cam = CameraParams.from_params(CFG.params)
     pose = (0.3 + 0.01, 0.0, math.pi / 2 + 0.05)
-    image = CameraModel(cam, CFG.path).render(pose, None)
+    image = CameraModel(cam, CFG.path, Scene.from_params(CFG.params)).render(pose, None)
     expected = LineDetector(DetectorParams.from_params(CFG.params), cam).detect(image)
 
     bad = image_to_msg(image, 5 * S, 'camera')

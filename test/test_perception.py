@@ -11,11 +11,12 @@ from omp_perception.camera import CameraParams
 from omp_perception.compass import CompassParams, heading
 from omp_perception.line_detector import DetectorParams, LineDetector
 from omp_perception.noise import rng_for, seed_for
-from omp_sim.sensors import CameraModel, encoder_angle, magnetic_field, TrackFeatures
+from omp_sim.sensors import CameraModel, encoder_angle, magnetic_field, Scene, TrackFeatures
 import pytest
 
 P = load_config(PAPER_CONFIG).params
 CAM = CameraParams.from_params(P)
+SCENE = Scene.from_params(P)
 DETECTOR = LineDetector(DetectorParams.from_params(P), CAM)
 
 
@@ -40,7 +41,7 @@ CASES = [
 @pytest.mark.parametrize('phi, radial, dtheta', CASES)
 def test_camera_e_p_matches_the_true_error_on_the_circle(phi, radial, dtheta, noisy):
     pose = on_circle(phi, radial, dtheta)
-    image = CameraModel(CAM, Circle(0.3)).render(pose, seed_for(3, 1, 7) if noisy else None)
+    image = CameraModel(CAM, Circle(0.3), SCENE).render(pose, seed_for(3, 1, 7) if noisy else None)
     d = DETECTOR.detect(image)
     assert d.found
     true = (radial * math.cos(phi), radial * math.sin(phi), dtheta)
@@ -60,10 +61,11 @@ def test_straight_line_with_mount_offset(offset, lateral, dtheta):
 
     e_x, e_y to 0.05 mm, e3 to 0.06 deg (sub-pixel bias).
     """
-    cam = CameraParams(**{**CAM.__dict__, 'mount_offset': offset, 'noise_std': 0.0})
+    cam = CameraParams(**{**CAM.__dict__, 'mount_offset': offset})
     det = LineDetector(DetectorParams.from_params(P), cam)
     pose = (0.5, lateral, dtheta)  # line along +x through the origin
-    d = det.detect(CameraModel(cam, Line((-1.0, 0.0), (2.0, 0.0))).render(pose, None))
+    scene = Scene(**{**SCENE.__dict__, 'noise_std': 0.0})
+    d = det.detect(CameraModel(cam, Line((-1.0, 0.0), (2.0, 0.0)), scene).render(pose, None))
     assert d.found
     got = measured_error(d, dtheta)
     assert_allclose(got[:2], (0.0, lateral), atol=5e-5)
@@ -72,7 +74,7 @@ def test_straight_line_with_mount_offset(offset, lateral, dtheta):
 
 def test_detection_reduces_to_eq24_for_a_centred_camera():
     pose = on_circle(1.2, 0.01, 0.03)
-    d = DETECTOR.detect(CameraModel(CAM, Circle(0.3)).render(pose, None))
+    d = DETECTOR.detect(CameraModel(CAM, Circle(0.3), SCENE).render(pose, None))
     (x_A, y_A), (x_B, y_B) = d.A, d.B
     e3 = math.atan((x_A - x_B) / (y_A - y_B))
     center = (CAM.width - 1) / 2  # 117, as in the paper
@@ -101,15 +103,16 @@ def test_no_line_is_reported(name, image):
 
 
 def test_platform_off_the_line_loses_it():
-    d = DETECTOR.detect(CameraModel(CAM, Circle(0.3)).render(on_circle(0.0, 0.2, 0.0), None))
+    model = CameraModel(CAM, Circle(0.3), SCENE)
+    d = DETECTOR.detect(model.render(on_circle(0.0, 0.2, 0.0), None))
     assert not d.found
 
 
 def test_rendered_frames_are_a_function_of_their_period():
-    model, pose = CameraModel(CAM, Circle(0.3)), on_circle(0.5, 0.0, 0.0)
+    model, pose = CameraModel(CAM, Circle(0.3), SCENE), on_circle(0.5, 0.0, 0.0)
     a, b, c = (model.render(pose, seed_for(1, 1, s)) for s in (4, 4, 5))
     assert np.array_equal(a, b) and not np.array_equal(a, c)
-    assert np.std(a[:, :60].astype(float)) == pytest.approx(CAM.noise_std, rel=0.1)  # floor only
+    assert np.std(a[:, :60].astype(float)) == pytest.approx(SCENE.noise_std, rel=0.1)  # floor only
     assert a.shape == (CAM.height, CAM.width) and a.dtype == np.uint8
 
 
@@ -148,7 +151,7 @@ def synthetic(kind):
     import cv2
 
     pose = on_circle(1.0, -0.004, 0.0)
-    image = CameraModel(CAM, Circle(0.3)).render(pose, seed_for(5, 1, 1))
+    image = CameraModel(CAM, Circle(0.3), SCENE).render(pose, seed_for(5, 1, 1))
     rng = np.random.default_rng(3)
     if kind == 'blank floor':
         return np.full_like(image, 200), None
@@ -197,7 +200,7 @@ def test_the_detector_flags_the_line_lost_after_n_frames():
 
 def through(path, s_values, lateral=0.001, dtheta=0.02, seed=None):
     """Return (pose, image) along a path at arc lengths s, `lateral` left of it, `dtheta` off."""
-    model = CameraModel(CAM, path)
+    model = CameraModel(CAM, path, SCENE)
     g = path.sample(np.asarray(s_values))
     for k, (x, y, h) in enumerate(zip(g.x, g.y, g.heading)):
         pose = (x - lateral * math.sin(h), y + lateral * math.cos(h), h + dtheta)
@@ -232,12 +235,12 @@ def test_a_second_line_in_view_does_not_pull_the_tracked_one():
     """Two parallel lines 3 cm apart (a junction's branch): the track stays on its own."""
     ours, other = Line((0.0, 0.0), (1.0, 0.0)), Line((0.0, 0.03), (1.0, 0.03))
     det = LineDetector(DetectorParams.from_params(P), CAM)
-    first = CameraModel(CAM, ours).render((0.2, 0.004, 0.0), None)
+    first = CameraModel(CAM, ours, SCENE).render((0.2, 0.004, 0.0), None)
     assert det.track(first).found
     for x in np.arange(0.2, 0.3, 0.005):
         pose = (x, 0.004, 0.0)
-        both = np.minimum(CameraModel(CAM, ours).render(pose, None),
-                          CameraModel(CAM, other).render(pose, None))
+        both = np.minimum(CameraModel(CAM, ours, SCENE).render(pose, None),
+                          CameraModel(CAM, other, SCENE).render(pose, None))
         d = det.track(both)
         assert d.found and measured_error(d, 0.0)[1] == pytest.approx(0.004, abs=2e-4)
 
@@ -256,7 +259,7 @@ def test_a_track_does_not_turn_an_all_dark_frame_into_a_line():
 def test_a_dashed_line_is_tracked_across_its_gaps(dash, gap, noisy):
     """Every 2 mm over 30 cm of a dashed circle: found in every frame, gaps held."""
     circle = Circle(0.3)
-    model = CameraModel(CAM, circle, TrackFeatures(dash_length=dash, gap_length=gap))
+    model = CameraModel(CAM, circle, SCENE, TrackFeatures(dash_length=dash, gap_length=gap))
     det = LineDetector(DetectorParams.from_params(P), CAM)
     held = 0
     for k, s in enumerate(np.arange(0.0, 0.3, 0.002)):
@@ -272,7 +275,7 @@ def test_a_dashed_line_is_tracked_across_its_gaps(dash, gap, noisy):
 
 def test_a_gap_longer_than_the_view_is_no_line():
     """Dashes 6 cm long 10 cm apart: in the middle of a gap no row sees the line."""
-    model = CameraModel(CAM, Line((0.0, 0.0), (1.0, 0.0)),
+    model = CameraModel(CAM, Line((0.0, 0.0), (1.0, 0.0)), SCENE,
                         TrackFeatures(dash_length=0.06, gap_length=0.10))
     det = LineDetector(DetectorParams.from_params(P), CAM)
     assert det.track(model.render((0.03, 0.0, 0.0), None)).found  # on a dash
@@ -281,7 +284,7 @@ def test_a_gap_longer_than_the_view_is_no_line():
 
 def test_the_end_of_a_line_is_where_the_line_is_lost():
     """Driving off the end of a line: found while a row still sees it, then lost."""
-    model = CameraModel(CAM, Line((0.0, 0.0), (0.5, 0.0)))
+    model = CameraModel(CAM, Line((0.0, 0.0), (0.5, 0.0)), SCENE)
     det = LineDetector(DetectorParams.from_params(P), CAM)
     found = [det.track(model.render((x, 0.0, 0.0), None)).found
              for x in np.arange(0.4, 0.6, 0.005)]

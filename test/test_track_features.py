@@ -24,6 +24,8 @@ import pytest
 
 P = load_config(PAPER).params
 CAM = CameraParams.from_params(P)
+# the config's grey levels and pixel noise; no shadow, glare, vignetting or blur
+SCENE = Scene(P['camera.floor_level'], P['camera.line_level'], P['camera.noise_std'])
 FEATURES = PAPER.parent / 'camera_features.yaml'
 LIGHT = load_config([PAPER, EXPERIMENT, FEATURES]).params  # the light-following detector's
 CONTRAST = LIGHT['line_detector.contrast']
@@ -35,6 +37,11 @@ def detector(contrast: float = CONTRAST) -> LineDetector:
                         CAM)
 
 
+def scene_with(**effects) -> Scene:
+    """Return SCENE with these light and optics effects on."""
+    return dataclasses.replace(SCENE, **effects)
+
+
 def on_circle(s: float, lateral: float = 0.002, dtheta: float = 0.01):
     """Return a pose ``lateral`` outside the paper's circle at arc length s, ``dtheta`` off."""
     phi = s / 0.3
@@ -44,13 +51,13 @@ def on_circle(s: float, lateral: float = 0.002, dtheta: float = 0.01):
 
 def cols(image, row):
     """Return the columns of a row darker than half-way between floor and line."""
-    return np.flatnonzero(image[row] < 0.5 * (CAM.floor_level + CAM.line_level))
+    return np.flatnonzero(image[row] < 0.5 * (SCENE.floor_level + SCENE.line_level))
 
 
 # --- the camera model ---------------------------------------------------------------------
 
 def test_sections_of_wider_tape_are_drawn_that_wide():
-    model = CameraModel(CAM, Line((0.0, 0.0), (1.0, 0.0)),
+    model = CameraModel(CAM, Line((0.0, 0.0), (1.0, 0.0)), SCENE,
                         TrackFeatures(section_width=0.028, section_length=0.2))
     narrow = cols(model.render((0.1, 0.0, 0.0), None), 60)
     wide = cols(model.render((0.3, 0.0, 0.0), None), 60)  # 0.2 to 0.4 m: the wider tape
@@ -59,7 +66,7 @@ def test_sections_of_wider_tape_are_drawn_that_wide():
 
 
 def test_a_spur_is_drawn_leaving_the_track_at_its_angle():
-    model = CameraModel(CAM, Line((0.0, 0.0), (1.0, 0.0)),
+    model = CameraModel(CAM, Line((0.0, 0.0), (1.0, 0.0)), SCENE,
                         TrackFeatures(branch_at=0.2, branch_angle=0.5, branch_length=0.2))
     image = model.render((0.25, 0.0, 0.0), None)  # 5 cm past the junction
     runs = np.split(cols(image, 60), np.flatnonzero(np.diff(cols(image, 60)) > 1) + 1)
@@ -71,12 +78,12 @@ def test_a_spur_is_drawn_leaving_the_track_at_its_angle():
 def test_the_floor_texture_is_seeded_fixed_to_the_floor_and_as_strong_as_set():
     track = TrackFeatures(texture_level=10.0, texture_scale=0.004)
     far = (5.0, 5.0, 0.3)  # nothing of the track in view
-    a = CameraModel(CAM, CIRCLE, track, seed=1).render(far, None)
-    assert np.array_equal(a, CameraModel(CAM, CIRCLE, track, seed=1).render(far, None))
-    assert not np.array_equal(a, CameraModel(CAM, CIRCLE, track, seed=2).render(far, None))
+    a = CameraModel(CAM, CIRCLE, SCENE, track, seed=1).render(far, None)
+    assert np.array_equal(a, CameraModel(CAM, CIRCLE, SCENE, track, seed=1).render(far, None))
+    assert not np.array_equal(a, CameraModel(CAM, CIRCLE, SCENE, track, seed=2).render(far, None))
     assert np.std(a.astype(float)) == pytest.approx(10.0, rel=0.35)
     # driven 20 px ahead, the floor it sees has moved 20 rows down the image
-    ahead = CameraModel(CAM, CIRCLE, track, seed=1).render(
+    ahead = CameraModel(CAM, CIRCLE, SCENE, track, seed=1).render(
         (5.0 + 20 * CAM.metres_per_pixel * math.cos(0.3),
          5.0 + 20 * CAM.metres_per_pixel * math.sin(0.3), 0.3), None)
     assert np.abs(ahead[30:].astype(int) - a[10:-20].astype(int)).mean() < 1.0
@@ -84,27 +91,27 @@ def test_the_floor_texture_is_seeded_fixed_to_the_floor_and_as_strong_as_set():
 
 def test_shadow_glare_and_vignetting_light_the_floor_as_set():
     far = (5.0, 5.0, 0.0)
-    floor = CAM.floor_level
-    shadow = CameraModel(CAM, CIRCLE, scene=Scene(shadow_depth=0.5, shadow_angle=math.pi / 2,
-                                                  shadow_offset=0.0)).render(far, None)
+    floor = SCENE.floor_level
+    shadow = CameraModel(CAM, CIRCLE, scene_with(shadow_depth=0.5, shadow_angle=math.pi / 2,
+                                                 shadow_offset=0.0)).render(far, None)
     assert shadow[60, -5] == pytest.approx(0.5 * floor, abs=1)  # the left (high columns)
     assert shadow[60, 5] == floor
-    glare = CameraModel(CAM, CIRCLE, scene=Scene(glare_level=40.0, glare_radius=0.005,
-                                                 glare_offset=(0.0, 0.02))).render(far, None)
+    glare = CameraModel(CAM, CIRCLE, scene_with(glare_level=40.0, glare_radius=0.005,
+                                                glare_offset=(0.0, 0.02))).render(far, None)
     v, u = np.unravel_index(np.argmax(glare), glare.shape)
     assert glare[v, u] == pytest.approx(floor + 40, abs=1)
     assert_allclose(CAM.pixel_to_body(u, v), (0.0, 0.02), atol=CAM.metres_per_pixel)
-    vignetted = CameraModel(CAM, CIRCLE, scene=Scene(vignetting=0.3)).render(far, None)
+    vignetted = CameraModel(CAM, CIRCLE, scene_with(vignetting=0.3)).render(far, None)
     assert vignetted[0, 0] == pytest.approx(0.7 * floor, abs=1)
     assert vignetted[60, 117] == floor
 
 
 @pytest.mark.parametrize('speed', [0.0, 0.05, 0.1])  # [m/s] sideways, to the platform's left
 def test_motion_blur_smears_the_line_by_the_distance_driven_in_the_exposure(speed):
-    model = CameraModel(CAM, Line((0.0, 0.0), (1.0, 0.0)), scene=Scene(exposure=0.02))
+    model = CameraModel(CAM, Line((0.0, 0.0), (1.0, 0.0)), scene_with(exposure=0.02))
     image = model.render((0.5, 0.0, 0.0), None, (0.0, speed, 0.0))
     row = image[60].astype(float)
-    edge = np.flatnonzero((row > CAM.line_level + 10) & (row < CAM.floor_level - 10))
+    edge = np.flatnonzero((row > SCENE.line_level + 10) & (row < SCENE.floor_level - 10))
     smear = speed * 0.02 / CAM.metres_per_pixel  # [px]
     assert len(edge) == pytest.approx(2 * (smear + 1), abs=2.5)  # two edges, each smeared
 
@@ -115,27 +122,29 @@ def test_motion_blur_smears_the_line_by_the_distance_driven_in_the_exposure(spee
 #: (e_p [m], e3 [rad]) on 30 cm of the noisy circle, 2 mm a frame
 CASES = {
     # a joint between widths passes askew through a row's band: a frame or two off
-    'sections': (TrackFeatures(section_width=0.025, section_length=0.05), Scene(),
+    'sections': (TrackFeatures(section_width=0.025, section_length=0.05), SCENE,
                  (1e-3, math.radians(2.0))),
-    'texture': (TrackFeatures(texture_level=10.0, texture_scale=0.004), Scene(),
+    'texture': (TrackFeatures(texture_level=10.0, texture_scale=0.004), SCENE,
                 (3e-4, math.radians(0.5))),
-    'shadow beside': (TrackFeatures(), Scene(shadow_depth=0.5, shadow_angle=math.pi / 2,
-                                             shadow_offset=0.02), (3e-4, math.radians(0.5))),
-    'shadow across': (TrackFeatures(), Scene(shadow_depth=0.5, shadow_angle=0.0),
+    'shadow beside': (TrackFeatures(), scene_with(shadow_depth=0.5, shadow_angle=math.pi / 2,
+                                                  shadow_offset=0.02), (3e-4, math.radians(0.5))),
+    'shadow across': (TrackFeatures(), scene_with(shadow_depth=0.5, shadow_angle=0.0),
                       (3e-4, math.radians(0.5))),
-    'shadow along': (TrackFeatures(), Scene(shadow_depth=0.5, shadow_angle=0.8,
-                                            shadow_offset=0.005), (2.5e-3, math.radians(0.6))),
-    'glare': (TrackFeatures(), Scene(glare_level=60.0, glare_radius=0.006,
-                                     glare_offset=(0.015, -0.035)), (3e-4, math.radians(0.5))),
-    'vignetting': (TrackFeatures(), Scene(vignetting=0.3), (3e-4, math.radians(0.5))),
-    'motion blur': (TrackFeatures(), Scene(exposure=0.02), (3e-4, math.radians(0.5))),
+    'shadow along': (TrackFeatures(), scene_with(shadow_depth=0.5, shadow_angle=0.8,
+                                                 shadow_offset=0.005),
+                     (2.5e-3, math.radians(0.6))),
+    'glare': (TrackFeatures(), scene_with(glare_level=60.0, glare_radius=0.006,
+                                          glare_offset=(0.015, -0.035)),
+              (3e-4, math.radians(0.5))),
+    'vignetting': (TrackFeatures(), scene_with(vignetting=0.3), (3e-4, math.radians(0.5))),
+    'motion blur': (TrackFeatures(), scene_with(exposure=0.02), (3e-4, math.radians(0.5))),
 }
 
 
 @pytest.mark.parametrize('name', CASES)
 def test_the_line_is_found_in_every_frame_with_each_feature(name):
     track, scene, (e_p, e3) = CASES[name]
-    model = CameraModel(CAM, CIRCLE, track, scene, seed=3)
+    model = CameraModel(CAM, CIRCLE, scene, track, seed=3)
     det = detector()
     for k, s in enumerate(np.arange(0.0, 0.3, 0.002)):
         pose = on_circle(s)
@@ -152,8 +161,8 @@ def test_the_line_is_found_in_every_frame_with_each_feature(name):
 
 def test_a_shadow_deeper_than_the_threshold_allows_needs_the_light_following_one():
     """Half the light gone over the line's left half: 100 grey, below the fixed 120."""
-    scene = Scene(shadow_depth=0.5, shadow_angle=math.pi / 2, shadow_offset=-0.004)
-    model = CameraModel(CAM, Line((-1.0, 0.0), (2.0, 0.0)), scene=scene)
+    scene = scene_with(shadow_depth=0.5, shadow_angle=math.pi / 2, shadow_offset=-0.004)
+    model = CameraModel(CAM, Line((-1.0, 0.0), (2.0, 0.0)), scene)
     image = model.render((0.5, 0.0, 0.0), seed_for(1, 1, 1))
     assert not detector(0.0).detect(image).found  # the shadowed floor is dark: no line
     d = detector().detect(image)
@@ -165,7 +174,7 @@ def test_no_line_is_found_where_there_is_none_with_each_feature(name):
     """The platform 20 cm off the track, and a blank floor: never a line."""
     track, scene, _ = CASES[name]
     for path in (CIRCLE, Line((5.0, 5.0), (5.1, 5.0))):
-        model = CameraModel(CAM, path, track, scene, seed=3)
+        model = CameraModel(CAM, path, scene, track, seed=3)
         for k, s in enumerate(np.arange(0.0, 0.3, 0.03)):
             image = model.render(on_circle(s, lateral=0.2), seed_for(4, 1, k), (0.1, 0.0, 0.3))
             assert not detector().detect(image).found, (name, s)
