@@ -10,7 +10,7 @@ setup(
     packages=find_packages(
         include=[
             'omp_control', 'omp_perception', 'omp_sim', 'omp_studies', 'omp_bag', 'omp_ros',
-            'omp_nodes', 'omp_cli']
+            'omp_nodes', 'omp_cli', 'omp_cli.api']
     ),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),

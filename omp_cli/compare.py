@@ -31,7 +31,7 @@ from omp_cli.arena_figures import write_arena_figures
 from omp_cli.command import (
     add_cluster, add_folder, add_jobs, checked_folder, command, Parser)
 from omp_cli.progress import ProgressBar
-from omp_cli.run_folder import staged
+from omp_cli.api.run_folder import staged
 from omp_control.errors import ConfigError
 from omp_control.laws import available
 from omp_studies.arena import (

@@ -28,7 +28,7 @@ import time
 from omp_cli.command import add_cluster, add_folder, add_jobs, checked_folder, command, Parser
 from omp_cli.montecarlo_figures import write_montecarlo_figures
 from omp_cli.progress import ProgressBar
-from omp_cli.run_folder import staged
+from omp_cli.api.run_folder import staged
 from omp_control.config import read_yaml
 from omp_control.errors import ConfigError
 from omp_studies.montecarlo import Draws, montecarlo, ROW_FIELDS, SHARD, statistics

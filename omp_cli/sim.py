@@ -21,7 +21,7 @@ import sys
 
 from omp_cli.command import add_folder, checked_folder, command, EXIT_FAILED, Parser
 from omp_cli.progress import ProgressBar
-from omp_cli.run_folder import format_summary, summary_of, write_run
+from omp_cli.api.run_folder import format_summary, summary_of, write_run
 from omp_control.config import load_config
 from omp_sim.components import simulate_components
 from omp_sim.ideal import simulate
