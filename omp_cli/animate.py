@@ -26,9 +26,9 @@ from matplotlib.patches import Circle, Polygon, Rectangle  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from omp_bag.reader import BagReader  # noqa: E402
-from omp_cli.command import command, Parser, positive  # noqa: E402
+from omp_cli.api.command import command, Parser, positive  # noqa: E402
+from omp_cli.api.progress import ProgressBar  # noqa: E402
 from omp_cli.plot import load_run, resolve  # noqa: E402
-from omp_cli.progress import ProgressBar  # noqa: E402
 from omp_control.config import load_config, SimConfig  # noqa: E402
 from omp_control.errors import ConfigError  # noqa: E402
 from omp_control.model import drive_directions, wheel_positions  # noqa: E402

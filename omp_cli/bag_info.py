@@ -13,7 +13,7 @@ from __future__ import annotations
 import sys
 
 from omp_bag.info import bag_info, BagInfo
-from omp_cli.command import command, Parser
+from omp_cli.api.command import command, Parser
 
 
 def format_info(info: BagInfo) -> str:

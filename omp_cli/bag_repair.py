@@ -13,7 +13,7 @@ from __future__ import annotations
 import sys
 
 from omp_bag.repair import repair
-from omp_cli.command import command, Parser
+from omp_cli.api.command import command, Parser
 
 
 def main(argv: list[str] | None = None) -> int:

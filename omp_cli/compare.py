@@ -10,7 +10,7 @@ each is the configuration with a track file found beside the first --config, and
 through the node graph's components, for 60 s or the track's own run. DIR gets
 ``results.csv`` (a row a law and scenario: omp_studies.arena.ROW_FIELDS), ``summary.json`` (who
 wins where: omp_studies.arena.standings, and how the comparison was run), ``report.md`` (the
-tables) and the figures of omp_cli.arena_figures. Compute times are measured in the loop,
+tables) and the figures of omp_cli.api.arena_figures. Compute times are measured in the loop,
 with ``--jobs`` runs at once (or on Dask's workers with ``--cluster``); their ratio to
 backstepping's is the figure to compare across machines. Bad options print one line and exit
 with status 2 before anything runs; DIR appears only once every file in it is complete.
@@ -27,10 +27,10 @@ import platform
 import sys
 import time
 
-from omp_cli.arena_figures import write_arena_figures
-from omp_cli.command import (
+from omp_cli.api.arena_figures import write_arena_figures
+from omp_cli.api.command import (
     add_cluster, add_folder, add_jobs, checked_folder, command, Parser)
-from omp_cli.progress import ProgressBar
+from omp_cli.api.progress import ProgressBar
 from omp_cli.api.run_folder import staged
 from omp_control.errors import ConfigError
 from omp_control.laws import available

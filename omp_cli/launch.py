@@ -31,8 +31,8 @@ import sys
 import time
 
 from omp_bag.writer import COMPRESSION
-from omp_cli.command import checked_folder, EXIT_FAILED, EXIT_USAGE, non_negative, Parser
-from omp_cli.progress import ProgressBar
+from omp_cli.api.command import checked_folder, EXIT_FAILED, EXIT_USAGE, non_negative, Parser
+from omp_cli.api.progress import ProgressBar
 from omp_cli.api.run_folder import format_summary, summary_of, write_run
 from omp_control.config import config_from_parameters, read_parameters
 from omp_control.errors import ConfigError

@@ -25,9 +25,9 @@ from pathlib import Path
 import sys
 import time
 
-from omp_cli.command import add_cluster, add_folder, add_jobs, checked_folder, command, Parser
-from omp_cli.montecarlo_figures import write_montecarlo_figures
-from omp_cli.progress import ProgressBar
+from omp_cli.api.command import add_cluster, add_folder, add_jobs, checked_folder, command, Parser
+from omp_cli.api.montecarlo_figures import write_montecarlo_figures
+from omp_cli.api.progress import ProgressBar
 from omp_cli.api.run_folder import staged
 from omp_control.config import read_yaml
 from omp_control.errors import ConfigError

@@ -14,8 +14,8 @@ from pathlib import Path
 import sys
 
 from omp_bag.reader import BagReader
-from omp_cli.command import checked_folder, command, Parser, warn_of
-from omp_cli.figures import write_figures
+from omp_cli.api.command import checked_folder, command, Parser, warn_of
+from omp_cli.api.figures import write_figures
 from omp_control.config import load_config, SimConfig
 from omp_control.errors import ConfigError
 from omp_ros.recorded import trajectory_from_bag

@@ -29,7 +29,7 @@ import tempfile
 
 from omp_bag.errors import BagError
 from omp_bag.reader import BagReader
-from omp_cli.command import command, EXIT_USAGE, finite, non_negative, Parser, warn_of
+from omp_cli.api.command import command, EXIT_USAGE, finite, non_negative, Parser, warn_of
 from omp_control.config import config_from_parameters, ParametersLoader, read_parameters
 from omp_control.errors import ConfigError
 from omp_ros import topics

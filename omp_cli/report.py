@@ -14,8 +14,8 @@ import math
 from pathlib import Path
 import sys
 
-from omp_cli.command import command, Parser
-from omp_cli.figures import FIGURES
+from omp_cli.api.command import command, Parser
+from omp_cli.api.figures import FIGURES
 from omp_control.errors import ConfigError
 from omp_sim.metrics import PAPER
 

@@ -19,8 +19,8 @@ from __future__ import annotations
 from pathlib import Path
 import sys
 
-from omp_cli.command import add_folder, checked_folder, command, EXIT_FAILED, Parser
-from omp_cli.progress import ProgressBar
+from omp_cli.api.command import add_folder, checked_folder, command, EXIT_FAILED, Parser
+from omp_cli.api.progress import ProgressBar
 from omp_cli.api.run_folder import format_summary, summary_of, write_run
 from omp_control.config import load_config
 from omp_sim.components import simulate_components

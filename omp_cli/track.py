@@ -23,7 +23,7 @@ import math
 from pathlib import Path
 import sys
 
-from omp_cli.command import command, finite, Parser
+from omp_cli.api.command import command, finite, Parser
 from omp_control.config import write_parameters
 from omp_control.errors import ConfigError
 from omp_control.paths import Waypoints

@@ -18,7 +18,7 @@ import os
 from pathlib import Path
 import sys
 
-from omp_cli.command import add_jobs, command, Parser
+from omp_cli.api.command import add_jobs, command, Parser
 from omp_control.config import load_config, write_parameters
 from omp_control.errors import ConfigError
 from omp_control.laws import available

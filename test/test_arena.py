@@ -183,7 +183,7 @@ def test_omp_compare_refuses_a_folder_holding_anything(tmp_path, capsys):
 
 def test_a_figure_of_each_scenario_and_law(tmp_path):
     """Any set of laws and scenarios draws the three figures."""
-    from omp_cli.arena_figures import write_arena_figures
+    from omp_cli.api.arena_figures import write_arena_figures
     rows = [_row(law, s, 1.0) for law in ('a', 'b') for s in ('x', 'y', 'z')]
     t = np.linspace(0.0, 1.0, 11)
     series = {(r['law'], r['scenario']): {'t': t, 'e_xy': np.exp(-t), 'e_theta': t}

@@ -13,9 +13,9 @@ from mcap.reader import make_reader
 import numpy as np
 from omp_bag.info import bag_info
 from omp_bag.reader import BagReader
+from omp_cli.api.figures import FIGURES
 from omp_cli.bag_info import format_info
 from omp_cli.bag_info import main as info_main
-from omp_cli.figures import FIGURES
 from omp_cli.launch import main as launch_main
 from omp_cli.plot import main as plot_main
 from omp_cli.report import main as report_main

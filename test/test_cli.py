@@ -12,7 +12,7 @@ import sys
 from helpers import PAPER as PAPER_CONFIG
 from helpers import REPO
 import numpy as np
-from omp_cli.figures import ALONG_TRACK, FIGURES
+from omp_cli.api.figures import ALONG_TRACK, FIGURES
 from omp_cli.sim import main
 from omp_sim.trajectory import CSV_COLUMNS
 import pytest
@@ -235,8 +235,8 @@ def test_console_script_prints_no_traceback(tmp_path):
     assert not (tmp_path / 'out').exists()
 
 
-COMMANDS = sorted(p.stem for p in (REPO / 'omp_cli').glob('*.py')
-                  if '__main__' in p.read_text(encoding='utf-8'))
+# omp_cli/ holds the commands only (what they share is in omp_cli/api/)
+COMMANDS = sorted(p.stem for p in (REPO / 'omp_cli').glob('*.py') if p.stem != '__init__')
 
 
 def test_every_command_has_its_module():

@@ -19,7 +19,7 @@ import shutil
 import tempfile
 from typing import Iterator
 
-from omp_cli.figures import write_figures
+from omp_cli.api.figures import write_figures
 from omp_control.config import build_path, SimConfig, write_parameters
 from omp_sim.metrics import is_papers_case, PAPER, trajectory_summary
 from omp_sim.trajectory import Trajectory
