@@ -44,13 +44,22 @@ def write_arena_figures(rows: Sequence[dict], series: dict, out_dir: str | Path)
     scenarios = list(dict.fromkeys(r['scenario'] for r in rows))
     by = {(r['law'], r['scenario']): r for r in rows}
     colours = {law: plt.get_cmap('tab10')(i % 10) for i, law in enumerate(laws)}
+    figures = (
+        (ERRORS, lambda: _errors(laws, scenarios, series, colours)),
+        (METRICS, lambda: _metrics(laws, scenarios, by, colours)),
+        (HEATMAP, lambda: _heatmap(laws, scenarios, by)),
+    )
     written = []
-
-    def save(fig, name):
+    for name, draw in figures:
+        fig = draw()
         fig.savefig(out / f'{name}.png', dpi=110)
         plt.close(fig)
         written.append(f'{name}.png')
+    return written
 
+
+def _errors(laws: list, scenarios: list, series: dict, colours: dict):
+    """ERRORS: |e_xy| of every law against time, a panel a scenario."""
     n_rows, n_cols = _grid(len(scenarios))
     fig, axes = plt.subplots(n_rows, n_cols, figsize=(3.6 * n_cols, 2.6 * n_rows),
                              squeeze=False, sharey=True)
@@ -72,8 +81,11 @@ def write_arena_figures(rows: Sequence[dict], series: dict, out_dir: str | Path)
     fig.legend(*axes.flat[0].get_legend_handles_labels(), loc='upper center',
                ncol=len(laws), fontsize=8)
     fig.tight_layout(rect=(0, 0, 1, 0.95))
-    save(fig, ERRORS)
+    return fig
 
+
+def _metrics(laws: list, scenarios: list, by: dict, colours: dict):
+    """METRICS: a bar chart of each of BARS, a bar a law (median over its converged runs)."""
     fig, axes = plt.subplots(2, 3, figsize=(12, 6.5), squeeze=False)
     for ax, (key, label, scale) in zip(axes.flat, BARS):
         values, counts = [], []
@@ -94,8 +106,11 @@ def write_arena_figures(rows: Sequence[dict], series: dict, out_dir: str | Path)
     fig.suptitle('median over the scenarios each law converged on (n/N above the bars)',
                  fontsize=10)
     fig.tight_layout()
-    save(fig, METRICS)
+    return fig
 
+
+def _heatmap(laws: list, scenarios: list, by: dict):
+    """HEATMAP: each law's score over the scenario's best (X: failed or never converged)."""
     ratio = np.full((len(laws), len(scenarios)), np.nan)
     for j, s in enumerate(scenarios):
         scores = [score(by[law, s]) if (law, s) in by else FAILED for law in laws]
@@ -119,5 +134,4 @@ def write_arena_figures(rows: Sequence[dict], series: dict, out_dir: str | Path)
                  fontsize=8)
     fig.colorbar(image, ax=ax, label='log10 (score / best)')
     fig.tight_layout()
-    save(fig, HEATMAP)
-    return written
+    return fig

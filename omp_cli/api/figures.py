@@ -36,55 +36,89 @@ def write_figures(
     With the run's ``path``, a camera run's ALONG_TRACK too. Returns the paths.
     """
     out_dir = Path(out_dir)
-    t = cols['t']
-    written = []
+    draw = {
+        'path': lambda: _path(cols),  # Fig 9
+        'posture_error': lambda: _posture_error(cols),  # Fig 10
+        'backstepping_error': lambda: _backstepping_error(cols),  # Fig 11
+        'wheel_speeds': lambda: _wheel_speeds(cols),  # Fig 12
+        'tracking_errors_bands': lambda: _tracking_errors_bands(cols),  # Figs 13-15
+        'linear_velocity': lambda: _velocity(  # Fig 16
+            cols['t'], np.hypot(velocity[:, 0], velocity[:, 1]), 'v_C [m/s]',
+            'linear_velocity_band_m_s', PAPER['steady_linear_velocity_m_s'],
+            'Linear velocity of the platform'),
+        'angular_velocity': lambda: _velocity(  # Fig 17
+            cols['t'], velocity[:, 2], 'w_C [rad/s]', 'angular_velocity_band_rad_s',
+            PAPER['steady_angular_velocity_rad_s'], 'Angular velocity of the platform'),
+    }
+    written = [_save(draw[name](), out_dir, name) for name in FIGURES]
+    s_est = cols.get('s_est')
+    if path is not None and s_est is not None and np.isfinite(s_est).any():
+        written.append(_save(_along_track(cols, path), out_dir, ALONG_TRACK))
+    return written
 
-    def save(fig, name):
-        fig.tight_layout()
-        path = out_dir / f'{name}.png'
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        written.append(path)
 
-    fig, ax = plt.subplots(figsize=(5.5, 5.5))  # Fig 9
+def _save(fig, out_dir: Path, name: str) -> Path:
+    """Write ``fig`` as ``out_dir``/``name``.png, close it and return the file's path."""
+    fig.tight_layout()
+    path = out_dir / f'{name}.png'
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _path(cols):
+    """Fig 9: the platform's path over the reference."""
+    fig, ax = plt.subplots(figsize=(5.5, 5.5))
     ax.plot(cols['x_r'], cols['y_r'], 'k--', lw=1, label='reference')
     ax.plot(cols['x'], cols['y'], 'C0', lw=1.2, label='platform')
     ax.plot(cols['x'][0], cols['y'][0], 'C0o', ms=4, label='start')
     ax.set(xlabel='x [m]', ylabel='y [m]', title='Path following', aspect='equal')
     ax.legend(loc='best', fontsize=8)
-    save(fig, 'path')
+    return fig
 
-    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(7, 6))  # Fig 10
+
+def _posture_error(cols):
+    """Fig 10: the posture tracking error e_p, a panel a component."""
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(7, 6))
     for ax, (name, scale, label) in zip(
         axes,
         [
             ('e_x', 1e3, 'e_x [mm]'), ('e_y', 1e3, 'e_y [mm]'),
             ('e_theta', 180 / np.pi, 'e_theta [deg]')],
     ):
-        ax.plot(t, cols[name] * scale, lw=1)
+        ax.plot(cols['t'], cols[name] * scale, lw=1)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     axes[0].set_title('Posture tracking error e_p')
     axes[-1].set_xlabel('t [s]')
-    save(fig, 'posture_error')
+    return fig
 
-    fig, ax = plt.subplots(figsize=(7, 4))  # Fig 11
+
+def _backstepping_error(cols):
+    """Fig 11: the backstepping error e_b."""
+    fig, ax = plt.subplots(figsize=(7, 4))
     for name, label in [('e_b1', 'e_b1 [m/s]'), ('e_b2', 'e_b2 [m/s]'), ('e_b3', 'e_b3 [rad/s]')]:
-        ax.plot(t, cols[name], lw=1, label=label)
+        ax.plot(cols['t'], cols[name], lw=1, label=label)
     ax.set(xlabel='t [s]', ylabel='e_b [m/s, rad/s]', title='Backstepping error e_b')
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    save(fig, 'backstepping_error')
+    return fig
 
-    fig, ax = plt.subplots(figsize=(7, 4))  # Fig 12
+
+def _wheel_speeds(cols):
+    """Fig 12: the angular velocities of the three wheels."""
+    fig, ax = plt.subplots(figsize=(7, 4))
     for name in ('w1', 'w2', 'w3'):
-        ax.plot(t, cols[name], lw=1, label=name)
+        ax.plot(cols['t'], cols[name], lw=1, label=name)
     ax.set(xlabel='t [s]', ylabel='wheel speed [rad/s]', title='Angular velocities of the wheels')
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    save(fig, 'wheel_speeds')
+    return fig
 
-    band = PAPER['error_band']  # Figs 13-15: the errors inside the paper's experimental bands
+
+def _tracking_errors_bands(cols):
+    """Figs 13-15: the errors (and the measured ones) inside the paper's experimental bands."""
+    band = PAPER['error_band']
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=(7, 6))
     for ax, (name, scale, label, b) in zip(
         axes,
@@ -93,10 +127,10 @@ def write_figures(
             ('e_y', 1e3, 'e_y [mm]', band['y_m'] * 1e3),
             ('e_theta', 180 / np.pi, 'e_theta [deg]', np.degrees(band['theta_rad']))],
     ):
-        ax.plot(t, cols[name] * scale, lw=1, label='ours')
+        ax.plot(cols['t'], cols[name] * scale, lw=1, label='ours')
         if f'{name}_meas' in cols:
             ax.plot(
-                t, cols[f'{name}_meas'] * scale, lw=0.7, alpha=0.6,
+                cols['t'], cols[f'{name}_meas'] * scale, lw=0.7, alpha=0.6,
                 label='measured (camera, compass)')
         for sign in (-1, 1):
             ax.axhline(
@@ -108,40 +142,34 @@ def write_figures(
     axes[0].legend(fontsize=7, loc='upper right')
     axes[0].set_title("Tracking errors and the paper's experimental bands (Figs 13-15)")
     axes[-1].set_xlabel('t [s]')
-    save(fig, 'tracking_errors_bands')
+    return fig
 
-    for name, values, unit, key, paper_value, title in (  # Figs 16-17
-        (
-            'linear_velocity', np.hypot(velocity[:, 0], velocity[:, 1]), 'v_C [m/s]',
-            'linear_velocity_band_m_s', PAPER['steady_linear_velocity_m_s'],
-            'Linear velocity of the platform'),
-        (
-            'angular_velocity', velocity[:, 2], 'w_C [rad/s]', 'angular_velocity_band_rad_s',
-            PAPER['steady_angular_velocity_rad_s'], 'Angular velocity of the platform'),
-    ):
-        fig, ax = plt.subplots(figsize=(7, 4))
-        ax.plot(t, values, lw=1, label='ours')
-        ax.axhline(paper_value, color='k', ls=':', lw=1, label="paper's simulation")
-        for edge in PAPER[key]:
-            ax.axhline(edge, color='C3', ls='--', lw=1)
-        ax.plot([], [], color='C3', ls='--', label="paper's experimental band")
-        ax.set(xlabel='t [s]', ylabel=unit, title=title)
-        ax.legend(fontsize=7)
-        ax.grid(alpha=0.3)
-        save(fig, name)
 
-    s_est = cols.get('s_est')
-    if path is not None and s_est is not None and np.isfinite(s_est).any():
-        truth = closest_along(path, cols['x'], cols['y'], cols['theta'])
-        err = s_est - truth
-        if path.closed:
-            err = np.mod(err + path.length / 2, path.length) - path.length / 2
-        fig, ax = plt.subplots(figsize=(7, 4))
-        ax.plot(t, err * 1e3, lw=1)
-        ax.axvline(STEADY_WINDOW, color='k', ls=':', lw=1, label='summary from here')
-        ax.set(xlabel='t [s]', ylabel='s_est - s [mm]',
-               title="The master's along-track estimate against the truth")
-        ax.legend(fontsize=7)
-        ax.grid(alpha=0.3)
-        save(fig, ALONG_TRACK)
-    return written
+def _velocity(t, values, unit: str, key: str, paper_value: float, title: str):
+    """Figs 16-17: a velocity of the platform, the paper's value and its band (PAPER[key])."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(t, values, lw=1, label='ours')
+    ax.axhline(paper_value, color='k', ls=':', lw=1, label="paper's simulation")
+    for edge in PAPER[key]:
+        ax.axhline(edge, color='C3', ls='--', lw=1)
+    ax.plot([], [], color='C3', ls='--', label="paper's experimental band")
+    ax.set(xlabel='t [s]', ylabel=unit, title=title)
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def _along_track(cols, path: ReferencePath):
+    """ALONG_TRACK: the master's along-track estimate s_est less the arc length on its branch."""
+    truth = closest_along(path, cols['x'], cols['y'], cols['theta'])
+    err = cols['s_est'] - truth
+    if path.closed:
+        err = np.mod(err + path.length / 2, path.length) - path.length / 2
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(cols['t'], err * 1e3, lw=1)
+    ax.axvline(STEADY_WINDOW, color='k', ls=':', lw=1, label='summary from here')
+    ax.set(xlabel='t [s]', ylabel='s_est - s [mm]',
+           title="The master's along-track estimate against the truth")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    return fig
