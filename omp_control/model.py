@@ -59,11 +59,7 @@ class PlatformParams:
 
     @property
     def rot_inertia(self) -> float:
-        """
-        Return the divisor of B's third row: I for eq 7, 1 for eq 9b as printed.
-
-        [kg m^2] or [1].
-        """
+        """Return the divisor of B's third row: I [kg m^2] for eq 7, 1 [1] for eq 9b as printed."""
         return self.I if self.b_row3 == 'eq7' else 1.0
 
     @property

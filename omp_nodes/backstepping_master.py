@@ -1,8 +1,11 @@
 """
-backstepping_master: the master unit.
+backstepping_master: the master unit, running the control law ``controller.law`` picks.
 
-Every control period it builds the errors and runs the backstepping law, then commands the three
-wheel servos.
+Every control period it builds the errors and runs the law, then commands the three wheel
+servos. The law is any of the six built in (the paper's backstepping of eq 20, the default;
+computed_torque, sliding_mode, kinematic_p, mpc, mppi) or one registered as an
+omp_backstepping.laws entry point (omp_control.laws); the node keeps the paper's name for
+its master.
 
 master.error_source camera: waits for /camera/line, /compass/heading and /wheel_<i>/speed
 (and /camera/line_curvature unless master.curvature_source is path) stamped for a period
@@ -13,21 +16,24 @@ any robot's odometry or localisation, in the path's frame). Either way it follow
 nav_msgs/Path on /plan (omp_control.plan: a spline through its poses, taken over smoothly
 within master.plan_blend); a path it cannot follow is refused on /diagnostics with the reason,
 and the old one kept.
-Publishes with that stamp /wheel_commands (sensor_msgs/JointState: effort = u [V] in voltage
-mode, velocity = the wheel speeds of alpha [rad/s] in velocity mode), with master.cmd_vel
-alpha or reached /cmd_vel (geometry_msgs/TwistStamped in base_link: alpha of eq 12, or what
-its voltages reach over the period; zero while stopped), and its internals
-/master/e_p, /master/e_b, /master/lyapunov and, in camera mode, /master/arc_length (its
-along-track estimate; geometry_msgs/Vector3Stamped). Line lost: a
-controlled stop after master.line_lost_frames frames (braking to rest within the supply, then
-0 V: omp_control.stop), back with hysteresis (omp_control.master). Realtime: a controlled stop
-while the camera, the compass or a wheel speed is older than master.stale_periods periods
-(on the model's prediction of the wheel speeds when those are stale), back on fresh data.
-Each stop and resumption is reported on /diagnostics naming the cause. Inputs stamped for a
-period already answered get the same answer again. Malformed, non-finite or implausible
-inputs are counted and dropped: a line further than LINE_RANGE, an orientation that is no
-unit quaternion, a stamp that is no time or more than omp_ros.msgs.CLOCK_TOLERANCE off the
-clock.
+
+It publishes with that stamp /wheel_commands (sensor_msgs/JointState: effort = u [V] in voltage
+mode, velocity = the wheel speeds of alpha [rad/s] in velocity mode), with master.cmd_vel alpha
+or reached /cmd_vel (geometry_msgs/TwistStamped in base_link: alpha of eq 12, or what its
+voltages reach over the period; zero while stopped), and its internals /master/e_p, /master/e_b
+(the law's velocity error), /master/lyapunov (V1, V2: for backstepping the Lyapunov functions
+of eqs 14 and 16, for the other laws a measure of the errors) and, in camera mode,
+/master/arc_length (its along-track estimate; geometry_msgs/Vector3Stamped).
+
+Line lost: a controlled stop after master.line_lost_frames frames (braking to rest within the
+supply, then 0 V: omp_control.stop), back with hysteresis (omp_control.master). Realtime: a
+controlled stop while the camera, the compass or a wheel speed is older than
+master.stale_periods periods (on the model's prediction of the wheel speeds when those are
+stale), back on fresh data. Each stop and resumption is reported on /diagnostics naming the
+cause. Inputs stamped for a period already answered get the same answer again. Malformed,
+non-finite or implausible inputs are counted and dropped: a line further than LINE_RANGE, an
+orientation that is no unit quaternion, a stamp that is no time or more than
+omp_ros.msgs.CLOCK_TOLERANCE off the clock.
 """
 
 from __future__ import annotations
@@ -242,10 +248,10 @@ class MasterNode(OmpNode):
 
     def _repeat(self, stamp: int) -> bool:
         """
-        Answer inputs for the period just answered. Lockstep.
+        Tell whether an input is of the period just answered, answering it again in lockstep.
 
-        The plant sent the frame again, send the same answer again; realtime: a late input of that
-        period, nothing to do.
+        Lockstep: the plant sent the frame again, so the same answer goes out again; realtime:
+        a late input of that period, with nothing to do.
         """
         if self.last is not None and stamp == self.last[0]:
             if self.lockstep:

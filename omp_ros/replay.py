@@ -30,9 +30,9 @@ REPLAY_DEPTH = 1000
 
 def qos_of(offered: list[dict]) -> QoSProfile:
     """
-    Return a publisher QoS for the recorded offers (the first.
+    Return a publisher QoS for the recorded offers.
 
-    Depth at least 10 for keep_last).
+    The first offer's policies, with a depth of at least 10 for keep_last.
     """
     if not offered:
         return QoSProfile(depth=10)

@@ -92,12 +92,11 @@ class Trajectory:
 def trajectory(t, pose, twist, x_r, e_p, e_b, u, V2, platform: PlatformParams,
                measured: dict[str, np.ndarray] | None = None) -> Trajectory:
     """
-    Return the columns of per-period records; arrays of N rows (pose, twist, x_r, e_p, e_b, u.
+    Return the Trajectory of per-period records, arrays of N rows.
 
-    N x 3).
-
-    The twist is the true one in the global frame [m/s, m/s, rad/s]; the wheel speeds follow
-    from it by eq 4 with the plant's platform.
+    pose, twist, x_r, e_p, e_b and u are N x 3; t and V2 have N values. The twist is the true
+    one in the global frame [m/s, m/s, rad/s]; the wheel speeds follow from it by eq 4 with the
+    plant's platform.
     """
     pose, twist = np.asarray(pose, float), np.asarray(twist, float)
     w = wheel_speeds(twist, pose[:, 2], platform)
