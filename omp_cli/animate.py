@@ -221,7 +221,8 @@ def animate(args) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
+def parser() -> Parser:
+    """Return the command's argument parser."""
     parser = Parser(prog='omp-animate', description=__doc__.split('\n\n')[0])
     parser.add_argument('run', metavar='RUN', help='run folder, bag folder, .mcap file or CSV')
     parser.add_argument('--out', required=True, metavar='FILE', help='the video: .gif or .mp4')
@@ -231,7 +232,11 @@ def main(argv: list[str] | None = None) -> int:
                         help='seconds of the run a second of video (default 10)')
     parser.add_argument('--fps', type=positive, default=10.0, metavar='N',
                         help='frames a second of video (default 10)')
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
     return command('omp-animate', lambda: animate(args))
 
 

@@ -43,10 +43,15 @@ def format_info(info: BagInfo) -> str:
     return '\n'.join(lines)
 
 
-def main(argv: list[str] | None = None) -> int:
+def parser() -> Parser:
+    """Return the command's argument parser."""
     parser = Parser(prog='omp-bag-info', description=__doc__.split('\n\n')[0])
     parser.add_argument('bag', metavar='BAG', help='bag folder or .mcap file')
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
 
     def show() -> int:
         print(format_info(bag_info(args.bag)), flush=True)

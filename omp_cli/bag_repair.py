@@ -16,10 +16,15 @@ from omp_bag.repair import repair
 from omp_cli.api.command import command, Parser
 
 
-def main(argv: list[str] | None = None) -> int:
+def parser() -> Parser:
+    """Return the command's argument parser."""
     parser = Parser(prog='omp-bag-repair', description=__doc__.split('\n\n')[0])
     parser.add_argument('bag', metavar='BAG', help='bag folder or its .mcap file')
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
 
     def fix() -> int:
         done = repair(args.bag)

@@ -38,7 +38,8 @@ from omp_studies.arena import (
     BY_NAME, compare, DURATION, FAILED, pick, ROW_FIELDS, SCENARIOS, score, standings)
 
 
-def build_parser() -> Parser:
+def parser() -> Parser:
+    """Return the command's argument parser."""
     parser = Parser(prog='omp-compare', description=__doc__.split('\n\n')[0])
     parser.add_argument('--config', required=True, action='append', metavar='FILE',
                         help='ROS 2 parameters file; repeat to override (later wins)')
@@ -54,7 +55,7 @@ def build_parser() -> Parser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    args = parser().parse_args(argv)
     return command('omp-compare', lambda: run_compare(args))
 
 

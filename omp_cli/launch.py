@@ -41,7 +41,8 @@ from omp_ros.recorded import trajectory_from_bag
 from omp_ros.supervisor import graph_nodes, GraphRun, NodeFailed
 
 
-def build_parser() -> Parser:
+def parser() -> Parser:
+    """Return the command's argument parser."""
     parser = Parser(prog='omp-launch', description=__doc__.split('\n\n')[0])
     parser.add_argument('--config', required=True, action='append', metavar='FILE',
                         help='ROS 2 parameters file; repeat to override (later wins)')
@@ -132,7 +133,7 @@ def check_split(args) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    args = parser().parse_args(argv)
     options = {'simulation.duration': args.duration, 'run.mode': args.mode, 'run.rate': args.rate,
                'run.seed': args.seed, 'bag.compression': args.compression,
                'bag.max_size': args.split_size, 'bag.max_duration': args.split_duration}

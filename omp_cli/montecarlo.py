@@ -34,7 +34,8 @@ from omp_control.errors import ConfigError
 from omp_studies.montecarlo import Draws, montecarlo, ROW_FIELDS, SHARD, statistics
 
 
-def build_parser() -> Parser:
+def parser() -> Parser:
+    """Return the command's argument parser."""
     parser = Parser(prog='omp-montecarlo', description=__doc__.split('\n\n')[0])
     parser.add_argument('--config', required=True, action='append', metavar='FILE',
                         help='ROS 2 parameters file; repeat to override (later wins)')
@@ -52,7 +53,7 @@ def build_parser() -> Parser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    args = parser().parse_args(argv)
     return command('omp-montecarlo', lambda: run_montecarlo(args))
 
 

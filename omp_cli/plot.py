@@ -54,14 +54,19 @@ def load_run(path: Path, cfg: SimConfig, prog: str = 'omp-plot') -> Trajectory:
         raise ConfigError('RUN', str(err)) from None
 
 
-def main(argv: list[str] | None = None) -> int:
+def parser() -> Parser:
+    """Return the command's argument parser."""
     parser = Parser(prog='omp-plot', description=__doc__.split('\n\n')[0])
     parser.add_argument('run', metavar='RUN', help='run folder, bag folder, .mcap file or CSV')
     parser.add_argument('--out', required=True, metavar='DIR', help='folder for the PNG figures')
     parser.add_argument(
         '--config', action='append', metavar='FILE',
         help='parameters file(s) of the run (default: params.yaml of the run folder)')
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
     return command('omp-plot', lambda: plot(args))
 
 

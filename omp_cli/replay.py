@@ -38,7 +38,8 @@ from omp_ros.through import format_diffs, run_through
 import yaml
 
 
-def main(argv: list[str] | None = None) -> int:
+def parser() -> Parser:
+    """Return the command's argument parser."""
     parser = Parser(prog='omp-replay', description=__doc__.split('\n\n')[0])
     parser.add_argument('bag', metavar='BAG', help='bag folder or .mcap file')
     parser.add_argument('--rate', type=non_negative, default=1.0,
@@ -60,13 +61,18 @@ def main(argv: list[str] | None = None) -> int:
         '--config', action='append', metavar='FILE', help="--through: the run's parameters files")
     parser.add_argument('--set', action='append', default=[], metavar='NAME:=VALUE',
                         help='--through: change a parameter of the re-run node')
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    options = parser()
+    args = options.parse_args(argv)
     if args.through:
         return command('omp-replay', lambda: _through(args))
     if args.config or args.set:
-        parser.error('--config and --set go with --through')
+        options.error('--config and --set go with --through')
     if args.duration is not None and args.duration <= 0:
-        parser.error(f'argument --duration: must be > 0, got {args.duration:g}')
+        options.error(f'argument --duration: must be > 0, got {args.duration:g}')
     return command('omp-replay', lambda: _replay(args))
 
 

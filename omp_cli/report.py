@@ -130,11 +130,16 @@ def read_summary(path: Path) -> dict:
     return summary
 
 
-def main(argv: list[str] | None = None) -> int:
+def parser() -> Parser:
+    """Return the command's argument parser."""
     parser = Parser(prog='omp-report', description=__doc__.split('\n\n')[0])
     parser.add_argument(
         'run_dir', metavar='RUN_DIR', help='folder written by omp-sim or omp-launch')
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
     return command('omp-report', lambda: write_report(Path(args.run_dir)))
 
 

@@ -27,7 +27,8 @@ from omp_sim.components import simulate_components
 from omp_sim.ideal import simulate
 
 
-def build_parser() -> Parser:
+def parser() -> Parser:
+    """Return the command's argument parser."""
     parser = Parser(prog='omp-sim', description=__doc__.split('\n\n')[0])
     parser.add_argument('--config', required=True, action='append', metavar='FILE',
                         help='ROS 2 parameters file; repeat to override (later wins)')
@@ -48,7 +49,7 @@ def build_parser() -> Parser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    args = parser().parse_args(argv)
     return command('omp-sim', lambda: run_sim(args))
 
 

@@ -82,7 +82,8 @@ def track_parameters(points, closed: bool, speed: float, offset: float) -> dict:
         'simulation.duration': round((path.length - (0.0 if closed else 2 * START)) / speed, 1)}
 
 
-def main(argv: list[str] | None = None) -> int:
+def parser() -> Parser:
+    """Return the command's argument parser."""
     parser = Parser(prog='omp-track', description=__doc__.split('\n\n')[0])
     parser.add_argument('points', metavar='POINTS', help='CSV or YAML file of x, y way-points')
     parser.add_argument('--out', required=True, metavar='FILE', help='track file to write')
@@ -91,7 +92,11 @@ def main(argv: list[str] | None = None) -> int:
                         help='reference speed v_R [m/s] (default 0.0127)')
     parser.add_argument('--offset', type=finite, default=0.005, metavar='D',
                         help='start this far left of the track [m] (default 0.005)')
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
 
     def write() -> int:
         out = Path(args.out)

@@ -26,7 +26,8 @@ from omp_studies.arena import pick
 from omp_studies.tuning import BUDGET, DURATION, SCENARIO, tune_all
 
 
-def build_parser() -> Parser:
+def parser() -> Parser:
+    """Return the command's argument parser."""
     parser = Parser(prog='omp-tune', description=__doc__.split('\n\n')[0])
     parser.add_argument('--config', required=True, action='append', metavar='FILE',
                         help='ROS 2 parameters file; repeat to override (later wins)')
@@ -42,7 +43,7 @@ def build_parser() -> Parser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    args = parser().parse_args(argv)
     return command('omp-tune', lambda: run_tune(args))
 
 

@@ -25,6 +25,7 @@ SOURCES = [
         'test',
         'bench',
         'launch',
+        'tools',
         'setup.py',
     )
 ]

@@ -1,7 +1,7 @@
 """
 What every command shares: one error line and exit status 2 for bad input, never a traceback.
 
-``Parser`` is argparse's parser with its usage error in one line; ``add_jobs``,
+``Parser`` is argparse's parser with its usage error in one line and a fixed width; ``add_jobs``,
 ``add_cluster`` and ``add_folder`` add the options commands share; ``finite`` and
 ``non_negative`` are option types that refuse NaN and inf (argparse's float takes them);
 ``checked_folder`` vets a folder a command will write; ``warn_of`` says what is wrong with a
@@ -17,6 +17,7 @@ import math
 import os
 from pathlib import Path
 import sys
+import textwrap
 from typing import Callable
 
 from omp_bag.errors import BagError
@@ -24,10 +25,29 @@ from omp_control.errors import ConfigError
 
 EXIT_FAILED = 1  # the run failed: a node failed, or the platform stopped and never drove again
 EXIT_USAGE = 2
+WIDTH = 99  # [characters] usage and help wrap here, whatever the terminal's width (COLUMNS)
+
+
+class _Formatter(argparse.HelpFormatter):
+    """argparse's help formatter at the fixed WIDTH, breaking no name at its hyphen."""
+
+    def __init__(self, prog: str):
+        super().__init__(prog, width=WIDTH)
+
+    def _split_lines(self, text: str, width: int) -> list[str]:
+        return textwrap.wrap(' '.join(text.split()), width, break_on_hyphens=False)
 
 
 class Parser(argparse.ArgumentParser):
-    """argparse's parser, whose usage errors are one line: ``prog: error: what``, exit 2."""
+    """
+    argparse's parser, whose usage errors are one line: ``prog: error: what``, exit 2.
+
+    Its usage and help wrap at WIDTH, so that they read the same on every terminal (and in the
+    documentation, which shows them).
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, formatter_class=_Formatter, **kwargs)
 
     def error(self, message: str):
         self.exit(EXIT_USAGE, f'{self.prog}: error: {message}\n')
