@@ -1,1 +1,1 @@
-"""The command-line tools, one per file, each module named after its command."""
+"""The command-line tools, one per file, each module named after its command (shared: api)."""
