@@ -16,7 +16,9 @@ import argparse
 import math
 import os
 from pathlib import Path
+import signal
 import sys
+import threading
 from typing import Callable
 
 from omp_bag.errors import BagError
@@ -24,6 +26,8 @@ from omp_control.errors import ConfigError
 
 EXIT_FAILED = 1  # the run failed: a node failed, or the platform stopped and never drove again
 EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130  # Ctrl-C: 128 + SIGINT
+EXIT_TERMINATED = 143  # 128 + SIGTERM
 
 
 class Parser(argparse.ArgumentParser):
@@ -107,10 +111,38 @@ def warn_of(prog: str, reader) -> None:
         print(f'{prog}: warning: {problem}', file=sys.stderr, flush=True)
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where Ctrl-C would be, so that a command ends the same tidy way."""
+
+
+_TERMINATIONS: list[int] = []  # the SIGTERMs the running command got
+
+
+def _terminated(signum, frame):
+    _TERMINATIONS.append(signum)
+    raise Terminated()
+
+
+def _was_terminated() -> bool:
+    return bool(_TERMINATIONS)
+
+
 def command(prog: str, body: Callable[[], int]) -> int:
-    """Run a command's body; its exit status (2 with one line for the project's errors)."""
+    """
+    Run a command's body; its exit status (2 with one line for the project's errors).
+
+    SIGTERM ends the body as Ctrl-C does (its workers ended, nothing half-written left), with
+    the status of a process that SIGTERM ended (EXIT_TERMINATED) where Ctrl-C gives 130.
+    """
+    _TERMINATIONS.clear()
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminated) if main_thread else None
     try:
-        return body()
+        code = body()
+        return EXIT_TERMINATED if code == EXIT_INTERRUPTED and _was_terminated() else code
+    except Terminated:
+        print(f'{prog}: terminated', file=sys.stderr, flush=True)
+        return EXIT_TERMINATED
     except (ConfigError, BagError) as err:
         print(f'{prog}: error: {err}', file=sys.stderr, flush=True)
         return EXIT_USAGE
@@ -118,3 +150,6 @@ def command(prog: str, body: Callable[[], int]) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)

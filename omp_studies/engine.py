@@ -9,16 +9,32 @@ whose workers have this package installed; one that cannot be reached is a Confi
 naming ``cluster``). The results do not depend on where they ran,
 since every item carries all its run needs (its seeds included). Monte-Carlo studies, the
 control-law comparison and the tuning share it.
+
+No local worker outlives its command: a command that stops early (an error, Ctrl-C, SIGTERM,
+a consumer that stops reading) terminates its workers at once, and a worker whose parent is
+gone, whatever killed it (SIGKILL included), ends by itself: the kernel sends it SIGTERM
+(Linux's parent-death signal), and elsewhere a thread of its own notices within
+PARENT_POLL. Workers ignore SIGINT (Ctrl-C reaches the whole process group, and the command
+ends them) and die of SIGTERM.
 """
 
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor
+import ctypes
+import ctypes.util
+import multiprocessing
+import os
+import signal
+import sys
+import threading
+import time
 from typing import Callable, Iterable, Iterator
 
 from omp_control.errors import ConfigError
 
 CONNECT_TIMEOUT = 30.0  # [s] wall: how long a scheduler's address is tried
+PARENT_POLL = 0.5  # [s] wall: how often a worker without a parent-death signal looks for it
+PR_SET_PDEATHSIG = 1  # prctl(2): the signal a process gets when its parent thread ends
 
 
 def run_map(fn: Callable, work: Iterable, jobs: int = 1,
@@ -28,8 +44,41 @@ def run_map(fn: Callable, work: Iterable, jobs: int = 1,
     if cluster:
         yield from _dask(fn, work, jobs, cluster)
         return
-    with ProcessPoolExecutor(max(1, jobs)) as pool:
-        yield from pool.map(fn, work)
+    pool = multiprocessing.get_context().Pool(
+        max(1, jobs), initializer=_worker_start, initargs=(os.getpid(),))
+    try:
+        yield from pool.imap(fn, work, chunksize=1)
+        pool.close()
+    finally:
+        pool.terminate()  # at once: nothing runs on for results nobody will read
+        pool.join()
+
+
+def _worker_start(parent: int) -> None:
+    """In each worker: leave Ctrl-C to the command, and end with the command (see above)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the command's handler, inherited
+    if not _parent_death_signal():
+        threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+    if os.getppid() != parent:  # the parent was gone before the signal was set
+        os._exit(1)
+
+
+def _parent_death_signal() -> bool:
+    """Ask the kernel for SIGTERM when the parent ends (Linux); False where there is none."""
+    if not sys.platform.startswith('linux'):
+        return False
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library('c') or 'libc.so.6', use_errno=True)
+        return libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def _watch_parent(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL)
+    os._exit(1)
 
 
 def _dask(fn: Callable, work: list, jobs: int, cluster: str) -> Iterator:
