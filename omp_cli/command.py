@@ -4,15 +4,16 @@ What every command shares: one error line and exit status 2 for bad input, never
 ``Parser`` is argparse's parser with its usage error in one line; ``add_jobs``,
 ``add_cluster`` and ``add_folder`` add the options commands share; ``finite`` and
 ``non_negative`` are option types that refuse NaN and inf (argparse's float takes them);
-``checked_folder`` vets a folder a command will write; ``warn_of`` says what is wrong with a
-bag a command works on (it goes on with what is intact); ``command`` runs a command's body,
-turning the project's errors into that one line and a closed pipe (``omp-bag-info BAG |
-head``) into a quiet end.
+``checked_folder`` vets and claims a folder a command will write; ``warn_of`` says what is
+wrong with a bag a command works on (it goes on with what is intact); ``command`` runs a
+command's body, turning the project's errors into that one line, SIGTERM into Ctrl-C's tidy
+end and a closed pipe (``omp-bag-info BAG | head``) into a quiet end.
 """
 
 from __future__ import annotations
 
 import argparse
+import fcntl
 import math
 import os
 from pathlib import Path
@@ -66,10 +67,13 @@ def non_negative(text: str) -> float:
 
 def checked_folder(option: str, path: Path, may_hold: bool = False) -> Path:
     """
-    Return ``path`` if a command can make it its output folder, else raise ConfigError.
+    Claim ``path`` as this run's output folder and return it, else raise ConfigError.
 
     The folder may not exist yet, but nothing on its way may be a file; an existing folder must
-    be empty unless ``may_hold``.
+    be empty unless ``may_hold``. The claim is atomic: the folder is made and locked (CLAIM,
+    an flock the kernel drops when the process ends however it ends), so a second run into the
+    same folder, started at the same moment, is refused. ``command`` releases the claims of
+    its body when it ends, and removes a folder it made that is still empty.
     """
     if path.exists() and not path.is_dir():
         raise ConfigError(option, f'{path} exists and is not a folder')
@@ -78,9 +82,69 @@ def checked_folder(option: str, path: Path, may_hold: bool = False) -> Path:
             if not parent.is_dir():
                 raise ConfigError(option, f'{parent} is a file, not a folder')
             break
-    if not may_hold and path.is_dir() and any(path.iterdir()):
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        created = _make(path)
+    except OSError as err:
+        raise ConfigError(option, f'cannot make {path}: {err.strerror or err}') from None
+    claim = _lock(option, path, created)
+    if not may_hold and any(item.name != CLAIM for item in path.iterdir()):
+        _release(claim)
         raise ConfigError(option, f'{path} exists and is not empty')
+    _CLAIMS.append(claim)
     return path
+
+
+CLAIM = '.omp-run'  # the lock file of a folder a run is writing (see checked_folder)
+_CLAIMS: list[tuple[Path, int, bool]] = []  # this process's claims: folder, lock fd, made
+
+
+def _make(path: Path) -> bool:
+    try:
+        path.mkdir()
+    except FileExistsError:
+        return False
+    return True
+
+
+def _lock(option: str, path: Path, created: bool) -> tuple[Path, int, bool]:
+    """Take the folder's lock, or raise ConfigError if another live run holds it."""
+    lock = path / CLAIM
+    while True:
+        fd = os.open(lock, os.O_CREAT | os.O_RDWR, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.read(fd, 32).decode(errors='replace').strip() or 'unknown'
+            os.close(fd)
+            raise ConfigError(option, f'{path} is being written by another run '
+                                      f'(process {holder})') from None
+        try:
+            same = os.fstat(fd).st_ino == os.stat(lock).st_ino
+        except FileNotFoundError:  # its last holder let it go as we took it: take a new one
+            same = False
+        if same:
+            os.ftruncate(fd, 0)
+            os.write(fd, f'{os.getpid()}\n'.encode())
+            return path, fd, created
+        os.close(fd)
+
+
+def _release(claim: tuple[Path, int, bool]) -> None:
+    path, fd, created = claim
+    (path / CLAIM).unlink(missing_ok=True)
+    os.close(fd)
+    try:
+        if created and not any(path.iterdir()):
+            path.rmdir()
+    except OSError:  # gone, or filled meanwhile: either way not ours to remove
+        pass
+
+
+def release_claims() -> None:
+    """Let go of every output folder this process claimed (see checked_folder)."""
+    while _CLAIMS:
+        _release(_CLAIMS.pop())
 
 
 def add_jobs(parser: argparse.ArgumentParser) -> None:
@@ -151,5 +215,6 @@ def command(prog: str, body: Callable[[], int]) -> int:
         os.dup2(devnull, sys.stdout.fileno())
         return 0
     finally:
+        release_claims()
         if main_thread:
             signal.signal(signal.SIGTERM, previous)

@@ -31,7 +31,8 @@ import sys
 import time
 
 from omp_bag.writer import COMPRESSION
-from omp_cli.command import checked_folder, EXIT_FAILED, EXIT_USAGE, non_negative, Parser
+from omp_cli.command import (
+    checked_folder, EXIT_FAILED, EXIT_USAGE, non_negative, Parser, release_claims)
 from omp_cli.progress import ProgressBar
 from omp_cli.run_folder import format_summary, summary_of, write_run
 from omp_control.config import config_from_parameters, read_parameters
@@ -133,6 +134,14 @@ def check_split(args) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    try:
+        return run_launch(args)
+    finally:
+        release_claims()  # the run folder's claim (checked_folder)
+
+
+def run_launch(args) -> int:
+    """Run the graph of ``args``; the exit status."""
     options = {'simulation.duration': args.duration, 'run.mode': args.mode, 'run.rate': args.rate,
                'run.seed': args.seed, 'bag.compression': args.compression,
                'bag.max_size': args.split_size, 'bag.max_duration': args.split_duration}

@@ -19,6 +19,7 @@ import shutil
 import tempfile
 from typing import Iterator
 
+from omp_cli.command import CLAIM
 from omp_cli.figures import write_figures
 from omp_control.config import build_path, SimConfig, write_parameters
 from omp_sim.metrics import is_papers_case, PAPER, trajectory_summary
@@ -64,7 +65,13 @@ def staged(out: Path, replace: bool = False) -> Iterator[Path]:
     try:
         yield tmp
         if replace and out.exists():
-            shutil.rmtree(out)
+            for item in out.iterdir():
+                if item.name == CLAIM:  # the claim stays with the run that holds it
+                    continue
+                if item.is_dir() and not item.is_symlink():
+                    shutil.rmtree(item)
+                else:
+                    item.unlink()
         if not out.exists():
             os.replace(tmp, out)
             return
