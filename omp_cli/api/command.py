@@ -4,20 +4,23 @@ What every command shares: one error line and exit status 2 for bad input, never
 ``Parser`` is argparse's parser with its usage error in one line and a fixed width; ``add_jobs``,
 ``add_cluster`` and ``add_folder`` add the options commands share; ``finite`` and
 ``non_negative`` are option types that refuse NaN and inf (argparse's float takes them);
-``checked_folder`` vets a folder a command will write; ``warn_of`` says what is wrong with a
-bag a command works on (it goes on with what is intact); ``command`` runs a command's body,
-turning the project's errors into that one line and a closed pipe (``omp-bag-info BAG |
-head``) into a quiet end.
+``checked_folder`` vets and claims a folder a command will write; ``warn_of`` says what is
+wrong with a bag a command works on (it goes on with what is intact); ``command`` runs a
+command's body, turning the project's errors into that one line, SIGTERM into Ctrl-C's tidy
+end and a closed pipe (``omp-bag-info BAG | head``) into a quiet end.
 """
 
 from __future__ import annotations
 
 import argparse
+import fcntl
 import math
 import os
 from pathlib import Path
+import signal
 import sys
 import textwrap
+import threading
 from typing import Callable
 
 from omp_bag.errors import BagError
@@ -25,6 +28,8 @@ from omp_control.errors import ConfigError
 
 EXIT_FAILED = 1  # the run failed: a node failed, or the platform stopped and never drove again
 EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130  # Ctrl-C: 128 + SIGINT
+EXIT_TERMINATED = 143  # 128 + SIGTERM
 WIDTH = 99  # [characters] usage and help wrap here, whatever the terminal's width (COLUMNS)
 
 
@@ -82,10 +87,13 @@ def non_negative(text: str) -> float:
 
 def checked_folder(option: str, path: Path, may_hold: bool = False) -> Path:
     """
-    Return ``path`` if a command can make it its output folder, else raise ConfigError.
+    Claim ``path`` as this run's output folder and return it, else raise ConfigError.
 
     The folder may not exist yet, but nothing on its way may be a file; an existing folder must
-    be empty unless ``may_hold``.
+    be empty unless ``may_hold``. The claim is atomic: the folder is made and locked (CLAIM,
+    an flock the kernel drops when the process ends however it ends), so a second run into the
+    same folder, started at the same moment, is refused. ``command`` releases the claims of
+    its body when it ends, and removes a folder it made that is still empty.
     """
     if path.exists() and not path.is_dir():
         raise ConfigError(option, f'{path} exists and is not a folder')
@@ -94,9 +102,69 @@ def checked_folder(option: str, path: Path, may_hold: bool = False) -> Path:
             if not parent.is_dir():
                 raise ConfigError(option, f'{parent} is a file, not a folder')
             break
-    if not may_hold and path.is_dir() and any(path.iterdir()):
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        created = _make(path)
+    except OSError as err:
+        raise ConfigError(option, f'cannot make {path}: {err.strerror or err}') from None
+    claim = _lock(option, path, created)
+    if not may_hold and any(item.name != CLAIM for item in path.iterdir()):
+        _release(claim)
         raise ConfigError(option, f'{path} exists and is not empty')
+    _CLAIMS.append(claim)
     return path
+
+
+CLAIM = '.omp-run'  # the lock file of a folder a run is writing (see checked_folder)
+_CLAIMS: list[tuple[Path, int, bool]] = []  # this process's claims: folder, lock fd, made
+
+
+def _make(path: Path) -> bool:
+    try:
+        path.mkdir()
+    except FileExistsError:
+        return False
+    return True
+
+
+def _lock(option: str, path: Path, created: bool) -> tuple[Path, int, bool]:
+    """Take the folder's lock, or raise ConfigError if another live run holds it."""
+    lock = path / CLAIM
+    while True:
+        fd = os.open(lock, os.O_CREAT | os.O_RDWR, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.read(fd, 32).decode(errors='replace').strip() or 'unknown'
+            os.close(fd)
+            raise ConfigError(option, f'{path} is being written by another run '
+                                      f'(process {holder})') from None
+        try:
+            same = os.fstat(fd).st_ino == os.stat(lock).st_ino
+        except FileNotFoundError:  # its last holder let it go as we took it: take a new one
+            same = False
+        if same:
+            os.ftruncate(fd, 0)
+            os.write(fd, f'{os.getpid()}\n'.encode())
+            return path, fd, created
+        os.close(fd)
+
+
+def _release(claim: tuple[Path, int, bool]) -> None:
+    path, fd, created = claim
+    (path / CLAIM).unlink(missing_ok=True)
+    os.close(fd)
+    try:
+        if created and not any(path.iterdir()):
+            path.rmdir()
+    except OSError:  # gone, or filled meanwhile: either way not ours to remove
+        pass
+
+
+def release_claims() -> None:
+    """Let go of every output folder this process claimed (see checked_folder)."""
+    while _CLAIMS:
+        _release(_CLAIMS.pop())
 
 
 def add_jobs(parser: argparse.ArgumentParser) -> None:
@@ -127,10 +195,38 @@ def warn_of(prog: str, reader) -> None:
         print(f'{prog}: warning: {problem}', file=sys.stderr, flush=True)
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where Ctrl-C would be, so that a command ends the same tidy way."""
+
+
+_TERMINATIONS: list[int] = []  # the SIGTERMs the running command got
+
+
+def _terminated(signum, frame):
+    _TERMINATIONS.append(signum)
+    raise Terminated()
+
+
+def _was_terminated() -> bool:
+    return bool(_TERMINATIONS)
+
+
 def command(prog: str, body: Callable[[], int]) -> int:
-    """Run a command's body; its exit status (2 with one line for the project's errors)."""
+    """
+    Run a command's body; its exit status (2 with one line for the project's errors).
+
+    SIGTERM ends the body as Ctrl-C does (its workers ended, nothing half-written left), with
+    the status of a process that SIGTERM ended (EXIT_TERMINATED) where Ctrl-C gives 130.
+    """
+    _TERMINATIONS.clear()
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminated) if main_thread else None
     try:
-        return body()
+        code = body()
+        return EXIT_TERMINATED if code == EXIT_INTERRUPTED and _was_terminated() else code
+    except Terminated:
+        print(f'{prog}: terminated', file=sys.stderr, flush=True)
+        return EXIT_TERMINATED
     except (ConfigError, BagError) as err:
         print(f'{prog}: error: {err}', file=sys.stderr, flush=True)
         return EXIT_USAGE
@@ -138,3 +234,7 @@ def command(prog: str, body: Callable[[], int]) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0
+    finally:
+        release_claims()
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
