@@ -78,6 +78,8 @@ class PlantSimNode(OmpNode):
         self._latest: dict[int, tuple[int, float]] = {}  # realtime: wheel -> (stamp, voltage)
         self._sent_at = 0.0  # wall time the current frame was sent
         self._started = False
+        self._halt = threading.Event()  # realtime: the loop ends (the node is going away)
+        self._loop: threading.Thread | None = None
 
         self.pub_clock = self.create_publisher(Clock, topics.CLOCK, 10)
         self.pub_image = self.create_publisher(Image, topics.IMAGE, qos.SENSOR)
@@ -113,7 +115,9 @@ class PlantSimNode(OmpNode):
             with self._lock:
                 self.publish_frame()
         else:
-            threading.Thread(target=self.realtime_loop, name='plant_realtime', daemon=True).start()
+            self._loop = threading.Thread(target=self.realtime_loop, name='plant_realtime',
+                                          daemon=True)
+            self._loop.start()
         self.get_logger().info(f"started ({self.cfg.params['run.mode']}, {self.cfg.duration:g} s)")
         return True
 
@@ -157,6 +161,8 @@ class PlantSimNode(OmpNode):
         clock_steps = max(1, round(self.cfg.params['run.clock_period'] / dt))
         wall0 = time.monotonic()
         while self.sim.steps < self.end_steps:
+            if self._halt.is_set():
+                return
             with self._lock:
                 u = self.driven()
                 if self.sim.steps % substeps == 0:
@@ -171,6 +177,13 @@ class PlantSimNode(OmpNode):
                 time.sleep(max(delay, 0.0))
         with self._lock:
             self.publish_frame()
+
+    def destroy_node(self) -> None:
+        """End the realtime loop before the publishers it uses go away."""
+        self._halt.set()
+        if self._loop is not None:
+            self._loop.join()
+        super().destroy_node()
 
     def driven(self) -> tuple[float, float, float]:
         """

@@ -1,0 +1,31 @@
+"""
+A node stopped while it works ends cleanly: exit 0 and nothing alarming in its log.
+
+plant_sim's realtime loop runs on a thread of its own and publishes every clock period; a
+SIGINT while it runs (the launcher stopping the graph at the end of the run) must end that
+loop before the node's publishers go away, or the loop dies on a destroyed handle.
+"""
+
+from __future__ import annotations
+
+from helpers import EXPERIMENT, PAPER, wait_until
+from omp_control.config import write_parameters
+from omp_ros import topics
+import pytest
+from rosgraph_msgs.msg import Clock
+
+pytestmark = pytest.mark.nodes
+
+
+@pytest.mark.parametrize('stop_after', [3, 40])  # /clock messages seen: at once, and later
+def test_plant_sim_stopped_mid_realtime_run_ends_cleanly(start_node, probe, tmp_path,
+                                                          stop_after):
+    overrides = tmp_path / 'realtime.yaml'
+    write_parameters(
+        overrides, {'run.mode': 'realtime', 'run.rate': 1.0, 'simulation.duration': 600.0})
+    clock = probe.collect(Clock, topics.CLOCK, 10)
+    proc = start_node('plant_sim', config=(PAPER, EXPERIMENT, overrides))
+    wait_until(lambda: len(clock) >= stop_after, 30, f'{stop_after} clock messages')
+    assert proc.stop() == 0
+    log = proc.output()
+    assert 'Traceback' not in log and 'InvalidHandle' not in log, log[-3000:]
