@@ -13,7 +13,10 @@ and SIGKILL after a grace time), finalises the bag, writes DIR/summary.json (the
 omp-sim, from the recorded ground truth), DIR/trajectory.csv and the figures, and prints a
 summary beside the paper's figures. Exit status: 0; 2 for a bad configuration; 1 if a node
 failed, or published nothing for more than run.silent_periods periods (named on stderr), or
-the platform had to stop and never drove again (the run folder is written all the same).
+the platform had to stop and never drove again (the run folder is written all the same);
+130 if interrupted (Ctrl-C, SIGINT): the nodes are stopped as at the end, and the folder gets
+what ran (params.yaml, the finalised bag, the trajectory so far and a summary.json saying
+``interrupted``), so that omp-plot and omp-report read it as any other run.
 
 A graph across machines: each machine runs ``omp-launch --nodes`` with the nodes it holds
 and the same ``--domain``, ``--discovery subnet`` (or ``--peers``); each waits until the
@@ -25,6 +28,7 @@ nodes at the end. The one with bag_recorder gives ``--record DIR``, the others
 from __future__ import annotations
 
 import argparse
+import json
 import os
 from pathlib import Path
 import sys
@@ -32,10 +36,11 @@ import time
 
 from omp_bag.writer import COMPRESSION
 from omp_cli.api.command import (
-    checked_folder, EXIT_FAILED, EXIT_USAGE, non_negative, Parser, release_claims)
+    checked_folder, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, non_negative, Parser,
+    release_claims)
 from omp_cli.api.progress import ProgressBar
-from omp_cli.api.run_folder import format_summary, summary_of, write_run
-from omp_control.config import config_from_parameters, read_parameters
+from omp_cli.api.run_folder import format_summary, staged, summary_of, write_run
+from omp_control.config import config_from_parameters, read_parameters, write_parameters
 from omp_control.errors import ConfigError
 from omp_ros.processes import discovery_env, DISCOVERY_RANGES
 from omp_ros.recorded import trajectory_from_bag
@@ -169,6 +174,7 @@ def run_launch(args) -> int:
                    nodes=args.nodes, discovery=discovery,
                    recorded=run_dir is not None or args.recorded_elsewhere)
     failure = None
+    interrupted = False
     wall0 = time.monotonic()
     wall = 0.0
     try:
@@ -181,9 +187,15 @@ def run_launch(args) -> int:
     except NodeFailed as err:
         failure = err
     except KeyboardInterrupt:
-        failure = NodeFailed('omp-launch', 'interrupted')
+        interrupted = True
+        wall = time.monotonic() - wall0
     finally:
         codes = run.shutdown()
+    info = {'config': args.config, 'duration_s': cfg.duration, 'period_s': cfg.period,
+            'mode': cfg.params['run.mode'], 'error_source': cfg.params['master.error_source'],
+            'seed': cfg.params['run.seed'], 'wall_time_s': wall}
+    if interrupted:
+        return finish_interrupted(run_dir, cfg, info, run.sim_time, run.silences)
     bad = [f'{name} exited with status {code}' for name, code in codes.items() if code != 0]
     if failure is not None or bad:
         print(f'omp-launch: error: {failure or bad[0]}', file=sys.stderr)
@@ -199,18 +211,43 @@ def run_launch(args) -> int:
     if run_dir is None:
         return EXIT_FAILED if silences else 0
     result = trajectory_from_bag(run_dir / 'bag', cfg)
-    summary = summary_of(
-        result, cfg,
-        {
-            'config': args.config, 'duration_s': cfg.duration, 'period_s': cfg.period,
-            'mode': cfg.params['run.mode'], 'error_source': cfg.params['master.error_source'],
-            'seed': cfg.params['run.seed'], 'wall_time_s': wall},
-        silences,
-    )
+    summary = summary_of(result, cfg, info, silences)
     write_run(run_dir, result, summary, cfg.params)
     print(format_summary(summary, cfg))
     print(f'wrote {run_dir}/ (bag, params.yaml, summary.json, trajectory.csv, figures, logs)')
     return EXIT_FAILED if summary['failed'] else 0
+
+
+def finish_interrupted(run_dir: Path | None, cfg, info: dict, at: float, silences) -> int:
+    """
+    Write what an interrupted run recorded, so that the tools can read its folder; exit 130.
+
+    The bag is finalised by the recorder's own stop; beside it go params.yaml, the
+    trajectory up to the interrupt and a summary that says the run was interrupted (and so
+    failed) at ``at`` s of sim time.
+    """
+    print(f'omp-launch: interrupted at {at:.3f} s of sim time', file=sys.stderr)
+    if run_dir is None or not (run_dir / 'bag' / 'metadata.yaml').is_file():
+        return EXIT_INTERRUPTED
+    info = {**info, 'interrupted_at_s': at}
+    failed = f'interrupted at {at:.3f} s of sim time'
+    try:
+        result = trajectory_from_bag(run_dir / 'bag', cfg)
+    except ValueError:  # not one period recorded: the parameters and why, no trajectory
+        with staged(run_dir) as tmp:
+            write_parameters(tmp / 'params.yaml', cfg.params)
+            (tmp / 'summary.json').write_text(json.dumps(
+                {'interrupted': True, 'failed': failed, 'run': info,
+                 'notes': ['no period was recorded before the interrupt']}, indent=2) + '\n',
+                encoding='utf-8')
+        return EXIT_INTERRUPTED
+    summary = summary_of(result, cfg, info, silences)
+    summary['interrupted'] = True
+    summary['failed'] = failed
+    write_run(run_dir, result, summary, cfg.params, figures=len(result.t) > 1)
+    print(f'omp-launch: wrote what ran to {run_dir}/ (bag, params.yaml, summary.json, '
+          'trajectory.csv, logs)', file=sys.stderr)
+    return EXIT_INTERRUPTED
 
 
 if __name__ == '__main__':

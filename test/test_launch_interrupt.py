@@ -1,0 +1,52 @@
+"""
+Ctrl-C on omp-launch: the graph stops as at the end, and the folder holds what ran.
+
+An interrupted run exits 130, as the other tools do, and leaves a run folder the tools read as
+any other: params.yaml, the finalised bag, the trajectory up to the interrupt and a summary
+that says the run was interrupted (so failed) and when, in sim time.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+
+from helpers import EXPERIMENT, PAPER
+from omp_bag.reader import BagReader
+from omp_cli import launch, plot, report
+import pytest
+
+pytestmark = pytest.mark.nodes
+INTERRUPT_AT = 1.5  # [s] of sim time
+
+
+class Interrupted(launch.GraphRun):
+    """The graph run, Ctrl-C'd once INTERRUPT_AT s of sim time have run."""
+
+    def run_to_end(self, wall_timeout, progress=None):
+        self.spin_until(lambda: self.sim_time >= INTERRUPT_AT, 60.0, None)
+        raise KeyboardInterrupt
+
+
+def test_an_interrupted_run_exits_130_and_leaves_a_folder_the_tools_read(
+        tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(launch, 'GraphRun', Interrupted)
+    out = tmp_path / 'run'
+    code = launch.main(['--config', str(PAPER), '--config', str(EXPERIMENT), '--duration', '30',
+                        '--record', str(out)])
+    err = capsys.readouterr().err
+    assert code == 130, err
+    assert 'omp-launch: interrupted at ' in err and 'Traceback' not in err
+    summary = json.loads((out / 'summary.json').read_text())
+    at = summary['run']['interrupted_at_s']
+    assert summary['interrupted'] is True and summary['failed'].startswith('interrupted at')
+    assert INTERRUPT_AT <= at < 30.0
+    with open(out / 'trajectory.csv', newline='') as f:
+        t = [float(row['t']) for row in csv.DictReader(f)]
+    period = 0.075
+    assert t[0] == 0.0 and round(t[-1] / period) >= round(INTERRUPT_AT / period) - 1
+    assert (out / 'params.yaml').is_file() and (out / 'bag' / 'metadata.yaml').is_file()
+    assert BagReader(out / 'bag').problems() == []  # finalised, nothing lost
+    assert plot.main([str(out), '--out', str(tmp_path / 'figures')]) == 0  # no --config needed
+    assert report.main([str(out)]) == 0
+    assert launch.main(['--config', str(PAPER), '--record', str(out)]) == 2  # the folder's taken
