@@ -18,8 +18,8 @@ pytestmark = pytest.mark.nodes
 
 
 @pytest.mark.parametrize('stop_after', [3, 40])  # /clock messages seen: at once, and later
-def test_plant_sim_stopped_mid_realtime_run_ends_cleanly(start_node, probe, tmp_path,
-                                                          stop_after):
+def test_plant_sim_stopped_mid_realtime_run_ends_cleanly(
+        start_node, probe, tmp_path, stop_after):
     overrides = tmp_path / 'realtime.yaml'
     write_parameters(
         overrides, {'run.mode': 'realtime', 'run.rate': 1.0, 'simulation.duration': 600.0})
