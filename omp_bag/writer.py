@@ -16,8 +16,10 @@ storage presets do: the compression is the storage's own, so metadata.yaml's
 and every MCAP reader reads the files as they are. Splitting is rosbag2's: a new file once
 the current one holds ``max_bytes`` [B] (max_bagfile_size; it is checked as chunks are
 written, so a file passes it by at most a chunk) or spans ``max_duration`` [ns] of log time
-(max_bagfile_duration); 0 never splits. Each file is whole on its own: it declares every
-topic declared before it.
+(max_bagfile_duration); 0 never splits. A file holds at least one chunk: a split size below
+``chunk_size`` is refused (it would open a file for every message, and a recorder doing so
+falls behind the graph). Each file is whole on its own: it declares every topic declared
+before it.
 
     with BagWriter("runs/x/bag", compression="zstd", max_bytes=100 * 2**20) as bag:
         bag.add_topic("/clock", "rosgraph_msgs/msg/Clock", [qos_dict])
@@ -108,6 +110,14 @@ def metadata(topics: list[Topic], files: list[FileStats]) -> dict:
     }
 
 
+def split_size_problem(max_bytes: int, chunk_size: int) -> str | None:
+    """Return why files split at ``max_bytes`` [B] cannot hold a chunk each, or None."""
+    if 0 < max_bytes < chunk_size:
+        return (f'must be 0 (one file) or at least the chunk size, {chunk_size} B: a file '
+                'holds at least one chunk')
+    return None
+
+
 class BagWriter:
     """A rosbag2 bag folder being written: topics declared, messages added, closed once."""
 
@@ -118,6 +128,9 @@ class BagWriter:
             raise BagError(f'compression {compression!r}: none, lz4 or zstd')
         if max_bytes < 0 or max_duration < 0:
             raise BagError(f'a split at {max_bytes} B or {max_duration} ns: must be >= 0')
+        problem = split_size_problem(max_bytes, chunk_size)
+        if problem:
+            raise BagError(f'a split at {max_bytes} B: {problem}')
         if file_name is not None and (max_bytes or max_duration):
             raise BagError(f'{file_name}: a bag of one named file does not split')
         self.folder = Path(folder)

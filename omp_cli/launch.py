@@ -34,7 +34,7 @@ from pathlib import Path
 import sys
 import time
 
-from omp_bag.writer import COMPRESSION
+from omp_bag.writer import COMPRESSION, split_size_problem
 from omp_cli.api.command import (
     checked_folder, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, non_negative, Parser,
     release_claims)
@@ -156,6 +156,10 @@ def run_launch(args) -> int:
         check_split(args)
         flat = read_parameters(args.config)
         cfg = config_from_parameters({**flat, **overrides})
+        problem = split_size_problem(cfg.params['bag.max_size'], cfg.params['bag.chunk_size'])
+        if problem:
+            raise ConfigError('--split-size' if args.split_size is not None else 'bag.max_size',
+                              f'{problem}, got {cfg.params["bag.max_size"]}')
         run_dir = None
         if not (args.no_record or args.recorded_elsewhere):
             run_dir = Path(args.record or f'runs/{time.strftime("%Y%m%d-%H%M%S")}')
@@ -212,10 +216,29 @@ def run_launch(args) -> int:
         return EXIT_FAILED if silences else 0
     result = trajectory_from_bag(run_dir / 'bag', cfg)
     summary = summary_of(result, cfg, info, silences)
+    lost = lost_periods(result, cfg)
+    if lost:
+        summary['lost_periods'] = lost
+        summary['failed'] = lost
+        print(f'omp-launch: error: {lost}', file=sys.stderr)
     write_run(run_dir, result, summary, cfg.params)
     print(format_summary(summary, cfg))
     print(f'wrote {run_dir}/ (bag, params.yaml, summary.json, trajectory.csv, figures, logs)')
     return EXIT_FAILED if summary['failed'] else 0
+
+
+def lost_periods(result, cfg) -> str:
+    """
+    Say how many of the run's periods the bag lacks ('' if none): what a recorder lost.
+
+    Every period from t = 0 to the end has its ground truth in the bag of a whole run; a
+    recorder that falls behind the graph drops messages, and the run fails saying so.
+    """
+    missing = cfg.periods - len(result.t)
+    if missing <= 0:
+        return ''
+    return (f"the bag lost {missing} of the run's {cfg.periods} periods (its ground truth "
+            f'holds {len(result.t)}): bag_recorder fell behind the graph')
 
 
 def finish_interrupted(run_dir: Path | None, cfg, info: dict, at: float, silences) -> int:

@@ -26,7 +26,8 @@ import shutil
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from omp_bag.writer import BagWriter, INFINITE
+from omp_bag.writer import BagWriter, INFINITE, split_size_problem
+from omp_control.errors import ConfigError
 from omp_control.parameters import BAG
 from omp_ros import qos, topics
 from omp_ros.declare import declare
@@ -73,6 +74,9 @@ class BagRecorderNode(OmpNode):
     def __init__(self):
         super().__init__()
         p = declare(self, BAG)
+        problem = split_size_problem(p['bag.max_size'], p['bag.chunk_size'])
+        if problem:
+            raise ConfigError('bag.max_size', f'{problem}, got {p["bag.max_size"]}')
         self.bag = BagWriter(
             p['bag.folder'], chunk_size=p['bag.chunk_size'], compression=p['bag.compression'],
             max_bytes=p['bag.max_size'], max_duration=round(p['bag.max_duration'] * 1e9))
