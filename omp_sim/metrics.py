@@ -229,6 +229,40 @@ def failure(stops: list[dict], line_seen: bool | None = None) -> str | None:
     return None
 
 
+def goal_reached(stops: list[dict], result: Trajectory, path: ReferencePath,
+                 params: dict) -> dict | None:
+    """
+    Return the last stop as the end of an open path reached, or None if it is not that.
+
+    On an open path the line ends, the camera loses it and the master stops the platform: a
+    goal reached, not a failure, when the stop came to rest for good with the path's end in
+    the camera's view (within the floor footprint's half diagonal, from the point under
+    the image centre) at the last frame that saw the line. The stop's figures, and how far
+    from the end the platform came to rest.
+    """
+    if path.closed or not stops or 'camera.width' not in params:
+        return None
+    last = stops[-1]
+    if last['resumed_s'] is not None or last['rest_s'] is None:
+        return None
+    end = path.sample(path.length)
+    x, y, theta = (result.columns[k] for k in ('x', 'y', 'theta'))
+    k0 = int(np.searchsorted(result.t, last['at_s']))
+    kr = int(np.searchsorted(result.t, last['at_s'] + last['rest_s']))
+    found = result.columns.get('line_found')
+    if found is not None:  # the last frame that saw the line: the master held it from there
+        seen = np.flatnonzero(found[:k0] == 1.0)
+        k0 = int(seen[-1]) if seen.size else k0
+    dx, dy = params['camera.mount_offset']  # [m] platform frame
+    view_x = x[k0] + dx * np.cos(theta[k0]) - dy * np.sin(theta[k0])
+    view_y = y[k0] + dx * np.sin(theta[k0]) + dy * np.cos(theta[k0])
+    reach = 0.5 * params['camera.metres_per_pixel'] * math.hypot(
+        params['camera.width'], params['camera.height'])  # [m]
+    if math.hypot(float(end.x) - view_x, float(end.y) - view_y) > reach:
+        return None
+    return {**last, 'end_distance_m': math.hypot(float(end.x) - x[kr], float(end.y) - y[kr])}
+
+
 def along_track_error(result: Trajectory, path: ReferencePath) -> tuple[float, float] | None:
     """
     Return how far the master's along-track estimate strays: (largest |error| [m], from [s]).
@@ -256,8 +290,9 @@ def trajectory_summary(result: Trajectory, params: dict) -> dict:
 
     The true errors, wheel speeds and velocity; the stops (``stop_events``, at rest under the
     run's ``params`` master.rest_speed and master.rest_rate) where the run has the master's
-    measurements: a period is stopped when the master measured no e_p; with the camera's
-    ``line_found``, a run whose camera never saw the line says so; with the camera, how
+    measurements: a period is stopped when the master measured no e_p; the last stop at the
+    end of an open path is the goal reached (``goal_reached``), not a failure; with the
+    camera's ``line_found``, a run whose camera never saw the line says so; with the camera, how
     far the along-track estimate strays (``along_track_error``); and under ``control`` the
     figures that compare control laws (``control_metrics``).
     """
@@ -275,7 +310,10 @@ def trajectory_summary(result: Trajectory, params: dict) -> dict:
         along if along is not None else (None, None))
     summary['stops'] = stops
     seen = result.columns.get('line_found')
-    summary['failed'] = failure(stops, None if seen is None else bool(np.any(seen == 1.0)))
+    goal = goal_reached(stops, result, build_path(params), params)
+    summary['goal_reached'] = goal
+    summary['failed'] = failure(stops[:-1] if goal else stops,
+                                None if seen is None else bool(np.any(seen == 1.0)))
     summary['control'] = control_metrics(
         result.t, result.array('e_x', 'e_y', 'e_theta'), result.array('u1', 'u2', 'u3'),
         params['plant.u_max'])

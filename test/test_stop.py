@@ -7,6 +7,7 @@ whole camera loop running off the end of a line; then the unstable loop of a 0.5
 which used to coast on at 0 V and now ends at rest, its run marked failed.
 """
 
+import json
 import math
 
 from helpers import EXPERIMENT, PAPER
@@ -163,7 +164,16 @@ def test_the_camera_loop_stops_where_the_line_ends_within_the_models_limit(off_t
     assert d_min <= stop['distance_m'] <= d_min + v * cfg.period / 2
     assert stop['rest_s'] <= (math.ceil(t_min / cfg.period) + 1) * cfg.period + 1e-9
     assert stop['resumed_s'] is None
-    assert summary['failed'] == f"stopped at {stop['at_s']:.3f} s and never drove again"
+    # the end of the line is the goal reached, not a failure
+    goal = summary['goal_reached']
+    assert summary['failed'] is None and goal == {**stop, 'end_distance_m': goal['end_distance_m']}
+    at_rest = result.t == stop['at_s'] + stop['rest_s']
+    assert goal['end_distance_m'] == pytest.approx(
+        math.hypot(1.0 - result.columns['x'][at_rest][0], result.columns['y'][at_rest][0]))
+    # the same stop on a line that goes on (its end out of the camera's view) is a failure
+    longer = trajectory_summary(result, {**cfg.params, 'path.end': [2.0, 0.0]})
+    assert longer['goal_reached'] is None
+    assert longer['failed'] == f"stopped at {stop['at_s']:.3f} s and never drove again"
     v_end = result.velocity()[-1]
     assert math.hypot(v_end[0], v_end[1]) < REST_SPEED and abs(v_end[2]) < REST_RATE
     assert np.abs(result.array('u1', 'u2', 'u3')).max() <= cfg.u_max
@@ -228,3 +238,18 @@ def test_a_start_with_no_line_in_view_stays_stopped_and_says_so():
                                  'the start')
     assert np.all(result.array('u1', 'u2', 'u3') == 0.0)
     assert np.allclose(result.array('x', 'y'), [0.5, 0.0])
+
+
+def test_omp_sim_reports_the_end_of_an_open_path_as_the_goal_reached(tmp_path, capsys):
+    """The camera loop along the 1 m line for longer than it lasts: exit 0, the goal named."""
+    out = tmp_path / 'run'
+    code = sim.main(['--config', str(PAPER), '--config', str(PAPER.parent / 'track_line.yaml'),
+                     '--config', str(EXPERIMENT), '--mode', 'components', '--duration', '90',
+                     '--no-figures', '--out', str(out)])
+    printed = capsys.readouterr().out
+    summary = json.loads((out / 'summary.json').read_text())
+    assert code == 0 and summary['failed'] is None and 'RUN FAILED' not in printed
+    goal = summary['goal_reached']
+    assert goal['resumed_s'] is None and 0.0 < goal['end_distance_m'] < 0.1
+    assert (f"goal reached: the end of the path, stopped at {goal['at_s']:.3f} s and at rest "
+            f"{goal['end_distance_m'] * 1e3:.1f} mm from it") in printed

@@ -148,6 +148,10 @@ def format_summary(summary: dict, cfg: SimConfig) -> str:
         lines.append("(not the paper's circle at its speed: nothing to set beside the paper's)")
     lines += [f'({note})' for note in summary.get('notes', [])]
     lines += format_stops(summary.get('stops', []))
+    goal = summary.get('goal_reached')
+    if goal:
+        lines.append(f"goal reached: the end of the path, stopped at {goal['at_s']:.3f} s and at "
+                     f"rest {goal['end_distance_m'] * 1e3:.1f} mm from it")
     lines += [f"silent: {s['node']} published nothing from {s['from_s']:.3f} s to "
               f"{s['to_s']:.3f} s ({s['periods']} periods)" for s in summary.get('silences', [])]
     if summary.get('failed'):
