@@ -22,7 +22,9 @@ A graph across machines: each machine runs ``omp-launch --nodes`` with the nodes
 and the same ``--domain``, ``--discovery subnet`` (or ``--peers``); each waits until the
 whole graph is connected, the one with plant_sim starts the plant, and each stops its own
 nodes at the end. The one with bag_recorder gives ``--record DIR``, the others
-``--recorded-elsewhere`` (wait for the recorder) or ``--no-record``.
+``--recorded-elsewhere`` (wait for the recorder) or ``--no-record``. The sides agree on the
+run: a side without plant_sim asks it for its duration, period, mode, rate and clock start,
+and refuses a run that differs (one line naming the parameter, exit 2, nothing kept).
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ import argparse
 import json
 import os
 from pathlib import Path
+import shutil
 import sys
 import time
 
@@ -177,7 +180,7 @@ def run_launch(args) -> int:
                    log_dir=run_dir / 'logs' if run_dir else None, domain=args.domain,
                    nodes=args.nodes, discovery=discovery,
                    recorded=run_dir is not None or args.recorded_elsewhere)
-    failure = None
+    failure = refused = None
     interrupted = False
     wall0 = time.monotonic()
     wall = 0.0
@@ -190,11 +193,18 @@ def run_launch(args) -> int:
         wall = time.monotonic() - wall0
     except NodeFailed as err:
         failure = err
+    except ConfigError as err:  # the other side of a graph across machines runs another run
+        refused = err
     except KeyboardInterrupt:
         interrupted = True
         wall = time.monotonic() - wall0
     finally:
         codes = run.shutdown()
+    if refused is not None:
+        if run_dir is not None:  # made for this run: nothing of it stays
+            shutil.rmtree(run_dir, ignore_errors=True)
+        print(f'omp-launch: error: {refused}', file=sys.stderr)
+        return EXIT_USAGE
     info = {'config': args.config, 'duration_s': cfg.duration, 'period_s': cfg.period,
             'mode': cfg.params['run.mode'], 'error_source': cfg.params['master.error_source'],
             'seed': cfg.params['run.seed'], 'wall_time_s': wall}

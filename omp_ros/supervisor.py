@@ -35,13 +35,16 @@ import time
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
 from omp_control.config import SimConfig, write_parameters
+from omp_control.errors import ConfigError
 from omp_ros import qos, topics
 from omp_ros.msgs import stamp_ns
 from omp_ros.processes import (executable, GRACE, ManagedProcess, node_env, reserve_domain_id)
+from rcl_interfaces.srv import GetParameters
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
@@ -121,6 +124,10 @@ class Silence:
     def __str__(self) -> str:
         return (f'{self.node} published nothing from {self.start:.3f} s to {self.end:.3f} s '
                 f'of the run ({self.periods} periods)')
+
+
+#: the parameters every side of a graph across machines must share (GraphRun.check_agreement)
+AGREED = ('simulation.duration', 'controller.period', 'run.mode', 'run.rate', 'run.clock_start')
 
 
 class NodeFailed(RuntimeError):
@@ -225,6 +232,7 @@ class GraphRun:
         self.wait_connected(connect_timeout)
         self.wait_matched(connect_timeout)
         if 'plant_sim' not in self.processes:
+            self.check_agreement(connect_timeout)
             return  # the machine with the plant starts it
         client = self.node.create_client(Trigger, '/plant_sim/start')
         self.spin_until(
@@ -232,6 +240,26 @@ class GraphRun:
         future = client.call_async(Trigger.Request())
         self.spin_until(
             future.done, connect_timeout, lambda: ('plant_sim', '~/start did not answer'))
+
+    def check_agreement(self, timeout: float) -> None:
+        """
+        Raise ConfigError unless plant_sim, on another machine, runs the run this side runs.
+
+        Its parameters of AGREED are asked of its parameter service; a side whose duration,
+        period, mode, rate or clock start differ would wait for a clock that never comes.
+        """
+        client = self.node.create_client(GetParameters, '/plant_sim/get_parameters')
+        self.spin_until(client.service_is_ready, timeout,
+                        lambda: ('plant_sim', 'no parameter service'))
+        future = client.call_async(GetParameters.Request(names=list(AGREED)))
+        self.spin_until(future.done, timeout,
+                        lambda: ('plant_sim', 'its parameter service did not answer'))
+        for name, value in zip(AGREED, future.result().values):
+            there = parameter_value_to_python(value)
+            here = self.cfg.params[name]
+            if there is not None and there != here:
+                raise ConfigError(name, f'{here!r} here, {there!r} where plant_sim runs: every '
+                                        'side of the graph must run the same')
 
     def wait_connected(self, timeout: float) -> None:
         links = expected_links(self.cfg)
