@@ -1,12 +1,13 @@
 # Two commands on a fresh machine with python3 (3.10 to 3.13):
 #   make demo   the main job (creates .venv with the pinned dependencies first)
 #   make test   every test (same set-up)
+#   make docs   the generated pages of docs/ (test/test_docs.py fails when one is stale)
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench compare floor clean
+.PHONY: demo test bench compare floor docs clean
 
 demo: $(STAMP)
 	tools/isolated $(PY) -m omp_cli.launch --config config/paper_circle.yaml --config config/paper_experiment.yaml \
@@ -35,6 +36,10 @@ floor: $(STAMP)
 	$(PY) -m omp_cli.sim --mode components --config config/paper_circle.yaml \
 		--config config/paper_experiment.yaml --config config/camera_features.yaml \
 		--config config/paper_floor.yaml --out runs/floor-$$(date +%Y%m%d-%H%M%S)
+
+# the generated pages of docs/ (docs/parameters.md: every parameter, from the table)
+docs: $(STAMP)
+	$(PY) tools/generate_docs.py
 
 $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	@$(PYTHON) -c 'import sys; v = sys.version_info[:2]; sys.exit(0 if (3, 10) <= v <= (3, 13) else \

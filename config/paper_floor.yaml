@@ -12,12 +12,9 @@
     plant:
       dead_zone: 0.0214    # [V] motor dead-zone (calibrated)
       coulomb: 0.0114      # [N] Coulomb friction a wheel (calibrated)
-      floor_slope: 0.000845  # [rad] RMS slope of the uneven floor (calibrated) ...
-      floor_wavelength: 0.5  # [m] ... in waves this long
-      ripple: 0.04         # [1] omni rollers: 4 % change of the effective radius ...
-      rollers: 12          # [1] ... with 12 rollers a row
+      floor_slope: 0.000845  # [rad] RMS slope of the uneven floor (calibrated), waves of 0.5 m
+      ripple: 0.04         # [1] omni rollers: 4 % change of the effective radius, 12 rollers a row
       backlash: 0.02       # [rad] gear backlash at the wheel
-      backlash_speed: 2.0  # [rad/(s V)] crossed at this speed a volt
       mu: 0.6              # [1] rubber rollers on a hard floor
     track:
       section_width: 0.0259  # [m] every other 30 cm of the line is tape 25.9 mm wide (calibrated)

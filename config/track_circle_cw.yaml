@@ -7,14 +7,6 @@
   ros__parameters:
     path:
       type: circle
-      radius: 0.3          # [m]
-      center: [0.0, 0.0]   # [m]
       direction: cw
-      start_angle: 0.0     # [rad] polar angle of arc length 0
-    reference:
-      s0: 0.0              # [m]
     initial:
       pose: [0.35, 0.03, -1.761]  # [m, m, rad]
-      velocity: [0.0, 0.0, 0.0]  # [m/s, m/s, rad/s]
-    simulation:
-      duration: 148.4      # [s] one lap at v_R = 0.0127 m/s

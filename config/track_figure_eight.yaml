@@ -15,6 +15,5 @@
       s0: 0.3              # [m] the reference starts 30 cm along the path
     initial:
       pose: [0.2013, 0.2089, 0.577]  # [m, m, rad]
-      velocity: [0.0, 0.0, 0.0]  # [m/s, m/s, rad/s]
     simulation:
       duration: 120.0      # [s] 1.52 m of its 2.44 m lap at v_R = 0.0127 m/s

@@ -13,6 +13,5 @@
       s0: 0.1              # [m] the reference starts 10 cm along the path
     initial:
       pose: [0.08, 0.03, 0.19]  # [m, m, rad]
-      velocity: [0.0, 0.0, 0.0]  # [m/s, m/s, rad/s]
     simulation:
       duration: 65.0      # [s] to 0.93 m along the line at v_R = 0.0127 m/s

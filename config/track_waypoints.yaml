@@ -14,6 +14,5 @@
       s0: 0.0              # [m]
     initial:
       pose: [0.45, -0.03, 1.761]  # [m, m, rad]
-      velocity: [0.0, 0.0, 0.0]  # [m/s, m/s, rad/s]
     simulation:
       duration: 170.0      # [s] one lap (2.16 m) at v_R = 0.0127 m/s

@@ -34,11 +34,12 @@ from omp_bag.writer import COMPRESSION
 from omp_cli.command import checked_folder, EXIT_FAILED, EXIT_USAGE, non_negative, Parser
 from omp_cli.progress import ProgressBar
 from omp_cli.run_folder import format_summary, summary_of, write_run
-from omp_control.config import config_from_parameters, read_parameters
+from omp_control.config import read_parameters
 from omp_control.errors import ConfigError
 from omp_ros.processes import discovery_env, DISCOVERY_RANGES
 from omp_ros.recorded import trajectory_from_bag
 from omp_ros.supervisor import graph_nodes, GraphRun, NodeFailed
+from omp_sim.components import graph_config
 
 
 def build_parser() -> Parser:
@@ -140,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         check_split(args)
         flat = read_parameters(args.config)
-        cfg = config_from_parameters({**flat, **overrides})
+        cfg = graph_config({**flat, **overrides})
         run_dir = None
         if not (args.no_record or args.recorded_elsewhere):
             run_dir = Path(args.record or f'runs/{time.strftime("%Y%m%d-%H%M%S")}')

@@ -1,10 +1,12 @@
 """
 ``omp-sim``: the offline closed-loop simulation, from a YAML configuration to a run folder.
 
-    omp-sim --config config/paper_circle.yaml --out runs/paper [--duration S] [--period S]
+    omp-sim [--config FILE ...] --out runs/paper [--duration S] [--period S]
             [--mode ideal|components]
 
-(``--config`` may be repeated: later parameters files override earlier ones, as in ROS.)
+(``--config`` may be repeated: later parameters files override earlier ones, as in ROS; each
+parameter no file names takes its default, the paper's, so that ``omp-sim --out DIR`` alone
+runs the paper's simulation.)
 
 writes DIR/trajectory.csv, DIR/summary.json and DIR/*.png. A bad configuration or option
 prints one line, ``omp-sim: error: <field>: <what is wrong>``, and exits with status 2
@@ -29,8 +31,9 @@ from omp_sim.ideal import simulate
 
 def build_parser() -> Parser:
     parser = Parser(prog='omp-sim', description=__doc__.split('\n\n')[0])
-    parser.add_argument('--config', required=True, action='append', metavar='FILE',
-                        help='ROS 2 parameters file; repeat to override (later wins)')
+    parser.add_argument('--config', action='append', default=[], metavar='FILE',
+                        help='ROS 2 parameters file; repeat to override (later wins); '
+                        "default: none, the paper's simulation (every parameter's default)")
     add_folder(parser, 'run folder to write', 'write the CSV and summary only')
     parser.add_argument(
         '--duration', type=float, metavar='S', help="simulated time [s] (default: the config's)")

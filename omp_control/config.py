@@ -1,12 +1,14 @@
 """
-Simulation configuration: a ROS 2 parameters file read into a validated ``SimConfig``.
+Configuration: ROS 2 parameters files read into a validated ``SimConfig`` or ``ControlConfig``.
 
-The file's ``/**: ros__parameters:`` mapping holds the parameters of omp_control.parameters
+The file's ``/**: ros__parameters:`` mapping holds parameters of omp_control.parameters
 (sections platform, controller, path, reference, plant, initial, simulation, and for the
 sensor-level components and the node graph camera, line_detector, compass, magnetometer,
-encoder, servo, master, run). Several files may be given; later ones override earlier ones,
-as repeated ``--params-file`` options do in ROS. Every error is a ConfigError naming the
-dotted parameter (``platform.m``) at fault.
+encoder, servo, master, run); each it leaves out takes the table's default (the paper's).
+Several files may be given; later ones override earlier ones, as repeated ``--params-file``
+options do in ROS. Every error is a ConfigError naming the dotted parameter (``platform.m``)
+at fault. ``ControlConfig`` is the controller's side (the master's), ``SimConfig`` adds the
+simulator's: the plant, the initial state, the duration.
 """
 
 from __future__ import annotations
@@ -23,9 +25,9 @@ from omp_control.controller import gain_matrix
 from omp_control.errors import ConfigError
 from omp_control.laws import make_law
 from omp_control.model import PlatformParams
-from omp_control.parameters import ALL, CORE, GRAPH, ros_parameters, validate
+from omp_control.parameters import (
+    ALL, MASTER_NODE, read_by, ros_parameters, validate)
 from omp_control.paths import PATH_TYPES, ReferencePath
-from omp_control.validation import detector_rows
 import yaml
 
 PATH_SECTION = 'path.'  # the reference path's parameters: path.type and that type's keys
@@ -56,20 +58,36 @@ ParametersLoader.add_implicit_resolver(_FLOAT, re.compile(r"""^(?:
 
 
 @dataclass(frozen=True)
-class SimConfig:
-    """Everything one closed-loop run needs, validated; ``params`` keeps every flat parameter."""
+class ControlConfig:
+    """
+    The controller's side, validated: what the master reads (``params``: its flat parameters).
+
+    The platform model and the law's gains, the control period, the path and the reference,
+    the plant step its model predicts with and the supply's limit it saturates to.
+    """
 
     params: dict
     platform: PlatformParams  # the controller's model (Table 1)
-    plant_platform: PlatformParams  # the plant's: the model with plant.scale_* applied
     K1: np.ndarray  # [1/s] 3x3 symmetric positive definite
     K2: np.ndarray  # [1/s] 3x3 symmetric positive definite
     period: float  # [s] control period (zero-order hold)
     path: ReferencePath
     v_R: float  # [m/s] reference speed
     s0: float  # [m] reference arc length at t = 0
-    dt: float  # [s] plant integration step
+    dt: float  # [s] plant integration step (the model's prediction)
     u_max: float  # [V] motor voltage limit
+
+    @property
+    def substeps(self) -> int:
+        """Plant steps per control period."""
+        return round(self.period / self.dt)
+
+
+@dataclass(frozen=True)
+class SimConfig(ControlConfig):
+    """Everything one closed-loop run needs: the controller's side and the simulator's."""
+
+    plant_platform: PlatformParams  # the plant's: the model with plant.scale_* applied
     pose0: tuple[float, float, float]  # [m, m, rad] initial posture x1(0)
     velocity0: tuple[float, float, float]  # [m/s, m/s, rad/s] initial velocity x2(0)
     duration: float  # [s]
@@ -85,12 +103,7 @@ class SimConfig:
         changes = {name: value for name, value in (('simulation.duration', duration),
                                                    ('controller.period', period))
                    if value is not None}
-        return config_from_parameters({**self.params, **changes}, extra=())
-
-    @property
-    def substeps(self) -> int:
-        """Plant steps per control period."""
-        return round(self.period / self.dt)
+        return config_from_parameters({**self.params, **changes})
 
     @property
     def periods(self) -> int:
@@ -154,34 +167,47 @@ def load_config(paths: str | Path | Sequence[str | Path]) -> SimConfig:
     return config_from_parameters(read_parameters(paths))
 
 
-def config_from_parameters(flat: dict, extra=GRAPH) -> SimConfig:
+def control_config(flat: dict) -> ControlConfig:
+    """Validate the master's parameters (read_by(MASTER_NODE): no plant, no simulation)."""
+    return ControlConfig(**_control_side(validate(_without_clock(flat), read_by(MASTER_NODE))))
+
+
+def config_from_parameters(flat: dict) -> SimConfig:
     """
     Validate flat parameters (names as in omp_control.parameters) into a SimConfig.
 
-    ``extra``: the parameters required besides CORE (by default all of the graph's).
+    Each parameter left out takes its default; ``params`` holds them all (and the chosen law's
+    own), but for those given per node or per run (wheel, bag.folder), checked when present.
     """
-    required = CORE + tuple(extra)
-    others = [s for s in ALL if s not in required]
-    p = validate({k: v for k, v in flat.items() if k != 'use_sim_time'}, required, others)
-    platform = _prefixed('platform.', lambda: PlatformParams(**_section(p, 'platform')))
+    p = validate(_without_clock(flat), [s for s in ALL if s.default is not None],
+                 [s for s in ALL if s.default is None])
+    control = _control_side(p)
+    platform = control['platform']
     scaled = ('m', 'I', 'delta', 'beta', 'r')  # the plant's: the model's times plant.scale_*
     plant_platform = dataclasses.replace(
         platform, **{k: getattr(platform, k) * p[f'plant.scale_{k}'] for k in scaled})
+    check_size(p['simulation.duration'], control['period'])
+    return SimConfig(
+        **control, plant_platform=plant_platform, pose0=tuple(p['initial.pose']),
+        velocity0=tuple(p['initial.velocity']), duration=p['simulation.duration'])
+
+
+def _without_clock(flat: dict) -> dict:
+    """Return the parameters but use_sim_time (every node's, ROS's own)."""
+    return {k: v for k, v in flat.items() if k != 'use_sim_time'}
+
+
+def _control_side(p: dict) -> dict:
+    """Return the ControlConfig fields of validated parameters (the law built once, checked)."""
+    platform = _prefixed('platform.', lambda: PlatformParams(**_section(p, 'platform')))
     K1 = gain_matrix(p['controller.K1'], 'controller.K1')
     K2 = gain_matrix(p['controller.K2'], 'controller.K2')
     make_law(platform, p)  # controller.law is known and its gains are valid
-    if 'line_detector.rows' in p:  # the graph's: checked before any node starts
-        detector_rows(p['line_detector.rows'], p['camera.height'],
-                      p['line_detector.curvature_rows'])
-    path = build_path(p)
     dt, period = p['plant.dt'], p['controller.period']
     check_period(period, dt)
-    check_size(p['simulation.duration'], period)
-    return SimConfig(
-        params=p, platform=platform, plant_platform=plant_platform, K1=K1, K2=K2, period=period,
-        path=path, v_R=p['reference.v_R'], s0=p['reference.s0'], dt=dt, u_max=p['plant.u_max'],
-        pose0=tuple(p['initial.pose']), velocity0=tuple(p['initial.velocity']),
-        duration=p['simulation.duration'])
+    return {'params': p, 'platform': platform, 'K1': K1, 'K2': K2, 'period': period,
+            'path': build_path(p), 'v_R': p['reference.v_R'], 's0': p['reference.s0'], 'dt': dt,
+            'u_max': p['plant.u_max']}
 
 
 def build_path(p: dict) -> ReferencePath:

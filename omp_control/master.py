@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import math
 
 from omp_control.along_track import AlongTrackParams, ArcLengthEstimator
-from omp_control.config import SimConfig
+from omp_control.config import ControlConfig
 from omp_control.controller import ControlStep, scale_to_limit
 from omp_control.dynamics import Plant
 from omp_control.errors import ConfigError, PlanRefused
@@ -107,7 +107,7 @@ def stale_input(now: int, stamps: dict[str, int | None], limit: int) -> str | No
 class BacksteppingMaster:
     """The master unit: from the error source to the servos' commands, period by period."""
 
-    def __init__(self, cfg: SimConfig):
+    def __init__(self, cfg: ControlConfig):
         self.cfg = cfg
         self.error_source = cfg.params['master.error_source']
         self.servo_mode = cfg.params['servo.mode']

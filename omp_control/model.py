@@ -39,8 +39,8 @@ class PlatformParams:
     """
     Geometry and dynamics of the platform (Table 1); the values come from the configuration.
 
-    config/paper_circle.yaml holds the paper's: L 0.18 m, m 4.5 kg, I 0.12 kg m^2, delta 0.8
-    N/V, beta 0.01 N s/m, and r 0.0364 m, which the paper omits (inferred: docs/paper.md).
+    The table's defaults (platform.*) are the paper's: L 0.18 m, m 4.5 kg, I 0.12 kg m^2, delta
+    0.8 N/V, beta 0.01 N s/m, and r 0.0364 m, which the paper omits (inferred: docs/paper.md).
     """
 
     L: float  # [m] wheel centre to platform centre C

@@ -7,9 +7,10 @@ entry-point group ENTRY_POINTS by the package that holds them. Besides its facto
 module may name
 
 * ``PARAMETERS``: the law's own parameters, omp_control.parameters.Spec each (names under
-  ``controller.``, a unit, a range), required and checked like the table's whenever the law
-  is chosen, and declared by the nodes that run it; while another law is chosen they may
-  stay in a parameters file (checked when present), as the table's gains of the other laws;
+  ``controller.<law>.``, as omp_control.parameters.own_spec makes them, with a unit, a range
+  and a default), taken and checked like the table's whenever the law is chosen, and
+  declared by the nodes that run it; while another law is chosen they may stay in a
+  parameters file (checked when present);
 * ``TUNABLE``: the names of the gains a tuning may change (omp_studies.tuning).
 
 Modules are imported by name only when a law is asked for, so that choosing one law loads

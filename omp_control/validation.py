@@ -42,17 +42,3 @@ def choice(field: str, value, options) -> str:
     if value not in options:
         raise ConfigError(field, f"must be one of {', '.join(options)}, got {value!r}")
     return value
-
-
-def detector_rows(rows, height: int, curvature_rows: int) -> tuple[int, int]:
-    """
-    Return the image rows of points A and B [px] for ``line_detector.rows``, checked.
-
-    A must lie at least 2 rows above B; ``line_detector.curvature_rows`` is 0 or 3 or more.
-    """
-    a, b = (int(round(f * (height - 1))) for f in rows)
-    if b - a < 2:
-        raise ConfigError('line_detector.rows', 'row A must be at least 2 rows above row B')
-    if 0 < curvature_rows < 3:
-        raise ConfigError('line_detector.curvature_rows', 'a curvature needs 3 rows or more')
-    return a, b

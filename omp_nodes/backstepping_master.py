@@ -39,10 +39,10 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
-from omp_control.config import config_from_parameters
+from omp_control.config import control_config
 from omp_control.errors import BadMessage, PlanRefused
 from omp_control.master import BacksteppingMaster, MasterOutput, stale_input
-from omp_control.parameters import CORE, MASTER, pick, RUN
+from omp_control.parameters import MASTER_NODE, read_by
 from omp_control.sync import ExactTimeSync
 from omp_ros import qos, topics
 from omp_ros.declare import declare
@@ -53,7 +53,6 @@ from omp_ros.node import OmpNode
 from omp_ros.runner import run
 from sensor_msgs.msg import Imu, JointState
 
-EXTRA = pick('servo.mode', 'servo.max_speed') + MASTER + RUN
 # [s] wall: realtime, how long a camera frame waits for its period's other inputs
 INPUT_DEADLINE = 0.01
 # [m, m, rad] largest |e1|, |e2|, |e3| a camera under the platform sees
@@ -68,11 +67,11 @@ def none_detected(v) -> bool:
 
 
 class MasterNode(OmpNode):
-    NAME = 'backstepping_master'
+    NAME = MASTER_NODE
 
     def __init__(self):
         super().__init__()
-        self.cfg = config_from_parameters(declare(self, CORE + EXTRA), extra=EXTRA)
+        self.cfg = control_config(declare(self, read_by(MASTER_NODE)))
         self.core = BacksteppingMaster(self.cfg)
         self.camera_mode = self.core.error_source == 'camera'
         self.lockstep = self.cfg.params['run.mode'] == 'lockstep'

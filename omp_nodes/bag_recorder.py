@@ -27,7 +27,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from omp_bag.writer import BagWriter, INFINITE
-from omp_control.parameters import BAG
+from omp_control.parameters import read_by, RECORDER_NODE
 from omp_ros import qos, topics
 from omp_ros.declare import declare
 from omp_ros.msgs import diagnostic, message_class
@@ -68,11 +68,11 @@ def request_for(offers: list[QoSProfile]) -> QoSProfile:
 
 
 class BagRecorderNode(OmpNode):
-    NAME = 'bag_recorder'
+    NAME = RECORDER_NODE
 
     def __init__(self):
         super().__init__()
-        p = declare(self, BAG)
+        p = declare(self, read_by(RECORDER_NODE))
         self.bag = BagWriter(
             p['bag.folder'], chunk_size=p['bag.chunk_size'], compression=p['bag.compression'],
             max_bytes=p['bag.max_size'], max_duration=round(p['bag.max_duration'] * 1e9))

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 
 from omp_control.errors import BadMessage
-from omp_control.parameters import COMPASS, pick
+from omp_control.parameters import COMPASS_NODE, read_by
 from omp_perception.compass import CompassParams, heading
 from omp_perception.noise import COMPASS_STREAM, rng_for
 from omp_ros import qos, topics
@@ -26,11 +26,11 @@ UNKNOWN_VARIANCE = 1e6  # [rad^2] roll and pitch: the compass does not measure t
 
 
 class CompassNode(OmpNode):
-    NAME = 'compass'
+    NAME = COMPASS_NODE
 
     def __init__(self):
         super().__init__()
-        p = declare(self, COMPASS + pick('run.seed'))
+        p = declare(self, read_by(COMPASS_NODE))
         self.params, self.seed = CompassParams.from_params(p), p['run.seed']
         sigma = math.radians(self.params.noise_std)
         resolution = math.radians(self.params.resolution)

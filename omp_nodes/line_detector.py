@@ -19,7 +19,7 @@ import math
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Point, Point32, PolygonStamped, Vector3Stamped
 from omp_control.errors import BadMessage
-from omp_control.parameters import CAMERA, LINE_DETECTOR
+from omp_control.parameters import DETECTOR_NODE, read_by
 from omp_perception.camera import CameraParams
 from omp_perception.line_detector import DetectorParams, LineDetector
 from omp_ros import qos, topics
@@ -33,11 +33,11 @@ from visualization_msgs.msg import ImageMarker
 
 
 class LineDetectorNode(OmpNode):
-    NAME = 'line_detector'
+    NAME = DETECTOR_NODE
 
     def __init__(self):
         super().__init__()
-        p = declare(self, CAMERA + LINE_DETECTOR)
+        p = declare(self, read_by(DETECTOR_NODE))
         self.camera = CameraParams.from_params(p)
         self.detector = LineDetector(DetectorParams.from_params(p), self.camera)
         self.pub_line = self.create_publisher(Vector3Stamped, topics.LINE, qos.SENSOR)

@@ -35,8 +35,7 @@ from nav_msgs.msg import Path as PathMsg
 from omp_control.config import config_from_parameters
 from omp_control.dynamics import saturate
 from omp_control.errors import BadMessage
-from omp_control.parameters import (
-    CAMERA, CORE, ENCODER, MAGNETOMETER, pick, RUN, SENSORS, TRACK)
+from omp_control.parameters import PLANT_NODE, read_by
 from omp_control.sync import ExactTimeSync
 from omp_perception.camera import CameraParams
 from omp_ros import qos, topics
@@ -53,20 +52,17 @@ from sensor_msgs.msg import Image, JointState, MagneticField
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
-SENSING = (CAMERA + TRACK + MAGNETOMETER + ENCODER + SENSORS + pick('servo.stale_periods')
-           + RUN)
-SPECS = CORE + SENSING
 RESEND_CHECK_PERIOD = 0.05  # [s] wall: lockstep, how often it looks whether to send a frame again
 PATH_POSES = 400  # segments of the /path message
 
 
 class PlantSimNode(OmpNode):
-    NAME = 'plant_sim'
+    NAME = PLANT_NODE
 
     def __init__(self):
         super().__init__()
         self.set_parameters([Parameter('use_sim_time', value=False)])  # the clock's source
-        self.cfg = config_from_parameters(declare(self, SPECS), extra=SENSING)
+        self.cfg = config_from_parameters(declare(self, read_by(PLANT_NODE)))
         p = self.cfg.params
         self.sim = PlantSimulator(self.cfg)
         self.lockstep = p['run.mode'] == 'lockstep'

@@ -14,7 +14,7 @@ encoder readings and, in realtime, a sim-time timer every 5 ms.
 from __future__ import annotations
 
 from omp_control.errors import BadMessage
-from omp_control.parameters import pick, SERVO, WHEEL
+from omp_control.parameters import read_by, SERVO_NODE
 from omp_control.servo import ServoParams, WheelServo
 from omp_ros import qos, topics
 from omp_ros.declare import declare
@@ -29,11 +29,11 @@ LAST_WORD_WAIT = 0.2  # [s] wall: at most this long for the last 0 V to be ackno
 
 
 class WheelServoNode(OmpNode):
-    NAME = 'wheel_servo'
+    NAME = SERVO_NODE
 
     def __init__(self):
         super().__init__()
-        p = declare(self, WHEEL + SERVO + pick('plant.u_max', 'controller.period', 'run.mode'))
+        p = declare(self, read_by(SERVO_NODE))
         self.wheel = p['wheel']
         self.index = self.wheel - 1
         self.joint = topics.WHEEL_NAMES[self.index]

@@ -52,8 +52,22 @@ import math
 
 import cv2
 import numpy as np
-from omp_control.validation import detector_rows
+from omp_control.errors import ConfigError
 from omp_perception.camera import CameraParams
+
+
+def detector_rows(rows, height: int, curvature_rows: int) -> tuple[int, int]:
+    """
+    Return the image rows of points A and B [px] for ``line_detector.rows``, checked.
+
+    A must lie at least 2 rows above B; ``line_detector.curvature_rows`` is 0 or 3 or more.
+    """
+    a, b = (int(round(f * (height - 1))) for f in rows)
+    if b - a < 2:
+        raise ConfigError('line_detector.rows', 'row A must be at least 2 rows above row B')
+    if 0 < curvature_rows < 3:
+        raise ConfigError('line_detector.curvature_rows', 'a curvature needs 3 rows or more')
+    return a, b
 
 
 @dataclass(frozen=True)

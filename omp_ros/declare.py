@@ -3,9 +3,10 @@ Declaring a node's parameters from the project's parameter table (omp_control.pa
 
 Every parameter gets a descriptor with its type, unit and description and, for numbers, its
 range, so that ``ros2 param describe`` tells what it is and ``set_parameters`` outside the
-range is refused by rclpy. Values have no defaults in code: they come from the parameters
-file in config/. ``declare`` returns them validated, or raises ConfigError naming the first
-missing or invalid one.
+range is refused by rclpy, and with its default from the table: a parameters file names
+only what differs. ``declare`` returns them validated, or raises ConfigError naming the first
+missing or invalid one. A law parameter given by its old name (controller.mppi_samples) is
+taken for its new one, with a warning in the node's log.
 """
 
 from __future__ import annotations
@@ -49,7 +50,7 @@ def descriptor(spec: Spec) -> ParameterDescriptor:
 
 def declare(node: Node, specs) -> dict:
     """
-    Declare the parameters of ``specs`` and return their values.
+    Declare the parameters of ``specs`` (with their defaults) and return their values.
 
     The path type's keys follow path.type, the chosen law's own parameters controller.law.
     """
@@ -71,8 +72,15 @@ def declare(node: Node, specs) -> dict:
 
 
 def _declare_one(node: Node, spec: Spec):
+    default = _old_value(node, spec) if spec.old else None
+    if default is None:
+        default = spec.default
+    if default is None:
+        default = _TYPES[spec.kind]  # no default: the parameters file must give it
+    elif spec.kind == 'double_array':
+        default = [float(v) for v in default]
     try:
-        node.declare_parameter(spec.name, _TYPES[spec.kind], descriptor(spec))
+        node.declare_parameter(spec.name, default, descriptor(spec))
     except InvalidParameterTypeException as err:  # "... to 'abc' of type 'STRING', ..."
         given = re.search(r"to '(.*)' of type '(\w+)'", str(err))
         got = f'{given.group(1)} ({given.group(2).lower()})' if given else 'another type'
@@ -88,6 +96,22 @@ def _declare_one(node: Node, spec: Spec):
     if spec.kind == 'double_array':
         value = list(value)
     return spec.check(value)
+
+
+def _old_value(node: Node, spec: Spec):
+    """Return the value given by the spec's old name (a warning in the log), or None."""
+    try:
+        node.declare_parameter(spec.old, _TYPES[spec.kind])
+        value = node.get_parameter(spec.old).value
+    except InvalidParameterTypeException:
+        raise ConfigError(spec.old, f'must be {KIND_WORDS[spec.kind]}') from None
+    except ParameterUninitializedException:
+        value = None
+    node.undeclare_parameter(spec.old)
+    if value is not None:
+        node.get_logger().warning(
+            f'{spec.old} is deprecated, use {spec.name} (the old name is read for one release)')
+    return value
 
 
 def _check_update(params, specs: dict) -> SetParametersResult:

@@ -17,12 +17,12 @@ from __future__ import annotations
 from array import array
 
 import numpy as np
-from omp_control.config import SimConfig
+from omp_control.config import config_from_parameters, SimConfig
 from omp_control.master import BacksteppingMaster
 from omp_control.servo import ServoParams, WheelServo
 from omp_perception.camera import CameraParams
 from omp_perception.compass import CompassParams, heading
-from omp_perception.line_detector import DetectorParams, LineDetector
+from omp_perception.line_detector import detector_rows, DetectorParams, LineDetector
 from omp_perception.noise import COMPASS_STREAM, rng_for
 from omp_sim.plant import PlantSimulator
 from omp_sim.trajectory import (
@@ -30,6 +30,14 @@ from omp_sim.trajectory import (
 
 ROW = 21  # numbers recorded per period: state (6), measured e_p (3), e_b (3), applied u (3), V2,
 #           line found, commands (3), the master's arc length estimate
+
+
+def graph_config(flat: dict) -> SimConfig:
+    """Return the node graph's configuration, its detector rows checked before any node starts."""
+    cfg = config_from_parameters(flat)
+    p = cfg.params
+    detector_rows(p['line_detector.rows'], p['camera.height'], p['line_detector.curvature_rows'])
+    return cfg
 
 
 class Components:

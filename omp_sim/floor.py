@@ -40,6 +40,7 @@ import math
 import numpy as np
 from omp_control.dynamics import Plant
 from omp_control.model import PlatformParams
+from omp_control.parameters import default_of
 
 G = 9.81  # [m/s^2]
 COULOMB_SPEED = 1e-3  # [m/s] the rim speed over which the friction's sign turns
@@ -52,17 +53,17 @@ _D = tuple((-math.sin(a), math.cos(a)) for a in _ANGLES)
 
 @dataclass(frozen=True)
 class Floor:
-    """The disturbances' parameters (plant.* of the table); all zero: eq 9 as it stands."""
+    """The disturbances' parameters (plant.* of the table, its defaults: eq 9 as it stands)."""
 
-    dead_zone: float = 0.0  # [V]
-    coulomb: float = 0.0  # [N] per wheel
-    ripple: float = 0.0  # [1] relative change of the effective radius
-    rollers: int = 1  # [1] rollers a row round a wheel
-    mu: float = 0.0  # [1] traction coefficient (0: no limit)
-    floor_slope: float = 0.0  # [rad] RMS slope
-    floor_wavelength: float = 0.5  # [m]
-    backlash: float = 0.0  # [rad] at the wheel
-    backlash_speed: float = 1.0  # [rad/(s V)]
+    dead_zone: float = default_of('plant.dead_zone')  # [V]
+    coulomb: float = default_of('plant.coulomb')  # [N] per wheel
+    ripple: float = default_of('plant.ripple')  # [1] relative change of the effective radius
+    rollers: int = default_of('plant.rollers')  # [1] rollers a row round a wheel
+    mu: float = default_of('plant.mu')  # [1] traction coefficient (0: no limit)
+    floor_slope: float = default_of('plant.floor_slope')  # [rad] RMS slope
+    floor_wavelength: float = default_of('plant.floor_wavelength')  # [m]
+    backlash: float = default_of('plant.backlash')  # [rad] at the wheel
+    backlash_speed: float = default_of('plant.backlash_speed')  # [rad/(s V)]
 
     @classmethod
     def from_params(cls, p: dict) -> Floor:

@@ -27,6 +27,7 @@ import math
 
 import cv2
 import numpy as np
+from omp_control.parameters import default_of
 from omp_control.paths import ReferencePath
 from omp_perception.camera import CameraParams
 
@@ -37,17 +38,17 @@ _LATTICE = 256  # [1] the texture's lattice repeats every this many grains
 
 @dataclass(frozen=True)
 class TrackFeatures:
-    """What the track on the floor has besides a solid line of camera.line_width."""
+    """What the track on the floor has besides a solid line of camera.line_width (track.*)."""
 
-    dash_length: float = 0.0  # [m] the line is dashes this long (0: solid)
-    gap_length: float = 0.0  # [m] this far apart
-    section_width: float = 0.0  # [m] every other section of the line is this wide (0: none)
-    section_length: float = 0.0  # [m] the sections' length along the track
-    branch_at: float = 0.0  # [m] arc length where a straight spur leaves the track
-    branch_angle: float = 0.0  # [rad] its heading from the track's there (+: to the left)
-    branch_length: float = 0.0  # [m] its length (0: no spur)
-    texture_level: float = 0.0  # [grey] standard deviation of the floor's texture (0: none)
-    texture_scale: float = 0.005  # [m] the texture's grain
+    dash_length: float = default_of('track.dash_length')  # [m]
+    gap_length: float = default_of('track.gap_length')  # [m]
+    section_width: float = default_of('track.section_width')  # [m]
+    section_length: float = default_of('track.section_length')  # [m]
+    branch_at: float = default_of('track.branch_at')  # [m]
+    branch_angle: float = default_of('track.branch_angle')  # [rad]
+    branch_length: float = default_of('track.branch_length')  # [m]
+    texture_level: float = default_of('track.texture_level')  # [grey]
+    texture_scale: float = default_of('track.texture_scale')  # [m]
 
     @classmethod
     def from_params(cls, p: dict) -> 'TrackFeatures':
@@ -56,17 +57,17 @@ class TrackFeatures:
 
 @dataclass(frozen=True)
 class Scene:
-    """Light and optics of the camera: shadow, glare, vignetting, motion blur."""
+    """Light and optics of the camera: shadow, glare, vignetting, motion blur (camera.*)."""
 
-    shadow_depth: float = 0.0  # [1] share of the light the platform's shadow takes (0: none)
-    shadow_angle: float = 0.0  # [rad] platform-frame direction from the image centre into it
-    shadow_offset: float = 0.0  # [m] distance of its edge from the image centre that way
-    shadow_edge: float = 0.005  # [m] width of the edge's penumbra
-    glare_level: float = 0.0  # [grey] brightness a lamp's reflection adds at its centre
-    glare_radius: float = 0.01  # [m] its standard deviation
-    glare_offset: tuple[float, float] = (0.0, 0.0)  # [m] platform-frame floor point, centre
-    vignetting: float = 0.0  # [1] share of the light lost at the image's corners
-    exposure: float = 0.0  # [s] the shutter's open time: motion blur (0: none)
+    shadow_depth: float = default_of('camera.shadow_depth')  # [1]
+    shadow_angle: float = default_of('camera.shadow_angle')  # [rad]
+    shadow_offset: float = default_of('camera.shadow_offset')  # [m]
+    shadow_edge: float = default_of('camera.shadow_edge')  # [m]
+    glare_level: float = default_of('camera.glare_level')  # [grey]
+    glare_radius: float = default_of('camera.glare_radius')  # [m]
+    glare_offset: tuple[float, float] = default_of('camera.glare_offset')  # [m]
+    vignetting: float = default_of('camera.vignetting')  # [1]
+    exposure: float = default_of('camera.exposure')  # [s]
 
     @classmethod
     def from_params(cls, p: dict) -> 'Scene':

@@ -14,6 +14,8 @@ from helpers import REPO
 import numpy as np
 from omp_cli.figures import ALONG_TRACK, FIGURES
 from omp_cli.sim import main
+from omp_control.config import config_from_parameters, write_parameters
+from omp_control.parameters import PATH_KEYS
 from omp_sim.trajectory import CSV_COLUMNS
 import pytest
 import yaml
@@ -88,7 +90,9 @@ def test_an_out_folder_through_a_file_is_refused(tmp_path, capsys, make):
 
 
 def mutate(tmp_path, change):
-    document = yaml.safe_load(PAPER_CONFIG.read_text())
+    """Write the paper's every parameter, in full, with ``change`` made to its sections."""
+    write_parameters(tmp_path / 'full.yaml', config_from_parameters({}).params)
+    document = yaml.safe_load((tmp_path / 'full.yaml').read_text())
     change(document['/**']['ros__parameters'])
     path = tmp_path / 'bad.yaml'
     path.write_text(yaml.safe_dump(document))
@@ -99,10 +103,6 @@ def setter(section, key, value):
     return lambda cfg: cfg[section].__setitem__(key, value)
 
 
-def deleter(section, key):
-    return lambda cfg: cfg[section].pop(key)
-
-
 def write(path, text):
     path.write_text(text)
     return path
@@ -111,9 +111,11 @@ def write(path, text):
 BAD = {
     'unknown key': (setter('platform', 'mass', 4.5), 'platform.mass'),
     'unknown section': (lambda cfg: cfg.__setitem__('gps', {'rate': 1.0}), 'gps.rate'),
-    'missing value': (deleter('platform', 'm'), 'platform.m'),
+    'missing value': (  # a parameter without a default: a line's start
+        lambda cfg: cfg.__setitem__('path', {'type': 'line', 'end': [1.0, 0.0]}), 'path.start'),
     'null value': (setter('controller', 'K1', None), 'controller.K1'),
-    'missing section': (lambda cfg: cfg.pop('initial'), 'initial.pose'),
+    'missing section': (lambda cfg: cfg.__setitem__('path', {'type': 'waypoints'}),
+                        'path.points'),
     'K1 of the wrong length': (setter('controller', 'K1', [1.2, 1.2]), 'controller.K1'),
     'integer for an integer parameter given as a double': (
         setter('camera', 'width', 235.0), 'camera.width'),
@@ -133,7 +135,9 @@ BAD = {
     'NaN in a vector': (setter('initial', 'pose', [0.35, float('nan'), 1.761]), 'initial.pose'),
     'unknown path type': (setter('path', 'type', 'spiral'), 'path.type'),
     'key of another path type': (setter('path', 'wavelength', 1.0), 'path.wavelength'),
-    'missing key of the path type': (deleter('path', 'radius'), 'path.radius'),
+    'missing key of the path type': (lambda cfg: cfg.__setitem__('path', {
+        'type': 'sinusoid', 'wavelength': 0.5, 'length': 1.0, 'origin': [0.0, 0.0],
+        'heading': 0.0}), 'path.amplitude'),
     'bad path value': (setter('path', 'radius', -0.3), 'path.radius'),
     'string for a number': (setter('platform', 'L', '0.18'), 'platform.L'),
 }
@@ -291,7 +295,9 @@ def test_a_track_layered_on_the_paper_runs_and_converges(track, tmp_path, capsys
     assert main(['--config', str(PAPER_CONFIG), '--config', str(track), '--out', str(out),
                  '--no-figures']) == 0
     params = yaml.safe_load((out / 'params.yaml').read_text())['/**']['ros__parameters']
-    assert params['path'] == yaml.safe_load(track.read_text())['/**']['ros__parameters']['path']
+    path = yaml.safe_load(track.read_text())['/**']['ros__parameters']['path']
+    assert params['path'].items() >= path.items()  # the track's, the rest at their defaults
+    assert set(params['path']) == {'type'} | {s.name[5:] for s in PATH_KEYS[path['type']]}
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['convergence_time_s'] is not None and summary['convergence_time_s'] <= 5.0
 

@@ -32,8 +32,13 @@ STATES = [((0.31, 0.02, 1.7), (0.001, 0.012, 0.05)), ((-0.2, 0.25, 3.9), (-0.01,
 REFERENCE = ((0.3, 0.0, math.pi / 2), (0.0, 0.0127, 0.0423), (-0.00054, 0.0, 0.0))
 
 
+def params_of(name: str, **gains) -> dict:
+    """Return the paper's parameters with law ``name`` (its own at their defaults) and gains."""
+    return config_from_parameters({**BASE, 'controller.law': name, **gains}).params
+
+
 def law(name: str, **gains):
-    return laws.make_law(CFG.platform, {**BASE, 'controller.law': name, **gains})
+    return laws.make_law(CFG.platform, params_of(name, **gains))
 
 
 def step_at(name: str, x1, x2) -> ControlStep:
@@ -41,9 +46,10 @@ def step_at(name: str, x1, x2) -> ControlStep:
     return law(name).compute(x1, x2, *REFERENCE)
 
 
-def gains(*names: str) -> list[np.ndarray]:
-    """Return the table's controller gains of these names."""
-    return [np.array(BASE[f'controller.{name}']) for name in names]
+def gains(name: str, *keys: str) -> list[np.ndarray]:
+    """Return the defaults of law ``name``'s own gains controller.<name>.<key>."""
+    params = params_of(name)
+    return [np.array(params[f'controller.{name}.{key}']) for key in keys]
 
 
 def acceleration(step: ControlStep, x1, x2) -> np.ndarray:
@@ -55,7 +61,7 @@ def acceleration(step: ControlStep, x1, x2) -> np.ndarray:
 def test_computed_torque_gives_the_pd_error_dynamics_on_the_model(x1, x2):
     step, (_, x_r_dot, x_r_ddot) = step_at('computed_torque', x1, x2), REFERENCE
     ep, ev = np.array(step.e_p), np.array(x2) - np.array(x_r_dot)
-    kp, kd = gains('kp', 'kd')
+    kp, kd = gains('computed_torque', 'kp', 'kd')
     # e_p'' = x2' - x_r'' = -Kd e_p' - Kp e_p
     assert_allclose(acceleration(step, x1, x2) - x_r_ddot, -kd * ev - kp * ep, atol=1e-12)
 
@@ -63,7 +69,7 @@ def test_computed_torque_gives_the_pd_error_dynamics_on_the_model(x1, x2):
 @pytest.mark.parametrize('x1, x2', STATES)
 def test_sliding_mode_reaches_its_surface_at_its_gain(x1, x2):
     step, (_, x_r_dot, x_r_ddot) = step_at('sliding_mode', x1, x2), REFERENCE
-    lam, K, phi = gains('smc_lambda', 'smc_gain', 'smc_boundary')
+    lam, K, phi = gains('sliding_mode', 'lambda', 'gain', 'boundary')
     ev = np.array(x2) - np.array(x_r_dot)
     s = np.array(step.e_b)
     assert_allclose(s, ev + lam * np.array(step.e_p), atol=1e-15)
@@ -75,7 +81,7 @@ def test_sliding_mode_reaches_its_surface_at_its_gain(x1, x2):
 @pytest.mark.parametrize('x1, x2', STATES)
 def test_kinematic_p_commands_feed_forward_plus_p_and_tracks_it_at_its_rate(x1, x2):
     step, (_, x_r_dot, _) = step_at('kinematic_p', x1, x2), REFERENCE
-    kp, kv = gains('kin_kp', 'kin_kv')
+    kp, kv = gains('kinematic_p', 'kp', 'kv')
     assert_allclose(step.alpha, np.array(x_r_dot) - kp * np.array(step.e_p), atol=1e-15)
     assert_allclose(acceleration(step, x1, x2), -kv * (np.array(x2) - step.alpha), atol=1e-12)
 
@@ -149,7 +155,7 @@ def test_mpc_warm_starts_from_its_last_plan():
     r0, r1, r2 = (np.array(v) for v in REFERENCE)
     mpc = law('mpc')
     mpc.compute(r0 + (0.01, -0.005, 0.05), r1, r0, r1, r2)
-    dt = BASE['controller.mpc_dt']  # [s]
+    dt = params_of('mpc')['controller.mpc.dt']  # [s]
     ahead = (r0 + r1 * dt + 0.5 * r2 * dt * dt, r1 + r2 * dt, r2)  # the reference a step on
     z1 = mpc.x[:6]  # the plan's first state: the errors a step on
     state = (ahead[0] + z1[:3], ahead[1] + z1[3:])
@@ -191,14 +197,14 @@ def test_the_laws_differ():
 
 @pytest.mark.parametrize('law, name, value', [
     ('lqr', 'controller.law', 'lqr'),
-    ('computed_torque', 'controller.kp', [1.0, -1.0, 1.0]),
-    ('sliding_mode', 'controller.smc_boundary', [0.01, 0.0, 0.05]),
-    ('kinematic_p', 'controller.kin_kv', [1.0, 1.0]),
-    ('mpc', 'controller.mpc_r', [1.0, 0.0, 1.0]),
-    ('mpc', 'controller.mpc_horizon', 0),
-    ('mpc', 'controller.mpc_dt', -0.075),
-    ('mppi', 'controller.mppi_q', [1.0, 1.0, float('nan')]),
-    ('mppi', 'controller.mppi_samples', 0),
+    ('computed_torque', 'controller.computed_torque.kp', [1.0, -1.0, 1.0]),
+    ('sliding_mode', 'controller.sliding_mode.boundary', [0.01, 0.0, 0.05]),
+    ('kinematic_p', 'controller.kinematic_p.kv', [1.0, 1.0]),
+    ('mpc', 'controller.mpc.r', [1.0, 0.0, 1.0]),
+    ('mpc', 'controller.mpc.horizon', 0),
+    ('mpc', 'controller.mpc.dt', -0.075),
+    ('mppi', 'controller.mppi.q', [1.0, 1.0, float('nan')]),
+    ('mppi', 'controller.mppi.samples', 0),
 ])
 def test_an_unknown_law_or_a_bad_gain_is_refused_naming_the_field(law, name, value):
     with pytest.raises(ConfigError) as err:

@@ -328,9 +328,9 @@ def test_no_curvature_without_its_rows():
                                          ('line_detector.rows', [0.5, 0.505])])
 def test_detector_rows_that_cannot_work_are_refused_with_the_configuration(name, value):
     """Before any node starts: one ConfigError naming the field."""
-    from omp_control.config import config_from_parameters
     from omp_control.errors import ConfigError
+    from omp_sim.components import graph_config
 
     with pytest.raises(ConfigError) as err:
-        config_from_parameters({**P, name: value})
+        graph_config({**P, name: value})
     assert err.value.field == name

@@ -9,7 +9,7 @@ import re
 
 from helpers import EXPERIMENT, PAPER, REPO
 from omp_cli.tune import main as tune_main
-from omp_control.config import load_config, read_parameters
+from omp_control.config import config_from_parameters, load_config, read_parameters
 from omp_control.errors import ConfigError
 from omp_control.laws import BUILT_IN, tunable
 from omp_studies import arena, tuning
@@ -21,7 +21,7 @@ TUNED = REPO / 'config' / 'tuned_gains.yaml'
 
 @pytest.mark.parametrize('law', sorted(BUILT_IN))
 def test_every_built_in_law_names_positive_gains_to_tune(law):
-    params = load_config(FILES).params
+    params = config_from_parameters({**load_config(FILES).params, 'controller.law': law}).params
     names = tunable(law)
     assert names and all(n.startswith('controller.') for n in names)
     knobs = tuning._knobs(params, names)
@@ -86,7 +86,8 @@ def test_omp_tune_writes_a_parameters_file_that_runs(tmp_path, capsys):
                       'computed_torque', '--budget', '3', '--duration', '4', '--out', str(out)])
     assert code == 0 and 'computed_torque' in capsys.readouterr().out
     params = load_config([PAPER, EXPERIMENT, out]).params
-    assert set(read_parameters(out)) == {'controller.kp', 'controller.kd'}
+    assert set(read_parameters(out)) == {
+        'controller.computed_torque.kp', 'controller.computed_torque.kd'}
     assert params['controller.law'] == 'backstepping'  # the file sets gains, not the law
     assert list(_header_scores(out)) == ['computed_torque']
     assert tune_main(['--config', str(PAPER), '--out', str(out)]) == 2  # exists

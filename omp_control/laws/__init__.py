@@ -17,7 +17,9 @@ a module of this package with its equations and source:
 * ``mpc``: linear MPC on the model linearised along the reference, solved with OSQP;
 * ``mppi``: sampling-based MPC in the manner of Nav2's MPPI.
 
-All gains are diagonals, per axis x, y, theta, taken from the parameter table. A law of one's
+All gains are diagonals, per axis x, y, theta: backstepping's K1, K2 are the table's
+(controller.K1, controller.K2), each other law's are its own parameters, controller.<law>.*
+(its module's PARAMETERS, with their defaults and ranges). A law of one's
 own is one class with ``compute`` and a factory ``make(platform, params)`` (the model's
 PlatformParams and the flat parameter table) in one file, shaped like the modules here
 (omp_control.laws.common has their helpers), and registered under the entry-point group

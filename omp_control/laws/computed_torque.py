@@ -14,9 +14,18 @@ from __future__ import annotations
 from omp_control.controller import ControlStep
 from omp_control.laws.common import accelerating, diagonal, errors
 from omp_control.model import PlatformParams
+from omp_control.parameters import own_spec
 
+PARAMETERS = (
+    own_spec('computed_torque', 'kp', 'double_array', '1/s^2', 'proportional gain on e_p, '
+             'diagonal (the error poles of eq 23 for K1, K2 of Table 1: -1.56 and -3.97 /s on '
+             'x, y; -2.27 and -4.59 /s on theta)', 'kp', low=0.0, high=1e6,
+             default=(6.2, 6.2, 10.43)),
+    own_spec('computed_torque', 'kd', 'double_array', '1/s', 'derivative gain on e_p, diagonal',
+             'kd', low=0.0, high=1e4, default=(5.53, 5.53, 6.86)),
+)
 #: the gains a tuning may change (omp_studies.tuning)
-TUNABLE = ('controller.kp', 'controller.kd')
+TUNABLE = ('controller.computed_torque.kp', 'controller.computed_torque.kd')
 
 
 class ComputedTorque:
@@ -33,6 +42,6 @@ class ComputedTorque:
 
 
 def make(platform: PlatformParams, params: dict) -> ComputedTorque:
-    """Return the law with controller.kp [1/s^2] and controller.kd [1/s] (diagonals)."""
-    return ComputedTorque(
-        platform, diagonal(params, 'controller.kp'), diagonal(params, 'controller.kd'))
+    """Return the law with controller.computed_torque.kp [1/s^2] and kd [1/s] (diagonals)."""
+    return ComputedTorque(platform, diagonal(params, 'controller.computed_torque.kp'),
+                          diagonal(params, 'controller.computed_torque.kd'))

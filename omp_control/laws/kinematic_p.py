@@ -12,9 +12,17 @@ from __future__ import annotations
 from omp_control.controller import ControlStep
 from omp_control.laws.common import accelerating, diagonal, errors
 from omp_control.model import PlatformParams
+from omp_control.parameters import own_spec
 
+PARAMETERS = (
+    own_spec('kinematic_p', 'kp', 'double_array', '1/s', "P gain on e_p, diagonal (K1's)",
+             'kin_kp', low=0.0, high=1e4, default=(1.2, 1.2, 1.9)),
+    own_spec('kinematic_p', 'kv', 'double_array', '1/s', 'voltage mode, rate at which the '
+             "velocity is brought to the commanded one, diagonal (K2's)", 'kin_kv', low=0.0,
+             high=1e4, default=(4.3346, 4.3346, 4.9617)),
+)
 #: the gains a tuning may change (omp_studies.tuning)
-TUNABLE = ('controller.kin_kp', 'controller.kin_kv')
+TUNABLE = ('controller.kinematic_p.kp', 'controller.kinematic_p.kv')
 
 
 class KinematicP:
@@ -32,6 +40,6 @@ class KinematicP:
 
 
 def make(platform: PlatformParams, params: dict) -> KinematicP:
-    """Return the law with controller.kin_kp and controller.kin_kv [1/s] (diagonals)."""
-    return KinematicP(
-        platform, diagonal(params, 'controller.kin_kp'), diagonal(params, 'controller.kin_kv'))
+    """Return the law with controller.kinematic_p.kp and kv [1/s] (diagonals)."""
+    return KinematicP(platform, diagonal(params, 'controller.kinematic_p.kp'),
+                      diagonal(params, 'controller.kinematic_p.kv'))

@@ -7,7 +7,7 @@ them, with e_p = x1 - x_r, e_v = x2 - x_r' and du = u - u_r,
 
     e_v' = A e_v + B(theta_r) du + g e_theta,    g = (-a_y, a_x, 0),    a = x_r'' - A x_r'
 
-(g: the turn of B(theta) u_r = a with the heading). Held over each step of ``mpc_dt`` (the
+(g: the turn of B(theta) u_r = a with the heading). Held over each step of ``mpc.dt`` (the
 voltages are held over the period, eq 20's zero-order hold) the state z = (e_p, e_v) moves by
 
     e_p+ = e_p + dt e_v + dt^2 / 2 (B du + g e_theta),
@@ -35,11 +35,30 @@ import numpy as np
 from omp_control.controller import ControlStep
 from omp_control.laws.common import diagonal, errors, result
 from omp_control.model import B_inv, B_matrix, PlatformParams
+from omp_control.parameters import own_spec
 import osqp
 from scipy import sparse
 
+WEIGHT_LIMIT = 1e12  # the largest weight of the cost
+PARAMETERS = (
+    own_spec('mpc', 'horizon', 'integer', '1', 'steps of mpc.dt in the horizon', 'mpc_horizon',
+             low=1, high=200, default=10),
+    own_spec('mpc', 'dt', 'double', 's', 'step of the horizon (10 x 75 ms: 0.75 s ahead)',
+             'mpc_dt', high=10.0, positive=True, default=0.075),
+    own_spec('mpc', 'q', 'double_array', '1/m^2, 1/m^2, 1/rad^2', 'weight of e_p in the cost, '
+             'diagonal (1 mm costs 1, 1 deg 9)', 'mpc_q', low=0.0, high=WEIGHT_LIMIT,
+             default=(1e6, 1e6, 3e4)),
+    own_spec('mpc', 'qv', 'double_array', 's^2/m^2, s^2/m^2, s^2/rad^2', 'weight of the '
+             'velocity error in the cost, diagonal (1 cm/s costs 1)', 'mpc_qv', low=0.0,
+             high=WEIGHT_LIMIT, default=(1e4, 1e4, 1e3)),
+    own_spec('mpc', 'r', 'double_array', '1/V^2', 'weight of the voltages off the feed-forward, '
+             'diagonal (1 V costs 1)', 'mpc_r', low=0.0, high=WEIGHT_LIMIT,
+             default=(1.0, 1.0, 1.0)),
+    own_spec('mpc', 'max_iter', 'integer', '1', "the solver's iterations a period, at most",
+             'mpc_max_iter', low=1, high=100000, default=200),
+)
 #: the gains a tuning may change (omp_studies.tuning)
-TUNABLE = ('controller.mpc_q', 'controller.mpc_qv')
+TUNABLE = ('controller.mpc.q', 'controller.mpc.qv')
 
 SETTINGS = {
     'eps_abs': 1e-6, 'eps_rel': 1e-6,  # [1] the QP's tolerances: well below a millimetre's cost
@@ -144,9 +163,9 @@ class MPC:
 
 
 def make(platform: PlatformParams, params: dict) -> MPC:
-    """Return the law with the controller.mpc_* parameters and plant.u_max."""
+    """Return the law with the controller.mpc.* parameters and plant.u_max."""
     return MPC(
-        platform, params['controller.mpc_horizon'], params['controller.mpc_dt'],
-        diagonal(params, 'controller.mpc_q'), diagonal(params, 'controller.mpc_qv'),
-        diagonal(params, 'controller.mpc_r'), params['plant.u_max'],
-        params['controller.mpc_max_iter'])
+        platform, params['controller.mpc.horizon'], params['controller.mpc.dt'],
+        diagonal(params, 'controller.mpc.q'), diagonal(params, 'controller.mpc.qv'),
+        diagonal(params, 'controller.mpc.r'), params['plant.u_max'],
+        params['controller.mpc.max_iter'])

@@ -4,11 +4,11 @@
 Model-predictive path integral control (Williams et al., Information theoretic MPC for
 model-based reinforcement learning, ICRA 2017): each period K sequences of voltages, the last
 period's plan plus Gaussian noise, are rolled out through eq 9 (semi-implicit Euler,
-``mppi_dt``) over the horizon, against the reference carried ahead by its first two
+``mppi.dt``) over the horizon, against the reference carried ahead by its first two
 derivatives; each scores q |e_p|^2 + r |e_v|^2 summed over the horizon, and the new plan is
 their average weighted by exp(-cost / temperature). The plan's first voltages are sent and
 the plan shifted by the control period (warm start; interpolated between its steps when the
-period is not ``mppi_dt``). The noise is seeded by run.seed, so that a run is repeatable.
+period is not ``mppi.dt``). The noise is seeded by run.seed, so that a run is repeatable.
 e_b = e_v, alpha = x_r' - e_p / (the horizon).
 """
 
@@ -18,9 +18,29 @@ import numpy as np
 from omp_control.controller import ControlStep
 from omp_control.laws.common import diagonal, errors, result
 from omp_control.model import B_matrix, PlatformParams
+from omp_control.parameters import own_spec
 
+WEIGHT_LIMIT = 1e12  # the largest weight of the cost
+PARAMETERS = (
+    own_spec('mppi', 'samples', 'integer', '1', 'voltage sequences rolled out each period',
+             'mppi_samples', low=1, high=100000, default=1000),
+    own_spec('mppi', 'horizon', 'integer', '1', 'steps of mppi.dt rolled out', 'mppi_horizon',
+             low=1, high=1000, default=10),
+    own_spec('mppi', 'dt', 'double', 's', 'step of the rollouts (10 x 75 ms: 0.75 s ahead)',
+             'mppi_dt', high=10.0, positive=True, default=0.075),
+    own_spec('mppi', 'noise', 'double', 'V', "standard deviation of the samples' voltage noise",
+             'mppi_noise', high=1000.0, positive=True, default=0.1),
+    own_spec('mppi', 'temperature', 'double', '1', 'temperature of the softmax over the costs',
+             'mppi_temperature', high=1e12, positive=True, default=30.0),
+    own_spec('mppi', 'q', 'double_array', '1/m^2, 1/m^2, 1/rad^2', 'weight of e_p in the cost, '
+             'diagonal (1 mm costs 1, 1 deg 9)', 'mppi_q', low=0.0, high=WEIGHT_LIMIT,
+             default=(1e6, 1e6, 3e4)),
+    own_spec('mppi', 'r', 'double_array', 's^2/m^2, s^2/m^2, s^2/rad^2', 'weight of the velocity '
+             'error in the cost, diagonal (1 cm/s costs 1, 0.1 rad/s 10)', 'mppi_r', low=0.0,
+             high=WEIGHT_LIMIT, default=(1e4, 1e4, 1e3)),
+)
 #: the gains a tuning may change (omp_studies.tuning)
-TUNABLE = ('controller.mppi_q', 'controller.mppi_noise', 'controller.mppi_temperature')
+TUNABLE = ('controller.mppi.q', 'controller.mppi.noise', 'controller.mppi.temperature')
 
 
 class MPPI:
@@ -68,10 +88,10 @@ class MPPI:
 
 
 def make(platform: PlatformParams, params: dict) -> MPPI:
-    """Return the law with the controller.mppi_* parameters, period, plant.u_max, run.seed."""
+    """Return the law with the controller.mppi.* parameters, period, plant.u_max, run.seed."""
     return MPPI(
-        platform, params['controller.mppi_samples'], params['controller.mppi_horizon'],
-        params['controller.mppi_dt'], params['controller.mppi_noise'],
-        params['controller.mppi_temperature'], diagonal(params, 'controller.mppi_q'),
-        diagonal(params, 'controller.mppi_r'), params['plant.u_max'], params['run.seed'],
+        platform, params['controller.mppi.samples'], params['controller.mppi.horizon'],
+        params['controller.mppi.dt'], params['controller.mppi.noise'],
+        params['controller.mppi.temperature'], diagonal(params, 'controller.mppi.q'),
+        diagonal(params, 'controller.mppi.r'), params['plant.u_max'], params['run.seed'],
         params['controller.period'])

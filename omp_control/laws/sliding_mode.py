@@ -14,9 +14,21 @@ from __future__ import annotations
 from omp_control.controller import ControlStep
 from omp_control.laws.common import accelerating, diagonal, errors
 from omp_control.model import PlatformParams
+from omp_control.parameters import own_spec
 
+PARAMETERS = (
+    own_spec('sliding_mode', 'lambda', 'double_array', '1/s', 'surface slope Lambda, diagonal '
+             "(the slow poles of eq 23 for Table 1's K1, K2)", 'smc_lambda', low=0.0, high=1e4,
+             default=(1.56, 1.56, 2.27)),
+    own_spec('sliding_mode', 'gain', 'double_array', 'm/s^2, m/s^2, rad/s^2', 'reaching gain K, '
+             'diagonal', 'smc_gain', low=0.0, high=1e4, default=(0.05, 0.05, 0.2)),
+    own_spec('sliding_mode', 'boundary', 'double_array', 'm/s, m/s, rad/s', 'boundary layer phi '
+             '(against chattering), diagonal (K / phi = 4 /s)', 'smc_boundary', low=0.0,
+             high=100.0, default=(0.0125, 0.0125, 0.05)),
+)
 #: the gains a tuning may change (omp_studies.tuning)
-TUNABLE = ('controller.smc_lambda', 'controller.smc_gain', 'controller.smc_boundary')
+TUNABLE = ('controller.sliding_mode.lambda', 'controller.sliding_mode.gain',
+           'controller.sliding_mode.boundary')
 
 
 class SlidingMode:
@@ -36,7 +48,8 @@ class SlidingMode:
 
 
 def make(platform: PlatformParams, params: dict) -> SlidingMode:
-    """Return the law with controller.smc_lambda, smc_gain and smc_boundary (diagonals)."""
+    """Return the law with controller.sliding_mode.lambda, gain and boundary (diagonals)."""
     return SlidingMode(
-        platform, diagonal(params, 'controller.smc_lambda'),
-        diagonal(params, 'controller.smc_gain'), diagonal(params, 'controller.smc_boundary'))
+        platform, diagonal(params, 'controller.sliding_mode.lambda'),
+        diagonal(params, 'controller.sliding_mode.gain'),
+        diagonal(params, 'controller.sliding_mode.boundary'))

@@ -1,0 +1,80 @@
+"""
+Each node declares exactly the parameters the table says it reads, with their defaults.
+
+The nodes are built in this process (helpers.in_process); the path type's keys follow
+path.type and the chosen law's own parameters controller.law, beside rclpy's own.
+"""
+
+from helpers import in_process, PAPER
+from omp_control.parameters import (
+    COMPASS_NODE, default_of, DETECTOR_NODE, MASTER_NODE, PATH_KEYS, PLANT_NODE, read_by,
+    RECORDER_NODE, SERVO_NODE)
+from omp_control.registry import own_parameters
+from omp_nodes.backstepping_master import MasterNode
+from omp_nodes.bag_recorder import BagRecorderNode
+from omp_nodes.compass import CompassNode
+from omp_nodes.line_detector import LineDetectorNode
+from omp_nodes.plant_sim import PlantSimNode
+from omp_nodes.wheel_servo import WheelServoNode
+import pytest
+
+FIXTURE = PAPER.parent.parent / 'test' / 'fixtures' / 'paper_circle_bd4690f.yaml'
+NODES = {MASTER_NODE: MasterNode, PLANT_NODE: PlantSimNode, SERVO_NODE: WheelServoNode,
+         DETECTOR_NODE: LineDetectorNode, COMPASS_NODE: CompassNode,
+         RECORDER_NODE: BagRecorderNode}
+ROS_OWN = {'use_sim_time', 'start_type_description_service'}  # every rclpy node's
+
+
+def given(name: str, tmp_path) -> dict:
+    """Return what a node is given per run: its wheel, its bag folder."""
+    return {SERVO_NODE: {'wheel': 2}, RECORDER_NODE: {'bag.folder': str(tmp_path / 'bag')}}.get(
+        name, {})
+
+
+def expected(name: str, law: str = 'backstepping') -> set[str]:
+    names = {s.name for s in read_by(name)}
+    if 'path.type' in names:
+        names |= {s.name for s in PATH_KEYS['circle']}
+    if 'controller.law' in names:
+        names |= {s.name for s in own_parameters(law)}
+    return names | ROS_OWN
+
+
+def declared(node) -> set[str]:
+    return set(node.list_parameters([], 0).names)
+
+
+@pytest.mark.parametrize('name', NODES)
+def test_a_node_declares_what_the_table_says_it_reads(name, tmp_path, domain):
+    with in_process(NODES[name], tmp_path, domain, given(name, tmp_path),
+                    config=()) as (node, _):
+        assert declared(node) == expected(name)
+
+
+def test_the_master_declares_the_chosen_laws_own_and_not_the_plants(tmp_path, domain):
+    over = {'controller.law': 'mppi', 'controller.mppi.samples': 50}
+    with in_process(MasterNode, tmp_path, domain, over, config=()) as (node, _):
+        assert declared(node) == expected(MASTER_NODE, 'mppi')
+        assert node.get_parameter('controller.mppi.samples').value == 50
+        mppi_dt = next(s for s in own_parameters('mppi') if s.name == 'controller.mppi.dt')
+        assert node.get_parameter('controller.mppi.dt').value == mppi_dt.default
+        for absent in ('plant.scale_m', 'plant.dead_zone', 'simulation.duration',
+                       'initial.pose', 'controller.mpc.q'):
+            assert not node.has_parameter(absent)
+
+
+def test_a_node_takes_the_file_of_an_earlier_release(tmp_path, domain):
+    """Its values as given, the parameters added since at their defaults."""
+    with in_process(MasterNode, tmp_path, domain, {'controller.period': 0.075},
+                    config=(FIXTURE,)) as (node, _):
+        assert node.get_parameter('platform.m').value == 4.5
+        assert node.get_parameter('controller.period').value == 0.075
+        assert node.get_parameter('master.plan_blend').value == default_of('master.plan_blend')
+
+
+def test_a_node_reads_a_laws_old_parameter_name_as_its_new_one(tmp_path, domain):
+    over = {'controller.law': 'computed_torque', 'controller.kp': [1.0, 2.0, 3.0]}
+    with in_process(MasterNode, tmp_path, domain, over, config=()) as (node, _):
+        assert list(node.get_parameter('controller.computed_torque.kp').value) == [1.0, 2.0, 3.0]
+        assert not node.has_parameter('controller.kp')
+        assert node.core.controller.kp == (1.0, 2.0, 3.0)
