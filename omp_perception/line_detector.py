@@ -53,6 +53,7 @@ import math
 import cv2
 import numpy as np
 from omp_control.errors import ConfigError
+from omp_control.parameters import default_of
 from omp_perception.camera import CameraParams
 
 
@@ -72,15 +73,16 @@ def detector_rows(rows, height: int, curvature_rows: int) -> tuple[int, int]:
 
 @dataclass(frozen=True)
 class DetectorParams:
-    rows: tuple[float, float]  # [1] rows of A and B as fractions of the height
-    band: int  # [px] rows averaged either side
-    threshold: int  # [grey]
-    min_pixels: int  # [px]
-    # [1] the line's run is within this factor of its expected width
-    width_tolerance: float = math.inf
-    lost_frames: int = 1  # [1] frames without the line before it is reported lost
-    curvature_rows: int = 0  # [1] rows from A to B fitted for the line's curvature (0: none)
-    contrast: float = 0.0  # [1] dark: below the floor beside it by this share (0: threshold)
+    """The detector's settings (line_detector.* of the parameter table, with its defaults)."""
+
+    rows: tuple[float, float] = default_of('line_detector.rows')  # [1] of A and B
+    band: int = default_of('line_detector.band')  # [px] rows averaged either side
+    threshold: int = default_of('line_detector.threshold')  # [grey]
+    min_pixels: int = default_of('line_detector.min_pixels')  # [px]
+    width_tolerance: float = default_of('line_detector.width_tolerance')  # [1]
+    lost_frames: int = default_of('line_detector.lost_frames')  # [1]
+    curvature_rows: int = default_of('line_detector.curvature_rows')  # [1] (0: none)
+    contrast: float = default_of('line_detector.contrast')  # [1] (0: the threshold)
 
     @classmethod
     def from_params(cls, p: dict) -> 'DetectorParams':

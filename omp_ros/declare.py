@@ -45,6 +45,8 @@ def descriptor(spec: Spec) -> ParameterDescriptor:
         ]
     elif spec.kind == 'integer' and spec.low is not None and spec.high is not None:
         d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
+    elif spec.kind == 'double_array' and (spec.low is not None or spec.high is not None):
+        d.additional_constraints = spec.interval  # ROS ranges bound single numbers only
     return d
 
 

@@ -334,3 +334,34 @@ def test_only_the_papers_case_is_set_beside_the_paper(track, tmp_path, capsys):
     assert 'paper' not in printed.splitlines()[1] and '0.2056' not in printed
     assert "(not the paper's circle at its speed: nothing to set beside the paper's)" in printed
     assert json.loads((out / 'summary.json').read_text())['papers_case'] is False
+
+
+FIXTURE = REPO / 'test' / 'fixtures' / 'paper_circle_bd4690f.yaml'
+
+
+def test_without_a_config_it_runs_the_papers_simulation_as_a_file_of_an_earlier_release(
+        tmp_path, capsys):
+    """No --config: the defaults, the paper's; the complete file of an earlier release: the same."""
+    runs = {}
+    for name, config in (('defaults', []), ('paper', ['--config', str(PAPER_CONFIG)]),
+                         ('earlier', ['--config', str(FIXTURE)])):
+        out = tmp_path / name
+        assert main([*config, '--out', str(out), '--duration', '3', '--no-figures']) == 0
+        runs[name] = (out / 'trajectory.csv').read_text()
+    assert runs['defaults'] == runs['paper'] == runs['earlier']
+    assert 'warning' not in capsys.readouterr().err
+
+
+def test_an_old_law_parameter_name_runs_with_one_warning_line(tmp_path, capsys):
+    old = write(tmp_path / 'old.yaml', '/**:\n  ros__parameters:\n    controller:\n'
+                '      law: computed_torque\n      kp: [6.2, 6.2, 10.43]\n')
+    new = write(tmp_path / 'new.yaml', '/**:\n  ros__parameters:\n    controller:\n'
+                '      law: computed_torque\n')
+    for name, config in (('old', old), ('new', new)):
+        assert main(['--config', str(config), '--out', str(tmp_path / name), '--duration', '2',
+                     '--no-figures']) == 0
+    assert capsys.readouterr().err.splitlines() == [
+        'warning: controller.kp is deprecated, use controller.computed_torque.kp (the old name '
+        'is read for one release)']
+    assert ((tmp_path / 'old' / 'trajectory.csv').read_text()
+            == (tmp_path / 'new' / 'trajectory.csv').read_text())

@@ -17,6 +17,7 @@ from omp_nodes.line_detector import LineDetectorNode
 from omp_nodes.plant_sim import PlantSimNode
 from omp_nodes.wheel_servo import WheelServoNode
 import pytest
+from rclpy.parameter import Parameter
 
 FIXTURE = PAPER.parent.parent / 'test' / 'fixtures' / 'paper_circle_bd4690f.yaml'
 NODES = {MASTER_NODE: MasterNode, PLANT_NODE: PlantSimNode, SERVO_NODE: WheelServoNode,
@@ -78,3 +79,12 @@ def test_a_node_reads_a_laws_old_parameter_name_as_its_new_one(tmp_path, domain)
         assert list(node.get_parameter('controller.computed_torque.kp').value) == [1.0, 2.0, 3.0]
         assert not node.has_parameter('controller.kp')
         assert node.core.controller.kp == (1.0, 2.0, 3.0)
+
+
+def test_an_arrays_element_bounds_are_described_and_enforced(tmp_path, domain):
+    with in_process(PlantSimNode, tmp_path, domain, config=()) as (node, _):
+        described = node.describe_parameter('camera.glare_offset')
+        assert described.additional_constraints == 'each in [-1, 1] m'
+        refused = node.set_parameters([Parameter('camera.glare_offset', value=[1e9, 0.0])])
+        assert not refused[0].successful and 'element 0 must be in [-1, 1] m' in refused[0].reason
+        assert list(node.get_parameter('camera.glare_offset').value) == [0.0, 0.0]
