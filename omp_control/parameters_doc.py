@@ -67,7 +67,7 @@ def _range(spec: Spec) -> str:
 
 
 def _entry(spec: Spec) -> list[str]:
-    lines = [f'### `{spec.name}`', '', spec.description[0].upper() + spec.description[1:] + '.',
+    lines = [f'### `{spec.name}`', '', spec.description + '.',
              '', f'* Type: `{_kind(spec)}`']
     if spec.unit and spec.unit != '1':
         lines.append(f'* Unit: {spec.unit}')

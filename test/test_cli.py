@@ -341,7 +341,7 @@ FIXTURE = REPO / 'test' / 'fixtures' / 'paper_circle_bd4690f.yaml'
 
 def test_without_a_config_it_runs_the_papers_simulation_as_a_file_of_an_earlier_release(
         tmp_path, capsys):
-    """No --config: the defaults, the paper's; the complete file of an earlier release: the same."""
+    """No --config: the defaults, the paper's; the full file of an earlier release: the same."""
     runs = {}
     for name, config in (('defaults', []), ('paper', ['--config', str(PAPER_CONFIG)]),
                          ('earlier', ['--config', str(FIXTURE)])):
