@@ -347,7 +347,7 @@ def validate(flat: dict, specs, allowed=()) -> dict:
     those of the other laws allowed. A law parameter's old name (controller.mppi_samples) is
     read as its new one (controller.mppi.samples), with a warning on stderr.
     """
-    flat = renamed(flat, lambda line: print(line, file=sys.stderr))
+    flat = renamed(flat)
     optional = {s.name: s for s in allowed}
     specs = {s.name: s for s in specs}
     if PATH_TYPE.name in specs:
@@ -396,11 +396,16 @@ def old_names() -> dict[str, Spec]:
     return {s.old: s for law in BUILT_IN for s in own_parameters(law) if s.old}
 
 
-def renamed(flat: dict, warn) -> dict:
+def deprecation(spec: Spec) -> str:
+    """Return the warning for a parameter given by its old name."""
+    return f'{spec.old} is deprecated, use {spec.name} (the old name is read for one release)'
+
+
+def renamed(flat: dict) -> dict:
     """
     Return ``flat`` with each old law parameter name replaced by its new one.
 
-    ``warn`` gets one line for each old name found; a new name given too wins.
+    Each old name found is one warning line on stderr; a new name given too wins.
     """
     if not any(name.startswith('controller.') and name.count('.') == 1 and name not in _BY_NAME
                for name in flat):
@@ -409,13 +414,10 @@ def renamed(flat: dict, warn) -> dict:
     out = {}
     for name, value in flat.items():
         if name in old:
-            new = old[name].name
-            warn(f'warning: {name} is deprecated, use {new} (the old name is read for one '
-                 'release)')
-            out.setdefault(new, value)
+            print(f'warning: {deprecation(old[name])}', file=sys.stderr)
+            out.setdefault(old[name].name, value)
         else:
             out[name] = value
-    out.update({k: v for k, v in flat.items() if k not in old})
     return out
 
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 import re
 
 from omp_control.errors import ConfigError
-from omp_control.parameters import ALL_PATH_KEYS, PATH_KEYS, PATH_TYPE, Spec
+from omp_control.parameters import ALL_PATH_KEYS, deprecation, PATH_KEYS, PATH_TYPE, Spec
 from omp_control.registry import LAW, own_parameters
 from rcl_interfaces.msg import (
     FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult)
@@ -111,8 +111,7 @@ def _old_value(node: Node, spec: Spec):
         value = None
     node.undeclare_parameter(spec.old)
     if value is not None:
-        node.get_logger().warning(
-            f'{spec.old} is deprecated, use {spec.name} (the old name is read for one release)')
+        node.get_logger().warning(deprecation(spec))
     return value
 
 
