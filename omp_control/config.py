@@ -7,8 +7,8 @@ sensor-level components and the node graph camera, line_detector, compass, magne
 encoder, servo, master, run); each it leaves out takes the table's default (the paper's).
 Several files may be given; later ones override earlier ones, as repeated ``--params-file``
 options do in ROS. Every error is a ConfigError naming the dotted parameter (``platform.m``)
-at fault. ``ControlConfig`` is the controller's side (the master's), ``SimConfig`` adds the
-simulator's: the plant, the initial state, the duration.
+at fault. ``ControlConfig`` is the controller's side (the master's), ``PlantConfig`` the
+simulator's (plant_sim's: the plant, the initial state, the duration), ``SimConfig`` both.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from omp_control.errors import ConfigError
 from omp_control.laws import make_law
 from omp_control.model import PlatformParams
 from omp_control.parameters import (
-    ALL, MASTER_NODE, read_by, ros_parameters, validate)
+    ALL, MASTER_NODE, PLANT_NODE, read_by, ros_parameters, validate)
 from omp_control.paths import PATH_TYPES, ReferencePath
 import yaml
 
@@ -58,23 +58,18 @@ ParametersLoader.add_implicit_resolver(_FLOAT, re.compile(r"""^(?:
 
 
 @dataclass(frozen=True)
-class ControlConfig:
+class ModelConfig:
     """
-    The controller's side, validated: what the master reads (``params``: its flat parameters).
+    What the controller and the plant share, validated (``params``: the flat parameters read).
 
-    The platform model and the law's gains, the control period, the path and the reference,
-    the plant step its model predicts with and the supply's limit it saturates to.
+    The platform model, the control period, the path, the plant step and the supply's limit.
     """
 
     params: dict
     platform: PlatformParams  # the controller's model (Table 1)
-    K1: np.ndarray  # [1/s] 3x3 symmetric positive definite
-    K2: np.ndarray  # [1/s] 3x3 symmetric positive definite
     period: float  # [s] control period (zero-order hold)
     path: ReferencePath
-    v_R: float  # [m/s] reference speed
-    s0: float  # [m] reference arc length at t = 0
-    dt: float  # [s] plant integration step (the model's prediction)
+    dt: float  # [s] plant integration step (and the controller model's prediction)
     u_max: float  # [V] motor voltage limit
 
     @property
@@ -84,13 +79,33 @@ class ControlConfig:
 
 
 @dataclass(frozen=True)
-class SimConfig(ControlConfig):
-    """Everything one closed-loop run needs: the controller's side and the simulator's."""
+class ControlConfig(ModelConfig):
+    """The controller's side: what the master reads, besides the model the gains and reference."""
+
+    K1: np.ndarray  # [1/s] 3x3 symmetric positive definite
+    K2: np.ndarray  # [1/s] 3x3 symmetric positive definite
+    v_R: float  # [m/s] reference speed
+    s0: float  # [m] reference arc length at t = 0
+
+
+@dataclass(frozen=True)
+class PlantConfig(ModelConfig):
+    """The simulator's side: what plant_sim reads, the true platform, its start, the duration."""
 
     plant_platform: PlatformParams  # the plant's: the model with plant.scale_* applied
     pose0: tuple[float, float, float]  # [m, m, rad] initial posture x1(0)
     velocity0: tuple[float, float, float]  # [m/s, m/s, rad/s] initial velocity x2(0)
     duration: float  # [s]
+
+    @property
+    def periods(self) -> int:
+        """Control periods of a run: t = 0, period, ... up to the duration, both ends included."""
+        return int(np.floor(self.duration / self.period + 1e-9)) + 1
+
+
+@dataclass(frozen=True)
+class SimConfig(ControlConfig, PlantConfig):
+    """Everything one closed-loop run needs: the controller's side and the simulator's."""
 
     def with_overrides(self, duration: float | None = None,
                        period: float | None = None) -> 'SimConfig':
@@ -104,11 +119,6 @@ class SimConfig(ControlConfig):
                                                    ('controller.period', period))
                    if value is not None}
         return config_from_parameters({**self.params, **changes})
-
-    @property
-    def periods(self) -> int:
-        """Control periods of a run: t = 0, period, ... up to the duration, both ends included."""
-        return int(np.floor(self.duration / self.period + 1e-9)) + 1
 
 
 def read_yaml(path: str | Path, field: str, loader=yaml.SafeLoader):
@@ -169,7 +179,14 @@ def load_config(paths: str | Path | Sequence[str | Path]) -> SimConfig:
 
 def control_config(flat: dict) -> ControlConfig:
     """Validate the master's parameters (read_by(MASTER_NODE): no plant, no simulation)."""
-    return ControlConfig(**_control_side(validate(_without_clock(flat), read_by(MASTER_NODE))))
+    p = validate(_without_clock(flat), read_by(MASTER_NODE))
+    return ControlConfig(**_model_side(p), **_control_side(p))
+
+
+def plant_config(flat: dict) -> PlantConfig:
+    """Validate plant_sim's parameters (read_by(PLANT_NODE): no gains, no reference)."""
+    p = validate(_without_clock(flat), read_by(PLANT_NODE))
+    return PlantConfig(**_model_side(p), **_plant_side(p))
 
 
 def config_from_parameters(flat: dict) -> SimConfig:
@@ -181,15 +198,7 @@ def config_from_parameters(flat: dict) -> SimConfig:
     """
     p = validate(_without_clock(flat), [s for s in ALL if s.default is not None],
                  [s for s in ALL if s.default is None])
-    control = _control_side(p)
-    platform = control['platform']
-    scaled = ('m', 'I', 'delta', 'beta', 'r')  # the plant's: the model's times plant.scale_*
-    plant_platform = dataclasses.replace(
-        platform, **{k: getattr(platform, k) * p[f'plant.scale_{k}'] for k in scaled})
-    check_size(p['simulation.duration'], control['period'])
-    return SimConfig(
-        **control, plant_platform=plant_platform, pose0=tuple(p['initial.pose']),
-        velocity0=tuple(p['initial.velocity']), duration=p['simulation.duration'])
+    return SimConfig(**_model_side(p), **_control_side(p), **_plant_side(p))
 
 
 def _without_clock(flat: dict) -> dict:
@@ -197,17 +206,35 @@ def _without_clock(flat: dict) -> dict:
     return {k: v for k, v in flat.items() if k != 'use_sim_time'}
 
 
-def _control_side(p: dict) -> dict:
-    """Return the ControlConfig fields of validated parameters (the law built once, checked)."""
-    platform = _prefixed('platform.', lambda: PlatformParams(**_section(p, 'platform')))
-    K1 = gain_matrix(p['controller.K1'], 'controller.K1')
-    K2 = gain_matrix(p['controller.K2'], 'controller.K2')
-    make_law(platform, p)  # controller.law is known and its gains are valid
+def _model_side(p: dict) -> dict:
+    """Return the ModelConfig fields of validated parameters."""
     dt, period = p['plant.dt'], p['controller.period']
     check_period(period, dt)
-    return {'params': p, 'platform': platform, 'K1': K1, 'K2': K2, 'period': period,
-            'path': build_path(p), 'v_R': p['reference.v_R'], 's0': p['reference.s0'], 'dt': dt,
-            'u_max': p['plant.u_max']}
+    return {'params': p, 'platform': _platform(p), 'period': period, 'path': build_path(p),
+            'dt': dt, 'u_max': p['plant.u_max']}
+
+
+def _control_side(p: dict) -> dict:
+    """Return the fields ControlConfig adds (the law built once: known, its gains valid)."""
+    make_law(_platform(p), p)
+    return {'K1': gain_matrix(p['controller.K1'], 'controller.K1'),
+            'K2': gain_matrix(p['controller.K2'], 'controller.K2'),
+            'v_R': p['reference.v_R'], 's0': p['reference.s0']}
+
+
+def _plant_side(p: dict) -> dict:
+    """Return the fields PlantConfig adds; the run must fit in memory."""
+    platform = _platform(p)
+    scaled = ('m', 'I', 'delta', 'beta', 'r')  # the plant's: the model's times plant.scale_*
+    check_size(p['simulation.duration'], p['controller.period'])
+    return {'plant_platform': dataclasses.replace(
+                platform, **{k: getattr(platform, k) * p[f'plant.scale_{k}'] for k in scaled}),
+            'pose0': tuple(p['initial.pose']), 'velocity0': tuple(p['initial.velocity']),
+            'duration': p['simulation.duration']}
+
+
+def _platform(p: dict) -> PlatformParams:
+    return _prefixed('platform.', lambda: PlatformParams(**_section(p, 'platform')))
 
 
 def build_path(p: dict) -> ReferencePath:

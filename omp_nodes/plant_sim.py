@@ -32,7 +32,7 @@ import time
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
-from omp_control.config import config_from_parameters
+from omp_control.config import plant_config
 from omp_control.dynamics import saturate
 from omp_control.errors import BadMessage
 from omp_control.parameters import PLANT_NODE, read_by
@@ -62,7 +62,7 @@ class PlantSimNode(OmpNode):
     def __init__(self):
         super().__init__()
         self.set_parameters([Parameter('use_sim_time', value=False)])  # the clock's source
-        self.cfg = config_from_parameters(declare(self, read_by(PLANT_NODE)))
+        self.cfg = plant_config(declare(self, read_by(PLANT_NODE)))
         p = self.cfg.params
         self.sim = PlantSimulator(self.cfg)
         self.lockstep = p['run.mode'] == 'lockstep'

@@ -38,6 +38,7 @@ from dataclasses import dataclass, fields
 import math
 
 import numpy as np
+from omp_control.config import PlantConfig
 from omp_control.dynamics import Plant
 from omp_control.model import PlatformParams
 from omp_control.parameters import default_of
@@ -190,7 +191,7 @@ class RoughPlant:
         return self.steps * self.dt
 
 
-def make_plant(cfg):
+def make_plant(cfg: PlantConfig):
     """Return the plant of ``cfg``: eq 9's (omp_control.dynamics.Plant) or, rough, this one."""
     floor = Floor.from_params(cfg.params)
     x0 = cfg.pose0 + cfg.velocity0

@@ -17,7 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from omp_control.config import SimConfig
+from omp_control.config import PlantConfig
 from omp_control.dynamics import saturate
 from omp_control.model import wheel_rates
 from omp_control.odometry import WheelOdometry
@@ -43,7 +43,7 @@ class SensorFrame:
 class PlantSimulator:
     """The plant and its sensors, advanced one control period (or a step) at a time."""
 
-    def __init__(self, cfg: SimConfig):
+    def __init__(self, cfg: PlantConfig):
         self.cfg = cfg
         self.plant = make_plant(cfg)  # eq 9, or with the floor's disturbances (omp_sim.floor)
         self.rough = isinstance(self.plant, RoughPlant)

@@ -52,6 +52,15 @@ def test_a_node_declares_what_the_table_says_it_reads(name, tmp_path, domain):
         assert declared(node) == expected(name)
 
 
+def test_plant_sim_declares_no_gain_and_no_reference(tmp_path, domain):
+    over = {'controller.law': 'mppi'}
+    with in_process(PlantSimNode, tmp_path, domain, over, config=()) as (node, _):
+        for absent in ('controller.K1', 'controller.law', 'controller.mppi.samples',
+                       'reference.v_R', 'master.error_source'):
+            assert not node.has_parameter(absent)
+        assert node.cfg.duration == default_of('simulation.duration')
+
+
 def test_the_master_declares_the_chosen_laws_own_and_not_the_plants(tmp_path, domain):
     over = {'controller.law': 'mppi', 'controller.mppi.samples': 50}
     with in_process(MasterNode, tmp_path, domain, over, config=()) as (node, _):
