@@ -82,12 +82,16 @@ def test_a_node_takes_the_file_of_an_earlier_release(tmp_path, domain):
         assert node.get_parameter('master.plan_blend').value == default_of('master.plan_blend')
 
 
-def test_a_node_reads_a_laws_old_parameter_name_as_its_new_one(tmp_path, domain):
+def test_a_node_reads_a_laws_old_parameter_name_as_its_new_one(tmp_path, domain, capfd):
     over = {'controller.law': 'computed_torque', 'controller.kp': [1.0, 2.0, 3.0]}
     with in_process(MasterNode, tmp_path, domain, over, config=()) as (node, _):
         assert list(node.get_parameter('controller.computed_torque.kp').value) == [1.0, 2.0, 3.0]
         assert not node.has_parameter('controller.kp')
         assert node.core.controller.kp == (1.0, 2.0, 3.0)
+    logged = [line for line in capfd.readouterr().err.splitlines() if 'deprecated' in line]
+    assert len(logged) == 1 and logged[0].endswith(
+        'controller.kp is deprecated, use controller.computed_torque.kp (the old name is read '
+        'for one release)'), logged
 
 
 def test_an_arrays_element_bounds_are_described_and_enforced(tmp_path, domain):
