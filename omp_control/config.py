@@ -216,10 +216,10 @@ def _model_side(p: dict) -> dict:
 
 def _control_side(p: dict) -> dict:
     """Return the fields ControlConfig adds (the law built once: known, its gains valid)."""
+    K1 = gain_matrix(p['controller.K1'], 'controller.K1')
+    K2 = gain_matrix(p['controller.K2'], 'controller.K2')
     make_law(_platform(p), p)
-    return {'K1': gain_matrix(p['controller.K1'], 'controller.K1'),
-            'K2': gain_matrix(p['controller.K2'], 'controller.K2'),
-            'v_R': p['reference.v_R'], 's0': p['reference.s0']}
+    return {'K1': K1, 'K2': K2, 'v_R': p['reference.v_R'], 's0': p['reference.s0']}
 
 
 def _plant_side(p: dict) -> dict:
