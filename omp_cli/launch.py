@@ -43,11 +43,12 @@ from omp_cli.api.command import (
     release_claims)
 from omp_cli.api.progress import ProgressBar
 from omp_cli.api.run_folder import format_summary, staged, summary_of, write_run
-from omp_control.config import config_from_parameters, read_parameters, write_parameters
+from omp_control.config import read_parameters, write_parameters
 from omp_control.errors import ConfigError
 from omp_ros.processes import discovery_env, DISCOVERY_RANGES
 from omp_ros.recorded import trajectory_from_bag
 from omp_ros.supervisor import graph_nodes, GraphRun, NodeFailed
+from omp_sim.components import graph_config
 
 
 def parser() -> Parser:
@@ -158,7 +159,7 @@ def run_launch(args) -> int:
     try:
         check_split(args)
         flat = read_parameters(args.config)
-        cfg = config_from_parameters({**flat, **overrides})
+        cfg = graph_config({**flat, **overrides})
         problem = split_size_problem(cfg.params['bag.max_size'], cfg.params['bag.chunk_size'])
         if problem:
             raise ConfigError('--split-size' if args.split_size is not None else 'bag.max_size',

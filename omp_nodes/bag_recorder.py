@@ -28,7 +28,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from omp_bag.writer import BagWriter, INFINITE, split_size_problem
 from omp_control.errors import ConfigError
-from omp_control.parameters import BAG
+from omp_control.parameters import read_by, RECORDER_NODE
 from omp_ros import qos, topics
 from omp_ros.declare import declare
 from omp_ros.msgs import diagnostic, message_class
@@ -69,11 +69,11 @@ def request_for(offers: list[QoSProfile]) -> QoSProfile:
 
 
 class BagRecorderNode(OmpNode):
-    NAME = 'bag_recorder'
+    NAME = RECORDER_NODE
 
     def __init__(self):
         super().__init__()
-        p = declare(self, BAG)
+        p = declare(self, read_by(RECORDER_NODE))
         problem = split_size_problem(p['bag.max_size'], p['bag.chunk_size'])
         if problem:
             raise ConfigError('bag.max_size', f'{problem}, got {p["bag.max_size"]}')
