@@ -189,11 +189,11 @@ class MasterNode(OmpNode):
         except PlanRefused as err:
             self.plans_refused += 1
             self.get_logger().warn(f'plan refused ({self.plans_refused} so far): {err.reason}')
-            self.pub_diag.publish(diagnostic(now, 'backstepping_master: plan', False,
+            self.pub_diag.publish(diagnostic(now, topics.PLAN_STATUS, False,
                                              f'refused: {err.reason}; the old path kept'))
             return
         self.pub_diag.publish(diagnostic(
-            now, 'backstepping_master: plan', True,
+            now, topics.PLAN_STATUS, True,
             f'following {len(points)} poses, {path.length:.3f} m'
             f"{', closed' if path.closed else ''}"))
 

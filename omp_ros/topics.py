@@ -36,6 +36,7 @@ ARC_LENGTH = '/master/arc_length'
 APPLIED = '/plant/applied_voltages'
 # diagnostic_msgs/DiagnosticArray: line lost, stale inputs (on change)
 DIAGNOSTICS = '/diagnostics'
+PLAN_STATUS = 'backstepping_master: plan'  # its status there: a path on /plan taken or refused
 WHEEL_NAMES = ('wheel_1', 'wheel_2', 'wheel_3')
 
 # frames (REP 105), carried by frame_id: the world, the platform, the camera

@@ -121,16 +121,21 @@ def path_following_errors(path: ReferencePath, pose: np.ndarray) -> tuple[np.nda
     return ref, err
 
 
-def true_errors(cfg: SimConfig, t: np.ndarray, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def true_errors(cfg: SimConfig, t: np.ndarray, pose: np.ndarray,
+                reference=None) -> tuple[np.ndarray, np.ndarray]:
     """
     Return the reference and the true errors of a run of the graph's master, per row.
 
     Against the reference the master follows: the reference moving at v_R in time for the
-    ground-truth and odometry sources (trajectory tracking), the path's nearest point for the
-    camera (path following).
+    ground-truth and odometry sources (trajectory tracking; ``reference``, anything with
+    ``at(t)``, if it was not the configured path's, as after a path on /plan), the path's
+    nearest point for the camera (path following).
     """
     if cfg.params['master.error_source'] != 'camera':
-        x_r = ReferenceGenerator(cfg.path, cfg.v_R, cfg.s0).at(t).x_r
+        if reference is None:
+            x_r = ReferenceGenerator(cfg.path, cfg.v_R, cfg.s0).at(t).x_r
+        else:  # at(t) one time after the other, as the master asked it
+            x_r = np.array([reference.at(float(ti)).x_r for ti in t])
         err = pose - x_r
         err[:, 2] = wrap_angle(err[:, 2])
         return x_r, err

@@ -10,6 +10,7 @@ branch.
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import matplotlib
@@ -67,9 +68,17 @@ def _save(fig, out_dir: Path, name: str) -> Path:
 
 
 def _path(cols):
-    """Fig 9: the platform's path over the reference."""
+    """Fig 9: the platform's path over the reference (each path it took, from when)."""
     fig, ax = plt.subplots(figsize=(5.5, 5.5))
-    ax.plot(cols['x_r'], cols['y_r'], 'k--', lw=1, label='reference')
+    index = cols.get('path_index')
+    if index is None:
+        ax.plot(cols['x_r'], cols['y_r'], 'k--', lw=1, label='reference')
+    else:  # the configured path, then each one from /plan (blended in from its time)
+        for k, style in zip(np.unique(index), itertools.cycle(['k--', 'C1--', 'C2--', 'C3--'])):
+            rows = index == k
+            since = cols['t'][rows][0]
+            ax.plot(cols['x_r'][rows], cols['y_r'][rows], style, lw=1, zorder=3,
+                    label='reference' if k == 0 else f'path {k:g} from /plan, {since:.2f} s on')
     ax.plot(cols['x'], cols['y'], 'C0', lw=1.2, label='platform')
     ax.plot(cols['x'][0], cols['y'][0], 'C0o', ms=4, label='start')
     ax.set(xlabel='x [m]', ylabel='y [m]', title='Path following', aspect='equal')
