@@ -21,7 +21,7 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 from omp_control.errors import ConfigError
-from omp_control.model import drive_voltage, PlatformParams
+from omp_control.model import b_inv_times, PlatformParams
 
 Vec3 = tuple[float, float, float]
 
@@ -89,6 +89,38 @@ def scale_to_limit(u: Sequence[float], u_max: float) -> Vec3:
     return max(lo, min(u_max, u1 * k)), max(lo, min(u_max, u2 * k)), max(lo, min(u_max, u3 * k))
 
 
+def backstepping_law(x1, x2, x_r, x_r_dot, x_r_ddot, k, p, q, A, model):
+    """
+    Return eq 20's (u, e_p, e_b, alpha, V1, V2), the fields of ControlStep, as tuples.
+
+    x1, x2, x_r, x_r_dot, x_r_ddot as in BacksteppingController.compute; k = K1, p = K1^2 - I,
+    q = K1 + K2 [1/s], each flattened row by row; A the diagonal of A (eq 9a) [1/s]; model
+    (m, delta, rot_inertia, L) of the controller's platform. Plain floats and tuples only:
+    omp_sim.batch compiles this same function with numba.
+    """
+    # eq 10, heading error wrapped so that a full turn is no error
+    ep0, ep1 = x1[0] - x_r[0], x1[1] - x_r[1]
+    ep2 = math.remainder(x1[2] - x_r[2], 2.0 * math.pi)
+    alpha = (  # eq 12: alpha = -K1 e_p + x_r'
+        x_r_dot[0] - (k[0] * ep0 + k[1] * ep1 + k[2] * ep2),
+        x_r_dot[1] - (k[3] * ep0 + k[4] * ep1 + k[5] * ep2),
+        x_r_dot[2] - (k[6] * ep0 + k[7] * ep1 + k[8] * ep2),
+    )
+    eb0, eb1, eb2 = x2[0] - alpha[0], x2[1] - alpha[1], x2[2] - alpha[2]  # eq 11
+    # eq 20: u = B^-1 (K1 x_r' + x_r'' - e_p - A x2 - K1 e_b - K1 alpha - K2 e_b)
+    #          = B^-1 (x_r'' + (K1^2 - I) e_p - A x2 - (K1 + K2) e_b)
+    a0 = x_r_ddot[0] + p[0] * ep0 + p[1] * ep1 + p[2] * ep2 - A[0] * x2[0] \
+        - (q[0] * eb0 + q[1] * eb1 + q[2] * eb2)
+    a1 = x_r_ddot[1] + p[3] * ep0 + p[4] * ep1 + p[5] * ep2 - A[1] * x2[1] \
+        - (q[3] * eb0 + q[4] * eb1 + q[5] * eb2)
+    a2 = x_r_ddot[2] + p[6] * ep0 + p[7] * ep1 + p[8] * ep2 - A[2] * x2[2] \
+        - (q[6] * eb0 + q[7] * eb1 + q[8] * eb2)
+    u = b_inv_times(x1[2], a0, a1, a2, model[0], model[1], model[2], model[3])
+    V1 = 0.5 * (ep0 * ep0 + ep1 * ep1 + ep2 * ep2)  # eq 14
+    V2 = V1 + 0.5 * (eb0 * eb0 + eb1 * eb1 + eb2 * eb2)  # eq 16
+    return u, (ep0, ep1, ep2), (eb0, eb1, eb2), alpha, V1, V2
+
+
 class BacksteppingController:
     """
     The control law of eq 20 for a platform model and gains K1, K2 (Table 1).
@@ -103,11 +135,14 @@ class BacksteppingController:
         self.K2 = gain_matrix(K2, 'K2')  # [1/s]
         # eq 20 with alpha of eq 12 substituted (K1 x_r' - K1 alpha = K1^2 e_p) reads
         #   u = B^-1 (x_r'' + (K1^2 - I) e_p - A x2 - (K1 + K2) e_b)
-        # the three matrices, flattened row by row, for the inner loop
-        self._K1 = tuple(self.K1.ravel().tolist())
-        self._K1K1_minus_I = tuple((self.K1 @ self.K1 - np.eye(3)).ravel().tolist())
-        self._K1_plus_K2 = tuple((self.K1 + self.K2).ravel().tolist())
-        self._A = (params.a_lin, params.a_lin, params.a_rot)  # diagonal of A (eq 9a) [1/s]
+        # the three matrices, flattened row by row, for the inner loop (backstepping_law)
+        self.constants = (
+            tuple(self.K1.ravel().tolist()),
+            tuple((self.K1 @ self.K1 - np.eye(3)).ravel().tolist()),
+            tuple((self.K1 + self.K2).ravel().tolist()),
+            (params.a_lin, params.a_lin, params.a_rot),  # diagonal of A (eq 9a) [1/s]
+            (params.m, params.delta, params.rot_inertia, params.L),  # B^-1's (eq 20)
+        )
 
     def compute(
         self,
@@ -122,29 +157,8 @@ class BacksteppingController:
 
         x_r, x_r_dot, x_r_ddot: reference posture and its first two time derivatives.
         """
-        # eq 10, heading error wrapped so that a full turn is no error
-        ep0, ep1 = x1[0] - x_r[0], x1[1] - x_r[1]
-        ep2 = math.remainder(x1[2] - x_r[2], 2.0 * math.pi)
-        k = self._K1
-        alpha = (  # eq 12: alpha = -K1 e_p + x_r'
-            x_r_dot[0] - (k[0] * ep0 + k[1] * ep1 + k[2] * ep2),
-            x_r_dot[1] - (k[3] * ep0 + k[4] * ep1 + k[5] * ep2),
-            x_r_dot[2] - (k[6] * ep0 + k[7] * ep1 + k[8] * ep2),
-        )
-        eb0, eb1, eb2 = x2[0] - alpha[0], x2[1] - alpha[1], x2[2] - alpha[2]  # eq 11
-        # eq 20: u = B^-1 (K1 x_r' + x_r'' - e_p - A x2 - K1 e_b - K1 alpha - K2 e_b)
-        #          = B^-1 (x_r'' + (K1^2 - I) e_p - A x2 - (K1 + K2) e_b)
-        p, q, A = self._K1K1_minus_I, self._K1_plus_K2, self._A
-        a0 = x_r_ddot[0] + p[0] * ep0 + p[1] * ep1 + p[2] * ep2 - A[0] * x2[0] \
-            - (q[0] * eb0 + q[1] * eb1 + q[2] * eb2)
-        a1 = x_r_ddot[1] + p[3] * ep0 + p[4] * ep1 + p[5] * ep2 - A[1] * x2[1] \
-            - (q[3] * eb0 + q[4] * eb1 + q[5] * eb2)
-        a2 = x_r_ddot[2] + p[6] * ep0 + p[7] * ep1 + p[8] * ep2 - A[2] * x2[2] \
-            - (q[6] * eb0 + q[7] * eb1 + q[8] * eb2)
-        u = drive_voltage(x1[2], a0, a1, a2, self.params)
-        V1 = 0.5 * (ep0 * ep0 + ep1 * ep1 + ep2 * ep2)  # eq 14
-        V2 = V1 + 0.5 * (eb0 * eb0 + eb1 * eb1 + eb2 * eb2)  # eq 16
-        return ControlStep(u, (ep0, ep1, ep2), (eb0, eb1, eb2), alpha, V1, V2)
+        return ControlStep._make(
+            backstepping_law(x1, x2, x_r, x_r_dot, x_r_ddot, *self.constants))
 
     def error_dynamics(self) -> np.ndarray:
         """Return the closed-loop matrix of eq 23, [[-K1, I], [-I, -K2]] (6x6) [1/s]."""

@@ -12,7 +12,8 @@ Parameters:   omp_control.model.PlatformParams (L, r, m, I, delta, beta, b_row3)
 
 ``Plant`` integrates f with the classical fourth-order Runge-Kutta method and a fixed step
 (1 ms by default), the input held constant over each step (zero-order hold from the
-controller).
+controller): ``rk4_hold``, the scheme written out for eq 9; ``rk4_step`` is the same scheme
+for any x' = f(x) (omp_sim.floor's plant).
 """
 
 from __future__ import annotations
@@ -49,6 +50,49 @@ def saturate(u: Sequence[float], u_max: float) -> tuple[float, float, float]:
     return clip_voltage(u[0], u_max), clip_voltage(u[1], u_max), clip_voltage(u[2], u_max)
 
 
+def rk4_step(f, x: Sequence[float], h: float) -> tuple:
+    """Return x after one classical RK4 step of ``h`` [s] of x' = f(x), any state's length."""
+    k1 = f(x)
+    k2 = f(tuple(a + 0.5 * h * b for a, b in zip(x, k1)))
+    k3 = f(tuple(a + 0.5 * h * b for a, b in zip(x, k2)))
+    k4 = f(tuple(a + h * b for a, b in zip(x, k3)))
+    return tuple(a + h / 6.0 * (b + 2.0 * (c + d) + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4))
+
+
+def rk4_hold(x, fx: float, fy: float, tau: float, a: float, c: float, h: float, steps: int):
+    """
+    Return the state x (6) after ``steps`` classical RK4 steps of ``h`` [s] of f, u held.
+
+    This is the RK4 scheme on f written out with the input held: the body-frame drive force
+    (fx, fy) [m/s^2] and the torque term tau [rad/s^2] of B u do not change during the hold,
+    so they are given once, and each stage only rotates the force by its own stage heading;
+    a, c: the diagonal of A (eq 9a) [1/s]. Plain floats only: omp_sim.batch compiles this
+    same function with numba.
+    """
+    h2, h6 = 0.5 * h, h / 6.0
+    cos, sin = math.cos, math.sin
+    X, Y, th, vx, vy, w = x
+    for _ in range(steps):
+        ct, st = cos(th), sin(th)
+        ax1, ay1, aw1 = a * vx + ct * fx - st * fy, a * vy + st * fx + ct * fy, c * w + tau
+        vx2, vy2, w2, th2 = vx + h2 * ax1, vy + h2 * ay1, w + h2 * aw1, th + h2 * w
+        ct, st = cos(th2), sin(th2)
+        ax2, ay2, aw2 = a * vx2 + ct * fx - st * fy, a * vy2 + st * fx + ct * fy, c * w2 + tau
+        vx3, vy3, w3, th3 = vx + h2 * ax2, vy + h2 * ay2, w + h2 * aw2, th + h2 * w2
+        ct, st = cos(th3), sin(th3)
+        ax3, ay3, aw3 = a * vx3 + ct * fx - st * fy, a * vy3 + st * fx + ct * fy, c * w3 + tau
+        vx4, vy4, w4, th4 = vx + h * ax3, vy + h * ay3, w + h * aw3, th + h * w3
+        ct, st = cos(th4), sin(th4)
+        ax4, ay4, aw4 = a * vx4 + ct * fx - st * fy, a * vy4 + st * fx + ct * fy, c * w4 + tau
+        X += h6 * (vx + 2.0 * (vx2 + vx3) + vx4)
+        Y += h6 * (vy + 2.0 * (vy2 + vy3) + vy4)
+        th += h6 * (w + 2.0 * (w2 + w3) + w4)
+        vx += h6 * (ax1 + 2.0 * (ax2 + ax3) + ax4)
+        vy += h6 * (ay1 + 2.0 * (ay2 + ay3) + ay4)
+        w += h6 * (aw1 + 2.0 * (aw2 + aw3) + aw4)
+    return X, Y, th, vx, vy, w
+
+
 class Plant:
     """Holds the plant's state and integrates it with fixed RK4 steps of ``dt`` [s]."""
 
@@ -63,38 +107,10 @@ class Plant:
         self.x: State = tuple(float(v) for v in x0)
 
     def advance(self, u: Sequence[float], steps: int) -> State:
-        """
-        Apply voltages u [V] for ``steps`` RK4 steps of f; returns the new state.
-
-        This is the classical RK4 scheme on f written out with the input held: the body-frame
-        drive force and the torque term of B u do not change during the hold, so they are
-        computed once, and each stage only rotates the force by its own stage heading.
-        """
-        h, a, c = self.dt, self._a, self._c
-        h2, h6 = 0.5 * h, h / 6.0
+        """Apply voltages u [V] for ``steps`` RK4 steps of f (``rk4_hold``); returns the state."""
         # B u = [R(theta) (delta/m) F_body; (delta L / I) sum u] (eq 7): F_body at theta = 0
         fx, fy, tau = drive_acceleration(0.0, u[0], u[1], u[2], self.params)
-        X, Y, th, vx, vy, w = self.x
-        cos, sin = math.cos, math.sin
-        for _ in range(steps):
-            ct, st = cos(th), sin(th)
-            ax1, ay1, aw1 = a * vx + ct * fx - st * fy, a * vy + st * fx + ct * fy, c * w + tau
-            vx2, vy2, w2, th2 = vx + h2 * ax1, vy + h2 * ay1, w + h2 * aw1, th + h2 * w
-            ct, st = cos(th2), sin(th2)
-            ax2, ay2, aw2 = a * vx2 + ct * fx - st * fy, a * vy2 + st * fx + ct * fy, c * w2 + tau
-            vx3, vy3, w3, th3 = vx + h2 * ax2, vy + h2 * ay2, w + h2 * aw2, th + h2 * w2
-            ct, st = cos(th3), sin(th3)
-            ax3, ay3, aw3 = a * vx3 + ct * fx - st * fy, a * vy3 + st * fx + ct * fy, c * w3 + tau
-            vx4, vy4, w4, th4 = vx + h * ax3, vy + h * ay3, w + h * aw3, th + h * w3
-            ct, st = cos(th4), sin(th4)
-            ax4, ay4, aw4 = a * vx4 + ct * fx - st * fy, a * vy4 + st * fx + ct * fy, c * w4 + tau
-            X += h6 * (vx + 2.0 * (vx2 + vx3) + vx4)
-            Y += h6 * (vy + 2.0 * (vy2 + vy3) + vy4)
-            th += h6 * (w + 2.0 * (w2 + w3) + w4)
-            vx += h6 * (ax1 + 2.0 * (ax2 + ax3) + ax4)
-            vy += h6 * (ay1 + 2.0 * (ay2 + ay3) + ay4)
-            w += h6 * (aw1 + 2.0 * (aw2 + aw3) + aw4)
-        self.x = (X, Y, th, vx, vy, w)
+        self.x = rk4_hold(self.x, fx, fy, tau, self._a, self._c, self.dt, steps)
         self.steps += steps
         return self.x
 

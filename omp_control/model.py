@@ -11,13 +11,16 @@ Two forms of every map live here:
   array of headings and return numpy arrays, for analysis, vectorised post-processing and tests;
 * scalar functions (``drive_acceleration``, ``drive_voltage``) on plain floats, which the
   controller and the plant call in their inner loops, where numpy's per-call overhead on 3x3
-  arrays would cost more than the arithmetic. The tests hold both forms equal.
+  arrays would cost more than the arithmetic. The tests hold both forms equal. Their kernels
+  (``b_times``, ``b_inv_times``) take plain floats only, so that omp_sim.batch compiles the
+  same functions with numba.
 
 Units: lengths [m], angles [rad], time [s], voltages [V].
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 import math
 
@@ -30,8 +33,11 @@ B_ROW3_OPTIONS = ('eq7', 'eq9b')
 
 # Angle of wheel i's drive direction d_Wi from the platform's x axis: 90, 210, 330 deg (eq 5).
 _DRIVE_ANGLES = tuple(math.pi / 2 + i * 2 * math.pi / 3 for i in range(3))  # [rad]
-_DRIVE_COS = tuple(math.cos(a) for a in _DRIVE_ANGLES)
-_DRIVE_SIN = tuple(math.sin(a) for a in _DRIVE_ANGLES)
+#: x and y components of the body-frame drive directions d_Wi [1] (eq 5 at theta = 0)
+DRIVE_COS = tuple(math.cos(a) for a in _DRIVE_ANGLES)
+DRIVE_SIN = tuple(math.sin(a) for a in _DRIVE_ANGLES)
+#: the parameters plant.scale_* multiply (the plant over the controller's model)
+SCALED = ('m', 'I', 'delta', 'beta', 'r')
 
 
 @dataclass(frozen=True)
@@ -75,6 +81,26 @@ class PlatformParams:
     def a_rot(self) -> float:
         """A[2,2] = -3 beta L^2 / I (eq 9a). [1/s]."""
         return -3.0 * self.beta * self.L**2 / self.I
+
+    @property
+    def k_lin(self) -> float:
+        """Return delta / m, the linear rows' factor of B (eq 7). [m/(s^2 V)]."""
+        return self.delta / self.m
+
+    @property
+    def k_rot(self) -> float:
+        """Return delta L / I (eq 7; delta L for eq 9b), B's third row. [rad/(s^2 V)]."""
+        return self.delta * self.L / self.rot_inertia
+
+
+def scaled(platform: PlatformParams, scales: dict) -> PlatformParams:
+    """
+    Return the true plant: ``platform`` with each of SCALED times its factor [1].
+
+    ``scales`` maps each name of SCALED to its factor (plant.scale_<name>); the result is
+    validated as any PlatformParams.
+    """
+    return dataclasses.replace(platform, **{k: getattr(platform, k) * scales[k] for k in SCALED})
 
 
 def wrap_angle(angle):
@@ -182,28 +208,38 @@ def B_inv(theta, params: PlatformParams):
 
 def drive_acceleration(theta: float, u1: float, u2: float, u3: float, params: PlatformParams):
     """B(theta) u (eq 9) on floats: the acceleration the voltages u produce [m/s^2, rad/s^2]."""
+    return b_times(theta, u1, u2, u3, params.k_lin, params.k_rot)
+
+
+def b_times(theta: float, u1: float, u2: float, u3: float, k_lin: float, k_rot: float):
+    """B(theta) u (eq 9) for B's factors k_lin [m/(s^2 V)] and k_rot [rad/(s^2 V)]."""
     c, s = math.cos(theta), math.sin(theta)
-    (c1, c2, c3), (s1, s2, s3) = _DRIVE_COS, _DRIVE_SIN
+    (c1, c2, c3), (s1, s2, s3) = DRIVE_COS, DRIVE_SIN
     # body-frame sum of u_i times drive direction, then rotate to the global frame
     fx = u1 * c1 + u2 * c2 + u3 * c3
     fy = u1 * s1 + u2 * s2 + u3 * s3
-    k = params.delta / params.m
-    return (
-        k * (c * fx - s * fy),
-        k * (s * fx + c * fy),
-        params.delta * params.L / params.rot_inertia * (u1 + u2 + u3),
-    )
+    return k_lin * (c * fx - s * fy), k_lin * (s * fx + c * fy), k_rot * (u1 + u2 + u3)
 
 
 def drive_voltage(theta: float, a1: float, a2: float, a3: float, params: PlatformParams):
     """B^-1(theta) a on floats: the voltages that produce acceleration a [V]."""
+    return b_inv_times(theta, a1, a2, a3, params.m, params.delta, params.rot_inertia, params.L)
+
+
+def b_inv_times(theta: float, a1: float, a2: float, a3: float, m: float, delta: float,
+                inertia: float, L: float):
+    """
+    B^-1(theta) a (eq 20's B^-1) for m [kg], delta [N/V], L [m] and B's third-row divisor.
+
+    ``inertia`` is PlatformParams.rot_inertia [kg m^2] or [1]; the result is in [V].
+    """
     c, s = math.cos(theta), math.sin(theta)
-    k = 2.0 * params.m / (3.0 * params.delta)
-    k_rot = params.rot_inertia / (3.0 * params.L * params.delta) * a3
+    k = 2.0 * m / (3.0 * delta)
+    k_rot = inertia / (3.0 * L * delta) * a3
     # body-frame components of the requested linear acceleration
     bx = c * a1 + s * a2
     by = -s * a1 + c * a2
-    (c1, c2, c3), (s1, s2, s3) = _DRIVE_COS, _DRIVE_SIN
+    (c1, c2, c3), (s1, s2, s3) = DRIVE_COS, DRIVE_SIN
     return (
         k * (c1 * bx + s1 * by) + k_rot,
         k * (c2 * bx + s2 * by) + k_rot,
@@ -215,7 +251,7 @@ def wheel_rates(theta: float, vx: float, vy: float, omega: float, params: Platfo
     """Return z = H^-1(theta) q_C' / r (eq 4) on floats [rad/s]."""
     c, s = math.cos(theta), math.sin(theta)
     bx, by = c * vx + s * vy, -s * vx + c * vy  # body-frame velocity
-    (c1, c2, c3), (s1, s2, s3) = _DRIVE_COS, _DRIVE_SIN
+    (c1, c2, c3), (s1, s2, s3) = DRIVE_COS, DRIVE_SIN
     Lw, r = params.L * omega, params.r
     return (
         (c1 * bx + s1 * by + Lw) / r,
@@ -238,7 +274,7 @@ def world_to_body(theta: float, vx: float, vy: float) -> tuple[float, float]:
 
 def platform_rates(theta: float, z1: float, z2: float, z3: float, params: PlatformParams):
     """q_C' = r H(theta) z (eq 6) on floats [m/s, m/s, rad/s]."""
-    (c1, c2, c3), (s1, s2, s3) = _DRIVE_COS, _DRIVE_SIN
+    (c1, c2, c3), (s1, s2, s3) = DRIVE_COS, DRIVE_SIN
     k = 2.0 * params.r / 3.0
     bx, by = k * (c1 * z1 + c2 * z2 + c3 * z3), k * (s1 * z1 + s2 * z2 + s3 * z3)  # body frame
     c, s = math.cos(theta), math.sin(theta)

@@ -38,16 +38,15 @@ from dataclasses import dataclass, fields
 import math
 
 import numpy as np
-from omp_control.dynamics import Plant
-from omp_control.model import PlatformParams
+from omp_control.dynamics import Plant, rk4_step
+from omp_control.model import DRIVE_COS, DRIVE_SIN, PlatformParams
 
 G = 9.81  # [m/s^2]
 COULOMB_SPEED = 1e-3  # [m/s] the rim speed over which the friction's sign turns
 WAVES = 24  # [1] plane waves in the floor's height field
 FLOOR_STREAM = 3  # the floor's seed stream (omp_perception.noise numbers the sensors')
-_ANGLES = tuple(2.0 * math.pi * i / 3.0 for i in range(3))
-# each wheel's drive direction in the body frame (eq 3 with the quarter turn: d_Wi / L)
-_D = tuple((-math.sin(a), math.cos(a)) for a in _ANGLES)
+# each wheel's drive direction in the body frame (eq 5 at theta = 0)
+_D = tuple(zip(DRIVE_COS, DRIVE_SIN))
 
 
 @dataclass(frozen=True)
@@ -168,13 +167,7 @@ class RoughPlant:
                 if not closed:  # the motor turns across the gap, driving nothing
                     self.gap[i] = max(-half, min(half, self.gap[i]
                                                  + fl.backlash_speed * drive[i] * h))
-            x = self.state
-            k1 = self.f(x, push)
-            k2 = self.f(tuple(a + 0.5 * h * b for a, b in zip(x, k1)), push)
-            k3 = self.f(tuple(a + 0.5 * h * b for a, b in zip(x, k2)), push)
-            k4 = self.f(tuple(a + h * b for a, b in zip(x, k3)), push)
-            self.state = tuple(a + h / 6.0 * (b + 2.0 * (c + d) + e)
-                               for a, b, c, d, e in zip(x, k1, k2, k3, k4))
+            self.state = rk4_step(lambda x: self.f(x, push), self.state, h)
         self.steps += steps
         return self.x
 
