@@ -11,7 +11,6 @@ dotted parameter (``platform.m``) at fault.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 import math
 from pathlib import Path
@@ -22,7 +21,7 @@ import numpy as np
 from omp_control.controller import gain_matrix
 from omp_control.errors import ConfigError
 from omp_control.laws import make_law
-from omp_control.model import PlatformParams
+from omp_control.model import PlatformParams, scaled_plant
 from omp_control.parameters import ALL, CORE, GRAPH, ros_parameters, validate
 from omp_control.paths import PATH_TYPES, ReferencePath
 from omp_control.validation import detector_rows
@@ -164,9 +163,7 @@ def config_from_parameters(flat: dict, extra=GRAPH) -> SimConfig:
     others = [s for s in ALL if s not in required]
     p = validate({k: v for k, v in flat.items() if k != 'use_sim_time'}, required, others)
     platform = _prefixed('platform.', lambda: PlatformParams(**_section(p, 'platform')))
-    scaled = ('m', 'I', 'delta', 'beta', 'r')  # the plant's: the model's times plant.scale_*
-    plant_platform = dataclasses.replace(
-        platform, **{k: getattr(platform, k) * p[f'plant.scale_{k}'] for k in scaled})
+    plant_platform = scaled_plant(platform, p)  # the plant's: the model's times plant.scale_*
     K1 = gain_matrix(p['controller.K1'], 'controller.K1')
     K2 = gain_matrix(p['controller.K2'], 'controller.K2')
     make_law(platform, p)  # controller.law is known and its gains are valid

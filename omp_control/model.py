@@ -93,14 +93,16 @@ class PlatformParams:
         return self.delta * self.L / self.rot_inertia
 
 
-def scaled(platform: PlatformParams, scales: dict) -> PlatformParams:
+def scaled_plant(platform: PlatformParams, params: dict) -> PlatformParams:
     """
-    Return the true plant: ``platform`` with each of SCALED times its factor [1].
+    Return the true plant: ``platform`` with each of SCALED times plant.scale_<name> [1].
 
-    ``scales`` maps each name of SCALED to its factor (plant.scale_<name>); the result is
-    validated as any PlatformParams.
+    ``params`` holds the factors under their parameter names; each must be a finite number
+    > 0 (ConfigError naming it).
     """
-    return dataclasses.replace(platform, **{k: getattr(platform, k) * scales[k] for k in SCALED})
+    return dataclasses.replace(platform, **{
+        k: getattr(platform, k) * positive(f'plant.scale_{k}', params[f'plant.scale_{k}'])
+        for k in SCALED})
 
 
 def wrap_angle(angle):

@@ -32,6 +32,7 @@ from typing import Callable, Iterator, Sequence
 import numpy as np
 from omp_control.config import load_config, SimConfig
 from omp_control.errors import ConfigError
+from omp_control.model import SCALED, scaled_plant
 from omp_control.paths import ReferenceGenerator
 from omp_sim.batch import batchable, simulate_batch
 from omp_sim.ideal import simulate
@@ -39,7 +40,7 @@ from omp_sim.metrics import control_metrics
 from omp_studies.engine import run_map
 
 START = ('start.e_x', 'start.e_y', 'start.e_theta')
-SCALES = tuple(f'plant.scale_{n}' for n in ('m', 'I', 'delta', 'beta', 'r'))
+SCALES = tuple(f'plant.scale_{n}' for n in SCALED)
 NAMES = START + SCALES
 KINDS = {'uniform': 2, 'normal': 2, 'fixed': 1}
 SHARD = 256  # [runs] a worker's share at a time
@@ -116,15 +117,10 @@ def run_config(base: SimConfig, values: dict) -> SimConfig:
     Only the start and the plant's scales change, each checked (a drawn scale must be > 0),
     so the rest of the validated ``base`` stands.
     """
-    for name in SCALES:
-        if not (math.isfinite(values[name]) and values[name] > 0.0):
-            raise ConfigError(name, f'must be > 0, drew {values[name]!r}')
+    plant = scaled_plant(base.platform, values)
     g = ReferenceGenerator(base.path, base.v_R, base.s0).at(0.0)
     pose = (float(g.x_r[0]) + values['start.e_x'], float(g.x_r[1]) + values['start.e_y'],
             float(g.x_r[2]) + values['start.e_theta'])
-    p = base.platform
-    plant = dataclasses.replace(p, **{k: getattr(p, k) * values[f'plant.scale_{k}']
-                                      for k in ('m', 'I', 'delta', 'beta', 'r')})
     params = {**base.params, **{n: values[n] for n in SCALES}, 'initial.pose': list(pose),
               'initial.velocity': [0.0, 0.0, 0.0]}
     return dataclasses.replace(base, params=params, pose0=pose, velocity0=(0.0, 0.0, 0.0),

@@ -18,6 +18,8 @@ from omp_control.model import (
     H_inv,
     platform_velocity,
     rotation,
+    SCALED,
+    scaled_plant,
     wheel_positions,
     wheel_speeds,
     wrap_angle,
@@ -150,3 +152,19 @@ def test_bad_parameters_are_rejected_naming_the_field(field, value):
 def test_wrap_angle_into_minus_pi_pi(angle, wrapped):
     assert wrap_angle(angle) == pytest.approx(wrapped, abs=1e-12)
     assert_allclose(wrap_angle(np.array([angle])), [wrapped], atol=1e-12)
+
+
+def test_the_plant_is_the_model_times_its_scales():
+    scales = {f'plant.scale_{k}': 1.0 + 0.1 * i for i, k in enumerate(SCALED)}
+    plant = scaled_plant(P, scales)
+    for k in SCALED:
+        assert getattr(plant, k) == pytest.approx(getattr(P, k) * scales[f'plant.scale_{k}'])
+    assert (plant.L, plant.b_row3) == (P.L, P.b_row3)  # the rest is the model's
+
+
+@pytest.mark.parametrize('bad', [0.0, -0.5, math.nan, math.inf])
+def test_a_plant_scale_not_above_0_is_refused_naming_it(bad):
+    scales = {f'plant.scale_{k}': 1.0 for k in SCALED}
+    with pytest.raises(ConfigError) as err:
+        scaled_plant(P, {**scales, 'plant.scale_I': bad})
+    assert err.value.field == 'plant.scale_I'
