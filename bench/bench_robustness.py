@@ -30,8 +30,9 @@ from omp_control.config import config_from_parameters, read_parameters  # noqa: 
 from omp_ros.recorded import trajectory_from_bag  # noqa: E402
 from omp_ros.supervisor import GraphRun  # noqa: E402
 from omp_sim.components import simulate_components  # noqa: E402
+from omp_sim.metrics import LATE_FROM  # noqa: E402
 from omp_studies.engine import run_map  # noqa: E402
-from omp_studies.robustness import BOUND, case_metrics, CASES, WINDOW_FROM  # noqa: E402
+from omp_studies.robustness import BOUND, case_metrics, CASES  # noqa: E402
 
 FILES = [REPO / 'config' / 'paper_circle.yaml', REPO / 'config' / 'paper_experiment.yaml']
 
@@ -71,7 +72,7 @@ def main() -> None:
     args = parser.parse_args()
     where = 'offline components' if args.offline else 'lockstep graph'
     print(f'robustness, {where}, camera + compass, {args.duration:g} s a case; '
-          f'errors over t >= {WINDOW_FROM:g} s '
+          f'errors over t >= {LATE_FROM:g} s '
           f'(band {BOUND["x_m"] * 1e3:g} mm / {math.degrees(BOUND["theta_rad"]):g} deg)')
     print(f'{"case":44} {"max e_x":>8} {"max e_y":>8} {"max e_th":>8} {"rms e_x":>8} '
           f'{"rms e_y":>8} {"rms e_th":>8} {"max cmd":>8}  in band')

@@ -35,7 +35,7 @@ import numpy as np  # noqa: E402
 from omp_control.config import config_from_parameters, load_config  # noqa: E402
 from omp_sim.components import simulate_components  # noqa: E402
 from omp_sim.metrics import (  # noqa: E402
-    experiment_figures, EXPERIMENT_FROM, paper_experiment_figures)
+    experiment_figures, LATE_FROM, paper_experiment_figures)
 from scipy.optimize import minimize  # noqa: E402
 
 FILES = [REPO / 'config' / name for name in
@@ -76,7 +76,7 @@ def sensitivity(duration: float, seeds: int) -> None:
         value = ', '.join(f'{f.split(".")[1]} {floor[f]:g}' for f in fields)
         rows.append((f'{name} ({value})', {**plain, **{f: floor[f] for f in fields}}))
     rows.append(('all: config/paper_floor.yaml', {**floor, 'simulation.duration': duration}))
-    print(f'medians of {seeds} seeds over {duration:g} s, from {EXPERIMENT_FROM:g} s; '
+    print(f'medians of {seeds} seeds over {duration:g} s, from {LATE_FROM:g} s; '
           'the ratio to the paper in brackets')
     print('| disturbance | max abs e_x [mm] | max abs e_y [mm] | max abs e_theta [deg] '
           '| speed range [mm/s] | angular speed range [rad/s] |')

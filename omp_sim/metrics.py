@@ -12,6 +12,10 @@ from omp_sim.trajectory import Trajectory
 #: The convergence band: |e_x| and |e_y| within 1 mm, |e_theta| within 1 deg.
 POSITION_TOLERANCE = 1e-3  # [m]
 HEADING_TOLERANCE = math.radians(1.0)  # [rad]
+BAND = np.array([POSITION_TOLERANCE, POSITION_TOLERANCE, HEADING_TOLERANCE])  # [m, m, rad]
+#: The late window starts here: the errors "go to zero from about 4 seconds" (the paper), and
+#: at 10 s every run this project makes has settled (any floor, law or track it models).
+LATE_FROM = 10.0  # [s]
 STEADY_WINDOW = 10.0  # [s] steady-state figures are means over the last 10 s of a run
 # [s] "after convergence" when the band never holds (the paper: zero from ~4 s)
 FALLBACK_FROM = 5.0
@@ -40,10 +44,23 @@ def is_papers_case(params: dict) -> bool:
     return all(params.get(name) == value for name, value in PAPER_CASE.items())
 
 
+def window_errors(t: np.ndarray, e_p: np.ndarray, start: float) -> tuple | None:
+    """
+    Return the largest |e| and the RMS e per column over the rows from ``start`` [s] on.
+
+    t (N,) [s]; e_p (N, k) errors in any units (rows with a NaN, no measurement, are left
+    out). Two arrays (k,) in the units of e_p, or None when no row is left.
+    """
+    rows = (t >= start) & np.all(np.isfinite(e_p), axis=1)
+    if not rows.any():
+        return None
+    e = np.abs(e_p[rows])
+    return e.max(axis=0), np.sqrt((e**2).mean(axis=0))
+
+
 def convergence_time(t: np.ndarray, e_p: np.ndarray) -> float | None:
     """First time after which the errors stay in the 1 mm / 1 deg band to the end, or None."""
-    inside = ((np.abs(e_p[:, 0]) <= POSITION_TOLERANCE) & (np.abs(e_p[:, 1]) <= POSITION_TOLERANCE)
-              & (np.abs(e_p[:, 2]) <= HEADING_TOLERANCE))
+    inside = np.all(np.abs(e_p) <= BAND, axis=1)
     if not inside[-1]:
         return None
     outside = np.flatnonzero(~inside)
@@ -64,7 +81,7 @@ def control_metrics(t: np.ndarray, e_p: np.ndarray, u: np.ndarray, u_max: float)
     rows = np.all(np.isfinite(e_p), axis=1)
     t, e, u = t[rows], e_p[rows], u[rows]
     t_c = convergence_time(t, e) if t.size else None
-    after = t >= t_c if t_c is not None else np.zeros(t.shape, dtype=bool)
+    after = window_errors(t, e, t_c) if t_c is not None else None
     axes = ('x', 'y', 'theta')
     out = {
         'iae': dict(zip(axes, np.trapezoid(np.abs(e), t, axis=0).tolist())),
@@ -78,16 +95,10 @@ def control_metrics(t: np.ndarray, e_p: np.ndarray, u: np.ndarray, u_max: float)
         'max_after_convergence': None,
         'rms_after_convergence': None,
     }
-    if after.any():
-        out['max_after_convergence'] = dict(zip(axes, np.abs(e[after]).max(axis=0).tolist()))
-        out['rms_after_convergence'] = dict(zip(
-            axes, np.sqrt(np.mean(e[after]**2, axis=0)).tolist()))
+    if after is not None:
+        out['max_after_convergence'], out['rms_after_convergence'] = (
+            dict(zip(axes, a.tolist())) for a in after)
     return out
-
-
-#: The experiment's figures (Figs 13-17) are taken from here: the errors "go to zero from
-#: about 4 seconds", and at 10 s the platform has settled on any floor this project models.
-EXPERIMENT_FROM = 10.0  # [s]
 
 
 def paper_experiment_figures() -> np.ndarray:
@@ -97,7 +108,7 @@ def paper_experiment_figures() -> np.ndarray:
     return np.array([band['x_m'], band['y_m'], band['theta_rad'], v[1] - v[0], w[1] - w[0]])
 
 
-def experiment_figures(result: Trajectory, start: float = EXPERIMENT_FROM) -> np.ndarray | None:
+def experiment_figures(result: Trajectory, start: float = LATE_FROM) -> np.ndarray | None:
     """
     Return what the paper's experiment plots of a camera run, from ``start`` [s], or None.
 
@@ -147,14 +158,11 @@ def summarize(
         notes.append(f'no steady figures: the run ends {t[-1] - t_c:.3g} s after converging '
                      f'(at least {MIN_SPAN:g} s needed)')
     start = t_c if t_c is not None else FALLBACK_FROM
-    after = (t >= start) & np.all(np.isfinite(e_p), axis=1)
-    err = np.abs(e_p[after])
+    err = window_errors(t, e_p, start)
     speed = np.hypot(velocity[:, 0], velocity[:, 1])
 
     def per_axis(values):
-        if values is None:
-            return None
-        return {'x_m': values[0], 'y_m': values[1], 'theta_rad': values[2]}
+        return None if values is None else dict(zip(('x_m', 'y_m', 'theta_rad'), values))
 
     def span(values):
         return [float(values.min()), float(values.max())] if values.size else None
@@ -173,10 +181,8 @@ def summarize(
         else None,
         'steady_linear_velocity_m_s': float(speed[steady].mean()) if has_steady else None,
         'steady_angular_velocity_rad_s': float(velocity[steady, 2].mean()) if has_steady else None,
-        'max_abs_error_after_convergence': per_axis(
-            err.max(axis=0).tolist() if err.size else None),
-        'rms_error_after_convergence': per_axis(
-            np.sqrt((err**2).mean(axis=0)).tolist() if err.size else None),
+        'max_abs_error_after_convergence': per_axis(None if err is None else err[0].tolist()),
+        'rms_error_after_convergence': per_axis(None if err is None else err[1].tolist()),
         'velocity_ranges_from_s': ranges_from,
         'linear_velocity_range_after_convergence_m_s': span(speed[ranged]),
         'angular_velocity_range_after_convergence_rad_s': span(velocity[ranged, 2]),
@@ -233,14 +239,14 @@ def along_track_error(result: Trajectory, path: ReferencePath) -> tuple[float, f
     """
     Return how far the master's along-track estimate strays: (largest |error| [m], from [s]).
 
-    Against the arc length of the path's point nearest the platform, over t >= STEADY_WINDOW
+    Against the arc length of the path's point nearest the platform, over t >= LATE_FROM
     (10 s), or over the whole run if it is shorter; on a closed path the shorter way round.
     None without estimates (the ground-truth source).
     """
     s_est = result.columns.get('s_est')
     if s_est is None or not np.any(np.isfinite(s_est)):
         return None
-    start = STEADY_WINDOW if result.t[-1] > STEADY_WINDOW else 0.0
+    start = LATE_FROM if result.t[-1] > LATE_FROM else 0.0
     rows = (result.t >= start) & np.isfinite(s_est)
     truth = closest_along(path, result.columns['x'], result.columns['y'],
                           result.columns['theta'])[rows]  # on its branch

@@ -9,18 +9,19 @@ plant off from the model, latency, sensor noise, a weak supply and other control
 of the law's steps in the loop, and returns one row of figures (ROW_FIELDS): the control
 figures of omp_sim.metrics.control_metrics (the errors "after convergence" are those from
 the time the 1 mm / 1 deg band holds to the end, so within it), the largest and RMS errors
-from LATE_FROM on (``max_late``, ``rms_late``: what a law holds once past its transient),
-whether the run failed (the master stopped for good), and the law's compute time per step,
-median and 99th percentile. ``compare`` runs a set of laws against a set of scenarios in
-worker processes; ``standings`` says who wins where.
+from omp_sim.metrics.LATE_FROM on (``max_late``, ``rms_late``: what a law holds once past
+its transient), whether the run failed (the master stopped for good), and the law's compute
+time per step, median and 99th percentile. ``compare`` runs a set of laws against a set of
+scenarios in worker processes; ``standings`` says who wins where.
 
 One number ranks the runs, the score [s]
 
     J = (IAE_x + IAE_y) / 1 mm + IAE_theta / 1 deg + W_U int |u|^2 dt,    W_U = 1 / V^2
 
-(a millimetre held for a second costs as much as a volt on each of the wheels for a third of
-one), and FAILED for a run the master had to stop, or one that never reached the 1 mm / 1 deg
-band and stayed there (omp_sim.metrics.convergence_time). omp_studies.tuning minimises it.
+(the units: the convergence band of omp_sim.metrics; a millimetre held for a second costs
+as much as a volt on each of the wheels for a third of one), and FAILED for a run the master
+had to stop, or one that never reached the 1 mm / 1 deg band and stayed there
+(omp_sim.metrics.convergence_time). omp_studies.tuning minimises it.
 """
 
 from __future__ import annotations
@@ -36,13 +37,12 @@ import numpy as np
 from omp_control.config import config_from_parameters, load_config, SimConfig
 from omp_control.errors import ConfigError
 from omp_sim.components import Components, simulate_components
-from omp_sim.metrics import trajectory_summary
+from omp_sim.metrics import (
+    HEADING_TOLERANCE, LATE_FROM, POSITION_TOLERANCE, trajectory_summary, window_errors)
 from omp_studies.engine import run_map
 
 DURATION = 60.0  # [s] a run: 60 s, or the track's own run where that is shorter
-LATE_FROM = 10.0  # [s] the late errors (max_late, rms_late) are taken from here on
 W_U = 1.0  # [1/V^2] the score's weight of the control energy
-POSITION_UNIT, HEADING_UNIT = 1e-3, math.radians(1.0)  # [m], [rad] the score's units
 FAILED = 1e6  # [s] the score of a run that failed or never converged
 TIE = 0.01  # [1] scores within 1 % of the best share the win
 
@@ -129,8 +129,8 @@ def score(row: dict) -> float:
     """Return the cost J [s] of a row (see above): what the tuning minimises, what ranks laws."""
     if not row['converged']:
         return FAILED
-    return ((row['iae_x'] + row['iae_y']) / POSITION_UNIT + row['iae_theta'] / HEADING_UNIT
-            + W_U * row['energy_v2_s'])
+    return ((row['iae_x'] + row['iae_y']) / POSITION_TOLERANCE
+            + row['iae_theta'] / HEADING_TOLERANCE + W_U * row['energy_v2_s'])
 
 
 class TimedLaw:
@@ -167,11 +167,12 @@ def run_case(cfg: SimConfig, law: str = '', scenario: str = '') -> tuple[dict, d
         values = control[f'{metric}_convergence'] or {}
         row.update({f'{metric}_{a}': values.get(a) for a in AXES})
     e = result.array('e_x', 'e_y', 'e_theta')
-    late = e[(result.t >= LATE_FROM) & np.all(np.isfinite(e), axis=1)]
+    late = window_errors(result.t, e, LATE_FROM)
+    xy = window_errors(result.t, np.hypot(e[:, 0], e[:, 1])[:, None], LATE_FROM)
     for i, a in enumerate(AXES):
-        row[f'max_late_{a}'] = float(np.abs(late[:, i]).max()) if len(late) else None
-        row[f'rms_late_{a}'] = float(np.sqrt(np.mean(late[:, i]**2))) if len(late) else None
-    row['max_late_xy'] = float(np.hypot(late[:, 0], late[:, 1]).max()) if len(late) else None
+        row[f'max_late_{a}'] = None if late is None else float(late[0][i])
+        row[f'rms_late_{a}'] = None if late is None else float(late[1][i])
+    row['max_late_xy'] = None if xy is None else float(xy[0][0])
     row.update({'energy_v2_s': control['energy_v2_s'],
                 'saturated_share': control['saturated_share'],
                 'compute_p50_us': float(np.percentile(times, 50)) if times.size else math.nan,

@@ -8,11 +8,11 @@ Each case is a set of parameter changes to the paper's experiment (config/paper_
 with config/paper_experiment.yaml): the plant's m, I, delta, beta off by +-30 % from the
 controller's model (plant.scale_*), the wheel radius by +-5 %, compass noise and bias, one
 and two periods of extra sensor latency, and a 6 V supply. ``case_metrics`` gives the
-largest and RMS path-following errors over t >= WINDOW_FROM (every case has converged by
-then) and the largest command the master sent.
+largest and RMS path-following errors over t >= omp_sim.metrics.LATE_FROM (every case has
+converged by then) and the largest command the master sent.
 
 The tests hold every bounded case to BOUND, the 1 mm / 1 deg convergence band of
-omp_sim.metrics, from WINDOW_FROM on. Two periods of extra latency (150 ms on top of the
+omp_sim.metrics, from LATE_FROM on. Two periods of extra latency (150 ms on top of the
 75 ms hold) are more than the paper's gains stand: that loop oscillates and loses the line
 again and again, and each time the master stops the platform (fail safe) until it is back,
 so that case is only held to its limits. With master.latency_periods = 2 the master predicts
@@ -23,14 +23,13 @@ which the prediction does not know of).
 from __future__ import annotations
 
 from dataclasses import dataclass
-import math
 
 import numpy as np
+from omp_sim.metrics import BAND, LATE_FROM, window_errors
 from omp_sim.trajectory import Trajectory
 
-WINDOW_FROM = 10.0  # [s] errors are taken from here on (the nominal run converges in 3 s)
-# [m, m, rad] the convergence band
-BOUND = {'x_m': 1e-3, 'y_m': 1e-3, 'theta_rad': math.radians(1.0)}
+KEYS = ('x_m', 'y_m', 'theta_rad')
+BOUND = dict(zip(KEYS, BAND.tolist()))  # [m, m, rad] the convergence band
 
 
 @dataclass(frozen=True)
@@ -65,7 +64,7 @@ CASES = (
 
 @dataclass(frozen=True)
 class CaseMetrics:
-    max_error: dict  # "x_m", "y_m", "theta_rad": largest |error| over t >= WINDOW_FROM
+    max_error: dict  # "x_m", "y_m", "theta_rad": largest |error| over t >= LATE_FROM
     rms_error: dict  # the same, RMS
     # largest |command| of the master over the run [V] (or [rad/s]); inf if one was
     max_command: float
@@ -76,14 +75,13 @@ class CaseMetrics:
 
 def case_metrics(result: Trajectory) -> CaseMetrics:
     """Return the metrics of a run (offline components or a recorded graph run)."""
-    keys = ('x_m', 'y_m', 'theta_rad')
-    window = result.t >= WINDOW_FROM
-    e = np.abs(result.array('e_x', 'e_y', 'e_theta')[window])
+    e = result.array('e_x', 'e_y', 'e_theta')
     commands = result.array('cmd1', 'cmd2', 'cmd3')
-    if not np.all(np.isfinite(e)):
+    if not np.all(np.isfinite(e[result.t >= LATE_FROM])):
         raise ValueError('non-finite errors in the run')
+    largest, rms = window_errors(result.t, e, LATE_FROM)
     return CaseMetrics(
-        max_error=dict(zip(keys, e.max(axis=0).tolist())),
-        rms_error=dict(zip(keys, np.sqrt((e**2).mean(axis=0)).tolist())),
+        max_error=dict(zip(KEYS, largest.tolist())),
+        rms_error=dict(zip(KEYS, rms.tolist())),
         max_command=float(np.nanmax(np.abs(commands))),
     )

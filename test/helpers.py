@@ -14,6 +14,7 @@ import time
 
 from omp_control.config import load_config, write_parameters
 from omp_control.paths import Circle, FigureEight, Line, Sinusoid, Waypoints
+from omp_sim.metrics import LATE_FROM, window_errors
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
@@ -123,6 +124,11 @@ def in_process(node_class, tmp_path, domain, overrides=None, config=(PAPER, EXPE
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+def late_errors(result, start: float = LATE_FROM):
+    """Return the largest true |e_x| [m], |e_y| [m], |e_theta| [rad] of a run from ``start``."""
+    return window_errors(result.t, result.array('e_x', 'e_y', 'e_theta'), start)[0]
 
 
 def drain(out: dict, topic: str) -> list:

@@ -15,6 +15,7 @@ from numpy.testing import assert_allclose
 from omp_cli.compare import main as compare_main
 from omp_control.config import load_config
 from omp_control.errors import ConfigError
+from omp_sim.metrics import LATE_FROM
 from omp_studies import arena
 import pytest
 
@@ -60,7 +61,7 @@ def test_a_run_row_has_every_figure_and_the_laws_step_times():
     assert 0.0 < row['compute_p50_us'] <= row['compute_p99_us']
     assert 2.0 < row['convergence_time_s'] < 5.0
     assert row['max_late_xy'] <= 1e-3 and row['max_late_xy'] >= row['max_late_x']
-    late = series['t'] >= arena.LATE_FROM
+    late = series['t'] >= LATE_FROM
     assert_allclose(row['max_late_xy'], series['e_xy'][late].max())
     assert_allclose(row['max_late_theta'], series['e_theta'][late].max())
     # the score from its parts

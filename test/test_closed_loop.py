@@ -11,7 +11,7 @@ from omp_control.config import load_config
 from omp_control.controller import BacksteppingController
 from omp_control.paths import ReferenceGenerator
 from omp_sim.ideal import simulate
-from omp_sim.metrics import convergence_time, PAPER, trajectory_summary
+from omp_sim.metrics import convergence_time, PAPER, trajectory_summary, window_errors
 import pytest
 
 
@@ -140,3 +140,17 @@ def test_control_metrics_integrate_the_errors_and_the_voltages():
     e[-1] = 0.5  # ends outside the band: not converged, no figures after convergence
     m = control_metrics(t, e, u, u_max=12.0)
     assert not m['converged'] and m['max_after_convergence'] is None
+
+
+@pytest.mark.parametrize('start, largest, rms', [
+    (0.0, [3.0, 4.0], [math.sqrt(14.0 / 3.0), math.sqrt(26.0 / 3.0)]),  # t = 1 has a NaN: out
+    (1.5, [3.0, 4.0], [math.sqrt(13.0 / 2.0), math.sqrt(17.0 / 2.0)]),
+    (2.5, [3.0, 4.0], [3.0, 4.0]),
+])
+def test_window_errors_are_the_largest_and_rms_from_the_start(start, largest, rms):
+    t = np.array([0.0, 1.0, 2.0, 3.0])
+    e = np.array([[1.0, -3.0], [np.nan, 9.0], [2.0, 1.0], [-3.0, 4.0]])
+    got = window_errors(t, e, start)
+    assert_allclose(got[0], largest)
+    assert_allclose(got[1], rms)
+    assert window_errors(t, e, 3.5) is None

@@ -8,11 +8,12 @@ computed for where the platform will be at the end of the period its voltages ar
 
 import math
 
-from helpers import EXPERIMENT, PAPER
+from helpers import EXPERIMENT, late_errors, PAPER
 import numpy as np
 from omp_control.config import config_from_parameters, load_config
 from omp_control.master import BacksteppingMaster
 from omp_sim.components import simulate_components
+from omp_sim.metrics import BAND, HEADING_TOLERANCE
 import pytest
 
 TRACKS = PAPER.parent
@@ -24,11 +25,6 @@ def camera_run(track: str | None, **overrides):
     cfg = load_config(files)
     cfg = config_from_parameters({**cfg.params, **overrides})
     return cfg, simulate_components(cfg)
-
-
-def band_from(r, after: float) -> np.ndarray:
-    """Return the largest true |e_x| [m], |e_y| [m], |e_theta| [rad] from ``after`` [s]."""
-    return np.abs(r.array('e_x', 'e_y', 'e_theta')[r.t >= after]).max(axis=0)
 
 
 @pytest.mark.parametrize('source, kappa_c, expected', [
@@ -53,8 +49,8 @@ def test_the_camera_loop_holds_the_band_on_the_cameras_curvature(track, source):
     """The line's curvature measured in the image is enough to follow the circle and lobes."""
     cfg, r = camera_run(track, **{'master.curvature_source': source,
                                   'simulation.duration': 25.0})
-    err = band_from(r, 10.0)
-    assert err[0] <= 1e-3 and err[1] <= 1e-3 and err[2] <= math.radians(1.0), err
+    err = late_errors(r)
+    assert np.all(err <= BAND), err
     _, path_run = camera_run(track, **{'simulation.duration': 25.0})
     assert not np.array_equal(r.columns['u1'], path_run.columns['u1'])  # it did take the camera's
 
@@ -74,7 +70,7 @@ def test_a_period_of_prediction_holds_the_figure_eight_at_a_tenth_of_a_metre_a_s
                              h]}
     _, late = camera_run('figure_eight', **fast)
     _, ahead = camera_run('figure_eight', **fast, **{'master.latency_periods': 1})
-    assert band_from(late, 10.0)[2] > math.radians(1.0)
-    err = band_from(ahead, 10.0)
-    assert err[0] <= 1e-3 and err[1] <= 1e-3 and err[2] <= math.radians(1.0), err
+    assert late_errors(late)[2] > HEADING_TOLERANCE
+    err = late_errors(ahead)
+    assert np.all(err <= BAND), err
     assert ahead.columns['line_found'].min() == 1.0

@@ -10,7 +10,7 @@ config/camera_features.yaml on, and a spur leaving the track.
 import dataclasses
 import math
 
-from helpers import EXPERIMENT, PAPER
+from helpers import EXPERIMENT, late_errors, PAPER
 import numpy as np
 from numpy.testing import assert_allclose
 from omp_control.config import config_from_parameters, load_config
@@ -19,6 +19,7 @@ from omp_perception.camera import CameraParams
 from omp_perception.line_detector import DetectorParams, LineDetector
 from omp_perception.noise import seed_for
 from omp_sim.components import simulate_components
+from omp_sim.metrics import BAND
 from omp_sim.sensors import CameraModel, Scene, TrackFeatures
 import pytest
 
@@ -174,10 +175,6 @@ def test_no_line_is_found_where_there_is_none_with_each_feature(name):
 
 # --- the camera loop ------------------------------------------------------------------------
 
-def band_from(r, after: float = 10.0) -> np.ndarray:
-    return np.abs(r.array('e_x', 'e_y', 'e_theta')[r.t >= after]).max(axis=0)
-
-
 @pytest.mark.parametrize('track', [None, 'figure_eight'])
 def test_the_camera_loop_with_every_feature_holds_the_papers_band(track):
     """config/camera_features.yaml: within the experiment's 2.96 mm, 2.17 mm, 2.89 deg."""
@@ -186,7 +183,7 @@ def test_the_camera_loop_with_every_feature_holds_the_papers_band(track):
         files.append(PAPER.parent / f'track_{track}.yaml')
     cfg = config_from_parameters({**load_config(files).params, 'simulation.duration': 40.0})
     r = simulate_components(cfg)
-    err = band_from(r)
+    err = late_errors(r)
     assert err[0] <= 2.96e-3 and err[1] <= 2.17e-3 and err[2] <= math.radians(2.89), err
     assert r.columns['line_found'].min() == 1.0
 
@@ -203,7 +200,7 @@ def test_the_loop_drives_on_past_a_spur(angle):
     past = (r.t >= 10.0) & (s > 0.9)  # the spur behind it
     assert past.any()
     err = np.abs(r.array('e_x', 'e_y', 'e_theta')[past]).max(axis=0)
-    assert err[0] <= 1e-3 and err[1] <= 1e-3 and err[2] <= math.radians(1.0), err
+    assert np.all(err <= BAND), err
     after = r.t >= 10.0
     assert np.hypot(r.columns['e_x'], r.columns['e_y'])[after].max() <= 5e-3  # not the spur
 
@@ -220,5 +217,5 @@ def test_a_start_with_the_line_cut_by_the_image_edge_and_a_dash_end_finds_it():
                                   'simulation.duration': 40.0})
     r = simulate_components(cfg)
     assert r.columns['line_found'].min() == 1.0  # from the first frame on
-    err = band_from(r)
+    err = late_errors(r)
     assert err[0] <= 2.96e-3 and err[1] <= 2.17e-3 and err[2] <= math.radians(2.89), err
