@@ -2,65 +2,28 @@
 ``omp-report RUN_DIR``: RUN_DIR/report.md, our figures and numbers beside the paper's.
 
 RUN_DIR is a folder written by omp-sim or omp-launch (summary.json, the figures). The report
-has a table of convergence time, steady wheel speeds and velocities, errors after convergence
-against the paper's experimental error bands, and the velocity ranges against its bands,
-followed by the figures.
+has the table omp-sim prints (omp_cli.run_folder.summary_rows: convergence time, steady wheel
+speeds and velocities, errors after convergence against the paper's experimental error bands,
+the velocity ranges against its bands), with the RMS errors, followed by the figures.
 """
 
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 import sys
 
 from omp_cli.command import command, Parser
 from omp_cli.figures import FIGURES
+from omp_cli.run_folder import summary_rows
 from omp_control.errors import ConfigError
-from omp_sim.metrics import PAPER
-
-
-def _num(value, fmt: str) -> str:
-    return 'never' if value is None else format(value, fmt)
 
 
 def report(summary: dict, figures: list[str]) -> str:
     """Return the report's Markdown."""
     run = summary.get('run') if isinstance(summary.get('run'), dict) else {}
-    err, rms = (
-        summary.get('max_abs_error_after_convergence'), summary.get('rms_error_after_convergence'))
-    band = PAPER['error_band']
-    rows = [
-        (
-            'convergence time (1 mm / 1 deg band) [s]', _num(summary['convergence_time_s'], '.3f'),
-            'about 4'),
-    ]
-    if summary['steady_wheel_speeds_rad_s'] is not None:
-        for i, (ours, paper) in enumerate(
-                zip(summary['steady_wheel_speeds_rad_s'], PAPER['steady_wheel_speeds_rad_s'])):
-            rows.append((f'steady w{i + 1} [rad/s]', f'{ours:.4f}', f'{paper:.4f}'))
-        for label, key in (('steady linear speed [m/s]', 'steady_linear_velocity_m_s'),
-                           ('steady angular speed [rad/s]', 'steady_angular_velocity_rad_s')):
-            rows.append((label, f'{summary[key]:.5f}', f'{PAPER[key]:.4f}'))
-    if err is not None:
-        for key, unit, scale in (
-                ('x_m', 'mm', 1e3), ('y_m', 'mm', 1e3), ('theta_rad', 'deg', 180 / math.pi)):
-            axis = key.split('_')[0]
-            rows.append(
-                (
-                    f'max / RMS \\|e_{axis}\\| after convergence [{unit}]',
-                    f'{err[key] * scale:.3f} / {rms[key] * scale:.3f}',
-                    f'within ±{band[key] * scale:.2f}')
-            )
-    for key, paper_key, unit in (
-        ('linear_velocity_range_after_convergence_m_s', 'linear_velocity_band_m_s', 'm/s'),
-        ('angular_velocity_range_after_convergence_rad_s', 'angular_velocity_band_rad_s', 'rad/s')
-    ):
-        span = summary.get(key)
-        if span is not None:
-            lo, hi = PAPER[paper_key]
-            rows.append((f"{'speed' if unit == 'm/s' else 'angular speed'} range [{unit}]",
-                         f'{span[0]:.4f} to {span[1]:.4f}', f'{lo:.4f} to {hi:.4f}'))
+    rows = [(r.label.replace('|', '\\|'), r.ours, r.paper)
+            for r in summary_rows(summary, rms=True)]
     papers = summary.get('papers_case', True) is not False  # summaries before the key: the paper's
     if papers:
         compared = ("The paper's error and velocity bands are those of its experiment (camera and "

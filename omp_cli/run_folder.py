@@ -2,8 +2,8 @@
 A run folder: its summary against the paper's figures, and the files every run writes.
 
 ``summary_of`` gives summary.json's figures of merit for a trajectory (with its controlled
-stops and whether the run failed), ``format_summary`` the one-screen table of them beside the
-paper's, ``write_run`` the run's files (trajectory.csv,
+stops and whether the run failed), ``summary_rows`` the table of them beside the paper's,
+``format_summary`` that table on one screen, ``write_run`` the run's files (trajectory.csv,
 params.yaml, summary.json, the PNG figures), for omp-sim and omp-launch alike, through
 ``staged``, which every command writing a folder uses.
 """
@@ -17,7 +17,7 @@ import os
 from pathlib import Path
 import shutil
 import tempfile
-from typing import Iterator
+from typing import Iterator, NamedTuple
 
 from omp_cli.figures import write_figures
 from omp_control.config import build_path, SimConfig, write_parameters
@@ -85,42 +85,49 @@ def write_run(out: Path, result: Trajectory, summary: dict, params: dict, figure
             write_figures(result.columns, result.velocity(), tmp, build_path(params))
 
 
-def format_summary(summary: dict, cfg: SimConfig) -> str:
+class Row(NamedTuple):
+    """One figure of the summary table: our value beside the paper's, as printed."""
+
+    label: str
+    ours: str
+    paper: str = ''
+    wide: bool = False  # a range: wider columns
+
+
+def summary_rows(summary: dict, rms: bool = False) -> list[Row]:
     """
-    Return a one-screen table of our figures, beside the paper's on the paper's case.
+    Return the rows of the summary table, ours beside the paper's (summary.json's figures).
 
-    Only what the run supports is printed; the summary's notes say why the rest is missing.
+    Only what the run supports; with ``rms`` the RMS errors after convergence too. A summary
+    without the keys that say where the windows start (one omp-report reads) gets plain
+    labels.
     """
-    papers = summary.get('papers_case', False)
-
-    def row(label: str, ours: str, paper: str = '', widths=(12, 12)) -> str:
-        return f'{label:34}{ours:>{widths[0]}}{paper if papers else "":>{widths[1]}}'.rstrip()
-
     t_c = summary['convergence_time_s']
-    lines = [
-        f'run: {cfg.duration:g} s simulated, control period {cfg.period * 1e3:g} ms, '
-        f'plant step {cfg.dt * 1e3:g} ms',
-        row('', 'ours', 'paper'),
-        row('convergence time [s]', 'never' if t_c is None else f'{t_c:.3f}', '~4'),
-    ]
+    rows = [Row('convergence time [s]', 'never' if t_c is None else f'{t_c:.3f}', '~4')]
     if summary['steady_wheel_speeds_rad_s'] is not None:
         for i, (ours, paper) in enumerate(zip(summary['steady_wheel_speeds_rad_s'],
                                               PAPER['steady_wheel_speeds_rad_s'])):
-            lines.append(row(f'steady w{i + 1} [rad/s]', f'{ours:.4f}', f'{paper:.4f}'))
+            rows.append(Row(f'steady w{i + 1} [rad/s]', f'{ours:.4f}', f'{paper:.4f}'))
         for label, key in (('steady linear speed [m/s]', 'steady_linear_velocity_m_s'),
                            ('steady angular speed [rad/s]', 'steady_angular_velocity_rad_s')):
-            lines.append(row(label, f'{summary[key]:.5f}', f'{PAPER[key]:.5f}'))
+            rows.append(Row(label, f'{summary[key]:.5f}', f'{PAPER[key]:.5f}'))
     err = summary['max_abs_error_after_convergence']
     if err is not None:
         band = PAPER['error_band']
-        after = 'after convergence' if t_c is not None else \
-            f'from {summary["after_convergence_from"].split(">= ")[-1]}'
-        for axis, key, scale, unit in (('x', 'x_m', 1e3, 'mm'), ('y', 'y_m', 1e3, 'mm'),
-                                       ('theta', 'theta_rad', 180 / math.pi, 'deg')):
+        since = summary.get('after_convergence_from')
+        after = (f'from {since.split(">= ")[-1]}' if t_c is None and isinstance(since, str)
+                 and '>= ' in since else 'after convergence')
+        axes = (('x', 'x_m', 1e3, 'mm'), ('y', 'y_m', 1e3, 'mm'),
+                ('theta', 'theta_rad', 180 / math.pi, 'deg'))  # shown in [mm], [mm], [deg]
+        for axis, key, scale, unit in axes:
             label = f'max |e_{axis}| {after} [{unit}]'
             if len(label) > 34:
                 label = f'max |e_{axis}| after conv. [{unit}]'
-            lines.append(row(label, f'{err[key] * scale:.3f}', f'({band[key] * scale:.2f})'))
+            rows.append(Row(label, f'{err[key] * scale:.3f}', f'({band[key] * scale:.2f})'))
+        if rms and summary.get('rms_error_after_convergence') is not None:
+            rms_err = summary['rms_error_after_convergence']
+            rows += [Row(f'RMS |e_{axis}| {after} [{unit}]', f'{rms_err[key] * scale:.3f}')
+                     for axis, key, scale, unit in axes]
     for what, unit, key, paper_key in (
             ('speed', 'm/s', 'linear_velocity_range_after_convergence_m_s',
              'linear_velocity_band_m_s'),
@@ -129,13 +136,35 @@ def format_summary(summary: dict, cfg: SimConfig) -> str:
         span = summary.get(key)
         if span is not None:
             lo, hi = PAPER[paper_key]
-            label = f'{what} from {summary["velocity_ranges_from_s"]:g} s [{unit}]'
-            ours, paper = f'{span[0]:.4f}-{span[1]:.4f}', f'({lo:.4f}-{hi:.4f})'
-            lines.append(row(label, ours, paper, (14, 17)))
+            start = summary.get('velocity_ranges_from_s')
+            label = (f'{what} from {start:g} s [{unit}]' if isinstance(start, (int, float))
+                     else f'{what} range [{unit}]')
+            rows.append(Row(label, f'{span[0]:.4f}-{span[1]:.4f}', f'({lo:.4f}-{hi:.4f})', True))
     if summary.get('along_track_error_max_m') is not None:
-        lines.append(row(f"along-track error from {summary['along_track_error_from_s']:g} s [mm]",
-                         f"{summary['along_track_error_max_m'] * 1e3:.1f}"))
-    if papers and err is not None:
+        rows.append(Row(f"along-track error from {summary['along_track_error_from_s']:g} s [mm]",
+                        f"{summary['along_track_error_max_m'] * 1e3:.1f}"))
+    return rows
+
+
+def format_summary(summary: dict, cfg: SimConfig) -> str:
+    """
+    Return a one-screen table of our figures, beside the paper's on the paper's case.
+
+    Only what the run supports is printed; the summary's notes say why the rest is missing.
+    """
+    papers = summary.get('papers_case', False)
+
+    def row(label: str, ours: str, paper: str = '', wide: bool = False) -> str:
+        widths = (14, 17) if wide else (12, 12)
+        return f'{label:34}{ours:>{widths[0]}}{paper if papers else "":>{widths[1]}}'.rstrip()
+
+    lines = [
+        f'run: {cfg.duration:g} s simulated, control period {cfg.period * 1e3:g} ms, '
+        f'plant step {cfg.dt * 1e3:g} ms',
+        row('', 'ours', 'paper'),
+        *(row(*r) for r in summary_rows(summary)),
+    ]
+    if papers and summary['max_abs_error_after_convergence'] is not None:
         lines.append("(bracketed: the paper's experimental bands, camera and compass at 75 ms)")
     if not papers:
         lines.append("(not the paper's circle at its speed: nothing to set beside the paper's)")
