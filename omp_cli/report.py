@@ -15,14 +15,14 @@ import sys
 
 from omp_cli.command import command, Parser
 from omp_cli.figures import FIGURES
-from omp_cli.run_folder import summary_rows
+from omp_cli.run_folder import cells, summary_rows
 from omp_control.errors import ConfigError
 
 
 def report(summary: dict, figures: list[str]) -> str:
     """Return the report's Markdown."""
     run = summary.get('run') if isinstance(summary.get('run'), dict) else {}
-    rows = [(r.label.replace('|', '\\|'), r.ours, r.paper)
+    rows = [(r.label.replace('|', '\\|'), *cells(r, 'markdown'))
             for r in summary_rows(summary, rms=True)]
     papers = summary.get('papers_case', True) is not False  # summaries before the key: the paper's
     if papers:

@@ -86,12 +86,28 @@ def write_run(out: Path, result: Trajectory, summary: dict, params: dict, figure
 
 
 class Row(NamedTuple):
-    """One figure of the summary table: our value beside the paper's, as printed."""
+    """One figure of the summary table: our numbers beside the paper's, formatted."""
 
     label: str
-    ours: str
-    paper: str = ''
-    wide: bool = False  # a range: wider columns
+    ours: tuple[str, ...]
+    paper: tuple[str, ...] = ()  # none: the paper has no such figure
+    kind: str = 'value'  # 'value', 'approx' (the paper's is rough), 'band', 'range' (two each)
+
+
+#: How a row of each kind shows its numbers, (ours, the paper's), on the terminal and in
+#: Markdown (omp-report).
+STYLES = {
+    'text': {'value': ('{}', '{}'), 'approx': ('{}', '~{}'), 'band': ('{}', '({})'),
+             'range': ('{}-{}', '({}-{})')},
+    'markdown': {'value': ('{}', '{}'), 'approx': ('{}', 'about {}'),
+                 'band': ('{}', 'within ±{}'), 'range': ('{} to {}', '{} to {}')},
+}
+
+
+def cells(row: Row, style: str) -> tuple[str, str]:
+    """Return (ours, the paper's) of ``row`` as shown in ``style`` (STYLES)."""
+    ours, paper = STYLES[style][row.kind]
+    return ours.format(*row.ours), paper.format(*row.paper) if row.paper else ''
 
 
 def summary_rows(summary: dict, rms: bool = False) -> list[Row]:
@@ -103,14 +119,15 @@ def summary_rows(summary: dict, rms: bool = False) -> list[Row]:
     labels.
     """
     t_c = summary['convergence_time_s']
-    rows = [Row('convergence time [s]', 'never' if t_c is None else f'{t_c:.3f}', '~4')]
+    rows = [Row('convergence time [s]', ('never' if t_c is None else f'{t_c:.3f}',), ('4',),
+                'approx')]
     if summary['steady_wheel_speeds_rad_s'] is not None:
         for i, (ours, paper) in enumerate(zip(summary['steady_wheel_speeds_rad_s'],
                                               PAPER['steady_wheel_speeds_rad_s'])):
-            rows.append(Row(f'steady w{i + 1} [rad/s]', f'{ours:.4f}', f'{paper:.4f}'))
+            rows.append(Row(f'steady w{i + 1} [rad/s]', (f'{ours:.4f}',), (f'{paper:.4f}',)))
         for label, key in (('steady linear speed [m/s]', 'steady_linear_velocity_m_s'),
                            ('steady angular speed [rad/s]', 'steady_angular_velocity_rad_s')):
-            rows.append(Row(label, f'{summary[key]:.5f}', f'{PAPER[key]:.5f}'))
+            rows.append(Row(label, (f'{summary[key]:.5f}',), (f'{PAPER[key]:.5f}',)))
     err = summary['max_abs_error_after_convergence']
     if err is not None:
         band = PAPER['error_band']
@@ -123,10 +140,11 @@ def summary_rows(summary: dict, rms: bool = False) -> list[Row]:
             label = f'max |e_{axis}| {after} [{unit}]'
             if len(label) > 34:
                 label = f'max |e_{axis}| after conv. [{unit}]'
-            rows.append(Row(label, f'{err[key] * scale:.3f}', f'({band[key] * scale:.2f})'))
+            rows.append(Row(label, (f'{err[key] * scale:.3f}',), (f'{band[key] * scale:.2f}',),
+                            'band'))
         if rms and summary.get('rms_error_after_convergence') is not None:
             rms_err = summary['rms_error_after_convergence']
-            rows += [Row(f'RMS |e_{axis}| {after} [{unit}]', f'{rms_err[key] * scale:.3f}')
+            rows += [Row(f'RMS |e_{axis}| {after} [{unit}]', (f'{rms_err[key] * scale:.3f}',))
                      for axis, key, scale, unit in axes]
     for what, unit, key, paper_key in (
             ('speed', 'm/s', 'linear_velocity_range_after_convergence_m_s',
@@ -135,14 +153,14 @@ def summary_rows(summary: dict, rms: bool = False) -> list[Row]:
              'angular_velocity_band_rad_s')):
         span = summary.get(key)
         if span is not None:
-            lo, hi = PAPER[paper_key]
             start = summary.get('velocity_ranges_from_s')
             label = (f'{what} from {start:g} s [{unit}]' if isinstance(start, (int, float))
                      else f'{what} range [{unit}]')
-            rows.append(Row(label, f'{span[0]:.4f}-{span[1]:.4f}', f'({lo:.4f}-{hi:.4f})', True))
+            rows.append(Row(label, tuple(f'{v:.4f}' for v in span),
+                            tuple(f'{v:.4f}' for v in PAPER[paper_key]), 'range'))
     if summary.get('along_track_error_max_m') is not None:
         rows.append(Row(f"along-track error from {summary['along_track_error_from_s']:g} s [mm]",
-                        f"{summary['along_track_error_max_m'] * 1e3:.1f}"))
+                        (f"{summary['along_track_error_max_m'] * 1e3:.1f}",)))
     return rows
 
 
@@ -155,14 +173,14 @@ def format_summary(summary: dict, cfg: SimConfig) -> str:
     papers = summary.get('papers_case', False)
 
     def row(label: str, ours: str, paper: str = '', wide: bool = False) -> str:
-        widths = (14, 17) if wide else (12, 12)
+        widths = (14, 17) if wide else (12, 12)  # a range: wider columns
         return f'{label:34}{ours:>{widths[0]}}{paper if papers else "":>{widths[1]}}'.rstrip()
 
     lines = [
         f'run: {cfg.duration:g} s simulated, control period {cfg.period * 1e3:g} ms, '
         f'plant step {cfg.dt * 1e3:g} ms',
         row('', 'ours', 'paper'),
-        *(row(*r) for r in summary_rows(summary)),
+        *(row(r.label, *cells(r, 'text'), r.kind == 'range') for r in summary_rows(summary)),
     ]
     if papers and summary['max_abs_error_after_convergence'] is not None:
         lines.append("(bracketed: the paper's experimental bands, camera and compass at 75 ms)")
