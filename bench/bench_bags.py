@@ -11,6 +11,7 @@ time, and compares the send times with the recorded schedule (target: p99 of the
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 import re
 import subprocess
@@ -27,12 +28,9 @@ from omp_bag.reader import BagReader  # noqa: E402
 from omp_cli.launch import main as launch_main  # noqa: E402
 from omp_cli.plot import main as plot_main  # noqa: E402
 from omp_ros.msgs import message_class  # noqa: E402
+from omp_ros.private import PrivateNode  # noqa: E402
 from omp_ros.processes import executable, node_env, reserve_domain_id  # noqa: E402
 from omp_ros.replay import qos_of, select  # noqa: E402
-import rclpy  # noqa: E402
-from rclpy.context import Context  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.node import Node  # noqa: E402
 from table import print_table  # noqa: E402
 
 CONFIG = ['--config', str(REPO / 'config' / 'paper_circle.yaml'),
@@ -58,25 +56,19 @@ def main() -> None:
     channels = reader.channels()
     wanted = sorted(t for t in channels if t != '/clock')
     window = select(list(reader.messages(wanted)), start=10.0, duration=20.0)
-    context = Context()
-    rclpy.init(context=context, domain_id=domain)
-    node = Node('bench_probe', context=context)
+    ros = PrivateNode('bench_probe', domain)
+    node = ros.node
     sent = []
     for t in wanted:
         node.create_subscription(
             message_class(channels[t][0]), t,
             lambda data, info, t=t: sent.append((t, data, info['source_timestamp'])),
             qos_of(channels[t][1]), raw=True)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
     argv = [executable('omp-replay'), str(bag), '--rate', '1', '--start', '10', '--duration', '20',
             '--topics', *wanted, '--delay', '2']
     proc = subprocess.Popen(argv, env=node_env(domain), stderr=subprocess.PIPE, text=True)
-    while proc.poll() is None:
-        executor.spin_once(timeout_sec=0.01)
-    end = time.monotonic() + 2
-    while time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.01)
+    ros.spin_until(lambda: proc.poll() is not None, math.inf, 0.01)
+    ros.spin_until(lambda: False, 2.0, 0.01)  # what is still on its way
     schedule = {}
     for m in window:
         schedule.setdefault((m.topic, m.data), m.log_time)
@@ -89,9 +81,7 @@ def main() -> None:
     for p, target in ((50, ''), (99, '<= 1 ms')):
         rows.append((f'replay at rate 1: |send time - schedule|, p{p}',
                      f'{np.percentile(error, p):.3f} ms', target))
-    node.destroy_node()
-    executor.shutdown()
-    rclpy.try_shutdown(context=context)
+    ros.close()
     lock.close()
 
     t0 = time.perf_counter()

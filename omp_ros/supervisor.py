@@ -30,18 +30,14 @@ import json
 import os
 from pathlib import Path
 import tempfile
-import time
 
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
 from omp_control.config import SimConfig, write_parameters
 from omp_ros import qos, topics
 from omp_ros.msgs import stamp_ns
+from omp_ros.private import PrivateNode
 from omp_ros.processes import (executable, GRACE, ManagedProcess, node_env, reserve_domain_id)
-import rclpy
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
@@ -156,12 +152,9 @@ class GraphRun:
             self.domain, self._lock_socket = reserve_domain_id()
         if self.recorded is None:
             self.recorded = self.bag_folder is not None
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=self.domain)
         # one supervisor on each machine of a graph: each its own name
-        self.node = Node(f'omp_launch_{os.getpid()}', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
+        self.ros = PrivateNode(f'omp_launch_{os.getpid()}', self.domain)
+        self.node, self.executor = self.ros.node, self.ros.executor
         self.clock_ns = 0
         self.node.create_subscription(Clock, topics.CLOCK, self._on_clock, QoSProfile(depth=10))
         self.start_ns = round(self.cfg.params['run.clock_start'] * 1e9)
@@ -291,15 +284,10 @@ class GraphRun:
         After ``timeout``, raise NodeFailed naming describe()'s (node, what is missing); with
         no ``describe``, just return.
         """
-        deadline = time.monotonic() + timeout
-        while not done():
-            self.check_processes()
-            if time.monotonic() > deadline:
-                if describe is None:
-                    return
-                node, what = describe()
-                raise NodeFailed(node, f'graph not ready after {timeout:g} s: {what}')
-            self.executor.spin_once(timeout_sec=0.05)
+        ready = self.ros.spin_until(done, timeout, each=self.check_processes)
+        if not ready and describe is not None:
+            node, what = describe()
+            raise NodeFailed(node, f'graph not ready after {timeout:g} s: {what}')
 
     # --- running ---------------------------------------------------------------------------
 
@@ -318,18 +306,19 @@ class GraphRun:
         Then, for up to END_WAIT of wall time, until the last period's frame and the master's
         answer to it have come (if not, ``silences`` says so).
         """
-        deadline = time.monotonic() + wall_timeout
-        while self.clock_ns < self.end_ns:
+        def each() -> None:
             self.check_processes()
-            if time.monotonic() > deadline:
-                raise NodeFailed(
-                    'plant_sim',
-                    f'run not finished after {wall_timeout:g} s of wall time '
-                    f'(sim time {self.sim_time:.3f} s)',
-                )
-            self.executor.spin_once(timeout_sec=0.05)
             if progress is not None:
                 progress(self.sim_time / self.cfg.duration)
+
+        if not self.ros.spin_until(lambda: self.clock_ns >= self.end_ns, wall_timeout, each=each):
+            raise NodeFailed(
+                'plant_sim',
+                f'run not finished after {wall_timeout:g} s of wall time '
+                f'(sim time {self.sim_time:.3f} s)',
+            )
+        if progress is not None:
+            progress(self.sim_time / self.cfg.duration)
         last = ('plant_sim', 'backstepping_master')
         self.spin_until(lambda: all((self.last_output[n] or 0) >= self.end_ns for n in last),
                         END_WAIT, None)
@@ -342,9 +331,7 @@ class GraphRun:
             proc = self.processes.get(name)
             if proc is not None and name not in self.exit_codes:
                 self.exit_codes[name] = proc.stop(grace)
-        self.node.destroy_node()
-        self.executor.shutdown()
-        rclpy.try_shutdown(context=self.context)
+        self.ros.close()
         if self._lock_socket is not None:
             self._lock_socket.close()
         if getattr(self, '_overrides_dir', None) is not None:

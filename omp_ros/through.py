@@ -17,19 +17,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 from pathlib import Path
-import time
 
 import numpy as np
 from omp_bag.reader import BagMessage, BagReader
 from omp_control.config import write_parameters
 from omp_ros import topics
 from omp_ros.msgs import decode, message_class, stamp_ns
+from omp_ros.private import PrivateNode
 from omp_ros.processes import executable, ManagedProcess, node_env, reserve_domain_id
 from omp_ros.replay import qos_of
-import rclpy
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 
 
 @dataclass(frozen=True)
@@ -110,76 +106,95 @@ class TopicDiff:
 
 def run_through(reader: BagReader, node: str, params: dict, overrides: dict, work: Path,
                 answer_timeout: float = 1.0, tries: int = 10) -> dict[str, TopicDiff]:
+    """
+    Re-run ``node`` on the bag of ``reader``; per output topic, its outputs against the bag's.
+
+    ``params`` the run's, ``overrides`` the changes; the node's parameters file and logs go in
+    ``work``. An input period's inputs are sent up to ``tries`` times, ``answer_timeout`` [s]
+    apart, until the node has answered them.
+    """
     channels = reader.channels()
     wire = wiring(node, {**params, **overrides})
     missing = [t for t in wire.inputs if t not in channels]
     if missing:
         raise ValueError(f'--through {node}: the bag has no {missing[0]}')
-    # sim time, with no /clock: the node's clock stays unset, as the recorded stamps need
-    write_parameters(
-        work / 'params.yaml', {**params, **overrides, 'run.mode': 'lockstep', 'use_sim_time': True}
-    )
     domain, lock = reserve_domain_id()
-    procs = [
+    procs = _spawn(wire, {**params, **overrides}, work, domain)
+    ros = PrivateNode('omp_through', domain)
+    try:
+        pubs, produced = _connect(ros.node, wire, channels)
+        spin = _spinner(ros, procs)
+        if not spin(lambda: (
+                all(p.get_subscription_count() >= len(procs) for p in pubs.values())
+                and all(ros.node.count_publishers(t) >= 1 for t in wire.answers)), 60.0):
+            raise RuntimeError(f'--through {node}: the node did not come up')
+        fed = _feed(reader, wire, pubs, produced, spin, answer_timeout, tries)
+    finally:
+        _teardown(procs, ros, lock)
+    return compare(reader, wire.outputs, produced, fed)
+
+
+def _spawn(wire: Wiring, params: dict, work: Path, domain: int) -> list[ManagedProcess]:
+    """Start the node's processes on ``domain`` with ``params`` (work/params.yaml)."""
+    # sim time, with no /clock: the node's clock stays unset, as the recorded stamps need
+    write_parameters(work / 'params.yaml',
+                     {**params, 'run.mode': 'lockstep', 'use_sim_time': True})
+    return [
         ManagedProcess(
             f'{exe}{i}',
             [executable(exe), '--ros-args', '--params-file', str(work / 'params.yaml'), *extra],
             node_env(domain), work / f'{exe}{i}.log')
         for i, (exe, extra) in enumerate(wire.processes)
     ]
-    context = Context()
-    rclpy.init(context=context, domain_id=domain)
-    probe = Node('omp_through', context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(probe)
+
+
+def _connect(probe, wire: Wiring, channels: dict) -> tuple[dict, dict[str, dict[int, object]]]:
+    """Return the publishers of the node's inputs and, per output topic, what it sends by stamp."""
     produced: dict[str, dict[int, object]] = {t: {} for t in wire.outputs}
-    try:
-        pubs = {t: probe.create_publisher(message_class(channels[t][0]), t, qos_of(channels[t][1]))
-                for t in wire.inputs}
-        for t in wire.outputs:
-            type_name = channels[t][0] if t in channels else 'sensor_msgs/msg/JointState'
-            probe.create_subscription(
-                message_class(type_name), t,
-                lambda m, t=t: produced[t].setdefault(stamp_ns(m.header.stamp), m),
-                qos_of(channels.get(t, (None, []))[1]))
+    pubs = {t: probe.create_publisher(message_class(channels[t][0]), t, qos_of(channels[t][1]))
+            for t in wire.inputs}
+    for t in wire.outputs:
+        type_name = channels[t][0] if t in channels else 'sensor_msgs/msg/JointState'
+        probe.create_subscription(
+            message_class(type_name), t,
+            lambda m, t=t: produced[t].setdefault(stamp_ns(m.header.stamp), m),
+            qos_of(channels.get(t, (None, []))[1]))
+    return pubs, produced
 
-        def spin_until(done, timeout):
-            end = time.monotonic() + timeout
-            while not done() and time.monotonic() < end:
-                for p in procs:
-                    if p.returncode is not None:
-                        raise RuntimeError(
-                            f'{p.name} exited with {p.returncode}:\n{p.output()[-1500:]}')
-                executor.spin_once(timeout_sec=0.01)
-            return done()
 
-        if not spin_until(
-            lambda: (
-                all(p.get_subscription_count() >= len(procs) for p in pubs.values())
-                and all(probe.count_publishers(t) >= 1 for t in wire.answers)
-            ),
-            60.0,
-        ):
-            raise RuntimeError(f'--through {node}: the node did not come up')
-        periods: dict[int, list[BagMessage]] = {}
-        for m in reader.messages(wire.inputs):
-            periods.setdefault(stamp_ns(decode(m).header.stamp), []).append(m)
-        for stamp, inputs in sorted(periods.items()):
-            expected = [t for t in wire.answers if _answers(t, inputs)]
-            for _ in range(tries):
-                for m in inputs:
-                    pubs[m.topic].publish(m.data)
-                if spin_until(lambda: all(stamp in produced[t] for t in expected), answer_timeout):
-                    break
-        spin_until(lambda: False, 0.3)  # the last optional outputs
-    finally:
+def _spinner(ros: PrivateNode, procs: list[ManagedProcess]):
+    """Return spin(done, timeout) -> done(): ``ros`` spun, RuntimeError if a process exits."""
+    def alive() -> None:
         for p in procs:
-            p.stop()
-        probe.destroy_node()
-        executor.shutdown()
-        rclpy.try_shutdown(context=context)
-        lock.close()
-    return compare(reader, wire.outputs, produced, set(periods))
+            if p.returncode is not None:
+                raise RuntimeError(f'{p.name} exited with {p.returncode}:\n{p.output()[-1500:]}')
+
+    return lambda done, timeout: ros.spin_until(done, timeout, 0.01, alive)
+
+
+def _feed(reader: BagReader, wire: Wiring, pubs: dict, produced: dict, spin,
+          answer_timeout: float, tries: int) -> set[int]:
+    """Send the recorded inputs period by period, each until answered; the stamps fed [ns]."""
+    periods: dict[int, list[BagMessage]] = {}
+    for m in reader.messages(wire.inputs):
+        periods.setdefault(stamp_ns(decode(m).header.stamp), []).append(m)
+    for stamp, inputs in sorted(periods.items()):
+        expected = [t for t in wire.answers if _answers(t, inputs)]
+        for _ in range(tries):
+            for m in inputs:
+                pubs[m.topic].publish(m.data)
+            if spin(lambda: all(stamp in produced[t] for t in expected), answer_timeout):
+                break
+    spin(lambda: False, 0.3)  # the last optional outputs
+    return set(periods)
+
+
+def _teardown(procs: list[ManagedProcess], ros: PrivateNode, lock) -> None:
+    """Stop the node's processes, close the private node, free the domain."""
+    for p in procs:
+        p.stop()
+    ros.close()
+    lock.close()
 
 
 def _answers(topic: str, inputs: list[BagMessage]) -> bool:

@@ -8,17 +8,16 @@ probe node of the test's own, and helpers to wait for and collect what a node pu
 from __future__ import annotations
 
 from contextlib import contextmanager
+import math
 from pathlib import Path
 import threading
 import time
 
 from omp_control.config import load_config, write_parameters
 from omp_control.paths import Circle, FigureEight, Line, Sinusoid, Waypoints
+from omp_ros.private import PrivateNode
 from omp_sim.metrics import LATE_FROM, window_errors
 import rclpy
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / 'config' / 'paper_circle.yaml'
@@ -39,22 +38,15 @@ PATHS = {
 }
 
 
-class Probe:
+class Probe(PrivateNode):
     """A node of the test's own context; callbacks run on a background executor thread."""
 
     def __init__(self, domain: int):
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain)
-        self.node = Node('test_probe', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self._thread = threading.Thread(target=self._spin, daemon=True)
+        super().__init__('test_probe', domain)
         self._running = True
+        self._thread = threading.Thread(target=self.spin_until, daemon=True, args=(
+            lambda: not (self._running and self.context.ok()), math.inf))
         self._thread.start()
-
-    def _spin(self):
-        while self._running and self.context.ok():
-            self.executor.spin_once(timeout_sec=0.05)
 
     def collect(self, msg_type, topic: str, qos) -> list:
         """Every message that arrives on ``topic`` from now on, appended to the returned list."""
@@ -84,9 +76,7 @@ class Probe:
     def close(self):
         self._running = False
         self._thread.join(timeout=2.0)
-        self.node.destroy_node()
-        self.executor.shutdown()
-        rclpy.try_shutdown(context=self.context)
+        super().close()
 
 
 def wait_until(condition, timeout: float, what: str) -> None:
