@@ -2,28 +2,39 @@
 What the tests share, besides their fixtures (conftest.py).
 
 The shipped configurations, the paper's platform, the reference paths every path test runs on, a
-probe node of the test's own, and helpers to wait for and collect what a node publishes.
+probe node of the test's own, helpers to wait for and collect what a node publishes, to run a
+command's main, to write a small bag and to run the camera loop.
 """
 
 from __future__ import annotations
 
-from contextlib import contextmanager
+from contextlib import contextmanager, redirect_stderr, redirect_stdout
+import io
 import math
 from pathlib import Path
 import threading
 import time
 
-from omp_control.config import load_config, write_parameters
+from omp_bag.writer import BagWriter, qos_profile
+from omp_control.config import config_from_parameters, load_config, write_parameters
 from omp_control.paths import Circle, FigureEight, Line, Sinusoid, Waypoints
+from omp_ros.msgs import joint_state
 from omp_ros.private import PrivateNode
+from omp_sim.components import simulate_components
 from omp_sim.metrics import LATE_FROM, window_errors
 import rclpy
+from rclpy.serialization import serialize_message
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / 'config' / 'paper_circle.yaml'
 EXPERIMENT = REPO / 'config' / 'paper_experiment.yaml'
 #: The paper's platform (Table 1, r inferred) as config/paper_circle.yaml gives it.
 PAPER_PLATFORM = load_config(PAPER).platform
+
+#: write_bag's bags: their topics, each message on the next, and the messages' stamps
+BAG_TOPICS = ('/wheel_commands', '/encoders', '/e_p')
+BAG_START = 1_000_000_000  # [ns] the first message's
+BAG_PERIOD = 75_000_000  # [ns] from one message to the next
 
 #: One of each path type (and a clockwise circle, and a closed way-point loop).
 PATHS = {
@@ -114,6 +125,48 @@ def in_process(node_class, tmp_path, domain, overrides=None, config=(PAPER, EXPE
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+def run(main, argv) -> tuple[int, str, str]:
+    """Return a command's exit status (argparse's too: --help, usage), stdout and stderr."""
+    out, err = io.StringIO(), io.StringIO()
+    with redirect_stdout(out), redirect_stderr(err):
+        try:
+            code = main(argv)
+        except SystemExit as stop:
+            code = stop.code
+    return code, out.getvalue(), err.getvalue()
+
+
+def write_bag(folder: Path, n: int, start: int = BAG_START, **options) -> list[tuple]:
+    """
+    Write a bag of n JointState messages in 4 KiB chunks; return (topic, log time, data) of each.
+
+    Message k (effort k) goes on BAG_TOPICS[k % 3] at start + k BAG_PERIOD [ns]; ``options``
+    are BagWriter's (compression, splitting).
+    """
+    written = []
+    with BagWriter(folder, chunk_size=4096, **options) as bag:
+        for t in BAG_TOPICS:
+            bag.add_topic(t, 'sensor_msgs/msg/JointState', [qos_profile()])
+        for k in range(n):
+            stamp = start + k * BAG_PERIOD
+            data = serialize_message(joint_state(stamp, ('wheel_1',), effort=(float(k),)))
+            bag.write(BAG_TOPICS[k % 3], data, stamp)
+            written.append((BAG_TOPICS[k % 3], stamp, data))
+    return written
+
+
+def camera_run(track: str | None = None, **overrides):
+    """
+    Return (config, trajectory) of the camera loop (the paper's experiment) through components.
+
+    On a track file of config/ (track_<track>.yaml; None: the paper's circle), with
+    ``overrides`` (dotted names).
+    """
+    files = [PAPER, EXPERIMENT] + ([REPO / 'config' / f'track_{track}.yaml'] if track else [])
+    cfg = config_from_parameters({**load_config(files).params, **overrides})
+    return cfg, simulate_components(cfg)
 
 
 def late_errors(result, start: float = LATE_FROM):

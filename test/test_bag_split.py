@@ -9,34 +9,17 @@ disagree with metadata.yaml is reported.
 
 from pathlib import Path
 
+from helpers import BAG_TOPICS, write_bag
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from omp_bag.errors import BagError
 from omp_bag.reader import BagReader
-from omp_bag.writer import BagWriter, COMPRESSION, qos_profile
+from omp_bag.writer import BagWriter, COMPRESSION
 from omp_cli import bag_info
-from omp_ros.msgs import joint_state
 import pytest
-from rclpy.serialization import serialize_message
 import yaml
 
-TOPICS = ('/wheel_commands', '/encoders', '/e_p')
-START = 1_000_000_000  # [ns]
-PERIOD = 75_000_000  # [ns]
-
-
-def write_bag(folder: Path, n: int = 900, **options) -> list[tuple]:
-    """Write n JointState messages in 4 KiB chunks; return (topic, log time, data) of each."""
-    written = []
-    with BagWriter(folder, chunk_size=4096, **options) as bag:
-        for t in TOPICS:
-            bag.add_topic(t, 'sensor_msgs/msg/JointState', [qos_profile()])
-        for k in range(n):
-            stamp = START + k * PERIOD
-            data = serialize_message(joint_state(stamp, ('wheel_1',), effort=(float(k),)))
-            bag.write(TOPICS[k % 3], data, stamp)
-            written.append((TOPICS[k % 3], stamp, data))
-    return written
+N = 900  # messages, in turn on each topic
 
 
 def metadata(folder: Path) -> dict:
@@ -67,7 +50,7 @@ def read_three_ways(folder: Path) -> dict:
 
 @pytest.mark.parametrize('compression', COMPRESSION)
 def test_a_compressed_bag_is_read_back_whole_by_every_reader(tmp_path, compression):
-    written = write_bag(tmp_path / 'bag', compression=compression)
+    written = write_bag(tmp_path / 'bag', N, compression=compression)
     got = read_three_ways(tmp_path / 'bag')
     assert got['ours'] == written and got['rosbags'] == written
     assert [(t, s) for t, s, _ in got['mcap_ros2']] == [(t, s) for t, s, _ in written]
@@ -80,7 +63,7 @@ def test_a_compressed_bag_is_read_back_whole_by_every_reader(tmp_path, compressi
 def test_compression_makes_a_bag_smaller(tmp_path):
     sizes = {}
     for c in COMPRESSION:
-        write_bag(tmp_path / c, compression=c)
+        write_bag(tmp_path / c, N, compression=c)
         sizes[c] = sum(f.stat().st_size for f in (tmp_path / c).glob('*.mcap'))
     assert sizes['zstd'] < sizes['none'] and sizes['lz4'] < sizes['none']
 
@@ -92,7 +75,7 @@ def test_compression_makes_a_bag_smaller(tmp_path):
 ])
 def test_a_split_bag_lists_every_file_and_reads_in_order(tmp_path, options, files):
     folder = tmp_path / 'bag'
-    written = write_bag(folder, **options)
+    written = write_bag(folder, N, **options)
     info = metadata(folder)
     names = info['relative_file_paths']
     assert len(names) >= files and names == [f'bag_{i}.mcap' for i in range(len(names))]
@@ -115,12 +98,12 @@ def test_a_split_bag_lists_every_file_and_reads_in_order(tmp_path, options, file
     for name in names:  # each file is whole on its own: every topic, schemas, summary
         with open(folder / name, 'rb') as fh:
             summary = make_reader(fh).get_summary()
-        assert {c.topic for c in summary.channels.values()} == set(TOPICS)
+        assert {c.topic for c in summary.channels.values()} == set(BAG_TOPICS)
 
 
 def test_a_file_missing_from_the_middle_is_reported_and_the_rest_read(tmp_path, capsys):
     folder = tmp_path / 'bag'
-    written = write_bag(folder, max_duration=15 * 10**9)
+    written = write_bag(folder, N, max_duration=15 * 10**9)
     info = metadata(folder)
     lost = info['files'][1]
     (folder / lost['path']).unlink()
@@ -139,7 +122,7 @@ def test_a_file_missing_from_the_middle_is_reported_and_the_rest_read(tmp_path, 
 
 def test_files_that_disagree_with_their_metadata_are_reported(tmp_path):
     folder = tmp_path / 'bag'
-    write_bag(folder, max_duration=15 * 10**9)
+    write_bag(folder, N, max_duration=15 * 10**9)
     text = (folder / 'metadata.yaml').read_text()
     doc = yaml.safe_load(text)
     entry = doc['rosbag2_bagfile_information']['files'][2]
@@ -165,7 +148,7 @@ def test_a_writer_refuses_what_it_cannot_write(tmp_path, options, says):
 def test_a_damaged_compressed_chunk_is_dropped_and_reading_resumes_at_the_next(tmp_path):
     """A chunk whose length is garbage: the scan finds the next (compressed) chunk again."""
     folder = tmp_path / 'bag'
-    written = write_bag(folder, compression='zstd')
+    written = write_bag(folder, N, compression='zstd')
     path = next(folder.glob('*.mcap'))
     with open(path, 'rb') as fh:
         chunks = sorted(make_reader(fh).get_summary().chunk_indexes,

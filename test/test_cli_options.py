@@ -6,13 +6,11 @@ exponents, words, empty strings, paths that are files, folders, missing or broke
 end with status 0 or 2, its error in one line. The examples are derandomized.
 """
 
-import contextlib
-import io
 import itertools
 import json
 import subprocess
 
-from helpers import PAPER
+from helpers import PAPER, run
 from hypothesis import given, HealthCheck, settings, strategies as st
 from omp_bag.writer import BagWriter, qos_profile
 from omp_cli import bag_info, bag_repair, launch, plot, report, sim, track
@@ -33,18 +31,8 @@ values = st.one_of(st.sampled_from(WORDS), st.text(max_size=6))
 _counter = itertools.count()
 
 
-def run(main, argv) -> tuple[int, str]:
-    """Return the exit status of a command's main and what it wrote to stderr."""
-    err = io.StringIO()
-    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-        try:
-            code = main(argv)
-        except SystemExit as stop:  # argparse: --help, or a usage error
-            code = stop.code
-    return code, err.getvalue()
-
-
-def assert_clean(code, err):
+def assert_clean(code, out, err):
+    """Exit 0, or exit 2 with one error line on stderr (``out``, stdout, may hold anything)."""
     assert code in (0, 2), (code, err)
     if code == 2:
         lines = [line for line in err.splitlines() if line.strip()]
@@ -122,9 +110,9 @@ def test_omp_launch_options_refused_before_any_node_starts(data, files, tmp_path
     option = data.draw(st.sampled_from(sorted(bad)))
     argv = ['--config', str(PAPER), option, data.draw(st.sampled_from(bad[option])),
             '--record', data.draw(path_of(files, tmp_path))]
-    code, err = run(launch.main, argv)
+    code, out, err = run(launch.main, argv)
     assert code == 2, (argv, err)
-    assert_clean(code, err)
+    assert_clean(code, out, err)
 
 
 @OPTIONS

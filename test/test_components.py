@@ -2,6 +2,7 @@
 
 import math
 
+import helpers
 from helpers import PAPER as PAPER_CONFIG
 import numpy as np
 from numpy.testing import assert_allclose
@@ -146,10 +147,9 @@ def test_ground_truth_components_equal_the_ideal_simulator():
         assert_allclose(comps.columns[name], ideal.columns[name], rtol=1e-9, atol=1e-12)
 
 
-@pytest.fixture(scope='module')
-def camera_run():
-    cfg = load_config([PAPER_CONFIG, EXPERIMENT]).with_overrides(duration=30.0)
-    return cfg, simulate_components(cfg)
+@pytest.fixture(scope='module', name='camera_run')
+def camera_run_fixture():
+    return helpers.camera_run(**{'simulation.duration': 30.0})
 
 
 def test_camera_experiment_converges(camera_run):

@@ -6,45 +6,28 @@ one record, the summary or any byte (hypothesis) and know what should come back.
 chunk is comes from the mcap library's own index, not from the reader under test.
 """
 
-import contextlib
-import io
 from pathlib import Path
 import shutil
 import tempfile
 
+from helpers import BAG_PERIOD, BAG_START, BAG_TOPICS, run, write_bag
 from hypothesis import given, HealthCheck, settings, strategies as st
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 from omp_bag.errors import BagError
 from omp_bag.reader import BagReader
-from omp_bag.writer import BagWriter, qos_profile
 from omp_cli import bag_info, bag_repair
-from omp_ros.msgs import joint_state
 import pytest
-from rclpy.serialization import serialize_message
 import yaml
 
-TOPICS = ('/wheel_commands', '/encoders', '/e_p')
-START = 1_000_000_000  # [ns]
-PERIOD = 75_000_000  # [ns]
 N = 600  # messages, in turn on each topic
-
-
-def write_bag(folder: Path, n: int = N, start: int = START) -> Path:
-    """Write a bag of n JointState messages, in 4 KiB chunks; return its .mcap file."""
-    with BagWriter(folder, chunk_size=4096) as bag:
-        for t in TOPICS:
-            bag.add_topic(t, 'sensor_msgs/msg/JointState', [qos_profile()])
-        for k in range(n):
-            stamp = start + k * PERIOD
-            msg = joint_state(stamp, ('wheel_1',), effort=(float(k),))
-            bag.write(TOPICS[k % 3], serialize_message(msg), stamp)
-    return folder / bag.file_name
 
 
 @pytest.fixture(scope='module')
 def original(tmp_path_factory) -> Path:
-    return write_bag(tmp_path_factory.mktemp('original') / 'bag').parent
+    folder = tmp_path_factory.mktemp('original') / 'bag'
+    write_bag(folder, N)
+    return folder
 
 
 @pytest.fixture
@@ -75,13 +58,6 @@ def overwrite(path: Path, offset: int, data: bytes) -> None:
     path.write_bytes(bytes(raw))
 
 
-def run(main, argv) -> tuple[int, str, str]:
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main(argv)
-    return code, out.getvalue(), err.getvalue()
-
-
 @pytest.mark.parametrize('which', [0, 'middle', -1])
 def test_a_chunk_failing_its_crc_is_left_out_and_what_it_held_counted(bag, original, which):
     mcap = next(bag.glob('*.mcap'))
@@ -97,7 +73,7 @@ def test_a_chunk_failing_its_crc_is_left_out_and_what_it_held_counted(bag, origi
     assert lost and keyed(reader.messages()) == keyed(m for m in whole if m not in lost)
     [damage] = reader.damage
     assert 'CRC' in damage.what and damage.offset == chunk.chunk_start_offset
-    assert damage.lost == {t: sum(m.topic == t for m in lost) for t in TOPICS if any(
+    assert damage.lost == {t: sum(m.topic == t for m in lost) for t in BAG_TOPICS if any(
         m.topic == t for m in lost)}
     assert (damage.start, damage.end) == (lost[0].log_time, lost[-1].log_time)
     short = reader.shortfall()
@@ -147,7 +123,7 @@ def test_a_bag_cut_short_says_what_it_lost_against_its_metadata(bag, original, f
     assert any('cut short' in p for p in problems)
     [short] = [p for p in problems if p.startswith('missing')]
     assert f'missing {N - len(expected)} of the {N} messages metadata.yaml counts' in short
-    last = (START + (N - 1) * PERIOD) * 1e-9
+    last = (BAG_START + (N - 1) * BAG_PERIOD) * 1e-9
     assert f'read 1.000 s to {expected[-1].log_time * 1e-9:.3f} s of 1.000 s to {last:.3f} s' in (
         short)
     code, out, _ = run(bag_info.main, [str(bag)])
@@ -209,8 +185,9 @@ def test_repair_refuses_to_overwrite_what_an_earlier_repair_kept(bag):
 
 
 def test_a_folder_of_two_files_reads_both_or_says_which_it_leaves_out(tmp_path):
-    first = write_bag(tmp_path / 'a', n=300)
-    second = write_bag(tmp_path / 'b', n=300, start=START + 300 * PERIOD)
+    write_bag(tmp_path / 'a', 300)
+    write_bag(tmp_path / 'b', 300, start=BAG_START + 300 * BAG_PERIOD)
+    (first,), (second,) = (tuple((tmp_path / f).glob('*.mcap')) for f in 'ab')
     both = tmp_path / 'split'
     both.mkdir()
     shutil.copy(first, both / 'split_0.mcap')

@@ -8,23 +8,12 @@ computed for where the platform will be at the end of the period its voltages ar
 
 import math
 
-from helpers import EXPERIMENT, late_errors, PAPER
+from helpers import camera_run, EXPERIMENT, late_errors, PAPER
 import numpy as np
 from omp_control.config import config_from_parameters, load_config
 from omp_control.master import BacksteppingMaster
-from omp_sim.components import simulate_components
 from omp_sim.metrics import BAND, HEADING_TOLERANCE
 import pytest
-
-TRACKS = PAPER.parent
-
-
-def camera_run(track: str | None, **overrides):
-    """Return (config, trajectory) of the camera loop on a track file of config/ (None: circle)."""
-    files = [PAPER, EXPERIMENT] + ([TRACKS / f'track_{track}.yaml'] if track else [])
-    cfg = load_config(files)
-    cfg = config_from_parameters({**cfg.params, **overrides})
-    return cfg, simulate_components(cfg)
 
 
 @pytest.mark.parametrize('source, kappa_c, expected', [
@@ -62,7 +51,7 @@ def test_a_period_of_prediction_holds_the_figure_eight_at_a_tenth_of_a_metre_a_s
     The law run on where the platform will be when the period ends (master.latency_periods 1,
     the model and the voltages sent) holds 1 mm / 1 deg; on what the frame saw it does not.
     """
-    cfg = load_config([PAPER, EXPERIMENT, TRACKS / 'track_figure_eight.yaml'])
+    cfg = load_config([PAPER, EXPERIMENT, PAPER.parent / 'track_figure_eight.yaml'])
     g = cfg.path.sample(0.0)
     h = float(g.heading)
     fast = {'reference.v_R': 0.1, 'simulation.duration': 20.0, 'initial.velocity': [0.0] * 3,
