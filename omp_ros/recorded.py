@@ -73,5 +73,5 @@ def trajectory_from_bag(bag: BagReader | str | Path, cfg: SimConfig) -> Trajecto
     if cfg.params['master.error_source'] == 'camera':  # all +inf: the frame had no line
         measured['line_found'] = np.isfinite(series(topics.LINE, (math.inf,) * 3)[:, 0]) * 1.0
     return trajectory(
-        t, pose, twist, x_r, err, series(topics.E_B), u, series(topics.LYAPUNOV)[:, 1],
-        cfg.plant_platform, measured)
+        t=t, pose=pose, twist=twist, x_r=x_r, e_p=err, e_b=series(topics.E_B), u=u,
+        V2=series(topics.LYAPUNOV)[:, 1], platform=cfg.plant_platform, measured=measured)

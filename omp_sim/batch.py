@@ -115,5 +115,6 @@ def simulate_batch(cfgs: Sequence[SimConfig]) -> list[Trajectory]:
     _loop(state, np.ascontiguousarray(ref.x_r), np.ascontiguousarray(ref.x_r_dot),
           np.ascontiguousarray(ref.x_r_ddot), *make_law(cfg.platform, cfg.params).constants,
           float(cfg.u_max), k_lin, k_rot, a_lin, a_rot, cfg.dt, cfg.substeps, rows)
-    return [trajectory(t, R[:, 0:3], R[:, 3:6], ref.x_r, R[:, 6:9], R[:, 9:12], R[:, 12:15],
-                       R[:, 15], plant) for R, plant in zip(rows.transpose(1, 0, 2), plants)]
+    return [trajectory(t=t, pose=R[:, 0:3], twist=R[:, 3:6], x_r=ref.x_r, e_p=R[:, 6:9],
+                       e_b=R[:, 9:12], u=R[:, 12:15], V2=R[:, 15], platform=plant)
+            for R, plant in zip(rows.transpose(1, 0, 2), plants)]

@@ -91,5 +91,5 @@ def simulate_components(cfg: SimConfig, progress: Progress | None = None,
     x_r, err = true_errors(cfg, t, pose)
     measured = dict(zip(MEASURED_COLUMNS, [*R[:, 6:9].T, R[:, 16], *R[:, 17:20].T, R[:, 20]]))
     return trajectory(
-        t, pose, R[:, 3:6], x_r, err, R[:, 9:12], R[:, 12:15], R[:, 15], cfg.plant_platform,
-        measured)
+        t=t, pose=pose, twist=R[:, 3:6], x_r=x_r, e_p=err, e_b=R[:, 9:12], u=R[:, 12:15],
+        V2=R[:, 15], platform=cfg.plant_platform, measured=measured)

@@ -47,5 +47,5 @@ def simulate(cfg: SimConfig, progress: Progress | None = None) -> Trajectory:
             plant.advance(u, cfg.substeps)
     R = np.frombuffer(rows, dtype=float).reshape(n, ROW)
     return trajectory(
-        t, R[:, 0:3], R[:, 3:6], ref.x_r, R[:, 6:9], R[:, 9:12], R[:, 12:15], R[:, 15],
-        cfg.plant_platform)
+        t=t, pose=R[:, 0:3], twist=R[:, 3:6], x_r=ref.x_r, e_p=R[:, 6:9], e_b=R[:, 9:12],
+        u=R[:, 12:15], V2=R[:, 15], platform=cfg.plant_platform)

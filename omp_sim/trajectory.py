@@ -89,12 +89,12 @@ class Trajectory:
         return cls({n: np.atleast_1d(data[n]) for n in data.dtype.names}, platform)
 
 
-def trajectory(t, pose, twist, x_r, e_p, e_b, u, V2, platform: PlatformParams,
+def trajectory(*, t, pose, twist, x_r, e_p, e_b, u, V2, platform: PlatformParams,
                measured: dict[str, np.ndarray] | None = None) -> Trajectory:
     """
-    Return the columns of per-period records; arrays of N rows (pose, twist, x_r, e_p, e_b, u.
+    Return the columns of per-period records, each given by name: arrays of N rows.
 
-    N x 3).
+    t (N,) [s]; pose, twist, x_r, e_p, e_b, u (N, 3); V2 (N,); ``measured`` more columns.
 
     The twist is the true one in the global frame [m/s, m/s, rad/s]; the wheel speeds follow
     from it by eq 4 with the plant's platform.

@@ -12,6 +12,7 @@ from omp_control.controller import BacksteppingController
 from omp_control.paths import ReferenceGenerator
 from omp_sim.ideal import simulate
 from omp_sim.metrics import convergence_time, PAPER, trajectory_summary, window_errors
+from omp_sim.trajectory import trajectory
 import pytest
 
 
@@ -154,3 +155,12 @@ def test_window_errors_are_the_largest_and_rms_from_the_start(start, largest, rm
     assert_allclose(got[0], largest)
     assert_allclose(got[1], rms)
     assert window_errors(t, e, 3.5) is None
+
+
+def test_a_trajectory_takes_its_columns_by_name_only():
+    n3 = np.zeros((2, 3))
+    with pytest.raises(TypeError):
+        trajectory(np.zeros(2), n3, n3, n3, n3, n3, n3, np.zeros(2), PAPER_PLATFORM)
+    r = trajectory(t=np.zeros(2), pose=n3, twist=n3, x_r=n3, e_p=n3 + 1.0, e_b=n3, u=n3,
+                   V2=np.zeros(2), platform=PAPER_PLATFORM)
+    assert_allclose(r.array('e_x', 'e_y', 'e_theta'), n3 + 1.0)
