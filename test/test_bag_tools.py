@@ -21,6 +21,7 @@ from omp_cli.plot import main as plot_main
 from omp_cli.report import main as report_main
 from omp_ros import topics
 from omp_ros.msgs import message_class
+from omp_ros.private import PrivateNode
 from omp_ros.processes import executable, node_env
 from omp_ros.replay import qos_of
 import pytest
@@ -317,3 +318,16 @@ def test_replay_of_a_missing_bag(tmp_path, domain):
         and proc.stderr.startswith('omp-replay: error: ')
         and 'no such bag' in proc.stderr
     )
+
+
+def test_a_private_node_spins_until_done_or_the_timeout(domain):
+    ros = PrivateNode('test_private', domain)
+    try:
+        calls = []
+        assert ros.spin_until(lambda: len(calls) >= 3, 5.0, 0.01, lambda: calls.append(1))
+        assert len(calls) == 3  # once before each wait
+        assert not ros.spin_until(lambda: False, 0.2, 0.01, lambda: calls.append(1))
+        assert len(calls) > 3  # it waited, then gave up
+    finally:
+        ros.close()
+    assert not ros.context.ok()
