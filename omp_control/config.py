@@ -13,7 +13,6 @@ simulator's (plant_sim's: the plant, the initial state, the duration), ``SimConf
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 import math
 from pathlib import Path
@@ -24,7 +23,7 @@ import numpy as np
 from omp_control.controller import gain_matrix
 from omp_control.errors import ConfigError
 from omp_control.laws import make_law
-from omp_control.model import PlatformParams
+from omp_control.model import PlatformParams, scaled_plant
 from omp_control.parameters import (
     ALL, MASTER_NODE, PLANT_NODE, read_by, ros_parameters, validate)
 from omp_control.paths import PATH_TYPES, ReferencePath
@@ -225,10 +224,8 @@ def _control_side(p: dict) -> dict:
 def _plant_side(p: dict) -> dict:
     """Return the fields PlantConfig adds; the run must fit in memory."""
     platform = _platform(p)
-    scaled = ('m', 'I', 'delta', 'beta', 'r')  # the plant's: the model's times plant.scale_*
     check_size(p['simulation.duration'], p['controller.period'])
-    return {'plant_platform': dataclasses.replace(
-                platform, **{k: getattr(platform, k) * p[f'plant.scale_{k}'] for k in scaled}),
+    return {'plant_platform': scaled_plant(platform, p),  # the model's times plant.scale_*
             'pose0': tuple(p['initial.pose']), 'velocity0': tuple(p['initial.velocity']),
             'duration': p['simulation.duration']}
 

@@ -8,27 +8,12 @@ computed for where the platform will be at the end of the period its voltages ar
 
 import math
 
-from helpers import EXPERIMENT, PAPER
+from helpers import camera_run, EXPERIMENT, late_errors, PAPER
 import numpy as np
 from omp_control.config import config_from_parameters, load_config
 from omp_control.master import BacksteppingMaster
-from omp_sim.components import simulate_components
+from omp_sim.metrics import BAND, HEADING_TOLERANCE
 import pytest
-
-TRACKS = PAPER.parent
-
-
-def camera_run(track: str | None, **overrides):
-    """Return (config, trajectory) of the camera loop on a track file of config/ (None: circle)."""
-    files = [PAPER, EXPERIMENT] + ([TRACKS / f'track_{track}.yaml'] if track else [])
-    cfg = load_config(files)
-    cfg = config_from_parameters({**cfg.params, **overrides})
-    return cfg, simulate_components(cfg)
-
-
-def band_from(r, after: float) -> np.ndarray:
-    """Return the largest true |e_x| [m], |e_y| [m], |e_theta| [rad] from ``after`` [s]."""
-    return np.abs(r.array('e_x', 'e_y', 'e_theta')[r.t >= after]).max(axis=0)
 
 
 @pytest.mark.parametrize('source, kappa_c, expected', [
@@ -53,8 +38,8 @@ def test_the_camera_loop_holds_the_band_on_the_cameras_curvature(track, source):
     """The line's curvature measured in the image is enough to follow the circle and lobes."""
     cfg, r = camera_run(track, **{'master.curvature_source': source,
                                   'simulation.duration': 25.0})
-    err = band_from(r, 10.0)
-    assert err[0] <= 1e-3 and err[1] <= 1e-3 and err[2] <= math.radians(1.0), err
+    err = late_errors(r)
+    assert np.all(err <= BAND), err
     _, path_run = camera_run(track, **{'simulation.duration': 25.0})
     assert not np.array_equal(r.columns['u1'], path_run.columns['u1'])  # it did take the camera's
 
@@ -66,7 +51,7 @@ def test_a_period_of_prediction_holds_the_figure_eight_at_a_tenth_of_a_metre_a_s
     The law run on where the platform will be when the period ends (master.latency_periods 1,
     the model and the voltages sent) holds 1 mm / 1 deg; on what the frame saw it does not.
     """
-    cfg = load_config([PAPER, EXPERIMENT, TRACKS / 'track_figure_eight.yaml'])
+    cfg = load_config([PAPER, EXPERIMENT, PAPER.parent / 'track_figure_eight.yaml'])
     g = cfg.path.sample(0.0)
     h = float(g.heading)
     fast = {'reference.v_R': 0.1, 'simulation.duration': 20.0, 'initial.velocity': [0.0] * 3,
@@ -74,7 +59,7 @@ def test_a_period_of_prediction_holds_the_figure_eight_at_a_tenth_of_a_metre_a_s
                              h]}
     _, late = camera_run('figure_eight', **fast)
     _, ahead = camera_run('figure_eight', **fast, **{'master.latency_periods': 1})
-    assert band_from(late, 10.0)[2] > math.radians(1.0)
-    err = band_from(ahead, 10.0)
-    assert err[0] <= 1e-3 and err[1] <= 1e-3 and err[2] <= math.radians(1.0), err
+    assert late_errors(late)[2] > HEADING_TOLERANCE
+    err = late_errors(ahead)
+    assert np.all(err <= BAND), err
     assert ahead.columns['line_found'].min() == 1.0
