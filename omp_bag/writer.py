@@ -128,11 +128,11 @@ class BagWriter:
             raise BagError(f'compression {compression!r}: none, lz4 or zstd')
         if max_bytes < 0 or max_duration < 0:
             raise BagError(f'a split at {max_bytes} B or {max_duration} ns: must be >= 0')
+        if file_name is not None and (max_bytes or max_duration):
+            raise BagError(f'{file_name}: a bag of one named file does not split')
         problem = split_size_problem(max_bytes, chunk_size)
         if problem:
             raise BagError(f'a split at {max_bytes} B: {problem}')
-        if file_name is not None and (max_bytes or max_duration):
-            raise BagError(f'{file_name}: a bag of one named file does not split')
         self.folder = Path(folder)
         if self.folder.exists() and any(self.folder.iterdir()):
             raise BagError(f'{self.folder} exists and is not empty')

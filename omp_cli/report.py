@@ -2,9 +2,11 @@
 ``omp-report RUN_DIR``: RUN_DIR/report.md, our figures and numbers beside the paper's.
 
 RUN_DIR is a folder written by omp-sim or omp-launch (summary.json, the figures). The report
-has the table omp-sim prints (omp_cli.api.run_folder.summary_rows: convergence time, steady wheel
-speeds and velocities, errors after convergence against the paper's experimental error bands,
-the velocity ranges against its bands), with the RMS errors, followed by the figures.
+says what was run and how it ended (failed and why, interrupted, the goal reached, its
+controlled stops and silent nodes, as omp-sim and omp-launch print them), then has the table
+omp-sim prints (omp_cli.api.run_folder.summary_rows: convergence time, steady wheel speeds and
+velocities, errors after convergence against the paper's experimental error bands, the
+velocity ranges against its bands), with the RMS errors, followed by every figure the run has.
 """
 
 from __future__ import annotations
@@ -14,8 +16,8 @@ from pathlib import Path
 import sys
 
 from omp_cli.api.command import command, Parser
-from omp_cli.api.figures import FIGURES
-from omp_cli.api.run_folder import cells, summary_rows
+from omp_cli.api.figures import ALONG_TRACK, FIGURES
+from omp_cli.api.run_folder import cells, format_outcome, summary_rows
 from omp_control.errors import ConfigError
 
 
@@ -34,11 +36,13 @@ def report(summary: dict, figures: list[str]) -> str:
     else:
         compared = "This is not the paper's circle at its speed: nothing is set beside it."
         table = ['| | ours |', '|---|---|', *[f'| {a} | {b} |' for a, b, _ in rows]]
+    outcome = format_outcome(summary)
     lines = [
         '# Run report',
         '',
-        f'Run: {json.dumps(run)}' if run else '',
+        f'Run: {describe_run(run)}.' if run else '',
         '',
+        *(['## Outcome', '', *[f'- {line}' for line in outcome], ''] if outcome else []),
         'Errors after convergence are taken from: '
         f'{summary.get("after_convergence_from", "convergence_time")}. ' + compared,
         *[f'Note: {note}.' for note in summary.get('notes', []) if isinstance(note, str)],
@@ -50,6 +54,20 @@ def report(summary: dict, figures: list[str]) -> str:
         *[f'![{name}]({name}.png)\n' for name in figures],
     ]
     return '\n'.join(lines)
+
+
+def describe_run(run: dict) -> str:
+    """Return what was run in words: 'config a.yaml, b.yaml; mode lockstep; duration 148.4 s'."""
+    parts = []
+    for key, value in run.items():
+        unit = ' s' if key.endswith('_s') else ''
+        name = (key[:-2] if unit else key).replace('_', ' ')
+        if isinstance(value, list):
+            value = ', '.join(Path(str(v)).name for v in value)
+        elif isinstance(value, float):
+            value = f'{value:.4g}'
+        parts.append(f'{name} {value}{unit}')
+    return '; '.join(parts)
 
 
 def _is_number(value) -> bool:
@@ -78,6 +96,29 @@ SUMMARY = {
 }
 
 
+def _is_stop(value, *more: str) -> bool:
+    return (isinstance(value, dict) and all(_is_number(value.get(k))
+                                            for k in ('at_s', 'speed_m_s', *more))
+            and all(value.get(k) is None or _is_number(value.get(k))
+                    for k in ('rest_s', 'distance_m', 'resumed_s'))
+            and (value.get('rest_s') is None) == (value.get('distance_m') is None))
+
+
+def _is_silence(value) -> bool:
+    return (isinstance(value, dict) and isinstance(value.get('node'), str)
+            and all(_is_number(value.get(k)) for k in ('from_s', 'to_s', 'periods')))
+
+
+#: What a summary may hold besides: how the run ended (absent in older summaries).
+OUTCOME = {
+    'failed': lambda v: v is None or isinstance(v, str),
+    'stops': lambda v: isinstance(v, list) and all(map(_is_stop, v)),
+    'goal_reached': lambda v: v is None or (_is_stop(v, 'end_distance_m')
+                                            and _is_number(v.get('rest_s'))),
+    'silences': lambda v: isinstance(v, list) and all(map(_is_silence, v)),
+}
+
+
 def read_summary(path: Path) -> dict:
     """Return the summary.json at ``path``, or a ConfigError saying what it lacks."""
     try:
@@ -90,6 +131,9 @@ def read_summary(path: Path) -> dict:
     for key, valid in SUMMARY.items():
         if key not in summary or not valid(summary[key]):
             raise ConfigError('RUN_DIR', f'{path}: {key} is missing or not what a run writes')
+    for key, valid in OUTCOME.items():
+        if key in summary and not valid(summary[key]):
+            raise ConfigError('RUN_DIR', f'{path}: {key} is not what a run writes')
     return summary
 
 
@@ -108,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def write_report(run_dir: Path) -> int:
     summary = read_summary(run_dir / 'summary.json')
-    figures = [name for name in FIGURES if (run_dir / f'{name}.png').is_file()]
+    figures = [name for name in (*FIGURES, ALONG_TRACK) if (run_dir / f'{name}.png').is_file()]
     (run_dir / 'report.md').write_text(report(summary, figures) + '\n', encoding='utf-8')
     print(run_dir / 'report.md')
     return 0

@@ -125,9 +125,9 @@ def test_omp_plot_options(data, files, tmp_path):
 
 summaries = st.recursive(
     st.one_of(st.none(), st.booleans(), st.floats(), st.integers(), st.text(max_size=4)),
-    lambda inner: st.one_of(st.lists(inner, max_size=3),
-                            st.dictionaries(st.sampled_from(list(report.SUMMARY) + ['run']),
-                                            inner, max_size=8)), max_leaves=12)
+    lambda inner: st.one_of(st.lists(inner, max_size=3), st.dictionaries(
+        st.sampled_from([*report.SUMMARY, *report.OUTCOME, 'run']), inner, max_size=8)),
+    max_leaves=12)
 
 
 @OPTIONS

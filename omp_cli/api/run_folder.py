@@ -194,7 +194,13 @@ def format_summary(summary: dict, cfg: SimConfig) -> str:
     if not papers:
         lines.append("(not the paper's circle at its speed: nothing to set beside the paper's)")
     lines += [f'({note})' for note in summary.get('notes', [])]
-    lines += format_stops(summary.get('stops', []))
+    lines += format_outcome(summary)
+    return '\n'.join(lines)
+
+
+def format_outcome(summary: dict) -> list[str]:
+    """Return how a run ended, a line each: its stops, the goal, silences, why it failed."""
+    lines = format_stops(summary.get('stops', []))
     goal = summary.get('goal_reached')
     if goal:
         lines.append(f"goal reached: the end of the path, stopped at {goal['at_s']:.3f} s and at "
@@ -203,7 +209,7 @@ def format_summary(summary: dict, cfg: SimConfig) -> str:
               f"{s['to_s']:.3f} s ({s['periods']} periods)" for s in summary.get('silences', [])]
     if summary.get('failed'):
         lines.append(f"RUN FAILED: {summary['failed']}")
-    return '\n'.join(lines)
+    return lines
 
 
 def format_stops(stops: list[dict], shown: int = 5) -> list[str]:
