@@ -462,6 +462,14 @@ CAMERA = _read_by((DETECTOR_NODE, PLANT_NODE, SIM), (  # the calibration
        high=1.0, default=0.0),
     _d('camera.exposure', 's', 'shutter time: the motion blur of the floor moving under the '
        'camera (0: none)', low=0.0, high=1.0, default=0.0),
+)) + _read_by((PLANT_NODE,), (  # what the simulated camera publishes
+    _s('camera.encoding', 'encoding of the sensor_msgs/Image on /camera/image_raw (every '
+       'channel the grey; yuv422_yuy2 needs an even camera.width)',
+       ('mono8', 'mono16', 'bgr8', 'rgb8', 'bgra8', 'rgba8', 'yuv422_yuy2'), default='mono8'),
+    _s('camera.transport', 'raw: the Image only; jpeg, png: also a sensor_msgs/CompressedImage '
+       'on /camera/image_raw/compressed (mono8 for the mono encodings, else bgr8)',
+       ('raw', 'jpeg', 'png'), default='raw'),
+    _i('camera.jpeg_quality', '1', 'JPEG quality of the compressed image', 1, 100, default=90),
 ))
 LINE_DETECTOR = _read_by((DETECTOR_NODE, SIM), (
     _a('line_detector.rows', '1',
@@ -484,6 +492,10 @@ LINE_DETECTOR = _read_by((DETECTOR_NODE, SIM), (
     _i('line_detector.curvature_rows', '1',
        "rows spread from A to B whose columns are fitted for the line's curvature "
        '(0: none; else 3 or more)', 0, 64, default=7),
+)) + _read_by((DETECTOR_NODE, LAUNCH), (
+    _s('line_detector.transport', 'the image it subscribes: raw (sensor_msgs/Image on '
+       '/camera/image_raw) or compressed (sensor_msgs/CompressedImage, JPEG or PNG, on '
+       '/camera/image_raw/compressed)', ('raw', 'compressed'), default='raw'),
 ))
 COMPASS = _read_by((COMPASS_NODE, SIM), (
     _d('compass.noise_std', 'deg', 'standard deviation of the heading noise', low=0.0, high=180.0,

@@ -1,7 +1,13 @@
 """
 line_detector: the camera's line, eq 24, on every image.
 
-Subscribes /camera/image_raw (mono8) and publishes, with the image's stamp,
+Subscribes /camera/image_raw (sensor_msgs/Image: mono8, mono16, bgr8, rgb8, bgra8, rgba8 or
+yuv422_yuy2, read as grey) or, with line_detector.transport compressed,
+/camera/image_raw/compressed (sensor_msgs/CompressedImage: JPEG or PNG), and
+/camera/camera_info when one is published: a CameraInfo of another size than camera.width x
+camera.height, or without a finite positive focal length, is reported once (log and
+/diagnostics) and the frames after it are dropped until a valid one comes; the valid one is
+kept (``intrinsics``). It publishes, with the image's stamp,
 /camera/line (geometry_msgs/Vector3Stamped: e1 [m], e2 [m], e3 [rad]; all three +inf when
 no line is found, as REP 117 reports "no detection") and /camera/line_points
 (geometry_msgs/PolygonStamped: A, the midpoint and B in pixels; empty when no line),
@@ -9,7 +15,9 @@ no line is found, as REP 117 reports "no detection") and /camera/line_points
 /camera/line_curvature (geometry_msgs/Vector3Stamped: the line's curvature [1/m] fitted over
 line_detector.curvature_rows rows and the rows fitted; all +inf when there is none), and on
 /diagnostics when the line is lost (line_detector.lost_frames frames in a row without it)
-and when it is back. Malformed images are counted and dropped.
+and when it is back. Malformed images (an unknown encoding, a size that is not the
+calibration's, data that does not fill height * step, a corrupt JPEG) are counted and dropped
+with the reason in the log.
 """
 
 from __future__ import annotations
@@ -24,10 +32,12 @@ from omp_perception.camera import CameraParams
 from omp_perception.line_detector import DetectorParams, LineDetector
 from omp_ros import qos, topics
 from omp_ros.declare import declare
-from omp_ros.msgs import diagnostic, image_from_msg, received_stamp, vector3_stamped
+from omp_ros.msgs import (
+    checked_camera_info, compressed_from_msg, diagnostic, image_from_msg, Intrinsics,
+    received_stamp, vector3_stamped)
 from omp_ros.node import OmpNode
 from omp_ros.runner import run
-from sensor_msgs.msg import Image
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import ImageMarker
 
@@ -47,11 +57,45 @@ class LineDetectorNode(OmpNode):
             Vector3Stamped, topics.LINE_CURVATURE, qos.SENSOR)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
         self.reported_lost = False
-        self.create_subscription(Image, topics.IMAGE, self.on_image, qos.SENSOR)
+        self.shape = (self.camera.height, self.camera.width)  # [px]
+        self.intrinsics: Intrinsics | None = None  # the last valid camera_info's
+        self.info_refused: str | None = None  # why the last camera_info was refused
+        if p['line_detector.transport'] == 'compressed':
+            self.create_subscription(
+                CompressedImage, topics.COMPRESSED, self.on_compressed, qos.SENSOR)
+        else:
+            self.create_subscription(Image, topics.IMAGE, self.on_image, qos.SENSOR)
+        self.create_subscription(CameraInfo, topics.CAMERA_INFO, self.on_camera_info, qos.SENSOR)
+
+    def on_camera_info(self, msg: CameraInfo) -> None:
+        """Keep a valid CameraInfo; report a refused one once, until a valid one comes."""
+        try:
+            self.intrinsics = checked_camera_info(msg, self.shape)
+        except BadMessage as err:
+            if str(err) != self.info_refused:
+                self.info_refused = str(err)
+                self.get_logger().warn(f'camera_info refused, dropping the frames: {err}')
+                self.pub_diag.publish(diagnostic(
+                    self.get_clock().now().nanoseconds, 'line_detector: camera_info', False,
+                    f'refused: {err}'))
+            return
+        if self.info_refused is not None:
+            self.info_refused = None
+            self.pub_diag.publish(diagnostic(
+                self.get_clock().now().nanoseconds, 'line_detector: camera_info', True, 'valid'))
 
     def on_image(self, msg: Image) -> None:
+        self.on_frame(msg, image_from_msg)
+
+    def on_compressed(self, msg: CompressedImage) -> None:
+        self.on_frame(msg, compressed_from_msg)
+
+    def on_frame(self, msg, grey) -> None:
+        """Detect the line in an image message, read as grey by ``grey`` (or drop it)."""
         try:
-            image = image_from_msg(msg, (self.camera.height, self.camera.width))
+            if self.info_refused is not None:
+                raise BadMessage(f'its camera_info was refused: {self.info_refused}')
+            image = grey(msg, self.shape)
             stamp = received_stamp(self, msg)
         except BadMessage as err:
             return self.drop('image', err)

@@ -2,7 +2,9 @@
 plant_sim: the simulated platform, its sensors and the clock of the graph.
 
 Subscribes /wheel_<i>/voltage (the voltage each servo applies) and publishes /clock, the
-sensor frame of every control period (/camera/image_raw, /imu/mag, /wheel_encoders), the
+sensor frame of every control period (/camera/image_raw in camera.encoding, with
+/camera/camera_info and, unless camera.transport is raw, /camera/image_raw/compressed; /imu/mag,
+/wheel_encoders), the
 ground truth /ground_truth/odom, the wheel odometry /odom (dead reckoning on the encoders by
 eqs 4-6 from the initial pose: it drifts, as a real robot's does), /markers (the platform, its
 wheels and camera footprint and the track for a 3D view: omp_ros.markers) and the latched
@@ -42,13 +44,15 @@ from omp_ros import qos, topics
 from omp_ros.declare import declare
 from omp_ros.markers import marker_array
 from omp_ros.msgs import (
-    checked_finite, checked_stamp, image_to_msg, joint_state, odometry, quaternion, to_stamp)
+    camera_info, checked_finite, checked_stamp, compressed_to_msg, image_to_msg, joint_state,
+    odometry, quaternion, to_stamp)
 from omp_ros.node import OmpNode
 from omp_ros.runner import run
 from omp_sim.plant import PlantSimulator
+from omp_sim.sensors import check_encoding, compressed, encoded
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import Image, JointState, MagneticField
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image, JointState, MagneticField
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
@@ -85,6 +89,12 @@ class PlantSimNode(OmpNode):
         self.pub_wheel_odom = self.create_publisher(Odometry, topics.WHEEL_ODOM, qos.RELIABLE)
         self.pub_markers = self.create_publisher(MarkerArray, topics.MARKERS, qos.RELIABLE)
         self._camera = CameraParams.from_params(p)
+        self._encoding, self._transport = p['camera.encoding'], p['camera.transport']
+        check_encoding(self._encoding, self._camera.width)
+        self.pub_info = self.create_publisher(CameraInfo, topics.CAMERA_INFO, qos.SENSOR)
+        if self._transport != 'raw':
+            self.pub_compressed = self.create_publisher(
+                CompressedImage, topics.COMPRESSED, qos.SENSOR)
         self.pub_path = self.create_publisher(PathMsg, topics.PATH, qos.LATCHED)
         self.pub_applied = self.create_publisher(JointState, topics.APPLIED, qos.RELIABLE)
         self.subscribe_wheels(JointState, topics.wheel_voltage, self.on_voltage, qos.RELIABLE)
@@ -215,12 +225,23 @@ class PlantSimNode(OmpNode):
         mag.header.stamp, mag.header.frame_id = to_stamp(f.stamp), topics.BASE_FRAME
         mag.magnetic_field.x, mag.magnetic_field.y, mag.magnetic_field.z = f.field
         self.pub_mag.publish(mag)
-        self.pub_image.publish(image_to_msg(f.image, f.stamp, topics.CAMERA_FRAME))
+        self.publish_image(f.image, f.stamp)
         self.pub_wheel_odom.publish(odometry(f.stamp, f.odom_pose, f.odom_twist))
         self.pub_odom.publish(odometry(f.stamp, f.pose, f.twist))
         self.pub_markers.publish(marker_array(
             f.stamp, f.k, f.pose, self.cfg.plant_platform, self._camera, self.cfg.path))
         self._sent_at = time.monotonic()
+
+    def publish_image(self, image, stamp: int) -> None:
+        """Publish the camera's frame in camera.encoding (and compressed), with its camera_info."""
+        frame = topics.CAMERA_FRAME
+        self.pub_info.publish(camera_info(self._camera, stamp, frame))
+        self.pub_image.publish(
+            image_to_msg(encoded(image, self._encoding), stamp, frame, self._encoding))
+        if self._transport != 'raw':
+            data, fmt = compressed(image, self._encoding, self._transport,
+                                   self.cfg.params['camera.jpeg_quality'])
+            self.pub_compressed.publish(compressed_to_msg(data, fmt, stamp, frame))
 
     def publish_path(self) -> None:
         path = self.cfg.path

@@ -52,9 +52,74 @@ import math
 
 import cv2
 import numpy as np
-from omp_control.errors import ConfigError
+from omp_control.errors import BadMessage, ConfigError
 from omp_control.parameters import default_of
 from omp_perception.camera import CameraParams
+
+
+#: The sensor_msgs/Image encodings the detector reads: (channels, bytes a channel, the
+#: cv2.cvtColor code to grey; None: one channel, grey already). yuv422_yuy2 is two bytes a
+#: pixel (Y, then U or V) over pairs of columns.
+ENCODINGS = {
+    'mono8': (1, 1, None), 'mono16': (1, 2, None),
+    'bgr8': (3, 1, cv2.COLOR_BGR2GRAY), 'rgb8': (3, 1, cv2.COLOR_RGB2GRAY),
+    'bgra8': (4, 1, cv2.COLOR_BGRA2GRAY), 'rgba8': (4, 1, cv2.COLOR_RGBA2GRAY),
+    'yuv422_yuy2': (2, 1, cv2.COLOR_YUV2GRAY_YUY2),
+}
+#: The codecs of a sensor_msgs/CompressedImage (its format, as image_transport's compressed
+#: plugin names it: 'bgr8; jpeg compressed bgr8', or just 'jpeg'), by the bytes they start with
+CODECS = {'jpeg': b'\xff\xd8', 'png': b'\x89PNG\r\n\x1a\n'}
+JPEG_END = b'\xff\xd9'  # the JPEG end-of-image marker: a JPEG without it is cut short
+
+
+def pixel_bytes(encoding: str) -> int:
+    """Return the bytes [B] a pixel of ``encoding`` (BadMessage: one it cannot read)."""
+    if encoding not in ENCODINGS:
+        raise BadMessage(
+            f"encoding {encoding!r} unsupported (one of {', '.join(ENCODINGS)})")
+    channels, size, _ = ENCODINGS[encoding]
+    return channels * size
+
+
+def grey_image(rows: np.ndarray, width: int, encoding: str, bigendian: bool) -> np.ndarray:
+    """
+    Return the grey image [grey] (height, width) uint8 of an image's rows of bytes.
+
+    ``rows`` is (height, step) uint8, each row padded to the step; the colour encodings are
+    weighted to grey as cv2.cvtColor does (a grey pixel stays its grey), mono16 keeps its high
+    byte (big- or little-endian as ``bigendian`` says). BadMessage for yuv422_yuy2 of an odd
+    width (its pixels come in pairs).
+    """
+    channels, size, code = ENCODINGS[encoding]
+    if code == cv2.COLOR_YUV2GRAY_YUY2 and width % 2:
+        raise BadMessage(f'yuv422_yuy2 needs an even width, got {width}')
+    pixels = rows[:, :width * channels * size]
+    if size == 2:
+        words = pixels.view('>u2' if bigendian else '<u2')
+        return (words >> 8).astype(np.uint8)
+    if code is None:
+        return pixels
+    return cv2.cvtColor(pixels.reshape(rows.shape[0], width, channels), code)
+
+
+def decompressed(data: bytes, fmt: str) -> np.ndarray:
+    """
+    Return the grey image [grey] of a CompressedImage's bytes in format ``fmt`` (JPEG or PNG).
+
+    BadMessage for another codec, bytes that are not the format's, a JPEG cut short, or data
+    the decoder cannot read (a corrupt image).
+    """
+    codec = next((c for c in CODECS if c in fmt.lower()), None)
+    if codec is None:
+        raise BadMessage(f"format {fmt!r} unsupported (one of {', '.join(CODECS)})")
+    if not data.startswith(CODECS[codec]):
+        raise BadMessage(f'format {fmt!r}, but the data is no {codec} image')
+    if codec == 'jpeg' and not data.rstrip(b'\x00').endswith(JPEG_END):
+        raise BadMessage('jpeg cut short (no end-of-image marker)')
+    image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_GRAYSCALE)
+    if image is None:
+        raise BadMessage(f'corrupt {codec} image ({len(data)} bytes): it does not decode')
+    return image
 
 
 def detector_rows(rows, height: int, curvature_rows: int) -> tuple[int, int]:

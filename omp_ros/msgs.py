@@ -11,6 +11,7 @@ motor command.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 import importlib
 import math
 from typing import Sequence
@@ -25,9 +26,11 @@ from omp_bag.reader import BagMessage
 from omp_bag.typesupport import split
 from omp_control.errors import BadMessage
 from omp_control.model import body_to_world, world_to_body
+from omp_perception.camera import CameraParams
+from omp_perception.line_detector import decompressed, grey_image, pixel_bytes
 from omp_ros import topics
 from rclpy.serialization import deserialize_message
-from sensor_msgs.msg import Image, JointState
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image, JointState
 
 MAX_IMAGE_PIXELS = 4096 * 4096
 UNIT_TOLERANCE = 1e-3  # [1] on |q|^2 of a received quaternion
@@ -75,32 +78,114 @@ def checked_finite(*values: float) -> tuple[float, ...]:
 
 
 def image_from_msg(msg: Image, shape: tuple[int, int] | None = None) -> np.ndarray:
-    """Return a mono8 image as a (height, width) uint8 array (a view of the message's data)."""
-    if msg.encoding != 'mono8':
-        raise BadMessage(f'encoding {msg.encoding!r}, expected mono8')
+    """
+    Return an image's grey (height, width) uint8 array (mono8: a view of the message's data).
+
+    Any encoding of omp_perception.line_detector.ENCODINGS, rows read by ``step``; ``shape``
+    (height, width): the size the camera's calibration says.
+    """
+    size = pixel_bytes(msg.encoding)
     h, w, step = msg.height, msg.width, msg.step
     if h == 0 or w == 0 or h * w > MAX_IMAGE_PIXELS:
         raise BadMessage(f'image size {w}x{h} out of range')
-    if step < w:
-        raise BadMessage(f'step {step} < width {w} (1 byte a pixel)')
+    if step < w * size:
+        raise BadMessage(f'step {step} < width {w} times {size} bytes a pixel ({msg.encoding})')
     if h * step != len(msg.data):
         raise BadMessage(f'height * step = {h * step} != {len(msg.data)} bytes of data')
+    checked_size(h, w, shape)
+    rows = np.frombuffer(msg.data, dtype=np.uint8).reshape(h, step)
+    return grey_image(rows, w, msg.encoding, bool(msg.is_bigendian))
+
+
+def compressed_from_msg(
+        msg: CompressedImage, shape: tuple[int, int] | None = None) -> np.ndarray:
+    """Return a CompressedImage's grey (height, width) uint8 array (JPEG or PNG)."""
+    if not msg.data:
+        raise BadMessage(f'compressed image ({msg.format!r}) without data')
+    image = decompressed(bytes(msg.data), msg.format)
+    checked_size(*image.shape, shape)
+    return image
+
+
+def checked_size(h: int, w: int, shape: tuple[int, int] | None) -> None:
+    """Raise BadMessage unless an image of w x h [px] is of ``shape`` (height, width), if given."""
     if shape is not None and (h, w) != shape:
         raise BadMessage(f'image size {w}x{h}, expected {shape[1]}x{shape[0]}')
-    data = np.frombuffer(msg.data, dtype=np.uint8).reshape(h, step)
-    return data[:, :w]
 
 
-def image_to_msg(image: np.ndarray, stamp: int, frame_id: str) -> Image:
+def image_to_msg(image: np.ndarray, stamp: int, frame_id: str, encoding: str = 'mono8') -> Image:
+    """
+    Return the Image of an array in ``encoding``'s layout: (height, width[, channels]).
+
+    mono16 little-endian; yuv422_yuy2 as (height, width, 2) bytes.
+    """
     msg = Image()
     msg.header.stamp = to_stamp(stamp)
     msg.header.frame_id = frame_id
-    msg.height, msg.width = image.shape
-    msg.encoding = 'mono8'
+    msg.height, msg.width = image.shape[:2]
+    msg.encoding = encoding
     msg.is_bigendian = 0
-    msg.step = image.shape[1]
-    msg.data = image.tobytes()
+    msg.step = image.shape[1] * pixel_bytes(encoding)
+    msg.data = image.astype(image.dtype.newbyteorder('<'), copy=False).tobytes()
     return msg
+
+
+def compressed_to_msg(data: bytes, fmt: str, stamp: int, frame_id: str) -> CompressedImage:
+    """Return the CompressedImage of encoded bytes in ``fmt`` ('mono8; jpeg compressed mono8')."""
+    msg = CompressedImage()
+    msg.header.stamp = to_stamp(stamp)
+    msg.header.frame_id = frame_id
+    msg.format = fmt
+    msg.data = data
+    return msg
+
+
+def camera_info(camera: CameraParams, stamp: int, frame_id: str) -> CameraInfo:
+    """
+    Return the CameraInfo of a calibration: an ideal pinhole looking straight down.
+
+    The floor is taken 1 m below the camera (only the ratio of height to focal length is
+    known, metres_per_pixel), so fx = fy = 1 m / metres_per_pixel [px]; the principal point is
+    the image centre; no distortion (plumb_bob, D = 0), no rectification.
+    """
+    f = 1.0 / camera.metres_per_pixel  # [px]
+    cx, cy = camera.center  # [px]
+    msg = CameraInfo()
+    msg.header.stamp = to_stamp(stamp)
+    msg.header.frame_id = frame_id
+    msg.height, msg.width = camera.height, camera.width
+    msg.distortion_model = 'plumb_bob'
+    msg.d = [0.0] * 5
+    msg.k = [f, 0.0, cx, 0.0, f, cy, 0.0, 0.0, 1.0]
+    msg.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    msg.p = [f, 0.0, cx, 0.0, 0.0, f, cy, 0.0, 0.0, 0.0, 1.0, 0.0]
+    return msg
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    """A validated CameraInfo: K row by row [px], the distortion model and its D."""
+
+    k: tuple[float, ...]
+    distortion_model: str
+    d: tuple[float, ...]
+
+
+def checked_camera_info(msg: CameraInfo, shape: tuple[int, int]) -> Intrinsics:
+    """
+    Return the intrinsics of a CameraInfo of the camera's size ``shape`` (height, width).
+
+    BadMessage for another size, or a focal length (K's fx, fy) that is not finite and > 0.
+    """
+    if (msg.height, msg.width) != shape:
+        raise BadMessage(
+            f'camera_info size {msg.width}x{msg.height}, expected {shape[1]}x{shape[0]} '
+            '(camera.width x camera.height)')
+    k = tuple(float(v) for v in msg.k)
+    fx, fy = k[0], k[4]
+    if not (math.isfinite(fx) and math.isfinite(fy) and fx > 0.0 and fy > 0.0):
+        raise BadMessage(f'camera_info K has fx = {fx}, fy = {fy}: each must be finite and > 0')
+    return Intrinsics(k, msg.distortion_model, tuple(float(v) for v in msg.d))
 
 
 def yaw_to_quaternion(yaw: float) -> tuple[float, float, float, float]:

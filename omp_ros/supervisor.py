@@ -89,7 +89,8 @@ def expected_links(cfg: SimConfig) -> list[tuple[str, str, str]]:
     links += [(topics.wheel_voltage(i), f'wheel_servo_{i}', 'plant_sim') for i in (1, 2, 3)]
     if cfg.params['master.error_source'] == 'camera':
         links += [
-            (topics.IMAGE, 'plant_sim', 'line_detector'), (topics.MAG, 'plant_sim', 'compass'),
+            (topics.image_input(cfg.params['line_detector.transport']), 'plant_sim',
+             'line_detector'), (topics.MAG, 'plant_sim', 'compass'),
             (topics.LINE, 'line_detector', 'backstepping_master'),
             (topics.HEADING, 'compass', 'backstepping_master')]
         links += [

@@ -46,7 +46,7 @@ def wiring(node: str, params: dict) -> Wiring:
     """Return what ``node`` takes and gives under its parameters ``params``."""
     if node == 'line_detector':
         return Wiring(
-            (('line_detector', ()),), (topics.IMAGE,),
+            (('line_detector', ()),), (topics.image_input(params['line_detector.transport']),),
             (topics.LINE, topics.LINE_CURVATURE, topics.LINE_POINTS), (topics.LINE,))
     if node == 'compass':
         return Wiring((('compass', ()),), (topics.MAG,), (topics.HEADING,), (topics.HEADING,))

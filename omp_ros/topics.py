@@ -10,7 +10,12 @@ PATH = '/path'  # nav_msgs/Path: the reference path (visualisation)
 # track (omp_ros.markers)
 MARKERS = '/markers'
 PLAN = '/plan'  # nav_msgs/Path: a path to follow from now on (error_source ground_truth, odometry)
-IMAGE = '/camera/image_raw'  # sensor_msgs/Image mono8
+# sensor_msgs/Image: mono8, mono16, bgr8, rgb8, bgra8, rgba8 or yuv422_yuy2 (camera.encoding)
+IMAGE = '/camera/image_raw'
+# sensor_msgs/CompressedImage: the same frames, JPEG or PNG (image_transport's compressed)
+COMPRESSED = IMAGE + '/compressed'
+# sensor_msgs/CameraInfo beside the image: its size and intrinsics K, D
+CAMERA_INFO = '/camera/camera_info'
 MAG = '/imu/mag'  # sensor_msgs/MagneticField [T], platform frame
 ENCODERS = '/wheel_encoders'  # sensor_msgs/JointState: wheel_1..3 position [rad], whole counts
 LINE = '/camera/line'  # geometry_msgs/Vector3Stamped: e1 [m], e2 [m], e3 [rad]; all +inf: no line
@@ -47,6 +52,11 @@ CAMERA_FRAME = 'camera'
 def pose_input(error_source: str) -> str:
     """Return the nav_msgs/Odometry topic the master acts on under master.error_source."""
     return WHEEL_ODOM if error_source == 'odometry' else ODOM
+
+
+def image_input(transport: str) -> str:
+    """Return the image topic the line detector takes under line_detector.transport."""
+    return COMPRESSED if transport == 'compressed' else IMAGE
 
 
 def wheel_speed(i: int) -> str:

@@ -29,13 +29,18 @@ import math
 
 import cv2
 import numpy as np
+from omp_control.errors import ConfigError
 from omp_control.parameters import default_of
 from omp_control.paths import ReferencePath
 from omp_perception.camera import CameraParams
+from omp_perception.line_detector import ENCODINGS
 
 _SHIFT = 4  # fractional bits of cv2's sub-pixel drawing
 _SPACING_PX = 4  # [px] spacing of the drawn path points
 _LATTICE = 256  # [1] the texture's lattice repeats every this many grains
+_CHROMA = 128  # [1] the U and V of a grey pixel in yuv422_yuy2
+_OPAQUE = 255  # [1] the alpha of bgra8, rgba8
+_GREY16 = 257  # [1] mono16 of a grey level: 255 -> 65535
 
 
 @dataclass(frozen=True)
@@ -262,6 +267,47 @@ class CameraModel:
         a, b = (tuple(int(round(v * (1 << _SHIFT))) for v in e) for e in ends)
         cv2.line(kernel, a, b, 1.0, 1, cv2.LINE_AA, _SHIFT)
         return cv2.filter2D(image, -1, kernel / kernel.sum(), borderType=cv2.BORDER_REPLICATE)
+
+
+def check_encoding(encoding: str, width: int) -> None:
+    """Raise a ConfigError naming camera.encoding for a yuv422_yuy2 camera of an odd width."""
+    if encoding == 'yuv422_yuy2' and width % 2:
+        raise ConfigError(
+            'camera.encoding', f'yuv422_yuy2 needs an even camera.width, got {width} px')
+
+
+def encoded(image: np.ndarray, encoding: str) -> np.ndarray:
+    """
+    Return a grey image [grey] as a camera of ``encoding`` gives it: every channel the grey.
+
+    (height, width) for mono8 and mono16 (times 257: 255 is 65535), else (height, width,
+    channels): alpha opaque, yuv422_yuy2's U and V neutral.
+    """
+    if encoding == 'mono8':
+        return image
+    if encoding == 'mono16':
+        return image.astype(np.uint16) * np.uint16(_GREY16)
+    channels = ENCODINGS[encoding][0]
+    out = np.empty((*image.shape, channels), dtype=np.uint8)
+    out[...] = _CHROMA if encoding == 'yuv422_yuy2' else image[..., None]
+    if encoding == 'yuv422_yuy2':
+        out[..., 0] = image
+    elif channels == 4:
+        out[..., 3] = _OPAQUE
+    return out
+
+
+def compressed(image: np.ndarray, encoding: str, codec: str, quality: int) -> tuple[bytes, str]:
+    """
+    Return a grey image [grey] compressed as image_transport's compressed plugin does it.
+
+    The bytes and their format ('bgr8; jpeg compressed bgr8'): the mono encodings as mono8,
+    the others as bgr8; JPEG at ``quality`` [1] (1 to 100), or PNG.
+    """
+    plain = 'mono8' if ENCODINGS[encoding][0] == 1 else 'bgr8'
+    flags = [cv2.IMWRITE_JPEG_QUALITY, int(quality)] if codec == 'jpeg' else []
+    _, data = cv2.imencode(f'.{codec}', encoded(image, plain), flags)
+    return data.tobytes(), f'{encoding}; {codec} compressed {plain}'
 
 
 def magnetic_field(theta: float, horizontal: float, vertical: float,

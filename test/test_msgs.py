@@ -38,7 +38,7 @@ def change(**fields):
 
 
 @pytest.mark.parametrize('msg, reason', [
-    (change(encoding='rgb8'), 'encoding'), (change(height=122), r'height \* step'),
+    (change(encoding='8UC3'), 'encoding'), (change(height=122), r'height \* step'),
     (change(step=200), 'step 200 < width'), (change(height=0, data=b''), 'out of range'),
     (change(width=0), 'out of range'),
     (change(height=5000, width=5000, step=5000), 'out of range'),

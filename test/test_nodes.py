@@ -67,7 +67,7 @@ def test_line_detector_node(start_node, probe):
     expected = LineDetector(DetectorParams.from_params(CFG.params), cam).detect(image)
 
     bad = image_to_msg(image, 5 * S, 'camera')
-    bad.encoding = 'rgb8'  # malformed: dropped, node keeps running
+    bad.encoding = 'bayer_rggb8'  # unsupported: dropped, node keeps running
     short = image_to_msg(image, 6 * S, 'camera')
     short.height += 1  # height * step != len(data)
     probe.exchange(pub, image_to_msg(image, 4 * S, 'camera'), lines, stamped(4 * S))  # linked up
