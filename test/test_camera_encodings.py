@@ -9,6 +9,7 @@ bad input is dropped with its reason, never a line.
 from dataclasses import replace
 import math
 import re
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
@@ -324,6 +325,7 @@ def test_bad_inputs_over_dds_never_reach_the_line(start_node, probe, tmp_path):
         msg.header.stamp = image(k).header.stamp
         pub.publish(msg)
         bad_stamps.append(k * S)
+        time.sleep(0.05)  # [s] wall: a burst would overflow the sensor QoS's queue
     probe.exchange(pub, image(20, 'yuv422_yuy2'), lines, at(20))
     pub_info.publish(info_with(width=640, height=480))
     for k in range(21, 24):  # the frames after it: dropped
@@ -340,7 +342,9 @@ def test_bad_inputs_over_dds_never_reach_the_line(start_node, probe, tmp_path):
                         rtol=1e-12)
     assert proc.stop() == 0
     log = proc.output()
-    assert "encoding 'bayer_rggb8' unsupported" in log  # the first drop's reason
+    # the first drop's reason (best effort: a burst may lose some; throttled: one a few s)
+    first = re.search(r'dropped image \(1 so far\): (.*)', log)
+    assert first and any(re.search(reason, first.group(1)) for _, reason in BAD_IMAGES), log
     assert 'camera_info refused' in log and '640x480' in log
 
 
