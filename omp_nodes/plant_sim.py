@@ -3,12 +3,11 @@ plant_sim: the simulated platform, its sensors and the clock of the graph.
 
 Subscribes /wheel_<i>/voltage (the voltage each servo applies) and publishes /clock, the
 sensor frame of every control period (/camera/image_raw in camera.encoding, with
-/camera/camera_info and, unless camera.transport is raw, /camera/image_raw/compressed; /imu/mag,
-/wheel_encoders), the
-ground truth /ground_truth/odom, the wheel odometry /odom (dead reckoning on the encoders by
-eqs 4-6 from the initial pose: it drifts, as a real robot's does), /markers (the platform, its
-wheels and camera footprint and the track for a 3D view: omp_ros.markers) and the latched
-/path.
+/camera/camera_info and, unless camera.transport is raw, /camera/image_raw/compressed;
+/imu/mag, /wheel_encoders), the ground truth /ground_truth/odom, the wheel odometry /odom
+(dead reckoning on the encoders by eqs 4-6 from the initial pose: it drifts, as a real
+robot's does), /markers (the platform, its wheels and camera footprint and the track for a 3D
+view: omp_ros.markers) and the latched /path.
 
 run.mode lockstep: publish the frame of period k, wait until all three voltages stamped for
 it have arrived (an exact-time synchroniser), integrate one period, publish period k + 1. A

@@ -31,12 +31,13 @@ from omp_nodes.line_detector import LineDetectorNode
 from omp_nodes.plant_sim import PlantSimNode
 from omp_nodes.wheel_servo import WheelServoNode
 from omp_perception.camera import CameraParams
+from omp_perception.line_detector import ENCODINGS
 from omp_ros import topics
-from omp_ros.msgs import image_to_msg, stamp_ns, to_stamp, yaw_to_quaternion
-from omp_sim.sensors import CameraModel, Scene
+from omp_ros.msgs import camera_info, image_to_msg, stamp_ns, to_stamp, yaw_to_quaternion
+from omp_sim.sensors import CameraModel, compressed, encoded, Scene
 import pytest
 from rclpy.time import Time as RosTime
-from sensor_msgs.msg import Image, Imu, JointState, MagneticField
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image, Imu, JointState, MagneticField
 
 pytestmark = pytest.mark.nodes  # node processes over DDS
 
@@ -148,18 +149,60 @@ def images(draw):
             draw(st.floats(0.25, 0.35)), draw(st.floats(-0.05, 0.05)),
             draw(st.floats(-math.pi, math.pi)))
         image = CameraModel(CAMERA, CFG.path, SCENE).render(pose, draw(st.integers(0, 2**31 - 1)))
-        return image_to_msg(image, stamp, 'camera')
+        encoding = draw(st.sampled_from(sorted(ENCODINGS)))  # yuv422_yuy2 of 235 px: refused
+        return image_to_msg(encoded(image, encoding), stamp, 'camera', encoding)
     if kind == 'noise':
         rng = np.random.default_rng(draw(st.integers(0, 2**32)))
         image = rng.integers(0, 256, (CAMERA.height, CAMERA.width), dtype=np.uint8)
         return image_to_msg(image, stamp, 'camera')
     msg = Image()
     msg.header.stamp = draw(stamps)
-    msg.encoding = draw(st.sampled_from(['mono8', 'mono16', 'rgb8', 'bgr8', '', '8UC1']))
+    msg.encoding = draw(st.sampled_from([*ENCODINGS, '', '8UC1']))
+    msg.is_bigendian = draw(st.sampled_from([0, 1, 255]))
     msg.height = draw(st.sampled_from([0, 1, CAMERA.height, CAMERA.height + 1, 2**32 - 1]))
     msg.width = draw(st.sampled_from([0, 1, CAMERA.width, CAMERA.width - 1, 2**32 - 1]))
     msg.step = draw(st.sampled_from([0, msg.width, msg.width + 3, 3 * msg.width, 2**32 - 1]))
     msg.data = draw(st.binary(max_size=3 * CAMERA.height * CAMERA.width + 8))
+    return msg
+
+
+@st.composite
+def compressed_images(draw):
+    """JPEG and PNG frames of the floor and line, the same cut or with bytes changed, and junk."""
+    msg = CompressedImage()
+    msg.header.stamp = draw(stamps)
+    pose = (draw(st.floats(0.25, 0.35)), draw(st.floats(-0.05, 0.05)),
+            draw(st.floats(-math.pi, math.pi)))
+    image = CameraModel(CAMERA, CFG.path, SCENE).render(pose, draw(st.integers(0, 2**31 - 1)))
+    data, msg.format = compressed(
+        image, draw(st.sampled_from(['mono8', 'bgr8'])), draw(st.sampled_from(['jpeg', 'png'])),
+        draw(st.integers(1, 100)))
+    kind = draw(st.sampled_from(['whole', 'cut', 'changed', 'junk']))
+    if kind == 'cut':
+        data = data[:draw(st.integers(0, len(data) - 1))]
+    elif kind == 'changed':
+        changed = bytearray(data)
+        for _ in range(draw(st.integers(1, 20))):
+            changed[draw(st.integers(0, len(data) - 1))] = draw(st.integers(0, 255))
+        data = bytes(changed)
+    elif kind == 'junk':
+        data = draw(st.binary(max_size=4096))
+        msg.format = draw(st.sampled_from([msg.format, 'jpeg', 'png', 'tiff', '']))
+    msg.data = data
+    return msg
+
+
+@st.composite
+def camera_infos(draw):
+    """Camera infos of the calibration (two in three), or of other sizes, any focal lengths."""
+    msg = camera_info(CAMERA, stamp_ns(draw(periods)), 'camera')
+    if draw(st.integers(0, 2)):
+        return msg
+    msg.width = draw(st.sampled_from([CAMERA.width, CAMERA.width + 1, 0, 640, 2**32 - 1]))
+    msg.height = draw(st.sampled_from([CAMERA.height, 0, 480]))
+    k = list(msg.k)
+    k[0], k[4] = draw(st.one_of(st.just(k[0]), numbers)), draw(st.one_of(st.just(k[4]), numbers))
+    msg.k = k
     return msg
 
 
@@ -333,6 +376,28 @@ def test_line_detector_survives_generated_images(tmp_path, domain):
 
         feed()
         assert node.dropped > 0 and any(found) and not all(found)
+
+
+def test_line_detector_survives_generated_compressed_images_and_camera_infos(tmp_path, domain):
+    overrides = {'line_detector.transport': 'compressed'}
+    with in_process(LineDetectorNode, tmp_path, domain, overrides) as (node, out):
+        found = []
+
+        @FUZZ
+        @given(st.one_of(compressed_images(), compressed_images(), camera_infos()))
+        def feed(msg):
+            if isinstance(msg, CameraInfo):
+                node.on_camera_info(msg)
+            else:
+                node.on_compressed(msg)
+            for m in drain(out, topics.LINE):
+                v = (m.vector.x, m.vector.y, m.vector.z)
+                assert all(math.isfinite(c) for c in v) or all(c == math.inf for c in v), v
+                assert node.info_refused is None  # a refused camera_info: no line at all
+                found.append(math.isfinite(v[0]))
+
+        feed()
+        assert node.dropped > 0 and any(found)
 
 
 def test_compass_survives_generated_fields(tmp_path, domain):
