@@ -47,7 +47,7 @@ from omp_control.config import read_parameters, write_parameters
 from omp_control.errors import ConfigError
 from omp_ros.processes import discovery_env, DISCOVERY_RANGES
 from omp_ros.recorded import trajectory_from_bag
-from omp_ros.supervisor import graph_nodes, GraphRun, NodeFailed
+from omp_ros.supervisor import graph_nodes, GraphRun, NodeFailed, TIMELINE
 from omp_sim.components import graph_config
 
 
@@ -61,6 +61,9 @@ def parser() -> Parser:
     parser.add_argument(
         '--rate', type=float, metavar='X', help='realtime: sim seconds per wall second')
     parser.add_argument('--seed', type=int, metavar='N', help='seed of every noise source')
+    parser.add_argument('--timeline', action='store_true',
+                        help="print each node's spawn, ready, first output, stop and exit times "
+                        '(wall seconds from the start; always in summary.json under run)')
     parser.add_argument('--compression', choices=tuple(COMPRESSION),
                         help="the bag's chunk compression (bag.compression)")
     parser.add_argument('--split-size', type=whole_bytes, metavar='B',
@@ -209,6 +212,10 @@ def run_launch(args) -> int:
     info = {'config': args.config, 'duration_s': cfg.duration, 'period_s': cfg.period,
             'mode': cfg.params['run.mode'], 'error_source': cfg.params['master.error_source'],
             'seed': cfg.params['run.seed'], 'wall_time_s': wall}
+    timeline = run.timeline
+    info['timeline'] = timeline
+    if args.timeline:
+        print(format_timeline(timeline))
     if interrupted:
         return finish_interrupted(run_dir, cfg, info, run.sim_time, run.silences)
     bad = [f'{name} exited with status {code}' for name, code in codes.items() if code != 0]
@@ -236,6 +243,16 @@ def run_launch(args) -> int:
     print(format_summary(summary, cfg))
     print(f'wrote {run_dir}/ (bag, params.yaml, summary.json, trajectory.csv, figures, logs)')
     return EXIT_FAILED if summary['failed'] else 0
+
+
+def format_timeline(timeline: dict[str, dict[str, float]]) -> str:
+    """Return the timeline as a table: a row a node, a column an event [s of wall time]."""
+    width = max(len(name) for name in timeline)
+    lines = [f"{'':{width}}" + ''.join(f'{event:>14}' for event in TIMELINE)]
+    for name, events in timeline.items():
+        lines.append(f'{name:{width}}' + ''.join(
+            f'{events[e]:14.3f}' if e in events else f"{'-':>14}" for e in TIMELINE))
+    return '\n'.join(lines)
 
 
 def lost_periods(result, cfg) -> str:

@@ -30,6 +30,7 @@ import json
 import os
 from pathlib import Path
 import tempfile
+import time
 
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
@@ -127,6 +128,10 @@ class Silence:
 AGREED = ('simulation.duration', 'controller.period', 'run.mode', 'run.rate', 'run.clock_start')
 
 
+#: what a run's timeline holds for each node (GraphRun.timeline), and for the graph as a whole
+TIMELINE = ('spawn', 'ready', 'plant_started', 'first_output', 'end_reached', 'stop', 'exit')
+
+
 class NodeFailed(RuntimeError):
     """A node of the graph died, exited non-zero or never came up (``node`` names it)."""
 
@@ -153,6 +158,9 @@ class GraphRun:
     recorded: bool | None = None
     processes: dict[str, ManagedProcess] = field(default_factory=dict)
     exit_codes: dict[str, int] = field(default_factory=dict)
+    # node -> {event: wall seconds since the run began}: spawn, ready (matched), first output,
+    # stop (sent SIGINT), exit; and under 'graph': plant started, end reached (TIMELINE)
+    events: dict[str, dict[str, float]] = field(default_factory=dict)
 
     def __post_init__(self):
         self._lock_socket = None
@@ -161,6 +169,7 @@ class GraphRun:
         if self.recorded is None:
             self.recorded = self.bag_folder is not None
         # one supervisor on each machine of a graph: each its own name
+        self.wall0 = time.monotonic()  # [s] wall: the timeline's zero
         self.ros = PrivateNode(f'omp_launch_{os.getpid()}', self.domain)
         self.node, self.executor = self.ros.node, self.ros.executor
         self.clock_ns = 0
@@ -179,7 +188,18 @@ class GraphRun:
     def _on_clock(self, msg: Clock) -> None:
         self.clock_ns = max(self.clock_ns, stamp_ns(msg.clock))
 
+    def _event(self, name: str, event: str) -> None:
+        """Note when ``event`` happened to ``name`` (the first time only)."""
+        self.events.setdefault(name, {}).setdefault(event, time.monotonic() - self.wall0)
+
+    @property
+    def timeline(self) -> dict[str, dict[str, float]]:
+        """Each node's TIMELINE events, in wall seconds since the run began (those it had)."""
+        return {name: {e: self.events[name][e] for e in TIMELINE if e in self.events[name]}
+                for name in self.events}
+
     def _on_output(self, name: str, msg) -> None:
+        self._event(name, 'first_output')
         stamp = stamp_ns(msg.header.stamp)
         last = self.last_output[name]
         since = self.start_ns if last is None else last
@@ -223,6 +243,7 @@ class GraphRun:
             argv = [executable(spec.executable), '--ros-args', *params, *spec.arguments, *extra]
             log = self.log_dir / f'{spec.name}.log' if self.log_dir else None
             self.processes[spec.name] = ManagedProcess(spec.name, argv, env, log)
+            self._event(spec.name, 'spawn')
         self.wait_connected(connect_timeout)
         self.wait_matched(connect_timeout)
         if 'plant_sim' not in self.processes:
@@ -234,6 +255,7 @@ class GraphRun:
         future = client.call_async(Trigger.Request())
         self.spin_until(
             future.done, connect_timeout, lambda: ('plant_sim', '~/start did not answer'))
+        self._event('graph', 'plant_started')
 
     def check_agreement(self, timeout: float) -> None:
         """
@@ -286,6 +308,8 @@ class GraphRun:
                 if future is not None and future.done():
                     answers[name] = self._short_of_the_graph(future.result().message)
                     del pending[name]
+                    if answers[name] is True:
+                        self._event(name, 'ready')
                 if answers[name] is not True and name not in pending and client.service_is_ready():
                     pending[name] = client.call_async(Trigger.Request())
             return all(a is True for a in answers.values())
@@ -348,6 +372,7 @@ class GraphRun:
             )
         if progress is not None:
             progress(self.sim_time / self.cfg.duration)
+        self._event('graph', 'end_reached')
         last = ('plant_sim', 'backstepping_master')
         self.spin_until(lambda: all((self.last_output[n] or 0) >= self.end_ns for n in last),
                         END_WAIT, None)
@@ -359,7 +384,9 @@ class GraphRun:
         for name in STOP_ORDER:
             proc = self.processes.get(name)
             if proc is not None and name not in self.exit_codes:
+                self._event(name, 'stop')
                 self.exit_codes[name] = proc.stop(grace)
+                self._event(name, 'exit')
         self.ros.close()
         if self._lock_socket is not None:
             self._lock_socket.close()

@@ -50,3 +50,25 @@ def test_an_interrupted_run_exits_130_and_leaves_a_folder_the_tools_read(
     assert plot.main([str(out), '--out', str(tmp_path / 'figures')]) == 0  # no --config needed
     assert report.main([str(out)]) == 0
     assert launch.main(['--config', str(PAPER), '--record', str(out)]) == 2  # the folder's taken
+
+
+def test_the_timeline_shows_where_a_runs_wall_time_goes(tmp_path, capsys):
+    """Every node's spawn, ready, first output, stop and exit, printed and kept."""
+    out = tmp_path / 'run'
+    assert launch.main(['--config', str(PAPER), '--config', str(EXPERIMENT), '--duration', '1',
+                        '--timeline', '--record', str(out)]) == 0
+    printed = capsys.readouterr().out
+    timeline = json.loads((out / 'summary.json').read_text())['run']['timeline']
+    nodes = {'plant_sim', 'line_detector', 'compass', 'wheel_servo_1', 'wheel_servo_2',
+             'wheel_servo_3', 'backstepping_master', 'bag_recorder'}
+    assert set(timeline) == nodes | {'graph'}
+    graph = timeline['graph']
+    for name in nodes:
+        events = timeline[name]
+        assert events['spawn'] <= events['ready'] <= graph['plant_started'], name
+        assert graph['end_reached'] <= events['stop'] <= events['exit'], name
+        # the recorder's output is the bag, not a topic
+        assert ('first_output' in events) == (name != 'bag_recorder'), name
+    header, *rows = printed[:printed.index('graph run:')].strip().splitlines()
+    assert header.split() == list(launch.TIMELINE)
+    assert {row.split()[0] for row in rows} == nodes | {'graph'}

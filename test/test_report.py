@@ -18,7 +18,7 @@ import pytest
 
 @pytest.fixture(scope='module')
 def failed_run(tmp_path_factory):
-    """A 3 s camera run 20 cm off the circle: the line never in view."""
+    """Run the camera loop 3 s from 20 cm off the circle: the line never in view."""
     root = tmp_path_factory.mktemp('failed')
     off = root / 'off.yaml'
     off.write_text('/**:\n  ros__parameters:\n    initial: {pose: [0.5, 0.0, 1.6]}\n')
