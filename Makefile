@@ -37,9 +37,11 @@ floor: $(STAMP)
 		--config config/paper_experiment.yaml --config config/camera_features.yaml \
 		--config config/paper_floor.yaml --out runs/floor-$$(date +%Y%m%d-%H%M%S)
 
-# the generated pages of docs/ (docs/parameters.md: every parameter, from the table)
+# the generated parts of docs/: docs/parameters.md (every parameter, from the table) and the
+# commands' usage blocks (from their parsers) in README.md and docs/
 docs: $(STAMP)
 	$(PY) tools/generate_docs.py
+	$(PY) tools/usage.py README.md docs/*.md
 
 $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	@$(PYTHON) -c 'import sys; v = sys.version_info[:2]; sys.exit(0 if (3, 10) <= v <= (3, 13) else \
