@@ -14,7 +14,9 @@ module may name
 * ``TUNABLE``: the names of the gains a tuning may change (omp_studies.tuning).
 
 Modules are imported by name only when a law is asked for, so that choosing one law loads
-nothing of the others (mpc's solver, say).
+nothing of the others (mpc's solver, say). What only some laws and tools need (OSQP, numba,
+Dask, matplotlib) is the optional extra ``studies`` (setup.py): without it, such a law or tool
+is refused with MissingExtra, a ConfigError whose one line says what to install.
 """
 
 from __future__ import annotations
@@ -30,9 +32,17 @@ from omp_control.errors import ConfigError
 
 ENTRY_POINTS = 'omp_backstepping.laws'
 LAW = 'controller.law'  # the parameter that picks the law
+INSTALL_EXTRA = "pip install 'omp_backstepping[studies]'"  # what brings the optional extra
 #: the built-in laws: name -> the module whose ``make(platform, params)`` builds it
 BUILT_IN = {name: f'omp_control.laws.{name}' for name in (
     'backstepping', 'computed_torque', 'sliding_mode', 'kinematic_p', 'mpc', 'mppi')}
+
+
+class MissingExtra(ConfigError):
+    """``field`` asks for what ``needs`` says, of the extra [studies], which is not installed."""
+
+    def __init__(self, field: str, needs: str):
+        super().__init__(field, f'{needs}: {INSTALL_EXTRA}')
 
 
 @lru_cache(maxsize=8)

@@ -25,6 +25,9 @@ period to period (the reference turns B), so the solver is set up once and updat
 warm-started from the last plan shifted by a step. The first voltages are sent. e_b = e_v;
 alpha = the velocity the plan reaches at the end of the first step.
 
+OSQP and SciPy (the extra [studies]) are imported when the law is built, not with this module,
+whose parameters are known without them; a law built without them is refused (MissingExtra).
+
 The solver runs a fixed number of iterations between adaptations of its step (never by the
 clock), so that a run is repeatable to the last bit.
 """
@@ -36,8 +39,7 @@ from omp_control.controller import ControlStep
 from omp_control.laws.common import diagonal, errors, result
 from omp_control.model import B_inv, B_matrix, PlatformParams
 from omp_control.parameters import own_spec
-import osqp
-from scipy import sparse
+from omp_control.registry import LAW, MissingExtra
 
 WEIGHT_LIMIT = 1e12  # the largest weight of the cost
 PARAMETERS = (
@@ -72,6 +74,7 @@ class MPC:
 
     def __init__(self, platform: PlatformParams, horizon: int, dt: float, q, qv, r,
                  u_max: float, max_iter: int):
+        osqp, sparse = _solver()
         self.platform, self.N, self.dt, self.u_max = platform, horizon, dt, u_max
         self.A = np.array([platform.a_lin, platform.a_lin, platform.a_rot])  # [1/s]
         N = horizon
@@ -160,6 +163,16 @@ class MPC:
         alpha = tuple(float(c) for c in r1 + r2 * dt + self.x[3:6])  # x_r' + e_v at step 1
         return result(tuple(float(c) for c in np.clip(u, -self.u_max, self.u_max)), ep, ev,
                       alpha)
+
+
+def _solver():
+    """Return the modules osqp and scipy.sparse, or raise MissingExtra naming controller.law."""
+    try:
+        import osqp
+        from scipy import sparse
+    except ModuleNotFoundError:
+        raise MissingExtra(LAW, 'mpc needs OSQP') from None
+    return osqp, sparse
 
 
 def make(platform: PlatformParams, params: dict) -> MPC:
