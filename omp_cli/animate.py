@@ -18,7 +18,11 @@ import math
 from pathlib import Path
 import sys
 
-import matplotlib
+try:
+    import matplotlib
+except ModuleNotFoundError:  # the extra [studies]
+    from omp_control.registry import MissingExtra
+    raise MissingExtra('figures', 'they need matplotlib') from None
 
 matplotlib.use('Agg')  # files only, no display
 from matplotlib import animation  # noqa: E402

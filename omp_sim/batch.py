@@ -19,12 +19,17 @@ from __future__ import annotations
 
 from typing import Sequence
 
-import numba
 import numpy as np
 from omp_control.config import SimConfig
 from omp_control.paths import ReferenceGenerator
+from omp_control.registry import MissingExtra
 from omp_sim.floor import Floor
 from omp_sim.trajectory import Trajectory, trajectory
+
+try:
+    import numba
+except ModuleNotFoundError:  # the extra [studies]
+    raise MissingExtra('batch', 'the batch simulator needs numba') from None
 
 #: what the runs of a batch must share (parameters); each may differ in the rest
 PER_RUN = ('initial.pose', 'initial.velocity', 'plant.scale_m', 'plant.scale_I',

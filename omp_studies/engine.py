@@ -31,6 +31,7 @@ import time
 from typing import Callable, Iterable, Iterator
 
 from omp_control.errors import ConfigError
+from omp_control.registry import MissingExtra
 
 CONNECT_TIMEOUT = 30.0  # [s] wall: how long a scheduler's address is tried
 PARENT_POLL = 0.5  # [s] wall: how often a worker without a parent-death signal looks for it
@@ -82,7 +83,10 @@ def _watch_parent(parent: int) -> None:
 
 
 def _dask(fn: Callable, work: list, jobs: int, cluster: str) -> Iterator:
-    from distributed import Client, LocalCluster  # only where a cluster is asked for
+    try:  # only where a cluster is asked for
+        from distributed import Client, LocalCluster
+    except ModuleNotFoundError:  # the extra [studies]
+        raise MissingExtra('cluster', "needs Dask's distributed scheduler") from None
     local = (LocalCluster(n_workers=max(1, jobs), threads_per_worker=1, processes=True,
                           dashboard_address=None) if cluster == 'local' else None)
     try:

@@ -13,7 +13,11 @@ import math
 from pathlib import Path
 from typing import Sequence
 
-import matplotlib
+try:
+    import matplotlib
+except ModuleNotFoundError:  # the extra [studies]
+    from omp_control.registry import MissingExtra
+    raise MissingExtra('figures', 'they need matplotlib') from None
 
 matplotlib.use('Agg')  # files only, no display
 import matplotlib.pyplot as plt  # noqa: E402

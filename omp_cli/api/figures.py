@@ -12,7 +12,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+try:
+    import matplotlib
+except ModuleNotFoundError:  # the extra [studies]
+    from omp_control.registry import MissingExtra
+    raise MissingExtra('figures', 'they need matplotlib') from None
 
 matplotlib.use('Agg')  # files only, no display
 import matplotlib.pyplot as plt  # noqa: E402
