@@ -25,6 +25,10 @@ nodes at the end. The one with bag_recorder gives ``--record DIR``, the others
 ``--recorded-elsewhere`` (wait for the recorder) or ``--no-record``. The sides agree on the
 run: a side without plant_sim asks it for its duration, period, mode, rate and clock start,
 and refuses a run that differs (one line naming the parameter, exit 2, nothing kept).
+
+On a robot-only install (``pip install .``, without the extra [studies]) the run goes on
+without matplotlib: its folder gets everything but the figures, and one warning line on stderr
+says so (omp-plot draws them later, where the extra is installed).
 """
 
 from __future__ import annotations

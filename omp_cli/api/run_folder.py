@@ -5,7 +5,9 @@ A run folder: its summary against the paper's figures, and the files every run w
 stops and whether the run failed), ``format_summary`` the one-screen table of them beside the
 paper's, ``write_run`` the run's files (trajectory.csv,
 params.yaml, summary.json, the PNG figures), for omp-sim and omp-launch alike, through
-``staged``, which every command writing a folder uses.
+``staged``, which every command writing a folder uses. The figures need matplotlib, of the
+extra [studies]: without it a run's folder gets the rest, and one warning line says the figures
+were skipped (a robot-only install still runs and records).
 """
 
 from __future__ import annotations
@@ -16,12 +18,13 @@ import math
 import os
 from pathlib import Path
 import shutil
+import sys
 import tempfile
 from typing import Iterator
 
 from omp_cli.api.command import CLAIM
-from omp_cli.api.figures import write_figures
 from omp_control.config import build_path, SimConfig, write_parameters
+from omp_control.registry import MissingExtra
 from omp_sim.metrics import is_papers_case, PAPER, trajectory_summary
 from omp_sim.trajectory import Trajectory
 
@@ -89,7 +92,13 @@ def write_run(out: Path, result: Trajectory, summary: dict, params: dict, figure
         write_parameters(tmp / 'params.yaml', params)
         (tmp / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n', encoding='utf-8')
         if figures:
-            write_figures(result.columns, result.velocity(), tmp, build_path(params))
+            try:
+                from omp_cli.api.figures import write_figures  # matplotlib, only here
+            except MissingExtra as missing:
+                print(f'warning: figures skipped: {missing.message}', file=sys.stderr,
+                      flush=True)
+            else:
+                write_figures(result.columns, result.velocity(), tmp, build_path(params))
 
 
 def format_summary(summary: dict, cfg: SimConfig) -> str:
