@@ -41,7 +41,7 @@ floor: $(STAMP)
 docs: $(STAMP)
 	$(PY) tools/generate_docs.py
 
-$(STAMP): requirements.txt setup.py setup.cfg package.xml
+$(STAMP): requirements.txt requirements-robot.txt requirements-studies.txt setup.py setup.cfg package.xml
 	@$(PYTHON) -c 'import sys; v = sys.version_info[:2]; sys.exit(0 if (3, 10) <= v <= (3, 13) else \
 		"omp_backstepping needs CPython 3.10 to 3.13 (ROS 2 Jazzy wheels); $(PYTHON) is %d.%d. Try make PYTHON=python3.12" % v)'
 	@$(PYTHON) -m venv $(VENV) || { echo "python3 -m venv failed: on Debian/Ubuntu install python3-venv (apt-get install python3-venv)"; exit 1; }

@@ -25,10 +25,10 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-scipy</exec_depend>
-  <!-- mcap, osqp (the mpc law's solver) and numba (the batch simulator) come from pip:
-       requirements.txt pins them -->
+  <!-- what the nodes need: the exec_depends above, and mcap with its lz4 and zstd chunk
+       compression from pip (requirements-robot.txt pins them all, setup.py's install_requires).
+       The extra [studies] (matplotlib, OSQP with scipy, numba, Dask: requirements-studies.txt)
+       is no exec_depend: the nodes run without it. -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

@@ -1,30 +1,39 @@
 from glob import glob
+from pathlib import Path
 
 from setuptools import find_packages, setup
 
 package_name = 'omp_backstepping'
+HERE = Path(__file__).resolve().parent
+
+
+def requirements(name):
+    """Return the pinned requirements of the file ``name`` (its other lines: comments, -r)."""
+    lines = (line.split('#')[0].strip()
+             for line in (HERE / name).read_text(encoding='utf-8').splitlines())
+    return [line for line in lines if line and not line.startswith('-')]
+
 
 setup(
     name=package_name,
     version='0.1.0',
-    packages=find_packages(
-        include=[
-            'omp_control', 'omp_perception', 'omp_sim', 'omp_studies', 'omp_bag', 'omp_ros',
-            'omp_nodes', 'omp_cli', 'omp_cli.api']
-    ),
+    packages=find_packages(include=['omp_*']),  # every layer and its subpackages
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml') + glob('config/*.json')),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
-    install_requires=['setuptools'],
+    install_requires=requirements('requirements-robot.txt'),  # what the nodes need
     zip_safe=True,
     maintainer='omp_backstepping developers',
     maintainer_email='omp-backstepping@users.noreply.github.com',
     description='Backstepping path following for a three-omni-wheel mobile platform (ROS 2 Jazzy)',
     license='MIT',
-    extras_require={'test': ['pytest', 'hypothesis']},
+    extras_require={
+        'studies': requirements('requirements-studies.txt'),  # laws and tools beyond the nodes
+        'test': requirements('requirements.txt'),  # the tests' tools (make test: all three)
+    },
     entry_points={
         'console_scripts': [
             'omp-sim = omp_cli.sim:main',
