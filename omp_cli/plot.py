@@ -15,7 +15,6 @@ import sys
 
 from omp_bag.reader import BagReader
 from omp_cli.api.command import checked_folder, command, Parser, warn_of
-from omp_cli.api.figures import write_figures
 from omp_control.config import load_config, SimConfig
 from omp_control.errors import ConfigError
 from omp_ros.recorded import trajectory_from_bag
@@ -71,6 +70,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def plot(args) -> int:
+    from omp_cli.api.figures import write_figures  # matplotlib, the extra [studies]: only here
     data, run_folder = resolve(Path(args.run))
     out = checked_folder('--out', Path(args.out), may_hold=True)
     cfg = load_config(args.config or [run_folder / 'params.yaml'])
