@@ -27,7 +27,6 @@ import platform
 import sys
 import time
 
-from omp_cli.api.arena_figures import write_arena_figures
 from omp_cli.api.command import (
     add_cluster, add_folder, add_jobs, checked_folder, command, Parser)
 from omp_cli.api.progress import ProgressBar
@@ -60,6 +59,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def run_compare(args) -> int:
+    if not args.no_figures:  # matplotlib, the extra [studies]: only for the figures
+        from omp_cli.api.arena_figures import write_arena_figures
     out = checked_folder('--out', Path(args.out), may_hold=args.overwrite)
     if not (math.isfinite(args.duration) and args.duration > 0.0):
         raise ConfigError('--duration', f'must be > 0 s, got {args.duration}')

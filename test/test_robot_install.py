@@ -84,14 +84,19 @@ def test_a_run_without_matplotlib_skips_its_figures_with_a_warning(tmp_path):
     assert (out / 'summary.json').is_file() and not list(out.glob('*.png'))
 
 
-def test_omp_plot_without_matplotlib_names_the_extra_in_one_line(tmp_path):
-    argv = ['omp-plot', str(tmp_path / 'run'), '--out', str(tmp_path / 'figures')]
-    code = f'sys.argv = {argv!r}; from omp_cli.plot import main; sys.exit(main())'
+@pytest.mark.parametrize('prog, argv', [
+    ('plot', ['RUN', '--out', 'OUT']),
+    ('compare', ['--config', str(CIRCLE), '--laws', 'backstepping', '--out', 'OUT'])])
+def test_a_tool_drawing_figures_without_matplotlib_names_the_extra_in_one_line(
+        tmp_path, prog, argv):
+    argv = [str(tmp_path / a.lower()) if a.isupper() else a for a in argv]
+    code = (f'sys.argv = {["omp-" + prog, *argv]!r}; from omp_cli.{prog} import main; '
+            'sys.exit(main())')
     proc = subprocess.run([sys.executable, '-c', hidden(['matplotlib'], code)],
                           capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert (proc.returncode, proc.stderr) == (
-        2, f'omp-plot: error: figures: they need matplotlib: {INSTALL_EXTRA}\n')
-    assert not (tmp_path / 'figures').exists()
+        2, f'omp-{prog}: error: figures: they need matplotlib: {INSTALL_EXTRA}\n')
+    assert not (tmp_path / 'out').exists()
 
 
 @pytest.fixture(scope='module')
