@@ -50,6 +50,19 @@ def hidden(modules, code):
     return f'import sys; sys.modules.update(dict.fromkeys({list(modules)!r})); {code}'
 
 
+def exec_depend_modules() -> list[str]:
+    """Return the module each of package.xml's exec_depends stands for."""
+    root = ET.parse(REPO / 'package.xml').getroot()
+    return [ROSDEP_MODULES.get(e.text, e.text) for e in root.findall('exec_depend')]
+
+
+def test_package_xml_names_no_extra_as_exec_depend():
+    root = ET.parse(REPO / 'package.xml').getroot()
+    python = [e.text for e in root.findall('exec_depend') if e.text.startswith('python3-')]
+    assert sorted(python) == sorted(ROSDEP_MODULES)  # each known, none of an extra
+    assert not set(exec_depend_modules()) & set(EXTRA_MODULES)
+
+
 @pytest.mark.parametrize('module', NODE_MODULES)
 def test_a_node_process_imports_no_extra(module):
     code = (f'import sys, {module}; '
@@ -133,9 +146,7 @@ def in_venv(venv: Path, argv: list, cwd: Path, timeout: float) -> subprocess.Com
 @pytest.mark.slow
 @pytest.mark.nodes
 def test_the_robot_install_brings_what_package_xml_says_and_no_extra(robot_venv):
-    root = ET.parse(REPO / 'package.xml').getroot()
-    needed = [ROSDEP_MODULES.get(e.text, e.text) for e in root.findall('exec_depend')]
-    needed += ['mcap', 'lz4', 'zstandard']  # from pip (package.xml's comment)
+    needed = exec_depend_modules() + ['mcap', 'lz4', 'zstandard']  # from pip: package.xml says
     code = ('import importlib.util, json, sys; '
             'print(json.dumps({m: bool(importlib.util.find_spec(m)) for m in sys.argv[1:]}))')
     proc = subprocess.run([str(robot_venv / 'bin' / 'python'), '-c', code, *needed,
