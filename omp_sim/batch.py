@@ -21,8 +21,6 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
-import numba
-from numba.extending import overload, register_jitable
 import numpy as np
 from omp_control.config import SimConfig
 from omp_control.controller import backstepping_law, scale_to_limit
@@ -30,8 +28,15 @@ from omp_control.dynamics import rk4_hold
 from omp_control.laws import make_law
 from omp_control.model import b_inv_times, b_times
 from omp_control.paths import ReferenceGenerator
+from omp_control.registry import MissingExtra
 from omp_sim.floor import Floor
 from omp_sim.trajectory import Trajectory, trajectory
+
+try:
+    import numba
+    from numba.extending import overload, register_jitable
+except ModuleNotFoundError:  # the extra [studies]
+    raise MissingExtra('batch', 'the batch simulator needs numba') from None
 
 #: what the runs of a batch must share (parameters); each may differ in the rest
 PER_RUN = ('initial.pose', 'initial.velocity', 'plant.scale_m', 'plant.scale_I',
