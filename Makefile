@@ -49,6 +49,9 @@ $(STAMP): requirements.txt requirements-robot.txt requirements-studies.txt setup
 	@$(PYTHON) -m venv $(VENV) || { echo "python3 -m venv failed: on Debian/Ubuntu install python3-venv (apt-get install python3-venv)"; exit 1; }
 	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements.txt
 	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps -e .
+	# the robot-only wheels, for the test that installs them into a fresh venv offline
+	$(PY) -m pip download --quiet --disable-pip-version-check -d $(VENV)/wheelhouse \
+		-r requirements-robot.txt setuptools wheel
 	@touch $@
 
 clean:
