@@ -1,16 +1,17 @@
 """
 Bag benchmarks: replay throughput, replay timing against the recorded schedule, omp-plot.
 
-    tools/isolated .venv/bin/python bench/bench_bags.py
+    tools/isolated .venv/bin/python bench/bench_bags.py [--docs]
 
 Records one lap of the lockstep graph (camera), then: replays it with no pacing (messages
 per second); replays 20 s of it at rate 1 into a probe that notes each message's DDS send
 time, and compares the send times with the recorded schedule (target: p99 of the error
-<= 1 ms); times omp-plot on the one-lap bag.
+<= 1 ms); times omp-plot on the one-lap bag. --docs: the table also into docs/benchmarks.md.
 """
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 import re
 import subprocess
@@ -33,13 +34,16 @@ import rclpy  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
-from table import print_table  # noqa: E402
+from table import print_table, what_table, write_results  # noqa: E402
 
 CONFIG = ['--config', str(REPO / 'config' / 'paper_circle.yaml'),
           '--config', str(REPO / 'config' / 'paper_experiment.yaml')]
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--docs', action='store_true', help='also write the table into docs/')
+    args = parser.parse_args()
     work = Path(tempfile.mkdtemp(prefix='omp_bench_bags_'))
     assert launch_main([*CONFIG, '--record', str(work / 'run')]) == 0
     bag = work / 'run' / 'bag'
@@ -99,6 +103,8 @@ def main() -> None:
     rows.append(('omp-plot on the one-lap bag', f'{time.perf_counter() - t0:.2f} s', ''))
 
     print_table('omp_backstepping bag benchmark', rows)
+    if args.docs:
+        write_results('benchmarks.md', 'bench/bench_bags.py', what_table(rows))
 
 
 if __name__ == '__main__':

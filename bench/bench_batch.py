@@ -1,7 +1,7 @@
 """
 The batch engine against the serial simulator, and the memory of a large Monte-Carlo study.
 
-    .venv/bin/python bench/bench_batch.py [--runs N] [--big N]
+    .venv/bin/python bench/bench_batch.py [--runs N] [--big N] [--docs]
 
 Both halves of the first measurement are taken side by side in this run: N one-lap runs of
 the paper's circle (148.4 s, 75 ms control, 1 ms plant) with the starts and plants of
@@ -9,7 +9,8 @@ config/draws_start.yaml, once one after the other through omp_sim.ideal.simulate
 ``omp-sim`` runs) and once through omp_studies.montecarlo (omp_sim.batch's compiled lockstep
 loops, one worker process a core); it checks that both give the same rows. Then a study of
 --big runs through the engine, its rows streamed, with the peak memory of the processes.
-Targets: 256 runs at least 20x faster than serially; 10 000 runs in under 2 GB.
+--docs: the table also into docs/robustness.md. Targets: 256 runs at least 20x faster than
+serially; 10 000 runs in under 2 GB.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ sys.path.insert(0, str(REPO))
 from omp_control.config import load_config, write_parameters  # noqa: E402
 from omp_sim.ideal import simulate  # noqa: E402
 from omp_studies import montecarlo as mc  # noqa: E402
+from table import markdown_table, write_results  # noqa: E402
 import yaml  # noqa: E402
 
 
@@ -42,6 +44,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--runs', type=int, default=256, help='runs measured side by side')
     parser.add_argument('--big', type=int, default=10000, help='runs of the memory study')
+    parser.add_argument('--docs', action='store_true', help='also write the table into docs/')
     args = parser.parse_args()
     draws = mc.Draws.from_mapping(yaml.safe_load(
         (REPO / 'config' / 'draws_start.yaml').read_text(encoding='utf-8')))
@@ -68,14 +71,19 @@ def main() -> None:
         t_big = time.perf_counter() - t0
     peak = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
                resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024  # [MB]
+    rows = [(f'{args.runs} laps, serial (omp_sim.ideal)', f'{t_serial:.2f} s', ''),
+            (f'{args.runs} laps, batch engine, {jobs} workers', f'{t_batch:.2f} s', ''),
+            ('  speed-up', f'{t_serial / t_batch:.1f}x', '>= 20x'),
+            ('  rows equal to the serial runs', str(same), ''),
+            (f'{args.big} laps, rows streamed', f'{t_big:.1f} s', ''),
+            ('  peak memory of one process', f'{peak:.0f} MB', '< 2048 MB')]
     print(f'omp_backstepping batch benchmark -- {jobs} cores')
     print(f"{'what':<52} {'measured':>22}  target")
-    print(f"{f'{args.runs} laps, serial (omp_sim.ideal)':<52} {t_serial:>20.2f} s")
-    print(f"{f'{args.runs} laps, batch engine, {jobs} workers':<52} {t_batch:>20.2f} s")
-    print(f"{'  speed-up':<52} {t_serial / t_batch:>21.1f}x  >= 20x")
-    print(f"{'  rows equal to the serial runs':<52} {str(same):>22}")
-    print(f"{f'{args.big} laps, rows streamed':<52} {t_big:>20.1f} s")
-    print(f"{'  peak memory of one process':<52} {peak:>19.0f} MB  < 2048 MB")
+    for what, measured, target in rows:
+        print(f'{what:<52} {measured:>22}  {target}'.rstrip())
+    if args.docs:
+        write_results('robustness.md', 'bench/bench_batch.py', markdown_table(
+            ['what', 'measured', 'target'], [[w.strip(), m, t] for w, m, t in rows]))
 
 
 if __name__ == '__main__':

@@ -1,7 +1,7 @@
 """
 The camera on real tracks: every track, each track feature, and the detector's cost per frame.
 
-    .venv/bin/python bench/bench_camera.py [--passes N]
+    .venv/bin/python bench/bench_camera.py [--passes N] [--docs]
 
 1. Every track configuration of config/ with the camera and compass at 75 ms (the graph's
    components, as test/test_along_track.py runs them), on a plain floor and with every
@@ -13,6 +13,8 @@ The camera on real tracks: every track, each track feature, and the detector's c
    plain floor, and the light-following one with every feature on (a spur and wider tape
    included), each the best of N passes, beside the camera model's rendering of the same
    frames. Target: <= 0.5 ms a frame with every feature on.
+
+--docs: the tables also into docs/tracks.md.
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ from omp_perception.noise import seed_for  # noqa: E402
 from omp_sim.components import simulate_components  # noqa: E402
 from omp_sim.metrics import trajectory_summary  # noqa: E402
 from omp_sim.sensors import CameraModel, Scene, TrackFeatures  # noqa: E402
-from table import print_table  # noqa: E402
+from table import markdown_table, print_table, what_table, write_results  # noqa: E402
 
 CONFIG = REPO / 'config'
 BASE = [CONFIG / 'paper_circle.yaml', CONFIG / 'paper_experiment.yaml']
@@ -113,6 +115,7 @@ def per_frame(fn, items, passes: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--passes', type=int, default=5, help='timing passes (best is kept)')
+    parser.add_argument('--docs', action='store_true', help='also write the tables into docs/')
     args = parser.parse_args()
     with ProcessPoolExecutor(os.cpu_count() or 1) as pool:
         tracks = list(pool.map(track_case, [(t, f) for t in TRACKS for f in (False, True)]))
@@ -120,16 +123,23 @@ def main() -> None:
     print(f'camera and compass at 75 ms; errors and along-track error from {AFTER:g} s')
     print(f"{'track':<16} {'floor':<9} {'run [s]':>7} {'e_x [mm]':>9} {'e_y [mm]':>9} "
           f"{'e_th [deg]':>10} {'lost':>5} {'along [mm]':>10}")
+    track_rows = []
     for name, featured, err, lost, along, duration in tracks:
-        print(f"{name:<16} {'features' if featured else 'plain':<9} {duration:>7g} "
-              f'{err[0] * 1e3:>9.3f} {err[1] * 1e3:>9.3f} {math.degrees(err[2]):>10.3f} '
-              f'{lost:>5} {along * 1e3:>10.1f}')
+        row = [name, 'features' if featured else 'plain', f'{duration:g}',
+               f'{err[0] * 1e3:.3f}', f'{err[1] * 1e3:.3f}', f'{math.degrees(err[2]):.3f}',
+               str(lost), f'{along * 1e3:.1f}']
+        track_rows.append(row)
+        print(f'{row[0]:<16} {row[1]:<9} {row[2]:>7} {row[3]:>9} {row[4]:>9} {row[5]:>10} '
+              f'{row[6]:>5} {row[7]:>10}')
     print()
     print('each feature alone on the circle, light-following detector')
     print(f"{'feature':<30} {'e_x [mm]':>9} {'e_y [mm]':>9} {'e_th [deg]':>10} {'lost':>5}")
+    alone_rows = []
     for name, err, lost, _, _ in alone:
-        print(f'{name:<30} {err[0] * 1e3:>9.3f} {err[1] * 1e3:>9.3f} '
-              f'{math.degrees(err[2]):>10.3f} {lost:>5}')
+        row = [name, f'{err[0] * 1e3:.3f}', f'{err[1] * 1e3:.3f}', f'{math.degrees(err[2]):.3f}',
+               str(lost)]
+        alone_rows.append(row)
+        print(f'{row[0]:<30} {row[1]:>9} {row[2]:>9} {row[3]:>10} {row[4]:>5}')
     print()
     rows = []
     p0, cam0, model0, poses0, twists0 = frames(False)
@@ -154,6 +164,16 @@ def main() -> None:
     rows.append(('camera model, plain floor', f'{t_r0:.3f} ms', ''))
     rows.append(('camera model, every feature', f'{t_r1:.3f} ms', ''))
     print_table(f'camera per frame -- {os.cpu_count()} cores', rows)
+    if args.docs:
+        errors = ['max e_x [mm]', 'max e_y [mm]', 'max e_theta [deg]', 'frames without the line']
+        write_results('tracks.md', 'bench/bench_camera.py', '\n\n'.join([
+            f'Every track, errors and the along-track error from {AFTER:g} s:',
+            markdown_table(['track', 'floor', 'run [s]', *errors, 'along-track error [mm]'],
+                           track_rows),
+            'Each feature alone on the circle, the light-following detector:',
+            markdown_table(['feature', *errors], alone_rows),
+            'Per 235 x 121 frame:',
+            what_table(rows)]))
 
 
 if __name__ == '__main__':

@@ -1,13 +1,14 @@
 """
 Bag compression: size, the recorder's CPU, the graph's speed and replay, side by side.
 
-    tools/isolated .venv/bin/python bench/bench_compression.py [--duration S]
+    tools/isolated .venv/bin/python bench/bench_compression.py [--duration S] [--docs]
 
 One lap of the lockstep camera graph (the paper's experiment) recorded with each of the
 bag's chunk compressions (none, lz4, zstd) in turn, in one run: the bag's size, the
 recorder's CPU time per control period (from its own account at shutdown), the graph's
 real-time factor, and omp-replay's unpaced throughput from each bag (messages per second).
-The ratios are against no compression, measured in the same run.
+The ratios are against no compression, measured in the same run. --docs: the table also
+into docs/bags.md.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ sys.path.insert(0, str(REPO))
 from omp_bag.writer import COMPRESSION  # noqa: E402
 from omp_cli.launch import main as launch_main  # noqa: E402
 from omp_ros.processes import executable, node_env, reserve_domain_id  # noqa: E402
-from table import print_table  # noqa: E402
+from table import print_table, what_table, write_results  # noqa: E402
 
 CONFIG = ['--config', str(REPO / 'config' / 'paper_circle.yaml'),
           '--config', str(REPO / 'config' / 'paper_experiment.yaml')]
@@ -58,6 +59,7 @@ def one(compression: str, duration: float, work: Path) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--duration', type=float, default=148.4, help='sim time [s] (a lap)')
+    parser.add_argument('--docs', action='store_true', help='also write the table into docs/')
     args = parser.parse_args()
     work = Path(tempfile.mkdtemp(prefix='omp_bench_compression_'))
     got = {c: one(c, args.duration, work) for c in COMPRESSION}
@@ -75,6 +77,8 @@ def main() -> None:
              f"{g['replay']:.0f} messages/s ({g['replay'] / base['replay']:.2f}x)", ''),
         ]
     print_table(f'omp_backstepping bag compression ({args.duration:g} s of sim time)', rows)
+    if args.docs:
+        write_results('bags.md', 'bench/bench_compression.py', what_table(rows))
 
 
 if __name__ == '__main__':

@@ -1,9 +1,10 @@
 """
 Core benchmarks: controller step time and the offline simulator's real-time factor.
 
-    .venv/bin/python bench/bench_core.py [--laps N]
+    .venv/bin/python bench/bench_core.py [--laps N] [--docs]
 
-Prints a table. Targets (2-core machine): controller step <= 20 us (median over at
+Prints a table (--docs: also into docs/benchmarks.md). Targets (2-core machine): controller
+step <= 20 us (median over at
 least 100 000 calls); one lap of the paper's circle (148.4 s, 1 ms plant, 1 ms control) at
 least 200x faster than real time. Timings are never asserted in tests.
 """
@@ -26,7 +27,7 @@ from omp_control.config import load_config  # noqa: E402
 from omp_control.controller import BacksteppingController  # noqa: E402
 from omp_control.dynamics import Plant  # noqa: E402
 from omp_sim.ideal import simulate  # noqa: E402
-from table import print_table  # noqa: E402
+from table import print_table, what_table, write_results  # noqa: E402
 
 BATCH = 1000
 SLOW = {'mpc': '<= 5 ms', 'mppi': '<= 20 ms'}  # the predictive laws' targets a step
@@ -48,6 +49,7 @@ def main() -> None:
     parser.add_argument(
         '--laps', type=int, default=5, help='laps to time for the real-time factor (median)')
     parser.add_argument('--calls', type=int, default=200_000, help='controller calls (>= 100 000)')
+    parser.add_argument('--docs', action='store_true', help='also write the table into docs/')
     args = parser.parse_args()
 
     cfg = load_config(REPO / 'config' / 'paper_circle.yaml')
@@ -91,6 +93,8 @@ def main() -> None:
 
     print_table('omp_backstepping core benchmark -- '
                 f'Python {platform.python_version()}, {platform.machine()}', rows)
+    if args.docs:
+        write_results('benchmarks.md', 'bench/bench_core.py', what_table(rows))
 
 
 if __name__ == '__main__':

@@ -1,9 +1,10 @@
 """
 Node-graph benchmarks: lockstep real-time factor, realtime jitter and latency, detector, memory.
 
-    tools/isolated .venv/bin/python bench/bench_graph.py [--lap S] [--realtime S]
+    tools/isolated .venv/bin/python bench/bench_graph.py [--lap S] [--realtime S] [--docs]
 
-Prints a table. Targets (2-core machine): lockstep real-time factor for one lap
+Prints a table (--docs: also into docs/benchmarks.md). Targets (2-core machine): lockstep
+real-time factor for one lap
 >= 30; realtime: p99 of |master period - 75 ms| <= 2 ms, image stamp to wheel command
 p50 <= 3 ms; line detector <= 0.5 ms a frame. Realtime figures (rate 1) use the send times
 DDS reports with each message (source_timestamp, the system clock of the publishing
@@ -34,7 +35,7 @@ from omp_ros.msgs import stamp_ns  # noqa: E402
 from omp_ros.supervisor import GraphRun  # noqa: E402
 from omp_sim.sensors import CameraModel  # noqa: E402
 from sensor_msgs.msg import Image, JointState  # noqa: E402
-from table import print_table  # noqa: E402
+from table import print_table, what_table, write_results  # noqa: E402
 
 FILES = [REPO / 'config' / 'paper_circle.yaml', REPO / 'config' / 'paper_experiment.yaml']
 
@@ -83,6 +84,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--lap', type=float, default=148.4, help='lockstep run [s of sim time]')
     parser.add_argument('--realtime', type=float, default=30.0, help='realtime run [s]')
+    parser.add_argument('--docs', action='store_true', help='also write the table into docs/')
     args = parser.parse_args()
     rows = []
 
@@ -141,6 +143,8 @@ def main() -> None:
             f'{np.percentile(image_jitter, 99):.2f} ms', '')
     )
     print_table(f'omp_backstepping graph benchmark -- {os.cpu_count()} cores', rows)
+    if args.docs:
+        write_results('benchmarks.md', 'bench/bench_graph.py', what_table(rows))
 
 
 if __name__ == '__main__':

@@ -5,13 +5,13 @@ Every case of omp_studies.robustness run through the lockstep node graph with th
 compass as the error source (the paper's experiment).
 
     tools/isolated .venv/bin/python bench/bench_robustness.py [--duration S]
-        [--offline [--jobs N] [--cluster local|ADDRESS]]
+        [--offline [--jobs N] [--cluster local|ADDRESS]] [--docs]
 
 Prints, per case, the largest and RMS path-following errors over t >= 10 s and the largest
 command of the master (from the bag). --offline runs the graph's components instead (the
 same numbers to 1e-9, in a fraction of the time), the cases spread over the engine of
 omp-montecarlo and omp-compare (omp_studies.engine: --jobs local workers, or a Dask cluster),
-the same numbers whatever the workers.
+the same numbers whatever the workers. --docs: the table also into docs/robustness.md.
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ from omp_ros.supervisor import GraphRun  # noqa: E402
 from omp_sim.components import simulate_components  # noqa: E402
 from omp_studies.engine import run_map  # noqa: E402
 from omp_studies.robustness import BOUND, case_metrics, CASES, WINDOW_FROM  # noqa: E402
+from table import markdown_table, write_results  # noqa: E402
 
 FILES = [REPO / 'config' / 'paper_circle.yaml', REPO / 'config' / 'paper_experiment.yaml']
 
@@ -68,6 +69,7 @@ def main() -> None:
         '--offline', action='store_true', help='the components in workers, not the graph')
     parser.add_argument('--jobs', type=int, default=2, help='--offline: local workers')
     parser.add_argument('--cluster', help='--offline: a Dask scheduler (local: a LocalCluster)')
+    parser.add_argument('--docs', action='store_true', help='also write the table into docs/')
     args = parser.parse_args()
     where = 'offline components' if args.offline else 'lockstep graph'
     print(f'robustness, {where}, camera + compass, {args.duration:g} s a case; '
@@ -84,13 +86,19 @@ def main() -> None:
     else:
         metrics = (graph_metrics(overrides) for overrides in every)
     t0 = time.monotonic()
+    table = []
     for case, m in zip(CASES, metrics):
-        cells = ' '.join(f'{e["x_m"] * 1e3:8.3f} {e["y_m"] * 1e3:8.3f} '
-                         f'{math.degrees(e["theta_rad"]):8.3f}'
-                         for e in (m.max_error, m.rms_error))
-        print(f'{case.name:44} {cells} {m.max_command:8.2f}  {"yes" if m.within() else "NO"}   '
-              f'({time.monotonic() - t0:.1f} s)', flush=True)
+        row = [case.name, *(f'{v:.3f}' for e in (m.max_error, m.rms_error) for v in (
+            e['x_m'] * 1e3, e['y_m'] * 1e3, math.degrees(e['theta_rad']))),
+            f'{m.max_command:.2f}', 'yes' if m.within() else 'NO']
+        table.append(row)
+        print(f'{row[0]:44} ' + ' '.join(f'{c:>8}' for c in row[1:8])
+              + f'  {row[8]}   ({time.monotonic() - t0:.1f} s)', flush=True)
         t0 = time.monotonic()
+    if args.docs:
+        write_results('robustness.md', 'bench/bench_robustness.py', markdown_table(
+            ['case', 'max e_x [mm]', 'max e_y [mm]', 'max e_theta [deg]', 'RMS e_x [mm]',
+             'RMS e_y [mm]', 'RMS e_theta [deg]', 'max command [V]', 'in the band'], table))
 
 
 if __name__ == '__main__':

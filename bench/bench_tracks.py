@@ -1,7 +1,7 @@
 """
 The camera loop over curvature and speed: tracks with radii down to 0.13 m, 0.01 to 0.1 m/s.
 
-    .venv/bin/python bench/bench_tracks.py [--duration S]
+    .venv/bin/python bench/bench_tracks.py [--duration S] [--docs]
 
 Circles of 0.15, 0.3 and 0.6 m radius, and the sinusoid (4.5 m of it) and figure-eight of
 config/, each at 0.01, 0.03 and 0.1 m/s. Each case is the
@@ -11,7 +11,8 @@ the platform started on the line 2 mm beside it, once with the law run on what t
 (master.latency_periods 1: the model and the voltages sent); it prints the largest true
 errors from 10 s, the frames without the line and whether the case holds the 1 mm / 1 deg
 band and the paper's experimental bands (2.96 mm, 2.17 mm, 2.89 deg). Target: the 1 mm /
-1 deg band for radii down to 0.15 m and speeds from 0.01 to 0.1 m/s.
+1 deg band for radii down to 0.15 m and speeds from 0.01 to 0.1 m/s. --docs: the table also
+into docs/tracks.md.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ import numpy as np  # noqa: E402
 from omp_control.config import config_from_parameters, load_config  # noqa: E402
 from omp_sim.components import simulate_components  # noqa: E402
 from omp_sim.metrics import PAPER  # noqa: E402
+from table import markdown_table, write_results  # noqa: E402
 
 FILES = [REPO / 'config' / 'paper_circle.yaml', REPO / 'config' / 'paper_experiment.yaml']
 TRACKS = [('circle r 0.15', [], {'path.radius': 0.15}),
@@ -68,6 +70,7 @@ def _case(args):
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--duration', type=float, default=40.0, help='sim time per case [s]')
+    parser.add_argument('--docs', action='store_true', help='also write the table into docs/')
     args = parser.parse_args()
     band = PAPER['error_band']
     jobs = [(name, files, overrides, speed, ahead) for name, files, overrides in TRACKS
@@ -78,14 +81,22 @@ def main() -> None:
           'ahead: the law on the platform a period on')
     print(f"{'track':<14} {'R min [m]':>9} {'speed [m/s]':>11} {'ahead':>5} {'e_x [mm]':>9} "
           f"{'e_y [mm]':>9} {'e_th [deg]':>10} {'lost':>5}  1 mm / 1 deg  paper's bands")
+    table = []
     for (name, _, _, speed, ahead), (radius, err, lost) in zip(jobs, results):
         tight = err[0] <= 1e-3 and err[1] <= 1e-3 and err[2] <= math.radians(1.0)
         paper = (err[0] <= band['x_m'] and err[1] <= band['y_m']
                  and err[2] <= band['theta_rad'])
-        print(f"{name:<14} {radius:>9.3f} {speed:>11g} {'yes' if ahead else 'no':>5} "
-              f'{err[0] * 1e3:>9.3f} {err[1] * 1e3:>9.3f} '
-              f'{math.degrees(err[2]):>10.3f} {lost:>5}  {"yes" if tight else "NO":<12}  '
-              f'{"yes" if paper else "NO"}')
+        row = [name, f'{radius:.3f}', f'{speed:g}', 'yes' if ahead else 'no',
+               f'{err[0] * 1e3:.3f}', f'{err[1] * 1e3:.3f}', f'{math.degrees(err[2]):.3f}',
+               str(lost), 'yes' if tight else 'NO', 'yes' if paper else 'NO']
+        table.append(row)
+        print(f'{row[0]:<14} {row[1]:>9} {row[2]:>11} {row[3]:>5} {row[4]:>9} {row[5]:>9} '
+              f'{row[6]:>10} {row[7]:>5}  {row[8]:<12}  {row[9]}')
+    if args.docs:
+        write_results('tracks.md', 'bench/bench_tracks.py', markdown_table(
+            ['track', 'R min [m]', 'speed [m/s]', 'ahead', 'max e_x [mm]', 'max e_y [mm]',
+             'max e_theta [deg]', 'frames without the line', '1 mm / 1 deg',
+             "the paper's bands"], table))
 
 
 if __name__ == '__main__':

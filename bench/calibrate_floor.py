@@ -3,7 +3,7 @@ Calibrate a real floor to the paper's experiment: the study behind config/paper_
 
     .venv/bin/python bench/calibrate_floor.py [--runs N] [--duration S] [--seeds N]
         [--speed-weight W]
-    .venv/bin/python bench/calibrate_floor.py --sensitivity [--duration S] [--seeds N]
+    .venv/bin/python bench/calibrate_floor.py --sensitivity [--duration S] [--seeds N] [--docs]
 
 The backstepping camera loop of the experiment (config/paper_circle.yaml,
 config/paper_experiment.yaml and config/camera_features.yaml's taped line on a grained floor,
@@ -17,7 +17,8 @@ of the speed and angular speed ranges (Figs 16-17), averaged over the laps of --
 paper, each the seeds' median) and the best set, the one config/paper_floor.yaml holds.
 
 --sensitivity: the figures (the seeds' medians) with each of config/paper_floor.yaml's
-disturbances alone on the taped, grained track, then all together: which one dominates.
+disturbances alone on the taped, grained track, then all together: which one dominates;
+--docs writes its table into docs/floor.md.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ from omp_sim.components import simulate_components  # noqa: E402
 from omp_sim.metrics import (  # noqa: E402
     experiment_figures, EXPERIMENT_FROM, paper_experiment_figures)
 from scipy.optimize import minimize  # noqa: E402
+from table import markdown_table, write_results  # noqa: E402
 
 FILES = [REPO / 'config' / name for name in
          ('paper_circle.yaml', 'paper_experiment.yaml', 'camera_features.yaml')]
@@ -65,8 +67,12 @@ def medians(params: dict, seeds: int, pool) -> np.ndarray:
     return np.median(np.array(runs), axis=0)
 
 
-def sensitivity(duration: float, seeds: int) -> None:
-    """Print the figures with each disturbance of config/paper_floor.yaml alone, then all."""
+def sensitivity(duration: float, seeds: int, docs: bool = False) -> None:
+    """
+    Print the figures with each disturbance of config/paper_floor.yaml alone, then all.
+
+    With ``docs``, also write the table into docs/floor.md.
+    """
     floor = load_config(FILES + [FLOOR]).params
     plain = {**load_config(FILES).params, 'simulation.duration': duration}
     plain['track.section_width'] = plain['camera.line_width']  # tape as wide as the line
@@ -76,18 +82,24 @@ def sensitivity(duration: float, seeds: int) -> None:
         value = ', '.join(f'{f.split(".")[1]} {floor[f]:g}' for f in fields)
         rows.append((f'{name} ({value})', {**plain, **{f: floor[f] for f in fields}}))
     rows.append(('all: config/paper_floor.yaml', {**floor, 'simulation.duration': duration}))
-    print(f'medians of {seeds} seeds over {duration:g} s, from {EXPERIMENT_FROM:g} s; '
-          'the ratio to the paper in brackets')
-    print('| disturbance | max abs e_x [mm] | max abs e_y [mm] | max abs e_theta [deg] '
-          '| speed range [mm/s] | angular speed range [rad/s] |')
+    title = (f'medians of {seeds} seeds over {duration:g} s, from {EXPERIMENT_FROM:g} s; '
+             'the ratio to the paper in brackets')
+    header = ['disturbance', 'max abs e_x [mm]', 'max abs e_y [mm]', 'max abs e_theta [deg]',
+              'speed range [mm/s]', 'angular speed range [rad/s]']
+    print(title)
+    print('| ' + ' | '.join(header) + ' |')
     print('|---|---|---|---|---|---|')
     scale = np.array([1e3, 1e3, math.degrees(1.0), 1e3, 1.0])
+    table = []
     with ProcessPoolExecutor(2) as pool:
         for name, params in rows:
             ours = medians(params, seeds, pool)
-            print(f'| {name} | ' + ' | '.join(
-                f'{o * s:.3g} ({o / t:.2f})' for o, s, t in zip(ours, scale, target)) + ' |',
-                flush=True)
+            table.append([name, *(f'{o * s:.3g} ({o / t:.2f})'
+                                  for o, s, t in zip(ours, scale, target))])
+            print('| ' + ' | '.join(table[-1]) + ' |', flush=True)
+    if docs:
+        write_results('floor.md', 'bench/calibrate_floor.py',
+                      f'{title[0].upper()}{title[1:]}:\n\n{markdown_table(header, table)}')
 
 
 def main() -> None:
@@ -99,9 +111,11 @@ def main() -> None:
                         help="weight of the speed ranges' misfit against the errors'")
     parser.add_argument('--sensitivity', action='store_true',
                         help="each of config/paper_floor.yaml's disturbances alone, then all")
+    parser.add_argument('--docs', action='store_true',
+                        help='--sensitivity: also write the table into docs/floor.md')
     args = parser.parse_args()
     if args.sensitivity:
-        return sensitivity(args.duration, args.seeds)
+        return sensitivity(args.duration, args.seeds, args.docs)
     base = {**load_config(FILES).params, **HELD, 'simulation.duration': args.duration}
     target, names = paper_experiment_figures(), list(KNOBS)
     weight = np.array([1.0, 1.0, 1.0, args.speed_weight, args.speed_weight])
