@@ -29,7 +29,7 @@ sys.path.insert(0, str(REPO))
 from omp_control.config import load_config, write_parameters  # noqa: E402
 from omp_sim.ideal import simulate  # noqa: E402
 from omp_studies import montecarlo as mc  # noqa: E402
-from table import markdown_table, write_results  # noqa: E402
+from table import what_table, write_results  # noqa: E402
 import yaml  # noqa: E402
 
 
@@ -82,8 +82,7 @@ def main() -> None:
     for what, measured, target in rows:
         print(f'{what:<52} {measured:>22}  {target}'.rstrip())
     if args.docs:
-        write_results('robustness.md', 'bench/bench_batch.py', markdown_table(
-            ['what', 'measured', 'target'], [[w.strip(), m, t] for w, m, t in rows]))
+        write_results('robustness.md', 'bench/bench_batch.py', what_table(rows))
 
 
 if __name__ == '__main__':

@@ -44,7 +44,7 @@ def markdown_table(header: list[str], rows: list[list[str]]) -> str:
 
 def what_table(rows: list[tuple[str, str, str]]) -> str:
     """Return print_table's rows (what, measured, target) as a markdown table."""
-    return markdown_table(['what', 'measured', 'target'], [list(r) for r in rows])
+    return markdown_table(['what', 'measured', 'target'], [[c.strip() for c in r] for r in rows])
 
 
 def machine() -> str:

@@ -4,7 +4,7 @@ The package's layers point one way.
 Every import is read from the source (ast, nothing is imported), and one against the layer order, a
 cycle, or a library outside its layer fails, naming the two files.
 
-The order (README, "Layout"), bottom first: the platform and the law (omp_control), perception
+The order (docs/layout.md), bottom first: the platform and the law (omp_control), perception
 (omp_perception), the simulation (omp_sim), the studies on it (omp_studies), bag I/O (omp_bag),
 ROS plumbing (omp_ros), the nodes (omp_nodes), the command-line tools (omp_cli). A module may
 import its own package and the packages below it; imports inside functions count too.
@@ -182,8 +182,7 @@ def test_a_clean_tree_passes(tmp_path):
     assert violations(read_modules(tmp_path), tmp_path) == []
 
 
-def test_the_readme_states_the_same_order():
-    readme = (REPO / 'README.md').read_text(encoding='utf-8')
-    layout = readme[readme.index('## Layout'):]
+def test_the_layout_page_states_the_same_order():
+    layout = (REPO / 'docs' / 'layout.md').read_text(encoding='utf-8')
     positions = [layout.find(f'`{package}/`') for package in LAYERS]
     assert -1 not in positions and positions == sorted(positions)
