@@ -25,7 +25,7 @@ bench: $(STAMP)
 	$(PY) bench/bench_batch.py
 	tools/isolated $(PY) bench/bench_compression.py
 
-# the control laws against each other, each with its tuned gains (README, "Control laws compared")
+# the control laws against each other, each with its tuned gains (docs/laws.md)
 compare: $(STAMP)
 	$(PY) -m omp_cli.compare --config config/paper_circle.yaml --config config/paper_experiment.yaml \
 		--config config/tuned_gains.yaml --out runs/compare-$$(date +%Y%m%d-%H%M%S)

@@ -37,7 +37,7 @@ BOUND = {'x_m': 1e-3, 'y_m': 1e-3, 'theta_rad': math.radians(1.0)}
 class Case:
     name: str
     overrides: dict  # dotted parameter names -> values
-    bounded: bool = True  # False: the loop is known to lose the line (see the README)
+    bounded: bool = True  # False: the loop is known to lose the line (docs/robustness.md)
 
 
 def _scaled(name: str, factor: float) -> Case:
