@@ -177,7 +177,7 @@ def test_the_link_check_finds_a_missing_file_and_heading(tmp_path):
 
 @pytest.mark.parametrize(('heading', 'anchor'), [
     ('The comparison: `omp-compare`', 'the-comparison-omp-compare'),
-    ("`ros2 run` and `ros2 launch`", 'ros2-run-and-ros2-launch'),
+    ('`ros2 run` and `ros2 launch`', 'ros2-run-and-ros2-launch'),
     ('Many runs at once: `omp-montecarlo`', 'many-runs-at-once-omp-montecarlo'),
 ])
 def test_anchors_are_githubs(heading, anchor):
