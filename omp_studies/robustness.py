@@ -36,7 +36,7 @@ BOUND = dict(zip(KEYS, BAND.tolist()))  # [m, m, rad] the convergence band
 class Case:
     name: str
     overrides: dict  # dotted parameter names -> values
-    bounded: bool = True  # False: the loop is known to lose the line (see the README)
+    bounded: bool = True  # False: the loop is known to lose the line (docs/robustness.md)
 
 
 def _scaled(name: str, factor: float) -> Case:
