@@ -26,8 +26,6 @@ QUOTED = {
     'paper.md': "the paper's own figures",
     'parameters.md': "the parameter table's ranges and defaults",
 }
-#: pages another part of the project generates, which a page may link to before they exist
-GENERATED = {REPO / 'docs' / 'parameters.md'}
 RESULTS = re.compile(r'<!-- results: (\S+) -->\n(.*?)<!-- /results -->', re.DOTALL)
 STAMP = re.compile(
     r'^measured on \d+ cores, .+, Python [0-9.]+\w*, \d{4}-\d\d-\d\d \d\d:\d\d UTC, '
@@ -66,7 +64,7 @@ def broken_links(path: Path) -> list[str]:
             continue
         name, _, anchor = target.partition('#')
         dest = (path.parent / name).resolve() if name else path
-        if not dest.exists() and dest not in GENERATED:
+        if not dest.exists():
             broken.append(f'{path.name}: {target}: no such file')
         elif anchor and dest.exists() and dest.suffix == '.md' and anchor not in anchors(
                 dest.read_text(encoding='utf-8')):
