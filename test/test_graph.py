@@ -79,17 +79,29 @@ def test_a_silent_node_fails_the_run_and_is_named(tmp_path, monkeypatch, capsys)
     The run goes on (the master stops the platform while the camera is stale), and
     omp-launch names the silent node and how long, fails the run and exits 1.
     """
+    # [s] of sim time as this process saw it (its /clock and the detector's /line stamps)
+    # when it sent SIGSTOP and SIGCONT, and once the detector had caught up
+    seen = {}
+
     class FrozenDetector(launch.GraphRun):
         """The graph run, its line detector frozen from 1.5 s to 3 s of sim time."""
+
+        def line_s(self) -> float:
+            """Return the stamp of the newest /line this process has seen [s of the run]."""
+            return ((self.last_output['line_detector'] or self.start_ns) - self.start_ns) * 1e-9
 
         def run_to_end(self, wall_timeout, progress=None):
             pid = self.processes['line_detector'].proc.pid
             self.spin_until(lambda: self.sim_time >= 1.5, 30.0, None)
             os.kill(pid, signal.SIGSTOP)
+            seen['stop'], seen['line_at_stop'] = self.sim_time, self.line_s()
             try:
                 self.spin_until(lambda: self.sim_time >= 3.0, 30.0, None)
             finally:
                 os.kill(pid, signal.SIGCONT)
+                seen['cont'], seen['line_at_cont'] = self.sim_time, self.line_s()
+            self.spin_until(lambda: self.line_s() >= seen['cont'], 30.0, None)
+            seen['fresh'] = self.line_s()  # its first line of a frame from after SIGCONT
             super().run_to_end(wall_timeout, progress)
 
     monkeypatch.setattr(launch, 'GraphRun', FrozenDetector)
@@ -99,16 +111,23 @@ def test_a_silent_node_fails_the_run_and_is_named(tmp_path, monkeypatch, capsys)
     err = capsys.readouterr().err
     summary = json.loads((out / 'summary.json').read_text())
     assert code == 1 and 'omp-launch: error: line_detector published nothing from ' in err
-    # from its last frame before the freeze to the first it took after: its queue kept the
-    # last few best-effort frames from before 3 s, and catching up can leave a second gap.
-    # The freeze begins once this process has seen 1.5 s on /clock, which on a loaded
-    # machine can be some periods after the plant got there (seen: 1.8 s)
+    # The freeze in the run's own sim time: it began when this process had seen 1.5 s on
+    # /clock (on a loaded machine some periods after the plant got there) and ended when it
+    # had seen 3 s. The silence runs from the detector's last line before the freeze (the
+    # newest this process had seen by SIGCONT: in flight at SIGSTOP, it still came) to its
+    # first line after; its queue kept the last few best-effort frames from before the
+    # SIGCONT, and catching up on them can leave a second gap, ended by its first line of a
+    # frame from after the SIGCONT.
+    assert seen['line_at_stop'] <= seen['line_at_cont'] < seen['cont'] <= seen['fresh'], seen
+    assert seen['stop'] >= 1.5 and seen['cont'] >= 3.0, seen  # frozen as planned, in sim time
     silent = [s for s in summary['silences'] if s['node'] == 'line_detector']
-    assert silent and 1.3 <= silent[0]['from_s'] <= 2.2 and 2.3 <= silent[0]['to_s'] <= 3.5
+    assert silent and seen['line_at_cont'] <= silent[0]['from_s'] < seen['cont'], (silent, seen)
     assert silent[0]['to_s'] - silent[0]['from_s'] >= 0.5, silent
-    assert all(1.3 <= s['from_s'] and s['to_s'] <= 3.8 for s in silent), silent
+    assert all(seen['line_at_stop'] <= s['from_s'] and s['to_s'] <= seen['fresh']
+               for s in silent), (silent, seen)
     assert sum(s['periods'] for s in silent) > 5 and summary['failed']  # run.silent_periods
-    assert any(s['at_s'] >= 1.5 for s in summary['stops'])  # the master stopped meanwhile
+    # the master stopped meanwhile: its camera went stale after the freeze began
+    assert any(s['at_s'] >= seen['stop'] for s in summary['stops']), (summary['stops'], seen)
 
 
 def test_every_node_exits_0_after_sigint(camera_lockstep):
