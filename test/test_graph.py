@@ -256,7 +256,8 @@ def test_the_markers_follow_the_ground_truth_and_the_layout_names_what_the_bag_h
                 name, _, index = part.partition('[')
                 value = getattr(value, name)
                 value = value[int(index)] if index else value
-            assert isinstance(float(value), float), path['value']
+            # a number the plot can draw (not an array, an integer stamp or NaN)
+            assert isinstance(value, float) and math.isfinite(value), (path['value'], value)
     assert named <= set(first), named - set(first)
 
 
