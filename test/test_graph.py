@@ -56,6 +56,7 @@ def camera_lockstep(tmp_path_factory):
     return run_graph(tmp_path_factory.mktemp('camera_lockstep'), PAPER, EXPERIMENT)
 
 
+@pytest.mark.slow
 def test_a_lockstep_run_has_every_period_to_its_end(camera_lockstep, run_whole):
     """The last period's frame never races the shutdown: one row per period, t = 0 to the end."""
     for cfg, result in ((camera_lockstep[0], camera_lockstep[2]), run_whole):
@@ -72,6 +73,7 @@ def run_whole(tmp_path_factory):
     return cfg, result
 
 
+@pytest.mark.slow
 def test_a_silent_node_fails_the_run_and_is_named(tmp_path, monkeypatch, capsys):
     """
     Realtime: the line detector frozen (SIGSTOP) for 1.5 s of a 6 s run, then let go.
@@ -130,6 +132,7 @@ def test_a_silent_node_fails_the_run_and_is_named(tmp_path, monkeypatch, capsys)
     assert any(s['at_s'] >= seen['stop'] for s in summary['stops']), (summary['stops'], seen)
 
 
+@pytest.mark.slow
 def test_every_node_exits_0_after_sigint(camera_lockstep):
     _, codes, _, _ = camera_lockstep
     assert set(codes) == {
@@ -138,6 +141,7 @@ def test_every_node_exits_0_after_sigint(camera_lockstep):
     assert all(code == 0 for code in codes.values()), codes
 
 
+@pytest.mark.slow
 def test_a_clean_shutdown_logs_nothing_alarming(camera_lockstep):
     _, _, _, bag = camera_lockstep
     logs = sorted((bag.parent / 'logs').glob('*.log'))
@@ -148,6 +152,7 @@ def test_a_clean_shutdown_logs_nothing_alarming(camera_lockstep):
             log.name, text[-2000:])
 
 
+@pytest.mark.slow
 def test_camera_lockstep_converges_within_the_papers_bands(camera_lockstep):
     cfg, _, result, _ = camera_lockstep
     s = trajectory_summary(result, cfg.params)
@@ -161,6 +166,7 @@ def test_camera_lockstep_converges_within_the_papers_bands(camera_lockstep):
     assert 0.0407 <= lo and hi <= 0.0482
 
 
+@pytest.mark.slow
 def test_camera_e_p_matches_the_true_e_p(camera_lockstep):
     cfg, _, r, _ = camera_lockstep
     after = (r.t >= 5.0) & (r.t <= DURATION - cfg.period)  # the last frame may race the shutdown
@@ -170,6 +176,7 @@ def test_camera_e_p_matches_the_true_e_p(camera_lockstep):
     assert diff[:, :2].max() <= 1e-3 and diff[:, 2].max() <= math.radians(1.0)
 
 
+@pytest.mark.slow
 def test_lockstep_graph_reproduces_the_offline_components(camera_lockstep):
     cfg, _, graph, _ = camera_lockstep
     offline = simulate_components(cfg)
@@ -180,6 +187,7 @@ def test_lockstep_graph_reproduces_the_offline_components(camera_lockstep):
             graph.columns[name][:n], offline.columns[name], rtol=0, atol=1e-9, err_msg=name)
 
 
+@pytest.mark.slow
 def test_bag_is_read_by_rosbags_and_mcap_ros2(camera_lockstep, tmp_path):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
@@ -218,6 +226,7 @@ def test_bag_is_read_by_rosbags_and_mcap_ros2(camera_lockstep, tmp_path):
     assert decoded == meta['message_count']
 
 
+@pytest.mark.slow
 def test_the_markers_follow_the_ground_truth_and_the_layout_names_what_the_bag_holds(
         camera_lockstep):
     from rosbags.rosbag2 import Reader
@@ -261,6 +270,7 @@ def test_the_markers_follow_the_ground_truth_and_the_layout_names_what_the_bag_h
     assert named <= set(first), named - set(first)
 
 
+@pytest.mark.slow
 def test_lockstep_runs_are_deterministic(camera_lockstep, tmp_path):
     cfg, _, first, bag1 = camera_lockstep
     _, codes, second, _ = run_graph(tmp_path, PAPER, EXPERIMENT)
@@ -282,6 +292,7 @@ def test_lockstep_runs_are_deterministic(camera_lockstep, tmp_path):
     assert len(commands(bag1)) == n and commands(bag1) == commands(tmp_path / 'bag')
 
 
+@pytest.mark.slow
 def test_a_track_of_its_own_through_the_graph(tmp_path):
     """
     A way-point oval layered on the paper's experiment, the curvature fed forward fused.
@@ -304,6 +315,7 @@ def test_a_track_of_its_own_through_the_graph(tmp_path):
     assert trajectory_summary(graph, cfg.params)['convergence_time_s'] <= 5.0
 
 
+@pytest.mark.slow
 def test_the_figure_eights_crossing_through_the_graph(tmp_path):
     """Started 1 cm before the crossing, both branches in view: straight through, as offline."""
     track = REPO / 'config' / 'track_figure_eight.yaml'
@@ -324,6 +336,7 @@ def test_the_figure_eights_crossing_through_the_graph(tmp_path):
     assert np.hypot(graph.columns['x'][-1], graph.columns['y'][-1]) > 0.05  # past it
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('law', ['computed_torque', 'mpc', 'mppi'])
 def test_another_law_through_the_graph(tmp_path, law):
     """
@@ -341,6 +354,7 @@ def test_another_law_through_the_graph(tmp_path, law):
                         err_msg=name)
 
 
+@pytest.mark.slow
 def test_every_camera_feature_through_the_graph(tmp_path):
     """config/camera_features.yaml and a spur: the nodes render and see what offline does."""
     features = REPO / 'config' / 'camera_features.yaml'
@@ -364,6 +378,7 @@ def assert_like_the_components(cfg, graph) -> None:
             graph.columns[name][:n], offline.columns[name], rtol=0, atol=1e-9, err_msg=name)
 
 
+@pytest.mark.slow
 def test_ground_truth_lockstep_equals_the_offline_simulation(tmp_path):
     cfg, codes, graph, _ = run_graph(
         tmp_path, PAPER, EXPERIMENT, **{'master.error_source': 'ground_truth'})
@@ -372,6 +387,7 @@ def test_ground_truth_lockstep_equals_the_offline_simulation(tmp_path):
     assert 2.0 <= trajectory_summary(graph, cfg.params)['convergence_time_s'] <= 5.0
 
 
+@pytest.mark.slow
 def test_wheel_odometry_and_cmd_vel_through_the_graph(tmp_path):
     """plant_sim's /odom feeds the master, which also sends /cmd_vel: as the components do."""
     cfg, codes, graph, bag = run_graph(
@@ -391,6 +407,7 @@ def test_wheel_odometry_and_cmd_vel_through_the_graph(tmp_path):
     assert any(m.twist.linear.x != 0.0 for m in twists.values())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('source', ['camera', 'ground_truth'])
 def test_realtime_graph_converges(tmp_path, source):
     """
@@ -414,6 +431,7 @@ def test_realtime_graph_converges(tmp_path, source):
     assert graph.t[-1] >= 9.0 - cfg.period
 
 
+@pytest.mark.slow
 def test_omp_launch_end_to_end(tmp_path, capsys):
     out = tmp_path / 'run'
     code = launch_main(
@@ -433,6 +451,7 @@ def test_omp_launch_end_to_end(tmp_path, capsys):
     assert 'paper' in printed and 'real-time factor' in printed
 
 
+@pytest.mark.slow
 def test_omp_launch_says_when_the_line_was_never_in_view(tmp_path, capsys):
     off = tmp_path / 'off.yaml'
     off.write_text('/**:\n  ros__parameters:\n    initial: {pose: [0.5, 0.0, 1.6]}\n')
@@ -520,6 +539,7 @@ def dead_servo(tmp_path_factory):
     return kill_mid_run(tmp_path_factory.mktemp('dead_servo'), 'wheel_servo_2')
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     'victim', ['backstepping_master', 'line_detector', 'compass', 'wheel_servo_2', 'plant_sim'])
 def test_a_node_killed_mid_run_stops_the_wheels_and_the_run(request, tmp_path, victim):
@@ -572,6 +592,7 @@ def test_a_node_killed_mid_run_stops_the_wheels_and_the_run(request, tmp_path, v
         assert cut[0] - last_command <= 5 * T  # within 4 periods of going stale
 
 
+@pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason=(
     "realtime, wheel 2 silent: the master stops at the period's deadline (stopped: wheel "
     "speeds stale) and drives again on the next period's inputs, so wheels 1 and 3 are "
@@ -583,6 +604,7 @@ def test_a_dead_servo_stops_the_other_wheels_within_4_periods(dead_servo):
     assert after and all(v == 0.0 for u in after for v in u), after
 
 
+@pytest.mark.slow
 def test_graph_runs_a_wrong_model_and_late_sensors_as_the_components_do(tmp_path):
     """
     Robustness cases reach the nodes.
@@ -607,6 +629,7 @@ def test_graph_runs_a_wrong_model_and_late_sensors_as_the_components_do(tmp_path
     assert f.within(BOUND) and f.max_command <= cfg.u_max
 
 
+@pytest.mark.slow
 def test_omp_animate_draws_the_recorded_run(camera_lockstep, tmp_path, capsys):
     """A short bag as a GIF: a frame per speedup / fps of the run, the platform where it was."""
     from omp_cli.animate import (

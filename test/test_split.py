@@ -68,6 +68,7 @@ def two_machines():
 
 
 @pytest.mark.nodes  # node processes over DDS
+@pytest.mark.slow  # two graph halves over a link
 @pytest.mark.skipif(not namespaces_allowed(), reason='no network namespaces on this machine')
 def test_the_graph_split_over_a_veth_link_equals_the_one_machine_run(tmp_path):
     overrides = {'simulation.duration': DURATION}
