@@ -473,12 +473,12 @@ def test_omp_launch_rejects_a_bad_configuration(tmp_path, capsys):
 
 def kill_mid_run(folder: Path, victim: str):
     """
-    Kill ``victim`` (SIGKILL) at 3 s of a realtime run; the launcher watches from then on.
+    Kill ``victim`` (SIGKILL) at 3 s of a realtime run, then let the launcher watch the graph.
 
-    The plant, if alive, runs on unwatched for 4 periods past the watchdogs' and the driver's
-    timeout (servo.stale_periods), so that the bag shows the wheels stopped by them and not by
-    the shutdown. (cfg, the NodeFailed, the periods of sim time the launcher took to notice,
-    the exit codes, the bag's folder.)
+    It watches once the plant, if alive, has run on for 4 periods past the watchdogs' and the
+    driver's timeout (servo.stale_periods), so that the bag shows the wheels stopped by them and
+    not by the shutdown. (cfg, the NodeFailed, the periods of sim time the launcher took to
+    notice, the exit codes, the bag's folder.)
     """
     import signal
     import time as wall
@@ -498,8 +498,8 @@ def kill_mid_run(folder: Path, victim: str):
             run.executor.spin_once(timeout_sec=0.05)
         run.processes[victim].proc.send_signal(signal.SIGKILL)
         if victim != 'plant_sim':
-            # from the victim's last output, which it sent before it died, if it shows that
-            # this process's /clock lagged
+            # counted from the kill: this process's /clock then, or the victim's last output
+            # (sent before it died) if that is later, as it is when this process lagged
             hold = max(run.clock_ns, run.last_output[victim] or 0) + (
                 cfg.params['servo.stale_periods'] + 4) * T
             while run.clock_ns < hold and wall.monotonic() < deadline + 30:
@@ -523,9 +523,10 @@ def voltages(reader: BagReader, i: int) -> list[tuple[int, float]]:
 
 def applied_after_the_timeout(cfg, reader: BagReader, servo: int) -> list[list[float]]:
     """
-    Return the voltages [V] the plant applied from 4 periods after the servo's last one.
+    Return what the plant applied [V] once the servo's last voltage was past the driver's timeout.
 
-    (servo.stale_periods: its motor driver's timeout) to the end of the bag.
+    Each period's three voltages, from servo.stale_periods periods after that last voltage to
+    the end of the bag.
     """
     T = round(cfg.period * 1e9)
     dead_last = max(s for s, _ in voltages(reader, servo))
