@@ -128,8 +128,11 @@ def test_a_silent_node_fails_the_run_and_is_named(tmp_path, monkeypatch, capsys)
     assert all(seen['line_at_stop'] <= s['from_s'] and s['to_s'] <= seen['fresh']
                for s in silent), (silent, seen)
     assert sum(s['periods'] for s in silent) > 5 and summary['failed']  # run.silent_periods
-    # the master stopped meanwhile: its camera went stale after the freeze began
-    assert any(s['at_s'] >= seen['stop'] for s in summary['stops']), (summary['stops'], seen)
+    # the master stopped meanwhile: its camera went stale after the freeze began, in the period
+    # this process sent SIGSTOP in or later
+    period = summary['run']['period_s']
+    assert any(s['at_s'] > seen['stop'] - period for s in summary['stops']), (
+        summary['stops'], seen)
 
 
 @pytest.mark.slow
