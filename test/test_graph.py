@@ -476,12 +476,12 @@ def test_omp_launch_rejects_a_bad_configuration(tmp_path, capsys):
 
 def kill_mid_run(folder: Path, victim: str):
     """
-    Kill ``victim`` (SIGKILL) at 3 s of a realtime run, then let the launcher watch the graph.
+    Kill ``victim`` (SIGKILL) at 3 s of a realtime run, the launcher watching.
 
-    It watches once the plant, if alive, has run on for 4 periods past the watchdogs' and the
-    driver's timeout (servo.stale_periods), so that the bag shows the wheels stopped by them and
-    not by the shutdown. (cfg, the NodeFailed, the periods of sim time the launcher took to
-    notice, the exit codes, the bag's folder.)
+    Once it has noticed, the plant, if alive, runs on for 4 periods past the watchdogs' and the
+    driver's timeout (servo.stale_periods) before the shutdown, so that the bag shows the wheels
+    stopped by them and not by the shutdown. (cfg, the NodeFailed, the periods of sim time the
+    launcher took to notice, the exit codes, the bag's folder.)
     """
     import signal
     import time as wall
@@ -500,22 +500,20 @@ def kill_mid_run(folder: Path, victim: str):
         while run.sim_time < 3.0 and wall.monotonic() < deadline:
             run.executor.spin_once(timeout_sec=0.05)
         run.processes[victim].proc.send_signal(signal.SIGKILL)
-        if victim != 'plant_sim':
-            # counted from the kill: this process's /clock then, or the victim's last output
-            # (sent before it died) if that is later, as it is when this process lagged
-            hold = max(run.clock_ns, run.last_output[victim] or 0) + (
-                cfg.params['servo.stale_periods'] + 4) * T
-            while run.clock_ns < hold and wall.monotonic() < deadline + 30:
-                run.executor.spin_once(timeout_sec=0.05)
-        watched = run.clock_ns  # [ns] of sim time: this process's /clock as it watches
+        signalled = run.clock_ns  # [ns] of sim time: this process's /clock at the kill
         with pytest.raises(NodeFailed) as failed:
             run.run_to_end(60.0)
         noticed = run.clock_ns  # [ns] of sim time: this process's /clock when it noticed
-        # a dead plant's last frame: later than this process's /clock showed if it lagged
-        watched = max(watched, run.last_output[victim] or 0)
+        # the sim time at the kill: later than this process's /clock showed if the victim's
+        # last output, which it sent before it died, shows that this process lagged
+        killed = max(signalled, run.last_output[victim] or 0)
+        if victim != 'plant_sim':
+            hold = killed + (cfg.params['servo.stale_periods'] + 4) * T
+            while run.clock_ns < hold and wall.monotonic() < deadline + 30:
+                run.executor.spin_once(timeout_sec=0.05)
     finally:
         codes = run.shutdown()
-    return cfg, failed.value, (noticed - watched) / T, codes, folder / 'bag'
+    return cfg, failed.value, (noticed - killed) / T, codes, folder / 'bag'
 
 
 def voltages(reader: BagReader, i: int) -> list[tuple[int, float]]:
