@@ -229,11 +229,19 @@ class MasterNode(OmpNode):
             self._report(now, f'{cause} stale')
 
     def check_deadline(self) -> None:
-        """Realtime: a camera frame whose other inputs are late acts with the latest ones."""
+        """
+        Realtime: a camera frame whose other inputs are late acts with the latest ones.
+
+        Unless one of them is stale (master.stale_periods old): then the controlled stop holds,
+        as a dead wheel servo's speeds would otherwise drive the other two wheels on.
+        """
         if self.waiting is None or time.monotonic() - self.waiting[1] < INPUT_DEADLINE:
             return
         stamp, _ = self.waiting
         self.waiting = None
+        if stale_input(self.get_clock().now().nanoseconds, self.stamps,
+                       self.stale_ns) is not None:
+            return  # the latest of a stale input is no input: the stop (check_stale) holds
         group = self.sync.group(stamp)
         if all(k in self.latest for k in CAMERA_INPUTS if k != 'line') and group is not None:
             self._compute(stamp, {**self.latest, 'line': group['line'],

@@ -595,10 +595,6 @@ def test_a_node_killed_mid_run_stops_the_wheels_and_the_run(request, tmp_path, v
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    "realtime, wheel 2 silent: the master stops at the period's deadline (stopped: wheel "
-    "speeds stale) and drives again on the next period's inputs, so wheels 1 and 3 are "
-    'never at 0 V'))
 def test_a_dead_servo_stops_the_other_wheels_within_4_periods(dead_servo):
     """The master's stale wheel speeds: 0 V on every wheel 4 periods after the servo's last."""
     cfg, _, _, _, bag = dead_servo
