@@ -9,12 +9,20 @@ right the camera's frame with the points A, M, B the detector found (a bag's
 experimental bands (each error divided by its band: the bands are at +-1). ``--speedup X``
 plays X seconds of the run a second of the video at ``--fps``; a progress bar on stderr.
 GIF is written by Pillow (matplotlib's own dependency); MP4 needs ffmpeg on the PATH.
+
+The video is written to a hidden sibling of FILE and renamed to FILE once complete: an
+interrupted run (Ctrl-C) leaves nothing, says so in one line and exits with status 130. Bad
+input prints one line and exits with status 2 before anything is drawn: an existing FILE
+(``--overwrite`` replaces it), a FILE through a file or in no folder, ``--fps`` outside 1 to
+60, ``--speedup`` outside 0.1 to 1000, or a video of more than 20000 frames.
 """
 
 from __future__ import annotations
 
+import argparse
 from dataclasses import dataclass
 import math
+import os
 from pathlib import Path
 import sys
 
@@ -26,7 +34,8 @@ from matplotlib.patches import Circle, Polygon, Rectangle  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from omp_bag.reader import BagReader  # noqa: E402
-from omp_cli.api.command import command, Parser, positive  # noqa: E402
+from omp_cli.api.command import (  # noqa: E402
+    checked_file, command, EXIT_INTERRUPTED, finite, Parser)
 from omp_cli.api.progress import ProgressBar  # noqa: E402
 from omp_cli.plot import load_run, resolve  # noqa: E402
 from omp_control.config import load_config, SimConfig  # noqa: E402
@@ -41,6 +50,9 @@ from omp_sim.trajectory import Trajectory  # noqa: E402
 WRITERS = {'.gif': 'pillow', '.mp4': 'ffmpeg'}
 TRAIL = 0.0  # [s] of trail kept: 0 keeps it all
 BODY = (0.78, 0.78, 0.82)  # the platform's colour, drawn over the track and the trail
+FPS = (1.0, 60.0)  # [frames/s] the frame rates taken (players show no more than 60)
+SPEEDUP = (0.1, 1000.0)  # [1] the run's seconds a second of video taken
+MAX_FRAMES = 20000  # [frames] a video at most (some minutes of drawing and an hour at 10 fps)
 
 
 @dataclass
@@ -191,14 +203,28 @@ class Animator:
                 self.points, self.now, self.title]
 
 
+def within(low: float, high: float):
+    """Return an option type taking a finite number in [low, high]."""
+    def number(text: str) -> float:
+        value = finite(text)
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f'must be in [{low:g}, {high:g}], got {text!r}')
+        return value
+    return number
+
+
 def frame_times(result: Trajectory, speedup: float, fps: float) -> np.ndarray:
     """Return the run times [s] of the frames: speedup s of the run a second at fps."""
     step = speedup / fps
+    frames = math.floor((result.t[-1] - result.t[0]) / step + 1e-9) + 1
+    if frames > MAX_FRAMES:
+        raise ConfigError('--speedup', f'{frames} frames at {speedup:g}x and {fps:g} fps (at most '
+                          f'{MAX_FRAMES}): raise --speedup or lower --fps')
     return np.arange(result.t[0], result.t[-1] + 1e-9, step)
 
 
 def animate(args) -> int:
-    out = Path(args.out)
+    out = checked_file('--out', Path(args.out), args.overwrite)
     writer_name = WRITERS.get(out.suffix.lower())
     if writer_name is None:
         raise ConfigError('--out', f'{out.name}: the video must be .gif or .mp4')
@@ -214,9 +240,17 @@ def animate(args) -> int:
     animator = Animator(result, cfg, times, camera)
     bar = ProgressBar('omp-animate')
     movie = animation.FuncAnimation(animator.fig, animator.draw, frames=len(times), blit=False)
-    movie.save(out, writer=animation.writers[writer_name](fps=args.fps),
-               progress_callback=lambda i, n: bar((i + 1) / n))
-    plt.close(animator.fig)
+    partial = out.with_name(f'.{out.stem}.partial{out.suffix}')  # the writer goes by its suffix
+    try:
+        movie.save(partial, writer=animation.writers[writer_name](fps=args.fps),
+                   progress_callback=lambda i, n: bar((i + 1) / n))
+        os.replace(partial, out)
+    except KeyboardInterrupt:
+        print('omp-animate: interrupted, nothing written', file=sys.stderr)
+        return EXIT_INTERRUPTED
+    finally:
+        partial.unlink(missing_ok=True)
+        plt.close(animator.fig)
     print(f'wrote {out}: {len(times)} frames, {args.speedup:g}x at {args.fps:g} fps')
     return 0
 
@@ -226,12 +260,14 @@ def parser() -> Parser:
     parser = Parser(prog='omp-animate', description=__doc__.split('\n\n')[0])
     parser.add_argument('run', metavar='RUN', help='run folder, bag folder, .mcap file or CSV')
     parser.add_argument('--out', required=True, metavar='FILE', help='the video: .gif or .mp4')
+    parser.add_argument('--overwrite', action='store_true', help='replace FILE')
     parser.add_argument('--config', action='append', metavar='FILE',
                         help='parameters file(s) of the run (default: params.yaml of the run)')
-    parser.add_argument('--speedup', type=positive, default=10.0, metavar='X',
-                        help='seconds of the run a second of video (default 10)')
-    parser.add_argument('--fps', type=positive, default=10.0, metavar='N',
-                        help='frames a second of video (default 10)')
+    parser.add_argument('--speedup', type=within(*SPEEDUP), default=10.0, metavar='X',
+                        help=f'seconds of the run a second of video, {SPEEDUP[0]:g} to '
+                        f'{SPEEDUP[1]:g} (default 10)')
+    parser.add_argument('--fps', type=within(*FPS), default=10.0, metavar='N',
+                        help=f'frames a second of video, {FPS[0]:g} to {FPS[1]:g} (default 10)')
     return parser
 
 

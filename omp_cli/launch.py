@@ -25,8 +25,10 @@ nodes at the end. The one with bag_recorder gives ``--record DIR``, the others
 from __future__ import annotations
 
 import argparse
+import ipaddress
 import os
 from pathlib import Path
+import re
 import sys
 import time
 
@@ -76,7 +78,7 @@ def parser() -> Parser:
                        help='ROS_DOMAIN_ID, the same on every machine (default: a free one)')
     split.add_argument('--discovery', choices=DISCOVERY_RANGES, default='localhost',
                        help='ROS_AUTOMATIC_DISCOVERY_RANGE (default localhost: this machine)')
-    split.add_argument('--peers', default='', metavar='ADDR;ADDR',
+    split.add_argument('--peers', type=peer_list, default='', metavar='ADDR;ADDR',
                        help='ROS_STATIC_PEERS: the other machines, where multicast does not go')
     return parser
 
@@ -92,6 +94,22 @@ def node_list(text: str) -> frozenset[str]:
         raise argparse.ArgumentTypeError(
             f'no node {", ".join(unknown) or "given"}: the graph has {", ".join(NODE_NAMES)}')
     return names
+
+
+HOST_LABEL = re.compile(r'(?!-)[A-Za-z0-9-]{1,63}(?<!-)')  # a host name's label (RFC 1123)
+
+
+def peer_list(text: str) -> str:
+    """Return --peers, ';'-separated IP addresses or host names, as ROS_STATIC_PEERS takes it."""
+    for peer in filter(None, (p.strip() for p in text.split(';'))):
+        try:
+            ipaddress.ip_address(peer)
+        except ValueError:
+            labels = peer.rstrip('.').split('.')
+            if len(peer) > 253 or not all(HOST_LABEL.fullmatch(label) for label in labels):
+                raise argparse.ArgumentTypeError(
+                    f'{peer!r} is neither an IP address nor a host name') from None
+    return text
 
 
 def whole_bytes(text: str) -> int:

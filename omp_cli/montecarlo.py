@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 from pathlib import Path
 import sys
 import time
@@ -29,9 +30,11 @@ from omp_cli.api.command import add_cluster, add_folder, add_jobs, checked_folde
 from omp_cli.api.montecarlo_figures import write_montecarlo_figures
 from omp_cli.api.progress import ProgressBar
 from omp_cli.api.run_folder import staged
-from omp_control.config import read_yaml
+from omp_control.config import MAX_RUN_BYTES, ParametersLoader, read_yaml
 from omp_control.errors import ConfigError
 from omp_studies.montecarlo import Draws, montecarlo, ROW_FIELDS, SHARD, statistics
+
+ROW_BYTES = 1024  # [B] a run's row held in memory (about 0.9 kB measured, a dict of floats)
 
 
 def parser() -> Parser:
@@ -45,8 +48,9 @@ def parser() -> Parser:
                         help="runs (default: the grid's size)")
     parser.add_argument('--seed', type=int, default=1, metavar='S', help='seed (default 1)')
     add_jobs(parser)
-    parser.add_argument('--shard', type=int, default=SHARD, metavar='N',
-                        help=f'runs a worker takes at once (default {SHARD})')
+    parser.add_argument('--shard', type=int, metavar='N',
+                        help=f'runs a worker takes at once (default: the runs spread over the '
+                        f'workers, {SHARD} at most)')
     add_cluster(parser)
     add_folder(parser)
     return parser
@@ -58,19 +62,35 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def read_draws(path: str) -> Draws:
-    """Return the draws of a draws file (ConfigError naming what is wrong)."""
-    return Draws.from_mapping(read_yaml(path, '--draws'))
+    """Return the draws of a draws file, read as parameters files are (ConfigError if bad)."""
+    return Draws.from_mapping(read_yaml(path, '--draws', ParametersLoader))
+
+
+def run_count(runs: int | None, draws: Draws) -> int:
+    """Return the runs to make: ``runs``, or the grid's size (a grid is run once, whole)."""
+    if draws.grid and runs not in (None, draws.grid_size):
+        raise ConfigError('--runs', f'the grid has {draws.grid_size} points, a run each: give '
+                          f'--runs {draws.grid_size} or leave it out, got {runs}')
+    runs = draws.grid_size if runs is None else runs
+    if runs < 1:
+        raise ConfigError('--runs', f'must be at least 1 (or a grid in the draws), got {runs}')
+    if runs * ROW_BYTES > MAX_RUN_BYTES:
+        raise ConfigError('--runs', f'{runs} runs hold about {runs * ROW_BYTES / 2**30:.3g} GiB '
+                          f'of rows in memory (at most {MAX_RUN_BYTES / 2**30:g} GiB)')
+    return runs
 
 
 def run_montecarlo(args) -> int:
     out = checked_folder('--out', Path(args.out), may_hold=args.overwrite)
     draws = read_draws(args.draws)
-    runs = args.runs if args.runs is not None else draws.grid_size
-    if runs < 1:
-        raise ConfigError('--runs', f'must be at least 1 (or a grid in the draws), got {runs}')
+    runs = run_count(args.runs, draws)
+    if args.seed < 0:  # numpy's generators take none below 0
+        raise ConfigError('--seed', f'must be >= 0, got {args.seed}')
     for option in ('jobs', 'shard'):
-        if getattr(args, option) < 1:
-            raise ConfigError(f'--{option}', f'must be at least 1, got {getattr(args, option)}')
+        value = getattr(args, option)
+        if value is not None and value < 1:
+            raise ConfigError(f'--{option}', f'must be at least 1, got {value}')
+    shard = args.shard if args.shard is not None else min(SHARD, math.ceil(runs / args.jobs))
     start = time.monotonic()
     with staged(out, replace=args.overwrite) as tmp:
         rows = []
@@ -79,7 +99,7 @@ def run_montecarlo(args) -> int:
                 writer = csv.DictWriter(f, ROW_FIELDS)
                 writer.writeheader()
                 for row in montecarlo(args.config, draws, runs, args.seed, args.jobs,
-                                      args.shard, ProgressBar('omp-montecarlo'),
+                                      shard, ProgressBar('omp-montecarlo'),
                                       args.cluster):
                     writer.writerow(row)
                     rows.append({k: row[k] for k in ROW_FIELDS})
@@ -88,7 +108,7 @@ def run_montecarlo(args) -> int:
             raise SystemExit(130) from None
         summary = {'runs': runs, 'seed': args.seed, 'config': [str(c) for c in args.config],
                    'draws': {'draws': draws.distributions, 'grid': draws.grid},
-                   'jobs': args.jobs, 'shard': args.shard, 'cluster': args.cluster,
+                   'jobs': args.jobs, 'shard': shard, 'cluster': args.cluster,
                    'wall_s': time.monotonic() - start, **statistics(rows)}
         (tmp / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n', encoding='utf-8')
         if not args.no_figures:

@@ -12,8 +12,8 @@ START along it (so that an open track is in the whole camera's view from the fir
 ``--offset`` to the left of it and heading along it, the reference there, and one lap's (or
 the rest of the track's) duration at ``--speed``
 (default the paper's v_R, 0.0127 m/s). A file that is not such a list, fewer than two points
-(three when closed), NaN, or an existing ``--out``: one error line, exit status 2, nothing
-written.
+(three when closed), NaN, a ``--speed`` out of reference.v_R's range, an existing ``--out``
+or one through a file: one error line, exit status 2, nothing written.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import math
 from pathlib import Path
 import sys
 
-from omp_cli.api.command import command, finite, Parser
+from omp_cli.api.command import checked_file, checked_parameter, command, finite, Parser
 from omp_control.config import write_parameters
 from omp_control.errors import ConfigError
 from omp_control.paths import Waypoints
@@ -99,11 +99,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
 
     def write() -> int:
-        out = Path(args.out)
-        if out.exists():
-            raise ConfigError('--out', f'{out} exists')
-        if args.speed <= 0:
-            raise ConfigError('--speed', f'must be > 0, got {args.speed:g}')
+        out = checked_file('--out', Path(args.out))
+        checked_parameter('--speed', 'reference.v_R', args.speed)  # as omp-sim takes it
         points = read_points(Path(args.points))
         try:
             params = track_parameters(points, args.closed, args.speed, args.offset)

@@ -9,7 +9,9 @@ same budget of closed-loop runs for each, on the paper's circle with the camera 
 at 75 ms, against the arena's score over error and voltage). FILE.yaml, given after the
 configuration, runs every law with its tuned gains; its opening comments say how it was made
 and the score each law had with the table's gains and reached. Bad options print one line and
-exit with status 2 before anything runs; FILE.yaml appears only once it is complete.
+exit with status 2 before anything runs (a --duration out of simulation.duration's range or
+too long to hold in memory, --jobs below 1, a law named twice, an existing FILE.yaml without
+--overwrite, or one through a file); FILE.yaml appears only once it is complete.
 """
 
 from __future__ import annotations
@@ -18,8 +20,8 @@ import os
 from pathlib import Path
 import sys
 
-from omp_cli.api.command import add_jobs, command, Parser
-from omp_control.config import load_config, write_parameters
+from omp_cli.api.command import add_jobs, checked_file, checked_parameter, command, Parser
+from omp_control.config import check_size, load_config, write_parameters
 from omp_control.errors import ConfigError
 from omp_control.laws import available
 from omp_studies.arena import pick
@@ -48,14 +50,17 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def run_tune(args) -> int:
-    out = Path(args.out)
-    if out.exists() and (out.is_dir() or not args.overwrite):
-        raise ConfigError('--out', f'{out} exists' + ('' if out.is_dir() else ' (--overwrite)'))
+    out = checked_file('--out', Path(args.out), args.overwrite)
     if args.budget < 2:
         raise ConfigError('--budget', f'must be at least 2 runs, got {args.budget}')
-    if not args.duration > 0.0:
-        raise ConfigError('--duration', f'must be > 0 s, got {args.duration}')
-    load_config(args.config)
+    if args.jobs < 1:
+        raise ConfigError('--jobs', f'must be at least 1, got {args.jobs}')
+    checked_parameter('--duration', 'simulation.duration', args.duration)
+    period = load_config(args.config).period
+    try:
+        check_size(args.duration, period)
+    except ConfigError as err:
+        raise ConfigError('--duration', err.message) from None
     laws = pick(args.laws, available(), '--laws')
     try:
         results = tune_all(args.config, laws, args.budget, args.duration, args.jobs)

@@ -97,7 +97,7 @@ ROW_FIELDS = (
 
 
 def pick(names: str | None, known: Sequence[str], what: str) -> list[str]:
-    """Return the comma-separated ``names`` (all of ``known`` if None), each checked."""
+    """Return the comma-separated ``names`` (all of ``known`` if None), each known and once."""
     if names is None:
         return list(known)
     chosen = [n.strip() for n in names.split(',') if n.strip()]
@@ -105,6 +105,9 @@ def pick(names: str | None, known: Sequence[str], what: str) -> list[str]:
     if not chosen or unknown:
         raise ConfigError(what, f'unknown {", ".join(unknown) or "(none given)"} '
                           f'(known: {", ".join(known)})')
+    repeated = sorted({n for n in chosen if chosen.count(n) > 1})
+    if repeated:
+        raise ConfigError(what, f'{", ".join(repeated)} named more than once')
     return chosen
 
 

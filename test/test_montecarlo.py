@@ -209,3 +209,28 @@ def test_a_scheduler_that_cannot_be_reached_is_one_line_writing_nothing(
     assert err.startswith('omp-montecarlo: error: cluster: cannot reach a scheduler') and \
         err.count('\n') == 1
     assert not out.exists()
+
+
+def test_a_draws_file_reads_numbers_as_a_parameters_file_does(tmp_path):
+    draws = tmp_path / 'draws.yaml'
+    draws.write_text('draws:\n  start.e_x: {uniform: [-1e-1, 1e-1]}\n  plant.scale_m: '
+                     '{fixed: 1}\n', encoding='utf-8')
+    from omp_cli.montecarlo import read_draws
+    assert read_draws(str(draws)).distributions == {
+        'start.e_x': ('uniform', [-0.1, 0.1]), 'plant.scale_m': ('fixed', [1.0])}
+
+
+def test_the_runs_are_spread_over_the_workers(tmp_path, monkeypatch):
+    shards = []
+
+    def spy(files, draws, runs, seed, jobs, shard, progress, cluster):  # rows of no run
+        shards.append(shard)
+        return ({**dict.fromkeys(mc.ROW_FIELDS, 0.0), 'run': i, 'converged': False}
+                for i in range(runs))
+    monkeypatch.setattr('omp_cli.montecarlo.montecarlo', spy)
+    for jobs, runs in ((2, 243), (3, 10), (2, 2000)):
+        assert montecarlo_main(['--config', str(PAPER), '--draws',
+                                str(REPO / 'config' / 'draws_start.yaml'), '--runs', str(runs),
+                                '--jobs', str(jobs), '--no-figures',
+                                '--out', str(tmp_path / f'{jobs}-{runs}')]) == 0
+    assert shards == [122, 4, mc.SHARD]

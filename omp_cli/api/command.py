@@ -4,10 +4,11 @@ What every command shares: one error line and exit status 2 for bad input, never
 ``Parser`` is argparse's parser with its usage error in one line and a fixed width; ``add_jobs``,
 ``add_cluster`` and ``add_folder`` add the options commands share; ``finite`` and
 ``non_negative`` are option types that refuse NaN and inf (argparse's float takes them);
-``checked_folder`` vets and claims a folder a command will write; ``warn_of`` says what is
-wrong with a bag a command works on (it goes on with what is intact); ``command`` runs a
-command's body, turning the project's errors into that one line, SIGTERM into Ctrl-C's tidy
-end and a closed pipe (``omp-bag-info BAG | head``) into a quiet end.
+``checked_folder`` vets and claims a folder a command will write, ``checked_file`` vets a file
+it will write, ``checked_parameter`` an option that sets a parameter of the table;
+``warn_of`` says what is wrong with a bag a command works on (it goes on with what is intact);
+``command`` runs a command's body, turning the project's errors into that one line, SIGTERM
+into Ctrl-C's tidy end and a closed pipe (``omp-bag-info BAG | head``) into a quiet end.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from typing import Callable
 
 from omp_bag.errors import BagError
 from omp_control.errors import ConfigError
+from omp_control.parameters import pick
 
 EXIT_FAILED = 1  # the run failed: a node failed, or the platform stopped and never drove again
 EXIT_USAGE = 2
@@ -113,6 +115,34 @@ def checked_folder(option: str, path: Path, may_hold: bool = False) -> Path:
         raise ConfigError(option, f'{path} exists and is not empty')
     _CLAIMS.append(claim)
     return path
+
+
+def checked_file(option: str, path: Path, overwrite: bool | None = None) -> Path:
+    """
+    Return ``path``, a file a command will write, else raise ConfigError.
+
+    It may not be a folder, nor exist already unless ``overwrite`` (None: the command has no
+    --overwrite); nothing on its way may be a file (its folder is made when it is written).
+    """
+    if path.is_dir():
+        raise ConfigError(option, f'{path} is a folder, not a file')
+    if path.exists() and not overwrite:
+        hint = '' if overwrite is None else ' (--overwrite replaces it)'
+        raise ConfigError(option, f'{path} exists{hint}')
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise ConfigError(option, f'{parent} is a file, not a folder')
+            break
+    return path
+
+
+def checked_parameter(option: str, name: str, value):
+    """Return ``value`` checked as the parameter ``name``; its ConfigError names ``option``."""
+    try:
+        return pick(name)[0].check(value)
+    except ConfigError as err:
+        raise ConfigError(option, err.message) from None
 
 
 CLAIM = '.omp-run'  # the lock file of a folder a run is writing (see checked_folder)

@@ -1,0 +1,101 @@
+"""The study and tool commands refuse bad input in one line naming the option, writing nothing."""
+
+import contextlib
+import io
+
+from helpers import PAPER, REPO
+from omp_cli import animate, compare, launch, montecarlo, sim, track, tune
+import pytest
+
+DRAWS = str(REPO / 'config' / 'draws_start.yaml')
+REGION = str(REPO / 'config' / 'draws_region.yaml')  # a grid of 243 points
+MAINS = {'animate': animate.main, 'compare': compare.main, 'launch': launch.main,
+         'montecarlo': montecarlo.main, 'track': track.main, 'tune': tune.main}
+
+
+def run(main, argv) -> tuple[int, str]:
+    """Return a command's exit status and its stderr."""
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        try:
+            code = main(argv)
+        except SystemExit as stop:  # argparse's usage errors
+            code = stop.code
+    return code, err.getvalue()
+
+
+@pytest.fixture(scope='module')
+def inputs(tmp_path_factory):
+    """Make a short run's folder, a way-points file and a plain file."""
+    root = tmp_path_factory.mktemp('inputs')
+    short = root / 'short.yaml'
+    short.write_text('/**:\n  ros__parameters:\n    simulation: {duration: 0.3}\n'
+                     '    controller: {period: 0.075}\n')
+    assert sim.main(['--config', str(PAPER), '--config', str(short), '--out', str(root / 'run'),
+                     '--no-figures']) == 0
+    (root / 'points.csv').write_text('x,y\n0,0\n0.3,0.1\n0.6,0\n')
+    (root / 'file').write_text('a file')
+    (root / 'video.gif').write_bytes(b'GIF89a')
+    return root
+
+
+CASES = [
+    ('montecarlo', ['--draws', DRAWS, '--runs', '2', '--seed', '-1'], '--seed'),
+    ('montecarlo', ['--draws', DRAWS, '--runs', '99999999999'], '--runs'),
+    ('montecarlo', ['--draws', REGION, '--runs', '5'], '--runs'),
+    ('montecarlo', ['--draws', REGION, '--runs', '500'], '--runs'),
+    ('montecarlo', ['--draws', DRAWS, '--runs', '2', '--shard', '0'], '--shard'),
+    ('tune', ['--out', '{in}/file/x.yaml'], '--out'),
+    ('tune', ['--out', '{in}/file'], '--out'),  # exists
+    ('tune', ['--duration', '1e9'], '--duration'),
+    ('tune', ['--duration', '1e7'], '--duration'),  # in range, too long to hold in memory
+    ('tune', ['--jobs', '0'], '--jobs'),
+    ('tune', ['--laws', 'backstepping,backstepping'], '--laws'),
+    ('compare', ['--laws', 'backstepping,backstepping'], '--laws'),
+    ('compare', ['--scenarios', 'circle,line,circle'], '--scenarios'),
+    ('track', ['{in}/points.csv', '--out', '{in}/file/x.yaml'], '--out'),
+    ('track', ['{in}/points.csv', '--speed', '1e6'], '--speed'),
+    ('launch', ['--peers', 'not an address!!', '--no-record'], '--peers'),
+    ('launch', ['--peers', '127.0.0.1;host one', '--no-record'], '--peers'),
+    ('animate', ['{in}/run', '--fps', '100000'], '--fps'),
+    ('animate', ['{in}/run', '--speedup', '0.001'], '--speedup'),
+    ('animate', ['{in}/run', '--fps', 'nan'], '--fps'),
+    ('animate', ['{in}/run', '--out', '{in}/video.gif'], '--out'),  # exists
+    ('animate', ['{in}/run', '--out', '{in}/file/x.gif'], '--out'),
+]
+
+
+def _argv(name, argv, inputs, tmp_path) -> list[str]:
+    argv = [a.replace('{in}', str(inputs)) for a in argv]
+    if name not in ('track', 'animate'):
+        argv = ['--config', str(PAPER), *argv]
+    if '--out' not in argv and name != 'launch':
+        argv += ['--out', str(tmp_path / ('new.gif' if name == 'animate' else 'new.yaml'))]
+    return argv
+
+
+@pytest.mark.parametrize('name, argv, option', CASES, ids=lambda v: ' '.join(v)
+                         if isinstance(v, list) else v)
+def test_bad_input_is_one_line_naming_the_option_and_writes_nothing(
+        name, argv, option, inputs, tmp_path):
+    before = sorted(p.name for p in inputs.rglob('*'))
+    code, err = run(MAINS[name], _argv(name, argv, inputs, tmp_path))
+    lines = err.splitlines()
+    assert code == 2 and len(lines) == 1, err
+    assert lines[0].startswith(f'omp-{name}: error: ') and option in lines[0], err
+    assert list(tmp_path.iterdir()) == [] and sorted(p.name for p in inputs.rglob('*')) == before
+
+
+def test_the_grids_size_is_named_when_runs_differ(inputs, tmp_path):
+    code, err = run(montecarlo.main, _argv('montecarlo', ['--draws', REGION, '--runs', '5'],
+                                           inputs, tmp_path))
+    assert code == 2 and 'the grid has 243 points' in err
+
+
+def test_a_video_of_too_many_frames_is_refused_before_drawing(inputs, tmp_path, monkeypatch):
+    monkeypatch.setattr(animate, 'MAX_FRAMES', 100)  # the 0.3 s run at 0.1x and 60 fps: 181
+    out = tmp_path / 'run.gif'
+    code, err = run(animate.main, [str(inputs / 'run'), '--out', str(out), '--speedup', '0.1',
+                                   '--fps', '60'])
+    assert code == 2 and err.startswith('omp-animate: error: --speedup: 181 frames'), err
+    assert not out.exists()
