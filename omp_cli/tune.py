@@ -11,7 +11,9 @@ configuration, runs every law with its tuned gains; its opening comments say how
 and the score each law had with the table's gains and reached. Bad options print one line and
 exit with status 2 before anything runs (a --duration out of simulation.duration's range or
 too long to hold in memory, --jobs below 1, a law named twice, an existing FILE.yaml without
---overwrite, or one through a file); FILE.yaml appears only once it is complete.
+--overwrite, or one through a file); FILE.yaml appears only once it is complete. A progress
+bar on stderr counts the laws tuned. A law none of whose runs scored (none converged within
+--duration) has no gains to write: one line names it, nothing is written, exit status 1.
 """
 
 from __future__ import annotations
@@ -20,11 +22,13 @@ import os
 from pathlib import Path
 import sys
 
-from omp_cli.api.command import add_jobs, checked_file, checked_parameter, command, Parser
+from omp_cli.api.command import (
+    add_jobs, checked_file, checked_parameter, command, EXIT_FAILED, EXIT_INTERRUPTED, Parser)
+from omp_cli.api.progress import ProgressBar
 from omp_control.config import check_size, load_config, write_parameters
 from omp_control.errors import ConfigError
 from omp_control.laws import available
-from omp_studies.arena import pick
+from omp_studies.arena import FAILED, pick
 from omp_studies.tuning import BUDGET, DURATION, SCENARIO, tune_all
 
 
@@ -63,10 +67,16 @@ def run_tune(args) -> int:
         raise ConfigError('--duration', err.message) from None
     laws = pick(args.laws, available(), '--laws')
     try:
-        results = tune_all(args.config, laws, args.budget, args.duration, args.jobs)
+        results = tune_all(args.config, laws, args.budget, args.duration, args.jobs,
+                           ProgressBar('omp-tune', delay=0.0))
     except KeyboardInterrupt:
         print('omp-tune: interrupted, nothing written', file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
+    unscored = [r.law for r in results if r.cost >= FAILED]
+    if unscored:  # J = FAILED is no score: no gains to write
+        print(f'omp-tune: error: no run of {", ".join(unscored)} scored (none converged in '
+              f'{args.duration:g} s, or every one failed): nothing written', file=sys.stderr)
+        return EXIT_FAILED
     lines = [
         'Tuned gains of the control laws: omp-tune, one procedure for every law '
         '(omp_studies.tuning):',

@@ -17,7 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 from omp_control.errors import ConfigError
@@ -120,9 +120,21 @@ def _job(args) -> Tuned:
 
 
 def tune_all(files: Sequence[Path | str], laws: Sequence[str], budget: int = BUDGET,
-             duration: float = DURATION, jobs: int = 1) -> list[Tuned]:
-    """Tune every law of ``laws`` (one worker process a law, ``jobs`` at once), in order."""
+             duration: float = DURATION, jobs: int = 1,
+             progress: Callable[[float], None] | None = None) -> list[Tuned]:
+    """
+    Tune every law of ``laws`` (one worker process a law, ``jobs`` at once), in order.
+
+    ``progress`` is told the fraction of the laws tuned, from 0 and as each is done.
+    """
     for law in laws:
         _knobs(scenario_config(files, BY_NAME[SCENARIO], law).params, tunable(law))
-    return list(run_map(_job, [([str(f) for f in files], law, budget, duration)
-                               for law in laws], jobs))
+    results = []
+    if progress is not None:
+        progress(0.0)
+    for result in run_map(_job, [([str(f) for f in files], law, budget, duration)
+                                 for law in laws], jobs):
+        results.append(result)
+        if progress is not None:
+            progress(len(results) / len(laws))
+    return results

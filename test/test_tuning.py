@@ -84,7 +84,9 @@ def test_omp_tune_writes_a_parameters_file_that_runs(tmp_path, capsys):
     out = tmp_path / 'tuned.yaml'
     code = tune_main(['--config', str(PAPER), '--config', str(EXPERIMENT), '--laws',
                       'computed_torque', '--budget', '3', '--duration', '4', '--out', str(out)])
-    assert code == 0 and 'computed_torque' in capsys.readouterr().out
+    printed = capsys.readouterr()
+    assert code == 0 and 'computed_torque' in printed.out
+    assert 'omp-tune [' in printed.err and '100.0%' in printed.err  # its progress bar
     params = load_config([PAPER, EXPERIMENT, out]).params
     assert set(read_parameters(out)) == {'controller.kp', 'controller.kd'}
     assert params['controller.law'] == 'backstepping'  # the file sets gains, not the law
@@ -101,3 +103,12 @@ def test_omp_tune_refuses_bad_options_writing_nothing(argv, field, tmp_path, cap
     assert tune_main(['--config', str(PAPER), *argv, '--out', str(out)]) == 2
     assert capsys.readouterr().err.startswith(f'omp-tune: error: {field}')
     assert not out.exists()
+
+
+def test_omp_tune_writes_no_gains_that_no_run_scored(tmp_path, capsys):
+    out = tmp_path / 'tuned.yaml'
+    code = tune_main(['--config', str(PAPER), '--config', str(EXPERIMENT), '--laws',
+                      'computed_torque', '--budget', '3', '--duration', '0.01', '--out', str(out)])
+    err = [line for line in capsys.readouterr().err.splitlines() if 'error' in line]
+    assert code == 1 and not out.exists() and list(tmp_path.iterdir()) == []
+    assert len(err) == 1 and err[0].startswith('omp-tune: error: no run of computed_torque scored')
