@@ -6,15 +6,19 @@
 
 Each run is the paper's simulation (the law on the true state) from the configuration with
 the draws of the draws file (omp_studies.montecarlo says what may be drawn and how; a grid maps
-a region of attraction). DIR gets ``runs.csv`` (a row a run, written as shards finish, so
-that memory stays bounded), ``summary.json`` (success rate, percentiles of the convergence
-time and the errors after it, how it was run) and the figures ``histograms.png`` and, for a
-grid over start.e_x and start.e_y, ``region.png`` (the share of runs that converged from
-each start). With ``--cluster`` the shards run on Dask's distributed scheduler (``local``: a
-LocalCluster on this machine; or a scheduler's address, ``tcp://host:8786``, whose workers
-have this package installed). The numbers do not depend on --jobs, --shard or --cluster. Bad
-options or draws print one line and exit with status 2 before anything runs; DIR appears
-only once it is complete.
+a region of attraction; a grid is run once, a run a point, so --runs is its size or left
+out). DIR gets ``runs.csv`` (a row a run, in run order), ``summary.json`` (success rate,
+percentiles of the convergence time and the errors after it, how it was run) and the figures
+``histograms.png`` and, for a grid over start.e_x and start.e_y, ``region.png`` (the share of
+runs that converged from each start). With ``--cluster`` the shards run on Dask's distributed
+scheduler (``local``: a LocalCluster on this machine; or a scheduler's address,
+``tcp://host:8786``, whose workers have this package installed). Without ``--shard`` the
+runs are spread over the workers (at most omp_studies.montecarlo.SHARD runs a share). The
+numbers do not depend on --jobs, --shard or --cluster. Bad options or draws print one line and exit with status 2 before
+anything runs (a negative --seed, a --runs whose rows would not fit in 4 GiB of memory, or not
+the grid's size); DIR appears only once it is complete. An interrupted study (Ctrl-C) keeps
+what it did: DIR gets the rows of the runs done and a summary.json of them that says
+``"interrupted": true`` (no figures), one line says so, and the exit status is 130.
 """
 
 from __future__ import annotations
@@ -26,7 +30,8 @@ from pathlib import Path
 import sys
 import time
 
-from omp_cli.api.command import add_cluster, add_folder, add_jobs, checked_folder, command, Parser
+from omp_cli.api.command import (
+    add_cluster, add_folder, add_jobs, checked_folder, command, EXIT_INTERRUPTED, Parser)
 from omp_cli.api.montecarlo_figures import write_montecarlo_figures
 from omp_cli.api.progress import ProgressBar
 from omp_cli.api.run_folder import staged
@@ -92,32 +97,36 @@ def run_montecarlo(args) -> int:
             raise ConfigError(f'--{option}', f'must be at least 1, got {value}')
     shard = args.shard if args.shard is not None else min(SHARD, math.ceil(runs / args.jobs))
     start = time.monotonic()
+    interrupted = False
     with staged(out, replace=args.overwrite) as tmp:
         rows = []
-        try:
-            with open(tmp / 'runs.csv', 'w', newline='', encoding='utf-8') as f:
-                writer = csv.DictWriter(f, ROW_FIELDS)
-                writer.writeheader()
+        with open(tmp / 'runs.csv', 'w', newline='', encoding='utf-8') as f:
+            writer = csv.DictWriter(f, ROW_FIELDS)
+            writer.writeheader()
+            try:
                 for row in montecarlo(args.config, draws, runs, args.seed, args.jobs,
                                       shard, ProgressBar('omp-montecarlo'),
                                       args.cluster):
                     writer.writerow(row)
                     rows.append({k: row[k] for k in ROW_FIELDS})
-        except KeyboardInterrupt:
-            print('omp-montecarlo: interrupted, nothing written', file=sys.stderr)
-            raise SystemExit(130) from None
-        summary = {'runs': runs, 'seed': args.seed, 'config': [str(c) for c in args.config],
+            except KeyboardInterrupt:  # keep the runs done: the study so far
+                interrupted = True
+        summary = {'runs_asked': runs, 'interrupted': interrupted, 'seed': args.seed,
+                   'config': [str(c) for c in args.config],
                    'draws': {'draws': draws.distributions, 'grid': draws.grid},
                    'jobs': args.jobs, 'shard': shard, 'cluster': args.cluster,
                    'wall_s': time.monotonic() - start, **statistics(rows)}
         (tmp / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n', encoding='utf-8')
-        if not args.no_figures:
+        if not (args.no_figures or interrupted):
             write_montecarlo_figures(rows, draws, tmp)
+    if interrupted:
+        print(f'omp-montecarlo: interrupted: wrote the {len(rows)} runs of {runs} done to '
+              f'{out}/', file=sys.stderr)
+        return EXIT_INTERRUPTED
     rate = summary['success_rate']
     print(f'{runs} runs in {summary["wall_s"]:.1f} s: {summary["converged"]} converged '
           f'({rate:.1%}); wrote {out}/')
     return 0
-
 
 if __name__ == '__main__':
     sys.exit(main())

@@ -234,3 +234,23 @@ def test_the_runs_are_spread_over_the_workers(tmp_path, monkeypatch):
                                 '--jobs', str(jobs), '--no-figures',
                                 '--out', str(tmp_path / f'{jobs}-{runs}')]) == 0
     assert shards == [122, 4, mc.SHARD]
+
+
+def test_an_interrupted_study_keeps_the_runs_it_did(tmp_path, monkeypatch, capsys):
+    def interrupted(files, draws, runs, seed, jobs, shard, progress, cluster):
+        yield from ({**dict.fromkeys(mc.ROW_FIELDS, 0.5), 'run': i, 'converged': True}
+                    for i in range(3))
+        raise KeyboardInterrupt
+    monkeypatch.setattr('omp_cli.montecarlo.montecarlo', interrupted)
+    out = tmp_path / 'mc'
+    assert montecarlo_main(['--config', str(PAPER), '--draws',
+                            str(REPO / 'config' / 'draws_start.yaml'), '--runs', '10',
+                            '--out', str(out)]) == 130
+    assert capsys.readouterr().err.splitlines() == [
+        f'omp-montecarlo: interrupted: wrote the 3 runs of 10 done to {out}/']
+    assert sorted(p.name for p in out.iterdir()) == ['runs.csv', 'summary.json']
+    with open(out / 'runs.csv', encoding='utf-8') as f:
+        assert [int(r['run']) for r in csv.DictReader(f)] == [0, 1, 2]
+    summary = json.loads((out / 'summary.json').read_text(encoding='utf-8'))
+    assert summary['interrupted'] is True and summary['runs'] == 3
+    assert summary['runs_asked'] == 10 and summary['converged'] == 3
