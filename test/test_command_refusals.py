@@ -99,3 +99,25 @@ def test_a_video_of_too_many_frames_is_refused_before_drawing(inputs, tmp_path, 
                                    '--fps', '60'])
     assert code == 2 and err.startswith('omp-animate: error: --speedup: 181 frames'), err
     assert not out.exists()
+
+
+def test_an_interrupted_video_leaves_nothing(inputs, tmp_path, monkeypatch):
+    drawn = animate.Animator.draw
+
+    def draw(self, i):
+        if i == 2:
+            raise KeyboardInterrupt
+        return drawn(self, i)
+    monkeypatch.setattr(animate.Animator, 'draw', draw)
+    code, err = run(animate.main, [str(inputs / 'run'), '--out', str(tmp_path / 'run.gif'),
+                                   '--speedup', '0.1'])
+    assert code == 130 and err.splitlines() == ['omp-animate: interrupted, nothing written']
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_overwrite_replaces_a_video_whole(inputs, tmp_path):
+    out = tmp_path / 'run.gif'
+    out.write_bytes(b'old')
+    code, err = run(animate.main, [str(inputs / 'run'), '--out', str(out), '--overwrite'])
+    assert code == 0, err
+    assert out.read_bytes()[:6] == b'GIF89a' and list(tmp_path.iterdir()) == [out]
