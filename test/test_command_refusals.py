@@ -1,16 +1,22 @@
-"""The study and tool commands refuse bad input in one line naming the option, writing nothing."""
+"""
+The study and tool commands refuse bad input in one line naming the option, writing nothing.
+
+And what they write is whole: an interrupted video leaves nothing, a plot breaks at a gap.
+"""
 
 import contextlib
 import io
 
 from helpers import PAPER, REPO
-from omp_cli import animate, compare, launch, montecarlo, sim, track, tune
+import numpy as np
+from omp_cli import animate, compare, launch, montecarlo, plot, sim, track, tune
 import pytest
 
 DRAWS = str(REPO / 'config' / 'draws_start.yaml')
 REGION = str(REPO / 'config' / 'draws_region.yaml')  # a grid of 243 points
 MAINS = {'animate': animate.main, 'compare': compare.main, 'launch': launch.main,
-         'montecarlo': montecarlo.main, 'track': track.main, 'tune': tune.main}
+         'montecarlo': montecarlo.main, 'plot': plot.main, 'track': track.main,
+         'tune': tune.main}
 
 
 def run(main, argv) -> tuple[int, str]:
@@ -62,12 +68,13 @@ CASES = [
     ('animate', ['{in}/run', '--fps', 'nan'], '--fps'),
     ('animate', ['{in}/run', '--out', '{in}/video.gif'], '--out'),  # exists
     ('animate', ['{in}/run', '--out', '{in}/file/x.gif'], '--out'),
+    ('plot', ['{in}/run', '--out', '{in}/run'], '--out'),  # a folder holding files
 ]
 
 
 def _argv(name, argv, inputs, tmp_path) -> list[str]:
     argv = [a.replace('{in}', str(inputs)) for a in argv]
-    if name not in ('track', 'animate'):
+    if name not in ('track', 'animate', 'plot'):
         argv = ['--config', str(PAPER), *argv]
     if '--out' not in argv and name != 'launch':
         argv += ['--out', str(tmp_path / ('new.gif' if name == 'animate' else 'new.yaml'))]
@@ -121,3 +128,20 @@ def test_overwrite_replaces_a_video_whole(inputs, tmp_path):
     code, err = run(animate.main, [str(inputs / 'run'), '--out', str(out), '--overwrite'])
     assert code == 0, err
     assert out.read_bytes()[:6] == b'GIF89a' and list(tmp_path.iterdir()) == [out]
+
+
+def test_overwrite_lets_omp_plot_write_into_a_folder_holding_files(inputs, tmp_path):
+    (tmp_path / 'notes.txt').write_text('mine')
+    code, err = run(plot.main, [str(inputs / 'run'), '--out', str(tmp_path), '--overwrite'])
+    assert code == 0, err
+    assert (tmp_path / 'notes.txt').read_text() == 'mine' and (tmp_path / 'path.png').exists()
+
+
+def test_a_gap_in_the_record_breaks_the_lines():
+    t = np.array([0.0, 0.075, 0.15, 0.6, 0.675])  # [s] 0.15 to 0.6: six periods missing
+    cols, velocity = plot.with_gaps({'t': t, 'e_x': t * 2}, np.ones((5, 3)))
+    np.testing.assert_allclose(cols['t'], [0.0, 0.075, 0.15, 0.225, 0.6, 0.675])
+    np.testing.assert_array_equal(np.isnan(cols['e_x']), [0, 0, 0, 1, 0, 0])
+    np.testing.assert_array_equal(np.isnan(velocity).all(axis=1), [0, 0, 0, 1, 0, 0])
+    same, _ = plot.with_gaps({'t': t[:3], 'e_x': t[:3]}, np.ones((3, 3)))  # no gap: as it was
+    np.testing.assert_array_equal(same['t'], t[:3])
