@@ -205,3 +205,29 @@ def test_omp_compare_on_a_dask_cluster_gives_the_same_rows(tmp_path):
             return [{k: v for k, v in r.items() if not k.startswith('compute_')}
                     for r in csv.DictReader(f)]
     assert rows('dask') == rows('here') and len(rows('here')) == 2
+
+
+def test_the_heatmap_is_legible_and_shows_what_its_colourbar_says(tmp_path):
+    """2 laws x 2 scenarios: a readable size, every label inside, a 0.5 % loss apart from 1."""
+    from omp_cli.api.arena_figures import write_arena_figures
+    import matplotlib.image
+    rows = [_row('a', 'x', 1.0), _row('b', 'x', 1.005), _row('a', 'y', 2.0),
+            _row('b', 'y', 1.0, converged=False)]
+    series = {(r['law'], r['scenario']): {'t': np.zeros(2), 'e_xy': np.ones(2),
+                                          'e_theta': np.zeros(2)} for r in rows}
+    write_arena_figures(rows, series, tmp_path)
+    height, width = matplotlib.image.imread(tmp_path / 'heatmap.png').shape[:2]
+    assert width >= 600 and height >= 400, (width, height)
+    from omp_cli.api import arena_figures
+    by = {(r['law'], r['scenario']): r for r in rows}
+    fig = arena_figures._heatmap(['a', 'b'], ['x', 'y'], by)
+    fig.canvas.draw()
+    ax, bar = fig.axes
+    assert sorted(t.get_text() for t in ax.texts) == ['1.000', '1.000', '1.005', 'X']
+    assert bar.get_ylabel().startswith('score / best') and 'log' not in bar.get_ylabel()
+    box = fig.bbox
+    for text in [*ax.texts, ax.title, bar.yaxis.label, *ax.get_xticklabels(),
+                 *ax.get_yticklabels()]:
+        extent = text.get_window_extent()
+        assert box.x0 <= extent.x0 and extent.x1 <= box.x1 and box.y0 <= extent.y0 and \
+            extent.y1 <= box.y1, text.get_text()

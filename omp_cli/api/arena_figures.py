@@ -4,7 +4,8 @@ PNG figures of a comparison of control laws (omp-compare), from omp_studies.aren
 ERRORS: the position error of every law against time, one panel a scenario, all laws on one
 axis; METRICS: bar charts of each figure of merit, a bar a law (the median over the scenarios
 it converged on); HEATMAP: laws against scenarios, each cell the law's score over the best in
-that scenario (a cross where the run failed or never converged).
+that scenario to three decimals (1.000 the best, 1.005 half a per cent behind; a cross where
+the run failed or never converged), coloured on a log scale from 1 to RATIO_TOP.
 """
 
 from __future__ import annotations
@@ -16,11 +17,14 @@ from typing import Sequence
 import matplotlib
 
 matplotlib.use('Agg')  # files only, no display
+from matplotlib.colors import LogNorm  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from omp_studies.arena import FAILED, score  # noqa: E402
 
 ERRORS, METRICS, HEATMAP = 'errors', 'metrics', 'heatmap'
+HEATMAP_MIN = (6.0, 4.0)  # [in] the heatmap's smallest size (660 x 440 px at 110 dpi)
+RATIO_TOP = 10.0  # [1] the heatmap's colours span score / best from 1 to this
 #: (row key, label, scale) of the bar charts
 BARS = (
     ('max_late_xy', 'largest |e_xy| from 10 s [mm]', 1e3),
@@ -118,20 +122,24 @@ def _heatmap(laws: list, scenarios: list, by: dict):
         for i, v in enumerate(scores):
             if v < FAILED:
                 ratio[i, j] = v / best
-    fig, ax = plt.subplots(figsize=(1.0 + 0.75 * len(scenarios), 1.2 + 0.5 * len(laws)))
-    shown = np.log10(np.where(np.isnan(ratio), 1.0, ratio))
+    fig, ax = plt.subplots(figsize=(max(HEATMAP_MIN[0], 2.5 + 0.9 * len(scenarios)),
+                                    max(HEATMAP_MIN[1], 1.6 + 0.5 * len(laws))),
+                           layout='constrained')  # every label inside the figure
     cmap = plt.get_cmap('RdYlGn_r').copy()
     cmap.set_bad('lightgrey')  # no score
-    image = ax.imshow(np.ma.masked_where(np.isnan(ratio), shown), cmap=cmap, vmin=0.0,
-                      vmax=1.0, aspect='auto')
+    image = ax.imshow(np.ma.masked_invalid(ratio), cmap=cmap, aspect='auto',
+                      norm=LogNorm(vmin=1.0, vmax=RATIO_TOP))
     for i in range(len(laws)):
         for j in range(len(scenarios)):
-            text = 'X' if np.isnan(ratio[i, j]) else f'{ratio[i, j]:.2g}'
-            ax.text(j, i, text, ha='center', va='center', fontsize=7)
+            r = ratio[i, j]
+            text = 'X' if np.isnan(r) else f'{r:.3f}' if r < 10.0 else f'{r:.1f}'
+            ax.text(j, i, text, ha='center', va='center', fontsize=9)
     ax.set_xticks(range(len(scenarios)), scenarios, rotation=40, ha='right', fontsize=8)
     ax.set_yticks(range(len(laws)), laws, fontsize=8)
     ax.set_title('score / the best score of each scenario\n(X: failed or never converged)',
                  fontsize=8)
-    fig.colorbar(image, ax=ax, label='log10 (score / best)')
-    fig.tight_layout()
+    bar = fig.colorbar(image, ax=ax, extend='max', label='score / best (1: the best)')
+    ticks = [1.0, 2.0, 5.0, RATIO_TOP]
+    bar.set_ticks(ticks, labels=[f'{t:g}' for t in ticks])
+    bar.minorticks_off()
     return fig
