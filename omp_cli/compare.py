@@ -13,7 +13,9 @@ wins where: omp_studies.arena.standings, and how the comparison was run), ``repo
 tables) and the figures of omp_cli.api.arena_figures. Compute times are measured in the loop,
 with ``--jobs`` runs at once (or on Dask's workers with ``--cluster``); their ratio to
 backstepping's is the figure to compare across machines. Bad options print one line and exit
-with status 2 before anything runs; DIR appears only once every file in it is complete.
+with status 2 before anything runs (among them a --duration out of simulation.duration's
+range, and a law or scenario named twice); DIR appears only once every file in it is
+complete.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ import time
 
 from omp_cli.api.arena_figures import write_arena_figures
 from omp_cli.api.command import (
-    add_cluster, add_folder, add_jobs, checked_folder, command, Parser)
+    add_cluster, add_folder, add_jobs, checked_folder, checked_parameter, command, Parser)
 from omp_cli.api.progress import ProgressBar
 from omp_cli.api.run_folder import staged
 from omp_control.errors import ConfigError
@@ -61,8 +63,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def run_compare(args) -> int:
     out = checked_folder('--out', Path(args.out), may_hold=args.overwrite)
-    if not (math.isfinite(args.duration) and args.duration > 0.0):
-        raise ConfigError('--duration', f'must be > 0 s, got {args.duration}')
+    checked_parameter('--duration', 'simulation.duration', args.duration)
     if args.jobs < 1:
         raise ConfigError('--jobs', f'must be at least 1, got {args.jobs}')
     laws = pick(args.laws, available(), '--laws')

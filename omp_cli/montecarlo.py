@@ -14,11 +14,12 @@ runs that converged from each start). With ``--cluster`` the shards run on Dask'
 scheduler (``local``: a LocalCluster on this machine; or a scheduler's address,
 ``tcp://host:8786``, whose workers have this package installed). Without ``--shard`` the
 runs are spread over the workers (at most omp_studies.montecarlo.SHARD runs a share). The
-numbers do not depend on --jobs, --shard or --cluster. Bad options or draws print one line and exit with status 2 before
-anything runs (a negative --seed, a --runs whose rows would not fit in 4 GiB of memory, or not
-the grid's size); DIR appears only once it is complete. An interrupted study (Ctrl-C) keeps
-what it did: DIR gets the rows of the runs done and a summary.json of them that says
-``"interrupted": true`` (no figures), one line says so, and the exit status is 130.
+numbers do not depend on --jobs, --shard or --cluster. Bad options or draws print one line
+and exit with status 2 before anything runs (a negative --seed, a --runs whose rows would not
+fit in 4 GiB of memory, or not the grid's size); DIR appears only once it is complete. An
+interrupted study (Ctrl-C) keeps what it did: DIR gets the rows of the runs done and a
+summary.json of them that says ``"interrupted": true`` (no figures), one line says so, and
+the exit status is 130.
 """
 
 from __future__ import annotations
@@ -127,6 +128,7 @@ def run_montecarlo(args) -> int:
     print(f'{runs} runs in {summary["wall_s"]:.1f} s: {summary["converged"]} converged '
           f'({rate:.1%}); wrote {out}/')
     return 0
+
 
 if __name__ == '__main__':
     sys.exit(main())

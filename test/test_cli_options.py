@@ -12,10 +12,11 @@ import itertools
 import json
 import subprocess
 
-from helpers import PAPER
+from helpers import PAPER, REPO
 from hypothesis import given, HealthCheck, settings, strategies as st
 from omp_bag.writer import BagWriter, qos_profile
-from omp_cli import bag_info, bag_repair, launch, plot, report, sim, track
+from omp_cli import (
+    animate, bag_info, bag_repair, compare, launch, montecarlo, plot, report, sim, track, tune)
 from omp_ros.msgs import joint_state
 from omp_ros.processes import executable, node_env
 import pytest
@@ -133,6 +134,59 @@ def test_omp_plot_options(data, files, tmp_path):
     paths = path_of(files, tmp_path)
     argv = data.draw(argv_of({'--config': paths}, [paths, st.just('--out'), paths]))
     assert_clean(*run(plot.main, argv))
+
+
+NUMBER = ['nan', 'inf', '-inf', 'abc', '', '0x10']  # what no number option takes
+COUNT = NUMBER + ['-1', '0', '1.5', '1e300']  # nor a count of runs or workers
+DURATION = NUMBER + ['-1', '0', '1e9', '1e300']  # [s] nor a simulated time
+CONFIG = ['{missing}', '{text.txt}', '{summaries}']
+#: command -> (its main, its required arguments, option -> bad values); {name}: an input
+STUDIES = {
+    'compare': (compare.main, ['--config', str(PAPER)], {
+        '--duration': DURATION, '--jobs': COUNT, '--config': CONFIG,
+        '--laws': ['lqr', '', 'backstepping,backstepping'],
+        '--scenarios': ['moon', ',', 'circle,circle'],
+        '--out': ['{text.txt}', '{run}', '{text.txt}/sub']}),
+    'tune': (tune.main, ['--config', str(PAPER)], {
+        '--budget': COUNT + ['1'], '--duration': DURATION, '--jobs': COUNT, '--config': CONFIG,
+        '--laws': ['lqr', '', 'backstepping,backstepping'],
+        '--out': ['{summaries}', '{text.txt}', '{text.txt}/x.yaml']}),
+    'montecarlo': (montecarlo.main, [
+        '--config', str(PAPER), '--draws', str(REPO / 'config' / 'draws_start.yaml'),
+        '--runs', '2'], {
+        '--runs': COUNT + ['99999999999'], '--seed': COUNT[:-2] + ['-1'], '--jobs': COUNT,
+        '--shard': COUNT, '--config': CONFIG,
+        '--draws': ['{missing}', '{text.txt}', '{summaries}', '{short.yaml}',
+                    str(REPO / 'config' / 'draws_region.yaml')],
+        '--out': ['{text.txt}', '{run}', '{text.txt}/sub']}),
+    'animate': (animate.main, ['{run}'], {
+        '--fps': COUNT + ['100000'], '--speedup': DURATION + ['0.001'],
+        '--config': ['{missing}', '{text.txt}'],
+        '--out': ['{summaries}', '{text.txt}', '{text.txt}/x.gif', '{missing}/x.gif', 'x.avi']}),
+    'track': (track.main, ['{points.csv}'], {
+        '--speed': COUNT + ['1e6'], '--offset': NUMBER,
+        '--out': ['{summaries}', '{text.txt}', '{text.txt}/x.yaml']}),
+}
+
+
+@OPTIONS
+@given(data=st.data())
+def test_the_studies_refuse_a_bad_option_in_one_line_before_any_run(data, files, tmp_path):
+    """A bad value (or none) of any option of a study: one line, exit 2, nothing written."""
+    name = data.draw(st.sampled_from(sorted(STUDIES)))
+    main, required, bad = STUDIES[name]
+    option = data.draw(st.sampled_from(sorted(bad)))
+    out = tmp_path / f'new{next(_counter)}'
+    argv = [*required, '--out', str(out) + ('.gif' if name == 'animate' else '')]
+    if data.draw(st.booleans(), label='value missing'):
+        argv.append(option)  # the option last, without its value
+    else:
+        argv += [option, data.draw(st.sampled_from(bad[option]))]
+    argv = [a.replace('{', str(files) + '/').replace('}', '') for a in argv]
+    code, err = run(main, argv)
+    assert code == 2, (argv, err)
+    assert_clean(code, err)
+    assert list(tmp_path.iterdir()) == [], argv
 
 
 summaries = st.recursive(
