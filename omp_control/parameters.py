@@ -648,6 +648,11 @@ ALL = CORE + GRAPH + WHEEL + BAG  # every parameter but the path type's keys
 _BY_NAME = {s.name: s for s in ALL} | ALL_PATH_KEYS
 
 
+def spec_of(name: str) -> Spec:
+    """Return the spec of parameter ``name``."""
+    return _BY_NAME[name]
+
+
 def default_of(name: str):
     """Return the default of parameter ``name`` (for a dataclass that mirrors a section)."""
-    return _BY_NAME[name].default
+    return spec_of(name).default

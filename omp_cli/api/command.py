@@ -26,7 +26,7 @@ from typing import Callable
 
 from omp_bag.errors import BagError
 from omp_control.errors import ConfigError
-from omp_control.parameters import pick
+from omp_control.parameters import spec_of
 
 EXIT_FAILED = 1  # the run failed: a node failed, or the platform stopped and never drove again
 EXIT_USAGE = 2
@@ -140,7 +140,7 @@ def checked_file(option: str, path: Path, overwrite: bool | None = None) -> Path
 def checked_parameter(option: str, name: str, value):
     """Return ``value`` checked as the parameter ``name``; its ConfigError names ``option``."""
     try:
-        return pick(name)[0].check(value)
+        return spec_of(name).check(value)
     except ConfigError as err:
         raise ConfigError(option, err.message) from None
 
