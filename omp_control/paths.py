@@ -144,7 +144,8 @@ def closest_along(path: ReferencePath, x, y, theta=None, reach: float = 0.05) ->
     Each within ``reach`` [m] of arc of the one before, so that through a crossing they stay
     on the branch the trajectory is on; the first, given the headings ``theta`` [rad], near
     the one of the points within a centimetre as near as the nearest that the path heads most
-    as the first heading (started on a crossing: the branch it heads along).
+    as the first heading (started on a crossing: the branch it heads along). A row that is no
+    position (NaN: a gap in a record) has none.
     """
     near = None
     if theta is not None and len(x):
@@ -154,6 +155,9 @@ def closest_along(path: ReferencePath, x, y, theta=None, reach: float = 0.05) ->
         near = float(grid.s[int(np.argmax(along))])
     s = []
     for xi, yi in zip(x, y):
+        if not (math.isfinite(xi) and math.isfinite(yi)):  # a gap in the record: none there
+            s.append(math.nan)
+            continue
         near = path.closest(xi, yi, near, reach)
         s.append(near)
     return np.array(s)

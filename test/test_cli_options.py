@@ -171,9 +171,9 @@ def test_the_studies_refuse_a_bad_option_in_one_line_before_any_run(data, files,
     else:
         argv += [option, data.draw(st.sampled_from(bad[option]))]
     argv = [a.replace('{', str(files) + '/').replace('}', '') for a in argv]
-    code, err = run(main, argv)
+    code, out, err = run(main, argv)
     assert code == 2, (argv, err)
-    assert_clean(code, err)
+    assert_clean(code, out, err)
     assert list(tmp_path.iterdir()) == [], argv
 
 
@@ -223,4 +223,4 @@ def test_omp_replay_options(data, files, tmp_path, domain):
     proc = subprocess.run([executable('omp-replay'), *argv, '--delay', '0'], env=node_env(domain),
                           capture_output=True, text=True, timeout=60)
     assert 'Traceback' not in proc.stderr, proc.stderr
-    assert_clean(proc.returncode, proc.stderr)
+    assert_clean(proc.returncode, proc.stdout, proc.stderr)
