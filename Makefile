@@ -13,8 +13,9 @@ demo: $(STAMP)
 	tools/isolated $(PY) -m omp_cli.launch --config config/paper_circle.yaml --config config/paper_experiment.yaml \
 		--mode lockstep --record runs/demo-$$(date +%Y%m%d-%H%M%S)
 
+# the test files spread over the cores (each file on one worker: its fixtures computed once)
 test: $(STAMP)
-	tools/isolated $(PY) -m pytest
+	tools/isolated $(PY) -m pytest -n auto --dist loadfile
 
 bench: $(STAMP)
 	$(PY) bench/bench_core.py
