@@ -4,10 +4,7 @@ The study and tool commands refuse bad input in one line naming the option, writ
 And what they write is whole: an interrupted video leaves nothing, a plot breaks at a gap.
 """
 
-import contextlib
-import io
-
-from helpers import PAPER, REPO
+from helpers import PAPER, REPO, run
 import numpy as np
 from omp_cli import animate, compare, launch, montecarlo, plot, sim, track, tune
 import pytest
@@ -17,17 +14,6 @@ REGION = str(REPO / 'config' / 'draws_region.yaml')  # a grid of 243 points
 MAINS = {'animate': animate.main, 'compare': compare.main, 'launch': launch.main,
          'montecarlo': montecarlo.main, 'plot': plot.main, 'track': track.main,
          'tune': tune.main}
-
-
-def run(main, argv) -> tuple[int, str]:
-    """Return a command's exit status and its stderr."""
-    err = io.StringIO()
-    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-        try:
-            code = main(argv)
-        except SystemExit as stop:  # argparse's usage errors
-            code = stop.code
-    return code, err.getvalue()
 
 
 @pytest.fixture(scope='module')
@@ -86,7 +72,7 @@ def _argv(name, argv, inputs, tmp_path) -> list[str]:
 def test_bad_input_is_one_line_naming_the_option_and_writes_nothing(
         name, argv, option, inputs, tmp_path):
     before = sorted(p.name for p in inputs.rglob('*'))
-    code, err = run(MAINS[name], _argv(name, argv, inputs, tmp_path))
+    code, _, err = run(MAINS[name], _argv(name, argv, inputs, tmp_path))
     lines = err.splitlines()
     assert code == 2 and len(lines) == 1, err
     assert lines[0].startswith(f'omp-{name}: error: ') and option in lines[0], err
@@ -94,16 +80,16 @@ def test_bad_input_is_one_line_naming_the_option_and_writes_nothing(
 
 
 def test_the_grids_size_is_named_when_runs_differ(inputs, tmp_path):
-    code, err = run(montecarlo.main, _argv('montecarlo', ['--draws', REGION, '--runs', '5'],
-                                           inputs, tmp_path))
+    code, _, err = run(montecarlo.main, _argv('montecarlo', ['--draws', REGION, '--runs', '5'],
+                                              inputs, tmp_path))
     assert code == 2 and 'the grid has 243 points' in err
 
 
 def test_a_video_of_too_many_frames_is_refused_before_drawing(inputs, tmp_path, monkeypatch):
     monkeypatch.setattr(animate, 'MAX_FRAMES', 100)  # the 0.3 s run at 0.1x and 60 fps: 181
     out = tmp_path / 'run.gif'
-    code, err = run(animate.main, [str(inputs / 'run'), '--out', str(out), '--speedup', '0.1',
-                                   '--fps', '60'])
+    code, _, err = run(animate.main, [str(inputs / 'run'), '--out', str(out), '--speedup', '0.1',
+                                      '--fps', '60'])
     assert code == 2 and err.startswith('omp-animate: error: --speedup: 181 frames'), err
     assert not out.exists()
 
@@ -116,8 +102,8 @@ def test_an_interrupted_video_leaves_nothing(inputs, tmp_path, monkeypatch):
             raise KeyboardInterrupt
         return drawn(self, i)
     monkeypatch.setattr(animate.Animator, 'draw', draw)
-    code, err = run(animate.main, [str(inputs / 'run'), '--out', str(tmp_path / 'run.gif'),
-                                   '--speedup', '0.1'])
+    code, _, err = run(animate.main, [str(inputs / 'run'), '--out', str(tmp_path / 'run.gif'),
+                                      '--speedup', '0.1'])
     assert code == 130 and err.splitlines() == ['omp-animate: interrupted, nothing written']
     assert list(tmp_path.iterdir()) == []
 
@@ -125,14 +111,14 @@ def test_an_interrupted_video_leaves_nothing(inputs, tmp_path, monkeypatch):
 def test_overwrite_replaces_a_video_whole(inputs, tmp_path):
     out = tmp_path / 'run.gif'
     out.write_bytes(b'old')
-    code, err = run(animate.main, [str(inputs / 'run'), '--out', str(out), '--overwrite'])
+    code, _, err = run(animate.main, [str(inputs / 'run'), '--out', str(out), '--overwrite'])
     assert code == 0, err
     assert out.read_bytes()[:6] == b'GIF89a' and list(tmp_path.iterdir()) == [out]
 
 
 def test_overwrite_lets_omp_plot_write_into_a_folder_holding_files(inputs, tmp_path):
     (tmp_path / 'notes.txt').write_text('mine')
-    code, err = run(plot.main, [str(inputs / 'run'), '--out', str(tmp_path), '--overwrite'])
+    code, _, err = run(plot.main, [str(inputs / 'run'), '--out', str(tmp_path), '--overwrite'])
     assert code == 0, err
     assert (tmp_path / 'notes.txt').read_text() == 'mine' and (tmp_path / 'path.png').exists()
 

@@ -99,11 +99,7 @@ def checked_folder(option: str, path: Path, may_hold: bool = False) -> Path:
     """
     if path.exists() and not path.is_dir():
         raise ConfigError(option, f'{path} exists and is not a folder')
-    for parent in path.parents:
-        if parent.exists():
-            if not parent.is_dir():
-                raise ConfigError(option, f'{parent} is a file, not a folder')
-            break
+    _no_file_on_the_way(option, path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         created = _make(path)
@@ -115,6 +111,15 @@ def checked_folder(option: str, path: Path, may_hold: bool = False) -> Path:
         raise ConfigError(option, f'{path} exists and is not empty')
     _CLAIMS.append(claim)
     return path
+
+
+def _no_file_on_the_way(option: str, path: Path) -> None:
+    """Raise ConfigError if the nearest existing parent of ``path`` is a file."""
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise ConfigError(option, f'{parent} is a file, not a folder')
+            break
 
 
 def checked_file(option: str, path: Path, overwrite: bool | None = None) -> Path:
@@ -129,11 +134,7 @@ def checked_file(option: str, path: Path, overwrite: bool | None = None) -> Path
     if path.exists() and not overwrite:
         hint = '' if overwrite is None else ' (--overwrite replaces it)'
         raise ConfigError(option, f'{path} exists{hint}')
-    for parent in path.parents:
-        if parent.exists():
-            if not parent.is_dir():
-                raise ConfigError(option, f'{parent} is a file, not a folder')
-            break
+    _no_file_on_the_way(option, path)
     return path
 
 
