@@ -503,6 +503,19 @@ COMPASS = _read_by((COMPASS_NODE, SIM), (
     _d('compass.bias', 'deg', 'constant heading bias', low=-180.0, high=180.0, default=0.0),
     _d('compass.resolution', 'deg', 'heading resolution (CMPS03: 0.1 deg)',
        high=90.0, positive=True, default=0.1),
+    _d('compass.declination', 'rad', 'magnetic declination, east of true north positive (true '
+       'bearing = magnetic bearing + declination; theta, counter-clockwise, loses it)',
+       low=-math.pi, high=math.pi, default=0.0),
+    _a('compass.hard_iron', 'T', "hard-iron calibration: the platform's own field at the "
+       'magnetometer, platform frame x, y, z, subtracted from the field it reads', (3,),
+       low=-1e-3, high=1e-3, default=(0.0, 0.0, 0.0)),
+)) + _read_by((COMPASS_NODE, LAUNCH), (
+    _s('compass.source', 'the heading: magnetometer (sensor_msgs/MagneticField on /imu/mag, '
+       "CMPS03-like) or imu (the yaw of an IMU driver's sensor_msgs/Imu orientation on "
+       '/imu/data, ENU)', ('magnetometer', 'imu'), default='magnetometer'),
+    _b('compass.tilt_compensation', 'magnetometer: de-rotate the field by the roll and pitch '
+       'of the gravity in the linear_acceleration of sensor_msgs/Imu on /imu/data '
+       '(false: the platform is taken to be level)', default=False),
 ))
 MAGNETOMETER = _read_by((PLANT_NODE, SIM), (
     _d('magnetometer.horizontal', 'T', "horizontal (north) component of the Earth's field",
@@ -512,6 +525,11 @@ MAGNETOMETER = _read_by((PLANT_NODE, SIM), (
     _a('magnetometer.hard_iron', 'T', "the platform's own field at the compass (its motors' "
        'magnets), platform frame x, y: a deviation of the heading that turns with it', (2,),
        low=-1e-3, high=1e-3, default=(0.0, 0.0)),
+))
+IMU = _read_by((PLANT_NODE,), (
+    _b('plant.imu', 'publish sensor_msgs/Imu on /imu/data: the true heading as orientation, '
+       'gravity in linear_acceleration (level), the turn rate in angular_velocity',
+       default=False),
 ))
 ENCODER = _read_by((PLANT_NODE, SIM), (
     _i('encoder.counts_per_rev', 'counts/rev', 'encoder counts per wheel revolution', 1, 10**9,
@@ -641,7 +659,7 @@ TRACK = _read_by((PLANT_NODE, SIM), (
     _d('track.texture_scale', 'm', "grain of the floor's texture", high=1.0, positive=True,
        default=0.005),
 ))
-GRAPH = (CAMERA + TRACK + LINE_DETECTOR + COMPASS + MAGNETOMETER + ENCODER + SENSORS + SERVO
+GRAPH = (CAMERA + TRACK + LINE_DETECTOR + COMPASS + MAGNETOMETER + IMU + ENCODER + SENSORS + SERVO
          + MASTER + RUN)
 
 ALL = CORE + GRAPH + WHEEL + BAG  # every parameter but the path type's keys

@@ -23,6 +23,10 @@ from its start. Malformed or non-finite voltages are counted and dropped.
 
 Either way the plant stops at simulation.duration and the node keeps running until it is
 told to stop. Unless run.autostart, it waits for its ~/start service (std_srvs/Trigger).
+
+With plant.imu every frame also has /imu/data (sensor_msgs/Imu, base_link): an ideal level
+IMU, the true heading as orientation (ENU), the turn rate, the gravity (+g up); its
+covariances are 0 (REP 145's "unknown": the readings are exact).
 """
 
 from __future__ import annotations
@@ -43,15 +47,16 @@ from omp_ros import qos, topics
 from omp_ros.declare import declare
 from omp_ros.markers import marker_array
 from omp_ros.msgs import (
-    camera_info, checked_finite, checked_stamp, compressed_to_msg, image_to_msg, joint_state,
-    odometry, quaternion, to_stamp)
+    camera_info, checked_finite, checked_stamp, compressed_to_msg, image_to_msg, imu,
+    joint_state, odometry, quaternion, to_stamp)
 from omp_ros.node import OmpNode
 from omp_ros.runner import run
+from omp_sim.floor import G
 from omp_sim.plant import PlantSimulator
 from omp_sim.sensors import check_encoding, compressed, encoded
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import CameraInfo, CompressedImage, Image, JointState, MagneticField
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image, Imu, JointState, MagneticField
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
@@ -83,6 +88,8 @@ class PlantSimNode(OmpNode):
         self.pub_clock = self.create_publisher(Clock, topics.CLOCK, 10)
         self.pub_image = self.create_publisher(Image, topics.IMAGE, qos.SENSOR)
         self.pub_mag = self.create_publisher(MagneticField, topics.MAG, qos.SENSOR)
+        self.pub_imu = (
+            self.create_publisher(Imu, topics.IMU, qos.SENSOR) if p['plant.imu'] else None)
         self.pub_enc = self.create_publisher(JointState, topics.ENCODERS, qos.RELIABLE)
         self.pub_odom = self.create_publisher(Odometry, topics.ODOM, qos.RELIABLE)
         self.pub_wheel_odom = self.create_publisher(Odometry, topics.WHEEL_ODOM, qos.RELIABLE)
@@ -214,12 +221,15 @@ class PlantSimNode(OmpNode):
         """
         Publish the sensors of the current period.
 
-        Encoders and field first (the servos and the compass answer while the line detector works
-        on the image), ground truth last.
+        Encoders, IMU and field first (the servos and the compass answer while the line detector
+        works on the image), ground truth last.
         """
         f = self.sim.frame()
         self.publish_clock()
         self.pub_enc.publish(joint_state(f.stamp, topics.WHEEL_NAMES, position=f.encoder_angles))
+        if self.pub_imu is not None:  # level: the gravity straight up
+            self.pub_imu.publish(imu(f.stamp, topics.BASE_FRAME, f.pose[2], (0.0, 0.0, 0.0),
+                                     f.twist[2], (0.0, 0.0, G)))
         mag = MagneticField()
         mag.header.stamp, mag.header.frame_id = to_stamp(f.stamp), topics.BASE_FRAME
         mag.magnetic_field.x, mag.magnetic_field.y, mag.magnetic_field.z = f.field

@@ -27,10 +27,11 @@ from omp_bag.typesupport import split
 from omp_control.errors import BadMessage
 from omp_control.model import body_to_world, world_to_body
 from omp_perception.camera import CameraParams
+from omp_perception.compass import roll_pitch
 from omp_perception.line_detector import decompressed, grey_image, pixel_bytes
 from omp_ros import topics
 from rclpy.serialization import deserialize_message
-from sensor_msgs.msg import CameraInfo, CompressedImage, Image, JointState
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image, Imu, JointState
 
 MAX_IMAGE_PIXELS = 4096 * 4096
 UNIT_TOLERANCE = 1e-3  # [1] on |q|^2 of a received quaternion
@@ -215,6 +216,66 @@ def checked_yaw(x: float, y: float, z: float, w: float) -> float:
         raise BadMessage(
             f'orientation ({x}, {y}, {z}, {w}) is not a unit quaternion (|q|^2 = {norm2})')
     return quaternion_to_yaw(x, y, z, w)
+
+
+def checked_orientation(msg: Imu) -> tuple[float, float]:
+    """
+    Return the yaw [rad] of an Imu's orientation and its variance [rad^2].
+
+    BadMessage if the IMU gives no orientation (orientation_covariance[0] = -1, REP 145), it
+    is not a finite unit quaternion, or its yaw variance (orientation_covariance[8]) is no
+    variance (negative or not finite; 0 is REP 145's "unknown").
+    """
+    if msg.orientation_covariance[0] == -1.0:
+        raise BadMessage('no orientation (orientation_covariance[0] = -1)')
+    q = msg.orientation
+    yaw = checked_yaw(q.x, q.y, q.z, q.w)
+    variance = msg.orientation_covariance[8]
+    if not (math.isfinite(variance) and variance >= 0.0):
+        raise BadMessage(f'yaw variance orientation_covariance[8] = {variance} is no variance')
+    return yaw, variance
+
+
+def checked_gravity(msg: Imu) -> tuple[float, float, float]:
+    """
+    Return the linear acceleration [m/s^2] of an Imu (the gravity it reads at rest).
+
+    BadMessage if it gives none (linear_acceleration_covariance[0] = -1, REP 145), or it is
+    not finite or zero (no roll and pitch from it).
+    """
+    if msg.linear_acceleration_covariance[0] == -1.0:
+        raise BadMessage('no linear acceleration (linear_acceleration_covariance[0] = -1)')
+    a = msg.linear_acceleration
+    gravity = checked_finite(a.x, a.y, a.z)
+    roll_pitch(gravity)
+    return gravity
+
+
+def imu(stamp: int, frame_id: str, yaw: float, orientation_variance: Sequence[float],
+        turn_rate: float | None = None,
+        acceleration: Sequence[float] | None = None) -> Imu:
+    """
+    Return a sensor_msgs/Imu with the orientation of a heading yaw [rad].
+
+    ``orientation_variance``: roll, pitch and yaw [rad^2] on the covariance's diagonal;
+    ``turn_rate`` [rad/s] about z, ``acceleration`` [m/s^2] x, y, z; a field not given has
+    -1 in element 0 of its covariance (REP 145), one given an unknown (zero) covariance.
+    """
+    msg = Imu()
+    msg.header.stamp, msg.header.frame_id = to_stamp(stamp), frame_id
+    msg.orientation = quaternion(yaw)
+    for i, variance in enumerate(orientation_variance):
+        msg.orientation_covariance[4 * i] = float(variance)
+    if turn_rate is None:
+        msg.angular_velocity_covariance[0] = -1.0
+    else:
+        msg.angular_velocity.z = float(turn_rate)
+    if acceleration is None:
+        msg.linear_acceleration_covariance[0] = -1.0
+    else:
+        a = msg.linear_acceleration
+        a.x, a.y, a.z = (float(v) for v in acceleration)
+    return msg
 
 
 def diagnostic(stamp: int, name: str, ok: bool, message: str) -> DiagnosticArray:

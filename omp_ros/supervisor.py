@@ -85,9 +85,11 @@ def expected_links(cfg: SimConfig) -> list[tuple[str, str, str]]:
     links += [(topics.COMMANDS, 'backstepping_master', f'wheel_servo_{i}') for i in (1, 2, 3)]
     links += [(topics.wheel_voltage(i), f'wheel_servo_{i}', 'plant_sim') for i in (1, 2, 3)]
     if cfg.params['master.error_source'] == 'camera':
+        links += [(topic, 'plant_sim', 'compass') for topic in topics.compass_inputs(
+            cfg.params['compass.source'], cfg.params['compass.tilt_compensation'])]
         links += [
             (topics.image_input(cfg.params['line_detector.transport']), 'plant_sim',
-             'line_detector'), (topics.MAG, 'plant_sim', 'compass'),
+             'line_detector'),
             (topics.LINE, 'line_detector', 'backstepping_master'),
             (topics.HEADING, 'compass', 'backstepping_master')]
         links += [

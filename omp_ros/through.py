@@ -45,7 +45,9 @@ def wiring(node: str, params: dict) -> Wiring:
             (('line_detector', ()),), (topics.image_input(params['line_detector.transport']),),
             (topics.LINE, topics.LINE_CURVATURE, topics.LINE_POINTS), (topics.LINE,))
     if node == 'compass':
-        return Wiring((('compass', ()),), (topics.MAG,), (topics.HEADING,), (topics.HEADING,))
+        inputs = topics.compass_inputs(
+            params['compass.source'], params['compass.tilt_compensation'])
+        return Wiring((('compass', ()),), inputs, (topics.HEADING,), (topics.HEADING,))
     if node == 'backstepping_master':
         curvature = (topics.LINE_CURVATURE,) if params['master.curvature_source'] != 'path' else ()
         inputs = ((topics.LINE, *curvature, topics.HEADING,

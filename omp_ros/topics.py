@@ -17,6 +17,9 @@ COMPRESSED = IMAGE + '/compressed'
 # sensor_msgs/CameraInfo beside the image: its size and intrinsics K, D
 CAMERA_INFO = '/camera/camera_info'
 MAG = '/imu/mag'  # sensor_msgs/MagneticField [T], platform frame
+# sensor_msgs/Imu of an IMU (REP 145), base_link: orientation in ENU, angular velocity,
+# linear acceleration (gravity)
+IMU = '/imu/data'
 ENCODERS = '/wheel_encoders'  # sensor_msgs/JointState: wheel_1..3 position [rad], whole counts
 LINE = '/camera/line'  # geometry_msgs/Vector3Stamped: e1 [m], e2 [m], e3 [rad]; all +inf: no line
 # geometry_msgs/Vector3Stamped: the line's curvature kappa [1/m] under the platform, the rows
@@ -58,6 +61,13 @@ def pose_input(error_source: str) -> str:
 def image_input(transport: str) -> str:
     """Return the image topic the line detector takes under line_detector.transport."""
     return COMPRESSED if transport == 'compressed' else IMAGE
+
+
+def compass_inputs(source: str, tilt_compensation: bool) -> tuple[str, ...]:
+    """Return the topics the compass takes under compass.source and compass.tilt_compensation."""
+    if source == 'imu':
+        return (IMU,)
+    return (MAG, IMU) if tilt_compensation else (MAG,)
 
 
 def wheel_speed(i: int) -> str:
