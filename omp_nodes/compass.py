@@ -64,11 +64,11 @@ class CompassNode(OmpNode):
     def on_field(self, msg: MagneticField) -> None:
         f = msg.magnetic_field
         try:
-            field = checked_finite(f.x, f.y, f.z)
+            bx, by, bz = checked_finite(f.x, f.y, f.z)
             stamp = received_stamp(self, msg)
             gravity = self.gravity_for(stamp) if self.tilt_compensation else None
-            yaw = heading(*field, self.params, rng_for(self.seed, COMPASS_STREAM, stamp),
-                          gravity=gravity)
+            yaw = heading(bx, by, self.params, rng_for(self.seed, COMPASS_STREAM, stamp), bz,
+                          gravity)
         except BadMessage as err:
             return self.drop('field', err)
         self.publish_heading(msg, stamp, yaw, self.variance)
