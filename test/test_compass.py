@@ -392,3 +392,29 @@ def test_the_compass_process_takes_an_imu_over_dds(start_node, probe, tmp_path):
     yaws = {stamp_ns(m.header.stamp): yaw_of(m) for m in out}
     assert_allclose(off(0.0, [yaws[S] - 1.2, yaws[3 * S] + 2.0]), 0.0, atol=1e-12)
     assert proc.stop() == 0
+
+
+@pytest.mark.nodes
+@pytest.mark.slow
+def test_a_lockstep_graph_on_an_imus_heading_converges(tmp_path):
+    """The paper's circle at 75 ms, the camera's line and plant_sim's IMU through the compass."""
+    from omp_bag.reader import BagReader
+    from omp_ros.msgs import decode
+    from omp_sim.metrics import trajectory_summary
+    from test_graph import run_graph
+
+    cfg, codes, result, bag = run_graph(
+        tmp_path, PAPER, EXPERIMENT, **{'compass.source': 'imu', 'plant.imu': True})
+    assert all(code == 0 for code in codes.values()), codes
+    s = trajectory_summary(result, cfg.params)
+    assert s['convergence_time_s'] is not None and s['convergence_time_s'] <= 5.0
+    err = s['max_abs_error_after_convergence']
+    assert err['x_m'] <= 2.96e-3 and err['y_m'] <= 2.17e-3 and err['theta_rad'] <= math.radians(2.89)
+    reader = BagReader(bag)
+    truth = {stamp_ns(m.header.stamp): m.pose.pose.orientation
+             for m in map(decode, reader.messages([topics.ODOM]))}
+    headings = {stamp_ns(m.header.stamp): yaw_of(m)
+                for m in map(decode, reader.messages([topics.HEADING]))}
+    assert len(headings) >= cfg.periods - 1 and headings.keys() <= truth.keys()
+    assert_allclose(off(0.0, [y - checked_yaw(*(getattr(truth[t], c) for c in 'xyzw'))
+                              for t, y in headings.items()]), 0.0, atol=1e-12)
