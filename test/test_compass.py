@@ -409,7 +409,8 @@ def test_a_lockstep_graph_on_an_imus_heading_converges(tmp_path):
     s = trajectory_summary(result, cfg.params)
     assert s['convergence_time_s'] is not None and s['convergence_time_s'] <= 5.0
     err = s['max_abs_error_after_convergence']
-    assert err['x_m'] <= 2.96e-3 and err['y_m'] <= 2.17e-3 and err['theta_rad'] <= math.radians(2.89)
+    assert (  # the paper's bands, as the camera and compass run has them
+        err['x_m'] <= 2.96e-3 and err['y_m'] <= 2.17e-3 and err['theta_rad'] <= math.radians(2.89))
     reader = BagReader(bag)
     truth = {stamp_ns(m.header.stamp): m.pose.pose.orientation
              for m in map(decode, reader.messages([topics.ODOM]))}
@@ -418,3 +419,21 @@ def test_a_lockstep_graph_on_an_imus_heading_converges(tmp_path):
     assert len(headings) >= cfg.periods - 1 and headings.keys() <= truth.keys()
     assert_allclose(off(0.0, [y - checked_yaw(*(getattr(truth[t], c) for c in 'xyzw'))
                               for t, y in headings.items()]), 0.0, atol=1e-12)
+
+
+@pytest.mark.nodes
+@pytest.mark.slow
+def test_a_level_tilt_compensated_graph_reproduces_the_offline_components(tmp_path):
+    """The compass waits for plant_sim's gravity; level, the de-rotation changes no digit."""
+    from omp_sim.components import simulate_components
+    from test_graph import run_graph
+
+    cfg, codes, graph, _ = run_graph(
+        tmp_path, PAPER, EXPERIMENT, **{'compass.tilt_compensation': True, 'plant.imu': True})
+    assert all(code == 0 for code in codes.values()), codes
+    offline = simulate_components(cfg)
+    n = len(offline.t)
+    assert len(graph.t) == n
+    for name in ('x', 'y', 'theta', 'u1', 'u2', 'u3'):
+        assert_allclose(
+            graph.columns[name][:n], offline.columns[name], rtol=0, atol=1e-9, err_msg=name)
