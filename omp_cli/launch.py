@@ -53,7 +53,7 @@ from omp_control.config import read_parameters, write_parameters
 from omp_control.errors import ConfigError
 from omp_ros.processes import discovery_env, DISCOVERY_RANGES
 from omp_ros.recorded import trajectory_from_bag
-from omp_ros.supervisor import graph_nodes, GraphRun, NodeFailed, TIMELINE
+from omp_ros.supervisor import check_imu, graph_nodes, GraphRun, NodeFailed, TIMELINE
 from omp_sim.components import graph_config
 
 
@@ -185,6 +185,7 @@ def run_launch(args) -> int:
         check_split(args)
         flat = read_parameters(args.config)
         cfg = graph_config({**flat, **overrides})
+        check_imu(cfg)
         problem = split_size_problem(cfg.params['bag.max_size'], cfg.params['bag.chunk_size'])
         if problem:
             raise ConfigError('--split-size' if args.split_size is not None else 'bag.max_size',

@@ -79,6 +79,16 @@ STOP_ORDER = (
     'line_detector', 'compass', 'bag_recorder')
 
 
+def check_imu(cfg: SimConfig) -> None:
+    """Raise ConfigError if the compass of the graph takes /imu/data and plant_sim sends none."""
+    p = cfg.params
+    if p['master.error_source'] == 'camera' and not p['plant.imu'] and topics.IMU in \
+            topics.compass_inputs(p['compass.source'], p['compass.tilt_compensation']):
+        raise ConfigError('plant.imu', 'must be true: the compass takes /imu/data '
+                          '(compass.source imu or compass.tilt_compensation), which plant_sim '
+                          'publishes only then')
+
+
 def expected_links(cfg: SimConfig) -> list[tuple[str, str, str]]:
     """(topic, publisher node, subscriber node) links the run needs before the plant starts."""
     links = [(topics.ENCODERS, 'plant_sim', f'wheel_servo_{i}') for i in (1, 2, 3)]

@@ -437,3 +437,19 @@ def test_a_level_tilt_compensated_graph_reproduces_the_offline_components(tmp_pa
     for name in ('x', 'y', 'theta', 'u1', 'u2', 'u3'):
         assert_allclose(
             graph.columns[name][:n], offline.columns[name], rtol=0, atol=1e-9, err_msg=name)
+
+
+@pytest.mark.parametrize('over', [{'compass.source': 'imu'}, {'compass.tilt_compensation': True}])
+def test_omp_launch_refuses_a_compass_on_an_imu_plant_sim_does_not_publish(tmp_path, over):
+    from helpers import run
+    from omp_cli.launch import main
+    from omp_control.config import write_parameters
+
+    config, folder = tmp_path / 'imu.yaml', tmp_path / 'run'
+    write_parameters(config, over)
+    code, _, err = run(main, ['--config', str(PAPER), '--config', str(EXPERIMENT), '--config',
+                              str(config), '--record', str(folder)])
+    assert code == 2 and not folder.exists()
+    assert err.splitlines() == [
+        'omp-launch: error: plant.imu: must be true: the compass takes /imu/data '
+        '(compass.source imu or compass.tilt_compensation), which plant_sim publishes only then']
