@@ -453,3 +453,39 @@ def test_omp_launch_refuses_a_compass_on_an_imu_plant_sim_does_not_publish(tmp_p
     assert err.splitlines() == [
         'omp-launch: error: plant.imu: must be true: the compass takes /imu/data '
         '(compass.source imu or compass.tilt_compensation), which plant_sim publishes only then']
+
+
+@pytest.mark.nodes
+@pytest.mark.parametrize('over', [{'compass.source': 'imu'}, {'compass.tilt_compensation': True}])
+def test_the_compass_survives_generated_imus(tmp_path, domain, over):
+    """Whatever comes on /imu/data (and /imu/mag): a heading is a unit quaternion, a variance."""
+    from helpers import drain
+    from hypothesis import given
+    from hypothesis import strategies as st
+    from omp_nodes.compass import CompassNode
+    from test_fuzz import EXTREMES, FUZZ, imus, stamped_triples
+
+    variances = st.one_of(st.floats(), st.sampled_from(EXTREMES + [-1.0]))
+    published = []
+    with in_process(CompassNode, tmp_path, domain, over) as (node, out):
+        @FUZZ
+        @given(imus(), variances, variances, stamped_triples(Imu, 'linear_acceleration'),
+               stamped_triples(MagneticField, 'magnetic_field'))
+        def feed(orient, first, yaw_variance, gravity, field):
+            orient.orientation_covariance[0], orient.orientation_covariance[8] = first, yaw_variance
+            gravity.linear_acceleration_covariance[0] = first
+            if node.tilt_compensation:
+                node.on_gravity(gravity)
+                node.on_field(field)
+            else:
+                node.on_imu(orient)
+            for m in drain(out, topics.HEADING):
+                o = m.orientation
+                q = (o.x, o.y, o.z, o.w)
+                assert all(math.isfinite(c) for c in q) and abs(math.hypot(*q) - 1.0) < 1e-9, q
+                variance = m.orientation_covariance[8]
+                assert math.isfinite(variance) and variance >= 0.0, variance
+                published.append(m)
+
+        feed()
+        assert node.dropped > 0 and published
