@@ -472,7 +472,8 @@ def test_the_compass_survives_generated_imus(tmp_path, domain, over):
         @given(imus(), variances, variances, stamped_triples(Imu, 'linear_acceleration'),
                stamped_triples(MagneticField, 'magnetic_field'))
         def feed(orient, first, yaw_variance, gravity, field):
-            orient.orientation_covariance[0], orient.orientation_covariance[8] = first, yaw_variance
+            orient.orientation_covariance[0] = first
+            orient.orientation_covariance[8] = yaw_variance
             gravity.linear_acceleration_covariance[0] = first
             if node.tilt_compensation:
                 node.on_gravity(gravity)
