@@ -10,11 +10,12 @@ config/paper_experiment.yaml and config/camera_features.yaml's taped line on a g
 Table 1's gains) on the plant of omp_sim.floor. Nelder-Mead on the logarithms of the motors'
 dead-zone, the Coulomb friction, the floor's slope and the width of the tape sections (the
 rollers' ripple, the gears' backlash and the traction held at KNOBS' values), against the
-squared log-ratios of omp_sim.metrics.experiment_figures to the paper's: the largest |e_x|,
+squared log-ratios of omp_sim.metrics.experiment_figures, filtered as the paper's were
+(omp_sim.lowpass at --lowpass), to the paper's: the largest |e_x|,
 |e_y|, |e_theta| the master measured (Figs 13-15), and, weighted by --speed-weight, the widths
 of the speed and angular speed ranges (Figs 16-17), averaged over the laps of --seeds seeds
 (the noise and the floor differ; run in parallel). Prints each evaluation (its ratios to the
-paper, each the seeds' median) and the best set, the one config/paper_floor.yaml holds.
+paper, raw and filtered, each the seeds' median) and the best set.
 
 --sensitivity: the figures (the seeds' medians) with each of config/paper_floor.yaml's
 disturbances alone on the taped, grained track, then all together: which one dominates;
@@ -35,6 +36,7 @@ sys.path.insert(0, str(REPO))
 import numpy as np  # noqa: E402
 from omp_control.config import config_from_parameters, load_config  # noqa: E402
 from omp_sim.components import simulate_components  # noqa: E402
+from omp_sim.lowpass import CUTOFF  # noqa: E402
 from omp_sim.metrics import (  # noqa: E402
     experiment_figures, LATE_FROM, paper_experiment_figures)
 from scipy.optimize import minimize  # noqa: E402
@@ -55,15 +57,21 @@ KNOBS = {'plant.dead_zone': 0.0447, 'plant.coulomb': 0.01, 'plant.floor_slope': 
 HELD = {'plant.ripple': 0.04, 'plant.rollers': 12, 'plant.backlash': 0.02, 'plant.mu': 0.6}
 
 
-def figures(params: dict) -> np.ndarray:
-    """Return experiment_figures of a run of ``params`` (NaN where the run has none)."""
-    ours = experiment_figures(simulate_components(config_from_parameters(params)))
-    return np.full(5, np.nan) if ours is None else ours
+def figures(params: dict, cutoffs: tuple = (None, CUTOFF)) -> np.ndarray:
+    """
+    Return experiment_figures of a run of ``params``, raw and filtered: (len(cutoffs), 5).
+
+    A row for each of ``cutoffs`` [Hz] (None: raw); NaN where the run has none.
+    """
+    result = simulate_components(config_from_parameters(params))
+    rows = [experiment_figures(result, cutoff=c) for c in cutoffs]
+    return np.array([np.full(5, np.nan) if r is None else r for r in rows])
 
 
-def medians(params: dict, seeds: int, pool) -> np.ndarray:
-    """Return the seeds' median figures of ``params`` (run.seed 1..seeds)."""
-    runs = list(pool.map(figures, [{**params, 'run.seed': s} for s in range(1, seeds + 1)]))
+def medians(params: dict, seeds: int, pool, cutoffs: tuple = (None, CUTOFF)) -> np.ndarray:
+    """Return the seeds' median ``figures`` of ``params`` (run.seed 1..seeds)."""
+    runs = list(pool.map(figures, [{**params, 'run.seed': s} for s in range(1, seeds + 1)],
+                         [cutoffs] * seeds))
     return np.median(np.array(runs), axis=0)
 
 
@@ -82,8 +90,8 @@ def sensitivity(duration: float, seeds: int, docs: bool = False) -> None:
         value = ', '.join(f'{f.split(".")[1]} {floor[f]:g}' for f in fields)
         rows.append((f'{name} ({value})', {**plain, **{f: floor[f] for f in fields}}))
     rows.append(('all: config/paper_floor.yaml', {**floor, 'simulation.duration': duration}))
-    title = (f'medians of {seeds} seeds over {duration:g} s, from {LATE_FROM:g} s; '
-             'the ratio to the paper in brackets')
+    title = (f'medians of {seeds} seeds over {duration:g} s, from {LATE_FROM:g} s, raw and '
+             f'filtered ({CUTOFF:g} Hz, omp_sim.lowpass); the ratios to the paper in brackets')
     header = ['disturbance', 'max abs e_x [mm]', 'max abs e_y [mm]', 'max abs e_theta [deg]',
               'speed range [mm/s]', 'angular speed range [rad/s]']
     print(title)
@@ -93,9 +101,9 @@ def sensitivity(duration: float, seeds: int, docs: bool = False) -> None:
     table = []
     with ProcessPoolExecutor(2) as pool:
         for name, params in rows:
-            ours = medians(params, seeds, pool)
-            table.append([name, *(f'{o * s:.3g} ({o / t:.2f})'
-                                  for o, s, t in zip(ours, scale, target))])
+            raw, filtered = medians(params, seeds, pool)
+            table.append([name, *(f'{r * s:.3g}, {f * s:.3g} ({r / t:.2f}, {f / t:.2f})'
+                                  for r, f, s, t in zip(raw, filtered, scale, target))])
             print('| ' + ' | '.join(table[-1]) + ' |', flush=True)
     if docs:
         write_results('floor.md', 'bench/calibrate_floor.py',
@@ -109,6 +117,9 @@ def main() -> None:
     parser.add_argument('--seeds', type=int, default=3, help='runs an evaluation (run.seed 1..N)')
     parser.add_argument('--speed-weight', type=float, default=0.1,
                         help="weight of the speed ranges' misfit against the errors'")
+    parser.add_argument('--lowpass', type=float, default=CUTOFF, metavar='HZ',
+                        help="the cut-off of the paper's post-processing the figures are "
+                             'fitted through (omp_sim.lowpass)')
     parser.add_argument('--sensitivity', action='store_true',
                         help="each of config/paper_floor.yaml's disturbances alone, then all")
     parser.add_argument('--docs', action='store_true',
@@ -125,14 +136,15 @@ def main() -> None:
     def cost(z):
         params = {**base, **{n: float(f'{KNOBS[n] * math.exp(v):.3g}') for n, v in zip(names, z)}}
         runs = np.array(list(pool.map(
-            figures, [{**params, 'run.seed': s} for s in range(1, args.seeds + 1)])))
-        misfit = np.sum(weight * np.log(runs / target) ** 2, axis=1)
+            figures, [{**params, 'run.seed': s} for s in range(1, args.seeds + 1)],
+            [(None, args.lowpass)] * args.seeds)))  # (seeds, raw and filtered, 5)
+        misfit = np.sum(weight * np.log(runs[:, 1] / target) ** 2, axis=1)
         J = float(np.mean(misfit)) if np.all(np.isfinite(misfit)) else 1e3
         ours = np.median(runs, axis=0)
         seen.append((J, {n: params[n] for n in names}, ours))
-        ratios = ' '.join(f'{o / t:.2f}' for o, t in zip(ours, target))
+        ratios = ' '.join(f'{r / t:.2f},{f / t:.2f}' for r, f, t in zip(*ours, target))
         print(f'{len(seen):3d} J {J:7.3f}  ' + '  '.join(f'{n} {params[n]:.3g}' for n in names)
-              + '  ->  ' + ratios, flush=True)
+              + '  ->  raw,filtered ' + ratios, flush=True)
         return J
 
     z0 = np.zeros(len(names))
@@ -141,7 +153,9 @@ def main() -> None:
              options={'maxfev': args.runs, 'initial_simplex': simplex})
     pool.shutdown()
     J, best, ours = min(seen, key=lambda s: s[0])
-    print('best', f'{J:.3f}', best, 'ratios to the paper', np.round(ours / target, 2).tolist())
+    print('best', f'{J:.3f}', best, 'ratios to the paper raw',
+          np.round(ours[0] / target, 2).tolist(),
+          'filtered', np.round(ours[1] / target, 2).tolist())
 
 
 if __name__ == '__main__':

@@ -41,7 +41,7 @@ from omp_bag.reader import BagReader  # noqa: E402
 from omp_cli.api.command import (  # noqa: E402
     checked_file, command, EXIT_INTERRUPTED, finite, Parser)
 from omp_cli.api.progress import ProgressBar  # noqa: E402
-from omp_cli.plot import load_run, resolve  # noqa: E402
+from omp_cli.api.recorded_run import load_run, resolve  # noqa: E402
 from omp_control.config import load_config, SimConfig  # noqa: E402
 from omp_control.errors import ConfigError  # noqa: E402
 from omp_control.model import drive_directions, wheel_positions  # noqa: E402

@@ -6,7 +6,9 @@ trajectory.csv. The run's parameters come from ``--config`` files or, by default
 ``params.yaml`` that omp-sim and omp-launch write into the run folder. The figures are drawn
 from the data: the errors from the recorded ground truth (a bag) or the CSV's columns, with the
 paper's experimental bands drawn in; where the record has a gap (a bag's missing split file)
-the lines break instead of joining its two ends. DIR must be empty or new (``--overwrite``
+the lines break instead of joining its two ends. With ``--lowpass`` the series of Figs 13-17
+are also drawn filtered as the paper's were (omp_sim.lowpass), to set a robot's own run beside
+the paper the same way. DIR must be empty or new (``--overwrite``
 writes into a folder holding anything already); bad input prints one line and exits with
 status 2, writing nothing.
 """
@@ -17,46 +19,11 @@ from pathlib import Path
 import sys
 
 import numpy as np
-from omp_bag.reader import BagReader
-from omp_cli.api.command import checked_folder, command, Parser, warn_of
-from omp_control.config import load_config, SimConfig
-from omp_control.errors import ConfigError
-from omp_ros.recorded import trajectory_from_bag
-from omp_sim.trajectory import Trajectory
+from omp_cli.api.command import checked_folder, command, Parser
+from omp_cli.api.recorded_run import add_lowpass, checked_lowpass, load_run, resolve
+from omp_control.config import load_config
 
 GAP = 3.0  # [steps] samples further apart than this many of the record's usual step: a gap
-
-
-def resolve(path: Path) -> tuple[Path, Path]:
-    """
-    Return (the data to plot, the run folder whose params.yaml describes it) for RUN.
-
-    A run folder gives its bag, or its trajectory.csv when it has no bag.
-    """
-    path = path.resolve()
-    if not path.exists():
-        raise ConfigError('RUN', f'{path} does not exist')
-    if path.is_dir() and not any(path.glob('*.mcap')):
-        for data in (path / 'bag', path / 'trajectory.csv'):
-            if data.exists():
-                return data, path
-        raise ConfigError('RUN', f'{path} holds no bag, .mcap file or trajectory.csv')
-    if path.suffix == '.csv':
-        return path, path.parent
-    BagReader(path)  # a bag folder or an MCAP file, else the error says what it is not
-    return path, (path.parent if path.is_dir() else path.parent.parent)
-
-
-def load_run(path: Path, cfg: SimConfig, prog: str = 'omp-plot') -> Trajectory:
-    """Return a Trajectory from a trajectory.csv or a bag (``prog`` says what is wrong)."""
-    if path.suffix == '.csv':
-        return Trajectory.read_csv(path, cfg.plant_platform)
-    reader = BagReader(path)
-    warn_of(prog, reader)
-    try:
-        return trajectory_from_bag(reader, cfg)
-    except ValueError as err:
-        raise ConfigError('RUN', str(err)) from None
 
 
 def with_gaps(cols: dict, velocity: np.ndarray) -> tuple[dict, np.ndarray]:
@@ -89,6 +56,7 @@ def parser() -> Parser:
     parser.add_argument(
         '--config', action='append', metavar='FILE',
         help='parameters file(s) of the run (default: params.yaml of the run folder)')
+    add_lowpass(parser, 'Figs 13-17')
     return parser
 
 
@@ -103,9 +71,10 @@ def plot(args) -> int:
     out = checked_folder('--out', Path(args.out), may_hold=args.overwrite)
     cfg = load_config(args.config or [run_folder / 'params.yaml'])
     result = load_run(data, cfg)
+    cutoff = checked_lowpass(args.lowpass, result)
     out.mkdir(parents=True, exist_ok=True)
     cols, velocity = with_gaps(result.columns, result.velocity())
-    for written in write_figures(cols, velocity, out, cfg.path):
+    for written in write_figures(cols, velocity, out, cfg.path, cutoff):
         print(written)
     return 0
 

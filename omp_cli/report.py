@@ -6,19 +6,32 @@ says what was run and how it ended (failed and why, interrupted, the goal reache
 controlled stops and silent nodes, as omp-sim and omp-launch print them), then has the table
 omp-sim prints (omp_cli.api.run_folder.summary_rows: convergence time, steady wheel speeds and
 velocities, errors after convergence against the paper's experimental error bands, the
-velocity ranges against its bands), with the RMS errors, followed by every figure the run has.
+velocity ranges against its bands), with the RMS errors; on the paper's camera lap, the five
+figures of its experiment (Figs 13-17) raw and low-pass filtered as the paper's were, each
+as a ratio to the paper's (summary.json's ``experiment``, or with ``--lowpass HZ`` computed
+anew from the run's data at that cut-off); followed by every figure the run has.
 """
 
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 import sys
 
 from omp_cli.api.command import command, Parser
 from omp_cli.api.figures import ALONG_TRACK, FIGURES
+from omp_cli.api.recorded_run import add_lowpass, checked_lowpass, load_run, resolve
 from omp_cli.api.run_folder import cells, format_outcome, summary_rows
+from omp_control.config import load_config
 from omp_control.errors import ConfigError
+from omp_sim.metrics import experiment_comparison, EXPERIMENT_FIGURES, LATE_FROM
+
+#: How the report shows each of the experiment's figures: its label, unit and scale
+EXPERIMENT_ROWS = dict(zip(EXPERIMENT_FIGURES, (
+    ('largest abs e_x (Fig 13)', 'mm', 1e3), ('largest abs e_y (Fig 14)', 'mm', 1e3),
+    ('largest abs e_theta (Fig 15)', 'deg', 180.0 / math.pi),
+    ('speed range (Fig 16)', 'mm/s', 1e3), ('angular speed range (Fig 17)', 'rad/s', 1.0))))
 
 
 def report(summary: dict, figures: list[str]) -> str:
@@ -49,11 +62,31 @@ def report(summary: dict, figures: list[str]) -> str:
         '',
         *table,
         '',
+        *experiment_table(summary.get('experiment')),
         '## Figures',
         '',
         *[f'![{name}]({name}.png)\n' for name in figures],
     ]
     return '\n'.join(lines)
+
+
+def experiment_table(experiment: dict | None) -> list[str]:
+    """Return the lines of the experiment's figures raw and filtered beside the paper's."""
+    if not experiment:
+        return []
+    cutoff = experiment['lowpass_hz']
+    lines = [
+        "## The experiment's figures", '',
+        f"From {experiment['from_s']:g} s, as the paper's experiment plots them: raw, and "
+        f'low-pass filtered at {cutoff:g} Hz (zero phase) as the paper\'s "data filtered by '
+        'low pass filter"; each with its ratio to the paper\'s.', '',
+        '| | raw | filtered | paper | ratio raw | ratio filtered |', '|---|---|---|---|---|---|']
+    for name, (label, unit, scale) in EXPERIMENT_ROWS.items():
+        f = experiment['figures'][name]
+        lines.append(f"| {label} [{unit}] | {f['raw'] * scale:.3g} | {f['filtered'] * scale:.3g}"
+                     f" | {f['paper'] * scale:.3g} | {f['ratio']['raw']:.2f}"
+                     f" | {f['ratio']['filtered']:.2f} |")
+    return [*lines, '']
 
 
 def describe_run(run: dict) -> str:
@@ -104,6 +137,21 @@ def _is_stop(value, *more: str) -> bool:
             and (value.get('rest_s') is None) == (value.get('distance_m') is None))
 
 
+def _is_experiment(value) -> bool:
+    if value is None:
+        return True
+    if not (isinstance(value, dict) and _is_number(value.get('from_s'))
+            and _is_number(value.get('lowpass_hz')) and isinstance(value.get('figures'), dict)):
+        return False
+    figures = value['figures']
+    return all(
+        isinstance(figures.get(name), dict)
+        and all(_is_number(figures[name].get(k)) for k in ('raw', 'filtered', 'paper'))
+        and isinstance(figures[name].get('ratio'), dict)
+        and all(_is_number(figures[name]['ratio'].get(k)) for k in ('raw', 'filtered'))
+        for name in EXPERIMENT_FIGURES)
+
+
 def _is_silence(value) -> bool:
     return (isinstance(value, dict) and isinstance(value.get('node'), str)
             and all(_is_number(value.get(k)) for k in ('from_s', 'to_s', 'periods')))
@@ -116,6 +164,7 @@ OUTCOME = {
     'goal_reached': lambda v: v is None or (_is_stop(v, 'end_distance_m')
                                             and _is_number(v.get('rest_s'))),
     'silences': lambda v: isinstance(v, list) and all(map(_is_silence, v)),
+    'experiment': _is_experiment,
 }
 
 
@@ -142,16 +191,24 @@ def parser() -> Parser:
     parser = Parser(prog='omp-report', description=__doc__.split('\n\n')[0])
     parser.add_argument(
         'run_dir', metavar='RUN_DIR', help='folder written by omp-sim or omp-launch')
+    add_lowpass(parser, "the experiment's figures, from the run's data,")
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
-    return command('omp-report', lambda: write_report(Path(args.run_dir)))
+    return command('omp-report', lambda: write_report(Path(args.run_dir), args.lowpass))
 
 
-def write_report(run_dir: Path) -> int:
+def write_report(run_dir: Path, lowpass: float | None = None) -> int:
     summary = read_summary(run_dir / 'summary.json')
+    if lowpass is not None:
+        data, folder = resolve(run_dir, 'RUN_DIR')
+        result = load_run(data, load_config([folder / 'params.yaml']), 'omp-report', 'RUN_DIR')
+        summary['experiment'] = experiment_comparison(result, checked_lowpass(lowpass, result))
+        if summary['experiment'] is None:
+            raise ConfigError('--lowpass', 'the run has no measured errors to filter (the '
+                                           f"camera's, from the master) after {LATE_FROM:g} s")
     figures = [name for name in (*FIGURES, ALONG_TRACK) if (run_dir / f'{name}.png').is_file()]
     (run_dir / 'report.md').write_text(report(summary, figures) + '\n', encoding='utf-8')
     print(run_dir / 'report.md')

@@ -7,6 +7,7 @@ import math
 import numpy as np
 from omp_control.config import build_path
 from omp_control.paths import closest_along, ReferencePath
+from omp_sim.lowpass import CUTOFF, lowpass
 from omp_sim.trajectory import Trajectory
 
 #: The convergence band: |e_x| and |e_y| within 1 mm, |e_theta| within 1 deg.
@@ -101,6 +102,11 @@ def control_metrics(t: np.ndarray, e_p: np.ndarray, u: np.ndarray, u_max: float)
     return out
 
 
+#: The figures of the paper's experiment (Figs 13-17), in ``experiment_figures``' order
+EXPERIMENT_FIGURES = ('max_abs_e_x_m', 'max_abs_e_y_m', 'max_abs_e_theta_rad', 'speed_range_m_s',
+                      'angular_speed_range_rad_s')
+
+
 def paper_experiment_figures() -> np.ndarray:
     """Return the paper's experiment as ``experiment_figures`` (Figs 13-17) [m, m, rad, .., ..]."""
     band = PAPER['error_band']
@@ -108,28 +114,59 @@ def paper_experiment_figures() -> np.ndarray:
     return np.array([band['x_m'], band['y_m'], band['theta_rad'], v[1] - v[0], w[1] - w[0]])
 
 
-def experiment_figures(result: Trajectory, start: float = LATE_FROM) -> np.ndarray | None:
+def experiment_figures(result: Trajectory, start: float = LATE_FROM,
+                       cutoff: float | None = None) -> np.ndarray | None:
     """
     Return what the paper's experiment plots of a camera run, from ``start`` [s], or None.
 
     As a real platform can know them: the largest |e_x|, |e_y|, |e_theta| the master measured
     (eq 25, from the camera's e1, e2, e3 and the compass; Figs 13-15), and the widths of the
     ranges of the speed and the angular speed of eq 6 from the wheels (Figs 16-17), in the
-    order [m, m, rad, m/s, rad/s]; the raw series (the paper's were "filtered by low pass
-    filter", Sec. 6, of no stated kind). None when the run has no measured errors from
-    ``start``.
+    order of EXPERIMENT_FIGURES [m, m, rad, m/s, rad/s]. Raw, or with ``cutoff`` [Hz] as the
+    paper's were, "filtered by low pass filter" (Sec. 6): each whole series through
+    omp_sim.lowpass, then the window. None when the run has no measured errors from ``start``.
     """
     if 'e_x_meas' not in result.columns:
         raise ValueError("experiment_figures needs a run with the master's measurements")
     after = result.t >= start
-    measured = result.array('e_x_meas', 'e_y_meas', 'e_theta_meas')[after]
-    measured = measured[np.all(np.isfinite(measured), axis=1)]  # periods without the line
-    if not measured.size:
+    measured = result.array('e_x_meas', 'e_y_meas', 'e_theta_meas')
+    if not np.all(np.isfinite(measured[after]), axis=1).any():
         return None
-    velocity = result.velocity()[after]
-    return np.concatenate([np.abs(measured).max(axis=0),
-                           np.ptp([np.hypot(velocity[:, 0], velocity[:, 1]), velocity[:, 2]],
-                                  axis=1)])
+    velocity = result.velocity()
+    speeds = np.column_stack([np.hypot(velocity[:, 0], velocity[:, 1]), velocity[:, 2]])
+    if cutoff is not None:
+        period = float(np.median(np.diff(result.t)))  # [s]
+        measured, speeds = lowpass(measured, period, cutoff), lowpass(speeds, period, cutoff)
+    measured = measured[after]
+    measured = measured[np.all(np.isfinite(measured), axis=1)]  # periods without the line
+    return np.concatenate([np.abs(measured).max(axis=0), np.ptp(speeds[after], axis=0)])
+
+
+def experiment_comparison(result: Trajectory, cutoff: float = CUTOFF) -> dict | None:
+    """
+    Return the experiment's five figures of a camera run beside the paper's, or None.
+
+    By EXPERIMENT_FIGURES' name: ``raw`` and ``filtered`` (``experiment_figures`` without and
+    with the ``cutoff`` [Hz]), the ``paper``'s, and ``ratio``, each of ours over the paper's
+    (raw and filtered); with the window's start ``from_s`` and the ``lowpass_hz``. None for a
+    run without the master's measurements from LATE_FROM.
+    """
+    if 'e_x_meas' not in result.columns:
+        return None
+    raw = experiment_figures(result)
+    if raw is None:
+        return None
+    try:
+        filtered = experiment_figures(result, cutoff=cutoff)
+    except ValueError:  # too few measurements to filter
+        return None
+    paper = paper_experiment_figures()
+    return {
+        'from_s': LATE_FROM, 'lowpass_hz': cutoff,
+        'figures': {name: {
+            'raw': float(r), 'filtered': float(f), 'paper': float(p),
+            'ratio': {'raw': float(r / p), 'filtered': float(f / p)}}
+            for name, r, f, p in zip(EXPERIMENT_FIGURES, raw, filtered, paper)}}
 
 
 def summarize(
@@ -300,7 +337,9 @@ def trajectory_summary(result: Trajectory, params: dict) -> dict:
     end of an open path is the goal reached (``goal_reached``), not a failure; with the
     camera's ``line_found``, a run whose camera never saw the line says so; with the camera, how
     far the along-track estimate strays (``along_track_error``); and under ``control`` the
-    figures that compare control laws (``control_metrics``).
+    figures that compare control laws (``control_metrics``); on the paper's case
+    (``is_papers_case``), under ``experiment``, its five figures raw and filtered beside the
+    paper's (``experiment_comparison``; None for a run without the camera).
     """
     rest_speed, rest_rate = params['master.rest_speed'], params['master.rest_rate']
     along = along_track_error(result, build_path(params))
@@ -323,4 +362,5 @@ def trajectory_summary(result: Trajectory, params: dict) -> dict:
     summary['control'] = control_metrics(
         result.t, result.array('e_x', 'e_y', 'e_theta'), result.array('u1', 'u2', 'u3'),
         params['plant.u_max'])
+    summary['experiment'] = experiment_comparison(result) if is_papers_case(params) else None
     return summary

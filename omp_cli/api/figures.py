@@ -6,6 +6,11 @@ figures can be drawn for any run that has those columns (see omp_sim.trajectory.
 A camera run (with the master's along-track estimate ``s_est``) also gets ALONG_TRACK: the
 estimate's error against the arc length of the path's point nearest the platform, on its
 branch.
+
+Figs 13-17 put a run beside the paper's experimental bands as the paper plots them: with a
+``lowpass`` cut-off, the series the experiment plots (the measured errors, the speeds) raw and
+filtered as the paper's were (omp_sim.lowpass); the start's transient in a panel of its own,
+the rest from LATE_FROM on an axis that the steady band fills.
 """
 
 from __future__ import annotations
@@ -23,7 +28,8 @@ matplotlib.use('Agg')  # files only, no display
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from omp_control.paths import closest_along, ReferencePath  # noqa: E402
-from omp_sim.metrics import PAPER, STEADY_WINDOW  # noqa: E402
+from omp_sim.lowpass import lowpass as zero_phase  # noqa: E402
+from omp_sim.metrics import LATE_FROM, PAPER, STEADY_WINDOW  # noqa: E402
 
 FIGURES = (
     'path', 'posture_error', 'backstepping_error', 'wheel_speeds', 'tracking_errors_bands',
@@ -31,29 +37,35 @@ FIGURES = (
 ALONG_TRACK = 'along_track'
 
 
+BAND_MARGIN = 0.6  # [1] the steady panel shows this share of a band beyond either edge
+
+
 def write_figures(
     cols: dict[str, np.ndarray], velocity: np.ndarray, out_dir: str | Path,
-    path: ReferencePath | None = None
+    path: ReferencePath | None = None, lowpass: float | None = None
 ) -> list[Path]:
     """
     Write the seven figures (FIGURES) into ``out_dir``; velocity is q_C' (N, 3).
 
-    With the run's ``path``, a camera run's ALONG_TRACK too. Returns the paths.
+    With the run's ``path``, a camera run's ALONG_TRACK too; with ``lowpass`` [Hz], Figs 13-17
+    also filtered at that cut-off. Returns the paths.
     """
     out_dir = Path(out_dir)
+    smooth = _smoother(cols['t'], lowpass)
+    speed = np.hypot(velocity[:, 0], velocity[:, 1])
     draw = {
         'path': lambda: _path(cols),  # Fig 9
         'posture_error': lambda: _posture_error(cols),  # Fig 10
         'backstepping_error': lambda: _backstepping_error(cols),  # Fig 11
         'wheel_speeds': lambda: _wheel_speeds(cols),  # Fig 12
-        'tracking_errors_bands': lambda: _tracking_errors_bands(cols),  # Figs 13-15
+        'tracking_errors_bands': lambda: _tracking_errors_bands(cols, smooth),  # Figs 13-15
         'linear_velocity': lambda: _velocity(  # Fig 16
-            cols['t'], np.hypot(velocity[:, 0], velocity[:, 1]), 'v_C [m/s]',
-            'linear_velocity_band_m_s', PAPER['steady_linear_velocity_m_s'],
-            'Linear velocity of the platform'),
+            cols['t'], speed, smooth(speed), 'v_C [m/s]', 'linear_velocity_band_m_s',
+            PAPER['steady_linear_velocity_m_s'], 'Linear velocity of the platform'),
         'angular_velocity': lambda: _velocity(  # Fig 17
-            cols['t'], velocity[:, 2], 'w_C [rad/s]', 'angular_velocity_band_rad_s',
-            PAPER['steady_angular_velocity_rad_s'], 'Angular velocity of the platform'),
+            cols['t'], velocity[:, 2], smooth(velocity[:, 2]), 'w_C [rad/s]',
+            'angular_velocity_band_rad_s', PAPER['steady_angular_velocity_rad_s'],
+            'Angular velocity of the platform'),
     }
     written = [_save(draw[name](), out_dir, name) for name in FIGURES]
     s_est = cols.get('s_est')
@@ -129,46 +141,101 @@ def _wheel_speeds(cols):
     return fig
 
 
-def _tracking_errors_bands(cols):
-    """Figs 13-15: the errors (and the measured ones) inside the paper's experimental bands."""
+def _smoother(t: np.ndarray, cutoff: float | None):
+    """Return the filter of a series sampled at ``t`` at ``cutoff`` [Hz] (None: no filter)."""
+    if cutoff is None or len(t) < 2:
+        return lambda values: None
+    period = float(np.median(np.diff(t)))  # [s]
+    return lambda values: zero_phase(values, period, cutoff)
+
+
+def _split_panels(rows: int, t: np.ndarray, height: float):
+    """
+    Return a figure and its axes (rows, 2): the start's transient, then the steady part.
+
+    The right-hand panels from LATE_FROM on (none for a run that ends before it: axes (rows, 1)).
+    """
+    steady = t.size and t[-1] > LATE_FROM
+    fig, axes = plt.subplots(rows, 2 if steady else 1, squeeze=False, figsize=(9, height),
+                             gridspec_kw={'width_ratios': [1, 3]} if steady else None)
+    return fig, axes
+
+
+def _draw(axes, t: np.ndarray, series: list, band: tuple[float, float], reference=None) -> None:
+    """
+    Draw ``series`` ((values, style) each) on a row of ``_split_panels`` with the paper's band.
+
+    The transient panel scales to the data; the steady one fills BAND_MARGIN of the band
+    beyond either edge, widened to what the last series (the filtered one, or the raw) spans.
+    """
+    late = t >= LATE_FROM
+    panels = [~late, late] if len(axes) == 2 else [np.ones(t.shape, dtype=bool)]
+    for ax, rows in zip(axes, panels):
+        for values, style in series:
+            ax.plot(t[rows], values[rows], **style)
+        if reference is not None:
+            ax.axhline(reference, color='k', ls=':', lw=1, label="paper's simulation")
+        for edge in band:
+            ax.axhline(edge, color='C3', ls='--', lw=1)
+        ax.grid(alpha=0.3)
+    ax = axes[-1]
+    ax.plot([], [], color='C3', ls='--', label="paper's experimental band")
+    if len(axes) == 2:
+        lo, hi = band
+        margin = BAND_MARGIN * (hi - lo)
+        shown = series[-1][0][late]
+        shown = shown[np.isfinite(shown)]
+        low, high = lo - margin, hi + margin
+        if shown.size:
+            low, high = min(low, shown.min()), max(high, shown.max())
+        ax.set_ylim(low - 0.02 * (high - low), high + 0.02 * (high - low))
+        axes[0].set_title(f'from the start to {LATE_FROM:g} s', fontsize=8)
+        ax.set_title(f'from {LATE_FROM:g} s, on the steady band', fontsize=8)
+
+
+def _tracking_errors_bands(cols, smooth):
+    """Figs 13-15: the errors (measured: raw and filtered) beside the paper's bands."""
     band = PAPER['error_band']
-    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(7, 6))
-    for ax, (name, scale, label, b) in zip(
+    t = cols['t']
+    fig, axes = _split_panels(3, t, 7.0)
+    for row, (name, scale, label, b) in zip(
         axes,
         [
             ('e_x', 1e3, 'e_x [mm]', band['x_m'] * 1e3),
             ('e_y', 1e3, 'e_y [mm]', band['y_m'] * 1e3),
             ('e_theta', 180 / np.pi, 'e_theta [deg]', np.degrees(band['theta_rad']))],
     ):
-        ax.plot(cols['t'], cols[name] * scale, lw=1, label='ours')
-        if f'{name}_meas' in cols:
-            ax.plot(
-                cols['t'], cols[f'{name}_meas'] * scale, lw=0.7, alpha=0.6,
-                label='measured (camera, compass)')
-        for sign in (-1, 1):
-            ax.axhline(
-                sign * b, color='C3', ls='--', lw=1,
-                label="paper's experiment" if sign > 0 else None)
-        ax.set_ylim(-3 * b, 3 * b)
-        ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7, loc='upper right')
-    axes[0].set_title("Tracking errors and the paper's experimental bands (Figs 13-15)")
-    axes[-1].set_xlabel('t [s]')
+        series = [(cols[name] * scale, {'lw': 1, 'label': 'ours (true)'})]
+        measured = cols.get(f'{name}_meas')
+        if measured is not None:
+            series.append((measured * scale, {'lw': 0.7, 'alpha': 0.5,
+                                              'label': 'measured (camera, compass)'}))
+            filtered = smooth(measured)
+            if filtered is not None:
+                series.append((filtered * scale, {'lw': 1.4, 'color': 'C2',
+                                                  'label': 'measured, low-pass filtered'}))
+        _draw(row, t, series, (-b, b))
+        row[0].set_ylabel(label)
+    axes[0, -1].legend(fontsize=7, loc='upper right')
+    fig.suptitle("Tracking errors and the paper's experimental bands (Figs 13-15)", fontsize=10)
+    for ax in axes[-1]:
+        ax.set_xlabel('t [s]')
     return fig
 
 
-def _velocity(t, values, unit: str, key: str, paper_value: float, title: str):
-    """Figs 16-17: a velocity of the platform, the paper's value and its band (PAPER[key])."""
-    fig, ax = plt.subplots(figsize=(7, 4))
-    ax.plot(t, values, lw=1, label='ours')
-    ax.axhline(paper_value, color='k', ls=':', lw=1, label="paper's simulation")
-    for edge in PAPER[key]:
-        ax.axhline(edge, color='C3', ls='--', lw=1)
-    ax.plot([], [], color='C3', ls='--', label="paper's experimental band")
-    ax.set(xlabel='t [s]', ylabel=unit, title=title)
-    ax.legend(fontsize=7)
-    ax.grid(alpha=0.3)
+def _velocity(t, values, filtered, unit: str, key: str, paper_value: float, title: str):
+    """Figs 16-17: a velocity of the platform (raw, filtered), the paper's value and band."""
+    fig, axes = _split_panels(1, t, 4.0)
+    series = [(values, {'lw': 0.8 if filtered is not None else 1,
+                        'alpha': 0.5 if filtered is not None else 1.0, 'label': 'ours'})]
+    if filtered is not None:
+        series.append((filtered, {'lw': 1.4, 'color': 'C2', 'label': 'ours, low-pass filtered'}))
+    _draw(axes[0], t, series, PAPER[key], paper_value)
+    axes[0, 0].set_ylabel(unit)
+    for ax in axes[0]:
+        ax.set_xlabel('t [s]')
+    axes[0, -1].legend(fontsize=7)
+    fig.suptitle(title, fontsize=10)
     return fig
 
 

@@ -98,7 +98,9 @@ def write_run(out: Path, result: Trajectory, summary: dict, params: dict, figure
                 print(f'warning: figures skipped: {missing.message}', file=sys.stderr,
                       flush=True)
             else:
-                write_figures(result.columns, result.velocity(), tmp, build_path(params))
+                experiment = summary.get('experiment')  # the paper's case: Figs 13-17 filtered
+                write_figures(result.columns, result.velocity(), tmp, build_path(params),
+                              experiment['lowpass_hz'] if experiment else None)
 
 
 class Row(NamedTuple):
