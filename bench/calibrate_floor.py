@@ -2,7 +2,7 @@
 Calibrate a real floor to the paper's experiment: the study behind config/paper_floor.yaml.
 
     .venv/bin/python bench/calibrate_floor.py [--runs N] [--duration S] [--seeds N]
-        [--speed-weight W]
+        [--speed-weight W] [--lowpass HZ] [--start FILE]
     .venv/bin/python bench/calibrate_floor.py --sensitivity [--duration S] [--seeds N] [--docs]
 
 The backstepping camera loop of the experiment (config/paper_circle.yaml,
@@ -120,6 +120,9 @@ def main() -> None:
     parser.add_argument('--lowpass', type=float, default=CUTOFF, metavar='HZ',
                         help="the cut-off of the paper's post-processing the figures are "
                              'fitted through (omp_sim.lowpass)')
+    parser.add_argument('--start', type=Path, metavar='FILE',
+                        help="start from the knobs' values in a parameters file "
+                             '(default: KNOBS; config/paper_floor.yaml refines that set)')
     parser.add_argument('--sensitivity', action='store_true',
                         help="each of config/paper_floor.yaml's disturbances alone, then all")
     parser.add_argument('--docs', action='store_true',
@@ -129,12 +132,14 @@ def main() -> None:
         return sensitivity(args.duration, args.seeds, args.docs)
     base = {**load_config(FILES).params, **HELD, 'simulation.duration': args.duration}
     target, names = paper_experiment_figures(), list(KNOBS)
+    start = KNOBS if args.start is None else {
+        n: load_config([args.start]).params[n] for n in names}
     weight = np.array([1.0, 1.0, 1.0, args.speed_weight, args.speed_weight])
     seen = []
     pool = ProcessPoolExecutor(2)
 
     def cost(z):
-        params = {**base, **{n: float(f'{KNOBS[n] * math.exp(v):.3g}') for n, v in zip(names, z)}}
+        params = {**base, **{n: float(f'{start[n] * math.exp(v):.3g}') for n, v in zip(names, z)}}
         runs = np.array(list(pool.map(
             figures, [{**params, 'run.seed': s} for s in range(1, args.seeds + 1)],
             [(None, args.lowpass)] * args.seeds)))  # (seeds, raw and filtered, 5)
