@@ -17,6 +17,7 @@ from omp_control.config import config_from_parameters, load_config
 from omp_control.dynamics import Plant
 from omp_sim.components import simulate_components
 from omp_sim.floor import dead_zone, Floor, G, HeightField, make_plant, RoughPlant
+from omp_sim.lowpass import CUTOFF
 from omp_sim.metrics import experiment_figures, paper_experiment_figures
 from omp_sim.sensors import magnetic_field
 import pytest
@@ -166,11 +167,21 @@ def test_the_calibrated_floor_reproduces_the_experiments_bands(seed):
     base = load_config(FLOOR_FILES[:3]).params
     lap = 2 * math.pi * base['path.radius'] / base['reference.v_R']  # [s]
     paper = paper_experiment_figures()
-    ours = experiment_figures(simulate_components(config_from_parameters(
-        {**load_config(FLOOR_FILES).params, 'simulation.duration': lap, 'run.seed': seed})))
+    result = simulate_components(config_from_parameters(
+        {**load_config(FLOOR_FILES).params, 'simulation.duration': lap, 'run.seed': seed}))
+    ours = experiment_figures(result)
     ratio = ours / paper
     assert np.all((ratio[:3] >= 1 / 1.5) & (ratio[:3] <= 1.5)), ratio
     assert ratio[3] < 2.5  # the speed's range: as wide as Fig 16's to 2.5x
+    # filtered as the paper's were: the position errors stay within 1.5x, the speed's range
+    # narrows; the angular speed's range over twice the heading error stays some 15 times
+    # the paper's at any cut-off, which is why Figs 15 and 17 cannot both be had
+    for cutoff in (2.0, CUTOFF, 0.1):
+        filtered = experiment_figures(result, cutoff=cutoff) / paper
+        assert np.all((filtered[:2] >= 1 / 1.5) & (filtered[:2] <= 1.5)), (cutoff, filtered)
+        assert filtered[3] < ratio[3] and filtered[4] < ratio[4], (cutoff, filtered)
+        coupling = filtered[4] / filtered[2]  # over the paper's
+        assert coupling > 10.0, (cutoff, filtered)
     clean = experiment_figures(simulate_components(config_from_parameters(
         {**base, 'simulation.duration': 40.0, 'run.seed': seed,
          'track.section_width': base['camera.line_width']})))
