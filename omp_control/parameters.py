@@ -432,13 +432,30 @@ CAMERA = _read_by((DETECTOR_NODE, PLANT_NODE, SIM), (  # the calibration
        "image width; the centre column is (width - 1) / 2 (the paper's 117)", 8, 4096,
        default=235),
     _i('camera.height', 'px', 'image height', 8, 4096, default=121),
-    _d('camera.metres_per_pixel', 'm/px', 'floor distance per pixel (calibration)',
-       high=0.1, positive=True, default=0.0005),
+    _d('camera.metres_per_pixel', 'm/px', "floor distance per pixel (the ideal camera's "
+       "calibration; with camera.model pinhole the resolution of the line detector's floor "
+       'grid)', high=0.1, positive=True, default=0.0005),
     _a('camera.mount_offset', 'm',
-       'floor point under the image centre, in the platform frame x, y', (2,), low=-1.0,
-       high=1.0, default=(0.0, 0.0)),
+       "the ideal camera's floor point under the image centre, in the platform frame x, y",
+       (2,), low=-1.0, high=1.0, default=(0.0, 0.0)),
     _d('camera.line_width', 'm', 'width of the dark line on the floor', high=1.0, positive=True,
        default=0.019),
+    _s('camera.model', "ideal: the paper's camera straight down (camera.metres_per_pixel, "
+       'camera.mount_offset); pinhole: camera.K, camera.D, camera.mount_pose, camera.mirrored '
+       '(a CameraInfo on /camera/camera_info replaces K and D)', ('ideal', 'pinhole'),
+       default='ideal'),
+    _a('camera.K', 'px', 'pinhole intrinsics fx, fy, cx, cy (the default: the ideal camera '
+       '1 m above the floor)', (4,), low=0.0, high=1e6, default=(2000.0, 2000.0, 117.0, 60.0)),
+    _a('camera.D', '1', 'pinhole plumb_bob distortion k1, k2, p1, p2, k3', (5,), low=-1e3,
+       high=1e3, default=(0.0, 0.0, 0.0, 0.0, 0.0)),
+    _a('camera.mount_pose', 'm, m, m, rad, rad, rad',
+       'pinhole: pose of camera_link (REP 103: x along the optical axis, y left, z up) in '
+       'base_link x, y, z, roll, pitch, yaw (pitch pi/2: straight down)', (6,),
+       low=(-1.0, -1.0, 0.0, -math.pi, -math.pi, -math.pi),
+       high=(1.0, 1.0, 10.0, math.pi, math.pi, math.pi),
+       default=(0.0, 0.0, 1.0, 0.0, math.pi / 2, 0.0)),
+    _b('camera.mirrored', 'pinhole: the image columns are the sensor columns in reverse (the '
+       "ideal camera's are)", default=True),
     _i('camera.floor_level', 'grey', 'grey level of the floor', 0, 255, default=200),
     _i('camera.line_level', 'grey', 'grey level of the line', 0, 255, default=40),
     _d('camera.noise_std', 'grey', 'standard deviation of the pixel noise', low=0.0, high=128.0,

@@ -26,7 +26,7 @@ from omp_bag.reader import BagMessage
 from omp_bag.typesupport import split
 from omp_control.errors import BadMessage
 from omp_control.model import body_to_world, world_to_body
-from omp_perception.camera import CameraParams
+from omp_perception.camera import CameraParams, DISTORTION_MODELS
 from omp_perception.line_detector import decompressed, grey_image, pixel_bytes
 from omp_ros import topics
 from rclpy.serialization import deserialize_message
@@ -142,23 +142,22 @@ def compressed_to_msg(data: bytes, fmt: str, stamp: int, frame_id: str) -> Compr
 
 def camera_info(camera: CameraParams, stamp: int, frame_id: str) -> CameraInfo:
     """
-    Return the CameraInfo of a calibration: an ideal pinhole looking straight down.
+    Return the CameraInfo of a calibration: its pinhole K and distortion D, no rectification.
 
-    The floor is taken 1 m below the camera (only the ratio of height to focal length is
-    known, metres_per_pixel), so fx = fy = 1 m / metres_per_pixel [px]; the principal point is
-    the image centre; no distortion (plumb_bob, D = 0), no rectification.
+    The ideal camera's is a pinhole looking straight down, IDEAL_HEIGHT up (only the ratio
+    of height to focal length is known, metres_per_pixel), so fx = fy = IDEAL_HEIGHT /
+    metres_per_pixel [px], the principal point the image centre, no distortion (plumb_bob).
     """
-    f = 1.0 / camera.metres_per_pixel  # [px]
-    cx, cy = camera.center  # [px]
+    fx, fy, cx, cy = camera.intrinsics  # [px]
     msg = CameraInfo()
     msg.header.stamp = to_stamp(stamp)
     msg.header.frame_id = frame_id
     msg.height, msg.width = camera.height, camera.width
-    msg.distortion_model = 'plumb_bob'
-    msg.d = [0.0] * 5
-    msg.k = [f, 0.0, cx, 0.0, f, cy, 0.0, 0.0, 1.0]
+    msg.distortion_model = DISTORTION_MODELS[len(camera.distortion)]
+    msg.d = [float(v) for v in camera.distortion]
+    msg.k = [fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0]
     msg.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
-    msg.p = [f, 0.0, cx, 0.0, 0.0, f, cy, 0.0, 0.0, 0.0, 1.0, 0.0]
+    msg.p = [fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0]
     return msg
 
 
@@ -175,7 +174,9 @@ def checked_camera_info(msg: CameraInfo, shape: tuple[int, int]) -> Intrinsics:
     """
     Return the intrinsics of a CameraInfo of the camera's size ``shape`` (height, width).
 
-    BadMessage for another size, or a focal length (K's fx, fy) that is not finite and > 0.
+    BadMessage for another size, a focal length (K's fx, fy) that is not finite and > 0, a
+    distortion model other than plumb_bob (5 numbers D) and rational_polynomial (8), or a D
+    of another length or not finite.
     """
     if (msg.height, msg.width) != shape:
         raise BadMessage(
@@ -185,7 +186,17 @@ def checked_camera_info(msg: CameraInfo, shape: tuple[int, int]) -> Intrinsics:
     fx, fy = k[0], k[4]
     if not (math.isfinite(fx) and math.isfinite(fy) and fx > 0.0 and fy > 0.0):
         raise BadMessage(f'camera_info K has fx = {fx}, fy = {fy}: each must be finite and > 0')
-    return Intrinsics(k, msg.distortion_model, tuple(float(v) for v in msg.d))
+    if not all(math.isfinite(v) for v in k):
+        raise BadMessage(f'camera_info K has a number that is not finite: {list(k)}')
+    models = {name: n for n, name in DISTORTION_MODELS.items()}
+    if msg.distortion_model not in models:
+        raise BadMessage(f'camera_info distortion model {msg.distortion_model!r} unsupported '
+                         f"(one of {', '.join(models)})")
+    d = tuple(float(v) for v in msg.d)
+    if len(d) != models[msg.distortion_model] or not all(math.isfinite(v) for v in d):
+        raise BadMessage(f'camera_info D of {msg.distortion_model} must be '
+                         f'{models[msg.distortion_model]} finite numbers, got {list(d)}')
+    return Intrinsics(k, msg.distortion_model, d)
 
 
 def yaw_to_quaternion(yaw: float) -> tuple[float, float, float, float]:
