@@ -490,8 +490,12 @@ CAMERA = _read_by((DETECTOR_NODE, PLANT_NODE, SIM), (  # the calibration
 ))
 LINE_DETECTOR = _read_by((DETECTOR_NODE, SIM), (
     _a('line_detector.rows', '1',
-       'image rows of points A and B as fractions of the height (0 = top)', (2,), low=0.0,
-       high=1.0, default=(0.1, 0.9)),
+       'image rows of points A and B as fractions of the height (0 = top), with camera.model '
+       'ideal', (2,), low=0.0, high=1.0, default=(0.1, 0.9)),
+    _a('line_detector.ahead', 'm',
+       "with camera.model pinhole: rows A and B as floor distances ahead of the platform's "
+       'centre (base_link x), on a floor grid camera.metres_per_pixel apart (the default: the '
+       "ideal camera's rows)", (2,), low=-10.0, high=10.0, default=(0.024, -0.024)),
     _i('line_detector.band', 'px', 'rows averaged on either side of each detection row', 0, 64,
        default=6),
     _i('line_detector.threshold', 'grey', 'pixels darker than this belong to the line', 1, 255,

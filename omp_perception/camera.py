@@ -40,8 +40,8 @@ IDEAL_HEIGHT = 1.0  # [m] the ideal camera's height above the floor (K's focal l
 OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 #: the distortion models of a CameraInfo the model takes, by their number of coefficients D
 DISTORTION_MODELS = {5: 'plumb_bob', 8: 'rational_polynomial'}
-#: cv2.undistortPoints's stop: iterations [1] and the residual [1] (normalised image)
-UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-14)
+#: cv2.undistortPoints's stop: its iterations [1] (a wide lens' corners: 1e-9 px back)
+UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT, 20, 0.0)
 
 
 def rotation(roll: float, pitch: float, yaw: float) -> np.ndarray:

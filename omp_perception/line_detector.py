@@ -39,15 +39,26 @@ centred on the platform this is eq 24's (c - m_x)(sin e3, cos e3) times metres p
 to a factor cos e3 that the paper drops (1 - 1.4e-3 at 3 deg); the exact form also holds
 with a mount offset.
 
+The rows A and B of the paper's camera (``camera.model`` ideal) are image rows, fractions
+``rows`` of the height. A pinhole camera (tilted, distorted: omp_perception.camera) is first
+rectified to the floor (inverse perspective mapping, ``FloorGrid``): its rows are floor
+distances ``ahead`` of the platform's centre, its columns across the camera's footprint there,
+``camera.metres_per_pixel`` apart, and each frame the camera's pixels are sampled (bilinear)
+at the grid rows measured only. The grid is the image an ideal camera would see, so all of the
+above runs on it unchanged and A, B and m_x give e1, e2, e3 on the floor for any mount. A run
+cut by the edge of the camera's view inside the grid (a grid point it does not see is white)
+counts as one that the image's edge cuts only at the grid's edge.
+
 With ``curvature_rows`` = n the detector also measures rows spread evenly from A to B and
 fits a parabola through the floor points of every measured row that sees the line; its
 curvature at the point nearest the platform is the line's (``Detection.kappa``, NaN with
-fewer than 3 rows).
+fewer than 3 rows), at the nearest of rows A and B for a point beyond them (a camera looking
+ahead: the parabola is the line's only where it was fitted).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 
 import cv2
@@ -131,9 +142,14 @@ def detector_rows(rows, height: int, curvature_rows: int) -> tuple[int, int]:
     a, b = (int(round(f * (height - 1))) for f in rows)
     if b - a < 2:
         raise ConfigError('line_detector.rows', 'row A must be at least 2 rows above row B')
+    checked_curvature_rows(curvature_rows)
+    return a, b
+
+
+def checked_curvature_rows(curvature_rows: int) -> None:
+    """Raise a ConfigError unless ``line_detector.curvature_rows`` is 0 or 3 or more."""
     if 0 < curvature_rows < 3:
         raise ConfigError('line_detector.curvature_rows', 'a curvature needs 3 rows or more')
-    return a, b
 
 
 @dataclass(frozen=True)
@@ -148,6 +164,7 @@ class DetectorParams:
     lost_frames: int = default_of('line_detector.lost_frames')  # [1]
     curvature_rows: int = default_of('line_detector.curvature_rows')  # [1] (0: none)
     contrast: float = default_of('line_detector.contrast')  # [1] (0: the threshold)
+    ahead: tuple[float, float] = default_of('line_detector.ahead')  # [m] A and B (pinhole)
 
     @classmethod
     def from_params(cls, p: dict) -> 'DetectorParams':
@@ -155,7 +172,93 @@ class DetectorParams:
             tuple(p['line_detector.rows']), p['line_detector.band'], p['line_detector.threshold'],
             p['line_detector.min_pixels'], p['line_detector.width_tolerance'],
             p['line_detector.lost_frames'], p['line_detector.curvature_rows'],
-            p['line_detector.contrast'])
+            p['line_detector.contrast'], tuple(p['line_detector.ahead']))
+
+
+class FloorGrid:
+    """
+    The floor under a pinhole camera's rows, rectified: the image the ideal camera would see.
+
+    Its rows lie at base_link x = ``ahead`` (A, then B a whole number of grid rows behind it,
+    the nearest to the second distance) and ``band`` rows beyond either, its columns across
+    the camera's footprint there, both ``camera.metres_per_pixel`` apart: the grid is an ideal
+    camera's image (``camera``, rows growing to the back, columns to the left) whose pixels are
+    floor points. Each frame, ``rectify`` samples the camera's image (bilinear) at the pixels
+    of the grid rows ``rows_used`` (``use_rows``); a grid point the camera does not see is the
+    white 255.
+    ConfigError (line_detector.ahead) for rows the camera does not see or too close together.
+    """
+
+    MAX_COLUMNS = 4096  # [px] the widest grid (the widest image the table allows)
+
+    def __init__(self, camera: CameraParams, ahead: tuple[float, float], band: int):
+        res = camera.metres_per_pixel  # [m/px]
+        x_a, x_b = ahead  # [m]
+        n = int(round((x_a - x_b) / res))  # [px] grid rows from A to B
+        if n < 2:
+            raise ConfigError('line_detector.ahead', f'row A ({x_a} m) must lie at least 2 '
+                              f'grid rows ({2 * res} m) ahead of row B ({x_b} m)')
+        height = n + 1 + 2 * band
+        x_top = x_a + band * res  # [m] the grid's first row
+        x_rows = x_top - res * np.arange(height)  # [m]
+        # across the camera's footprint over those rows, from what its pixels see
+        u, v = np.meshgrid(np.linspace(0.0, camera.width - 1, camera.width // 2),
+                           np.linspace(0.0, camera.height - 1, camera.height // 2))
+        floor_x, floor_y = camera.pixel_to_body(u, v)  # [m] every other pixel's floor point
+        near = np.isfinite(floor_x) & (floor_x <= x_top + res) & (floor_x >= x_rows[-1] - res)
+        if not near.any():
+            raise ConfigError('line_detector.ahead', f'rows from {x_rows[-1]:.4f} to '
+                              f"{x_top:.4f} m ahead are out of the camera's view")
+        y_lo, y_hi = float(floor_y[near].min()), float(floor_y[near].max())  # [m]
+        width = int(math.floor((y_hi - y_lo) / res)) + 1
+        if width > self.MAX_COLUMNS:
+            raise ConfigError('line_detector.ahead', f'the footprint {y_hi - y_lo:.3f} m wide '
+                              f'there is over {self.MAX_COLUMNS} grid columns')
+        self.camera = replace(
+            camera, model='ideal', width=width, height=height,
+            mount_offset=(x_top - res * (height - 1) / 2.0, y_lo + res * (width - 1) / 2.0),
+            K=(), D=(), mount_pose=(), mirrored=False)
+        self.source = camera
+        self.rows = (band, band + n)  # [px] the grid rows of A and B
+        for name, row in zip('AB', self.rows):
+            if not self._pixels(np.array([row]))[1].any():
+                raise ConfigError('line_detector.ahead', f'row {name} at x = '
+                                  f"{x_rows[row]:.4f} m is out of the camera's view")
+        self._image = np.full((height, width), 255, dtype=np.uint8)
+        self.use_rows(np.array(self.rows))  # [px] the grid rows rectified: A and B, so far
+
+    def _pixels(self, rows: np.ndarray):
+        """
+        Return the maps (columns, rows) [px] float32 of grid ``rows``, and which are seen.
+
+        A grid point is seen where its pixel is on the image and sees it (a strong lens'
+        distortion folds points far off the image back into it).
+        """
+        cols, rws = np.meshgrid(np.arange(self.camera.width, dtype=float), rows.astype(float))
+        x, y = self.camera.pixel_to_body(cols, rws)  # [m]
+        cam = self.source
+        u, v = cam.body_to_pixel(x, y)
+        seen = (u >= 0.0) & (u <= cam.width - 1) & (v >= 0.0) & (v <= cam.height - 1)
+        back_x, back_y = cam.pixel_to_body(np.where(seen, u, 0.0), np.where(seen, v, 0.0))
+        seen &= np.hypot(back_x - x, back_y - y) < 0.5 * cam.metres_per_pixel
+        u, v = np.where(seen, u, -1.0), np.where(seen, v, -1.0)  # off the image: the border
+        return (u.astype(np.float32), v.astype(np.float32)), seen
+
+    def use_rows(self, rows: np.ndarray) -> None:
+        """Rectify the grid rows ``rows`` [px] (the detector's bands) from now on."""
+        self.rows_used = rows  # [px]
+        self._maps = self._pixels(rows)[0]
+
+    def rectify(self, image: np.ndarray) -> np.ndarray:
+        """Return the grid image [grey] of a camera image: the rows used, the others 255."""
+        self._image[self.rows_used] = cv2.remap(
+            image, *self._maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+            borderValue=255)
+        return self._image
+
+    def image_pixels(self, cols, rows):
+        """Return the camera pixels (u, v) [px] of grid pixels (columns, rows) [px]."""
+        return self.source.body_to_pixel(*self.camera.pixel_to_body(cols, rows))
 
 
 @dataclass(frozen=True)
@@ -163,9 +266,9 @@ class Detection:
     """One frame's result. When ``found`` is False the other fields are NaN."""
 
     found: bool
-    A: tuple[float, float]  # [px] (column, row) of point A
-    B: tuple[float, float]  # [px] (column, row) of point B
-    m_x: float  # [px] midpoint column
+    A: tuple[float, float]  # [px] (column, row) of point A in the image (the floor grid's)
+    B: tuple[float, float]  # [px] (column, row) of point B in the image (the floor grid's)
+    m_x: float  # [px] midpoint column in the image (the floor grid's)
     e1: float  # [m] platform-frame x of the error vector
     e2: float  # [m] platform-frame y of the error vector
     e3: float  # [rad] heading error theta - theta_r
@@ -243,10 +346,18 @@ class LineDetector:
 
     def __init__(self, detector: DetectorParams, camera: CameraParams):
         self.params, self.camera = detector, camera
+        if camera.ideal:  # the image is the floor grid
+            self._grid = None
+            self._rows = detector_rows(detector.rows, camera.height, detector.curvature_rows)
+        else:
+            self._grid = FloorGrid(camera, detector.ahead, detector.band)
+            self._rows = self._grid.rows
+            checked_curvature_rows(detector.curvature_rows)
+        #: the ideal camera whose image the detector measures: the camera's, or the floor grid
+        self.floor = camera = camera if self._grid is None else self._grid.camera
         h = camera.height
         self._columns_px = np.arange(camera.width)  # [px]
         self._threshold = np.full((h, camera.width), detector.threshold, dtype=np.uint8)
-        self._rows = detector_rows(detector.rows, h, detector.curvature_rows)
         self._mid_row = 0.5 * (self._rows[0] + self._rows[1])
         self._width = width = camera.line_width / camera.metres_per_pixel  # [px] the line's
         self._widths = (width / detector.width_tolerance, width * detector.width_tolerance)
@@ -274,6 +385,8 @@ class LineDetector:
         for k, (lo, hi) in enumerate(zip(*self._bands)):
             self._masks[k, lo:hi] = 1.0
         self._band_rows = np.flatnonzero(self._masks.any(axis=0))  # the image rows measured
+        if self._grid is not None:
+            self._grid.use_rows(self._band_rows)
         # by row, the line's last column [px] and its edges (_edges: start, end, centroid
         # [px] and the settling; None: not yet seen)
         self._track: tuple[dict, dict] | None = None
@@ -301,9 +414,19 @@ class LineDetector:
         """Find the line in a mono8 image of the camera's size, afresh (no track)."""
         return self._detect(image, None)[0]
 
+    def image_points(self, d: Detection) -> list[tuple[float, float]]:
+        """Return the camera image's pixels (column, row) [px] of A, the midpoint and B."""
+        cols = np.array([d.A[0], d.m_x, d.B[0]])
+        rows = np.array([d.A[1], 0.5 * (d.A[1] + d.B[1]), d.B[1]])
+        if self._grid is not None:
+            cols, rows = self._grid.image_pixels(cols, rows)
+        return [(float(c), float(r)) for c, r in zip(cols, rows)]
+
     def _detect(self, image: np.ndarray, track: tuple[dict, dict] | None):
         """Return the frame's Detection and the track it leaves (columns and edges, or None)."""
         (y_A, y_B), y_m = self._rows, self._mid_row
+        if self._grid is not None:
+            image = self._grid.rectify(image)
         found = self._columns(image, track)
         if found is None:
             return NOT_FOUND, None
@@ -320,15 +443,16 @@ class LineDetector:
         e3 = math.atan((x_A - x_B) / (y_A - y_B))  # eq 24
         # in platform-frame metres: the line through the midpoint along AB, and its point
         # nearest the centre
-        ax, ay = self.camera.pixel_to_body(x_A, y_A)
-        bx, by = self.camera.pixel_to_body(x_B, y_B)
-        mx, my = self.camera.pixel_to_body(m_x, y_m)
+        ax, ay = self.floor.pixel_to_body(x_A, y_A)
+        bx, by = self.floor.pixel_to_body(x_B, y_B)
+        mx, my = self.floor.pixel_to_body(m_x, y_m)
         dx, dy = ax - bx, ay - by
         norm = math.hypot(dx, dy)
         dx, dy = dx / norm, dy / norm
         along = -(mx * dx + my * dy)
         foot_x, foot_y = mx + along * dx, my + along * dy
-        kappa = self._curvature(fit, foot_x) if len(fit) >= 3 else math.nan
+        x0 = min(max(foot_x, min(ax, bx)), max(ax, bx))  # [m] within the rows fitted
+        kappa = self._curvature(fit, x0) if len(fit) >= 3 else math.nan
         return Detection(
             True, (x_A, float(y_A)), (x_B, float(y_B)), m_x, float(-foot_x), float(-foot_y), e3,
             held, kappa, len(fit) if math.isfinite(kappa) else 0), (cols, edges)
@@ -342,7 +466,7 @@ class LineDetector:
         2 p2 / (1 + p1^2)^(3/2); positive where the line bends left, as the path's does.
         """
         rows, cols = np.array(seen, dtype=float).T
-        x, y = self.camera.pixel_to_body(cols, rows)
+        x, y = self.floor.pixel_to_body(cols, rows)
         u = x - x0
         powers = u[:, None] ** np.arange(5)  # u^0 .. u^4
         S = powers.sum(axis=0)
@@ -495,7 +619,7 @@ class LineDetector:
         """
         start, end = run[0], run[1]
         lo, hi = self._widths
-        cut = start == 0 or end == self.camera.width
+        cut = start == 0 or end == self.floor.width
         return (end - start) <= hi and ((end - start) >= lo or cut) and run[4] >= MIN_FILL
 
     def _widened(self, run) -> bool:

@@ -1,11 +1,14 @@
 """Camera rendering, the line detector (eq 24) and the compass, against known geometry."""
 
+import dataclasses
+import functools
 import math
 
 from helpers import PAPER as PAPER_CONFIG
 import numpy as np
 from numpy.testing import assert_allclose
 from omp_control.config import load_config
+from omp_control.errors import ConfigError
 from omp_control.paths import Circle, FigureEight, Line
 from omp_perception.camera import CameraParams
 from omp_perception.compass import CompassParams, heading
@@ -337,3 +340,85 @@ def test_detector_rows_that_cannot_work_are_refused_with_the_configuration(name,
     with pytest.raises(ConfigError) as err:
         graph_config({**P, name: value})
     assert err.value.field == name
+
+
+# --- a pinhole camera: the floor grid -----------------------------------------------------------
+
+PINHOLE = CameraParams.from_params({**P, 'camera.model': 'pinhole'})
+#: a 320x240 camera with a wide lens, 12 cm up, tilted forward (a little rolled and yawed)
+TILTED = dataclasses.replace(
+    PINHOLE, width=320, height=240, K=(300.0, 305.0, 161.0, 119.5),
+    D=(-0.3, 0.1, 0.001, -0.002, -0.02), mount_pose=(0.05, 0.01, 0.12, 0.02, 0.9, 0.03),
+    mirrored=False)
+TILTED_DETECTOR = dataclasses.replace(DetectorParams.from_params(P), ahead=(0.24, 0.12))
+_SUB = (0.25, 0.75)  # [px] the sub-pixel samples of a rendered pixel, along each axis
+
+
+@functools.lru_cache(maxsize=None)
+def floor_of_pixels(camera):
+    """Return the floor points (x, y) [m] of each pixel's 2x2 samples (NaN: above the horizon)."""
+    u, v = np.meshgrid(np.arange(camera.width) - 0.5, np.arange(camera.height) - 0.5)
+    return [camera.pixel_to_body(u + du, v + dv) for du in _SUB for dv in _SUB]
+
+
+def render_floor(camera, distance, line_width=CAM.line_width):
+    """Return a camera's image of the floor: 40 grey within half the line's width, else 200."""
+    grey = [np.where(distance(x, y) <= 0.5 * line_width, 40.0, 200.0)
+            for x, y in floor_of_pixels(camera)]
+    return np.rint(np.mean(grey, axis=0)).astype(np.uint8)  # above the horizon: floor (NaN > w)
+
+
+def straight(lateral, angle):
+    """Return the distance [m] to a straight line through (0, lateral) along ``angle`` [rad]."""
+    return lambda x, y: np.abs(-x * math.sin(angle) + (y - lateral) * math.cos(angle))
+
+
+def test_a_pinhole_camera_of_the_ideal_cameras_figures_measures_as_it():
+    """The table's pinhole defaults: the floor grid is the image, the detections the same."""
+    ideal, pinhole = DETECTOR, LineDetector(DetectorParams.from_params(P), PINHOLE)
+    for phi in (0.3, 2.0, 4.0):
+        image = CameraModel(CAM, Circle(0.3), SCENE).render(
+            on_circle(phi, 0.01, 0.05), seed_for(3, 1, 7))
+        a, b = ideal.detect(image), pinhole.detect(image)
+        assert a.found and b.found
+        assert_allclose((b.e1, b.e2, b.e3, b.kappa), (a.e1, a.e2, a.e3, a.kappa), atol=1e-12)
+        assert_allclose(pinhole.image_points(b), ideal.image_points(a), atol=1e-9)
+
+
+@pytest.mark.parametrize('lateral, angle', [
+    (0.0, 0.0), (0.01, 0.1), (-0.02, -0.2), (0.03, 0.3), (-0.005, 0.45)])
+def test_a_tilted_distorted_camera_measures_the_line_on_the_floor(lateral, angle):
+    """e1, e2 to 1 mm, e3 to 0.5 deg: the error vector from the line's nearest point."""
+    det = LineDetector(TILTED_DETECTOR, TILTED)
+    d = det.detect(render_floor(TILTED, straight(lateral, angle)))
+    assert d.found
+    foot = lateral * math.cos(angle) * np.array([-math.sin(angle), math.cos(angle)])  # [m]
+    assert_allclose((d.e1, d.e2), -foot, atol=1e-3)
+    assert d.e3 == pytest.approx(-angle, abs=math.radians(0.5))
+    assert d.kappa == pytest.approx(0.0, abs=0.1)
+    # the points it reports are the camera image's, on the line
+    u, v = np.array(det.image_points(d)).T
+    x, y = TILTED.pixel_to_body(u, v)
+    assert_allclose(straight(lateral, angle)(x, y), 0.0, atol=1e-3)
+
+
+@pytest.mark.parametrize('radius', [0.3, -0.4])
+def test_a_tilted_camera_measures_the_curvature_on_the_floor(radius):
+    """A circle through (0.18, 0) heading along x, to the left (+) or right (-): 1 / R."""
+    centre = (0.18, radius)
+    det = LineDetector(TILTED_DETECTOR, TILTED)
+    d = det.detect(render_floor(
+        TILTED, lambda x, y: np.abs(np.hypot(x - centre[0], y - centre[1]) - abs(radius))))
+    assert d.found
+    assert d.kappa == pytest.approx(1.0 / radius, rel=0.05)
+
+
+@pytest.mark.parametrize('ahead, reason', [
+    ((0.24, 0.2395), 'at least 2 grid rows'),
+    ((0.9, 0.6), "out of the camera's view"),
+    ((0.24, 0.0), "row B at x = .* out of the camera's view"),
+])
+def test_rows_a_pinhole_camera_does_not_see_are_refused(ahead, reason):
+    with pytest.raises(ConfigError, match=reason) as err:
+        LineDetector(dataclasses.replace(TILTED_DETECTOR, ahead=ahead), TILTED)
+    assert err.value.field == 'line_detector.ahead'
