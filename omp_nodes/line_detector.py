@@ -4,14 +4,20 @@ line_detector: the camera's line, eq 24, on every image.
 Subscribes /camera/image_raw (sensor_msgs/Image: mono8, mono16, bgr8, rgb8, bgra8, rgba8 or
 yuv422_yuy2, read as grey) or, with line_detector.transport compressed,
 /camera/image_raw/compressed (sensor_msgs/CompressedImage: JPEG or PNG), and
-/camera/camera_info when one is published: a CameraInfo of another size than camera.width x
-camera.height, or without a finite positive focal length, is reported once (log and
-/diagnostics) and the frames after it are dropped until a valid one comes; the valid one is
-kept (``intrinsics``). It publishes, with the image's stamp,
-/camera/line (geometry_msgs/Vector3Stamped: e1 [m], e2 [m], e3 [rad]; all three +inf when
-no line is found, as REP 117 reports "no detection") and /camera/line_points
-(geometry_msgs/PolygonStamped: A, the midpoint and B in pixels; empty when no line),
-/camera/line_marker (visualization_msgs/ImageMarker: the same points, for an image view),
+/camera/camera_info when one is published. A valid CameraInfo's K and D win over the
+parameters' (camera.K and camera.D, or the ideal camera's: omp_perception.camera) from then
+on, with the mount pose and the mirroring of the parameters (or the ideal camera's); the
+detector's floor grid is rebuilt when they change (a CameraInfo equal to the parameters'
+camera keeps it, the ideal camera measuring its image). A CameraInfo of another size than
+camera.width x camera.height, without a finite positive focal length, with a distortion
+model other than plumb_bob and rational_polynomial (or a D not of its length), or one the
+camera model or the detector's rows cannot use (a principal point off the image, rows A and
+B out of its view) is reported once (log and /diagnostics) and the frames after it are
+dropped until a valid one comes; the valid one is kept (``intrinsics``). It publishes, with
+the image's stamp, /camera/line (geometry_msgs/Vector3Stamped: e1 [m], e2 [m], e3 [rad]; all
+three +inf when no line is found, as REP 117 reports "no detection") and /camera/line_points
+(geometry_msgs/PolygonStamped: A, the midpoint and B in the image's pixels; empty when no
+line), /camera/line_marker (visualization_msgs/ImageMarker: the same points, for an image view),
 /camera/line_curvature (geometry_msgs/Vector3Stamped: the line's curvature [1/m] fitted over
 line_detector.curvature_rows rows and the rows fitted; all +inf when there is none), and on
 /diagnostics when the line is lost (line_detector.lost_frames frames in a row without it)
@@ -26,7 +32,7 @@ import math
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Point, Point32, PolygonStamped, Vector3Stamped
-from omp_control.errors import BadMessage
+from omp_control.errors import BadMessage, ConfigError
 from omp_control.parameters import DETECTOR_NODE, read_by
 from omp_perception.camera import CameraParams
 from omp_perception.line_detector import DetectorParams, LineDetector
@@ -48,8 +54,10 @@ class LineDetectorNode(OmpNode):
     def __init__(self):
         super().__init__()
         p = declare(self, read_by(DETECTOR_NODE))
-        self.camera = CameraParams.from_params(p)
-        self.detector = LineDetector(DetectorParams.from_params(p), self.camera)
+        self.configured = CameraParams.from_params(p)  # the parameters' camera
+        self.camera = self.configured  # the one measured with: a CameraInfo's K and D
+        self.detector_params = DetectorParams.from_params(p)
+        self.detector = LineDetector(self.detector_params, self.camera)
         self.pub_line = self.create_publisher(Vector3Stamped, topics.LINE, qos.SENSOR)
         self.pub_points = self.create_publisher(PolygonStamped, topics.LINE_POINTS, qos.SENSOR)
         self.pub_marker = self.create_publisher(ImageMarker, topics.LINE_MARKER, qos.SENSOR)
@@ -68,10 +76,16 @@ class LineDetectorNode(OmpNode):
         self.create_subscription(CameraInfo, topics.CAMERA_INFO, self.on_camera_info, qos.SENSOR)
 
     def on_camera_info(self, msg: CameraInfo) -> None:
-        """Keep a valid CameraInfo; report a refused one once, until a valid one comes."""
+        """Measure with a valid CameraInfo; report a refused one once, until a valid one comes."""
         try:
-            self.intrinsics = checked_camera_info(msg, self.shape)
-        except BadMessage as err:
+            intrinsics = checked_camera_info(msg, self.shape)
+            camera = self.configured.with_intrinsics(intrinsics.k, intrinsics.d)
+            if camera != self.camera:
+                detector = LineDetector(self.detector_params, camera)
+                detector.missing = self.detector.missing  # the frames without the line go on
+                self.camera, self.detector = camera, detector
+            self.intrinsics = intrinsics
+        except (BadMessage, ConfigError) as err:
             if str(err) != self.info_refused:
                 self.info_refused = str(err)
                 self.get_logger().warn(f'camera_info refused, dropping the frames: {err}')
@@ -113,9 +127,8 @@ class LineDetectorNode(OmpNode):
         points.header = msg.header
         if d.found:
             line = vector3_stamped(stamp, d.e1, d.e2, d.e3, msg.header.frame_id)
-            mid_row = 0.5 * (d.A[1] + d.B[1])
             points.polygon.points = [
-                Point32(x=float(c), y=float(r)) for c, r in (d.A, (d.m_x, mid_row), d.B)]
+                Point32(x=c, y=r) for c, r in self.detector.image_points(d)]
         else:
             line = vector3_stamped(stamp, math.inf, math.inf, math.inf, msg.header.frame_id)
         if math.isfinite(d.kappa):

@@ -207,8 +207,8 @@ class FloorGrid:
         floor_x, floor_y = camera.pixel_to_body(u, v)  # [m] every other pixel's floor point
         near = np.isfinite(floor_x) & (floor_x <= x_top + res) & (floor_x >= x_rows[-1] - res)
         if not near.any():
-            raise ConfigError('line_detector.ahead', f'rows from {x_rows[-1]:.4f} to '
-                              f"{x_top:.4f} m ahead are out of the camera's view")
+            raise ConfigError('line_detector.ahead', 'no pixel of the camera sees the floor '
+                              f'from {x_rows[-1]:.4f} to {x_top:.4f} m ahead')
         y_lo, y_hi = float(floor_y[near].min()), float(floor_y[near].max())  # [m]
         width = int(math.floor((y_hi - y_lo) / res)) + 1
         if width > self.MAX_COLUMNS:

@@ -186,6 +186,12 @@ BAD_INFOS = [
     (info_with(k=k_with(0.0, 2000.0)), 'fx = 0.0'),
     (info_with(k=k_with(2000.0, math.nan)), 'fy = nan'),
     (info_with(k=k_with(-2000.0, 2000.0)), 'fx = -2000.0'),
+    (info_with(distortion_model='equidistant', d=[0.0] * 4),
+     "distortion model 'equidistant' unsupported"),
+    (info_with(d=[0.1, 0.0, 0.0, 0.0]), 'D of plumb_bob must be 5 finite numbers'),
+    (info_with(distortion_model='rational_polynomial'),
+     'D of rational_polynomial must be 8 finite numbers'),
+    (info_with(d=[0.1, math.nan, 0.0, 0.0, 0.0]), 'D of plumb_bob must be 5 finite'),
 ]
 
 
@@ -273,6 +279,39 @@ def test_a_bad_camera_info_is_reported_once_and_its_frames_dropped(tmp_path, dom
         node.on_image(stamped_now(node, image))
         (line,) = drain(out, topics.LINE)
         assert math.isfinite(line.vector.x) and not reasons
+
+
+def test_the_detector_measures_with_the_camera_infos_intrinsics(tmp_path, domain):
+    """
+    K and D of a valid CameraInfo win; one the model cannot use is refused, naming why.
+
+    The ideal camera's image read with focal lengths 0.8 of its: the floor 1.25 times as far.
+    """
+    def line():
+        node.on_image(stamped_now(node, image))
+        (msg,) = drain(out, topics.LINE)
+        return np.array([msg.vector.x, msg.vector.y, msg.vector.z])
+
+    fx, fy, cx, cy = CAMERA.intrinsics
+    with in_process(LineDetectorNode, tmp_path, domain, WIDE) as (node, out):
+        image = image_to_msg(frame(POSES[1], seed=None), 0, 'camera')
+        ideal = line()
+        node.on_camera_info(info_with(k=k_with(0.8 * fx, 0.8 * fy)))
+        assert node.camera.K == (0.8 * fx, 0.8 * fy, cx, cy) and not node.camera.ideal
+        assert_allclose(line(), (1.25 * ideal[0], 1.25 * ideal[1], ideal[2]), atol=2e-4)
+        off = k_with(fx, fy)
+        off[2] = 500.0
+        node.on_camera_info(info_with(k=off))
+        (diag,) = drain(out, topics.DIAGNOSTICS)
+        assert diag.status[0].level == diag.status[0].WARN
+        assert 'camera.K: principal point (500.0, 60.0) px is off the 236x121 image' in (
+            diag.status[0].message)
+        assert node.camera.K[0] == 0.8 * fx  # kept, its frames dropped
+        node.on_image(stamped_now(node, image))
+        assert not drain(out, topics.LINE)
+        node.on_camera_info(camera_info(CAMERA, 0, 'camera'))  # the calibration's: the ideal
+        assert node.camera is node.configured
+        assert_array_equal(line(), ideal)
 
 
 @pytest.mark.parametrize('encoding, transport', [('bgr8', 'jpeg'), ('mono16', 'raw')])

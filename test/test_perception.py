@@ -415,7 +415,7 @@ def test_a_tilted_camera_measures_the_curvature_on_the_floor(radius):
 
 @pytest.mark.parametrize('ahead, reason', [
     ((0.24, 0.2395), 'at least 2 grid rows'),
-    ((0.9, 0.6), "out of the camera's view"),
+    ((0.9, 0.6), 'no pixel of the camera sees the floor from 0.5970 to 0.9030 m ahead'),
     ((0.24, 0.0), "row B at x = .* out of the camera's view"),
 ])
 def test_rows_a_pinhole_camera_does_not_see_are_refused(ahead, reason):
