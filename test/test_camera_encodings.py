@@ -208,6 +208,19 @@ def test_the_camera_info_of_the_calibration_is_an_ideal_pinhole_one_metre_up():
     assert info.distortion_model == 'plumb_bob' and info.d == (0.0,) * 5
 
 
+@pytest.mark.parametrize('d, model', [
+    ((-0.3, 0.1, 0.001, -0.002, -0.02), 'plumb_bob'),
+    ((0.2, -0.1, 0.001, 0.002, 0.01, 0.3, -0.1, 0.02), 'rational_polynomial')])
+def test_the_camera_info_of_a_pinhole_camera_gives_that_camera_back(d, model):
+    """Its K and D, the distortion model by their count: read back, the same camera."""
+    cam = replace(CAMERA, model='pinhole', K=(1500.0, 1510.0, 120.5, 58.0), D=d,
+                  mount_pose=(0.05, 0.0, 0.3, 0.0, 1.2, 0.0), mirrored=False)
+    info = checked_camera_info(camera_info(cam, 0, 'camera'), SHAPE)
+    assert info.distortion_model == model and info.d == d
+    assert_allclose(info.k, [1500.0, 0, 120.5, 0, 1510.0, 58.0, 0, 0, 1])
+    assert cam.with_intrinsics(info.k, info.d) is cam
+
+
 def test_a_yuyv_camera_of_an_odd_width_is_refused_naming_the_encoding():
     with pytest.raises(ConfigError, match='camera.encoding'):
         check_encoding('yuv422_yuy2', 235)
