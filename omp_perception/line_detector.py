@@ -357,7 +357,6 @@ class LineDetector:
         self.floor = camera = camera if self._grid is None else self._grid.camera
         h = camera.height
         self._columns_px = np.arange(camera.width)  # [px]
-        self._threshold = np.full((h, camera.width), detector.threshold, dtype=np.uint8)
         self._mid_row = 0.5 * (self._rows[0] + self._rows[1])
         self._width = width = camera.line_width / camera.metres_per_pixel  # [px] the line's
         self._widths = (width / detector.width_tolerance, width * detector.width_tolerance)
@@ -381,10 +380,13 @@ class LineDetector:
         self._bands = (  # [px] each measured row's band: image rows lo to hi - 1
             np.array([max(0, r - b) for r in self._measured_rows]),
             np.array([min(h, r + b + 1) for r in self._measured_rows]))
-        self._masks = np.zeros((len(self._measured_rows), h), dtype=np.float32)  # band x row
-        for k, (lo, hi) in enumerate(zip(*self._bands)):
-            self._masks[k, lo:hi] = 1.0
-        self._band_rows = np.flatnonzero(self._masks.any(axis=0))  # the image rows measured
+        self._band_rows = np.unique(np.concatenate(  # the image rows measured
+            [np.arange(lo, hi) for lo, hi in zip(*self._bands)]))
+        # each band's rows among them: from the first to the last but one
+        first = np.searchsorted(self._band_rows, self._bands[0])
+        self._band_spans = (first, first + self._bands[1] - self._bands[0])
+        self._threshold = np.full(
+            (self._band_rows.size, camera.width), detector.threshold, dtype=np.uint8)
         if self._grid is not None:
             self._grid.use_rows(self._band_rows)
         # by row, the line's last column [px] and its edges (_edges: start, end, centroid
@@ -548,21 +550,24 @@ class LineDetector:
         summed darkness, the share of its pixels that are dark, and its darkness over its
         darkest column's [px] (its width as a solid line, which the noise at its edges hardly
         changes). The running sums (of the darkness, and of it times the column, from column 0
-        to each column) give any span's centroid. Every band's column sums at once (a product
-        with the bands' row masks; exact, the sums are whole numbers below 2^24), then running
-        sums along the bands for the runs.
+        to each column) give any span's centroid. Every band's column sums at once (from the
+        integral image of the rows the bands cover; exact, the sums are whole numbers below
+        2^24), then running sums along the bands for the runs.
         """
         w = image.shape[1]
         lo, hi = self._bands
+        banded = image[self._band_rows]
         if self.params.contrast > 0.0:
             # as a share of the light there (255: black), so that a line half in shadow weighs
             # as much on either side
-            threshold = self._local_threshold(image)
-            darkness = cv2.divide(cv2.subtract(threshold, image), threshold, scale=255.0)
+            threshold = self._local_threshold(banded)
+            darkness = cv2.divide(cv2.subtract(threshold, banded), threshold, scale=255.0)
         else:
-            darkness = cv2.subtract(self._threshold, image)  # saturates at 0
+            darkness = cv2.subtract(self._threshold, banded)  # saturates at 0
         dark_px = cv2.compare(darkness, 0, cv2.CMP_GT)  # 255 where dark
-        sums = self._masks @ np.hstack([darkness, dark_px]).astype(np.float32)
+        running = cv2.integral(np.hstack([darkness, dark_px]), sdepth=cv2.CV_64F)
+        first, end = self._band_spans
+        sums = np.diff(running[end] - running[first], axis=1).astype(np.float32)
         profile, count = sums[:, :w], sums[:, w:] / 255.0  # (rows, w) each
         dark = np.zeros((len(lo), w + 2), dtype=np.int8)
         dark[:, 1:-1] = profile > 0
@@ -587,9 +592,9 @@ class LineDetector:
                     float(moment[k] / weight[k]), float(fill[k]), float(weight[k] / peak[k])))
         return runs, {row: along[:2, i] for i, row in enumerate(self._measured_rows)}
 
-    def _local_threshold(self, image: np.ndarray) -> np.ndarray:
+    def _local_threshold(self, banded: np.ndarray) -> np.ndarray:
         """
-        Return the threshold of each pixel of the bands [grey], from the light around it.
+        Return the threshold [grey] of each pixel of the image rows the bands cover, ``banded``.
 
         The floor's brightness at a pixel is the darker of the brightest pixels within reach on
         its left and on its right (the floor either side of a line; in a shadow's edge, the
@@ -598,18 +603,15 @@ class LineDetector:
         outer side). The pixel is dark below ``1 - contrast`` times that: with a contrast
         above a shadow's depth, a shadow's edge is not dark, while the line in it is.
         """
-        h, w = image.shape
-        rows = self._band_rows
-        small = cv2.resize(image[rows], (w // _SHRINK, rows.size), interpolation=cv2.INTER_AREA)
+        n, w = banded.shape
+        small = cv2.resize(banded, (w // _SHRINK, n), interpolation=cv2.INTER_AREA)
         reach = self._reach_small
         left = cv2.dilate(small, self._side, anchor=(reach, 0))
         right = cv2.dilate(small, self._side, anchor=(0, 0))
         floor = np.minimum(left, right)
         floor[:, :reach], floor[:, -reach:] = right[:, :reach], left[:, -reach:]
         scaled = cv2.convertScaleAbs(floor, alpha=1.0 - self.params.contrast)
-        threshold = np.zeros((h, w), dtype=np.uint8)
-        threshold[rows] = cv2.resize(scaled, (w, rows.size), interpolation=cv2.INTER_LINEAR)
-        return threshold
+        return cv2.resize(scaled, (w, n), interpolation=cv2.INTER_LINEAR)
 
     def _fits(self, run) -> bool:
         """
