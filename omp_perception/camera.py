@@ -2,7 +2,7 @@
 Camera calibration: how image pixels map to the floor under the platform (eqs 24-25).
 
 The paper does not state it. The model is a pinhole camera: intrinsics K (fx, fy, cx, cy)
-[px], plumb_bob distortion D (k1, k2, p1, p2, k3; eight numbers: rational_polynomial) and
+[px], distortion D (plumb_bob: k1, k2, p1, p2, k3; rational_polynomial: k4, k5, k6 besides) and
 the mount pose (x, y, z [m], roll, pitch, yaw [rad]) of the camera's REP 103 ``camera_link``
 frame in base_link: x along the optical axis, y to the left, z up, rotated by yaw about z,
 then pitch about y, then roll about x (fixed axes, as tf does), z its height above the floor.
@@ -100,8 +100,8 @@ class CameraParams:
         w, h = self.width - 1, self.height - 1
         x, _ = self.pixel_to_body(np.array([0, w, w, 0, w / 2]), np.array([0, 0, h, h, h / 2]))
         if np.isnan(x).all():
-            raise ConfigError('camera.mount_pose', 'the camera does not see the floor (every '
-                              'corner of the image looks above the horizon)')
+            raise ConfigError('camera.mount_pose', 'the camera does not see the floor (the '
+                              "image's corners and centre look at or above the horizon)")
 
     @classmethod
     def from_params(cls, p: dict) -> 'CameraParams':

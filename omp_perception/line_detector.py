@@ -45,9 +45,9 @@ rectified to the floor (inverse perspective mapping, ``FloorGrid``): its rows ar
 distances ``ahead`` of the platform's centre, its columns across the camera's footprint there,
 ``camera.metres_per_pixel`` apart, and each frame the camera's pixels are sampled (bilinear)
 at the grid rows measured only. The grid is the image an ideal camera would see, so all of the
-above runs on it unchanged and A, B and m_x give e1, e2, e3 on the floor for any mount. A run
-cut by the edge of the camera's view inside the grid (a grid point it does not see is white)
-counts as one that the image's edge cuts only at the grid's edge.
+above runs on it unchanged and A, B and m_x give e1, e2, e3 on the floor for any mount. A grid
+point the camera does not see is white: a run that the edge of the camera's view cuts inside
+the grid is not one the image's edge cuts (which may be narrower), only the grid's edges are.
 
 With ``curvature_rows`` = n the detector also measures rows spread evenly from A to B and
 fits a parabola through the floor points of every measured row that sees the line; its
@@ -64,7 +64,7 @@ import math
 import cv2
 import numpy as np
 from omp_control.errors import BadMessage, ConfigError
-from omp_control.parameters import default_of
+from omp_control.parameters import default_of, spec_of
 from omp_perception.camera import CameraParams
 
 
@@ -189,7 +189,7 @@ class FloorGrid:
     ConfigError (line_detector.ahead) for rows the camera does not see or too close together.
     """
 
-    MAX_COLUMNS = 4096  # [px] the widest grid (the widest image the table allows)
+    MAX_COLUMNS = spec_of('camera.width').high  # [px] the widest grid: the widest image
 
     def __init__(self, camera: CameraParams, ahead: tuple[float, float], band: int):
         res = camera.metres_per_pixel  # [m/px]
@@ -240,7 +240,7 @@ class FloorGrid:
         u, v = cam.body_to_pixel(x, y)
         seen = (u >= 0.0) & (u <= cam.width - 1) & (v >= 0.0) & (v <= cam.height - 1)
         back_x, back_y = cam.pixel_to_body(np.where(seen, u, 0.0), np.where(seen, v, 0.0))
-        seen &= np.hypot(back_x - x, back_y - y) < 0.5 * cam.metres_per_pixel
+        seen &= np.hypot(back_x - x, back_y - y) < 0.5 * cam.metres_per_pixel  # half a grid px
         u, v = np.where(seen, u, -1.0), np.where(seen, v, -1.0)  # off the image: the border
         return (u.astype(np.float32), v.astype(np.float32)), seen
 
@@ -266,9 +266,9 @@ class Detection:
     """One frame's result. When ``found`` is False the other fields are NaN."""
 
     found: bool
-    A: tuple[float, float]  # [px] (column, row) of point A in the image (the floor grid's)
-    B: tuple[float, float]  # [px] (column, row) of point B in the image (the floor grid's)
-    m_x: float  # [px] midpoint column in the image (the floor grid's)
+    A: tuple[float, float]  # [px] (column, row) of point A (pinhole: in the floor grid)
+    B: tuple[float, float]  # [px] (column, row) of point B (pinhole: in the floor grid)
+    m_x: float  # [px] midpoint column (pinhole: in the floor grid)
     e1: float  # [m] platform-frame x of the error vector
     e2: float  # [m] platform-frame y of the error vector
     e3: float  # [rad] heading error theta - theta_r
@@ -382,7 +382,7 @@ class LineDetector:
             np.array([min(h, r + b + 1) for r in self._measured_rows]))
         self._band_rows = np.unique(np.concatenate(  # the image rows measured
             [np.arange(lo, hi) for lo, hi in zip(*self._bands)]))
-        # each band's rows among them: from the first to the last but one
+        # each band's rows among them: indices first to end - 1
         first = np.searchsorted(self._band_rows, self._bands[0])
         self._band_spans = (first, first + self._bands[1] - self._bands[0])
         self._threshold = np.full(
