@@ -48,6 +48,7 @@ setup(
             'omp-compare = omp_cli.compare:main',
             'omp-tune = omp_cli.tune:main',
             'omp-montecarlo = omp_cli.montecarlo:main',
+            'omp-calibrate-camera = omp_cli.calibrate_camera:main',
             'plant_sim = omp_nodes.plant_sim:main',
             'line_detector = omp_nodes.line_detector:main',
             'compass = omp_nodes.compass:main',

@@ -1,0 +1,165 @@
+"""
+omp-calibrate-camera: the mount pose, K and D from rendered images of a chessboard.
+
+The images are rendered through the camera model: each sub-pixel's floor point
+(pixel_to_body) or, for a board held off the floor, the point where the sub-pixel's ray (from
+the camera's centre through that floor point) meets the board's plane, shaded by the board's
+square there, SUPERSAMPLE x SUPERSAMPLE sub-pixels a pixel (anti-aliased as a lens and a
+sensor's pixel are), with a little sensor noise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from functools import lru_cache
+import math
+
+import cv2
+from helpers import PAPER, run
+import numpy as np
+from numpy.testing import assert_allclose
+from omp_cli.calibrate_camera import main
+from omp_control.config import load_config, read_parameters
+from omp_perception.calibration import Board, roll_pitch_yaw
+from omp_perception.camera import CameraParams, rotation
+import pytest
+import yaml
+
+SUPERSAMPLE = 3  # [1] sub-pixels a pixel, each way
+NOISE = 2.0  # [grey] standard deviation of the sensor noise
+BLACK, WHITE, FLOOR = 30.0, 220.0, 120.0  # [grey] the board's squares, its margin, the floor
+BOARD = Board(9, 6, 0.02)
+#: a 640x480 USB camera with barrel distortion (k1 < 0)
+LENS = replace(
+    CameraParams.from_params({**load_config(PAPER).params, 'camera.model': 'pinhole'}),
+    width=640, height=480, K=(500.0, 505.0, 322.0, 236.5),
+    D=(-0.25, 0.08, 0.0005, -0.0003, -0.01), mirrored=False)
+#: mounts (x, y, z [m], roll, pitch, yaw [rad]) and the yaw [rad] of the board under each
+MOUNTS = {
+    'straight down': ((0.10, 0.0, 0.25, 0.0, math.pi / 2, 0.0), False, 0.3),
+    'straight down, mirrored': ((0.08, 0.01, 0.22, 0.0, math.pi / 2, 0.0), True, 2.6),
+    'tilted 30 deg': ((0.05, 0.02, 0.20, 0.0, math.pi / 3, 0.1), False, -2.0),
+    'tilted 30 deg, rolled': ((0.06, -0.03, 0.18, 0.03, 1.05, -0.05), False, math.pi / 2),
+}
+
+
+def camera_of(mount, mirrored=False) -> CameraParams:
+    return replace(LENS, mount_pose=mount, mirrored=mirrored)
+
+
+@lru_cache(maxsize=4)
+def _floor_points(camera: CameraParams) -> np.ndarray:
+    """
+    Return each sub-pixel's floor point (height x width x ss^2 x 3) [m] (NaN: none).
+
+    Each pixel's by pixel_to_body; its sub-pixels' by the map's slope there (central
+    differences to the next pixels: the map bends by far less than a micrometre over a pixel).
+    """
+    v, u = np.mgrid[0:camera.height, 0:camera.width]
+    centres = np.stack([*camera.pixel_to_body(u, v), np.zeros(u.shape)], axis=-1)
+    along_v, along_u = np.gradient(centres, axis=(0, 1))  # [m/px]
+    offsets = (np.arange(SUPERSAMPLE) + 0.5) / SUPERSAMPLE - 0.5  # [px] from a pixel's centre
+    du, dv = (o.ravel()[:, None] for o in np.meshgrid(offsets, offsets))
+    return centres[:, :, None] + du * along_u[:, :, None] + dv * along_v[:, :, None]
+
+
+def shade(points: np.ndarray, board_rotation, board_origin) -> np.ndarray:
+    """Return the grey image of sub-pixels seeing ``points`` [m] (base_link), a board there."""
+    q = (points - board_origin) @ board_rotation  # [m] in the board frame
+    a = np.floor(q[..., 0] / BOARD.square) + 1  # the square's column, 0 .. cols
+    b = np.floor(q[..., 1] / BOARD.square) + 1
+    on_board = (a >= 0) & (a <= BOARD.cols) & (b >= 0) & (b <= BOARD.rows)
+    on_paper = (a >= -1) & (a <= BOARD.cols + 1) & (b >= -1) & (b <= BOARD.rows + 1)
+    grey = np.where(on_paper, WHITE, FLOOR)
+    grey = np.where(on_board & ((a + b) % 2 == 0), BLACK, grey)
+    grey = np.where(np.isnan(q[..., 0]), FLOOR, grey)
+    noise = np.random.default_rng(7).normal(0.0, NOISE, grey.shape[:2])
+    return np.clip(np.rint(grey.mean(axis=-1) + noise), 0, 255).astype(np.uint8)
+
+
+def render_flat(camera: CameraParams, pose) -> np.ndarray:
+    """Return the image of the board flat on the floor, its origin at x, y [m], yaw [rad]."""
+    x, y, yaw = pose
+    return shade(_floor_points(camera), rotation(0.0, 0.0, yaw), np.array([x, y, 0.0]))
+
+
+def render_held(camera: CameraParams, board_rotation, board_origin) -> np.ndarray:
+    """Return the image of the board anywhere (its rotation and origin [m] in base_link)."""
+    centre = np.array(camera.pose[:3])
+    rays = _floor_points(camera) - centre
+    normal = board_rotation[:, 2]
+    s = ((board_origin - centre) @ normal) / (rays @ normal)  # [1] along each ray
+    s = np.where(s > 0, s, np.nan)
+    return shade(centre + s[..., None] * rays, board_rotation, board_origin)
+
+
+def board_under(camera: CameraParams, yaw: float) -> tuple[float, float, float]:
+    """Return the pose (x, y [m], yaw [rad]) of a board centred on the optical axis."""
+    centre = np.array(camera.pose[:3])
+    axis = rotation(*camera.pose[3:])[:, 0]
+    middle = centre - centre[2] / axis[2] * axis
+    half = np.array([BOARD.cols - 1, BOARD.rows - 1, 0.0]) * BOARD.square / 2
+    origin = middle - rotation(0.0, 0.0, yaw) @ half
+    return float(origin[0]), float(origin[1]), yaw
+
+
+def write_camera_info(path, camera: CameraParams) -> None:
+    """Write camera_calibration's YAML of ``camera``'s K and D."""
+    fx, fy, cx, cy = camera.intrinsics
+    path.write_text(yaml.safe_dump({
+        'image_width': camera.width, 'image_height': camera.height, 'camera_name': 'usb_cam',
+        'camera_matrix': {'rows': 3, 'cols': 3, 'data': [fx, 0.0, cx, 0.0, fy, cy, 0, 0, 1]},
+        'distortion_model': 'plumb_bob',
+        'distortion_coefficients': {'rows': 1, 'cols': 5, 'data': list(camera.distortion)},
+        'rectification_matrix': {'rows': 3, 'cols': 3, 'data': [1, 0, 0, 0, 1, 0, 0, 0, 1]},
+        'projection_matrix': {'rows': 3, 'cols': 4,
+                              'data': [fx, 0, cx, 0, 0, fy, cy, 0, 0, 0, 1, 0]}}))
+
+
+def calibrated(path) -> CameraParams:
+    """Return the camera of a written calibration file, on the paper's other parameters."""
+    return CameraParams.from_params(load_config([PAPER, path]).params)
+
+
+def assert_same_mount(found: CameraParams, true: CameraParams) -> None:
+    """
+    Assert the mount within 1 mm and 0.2 deg.
+
+    The rotation by the angle between the two (roll and yaw alone are ill-conditioned near a
+    straight-down pitch, where they turn about nearly the same axis).
+    """
+    assert_allclose(found.pose[:3], true.pose[:3], rtol=0, atol=1e-3)
+    between = rotation(*found.pose[3:]).T @ rotation(*true.pose[3:])
+    angle = math.acos(np.clip((np.trace(between) - 1) / 2, -1.0, 1.0))
+    assert angle <= math.radians(0.2), math.degrees(angle)
+
+
+@pytest.mark.parametrize('name', MOUNTS)
+def test_the_mount_from_one_image_of_the_board_on_the_floor(name, tmp_path):
+    mount, mirrored, yaw = MOUNTS[name]
+    camera = camera_of(mount, mirrored)
+    pose = board_under(camera, yaw)
+    cv2.imwrite(str(tmp_path / 'floor.png'), render_flat(camera, pose))
+    write_camera_info(tmp_path / 'ost.yaml', camera)
+    out = tmp_path / 'camera.yaml'
+    code, printed, err = run(main, [
+        str(tmp_path / 'floor.png'), '--board', '9x6', '--square', '0.02',
+        '--board-pose', *map(str, pose), '--camera-info', str(tmp_path / 'ost.yaml'),
+        '--out', str(out)] + (['--mirrored'] if mirrored else []))
+    assert code == 0, err
+    found = calibrated(out)
+    assert_same_mount(found, camera)
+    assert found.intrinsics == camera.intrinsics and found.distortion == camera.distortion
+    assert found.flipped == mirrored and (found.width, found.height) == (640, 480)
+    rms = float(printed.split('floor reprojection error: ')[1].split(' mm RMS')[0])
+    assert 0.0 < rms <= 0.1  # [mm] the corner finder's sub-pixel error, on the floor
+    assert set(read_parameters(out)) == {
+        'camera.model', 'camera.width', 'camera.height', 'camera.K', 'camera.D',
+        'camera.mount_pose', 'camera.mirrored'}
+
+
+def test_roll_pitch_yaw_inverts_the_models_rotation():
+    for angles in [(0.1, 0.2, 0.3), (-2.0, 1.0, 3.0), (0.0, math.pi / 2, 0.4), (0.3, -0.7, -2.9)]:
+        assert_allclose(rotation(*roll_pitch_yaw(rotation(*angles))), rotation(*angles),
+                        rtol=0, atol=1e-12)
+    assert_allclose(roll_pitch_yaw(rotation(0.1, 0.2, 0.3)), (0.1, 0.2, 0.3), atol=1e-12)
