@@ -68,7 +68,7 @@ def parser() -> Parser:
                         help='K and D from a camera_info YAML (plumb_bob)')
     source.add_argument('--intrinsics', nargs='+', metavar='IMAGE',
                         help=f'K and D from {MIN_INTRINSICS_VIEWS} or more images of the board '
-                        'held in different poses')
+                        'held in different poses (after the IMAGEs)')
     source.add_argument('--config', action='append', metavar='FILE',
                         help='K and D from parameters files (a pinhole camera.model); repeat '
                         'to override (later wins)')

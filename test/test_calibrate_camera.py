@@ -20,8 +20,8 @@ import numpy as np
 from numpy.testing import assert_allclose
 from omp_cli.calibrate_camera import main
 from omp_control.config import load_config, read_parameters
-from omp_perception.calibration import Board, roll_pitch_yaw
-from omp_perception.camera import CameraParams, rotation
+from omp_perception.calibration import Board, find_corners, roll_pitch_yaw
+from omp_perception.camera import CameraParams, OPTICAL, rotation
 import pytest
 import yaml
 
@@ -163,3 +163,131 @@ def test_roll_pitch_yaw_inverts_the_models_rotation():
         assert_allclose(rotation(*roll_pitch_yaw(rotation(*angles))), rotation(*angles),
                         rtol=0, atol=1e-12)
     assert_allclose(roll_pitch_yaw(rotation(0.1, 0.2, 0.3)), (0.1, 0.2, 0.3), atol=1e-12)
+
+
+#: a camera higher up, so that boards can be held between it and the floor
+HIGH = camera_of((0.05, 0.0, 0.35, 0.0, math.pi / 3, 0.0))
+#: boards held in front of it: distance along the optical axis [m], the board's roll, pitch,
+#: yaw [rad] facing the camera, and its centre's offset across the axis x, y [m] (optical)
+HELD = [(0.25, 0.35, 0.0, 0.0, 0.02, 0.0), (0.25, -0.35, 0.1, 0.1, -0.03, 0.01),
+        (0.22, 0.0, 0.35, -0.2, 0.0, -0.03), (0.28, 0.1, -0.35, 0.5, 0.04, 0.03),
+        (0.24, -0.2, -0.2, 1.2, -0.02, -0.02), (0.28, 0.25, 0.25, -0.8, 0.0, 0.04),
+        (0.2, 0.0, 0.0, 0.3, 0.0, 0.0), (0.26, -0.35, 0.2, 2.0, 0.03, -0.03)]
+
+
+def held_board(camera: CameraParams, held) -> tuple[np.ndarray, np.ndarray]:
+    """Return a held board's rotation and origin [m] in base_link."""
+    distance, roll, pitch, yaw, across_x, across_y = held
+    facing = rotation(roll, pitch, yaw) @ np.diag([1.0, -1.0, -1.0])  # its face to the lens
+    half = np.array([BOARD.cols - 1, BOARD.rows - 1, 0.0]) * BOARD.square / 2
+    in_optical = np.array([across_x, across_y, distance]) - facing @ half
+    optical = rotation(*camera.pose[3:]) @ OPTICAL
+    return optical @ facing, optical @ in_optical + np.array(camera.pose[:3])
+
+
+def test_k_and_d_from_boards_held_in_front_of_the_camera_then_the_mount(tmp_path):
+    """
+    K, D by calibrateCamera from 8 held boards and the floor's, then the mount through them.
+
+    The corner finder's error on these images is about 0.03 px RMS; over 9 views of 54
+    corners the fit puts fx, fy, cx and cy within 0.4 px of the truth (measured). D's five
+    coefficients trade off against each other (k1, k2, k3 above all), so each alone is not
+    the measure: what they do is, the pixel that sees each corner's floor point, which is
+    within 0.5 px over every corner the views held (measured 0.46). The bounds are those
+    figures with a margin, and tight enough that the mount from them is within 1 mm and
+    0.2 deg (measured 0.2 mm, 0.04 deg).
+    """
+    held = []
+    for k, pose in enumerate(HELD):
+        held.append(tmp_path / f'held_{k}.png')
+        cv2.imwrite(str(held[-1]), render_held(HIGH, *held_board(HIGH, pose)))
+    pose = board_under(HIGH, 0.7)
+    cv2.imwrite(str(tmp_path / 'floor.png'), render_flat(HIGH, pose))
+    out = tmp_path / 'camera.yaml'
+    code, printed, err = run(main, [
+        str(tmp_path / 'floor.png'), '--board', '9x6', '--square', '0.02',
+        '--board-pose', *map(str, pose), '--intrinsics', *map(str, held), '--out', str(out)])
+    assert code == 0, err
+    assert '(9 images, ' in printed
+    found = calibrated(out)
+    assert_allclose(found.intrinsics, HIGH.intrinsics, rtol=0, atol=0.75)
+    seen = np.concatenate([find_corners(cv2.imread(str(p), cv2.IMREAD_GRAYSCALE), BOARD)
+                           for p in held + [tmp_path / 'floor.png']])
+    true = replace(HIGH, mount_pose=found.pose)  # the found mount, the true K and D
+    u, v = found.body_to_pixel(*true.pixel_to_body(seen[:, 0], seen[:, 1]))
+    assert_allclose(np.column_stack([u, v]), seen, rtol=0, atol=0.75)
+    assert_same_mount(found, HIGH)
+
+
+@pytest.fixture(scope='module')
+def inputs(tmp_path_factory):
+    """Return a folder of a floor image, its camera_info and files to refuse, and its pose."""
+    folder = tmp_path_factory.mktemp('inputs')
+    mount, _, yaw = MOUNTS['straight down']
+    camera = camera_of(mount)
+    pose = board_under(camera, yaw)
+    cv2.imwrite(str(folder / 'floor.png'), render_flat(camera, pose))
+    cv2.imwrite(str(folder / 'blank.png'), np.full((480, 640), FLOOR, np.uint8))
+    cv2.imwrite(str(folder / 'small.png'), np.full((240, 320), FLOOR, np.uint8))
+    (folder / 'notes.png').write_text('not an image')
+    write_camera_info(folder / 'ost.yaml', camera)
+    write_camera_info(folder / 'other.yaml', replace(camera, width=320, height=240, K=(
+        250.0, 250.0, 160.0, 120.0)))
+    (folder / 'rational.yaml').write_text((folder / 'ost.yaml').read_text().replace(
+        'plumb_bob', 'rational_polynomial'))
+    (folder / 'taken.yaml').write_text('# an earlier calibration\n')
+    return folder, [str(v) for v in pose]
+
+
+#: each case: the images, the options that replace the valid ones (None: left out; a file
+#: name: one in the inputs' folder) and the error line
+REFUSED = {
+    'no board': (['blank.png'], {}, 'IMAGE: no 9x6 chessboard found in {}/blank.png'),
+    'no such image': (['missing.png'], {}, 'IMAGE: cannot read {}/missing.png as an image'),
+    'not an image': (['notes.png'], {}, 'IMAGE: cannot read {}/notes.png as an image'),
+    'images of two sizes': (['floor.png', 'small.png'], {},
+                            'IMAGE: {}/small.png is 320x240 px, the camera 640x480'),
+    'a board that reads the same turned round': (
+        ['floor.png'], {'--board': ['9x7']},
+        'argument --board: 9x7: needs at least 2 inner corners each way, one count even and '
+        'the other odd (else the board looks the same turned round)'),
+    'a board that is no size': (
+        ['floor.png'], {'--board': ['nine']},
+        "argument --board: must be COLSxROWS (inner corners, 9x6), got 'nine'"),
+    'a square of no size': (['floor.png'], {'--square': ['0']},
+                            "argument --square: must be > 0, got '0'"),
+    'two held images': (['floor.png'], {'--camera-info': None,
+                                        '--intrinsics': ['floor.png', 'floor.png']},
+                        '--intrinsics: needs 3 images or more, got 2'),
+    'camera_info of another camera': (
+        ['floor.png'], {'--camera-info': ['other.yaml']},
+        '--camera-info: {}/other.yaml is of a 320x240 px camera, the images 640x480'),
+    'camera_info of another distortion model': (
+        ['floor.png'], {'--camera-info': ['rational.yaml']},
+        '--camera-info: {}/rational.yaml: distortion_model must be plumb_bob with 5 '
+        "coefficients, got 'rational_polynomial' with 5"),
+    'the ideal camera': (['floor.png'], {'--camera-info': None, '--config': [str(PAPER)]},
+                         "--config: not a pinhole camera of the images' 640x480 px"),
+    'no K and D': (['floor.png'], {'--camera-info': []},
+                   'argument --camera-info: expected one argument'),
+    'an existing file': (['floor.png'], {'--out': ['taken.yaml']},
+                         '--out: {}/taken.yaml exists (--overwrite replaces it)'),
+}
+
+
+@pytest.mark.parametrize('case', REFUSED)
+def test_bad_input_is_one_line_exit_2_and_nothing_written(case, inputs, tmp_path):
+    folder, pose = inputs
+    images, changes, message = REFUSED[case]
+    out = tmp_path / 'camera.yaml'
+    options = {'--board': ['9x6'], '--square': ['0.02'], '--board-pose': pose,
+               '--camera-info': [str(folder / 'ost.yaml')], '--out': [str(out)], **changes}
+    argv = [str(folder / i) for i in images]
+    for option, values in options.items():
+        if values is not None:
+            argv += [option] + [str(folder / v) if (folder / v).is_file() else v for v in values]
+    code, printed, err = run(main, argv)
+    assert (code, printed) == (2, '')
+    assert err.endswith(f'error: {message.format(folder)}\n') and err.count('\n') == 1, err
+    assert not out.exists()
+    assert (folder / 'taken.yaml').read_text() == '# an earlier calibration\n'
