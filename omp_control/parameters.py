@@ -479,6 +479,12 @@ CAMERA = _read_by((DETECTOR_NODE, PLANT_NODE, SIM), (  # the calibration
        high=1.0, default=0.0),
     _d('camera.exposure', 's', 'shutter time: the motion blur of the floor moving under the '
        'camera (0: none)', low=0.0, high=1.0, default=0.0),
+    _d('camera.render_resolution', 'm/px', "pinhole: the floor grid the camera's view is "
+       'rendered on before the model maps it into the image', high=0.01, positive=True,
+       default=0.0005),
+    _d('camera.render_range', 'm', 'pinhole: the floor is rendered up to this distance from '
+       "the platform centre (beyond it, and above the horizon, the camera sees the floor's grey)",
+       high=10.0, positive=True, default=0.5),
 )) + _read_by((PLANT_NODE,), (  # what the simulated camera publishes
     _s('camera.encoding', 'encoding of the sensor_msgs/Image on /camera/image_raw (every '
        'channel the grey; yuv422_yuy2 needs an even camera.width)',

@@ -21,10 +21,9 @@ from omp_control.config import PlantConfig
 from omp_control.dynamics import saturate
 from omp_control.model import wheel_rates
 from omp_control.odometry import WheelOdometry
-from omp_perception.camera import CameraParams
 from omp_perception.noise import CAMERA_STREAM, seed_for
 from omp_sim.floor import make_plant, RoughPlant
-from omp_sim.sensors import CameraModel, encoder_angle, magnetic_field, Scene, TrackFeatures
+from omp_sim.sensors import camera_model, encoder_angle, magnetic_field
 
 
 @dataclass(frozen=True)
@@ -48,9 +47,7 @@ class PlantSimulator:
         self.plant = make_plant(cfg)  # eq 9, or with the floor's disturbances (omp_sim.floor)
         self.rough = isinstance(self.plant, RoughPlant)
         p = cfg.params
-        self.camera = CameraModel(
-            CameraParams.from_params(p), cfg.path, Scene.from_params(p),
-            TrackFeatures.from_params(p), p['run.seed'])
+        self.camera = camera_model(p, cfg.path)  # the ideal camera's, or through the model
         self.steps = 0  # plant steps since t = 0
         self.wheel_angles = [0.0, 0.0, 0.0]  # [rad]
         p = cfg.params

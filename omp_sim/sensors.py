@@ -20,11 +20,18 @@ default (``TrackFeatures``: on the floor; ``Scene``: light and optics):
 
 Each frame: the line drawn on the floor (anti-aliased), the texture on the floor around it,
 the light (shadow and vignetting as a gain, then glare), the blur, then the pixel noise.
+
+That is the ideal camera's image (``CameraModel``: the paper's, straight down). A pinhole
+camera (camera.model pinhole: tilted, with distortion, of any size) sees the floor through
+its model (``ProjectedCamera``): the ideal camera renders the floor in its view on a floor
+grid, which each pixel samples at the floor point its ray meets (``floor_grid``); then the
+vignetting and the pixel noise over the camera's own image. ``camera_model`` builds the one
+the parameters name.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 
 import cv2
@@ -41,6 +48,8 @@ _LATTICE = 256  # [1] the texture's lattice repeats every this many grains
 _CHROMA = 128  # [1] the U and V of a grey pixel in yuv422_yuy2
 _OPAQUE = 255  # [1] the alpha of bgra8, rgba8
 _GREY16 = 257  # [1] mono16 of a grey level: 255 -> 65535
+_MARGIN = 2  # [px] the floor grid beyond the farthest floor point a pixel sees (bilinear's reach)
+_GRID_MAX = 4096  # [px] the floor grid's longest side (camera.width's bound)
 
 
 @dataclass(frozen=True)
@@ -158,8 +167,7 @@ class CameraModel:
             shade = np.clip(0.5 + into / max(sc.shadow_edge, 1e-9), 0.0, 1.0)
             gain *= 1.0 - sc.shadow_depth * shade * shade * (3.0 - 2.0 * shade)
         if sc.vignetting > 0.0:
-            r2 = self._bx**2 + self._by**2
-            gain *= 1.0 - sc.vignetting * r2 / r2.max()
+            gain *= _vignetting(self._bx, self._by, sc.vignetting)
         return gain
 
     def _glare_map(self) -> np.ndarray | None:
@@ -190,16 +198,7 @@ class CameraModel:
             out = image
         else:
             out = self._effects(image, centre, c, s, twist)
-        if noise_seed is not None and sc.noise_std > 0:
-            noisy = np.empty(image.shape, dtype=np.float32)
-            cv2.setRNGSeed(noise_seed)  # OpenCV's generator: 10x faster than numpy's normals here
-            cv2.randn(noisy, 0.0, sc.noise_std)
-            noisy += out
-            out = noisy
-        if out is image:
-            return image
-        np.rint(out, out=out)
-        return np.clip(out, 0, 255).astype(np.uint8)
+        return _noisy(image, out, sc.noise_std, noise_seed)
 
     def _draw_line(self, image: np.ndarray, centre: np.ndarray, c: float, s: float) -> None:
         """Draw the track's points in view, in pieces of one polyline and one width each."""
@@ -267,6 +266,115 @@ class CameraModel:
         a, b = (tuple(int(round(v * (1 << _SHIFT))) for v in e) for e in ends)
         cv2.line(kernel, a, b, 1.0, 1, cv2.LINE_AA, _SHIFT)
         return cv2.filter2D(image, -1, kernel / kernel.sum(), borderType=cv2.BORDER_REPLICATE)
+
+
+def _vignetting(dx: np.ndarray, dy: np.ndarray, share: float) -> np.ndarray:
+    """
+    Return the vignetting's gain [1] at offsets dx, dy from the image centre.
+
+    The light falls off by ``share`` [1] times (r / r_max)^2.
+    """
+    r2 = dx**2 + dy**2
+    return 1.0 - share * r2 / r2.max()
+
+
+def _noisy(image: np.ndarray, out: np.ndarray, noise_std: float,
+           noise_seed: int | None) -> np.ndarray:
+    """
+    Return the mono8 frame of ``out`` [grey] with the pixel noise of ``noise_seed`` added.
+
+    ``out`` is ``image`` (mono8) itself, or float32 (the light on it): rounded, saturated.
+    """
+    if noise_seed is not None and noise_std > 0:
+        noisy = np.empty(image.shape, dtype=np.float32)
+        cv2.setRNGSeed(noise_seed)  # OpenCV's generator: 10x faster than numpy's normals here
+        cv2.randn(noisy, 0.0, noise_std)
+        noisy += out
+        out = noisy
+    if out is image:
+        return image
+    np.rint(out, out=out)
+    return np.clip(out, 0, 255).astype(np.uint8)
+
+
+def floor_grid(camera: CameraParams, resolution: float,
+               reach: float) -> tuple[CameraParams, np.ndarray, np.ndarray]:
+    """
+    Return the floor grid a pinhole camera's view is rendered on, and where each pixel looks.
+
+    The grid is an ideal camera (rows to the platform's back, columns to its left,
+    ``resolution`` [m/px] apart) over the floor points that the camera's pixels see within
+    ``reach`` [m] of the platform centre, _MARGIN px beyond them; with it the grid column and
+    row [px] of every pixel's floor point (float32 (height, width), -1 where the pixel sees no
+    floor within reach: above the horizon, or beyond). ConfigError: camera.render_range when
+    no pixel sees the floor within it, camera.render_resolution for a grid of more than
+    _GRID_MAX px a side.
+    """
+    rows, cols = np.mgrid[0:camera.height, 0:camera.width]
+    x, y = camera.pixel_to_body(cols, rows)  # [m] NaN above the horizon
+    seen = np.hypot(x, y) <= reach
+    if not seen.any():
+        raise ConfigError('camera.render_range',
+                          f'no pixel sees the floor within {reach:g} m of the platform centre')
+    (x0, x1), (y0, y1) = (x[seen].min(), x[seen].max()), (y[seen].min(), y[seen].max())  # [m]
+    width = int(math.ceil((y1 - y0) / resolution)) + 1 + 2 * _MARGIN  # [px]
+    height = int(math.ceil((x1 - x0) / resolution)) + 1 + 2 * _MARGIN  # [px]
+    if max(width, height) > _GRID_MAX:
+        raise ConfigError(
+            'camera.render_resolution', f'the floor in view takes a grid of {width}x{height} '
+            f'px, over {_GRID_MAX} a side (a coarser one, or a shorter camera.render_range)')
+    grid = CameraParams(width, height, resolution, (0.5 * (x0 + x1), 0.5 * (y0 + y1)),
+                        camera.line_width)
+    u, v = grid.body_to_pixel(x, y)
+    return (grid, np.where(seen, u, -1.0).astype(np.float32),
+            np.where(seen, v, -1.0).astype(np.float32))
+
+
+class ProjectedCamera:
+    """
+    Renders a pinhole camera's mono8 image: the floor in its view, seen through its model.
+
+    The ideal camera (``CameraModel``) renders the floor on the floor grid (``floor_grid``:
+    ``resolution`` [m/px], up to ``reach`` [m] from the platform centre) with the track, its
+    texture, the shadow, the glare and the motion blur (the floor's motion under the grid's
+    centre); each pixel takes the grey of its floor point from it (cv2.remap, bilinear; the
+    map is computed once: the camera is fixed to the platform), the floor's grey where it
+    sees no floor within reach. The vignetting and the pixel noise are the camera's, over
+    its image: the noise of a seed is the ideal camera's draw of that seed.
+    """
+
+    def __init__(self, params: CameraParams, path: ReferencePath, scene: Scene,
+                 track: TrackFeatures = TrackFeatures(), seed: int = 0,
+                 resolution: float = default_of('camera.render_resolution'),
+                 reach: float = default_of('camera.render_range')):
+        self.params, self.scene = params, scene
+        self.grid, cols, rows = floor_grid(params, resolution, reach)
+        self.floor = CameraModel(
+            self.grid, path, replace(scene, noise_std=0.0, vignetting=0.0), track, seed)
+        self._map, self._fraction = cv2.convertMaps(cols, rows, cv2.CV_16SC2)  # fixed point
+        self._gain = None  # [1] per pixel: the vignetting
+        if scene.vignetting > 0.0:
+            v, u = np.mgrid[0:params.height, 0:params.width].astype(np.float32)
+            uc, vc = params.center
+            self._gain = _vignetting(u - uc, v - vc, scene.vignetting)
+
+    def render(self, pose, noise_seed: int | None, twist=(0.0, 0.0, 0.0)) -> np.ndarray:
+        """Return the image for platform pose (x, y, theta) [m, m, rad], as CameraModel's."""
+        floor = self.floor.render(pose, None, twist)
+        image = cv2.remap(floor, self._map, self._fraction, cv2.INTER_LINEAR,
+                          borderMode=cv2.BORDER_CONSTANT, borderValue=self.scene.floor_level)
+        out = image if self._gain is None else image * self._gain
+        return _noisy(image, out, self.scene.noise_std, noise_seed)
+
+
+def camera_model(p: dict, path: ReferencePath) -> CameraModel | ProjectedCamera:
+    """Return the renderer of the parameters' camera (camera.*, track.*) on ``path``."""
+    params = CameraParams.from_params(p)
+    scene, track = Scene.from_params(p), TrackFeatures.from_params(p)
+    if params.ideal:
+        return CameraModel(params, path, scene, track, p['run.seed'])
+    return ProjectedCamera(params, path, scene, track, p['run.seed'],
+                           p['camera.render_resolution'], p['camera.render_range'])
 
 
 def check_encoding(encoding: str, width: int) -> None:
