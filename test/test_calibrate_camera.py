@@ -15,7 +15,7 @@ from functools import lru_cache
 import math
 
 import cv2
-from helpers import PAPER, run
+from helpers import EXPERIMENT, PAPER, run
 import numpy as np
 from numpy.testing import assert_allclose
 from omp_cli.calibrate_camera import main
@@ -23,6 +23,7 @@ from omp_control.config import load_config, read_parameters
 from omp_perception.calibration import Board, find_corners, roll_pitch_yaw
 from omp_perception.camera import CameraParams, OPTICAL, rotation
 import pytest
+from test_graph import run_graph
 import yaml
 
 SUPERSAMPLE = 3  # [1] sub-pixels a pixel, each way
@@ -44,6 +45,7 @@ MOUNTS = {
 
 
 def camera_of(mount, mirrored=False) -> CameraParams:
+    """Return the LENS at ``mount`` (x, y, z [m], roll, pitch, yaw [rad])."""
     return replace(LENS, mount_pose=mount, mirrored=mirrored)
 
 
@@ -63,13 +65,13 @@ def _floor_points(camera: CameraParams) -> np.ndarray:
     return centres[:, :, None] + du * along_u[:, :, None] + dv * along_v[:, :, None]
 
 
-def shade(points: np.ndarray, board_rotation, board_origin) -> np.ndarray:
+def shade(points: np.ndarray, board_rotation, board_origin, board: Board = BOARD) -> np.ndarray:
     """Return the grey image of sub-pixels seeing ``points`` [m] (base_link), a board there."""
     q = (points - board_origin) @ board_rotation  # [m] in the board frame
-    a = np.floor(q[..., 0] / BOARD.square) + 1  # the square's column, 0 .. cols
-    b = np.floor(q[..., 1] / BOARD.square) + 1
-    on_board = (a >= 0) & (a <= BOARD.cols) & (b >= 0) & (b <= BOARD.rows)
-    on_paper = (a >= -1) & (a <= BOARD.cols + 1) & (b >= -1) & (b <= BOARD.rows + 1)
+    a = np.floor(q[..., 0] / board.square) + 1  # the square's column, 0 .. cols
+    b = np.floor(q[..., 1] / board.square) + 1
+    on_board = (a >= 0) & (a <= board.cols) & (b >= 0) & (b <= board.rows)
+    on_paper = (a >= -1) & (a <= board.cols + 1) & (b >= -1) & (b <= board.rows + 1)
     grey = np.where(on_paper, WHITE, FLOOR)
     grey = np.where(on_board & ((a + b) % 2 == 0), BLACK, grey)
     grey = np.where(np.isnan(q[..., 0]), FLOOR, grey)
@@ -77,10 +79,10 @@ def shade(points: np.ndarray, board_rotation, board_origin) -> np.ndarray:
     return np.clip(np.rint(grey.mean(axis=-1) + noise), 0, 255).astype(np.uint8)
 
 
-def render_flat(camera: CameraParams, pose) -> np.ndarray:
+def render_flat(camera: CameraParams, pose, board: Board = BOARD) -> np.ndarray:
     """Return the image of the board flat on the floor, its origin at x, y [m], yaw [rad]."""
     x, y, yaw = pose
-    return shade(_floor_points(camera), rotation(0.0, 0.0, yaw), np.array([x, y, 0.0]))
+    return shade(_floor_points(camera), rotation(0.0, 0.0, yaw), np.array([x, y, 0.0]), board)
 
 
 def render_held(camera: CameraParams, board_rotation, board_origin) -> np.ndarray:
@@ -93,12 +95,13 @@ def render_held(camera: CameraParams, board_rotation, board_origin) -> np.ndarra
     return shade(centre + s[..., None] * rays, board_rotation, board_origin)
 
 
-def board_under(camera: CameraParams, yaw: float) -> tuple[float, float, float]:
+def board_under(camera: CameraParams, yaw: float, board: Board = BOARD
+                ) -> tuple[float, float, float]:
     """Return the pose (x, y [m], yaw [rad]) of a board centred on the optical axis."""
     centre = np.array(camera.pose[:3])
     axis = rotation(*camera.pose[3:])[:, 0]
     middle = centre - centre[2] / axis[2] * axis
-    half = np.array([BOARD.cols - 1, BOARD.rows - 1, 0.0]) * BOARD.square / 2
+    half = np.array([board.cols - 1, board.rows - 1, 0.0]) * board.square / 2
     origin = middle - rotation(0.0, 0.0, yaw) @ half
     return float(origin[0]), float(origin[1]), yaw
 
@@ -291,3 +294,40 @@ def test_bad_input_is_one_line_exit_2_and_nothing_written(case, inputs, tmp_path
     assert err.endswith(f'error: {message.format(folder)}\n') and err.count('\n') == 1, err
     assert not out.exists()
     assert (folder / 'taken.yaml').read_text() == '# an earlier calibration\n'
+
+
+#: the tilted USB camera of a platform: 12 cm up, 6 cm behind its centre, 30 deg from the
+#: vertical, seeing the floor from 5 cm behind the centre to 13 cm ahead
+USB = replace(LENS, K=(550.0, 550.0, 322.4, 238.7), D=(-0.28, 0.08, 0.0005, -0.0003, -0.01),
+              mount_pose=(-0.06, 0.0, 0.12, 0.0, math.pi / 3, 0.0))
+SMALL = Board(9, 6, 0.008)  # a board of 8 mm squares, in that camera's view whole
+
+
+@pytest.mark.nodes
+@pytest.mark.slow
+def test_the_calibration_file_runs_the_graph(tmp_path):
+    """
+    The file written for the tilted camera, after the paper's experiment, runs the lockstep graph.
+
+    plant_sim renders through the calibrated camera and the line detector measures through it:
+    every node exits 0, the platform converges, and the camera's e_p is the true e_p.
+    """
+    pose = board_under(USB, 0.2, SMALL)
+    cv2.imwrite(str(tmp_path / 'floor.png'), render_flat(USB, pose, SMALL))
+    write_camera_info(tmp_path / 'ost.yaml', USB)
+    out = tmp_path / 'camera.yaml'
+    code, _, err = run(main, [
+        str(tmp_path / 'floor.png'), '--board', '9x6', '--square', '0.008',
+        '--board-pose', *map(str, pose), '--camera-info', str(tmp_path / 'ost.yaml'),
+        '--out', str(out)])
+    assert code == 0, err
+    assert_same_mount(calibrated(out), USB)
+    cfg, codes, r, _ = run_graph(tmp_path, PAPER, EXPERIMENT, out, **{
+        'simulation.duration': 12.0, 'line_detector.ahead': [0.04, -0.04]})
+    assert all(c == 0 for c in codes.values()), codes
+    assert cfg.params['camera.mount_pose'] == read_parameters(out)['camera.mount_pose']
+    after = (r.t >= 5.0) & (r.t <= cfg.duration - cfg.period)  # the last frame may race the end
+    diff = np.abs(
+        r.array('e_x_meas', 'e_y_meas', 'e_theta_meas') - r.array('e_x', 'e_y', 'e_theta'))[after]
+    assert after.any() and np.all(np.isfinite(diff))
+    assert diff[:, :2].max() <= 1e-3 and diff[:, 2].max() <= math.radians(1.0)
