@@ -35,12 +35,15 @@ LENS = replace(
     CameraParams.from_params({**load_config(PAPER).params, 'camera.model': 'pinhole'}),
     width=640, height=480, K=(500.0, 505.0, 322.0, 236.5),
     D=(-0.25, 0.08, 0.0005, -0.0003, -0.01), mirrored=False)
-#: mounts (x, y, z [m], roll, pitch, yaw [rad]) and the yaw [rad] of the board under each
+#: mounts (x, y, z [m], roll, pitch, yaw [rad]), mirrored, the yaw [rad] of the board under
+#: each and the image file it is written to
 MOUNTS = {
-    'straight down': ((0.10, 0.0, 0.25, 0.0, math.pi / 2, 0.0), False, 0.3),
-    'straight down, mirrored': ((0.08, 0.01, 0.22, 0.0, math.pi / 2, 0.0), True, 2.6),
-    'tilted 30 deg': ((0.05, 0.02, 0.20, 0.0, math.pi / 3, 0.1), False, -2.0),
-    'tilted 30 deg, rolled': ((0.06, -0.03, 0.18, 0.03, 1.05, -0.05), False, math.pi / 2),
+    'straight down': ((0.10, 0.0, 0.25, 0.0, math.pi / 2, 0.0), False, 0.3, 'floor.png'),
+    'straight down, mirrored': (
+        (0.08, 0.01, 0.22, 0.0, math.pi / 2, 0.0), True, 2.6, 'floor.png'),
+    'tilted 30 deg': ((0.05, 0.02, 0.20, 0.0, math.pi / 3, 0.1), False, -2.0, 'floor.png'),
+    'tilted 30 deg, rolled, JPEG': (
+        (0.06, -0.03, 0.18, 0.03, 1.05, -0.05), False, math.pi / 2, 'floor.jpg'),
 }
 
 
@@ -139,14 +142,14 @@ def assert_same_mount(found: CameraParams, true: CameraParams) -> None:
 
 @pytest.mark.parametrize('name', MOUNTS)
 def test_the_mount_from_one_image_of_the_board_on_the_floor(name, tmp_path):
-    mount, mirrored, yaw = MOUNTS[name]
+    mount, mirrored, yaw, image = MOUNTS[name]
     camera = camera_of(mount, mirrored)
     pose = board_under(camera, yaw)
-    cv2.imwrite(str(tmp_path / 'floor.png'), render_flat(camera, pose))
+    cv2.imwrite(str(tmp_path / image), render_flat(camera, pose))
     write_camera_info(tmp_path / 'ost.yaml', camera)
     out = tmp_path / 'camera.yaml'
     code, printed, err = run(main, [
-        str(tmp_path / 'floor.png'), '--board', '9x6', '--square', '0.02',
+        str(tmp_path / image), '--board', '9x6', '--square', '0.02',
         '--board-pose', *map(str, pose), '--camera-info', str(tmp_path / 'ost.yaml'),
         '--out', str(out)] + (['--mirrored'] if mirrored else []))
     assert code == 0, err
@@ -226,7 +229,7 @@ def test_k_and_d_from_boards_held_in_front_of_the_camera_then_the_mount(tmp_path
 def inputs(tmp_path_factory):
     """Return a folder of a floor image, its camera_info and files to refuse, and its pose."""
     folder = tmp_path_factory.mktemp('inputs')
-    mount, _, yaw = MOUNTS['straight down']
+    mount, _, yaw, _ = MOUNTS['straight down']
     camera = camera_of(mount)
     pose = board_under(camera, yaw)
     cv2.imwrite(str(folder / 'floor.png'), render_flat(camera, pose))
