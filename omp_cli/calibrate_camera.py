@@ -35,6 +35,7 @@ from omp_perception.calibration import (
 from omp_perception.camera import CameraParams
 
 MIN_INTRINSICS_VIEWS = 3  # [1] images of the held board calibrateCamera needs at least
+MIN_SPREAD = math.radians(10.0)  # [rad] the views' boards must differ by in tilt, at least
 
 
 def board_size(text: str) -> tuple[int, int]:
@@ -121,31 +122,36 @@ def calibrate(args) -> int:
                                           f'{len(args.intrinsics)}')
     camera = CameraParams.from_params(params)
     floor = _views(args.images, 'IMAGE', board, camera)
+    said = []
     if args.intrinsics:
         held = _views(args.intrinsics, '--intrinsics', board, camera)
         fit = calibrate_intrinsics(held + floor, board, camera)
+        if fit.spread < MIN_SPREAD:
+            raise ConfigError('--intrinsics', 'the boards lie within '
+                                              f'{math.degrees(MIN_SPREAD):g} deg of parallel '
+                                              'in every image: hold them tilted different ways')
         camera = CameraParams.from_params(
             {**params, 'camera.K': list(fit.K), 'camera.D': list(fit.D)})
-        print(f'intrinsics: fx {fit.K[0]:.2f} px, fy {fit.K[1]:.2f} px, cx {fit.K[2]:.2f} px, '
-              f'cy {fit.K[3]:.2f} px, D ' + ', '.join(f'{v:.5f}' for v in fit.D)
-              + f' ({len(held) + len(floor)} images, {fit.rms:.3f} px RMS)')
+        said.append(f'intrinsics: fx {fit.K[0]:.2f} px, fy {fit.K[1]:.2f} px, cx {fit.K[2]:.2f} '
+                    f'px, cy {fit.K[3]:.2f} px, D ' + ', '.join(f'{v:.5f}' for v in fit.D)
+                    + f' ({len(held) + len(floor)} images, {fit.rms:.3f} px RMS)')
     mount = calibrate_mount(floor, board, tuple(args.board_pose), camera)
     calibrated = {name: checked_parameter(name, name, value)
                   for name, value in parameters(mount.camera).items()}
     x, y, z, roll, pitch, yaw = mount.camera.pose
-    print(f'mount pose: x {1e3 * x:.2f} mm, y {1e3 * y:.2f} mm, z {1e3 * z:.2f} mm, '
-          f'roll {math.degrees(roll):.3f} deg, pitch {math.degrees(pitch):.3f} deg, '
-          f'yaw {math.degrees(yaw):.3f} deg ({math.degrees(mount.tilt):.3f} deg from '
-          'straight down)')
-    print(f'floor reprojection error: {mount.rms_mm:.3f} mm RMS, {mount.max_mm:.3f} mm max '
-          f'over {mount.floor_errors.size} corners')
+    said.append(f'mount pose: x {1e3 * x:.2f} mm, y {1e3 * y:.2f} mm, z {1e3 * z:.2f} mm, '
+                f'roll {math.degrees(roll):.3f} deg, pitch {math.degrees(pitch):.3f} deg, '
+                f'yaw {math.degrees(yaw):.3f} deg ({math.degrees(mount.tilt):.3f} deg from '
+                'straight down)')
+    said.append(f'floor reprojection error: {mount.rms_mm:.3f} mm RMS, {mount.max_mm:.3f} mm '
+                f'max over {mount.floor_errors.size} corners')
     out.parent.mkdir(parents=True, exist_ok=True)
     write_parameters(out, calibrated, header=(
         f'omp-calibrate-camera: a {board.cols}x{board.rows} board of {1e3 * board.square:g} mm '
         f'squares at x {args.board_pose[0]:g} m, y {args.board_pose[1]:g} m, yaw '
         f'{args.board_pose[2]:g} rad; floor reprojection error {mount.rms_mm:.3f} mm RMS\n'
         'Give it after the other parameters files.'))
-    print(f'wrote {out}')
+    print('\n'.join(said + [f'wrote {out}']))
     return 0
 
 

@@ -8,15 +8,13 @@ y along one of ``rows`` corners, z out of the printed face; of the board's two b
 squares the origin is at the one from which, seen from above the print, y is x turned a
 quarter turn anticlockwise (the board lies to the left of x)::
 
-    y
-    ^  (rows)
-    |  []  []  []  []  []
-    |    []  []  []  []  []
-    |  []  []  []  []  []
-    |##  []  []  []  []  []
-    o-------------------------> x (cols)
-
-(``o`` the origin, ``##`` the black corner square at it.)
+    +----+----+----+----+
+    |####|    |####|    |    a board of 3 x 2 inner corners, seen from above:
+    +----+----+----+----+    o its origin, x to the right along the 3 (COLS),
+    |    |####|    |####|    y up along the 2 (ROWS); its other black corner
+    +----o----+----+----+    square (top left) is not the origin's: from
+    |####|    |####|    |    there y would be x turned clockwise
+    +----+----+----+----+
 
 The corners are found by cv2.findChessboardCornersSB (its own sub-pixel fit): on the
 boards rendered as test/test_calibrate_camera.py renders them its corners were within 0.03 px
@@ -151,11 +149,18 @@ def _k(camera: CameraParams) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Intrinsics:
-    """K's fx, fy, cx, cy [px], plumb_bob D [1] and the fit's RMS reprojection error [px]."""
+    """
+    K's fx, fy, cx, cy [px] and plumb_bob D [1] fitted; the fit's RMS reprojection error [px].
+
+    ``spread``: the largest angle between two views' boards [rad]. Boards all parallel to
+    each other (a board never tilted, the same view again) leave K open: the focal length
+    trades off against the distance.
+    """
 
     K: tuple[float, float, float, float]
     D: tuple[float, float, float, float, float]
     rms: float  # [px]
+    spread: float  # [rad]
 
 
 def calibrate_intrinsics(views: list[np.ndarray], board: Board, camera: CameraParams
@@ -168,11 +173,13 @@ def calibrate_intrinsics(views: list[np.ndarray], board: Board, camera: CameraPa
     """
     objects = [board.points.astype(np.float32)] * len(views)
     images = [_sensor(v, camera).astype(np.float32).reshape(-1, 1, 2) for v in views]
-    rms, k, d, _, _ = cv2.calibrateCamera(
+    rms, k, d, rvecs, _ = cv2.calibrateCamera(
         objects, images, (camera.width, camera.height), None, None)
+    normals = np.array([cv2.Rodrigues(r)[0][:, 2] for r in rvecs])  # each board's z, optical
+    cosines = np.clip(normals @ normals.T, -1.0, 1.0)
     d = d.ravel()
     return Intrinsics((k[0, 0], k[1, 1], k[0, 2], k[1, 2]), tuple(float(x) for x in d[:5]),
-                      float(rms))
+                      float(rms), float(np.arccos(cosines.min())))
 
 
 @dataclass(frozen=True)

@@ -265,6 +265,10 @@ REFUSED = {
     'two held images': (['floor.png'], {'--camera-info': None,
                                         '--intrinsics': ['floor.png', 'floor.png']},
                         '--intrinsics: needs 3 images or more, got 2'),
+    'one view held thrice': (['floor.png'], {'--camera-info': None,
+                                             '--intrinsics': ['floor.png'] * 3},
+                             '--intrinsics: the boards lie within 10 deg of parallel in every '
+                             'image: hold them tilted different ways'),
     'camera_info of another camera': (
         ['floor.png'], {'--camera-info': ['other.yaml']},
         '--camera-info: {}/other.yaml is of a 320x240 px camera, the images 640x480'),
