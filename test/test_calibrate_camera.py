@@ -15,7 +15,7 @@ from functools import lru_cache
 import math
 
 import cv2
-from helpers import EXPERIMENT, PAPER, run
+from helpers import EXPERIMENT, PAPER, REPO, run
 import numpy as np
 from numpy.testing import assert_allclose
 from omp_cli.calibrate_camera import main
@@ -303,36 +303,37 @@ def test_bad_input_is_one_line_exit_2_and_nothing_written(case, inputs, tmp_path
     assert (folder / 'taken.yaml').read_text() == '# an earlier calibration\n'
 
 
-#: the tilted USB camera of a platform: 12 cm up, 6 cm behind its centre, 30 deg from the
-#: vertical, seeing the floor from 5 cm behind the centre to 13 cm ahead
-USB = replace(LENS, K=(550.0, 550.0, 322.4, 238.7), D=(-0.28, 0.08, 0.0005, -0.0003, -0.01),
-              mount_pose=(-0.06, 0.0, 0.12, 0.0, math.pi / 3, 0.0))
+TILTED = REPO / 'config' / 'camera_usb_tilted.yaml'  # a tilted USB camera with a JPEG
 SMALL = Board(9, 6, 0.008)  # a board of 8 mm squares, in that camera's view whole
+
 
 
 @pytest.mark.nodes
 @pytest.mark.slow
 def test_the_calibration_file_runs_the_graph(tmp_path):
     """
-    The file written for the tilted camera, after the paper's experiment, runs the lockstep graph.
+    The tilted USB camera calibrated: its file, given after the camera's, runs the graph.
 
-    plant_sim renders through the calibrated camera and the line detector measures through it:
-    every node exits 0, the platform converges, and the camera's e_p is the true e_p.
+    The board is rendered through config/camera_usb_tilted.yaml's camera; the file written
+    replaces that camera's mount by the calibrated one, with which plant_sim renders and the
+    line detector measures: every node exits 0 and the camera's e_p is the true e_p.
     """
-    pose = board_under(USB, 0.2, SMALL)
-    cv2.imwrite(str(tmp_path / 'floor.png'), render_flat(USB, pose, SMALL))
-    write_camera_info(tmp_path / 'ost.yaml', USB)
+    files = [PAPER, EXPERIMENT, TILTED]
+    usb = CameraParams.from_params(load_config(files).params)
+    pose = board_under(usb, 0.2, SMALL)
+    cv2.imwrite(str(tmp_path / 'floor.png'), render_flat(usb, pose, SMALL))
+    write_camera_info(tmp_path / 'ost.yaml', usb)
     out = tmp_path / 'camera.yaml'
     code, _, err = run(main, [
         str(tmp_path / 'floor.png'), '--board', '9x6', '--square', '0.008',
         '--board-pose', *map(str, pose), '--camera-info', str(tmp_path / 'ost.yaml'),
         '--out', str(out)])
     assert code == 0, err
-    assert_same_mount(calibrated(out), USB)
-    cfg, codes, r, _ = run_graph(tmp_path, PAPER, EXPERIMENT, out, **{
-        'simulation.duration': 12.0, 'line_detector.ahead': [0.04, -0.04]})
+    assert_same_mount(calibrated(out), usb)
+    cfg, codes, r, _ = run_graph(tmp_path, *files, out, **{'simulation.duration': 12.0})
     assert all(c == 0 for c in codes.values()), codes
     assert cfg.params['camera.mount_pose'] == read_parameters(out)['camera.mount_pose']
+    assert cfg.params['camera.mount_pose'] != list(usb.pose)
     after = (r.t >= 5.0) & (r.t <= cfg.duration - cfg.period)  # the last frame may race the end
     diff = np.abs(
         r.array('e_x_meas', 'e_y_meas', 'e_theta_meas') - r.array('e_x', 'e_y', 'e_theta'))[after]
