@@ -307,7 +307,6 @@ TILTED = REPO / 'config' / 'camera_usb_tilted.yaml'  # a tilted USB camera with 
 SMALL = Board(9, 6, 0.008)  # a board of 8 mm squares, in that camera's view whole
 
 
-
 @pytest.mark.nodes
 @pytest.mark.slow
 def test_the_calibration_file_runs_the_graph(tmp_path):
