@@ -68,7 +68,8 @@ def _floor_points(camera: CameraParams) -> np.ndarray:
     return centres[:, :, None] + du * along_u[:, :, None] + dv * along_v[:, :, None]
 
 
-def shade(points: np.ndarray, board_rotation, board_origin, board: Board = BOARD) -> np.ndarray:
+def shade(points: np.ndarray, board_rotation, board_origin, board: Board = BOARD, seed: int = 7
+          ) -> np.ndarray:
     """Return the grey image of sub-pixels seeing ``points`` [m] (base_link), a board there."""
     q = (points - board_origin) @ board_rotation  # [m] in the board frame
     a = np.floor(q[..., 0] / board.square) + 1  # the square's column, 0 .. cols
@@ -78,14 +79,15 @@ def shade(points: np.ndarray, board_rotation, board_origin, board: Board = BOARD
     grey = np.where(on_paper, WHITE, FLOOR)
     grey = np.where(on_board & ((a + b) % 2 == 0), BLACK, grey)
     grey = np.where(np.isnan(q[..., 0]), FLOOR, grey)
-    noise = np.random.default_rng(7).normal(0.0, NOISE, grey.shape[:2])
+    noise = np.random.default_rng(seed).normal(0.0, NOISE, grey.shape[:2])
     return np.clip(np.rint(grey.mean(axis=-1) + noise), 0, 255).astype(np.uint8)
 
 
-def render_flat(camera: CameraParams, pose, board: Board = BOARD) -> np.ndarray:
+def render_flat(camera: CameraParams, pose, board: Board = BOARD, seed: int = 7) -> np.ndarray:
     """Return the image of the board flat on the floor, its origin at x, y [m], yaw [rad]."""
     x, y, yaw = pose
-    return shade(_floor_points(camera), rotation(0.0, 0.0, yaw), np.array([x, y, 0.0]), board)
+    return shade(
+        _floor_points(camera), rotation(0.0, 0.0, yaw), np.array([x, y, 0.0]), board, seed)
 
 
 def render_held(camera: CameraParams, board_rotation, board_origin) -> np.ndarray:
@@ -169,6 +171,37 @@ def test_roll_pitch_yaw_inverts_the_models_rotation():
         assert_allclose(rotation(*roll_pitch_yaw(rotation(*angles))), rotation(*angles),
                         rtol=0, atol=1e-12)
     assert_allclose(roll_pitch_yaw(rotation(0.1, 0.2, 0.3)), (0.1, 0.2, 0.3), atol=1e-12)
+
+
+def test_the_mount_again_with_k_and_d_of_an_earlier_calibration(tmp_path):
+    """
+    The board moved, two images of it: the mount with --config (the first calibration's file).
+
+    The images differ in their noise alone and are fitted together (twice the corners).
+    """
+    mount, _, yaw, _ = MOUNTS['tilted 30 deg']
+    camera = camera_of(mount)
+    first = board_under(camera, yaw)
+    cv2.imwrite(str(tmp_path / 'first.png'), render_flat(camera, first))
+    write_camera_info(tmp_path / 'ost.yaml', camera)
+    common = ['--board', '9x6', '--square', '0.02']
+    assert run(main, [str(tmp_path / 'first.png'), *common, '--board-pose', *map(str, first),
+                      '--camera-info', str(tmp_path / 'ost.yaml'),
+                      '--out', str(tmp_path / 'first.yaml')])[0] == 0
+    x, y, _ = first
+    moved = (x + 0.01, y - 0.005, yaw + 0.2)
+    again = []
+    for seed in (8, 9):
+        again.append(str(tmp_path / f'moved_{seed}.png'))
+        cv2.imwrite(again[-1], render_flat(camera, moved, seed=seed))
+    code, printed, err = run(main, [*again, *common, '--board-pose', *map(str, moved),
+                                    '--config', str(tmp_path / 'first.yaml'),
+                                    '--out', str(tmp_path / 'again.yaml')])
+    assert code == 0, err
+    assert f'max over {2 * BOARD.cols * BOARD.rows} corners' in printed
+    found = calibrated(tmp_path / 'again.yaml')
+    assert_same_mount(found, camera)
+    assert (found.intrinsics, found.distortion) == (camera.intrinsics, camera.distortion)
 
 
 #: a camera higher up, so that boards can be held between it and the floor
