@@ -30,7 +30,7 @@ SUPERSAMPLE = 3  # [1] sub-pixels a pixel, each way
 NOISE = 2.0  # [grey] standard deviation of the sensor noise
 BLACK, WHITE, FLOOR = 30.0, 220.0, 120.0  # [grey] the board's squares, its margin, the floor
 BOARD = Board(9, 6, 0.02)
-#: a 640x480 USB camera with barrel distortion (k1 < 0)
+#: a 640x480 USB camera with barrel distortion (k1 < 0), fx and fy apart, off-centre
 LENS = replace(
     CameraParams.from_params({**load_config(PAPER).params, 'camera.model': 'pinhole'}),
     width=640, height=480, K=(500.0, 505.0, 322.0, 236.5),
