@@ -99,15 +99,17 @@ def find_corners(image: np.ndarray, board: Board, mirrored: bool = False) -> np.
 
 
 def _corner_square_grey(image: np.ndarray, grid: np.ndarray) -> float:
-    """Return the grey level [grey] at the centre of the square diagonally off grid[0, 0]."""
-    rows, cols = grid.shape[:2]
-    i, j = np.meshgrid(np.arange(cols, dtype=float), np.arange(rows, dtype=float))
-    indices = np.column_stack([i.ravel(), j.ravel()])  # [1] corner column, row
-    homography, _ = cv2.findHomography(indices, grid.reshape(-1, 2))
-    u, v = cv2.perspectiveTransform(np.array([[[-0.5, -0.5]]]), homography)[0, 0]
-    row = int(np.clip(round(v), 0, image.shape[0] - 1))
-    col = int(np.clip(round(u), 0, image.shape[1] - 1))
-    return float(image[row, col])
+    """
+    Return the grey level [grey] at the centre of the square diagonally off grid[0, 0].
+
+    That centre is extrapolated from the nearest inner square, half its diagonal on (within a
+    pixel or two under a lens' distortion); the median of the 3 x 3 pixels there (a speck of
+    dust or glare does not turn the board).
+    """
+    u, v = grid[0, 0] - 0.5 * (grid[1, 1] - grid[0, 0])  # [px]
+    row = int(np.clip(round(v), 1, image.shape[0] - 2))
+    col = int(np.clip(round(u), 1, image.shape[1] - 2))
+    return float(np.median(image[row - 1:row + 2, col - 1:col + 2]))
 
 
 def read_image(path, field: str) -> np.ndarray:

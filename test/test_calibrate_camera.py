@@ -166,6 +166,19 @@ def test_the_mount_from_one_image_of_the_board_on_the_floor(name, tmp_path):
         'camera.mount_pose', 'camera.mirrored'}
 
 
+@pytest.mark.parametrize('name', MOUNTS)
+def test_a_speck_on_the_origins_square_does_not_turn_the_board(name):
+    """2 x 2 glaring pixels where the black corner square at the origin is read: the same order."""
+    mount, mirrored, yaw, _ = MOUNTS[name]
+    camera = camera_of(mount, mirrored)
+    image = render_flat(camera, board_under(camera, yaw))
+    clean = find_corners(image, BOARD, mirrored)
+    grid = clean.reshape(BOARD.rows, BOARD.cols, 2)
+    u, v = np.rint(grid[0, 0] - 0.5 * (grid[1, 1] - grid[0, 0])).astype(int)
+    image[v:v + 2, u:u + 2] = 255
+    assert_allclose(find_corners(image, BOARD, mirrored), clean, rtol=0, atol=0.05)
+
+
 def test_roll_pitch_yaw_inverts_the_models_rotation():
     for angles in [(0.1, 0.2, 0.3), (-2.0, 1.0, 3.0), (0.0, math.pi / 2, 0.4), (0.3, -0.7, -2.9)]:
         assert_allclose(rotation(*roll_pitch_yaw(rotation(*angles))), rotation(*angles),
