@@ -112,29 +112,75 @@ class ReferencePath(ABC):
         Arc length [m] of the point of the path nearest (x, y) [m].
 
         With ``near`` [m], of the points within ``reach`` [m] of arc of it (the branch a
-        platform is on where the path crosses itself).
+        platform is on where the path crosses itself): only the table's points in that window
+        are searched (``_reachable``), the nearest of them the first of a tie, as over the whole
+        table with the others out of reach.
         """
         p = np.array([x, y], dtype=float)
-        if not np.all(np.isfinite(p)):
+        if not (math.isfinite(p[0]) and math.isfinite(p[1])):
             raise ValueError(f'closest: position must be finite, got {(x, y)}')
-        d2 = np.sum((self._xy_table - p[:, None]) ** 2, axis=0)
-        if near is not None:
-            gap = np.abs(self._s_table - near)
+        if near is None:
+            k = int(np.argmin(np.sum((self._xy_table - p[:, None]) ** 2, axis=0)))
+        else:
+            window = self._window(near, reach)
+            gap = np.abs(self._s_table[window] - near)
             if self.closed:
                 gap = np.minimum(gap, self.length - gap)
-            d2 = np.where(gap <= reach, d2, np.inf)
-        k = int(np.argmin(d2))
+            d2 = np.where(gap <= reach, np.sum(
+                (self._xy_table[:, window] - p[:, None]) ** 2, axis=0), np.inf)
+            j = int(np.argmin(d2)) if d2.size else 0
+            # none in reach: the table's first, as the argmin of nothing but inf
+            k = int(window[j]) if d2.size and d2[j] < np.inf else 0
         u = self._u_table[k]
-        # Newton steps on g(u) = c'(u) . (c(u) - p), the derivative of |c - p|^2 / 2
+        # Newton steps on g(u) = c'(u) . (c(u) - p), the derivative of |c - p|^2 / 2; a step
+        # depends on u alone, so once u repeats (a fixed point, or two values in turn) the
+        # steps left are known without taking them
         lo, hi = self._u_table[max(k - 1, 0)], self._u_table[min(k + 1, _TABLE_POINTS - 1)]
-        for _ in range(_NEWTON_STEPS):
+        before = earlier = None  # u a step and two steps ago
+        for step in range(_NEWTON_STEPS):
             c, c1, c2, _c3 = self._curve(np.array(u))
             g = c1 @ (c - p)
             dg = c1 @ c1 + c2 @ (c - p)
             if dg <= 0.0:
                 break
-            u = float(np.clip(u - g / dg, lo, hi))
+            before, u = u, min(max(u - g / dg, lo), hi)
+            if u == before:
+                break
+            if u == earlier:  # two values in turn: the last step's parity
+                u = u if (_NEWTON_STEPS - 1 - step) % 2 == 0 else before
+                break
+            earlier = before
         return float(np.interp(u, self._u_table, self._s_table))
+
+    def _window(self, near: float, reach: float) -> np.ndarray:
+        """
+        Return indices (ascending) of the table that hold every point within ``reach`` [m] of s.
+
+        Of arc from ``near`` [m]; on a closed path the shorter way round, that is near it or
+        near its images a length away. Found by bisection, two points' margin either side (the
+        bisection's bounds and the caller's check of each point round alike); a few more than
+        in reach, which the caller leaves out.
+        """
+        S, n = self._s_table, _TABLE_POINTS
+        spans = [(near - reach, near + reach)]
+        if self.closed:
+            if not 0.0 <= near <= self.length:  # every point may then be the shorter way round
+                spans = [(0.0, self.length)]
+            else:
+                spans += [(near - self.length - reach, near - self.length + reach),
+                          (near + self.length - reach, near + self.length + reach)]
+        ranges = []
+        for a, b in sorted(np.searchsorted(S, spans).tolist()):
+            a, b = max(a - 2, 0), min(b + 2, n)
+            if a >= b:
+                continue
+            if ranges and a <= ranges[-1][1]:  # overlapping: one range
+                ranges[-1][1] = max(ranges[-1][1], b)
+            else:
+                ranges.append([a, b])
+        if len(ranges) == 1:
+            return np.arange(*ranges[0])
+        return np.concatenate([np.arange(a, b) for a, b in ranges] or [np.arange(0)])
 
 
 def closest_along(path: ReferencePath, x, y, theta=None, reach: float = 0.05) -> np.ndarray:
@@ -182,10 +228,10 @@ class Circle(ReferencePath):
         phi = self._phi0 + k * u
         c, s = np.cos(phi), np.sin(phi)
         return (
-            np.stack([self.center[0] + R * c, self.center[1] + R * s]),
-            np.stack([-R * k * s, R * k * c]),
-            np.stack([-R * k**2 * c, -R * k**2 * s]),
-            np.stack([R * k**3 * s, -R * k**3 * c]),
+            np.array([self.center[0] + R * c, self.center[1] + R * s]),
+            np.array([-R * k * s, R * k * c]),
+            np.array([-R * k**2 * c, -R * k**2 * s]),
+            np.array([R * k**3 * s, -R * k**3 * c]),
         )
 
 
@@ -233,10 +279,10 @@ class Sinusoid(ReferencePath):
         A, k = self.amplitude, self._k
         one, zero = np.ones_like(u), np.zeros_like(u)
         local = (
-            np.stack([u, A * np.sin(k * u)]),
-            np.stack([one, A * k * np.cos(k * u)]),
-            np.stack([zero, -A * k**2 * np.sin(k * u)]),
-            np.stack([zero, -A * k**3 * np.cos(k * u)]),
+            np.array([u, A * np.sin(k * u)]),
+            np.array([one, A * k * np.cos(k * u)]),
+            np.array([zero, -A * k**2 * np.sin(k * u)]),
+            np.array([zero, -A * k**3 * np.cos(k * u)]),
         )
         rotated = tuple(np.tensordot(self._rot, d, axes=1) for d in local)
         return (rotated[0] + _col(self.origin, u),) + rotated[1:]
@@ -256,10 +302,10 @@ class FigureEight(ReferencePath):
         a = self.size
         s1, c1, s2, c2 = np.sin(u), np.cos(u), np.sin(2 * u), np.cos(2 * u)
         return (
-            np.stack([self.center[0] + a * s1, self.center[1] + 0.5 * a * s2]),
-            np.stack([a * c1, a * c2]),
-            np.stack([-a * s1, -2 * a * s2]),
-            np.stack([-a * c1, -4 * a * c2]),
+            np.array([self.center[0] + a * s1, self.center[1] + 0.5 * a * s2]),
+            np.array([a * c1, a * c2]),
+            np.array([-a * s1, -2 * a * s2]),
+            np.array([-a * c1, -4 * a * c2]),
         )
 
 

@@ -6,6 +6,7 @@ from helpers import PATHS
 import numpy as np
 from numpy.testing import assert_allclose
 from omp_control.errors import ConfigError
+from omp_control import paths
 from omp_control.paths import (
     Circle, closest_along, FigureEight, Line, ReferenceGenerator, Sinusoid, Waypoints)
 import pytest
@@ -48,6 +49,44 @@ def test_closest_recovers_the_foot_of_a_normal(path):
     y = g.y + offset * np.cos(g.heading)
     found = np.array([path.closest(xi, yi) for xi, yi in zip(x, y)])
     assert_allclose(found, s, atol=1e-7)
+
+
+def whole_table(path, x, y, near, reach):
+    """The nearest point searched over the whole table, those out of reach masked; all steps."""
+    p = np.array([x, y])
+    d2 = np.sum((path._xy_table - p[:, None]) ** 2, axis=0)
+    if near is not None:
+        gap = np.abs(path._s_table - near)
+        if path.closed:
+            gap = np.minimum(gap, path.length - gap)
+        d2 = np.where(gap <= reach, d2, np.inf)
+    k, U = int(np.argmin(d2)), path._u_table
+    u, lo, hi = U[k], U[max(k - 1, 0)], U[min(k + 1, len(U) - 1)]
+    for _ in range(paths._NEWTON_STEPS):
+        c, c1, c2, _c3 = path._curve(np.array(u))
+        g, dg = c1 @ (c - p), c1 @ c1 + c2 @ (c - p)
+        if dg <= 0.0:
+            break
+        u = float(np.clip(u - g / dg, lo, hi))
+    return float(np.interp(u, U, path._s_table))
+
+
+@pytest.mark.parametrize('near, reach', [
+    (None, 0.05), ('on', 0.05), ('on', 1e-6), ('on', -1.0), ('on', 100.0), ('start', 0.05),
+    ('end', 0.05), ('far', 0.05), ('before', 0.05)])
+def test_closest_in_reach_searches_a_window_and_finds_what_the_whole_table_does(
+        path, near, reach):
+    """The same arc length to the last bit: the window, Newton's steps cut short, near anywhere."""
+    rng = np.random.default_rng(5)
+    s = rng.uniform(0.0, path.length, 60)
+    g = path.sample(s)
+    x, y = g.x + rng.normal(0.0, 0.01, s.size), g.y + rng.normal(0.0, 0.01, s.size)
+    hint = {None: [None] * s.size, 'on': s + rng.normal(0.0, 0.02, s.size),
+            'start': np.zeros(s.size), 'end': np.full(s.size, path.length),
+            'far': s + 2.5 * path.length, 'before': s - 1.5 * path.length}[near]
+    found = [path.closest(*q) for q in zip(x, y, hint, [reach] * s.size)]
+    expected = [whole_table(path, *q) for q in zip(x, y, hint, [reach] * s.size)]
+    assert found == expected
 
 
 def test_closed_paths_wrap_and_open_paths_clamp(path):
