@@ -5,8 +5,8 @@ import math
 from helpers import PATHS
 import numpy as np
 from numpy.testing import assert_allclose
-from omp_control.errors import ConfigError
 from omp_control import paths
+from omp_control.errors import ConfigError
 from omp_control.paths import (
     Circle, closest_along, FigureEight, Line, ReferenceGenerator, Sinusoid, Waypoints)
 import pytest
@@ -52,7 +52,7 @@ def test_closest_recovers_the_foot_of_a_normal(path):
 
 
 def whole_table(path, x, y, near, reach):
-    """The nearest point searched over the whole table, those out of reach masked; all steps."""
+    """Return the nearest point over the whole table, those out of reach masked; every step."""
     p = np.array([x, y])
     d2 = np.sum((path._xy_table - p[:, None]) ** 2, axis=0)
     if near is not None:
