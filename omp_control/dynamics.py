@@ -13,19 +13,28 @@ Parameters:   omp_control.model.PlatformParams (L, r, m, I, delta, beta, b_row3)
 ``Plant`` integrates f with the classical fourth-order Runge-Kutta method and a fixed step
 (1 ms by default), the input held constant over each step (zero-order hold from the
 controller): ``rk4_hold``, the scheme written out for eq 9; ``rk4_step`` is the same scheme
-for any x' = f(x) (omp_sim.floor's plant).
+for any x' = f(x) (omp_sim.floor's plant). ``rk4_hold_wheels`` takes rk4_hold's steps one at a
+time and integrates the wheel angles on the way (the encoders' shafts, omp_sim.plant): plain
+floats only, so that omp_sim.batch compiles both with numba where it is installed.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 from omp_control.errors import ConfigError
-from omp_control.model import drive_acceleration, PlatformParams
+from omp_control.model import drive_acceleration, PlatformParams, wheel_rates
 from omp_control.servo import clip_voltage
 
 State = tuple[float, float, float, float, float, float]
+
+
+class Wheels(NamedTuple):
+    """What eq 4's wheel speeds need of a platform (model.wheel_rates), for compiled code."""
+
+    L: float  # [m] wheel centre to platform centre C
+    r: float  # [m] wheel radius
 
 
 def f(t: float, x: Sequence[float], u: Sequence[float], params: PlatformParams) -> State:
@@ -93,6 +102,27 @@ def rk4_hold(x, fx: float, fy: float, tau: float, a: float, c: float, h: float, 
     return X, Y, th, vx, vy, w
 
 
+def rk4_hold_wheels(x, fx: float, fy: float, tau: float, a: float, c: float, h: float,
+                    steps: int, wheels: Wheels, angles: tuple[float, float, float]):
+    """
+    Return ``rk4_hold``'s state after ``steps`` steps of ``h`` [s], and the wheel angles then.
+
+    The steps one at a time, each wheel's angle [rad] advanced by the trapezoid rule on its
+    speed (eq 4, ``wheel_rates`` of ``wheels``) at the step's two ends; ``angles`` those at
+    the start.
+    """
+    w0 = wheel_rates(x[2], x[3], x[4], x[5], wheels)
+    a1, a2, a3 = angles
+    for _ in range(steps):
+        x = rk4_hold(x, fx, fy, tau, a, c, h, 1)
+        w1 = wheel_rates(x[2], x[3], x[4], x[5], wheels)
+        a1 += 0.5 * (w0[0] + w1[0]) * h
+        a2 += 0.5 * (w0[1] + w1[1]) * h
+        a3 += 0.5 * (w0[2] + w1[2]) * h
+        w0 = w1
+    return x, (a1, a2, a3)
+
+
 class Plant:
     """Holds the plant's state and integrates it with fixed RK4 steps of ``dt`` [s]."""
 
@@ -103,16 +133,33 @@ class Plant:
             raise ConfigError('x0', f'must be 6 finite numbers, got {x0!r}')
         self.params, self.dt = params, float(dt)
         self._a, self._c = params.a_lin, params.a_rot  # diagonal of A (eq 9a) [1/s]
+        self.wheels = Wheels(params.L, params.r)
         self.steps = 0  # integration steps taken since t = 0
         self.x: State = tuple(float(v) for v in x0)
 
     def advance(self, u: Sequence[float], steps: int) -> State:
         """Apply voltages u [V] for ``steps`` RK4 steps of f (``rk4_hold``); returns the state."""
-        # B u = [R(theta) (delta/m) F_body; (delta L / I) sum u] (eq 7): F_body at theta = 0
-        fx, fy, tau = drive_acceleration(0.0, u[0], u[1], u[2], self.params)
-        self.x = rk4_hold(self.x, fx, fy, tau, self._a, self._c, self.dt, steps)
+        self.x = rk4_hold(self.x, *self._drive(u), self._a, self._c, self.dt, steps)
         self.steps += steps
         return self.x
+
+    def advance_wheels(self, u: Sequence[float], steps: int, angles: tuple[float, float, float],
+                       kernel=rk4_hold_wheels) -> tuple[float, float, float]:
+        """
+        Apply voltages u [V] for ``steps`` RK4 steps; return the wheel angles [rad] then.
+
+        ``angles``: those at the start. By ``kernel``: ``rk4_hold_wheels``, or the same function
+        compiled (omp_sim.batch).
+        """
+        self.x, angles = kernel(self.x, *self._drive(u), self._a, self._c, self.dt, steps,
+                                self.wheels, angles)
+        self.steps += steps
+        return angles
+
+    def _drive(self, u: Sequence[float]) -> tuple[float, float, float]:
+        """Return B u of eq 7 at theta = 0: the body-frame force (fx, fy) and the torque term."""
+        # B u = [R(theta) (delta/m) F_body; (delta L / I) sum u] (eq 7): F_body at theta = 0
+        return drive_acceleration(0.0, u[0], u[1], u[2], self.params)
 
     @property
     def t(self) -> float:

@@ -14,6 +14,10 @@ Each run's trajectory equals omp_sim.ideal.simulate's for its configuration to 1
 
 ``batchable`` says whether a set of configurations can share a batch; the others (another
 law, a rough floor, a trajectory of the graph's components) run one by one.
+
+``rk4_hold_wheels`` is omp_control.dynamics' function of that name compiled: the plant's period
+with its wheel angles, which the graph's components in one process take from here
+(omp_sim.plant.compiled_kernel) when numba is installed.
 """
 
 from __future__ import annotations
@@ -22,11 +26,12 @@ import math
 from typing import Sequence
 
 import numpy as np
+from omp_control import dynamics
 from omp_control.config import SimConfig
 from omp_control.controller import backstepping_law, scale_to_limit
 from omp_control.dynamics import rk4_hold
 from omp_control.laws import make_law
-from omp_control.model import b_inv_times, b_times
+from omp_control.model import b_inv_times, b_times, wheel_rates
 from omp_control.paths import ReferenceGenerator
 from omp_control.registry import MissingExtra
 from omp_sim.floor import Floor
@@ -66,11 +71,16 @@ def _remainder(x, y):
     return lambda x, y: x - y * np.round(x / y)
 
 
-# the functions of the serial loop that _loop calls, compiled as they are (numba's overloads).
-# numba's cache of _loop does not see an edit of them in omp_control: remove
-# omp_sim/__pycache__/batch._loop-* after one (the batch-equals-serial test fails until then)
-for _kernel in (b_times, b_inv_times, backstepping_law, scale_to_limit, rk4_hold):
+# the functions of the serial loop that _loop and rk4_hold_wheels call, compiled as they are
+# (numba's overloads). numba's cache of _loop does not see an edit of them in omp_control:
+# remove omp_sim/__pycache__/batch._loop-* after one (the batch-equals-serial test fails until
+# then); nor does the cache of rk4_hold_wheels (omp_control/__pycache__/dynamics.rk4_hold_wheels-*,
+# renewed by an edit of omp_control/dynamics.py) see one of wheel_rates in omp_control/model.py
+for _kernel in (b_times, b_inv_times, backstepping_law, scale_to_limit, rk4_hold, wheel_rates):
     register_jitable(_kernel)
+
+#: omp_control.dynamics.rk4_hold_wheels compiled: the same function, its cache beside its source
+rk4_hold_wheels = numba.njit(cache=True)(dynamics.rk4_hold_wheels)
 
 
 @numba.njit(cache=True)

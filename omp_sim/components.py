@@ -24,7 +24,7 @@ from omp_perception.camera import CameraParams
 from omp_perception.compass import CompassParams, heading
 from omp_perception.line_detector import detector_rows, DetectorParams, LineDetector
 from omp_perception.noise import COMPASS_STREAM, rng_for
-from omp_sim.plant import PlantSimulator
+from omp_sim.plant import compiled_kernel, PlantSimulator
 from omp_sim.trajectory import (
     MEASURED_COLUMNS, periods, Progress, Trajectory, trajectory, true_errors)
 
@@ -45,7 +45,7 @@ class Components:
 
     def __init__(self, cfg: SimConfig):
         self.cfg = cfg
-        self.plant = PlantSimulator(cfg)
+        self.plant = PlantSimulator(cfg, compiled_kernel())  # numba's, where installed
         self.detector = LineDetector(
             DetectorParams.from_params(cfg.params), CameraParams.from_params(cfg.params))
         self.compass = CompassParams.from_params(cfg.params)

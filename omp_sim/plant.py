@@ -18,9 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from omp_control.config import PlantConfig
-from omp_control.dynamics import saturate
-from omp_control.model import wheel_rates
+from omp_control.dynamics import rk4_hold_wheels, saturate
 from omp_control.odometry import WheelOdometry
+from omp_control.registry import MissingExtra
 from omp_perception.camera import CameraParams
 from omp_perception.noise import CAMERA_STREAM, seed_for
 from omp_sim.floor import make_plant, RoughPlant
@@ -40,11 +40,30 @@ class SensorFrame:
     odom_twist: tuple[float, float, float]  # [m/s, m/s, rad/s] the same, global frame
 
 
-class PlantSimulator:
-    """The plant and its sensors, advanced one control period (or a step) at a time."""
+def compiled_kernel():
+    """
+    Return the plant's period (omp_control.dynamics.rk4_hold_wheels) compiled, if numba is here.
 
-    def __init__(self, cfg: PlantConfig):
-        self.cfg = cfg
+    From omp_sim.batch, of the extra [studies]; without it the function as it is. A node
+    process leaves it (it imports no extra): its plant runs the same function interpreted.
+    """
+    try:
+        from omp_sim.batch import rk4_hold_wheels as compiled
+    except MissingExtra:
+        return rk4_hold_wheels
+    return compiled
+
+
+class PlantSimulator:
+    """
+    The plant and its sensors, advanced one control period (or a step) at a time.
+
+    ``kernel``: the plant's period, ``rk4_hold_wheels`` or the same function compiled
+    (``compiled_kernel``); alike to the last bit.
+    """
+
+    def __init__(self, cfg: PlantConfig, kernel=rk4_hold_wheels):
+        self.cfg, self._kernel = cfg, kernel
         self.plant = make_plant(cfg)  # eq 9, or with the floor's disturbances (omp_sim.floor)
         self.rough = isinstance(self.plant, RoughPlant)
         p = cfg.params
@@ -119,19 +138,11 @@ class PlantSimulator:
         For ``steps`` plant steps, by default one control period.
         """
         u = saturate(voltages, self.cfg.u_max)
-        plant, params, dt, angles = (
-            self.plant, self.cfg.plant_platform, self.cfg.dt, self.wheel_angles)
         steps = self.cfg.substeps if steps is None else steps
         if self.rough:  # its wheels' angles are its own, with the ripple and the gears' play
-            plant.advance(u, steps)
-            self.wheel_angles[:] = plant.encoder_angles
-            self.steps += steps
-            return
-        w0 = wheel_rates(plant.x[2], *plant.x[3:], params)
-        for _ in range(steps):
-            x = plant.advance(u, 1)
-            w1 = wheel_rates(x[2], x[3], x[4], x[5], params)
-            for i in range(3):
-                angles[i] += 0.5 * (w0[i] + w1[i]) * dt
-            w0 = w1
+            self.plant.advance(u, steps)
+            self.wheel_angles[:] = self.plant.encoder_angles
+        else:
+            self.wheel_angles[:] = self.plant.advance_wheels(
+                u, steps, tuple(self.wheel_angles), self._kernel)
         self.steps += steps

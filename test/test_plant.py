@@ -3,12 +3,14 @@
 import dataclasses
 import math
 
-from helpers import PAPER_PLATFORM
+from helpers import EXPERIMENT, PAPER, PAPER_PLATFORM
 import numpy as np
 from numpy.testing import assert_allclose
-from omp_control.dynamics import f, Plant, saturate
+from omp_control.config import load_config
+from omp_control.dynamics import f, Plant, rk4_hold_wheels, saturate
 from omp_control.errors import ConfigError
-from omp_control.model import A_matrix, B_matrix
+from omp_control.model import A_matrix, B_matrix, wheel_rates
+from omp_sim.plant import compiled_kernel, PlantSimulator
 import pytest
 
 
@@ -87,3 +89,48 @@ def test_saturate_clips_each_voltage(u, clipped):
 def test_bad_step_is_rejected(dt):
     with pytest.raises(ConfigError, match='dt'):
         Plant(PAPER_PLATFORM, (0,) * 6, dt)
+
+
+def step_by_step(plant, u, steps, angles):
+    """Return the wheel angles after ``steps`` single steps, the trapezoid on eq 4 between."""
+    angles = list(angles)
+    w0 = wheel_rates(plant.x[2], *plant.x[3:], plant.params)
+    for _ in range(steps):
+        x = plant.advance(u, 1)
+        w1 = wheel_rates(x[2], x[3], x[4], x[5], plant.params)
+        for i in range(3):
+            angles[i] += 0.5 * (w0[i] + w1[i]) * plant.dt
+        w0 = w1
+    return tuple(angles)
+
+
+@pytest.mark.parametrize('kernel', ['interpreted', 'compiled'])
+def test_the_period_with_its_wheel_angles_is_its_steps_one_by_one_to_the_last_bit(kernel):
+    """rk4_hold_wheels, as it is or by numba, takes the same steps as a single step at a time."""
+    if kernel == 'compiled':
+        pytest.importorskip('numba')
+    run = rk4_hold_wheels if kernel == 'interpreted' else compiled_kernel()
+    assert (run is rk4_hold_wheels) == (kernel == 'interpreted')
+    rng = np.random.default_rng(4)
+    x0 = (0.3, 0.01, 1.6, 0.001, 0.012, 0.04)
+    fast, slow = Plant(PAPER_PLATFORM, x0, 1e-3), Plant(PAPER_PLATFORM, x0, 1e-3)
+    angles = expected = (0.1, -0.2, 0.3)
+    for steps in (75, 1, 40, 75):
+        u = tuple(rng.uniform(-12.0, 12.0, 3))
+        angles = fast.advance_wheels(u, steps, angles, run)
+        expected = step_by_step(slow, u, steps, expected)
+        assert fast.x == slow.x and angles == expected
+    assert fast.steps == slow.steps == 191
+
+
+def test_the_simulator_on_the_compiled_period_reads_as_on_the_interpreted_one():
+    pytest.importorskip('numba')
+    cfg = load_config([PAPER, EXPERIMENT])
+    sims = PlantSimulator(cfg), PlantSimulator(cfg, compiled_kernel())
+    for u in ((1.0, -2.0, 0.5), (0.0, 0.0, 0.0), (6.0, 3.0, -4.0)):
+        a, b = (sim.frame() for sim in sims)
+        assert a.pose == b.pose and a.encoder_angles == b.encoder_angles
+        assert np.array_equal(a.image, b.image)
+        for sim in sims:
+            sim.advance(u)
+    assert sims[0].wheel_angles == sims[1].wheel_angles and sims[0].plant.x == sims[1].plant.x
