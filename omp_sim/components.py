@@ -6,6 +6,11 @@ the compass; the master's commands; each servo's applied voltage; the plant adva
 period. These are the same core objects the nodes wrap, with the same seeds, so the lockstep
 graph reproduces this trajectory (to rounding: messages carry float64 and mono8 exactly).
 
+Given a ``timings`` dict, a step adds the seconds (time.perf_counter) each part of the period
+took to its entry of TIMED: the plant (its sensors and its integration), the camera's
+rendering, the line detector, the master, and the rest (the servos, the compass); without one
+nothing is timed.
+
 Besides the columns of omp_sim.trajectory.CSV_COLUMNS (the errors there are the true ones,
 against the reference the master uses: omp_sim.trajectory.true_errors), the result has the
 MEASURED_COLUMNS: what the master measured, whether the camera saw the line, and the
@@ -15,6 +20,8 @@ master's commands before the servos.
 from __future__ import annotations
 
 from array import array
+import time
+from typing import Callable
 
 import numpy as np
 from omp_control.config import config_from_parameters, SimConfig
@@ -30,6 +37,8 @@ from omp_sim.trajectory import (
 
 ROW = 21  # numbers recorded per period: state (6), measured e_p (3), e_b (3), applied u (3), V2,
 #           line found, commands (3), the master's arc length estimate
+#: the parts of a period a step times, in a ``timings`` dict
+TIMED = ('plant', 'render', 'detector', 'master', 'rest')
 
 
 def graph_config(flat: dict) -> SimConfig:
@@ -38,6 +47,28 @@ def graph_config(flat: dict) -> SimConfig:
     p = cfg.params
     detector_rows(p['line_detector.rows'], p['camera.height'], p['line_detector.curvature_rows'])
     return cfg
+
+
+def marker(timings: dict | None) -> Callable[[str], None]:
+    """
+    Return mark(part): adds the seconds since the last mark (or since now) to timings[part].
+
+    Without ``timings``, a mark that does nothing.
+    """
+    if timings is None:
+        return _no_mark
+    last = [time.perf_counter()]
+
+    def mark(part: str) -> None:
+        now = time.perf_counter()
+        timings[part] = timings.get(part, 0.0) + now - last[0]
+        last[0] = now
+
+    return mark
+
+
+def _no_mark(part: str) -> None:
+    """Time nothing."""
 
 
 class Components:
@@ -52,13 +83,19 @@ class Components:
         self.servos = [WheelServo(ServoParams.from_params(cfg.params)) for _ in range(3)]
         self.master = BacksteppingMaster(cfg)
 
-    def step(self):
-        """One period; returns (frame, master output, detection, applied voltages)."""
-        frame = self.plant.frame()
+    def step(self, timings: dict | None = None):
+        """
+        One period; returns (frame, master output, detection, applied voltages).
+
+        ``timings``: the seconds of each part (TIMED) added to it.
+        """
+        mark = marker(timings)
+        frame = self.plant.frame(mark)
         speeds = tuple(
             s.measure(frame.stamp, a) for s, a in zip(self.servos, frame.encoder_angles))
         for servo in self.servos:
             servo.tick(frame.stamp)  # the watchdog, on each encoder reading as in the node
+        mark('rest')
         if self.master.error_source == 'ground_truth':
             detection = None
             out = self.master.from_pose(self.plant.t, frame.pose, frame.twist)
@@ -67,25 +104,35 @@ class Components:
             out = self.master.from_pose(self.plant.t, frame.odom_pose, frame.odom_twist)
         else:
             detection = self.detector.track(frame.image, frame.stamp)
+            mark('detector')
             theta_c = heading(frame.field[0], frame.field[1], self.compass,
                               rng_for(self.cfg.params['run.seed'], COMPASS_STREAM, frame.stamp))
+            mark('rest')
             line = (detection.e1, detection.e2, detection.e3) if detection.found else None
             out = self.master.from_camera(line, theta_c, speeds, detection.kappa)
+        mark('master')
         applied = tuple(s.apply(frame.stamp, c) for s, c in zip(self.servos, out.command))
         applied = tuple(0.0 if v is None else v for v in applied)
+        mark('rest')
         self.plant.advance(applied)
+        mark('plant')
         return frame, out, detection, applied
 
 
 def simulate_components(cfg: SimConfig, progress: Progress | None = None,
-                        comps: Components | None = None) -> Trajectory:
-    """Run every component of the graph (``comps``, or new ones) from t = 0 to cfg.duration."""
+                        comps: Components | None = None,
+                        timings: dict | None = None) -> Trajectory:
+    """
+    Run every component of the graph (``comps``, or new ones) from t = 0 to cfg.duration.
+
+    ``timings``: each step's seconds of each part (TIMED) added to it.
+    """
     comps = Components(cfg) if comps is None else comps
     n = cfg.periods
     rows = array('d')
     nan3 = (np.nan, np.nan, np.nan)
     for _ in periods(n, progress):
-        frame, out, detection, applied = comps.step()
+        frame, out, detection, applied = comps.step(timings)
         step = out.step
         rows.extend(frame.pose + frame.twist + (step.e_p if step else nan3)
                     + (step.e_b if step else nan3) + applied)

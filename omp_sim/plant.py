@@ -99,8 +99,12 @@ class PlantSimulator:
         return round(self.cfg.params['run.clock_start'] * 1e9) + round(
             self.steps * self.cfg.dt * 1e9)
 
-    def frame(self) -> SensorFrame:
-        """Return the sensor readings now (at a period boundary in the lockstep order)."""
+    def frame(self, mark=None) -> SensorFrame:
+        """
+        Return the sensor readings now (at a period boundary in the lockstep order).
+
+        ``mark``: omp_sim.components.marker's, told of the plant's part and the camera's.
+        """
         x = self.plant.x
         pose, twist = x[:3], x[3:]
         stamp, k = self.stamp, self.k
@@ -109,12 +113,16 @@ class PlantSimulator:
             del self._history[old]
         # period k - delay (or the first)
         seen, moving, angles = self._history[min(self._history)]
+        if mark is not None:
+            mark('plant')
         image = self.camera.render(seen, seed_for(self._seed, CAMERA_STREAM, stamp), moving)
+        if mark is not None:
+            mark('render')
         encoders = tuple(encoder_angle(a, self._cpr) for a in angles)
         if k > self._odom_k:  # a frame sent again leaves the odometry where it is
             self.odometry.update(encoders, (k - self._odom_k) * self.cfg.period)
             self._odom_k = k
-        return SensorFrame(
+        frame = SensorFrame(
             k=k,
             stamp=stamp,
             image=image,
@@ -125,6 +133,9 @@ class PlantSimulator:
             odom_pose=self.odometry.pose,
             odom_twist=self.odometry.twist,
         )
+        if mark is not None:
+            mark('plant')
+        return frame
 
     def _slope(self, pose) -> tuple[float, float]:
         """Return the floor's gradient under the platform at ``pose`` (0, 0 on a flat floor)."""

@@ -10,7 +10,7 @@ from omp_control.config import config_from_parameters, load_config
 from omp_control.master import BacksteppingMaster
 from omp_control.model import drive_acceleration, platform_rates, wheel_rates
 from omp_control.servo import clip_voltage, ServoParams, WheelServo
-from omp_sim.components import simulate_components
+from omp_sim.components import simulate_components, TIMED
 from omp_sim.ideal import simulate
 from omp_sim.metrics import trajectory_summary
 from omp_sim.plant import PlantSimulator
@@ -175,6 +175,18 @@ def test_the_same_seed_gives_the_same_run_and_another_seed_does_not():
     a, b, c = simulate_components(base), simulate_components(base), simulate_components(other)
     assert np.array_equal(a.array('u1', 'u2', 'u3'), b.array('u1', 'u2', 'u3'))
     assert not np.array_equal(a.array('u1', 'u2', 'u3'), c.array('u1', 'u2', 'u3'))
+
+
+@pytest.mark.parametrize('source', ['camera', 'ground_truth'])
+def test_a_timed_run_times_each_part_and_runs_as_an_untimed_one(source):
+    cfg = config(('master.error_source', source), files=(PAPER_CONFIG, EXPERIMENT))
+    cfg = cfg.with_overrides(duration=1.5)
+    timings = {}
+    timed, plain = simulate_components(cfg, timings=timings), simulate_components(cfg)
+    parts = set(TIMED) - ({'detector'} if source == 'ground_truth' else set())
+    assert set(timings) == parts and all(v > 0.0 for v in timings.values())
+    for name, column in plain.columns.items():
+        assert np.array_equal(timed.columns[name], column, equal_nan=True), name
 
 
 def test_velocity_mode_tracks_alpha_with_the_servo_loops():

@@ -1,0 +1,109 @@
+"""
+The paper's camera lap against an earlier commit's, and the loop's cost split by component.
+
+    .venv/bin/python bench/bench_loop.py [--commit 88344cd] [--runs 3]
+
+1. The lap, omp-sim --mode components on config/paper_circle.yaml and
+   config/paper_experiment.yaml (148.4 s simulated, the camera and the compass at 75 ms, the
+   summary and the figures), run by this tree and by ``--commit``'s (a git worktree of it in
+   a temporary folder, removed after), interleaved, ``--runs`` times each after one run each
+   to warm the caches (numba's, the files'): the median wall and CPU time [s] of each, and
+   this tree's speed-up (the earlier's time over this one's). Target: 4x.
+2. This tree's loop, period by period: the seconds each component took (the plant, the
+   camera's rendering, the line detector, the master, the rest: the servos and the compass;
+   omp_sim.components.TIMED), as shares of the whole loop.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from omp_control.config import load_config  # noqa: E402
+from omp_sim.components import simulate_components, TIMED  # noqa: E402
+from table import print_table  # noqa: E402
+
+CONFIGS = ['config/paper_circle.yaml', 'config/paper_experiment.yaml']
+TARGET = 4.0  # [1] the speed-up asked of the lap
+
+
+def lap(tree: Path, out: Path) -> tuple[float, float]:
+    """Run the lap with ``tree``'s code into ``out``; return its (wall, CPU) time [s]."""
+    argv = [sys.executable, '-m', 'omp_cli.sim', *(a for c in CONFIGS for a in ('--config', c)),
+            '--mode', 'components', '--out', str(out)]
+    env = {**os.environ, 'PYTHONPATH': str(tree)}
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    subprocess.run(argv, cwd=tree, env=env, check=True, stdout=subprocess.DEVNULL,
+                   stderr=subprocess.DEVNULL, timeout=1800)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def compare(commit: str, runs: int, tmp: Path) -> list[tuple[str, str, str]]:
+    """Time the lap of this tree and of ``commit``'s worktree, interleaved; the table's rows."""
+    base = tmp / f'base-{commit}'
+    subprocess.run(['git', '-C', str(REPO), 'worktree', 'add', '--detach', '--quiet', str(base),
+                    commit], check=True, timeout=300)
+    trees = {'this tree': REPO, commit: base}
+    times = {name: [] for name in trees}
+    try:
+        for i in range(runs + 1):  # the first of each warms the caches
+            for name, tree in trees.items():
+                measured = lap(tree, tmp / f'{name.replace(" ", "_")}-{i}')
+                if i:
+                    times[name].append(measured)
+    finally:
+        subprocess.run(['git', '-C', str(REPO), 'worktree', 'remove', '--force', str(base)],
+                       check=True, timeout=300)
+    rows = []
+    median = {name: [statistics.median(t[j] for t in times[name]) for j in (0, 1)]
+              for name in trees}
+    for name in trees:
+        wall, cpu = median[name]
+        rows.append((f'the lap, {name}', f'{wall:.2f} s wall, {cpu:.2f} s CPU', ''))
+    (wall, cpu), (wall0, cpu0) = median['this tree'], median[commit]
+    rows.append((f'speed-up over {commit}', f'{wall0 / wall:.2f}x wall, {cpu0 / cpu:.2f}x CPU',
+                 f'>= {TARGET:g}x'))
+    return rows
+
+
+def split() -> list[tuple[str, str, str]]:
+    """Run this tree's loop with its components timed; the table's rows."""
+    cfg = load_config([REPO / c for c in CONFIGS])
+    timings = dict.fromkeys(TIMED, 0.0)
+    t0 = time.perf_counter()
+    simulate_components(cfg, timings=timings)
+    whole = time.perf_counter() - t0
+    loop = sum(timings.values())
+    rows = [('the loop (and its true errors)', f'{whole:.2f} s', ''),
+            ('  a period', f'{loop / cfg.periods * 1e3:.3f} ms', '')]
+    rows += [(f'  {part}', f'{timings[part] / loop:.2f}', '') for part in TIMED]
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--commit', default='88344cd', help='the commit to compare with')
+    parser.add_argument('--runs', type=int, default=3, help='timed runs of each tree')
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory(prefix='bench_loop-') as tmp:
+        rows = compare(args.commit, args.runs, Path(tmp))
+    print_table(f'the camera lap against {args.commit}', rows)
+    print()
+    print_table('the loop per period, shares of the whole', split())
+
+
+if __name__ == '__main__':
+    main()
