@@ -37,6 +37,7 @@ from omp_perception.line_detector import ENCODINGS
 
 _SHIFT = 4  # fractional bits of cv2's sub-pixel drawing
 _SPACING_PX = 4  # [px] spacing of the drawn path points
+_AA_PX = 3  # [px] beyond half its width cv2 paints a stroke 1.5 px at most (odd widths, the AA)
 _LATTICE = 256  # [1] the texture's lattice repeats every this many grains
 _CHROMA = 128  # [1] the U and V of a grey pixel in yuv422_yuy2
 _OPAQUE = 255  # [1] the alpha of bgra8, rgba8
@@ -144,6 +145,8 @@ class CameraModel:
                              * track.texture_level).astype(np.float32)
         self._plain = (self._lattice is None and self._gain is None and self._glare is None
                        and scene.exposure == 0.0)
+        self._blank = np.full((params.height, params.width), scene.floor_level, dtype=np.uint8)
+        self._noise = np.empty(self._blank.shape, dtype=np.float32)  # [grey] a frame's
 
     def _light_gain(self) -> np.ndarray | None:
         sc = self.scene
@@ -184,47 +187,58 @@ class CameraModel:
         ox, oy = p.mount_offset
         # floor under the image centre
         centre = np.array([x + c * ox - s * oy, y + s * ox + c * oy])
-        image = np.full((p.height, p.width), sc.floor_level, dtype=np.uint8)
+        image = self._blank.copy()
         self._draw_line(image, centre, c, s)
-        if self._plain:
-            out = image
-        else:
-            out = self._effects(image, centre, c, s, twist)
+        out = image if self._plain else self._effects(image, centre, c, s, twist)
         if noise_seed is not None and sc.noise_std > 0:
-            noisy = np.empty(image.shape, dtype=np.float32)
             cv2.setRNGSeed(noise_seed)  # OpenCV's generator: 10x faster than numpy's normals here
-            cv2.randn(noisy, 0.0, sc.noise_std)
-            noisy += out
-            out = noisy
+            cv2.randn(self._noise, 0.0, sc.noise_std)
+            # the sum in float32, rounded half to even and saturated to 0..255
+            return cv2.add(self._noise, out, dtype=cv2.CV_8U)
         if out is image:
             return image
         np.rint(out, out=out)
         return np.clip(out, 0, 255).astype(np.uint8)
 
     def _draw_line(self, image: np.ndarray, centre: np.ndarray, c: float, s: float) -> None:
-        """Draw the track's points in view, in pieces of one polyline and one width each."""
+        """
+        Draw the track's points in view, in pieces of one polyline and one width each.
+
+        Of each piece only the strokes that reach the image: those of its other points paint
+        nothing, and a piece cut short starts with a cap that paints nothing either.
+        """
         p = self.params
         rel = self._points - centre
         near = np.flatnonzero(
             (np.einsum('ij,ij->i', rel, rel) <= self._view_radius**2) & self._drawn)
-        if not near.size:
+        if near.size < 2:
             return
         # body-frame offsets from the image centre, then pixels (columns to +y, rows to -x)
         bx = c * rel[near, 0] + s * rel[near, 1]
         by = -s * rel[near, 0] + c * rel[near, 1]
         uc, vc = p.center
-        pix = np.stack([uc + by / p.metres_per_pixel, vc - bx / p.metres_per_pixel], axis=1)
-        fixed = np.round(pix * (1 << _SHIFT)).astype(np.int32)
+        cols, rows = uc + by / p.metres_per_pixel, vc - bx / p.metres_per_pixel  # [px]
         thickness, piece = self._thickness[near], self._piece[near]
-        # a new piece where the points stop being neighbours, the polyline or the width changes
-        breaks = np.flatnonzero((np.diff(near) != 1) | (np.diff(piece) != 0)
-                                | (np.diff(thickness) != 0)) + 1
-        starts = np.concatenate([[0], breaks])
-        pieces = np.split(fixed, breaks)
-        for t in np.unique(thickness):
-            runs = [r for r, k in zip(pieces, starts) if thickness[k] == t]
-            cv2.polylines(image, [r.reshape(-1, 1, 2) for r in runs], False,
-                          int(self.scene.line_level), int(t), cv2.LINE_AA, _SHIFT)
+        # a stroke from each point to the next where they are neighbours of one polyline and
+        # one width, and its box (half the width and the anti-aliasing about it) on the image
+        half = thickness[:-1] * 0.5 + _AA_PX  # [px]
+        stroke = ((np.diff(near) == 1) & (np.diff(piece) == 0) & (np.diff(thickness) == 0)
+                  & (np.maximum(cols[:-1], cols[1:]) >= -half)
+                  & (np.minimum(cols[:-1], cols[1:]) <= p.width - 1 + half)
+                  & (np.maximum(rows[:-1], rows[1:]) >= -half)
+                  & (np.minimum(rows[:-1], rows[1:]) <= p.height - 1 + half))
+        edges = np.diff(stroke.astype(np.int8), prepend=0, append=0)
+        firsts, lasts = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)  # strokes
+        if not firsts.size:
+            return
+        fixed = np.empty((near.size, 1, 2), dtype=np.int32)
+        fixed[:, 0, 0] = np.round(cols * (1 << _SHIFT))
+        fixed[:, 0, 1] = np.round(rows * (1 << _SHIFT))
+        widths = thickness[firsts]
+        for t in np.unique(widths):
+            cv2.polylines(image, [fixed[a:b + 1] for a, b, w in zip(firsts, lasts, widths)
+                                  if w == t], False, int(self.scene.line_level), int(t),
+                          cv2.LINE_AA, _SHIFT)
 
     def _effects(self, image: np.ndarray, centre: np.ndarray, c: float, s: float,
                  twist) -> np.ndarray:

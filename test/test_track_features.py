@@ -10,6 +10,8 @@ config/camera_features.yaml on, and a spur leaving the track.
 import dataclasses
 import math
 
+import cv2
+
 from helpers import EXPERIMENT, late_errors, PAPER
 import numpy as np
 from numpy.testing import assert_allclose
@@ -56,6 +58,62 @@ def cols(image, row):
 
 
 # --- the camera model ---------------------------------------------------------------------
+
+def every_stroke_in_view(model: CameraModel, pose) -> np.ndarray:
+    """Return the model's plain image of ``pose`` with every stroke of its points in view."""
+    x, y, theta = pose
+    c, s = math.cos(theta), math.sin(theta)
+    rel = model._points - np.array([x, y])  # the mount offset is 0
+    near = np.flatnonzero((np.einsum('ij,ij->i', rel, rel) <= model._view_radius**2)
+                          & model._drawn)
+    image = np.full((CAM.height, CAM.width), SCENE.floor_level, dtype=np.uint8)
+    bx = c * rel[near, 0] + s * rel[near, 1]
+    by = -s * rel[near, 0] + c * rel[near, 1]
+    uc, vc = CAM.center
+    pix = np.stack([uc + by / CAM.metres_per_pixel, vc - bx / CAM.metres_per_pixel], axis=1)
+    fixed = np.round(pix * 16).astype(np.int32)
+    thickness, piece = model._thickness[near], model._piece[near]
+    breaks = np.flatnonzero((np.diff(near) != 1) | (np.diff(piece) != 0)
+                            | (np.diff(thickness) != 0)) + 1
+    starts = np.concatenate([[0], breaks])
+    for t in np.unique(thickness):
+        runs = [r for r, k in zip(np.split(fixed, breaks), starts) if thickness[k] == t]
+        cv2.polylines(image, [r.reshape(-1, 1, 2) for r in runs], False, SCENE.line_level,
+                      int(t), cv2.LINE_AA, 4)
+    return image
+
+
+@pytest.mark.parametrize('track', [
+    {}, {'dash_length': 0.03, 'gap_length': 0.01},
+    {'section_width': 0.025, 'section_length': 0.05},
+    {'branch_at': 0.5, 'branch_angle': 0.4, 'branch_length': 0.15}])
+def test_only_the_strokes_that_reach_the_image_are_drawn_and_it_is_the_same_image(track):
+    """The line across the image, along its edges, leaving it and outside it: pixel for pixel."""
+    model = CameraModel(CAM, CIRCLE, SCENE, TrackFeatures(**track))
+    rng = np.random.default_rng(8)
+    for s in np.linspace(0.0, CIRCLE.length, 150):
+        lateral, dtheta = rng.uniform(-0.09, 0.09), rng.uniform(-math.pi, math.pi)
+        pose = on_circle(float(s), lateral, dtheta)
+        assert np.array_equal(model.render(pose, None), every_stroke_in_view(model, pose))
+
+
+@pytest.mark.parametrize('effects', [{}, {'glare_level': 80.0, 'vignetting': 0.3}])
+def test_the_pixel_noise_is_added_rounded_half_to_even_and_saturated(effects):
+    """The noise of the frame's seed on the drawn image [grey] (uint8, or the effects' float)."""
+    model = CameraModel(CAM, CIRCLE, scene_with(noise_std=60.0, **effects))  # both ends reached
+    x, y, theta = pose = on_circle(0.4)
+    c, s, centre = math.cos(theta), math.sin(theta), np.array([x, y])
+    image = np.full((CAM.height, CAM.width), SCENE.floor_level, dtype=np.uint8)
+    model._draw_line(image, centre, c, s)
+    if effects:
+        image = model._effects(image, centre, c, s, (0.0, 0.0, 0.0))
+    noise = np.empty((CAM.height, CAM.width), dtype=np.float32)
+    cv2.setRNGSeed(1234)
+    cv2.randn(noise, 0.0, 60.0)
+    expected = np.clip(np.rint(noise + image), 0, 255).astype(np.uint8)
+    assert np.array_equal(model.render(pose, 1234), expected)
+    assert (expected == 0).any() and (expected == 255).any()
+
 
 def test_sections_of_wider_tape_are_drawn_that_wide():
     model = CameraModel(CAM, Line((0.0, 0.0), (1.0, 0.0)), SCENE,
