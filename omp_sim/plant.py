@@ -18,9 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from omp_control.config import PlantConfig
-from omp_control.dynamics import saturate
-from omp_control.model import wheel_rates
+from omp_control.dynamics import rk4_hold_wheels, saturate
 from omp_control.odometry import WheelOdometry
+from omp_control.registry import MissingExtra
 from omp_perception.noise import CAMERA_STREAM, seed_for
 from omp_sim.floor import make_plant, RoughPlant
 from omp_sim.sensors import camera_model, encoder_angle, magnetic_field
@@ -39,11 +39,30 @@ class SensorFrame:
     odom_twist: tuple[float, float, float]  # [m/s, m/s, rad/s] the same, global frame
 
 
-class PlantSimulator:
-    """The plant and its sensors, advanced one control period (or a step) at a time."""
+def compiled_kernel():
+    """
+    Return the plant's period (omp_control.dynamics.rk4_hold_wheels) compiled, if numba is here.
 
-    def __init__(self, cfg: PlantConfig):
-        self.cfg = cfg
+    From omp_sim.batch, of the extra [studies]; without it the function as it is. A node
+    process leaves it (it imports no extra): its plant runs the same function interpreted.
+    """
+    try:
+        from omp_sim.batch import rk4_hold_wheels as compiled
+    except MissingExtra:
+        return rk4_hold_wheels
+    return compiled
+
+
+class PlantSimulator:
+    """
+    The plant and its sensors, advanced one control period (or a step) at a time.
+
+    ``kernel``: the plant's period, ``rk4_hold_wheels`` or the same function compiled
+    (``compiled_kernel``); alike to the last bit.
+    """
+
+    def __init__(self, cfg: PlantConfig, kernel=rk4_hold_wheels):
+        self.cfg, self._kernel = cfg, kernel
         self.plant = make_plant(cfg)  # eq 9, or with the floor's disturbances (omp_sim.floor)
         self.rough = isinstance(self.plant, RoughPlant)
         p = cfg.params
@@ -77,8 +96,12 @@ class PlantSimulator:
         return round(self.cfg.params['run.clock_start'] * 1e9) + round(
             self.steps * self.cfg.dt * 1e9)
 
-    def frame(self) -> SensorFrame:
-        """Return the sensor readings now (at a period boundary in the lockstep order)."""
+    def frame(self, mark=None) -> SensorFrame:
+        """
+        Return the sensor readings now (at a period boundary in the lockstep order).
+
+        ``mark``: omp_sim.components.marker's, told of the plant's part and the camera's.
+        """
         x = self.plant.x
         pose, twist = x[:3], x[3:]
         stamp, k = self.stamp, self.k
@@ -87,12 +110,16 @@ class PlantSimulator:
             del self._history[old]
         # period k - delay (or the first)
         seen, moving, angles = self._history[min(self._history)]
+        if mark is not None:
+            mark('plant')
         image = self.camera.render(seen, seed_for(self._seed, CAMERA_STREAM, stamp), moving)
+        if mark is not None:
+            mark('render')
         encoders = tuple(encoder_angle(a, self._cpr) for a in angles)
         if k > self._odom_k:  # a frame sent again leaves the odometry where it is
             self.odometry.update(encoders, (k - self._odom_k) * self.cfg.period)
             self._odom_k = k
-        return SensorFrame(
+        frame = SensorFrame(
             k=k,
             stamp=stamp,
             image=image,
@@ -103,6 +130,9 @@ class PlantSimulator:
             odom_pose=self.odometry.pose,
             odom_twist=self.odometry.twist,
         )
+        if mark is not None:
+            mark('plant')
+        return frame
 
     def _slope(self, pose) -> tuple[float, float]:
         """Return the floor's gradient under the platform at ``pose`` (0, 0 on a flat floor)."""
@@ -116,19 +146,11 @@ class PlantSimulator:
         For ``steps`` plant steps, by default one control period.
         """
         u = saturate(voltages, self.cfg.u_max)
-        plant, params, dt, angles = (
-            self.plant, self.cfg.plant_platform, self.cfg.dt, self.wheel_angles)
         steps = self.cfg.substeps if steps is None else steps
         if self.rough:  # its wheels' angles are its own, with the ripple and the gears' play
-            plant.advance(u, steps)
-            self.wheel_angles[:] = plant.encoder_angles
-            self.steps += steps
-            return
-        w0 = wheel_rates(plant.x[2], *plant.x[3:], params)
-        for _ in range(steps):
-            x = plant.advance(u, 1)
-            w1 = wheel_rates(x[2], x[3], x[4], x[5], params)
-            for i in range(3):
-                angles[i] += 0.5 * (w0[i] + w1[i]) * dt
-            w0 = w1
+            self.plant.advance(u, steps)
+            self.wheel_angles[:] = self.plant.encoder_angles
+        else:
+            self.wheel_angles[:] = self.plant.advance_wheels(
+                u, steps, tuple(self.wheel_angles), self._kernel)
         self.steps += steps
