@@ -53,6 +53,8 @@ class ReferencePath(ABC):
     """
 
     closed: bool
+    #: whether _curve of many u is that of each u alone, to the last bit (no matrix product)
+    elementwise = True
 
     def __init__(self, u_end: float):
         self._u_end = float(u_end)
@@ -113,7 +115,7 @@ class ReferencePath(ABC):
 
         With ``near`` [m], of the points within ``reach`` [m] of arc of it (the branch a
         platform is on where the path crosses itself): only the table's points in that window
-        are searched (``_reachable``), the nearest of them the first of a tie, as over the whole
+        are searched (``_window``), the nearest of them the first of a tie, as over the whole
         table with the others out of reach.
         """
         p = np.array([x, y], dtype=float)
@@ -122,53 +124,80 @@ class ReferencePath(ABC):
         if near is None:
             k = int(np.argmin(np.sum((self._xy_table - p[:, None]) ** 2, axis=0)))
         else:
-            window = self._window(near, reach)
-            gap = np.abs(self._s_table[window] - near)
-            if self.closed:
-                gap = np.minimum(gap, self.length - gap)
-            d2 = np.where(gap <= reach, np.sum(
-                (self._xy_table[:, window] - p[:, None]) ** 2, axis=0), np.inf)
-            j = int(np.argmin(d2)) if d2.size else 0
-            # none in reach: the table's first, as the argmin of nothing but inf
-            k = int(window[j]) if d2.size and d2[j] < np.inf else 0
-        u = self._u_table[k]
-        # Newton steps on g(u) = c'(u) . (c(u) - p), the derivative of |c - p|^2 / 2; a step
-        # depends on u alone, so once u repeats (a fixed point, or two values in turn) the
-        # steps left are known without taking them
-        lo, hi = self._u_table[max(k - 1, 0)], self._u_table[min(k + 1, _TABLE_POINTS - 1)]
-        before = earlier = None  # u a step and two steps ago
-        for step in range(_NEWTON_STEPS):
-            c, c1, c2, _c3 = self._curve(np.array(u))
-            g = c1 @ (c - p)
-            dg = c1 @ c1 + c2 @ (c - p)
-            if dg <= 0.0:
-                break
-            before, u = u, min(max(u - g / dg, lo), hi)
-            if u == before:
-                break
-            if u == earlier:  # two values in turn: the last step's parity
-                u = u if (_NEWTON_STEPS - 1 - step) % 2 == 0 else before
-                break
-            earlier = before
-        return float(np.interp(u, self._u_table, self._s_table))
+            k = self._nearest_in_reach(p, near, reach)
+        return float(self._refine(p[None, :], np.array([k]))[0])
 
-    def _window(self, near: float, reach: float) -> np.ndarray:
+    def _nearest_in_reach(self, p: np.ndarray, near: float, reach: float) -> int:
+        """Return the table index of the point nearest p [m] of those within reach of near."""
+        window = self._window(near, reach)
+        gap = np.abs(self._s_table[window] - near)
+        if self.closed:
+            gap = np.minimum(gap, self.length - gap)
+        d2 = np.where(gap <= reach, np.sum(
+            (self._xy_table[:, window] - p[:, None]) ** 2, axis=0), np.inf)
+        j = int(np.argmin(d2)) if d2.size else 0
+        if not (d2.size and d2[j] < np.inf):
+            return 0  # none in reach: the table's first, as the argmin of nothing but inf
+        return window.start + j if isinstance(window, slice) else int(window[j])
+
+    def _refine(self, p: np.ndarray, k: np.ndarray) -> np.ndarray:
+        """
+        Return the arc lengths [m] of the points nearest p (n, 2) [m] from table indices k (n).
+
+        Newton steps on g(u) = c'(u) . (c(u) - p), the derivative of |c - p|^2 / 2, from each
+        table point, each kept between the table's points either side; a point's steps stop
+        where g' <= 0. A step depends on u alone, so once a point's u repeats (a fixed point,
+        or two values in turn) the steps left are known without taking them.
+        """
+        U = self._u_table
+        u = U[k]
+        lo, hi = U[np.maximum(k - 1, 0)], U[np.minimum(k + 1, _TABLE_POINTS - 1)]
+        earlier = np.full(u.shape, np.nan)  # u two steps ago
+        going = np.arange(u.size)  # the points still stepping
+        for step in range(_NEWTON_STEPS):
+            if not going.size:
+                break
+            c, c1, c2 = self._curve_at(u[going])
+            dx, dy = c[0] - p[going, 0], c[1] - p[going, 1]
+            g = c1[0] * dx + c1[1] * dy
+            dg = (c1[0] * c1[0] + c1[1] * c1[1]) + (c2[0] * dx + c2[1] * dy)
+            on = ~(dg <= 0.0)  # NaN steps on, as a NaN fails the test of a stop
+            going, g, dg = going[on], g[on], dg[on]
+            before = u[going]
+            new = np.minimum(np.maximum(before - g / dg, lo[going]), hi[going])
+            fixed, turn = new == before, new == earlier[going]
+            parity = (_NEWTON_STEPS - 1 - step) % 2 == 0  # two values in turn: the last's
+            u[going] = np.where(turn & ~fixed & ~parity, before, new)
+            earlier[going] = before
+            going = going[~(fixed | turn)]
+        return np.interp(u, U, self._s_table)
+
+    def _curve_at(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return c(u) and its first two derivatives at each u (n,), as at that u alone."""
+        if self.elementwise:
+            return self._curve(u)[:3]
+        each = [self._curve(np.array(v)) for v in u]
+        return tuple(np.stack([d[i] for d in each], axis=1) for i in range(3))
+
+    def _window(self, near: float, reach: float) -> slice | np.ndarray:
         """
         Return indices (ascending) of the table that hold every point within ``reach`` [m] of s.
 
         Of arc from ``near`` [m]; on a closed path the shorter way round, that is near it or
         near its images a length away. Found by bisection, two points' margin either side (the
         bisection's bounds and the caller's check of each point round alike); a few more than
-        in reach, which the caller leaves out.
+        in reach, which the caller leaves out. A slice where they are one range.
         """
         S, n = self._s_table, _TABLE_POINTS
-        spans = [(near - reach, near + reach)]
-        if self.closed:
-            if not 0.0 <= near <= self.length:  # every point may then be the shorter way round
-                spans = [(0.0, self.length)]
-            else:
-                spans += [(near - self.length - reach, near - self.length + reach),
-                          (near + self.length - reach, near + self.length + reach)]
+        a, b = np.searchsorted(S, (near - reach, near + reach)).tolist()
+        if not self.closed or 4 <= a and b <= n - 4:  # no image of near a length away in reach
+            return slice(max(a - 2, 0), max(min(b + 2, n), a - 2, 0))
+        if not 0.0 <= near <= self.length:  # every point may then be the shorter way round
+            spans = [(0.0, self.length)]
+        else:
+            spans = [(near - reach, near + reach),
+                     (near - self.length - reach, near - self.length + reach),
+                     (near + self.length - reach, near + self.length + reach)]
         ranges = []
         for a, b in sorted(np.searchsorted(S, spans).tolist()):
             a, b = max(a - 2, 0), min(b + 2, n)
@@ -178,9 +207,11 @@ class ReferencePath(ABC):
                 ranges[-1][1] = max(ranges[-1][1], b)
             else:
                 ranges.append([a, b])
-        if len(ranges) == 1:
-            return np.arange(*ranges[0])
         return np.concatenate([np.arange(a, b) for a, b in ranges] or [np.arange(0)])
+
+
+#: points whose table indices closest_along guesses at once, then checks
+_CHAIN = 256
 
 
 def closest_along(path: ReferencePath, x, y, theta=None, reach: float = 0.05) -> np.ndarray:
@@ -191,7 +222,10 @@ def closest_along(path: ReferencePath, x, y, theta=None, reach: float = 0.05) ->
     on the branch the trajectory is on; the first, given the headings ``theta`` [rad], near
     the one of the points within a centimetre as near as the nearest that the path heads most
     as the first heading (started on a crossing: the branch it heads along). A row that is no
-    position (NaN: a gap in a record) has none.
+    position (NaN: a gap in a record) has none. The same as ``closest`` point after point
+    (to the last bit), in chunks: each point's table index found from the table point of the
+    one before, the Newton steps of the chunk at once, then each index checked against the
+    arc length found for the point before; from the first that differs, the chunk again.
     """
     near = None
     if theta is not None and len(x):
@@ -199,14 +233,34 @@ def closest_along(path: ReferencePath, x, y, theta=None, reach: float = 0.05) ->
         d = np.hypot(grid.x - x[0], grid.y - y[0])  # [m]
         along = np.where(d <= d.min() + 0.01, np.cos(grid.heading - theta[0]), -np.inf)
         near = float(grid.s[int(np.argmax(along))])
-    s = []
-    for xi, yi in zip(x, y):
-        if not (math.isfinite(xi) and math.isfinite(yi)):  # a gap in the record: none there
-            s.append(math.nan)
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    s = np.full(x.shape, np.nan)
+    rows = np.flatnonzero(np.isfinite(x) & np.isfinite(y))  # a gap in the record: none there
+    p = np.stack([x[rows], y[rows]], axis=1)
+    found, i = np.empty(rows.size), 0
+    while i < rows.size:
+        if near is None:  # the first point: anywhere on the path
+            near = found[i] = path.closest(*p[i])
+            i += 1
             continue
-        near = path.closest(xi, yi, near, reach)
-        s.append(near)
-    return np.array(s)
+        chunk = p[i:i + _CHAIN]
+        k, guess = np.empty(len(chunk), dtype=int), near
+        for j, q in enumerate(chunk):
+            k[j] = path._nearest_in_reach(q, guess, reach)
+            guess = path._s_table[k[j]]
+        tried = path._refine(chunk, k)
+        nears = np.concatenate([[near], tried[:-1]])
+        good = next((j for j, q in enumerate(chunk)
+                     if path._nearest_in_reach(q, nears[j], reach) != k[j]), len(chunk))
+        found[i:i + good] = tried[:good]
+        i += good
+        if good < len(chunk):  # the index of point i from the exact arc length before it
+            found[i] = path._refine(chunk[good:good + 1], np.array(
+                [path._nearest_in_reach(chunk[good], nears[good], reach)]))[0]
+            i += 1
+        near = found[i - 1]
+    s[rows] = found
+    return s
 
 
 class Circle(ReferencePath):
@@ -262,6 +316,7 @@ class Sinusoid(ReferencePath):
     """y = amplitude * sin(2 pi x / wavelength) for x in [0, length], rotated and shifted."""
 
     closed = False
+    elementwise = False  # the rotation a matrix product, rounded by the shape of u
 
     def __init__(self, amplitude: float = 0.1, wavelength: float = 1.0, length: float = 2.0,
                  origin: Sequence[float] = (0.0, 0.0), heading: float = 0.0):

@@ -89,6 +89,32 @@ def test_closest_in_reach_searches_a_window_and_finds_what_the_whole_table_does(
     assert found == expected
 
 
+@pytest.mark.parametrize('stride', [0.001, 0.03, 0.06])  # [m] of arc a row: to beyond reach
+@pytest.mark.parametrize('headings', [True, False])
+def test_closest_along_is_closest_point_after_point_to_the_last_bit(path, stride, headings):
+    """Its chunks guessed and checked: where the guess is wrong too (strides past the reach)."""
+    rng = np.random.default_rng(9)
+    s = 0.1 * path.length + stride * np.arange(700) + rng.normal(0.0, 0.2 * stride, 700)
+    g = path.sample(s)
+    x, y = g.x + rng.normal(0.0, 0.01, s.size), g.y + rng.normal(0.0, 0.01, s.size)
+    x[[0, 5, 300, 301]] = np.nan  # gaps in the record, the first row one
+    theta = g.heading if headings else None
+    expected, near = [], None
+    if headings:  # the first near as closest_along takes it, from the first row's heading
+        grid = path.sample(np.linspace(0.0, path.length, 4000))
+        d = np.hypot(grid.x - x[0], grid.y - y[0])
+        along = np.where(d <= d.min() + 0.01, np.cos(grid.heading - theta[0]), -np.inf)
+        near = float(grid.s[int(np.argmax(along))])
+    for xi, yi in zip(x, y):
+        if np.isnan(xi):
+            expected.append(np.nan)
+            continue
+        near = path.closest(xi, yi, near)
+        expected.append(near)
+    found = closest_along(path, x, y, theta)
+    assert np.array_equal(found, np.array(expected), equal_nan=True)
+
+
 def test_closed_paths_wrap_and_open_paths_clamp(path):
     s = interior(path, 7)
     if path.closed:
