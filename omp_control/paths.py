@@ -77,7 +77,8 @@ class ReferencePath(ABC):
         Cubic Hermite in s with du/ds = 1/|c'(u)| at the nodes.
         """
         S, U, D = self._s_table, self._u_table, self._du_ds_table
-        j = np.clip(np.searchsorted(S, s, side='right') - 1, 0, len(S) - 2)
+        # np.clip's bounds on the index as two ufuncs: the same, without its dispatch
+        j = np.minimum(np.maximum(np.searchsorted(S, s, side='right') - 1, 0), len(S) - 2)
         h = S[j + 1] - S[j]
         t = (s - S[j]) / h
         t2, t3 = t * t, t * t * t
@@ -402,7 +403,8 @@ class Waypoints(ReferencePath):
 
     def _curve(self, u):
         u = np.asarray(u, dtype=float)
-        i = np.clip(np.searchsorted(self._t, u, side='right') - 1, 0, len(self._h) - 1)
+        i = np.minimum(np.maximum(np.searchsorted(self._t, u, side='right') - 1, 0),
+                       len(self._h) - 1)
         h, M0, M1 = self._h[i], self._M[i].T, self._M[i + 1].T
         P0, P1 = self._knots[i].T, self._knots[i + 1].T
         a = u - self._t[i]  # distance into the segment
