@@ -17,7 +17,7 @@ law, a rough floor, a trajectory of the graph's components) run one by one.
 
 ``rk4_hold_wheels`` is omp_control.dynamics' function of that name compiled: the plant's period
 with its wheel angles, which the graph's components in one process take from here
-(omp_sim.plant.compiled_kernel) when numba is installed.
+(omp_sim.plant.compiled_kernel) in a process that runs numba already.
 """
 
 from __future__ import annotations

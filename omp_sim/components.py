@@ -20,11 +20,13 @@ master's commands before the servos.
 from __future__ import annotations
 
 from array import array
+import sys
 import time
 from typing import Callable
 
 import numpy as np
 from omp_control.config import config_from_parameters, SimConfig
+from omp_control.dynamics import rk4_hold_wheels
 from omp_control.master import BacksteppingMaster
 from omp_control.servo import ServoParams, WheelServo
 from omp_perception.camera import CameraParams
@@ -76,7 +78,10 @@ class Components:
 
     def __init__(self, cfg: SimConfig):
         self.cfg = cfg
-        self.plant = PlantSimulator(cfg, compiled_kernel())  # numba's, where installed
+        # the plant's period compiled where numba runs already (a study's batches): its start
+        # (the import, its target, the cache) costs more than one lap's interpreted plant
+        kernel = compiled_kernel() if 'numba' in sys.modules else rk4_hold_wheels
+        self.plant = PlantSimulator(cfg, kernel)
         self.detector = LineDetector(
             DetectorParams.from_params(cfg.params), CameraParams.from_params(cfg.params))
         self.compass = CompassParams.from_params(cfg.params)
