@@ -127,8 +127,10 @@ class CameraModel:
             width = np.concatenate([width, np.full(u.size, params.line_width)])
             pieces.append(np.ones(u.size, dtype=int))
         self._points = np.concatenate(points)
-        self._drawn, self._piece = drawn, np.concatenate(pieces)
+        self._drawn, piece = drawn, np.concatenate(pieces)
         self._thickness = np.maximum(1, np.rint(width / mpp)).astype(int)  # [px]
+        # whether each point and the next are of one polyline and one width
+        self._joined = (np.diff(piece) == 0) & (np.diff(self._thickness) == 0)
         half_diag = 0.5 * math.hypot(params.width, params.height) * mpp
         self._view_radius = half_diag + float(width.max())  # [m] floor the image can show
         # platform-frame floor point of every pixel, relative to the image centre [m]
@@ -218,16 +220,18 @@ class CameraModel:
         by = -s * rel[near, 0] + c * rel[near, 1]
         uc, vc = p.center
         cols, rows = uc + by / p.metres_per_pixel, vc - bx / p.metres_per_pixel  # [px]
-        thickness, piece = self._thickness[near], self._piece[near]
+        thickness = self._thickness[near]
         # a stroke from each point to the next where they are neighbours of one polyline and
         # one width, and its box (half the width and the anti-aliasing about it) on the image
         half = thickness[:-1] * 0.5 + _AA_PX  # [px]
-        stroke = ((np.diff(near) == 1) & (np.diff(piece) == 0) & (np.diff(thickness) == 0)
+        stroke = ((np.diff(near) == 1) & self._joined[near[:-1]]
                   & (np.maximum(cols[:-1], cols[1:]) >= -half)
                   & (np.minimum(cols[:-1], cols[1:]) <= p.width - 1 + half)
                   & (np.maximum(rows[:-1], rows[1:]) >= -half)
                   & (np.minimum(rows[:-1], rows[1:]) <= p.height - 1 + half))
-        edges = np.diff(stroke.astype(np.int8), prepend=0, append=0)
+        edges = np.zeros(stroke.size + 2, dtype=np.int8)
+        edges[1:-1] = stroke
+        edges = np.diff(edges)
         firsts, lasts = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)  # strokes
         if not firsts.size:
             return

@@ -72,9 +72,9 @@ def every_stroke_in_view(model: CameraModel, pose) -> np.ndarray:
     uc, vc = CAM.center
     pix = np.stack([uc + by / CAM.metres_per_pixel, vc - bx / CAM.metres_per_pixel], axis=1)
     fixed = np.round(pix * 16).astype(np.int32)
-    thickness, piece = model._thickness[near], model._piece[near]
-    breaks = np.flatnonzero((np.diff(near) != 1) | (np.diff(piece) != 0)
-                            | (np.diff(thickness) != 0)) + 1
+    thickness = model._thickness[near]
+    # a new piece where the points stop being neighbours, the polyline or the width changes
+    breaks = np.flatnonzero((np.diff(near) != 1) | ~model._joined[near[:-1]]) + 1
     starts = np.concatenate([[0], breaks])
     for t in np.unique(thickness):
         runs = [r for r, k in zip(np.split(fixed, breaks), starts) if thickness[k] == t]
