@@ -7,7 +7,9 @@ sensor frame of every control period (/camera/image_raw in camera.encoding, with
 /imu/mag, /wheel_encoders), the ground truth /ground_truth/odom, the wheel odometry /odom
 (dead reckoning on the encoders by eqs 4-6 from the initial pose: it drifts, as a real
 robot's does), /markers (the platform, its wheels and camera footprint and the track for a 3D
-view: omp_ros.markers) and the latched /path.
+view: omp_ros.markers) and the latched /path. The image is the paper's camera's (camera.model
+ideal) or a pinhole camera's seen through its model (omp_sim.sensors.camera_model: any size,
+tilt and distortion), and /camera/camera_info carries the model's K and D and the image's size.
 
 run.mode lockstep: publish the frame of period k, wait until all three voltages stamped for
 it have arrived (an exact-time synchroniser), integrate one period, publish period k + 1. A

@@ -37,7 +37,7 @@ import math
 import cv2
 import numpy as np
 from omp_control.errors import ConfigError
-from omp_control.parameters import default_of
+from omp_control.parameters import default_of, spec_of
 from omp_control.paths import ReferencePath
 from omp_perception.camera import CameraParams
 from omp_perception.line_detector import ENCODINGS
@@ -50,7 +50,7 @@ _CHROMA = 128  # [1] the U and V of a grey pixel in yuv422_yuy2
 _OPAQUE = 255  # [1] the alpha of bgra8, rgba8
 _GREY16 = 257  # [1] mono16 of a grey level: 255 -> 65535
 _MARGIN = 2  # [px] the floor grid beyond the farthest floor point a pixel sees (bilinear's reach)
-_GRID_MAX = 4096  # [px] the floor grid's longest side (camera.width's bound)
+_GRID_MAX = spec_of('camera.width').high  # [px] the floor grid's longest side: the widest image
 
 
 @dataclass(frozen=True)
