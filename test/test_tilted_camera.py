@@ -108,7 +108,8 @@ def test_the_camera_loop_on_the_tilted_camera_keeps_within_the_papers_bands(trac
 @pytest.mark.slow
 @pytest.mark.parametrize('track', TRACKS)
 def test_the_lockstep_graph_on_the_tilted_camera_equals_the_components(track, tmp_path):
-    cfg, codes, graph, _ = run_graph(tmp_path, *TRACKS[track])
+    """10 s: converged by 5 s, and 640x480 bgr8 frames a period (with a JPEG each)."""
+    cfg, codes, graph, _ = run_graph(tmp_path, *TRACKS[track], **{'simulation.duration': 10.0})
     assert all(c == 0 for c in codes.values()), codes
     assert_like_the_components(cfg, graph)
     assert_within_the_papers_bands(cfg, graph)
