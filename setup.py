@@ -54,6 +54,7 @@ setup(
             'wheel_servo = omp_nodes.wheel_servo:main',
             'backstepping_master = omp_nodes.backstepping_master:main',
             'bag_recorder = omp_nodes.bag_recorder:main',
+            'composed_graph = omp_nodes.composed:main',
         ],
     },
 )

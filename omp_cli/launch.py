@@ -4,11 +4,13 @@ r"""
     omp-launch --config config/paper_circle.yaml --config config/paper_experiment.yaml \
         [--duration S] [--mode lockstep|realtime] [--rate X] [--record DIR | --no-record]
         [--seed N] [--compression none|lz4|zstd] [--split-size B] [--split-duration S]
+        [--composed] [--timeline]
         [--nodes NAME,... --domain N [--discovery subnet] [--peers ADDR;ADDR]
         [--recorded-elsewhere]]
 
 Starts every node with a private ROS_DOMAIN_ID and discovery on localhost, waits until the
-graph is connected, runs for the duration, stops the nodes in order (SIGINT, then SIGTERM
+graph is connected, runs for the duration (--composed: every node in one process, each its
+own ROS node), stops the nodes in order (SIGINT, then SIGTERM
 and SIGKILL after a grace time), finalises the bag, writes DIR/summary.json (the keys of
 omp-sim, from the recorded ground truth), DIR/trajectory.csv and the figures, and prints a
 summary beside the paper's figures. Exit status: 0; 2 for a bad configuration; 1 if a node
@@ -67,6 +69,9 @@ def parser() -> Parser:
     parser.add_argument(
         '--rate', type=float, metavar='X', help='realtime: sim seconds per wall second')
     parser.add_argument('--seed', type=int, metavar='N', help='seed of every noise source')
+    parser.add_argument('--composed', action='store_true',
+                        help='every node in one process (each its own ROS node, the same '
+                        'topics): starts and runs faster than a process a node')
     parser.add_argument('--timeline', action='store_true',
                         help="print each node's spawn, ready, first output, stop and exit times "
                         '(wall seconds from the start; always in summary.json under run)')
@@ -204,7 +209,7 @@ def run_launch(args) -> int:
     run = GraphRun(cfg, [Path(c).resolve() for c in args.config], overrides,
                    bag_folder=(run_dir / 'bag').resolve() if run_dir else None,
                    log_dir=run_dir / 'logs' if run_dir else None, domain=args.domain,
-                   nodes=args.nodes, discovery=discovery,
+                   nodes=args.nodes, discovery=discovery, composed=args.composed,
                    recorded=run_dir is not None or args.recorded_elsewhere)
     failure = refused = None
     interrupted = False

@@ -75,8 +75,8 @@ def none_detected(v) -> bool:
 class MasterNode(OmpNode):
     NAME = MASTER_NODE
 
-    def __init__(self):
-        super().__init__()
+    def __init__(self, **options):
+        super().__init__(**options)
         self.cfg = control_config(declare(self, read_by(MASTER_NODE)))
         self.core = BacksteppingMaster(self.cfg)
         self.camera_mode = self.core.error_source == 'camera'

@@ -71,8 +71,8 @@ def request_for(offers: list[QoSProfile]) -> QoSProfile:
 class BagRecorderNode(OmpNode):
     NAME = RECORDER_NODE
 
-    def __init__(self):
-        super().__init__()
+    def __init__(self, **options):
+        super().__init__(**options)
         p = declare(self, read_by(RECORDER_NODE))
         problem = split_size_problem(p['bag.max_size'], p['bag.chunk_size'])
         if problem:

@@ -28,8 +28,8 @@ UNKNOWN_VARIANCE = 1e6  # [rad^2] roll and pitch: the compass does not measure t
 class CompassNode(OmpNode):
     NAME = COMPASS_NODE
 
-    def __init__(self):
-        super().__init__()
+    def __init__(self, **options):
+        super().__init__(**options)
         p = declare(self, read_by(COMPASS_NODE))
         self.params, self.seed = CompassParams.from_params(p), p['run.seed']
         sigma = math.radians(self.params.noise_std)

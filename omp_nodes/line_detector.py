@@ -45,8 +45,8 @@ from visualization_msgs.msg import ImageMarker
 class LineDetectorNode(OmpNode):
     NAME = DETECTOR_NODE
 
-    def __init__(self):
-        super().__init__()
+    def __init__(self, **options):
+        super().__init__(**options)
         p = declare(self, read_by(DETECTOR_NODE))
         self.camera = CameraParams.from_params(p)
         self.detector = LineDetector(DetectorParams.from_params(p), self.camera)

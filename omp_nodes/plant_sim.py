@@ -62,8 +62,8 @@ PATH_POSES = 400  # segments of the /path message
 class PlantSimNode(OmpNode):
     NAME = PLANT_NODE
 
-    def __init__(self):
-        super().__init__()
+    def __init__(self, **options):
+        super().__init__(**options)
         self.set_parameters([Parameter('use_sim_time', value=False)])  # the clock's source
         self.cfg = plant_config(declare(self, read_by(PLANT_NODE)))
         p = self.cfg.params

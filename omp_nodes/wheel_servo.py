@@ -31,8 +31,8 @@ LAST_WORD_WAIT = 0.2  # [s] wall: at most this long for the last 0 V to be ackno
 class WheelServoNode(OmpNode):
     NAME = SERVO_NODE
 
-    def __init__(self):
-        super().__init__()
+    def __init__(self, **options):
+        super().__init__(**options)
         p = declare(self, read_by(SERVO_NODE))
         self.wheel = p['wheel']
         self.index = self.wheel - 1

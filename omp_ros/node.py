@@ -5,12 +5,14 @@ What each node needs around its core object, written once: dropping a bad messag
 and logged with its reason at most every few seconds), timers on the steady wall clock (for
 waits that must not stop with sim time), one subscription per wheel, the two hooks the
 runner (omp_ros.runner) calls: ``runs_own_thread`` picks the executor, ``stop_safe`` runs on
-a stop before the node is destroyed; and the ``~/matched_links`` service (std_srvs/Trigger),
-whose message is a JSON list of ``[kind, topic, matched]``, one per publisher ('pub': the
-subscriptions DDS has matched to it) and subscription ('sub': the publishers). An endpoint
-shows in the ROS graph before DDS has matched it, and a best-effort message sent before the
-match is lost: a graph that looks connected can still drop the first seconds of camera
-frames, so a supervisor compares these counts with the graph (omp_ros.supervisor).
+a stop before the node is destroyed; the keywords of rclpy's Node (``cli_args``: a node of a
+composed graph gets its own name and parameters so, beside the others in one process); and
+the ``~/matched_links`` service (std_srvs/Trigger), whose message is a JSON list of
+``[kind, topic, matched]``, one per publisher ('pub': the subscriptions DDS has matched to
+it) and subscription ('sub': the publishers). An endpoint shows in the ROS graph before DDS
+has matched it, and a best-effort message sent before the match is lost: a graph that looks
+connected can still drop the first seconds of camera frames, so a supervisor compares these
+counts with the graph (omp_ros.supervisor).
 """
 
 from __future__ import annotations
@@ -35,8 +37,9 @@ class OmpNode(Node):
     #: keeps the GIL while it waits, so such a node spins with the Python executor instead.
     runs_own_thread = False
 
-    def __init__(self):
-        super().__init__(self.NAME)
+    def __init__(self, **options):
+        """``options``: rclpy Node's keywords (a composed graph's ``cli_args`` per node)."""
+        super().__init__(self.NAME, **options)
         self.dropped = 0  # messages refused since the start
         self.create_service(Trigger, '~/matched_links', self.on_matched_links)
 

@@ -8,7 +8,7 @@ which stops as launch stops its processes.
 never share one), ``node_env`` is the environment of a graph process (that domain, discovery
 on localhost only unless ``discovery_env`` widens it), ``executable`` finds a console script
 of this package, and ``ManagedProcess`` runs one, collecting its output and stopping it with
-SIGINT, then SIGTERM and SIGKILL after a grace time.
+SIGINT, then SIGTERM and SIGKILL after a grace time; ``stop_together`` stops several so at once.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ import socket
 import subprocess
 import sys
 import threading
+import time
 
 DOMAIN_PORT_BASE = 22100  # a TCP port on loopback held per ROS_DOMAIN_ID in use
 GRACE = 5.0  # [s] wall time between SIGINT, SIGTERM and SIGKILL
@@ -130,17 +131,34 @@ class ManagedProcess:
 
     def stop(self, grace: float = GRACE) -> int:
         """SIGINT, then SIGTERM, then SIGKILL, ``grace`` seconds apart; the exit status."""
-        self.stopped_by_us = True
-        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-            if self.proc.poll() is not None:
-                break
-            self.proc.send_signal(sig)
-            try:
-                self.proc.wait(timeout=grace)
-            except subprocess.TimeoutExpired:
-                continue
+        return stop_together([self], grace)[0]
+
+    def _finish(self) -> int:
+        """Collect the exited process's last output; its exit status."""
         code = self.proc.wait()
         self._reader.join(timeout=2.0)
         if self._log:
             self._log.close()
         return code
+
+
+def stop_together(processes: list[ManagedProcess], grace: float = GRACE) -> list[int]:
+    """
+    Stop the processes at once, as ManagedProcess.stop stops one; their exit statuses.
+
+    Each gets SIGINT; those alive ``grace`` seconds later SIGTERM, then SIGKILL: the stop
+    takes as long as the slowest, not the sum of them.
+    """
+    for process in processes:
+        process.stopped_by_us = True
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+        alive = [p for p in processes if p.proc.poll() is None]
+        for process in alive:
+            process.proc.send_signal(sig)
+        deadline = time.monotonic() + grace
+        for process in alive:
+            try:
+                process.proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                continue
+    return [process._finish() for process in processes]

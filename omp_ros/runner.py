@@ -11,6 +11,10 @@ can still publish (a servo applies 0 V), the node is destroyed and rclpy shut do
 status 0. An ExternalShutdownException
 (the context shut down from elsewhere) ends it the same way. A configuration error is one
 line on stderr naming the parameter, exit status 2, before the node does anything.
+
+``run_composed`` does the same for several nodes in one process (a composed graph,
+omp_nodes.composed): each its own rclpy node (its name, parameters and topics, through the
+middleware as between processes) on one executor, stopped stage by stage in the graph's order.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from contextlib import contextmanager
 import signal
 import sys
 import threading
+import time
 
 from omp_control.config import ParametersLoader
 from omp_control.errors import ConfigError
@@ -33,6 +38,7 @@ import yaml
 EXIT_CONFIG = 2
 RCLError = rclpy_implementation.RCLError  # what rcl raises for arguments it refuses
 SPIN_SLICE = 0.1  # [s] wall: the longest the executor waits before Python's signal handlers run
+DRAIN = 0.05  # [s] wall: a composed graph spins the nodes left this long after a stop stage
 
 
 def _interrupt(signum, frame):
@@ -59,15 +65,27 @@ def interruptible(args=None, handler=_interrupt):
 
 def run(node_class: type[OmpNode], args=None) -> int:
     """Build ``node_class`` and spin it until a stop; the process's exit status."""
+    return run_composed([(node_class.NAME, node_class, {})], ((node_class.NAME,),), args)
+
+
+def run_composed(nodes: list[tuple[str, type[OmpNode], dict]], stop_stages, args=None) -> int:
+    """
+    Build every node of ``nodes`` (name, class, its Node keywords) and spin them until a stop.
+
+    All on one executor, in this process; on a stop each is stopped (its ``stop_safe``, then
+    destroyed) stage by stage of ``stop_stages`` (tuples of names), and after each stage the
+    nodes left spin for DRAIN, taking what the stopped ones said last. The process's exit
+    status.
+    """
     problem = params_file_problem(sys.argv[1:] if args is None else list(args))
     if problem is not None:  # said here in one line, before rcl logs its own
-        print(f'{node_class.NAME}: error: --params-file: {problem}', file=sys.stderr, flush=True)
+        print(f'{nodes[0][0]}: error: --params-file: {problem}', file=sys.stderr, flush=True)
         return EXIT_CONFIG
     try:
-        return _run(node_class, args)
+        return _run(nodes, stop_stages, args)
     except RCLError as err:  # rcl refused the arguments: a params file it cannot parse, ...
         reason = str(err).split(', at ')[0]  # without the C source locations
-        print(f'{node_class.NAME}: error: ros-args: {reason}', file=sys.stderr, flush=True)
+        print(f'{nodes[0][0]}: error: ros-args: {reason}', file=sys.stderr, flush=True)
         return EXIT_CONFIG
 
 
@@ -84,24 +102,42 @@ def params_file_problem(argv: list[str]) -> str | None:
     return None
 
 
-def _run(node_class: type[OmpNode], args) -> int:
-    node = None
+def _run(nodes: list[tuple[str, type[OmpNode], dict]], stop_stages, args) -> int:
+    built: dict[str, OmpNode] = {}
     stop = threading.Event()  # SIGINT or SIGTERM came
     with interruptible(args, handler=lambda signum, frame: stop.set()):
+        executor = None
         try:
-            node = node_class()
-            executor = SingleThreadedExecutor() if node.runs_own_thread else EventsExecutor()
-            executor.add_node(node)
+            for name, node_class, options in nodes:
+                try:
+                    built[name] = node_class(**options)
+                except ConfigError as err:
+                    print(f'{name}: error: {err}', file=sys.stderr, flush=True)
+                    return EXIT_CONFIG
+            own_thread = any(node.runs_own_thread for node in built.values())
+            executor = SingleThreadedExecutor() if own_thread else EventsExecutor()
+            for node in built.values():
+                executor.add_node(node)
             while rclpy.ok() and not stop.is_set():
                 executor.spin_once(timeout_sec=SPIN_SLICE)
-        except ConfigError as err:
-            print(f'{node_class.NAME}: error: {err}', file=sys.stderr, flush=True)
-            return EXIT_CONFIG
         except ExternalShutdownException:
             pass
         finally:
-            if node is not None:
-                if rclpy.ok():
-                    node.stop_safe()
-                node.destroy_node()
+            _stop(built, stop_stages, executor)
     return 0
+
+
+def _stop(built: dict[str, OmpNode], stop_stages, executor) -> None:
+    """Stop and destroy the nodes stage by stage; those left spin for DRAIN after each stage."""
+    staged = {name for stage in stop_stages for name in stage}
+    for stage in [*stop_stages, [name for name in built if name not in staged]]:
+        for node in [built.pop(name) for name in stage if name in built]:
+            if executor is not None:
+                executor.remove_node(node)
+            if rclpy.ok():
+                node.stop_safe()
+            node.destroy_node()
+        if built and executor is not None and rclpy.ok():
+            deadline = time.monotonic() + DRAIN
+            while time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=DRAIN)

@@ -6,7 +6,11 @@ process (the console scripts) with a private ROS_DOMAIN_ID and discovery on loca
 run waits until the graph is connected, starts the plant, follows /clock to the end of the
 run, and stops the processes in order, each with SIGINT, then SIGTERM and SIGKILL after a
 grace time (as launch does). It is not a ROS launch file: it plays that part where the
-machine has no ``ros2 launch``.
+machine has no ``ros2 launch``. The processes start at once; they stop stage by stage
+(STOP_STAGES: the plant, then the nodes that act on its frames together, the recorder last).
+A composed run (``composed``) starts the same nodes in one process (omp_nodes.composed),
+each its own rclpy node with its own name, parameters and topics, and that process stops
+them in the same order.
 
 A graph can span machines (``nodes``: those this run starts; ``discovery``: how far DDS
 looks; the same ``domain`` on every machine): each machine's run waits for the whole graph,
@@ -29,6 +33,7 @@ from dataclasses import dataclass, field
 import json
 import os
 from pathlib import Path
+import sys
 import tempfile
 import time
 
@@ -39,7 +44,8 @@ from omp_control.errors import ConfigError
 from omp_ros import qos, topics
 from omp_ros.msgs import stamp_ns
 from omp_ros.private import PrivateNode
-from omp_ros.processes import (executable, GRACE, ManagedProcess, node_env, reserve_domain_id)
+from omp_ros.processes import (
+    executable, GRACE, ManagedProcess, node_env, reserve_domain_id, stop_together)
 from rcl_interfaces.srv import GetParameters
 from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import QoSProfile
@@ -73,10 +79,17 @@ def graph_nodes(record: bool) -> list[NodeSpec]:
     return nodes
 
 
-#: Shut down in this order: stop the world first, the recorder last so that it keeps all.
-STOP_ORDER = (
-    'plant_sim', 'backstepping_master', 'wheel_servo_1', 'wheel_servo_2', 'wheel_servo_3',
-    'line_detector', 'compass', 'bag_recorder')
+#: Shut down in these stages: stop the world first, the recorder last so that it keeps all;
+#: the nodes of a stage stop together (each process its own stop at once).
+STOP_STAGES = (
+    ('plant_sim',),
+    ('backstepping_master', 'wheel_servo_1', 'wheel_servo_2', 'wheel_servo_3', 'line_detector',
+     'compass'),
+    ('bag_recorder',))
+#: the stages one node after the other
+STOP_ORDER = tuple(name for stage in STOP_STAGES for name in stage)
+#: the process of a composed graph (GraphRun.composed): every node in one
+COMPOSED = 'composed_graph'
 
 
 def expected_links(cfg: SimConfig) -> list[tuple[str, str, str]]:
@@ -129,7 +142,8 @@ AGREED = ('simulation.duration', 'controller.period', 'run.mode', 'run.rate', 'r
 
 
 #: what a run's timeline holds for each node (GraphRun.timeline), and for the graph as a whole
-TIMELINE = ('spawn', 'ready', 'plant_started', 'first_output', 'end_reached', 'stop', 'exit')
+TIMELINE = ('spawn', 'ready', 'plant_started', 'first_output', 'end_reached', 'died', 'stop',
+            'exit')
 
 
 class NodeFailed(RuntimeError):
@@ -156,10 +170,16 @@ class GraphRun:
     nodes: frozenset[str] | None = None
     discovery: dict | None = None
     recorded: bool | None = None
+    # every node in one process (omp_nodes.composed), each its own rclpy node, or each its own
+    composed: bool = False
+    # process name -> the process: a node's name, or COMPOSED for the composed graph's
     processes: dict[str, ManagedProcess] = field(default_factory=dict)
+    # node -> the process it runs in (the nodes this run started)
+    process_of: dict[str, ManagedProcess] = field(default_factory=dict)
     exit_codes: dict[str, int] = field(default_factory=dict)
     # node -> {event: wall seconds since the run began}: spawn, ready (matched), first output,
-    # stop (sent SIGINT), exit; and under 'graph': plant started, end reached (TIMELINE)
+    # died (noticed dead), stop (sent SIGINT), exit; and under 'graph': plant started, end
+    # reached (TIMELINE)
     events: dict[str, dict[str, float]] = field(default_factory=dict)
 
     def __post_init__(self):
@@ -236,17 +256,21 @@ class GraphRun:
         for f in [*self.config_files, overrides]:
             params += ['--params-file', str(f)]
         env = node_env(self.domain, self.discovery)
-        for spec in graph_nodes(self.bag_folder is not None):
-            if self.nodes is not None and spec.name not in self.nodes:
-                continue  # it runs on another machine
-            extra = ['-p', f'bag.folder:={self.bag_folder}'] if spec.name == 'bag_recorder' else []
+        # every node here (the others run on another machine)
+        specs = [spec for spec in graph_nodes(self.bag_folder is not None)
+                 if self.nodes is None or spec.name in self.nodes]
+        folder = ['-p', f'bag.folder:={self.bag_folder}']
+        if self.composed:  # one process: each node's own arguments are its spec's
+            argv = [sys.executable, '-m', 'omp_nodes.composed', *(spec.name for spec in specs),
+                    '--ros-args', *params, *(folder if self.bag_folder else [])]
+            self._spawn(COMPOSED, argv, env, [spec.name for spec in specs])
+        for spec in specs if not self.composed else ():
+            extra = folder if spec.name == 'bag_recorder' else []
             argv = [executable(spec.executable), '--ros-args', *params, *spec.arguments, *extra]
-            log = self.log_dir / f'{spec.name}.log' if self.log_dir else None
-            self.processes[spec.name] = ManagedProcess(spec.name, argv, env, log)
-            self._event(spec.name, 'spawn')
+            self._spawn(spec.name, argv, env, [spec.name])
         self.wait_connected(connect_timeout)
         self.wait_matched(connect_timeout)
-        if 'plant_sim' not in self.processes:
+        if 'plant_sim' not in self.process_of:
             self.check_agreement(connect_timeout)
             return  # the machine with the plant starts it
         client = self.node.create_client(Trigger, '/plant_sim/start')
@@ -256,6 +280,14 @@ class GraphRun:
         self.spin_until(
             future.done, connect_timeout, lambda: ('plant_sim', '~/start did not answer'))
         self._event('graph', 'plant_started')
+
+    def _spawn(self, name: str, argv: list[str], env: dict, nodes: list[str]) -> None:
+        """Start the process ``name`` running ``nodes``."""
+        log = self.log_dir / f'{name}.log' if self.log_dir else None
+        self.processes[name] = process = ManagedProcess(name, argv, env, log)
+        for node in nodes:
+            self.process_of[node] = process
+            self._event(node, 'spawn')
 
     def check_agreement(self, timeout: float) -> None:
         """
@@ -298,7 +330,7 @@ class GraphRun:
     def wait_matched(self, timeout: float) -> None:
         """Wait until DDS has matched every node's endpoints to all the graph shows."""
         clients = {name: self.node.create_client(Trigger, f'/{name}/matched_links')
-                   for name in self.processes}
+                   for name in self.process_of}
         pending = {}
         answers = dict.fromkeys(clients, 'no answer yet')
 
@@ -349,6 +381,9 @@ class GraphRun:
         for name, proc in self.processes.items():
             code = proc.returncode
             if code is not None and not proc.stopped_by_us:
+                for node, its in self.process_of.items():
+                    if its is proc:
+                        self._event(node, 'died')
                 tail = '\n'.join(proc.lines[-5:])
                 raise NodeFailed(name, f'exited with status {code} during the run\n{tail}')
 
@@ -380,14 +415,24 @@ class GraphRun:
     # --- stopping ---------------------------------------------------------------------------
 
     def shutdown(self, grace: float = GRACE) -> dict[str, int]:
-        """Stop every process in STOP_ORDER; their exit statuses."""
-        for name in STOP_ORDER:
-            proc = self.processes.get(name)
-            if proc is not None and name not in self.exit_codes:
-                self._event(name, 'stop')
-                self.exit_codes[name] = proc.stop(grace)
-                self._event(name, 'exit')
+        """
+        Stop every process, stage by stage of STOP_STAGES; each node's exit status.
+
+        The processes of a stage stop together; a composed graph's one process stops its nodes
+        so itself (omp_ros.runner.run_composed), and its exit status is each of its nodes'.
+        """
+        # this process's participant goes first: the servos' last 0 V need no ack from it
         self.ros.close()
+        stages = [list(self.process_of)] if self.composed else STOP_STAGES
+        for stage in stages:
+            names = [n for n in stage if n in self.process_of and n not in self.exit_codes]
+            procs = list({id(self.process_of[n]): self.process_of[n] for n in names}.values())
+            for name in names:
+                self._event(name, 'stop')
+            codes = dict(zip(map(id, procs), stop_together(procs, grace)))
+            for name in names:
+                self.exit_codes[name] = codes[id(self.process_of[name])]
+                self._event(name, 'exit')
         if self._lock_socket is not None:
             self._lock_socket.close()
         if getattr(self, '_overrides_dir', None) is not None:
