@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import importlib
 import math
-from typing import Sequence
+from typing import Sequence, TYPE_CHECKING
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -22,15 +22,16 @@ from geometry_msgs.msg import Quaternion, Vector3Stamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from omp_bag.errors import BagError
-from omp_bag.reader import BagMessage
 from omp_bag.typesupport import split
 from omp_control.errors import BadMessage
 from omp_control.model import body_to_world, world_to_body
 from omp_perception.camera import CameraParams
-from omp_perception.line_detector import decompressed, grey_image, pixel_bytes
 from omp_ros import topics
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image, JointState
+
+if TYPE_CHECKING:  # a node imports neither mcap nor, unless it handles images, OpenCV
+    from omp_bag.reader import BagMessage
 
 MAX_IMAGE_PIXELS = 4096 * 4096
 UNIT_TOLERANCE = 1e-3  # [1] on |q|^2 of a received quaternion
@@ -84,6 +85,7 @@ def image_from_msg(msg: Image, shape: tuple[int, int] | None = None) -> np.ndarr
     Any encoding of omp_perception.line_detector.ENCODINGS, rows read by ``step``; ``shape``
     (height, width): the size the camera's calibration says.
     """
+    from omp_perception.line_detector import grey_image, pixel_bytes  # OpenCV: only here
     size = pixel_bytes(msg.encoding)
     h, w, step = msg.height, msg.width, msg.step
     if h == 0 or w == 0 or h * w > MAX_IMAGE_PIXELS:
@@ -100,6 +102,7 @@ def image_from_msg(msg: Image, shape: tuple[int, int] | None = None) -> np.ndarr
 def compressed_from_msg(
         msg: CompressedImage, shape: tuple[int, int] | None = None) -> np.ndarray:
     """Return a CompressedImage's grey (height, width) uint8 array (JPEG or PNG)."""
+    from omp_perception.line_detector import decompressed  # OpenCV: only here
     if not msg.data:
         raise BadMessage(f'compressed image ({msg.format!r}) without data')
     image = decompressed(bytes(msg.data), msg.format)
@@ -119,6 +122,7 @@ def image_to_msg(image: np.ndarray, stamp: int, frame_id: str, encoding: str = '
 
     mono16 little-endian; yuv422_yuy2 as (height, width, 2) bytes.
     """
+    from omp_perception.line_detector import pixel_bytes  # OpenCV: only here
     msg = Image()
     msg.header.stamp = to_stamp(stamp)
     msg.header.frame_id = frame_id
