@@ -2,15 +2,17 @@
 The whole node graph on a full ROS 2 Jazzy install.
 
     ros2 launch omp_backstepping graph.launch.py [config:=a.yaml,b.yaml] [mode:=lockstep]
-        [error_source:=camera] [record:=/path/to/bag]
+        [error_source:=camera] [record:=/path/to/bag] [composed:=true]
 
 Starts the nodes omp-launch starts (omp_ros.supervisor.graph_nodes: the line detector, the
 compass, three wheel servos, the master, the recorder when ``record`` names a bag folder,
 and the plant, which starts the clock), each with the parameters files of ``config``
 (comma-separated; a name without a folder is one of the package's share/config files) and
 the launch arguments on top: ``mode`` (run.mode: lockstep or realtime) and ``error_source``
-(master.error_source: camera, ground_truth or odometry). Unlike omp-launch it does not
-supervise the run (no silence check, no summary): stop it with Ctrl-C.
+(master.error_source: camera, ground_truth or odometry). With ``composed:=true`` the same
+nodes run in one process (composed_graph, as omp-launch --composed), each its own ROS node
+under its own name. Unlike omp-launch it does not supervise the run (no silence check, no
+summary): stop it with Ctrl-C.
 """
 
 import os
@@ -33,8 +35,10 @@ def _nodes(context):
               'master.error_source': LaunchConfiguration('error_source').perform(context),
               'run.autostart': True}
     record = LaunchConfiguration('record').perform(context)
+    names = []  # the nodes' names, in start order
 
     def node(executable, name=None, extra=None):
+        names.append(name or executable)
         return Node(package=PACKAGE, executable=executable, name=name or executable,
                     parameters=[*files, {**on_top, **(extra or {})}], output='screen')
     nodes = [node('line_detector'), node('compass')]
@@ -43,6 +47,11 @@ def _nodes(context):
     if record:
         nodes.append(node('bag_recorder', extra={'bag.folder': record}))
     nodes.append(node('plant_sim'))  # last: it starts the clock
+    if LaunchConfiguration('composed').perform(context).lower() in ('true', '1'):
+        # one process: each node's own parameters (a servo's wheel) are composed_graph's
+        folder = {'bag.folder': record} if record else {}
+        return [Node(package=PACKAGE, executable='composed_graph', arguments=names,
+                     parameters=[*files, {**on_top, **folder}], output='screen')]
     return nodes
 
 
@@ -57,5 +66,7 @@ def generate_launch_description():
             description='master.error_source: camera, ground_truth or odometry'),
         DeclareLaunchArgument('record', default_value='',
                               description='bag folder for the recorder (empty: none)'),
+        DeclareLaunchArgument('composed', default_value='false',
+                              description='true: every node in one process'),
         OpaqueFunction(function=_nodes),
     ])

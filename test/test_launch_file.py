@@ -42,6 +42,11 @@ def problems(source: str) -> list[str]:
             executable = c.args[0].value
             if executable not in SCRIPTS:
                 found.append(f'executable {executable} is no console script of setup.py')
+        if name_of(c) == 'Node':  # the composed graph's: Node(..., executable=...)
+            executable = next((k.value.value for k in c.keywords if k.arg == 'executable'
+                               and isinstance(k.value, ast.Constant)), None)
+            if executable is not None and executable not in SCRIPTS:
+                found.append(f'executable {executable} is no console script of setup.py')
     docs = {id(n.body[0].value) for n in ast.walk(tree)
             if isinstance(n, (ast.Module, ast.FunctionDef)) and ast.get_docstring(n)}
     strings = [n.value for n in ast.walk(tree) if isinstance(n, ast.Constant)
@@ -68,6 +73,7 @@ def test_the_launch_file_names_only_what_exists():
     ("LaunchConfiguration('mode')", "LaunchConfiguration('speed')", 'speed'),
     ("'run.mode'", "'run.moed'", 'run.moed'),
     ("default_value='camera',\n", '\n', 'error_source has no default'),
+    ("executable='composed_graph'", "executable='composed_grap'", 'executable composed_grap'),
 ])
 def test_the_checker_finds_what_does_not_exist(old, new, what):
     source = LAUNCH.read_text(encoding='utf-8')
