@@ -598,10 +598,13 @@ RUN = _read_by((), (
        high=60.0, positive=True, default=0.5),
     _i('run.silent_periods', '1', 'omp-launch: a node that publishes nothing for more than '
        'this many periods of sim time fails the run', 1, 10**6, default=5),
+    _i('run.markers_every', '1', 'plant_sim publishes /markers (the 3D view) with every this '
+       'many-th frame (0: never)', 0, 10**6, default=1),
 ), seed=(MASTER_NODE, PLANT_NODE, COMPASS_NODE, SIM),
    mode=(MASTER_NODE, PLANT_NODE, SERVO_NODE, LAUNCH), rate=(PLANT_NODE, LAUNCH),
    clock_start=(MASTER_NODE, PLANT_NODE, LAUNCH, SIM), clock_period=(PLANT_NODE,),
-   autostart=(PLANT_NODE,), resend_timeout=(PLANT_NODE,), silent_periods=(LAUNCH,))
+   autostart=(PLANT_NODE,), resend_timeout=(PLANT_NODE,), silent_periods=(LAUNCH,),
+   markers_every=(PLANT_NODE,))
 
 BAG = _read_by((RECORDER_NODE,), (
     Spec('bag.folder', 'string', '', 'bag folder to create: given per run (omp-launch names one '

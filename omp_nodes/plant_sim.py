@@ -7,7 +7,7 @@ sensor frame of every control period (/camera/image_raw in camera.encoding, with
 /imu/mag, /wheel_encoders), the ground truth /ground_truth/odom, the wheel odometry /odom
 (dead reckoning on the encoders by eqs 4-6 from the initial pose: it drifts, as a real
 robot's does), /markers (the platform, its wheels and camera footprint and the track for a 3D
-view: omp_ros.markers) and the latched /path.
+view: omp_ros.markers; with every run.markers_every-th frame) and the latched /path.
 
 run.mode lockstep: publish the frame of period k, wait until all three voltages stamped for
 it have arrived (an exact-time synchroniser), integrate one period, publish period k + 1. A
@@ -87,6 +87,7 @@ class PlantSimNode(OmpNode):
         self.pub_odom = self.create_publisher(Odometry, topics.ODOM, qos.RELIABLE)
         self.pub_wheel_odom = self.create_publisher(Odometry, topics.WHEEL_ODOM, qos.RELIABLE)
         self.pub_markers = self.create_publisher(MarkerArray, topics.MARKERS, qos.RELIABLE)
+        self._markers_every = p['run.markers_every']  # [frames] between /markers; 0: none
         self._camera = CameraParams.from_params(p)
         self._encoding, self._transport = p['camera.encoding'], p['camera.transport']
         check_encoding(self._encoding, self._camera.width)
@@ -227,8 +228,9 @@ class PlantSimNode(OmpNode):
         self.publish_image(f.image, f.stamp)
         self.pub_wheel_odom.publish(odometry(f.stamp, f.odom_pose, f.odom_twist))
         self.pub_odom.publish(odometry(f.stamp, f.pose, f.twist))
-        self.pub_markers.publish(marker_array(
-            f.stamp, f.k, f.pose, self.cfg.plant_platform, self._camera, self.cfg.path))
+        if self._markers_every and f.k % self._markers_every == 0:  # run.markers_every
+            self.pub_markers.publish(marker_array(
+                f.stamp, f.k, f.pose, self.cfg.plant_platform, self._camera, self.cfg.path))
         self._sent_at = time.monotonic()
 
     def publish_image(self, image, stamp: int) -> None:

@@ -24,6 +24,7 @@ from omp_sim.sensors import CameraModel, magnetic_field, Scene
 import pytest
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, Imu, JointState, MagneticField
+from visualization_msgs.msg import MarkerArray
 
 pytestmark = pytest.mark.nodes  # node processes over DDS
 
@@ -199,6 +200,31 @@ def test_plant_sim_node_steps_when_the_voltages_arrive(start_node, probe):
     period = round(load_config(PAPER).period * S)
     wait_until(lambda: stamp_ns(encoders[-1].header.stamp) == first + period, 10, 'the next frame')
     assert max(stamp_ns(c.clock) for c in clock) == first + period
+    assert proc.stop() == 0
+
+
+@pytest.mark.parametrize('every', [3, 0])
+def test_plant_sim_publishes_markers_with_every_nth_frame(start_node, probe, every):
+    """run.markers_every: /markers with frames 0, n, 2n, ... of the periods driven (0: none)."""
+    proc = start_node('plant_sim', '-p', f'run.markers_every:={every}')
+    markers = probe.collect(MarkerArray, topics.MARKERS, qos.RELIABLE)
+    truth = probe.collect(Odometry, topics.ODOM, qos.RELIABLE)
+    pubs = [probe.publisher(JointState, topics.wheel_voltage(i), qos.RELIABLE) for i in (1, 2, 3)]
+    for p in pubs:
+        probe.wait_for_subscribers(p)
+    wait_until(lambda: truth, 15, 'the first frame')
+    first = stamp_ns(truth[0].header.stamp)
+    period = round(load_config(PAPER).period * S)
+    for k in range(7):  # frames 0 to 7
+        for i, p in enumerate(pubs):
+            p.publish(joint_state(first + k * period, [topics.WHEEL_NAMES[i]], effort=[1.0]))
+        wait_until(lambda k=k: stamped(first + (k + 1) * period)(truth), 10, f'frame {k + 1}')
+    expected = [first + k * period for k in range(8) if every and k % every == 0]
+
+    def stamps():
+        return sorted({stamp_ns(m.markers[0].header.stamp) for m in list(markers)})
+    wait_until(lambda: len(stamps()) >= len(expected), 10, f'{len(expected)} /markers')
+    assert stamps() == expected
     assert proc.stop() == 0
 
 
