@@ -29,6 +29,7 @@ last period never races the shutdown.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 import json
 import os
@@ -54,6 +55,7 @@ from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 
 END_WAIT = 5.0  # [s] wall: how long the end waits for the last period's frame and answer
+HEARTBEAT_DEPTH = 1000  # [messages] the supervisor's queue of each node's output (1 s at 1 ms)
 
 
 @dataclass(frozen=True)
@@ -202,8 +204,10 @@ class GraphRun:
         self.gaps: list[tuple[str, int, int]] = []  # (node, from, to) [ns], each too long
         for name, (topic, kind, profile) in heartbeats(self.cfg).items():
             self.last_output[name] = None
+            deeper = copy.copy(profile)  # a busy machine's late spin loses no output
+            deeper.depth = HEARTBEAT_DEPTH
             self.node.create_subscription(
-                kind, topic, lambda msg, name=name: self._on_output(name, msg), profile)
+                kind, topic, lambda msg, name=name: self._on_output(name, msg), deeper)
 
     def _on_clock(self, msg: Clock) -> None:
         self.clock_ns = max(self.clock_ns, stamp_ns(msg.clock))
