@@ -11,10 +11,11 @@ components loop; what each topic carries a period (messages and bytes, from the 
 what each process spends a period (its CPU from /proc, from the plant's start to the run's
 end). Targets (2-core machine): lockstep real-time factor for one lap >= 30, the composed
 graph 3x the graph of processes; realtime (--realtime S, 0: none): p99 of |master period -
-75 ms| <= 2 ms, image stamp to wheel command p50 <= 3 ms; line detector <= 0.5 ms a frame. Realtime figures (rate 1) use the send times
-DDS reports with each message (source_timestamp, the system clock of the publishing
-process) as received by a probe in the launcher: when the plant sent a camera frame and
-when the master sent the commands for it, not when the probe got round to them.
+75 ms| <= 2 ms, image stamp to wheel command p50 <= 3 ms; line detector <= 0.5 ms a frame.
+Realtime figures (rate 1) use the send times DDS reports with each message (source_timestamp,
+the system clock of the publishing process) as received by a probe in the launcher: when the
+plant sent a camera frame and when the master sent the commands for it, not when the probe
+got round to them.
 """
 
 from __future__ import annotations
@@ -149,7 +150,7 @@ def main() -> None:
 
 
 def lockstep_rows(lap: float) -> list[tuple[str, str, str]]:
-    """The lockstep lap's rows: each form's real-time factor, its topics and its CPU."""
+    """Return the lockstep lap's rows: each form's real-time factor, its topics and CPU."""
     cfg = config_from_parameters(
         {**read_parameters(FILES), 'simulation.duration': lap, 'run.mode': 'lockstep'})
     t0 = time.monotonic()
@@ -189,7 +190,7 @@ def lockstep_rows(lap: float) -> list[tuple[str, str, str]]:
 
 
 def realtime_rows(duration: float) -> list[tuple[str, str, str]]:
-    """The realtime run's rows: the master's period, the latency, the line detector."""
+    """Return the realtime run's rows: the master's period, the latency, the detector."""
     rows = []
     cfg, arr = graph(
         {'simulation.duration': duration, 'run.mode': 'realtime', 'run.rate': 1.0}, probe=True

@@ -135,7 +135,10 @@ def test_a_node_killed_mid_run_ends_the_launcher_once_the_rest_stopped_in_order(
     voltage in the bag is 0 V (each servo's own stop). The composed graph's process takes
     all its nodes with it.
     """
+
     class Killing(launch.GraphRun):
+        """The graph run, its master (or the composed process) killed at 1 s of sim time."""
+
         def run_to_end(self, wall_timeout, progress=None):
             self.spin_until(lambda: self.sim_time >= 1.0, 60.0, None)
             victim = self.processes[COMPOSED if self.composed else 'backstepping_master']
