@@ -1,5 +1,5 @@
 r"""
-``omp-launch``: the whole node graph, each node its own process, for one run.
+``omp-launch``: the whole node graph, each node its own process (or all in one), for one run.
 
     omp-launch --config config/paper_circle.yaml --config config/paper_experiment.yaml \
         [--duration S] [--mode lockstep|realtime] [--rate X] [--record DIR | --no-record]
@@ -73,8 +73,9 @@ def parser() -> Parser:
                         help='every node in one process (each its own ROS node, the same '
                         'topics): starts and runs faster than a process a node')
     parser.add_argument('--timeline', action='store_true',
-                        help="print each node's spawn, ready, first output, stop and exit times "
-                        '(wall seconds from the start; always in summary.json under run)')
+                        help="print each node's spawn, ready, first output, death (one that died), "
+                        'stop and exit times (wall seconds from the start; always in '
+                        'summary.json under run)')
     parser.add_argument('--compression', choices=tuple(COMPRESSION),
                         help="the bag's chunk compression (bag.compression)")
     parser.add_argument('--split-size', type=whole_bytes, metavar='B',
