@@ -73,7 +73,7 @@ def parser() -> Parser:
                         help='every node in one process (each its own ROS node, the same '
                         'topics): starts and runs faster than a process a node')
     parser.add_argument('--timeline', action='store_true',
-                        help="print each node's spawn, ready, first output, death (one that died), "
+                        help="print each node's spawn, ready, first output, death (if it died), "
                         'stop and exit times (wall seconds from the start; always in '
                         'summary.json under run)')
     parser.add_argument('--compression', choices=tuple(COMPRESSION),
