@@ -15,6 +15,7 @@ line on stderr naming the parameter, exit status 2, before the node does anythin
 ``run_composed`` does the same for several nodes in one process (a composed graph,
 omp_nodes.composed): each its own rclpy node (its name, parameters and topics, through the
 middleware as between processes) on one executor, stopped stage by stage in the graph's order.
+Either way a stop first takes what has come (a servo's last 0 V, for the recorder).
 """
 
 from __future__ import annotations
@@ -38,7 +39,8 @@ import yaml
 EXIT_CONFIG = 2
 RCLError = rclpy_implementation.RCLError  # what rcl raises for arguments it refuses
 SPIN_SLICE = 0.1  # [s] wall: the longest the executor waits before Python's signal handlers run
-DRAIN = 0.05  # [s] wall: a composed graph spins the nodes left this long after a stop stage
+DRAIN = 0.05  # [s] wall: a stop goes on once the executor has waited this long for nothing
+DRAIN_LIMIT = 1.0  # [s] wall: or once it has taken what came for this long
 
 
 def _interrupt(signum, frame):
@@ -73,8 +75,8 @@ def run_composed(nodes: list[tuple[str, type[OmpNode], dict]], stop_stages, args
     Build every node of ``nodes`` (name, class, its Node keywords) and spin them until a stop.
 
     All on one executor, in this process; on a stop each is stopped (its ``stop_safe``, then
-    destroyed) stage by stage of ``stop_stages`` (tuples of names), and after each stage the
-    nodes left spin for DRAIN, taking what the stopped ones said last. The process's exit
+    destroyed) stage by stage of ``stop_stages`` (tuples of names), each stage once the
+    nodes left have taken what came (what the stopped ones said last). The process's exit
     status.
     """
     problem = params_file_problem(sys.argv[1:] if args is None else list(args))
@@ -128,16 +130,41 @@ def _run(nodes: list[tuple[str, type[OmpNode], dict]], stop_stages, args) -> int
 
 
 def _stop(built: dict[str, OmpNode], stop_stages, executor) -> None:
-    """Stop and destroy the nodes stage by stage; those left spin for DRAIN after each stage."""
+    """
+    Stop and destroy the nodes stage by stage.
+
+    A stage's nodes stop (``stop_safe``) once the executor has taken what came (_drain), and
+    are destroyed once the nodes left have taken what they said last (a servo's 0 V): a
+    message its publisher's end takes with it unless taken before.
+    """
     staged = {name for stage in stop_stages for name in stage}
     for stage in [*stop_stages, [name for name in built if name not in staged]]:
-        for node in [built.pop(name) for name in stage if name in built]:
+        nodes = [built.pop(name) for name in stage if name in built]
+        if not nodes:
+            continue
+        if executor is not None and rclpy.ok():
+            _drain(executor)  # what came before the stop
+        for node in nodes:
             if executor is not None:
                 executor.remove_node(node)
             if rclpy.ok():
                 node.stop_safe()
-            node.destroy_node()
         if built and executor is not None and rclpy.ok():
-            deadline = time.monotonic() + DRAIN
-            while time.monotonic() < deadline:
-                executor.spin_once(timeout_sec=DRAIN)
+            _drain(executor)  # the nodes left take what the stopped ones said last
+        for node in nodes:
+            node.destroy_node()
+
+
+def _drain(executor) -> None:
+    """
+    Spin until the executor has waited DRAIN for nothing (at most DRAIN_LIMIT).
+
+    What arrived before the stop (a stopped node's last word: a servo's 0 V) is taken, so
+    that a recorder still running writes it.
+    """
+    deadline = time.monotonic() + DRAIN_LIMIT
+    while time.monotonic() < deadline:
+        start = time.monotonic()
+        executor.spin_once(timeout_sec=DRAIN)
+        if time.monotonic() - start >= DRAIN:
+            return

@@ -19,7 +19,7 @@ from omp_bag.reader import BagReader
 from omp_cli import launch
 from omp_control.config import config_from_parameters, read_parameters
 from omp_ros import topics
-from omp_ros.msgs import decode
+from omp_ros.msgs import decode, stamp_ns
 from omp_ros.processes import ManagedProcess, node_env, reserve_domain_id
 from omp_ros.recorded import trajectory_from_bag
 from omp_ros.supervisor import COMPOSED, graph_nodes, GraphRun, STOP_STAGES
@@ -78,10 +78,32 @@ def test_the_composed_graph_equals_the_components_and_the_separate_processes(
                         atol=1e-9, err_msg=name)
 
 
+def stamps(bag: BagReader) -> dict[str, set[int]]:
+    """
+    Return topic -> the stamps of its messages [ns].
+
+    A frame the lockstep plant sent again (a busy machine's late answer) is the same frame,
+    the same stamp: what differs between runs is how many repeats, not what they hold.
+    """
+    out = {topic: set() for topic in bag.counts()}
+    for m in bag.messages():
+        msg = decode(m)
+        if hasattr(msg, 'clock'):
+            stamp = msg.clock
+        elif hasattr(msg, 'markers'):
+            stamp = msg.markers[0].header.stamp
+        else:
+            stamp = msg.header.stamp
+        out[m.topic].add(stamp_ns(stamp))
+    return out
+
+
 def test_the_composed_bag_holds_what_the_separate_processes_bag_holds(composed, separate):
-    """Every topic with as many messages, the servos' last 0 V included (their own stop)."""
+    """Every topic with the same stamps, the servos' last 0 V included (their own stop)."""
     bags = [BagReader(run.bag_folder) for *_, run in (composed, separate)]
-    assert bags[0].counts() == bags[1].counts()
+    held = [stamps(bag) for bag in bags]
+    assert held[0] == held[1], {t: (held[0][t] - held[1][t], held[1][t] - held[0][t])
+                                for t in held[0] if held[0][t] != held[1][t]}
     for bag in bags:
         for i in (1, 2, 3):
             last = list(bag.messages([topics.wheel_voltage(i)]))[-1]
