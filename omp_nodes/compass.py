@@ -44,8 +44,8 @@ GRAVITY_MAX_AGE = 0.5  # [s] tilt compensation: the gravity's stamp this near th
 class CompassNode(OmpNode):
     NAME = COMPASS_NODE
 
-    def __init__(self):
-        super().__init__()
+    def __init__(self, **options):
+        super().__init__(**options)
         p = declare(self, read_by(COMPASS_NODE))
         self.params, self.seed = CompassParams.from_params(p), p['run.seed']
         sigma = math.radians(self.params.noise_std)

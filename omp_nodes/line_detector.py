@@ -51,8 +51,8 @@ from visualization_msgs.msg import ImageMarker
 class LineDetectorNode(OmpNode):
     NAME = DETECTOR_NODE
 
-    def __init__(self):
-        super().__init__()
+    def __init__(self, **options):
+        super().__init__(**options)
         p = declare(self, read_by(DETECTOR_NODE))
         self.configured = CameraParams.from_params(p)  # the parameters' camera
         self.camera = self.configured  # the one measured with: a CameraInfo's K and D

@@ -7,9 +7,10 @@ sensor frame of every control period (/camera/image_raw in camera.encoding, with
 /imu/mag, /wheel_encoders), the ground truth /ground_truth/odom, the wheel odometry /odom
 (dead reckoning on the encoders by eqs 4-6 from the initial pose: it drifts, as a real
 robot's does), /markers (the platform, its wheels and camera footprint and the track for a 3D
-view: omp_ros.markers) and the latched /path. The image is the paper's camera's (camera.model
-ideal) or a pinhole camera's seen through its model (omp_sim.sensors.camera_model: any size,
-tilt and distortion), and /camera/camera_info carries the model's K and D and the image's size.
+view: omp_ros.markers; with every run.markers_every-th frame) and the latched /path. The image
+is the paper's camera's (camera.model ideal) or a pinhole camera's seen through its model
+(omp_sim.sensors.camera_model: any size, tilt and distortion), and /camera/camera_info carries
+the model's K and D and the image's size.
 
 run.mode lockstep: publish the frame of period k, wait until all three voltages stamped for
 it have arrived (an exact-time synchroniser), integrate one period, publish period k + 1. A
@@ -69,8 +70,8 @@ PATH_POSES = 400  # segments of the /path message
 class PlantSimNode(OmpNode):
     NAME = PLANT_NODE
 
-    def __init__(self):
-        super().__init__()
+    def __init__(self, **options):
+        super().__init__(**options)
         self.set_parameters([Parameter('use_sim_time', value=False)])  # the clock's source
         self.cfg = plant_config(declare(self, read_by(PLANT_NODE)))
         p = self.cfg.params
@@ -96,6 +97,7 @@ class PlantSimNode(OmpNode):
         self.pub_odom = self.create_publisher(Odometry, topics.ODOM, qos.RELIABLE)
         self.pub_wheel_odom = self.create_publisher(Odometry, topics.WHEEL_ODOM, qos.RELIABLE)
         self.pub_markers = self.create_publisher(MarkerArray, topics.MARKERS, qos.RELIABLE)
+        self._markers_every = p['run.markers_every']  # [frames] between /markers; 0: none
         self._camera = CameraParams.from_params(p)
         self._encoding, self._transport = p['camera.encoding'], p['camera.transport']
         check_encoding(self._encoding, self._camera.width)
@@ -239,8 +241,9 @@ class PlantSimNode(OmpNode):
         self.publish_image(f.image, f.stamp)
         self.pub_wheel_odom.publish(odometry(f.stamp, f.odom_pose, f.odom_twist))
         self.pub_odom.publish(odometry(f.stamp, f.pose, f.twist))
-        self.pub_markers.publish(marker_array(
-            f.stamp, f.k, f.pose, self.cfg.plant_platform, self._camera, self.cfg.path))
+        if self._markers_every and f.k % self._markers_every == 0:  # run.markers_every
+            self.pub_markers.publish(marker_array(
+                f.stamp, f.k, f.pose, self.cfg.plant_platform, self._camera, self.cfg.path))
         self._sent_at = time.monotonic()
 
     def publish_image(self, image, stamp: int) -> None:

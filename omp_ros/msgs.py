@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import importlib
 import math
-from typing import Sequence
+from typing import Sequence, TYPE_CHECKING
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -22,16 +22,17 @@ from geometry_msgs.msg import Quaternion, Vector3Stamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from omp_bag.errors import BagError
-from omp_bag.reader import BagMessage
 from omp_bag.typesupport import split
 from omp_control.errors import BadMessage
 from omp_control.model import body_to_world, world_to_body
-from omp_perception.camera import CameraParams, DISTORTION_MODELS
 from omp_perception.compass import roll_pitch
-from omp_perception.line_detector import decompressed, grey_image, pixel_bytes
 from omp_ros import topics
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image, Imu, JointState
+
+if TYPE_CHECKING:  # a node imports neither mcap nor, unless it handles images, OpenCV
+    from omp_bag.reader import BagMessage
+    from omp_perception.camera import CameraParams
 
 MAX_IMAGE_PIXELS = 4096 * 4096
 UNIT_TOLERANCE = 1e-3  # [1] on |q|^2 of a received quaternion
@@ -85,6 +86,7 @@ def image_from_msg(msg: Image, shape: tuple[int, int] | None = None) -> np.ndarr
     Any encoding of omp_perception.line_detector.ENCODINGS, rows read by ``step``; ``shape``
     (height, width): the size the camera's calibration says.
     """
+    from omp_perception.line_detector import grey_image, pixel_bytes  # OpenCV: only here
     size = pixel_bytes(msg.encoding)
     h, w, step = msg.height, msg.width, msg.step
     if h == 0 or w == 0 or h * w > MAX_IMAGE_PIXELS:
@@ -101,6 +103,7 @@ def image_from_msg(msg: Image, shape: tuple[int, int] | None = None) -> np.ndarr
 def compressed_from_msg(
         msg: CompressedImage, shape: tuple[int, int] | None = None) -> np.ndarray:
     """Return a CompressedImage's grey (height, width) uint8 array (JPEG or PNG)."""
+    from omp_perception.line_detector import decompressed  # OpenCV: only here
     if not msg.data:
         raise BadMessage(f'compressed image ({msg.format!r}) without data')
     image = decompressed(bytes(msg.data), msg.format)
@@ -120,6 +123,7 @@ def image_to_msg(image: np.ndarray, stamp: int, frame_id: str, encoding: str = '
 
     mono16 little-endian; yuv422_yuy2 as (height, width, 2) bytes.
     """
+    from omp_perception.line_detector import pixel_bytes  # OpenCV: only here
     msg = Image()
     msg.header.stamp = to_stamp(stamp)
     msg.header.frame_id = frame_id
@@ -154,6 +158,7 @@ def camera_info(camera: CameraParams, stamp: int, frame_id: str) -> CameraInfo:
     msg.header.stamp = to_stamp(stamp)
     msg.header.frame_id = frame_id
     msg.height, msg.width = camera.height, camera.width
+    from omp_perception.camera import DISTORTION_MODELS  # OpenCV: only here
     msg.distortion_model = DISTORTION_MODELS[len(camera.distortion)]
     msg.d = [float(v) for v in camera.distortion]
     msg.k = [fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0]
@@ -189,6 +194,7 @@ def checked_camera_info(msg: CameraInfo, shape: tuple[int, int]) -> Intrinsics:
         raise BadMessage(f'camera_info K has fx = {fx}, fy = {fy}: each must be finite and > 0')
     if not all(math.isfinite(v) for v in k):
         raise BadMessage(f'camera_info K has a number that is not finite: {list(k)}')
+    from omp_perception.camera import DISTORTION_MODELS  # OpenCV: only here
     models = {name: n for n, name in DISTORTION_MODELS.items()}
     if msg.distortion_model not in models:
         raise BadMessage(f'camera_info distortion model {msg.distortion_model!r} unsupported '
