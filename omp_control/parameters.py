@@ -36,7 +36,9 @@ NODES = (MASTER_NODE, PLANT_NODE, SERVO_NODE, DETECTOR_NODE, COMPASS_NODE, RECOR
 @dataclass(frozen=True)
 class Spec:
     """
-    One parameter: dotted name, kind (double, integer, string, bool, double_array), unit.
+    One parameter: dotted name, kind, unit.
+
+    The kinds: double, integer, string, bool, double_array, string_array.
 
     ``default``: its value when a file leaves it out (None: it must be given); ``readers``:
     the nodes and commands that read it; ``old``: the name it had before (still accepted,
@@ -51,7 +53,7 @@ class Spec:
     high: float | tuple[float, ...] | None = None
     positive: bool = False
     choices: tuple[str, ...] = ()
-    lengths: tuple[int, ...] = ()  # allowed lengths of a double_array; () = any even/any
+    lengths: tuple[int, ...] = ()  # allowed lengths of an array; () = any even/any
     even: bool = False  # a double_array of x, y pairs
     default: object = None
     readers: tuple[str, ...] = ()
@@ -77,14 +79,17 @@ class Spec:
             if not isinstance(value, bool):
                 raise ConfigError(name, f'must be true or false, got {value!r}')
             return value
+        what = 'names' if self.kind == 'string_array' else 'numbers'
         if not isinstance(value, (list, tuple)):
-            raise ConfigError(name, f'must be a list of numbers, got {value!r}')
+            raise ConfigError(name, f'must be a list of {what}, got {value!r}')
         if self.lengths and len(value) not in self.lengths:
             raise ConfigError(
                 name,
-                f'must be a list of {" or ".join(map(str, self.lengths))} numbers, '
+                f'must be a list of {" or ".join(map(str, self.lengths))} {what}, '
                 f'got {len(value)}',
             )
+        if self.kind == 'string_array':
+            return self._names(value)
         if self.even and (len(value) % 2 or not value):
             raise ConfigError(
                 name, f'must be a list of x, y pairs (an even count), got {len(value)} numbers')
@@ -96,6 +101,15 @@ class Spec:
                     name, f'element {i} must be {_interval(low, high, False, self.unit_of(i))}, '
                     f'got {value[i]!r}')
         return numbers
+
+    def _names(self, value) -> list[str]:
+        """Return a string_array's names: each a non-empty string, none twice."""
+        for i, v in enumerate(value):
+            if not isinstance(v, str) or not v:
+                raise ConfigError(self.name, f'element {i} must be a non-empty string, got {v!r}')
+            if v in value[:i]:
+                raise ConfigError(self.name, f'element {i} names {v!r} again')
+        return list(value)
 
     def unit_of(self, i: int) -> str:
         """Return the unit of a double_array's element ``i`` ('m, m, rad': one each)."""
@@ -159,6 +173,10 @@ def _a(name, unit, description, lengths=(), even=False, low=None, high=None, def
 
 def _s(name, description, choices, default=None):
     return Spec(name, 'string', '', description, choices=tuple(choices), default=default)
+
+
+def _n(name, description, lengths=(), default=None):
+    return Spec(name, 'string_array', '', description, lengths=lengths, default=default)
 
 
 def _i(name, unit, description, low, high, default=None):
@@ -534,7 +552,20 @@ SERVO = _read_by((SERVO_NODE, SIM), (
        'watchdog: 0 V once the last valid command is older than this many control periods',
        1, 1000, default=4),
 ),
-   mode=(MASTER_NODE,), max_speed=(MASTER_NODE,), stale_periods=(PLANT_NODE,))
+   mode=(MASTER_NODE,), max_speed=(MASTER_NODE,), stale_periods=(PLANT_NODE,)) + _read_by(
+    (SERVO_NODE,), (  # a robot whose motors ros2_control drives (docs/robot.md)
+        _s('servo.interface', 'topics: three wheel servos, each applying its motor voltage on '
+           '/wheel_<i>/voltage; ros2_control: one wheel_servo passes the commands to a forward '
+           "command controller and reads the wheels' speeds from /joint_states",
+           ('topics', 'ros2_control'), default='topics'),
+        _n('servo.joints', "ros2_control: the robot's joints of wheels 1, 2 and 3, in the "
+           "command controller's joint order", (3,), default=('wheel_1', 'wheel_2', 'wheel_3')),
+        _s('servo.command_topic', 'ros2_control: the std_msgs/Float64MultiArray topic of the '
+           'forward command controller', (), default='/wheel_velocity_controller/commands'),
+        _s('servo.command_interface', "ros2_control: the controller's command interface: "
+           'velocity (wheel speeds [rad/s], servo.mode velocity) or effort (motor voltages '
+           '[V], servo.mode voltage)', ('velocity', 'effort'), default='velocity'),
+    ))
 WHEEL = (replace(_i('wheel', '1', 'which wheel this servo drives (1, 2 or 3; given per servo)',
                     1, 3), readers=(SERVO_NODE,)),)
 MASTER = _read_by((MASTER_NODE, SIM), (

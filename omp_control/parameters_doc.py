@@ -44,17 +44,17 @@ def _value(value) -> str:
     if isinstance(value, bool):
         return f'`{str(value).lower()}`'
     if isinstance(value, (tuple, list)):
-        return '`[' + ', '.join(f'{v:g}' for v in value) + ']`'
+        return '`[' + ', '.join(v if isinstance(v, str) else f'{v:g}' for v in value) + ']`'
     if isinstance(value, float):
         return f'`{value:g}`'
     return f'`{value}`'
 
 
 def _kind(spec: Spec) -> str:
-    if spec.kind != 'double_array':
+    if spec.kind not in ('double_array', 'string_array'):
         return spec.kind
     if spec.lengths:
-        return f"double_array of {' or '.join(map(str, spec.lengths))}"
+        return f"{spec.kind} of {' or '.join(map(str, spec.lengths))}"
     return 'double_array of x, y pairs' if spec.even else 'double_array'
 
 

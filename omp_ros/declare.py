@@ -24,14 +24,17 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 KIND_WORDS = {'double': 'a number', 'integer': 'an integer', 'string': 'a string',
-              'bool': 'true or false', 'double_array': 'a list of numbers'}
+              'bool': 'true or false', 'double_array': 'a list of numbers',
+              'string_array': 'a list of names'}
 _TYPES = {
     'double': Parameter.Type.DOUBLE,
     'integer': Parameter.Type.INTEGER,
     'string': Parameter.Type.STRING,
     'bool': Parameter.Type.BOOL,
     'double_array': Parameter.Type.DOUBLE_ARRAY,
+    'string_array': Parameter.Type.STRING_ARRAY,
 }
+ARRAYS = ('double_array', 'string_array')  # kinds whose ROS value is an array
 
 
 def descriptor(spec: Spec) -> ParameterDescriptor:
@@ -81,6 +84,8 @@ def _declare_one(node: Node, spec: Spec):
         default = _TYPES[spec.kind]  # no default: the parameters file must give it
     elif spec.kind == 'double_array':
         default = [float(v) for v in default]
+    elif spec.kind == 'string_array':
+        default = list(default)
     try:
         node.declare_parameter(spec.name, default, descriptor(spec))
     except InvalidParameterTypeException as err:  # "... to 'abc' of type 'STRING', ..."
@@ -95,7 +100,7 @@ def _declare_one(node: Node, spec: Spec):
         value = node.get_parameter(spec.name).value
     except ParameterUninitializedException:
         raise ConfigError(spec.name, 'missing value (give it in the parameters file)') from None
-    if spec.kind == 'double_array':
+    if spec.kind in ARRAYS:
         value = list(value)
     return spec.check(value)
 
@@ -122,7 +127,7 @@ def _check_update(params, specs: dict) -> SetParametersResult:
         if spec is None:
             continue
         try:
-            spec.check(list(p.value) if spec.kind == 'double_array' else p.value)
+            spec.check(list(p.value) if spec.kind in ARRAYS else p.value)
         except ConfigError as err:
             return SetParametersResult(successful=False, reason=str(err))
     return SetParametersResult(successful=True)

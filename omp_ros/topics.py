@@ -1,5 +1,7 @@
 """Topic names of the graph, in one place."""
 
+from omp_control.parameters import default_of
+
 CLOCK = '/clock'
 ODOM = '/ground_truth/odom'  # nav_msgs/Odometry: the true pose and twist (evaluation only)
 # nav_msgs/Odometry: the platform's wheel odometry (dead reckoning on its encoders, eqs 4-6),
@@ -17,6 +19,10 @@ COMPRESSED = IMAGE + '/compressed'
 # sensor_msgs/CameraInfo beside the image: its size and intrinsics K, D
 CAMERA_INFO = '/camera/camera_info'
 MAG = '/imu/mag'  # sensor_msgs/MagneticField [T], platform frame
+IMU = '/imu/data'  # sensor_msgs/Imu: a robot's IMU, its orientation (yaw = heading)
+# sensor_msgs/JointState: a ros2_control robot's joint_state_broadcaster, by joint name:
+# position [rad], velocity [rad/s] (servo.interface ros2_control)
+JOINT_STATES = '/joint_states'
 ENCODERS = '/wheel_encoders'  # sensor_msgs/JointState: wheel_1..3 position [rad], whole counts
 LINE = '/camera/line'  # geometry_msgs/Vector3Stamped: e1 [m], e2 [m], e3 [rad]; all +inf: no line
 # geometry_msgs/Vector3Stamped: the line's curvature kappa [1/m] under the platform, the rows
@@ -42,7 +48,8 @@ APPLIED = '/plant/applied_voltages'
 # diagnostic_msgs/DiagnosticArray: line lost, stale inputs (on change)
 DIAGNOSTICS = '/diagnostics'
 PLAN_STATUS = 'backstepping_master: plan'  # its status there: a path on /plan taken or refused
-WHEEL_NAMES = ('wheel_1', 'wheel_2', 'wheel_3')
+# the joint names of wheels 1, 2, 3 on the graph's own topics (and a robot's, by default)
+WHEEL_NAMES = tuple(default_of('servo.joints'))
 
 # frames (REP 105), carried by frame_id: the world, the platform, the camera
 ODOM_FRAME = 'odom'
