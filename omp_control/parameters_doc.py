@@ -61,7 +61,7 @@ def _kind(spec: Spec) -> str:
 def _range(spec: Spec) -> str:
     if spec.choices:
         return 'one of ' + ', '.join(f'`{c}`' for c in spec.choices)
-    if spec.kind in ('string', 'bool'):
+    if spec.kind in ('string', 'bool', 'string_array'):
         return ''
     return spec.interval
 
