@@ -9,17 +9,27 @@ compass, three wheel servos, the master, the recorder when ``record`` names a ba
 and the plant, which starts the clock), each with the parameters files of ``config``
 (comma-separated; a name without a folder is one of the package's share/config files) and
 the launch arguments on top: ``mode`` (run.mode: lockstep or realtime) and ``error_source``
-(master.error_source: camera, ground_truth or odometry). Unlike omp-launch it does not
-supervise the run (no silence check, no summary): stop it with Ctrl-C.
+(master.error_source: camera, ground_truth or odometry). The master is a lifecycle node
+(master.managed), as under omp-launch: launch configures it, activates it once it is
+inactive, and starts the plant (its ~/start service) once it is active; on shutdown it asks
+the master to deactivate, its controlled stop, while it stops the nodes (for a stop seen
+through, deactivate it first: ``ros2 lifecycle set /backstepping_master deactivate``). Unlike
+omp-launch it does not supervise the run (no silence check, no summary): stop it with Ctrl-C.
 """
 
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import (
+    DeclareLaunchArgument, EmitEvent, ExecuteProcess, OpaqueFunction, RegisterEventHandler)
+from launch.event_handlers import OnShutdown
+from launch.events import matches_action
 from launch.substitutions import LaunchConfiguration
-from launch_ros.actions import Node
+from launch_ros.actions import LifecycleNode, Node
+from launch_ros.event_handlers import OnStateTransition
+from launch_ros.events.lifecycle import ChangeState
+from lifecycle_msgs.msg import Transition
 
 PACKAGE = 'omp_backstepping'
 CONFIG = 'paper_circle.yaml,paper_experiment.yaml'  # the paper's experiment
@@ -34,16 +44,38 @@ def _nodes(context):
               'run.autostart': True}
     record = LaunchConfiguration('record').perform(context)
 
-    def node(executable, name=None, extra=None):
-        return Node(package=PACKAGE, executable=executable, name=name or executable,
-                    parameters=[*files, {**on_top, **(extra or {})}], output='screen')
+    def node(executable, name=None, extra=None, kind=Node):
+        return kind(package=PACKAGE, executable=executable, name=name or executable,
+                    namespace='', parameters=[*files, {**on_top, **(extra or {})}],
+                    output='screen')
     nodes = [node('line_detector'), node('compass')]
     nodes += [node('wheel_servo', f'wheel_servo_{i}', {'wheel': i}) for i in (1, 2, 3)]
-    nodes.append(node('backstepping_master'))
+    master = node('backstepping_master', extra={'master.managed': True}, kind=LifecycleNode)
+    nodes.append(master)
     if record:
         nodes.append(node('bag_recorder', extra={'bag.folder': record}))
-    nodes.append(node('plant_sim'))  # last: it starts the clock
-    return nodes
+    # last, and started once the master is active: it starts the clock
+    nodes.append(node('plant_sim', extra={'run.autostart': False}))
+    return nodes + _lifecycle(master)
+
+
+def _lifecycle(master):
+    """Configure the master, activate it, then start the plant; deactivate it on shutdown."""
+    def change(transition):
+        return EmitEvent(event=ChangeState(lifecycle_node_matcher=matches_action(master),
+                                           transition_id=transition))
+    return [
+        RegisterEventHandler(OnStateTransition(
+            target_lifecycle_node=master, start_state='configuring', goal_state='inactive',
+            entities=[change(Transition.TRANSITION_ACTIVATE)])),
+        RegisterEventHandler(OnStateTransition(
+            target_lifecycle_node=master, start_state='activating', goal_state='active',
+            entities=[ExecuteProcess(cmd=['ros2', 'service', 'call', '/plant_sim/start',
+                                          'std_srvs/srv/Trigger'], output='screen')])),
+        RegisterEventHandler(OnShutdown(on_shutdown=[
+            change(Transition.TRANSITION_DEACTIVATE)])),
+        change(Transition.TRANSITION_CONFIGURE),
+    ]
 
 
 def generate_launch_description():

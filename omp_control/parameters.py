@@ -611,7 +611,11 @@ MASTER = _read_by((MASTER_NODE, SIM), (
     _i('master.latency_periods', '1', 'camera: sensor latency to compensate, in periods (0: '
        'none); it predicts the platform that far on by the model and the voltages sent', 0, 100,
        default=0),
-), error_source=(LAUNCH,))
+), error_source=(LAUNCH,)) + _read_by((MASTER_NODE,), (
+    _b('master.managed', 'a lifecycle node that drives only once configured and activated, '
+       'and makes the controlled stop when deactivated (omp-launch drives it); false: active '
+       'from the start', default=False),
+))
 RUN = _read_by((), (
     _i('run.seed', '1', 'seed of every noise source', 0, 2**31 - 1, default=1),
     _s('run.mode',

@@ -34,6 +34,13 @@ cause. Inputs stamped for a period already answered get the same answer again. M
 non-finite or implausible inputs are counted and dropped: a line further than LINE_RANGE, an
 orientation that is no unit quaternion, a stamp that is no time or more than
 omp_ros.msgs.CLOCK_TOLERANCE off the clock.
+
+A lifecycle (managed) node: with master.managed it drives only once configured and activated
+(~/change_state; omp-launch does both before the plant starts), and while it is not active it
+answers every period with the controlled stop (INACTIVE on /diagnostics): deactivating it
+stops the platform as a stale input does. Its configuration is read at the start, so that a
+bad one ends it at once (exit 2); configuring it only moves it on. Without master.managed it
+activates itself at the start.
 """
 
 from __future__ import annotations
@@ -48,6 +55,7 @@ from nav_msgs.msg import Path as PathMsg
 from omp_control.config import control_config
 from omp_control.errors import BadMessage, PlanRefused
 from omp_control.master import BacksteppingMaster, MasterOutput, stale_input
+from omp_control.model import wheel_rates
 from omp_control.parameters import MASTER_NODE, read_by
 from omp_control.sync import ExactTimeSync
 from omp_ros import qos, topics
@@ -57,6 +65,7 @@ from omp_ros.msgs import (
     to_stamp, vector3_stamped)
 from omp_ros.node import OmpNode
 from omp_ros.runner import run
+from rclpy.lifecycle import LifecycleNodeMixin, LifecycleState, TransitionCallbackReturn
 from sensor_msgs.msg import Imu, JointState
 
 # [s] wall: realtime, how long a camera frame waits for its period's other inputs
@@ -65,6 +74,7 @@ INPUT_DEADLINE = 0.01
 LINE_RANGE = (1.0, 1.0, math.pi)
 KAPPA_RANGE = 1000.0  # [1/m] largest line curvature a camera sees (a 1 mm radius)
 CAMERA_INPUTS = ('line', 'heading', 'w1', 'w2', 'w3')  # what one camera-mode period needs
+INACTIVE = 'not active'  # the stop's reason while the lifecycle node is not active
 
 
 def none_detected(v) -> bool:
@@ -72,11 +82,13 @@ def none_detected(v) -> bool:
     return all(math.isinf(c) and c > 0 for c in (v.x, v.y, v.z))
 
 
-class MasterNode(OmpNode):
+class MasterNode(LifecycleNodeMixin, OmpNode):
     NAME = MASTER_NODE
 
     def __init__(self):
-        super().__init__()
+        OmpNode.__init__(self)
+        LifecycleNodeMixin.__init__(self)
+        self.active = False  # the lifecycle state is active: the law drives
         self.cfg = control_config(declare(self, read_by(MASTER_NODE)))
         self.core = BacksteppingMaster(self.cfg)
         self.camera_mode = self.core.error_source == 'camera'
@@ -118,6 +130,20 @@ class MasterNode(OmpNode):
                                      self.on_odom, qos.RELIABLE)
             self.create_subscription(PathMsg, topics.PLAN, self.on_plan, qos.RELIABLE)
         self.plans_refused = 0
+        if not self.cfg.params['master.managed']:
+            self.trigger_configure()
+            self.trigger_activate()
+
+    # --- lifecycle --------------------------------------------------------------------------
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.active = True
+        return super().on_activate(state)
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Make the controlled stop from the next period on."""
+        self.active = False
+        return super().on_deactivate(state)
 
     # --- inputs ---------------------------------------------------------------------------
 
@@ -176,6 +202,9 @@ class MasterNode(OmpNode):
             return self.drop('odometry', err)
         if self._repeat(stamp):
             return
+        if not self.active:
+            return self._answer(stamp, self.core.stopped(
+                INACTIVE, wheel_rates(pose[2], *twist, self.cfg.platform)))
         self._answer(
             stamp, self.core.from_pose((stamp - self.clock_start) * 1e-9, pose, twist))
 
@@ -249,6 +278,8 @@ class MasterNode(OmpNode):
 
     def _compute(self, stamp: int, v: dict) -> None:
         self.sync.discard_through(stamp)
+        if not self.active:
+            return self._answer(stamp, self.core.stopped(INACTIVE, (v['w1'], v['w2'], v['w3'])))
         self._answer(
             stamp, self.core.from_camera(v['line'], v['heading'], (v['w1'], v['w2'], v['w3']),
                                          v.get('kappa', math.nan)))

@@ -33,6 +33,8 @@ import tempfile
 import time
 
 from geometry_msgs.msg import Vector3Stamped
+from lifecycle_msgs.msg import State, Transition
+from lifecycle_msgs.srv import ChangeState, GetState
 from nav_msgs.msg import Odometry
 from omp_control.config import SimConfig, write_parameters
 from omp_control.errors import ConfigError
@@ -48,6 +50,8 @@ from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 
 END_WAIT = 5.0  # [s] wall: how long the end waits for the last period's frame and answer
+MASTER = 'backstepping_master'  # a lifecycle node: the run activates it, and deactivates it
+ACTIVE_POLL = 0.1  # [s] wall: how often a side without the master asks whether it is active
 
 
 @dataclass(frozen=True)
@@ -231,7 +235,8 @@ class GraphRun:
         # file win over a -p for a name the file sets, and a later file over an earlier one
         self._overrides_dir = tempfile.TemporaryDirectory(prefix='omp_launch_')
         overrides = Path(self._overrides_dir.name) / 'overrides.yaml'
-        write_parameters(overrides, {**self.overrides, 'run.autostart': False})
+        write_parameters(overrides, {**self.overrides, 'run.autostart': False,
+                                     'master.managed': True})
         params = []
         for f in [*self.config_files, overrides]:
             params += ['--params-file', str(f)]
@@ -246,6 +251,7 @@ class GraphRun:
             self._event(spec.name, 'spawn')
         self.wait_connected(connect_timeout)
         self.wait_matched(connect_timeout)
+        self.activate_master(connect_timeout)
         if 'plant_sim' not in self.processes:
             self.check_agreement(connect_timeout)
             return  # the machine with the plant starts it
@@ -256,6 +262,38 @@ class GraphRun:
         self.spin_until(
             future.done, connect_timeout, lambda: ('plant_sim', '~/start did not answer'))
         self._event('graph', 'plant_started')
+
+    def activate_master(self, timeout: float) -> None:
+        """
+        Configure and activate the master, a lifecycle node, if it is here; NodeFailed if not.
+
+        On another machine its own side activates it: this one waits until it is active.
+        """
+        if MASTER in self.processes:
+            for transition in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
+                if not self.change_master_state(transition, timeout):
+                    raise NodeFailed(MASTER, f'lifecycle transition {transition} not taken')
+            return
+        client = self.node.create_client(GetState, f'/{MASTER}/get_state')
+        deadline = time.monotonic() + timeout
+        while True:
+            self.spin_until(client.service_is_ready, timeout, lambda: (MASTER, 'no ~/get_state'))
+            future = client.call_async(GetState.Request())
+            self.spin_until(future.done, timeout, lambda: (MASTER, '~/get_state did not answer'))
+            if future.result().current_state.id == State.PRIMARY_STATE_ACTIVE:
+                return
+            if time.monotonic() > deadline:
+                raise NodeFailed(MASTER, f'not active after {timeout:g} s')
+            self.ros.spin_until(lambda: False, ACTIVE_POLL, each=self.check_processes)
+
+    def change_master_state(self, transition: int, timeout: float) -> bool:
+        """Ask the master for a lifecycle transition; whether it took it within ``timeout``."""
+        client = self.node.create_client(ChangeState, f'/{MASTER}/change_state')
+        if not self.ros.spin_until(client.service_is_ready, timeout, each=self.check_processes):
+            raise NodeFailed(MASTER, f'no ~/change_state after {timeout:g} s')
+        future = client.call_async(ChangeState.Request(transition=Transition(id=transition)))
+        self.ros.spin_until(future.done, timeout, each=self.check_processes)
+        return future.done() and future.result().success
 
     def check_agreement(self, timeout: float) -> None:
         """
@@ -380,7 +418,17 @@ class GraphRun:
     # --- stopping ---------------------------------------------------------------------------
 
     def shutdown(self, grace: float = GRACE) -> dict[str, int]:
-        """Stop every process in STOP_ORDER; their exit statuses."""
+        """
+        Stop every process in STOP_ORDER; their exit statuses.
+
+        The master, if here and running, is deactivated first: its controlled stop.
+        """
+        master = self.processes.get(MASTER)
+        if master is not None and master.returncode is None and MASTER not in self.exit_codes:
+            try:
+                self.change_master_state(Transition.TRANSITION_DEACTIVATE, grace)
+            except NodeFailed:
+                pass  # another node died meanwhile: the stop goes on
         for name in STOP_ORDER:
             proc = self.processes.get(name)
             if proc is not None and name not in self.exit_codes:

@@ -1,0 +1,119 @@
+"""
+The master as a lifecycle (managed) node: master.managed.
+
+Unconfigured and inactive it answers every period with the controlled stop (0 V at rest);
+active, the law drives; deactivated, the controlled stop again. Over DDS, ~/change_state and
+~/get_state move it and tell its state, as omp-launch uses them.
+"""
+
+from __future__ import annotations
+
+from helpers import drain, in_process, PAPER, wait_until
+from lifecycle_msgs.msg import State, Transition
+from lifecycle_msgs.srv import ChangeState, GetState
+from nav_msgs.msg import Odometry
+from numpy.testing import assert_allclose
+from omp_control.config import load_config, write_parameters
+from omp_control.master import BacksteppingMaster
+from omp_control.model import wheel_rates
+from omp_nodes.backstepping_master import INACTIVE, MasterNode
+from omp_ros import qos, topics
+from omp_ros.msgs import odometry, stamp_ns
+import pytest
+from sensor_msgs.msg import JointState
+
+pytestmark = pytest.mark.nodes  # rclpy nodes on a private domain
+
+S = 1_000_000_000
+T = 1_000_000  # [ns] paper_circle.yaml's period
+
+
+def moving(k: int):
+    """Return the pose and twist of period k: at the start pose, moving at 1 cm/s along y."""
+    return (0.35, -0.03 + 0.01 * k * T / S, 1.761), (0.0, 0.01, 0.0)
+
+
+def answer(node, out, k: int) -> tuple[list[float], list[str]]:
+    """Feed period k's odometry; the command and the diagnostics it answers with."""
+    pose, twist = moving(k)
+    node.on_odom(odometry(S + k * T, pose, twist))
+    (cmd,) = drain(out, topics.COMMANDS)
+    return list(cmd.effort), [m.status[0].message for m in drain(out, topics.DIAGNOSTICS)]
+
+
+def test_it_drives_only_while_active_and_stops_under_control_otherwise(tmp_path, domain):
+    core = BacksteppingMaster(load_config(PAPER))  # what the master runs, period by period
+    with in_process(MasterNode, tmp_path, domain, {'master.managed': True},
+                    config=(PAPER,)) as (node, out):
+        assert node._state_machine.current_state[1] == 'unconfigured'
+        expected = []
+        said = []
+        for k, step in enumerate(['stop', 'configure', 'stop', 'activate', 'drive', 'drive',
+                                  'deactivate', 'stop', 'stop']):
+            if step in ('configure', 'activate', 'deactivate'):
+                getattr(node, f'trigger_{step}')()
+                continue
+            pose, twist = moving(k)
+            if step == 'drive':
+                want = core.from_pose(k * T / S, pose, twist)
+            else:
+                want = core.stopped(INACTIVE, wheel_rates(pose[2], *twist, core.cfg.platform))
+            expected.append(want.command)
+            command, diagnostics = answer(node, out, k)
+            assert_allclose(command, want.command, rtol=0, atol=1e-12, err_msg=f'{k}: {step}')
+            said += diagnostics
+        assert said == [f'stopped: {INACTIVE}', 'driving', f'stopped: {INACTIVE}']
+        assert any(abs(u) > 0.0 for u in expected[4]), 'braking against its motion'
+        assert node._state_machine.current_state[1] == 'inactive'
+
+
+def test_without_master_managed_it_is_active_from_the_start(tmp_path, domain):
+    core = BacksteppingMaster(load_config(PAPER))
+    with in_process(MasterNode, tmp_path, domain, config=(PAPER,)) as (node, out):
+        assert node._state_machine.current_state[1] == 'active'
+        command, said = answer(node, out, 0)
+        assert_allclose(command, core.from_pose(0.0, *moving(0)).command, rtol=0, atol=1e-12)
+        assert said == []  # driving from the first period: no stop to report
+
+
+def test_change_state_moves_it_over_dds_and_get_state_tells(start_node, probe, tmp_path):
+    write_parameters(tmp_path / 'managed.yaml', {'master.managed': True,
+                                                 'master.error_source': 'odometry'})
+    start_node('backstepping_master', config=(PAPER, tmp_path / 'managed.yaml'))
+    node = probe.node
+    change = node.create_client(ChangeState, '/backstepping_master/change_state')
+    get = node.create_client(GetState, '/backstepping_master/get_state')
+    odom = probe.publisher(Odometry, topics.WHEEL_ODOM, qos.RELIABLE)
+    commands = probe.collect(JointState, topics.COMMANDS, qos.RELIABLE)
+    wait_until(lambda: change.service_is_ready() and get.service_is_ready(), 30.0, 'services')
+    probe.wait_for_subscribers(odom)
+
+    def call(client, request):
+        future = client.call_async(request)
+        wait_until(future.done, 10.0, 'an answer')
+        return future.result()
+
+    def state() -> int:
+        return call(get, GetState.Request()).current_state.id
+
+    def command_of(k: int) -> list[float]:
+        pose, twist = moving(k)
+        probe.exchange(odom, odometry(S + k * T, pose, twist), commands,
+                       lambda box: any(stamp_ns(m.header.stamp) == S + k * T for m in box))
+        return next(list(m.effort) for m in commands if stamp_ns(m.header.stamp) == S + k * T)
+
+    assert state() == State.PRIMARY_STATE_UNCONFIGURED
+    for transition, then in ((Transition.TRANSITION_CONFIGURE, State.PRIMARY_STATE_INACTIVE),
+                             (Transition.TRANSITION_ACTIVATE, State.PRIMARY_STATE_ACTIVE),
+                             (Transition.TRANSITION_DEACTIVATE, State.PRIMARY_STATE_INACTIVE)):
+        if transition == Transition.TRANSITION_DEACTIVATE:
+            driving = command_of(1)
+        assert call(change, ChangeState.Request(transition=Transition(id=transition))).success
+        assert state() == then
+    stopping = command_of(2)
+    core = BacksteppingMaster(load_config(PAPER))
+    pose, twist = moving(1)
+    assert_allclose(driving, core.from_pose(T / S, pose, twist).command, rtol=0, atol=1e-12)
+    pose, twist = moving(2)
+    assert_allclose(stopping, core.stopped(INACTIVE, wheel_rates(
+        pose[2], *twist, core.cfg.platform)).command, rtol=0, atol=1e-12)
