@@ -59,38 +59,30 @@ class WheelServoNode(OmpNode):
     def __init__(self):
         super().__init__()
         p = declare(self, [s for s in read_by(SERVO_NODE) if s.name != 'wheel'])
+        self.link = None  # servo.interface ros2_control: the one link to the controller
         if p['servo.interface'] == 'ros2_control':
-            self.part = ControllerLink(self, p)
-        else:
-            self.part = ServoUnit(self, {**p, **declare(
-                self, [s for s in read_by(SERVO_NODE) if s.name == 'wheel'])})
-        if p['run.mode'] == 'realtime':
-            self.create_timer(WATCHDOG_PERIOD, self.part.on_timer)  # sim time
-
-    def stop_safe(self) -> None:
-        self.part.stop_safe()
-
-
-class ServoUnit:
-    """servo.interface topics: one wheel's servo."""
-
-    def __init__(self, node: OmpNode, p: dict):
-        self.node = node
+            self.link = ControllerLink(self, p)
+            if p['run.mode'] == 'realtime':
+                self.create_timer(WATCHDOG_PERIOD, self.link.on_timer)  # sim time
+            return
+        p.update(declare(self, [s for s in read_by(SERVO_NODE) if s.name == 'wheel']))
         self.wheel = p['wheel']
         self.index = self.wheel - 1
         self.joint = topics.WHEEL_NAMES[self.index]
         self.servo = WheelServo(ServoParams.from_params(p))
         self.velocity_mode = self.servo.params.mode == 'velocity'
         self.last_command_stamp = 0
-        self.pub_speed = node.create_publisher(
+        self.pub_speed = self.create_publisher(
             JointState, topics.wheel_speed(self.wheel), qos.RELIABLE)
-        self.pub_voltage = node.create_publisher(
+        self.pub_voltage = self.create_publisher(
             JointState, topics.wheel_voltage(self.wheel), qos.RELIABLE)
-        node.create_subscription(JointState, topics.ENCODERS, self.on_encoders, qos.RELIABLE)
-        node.create_subscription(JointState, topics.COMMANDS, self.on_command, qos.RELIABLE)
+        self.create_subscription(JointState, topics.ENCODERS, self.on_encoders, qos.RELIABLE)
+        self.create_subscription(JointState, topics.COMMANDS, self.on_command, qos.RELIABLE)
+        if p['run.mode'] == 'realtime':
+            self.create_timer(WATCHDOG_PERIOD, self.on_timer)  # sim time
 
     def on_timer(self) -> None:
-        now = self.node.get_clock().now().nanoseconds
+        now = self.get_clock().now().nanoseconds
         if now > 0 and self.servo.tick(now):
             self.publish_voltage(now, 0.0)
 
@@ -100,9 +92,9 @@ class ServoUnit:
     def on_encoders(self, msg: JointState) -> None:
         try:
             angle = self._entry(msg, 'position')
-            stamp = received_stamp(self.node, msg)
+            stamp = received_stamp(self, msg)
         except BadMessage as err:
-            return self.node.drop('encoder reading', err)
+            return self.drop('encoder reading', err)
         speed = self.servo.measure(stamp, angle)
         if self.servo.tick(stamp):
             self.publish_voltage(stamp, 0.0)
@@ -112,12 +104,12 @@ class ServoUnit:
     def on_command(self, msg: JointState) -> None:
         try:
             command = self._entry(msg, 'velocity' if self.velocity_mode else 'effort')
-            stamp = received_stamp(self.node, msg)
+            stamp = received_stamp(self, msg)
         except BadMessage as err:
-            return self.node.drop('command', err)
+            return self.drop('command', err)
         voltage = self.servo.apply(stamp, command)
         if voltage is None:
-            return self.node.drop('command', BadMessage(self.servo.refused))
+            return self.drop('command', BadMessage(self.servo.refused))
         self.publish_voltage(stamp, voltage)
         self.last_command_stamp = max(self.last_command_stamp, stamp)
 
@@ -126,13 +118,15 @@ class ServoUnit:
 
     def stop_safe(self) -> None:
         """Apply 0 V (a last message stamped just after the last command), and see it arrive."""
+        if self.link is not None:
+            return self.link.stop_safe()
         self.publish_voltage(self.last_command_stamp + 1, 0.0)
         # the process ends next: wait until the plant and the recorder have the 0 V
         self.pub_voltage.wait_for_all_acked(Duration(seconds=LAST_WORD_WAIT))
 
 
 def wheel_entries(msg: JointState, field: str) -> list[float]:
-    """Return the master's three entries of ``field`` of a /wheel_commands or /wheel_encoders."""
+    """Return the three entries of ``field`` of a /wheel_commands or /wheel_encoders."""
     values = getattr(msg, field)
     if len(values) != 3:
         raise BadMessage(f'{field}: {len(values)} values, expected 3')

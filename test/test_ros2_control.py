@@ -97,7 +97,7 @@ def test_an_interface_that_takes_other_commands_than_the_master_sends_is_refused
 @pytest.mark.nodes
 def test_the_link_reads_joint_states_and_passes_the_commands_on(tmp_path, domain):
     with in_process(WheelServoNode, tmp_path, domain, LINK) as (node, out):
-        link = node.part
+        link = node.link
         link.on_joint_states(states(['right_wheel_joint', 'x', 'left_wheel_joint',
                                      'back_wheel_joint'], [0.3, 9.0, 0.1, 0.2]))
         for i, speed in enumerate((0.1, 0.2, 0.3), start=1):
@@ -112,7 +112,7 @@ def test_the_link_reads_joint_states_and_passes_the_commands_on(tmp_path, domain
 @pytest.mark.nodes
 def test_what_it_drops_is_counted_and_said_on_diagnostics_once_a_reason(tmp_path, domain):
     with in_process(WheelServoNode, tmp_path, domain, LINK) as (node, out):
-        link = node.part
+        link = node.link
         bad = states(['left_wheel_joint'], [0.1])
         for msg in (bad, bad, states(JOINTS, [0.1, 0.2, math.nan]), states(JOINTS, [0.1] * 3)):
             link.on_joint_states(msg)
@@ -131,7 +131,7 @@ def test_what_it_drops_is_counted_and_said_on_diagnostics_once_a_reason(tmp_path
 @pytest.mark.nodes
 def test_the_watchdog_and_the_stop_send_zeros_to_the_controller(tmp_path, domain):
     with in_process(WheelServoNode, tmp_path, domain, LINK) as (node, out):
-        link = node.part
+        link = node.link
         stale = link.stale_ns  # servo.stale_periods periods of paper_experiment.yaml
         T = stale // default_of('servo.stale_periods')
         link.on_joint_states(states(JOINTS, [0.0] * 3))
@@ -150,8 +150,8 @@ def test_a_joint_state_older_than_the_servos_age_limit_is_dropped(tmp_path, doma
     with in_process(WheelServoNode, tmp_path, domain, {**LINK, 'use_sim_time': False}) as (
             node, out):
         now = node.get_clock().now().nanoseconds
-        age = node.part.stale_ns / S  # [s] servo.stale_periods periods
-        node.part.on_joint_states(states(JOINTS, [0.1] * 3, stamp=now - round(2 * age * S)))
+        age = node.link.stale_ns / S  # [s] servo.stale_periods periods
+        node.link.on_joint_states(states(JOINTS, [0.1] * 3, stamp=now - round(2 * age * S)))
         assert not out[topics.wheel_speed(1)]
         (msg,) = out[topics.DIAGNOSTICS]
         assert msg.status[0].message == f'dropped (1 so far): stale: more than {age:g} s old'
