@@ -185,6 +185,9 @@ def run_launch(args) -> int:
         check_split(args)
         flat = read_parameters(args.config)
         cfg = graph_config({**flat, **overrides})
+        if cfg.params['servo.interface'] != 'topics':  # a robot's graph: docs/robot.md
+            raise ConfigError('servo.interface', 'omp-launch runs plant_sim and the three '
+                              "wheel servos ('topics'): start a robot's nodes with ros2 run")
         problem = split_size_problem(cfg.params['bag.max_size'], cfg.params['bag.chunk_size'])
         if problem:
             raise ConfigError('--split-size' if args.split_size is not None else 'bag.max_size',

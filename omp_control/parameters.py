@@ -565,7 +565,7 @@ SERVO = _read_by((SERVO_NODE, SIM), (
         _s('servo.command_interface', "ros2_control: the controller's command interface: "
            'velocity (wheel speeds [rad/s], servo.mode velocity) or effort (motor voltages '
            '[V], servo.mode voltage)', ('velocity', 'effort'), default='velocity'),
-    ))
+    ), interface=(LAUNCH,))
 WHEEL = (replace(_i('wheel', '1', 'which wheel this servo drives (1, 2 or 3; given per servo)',
                     1, 3), readers=(SERVO_NODE,)),)
 MASTER = _read_by((MASTER_NODE, SIM), (

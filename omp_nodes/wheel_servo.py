@@ -25,7 +25,8 @@ and dropped with its reason on /diagnostics (on each change of reason): no speed
 it, so the master's wheel speeds go stale and it makes the controlled stop, as for a dead
 servo. Each joint's command keeps the servo's watchdog and checks (omp_control.servo,
 clipped to servo.max_speed or plant.u_max): the commands past their age, zeros go out on
-the command topic, and zeros again on shutdown. A forward command controller holds its last
+the command topic, and zeros again on shutdown. A period's command goes out once: the
+master's answer to a frame sent again is not passed on again. A forward command controller holds its last
 command for ever: what stops the motors if this node dies is the robot's own (its driver's
 timeout).
 """
@@ -239,8 +240,10 @@ class ControllerLink:
         refused = next((g.refused for g, v in zip(self.guards, out) if v is None), None)
         if refused is not None:
             return self.node.drop('command', BadMessage(refused))
+        if stamp <= self.last_command_stamp:
+            return  # a period's command sent again (lockstep): the controller has it
         self.publish_command(out)
-        self.last_command_stamp = max(self.last_command_stamp, stamp)
+        self.last_command_stamp = stamp
 
     def publish_command(self, values) -> None:
         self.pub_cmd.publish(Float64MultiArray(data=[float(v) for v in values]))

@@ -18,8 +18,11 @@ as a robot's driver wraps its own. Around it, what a ros2_control robot exposes:
   /camera/camera_info, every control period, until ``camera_stop`` [s of the run];
 * an IMU driver: sensor_msgs/Imu on /imu/data (the orientation) and sensor_msgs/MagneticField
   on /imu/mag, every control period;
-* the clock: /clock every run.clock_period, paced to the wall clock times run.rate (realtime),
-  and for the tests' measurement only, the true pose on /ground_truth/odom every period.
+* the clock: run.mode realtime, /clock every run.clock_period, paced to the wall clock times
+  run.rate, the commands taken as they come; lockstep, as plant_sim's, each period's sensors
+  (and /clock) out, then the command that answers them awaited (the frame sent again after
+  run.resend_timeout of wall time) and held over the period. For the tests' measurement
+  only, the true pose on /ground_truth/odom every period.
 
 It reads the graph's parameters files as plant_sim does, and starts on its ~/start service
 (std_srvs/Trigger) unless run.autostart. Run it as a node process:
@@ -80,9 +83,11 @@ class RobotSim(OmpNode):
         self.window = round(VELOCITY_WINDOW / CONTROL_STEP)  # [control steps]
         self.readings = deque(maxlen=self.window + 1)  # (stamp, encoder angles)
         self.command = [0.0, 0.0, 0.0]  # the controller's: held until the next
+        self.commands = 0  # commands taken so far
+        self.answered = threading.Condition()  # lockstep: a command came
         self.u = (0.0, 0.0, 0.0)  # [V] the motors'
+        self.speed = np.zeros(3)  # [rad/s] the drive's estimate
         self.integral = np.zeros(3)  # [rad] the velocity loops'
-        self._lock = threading.Lock()
         self._halt = threading.Event()
         self._loop: threading.Thread | None = None
         # the broadcaster's order: not the controller's, with a joint that is no wheel
@@ -104,8 +109,10 @@ class RobotSim(OmpNode):
         if len(msg.data) != len(self.joints):
             return self.get_logger().error(
                 f'command of {len(msg.data)} values for {len(self.joints)} joints: ignored')
-        with self._lock:
+        with self.answered:
             self.command = list(msg.data)
+            self.commands += 1
+            self.answered.notify()
 
     def on_start(self, request, response):
         response.success = self._loop is None
@@ -114,39 +121,74 @@ class RobotSim(OmpNode):
         return response
 
     def start(self) -> None:
-        self._loop = threading.Thread(target=self.hardware_loop, name='robot', daemon=True)
+        loop = self.realtime_loop if self.cfg.params['run.mode'] == 'realtime' else \
+            self.lockstep_loop
+        self._loop = threading.Thread(target=loop, name='robot', daemon=True)
         self._loop.start()
 
-    def hardware_loop(self) -> None:
+    def realtime_loop(self) -> None:
         """Integrate in plant steps paced to the wall clock; control, sensors and clock."""
         p, sim, dt = self.cfg.params, self.sim, self.cfg.dt
         clock_steps = max(1, round(p['run.clock_period'] / dt))
         end = round(self.cfg.duration / dt)
         wall0 = time.monotonic()
         while sim.steps < end and not self._halt.is_set():
-            with self._lock:
+            with self.answered:
                 if sim.steps % self.control_steps == 0:
-                    self.control()
+                    self.read()
+                    self.drive()
                 if sim.steps % self.cfg.substeps == 0:
                     self.publish_sensors()
                 sim.advance(self.u, 1)
                 if sim.steps % clock_steps == 0:
-                    self.pub_clock.publish(Clock(clock=to_stamp(sim.stamp)))
+                    self.publish_clock()
             if sim.steps % self.control_steps == 0:  # also when behind: let commands in
                 delay = wall0 + sim.steps * dt / p['run.rate'] - time.monotonic()
                 time.sleep(max(delay, 0.0))
 
-    def control(self) -> None:
-        """One update of the controller manager: read the joints, broadcast, write the motors."""
+    def lockstep_loop(self) -> None:
+        """Each period: the sensors out, its command awaited, the period integrated."""
+        sim = self.sim
+        end = round(self.cfg.duration / self.cfg.dt)
+        while sim.steps < end and not self._halt.is_set():
+            with self.answered:
+                taken = self.commands
+                self.publish_clock()
+                self.read()
+                self.publish_sensors()
+                while self.commands == taken and not self._halt.is_set():
+                    if not self.answered.wait(self.cfg.params['run.resend_timeout']):
+                        self.publish_sensors()  # the same frame again
+                for step in range(self.cfg.substeps):
+                    if step % self.control_steps == 0:
+                        if step:
+                            self.read()
+                        self.drive()
+                    sim.advance(self.u, 1)
+
+    def publish_clock(self) -> None:
+        self.pub_clock.publish(Clock(clock=to_stamp(self.sim.stamp)))
+
+    def read(self) -> None:
+        """Read the joints and broadcast them: the controller manager's read, the broadcaster."""
         stamp = self.sim.stamp
         angles = np.array([encoder_angle(a, self.sim.cfg.params['encoder.counts_per_rev'])
                            for a in self.sim.wheel_angles])
         self.readings.append((stamp, angles))
         first_stamp, first = self.readings[0]
-        speed = np.zeros(3) if stamp == first_stamp else (angles - first) / (
+        self.speed = np.zeros(3) if stamp == first_stamp else (angles - first) / (
             (stamp - first_stamp) * 1e-9)
+        rows = {j: i for i, j in enumerate(self.joints)}
+
+        def column(values):
+            return [0.0 if j == OTHER_JOINT else float(values[rows[j]]) for j in self.broadcast]
+        self.pub_joints.publish(joint_state(stamp, self.broadcast, position=column(angles),
+                                            velocity=column(self.speed), effort=column(self.u)))
+
+    def drive(self) -> None:
+        """Apply the controller's command to the motors: the controller manager's write."""
         if self.velocity:  # the drive's PI loop to the setpoint, with anti-windup at the supply
-            error = np.array(self.command) - speed
+            error = np.array(self.command) - self.speed
             integral = self.integral + error * CONTROL_STEP
             raw = DRIVE_KP * error + DRIVE_KI * integral
             u = np.clip(raw, -self.cfg.u_max, self.cfg.u_max)
@@ -154,12 +196,6 @@ class RobotSim(OmpNode):
         else:
             u = np.clip(self.command, -self.cfg.u_max, self.cfg.u_max)
         self.u = tuple(float(v) for v in u)
-        rows = {j: i for i, j in enumerate(self.joints)}
-
-        def column(values):
-            return [0.0 if j == OTHER_JOINT else float(values[rows[j]]) for j in self.broadcast]
-        self.pub_joints.publish(joint_state(stamp, self.broadcast, position=column(angles),
-                                            velocity=column(speed), effort=column(u)))
 
     def publish_sensors(self) -> None:
         """Publish the camera's frame (until camera_stop), the IMU's and the true pose."""
@@ -181,6 +217,8 @@ class RobotSim(OmpNode):
     def destroy_node(self) -> None:
         """End the hardware loop before the publishers it uses go away."""
         self._halt.set()
+        with self.answered:
+            self.answered.notify()
         if self._loop is not None:
             self._loop.join()
         super().destroy_node()

@@ -15,9 +15,11 @@ from dataclasses import dataclass
 import math
 import sys
 
+from diagnostic_msgs.msg import DiagnosticArray
 from helpers import EXPERIMENT, in_process, PAPER, REPO, run, wait_until
 from nav_msgs.msg import Odometry
 import numpy as np
+from omp_cli import launch
 from omp_control.config import (
     config_from_parameters, read_parameters, SimConfig, write_parameters)
 from omp_control.errors import BadMessage
@@ -94,6 +96,16 @@ def test_an_interface_that_takes_other_commands_than_the_master_sends_is_refused
         'servo.mode velocity, got servo.mode voltage')
 
 
+def test_omp_launch_refuses_a_robots_graph_in_one_line(tmp_path):
+    write_parameters(tmp_path / 'robot.yaml', LINK)
+    code, _, err = run(launch.main, ['--config', str(PAPER), '--config',
+                                     str(tmp_path / 'robot.yaml'), '--no-record'])
+    assert code == 2
+    assert err.strip() == (
+        'omp-launch: error: servo.interface: omp-launch runs plant_sim and the three wheel '
+        "servos ('topics'): start a robot's nodes with ros2 run")
+
+
 @pytest.mark.nodes
 def test_the_link_reads_joint_states_and_passes_the_commands_on(tmp_path, domain):
     with in_process(WheelServoNode, tmp_path, domain, LINK) as (node, out):
@@ -106,7 +118,9 @@ def test_the_link_reads_joint_states_and_passes_the_commands_on(tmp_path, domain
             assert stamp_ns(msg.header.stamp) == S
         link.on_command(joint_state(S, topics.WHEEL_NAMES, velocity=(1.0, -2.0, 3.0)))
         link.on_command(joint_state(S + 1, topics.WHEEL_NAMES, velocity=(1.0, math.nan, 3.0)))
-        assert [list(m.data) for m in out[COMMANDS]] == [[1.0, -2.0, 3.0]]
+        link.on_command(joint_state(S, topics.WHEEL_NAMES, velocity=(1.0, -2.0, 3.0)))  # again
+        link.on_command(joint_state(S + 2, topics.WHEEL_NAMES, velocity=(4.0, 5.0, 6.0)))
+        assert [list(m.data) for m in out[COMMANDS]] == [[1.0, -2.0, 3.0], [4.0, 5.0, 6.0]]
 
 
 @pytest.mark.nodes
@@ -159,12 +173,15 @@ def test_a_joint_state_older_than_the_servos_age_limit_is_dropped(tmp_path, doma
 
 # --- the graph on a robot of the tests' own -----------------------------------------------
 
-CAMERA_STOP = 16.0  # [s] of the run: the robot's camera publishes nothing from here
+DURATION = 19.0  # [s] of sim time: lockstep, round the track
+CAMERA_STOP = 6.0  # [s] of the run: realtime, the robot's camera publishes nothing from here
+STOP_RUN = 9.0  # [s] of sim time: realtime, the camera stopped and the wheels at rest
 REST_WITHIN = 1.5  # [s] after the stop: the wheels at rest (the drive's loop settled)
 REST_SHARE = 0.1  # [1] at rest: the wheels' speeds within this share of their driving speeds
-#: each command interface's forward command controller
+#: each command interface's forward command controller, and the master's field for it
 TOPIC = {'velocity': COMMANDS, 'effort': '/wheel_effort_controller/commands'}
-DURATION = 19.0  # [s] of sim time
+FIELD = {'velocity': 'velocity', 'effort': 'effort'}
+MASTER_STATUS = 'backstepping_master: commands'  # the master's stops on /diagnostics
 #: what must link before the robot starts: (topic, publisher, subscriber) by node name
 LINKS = ((topics.IMAGE, 'robot_sim', 'line_detector'), (topics.MAG, 'robot_sim', 'compass'),
          (topics.JOINT_STATES, 'robot_sim', 'wheel_servo'),
@@ -190,27 +207,33 @@ class RobotRun:
     cfg: SimConfig
     t: np.ndarray  # [s] each period's
     pose: np.ndarray  # [m, m, rad] the robot's true pose then
-    last_frame: float  # [s] the camera's last
-    commands: list[tuple[float, list[float]]]  # the controller's: as the robot's clock had it
+    last_frame: float  # [s] the camera's last the probe saw
+    commands: list[list[float]]  # the controller's, as they came
+    # the master's /wheel_commands: (stamp [s], values) in its sim time
+    wheel_commands: list[tuple[float, list[float]]]
     speeds: list[tuple[float, list[float]]]  # [rad/s] /joint_states' velocities by stamp
+    reports: list[tuple[float, str]]  # the master's on /diagnostics: (stamp [s], message)
     robot_exit: int
 
 
 @pytest.fixture
 def robot_graph(domain, tmp_path, start_node, probe):
     """
-    Return run(track, interface) -> RobotRun: the graph (no plant_sim) driving the robot.
+    Return run(track, interface, mode) -> RobotRun: the graph (no plant_sim) on the robot.
 
     The nodes as ``ros2 run`` starts them, with the parameters files; the robot started once
-    the graph shows every link. ``interface``: servo.command_interface (and the robot's).
+    the graph shows every link. ``interface``: servo.command_interface (and the robot's);
+    ``mode``: run.mode, lockstep round the track for DURATION, realtime for STOP_RUN with
+    the camera stopped at CAMERA_STOP.
     """
     robots = []
 
-    def go(track, interface):
+    def go(track, interface, mode):
         link = {**LINK, 'servo.command_interface': interface, 'servo.mode':
                 wheel_servo.INTERFACE_MODE[interface], 'servo.command_topic': TOPIC[interface]}
-        overrides = {**CAMERA, **link, 'run.mode': 'realtime', 'run.rate': 1.0,
-                     'run.autostart': False, 'simulation.duration': DURATION}
+        duration = DURATION if mode == 'lockstep' else STOP_RUN
+        overrides = {**CAMERA, **link, 'run.mode': mode, 'run.rate': 1.0,
+                     'run.autostart': False, 'simulation.duration': duration}
         write_parameters(tmp_path / 'robot.yaml', overrides)
         files = [PAPER, EXPERIMENT, *([REPO / 'config' / track] if track else []),
                  tmp_path / 'robot.yaml']
@@ -220,7 +243,8 @@ def robot_graph(domain, tmp_path, start_node, probe):
         argv = [sys.executable, str(ROBOT), '--ros-args']
         for f in files:
             argv += ['--params-file', str(f)]
-        argv += ['-p', f"joints:=[{','.join(JOINTS)}]", '-p', f'camera_stop:={CAMERA_STOP}',
+        camera_stop = CAMERA_STOP if mode == 'realtime' else 2 * duration
+        argv += ['-p', f"joints:=[{','.join(JOINTS)}]", '-p', f'camera_stop:={camera_stop}',
                  '-p', f'command_interface:={interface}',
                  '-p', f"controller:={TOPIC[interface].split('/')[1]}"]
         robots.append(ManagedProcess('robot_sim', argv, node_env(domain),
@@ -228,20 +252,24 @@ def robot_graph(domain, tmp_path, start_node, probe):
         node, clock, commands = probe.node, [0], []
         truth = probe.collect(Odometry, topics.ODOM, qos.RELIABLE)
         joints = probe.collect(JointState, topics.JOINT_STATES, qos.RELIABLE)
+        wheel_commands = probe.collect(JointState, topics.COMMANDS, qos.RELIABLE)
+        diagnostics = probe.collect(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
         frames = probe.collect(CameraInfo, topics.CAMERA_INFO, qos.SENSOR)
         node.create_subscription(
             Clock, topics.CLOCK, lambda m: clock.append(stamp_ns(m.clock)), 10)
         node.create_subscription(
             Float64MultiArray, TOPIC[interface],
-            lambda m: commands.append((clock[-1], list(m.data))), qos.RELIABLE)
+            lambda m: commands.append(list(m.data)), qos.RELIABLE)
         wait_until(lambda: linked(node, TOPIC[interface]), 60.0, 'the graph')
         client = node.create_client(Trigger, '/robot_sim/start')
         wait_until(client.service_is_ready, 30.0, "the robot's ~/start")
         future = client.call_async(Trigger.Request())
         wait_until(future.done, 30.0, "the robot's start")
         start = round(cfg.params['run.clock_start'] * S)
-        wait_until(lambda: clock[-1] >= start + round(DURATION * S), 60.0 + 3 * DURATION,
-                   'the run to end')
+        end = start + round(duration * S) - round(cfg.period * S)  # the last period's
+        wait_until(lambda: clock[-1] >= end and any(
+            stamp_ns(m.header.stamp) >= end for m in truth), 120.0 + 10 * duration,
+            'the run to end')
         code = robots[-1].stop()
 
         def run_time(stamp):
@@ -250,8 +278,12 @@ def robot_graph(domain, tmp_path, start_node, probe):
             cfg, np.array([run_time(stamp_ns(m.header.stamp)) for m in truth]),
             np.array([odometry_state(m)[0] for m in truth]),
             max(run_time(stamp_ns(m.header.stamp)) for m in frames),
-            [(run_time(c), v) for c, v in commands],
-            [(run_time(stamp_ns(m.header.stamp)), list(m.velocity)) for m in joints], code)
+            commands,
+            [(run_time(stamp_ns(m.header.stamp)), list(getattr(m, FIELD[interface])))
+             for m in wheel_commands],
+            [(run_time(stamp_ns(m.header.stamp)), list(m.velocity)) for m in joints],
+            [(run_time(stamp_ns(m.header.stamp)), m.status[0].message) for m in diagnostics
+             if m.status[0].name == MASTER_STATUS], code)
 
     yield go
     for proc in robots:
@@ -263,25 +295,40 @@ def robot_graph(domain, tmp_path, start_node, probe):
 @pytest.mark.slow
 @pytest.mark.parametrize('track, interface', [
     (None, 'velocity'), ('track_figure_eight.yaml', 'velocity'), (None, 'effort')])
-def test_the_graph_drives_a_ros2_control_robot_round_the_track_and_stops_it(
-        robot_graph, track, interface):
-    """
-    Within the band over the late window; its camera stopped, zeros within the stale limit.
-
-    The master's stale-input stop: every command zero from master.stale_periods + 1 periods
-    after the camera's last frame (sim time), and the wheels come to rest.
-    """
-    r = robot_graph(track, interface)
+def test_the_graph_drives_a_ros2_control_robot_round_the_track(robot_graph, track, interface):
+    """Lockstep: the true errors over the late window within the 1 mm and 1 degree band."""
+    r = robot_graph(track, interface, 'lockstep')
     assert r.robot_exit == 0
     _, err = true_errors(r.cfg, r.t, r.pose)
-    driving = r.t < CAMERA_STOP
-    late, _ = window_errors(r.t[driving], err[driving], LATE_FROM)
+    late, _ = window_errors(r.t, err, LATE_FROM)
     assert np.all(late <= BAND), late
+    assert r.t[-1] >= DURATION - 2 * r.cfg.period  # every period to the end
+    assert np.abs(err[0, :2]).max() > 0.02  # from centimetres off
+
+
+@pytest.mark.nodes
+@pytest.mark.slow
+def test_the_master_stops_the_robot_when_its_camera_stops(robot_graph):
+    """
+    Realtime: the stale camera stops it in sim time, zero speeds at once, the wheels at rest.
+
+    From master.stale_periods + 1 periods after the camera's last frame (in the sim time of
+    the master's stamps: its check runs once a period), the master is stopped for the
+    camera, every command it sends is zero and the controller is left holding zeros; the
+    wheels turn at under REST_SHARE of their driving speeds REST_WITHIN later.
+    """
+    r = robot_graph(None, 'velocity', 'realtime')
+    assert r.robot_exit == 0
     period = r.cfg.period
-    stop = r.last_frame + (r.cfg.params['master.stale_periods'] + 1) * period
-    assert r.last_frame > CAMERA_STOP - 2 * period  # it saw the camera to its end
-    assert all(v == [0.0, 0.0, 0.0] for s, v in r.commands if s >= stop)
-    assert any(v != [0.0, 0.0, 0.0] for s, v in r.commands if s < stop)
+    last_frame = (math.ceil(CAMERA_STOP / period) - 1) * period  # [s] the camera's last
+    assert r.last_frame <= last_frame + 1e-9  # what the probe saw of it (best effort)
+    stop = last_frame + (r.cfg.params['master.stale_periods'] + 1) * period
+    assert [m for s, m in r.reports if s <= stop][-1] == 'stopped: camera stale', r.reports
+    assert all(m != 'driving' for s, m in r.reports if s > stop), r.reports
+    assert any(v != [0.0, 0.0, 0.0] for s, v in r.wheel_commands if s < stop)
+    after = [v for s, v in r.wheel_commands if s >= stop]
+    assert after and all(v == [0.0, 0.0, 0.0] for v in after), after
+    assert r.commands[-1] == [0.0, 0.0, 0.0]  # what the controller holds
     wheels = np.array([v for s, v in r.speeds if s >= stop + REST_WITHIN])
-    driven = np.array([v for s, v in r.speeds if LATE_FROM <= s < r.last_frame])
+    driven = np.array([v for s, v in r.speeds if s < last_frame])
     assert np.abs(wheels).max() <= REST_SHARE * np.abs(driven).max()
