@@ -26,9 +26,9 @@ it, so the master's wheel speeds go stale and it makes the controlled stop, as f
 servo. Each joint's command keeps the servo's watchdog and checks (omp_control.servo,
 clipped to servo.max_speed or plant.u_max): the commands past their age, zeros go out on
 the command topic, and zeros again on shutdown. A period's command goes out once: the
-master's answer to a frame sent again is not passed on again. A forward command controller holds its last
-command for ever: what stops the motors if this node dies is the robot's own (its driver's
-timeout).
+master's answer to a frame sent again is not passed on again. A forward command controller
+holds its last command for ever: what stops the motors if this node dies is the robot's own
+(its driver's timeout).
 """
 
 from __future__ import annotations
