@@ -138,11 +138,13 @@ class MasterNode(LifecycleNodeMixin, OmpNode):
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self.active = True
+        self.get_logger().info('active: the law drives')
         return super().on_activate(state)
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Make the controlled stop from the next period on."""
         self.active = False
+        self.get_logger().info(f'deactivated: the controlled stop ({INACTIVE})')
         return super().on_deactivate(state)
 
     # --- inputs ---------------------------------------------------------------------------

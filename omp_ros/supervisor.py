@@ -271,7 +271,7 @@ class GraphRun:
         """
         if MASTER in self.processes:
             for transition in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
-                if not self.change_master_state(transition, timeout):
+                if not self.change_master_state(transition, timeout, self.check_processes):
                     raise NodeFailed(MASTER, f'lifecycle transition {transition} not taken')
             return
         client = self.node.create_client(GetState, f'/{MASTER}/get_state')
@@ -286,13 +286,17 @@ class GraphRun:
                 raise NodeFailed(MASTER, f'not active after {timeout:g} s')
             self.ros.spin_until(lambda: False, ACTIVE_POLL, each=self.check_processes)
 
-    def change_master_state(self, transition: int, timeout: float) -> bool:
-        """Ask the master for a lifecycle transition; whether it took it within ``timeout``."""
+    def change_master_state(self, transition: int, timeout: float, each=None) -> bool:
+        """
+        Ask the master for a lifecycle transition; whether it took it within ``timeout``.
+
+        ``each``: called while it waits (check_processes: NodeFailed if a node died).
+        """
         client = self.node.create_client(ChangeState, f'/{MASTER}/change_state')
-        if not self.ros.spin_until(client.service_is_ready, timeout, each=self.check_processes):
+        if not self.ros.spin_until(client.service_is_ready, timeout, each=each):
             raise NodeFailed(MASTER, f'no ~/change_state after {timeout:g} s')
         future = client.call_async(ChangeState.Request(transition=Transition(id=transition)))
-        self.ros.spin_until(future.done, timeout, each=self.check_processes)
+        self.ros.spin_until(future.done, timeout, each=each)
         return future.done() and future.result().success
 
     def check_agreement(self, timeout: float) -> None:
@@ -428,7 +432,7 @@ class GraphRun:
             try:
                 self.change_master_state(Transition.TRANSITION_DEACTIVATE, grace)
             except NodeFailed:
-                pass  # another node died meanwhile: the stop goes on
+                pass  # it did not answer: the stop goes on
         for name in STOP_ORDER:
             proc = self.processes.get(name)
             if proc is not None and name not in self.exit_codes:

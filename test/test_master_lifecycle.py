@@ -8,11 +8,12 @@ active, the law drives; deactivated, the controlled stop again. Over DDS, ~/chan
 
 from __future__ import annotations
 
-from helpers import drain, in_process, PAPER, wait_until
+from helpers import drain, EXPERIMENT, in_process, PAPER, wait_until
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from nav_msgs.msg import Odometry
 from numpy.testing import assert_allclose
+from omp_cli import launch
 from omp_control.config import load_config, write_parameters
 from omp_control.master import BacksteppingMaster
 from omp_control.model import wheel_rates
@@ -117,3 +118,27 @@ def test_change_state_moves_it_over_dds_and_get_state_tells(start_node, probe, t
     pose, twist = moving(2)
     assert_allclose(stopping, core.stopped(INACTIVE, wheel_rates(
         pose[2], *twist, core.cfg.platform)).command, rtol=0, atol=1e-12)
+
+
+class Interrupted(launch.GraphRun):
+    """The graph run, Ctrl-C'd once a second of sim time has run."""
+
+    def run_to_end(self, wall_timeout, progress=None):
+        self.spin_until(lambda: self.sim_time >= 1.0, 60.0, None)
+        raise KeyboardInterrupt
+
+
+@pytest.mark.parametrize('interrupt', [False, True])
+def test_omp_launch_activates_the_master_and_deactivates_it_first_on_stop(
+        tmp_path, monkeypatch, capsys, interrupt):
+    """Activated before the plant starts, deactivated before any node is stopped."""
+    if interrupt:
+        monkeypatch.setattr(launch, 'GraphRun', Interrupted)
+    out = tmp_path / 'run'
+    code = launch.main(['--config', str(PAPER), '--config', str(EXPERIMENT), '--duration',
+                        '30' if interrupt else '1', '--record', str(out)])
+    assert code == (130 if interrupt else 0), capsys.readouterr().err
+    log = (out / 'logs' / 'backstepping_master.log').read_text()
+    active = log.index('active: the law drives')
+    assert log.index(f'deactivated: the controlled stop ({INACTIVE})') > active
+    assert log.count('active: the law drives') == 1
