@@ -3,10 +3,10 @@ The graph supervisor: start the node graph as separate processes, watch it, stop
 
 ``GraphRun`` is what ``omp-launch`` runs and what the graph tests use: every node is its own
 process (the console scripts) with a private ROS_DOMAIN_ID and discovery on localhost; the
-run waits until the graph is connected, starts the plant, follows /clock to the end of the
-run, and stops the processes in order, each with SIGINT, then SIGTERM and SIGKILL after a
-grace time (as launch does). It is not a ROS launch file: it plays that part where the
-machine has no ``ros2 launch``.
+run waits until the graph is connected, activates the master (a lifecycle node), starts the
+plant, follows /clock to the end of the run, deactivates the master and stops the processes
+in order, each with SIGINT, then SIGTERM and SIGKILL after a grace time (as launch does).
+It is not a ROS launch file: it plays that part where the machine has no ``ros2 launch``.
 
 A graph can span machines (``nodes``: those this run starts; ``discovery``: how far DDS
 looks; the same ``domain`` on every machine): each machine's run waits for the whole graph,
