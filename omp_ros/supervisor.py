@@ -3,14 +3,14 @@ The graph supervisor: start the node graph as separate processes, watch it, stop
 
 ``GraphRun`` is what ``omp-launch`` runs and what the graph tests use: every node is its own
 process (the console scripts) with a private ROS_DOMAIN_ID and discovery on localhost; the
-run waits until the graph is connected, starts the plant, follows /clock to the end of the
-run, and stops the processes in order, each with SIGINT, then SIGTERM and SIGKILL after a
-grace time (as launch does). It is not a ROS launch file: it plays that part where the
-machine has no ``ros2 launch``. The processes start at once; they stop stage by stage
-(STOP_STAGES: the plant, then the nodes that act on its frames together, the recorder last).
-A composed run (``composed``) starts the same nodes in one process (omp_nodes.composed),
-each its own rclpy node with its own name, parameters and topics, and that process stops
-them in the same order.
+run waits until the graph is connected, activates the master (a lifecycle node), starts the
+plant, follows /clock to the end of the run, deactivates the master and stops the processes
+in order, each with SIGINT, then SIGTERM and SIGKILL after a grace time (as launch does).
+It is not a ROS launch file: it plays that part where the machine has no ``ros2 launch``.
+The processes start at once; they stop stage by stage (STOP_STAGES: the plant, then the
+nodes that act on its frames together, the recorder last). A composed run (``composed``)
+starts the same nodes in one process (omp_nodes.composed), each its own rclpy node with its
+own name, parameters and topics, and that process stops them in the same order.
 
 A graph can span machines (``nodes``: those this run starts; ``discovery``: how far DDS
 looks; the same ``domain`` on every machine): each machine's run waits for the whole graph,
@@ -39,6 +39,8 @@ import tempfile
 import time
 
 from geometry_msgs.msg import Vector3Stamped
+from lifecycle_msgs.msg import State, Transition
+from lifecycle_msgs.srv import ChangeState, GetState
 from nav_msgs.msg import Odometry
 from omp_control.config import SimConfig, write_parameters
 from omp_control.errors import ConfigError
@@ -56,6 +58,8 @@ from std_srvs.srv import Trigger
 
 END_WAIT = 5.0  # [s] wall: how long the end waits for the last period's frame and answer
 HEARTBEAT_DEPTH = 1000  # [messages] the supervisor's queue of each node's output (1 s at 1 ms)
+MASTER = 'backstepping_master'  # a lifecycle node: the run activates it, and deactivates it
+ACTIVE_POLL = 0.1  # [s] wall: how often a side without the master asks whether it is active
 
 
 @dataclass(frozen=True)
@@ -267,7 +271,8 @@ class GraphRun:
         # file win over a -p for a name the file sets, and a later file over an earlier one
         self._overrides_dir = tempfile.TemporaryDirectory(prefix='omp_launch_')
         overrides = Path(self._overrides_dir.name) / 'overrides.yaml'
-        write_parameters(overrides, {**self.overrides, 'run.autostart': False})
+        write_parameters(overrides, {**self.overrides, 'run.autostart': False,
+                                     'master.managed': True})
         params = []
         for f in [*self.config_files, overrides]:
             params += ['--params-file', str(f)]
@@ -286,6 +291,7 @@ class GraphRun:
             self._spawn(spec.name, argv, env, [spec.name])
         self.wait_connected(connect_timeout)
         self.wait_matched(connect_timeout)
+        self.activate_master(connect_timeout)
         if 'plant_sim' not in self.process_of:
             self.check_agreement(connect_timeout)
             return  # the machine with the plant starts it
@@ -304,6 +310,42 @@ class GraphRun:
         for node in nodes:
             self.process_of[node] = process
             self._event(node, 'spawn')
+
+    def activate_master(self, timeout: float) -> None:
+        """
+        Configure and activate the master, a lifecycle node, if it is here; NodeFailed if not.
+
+        On another machine its own side activates it: this one waits until it is active.
+        """
+        if MASTER in self.process_of:
+            for transition in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
+                if not self.change_master_state(transition, timeout, self.check_processes):
+                    raise NodeFailed(MASTER, f'lifecycle transition {transition} not taken')
+            return
+        client = self.node.create_client(GetState, f'/{MASTER}/get_state')
+        deadline = time.monotonic() + timeout
+        while True:
+            self.spin_until(client.service_is_ready, timeout, lambda: (MASTER, 'no ~/get_state'))
+            future = client.call_async(GetState.Request())
+            self.spin_until(future.done, timeout, lambda: (MASTER, '~/get_state did not answer'))
+            if future.result().current_state.id == State.PRIMARY_STATE_ACTIVE:
+                return
+            if time.monotonic() > deadline:
+                raise NodeFailed(MASTER, f'not active after {timeout:g} s')
+            self.ros.spin_until(lambda: False, ACTIVE_POLL, each=self.check_processes)
+
+    def change_master_state(self, transition: int, timeout: float, each=None) -> bool:
+        """
+        Ask the master for a lifecycle transition; whether it took it within ``timeout``.
+
+        ``each``: called while it waits (check_processes: NodeFailed if a node died).
+        """
+        client = self.node.create_client(ChangeState, f'/{MASTER}/change_state')
+        if not self.ros.spin_until(client.service_is_ready, timeout, each=each):
+            raise NodeFailed(MASTER, f'no ~/change_state after {timeout:g} s')
+        future = client.call_async(ChangeState.Request(transition=Transition(id=transition)))
+        self.ros.spin_until(future.done, timeout, each=each)
+        return future.done() and future.result().success
 
     def check_agreement(self, timeout: float) -> None:
         """
@@ -434,10 +476,17 @@ class GraphRun:
         """
         Stop every process, stage by stage of STOP_STAGES; each node's exit status.
 
-        The processes of a stage stop together; a composed graph's one process stops its nodes
-        so itself (omp_ros.runner.run_composed), and its exit status is each of its nodes'.
+        The master, if here and running, is deactivated first: its controlled stop. The
+        processes of a stage stop together; a composed graph's one process stops its nodes so
+        itself (omp_ros.runner.run_composed), and its exit status is each of its nodes'.
         """
-        # this process's participant goes first: the servos' last 0 V need no ack from it
+        master = self.process_of.get(MASTER)
+        if master is not None and master.returncode is None and MASTER not in self.exit_codes:
+            try:
+                self.change_master_state(Transition.TRANSITION_DEACTIVATE, grace)
+            except NodeFailed:
+                pass  # it did not answer: the stop goes on
+        # this process's participant goes next: the servos' last 0 V need no ack from it
         self.ros.close()
         stages = [list(self.process_of)] if self.composed else STOP_STAGES
         for stage in stages:
