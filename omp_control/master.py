@@ -21,6 +21,7 @@ Line lost (camera): for up to ``master.line_lost_frames`` frames without the lin
 holds the last line seen; then it stops the platform, and drives again only after
 ``master.line_resume_frames`` frames with the line in a row (hysteresis). Errors so large
 that V2 (eq 16) is not finite stop it too, and so does a stale input (the node's check).
+A clock that jumps restarts what depends on the periods gone by (``restart``).
 A stop is a controlled stop (omp_control.stop): in voltage mode the master brakes the
 platform to rest within the supply by the model of eq 9, from the measured wheel speeds (or
 the model's prediction of them when they are stale), then commands 0 V; in velocity mode it
@@ -115,27 +116,43 @@ class BacksteppingMaster:
         self.controller = make_law(cfg.platform, cfg.params)  # controller.law
         self.reference = ReferenceGenerator(cfg.path, cfg.v_R, cfg.s0)
         p = cfg.params
-        self.along = ArcLengthEstimator(cfg.path, cfg.s0, AlongTrackParams(
+        self.along_params = AlongTrackParams(
             q=p['master.along_track_q'], R=p['master.along_track_heading_std']**2,
-            P0=p['master.along_track_s0_std']**2))
+            P0=p['master.along_track_s0_std']**2)
         self.curvature_source = p['master.curvature_source']
         self.camera_curvature_var = p['master.camera_curvature_std']**2  # [1/m^2]
-        self.line_watch = LineWatch(
-            cfg.params['master.line_lost_frames'], cfg.params['master.line_resume_frames'])
-        self.last_line: tuple[float, float, float] | None = None
-        self.last_kappa = math.nan  # [1/m] the camera's curvature of the last line seen
         # [periods] sensor latency it compensates
         self.latency = cfg.params['master.latency_periods']
         if self.latency and self.servo_mode != 'voltage':
             raise ConfigError(
                 'master.latency_periods',
                 'compensation needs servo.mode voltage (it replays the voltages sent)')
-        # the commands of the last periods [V]
-        self.sent = deque([ZERO] * self.latency, maxlen=self.latency)
-        self.brake = Brake(BrakeParams(
+        self.brake_params = BrakeParams(
             cfg.platform, cfg.period, cfg.u_max, p['master.rest_speed'], p['master.rest_rate'],
             averaged=self.error_source == 'camera', gain=p['master.brake_gain'],
-            latency=self.latency, dt=cfg.dt))
+            latency=self.latency, dt=cfg.dt)
+        self.restart(back=True)
+
+    def restart(self, back: bool) -> None:
+        """
+        Start over what depends on the periods gone by (at the start, and when the clock jumps).
+
+        The line watch (no line until one is seen), the commands remembered for the latency
+        compensation and the brake; the along-track estimate starts again from s0 when the clock
+        went back (``back``: a replay or run restarted), and keeps its arc length with its
+        variance opened to P0 when the clock jumped ahead (the platform moved unseen).
+        """
+        p = self.cfg.params
+        self.line_watch = LineWatch(p['master.line_lost_frames'], p['master.line_resume_frames'])
+        self.last_line: tuple[float, float, float] | None = None
+        self.last_kappa = math.nan  # [1/m] the camera's curvature of the last line seen
+        # the commands of the last periods [V]
+        self.sent = deque([ZERO] * self.latency, maxlen=self.latency)
+        self.brake = Brake(self.brake_params)
+        if back:
+            self.along = ArcLengthEstimator(self.cfg.path, self.cfg.s0, self.along_params)
+        else:
+            self.along.P = max(self.along.P, self.along_params.P0)
 
     def replan(self, t: float, points, frame_id: str, frame: str):
         """

@@ -14,6 +14,9 @@ which does not refresh the watchdog: a stream of fresh NaN commands still stops 
 The ticks are the servo's clock: a command before the first tick, or stamped more than
 ``stale_after`` ahead of the latest, is dropped too. A command answers a period whose encoder
 reading the servo has had; one from the future would never grow old.
+
+A clock that jumps (``restart``): what the servo knew is of another time base, so it applies
+0 V and starts over as at power-up, taking commands again from its next tick on.
 """
 
 from __future__ import annotations
@@ -113,6 +116,11 @@ class WheelServo:
         self.dropped += 1
         self.refused = reason
         return None
+
+    def restart(self) -> None:
+        """Forget every reading, command and tick (the clock jumped), and apply 0 V."""
+        self._reading = self._command_stamp = self._now = None
+        self.speed = self.voltage = self._integral = 0.0
 
     def tick(self, now: int) -> bool:
         """Run the watchdog at time ``now`` [ns]; True when it has just cut the motor to 0 V."""

@@ -30,7 +30,10 @@ supply, then 0 V: omp_control.stop), back with hysteresis (omp_control.master). 
 controlled stop while the camera, the compass or a wheel speed is older than
 master.stale_periods periods (on the model's prediction of the wheel speeds when those are
 stale), back on fresh data. Each stop and resumption is reported on /diagnostics naming the
-cause. Inputs stamped for a period already answered get the same answer again. Malformed,
+cause. Inputs stamped for a period already answered get the same answer again. A clock jump
+(back, or ahead by more than a period and CLOCK_TOLERANCE) starts everything that depends on
+time over (the synchroniser, the stale watch, the line watch, the brake, the along-track
+estimate: omp_control.master restart), said on /diagnostics. Malformed,
 non-finite or implausible inputs are counted and dropped: a line further than LINE_RANGE, an
 orientation that is no unit quaternion, a stamp that is no time or more than
 omp_ros.msgs.CLOCK_TOLERANCE off the clock.
@@ -84,12 +87,8 @@ class MasterNode(OmpNode):
         self.clock_start = round(self.cfg.params['run.clock_start'] * 1e9)
         self.stale_ns = self.cfg.params['master.stale_periods'] * round(self.cfg.period * 1e9)
         camera_curvature = self.core.curvature_source != 'path'
-        self.sync = ExactTimeSync(CAMERA_INPUTS + (('kappa',) if camera_curvature else ()),
-                                  max_age=self.stale_ns)
-        self.last: tuple[int, MasterOutput] | None = None  # the last period answered
-        self.latest = {}  # realtime: the latest heading and speeds
-        # realtime: (stamp, wall time) of a frame short of inputs
-        self.waiting: tuple[int, float] | None = None
+        self.sync_keys = CAMERA_INPUTS + (('kappa',) if camera_curvature else ())
+        self.clock_step = round(self.cfg.period * 1e9)  # lockstep: /clock every period
         self.pub_cmd = self.create_publisher(JointState, topics.COMMANDS, qos.RELIABLE)
         if self.core.cmd_vel != 'off':
             self.pub_twist = self.create_publisher(TwistStamped, topics.CMD_VEL, qos.RELIABLE)
@@ -100,9 +99,8 @@ class MasterNode(OmpNode):
             self.pub_arc = self.create_publisher(Vector3Stamped, topics.ARC_LENGTH, qos.RELIABLE)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
         self.reported = ''  # the stop reason last reported ('' = driving)
-        # realtime: latest of each
-        self.stamps = {'camera': None, 'compass': None, 'wheel speeds': None}
-        self.wheel_stamps: dict[str, int] = {}  # realtime: latest stamp of each wheel's speed
+        self.before_jump = 0  # [ns] the time the clock last jumped back from
+        self.start_over()
         if self.camera_mode:
             self.create_subscription(Vector3Stamped, topics.LINE, self.on_line, qos.SENSOR)
             if camera_curvature:
@@ -118,6 +116,35 @@ class MasterNode(OmpNode):
                                      self.on_odom, qos.RELIABLE)
             self.create_subscription(PathMsg, topics.PLAN, self.on_plan, qos.RELIABLE)
         self.plans_refused = 0
+
+    def start_over(self) -> None:
+        """Forget every input and period answered (at the start, and when the clock jumps)."""
+        self.sync = ExactTimeSync(self.sync_keys, max_age=self.stale_ns)
+        self.last: tuple[int, MasterOutput] | None = None  # the last period answered
+        self.latest = {}  # realtime: the latest heading and speeds
+        # realtime: (stamp, wall time) of a frame short of inputs
+        self.waiting: tuple[int, float] | None = None
+        # realtime: latest of each
+        self.stamps = {'camera': None, 'compass': None, 'wheel speeds': None}
+        self.wheel_stamps: dict[str, int] = {}  # realtime: latest stamp of each wheel's speed
+
+    def on_time_jump(self, before: int, after: int) -> None:
+        """
+        Start over on the new time: no input, period or estimate of the old one is used again.
+
+        Said on /diagnostics; the servos have applied 0 V on the jump, and the master commands
+        again on the first period whose inputs are all of the new time.
+        """
+        back = after < before
+        if back:
+            self.before_jump = max(self.before_jump, before)
+        self.start_over()
+        self.core.restart(back)
+        self.reported = 'clock jumped'
+        self.pub_diag.publish(diagnostic(
+            after, 'backstepping_master: commands', False,
+            f'stopped: clock jumped {"back" if back else "ahead"} '
+            f'{abs(after - before) * 1e-9:.3f} s, started over'))
 
     # --- inputs ---------------------------------------------------------------------------
 
@@ -200,6 +227,10 @@ class MasterNode(OmpNode):
     def _input(self, stamp: int, key: str, value, trigger: bool = False) -> None:
         if self._repeat(stamp) or (self.last is not None and stamp < self.last[0]):
             return
+        if self.clock_step < stamp - self.get_clock().now().nanoseconds and \
+                stamp <= self.before_jump:
+            # of the time before the clock went back: answering it would hold the new time off
+            return self.drop(key, BadMessage('stamped before the clock went back'))
         if key not in ('line', 'kappa'):
             self.latest[key] = value
         if key in ('line', 'heading'):

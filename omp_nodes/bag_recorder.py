@@ -17,7 +17,9 @@ Parameter ``bag.folder`` (required, no default) is the bag folder to create;
 ``bag.max_duration`` [s] split the bag into files as rosbag2 does (omp_bag.writer). At each
 flush it looks at the disk: with less than ``bag.min_free`` [B] free it finalises the bag,
 says so in its log and on /diagnostics, and records nothing more (it keeps running, so that
-the run goes on). On shutdown it logs what it wrote and the CPU time it took.
+the run goes on). On shutdown it logs what it wrote and the CPU time it took. A clock that
+jumps (omp_ros.node) is logged; messages keep their receive times on the new clock, so a bag
+of a replay restarted holds log times that go back, as rosbag2's would.
 """
 
 from __future__ import annotations
@@ -123,6 +125,10 @@ class BagRecorderNode(OmpNode):
         self.get_logger().error(message)
         self.pub_diag.publish(diagnostic(
             max(self.get_clock().now().nanoseconds, 1), 'bag_recorder: bag', False, message))
+
+    def on_time_jump(self, before: int, after: int) -> None:
+        """Count the recorded time to the next flush from the new time (log times go on)."""
+        self.flushed_at = after
 
     def on_message(self, topic: str, data: bytes) -> None:
         if self.stopped:

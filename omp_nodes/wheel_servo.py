@@ -8,7 +8,10 @@ encoder [rad/s], position: the encoder angle [rad]) and /wheel_<i>/voltage (effo
 voltage it applies [V], the plant's input). Malformed or non-finite messages are counted
 and dropped; on shutdown it applies 0 V. Watchdog (omp_control.servo): 0 V on the first
 tick after its last valid command is servo.stale_periods control periods old; ticks are its
-encoder readings and, in realtime, a sim-time timer every 5 ms.
+encoder readings and, in realtime, a sim-time timer every 5 ms. A clock jump (back, or
+ahead by more than a period and omp_ros.msgs.CLOCK_TOLERANCE) applies 0 V at once, stamped
+with the new time, and the servo starts over as at power-up: a watchdog whose clock went
+back would otherwise never see the last command grow old.
 """
 
 from __future__ import annotations
@@ -40,6 +43,7 @@ class WheelServoNode(OmpNode):
         self.servo = WheelServo(ServoParams.from_params(p))
         self.velocity_mode = self.servo.params.mode == 'velocity'
         self.last_command_stamp = 0
+        self.clock_step = round(p['controller.period'] * 1e9)  # lockstep: /clock every period
         self.pub_speed = self.create_publisher(
             JointState, topics.wheel_speed(self.wheel), qos.RELIABLE)
         self.pub_voltage = self.create_publisher(
@@ -48,6 +52,11 @@ class WheelServoNode(OmpNode):
         self.create_subscription(JointState, topics.COMMANDS, self.on_command, qos.RELIABLE)
         if p['run.mode'] == 'realtime':
             self.create_timer(WATCHDOG_PERIOD, self.on_timer)  # sim time
+
+    def on_time_jump(self, before: int, after: int) -> None:
+        self.servo.restart()
+        self.last_command_stamp = after
+        self.publish_voltage(after, 0.0)
 
     def on_timer(self) -> None:
         now = self.get_clock().now().nanoseconds

@@ -11,6 +11,12 @@ subscriptions DDS has matched to it) and subscription ('sub': the publishers). A
 shows in the ROS graph before DDS has matched it, and a best-effort message sent before the
 match is lost: a graph that looks connected can still drop the first seconds of camera
 frames, so a supervisor compares these counts with the graph (omp_ros.supervisor).
+
+Clock jumps: on sim time, /clock going back (a bag replay restarted, a plant restarted) or
+jumping ahead by more than CLOCK_TOLERANCE (and more than ``clock_step``, the largest step
+the node's own timing makes) is noticed through rclpy's time-jump callback: counted in
+``time_jumps``, logged, and handed to ``on_time_jump``, where a node resets what depends on
+time (watchdogs, synchronisers, estimates). The first /clock (from 0, "not set") is no jump.
 """
 
 from __future__ import annotations
@@ -19,7 +25,9 @@ import json
 from typing import Callable
 
 from omp_control.errors import BadMessage
-from rclpy.clock import Clock, ClockType
+from omp_ros.msgs import CLOCK_TOLERANCE
+from rclpy.clock import Clock, ClockType, JumpThreshold, TimeJump
+from rclpy.duration import Duration
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
@@ -38,7 +46,29 @@ class OmpNode(Node):
     def __init__(self):
         super().__init__(self.NAME)
         self.dropped = 0  # messages refused since the start
+        self.time_jumps = 0  # clock jumps noticed since the start
+        self.clock_step = 0  # [ns] a step ahead up to this is the node's own timing, no jump
         self.create_service(Trigger, '~/matched_links', self.on_matched_links)
+        self._jump_handle = self.get_clock().create_jump_callback(JumpThreshold(
+            min_forward=Duration(nanoseconds=round(CLOCK_TOLERANCE * 1e9)),
+            min_backward=Duration(nanoseconds=-1), on_clock_change=False),
+            post_callback=self._on_jump)
+
+    def _on_jump(self, jump: TimeJump) -> None:
+        after = self.get_clock().now().nanoseconds
+        delta = jump.delta.nanoseconds
+        before = after - delta
+        if before <= 0 or 0 < delta <= self.clock_step:
+            return  # the clock's first value, or a step of the node's own timing
+        self.time_jumps += 1
+        self.get_logger().warn(
+            f'clock jumped {"back" if delta < 0 else "ahead"} {abs(delta) * 1e-9:.3f} s '
+            f'({before * 1e-9:.3f} s -> {after * 1e-9:.3f} s; {self.time_jumps} so far): '
+            'what depends on time starts over')
+        self.on_time_jump(before, after)
+
+    def on_time_jump(self, before: int, after: int) -> None:
+        """Reset what depends on time after the clock jumped from ``before`` to ``after`` [ns]."""
 
     def matched_links(self) -> list[tuple[str, str, int]]:
         """Return (kind, topic, how many DDS has matched) for each publisher and subscription."""

@@ -1,0 +1,161 @@
+"""
+A clock that jumps: /clock going back (a replay restarted) or ahead, with a private /clock.
+
+Every node notices through rclpy's time-jump callback and starts over what depends on time:
+the servo applies 0 V and takes commands of the new time (its watchdog still cuts), the master
+says so on /diagnostics and commands on the new time's inputs, never on the old ones.
+"""
+
+import math
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import Vector3Stamped
+from helpers import EXPERIMENT, in_process, PAPER, wait_until
+from omp_control.config import load_config, write_parameters
+from omp_control.master import BacksteppingMaster
+from omp_control.servo import ServoParams, WheelServo
+from omp_ros import qos, topics
+from omp_ros.msgs import joint_state, quaternion, stamp_ns, to_stamp, vector3_stamped
+import pytest
+from rclpy.clock import ClockType
+from rclpy.time import Time
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+
+S = 1_000_000_000  # [ns] a second
+T = 75_000_000  # [ns] the experiment's period
+CFG = load_config([PAPER, EXPERIMENT])
+
+
+def wheels(stamp, **fields):
+    return joint_state(stamp, topics.WHEEL_NAMES, **fields)
+
+
+def test_a_restarted_servo_applies_0_v_and_takes_commands_of_the_new_time():
+    servo = WheelServo(ServoParams('voltage', 0.0, 0.0, 12.0, stale_after=4 * T * 1e-9))
+    servo.measure(10 * S, 0.0)
+    servo.tick(10 * S)
+    assert servo.apply(10 * S, 5.0) == 5.0
+    servo.restart()  # the clock went back to 2 s
+    assert servo.voltage == 0.0 and servo.now is None
+    assert servo.apply(10 * S, 5.0) is None  # no clock of the new time yet
+    servo.tick(2 * S)
+    assert servo.apply(2 * S, 3.0) == 3.0  # the new time's command, though older
+    assert servo.tick(2 * S + 5 * T)  # and its watchdog still cuts
+    assert servo.voltage == 0.0
+
+
+@pytest.mark.parametrize('back', [True, False])
+def test_the_master_core_restarts_its_along_track_estimate(back):
+    core = BacksteppingMaster(CFG)
+    for _ in range(40):
+        core.from_camera((0.001, 0.002, 0.01), 1.6, (4.0, -2.0, -2.0))
+    s, P0 = core.along.s, core.along_params.P0
+    assert s != CFG.s0 and core.along.P < P0
+    core.restart(back)
+    assert core.along.s == (CFG.s0 if back else s) and core.along.P == P0
+    assert core.last_line is None  # no line until one is seen
+    assert core.from_camera(None, 1.6, (0.0, 0.0, 0.0)).reason == 'line lost'
+
+
+def test_a_master_node_drops_inputs_stamped_before_the_clock_went_back(tmp_path, domain):
+    from omp_nodes.backstepping_master import MasterNode
+
+    with in_process(MasterNode, tmp_path, domain, {'run.mode': 'realtime'}) as (node, out):
+        node.before_jump = 3 * S
+        node.get_clock().now = lambda: Time(nanoseconds=2 * S, clock_type=ClockType.ROS_TIME)
+        # within the clock's tolerance, but more than a period ahead: of the old time
+        node.on_line(vector3_stamped(2 * S + 5 * T, 0.001, 0.002, 0.01))
+        assert node.dropped == 1 and len(node.sync) == 0
+        node.on_line(vector3_stamped(2 * S, 0.001, 0.002, 0.01))  # of the new time
+        assert node.dropped == 1 and len(node.sync) == 1
+
+
+@pytest.mark.nodes
+@pytest.mark.parametrize('jump', [-3 * S, 5 * S], ids=['back', 'ahead'])
+def test_a_servo_on_a_jumping_clock_stops_and_follows_the_new_time(
+        start_node, probe, tmp_path, jump):
+    realtime = tmp_path / 'realtime.yaml'
+    write_parameters(realtime, {'run.mode': 'realtime'})
+    start_node('wheel_servo', '-p', 'wheel:=1', name='wheel_servo_1',
+               config=(PAPER, EXPERIMENT, realtime))
+    volts = probe.collect(JointState, topics.wheel_voltage(1), qos.RELIABLE)
+    clock = probe.publisher(Clock, topics.CLOCK, 10)
+    enc = probe.publisher(JointState, topics.ENCODERS, qos.RELIABLE)
+    cmd = probe.publisher(JointState, topics.COMMANDS, qos.RELIABLE)
+    for p in (clock, enc, cmd):
+        probe.wait_for_subscribers(p)
+
+    def drive(t, volt):
+        """Send the clock, a reading and a command at t until the servo applies ``volt``."""
+        deadline = time.monotonic() + 15
+        while not any(stamp_ns(v.header.stamp) == t and v.effort[0] == volt for v in volts):
+            assert time.monotonic() < deadline, f'no {volt} V at {t} ns'
+            clock.publish(Clock(clock=to_stamp(t)))
+            enc.publish(wheels(t, position=[0.0, 0.0, 0.0]))
+            cmd.publish(wheels(t, effort=[volt, 0.0, 0.0]))
+            time.sleep(0.1)
+
+    t0 = 10 * S
+    drive(t0, 4.0)
+    t1 = t0 + jump
+    n = len(volts)
+    clock.publish(Clock(clock=to_stamp(t1)))
+    wait_until(lambda: any(stamp_ns(v.header.stamp) == t1 for v in volts[n:]), 10, 'the jump')
+    assert [v.effort[0] for v in volts[n:] if stamp_ns(v.header.stamp) == t1] == [0.0]
+    cmd.publish(wheels(t0 + T, effort=[6.0, 0.0, 0.0]))  # of the old time: never applied
+    drive(t1 + T, 2.0)  # the new time's command is followed
+    assert all(v.effort[0] != 6.0 for v in volts)
+    n = len(volts)
+    for k in range(2, 12):  # the new time goes on, no command comes: the watchdog cuts
+        clock.publish(Clock(clock=to_stamp(t1 + k * T)))
+        time.sleep(0.03)
+    wait_until(lambda: any(v.effort[0] == 0.0 for v in volts[n:]), 10, "the watchdog's 0 V")
+    cut = min(stamp_ns(v.header.stamp) for v in volts[n:] if v.effort[0] == 0.0)
+    assert cut - (t1 + T) <= 5 * T
+
+
+@pytest.mark.nodes
+def test_a_master_on_a_clock_gone_back_says_so_and_commands_on_the_new_time(
+        start_node, probe, tmp_path):
+    realtime = tmp_path / 'realtime.yaml'
+    write_parameters(realtime, {'run.mode': 'realtime'})
+    start_node('backstepping_master', config=(PAPER, EXPERIMENT, realtime))
+    cmds = probe.collect(JointState, topics.COMMANDS, qos.RELIABLE)
+    diags = probe.collect(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
+    clock = probe.publisher(Clock, topics.CLOCK, 10)
+    line = probe.publisher(Vector3Stamped, topics.LINE, qos.SENSOR)
+    heading = probe.publisher(Imu, topics.HEADING, qos.SENSOR)
+    speed = [probe.publisher(JointState, topics.wheel_speed(i), qos.RELIABLE) for i in (1, 2, 3)]
+    for p in (clock, line, heading, *speed):
+        probe.wait_for_subscribers(p)
+
+    def period(t):
+        """Send every input of the period t until the master answers it."""
+        imu = Imu()
+        imu.header.stamp = to_stamp(t)
+        imu.orientation = quaternion(1.6)
+        deadline = time.monotonic() + 15
+        while not any(stamp_ns(c.header.stamp) == t for c in cmds):
+            assert time.monotonic() < deadline, f'no command for {t} ns'
+            clock.publish(Clock(clock=to_stamp(t)))
+            for i, p in enumerate(speed):
+                p.publish(joint_state(t, [topics.WHEEL_NAMES[i]], velocity=[0.2]))
+            heading.publish(imu)
+            line.publish(vector3_stamped(t, 0.001, 0.002, 0.01))
+            time.sleep(0.2)
+
+    t0 = 20 * S
+    period(t0)
+    assert any(e != 0.0 for e in cmds[-1].effort)  # driving
+    t1 = 4 * S  # the replay restarted
+    clock.publish(Clock(clock=to_stamp(t1)))
+    wait_until(lambda: any(d.status[0].level == DiagnosticStatus.WARN for d in diags), 10,
+               'the jump on /diagnostics')
+    warn = next(d.status[0] for d in diags if d.status[0].level == DiagnosticStatus.WARN)
+    assert warn.message == 'stopped: clock jumped back 16.000 s, started over'
+    period(t1 + T)  # not frozen by the old time's last period
+    new = [c for c in cmds if stamp_ns(c.header.stamp) == t1 + T]
+    assert all(math.isfinite(e) for e in new[0].effort) and any(new[0].effort)
+    assert diags[-1].status[0].message == 'driving'
