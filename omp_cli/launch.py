@@ -13,7 +13,9 @@ and SIGKILL after a grace time), finalises the bag, writes DIR/summary.json (the
 omp-sim, from the recorded ground truth), DIR/trajectory.csv and the figures, and prints a
 summary beside the paper's figures. Exit status: 0; 2 for a bad configuration; 1 if a node
 failed, or published nothing for more than run.silent_periods periods (named on stderr), or
-the platform had to stop and never drove again (the run folder is written all the same);
+the platform had to stop and never drove again, or the recorder stopped before the end (a
+disk below bag.min_free: the graph runs on to the end, the bag holds the run up to the stop;
+the run folder is written all the same);
 130 if interrupted (Ctrl-C, SIGINT): the nodes are stopped as at the end, and the folder gets
 what ran (params.yaml, the finalised bag, the trajectory so far and a summary.json saying
 ``interrupted``), so that omp-plot and omp-report read it as any other run.
@@ -256,11 +258,17 @@ def run_launch(args) -> int:
         return EXIT_FAILED if silences else 0
     result = trajectory_from_bag(run_dir / 'bag', cfg)
     summary = summary_of(result, cfg, info, silences)
-    lost = lost_periods(result, cfg)
-    if lost:
-        summary['lost_periods'] = lost
-        summary['failed'] = lost
-        print(f'omp-launch: error: {lost}', file=sys.stderr)
+    if run.recording_stopped is not None:  # a full disk: the graph ran on, the bag ends early
+        at, reason = run.recording_stopped
+        summary['recording_stopped'] = {'at_s': at, 'reason': reason}
+        summary['failed'] = f'the bag ends at {at:.3f} s of the run: {reason}'
+        print(f"omp-launch: error: {summary['failed']}", file=sys.stderr)
+    else:
+        lost = lost_periods(result, cfg)
+        if lost:
+            summary['lost_periods'] = lost
+            summary['failed'] = lost
+            print(f'omp-launch: error: {lost}', file=sys.stderr)
     write_run(run_dir, result, summary, cfg.params)
     print(format_summary(summary, cfg))
     print(f'wrote {run_dir}/ (bag, params.yaml, summary.json, trajectory.csv, figures, logs)')

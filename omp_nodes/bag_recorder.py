@@ -17,9 +17,11 @@ Parameter ``bag.folder`` (required, no default) is the bag folder to create;
 ``bag.max_duration`` [s] split the bag into files as rosbag2 does (omp_bag.writer). At each
 flush it looks at the disk: with less than ``bag.min_free`` [B] free it finalises the bag,
 says so in its log and on /diagnostics, and records nothing more (it keeps running, so that
-the run goes on). On shutdown it logs what it wrote and the CPU time it took. A clock that
-jumps (omp_ros.node) is logged; messages keep their receive times on the new clock, so a bag
-of a replay restarted holds log times that go back, as rosbag2's would.
+the run goes on); a write the disk refuses (ENOSPC before a flush saw it coming) stops it the
+same way. bag.min_free is the room the bag's summary and the run's own files still need. On
+shutdown it logs what it wrote and the CPU time it took. A clock that jumps (omp_ros.node) is
+logged; messages keep their receive times on the new clock, so a bag of a replay restarted
+holds log times that go back, as rosbag2's would.
 """
 
 from __future__ import annotations
@@ -111,7 +113,10 @@ class BagRecorderNode(OmpNode):
         """Push the chunk in progress to the disk, and stop if the disk is nearly full."""
         if self.stopped:
             return
-        self.bag.flush()
+        try:
+            self.bag.flush()
+        except OSError as err:
+            return self.stop(f'cannot write: {err.strerror or err}')
         free = shutil.disk_usage(self.bag.folder).free
         if free < self.min_free:
             self.stop(f'{free / 2**20:.0f} MiB left on the disk, less than bag.min_free '
@@ -119,12 +124,16 @@ class BagRecorderNode(OmpNode):
 
     def stop(self, reason: str) -> None:
         """Finalise the bag and record nothing more, saying why."""
-        self.bag.close()
         self.stopped = reason
-        message = f'recording stopped, {self.bag.folder} finalised: {reason}'
+        try:
+            self.bag.close()
+            message = f'recording stopped, {self.bag.folder} finalised: {reason}'
+        except OSError as err:  # no room for the summary: omp-bag-repair reads it to the damage
+            message = (f'recording stopped, {self.bag.folder} not finalised '
+                       f'({err.strerror or err}): {reason}')
         self.get_logger().error(message)
         self.pub_diag.publish(diagnostic(
-            max(self.get_clock().now().nanoseconds, 1), 'bag_recorder: bag', False, message))
+            max(self.get_clock().now().nanoseconds, 1), topics.BAG_STATUS, False, message))
 
     def on_time_jump(self, before: int, after: int) -> None:
         """Count the recorded time to the next flush from the new time (log times go on)."""
@@ -137,10 +146,13 @@ class BagRecorderNode(OmpNode):
         if now == 0:  # sim time not started yet: keep it until the first /clock
             self.early.append((topic, data))
             return
-        for early_topic, early_data in self.early:
-            self.bag.write(early_topic, early_data, now)
-        self.early.clear()
-        self.bag.write(topic, data, now)
+        try:
+            for early_topic, early_data in self.early:
+                self.bag.write(early_topic, early_data, now)
+            self.early.clear()
+            self.bag.write(topic, data, now)
+        except OSError as err:  # the disk filled before a flush saw it
+            return self.stop(f'cannot write: {err.strerror or err}')
         if now - self.flushed_at >= self.flush_ns:
             self.flush()
             self.flushed_at = now

@@ -20,7 +20,8 @@ It also listens to each node's output (``heartbeats``): a node whose output's st
 gap of more than run.silent_periods periods of sim time (from t = 0 to the end) was silent,
 and ``silences`` says which, from when to when. A run ends once the last period's frame
 (/ground_truth/odom) and the master's answer to it (/wheel_commands) have come, so that the
-last period never races the shutdown.
+last period never races the shutdown. The recorder's word on /diagnostics that it stopped
+recording (a full disk) is kept in ``recording_stopped``.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from pathlib import Path
 import tempfile
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
 from omp_control.config import SimConfig, write_parameters
@@ -180,6 +182,10 @@ class GraphRun:
         self.silent_ns = self.cfg.params['run.silent_periods'] * self.period_ns
         self.last_output: dict[str, int | None] = {}  # node -> its latest output's stamp [ns]
         self.gaps: list[tuple[str, int, int]] = []  # (node, from, to) [ns], each too long
+        # (s of the run, the recorder's message) once it stopped recording before the end
+        self.recording_stopped: tuple[float, str] | None = None
+        self.node.create_subscription(
+            DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics, qos.RELIABLE)
         for name, (topic, kind, profile) in heartbeats(self.cfg).items():
             self.last_output[name] = None
             self.node.create_subscription(
@@ -187,6 +193,13 @@ class GraphRun:
 
     def _on_clock(self, msg: Clock) -> None:
         self.clock_ns = max(self.clock_ns, stamp_ns(msg.clock))
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if (status.name == topics.BAG_STATUS and status.level != DiagnosticStatus.OK
+                    and self.recording_stopped is None):
+                at = (stamp_ns(msg.header.stamp) - self.start_ns) * 1e-9
+                self.recording_stopped = (max(at, 0.0), status.message)
 
     def _event(self, name: str, event: str) -> None:
         """Note when ``event`` happened to ``name`` (the first time only)."""

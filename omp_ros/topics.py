@@ -42,6 +42,7 @@ APPLIED = '/plant/applied_voltages'
 # diagnostic_msgs/DiagnosticArray: line lost, stale inputs (on change)
 DIAGNOSTICS = '/diagnostics'
 PLAN_STATUS = 'backstepping_master: plan'  # its status there: a path on /plan taken or refused
+BAG_STATUS = 'bag_recorder: bag'  # its status there: recording stopped (a full disk), and why
 WHEEL_NAMES = ('wheel_1', 'wheel_2', 'wheel_3')
 
 # frames (REP 105), carried by frame_id: the world, the platform, the camera
