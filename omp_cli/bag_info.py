@@ -4,15 +4,16 @@
 BAG is the bag folder or one .mcap file. Only messages that can be trusted are counted; a
 damaged bag (a chunk failing its CRC, a record that cannot be read, a file cut short, files
 missing or unlisted) gets a line per damage with what was lost, and how the counts fall short
-of metadata.yaml. A path that does not exist or a file that is not MCAP: one error line, exit
-status 2.
+of metadata.yaml. Each gap (no message for longer than two of the topics' typical interval:
+a link down, a recorder stalled) gets a line with its log times. A path that does not
+exist or a file that is not MCAP: one error line, exit status 2.
 """
 
 from __future__ import annotations
 
 import sys
 
-from omp_bag.info import bag_info, BagInfo
+from omp_bag.info import bag_info, BagInfo, GAP_FACTOR
 from omp_cli.api.command import command, Parser
 
 
@@ -36,6 +37,13 @@ def format_info(info: BagInfo) -> str:
             f'Rate: {t.rate():.2f} Hz | '
             'Serialization Format: cdr'
         )
+    gaps = info.gaps()
+    if gaps:
+        lines.append(f'Gaps:              {len(gaps)}, no message for longer than '
+                     f"{GAP_FACTOR:g} x {info.steady_interval * 1e-6:.0f} ms (the topics' "
+                     'typical interval)')
+        lines += [f'  from {a * 1e-9:.3f} to {b * 1e-9:.3f} ({(b - a) * 1e-9:.3f} s)'
+                  for a, b in gaps]
     if info.damaged:
         lines.append(f'Damaged:           {info.unread_bytes} bytes could not be read; '
                      'omp-bag-repair makes the bag whole')

@@ -15,7 +15,9 @@ summary beside the paper's figures. Exit status: 0; 2 for a bad configuration; 1
 failed, or published nothing for more than run.silent_periods periods (named on stderr), or
 the platform had to stop and never drove again, or the recorder stopped before the end (a
 disk below bag.min_free: the graph runs on to the end, the bag holds the run up to the stop;
-the run folder is written all the same);
+the run folder is written all the same). Each outage (no /clock for a while: the link to the
+platform down) is a line on stderr and an entry of the summary's ``outages``; the silences
+it makes fail the run;
 130 if interrupted (Ctrl-C, SIGINT): the nodes are stopped as at the end, and the folder gets
 what ran (params.yaml, the finalised bag, the trajectory so far and a summary.json saying
 ``interrupted``), so that omp-plot and omp-report read it as any other run.
@@ -252,19 +254,22 @@ def run_launch(args) -> int:
           f"(real-time factor {cfg.duration / wall:.1f}), {cfg.params['run.mode']}, "
           f"error source {cfg.params['master.error_source']}")
     silences = run.silences
+    for outage in run.outages:
+        print(f'omp-launch: outage: {outage}', file=sys.stderr)
     for silence in silences:
         print(f'omp-launch: error: {silence}', file=sys.stderr)
     if run_dir is None:
         return EXIT_FAILED if silences else 0
     result = trajectory_from_bag(run_dir / 'bag', cfg)
     summary = summary_of(result, cfg, info, silences)
+    summary['outages'] = [{'from_s': o.start, 'length_s': o.length} for o in run.outages]
     if run.recording_stopped is not None:  # a full disk: the graph ran on, the bag ends early
         at, reason = run.recording_stopped
         summary['recording_stopped'] = {'at_s': at, 'reason': reason}
         summary['failed'] = f'the bag ends at {at:.3f} s of the run: {reason}'
         print(f"omp-launch: error: {summary['failed']}", file=sys.stderr)
     else:
-        lost = lost_periods(result, cfg)
+        lost = lost_periods(result, cfg, bool(run.outages))
         if lost:
             summary['lost_periods'] = lost
             summary['failed'] = lost
@@ -285,18 +290,21 @@ def format_timeline(timeline: dict[str, dict[str, float]]) -> str:
     return '\n'.join(lines)
 
 
-def lost_periods(result, cfg) -> str:
+def lost_periods(result, cfg, outages: bool = False) -> str:
     """
     Say how many of the run's periods the bag lacks ('' if none): what a recorder lost.
 
     Every period from t = 0 to the end has its ground truth in the bag of a whole run; a
-    recorder that falls behind the graph drops messages, and the run fails saying so.
+    recorder that falls behind the graph drops messages, and so does a link that goes down
+    (``outages``: the run had some), and the run fails saying so.
     """
     missing = cfg.periods - len(result.t)
     if missing <= 0:
         return ''
+    why = ('the link to the platform was down' if outages
+           else 'bag_recorder fell behind the graph')
     return (f"the bag lost {missing} of the run's {cfg.periods} periods (its ground truth "
-            f'holds {len(result.t)}): bag_recorder fell behind the graph')
+            f'holds {len(result.t)}): {why}')
 
 
 def finish_interrupted(run_dir: Path | None, cfg, info: dict, at: float, silences) -> int:

@@ -599,7 +599,7 @@ RUN = _read_by((), (
     _i('run.silent_periods', '1', 'omp-launch: a node that publishes nothing for more than '
        'this many periods of sim time fails the run', 1, 10**6, default=5),
 ), seed=(MASTER_NODE, PLANT_NODE, COMPASS_NODE, SIM),
-   mode=(MASTER_NODE, PLANT_NODE, SERVO_NODE, LAUNCH), rate=(PLANT_NODE, LAUNCH),
+   mode=(MASTER_NODE, PLANT_NODE, SERVO_NODE, LAUNCH), rate=(MASTER_NODE, PLANT_NODE, LAUNCH),
    clock_start=(MASTER_NODE, PLANT_NODE, LAUNCH, SIM), clock_period=(PLANT_NODE,),
    autostart=(PLANT_NODE,), resend_timeout=(PLANT_NODE,), silent_periods=(LAUNCH,))
 

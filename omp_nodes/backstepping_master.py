@@ -29,13 +29,14 @@ Line lost: a controlled stop after master.line_lost_frames frames (braking to re
 supply, then 0 V: omp_control.stop), back with hysteresis (omp_control.master). Realtime: a
 controlled stop while the camera, the compass or a wheel speed is older than
 master.stale_periods periods (on the model's prediction of the wheel speeds when those are
-stale), back on fresh data. Each stop and resumption is reported on /diagnostics naming the
-cause. Inputs stamped for a period already answered get the same answer again. A clock jump
-(back, or ahead by more than a period and CLOCK_TOLERANCE) starts everything that depends on
-time over (the synchroniser, the stale watch, the line watch, the brake, the along-track
-estimate: omp_control.master restart), said on /diagnostics. Malformed,
-non-finite or implausible inputs are counted and dropped: a line further than LINE_RANGE, an
-orientation that is no unit quaternion, a stamp that is no time or more than
+stale), back on fresh data; said on /diagnostics by the wall time too when nothing comes at
+all, /clock included (a link to the platform down). Each stop and resumption is reported on
+/diagnostics naming the cause. Inputs stamped for a period already answered get the same
+answer again. A clock jump (back, or ahead by more than a period and CLOCK_TOLERANCE) starts
+everything that depends on time over (the synchroniser, the stale watch, the line watch, the
+brake, the along-track estimate: omp_control.master restart), said on /diagnostics.
+Malformed, non-finite or implausible inputs are counted and dropped: a line further than
+LINE_RANGE, an orientation that is no unit quaternion, a stamp that is no time or more than
 omp_ros.msgs.CLOCK_TOLERANCE off the clock.
 """
 
@@ -111,6 +112,10 @@ class MasterNode(OmpNode):
             if not self.lockstep:
                 self.steady_timer(0.002, self.check_deadline)
                 self.create_timer(self.cfg.period, self.check_stale)  # sim time
+                # [s] wall: the stale limit, for a clock that stops with the link (check_silent)
+                self.stale_wall = self.stale_ns * 1e-9 / self.cfg.params['run.rate']
+                self.steady_timer(self.cfg.period / self.cfg.params['run.rate'],
+                                  self.check_silent)
         else:
             self.create_subscription(Odometry, topics.pose_input(self.core.error_source),
                                      self.on_odom, qos.RELIABLE)
@@ -124,6 +129,7 @@ class MasterNode(OmpNode):
         self.latest = {}  # realtime: the latest heading and speeds
         # realtime: (stamp, wall time) of a frame short of inputs
         self.waiting: tuple[int, float] | None = None
+        self.heard = (0, math.inf)  # realtime: (stamp [ns], wall time [s]) of the latest input
         # realtime: latest of each
         self.stamps = {'camera': None, 'compass': None, 'wheel speeds': None}
         self.wheel_stamps: dict[str, int] = {}  # realtime: latest stamp of each wheel's speed
@@ -233,6 +239,7 @@ class MasterNode(OmpNode):
             return self.drop(key, BadMessage('stamped before the clock went back'))
         if key not in ('line', 'kappa'):
             self.latest[key] = value
+        self.heard = (max(stamp, self.heard[0]), time.monotonic())
         if key in ('line', 'heading'):
             self.stamps['camera' if key == 'line' else 'compass'] = stamp
         else:  # the wheel speeds are as old as the oldest wheel's (a dead servo's goes stale)
@@ -258,6 +265,24 @@ class MasterNode(OmpNode):
             speeds = tuple(self.latest[f'w{i}'] for i in (1, 2, 3)) if fresh else None
             self._publish(now, self.core.stopped(f'{cause} stale', speeds))
             self._report(now, f'{cause} stale')
+
+    def check_silent(self) -> None:
+        """
+        Realtime: say a stale input on /diagnostics while nothing comes at all, not even /clock.
+
+        A link to the platform gone down takes the sensors and the clock with it: sim time
+        stands still here and check_stale never sees an input grow old. The platform's servos
+        stop it on their own watchdogs; this says so, with the inputs' ages carried on by the
+        wall time since the latest came.
+        """
+        stamp, wall = self.heard
+        age = time.monotonic() - wall
+        if self.last is None or age < self.stale_wall:
+            return
+        now = stamp + round(age * self.cfg.params['run.rate'] * 1e9)
+        cause = stale_input(now, self.stamps, self.stale_ns)
+        if cause is not None:
+            self._report(max(now, self.get_clock().now().nanoseconds), f'{cause} stale')
 
     def check_deadline(self) -> None:
         """

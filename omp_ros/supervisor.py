@@ -21,7 +21,11 @@ gap of more than run.silent_periods periods of sim time (from t = 0 to the end) 
 and ``silences`` says which, from when to when. A run ends once the last period's frame
 (/ground_truth/odom) and the master's answer to it (/wheel_commands) have come, so that the
 last period never races the shutdown. The recorder's word on /diagnostics that it stopped
-recording (a full disk) is kept in ``recording_stopped``.
+recording (a full disk) is kept in ``recording_stopped``. ``outages`` are the spans /clock
+did not come (a link to the platform down): in realtime a /clock that comes back more than
+OUTAGE_PERIODS periods ahead of the one before (the plant ran on meanwhile; a plant that fell
+behind catches up /clock by /clock), in lockstep a wait of more than run.resend_timeout (the
+plant had to send a frame again).
 """
 
 from __future__ import annotations
@@ -50,6 +54,7 @@ from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 
 END_WAIT = 5.0  # [s] wall: how long the end waits for the last period's frame and answer
+OUTAGE_PERIODS = 2  # [1] realtime: /clock missing for longer than this many periods: an outage
 
 
 @dataclass(frozen=True)
@@ -110,6 +115,17 @@ def heartbeats(cfg: SimConfig) -> dict[str, tuple[str, type, object]]:
         beats['line_detector'] = (topics.LINE, Vector3Stamped, qos.SENSOR)
         beats['compass'] = (topics.HEADING, Imu, qos.SENSOR)
     return beats
+
+
+@dataclass(frozen=True)
+class Outage:
+    """A span of wall time in which /clock did not come: the link to the clock's side down."""
+
+    start: float  # [s] of the run: the sim time of the last /clock before it
+    length: float  # [s] of wall time (realtime: the sim time /clock jumped, over run.rate)
+
+    def __str__(self) -> str:
+        return f'no /clock for {self.length:.3f} s from {self.start:.3f} s of the run'
 
 
 @dataclass(frozen=True)
@@ -175,6 +191,13 @@ class GraphRun:
         self.ros = PrivateNode(f'omp_launch_{os.getpid()}', self.domain)
         self.node, self.executor = self.ros.node, self.ros.executor
         self.clock_ns = 0
+        self.clock_wall: float | None = None  # [s] wall: when the latest /clock came
+        self.outages: list[Outage] = []
+        p = self.cfg.params
+        # [s] wall: /clock missing for longer is an outage
+        self.realtime = p['run.mode'] == 'realtime'
+        self.outage_wall = (OUTAGE_PERIODS * self.cfg.period / p['run.rate'] if self.realtime
+                            else p['run.resend_timeout'])
         self.node.create_subscription(Clock, topics.CLOCK, self._on_clock, QoSProfile(depth=10))
         self.start_ns = round(self.cfg.params['run.clock_start'] * 1e9)
         self.end_ns = self.start_ns + round(self.cfg.duration * 1e9)
@@ -192,7 +215,17 @@ class GraphRun:
                 kind, topic, lambda msg, name=name: self._on_output(name, msg), profile)
 
     def _on_clock(self, msg: Clock) -> None:
-        self.clock_ns = max(self.clock_ns, stamp_ns(msg.clock))
+        wall, stamp = time.monotonic(), stamp_ns(msg.clock)
+        if self.clock_wall is not None:
+            # realtime: the plant ran on while /clock did not come, so it comes back ahead;
+            # lockstep: the plant waited, sending its frame again
+            gap = ((stamp - self.clock_ns) * 1e-9 / self.cfg.params['run.rate']
+                   if self.realtime else wall - self.clock_wall)
+            if gap > self.outage_wall:
+                self.outages.append(
+                    Outage(max(0.0, (self.clock_ns - self.start_ns) * 1e-9), gap))
+        self.clock_wall = wall
+        self.clock_ns = max(self.clock_ns, stamp)
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:

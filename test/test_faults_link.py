@@ -1,0 +1,216 @@
+"""
+The link drops: the veth link of the split graph (test_split.py) taken down mid-run.
+
+Realtime at rate 1 (and once in lockstep).
+
+The platform side runs a recorder of its own (what the plant applied, on the platform's
+clock); the base station's omp-launch records the run. Checked: no wheel keeps a voltage
+longer than the servos' stale limit after its last command, at the plant; the master says
+the stale inputs on /diagnostics; once the link is back the graph follows the line again on
+its own, its commands within the supply; the base's summary lists each outage; its bag keeps
+what came, each gap shown by omp-bag-info; no period recorded twice.
+"""
+
+from contextlib import contextmanager
+import json
+from pathlib import Path
+import subprocess
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from helpers import EXPERIMENT, PAPER, REPO
+from nav_msgs.msg import Odometry
+import numpy as np
+from omp_bag.info import bag_info
+from omp_bag.reader import BagReader
+from omp_control.config import config_from_parameters, load_config, write_parameters
+from omp_ros import topics
+from omp_ros.msgs import stamp_ns
+from omp_ros.processes import discovery_env, executable, node_env, reserve_domain_id
+from omp_ros.recorded import trajectory_from_bag
+import pytest
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from test_split import BASE, namespaces_allowed, PLATFORM, two_machines
+
+CFG = load_config([PAPER, EXPERIMENT])
+CFG_60 = config_from_parameters({**CFG.params, 'simulation.duration': 60.0})
+PERIOD = CFG.period  # [s] 75 ms
+STALE = CFG.params['servo.stale_periods'] * PERIOD  # [s] the servos' watchdog
+S = 1e9  # [ns] a second
+RECOVERY = 2.0  # [s] wall: longest the link's return takes DDS to carry messages again
+SLACK = 0.1  # [s] wall: how much shorter than scheduled an outage may look (the commands' pace)
+
+pytestmark = [
+    pytest.mark.nodes, pytest.mark.slow,
+    pytest.mark.skipif(not namespaces_allowed(), reason='needs root: network namespaces, veth')]
+
+
+def link(pid: int, state: str) -> None:
+    subprocess.run(['nsenter', '-t', str(pid), '-n', 'ip', 'link', 'set', 'omp_b', state],
+                   check=True)
+
+
+@contextmanager
+def split_run(tmp_path: Path, duration: float, mode: str = 'realtime'):
+    """
+    Start the split realtime graph; yield (platform pid, a function waiting for its start).
+
+    On leaving, wait for both sides; the result in ``tmp_path``: run/ (the base's run
+    folder), platform_bag/, and base.out, platform.out, base.rc, platform.rc.
+    """
+    write_parameters(tmp_path / 'run.yaml', {'simulation.duration': duration, 'run.mode': mode})
+    files = [str(PAPER), str(EXPERIMENT), str(tmp_path / 'run.yaml')]
+    domain, lock = reserve_domain_id()
+    common = [a for f in files for a in ('--config', f)]
+    common += ['--domain', str(domain), '--discovery', 'subnet']
+    env = {**node_env(domain, discovery_env('subnet')), 'PYTHONPATH': str(REPO)}
+    with two_machines() as (base, platform):
+        recorder = subprocess.Popen(
+            ['nsenter', '-t', str(platform), '-n', executable('bag_recorder'), '--ros-args',
+             *[a for f in files for a in ('--params-file', f)],
+             '-p', f'bag.folder:={tmp_path / "platform_bag"}', '-r', '__node:=platform_recorder'],
+            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        sides = {'base': (base, ['--nodes', BASE, '--record', str(tmp_path / 'run')]),
+                 'platform': (platform, ['--nodes', PLATFORM, '--recorded-elsewhere'])}
+        procs = {name: subprocess.Popen(
+            ['nsenter', '-t', str(pid), '-n', sys.executable, '-m', 'omp_cli.launch',
+             *common, *extra], stdout=open(tmp_path / f'{name}.out', 'w'),
+            stderr=subprocess.STDOUT, env=env, cwd=REPO) for name, (pid, extra) in sides.items()}
+
+        def started() -> None:
+            """Wait until the platform's clock runs (its recorder writes past the header)."""
+            deadline = time.monotonic() + 120
+            mcap = tmp_path / 'platform_bag' / 'platform_bag_0.mcap'
+            while not (mcap.is_file() and mcap.stat().st_size > 20_000):
+                assert time.monotonic() < deadline, 'the run did not start'
+                assert all(p.poll() is None for p in procs.values()), 'a side ended early'
+                time.sleep(0.05)
+
+        try:
+            yield platform, started
+            for name, p in procs.items():
+                (tmp_path / f'{name}.rc').write_text(str(p.wait(timeout=240)))
+        finally:
+            for p in procs.values():
+                if p.poll() is None:
+                    p.kill()
+            recorder.send_signal(2)
+            recorder.wait(timeout=30)
+            lock.close()
+
+
+def messages(bag: Path, topic: str, kind) -> list[tuple[int, object]]:
+    """(log time, message) of every message on ``topic``."""
+    return [(m.log_time, deserialize_message(m.data, kind))
+            for m in BagReader(bag).messages() if m.topic == topic]
+
+
+def check_run(tmp_path: Path, outages: list[tuple[float, float]]) -> dict:
+    """Check what every outage test holds; return the figures measured."""
+    for side in ('base', 'platform'):
+        out = (tmp_path / f'{side}.out').read_text()
+        assert 'exited with status' not in out, out[-3000:]
+        assert (tmp_path / f'{side}.rc').read_text() in ('0', '1'), out[-3000:]
+    platform, base = tmp_path / 'platform_bag', tmp_path / 'run' / 'bag'
+    # at the plant: no wheel keeps a voltage past the stale limit after its last command
+    commands = sorted(stamp_ns(m.header.stamp)
+                      for _, m in messages(platform, topics.COMMANDS, JointState))
+    applied = [(stamp_ns(m.header.stamp), m.effort)
+               for _, m in messages(platform, topics.APPLIED, JointState)]
+    held = []  # [s] how long after its command each non-zero voltage was applied
+    for t, u in applied:
+        if any(u):
+            before = [c for c in commands if c <= t]
+            held.append((t - before[-1]) / S if before else np.inf)
+    longest_hold = max(held)
+    assert longest_hold <= STALE + PERIOD + 1e-9, longest_hold
+    # the wheels a second after the cut of the longest wait for commands (eq 9 at 0 V)
+    wait = int(np.argmax(np.diff(commands)))
+    cut = commands[wait] + round((STALE + PERIOD + 1.0) * S)
+    coasting = [abs(m.velocity[0]) for i in (1, 2, 3)
+                for _, m in messages(platform, topics.wheel_speed(i), JointState)
+                if cut <= stamp_ns(m.header.stamp) < commands[wait + 1]]
+    # the master said the stale inputs, and drove again
+    diags = [m.status[0] for _, m in messages(base, topics.DIAGNOSTICS, DiagnosticArray)
+             if m.status[0].name == 'backstepping_master: commands']
+    stale = [d for d in diags if d.level == DiagnosticStatus.WARN and 'stale' in d.message]
+    assert stale and diags[-1].message == 'driving', [d.message for d in diags]
+    # the summary lists each outage
+    summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
+    listed = summary['outages']
+    # each outage, DDS's time to carry messages again included (a loaded machine's stalls of
+    # /clock may come beside them); aligned on the first
+    first = next(o['from_s'] for o in listed if o['length_s'] > outages[0][1] - SLACK)
+    for start, length in outages:
+        at = first + start - outages[0][0]
+        assert any(abs(o['from_s'] - at) < RECOVERY and -SLACK < o['length_s'] - length < RECOVERY
+                   for o in listed), (start, length, listed)
+    # no period twice, in either bag
+    for bag in (platform, base):
+        truth = [stamp_ns(m.header.stamp) for _, m in messages(bag, topics.ODOM, Odometry)]
+        assert len(truth) == len(set(truth))
+    # the base's bag shows each gap
+    info = bag_info(base)
+    assert not info.damaged
+    gaps = [(b - a) / S for a, b in info.gaps()]
+    long_gaps = [g for g in gaps if g > 0.1]
+    assert len(long_gaps) >= len(outages), gaps
+    shown = subprocess.run([sys.executable, '-m', 'omp_cli.bag_info', str(base)],
+                           capture_output=True, text=True, cwd=REPO).stdout
+    assert f'Gaps:              {len(gaps)}, no message' in shown
+    # after the last outage, it follows the line again, its commands within the supply
+    volts = [(stamp_ns(m.header.stamp), m.effort)
+             for _, m in messages(base, topics.COMMANDS, JointState)]
+    assert all(abs(e) <= CFG.u_max for _, u in volts for e in u)
+    steps = np.abs(np.diff(np.array([u for _, u in volts]), axis=0)).max(axis=1)
+    return {'longest_hold_s': longest_hold, 'outages': listed, 'gaps_s': gaps,
+            'wheel_speed_1s_after_cut_rad_s': max(coasting, default=None),
+            'largest_command_step_V': float(steps.max())}
+
+
+def test_a_10_s_outage_stops_the_platform_and_the_graph_follows_again(tmp_path):
+    with split_run(tmp_path, duration=20.0) as (platform, started):
+        started()
+        time.sleep(3.0)
+        link(platform, 'down')
+        time.sleep(10.0)
+        link(platform, 'up')
+    figures = check_run(tmp_path, [(3.0, 10.0)])
+    print(json.dumps(figures))
+
+
+def test_a_flapping_link(tmp_path):
+    with split_run(tmp_path, duration=16.0) as (platform, started):
+        started()
+        time.sleep(3.0)
+        for _ in range(10):
+            link(platform, 'down')
+            time.sleep(0.2)
+            link(platform, 'up')
+            time.sleep(0.8)
+    figures = check_run(tmp_path, [(3.0 + k, 0.2) for k in range(10)])
+    print(json.dumps(figures))
+
+
+def test_a_lockstep_run_across_machines_finishes_with_every_period_once_the_link_is_back(
+        tmp_path):
+    with split_run(tmp_path, duration=60.0, mode='lockstep') as (platform, started):
+        started()
+        link(platform, 'down')
+        time.sleep(2.0)
+        link(platform, 'up')
+    for side in ('base', 'platform'):
+        out = (tmp_path / f'{side}.out').read_text()
+        assert (tmp_path / f'{side}.rc').read_text() == '0', out[-3000:]
+    summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
+    assert any(o['length_s'] > 2.0 - SLACK for o in summary['outages']), summary['outages']
+    truth = [stamp_ns(m.header.stamp)
+             for _, m in messages(tmp_path / 'run' / 'bag', topics.ODOM, Odometry)]
+    start, period = round(CFG.params['run.clock_start'] * S), round(PERIOD * S)
+    # every period, each row once (a frame sent again is recorded again: one row all the same)
+    assert sorted(set(truth)) == [start + k * period for k in range(round(60.0 / PERIOD) + 1)]
+    assert len(trajectory_from_bag(tmp_path / 'run' / 'bag', CFG_60).t) == len(set(truth))
+    print(json.dumps({'outages': summary['outages'], 'frames_recorded_twice':
+                      len(truth) - len(set(truth))}))
