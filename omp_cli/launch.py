@@ -4,6 +4,7 @@ r"""
     omp-launch --config config/paper_circle.yaml --config config/paper_experiment.yaml \
         [--duration S] [--mode lockstep|realtime] [--rate X] [--record DIR | --no-record]
         [--seed N] [--compression none|lz4|zstd] [--split-size B] [--split-duration S]
+        [--realtime-priority N] [--cpus LIST]
         [--nodes NAME,... --domain N [--discovery subnet] [--peers ADDR;ADDR]
         [--recorded-elsewhere]]
 
@@ -17,7 +18,8 @@ the platform had to stop and never drove again, or the recorder stopped before t
 disk below bag.min_free: the graph runs on to the end, the bag holds the run up to the stop;
 the run folder is written all the same). Each outage (no /clock for a while: the link to the
 platform down) is a line on stderr and an entry of the summary's ``outages``; the silences
-it makes fail the run;
+it makes fail the run. The master and each servo count the periods that got no command in
+time (late or never: the summary's ``periods``, a line on stderr when some did);
 130 if interrupted (Ctrl-C, SIGINT): the nodes are stopped as at the end, and the folder gets
 what ran (params.yaml, the finalised bag, the trajectory so far and a summary.json saying
 ``interrupted``), so that omp-plot and omp-report read it as any other run.
@@ -57,7 +59,8 @@ from omp_control.config import read_parameters, write_parameters
 from omp_control.errors import ConfigError
 from omp_ros.processes import discovery_env, DISCOVERY_RANGES
 from omp_ros.recorded import trajectory_from_bag
-from omp_ros.supervisor import graph_nodes, GraphRun, NodeFailed, TIMELINE
+from omp_ros.supervisor import (
+    check_scheduling, graph_nodes, GraphRun, NodeFailed, TIMELINE)
 from omp_sim.components import graph_config
 
 
@@ -89,6 +92,11 @@ def parser() -> Parser:
         '--recorded-elsewhere', action='store_true',
         help="a graph across machines: another machine's omp-launch runs the recorder; wait "
              'for it')
+    parser.add_argument('--realtime-priority', type=fifo_priority, metavar='N',
+                        help='run the master and the servos under SCHED_FIFO at priority N '
+                             '(1 to 99; root or CAP_SYS_NICE)')
+    parser.add_argument('--cpus', type=cpu_list, metavar='LIST',
+                        help='run every node on these CPUs only (affinity: 0,1 or 0-1)')
     split = parser.add_argument_group('a graph across machines')
     split.add_argument(
         '--nodes', type=node_list, metavar='NAME,...',
@@ -144,6 +152,33 @@ def whole_bytes(text: str) -> int:
     return value
 
 
+def fifo_priority(text: str) -> int:
+    """Return --realtime-priority, a SCHED_FIFO priority."""
+    low, high = os.sched_get_priority_min(os.SCHED_FIFO), os.sched_get_priority_max(os.SCHED_FIFO)
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'must be a whole number, got {text!r}') from None
+    if not low <= value <= high:
+        raise argparse.ArgumentTypeError(f'must be {low} to {high}, got {value}')
+    return value
+
+
+def cpu_list(text: str) -> frozenset[int]:
+    """Return --cpus, CPU numbers and ranges separated by commas (0,2-3), as a set."""
+    cpus = set()
+    try:
+        for part in filter(None, (p.strip() for p in text.split(','))):
+            first, _, last = part.partition('-')
+            cpus.update(range(int(first), int(last or first) + 1))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'CPU numbers or ranges like 0,2-3, got {text!r}') \
+            from None
+    if not cpus or min(cpus) < 0:
+        raise argparse.ArgumentTypeError(f'CPU numbers or ranges like 0,2-3, got {text!r}')
+    return frozenset(cpus)
+
+
 def domain_id(text: str) -> int:
     """Return --domain as a ROS_DOMAIN_ID (0 to 101, the ids Fast DDS's ports allow)."""
     try:
@@ -193,6 +228,7 @@ def run_launch(args) -> int:
         if problem:
             raise ConfigError('--split-size' if args.split_size is not None else 'bag.max_size',
                               f'{problem}, got {cfg.params["bag.max_size"]}')
+        check_scheduling(args.realtime_priority, args.cpus)
         run_dir = None
         if not (args.no_record or args.recorded_elsewhere):
             run_dir = Path(args.record or f'runs/{time.strftime("%Y%m%d-%H%M%S")}')
@@ -209,7 +245,8 @@ def run_launch(args) -> int:
                    bag_folder=(run_dir / 'bag').resolve() if run_dir else None,
                    log_dir=run_dir / 'logs' if run_dir else None, domain=args.domain,
                    nodes=args.nodes, discovery=discovery,
-                   recorded=run_dir is not None or args.recorded_elsewhere)
+                   recorded=run_dir is not None or args.recorded_elsewhere,
+                   priority=args.realtime_priority, cpus=args.cpus)
     failure = refused = None
     interrupted = False
     wall0 = time.monotonic()
@@ -256,6 +293,10 @@ def run_launch(args) -> int:
     silences = run.silences
     for outage in run.outages:
         print(f'omp-launch: outage: {outage}', file=sys.stderr)
+    for node, counts in run.periods.items():
+        if counts['missed']:
+            print(f"omp-launch: {node}: {counts['missed']} of {counts['periods']} periods "
+                  f"without a command in time ({counts['late']} came late)", file=sys.stderr)
     for silence in silences:
         print(f'omp-launch: error: {silence}', file=sys.stderr)
     if run_dir is None:
@@ -263,6 +304,7 @@ def run_launch(args) -> int:
     result = trajectory_from_bag(run_dir / 'bag', cfg)
     summary = summary_of(result, cfg, info, silences)
     summary['outages'] = [{'from_s': o.start, 'length_s': o.length} for o in run.outages]
+    summary['periods'] = run.periods
     if run.recording_stopped is not None:  # a full disk: the graph ran on, the bag ends early
         at, reason = run.recording_stopped
         summary['recording_stopped'] = {'at_s': at, 'reason': reason}

@@ -15,6 +15,11 @@ The ticks are the servo's clock: a command before the first tick, or stamped mor
 ``stale_after`` ahead of the latest, is dropped too. A command answers a period whose encoder
 reading the servo has had; one from the future would never grow old.
 
+Periods: a command answers the period of an encoder reading (its stamp); one that comes after
+its period, the servo's clock more than ``period`` past its stamp, is late: dropped (a motor
+never gets a command after its period) and counted in ``late``. ``missed`` counts the periods,
+from the first command on, that got no command in time (late or never).
+
 A clock that jumps (``restart``): what the servo knew is of another time base, so it applies
 0 V and starts over as at power-up, taking commands again from its next tick on.
 """
@@ -34,11 +39,12 @@ class ServoParams:
     ki: float  # [V/rad] integral gain of the velocity loop
     u_max: float  # [V] supply
     stale_after: float = math.inf  # [s] watchdog: command age that cuts the motor to 0 V
+    period: float = math.inf  # [s] a command this much older than the servo's clock is late
 
     @classmethod
     def from_params(cls, p: dict) -> 'ServoParams':
         return cls(p['servo.mode'], p['servo.kp'], p['servo.ki'], p['plant.u_max'],
-                   p['servo.stale_periods'] * p['controller.period'])
+                   p['servo.stale_periods'] * p['controller.period'], p['controller.period'])
 
 
 def clip_voltage(u: float, u_max: float) -> float:
@@ -63,6 +69,10 @@ class WheelServo:
         self._stale_ns = params.stale_after * 1e9
         self.dropped = 0  # commands refused
         self.refused = ''  # why the latest refused command was
+        self._period_ns = params.period * 1e9
+        self.periods = 0  # encoder periods since the first command
+        self.missed = 0  # of them, without a command in time
+        self.late = 0  # commands that came after their period
 
     def measure(self, stamp: int, angle: float) -> float:
         """Wheel speed [rad/s] from this encoder angle [rad] and the previous reading."""
@@ -70,6 +80,9 @@ class WheelServo:
             last_stamp, last_angle = self._reading
             if stamp <= last_stamp:
                 return self.speed
+            if self._command_stamp is not None:  # the period of the last reading is over
+                self.periods += 1
+                self.missed += self._command_stamp < last_stamp
             speed = (angle - last_angle) / ((stamp - last_stamp) * 1e-9)
             if not math.isfinite(speed):
                 return self.speed  # an absurd jump (angles near the float limit): no reading
@@ -96,6 +109,9 @@ class WheelServo:
             return self._refuse('stale on arrival')
         if stamp - self._now > self._stale_ns:
             return self._refuse("stamped ahead of the servo's clock")
+        if self._now - stamp > self._period_ns:
+            self.late += 1
+            return self._refuse('late: after its period')
         if self._command_stamp is not None and stamp <= self._command_stamp:
             return self.voltage
         p = self.params

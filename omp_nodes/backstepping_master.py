@@ -23,7 +23,10 @@ or reached /cmd_vel (geometry_msgs/TwistStamped in base_link: alpha of eq 12, or
 voltages reach over the period; zero while stopped), and its internals /master/e_p, /master/e_b
 (the law's velocity error), /master/lyapunov (V1, V2: for backstepping the Lyapunov functions
 of eqs 14 and 16, for the other laws a measure of the errors) and, in camera mode,
-/master/arc_length (its along-track estimate; geometry_msgs/Vector3Stamped).
+/master/arc_length (its along-track estimate; geometry_msgs/Vector3Stamped). On /diagnostics
+(``backstepping_master: periods``) every second they change and at the stop: the periods
+(frames or poses) had, how many got no command in time (never answered, or answered more than
+a period after their stamp: late).
 
 Line lost: a controlled stop after master.line_lost_frames frames (braking to rest within the
 supply, then 0 V: omp_control.stop), back with hysteresis (omp_control.master). Realtime: a
@@ -57,10 +60,11 @@ from omp_control.sync import ExactTimeSync
 from omp_ros import qos, topics
 from omp_ros.declare import declare
 from omp_ros.msgs import (
-    checked_finite, checked_yaw, diagnostic, joint_state, odometry_state, received_stamp,
-    to_stamp, vector3_stamped)
+    checked_finite, checked_yaw, diagnostic, joint_state, odometry_state, period_report,
+    received_stamp, to_stamp, vector3_stamped)
 from omp_ros.node import OmpNode
 from omp_ros.runner import run
+from rclpy.duration import Duration
 from sensor_msgs.msg import Imu, JointState
 
 # [s] wall: realtime, how long a camera frame waits for its period's other inputs
@@ -68,6 +72,8 @@ INPUT_DEADLINE = 0.01
 # [m, m, rad] largest |e1|, |e2|, |e3| a camera under the platform sees
 LINE_RANGE = (1.0, 1.0, math.pi)
 KAPPA_RANGE = 1000.0  # [1/m] largest line curvature a camera sees (a 1 mm radius)
+REPORT_PERIOD = 1.0  # [s] wall: the period counts on /diagnostics, when they changed
+LAST_WORD_WAIT = 0.2  # [s] wall: at most this long for the last counts to be acknowledged
 CAMERA_INPUTS = ('line', 'heading', 'w1', 'w2', 'w3')  # what one camera-mode period needs
 
 
@@ -121,6 +127,10 @@ class MasterNode(OmpNode):
                                      self.on_odom, qos.RELIABLE)
             self.create_subscription(PathMsg, topics.PLAN, self.on_plan, qos.RELIABLE)
         self.plans_refused = 0
+        # the periods: frames (camera) or poses had, answered, answered after their period
+        self.frames = self.answered = self.late = 0
+        self.period_counts = None  # last said
+        self.steady_timer(REPORT_PERIOD, self.report_periods)
 
     def start_over(self) -> None:
         """Forget every input and period answered (at the start, and when the clock jumps)."""
@@ -130,6 +140,7 @@ class MasterNode(OmpNode):
         # realtime: (stamp, wall time) of a frame short of inputs
         self.waiting: tuple[int, float] | None = None
         self.heard = (0, math.inf)  # realtime: (stamp [ns], wall time [s]) of the latest input
+        self.newest_frame = 0  # [ns] the stamp of the newest frame or pose had
         # realtime: latest of each
         self.stamps = {'camera': None, 'compass': None, 'wheel speeds': None}
         self.wheel_stamps: dict[str, int] = {}  # realtime: latest stamp of each wheel's speed
@@ -231,6 +242,8 @@ class MasterNode(OmpNode):
             f"{', closed' if path.closed else ''}"))
 
     def _input(self, stamp: int, key: str, value, trigger: bool = False) -> None:
+        if trigger:
+            self._count_frame(stamp)
         if self._repeat(stamp) or (self.last is not None and stamp < self.last[0]):
             return
         if self.clock_step < stamp - self.get_clock().now().nanoseconds and \
@@ -322,9 +335,35 @@ class MasterNode(OmpNode):
             return True
         return False
 
+    def _count_frame(self, stamp: int) -> None:
+        if stamp > self.newest_frame:
+            self.frames, self.newest_frame = self.frames + 1, stamp
+
+    def report_periods(self, always: bool = False) -> None:
+        """
+        Say on /diagnostics how many periods got no command in time (when that changed).
+
+        A period is a frame (camera) or pose had; it missed if never answered or answered when
+        the clock was more than a period past its stamp (late).
+        """
+        counts = (self.frames, max(self.frames - self.answered + self.late, 0), self.late)
+        if counts != self.period_counts or always:
+            self.period_counts = counts
+            self.pub_diag.publish(period_report(
+                max(self.get_clock().now().nanoseconds, 1), self.get_name(), *counts))
+
+    def stop_safe(self) -> None:
+        """Say the period counts a last time, and see them arrive."""
+        self.report_periods(always=True)
+        self.pub_diag.wait_for_all_acked(Duration(seconds=LAST_WORD_WAIT))
+
     # --- outputs ----------------------------------------------------------------------------
 
     def _answer(self, stamp: int, out: MasterOutput) -> None:
+        if not self.camera_mode:
+            self._count_frame(stamp)
+        self.answered += 1
+        self.late += self.get_clock().now().nanoseconds - stamp > self.clock_step
         self.last = (stamp, out)
         self._publish(stamp, out)
         self._report(stamp, out.reason)

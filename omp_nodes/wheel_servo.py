@@ -11,23 +11,28 @@ tick after its last valid command is servo.stale_periods control periods old; ti
 encoder readings and, in realtime, a sim-time timer every 5 ms. A clock jump (back, or
 ahead by more than a period and omp_ros.msgs.CLOCK_TOLERANCE) applies 0 V at once, stamped
 with the new time, and the servo starts over as at power-up: a watchdog whose clock went
-back would otherwise never see the last command grow old.
+back would otherwise never see the last command grow old. A command after its period is
+late and dropped; the periods without a command in time are counted and said on /diagnostics
+(``<node>: periods``, its values periods, missed, late) every second they change and at the
+stop.
 """
 
 from __future__ import annotations
 
+from diagnostic_msgs.msg import DiagnosticArray
 from omp_control.errors import BadMessage
 from omp_control.parameters import read_by, SERVO_NODE
 from omp_control.servo import ServoParams, WheelServo
 from omp_ros import qos, topics
 from omp_ros.declare import declare
-from omp_ros.msgs import checked_finite, joint_state, received_stamp
+from omp_ros.msgs import checked_finite, joint_state, period_report, received_stamp
 from omp_ros.node import OmpNode
 from omp_ros.runner import run
 from rclpy.duration import Duration
 from sensor_msgs.msg import JointState
 
 WATCHDOG_PERIOD = 0.005  # [s] sim time: realtime, the watchdog's timer
+REPORT_PERIOD = 1.0  # [s] wall: the period counts on /diagnostics, when they changed
 LAST_WORD_WAIT = 0.2  # [s] wall: at most this long for the last 0 V to be acknowledged
 
 
@@ -48,6 +53,9 @@ class WheelServoNode(OmpNode):
             JointState, topics.wheel_speed(self.wheel), qos.RELIABLE)
         self.pub_voltage = self.create_publisher(
             JointState, topics.wheel_voltage(self.wheel), qos.RELIABLE)
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
+        self.reported = None  # the period counts last said
+        self.steady_timer(REPORT_PERIOD, self.report_periods)
         self.create_subscription(JointState, topics.ENCODERS, self.on_encoders, qos.RELIABLE)
         self.create_subscription(JointState, topics.COMMANDS, self.on_command, qos.RELIABLE)
         if p['run.mode'] == 'realtime':
@@ -95,14 +103,25 @@ class WheelServoNode(OmpNode):
         self.publish_voltage(stamp, voltage)
         self.last_command_stamp = max(self.last_command_stamp, stamp)
 
+    def report_periods(self, always: bool = False) -> None:
+        """Say on /diagnostics how many periods got no command in time (when that changed)."""
+        s = self.servo
+        counts = (s.periods, s.missed, s.late)
+        if counts != self.reported or always:
+            self.reported = counts
+            self.pub_diag.publish(period_report(
+                max(self.last_command_stamp, 1), self.get_name(), *counts))
+
     def publish_voltage(self, stamp: int, voltage: float) -> None:
         self.pub_voltage.publish(joint_state(stamp, (self.joint,), effort=(voltage,)))
 
     def stop_safe(self) -> None:
         """Apply 0 V (a last message stamped just after the last command), and see it arrive."""
         self.publish_voltage(self.last_command_stamp + 1, 0.0)
+        self.report_periods(always=True)
         # the process ends next: wait until the plant and the recorder have the 0 V
         self.pub_voltage.wait_for_all_acked(Duration(seconds=LAST_WORD_WAIT))
+        self.pub_diag.wait_for_all_acked(Duration(seconds=LAST_WORD_WAIT))
 
 
 def main(args=None):

@@ -17,7 +17,7 @@ import math
 from typing import Sequence
 
 from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Quaternion, Vector3Stamped
 from nav_msgs.msg import Odometry
 import numpy as np
@@ -36,6 +36,7 @@ MAX_IMAGE_PIXELS = 4096 * 4096
 UNIT_TOLERANCE = 1e-3  # [1] on |q|^2 of a received quaternion
 # [s] a message stamped further than this from the receiver's clock is dropped
 CLOCK_TOLERANCE = 1.0
+PERIODS_STATUS = 'periods'  # a node's status name on /diagnostics ends so: its period counts
 
 
 def stamp_ns(stamp: Time) -> int:
@@ -217,14 +218,29 @@ def checked_yaw(x: float, y: float, z: float, w: float) -> float:
     return quaternion_to_yaw(x, y, z, w)
 
 
-def diagnostic(stamp: int, name: str, ok: bool, message: str) -> DiagnosticArray:
-    """Return a DiagnosticArray with one status: OK, or WARN with the cause."""
+def diagnostic(stamp: int, name: str, ok: bool, message: str,
+               values: dict | None = None) -> DiagnosticArray:
+    """Return a DiagnosticArray with one status: OK, or WARN with the cause; ``values``: keys."""
     array = DiagnosticArray()
     array.header.stamp = to_stamp(stamp)
     level = DiagnosticStatus.OK if ok else DiagnosticStatus.WARN
-    array.status = [
-        DiagnosticStatus(level=level, name=name, message=message, hardware_id='omp_backstepping')]
+    pairs = [KeyValue(key=k, value=str(v)) for k, v in (values or {}).items()]
+    array.status = [DiagnosticStatus(level=level, name=name, message=message,
+                                     hardware_id='omp_backstepping', values=pairs)]
     return array
+
+
+def period_report(stamp: int, node: str, periods: int, missed: int, late: int):
+    """
+    Return a node's word on its control periods: how many got no command in time, how many late.
+
+    The status ``<node>: periods`` with the values periods, missed and late (omp_ros.supervisor
+    reads them into the run's summary).
+    """
+    return diagnostic(
+        stamp, f'{node}: {PERIODS_STATUS}', missed == 0,
+        f'{missed} of {periods} periods without a command in time ({late} came late)',
+        {'periods': periods, 'missed': missed, 'late': late})
 
 
 # --- builders ---------------------------------------------------------------------------------

@@ -25,7 +25,9 @@ recording (a full disk) is kept in ``recording_stopped``. ``outages`` are the sp
 did not come (a link to the platform down): in realtime a /clock that comes back more than
 OUTAGE_PERIODS periods ahead of the one before (the plant ran on meanwhile; a plant that fell
 behind catches up /clock by /clock), in lockstep a wait of more than run.resend_timeout (the
-plant had to send a frame again).
+plant had to send a frame again). ``periods`` holds each node's latest word on its control
+periods (``<node>: periods``: how many got no command in time, how many late); the run's end
+waits up to LAST_WORDS for those the master and the servos say as they stop.
 """
 
 from __future__ import annotations
@@ -43,7 +45,7 @@ from nav_msgs.msg import Odometry
 from omp_control.config import SimConfig, write_parameters
 from omp_control.errors import ConfigError
 from omp_ros import qos, topics
-from omp_ros.msgs import stamp_ns
+from omp_ros.msgs import PERIODS_STATUS, stamp_ns
 from omp_ros.private import PrivateNode
 from omp_ros.processes import (executable, GRACE, ManagedProcess, node_env, reserve_domain_id)
 from rcl_interfaces.srv import GetParameters
@@ -54,6 +56,7 @@ from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 
 END_WAIT = 5.0  # [s] wall: how long the end waits for the last period's frame and answer
+LAST_WORDS = 0.3  # [s] wall: how long the stop waits for the nodes' last period counts
 OUTAGE_PERIODS = 2  # [1] realtime: /clock missing for longer than this many periods: an outage
 
 
@@ -78,6 +81,50 @@ def graph_nodes(record: bool) -> list[NodeSpec]:
         nodes.append(NodeSpec('bag_recorder', 'bag_recorder'))
     nodes.append(NodeSpec('plant_sim', 'plant_sim'))
     return nodes
+
+
+#: the nodes --realtime-priority runs under SCHED_FIFO: the control loop's
+REALTIME_NODES = ('backstepping_master', 'wheel_servo_1', 'wheel_servo_2', 'wheel_servo_3')
+
+
+def schedule(pid: int, priority: int | None, cpus: frozenset[int] | None) -> None:
+    """
+    Run every thread of process ``pid`` under SCHED_FIFO at ``priority``, on ``cpus``.
+
+    None leaves that as it is. Threads started later inherit it from the thread that starts
+    them (a node's are started once rclpy is imported, long after this).
+    """
+    if priority is None and cpus is None:
+        return
+    try:
+        threads = [int(t) for t in os.listdir(f'/proc/{pid}/task')]
+    except FileNotFoundError:
+        return  # already gone: check_processes says so
+    for tid in threads:
+        try:
+            if priority is not None:
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+            if cpus is not None:
+                os.sched_setaffinity(tid, cpus)
+        except ProcessLookupError:
+            pass  # a thread that ended meanwhile
+
+
+def check_scheduling(priority: int | None, cpus: frozenset[int] | None) -> None:
+    """Raise ConfigError (naming omp-launch's option) if this machine cannot run nodes so."""
+    if cpus is not None:
+        here = os.sched_getaffinity(0)
+        if not cpus <= here:
+            raise ConfigError('--cpus', f'CPU {min(cpus - here)} is not one this process may '
+                                        f'run on ({", ".join(map(str, sorted(here)))})')
+    if priority is not None:
+        policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        except PermissionError:
+            raise ConfigError('--realtime-priority', 'SCHED_FIFO is not permitted here (it '
+                                                     'needs root or CAP_SYS_NICE)') from None
+        os.sched_setscheduler(0, policy, param)
 
 
 #: Shut down in this order: stop the world first, the recorder last so that it keeps all.
@@ -179,6 +226,10 @@ class GraphRun:
     # node -> {event: wall seconds since the run began}: spawn, ready (matched), first output,
     # stop (sent SIGINT), exit; and under 'graph': plant started, end reached (TIMELINE)
     events: dict[str, dict[str, float]] = field(default_factory=dict)
+    # the CPU: SCHED_FIFO at this priority for the master and the servos (None: the default
+    # scheduling), and the CPUs every node runs on (None: any)
+    priority: int | None = None
+    cpus: frozenset[int] | None = None
 
     def __post_init__(self):
         self._lock_socket = None
@@ -205,6 +256,8 @@ class GraphRun:
         self.silent_ns = self.cfg.params['run.silent_periods'] * self.period_ns
         self.last_output: dict[str, int | None] = {}  # node -> its latest output's stamp [ns]
         self.gaps: list[tuple[str, int, int]] = []  # (node, from, to) [ns], each too long
+        # node -> its latest period counts: periods, missed (no command in time), late
+        self.periods: dict[str, dict[str, int]] = {}
         # (s of the run, the recorder's message) once it stopped recording before the end
         self.recording_stopped: tuple[float, str] | None = None
         self.node.create_subscription(
@@ -229,6 +282,13 @@ class GraphRun:
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
+            node, _, what = status.name.partition(': ')
+            if what == PERIODS_STATUS:
+                values = {v.key: v.value for v in status.values}
+                try:
+                    self.periods[node] = {k: int(values[k]) for k in ('periods', 'missed', 'late')}
+                except (KeyError, ValueError):
+                    pass  # not a word of this graph's nodes
             if (status.name == topics.BAG_STATUS and status.level != DiagnosticStatus.OK
                     and self.recording_stopped is None):
                 at = (stamp_ns(msg.header.stamp) - self.start_ns) * 1e-9
@@ -290,6 +350,8 @@ class GraphRun:
             log = self.log_dir / f'{spec.name}.log' if self.log_dir else None
             self.processes[spec.name] = ManagedProcess(spec.name, argv, env, log)
             self._event(spec.name, 'spawn')
+            schedule(self.processes[spec.name].proc.pid,
+                     self.priority if spec.name in REALTIME_NODES else None, self.cpus)
         self.wait_connected(connect_timeout)
         self.wait_matched(connect_timeout)
         if 'plant_sim' not in self.processes:
@@ -433,6 +495,7 @@ class GraphRun:
                 self._event(name, 'stop')
                 self.exit_codes[name] = proc.stop(grace)
                 self._event(name, 'exit')
+        self.ros.spin_until(lambda: False, LAST_WORDS)  # their last words on /diagnostics
         self.ros.close()
         if self._lock_socket is not None:
             self._lock_socket.close()

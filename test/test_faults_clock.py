@@ -151,11 +151,16 @@ def test_a_master_on_a_clock_gone_back_says_so_and_commands_on_the_new_time(
     assert any(e != 0.0 for e in cmds[-1].effort)  # driving
     t1 = 4 * S  # the replay restarted
     clock.publish(Clock(clock=to_stamp(t1)))
-    wait_until(lambda: any(d.status[0].level == DiagnosticStatus.WARN for d in diags), 10,
-               'the jump on /diagnostics')
-    warn = next(d.status[0] for d in diags if d.status[0].level == DiagnosticStatus.WARN)
-    assert warn.message == 'stopped: clock jumped back 16.000 s, started over'
+
+    def said():  # the master's word on its commands (a stale input may come before the jump)
+        return [d.status[0] for d in diags
+                if d.status[0].name == 'backstepping_master: commands']
+
+    wait_until(lambda: any('clock' in d.message for d in said()), 10, 'the jump on /diagnostics')
+    jump = next(d for d in said() if 'clock' in d.message)
+    assert jump.level == DiagnosticStatus.WARN
+    assert jump.message == 'stopped: clock jumped back 16.000 s, started over'
     period(t1 + T)  # not frozen by the old time's last period
     new = [c for c in cmds if stamp_ns(c.header.stamp) == t1 + T]
     assert all(math.isfinite(e) for e in new[0].effort) and any(new[0].effort)
-    assert diags[-1].status[0].message == 'driving'
+    wait_until(lambda: said()[-1].message == 'driving', 5, 'driving again')

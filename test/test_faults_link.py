@@ -19,6 +19,7 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import Vector3Stamped
 from helpers import EXPERIMENT, PAPER, REPO
 from nav_msgs.msg import Odometry
 import numpy as np
@@ -40,6 +41,7 @@ PERIOD = CFG.period  # [s] 75 ms
 STALE = CFG.params['servo.stale_periods'] * PERIOD  # [s] the servos' watchdog
 S = 1e9  # [ns] a second
 RECOVERY = 2.0  # [s] wall: longest the link's return takes DDS to carry messages again
+FOLLOWING = 0.005  # [m] |e_x|, |e_y| the master measures once it follows the line again
 SLACK = 0.1  # [s] wall: how much shorter than scheduled an outage may look (the commands' pace)
 
 pytestmark = [
@@ -161,23 +163,30 @@ def check_run(tmp_path: Path, outages: list[tuple[float, float]]) -> dict:
                            capture_output=True, text=True, cwd=REPO).stdout
     assert f'Gaps:              {len(gaps)}, no message' in shown
     # after the last outage, it follows the line again, its commands within the supply
+    # following the line again: the master's e_p over the last 2 s
+    e_p = [(stamp_ns(m.header.stamp), m.vector.x, m.vector.y)
+           for _, m in messages(base, topics.E_P, Vector3Stamped)]
+    end = e_p[-1][0]
+    late = [max(abs(x), abs(y)) for t, x, y in e_p if t > end - 2 * S]
+    assert late and max(late) < FOLLOWING, max(late)
     volts = [(stamp_ns(m.header.stamp), m.effort)
              for _, m in messages(base, topics.COMMANDS, JointState)]
     assert all(abs(e) <= CFG.u_max for _, u in volts for e in u)
     steps = np.abs(np.diff(np.array([u for _, u in volts]), axis=0)).max(axis=1)
     return {'longest_hold_s': longest_hold, 'outages': listed, 'gaps_s': gaps,
             'wheel_speed_1s_after_cut_rad_s': max(coasting, default=None),
-            'largest_command_step_V': float(steps.max())}
+            'largest_command_step_V': float(steps.max()), 'late_error_m': max(late)}
 
 
-def test_a_10_s_outage_stops_the_platform_and_the_graph_follows_again(tmp_path):
-    with split_run(tmp_path, duration=20.0) as (platform, started):
+@pytest.mark.parametrize('down', [0.5, 2.0, 10.0])
+def test_an_outage_stops_the_platform_and_the_graph_follows_again(tmp_path, down):
+    with split_run(tmp_path, duration=10.0 + down) as (platform, started):
         started()
         time.sleep(3.0)
         link(platform, 'down')
-        time.sleep(10.0)
+        time.sleep(down)
         link(platform, 'up')
-    figures = check_run(tmp_path, [(3.0, 10.0)])
+    figures = check_run(tmp_path, [(3.0, down)])
     print(json.dumps(figures))
 
 
