@@ -42,6 +42,7 @@ STALE = CFG.params['servo.stale_periods'] * PERIOD  # [s] the servos' watchdog
 S = 1e9  # [ns] a second
 RECOVERY = 2.0  # [s] wall: longest the link's return takes DDS to carry messages again
 FOLLOWING = 0.005  # [m] |e_x|, |e_y| the master measures once it follows the line again
+RESUME_STEP = 1.0  # [V] the largest change of a wheel's command from a period to the next, back
 SLACK = 0.1  # [s] wall: how much shorter than scheduled an outage may look (the commands' pace)
 
 pytestmark = [
@@ -175,10 +176,16 @@ def check_run(tmp_path: Path, outages: list[tuple[float, float]]) -> dict:
     volts = [(stamp_ns(m.header.stamp), m.effort)
              for _, m in messages(base, topics.COMMANDS, JointState)]
     assert all(abs(e) <= CFG.u_max for _, u in volts for e in u)
+    volts.sort()
     steps = np.abs(np.diff(np.array([u for _, u in volts]), axis=0)).max(axis=1)
+    # no jump on the return: the steps of the 3 s after the longest wait for commands
+    back = int(np.argmax(np.diff([t for t, _ in volts])))
+    resumed = float(steps[back:back + round(3.0 / PERIOD)].max())
+    assert resumed <= RESUME_STEP, resumed
     return {'longest_hold_s': longest_hold, 'outages': listed, 'gaps_s': gaps,
             'wheel_speed_1s_after_cut_rad_s': max(coasting, default=None),
-            'largest_command_step_V': float(steps.max()), 'late_error_m': max(late)}
+            'largest_command_step_V': float(steps.max()), 'resumed_step_V': resumed,
+            'start_step_V': float(steps[:round(3.0 / PERIOD)].max()), 'late_error_m': max(late)}
 
 
 @pytest.mark.parametrize('down', [0.5, 2.0, 10.0])
