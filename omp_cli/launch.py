@@ -4,7 +4,7 @@ r"""
     omp-launch --config config/paper_circle.yaml --config config/paper_experiment.yaml \
         [--duration S] [--mode lockstep|realtime] [--rate X] [--record DIR | --no-record]
         [--seed N] [--compression none|lz4|zstd] [--split-size B] [--split-duration S]
-        [--composed] [--timeline]
+        [--composed] [--timeline] [--realtime-priority N] [--cpus LIST]
         [--nodes NAME,... --domain N [--discovery subnet] [--peers ADDR;ADDR]
         [--recorded-elsewhere]]
 
@@ -15,7 +15,12 @@ and SIGKILL after a grace time), finalises the bag, writes DIR/summary.json (the
 omp-sim, from the recorded ground truth), DIR/trajectory.csv and the figures, and prints a
 summary beside the paper's figures. Exit status: 0; 2 for a bad configuration; 1 if a node
 failed, or published nothing for more than run.silent_periods periods (named on stderr), or
-the platform had to stop and never drove again (the run folder is written all the same);
+the platform had to stop and never drove again, or the recorder stopped before the end (a
+disk below bag.min_free: the graph runs on to the end, the bag holds the run up to the stop;
+the run folder is written all the same). Each outage (no /clock for a while: the link to the
+platform down) is a line on stderr and an entry of the summary's ``outages``; the silences
+it makes fail the run. The master and each servo count the periods that got no command in
+time (late or never: the summary's ``periods``, a line on stderr when some did);
 130 if interrupted (Ctrl-C, SIGINT): the nodes are stopped as at the end, and the folder gets
 what ran (params.yaml, the finalised bag, the trajectory so far and a summary.json saying
 ``interrupted``), so that omp-plot and omp-report read it as any other run.
@@ -55,7 +60,8 @@ from omp_control.config import read_parameters, write_parameters
 from omp_control.errors import ConfigError
 from omp_ros.processes import discovery_env, DISCOVERY_RANGES
 from omp_ros.recorded import trajectory_from_bag
-from omp_ros.supervisor import check_imu, graph_nodes, GraphRun, NodeFailed, TIMELINE
+from omp_ros.supervisor import (
+    check_imu, check_scheduling, graph_nodes, GraphRun, NodeFailed, TIMELINE)
 from omp_sim.components import graph_config
 
 
@@ -91,6 +97,11 @@ def parser() -> Parser:
         '--recorded-elsewhere', action='store_true',
         help="a graph across machines: another machine's omp-launch runs the recorder; wait "
              'for it')
+    parser.add_argument('--realtime-priority', type=fifo_priority, metavar='N',
+                        help='run the master and the servos under SCHED_FIFO at priority N '
+                             '(1 to 99; root or CAP_SYS_NICE)')
+    parser.add_argument('--cpus', type=cpu_list, metavar='LIST',
+                        help='run every node on these CPUs only (affinity: 0,1 or 0-1)')
     split = parser.add_argument_group('a graph across machines')
     split.add_argument(
         '--nodes', type=node_list, metavar='NAME,...',
@@ -146,6 +157,33 @@ def whole_bytes(text: str) -> int:
     return value
 
 
+def fifo_priority(text: str) -> int:
+    """Return --realtime-priority, a SCHED_FIFO priority."""
+    low, high = os.sched_get_priority_min(os.SCHED_FIFO), os.sched_get_priority_max(os.SCHED_FIFO)
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'must be a whole number, got {text!r}') from None
+    if not low <= value <= high:
+        raise argparse.ArgumentTypeError(f'must be {low} to {high}, got {value}')
+    return value
+
+
+def cpu_list(text: str) -> frozenset[int]:
+    """Return --cpus, CPU numbers and ranges separated by commas (0,2-3), as a set."""
+    cpus = set()
+    try:
+        for part in filter(None, (p.strip() for p in text.split(','))):
+            first, _, last = part.partition('-')
+            cpus.update(range(int(first), int(last or first) + 1))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'CPU numbers or ranges like 0,2-3, got {text!r}') \
+            from None
+    if not cpus or min(cpus) < 0:
+        raise argparse.ArgumentTypeError(f'CPU numbers or ranges like 0,2-3, got {text!r}')
+    return frozenset(cpus)
+
+
 def domain_id(text: str) -> int:
     """Return --domain as a ROS_DOMAIN_ID (0 to 101, the ids Fast DDS's ports allow)."""
     try:
@@ -199,6 +237,7 @@ def run_launch(args) -> int:
         if problem:
             raise ConfigError('--split-size' if args.split_size is not None else 'bag.max_size',
                               f'{problem}, got {cfg.params["bag.max_size"]}')
+        check_scheduling(args.realtime_priority, args.cpus)
         run_dir = None
         if not (args.no_record or args.recorded_elsewhere):
             run_dir = Path(args.record or f'runs/{time.strftime("%Y%m%d-%H%M%S")}')
@@ -215,7 +254,8 @@ def run_launch(args) -> int:
                    bag_folder=(run_dir / 'bag').resolve() if run_dir else None,
                    log_dir=run_dir / 'logs' if run_dir else None, domain=args.domain,
                    nodes=args.nodes, discovery=discovery, composed=args.composed,
-                   recorded=run_dir is not None or args.recorded_elsewhere)
+                   recorded=run_dir is not None or args.recorded_elsewhere,
+                   priority=args.realtime_priority, cpus=args.cpus)
     failure = refused = None
     interrupted = False
     wall0 = time.monotonic()
@@ -260,17 +300,31 @@ def run_launch(args) -> int:
           f"(real-time factor {cfg.duration / wall:.1f}), {cfg.params['run.mode']}, "
           f"error source {cfg.params['master.error_source']}")
     silences = run.silences
+    for outage in run.outages:
+        print(f'omp-launch: outage: {outage}', file=sys.stderr)
+    for node, counts in run.periods.items():
+        if counts['missed']:
+            print(f"omp-launch: {node}: {counts['missed']} of {counts['periods']} periods "
+                  f"without a command in time ({counts['late']} came late)", file=sys.stderr)
     for silence in silences:
         print(f'omp-launch: error: {silence}', file=sys.stderr)
     if run_dir is None:
         return EXIT_FAILED if silences else 0
     result = trajectory_from_bag(run_dir / 'bag', cfg)
     summary = summary_of(result, cfg, info, silences)
-    lost = lost_periods(result, cfg)
-    if lost:
-        summary['lost_periods'] = lost
-        summary['failed'] = lost
-        print(f'omp-launch: error: {lost}', file=sys.stderr)
+    summary['outages'] = [{'from_s': o.start, 'length_s': o.length} for o in run.outages]
+    summary['periods'] = run.periods
+    if run.recording_stopped is not None:  # a full disk: the graph ran on, the bag ends early
+        at, reason = run.recording_stopped
+        summary['recording_stopped'] = {'at_s': at, 'reason': reason}
+        summary['failed'] = f'the bag ends at {at:.3f} s of the run: {reason}'
+        print(f"omp-launch: error: {summary['failed']}", file=sys.stderr)
+    else:
+        lost = lost_periods(result, cfg, bool(run.outages))
+        if lost:
+            summary['lost_periods'] = lost
+            summary['failed'] = lost
+            print(f'omp-launch: error: {lost}', file=sys.stderr)
     write_run(run_dir, result, summary, cfg.params)
     print(format_summary(summary, cfg))
     print(f'wrote {run_dir}/ (bag, params.yaml, summary.json, trajectory.csv, figures, logs)')
@@ -287,18 +341,21 @@ def format_timeline(timeline: dict[str, dict[str, float]]) -> str:
     return '\n'.join(lines)
 
 
-def lost_periods(result, cfg) -> str:
+def lost_periods(result, cfg, outages: bool = False) -> str:
     """
     Say how many of the run's periods the bag lacks ('' if none): what a recorder lost.
 
     Every period from t = 0 to the end has its ground truth in the bag of a whole run; a
-    recorder that falls behind the graph drops messages, and the run fails saying so.
+    recorder that falls behind the graph drops messages, and so does a link that goes down
+    (``outages``: the run had some), and the run fails saying so.
     """
     missing = cfg.periods - len(result.t)
     if missing <= 0:
         return ''
+    why = ('the link to the platform was down' if outages
+           else 'bag_recorder fell behind the graph')
     return (f"the bag lost {missing} of the run's {cfg.periods} periods (its ground truth "
-            f'holds {len(result.t)}): bag_recorder fell behind the graph')
+            f'holds {len(result.t)}): {why}')
 
 
 def finish_interrupted(run_dir: Path | None, cfg, info: dict, at: float, silences) -> int:

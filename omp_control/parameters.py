@@ -681,7 +681,7 @@ RUN = _read_by((), (
     _i('run.markers_every', '1', 'plant_sim publishes /markers (the 3D view) with every this '
        'many-th frame (0: never)', 0, 10**6, default=1),
 ), seed=(MASTER_NODE, PLANT_NODE, COMPASS_NODE, SIM),
-   mode=(MASTER_NODE, PLANT_NODE, SERVO_NODE, LAUNCH), rate=(PLANT_NODE, LAUNCH),
+   mode=(MASTER_NODE, PLANT_NODE, SERVO_NODE, LAUNCH), rate=(MASTER_NODE, PLANT_NODE, LAUNCH),
    clock_start=(MASTER_NODE, PLANT_NODE, LAUNCH, SIM), clock_period=(PLANT_NODE,),
    autostart=(PLANT_NODE,), resend_timeout=(PLANT_NODE,), silent_periods=(LAUNCH,),
    markers_every=(PLANT_NODE,))

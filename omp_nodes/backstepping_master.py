@@ -23,16 +23,23 @@ or reached /cmd_vel (geometry_msgs/TwistStamped in base_link: alpha of eq 12, or
 voltages reach over the period; zero while stopped), and its internals /master/e_p, /master/e_b
 (the law's velocity error), /master/lyapunov (V1, V2: for backstepping the Lyapunov functions
 of eqs 14 and 16, for the other laws a measure of the errors) and, in camera mode,
-/master/arc_length (its along-track estimate; geometry_msgs/Vector3Stamped).
+/master/arc_length (its along-track estimate; geometry_msgs/Vector3Stamped). On /diagnostics
+(``backstepping_master: periods``) every second they change and at the stop: the periods
+(frames or poses) had, how many got no command in time (never answered, or answered more than
+a period after their stamp: late).
 
 Line lost: a controlled stop after master.line_lost_frames frames (braking to rest within the
 supply, then 0 V: omp_control.stop), back with hysteresis (omp_control.master). Realtime: a
 controlled stop while the camera, the compass or a wheel speed is older than
 master.stale_periods periods (on the model's prediction of the wheel speeds when those are
-stale), back on fresh data. Each stop and resumption is reported on /diagnostics naming the
-cause. Inputs stamped for a period already answered get the same answer again. Malformed,
-non-finite or implausible inputs are counted and dropped: a line further than LINE_RANGE, an
-orientation that is no unit quaternion, a stamp that is no time or more than
+stale), back on fresh data; said on /diagnostics by the wall time too when nothing comes at
+all, /clock included (a link to the platform down). Each stop and resumption is reported on
+/diagnostics naming the cause. Inputs stamped for a period already answered get the same
+answer again. A clock jump (back, or ahead by more than a period and CLOCK_TOLERANCE) starts
+everything that depends on time over (the synchroniser, the stale watch, the line watch, the
+brake, the along-track estimate: omp_control.master restart), said on /diagnostics.
+Malformed, non-finite or implausible inputs are counted and dropped: a line further than
+LINE_RANGE, an orientation that is no unit quaternion, a stamp that is no time or more than
 omp_ros.msgs.CLOCK_TOLERANCE off the clock.
 
 A lifecycle (managed) node: with master.managed it drives only once configured and activated
@@ -61,10 +68,11 @@ from omp_control.sync import ExactTimeSync
 from omp_ros import qos, topics
 from omp_ros.declare import declare
 from omp_ros.msgs import (
-    checked_finite, checked_yaw, diagnostic, joint_state, odometry_state, received_stamp,
-    to_stamp, vector3_stamped)
+    checked_finite, checked_yaw, diagnostic, joint_state, odometry_state, period_report,
+    received_stamp, to_stamp, vector3_stamped)
 from omp_ros.node import OmpNode
 from omp_ros.runner import run
+from rclpy.duration import Duration
 from rclpy.lifecycle import LifecycleNodeMixin, LifecycleState, TransitionCallbackReturn
 from sensor_msgs.msg import Imu, JointState
 
@@ -73,6 +81,8 @@ INPUT_DEADLINE = 0.01
 # [m, m, rad] largest |e1|, |e2|, |e3| a camera under the platform sees
 LINE_RANGE = (1.0, 1.0, math.pi)
 KAPPA_RANGE = 1000.0  # [1/m] largest line curvature a camera sees (a 1 mm radius)
+REPORT_PERIOD = 1.0  # [s] wall: the period counts on /diagnostics, when they changed
+LAST_WORD_WAIT = 0.2  # [s] wall: at most this long for the last counts to be acknowledged
 CAMERA_INPUTS = ('line', 'heading', 'w1', 'w2', 'w3')  # what one camera-mode period needs
 INACTIVE = 'not active'  # the stop's reason while the lifecycle node is not active
 
@@ -96,12 +106,8 @@ class MasterNode(LifecycleNodeMixin, OmpNode):
         self.clock_start = round(self.cfg.params['run.clock_start'] * 1e9)
         self.stale_ns = self.cfg.params['master.stale_periods'] * round(self.cfg.period * 1e9)
         camera_curvature = self.core.curvature_source != 'path'
-        self.sync = ExactTimeSync(CAMERA_INPUTS + (('kappa',) if camera_curvature else ()),
-                                  max_age=self.stale_ns)
-        self.last: tuple[int, MasterOutput] | None = None  # the last period answered
-        self.latest = {}  # realtime: the latest heading and speeds
-        # realtime: (stamp, wall time) of a frame short of inputs
-        self.waiting: tuple[int, float] | None = None
+        self.sync_keys = CAMERA_INPUTS + (('kappa',) if camera_curvature else ())
+        self.clock_step = round(self.cfg.period * 1e9)  # lockstep: /clock every period
         self.pub_cmd = self.create_publisher(JointState, topics.COMMANDS, qos.RELIABLE)
         if self.core.cmd_vel != 'off':
             self.pub_twist = self.create_publisher(TwistStamped, topics.CMD_VEL, qos.RELIABLE)
@@ -112,9 +118,8 @@ class MasterNode(LifecycleNodeMixin, OmpNode):
             self.pub_arc = self.create_publisher(Vector3Stamped, topics.ARC_LENGTH, qos.RELIABLE)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
         self.reported = ''  # the stop reason last reported ('' = driving)
-        # realtime: latest of each
-        self.stamps = {'camera': None, 'compass': None, 'wheel speeds': None}
-        self.wheel_stamps: dict[str, int] = {}  # realtime: latest stamp of each wheel's speed
+        self.before_jump = 0  # [ns] the time the clock last jumped back from
+        self.start_over()
         if self.camera_mode:
             self.create_subscription(Vector3Stamped, topics.LINE, self.on_line, qos.SENSOR)
             if camera_curvature:
@@ -125,14 +130,53 @@ class MasterNode(LifecycleNodeMixin, OmpNode):
             if not self.lockstep:
                 self.steady_timer(0.002, self.check_deadline)
                 self.create_timer(self.cfg.period, self.check_stale)  # sim time
+                # [s] wall: the stale limit, for a clock that stops with the link (check_silent)
+                self.stale_wall = self.stale_ns * 1e-9 / self.cfg.params['run.rate']
+                self.steady_timer(self.cfg.period / self.cfg.params['run.rate'],
+                                  self.check_silent)
         else:
             self.create_subscription(Odometry, topics.pose_input(self.core.error_source),
                                      self.on_odom, qos.RELIABLE)
             self.create_subscription(PathMsg, topics.PLAN, self.on_plan, qos.RELIABLE)
         self.plans_refused = 0
+        # the periods: frames (camera) or poses had, answered, answered after their period
+        self.frames = self.answered = self.late = 0
+        self.period_counts = None  # last said
+        self.steady_timer(REPORT_PERIOD, self.report_periods)
         if not self.cfg.params['master.managed']:
             self.trigger_configure()
             self.trigger_activate()
+
+    def start_over(self) -> None:
+        """Forget every input and period answered (at the start, and when the clock jumps)."""
+        self.sync = ExactTimeSync(self.sync_keys, max_age=self.stale_ns)
+        self.last: tuple[int, MasterOutput] | None = None  # the last period answered
+        self.latest = {}  # realtime: the latest heading and speeds
+        # realtime: (stamp, wall time) of a frame short of inputs
+        self.waiting: tuple[int, float] | None = None
+        self.heard = (0, math.inf)  # realtime: (stamp [ns], wall time [s]) of the latest input
+        self.newest_frame = 0  # [ns] the stamp of the newest frame or pose had
+        # realtime: latest of each
+        self.stamps = {'camera': None, 'compass': None, 'wheel speeds': None}
+        self.wheel_stamps: dict[str, int] = {}  # realtime: latest stamp of each wheel's speed
+
+    def on_time_jump(self, before: int, after: int) -> None:
+        """
+        Start over on the new time: no input, period or estimate of the old one is used again.
+
+        Said on /diagnostics; the servos have applied 0 V on the jump, and the master commands
+        again on the first period whose inputs are all of the new time.
+        """
+        back = after < before
+        if back:
+            self.before_jump = max(self.before_jump, before)
+        self.start_over()
+        self.core.restart(back)
+        self.reported = 'clock jumped'
+        self.pub_diag.publish(diagnostic(
+            after, 'backstepping_master: commands', False,
+            f'stopped: clock jumped {"back" if back else "ahead"} '
+            f'{abs(after - before) * 1e-9:.3f} s, started over'))
 
     # --- lifecycle --------------------------------------------------------------------------
 
@@ -229,10 +273,17 @@ class MasterNode(LifecycleNodeMixin, OmpNode):
             f"{', closed' if path.closed else ''}"))
 
     def _input(self, stamp: int, key: str, value, trigger: bool = False) -> None:
+        if trigger:
+            self._count_frame(stamp)
         if self._repeat(stamp) or (self.last is not None and stamp < self.last[0]):
             return
+        if self.clock_step < stamp - self.get_clock().now().nanoseconds and \
+                stamp <= self.before_jump:
+            # of the time before the clock went back: answering it would hold the new time off
+            return self.drop(key, BadMessage('stamped before the clock went back'))
         if key not in ('line', 'kappa'):
             self.latest[key] = value
+        self.heard = (max(stamp, self.heard[0]), time.monotonic())
         if key in ('line', 'heading'):
             self.stamps['camera' if key == 'line' else 'compass'] = stamp
         else:  # the wheel speeds are as old as the oldest wheel's (a dead servo's goes stale)
@@ -258,6 +309,24 @@ class MasterNode(LifecycleNodeMixin, OmpNode):
             speeds = tuple(self.latest[f'w{i}'] for i in (1, 2, 3)) if fresh else None
             self._publish(now, self.core.stopped(f'{cause} stale', speeds))
             self._report(now, f'{cause} stale')
+
+    def check_silent(self) -> None:
+        """
+        Realtime: say a stale input on /diagnostics while nothing comes at all, not even /clock.
+
+        A link to the platform gone down takes the sensors and the clock with it: sim time
+        stands still here and check_stale never sees an input grow old. The platform's servos
+        stop it on their own watchdogs; this says so, with the inputs' ages carried on by the
+        wall time since the latest came.
+        """
+        stamp, wall = self.heard
+        age = time.monotonic() - wall
+        if self.last is None or age < self.stale_wall:
+            return
+        now = stamp + round(age * self.cfg.params['run.rate'] * 1e9)
+        cause = stale_input(now, self.stamps, self.stale_ns)
+        if cause is not None:
+            self._report(max(now, self.get_clock().now().nanoseconds), f'{cause} stale')
 
     def check_deadline(self) -> None:
         """
@@ -299,9 +368,35 @@ class MasterNode(LifecycleNodeMixin, OmpNode):
             return True
         return False
 
+    def _count_frame(self, stamp: int) -> None:
+        if stamp > self.newest_frame:
+            self.frames, self.newest_frame = self.frames + 1, stamp
+
+    def report_periods(self, always: bool = False) -> None:
+        """
+        Say on /diagnostics how many periods got no command in time (when that changed).
+
+        A period is a frame (camera) or pose had; it missed if never answered or answered when
+        the clock was more than a period past its stamp (late).
+        """
+        counts = (self.frames, max(self.frames - self.answered + self.late, 0), self.late)
+        if counts != self.period_counts or always:
+            self.period_counts = counts
+            self.pub_diag.publish(period_report(
+                max(self.get_clock().now().nanoseconds, 1), self.get_name(), *counts))
+
+    def stop_safe(self) -> None:
+        """Say the period counts a last time, and see them arrive."""
+        self.report_periods(always=True)
+        self.pub_diag.wait_for_all_acked(Duration(seconds=LAST_WORD_WAIT))
+
     # --- outputs ----------------------------------------------------------------------------
 
     def _answer(self, stamp: int, out: MasterOutput) -> None:
+        if not self.camera_mode:
+            self._count_frame(stamp)
+        self.answered += 1
+        self.late += self.get_clock().now().nanoseconds - stamp > self.clock_step
         self.last = (stamp, out)
         self._publish(stamp, out)
         self._report(stamp, out.reason)

@@ -24,7 +24,14 @@ It also listens to each node's output (``heartbeats``): a node whose output's st
 gap of more than run.silent_periods periods of sim time (from t = 0 to the end) was silent,
 and ``silences`` says which, from when to when. A run ends once the last period's frame
 (/ground_truth/odom) and the master's answer to it (/wheel_commands) have come, so that the
-last period never races the shutdown.
+last period never races the shutdown. The recorder's word on /diagnostics that it stopped
+recording (a full disk) is kept in ``recording_stopped``. ``outages`` are the spans /clock
+did not come (a link to the platform down): in realtime a /clock that comes back more than
+OUTAGE_PERIODS periods ahead of the one before (the plant ran on meanwhile; a plant that fell
+behind catches up /clock by /clock), in lockstep a wait of more than run.resend_timeout (the
+plant had to send a frame again). ``periods`` holds each node's latest word on its control
+periods (``<node>: periods``: how many got no command in time, how many late); the run's end
+waits up to LAST_WORDS for those the master and the servos say as they stop.
 """
 
 from __future__ import annotations
@@ -38,6 +45,7 @@ import sys
 import tempfile
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
@@ -45,7 +53,7 @@ from nav_msgs.msg import Odometry
 from omp_control.config import SimConfig, write_parameters
 from omp_control.errors import ConfigError
 from omp_ros import qos, topics
-from omp_ros.msgs import stamp_ns
+from omp_ros.msgs import PERIODS_STATUS, stamp_ns
 from omp_ros.private import PrivateNode
 from omp_ros.processes import (
     executable, GRACE, ManagedProcess, node_env, reserve_domain_id, stop_together)
@@ -60,6 +68,8 @@ END_WAIT = 5.0  # [s] wall: how long the end waits for the last period's frame a
 HEARTBEAT_DEPTH = 1000  # [messages] the supervisor's queue of each node's output (1 s at 1 ms)
 MASTER = 'backstepping_master'  # a lifecycle node: the run activates it, and deactivates it
 ACTIVE_POLL = 0.1  # [s] wall: how often a side without the master asks whether it is active
+LAST_WORDS = 0.3  # [s] wall: how long the stop waits for the nodes' last period counts
+OUTAGE_PERIODS = 2  # [1] realtime: /clock missing for longer than this many periods: an outage
 
 
 @dataclass(frozen=True)
@@ -108,6 +118,50 @@ def check_imu(cfg: SimConfig) -> None:
                           'publishes only then')
 
 
+#: the nodes --realtime-priority runs under SCHED_FIFO: the control loop's
+REALTIME_NODES = ('backstepping_master', 'wheel_servo_1', 'wheel_servo_2', 'wheel_servo_3')
+
+
+def schedule(pid: int, priority: int | None, cpus: frozenset[int] | None) -> None:
+    """
+    Run every thread of process ``pid`` under SCHED_FIFO at ``priority``, on ``cpus``.
+
+    None leaves that as it is. Threads started later inherit it from the thread that starts
+    them (a node's are started once rclpy is imported, long after this).
+    """
+    if priority is None and cpus is None:
+        return
+    try:
+        threads = [int(t) for t in os.listdir(f'/proc/{pid}/task')]
+    except FileNotFoundError:
+        return  # already gone: check_processes says so
+    for tid in threads:
+        try:
+            if priority is not None:
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+            if cpus is not None:
+                os.sched_setaffinity(tid, cpus)
+        except ProcessLookupError:
+            pass  # a thread that ended meanwhile
+
+
+def check_scheduling(priority: int | None, cpus: frozenset[int] | None) -> None:
+    """Raise ConfigError (naming omp-launch's option) if this machine cannot run nodes so."""
+    if cpus is not None:
+        here = os.sched_getaffinity(0)
+        if not cpus <= here:
+            raise ConfigError('--cpus', f'CPU {min(cpus - here)} is not one this process may '
+                                        f'run on ({", ".join(map(str, sorted(here)))})')
+    if priority is not None:
+        policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        except PermissionError:
+            raise ConfigError('--realtime-priority', 'SCHED_FIFO is not permitted here (it '
+                                                     'needs root or CAP_SYS_NICE)') from None
+        os.sched_setscheduler(0, policy, param)
+
+
 def expected_links(cfg: SimConfig) -> list[tuple[str, str, str]]:
     """(topic, publisher node, subscriber node) links the run needs before the plant starts."""
     links = [(topics.ENCODERS, 'plant_sim', f'wheel_servo_{i}') for i in (1, 2, 3)]
@@ -139,6 +193,17 @@ def heartbeats(cfg: SimConfig) -> dict[str, tuple[str, type, object]]:
         beats['line_detector'] = (topics.LINE, Vector3Stamped, qos.SENSOR)
         beats['compass'] = (topics.HEADING, Imu, qos.SENSOR)
     return beats
+
+
+@dataclass(frozen=True)
+class Outage:
+    """A span of wall time in which /clock did not come: the link to the clock's side down."""
+
+    start: float  # [s] of the run: the sim time of the last /clock before it
+    length: float  # [s] of wall time (realtime: the sim time /clock jumped, over run.rate)
+
+    def __str__(self) -> str:
+        return f'no /clock for {self.length:.3f} s from {self.start:.3f} s of the run'
 
 
 @dataclass(frozen=True)
@@ -199,6 +264,10 @@ class GraphRun:
     # died (noticed dead), stop (sent SIGINT), exit; and under 'graph': plant started, end
     # reached (TIMELINE)
     events: dict[str, dict[str, float]] = field(default_factory=dict)
+    # the CPU: SCHED_FIFO at this priority for the master and the servos (None: the default
+    # scheduling), and the CPUs every node runs on (None: any)
+    priority: int | None = None
+    cpus: frozenset[int] | None = None
 
     def __post_init__(self):
         self._lock_socket = None
@@ -211,6 +280,13 @@ class GraphRun:
         self.ros = PrivateNode(f'omp_launch_{os.getpid()}', self.domain)
         self.node, self.executor = self.ros.node, self.ros.executor
         self.clock_ns = 0
+        self.clock_wall: float | None = None  # [s] wall: when the latest /clock came
+        self.outages: list[Outage] = []
+        p = self.cfg.params
+        # [s] wall: /clock missing for longer is an outage
+        self.realtime = p['run.mode'] == 'realtime'
+        self.outage_wall = (OUTAGE_PERIODS * self.cfg.period / p['run.rate'] if self.realtime
+                            else p['run.resend_timeout'])
         self.node.create_subscription(Clock, topics.CLOCK, self._on_clock, QoSProfile(depth=10))
         self.start_ns = round(self.cfg.params['run.clock_start'] * 1e9)
         self.end_ns = self.start_ns + round(self.cfg.duration * 1e9)
@@ -218,6 +294,12 @@ class GraphRun:
         self.silent_ns = self.cfg.params['run.silent_periods'] * self.period_ns
         self.last_output: dict[str, int | None] = {}  # node -> its latest output's stamp [ns]
         self.gaps: list[tuple[str, int, int]] = []  # (node, from, to) [ns], each too long
+        # node -> its latest period counts: periods, missed (no command in time), late
+        self.periods: dict[str, dict[str, int]] = {}
+        # (s of the run, the recorder's message) once it stopped recording before the end
+        self.recording_stopped: tuple[float, str] | None = None
+        self.node.create_subscription(
+            DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics, qos.RELIABLE)
         for name, (topic, kind, profile) in heartbeats(self.cfg).items():
             self.last_output[name] = None
             deeper = copy.copy(profile)  # a busy machine's late spin loses no output
@@ -226,7 +308,31 @@ class GraphRun:
                 kind, topic, lambda msg, name=name: self._on_output(name, msg), deeper)
 
     def _on_clock(self, msg: Clock) -> None:
-        self.clock_ns = max(self.clock_ns, stamp_ns(msg.clock))
+        wall, stamp = time.monotonic(), stamp_ns(msg.clock)
+        if self.clock_wall is not None:
+            # realtime: the plant ran on while /clock did not come, so it comes back ahead;
+            # lockstep: the plant waited, sending its frame again
+            gap = ((stamp - self.clock_ns) * 1e-9 / self.cfg.params['run.rate']
+                   if self.realtime else wall - self.clock_wall)
+            if gap > self.outage_wall:
+                self.outages.append(
+                    Outage(max(0.0, (self.clock_ns - self.start_ns) * 1e-9), gap))
+        self.clock_wall = wall
+        self.clock_ns = max(self.clock_ns, stamp)
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            node, _, what = status.name.partition(': ')
+            if what == PERIODS_STATUS:
+                values = {v.key: v.value for v in status.values}
+                try:
+                    self.periods[node] = {k: int(values[k]) for k in ('periods', 'missed', 'late')}
+                except (KeyError, ValueError):
+                    pass  # not a word of this graph's nodes
+            if (status.name == topics.BAG_STATUS and status.level != DiagnosticStatus.OK
+                    and self.recording_stopped is None):
+                at = (stamp_ns(msg.header.stamp) - self.start_ns) * 1e-9
+                self.recording_stopped = (max(at, 0.0), status.message)
 
     def _event(self, name: str, event: str) -> None:
         """Note when ``event`` happened to ``name`` (the first time only)."""
@@ -289,6 +395,8 @@ class GraphRun:
             extra = folder if spec.name == 'bag_recorder' else []
             argv = [executable(spec.executable), '--ros-args', *params, *spec.arguments, *extra]
             self._spawn(spec.name, argv, env, [spec.name])
+            schedule(self.processes[spec.name].proc.pid,
+                     self.priority if spec.name in REALTIME_NODES else None, self.cpus)
         self.wait_connected(connect_timeout)
         self.wait_matched(connect_timeout)
         self.activate_master(connect_timeout)
@@ -478,7 +586,8 @@ class GraphRun:
 
         The master, if here and running, is deactivated first: its controlled stop. The
         processes of a stage stop together; a composed graph's one process stops its nodes so
-        itself (omp_ros.runner.run_composed), and its exit status is each of its nodes'.
+        itself (omp_ros.runner.run_composed), and its exit status is each of its nodes'. Their
+        last words on /diagnostics (the period counts) are heard for LAST_WORDS after.
         """
         master = self.process_of.get(MASTER)
         if master is not None and master.returncode is None and MASTER not in self.exit_codes:
@@ -486,8 +595,6 @@ class GraphRun:
                 self.change_master_state(Transition.TRANSITION_DEACTIVATE, grace)
             except NodeFailed:
                 pass  # it did not answer: the stop goes on
-        # this process's participant goes next: the servos' last 0 V need no ack from it
-        self.ros.close()
         stages = [list(self.process_of)] if self.composed else STOP_STAGES
         for stage in stages:
             names = [n for n in stage if n in self.process_of and n not in self.exit_codes]
@@ -498,6 +605,8 @@ class GraphRun:
             for name in names:
                 self.exit_codes[name] = codes[id(self.process_of[name])]
                 self._event(name, 'exit')
+        self.ros.spin_until(lambda: False, LAST_WORDS)  # their last words on /diagnostics
+        self.ros.close()
         if self._lock_socket is not None:
             self._lock_socket.close()
         if getattr(self, '_overrides_dir', None) is not None:
