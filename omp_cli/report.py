@@ -15,23 +15,16 @@ anew from the run's data at that cut-off); followed by every figure the run has.
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 import sys
 
 from omp_cli.api.command import command, Parser
 from omp_cli.api.figures import ALONG_TRACK, FIGURES
 from omp_cli.api.recorded_run import add_lowpass, checked_lowpass, load_run, resolve
-from omp_cli.api.run_folder import cells, format_outcome, summary_rows
+from omp_cli.api.run_folder import cells, EXPERIMENT_ROWS, format_outcome, summary_rows
 from omp_control.config import load_config
 from omp_control.errors import ConfigError
 from omp_sim.metrics import experiment_comparison, EXPERIMENT_FIGURES, LATE_FROM
-
-#: How the report shows each of the experiment's figures: its label, unit and scale
-EXPERIMENT_ROWS = dict(zip(EXPERIMENT_FIGURES, (
-    ('largest abs e_x (Fig 13)', 'mm', 1e3), ('largest abs e_y (Fig 14)', 'mm', 1e3),
-    ('largest abs e_theta (Fig 15)', 'deg', 180.0 / math.pi),
-    ('speed range (Fig 16)', 'mm/s', 1e3), ('angular speed range (Fig 17)', 'rad/s', 1.0))))
 
 
 def report(summary: dict, figures: list[str]) -> str:

@@ -71,10 +71,11 @@ def test_too_short_a_series_is_refused():
 
 def lap(tmp_path, *extra, duration='14'):
     out = tmp_path / 'run'
-    code, _, err = run(sim_main, [
+    code, printed, err = run(sim_main, [
         '--config', str(PAPER), '--config', str(EXPERIMENT), '--mode', 'components',
         '--duration', duration, '--out', str(out), *extra])
     assert code == 0, err
+    (out.parent / 'printed.txt').write_text(printed)
     return out
 
 
@@ -99,6 +100,10 @@ def test_a_camera_run_on_the_papers_case_reports_the_five_figures_raw_and_filter
     # the filter narrows what it smooths: the angular speed's range the most
     ranges = figures['angular_speed_range_rad_s']
     assert ranges['filtered'] < ranges['raw']
+    printed = (camera_run.parent / 'printed.txt').read_text()
+    assert f'raw and low-pass filtered at {CUTOFF:g} Hz' in printed
+    ratio = f"({ranges['ratio']['raw']:.2f}, {ranges['ratio']['filtered']:.2f})"
+    assert 'angular speed range (Fig 17) [rad/s]' in printed and ratio in printed
 
 
 def test_the_comparison_is_the_figures_with_and_without_the_filter():
@@ -122,6 +127,7 @@ def test_not_the_papers_case_has_no_experiment(tmp_path):
     faster.write_text('/**:\n  ros__parameters:\n    reference.v_R: 0.02\n')
     out = lap(tmp_path, '--config', str(faster), '--no-figures')
     assert json.loads((out / 'summary.json').read_text())['experiment'] is None
+    assert "experiment's figures" not in (tmp_path / 'printed.txt').read_text()
 
 
 def test_omp_report_shows_the_experiment_and_refilters_on_request(camera_run):

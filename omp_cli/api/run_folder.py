@@ -25,7 +25,7 @@ from typing import Iterator, NamedTuple
 from omp_cli.api.command import CLAIM
 from omp_control.config import build_path, SimConfig, write_parameters
 from omp_control.registry import MissingExtra
-from omp_sim.metrics import is_papers_case, PAPER, trajectory_summary
+from omp_sim.metrics import EXPERIMENT_FIGURES, is_papers_case, PAPER, trajectory_summary
 from omp_sim.trajectory import Trajectory
 
 
@@ -205,8 +205,29 @@ def format_summary(summary: dict, cfg: SimConfig) -> str:
     if not papers:
         lines.append("(not the paper's circle at its speed: nothing to set beside the paper's)")
     lines += [f'({note})' for note in summary.get('notes', [])]
+    lines += format_experiment(summary.get('experiment'))
     lines += format_outcome(summary)
     return '\n'.join(lines)
+
+
+#: How each of the paper's experimental figures shows: its label, unit and scale
+EXPERIMENT_ROWS = dict(zip(EXPERIMENT_FIGURES, (
+    ('largest abs e_x (Fig 13)', 'mm', 1e3), ('largest abs e_y (Fig 14)', 'mm', 1e3),
+    ('largest abs e_theta (Fig 15)', 'deg', 180.0 / math.pi),
+    ('speed range (Fig 16)', 'mm/s', 1e3), ('angular speed range (Fig 17)', 'rad/s', 1.0))))
+
+
+def format_experiment(experiment: dict | None) -> list[str]:
+    """Return the experiment's five figures, raw and filtered, with their ratios, a line each."""
+    if not experiment:
+        return []
+    lines = [f"the experiment's figures from {experiment['from_s']:g} s, raw and low-pass "
+             f"filtered at {experiment['lowpass_hz']:g} Hz (the ratio to the paper's):"]
+    for name, (label, unit, scale) in EXPERIMENT_ROWS.items():
+        f, what = experiment['figures'][name], f'{label} [{unit}]'
+        lines.append(f"  {what:38}{f['raw'] * scale:9.3g}{f['filtered'] * scale:9.3g}   "
+                     f"({f['ratio']['raw']:.2f}, {f['ratio']['filtered']:.2f})")
+    return lines
 
 
 def format_outcome(summary: dict) -> list[str]:
