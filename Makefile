@@ -7,7 +7,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench compare floor docs clean
+.PHONY: demo test test-all bench compare floor docs clean
 
 demo: $(STAMP)
 	tools/isolated $(PY) -m omp_cli.launch --config config/paper_circle.yaml --config config/paper_experiment.yaml \
@@ -15,6 +15,10 @@ demo: $(STAMP)
 
 # the test files spread over the cores (each file on one worker: its fixtures computed once)
 test: $(STAMP)
+	tools/isolated $(PY) -m pytest -n auto --dist loadfile -m "not long"
+
+# every test, the long graph runs' other cases too (about 20 minutes on the 2-core machine)
+test-all: $(STAMP)
 	tools/isolated $(PY) -m pytest -n auto --dist loadfile
 
 bench: $(STAMP)

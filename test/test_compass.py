@@ -423,6 +423,7 @@ def test_a_lockstep_graph_on_an_imus_heading_converges(tmp_path):
 
 @pytest.mark.nodes
 @pytest.mark.slow
+@pytest.mark.long
 def test_a_level_tilt_compensated_graph_reproduces_the_offline_components(tmp_path):
     """The compass waits for plant_sim's gravity; level, the de-rotation changes no digit."""
     from omp_sim.components import simulate_components

@@ -83,7 +83,8 @@ def stamps(bag: BagReader) -> dict[str, set[int]]:
     Return topic -> the stamps of its messages [ns].
 
     A frame the lockstep plant sent again (a busy machine's late answer) is the same frame,
-    the same stamp: what differs between runs is how many repeats, not what they hold.
+    the same stamp: what differs between runs is how many repeats, not what they hold. The
+    master's lifecycle transitions are left out (their times are not the graph's).
     """
     out = {topic: set() for topic in bag.counts()}
     for m in bag.messages():
@@ -92,6 +93,8 @@ def stamps(bag: BagReader) -> dict[str, set[int]]:
             stamp = msg.clock
         elif hasattr(msg, 'markers'):
             stamp = msg.markers[0].header.stamp
+        elif hasattr(msg, 'transition'):
+            continue  # the master's lifecycle: when it changed state, not a period's data
         else:
             stamp = msg.header.stamp
         out[m.topic].add(stamp_ns(stamp))

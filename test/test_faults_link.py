@@ -135,13 +135,16 @@ def check_run(tmp_path: Path, outages: list[tuple[float, float]]) -> dict:
     coasting = [abs(m.velocity[0]) for i in (1, 2, 3)
                 for _, m in messages(platform, topics.wheel_speed(i), JointState)
                 if cut <= stamp_ns(m.header.stamp) < commands[wait + 1]]
-    # the master said the stale inputs, and drove again
+    # the master said the stale inputs, and drove again up to the run's end (its stop after
+    # the end, deactivated while the plant stops first, says what it says then)
+    summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
+    end = round((CFG.params['run.clock_start'] + summary['run']['duration_s']) * S)
     diags = [m.status[0] for _, m in messages(base, topics.DIAGNOSTICS, DiagnosticArray)
-             if m.status[0].name == 'backstepping_master: commands']
+             if m.status[0].name == 'backstepping_master: commands'
+             and stamp_ns(m.header.stamp) < end]
     stale = [d for d in diags if d.level == DiagnosticStatus.WARN and 'stale' in d.message]
     assert stale and diags[-1].message == 'driving', [d.message for d in diags]
     # the summary lists each outage
-    summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
     listed = summary['outages']
     # the link's drops, DDS's time to carry messages again included: a drop in its own
     # outage, or drops a second apart merged into longer ones (under load the plant's sim
@@ -188,7 +191,8 @@ def check_run(tmp_path: Path, outages: list[tuple[float, float]]) -> dict:
             'start_step_V': float(steps[:round(3.0 / PERIOD)].max()), 'late_error_m': max(late)}
 
 
-@pytest.mark.parametrize('down', [0.5, 2.0, 10.0])
+@pytest.mark.parametrize('down', [
+    pytest.param(0.5, marks=pytest.mark.long), pytest.param(2.0, marks=pytest.mark.long), 10.0])
 def test_an_outage_stops_the_platform_and_the_graph_follows_again(tmp_path, down):
     with split_run(tmp_path, duration=10.0 + down) as (platform, started):
         started()
@@ -213,6 +217,7 @@ def test_a_flapping_link(tmp_path):
     print(json.dumps(figures))
 
 
+@pytest.mark.long
 def test_a_lockstep_run_across_machines_finishes_with_every_period_once_the_link_is_back(
         tmp_path):
     with split_run(tmp_path, duration=60.0, mode='lockstep') as (platform, started):
