@@ -355,6 +355,7 @@ SMALL = Board(9, 6, 0.008)  # a board of 8 mm squares, in that camera's view who
 
 @pytest.mark.nodes
 @pytest.mark.slow
+@pytest.mark.long
 def test_the_calibration_file_runs_the_graph(tmp_path):
     """
     The tilted USB camera calibrated: its file, given after the camera's, runs the graph.

@@ -396,6 +396,7 @@ def test_the_compass_process_takes_an_imu_over_dds(start_node, probe, tmp_path):
 
 @pytest.mark.nodes
 @pytest.mark.slow
+@pytest.mark.long
 def test_a_lockstep_graph_on_an_imus_heading_converges(tmp_path):
     """The paper's circle at 75 ms, the camera's line and plant_sim's IMU through the compass."""
     from omp_bag.reader import BagReader

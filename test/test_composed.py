@@ -102,9 +102,17 @@ def stamps(bag: BagReader) -> dict[str, set[int]]:
 
 
 def test_the_composed_bag_holds_what_the_separate_processes_bag_holds(composed, separate):
-    """Every topic with the same stamps, the servos' last 0 V included (their own stop)."""
+    """
+    Every topic with the same stamps, the servos' last 0 V included (their own stop).
+
+    /diagnostics aside: it says what happened when it happened (the period counts each wall
+    second they change, a stop's causes), so two runs hold the same topic, not the same times.
+    """
     bags = [BagReader(run.bag_folder) for *_, run in (composed, separate)]
     held = [stamps(bag) for bag in bags]
+    for h in held:
+        assert h.pop(topics.DIAGNOSTICS)
+    assert held[0].keys() == held[1].keys()
     assert held[0] == held[1], {t: (held[0][t] - held[1][t], held[1][t] - held[0][t])
                                 for t in held[0] if held[0][t] != held[1][t]}
     for bag in bags:

@@ -204,6 +204,7 @@ def test_an_outage_stops_the_platform_and_the_graph_follows_again(tmp_path, down
     print(json.dumps(figures))
 
 
+@pytest.mark.long
 def test_a_flapping_link(tmp_path):
     with split_run(tmp_path, duration=16.0) as (platform, started):
         started()

@@ -293,10 +293,9 @@ def robot_graph(domain, tmp_path, start_node, probe):
 
 @pytest.mark.nodes
 @pytest.mark.slow
+@pytest.mark.long
 @pytest.mark.parametrize('track, interface', [
-    (None, 'velocity'),
-    pytest.param('track_figure_eight.yaml', 'velocity', marks=pytest.mark.long),
-    pytest.param(None, 'effort', marks=pytest.mark.long)])
+    (None, 'velocity'), ('track_figure_eight.yaml', 'velocity'), (None, 'effort')])
 def test_the_graph_drives_a_ros2_control_robot_round_the_track(robot_graph, track, interface):
     """Lockstep: the true errors over the late window within the 1 mm and 1 degree band."""
     r = robot_graph(track, interface, 'lockstep')

@@ -106,8 +106,8 @@ def test_the_camera_loop_on_the_tilted_camera_keeps_within_the_papers_bands(trac
 
 @pytest.mark.nodes
 @pytest.mark.slow
-@pytest.mark.parametrize('track', [
-    'circle', pytest.param('figure_eight', marks=pytest.mark.long)])
+@pytest.mark.long
+@pytest.mark.parametrize('track', ['circle', 'figure_eight'])
 def test_the_lockstep_graph_on_the_tilted_camera_equals_the_components(track, tmp_path):
     """10 s: converged by 5 s, and 640x480 bgr8 frames a period (with a JPEG each)."""
     cfg, codes, graph, _ = run_graph(tmp_path, *TRACKS[track], **{'simulation.duration': 10.0})
