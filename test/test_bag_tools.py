@@ -109,8 +109,8 @@ def test_replay_into_another_process_every_message_once_in_order(run_dir, probe,
     wanted = [topics.COMMANDS, topics.E_P]
     got = {t: collect_raw(probe, channels, t) for t in wanted}
     t0 = time.monotonic()
-    proc = replay(
-        run_dir / 'bag', '--topics', *wanted, '--rate', '2', '--delay', '2', domain=domain)
+    proc = replay(  # a 4 s delay: the probe's discovery on a busy machine
+        run_dir / 'bag', '--topics', *wanted, '--rate', '2', '--delay', '4', domain=domain)
     wall = time.monotonic() - t0
     assert proc.returncode == 0, proc.stderr
     recorded = {t: [m.data for m in reader.messages([t])] for t in wanted}
@@ -121,13 +121,13 @@ def test_replay_into_another_process_every_message_once_in_order(run_dir, probe,
         max(m.log_time for m in reader.messages(wanted))
         - min(m.log_time for m in reader.messages(wanted))
     ) * 1e-9
-    assert wall >= 2 + span / 2 * 0.9  # paced at rate 2
+    assert wall >= 4 + span / 2 * 0.9  # paced at rate 2
 
 
 def test_replay_with_clock_publishes_the_recorded_time(run_dir, probe, domain):
     clock = probe.collect(Clock, '/clock', 10)
     proc = replay(
-        run_dir / 'bag', '--topics', topics.E_P, '--clock', '--rate', '4', '--delay', '2',
+        run_dir / 'bag', '--topics', topics.E_P, '--clock', '--rate', '4', '--delay', '4',
         domain=domain)
     assert proc.returncode == 0, proc.stderr
     wait_until(lambda: clock, 5, '/clock')
