@@ -142,12 +142,15 @@ class ManagedProcess:
         return code
 
 
-def stop_together(processes: list[ManagedProcess], grace: float = GRACE) -> list[int]:
+def stop_together(processes: list[ManagedProcess], grace: float = GRACE,
+                  wait=None) -> list[int]:
     """
     Stop the processes at once, as ManagedProcess.stop stops one; their exit statuses.
 
     Each gets SIGINT; those alive ``grace`` seconds later SIGTERM, then SIGKILL: the stop
-    takes as long as the slowest, not the sum of them.
+    takes as long as the slowest, not the sum of them. ``wait(done, timeout)``, if given,
+    waits instead of a sleep (a supervisor spinning meanwhile, so that what the nodes say as
+    they stop is taken, and none waits on it).
     """
     for process in processes:
         process.stopped_by_us = True
@@ -156,6 +159,8 @@ def stop_together(processes: list[ManagedProcess], grace: float = GRACE) -> list
         for process in alive:
             process.proc.send_signal(sig)
         deadline = time.monotonic() + grace
+        if wait is not None:
+            wait(lambda: all(p.proc.poll() is not None for p in alive), grace)
         for process in alive:
             try:
                 process.proc.wait(timeout=max(0.0, deadline - time.monotonic()))

@@ -601,7 +601,7 @@ class GraphRun:
             procs = list({id(self.process_of[n]): self.process_of[n] for n in names}.values())
             for name in names:
                 self._event(name, 'stop')
-            codes = dict(zip(map(id, procs), stop_together(procs, grace)))
+            codes = dict(zip(map(id, procs), stop_together(procs, grace, self.ros.spin_until)))
             for name in names:
                 self.exit_codes[name] = codes[id(self.process_of[name])]
                 self._event(name, 'exit')
