@@ -18,6 +18,7 @@ setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(include=['omp_*']),  # every layer and its subpackages
+    package_data={'omp_ros': ['fastdds.xml']},  # the graph's DDS profile, read from its folder
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -25,7 +26,7 @@ setup(
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
     install_requires=requirements('requirements-robot.txt'),  # what the nodes need
-    zip_safe=True,
+    zip_safe=False,  # fastdds.xml is read as a file
     maintainer='omp_backstepping developers',
     maintainer_email='omp-backstepping@users.noreply.github.com',
     description='Backstepping path following for a three-omni-wheel mobile platform (ROS 2 Jazzy)',

@@ -16,8 +16,9 @@ the master to deactivate, its controlled stop, while it stops the nodes (for a s
 through, deactivate it first: ``ros2 lifecycle set /backstepping_master deactivate``). With
 ``composed:=true`` the same nodes run in one process (composed_graph, as omp-launch
 --composed), each its own ROS node under its own name, the master unmanaged and the plant
-started at once. Unlike omp-launch it does not supervise the run (no silence check, no
-summary): stop it with Ctrl-C.
+started at once. Every node gets the Fast DDS profile omp-launch gives its own
+(omp_ros/fastdds.xml), unless the environment names one. Unlike omp-launch it does not
+supervise the run (no silence check, no summary): stop it with Ctrl-C.
 """
 
 import os
@@ -25,7 +26,8 @@ import os
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import (
-    DeclareLaunchArgument, EmitEvent, ExecuteProcess, OpaqueFunction, RegisterEventHandler)
+    DeclareLaunchArgument, EmitEvent, ExecuteProcess, OpaqueFunction, RegisterEventHandler,
+    SetEnvironmentVariable)
 from launch.event_handlers import OnShutdown
 from launch.events import matches_action
 from launch.substitutions import LaunchConfiguration
@@ -33,6 +35,7 @@ from launch_ros.actions import LifecycleNode, Node
 from launch_ros.event_handlers import OnStateTransition
 from launch_ros.events.lifecycle import ChangeState
 from lifecycle_msgs.msg import Transition
+from omp_ros.processes import dds_profile_env
 
 PACKAGE = 'omp_backstepping'
 CONFIG = 'paper_circle.yaml,paper_experiment.yaml'  # the paper's experiment
@@ -89,7 +92,10 @@ def _lifecycle(master):
 
 
 def generate_launch_description():
+    # the DDS profile omp-launch gives its nodes (unless the environment names one)
+    profile = [SetEnvironmentVariable(k, v) for k, v in dds_profile_env().items()]
     return LaunchDescription([
+        *profile,
         DeclareLaunchArgument('config', default_value=CONFIG,
                               description='parameters files, comma-separated (later wins)'),
         DeclareLaunchArgument('mode', default_value='lockstep',

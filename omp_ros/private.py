@@ -7,9 +7,11 @@ talk to the graph through one; ``spin_until`` spins it until a condition holds.
 
 from __future__ import annotations
 
+import os
 import time
 from typing import Callable
 
+from omp_ros.processes import dds_profile_env
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
@@ -20,6 +22,9 @@ class PrivateNode:
     """``node`` on a context of its own (``context``), with its executor (``executor``)."""
 
     def __init__(self, name: str, domain: int):
+        # the graph's DDS profile, as its processes have it (read at this process's first
+        # participant)
+        os.environ.update(dds_profile_env())
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain)
         self.node = Node(name, context=self.context)

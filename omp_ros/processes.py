@@ -6,7 +6,9 @@ which stops as launch stops its processes.
 
 ``reserve_domain_id`` holds a ROS_DOMAIN_ID for a run (by a loopback port, so parallel runs
 never share one), ``node_env`` is the environment of a graph process (that domain, discovery
-on localhost only unless ``discovery_env`` widens it), ``executable`` finds a console script
+on localhost only unless ``discovery_env`` widens it), ``dds_profile_env`` gives every
+process of it this package's Fast DDS profile (omp_ros/fastdds.xml: participants that
+announce themselves often while a graph starts), ``executable`` finds a console script
 of this package, and ``ManagedProcess`` runs one, collecting its output and stopping it with
 SIGINT, then SIGTERM and SIGKILL after a grace time; ``stop_together`` stops several so at once.
 """
@@ -71,15 +73,35 @@ def discovery_env(reach: str = 'localhost', peers: str = '') -> dict:
     return env
 
 
+#: Fast DDS's participant profile of a graph's processes (dds_profile_env)
+DDS_PROFILE = Path(__file__).with_name('fastdds.xml')
+#: the variables naming a Fast DDS profile file (Fast DDS 2, as Jazzy's, reads the first)
+PROFILE_VARIABLES = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
+
+
+def dds_profile_env(environ=None) -> dict:
+    """
+    Return the variable giving Fast DDS DDS_PROFILE, or nothing if ``environ`` names a profile.
+
+    ``environ``: the environment the process will have (default: this one's). A profile of
+    the user's own is theirs to tune and is left alone.
+    """
+    environ = os.environ if environ is None else environ
+    if any(environ.get(name) for name in PROFILE_VARIABLES):
+        return {}
+    return {PROFILE_VARIABLES[0]: str(DDS_PROFILE)}
+
+
 def node_env(domain: int, discovery: dict | None = None) -> dict:
     """
-    Return the environment of a graph process: its domain and discovery.
+    Return the environment of a graph process: its domain, discovery and DDS profile.
 
     By default discovery is on localhost only; ``discovery`` (``discovery_env``) widens it.
     """
     env = dict(os.environ)
     env.update(ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED='1',
                **(discovery if discovery is not None else discovery_env()))
+    env.update(dds_profile_env(env))
     return env
 
 

@@ -158,6 +158,10 @@ def test_the_robot_install_brings_what_package_xml_says_and_no_extra(robot_venv)
     found = json.loads(proc.stdout)
     assert [m for m in needed if not found[m]] == []
     assert [m for m in EXTRA_MODULES if found[m]] == []
+    code = 'from omp_ros.processes import DDS_PROFILE; print(DDS_PROFILE.is_file())'
+    proc = subprocess.run([str(robot_venv / 'bin' / 'python'), '-c', code], capture_output=True,
+                          text=True, timeout=120, env=venv_env())
+    assert (proc.returncode, proc.stdout) == (0, 'True\n'), proc.stderr  # the DDS profile
 
 
 @pytest.mark.slow
