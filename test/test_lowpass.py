@@ -140,7 +140,7 @@ def test_omp_report_shows_the_experiment_and_refilters_on_request(camera_run):
     assert 'filtered at 0.1 Hz' in again and again != text
 
 
-@pytest.mark.parametrize('value', ['100', '0', 'nan', '-1'])
+@pytest.mark.parametrize('value', ['100', '0', 'nan', '-1', '0.05', '1e-9'])
 def test_omp_report_refuses_a_cutoff_the_run_cannot_hold(camera_run, value):
     report = camera_run / 'report.md'
     before = report.read_bytes() if report.exists() else b''

@@ -66,7 +66,7 @@ def add_lowpass(parser: argparse.ArgumentParser, what: str) -> None:
 
 
 def checked_lowpass(cutoff: float | None, result: Trajectory) -> float | None:
-    """Return ``--lowpass``'s cut-off [Hz], checked against the run's sampling (ConfigError)."""
+    """Return ``--lowpass``'s cut-off [Hz], checked against the run's sampling and length."""
     if cutoff is None:
         return None
     if not math.isfinite(cutoff) or len(result.t) < 2:
@@ -76,4 +76,8 @@ def checked_lowpass(cutoff: float | None, result: Trajectory) -> float | None:
         biquad(cutoff, period)
     except ValueError as err:
         raise ConfigError('--lowpass', str(err)) from None
+    span = float(result.t[-1] - result.t[0])  # [s]
+    if cutoff * span <= 1.0:  # slower than the run: the filter would keep only its ends' trend
+        raise ConfigError('--lowpass', f'a cut-off of {cutoff:g} Hz is at or below 1 / the '
+                                       f"run's {span:g} s: nothing of the run would pass")
     return cutoff
