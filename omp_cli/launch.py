@@ -129,6 +129,7 @@ def node_list(text: str) -> frozenset[str]:
     return names
 
 
+MAX_CPU = 8191  # [1] the largest CPU number Linux has (NR_CPUS at most 8192)
 HOST_LABEL = re.compile(r'(?!-)[A-Za-z0-9-]{1,63}(?<!-)')  # a host name's label (RFC 1123)
 
 
@@ -171,17 +172,20 @@ def fifo_priority(text: str) -> int:
 
 def cpu_list(text: str) -> frozenset[int]:
     """Return --cpus, CPU numbers and ranges separated by commas (0,2-3), as a set."""
-    cpus = set()
+    ranges = []
     try:
         for part in filter(None, (p.strip() for p in text.split(','))):
             first, _, last = part.partition('-')
-            cpus.update(range(int(first), int(last or first) + 1))
+            ranges.append((int(first), int(last or first)))
     except ValueError:
         raise argparse.ArgumentTypeError(f'CPU numbers or ranges like 0,2-3, got {text!r}') \
             from None
-    if not cpus or min(cpus) < 0:
+    if not ranges or any(not 0 <= first <= last for first, last in ranges):
         raise argparse.ArgumentTypeError(f'CPU numbers or ranges like 0,2-3, got {text!r}')
-    return frozenset(cpus)
+    highest = max(last for _, last in ranges)
+    if highest > MAX_CPU:
+        raise argparse.ArgumentTypeError(f'CPU {highest}: Linux numbers its CPUs up to {MAX_CPU}')
+    return frozenset(cpu for first, last in ranges for cpu in range(first, last + 1))
 
 
 def domain_id(text: str) -> int:

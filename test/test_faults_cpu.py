@@ -69,6 +69,8 @@ def test_a_realtime_priority_not_permitted_is_one_line_exit_2(tmp_path, monkeypa
 @pytest.mark.parametrize('options, line', [
     (['--cpus', '0-999'], 'omp-launch: error: --cpus: CPU '),
     (['--cpus', 'one'], 'omp-launch: error: argument --cpus: CPU numbers or ranges'),
+    (['--cpus', '1-0'], 'omp-launch: error: argument --cpus: CPU numbers or ranges'),
+    (['--cpus', '0-99999999'], 'omp-launch: error: argument --cpus: CPU 99999999: Linux'),
     (['--realtime-priority', '0'], 'omp-launch: error: argument --realtime-priority: must be'),
 ])
 def test_bad_cpu_options_are_one_line_exit_2(tmp_path, options, line):
