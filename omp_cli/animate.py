@@ -39,7 +39,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from omp_bag.reader import BagReader  # noqa: E402
 from omp_cli.api.command import (  # noqa: E402
-    checked_file, command, EXIT_INTERRUPTED, finite, Parser)
+    add_out_file, checked_file, command, EXIT_INTERRUPTED, finite, Parser)
 from omp_cli.api.progress import ProgressBar  # noqa: E402
 from omp_cli.api.recorded_run import load_run, resolve  # noqa: E402
 from omp_control.config import load_config, SimConfig  # noqa: E402
@@ -263,8 +263,7 @@ def parser() -> Parser:
     """Return the command's argument parser."""
     parser = Parser(prog='omp-animate', description=__doc__.split('\n\n')[0])
     parser.add_argument('run', metavar='RUN', help='run folder, bag folder, .mcap file or CSV')
-    parser.add_argument('--out', required=True, metavar='FILE', help='the video: .gif or .mp4')
-    parser.add_argument('--overwrite', action='store_true', help='replace FILE')
+    add_out_file(parser, 'the video: .gif or .mp4')
     parser.add_argument('--config', action='append', metavar='FILE',
                         help='parameters file(s) of the run (default: params.yaml of the run)')
     parser.add_argument('--speedup', type=within(*SPEEDUP), default=10.0, metavar='X',

@@ -26,7 +26,7 @@ import re
 import sys
 
 from omp_cli.api.command import (
-    checked_file, checked_parameter, command, finite, Parser, positive)
+    add_out_file, checked_file, checked_parameter, command, finite, Parser, positive)
 from omp_control.config import load_config, write_parameters
 from omp_control.errors import ConfigError
 from omp_perception.calibration import (
@@ -75,8 +75,7 @@ def parser() -> Parser:
                         'to override (later wins)')
     parser.add_argument('--mirrored', action='store_true',
                         help='the camera reads its columns out in reverse (camera.mirrored)')
-    parser.add_argument('--out', required=True, metavar='FILE', help='parameters file to write')
-    parser.add_argument('--overwrite', action='store_true', help='replace FILE if it exists')
+    add_out_file(parser, 'parameters file to write')
     return parser
 
 

@@ -23,7 +23,8 @@ from pathlib import Path
 import sys
 
 from omp_cli.api.command import (
-    add_jobs, checked_file, checked_parameter, command, EXIT_FAILED, EXIT_INTERRUPTED, Parser)
+    add_jobs, add_out_file, checked_file, checked_parameter, command, EXIT_FAILED,
+    EXIT_INTERRUPTED, Parser)
 from omp_cli.api.progress import ProgressBar
 from omp_control.config import check_size, load_config, write_parameters
 from omp_control.errors import ConfigError
@@ -43,8 +44,7 @@ def parser() -> Parser:
     parser.add_argument('--duration', type=float, default=DURATION, metavar='S',
                         help=f'simulated time of a run [s] (default {DURATION:g})')
     add_jobs(parser)
-    parser.add_argument('--out', required=True, metavar='FILE.yaml', help='parameters file')
-    parser.add_argument('--overwrite', action='store_true', help='replace FILE.yaml')
+    add_out_file(parser, 'parameters file', 'FILE.yaml')
     return parser
 
 

@@ -211,6 +211,12 @@ def add_cluster(parser: argparse.ArgumentParser) -> None:
                         '--jobs workers) or a scheduler address (tcp://host:8786)')
 
 
+def add_out_file(parser: argparse.ArgumentParser, what: str, metavar: str = 'FILE') -> None:
+    """Add ``--out FILE`` and ``--overwrite``, for a command writing one file (checked_file)."""
+    parser.add_argument('--out', required=True, metavar=metavar, help=what)
+    parser.add_argument('--overwrite', action='store_true', help=f'replace {metavar} if it exists')
+
+
 def add_folder(parser: argparse.ArgumentParser, what: str = 'folder to write',
                no_figures: str = 'write no PNG figures') -> None:
     """Add ``--out DIR``, ``--overwrite`` and ``--no-figures``, for a command writing a folder."""
