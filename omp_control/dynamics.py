@@ -24,7 +24,7 @@ import math
 from typing import NamedTuple, Sequence
 
 from omp_control.errors import ConfigError
-from omp_control.model import drive_acceleration, PlatformParams, wheel_rates
+from omp_control.model import drive_acceleration, DRIVE_COS, DRIVE_SIN, PlatformParams
 from omp_control.servo import clip_voltage
 
 State = tuple[float, float, float, float, float, float]
@@ -108,19 +108,49 @@ def rk4_hold_wheels(x, fx: float, fy: float, tau: float, a: float, c: float, h: 
     Return ``rk4_hold``'s state after ``steps`` steps of ``h`` [s], and the wheel angles then.
 
     The steps one at a time, each wheel's angle [rad] advanced by the trapezoid rule on its
-    speed (eq 4, ``wheel_rates`` of ``wheels``) at the step's two ends; ``angles`` those at
-    the start.
+    speed (eq 4, model.wheel_rates of ``wheels``) at the step's two ends; ``angles`` those at
+    the start. One loop: each step is rk4_hold's and the speeds are wheel_rates', operation
+    for operation (the same bits), the heading's cosine and sine at a step's end the next
+    step's first stage's.
     """
-    w0 = wheel_rates(x[2], x[3], x[4], x[5], wheels)
+    h2, h6 = 0.5 * h, h / 6.0
+    cos, sin = math.cos, math.sin
+    (c1, c2, c3), (s1, s2, s3) = DRIVE_COS, DRIVE_SIN
+    L, r = wheels.L, wheels.r
+    X, Y, th, vx, vy, w = x
     a1, a2, a3 = angles
+    ct, st = cos(th), sin(th)
+    bx, by = ct * vx + st * vy, -st * vx + ct * vy  # body-frame velocity (eq 4)
+    Lw = L * w
+    z1, z2, z3 = (c1 * bx + s1 * by + Lw) / r, (c2 * bx + s2 * by + Lw) / r, \
+        (c3 * bx + s3 * by + Lw) / r  # [rad/s] at the step's start
     for _ in range(steps):
-        x = rk4_hold(x, fx, fy, tau, a, c, h, 1)
-        w1 = wheel_rates(x[2], x[3], x[4], x[5], wheels)
-        a1 += 0.5 * (w0[0] + w1[0]) * h
-        a2 += 0.5 * (w0[1] + w1[1]) * h
-        a3 += 0.5 * (w0[2] + w1[2]) * h
-        w0 = w1
-    return x, (a1, a2, a3)
+        ax1, ay1, aw1 = a * vx + ct * fx - st * fy, a * vy + st * fx + ct * fy, c * w + tau
+        vx2, vy2, w2, th2 = vx + h2 * ax1, vy + h2 * ay1, w + h2 * aw1, th + h2 * w
+        ct, st = cos(th2), sin(th2)
+        ax2, ay2, aw2 = a * vx2 + ct * fx - st * fy, a * vy2 + st * fx + ct * fy, c * w2 + tau
+        vx3, vy3, w3, th3 = vx + h2 * ax2, vy + h2 * ay2, w + h2 * aw2, th + h2 * w2
+        ct, st = cos(th3), sin(th3)
+        ax3, ay3, aw3 = a * vx3 + ct * fx - st * fy, a * vy3 + st * fx + ct * fy, c * w3 + tau
+        vx4, vy4, w4, th4 = vx + h * ax3, vy + h * ay3, w + h * aw3, th + h * w3
+        ct, st = cos(th4), sin(th4)
+        ax4, ay4, aw4 = a * vx4 + ct * fx - st * fy, a * vy4 + st * fx + ct * fy, c * w4 + tau
+        X += h6 * (vx + 2.0 * (vx2 + vx3) + vx4)
+        Y += h6 * (vy + 2.0 * (vy2 + vy3) + vy4)
+        th += h6 * (w + 2.0 * (w2 + w3) + w4)
+        vx += h6 * (ax1 + 2.0 * (ax2 + ax3) + ax4)
+        vy += h6 * (ay1 + 2.0 * (ay2 + ay3) + ay4)
+        w += h6 * (aw1 + 2.0 * (aw2 + aw3) + aw4)
+        ct, st = cos(th), sin(th)
+        bx, by = ct * vx + st * vy, -st * vx + ct * vy
+        Lw = L * w
+        e1, e2, e3 = (c1 * bx + s1 * by + Lw) / r, (c2 * bx + s2 * by + Lw) / r, \
+            (c3 * bx + s3 * by + Lw) / r  # [rad/s] at the step's end
+        a1 += 0.5 * (z1 + e1) * h
+        a2 += 0.5 * (z2 + e2) * h
+        a3 += 0.5 * (z3 + e3) * h
+        z1, z2, z3 = e1, e2, e3
+    return (X, Y, th, vx, vy, w), (a1, a2, a3)
 
 
 class Plant:

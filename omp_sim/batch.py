@@ -31,7 +31,7 @@ from omp_control.config import SimConfig
 from omp_control.controller import backstepping_law, scale_to_limit
 from omp_control.dynamics import rk4_hold
 from omp_control.laws import make_law
-from omp_control.model import b_inv_times, b_times, wheel_rates
+from omp_control.model import b_inv_times, b_times
 from omp_control.paths import ReferenceGenerator
 from omp_control.registry import MissingExtra
 from omp_sim.floor import Floor
@@ -75,8 +75,9 @@ def _remainder(x, y):
 # (numba's overloads). numba's cache of _loop does not see an edit of them in omp_control:
 # remove omp_sim/__pycache__/batch._loop-* after one (the batch-equals-serial test fails until
 # then); nor does the cache of rk4_hold_wheels (omp_control/__pycache__/dynamics.rk4_hold_wheels-*,
-# renewed by an edit of omp_control/dynamics.py) see one of wheel_rates in omp_control/model.py
-for _kernel in (b_times, b_inv_times, backstepping_law, scale_to_limit, rk4_hold, wheel_rates):
+# renewed by an edit of omp_control/dynamics.py) see one of the drive directions DRIVE_COS and
+# DRIVE_SIN in omp_control/model.py
+for _kernel in (b_times, b_inv_times, backstepping_law, scale_to_limit, rk4_hold):
     register_jitable(_kernel)
 
 #: omp_control.dynamics.rk4_hold_wheels compiled: the same function, its cache beside its source

@@ -7,7 +7,7 @@ from helpers import EXPERIMENT, PAPER, PAPER_PLATFORM
 import numpy as np
 from numpy.testing import assert_allclose
 from omp_control.config import load_config
-from omp_control.dynamics import f, Plant, rk4_hold_wheels, saturate
+from omp_control.dynamics import f, Plant, rk4_hold, rk4_hold_wheels, saturate, Wheels
 from omp_control.errors import ConfigError
 from omp_control.model import A_matrix, B_matrix, wheel_rates
 from omp_sim.plant import compiled_kernel, PlantSimulator
@@ -121,6 +121,42 @@ def test_the_period_with_its_wheel_angles_is_its_steps_one_by_one_to_the_last_bi
         expected = step_by_step(slow, u, steps, expected)
         assert fast.x == slow.x and angles == expected
     assert fast.steps == slow.steps == 191
+
+
+def plain_hold_wheels(x, fx, fy, tau, a, c, h, steps, wheels, angles):
+    """Return rk4_hold_wheels' result the plain way: rk4_hold's single steps, eq 4 between."""
+    w0 = wheel_rates(x[2], x[3], x[4], x[5], wheels)
+    a1, a2, a3 = angles
+    for _ in range(steps):
+        x = rk4_hold(x, fx, fy, tau, a, c, h, 1)
+        w1 = wheel_rates(x[2], x[3], x[4], x[5], wheels)
+        a1 += 0.5 * (w0[0] + w1[0]) * h
+        a2 += 0.5 * (w0[1] + w1[1]) * h
+        a3 += 0.5 * (w0[2] + w1[2]) * h
+        w0 = w1
+    return tuple(x), (a1, a2, a3)
+
+
+@pytest.mark.parametrize('kernel', ['interpreted', 'compiled'])
+@pytest.mark.parametrize('steps', [0, 1, 2, 75])
+@pytest.mark.parametrize('x0', [
+    (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),  # at rest at the origin
+    (0.3, 0.0, 1.5707963267948966, 0.0, 0.0, 0.0),  # at rest on the paper's circle
+    (0.45, -0.2, -2.9, 0.08, -0.05, 1.3),  # off the path, moving and turning
+    (-1.2, 3.4, 40.0, -0.3, 0.2, -6.0),  # many turns of heading, fast
+])
+def test_the_fused_period_is_its_plain_steps_to_the_last_bit(kernel, steps, x0):
+    """rk4_hold_wheels, interpreted or compiled, has the plain loop's every bit."""
+    if kernel == 'compiled':
+        pytest.importorskip('numba')
+    run = rk4_hold_wheels if kernel == 'interpreted' else compiled_kernel()
+    rng = np.random.default_rng(steps)
+    for wheels in (Wheels(PAPER_PLATFORM.L, PAPER_PLATFORM.r), Wheels(0.11, 0.05)):
+        for u in ((0.0, 0.0, 0.0), tuple(rng.uniform(-12.0, 12.0, 3))):
+            drive = Plant(PAPER_PLATFORM, x0)._drive(u)
+            args = (*drive, -0.002, -0.015, 1e-3, steps, wheels, (0.1, -0.2, 7.0))
+            x, angles = run(x0, *args)
+            assert (tuple(x), tuple(angles)) == plain_hold_wheels(x0, *args)
 
 
 def test_the_simulator_on_the_compiled_period_reads_as_on_the_interpreted_one():
