@@ -68,19 +68,19 @@ class ArcLengthEstimator:
 
         v_t [m/s] along the line's heading, offset d [m] left of the line, period T [s].
         """
-        kappa = float(self.path.sample(self.s).curvature)
+        kappa = self.path.sample_at(self.s).curvature
         self._offset = offset if math.isfinite(offset) else 0.0
         shrink = 1.0 - kappa * offset
         if shrink > 0.1 and math.isfinite(v_t):  # beyond: the platform far off a tight curve
             s = self.s + period * v_t / shrink
-            self.s = float(self.path.sample(s).s)  # wrapped (closed) or clamped (open)
+            self.s = self.path.sample_at(s).s  # wrapped (closed) or clamped (open)
         self.P += self.params.q * period
 
     def correct(self, theta_r: float) -> None:
         """Take the measured heading [rad] of the line under the platform."""
-        g = self.path.sample(self.s)
-        H = float(g.curvature)  # d psi / d s [1/m]
-        nu = float(wrap_angle(theta_r - float(g.heading)))
+        g = self.path.sample_at(self.s)
+        H = g.curvature  # d psi / d s [1/m]
+        nu = wrap_angle(theta_r - g.heading)
         S = H * H * self.P + self.params.R + (H * self._offset)**2  # innovation variance [rad^2]
         if not math.isfinite(nu) or nu * nu > self.params.gate**2 * S:
             self.rejected += 1
@@ -90,5 +90,5 @@ class ArcLengthEstimator:
             return
         self._in_a_row = 0
         K = self.P * H / S
-        self.s = float(self.path.sample(self.s + K * nu).s)
+        self.s = self.path.sample_at(self.s + K * nu).s
         self.P = (1.0 - K * H) * self.P

@@ -197,9 +197,9 @@ class BacksteppingMaster:
         x2 = platform_rates(theta_c, *wheel_speeds, P)  # eq 6
         theta_r = theta_c - e3
         self.along.correct(theta_r)
-        g = self.cfg.path.sample(self.along.s)
-        dkappa, v = float(g.dcurvature), self.cfg.v_R
-        kappa = self._curvature(float(g.curvature), dkappa, kappa_c)
+        g = self.cfg.path.sample_at(self.along.s)
+        dkappa, v = g.dcurvature, self.cfg.v_R
+        kappa = self._curvature(g.curvature, dkappa, kappa_c)
         cr, sr = math.cos(theta_r), math.sin(theta_r)
         # x1 - x_r must be e_p: place the reference at the origin and the platform at e_p
         x1, x_r = (e_x, e_y, theta_c), (0.0, 0.0, theta_r)

@@ -21,9 +21,10 @@ axis), so a ``ReferenceGenerator`` moving at speed v_R gives (Sec. 3)
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+import bisect
 from dataclasses import dataclass
 import math
-from typing import Callable, Sequence
+from typing import Callable, NamedTuple, Sequence
 
 import numpy as np
 from omp_control.errors import ConfigError
@@ -31,6 +32,7 @@ from omp_control.validation import choice, finite_number, positive, vector
 
 _TABLE_POINTS = 20001  # samples of the arc-length table per path
 _NEWTON_STEPS = 8  # refinement steps of ``closest``
+_POINTS_KEPT = 4  # points sample_at remembers
 
 
 @dataclass(frozen=True)
@@ -43,6 +45,17 @@ class PathSample:
     heading: np.ndarray  # [rad] tangent direction psi, in (-pi, pi]
     curvature: np.ndarray  # [1/m] kappa, positive when turning left
     dcurvature: np.ndarray  # [1/m^2] d kappa / d s
+
+
+class PathPoint(NamedTuple):
+    """Path geometry at one arc length, as floats (PathSample's fields)."""
+
+    s: float  # [m] arc length (wrapped or clamped)
+    x: float  # [m]
+    y: float  # [m]
+    heading: float  # [rad] tangent direction psi, in (-pi, pi]
+    curvature: float  # [1/m] kappa, positive when turning left
+    dcurvature: float  # [1/m^2] d kappa / d s
 
 
 class ReferencePath(ABC):
@@ -65,6 +78,10 @@ class ReferencePath(ABC):
         self._u_table, self._s_table, self._du_ds_table = u, s, 1.0 / speed
         self._xy_table = self._curve(u)[0]
         self.length = float(s[-1])  # [m]
+        # the tables as lists, for sample_at on floats
+        self._s_list, self._u_list = s.tolist(), u.tolist()
+        self._du_ds_list = self._du_ds_table.tolist()
+        self._points: dict[float, PathPoint] = {}  # sample_at's last points, by arc length
 
     @abstractmethod
     def _curve(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -93,7 +110,44 @@ class ReferencePath(ABC):
     def sample(self, s) -> PathSample:
         """Position, heading, curvature and its derivative at arc length(s) s [m]."""
         s = self.normalize(s)
-        c, c1, c2, c3 = self._curve(self._u_of_s(s))
+        return self._geometry(s, self._u_of_s(s))
+
+    def sample_at(self, s: float) -> PathPoint:
+        """
+        Return ``sample`` at one arc length s [m], as floats (the same bits).
+
+        On floats but for the curve, and the last few arc lengths' points remembered: a
+        control period asks a few times for the same one.
+        """
+        # normalize on a float: % and min/max round and treat NaN, inf and -0.0 as np.mod
+        # and np.clip do
+        s = s % self.length if self.closed else min(max(s, 0.0), self.length)
+        if s == 0.0:  # 0.0 and -0.0 are one key, and their headings' signs may differ
+            return self._point(s)
+        point = self._points.get(s)
+        if point is None:
+            if len(self._points) >= _POINTS_KEPT:
+                self._points.clear()
+            point = self._points[s] = self._point(s)
+        return point
+
+    def _point(self, s: float) -> PathPoint:
+        """Return the path's point at a normalized arc length s [m] (``sample_at``)."""
+        # _u_of_s on floats: the table's interval by bisection, the same Hermite cubic
+        S, U, D = self._s_list, self._u_list, self._du_ds_list
+        j = min(max(bisect.bisect_right(S, s) - 1, 0), len(S) - 2)
+        h = S[j + 1] - S[j]
+        t = (s - S[j]) / h
+        t2, t3 = t * t, t * t * t
+        u = ((2 * t3 - 3 * t2 + 1) * U[j] + (t3 - 2 * t2 + t) * h * D[j]
+             + (-2 * t3 + 3 * t2) * U[j + 1] + (t3 - t2) * h * D[j + 1])
+        g = self._geometry(s, np.float64(u))
+        return PathPoint(s, float(g.x), float(g.y), float(g.heading), float(g.curvature),
+                         float(g.dcurvature))
+
+    def _geometry(self, s, u) -> PathSample:
+        """Return the path's geometry at the normalized arc length(s) s [m], of parameter u."""
+        c, c1, c2, c3 = self._curve(u)
         speed = np.hypot(c1[0], c1[1])
         cross12 = c1[0] * c2[1] - c1[1] * c2[0]
         cross13 = c1[0] * c3[1] - c1[1] * c3[0]

@@ -12,6 +12,7 @@ from helpers import EXPERIMENT, PAPER, PATHS
 import numpy as np
 from omp_control.along_track import AlongTrackParams, ArcLengthEstimator
 from omp_control.config import load_config
+from omp_control.model import wrap_angle
 from omp_control.paths import closest_along
 from omp_sim.components import simulate_components
 from omp_studies.engine import run_map
@@ -137,3 +138,54 @@ def test_the_summary_reports_how_far_the_estimate_strays(tracks):
     ideal = load_config([PAPER])
     s = trajectory_summary(simulate(ideal.with_overrides(duration=2.0)), ideal.params)
     assert s['along_track_error_max_m'] is None  # the ground truth: no estimate
+
+
+class ReferenceEstimator(ArcLengthEstimator):
+    """The filter written on the path's array samples, as plainly as it reads (the oracle)."""
+
+    def predict(self, v_t, offset, period):
+        kappa = float(self.path.sample(self.s).curvature)
+        self._offset = offset if math.isfinite(offset) else 0.0
+        shrink = 1.0 - kappa * offset
+        if shrink > 0.1 and math.isfinite(v_t):
+            self.s = float(self.path.sample(self.s + period * v_t / shrink).s)
+        self.P += self.params.q * period
+
+    def correct(self, theta_r):
+        g = self.path.sample(self.s)
+        H = float(g.curvature)
+        nu = float(wrap_angle(theta_r - float(g.heading)))
+        S = H * H * self.P + self.params.R + (H * self._offset)**2
+        if not math.isfinite(nu) or nu * nu > self.params.gate**2 * S:
+            self.rejected += 1
+            self._in_a_row += 1
+            if self._in_a_row >= self.params.resets:
+                self.P, self._in_a_row = self.params.P0, 0
+            return
+        self._in_a_row = 0
+        K = self.P * H / S
+        self.s = float(self.path.sample(self.s + K * nu).s)
+        self.P = (1.0 - K * H) * self.P
+
+
+@pytest.mark.parametrize('name', sorted(PATHS))
+@pytest.mark.parametrize('s0, heading_noise', [(0.0, 0.005), (0.3, 0.5), (-0.05, 0.0)])
+def test_the_filter_is_its_plain_form_to_the_last_bit(name, s0, heading_noise):
+    """
+    Estimates, variances and rejections as the filter on array samples has them, bit for bit.
+
+    From off the path's start, with headings noisy enough to be rejected, past an open end.
+    """
+    path = PATHS[name]()
+    rng = np.random.default_rng(3)
+    fast, plain = ArcLengthEstimator(path, s0, PARAMS), ReferenceEstimator(path, s0, PARAMS)
+    s = s0
+    for _ in range(300):
+        g = path.sample(s)
+        theta_r = float(g.heading) + rng.normal(0.0, heading_noise)
+        v_t, offset = 0.05 + rng.normal(0.0, 0.01), rng.normal(0.0, 0.01)
+        for est in (fast, plain):
+            est.correct(theta_r)
+            est.predict(v_t, offset, T)
+        assert (fast.s, fast.P, fast.rejected) == (plain.s, plain.P, plain.rejected)
+        s = float(path.sample(s + 0.05 * T).s)

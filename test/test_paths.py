@@ -232,3 +232,23 @@ def test_a_trajectory_starting_on_the_crossing_is_on_the_branch_it_heads_along(
     s = branch * path.length
     assert abs((along[0] - s + path.length / 2) % path.length - path.length / 2) < 1e-3
     assert float(path.sample(along[1]).heading) == pytest.approx(heading, abs=0.05)
+
+
+def same_bits(a: float, b: float) -> bool:
+    """Return whether two floats are one value, the sign of a zero and NaN alike."""
+    return (a == b and math.copysign(1.0, a) == math.copysign(1.0, b)) or (a != a and b != b)
+
+
+def test_sample_at_is_sample_on_floats_to_the_last_bit(path):
+    """Every field of sample_at(s) is sample(s)'s, also off the path's ends and remembered."""
+    rng = np.random.default_rng(11)
+    L = path.length
+    s_values = [*rng.uniform(-2.0 * L, 3.0 * L, 300), *path._s_table[::401], 0.0, -0.0, L, -L,
+                2.0 * L, L * (1.0 - 1e-16), 1e-20, -1e-20, -1e-300, math.nan, math.inf, -math.inf]
+    for s in [float(v) for v in s_values] * 2:  # the second time, from what it remembers
+        with np.errstate(invalid='ignore'):  # np.mod of inf
+            g = path.sample(s)
+        want = [float(v) for v in (g.s, g.x, g.y, g.heading, g.curvature, g.dcurvature)]
+        got = path.sample_at(s)
+        assert all(same_bits(a, b) for a, b in zip(want, got)), (s, want, got)
+        assert all(type(v) is float for v in got)
