@@ -188,8 +188,9 @@ class ReferencePath(ABC):
         gap = np.abs(self._s_table[window] - near)
         if self.closed:
             gap = np.minimum(gap, self.length - gap)
-        d2 = np.where(gap <= reach, np.sum(
-            (self._xy_table[:, window] - p[:, None]) ** 2, axis=0), np.inf)
+        # |table point - p|^2 as the sum over x and y of the squares, a row at a time
+        dx, dy = self._xy_table[0][window] - p[0], self._xy_table[1][window] - p[1]
+        d2 = np.where(gap <= reach, dx * dx + dy * dy, np.inf)
         j = int(np.argmin(d2)) if d2.size else 0
         if not (d2.size and d2[j] < np.inf):
             return 0  # none in reach: the table's first, as the argmin of nothing but inf
