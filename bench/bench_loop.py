@@ -1,7 +1,7 @@
 """
 The paper's camera lap against an earlier commit's, and the loop's cost split by component.
 
-    .venv/bin/python bench/bench_loop.py [--commit 88344cd] [--runs 3]
+    .venv/bin/python bench/bench_loop.py [--commit 88344cd] [--runs 3] [--no-lap]
 
 1. The lap, omp-sim --mode components on config/paper_circle.yaml and
    config/paper_experiment.yaml (148.4 s simulated, the camera and the compass at 75 ms, the
@@ -12,6 +12,11 @@ The paper's camera lap against an earlier commit's, and the loop's cost split by
 2. This tree's loop, period by period: the seconds each component took (the plant, the
    camera's rendering, the line detector, the master, the rest: the servos and the compass;
    omp_sim.components.TIMED), as shares of the whole loop.
+3. The loop's hot paths against their plain forms, interleaved in one run (the median of
+   batches): the plant's period (omp_control.dynamics.rk4_hold_wheels, 75 steps of 1 ms)
+   against rk4_hold's single steps with model.wheel_rates between, and a new point of the
+   path on floats (ReferencePath.sample_at) against its array form (sample); the master asks
+   for five points a period, two of them new.
 """
 
 from __future__ import annotations
@@ -30,6 +35,8 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from omp_control.config import load_config  # noqa: E402
+from omp_control.dynamics import Plant, rk4_hold, rk4_hold_wheels  # noqa: E402
+from omp_control.model import wheel_rates  # noqa: E402
 from omp_sim.components import simulate_components, TIMED  # noqa: E402
 from table import print_table  # noqa: E402
 
@@ -93,16 +100,70 @@ def split() -> list[tuple[str, str, str]]:
     return rows
 
 
+def plain_period(x, fx, fy, tau, a, c, h, steps, wheels, angles):
+    """Return the plant's period the plain way: rk4_hold's single steps, eq 4 between."""
+    w0 = wheel_rates(x[2], x[3], x[4], x[5], wheels)
+    a1, a2, a3 = angles
+    for _ in range(steps):
+        x = rk4_hold(x, fx, fy, tau, a, c, h, 1)
+        w1 = wheel_rates(x[2], x[3], x[4], x[5], wheels)
+        a1 += 0.5 * (w0[0] + w1[0]) * h
+        a2 += 0.5 * (w0[1] + w1[1]) * h
+        a3 += 0.5 * (w0[2] + w1[2]) * h
+        w0 = w1
+    return x, (a1, a2, a3)
+
+
+def interleaved_us(fns: dict, calls: int, batches: int = 31) -> dict:
+    """Return the median time per call [us] of each of ``fns``, their batches interleaved."""
+    times = {name: [] for name in fns}
+    for _ in range(batches):
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            for _ in range(calls):
+                fn()
+            times[name].append((time.perf_counter() - t0) / calls * 1e6)
+    return {name: statistics.median(t) for name, t in times.items()}
+
+
+def hot_paths() -> list[tuple[str, str, str]]:
+    """Time the loop's hot paths against their plain forms; the table's rows."""
+    cfg = load_config([REPO / c for c in CONFIGS])
+    plant = Plant(cfg.plant_platform, (0.31, 0.01, 1.6, -0.002, 0.0127, 0.042), cfg.dt)
+    args = (plant.x, *plant._drive((0.4, -1.1, 0.7)), plant._a, plant._c, cfg.dt,
+            cfg.substeps, plant.wheels, (0.1, 0.2, 0.3))
+    period = interleaved_us({'fused': lambda: rk4_hold_wheels(*args),
+                             'plain': lambda: plain_period(*args)}, 20)
+    path, s = cfg.path, [0.0]
+
+    def new_point():
+        s[0] += 1e-4  # [m] never the same arc length twice
+        return path.sample_at(s[0])
+
+    point = interleaved_us({'floats': new_point, 'array': lambda: path.sample(s[0])}, 200)
+    ratio = period['plain'] / period['fused']
+    return [(f"the plant's period ({cfg.substeps} steps): plain / fused",
+             f'{period["plain"]:.1f} / {period["fused"]:.1f} us = {ratio:.2f}x', ''),
+            ('a new path point: sample (arrays) / sample_at (floats)',
+             f'{point["array"]:.2f} / {point["floats"]:.2f} us = '
+             f'{point["array"] / point["floats"]:.2f}x', '')]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--commit', default='88344cd', help='the commit to compare with')
     parser.add_argument('--runs', type=int, default=3, help='timed runs of each tree')
+    parser.add_argument('--no-lap', action='store_true',
+                        help='leave out 1. (the laps), print the split and the hot paths')
     args = parser.parse_args()
-    with tempfile.TemporaryDirectory(prefix='bench_loop-') as tmp:
-        rows = compare(args.commit, args.runs, Path(tmp))
-    print_table(f'the camera lap against {args.commit}', rows)
-    print()
+    if not args.no_lap:
+        with tempfile.TemporaryDirectory(prefix='bench_loop-') as tmp:
+            rows = compare(args.commit, args.runs, Path(tmp))
+        print_table(f'the camera lap against {args.commit}', rows)
+        print()
     print_table('the loop per period, shares of the whole', split())
+    print()
+    print_table('hot paths against their plain forms (same run)', hot_paths())
 
 
 if __name__ == '__main__':
