@@ -126,13 +126,16 @@ def rk4_hold_wheels(x, fx: float, fy: float, tau: float, a: float, c: float, h: 
         (c3 * bx + s3 * by + Lw) / r  # [rad/s] at the step's start
     for _ in range(steps):
         ax1, ay1, aw1 = a * vx + ct * fx - st * fy, a * vy + st * fx + ct * fy, c * w + tau
-        vx2, vy2, w2, th2 = vx + h2 * ax1, vy + h2 * ay1, w + h2 * aw1, th + h2 * w
+        vx2, vy2 = vx + h2 * ax1, vy + h2 * ay1
+        w2, th2 = w + h2 * aw1, th + h2 * w
         ct, st = cos(th2), sin(th2)
         ax2, ay2, aw2 = a * vx2 + ct * fx - st * fy, a * vy2 + st * fx + ct * fy, c * w2 + tau
-        vx3, vy3, w3, th3 = vx + h2 * ax2, vy + h2 * ay2, w + h2 * aw2, th + h2 * w2
+        vx3, vy3 = vx + h2 * ax2, vy + h2 * ay2
+        w3, th3 = w + h2 * aw2, th + h2 * w2
         ct, st = cos(th3), sin(th3)
         ax3, ay3, aw3 = a * vx3 + ct * fx - st * fy, a * vy3 + st * fx + ct * fy, c * w3 + tau
-        vx4, vy4, w4, th4 = vx + h * ax3, vy + h * ay3, w + h * aw3, th + h * w3
+        vx4, vy4 = vx + h * ax3, vy + h * ay3
+        w4, th4 = w + h * aw3, th + h * w3
         ct, st = cos(th4), sin(th4)
         ax4, ay4, aw4 = a * vx4 + ct * fx - st * fy, a * vy4 + st * fx + ct * fy, c * w4 + tau
         X += h6 * (vx + 2.0 * (vx2 + vx3) + vx4)
