@@ -103,7 +103,7 @@ def scaled_plant(platform: PlatformParams, params: dict) -> PlatformParams:
 
 def wrap_angle(angle):
     """Wrap an angle (scalar or array) [rad] into (-pi, pi]."""
-    if np.ndim(angle) == 0:
+    if isinstance(angle, float) or np.ndim(angle) == 0:  # a float's test first: the cheaper
         wrapped = math.remainder(float(angle), 2.0 * math.pi)  # in [-pi, pi]
         return math.pi if wrapped == -math.pi else wrapped
     wrapped = np.asarray(angle, dtype=float)

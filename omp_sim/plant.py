@@ -74,6 +74,7 @@ class PlantSimulator:
         self._field = (p['magnetometer.horizontal'], p['magnetometer.vertical'])
         self._hard_iron = tuple(p['magnetometer.hard_iron'])  # [T]
         self._delay = p['sensors.delay_periods']  # [periods]
+        self._clock_start = round(p['run.clock_start'] * 1e9)  # [ns] the stamp of t = 0
         # period -> (pose, wheel angles) the sensors read then
         self._history: dict[int, tuple] = {}
         # dead reckoning on the controller's model from the encoders, from the initial pose
@@ -93,8 +94,7 @@ class PlantSimulator:
     @property
     def stamp(self) -> int:
         """Sim time of the plant as a stamp [ns]."""
-        return round(self.cfg.params['run.clock_start'] * 1e9) + round(
-            self.steps * self.cfg.dt * 1e9)
+        return self._clock_start + round(self.steps * self.cfg.dt * 1e9)
 
     def frame(self, mark=None) -> SensorFrame:
         """
