@@ -110,7 +110,7 @@ class ReferencePath(ABC):
     def sample(self, s) -> PathSample:
         """Position, heading, curvature and its derivative at arc length(s) s [m]."""
         s = self.normalize(s)
-        return self._geometry(s, self._u_of_s(s))
+        return PathSample(s, *self._geometry(*self._curve(self._u_of_s(s))))
 
     def sample_at(self, s: float) -> PathPoint:
         """
@@ -121,6 +121,7 @@ class ReferencePath(ABC):
         """
         # normalize on a float: % and min/max round and treat NaN, inf and -0.0 as np.mod
         # and np.clip do
+        s = float(s)
         s = s % self.length if self.closed else min(max(s, 0.0), self.length)
         if s == 0.0:  # 0.0 and -0.0 are one key, and their headings' signs may differ
             return self._point(s)
@@ -141,27 +142,24 @@ class ReferencePath(ABC):
         t2, t3 = t * t, t * t * t
         u = ((2 * t3 - 3 * t2 + 1) * U[j] + (t3 - 2 * t2 + t) * h * D[j]
              + (-2 * t3 + 3 * t2) * U[j + 1] + (t3 - t2) * h * D[j + 1])
-        g = self._geometry(s, np.float64(u))
-        return PathPoint(s, float(g.x), float(g.y), float(g.heading), float(g.curvature),
-                         float(g.dcurvature))
+        # the curve's derivatives as floats: the geometry's products and sums on them
+        c, c1, c2, c3 = (d.tolist() for d in self._curve(np.float64(u)))
+        return PathPoint(s, *map(float, self._geometry(c, c1, c2, c3)))
 
-    def _geometry(self, s, u) -> PathSample:
-        """Return the path's geometry at the normalized arc length(s) s [m], of parameter u."""
-        c, c1, c2, c3 = self._curve(u)
+    @staticmethod
+    def _geometry(c, c1, c2, c3) -> tuple:
+        """
+        Return x, y, psi, kappa and d kappa / ds from c(u) and its first three derivatives.
+
+        Each of the derivatives a pair (x, y) of arrays or of floats.
+        """
         speed = np.hypot(c1[0], c1[1])
         cross12 = c1[0] * c2[1] - c1[1] * c2[0]
         cross13 = c1[0] * c3[1] - c1[1] * c3[0]
         dot12 = c1[0] * c2[0] + c1[1] * c2[1]
         kappa = cross12 / speed**3
         dkappa_du = cross13 / speed**3 - 3.0 * cross12 * dot12 / speed**5
-        return PathSample(
-            s=s,
-            x=c[0],
-            y=c[1],
-            heading=np.arctan2(c1[1], c1[0]),
-            curvature=kappa,
-            dcurvature=dkappa_du / speed,
-        )
+        return c[0], c[1], np.arctan2(c1[1], c1[0]), kappa, dkappa_du / speed
 
     def closest(self, x: float, y: float, near: float | None = None,
                 reach: float = 0.05) -> float:

@@ -249,6 +249,6 @@ def test_sample_at_is_sample_on_floats_to_the_last_bit(path):
         with np.errstate(invalid='ignore'):  # np.mod of inf
             g = path.sample(s)
         want = [float(v) for v in (g.s, g.x, g.y, g.heading, g.curvature, g.dcurvature)]
-        got = path.sample_at(s)
-        assert all(same_bits(a, b) for a, b in zip(want, got)), (s, want, got)
-        assert all(type(v) is float for v in got)
+        for got in (path.sample_at(s), path.sample_at(np.float64(s))):
+            assert all(same_bits(a, b) for a, b in zip(want, got)), (s, want, got)
+            assert all(type(v) is float for v in got)
