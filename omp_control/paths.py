@@ -242,8 +242,11 @@ class ReferencePath(ABC):
         bisection's bounds and the caller's check of each point round alike); a few more than
         in reach, which the caller leaves out. A slice where they are one range.
         """
-        S, n = self._s_table, _TABLE_POINTS
-        a, b = np.searchsorted(S, (near - reach, near + reach)).tolist()
+        # np.searchsorted's left side on the table's list (where NaN orders otherwise, every
+        # gap is NaN and the caller finds none in reach wherever the window is)
+        S, n = self._s_list, _TABLE_POINTS
+        lo, hi = float(near - reach), float(near + reach)  # [m] floats compare faster
+        a, b = bisect.bisect_left(S, lo), bisect.bisect_left(S, hi)
         if not self.closed or 4 <= a and b <= n - 4:  # no image of near a length away in reach
             return slice(max(a - 2, 0), max(min(b + 2, n), a - 2, 0))
         if not 0.0 <= near <= self.length:  # every point may then be the shorter way round
@@ -253,7 +256,7 @@ class ReferencePath(ABC):
                      (near - self.length - reach, near - self.length + reach),
                      (near + self.length - reach, near + self.length + reach)]
         ranges = []
-        for a, b in sorted(np.searchsorted(S, spans).tolist()):
+        for a, b in sorted((bisect.bisect_left(S, a), bisect.bisect_left(S, b)) for a, b in spans):
             a, b = max(a - 2, 0), min(b + 2, n)
             if a >= b:
                 continue

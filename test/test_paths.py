@@ -252,3 +252,33 @@ def test_sample_at_is_sample_on_floats_to_the_last_bit(path):
         for got in (path.sample_at(s), path.sample_at(np.float64(s))):
             assert all(same_bits(a, b) for a, b in zip(want, got)), (s, want, got)
             assert all(type(v) is float for v in got)
+
+
+def plain_window(path, near, reach):
+    """Return _window's indices the plain way: np.searchsorted, then the images' spans."""
+    S, n = path._s_table, paths._TABLE_POINTS
+    a, b = np.searchsorted(S, (near - reach, near + reach)).tolist()
+    if not path.closed or 4 <= a and b <= n - 4:
+        return np.arange(max(a - 2, 0), max(min(b + 2, n), a - 2, 0))
+    if not 0.0 <= near <= path.length:
+        spans = [(0.0, path.length)]
+    else:
+        spans = [(near + k * path.length - reach, near + k * path.length + reach)
+                 for k in (0, -1, 1)]
+    keep = np.zeros(n, dtype=bool)
+    for a, b in np.searchsorted(S, spans).tolist():
+        keep[max(a - 2, 0):min(b + 2, n)] = True
+    return np.flatnonzero(keep)
+
+
+def test_the_window_is_the_plain_one_and_a_nan_finds_none(path):
+    """The table's window by bisection is np.searchsorted's; a NaN near or reach: none."""
+    L = path.length
+    for near in (0.0, 1e-4, 0.3 * L, L - 1e-4, L, -0.01, L + 0.01, 2.5 * L, -1.5 * L, np.inf):
+        for reach in (1e-6, 0.05, 0.3 * L, 2.0 * L):
+            window = path._window(near, reach)
+            got = np.arange(window.start, window.stop) if isinstance(window, slice) else window
+            np.testing.assert_array_equal(got, plain_window(path, near, reach))
+    q = np.array(path._xy_table[:, 7])
+    for near, reach in ((math.nan, 0.05), (0.1, math.nan), (math.nan, math.nan)):
+        assert path._nearest_in_reach(q, near, reach) == 0
