@@ -21,9 +21,10 @@ axis), so a ``ReferenceGenerator`` moving at speed v_R gives (Sec. 3)
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+import bisect
 from dataclasses import dataclass
 import math
-from typing import Callable, Sequence
+from typing import Callable, NamedTuple, Sequence
 
 import numpy as np
 from omp_control.errors import ConfigError
@@ -31,6 +32,7 @@ from omp_control.validation import choice, finite_number, positive, vector
 
 _TABLE_POINTS = 20001  # samples of the arc-length table per path
 _NEWTON_STEPS = 8  # refinement steps of ``closest``
+_POINTS_KEPT = 4  # points sample_at remembers
 
 
 @dataclass(frozen=True)
@@ -43,6 +45,17 @@ class PathSample:
     heading: np.ndarray  # [rad] tangent direction psi, in (-pi, pi]
     curvature: np.ndarray  # [1/m] kappa, positive when turning left
     dcurvature: np.ndarray  # [1/m^2] d kappa / d s
+
+
+class PathPoint(NamedTuple):
+    """Path geometry at one arc length, as floats (PathSample's fields)."""
+
+    s: float  # [m] arc length (wrapped or clamped)
+    x: float  # [m]
+    y: float  # [m]
+    heading: float  # [rad] tangent direction psi, in (-pi, pi]
+    curvature: float  # [1/m] kappa, positive when turning left
+    dcurvature: float  # [1/m^2] d kappa / d s
 
 
 class ReferencePath(ABC):
@@ -65,6 +78,10 @@ class ReferencePath(ABC):
         self._u_table, self._s_table, self._du_ds_table = u, s, 1.0 / speed
         self._xy_table = self._curve(u)[0]
         self.length = float(s[-1])  # [m]
+        # the tables as lists, for sample_at on floats
+        self._s_list, self._u_list = s.tolist(), u.tolist()
+        self._du_ds_list = self._du_ds_table.tolist()
+        self._points: dict[float, PathPoint] = {}  # sample_at's last points, by arc length
 
     @abstractmethod
     def _curve(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -93,21 +110,56 @@ class ReferencePath(ABC):
     def sample(self, s) -> PathSample:
         """Position, heading, curvature and its derivative at arc length(s) s [m]."""
         s = self.normalize(s)
-        c, c1, c2, c3 = self._curve(self._u_of_s(s))
+        return PathSample(s, *self._geometry(*self._curve(self._u_of_s(s))))
+
+    def sample_at(self, s: float) -> PathPoint:
+        """
+        Return ``sample`` at one arc length s [m], as floats (the same bits).
+
+        On floats but for the curve, and the last few arc lengths' points remembered: a
+        control period asks a few times for the same one.
+        """
+        # normalize on a float: % and min/max round and treat NaN, inf and -0.0 as np.mod
+        # and np.clip do
+        s = float(s)
+        s = s % self.length if self.closed else min(max(s, 0.0), self.length)
+        if s == 0.0:  # 0.0 and -0.0 are one key, and their headings' signs may differ
+            return self._point(s)
+        point = self._points.get(s)
+        if point is None:
+            if len(self._points) >= _POINTS_KEPT:
+                self._points.clear()
+            point = self._points[s] = self._point(s)
+        return point
+
+    def _point(self, s: float) -> PathPoint:
+        """Return the path's point at a normalized arc length s [m] (``sample_at``)."""
+        # _u_of_s on floats: the table's interval by bisection, the same Hermite cubic
+        S, U, D = self._s_list, self._u_list, self._du_ds_list
+        j = min(max(bisect.bisect_right(S, s) - 1, 0), len(S) - 2)
+        h = S[j + 1] - S[j]
+        t = (s - S[j]) / h
+        t2, t3 = t * t, t * t * t
+        u = ((2 * t3 - 3 * t2 + 1) * U[j] + (t3 - 2 * t2 + t) * h * D[j]
+             + (-2 * t3 + 3 * t2) * U[j + 1] + (t3 - t2) * h * D[j + 1])
+        # the curve's derivatives as floats: the geometry's products and sums on them
+        c, c1, c2, c3 = (d.tolist() for d in self._curve(np.float64(u)))
+        return PathPoint(s, *map(float, self._geometry(c, c1, c2, c3)))
+
+    @staticmethod
+    def _geometry(c, c1, c2, c3) -> tuple:
+        """
+        Return x, y, psi, kappa and d kappa / ds from c(u) and its first three derivatives.
+
+        Each of the derivatives a pair (x, y) of arrays or of floats.
+        """
         speed = np.hypot(c1[0], c1[1])
         cross12 = c1[0] * c2[1] - c1[1] * c2[0]
         cross13 = c1[0] * c3[1] - c1[1] * c3[0]
         dot12 = c1[0] * c2[0] + c1[1] * c2[1]
         kappa = cross12 / speed**3
         dkappa_du = cross13 / speed**3 - 3.0 * cross12 * dot12 / speed**5
-        return PathSample(
-            s=s,
-            x=c[0],
-            y=c[1],
-            heading=np.arctan2(c1[1], c1[0]),
-            curvature=kappa,
-            dcurvature=dkappa_du / speed,
-        )
+        return c[0], c[1], np.arctan2(c1[1], c1[0]), kappa, dkappa_du / speed
 
     def closest(self, x: float, y: float, near: float | None = None,
                 reach: float = 0.05) -> float:
@@ -134,8 +186,9 @@ class ReferencePath(ABC):
         gap = np.abs(self._s_table[window] - near)
         if self.closed:
             gap = np.minimum(gap, self.length - gap)
-        d2 = np.where(gap <= reach, np.sum(
-            (self._xy_table[:, window] - p[:, None]) ** 2, axis=0), np.inf)
+        # |table point - p|^2 as the sum over x and y of the squares, a row at a time
+        dx, dy = self._xy_table[0][window] - p[0], self._xy_table[1][window] - p[1]
+        d2 = np.where(gap <= reach, dx * dx + dy * dy, np.inf)
         j = int(np.argmin(d2)) if d2.size else 0
         if not (d2.size and d2[j] < np.inf):
             return 0  # none in reach: the table's first, as the argmin of nothing but inf
@@ -189,8 +242,11 @@ class ReferencePath(ABC):
         bisection's bounds and the caller's check of each point round alike); a few more than
         in reach, which the caller leaves out. A slice where they are one range.
         """
-        S, n = self._s_table, _TABLE_POINTS
-        a, b = np.searchsorted(S, (near - reach, near + reach)).tolist()
+        # np.searchsorted's left side on the table's list (where NaN orders otherwise, every
+        # gap is NaN and the caller finds none in reach wherever the window is)
+        S, n = self._s_list, _TABLE_POINTS
+        lo, hi = float(near - reach), float(near + reach)  # [m] floats compare faster
+        a, b = bisect.bisect_left(S, lo), bisect.bisect_left(S, hi)
         if not self.closed or 4 <= a and b <= n - 4:  # no image of near a length away in reach
             return slice(max(a - 2, 0), max(min(b + 2, n), a - 2, 0))
         if not 0.0 <= near <= self.length:  # every point may then be the shorter way round
@@ -200,7 +256,7 @@ class ReferencePath(ABC):
                      (near - self.length - reach, near - self.length + reach),
                      (near + self.length - reach, near + self.length + reach)]
         ranges = []
-        for a, b in sorted(np.searchsorted(S, spans).tolist()):
+        for a, b in sorted((bisect.bisect_left(S, a), bisect.bisect_left(S, b)) for a, b in spans):
             a, b = max(a - 2, 0), min(b + 2, n)
             if a >= b:
                 continue
