@@ -465,9 +465,12 @@ class Waypoints(ReferencePath):
         P0, P1 = self._knots[i].T, self._knots[i + 1].T
         a = u - self._t[i]  # distance into the segment
         b = h - a
-        pos = (M0 * b**3 / (6 * h) + M1 * a**3 / (6 * h)
+        # powers as products: numpy's power of an array may round apart from that of one value
+        # (its vectorised loops), and elementwise promises each u's curve as alone
+        a2, b2 = a * a, b * b
+        pos = (M0 * (b2 * b) / (6 * h) + M1 * (a2 * a) / (6 * h)
                + (P0 / h - M0 * h / 6) * b + (P1 / h - M1 * h / 6) * a)
-        d1 = -M0 * b**2 / (2 * h) + M1 * a**2 / (2 * h) + (P1 - P0) / h - (M1 - M0) * h / 6
+        d1 = -M0 * b2 / (2 * h) + M1 * a2 / (2 * h) + (P1 - P0) / h - (M1 - M0) * h / 6
         d2 = M0 * b / h + M1 * a / h
         d3 = (M1 - M0) / h
         return pos, d1, d2, d3
