@@ -8,7 +8,11 @@ The paper's camera lap against an earlier commit's, and the loop's cost split by
    summary and the figures), run by this tree and by ``--commit``'s (a git worktree of it in
    a temporary folder, removed after), interleaved, ``--runs`` times each after one run each
    to warm the caches (numba's, the files'): the median wall and CPU time [s] of each, and
-   this tree's speed-up (the earlier's time over this one's). Target: 4x.
+   this tree's speed-up (the earlier's time over this one's). Target: 4x. Then the lap's
+   wall time split (bench/lap_phases.py): start-up (Python, the imports, the configuration,
+   up to the loop), the loop, the summary (summary_of), the run folder (write_run: the
+   figures, the CSV, summary.json) and the rest (the summary printed, the exit), each tree's
+   median and the earlier's over this one's.
 2. This tree's loop, period by period: the seconds each component took (the plant, the
    camera's rendering, the line detector, the master, the rest: the servos and the compass;
    omp_sim.components.TIMED), as shares of the whole loop.
@@ -17,6 +21,7 @@ The paper's camera lap against an earlier commit's, and the loop's cost split by
 from __future__ import annotations
 
 import argparse
+import json
 import os
 from pathlib import Path
 import resource
@@ -35,20 +40,30 @@ from table import print_table  # noqa: E402
 
 CONFIGS = ['config/paper_circle.yaml', 'config/paper_experiment.yaml']
 TARGET = 4.0  # [1] the speed-up asked of the lap
+PHASES = {  # the lap's phases: from which of lap_phases.py's marks to which
+    'start-up and imports': ('spawn', 'loop_start'), 'loop': ('loop_start', 'loop_end'),
+    'summary': ('summary_start', 'summary_end'),
+    'run folder (figures, CSV, JSON)': ('folder_start', 'folder_end'),
+    'the rest (printing, exit)': ('folder_end', 'exit')}
 
 
-def lap(tree: Path, out: Path) -> tuple[float, float]:
-    """Run the lap with ``tree``'s code into ``out``; return its (wall, CPU) time [s]."""
-    argv = [sys.executable, '-m', 'omp_cli.sim', *(a for c in CONFIGS for a in ('--config', c)),
-            '--mode', 'components', '--out', str(out)]
+def lap(tree: Path, out: Path) -> tuple[float, float, dict[str, float]]:
+    """Run the lap with ``tree``'s code into ``out``; its wall and CPU time [s], its PHASES."""
+    marks = out.with_name(f'{out.name}.json')
+    argv = [sys.executable, str(REPO / 'bench' / 'lap_phases.py'), str(marks),
+            *(a for c in CONFIGS for a in ('--config', c)), '--mode', 'components',
+            '--out', str(out)]
     env = {**os.environ, 'PYTHONPATH': str(tree)}
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    t0 = time.perf_counter()
+    spawn, t0 = time.time(), time.perf_counter()
     subprocess.run(argv, cwd=tree, env=env, check=True, stdout=subprocess.DEVNULL,
                    stderr=subprocess.DEVNULL, timeout=1800)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    at = {**json.loads(marks.read_text(encoding='utf-8')), 'spawn': spawn, 'exit': spawn + wall}
+    phases = {name: at[end] - at[start] for name, (start, end) in PHASES.items()}
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu, phases
 
 
 def compare(commit: str, runs: int, tmp: Path) -> list[tuple[str, str, str]]:
@@ -76,6 +91,11 @@ def compare(commit: str, runs: int, tmp: Path) -> list[tuple[str, str, str]]:
     (wall, cpu), (wall0, cpu0) = median['this tree'], median[commit]
     rows.append((f'speed-up over {commit}', f'{wall0 / wall:.2f}x wall, {cpu0 / cpu:.2f}x CPU',
                  f'>= {TARGET:g}x'))
+    for phase in PHASES:
+        ours, theirs = (statistics.median(t[2][phase] for t in times[name]) for name in trees)
+        rows.append((f'  {phase}',
+                     f'{ours:.3f} s; {commit}: {theirs:.3f} s = {theirs / ours:.2f}x',
+                     '<= 0.3 s' if phase.startswith('run folder') else ''))
     return rows
 
 

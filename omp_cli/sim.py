@@ -23,10 +23,8 @@ import sys
 
 from omp_cli.api.command import add_folder, checked_folder, command, EXIT_FAILED, Parser
 from omp_cli.api.progress import ProgressBar
-from omp_cli.api.run_folder import format_summary, summary_of, write_run
+from omp_cli.api.run_folder import FigureWorker, format_summary, summary_of, write_run
 from omp_control.config import load_config
-from omp_sim.components import simulate_components
-from omp_sim.ideal import simulate
 
 
 def parser() -> Parser:
@@ -59,16 +57,26 @@ def main(argv: list[str] | None = None) -> int:
 def run_sim(args) -> int:
     out = checked_folder('--out', Path(args.out), may_hold=args.overwrite)
     cfg = load_config(args.config).with_overrides(duration=args.duration, period=args.period)
+    if args.mode == 'components':  # the loop's modules: only the one that runs
+        from omp_sim.components import simulate_components as run
+    else:
+        from omp_sim.ideal import simulate as run
+    worker = None
     try:
-        run = simulate_components if args.mode == 'components' else simulate
+        if not args.no_figures:
+            worker = FigureWorker()  # importing matplotlib while the run runs
         result = run(cfg, progress=ProgressBar('omp-sim'))
-    except KeyboardInterrupt:
+        summary = summary_of(result, cfg, {'config': [str(c) for c in args.config],
+                                           'mode': args.mode, 'duration_s': cfg.duration,
+                                           'period_s': cfg.period, 'plant_dt_s': cfg.dt})
+        write_run(out, result, summary, cfg.params, figures=not args.no_figures, replace=True,
+                  worker=worker)
+    except KeyboardInterrupt:  # the run folder is staged: nothing of it is there yet
         print('omp-sim: interrupted, nothing written', file=sys.stderr)
         return 130
-    summary = summary_of(result, cfg, {'config': [str(c) for c in args.config],
-                                       'mode': args.mode, 'duration_s': cfg.duration,
-                                       'period_s': cfg.period, 'plant_dt_s': cfg.dt})
-    write_run(out, result, summary, cfg.params, figures=not args.no_figures, replace=True)
+    finally:
+        if worker is not None:
+            worker.stop()
     print(format_summary(summary, cfg))
     print(f'wrote {out}/')
     return EXIT_FAILED if summary['failed'] else 0

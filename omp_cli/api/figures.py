@@ -16,16 +16,15 @@ the rest from LATE_FROM on an axis that the steady band fills.
 from __future__ import annotations
 
 import itertools
+import os
 from pathlib import Path
 
 try:
-    import matplotlib
+    from matplotlib.figure import Figure  # no pyplot: files only, no display
 except ModuleNotFoundError:  # the extra [studies]
     from omp_control.registry import MissingExtra
     raise MissingExtra('figures', 'they need matplotlib') from None
 
-matplotlib.use('Agg')  # files only, no display
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from omp_control.paths import closest_along, ReferencePath  # noqa: E402
 from omp_sim.lowpass import lowpass as zero_phase  # noqa: E402
@@ -38,6 +37,11 @@ ALONG_TRACK = 'along_track'
 
 
 BAND_MARGIN = 0.6  # [1] the steady panel shows this share of a band beyond either edge
+DPI = 110  # [1/in] the PNGs' resolution
+PNG_LEVEL = 1  # [1] zlib's compression level of the PNGs (of 0-9): the fastest that compresses
+#: The figures' fixed margins [in] (no layout pass measures the labels): room for tick labels
+#: of up to seven characters, an axis label, a title (a suptitle over the panels' titles)
+LEFT, RIGHT, BOTTOM, TOP, SUPTITLED = 0.9, 0.15, 0.58, 0.37, 0.6  # [in]
 
 
 def write_figures(
@@ -48,7 +52,7 @@ def write_figures(
     Write the seven figures (FIGURES) into ``out_dir``; velocity is q_C' (N, 3).
 
     With the run's ``path``, a camera run's ALONG_TRACK too; with ``lowpass`` [Hz], Figs 13-17
-    also filtered at that cut-off. Returns the paths.
+    also filtered at that cut-off. Returns the paths, each file whole (written, then renamed).
     """
     out_dir = Path(out_dir)
     smooth = _smoother(cols['t'], lowpass)
@@ -67,25 +71,44 @@ def write_figures(
             'angular_velocity_band_rad_s', PAPER['steady_angular_velocity_rad_s'],
             'Angular velocity of the platform'),
     }
-    written = [_save(draw[name](), out_dir, name) for name in FIGURES]
     s_est = cols.get('s_est')
     if path is not None and s_est is not None and np.isfinite(s_est).any():
-        written.append(_save(_along_track(cols, path), out_dir, ALONG_TRACK))
-    return written
+        draw[ALONG_TRACK] = lambda: _along_track(cols, path)
+    return [_save(fig(), out_dir, name) for name, fig in draw.items()]
 
 
 def _save(fig, out_dir: Path, name: str) -> Path:
-    """Write ``fig`` as ``out_dir``/``name``.png, close it and return the file's path."""
-    fig.tight_layout()
+    """Write ``fig`` as ``out_dir``/``name``.png, whole or not at all; return the file's path."""
     path = out_dir / f'{name}.png'
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    part = out_dir / f'.{name}.png.part'
+    try:
+        fig.savefig(part, dpi=DPI, format='png', pil_kwargs={'compress_level': PNG_LEVEL})
+        os.replace(part, path)
+    finally:
+        part.unlink(missing_ok=True)
     return path
+
+
+def _subplots(size: tuple[float, float], rows: int = 1, columns: int = 1, top: float = TOP,
+              left: float = LEFT, **grid):
+    """
+    Return a figure of ``size`` [in] and its axes (as Figure.subplots), at the fixed margins.
+
+    ``top`` and ``left`` [in] (default TOP, LEFT), the rest RIGHT and BOTTOM; ``grid`` goes to
+    the grid (hspace, wspace, width_ratios) but ``sharex`` and ``squeeze`` to Figure.subplots.
+    """
+    width, height = size
+    fig = Figure(figsize=size, dpi=DPI)
+    options = {key: grid.pop(key) for key in ('sharex', 'squeeze') if key in grid}
+    axes = fig.subplots(rows, columns, gridspec_kw={
+        'left': left / width, 'right': 1 - RIGHT / width, 'bottom': BOTTOM / height,
+        'top': 1 - top / height, **grid}, **options)
+    return fig, axes
 
 
 def _path(cols):
     """Fig 9: the platform's path over the reference (each path it took, from when)."""
-    fig, ax = plt.subplots(figsize=(5.5, 5.5))
+    fig, ax = _subplots((5.5, 5.5), top=0.22, left=0.8)
     index = cols.get('path_index')
     if index is None:
         ax.plot(cols['x_r'], cols['y_r'], 'k--', lw=1, label='reference')
@@ -104,7 +127,7 @@ def _path(cols):
 
 def _posture_error(cols):
     """Fig 10: the posture tracking error e_p, a panel a component."""
-    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(7, 6))
+    fig, axes = _subplots((7, 6), 3, 1, sharex=True, hspace=0.13)
     for ax, (name, scale, label) in zip(
         axes,
         [
@@ -121,7 +144,7 @@ def _posture_error(cols):
 
 def _backstepping_error(cols):
     """Fig 11: the backstepping error e_b."""
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = _subplots((7, 4))
     for name, label in [('e_b1', 'e_b1 [m/s]'), ('e_b2', 'e_b2 [m/s]'), ('e_b3', 'e_b3 [rad/s]')]:
         ax.plot(cols['t'], cols[name], lw=1, label=label)
     ax.set(xlabel='t [s]', ylabel='e_b [m/s, rad/s]', title='Backstepping error e_b')
@@ -132,7 +155,7 @@ def _backstepping_error(cols):
 
 def _wheel_speeds(cols):
     """Fig 12: the angular velocities of the three wheels."""
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = _subplots((7, 4))
     for name in ('w1', 'w2', 'w3'):
         ax.plot(cols['t'], cols[name], lw=1, label=name)
     ax.set(xlabel='t [s]', ylabel='wheel speed [rad/s]', title='Angular velocities of the wheels')
@@ -156,9 +179,9 @@ def _split_panels(rows: int, t: np.ndarray, height: float):
     The right-hand panels from LATE_FROM on (none for a run that ends before it: axes (rows, 1)).
     """
     steady = t.size and t[-1] > LATE_FROM
-    fig, axes = plt.subplots(rows, 2 if steady else 1, squeeze=False, figsize=(9, height),
-                             gridspec_kw={'width_ratios': [1, 3]} if steady else None)
-    return fig, axes
+    grid = {'width_ratios': [1, 3], 'wspace': 0.2} if steady else {}
+    return _subplots((9, height), rows, 2 if steady else 1, top=SUPTITLED, squeeze=False,
+                     hspace=0.35, **grid)
 
 
 def _draw(axes, t: np.ndarray, series: list, band: tuple[float, float], reference=None) -> None:
@@ -245,7 +268,7 @@ def _along_track(cols, path: ReferencePath):
     err = cols['s_est'] - truth
     if path.closed:
         err = np.mod(err + path.length / 2, path.length) - path.length / 2
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = _subplots((7, 4))
     ax.plot(cols['t'], err * 1e3, lw=1)
     ax.axvline(STEADY_WINDOW, color='k', ls=':', lw=1, label='summary from here')
     ax.set(xlabel='t [s]', ylabel='s_est - s [mm]',

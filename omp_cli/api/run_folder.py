@@ -5,9 +5,11 @@ A run folder: its summary against the paper's figures, and the files every run w
 stops and whether the run failed), ``summary_rows`` the table of them beside the paper's,
 ``format_summary`` that table on one screen, ``write_run`` the run's files (trajectory.csv,
 params.yaml, summary.json, the PNG figures), for omp-sim and omp-launch alike, through
-``staged``, which every command writing a folder uses. The figures need matplotlib, of the
-extra [studies]: without it a run's folder gets the rest, and one warning line says the figures
-were skipped (a robot-only install still runs and records).
+``staged``, which every command writing a folder uses; ``FigureWorker`` draws the figures in
+a process of their own (omp-sim's: started before its run, so that matplotlib is imported
+meanwhile). The figures need matplotlib, of the extra [studies]: without it a run's folder gets
+the rest, and one warning line says the figures were skipped (a robot-only install still runs
+and records).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from pathlib import Path
 import shutil
 import sys
 import tempfile
-from typing import Iterator, NamedTuple
+from typing import Callable, Iterator, NamedTuple
 
 from omp_cli.api.command import CLAIM
 from omp_control.config import build_path, SimConfig, write_parameters
@@ -85,22 +87,78 @@ def staged(out: Path, replace: bool = False) -> Iterator[Path]:
 
 
 def write_run(out: Path, result: Trajectory, summary: dict, params: dict, figures: bool = True,
-              replace: bool = False) -> None:
-    """Write trajectory.csv, params.yaml, summary.json and the figures into ``out`` (staged)."""
+              replace: bool = False, worker: FigureWorker | None = None) -> None:
+    """
+    Write trajectory.csv, params.yaml, summary.json and the figures into ``out`` (staged).
+
+    The figures drawn by ``worker`` (while the rest is written) if given, else here.
+    """
     with staged(out, replace) as tmp:
-        result.write_csv(tmp / 'trajectory.csv')
-        write_parameters(tmp / 'params.yaml', params)
-        (tmp / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n', encoding='utf-8')
-        if figures:
-            try:
-                from omp_cli.api.figures import write_figures  # matplotlib, only here
-            except MissingExtra as missing:
-                print(f'warning: figures skipped: {missing.message}', file=sys.stderr,
-                      flush=True)
-            else:
-                experiment = summary.get('experiment')  # the paper's case: Figs 13-17 filtered
-                write_figures(result.columns, result.velocity(), tmp, build_path(params),
-                              experiment['lowpass_hz'] if experiment else None)
+        try:
+            drawn = _draw_figures(tmp, result, summary, params, worker) if figures else None
+            result.write_csv(tmp / 'trajectory.csv')
+            write_parameters(tmp / 'params.yaml', params)
+            (tmp / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n',
+                                              encoding='utf-8')
+            if drawn is not None:
+                drawn()
+        finally:
+            if worker is not None:  # before the staging folder goes: nothing writes on in it
+                worker.stop()
+
+
+def _draw_figures(tmp: Path, result: Trajectory, summary: dict, params: dict,
+                  worker: FigureWorker | None) -> Callable[[], None]:
+    """Start drawing the run's figures into ``tmp``; return what waits until they are done."""
+    experiment = summary.get('experiment')  # the paper's case: Figs 13-17 filtered
+    job = (result.columns, result.velocity(), tmp, params,
+           experiment['lowpass_hz'] if experiment else None)
+    if worker is not None:
+        return worker.draw(*job)
+    return lambda: _figures(*job)
+
+
+def _figures(cols: dict, velocity, out_dir: Path, params: dict, lowpass: float | None) -> None:
+    """Draw a run's figures (omp_cli.api.figures.write_figures), or warn without matplotlib."""
+    try:
+        from omp_cli.api.figures import write_figures  # matplotlib, only here
+    except MissingExtra as missing:
+        print(f'warning: figures skipped: {missing.message}', file=sys.stderr, flush=True)
+    else:
+        write_figures(cols, velocity, out_dir, build_path(params), lowpass)
+
+
+def _import_figures() -> None:
+    """Import the figures' module and so matplotlib (in the worker, while the run runs)."""
+    try:
+        import omp_cli.api.figures  # noqa: F401
+    except MissingExtra:  # the figures drawn then warn
+        pass
+
+
+class FigureWorker:
+    """
+    A worker process that draws a run's figures (write_run).
+
+    Started before the run, so that it imports matplotlib (a third of a second) on the other
+    core while the run runs; it ends with ``stop`` or with the command, whatever ends it
+    (omp_studies.engine). An error in it is raised here, with the worker's traceback.
+    """
+
+    def __init__(self):
+        from omp_studies.engine import local_pool  # multiprocessing: only for figures
+        self._pool = local_pool(1, _import_figures)
+
+    def draw(self, cols: dict, velocity, out_dir: Path, params: dict,
+             lowpass: float | None) -> Callable[[], None]:
+        """Start drawing the figures into ``out_dir``; return what waits until they are done."""
+        drawing = self._pool.apply_async(_figures, (cols, velocity, out_dir, params, lowpass))
+        return drawing.get
+
+    def stop(self) -> None:
+        """End the worker at once (drawing or not) and wait until it is gone."""
+        self._pool.terminate()
+        self._pool.join()
 
 
 class Row(NamedTuple):
