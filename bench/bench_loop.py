@@ -8,11 +8,12 @@ The paper's camera lap against an earlier commit's, and the loop's cost split by
    summary and the figures), run by this tree and by ``--commit``'s (a git worktree of it in
    a temporary folder, removed after), interleaved, ``--runs`` times each after one run each
    to warm the caches (numba's, the files'): the median wall and CPU time [s] of each, and
-   this tree's speed-up (the earlier's time over this one's). Target: 4x. Then the lap's
-   wall time split (bench/lap_phases.py): start-up (Python, the imports, the configuration,
-   up to the loop), the loop, the summary (summary_of), the run folder (write_run: the
-   figures, the CSV, summary.json) and the rest (the summary printed, the exit), each tree's
-   median and the earlier's over this one's.
+   this tree's speed-up (the earlier's time over this one's). Target: 4x. Then the lap
+   split (bench/lap_phases.py): start-up (Python, the imports, the configuration, up to the
+   loop), the loop, the summary (summary_of), the run folder (write_run: the figures, the
+   CSV, summary.json) and the rest (the summary printed, the exit), each tree's median wall
+   and CPU time and the earlier's over this one's. A busy machine stretches the wall times
+   (the CPU times less); the CPU of a figures' worker counts in the run folder's.
 2. This tree's loop, period by period: the seconds each component took (the plant, the
    camera's rendering, the line detector, the master, the rest: the servos and the compass;
    omp_sim.components.TIMED), as shares of the whole loop.
@@ -47,8 +48,8 @@ PHASES = {  # the lap's phases: from which of lap_phases.py's marks to which
     'the rest (printing, exit)': ('folder_end', 'exit')}
 
 
-def lap(tree: Path, out: Path) -> tuple[float, float, dict[str, float]]:
-    """Run the lap with ``tree``'s code into ``out``; its wall and CPU time [s], its PHASES."""
+def lap(tree: Path, out: Path) -> tuple[float, float, dict[str, tuple[float, float]]]:
+    """Run the lap with ``tree``'s code into ``out``: its wall and CPU time [s], each phase's."""
     marks = out.with_name(f'{out.name}.json')
     argv = [sys.executable, str(REPO / 'bench' / 'lap_phases.py'), str(marks),
             *(a for c in CONFIGS for a in ('--config', c)), '--mode', 'components',
@@ -60,9 +61,11 @@ def lap(tree: Path, out: Path) -> tuple[float, float, dict[str, float]]:
                    stderr=subprocess.DEVNULL, timeout=1800)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    at = {**json.loads(marks.read_text(encoding='utf-8')), 'spawn': spawn, 'exit': spawn + wall}
-    phases = {name: at[end] - at[start] for name, (start, end) in PHASES.items()}
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    at = {**json.loads(marks.read_text(encoding='utf-8')), 'spawn': (spawn, 0.0),
+          'exit': (spawn + wall, cpu)}
+    phases = {name: tuple(b - a for a, b in zip(at[start], at[end]))
+              for name, (start, end) in PHASES.items()}
     return wall, cpu, phases
 
 
@@ -92,9 +95,13 @@ def compare(commit: str, runs: int, tmp: Path) -> list[tuple[str, str, str]]:
     rows.append((f'speed-up over {commit}', f'{wall0 / wall:.2f}x wall, {cpu0 / cpu:.2f}x CPU',
                  f'>= {TARGET:g}x'))
     for phase in PHASES:
-        ours, theirs = (statistics.median(t[2][phase] for t in times[name]) for name in trees)
+        (ours, ours_cpu), (theirs, theirs_cpu) = (
+            [statistics.median(t[2][phase][j] for t in times[name]) for j in (0, 1)]
+            for name in trees)
         rows.append((f'  {phase}',
-                     f'{ours:.3f} s; {commit}: {theirs:.3f} s = {theirs / ours:.2f}x',
+                     f'{ours:.3f} s wall, {ours_cpu:.3f} s CPU; {commit}: {theirs:.3f} s, '
+                     f'{theirs_cpu:.3f} s = {theirs / ours:.2f}x wall, '
+                     f'{theirs_cpu / max(ours_cpu, 1e-3):.2f}x CPU',
                      '<= 0.3 s' if phase.startswith('run folder') else ''))
     return rows
 
