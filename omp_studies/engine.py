@@ -23,7 +23,6 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import multiprocessing
-import multiprocessing.pool
 import os
 import signal
 import sys
@@ -46,7 +45,8 @@ def run_map(fn: Callable, work: Iterable, jobs: int = 1,
     if cluster:
         yield from _dask(fn, work, jobs, cluster)
         return
-    pool = local_pool(jobs)
+    pool = multiprocessing.get_context().Pool(
+        max(1, jobs), initializer=worker_start, initargs=(os.getpid(),))
     try:
         yield from pool.imap(fn, work, chunksize=1)
         pool.close()
@@ -55,27 +55,18 @@ def run_map(fn: Callable, work: Iterable, jobs: int = 1,
         pool.join()
 
 
-def local_pool(jobs: int, prepare: Callable[[], None] | None = None) -> multiprocessing.pool.Pool:
+def worker_start(parent: int) -> None:
     """
-    Return a pool of ``jobs`` local workers that end with the command (see above).
+    In each worker: leave Ctrl-C to the command, and end with the command (see above).
 
-    Each worker first runs ``prepare`` (its imports, say, while the command works on). The
-    caller ends the pool (terminate, join) however it stops.
+    ``parent``: the command's process id. Any local worker of a command calls it first.
     """
-    return multiprocessing.get_context().Pool(
-        max(1, jobs), initializer=_worker_start, initargs=(os.getpid(), prepare))
-
-
-def _worker_start(parent: int, prepare: Callable[[], None] | None = None) -> None:
-    """In each worker: leave Ctrl-C to the command, and end with the command (see above)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the command's handler, inherited
     if not _parent_death_signal():
         threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
     if os.getppid() != parent:  # the parent was gone before the signal was set
         os._exit(1)
-    if prepare is not None:
-        prepare()
 
 
 def _parent_death_signal() -> bool:

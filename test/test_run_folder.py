@@ -3,9 +3,9 @@ A run folder's figures: every one written, the same drawn by omp-sim's worker as
 
 omp-sim draws the figures in a worker process started before the run (omp_cli.api.run_folder
 .FigureWorker); what it draws is the same, byte for byte, as write_run draws in the process
-itself. An error in drawing a figure is raised by the command, with no run folder, no staging
-folder and no half-written file left, and no worker; omp-sim ended by a signal while its
-worker runs leaves neither. The command's start-up imports only what it uses.
+itself. An error in drawing a figure, or the worker's death, is raised by the command, with no
+run folder, no staging folder and no half-written file left, and no worker; omp-sim ended by a
+signal while its worker runs leaves neither. The command's start-up imports only what it uses.
 """
 
 from __future__ import annotations
@@ -63,6 +63,17 @@ def test_an_error_in_a_figure_is_raised_and_leaves_nothing(lap, tmp_path, monkey
     with pytest.raises(RuntimeError, match='no wheel speeds today'):
         write_run(tmp_path / 'run', result, summary, cfg.params, worker=worker)
     assert list(tmp_path.iterdir()) == []  # neither the folder nor a staging folder
+    assert children() == []
+
+
+def test_a_worker_that_dies_before_it_is_done_is_an_error(lap, tmp_path):
+    cfg, result, summary = lap
+    worker = FigureWorker()
+    [process] = children()
+    process.kill()
+    with pytest.raises(RuntimeError, match='their worker ended with status -9'):
+        write_run(tmp_path / 'run', result, summary, cfg.params, worker=worker)
+    assert list(tmp_path.iterdir()) == []
     assert children() == []
 
 

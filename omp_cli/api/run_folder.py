@@ -22,6 +22,7 @@ from pathlib import Path
 import shutil
 import sys
 import tempfile
+import traceback
 from typing import Callable, Iterator, NamedTuple
 
 from omp_cli.api.command import CLAIM
@@ -128,37 +129,75 @@ def _figures(cols: dict, velocity, out_dir: Path, params: dict, lowpass: float |
         write_figures(cols, velocity, out_dir, build_path(params), lowpass)
 
 
-def _import_figures() -> None:
-    """Import the figures' module and so matplotlib (in the worker, while the run runs)."""
-    try:
-        import omp_cli.api.figures  # noqa: F401
-    except MissingExtra:  # the figures drawn then warn
-        pass
-
-
 class FigureWorker:
     """
     A worker process that draws a run's figures (write_run).
 
     Started before the run, so that it imports matplotlib (a third of a second) on the other
     core while the run runs; it ends with ``stop`` or with the command, whatever ends it
-    (omp_studies.engine). An error in it is raised here, with the worker's traceback.
+    (omp_studies.engine.worker_start). An error in it is raised here (its own exception, from
+    the worker's traceback), and so is its end before it is done (killed, say).
     """
 
     def __init__(self):
-        from omp_studies.engine import local_pool  # multiprocessing: only for figures
-        self._pool = local_pool(1, _import_figures)
+        import multiprocessing  # only for figures
+        self._connection, theirs = multiprocessing.Pipe()
+        self._process = multiprocessing.Process(
+            target=_serve_figures, args=(os.getpid(), theirs), name='omp-figures', daemon=True)
+        self._process.start()
+        theirs.close()
 
     def draw(self, cols: dict, velocity, out_dir: Path, params: dict,
              lowpass: float | None) -> Callable[[], None]:
         """Start drawing the figures into ``out_dir``; return what waits until they are done."""
-        drawing = self._pool.apply_async(_figures, (cols, velocity, out_dir, params, lowpass))
-        return drawing.get
+        try:
+            self._connection.send((cols, velocity, out_dir, params, lowpass))
+        except OSError:  # the worker is gone: waiting says so
+            pass
+        return self._done
+
+    def _done(self) -> None:
+        from multiprocessing.connection import wait
+        wait([self._connection, self._process.sentinel])
+        try:
+            error, trace = self._connection.recv()
+        except (EOFError, OSError):  # gone without a word
+            self._process.join()
+            raise RuntimeError('the figures were not drawn: their worker ended with status '
+                               f'{self._process.exitcode}') from None
+        if trace is not None:
+            raise error from RuntimeError(f"in the figures' worker:\n{trace}")
 
     def stop(self) -> None:
         """End the worker at once (drawing or not) and wait until it is gone."""
-        self._pool.terminate()
-        self._pool.join()
+        if self._process.is_alive():
+            self._process.kill()  # not SIGTERM: a worker just forked has the command's handler
+        self._process.join()
+        self._connection.close()
+
+
+def _serve_figures(parent: int, connection) -> None:
+    """In the worker: import the figures' module, then draw the one run's they are sent."""
+    from omp_studies.engine import worker_start
+    worker_start(parent)
+    try:
+        import omp_cli.api.figures  # noqa: F401  (matplotlib, while the run runs)
+    except Exception:  # noqa: B902  (drawing raises it again, to the command)
+        pass
+    try:
+        job = connection.recv()
+    except EOFError:  # the command went on without figures
+        return
+    try:
+        _figures(*job)
+    except Exception as error:  # noqa: B902  (all of it goes to the command)
+        trace = traceback.format_exc()
+        try:
+            connection.send((error, trace))
+        except Exception:  # noqa: B902  (an exception that does not pickle: its words)
+            connection.send((RuntimeError(f'{type(error).__name__}: {error}'), trace))
+    else:
+        connection.send((None, None))
 
 
 class Row(NamedTuple):
