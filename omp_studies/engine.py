@@ -46,7 +46,7 @@ def run_map(fn: Callable, work: Iterable, jobs: int = 1,
         yield from _dask(fn, work, jobs, cluster)
         return
     pool = multiprocessing.get_context().Pool(
-        max(1, jobs), initializer=_worker_start, initargs=(os.getpid(),))
+        max(1, jobs), initializer=worker_start, initargs=(os.getpid(),))
     try:
         yield from pool.imap(fn, work, chunksize=1)
         pool.close()
@@ -55,8 +55,12 @@ def run_map(fn: Callable, work: Iterable, jobs: int = 1,
         pool.join()
 
 
-def _worker_start(parent: int) -> None:
-    """In each worker: leave Ctrl-C to the command, and end with the command (see above)."""
+def worker_start(parent: int) -> None:
+    """
+    In each worker: leave Ctrl-C to the command, and end with the command (see above).
+
+    ``parent``: the command's process id. Any local worker of a command calls it first.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the command's handler, inherited
     if not _parent_death_signal():

@@ -5,9 +5,11 @@ A run folder: its summary against the paper's figures, and the files every run w
 stops and whether the run failed), ``summary_rows`` the table of them beside the paper's,
 ``format_summary`` that table on one screen, ``write_run`` the run's files (trajectory.csv,
 params.yaml, summary.json, the PNG figures), for omp-sim and omp-launch alike, through
-``staged``, which every command writing a folder uses. The figures need matplotlib, of the
-extra [studies]: without it a run's folder gets the rest, and one warning line says the figures
-were skipped (a robot-only install still runs and records).
+``staged``, which every command writing a folder uses; ``FigureWorker`` draws the figures in
+a process of their own (omp-sim's: started before its run, so that matplotlib is imported
+meanwhile). The figures need matplotlib, of the extra [studies]: without it a run's folder gets
+the rest, and one warning line says the figures were skipped (a robot-only install still runs
+and records).
 """
 
 from __future__ import annotations
@@ -20,7 +22,8 @@ from pathlib import Path
 import shutil
 import sys
 import tempfile
-from typing import Iterator, NamedTuple
+import traceback
+from typing import Callable, Iterator, NamedTuple
 
 from omp_cli.api.command import CLAIM
 from omp_control.config import build_path, SimConfig, write_parameters
@@ -85,22 +88,116 @@ def staged(out: Path, replace: bool = False) -> Iterator[Path]:
 
 
 def write_run(out: Path, result: Trajectory, summary: dict, params: dict, figures: bool = True,
-              replace: bool = False) -> None:
-    """Write trajectory.csv, params.yaml, summary.json and the figures into ``out`` (staged)."""
+              replace: bool = False, worker: FigureWorker | None = None) -> None:
+    """
+    Write trajectory.csv, params.yaml, summary.json and the figures into ``out`` (staged).
+
+    The figures drawn by ``worker`` (while the rest is written) if given, else here.
+    """
     with staged(out, replace) as tmp:
-        result.write_csv(tmp / 'trajectory.csv')
-        write_parameters(tmp / 'params.yaml', params)
-        (tmp / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n', encoding='utf-8')
-        if figures:
-            try:
-                from omp_cli.api.figures import write_figures  # matplotlib, only here
-            except MissingExtra as missing:
-                print(f'warning: figures skipped: {missing.message}', file=sys.stderr,
-                      flush=True)
-            else:
-                experiment = summary.get('experiment')  # the paper's case: Figs 13-17 filtered
-                write_figures(result.columns, result.velocity(), tmp, build_path(params),
-                              experiment['lowpass_hz'] if experiment else None)
+        try:
+            drawn = _draw_figures(tmp, result, summary, params, worker) if figures else None
+            result.write_csv(tmp / 'trajectory.csv')
+            write_parameters(tmp / 'params.yaml', params)
+            (tmp / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n',
+                                              encoding='utf-8')
+            if drawn is not None:
+                drawn()
+        finally:
+            if worker is not None:  # before the staging folder goes: nothing writes on in it
+                worker.stop()
+
+
+def _draw_figures(tmp: Path, result: Trajectory, summary: dict, params: dict,
+                  worker: FigureWorker | None) -> Callable[[], None]:
+    """Start drawing the run's figures into ``tmp``; return what waits until they are done."""
+    experiment = summary.get('experiment')  # the paper's case: Figs 13-17 filtered
+    job = (result.columns, result.velocity(), tmp, params,
+           experiment['lowpass_hz'] if experiment else None)
+    if worker is not None:
+        return worker.draw(*job)
+    return lambda: _figures(*job)
+
+
+def _figures(cols: dict, velocity, out_dir: Path, params: dict, lowpass: float | None) -> None:
+    """Draw a run's figures (omp_cli.api.figures.write_figures), or warn without matplotlib."""
+    try:
+        from omp_cli.api.figures import write_figures  # matplotlib, only here
+    except MissingExtra as missing:
+        print(f'warning: figures skipped: {missing.message}', file=sys.stderr, flush=True)
+    else:
+        write_figures(cols, velocity, out_dir, build_path(params), lowpass)
+
+
+class FigureWorker:
+    """
+    A worker process that draws a run's figures (write_run).
+
+    Started before the run, so that it imports matplotlib (a third of a second) on the other
+    core while the run runs; it ends with ``stop`` or with the command, whatever ends it
+    (omp_studies.engine.worker_start). An error in it is raised here (its own exception, from
+    the worker's traceback), and so is its end before it is done (killed, say).
+    """
+
+    def __init__(self):
+        import multiprocessing  # only for figures
+        self._connection, theirs = multiprocessing.Pipe()
+        self._process = multiprocessing.Process(
+            target=_serve_figures, args=(os.getpid(), theirs), name='omp-figures', daemon=True)
+        self._process.start()
+        theirs.close()
+
+    def draw(self, cols: dict, velocity, out_dir: Path, params: dict,
+             lowpass: float | None) -> Callable[[], None]:
+        """Start drawing the figures into ``out_dir``; return what waits until they are done."""
+        try:
+            self._connection.send((cols, velocity, out_dir, params, lowpass))
+        except OSError:  # the worker is gone: waiting says so
+            pass
+        return self._done
+
+    def _done(self) -> None:
+        from multiprocessing.connection import wait
+        wait([self._connection, self._process.sentinel])
+        try:
+            error, trace = self._connection.recv()
+        except (EOFError, OSError):  # gone without a word
+            self._process.join()
+            raise RuntimeError('the figures were not drawn: their worker ended with status '
+                               f'{self._process.exitcode}') from None
+        if trace is not None:
+            raise error from RuntimeError(f"in the figures' worker:\n{trace}")
+
+    def stop(self) -> None:
+        """End the worker at once (drawing or not) and wait until it is gone."""
+        if self._process.is_alive():
+            self._process.kill()  # not SIGTERM: a worker just forked has the command's handler
+        self._process.join()
+        self._connection.close()
+
+
+def _serve_figures(parent: int, connection) -> None:
+    """In the worker: import the figures' module, then draw the one run's they are sent."""
+    from omp_studies.engine import worker_start
+    worker_start(parent)
+    try:
+        import omp_cli.api.figures  # noqa: F401  (matplotlib, while the run runs)
+    except Exception:  # noqa: B902  (drawing raises it again, to the command)
+        pass
+    try:
+        job = connection.recv()
+    except EOFError:  # the command went on without figures
+        return
+    try:
+        _figures(*job)
+    except Exception as error:  # noqa: B902  (all of it goes to the command)
+        trace = traceback.format_exc()
+        try:
+            connection.send((error, trace))
+        except Exception:  # noqa: B902  (an exception that does not pickle: its words)
+            connection.send((RuntimeError(f'{type(error).__name__}: {error}'), trace))
+    else:
+        connection.send((None, None))
 
 
 class Row(NamedTuple):
