@@ -16,7 +16,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 from pathlib import Path
-import re
 from typing import Sequence
 
 import numpy as np
@@ -26,6 +25,7 @@ from omp_control.laws import make_law
 from omp_control.model import PlatformParams, scaled_plant
 from omp_control.parameters import (
     ALL, MASTER_NODE, PLANT_NODE, read_by, ros_parameters, validate)
+from omp_control.parameters_file import ParametersLoader, read_yaml
 from omp_control.paths import PATH_TYPES, ReferencePath
 import yaml
 
@@ -34,26 +34,6 @@ PATH_SECTION = 'path.'  # the reference path's parameters: path.type and that ty
 # (the rows as recorded, the columns, the CSV being written, the summary's slices)
 BYTES_PER_PERIOD = 27 * 8 * 4
 MAX_RUN_BYTES = 4 * 2**30  # [B] the largest trajectory a run may hold (4 GiB)
-
-
-class ParametersLoader(yaml.SafeLoader):
-    """
-    YAML as rcl reads a parameters file: 1e-1 and 1.0e12 are numbers, not strings.
-
-    PyYAML's safe loader follows YAML 1.1, whose floats need a dot and a signed exponent; rcl
-    takes any scalar that parses as a double. Integers stay integers.
-    """
-
-
-_FLOAT = 'tag:yaml.org,2002:float'
-ParametersLoader.yaml_implicit_resolvers = {
-    first: [r for r in resolvers if r[0] != _FLOAT]
-    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()}
-ParametersLoader.add_implicit_resolver(_FLOAT, re.compile(r"""^(?:
-      [-+]?(?:[0-9][0-9_]*)?\.[0-9_]*(?:[eE][-+]?[0-9]+)?
-    | [-+]?[0-9][0-9_]*[eE][-+]?[0-9]+
-    | [-+]?\.(?:inf|Inf|INF)
-    | \.(?:nan|NaN|NAN))$""", re.X), list('-+0123456789.'))
 
 
 @dataclass(frozen=True)
@@ -118,20 +98,6 @@ class SimConfig(ControlConfig, PlantConfig):
                                                    ('controller.period', period))
                    if value is not None}
         return config_from_parameters({**self.params, **changes})
-
-
-def read_yaml(path: str | Path, field: str, loader=yaml.SafeLoader):
-    """Return the parsed YAML file ``path``, or a ConfigError naming ``field`` and the cause."""
-    try:
-        text = Path(path).read_text(encoding='utf-8')
-    except (OSError, UnicodeDecodeError) as err:
-        raise ConfigError(
-            field, f'cannot read {path}: {getattr(err, "strerror", None) or err}') from None
-    try:
-        return yaml.load(text, Loader=loader)
-    except yaml.YAMLError as err:
-        raise ConfigError(
-            field, f'{path} is not valid YAML: {str(err).splitlines()[0]}') from None
 
 
 def read_parameters(paths: str | Path | Sequence[str | Path]) -> dict:

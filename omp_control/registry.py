@@ -23,7 +23,6 @@ from __future__ import annotations
 
 from functools import lru_cache
 from importlib import import_module
-from importlib.metadata import entry_points
 import sys
 from types import ModuleType
 from typing import Callable
@@ -48,6 +47,8 @@ class MissingExtra(ConfigError):
 @lru_cache(maxsize=8)
 def _registered(search_path: tuple[str, ...]) -> tuple:
     """Return the laws' entry points on ``search_path`` (sys.path: scanned once for each)."""
+    # imported here: a node that picks no law (a servo, the compass) never pays for it
+    from importlib.metadata import entry_points
     return tuple(entry_points(group=ENTRY_POINTS))
 
 

@@ -26,8 +26,8 @@ import sys
 import threading
 import time
 
-from omp_control.config import ParametersLoader
 from omp_control.errors import ConfigError
+from omp_control.parameters_file import ParametersLoader
 from omp_ros.node import OmpNode
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor

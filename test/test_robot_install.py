@@ -74,6 +74,32 @@ def test_a_node_process_imports_no_extra(module):
     assert proc.stdout.split() == []
 
 
+#: what builds a run (the path, the law, the controller: omp_control.config's imports), the
+#: camera's library, the bag's and the simulation: only the nodes that use each import it
+RUN_MODULES = ('omp_control.config', 'omp_control.paths', 'omp_control.laws',
+               'omp_control.controller', 'importlib.metadata')
+NOT_IMPORTED = {
+    'wheel_servo': (*RUN_MODULES, 'cv2', 'mcap', 'omp_sim'),
+    'compass': (*RUN_MODULES, 'cv2', 'mcap', 'omp_sim'),
+    'line_detector': (*RUN_MODULES, 'mcap', 'omp_sim'),
+    'bag_recorder': (*RUN_MODULES[:-1], 'cv2', 'omp_sim'),  # mcap reads its metadata
+    'backstepping_master': ('importlib.metadata', 'cv2', 'mcap', 'omp_sim'),
+    'plant_sim': ('importlib.metadata', 'mcap'),
+}
+
+
+@pytest.mark.parametrize('node', sorted(NOT_IMPORTED))
+def test_a_node_imports_only_what_it_uses(node):
+    """A node's module loads no law, path, camera library or bag writer it does not use."""
+    unused = NOT_IMPORTED[node]
+    code = (f'import sys, omp_nodes.{node}; '
+            f'print(" ".join(m for m in {unused!r} if m in sys.modules))')
+    proc = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                          timeout=120, cwd=REPO)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == []
+
+
 def test_mpc_without_osqp_is_refused_in_one_line(tmp_path):
     mpc = tmp_path / 'mpc.yaml'
     mpc.write_text('/**:\n  ros__parameters:\n    controller:\n      law: mpc\n')
