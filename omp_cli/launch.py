@@ -212,15 +212,18 @@ def check_split(args) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    # the timeline's zero: the command's start when this process is the command (its own
+    # set-up shows), else (a caller's argv) now
+    started = process_start() if argv is None else time.monotonic()
     args = parser().parse_args(argv)
     try:
-        return run_launch(args)
+        return run_launch(args, started)
     finally:
         release_claims()  # the run folder's claim (checked_folder)
 
 
-def run_launch(args) -> int:
-    """Run the graph of ``args``; the exit status."""
+def run_launch(args, started: float) -> int:
+    """Run the graph of ``args``; the exit status. ``started``: the timeline's zero [s]."""
     options = {'simulation.duration': args.duration, 'run.mode': args.mode, 'run.rate': args.rate,
                'run.seed': args.seed, 'bag.compression': args.compression,
                'bag.max_size': args.split_size, 'bag.max_duration': args.split_duration}
@@ -255,7 +258,7 @@ def run_launch(args) -> int:
                    log_dir=run_dir / 'logs' if run_dir else None, domain=args.domain,
                    nodes=args.nodes, discovery=discovery, composed=args.composed,
                    recorded=run_dir is not None or args.recorded_elsewhere,
-                   priority=args.realtime_priority, cpus=args.cpus)
+                   priority=args.realtime_priority, cpus=args.cpus, wall0=started)
     failure = refused = None
     interrupted = False
     wall0 = time.monotonic()
@@ -329,6 +332,14 @@ def run_launch(args) -> int:
     print(format_summary(summary, cfg))
     print(f'wrote {run_dir}/ (bag, params.yaml, summary.json, trajectory.csv, figures, logs)')
     return EXIT_FAILED if summary['failed'] else 0
+
+
+def process_start() -> float:
+    """Return when this process started [s], on time.monotonic()'s clock (from /proc)."""
+    # the fields after the command's name: the 20th is the start [clock ticks since boot]
+    ticks = int(Path('/proc/self/stat').read_text().rpartition(')')[2].split()[19])
+    age = time.clock_gettime(time.CLOCK_BOOTTIME) - ticks / os.sysconf('SC_CLK_TCK')  # [s]
+    return time.monotonic() - age
 
 
 def format_timeline(timeline: dict[str, dict[str, float]]) -> str:

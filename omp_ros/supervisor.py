@@ -3,9 +3,10 @@ The graph supervisor: start the node graph as separate processes, watch it, stop
 
 ``GraphRun`` is what ``omp-launch`` runs and what the graph tests use: every node is its own
 process (the console scripts) with a private ROS_DOMAIN_ID and discovery on localhost; the
-run waits until the graph is connected, activates the master (a lifecycle node), starts the
-plant, follows /clock to the end of the run, deactivates the master and stops the processes
-in order, each with SIGINT, then SIGTERM and SIGKILL after a grace time (as launch does).
+run activates the master (a lifecycle node) once it is up, waits until the graph is
+connected, starts the plant, follows /clock to the end of the run, deactivates the master and
+stops the processes in order, each with SIGINT, then SIGTERM and SIGKILL after a grace time
+(as launch does).
 It is not a ROS launch file: it plays that part where the machine has no ``ros2 launch``.
 The processes start at once; they stop stage by stage (STOP_STAGES: the plant, then the
 nodes that act on its frames together, the recorder last). A composed run (``composed``)
@@ -268,6 +269,9 @@ class GraphRun:
     # scheduling), and the CPUs every node runs on (None: any)
     priority: int | None = None
     cpus: frozenset[int] | None = None
+    # [s] wall, on time.monotonic()'s clock: the timeline's zero (None: when the run is made;
+    # omp-launch gives its own start, so that the timeline shows its set-up too)
+    wall0: float | None = None
 
     def __post_init__(self):
         self._lock_socket = None
@@ -276,9 +280,11 @@ class GraphRun:
         if self.recorded is None:
             self.recorded = self.bag_folder is not None
         # one supervisor on each machine of a graph: each its own name
-        self.wall0 = time.monotonic()  # [s] wall: the timeline's zero
+        if self.wall0 is None:
+            self.wall0 = time.monotonic()
         self.ros = PrivateNode(f'omp_launch_{os.getpid()}', self.domain)
         self.node, self.executor = self.ros.node, self.ros.executor
+        self._clients = {}  # service name -> this run's client of it (GraphRun.client)
         self.clock_ns = 0
         self.clock_wall: float | None = None  # [s] wall: when the latest /clock came
         self.outages: list[Outage] = []
@@ -372,7 +378,12 @@ class GraphRun:
     # --- starting ---------------------------------------------------------------------------
 
     def start(self, connect_timeout: float = 60.0) -> None:
-        """Start every node, wait until the graph is connected, start the plant."""
+        """
+        Start every node, activate the master, wait until the graph is connected, start the plant.
+
+        The master drives only from the plant's frames: activated while the others come up, it
+        has nothing to do until the plant starts.
+        """
         # overrides go in a parameters file of their own, given last: rcl lets a parameters
         # file win over a -p for a name the file sets, and a later file over an earlier one
         self._overrides_dir = tempfile.TemporaryDirectory(prefix='omp_launch_')
@@ -397,19 +408,32 @@ class GraphRun:
             self._spawn(spec.name, argv, env, [spec.name])
             schedule(self.processes[spec.name].proc.pid,
                      self.priority if spec.name in REALTIME_NODES else None, self.cpus)
+        # the services the start calls, asked for now: found while the nodes come up
+        for name in self.process_of:
+            self.client(Trigger, f'/{name}/matched_links')
+        if MASTER in self.process_of:
+            self.client(ChangeState, f'/{MASTER}/change_state')
+        if 'plant_sim' in self.process_of:
+            self.client(Trigger, '/plant_sim/start')
+        self.activate_master(connect_timeout)
         self.wait_connected(connect_timeout)
         self.wait_matched(connect_timeout)
-        self.activate_master(connect_timeout)
         if 'plant_sim' not in self.process_of:
             self.check_agreement(connect_timeout)
             return  # the machine with the plant starts it
-        client = self.node.create_client(Trigger, '/plant_sim/start')
+        client = self.client(Trigger, '/plant_sim/start')
         self.spin_until(
             client.service_is_ready, connect_timeout, lambda: ('plant_sim', 'no ~/start service'))
         future = client.call_async(Trigger.Request())
         self.spin_until(
             future.done, connect_timeout, lambda: ('plant_sim', '~/start did not answer'))
         self._event('graph', 'plant_started')
+
+    def client(self, kind: type, service: str):
+        """Return this run's client of ``service`` (made at the first call, then the same)."""
+        if service not in self._clients:
+            self._clients[service] = self.node.create_client(kind, service)
+        return self._clients[service]
 
     def _spawn(self, name: str, argv: list[str], env: dict, nodes: list[str]) -> None:
         """Start the process ``name`` running ``nodes``."""
@@ -448,7 +472,7 @@ class GraphRun:
 
         ``each``: called while it waits (check_processes: NodeFailed if a node died).
         """
-        client = self.node.create_client(ChangeState, f'/{MASTER}/change_state')
+        client = self.client(ChangeState, f'/{MASTER}/change_state')
         if not self.ros.spin_until(client.service_is_ready, timeout, each=each):
             raise NodeFailed(MASTER, f'no ~/change_state after {timeout:g} s')
         future = client.call_async(ChangeState.Request(transition=Transition(id=transition)))
@@ -495,7 +519,7 @@ class GraphRun:
 
     def wait_matched(self, timeout: float) -> None:
         """Wait until DDS has matched every node's endpoints to all the graph shows."""
-        clients = {name: self.node.create_client(Trigger, f'/{name}/matched_links')
+        clients = {name: self.client(Trigger, f'/{name}/matched_links')
                    for name in self.process_of}
         pending = {}
         answers = dict.fromkeys(clients, 'no answer yet')
