@@ -1,16 +1,24 @@
 """
-Start-up benchmark: a short lockstep omp-launch, command to prompt, against an older tree.
+Start-up benchmark: the demo's run, 1 s in lockstep, command to prompt, against an older tree.
 
     tools/isolated .venv/bin/python bench/bench_startup.py --baseline DIR [--duration S]
         [--repeat N]
 
-DIR is a checkout of an older commit (``git worktree add /tmp/graph-88344cd 88344cd``). Each
-round runs, one after the other, the baseline's omp-launch, this tree's and this tree's
---composed, each ``--config config/paper_circle.yaml --duration S --no-record`` from its own
-tree, and times it from the command to its exit (wall) and by the CPU its processes used
-(user + system of the children: on a machine shared with other work the wall time follows
-the load, the CPU much less). Prints the medians over the rounds and their ratios to the
-baseline's (target: 0.3x), and the CPU seconds to start and import each node's module.
+DIR is a checkout of an older commit (``git worktree add --detach /tmp/startup-88344cd
+88344cd``). Each round runs, one after the other, the baseline's omp-launch, this tree's and
+this tree's --composed, each ``--config config/paper_circle.yaml --config
+config/paper_experiment.yaml --mode lockstep --duration S --no-record`` from its own tree:
+the demo's run (``make demo``: the paper's experiment, 75 ms control periods), cut to S
+seconds. The paper's circle alone is its 1 ms control period: 1 s of it is 1000 lockstep
+periods, a test of the graph's throughput, not of its start. Each run is timed from the
+command to its exit (wall) and by the CPU its processes used (user + system of the children:
+on a machine shared with other work the wall time follows the load, the CPU much less).
+Prints the medians over the rounds and their ratios to the baseline's (target: 0.3x); for
+this tree's forms, where the seconds go, from ``--timeline`` (its events are seconds since
+the command started): the launcher's own start, the nodes' start until every one is matched
+to the graph, the master's activation and the plant's ~/start, the run, the end until the
+stop begins, the stop, and the last exit to the prompt (medians, each of the whole); and the
+CPU seconds to start and import each node's module.
 """
 
 from __future__ import annotations
@@ -31,6 +39,14 @@ from table import print_table  # noqa: E402
 
 NODE_MODULES = ('plant_sim', 'line_detector', 'compass', 'wheel_servo', 'backstepping_master',
                 'bag_recorder')
+#: the demo's configuration (the Makefile's demo target)
+DEMO = ('--config', 'config/paper_circle.yaml', '--config', 'config/paper_experiment.yaml',
+        '--mode', 'lockstep')
+#: the phases of a run, from its timeline (phases()), in order
+PHASES = ('command -> spawned (the launcher starts)', 'spawned -> ready (every node matched)',
+          'ready -> plant started (activation, ~/start)', 'running (plant started -> end)',
+          'end -> stop (the last period, the deactivation)', 'stop -> exit (the last node)',
+          'exit -> prompt (the launcher ends)')
 
 
 def children_cpu() -> float:
@@ -39,12 +55,33 @@ def children_cpu() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def timed(tree: Path, argv: list[str]) -> tuple[float, float, int]:
-    """Run ``argv`` with ``tree`` first on the path, from ``tree``: (wall s, CPU s, status)."""
+def timed(tree: Path, argv: list[str]) -> tuple[float, float, int, str]:
+    """Run ``argv`` from ``tree``, first on the path: (wall s, CPU s, status, its output)."""
     env = {**os.environ, 'PYTHONPATH': str(tree)}
     cpu0, wall0 = children_cpu(), time.monotonic()
-    code = subprocess.run(argv, cwd=tree, env=env, stdout=subprocess.DEVNULL).returncode
-    return time.monotonic() - wall0, children_cpu() - cpu0, code
+    proc = subprocess.run(argv, cwd=tree, env=env, stdout=subprocess.PIPE, text=True)
+    return time.monotonic() - wall0, children_cpu() - cpu0, proc.returncode, proc.stdout
+
+
+def timeline_of(printed: str) -> dict[str, dict[str, float]]:
+    """Return omp-launch --timeline's table as node -> {event: wall s} (the events it had)."""
+    header, *rows = printed[:printed.index('graph run:')].strip().splitlines()
+    events = header.split()
+    return {name: {e: float(v) for e, v in zip(events, values) if v != '-'}
+            for name, *values in (row.split() for row in rows)}
+
+
+def phases(timeline: dict[str, dict[str, float]], wall: float) -> list[float]:
+    """Return the seconds of each of PHASES in a run of ``wall`` s with this timeline."""
+    graph = timeline['graph']
+    nodes = [events for name, events in timeline.items() if name != 'graph']
+    spawned = min(e['spawn'] for e in nodes)
+    ready = max(e['ready'] for e in nodes)
+    stop = min(e['stop'] for e in nodes)
+    exited = max(e['exit'] for e in nodes)
+    marks = [0.0, spawned, ready, graph['plant_started'], graph['end_reached'], stop, exited,
+             wall]
+    return [b - a for a, b in zip(marks, marks[1:])]
 
 
 def import_cpu(tree: Path, module: str, repeat: int) -> float:
@@ -62,11 +99,13 @@ def main() -> None:
     parser.add_argument('--duration', type=float, default=1.0, help='lockstep run [s of sim time]')
     parser.add_argument('--repeat', type=int, default=3, help='rounds')
     args = parser.parse_args()
-    launch = [sys.executable, '-m', 'omp_cli.launch', '--config', 'config/paper_circle.yaml',
-              '--duration', f'{args.duration:g}', '--no-record']
-    forms = {'baseline': (args.baseline, launch), 'separate processes': (REPO, launch),
-             'composed': (REPO, [*launch, '--composed'])}
-    measured: dict[str, list[tuple[float, float, int]]] = {name: [] for name in forms}
+    launch = [sys.executable, '-m', 'omp_cli.launch', *DEMO, '--duration', f'{args.duration:g}',
+              '--no-record']
+    # the baseline may predate --timeline: only this tree's forms print it
+    forms = {'baseline': (args.baseline, launch),
+             'separate processes': (REPO, [*launch, '--timeline']),
+             'composed': (REPO, [*launch, '--timeline', '--composed'])}
+    measured: dict[str, list[tuple[float, float, int, str]]] = {name: [] for name in forms}
     for _ in range(args.repeat):
         for name, (tree, argv) in forms.items():
             measured[name].append(timed(tree, argv))
@@ -81,6 +120,11 @@ def main() -> None:
                      '<= 0.3x' if name != 'baseline' else ''))
         rows.append(('  the CPU of its processes', f'{cpu[name]:.2f} s = '
                      f'{cpu[name] / cpu["baseline"]:.2f}x', ''))
+        runs = [phases(timeline_of(out), w) for w, _, code, out in measured[name]
+                if name != 'baseline' and code == 0]
+        for i, phase in enumerate(PHASES if runs else ()):
+            seconds = statistics.median(run[i] for run in runs)
+            rows.append((f'  {phase}', f'{seconds:.2f} s = {seconds / wall[name]:.0%}', ''))
     for module in NODE_MODULES:
         before = import_cpu(args.baseline, f'omp_nodes.{module}', args.repeat)
         now = import_cpu(REPO, f'omp_nodes.{module}', args.repeat)
