@@ -328,13 +328,17 @@ def _beside(run, edges, sums) -> float | None:
 
     The centroid of the line's width of the run from the edge that grew less (to a fraction
     of a pixel, as a whole run's), with the skew of the line's own centroid; None where that
-    is more than half a line's width from where the line was.
+    is more than half a line's width from where the line was. ``sums`` are the bands' running
+    sums (``_runs``) and the index of the run's band.
     """
     start, end, centroid = edges[:3]
     width = int(round(end - start))
     a = run[0] if start - run[0] <= run[1] - end else run[1] - width
-    a = min(max(a, 0), sums.shape[1] - 1 - width)  # within the image
-    weight, moment = sums[:, a + width] - sums[:, a]
+    (summed, moments), i = sums
+    w = (summed.shape[1] - 1) // 2  # [px] the image's width
+    a = min(max(a, 0), w - width)  # within the image
+    weight = summed[i, a + width] - summed[i, a]
+    moment = moments[i * (w + 1) + a + width + 1] - moments[i * (w + 1) + a + 1]
     if weight <= 0:
         return None
     col = float(moment / weight) + centroid - 0.5 * (start + end - 1)
@@ -355,16 +359,19 @@ class LineDetector:
             checked_curvature_rows(detector.curvature_rows)
         #: the ideal camera whose image the detector measures: the camera's, or the floor grid
         self.floor = camera = camera if self._grid is None else self._grid.camera
-        h = camera.height
-        self._columns_px = np.arange(camera.width)  # [px]
+        h, w = camera.height, camera.width
         self._mid_row = 0.5 * (self._rows[0] + self._rows[1])
         self._width = width = camera.line_width / camera.metres_per_pixel  # [px] the line's
         self._widths = (width / detector.width_tolerance, width * detector.width_tolerance)
         self._gate = width  # [px] how far from its last column a tracked line's run may be
+        # [px] a run is wider than the line beyond the first of each (its breadth, its extent),
+        # the line's whole width up to the second
+        self._wider = (width * (1.0 + WIDENING[1]), width * (1.0 + SPREAD[1]))
+        self._whole_width = (width * (1.0 + WIDENING[0]), width * (1.0 + SPREAD[0]))
+        self._merged = MERGED * width  # [px]
         # [px] a row's reach either side, past the widest run the line may be (shrunk 4:1):
         # the brightest pixel within it is the floor beside the line
-        self._reach_small = max(1, int(math.ceil(
-            min(self._widths[1], camera.width / 2) / _SHRINK)))
+        self._reach_small = max(1, int(math.ceil(min(self._widths[1], w / 2) / _SHRINK)))
         self._side = np.ones((1, self._reach_small + 1), dtype=np.uint8)
         y_m = self._mid_row
         rows = [self._rows[0], self._rows[1]] + (
@@ -380,15 +387,34 @@ class LineDetector:
         self._bands = (  # [px] each measured row's band: image rows lo to hi - 1
             np.array([max(0, r - b) for r in self._measured_rows]),
             np.array([min(h, r + b + 1) for r in self._measured_rows]))
-        self._band_rows = np.unique(np.concatenate(  # the image rows measured
+        self._band_height = (self._bands[1] - self._bands[0]).tolist()  # [px] by measured row
+        band_rows = np.unique(np.concatenate(  # the image rows measured
             [np.arange(lo, hi) for lo, hi in zip(*self._bands)]))
+        # the band rows of a frame: a slice where they follow one another (a view, no copy)
+        self._band_rows = (slice(int(band_rows[0]), int(band_rows[-1]) + 1)
+                           if band_rows[-1] - band_rows[0] + 1 == band_rows.size else band_rows)
         # each band's rows among them: indices first to end - 1
-        first = np.searchsorted(self._band_rows, self._bands[0])
+        first = np.searchsorted(band_rows, self._bands[0])
         self._band_spans = (first, first + self._bands[1] - self._bands[0])
-        self._threshold = np.full(
-            (self._band_rows.size, camera.width), detector.threshold, dtype=np.uint8)
+        self._threshold = np.full((band_rows.size, w), detector.threshold, dtype=np.uint8)
+        # a frame's darkness of the band rows, and beside it 255 where dark (_runs)
+        self._dark = np.empty((band_rows.size, 2 * w), dtype=np.uint8)
+        # the measured rows' column sums of darkness end to end, each row after a 0 (_runs)
+        m = len(self._measured_rows)
+        self._profile = np.zeros(1 + m * (w + 1))
+        self._profile_rows = self._profile[1:].reshape(m, w + 1)[:, :w]
+        self._column_of = np.concatenate([[0.0], np.tile(np.arange(w + 1.0), m)])
+        self._column_of[1:][w::w + 1] = 0.0  # [px] each entry's column (0 at the 0s)
+        self._moment = np.empty_like(self._profile)  # each entry times its column
+        # [m] the floor points' coordinates (the ideal camera's pixel_to_body): x of each
+        # measured row and the midpoint row, and y = y0 + column * mpp
+        (uc, vc), (ox, oy) = camera.center, camera.mount_offset
+        mpp = self._mpp = camera.metres_per_pixel
+        self._row_x = {r: ox + (vc - r) * mpp for r in (*self._measured_rows, y_m)}
+        self._y_of = (oy, uc, mpp)
+        self._powers = np.arange(5)  # the powers of u fitted for the curvature
         if self._grid is not None:
-            self._grid.use_rows(self._band_rows)
+            self._grid.use_rows(band_rows)
         # by row, the line's last column [px] and its edges (_edges: start, end, centroid
         # [px] and the settling; None: not yet seen)
         self._track: tuple[dict, dict] | None = None
@@ -433,11 +459,11 @@ class LineDetector:
         if found is None:
             return NOT_FOUND, None
         cols, edges = found
-        held = sum(1 for c in cols.values() if c is None)
+        seen = {r: c for r, c in cols.items() if c is not None}
+        held = len(cols) - len(seen)
         fit = [(r, cols[r]) for r in self._fit_rows if cols[r] is not None]
         if held:  # where a crossing line covers a row: the last column, moved as the rest moved
             last = track[0]
-            seen = {r: c for r, c in cols.items() if c is not None}
             shift = sum(c - last[r] for r, c in seen.items()) / len(seen) if seen else 0.0
             cols = {r: (last[r] + shift if c is None else c) for r, c in cols.items()}
         x_A, x_B = cols[y_A], cols[y_B]
@@ -445,9 +471,10 @@ class LineDetector:
         e3 = math.atan((x_A - x_B) / (y_A - y_B))  # eq 24
         # in platform-frame metres: the line through the midpoint along AB, and its point
         # nearest the centre
-        ax, ay = self.floor.pixel_to_body(x_A, y_A)
-        bx, by = self.floor.pixel_to_body(x_B, y_B)
-        mx, my = self.floor.pixel_to_body(m_x, y_m)
+        row_x, (oy, uc, mpp) = self._row_x, self._y_of
+        ax, ay = row_x[y_A], oy + (x_A - uc) * mpp
+        bx, by = row_x[y_B], oy + (x_B - uc) * mpp
+        mx, my = row_x[y_m], oy + (m_x - uc) * mpp
         dx, dy = ax - bx, ay - by
         norm = math.hypot(dx, dy)
         dx, dy = dx / norm, dy / norm
@@ -456,7 +483,7 @@ class LineDetector:
         x0 = min(max(foot_x, min(ax, bx)), max(ax, bx))  # [m] within the rows fitted
         kappa = self._curvature(fit, x0) if len(fit) >= 3 else math.nan
         return Detection(
-            True, (x_A, float(y_A)), (x_B, float(y_B)), m_x, float(-foot_x), float(-foot_y), e3,
+            True, (x_A, float(y_A)), (x_B, float(y_B)), m_x, -foot_x, -foot_y, e3,
             held, kappa, len(fit) if math.isfinite(kappa) else 0), (cols, edges)
 
     def _curvature(self, seen: list[tuple[int, float]], x0: float) -> float:
@@ -467,14 +494,14 @@ class LineDetector:
         points on the floor (x ahead, y to the left), has at u = 0 the curvature
         2 p2 / (1 + p1^2)^(3/2); positive where the line bends left, as the path's does.
         """
-        rows, cols = np.array(seen, dtype=float).T
-        x, y = self.floor.pixel_to_body(cols, rows)
-        u = x - x0
-        powers = u[:, None] ** np.arange(5)  # u^0 .. u^4
+        row_x, (oy, uc, mpp) = self._row_x, self._y_of
+        u = np.array([row_x[r] - x0 for r, _ in seen])
+        y = np.array([oy + (c - uc) * mpp for _, c in seen])
+        powers = u[:, None] ** self._powers  # u^0 .. u^4
         S = powers.sum(axis=0)
         normal = np.array([S[0:3], S[1:4], S[2:5]])  # the normal equations' matrix
-        _, p1, p2 = np.linalg.solve(normal, powers[:, :3].T @ y)
-        return float(2.0 * p2 / (1.0 + p1 * p1)**1.5)
+        _, p1, p2 = np.linalg.solve(normal, powers[:, :3].T @ y).tolist()
+        return 2.0 * p2 / (1.0 + p1 * p1)**1.5
 
     def _columns(self, image: np.ndarray, track):
         """
@@ -488,21 +515,23 @@ class LineDetector:
         if track is None:
             return self._fresh(runs_of)
         last, last_edges = track
-        found = {row: self._nearest(runs, last[row], last_edges[row], sums[row])
-                 for row, runs in runs_of.items()}
+        nearest = self._nearest
+        found = {row: nearest(runs, last[row], last_edges[row], (sums, i))
+                 for i, (row, runs) in enumerate(runs_of.items())}
         cols = {row: f[0] for row, f in found.items()}
         others = {row: f[3] for row, f in found.items() if f[3] is not None}
         # a merged row whose run could also be a wider tape askew: the column nearer the curve
         # through the rows that see the line (3 or more)
-        clear = [(row, c) for row, c in cols.items() if found[row][1] in ('seen', 'wider')]
-        if others and len(clear) >= 3:
-            rows, columns = np.array(clear, dtype=float).T
-            curve = np.polynomial.Polynomial.fit(rows, columns, 2)
-            for row, other in others.items():
-                if abs(other - curve(row)) < abs(cols[row] - curve(row)):
-                    cols[row] = other
+        if others:
+            clear = [(row, c) for row, c in cols.items() if found[row][1] in ('seen', 'wider')]
+            if len(clear) >= 3:
+                rows, columns = np.array(clear, dtype=float).T
+                curve = np.polynomial.Polynomial.fit(rows, columns, 2)
+                for row, other in others.items():
+                    if abs(other - curve(row)) < abs(cols[row] - curve(row)):
+                        cols[row] = other
         if all(c is None for c in cols.values()) and not all(
-                any(r[0] <= last[row] < r[1] and r[5] <= MERGED * self._width for r in runs)
+                any(r[0] <= last[row] < r[1] and r[5] <= self._merged for r in runs)
                 for row, runs in runs_of.items()):
             return None  # every row covered, not all by a line merged: no line (all dark)
         return cols, {row: f[2] for row, f in found.items()}
@@ -524,7 +553,7 @@ class LineDetector:
         candidates = {}
         for row, runs in runs_of.items():
             top = max((r[2] for r in runs), default=0.0)
-            candidates[row] = [r for r in runs if self._fits(r) and r[2] >= 0.5 * top]
+            candidates[row] = [r for r in runs if r[6] and r[2] >= 0.5 * top]
         for r1, r2 in self._pairs:
             pairs = [(a, b) for a in candidates[r1] for b in candidates[r2]]
             if not pairs:
@@ -546,51 +575,69 @@ class LineDetector:
         """
         Return the dark runs of each measured row's band, by row, and the bands' running sums.
 
-        Each run is (start, end, weight, centroid column, fill, breadth): columns [px], its
-        summed darkness, the share of its pixels that are dark, and its darkness over its
-        darkest column's [px] (its width as a solid line, which the noise at its edges hardly
-        changes). The running sums (of the darkness, and of it times the column, from column 0
-        to each column) give any span's centroid. Every band's column sums at once (from the
-        integral image of the rows the bands cover; exact, the sums are whole numbers below
-        2^24), then running sums along the bands for the runs.
+        Each run is (start, end, weight, centroid column, fill, breadth, fits, widened):
+        columns [px], its summed darkness, the share of its pixels that are dark, its darkness
+        over its darkest column's [px] (its width as a solid line, which the noise at its
+        edges hardly changes); whether it is the line's: its width (a run the image's edge
+        cuts may be narrower) and solid (not the specks of noise, MIN_FILL); and whether it
+        is wider than the line (camera.line_width): solid, or edge to edge. The running sums
+        (``_beside``: of the darkness by band, and of it times the column) give any span's
+        centroid. Every band's column sums at once (from the integral image of the rows the
+        bands cover, beside that of their dark pixels), then the runs of the bands' columns
+        laid end to end, each after a 0; exact, the sums are whole numbers below 2^53.
         """
         w = image.shape[1]
-        lo, hi = self._bands
         banded = image[self._band_rows]
+        dark = self._dark
+        darkness = dark[:, :w]
         if self.params.contrast > 0.0:
             # as a share of the light there (255: black), so that a line half in shadow weighs
             # as much on either side
             threshold = self._local_threshold(banded)
-            darkness = cv2.divide(cv2.subtract(threshold, banded), threshold, scale=255.0)
+            cv2.divide(cv2.subtract(threshold, banded), threshold, dst=darkness, scale=255.0)
         else:
-            darkness = cv2.subtract(self._threshold, banded)  # saturates at 0
-        dark_px = cv2.compare(darkness, 0, cv2.CMP_GT)  # 255 where dark
-        running = cv2.integral(np.hstack([darkness, dark_px]), sdepth=cv2.CV_64F)
+            cv2.subtract(self._threshold, banded, dst=darkness)  # saturates at 0
+        cv2.compare(darkness, 0, cv2.CMP_GT, dst=dark[:, w:])  # 255 where dark
+        running = cv2.integral(dark, sdepth=cv2.CV_64F)
         first, end = self._band_spans
-        sums = np.diff(running[end] - running[first], axis=1).astype(np.float32)
-        profile, count = sums[:, :w], sums[:, w:] / 255.0  # (rows, w) each
-        dark = np.zeros((len(lo), w + 2), dtype=np.int8)
-        dark[:, 1:-1] = profile > 0
-        step = np.diff(dark, axis=1)
-        row_of, starts = np.nonzero(step == 1)
-        _, ends = np.nonzero(step == -1)  # in the same order as the starts
-        along = np.zeros((3, len(lo), w + 1))
-        np.cumsum(np.stack([profile, profile * self._columns_px, count]), axis=2,
-                  out=along[:, :, 1:])
-        weight, moment, pixels = along[:, row_of, ends] - along[:, row_of, starts]
-        fill = pixels / ((ends - starts) * (hi - lo)[row_of])
-        flat = np.concatenate([profile, np.zeros((len(lo), 1))], axis=1).ravel()
-        offset = row_of * (w + 1)
-        spans = np.stack([starts + offset, ends + offset], 1).ravel()
-        peak = np.maximum.reduceat(flat, spans)[::2]  # each run's darkest column
-        enough = count.sum(axis=1) >= self.params.min_pixels
+        # by band, from column 0 to each column: the darkness (0 to w), 255 times the dark
+        # pixels (w to 2 w)
+        summed = np.subtract(running.take(end, axis=0), running.take(first, axis=0))
+        flat, profile = self._profile, self._profile_rows
+        np.subtract(summed[:, 1:w + 1], summed[:, :w], out=profile)
+        # the darkness times the column, summed from the first entry to each (exact as the
+        # sums above; cv2's integral is numpy's cumsum many times over)
+        moments = cv2.integral(np.multiply(flat, self._column_of, out=self._moment)[None],
+                               sdepth=cv2.CV_64F)[1]
+        # where the darkness starts and ends: k = (w + 1) row + column
+        dark = flat > 0.0
+        edges = np.flatnonzero(dark[1:] != dark[:-1])
+        peaks = np.maximum.reduceat(flat, edges + 1)[::2].tolist()  # each run's darkest column
+        edges = edges.tolist()
+        total = (summed[:, 2 * w] - summed[:, w]).tolist()  # 255 times the dark pixels
+        at, moment_at = summed.item, moments.item
+        least = 255 * self.params.min_pixels
+        lo, hi = self._widths
+        wide, spread = self._wider
         runs = {row: [] for row in self._measured_rows}
-        for k, i in enumerate(row_of.tolist()):
-            if enough[i]:
-                runs[self._measured_rows[i]].append((
-                    int(starts[k]), int(ends[k]), float(weight[k]),
-                    float(moment[k] / weight[k]), float(fill[k]), float(weight[k] / peak[k])))
-        return runs, {row: along[:2, i] for i, row in enumerate(self._measured_rows)}
+        rows = list(runs.values())
+        bands = self._band_height
+        for k in range(0, len(edges), 2):
+            start, end = edges[k], edges[k + 1]
+            i = start // (w + 1)
+            if total[i] < least:
+                continue
+            s, e = start - i * (w + 1), end - i * (w + 1)
+            o = i * (2 * w + 1)
+            weight = at(o + e) - at(o + s)
+            fill = (at(o + w + e) - at(o + w + s)) / 255.0 / ((e - s) * bands[i])
+            breadth = weight / peaks[k // 2]
+            rows[i].append((
+                s, e, weight, (moment_at(end + 1) - moment_at(start + 1)) / weight, fill,
+                breadth,
+                (e - s) <= hi and ((e - s) >= lo or s == 0 or e == w) and fill >= MIN_FILL,
+                breadth > wide or e - s > spread))
+        return runs, (summed, moments)
 
     def _local_threshold(self, banded: np.ndarray) -> np.ndarray:
         """
@@ -613,27 +660,6 @@ class LineDetector:
         scaled = cv2.convertScaleAbs(floor, alpha=1.0 - self.params.contrast)
         return cv2.resize(scaled, (w, n), interpolation=cv2.INTER_LINEAR)
 
-    def _fits(self, run) -> bool:
-        """
-        Whether a run is the line's: its width, and solid (not the specks of noise).
-
-        A run the image's edge cuts may be narrower.
-        """
-        start, end = run[0], run[1]
-        lo, hi = self._widths
-        cut = start == 0 or end == self.floor.width
-        return (end - start) <= hi and ((end - start) >= lo or cut) and run[4] >= MIN_FILL
-
-    def _widened(self, run) -> bool:
-        """Whether a run is wider than the line (camera.line_width): solid, or edge to edge."""
-        return (run[5] > self._width * (1.0 + WIDENING[1])
-                or run[1] - run[0] > self._width * (1.0 + SPREAD[1]))
-
-    def _whole(self, run) -> bool:
-        """Whether a run is the line's width: nothing merged into it yet."""
-        return (run[5] <= self._width * (1.0 + WIDENING[0])
-                and run[1] - run[0] <= self._width * (1.0 + SPREAD[0]))
-
     def _nearest(self, runs, last: float, edges=None, sums=None):
         """
         Return the line in a row, tracked from its last column ``last`` [px].
@@ -646,28 +672,35 @@ class LineDetector:
         wider section of tape (its centroid, 'wider', and its edges the line's from now on);
         else something merged into the line on the side that grew more (a spur leaving the
         track, a line beside it), and the line is the line's width of it from the other edge
-        (``sums``, the row's running sums: 'merged', with ``other`` the run's own centroid if
-        it could be a wider tape entering askew, for the rows that see the line to choose).
+        (``sums``: the bands' running sums and the row's index; 'merged', with ``other`` the
+        run's own centroid if it could be a wider tape entering askew, for the rows that see
+        the line to choose).
         Else (None, 'covered'): a wider run over it (a crossing line, a shadow band); (None,
         'elsewhere'): a run of the line's width, but not there (another line); or (None,
         'gap'): nothing of the line's width in the row (a dashed line's gap, its end).
         """
-        fitting = [r for r in runs if self._fits(r)]
-        near = min(fitting, key=lambda r: abs(r[3] - last)) if fitting else None
-        if near is not None and abs(near[3] - last) > self._gate:
+        near, nearest = None, math.inf
+        for r in runs:  # the nearest run of the line's width, the first of equals
+            if r[6]:
+                gap = abs(r[3] - last)
+                if near is None or gap < nearest:
+                    near, nearest = r, gap
+        fitting = near is not None
+        if fitting and nearest > self._gate:
             near = None
-        if near is not None and not self._widened(near):
-            whole = self._whole(near) or edges is None  # not already merging
+        if near is not None and not near[7]:
+            whole = (near[5] <= self._whole_width[0] and near[1] - near[0] <= self._whole_width[1]
+                     or edges is None)  # not already merging
             return near[3], 'seen', _edges(near) if whole else _moved(edges, near[3]), None
         if near is not None and edges is None:
             return near[3], 'wider', edges, None
         if edges is not None:
             for r in runs:
-                if r[0] <= last < r[1] and self._widened(r) and r[5] <= MERGED * self._width:
+                if r[0] <= last < r[1] and r[7] and r[5] <= self._merged:
                     edges = _moved(edges, last)
                     span, (span0, frames) = r[1] - r[0], edges[3:]
                     frames = frames + 1 if frames and abs(span - span0) <= SETTLE[0] else 1
-                    tape = self._fits(r) and span <= SETTLE[2] * self._width
+                    tape = r[6] and span <= SETTLE[2] * self._width
                     if tape and (_symmetric(r, edges) or frames >= SETTLE[1]):
                         return r[3], 'wider', _edges(r), None  # the line's new width
                     col = _beside(r, edges, sums)
