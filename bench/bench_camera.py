@@ -1,7 +1,7 @@
 """
 The camera on real tracks: every track, each track feature, and the detector's cost per frame.
 
-    .venv/bin/python bench/bench_camera.py [--passes N] [--docs]
+    .venv/bin/python bench/bench_camera.py [--passes N] [--commit C ...] [--detector] [--docs]
 
 1. Every track configuration of config/ with the camera and compass at 75 ms (the graph's
    components, as test/test_along_track.py runs them), on a plain floor and with every
@@ -13,8 +13,15 @@ The camera on real tracks: every track, each track feature, and the detector's c
    plain floor, and the light-following one with every feature on (a spur and wider tape
    included), each the best of N passes, beside the camera model's rendering of the same
    frames. Target: <= 0.5 ms a frame with every feature on.
+4. The detector of this tree against that of each ``--commit`` (default 88344cd; a git
+   worktree of it in a temporary folder, removed after) on the same frames: those of 3 and
+   the tilted USB camera's (config/camera_usb_tilted.yaml, its floor grid), each tree's in
+   a process of its own, interleaved ``--passes`` times: the best time per frame [ms] of
+   each and the commit's over this tree's (the speed-up), where the two detect the same (to
+   the bit; a commit that has not the camera model measures another thing).
+   Target: 3x over 88344cd.
 
---docs: the tables also into docs/tracks.md.
+--detector: only 3 and 4. --docs: the tables also into docs/tracks.md.
 """
 
 from __future__ import annotations
@@ -24,7 +31,10 @@ from concurrent.futures import ProcessPoolExecutor
 import math
 import os
 from pathlib import Path
+import pickle
+import subprocess
 import sys
+import tempfile
 import time
 
 REPO = Path(__file__).resolve().parents[1]
@@ -43,6 +53,26 @@ from table import markdown_table, print_table, what_table, write_results  # noqa
 CONFIG = REPO / 'config'
 BASE = [CONFIG / 'paper_circle.yaml', CONFIG / 'paper_experiment.yaml']
 FEATURES = CONFIG / 'camera_features.yaml'
+TILTED = CONFIG / 'camera_usb_tilted.yaml'
+TARGET = 3.0  # [1] the detector's speed-up asked over 88344cd
+#: A tree's detector timed over pickled frames in a process of its own (argv: the frames'
+#: file, the case, the passes): it prints the best time per frame [s] and its detections
+TIMER = """
+import math, pickle, sys, time
+from omp_perception.camera import CameraParams
+from omp_perception.line_detector import DetectorParams, LineDetector
+cases = pickle.load(open(sys.argv[1], 'rb'))
+p, images = cases[sys.argv[2]]
+best = math.inf
+for _ in range(int(sys.argv[3])):
+    detector = LineDetector(DetectorParams.from_params(p), CameraParams.from_params(p))
+    t0 = time.process_time()
+    for image in images:
+        detector.track(image)
+    best = min(best, (time.process_time() - t0) / len(images))
+detector = LineDetector(DetectorParams.from_params(p), CameraParams.from_params(p))
+print(repr(best), repr([detector.track(image) for image in images]))
+"""
 TRACKS = ['circle', 'circle_cw', 'line', 'sinusoid', 'figure_eight', 'waypoints',
           'waypoints_open']
 AFTER = 10.0  # [s] errors from here on
@@ -112,11 +142,62 @@ def per_frame(fn, items, passes: int) -> float:
     return best * 1e3
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--passes', type=int, default=5, help='timing passes (best is kept)')
-    parser.add_argument('--docs', action='store_true', help='also write the tables into docs/')
-    args = parser.parse_args()
+def tilted_frames(n: int = 200):
+    """Return (parameters, images) of n frames of the tilted USB camera along the circle."""
+    p = load_config(BASE + [TILTED]).params
+    model = CameraModel(CameraParams.from_params(p), config_from_parameters(p).path,
+                        Scene.from_params(p), TrackFeatures.from_params(p), p['run.seed'])
+    s = np.linspace(0.0, 0.6, n)
+    poses = [(0.302 * math.cos(a), 0.302 * math.sin(a), a + math.pi / 2 + 0.01) for a in s / 0.3]
+    return p, [model.render(q, seed_for(1, 1, k)) for k, q in enumerate(poses)]
+
+
+def detector_of(tree: Path, frames_file: Path, case: str, passes: int) -> tuple[float, str]:
+    """Return ``tree``'s detector's best process time per frame [s] of a case, and its output."""
+    out = subprocess.run(
+        [sys.executable, '-c', TIMER, str(frames_file), case, str(passes)], cwd=tree,
+        env={**os.environ, 'PYTHONPATH': str(tree)}, check=True, capture_output=True,
+        text=True, timeout=1800).stdout
+    best, detections = out.split(' ', 1)
+    return float(best), detections
+
+
+def against_commits(cases: dict, commits: list[str], passes: int) -> list[tuple[str, str, str]]:
+    """Time this tree's detector and each commit's on the cases' frames, interleaved."""
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        frames_file = Path(tmp) / 'frames.pickle'
+        frames_file.write_bytes(pickle.dumps(cases))
+        trees = {'this tree': REPO}
+        for commit in commits:
+            trees[commit] = Path(tmp) / f'base-{commit}'
+            subprocess.run(['git', '-C', str(REPO), 'worktree', 'add', '--detach', '--quiet',
+                            str(trees[commit]), commit], check=True, timeout=300)
+        try:
+            best = {(name, case): (math.inf, '') for name in trees for case in cases}
+            for _ in range(passes):  # interleaved: the machine's load falls on each alike
+                for case in cases:
+                    for name, tree in trees.items():
+                        t, out = detector_of(tree, frames_file, case, 3)
+                        best[name, case] = (min(t, best[name, case][0]), out)
+        finally:
+            for commit in commits:
+                subprocess.run(['git', '-C', str(REPO), 'worktree', 'remove', '--force',
+                                str(trees[commit])], check=True, timeout=300)
+    for case in cases:
+        t, out = best['this tree', case]
+        rows.append((f'detector, {case}, this tree', f'{t * 1e3:.3f} ms', ''))
+        for commit in commits:
+            t0, out0 = best[commit, case]
+            rows.append((f'  {commit}', f'{t0 * 1e3:.3f} ms', ''))
+            rows.append((f'  speed-up over {commit}',
+                         f'{t0 / t:.2f}x' if out0 == out else 'detects otherwise',
+                         f'>= {TARGET:g}x' if commit == '88344cd' else ''))
+    return rows
+
+
+def tables() -> tuple[list, list]:
+    """Print and return the rows of 1 (every track) and 2 (each feature alone)."""
     with ProcessPoolExecutor(os.cpu_count() or 1) as pool:
         tracks = list(pool.map(track_case, [(t, f) for t in TRACKS for f in (False, True)]))
         alone = list(pool.map(feature_case, ALONE))
@@ -141,6 +222,21 @@ def main() -> None:
         alone_rows.append(row)
         print(f'{row[0]:<30} {row[1]:>9} {row[2]:>9} {row[3]:>10} {row[4]:>5}')
     print()
+    return track_rows, alone_rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--passes', type=int, default=5, help='timing passes (best is kept)')
+    parser.add_argument('--commit', action='append',
+                        help='a commit to time the detector against (default 88344cd)')
+    parser.add_argument('--detector', action='store_true', help="only the detector's cost")
+    parser.add_argument('--docs', action='store_true', help='also write the tables into docs/')
+    args = parser.parse_args()
+    if args.docs and args.detector:
+        parser.error('--docs writes every table: not with --detector')
+    if not args.detector:
+        track_rows, alone_rows = tables()
     rows = []
     p0, cam0, model0, poses0, twists0 = frames(False)
     p1, cam1, model1, poses1, twists1 = frames(True)
@@ -164,6 +260,12 @@ def main() -> None:
     rows.append(('camera model, plain floor', f'{t_r0:.3f} ms', ''))
     rows.append(('camera model, every feature', f'{t_r1:.3f} ms', ''))
     print_table(f'camera per frame -- {os.cpu_count()} cores', rows)
+    cases = {'fixed threshold, plain floor': (p0, images0),
+             'following the light, every feature': (p1, images1),
+             'tilted USB camera, floor grid': tilted_frames()}
+    compared = against_commits(cases, args.commit or ['88344cd'], args.passes)
+    print_table(f'the detector per frame against earlier commits, interleaved -- '
+                f'{os.cpu_count()} cores', compared)
     if args.docs:
         errors = ['max e_x [mm]', 'max e_y [mm]', 'max e_theta [deg]', 'frames without the line']
         write_results('tracks.md', 'bench/bench_camera.py', '\n\n'.join([
@@ -173,7 +275,10 @@ def main() -> None:
             'Each feature alone on the circle, the light-following detector:',
             markdown_table(['feature', *errors], alone_rows),
             'Per 235 x 121 frame:',
-            what_table(rows)]))
+            what_table(rows),
+            'The detector against earlier commits, per frame (process time, best of the '
+            'passes):',
+            what_table(compared)]))
 
 
 if __name__ == '__main__':

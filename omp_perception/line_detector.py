@@ -374,6 +374,8 @@ class LineDetector:
         self._reach_small = max(1, int(math.ceil(min(self._widths[1], w / 2) / _SHRINK)))
         self._side = np.ones((1, self._reach_small + 1), dtype=np.uint8)
         y_m = self._mid_row
+        #: the rows either side of a midpoint between two rows (None: a row, ``y_m``'s)
+        self._mid_rows = None if y_m.is_integer() else (int(y_m), int(y_m) + 1)
         rows = [self._rows[0], self._rows[1]] + (
             [int(y_m)] if y_m.is_integer() else [int(y_m), int(y_m) + 1])
         n = detector.curvature_rows
@@ -397,8 +399,10 @@ class LineDetector:
         first = np.searchsorted(band_rows, self._bands[0])
         self._band_spans = (first, first + self._bands[1] - self._bands[0])
         self._threshold = np.full((band_rows.size, w), detector.threshold, dtype=np.uint8)
-        # a frame's darkness of the band rows, and beside it 255 where dark (_runs)
+        # a frame's darkness of the band rows, and beside it 255 where dark (_runs); their
+        # integral image in whole numbers where its largest, the sum of all, fits in 32 bits
         self._dark = np.empty((band_rows.size, 2 * w), dtype=np.uint8)
+        self._sum_depth = cv2.CV_32S if 2 * 255 * band_rows.size * w < 2**31 else cv2.CV_64F
         # the measured rows' column sums of darkness end to end, each row after a 0 (_runs)
         m = len(self._measured_rows)
         self._profile = np.zeros(1 + m * (w + 1))
@@ -413,6 +417,7 @@ class LineDetector:
         self._row_x = {r: ox + (vc - r) * mpp for r in (*self._measured_rows, y_m)}
         self._y_of = (oy, uc, mpp)
         self._powers = np.arange(5)  # the powers of u fitted for the curvature
+        self._hankel = np.arange(3)[:, None] + np.arange(3)
         if self._grid is not None:
             self._grid.use_rows(band_rows)
         # by row, the line's last column [px] and its edges (_edges: start, end, centroid
@@ -459,15 +464,16 @@ class LineDetector:
         if found is None:
             return NOT_FOUND, None
         cols, edges = found
-        seen = {r: c for r, c in cols.items() if c is not None}
-        held = len(cols) - len(seen)
         fit = [(r, cols[r]) for r in self._fit_rows if cols[r] is not None]
+        held = sum(1 for c in cols.values() if c is None)
         if held:  # where a crossing line covers a row: the last column, moved as the rest moved
             last = track[0]
+            seen = {r: c for r, c in cols.items() if c is not None}
             shift = sum(c - last[r] for r, c in seen.items()) / len(seen) if seen else 0.0
             cols = {r: (last[r] + shift if c is None else c) for r, c in cols.items()}
         x_A, x_B = cols[y_A], cols[y_B]
-        m_x = cols[int(y_m)] if y_m.is_integer() else 0.5 * (cols[int(y_m)] + cols[int(y_m) + 1])
+        m_x = cols[y_m] if self._mid_rows is None else 0.5 * (
+            cols[self._mid_rows[0]] + cols[self._mid_rows[1]])
         e3 = math.atan((x_A - x_B) / (y_A - y_B))  # eq 24
         # in platform-frame metres: the line through the midpoint along AB, and its point
         # nearest the centre
@@ -495,11 +501,10 @@ class LineDetector:
         2 p2 / (1 + p1^2)^(3/2); positive where the line bends left, as the path's does.
         """
         row_x, (oy, uc, mpp) = self._row_x, self._y_of
-        u = np.array([row_x[r] - x0 for r, _ in seen])
-        y = np.array([oy + (c - uc) * mpp for _, c in seen])
+        u, y = np.array([[row_x[r] - x0 for r, _ in seen], [oy + (c - uc) * mpp for _, c in seen]])
         powers = u[:, None] ** self._powers  # u^0 .. u^4
         S = powers.sum(axis=0)
-        normal = np.array([S[0:3], S[1:4], S[2:5]])  # the normal equations' matrix
+        normal = S[self._hankel]  # the normal equations' matrix: S[0:3], S[1:4], S[2:5]
         _, p1, p2 = np.linalg.solve(normal, powers[:, :3].T @ y).tolist()
         return 2.0 * p2 / (1.0 + p1 * p1)**1.5
 
@@ -516,25 +521,30 @@ class LineDetector:
             return self._fresh(runs_of)
         last, last_edges = track
         nearest = self._nearest
-        found = {row: nearest(runs, last[row], last_edges[row], (sums, i))
-                 for i, (row, runs) in enumerate(runs_of.items())}
-        cols = {row: f[0] for row, f in found.items()}
-        others = {row: f[3] for row, f in found.items() if f[3] is not None}
+        cols, kinds, edges, others = {}, {}, {}, {}
+        seen = False  # a row sees the line
+        for i, (row, runs) in enumerate(runs_of.items()):
+            col, kinds[row], edges[row], other = nearest(
+                runs, last[row], last_edges[row], (sums, i))
+            cols[row] = col
+            seen = seen or col is not None
+            if other is not None:
+                others[row] = other
         # a merged row whose run could also be a wider tape askew: the column nearer the curve
         # through the rows that see the line (3 or more)
         if others:
-            clear = [(row, c) for row, c in cols.items() if found[row][1] in ('seen', 'wider')]
+            clear = [(row, c) for row, c in cols.items() if kinds[row] in ('seen', 'wider')]
             if len(clear) >= 3:
                 rows, columns = np.array(clear, dtype=float).T
                 curve = np.polynomial.Polynomial.fit(rows, columns, 2)
                 for row, other in others.items():
                     if abs(other - curve(row)) < abs(cols[row] - curve(row)):
                         cols[row] = other
-        if all(c is None for c in cols.values()) and not all(
+        if not seen and not all(
                 any(r[0] <= last[row] < r[1] and r[5] <= self._merged for r in runs)
                 for row, runs in runs_of.items()):
             return None  # every row covered, not all by a line merged: no line (all dark)
-        return cols, {row: f[2] for row, f in found.items()}
+        return cols, edges
 
     def _fresh(self, runs_of: dict) -> tuple[dict, dict] | None:
         """
@@ -598,7 +608,7 @@ class LineDetector:
         else:
             cv2.subtract(self._threshold, banded, dst=darkness)  # saturates at 0
         cv2.compare(darkness, 0, cv2.CMP_GT, dst=dark[:, w:])  # 255 where dark
-        running = cv2.integral(dark, sdepth=cv2.CV_64F)
+        running = cv2.integral(dark, sdepth=self._sum_depth)
         first, end = self._band_spans
         # by band, from column 0 to each column: the darkness (0 to w), 255 times the dark
         # pixels (w to 2 w)
@@ -614,9 +624,8 @@ class LineDetector:
         edges = np.flatnonzero(dark[1:] != dark[:-1])
         peaks = np.maximum.reduceat(flat, edges + 1)[::2].tolist()  # each run's darkest column
         edges = edges.tolist()
-        total = (summed[:, 2 * w] - summed[:, w]).tolist()  # 255 times the dark pixels
         at, moment_at = summed.item, moments.item
-        least = 255 * self.params.min_pixels
+        least = 255 * self.params.min_pixels  # 255 times the dark pixels a band needs
         lo, hi = self._widths
         wide, spread = self._wider
         runs = {row: [] for row in self._measured_rows}
@@ -625,10 +634,10 @@ class LineDetector:
         for k in range(0, len(edges), 2):
             start, end = edges[k], edges[k + 1]
             i = start // (w + 1)
-            if total[i] < least:
+            o = i * (2 * w + 1)
+            if at(o + 2 * w) - at(o + w) < least:
                 continue
             s, e = start - i * (w + 1), end - i * (w + 1)
-            o = i * (2 * w + 1)
             weight = at(o + e) - at(o + s)
             fill = (at(o + w + e) - at(o + w + s)) / 255.0 / ((e - s) * bands[i])
             breadth = weight / peaks[k // 2]
