@@ -413,7 +413,7 @@ class LineDetector:
         # [m] the floor points' coordinates (the ideal camera's pixel_to_body): x of each
         # measured row and the midpoint row, and y = y0 + column * mpp
         (uc, vc), (ox, oy) = camera.center, camera.mount_offset
-        mpp = self._mpp = camera.metres_per_pixel
+        mpp = camera.metres_per_pixel
         self._row_x = {r: ox + (vc - r) * mpp for r in (*self._measured_rows, y_m)}
         self._y_of = (oy, uc, mpp)
         self._powers = np.arange(5)  # the powers of u fitted for the curvature
@@ -489,7 +489,7 @@ class LineDetector:
         x0 = min(max(foot_x, min(ax, bx)), max(ax, bx))  # [m] within the rows fitted
         kappa = self._curvature(fit, x0) if len(fit) >= 3 else math.nan
         return Detection(
-            True, (x_A, float(y_A)), (x_B, float(y_B)), m_x, -foot_x, -foot_y, e3,
+            True, (x_A, float(y_A)), (x_B, float(y_B)), m_x, float(-foot_x), float(-foot_y), e3,
             held, kappa, len(fit) if math.isfinite(kappa) else 0), (cols, edges)
 
     def _curvature(self, seen: list[tuple[int, float]], x0: float) -> float:
@@ -536,9 +536,15 @@ class LineDetector:
             clear = [(row, c) for row, c in cols.items() if kinds[row] in ('seen', 'wider')]
             if len(clear) >= 3:
                 rows, columns = np.array(clear, dtype=float).T
-                curve = np.polynomial.Polynomial.fit(rows, columns, 2)
+                # numpy's Polynomial.fit (its rows mapped onto [-1, 1]) and its value at a row
+                r0, r1 = rows.min().item(), rows.max().item()
+                off, scl = (-r1 - r0) / (r1 - r0), 2.0 / (r1 - r0)
+                fitted = np.polynomial.polynomial.polyfit(off + scl * rows, columns, 2)
+                c0, c1, c2 = fitted.tolist()
                 for row, other in others.items():
-                    if abs(other - curve(row)) < abs(cols[row] - curve(row)):
+                    x = off + scl * row
+                    curve = c0 + (c1 + (c2 + x * 0) * x) * x
+                    if abs(other - curve) < abs(cols[row] - curve):
                         cols[row] = other
         if not seen and not all(
                 any(r[0] <= last[row] < r[1] and r[5] <= self._merged for r in runs)
@@ -616,7 +622,7 @@ class LineDetector:
         flat, profile = self._profile, self._profile_rows
         np.subtract(summed[:, 1:w + 1], summed[:, :w], out=profile)
         # the darkness times the column, summed from the first entry to each (exact as the
-        # sums above; cv2's integral is numpy's cumsum many times over)
+        # sums above; cv2's integral of the one row is quicker than numpy's cumsum)
         moments = cv2.integral(np.multiply(flat, self._column_of, out=self._moment)[None],
                                sdepth=cv2.CV_64F)[1]
         # where the darkness starts and ends: k = (w + 1) row + column
