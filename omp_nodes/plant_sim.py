@@ -48,7 +48,7 @@ from omp_control.sync import ExactTimeSync
 from omp_perception.camera import CameraParams
 from omp_ros import qos, topics
 from omp_ros.declare import declare
-from omp_ros.markers import marker_array
+from omp_ros.markers import PlatformMarkers
 from omp_ros.msgs import (
     camera_info, checked_finite, checked_stamp, compressed_to_msg, image_to_msg, imu,
     joint_state, odometry, quaternion, to_stamp)
@@ -99,6 +99,7 @@ class PlantSimNode(OmpNode):
         self.pub_markers = self.create_publisher(MarkerArray, topics.MARKERS, qos.RELIABLE)
         self._markers_every = p['run.markers_every']  # [frames] between /markers; 0: none
         self._camera = CameraParams.from_params(p)
+        self._markers = PlatformMarkers(self.cfg.plant_platform, self._camera, self.cfg.path)
         self._encoding, self._transport = p['camera.encoding'], p['camera.transport']
         check_encoding(self._encoding, self._camera.width)
         self.pub_info = self.create_publisher(CameraInfo, topics.CAMERA_INFO, qos.SENSOR)
@@ -242,8 +243,7 @@ class PlantSimNode(OmpNode):
         self.pub_wheel_odom.publish(odometry(f.stamp, f.odom_pose, f.odom_twist))
         self.pub_odom.publish(odometry(f.stamp, f.pose, f.twist))
         if self._markers_every and f.k % self._markers_every == 0:  # run.markers_every
-            self.pub_markers.publish(marker_array(
-                f.stamp, f.k, f.pose, self.cfg.plant_platform, self._camera, self.cfg.path))
+            self.pub_markers.publish(self._markers.array(f.stamp, f.k, f.pose))
         self._sent_at = time.monotonic()
 
     def publish_image(self, image, stamp: int) -> None:

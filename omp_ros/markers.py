@@ -41,54 +41,81 @@ def _points(xy, z: float = 0.0) -> list[Point]:
     return [Point(x=float(x), y=float(y), z=z) for x, y in xy]
 
 
-def platform_markers(stamp: int, pose, platform: PlatformParams,
-                     camera: CameraParams) -> list[Marker]:
-    """Return the body, wheels, heading and camera footprint at ``pose`` [m, m, rad]."""
-    x, y, theta = (float(v) for v in pose)
-    c, s = math.cos(theta), math.sin(theta)
-    R = np.array([[c, -s], [s, c]])
-    body = _marker(stamp, 'platform', 0, Marker.CYLINDER, (0.6, 0.6, 0.65, 0.6))
-    body.pose.position.x, body.pose.position.y, body.pose.position.z = x, y, HEIGHT / 2
-    body.pose.orientation = quaternion(theta)
-    body.scale.x = body.scale.y = 2.0 * platform.L
-    body.scale.z = HEIGHT
-    out = [body]
-    centres = wheel_positions(platform.L) @ R.T + (x, y)
-    for i, (centre, d) in enumerate(zip(centres, drive_directions(theta)), start=1):
-        wheel = _marker(stamp, 'platform', i, Marker.CUBE, (0.1, 0.1, 0.1, 0.9))
-        wheel.pose.position.x, wheel.pose.position.y = float(centre[0]), float(centre[1])
-        wheel.pose.position.z = platform.r
-        wheel.pose.orientation = quaternion(math.atan2(d[1], d[0]))
-        wheel.scale.x, wheel.scale.y, wheel.scale.z = 2.0 * platform.r, 0.02, 2.0 * platform.r
-        out.append(wheel)
-    arrow = _marker(stamp, 'platform', 4, Marker.ARROW, (0.9, 0.3, 0.1, 1.0))
-    arrow.points = _points([(x, y), (x + platform.L * c, y + platform.L * s)], HEIGHT)
-    arrow.scale.x, arrow.scale.y, arrow.scale.z = 0.01, 0.02, 0.02  # shaft, head width, length
-    out.append(arrow)
-    w, h = camera.width - 1, camera.height - 1
-    bx, by = camera.pixel_to_body(np.array([0, w, w, 0, 0]), np.array([0, 0, h, h, 0]))
-    footprint = _marker(stamp, 'platform', 5, Marker.LINE_STRIP, (0.1, 0.5, 0.9, 1.0))
-    footprint.points = _points(np.column_stack([bx, by]) @ R.T + (x, y), 0.001)
-    footprint.scale.x = 0.002  # [m] line width
-    out.append(footprint)
-    return out
+class PlatformMarkers:
+    """
+    The /markers of one platform, camera and track: built once, moved to each period's pose.
 
+    What does not change from period to period (each marker's namespace, type, colour and
+    size, the camera's footprint in the body frame, the track) is made once; a period sets the
+    stamps, the poses and the points. A publisher serialises the message as it publishes it,
+    so the next period may change the same markers.
+    """
 
-def track_marker(stamp: int, path: ReferencePath) -> Marker:
-    """Return the reference path as a line strip a TRACK_SPACING a point."""
-    g = path.sample(np.linspace(0.0, path.length,
-                                max(2, math.ceil(path.length / TRACK_SPACING) + 1)))
-    track = _marker(stamp, 'track', 0, Marker.LINE_STRIP, (0.0, 0.0, 0.0, 1.0))
-    track.points = _points(np.column_stack([g.x, g.y]))
-    track.scale.x = 0.005
-    return track
+    def __init__(self, platform: PlatformParams, camera: CameraParams, path: ReferencePath):
+        self.platform, self.path = platform, path
+        self.spokes = wheel_positions(platform.L)  # p_Wi in the moving frame (eq 2) [m]
+        w, h = camera.width - 1, camera.height - 1
+        bx, by = camera.pixel_to_body(np.array([0, w, w, 0, 0]), np.array([0, 0, h, h, 0]))
+        self.outline = np.column_stack([bx, by])  # the footprint in the body frame [m]
+        self.body = _marker(0, 'platform', 0, Marker.CYLINDER, (0.6, 0.6, 0.65, 0.6))
+        self.body.pose.position.z = HEIGHT / 2
+        self.body.scale.x = self.body.scale.y = 2.0 * platform.L
+        self.body.scale.z = HEIGHT
+        self.wheels = []
+        for i in (1, 2, 3):
+            wheel = _marker(0, 'platform', i, Marker.CUBE, (0.1, 0.1, 0.1, 0.9))
+            wheel.pose.position.z = platform.r
+            wheel.scale.x, wheel.scale.y, wheel.scale.z = 2.0 * platform.r, 0.02, 2.0 * platform.r
+            self.wheels.append(wheel)
+        self.arrow = arrow = _marker(0, 'platform', 4, Marker.ARROW, (0.9, 0.3, 0.1, 1.0))
+        arrow.scale.x, arrow.scale.y, arrow.scale.z = 0.01, 0.02, 0.02  # shaft, head width, length
+        self.footprint = _marker(0, 'platform', 5, Marker.LINE_STRIP, (0.1, 0.5, 0.9, 1.0))
+        self.footprint.scale.x = 0.002  # [m] line width
+        self._track: Marker | None = None  # made when first sent
+
+    def platform_markers(self, stamp: int, pose) -> list[Marker]:
+        """Return the body, wheels, heading and camera footprint at ``pose`` [m, m, rad]."""
+        x, y, theta = (float(v) for v in pose)
+        c, s = math.cos(theta), math.sin(theta)
+        R = np.array([[c, -s], [s, c]])
+        body = self.body
+        body.pose.position.x, body.pose.position.y = x, y
+        body.pose.orientation = quaternion(theta)
+        centres = self.spokes @ R.T + (x, y)
+        for wheel, centre, d in zip(self.wheels, centres, drive_directions(theta)):
+            wheel.pose.position.x, wheel.pose.position.y = float(centre[0]), float(centre[1])
+            wheel.pose.orientation = quaternion(math.atan2(d[1], d[0]))
+        self.arrow.points = _points(
+            [(x, y), (x + self.platform.L * c, y + self.platform.L * s)], HEIGHT)
+        self.footprint.points = _points(self.outline @ R.T + (x, y), 0.001)
+        out = [body, *self.wheels, self.arrow, self.footprint]
+        header_stamp = to_stamp(stamp)
+        for m in out:
+            m.header.stamp = header_stamp
+        return out
+
+    def track_marker(self, stamp: int) -> Marker:
+        """Return the reference path as a line strip a TRACK_SPACING a point."""
+        if self._track is None:
+            path = self.path
+            g = path.sample(np.linspace(0.0, path.length,
+                                        max(2, math.ceil(path.length / TRACK_SPACING) + 1)))
+            self._track = _marker(0, 'track', 0, Marker.LINE_STRIP, (0.0, 0.0, 0.0, 1.0))
+            self._track.points = _points(np.column_stack([g.x, g.y]))
+            self._track.scale.x = 0.005
+        self._track.header.stamp = to_stamp(stamp)
+        return self._track
+
+    def array(self, stamp: int, k: int, pose) -> MarkerArray:
+        """Return period k's MarkerArray: the platform at ``pose``, the track now and then."""
+        msg = MarkerArray()
+        msg.markers = self.platform_markers(stamp, pose)
+        if k % TRACK_EVERY == 0:
+            msg.markers.append(self.track_marker(stamp))
+        return msg
 
 
 def marker_array(stamp: int, k: int, pose, platform: PlatformParams, camera: CameraParams,
                  path: ReferencePath) -> MarkerArray:
-    """Return period k's MarkerArray: the platform at ``pose``, the track now and then."""
-    msg = MarkerArray()
-    msg.markers = platform_markers(stamp, pose, platform, camera)
-    if k % TRACK_EVERY == 0:
-        msg.markers.append(track_marker(stamp, path))
-    return msg
+    """Return period k's MarkerArray of a platform, camera and track (PlatformMarkers.array)."""
+    return PlatformMarkers(platform, camera, path).array(stamp, k, pose)

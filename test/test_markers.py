@@ -3,17 +3,20 @@
 import json
 import math
 
-from helpers import PAPER, PAPER_PLATFORM, REPO
+from geometry_msgs.msg import Point
+from helpers import PAPER, PAPER_PLATFORM, PATHS, REPO
 import numpy as np
 from numpy.testing import assert_allclose
 from omp_control.config import load_config
-from omp_control.model import wheel_positions
+from omp_control.model import drive_directions, wheel_positions
 from omp_perception.camera import CameraParams
 from omp_ros import topics
-from omp_ros.markers import marker_array, TRACK_EVERY
-from omp_ros.msgs import quaternion_to_yaw
+from omp_ros.markers import HEIGHT, marker_array, PlatformMarkers, TRACK_EVERY, TRACK_SPACING
+from omp_ros.msgs import quaternion, quaternion_to_yaw, to_stamp
 import pytest
 from rclpy.serialization import serialize_message
+from std_msgs.msg import ColorRGBA
+from visualization_msgs.msg import Marker, MarkerArray
 
 CFG = load_config(PAPER)
 CAMERA = CameraParams.from_params(CFG.params)
@@ -63,6 +66,78 @@ def test_rosbags_decodes_the_markers():
     for a, b in zip(back.markers, msg.markers):
         assert (a.ns, a.id, a.type, a.header.frame_id) == (b.ns, b.id, b.type, b.header.frame_id)
         assert len(a.points) == len(b.points)
+
+
+def plain_marker(stamp, ns, i, kind, rgba):
+    m = Marker()
+    m.header.stamp, m.header.frame_id = to_stamp(stamp), topics.ODOM_FRAME
+    m.ns, m.id, m.type, m.action = ns, i, kind, Marker.ADD
+    m.pose.orientation.w = 1.0
+    m.color = ColorRGBA(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3])
+    return m
+
+
+def plain_points(xy, z=0.0):
+    return [Point(x=float(x), y=float(y), z=z) for x, y in xy]
+
+
+def plain_marker_array(stamp, k, pose, platform, camera, path):
+    """Return period k's MarkerArray, every marker made anew (the reference)."""
+    x, y, theta = (float(v) for v in pose)
+    c, s = math.cos(theta), math.sin(theta)
+    R = np.array([[c, -s], [s, c]])
+    body = plain_marker(stamp, 'platform', 0, Marker.CYLINDER, (0.6, 0.6, 0.65, 0.6))
+    body.pose.position.x, body.pose.position.y, body.pose.position.z = x, y, HEIGHT / 2
+    body.pose.orientation = quaternion(theta)
+    body.scale.x = body.scale.y = 2.0 * platform.L
+    body.scale.z = HEIGHT
+    out = [body]
+    centres = wheel_positions(platform.L) @ R.T + (x, y)
+    for i, (centre, d) in enumerate(zip(centres, drive_directions(theta)), start=1):
+        wheel = plain_marker(stamp, 'platform', i, Marker.CUBE, (0.1, 0.1, 0.1, 0.9))
+        wheel.pose.position.x, wheel.pose.position.y = float(centre[0]), float(centre[1])
+        wheel.pose.position.z = platform.r
+        wheel.pose.orientation = quaternion(math.atan2(d[1], d[0]))
+        wheel.scale.x, wheel.scale.y, wheel.scale.z = 2.0 * platform.r, 0.02, 2.0 * platform.r
+        out.append(wheel)
+    arrow = plain_marker(stamp, 'platform', 4, Marker.ARROW, (0.9, 0.3, 0.1, 1.0))
+    arrow.points = plain_points([(x, y), (x + platform.L * c, y + platform.L * s)], HEIGHT)
+    arrow.scale.x, arrow.scale.y, arrow.scale.z = 0.01, 0.02, 0.02
+    out.append(arrow)
+    w, h = camera.width - 1, camera.height - 1
+    bx, by = camera.pixel_to_body(np.array([0, w, w, 0, 0]), np.array([0, 0, h, h, 0]))
+    footprint = plain_marker(stamp, 'platform', 5, Marker.LINE_STRIP, (0.1, 0.5, 0.9, 1.0))
+    footprint.points = plain_points(np.column_stack([bx, by]) @ R.T + (x, y), 0.001)
+    footprint.scale.x = 0.002
+    out.append(footprint)
+    if k % TRACK_EVERY == 0:
+        g = path.sample(np.linspace(0.0, path.length,
+                                    max(2, math.ceil(path.length / TRACK_SPACING) + 1)))
+        track = plain_marker(stamp, 'track', 0, Marker.LINE_STRIP, (0.0, 0.0, 0.0, 1.0))
+        track.points = plain_points(np.column_stack([g.x, g.y]))
+        track.scale.x = 0.005
+        out.append(track)
+    msg = MarkerArray()
+    msg.markers = out
+    return msg
+
+
+TILTED = CameraParams.from_params(
+    load_config([PAPER, REPO / 'config' / 'camera_usb_tilted.yaml']).params)
+
+
+@pytest.mark.parametrize('camera', [CAMERA, TILTED], ids=['ideal', 'tilted'])
+@pytest.mark.parametrize('track', ['circle', 'figure_eight', 'waypoints_open'])
+def test_markers_moved_each_period_are_those_made_anew(camera, track):
+    """One PlatformMarkers over a run's periods: field for field the markers made each period."""
+    path = PATHS[track]()
+    markers = PlatformMarkers(PAPER_PLATFORM, camera, path)
+    rng = np.random.default_rng(3)
+    for k in [0, 1, 2, TRACK_EVERY - 1, TRACK_EVERY, TRACK_EVERY + 1, 7 * TRACK_EVERY, 1000]:
+        stamp = 75_000_000 * k + int(rng.integers(0, 10**6))
+        pose = (*rng.uniform(-2.0, 2.0, 2), rng.uniform(-4.0, 4.0))
+        expected = plain_marker_array(stamp, k, pose, PAPER_PLATFORM, camera, path)
+        assert markers.array(stamp, k, pose) == expected  # every field, floats exactly
 
 
 def panels(node):
