@@ -112,9 +112,7 @@ def body_outline(pose, platform, camera: CameraParams):
         half = platform.r * along + 0.01 * across  # a wheel 2r long and 2 cm wide
         corner = p - half
         wheels.append((corner, math.degrees(math.atan2(d[1], d[0]))))
-    w, h = camera.width - 1, camera.height - 1
-    bx, by = camera.pixel_to_body(np.array([0, w, w, 0]), np.array([0, 0, h, h]))
-    footprint = np.column_stack([bx, by]) @ R.T + (x, y)
+    footprint = camera.footprint() @ R.T + (x, y)
     return wheels, footprint
 
 

@@ -42,6 +42,7 @@ OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 DISTORTION_MODELS = {5: 'plumb_bob', 8: 'rational_polynomial'}
 #: cv2.undistortPoints's stop: its iterations [1] (a wide lens' corners: 1e-9 px back)
 UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT, 20, 0.0)
+FOOTPRINT_SAMPLES = 16  # [1] points along each side of the image traced on the floor (footprint)
 
 
 def rotation(roll: float, pitch: float, yaw: float) -> np.ndarray:
@@ -193,6 +194,24 @@ class CameraParams:
         s = np.where(down, -t[2] / np.where(down, rays[:, 2], -1.0), np.nan)  # [m] along a ray
         shape = np.broadcast_shapes(u.shape, v.shape)
         return ((t[0] + s * rays[:, 0]).reshape(shape), (t[1] + s * rays[:, 1]).reshape(shape))
+
+    def footprint(self, per_side: int = FOOTPRINT_SAMPLES) -> np.ndarray:
+        """
+        Return the floor outline the image's border sees, (n, 2) platform-frame x, y [m].
+
+        Round the border from pixel (0, 0) by the first row, ``per_side`` points a side from
+        each corner on: a tilted or distorted camera's edges are curves on the floor. Border
+        pixels whose rays miss the floor (above the horizon) are left out. The ideal camera's
+        footprint is its four corners' rectangle.
+        """
+        w, h = self.width - 1, self.height - 1
+        n = 1 if self.ideal else per_side
+        s = np.arange(n) / n  # [1] along a side, from its corner
+        u = np.concatenate([s * w, np.full(n, w), (1.0 - s) * w, np.zeros(n)])
+        v = np.concatenate([np.zeros(n), s * h, np.full(n, h), (1.0 - s) * h])
+        x, y = self.pixel_to_body(u, v)
+        seen = np.isfinite(x) & np.isfinite(y)
+        return np.column_stack([x[seen], y[seen]])
 
     def body_to_pixel(self, x, y):
         """

@@ -54,9 +54,8 @@ class PlatformMarkers:
     def __init__(self, platform: PlatformParams, camera: CameraParams, path: ReferencePath):
         self.platform, self.path = platform, path
         self.spokes = wheel_positions(platform.L)  # p_Wi in the moving frame (eq 2) [m]
-        w, h = camera.width - 1, camera.height - 1
-        bx, by = camera.pixel_to_body(np.array([0, w, w, 0, 0]), np.array([0, 0, h, h, 0]))
-        self.outline = np.column_stack([bx, by])  # the footprint in the body frame [m]
+        outline = camera.footprint()
+        self.outline = np.vstack([outline, outline[:1]])  # the footprint, closed, in base_link [m]
         self.body = _marker(0, 'platform', 0, Marker.CYLINDER, (0.6, 0.6, 0.65, 0.6))
         self.body.pose.position.z = HEIGHT / 2
         self.body.scale.x = self.body.scale.y = 2.0 * platform.L

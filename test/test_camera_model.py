@@ -134,3 +134,26 @@ def test_the_pinhole_parameters_are_checked_against_the_image_size():
     with pytest.raises(ConfigError, match='camera.K: principal point .* off the 235x121'):
         CameraParams.from_params({**P, 'camera.model': 'pinhole',
                                   'camera.K': (2000.0, 2000.0, 117.0, 600.0)})
+
+
+def test_the_ideal_cameras_footprint_is_its_image_corners_on_the_floor():
+    w, h = IDEAL.width - 1, IDEAL.height - 1
+    corners = np.column_stack(IDEAL.pixel_to_body(np.array([0, w, w, 0]), np.array([0, 0, h, h])))
+    assert_array_equal(IDEAL.footprint(), corners)
+
+
+@pytest.mark.parametrize('name', CAMERAS)
+def test_a_pinhole_footprint_traces_the_image_border_on_the_floor(name):
+    camera = CAMERAS[name]
+    outline = camera.footprint(per_side=16)
+    assert np.isfinite(outline).all()
+    u, v = camera.body_to_pixel(outline[:, 0], outline[:, 1])
+    w, h = camera.width - 1, camera.height - 1
+    # each point is seen on the border, a pixel of the first or last row or column
+    off_border = np.minimum.reduce([np.abs(u), np.abs(u - w), np.abs(v), np.abs(v - h)])
+    assert_allclose(off_border, 0.0, atol=1e-3)
+    # round the border in order: the pixels' angle about the image centre always turns one way
+    turn = np.diff(np.unwrap(np.arctan2(v - h / 2, u - w / 2)))
+    assert (np.sign(turn) == np.sign(turn[0])).all()
+    # 16 a side; a camera that sees the horizon leaves out what lies above it
+    assert (len(outline) < 64) if 'horizon' in name else (len(outline) == 64)

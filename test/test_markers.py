@@ -104,10 +104,9 @@ def plain_marker_array(stamp, k, pose, platform, camera, path):
     arrow.points = plain_points([(x, y), (x + platform.L * c, y + platform.L * s)], HEIGHT)
     arrow.scale.x, arrow.scale.y, arrow.scale.z = 0.01, 0.02, 0.02
     out.append(arrow)
-    w, h = camera.width - 1, camera.height - 1
-    bx, by = camera.pixel_to_body(np.array([0, w, w, 0, 0]), np.array([0, 0, h, h, 0]))
+    outline = camera.footprint()
     footprint = plain_marker(stamp, 'platform', 5, Marker.LINE_STRIP, (0.1, 0.5, 0.9, 1.0))
-    footprint.points = plain_points(np.column_stack([bx, by]) @ R.T + (x, y), 0.001)
+    footprint.points = plain_points(np.vstack([outline, outline[:1]]) @ R.T + (x, y), 0.001)
     footprint.scale.x = 0.002
     out.append(footprint)
     if k % TRACK_EVERY == 0:
