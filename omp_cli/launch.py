@@ -58,7 +58,7 @@ from omp_cli.api.progress import ProgressBar
 from omp_cli.api.run_folder import format_summary, staged, summary_of, write_run
 from omp_control.config import read_parameters, write_parameters
 from omp_control.errors import ConfigError
-from omp_ros.processes import discovery_env, DISCOVERY_RANGES
+from omp_ros.processes import discovery_env, DISCOVERY_RANGES, exit_now
 from omp_ros.recorded import trajectory_from_bag
 from omp_ros.supervisor import (
     check_imu, check_scheduling, graph_nodes, GraphRun, NodeFailed, TIMELINE)
@@ -212,11 +212,21 @@ def check_split(args) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """
+    Run omp-launch with ``argv``; the exit status.
+
+    As the command (``argv`` None: sys.argv's), the process ends here once the graph has
+    stopped and all is written (omp_ros.processes.exit_now), not after the interpreter's
+    teardown.
+    """
     args = parser().parse_args(argv)
     try:
-        return run_launch(args)
+        code = run_launch(args)
     finally:
         release_claims()  # the run folder's claim (checked_folder)
+    if argv is None:
+        exit_now(code)
+    return code
 
 
 def run_launch(args) -> int:

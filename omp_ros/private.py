@@ -48,7 +48,8 @@ class PrivateNode:
         return True
 
     def close(self) -> None:
-        """Destroy the node and shut its context down."""
+        """Destroy the node, shut its context down and destroy it (its DDS participant)."""
         self.node.destroy_node()
         self.executor.shutdown()
         rclpy.try_shutdown(context=self.context)
+        self.context.destroy()

@@ -11,10 +11,12 @@ process of it this package's Fast DDS profile (omp_ros/fastdds.xml: participants
 announce themselves often while a graph starts), ``executable`` finds a console script
 of this package, and ``ManagedProcess`` runs one, collecting its output and stopping it with
 SIGINT, then SIGTERM and SIGKILL after a grace time; ``stop_together`` stops several so at once.
+``exit_now`` ends a process of the graph (a node's, the launcher's) once it has stopped.
 """
 
 from __future__ import annotations
 
+import atexit
 import itertools
 import os
 from pathlib import Path
@@ -189,3 +191,18 @@ def stop_together(processes: list[ManagedProcess], grace: float = GRACE,
             except subprocess.TimeoutExpired:
                 continue
     return [process._finish() for process in processes]
+
+
+def exit_now(status: int) -> None:
+    """
+    End the process with ``status`` at once: its exit handlers run, its output is flushed.
+
+    For a process whose rclpy contexts are shut down and destroyed (their DDS participants
+    gone): the interpreter's own teardown at exit, module by module, and the middleware's
+    static factories' (a fixed 0.1 s sleep among them) are skipped: 0.3 s or more of a
+    stopping node's process, most of its stop.
+    """
+    atexit._run_exitfuncs()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(status)

@@ -8,7 +8,8 @@ sets a flag that the spin loop reads between slices of at most SPIN_SLICE (rclpy
 handlers are not installed, since they shut the context down at once; an exception raised in
 a callback would be logged by the executor as a fatal error). Then the node's ``stop_safe()``
 can still publish (a servo applies 0 V), the node is destroyed and rclpy shut down, exit
-status 0. An ExternalShutdownException
+status 0, and the process ends there (``exit_now``: without the interpreter's teardown,
+which took most of a node's stop). An ExternalShutdownException
 (the context shut down from elsewhere) ends it the same way. A configuration error is one
 line on stderr naming the parameter, exit status 2, before the node does anything.
 
@@ -29,6 +30,7 @@ import time
 from omp_control.config import ParametersLoader
 from omp_control.errors import ConfigError
 from omp_ros.node import OmpNode
+from omp_ros.processes import exit_now
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
@@ -39,7 +41,7 @@ import yaml
 EXIT_CONFIG = 2
 RCLError = rclpy_implementation.RCLError  # what rcl raises for arguments it refuses
 SPIN_SLICE = 0.1  # [s] wall: the longest the executor waits before Python's signal handlers run
-DRAIN = 0.05  # [s] wall: a stop goes on once the executor has waited this long for nothing
+DRAIN = 0.01  # [s] wall: a stop goes on once the executor has waited this long for nothing
 DRAIN_LIMIT = 1.0  # [s] wall: or once it has taken what came for this long
 
 
@@ -76,19 +78,23 @@ def run_composed(nodes: list[tuple[str, type[OmpNode], dict]], stop_stages, args
 
     All on one executor, in this process; on a stop each is stopped (its ``stop_safe``, then
     destroyed) stage by stage of ``stop_stages`` (tuples of names), each stage once the
-    nodes left have taken what came (what the stopped ones said last). The process's exit
-    status.
+    nodes left have taken what came (what the stopped ones said last); then the process ends
+    with status 0 (exit_now). Returned: the exit status of a configuration refused.
     """
     problem = params_file_problem(sys.argv[1:] if args is None else list(args))
     if problem is not None:  # said here in one line, before rcl logs its own
         print(f'{nodes[0][0]}: error: --params-file: {problem}', file=sys.stderr, flush=True)
         return EXIT_CONFIG
     try:
-        return _run(nodes, stop_stages, args)
+        status = _run(nodes, stop_stages, args)
     except RCLError as err:  # rcl refused the arguments: a params file it cannot parse, ...
         reason = str(err).split(', at ')[0]  # without the C source locations
         print(f'{nodes[0][0]}: error: ros-args: {reason}', file=sys.stderr, flush=True)
         return EXIT_CONFIG
+    if status == 0:  # stopped: every node destroyed, rclpy shut down
+        rclpy.get_default_context().destroy()  # its DDS participant leaves the graph
+        exit_now(status)
+    return status
 
 
 def params_file_problem(argv: list[str]) -> str | None:
