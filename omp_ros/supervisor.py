@@ -30,8 +30,8 @@ did not come (a link to the platform down): in realtime a /clock that comes back
 OUTAGE_PERIODS periods ahead of the one before (the plant ran on meanwhile; a plant that fell
 behind catches up /clock by /clock), in lockstep a wait of more than run.resend_timeout (the
 plant had to send a frame again). ``periods`` holds each node's latest word on its control
-periods (``<node>: periods``: how many got no command in time, how many late); the run's end
-waits up to LAST_WORDS for those the master and the servos say as they stop.
+periods (``<node>: periods``: how many got no command in time, how many late); the stop
+waits, up to LAST_WORDS, until those the master and the servos say as they stop have come.
 """
 
 from __future__ import annotations
@@ -68,7 +68,10 @@ END_WAIT = 5.0  # [s] wall: how long the end waits for the last period's frame a
 HEARTBEAT_DEPTH = 1000  # [messages] the supervisor's queue of each node's output (1 s at 1 ms)
 MASTER = 'backstepping_master'  # a lifecycle node: the run activates it, and deactivates it
 ACTIVE_POLL = 0.1  # [s] wall: how often a side without the master asks whether it is active
-LAST_WORDS = 0.3  # [s] wall: how long the stop waits for the nodes' last period counts
+LAST_WORDS = 0.3  # [s] wall: the longest the stop waits for the nodes' last period counts
+STOP_POLL = 0.01  # [s] wall: the longest wait between two looks at the stopping processes
+#: the nodes that say their period counts as they stop (the stop waits for those words)
+PERIOD_REPORTERS = ('backstepping_master', 'wheel_servo_1', 'wheel_servo_2', 'wheel_servo_3')
 OUTAGE_PERIODS = 2  # [1] realtime: /clock missing for longer than this many periods: an outage
 
 
@@ -296,6 +299,7 @@ class GraphRun:
         self.gaps: list[tuple[str, int, int]] = []  # (node, from, to) [ns], each too long
         # node -> its latest period counts: periods, missed (no command in time), late
         self.periods: dict[str, dict[str, int]] = {}
+        self.last_words: set[str] = set()  # stopping nodes whose last period counts are to come
         # (s of the run, the recorder's message) once it stopped recording before the end
         self.recording_stopped: tuple[float, str] | None = None
         self.node.create_subscription(
@@ -327,6 +331,7 @@ class GraphRun:
                 values = {v.key: v.value for v in status.values}
                 try:
                     self.periods[node] = {k: int(values[k]) for k in ('periods', 'missed', 'late')}
+                    self.last_words.discard(node)
                 except (KeyError, ValueError):
                     pass  # not a word of this graph's nodes
             if (status.name == topics.BAG_STATUS and status.level != DiagnosticStatus.OK
@@ -580,6 +585,10 @@ class GraphRun:
 
     # --- stopping ---------------------------------------------------------------------------
 
+    def _spin_while(self, done, timeout: float) -> None:
+        """Spin until done() (processes stopping: looked at every STOP_POLL) or ``timeout``."""
+        self.ros.spin_until(done, timeout, every=STOP_POLL)
+
     def shutdown(self, grace: float = GRACE) -> dict[str, int]:
         """
         Stop every process, stage by stage of STOP_STAGES; each node's exit status.
@@ -587,7 +596,8 @@ class GraphRun:
         The master, if here and running, is deactivated first: its controlled stop. The
         processes of a stage stop together; a composed graph's one process stops its nodes so
         itself (omp_ros.runner.run_composed), and its exit status is each of its nodes'. Their
-        last words on /diagnostics (the period counts) are heard for LAST_WORDS after.
+        last words on /diagnostics (the period counts), said before they exit, are waited for
+        up to LAST_WORDS after.
         """
         master = self.process_of.get(MASTER)
         if master is not None and master.returncode is None and MASTER not in self.exit_codes:
@@ -601,11 +611,13 @@ class GraphRun:
             procs = list({id(self.process_of[n]): self.process_of[n] for n in names}.values())
             for name in names:
                 self._event(name, 'stop')
-            codes = dict(zip(map(id, procs), stop_together(procs, grace, self.ros.spin_until)))
+            self.last_words |= {n for n in names if n in PERIOD_REPORTERS
+                                and self.process_of[n].returncode is None}
+            codes = dict(zip(map(id, procs), stop_together(procs, grace, self._spin_while)))
             for name in names:
                 self.exit_codes[name] = codes[id(self.process_of[name])]
                 self._event(name, 'exit')
-        self.ros.spin_until(lambda: False, LAST_WORDS)  # their last words on /diagnostics
+        self.ros.spin_until(lambda: not self.last_words, LAST_WORDS, every=STOP_POLL)
         self.ros.close()
         if self._lock_socket is not None:
             self._lock_socket.close()
