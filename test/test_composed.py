@@ -121,6 +121,45 @@ def test_the_composed_bag_holds_what_the_separate_processes_bag_holds(composed, 
             assert decode(last).effort[0] == 0.0
 
 
+def stamped(bag: BagReader, topic: str) -> list[tuple[int, float]]:
+    """Return (stamp [ns], first effort) of every message of ``topic`` the bag holds."""
+    return [(stamp_ns(msg.header.stamp), msg.effort[0])
+            for msg in (decode(m) for m in bag.messages([topic]))]
+
+
+def assert_every_servos_stop_word_recorded(bag: BagReader) -> int:
+    """
+    Assert the bag holds each servo's stop word: 0 V stamped 1 ns after the last command.
+
+    Its last /wheel_i/voltage is 0 V, too. Return the last command's stamp [ns].
+    """
+    last_command = max(stamp for stamp, _ in stamped(bag, topics.COMMANDS))
+    for i in (1, 2, 3):
+        voltages = stamped(bag, topics.wheel_voltage(i))
+        assert (last_command + 1, 0.0) in voltages, (i, voltages[-3:])
+        assert voltages[-1][1] == 0.0, (i, voltages[-3:])
+    return last_command
+
+
+@pytest.mark.parametrize('form', ['composed', 'separate'])
+def test_every_wheels_last_voltage_in_the_bag_is_its_servos_stop(request, form):
+    """
+    After the run's last period the servos say 0 V, and the recorder, stopped last, has it.
+
+    Counted in periods: the last period's command drove the wheels (not 0 V), the stop word
+    follows it within the period, and nothing of the servos' comes after it.
+    """
+    cfg, _, _, run = request.getfixturevalue(form)
+    T = round(cfg.period * 1e9)
+    bag = BagReader(run.bag_folder)
+    last_command = assert_every_servos_stop_word_recorded(bag)
+    assert last_command >= run.end_ns - T  # the run's last period was commanded
+    for i in (1, 2, 3):
+        voltages = stamped(bag, topics.wheel_voltage(i))
+        assert voltages[-1] == (last_command + 1, 0.0), voltages[-3:]
+        assert voltages[-2][0] == last_command and voltages[-2][1] != 0.0, voltages[-3:]
+
+
 def composed_process(tmp_path, *argv):
     domain, sock = reserve_domain_id()
     try:
@@ -202,7 +241,4 @@ def test_a_node_killed_mid_run_ends_the_launcher_once_the_rest_stopped_in_order(
         for other, its in timeline.items():  # a later stage stops once the earlier exited
             if other != 'graph' and stage[other] < stage[name]:
                 assert its['exit'] <= events['stop'], (other, name)
-    bag = BagReader(out / 'bag')
-    for i in (1, 2, 3):
-        last = list(bag.messages([topics.wheel_voltage(i)]))[-1]
-        assert decode(last).effort[0] == 0.0, i
+    assert_every_servos_stop_word_recorded(BagReader(out / 'bag'))
