@@ -274,6 +274,7 @@ class GraphRun:
 
     def __post_init__(self):
         self._lock_socket = None
+        self._change_state = None  # the client of the master's ~/change_state, once asked
         if self.domain is None:
             self.domain, self._lock_socket = reserve_domain_id()
         if self.recorded is None:
@@ -453,7 +454,9 @@ class GraphRun:
 
         ``each``: called while it waits (check_processes: NodeFailed if a node died).
         """
-        client = self.node.create_client(ChangeState, f'/{MASTER}/change_state')
+        if self._change_state is None:  # one client: a new one at the stop waits for DDS
+            self._change_state = self.node.create_client(ChangeState, f'/{MASTER}/change_state')
+        client = self._change_state
         if not self.ros.spin_until(client.service_is_ready, timeout, each=each):
             raise NodeFailed(MASTER, f'no ~/change_state after {timeout:g} s')
         future = client.call_async(ChangeState.Request(transition=Transition(id=transition)))
