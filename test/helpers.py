@@ -2,8 +2,9 @@
 What the tests share, besides their fixtures (conftest.py).
 
 The shipped configurations, the paper's platform, the reference paths every path test runs on, a
-probe node of the test's own, helpers to wait for and collect what a node publishes, to run a
-command's main, to write a small bag and to run the camera loop.
+probe node of the test's own, helpers to wait for and collect what a node publishes, a realtime
+master with its inputs and outputs linked up, to run a command's main, to write a small bag and to
+run the camera loop.
 """
 
 from __future__ import annotations
@@ -15,15 +16,20 @@ from pathlib import Path
 import threading
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Vector3Stamped
 from omp_bag.writer import BagWriter, qos_profile
 from omp_control.config import config_from_parameters, load_config, write_parameters
 from omp_control.paths import Circle, FigureEight, Line, Sinusoid, Waypoints
-from omp_ros.msgs import joint_state
+from omp_ros import qos, topics
+from omp_ros.msgs import joint_state, quaternion, stamp_ns, to_stamp, vector3_stamped
 from omp_ros.private import PrivateNode
 from omp_sim.components import simulate_components
 from omp_sim.metrics import LATE_FROM, window_errors
 import rclpy
 from rclpy.serialization import serialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / 'config' / 'paper_circle.yaml'
@@ -88,6 +94,48 @@ class Probe(PrivateNode):
         self._running = False
         self._thread.join(timeout=2.0)
         super().close()
+
+
+class RealtimeMaster:
+    """
+    A backstepping_master process in realtime on the experiment, linked up to a probe.
+
+    ``cmds`` and ``diags`` collect its /wheel_commands and /diagnostics; ``clock``, ``line``,
+    ``heading`` and ``speed`` (one a wheel) publish its inputs, each matched to it.
+    """
+
+    def __init__(self, start_node, probe, tmp_path):
+        realtime = tmp_path / 'realtime.yaml'
+        write_parameters(realtime, {'run.mode': 'realtime'})
+        self.proc = start_node('backstepping_master', config=(PAPER, EXPERIMENT, realtime))
+        self.cmds = probe.collect(JointState, topics.COMMANDS, qos.RELIABLE)
+        self.diags = probe.collect(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
+        self.clock = probe.publisher(Clock, topics.CLOCK, 10)
+        self.line = probe.publisher(Vector3Stamped, topics.LINE, qos.SENSOR)
+        self.heading = probe.publisher(Imu, topics.HEADING, qos.SENSOR)
+        self.speed = [
+            probe.publisher(JointState, topics.wheel_speed(i), qos.RELIABLE) for i in (1, 2, 3)]
+        for p in (self.clock, self.line, self.heading, *self.speed):
+            probe.wait_for_subscribers(p)
+
+    def period(self, t: int, timeout: float = 15.0) -> None:
+        """Send every input of the period t [ns] again until the master commands on it."""
+        imu = Imu()
+        imu.header.stamp = to_stamp(t)
+        imu.orientation = quaternion(1.6)
+        line = vector3_stamped(t, 0.001, 0.002, 0.01)
+        deadline = time.monotonic() + timeout
+        while not any(stamp_ns(c.header.stamp) == t for c in self.cmds):
+            assert time.monotonic() < deadline, f'no command for {t} ns'
+            self.clock.publish(Clock(clock=to_stamp(t)))
+            for i, p in enumerate(self.speed):
+                p.publish(joint_state(t, [topics.WHEEL_NAMES[i]], velocity=[0.2]))
+            self.heading.publish(imu)
+            self.line.publish(line)
+            end = time.monotonic() + 0.2
+            while time.monotonic() < end and not any(
+                    stamp_ns(c.header.stamp) == t for c in self.cmds):
+                time.sleep(0.01)
 
 
 def wait_until(condition, timeout: float, what: str) -> None:

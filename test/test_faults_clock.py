@@ -9,19 +9,18 @@ says so on /diagnostics and commands on the new time's inputs, never on the old 
 import math
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from geometry_msgs.msg import Vector3Stamped
-from helpers import EXPERIMENT, in_process, PAPER, wait_until
+from diagnostic_msgs.msg import DiagnosticStatus
+from helpers import EXPERIMENT, in_process, PAPER, RealtimeMaster, wait_until
 from omp_control.config import load_config, write_parameters
 from omp_control.master import BacksteppingMaster
 from omp_control.servo import ServoParams, WheelServo
 from omp_ros import qos, topics
-from omp_ros.msgs import joint_state, quaternion, stamp_ns, to_stamp, vector3_stamped
+from omp_ros.msgs import joint_state, stamp_ns, to_stamp, vector3_stamped
 import pytest
 from rclpy.clock import ClockType
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import Imu, JointState
+from sensor_msgs.msg import JointState
 
 S = 1_000_000_000  # [ns] a second
 T = 75_000_000  # [ns] the experiment's period
@@ -119,38 +118,13 @@ def test_a_servo_on_a_jumping_clock_stops_and_follows_the_new_time(
 @pytest.mark.nodes
 def test_a_master_on_a_clock_gone_back_says_so_and_commands_on_the_new_time(
         start_node, probe, tmp_path):
-    realtime = tmp_path / 'realtime.yaml'
-    write_parameters(realtime, {'run.mode': 'realtime'})
-    start_node('backstepping_master', config=(PAPER, EXPERIMENT, realtime))
-    cmds = probe.collect(JointState, topics.COMMANDS, qos.RELIABLE)
-    diags = probe.collect(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
-    clock = probe.publisher(Clock, topics.CLOCK, 10)
-    line = probe.publisher(Vector3Stamped, topics.LINE, qos.SENSOR)
-    heading = probe.publisher(Imu, topics.HEADING, qos.SENSOR)
-    speed = [probe.publisher(JointState, topics.wheel_speed(i), qos.RELIABLE) for i in (1, 2, 3)]
-    for p in (clock, line, heading, *speed):
-        probe.wait_for_subscribers(p)
-
-    def period(t):
-        """Send every input of the period t until the master answers it."""
-        imu = Imu()
-        imu.header.stamp = to_stamp(t)
-        imu.orientation = quaternion(1.6)
-        deadline = time.monotonic() + 15
-        while not any(stamp_ns(c.header.stamp) == t for c in cmds):
-            assert time.monotonic() < deadline, f'no command for {t} ns'
-            clock.publish(Clock(clock=to_stamp(t)))
-            for i, p in enumerate(speed):
-                p.publish(joint_state(t, [topics.WHEEL_NAMES[i]], velocity=[0.2]))
-            heading.publish(imu)
-            line.publish(vector3_stamped(t, 0.001, 0.002, 0.01))
-            time.sleep(0.2)
-
+    master = RealtimeMaster(start_node, probe, tmp_path)
+    cmds, diags = master.cmds, master.diags
     t0 = 20 * S
-    period(t0)
+    master.period(t0)
     assert any(e != 0.0 for e in cmds[-1].effort)  # driving
     t1 = 4 * S  # the replay restarted
-    clock.publish(Clock(clock=to_stamp(t1)))
+    master.clock.publish(Clock(clock=to_stamp(t1)))
 
     def said():  # the master's word on its commands (a stale input may come before the jump)
         return [d.status[0] for d in diags
@@ -160,7 +134,7 @@ def test_a_master_on_a_clock_gone_back_says_so_and_commands_on_the_new_time(
     jump = next(d for d in said() if 'clock' in d.message)
     assert jump.level == DiagnosticStatus.WARN
     assert jump.message == 'stopped: clock jumped back 16.000 s, started over'
-    period(t1 + T)  # not frozen by the old time's last period
+    master.period(t1 + T)  # not frozen by the old time's last period
     new = [c for c in cmds if stamp_ns(c.header.stamp) == t1 + T]
     assert all(math.isfinite(e) for e in new[0].effort) and any(new[0].effort)
     wait_until(lambda: said()[-1].message == 'driving', 5, 'driving again')

@@ -9,7 +9,7 @@ import signal
 import time
 
 from geometry_msgs.msg import Vector3Stamped
-from helpers import drain, EXPERIMENT, in_process, PAPER, wait_until
+from helpers import drain, EXPERIMENT, in_process, PAPER, RealtimeMaster, wait_until
 from nav_msgs.msg import Odometry
 import numpy as np
 from numpy.testing import assert_allclose
@@ -401,34 +401,12 @@ def test_line_detector_reports_the_line_lost_on_diagnostics(start_node, probe):
 
 
 def test_realtime_master_stops_on_stale_inputs_and_says_which(start_node, probe, tmp_path):
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-    from omp_control.config import write_parameters
+    from diagnostic_msgs.msg import DiagnosticStatus
 
-    realtime = tmp_path / 'realtime.yaml'
-    write_parameters(realtime, {'run.mode': 'realtime'})
-    start_node('backstepping_master', config=(PAPER, EXPERIMENT, realtime))
-    cmds = probe.collect(JointState, topics.COMMANDS, qos.RELIABLE)
-    diags = probe.collect(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
-    clock = probe.publisher(Clock, topics.CLOCK, 10)
-    line = probe.publisher(Vector3Stamped, topics.LINE, qos.SENSOR)
-    heading = probe.publisher(Imu, topics.HEADING, qos.SENSOR)
-    speed = [probe.publisher(JointState, topics.wheel_speed(i), qos.RELIABLE) for i in (1, 2, 3)]
-    for p in (clock, line, heading, *speed):
-        probe.wait_for_subscribers(p)
+    master = RealtimeMaster(start_node, probe, tmp_path)
+    cmds, diags, clock = master.cmds, master.diags, master.clock
     t0 = 2 * S
-    imu = Imu()
-    imu.header.stamp = to_stamp(t0)
-    imu.orientation = quaternion(1.6)
-    v = vector3_stamped(t0, 0.001, 0.002, 0.01)
-    deadline = time.monotonic() + 15
-    while not stamped(t0)(cmds):  # every input of the period, again until answered (best effort)
-        assert time.monotonic() < deadline, 'no command for the period'
-        clock.publish(Clock(clock=to_stamp(t0)))
-        for i, p in enumerate(speed):
-            p.publish(joint_state(t0, [topics.WHEEL_NAMES[i]], velocity=[0.2]))
-        heading.publish(imu)
-        line.publish(v)
-        time.sleep(0.2)
+    master.period(t0)  # every input of the period, again until answered (best effort)
     assert any(e != 0.0 for e in cmds[-1].effort)  # driving
     for k in range(1, 240):  # sim time goes on, the inputs do not
         clock.publish(Clock(clock=to_stamp(t0 + k * 5_000_000)))
