@@ -177,6 +177,7 @@ def split_run(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.nodes
 def test_every_bag_tool_reads_a_compressed_split_bag_in_order(split_run, tmp_path, domain,
                                                               capsys):

@@ -211,6 +211,7 @@ def test_omp_bag_tools_on_any_path(data, files, tmp_path):
     assert_clean(*run(tool, [path]))
 
 
+@pytest.mark.slow
 @settings(OPTIONS, max_examples=25)
 @given(data=st.data())
 def test_omp_replay_options(data, files, tmp_path, domain):

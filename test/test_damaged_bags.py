@@ -236,6 +236,7 @@ def test_damage_outside_the_chunks_is_found_and_loses_no_message(bag, original, 
     assert keyed(reader.messages()) == keyed(BagReader(original).messages())
 
 
+@pytest.mark.slow
 @settings(max_examples=60, deadline=None, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(data=st.data())

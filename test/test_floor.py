@@ -156,6 +156,7 @@ FLOOR_FILES = [PAPER, EXPERIMENT, REPO / 'config' / 'camera_features.yaml',
                REPO / 'config' / 'paper_floor.yaml']
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('seed', [1])
 def test_the_calibrated_floor_reproduces_the_experiments_bands(seed):
     """

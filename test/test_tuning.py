@@ -44,6 +44,7 @@ def test_a_gain_that_cannot_be_tuned_is_refused_naming_it(value, what):
     assert err.value.field == 'controller.k' and what in str(err.value)
 
 
+@pytest.mark.slow
 def test_a_tuning_spends_its_budget_and_does_no_worse_than_the_table():
     tuned = tuning.tune(FILES, 'kinematic_p', budget=7, duration=6.0)
     assert tuned.evaluations == 7
@@ -60,6 +61,7 @@ def _header_scores(path) -> dict:
     return {law: (float(a), float(b)) for law, a, b, _ in rows}
 
 
+@pytest.mark.slow
 def test_the_stored_gains_are_every_laws_and_reach_the_score_their_file_says():
     scores = _header_scores(TUNED)
     assert set(scores) == set(BUILT_IN)
