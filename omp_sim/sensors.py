@@ -35,6 +35,7 @@ from dataclasses import dataclass, replace
 import math
 
 import cv2
+import numba
 import numpy as np
 from omp_control.errors import ConfigError
 from omp_control.parameters import default_of, spec_of
@@ -110,7 +111,8 @@ class CameraModel:
     """
 
     def __init__(self, params: CameraParams, path: ReferencePath, scene: Scene,
-                 track: TrackFeatures = TrackFeatures(), seed: int = 0):
+                 track: TrackFeatures = TrackFeatures(), seed: int = 0,
+                 read: np.ndarray | None = None):
         self.params, self.track, self.scene = params, track, scene
         mpp = params.metres_per_pixel
         # the path every 4 pixels: on the paper's circle the chords then miss it by 0.003 px
@@ -138,6 +140,9 @@ class CameraModel:
         self._points = np.concatenate(points)
         self._drawn, piece = drawn, np.concatenate(pieces)
         self._thickness = np.maximum(1, np.rint(width / mpp)).astype(int)  # [px]
+        # [px] the width of every point when it is one, else 0
+        one_width = np.all(self._thickness == self._thickness[0])
+        self._one_width = int(self._thickness[0]) if one_width else 0
         # whether each point and the next are of one polyline and one width
         self._joined = (np.diff(piece) == 0) & (np.diff(self._thickness) == 0)
         half_diag = 0.5 * math.hypot(params.width, params.height) * mpp
@@ -149,6 +154,7 @@ class CameraModel:
         self._gain = self._light_gain()  # [1] per pixel: shadow and vignetting
         self._glare = self._glare_map()  # [grey] per pixel
         self._lattice = None
+        self._wx, self._wy = np.empty_like(self._bx), np.empty_like(self._by)  # [grains]
         if track.texture_level > 0.0:
             # bilinear value noise of N(0, 1) lattice values has a std of 2/3 midway
             rng = np.random.default_rng([seed, 0x7E47])
@@ -157,6 +163,12 @@ class CameraModel:
         self._plain = (self._lattice is None and self._gain is None and self._glare is None
                        and scene.exposure == 0.0)
         self._blank = np.full((params.height, params.width), scene.floor_level, dtype=np.uint8)
+        # the pixels whose grey is read (a mask, by default all), summed over every box
+        # [0, row) x [0, col): strokes that paint none of them are left out (none where the
+        # blur mixes the pixels)
+        self._read = None
+        if read is not None and scene.exposure == 0.0:
+            self._read = cv2.integral(read.astype(np.uint8), sdepth=cv2.CV_32S)
         self._noise = np.empty(self._blank.shape, dtype=np.float32)  # [grey] a frame's
 
     def _light_gain(self) -> np.ndarray | None:
@@ -195,14 +207,15 @@ class CameraModel:
         x, y, theta = pose
         c, s = math.cos(theta), math.sin(theta)
         ox, oy = p.mount_offset
-        # floor under the image centre
-        centre = np.array([x + c * ox - s * oy, y + s * ox + c * oy])
+        # floor under the image centre [m] (Python floats: numba reads them at once)
+        centre = (float(x + c * ox - s * oy), float(y + s * ox + c * oy))
         image = self._blank.copy()
         self._draw_line(image, centre, c, s)
         out = image if self._plain else self._effects(image, centre, c, s, twist)
         return _noisy(image, out, self._noise, sc.noise_std, noise_seed)
 
-    def _draw_line(self, image: np.ndarray, centre: np.ndarray, c: float, s: float) -> None:
+    def _draw_line(self, image: np.ndarray, centre: tuple[float, float], c: float,
+                   s: float) -> None:
         """
         Draw the track's points in view, in pieces of one polyline and one width each.
 
@@ -210,59 +223,35 @@ class CameraModel:
         nothing, and a piece cut short starts with a cap that paints nothing either.
         """
         p = self.params
-        rel = self._points - centre
-        near = np.flatnonzero(
-            (np.einsum('ij,ij->i', rel, rel) <= self._view_radius**2) & self._drawn)
-        if near.size < 2:
-            return
-        # body-frame offsets from the image centre, then pixels (columns to +y, rows to -x)
-        bx = c * rel[near, 0] + s * rel[near, 1]
-        by = -s * rel[near, 0] + c * rel[near, 1]
-        uc, vc = p.center
-        cols, rows = uc + by / p.metres_per_pixel, vc - bx / p.metres_per_pixel  # [px]
-        thickness = self._thickness[near]
-        # a stroke from each point to the next where they are neighbours of one polyline and
-        # one width, and its box (half the width and the anti-aliasing about it) on the image
-        half = thickness[:-1] * 0.5 + _AA_PX  # [px]
-        stroke = ((np.diff(near) == 1) & self._joined[near[:-1]]
-                  & (np.maximum(cols[:-1], cols[1:]) >= -half)
-                  & (np.minimum(cols[:-1], cols[1:]) <= p.width - 1 + half)
-                  & (np.maximum(rows[:-1], rows[1:]) >= -half)
-                  & (np.minimum(rows[:-1], rows[1:]) <= p.height - 1 + half))
-        edges = np.zeros(stroke.size + 2, dtype=np.int8)
-        edges[1:-1] = stroke
-        edges = np.diff(edges)
-        firsts, lasts = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)  # strokes
+        fixed, firsts, lasts, widths = _strokes(
+            self._points, self._drawn, self._thickness, self._joined, centre[0], centre[1], c, s,
+            self._view_radius**2, p.center[0], p.center[1], p.metres_per_pixel, p.width,
+            p.height, self._read)
         if not firsts.size:
             return
-        fixed = np.empty((near.size, 1, 2), dtype=np.int32)
-        fixed[:, 0, 0] = np.round(cols * (1 << _SHIFT))
-        fixed[:, 0, 1] = np.round(rows * (1 << _SHIFT))
-        widths = thickness[firsts]
+        level = int(self.scene.line_level)
+        if self._one_width:  # one polyline call, as np.unique would group them
+            cv2.polylines(image, [fixed[a:b + 1] for a, b in zip(firsts, lasts)], False, level,
+                          self._one_width, cv2.LINE_AA, _SHIFT)
+            return
         for t in np.unique(widths):
             cv2.polylines(image, [fixed[a:b + 1] for a, b, w in zip(firsts, lasts, widths)
-                                  if w == t], False, int(self.scene.line_level), int(t),
-                          cv2.LINE_AA, _SHIFT)
+                                  if w == t], False, level, int(t), cv2.LINE_AA, _SHIFT)
 
-    def _effects(self, image: np.ndarray, centre: np.ndarray, c: float, s: float,
+    def _effects(self, image: np.ndarray, centre: tuple[float, float], c: float, s: float,
                  twist) -> np.ndarray:
         """Return the drawn image [grey] with the texture, the light and the blur, as float32."""
         sc = self.scene
-        out = image.astype(np.float32)
+        texture = None
         if self._lattice is not None:
-            # the line's coverage of each pixel, then the textured floor around it
-            span = float(sc.floor_level - sc.line_level) or 1.0
-            cover = (sc.floor_level - out) / span
-            scale = self.track.texture_scale
-            wx = ((centre[0] + c * self._bx - s * self._by) / scale).astype(np.float32)
-            wy = ((centre[1] + s * self._bx + c * self._by) / scale).astype(np.float32)
-            texture = cv2.remap(self._lattice, np.mod(wx, _LATTICE), np.mod(wy, _LATTICE),
-                                cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
-            out += texture * (1.0 - cover)
-        if self._gain is not None:
-            out *= self._gain
-        if self._glare is not None:
-            out += self._glare
+            _lattice_coords(self._bx, self._by, centre[0], centre[1], c, s,
+                            self.track.texture_scale, self._wx, self._wy)
+            texture = cv2.remap(self._lattice, self._wx, self._wy, cv2.INTER_LINEAR,
+                                borderMode=cv2.BORDER_WRAP)
+        out = np.empty(image.shape, dtype=np.float32)
+        span = float(sc.floor_level - sc.line_level) or 1.0
+        _lit(image, texture, np.float32(sc.floor_level), np.float32(span), self._gain,
+             self._glare, out)
         if sc.exposure > 0.0:
             out = self._blur(out, c, s, twist)
         return out
@@ -285,6 +274,120 @@ class CameraModel:
         a, b = (tuple(int(round(v * (1 << _SHIFT))) for v in e) for e in ends)
         cv2.line(kernel, a, b, 1.0, 1, cv2.LINE_AA, _SHIFT)
         return cv2.filter2D(image, -1, kernel / kernel.sum(), borderType=cv2.BORDER_REPLICATE)
+
+
+@numba.njit(cache=True)
+def _strokes(points, drawn, thickness, joined, x0, y0, c, s, reach2, uc, vc, mpp, width, height,
+             read):
+    """
+    Return the runs of strokes of the track's points that reach the image.
+
+    ``points`` [m] within sqrt(reach2) [m] of the floor point (x0, y0) under the image
+    centre and not in a gap (``drawn``), seen from the platform at heading cos, sin = c, s:
+    their pixels (columns to +y, rows to -x from the centre (uc, vc) [px], ``mpp`` [m/px])
+    in cv2's fixed point of _SHIFT bits, (n, 1, 2) int32. A stroke joins a point to the next
+    when they are neighbours on the track (``joined``: of one polyline and one width) and
+    its box, half its width and the anti-aliasing about it, meets the image (``width`` x
+    ``height`` px) and, if ``read`` (the integral image of a mask of the pixels read) is
+    given, holds a pixel read. The runs: the first and the last point of each (into the
+    pixels) and its width [px].
+    """
+    near = np.empty(points.shape[0], dtype=np.int64)
+    n = 0
+    for i in range(points.shape[0]):
+        rx, ry = points[i, 0] - x0, points[i, 1] - y0
+        if rx * rx + ry * ry <= reach2 and drawn[i]:
+            near[n] = i
+            n += 1
+    fixed = np.empty((n, 1, 2), dtype=np.int32)
+    cols, rows = np.empty(n), np.empty(n)
+    for k in range(n):
+        rx, ry = points[near[k], 0] - x0, points[near[k], 1] - y0
+        bx, by = c * rx + s * ry, -s * rx + c * ry  # [m] body frame, from the image centre
+        cols[k], rows[k] = uc + by / mpp, vc - bx / mpp  # [px]
+        fixed[k, 0, 0] = np.rint(cols[k] * (1 << _SHIFT))
+        fixed[k, 0, 1] = np.rint(rows[k] * (1 << _SHIFT))
+    firsts, lasts = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+    runs, inside = 0, False
+    for k in range(n - 1):
+        half = thickness[near[k]] * 0.5 + _AA_PX  # [px]
+        stroke = (near[k + 1] - near[k] == 1 and joined[near[k]]
+                  and max(cols[k], cols[k + 1]) >= -half
+                  and min(cols[k], cols[k + 1]) <= width - 1 + half
+                  and max(rows[k], rows[k + 1]) >= -half
+                  and min(rows[k], rows[k + 1]) <= height - 1 + half)
+        if stroke and read is not None:
+            c0 = max(0, int(math.floor(min(cols[k], cols[k + 1]) - half)))
+            c1 = min(width - 1, int(math.ceil(max(cols[k], cols[k + 1]) + half)))
+            r0 = max(0, int(math.floor(min(rows[k], rows[k + 1]) - half)))
+            r1 = min(height - 1, int(math.ceil(max(rows[k], rows[k + 1]) + half)))
+            stroke = (c0 <= c1 and r0 <= r1 and read[r1 + 1, c1 + 1] - read[r0, c1 + 1]
+                      - read[r1 + 1, c0] + read[r0, c0] > 0)
+        if stroke and not inside:
+            firsts[runs] = k
+            runs += 1
+        elif inside and not stroke:
+            lasts[runs - 1] = k
+        inside = stroke
+    if inside:
+        lasts[runs - 1] = n - 1
+    widths = np.empty(runs, dtype=np.int64)
+    for r in range(runs):
+        widths[r] = thickness[near[firsts[r]]]
+    return fixed, firsts[:runs], lasts[:runs], widths
+
+
+@numba.njit(cache=True)
+def _lit(image, texture, floor, span, gain, glare, out):
+    """
+    Write into ``out`` [grey] the drawn mono8 image with the texture and the light, in float32.
+
+    ``texture`` [grey] (or None) on the floor around the line: times 1 less the line's
+    coverage of the pixel (its grey's share of the way from ``floor`` to the line, ``span``
+    [grey] below); then times the light's ``gain`` [1] (or None), plus the ``glare`` [grey]
+    (or None). In numpy's float32 arithmetic, one operation after the other.
+    """
+    one = np.float32(1.0)
+    for i in range(image.shape[0]):
+        for j in range(image.shape[1]):
+            v = np.float32(image[i, j])
+            if texture is not None:
+                v = v + texture[i, j] * (one - (floor - v) / span)
+            if gain is not None:
+                v = v * gain[i, j]
+            if glare is not None:
+                v = v + glare[i, j]
+            out[i, j] = v
+
+
+@numba.njit(cache=True)
+def _lattice_coords(bx, by, x0, y0, c, s, scale, wx, wy):
+    """
+    Write into wx, wy [grains] the texture lattice's coordinates of every pixel's floor point.
+
+    ``bx``, ``by`` [m] (float32): the pixels' platform-frame offsets from the image centre,
+    which is over the floor point (x0, y0) [m]; the platform at heading cos, sin = c, s;
+    ``scale`` [m] a grain. The global floor point over the scale, in float32, modulo
+    _LATTICE (in [0, _LATTICE]): in numpy's arithmetic, the rotation's products in float32
+    and their sums in float64.
+    """
+    c32, s32, lattice = np.float32(c), np.float32(s), np.float32(_LATTICE)
+    for i in range(bx.shape[0]):
+        for j in range(bx.shape[1]):
+            u = np.float32((x0 + np.float64(c32 * bx[i, j]) - np.float64(s32 * by[i, j]))
+                           / scale)
+            v = np.float32((y0 + np.float64(s32 * bx[i, j]) + np.float64(c32 * by[i, j]))
+                           / scale)
+            wx[i, j], wy[i, j] = _wrapped(u, lattice), _wrapped(v, lattice)
+
+
+@numba.njit(cache=True)
+def _wrapped(u, period):
+    """Return float32 u modulo ``period`` (> 0) in [0, period], as numpy's np.mod gives it."""
+    r = np.fmod(u, period)
+    if r < 0:
+        return np.float32(r + period)
+    return np.float32(0.0) if r == 0 else r
 
 
 def _vignetting(dx: np.ndarray, dy: np.ndarray, share: float) -> np.ndarray:
@@ -349,6 +452,23 @@ def floor_grid(camera: CameraParams, resolution: float,
             np.where(seen, v, -1.0).astype(np.float32))
 
 
+def _read_by(grid_map: np.ndarray, grid: CameraParams) -> np.ndarray:
+    """
+    Return the mask of the floor grid's pixels that cv2.remap's bilinear reads through a map.
+
+    ``grid_map``: the map's integer grid columns and rows (CV_16SC2: the pixel left of and
+    above each sample point), whose four pixels the remap weighs.
+    """
+    read = np.zeros((grid.height, grid.width), dtype=bool)
+    cols, rows = grid_map[..., 0].ravel().astype(int), grid_map[..., 1].ravel().astype(int)
+    for dc in (0, 1):
+        for dr in (0, 1):
+            c, r = cols + dc, rows + dr
+            inside = (c >= 0) & (c < grid.width) & (r >= 0) & (r < grid.height)
+            read[r[inside], c[inside]] = True
+    return read
+
+
 class ProjectedCamera:
     """
     Renders a pinhole camera's mono8 image: the floor in its view, seen through its model.
@@ -368,9 +488,10 @@ class ProjectedCamera:
                  reach: float = default_of('camera.render_range')):
         self.params, self.scene = params, scene
         self.grid, cols, rows = floor_grid(params, resolution, reach)
-        self.floor = CameraModel(
-            self.grid, path, replace(scene, noise_std=0.0, vignetting=0.0), track, seed)
         self._map, self._fraction = cv2.convertMaps(cols, rows, cv2.CV_16SC2)  # fixed point
+        self.floor = CameraModel(
+            self.grid, path, replace(scene, noise_std=0.0, vignetting=0.0), track, seed,
+            _read_by(self._map, self.grid))
         self._noise = np.empty((params.height, params.width), dtype=np.float32)  # [grey]
         self._gain = None  # [1] per pixel: the vignetting
         if scene.vignetting > 0.0:
