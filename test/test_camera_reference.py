@@ -17,9 +17,11 @@ from helpers import EXPERIMENT, PAPER, REPO
 import numpy as np
 from numpy.testing import assert_array_equal
 from omp_control.config import config_from_parameters, load_config
+from omp_perception.line_detector import ENCODINGS
 from omp_perception.noise import seed_for
 from omp_sim.sensors import (
-    _AA_PX, _LATTICE, _noisy, _read_by, _SHIFT, camera_model, CameraModel, ProjectedCamera)
+    _AA_PX, _LATTICE, _noisy, _read_by, _SHIFT, camera_model, CameraModel, compressed, encoded,
+    ProjectedCamera)
 import pytest
 
 CONFIG = REPO / 'config'
@@ -246,3 +248,35 @@ def test_the_remap_reads_no_floor_grid_pixel_outside_the_read_mask(name):
                       borderMode=cv2.BORDER_CONSTANT, borderValue=100) for f in (floor, other)]
     assert 0.2 < read.mean() < 1.0
     assert_array_equal(seen[0], seen[1])
+
+
+def ref_encoded(image, encoding):
+    """Return the grey image in ``encoding`` as the reference does: numpy, channel by channel."""
+    if encoding == 'mono8':
+        return image
+    if encoding == 'mono16':
+        return image.astype(np.uint16) * np.uint16(257)
+    channels = ENCODINGS[encoding][0]
+    out = np.empty((*image.shape, channels), dtype=np.uint8)
+    out[...] = 128 if encoding == 'yuv422_yuy2' else image[..., None]
+    if encoding == 'yuv422_yuy2':
+        out[..., 0] = image
+    elif channels == 4:
+        out[..., 3] = 255
+    return out
+
+
+@pytest.mark.parametrize('encoding', ENCODINGS)
+@pytest.mark.parametrize('size', [(235, 121), (640, 480), (64, 7)])
+def test_every_encoding_is_the_references(encoding, size):
+    """Every byte of the encoded frame and of its JPEG and PNG as the reference gives them."""
+    image = np.random.default_rng(2).integers(0, 256, size[::-1], dtype=np.uint8)
+    image[0, :3] = (0, 128, 255)  # the ends and the middle of the scale
+    out, expected = encoded(image, encoding), ref_encoded(image, encoding)
+    assert out.dtype == expected.dtype and out.flags.c_contiguous
+    assert_array_equal(out, expected)
+    plain = 'mono8' if ENCODINGS[encoding][0] == 1 else 'bgr8'
+    for codec, flags in (('jpeg', [cv2.IMWRITE_JPEG_QUALITY, 75]), ('png', [])):
+        data, form = compressed(image, encoding, codec, 75)
+        assert data == cv2.imencode(f'.{codec}', ref_encoded(image, plain), flags)[1].tobytes()
+        assert form == f'{encoding}; {codec} compressed {plain}'
