@@ -1,7 +1,8 @@
 """
 The camera on real tracks: every track, each track feature, and the detector's cost per frame.
 
-    .venv/bin/python bench/bench_camera.py [--passes N] [--docs]
+    .venv/bin/python bench/bench_camera.py [--passes N] [--docs] [--commit 88344cd] [--runs 2]
+                                           [--render-only]
 
 1. Every track configuration of config/ with the camera and compass at 75 ms (the graph's
    components, as test/test_along_track.py runs them), on a plain floor and with every
@@ -14,7 +15,15 @@ The camera on real tracks: every track, each track feature, and the detector's c
    included), each the best of N passes, beside the camera model's rendering of the same
    frames. Target: <= 0.5 ms a frame with every feature on.
 
---docs: the tables also into docs/tracks.md.
+4. The camera's rendering per frame over the laps of RENDER_LAPS (the paper's, every
+   feature of config/camera_features.yaml, the tilted USB camera), this tree's against
+   ``--commit``'s (a git worktree of it in a temporary folder, removed after): each lap run
+   by each tree in a child process, interleaved, ``--runs`` times after one run each to warm
+   the caches (numba's), its renderer's CPU time summed over the frames; the median per
+   frame [ms] of each and the speed-up (the earlier's time over this one's). Target: 3x.
+   A lap the earlier commit cannot run (a camera it does not have) is n/a.
+
+--docs: the tables also into docs/tracks.md. --render-only: part 4 alone.
 """
 
 from __future__ import annotations
@@ -24,7 +33,10 @@ from concurrent.futures import ProcessPoolExecutor
 import math
 import os
 from pathlib import Path
+import statistics
+import subprocess
 import sys
+import tempfile
 import time
 
 REPO = Path(__file__).resolve().parents[1]
@@ -60,6 +72,44 @@ ALONE = {
     'spur 23 deg to the right': {'track.branch_at': 0.7, 'track.branch_angle': -0.4,
                                  'track.branch_length': 0.15},
 }
+#: the laps whose frames part 4 renders: the configuration files and the simulated duration [s]
+RENDER_LAPS = {
+    "the paper's lap": (['paper_circle.yaml', 'paper_experiment.yaml'], None),
+    'every feature': (['paper_circle.yaml', 'paper_experiment.yaml', 'camera_features.yaml'],
+                      None),
+    'the tilted USB camera': (['paper_circle.yaml', 'paper_experiment.yaml',
+                               'camera_usb_tilted.yaml'], 30.0),
+}
+RENDER_TARGET = 3.0  # [1] the speed-up asked of the rendering
+#: run in a child process with a tree's code: one lap of the components, the CPU time of the
+#: camera's outermost render calls (a pinhole camera's calls the ideal one's) summed
+RENDER_CHILD = """
+import sys, time
+from omp_control.config import load_config
+from omp_sim import components, sensors
+files, duration = sys.argv[1].split(','), float(sys.argv[2])
+cfg = load_config(files)
+if duration > 0:
+    cfg = cfg.with_overrides(duration=duration)
+spent, frames, depth = [0.0], [0], [0]
+def timed(render):
+    def wrapper(self, *args, **kwargs):
+        depth[0] += 1
+        t0 = time.thread_time()
+        try:
+            return render(self, *args, **kwargs)
+        finally:
+            depth[0] -= 1
+            if not depth[0]:
+                spent[0] += time.thread_time() - t0
+                frames[0] += 1
+    return wrapper
+for cls in vars(sensors).values():
+    if isinstance(cls, type) and 'render' in vars(cls):
+        cls.render = timed(cls.render)
+components.simulate_components(cfg)
+print(spent[0] / frames[0])
+"""
 OFF = {'track.section_width': 0.0, 'track.texture_level': 0.0, 'camera.shadow_depth': 0.0,
        'camera.glare_level': 0.0, 'camera.vignetting': 0.0, 'camera.exposure': 0.0,
        'track.branch_length': 0.0}
@@ -112,11 +162,60 @@ def per_frame(fn, items, passes: int) -> float:
     return best * 1e3
 
 
+def render_time(tree: Path, lap: str) -> float | None:
+    """Return the CPU time [s] of a frame of ``lap`` by ``tree``'s renderer (None: none)."""
+    files, duration = RENDER_LAPS[lap]
+    argv = [sys.executable, '-c', RENDER_CHILD, ','.join(f'config/{f}' for f in files),
+            str(duration or 0.0)]
+    done = subprocess.run(argv, cwd=tree, env={**os.environ, 'PYTHONPATH': str(tree)},
+                          capture_output=True, text=True, timeout=1800)
+    return float(done.stdout.split()[-1]) if done.returncode == 0 else None
+
+
+def render_rows(commit: str, runs: int) -> list[tuple[str, str, str]]:
+    """Time the rendering of every lap by this tree and ``commit``'s, interleaved; the rows."""
+    with tempfile.TemporaryDirectory(prefix='bench_camera-') as tmp:
+        base = Path(tmp) / f'base-{commit}'
+        subprocess.run(['git', '-C', str(REPO), 'worktree', 'add', '--detach', '--quiet',
+                        str(base), commit], check=True, timeout=300)
+        trees = {'this tree': REPO, commit: base}
+        times = {(lap, name): [] for lap in RENDER_LAPS for name in trees}
+        try:
+            for i in range(runs + 1):  # the first of each warms the caches
+                for lap in RENDER_LAPS:
+                    for name, tree in trees.items():
+                        measured = render_time(tree, lap)
+                        if i and measured is not None:
+                            times[lap, name].append(measured)
+        finally:
+            subprocess.run(['git', '-C', str(REPO), 'worktree', 'remove', '--force', str(base)],
+                           check=True, timeout=300)
+    rows = []
+    for lap in RENDER_LAPS:
+        now = statistics.median(times[lap, 'this tree'])
+        before = statistics.median(times[lap, commit]) if times[lap, commit] else None
+        rows.append((f'{lap}: this tree, {commit}',
+                     f'{now * 1e3:.3f} ms, '
+                     + ('n/a' if before is None else f'{before * 1e3:.3f} ms'), ''))
+        speed_up = 'n/a' if before is None else f'{before / now:.2f}x'
+        rows.append((f'  speed-up over {commit}', speed_up, f'>= {RENDER_TARGET:g}x'))
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--passes', type=int, default=5, help='timing passes (best is kept)')
     parser.add_argument('--docs', action='store_true', help='also write the tables into docs/')
+    parser.add_argument('--commit', default='88344cd',
+                        help='the commit whose rendering to compare with')
+    parser.add_argument('--runs', type=int, default=2, help='timed laps of each tree (part 4)')
+    parser.add_argument('--render-only', action='store_true',
+                        help="only the rendering against --commit's (part 4)")
     args = parser.parse_args()
+    if args.render_only:
+        print_table(f'the camera rendering per frame (CPU) against {args.commit}',
+                    render_rows(args.commit, args.runs))
+        return
     with ProcessPoolExecutor(os.cpu_count() or 1) as pool:
         tracks = list(pool.map(track_case, [(t, f) for t in TRACKS for f in (False, True)]))
         alone = list(pool.map(feature_case, ALONE))
@@ -164,6 +263,9 @@ def main() -> None:
     rows.append(('camera model, plain floor', f'{t_r0:.3f} ms', ''))
     rows.append(('camera model, every feature', f'{t_r1:.3f} ms', ''))
     print_table(f'camera per frame -- {os.cpu_count()} cores', rows)
+    print()
+    print_table(f'the camera rendering per frame (CPU) against {args.commit}',
+                render_rows(args.commit, args.runs))
     if args.docs:
         errors = ['max e_x [mm]', 'max e_y [mm]', 'max e_theta [deg]', 'frames without the line']
         write_results('tracks.md', 'bench/bench_camera.py', '\n\n'.join([
