@@ -35,7 +35,6 @@ from dataclasses import dataclass, replace
 import math
 
 import cv2
-import numba
 import numpy as np
 from omp_control.errors import ConfigError
 from omp_control.parameters import default_of, spec_of
@@ -153,7 +152,6 @@ class CameraModel:
         self._gain = self._light_gain()  # [1] per pixel: shadow and vignetting
         self._glare = self._glare_map()  # [grey] per pixel
         self._lattice = None
-        self._wx, self._wy = np.empty_like(self._bx), np.empty_like(self._by)  # [grains]
         if track.texture_level > 0.0:
             # bilinear value noise of N(0, 1) lattice values has a std of 2/3 midway
             rng = np.random.default_rng([seed, 0x7E47])
@@ -206,15 +204,14 @@ class CameraModel:
         x, y, theta = pose
         c, s = math.cos(theta), math.sin(theta)
         ox, oy = p.mount_offset
-        # floor under the image centre [m] (Python floats: numba reads them at once)
-        centre = (float(x + c * ox - s * oy), float(y + s * ox + c * oy))
+        # floor under the image centre
+        centre = np.array([x + c * ox - s * oy, y + s * ox + c * oy])
         image = self._blank.copy()
         self._draw_line(image, centre, c, s)
         out = image if self._plain else self._effects(image, centre, c, s, twist)
         return _noisy(image, out, self._noise, sc.noise_std, noise_seed)
 
-    def _draw_line(self, image: np.ndarray, centre: tuple[float, float], c: float,
-                   s: float) -> None:
+    def _draw_line(self, image: np.ndarray, centre: np.ndarray, c: float, s: float) -> None:
         """
         Draw the track's points in view, in pieces of one polyline and one width each.
 
@@ -222,35 +219,72 @@ class CameraModel:
         nothing, and a piece cut short starts with a cap that paints nothing either.
         """
         p = self.params
-        fixed, firsts, lasts, widths = _strokes(
-            self._points, self._drawn, self._thickness, self._joined, centre[0], centre[1], c, s,
-            self._view_radius**2, p.center[0], p.center[1], p.metres_per_pixel, p.width,
-            p.height, self._read)
+        rel = self._points - centre
+        near = np.flatnonzero(
+            (np.einsum('ij,ij->i', rel, rel) <= self._view_radius**2) & self._drawn)
+        if near.size < 2:
+            return
+        # body-frame offsets from the image centre, then pixels (columns to +y, rows to -x)
+        bx = c * rel[near, 0] + s * rel[near, 1]
+        by = -s * rel[near, 0] + c * rel[near, 1]
+        uc, vc = p.center
+        cols, rows = uc + by / p.metres_per_pixel, vc - bx / p.metres_per_pixel  # [px]
+        thickness = self._thickness[near]
+        # a stroke from each point to the next where they are neighbours of one polyline and
+        # one width, and its box (half the width and the anti-aliasing about it) on the image
+        half = thickness[:-1] * 0.5 + _AA_PX  # [px]
+        lo_c, hi_c = np.minimum(cols[:-1], cols[1:]), np.maximum(cols[:-1], cols[1:])
+        lo_r, hi_r = np.minimum(rows[:-1], rows[1:]), np.maximum(rows[:-1], rows[1:])
+        stroke = ((np.diff(near) == 1) & self._joined[near[:-1]]
+                  & (hi_c >= -half) & (lo_c <= p.width - 1 + half)
+                  & (hi_r >= -half) & (lo_r <= p.height - 1 + half))
+        if self._read is not None:
+            # and a pixel read in its box
+            k = np.flatnonzero(stroke)
+            c0 = np.clip(np.floor(lo_c[k] - half[k]), 0, p.width - 1).astype(int)
+            c1 = np.clip(np.ceil(hi_c[k] + half[k]), 0, p.width - 1).astype(int) + 1
+            r0 = np.clip(np.floor(lo_r[k] - half[k]), 0, p.height - 1).astype(int)
+            r1 = np.clip(np.ceil(hi_r[k] + half[k]), 0, p.height - 1).astype(int) + 1
+            read = self._read
+            stroke[k] = read[r1, c1] - read[r0, c1] - read[r1, c0] + read[r0, c0] > 0
+        edges = np.zeros(stroke.size + 2, dtype=np.int8)
+        edges[1:-1] = stroke
+        edges = np.diff(edges)
+        firsts, lasts = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)  # strokes
         if not firsts.size:
             return
+        fixed = np.empty((near.size, 1, 2), dtype=np.int32)
+        fixed[:, 0, 0] = np.round(cols * (1 << _SHIFT))
+        fixed[:, 0, 1] = np.round(rows * (1 << _SHIFT))
         level = int(self.scene.line_level)
         if self._one_width:  # one polyline call, as np.unique would group them
             cv2.polylines(image, [fixed[a:b + 1] for a, b in zip(firsts, lasts)], False, level,
                           self._one_width, cv2.LINE_AA, _SHIFT)
             return
+        widths = thickness[firsts]
         for t in np.unique(widths):
             cv2.polylines(image, [fixed[a:b + 1] for a, b, w in zip(firsts, lasts, widths)
                                   if w == t], False, level, int(t), cv2.LINE_AA, _SHIFT)
 
-    def _effects(self, image: np.ndarray, centre: tuple[float, float], c: float, s: float,
+    def _effects(self, image: np.ndarray, centre: np.ndarray, c: float, s: float,
                  twist) -> np.ndarray:
         """Return the drawn image [grey] with the texture, the light and the blur, as float32."""
         sc = self.scene
-        texture = None
+        out = image.astype(np.float32)
         if self._lattice is not None:
-            _lattice_coords(self._bx, self._by, centre[0], centre[1], c, s,
-                            self.track.texture_scale, self._wx, self._wy)
-            texture = cv2.remap(self._lattice, self._wx, self._wy, cv2.INTER_LINEAR,
+            # the line's coverage of each pixel, then the textured floor around it
+            span = float(sc.floor_level - sc.line_level) or 1.0
+            cover = (sc.floor_level - out) / span
+            scale = self.track.texture_scale
+            wx = ((centre[0] + c * self._bx - s * self._by) / scale).astype(np.float32)
+            wy = ((centre[1] + s * self._bx + c * self._by) / scale).astype(np.float32)
+            texture = cv2.remap(self._lattice, _wrapped(wx), _wrapped(wy), cv2.INTER_LINEAR,
                                 borderMode=cv2.BORDER_WRAP)
-        out = np.empty(image.shape, dtype=np.float32)
-        span = float(sc.floor_level - sc.line_level) or 1.0
-        _lit(image, texture, np.float32(sc.floor_level), np.float32(span), self._gain,
-             self._glare, out)
+            out += texture * (1.0 - cover)
+        if self._gain is not None:
+            out *= self._gain
+        if self._glare is not None:
+            out += self._glare
         if sc.exposure > 0.0:
             out = self._blur(out, c, s, twist)
         return out
@@ -275,118 +309,19 @@ class CameraModel:
         return cv2.filter2D(image, -1, kernel / kernel.sum(), borderType=cv2.BORDER_REPLICATE)
 
 
-@numba.njit(cache=True)
-def _strokes(points, drawn, thickness, joined, x0, y0, c, s, reach2, uc, vc, mpp, width, height,
-             read):
+def _wrapped(w: np.ndarray) -> np.ndarray:
     """
-    Return the runs of strokes of the track's points that reach the image.
+    Return float32 lattice coordinates ``w`` [grains] modulo _LATTICE, as np.mod gives them.
 
-    ``points`` [m] within sqrt(reach2) [m] of the floor point (x0, y0) under the image
-    centre and not in a gap (``drawn``), seen from the platform at heading cos, sin = c, s:
-    their pixels (columns to +y, rows to -x from the centre (uc, vc) [px], ``mpp`` [m/px])
-    in cv2's fixed point of _SHIFT bits, (n, 1, 2) int32. A stroke joins a point to the next
-    when they are neighbours on the track (``joined``: of one polyline and one width) and
-    its box, half its width and the anti-aliasing about it, meets the image (``width`` x
-    ``height`` px) and, if ``read`` (the integral image of a mask of the pixels read) is
-    given, holds a pixel read. The runs: the first and the last point of each (into the
-    pixels) and its width [px].
+    In [0, _LATTICE], in place: w less _LATTICE times floor(w / _LATTICE), which is exact
+    where the remainder is a float32 and rounded once where it is not (a remainder just
+    below _LATTICE: np.mod's float32 fmod plus _LATTICE); _LATTICE added to what the
+    division's underflow leaves negative. np.mod's floor division costs 20x this.
     """
-    near = np.empty(points.shape[0], dtype=np.int64)
-    n = 0
-    for i in range(points.shape[0]):
-        rx, ry = points[i, 0] - x0, points[i, 1] - y0
-        if rx * rx + ry * ry <= reach2 and drawn[i]:
-            near[n] = i
-            n += 1
-    fixed = np.empty((n, 1, 2), dtype=np.int32)
-    cols, rows = np.empty(n), np.empty(n)
-    for k in range(n):
-        rx, ry = points[near[k], 0] - x0, points[near[k], 1] - y0
-        bx, by = c * rx + s * ry, -s * rx + c * ry  # [m] body frame, from the image centre
-        cols[k], rows[k] = uc + by / mpp, vc - bx / mpp  # [px]
-        fixed[k, 0, 0] = np.rint(cols[k] * (1 << _SHIFT))
-        fixed[k, 0, 1] = np.rint(rows[k] * (1 << _SHIFT))
-    firsts, lasts = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
-    runs, inside = 0, False
-    for k in range(n - 1):
-        half = thickness[near[k]] * 0.5 + _AA_PX  # [px]
-        stroke = (near[k + 1] - near[k] == 1 and joined[near[k]]
-                  and max(cols[k], cols[k + 1]) >= -half
-                  and min(cols[k], cols[k + 1]) <= width - 1 + half
-                  and max(rows[k], rows[k + 1]) >= -half
-                  and min(rows[k], rows[k + 1]) <= height - 1 + half)
-        if stroke and read is not None:
-            c0 = max(0, int(math.floor(min(cols[k], cols[k + 1]) - half)))
-            c1 = min(width - 1, int(math.ceil(max(cols[k], cols[k + 1]) + half)))
-            r0 = max(0, int(math.floor(min(rows[k], rows[k + 1]) - half)))
-            r1 = min(height - 1, int(math.ceil(max(rows[k], rows[k + 1]) + half)))
-            stroke = (c0 <= c1 and r0 <= r1 and read[r1 + 1, c1 + 1] - read[r0, c1 + 1]
-                      - read[r1 + 1, c0] + read[r0, c0] > 0)
-        if stroke and not inside:
-            firsts[runs] = k
-            runs += 1
-        elif inside and not stroke:
-            lasts[runs - 1] = k
-        inside = stroke
-    if inside:
-        lasts[runs - 1] = n - 1
-    widths = np.empty(runs, dtype=np.int64)
-    for r in range(runs):
-        widths[r] = thickness[near[firsts[r]]]
-    return fixed, firsts[:runs], lasts[:runs], widths
-
-
-@numba.njit(cache=True)
-def _lit(image, texture, floor, span, gain, glare, out):
-    """
-    Write into ``out`` [grey] the drawn mono8 image with the texture and the light, in float32.
-
-    ``texture`` [grey] (or None) on the floor around the line: times 1 less the line's
-    coverage of the pixel (its grey's share of the way from ``floor`` to the line, ``span``
-    [grey] below); then times the light's ``gain`` [1] (or None), plus the ``glare`` [grey]
-    (or None). In numpy's float32 arithmetic, one operation after the other.
-    """
-    one = np.float32(1.0)
-    for i in range(image.shape[0]):
-        for j in range(image.shape[1]):
-            v = np.float32(image[i, j])
-            if texture is not None:
-                v = v + texture[i, j] * (one - (floor - v) / span)
-            if gain is not None:
-                v = v * gain[i, j]
-            if glare is not None:
-                v = v + glare[i, j]
-            out[i, j] = v
-
-
-@numba.njit(cache=True)
-def _lattice_coords(bx, by, x0, y0, c, s, scale, wx, wy):
-    """
-    Write into wx, wy [grains] the texture lattice's coordinates of every pixel's floor point.
-
-    ``bx``, ``by`` [m] (float32): the pixels' platform-frame offsets from the image centre,
-    which is over the floor point (x0, y0) [m]; the platform at heading cos, sin = c, s;
-    ``scale`` [m] a grain. The global floor point over the scale, in float32, modulo
-    _LATTICE (in [0, _LATTICE]): in numpy's arithmetic, the rotation's products in float32
-    and their sums in float64.
-    """
-    c32, s32, lattice = np.float32(c), np.float32(s), np.float32(_LATTICE)
-    for i in range(bx.shape[0]):
-        for j in range(bx.shape[1]):
-            u = np.float32((x0 + np.float64(c32 * bx[i, j]) - np.float64(s32 * by[i, j]))
-                           / scale)
-            v = np.float32((y0 + np.float64(s32 * bx[i, j]) + np.float64(c32 * by[i, j]))
-                           / scale)
-            wx[i, j], wy[i, j] = _wrapped(u, lattice), _wrapped(v, lattice)
-
-
-@numba.njit(cache=True)
-def _wrapped(u, period):
-    """Return float32 u modulo ``period`` (> 0) in [0, period], as numpy's np.mod gives it."""
-    r = np.fmod(u, period)
-    if r < 0:
-        return np.float32(r + period)
-    return np.float32(0.0) if r == 0 else r
+    period = np.float32(_LATTICE)
+    w -= np.floor(w / period) * period
+    w += (w < 0) * period
+    return w
 
 
 def _vignetting(dx: np.ndarray, dy: np.ndarray, share: float) -> np.ndarray:

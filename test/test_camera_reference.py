@@ -20,7 +20,8 @@ from omp_control.config import config_from_parameters, load_config
 from omp_perception.line_detector import ENCODINGS
 from omp_perception.noise import seed_for
 from omp_sim.sensors import (
-    _AA_PX, _LATTICE, _noisy, _read_by, _SHIFT, camera_model, CameraModel, compressed, encoded,
+    _AA_PX, _LATTICE, _noisy, _read_by, _SHIFT, _wrapped, camera_model, CameraModel, compressed,
+    encoded,
     ProjectedCamera)
 import pytest
 
@@ -280,3 +281,11 @@ def test_every_encoding_is_the_references(encoding, size):
         data, form = compressed(image, encoding, codec, 75)
         assert data == cv2.imencode(f'.{codec}', ref_encoded(image, plain), flags)[1].tobytes()
         assert form == f'{encoding}; {codec} compressed {plain}'
+
+
+@pytest.mark.parametrize('scale', [1e-3, 1.0, 300.0, 1e4, 1e7])
+def test_the_lattice_wrap_is_np_mod_to_the_bit(scale):
+    """Zeros of either sign, multiples of the lattice, remainders rounding up to it, tiny ones."""
+    w = (np.random.default_rng(3).standard_normal(100000) * scale).astype(np.float32)
+    w[:6] = [0.0, -0.0, -1e-6, 256.0, -256.0, -1e-44]
+    assert_array_equal(_wrapped(w.copy()).view(np.uint32), np.mod(w, 256).view(np.uint32))
