@@ -21,7 +21,10 @@ The camera on real tracks: every track, each track feature, and the detector's c
    by each tree in a child process, interleaved, ``--runs`` times after one run each to warm
    the caches (numba's), its renderer's CPU time summed over the frames; the median per
    frame [ms] of each and the speed-up (the earlier's time over this one's). Target: 3x.
-   A lap the earlier commit cannot run (a camera it does not have) is n/a.
+   A lap the earlier commit cannot run (a camera it does not have) is n/a. Beside them the
+   shares of this tree's frame in cv2.polylines (the anti-aliased strokes) and cv2.randn
+   (the pixel noise's normals): the two that bound it, as the same frames need the same
+   strokes and the same normals.
 
 --docs: the tables also into docs/tracks.md. --render-only: part 4 alone.
 """
@@ -82,9 +85,11 @@ RENDER_LAPS = {
 }
 RENDER_TARGET = 3.0  # [1] the speed-up asked of the rendering
 #: run in a child process with a tree's code: one lap of the components, the CPU time of the
-#: camera's outermost render calls (a pinhole camera's calls the ideal one's) summed
+#: camera's outermost render calls (a pinhole camera's calls the ideal one's) summed, and of
+#: the cv2 calls that bound it: the anti-aliased strokes and the pixel noise's normals
 RENDER_CHILD = """
 import sys, time
+import cv2
 from omp_control.config import load_config
 from omp_sim import components, sensors
 files, duration = sys.argv[1].split(','), float(sys.argv[2])
@@ -107,8 +112,19 @@ def timed(render):
 for cls in vars(sensors).values():
     if isinstance(cls, type) and 'render' in vars(cls):
         cls.render = timed(cls.render)
+inner = {}
+def counted(name, call):
+    inner[name] = 0.0
+    def wrapper(*args, **kwargs):
+        t0 = time.thread_time()
+        try:
+            return call(*args, **kwargs)
+        finally:
+            inner[name] += time.thread_time() - t0
+    return wrapper
+cv2.polylines, cv2.randn = counted('polylines', cv2.polylines), counted('randn', cv2.randn)
 components.simulate_components(cfg)
-print(spent[0] / frames[0])
+print(inner['polylines'] / spent[0], inner['randn'] / spent[0], spent[0] / frames[0])
 """
 OFF = {'track.section_width': 0.0, 'track.texture_level': 0.0, 'camera.shadow_depth': 0.0,
        'camera.glare_level': 0.0, 'camera.vignetting': 0.0, 'camera.exposure': 0.0,
@@ -162,14 +178,21 @@ def per_frame(fn, items, passes: int) -> float:
     return best * 1e3
 
 
-def render_time(tree: Path, lap: str) -> float | None:
-    """Return the CPU time [s] of a frame of ``lap`` by ``tree``'s renderer (None: none)."""
+def render_time(tree: Path, lap: str) -> tuple[float, float, float] | None:
+    """
+    Return the CPU time [s] of a frame of ``lap`` by ``tree``'s renderer (None: no such lap).
+
+    With the shares [1] of it in cv2.polylines and cv2.randn.
+    """
     files, duration = RENDER_LAPS[lap]
     argv = [sys.executable, '-c', RENDER_CHILD, ','.join(f'config/{f}' for f in files),
             str(duration or 0.0)]
     done = subprocess.run(argv, cwd=tree, env={**os.environ, 'PYTHONPATH': str(tree)},
                           capture_output=True, text=True, timeout=1800)
-    return float(done.stdout.split()[-1]) if done.returncode == 0 else None
+    if done.returncode:
+        return None
+    polylines, randn, per_frame = (float(v) for v in done.stdout.split()[-3:])
+    return per_frame, polylines, randn
 
 
 def render_rows(commit: str, runs: int) -> list[tuple[str, str, str]]:
@@ -192,13 +215,17 @@ def render_rows(commit: str, runs: int) -> list[tuple[str, str, str]]:
                            check=True, timeout=300)
     rows = []
     for lap in RENDER_LAPS:
-        now = statistics.median(times[lap, 'this tree'])
-        before = statistics.median(times[lap, commit]) if times[lap, commit] else None
+        now, polylines, randn = (statistics.median(t[j] for t in times[lap, 'this tree'])
+                                 for j in range(3))
+        before = (statistics.median(t[0] for t in times[lap, commit]) if times[lap, commit]
+                  else None)
         rows.append((f'{lap}: this tree, {commit}',
                      f'{now * 1e3:.3f} ms, '
                      + ('n/a' if before is None else f'{before * 1e3:.3f} ms'), ''))
         speed_up = 'n/a' if before is None else f'{before / now:.2f}x'
         rows.append((f'  speed-up over {commit}', speed_up, f'>= {RENDER_TARGET:g}x'))
+        rows.append(('  this tree: cv2.polylines, cv2.randn (shares)',
+                     f'{polylines:.2f}, {randn:.2f}', ''))
     return rows
 
 
