@@ -47,6 +47,7 @@ _SPACING_PX = 4  # [px] spacing of the drawn path points
 _AA_PX = 3  # [px] beyond half its width cv2 paints a stroke 1.5 px at most (odd widths, the AA)
 _LATTICE = 256  # [1] the texture's lattice repeats every this many grains
 _CHROMA = 128  # [1] the U and V of a grey pixel in yuv422_yuy2
+_OPAQUE = 255  # [1] the alpha of bgra8, rgba8
 _GREY16 = 257  # [1] mono16 of a grey level: 255 -> 65535
 _MARGIN = 2  # [px] the floor grid beyond the farthest floor point a pixel sees (bilinear's reach)
 _GRID_MAX = spec_of('camera.width').high  # [px] the floor grid's longest side: the widest image
@@ -470,11 +471,14 @@ def encoded(image: np.ndarray, encoding: str) -> np.ndarray:
         return image
     if encoding == 'mono16':
         return image.astype(np.uint16) * np.uint16(_GREY16)
-    if encoding == 'yuv422_yuy2':  # Y the grey, U and V (every other byte) neutral
-        return cv2.merge([image, np.full_like(image, _CHROMA)])
-    # the grey into every colour channel (alike in BGR and RGB), alpha opaque (255)
-    four = ENCODINGS[encoding][0] == 4
-    return cv2.cvtColor(image, cv2.COLOR_GRAY2BGRA if four else cv2.COLOR_GRAY2BGR)
+    channels = ENCODINGS[encoding][0]
+    out = np.empty((*image.shape, channels), dtype=np.uint8)
+    out[...] = _CHROMA if encoding == 'yuv422_yuy2' else image[..., None]
+    if encoding == 'yuv422_yuy2':
+        out[..., 0] = image
+    elif channels == 4:
+        out[..., 3] = _OPAQUE
+    return out
 
 
 def compressed(image: np.ndarray, encoding: str, codec: str, quality: int) -> tuple[bytes, str]:
