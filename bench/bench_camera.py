@@ -1,7 +1,8 @@
 """
 The camera on real tracks: every track, each track feature, and the detector's cost per frame.
 
-    .venv/bin/python bench/bench_camera.py [--passes N] [--commit C ...] [--detector] [--docs]
+    .venv/bin/python bench/bench_camera.py [--passes N] [--commit C ...] [--runs N]
+                                           [--detector | --render-only] [--docs]
 
 1. Every track configuration of config/ with the camera and compass at 75 ms (the graph's
    components, as test/test_along_track.py runs them), on a plain floor and with every
@@ -21,7 +22,19 @@ The camera on real tracks: every track, each track feature, and the detector's c
    the bit; a commit that has not the camera model measures another thing).
    Target: 3x over 88344cd.
 
---detector: only 3 and 4. --docs: the tables also into docs/tracks.md.
+5. The camera's rendering per frame over the laps of RENDER_LAPS (the paper's, every
+   feature of config/camera_features.yaml, the tilted USB camera), this tree's against
+   the first ``--commit``'s (a git worktree of it in a temporary folder, removed after): each lap run
+   by each tree in a child process, interleaved, ``--runs`` times after one run each to warm
+   the caches (numba's), its renderer's CPU time summed over the frames; the median per
+   frame [ms] of each and the speed-up (the earlier's time over this one's). Target: 3x.
+   A lap the earlier commit cannot run (a camera it does not have) is n/a. Beside them the
+   shares of this tree's frame in cv2.polylines (the anti-aliased strokes) and cv2.randn
+   (the pixel noise's normals): the two that bound it, as the same frames need the same
+   strokes and the same normals.
+
+--detector: only 3 and 4. --render-only: only 5. --docs: the tables also into
+docs/tracks.md.
 """
 
 from __future__ import annotations
@@ -32,6 +45,7 @@ import math
 import os
 from pathlib import Path
 import pickle
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -53,6 +67,57 @@ from table import markdown_table, print_table, what_table, write_results  # noqa
 CONFIG = REPO / 'config'
 BASE = [CONFIG / 'paper_circle.yaml', CONFIG / 'paper_experiment.yaml']
 FEATURES = CONFIG / 'camera_features.yaml'
+#: the laps whose frames part 5 renders: the configuration files and the simulated duration [s]
+RENDER_LAPS = {
+    "the paper's lap": (['paper_circle.yaml', 'paper_experiment.yaml'], None),
+    'every feature': (['paper_circle.yaml', 'paper_experiment.yaml', 'camera_features.yaml'],
+                      None),
+    'the tilted USB camera': (['paper_circle.yaml', 'paper_experiment.yaml',
+                               'camera_usb_tilted.yaml'], 30.0),
+}
+RENDER_TARGET = 3.0  # [1] the speed-up asked of the rendering
+#: run in a child process with a tree's code: one lap of the components, the CPU time of the
+#: camera's outermost render calls (a pinhole camera's calls the ideal one's) summed, and of
+#: the cv2 calls that bound it: the anti-aliased strokes and the pixel noise's normals
+RENDER_CHILD = """
+import sys, time
+import cv2
+from omp_control.config import load_config
+from omp_sim import components, sensors
+files, duration = sys.argv[1].split(','), float(sys.argv[2])
+cfg = load_config(files)
+if duration > 0:
+    cfg = cfg.with_overrides(duration=duration)
+spent, frames, depth = [0.0], [0], [0]
+def timed(render):
+    def wrapper(self, *args, **kwargs):
+        depth[0] += 1
+        t0 = time.thread_time()
+        try:
+            return render(self, *args, **kwargs)
+        finally:
+            depth[0] -= 1
+            if not depth[0]:
+                spent[0] += time.thread_time() - t0
+                frames[0] += 1
+    return wrapper
+for cls in vars(sensors).values():
+    if isinstance(cls, type) and 'render' in vars(cls):
+        cls.render = timed(cls.render)
+inner = {}
+def counted(name, call):
+    inner[name] = 0.0
+    def wrapper(*args, **kwargs):
+        t0 = time.thread_time()
+        try:
+            return call(*args, **kwargs)
+        finally:
+            inner[name] += time.thread_time() - t0
+    return wrapper
+cv2.polylines, cv2.randn = counted('polylines', cv2.polylines), counted('randn', cv2.randn)
+components.simulate_components(cfg)
+print(inner['polylines'] / spent[0], inner['randn'] / spent[0], spent[0] / frames[0])
+"""
 TILTED = CONFIG / 'camera_usb_tilted.yaml'
 TARGET = 3.0  # [1] the detector's speed-up asked over 88344cd
 #: A tree's detector timed over pickled frames in a process of its own (argv: the frames'
@@ -225,16 +290,77 @@ def tables() -> tuple[list, list]:
     return track_rows, alone_rows
 
 
+def render_time(tree: Path, lap: str) -> tuple[float, float, float] | None:
+    """
+    Return the CPU time [s] of a frame of ``lap`` by ``tree``'s renderer (None: no such lap).
+
+    With the shares [1] of it in cv2.polylines and cv2.randn.
+    """
+    files, duration = RENDER_LAPS[lap]
+    argv = [sys.executable, '-c', RENDER_CHILD, ','.join(f'config/{f}' for f in files),
+            str(duration or 0.0)]
+    done = subprocess.run(argv, cwd=tree, env={**os.environ, 'PYTHONPATH': str(tree)},
+                          capture_output=True, text=True, timeout=1800)
+    if done.returncode:
+        return None
+    polylines, randn, per_frame = (float(v) for v in done.stdout.split()[-3:])
+    return per_frame, polylines, randn
+
+
+def render_rows(commit: str, runs: int) -> list[tuple[str, str, str]]:
+    """Time the rendering of every lap by this tree and ``commit``'s, interleaved; the rows."""
+    with tempfile.TemporaryDirectory(prefix='bench_camera-') as tmp:
+        base = Path(tmp) / f'base-{commit}'
+        subprocess.run(['git', '-C', str(REPO), 'worktree', 'add', '--detach', '--quiet',
+                        str(base), commit], check=True, timeout=300)
+        trees = {'this tree': REPO, commit: base}
+        times = {(lap, name): [] for lap in RENDER_LAPS for name in trees}
+        try:
+            for i in range(runs + 1):  # the first of each warms the caches
+                for lap in RENDER_LAPS:
+                    for name, tree in trees.items():
+                        measured = render_time(tree, lap)
+                        if i and measured is not None:
+                            times[lap, name].append(measured)
+        finally:
+            subprocess.run(['git', '-C', str(REPO), 'worktree', 'remove', '--force', str(base)],
+                           check=True, timeout=300)
+    rows = []
+    for lap in RENDER_LAPS:
+        now, polylines, randn = (statistics.median(t[j] for t in times[lap, 'this tree'])
+                                 for j in range(3))
+        before = (statistics.median(t[0] for t in times[lap, commit]) if times[lap, commit]
+                  else None)
+        rows.append((f'{lap}: this tree, {commit}',
+                     f'{now * 1e3:.3f} ms, '
+                     + ('n/a' if before is None else f'{before * 1e3:.3f} ms'), ''))
+        speed_up = 'n/a' if before is None else f'{before / now:.2f}x'
+        rows.append((f'  speed-up over {commit}', speed_up, f'>= {RENDER_TARGET:g}x'))
+        rows.append(('  this tree: cv2.polylines, cv2.randn (shares)',
+                     f'{polylines:.2f}, {randn:.2f}', ''))
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--passes', type=int, default=5, help='timing passes (best is kept)')
     parser.add_argument('--commit', action='append',
                         help='a commit to time the detector against (default 88344cd)')
+    parser.add_argument('--runs', type=int, default=2, help='timed laps of each tree (part 5)')
     parser.add_argument('--detector', action='store_true', help="only the detector's cost")
+    parser.add_argument('--render-only', action='store_true',
+                        help="only the rendering against the first --commit's (part 5)")
     parser.add_argument('--docs', action='store_true', help='also write the tables into docs/')
     args = parser.parse_args()
-    if args.docs and args.detector:
-        parser.error('--docs writes every table: not with --detector')
+    if args.docs and (args.detector or args.render_only):
+        parser.error('--docs writes every table: not with --detector or --render-only')
+    if args.detector and args.render_only:
+        parser.error('--detector and --render-only: one or the other')
+    commits = args.commit or ['88344cd']
+    if args.render_only:
+        print_table(f'the camera rendering per frame (CPU) against {commits[0]}',
+                    render_rows(commits[0], args.runs))
+        return
     if not args.detector:
         track_rows, alone_rows = tables()
     rows = []
@@ -263,9 +389,13 @@ def main() -> None:
     cases = {'fixed threshold, plain floor': (p0, images0),
              'following the light, every feature': (p1, images1),
              'tilted USB camera, floor grid': tilted_frames()}
-    compared = against_commits(cases, args.commit or ['88344cd'], args.passes)
+    compared = against_commits(cases, commits, args.passes)
     print_table(f'the detector per frame against earlier commits, interleaved -- '
                 f'{os.cpu_count()} cores', compared)
+    if args.detector:
+        return
+    rendered = render_rows(commits[0], args.runs)
+    print_table(f'the camera rendering per frame (CPU) against {commits[0]}', rendered)
     if args.docs:
         errors = ['max e_x [mm]', 'max e_y [mm]', 'max e_theta [deg]', 'frames without the line']
         write_results('tracks.md', 'bench/bench_camera.py', '\n\n'.join([
@@ -278,7 +408,10 @@ def main() -> None:
             what_table(rows),
             'The detector against earlier commits, per frame (process time, best of the '
             'passes):',
-            what_table(compared)]))
+            what_table(compared),
+            'The camera rendering per frame against an earlier commit (CPU time, median of the '
+            'runs):',
+            what_table(rendered)]))
 
 
 if __name__ == '__main__':

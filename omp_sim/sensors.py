@@ -110,7 +110,8 @@ class CameraModel:
     """
 
     def __init__(self, params: CameraParams, path: ReferencePath, scene: Scene,
-                 track: TrackFeatures = TrackFeatures(), seed: int = 0):
+                 track: TrackFeatures = TrackFeatures(), seed: int = 0,
+                 read: np.ndarray | None = None):
         self.params, self.track, self.scene = params, track, scene
         mpp = params.metres_per_pixel
         # the path every 4 pixels: on the paper's circle the chords then miss it by 0.003 px
@@ -138,6 +139,9 @@ class CameraModel:
         self._points = np.concatenate(points)
         self._drawn, piece = drawn, np.concatenate(pieces)
         self._thickness = np.maximum(1, np.rint(width / mpp)).astype(int)  # [px]
+        # [px] the width of every point when it is one, else 0
+        one_width = np.all(self._thickness == self._thickness[0])
+        self._one_width = int(self._thickness[0]) if one_width else 0
         # whether each point and the next are of one polyline and one width
         self._joined = (np.diff(piece) == 0) & (np.diff(self._thickness) == 0)
         half_diag = 0.5 * math.hypot(params.width, params.height) * mpp
@@ -157,6 +161,12 @@ class CameraModel:
         self._plain = (self._lattice is None and self._gain is None and self._glare is None
                        and scene.exposure == 0.0)
         self._blank = np.full((params.height, params.width), scene.floor_level, dtype=np.uint8)
+        # the pixels whose grey is read (a mask, by default all), summed over every box
+        # [0, row) x [0, col): strokes that paint none of them are left out (none where the
+        # blur mixes the pixels)
+        self._read = None
+        if read is not None and scene.exposure == 0.0:
+            self._read = cv2.integral(read.astype(np.uint8), sdepth=cv2.CV_32S)
         self._noise = np.empty(self._blank.shape, dtype=np.float32)  # [grey] a frame's
 
     def _light_gain(self) -> np.ndarray | None:
@@ -224,11 +234,20 @@ class CameraModel:
         # a stroke from each point to the next where they are neighbours of one polyline and
         # one width, and its box (half the width and the anti-aliasing about it) on the image
         half = thickness[:-1] * 0.5 + _AA_PX  # [px]
+        lo_c, hi_c = np.minimum(cols[:-1], cols[1:]), np.maximum(cols[:-1], cols[1:])
+        lo_r, hi_r = np.minimum(rows[:-1], rows[1:]), np.maximum(rows[:-1], rows[1:])
         stroke = ((np.diff(near) == 1) & self._joined[near[:-1]]
-                  & (np.maximum(cols[:-1], cols[1:]) >= -half)
-                  & (np.minimum(cols[:-1], cols[1:]) <= p.width - 1 + half)
-                  & (np.maximum(rows[:-1], rows[1:]) >= -half)
-                  & (np.minimum(rows[:-1], rows[1:]) <= p.height - 1 + half))
+                  & (hi_c >= -half) & (lo_c <= p.width - 1 + half)
+                  & (hi_r >= -half) & (lo_r <= p.height - 1 + half))
+        if self._read is not None:
+            # and a pixel read in its box
+            k = np.flatnonzero(stroke)
+            c0 = np.clip(np.floor(lo_c[k] - half[k]), 0, p.width - 1).astype(int)
+            c1 = np.clip(np.ceil(hi_c[k] + half[k]), 0, p.width - 1).astype(int) + 1
+            r0 = np.clip(np.floor(lo_r[k] - half[k]), 0, p.height - 1).astype(int)
+            r1 = np.clip(np.ceil(hi_r[k] + half[k]), 0, p.height - 1).astype(int) + 1
+            read = self._read
+            stroke[k] = read[r1, c1] - read[r0, c1] - read[r1, c0] + read[r0, c0] > 0
         edges = np.zeros(stroke.size + 2, dtype=np.int8)
         edges[1:-1] = stroke
         edges = np.diff(edges)
@@ -238,11 +257,15 @@ class CameraModel:
         fixed = np.empty((near.size, 1, 2), dtype=np.int32)
         fixed[:, 0, 0] = np.round(cols * (1 << _SHIFT))
         fixed[:, 0, 1] = np.round(rows * (1 << _SHIFT))
+        level = int(self.scene.line_level)
+        if self._one_width:  # one polyline call, as np.unique would group them
+            cv2.polylines(image, [fixed[a:b + 1] for a, b in zip(firsts, lasts)], False, level,
+                          self._one_width, cv2.LINE_AA, _SHIFT)
+            return
         widths = thickness[firsts]
         for t in np.unique(widths):
             cv2.polylines(image, [fixed[a:b + 1] for a, b, w in zip(firsts, lasts, widths)
-                                  if w == t], False, int(self.scene.line_level), int(t),
-                          cv2.LINE_AA, _SHIFT)
+                                  if w == t], False, level, int(t), cv2.LINE_AA, _SHIFT)
 
     def _effects(self, image: np.ndarray, centre: np.ndarray, c: float, s: float,
                  twist) -> np.ndarray:
@@ -256,8 +279,8 @@ class CameraModel:
             scale = self.track.texture_scale
             wx = ((centre[0] + c * self._bx - s * self._by) / scale).astype(np.float32)
             wy = ((centre[1] + s * self._bx + c * self._by) / scale).astype(np.float32)
-            texture = cv2.remap(self._lattice, np.mod(wx, _LATTICE), np.mod(wy, _LATTICE),
-                                cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
+            texture = cv2.remap(self._lattice, _wrapped(wx), _wrapped(wy), cv2.INTER_LINEAR,
+                                borderMode=cv2.BORDER_WRAP)
             out += texture * (1.0 - cover)
         if self._gain is not None:
             out *= self._gain
@@ -285,6 +308,21 @@ class CameraModel:
         a, b = (tuple(int(round(v * (1 << _SHIFT))) for v in e) for e in ends)
         cv2.line(kernel, a, b, 1.0, 1, cv2.LINE_AA, _SHIFT)
         return cv2.filter2D(image, -1, kernel / kernel.sum(), borderType=cv2.BORDER_REPLICATE)
+
+
+def _wrapped(w: np.ndarray) -> np.ndarray:
+    """
+    Return float32 lattice coordinates ``w`` [grains] modulo _LATTICE, as np.mod gives them.
+
+    In [0, _LATTICE], in place: w less _LATTICE times floor(w / _LATTICE), which is exact
+    where the remainder is a float32 and rounded once where it is not (a remainder just
+    below _LATTICE: np.mod's float32 fmod plus _LATTICE); _LATTICE added to what the
+    division's underflow leaves negative. np.mod's floor division costs 20x this.
+    """
+    period = np.float32(_LATTICE)
+    w -= np.floor(w / period) * period
+    w += (w < 0) * period
+    return w
 
 
 def _vignetting(dx: np.ndarray, dy: np.ndarray, share: float) -> np.ndarray:
@@ -349,6 +387,23 @@ def floor_grid(camera: CameraParams, resolution: float,
             np.where(seen, v, -1.0).astype(np.float32))
 
 
+def _read_by(grid_map: np.ndarray, grid: CameraParams) -> np.ndarray:
+    """
+    Return the mask of the floor grid's pixels that cv2.remap's bilinear reads through a map.
+
+    ``grid_map``: the map's integer grid columns and rows (CV_16SC2: the pixel left of and
+    above each sample point), whose four pixels the remap weighs.
+    """
+    read = np.zeros((grid.height, grid.width), dtype=bool)
+    cols, rows = grid_map[..., 0].ravel().astype(int), grid_map[..., 1].ravel().astype(int)
+    for dc in (0, 1):
+        for dr in (0, 1):
+            c, r = cols + dc, rows + dr
+            inside = (c >= 0) & (c < grid.width) & (r >= 0) & (r < grid.height)
+            read[r[inside], c[inside]] = True
+    return read
+
+
 class ProjectedCamera:
     """
     Renders a pinhole camera's mono8 image: the floor in its view, seen through its model.
@@ -368,9 +423,10 @@ class ProjectedCamera:
                  reach: float = default_of('camera.render_range')):
         self.params, self.scene = params, scene
         self.grid, cols, rows = floor_grid(params, resolution, reach)
-        self.floor = CameraModel(
-            self.grid, path, replace(scene, noise_std=0.0, vignetting=0.0), track, seed)
         self._map, self._fraction = cv2.convertMaps(cols, rows, cv2.CV_16SC2)  # fixed point
+        self.floor = CameraModel(
+            self.grid, path, replace(scene, noise_std=0.0, vignetting=0.0), track, seed,
+            _read_by(self._map, self.grid))
         self._noise = np.empty((params.height, params.width), dtype=np.float32)  # [grey]
         self._gain = None  # [1] per pixel: the vignetting
         if scene.vignetting > 0.0:
