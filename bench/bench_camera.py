@@ -24,9 +24,9 @@ The camera on real tracks: every track, each track feature, and the detector's c
 5. The camera's rendering per frame over the laps of RENDER_LAPS (the paper's, every
    feature of config/camera_features.yaml, the tilted USB camera), this tree's against
    the first ``--commit``'s (a git worktree of it in a temporary folder, removed after):
-   each lap run by each tree in a child process, interleaved, ``--runs`` times after one run each to warm
-   the caches (numba's), its renderer's CPU time summed over the frames; the median per
-   frame [ms] of each and the speed-up (the earlier's time over this one's). Target: 3x.
+   each lap run by each tree in a child process, interleaved, ``--runs`` times after one run
+   each to warm the caches (numba's), its renderer's CPU time summed over the frames; the
+   median per frame [ms] of each and the speed-up (the earlier's time over this one's). Target: 3x.
    A lap the earlier commit cannot run (a camera it does not have) is n/a. Beside them the
    shares of this tree's frame in cv2.polylines (the anti-aliased strokes) and cv2.randn
    (the pixel noise's normals): the two that bound it, as the same frames need the same
