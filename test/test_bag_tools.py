@@ -25,6 +25,7 @@ from omp_ros.private import PrivateNode
 from omp_ros.processes import executable, node_env
 from omp_ros.replay import qos_of
 import pytest
+from rclpy.exceptions import InvalidHandle
 from rosgraph_msgs.msg import Clock
 
 pytestmark = pytest.mark.nodes  # node processes over DDS
@@ -330,4 +331,5 @@ def test_a_private_node_spins_until_done_or_the_timeout(domain):
         assert len(calls) > 3  # it waited, then gave up
     finally:
         ros.close()
-    assert not ros.context.ok()
+    with pytest.raises(InvalidHandle):  # shut down and destroyed, its participant with it
+        ros.context.ok()

@@ -33,11 +33,17 @@ def lap():
     return cfg, result, summary_of(result, cfg)
 
 
-def children() -> list[psutil.Process]:
-    return psutil.Process().children(recursive=True)
+@pytest.fixture
+def children():
+    """Return a function listing the processes this test started (and still has)."""
+    before = {p.pid for p in psutil.Process().children(recursive=True)}  # another test's
+
+    def started() -> list[psutil.Process]:
+        return [p for p in psutil.Process().children(recursive=True) if p.pid not in before]
+    return started
 
 
-def test_the_worker_draws_every_figure_the_same_as_the_process_itself(lap, tmp_path):
+def test_the_worker_draws_every_figure_the_same_as_the_process_itself(lap, tmp_path, children):
     cfg, result, summary = lap
     write_run(tmp_path / 'here', result, summary, cfg.params)
     write_run(tmp_path / 'worker', result, summary, cfg.params, worker=FigureWorker())
@@ -56,7 +62,8 @@ def failing(*args, **kwargs):
 
 
 @pytest.mark.parametrize('where', ['here', 'worker'])
-def test_an_error_in_a_figure_is_raised_and_leaves_nothing(lap, tmp_path, monkeypatch, where):
+def test_an_error_in_a_figure_is_raised_and_leaves_nothing(lap, tmp_path, monkeypatch, where,
+                                                          children):
     cfg, result, summary = lap
     monkeypatch.setattr(figures, '_wheel_speeds', failing)  # before the worker forks: its too
     worker = FigureWorker() if where == 'worker' else None
@@ -66,7 +73,7 @@ def test_an_error_in_a_figure_is_raised_and_leaves_nothing(lap, tmp_path, monkey
     assert children() == []
 
 
-def test_a_worker_that_dies_before_it_is_done_is_an_error(lap, tmp_path):
+def test_a_worker_that_dies_before_it_is_done_is_an_error(lap, tmp_path, children):
     cfg, result, summary = lap
     worker = FigureWorker()
     [process] = children()
