@@ -62,8 +62,8 @@ def failing(*args, **kwargs):
 
 
 @pytest.mark.parametrize('where', ['here', 'worker'])
-def test_an_error_in_a_figure_is_raised_and_leaves_nothing(lap, tmp_path, monkeypatch, where,
-                                                          children):
+def test_an_error_in_a_figure_is_raised_and_leaves_nothing(
+        lap, tmp_path, monkeypatch, where, children):
     cfg, result, summary = lap
     monkeypatch.setattr(figures, '_wheel_speeds', failing)  # before the worker forks: its too
     worker = FigureWorker() if where == 'worker' else None
