@@ -9,6 +9,7 @@ there in one line (exit 2), instead of a side waiting for a clock that never com
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
 
@@ -31,9 +32,13 @@ def test_a_duration_given_to_one_side_only_is_refused_by_the_other(tmp_path):
         base = subprocess.run(
             [sys.executable, '-m', 'omp_cli.launch', *common, '--nodes', BASE, '--duration', '5',
              '--record', str(tmp_path / 'run')], capture_output=True, text=True, timeout=240)
-    finally:
-        platform.kill()
-        platform.communicate()
+    finally:  # the platform's side stopped as Ctrl-C stops it: its nodes with it
+        platform.send_signal(signal.SIGINT)
+        try:
+            platform.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            platform.kill()
+            platform.communicate()
         lock.close()
     lines = base.stderr.splitlines()
     assert base.returncode == 2, base.stdout + base.stderr
