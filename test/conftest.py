@@ -5,34 +5,13 @@ launch_testing-style fixtures: node processes on a private ROS domain, and a pro
 own process on it (output collected, stopped at the end with SIGINT -> SIGTERM -> SIGKILL,
 and its exit status checked to be 0 unless the test took it); ``probe`` is an rclpy node of
 the test's own context on the same domain, to publish scripted inputs and await outputs.
-
-The files run longest first (setup.cfg: --no-loadscope-reorder keeps this order for
---dist loadfile), so that the last file a worker takes is a short one: a file's weight is its
-graph runs' (slow) and its node processes' (nodes) tests.
 """
 
 from __future__ import annotations
 
-from collections import Counter
-
 from helpers import PAPER, Probe
 from omp_ros.processes import executable, ManagedProcess, node_env, reserve_domain_id
 import pytest
-
-
-#: what a test of each mark weighs in its file's order (a graph run some 10 times a node test)
-WEIGHTS = {'slow': 10, 'nodes': 1}
-
-
-@pytest.hookimpl(trylast=True)
-def pytest_collection_modifyitems(items):
-    """Order the tests' files by weight, heaviest first; each file's tests keep their order."""
-    weight = Counter()
-    for item in items:
-        weight[item.path] += max(
-            (w for mark, w in WEIGHTS.items() if item.get_closest_marker(mark)), default=0)
-    first = {path: i for i, path in enumerate(dict.fromkeys(item.path for item in items))}
-    items.sort(key=lambda item: (-weight[item.path], first[item.path]))
 
 
 @pytest.fixture
