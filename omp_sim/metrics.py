@@ -319,6 +319,8 @@ def along_track_error(result: Trajectory, path: ReferencePath) -> tuple[float, f
         return None
     start = LATE_FROM if result.t[-1] > LATE_FROM else 0.0
     rows = (result.t >= start) & np.isfinite(s_est)
+    if not rows.any():  # estimates only before LATE_FROM (the camera lost after it)
+        return None
     truth = closest_along(path, result.columns['x'], result.columns['y'],
                           result.columns['theta'])[rows]  # on its branch
     err = s_est[rows] - truth

@@ -15,6 +15,8 @@ from omp_control.config import load_config
 from omp_control.model import wrap_angle
 from omp_control.paths import closest_along
 from omp_sim.components import simulate_components
+from omp_sim.metrics import along_track_error
+from omp_sim.trajectory import Trajectory
 from omp_studies.engine import run_map
 import pytest
 
@@ -189,3 +191,13 @@ def test_the_filter_is_its_plain_form_to_the_last_bit(name, s0, heading_noise):
             est.predict(v_t, offset, T)
         assert (fast.s, fast.P, fast.rejected) == (plain.s, plain.P, plain.rejected)
         s = float(path.sample(s + 0.05 * T).s)
+
+
+def test_no_along_track_error_without_an_estimate_from_10_s_on():
+    """Estimates only before LATE_FROM (the camera lost after it): no figure, not a crash."""
+    cfg = load_config([PAPER, EXPERIMENT])
+    t = np.arange(0.0, 12.0, cfg.period)
+    s_est = np.where(t < 9.0, 0.0127 * t, np.nan)
+    columns = {'t': t, 'x': np.zeros_like(t), 'y': np.zeros_like(t),
+               'theta': np.zeros_like(t), 's_est': s_est}
+    assert along_track_error(Trajectory(columns, cfg.platform), cfg.path) is None

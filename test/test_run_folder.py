@@ -38,8 +38,9 @@ def children():
     """Return a function listing the processes this test started (and still has)."""
     before = {p.pid for p in psutil.Process().children(recursive=True)}  # another test's
 
-    def started() -> list[psutil.Process]:
-        return [p for p in psutil.Process().children(recursive=True) if p.pid not in before]
+    def started() -> list[psutil.Process]:  # multiprocessing's resource tracker is its own
+        return [p for p in psutil.Process().children(recursive=True)
+                if p.pid not in before and 'resource_tracker' not in ' '.join(p.cmdline())]
     return started
 
 
