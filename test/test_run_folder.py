@@ -39,8 +39,14 @@ def children():
     before = {p.pid for p in psutil.Process().children(recursive=True)}  # another test's
 
     def started() -> list[psutil.Process]:  # multiprocessing's resource tracker is its own
-        return [p for p in psutil.Process().children(recursive=True)
-                if p.pid not in before and 'resource_tracker' not in ' '.join(p.cmdline())]
+        ours = []
+        for p in psutil.Process().children(recursive=True):
+            try:
+                if p.pid not in before and 'resource_tracker' not in ' '.join(p.cmdline()):
+                    ours.append(p)
+            except (psutil.ZombieProcess, psutil.NoSuchProcess):
+                pass  # ended already: nothing left running
+        return ours
     return started
 
 
