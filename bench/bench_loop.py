@@ -13,7 +13,7 @@ The paper's camera lap against an earlier commit's, and the loop's cost split by
    loop), the loop, the summary (summary_of), the run folder (write_run: the figures, the
    CSV, summary.json) and the rest (the summary printed, the exit), each tree's median wall
    and CPU time and the earlier's over this one's. A busy machine stretches the wall times
-   (the CPU times less); the CPU of a figures' worker counts in the run folder's.
+   (the CPU times less); the CPU of the figures' workers counts in the run folder's.
 2. This tree's loop, period by period: the seconds each component took (the plant, the
    camera's rendering, the line detector, the master, the rest: the servos and the compass;
    omp_sim.components.TIMED), as shares of the whole loop.

@@ -7,7 +7,7 @@ Runs omp-sim as ``python -m omp_cli.sim`` does (with the tree of PYTHONPATH, thi
 earlier commit's), its loop (omp_sim.components.simulate_components), summary (summary_of)
 and run folder (write_run) wrapped to note when each starts and ends: the wall time
 (time.time() [s], for the process that started this one to set against its own) and the CPU
-time [s] so far of this process and its ended children (the figures' worker, once joined);
+time [s] so far of this process and its ended children (the figures' workers, once joined);
 writes them as JSON into MARKS.json, with the moment omp-sim's main returned, and exits with
 its status.
 """

@@ -23,7 +23,8 @@ import sys
 
 from omp_cli.api.command import add_folder, checked_folder, command, EXIT_FAILED, Parser
 from omp_cli.api.progress import ProgressBar
-from omp_cli.api.run_folder import FigureWorker, format_summary, summary_of, write_run
+from omp_cli.api.run_folder import (
+    FIGURE_SHARES, FigureWorker, format_summary, summary_of, write_run)
 from omp_control.config import load_config
 
 
@@ -64,7 +65,7 @@ def run_sim(args) -> int:
     worker = None
     try:
         if not args.no_figures:
-            worker = FigureWorker()  # importing matplotlib while the run runs
+            worker = FigureWorker(FIGURE_SHARES)  # importing matplotlib while the run runs
         result = run(cfg, progress=ProgressBar('omp-sim'))
         summary = summary_of(result, cfg, {'config': [str(c) for c in args.config],
                                            'mode': args.mode, 'duration_s': cfg.duration,

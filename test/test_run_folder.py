@@ -1,11 +1,12 @@
 """
-A run folder's figures: every one written, the same drawn by omp-sim's worker as here, whole.
+A run folder's figures: every one written, the same drawn by omp-sim's workers as here, whole.
 
-omp-sim draws the figures in a worker process started before the run (omp_cli.api.run_folder
-.FigureWorker); what it draws is the same, byte for byte, as write_run draws in the process
-itself. An error in drawing a figure, or the worker's death, is raised by the command, with no
-run folder, no staging folder and no half-written file left, and no worker; omp-sim ended by a
-signal while its worker runs leaves neither. The command's start-up imports only what it uses.
+omp-sim draws the figures in two worker processes started before the run, each its share
+(omp_cli.api.run_folder.FigureWorker, FIGURE_SHARES); what they draw is the same, byte for
+byte, as write_run draws in the process itself. An error in drawing a figure, or a worker's
+death, is raised by the command, with no run folder, no staging folder and no half-written
+file left, and no worker; omp-sim ended by a signal while its workers run leaves neither.
+The command's start-up imports only what it uses.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import sys
 from helpers import camera_run, EXPERIMENT, PAPER, REPO
 from omp_cli.api import figures
 from omp_cli.api.figures import ALONG_TRACK, FIGURES
-from omp_cli.api.run_folder import FigureWorker, summary_of, write_run
+from omp_cli.api.run_folder import FIGURE_SHARES, FigureWorker, summary_of, write_run
 import psutil
 import pytest
 
@@ -50,10 +51,18 @@ def children():
     return started
 
 
-def test_the_worker_draws_every_figure_the_same_as_the_process_itself(lap, tmp_path, children):
+def test_omp_sims_two_shares_of_the_figures_are_every_figure_once():
+    drawn = [name for share in FIGURE_SHARES for name in share]
+    assert sorted(drawn) == sorted((*FIGURES, ALONG_TRACK))
+    assert len(FIGURE_SHARES) == 2  # a process each, one a core
+
+
+@pytest.mark.parametrize('shares', [(None,), FIGURE_SHARES])
+def test_the_worker_draws_every_figure_the_same_as_the_process_itself(
+        lap, tmp_path, children, shares):
     cfg, result, summary = lap
     write_run(tmp_path / 'here', result, summary, cfg.params)
-    write_run(tmp_path / 'worker', result, summary, cfg.params, worker=FigureWorker())
+    write_run(tmp_path / 'worker', result, summary, cfg.params, worker=FigureWorker(shares))
     assert children() == []  # write_run ended the worker
     names = {f'{name}.png' for name in (*FIGURES, ALONG_TRACK)} | RUN_FILES
     for folder in ('here', 'worker'):
@@ -68,23 +77,26 @@ def failing(*args, **kwargs):
     raise RuntimeError('no wheel speeds today')
 
 
-@pytest.mark.parametrize('where', ['here', 'worker'])
+@pytest.mark.parametrize('where', ['here', 'worker', 'two workers'])
 def test_an_error_in_a_figure_is_raised_and_leaves_nothing(
         lap, tmp_path, monkeypatch, where, children):
     cfg, result, summary = lap
     monkeypatch.setattr(figures, '_wheel_speeds', failing)  # before the worker forks: its too
-    worker = FigureWorker() if where == 'worker' else None
+    worker = {'worker': (None,), 'two workers': FIGURE_SHARES}.get(where)
+    worker = None if worker is None else FigureWorker(worker)
     with pytest.raises(RuntimeError, match='no wheel speeds today'):
         write_run(tmp_path / 'run', result, summary, cfg.params, worker=worker)
     assert list(tmp_path.iterdir()) == []  # neither the folder nor a staging folder
     assert children() == []
 
 
-def test_a_worker_that_dies_before_it_is_done_is_an_error(lap, tmp_path, children):
+@pytest.mark.parametrize('shares', [(None,), FIGURE_SHARES])
+def test_a_worker_that_dies_before_it_is_done_is_an_error(lap, tmp_path, children, shares):
     cfg, result, summary = lap
-    worker = FigureWorker()
-    [process] = children()
-    process.kill()
+    worker = FigureWorker(shares)
+    processes = children()
+    assert len(processes) == len(shares)
+    processes[-1].kill()
     with pytest.raises(RuntimeError, match='their worker ended with status -9'):
         write_run(tmp_path / 'run', result, summary, cfg.params, worker=worker)
     assert list(tmp_path.iterdir()) == []
@@ -125,16 +137,16 @@ def test_omp_sim_ended_while_its_worker_runs_leaves_nothing(tmp_path, how):
          str(tmp_path / 'run')], env=env(), cwd=tmp_path, stdout=subprocess.PIPE,
         stderr=subprocess.PIPE, text=True)
     parent = psutil.Process(proc.pid)
-    worker = None
-    while worker is None:
+    workers = []
+    while len(workers) < len(FIGURE_SHARES):
         assert proc.poll() is None, proc.communicate()
-        worker = next(iter(parent.children()), None)
+        workers = parent.children()
     proc.send_signal(how)
     _, err = proc.communicate(timeout=WAIT)
     assert proc.returncode == {signal.SIGINT: 130, signal.SIGTERM: 143}.get(how, -how), err
     assert 'Traceback' not in err
-    _, alive = psutil.wait_procs([worker], timeout=WAIT)
-    assert alive == []  # SIGKILL: the worker ends of the parent-death signal
+    _, alive = psutil.wait_procs(workers, timeout=WAIT)
+    assert alive == []  # SIGKILL: the workers end of the parent-death signal
     left = [p.name for p in tmp_path.iterdir()]
     # killed outright, the command leaves the folder it claimed (its claim in it), no more
     assert left == (['run'] if how == signal.SIGKILL else [])  # and no staging folder

@@ -18,6 +18,7 @@ from __future__ import annotations
 import itertools
 import os
 from pathlib import Path
+from typing import Collection
 
 try:
     from matplotlib.figure import Figure  # no pyplot: files only, no display
@@ -46,13 +47,15 @@ LEFT, RIGHT, BOTTOM, TOP, SUPTITLED = 0.9, 0.15, 0.58, 0.37, 0.6  # [in]
 
 def write_figures(
     cols: dict[str, np.ndarray], velocity: np.ndarray, out_dir: str | Path,
-    path: ReferencePath | None = None, lowpass: float | None = None
+    path: ReferencePath | None = None, lowpass: float | None = None,
+    only: Collection[str] | None = None
 ) -> list[Path]:
     """
     Write the seven figures (FIGURES) into ``out_dir``; velocity is q_C' (N, 3).
 
     With the run's ``path``, a camera run's ALONG_TRACK too; with ``lowpass`` [Hz], Figs 13-17
-    also filtered at that cut-off. Returns the paths, each file whole (written, then renamed).
+    also filtered at that cut-off; with ``only`` (names), of those only these. Returns the
+    paths, each file whole (written, then renamed).
     """
     out_dir = Path(out_dir)
     smooth = _smoother(cols['t'], lowpass)
@@ -74,7 +77,8 @@ def write_figures(
     s_est = cols.get('s_est')
     if path is not None and s_est is not None and np.isfinite(s_est).any():
         draw[ALONG_TRACK] = lambda: _along_track(cols, path)
-    return [_save(fig(), out_dir, name) for name, fig in draw.items()]
+    return [_save(fig(), out_dir, name) for name, fig in draw.items()
+            if only is None or name in only]
 
 
 def _save(fig, out_dir: Path, name: str) -> Path:

@@ -6,10 +6,10 @@ stops and whether the run failed), ``summary_rows`` the table of them beside the
 ``format_summary`` that table on one screen, ``write_run`` the run's files (trajectory.csv,
 params.yaml, summary.json, the PNG figures), for omp-sim and omp-launch alike, through
 ``staged``, which every command writing a folder uses; ``FigureWorker`` draws the figures in
-a process of their own (omp-sim's: started before its run, so that matplotlib is imported
-meanwhile). The figures need matplotlib, of the extra [studies]: without it a run's folder gets
-the rest, and one warning line says the figures were skipped (a robot-only install still runs
-and records).
+processes of their own (omp-sim's: two, FIGURE_SHARES, started before its run, so that
+matplotlib is imported meanwhile). The figures need matplotlib, of the extra [studies]:
+without it a run's folder gets the rest, and one warning line says the figures were skipped
+(a robot-only install still runs and records).
 """
 
 from __future__ import annotations
@@ -30,6 +30,11 @@ from omp_control.config import build_path, SimConfig, write_parameters
 from omp_control.registry import MissingExtra
 from omp_sim.metrics import EXPERIMENT_FIGURES, is_papers_case, PAPER, trajectory_summary
 from omp_sim.trajectory import Trajectory
+
+#: The figures (omp_cli.api.figures' names) in two shares of about the same drawing time, for
+#: a FigureWorker of two processes, one a core: each draws those of its share the run has
+FIGURE_SHARES = (('tracking_errors_bands', 'path', 'posture_error', 'backstepping_error'),
+                 ('along_track', 'linear_velocity', 'angular_velocity', 'wheel_speeds'))
 
 
 def summary_of(result: Trajectory, cfg: SimConfig, run: dict | None = None,
@@ -119,61 +124,77 @@ def _draw_figures(tmp: Path, result: Trajectory, summary: dict, params: dict,
     return lambda: _figures(*job)
 
 
-def _figures(cols: dict, velocity, out_dir: Path, params: dict, lowpass: float | None) -> None:
-    """Draw a run's figures (omp_cli.api.figures.write_figures), or warn without matplotlib."""
+def _figures(cols: dict, velocity, out_dir: Path, params: dict, lowpass: float | None,
+             only: tuple[str, ...] | None = None, warn: bool = True) -> None:
+    """
+    Draw a run's figures (omp_cli.api.figures.write_figures), or warn without matplotlib.
+
+    ``only``: of them only these (names), by default all; ``warn``: whether to warn (one of
+    a FigureWorker's processes does).
+    """
     try:
         from omp_cli.api.figures import write_figures  # matplotlib, only here
     except MissingExtra as missing:
-        print(f'warning: figures skipped: {missing.message}', file=sys.stderr, flush=True)
+        if warn:
+            print(f'warning: figures skipped: {missing.message}', file=sys.stderr, flush=True)
     else:
-        write_figures(cols, velocity, out_dir, build_path(params), lowpass)
+        write_figures(cols, velocity, out_dir, build_path(params), lowpass, only)
 
 
 class FigureWorker:
     """
-    A worker process that draws a run's figures (write_run).
+    Worker processes that draw a run's figures (write_run), each its share of them.
 
-    Started before the run, so that it imports matplotlib (a third of a second) on the other
-    core while the run runs; it ends with ``stop`` or with the command, whatever ends it
-    (omp_studies.engine.worker_start). An error in it is raised here (its own exception, from
-    the worker's traceback), and so is its end before it is done (killed, say).
+    ``shares``: the names each process draws (None: all of them), by default one process
+    drawing all. Started before the run, so that they import matplotlib (a third of a second)
+    on the other core while the run runs; they end with ``stop`` or with the command,
+    whatever ends it (omp_studies.engine.worker_start). An error in one is raised here (its
+    own exception, from the worker's traceback), and so is its end before it is done (killed,
+    say).
     """
 
-    def __init__(self):
+    def __init__(self, shares: tuple[tuple[str, ...] | None, ...] = (None,)):
         import multiprocessing  # only for figures
-        self._connection, theirs = multiprocessing.Pipe()
-        self._process = multiprocessing.Process(
-            target=_serve_figures, args=(os.getpid(), theirs), name='omp-figures', daemon=True)
-        self._process.start()
-        theirs.close()
+        self._shares, self._workers = shares, []  # (our end of its pipe, the process) each
+        for i, _ in enumerate(shares):
+            ours, theirs = multiprocessing.Pipe()
+            process = multiprocessing.Process(
+                target=_serve_figures, args=(os.getpid(), theirs), name=f'omp-figures-{i}',
+                daemon=True)
+            process.start()
+            theirs.close()
+            self._workers.append((ours, process))
 
     def draw(self, cols: dict, velocity, out_dir: Path, params: dict,
              lowpass: float | None) -> Callable[[], None]:
         """Start drawing the figures into ``out_dir``; return what waits until they are done."""
-        try:
-            self._connection.send((cols, velocity, out_dir, params, lowpass))
-        except OSError:  # the worker is gone: waiting says so
-            pass
+        for i, ((connection, _), share) in enumerate(zip(self._workers, self._shares)):
+            try:
+                connection.send((cols, velocity, out_dir, params, lowpass, share, i == 0))
+            except OSError:  # the worker is gone: waiting says so
+                pass
         return self._done
 
     def _done(self) -> None:
         from multiprocessing.connection import wait
-        wait([self._connection, self._process.sentinel])
-        try:
-            error, trace = self._connection.recv()
-        except (EOFError, OSError):  # gone without a word
-            self._process.join()
-            raise RuntimeError('the figures were not drawn: their worker ended with status '
-                               f'{self._process.exitcode}') from None
-        if trace is not None:
-            raise error from RuntimeError(f"in the figures' worker:\n{trace}")
+        for connection, process in self._workers:
+            wait([connection, process.sentinel])
+            try:
+                error, trace = connection.recv()
+            except (EOFError, OSError):  # gone without a word
+                process.join()
+                raise RuntimeError('the figures were not drawn: their worker ended with status '
+                                   f'{process.exitcode}') from None
+            if trace is not None:
+                raise error from RuntimeError(f"in the figures' worker:\n{trace}")
 
     def stop(self) -> None:
-        """End the worker at once (drawing or not) and wait until it is gone."""
-        if self._process.is_alive():
-            self._process.kill()  # not SIGTERM: a worker just forked has the command's handler
-        self._process.join()
-        self._connection.close()
+        """End the workers at once (drawing or not) and wait until they are gone."""
+        for connection, process in self._workers:
+            if process.is_alive():
+                process.kill()  # not SIGTERM: a worker just forked has the command's handler
+            process.join()
+            connection.close()
 
 
 def _serve_figures(parent: int, connection) -> None:
