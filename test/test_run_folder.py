@@ -17,6 +17,7 @@ import subprocess
 import sys
 
 from helpers import camera_run, EXPERIMENT, PAPER, REPO
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from omp_cli.api import figures
 from omp_cli.api.figures import ALONG_TRACK, FIGURES
 from omp_cli.api.run_folder import FIGURE_SHARES, FigureWorker, summary_of, write_run
@@ -122,6 +123,29 @@ def test_a_figure_whose_file_fails_midway_leaves_no_part_of_it(lap, tmp_path, mo
     written = sorted(p.name for p in tmp_path.iterdir())
     assert written == ['backstepping_error.png', 'path.png', 'posture_error.png',
                        'wheel_speeds.png']  # those before it whole, none of it
+
+
+def test_each_title_is_where_matplotlibs_own_placement_puts_it(lap, tmp_path, monkeypatch):
+    cfg, result, summary = lap
+    drawn, real = [], figures._save
+
+    def keep(fig, out_dir, name):
+        drawn.append(fig)
+        return real(fig, out_dir, name)
+
+    monkeypatch.setattr(figures, '_save', keep)
+    figures.write_figures(result.columns, result.velocity(), tmp_path, cfg.path, 0.5)
+    titled = [ax for fig in drawn for ax in fig.axes if ax.get_title()]
+    assert len(titled) == 15  # the split panels' too: 12 s reach the steady ones
+    assert [ax.get_title() for ax in titled if ax._autotitlepos] == []  # none measured
+    for fig in drawn:
+        renderer = FigureCanvasAgg(fig).get_renderer()
+        fig.draw(renderer)
+        for ax in fig.axes:
+            fixed = ax.title.get_position()
+            ax._autotitlepos = True  # matplotlib's placement, which measures the tick labels
+            ax._update_title_position(renderer)
+            assert ax.title.get_position() == fixed, ax.get_title()
 
 
 def env() -> dict:

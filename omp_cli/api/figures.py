@@ -43,6 +43,10 @@ PNG_LEVEL = 1  # [1] zlib's compression level of the PNGs (of 0-9): the fastest 
 #: The figures' fixed margins [in] (no layout pass measures the labels): room for tick labels
 #: of up to seven characters, an axis label, a title (a suptitle over the panels' titles)
 LEFT, RIGHT, BOTTOM, TOP, SUPTITLED = 0.9, 0.15, 0.58, 0.37, 0.6  # [in]
+#: [1] the height of the axes' titles (of the axes): fixed, where matplotlib puts a title over
+#: axes with no tick labels above them (finding that out measures every tick label first, a
+#: fifth of the drawing); an offset text of the y axis ('1e-3') is not looked for under it
+TITLE_Y = 1.0
 
 
 def write_figures(
@@ -124,7 +128,8 @@ def _path(cols):
                     label='reference' if k == 0 else f'path {k:g} from /plan, {since:.2f} s on')
     ax.plot(cols['x'], cols['y'], 'C0', lw=1.2, label='platform')
     ax.plot(cols['x'][0], cols['y'][0], 'C0o', ms=4, label='start')
-    ax.set(xlabel='x [m]', ylabel='y [m]', title='Path following', aspect='equal')
+    ax.set(xlabel='x [m]', ylabel='y [m]', aspect='equal')
+    ax.set_title('Path following', y=TITLE_Y)
     ax.legend(loc='best', fontsize=8)
     return fig
 
@@ -141,7 +146,7 @@ def _posture_error(cols):
         ax.plot(cols['t'], cols[name] * scale, lw=1)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-    axes[0].set_title('Posture tracking error e_p')
+    axes[0].set_title('Posture tracking error e_p', y=TITLE_Y)
     axes[-1].set_xlabel('t [s]')
     return fig
 
@@ -151,7 +156,8 @@ def _backstepping_error(cols):
     fig, ax = _subplots((7, 4))
     for name, label in [('e_b1', 'e_b1 [m/s]'), ('e_b2', 'e_b2 [m/s]'), ('e_b3', 'e_b3 [rad/s]')]:
         ax.plot(cols['t'], cols[name], lw=1, label=label)
-    ax.set(xlabel='t [s]', ylabel='e_b [m/s, rad/s]', title='Backstepping error e_b')
+    ax.set(xlabel='t [s]', ylabel='e_b [m/s, rad/s]')
+    ax.set_title('Backstepping error e_b', y=TITLE_Y)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     return fig
@@ -162,7 +168,8 @@ def _wheel_speeds(cols):
     fig, ax = _subplots((7, 4))
     for name in ('w1', 'w2', 'w3'):
         ax.plot(cols['t'], cols[name], lw=1, label=name)
-    ax.set(xlabel='t [s]', ylabel='wheel speed [rad/s]', title='Angular velocities of the wheels')
+    ax.set(xlabel='t [s]', ylabel='wheel speed [rad/s]')
+    ax.set_title('Angular velocities of the wheels', y=TITLE_Y)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     return fig
@@ -216,8 +223,8 @@ def _draw(axes, t: np.ndarray, series: list, band: tuple[float, float], referenc
         if shown.size:
             low, high = min(low, shown.min()), max(high, shown.max())
         ax.set_ylim(low - 0.02 * (high - low), high + 0.02 * (high - low))
-        axes[0].set_title(f'from the start to {LATE_FROM:g} s', fontsize=8)
-        ax.set_title(f'from {LATE_FROM:g} s, on the steady band', fontsize=8)
+        axes[0].set_title(f'from the start to {LATE_FROM:g} s', fontsize=8, y=TITLE_Y)
+        ax.set_title(f'from {LATE_FROM:g} s, on the steady band', fontsize=8, y=TITLE_Y)
 
 
 def _tracking_errors_bands(cols, smooth):
@@ -275,8 +282,8 @@ def _along_track(cols, path: ReferencePath):
     fig, ax = _subplots((7, 4))
     ax.plot(cols['t'], err * 1e3, lw=1)
     ax.axvline(STEADY_WINDOW, color='k', ls=':', lw=1, label='summary from here')
-    ax.set(xlabel='t [s]', ylabel='s_est - s [mm]',
-           title="The master's along-track estimate against the truth")
+    ax.set(xlabel='t [s]', ylabel='s_est - s [mm]')
+    ax.set_title("The master's along-track estimate against the truth", y=TITLE_Y)
     ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
     return fig
