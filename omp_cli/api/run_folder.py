@@ -33,8 +33,8 @@ from omp_sim.trajectory import Trajectory
 
 #: The figures (omp_cli.api.figures' names) in two shares of about the same drawing time, for
 #: a FigureWorker of two processes, one a core: each draws those of its share the run has
-FIGURE_SHARES = (('tracking_errors_bands', 'path', 'posture_error', 'backstepping_error'),
-                 ('along_track', 'linear_velocity', 'angular_velocity', 'wheel_speeds'))
+FIGURE_SHARES = (('tracking_errors_bands', 'path', 'posture_error', 'wheel_speeds'),
+                 ('along_track', 'linear_velocity', 'angular_velocity', 'backstepping_error'))
 
 
 def summary_of(result: Trajectory, cfg: SimConfig, run: dict | None = None,
