@@ -22,6 +22,11 @@ The paper's camera lap against an earlier commit's, and the loop's cost split by
    against rk4_hold's single steps with model.wheel_rates between, and a new point of the
    path on floats (ReferencePath.sample_at) against its array form (sample); the master asks
    for five points a period, two of them new.
+4. The run folder of this tree's lap (write_run: the figures, the CSV, summary.json) with the
+   figures drawn by one worker process and by omp-sim's two (FIGURE_SHARES), interleaved
+   (the median of ``--runs``), each worker given IMPORT_WAIT to import matplotlib first as
+   the lap's loop gives it: the wall time [s] and the CPU time [s] of the process and its
+   workers (their imports too), and one worker's over two's.
 """
 
 from __future__ import annotations
@@ -40,6 +45,8 @@ import time
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from omp_cli.api.run_folder import (  # noqa: E402
+    FIGURE_SHARES, FigureWorker, summary_of, write_run)
 from omp_control.config import load_config  # noqa: E402
 from omp_control.dynamics import Plant, rk4_hold, rk4_hold_wheels  # noqa: E402
 from omp_control.model import wheel_rates  # noqa: E402
@@ -48,6 +55,7 @@ from table import print_table  # noqa: E402
 
 CONFIGS = ['config/paper_circle.yaml', 'config/paper_experiment.yaml']
 TARGET = 4.0  # [1] the speed-up asked of the lap
+IMPORT_WAIT = 2.0  # [s] a figures' worker's time before the run folder: the lap's loop, about
 PHASES = {  # the lap's phases: from which of lap_phases.py's marks to which
     'start-up and imports': ('spawn', 'loop_start'), 'loop': ('loop_start', 'loop_end'),
     'summary': ('summary_start', 'summary_end'),
@@ -127,6 +135,39 @@ def split() -> list[tuple[str, str, str]]:
     return rows
 
 
+def cpu_seconds() -> float:
+    """Return the CPU time [s] so far of this process and its ended children."""
+    usages = (resource.getrusage(resource.RUSAGE_SELF),
+              resource.getrusage(resource.RUSAGE_CHILDREN))
+    return sum(u.ru_utime + u.ru_stime for u in usages)
+
+
+def run_folder(runs: int, tmp: Path) -> list[tuple[str, str, str]]:
+    """Time the lap's run folder, its figures by one worker and by two; the table's rows."""
+    cfg = load_config([REPO / c for c in CONFIGS])
+    result = simulate_components(cfg)
+    summary = summary_of(result, cfg)
+    ways = {'one worker': (None,), 'two workers (FIGURE_SHARES)': FIGURE_SHARES}
+    times = {name: [] for name in ways}
+    for i in range(runs):
+        for name, shares in ways.items():
+            cpu = cpu_seconds()
+            worker = FigureWorker(shares)
+            time.sleep(IMPORT_WAIT)
+            t0 = time.perf_counter()
+            write_run(tmp / f'folder-{len(shares)}-{i}', result, summary, cfg.params,
+                      worker=worker)
+            times[name].append((time.perf_counter() - t0, cpu_seconds() - cpu))
+    median = {name: [statistics.median(t[j] for t in times[name]) for j in (0, 1)]
+              for name in ways}
+    rows = [(f'  {name}', f'{wall:.3f} s wall, {cpu:.3f} s CPU', '')
+            for name, (wall, cpu) in median.items()]
+    (one, one_cpu), (two, two_cpu) = median.values()
+    rows.append(('one worker over two', f'{one / two:.2f}x wall, {one_cpu / two_cpu:.2f}x CPU',
+                 ''))
+    return rows
+
+
 def plain_period(x, fx, fy, tau, a, c, h, steps, wheels, angles):
     """Return the plant's period the plain way: rk4_hold's single steps, eq 4 between."""
     w0 = wheel_rates(x[2], x[3], x[4], x[5], wheels)
@@ -181,7 +222,7 @@ def main() -> None:
     parser.add_argument('--commit', default='88344cd', help='the commit to compare with')
     parser.add_argument('--runs', type=int, default=3, help='timed runs of each tree')
     parser.add_argument('--no-lap', action='store_true',
-                        help='leave out 1. (the laps), print the split and the hot paths')
+                        help='leave out 1. (the laps): print 2., 3. and 4.')
     args = parser.parse_args()
     if not args.no_lap:
         with tempfile.TemporaryDirectory(prefix='bench_loop-') as tmp:
@@ -191,6 +232,10 @@ def main() -> None:
     print_table('the loop per period, shares of the whole', split())
     print()
     print_table('hot paths against their plain forms (same run)', hot_paths())
+    print()
+    with tempfile.TemporaryDirectory(prefix='bench_loop-') as tmp:
+        rows = run_folder(args.runs, Path(tmp))
+    print_table("the lap's run folder, its figures by one worker and by two", rows)
 
 
 if __name__ == '__main__':
