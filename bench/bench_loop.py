@@ -44,13 +44,14 @@ import time
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / 'test'))
 
 from omp_cli.api.run_folder import (  # noqa: E402
     FIGURE_SHARES, FigureWorker, summary_of, write_run)
 from omp_control.config import load_config  # noqa: E402
-from omp_control.dynamics import Plant, rk4_hold, rk4_hold_wheels  # noqa: E402
-from omp_control.model import wheel_rates  # noqa: E402
+from omp_control.dynamics import Plant, rk4_hold_wheels  # noqa: E402
 from omp_sim.components import simulate_components, TIMED  # noqa: E402
+from reference_plant import plain_hold_wheels  # noqa: E402
 from table import print_table  # noqa: E402
 
 CONFIGS = ['config/paper_circle.yaml', 'config/paper_experiment.yaml']
@@ -168,20 +169,6 @@ def run_folder(runs: int, tmp: Path) -> list[tuple[str, str, str]]:
     return rows
 
 
-def plain_period(x, fx, fy, tau, a, c, h, steps, wheels, angles):
-    """Return the plant's period the plain way: rk4_hold's single steps, eq 4 between."""
-    w0 = wheel_rates(x[2], x[3], x[4], x[5], wheels)
-    a1, a2, a3 = angles
-    for _ in range(steps):
-        x = rk4_hold(x, fx, fy, tau, a, c, h, 1)
-        w1 = wheel_rates(x[2], x[3], x[4], x[5], wheels)
-        a1 += 0.5 * (w0[0] + w1[0]) * h
-        a2 += 0.5 * (w0[1] + w1[1]) * h
-        a3 += 0.5 * (w0[2] + w1[2]) * h
-        w0 = w1
-    return x, (a1, a2, a3)
-
-
 def interleaved_us(fns: dict, calls: int, batches: int = 31) -> dict:
     """Return the median time per call [us] of each of ``fns``, their batches interleaved."""
     times = {name: [] for name in fns}
@@ -201,7 +188,7 @@ def hot_paths() -> list[tuple[str, str, str]]:
     args = (plant.x, *plant._drive((0.4, -1.1, 0.7)), plant._a, plant._c, cfg.dt,
             cfg.substeps, plant.wheels, (0.1, 0.2, 0.3))
     period = interleaved_us({'fused': lambda: rk4_hold_wheels(*args),
-                             'plain': lambda: plain_period(*args)}, 20)
+                             'plain': lambda: plain_hold_wheels(*args)}, 20)
     path, s = cfg.path, [0.0]
 
     def new_point():

@@ -7,11 +7,12 @@ from helpers import EXPERIMENT, PAPER, PAPER_PLATFORM
 import numpy as np
 from numpy.testing import assert_allclose
 from omp_control.config import load_config
-from omp_control.dynamics import f, Plant, rk4_hold, rk4_hold_wheels, saturate, Wheels
+from omp_control.dynamics import f, Plant, rk4_hold_wheels, saturate, Wheels
 from omp_control.errors import ConfigError
 from omp_control.model import A_matrix, B_matrix, wheel_rates
 from omp_sim.plant import compiled_kernel, PlantSimulator
 import pytest
+from reference_plant import plain_hold_wheels
 
 
 def textbook_rk4(x, u, params, dt, steps):
@@ -121,20 +122,6 @@ def test_the_period_with_its_wheel_angles_is_its_steps_one_by_one_to_the_last_bi
         expected = step_by_step(slow, u, steps, expected)
         assert fast.x == slow.x and angles == expected
     assert fast.steps == slow.steps == 191
-
-
-def plain_hold_wheels(x, fx, fy, tau, a, c, h, steps, wheels, angles):
-    """Return rk4_hold_wheels' result the plain way: rk4_hold's single steps, eq 4 between."""
-    w0 = wheel_rates(x[2], x[3], x[4], x[5], wheels)
-    a1, a2, a3 = angles
-    for _ in range(steps):
-        x = rk4_hold(x, fx, fy, tau, a, c, h, 1)
-        w1 = wheel_rates(x[2], x[3], x[4], x[5], wheels)
-        a1 += 0.5 * (w0[0] + w1[0]) * h
-        a2 += 0.5 * (w0[1] + w1[1]) * h
-        a3 += 0.5 * (w0[2] + w1[2]) * h
-        w0 = w1
-    return tuple(x), (a1, a2, a3)
 
 
 @pytest.mark.parametrize('kernel', ['interpreted', 'compiled'])
