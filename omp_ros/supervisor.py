@@ -285,8 +285,7 @@ class GraphRun:
         # one supervisor on each machine of a graph: each its own name
         if self.wall0 is None:
             self.wall0 = time.monotonic()
-        self.ros = PrivateNode(f'omp_launch_{os.getpid()}', self.domain)
-        self.node, self.executor = self.ros.node, self.ros.executor
+        self._ros: PrivateNode | None = None  # this run's own node (GraphRun.ros)
         self._clients = {}  # service name -> this run's client of it (GraphRun.client)
         self.clock_ns = 0
         self.clock_wall: float | None = None  # [s] wall: when the latest /clock came
@@ -296,7 +295,6 @@ class GraphRun:
         self.realtime = p['run.mode'] == 'realtime'
         self.outage_wall = (OUTAGE_PERIODS * self.cfg.period / p['run.rate'] if self.realtime
                             else p['run.resend_timeout'])
-        self.node.create_subscription(Clock, topics.CLOCK, self._on_clock, QoSProfile(depth=10))
         self.start_ns = round(self.cfg.params['run.clock_start'] * 1e9)
         self.end_ns = self.start_ns + round(self.cfg.duration * 1e9)
         self.period_ns = round(self.cfg.period * 1e9)
@@ -308,13 +306,40 @@ class GraphRun:
         self.last_words: set[str] = set()  # stopping nodes whose last period counts are to come
         # (s of the run, the recorder's message) once it stopped recording before the end
         self.recording_stopped: tuple[float, str] | None = None
-        self.node.create_subscription(
+        self.last_output.update(dict.fromkeys(heartbeats(self.cfg)))
+
+    @property
+    def ros(self) -> PrivateNode:
+        """
+        Return this run's own node, made with its subscriptions at the first use.
+
+        start() uses it first once the nodes are spawned: its DDS participant is made while
+        they start, not before.
+        """
+        if self._ros is None:
+            self._ros = PrivateNode(f'omp_launch_{os.getpid()}', self.domain)
+            self._subscribe(self._ros.node)
+        return self._ros
+
+    @property
+    def node(self):
+        """Return the rclpy node of ``ros``."""
+        return self.ros.node
+
+    @property
+    def executor(self):
+        """Return the executor that spins ``node``."""
+        return self.ros.executor
+
+    def _subscribe(self, node) -> None:
+        """Subscribe ``node`` to /clock, /diagnostics and each node's heartbeat output."""
+        node.create_subscription(Clock, topics.CLOCK, self._on_clock, QoSProfile(depth=10))
+        node.create_subscription(
             DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics, qos.RELIABLE)
         for name, (topic, kind, profile) in heartbeats(self.cfg).items():
-            self.last_output[name] = None
             deeper = copy.copy(profile)  # a busy machine's late spin loses no output
             deeper.depth = HEARTBEAT_DEPTH
-            self.node.create_subscription(
+            node.create_subscription(
                 kind, topic, lambda msg, name=name: self._on_output(name, msg), deeper)
 
     def _on_clock(self, msg: Clock) -> None:
@@ -387,7 +412,8 @@ class GraphRun:
         Start every node, activate the master, wait until the graph is connected, start the plant.
 
         The master drives only from the plant's frames: activated while the others come up, it
-        has nothing to do until the plant starts.
+        has nothing to do until the plant starts. This run's own node (``ros``) is made once
+        the processes are spawned, unless something used it before.
         """
         # overrides go in a parameters file of their own, given last: rcl lets a parameters
         # file win over a -p for a name the file sets, and a later file over an earlier one
@@ -413,7 +439,8 @@ class GraphRun:
             self._spawn(spec.name, argv, env, [spec.name])
             schedule(self.processes[spec.name].proc.pid,
                      self.priority if spec.name in REALTIME_NODES else None, self.cpus)
-        # the services the start calls, asked for now: found while the nodes come up
+        # this run's own node made now (GraphRun.ros), and the services the start calls
+        # asked for: found while the nodes come up
         for name in self.process_of:
             self.client(Trigger, f'/{name}/matched_links')
         if MASTER in self.process_of:
@@ -637,12 +664,14 @@ class GraphRun:
                 self._event(name, 'stop')
             self.last_words |= {n for n in names if n in PERIOD_REPORTERS
                                 and self.process_of[n].returncode is None}
-            codes = dict(zip(map(id, procs), stop_together(procs, grace, self._spin_while)))
+            wait = self._spin_while if self._ros is not None else None
+            codes = dict(zip(map(id, procs), stop_together(procs, grace, wait)))
             for name in names:
                 self.exit_codes[name] = codes[id(self.process_of[name])]
                 self._event(name, 'exit')
-        self.ros.spin_until(lambda: not self.last_words, LAST_WORDS, every=STOP_POLL)
-        self.ros.close()
+        if self._ros is not None:  # else the start ended before it made it
+            self.ros.spin_until(lambda: not self.last_words, LAST_WORDS, every=STOP_POLL)
+            self.ros.close()
         if self._lock_socket is not None:
             self._lock_socket.close()
         if getattr(self, '_overrides_dir', None) is not None:
