@@ -28,6 +28,7 @@ from typing import Callable
 
 from omp_control.errors import BadMessage
 from omp_ros.msgs import CLOCK_TOLERANCE
+from omp_ros.type_support import defer_generator
 from rclpy.clock import Clock, ClockType, JumpThreshold, TimeJump
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -47,6 +48,7 @@ class OmpNode(Node):
 
     def __init__(self, **options):
         """``options``: rclpy Node's keywords (a composed graph's ``cli_args`` per node)."""
+        defer_generator()  # its first message type support, without rosidl's generator
         super().__init__(self.NAME, **options)
         self.dropped = 0  # messages refused since the start
         self.time_jumps = 0  # clock jumps noticed since the start

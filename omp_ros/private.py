@@ -12,6 +12,7 @@ import time
 from typing import Callable
 
 from omp_ros.processes import dds_profile_env
+from omp_ros.type_support import defer_generator
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
@@ -27,6 +28,7 @@ class PrivateNode:
         os.environ.update(dds_profile_env())
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain)
+        defer_generator()  # its first message type support, without rosidl's generator
         self.node = Node(name, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
