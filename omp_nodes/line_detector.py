@@ -13,7 +13,10 @@ camera.width x camera.height, without a finite positive focal length, with a dis
 model other than plumb_bob and rational_polynomial (or a D not of its length), or one the
 camera model or the detector's rows cannot use (a principal point off the image, rows A and
 B out of its view) is reported once (log and /diagnostics) and the frames after it are
-dropped until a valid one comes; the valid one is kept (``intrinsics``). It publishes, with
+dropped until a valid one comes; the valid one is kept (``intrinsics``). A CameraInfo that
+differs from the last one only in its stamp (a driver's, with every frame) is not read
+again: it is taken serialized and compared past the stamp (INFO_STAMP_END), since the answer
+is the last one's. It publishes, with
 the image's stamp, /camera/line (geometry_msgs/Vector3Stamped: e1 [m], e2 [m], e3 [rad]; all
 three +inf when no line is found, as REP 117 reports "no detection") and /camera/line_points
 (geometry_msgs/PolygonStamped: A, the midpoint and B in the image's pixels; empty when no
@@ -43,9 +46,14 @@ from omp_ros.msgs import (
     received_stamp, vector3_stamped)
 from omp_ros.node import OmpNode
 from omp_ros.runner import run
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import ImageMarker
+
+#: [B] a serialized CameraInfo's stamp ends here: the CDR encapsulation (4 B), then the
+#: header's stamp, sec and nanosec (4 B each); frame_id and the calibration follow
+INFO_STAMP_END = 12
 
 
 class LineDetectorNode(OmpNode):
@@ -68,12 +76,21 @@ class LineDetectorNode(OmpNode):
         self.shape = (self.camera.height, self.camera.width)  # [px]
         self.intrinsics: Intrinsics | None = None  # the last valid camera_info's
         self.info_refused: str | None = None  # why the last camera_info was refused
+        self.info_read = b''  # the last camera_info read, serialized, past its stamp
         if p['line_detector.transport'] == 'compressed':
             self.create_subscription(
                 CompressedImage, topics.COMPRESSED, self.on_compressed, qos.SENSOR)
         else:
             self.create_subscription(Image, topics.IMAGE, self.on_image, qos.SENSOR)
-        self.create_subscription(CameraInfo, topics.CAMERA_INFO, self.on_camera_info, qos.SENSOR)
+        self.create_subscription(CameraInfo, topics.CAMERA_INFO, self.on_camera_info_data,
+                                 qos.SENSOR, raw=True)
+
+    def on_camera_info_data(self, data: bytes) -> None:
+        """Read a serialized CameraInfo, unless only its stamp differs from the last one read."""
+        if data[INFO_STAMP_END:] == self.info_read:
+            return  # the last one's answer stands: valid and measured with, or refused
+        self.info_read = data[INFO_STAMP_END:]
+        self.on_camera_info(deserialize_message(data, CameraInfo))
 
     def on_camera_info(self, msg: CameraInfo) -> None:
         """Measure with a valid CameraInfo; report a refused one once, until a valid one comes."""

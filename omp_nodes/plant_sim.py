@@ -103,6 +103,8 @@ class PlantSimNode(OmpNode):
         self._encoding, self._transport = p['camera.encoding'], p['camera.transport']
         check_encoding(self._encoding, self._camera.width)
         self.pub_info = self.create_publisher(CameraInfo, topics.CAMERA_INFO, qos.SENSOR)
+        # the calibration's, made once: each frame sets its stamp (publishing serialises it)
+        self._info = camera_info(self._camera, 0, topics.CAMERA_FRAME)
         if self._transport != 'raw':
             self.pub_compressed = self.create_publisher(
                 CompressedImage, topics.COMPRESSED, qos.SENSOR)
@@ -249,7 +251,8 @@ class PlantSimNode(OmpNode):
     def publish_image(self, image, stamp: int) -> None:
         """Publish the camera's frame in camera.encoding (and compressed), with its camera_info."""
         frame = topics.CAMERA_FRAME
-        self.pub_info.publish(camera_info(self._camera, stamp, frame))
+        self._info.header.stamp = to_stamp(stamp)
+        self.pub_info.publish(self._info)
         self.pub_image.publish(
             image_to_msg(encoded(image, self._encoding), stamp, frame, self._encoding))
         if self._transport != 'raw':

@@ -11,7 +11,7 @@ import math
 import re
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
 from helpers import drain, EXPERIMENT, in_process, PAPER
 import numpy as np
@@ -25,11 +25,12 @@ from omp_perception.line_detector import DetectorParams, ENCODINGS, LineDetector
 from omp_ros import qos, topics
 from omp_ros.msgs import (
     camera_info, checked_camera_info, compressed_from_msg, compressed_to_msg, image_from_msg,
-    image_to_msg, stamp_ns)
+    image_to_msg, stamp_ns, to_stamp)
 from omp_sim.components import simulate_components
 from omp_sim.metrics import trajectory_summary
 from omp_sim.sensors import CameraModel, check_encoding, compressed, encoded, Scene
 import pytest
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from test_graph import run_graph
 
@@ -292,6 +293,37 @@ def test_a_bad_camera_info_is_reported_once_and_its_frames_dropped(tmp_path, dom
         node.on_image(stamped_now(node, image))
         (line,) = drain(out, topics.LINE)
         assert math.isfinite(line.vector.x) and not reasons
+
+
+def stamped(msg: CameraInfo, ns: int, frame_id: str = 'camera') -> bytes:
+    """Return a copy of a CameraInfo serialized with another stamp [ns] and frame_id."""
+    copy = deserialize_message(serialize_message(msg), CameraInfo)
+    copy.header.stamp, copy.header.frame_id = to_stamp(ns), frame_id
+    return serialize_message(copy)
+
+
+def test_a_camera_info_differing_only_in_its_stamp_is_not_read_again(tmp_path, domain):
+    """A driver's CameraInfo with every frame: read when it changes, its answer kept between."""
+    bad, reason = BAD_INFOS[0]
+    good = camera_info(CAMERA, 0, 'camera')
+    with in_process(LineDetectorNode, tmp_path, domain, WIDE) as (node, out):
+        read = []
+        on_camera_info = node.on_camera_info
+        node.on_camera_info = lambda msg: (read.append(stamp_ns(msg.header.stamp)),
+                                           on_camera_info(msg))
+        for ns in (1, 2, 3):
+            node.on_camera_info_data(stamped(bad, ns))
+        assert read == [1] and node.info_refused is not None and reason in node.info_refused
+        for ns in (4, 5):
+            node.on_camera_info_data(stamped(good, ns))
+        assert read == [1, 4] and node.info_refused is None
+        assert node.intrinsics == checked_camera_info(good, SHAPE)
+        node.on_camera_info_data(stamped(good, 6, 'camera_optical'))  # past the stamp: read
+        node.on_camera_info_data(stamped(bad, 7))
+        node.on_camera_info_data(stamped(bad, 8))
+        assert read == [1, 4, 6, 7] and reason in node.info_refused
+        states = [d.status[0].level for d in drain(out, topics.DIAGNOSTICS)]
+        assert states == [DiagnosticStatus.WARN, DiagnosticStatus.OK, DiagnosticStatus.WARN]
 
 
 def test_the_detector_measures_with_the_camera_infos_intrinsics(tmp_path, domain):
