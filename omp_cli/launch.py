@@ -21,9 +21,11 @@ the run folder is written all the same). Each outage (no /clock for a while: the
 platform down) is a line on stderr and an entry of the summary's ``outages``; the silences
 it makes fail the run. The master and each servo count the periods that got no command in
 time (late or never: the summary's ``periods``, a line on stderr when some did);
-130 if interrupted (Ctrl-C, SIGINT): the nodes are stopped as at the end, and the folder gets
-what ran (params.yaml, the finalised bag, the trajectory so far and a summary.json saying
-``interrupted``), so that omp-plot and omp-report read it as any other run.
+130 if interrupted (Ctrl-C, SIGINT; 143 for SIGTERM, 129 for SIGHUP): the nodes are stopped as
+at the end, and the folder gets what ran (params.yaml, the finalised bag, the trajectory so far
+and a summary.json saying ``interrupted``), so that omp-plot and omp-report read it as any
+other run. No node outlives omp-launch, however it ends: a node whose launcher is gone (even
+killed, SIGKILL) gets SIGTERM and stops as at the end.
 
 A graph across machines: each machine runs ``omp-launch --nodes`` with the nodes it holds
 and the same ``--domain``, ``--discovery subnet`` (or ``--peers``); each waits until the
@@ -52,8 +54,7 @@ import time
 
 from omp_bag.writer import COMPRESSION, split_size_problem
 from omp_cli.api.command import (
-    checked_folder, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, non_negative, Parser,
-    release_claims)
+    checked_folder, command, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, non_negative, Parser)
 from omp_cli.api.progress import ProgressBar
 from omp_cli.api.run_folder import format_summary, staged, summary_of, write_run
 from omp_control.config import read_parameters, write_parameters
@@ -227,10 +228,8 @@ def main(argv: list[str] | None = None) -> int:
     # set-up shows), else (a caller's argv) now
     started = process_start() if argv is None else time.monotonic()
     args = parser().parse_args(argv)
-    try:
-        code = run_launch(args, started)
-    finally:
-        release_claims()  # the run folder's claim (checked_folder)
+    # SIGTERM and SIGHUP stop the graph as Ctrl-C does (the nodes stopped, the folder written)
+    code = command('omp-launch', lambda: run_launch(args, started))
     if argv is None:
         exit_now(code)
     return code

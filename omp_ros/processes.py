@@ -11,12 +11,16 @@ process of it this package's Fast DDS profile (omp_ros/fastdds.xml: participants
 announce themselves often while a graph starts), ``executable`` finds a console script
 of this package, and ``ManagedProcess`` runs one, collecting its output and stopping it with
 SIGINT, then SIGTERM and SIGKILL after a grace time; ``stop_together`` stops several so at once.
+A managed process never outlives the process that started it, however that one ends (SIGKILL
+included): the kernel sends it SIGTERM then (PR_SET_PDEATHSIG, which ``die_with_parent``, first
+thing in a node's process, asks for), its own stop as on a launcher's stop.
 ``exit_now`` ends a process of the graph (a node's, the launcher's) once it has stopped.
 """
 
 from __future__ import annotations
 
 import atexit
+import ctypes
 import itertools
 import os
 from pathlib import Path
@@ -30,6 +34,10 @@ import time
 
 DOMAIN_PORT_BASE = 22100  # a TCP port on loopback held per ROS_DOMAIN_ID in use
 GRACE = 5.0  # [s] wall time between SIGINT, SIGTERM and SIGKILL
+PR_SET_PDEATHSIG = 1  # prctl(2): the signal a process gets when the thread that forked it ends
+ORPHANED = signal.SIGTERM  # what a managed process gets once its parent is gone
+_prctl = ctypes.CDLL(None, use_errno=True).prctl
+PARENT_VARIABLE = 'OMP_PARENT_PID'  # the environment's word to a managed process: its parent
 
 
 _reservations = itertools.count()
@@ -122,6 +130,24 @@ def executable(name: str) -> str:
     raise FileNotFoundError(f'executable {name} not found (is omp_backstepping installed?)')
 
 
+def die_with_parent() -> None:
+    """
+    Have this process, if a managed one, get ORPHANED once the process that started it is gone.
+
+    A node's process calls it first thing. The parent (PARENT_VARIABLE; removed here, so that
+    a process this one starts is not taken for one of the parent's) is the kernel's: the
+    signal comes when the thread that started this process ends (so the processes of a run
+    are started from the main thread). A parent gone before this is seen as a parent other
+    than the one named: this process ends at once, as the signal would have ended it.
+    """
+    parent = os.environ.pop(PARENT_VARIABLE, None)
+    if parent is None:
+        return
+    _prctl(PR_SET_PDEATHSIG, int(ORPHANED), 0, 0, 0)
+    if os.getppid() != int(parent):
+        os.kill(os.getpid(), ORPHANED)
+
+
 class ManagedProcess:
     """A child process whose output is collected on a thread (and written to a log file)."""
 
@@ -131,8 +157,8 @@ class ManagedProcess:
         self._lock = threading.Lock()
         self._log = open(log, 'w', encoding='utf-8') if log else None
         self.proc = subprocess.Popen(
-            argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-            stdin=subprocess.DEVNULL)
+            argv, env={**env, PARENT_VARIABLE: str(os.getpid())}, stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT, text=True, stdin=subprocess.DEVNULL)
         self._reader = threading.Thread(target=self._read, name=f'out-{name}', daemon=True)
         self._reader.start()
         self.stopped_by_us = False

@@ -30,7 +30,7 @@ import time
 from omp_control.errors import ConfigError
 from omp_control.parameters_file import ParametersLoader
 from omp_ros.node import OmpNode
-from omp_ros.processes import exit_now
+from omp_ros.processes import die_with_parent, exit_now
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
@@ -81,6 +81,7 @@ def run_composed(nodes: list[tuple[str, type[OmpNode], dict]], stop_stages, args
     nodes left have taken what came (what the stopped ones said last); then the process ends
     with status 0 (exit_now). Returned: the exit status of a configuration refused.
     """
+    die_with_parent()  # started by a launcher: never outlive it
     problem = params_file_problem(sys.argv[1:] if args is None else list(args))
     if problem is not None:  # said here in one line, before rcl logs its own
         print(f'{nodes[0][0]}: error: --params-file: {problem}', file=sys.stderr, flush=True)

@@ -31,7 +31,6 @@ from omp_control.parameters import spec_of
 EXIT_FAILED = 1  # the run failed: a node failed, or the platform stopped and never drove again
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130  # Ctrl-C: 128 + SIGINT
-EXIT_TERMINATED = 143  # 128 + SIGTERM
 WIDTH = 99  # [characters] usage and help wrap here, whatever the terminal's width (COLUMNS)
 
 
@@ -233,10 +232,11 @@ def warn_of(prog: str, reader) -> None:
 
 
 class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised where Ctrl-C would be, so that a command ends the same tidy way."""
+    """SIGTERM or SIGHUP, raised where Ctrl-C would be: a command ends the same tidy way."""
 
 
-_TERMINATIONS: list[int] = []  # the SIGTERMs the running command got
+ENDING = (signal.SIGTERM, signal.SIGHUP)  # the signals that end a command as Ctrl-C does
+_TERMINATIONS: list[int] = []  # the ENDING signals the running command got
 
 
 def _terminated(signum, frame):
@@ -244,26 +244,23 @@ def _terminated(signum, frame):
     raise Terminated()
 
 
-def _was_terminated() -> bool:
-    return bool(_TERMINATIONS)
-
-
 def command(prog: str, body: Callable[[], int]) -> int:
     """
     Run a command's body; its exit status (2 with one line for the project's errors).
 
-    SIGTERM ends the body as Ctrl-C does (its workers ended, nothing half-written left), with
-    the status of a process that SIGTERM ended (EXIT_TERMINATED) where Ctrl-C gives 130.
+    SIGTERM (or SIGHUP: its terminal gone) ends the body as Ctrl-C does (its workers ended,
+    nothing half-written left), with the status of a process that signal ended (128 + it: 143
+    for SIGTERM) where Ctrl-C gives 130.
     """
     _TERMINATIONS.clear()
     main_thread = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGTERM, _terminated) if main_thread else None
+    previous = {sig: signal.signal(sig, _terminated) for sig in ENDING} if main_thread else {}
     try:
         code = body()
-        return EXIT_TERMINATED if code == EXIT_INTERRUPTED and _was_terminated() else code
+        return 128 + _TERMINATIONS[0] if code == EXIT_INTERRUPTED and _TERMINATIONS else code
     except Terminated:
         print(f'{prog}: terminated', file=sys.stderr, flush=True)
-        return EXIT_TERMINATED
+        return 128 + _TERMINATIONS[0]
     except (ConfigError, BagError) as err:
         print(f'{prog}: error: {err}', file=sys.stderr, flush=True)
         return EXIT_USAGE
@@ -273,5 +270,5 @@ def command(prog: str, body: Callable[[], int]) -> int:
         return 0
     finally:
         release_claims()
-        if main_thread:
-            signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)

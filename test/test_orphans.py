@@ -1,0 +1,186 @@
+"""
+No node process outlives the launcher that started it, however the launcher ends.
+
+A managed process (omp_ros.processes) gets SIGTERM once its parent is gone (PR_SET_PDEATHSIG,
+asked for by ``die_with_parent`` first thing), even a parent killed with SIGKILL, and one whose
+parent went before it asked ends at once. omp-launch killed mid-run (the separate processes, a
+side of a graph across machines) leaves no process of its own running, the plant included;
+SIGTERM and SIGHUP stop it as Ctrl-C does (the nodes stopped, the run folder written), with the
+status of a process that signal ended.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+import uuid
+
+from helpers import EXPERIMENT, PAPER, REPO
+from omp_ros.processes import reserve_domain_id
+import pytest
+
+MARKER = 'OMP_TEST_ORPHANS'  # a variable of this test's launcher's environment, its nodes'
+PLATFORM = 'plant_sim,wheel_servo_1,wheel_servo_2,wheel_servo_3'
+BASE = 'line_detector,compass,backstepping_master,bag_recorder'
+
+
+def marked(marker: str) -> dict[int, str]:
+    """Return pid -> command line of every live process whose environment holds ``marker``."""
+    found = {}
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            environ = (entry / 'environ').read_bytes().split(b'\0')
+            state = (entry / 'stat').read_text().rpartition(')')[2].split()[0]
+            argv = (entry / 'cmdline').read_bytes().replace(b'\0', b' ').decode()
+        except OSError:
+            continue  # gone meanwhile, or not ours to read
+        if f'{MARKER}={marker}'.encode() in environ and state != 'Z':
+            found[int(entry.name)] = argv
+    return found
+
+
+def end_all(procs, *markers: str) -> None:
+    """Kill what is left of a test's launchers ``procs`` and of the processes ``markers`` mark."""
+    for proc in procs:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    for marker in markers:
+        for pid in marked(marker):
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass  # ended meanwhile
+
+
+def wait_for(condition, timeout: float, what: str) -> None:
+    """Wait until condition() (looked at every 50 ms); fail saying ``what`` after ``timeout``."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, what
+        time.sleep(0.05)
+
+
+SLEEPER = """
+import pathlib, sys, time
+time.sleep(float(sys.argv[1]))  # the parent may be gone before this process asks
+from omp_ros.processes import die_with_parent
+die_with_parent()
+pathlib.Path(sys.argv[2]).touch()
+time.sleep(600)
+"""
+PARENT = """
+import os, sys, time
+from omp_ros.processes import ManagedProcess
+ManagedProcess('sleeper', [sys.executable, '-c', *sys.argv[1:]], os.environ)
+time.sleep(600)
+"""
+
+
+@pytest.mark.parametrize('before', [0.0, 1.0])
+def test_a_managed_process_ends_once_its_parent_is_killed(tmp_path, before):
+    """SIGKILL of the parent: the child ends, whether it asked before (0 s) or after (1 s)."""
+    marker = uuid.uuid4().hex
+    asked = tmp_path / 'asked'
+    env = {**os.environ, 'PYTHONPATH': str(REPO), MARKER: marker}
+    parent = subprocess.Popen(
+        [sys.executable, '-c', PARENT, SLEEPER, str(before), str(asked)], env=env)
+    try:
+        wait_for(lambda: len(marked(marker)) == 2, 30.0, 'no child')
+        if not before:
+            wait_for(asked.exists, 30.0, 'the child did not ask')
+        parent.kill()
+        parent.wait()
+        wait_for(lambda: not marked(marker), 30.0, f'left running: {marked(marker)}')
+    finally:
+        end_all([parent], marker)
+    assert asked.exists() != bool(before)  # a child whose parent had gone went no further
+
+
+def launcher(marker: str, *args: str, out: Path) -> subprocess.Popen:
+    """Start omp-launch with ``args`` (its environment marked), its stderr to ``out``."""
+    env = {**os.environ, 'PYTHONPATH': str(REPO), MARKER: marker}
+    return subprocess.Popen(
+        [sys.executable, '-m', 'omp_cli.launch', '--config', str(PAPER), '--config',
+         str(EXPERIMENT), '--mode', 'realtime', '--duration', '60', *args],
+        env=env, cwd=REPO, stdout=subprocess.DEVNULL, stderr=open(out, 'w'))
+
+
+def running(out: Path, proc: subprocess.Popen) -> bool:
+    """Whether the realtime run is under way (its progress on stderr); fail if it ended."""
+    assert proc.poll() is None, out.read_text()
+    return '%' in out.read_text()
+
+
+@pytest.mark.nodes
+@pytest.mark.slow
+def test_a_launcher_killed_mid_run_leaves_no_node_running(tmp_path):
+    """SIGKILL of omp-launch mid-run: every node of it ends, the plant too."""
+    marker = uuid.uuid4().hex
+    out = tmp_path / 'launch.err'
+    proc = launcher(marker, '--no-record', out=out)
+    try:
+        wait_for(lambda: running(out, proc), 120.0, 'the run did not start')
+        argv = list(marked(marker).values())
+        assert len(argv) == 8 and any('plant_sim' in a for a in argv), argv  # launcher, 7 nodes
+        proc.kill()
+        proc.wait()
+        wait_for(lambda: not marked(marker), 60.0, f'left running: {marked(marker)}')
+    finally:
+        end_all([proc], marker)
+
+
+@pytest.mark.nodes
+@pytest.mark.slow
+@pytest.mark.parametrize('sig', [signal.SIGTERM, signal.SIGHUP])
+def test_sigterm_and_sighup_stop_the_graph_as_ctrl_c_does(tmp_path, sig):
+    """The nodes stopped, the folder written (interrupted), 128 + the signal; no node left."""
+    marker = uuid.uuid4().hex
+    out = tmp_path / 'launch.err'
+    proc = launcher(marker, '--record', str(tmp_path / 'run'), out=out)
+    try:
+        wait_for(lambda: running(out, proc), 120.0, 'the run did not start')
+        proc.send_signal(sig)
+        assert proc.wait(timeout=120) == 128 + sig, out.read_text()
+        assert not marked(marker)
+    finally:
+        end_all([proc], marker)
+    summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
+    assert summary['interrupted'] is True, summary
+    assert 'Traceback' not in out.read_text()
+
+
+@pytest.mark.nodes
+@pytest.mark.slow
+def test_a_side_of_a_split_graph_killed_mid_run_leaves_no_node_running(tmp_path):
+    """SIGKILL of the platform's side: its plant and servos end; the base's stops on SIGINT."""
+    domain, lock = reserve_domain_id()
+    common = ['--domain', str(domain)]
+    markers = {'platform': uuid.uuid4().hex, 'base': uuid.uuid4().hex}
+    outs = {side: tmp_path / f'{side}.err' for side in markers}
+    sides = {'platform': launcher(markers['platform'], *common, '--nodes', PLATFORM,
+                                  '--recorded-elsewhere', out=outs['platform']),
+             'base': launcher(markers['base'], *common, '--nodes', BASE, '--record',
+                              str(tmp_path / 'run'), out=outs['base'])}
+    try:
+        wait_for(lambda: running(outs['platform'], sides['platform']), 120.0,
+                 'the run did not start')
+        argv = list(marked(markers['platform']).values())
+        assert len(argv) == 5 and any('plant_sim' in a for a in argv), argv  # launcher, 4 nodes
+        sides['platform'].kill()
+        sides['platform'].wait()
+        wait_for(lambda: not marked(markers['platform']), 60.0,
+                 f"left running: {marked(markers['platform'])}")
+        sides['base'].send_signal(signal.SIGINT)
+        sides['base'].wait(timeout=120)
+        assert not marked(markers['base'])
+    finally:
+        end_all(sides.values(), *markers.values())
+        lock.close()
