@@ -13,7 +13,10 @@ processes, then --composed), each from its own tree:
   rows give the stop's phases (end reached to the first stop, to the plant's exit, to the last
   node's exit);
 - a realtime run whose wheel_servo_2 is killed (SIGKILL) a second after the run began: from
-  its death to the launcher's exit (and whether the launcher named it).
+  its death to the launcher's exit (and whether the launcher named it); this tree's with
+  --timeline too, whose rows (on the launcher's clock: its start read from /proc) give the
+  death's phases (the kill to the process gone, to the launcher noticing, to the first stop,
+  plant_sim's stop, the others', the last exit to the launcher out).
 
 Prints the medians over the rounds and their ratios to the baseline's (targets: the launcher
 out within 1 s of the death; the composed stop well under 1 s).
@@ -24,6 +27,7 @@ from __future__ import annotations
 import argparse
 import os
 from pathlib import Path
+import select
 import signal
 import statistics
 import subprocess
@@ -115,29 +119,56 @@ def child_pid(parent: int, name: str) -> int | None:
     return None
 
 
-def death_run(tree: Path) -> dict[str, float]:
-    """Kill VICTIM a second into a realtime run: (death to the launcher's exit [s], named)."""
+def started_at(pid: int) -> float:
+    """Return when process ``pid`` started [s], on time.monotonic()'s clock (from /proc)."""
+    ticks = int(Path(f'/proc/{pid}/stat').read_text().rpartition(')')[2].split()[19])
+    age = time.clock_gettime(time.CLOCK_BOOTTIME) - ticks / os.sysconf('SC_CLK_TCK')  # [s]
+    return time.monotonic() - age
+
+
+def death_run(tree: Path, extra: list[str]) -> dict[str, float]:
+    """Kill VICTIM a second into a realtime run: death to the launcher's exit [s] (phases)."""
     err: list[tuple[float, str]] = []
+    out: list[tuple[float, str]] = []
     progress = threading.Event()
-    proc = launch(tree, ['--duration', f'{DEATH_RUN:g}', '--mode', 'realtime', '--no-record'])
-    reader = threading.Thread(target=lines_timed, args=(proc.stderr, err, progress))
-    reader.start()
-    killed = None
+    proc = launch(tree, ['--duration', f'{DEATH_RUN:g}', '--mode', 'realtime', '--no-record',
+                         *extra])
+    zero = started_at(proc.pid)
+    readers = [threading.Thread(target=lines_timed, args=(proc.stderr, err, progress)),
+               threading.Thread(target=lines_timed, args=(proc.stdout, out))]
+    for reader in readers:
+        reader.start()
+    killed = gone = None
     if progress.wait(120.0):
         time.sleep(KILL_AFTER)
         pid = child_pid(proc.pid, VICTIM)
         if pid is not None:
+            exited = os.pidfd_open(pid)
             os.kill(pid, signal.SIGKILL)
             killed = time.monotonic()
-    proc.stdout.read()
+            select.select([exited], [], [])
+            gone = time.monotonic()
+            os.close(exited)
     proc.wait()
     end = time.monotonic()
-    reader.join()
+    for reader in readers:
+        reader.join()
     if killed is None:
         proc.kill()
         return {'failed': 1.0}
     named = any(f'error: {VICTIM}' in line for _, line in err)
-    return {'death to exit': end - killed, 'failed': float(not named)}
+    times = {'death to exit': end - killed, 'failed': float(not named), 'gone': gone - killed}
+    rows = timeline_rows([line for _, line in out])
+    if VICTIM in rows and 'died' in rows[VICTIM]:
+        died = rows[VICTIM]['died']
+        others = [r for name, r in rows.items() if name not in (VICTIM, 'graph')]
+        first = min(r['stop'] for r in others if 'stop' in r)
+        plant = rows.get('plant_sim', {})
+        last = max(r['exit'] for r in others if 'exit' in r)
+        times.update({'noticed': died - (gone - zero), 'to stop': first - died,
+                      'plant': plant['exit'] - plant['stop'],
+                      'rest': last - plant['exit'], 'out': (end - zero) - last})
+    return times
 
 
 def median(runs: list[dict[str, float]], key: str) -> float | None:
@@ -159,8 +190,8 @@ def main() -> None:
     for _ in range(args.repeat):
         for name, (tree, extra) in forms.items():
             runs[name].append(lockstep_run(tree, extra))
-        deaths['baseline'].append(death_run(args.baseline))
-        deaths['this tree'].append(death_run(REPO))
+        deaths['baseline'].append(death_run(args.baseline, []))
+        deaths['this tree'].append(death_run(REPO, ['--timeline']))
     rows = []
     labels = {'prompt': 'command to prompt', 'after': "the run's line to the prompt",
               'to stop': 'end reached to the first stop', 'plant': "plant_sim's stop to exit",
@@ -185,6 +216,14 @@ def main() -> None:
             f' = {value / base:.2f}x' if base and name != 'baseline' else '')
         rows.append((f'{VICTIM} killed, {name}: its death to the launcher out{note}', shown,
                      '<= 1 s'))
+    phases = {'gone': 'the kill to the process gone (the kernel)',
+              'noticed': 'gone to the launcher noticing', 'to stop': 'noticing to the first stop',
+              'plant': "plant_sim's stop to exit", 'rest': "plant_sim's exit to the last exit",
+              'out': 'the last exit to the launcher out'}
+    for key, label in phases.items():
+        value = median(deaths['this tree'], key)
+        if value is not None:
+            rows.append((f'{VICTIM} killed, this tree: {label}', f'{value:.3f} s', ''))
     print_table(f'omp_backstepping stop benchmark -- {os.cpu_count()} cores, {args.repeat} '
                 f'rounds, against {args.baseline}', rows)
 

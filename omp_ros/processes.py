@@ -13,7 +13,8 @@ of this package, and ``ManagedProcess`` runs one, collecting its output and stop
 SIGINT, then SIGTERM and SIGKILL after a grace time; ``stop_together`` stops several so at once.
 A managed process never outlives the process that started it, however that one ends (SIGKILL
 included): the kernel sends it SIGTERM then (PR_SET_PDEATHSIG, which ``die_with_parent``, first
-thing in a node's process, asks for), its own stop as on a launcher's stop.
+thing in a node's process, asks for), its own stop as on a launcher's stop. Its end is told at
+once (a pidfd), to whoever asked (``on_exit``).
 ``exit_now`` ends a process of the graph (a node's, the launcher's) once it has stopped.
 """
 
@@ -24,6 +25,7 @@ import ctypes
 import itertools
 import os
 from pathlib import Path
+import select
 import shutil
 import signal
 import socket
@@ -149,16 +151,23 @@ def die_with_parent() -> None:
 
 
 class ManagedProcess:
-    """A child process whose output is collected on a thread (and written to a log file)."""
+    """
+    A child process whose output is collected on a thread (and written to a log file).
 
-    def __init__(self, name: str, argv: list[str], env: dict, log: Path | None = None):
+    ``on_exit``, if given, is called (on that thread) as soon as the process has exited.
+    """
+
+    def __init__(self, name: str, argv: list[str], env: dict, log: Path | None = None,
+                 on_exit=None):
         self.name, self.argv = name, argv
         self.lines: list[str] = []
         self._lock = threading.Lock()
         self._log = open(log, 'w', encoding='utf-8') if log else None
+        self._on_exit = on_exit
         self.proc = subprocess.Popen(
             argv, env={**env, PARENT_VARIABLE: str(os.getpid())}, stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT, text=True, stdin=subprocess.DEVNULL)
+        self._exited = os.pidfd_open(self.proc.pid)  # readable once the process has exited
         self._reader = threading.Thread(target=self._read, name=f'out-{name}', daemon=True)
         self._reader.start()
         self.stopped_by_us = False
@@ -170,6 +179,10 @@ class ManagedProcess:
             if self._log:
                 self._log.write(line)
                 self._log.flush()
+        select.select([self._exited], [], [])  # its output ends as it exits: the exit itself
+        os.close(self._exited)
+        if self._on_exit is not None:
+            self._on_exit()
 
     @property
     def returncode(self) -> int | None:

@@ -40,7 +40,7 @@ import yaml
 
 EXIT_CONFIG = 2
 RCLError = rclpy_implementation.RCLError  # what rcl raises for arguments it refuses
-SPIN_SLICE = 0.1  # [s] wall: the longest the executor waits before Python's signal handlers run
+SPIN_SLICE = 0.02  # [s] wall: the longest the executor waits before Python's signal handlers run
 DRAIN = 0.01  # [s] wall: a stop goes on once the executor has waited this long for nothing
 DRAIN_LIMIT = 1.0  # [s] wall: or once it has taken what came for this long
 

@@ -59,12 +59,14 @@ from omp_ros.private import PrivateNode
 from omp_ros.processes import (
     executable, GRACE, ManagedProcess, node_env, reserve_domain_id, stop_together)
 from rcl_interfaces.srv import GetParameters
+from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 
+InvalidHandle = rclpy_implementation.InvalidHandle  # what rclpy raises for a destroyed entity
 END_WAIT = 5.0  # [s] wall: how long the end waits for the last period's frame and answer
 HEARTBEAT_DEPTH = 1000  # [messages] the supervisor's queue of each node's output (1 s at 1 ms)
 MASTER = 'backstepping_master'  # a lifecycle node: the run activates it, and deactivates it
@@ -287,6 +289,8 @@ class GraphRun:
             self.wall0 = time.monotonic()
         self.ros = PrivateNode(f'omp_launch_{os.getpid()}', self.domain)
         self.node, self.executor = self.ros.node, self.ros.executor
+        # triggered as a process exits: the spin waiting then wakes, and looks at once
+        self._exited = self.node.create_guard_condition(lambda: None)
         self._clients = {}  # service name -> this run's client of it (GraphRun.client)
         self.clock_ns = 0
         self.clock_wall: float | None = None  # [s] wall: when the latest /clock came
@@ -443,10 +447,17 @@ class GraphRun:
     def _spawn(self, name: str, argv: list[str], env: dict, nodes: list[str]) -> None:
         """Start the process ``name`` running ``nodes``."""
         log = self.log_dir / f'{name}.log' if self.log_dir else None
-        self.processes[name] = process = ManagedProcess(name, argv, env, log)
+        self.processes[name] = process = ManagedProcess(name, argv, env, log, self._wake)
         for node in nodes:
             self.process_of[node] = process
             self._event(node, 'spawn')
+
+    def _wake(self) -> None:
+        """Wake the spin (a process exited: check_processes or the stop sees it at once)."""
+        try:
+            self._exited.trigger()
+        except InvalidHandle:
+            pass  # the run is closed: nothing spins any more
 
     def activate_master(self, timeout: float) -> None:
         """

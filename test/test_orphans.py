@@ -3,10 +3,10 @@ No node process outlives the launcher that started it, however the launcher ends
 
 A managed process (omp_ros.processes) gets SIGTERM once its parent is gone (PR_SET_PDEATHSIG,
 asked for by ``die_with_parent`` first thing), even a parent killed with SIGKILL, and one whose
-parent went before it asked ends at once. omp-launch killed mid-run (the separate processes, a
-side of a graph across machines) leaves no process of its own running, the plant included;
-SIGTERM and SIGHUP stop it as Ctrl-C does (the nodes stopped, the run folder written), with the
-status of a process that signal ended.
+parent went before it asked ends at once; its exit is told at once (``on_exit``). omp-launch
+killed mid-run (the separate processes, a side of a graph across machines) leaves no process
+of its own running, the plant included; SIGTERM and SIGHUP stop it as Ctrl-C does (the nodes
+stopped, the run folder written), with the status of a process that signal ended.
 """
 
 from __future__ import annotations
@@ -17,11 +17,12 @@ from pathlib import Path
 import signal
 import subprocess
 import sys
+import threading
 import time
 import uuid
 
 from helpers import EXPERIMENT, PAPER, REPO
-from omp_ros.processes import reserve_domain_id
+from omp_ros.processes import ManagedProcess, reserve_domain_id
 import pytest
 
 MARKER = 'OMP_TEST_ORPHANS'  # a variable of this test's launcher's environment, its nodes'
@@ -102,6 +103,20 @@ def test_a_managed_process_ends_once_its_parent_is_killed(tmp_path, before):
     finally:
         end_all([parent], marker)
     assert asked.exists() != bool(before)  # a child whose parent had gone went no further
+
+
+def test_a_managed_processs_exit_is_told_at_once_with_its_status():
+    """on_exit comes once the process has exited: its status is there to read."""
+    told = threading.Event()
+    codes = []
+    process = ManagedProcess(
+        'sleeper', [sys.executable, '-c', 'import time; time.sleep(600)'], dict(os.environ),
+        on_exit=lambda: (codes.append(process.proc.poll()), told.set()))
+    assert not told.wait(0.5)
+    process.proc.send_signal(signal.SIGKILL)
+    assert told.wait(30.0)
+    assert codes == [-signal.SIGKILL]
+    assert process.stop() == -signal.SIGKILL
 
 
 def launcher(marker: str, *args: str, out: Path) -> subprocess.Popen:
