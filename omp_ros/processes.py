@@ -11,15 +11,21 @@ process of it this package's Fast DDS profile (omp_ros/fastdds.xml: participants
 announce themselves often while a graph starts), ``executable`` finds a console script
 of this package, and ``ManagedProcess`` runs one, collecting its output and stopping it with
 SIGINT, then SIGTERM and SIGKILL after a grace time; ``stop_together`` stops several so at once.
+A managed process never outlives the process that started it, however that one ends (SIGKILL
+included): the kernel sends it SIGTERM then (PR_SET_PDEATHSIG, which ``die_with_parent``, first
+thing in a node's process, asks for), its own stop as on a launcher's stop. Its end is told at
+once (a pidfd), to whoever asked (``on_exit``).
 ``exit_now`` ends a process of the graph (a node's, the launcher's) once it has stopped.
 """
 
 from __future__ import annotations
 
 import atexit
+import ctypes
 import itertools
 import os
 from pathlib import Path
+import select
 import shutil
 import signal
 import socket
@@ -30,6 +36,10 @@ import time
 
 DOMAIN_PORT_BASE = 22100  # a TCP port on loopback held per ROS_DOMAIN_ID in use
 GRACE = 5.0  # [s] wall time between SIGINT, SIGTERM and SIGKILL
+PR_SET_PDEATHSIG = 1  # prctl(2): the signal a process gets when the thread that forked it ends
+ORPHANED = signal.SIGTERM  # what a managed process gets once its parent is gone
+_prctl = ctypes.CDLL(None, use_errno=True).prctl
+PARENT_VARIABLE = 'OMP_PARENT_PID'  # the environment's word to a managed process: its parent
 
 
 _reservations = itertools.count()
@@ -122,17 +132,42 @@ def executable(name: str) -> str:
     raise FileNotFoundError(f'executable {name} not found (is omp_backstepping installed?)')
 
 
-class ManagedProcess:
-    """A child process whose output is collected on a thread (and written to a log file)."""
+def die_with_parent() -> None:
+    """
+    Have this process, if a managed one, get ORPHANED once the process that started it is gone.
 
-    def __init__(self, name: str, argv: list[str], env: dict, log: Path | None = None):
+    A node's process calls it first thing. The parent (PARENT_VARIABLE; removed here, so that
+    a process this one starts is not taken for one of the parent's) is the kernel's: the
+    signal comes when the thread that started this process ends (so the processes of a run
+    are started from the main thread). A parent gone before this is seen as a parent other
+    than the one named: this process ends at once, as the signal would have ended it.
+    """
+    parent = os.environ.pop(PARENT_VARIABLE, None)
+    if parent is None:
+        return
+    _prctl(PR_SET_PDEATHSIG, int(ORPHANED), 0, 0, 0)
+    if os.getppid() != int(parent):
+        os.kill(os.getpid(), ORPHANED)
+
+
+class ManagedProcess:
+    """
+    A child process whose output is collected on a thread (and written to a log file).
+
+    ``on_exit``, if given, is called (on that thread) as soon as the process has exited.
+    """
+
+    def __init__(self, name: str, argv: list[str], env: dict, log: Path | None = None,
+                 on_exit=None):
         self.name, self.argv = name, argv
         self.lines: list[str] = []
         self._lock = threading.Lock()
         self._log = open(log, 'w', encoding='utf-8') if log else None
+        self._on_exit = on_exit
         self.proc = subprocess.Popen(
-            argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-            stdin=subprocess.DEVNULL)
+            argv, env={**env, PARENT_VARIABLE: str(os.getpid())}, stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT, text=True, stdin=subprocess.DEVNULL)
+        self._exited = os.pidfd_open(self.proc.pid)  # readable once the process has exited
         self._reader = threading.Thread(target=self._read, name=f'out-{name}', daemon=True)
         self._reader.start()
         self.stopped_by_us = False
@@ -144,6 +179,10 @@ class ManagedProcess:
             if self._log:
                 self._log.write(line)
                 self._log.flush()
+        select.select([self._exited], [], [])  # its output ends as it exits: the exit itself
+        os.close(self._exited)
+        if self._on_exit is not None:
+            self._on_exit()
 
     @property
     def returncode(self) -> int | None:
