@@ -20,6 +20,7 @@ ends them) and die of SIGTERM.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import ctypes.util
 import multiprocessing
@@ -36,6 +37,7 @@ from omp_control.registry import MissingExtra
 CONNECT_TIMEOUT = 30.0  # [s] wall: how long a scheduler's address is tried
 PARENT_POLL = 0.5  # [s] wall: how often a worker without a parent-death signal looks for it
 PR_SET_PDEATHSIG = 1  # prctl(2): the signal a process gets when its parent thread ends
+HELD = {signal.SIGINT, signal.SIGTERM}  # held from a worker's fork to its worker_start
 
 
 def run_map(fn: Callable, work: Iterable, jobs: int = 1,
@@ -45,14 +47,30 @@ def run_map(fn: Callable, work: Iterable, jobs: int = 1,
     if cluster:
         yield from _dask(fn, work, jobs, cluster)
         return
-    pool = multiprocessing.get_context().Pool(
-        max(1, jobs), initializer=worker_start, initargs=(os.getpid(),))
+    with held_signals():
+        pool = multiprocessing.get_context().Pool(
+            max(1, jobs), initializer=worker_start, initargs=(os.getpid(),))
     try:
         yield from pool.imap(fn, work, chunksize=1)
         pool.close()
     finally:
         pool.terminate()  # at once: nothing runs on for results nobody will read
         pool.join()
+
+
+@contextlib.contextmanager
+def held_signals():
+    """
+    Hold SIGINT and SIGTERM in the command while it forks its workers (see above).
+
+    One that comes meanwhile reaches the command as it leaves the block, once the worker is
+    its; the workers are forked holding them, until worker_start.
+    """
+    held = signal.pthread_sigmask(signal.SIG_BLOCK, HELD)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
 
 
 def worker_start(parent: int) -> None:
@@ -63,6 +81,7 @@ def worker_start(parent: int) -> None:
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the command's handler, inherited
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, HELD)  # forked held: one that came is had now
     if not _parent_death_signal():
         threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
     if os.getppid() != parent:  # the parent was gone before the signal was set

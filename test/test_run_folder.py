@@ -117,6 +117,33 @@ def env() -> dict:
         [str(REPO), *filter(None, [os.environ.get('PYTHONPATH')])])}
 
 
+EARLY_SIGTERM = """
+import os, signal, sys
+from omp_cli.api.command import command
+from omp_cli.api.run_folder import FigureWorker
+from omp_studies import engine
+start = engine.worker_start
+def early(parent):  # SIGTERM to the worker before it has its own handlers: the command's
+    os.kill(os.getpid(), signal.SIGTERM)
+    start(parent)
+engine.worker_start = early
+def body():
+    worker = FigureWorker()
+    worker._process.join()
+    print(worker._process.exitcode)
+    return 0
+sys.exit(command('early', body))
+"""
+
+
+def test_a_worker_signalled_before_it_has_its_own_handlers_dies_of_it_quietly(tmp_path):
+    """The worker holds SIGTERM from its fork to worker_start: not the command's handler."""
+    proc = subprocess.run([sys.executable, '-c', EARLY_SIGTERM], env=env(), cwd=tmp_path,
+                          capture_output=True, text=True, timeout=WAIT)
+    assert (proc.returncode, proc.stdout) == (0, f'{-signal.SIGTERM}\n'), proc.stderr
+    assert 'Traceback' not in proc.stderr, proc.stderr
+
+
 @pytest.mark.parametrize('how', [signal.SIGINT, signal.SIGTERM, signal.SIGKILL])
 def test_omp_sim_ended_while_its_worker_runs_leaves_nothing(tmp_path, how):
     proc = subprocess.Popen(

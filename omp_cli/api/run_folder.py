@@ -141,10 +141,12 @@ class FigureWorker:
 
     def __init__(self):
         import multiprocessing  # only for figures
+        from omp_studies.engine import held_signals
         self._connection, theirs = multiprocessing.Pipe()
         self._process = multiprocessing.Process(
             target=_serve_figures, args=(os.getpid(), theirs), name='omp-figures', daemon=True)
-        self._process.start()
+        with held_signals():  # Ctrl-C meanwhile: once the worker is multiprocessing's to end
+            self._process.start()
         theirs.close()
 
     def draw(self, cols: dict, velocity, out_dir: Path, params: dict,
@@ -171,7 +173,7 @@ class FigureWorker:
     def stop(self) -> None:
         """End the worker at once (drawing or not) and wait until it is gone."""
         if self._process.is_alive():
-            self._process.kill()  # not SIGTERM: a worker just forked has the command's handler
+            self._process.kill()  # at once, whatever it is doing
         self._process.join()
         self._connection.close()
 
