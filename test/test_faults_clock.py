@@ -14,6 +14,7 @@ from helpers import EXPERIMENT, in_process, PAPER, RealtimeMaster, wait_until
 from omp_control.config import load_config, write_parameters
 from omp_control.master import BacksteppingMaster
 from omp_control.servo import ServoParams, WheelServo
+from omp_nodes.wheel_servo import WATCHDOG_PERIOD
 from omp_ros import qos, topics
 from omp_ros.msgs import joint_state, stamp_ns, to_stamp, vector3_stamped
 import pytest
@@ -24,11 +25,29 @@ from sensor_msgs.msg import JointState
 
 S = 1_000_000_000  # [ns] a second
 T = 75_000_000  # [ns] the experiment's period
+TICK = round(WATCHDOG_PERIOD * 1e9)  # [ns] the servo's realtime watchdog timer
+RESEND = 0.1  # [s] wall: how often a /clock not yet answered is sent again
 CFG = load_config([PAPER, EXPERIMENT])
 
 
 def wheels(stamp, **fields):
     return joint_state(stamp, topics.WHEEL_NAMES, **fields)
+
+
+def clock_until(pub, t: int, answered, timeout: float, what: str) -> None:
+    """
+    Publish /clock at t [ns] again every RESEND until ``answered()``.
+
+    The nodes take /clock best effort (rclpy's time source): one message may be lost, and a
+    jump sent once may never be seen. Sent again, the same time is no jump again.
+    """
+    deadline = time.monotonic() + timeout
+    while not answered():
+        assert time.monotonic() < deadline, f'timed out after {timeout} s waiting for {what}'
+        pub.publish(Clock(clock=to_stamp(t)))
+        end = time.monotonic() + RESEND
+        while time.monotonic() < end and not answered():
+            time.sleep(0.01)
 
 
 def test_a_restarted_servo_applies_0_v_and_takes_commands_of_the_new_time():
@@ -100,16 +119,18 @@ def test_a_servo_on_a_jumping_clock_stops_and_follows_the_new_time(
     drive(t0, 4.0)
     t1 = t0 + jump
     n = len(volts)
-    clock.publish(Clock(clock=to_stamp(t1)))
-    wait_until(lambda: any(stamp_ns(v.header.stamp) == t1 for v in volts[n:]), 10, 'the jump')
+    clock_until(clock, t1, lambda: any(stamp_ns(v.header.stamp) == t1 for v in volts[n:]), 10,
+                'the jump')
     assert [v.effort[0] for v in volts[n:] if stamp_ns(v.header.stamp) == t1] == [0.0]
     cmd.publish(wheels(t0 + T, effort=[6.0, 0.0, 0.0]))  # of the old time: never applied
     drive(t1 + T, 2.0)  # the new time's command is followed
     assert all(v.effort[0] != 6.0 for v in volts)
     n = len(volts)
-    for k in range(2, 12):  # the new time goes on, no command comes: the watchdog cuts
-        clock.publish(Clock(clock=to_stamp(t1 + k * T)))
-        time.sleep(0.03)
+    # the new time goes on, no command comes: the watchdog cuts. A /clock each timer tick: one
+    # lost (best effort) delays the cut by a tick, not by a period
+    for t in range(t1 + 2 * T, t1 + 12 * T, TICK):
+        clock.publish(Clock(clock=to_stamp(t)))
+        time.sleep(0.01)
     wait_until(lambda: any(v.effort[0] == 0.0 for v in volts[n:]), 10, "the watchdog's 0 V")
     cut = min(stamp_ns(v.header.stamp) for v in volts[n:] if v.effort[0] == 0.0)
     assert cut - (t1 + T) <= 5 * T
@@ -124,13 +145,13 @@ def test_a_master_on_a_clock_gone_back_says_so_and_commands_on_the_new_time(
     master.period(t0)
     assert any(e != 0.0 for e in cmds[-1].effort)  # driving
     t1 = 4 * S  # the replay restarted
-    master.clock.publish(Clock(clock=to_stamp(t1)))
 
     def said():  # the master's word on its commands (a stale input may come before the jump)
         return [d.status[0] for d in diags
                 if d.status[0].name == 'backstepping_master: commands']
 
-    wait_until(lambda: any('clock' in d.message for d in said()), 10, 'the jump on /diagnostics')
+    clock_until(master.clock, t1, lambda: any('clock' in d.message for d in said()), 10,
+                'the jump on /diagnostics')
     jump = next(d for d in said() if 'clock' in d.message)
     assert jump.level == DiagnosticStatus.WARN
     assert jump.message == 'stopped: clock jumped back 16.000 s, started over'
