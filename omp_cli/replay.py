@@ -2,7 +2,7 @@
 ``omp-replay BAG``: republish a recorded bag with its types, QoS and timing.
 
     omp-replay BAG [--rate R] [--start S] [--duration D] [--topics T ...] [--loop] [--clock]
-                   [--delay S]
+                   [--subscribers N] [--delay S]
     omp-replay BAG --through NODE [--config FILE ...] [--set NAME:=VALUE ...]
 
 Every message goes out once, in log-time order, with its recorded bytes, on a publisher of
@@ -10,9 +10,12 @@ its recorded type and QoS (``offered_qos_profiles``, as rosbag2 plays), at its r
 scaled by 1/R from the start of the replay (``--rate 0``: as fast as possible). ``--start``
 and ``--duration`` [s, from the bag's start] cut a window; ``--topics`` picks topics;
 ``--clock`` publishes /clock from the recorded times (and not the recorded /clock), so that
-nodes with use_sim_time run against the bag. Of a damaged bag only the messages that can be
-trusted are replayed (a chunk failing its CRC is left out whole), and the command says what
-is damaged and what was lost, a warning line each. Ctrl-C stops it cleanly.
+nodes with use_sim_time run against the bag. ``--subscribers N`` waits, before playing, until
+every topic it publishes (/clock included) has matched N subscribers, so that none misses the
+first messages while it discovers the publishers; ``--delay`` waits a fixed time after that.
+Of a damaged bag only the messages that can be trusted are replayed (a chunk failing its CRC
+is left out whole), and the command says what is damaged and what was lost, a warning line
+each. Ctrl-C stops it cleanly.
 Bad input (a missing path, a file that is not MCAP, a topic not in the bag): one error
 line, exit status 2.
 
@@ -52,6 +55,9 @@ def parser() -> Parser:
     parser.add_argument(
         '--clock', action='store_true', help='publish /clock from the recorded time')
     parser.add_argument(
+        '--subscribers', type=int, default=0, metavar='N',
+        help='wait until every topic played has matched N subscribers before playing')
+    parser.add_argument(
         '--delay', type=non_negative, default=0.5, metavar='S',
         help='wall seconds to wait before playing, for subscribers to discover the publishers')
     parser.add_argument(
@@ -73,6 +79,8 @@ def main(argv: list[str] | None = None) -> int:
         options.error('--config and --set go with --through')
     if args.duration is not None and args.duration <= 0:
         options.error(f'argument --duration: must be > 0, got {args.duration:g}')
+    if args.subscribers < 0:
+        options.error(f'argument --subscribers: must be >= 0, got {args.subscribers}')
     return command('omp-replay', lambda: _replay(args))
 
 
@@ -90,7 +98,8 @@ def _replay(args) -> int:
         raise ConfigError('--start', f'{args.start:g} s is past the end: the bag spans '
                                      f'{span:.3f} s')
     warn_of('omp-replay', reader)
-    stats = replay(messages, channels, names, args.rate, args.loop, args.clock, args.delay)
+    stats = replay(messages, channels, names, args.rate, args.loop, args.clock, args.delay,
+                   args.subscribers)
     rate = f', {stats.rate:.0f} messages/s' if stats.elapsed > 0 else ''
     print(f'omp-replay: published {stats.published} messages in {stats.elapsed:.3f} s{rate}',
           file=sys.stderr)

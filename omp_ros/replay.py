@@ -5,7 +5,10 @@ Republishing a bag's messages with their recorded types, QoS and timing (``omp-r
 publisher of its recorded type and QoS (``offered_qos_profiles``, as rosbag2 plays), at its
 recorded time scaled by 1/rate from the start of the replay (rate 0: as fast as possible),
 and /clock from the recorded times if asked, so that nodes with use_sim_time run against the
-bag. ``replay`` does it as a program does: rclpy up, Ctrl-C stopping it cleanly.
+bag. ``replay`` does it as a program does: rclpy up, Ctrl-C stopping it cleanly. Before it
+plays it can wait until every topic it publishes has matched a number of subscribers (a
+subscriber that has not discovered the publisher yet misses the first messages, however long
+a fixed delay is on a busy machine).
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 
 LAST_MESSAGES_WAIT = 5.0  # [s] wall: at most this long for the subscribers to have all
+MATCH_POLL = 0.01  # [s] wall: how often the matched subscribers are counted before playing
 # [messages] a publisher's history: a subscriber that falls behind loses nothing (the depth is
 # the publisher's own, not a QoS its subscribers must match)
 REPLAY_DEPTH = 1000
@@ -85,6 +89,12 @@ class Replayer(Node):
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, 10) if clock else None
         self.published = 0
 
+    def wait_for_subscribers(self, count: int) -> None:
+        """Return once every publisher (/clock's included) has matched ``count`` subscribers."""
+        pubs = [*self.pubs.values(), *([self.clock_pub] if self.clock_pub is not None else [])]
+        while any(pub.get_subscription_count() < count for pub in pubs):
+            time.sleep(MATCH_POLL)
+
     def play(self, messages: list[BagMessage], rate: float) -> None:
         """Publish on schedule: message i at wall0 + (t_i - t_0) / rate."""
         if not messages:
@@ -115,16 +125,18 @@ class ReplayStats:
 
 
 def replay(messages: list[BagMessage], channels: dict, topic_names: list[str], rate: float,
-           loop: bool, clock: bool, delay: float) -> ReplayStats:
+           loop: bool, clock: bool, delay: float, subscribers: int = 0) -> ReplayStats:
     """
     Publish ``messages`` (again and again if ``loop``) until done or Ctrl-C.
 
-    It waits ``delay`` [s] of wall time first, for subscribers to discover the publishers.
+    It waits first until every topic has matched ``subscribers`` subscribers, then ``delay``
+    [s] of wall time, for subscribers to discover the publishers.
     """
     started = None
     with interruptible(['--ros-args']):
         node = Replayer(channels, topic_names, clock)
         try:
+            node.wait_for_subscribers(subscribers)
             time.sleep(delay)
             started = time.monotonic()
             while True:

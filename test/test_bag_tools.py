@@ -110,8 +110,9 @@ def test_replay_into_another_process_every_message_once_in_order(run_dir, probe,
     wanted = [topics.COMMANDS, topics.E_P]
     got = {t: collect_raw(probe, channels, t) for t in wanted}
     t0 = time.monotonic()
-    proc = replay(  # a 4 s delay: the probe's discovery on a busy machine
-        run_dir / 'bag', '--topics', *wanted, '--rate', '2', '--delay', '4', domain=domain)
+    proc = replay(  # from the probe's match on: its discovery may take long on a busy machine
+        run_dir / 'bag', '--topics', *wanted, '--rate', '2', '--subscribers', '1', '--delay',
+        '0', domain=domain)
     wall = time.monotonic() - t0
     assert proc.returncode == 0, proc.stderr
     recorded = {t: [m.data for m in reader.messages([t])] for t in wanted}
@@ -122,14 +123,36 @@ def test_replay_into_another_process_every_message_once_in_order(run_dir, probe,
         max(m.log_time for m in reader.messages(wanted))
         - min(m.log_time for m in reader.messages(wanted))
     ) * 1e-9
-    assert wall >= 4 + span / 2 * 0.9  # paced at rate 2
+    assert wall >= span / 2 * 0.9  # paced at rate 2
+
+
+def test_replay_waits_for_a_late_subscriber_and_sends_it_every_message(run_dir, probe, domain):
+    reader = BagReader(run_dir / 'bag')
+    recorded = [m.data for m in reader.messages([topics.COMMANDS])]
+    proc = subprocess.Popen(
+        [executable('omp-replay'), str(run_dir / 'bag'), '--topics', topics.COMMANDS, '--rate',
+         '0', '--subscribers', '1', '--delay', '0'], env=node_env(domain),
+        stderr=subprocess.PIPE, text=True)
+    try:
+        wait_until(lambda: probe.node.get_publishers_info_by_topic(topics.COMMANDS), 60,
+                   "the replay's publisher")
+        got = collect_raw(probe, reader.channels(), topics.COMMANDS)  # after it is up
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, err
+    wait_until(lambda: len(got) >= len(recorded), 10, 'every message')
+    assert got == recorded  # from the first: it waited for the subscriber's match
 
 
 def test_replay_with_clock_publishes_the_recorded_time(run_dir, probe, domain):
     clock = probe.collect(Clock, '/clock', 10)
+    collect_raw(probe, BagReader(run_dir / 'bag').channels(), topics.E_P)  # a subscriber each
     proc = replay(
-        run_dir / 'bag', '--topics', topics.E_P, '--clock', '--rate', '4', '--delay', '4',
-        domain=domain)
+        run_dir / 'bag', '--topics', topics.E_P, '--clock', '--rate', '4', '--subscribers', '1',
+        '--delay', '0', domain=domain)
     assert proc.returncode == 0, proc.stderr
     wait_until(lambda: clock, 5, '/clock')
     stamps = [c.clock.sec * 10**9 + c.clock.nanosec for c in clock]
@@ -184,8 +207,8 @@ def test_replay_of_a_corrupted_bag_sends_only_what_can_be_trusted(
     assert all(len(trusted[t]) < len(whole[t]) for t in wanted)  # the chunk held both
     channels = damaged.channels()
     got = {t: collect_raw(probe, channels, t) for t in wanted}
-    proc = replay(corrupted / 'bag', '--topics', *wanted, '--rate', '4', '--delay', '2',
-                  domain=domain)
+    proc = replay(corrupted / 'bag', '--topics', *wanted, '--rate', '4', '--subscribers', '1',
+                  '--delay', '0', domain=domain)
     assert proc.returncode == 0 and 'omp-replay: warning: ' in proc.stderr
     assert any(s in proc.stderr for s in DAMAGED_CHUNK) and 'missing ' in proc.stderr
     wait_until(lambda: len(got[topics.COMMANDS]) >= len(trusted[topics.COMMANDS]), 10,
@@ -206,7 +229,7 @@ def test_plot_and_through_of_a_corrupted_bag_say_so_and_go_on(corrupted, tmp_pat
 
 @pytest.mark.parametrize('args, says', [
     (['--topics', '/no/such/topic'], 'topic /no/such/topic is not in the bag'),
-    (['--rate', '-1'], '--rate')])
+    (['--rate', '-1'], '--rate'), (['--subscribers', '-1'], '--subscribers')])
 def test_replay_bad_input(run_dir, domain, args, says):
     proc = replay(run_dir / 'bag', *args, domain=domain)
     assert (
@@ -300,13 +323,14 @@ def test_through_bad_node(run_dir, domain):
     assert proc.returncode == 2 and "--through: no node 'lidar'" in proc.stderr
 
 
-def test_replay_stops_cleanly_on_ctrl_c(run_dir, domain):
+def test_replay_stops_cleanly_on_ctrl_c(run_dir, probe, domain):
     import signal
 
+    got = collect_raw(probe, BagReader(run_dir / 'bag').channels(), topics.COMMANDS)
     proc = subprocess.Popen(
         [executable('omp-replay'), str(run_dir / 'bag'), '--loop', '--delay', '0'],
         env=node_env(domain), stderr=subprocess.PIPE, text=True)
-    time.sleep(3.0)  # playing, looping
+    wait_until(lambda: got, 60, 'the replay playing')  # its start-up may take seconds; looping
     proc.send_signal(signal.SIGINT)
     assert proc.wait(timeout=10) == 0
     assert 'published' in proc.stderr.read()
