@@ -155,15 +155,17 @@ class FigureWorker:
 
     def __init__(self, shares: tuple[tuple[str, ...] | None, ...] = (None,)):
         import multiprocessing  # only for figures
+        from omp_studies.engine import held_signals
         self._shares, self._workers = shares, []  # (our end of its pipe, the process) each
-        for i, _ in enumerate(shares):
-            ours, theirs = multiprocessing.Pipe()
-            process = multiprocessing.Process(
-                target=_serve_figures, args=(os.getpid(), theirs), name=f'omp-figures-{i}',
-                daemon=True)
-            process.start()
-            theirs.close()
-            self._workers.append((ours, process))
+        with held_signals():  # Ctrl-C meanwhile: once the workers are multiprocessing's to end
+            for i, _ in enumerate(shares):
+                ours, theirs = multiprocessing.Pipe()
+                process = multiprocessing.Process(
+                    target=_serve_figures, args=(os.getpid(), theirs), name=f'omp-figures-{i}',
+                    daemon=True)
+                process.start()
+                theirs.close()
+                self._workers.append((ours, process))
 
     def draw(self, cols: dict, velocity, out_dir: Path, params: dict,
              lowpass: float | None) -> Callable[[], None]:
@@ -192,7 +194,7 @@ class FigureWorker:
         """End the workers at once (drawing or not) and wait until they are gone."""
         for connection, process in self._workers:
             if process.is_alive():
-                process.kill()  # not SIGTERM: a worker just forked has the command's handler
+                process.kill()  # at once, whatever it is doing
             process.join()
             connection.close()
 
