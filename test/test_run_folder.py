@@ -165,8 +165,9 @@ def early(parent):  # SIGTERM to the worker before it has its own handlers: the 
 engine.worker_start = early
 def body():
     worker = FigureWorker()
-    worker._process.join()
-    print(worker._process.exitcode)
+    for _, process in worker._workers:
+        process.join()
+        print(process.exitcode)
     return 0
 sys.exit(command('early', body))
 """
