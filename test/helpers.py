@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from contextlib import contextmanager, redirect_stderr, redirect_stdout
 import io
+import json
 import math
 from pathlib import Path
 import threading
@@ -30,6 +31,7 @@ import rclpy
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
+from std_srvs.srv import Trigger
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / 'config' / 'paper_circle.yaml'
@@ -78,6 +80,28 @@ class Probe(PrivateNode):
         wait_until(
             lambda: publisher.get_subscription_count() >= count, timeout, f'{count} subscriber(s)')
 
+    def wait_matched_by(self, node: str, subscribed: tuple[str, ...],
+                        timeout: float = 20.0) -> None:
+        """
+        Wait until ``node``'s subscriptions to ``subscribed`` have each matched a publisher.
+
+        DDS matches each end by itself: a publisher here that sees the node's subscription may
+        not be seen by it yet, and what it sends meanwhile (best effort: the /clock) is lost.
+        Asked of the node's ``~/matched_links``.
+        """
+        client = self.node.create_client(Trigger, f'/{node}/matched_links')
+
+        def matched() -> bool:
+            if not client.service_is_ready():
+                return False
+            future = client.call_async(Trigger.Request())
+            wait_until(future.done, timeout, f"{node}'s matched links")
+            have = {topic: n for kind, topic, n in json.loads(future.result().message)
+                    if kind == 'sub'}
+            return all(have.get(topic, 0) >= 1 for topic in subscribed)
+
+        wait_until(matched, timeout, f'{node} matched to {", ".join(subscribed)}')
+
     def exchange(
             self, publisher, msg, box: list, answered, timeout: float = 15.0, every: float = 0.2):
         """Publish ``msg`` every ``every`` s until ``answered(box)`` (outputs lag discovery)."""
@@ -117,6 +141,8 @@ class RealtimeMaster:
             probe.publisher(JointState, topics.wheel_speed(i), qos.RELIABLE) for i in (1, 2, 3)]
         for p in (self.clock, self.line, self.heading, *self.speed):
             probe.wait_for_subscribers(p)
+        probe.wait_matched_by('backstepping_master', tuple(p.topic_name for p in (
+            self.clock, self.line, self.heading, *self.speed)))
 
     def period(self, t: int, timeout: float = 15.0) -> None:
         """Send every input of the period t [ns] again until the master commands on it."""

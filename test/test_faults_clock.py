@@ -104,6 +104,8 @@ def test_a_servo_on_a_jumping_clock_stops_and_follows_the_new_time(
     cmd = probe.publisher(JointState, topics.COMMANDS, qos.RELIABLE)
     for p in (clock, enc, cmd):
         probe.wait_for_subscribers(p)
+    # the first /clock it takes must be t0's: a later one would be its clock's start, no jump
+    probe.wait_matched_by('wheel_servo', (topics.CLOCK, topics.ENCODERS, topics.COMMANDS))
 
     def drive(t, volt):
         """Send the clock, a reading and a command at t until the servo applies ``volt``."""
