@@ -20,6 +20,8 @@ from omp_sim.trajectory import Trajectory
 from omp_studies.engine import run_map
 import pytest
 
+pytestmark = pytest.mark.forks  # the studies' pools fork (omp_studies.engine.run_map)
+
 CFG = load_config([PAPER, EXPERIMENT])
 PARAMS = AlongTrackParams(q=CFG.params['master.along_track_q'],
                           R=CFG.params['master.along_track_heading_std']**2,

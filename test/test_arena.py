@@ -19,6 +19,8 @@ from omp_sim.metrics import LATE_FROM
 from omp_studies import arena
 import pytest
 
+pytestmark = pytest.mark.forks  # omp-compare's pool forks
+
 FILES = [PAPER, EXPERIMENT]
 BASE = load_config(FILES).params
 

@@ -20,6 +20,8 @@ from omp_sim.trajectory import CSV_COLUMNS
 import pytest
 import yaml
 
+pytestmark = pytest.mark.forks  # omp-sim's figure worker forks
+
 SUMMARY_KEYS = {
     'convergence_time_s',
     'steady_wheel_speeds_rad_s',

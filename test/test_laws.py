@@ -26,6 +26,9 @@ from omp_studies import arena, tuning
 import pytest
 from rclpy.parameter import Parameter
 
+# the studies' pools fork; the master node built in this process last starts DDS threads
+pytestmark = pytest.mark.forks(then_dds=True)
+
 BASE = load_config(PAPER).params
 CFG = config_from_parameters(BASE)
 STATES = [((0.31, 0.02, 1.7), (0.001, 0.012, 0.05)), ((-0.2, 0.25, 3.9), (-0.01, 0.0, -0.02))]
@@ -273,16 +276,6 @@ def test_a_law_of_ones_own_has_its_parameters_checked_like_the_tables(my_law, sh
     assert err.value.field == 'controller.my_share' and what in str(err.value)
 
 
-def test_the_master_node_declares_a_chosen_laws_own_parameters(my_law, tmp_path, domain):
-    over = {'controller.law': 'mine', 'controller.my_share': 0.5}
-    with in_process(MasterNode, tmp_path, domain, over) as (node, _):
-        assert node.get_parameter('controller.my_share').value == 0.5
-        described = node.describe_parameter('controller.my_share')
-        assert '[1]' in described.description and described.floating_point_range
-        refused = node.set_parameters([Parameter('controller.my_share', value=2.0)])
-        assert not refused[0].successful
-
-
 def test_a_law_of_ones_own_is_tuned_and_compared_like_the_others(my_law, tmp_path):
     """Its parameters stay in the file while another law runs: compared beside backstepping."""
     mine = tmp_path / 'mine.yaml'
@@ -293,3 +286,13 @@ def test_a_law_of_ones_own_is_tuned_and_compared_like_the_others(my_law, tmp_pat
     rows, _ = arena.compare(files, ['mine', 'backstepping'], ['circle'], duration=3.0)
     assert [r['law'] for r in rows] == ['mine', 'backstepping']
     assert rows[0]['iae_x'] != rows[1]['iae_x']
+
+
+def test_the_master_node_declares_a_chosen_laws_own_parameters(my_law, tmp_path, domain):
+    over = {'controller.law': 'mine', 'controller.my_share': 0.5}
+    with in_process(MasterNode, tmp_path, domain, over) as (node, _):
+        assert node.get_parameter('controller.my_share').value == 0.5
+        described = node.describe_parameter('controller.my_share')
+        assert '[1]' in described.description and described.floating_point_range
+        refused = node.set_parameters([Parameter('controller.my_share', value=2.0)])
+        assert not refused[0].successful

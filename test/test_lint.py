@@ -11,6 +11,8 @@ from ament_pep257.main import main as pep257_main
 from helpers import REPO
 import pytest
 
+pytestmark = pytest.mark.forks  # flake8's jobs fork
+
 SOURCES = [
     str(REPO / name)
     for name in (

@@ -19,6 +19,8 @@ from omp_sim.metrics import (
 from omp_sim.trajectory import Trajectory
 import pytest
 
+pytestmark = pytest.mark.forks  # omp-sim's figure worker forks
+
 PERIOD = 0.075  # [s] the master's
 
 

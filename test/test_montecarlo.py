@@ -20,6 +20,8 @@ from omp_studies import montecarlo as mc
 import pytest
 import yaml
 
+pytestmark = pytest.mark.forks  # omp-montecarlo's pool forks
+
 BASE = load_config(PAPER).params
 
 

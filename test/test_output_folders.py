@@ -20,6 +20,8 @@ from omp_cli.api import command
 from omp_control.errors import ConfigError
 import pytest
 
+pytestmark = pytest.mark.forks  # omp-montecarlo's pool forks
+
 CLAIM_ELSEWHERE = """
 import sys
 from pathlib import Path

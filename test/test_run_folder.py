@@ -22,6 +22,8 @@ from omp_cli.api.run_folder import FigureWorker, summary_of, write_run
 import psutil
 import pytest
 
+pytestmark = pytest.mark.forks  # the figure worker forks
+
 WAIT = 60.0  # [s] wall: the longest a check waits for a process to appear or to end
 RUN_FILES = {'trajectory.csv', 'params.yaml', 'summary.json'}
 

@@ -22,6 +22,8 @@ from omp_sim.components import simulate_components
 from omp_sim.metrics import failure, stop_events, trajectory_summary
 import pytest
 
+pytestmark = pytest.mark.forks  # omp-sim's figure worker forks
+
 CFG = load_config([PAPER, EXPERIMENT])  # 75 ms, 12 V
 REST_SPEED, REST_RATE = CFG.params['master.rest_speed'], CFG.params['master.rest_rate']
 PAPER_SPEED = 0.0127  # [m/s] v_R (Table 1)

@@ -15,6 +15,8 @@ from omp_control.laws import BUILT_IN, tunable
 from omp_studies import arena, tuning
 import pytest
 
+pytestmark = pytest.mark.forks  # omp-tune's pool forks
+
 FILES = [PAPER, EXPERIMENT]
 TUNED = REPO / 'config' / 'tuned_gains.yaml'
 

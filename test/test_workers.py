@@ -19,6 +19,8 @@ from helpers import PAPER, REPO
 import psutil
 import pytest
 
+pytestmark = pytest.mark.forks  # the studies' pools and the figure worker fork
+
 WAIT = 60.0  # [s] wall: the longest a check waits for a process to appear or to end
 SLEEPER = """
 import sys, time
