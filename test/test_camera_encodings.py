@@ -3,7 +3,8 @@ The images real cameras publish: every encoding, JPEG and PNG, and the CameraInf
 
 Each encoding the simulated camera renders reads back to the grey it was rendered from, so the
 detector finds the mono8 line in it; JPEG at quality 90 within 0.5 mm and 0.5 deg of it. Each
-bad input is dropped with its reason, never a line.
+bad input is dropped with its reason, never a line. plant_sim publishes a tilted camera model's
+frames and its camera_info.
 """
 
 from dataclasses import replace
@@ -13,10 +14,10 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
-from helpers import drain, EXPERIMENT, in_process, PAPER
+from helpers import drain, EXPERIMENT, in_process, PAPER, REPO
 import numpy as np
 from numpy.testing import assert_allclose, assert_array_equal
-from omp_control.config import load_config, write_parameters
+from omp_control.config import load_config, read_parameters, write_parameters
 from omp_control.errors import BadMessage, ConfigError
 from omp_nodes.line_detector import LineDetectorNode
 from omp_nodes.plant_sim import PlantSimNode
@@ -28,12 +29,14 @@ from omp_ros.msgs import (
     image_to_msg, stamp_ns)
 from omp_sim.components import simulate_components
 from omp_sim.metrics import trajectory_summary
-from omp_sim.sensors import CameraModel, check_encoding, compressed, encoded, Scene
+from omp_sim.sensors import (
+    CameraModel, check_encoding, compressed, encoded, ProjectedCamera, Scene)
 import pytest
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from test_graph import run_graph
 
 CFG = load_config([PAPER, EXPERIMENT])
+TILTED = REPO / 'config' / 'camera_usb_tilted.yaml'
 S = 1_000_000_000
 EVEN = 236  # [px] a camera width yuv422_yuy2 can carry (its pixels come in pairs)
 CAMERA = replace(CameraParams.from_params(CFG.params), width=EVEN)
@@ -351,6 +354,29 @@ def test_plant_sim_publishes_its_encoding_compressed_and_the_camera_info(
 
 
 # --- over DDS, as node processes ---------------------------------------------------------------
+
+
+def test_plant_sim_publishes_the_tilted_cameras_frames_and_its_camera_info(tmp_path, domain):
+    with in_process(PlantSimNode, tmp_path, domain, {'run.autostart': False},
+                    config=(PAPER, EXPERIMENT, TILTED)) as (node, out):
+        node.publish_frame()
+        (image,) = out[topics.IMAGE]
+        (info,) = out[topics.CAMERA_INFO]
+        (packed,) = out[topics.COMPRESSED]
+        assert isinstance(node.sim.camera, ProjectedCamera)  # through the model
+        frame = node.sim.frame().image
+        quality = node.cfg.params['camera.jpeg_quality']
+    tilted = read_parameters([TILTED])
+    assert (info.width, info.height) == (640, 480) and image.encoding == 'bgr8'
+    fx, fy, cx, cy = tilted['camera.K']
+    assert_allclose(info.k, [fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0], rtol=0, atol=0)
+    assert info.distortion_model == 'plumb_bob' and list(info.d) == tilted['camera.D']
+    grey = image_from_msg(image)
+    checked_camera_info(info, grey.shape)
+    assert_array_equal(grey, frame)
+    assert packed.format == 'bgr8; jpeg compressed bgr8'
+    assert bytes(packed.data) == compressed(grey, 'bgr8', 'jpeg', quality)[0]
+
 
 @pytest.mark.nodes
 def test_bad_inputs_over_dds_never_reach_the_line(start_node, probe, tmp_path):

@@ -4,29 +4,28 @@ The simulated camera through its model: a pinhole camera's image is the floor it
 Tilted, distorted cameras of any size: each pixel shows the grey of the floor point its ray
 meets (the line, the floor, a texture), the floor's grey where it meets none within the
 rendered range; the vignetting and the pixel noise are the camera image's; the ideal camera
-renders as it always has, and a pinhole camera that is the ideal one renders its image.
-plant_sim publishes the model's frames and its camera_info.
+renders as it always has, and a pinhole camera that is the ideal one renders its image
+(plant_sim's frames of the model: test_camera_encodings).
 """
 
 from dataclasses import replace
 import math
 
-from helpers import EXPERIMENT, in_process, PAPER, REPO, run
+from helpers import EXPERIMENT, PAPER, REPO, run
 import numpy as np
 from numpy.testing import assert_allclose, assert_array_equal
 from omp_cli.sim import main as sim_main
-from omp_control.config import load_config, read_parameters
+from omp_control.config import load_config
 from omp_control.errors import ConfigError
 from omp_control.paths import Circle, Line
-from omp_nodes.plant_sim import PlantSimNode
 from omp_perception.camera import CameraParams
 from omp_perception.line_detector import DetectorParams, LineDetector
 from omp_perception.noise import seed_for
-from omp_ros import topics
-from omp_ros.msgs import checked_camera_info, image_from_msg
 from omp_sim.sensors import (
-    camera_model, CameraModel, compressed, floor_grid, ProjectedCamera, Scene, TrackFeatures)
+    camera_model, CameraModel, floor_grid, ProjectedCamera, Scene, TrackFeatures)
 import pytest
+
+pytestmark = pytest.mark.forks  # omp-sim's figure worker forks
 
 TILTED = REPO / 'config' / 'camera_usb_tilted.yaml'
 P = load_config([PAPER, EXPERIMENT]).params
@@ -162,25 +161,3 @@ def test_a_floor_grid_it_cannot_render_is_refused_naming_the_field(
         '--out', str(out)])
     assert code == 2 and err.count('\n') == 1 and f'omp-sim: error: {field}: ' in err, err
     assert not out.exists()
-
-
-def test_plant_sim_publishes_the_tilted_cameras_frames_and_its_camera_info(tmp_path, domain):
-    with in_process(PlantSimNode, tmp_path, domain, {'run.autostart': False},
-                    config=(PAPER, EXPERIMENT, TILTED)) as (node, out):
-        node.publish_frame()
-        (image,) = out[topics.IMAGE]
-        (info,) = out[topics.CAMERA_INFO]
-        (packed,) = out[topics.COMPRESSED]
-        assert isinstance(node.sim.camera, ProjectedCamera)  # through the model
-        frame = node.sim.frame().image
-        quality = node.cfg.params['camera.jpeg_quality']
-    tilted = read_parameters([TILTED])
-    assert (info.width, info.height) == (640, 480) and image.encoding == 'bgr8'
-    fx, fy, cx, cy = tilted['camera.K']
-    assert_allclose(info.k, [fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0], rtol=0, atol=0)
-    assert info.distortion_model == 'plumb_bob' and list(info.d) == tilted['camera.D']
-    grey = image_from_msg(image)
-    checked_camera_info(info, grey.shape)
-    assert_array_equal(grey, frame)
-    assert packed.format == 'bgr8; jpeg compressed bgr8'
-    assert bytes(packed.data) == compressed(grey, 'bgr8', 'jpeg', quality)[0]

@@ -15,6 +15,8 @@ from omp_cli import report, sim
 from omp_cli.api.run_folder import format_outcome
 import pytest
 
+pytestmark = pytest.mark.forks  # omp-sim's figure worker forks
+
 
 @pytest.fixture(scope='module')
 def failed_run(tmp_path_factory):
