@@ -145,6 +145,10 @@ def die_with_parent() -> None:
     parent = os.environ.pop(PARENT_VARIABLE, None)
     if parent is None:
         return
+    # an ignored or blocked signal is inherited across exec: a launcher started so (by a
+    # shell's background job, a process shutting its rclpy down) must not make this one deaf
+    signal.signal(ORPHANED, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {ORPHANED})
     _prctl(PR_SET_PDEATHSIG, int(ORPHANED), 0, 0, 0)
     if os.getppid() != int(parent):
         os.kill(os.getpid(), ORPHANED)

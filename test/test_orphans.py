@@ -78,19 +78,30 @@ pathlib.Path(sys.argv[2]).touch()
 time.sleep(600)
 """
 PARENT = """
-import os, sys, time
+import os, signal, sys, time
 from omp_ros.processes import ManagedProcess
+if os.environ.get('DEAF'):  # what it starts inherits SIGTERM ignored and blocked
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
 ManagedProcess('sleeper', [sys.executable, '-c', *sys.argv[1:]], os.environ)
 time.sleep(600)
 """
 
 
+@pytest.mark.parametrize(
+    'deaf', [False, True], ids=['sigterm_default', 'sigterm_ignored_by_its_parent'])
 @pytest.mark.parametrize('before', [0.0, 1.0])
-def test_a_managed_process_ends_once_its_parent_is_killed(tmp_path, before):
-    """SIGKILL of the parent: the child ends, whether it asked before (0 s) or after (1 s)."""
+def test_a_managed_process_ends_once_its_parent_is_killed(tmp_path, before, deaf):
+    """
+    SIGKILL of the parent: the child ends, whether it asked before (0 s) or after (1 s).
+
+    Also when the parent ignored and blocked SIGTERM (both pass to what it starts).
+    """
     marker = uuid.uuid4().hex
     asked = tmp_path / 'asked'
     env = {**os.environ, 'PYTHONPATH': str(REPO), MARKER: marker}
+    if deaf:
+        env['DEAF'] = '1'
     parent = subprocess.Popen(
         [sys.executable, '-c', PARENT, SLEEPER, str(before), str(asked)], env=env)
     try:
