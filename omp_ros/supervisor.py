@@ -71,6 +71,7 @@ END_WAIT = 5.0  # [s] wall: how long the end waits for the last period's frame a
 HEARTBEAT_DEPTH = 1000  # [messages] the supervisor's queue of each node's output (1 s at 1 ms)
 MASTER = 'backstepping_master'  # a lifecycle node: the run activates it, and deactivates it
 ACTIVE_POLL = 0.1  # [s] wall: how often a side without the master asks whether it is active
+ANSWER_WAIT = 1.0  # [s] wall: a lifecycle service's answer not come by then is asked for again
 LAST_WORDS = 0.3  # [s] wall: the longest the stop waits for the nodes' last period counts
 STOP_POLL = 0.01  # [s] wall: the longest wait between two looks at the stopping processes
 #: the nodes that say their period counts as they stop (the stop waits for those words)
@@ -290,6 +291,7 @@ class GraphRun:
         self._ros: PrivateNode | None = None  # this run's own node (GraphRun.ros)
         # triggered as a process exits: the spin waiting then wakes, and looks at once
         self._exited = None
+        self.master_active = False  # this side activated the master (the stop deactivates it)
         self._clients = {}  # service name -> this run's client of it (GraphRun.client)
         self.clock_ns = 0
         self.clock_wall: float | None = None  # [s] wall: when the latest /clock came
@@ -450,6 +452,7 @@ class GraphRun:
             self.client(Trigger, f'/{name}/matched_links')
         if MASTER in self.process_of:
             self.client(ChangeState, f'/{MASTER}/change_state')
+        self.client(GetState, f'/{MASTER}/get_state')
         if 'plant_sim' in self.process_of:
             self.client(Trigger, '/plant_sim/start')
         self.activate_master(connect_timeout)
@@ -493,36 +496,51 @@ class GraphRun:
         """
         Configure and activate the master, a lifecycle node, if it is here; NodeFailed if not.
 
-        On another machine its own side activates it: this one waits until it is active.
+        Each step is taken from the state the master says it is in: a transition whose answer
+        was lost (a service's response writer may be matched to this client after its request
+        reader was) is not asked twice. On another machine its own side activates it: this one
+        waits until it is active.
         """
-        if MASTER in self.process_of:
-            for transition in (Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE):
-                if not self.change_master_state(transition, timeout, self.check_processes):
-                    raise NodeFailed(MASTER, f'lifecycle transition {transition} not taken')
-            return
-        client = self.node.create_client(GetState, f'/{MASTER}/get_state')
         deadline = time.monotonic() + timeout
-        while True:
-            self.spin_until(client.service_is_ready, timeout, lambda: (MASTER, 'no ~/get_state'))
-            future = client.call_async(GetState.Request())
-            self.spin_until(future.done, timeout, lambda: (MASTER, '~/get_state did not answer'))
-            if future.result().current_state.id == State.PRIMARY_STATE_ACTIVE:
-                return
+        next_step = {State.PRIMARY_STATE_UNCONFIGURED: Transition.TRANSITION_CONFIGURE,
+                     State.PRIMARY_STATE_INACTIVE: Transition.TRANSITION_ACTIVATE}
+        while (state := self.master_state(deadline)) != State.PRIMARY_STATE_ACTIVE:
             if time.monotonic() > deadline:
-                raise NodeFailed(MASTER, f'not active after {timeout:g} s')
-            self.ros.spin_until(lambda: False, ACTIVE_POLL, each=self.check_processes)
+                raise NodeFailed(MASTER, f'not active after {timeout:g} s (state {state})')
+            if MASTER in self.process_of and state in next_step:
+                self.change_master_state(next_step[state], max(0.0, deadline - time.monotonic()),
+                                         self.check_processes, ANSWER_WAIT)
+            else:  # in a transition, or its own side's to activate
+                self.ros.spin_until(lambda: False, ACTIVE_POLL, each=self.check_processes)
+        self.master_active = MASTER in self.process_of
 
-    def change_master_state(self, transition: int, timeout: float, each=None) -> bool:
+    def master_state(self, deadline: float) -> int:
+        """Return the master's lifecycle state's id, asked again while no answer comes."""
+        client = self.client(GetState, f'/{MASTER}/get_state')
+        while True:
+            left = max(0.0, deadline - time.monotonic())
+            if not self.ros.spin_until(client.service_is_ready, left, each=self.check_processes):
+                raise NodeFailed(MASTER, 'no ~/get_state')
+            future = client.call_async(GetState.Request())
+            if self.ros.spin_until(future.done, min(ANSWER_WAIT, left), each=self.check_processes):
+                return future.result().current_state.id
+            if time.monotonic() > deadline:
+                raise NodeFailed(MASTER, '~/get_state did not answer')
+
+    def change_master_state(self, transition: int, timeout: float, each=None,
+                            answer_wait: float | None = None) -> bool:
         """
         Ask the master for a lifecycle transition; whether it took it within ``timeout``.
 
-        ``each``: called while it waits (check_processes: NodeFailed if a node died).
+        ``each``: called while it waits (check_processes: NodeFailed if a node died);
+        ``answer_wait``: how long its answer is waited for, if not ``timeout``.
         """
         client = self.client(ChangeState, f'/{MASTER}/change_state')
         if not self.ros.spin_until(client.service_is_ready, timeout, each=each):
             raise NodeFailed(MASTER, f'no ~/change_state after {timeout:g} s')
         future = client.call_async(ChangeState.Request(transition=Transition(id=transition)))
-        self.ros.spin_until(future.done, timeout, each=each)
+        self.ros.spin_until(future.done, timeout if answer_wait is None else answer_wait,
+                            each=each)
         return future.done() and future.result().success
 
     def check_agreement(self, timeout: float) -> None:
@@ -665,7 +683,8 @@ class GraphRun:
         up to LAST_WORDS after.
         """
         master = self.process_of.get(MASTER)
-        if master is not None and master.returncode is None and MASTER not in self.exit_codes:
+        if (self.master_active and master is not None and master.returncode is None
+                and MASTER not in self.exit_codes):
             try:
                 self.change_master_state(Transition.TRANSITION_DEACTIVATE, grace)
             except NodeFailed:

@@ -142,3 +142,29 @@ def test_omp_launch_activates_the_master_and_deactivates_it_first_on_stop(
     active = log.index('active: the law drives')
     assert log.index(f'deactivated: the controlled stop ({INACTIVE})') > active
     assert log.count('active: the law drives') == 1
+
+
+class AnswersLost(launch.GraphRun):
+    """The graph run whose every lifecycle transition's answer is lost (taken all the same)."""
+
+    asked: list[int] = []
+
+    def change_master_state(self, transition, timeout, each=None, answer_wait=None):
+        AnswersLost.asked.append(transition)
+        super().change_master_state(transition, timeout, each, answer_wait)
+        return False  # as when the answer never came
+
+
+def test_omp_launch_takes_a_transition_whose_answer_was_lost_from_the_masters_state(
+        tmp_path, monkeypatch, capsys):
+    """Configure and activate are each asked once: the master's state says what was taken."""
+    AnswersLost.asked.clear()
+    monkeypatch.setattr(launch, 'GraphRun', AnswersLost)
+    out = tmp_path / 'run'
+    code = launch.main(['--config', str(PAPER), '--config', str(EXPERIMENT), '--duration', '1',
+                        '--record', str(out)])
+    assert code == 0, capsys.readouterr().err
+    assert AnswersLost.asked == [Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE,
+                                 Transition.TRANSITION_DEACTIVATE]
+    log = (out / 'logs' / 'backstepping_master.log').read_text()
+    assert log.count('active: the law drives') == 1 and 'Traceback' not in log
