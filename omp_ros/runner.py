@@ -54,17 +54,20 @@ def interruptible(args=None, handler=_interrupt):
     """
     Initialise rclpy with ``handler`` on SIGINT and SIGTERM (by default: KeyboardInterrupt).
 
-    On leaving, a second signal is ignored (it must not break the clean-up) and rclpy is shut down.
+    On leaving, a second signal is ignored while rclpy is shut down (it must not break the
+    clean-up; SIGKILL still ends it); then the handlers found are given back. Left ignored,
+    they would pass to every process this one starts after (an ignored signal survives exec).
     """
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, handler)
-    signal.signal(signal.SIGTERM, handler)
+    found = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)  # shutting down: a second signal must not
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)  # break the clean-up (SIGKILL still ends it)
+        for sig in found:
+            signal.signal(sig, signal.SIG_IGN)
         rclpy.try_shutdown()
+        for sig, previous in found.items():
+            signal.signal(sig, previous)
 
 
 def run(node_class: type[OmpNode], args=None) -> int:

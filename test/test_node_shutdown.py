@@ -8,8 +8,11 @@ loop before the node's publishers go away, or the loop dies on a destroyed handl
 
 from __future__ import annotations
 
-from helpers import EXPERIMENT, PAPER, wait_until
+import signal
+
+from helpers import EXPERIMENT, PAPER, run, wait_until
 from omp_control.config import write_parameters
+from omp_nodes import wheel_servo
 from omp_ros import topics
 import pytest
 from rosgraph_msgs.msg import Clock
@@ -29,3 +32,15 @@ def test_plant_sim_stopped_mid_realtime_run_ends_cleanly(
     assert proc.stop() == 0
     log = proc.output()
     assert 'Traceback' not in log and 'InvalidHandle' not in log, log[-3000:]
+
+
+@pytest.mark.parametrize('argv', [
+    ['--ros-args', '-p', 'servo.joints:=[a, b]'],
+    ['--ros-args', '-p', 'servo.kp:=-2.0'],
+])
+def test_a_node_run_in_a_process_gives_back_its_signal_handlers(argv):
+    """What the process had on SIGINT and SIGTERM it has again: not left ignored for children."""
+    before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    code, _, err = run(wheel_servo.main, argv)
+    assert code == 2, err
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
