@@ -201,9 +201,23 @@ def _platform(p: dict) -> PlatformParams:
 
 
 def build_path(p: dict) -> ReferencePath:
-    """Return the reference path of validated parameters (path.type and that type's keys)."""
+    """
+    Return the reference path of validated parameters (path.type and that type's keys).
+
+    The last one built again for the same parameters (a path does not change): a run's
+    configuration, its summary and its stops ask for one path, and it remembers what it
+    found (omp_control.paths.closest_along).
+    """
+    global _LAST_PATH
     args = {k: v for k, v in _section(p, 'path').items() if k != 'type'}
-    return _prefixed('path.', lambda: PATH_TYPES[p['path.type']](**args))
+    key = repr((p['path.type'], sorted(args.items())))  # floats' repr: their exact value
+    if _LAST_PATH is None or _LAST_PATH[0] != key:
+        _LAST_PATH = key, _prefixed('path.', lambda: PATH_TYPES[p['path.type']](**args))
+    return _LAST_PATH[1]
+
+
+#: build_path's last path and the key of its parameters
+_LAST_PATH: tuple[str, ReferencePath] | None = None
 
 
 def check_size(duration: float, period: float) -> None:

@@ -82,6 +82,8 @@ class ReferencePath(ABC):
         self._s_list, self._u_list = s.tolist(), u.tolist()
         self._du_ds_list = self._du_ds_table.tolist()
         self._points: dict[float, PathPoint] = {}  # sample_at's last points, by arc length
+        # closest_along's last trajectory (its key: closest_along's) and the arc lengths found
+        self._along: tuple[tuple, np.ndarray] | None = None
 
     @abstractmethod
     def _curve(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -283,14 +285,20 @@ def closest_along(path: ReferencePath, x, y, theta=None, reach: float = 0.05) ->
     (to the last bit), in chunks: each point's table index found from the table point of the
     one before, the Newton steps of the chunk at once, then each index checked against the
     arc length found for the point before; from the first that differs, the chunk again.
+    The path remembers the last trajectory's: a run's true errors, its summary and its figure
+    ask for the same.
     """
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    key = (x.shape, x.tobytes(), y.shape, y.tobytes(), reach,
+           None if theta is None else np.asarray(theta, dtype=float).tobytes())
+    if path._along is not None and path._along[0] == key:
+        return path._along[1].copy()
     near = None
     if theta is not None and len(x):
         grid = path.sample(np.linspace(0.0, path.length, 4000))
         d = np.hypot(grid.x - x[0], grid.y - y[0])  # [m]
         along = np.where(d <= d.min() + 0.01, np.cos(grid.heading - theta[0]), -np.inf)
         near = float(grid.s[int(np.argmax(along))])
-    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
     s = np.full(x.shape, np.nan)
     rows = np.flatnonzero(np.isfinite(x) & np.isfinite(y))  # a gap in the record: none there
     p = np.stack([x[rows], y[rows]], axis=1)
@@ -317,6 +325,7 @@ def closest_along(path: ReferencePath, x, y, theta=None, reach: float = 0.05) ->
             i += 1
         near = found[i - 1]
     s[rows] = found
+    path._along = (key, s.copy())
     return s
 
 

@@ -6,6 +6,7 @@ from helpers import PATHS
 import numpy as np
 from numpy.testing import assert_allclose
 from omp_control import paths
+from omp_control.config import build_path, load_config
 from omp_control.errors import ConfigError
 from omp_control.paths import (
     Circle, closest_along, FigureEight, Line, ReferenceGenerator, Sinusoid, Waypoints)
@@ -282,3 +283,37 @@ def test_the_window_is_the_plain_one_and_a_nan_finds_none(path):
     q = np.array(path._xy_table[:, 7])
     for near, reach in ((math.nan, 0.05), (0.1, math.nan), (math.nan, math.nan)):
         assert path._nearest_in_reach(q, near, reach) == 0
+
+
+@pytest.mark.parametrize('name', sorted(PATHS))
+def test_closest_along_remembers_the_last_trajectory_and_gives_a_copy(name, monkeypatch):
+    """The same trajectory again: the same arc lengths without a search; another: searched."""
+    path, fresh = PATHS[name](), PATHS[name]()
+    s = interior(path, 50)
+    g = path.sample(s)
+    x, y = g.x + 0.003, g.y - 0.002
+    first = closest_along(path, x, y, g.heading)
+    first[:] = -1.0  # the caller's copy
+
+    def searched(*args):
+        raise AssertionError('searched again')
+
+    with monkeypatch.context() as m:
+        m.setattr(path, '_nearest_in_reach', searched)
+        again = closest_along(path, x.copy(), y.copy(), g.heading.copy())
+    np.testing.assert_array_equal(again, closest_along(fresh, x, y, g.heading))
+    for other in ((x, y + 1e-4, g.heading), (x, y, g.heading + 0.1), (x, y, None),
+                  (x[:-1], y[:-1], g.heading[:-1])):
+        np.testing.assert_array_equal(closest_along(path, *other), closest_along(fresh, *other))
+    np.testing.assert_array_equal(closest_along(path, x, y, g.heading, reach=0.01),
+                                  closest_along(fresh, x, y, g.heading, reach=0.01))
+
+
+def test_build_path_gives_the_last_path_again_for_the_same_parameters():
+    """One path object for one path's parameters, whatever else differs; a new one else."""
+    p = load_config([]).params
+    path = build_path(p)
+    assert build_path({**p, 'controller.period': 0.075}) is path
+    other = build_path({**p, 'path.radius': 0.4})
+    assert other is not path and other.length == pytest.approx(2 * math.pi * 0.4)
+    assert build_path(p) is not other and build_path(p).length == path.length
