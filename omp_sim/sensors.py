@@ -142,8 +142,9 @@ class CameraModel:
         # [px] the width of every point when it is one, else 0
         one_width = np.all(self._thickness == self._thickness[0])
         self._one_width = int(self._thickness[0]) if one_width else 0
-        # whether each point and the next are of one polyline and one width
+        # whether each point and the next are of one polyline and one width, and all are
         self._joined = (np.diff(piece) == 0) & (np.diff(self._thickness) == 0)
+        self._all_joined = bool(self._joined.all())
         half_diag = 0.5 * math.hypot(params.width, params.height) * mpp
         self._view_radius = half_diag + float(width.max())  # [m] floor the image can show
         # platform-frame floor point of every pixel, relative to the image centre [m]
@@ -226,26 +227,31 @@ class CameraModel:
         if near.size < 2:
             return
         # body-frame offsets from the image centre, then pixels (columns to +y, rows to -x)
-        bx = c * rel[near, 0] + s * rel[near, 1]
-        by = -s * rel[near, 0] + c * rel[near, 1]
+        rx, ry = rel[near].T
+        bx, by = c * rx + s * ry, -s * rx + c * ry
         uc, vc = p.center
         cols, rows = uc + by / p.metres_per_pixel, vc - bx / p.metres_per_pixel  # [px]
         thickness = self._thickness[near]
         # a stroke from each point to the next where they are neighbours of one polyline and
         # one width, and its box (half the width and the anti-aliasing about it) on the image
-        half = thickness[:-1] * 0.5 + _AA_PX  # [px]
+        # [px] (one number for a track of one width)
+        half = (self._one_width or thickness[:-1]) * 0.5 + _AA_PX
         lo_c, hi_c = np.minimum(cols[:-1], cols[1:]), np.maximum(cols[:-1], cols[1:])
         lo_r, hi_r = np.minimum(rows[:-1], rows[1:]), np.maximum(rows[:-1], rows[1:])
-        stroke = ((np.diff(near) == 1) & self._joined[near[:-1]]
-                  & (hi_c >= -half) & (lo_c <= p.width - 1 + half)
+        stroke = ((hi_c >= -half) & (lo_c <= p.width - 1 + half)
                   & (hi_r >= -half) & (lo_r <= p.height - 1 + half))
+        if near[-1] - near[0] >= near.size:  # not one run of points
+            stroke &= np.diff(near) == 1
+        if not self._all_joined:
+            stroke &= self._joined[near[:-1]]
         if self._read is not None:
             # and a pixel read in its box
             k = np.flatnonzero(stroke)
-            c0 = np.clip(np.floor(lo_c[k] - half[k]), 0, p.width - 1).astype(int)
-            c1 = np.clip(np.ceil(hi_c[k] + half[k]), 0, p.width - 1).astype(int) + 1
-            r0 = np.clip(np.floor(lo_r[k] - half[k]), 0, p.height - 1).astype(int)
-            r1 = np.clip(np.ceil(hi_r[k] + half[k]), 0, p.height - 1).astype(int) + 1
+            half_k = half if self._one_width else half[k]
+            c0 = np.clip(np.floor(lo_c[k] - half_k), 0, p.width - 1).astype(int)
+            c1 = np.clip(np.ceil(hi_c[k] + half_k), 0, p.width - 1).astype(int) + 1
+            r0 = np.clip(np.floor(lo_r[k] - half_k), 0, p.height - 1).astype(int)
+            r1 = np.clip(np.ceil(hi_r[k] + half_k), 0, p.height - 1).astype(int) + 1
             read = self._read
             stroke[k] = read[r1, c1] - read[r0, c1] - read[r1, c0] + read[r0, c0] > 0
         edges = np.zeros(stroke.size + 2, dtype=np.int8)
@@ -255,8 +261,8 @@ class CameraModel:
         if not firsts.size:
             return
         fixed = np.empty((near.size, 1, 2), dtype=np.int32)
-        fixed[:, 0, 0] = np.round(cols * (1 << _SHIFT))
-        fixed[:, 0, 1] = np.round(rows * (1 << _SHIFT))
+        fixed[:, 0, 0] = np.rint(cols * (1 << _SHIFT))  # np.round's, half to even
+        fixed[:, 0, 1] = np.rint(rows * (1 << _SHIFT))
         level = int(self.scene.line_level)
         if self._one_width:  # one polyline call, as np.unique would group them
             cv2.polylines(image, [fixed[a:b + 1] for a, b in zip(firsts, lasts)], False, level,
