@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import importlib
 import math
+import struct
 from typing import Sequence, TYPE_CHECKING
 
 from builtin_interfaces.msg import Time
@@ -35,6 +36,7 @@ if TYPE_CHECKING:  # a node imports neither mcap nor, unless it handles images, 
     from omp_perception.camera import CameraParams
 
 MAX_IMAGE_PIXELS = 4096 * 4096
+CDR_HEADER = 4  # [B] a serialized message's CDR encapsulation, before its first field
 UNIT_TOLERANCE = 1e-3  # [1] on |q|^2 of a received quaternion
 # [s] a message stamped further than this from the receiver's clock is dropped
 CLOCK_TOLERANCE = 1.0
@@ -43,6 +45,18 @@ PERIODS_STATUS = 'periods'  # a node's status name on /diagnostics ends so: its 
 
 def stamp_ns(stamp: Time) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def serialized_stamp_ns(data: bytes) -> int:
+    """
+    Return stamp_ns of a serialized message that begins with its stamp, without decoding it.
+
+    A message with a std_msgs/Header (its stamp first) or a rosgraph_msgs/Clock: past the CDR
+    encapsulation (4 B, its second byte 1 for little-endian), the stamp's sec (int32) and
+    nanosec (uint32).
+    """
+    sec, nanosec = struct.unpack_from('<iI' if data[1] == 1 else '>iI', data, CDR_HEADER)
+    return sec * 1_000_000_000 + nanosec
 
 
 def checked_stamp(stamp: Time, clock_ns: int = 0) -> int:

@@ -15,7 +15,7 @@ from omp_ros.processes import dds_profile_env
 from omp_ros.type_support import defer_generator
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor, TimeoutException
 from rclpy.node import Node
 
 
@@ -34,11 +34,15 @@ class PrivateNode:
         self.executor.add_node(self.node)
 
     def spin_until(self, done: Callable[[], bool], timeout: float, every: float = 0.05,
-                   each: Callable[[], None] | None = None) -> bool:
+                   each: Callable[[], None] | None = None,
+                   gather: Callable[[], None] | None = None) -> bool:
         """
         Spin in waits of ``every`` [s] until done() or ``timeout`` [s] has passed; done().
 
         ``each``, if given, is called before every wait (to raise when something died).
+        ``gather``, if given, is called in place of each wait (it sleeps while what comes
+        queues up), and then everything that came is taken (take_ready): a stream of
+        messages costs a wait set a gathering, not one a message.
         """
         deadline = time.monotonic() + timeout
         while not done():
@@ -46,8 +50,26 @@ class PrivateNode:
                 each()
             if time.monotonic() > deadline:
                 return False
-            self.executor.spin_once(timeout_sec=every)
+            if gather is None:
+                self.executor.spin_once(timeout_sec=every)
+            else:
+                gather()
+                self.take_ready()
         return True
+
+    def take_ready(self) -> None:
+        """Run every callback that is ready, without waiting: rounds until one finds none."""
+        taken = True
+        while taken:
+            taken = False
+            try:
+                while True:  # the callbacks one wait found ready; then TimeoutException
+                    handler, _, _ = self.executor.wait_for_ready_callbacks(timeout_sec=0)
+                    handler()
+                    handler.result()  # raises what the callback raised
+                    taken = True
+            except TimeoutException:
+                pass
 
     def close(self) -> None:
         """Destroy the node, shut its context down and destroy it (its DDS participant)."""

@@ -44,6 +44,7 @@ import os
 from pathlib import Path
 import sys
 import tempfile
+import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -54,7 +55,7 @@ from nav_msgs.msg import Odometry
 from omp_control.config import SimConfig, write_parameters
 from omp_control.errors import ConfigError
 from omp_ros import qos, topics
-from omp_ros.msgs import PERIODS_STATUS, stamp_ns
+from omp_ros.msgs import PERIODS_STATUS, serialized_stamp_ns, stamp_ns
 from omp_ros.private import PrivateNode
 from omp_ros.processes import (
     executable, GRACE, ManagedProcess, node_env, reserve_domain_id, stop_together)
@@ -74,6 +75,9 @@ ACTIVE_POLL = 0.1  # [s] wall: how often a side without the master asks whether 
 ANSWER_WAIT = 1.0  # [s] wall: a lifecycle service's answer not come by then is asked for again
 LAST_WORDS = 0.3  # [s] wall: the longest the stop waits for the nodes' last period counts
 STOP_POLL = 0.01  # [s] wall: the longest wait between two looks at the stopping processes
+# [s] wall: lockstep, the run's messages are taken every this long, all that came in one go
+# (a wait set a message cost the launcher more CPU than any node; a process's exit ends it)
+GATHER = 0.02
 #: the nodes that say their period counts as they stop (the stop waits for those words)
 PERIOD_REPORTERS = ('backstepping_master', 'wheel_servo_1', 'wheel_servo_2', 'wheel_servo_3')
 OUTAGE_PERIODS = 2  # [1] realtime: /clock missing for longer than this many periods: an outage
@@ -291,6 +295,7 @@ class GraphRun:
         self._ros: PrivateNode | None = None  # this run's own node (GraphRun.ros)
         # triggered as a process exits: the spin waiting then wakes, and looks at once
         self._exited = None
+        self._exit_seen = threading.Event()  # set as a process exits: ends a gathering (_gather)
         self.master_active = False  # this side activated the master (the stop deactivates it)
         self._clients = {}  # service name -> this run's client of it (GraphRun.client)
         self.clock_ns = 0
@@ -339,18 +344,24 @@ class GraphRun:
         return self.ros.executor
 
     def _subscribe(self, node) -> None:
-        """Subscribe ``node`` to /clock, /diagnostics and each node's heartbeat output."""
-        node.create_subscription(Clock, topics.CLOCK, self._on_clock, QoSProfile(depth=10))
+        """
+        Subscribe ``node`` to /clock, /diagnostics and each node's heartbeat output.
+
+        /clock and the heartbeats are taken serialized: of each only the stamp is read.
+        """
+        node.create_subscription(Clock, topics.CLOCK, self._on_clock, QoSProfile(depth=10),
+                                 raw=True)
         node.create_subscription(
             DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics, qos.RELIABLE)
         for name, (topic, kind, profile) in heartbeats(self.cfg).items():
             deeper = copy.copy(profile)  # a busy machine's late spin loses no output
             deeper.depth = HEARTBEAT_DEPTH
             node.create_subscription(
-                kind, topic, lambda msg, name=name: self._on_output(name, msg), deeper)
+                kind, topic, lambda data, name=name: self._on_output(name, data), deeper,
+                raw=True)
 
-    def _on_clock(self, msg: Clock) -> None:
-        wall, stamp = time.monotonic(), stamp_ns(msg.clock)
+    def _on_clock(self, data: bytes) -> None:
+        wall, stamp = time.monotonic(), serialized_stamp_ns(data)
         if self.clock_wall is not None:
             # realtime: the plant ran on while /clock did not come, so it comes back ahead;
             # lockstep: the plant waited, sending its frame again
@@ -387,9 +398,9 @@ class GraphRun:
         return {name: {e: self.events[name][e] for e in TIMELINE if e in self.events[name]}
                 for name in self.events}
 
-    def _on_output(self, name: str, msg) -> None:
+    def _on_output(self, name: str, data: bytes) -> None:
         self._event(name, 'first_output')
-        stamp = stamp_ns(msg.header.stamp)
+        stamp = serialized_stamp_ns(data)
         last = self.last_output[name]
         since = self.start_ns if last is None else last
         if stamp - since > self.silent_ns:
@@ -485,6 +496,7 @@ class GraphRun:
 
     def _wake(self) -> None:
         """Wake the spin (a process exited: check_processes or the stop sees it at once)."""
+        self._exit_seen.set()
         if self._exited is None:
             return  # nothing spins yet: the first spin's check_processes sees it
         try:
@@ -653,7 +665,8 @@ class GraphRun:
             if progress is not None:
                 progress(self.sim_time / self.cfg.duration)
 
-        if not self.ros.spin_until(lambda: self.clock_ns >= self.end_ns, wall_timeout, each=each):
+        if not self.ros.spin_until(lambda: self.clock_ns >= self.end_ns, wall_timeout, each=each,
+                                   gather=None if self.realtime else self._gather):
             raise NodeFailed(
                 'plant_sim',
                 f'run not finished after {wall_timeout:g} s of wall time '
@@ -665,6 +678,11 @@ class GraphRun:
         last = ('plant_sim', 'backstepping_master')
         self.spin_until(lambda: all((self.last_output[n] or 0) >= self.end_ns for n in last),
                         END_WAIT, None)
+
+    def _gather(self) -> None:
+        """Sleep GATHER while the run's messages queue up, less if a process exits meanwhile."""
+        if self._exit_seen.wait(GATHER):
+            self._exit_seen.clear()  # the exit is looked at next (check_processes)
 
     # --- stopping ---------------------------------------------------------------------------
 

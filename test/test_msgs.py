@@ -9,9 +9,12 @@ from omp_control.errors import BadMessage
 from omp_control.model import body_to_world, world_to_body
 from omp_ros.msgs import (
     checked_finite, checked_stamp, checked_yaw, image_from_msg, image_to_msg, joint_state,
-    odometry, odometry_state, quaternion, quaternion_to_yaw, stamp_ns, to_stamp, vector3_stamped,
-    yaw_to_quaternion)
+    odometry, odometry_state, quaternion, quaternion_to_yaw, serialized_stamp_ns, stamp_ns,
+    to_stamp, vector3_stamped, yaw_to_quaternion)
 import pytest
+from rclpy.serialization import serialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu
 
 IMAGE = (np.arange(121 * 235) % 251).astype(np.uint8).reshape(121, 235)
 
@@ -51,6 +54,32 @@ def test_malformed_images_are_rejected_with_the_reason(msg, reason):
 @pytest.mark.parametrize('ns', [0, 1, 999_999_999, 1_000_000_000, 123_456_789_012])
 def test_stamps_round_trip(ns):
     assert stamp_ns(to_stamp(ns)) == ns
+
+
+STAMPED = [  # a message of each kind the launcher reads serialized, stamped ns
+    lambda ns: Clock(clock=to_stamp(ns)),
+    lambda ns: joint_state(ns, ('wheel_1', 'wheel_2', 'wheel_3'), effort=(1.0, 2.0, 3.0)),
+    lambda ns: joint_state(ns, ('wheel_2',), position=(0.5,), velocity=(-1.0,)),
+    lambda ns: odometry(ns, (1.0, 2.0, 0.3), (0.1, 0.0, 0.2)),
+    lambda ns: vector3_stamped(ns, math.inf, math.inf, math.inf, 'camera'),
+    lambda ns: Imu(header=vector3_stamped(ns, 0.0, 0.0, 0.0, 'base_link').header),
+]
+
+
+@pytest.mark.parametrize('make', STAMPED)
+@pytest.mark.parametrize('ns', [0, 1, 999_999_999, 1_000_000_000, 75_000_000 * 1979,
+                                2**31 * 1_000_000_000 - 1])
+def test_a_serialized_stamp_is_the_decoded_one(make, ns):
+    msg = make(ns)
+    assert serialized_stamp_ns(serialize_message(msg)) == ns
+
+
+def test_a_big_endian_stamp_is_read_so():
+    """The CDR encapsulation's second byte says the byte order: 0 big-endian, 1 little."""
+    data = bytes([0, 0, 0, 0]) + (12).to_bytes(4, 'big') + (345).to_bytes(4, 'big')
+    assert serialized_stamp_ns(data) == 12_000_000_345
+    assert serialized_stamp_ns(serialize_message(Clock(clock=Time(sec=12, nanosec=345)))) == \
+        12_000_000_345
 
 
 @pytest.mark.parametrize('yaw', [0.0, 1.0, -2.5, math.pi - 1e-9])
