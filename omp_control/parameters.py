@@ -679,7 +679,9 @@ RUN = _read_by((), (
     _i('run.silent_periods', '1', 'omp-launch: a node that publishes nothing for more than '
        'this many periods of sim time fails the run', 1, 10**6, default=5),
     _i('run.markers_every', '1', 'plant_sim publishes /markers (the 3D view) with every this '
-       'many-th frame (0: never)', 0, 10**6, default=1),
+       'many-th frame (0: never; 1: every frame): by default every 0.3 s at 75 ms, in which the '
+       "paper's platform moves 4 mm; each array cost the graph about 0.7 ms of CPU", 0, 10**6,
+       default=4),
 ), seed=(MASTER_NODE, PLANT_NODE, COMPASS_NODE, SIM),
    mode=(MASTER_NODE, PLANT_NODE, SERVO_NODE, LAUNCH), rate=(MASTER_NODE, PLANT_NODE, LAUNCH),
    clock_start=(MASTER_NODE, PLANT_NODE, LAUNCH, SIM), clock_period=(PLANT_NODE,),

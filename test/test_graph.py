@@ -190,7 +190,8 @@ def test_the_markers_follow_the_ground_truth_and_the_layout_names_what_the_bag_h
                 drawn[stamp_ns(body.header.stamp)] = (body.pose.position.x, body.pose.position.y)
             elif conn.topic == topics.LINE_MARKER:
                 annotated += len(msg.points) == 3
-    assert len(drawn) >= DURATION / cfg.period and annotated >= DURATION / cfg.period
+    periods = DURATION / cfg.period
+    assert len(drawn) >= periods / cfg.params['run.markers_every'] and annotated >= periods
     for stamp, xy in drawn.items():
         assert_allclose(xy, truth[stamp], atol=1e-12)
     layout = json.loads((REPO / 'config' / 'foxglove_layout.json').read_text())
