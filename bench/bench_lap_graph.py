@@ -9,9 +9,10 @@ node at ``--baseline`` (a git worktree of it, made for the run and removed after
 a process a node of this tree, and this tree's graph composed in one process, interleaved
 round by round so that a busy machine weighs on each alike. Each lap runs in a process of its
 own with its tree's modules. Prints each form's real-time factor and CPU a period summed over
-its processes (medians over the rounds; the CPU holds better than the wall time on a machine
-others load) and the ratios: the graph of processes now over the baseline's (target 1.5x) and
-the composed graph over the graph of processes (target 3x).
+its processes, and the launcher's beside (it shares the cores; medians over the rounds; the
+CPU holds better than the wall time on a machine others load) and the ratios: the graph of
+processes now over the baseline's (target 1.5x) and the composed graph over the graph of
+processes (target 3x).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ import tempfile
 REPO = Path(__file__).resolve().parents[1]
 BASELINE = '88344cd'
 LAP = """
-import json, os, sys, tempfile, time
+import json, os, resource, sys, tempfile, time
 from pathlib import Path
 tree, lap, composed = Path(sys.argv[1]), float(sys.argv[2]), sys.argv[3] == 'composed'
 sys.path.insert(0, str(tree))
@@ -48,26 +49,33 @@ def cpu(run):
     return total / os.sysconf('SC_CLK_TCK')
 
 
+def own():
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
 with tempfile.TemporaryDirectory(prefix='bench_lap_graph_') as tmp:
     options = {'composed': True} if composed else {}
     run = GraphRun(cfg, files, overrides, bag_folder=Path(tmp) / 'bag', **options)
     try:
         run.start()
-        cpu0, t0 = cpu(run), time.monotonic()
+        cpu0, own0, t0 = cpu(run), own(), time.monotonic()
         run.run_to_end(1800.0)
         wall, used = time.monotonic() - t0, (cpu(run) - cpu0) / cfg.periods
+        launcher = (own() - own0) / cfg.periods
     finally:
         codes = run.shutdown()
 assert all(c == 0 for c in codes.values()), codes
-print(json.dumps([wall, used]))
+print(json.dumps([wall, used, launcher]))
 """
 
 
-def lap_wall(tree: Path, lap: float, form: str) -> tuple[float, float]:
+def lap_wall(tree: Path, lap: float, form: str) -> tuple[float, float, float]:
     """
-    Return one lockstep lap of ``tree``'s graph (form: apart, composed): wall [s], CPU [s].
+    Return one lockstep lap of ``tree``'s graph (form: apart, composed): wall, CPU, launcher [s].
 
-    The CPU is a period's, summed over the graph's processes (from /proc, user and system).
+    The CPU is a period's, summed over the graph's processes (from /proc, user and system);
+    the launcher's is a period's of the process that ran the lap (GraphRun).
     """
     env = {**os.environ, 'PYTHONPATH': str(tree)}
     out = subprocess.run([sys.executable, '-c', LAP, str(tree), str(lap), form], env=env,
@@ -98,13 +106,15 @@ def main() -> None:
                            check=True, capture_output=True)
     print(f'lockstep lap ({args.lap:g} s), camera, recording; {os.cpu_count()} cores; '
           f'median of {args.rounds} interleaved rounds')
-    factor = {name: args.lap / statistics.median(w for w, _ in laps)
+    factor = {name: args.lap / statistics.median(w for w, _, _ in laps)
               for name, laps in walls.items()}
-    cpu = {name: statistics.median(c for _, c in laps) for name, laps in walls.items()}
+    cpu = {name: statistics.median(c for _, c, _ in laps) for name, laps in walls.items()}
     for name, laps in walls.items():
-        each = ', '.join(f'{w:.1f}' for w, _ in laps)
+        each = ', '.join(f'{w:.1f}' for w, _, _ in laps)
+        launcher = statistics.median(own for _, _, own in laps)
         print(f'  {name}: {factor[name]:.2f}x real time (walls {each} s), '
-              f'CPU {cpu[name] * 1e3:.2f} ms a period (all processes)')
+              f'CPU {cpu[name] * 1e3:.2f} ms a period (all processes; the launcher '
+              f'{launcher * 1e3:.2f} ms beside)')
     then, apart, together = factor.values()
     cpu_then, cpu_apart, cpu_together = cpu.values()
     print(f'  the graph of processes now / at {args.baseline}: {apart / then:.2f}x (target 1.5x); '
