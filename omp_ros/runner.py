@@ -3,10 +3,13 @@
 
 Nodes spin with rclpy's events executor (C++; twice the throughput of the Python executor
 here); a node that ``runs_own_thread`` spins with the Python executor instead (the events
-executor keeps the GIL while it waits). SIGINT and SIGTERM both end spinning: their handler
-sets a flag that the spin loop reads between slices of at most SPIN_SLICE (rclpy's own
-handlers are not installed, since they shut the context down at once; an exception raised in
-a callback would be logged by the executor as a fatal error). Then the node's ``stop_safe()``
+executor keeps the GIL while it waits). The executor spins in slices of SPIN_SLICE, each
+taking every event that comes (not one event a call: a lockstep lap's fifty events a period
+each paid the Python loop around the call). SIGINT and SIGTERM both end spinning: their
+handler completes the future the slice spins on, which ends it at once when the signal came
+while a callback ran, and at the slice's end when the executor waited (rclpy's own handlers
+are not installed, since they shut the context down at once; an exception raised in a
+callback would be logged by the executor as a fatal error). Then the node's ``stop_safe()``
 can still publish (a servo applies 0 V), the node is destroyed and rclpy shut down, exit
 status 0, and the process ends there (``exit_now``: without the interpreter's teardown,
 which took most of a node's stop). An ExternalShutdownException
@@ -24,7 +27,6 @@ from __future__ import annotations
 from contextlib import contextmanager
 import signal
 import sys
-import threading
 import time
 
 from omp_control.errors import ConfigError
@@ -36,6 +38,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 import yaml
 
 EXIT_CONFIG = 2
@@ -116,8 +119,13 @@ def params_file_problem(argv: list[str]) -> str | None:
 
 def _run(nodes: list[tuple[str, type[OmpNode], dict]], stop_stages, args) -> int:
     built: dict[str, OmpNode] = {}
-    stop = threading.Event()  # SIGINT or SIGTERM came
-    with interruptible(args, handler=lambda signum, frame: stop.set()):
+    stop = Future()  # done once SIGINT or SIGTERM came
+
+    def on_signal(signum, frame):
+        if not stop.done():
+            stop.set_result(signum)
+
+    with interruptible(args, handler=on_signal):
         executor = None
         try:
             for name, node_class, options in nodes:
@@ -130,8 +138,8 @@ def _run(nodes: list[tuple[str, type[OmpNode], dict]], stop_stages, args) -> int
             executor = SingleThreadedExecutor() if own_thread else EventsExecutor()
             for node in built.values():
                 executor.add_node(node)
-            while rclpy.ok() and not stop.is_set():
-                executor.spin_once(timeout_sec=SPIN_SLICE)
+            while rclpy.ok() and not stop.done():
+                executor.spin_until_future_complete(stop, timeout_sec=SPIN_SLICE)
         except ExternalShutdownException:
             pass
         finally:
