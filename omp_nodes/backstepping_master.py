@@ -126,7 +126,7 @@ class MasterNode(LifecycleNodeMixin, OmpNode):
                 self.create_subscription(
                     Vector3Stamped, topics.LINE_CURVATURE, self.on_curvature, qos.SENSOR)
             self.create_subscription(Imu, topics.HEADING, self.on_heading, qos.SENSOR)
-            self.subscribe_wheels(JointState, topics.wheel_speed, self.on_speed, qos.RELIABLE)
+            self.subscribe_wheels(topics.wheel_speed, self.on_speed, qos.RELIABLE, 'wheel speed')
             if not self.lockstep:
                 self.steady_timer(0.002, self.check_deadline)
                 self.create_timer(self.cfg.period, self.check_stale)  # sim time

@@ -110,7 +110,7 @@ class PlantSimNode(OmpNode):
                 CompressedImage, topics.COMPRESSED, qos.SENSOR)
         self.pub_path = self.create_publisher(PathMsg, topics.PATH, qos.LATCHED)
         self.pub_applied = self.create_publisher(JointState, topics.APPLIED, qos.RELIABLE)
-        self.subscribe_wheels(JointState, topics.wheel_voltage, self.on_voltage, qos.RELIABLE)
+        self.subscribe_wheels(topics.wheel_voltage, self.on_voltage, qos.RELIABLE, 'voltage')
         self.create_service(Trigger, '~/start', self.on_start)
         if self.lockstep:
             self.steady_timer(RESEND_CHECK_PERIOD, self.check_resend)

@@ -87,8 +87,9 @@ class WheelServoNode(OmpNode):
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
         self.reported = None  # the period counts last said
         self.steady_timer(REPORT_PERIOD, self.report_periods)
-        self.create_subscription(JointState, topics.ENCODERS, self.on_encoders, qos.RELIABLE)
-        self.create_subscription(JointState, topics.COMMANDS, self.on_command, qos.RELIABLE)
+        self.subscribe_joint_states(topics.ENCODERS, self.on_encoders, qos.RELIABLE,
+                                    'encoder reading')
+        self.subscribe_joint_states(topics.COMMANDS, self.on_command, qos.RELIABLE, 'command')
         if p['run.mode'] == 'realtime':
             self.create_timer(WATCHDOG_PERIOD, self.on_timer)  # sim time
 

@@ -14,7 +14,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 import importlib
 import math
-from typing import Sequence, TYPE_CHECKING
+import struct
+from typing import NamedTuple, Sequence, TYPE_CHECKING
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -319,6 +320,97 @@ def period_report(stamp: int, node: str, periods: int, missed: int, late: int):
         stamp, f'{node}: {PERIODS_STATUS}', missed == 0,
         f'{missed} of {periods} periods without a command in time ({late} came late)',
         {'periods': periods, 'missed': missed, 'late': late})
+
+
+# --- decoding received CDR -----------------------------------------------------------------------
+
+
+class Stamp(NamedTuple):
+    """builtin_interfaces/Time as decoded: ``sec``, ``nanosec``."""
+
+    sec: int
+    nanosec: int
+
+
+class Header(NamedTuple):
+    """std_msgs/Header as decoded: ``stamp``, ``frame_id``."""
+
+    stamp: Stamp
+    frame_id: str
+
+
+class JointStateData(NamedTuple):
+    """sensor_msgs/JointState as decoded (decode_joint_state): its fields, read-only."""
+
+    header: Header
+    name: list[str]
+    position: tuple[float, ...]
+    velocity: tuple[float, ...]
+    effort: tuple[float, ...]
+
+
+#: CDR encapsulation kind (the serialized message's second byte) -> struct byte order
+CDR_ORDER = {0: '>', 1: '<'}  # CDR_BE, CDR_LE
+CDR_ORIGIN = 4  # [B] alignment counts from the end of the encapsulation header
+
+
+def _aligned(pos: int, size: int) -> int:
+    """Return ``pos`` moved up to the next multiple of ``size`` from CDR_ORIGIN."""
+    return pos + (-(pos - CDR_ORIGIN) % size)
+
+
+def _cdr_string(data: bytes, pos: int, order: str) -> tuple[str, int]:
+    """Return a CDR string at ``pos`` (its length with the NUL, then its bytes) and the end."""
+    pos = _aligned(pos, 4)
+    (n,) = struct.unpack_from(order + 'I', data, pos)
+    pos += 4
+    if n == 0 or pos + n > len(data):
+        raise BadMessage(f'string of {n} bytes at {pos} in {len(data)} bytes')
+    return data[pos:pos + n - 1].decode(), pos + n
+
+
+def _cdr_doubles(data: bytes, pos: int, order: str) -> tuple[tuple[float, ...], int]:
+    """Return a CDR sequence of float64 at ``pos`` (its count, then the numbers) and its end."""
+    pos = _aligned(pos, 4)
+    (n,) = struct.unpack_from(order + 'I', data, pos)
+    pos += 4
+    if not n:
+        return (), pos  # no numbers: no alignment to 8 either
+    pos = _aligned(pos, 8)
+    if pos + 8 * n > len(data):
+        raise BadMessage(f'{n} numbers at {pos} in {len(data)} bytes')
+    return struct.unpack_from(f'{order}{n}d', data, pos), pos + 8 * n
+
+
+def decode_joint_state(data: bytes) -> JointStateData:
+    """
+    Return the fields of a serialized (CDR) sensor_msgs/JointState.
+
+    For a subscription that reads a few numbers of each message: a quarter of rclpy's
+    deserialisation to a message object. BadMessage if the bytes are no JointState.
+    """
+    try:
+        order = CDR_ORDER.get(data[1]) if len(data) >= 4 and data[0] == 0 else None
+        if order is None:
+            raise BadMessage(f'not a CDR message (encapsulation {bytes(data[:2]).hex()})')
+        sec, nanosec = struct.unpack_from(order + 'iI', data, CDR_ORIGIN)
+        frame_id, pos = _cdr_string(data, CDR_ORIGIN + 8, order)
+        pos = _aligned(pos, 4)
+        (count,) = struct.unpack_from(order + 'I', data, pos)
+        if 4 * count > len(data):
+            raise BadMessage(f'{count} names in {len(data)} bytes')
+        pos += 4
+        names = []
+        for _ in range(count):
+            name, pos = _cdr_string(data, pos, order)
+            names.append(name)
+        position, pos = _cdr_doubles(data, pos, order)
+        velocity, pos = _cdr_doubles(data, pos, order)
+        effort, pos = _cdr_doubles(data, pos, order)
+    except (struct.error, UnicodeDecodeError) as err:
+        raise BadMessage(f'malformed JointState ({len(data)} bytes): {err}') from None
+    return JointStateData(Header(Stamp(sec, nanosec), frame_id), names, position, velocity,
+                          effort)
 
 
 # --- builders ---------------------------------------------------------------------------------

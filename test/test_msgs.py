@@ -1,17 +1,21 @@
 """Message conversion and the checks that drop malformed input before it reaches the core."""
 
 import math
+import struct
 
 from builtin_interfaces.msg import Time
 import numpy as np
 from numpy.testing import assert_allclose
 from omp_control.errors import BadMessage
 from omp_control.model import body_to_world, world_to_body
+from omp_ros import topics
 from omp_ros.msgs import (
-    checked_finite, checked_stamp, checked_yaw, image_from_msg, image_to_msg, joint_state,
-    odometry, odometry_state, quaternion, quaternion_to_yaw, stamp_ns, to_stamp, vector3_stamped,
-    yaw_to_quaternion)
+    checked_finite, checked_stamp, checked_yaw, decode_joint_state, image_from_msg, image_to_msg,
+    joint_state, odometry, odometry_state, quaternion, quaternion_to_yaw, stamp_ns, to_stamp,
+    vector3_stamped, yaw_to_quaternion)
 import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
 
 IMAGE = (np.arange(121 * 235) % 251).astype(np.uint8).reshape(121, 235)
 
@@ -136,3 +140,76 @@ def test_builders_stamp_and_fill_what_they_are_given():
     assert (v.vector.x, v.vector.y, v.vector.z) == (0.1, 0.2, math.inf)
     q = quaternion(1.2)
     assert (q.x, q.y, q.z, q.w) == yaw_to_quaternion(1.2)
+
+
+def cdr_joint_state(msg, order: str = '<') -> bytes:
+    """Return a JointState's CDR bytes in byte order ``order``: a plain reference encoder."""
+    out = bytearray(b'\x00\x01\x00\x00' if order == '<' else b'\x00\x00\x00\x00')
+
+    def align(size):
+        out.extend(b'\x00' * (-(len(out) - 4) % size))
+
+    def string(text):
+        align(4)
+        raw = text.encode() + b'\x00'
+        out.extend(struct.pack(order + 'I', len(raw)) + raw)
+
+    out.extend(struct.pack(order + 'iI', msg.header.stamp.sec, msg.header.stamp.nanosec))
+    string(msg.header.frame_id)
+    align(4)
+    out.extend(struct.pack(order + 'I', len(msg.name)))
+    for name in msg.name:
+        string(name)
+    for values in (msg.position, msg.velocity, msg.effort):
+        align(4)
+        out.extend(struct.pack(order + 'I', len(values)))
+        if len(values):
+            align(8)
+            out.extend(struct.pack(f'{order}{len(values)}d', *values))
+    return bytes(out)
+
+
+def joint_state_fields(msg) -> tuple:
+    return ((msg.header.stamp.sec, msg.header.stamp.nanosec), msg.header.frame_id,
+            list(msg.name), list(msg.position), list(msg.velocity), list(msg.effort))
+
+
+JOINT_STATES = [
+    (frame, names, fields)
+    for frame in ('', 'a', 'odom', 'base_link')  # each padding of the strings after it
+    for names in ([], ['wheel_2'], list(topics.WHEEL_NAMES), ['j', 'joint_name_12', 'ü'])
+    for fields in ({}, {'position': [0.5]}, {'velocity': [-1.0, 2.0]},
+                   {'effort': [1.5, -2.5, 3.5]}, {'position': [1e300], 'effort': [-0.0, 7.0]},
+                   {'position': [1.0, 2.0], 'velocity': [3.0], 'effort': [math.inf]})]
+
+
+@pytest.mark.parametrize('frame, names, fields', JOINT_STATES)
+def test_joint_states_decode_as_rclpy_deserialises_them(frame, names, fields):
+    msg = joint_state(123_456_789_012, names, **fields)
+    msg.header.frame_id = frame
+    reference = deserialize_message(serialize_message(msg), JointState)
+    decoded = decode_joint_state(serialize_message(msg))
+    assert joint_state_fields(decoded) == joint_state_fields(reference)
+    assert isinstance(decoded.effort, tuple)
+
+
+@pytest.mark.parametrize('order', ['<', '>'])
+@pytest.mark.parametrize('frame, names, fields', JOINT_STATES[::7])
+def test_joint_states_decode_in_either_byte_order(order, frame, names, fields):
+    msg = joint_state(5_000_000_001, names, **fields)
+    msg.header.frame_id = frame
+    data = cdr_joint_state(msg, order)
+    assert joint_state_fields(deserialize_message(data, JointState)) == joint_state_fields(msg)
+    assert joint_state_fields(decode_joint_state(data)) == joint_state_fields(msg)
+
+
+def test_bytes_that_are_no_joint_state_are_bad_messages():
+    data = serialize_message(joint_state(1, topics.WHEEL_NAMES, effort=(1.0, 2.0, 3.0)))
+    for end in range(len(data) - 8):  # every cut short of the last number's bytes
+        with pytest.raises(BadMessage):
+            decode_joint_state(data[:end])
+    for bad in (b'\x00\x07' + data[2:], b'\x01\x01' + data[2:],
+                data[:20] + b'\xff\xff\xff\x7f' + data[24:],  # four billion names
+                data[:28] + b'\xff\xfe' + data[30:]):  # a name that is no UTF-8
+        with pytest.raises(BadMessage):
+            decode_joint_state(bad)

@@ -128,6 +128,7 @@ def test_wheel_servo_node(start_node, probe):
     cmd.publish(wheels(2 * S, effort=[0.0, float('nan'), 0.0]))  # dropped
     # dropped: ahead of the servo's clock (1.075 s)
     cmd.publish(wheels(3 * S, effort=[0.0, 5.0, 0.0]))
+    cmd.publish(b'\x00\x01\x00\x00' + bytes(6))  # bytes that are no JointState: dropped
     t = 29 * S // 10
     # watchdog: 0 V at t
     probe.exchange(enc, wheels(t, position=[0.0, 1.03, 0.0]), speeds, stamped(t))
