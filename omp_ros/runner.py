@@ -6,13 +6,13 @@ here); a node that ``runs_own_thread`` spins with the Python executor instead (t
 executor keeps the GIL while it waits). The executor spins in slices of SPIN_SLICE, each
 taking every event that comes (not one event a call: a lockstep lap's fifty events a period
 each paid the Python loop around the call). SIGINT and SIGTERM both end spinning: their
-handler completes the future the slice spins on, which ends it at once when the signal came
-while a callback ran, and at the slice's end when the executor waited (rclpy's own handlers
-are not installed, since they shut the context down at once; an exception raised in a
-callback would be logged by the executor as a fatal error). Then the node's ``stop_safe()``
-can still publish (a servo applies 0 V), the node is destroyed and rclpy shut down, exit
-status 0, and the process ends there (``exit_now``: without the interpreter's teardown,
-which took most of a node's stop). An ExternalShutdownException
+handler sets a flag and completes the future the slice spins on, which ends the slice at
+once when the signal came while a callback ran, and at its end when the executor waited
+(rclpy's own handlers are not installed, since they shut the context down at once; an
+exception raised in a callback would be logged by the executor as a fatal error). Then the
+node's ``stop_safe()`` can still publish (a servo applies 0 V), the node is destroyed and
+rclpy shut down, exit status 0, and the process ends there (``exit_now``: without the
+interpreter's teardown, which took most of a node's stop). An ExternalShutdownException
 (the context shut down from elsewhere) ends it the same way. A configuration error is one
 line on stderr naming the parameter, exit status 2, before the node does anything.
 
@@ -27,6 +27,7 @@ from __future__ import annotations
 from contextlib import contextmanager
 import signal
 import sys
+import threading
 import time
 
 from omp_control.errors import ConfigError
@@ -119,11 +120,13 @@ def params_file_problem(argv: list[str]) -> str | None:
 
 def _run(nodes: list[tuple[str, type[OmpNode], dict]], stop_stages, args) -> int:
     built: dict[str, OmpNode] = {}
-    stop = Future()  # done once SIGINT or SIGTERM came
+    stop = threading.Event()  # SIGINT or SIGTERM came
+    slice_end = Future()  # the slice spinning ends once it is done
 
     def on_signal(signum, frame):
-        if not stop.done():
-            stop.set_result(signum)
+        stop.set()
+        if not slice_end.done():
+            slice_end.set_result(signum)
 
     with interruptible(args, handler=on_signal):
         executor = None
@@ -138,8 +141,10 @@ def _run(nodes: list[tuple[str, type[OmpNode], dict]], stop_stages, args) -> int
             executor = SingleThreadedExecutor() if own_thread else EventsExecutor()
             for node in built.values():
                 executor.add_node(node)
-            while rclpy.ok() and not stop.done():
-                executor.spin_until_future_complete(stop, timeout_sec=SPIN_SLICE)
+            while rclpy.ok() and not stop.is_set():
+                # a future a slice: the Python executor adds a done callback to it each call
+                slice_end = Future()
+                executor.spin_until_future_complete(slice_end, timeout_sec=SPIN_SLICE)
         except ExternalShutdownException:
             pass
         finally:
