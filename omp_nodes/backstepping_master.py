@@ -68,8 +68,8 @@ from omp_control.sync import ExactTimeSync
 from omp_ros import qos, topics
 from omp_ros.declare import declare
 from omp_ros.msgs import (
-    checked_finite, checked_yaw, diagnostic, joint_state, odometry_state, period_report,
-    received_stamp, to_stamp, vector3_stamped)
+    checked_finite, checked_yaw, decode_imu, decode_vector3_stamped, diagnostic, JointStateBytes,
+    odometry_state, period_report, received_stamp, to_stamp, vector3_stamped)
 from omp_ros.node import OmpNode
 from omp_ros.runner import run
 from rclpy.duration import Duration
@@ -109,6 +109,7 @@ class MasterNode(LifecycleNodeMixin, OmpNode):
         self.sync_keys = CAMERA_INPUTS + (('kappa',) if camera_curvature else ())
         self.clock_step = round(self.cfg.period * 1e9)  # lockstep: /clock every period
         self.pub_cmd = self.create_publisher(JointState, topics.COMMANDS, qos.RELIABLE)
+        self.wheel_states = JointStateBytes(topics.WHEEL_NAMES)  # /wheel_commands' bytes
         if self.core.cmd_vel != 'off':
             self.pub_twist = self.create_publisher(TwistStamped, topics.CMD_VEL, qos.RELIABLE)
         self.pub_ep = self.create_publisher(Vector3Stamped, topics.E_P, qos.RELIABLE)
@@ -121,11 +122,14 @@ class MasterNode(LifecycleNodeMixin, OmpNode):
         self.before_jump = 0  # [ns] the time the clock last jumped back from
         self.start_over()
         if self.camera_mode:
-            self.create_subscription(Vector3Stamped, topics.LINE, self.on_line, qos.SENSOR)
+            self.subscribe_decoded(Vector3Stamped, topics.LINE, decode_vector3_stamped,
+                                   self.on_line, qos.SENSOR, 'line')
             if camera_curvature:
-                self.create_subscription(
-                    Vector3Stamped, topics.LINE_CURVATURE, self.on_curvature, qos.SENSOR)
-            self.create_subscription(Imu, topics.HEADING, self.on_heading, qos.SENSOR)
+                self.subscribe_decoded(Vector3Stamped, topics.LINE_CURVATURE,
+                                       decode_vector3_stamped, self.on_curvature, qos.SENSOR,
+                                       'line curvature')
+            self.subscribe_decoded(Imu, topics.HEADING, decode_imu, self.on_heading, qos.SENSOR,
+                                   'heading')
             self.subscribe_wheels(topics.wheel_speed, self.on_speed, qos.RELIABLE, 'wheel speed')
             if not self.lockstep:
                 self.steady_timer(0.002, self.check_deadline)
@@ -410,7 +414,7 @@ class MasterNode(LifecycleNodeMixin, OmpNode):
 
     def _publish(self, stamp: int, out: MasterOutput) -> None:
         field = 'effort' if self.core.servo_mode == 'voltage' else 'velocity'
-        self.pub_cmd.publish(joint_state(stamp, topics.WHEEL_NAMES, **{field: out.command}))
+        self.pub_cmd.publish(self.wheel_states.encode(stamp, **{field: out.command}))
         if self.core.cmd_vel != 'off':
             twist = TwistStamped()
             twist.header.stamp, twist.header.frame_id = to_stamp(stamp), topics.BASE_FRAME

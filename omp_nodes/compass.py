@@ -32,7 +32,9 @@ from omp_perception.compass import CompassParams, heading
 from omp_perception.noise import COMPASS_STREAM, rng_for
 from omp_ros import qos, topics
 from omp_ros.declare import declare
-from omp_ros.msgs import checked_finite, checked_gravity, checked_orientation, imu, received_stamp
+from omp_ros.msgs import (
+    checked_finite, checked_gravity, checked_orientation, decode_imu, decode_magnetic_field, imu,
+    received_stamp)
 from omp_ros.node import OmpNode
 from omp_ros.runner import run
 from sensor_msgs.msg import Imu, MagneticField
@@ -55,11 +57,12 @@ class CompassNode(OmpNode):
         self.pub = self.create_publisher(Imu, topics.HEADING, qos.SENSOR)
         source, tilt = p['compass.source'], p['compass.tilt_compensation']
         self.tilt_compensation = source == 'magnetometer' and tilt
-        callbacks = {topics.MAG: (MagneticField, self.on_field),
-                     topics.IMU: (Imu, self.on_imu if source == 'imu' else self.on_gravity)}
+        inputs = {topics.MAG: (MagneticField, decode_magnetic_field, self.on_field, 'field'),
+                  topics.IMU: (Imu, decode_imu, self.on_imu, 'orientation') if source == 'imu'
+                  else (Imu, decode_imu, self.on_gravity, 'gravity')}
         for topic in topics.compass_inputs(source, tilt):
-            msg_type, callback = callbacks[topic]
-            self.create_subscription(msg_type, topic, callback, qos.SENSOR)
+            msg_type, decode, callback, what = inputs[topic]
+            self.subscribe_decoded(msg_type, topic, decode, callback, qos.SENSOR, what)
 
     def on_field(self, msg: MagneticField) -> None:
         f = msg.magnetic_field

@@ -51,7 +51,7 @@ from omp_ros.declare import declare
 from omp_ros.markers import PlatformMarkers
 from omp_ros.msgs import (
     camera_info, checked_finite, checked_stamp, compressed_to_msg, image_to_msg, imu,
-    joint_state, odometry, quaternion, to_stamp)
+    JointStateBytes, odometry, quaternion, to_stamp)
 from omp_ros.node import OmpNode
 from omp_ros.runner import run
 from omp_sim.floor import G
@@ -94,6 +94,7 @@ class PlantSimNode(OmpNode):
         self.pub_imu = (
             self.create_publisher(Imu, topics.IMU, qos.SENSOR) if p['plant.imu'] else None)
         self.pub_enc = self.create_publisher(JointState, topics.ENCODERS, qos.RELIABLE)
+        self.wheel_states = JointStateBytes(topics.WHEEL_NAMES)  # its JointStates' bytes
         self.pub_odom = self.create_publisher(Odometry, topics.ODOM, qos.RELIABLE)
         self.pub_wheel_odom = self.create_publisher(Odometry, topics.WHEEL_ODOM, qos.RELIABLE)
         self.pub_markers = self.create_publisher(MarkerArray, topics.MARKERS, qos.RELIABLE)
@@ -219,7 +220,7 @@ class PlantSimNode(OmpNode):
 
     def publish_applied(self, stamp: int, u) -> None:
         self.pub_applied.publish(
-            joint_state(stamp, topics.WHEEL_NAMES, effort=saturate(u, self.cfg.u_max)))
+            self.wheel_states.encode(stamp, effort=saturate(u, self.cfg.u_max)))
 
     def publish_clock(self) -> None:
         self.pub_clock.publish(Clock(clock=to_stamp(self.sim.stamp)))
@@ -233,7 +234,7 @@ class PlantSimNode(OmpNode):
         """
         f = self.sim.frame()
         self.publish_clock()
-        self.pub_enc.publish(joint_state(f.stamp, topics.WHEEL_NAMES, position=f.encoder_angles))
+        self.pub_enc.publish(self.wheel_states.encode(f.stamp, position=f.encoder_angles))
         if self.pub_imu is not None:  # level: the gravity straight up
             self.pub_imu.publish(imu(f.stamp, topics.BASE_FRAME, f.pose[2], (0.0, 0.0, 0.0),
                                      f.twist[2], (0.0, 0.0, G)))

@@ -44,7 +44,9 @@ from omp_control.parameters import read_by, SERVO_NODE
 from omp_control.servo import ServoParams, WheelServo
 from omp_ros import qos, topics
 from omp_ros.declare import declare
-from omp_ros.msgs import checked_finite, diagnostic, joint_state, period_report, received_stamp
+from omp_ros.msgs import (
+    checked_finite, decode_joint_state, diagnostic, joint_state, JointStateBytes, period_report,
+    received_stamp)
 from omp_ros.node import OmpNode
 from omp_ros.runner import run
 from rclpy.duration import Duration
@@ -85,11 +87,13 @@ class WheelServoNode(OmpNode):
         self.pub_voltage = self.create_publisher(
             JointState, topics.wheel_voltage(self.wheel), qos.RELIABLE)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
+        self.wheel_state = JointStateBytes((self.joint,))  # its speeds' and voltages' bytes
         self.reported = None  # the period counts last said
         self.steady_timer(REPORT_PERIOD, self.report_periods)
-        self.subscribe_joint_states(topics.ENCODERS, self.on_encoders, qos.RELIABLE,
-                                    'encoder reading')
-        self.subscribe_joint_states(topics.COMMANDS, self.on_command, qos.RELIABLE, 'command')
+        self.subscribe_decoded(JointState, topics.ENCODERS, decode_joint_state, self.on_encoders,
+                               qos.RELIABLE, 'encoder reading')
+        self.subscribe_decoded(JointState, topics.COMMANDS, decode_joint_state, self.on_command,
+                               qos.RELIABLE, 'command')
         if p['run.mode'] == 'realtime':
             self.create_timer(WATCHDOG_PERIOD, self.on_timer)  # sim time
 
@@ -116,7 +120,7 @@ class WheelServoNode(OmpNode):
         if self.servo.tick(stamp):
             self.publish_voltage(stamp, 0.0)
         self.pub_speed.publish(
-            joint_state(stamp, (self.joint,), position=(angle,), velocity=(speed,)))
+            self.wheel_state.encode(stamp, position=(angle,), velocity=(speed,)))
 
     def on_command(self, msg: JointState) -> None:
         try:
@@ -140,7 +144,7 @@ class WheelServoNode(OmpNode):
                 max(self.last_command_stamp, 1), self.get_name(), *counts))
 
     def publish_voltage(self, stamp: int, voltage: float) -> None:
-        self.pub_voltage.publish(joint_state(stamp, (self.joint,), effort=(voltage,)))
+        self.pub_voltage.publish(self.wheel_state.encode(stamp, effort=(voltage,)))
 
     def stop_safe(self) -> None:
         """Apply 0 V (a last message stamped just after the last command), and see it arrive."""

@@ -349,6 +349,50 @@ class JointStateData(NamedTuple):
     effort: tuple[float, ...]
 
 
+class Vector3(NamedTuple):
+    """geometry_msgs/Vector3 as decoded."""
+
+    x: float
+    y: float
+    z: float
+
+
+class QuaternionData(NamedTuple):
+    """geometry_msgs/Quaternion as decoded."""
+
+    x: float
+    y: float
+    z: float
+    w: float
+
+
+class Vector3StampedData(NamedTuple):
+    """geometry_msgs/Vector3Stamped as decoded (decode_vector3_stamped)."""
+
+    header: Header
+    vector: Vector3
+
+
+class MagneticFieldData(NamedTuple):
+    """sensor_msgs/MagneticField as decoded (decode_magnetic_field)."""
+
+    header: Header
+    magnetic_field: Vector3
+    magnetic_field_covariance: tuple[float, ...]
+
+
+class ImuData(NamedTuple):
+    """sensor_msgs/Imu as decoded (decode_imu)."""
+
+    header: Header
+    orientation: QuaternionData
+    orientation_covariance: tuple[float, ...]
+    angular_velocity: Vector3
+    angular_velocity_covariance: tuple[float, ...]
+    linear_acceleration: Vector3
+    linear_acceleration_covariance: tuple[float, ...]
+
+
 #: CDR encapsulation kind (the serialized message's second byte) -> struct byte order
 CDR_ORDER = {0: '>', 1: '<'}  # CDR_BE, CDR_LE
 CDR_ORIGIN = 4  # [B] alignment counts from the end of the encapsulation header
@@ -380,6 +424,39 @@ def _cdr_doubles(data: bytes, pos: int, order: str) -> tuple[tuple[float, ...], 
     if pos + 8 * n > len(data):
         raise BadMessage(f'{n} numbers at {pos} in {len(data)} bytes')
     return struct.unpack_from(f'{order}{n}d', data, pos), pos + 8 * n
+
+
+def _stamped_doubles(data: bytes, n: int, what: str) -> tuple[Header, tuple[float, ...]]:
+    """Return the header of a CDR message that is a header and ``n`` float64, and those."""
+    try:
+        order = CDR_ORDER.get(data[1]) if len(data) >= 4 and data[0] == 0 else None
+        if order is None:
+            raise BadMessage(f'not a CDR message (encapsulation {bytes(data[:2]).hex()})')
+        sec, nanosec = struct.unpack_from(order + 'iI', data, CDR_ORIGIN)
+        frame_id, pos = _cdr_string(data, CDR_ORIGIN + 8, order)
+        values = struct.unpack_from(f'{order}{n}d', data, _aligned(pos, 8))
+    except (struct.error, UnicodeDecodeError) as err:
+        raise BadMessage(f'malformed {what} ({len(data)} bytes): {err}') from None
+    return Header(Stamp(sec, nanosec), frame_id), values
+
+
+def decode_vector3_stamped(data: bytes) -> Vector3StampedData:
+    """Return the fields of a serialized geometry_msgs/Vector3Stamped (BadMessage if none)."""
+    header, v = _stamped_doubles(data, 3, 'Vector3Stamped')
+    return Vector3StampedData(header, Vector3(*v))
+
+
+def decode_magnetic_field(data: bytes) -> MagneticFieldData:
+    """Return the fields of a serialized sensor_msgs/MagneticField (BadMessage if none)."""
+    header, v = _stamped_doubles(data, 12, 'MagneticField')
+    return MagneticFieldData(header, Vector3(*v[:3]), v[3:])
+
+
+def decode_imu(data: bytes) -> ImuData:
+    """Return the fields of a serialized sensor_msgs/Imu (BadMessage if none)."""
+    header, v = _stamped_doubles(data, 37, 'Imu')
+    return ImuData(header, QuaternionData(*v[:4]), v[4:13], Vector3(*v[13:16]), v[16:25],
+                   Vector3(*v[25:28]), v[28:])
 
 
 def decode_joint_state(data: bytes) -> JointStateData:
@@ -430,6 +507,51 @@ def joint_state(
     msg.position, msg.velocity, msg.effort = (
         [float(v) for v in position], [float(v) for v in velocity], [float(v) for v in effort])
     return msg
+
+
+class JointStateBytes:
+    """
+    JointStates of the joints ``names`` (frame_id ''), as the CDR bytes a publisher sends.
+
+    What does not change from message to message (the names) is encoded once; ``encode``
+    fills in the stamp and the numbers: a third of building the message (joint_state) and
+    having rclpy serialise it. Decoded, it is the joint_state of the same arguments.
+    """
+
+    def __init__(self, names: Sequence[str]):
+        head = bytearray(b'\x00\x01\x00\x00')  # CDR_LE
+        head += bytes(8)  # the stamp: sec, nanosec
+        _put_string(head, '')  # frame_id
+        _put_align(head, 4)
+        head += struct.pack('<I', len(names))
+        for name in names:
+            _put_string(head, name)
+        self._head = bytes(head)
+
+    def encode(self, stamp: int, position: Sequence[float] = (), velocity: Sequence[float] = (),
+               effort: Sequence[float] = ()) -> bytes:
+        """Return the bytes of the JointState stamped ``stamp`` [ns] with these numbers."""
+        out = bytearray(self._head)
+        struct.pack_into('<iI', out, CDR_ORIGIN, *divmod(stamp, 1_000_000_000))
+        for values in (position, velocity, effort):
+            _put_align(out, 4)
+            out += struct.pack('<I', len(values))
+            if len(values):
+                _put_align(out, 8)
+                out += struct.pack(f'<{len(values)}d', *values)
+        return bytes(out)
+
+
+def _put_align(out: bytearray, size: int) -> None:
+    """Pad ``out`` with zeros to the next multiple of ``size`` from CDR_ORIGIN."""
+    out += bytes(-(len(out) - CDR_ORIGIN) % size)
+
+
+def _put_string(out: bytearray, text: str) -> None:
+    """Append a CDR string (little-endian): its length with the NUL, then its bytes."""
+    _put_align(out, 4)
+    raw = text.encode() + b'\x00'
+    out += struct.pack('<I', len(raw)) + raw
 
 
 def vector3_stamped(

@@ -3,8 +3,8 @@ OmpNode: the base of every node of the graph.
 
 What each node needs around its core object, written once: dropping a bad message (counted,
 and logged with its reason at most every few seconds), timers on the steady wall clock (for
-waits that must not stop with sim time), JointState subscriptions decoded from their bytes (one
-per wheel), the two hooks the
+waits that must not stop with sim time), subscriptions decoded from their bytes (one per
+wheel), the two hooks the
 runner (omp_ros.runner) calls: ``runs_own_thread`` picks the executor, ``stop_safe`` runs on
 a stop before the node is destroyed; the keywords of rclpy's Node (``cli_args``: a node of a
 composed graph gets its own name and parameters so, beside the others in one process); and
@@ -97,28 +97,30 @@ class OmpNode(Node):
         """Create a timer every ``period`` [s] of wall time, whatever the node's clock does."""
         return self.create_timer(period, callback, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
-    def subscribe_joint_states(self, topic: str, callback: Callable[[JointStateData], None],
-                               qos, what: str):
+    def subscribe_decoded(self, msg_type, topic: str, decode: Callable[[bytes], object],
+                          callback: Callable[[object], None], qos, what: str):
         """
-        Subscribe to a JointState ``topic`` in serialized form, ``callback`` its decoded fields.
+        Subscribe to ``topic`` in serialized form; ``callback`` gets ``decode`` of the bytes.
 
-        decode_joint_state reads what a node uses at a quarter of rclpy's deserialisation;
-        bytes that are no JointState are dropped as ``what``.
+        The decoders of omp_ros.msgs (decode_joint_state, decode_imu, ...) give the fields a
+        node reads at a fifth to a third of rclpy's deserialisation to a message object;
+        bytes that do not decode are dropped as ``what``.
         """
         def on_data(data: bytes) -> None:
             try:
-                msg = decode_joint_state(data)
+                msg = decode(data)
             except BadMessage as err:
                 return self.drop(what, err)
             callback(msg)
 
-        return self.create_subscription(JointState, topic, on_data, qos, raw=True)
+        return self.create_subscription(msg_type, topic, on_data, qos, raw=True)
 
     def subscribe_wheels(self, topic_of: Callable[[int], str],
                          callback: Callable[[int, JointStateData], None], qos, what: str) -> None:
         """Subscribe to each wheel i = 1, 2, 3's ``topic_of(i)``: ``callback(i, msg)``."""
         for i in (1, 2, 3):
-            self.subscribe_joint_states(topic_of(i), lambda msg, i=i: callback(i, msg), qos, what)
+            self.subscribe_decoded(JointState, topic_of(i), decode_joint_state,
+                                   lambda msg, i=i: callback(i, msg), qos, what)
 
     def stop_safe(self) -> None:
         """Act on a stop while the node can still publish (by default, nothing)."""

@@ -4,18 +4,20 @@ import math
 import struct
 
 from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Vector3Stamped
 import numpy as np
 from numpy.testing import assert_allclose
 from omp_control.errors import BadMessage
 from omp_control.model import body_to_world, world_to_body
 from omp_ros import topics
 from omp_ros.msgs import (
-    checked_finite, checked_stamp, checked_yaw, decode_joint_state, image_from_msg, image_to_msg,
-    joint_state, odometry, odometry_state, quaternion, quaternion_to_yaw, stamp_ns, to_stamp,
+    checked_finite, checked_stamp, checked_yaw, decode_imu, decode_joint_state,
+    decode_magnetic_field, decode_vector3_stamped, image_from_msg, image_to_msg, imu, joint_state,
+    JointStateBytes, odometry, odometry_state, quaternion, quaternion_to_yaw, stamp_ns, to_stamp,
     vector3_stamped, yaw_to_quaternion)
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState, MagneticField
 
 IMAGE = (np.arange(121 * 235) % 251).astype(np.uint8).reshape(121, 235)
 
@@ -213,3 +215,65 @@ def test_bytes_that_are_no_joint_state_are_bad_messages():
                 data[:28] + b'\xff\xfe' + data[30:]):  # a name that is no UTF-8
         with pytest.raises(BadMessage):
             decode_joint_state(bad)
+
+
+@pytest.mark.parametrize('names', [[], ['wheel_2'], list(topics.WHEEL_NAMES), ['j', 'ü_name_1']])
+@pytest.mark.parametrize('stamp', [0, 1, 1_074_999_999, 2**31 * 1_000_000_000 - 1])
+@pytest.mark.parametrize('fields', [
+    {}, {'effort': (1.5, -2.5, 3.5)}, {'position': (0.25,), 'velocity': (-4.0,)},
+    {'position': np.array([1.0, 2.0, 3.0])}, {'velocity': [math.nan], 'effort': (1e-300, 2.0)}])
+def test_joint_state_bytes_are_the_joint_state_rclpy_serialises(names, stamp, fields):
+    encoded = JointStateBytes(names).encode(stamp, **fields)
+    reference = serialize_message(joint_state(stamp, names, **fields))
+    assert len(encoded) <= len(reference)  # rclpy's buffer may end in a few spare bytes
+    assert (repr(deserialize_message(encoded, JointState))
+            == repr(deserialize_message(reference, JointState)))
+    assert repr(joint_state_fields(decode_joint_state(encoded))) == repr(joint_state_fields(
+        decode_joint_state(reference)))  # repr: NaN as NaN
+
+
+def fields_of(msg) -> dict:
+    """Return a message's fields (or a decoded one's) as plain numbers, strings and lists."""
+    if isinstance(msg, (int, float, str)):
+        return msg
+    if isinstance(msg, (list, tuple, np.ndarray)) and not hasattr(msg, '_fields'):
+        return [float(v) for v in msg]
+    names = msg._fields if hasattr(msg, '_fields') else msg.get_fields_and_field_types()
+    return {name: fields_of(getattr(msg, name)) for name in names}
+
+
+def magnetic_field(stamp: int, frame_id: str, field, variance: float) -> MagneticField:
+    msg = MagneticField()
+    msg.header.stamp, msg.header.frame_id = to_stamp(stamp), frame_id
+    msg.magnetic_field.x, msg.magnetic_field.y, msg.magnetic_field.z = field
+    msg.magnetic_field_covariance[::4] = variance
+    return msg
+
+
+STAMPED = [
+    (decode_vector3_stamped, Vector3Stamped, vector3_stamped(stamp, *v, frame))
+    for stamp, frame, v in [(0, '', (0.0, 0.0, 0.0)), (1_075_000_001, 'camera', (1.5, -2.0, 3.0)),
+                            (7, 'a', (math.inf, -math.inf, 1e-300)), (9, 'abcd', (1.0, 2.0, 3.0)),
+                            (2**31 * 1_000_000_000 - 1, 'base_link_long', (-0.0, 5.0, 6.0))]
+] + [
+    (decode_imu, Imu, imu(stamp, frame, yaw, variance, rate, gravity))
+    for stamp, frame, yaw, variance, rate, gravity in [
+        (1, 'base_link', 0.3, (0.1, 0.2, 0.3), None, None),
+        (1_000_000_000, '', -2.0, (0.0, 0.0, 1e-4), 0.5, (0.0, 0.1, 9.8)),
+        (3, 'abc', 3.1, (1.0, 2.0, 3.0), -1.0, None)]
+] + [
+    (decode_magnetic_field, MagneticField, magnetic_field(stamp, frame, f, var))
+    for stamp, frame, f, var in [(5, 'base_link', (2e-5, -1e-5, 4e-5), 1e-12),
+                                 (0, '', (0.0, 0.0, 0.0), 0.0), (11, 'ab', (1.0, 2.0, 3.0), -1.0)]]
+
+
+@pytest.mark.parametrize('decode, msg_type, msg', STAMPED)
+def test_stamped_messages_decode_as_rclpy_deserialises_them(decode, msg_type, msg):
+    data = serialize_message(msg)
+    reference = fields_of(deserialize_message(data, msg_type))
+    assert fields_of(decode(data)) == reference
+    for end in range(len(data) - 8):  # every cut short of the last number's bytes
+        with pytest.raises(BadMessage):
+            decode(data[:end])
+    with pytest.raises(BadMessage):
+        decode(b'\x00\x09' + data[2:])
