@@ -10,6 +10,7 @@ run the camera loop.
 from __future__ import annotations
 
 from contextlib import contextmanager, redirect_stderr, redirect_stdout
+from functools import partial
 import io
 import json
 import math
@@ -28,7 +29,7 @@ from omp_ros.private import PrivateNode
 from omp_sim.components import simulate_components
 from omp_sim.metrics import LATE_FROM, window_errors
 import rclpy
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
@@ -178,7 +179,7 @@ def in_process(node_class, tmp_path, domain, overrides=None, config=(PAPER, EXPE
     Build a node in this process on the default context, for callbacks the test calls directly.
 
     ``overrides`` (dotted names) are a last parameters file. Yields (node, out): out[topic]
-    collects what the node publishes.
+    collects what the node publishes (a message published as its bytes, deserialised).
     """
     argv = ['--ros-args']
     files = list(config)
@@ -193,12 +194,16 @@ def in_process(node_class, tmp_path, domain, overrides=None, config=(PAPER, EXPE
         node = node_class()
         out: dict[str, list] = {}
         for pub in node.publishers:
-            pub.publish = out.setdefault(pub.topic_name, []).append
+            pub.publish = partial(_collect, out.setdefault(pub.topic_name, []), pub.msg_type)
         yield node, out
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+def _collect(box: list, msg_type, msg) -> None:
+    box.append(deserialize_message(msg, msg_type) if isinstance(msg, bytes) else msg)
 
 
 def run(main, argv) -> tuple[int, str, str]:
