@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import importlib
 import math
 import struct
-from typing import Sequence, TYPE_CHECKING
+from typing import NamedTuple, Sequence, TYPE_CHECKING
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -36,7 +36,6 @@ if TYPE_CHECKING:  # a node imports neither mcap nor, unless it handles images, 
     from omp_perception.camera import CameraParams
 
 MAX_IMAGE_PIXELS = 4096 * 4096
-CDR_HEADER = 4  # [B] a serialized message's CDR encapsulation, before its first field
 UNIT_TOLERANCE = 1e-3  # [1] on |q|^2 of a received quaternion
 # [s] a message stamped further than this from the receiver's clock is dropped
 CLOCK_TOLERANCE = 1.0
@@ -45,18 +44,6 @@ PERIODS_STATUS = 'periods'  # a node's status name on /diagnostics ends so: its 
 
 def stamp_ns(stamp: Time) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
-
-
-def serialized_stamp_ns(data: bytes) -> int:
-    """
-    Return stamp_ns of a serialized message that begins with its stamp, without decoding it.
-
-    A message with a std_msgs/Header (its stamp first) or a rosgraph_msgs/Clock: past the CDR
-    encapsulation (4 B, its second byte 1 for little-endian), the stamp's sec (int32) and
-    nanosec (uint32).
-    """
-    sec, nanosec = struct.unpack_from('<iI' if data[1] == 1 else '>iI', data, CDR_HEADER)
-    return sec * 1_000_000_000 + nanosec
 
 
 def checked_stamp(stamp: Time, clock_ns: int = 0) -> int:
@@ -335,6 +322,192 @@ def period_report(stamp: int, node: str, periods: int, missed: int, late: int):
         {'periods': periods, 'missed': missed, 'late': late})
 
 
+# --- decoding received CDR -----------------------------------------------------------------------
+
+
+class Stamp(NamedTuple):
+    """builtin_interfaces/Time as decoded: ``sec``, ``nanosec``."""
+
+    sec: int
+    nanosec: int
+
+
+class Header(NamedTuple):
+    """std_msgs/Header as decoded: ``stamp``, ``frame_id``."""
+
+    stamp: Stamp
+    frame_id: str
+
+
+class JointStateData(NamedTuple):
+    """sensor_msgs/JointState as decoded (decode_joint_state): its fields, read-only."""
+
+    header: Header
+    name: list[str]
+    position: tuple[float, ...]
+    velocity: tuple[float, ...]
+    effort: tuple[float, ...]
+
+
+class Vector3(NamedTuple):
+    """geometry_msgs/Vector3 as decoded."""
+
+    x: float
+    y: float
+    z: float
+
+
+class QuaternionData(NamedTuple):
+    """geometry_msgs/Quaternion as decoded."""
+
+    x: float
+    y: float
+    z: float
+    w: float
+
+
+class Vector3StampedData(NamedTuple):
+    """geometry_msgs/Vector3Stamped as decoded (decode_vector3_stamped)."""
+
+    header: Header
+    vector: Vector3
+
+
+class MagneticFieldData(NamedTuple):
+    """sensor_msgs/MagneticField as decoded (decode_magnetic_field)."""
+
+    header: Header
+    magnetic_field: Vector3
+    magnetic_field_covariance: tuple[float, ...]
+
+
+class ImuData(NamedTuple):
+    """sensor_msgs/Imu as decoded (decode_imu)."""
+
+    header: Header
+    orientation: QuaternionData
+    orientation_covariance: tuple[float, ...]
+    angular_velocity: Vector3
+    angular_velocity_covariance: tuple[float, ...]
+    linear_acceleration: Vector3
+    linear_acceleration_covariance: tuple[float, ...]
+
+
+#: CDR encapsulation kind (the serialized message's second byte) -> struct byte order
+CDR_ORDER = {0: '>', 1: '<'}  # CDR_BE, CDR_LE
+CDR_ORIGIN = 4  # [B] alignment counts from the end of the encapsulation header
+
+
+def _cdr_order(data: bytes) -> str:
+    """Return the struct byte order of a serialized (CDR) message; BadMessage if it is none."""
+    order = CDR_ORDER.get(data[1]) if len(data) >= CDR_ORIGIN and data[0] == 0 else None
+    if order is None:
+        raise BadMessage(f'not a CDR message (encapsulation {bytes(data[:2]).hex()})')
+    return order
+
+
+def serialized_stamp_ns(data: bytes) -> int:
+    """
+    Return stamp_ns of a serialized message that begins with its stamp, without decoding it.
+
+    A message with a std_msgs/Header (its stamp first) or a rosgraph_msgs/Clock: past the CDR
+    encapsulation, the stamp's sec (int32) and nanosec (uint32). BadMessage if it has none.
+    """
+    try:
+        sec, nanosec = struct.unpack_from(_cdr_order(data) + 'iI', data, CDR_ORIGIN)
+    except struct.error as err:
+        raise BadMessage(f'no stamp in {len(data)} bytes: {err}') from None
+    return sec * 1_000_000_000 + nanosec
+
+
+def _aligned(pos: int, size: int) -> int:
+    """Return ``pos`` moved up to the next multiple of ``size`` from CDR_ORIGIN."""
+    return pos + (-(pos - CDR_ORIGIN) % size)
+
+
+def _cdr_string(data: bytes, pos: int, order: str) -> tuple[str, int]:
+    """Return a CDR string at ``pos`` (its length with the NUL, then its bytes) and the end."""
+    pos = _aligned(pos, 4)
+    (n,) = struct.unpack_from(order + 'I', data, pos)
+    pos += 4
+    if n == 0 or pos + n > len(data):
+        raise BadMessage(f'string of {n} bytes at {pos} in {len(data)} bytes')
+    return data[pos:pos + n - 1].decode(), pos + n
+
+
+def _cdr_doubles(data: bytes, pos: int, order: str) -> tuple[tuple[float, ...], int]:
+    """Return a CDR sequence of float64 at ``pos`` (its count, then the numbers) and its end."""
+    pos = _aligned(pos, 4)
+    (n,) = struct.unpack_from(order + 'I', data, pos)
+    pos += 4
+    if not n:
+        return (), pos  # no numbers: no alignment to 8 either
+    pos = _aligned(pos, 8)
+    if pos + 8 * n > len(data):
+        raise BadMessage(f'{n} numbers at {pos} in {len(data)} bytes')
+    return struct.unpack_from(f'{order}{n}d', data, pos), pos + 8 * n
+
+
+def _stamped_doubles(data: bytes, n: int, what: str) -> tuple[Header, tuple[float, ...]]:
+    """Return the header of a CDR message that is a header and ``n`` float64, and those."""
+    try:
+        order = _cdr_order(data)
+        sec, nanosec = struct.unpack_from(order + 'iI', data, CDR_ORIGIN)
+        frame_id, pos = _cdr_string(data, CDR_ORIGIN + 8, order)
+        values = struct.unpack_from(f'{order}{n}d', data, _aligned(pos, 8))
+    except (struct.error, UnicodeDecodeError) as err:
+        raise BadMessage(f'malformed {what} ({len(data)} bytes): {err}') from None
+    return Header(Stamp(sec, nanosec), frame_id), values
+
+
+def decode_vector3_stamped(data: bytes) -> Vector3StampedData:
+    """Return the fields of a serialized geometry_msgs/Vector3Stamped (BadMessage if none)."""
+    header, v = _stamped_doubles(data, 3, 'Vector3Stamped')
+    return Vector3StampedData(header, Vector3(*v))
+
+
+def decode_magnetic_field(data: bytes) -> MagneticFieldData:
+    """Return the fields of a serialized sensor_msgs/MagneticField (BadMessage if none)."""
+    header, v = _stamped_doubles(data, 12, 'MagneticField')
+    return MagneticFieldData(header, Vector3(*v[:3]), v[3:])
+
+
+def decode_imu(data: bytes) -> ImuData:
+    """Return the fields of a serialized sensor_msgs/Imu (BadMessage if none)."""
+    header, v = _stamped_doubles(data, 37, 'Imu')
+    return ImuData(header, QuaternionData(*v[:4]), v[4:13], Vector3(*v[13:16]), v[16:25],
+                   Vector3(*v[25:28]), v[28:])
+
+
+def decode_joint_state(data: bytes) -> JointStateData:
+    """
+    Return the fields of a serialized (CDR) sensor_msgs/JointState.
+
+    For a subscription that reads a few numbers of each message: a quarter of rclpy's
+    deserialisation to a message object. BadMessage if the bytes are no JointState.
+    """
+    try:
+        order = _cdr_order(data)
+        sec, nanosec = struct.unpack_from(order + 'iI', data, CDR_ORIGIN)
+        frame_id, pos = _cdr_string(data, CDR_ORIGIN + 8, order)
+        pos = _aligned(pos, 4)
+        (count,) = struct.unpack_from(order + 'I', data, pos)
+        if 4 * count > len(data):
+            raise BadMessage(f'{count} names in {len(data)} bytes')
+        pos += 4
+        names = []
+        for _ in range(count):
+            name, pos = _cdr_string(data, pos, order)
+            names.append(name)
+        position, pos = _cdr_doubles(data, pos, order)
+        velocity, pos = _cdr_doubles(data, pos, order)
+        effort, pos = _cdr_doubles(data, pos, order)
+    except (struct.error, UnicodeDecodeError) as err:
+        raise BadMessage(f'malformed JointState ({len(data)} bytes): {err}') from None
+    return JointStateData(Header(Stamp(sec, nanosec), frame_id), names, position, velocity,
+                          effort)
+
+
 # --- builders ---------------------------------------------------------------------------------
 
 
@@ -352,6 +525,51 @@ def joint_state(
     msg.position, msg.velocity, msg.effort = (
         [float(v) for v in position], [float(v) for v in velocity], [float(v) for v in effort])
     return msg
+
+
+class JointStateBytes:
+    """
+    JointStates of the joints ``names`` (frame_id ''), as the CDR bytes a publisher sends.
+
+    What does not change from message to message (the names) is encoded once; ``encode``
+    fills in the stamp and the numbers: a third of building the message (joint_state) and
+    having rclpy serialise it. Decoded, it is the joint_state of the same arguments.
+    """
+
+    def __init__(self, names: Sequence[str]):
+        head = bytearray(b'\x00\x01\x00\x00')  # CDR_LE
+        head += bytes(8)  # the stamp: sec, nanosec
+        _put_string(head, '')  # frame_id
+        _put_align(head, 4)
+        head += struct.pack('<I', len(names))
+        for name in names:
+            _put_string(head, name)
+        self._head = bytes(head)
+
+    def encode(self, stamp: int, position: Sequence[float] = (), velocity: Sequence[float] = (),
+               effort: Sequence[float] = ()) -> bytes:
+        """Return the bytes of the JointState stamped ``stamp`` [ns] with these numbers."""
+        out = bytearray(self._head)
+        struct.pack_into('<iI', out, CDR_ORIGIN, *divmod(stamp, 1_000_000_000))
+        for values in (position, velocity, effort):
+            _put_align(out, 4)
+            out += struct.pack('<I', len(values))
+            if len(values):
+                _put_align(out, 8)
+                out += struct.pack(f'<{len(values)}d', *values)
+        return bytes(out)
+
+
+def _put_align(out: bytearray, size: int) -> None:
+    """Pad ``out`` with zeros to the next multiple of ``size`` from CDR_ORIGIN."""
+    out += bytes(-(len(out) - CDR_ORIGIN) % size)
+
+
+def _put_string(out: bytearray, text: str) -> None:
+    """Append a CDR string (little-endian): its length with the NUL, then its bytes."""
+    _put_align(out, 4)
+    raw = text.encode() + b'\x00'
+    out += struct.pack('<I', len(raw)) + raw
 
 
 def vector3_stamped(
