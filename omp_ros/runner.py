@@ -16,12 +16,14 @@ line on stderr naming the parameter, exit status 2, before the node does anythin
 ``run_composed`` does the same for several nodes in one process (a composed graph,
 omp_nodes.composed): each its own rclpy node (its name, parameters and topics, through the
 middleware as between processes) on one executor, stopped stage by stage in the graph's order.
-Either way a stop first takes what has come (a servo's last 0 V, for the recorder).
+Either way a stop first takes what has come (a servo's last 0 V, for the recorder): what
+waited when it began, not what others go on sending meanwhile, nor its own timers' ticks.
 """
 
 from __future__ import annotations
 
 from contextlib import contextmanager
+import math
 import signal
 import sys
 import threading
@@ -35,6 +37,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation
+from rclpy.qos import HistoryPolicy
 from rclpy.signals import SignalHandlerOptions
 import yaml
 
@@ -153,28 +156,62 @@ def _stop(built: dict[str, OmpNode], stop_stages, executor) -> None:
         if not nodes:
             continue
         if executor is not None and rclpy.ok():
-            _drain(executor)  # what came before the stop
+            _drain(executor, [*nodes, *built.values()])  # what came before the stop
         for node in nodes:
             if executor is not None:
                 executor.remove_node(node)
             if rclpy.ok():
                 node.stop_safe()
         if built and executor is not None and rclpy.ok():
-            _drain(executor)  # the nodes left take what the stopped ones said last
+            _drain(executor, list(built.values()))  # what the stopped ones said last
         for node in nodes:
             node.destroy_node()
 
 
-def _drain(executor) -> None:
+def _drain(executor, nodes: list[OmpNode]) -> int:
     """
-    Spin until the executor has waited DRAIN for nothing (at most DRAIN_LIMIT).
+    Take what came to ``nodes`` (those ``executor`` spins) before now; the callbacks run.
 
     What arrived before the stop (a stopped node's last word: a servo's 0 V) is taken, so
-    that a recorder still running writes it.
+    that a recorder still running writes it. It spins until the executor has waited DRAIN
+    for nothing, or has run as many callbacks as the nodes' queues hold (_queued_at_most:
+    all that waited when it began, however fast others go on sending), at most DRAIN_LIMIT.
+    The nodes' timers wait meanwhile (cancelled, then reset): a drain takes what came, and a
+    timer of wall time (the realtime master's deadline check, every 2 ms) never lets the
+    executor wait DRAIN for nothing.
     """
+    paused = [timer for node in nodes for timer in node.timers if not timer.is_canceled()]
+    for timer in paused:
+        timer.cancel()
+    queued = _queued_at_most(nodes)
+    taken = 0
     deadline = time.monotonic() + DRAIN_LIMIT
-    while time.monotonic() < deadline:
-        start = time.monotonic()
-        executor.spin_once(timeout_sec=DRAIN)
-        if time.monotonic() - start >= DRAIN:
-            return
+    try:
+        while taken < queued and time.monotonic() < deadline:
+            start = time.monotonic()
+            executor.spin_once(timeout_sec=DRAIN)
+            if time.monotonic() - start >= DRAIN:
+                break
+            taken += 1
+    finally:
+        for timer in paused:
+            timer.reset()
+    return taken
+
+
+def _queued_at_most(nodes: list[OmpNode]) -> float:
+    """
+    Return how many messages, requests and answers can wait for the nodes at once.
+
+    Each subscription's queue depth (a keep-last queue holds no more: every one of the
+    graph's; a keep-all queue has no such bound, inf), and one per service and client (the
+    graph's clients ask one request at a time).
+    """
+    total = 0
+    for node in nodes:
+        for subscription in node.subscriptions:
+            if subscription.qos_profile.history != HistoryPolicy.KEEP_LAST:
+                return math.inf
+            total += subscription.qos_profile.depth
+        total += len(list(node.services)) + len(list(node.clients))
+    return total
