@@ -45,9 +45,10 @@ omp_ros.msgs.CLOCK_TOLERANCE off the clock.
 A lifecycle (managed) node: with master.managed it drives only once configured and activated
 (~/change_state; omp-launch does both before the plant starts), and while it is not active it
 answers every period with the controlled stop (INACTIVE on /diagnostics): deactivating it
-stops the platform as a stale input does. Its configuration is read at the start, so that a
-bad one ends it at once (exit 2); configuring it only moves it on. Without master.managed it
-activates itself at the start.
+stops the platform as a stale input does. A transition its state has not (deactivating it
+unconfigured) is refused, success false and the state kept, as rclcpp_lifecycle does. Its
+configuration is read at the start, so that a bad one ends it at once (exit 2); configuring
+it only moves it on. Without master.managed it activates itself at the start.
 """
 
 from __future__ import annotations
@@ -98,6 +99,10 @@ class MasterNode(LifecycleNodeMixin, OmpNode):
     def __init__(self, **options):
         OmpNode.__init__(self, **options)
         LifecycleNodeMixin.__init__(self)
+        # ~/change_state answered by on_change_state first: rclpy's raises on a transition
+        # the state has not, which would end the process
+        self._take_transition = self._service_change_state.callback
+        self._service_change_state.callback = self.on_change_state
         self.active = False  # the lifecycle state is active: the law drives
         self.cfg = control_config(declare(self, read_by(MASTER_NODE)))
         self.core = BacksteppingMaster(self.cfg)
@@ -179,6 +184,23 @@ class MasterNode(LifecycleNodeMixin, OmpNode):
             f'{abs(after - before) * 1e-9:.3f} s, started over'))
 
     # --- lifecycle --------------------------------------------------------------------------
+
+    def on_change_state(self, request, response):
+        """
+        Take a transition asked on ~/change_state, or refuse one its state has not.
+
+        Refused: success false and the state kept, as rclcpp_lifecycle answers (rclpy's
+        LifecycleNodeMixin raises instead, an RCLError that ends the process). A transition
+        named by its label is rclpy's to find (it refuses an unknown one itself).
+        """
+        transition = request.transition
+        possible = [t[0] for t in self._state_machine.available_transitions]
+        if not transition.label and transition.id not in possible:
+            state = self._state_machine.current_state[1]
+            self.get_logger().warn(f'transition {transition.id} refused: not one from {state}')
+            response.success = False
+            return response
+        return self._take_transition(request, response)
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self.active = True

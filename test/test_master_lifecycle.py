@@ -3,7 +3,8 @@ The master as a lifecycle (managed) node: master.managed.
 
 Unconfigured and inactive it answers every period with the controlled stop (0 V at rest);
 active, the law drives; deactivated, the controlled stop again. Over DDS, ~/change_state and
-~/get_state move it and tell its state, as omp-launch uses them.
+~/get_state move it and tell its state, as omp-launch uses them; a transition its state has
+not is refused (success false), and it stays in that state, running.
 """
 
 from __future__ import annotations
@@ -77,6 +78,13 @@ def test_without_master_managed_it_is_active_from_the_start(tmp_path, domain):
         assert said == []  # driving from the first period: no stop to report
 
 
+def call(client, request):
+    """Return the answer of the service ``client`` calls to ``request``."""
+    future = client.call_async(request)
+    wait_until(future.done, 10.0, 'an answer')
+    return future.result()
+
+
 def test_change_state_moves_it_over_dds_and_get_state_tells(start_node, probe, tmp_path):
     write_parameters(tmp_path / 'managed.yaml', {'master.managed': True,
                                                  'master.error_source': 'odometry'})
@@ -88,11 +96,6 @@ def test_change_state_moves_it_over_dds_and_get_state_tells(start_node, probe, t
     commands = probe.collect(JointState, topics.COMMANDS, qos.RELIABLE)
     wait_until(lambda: change.service_is_ready() and get.service_is_ready(), 30.0, 'services')
     probe.wait_for_subscribers(odom)
-
-    def call(client, request):
-        future = client.call_async(request)
-        wait_until(future.done, 10.0, 'an answer')
-        return future.result()
 
     def state() -> int:
         return call(get, GetState.Request()).current_state.id
@@ -118,6 +121,34 @@ def test_change_state_moves_it_over_dds_and_get_state_tells(start_node, probe, t
     pose, twist = moving(2)
     assert_allclose(stopping, core.stopped(INACTIVE, wheel_rates(
         pose[2], *twist, core.cfg.platform)).command, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize('taken, refused, then', [
+    ((), Transition.TRANSITION_DEACTIVATE, Transition.TRANSITION_CONFIGURE),  # unconfigured
+    ((), Transition.TRANSITION_ACTIVATE, Transition.TRANSITION_CONFIGURE),
+    ((Transition.TRANSITION_CONFIGURE,), Transition.TRANSITION_CONFIGURE,  # inactive
+     Transition.TRANSITION_ACTIVATE),
+    ((Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE), 99,  # active; no such
+     Transition.TRANSITION_DEACTIVATE),
+])
+def test_a_transition_its_state_has_not_is_refused_and_the_master_stays_in_it(
+        start_node, probe, tmp_path, taken, refused, then):
+    """Refused (success false), the state kept, the process on: the next one taken as ever."""
+    write_parameters(tmp_path / 'managed.yaml', {'master.managed': True,
+                                                 'master.error_source': 'odometry'})
+    proc = start_node('backstepping_master', config=(PAPER, tmp_path / 'managed.yaml'))
+    change = probe.node.create_client(ChangeState, '/backstepping_master/change_state')
+    get = probe.node.create_client(GetState, '/backstepping_master/get_state')
+    wait_until(lambda: change.service_is_ready() and get.service_is_ready(), 30.0, 'services')
+    for transition in taken:
+        assert call(change, ChangeState.Request(transition=Transition(id=transition))).success
+    state = call(get, GetState.Request()).current_state.id
+    assert not call(change, ChangeState.Request(transition=Transition(id=refused))).success
+    assert call(get, GetState.Request()).current_state.id == state
+    assert proc.returncode is None, proc.output()[-2000:]
+    assert call(change, ChangeState.Request(transition=Transition(id=then))).success
+    assert call(get, GetState.Request()).current_state.id != state
+    assert f'transition {refused} refused' in proc.output()
 
 
 class Interrupted(launch.GraphRun):
