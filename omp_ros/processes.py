@@ -12,16 +12,16 @@ announce themselves often while a graph starts), ``executable`` finds a console 
 of this package, and ``ManagedProcess`` runs one, collecting its output and stopping it with
 SIGINT, then SIGTERM and SIGKILL after a grace time; ``stop_together`` stops several so at once.
 A managed process never outlives the process that started it, however that one ends (SIGKILL
-included): the kernel sends it SIGTERM then (PR_SET_PDEATHSIG, which ``die_with_parent``, first
-thing in a node's process, asks for), its own stop as on a launcher's stop. Its end is told at
-once (a pidfd), to whoever asked (``on_exit``).
+included): the kernel sends it SIGTERM then (the parent-death signal of
+omp_control.parent_death, which ``die_with_parent``, first thing in a node's process, asks
+for), its own stop as on a launcher's stop. Its end is told at once (a pidfd), to whoever
+asked (``on_exit``).
 ``exit_now`` ends a process of the graph (a node's, the launcher's) once it has stopped.
 """
 
 from __future__ import annotations
 
 import atexit
-import ctypes
 import itertools
 import os
 from pathlib import Path
@@ -34,11 +34,11 @@ import sys
 import threading
 import time
 
+from omp_control.parent_death import parent_death_signal
+
 DOMAIN_PORT_BASE = 22100  # a TCP port on loopback held per ROS_DOMAIN_ID in use
 GRACE = 5.0  # [s] wall time between SIGINT, SIGTERM and SIGKILL
-PR_SET_PDEATHSIG = 1  # prctl(2): the signal a process gets when the thread that forked it ends
 ORPHANED = signal.SIGTERM  # what a managed process gets once its parent is gone
-_prctl = ctypes.CDLL(None, use_errno=True).prctl
 PARENT_VARIABLE = 'OMP_PARENT_PID'  # the environment's word to a managed process: its parent
 
 
@@ -149,7 +149,7 @@ def die_with_parent() -> None:
     # shell's background job, a process shutting its rclpy down) must not make this one deaf
     signal.signal(ORPHANED, signal.SIG_DFL)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {ORPHANED})
-    _prctl(PR_SET_PDEATHSIG, int(ORPHANED), 0, 0, 0)
+    parent_death_signal(ORPHANED)
     if os.getppid() != int(parent):
         os.kill(os.getpid(), ORPHANED)
 

@@ -13,30 +13,27 @@ control-law comparison and the tuning share it.
 No local worker outlives its command: a command that stops early (an error, Ctrl-C, SIGTERM,
 a consumer that stops reading) terminates its workers at once, and a worker whose parent is
 gone, whatever killed it (SIGKILL included), ends by itself: the kernel sends it SIGTERM
-(Linux's parent-death signal), and elsewhere a thread of its own notices within
-PARENT_POLL. Workers ignore SIGINT (Ctrl-C reaches the whole process group, and the command
-ends them) and die of SIGTERM.
+(Linux's parent-death signal: omp_control.parent_death), and elsewhere a thread of its own
+notices within PARENT_POLL. Workers ignore SIGINT (Ctrl-C reaches the whole process group,
+and the command ends them) and die of SIGTERM.
 """
 
 from __future__ import annotations
 
 import contextlib
-import ctypes
-import ctypes.util
 import multiprocessing
 import os
 import signal
-import sys
 import threading
 import time
 from typing import Callable, Iterable, Iterator
 
 from omp_control.errors import ConfigError
+from omp_control.parent_death import parent_death_signal
 from omp_control.registry import MissingExtra
 
 CONNECT_TIMEOUT = 30.0  # [s] wall: how long a scheduler's address is tried
 PARENT_POLL = 0.5  # [s] wall: how often a worker without a parent-death signal looks for it
-PR_SET_PDEATHSIG = 1  # prctl(2): the signal a process gets when its parent thread ends
 HELD = {signal.SIGINT, signal.SIGTERM}  # held from a worker's fork to its worker_start
 
 
@@ -82,21 +79,10 @@ def worker_start(parent: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the command's handler, inherited
     signal.pthread_sigmask(signal.SIG_UNBLOCK, HELD)  # forked held: one that came is had now
-    if not _parent_death_signal():
+    if not parent_death_signal(signal.SIGTERM):
         threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
     if os.getppid() != parent:  # the parent was gone before the signal was set
         os._exit(1)
-
-
-def _parent_death_signal() -> bool:
-    """Ask the kernel for SIGTERM when the parent ends (Linux); False where there is none."""
-    if not sys.platform.startswith('linux'):
-        return False
-    try:
-        libc = ctypes.CDLL(ctypes.util.find_library('c') or 'libc.so.6', use_errno=True)
-        return libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0) == 0
-    except (OSError, AttributeError):
-        return False
 
 
 def _watch_parent(parent: int) -> None:

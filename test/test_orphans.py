@@ -1,9 +1,10 @@
 """
 No node process outlives the launcher that started it, however the launcher ends.
 
-A managed process (omp_ros.processes) gets SIGTERM once its parent is gone (PR_SET_PDEATHSIG,
-asked for by ``die_with_parent`` first thing), even a parent killed with SIGKILL, and one whose
-parent went before it asked ends at once; its exit is told at once (``on_exit``). omp-launch
+A managed process (omp_ros.processes) gets SIGTERM once its parent is gone (the parent-death
+signal of omp_control.parent_death, asked for by ``die_with_parent`` first thing; the kernel
+holds the signal asked), even a parent killed with SIGKILL, and one whose parent went before
+it asked ends at once; its exit is told at once (``on_exit``). omp-launch
 killed mid-run (the separate processes, a side of a graph across machines) leaves no process
 of its own running, the plant included; SIGTERM and SIGHUP stop it as Ctrl-C does (the nodes
 stopped, the run folder written), with the status of a process that signal ended.
@@ -86,6 +87,23 @@ if os.environ.get('DEAF'):  # what it starts inherits SIGTERM ignored and blocke
 ManagedProcess('sleeper', [sys.executable, '-c', *sys.argv[1:]], os.environ)
 time.sleep(600)
 """
+
+
+ASK = """
+import ctypes, signal, sys
+from omp_control.parent_death import parent_death_signal
+asked = parent_death_signal(signal.Signals[sys.argv[1]])
+held = ctypes.c_int()
+ctypes.CDLL(None).prctl(2, ctypes.byref(held), 0, 0, 0)  # PR_GET_PDEATHSIG
+print(asked, signal.Signals(held.value).name)
+"""
+
+
+@pytest.mark.parametrize('sig', ['SIGTERM', 'SIGUSR1'])
+def test_the_kernel_holds_the_parent_death_signal_asked(sig):
+    out = subprocess.run([sys.executable, '-c', ASK, sig], capture_output=True, text=True,
+                         env={**os.environ, 'PYTHONPATH': str(REPO)}, check=True).stdout
+    assert out.split() == ['True', sig]
 
 
 @pytest.mark.parametrize(

@@ -26,7 +26,7 @@ SLEEPER = """
 import sys, time
 from omp_studies import engine
 if sys.argv[1] == 'poll':
-    engine._parent_death_signal = lambda: False  # the watch of platforms without the signal
+    engine.parent_death_signal = lambda sig: False  # the watch of platforms without the signal
 list(engine.run_map(time.sleep, [600.0] * 4, jobs=2))
 """
 
