@@ -11,7 +11,8 @@ can still publish (a servo applies 0 V), the node is destroyed and rclpy shut do
 status 0, and the process ends there (``exit_now``: without the interpreter's teardown,
 which took most of a node's stop). An ExternalShutdownException
 (the context shut down from elsewhere) ends it the same way. A configuration error is one
-line on stderr naming the parameter, exit status 2, before the node does anything.
+line on stderr naming the parameter, exit status 2, before the node does anything; an error
+of rcl raised in a callback later is a fault (a traceback, exit status 1), not one of them.
 
 ``run_composed`` does the same for several nodes in one process (a composed graph,
 omp_nodes.composed): each its own rclpy node (its name, parameters and topics, through the
@@ -133,8 +134,11 @@ def _run(nodes: list[tuple[str, type[OmpNode], dict]], stop_stages, args) -> int
             executor = SingleThreadedExecutor() if own_thread else EventsExecutor()
             for node in built.values():
                 executor.add_node(node)
-            while rclpy.ok() and not stop.is_set():
-                executor.spin_once(timeout_sec=SPIN_SLICE)
+            try:
+                while rclpy.ok() and not stop.is_set():
+                    executor.spin_once(timeout_sec=SPIN_SLICE)
+            except RCLError as err:  # raised in a callback: a fault, no argument refused
+                raise RuntimeError(f'a callback failed: {err}') from err
         except ExternalShutdownException:
             pass
         finally:
