@@ -150,15 +150,18 @@ def _stop(built: dict[str, OmpNode], stop_stages, executor) -> None:
     """
     Stop and destroy the nodes stage by stage.
 
-    A stage's nodes stop (``stop_safe``) once the executor has taken what came (_drain), and
-    are destroyed once the nodes left have taken what they said last (a servo's 0 V): a
-    message its publisher's end takes with it unless taken before.
+    A stage's nodes stop (their timers cancelled, then ``stop_safe``) once the executor has
+    taken what came (_drain), and are destroyed once the nodes left have taken what they
+    said last (a servo's 0 V): a message its publisher's end takes with it unless taken
+    before.
     """
     staged = {name for stage in stop_stages for name in stage}
     for stage in [*stop_stages, [name for name in built if name not in staged]]:
         nodes = [built.pop(name) for name in stage if name in built]
         if not nodes:
             continue
+        for timer in (timer for node in nodes for timer in node.timers):
+            timer.cancel()  # their time-driven work ends with the stop
         if executor is not None and rclpy.ok():
             _drain(executor, [*nodes, *built.values()])  # what came before the stop
         for node in nodes:
@@ -180,9 +183,9 @@ def _drain(executor, nodes: list[OmpNode]) -> int:
     that a recorder still running writes it. It spins until the executor has waited DRAIN
     for nothing, or has run as many callbacks as the nodes' queues hold (_queued_at_most:
     all that waited when it began, however fast others go on sending), at most DRAIN_LIMIT.
-    The nodes' timers wait meanwhile (cancelled, then reset): a drain takes what came, and a
-    timer of wall time (the realtime master's deadline check, every 2 ms) never lets the
-    executor wait DRAIN for nothing.
+    The timers of the nodes that go on wait meanwhile (cancelled, then reset): a drain takes
+    what came, and a timer of wall time (the realtime master's deadline check, every 2 ms)
+    never lets the executor wait DRAIN for nothing.
     """
     paused = [timer for node in nodes for timer in node.timers if not timer.is_canceled()]
     for timer in paused:

@@ -6,7 +6,8 @@ running), but not what others go on sending meanwhile: a node stopping while ano
 publishes every millisecond ends after at most as many callbacks as its queues hold. Nor do
 its timers keep it busy: the realtime master's 2 ms deadline check (a timer of wall time) used
 to hold every stop of it for the whole DRAIN_LIMIT; the timers wait while it drains and go on
-after. Counted in callbacks, never timed.
+after. Counted in callbacks, never timed: the quiet a drain waits for is made QUIET here, so
+that a callback slowed by a loaded machine is not taken for it.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import time
 
 from helpers import EXPERIMENT, in_process, PAPER, wait_until
 from omp_nodes.backstepping_master import MasterNode
+from omp_ros import runner
 from omp_ros.processes import node_env
 from omp_ros.runner import _drain, _queued_at_most, DRAIN_LIMIT
 import pytest
@@ -35,6 +37,7 @@ pytestmark = pytest.mark.nodes  # rclpy nodes on a private domain
 
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 FAST = 0.001  # [s] wall: the other process's publishing period
+QUIET = 0.2  # [s] wall: the drain's DRAIN in these tests
 #: another process publishing an Int32 on /fast every FAST, counting up, until it is ended
 PUBLISHER = f"""
 import rclpy
@@ -57,6 +60,11 @@ def context(domain):
     rclpy.init(domain_id=domain)
     yield
     rclpy.try_shutdown()
+
+
+@pytest.fixture(autouse=True)
+def quiet(monkeypatch):
+    monkeypatch.setattr(runner, 'DRAIN', QUIET)
 
 
 def spin_until(executor, done, timeout: float, what: str) -> None:
