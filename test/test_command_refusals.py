@@ -7,12 +7,13 @@ And what they write is whole: an interrupted video leaves nothing, a plot breaks
 from helpers import PAPER, REPO, run
 import numpy as np
 from omp_cli import animate, compare, launch, montecarlo, plot, sim, track, tune
+from omp_cli.api.command import CLAIM
 import pytest
 
 DRAWS = str(REPO / 'config' / 'draws_start.yaml')
 REGION = str(REPO / 'config' / 'draws_region.yaml')  # a grid of 243 points
 MAINS = {'animate': animate.main, 'compare': compare.main, 'launch': launch.main,
-         'montecarlo': montecarlo.main, 'plot': plot.main, 'track': track.main,
+         'montecarlo': montecarlo.main, 'plot': plot.main, 'sim': sim.main, 'track': track.main,
          'tune': tune.main}
 
 
@@ -28,6 +29,8 @@ def inputs(tmp_path_factory):
     (root / 'points.csv').write_text('x,y\n0,0\n0.3,0.1\n0.6,0\n')
     (root / 'file').write_text('a file')
     (root / 'video.gif').write_bytes(b'GIF89a')
+    (root / 'writing').mkdir()  # a run's folder being written: its claim
+    (root / 'writing' / CLAIM).write_text('1\n')
     return root
 
 
@@ -55,7 +58,14 @@ CASES = [
     ('animate', ['{in}/run', '--out', '{in}/video.gif'], '--out'),  # exists
     ('animate', ['{in}/run', '--out', '{in}/file/x.gif'], '--out'),
     ('plot', ['{in}/run', '--out', '{in}/run'], '--out'),  # a folder holding files
-]
+] + [  # an output folder inside another run's, written or being written
+    (name, [*before, option, f'{{in}}/{run}/{sub}{name}', *after], option)
+    for name, before, option, after in [
+        ('sim', [], '--out', ['--no-figures']), ('plot', ['{in}/run'], '--out', []),
+        ('launch', ['--duration', '0.3'], '--record', []),
+        ('montecarlo', ['--draws', DRAWS, '--runs', '2'], '--out', ['--no-figures']),
+        ('compare', ['--laws', 'backstepping', '--scenarios', 'circle'], '--out', [])]
+    for run, sub in [('run', ''), ('run', 'a/'), ('writing', '')]]
 
 
 def _argv(name, argv, inputs, tmp_path) -> list[str]:

@@ -90,15 +90,17 @@ def checked_folder(option: str, path: Path, may_hold: bool = False) -> Path:
     """
     Claim ``path`` as this run's output folder and return it, else raise ConfigError.
 
-    The folder may not exist yet, but nothing on its way may be a file; an existing folder must
-    be empty unless ``may_hold``. The claim is atomic: the folder is made and locked (CLAIM,
-    an flock the kernel drops when the process ends however it ends), so a second run into the
-    same folder, started at the same moment, is refused. ``command`` releases the claims of
-    its body when it ends, and removes a folder it made that is still empty.
+    The folder may not exist yet, but nothing on its way may be a file nor another run's folder
+    (RUN_MARKS); an existing folder must be empty unless ``may_hold``. The claim is atomic: the
+    folder is made and locked (CLAIM, an flock the kernel drops when the process ends however
+    it ends), so a second run into the same folder, started at the same moment, is refused.
+    ``command`` releases the claims of its body when it ends, and removes a folder it made
+    that is still empty.
     """
     if path.exists() and not path.is_dir():
         raise ConfigError(option, f'{path} exists and is not a folder')
     _no_file_on_the_way(option, path)
+    _not_in_a_run(option, path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         created = _make(path)
@@ -119,6 +121,15 @@ def _no_file_on_the_way(option: str, path: Path) -> None:
             if not parent.is_dir():
                 raise ConfigError(option, f'{parent} is a file, not a folder')
             break
+
+
+def _not_in_a_run(option: str, path: Path) -> None:
+    """Raise ConfigError if a folder on the way to ``path`` is a run's (it holds RUN_MARKS)."""
+    for parent in path.resolve().parents:
+        mark = next((name for name in RUN_MARKS if (parent / name).exists()), None)
+        if mark is not None:
+            raise ConfigError(option, f'{path} is inside {parent}, the folder of another run '
+                                      f'(it holds {mark})')
 
 
 def checked_file(option: str, path: Path, overwrite: bool | None = None) -> Path:
@@ -146,6 +157,7 @@ def checked_parameter(option: str, name: str, value):
 
 
 CLAIM = '.omp-run'  # the lock file of a folder a run is writing (see checked_folder)
+RUN_MARKS = (CLAIM, 'summary.json')  # a run's folder holds one: being written, or written
 _CLAIMS: list[tuple[Path, int, bool]] = []  # this process's claims: folder, lock fd, made
 
 
