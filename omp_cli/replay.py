@@ -12,12 +12,14 @@ and ``--duration`` [s, from the bag's start] cut a window; ``--topics`` picks to
 ``--clock`` publishes /clock from the recorded times (and not the recorded /clock), so that
 nodes with use_sim_time run against the bag. ``--subscribers N`` waits, before playing, until
 every topic it publishes (/clock included) has matched N subscribers, so that none misses the
-first messages while it discovers the publishers; ``--delay`` waits a fixed time after that.
-Of a damaged bag only the messages that can be trusted are replayed (a chunk failing its CRC
-is left out whole), and the command says what is damaged and what was lost, a warning line
-each. Ctrl-C stops it cleanly.
-Bad input (a missing path, a file that is not MCAP, a topic not in the bag): one error
-line, exit status 2.
+first messages while it discovers the publishers (for at most a minute: then it publishes
+nothing, and says which topic lacked them, exit status 1); ``--delay`` waits a fixed time
+after that. Of a damaged bag only the messages that can be trusted are replayed (a chunk
+failing its CRC is left out whole), and the command says what is damaged and what was lost,
+a warning line each. Ctrl-C stops it cleanly: an interrupted replay says how much it
+published, exit status 130 (with ``--loop``, which only Ctrl-C ends, 0).
+Bad input (a missing path, a file that is not MCAP, a topic not in the bag, a rate so slow
+that its waits overflow): one error line, exit status 2.
 
 ``--through NODE`` re-runs a node against the bag's recorded inputs instead (see
 omp_ros.through): with the run folder's params.yaml (or --config files) and --set changes,
@@ -26,17 +28,19 @@ it prints how the node's outputs differ from the recorded ones.
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 import sys
 import tempfile
 
 from omp_bag.errors import BagError
 from omp_bag.reader import BagReader
-from omp_cli.api.command import command, EXIT_USAGE, finite, non_negative, Parser, warn_of
+from omp_cli.api.command import (
+    command, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, finite, non_negative, Parser, warn_of)
 from omp_control.config import config_from_parameters, ParametersLoader, read_parameters
 from omp_control.errors import ConfigError
 from omp_ros import topics
-from omp_ros.replay import replay, select
+from omp_ros.replay import replay, select, SubscribersMissing
 from omp_ros.through import format_diffs, run_through
 import yaml
 
@@ -45,8 +49,8 @@ def parser() -> Parser:
     """Return the command's argument parser."""
     parser = Parser(prog='omp-replay', description=__doc__.split('\n\n')[0])
     parser.add_argument('bag', metavar='BAG', help='bag folder or .mcap file')
-    parser.add_argument('--rate', type=non_negative, default=1.0,
-                        help='time scale (0: as fast as possible)')
+    parser.add_argument('--rate', type=replay_rate, default=1.0,
+                        help=f'time scale (0: as fast as possible; else at least {MIN_RATE:g})')
     parser.add_argument('--start', type=non_negative, default=0.0, metavar='S',
                         help='skip the first S seconds')
     parser.add_argument('--duration', type=finite, metavar='D', help='replay D seconds')
@@ -68,6 +72,18 @@ def parser() -> Parser:
     parser.add_argument('--set', action='append', default=[], metavar='NAME:=VALUE',
                         help='--through: change a parameter of the re-run node')
     return parser
+
+
+MIN_RATE = 1e-3  # [1] the slowest replay: a second of the bag in 1000 s (waits stay finite)
+
+
+def replay_rate(text: str) -> float:
+    """Return --rate: 0 (as fast as possible) or a time scale of at least MIN_RATE."""
+    value = non_negative(text)
+    if 0 < value < MIN_RATE:
+        raise argparse.ArgumentTypeError(
+            f'must be 0 (as fast as possible) or at least {MIN_RATE:g}, got {text!r}')
+    return value
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -98,9 +114,17 @@ def _replay(args) -> int:
         raise ConfigError('--start', f'{args.start:g} s is past the end: the bag spans '
                                      f'{span:.3f} s')
     warn_of('omp-replay', reader)
-    stats = replay(messages, channels, names, args.rate, args.loop, args.clock, args.delay,
-                   args.subscribers)
+    try:
+        stats = replay(messages, channels, names, args.rate, args.loop, args.clock, args.delay,
+                       args.subscribers)
+    except SubscribersMissing as err:
+        print(f'omp-replay: error: --subscribers: {err}; published nothing', file=sys.stderr)
+        return EXIT_FAILED
     rate = f', {stats.rate:.0f} messages/s' if stats.elapsed > 0 else ''
+    if stats.interrupted and not args.loop:
+        print(f'omp-replay: interrupted: published {stats.published} of {len(messages)} '
+              f'messages in {stats.elapsed:.3f} s{rate}', file=sys.stderr)
+        return EXIT_INTERRUPTED
     print(f'omp-replay: published {stats.published} messages in {stats.elapsed:.3f} s{rate}',
           file=sys.stderr)
     return 0

@@ -8,7 +8,8 @@ and /clock from the recorded times if asked, so that nodes with use_sim_time run
 bag. ``replay`` does it as a program does: rclpy up, Ctrl-C stopping it cleanly. Before it
 plays it can wait until every topic it publishes has matched a number of subscribers (a
 subscriber that has not discovered the publisher yet misses the first messages, however long
-a fixed delay is on a busy machine).
+a fixed delay is on a busy machine), for at most SUBSCRIBERS_WAIT; a replay that never got
+them publishes nothing and says which topic lacked them.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from rosgraph_msgs.msg import Clock
 
 LAST_MESSAGES_WAIT = 5.0  # [s] wall: at most this long for the subscribers to have all
 MATCH_POLL = 0.01  # [s] wall: how often the matched subscribers are counted before playing
+SUBSCRIBERS_WAIT = 60.0  # [s] wall: at most this long for every topic to match its subscribers
 # [messages] a publisher's history: a subscriber that falls behind loses nothing (the depth is
 # the publisher's own, not a QoS its subscribers must match)
 REPLAY_DEPTH = 1000
@@ -89,10 +91,22 @@ class Replayer(Node):
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, 10) if clock else None
         self.published = 0
 
-    def wait_for_subscribers(self, count: int) -> None:
-        """Return once every publisher (/clock's included) has matched ``count`` subscribers."""
+    def wait_for_subscribers(self, count: int, limit: float = SUBSCRIBERS_WAIT) -> None:
+        """
+        Return once every publisher (/clock's included) has matched ``count`` subscribers.
+
+        Raise SubscribersMissing if one has not after ``limit`` [s] of wall time.
+        """
         pubs = [*self.pubs.values(), *([self.clock_pub] if self.clock_pub is not None else [])]
-        while any(pub.get_subscription_count() < count for pub in pubs):
+        deadline = time.monotonic() + limit
+        while True:
+            short = next((pub for pub in pubs if pub.get_subscription_count() < count), None)
+            if short is None:
+                return
+            if time.monotonic() >= deadline:
+                raise SubscribersMissing(
+                    f'after {limit:g} s {short.topic_name} has matched '
+                    f'{short.get_subscription_count()} of {count} subscribers')
             time.sleep(MATCH_POLL)
 
     def play(self, messages: list[BagMessage], rate: float) -> None:
@@ -113,10 +127,15 @@ class Replayer(Node):
             self.published += 1
 
 
+class SubscribersMissing(RuntimeError):
+    """A topic did not match the subscribers a replay waits for (nothing was published)."""
+
+
 @dataclass(frozen=True)
 class ReplayStats:
     published: int  # messages sent
     elapsed: float  # [s] wall, from the first message on
+    interrupted: bool = False  # Ctrl-C (or SIGTERM) ended it before its end
 
     @property
     def rate(self) -> float:
@@ -129,14 +148,16 @@ def replay(messages: list[BagMessage], channels: dict, topic_names: list[str], r
     """
     Publish ``messages`` (again and again if ``loop``) until done or Ctrl-C.
 
-    It waits first until every topic has matched ``subscribers`` subscribers, then ``delay``
-    [s] of wall time, for subscribers to discover the publishers.
+    It waits first until every topic has matched ``subscribers`` subscribers (at most
+    SUBSCRIBERS_WAIT, else SubscribersMissing), then ``delay`` [s] of wall time, for
+    subscribers to discover the publishers.
     """
     started = None
+    interrupted = False
     with interruptible(['--ros-args']):
         node = Replayer(channels, topic_names, clock)
         try:
-            node.wait_for_subscribers(subscribers)
+            node.wait_for_subscribers(subscribers, SUBSCRIBERS_WAIT)
             time.sleep(delay)
             started = time.monotonic()
             while True:
@@ -147,9 +168,9 @@ def replay(messages: list[BagMessage], channels: dict, topic_names: list[str], r
             for pub in node.pubs.values():  # reliable ones: until every subscriber has all
                 pub.wait_for_all_acked(Duration(seconds=max(0.0, deadline - time.monotonic())))
         except KeyboardInterrupt:
-            pass
+            interrupted = True
         finally:
             elapsed = time.monotonic() - started if started is not None else 0.0
             published = node.published
             node.destroy_node()
-    return ReplayStats(published, elapsed)
+    return ReplayStats(published, elapsed, interrupted)
