@@ -44,16 +44,40 @@ class _Formatter(argparse.HelpFormatter):
         return textwrap.wrap(' '.join(text.split()), width, break_on_hyphens=False)
 
 
+class _StoreOnce(argparse._StoreAction):
+    """argparse's store, refusing an option given again with another value (which one held?)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        shown = _shown(values)  # compared as shown: nan is nan again
+        given = parser.given.setdefault(self.dest, shown)
+        if given != shown:
+            raise argparse.ArgumentError(self, f'given twice, {given} then {shown}: give it once')
+        super().__call__(parser, namespace, values, option_string)
+
+
+def _shown(values) -> str:
+    return ' '.join(map(repr, values)) if isinstance(values, list) else repr(values)
+
+
 class Parser(argparse.ArgumentParser):
     """
     argparse's parser, whose usage errors are one line: ``prog: error: what``, exit 2.
 
     Its usage and help wrap at WIDTH, so that they read the same on every terminal (and in the
-    documentation, which shows them).
+    documentation, which shows them). An option that takes one value, given twice with
+    different values, is refused (argparse keeps the last: a typed line's first would be lost
+    unseen); the same value again, and the options that add up (``--config``), are not.
     """
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, formatter_class=_Formatter, **kwargs)
+        self.register('action', None, _StoreOnce)
+        self.register('action', 'store', _StoreOnce)
+        self.given: dict[str, str] = {}  # this parse's options: dest -> its first value, shown
+
+    def parse_known_args(self, args=None, namespace=None):
+        self.given = {}
+        return super().parse_known_args(args, namespace)
 
     def error(self, message: str):
         self.exit(EXIT_USAGE, f'{self.prog}: error: {message}\n')
