@@ -32,6 +32,7 @@ from omp_control.parameters_file import ParametersLoader
 from omp_ros.node import OmpNode
 from omp_ros.processes import die_with_parent, exit_now
 import rclpy
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation
@@ -102,16 +103,27 @@ def run_composed(nodes: list[tuple[str, type[OmpNode], dict]], stop_stages, args
 
 
 def params_file_problem(argv: list[str]) -> str | None:
-    """Return why a ``--params-file`` of these arguments cannot be read as YAML, or None."""
+    """Return why a ``--params-file`` of these arguments cannot be read as one, or None."""
     for path in (argv[i + 1] for i, arg in enumerate(argv[:-1]) if arg == '--params-file'):
         try:
             with open(path, encoding='utf-8') as fh:
-                yaml.load(fh, Loader=ParametersLoader)
+                data = yaml.load(fh, Loader=ParametersLoader)
         except (OSError, UnicodeDecodeError) as err:
             return f'cannot read {path}: {getattr(err, "strerror", None) or err}'
         except yaml.YAMLError as err:
             return f'{path} is not valid YAML: {str(err).splitlines()[0]}'
+        if data is not None and not _parameters_mapping(data):
+            return (f'{path} is not a ROS 2 parameters file (node names, each with a '
+                    "'ros__parameters:' mapping)")
     return None
+
+
+def _parameters_mapping(data) -> bool:
+    """Return whether ``data`` is what rcl reads: node (or namespace) names to mappings."""
+    if not isinstance(data, dict) or not data:
+        return False
+    return all(isinstance(value, dict) if key == 'ros__parameters' else _parameters_mapping(value)
+               for key, value in data.items())
 
 
 def _run(nodes: list[tuple[str, type[OmpNode], dict]], stop_stages, args) -> int:
@@ -125,6 +137,11 @@ def _run(nodes: list[tuple[str, type[OmpNode], dict]], stop_stages, args) -> int
                     built[name] = node_class(**options)
                 except ConfigError as err:
                     print(f'{name}: error: {err}', file=sys.stderr, flush=True)
+                    return EXIT_CONFIG
+                except (InvalidParameterTypeException, InvalidParameterValueException) as err:
+                    # rclpy's own (use_sim_time), refused by rclpy: "<reason>: <parameter>"
+                    reason, _, parameter = str(err).rpartition(': ')
+                    print(f'{name}: error: {parameter}: {reason}', file=sys.stderr, flush=True)
                     return EXIT_CONFIG
             own_thread = any(node.runs_own_thread for node in built.values())
             executor = SingleThreadedExecutor() if own_thread else EventsExecutor()

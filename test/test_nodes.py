@@ -318,12 +318,19 @@ def test_node_exits_cleanly_on_signals(start_node, probe, sig):
     ('servo: {stale_periods: many}', 'servo.stale_periods: must be an integer, got many'),
     ('servo: [kp', '--params-file: '),  # no YAML
     (None, '--params-file: cannot read '),  # no file
+    ('!/**:\n  ros__parameters:\n    use_sim_time: maybe\n',  # rclpy's own parameter
+     "use_sim_time: Trying to set parameter 'use_sim_time' to 'maybe'"),
+    *[(f'!{whole}', '--params-file: ') for whole in (  # YAML, but not a parameters file
+        '[1, 2]', '42', '/**:\n  ros__parameters: 5\n', '/**:\n  ros__parameters:\n', '/**: 1\n')],
 ])
 def test_bad_parameter_exits_2_naming_it_in_one_line(start_node, tmp_path, text, line):
     bad = tmp_path / 'bad.yaml'
-    if text is not None:
+    whole = text is not None and text.startswith('!')  # the whole file, alone
+    if whole:
+        bad.write_text(text[1:])
+    elif text is not None:
         bad.write_text(f'/**:\n  ros__parameters:\n    {text}\n')
-    proc = start_node('wheel_servo', '-p', 'wheel:=2', config=(PAPER, bad))
+    proc = start_node('wheel_servo', '-p', 'wheel:=2', config=(bad,) if whole else (PAPER, bad))
     assert proc.proc.wait(timeout=20) == 2
     proc.stopped_by_us = True
     lines = proc.output().strip().splitlines()
