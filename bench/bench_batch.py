@@ -15,7 +15,6 @@ serially; 10 000 runs in under 2 GB.
 
 from __future__ import annotations
 
-import argparse
 import os
 from pathlib import Path
 import resource
@@ -26,6 +25,7 @@ import time
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from omp_cli.api.command import count, Parser  # noqa: E402
 from omp_control.config import load_config, write_parameters  # noqa: E402
 from omp_sim.ideal import simulate  # noqa: E402
 from omp_studies import montecarlo as mc  # noqa: E402
@@ -41,9 +41,9 @@ def _close(a: dict, b: dict) -> bool:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--runs', type=int, default=256, help='runs measured side by side')
-    parser.add_argument('--big', type=int, default=10000, help='runs of the memory study')
+    parser = Parser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--runs', type=count, default=256, help='runs measured side by side')
+    parser.add_argument('--big', type=count, default=10000, help='runs of the memory study')
     parser.add_argument('--docs', action='store_true', help='also write the table into docs/')
     args = parser.parse_args()
     draws = mc.Draws.from_mapping(yaml.safe_load(

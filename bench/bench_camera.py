@@ -38,7 +38,6 @@ docs/tracks.md.
 
 from __future__ import annotations
 
-import argparse
 from concurrent.futures import ProcessPoolExecutor
 import math
 import os
@@ -54,6 +53,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 import numpy as np  # noqa: E402
+from omp_cli.api.command import count, Parser  # noqa: E402
 from omp_control.config import config_from_parameters, load_config  # noqa: E402
 from omp_perception.camera import CameraParams  # noqa: E402
 from omp_perception.line_detector import DetectorParams, LineDetector  # noqa: E402
@@ -341,11 +341,11 @@ def render_rows(commit: str, runs: int) -> list[tuple[str, str, str]]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--passes', type=int, default=5, help='timing passes (best is kept)')
+    parser = Parser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--passes', type=count, default=5, help='timing passes (best is kept)')
     parser.add_argument('--commit', action='append',
                         help='a commit to time the detector against (default 88344cd)')
-    parser.add_argument('--runs', type=int, default=2, help='timed laps of each tree (part 5)')
+    parser.add_argument('--runs', type=count, default=2, help='timed laps of each tree (part 5)')
     parser.add_argument('--detector', action='store_true', help="only the detector's cost")
     parser.add_argument('--render-only', action='store_true',
                         help="only the rendering against the first --commit's (part 5)")

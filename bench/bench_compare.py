@@ -12,7 +12,6 @@ backstepping's) and, with --docs, writes both into docs/laws.md.
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import io
 import json
@@ -24,6 +23,7 @@ import tempfile
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from omp_cli.api.command import count, Parser  # noqa: E402
 from omp_cli.compare import headline, main as compare_main  # noqa: E402
 from table import write_results  # noqa: E402
 
@@ -43,8 +43,8 @@ def standings(files: list[Path], jobs: int, work: Path) -> dict:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--jobs', type=int, default=os.cpu_count() or 1, help='local workers')
+    parser = Parser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--jobs', type=count, default=os.cpu_count() or 1, help='local workers')
     parser.add_argument('--docs', action='store_true', help='also write the tables into docs/')
     args = parser.parse_args()
     parts = []

@@ -13,7 +13,6 @@ into docs/bags.md.
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import io
 from pathlib import Path
@@ -26,6 +25,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from omp_bag.writer import COMPRESSION  # noqa: E402
+from omp_cli.api.command import Parser, positive  # noqa: E402
 from omp_cli.launch import main as launch_main  # noqa: E402
 from omp_ros.processes import executable, node_env, reserve_domain_id  # noqa: E402
 from table import print_table, what_table, write_results  # noqa: E402
@@ -57,8 +57,8 @@ def one(compression: str, duration: float, work: Path) -> dict:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--duration', type=float, default=148.4, help='sim time [s] (a lap)')
+    parser = Parser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--duration', type=positive, default=148.4, help='sim time [s] (a lap)')
     parser.add_argument('--docs', action='store_true', help='also write the table into docs/')
     args = parser.parse_args()
     work = Path(tempfile.mkdtemp(prefix='omp_bench_compression_'))

@@ -11,7 +11,6 @@ least 200x faster than real time. Timings are never asserted in tests.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 from pathlib import Path
 import platform
@@ -22,6 +21,7 @@ import time
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from omp_cli.api.command import count, Parser  # noqa: E402
 from omp_control import laws  # noqa: E402
 from omp_control.config import load_config  # noqa: E402
 from omp_control.controller import BacksteppingController  # noqa: E402
@@ -45,10 +45,11 @@ def per_call_us(fn, batches: int) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser = Parser(description=__doc__.split('\n\n')[0])
     parser.add_argument(
-        '--laps', type=int, default=5, help='laps to time for the real-time factor (median)')
-    parser.add_argument('--calls', type=int, default=200_000, help='controller calls (>= 100 000)')
+        '--laps', type=count, default=5, help='laps to time for the real-time factor (median)')
+    parser.add_argument('--calls', type=count, default=200_000,
+                        help='controller calls (>= 100 000)')
     parser.add_argument('--docs', action='store_true', help='also write the table into docs/')
     args = parser.parse_args()
 

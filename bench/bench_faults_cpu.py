@@ -17,7 +17,6 @@ Prints a table (--docs: also into docs/faults.md).
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 from pathlib import Path
@@ -29,6 +28,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from omp_cli.api.command import Parser, positive  # noqa: E402
 from omp_control.config import config_from_parameters, read_parameters  # noqa: E402
 from omp_ros import qos, topics  # noqa: E402
 from omp_ros.msgs import stamp_ns  # noqa: E402
@@ -88,8 +88,8 @@ def run(duration: float, priority: int | None, cpus: frozenset[int] | None) -> d
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--duration', type=float, default=20.0, help='each run [s]')
+    parser = Parser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--duration', type=positive, default=20.0, help='each run [s]')
     parser.add_argument('--docs', action='store_true', help='also write the table into docs/')
     args = parser.parse_args()
     rows = []

@@ -20,7 +20,6 @@ got round to them.
 
 from __future__ import annotations
 
-import argparse
 from collections import Counter
 import os
 from pathlib import Path
@@ -35,6 +34,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from omp_bag.reader import BagReader  # noqa: E402
+from omp_cli.api.command import non_negative, Parser, positive  # noqa: E402
 from omp_control.config import config_from_parameters, read_parameters  # noqa: E402
 from omp_perception.camera import CameraParams  # noqa: E402
 from omp_perception.line_detector import DetectorParams, LineDetector  # noqa: E402
@@ -134,9 +134,10 @@ def graph(overrides: dict, probe: bool):
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--lap', type=float, default=148.4, help='lockstep run [s of sim time]')
-    parser.add_argument('--realtime', type=float, default=30.0, help='realtime run [s] (0: none)')
+    parser = Parser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--lap', type=positive, default=148.4, help='lockstep run [s of sim time]')
+    parser.add_argument('--realtime', type=non_negative, default=30.0,
+                        help='realtime run [s] (0: none)')
     parser.add_argument('--docs', action='store_true', help='also write the table into docs/')
     args = parser.parse_args()
     rows = []

@@ -16,7 +16,6 @@ the composed graph over the graph of processes (target 3x).
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 from pathlib import Path
@@ -26,6 +25,10 @@ import sys
 import tempfile
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))  # this tree's option types
+
+from omp_cli.api.command import count, Parser, positive  # noqa: E402
+
 BASELINE = '88344cd'
 LAP = """
 import json, os, sys, tempfile, time
@@ -76,9 +79,9 @@ def lap_wall(tree: Path, lap: float, form: str) -> tuple[float, float]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--lap', type=float, default=148.4, help='lockstep run [s of sim time]')
-    parser.add_argument('--rounds', type=int, default=3, help='laps of each form')
+    parser = Parser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--lap', type=positive, default=148.4, help='lockstep run [s of sim time]')
+    parser.add_argument('--rounds', type=count, default=3, help='laps of each form')
     parser.add_argument('--baseline', default=BASELINE, help='the commit to compare with')
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix='bench_lap_graph_') as tmp:

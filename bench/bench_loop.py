@@ -31,7 +31,6 @@ The paper's camera lap against an earlier commit's, and the loop's cost split by
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 from pathlib import Path
@@ -46,6 +45,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / 'test'))
 
+from omp_cli.api.command import count, Parser  # noqa: E402
 from omp_cli.api.run_folder import (  # noqa: E402
     FIGURE_SHARES, FigureWorker, summary_of, write_run)
 from omp_control.config import load_config  # noqa: E402
@@ -205,9 +205,9 @@ def hot_paths() -> list[tuple[str, str, str]]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser = Parser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--commit', default='88344cd', help='the commit to compare with')
-    parser.add_argument('--runs', type=int, default=3, help='timed runs of each tree')
+    parser.add_argument('--runs', type=count, default=3, help='timed runs of each tree')
     parser.add_argument('--no-lap', action='store_true',
                         help='leave out 1. (the laps): print 2., 3. and 4.')
     args = parser.parse_args()

@@ -16,7 +16,6 @@ the same numbers whatever the workers. --docs: the table also into docs/robustne
 
 from __future__ import annotations
 
-import argparse
 import math
 from pathlib import Path
 import sys
@@ -26,6 +25,7 @@ import time
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from omp_cli.api.command import count, Parser, positive  # noqa: E402
 from omp_control.config import config_from_parameters, read_parameters  # noqa: E402
 from omp_ros.recorded import trajectory_from_bag  # noqa: E402
 from omp_ros.supervisor import GraphRun  # noqa: E402
@@ -64,11 +64,11 @@ def offline_metrics(overrides: dict):
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--duration', type=float, default=60.0, help='each run [s of sim time]')
+    parser = Parser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--duration', type=positive, default=60.0, help='each run [s of sim time]')
     parser.add_argument(
         '--offline', action='store_true', help='the components in workers, not the graph')
-    parser.add_argument('--jobs', type=int, default=2, help='--offline: local workers')
+    parser.add_argument('--jobs', type=count, default=2, help='--offline: local workers')
     parser.add_argument('--cluster', help='--offline: a Dask scheduler (local: a LocalCluster)')
     parser.add_argument('--docs', action='store_true', help='also write the table into docs/')
     args = parser.parse_args()

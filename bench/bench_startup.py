@@ -23,7 +23,6 @@ CPU seconds to start and import each node's module.
 
 from __future__ import annotations
 
-import argparse
 import os
 from pathlib import Path
 import resource
@@ -34,7 +33,9 @@ import time
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / 'bench'))
+sys.path.insert(0, str(REPO))  # this tree's option types
 
+from omp_cli.api.command import count, Parser, positive  # noqa: E402
 from table import print_table  # noqa: E402
 
 NODE_MODULES = ('plant_sim', 'line_detector', 'compass', 'wheel_servo', 'backstepping_master',
@@ -94,10 +95,11 @@ def import_cpu(tree: Path, module: str, repeat: int) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser = Parser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--baseline', type=Path, required=True, help='the older checkout')
-    parser.add_argument('--duration', type=float, default=1.0, help='lockstep run [s of sim time]')
-    parser.add_argument('--repeat', type=int, default=3, help='rounds')
+    parser.add_argument('--duration', type=positive, default=1.0,
+                        help='lockstep run [s of sim time]')
+    parser.add_argument('--repeat', type=count, default=3, help='rounds')
     args = parser.parse_args()
     launch = [sys.executable, '-m', 'omp_cli.launch', *DEMO, '--duration', f'{args.duration:g}',
               '--no-record']

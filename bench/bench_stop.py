@@ -24,7 +24,6 @@ out within 1 s of the death; the composed stop well under 1 s).
 
 from __future__ import annotations
 
-import argparse
 import os
 from pathlib import Path
 import select
@@ -37,7 +36,9 @@ import time
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / 'bench'))
+sys.path.insert(0, str(REPO))  # this tree's option types
 
+from omp_cli.api.command import count, Parser  # noqa: E402
 from table import print_table  # noqa: E402
 
 CONFIGS = ['--config', 'config/paper_circle.yaml', '--config', 'config/paper_experiment.yaml']
@@ -179,9 +180,9 @@ def median(runs: list[dict[str, float]], key: str) -> float | None:
 
 def main() -> None:
     """Run the rounds and print the table."""
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser = Parser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--baseline', type=Path, required=True, help='the older checkout')
-    parser.add_argument('--repeat', type=int, default=3, help='rounds')
+    parser.add_argument('--repeat', type=count, default=3, help='rounds')
     args = parser.parse_args()
     forms = {'baseline': (args.baseline, []), 'separate processes': (REPO, ['--timeline']),
              'composed': (REPO, ['--timeline', '--composed'])}

@@ -17,7 +17,6 @@ into docs/tracks.md.
 
 from __future__ import annotations
 
-import argparse
 from concurrent.futures import ProcessPoolExecutor
 import math
 import os
@@ -28,6 +27,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 import numpy as np  # noqa: E402
+from omp_cli.api.command import Parser, positive  # noqa: E402
 from omp_control.config import config_from_parameters, load_config  # noqa: E402
 from omp_sim.components import simulate_components  # noqa: E402
 from omp_sim.metrics import PAPER  # noqa: E402
@@ -68,8 +68,8 @@ def _case(args):
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--duration', type=float, default=40.0, help='sim time per case [s]')
+    parser = Parser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--duration', type=positive, default=40.0, help='sim time per case [s]')
     parser.add_argument('--docs', action='store_true', help='also write the table into docs/')
     args = parser.parse_args()
     band = PAPER['error_band']

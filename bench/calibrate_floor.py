@@ -24,7 +24,6 @@ disturbances alone on the taped, grained track, then all together: which one dom
 
 from __future__ import annotations
 
-import argparse
 from concurrent.futures import ProcessPoolExecutor
 import math
 from pathlib import Path
@@ -34,6 +33,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 import numpy as np  # noqa: E402
+from omp_cli.api.command import count, non_negative, Parser, positive  # noqa: E402
 from omp_control.config import config_from_parameters, load_config  # noqa: E402
 from omp_sim.components import simulate_components  # noqa: E402
 from omp_sim.lowpass import CUTOFF  # noqa: E402
@@ -111,13 +111,14 @@ def sensitivity(duration: float, seeds: int, docs: bool = False) -> None:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--runs', type=int, default=40, help='closed-loop runs')
-    parser.add_argument('--duration', type=float, default=148.4, help='sim time a run [s]')
-    parser.add_argument('--seeds', type=int, default=3, help='runs an evaluation (run.seed 1..N)')
-    parser.add_argument('--speed-weight', type=float, default=0.1,
+    parser = Parser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--runs', type=count, default=40, help='closed-loop runs')
+    parser.add_argument('--duration', type=positive, default=148.4, help='sim time a run [s]')
+    parser.add_argument('--seeds', type=count, default=3,
+                        help='runs an evaluation (run.seed 1..N)')
+    parser.add_argument('--speed-weight', type=non_negative, default=0.1,
                         help="weight of the speed ranges' misfit against the errors'")
-    parser.add_argument('--lowpass', type=float, default=CUTOFF, metavar='HZ',
+    parser.add_argument('--lowpass', type=positive, default=CUTOFF, metavar='HZ',
                         help="the cut-off of the paper's post-processing the figures are "
                              'fitted through (omp_sim.lowpass)')
     parser.add_argument('--start', type=Path, metavar='FILE',

@@ -15,7 +15,6 @@ changes it much: the law turns the measured heading error into angular speed at 
 
 from __future__ import annotations
 
-import argparse
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 import sys
@@ -25,6 +24,7 @@ sys.path.insert(0, str(REPO))
 
 from calibrate_floor import figures, FILES, FLOOR  # noqa: E402
 import numpy as np  # noqa: E402
+from omp_cli.api.command import count, Parser  # noqa: E402
 from omp_control.config import load_config  # noqa: E402
 from omp_sim.lowpass import CUTOFF  # noqa: E402
 from omp_sim.metrics import paper_experiment_figures  # noqa: E402
@@ -39,8 +39,8 @@ def coupling(figs: np.ndarray) -> np.ndarray:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--seeds', type=int, default=3, help='laps (run.seed 1..N)')
+    parser = Parser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--seeds', type=count, default=3, help='laps (run.seed 1..N)')
     parser.add_argument('--docs', action='store_true', help='also write into docs/floor.md')
     args = parser.parse_args()
     params = load_config(FILES + [FLOOR]).params

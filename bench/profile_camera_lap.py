@@ -12,7 +12,6 @@ Prints the top N functions by cumulative time, then by own time.
 
 from __future__ import annotations
 
-import argparse
 import cProfile
 from pathlib import Path
 import pstats
@@ -22,6 +21,7 @@ import tempfile
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from omp_cli.api.command import count, Parser  # noqa: E402
 from omp_cli.api.run_folder import summary_of, write_run  # noqa: E402
 from omp_control.config import load_config  # noqa: E402
 from omp_sim.components import simulate_components  # noqa: E402
@@ -37,8 +37,8 @@ def camera_lap(out: Path, figures: bool) -> None:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--top', type=int, default=25, help='functions to print in each list')
+    parser = Parser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--top', type=count, default=25, help='functions to print in each list')
     parser.add_argument('--figures', action='store_true', help="also profile the run's figures")
     args = parser.parse_args()
     profile = cProfile.Profile()

@@ -2,8 +2,9 @@
 What every command shares: one error line and exit status 2 for bad input, never a traceback.
 
 ``Parser`` is argparse's parser with its usage error in one line and a fixed width; ``add_jobs``,
-``add_cluster`` and ``add_folder`` add the options commands share; ``finite`` and
-``non_negative`` are option types that refuse NaN and inf (argparse's float takes them);
+``add_cluster`` and ``add_folder`` add the options commands share; ``finite``, ``positive`` and
+``non_negative`` are option types that refuse NaN and inf (argparse's float takes them),
+``at_least`` makes one of whole numbers (``count``: >= 1);
 ``checked_folder`` vets and claims a folder a command will write, ``checked_file`` vets a file
 it will write, ``checked_parameter`` an option that sets a parameter of the table;
 ``warn_of`` says what is wrong with a bag a command works on (it goes on with what is intact);
@@ -108,6 +109,22 @@ def non_negative(text: str) -> float:
     if value < 0:
         raise argparse.ArgumentTypeError(f'must be >= 0, got {text!r}')
     return value
+
+
+def at_least(low: int) -> Callable[[str], int]:
+    """Return an option type: a whole number >= ``low`` (a count of runs, rounds, workers)."""
+    def whole(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f'must be a whole number, got {text!r}') from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f'must be >= {low}, got {value}')
+        return value
+    return whole
+
+
+count = at_least(1)  # an option type: how many runs, rounds, laps or workers
 
 
 def checked_folder(option: str, path: Path, may_hold: bool = False) -> Path:
