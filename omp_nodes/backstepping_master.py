@@ -430,3 +430,7 @@ class MasterNode(LifecycleNodeMixin, OmpNode):
 
 def main(args=None):
     return run(MasterNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

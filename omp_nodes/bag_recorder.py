@@ -173,3 +173,7 @@ class BagRecorderNode(OmpNode):
 
 def main(args=None):
     return run(BagRecorderNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -105,3 +105,7 @@ class CompassNode(OmpNode):
 
 def main(args=None):
     return run(CompassNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -174,3 +174,7 @@ def image_marker(points: PolygonStamped) -> ImageMarker:
 
 def main(args=None):
     return run(LineDetectorNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

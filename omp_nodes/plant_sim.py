@@ -276,3 +276,7 @@ class PlantSimNode(OmpNode):
 
 def main(args=None):
     return run(PlantSimNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -282,3 +282,7 @@ class ControllerLink:
 
 def main(args=None):
     return run(WheelServoNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -5,11 +5,14 @@ Scripted inputs in over DDS, outputs checked, SIGINT -> 0.
 """
 
 import math
+import os
 import signal
+import subprocess
+import sys
 import time
 
 from geometry_msgs.msg import Vector3Stamped
-from helpers import drain, EXPERIMENT, in_process, PAPER, RealtimeMaster, wait_until
+from helpers import drain, EXPERIMENT, in_process, PAPER, RealtimeMaster, REPO, wait_until
 from nav_msgs.msg import Odometry
 import numpy as np
 from numpy.testing import assert_allclose
@@ -335,6 +338,23 @@ def test_bad_parameter_exits_2_naming_it_in_one_line(start_node, tmp_path, text,
     proc.stopped_by_us = True
     lines = proc.output().strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f'wheel_servo: error: {line}'), lines
+
+
+NODE_MODULES = sorted(p.stem for p in (REPO / 'omp_nodes').glob('*.py') if p.stem != '__init__')
+
+
+@pytest.mark.parametrize('module', NODE_MODULES)
+def test_a_node_runs_as_a_module(module, tmp_path):
+    """``python -m omp_nodes.<node>`` runs the node: here up to its refusal of a bad file."""
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('[1, 2]\n')
+    env = {**os.environ, 'PYTHONPATH': os.pathsep.join(
+        [str(REPO), *filter(None, [os.environ.get('PYTHONPATH')])])}
+    proc = subprocess.run([sys.executable, '-m', f'omp_nodes.{module}', '--ros-args',
+                           '--params-file', str(bad)], capture_output=True, text=True, env=env,
+                          timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.count('\n') == 1 and ': error: ' in proc.stderr
 
 
 @pytest.mark.parametrize('name, value, reason', [
