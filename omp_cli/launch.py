@@ -24,8 +24,10 @@ time (late or never: the summary's ``periods``, a line on stderr when some did);
 130 if interrupted (Ctrl-C, SIGINT; 143 for SIGTERM, 129 for SIGHUP): the nodes are stopped as
 at the end, and the folder gets what ran (params.yaml, the finalised bag, the trajectory so far
 and a summary.json saying ``interrupted``), so that omp-plot and omp-report read it as any
-other run. No node outlives omp-launch, however it ends: a node whose launcher is gone (even
-killed, SIGKILL) gets SIGTERM and stops as at the end.
+other run. A second Ctrl-C while the graph stops and the folder is written is a line on
+stderr, and the stop goes on to its end (SIGKILL ends it at once). No node outlives
+omp-launch, however it ends: a node whose launcher is gone (even killed, SIGKILL) gets
+SIGTERM and stops as at the end.
 
 A graph across machines: each machine runs ``omp-launch --nodes`` with the nodes it holds
 and the same ``--domain``, ``--discovery subnet`` (or ``--peers``); each waits until the
@@ -54,7 +56,8 @@ import time
 
 from omp_bag.writer import COMPRESSION, split_size_problem
 from omp_cli.api.command import (
-    checked_folder, command, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, non_negative, Parser)
+    checked_folder, command, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, hold_signals, non_negative,
+    Parser)
 from omp_cli.api.progress import ProgressBar
 from omp_cli.api.run_folder import format_summary, staged, summary_of, write_run
 from omp_control.config import read_parameters, write_parameters
@@ -291,6 +294,7 @@ def run_launch(args, started: float) -> int:
         interrupted = True
         wall = time.monotonic() - wall0
     finally:
+        hold_signals('omp-launch')  # a second Ctrl-C must not break the stop off half-way
         codes = run.shutdown()
     if refused is not None:
         if run_dir is not None:  # made for this run: nothing of it stays

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import csv
 import json
+import os
+import signal
 
 from helpers import EXPERIMENT, PAPER
 from omp_bag.reader import BagReader
@@ -50,6 +52,33 @@ def test_an_interrupted_run_exits_130_and_leaves_a_folder_the_tools_read(
     assert plot.main([str(out), '--out', str(tmp_path / 'figures')]) == 0  # no --config needed
     assert report.main([str(out)]) == 0
     assert launch.main(['--config', str(PAPER), '--record', str(out)]) == 2  # the folder's taken
+
+
+class InterruptedTwice(Interrupted):
+    """The interrupted graph run, given a second signal (SECOND) as it starts to stop."""
+
+    SECOND = signal.SIGINT
+
+    def shutdown(self):
+        os.kill(os.getpid(), self.SECOND)
+        return super().shutdown()
+
+
+@pytest.mark.parametrize('second', [signal.SIGINT, signal.SIGTERM])
+def test_a_second_signal_while_stopping_lets_the_stop_finish(tmp_path, monkeypatch, capsys,
+                                                             second):
+    monkeypatch.setattr(InterruptedTwice, 'SECOND', second)
+    monkeypatch.setattr(launch, 'GraphRun', InterruptedTwice)
+    out = tmp_path / 'run'
+    code = launch.main(['--config', str(PAPER), '--duration', '30', '--record', str(out)])
+    err = capsys.readouterr().err
+    assert code == 130 and 'Traceback' not in err, err
+    assert f'omp-launch: stopping; {second.name} waits until the stop is done' in err
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['interrupted'] is True
+    assert (out / 'params.yaml').is_file() and (out / 'trajectory.csv').is_file()
+    assert BagReader(out / 'bag').problems() == []  # finalised, nothing lost
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # given back
 
 
 def test_the_timeline_shows_where_a_runs_wall_time_goes(tmp_path, capsys):

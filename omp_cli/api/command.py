@@ -9,7 +9,9 @@ What every command shares: one error line and exit status 2 for bad input, never
 it will write, ``checked_parameter`` an option that sets a parameter of the table;
 ``warn_of`` says what is wrong with a bag a command works on (it goes on with what is intact);
 ``command`` runs a command's body, turning the project's errors into that one line, SIGTERM
-into Ctrl-C's tidy end and a closed pipe (``omp-bag-info BAG | head``) into a quiet end.
+into Ctrl-C's tidy end and a closed pipe (``omp-bag-info BAG | head``) into a quiet end;
+``hold_signals`` lets a body that is ending tidily (omp-launch stopping its graph) finish
+whatever Ctrl-C comes next.
 """
 
 from __future__ import annotations
@@ -297,6 +299,28 @@ def _terminated(signum, frame):
     raise Terminated()
 
 
+HELD = (signal.SIGINT, *ENDING)  # the signals hold_signals holds off
+
+
+def hold_signals(prog: str) -> None:
+    """
+    Let Ctrl-C, SIGTERM and SIGHUP no longer stop the running command, until it ends.
+
+    For a command already ending tidily (a graph being stopped, its folder written): a second
+    Ctrl-C would break that off half-way, with a traceback and a folder missing its summary.
+    Each such signal is one line on stderr instead; SIGKILL still ends the command at once.
+    ``command`` gives the handlers back when the body returns.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return
+
+    def finishing(signum, frame):
+        print(f'{prog}: stopping; {signal.Signals(signum).name} waits until the stop is done '
+              '(SIGKILL ends it at once)', file=sys.stderr, flush=True)
+    for sig in HELD:
+        signal.signal(sig, finishing)
+
+
 def command(prog: str, body: Callable[[], int]) -> int:
     """
     Run a command's body; its exit status (2 with one line for the project's errors).
@@ -307,7 +331,9 @@ def command(prog: str, body: Callable[[], int]) -> int:
     """
     _TERMINATIONS.clear()
     main_thread = threading.current_thread() is threading.main_thread()
-    previous = {sig: signal.signal(sig, _terminated) for sig in ENDING} if main_thread else {}
+    previous = {sig: signal.getsignal(sig) for sig in HELD} if main_thread else {}
+    for sig in ENDING if main_thread else ():
+        signal.signal(sig, _terminated)
     try:
         code = body()
         return 128 + _TERMINATIONS[0] if code == EXIT_INTERRUPTED and _TERMINATIONS else code
