@@ -66,8 +66,20 @@ def _numbers(row) -> bool:
         return False
 
 
+# the option a written parameter comes from, named when the table refuses it (else POINTS)
+WRITTEN_FROM = {'reference.v_R': '--speed', 'initial.pose': '--offset',
+                'simulation.duration': '--speed'}
+
+
 def track_parameters(points, closed: bool, speed: float, offset: float) -> dict:
-    """Return the track file's parameters for way-points [m] at ``speed`` [m/s]."""
+    """
+    Return the track file's parameters for way-points [m] at ``speed`` [m/s].
+
+    Each is checked against the parameter table (a ConfigError naming the option it comes
+    from), so that the file written is one that omp-sim and the nodes take.
+    """
+    flat = [float(v) for p in points for v in p]
+    _checked('path.points', flat)  # within the table's extent, before the spline is made
     path = Waypoints(points, closed=closed)  # refuses too few points, repeated ones
     if not closed and path.length <= 2 * START:
         raise ConfigError('points', f'an open track must be longer than {2 * START:g} m')
@@ -75,11 +87,22 @@ def track_parameters(points, closed: bool, speed: float, offset: float) -> dict:
     heading = float(g.heading)
     x = float(g.x) - offset * math.sin(heading)
     y = float(g.y) + offset * math.cos(heading)
-    return {
-        'path.type': 'waypoints', 'path.points': [float(v) for p in points for v in p],
+    params = {
+        'path.type': 'waypoints', 'path.points': flat,
         'path.closed': closed, 'reference.v_R': speed, 'reference.s0': START,
         'initial.pose': [x, y, heading], 'initial.velocity': [0.0, 0.0, 0.0],
         'simulation.duration': round((path.length - (0.0 if closed else 2 * START)) / speed, 1)}
+    for name, value in params.items():
+        _checked(name, value)
+    return params
+
+
+def _checked(name: str, value) -> None:
+    option = WRITTEN_FROM.get(name, 'POINTS')
+    try:
+        checked_parameter(option, name, value)
+    except ConfigError as err:
+        raise ConfigError(option, f'{name} {err.message}') from None
 
 
 def parser() -> Parser:
@@ -104,7 +127,9 @@ def main(argv: list[str] | None = None) -> int:
         points = read_points(Path(args.points))
         try:
             params = track_parameters(points, args.closed, args.speed, args.offset)
-        except ConfigError as err:
+        except ConfigError as err:  # the spline's own ('points: ...') named as POINTS
+            if err.field in ('POINTS', *WRITTEN_FROM.values()):
+                raise
             raise ConfigError('POINTS', str(err)) from None
         out.parent.mkdir(parents=True, exist_ok=True)
         write_parameters(out, params)

@@ -27,6 +27,7 @@ def inputs(tmp_path_factory):
     assert sim.main(['--config', str(PAPER), '--config', str(short), '--out', str(root / 'run'),
                      '--no-figures']) == 0
     (root / 'points.csv').write_text('x,y\n0,0\n0.3,0.1\n0.6,0\n')
+    (root / 'far.csv').write_text('x,y\n0,0\n1e300,0\n2,2\n')  # finite, past the table's
     (root / 'file').write_text('a file')
     (root / 'video.gif').write_bytes(b'GIF89a')
     (root / 'writing').mkdir()  # a run's folder being written: its claim
@@ -50,6 +51,9 @@ CASES = [
     ('compare', ['--scenarios', 'circle,line,circle'], '--scenarios'),
     ('track', ['{in}/points.csv', '--out', '{in}/file/x.yaml'], '--out'),
     ('track', ['{in}/points.csv', '--speed', '1e6'], '--speed'),
+    ('track', ['{in}/far.csv'], 'POINTS'),  # a spline of NaN: the written file's pose and time
+    ('track', ['{in}/points.csv', '--offset', '1e300'], '--offset'),  # the start far off
+    ('track', ['{in}/points.csv', '--speed', '1e-9'], '--speed'),  # a run of 17 years
     ('launch', ['--peers', 'not an address!!', '--no-record'], '--peers'),
     ('launch', ['--peers', '127.0.0.1;host one', '--no-record'], '--peers'),
     ('animate', ['{in}/run', '--fps', '100000'], '--fps'),
