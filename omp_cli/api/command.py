@@ -327,7 +327,8 @@ def command(prog: str, body: Callable[[], int]) -> int:
 
     SIGTERM (or SIGHUP: its terminal gone) ends the body as Ctrl-C does (its workers ended,
     nothing half-written left), with the status of a process that signal ended (128 + it: 143
-    for SIGTERM) where Ctrl-C gives 130.
+    for SIGTERM) where Ctrl-C gives 130. A Ctrl-C the body does not take itself is one line,
+    ``prog: interrupted``, and 130, not a traceback.
     """
     _TERMINATIONS.clear()
     main_thread = threading.current_thread() is threading.main_thread()
@@ -340,6 +341,9 @@ def command(prog: str, body: Callable[[], int]) -> int:
     except Terminated:
         print(f'{prog}: terminated', file=sys.stderr, flush=True)
         return 128 + _TERMINATIONS[0]
+    except KeyboardInterrupt:  # Ctrl-C where the body does not end it itself (reading a bag)
+        print(f'{prog}: interrupted', file=sys.stderr, flush=True)
+        return EXIT_INTERRUPTED
     except (ConfigError, BagError) as err:
         print(f'{prog}: error: {err}', file=sys.stderr, flush=True)
         return EXIT_USAGE
