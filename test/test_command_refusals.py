@@ -7,12 +7,13 @@ And what they write is whole: an interrupted video leaves nothing, a plot breaks
 from helpers import PAPER, REPO, run
 import numpy as np
 from omp_cli import animate, compare, launch, montecarlo, plot, sim, track, tune
+from omp_cli.api.command import CLAIM
 import pytest
 
 DRAWS = str(REPO / 'config' / 'draws_start.yaml')
 REGION = str(REPO / 'config' / 'draws_region.yaml')  # a grid of 243 points
 MAINS = {'animate': animate.main, 'compare': compare.main, 'launch': launch.main,
-         'montecarlo': montecarlo.main, 'plot': plot.main, 'track': track.main,
+         'montecarlo': montecarlo.main, 'plot': plot.main, 'sim': sim.main, 'track': track.main,
          'tune': tune.main}
 
 
@@ -26,8 +27,11 @@ def inputs(tmp_path_factory):
     assert sim.main(['--config', str(PAPER), '--config', str(short), '--out', str(root / 'run'),
                      '--no-figures']) == 0
     (root / 'points.csv').write_text('x,y\n0,0\n0.3,0.1\n0.6,0\n')
+    (root / 'far.csv').write_text('x,y\n0,0\n1e300,0\n2,2\n')  # finite, past the table's
     (root / 'file').write_text('a file')
     (root / 'video.gif').write_bytes(b'GIF89a')
+    (root / 'writing').mkdir()  # a run's folder being written: its claim
+    (root / 'writing' / CLAIM).write_text('1\n')
     return root
 
 
@@ -47,6 +51,9 @@ CASES = [
     ('compare', ['--scenarios', 'circle,line,circle'], '--scenarios'),
     ('track', ['{in}/points.csv', '--out', '{in}/file/x.yaml'], '--out'),
     ('track', ['{in}/points.csv', '--speed', '1e6'], '--speed'),
+    ('track', ['{in}/far.csv'], 'POINTS'),  # a spline of NaN: the written file's pose and time
+    ('track', ['{in}/points.csv', '--offset', '1e300'], '--offset'),  # the start far off
+    ('track', ['{in}/points.csv', '--speed', '1e-9'], '--speed'),  # a run of 17 years
     ('launch', ['--peers', 'not an address!!', '--no-record'], '--peers'),
     ('launch', ['--peers', '127.0.0.1;host one', '--no-record'], '--peers'),
     ('animate', ['{in}/run', '--fps', '100000'], '--fps'),
@@ -55,7 +62,14 @@ CASES = [
     ('animate', ['{in}/run', '--out', '{in}/video.gif'], '--out'),  # exists
     ('animate', ['{in}/run', '--out', '{in}/file/x.gif'], '--out'),
     ('plot', ['{in}/run', '--out', '{in}/run'], '--out'),  # a folder holding files
-]
+] + [  # an output folder inside another run's, written or being written
+    (name, [*before, option, f'{{in}}/{run}/{sub}{name}', *after], option)
+    for name, before, option, after in [
+        ('sim', [], '--out', ['--no-figures']), ('plot', ['{in}/run'], '--out', []),
+        ('launch', ['--duration', '0.3'], '--record', []),
+        ('montecarlo', ['--draws', DRAWS, '--runs', '2'], '--out', ['--no-figures']),
+        ('compare', ['--laws', 'backstepping', '--scenarios', 'circle'], '--out', [])]
+    for run, sub in [('run', ''), ('run', 'a/'), ('writing', '')]]
 
 
 def _argv(name, argv, inputs, tmp_path) -> list[str]:

@@ -5,11 +5,14 @@ Scripted inputs in over DDS, outputs checked, SIGINT -> 0.
 """
 
 import math
+import os
 import signal
+import subprocess
+import sys
 import time
 
 from geometry_msgs.msg import Vector3Stamped
-from helpers import drain, EXPERIMENT, in_process, PAPER, RealtimeMaster, wait_until
+from helpers import drain, EXPERIMENT, in_process, PAPER, RealtimeMaster, REPO, wait_until
 from nav_msgs.msg import Odometry
 import numpy as np
 from numpy.testing import assert_allclose
@@ -319,16 +322,40 @@ def test_node_exits_cleanly_on_signals(start_node, probe, sig):
     ('servo: {stale_periods: many}', 'servo.stale_periods: must be an integer, got many'),
     ('servo: [kp', '--params-file: '),  # no YAML
     (None, '--params-file: cannot read '),  # no file
+    ('!/**:\n  ros__parameters:\n    use_sim_time: maybe\n',  # rclpy's own parameter
+     "use_sim_time: Trying to set parameter 'use_sim_time' to 'maybe'"),
+    *[(f'!{whole}', '--params-file: ') for whole in (  # YAML, but not a parameters file
+        '[1, 2]', '42', '/**:\n  ros__parameters: 5\n', '/**:\n  ros__parameters:\n', '/**: 1\n')],
 ])
 def test_bad_parameter_exits_2_naming_it_in_one_line(start_node, tmp_path, text, line):
     bad = tmp_path / 'bad.yaml'
-    if text is not None:
+    whole = text is not None and text.startswith('!')  # the whole file, alone
+    if whole:
+        bad.write_text(text[1:])
+    elif text is not None:
         bad.write_text(f'/**:\n  ros__parameters:\n    {text}\n')
-    proc = start_node('wheel_servo', '-p', 'wheel:=2', config=(PAPER, bad))
+    proc = start_node('wheel_servo', '-p', 'wheel:=2', config=(bad,) if whole else (PAPER, bad))
     assert proc.proc.wait(timeout=20) == 2
     proc.stopped_by_us = True
     lines = proc.output().strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f'wheel_servo: error: {line}'), lines
+
+
+NODE_MODULES = sorted(p.stem for p in (REPO / 'omp_nodes').glob('*.py') if p.stem != '__init__')
+
+
+@pytest.mark.parametrize('module', NODE_MODULES)
+def test_a_node_runs_as_a_module(module, tmp_path):
+    """``python -m omp_nodes.<node>`` runs the node: here up to its refusal of a bad file."""
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('[1, 2]\n')
+    env = {**os.environ, 'PYTHONPATH': os.pathsep.join(
+        [str(REPO), *filter(None, [os.environ.get('PYTHONPATH')])])}
+    proc = subprocess.run([sys.executable, '-m', f'omp_nodes.{module}', '--ros-args',
+                           '--params-file', str(bad)], capture_output=True, text=True, env=env,
+                          timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.count('\n') == 1 and ': error: ' in proc.stderr
 
 
 @pytest.mark.parametrize('name, value, reason', [

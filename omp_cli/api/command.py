@@ -2,13 +2,16 @@
 What every command shares: one error line and exit status 2 for bad input, never a traceback.
 
 ``Parser`` is argparse's parser with its usage error in one line and a fixed width; ``add_jobs``,
-``add_cluster`` and ``add_folder`` add the options commands share; ``finite`` and
-``non_negative`` are option types that refuse NaN and inf (argparse's float takes them);
+``add_cluster`` and ``add_folder`` add the options commands share; ``finite``, ``positive`` and
+``non_negative`` are option types that refuse NaN and inf (argparse's float takes them),
+``at_least`` makes one of whole numbers (``count``: >= 1);
 ``checked_folder`` vets and claims a folder a command will write, ``checked_file`` vets a file
 it will write, ``checked_parameter`` an option that sets a parameter of the table;
 ``warn_of`` says what is wrong with a bag a command works on (it goes on with what is intact);
 ``command`` runs a command's body, turning the project's errors into that one line, SIGTERM
-into Ctrl-C's tidy end and a closed pipe (``omp-bag-info BAG | head``) into a quiet end.
+into Ctrl-C's tidy end and a closed pipe (``omp-bag-info BAG | head``) into a quiet end;
+``hold_signals`` lets a body that is ending tidily (omp-launch stopping its graph) finish
+whatever Ctrl-C comes next.
 """
 
 from __future__ import annotations
@@ -44,16 +47,40 @@ class _Formatter(argparse.HelpFormatter):
         return textwrap.wrap(' '.join(text.split()), width, break_on_hyphens=False)
 
 
+class _StoreOnce(argparse._StoreAction):
+    """argparse's store, refusing an option given again with another value (which one held?)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        shown = _shown(values)  # compared as shown: nan is nan again
+        given = parser.given.setdefault(self.dest, shown)
+        if given != shown:
+            raise argparse.ArgumentError(self, f'given twice, {given} then {shown}: give it once')
+        super().__call__(parser, namespace, values, option_string)
+
+
+def _shown(values) -> str:
+    return ' '.join(map(repr, values)) if isinstance(values, list) else repr(values)
+
+
 class Parser(argparse.ArgumentParser):
     """
     argparse's parser, whose usage errors are one line: ``prog: error: what``, exit 2.
 
     Its usage and help wrap at WIDTH, so that they read the same on every terminal (and in the
-    documentation, which shows them).
+    documentation, which shows them). An option that takes one value, given twice with
+    different values, is refused (argparse keeps the last: a typed line's first would be lost
+    unseen); the same value again, and the options that add up (``--config``), are not.
     """
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, formatter_class=_Formatter, **kwargs)
+        self.register('action', None, _StoreOnce)
+        self.register('action', 'store', _StoreOnce)
+        self.given: dict[str, str] = {}  # this parse's options: dest -> its first value, shown
+
+    def parse_known_args(self, args=None, namespace=None):
+        self.given = {}
+        return super().parse_known_args(args, namespace)
 
     def error(self, message: str):
         self.exit(EXIT_USAGE, f'{self.prog}: error: {message}\n')
@@ -86,19 +113,37 @@ def non_negative(text: str) -> float:
     return value
 
 
+def at_least(low: int) -> Callable[[str], int]:
+    """Return an option type: a whole number >= ``low`` (a count of runs, rounds, workers)."""
+    def whole(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f'must be a whole number, got {text!r}') from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f'must be >= {low}, got {value}')
+        return value
+    return whole
+
+
+count = at_least(1)  # an option type: how many runs, rounds, laps or workers
+
+
 def checked_folder(option: str, path: Path, may_hold: bool = False) -> Path:
     """
     Claim ``path`` as this run's output folder and return it, else raise ConfigError.
 
-    The folder may not exist yet, but nothing on its way may be a file; an existing folder must
-    be empty unless ``may_hold``. The claim is atomic: the folder is made and locked (CLAIM,
-    an flock the kernel drops when the process ends however it ends), so a second run into the
-    same folder, started at the same moment, is refused. ``command`` releases the claims of
-    its body when it ends, and removes a folder it made that is still empty.
+    The folder may not exist yet, but nothing on its way may be a file nor another run's folder
+    (RUN_MARKS); an existing folder must be empty unless ``may_hold``. The claim is atomic: the
+    folder is made and locked (CLAIM, an flock the kernel drops when the process ends however
+    it ends), so a second run into the same folder, started at the same moment, is refused.
+    ``command`` releases the claims of its body when it ends, and removes a folder it made
+    that is still empty.
     """
     if path.exists() and not path.is_dir():
         raise ConfigError(option, f'{path} exists and is not a folder')
     _no_file_on_the_way(option, path)
+    _not_in_a_run(option, path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         created = _make(path)
@@ -119,6 +164,15 @@ def _no_file_on_the_way(option: str, path: Path) -> None:
             if not parent.is_dir():
                 raise ConfigError(option, f'{parent} is a file, not a folder')
             break
+
+
+def _not_in_a_run(option: str, path: Path) -> None:
+    """Raise ConfigError if a folder on the way to ``path`` is a run's (it holds RUN_MARKS)."""
+    for parent in path.resolve().parents:
+        mark = next((name for name in RUN_MARKS if (parent / name).exists()), None)
+        if mark is not None:
+            raise ConfigError(option, f'{path} is inside {parent}, the folder of another run '
+                                      f'(it holds {mark})')
 
 
 def checked_file(option: str, path: Path, overwrite: bool | None = None) -> Path:
@@ -146,6 +200,7 @@ def checked_parameter(option: str, name: str, value):
 
 
 CLAIM = '.omp-run'  # the lock file of a folder a run is writing (see checked_folder)
+RUN_MARKS = (CLAIM, 'summary.json')  # a run's folder holds one: being written, or written
 _CLAIMS: list[tuple[Path, int, bool]] = []  # this process's claims: folder, lock fd, made
 
 
@@ -244,23 +299,51 @@ def _terminated(signum, frame):
     raise Terminated()
 
 
+HELD = (signal.SIGINT, *ENDING)  # the signals hold_signals holds off
+
+
+def hold_signals(prog: str) -> None:
+    """
+    Let Ctrl-C, SIGTERM and SIGHUP no longer stop the running command, until it ends.
+
+    For a command already ending tidily (a graph being stopped, its folder written): a second
+    Ctrl-C would break that off half-way, with a traceback and a folder missing its summary.
+    Each such signal is one line on stderr instead; SIGKILL still ends the command at once.
+    ``command`` gives the handlers back when the body returns.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return
+
+    def finishing(signum, frame):
+        print(f'{prog}: stopping; {signal.Signals(signum).name} waits until the stop is done '
+              '(SIGKILL ends it at once)', file=sys.stderr, flush=True)
+    for sig in HELD:
+        signal.signal(sig, finishing)
+
+
 def command(prog: str, body: Callable[[], int]) -> int:
     """
     Run a command's body; its exit status (2 with one line for the project's errors).
 
     SIGTERM (or SIGHUP: its terminal gone) ends the body as Ctrl-C does (its workers ended,
     nothing half-written left), with the status of a process that signal ended (128 + it: 143
-    for SIGTERM) where Ctrl-C gives 130.
+    for SIGTERM) where Ctrl-C gives 130. A Ctrl-C the body does not take itself is one line,
+    ``prog: interrupted``, and 130, not a traceback.
     """
     _TERMINATIONS.clear()
     main_thread = threading.current_thread() is threading.main_thread()
-    previous = {sig: signal.signal(sig, _terminated) for sig in ENDING} if main_thread else {}
+    previous = {sig: signal.getsignal(sig) for sig in HELD} if main_thread else {}
+    for sig in ENDING if main_thread else ():
+        signal.signal(sig, _terminated)
     try:
         code = body()
         return 128 + _TERMINATIONS[0] if code == EXIT_INTERRUPTED and _TERMINATIONS else code
     except Terminated:
         print(f'{prog}: terminated', file=sys.stderr, flush=True)
         return 128 + _TERMINATIONS[0]
+    except KeyboardInterrupt:  # Ctrl-C where the body does not end it itself (reading a bag)
+        print(f'{prog}: interrupted', file=sys.stderr, flush=True)
+        return EXIT_INTERRUPTED
     except (ConfigError, BagError) as err:
         print(f'{prog}: error: {err}', file=sys.stderr, flush=True)
         return EXIT_USAGE
