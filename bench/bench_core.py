@@ -6,7 +6,9 @@ Core benchmarks: controller step time and the offline simulator's real-time fact
 Prints a table (--docs: also into docs/benchmarks.md). Targets (2-core machine): controller
 step <= 20 us (median over at
 least 100 000 calls); one lap of the paper's circle (148.4 s, 1 ms plant, 1 ms control) at
-least 200x faster than real time. Timings are never asserted in tests.
+least 200x faster than real time. Then the paper's camera lap (omp-sim --mode components):
+a period's cost and each component's share of it (bench/bench_loop.py's split). Timings are
+never asserted in tests.
 """
 
 from __future__ import annotations
@@ -21,9 +23,10 @@ import time
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from bench_loop import split as camera_loop_split  # noqa: E402
 from omp_cli.api.command import count, Parser  # noqa: E402
 from omp_control import laws  # noqa: E402
-from omp_control.config import load_config  # noqa: E402
+from omp_control.config import config_from_parameters, load_config  # noqa: E402
 from omp_control.controller import BacksteppingController  # noqa: E402
 from omp_control.dynamics import Plant  # noqa: E402
 from omp_sim.ideal import simulate  # noqa: E402
@@ -66,7 +69,9 @@ def main() -> None:
     rows = [('controller step (eq 10-20)', f'{step_us:.2f} us', '<= 20 us'),
             ('plant RK4 step (1 ms)', f'{plant_us:.2f} us', '')]
     for name in laws.BUILT_IN:  # every law, one period's step, beside backstepping's
-        law = laws.make_law(cfg.platform, {**cfg.params, 'controller.law': name})
+        # the law's own parameters at their defaults, as a configuration naming it has them
+        law_params = config_from_parameters({**cfg.params, 'controller.law': name}).params
+        law = laws.make_law(cfg.platform, law_params)
         batches = 10 if name in SLOW else 100
         calls = 1 if name in SLOW else BATCH
         times = []
@@ -92,6 +97,7 @@ def main() -> None:
                 f'{wall:.3f} s = {cfg.duration / wall:.0f}x', target)
         )
 
+    rows += camera_loop_split()  # the paper's camera lap: a period's cost by component
     print_table('omp_backstepping core benchmark -- '
                 f'Python {platform.python_version()}, {platform.machine()}', rows)
     if args.docs:

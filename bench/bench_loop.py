@@ -130,9 +130,10 @@ def split() -> list[tuple[str, str, str]]:
     simulate_components(cfg, timings=timings)
     whole = time.perf_counter() - t0
     loop = sum(timings.values())
-    rows = [('the loop (and its true errors)', f'{whole:.2f} s', ''),
-            ('  a period', f'{loop / cfg.periods * 1e3:.3f} ms', '')]
-    rows += [(f'  {part}', f'{timings[part] / loop:.2f}', '') for part in TIMED]
+    rows = [('the camera loop (and its true errors)', f'{whole:.2f} s', ''),
+            ('  the camera loop, a period', f'{loop / cfg.periods * 1e3:.3f} ms', '')]
+    rows += [(f'  the {part} share of a period', f'{timings[part] / loop:.2f}', '')
+             for part in TIMED]
     return rows
 
 
