@@ -70,7 +70,8 @@ def test_a_second_signal_while_stopping_lets_the_stop_finish(tmp_path, monkeypat
     monkeypatch.setattr(InterruptedTwice, 'SECOND', second)
     monkeypatch.setattr(launch, 'GraphRun', InterruptedTwice)
     out = tmp_path / 'run'
-    code = launch.main(['--config', str(PAPER), '--duration', '30', '--record', str(out)])
+    code = launch.main(['--config', str(PAPER), '--config', str(EXPERIMENT), '--duration', '30',
+                        '--record', str(out)])
     err = capsys.readouterr().err
     assert code == 130 and 'Traceback' not in err, err
     assert f'omp-launch: stopping; {second.name} waits until the stop is done' in err

@@ -68,7 +68,11 @@ def test_errors_are_measured_against_the_path_the_master_follows(tmp_path, monke
         rows = list(csv.DictReader(f))
     t = np.array([float(r['t']) for r in rows])
     index = np.array([float(r['path_index']) for r in rows])
-    assert np.all(index[t < taken_at] == 0.0) and np.all(index[t >= taken_at] == 1.0)
+    # one switch, from the configured path to the plan, at the row of the time it was taken
+    # (the CSV's t has 10 digits: a row at taken_at may read a hair below it)
+    first = int(np.argmax(index == 1.0))
+    assert first > 0 and np.all(index[:first] == 0.0) and np.all(index[first:] == 1.0)
+    assert t[first - 1] < taken_at <= t[first] + 1e-9 * max(1.0, t[first])
     e = np.array([[float(r['e_x']), float(r['e_y'])] for r in rows])
     late = t >= 20.0  # on the new circle: 2 cm off the configured one, within 1 mm of its own
     assert np.abs(e[late]).max() < 1e-3
