@@ -68,7 +68,8 @@ def main(argv: list[str] | None = None) -> int:
 def plot(args) -> int:
     from omp_cli.api.figures import write_figures  # matplotlib, the extra [studies]: only here
     data, run_folder = resolve(Path(args.run))
-    out = checked_folder('--out', Path(args.out), may_hold=args.overwrite)
+    # the figures of a run may go into its own folder (RUN/figures), not into another's
+    out = checked_folder('--out', Path(args.out), may_hold=args.overwrite, of_run=run_folder)
     cfg = load_config(args.config or [run_folder / 'params.yaml'])
     result = load_run(data, cfg)
     cutoff = checked_lowpass(args.lowpass, result)

@@ -4,6 +4,8 @@ The study and tool commands refuse bad input in one line naming the option, writ
 And what they write is whole: an interrupted video leaves nothing, a plot breaks at a gap.
 """
 
+import shutil
+
 from helpers import PAPER, REPO, run
 import numpy as np
 from omp_cli import animate, compare, launch, montecarlo, plot, sim, track, tune
@@ -69,7 +71,8 @@ CASES = [
         ('launch', ['--duration', '0.3'], '--record', []),
         ('montecarlo', ['--draws', DRAWS, '--runs', '2'], '--out', ['--no-figures']),
         ('compare', ['--laws', 'backstepping', '--scenarios', 'circle'], '--out', [])]
-    for run, sub in [('run', ''), ('run', 'a/'), ('writing', '')]]
+    for run, sub in [('run', ''), ('run', 'a/'), ('writing', '')]
+    if not (name == 'plot' and run == 'run')]  # omp-plot of {in}/run may write into its folder
 
 
 def _argv(name, argv, inputs, tmp_path) -> list[str]:
@@ -97,6 +100,16 @@ def test_the_grids_size_is_named_when_runs_differ(inputs, tmp_path):
     code, _, err = run(montecarlo.main, _argv('montecarlo', ['--draws', REGION, '--runs', '5'],
                                               inputs, tmp_path))
     assert code == 2 and 'the grid has 243 points' in err
+
+
+@pytest.mark.parametrize('given', ['', 'trajectory.csv'])
+def test_a_runs_figures_may_go_into_its_own_folder(given, inputs, tmp_path):
+    """omp-plot RUN --out RUN/figures: the run's own folder (or its data's) is no other run's."""
+    own = tmp_path / 'run'
+    shutil.copytree(inputs / 'run', own)
+    code, _, err = run(plot.main, [str(own / given), '--out', str(own / 'figures')])
+    assert code == 0, err
+    assert any((own / 'figures').glob('*.png'))
 
 
 def test_a_video_of_too_many_frames_is_refused_before_drawing(inputs, tmp_path, monkeypatch):

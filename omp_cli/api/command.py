@@ -129,12 +129,14 @@ def at_least(low: int) -> Callable[[str], int]:
 count = at_least(1)  # an option type: how many runs, rounds, laps or workers
 
 
-def checked_folder(option: str, path: Path, may_hold: bool = False) -> Path:
+def checked_folder(option: str, path: Path, may_hold: bool = False,
+                   of_run: Path | None = None) -> Path:
     """
     Claim ``path`` as this run's output folder and return it, else raise ConfigError.
 
     The folder may not exist yet, but nothing on its way may be a file nor another run's folder
-    (RUN_MARKS); an existing folder must be empty unless ``may_hold``. The claim is atomic: the
+    (RUN_MARKS; ``of_run``: the run whose folder it may lie in, as omp-plot's figures of the
+    run it plots); an existing folder must be empty unless ``may_hold``. The claim is atomic: the
     folder is made and locked (CLAIM, an flock the kernel drops when the process ends however
     it ends), so a second run into the same folder, started at the same moment, is refused.
     ``command`` releases the claims of its body when it ends, and removes a folder it made
@@ -143,7 +145,7 @@ def checked_folder(option: str, path: Path, may_hold: bool = False) -> Path:
     if path.exists() and not path.is_dir():
         raise ConfigError(option, f'{path} exists and is not a folder')
     _no_file_on_the_way(option, path)
-    _not_in_a_run(option, path)
+    _not_in_a_run(option, path, of_run)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         created = _make(path)
@@ -166,9 +168,12 @@ def _no_file_on_the_way(option: str, path: Path) -> None:
             break
 
 
-def _not_in_a_run(option: str, path: Path) -> None:
-    """Raise ConfigError if a folder on the way to ``path`` is a run's (it holds RUN_MARKS)."""
+def _not_in_a_run(option: str, path: Path, of_run: Path | None) -> None:
+    """Raise ConfigError if a folder on the way to ``path`` is a run's (but ``of_run``)."""
+    own = None if of_run is None else of_run.resolve()
     for parent in path.resolve().parents:
+        if parent == own:
+            continue
         mark = next((name for name in RUN_MARKS if (parent / name).exists()), None)
         if mark is not None:
             raise ConfigError(option, f'{path} is inside {parent}, the folder of another run '
