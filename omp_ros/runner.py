@@ -20,14 +20,12 @@ of rcl raised in a callback later is a fault (a traceback, exit status 1), not o
 ``run_composed`` does the same for several nodes in one process (a composed graph,
 omp_nodes.composed): each its own rclpy node (its name, parameters and topics, through the
 middleware as between processes) on one executor, stopped stage by stage in the graph's order.
-Either way a stop first takes what has come (a servo's last 0 V, for the recorder): what
-waited when it began, not what others go on sending meanwhile, nor its own timers' ticks.
+Either way a stop first takes what has come (a servo's last 0 V, for the recorder).
 """
 
 from __future__ import annotations
 
 from contextlib import contextmanager
-import math
 import signal
 import sys
 import threading
@@ -42,7 +40,6 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation
-from rclpy.qos import HistoryPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 import yaml
@@ -180,75 +177,38 @@ def _stop(built: dict[str, OmpNode], stop_stages, executor) -> None:
     """
     Stop and destroy the nodes stage by stage.
 
-    A stage's nodes stop (their timers cancelled, then ``stop_safe``) once the executor has
-    taken what came (_drain), and are destroyed once the nodes left have taken what they
-    said last (a servo's 0 V): a message its publisher's end takes with it unless taken
-    before.
+    A stage's nodes stop (``stop_safe``) once the executor has taken what came (_drain), and
+    are destroyed once the nodes left have taken what they said last (a servo's 0 V): a
+    message its publisher's end takes with it unless taken before.
     """
     staged = {name for stage in stop_stages for name in stage}
     for stage in [*stop_stages, [name for name in built if name not in staged]]:
         nodes = [built.pop(name) for name in stage if name in built]
         if not nodes:
             continue
-        for timer in (timer for node in nodes for timer in node.timers):
-            timer.cancel()  # their time-driven work ends with the stop
         if executor is not None and rclpy.ok():
-            _drain(executor, [*nodes, *built.values()])  # what came before the stop
+            _drain(executor)  # what came before the stop
         for node in nodes:
             if executor is not None:
                 executor.remove_node(node)
             if rclpy.ok():
                 node.stop_safe()
         if built and executor is not None and rclpy.ok():
-            _drain(executor, list(built.values()))  # what the stopped ones said last
+            _drain(executor)  # the nodes left take what the stopped ones said last
         for node in nodes:
             node.destroy_node()
 
 
-def _drain(executor, nodes: list[OmpNode]) -> int:
+def _drain(executor) -> None:
     """
-    Take what came to ``nodes`` (those ``executor`` spins) before now; the callbacks run.
+    Spin until the executor has waited DRAIN for nothing (at most DRAIN_LIMIT).
 
     What arrived before the stop (a stopped node's last word: a servo's 0 V) is taken, so
-    that a recorder still running writes it. It spins until the executor has waited DRAIN
-    for nothing, or has run as many callbacks as the nodes' queues hold (_queued_at_most:
-    all that waited when it began, however fast others go on sending), at most DRAIN_LIMIT.
-    The timers of the nodes that go on wait meanwhile (cancelled, then reset): a drain takes
-    what came, and a timer of wall time (the realtime master's deadline check, every 2 ms)
-    never lets the executor wait DRAIN for nothing.
+    that a recorder still running writes it.
     """
-    paused = [timer for node in nodes for timer in node.timers if not timer.is_canceled()]
-    for timer in paused:
-        timer.cancel()
-    queued = _queued_at_most(nodes)
-    taken = 0
     deadline = time.monotonic() + DRAIN_LIMIT
-    try:
-        while taken < queued and time.monotonic() < deadline:
-            start = time.monotonic()
-            executor.spin_once(timeout_sec=DRAIN)
-            if time.monotonic() - start >= DRAIN:
-                break
-            taken += 1
-    finally:
-        for timer in paused:
-            timer.reset()
-    return taken
-
-
-def _queued_at_most(nodes: list[OmpNode]) -> float:
-    """
-    Return how many messages, requests and answers can wait for the nodes at once.
-
-    Each subscription's queue depth (a keep-last queue holds no more: every one of the
-    graph's; a keep-all queue has no such bound, inf), and one per service and client (the
-    graph's clients ask one request at a time).
-    """
-    total = 0
-    for node in nodes:
-        for subscription in node.subscriptions:
-            if subscription.qos_profile.history != HistoryPolicy.KEEP_LAST:
-                return math.inf
-            total += subscription.qos_profile.depth
-        total += len(list(node.services)) + len(list(node.clients))
-    return total
+    while time.monotonic() < deadline:
+        start = time.monotonic()
+        executor.spin_once(timeout_sec=DRAIN)
+        if time.monotonic() - start >= DRAIN:
+            return
