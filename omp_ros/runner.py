@@ -177,15 +177,19 @@ def _stop(built: dict[str, OmpNode], stop_stages, executor) -> None:
     """
     Stop and destroy the nodes stage by stage.
 
-    A stage's nodes stop (``stop_safe``) once the executor has taken what came (_drain), and
-    are destroyed once the nodes left have taken what they said last (a servo's 0 V): a
-    message its publisher's end takes with it unless taken before.
+    A stage's nodes stop (their timers cancelled, then ``stop_safe``) once the executor has
+    taken what came (_drain), and are destroyed once the nodes left have taken what they
+    said last (a servo's 0 V): a message its publisher's end takes with it unless taken
+    before. Their timers end first: a timer of wall time (the realtime master's deadline
+    check, every 2 ms) never let the drain wait DRAIN for nothing.
     """
     staged = {name for stage in stop_stages for name in stage}
     for stage in [*stop_stages, [name for name in built if name not in staged]]:
         nodes = [built.pop(name) for name in stage if name in built]
         if not nodes:
             continue
+        for timer in (timer for node in nodes for timer in node.timers):
+            timer.cancel()  # their time-driven work ends with the stop
         if executor is not None and rclpy.ok():
             _drain(executor)  # what came before the stop
         for node in nodes:
