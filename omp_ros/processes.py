@@ -33,6 +33,7 @@ import subprocess
 import sys
 import threading
 import time
+from typing import NoReturn
 
 from omp_control.parent_death import parent_death_signal
 
@@ -236,14 +237,14 @@ def stop_together(processes: list[ManagedProcess], grace: float = GRACE,
     return [process._finish() for process in processes]
 
 
-def exit_now(status: int) -> None:
+def exit_now(status: int) -> NoReturn:
     """
     End the process with ``status`` at once: its exit handlers run, its output is flushed.
 
-    For a process whose rclpy contexts are shut down and destroyed (their DDS participants
-    gone): the interpreter's own teardown at exit, module by module, and the middleware's
-    static factories' (a fixed 0.1 s sleep among them) are skipped: 0.3 s or more of a
-    stopping node's process, most of its stop.
+    For a process that has stopped (a node's, every node destroyed; the launcher's, its
+    context destroyed): the interpreter's own teardown at exit, module by module, and the
+    middleware's static factories' (a fixed 0.1 s sleep among them) are skipped: 0.3 s or
+    more of a stopping node's process, most of its stop.
     """
     atexit._run_exitfuncs()
     sys.stdout.flush()

@@ -10,9 +10,10 @@ handler sets a flag and completes the future the slice spins on, which ends the 
 once when the signal came while a callback ran, and at its end when the executor waited
 (rclpy's own handlers are not installed, since they shut the context down at once; an
 exception raised in a callback would be logged by the executor as a fatal error). Then the
-node's ``stop_safe()`` can still publish (a servo applies 0 V), the node is destroyed and
-rclpy shut down, exit status 0, and the process ends there (``exit_now``: without the
-interpreter's teardown, which took most of a node's stop). An ExternalShutdownException
+node's ``stop_safe()`` can still publish (a servo applies 0 V), the node is destroyed, and
+the process ends there with exit status 0 (``exit_now``: without rclpy's shutdown, the
+executor's and the participant's teardown, nor the interpreter's, which took most of a node's
+stop or held it for seconds). An ExternalShutdownException
 (the context shut down from elsewhere) ends it the same way. A configuration error is one
 line on stderr naming the parameter, exit status 2, before the node does anything; an error
 of rcl raised in a callback later is a fault (a traceback, exit status 1), not one of them.
@@ -96,15 +97,11 @@ def run_composed(nodes: list[tuple[str, type[OmpNode], dict]], stop_stages, args
         print(f'{nodes[0][0]}: error: --params-file: {problem}', file=sys.stderr, flush=True)
         return EXIT_CONFIG
     try:
-        status = _run(nodes, stop_stages, args)
+        return _run(nodes, stop_stages, args)  # once stopped, the process ends there
     except RCLError as err:  # rcl refused the arguments: a params file it cannot parse, ...
         reason = str(err).split(', at ')[0]  # without the C source locations
         print(f'{nodes[0][0]}: error: ros-args: {reason}', file=sys.stderr, flush=True)
         return EXIT_CONFIG
-    if status == 0:  # stopped: every node destroyed, rclpy shut down
-        rclpy.get_default_context().destroy()  # its DDS participant leaves the graph
-        exit_now(status)
-    return status
 
 
 def params_file_problem(argv: list[str]) -> str | None:
@@ -132,6 +129,16 @@ def _parameters_mapping(data) -> bool:
 
 
 def _run(nodes: list[tuple[str, type[OmpNode], dict]], stop_stages, args) -> int:
+    """
+    Build the nodes, spin them until a stop, stop them; then end the process (status 0).
+
+    Returned: only the status of a configuration refused. Once every node is stopped and
+    destroyed (its last words taken), the process ends at once (exit_now), with rclpy as it
+    is: rclpy's shutdown (its logging's finalisation), the executor's teardown (the events of
+    every entity it held) and the DDS participant's each held a stopped node's exit for
+    seconds now and then, until the launcher's SIGTERM; the participant's peers see it go when
+    its lease ends, as after any process's end.
+    """
     built: dict[str, OmpNode] = {}
     stop = threading.Event()  # SIGINT or SIGTERM came
     slice_end = Future()  # the slice spinning ends once it is done
@@ -170,7 +177,7 @@ def _run(nodes: list[tuple[str, type[OmpNode], dict]], stop_stages, args) -> int
             pass
         finally:
             _stop(built, stop_stages, executor)
-    return 0
+        exit_now(0)
 
 
 def _stop(built: dict[str, OmpNode], stop_stages, executor) -> None:
