@@ -82,13 +82,15 @@ class Probe(PrivateNode):
             lambda: publisher.get_subscription_count() >= count, timeout, f'{count} subscriber(s)')
 
     def wait_matched_by(self, node: str, subscribed: tuple[str, ...],
-                        timeout: float = 20.0) -> None:
+                        timeout: float = 20.0, kind: str = 'sub') -> None:
         """
         Wait until ``node``'s subscriptions to ``subscribed`` have each matched a publisher.
 
         DDS matches each end by itself: a publisher here that sees the node's subscription may
         not be seen by it yet, and what it sends meanwhile (best effort: the /clock) is lost.
-        Asked of the node's ``~/matched_links``.
+        ``kind`` 'pub': the node's publishers on those topics, each matched to a subscription
+        (a reliable message it sends before is lost as well). Asked of the node's
+        ``~/matched_links``.
         """
         client = self.node.create_client(Trigger, f'/{node}/matched_links')
 
@@ -97,8 +99,8 @@ class Probe(PrivateNode):
                 return False
             future = client.call_async(Trigger.Request())
             wait_until(future.done, timeout, f"{node}'s matched links")
-            have = {topic: n for kind, topic, n in json.loads(future.result().message)
-                    if kind == 'sub'}
+            have = {topic: n for end, topic, n in json.loads(future.result().message)
+                    if end == kind}
             return all(have.get(topic, 0) >= 1 for topic in subscribed)
 
         wait_until(matched, timeout, f'{node} matched to {", ".join(subscribed)}')

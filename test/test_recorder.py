@@ -105,6 +105,8 @@ def test_a_disk_too_full_stops_the_recording_cleanly(start_node, probe, tmp_path
     reports = probe.collect(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
     proc = start_node('bag_recorder', '-p', f'bag.folder:={bag}', '-p',
                       f'bag.min_free:={2**62}')  # more than any disk has
+    # the diagnostic goes out once, at the first message: not before its reader is matched
+    probe.wait_matched_by('bag_recorder', (topics.DIAGNOSTICS,), kind='pub')
     publish_for(probe, proc, 150)
     wait_until(lambda: (bag / 'metadata.yaml').is_file(), 10, 'the bag finalised')
     wait_until(lambda: reports, 10, 'the diagnostic')
