@@ -448,16 +448,22 @@ def _cdr_doubles(data: bytes, pos: int, order: str) -> tuple[tuple[float, ...], 
     return struct.unpack_from(f'{order}{n}d', data, pos), pos + 8 * n
 
 
+def _cdr_header(data: bytes, order: str) -> tuple[Header, int]:
+    """Return the std_msgs/Header a serialized message begins with, and where it ends."""
+    sec, nanosec = struct.unpack_from(order + 'iI', data, CDR_ORIGIN)
+    frame_id, pos = _cdr_string(data, CDR_ORIGIN + 8, order)
+    return Header(Stamp(sec, nanosec), frame_id), pos
+
+
 def _stamped_doubles(data: bytes, n: int, what: str) -> tuple[Header, tuple[float, ...]]:
     """Return the header of a CDR message that is a header and ``n`` float64, and those."""
     try:
         order = _cdr_order(data)
-        sec, nanosec = struct.unpack_from(order + 'iI', data, CDR_ORIGIN)
-        frame_id, pos = _cdr_string(data, CDR_ORIGIN + 8, order)
+        header, pos = _cdr_header(data, order)
         values = struct.unpack_from(f'{order}{n}d', data, _aligned(pos, 8))
     except (struct.error, UnicodeDecodeError) as err:
         raise BadMessage(f'malformed {what} ({len(data)} bytes): {err}') from None
-    return Header(Stamp(sec, nanosec), frame_id), values
+    return header, values
 
 
 def decode_vector3_stamped(data: bytes) -> Vector3StampedData:
@@ -488,8 +494,7 @@ def decode_joint_state(data: bytes) -> JointStateData:
     """
     try:
         order = _cdr_order(data)
-        sec, nanosec = struct.unpack_from(order + 'iI', data, CDR_ORIGIN)
-        frame_id, pos = _cdr_string(data, CDR_ORIGIN + 8, order)
+        header, pos = _cdr_header(data, order)
         pos = _aligned(pos, 4)
         (count,) = struct.unpack_from(order + 'I', data, pos)
         if 4 * count > len(data):
@@ -504,8 +509,7 @@ def decode_joint_state(data: bytes) -> JointStateData:
         effort, pos = _cdr_doubles(data, pos, order)
     except (struct.error, UnicodeDecodeError) as err:
         raise BadMessage(f'malformed JointState ({len(data)} bytes): {err}') from None
-    return JointStateData(Header(Stamp(sec, nanosec), frame_id), names, position, velocity,
-                          effort)
+    return JointStateData(header, names, position, velocity, effort)
 
 
 # --- builders ---------------------------------------------------------------------------------
