@@ -75,13 +75,19 @@ def test_a_full_disk_ends_the_bag_finalised_and_the_graph_runs_on(tmp_path):
     info = (out / 'info').read_text()
     assert 'Damaged' not in info and 'Topic: /ground_truth/odom' in info
     reader = BagReader(out / 'run' / 'bag')
-    truth = [stamp_ns(deserialize_message(m.data, Odometry).header.stamp)
-             for m in reader.messages() if m.topic == '/ground_truth/odom']
+    sent = {}  # stamp [ns]: the bytes of each time it was recorded
+    for m in reader.messages():
+        if m.topic == '/ground_truth/odom':
+            stamp = stamp_ns(deserialize_message(m.data, Odometry).header.stamp)
+            sent.setdefault(stamp, []).append(bytes(m.data))
     assert not reader.damaged  # finalised: summary, footer and metadata.yaml agree
     period = round(0.075 * 1e9)
     start = round(1.0 * 1e9)  # run.clock_start
-    # every period from t = 0 to the stop, once each
+    # every period from t = 0 to the stop; a frame the lockstep plant sent again (its voltages
+    # late under load) is recorded again, the same bytes
+    truth = sorted(sent)
     assert truth == [start + k * period for k in range(len(truth))]
+    assert all(len(set(copies)) == 1 for copies in sent.values())
     assert abs((truth[-1] - start) * 1e-9 - at) < 1.0
 
 
