@@ -28,7 +28,7 @@ from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.records import (
     Channel, Chunk, DataEnd, Footer, Header, Message, MessageIndex, Schema, Statistics)
-from mcap.stream_reader import breakup_chunk, get_chunk_data_stream
+from mcap.stream_reader import get_chunk_data_stream
 from omp_bag.errors import BagError
 from zstandard import ZstdError
 
@@ -36,6 +36,8 @@ MAGIC = b'\x89MCAP0\r\n'
 PREFIX = 9  # [byte] a record's opcode (1) and content length (8)
 FOOTER_SIZE = PREFIX + 20  # [byte] the footer record: summary start, offset start, CRC
 PRIVATE = 0x80  # opcodes from here up are private records, skipped by the MCAP spec
+# a message record's fields before its data: channel id, sequence, log and publish time [ns]
+_MESSAGE_HEAD = struct.Struct('<HIQQ')
 _DATA_END = bytes([Opcode.DATA_END]) + (4).to_bytes(8, 'little')  # opcode, length
 # what a parser raises on bytes that are not the record they claim to be
 # (a compressed chunk's damage: zstandard's ZstdError, lz4's RuntimeError)
@@ -193,7 +195,7 @@ class _Scanner:
 
     def chunk(self, chunk: Chunk, pos: int, end: int) -> None:
         try:
-            records = breakup_chunk(chunk, validate_crc=True)
+            records = _chunk_records(chunk)
         except UNREADABLE as err:
             if 'crc' in str(err).lower():
                 what = 'a chunk fails its CRC check'
@@ -261,6 +263,35 @@ class _Scanner:
         except UNREADABLE:
             return False
         return size == chunk.uncompressed_size
+
+
+def _chunk_records(chunk: Chunk) -> list:
+    """
+    Return a chunk's schemas, channels and messages, its CRC checked.
+
+    As mcap's breakup_chunk, but each record is taken by its length (a record that runs past
+    the chunk's end raises) and a message's fields are unpacked at once: a bag's messages
+    are most of its reading.
+    """
+    stream, size = get_chunk_data_stream(chunk, validate_crc=True)  # lz4, zstd or none
+    data = stream.read(size)
+    records, pos, head = [], 0, _MESSAGE_HEAD.size
+    while pos < size:
+        body = pos + PREFIX
+        end = body + int.from_bytes(data[pos + 1:body], 'little')
+        if end > size:
+            raise McapError(f'a record at byte {pos} of the chunk runs past its end')
+        op = data[pos]
+        if op == Opcode.MESSAGE:
+            if end - body < head:
+                raise McapError(f'a message record at byte {pos} of the chunk is too short')
+            channel_id, sequence, log_time, publish_time = _MESSAGE_HEAD.unpack_from(data, body)
+            records.append(Message(channel_id=channel_id, sequence=sequence, log_time=log_time,
+                                   publish_time=publish_time, data=data[body + head:end]))
+        elif op in (Opcode.SCHEMA, Opcode.CHANNEL):
+            records.append(_parse(op, data[body:end]))
+        pos = end
+    return records
 
 
 def _parse(op: int, body: bytes):
