@@ -633,3 +633,21 @@ def message_class(type_name: str):
 def decode(message: BagMessage):
     """Return the message object of a recorded message's CDR bytes."""
     return deserialize_message(message.data, message_class(message.type_name))
+
+
+#: The types whose fields decode straight from the bytes (read-only), and their decoders.
+FIELD_DECODERS = {'geometry_msgs/msg/Vector3Stamped': decode_vector3_stamped,
+                  'sensor_msgs/msg/MagneticField': decode_magnetic_field,
+                  'sensor_msgs/msg/Imu': decode_imu,
+                  'sensor_msgs/msg/JointState': decode_joint_state}
+
+
+def decode_fields(message: BagMessage):
+    """
+    Return a recorded message's fields, to be read: by FIELD_DECODERS where one has its type.
+
+    Else decode's message object. A reader of many messages pays a tenth of rclpy's
+    deserialisation for those; BadMessage if the bytes are not of their type.
+    """
+    field_decoder = FIELD_DECODERS.get(message.type_name)
+    return field_decoder(message.data) if field_decoder else decode(message)

@@ -24,7 +24,7 @@ from omp_control.errors import BadMessage
 from omp_control.paths import ReferenceGenerator, ReferencePath
 from omp_control.plan import BlendedReference, plan_path
 from omp_ros import topics
-from omp_ros.msgs import decode, odometry_state, stamp_ns
+from omp_ros.msgs import decode, decode_fields, odometry_state, stamp_ns
 from omp_sim.trajectory import Trajectory, trajectory, true_errors
 
 NAN3 = (math.nan,) * 3
@@ -67,7 +67,7 @@ def trajectory_from_bag(bag: BagReader | str | Path, cfg: SimConfig) -> Trajecto
     command_field = 'effort' if cfg.params['servo.mode'] == 'voltage' else 'velocity'
     odom, per_stamp = {}, {}
     for m in reader.messages(wanted):
-        msg = decode(m)
+        msg = decode_fields(m)
         stamp = stamp_ns(msg.header.stamp)
         if m.topic == topics.ODOM:
             try:

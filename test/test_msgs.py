@@ -1,18 +1,22 @@
 """Message conversion and the checks that drop malformed input before it reaches the core."""
 
+import array
 import math
 import struct
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Vector3Stamped
+from nav_msgs.msg import Odometry
 import numpy as np
 from numpy.testing import assert_allclose
+from omp_bag.reader import BagMessage
 from omp_control.errors import BadMessage
 from omp_control.model import body_to_world, world_to_body
 from omp_ros import topics
 from omp_ros.msgs import (
-    checked_finite, checked_stamp, checked_yaw, decode_imu, decode_joint_state,
-    decode_magnetic_field, decode_vector3_stamped, image_from_msg, image_to_msg, imu, joint_state,
+    checked_finite, checked_stamp, checked_yaw, decode, decode_fields, decode_imu,
+    decode_joint_state, decode_magnetic_field, decode_vector3_stamped, FIELD_DECODERS,
+    image_from_msg, image_to_msg, imu, joint_state,
     JointStateBytes, odometry, odometry_state, quaternion, quaternion_to_yaw, serialized_stamp_ns,
     stamp_ns, to_stamp, vector3_stamped, yaw_to_quaternion)
 import pytest
@@ -269,10 +273,12 @@ def test_joint_state_bytes_are_the_joint_state_rclpy_serialises(names, stamp, fi
 
 def fields_of(msg) -> dict:
     """Return a message's fields (or a decoded one's) as plain numbers, strings and lists."""
-    if isinstance(msg, (int, float, str)):
+    if isinstance(msg, str):
         return msg
-    if isinstance(msg, (list, tuple, np.ndarray)) and not hasattr(msg, '_fields'):
-        return [float(v) for v in msg]
+    if isinstance(msg, (int, float)):
+        return float(msg)
+    if isinstance(msg, (list, tuple, np.ndarray, array.array)) and not hasattr(msg, '_fields'):
+        return [fields_of(v) for v in msg]
     names = msg._fields if hasattr(msg, '_fields') else msg.get_fields_and_field_types()
     return {name: fields_of(getattr(msg, name)) for name in names}
 
@@ -312,3 +318,18 @@ def test_stamped_messages_decode_as_rclpy_deserialises_them(decode, msg_type, ms
             decode(data[:end])
     with pytest.raises(BadMessage):
         decode(b'\x00\x09' + data[2:])
+
+
+RECORDED = [(msg_type, msg) for _, msg_type, msg in STAMPED] + [
+    (JointState, joint_state(stamp, names, **fields)) for stamp, (_, names, fields) in
+    zip(range(0, 10**12, 10**10), JOINT_STATES[::5])] + [
+    (Odometry, odometry(1_075_000_000, (0.35, -0.03, 1.761), (0.001, 0.002, 0.01)))]
+
+
+@pytest.mark.parametrize('msg_type, msg', RECORDED)
+def test_a_recorded_message_has_the_fields_of_its_message_object(msg_type, msg):
+    type_name = msg_type.__module__.split('.')[0] + '/msg/' + msg_type.__name__
+    recorded = BagMessage('/x', type_name, serialize_message(msg), 0, 0)
+    fields = decode_fields(recorded)
+    assert repr(fields_of(fields)) == repr(fields_of(decode(recorded)))
+    assert (type_name in FIELD_DECODERS) == hasattr(fields, '_fields')  # read straight off
