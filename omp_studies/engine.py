@@ -13,28 +13,22 @@ control-law comparison and the tuning share it.
 No local worker outlives its command: a command that stops early (an error, Ctrl-C, SIGTERM,
 a consumer that stops reading) terminates its workers at once, and a worker whose parent is
 gone, whatever killed it (SIGKILL included), ends by itself: the kernel sends it SIGTERM
-(Linux's parent-death signal: omp_control.parent_death), and elsewhere a thread of its own
-notices within PARENT_POLL. Workers ignore SIGINT (Ctrl-C reaches the whole process group,
-and the command ends them) and die of SIGTERM.
+(Linux's parent-death signal), and elsewhere a thread of its own notices
+(omp_control.parent_death: held_signals, worker_start). Workers ignore SIGINT (Ctrl-C
+reaches the whole process group, and the command ends them) and die of SIGTERM.
 """
 
 from __future__ import annotations
 
-import contextlib
 import multiprocessing
 import os
-import signal
-import threading
-import time
 from typing import Callable, Iterable, Iterator
 
 from omp_control.errors import ConfigError
-from omp_control.parent_death import parent_death_signal
+from omp_control.parent_death import held_signals, worker_start
 from omp_control.registry import MissingExtra
 
 CONNECT_TIMEOUT = 30.0  # [s] wall: how long a scheduler's address is tried
-PARENT_POLL = 0.5  # [s] wall: how often a worker without a parent-death signal looks for it
-HELD = {signal.SIGINT, signal.SIGTERM}  # held from a worker's fork to its worker_start
 
 
 def run_map(fn: Callable, work: Iterable, jobs: int = 1,
@@ -53,42 +47,6 @@ def run_map(fn: Callable, work: Iterable, jobs: int = 1,
     finally:
         pool.terminate()  # at once: nothing runs on for results nobody will read
         pool.join()
-
-
-@contextlib.contextmanager
-def held_signals():
-    """
-    Hold SIGINT and SIGTERM in the command while it forks its workers (see above).
-
-    One that comes meanwhile reaches the command as it leaves the block, once the worker is
-    its; the workers are forked holding them, until worker_start.
-    """
-    held = signal.pthread_sigmask(signal.SIG_BLOCK, HELD)
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, held)
-
-
-def worker_start(parent: int) -> None:
-    """
-    In each worker: leave Ctrl-C to the command, and end with the command (see above).
-
-    ``parent``: the command's process id. Any local worker of a command calls it first.
-    """
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the command's handler, inherited
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, HELD)  # forked held: one that came is had now
-    if not parent_death_signal(signal.SIGTERM):
-        threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
-    if os.getppid() != parent:  # the parent was gone before the signal was set
-        os._exit(1)
-
-
-def _watch_parent(parent: int) -> None:
-    while os.getppid() == parent:
-        time.sleep(PARENT_POLL)
-    os._exit(1)
 
 
 def _dask(fn: Callable, work: list, jobs: int, cluster: str) -> Iterator:

@@ -24,9 +24,10 @@ pytestmark = pytest.mark.forks  # the studies' pools and the figure worker fork
 WAIT = 60.0  # [s] wall: the longest a check waits for a process to appear or to end
 SLEEPER = """
 import sys, time
+from omp_control import parent_death
 from omp_studies import engine
 if sys.argv[1] == 'poll':
-    engine.parent_death_signal = lambda sig: False  # the watch of platforms without the signal
+    parent_death.parent_death_signal = lambda sig: False  # the watch of platforms without it
 list(engine.run_map(time.sleep, [600.0] * 4, jobs=2))
 """
 
