@@ -14,9 +14,10 @@ The paper's camera lap against an earlier commit's, and the loop's cost split by
    CSV, summary.json) and the rest (the summary printed, the exit), each tree's median wall
    and CPU time and the earlier's over this one's. A busy machine stretches the wall times
    (the CPU times less); the CPU of the figures' workers counts in the run folder's.
-2. This tree's loop, period by period: the seconds each component took (the plant, the
-   camera's rendering, the line detector, the master, the rest: the servos and the compass;
-   omp_sim.components.TIMED), as shares of the whole loop.
+2. This tree's loop, period by period, as omp-sim runs it (the noise drawn ahead): the
+   seconds each component took (the plant, the camera's rendering, the line detector, the
+   master, the rest: the servos and the compass; omp_sim.components.TIMED), as shares of the
+   whole loop.
 3. The loop's hot paths against their plain forms, interleaved in one run (the median of
    batches): the plant's period (omp_control.dynamics.rk4_hold_wheels, 75 steps of 1 ms)
    against rk4_hold's single steps with model.wheel_rates between, and a new point of the
@@ -127,7 +128,7 @@ def split() -> list[tuple[str, str, str]]:
     cfg = load_config([REPO / c for c in CONFIGS])
     timings = dict.fromkeys(TIMED, 0.0)
     t0 = time.perf_counter()
-    simulate_components(cfg, timings=timings)
+    simulate_components(cfg, timings=timings, ahead=True)  # as omp-sim runs it
     whole = time.perf_counter() - t0
     loop = sum(timings.values())
     rows = [('the camera loop (and its true errors)', f'{whole:.2f} s', ''),

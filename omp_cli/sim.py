@@ -59,7 +59,10 @@ def run_sim(args) -> int:
     out = checked_folder('--out', Path(args.out), may_hold=args.overwrite)
     cfg = load_config(args.config).with_overrides(duration=args.duration, period=args.period)
     if args.mode == 'components':  # the loop's modules: only the one that runs
-        from omp_sim.components import simulate_components as run
+        from omp_sim.components import simulate_components
+
+        def run(cfg, progress):  # the camera's and the compass's noise drawn ahead
+            return simulate_components(cfg, progress, ahead=True)
     else:
         from omp_sim.ideal import simulate as run
     worker = None

@@ -100,16 +100,27 @@ def true_heading(field: tuple[float, float, float], params: CompassParams,
 def heading(
     field_x: float, field_y: float, params: CompassParams, rng: np.random.Generator | None,
     field_z: float = 0.0, gravity: tuple[float, float, float] | None = None,
+    noise: float | None = None,
 ) -> float:
     """
     Return the measured heading [rad] from the platform-frame field components [T].
 
     ``gravity`` [m/s^2]: tilt compensation (``field_z`` then counts); without it, a level
-    platform.
+    platform. ``noise`` [deg]: the reading's noise drawn already (``heading_noise``), in place
+    of a draw from ``rng``.
     """
     degrees = math.degrees(true_heading((field_x, field_y, field_z), params, gravity))
     degrees += params.bias
-    if rng is not None and params.noise_std > 0:
-        degrees += float(rng.normal(0.0, params.noise_std))
+    if noise is None:
+        noise = heading_noise(params, rng)
+    if noise is not None:
+        degrees += noise
     degrees = round(degrees / params.resolution) * params.resolution
     return wrap_angle(math.radians(degrees))
+
+
+def heading_noise(params: CompassParams, rng: np.random.Generator | None) -> float | None:
+    """Return a reading's heading noise [deg] drawn from ``rng`` (None: without one or noise)."""
+    if rng is not None and params.noise_std > 0:
+        return float(rng.normal(0.0, params.noise_std))
+    return None

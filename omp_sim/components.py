@@ -33,6 +33,7 @@ from omp_perception.camera import CameraParams
 from omp_perception.compass import CompassParams, heading
 from omp_perception.line_detector import detector_rows, DetectorParams, LineDetector
 from omp_perception.noise import COMPASS_STREAM, rng_for
+from omp_sim.noise_ahead import noise_ahead, NoiseAhead
 from omp_sim.plant import compiled_kernel, PlantSimulator
 from omp_sim.trajectory import (
     MEASURED_COLUMNS, periods, Progress, Trajectory, trajectory, true_errors)
@@ -88,14 +89,16 @@ class Components:
         self.servos = [WheelServo(ServoParams.from_params(cfg.params)) for _ in range(3)]
         self.master = BacksteppingMaster(cfg)
 
-    def step(self, timings: dict | None = None):
+    def step(self, timings: dict | None = None, ahead: NoiseAhead | None = None):
         """
         One period; returns (frame, master output, detection, applied voltages).
 
-        ``timings``: the seconds of each part (TIMED) added to it.
+        ``timings``: the seconds of each part (TIMED) added to it; ``ahead``: the noise drawn
+        ahead (omp_sim.noise_ahead), else drawn here.
         """
         mark = marker(timings)
-        frame = self.plant.frame(mark)
+        drawn = None if ahead is None else ahead.take(self.plant.stamp)
+        frame = self.plant.frame(mark, None if drawn is None else drawn.camera)
         speeds = tuple(
             s.measure(frame.stamp, a) for s, a in zip(self.servos, frame.encoder_angles))
         for servo in self.servos:
@@ -110,8 +113,13 @@ class Components:
         else:
             detection = self.detector.track(frame.image, frame.stamp)
             mark('detector')
-            theta_c = heading(frame.field[0], frame.field[1], self.compass,
-                              rng_for(self.cfg.params['run.seed'], COMPASS_STREAM, frame.stamp))
+            if drawn is None:
+                theta_c = heading(
+                    frame.field[0], frame.field[1], self.compass,
+                    rng_for(self.cfg.params['run.seed'], COMPASS_STREAM, frame.stamp))
+            else:
+                theta_c = heading(frame.field[0], frame.field[1], self.compass, None,
+                                  noise=drawn.compass)
             mark('rest')
             line = (detection.e1, detection.e2, detection.e3) if detection.found else None
             out = self.master.from_camera(line, theta_c, speeds, detection.kappa)
@@ -125,26 +133,34 @@ class Components:
 
 
 def simulate_components(cfg: SimConfig, progress: Progress | None = None,
-                        comps: Components | None = None,
-                        timings: dict | None = None) -> Trajectory:
+                        comps: Components | None = None, timings: dict | None = None,
+                        ahead: bool = False) -> Trajectory:
     """
     Run every component of the graph (``comps``, or new ones) from t = 0 to cfg.duration.
 
-    ``timings``: each step's seconds of each part (TIMED) added to it.
+    ``timings``: each step's seconds of each part (TIMED) added to it. ``ahead``: the sensors'
+    noise drawn ahead by a process of its own (omp_sim.noise_ahead), ended with the run; the
+    same run. A command's (omp-sim's): a process forked while DDS threads run (rclpy's)
+    inherits their locks without the threads.
     """
-    comps = Components(cfg) if comps is None else comps
-    n = cfg.periods
-    rows = array('d')
-    nan3 = (np.nan, np.nan, np.nan)
-    for _ in periods(n, progress):
-        frame, out, detection, applied = comps.step(timings)
-        step = out.step
-        rows.extend(frame.pose + frame.twist + (step.e_p if step else nan3)
-                    + (step.e_b if step else nan3) + applied)
-        rows.append(step.V2 if step else np.nan)
-        rows.append(1.0 if detection is None or detection.found else 0.0)
-        rows.extend(out.command)
-        rows.append(np.nan if detection is None else comps.master.along.s)
+    ahead = noise_ahead(cfg) if ahead else None
+    try:
+        comps = Components(cfg) if comps is None else comps
+        n = cfg.periods
+        rows = array('d')
+        nan3 = (np.nan, np.nan, np.nan)
+        for _ in periods(n, progress):
+            frame, out, detection, applied = comps.step(timings, ahead)
+            step = out.step
+            rows.extend(frame.pose + frame.twist + (step.e_p if step else nan3)
+                        + (step.e_b if step else nan3) + applied)
+            rows.append(step.V2 if step else np.nan)
+            rows.append(1.0 if detection is None or detection.found else 0.0)
+            rows.extend(out.command)
+            rows.append(np.nan if detection is None else comps.master.along.s)
+    finally:
+        if ahead is not None:
+            ahead.stop()
     R = np.frombuffer(rows, dtype=float).reshape(n, ROW)
     t = np.arange(n) * cfg.period
     pose = R[:, :3]

@@ -39,6 +39,16 @@ class SensorFrame:
     odom_twist: tuple[float, float, float]  # [m/s, m/s, rad/s] the same, global frame
 
 
+def clock_start(p: dict) -> int:
+    """Return the stamp [ns] of plant time 0 (run.clock_start)."""
+    return round(p['run.clock_start'] * 1e9)
+
+
+def stamp_at(clock_start: int, steps: int, dt: float) -> int:
+    """Return the stamp [ns] of plant time ``steps`` steps of ``dt`` [s] after ``clock_start``."""
+    return clock_start + round(steps * dt * 1e9)
+
+
 def compiled_kernel():
     """
     Return the plant's period (omp_control.dynamics.rk4_hold_wheels) compiled, if numba is here.
@@ -74,7 +84,7 @@ class PlantSimulator:
         self._field = (p['magnetometer.horizontal'], p['magnetometer.vertical'])
         self._hard_iron = tuple(p['magnetometer.hard_iron'])  # [T]
         self._delay = p['sensors.delay_periods']  # [periods]
-        self._clock_start = round(p['run.clock_start'] * 1e9)  # [ns] the stamp of t = 0
+        self._clock_start = clock_start(p)  # [ns] the stamp of t = 0
         # period -> (pose, wheel angles) the sensors read then
         self._history: dict[int, tuple] = {}
         # dead reckoning on the controller's model from the encoders, from the initial pose
@@ -94,13 +104,15 @@ class PlantSimulator:
     @property
     def stamp(self) -> int:
         """Sim time of the plant as a stamp [ns]."""
-        return self._clock_start + round(self.steps * self.cfg.dt * 1e9)
+        return stamp_at(self._clock_start, self.steps, self.cfg.dt)
 
-    def frame(self, mark=None) -> SensorFrame:
+    def frame(self, mark=None, noise: np.ndarray | None = None) -> SensorFrame:
         """
         Return the sensor readings now (at a period boundary in the lockstep order).
 
-        ``mark``: omp_sim.components.marker's, told of the plant's part and the camera's.
+        ``mark``: omp_sim.components.marker's, told of the plant's part and the camera's;
+        ``noise``: the camera's pixel noise of this stamp drawn already (omp_sim.noise_ahead),
+        else drawn here.
         """
         x = self.plant.x
         pose, twist = x[:3], x[3:]
@@ -112,7 +124,10 @@ class PlantSimulator:
         seen, moving, angles = self._history[min(self._history)]
         if mark is not None:
             mark('plant')
-        image = self.camera.render(seen, seed_for(self._seed, CAMERA_STREAM, stamp), moving)
+        if noise is None:
+            image = self.camera.render(seen, seed_for(self._seed, CAMERA_STREAM, stamp), moving)
+        else:
+            image = self.camera.render(seen, None, moving, noise)
         if mark is not None:
             mark('render')
         encoders = tuple(encoder_angle(a, self._cpr) for a in angles)

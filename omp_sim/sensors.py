@@ -195,11 +195,13 @@ class CameraModel:
         d2 = (self._bx + ox - gx)**2 + (self._by + oy - gy)**2
         return (sc.glare_level * np.exp(-0.5 * d2 / sc.glare_radius**2)).astype(np.float32)
 
-    def render(self, pose, noise_seed: int | None, twist=(0.0, 0.0, 0.0)) -> np.ndarray:
+    def render(self, pose, noise_seed: int | None, twist=(0.0, 0.0, 0.0),
+               noise: np.ndarray | None = None) -> np.ndarray:
         """
         Return the image for platform pose (x, y, theta) [m, m, rad].
 
-        Pixel noise if a seed is given; twist (global x, y velocity [m/s] and turn rate
+        Pixel noise if a seed is given, or ``noise``, a seed's drawn already (``pixel_noise``,
+        float32 of the image's shape [grey]); twist (global x, y velocity [m/s] and turn rate
         [rad/s]) for the motion blur.
         """
         p, sc = self.params, self.scene
@@ -211,7 +213,7 @@ class CameraModel:
         image = self._blank.copy()
         self._draw_line(image, centre, c, s)
         out = image if self._plain else self._effects(image, centre, c, s, twist)
-        return _noisy(image, out, self._noise, sc.noise_std, noise_seed)
+        return _noisy(image, out, self._noise, sc.noise_std, noise_seed, noise)
 
     def _draw_line(self, image: np.ndarray, centre: np.ndarray, c: float, s: float) -> None:
         """
@@ -341,19 +343,27 @@ def _vignetting(dx: np.ndarray, dy: np.ndarray, share: float) -> np.ndarray:
     return 1.0 - share * r2 / r2.max()
 
 
+def pixel_noise(noise: np.ndarray, noise_seed: int, noise_std: float) -> np.ndarray:
+    """Draw the pixel noise [grey] of ``noise_seed`` into ``noise`` (float32) and return it."""
+    cv2.setRNGSeed(noise_seed)  # OpenCV's generator: 10x faster than numpy's normals here
+    cv2.randn(noise, 0.0, noise_std)
+    return noise
+
+
 def _noisy(image: np.ndarray, out: np.ndarray, noise: np.ndarray, noise_std: float,
-           noise_seed: int | None) -> np.ndarray:
+           noise_seed: int | None, drawn: np.ndarray | None = None) -> np.ndarray:
     """
     Return the mono8 frame of ``out`` [grey] with the pixel noise of ``noise_seed`` added.
 
     ``out`` is ``image`` (mono8) itself, or float32 (the light on it); the noise is drawn
-    into ``noise`` (float32, the image's shape [grey]); rounded half to even, saturated.
+    into ``noise`` (float32, the image's shape [grey]), or was (``drawn``); rounded half to
+    even, saturated.
     """
-    if noise_seed is not None and noise_std > 0:
-        cv2.setRNGSeed(noise_seed)  # OpenCV's generator: 10x faster than numpy's normals here
-        cv2.randn(noise, 0.0, noise_std)
+    if drawn is None and noise_seed is not None and noise_std > 0:
+        drawn = pixel_noise(noise, noise_seed, noise_std)
+    if drawn is not None:
         # the sum in float32, rounded half to even and saturated to 0..255
-        return cv2.add(noise, out, dtype=cv2.CV_8U)
+        return cv2.add(drawn, out, dtype=cv2.CV_8U)
     if out is image:
         return image
     np.rint(out, out=out)
@@ -440,13 +450,14 @@ class ProjectedCamera:
             uc, vc = params.center
             self._gain = _vignetting(u - uc, v - vc, scene.vignetting)
 
-    def render(self, pose, noise_seed: int | None, twist=(0.0, 0.0, 0.0)) -> np.ndarray:
+    def render(self, pose, noise_seed: int | None, twist=(0.0, 0.0, 0.0),
+               noise: np.ndarray | None = None) -> np.ndarray:
         """Return the image for platform pose (x, y, theta) [m, m, rad], as CameraModel's."""
         floor = self.floor.render(pose, None, twist)
         image = cv2.remap(floor, self._map, self._fraction, cv2.INTER_LINEAR,
                           borderMode=cv2.BORDER_CONSTANT, borderValue=self.scene.floor_level)
         out = image if self._gain is None else image * self._gain
-        return _noisy(image, out, self._noise, self.scene.noise_std, noise_seed)
+        return _noisy(image, out, self._noise, self.scene.noise_std, noise_seed, noise)
 
 
 def camera_model(p: dict, path: ReferencePath) -> CameraModel | ProjectedCamera:
