@@ -168,3 +168,26 @@ def test_the_worker_ends_with_its_parent_however_it_ends(how):
     finally:
         parent.kill()
         parent.communicate()
+
+
+@pytest.mark.parametrize('how', [signal.SIGINT, signal.SIGTERM, signal.SIGKILL])
+def test_omp_sim_ended_mid_lap_leaves_no_worker(tmp_path, how):
+    env = {**os.environ, 'PYTHONPATH': os.pathsep.join(
+        [str(REPO), *filter(None, [os.environ.get('PYTHONPATH')])])}
+    proc = subprocess.Popen(
+        [sys.executable, '-m', 'omp_cli.sim', '--config', str(PAPER), '--config',
+         str(EXPERIMENT), '--mode', 'components', '--duration', '600', '--no-figures', '--out',
+         str(tmp_path / 'run')], env=env, cwd=tmp_path, stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, text=True)
+    parent = psutil.Process(proc.pid)
+    deadline = time.monotonic() + WAIT
+    while not (workers := parent.children()):  # the noise's worker, once the loop runs
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline, 'no worker started'
+        time.sleep(0.01)
+    proc.send_signal(how)
+    _, err = proc.communicate(timeout=WAIT)
+    assert proc.returncode == {signal.SIGINT: 130, signal.SIGTERM: 143}.get(how, -how), err
+    assert 'Traceback' not in err
+    _, alive = psutil.wait_procs(workers, timeout=WAIT)
+    assert alive == []  # SIGKILL: the worker ends of the parent-death signal
