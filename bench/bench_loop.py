@@ -24,10 +24,11 @@ The paper's camera lap against an earlier commit's, and the loop's cost split by
    path on floats (ReferencePath.sample_at) against its array form (sample); the master asks
    for five points a period, two of them new.
 4. The run folder of this tree's lap (write_run: the figures, the CSV, summary.json) with the
-   figures drawn by one worker process and by omp-sim's two (FIGURE_SHARES), interleaved
-   (the median of ``--runs``), each worker given IMPORT_WAIT to import matplotlib first as
-   the lap's loop gives it: the wall time [s] and the CPU time [s] of the process and its
-   workers (their imports too), and one worker's over two's.
+   figures drawn by one worker process and by omp-sim's two shares (FIGURE_SHARES: the
+   worker forks a process for the second), interleaved (the median of ``--runs``), the
+   worker given IMPORT_WAIT to import matplotlib first as the lap's loop gives it: the wall
+   time [s] and the CPU time [s] of the process and its workers (their imports too), and one
+   share's over two's.
 """
 
 from __future__ import annotations
@@ -146,11 +147,11 @@ def cpu_seconds() -> float:
 
 
 def run_folder(runs: int, tmp: Path) -> list[tuple[str, str, str]]:
-    """Time the lap's run folder, its figures by one worker and by two; the table's rows."""
+    """Time the lap's run folder, its figures in one share and in two; the table's rows."""
     cfg = load_config([REPO / c for c in CONFIGS])
     result = simulate_components(cfg)
     summary = summary_of(result, cfg)
-    ways = {'one worker': (None,), 'two workers (FIGURE_SHARES)': FIGURE_SHARES}
+    ways = {'one share': (None,), 'two shares (FIGURE_SHARES)': FIGURE_SHARES}
     times = {name: [] for name in ways}
     for i in range(runs):
         for name, shares in ways.items():
@@ -166,7 +167,7 @@ def run_folder(runs: int, tmp: Path) -> list[tuple[str, str, str]]:
     rows = [(f'  {name}', f'{wall:.3f} s wall, {cpu:.3f} s CPU', '')
             for name, (wall, cpu) in median.items()]
     (one, one_cpu), (two, two_cpu) = median.values()
-    rows.append(('one worker over two', f'{one / two:.2f}x wall, {one_cpu / two_cpu:.2f}x CPU',
+    rows.append(('one share over two', f'{one / two:.2f}x wall, {one_cpu / two_cpu:.2f}x CPU',
                  ''))
     return rows
 
@@ -224,7 +225,7 @@ def main() -> None:
     print()
     with tempfile.TemporaryDirectory(prefix='bench_loop-') as tmp:
         rows = run_folder(args.runs, Path(tmp))
-    print_table("the lap's run folder, its figures by one worker and by two", rows)
+    print_table("the lap's run folder, its figures in one share and in two", rows)
 
 
 if __name__ == '__main__':

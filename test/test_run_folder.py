@@ -1,11 +1,12 @@
 """
 A run folder's figures: every one written, the same drawn by omp-sim's workers as here, whole.
 
-omp-sim draws the figures in two worker processes started before the run, each its share
-(omp_cli.api.run_folder.FigureWorker, FIGURE_SHARES); what they draw is the same, byte for
-byte, as write_run draws in the process itself. An error in drawing a figure, or a worker's
-death, is raised by the command, with no run folder, no staging folder and no half-written
-file left, and no worker; omp-sim ended by a signal while its workers run leaves neither.
+omp-sim draws the figures in two processes, each its share (FIGURE_SHARES): a worker
+(omp_cli.api.run_folder.FigureWorker) started before the run, forked for the second share
+once the run is done; what they draw is the same, byte for byte, as write_run draws in the
+process itself. An error in drawing a figure, or a worker's or a share's process's death, is
+raised by the command, with no run folder, no staging folder and no half-written file left,
+and no worker; omp-sim ended by a signal while its workers run leaves neither.
 The command's start-up imports only what it uses.
 """
 
@@ -98,10 +99,29 @@ def test_a_worker_that_dies_before_it_is_done_is_an_error(lap, tmp_path, childre
     cfg, result, summary = lap
     worker = FigureWorker(shares)
     processes = children()
-    assert len(processes) == len(shares)
+    assert len(processes) == 1  # one worker, whatever the shares: forked for them once drawing
     processes[-1].kill()
     with pytest.raises(RuntimeError, match='their worker ended with status -9'):
         write_run(tmp_path / 'run', result, summary, cfg.params, worker=worker)
+    assert list(tmp_path.iterdir()) == []
+    assert children() == []
+
+
+def killed(*args, **kwargs):
+    os.kill(os.getpid(), signal.SIGKILL)
+
+
+@pytest.mark.parametrize('fails, match', [
+    (failing, 'no wheel speeds today'),
+    (killed, "a share's process ended with status -9")])
+def test_a_share_drawn_by_a_process_of_its_own_raises_its_error_or_its_end(
+        lap, tmp_path, monkeypatch, children, fails, match):
+    cfg, result, summary = lap
+    assert ALONG_TRACK in FIGURE_SHARES[1]  # the second share: a process forked for it
+    monkeypatch.setattr(figures, '_along_track', fails)
+    with pytest.raises(RuntimeError, match=match):
+        write_run(tmp_path / 'run', result, summary, cfg.params,
+                  worker=FigureWorker(FIGURE_SHARES))
     assert list(tmp_path.iterdir()) == []
     assert children() == []
 
@@ -192,7 +212,7 @@ def test_omp_sim_ended_while_its_worker_runs_leaves_nothing(tmp_path, how):
         stderr=subprocess.PIPE, text=True)
     parent = psutil.Process(proc.pid)
     workers = []
-    while len(workers) < len(FIGURE_SHARES):
+    while len(workers) < 2:  # the figures' worker, and the noise's once the loop runs
         assert proc.poll() is None, proc.communicate()
         workers = parent.children()
     proc.send_signal(how)

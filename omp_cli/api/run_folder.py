@@ -6,8 +6,9 @@ stops and whether the run failed), ``summary_rows`` the table of them beside the
 ``format_summary`` that table on one screen, ``write_run`` the run's files (trajectory.csv,
 params.yaml, summary.json, the PNG figures), for omp-sim and omp-launch alike, through
 ``staged``, which every command writing a folder uses; ``FigureWorker`` draws the figures in
-processes of their own (omp-sim's: two, FIGURE_SHARES, started before its run, so that
-matplotlib is imported meanwhile). The figures need matplotlib, of the extra [studies]:
+processes of their own (omp-sim's: two, FIGURE_SHARES; a worker started before its run, so
+that matplotlib is imported meanwhile, once, and forked for the second share once the run is
+done). The figures need matplotlib, of the extra [studies]:
 without it a run's folder gets the rest, and one warning line says the figures were skipped
 (a robot-only install still runs and records).
 """
@@ -19,7 +20,9 @@ import json
 import math
 import os
 from pathlib import Path
+import pickle
 import shutil
+import signal
 import sys
 import tempfile
 import traceback
@@ -27,6 +30,7 @@ from typing import Callable, Iterator, NamedTuple
 
 from omp_cli.api.command import CLAIM
 from omp_control.config import build_path, SimConfig, write_parameters
+from omp_control.parent_death import parent_death_signal
 from omp_control.registry import MissingExtra
 from omp_sim.metrics import EXPERIMENT_FIGURES, is_papers_case, PAPER, trajectory_summary
 from omp_sim.trajectory import Trajectory
@@ -143,36 +147,36 @@ def _figures(cols: dict, velocity, out_dir: Path, params: dict, lowpass: float |
 
 class FigureWorker:
     """
-    Worker processes that draw a run's figures (write_run), each its share of them.
+    A worker process that draws a run's figures (write_run), each share of them in a process.
 
     ``shares``: the names each process draws (None: all of them), by default one process
-    drawing all. Started before the run, so that they import matplotlib (a third of a second)
-    on the other core while the run runs; they end with ``stop`` or with the command,
-    whatever ends it (omp_studies.engine.worker_start). An error in one is raised here (its
-    own exception, from the worker's traceback), and so is its end before it is done (killed,
-    say).
+    drawing all. Started before the run, so that it imports matplotlib (a third of a second)
+    on the other core while the run runs; given the run, it forks a process for each share
+    but the first, which has matplotlib and the run from it (imported once, sent once), and
+    draws the first itself. They end with ``stop`` or with the command, whatever ends it
+    (omp_studies.engine.worker_start; a share's process with the worker). An error in one is
+    raised here (its own exception, from the worker's traceback), and so is its end before it
+    is done (killed, say).
     """
 
     def __init__(self, shares: tuple[tuple[str, ...] | None, ...] = (None,)):
         import multiprocessing  # only for figures
         from omp_studies.engine import held_signals
-        self._shares, self._workers = shares, []  # (our end of its pipe, the process) each
-        with held_signals():  # Ctrl-C meanwhile: once the workers are multiprocessing's to end
-            for i, _ in enumerate(shares):
-                ours, theirs = multiprocessing.Pipe()
-                process = multiprocessing.Process(
-                    target=_serve_figures, args=(os.getpid(), theirs), name=f'omp-figures-{i}',
-                    daemon=True)
-                process.start()
-                theirs.close()
-                self._workers.append((ours, process))
+        ours, theirs = multiprocessing.Pipe()
+        with held_signals():  # Ctrl-C meanwhile: once the worker is multiprocessing's to end
+            process = multiprocessing.Process(
+                target=_serve_figures, args=(os.getpid(), theirs, shares), name='omp-figures',
+                daemon=True)
+            process.start()
+        theirs.close()
+        self._workers = [(ours, process)]  # our end of its pipe, the process
 
     def draw(self, cols: dict, velocity, out_dir: Path, params: dict,
              lowpass: float | None) -> Callable[[], None]:
         """Start drawing the figures into ``out_dir``; return what waits until they are done."""
-        for i, ((connection, _), share) in enumerate(zip(self._workers, self._shares)):
+        for connection, _ in self._workers:
             try:
-                connection.send((cols, velocity, out_dir, params, lowpass, share, i == 0))
+                connection.send((cols, velocity, out_dir, params, lowpass))
             except OSError:  # the worker is gone: waiting says so
                 pass
         return self._done
@@ -199,7 +203,7 @@ class FigureWorker:
             connection.close()
 
 
-def _serve_figures(parent: int, connection) -> None:
+def _serve_figures(parent: int, connection, shares: tuple[tuple[str, ...] | None, ...]) -> None:
     """In the worker: import the figures' module, then draw the one run's they are sent."""
     from omp_studies.engine import worker_start
     worker_start(parent)
@@ -212,15 +216,75 @@ def _serve_figures(parent: int, connection) -> None:
     except EOFError:  # the command went on without figures
         return
     try:
-        _figures(*job)
+        _draw_shares(job, shares)
     except Exception as error:  # noqa: B902  (all of it goes to the command)
-        trace = traceback.format_exc()
-        try:
-            connection.send((error, trace))
-        except Exception:  # noqa: B902  (an exception that does not pickle: its words)
-            connection.send((RuntimeError(f'{type(error).__name__}: {error}'), trace))
+        connection.send(_outcome(error, traceback.format_exc()))
     else:
         connection.send((None, None))
+
+
+def _outcome(error: BaseException, trace: str) -> tuple[BaseException, str]:
+    """Return (error, trace) to send on: ``error`` itself if it pickles, else its words."""
+    try:
+        pickle.dumps(error)
+    except Exception:  # noqa: B902  (an exception that does not pickle: its words)
+        return RuntimeError(f'{type(error).__name__}: {error}'), trace
+    return error, trace
+
+
+def _draw_shares(job: tuple, shares: tuple[tuple[str, ...] | None, ...]) -> None:
+    """
+    Draw ``job``'s figures: the first share here, each other in a process forked for it.
+
+    The first error raised (here, or sent by a share's process) is raised, and a share's
+    process gone without a word is a RuntimeError; none is left running.
+    """
+    forked = [_fork_share(job, share) for share in shares[1:]]
+    try:
+        _figures(*job, shares[0], True)
+    except BaseException:  # noqa: B902  (raised again, the shares' processes ended first)
+        for pid, _ in forked:
+            os.kill(pid, signal.SIGKILL)
+        raise
+    finally:
+        outcomes = [_reaped(pid, reader) for pid, reader in forked]
+    for error, trace in outcomes:
+        if trace is not None:
+            raise error from RuntimeError(f"in a share's process:\n{trace}")
+
+
+def _fork_share(job: tuple, share: tuple[str, ...] | None) -> tuple[int, int]:
+    """Fork a process drawing ``share`` of ``job``'s figures; return its id and our pipe end."""
+    reader, writer = os.pipe()
+    worker = os.getpid()
+    pid = os.fork()
+    if pid:
+        os.close(writer)
+        return pid, reader
+    os.close(reader)  # in the share's process: it ends with the worker, and never returns
+    try:
+        parent_death_signal(signal.SIGKILL)
+        if os.getppid() != worker:  # the worker was gone before the signal was set
+            os._exit(1)
+        _figures(*job, share, False)
+        outcome = (None, None)
+    except BaseException as error:  # noqa: B902  (all of it goes to the worker)
+        outcome = _outcome(error, traceback.format_exc())
+    with os.fdopen(writer, 'wb') as pipe:
+        pickle.dump(outcome, pipe)
+    os._exit(0)
+
+
+def _reaped(pid: int, reader: int) -> tuple:
+    """Return the (error, trace) a share's process sent, once it has ended."""
+    with os.fdopen(reader, 'rb') as pipe:
+        sent = pipe.read()
+    _, status = os.waitpid(pid, 0)
+    if sent:
+        return pickle.loads(sent)
+    code = os.waitstatus_to_exitcode(status)
+    return RuntimeError("the figures were not drawn: a share's process ended with status "
+                        f'{code}'), 'no traceback: it ended without a word'
 
 
 class Row(NamedTuple):
