@@ -5,12 +5,13 @@ The noise of a reading is a function of its stamp (omp_perception.noise), and th
 a run's periods are known before it runs (omp_sim.plant.stamp_at): a worker process draws each
 period's camera pixel noise (omp_sim.sensors.pixel_noise: OpenCV's generator seeded by the
 stamp) and compass noise (omp_perception.compass.heading_noise), in the order of the periods,
-into a ring of SLOTS periods in memory shared with the loop, which only adds them: the same
-numbers, the same frames, without the draws (a fifth of a camera period) on the loop's core.
+into a ring of SLOTS periods (fewer for frames too large for RING_BYTES) in memory shared
+with the loop, which only adds them: the same numbers, the same frames, without the draws
+(the seeding and the normals, a seventh of the paper's camera loop) on the loop's core.
 
 ``NoiseAhead.take(stamp)`` hands the loop the next period's noise once the worker has drawn
 it, if that is the stamp's (else None: the loop draws its own, as without a worker); the
-slots used go back to the worker BATCH at a time. The worker is forked (Linux's start
+slots used go back to the worker half the ring at a time. The worker is forked (Linux's start
 method; without it, none) and ends with ``stop``, or with the command however it ends
 (omp_control.parent_death); an error in it is raised by the take that waits for it, as is
 its end before it was done.
@@ -35,7 +36,7 @@ from omp_sim.plant import clock_start, stamp_at
 from omp_sim.sensors import pixel_noise
 
 SLOTS = 32  # [periods] the ring: how far the worker may draw ahead of the loop
-BATCH = SLOTS // 2  # [periods] the slots the loop hands back at once
+RING_BYTES = 64 << 20  # [B] the most the ring's frames take (2 at least): 32 of 1 Mpx
 #: [s] wall: how long the worker sleeps while the ring is full: it looks for free slots
 #: rather than wait on them, since the loop's handing them back would wake it and so give it
 #: the loop's core (every time, on a busy machine)
@@ -67,16 +68,18 @@ class NoiseAhead:
         self._stamps = [stamp_at(start, k * cfg.substeps, cfg.dt) for k in range(cfg.periods)]
         self._index = {stamp: k for k, stamp in enumerate(self._stamps)}
         pixels = camera.height * camera.width
-        self._pixels = mmap.mmap(-1, SLOTS * pixels * 4)  # shared with the forked worker
-        self._compass = mmap.mmap(-1, SLOTS * 8)
+        self.slots = slots = max(2, min(SLOTS, RING_BYTES // (pixels * 4)))  # [periods]
+        self._batch = slots // 2  # [periods] the slots the loop hands back at once
+        self._pixels = mmap.mmap(-1, slots * pixels * 4)  # shared with the forked worker
+        self._compass = mmap.mmap(-1, slots * 8)
         shape = (camera.height, camera.width)
         self._slots = [np.frombuffer(self._pixels, np.float32, pixels, i * pixels * 4).reshape(
-            shape) for i in range(SLOTS)]
+            shape) for i in range(slots)]
         self._compass_at = np.frombuffer(self._compass, np.float64)  # [deg] a slot's
         # whether there is pixel noise, compass noise
         self._has = (p['camera.noise_std'] > 0, CompassParams.from_params(p).noise_std > 0)
         context = multiprocessing.get_context('fork')
-        self._free, self._filled = context.Semaphore(SLOTS), context.Semaphore(0)
+        self._free, self._filled = context.Semaphore(slots), context.Semaphore(0)
         self._next = 0  # the period taken next
         self._used = 0  # the slots used since the last were handed back, and the one in use
         ours, theirs = context.Pipe(duplex=False)
@@ -96,7 +99,7 @@ class NoiseAhead:
             for k, stamp in enumerate(self._stamps):
                 while not self._free.acquire(False):
                     time.sleep(NAP)
-                slot = k % SLOTS
+                slot = k % self.slots
                 if self._has[0]:
                     pixel_noise(self._slots[slot], seed_for(seed, CAMERA_STREAM, stamp), std)
                 if self._has[1]:
@@ -113,16 +116,16 @@ class NoiseAhead:
 
         Else None, and nothing taken. Waits for the worker; RuntimeError if it failed or ended.
         """
-        if self._used > BATCH:  # all but the last period's: the worker's again
-            for _ in range(BATCH):
+        if self._used > self._batch:  # all but the last period's: the worker's again
+            for _ in range(self._batch):
                 self._free.release()
-            self._used -= BATCH
+            self._used -= self._batch
         if self._index.get(stamp) != self._next:
             return None
         while not self._filled.acquire(timeout=POLL):
             if not self._process.is_alive():
                 raise self._failure()
-        slot = self._next % SLOTS
+        slot = self._next % self.slots
         self._next += 1
         self._used += 1
         return Drawn(self._slots[slot] if self._has[0] else None,

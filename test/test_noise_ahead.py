@@ -23,7 +23,7 @@ from omp_perception.compass import CompassParams, heading_noise
 from omp_perception.noise import CAMERA_STREAM, COMPASS_STREAM, rng_for, seed_for
 import omp_sim.components as components
 import omp_sim.noise_ahead as noise_ahead
-from omp_sim.noise_ahead import NoiseAhead, SLOTS
+from omp_sim.noise_ahead import NoiseAhead, RING_BYTES, SLOTS
 from omp_sim.plant import clock_start, stamp_at
 from omp_sim.sensors import pixel_noise
 import psutil
@@ -57,13 +57,19 @@ def plain(cfg, stamp: int):
                                  rng_for(p['run.seed'], COMPASS_STREAM, stamp))
 
 
-@pytest.mark.parametrize('overrides', [
-    {}, {'run.seed': 7, 'camera.width': 64, 'camera.height': 33},
-    {'camera.noise_std': 0.0}, {'compass.noise_std': 0.0}, {'run.clock_start': 12.5},
-    {'camera.noise_std': 0.0, 'compass.noise_std': 0.0}])
-def test_every_period_drawn_ahead_is_the_draw_of_its_stamp(overrides):
+@pytest.mark.parametrize('overrides, slots', [
+    ({}, SLOTS), ({'run.seed': 7, 'camera.width': 64, 'camera.height': 33}, SLOTS),
+    ({'camera.noise_std': 0.0}, SLOTS), ({'compass.noise_std': 0.0}, SLOTS),
+    ({'run.clock_start': 12.5}, SLOTS),
+    ({'camera.noise_std': 0.0, 'compass.noise_std': 0.0}, SLOTS),
+    ({'camera.width': 2048, 'camera.height': 1536, 'simulation.duration': 0.9},
+     RING_BYTES // (2048 * 1536 * 4)),
+    ({'camera.width': 4096, 'camera.height': 4096, 'simulation.duration': 0.45},
+     2)])  # a frame of the ring's bytes: 2 slots
+def test_every_period_drawn_ahead_is_the_draw_of_its_stamp(overrides, slots):
     cfg = config(**overrides)
     ahead = NoiseAhead(cfg)
+    assert ahead.slots == slots
     try:
         for stamp in stamps(cfg):  # more periods than the ring holds: it goes round
             drawn = ahead.take(stamp)
@@ -75,7 +81,7 @@ def test_every_period_drawn_ahead_is_the_draw_of_its_stamp(overrides):
                 assert_array_equal(drawn.camera, camera)
     finally:
         ahead.stop()
-    assert cfg.periods > 2 * SLOTS
+    assert cfg.periods > 2 * slots
 
 
 def test_a_stamp_out_of_turn_is_not_taken():
