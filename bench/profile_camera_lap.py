@@ -32,7 +32,7 @@ CONFIGS = [REPO / 'config' / 'paper_circle.yaml', REPO / 'config' / 'paper_exper
 def camera_lap(out: Path, figures: bool) -> None:
     """Run the paper's camera lap as omp-sim --mode components does, into ``out``."""
     cfg = load_config(CONFIGS)
-    result = simulate_components(cfg)
+    result = simulate_components(cfg, ahead=True)  # its noise drawn by a process of its own
     write_run(out, result, summary_of(result, cfg), cfg.params, figures=figures)
 
 
