@@ -89,9 +89,12 @@ def true_heading(field: tuple[float, float, float], params: CompassParams,
     """
     Return theta [rad] from the platform-frame field [T]: true north, no noise, no rounding.
 
-    BadMessage if the level field has no horizontal part.
+    BadMessage if the level field has no horizontal part, or is not finite (a field so large
+    that its de-rotation overflows).
     """
     b_x, b_y = level_field(field, params, gravity)
+    if not (math.isfinite(b_x) and math.isfinite(b_y)):
+        raise BadMessage(f'the level field ({b_x}, {b_y}) is not finite')
     if b_x == 0.0 and b_y == 0.0:
         raise BadMessage('no horizontal field')
     return math.atan2(b_x, b_y) - params.declination

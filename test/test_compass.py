@@ -114,6 +114,17 @@ def test_a_field_without_a_horizontal_part_is_refused():
         true_heading((1e-6, -2e-6, V), exact(offset=(1e-6, -2e-6, 0.0)))
 
 
+@pytest.mark.parametrize(('field', 'gravity'), [
+    ((-1.8e308, 1.8e308, 1.8e308), (0.0, 1.0, 9.8)),  # the de-rotation overflows: NaN
+    ((1.7e308, 1.7e308, 1.7e308), (3.0, 4.0, 8.0)),
+    ((1.0e-5, 1.8e308, -1.8e308), (0.0, 9.8, 0.1))])
+def test_a_field_whose_level_part_overflows_is_refused(field, gravity):
+    with pytest.raises(BadMessage, match='not finite'):
+        true_heading(field, exact(), gravity)
+    with pytest.raises(BadMessage, match='not finite'):  # no rounding of a NaN
+        heading(*field[:2], exact(), None, field[2], gravity)
+
+
 @pytest.mark.parametrize('theta', THETAS)
 def test_the_hard_iron_calibration_takes_out_the_simulated_platforms_field(theta):
     """compass.hard_iron (x, y, 0) against magnetometer.hard_iron (x, y): exact again."""
