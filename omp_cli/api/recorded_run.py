@@ -57,10 +57,19 @@ def load_run(path: Path, cfg: SimConfig, prog: str = 'omp-plot', field: str = 'R
         raise ConfigError(field, str(err)) from None
 
 
+def cutoff_hz(text: str) -> float:
+    """Return ``--lowpass``'s HZ; a word that is no number is a run given after the option."""
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f'HZ must be a number, got {text!r}: give the run before --lowpass') from None
+
+
 def add_lowpass(parser: argparse.ArgumentParser, what: str) -> None:
     """Add ``--lowpass [HZ]``: ``what`` filtered as the paper's experiment was."""
     parser.add_argument(
-        '--lowpass', nargs='?', type=float, const=CUTOFF, metavar='HZ',
+        '--lowpass', nargs='?', type=cutoff_hz, const=CUTOFF, metavar='HZ',
         help=f"{what} also low-pass filtered as the paper's experimental figures were "
              f'(zero-phase 2nd-order Butterworth, omp_sim.lowpass), at HZ (default {CUTOFF:g})')
 
