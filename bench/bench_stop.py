@@ -1,7 +1,7 @@
 """
 Stop benchmark: how long omp-launch takes to stop its graph, against an older tree.
 
-    tools/isolated .venv/bin/python bench/bench_stop.py --baseline DIR [--repeat N]
+    tools/isolated .venv/bin/python bench/bench_stop.py --baseline DIR [--repeat N] [--docs]
 
 DIR is a checkout of an older commit (``git worktree add --detach /tmp/stop-88344cd 88344cd``).
 Each round runs, one after the other, the baseline's omp-launch and this tree's (separate
@@ -19,7 +19,8 @@ processes, then --composed), each from its own tree:
   plant_sim's stop, the others', the last exit to the launcher out).
 
 Prints the medians over the rounds and their ratios to the baseline's (targets: the launcher
-out within 1 s of the death; the composed stop well under 1 s).
+out within 1 s of the death; the composed stop well under 1 s); with --docs, writes the table
+into docs/benchmarks.md.
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ sys.path.insert(0, str(REPO / 'bench'))
 sys.path.insert(0, str(REPO))  # this tree's option types
 
 from omp_cli.api.command import count, Parser  # noqa: E402
-from table import print_table  # noqa: E402
+from table import print_table, what_table, write_results  # noqa: E402
 
 CONFIGS = ['--config', 'config/paper_circle.yaml', '--config', 'config/paper_experiment.yaml']
 VICTIM = 'wheel_servo_2'
@@ -183,6 +184,7 @@ def main() -> None:
     parser = Parser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--baseline', type=Path, required=True, help='the older checkout')
     parser.add_argument('--repeat', type=count, default=3, help='rounds')
+    parser.add_argument('--docs', action='store_true', help='also write the table into docs/')
     args = parser.parse_args()
     forms = {'baseline': (args.baseline, []), 'separate processes': (REPO, ['--timeline']),
              'composed': (REPO, ['--timeline', '--composed'])}
@@ -227,6 +229,10 @@ def main() -> None:
             rows.append((f'{VICTIM} killed, this tree: {label}', f'{value:.3f} s', ''))
     print_table(f'omp_backstepping stop benchmark -- {os.cpu_count()} cores, {args.repeat} '
                 f'rounds, against {args.baseline}', rows)
+    if args.docs:
+        write_results('benchmarks.md', 'bench/bench_stop.py',
+                      f'Medians of {args.repeat} rounds, against {args.baseline.name}:\n\n'
+                      + what_table(rows))
 
 
 if __name__ == '__main__':
