@@ -25,7 +25,7 @@ import time
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from omp_cli.api.command import count, Parser, positive  # noqa: E402
+from omp_cli.api.command import count, Parser, past  # noqa: E402
 from omp_control.config import config_from_parameters, read_parameters  # noqa: E402
 from omp_ros.recorded import trajectory_from_bag  # noqa: E402
 from omp_ros.supervisor import GraphRun  # noqa: E402
@@ -65,7 +65,8 @@ def offline_metrics(overrides: dict):
 
 def main() -> None:
     parser = Parser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--duration', type=positive, default=60.0, help='each run [s of sim time]')
+    parser.add_argument('--duration', type=past(LATE_FROM, 'the errors are taken'), default=60.0,
+                        help=f'each run [s of sim time], more than {LATE_FROM:g}')
     parser.add_argument(
         '--offline', action='store_true', help='the components in workers, not the graph')
     parser.add_argument('--jobs', type=count, default=2, help='--offline: local workers')

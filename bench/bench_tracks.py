@@ -27,7 +27,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 import numpy as np  # noqa: E402
-from omp_cli.api.command import Parser, positive  # noqa: E402
+from omp_cli.api.command import Parser, past  # noqa: E402
 from omp_control.config import config_from_parameters, load_config  # noqa: E402
 from omp_sim.components import simulate_components  # noqa: E402
 from omp_sim.metrics import PAPER  # noqa: E402
@@ -69,7 +69,8 @@ def _case(args):
 
 def main() -> None:
     parser = Parser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--duration', type=positive, default=40.0, help='sim time per case [s]')
+    parser.add_argument('--duration', type=past(AFTER, 'the errors are taken'), default=40.0,
+                        help=f'sim time per case [s], more than {AFTER:g}')
     parser.add_argument('--docs', action='store_true', help='also write the table into docs/')
     args = parser.parse_args()
     band = PAPER['error_band']

@@ -1,6 +1,9 @@
 """
 The bench scripts refuse a count below one, a duration <= 0 and NaN in one line, exit 2.
 
+So is a duration that ends before the errors of a bench are taken (10 s): bench_tracks.py and
+bench_robustness.py ended in a traceback of an empty window's maximum.
+
 Each option that counts (runs, rounds, laps, workers) or times (a duration) is given 0, a
 negative number, NaN or a word; argparse's int and float took them all (a bench of 0 runs
 ended in a traceback of its statistics, a duration of NaN in a broken worker pool).
@@ -23,6 +26,7 @@ CASES = [
     ('bench_robustness.py', '--duration', '0'), ('bench_robustness.py', '--jobs', '-2'),
     ('bench_startup.py', '--repeat', '0'), ('bench_startup.py', '--duration', 'nan'),
     ('bench_stop.py', '--repeat', '-1'), ('bench_tracks.py', '--duration', '0'),
+    ('bench_tracks.py', '--duration', '5'), ('bench_robustness.py', '--duration', '10'),
     ('calibrate_floor.py', '--runs', '0'), ('calibrate_floor.py', '--seeds', '0'),
     ('calibrate_floor.py', '--speed-weight', '-0.5'), ('calibrate_floor.py', '--lowpass', '0'),
     ('lowpass_study.py', '--seeds', '0'), ('profile_camera_lap.py', '--top', '-1'),

@@ -105,6 +105,18 @@ def positive(text: str) -> float:
     return value
 
 
+def past(start: float, what: str):
+    """Return an option type: a duration [s] > ``start``, from which ``what`` is taken."""
+    def duration(text: str) -> float:
+        value = positive(text)
+        if value <= start:
+            raise argparse.ArgumentTypeError(
+                f'must be more than {start:g} s ({what} from {start:g} s), got {text!r}')
+        return value
+
+    return duration
+
+
 def non_negative(text: str) -> float:
     """Return the option's value as a finite number >= 0."""
     value = finite(text)
