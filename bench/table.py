@@ -5,7 +5,7 @@ A results block in a docs page is
 
     <!-- results: bench/bench_core.py -->
     ...the table...
-    measured on <machine>, <UTC date>, by `<command>`
+    measured on <machine and its load>, <UTC date>, by `<command>`
     <!-- /results -->
 
 and ``write_results`` replaces what lies between its markers with a new table and stamp.
@@ -48,8 +48,9 @@ def what_table(rows: list[tuple[str, str, str]]) -> str:
 
 
 def machine() -> str:
-    """Return the machine a measurement ran on: cores, CPU model, Python."""
+    """Return the machine a measurement ran on: cores, CPU model, its load, Python."""
     model = platform.processor() or platform.machine()
+    load = os.getloadavg()[0]  # [processes] running or waiting, over the last minute
     try:
         with open('/proc/cpuinfo', encoding='utf-8') as fh:
             model = next(
@@ -57,7 +58,8 @@ def machine() -> str:
                 model)
     except OSError:
         pass
-    return f'{os.cpu_count()} cores, {model}, Python {platform.python_version()}'
+    return (f'{os.cpu_count()} cores, {model}, load average {load:.1f}, '
+            f'Python {platform.python_version()}')
 
 
 def stamp(argv: list[str] | None = None) -> str:

@@ -157,6 +157,12 @@ def test_the_table_check_finds_what_is_unstamped(text, expected):
     assert unstamped_tables(text) == expected
 
 
+def test_the_stamp_says_how_loaded_the_machine_was():
+    line = stamp([str(REPO / 'bench' / 'bench_core.py'), '--docs'])
+    assert re.search(r' cores, .+, load average \d+\.\d, Python ', line), line
+    assert STAMP.fullmatch(line)
+
+
 def test_the_stamp_matches_the_block_it_is_written_for():
     pattern = block_pattern('bench/bench_core.py')
     text = block('bench/bench_core.py', TABLE, stamp([str(REPO / 'bench' / 'bench_core.py')]))
