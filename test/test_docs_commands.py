@@ -225,6 +225,6 @@ def test_the_command_finder_reads_a_page_as_a_shell_would():
 ])
 def test_a_run_after_lowpass_is_one_line_saying_to_give_it_first(name, argv):
     code, _, err = run(parser_of(name).parse_args, argv)
-    assert code == 2 and err == (f"{name}: error: argument --lowpass: HZ must be a number, got "
-                                 f"'runs/x': give the run before --lowpass\n")
+    assert code == 2 and err == (f'{name}: error: argument --lowpass: HZ must be a number, got '
+                                 "'runs/x': give the run before --lowpass\n")
     assert parser_of(name).parse_args(['runs/x', '--lowpass', *argv[2:]]).lowpass == 0.5
