@@ -9,7 +9,8 @@ velocities, errors after convergence against the paper's experimental error band
 velocity ranges against its bands), with the RMS errors; on the paper's camera lap, the five
 figures of its experiment (Figs 13-17) raw and low-pass filtered as the paper's were, each
 as a ratio to the paper's (summary.json's ``experiment``, or with ``--lowpass HZ`` computed
-anew from the run's data at that cut-off); followed by every figure the run has.
+anew from the run's data at that cut-off); a graph run's timeline (each node's spawn, ready,
+stop and exit); followed by every figure the run has.
 """
 
 from __future__ import annotations
@@ -56,6 +57,7 @@ def report(summary: dict, figures: list[str]) -> str:
         *table,
         '',
         *experiment_table(summary.get('experiment')),
+        *timeline_table(run.get('timeline')),
         '## Figures',
         '',
         *[f'![{name}]({name}.png)\n' for name in figures],
@@ -82,10 +84,42 @@ def experiment_table(experiment: dict | None) -> list[str]:
     return [*lines, '']
 
 
+def timeline_table(timeline) -> list[str]:
+    """
+    Return a graph run's timeline as a table: a row a node, a column an event [s of wall time].
+
+    The events in the order they first came; none (a run of no graph, an older summary's):
+    no table.
+    """
+    if not (isinstance(timeline, dict) and timeline and all(
+            isinstance(events, dict) and all(map(_is_number, events.values()))
+            for events in timeline.values())):
+        return []
+    first: dict[str, float] = {}
+    for events in timeline.values():
+        for event, at in events.items():
+            first[event] = min(at, first.get(event, at))
+    columns = sorted(first, key=first.get)
+    lines = ["## The graph's timeline", '',
+             "Seconds of wall time from the command's start (omp-launch --timeline).", '',
+             '| | ' + ' | '.join(c.replace('_', ' ') for c in columns) + ' |',
+             '|---|' + '---|' * len(columns)]
+    for node, events in timeline.items():
+        cells = (f'{events[c]:.3f}' if c in events else '' for c in columns)
+        lines.append(f'| {node} | ' + ' | '.join(cells) + ' |')
+    return [*lines, '']
+
+
 def describe_run(run: dict) -> str:
-    """Return what was run in words: 'config a.yaml, b.yaml; mode lockstep; duration 148.4 s'."""
+    """
+    Return what was run in words: 'config a.yaml, b.yaml; mode lockstep; duration 148.4 s'.
+
+    The timeline is a table of its own (timeline_table).
+    """
     parts = []
     for key, value in run.items():
+        if isinstance(value, dict):
+            continue
         unit = ' s' if key.endswith('_s') else ''
         name = (key[:-2] if unit else key).replace('_', ' ')
         if isinstance(value, list):

@@ -57,3 +57,34 @@ def test_the_run_line_is_words_not_json(failed_run):
     assert '{' not in run_line and '"' not in run_line
     assert 'config paper_circle.yaml, paper_experiment.yaml, off.yaml' in run_line
     assert 'mode components' in run_line and 'duration 3 s' in run_line
+
+
+TIMELINE = {'plant_sim': {'spawn': 0.61, 'ready': 3.1, 'first_output': 3.157, 'stop': 90.247,
+                          'exit': 90.335},
+            'bag_recorder': {'spawn': 0.607, 'ready': 3.101, 'stop': 90.689, 'exit': 90.835},
+            'graph': {'plant_started': 3.203, 'end_reached': 90.195}}
+
+
+def with_timeline(run_dir, timeline) -> dict:
+    """Return the summary of the run in ``run_dir`` as a graph run's with ``timeline``."""
+    summary = json.loads((run_dir / 'summary.json').read_text())
+    summary['run']['timeline'] = timeline
+    return summary
+
+
+def test_a_graph_runs_timeline_is_a_table_of_its_own(failed_run):
+    text = report.report(with_timeline(failed_run, TIMELINE), [])
+    [run_line] = [line for line in text.splitlines() if line.startswith('Run: ')]
+    assert 'timeline' not in run_line and '{' not in run_line
+    table = text[text.index("## The graph's timeline"):].split('\n\n')[2].splitlines()
+    assert table[0] == ('| | spawn | ready | first output | plant started | end reached | stop '
+                        '| exit |')
+    assert table[2] == '| plant_sim | 0.610 | 3.100 | 3.157 |  |  | 90.247 | 90.335 |'
+    assert table[3] == '| bag_recorder | 0.607 | 3.101 |  |  |  | 90.689 | 90.835 |'
+    assert table[4] == '| graph |  |  |  | 3.203 | 90.195 |  |  |'
+
+
+@pytest.mark.parametrize('timeline', [None, {}, {'plant_sim': 'x'}, {'a': {'spawn': 'soon'}}])
+def test_a_summary_without_a_timeline_has_no_table(failed_run, timeline):
+    text = report.report(with_timeline(failed_run, timeline), [])
+    assert "## The graph's timeline" not in text
