@@ -33,6 +33,10 @@ def test_a_stale_page_is_named_with_the_command_that_writes_it(tmp_path, monkeyp
     assert script.main(['--check']) == 1  # missing
     assert capsys.readouterr().err == 'parameters.md is stale: run make docs\n'
     assert script.main([]) == 0 and script.main(['--check']) == 0
+    assert capsys.readouterr().out == 'wrote parameters.md\n'
+    written = page.stat().st_mtime_ns
+    assert script.main([]) == 0 and page.stat().st_mtime_ns == written  # not written again
+    assert capsys.readouterr().out == 'parameters.md: up to date\n'
     page.write_text(page.read_text(encoding='utf-8').replace('4.5', '4.6'), encoding='utf-8')
     assert script.main(['--check']) == 1
 

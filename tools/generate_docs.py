@@ -41,8 +41,12 @@ def main(argv: list[str] | None = None) -> int:
             print(f'{page.relative_to(REPO)} is stale: run make docs', file=sys.stderr)
         return 1 if pages else 0
     for page, text in GENERATED:
+        content = text()
+        if page.is_file() and page.read_text(encoding='utf-8') == content:
+            print(f'{page.relative_to(REPO)}: up to date')
+            continue
         page.parent.mkdir(parents=True, exist_ok=True)
-        page.write_text(text(), encoding='utf-8')
+        page.write_text(content, encoding='utf-8')
         print(f'wrote {page.relative_to(REPO)}')
     return 0
 
