@@ -32,12 +32,14 @@ Line lost: a controlled stop after master.line_lost_frames frames (braking to re
 supply, then 0 V: omp_control.stop), back with hysteresis (omp_control.master). Realtime: a
 controlled stop while the camera, the compass or a wheel speed is older than
 master.stale_periods periods (on the model's prediction of the wheel speeds when those are
-stale), back on fresh data; said on /diagnostics by the wall time too when nothing comes at
-all, /clock included (a link to the platform down). Each stop and resumption is reported on
-/diagnostics naming the cause. Inputs stamped for a period already answered get the same
-answer again. A clock jump (back, or ahead by more than a period and CLOCK_TOLERANCE) starts
-everything that depends on time over (the synchroniser, the stale watch, the line watch, the
-brake, the along-track estimate: omp_control.master restart), said on /diagnostics.
+stale), from the first STALE_WATCH of sim time past that age and then a period apart (the
+brake's period), back on fresh data; said on /diagnostics by the wall time too when nothing
+comes at all, /clock included (a link to the platform down). Each stop and resumption is
+reported on /diagnostics naming the cause. Inputs stamped for a period already answered get
+the same answer again. A clock jump (back, or ahead by more than a period and
+CLOCK_TOLERANCE) starts everything that depends on time over (the synchroniser, the stale
+watch, the line watch, the brake, the along-track estimate: omp_control.master restart), said
+on /diagnostics.
 Malformed, non-finite or implausible inputs are counted and dropped: a line further than
 LINE_RANGE, an orientation that is no unit quaternion, a stamp that is no time or more than
 omp_ros.msgs.CLOCK_TOLERANCE off the clock.
@@ -79,6 +81,8 @@ from sensor_msgs.msg import Imu, JointState
 
 # [s] wall: realtime, how long a camera frame waits for its period's other inputs
 INPUT_DEADLINE = 0.01
+# [s] sim time: realtime, how often it looks for an input gone stale (each /clock by default)
+STALE_WATCH = 0.005
 # [m, m, rad] largest |e1|, |e2|, |e3| a camera under the platform sees
 LINE_RANGE = (1.0, 1.0, math.pi)
 KAPPA_RANGE = 1000.0  # [1/m] largest line curvature a camera sees (a 1 mm radius)
@@ -138,7 +142,7 @@ class MasterNode(LifecycleNodeMixin, OmpNode):
             self.subscribe_wheels(topics.wheel_speed, self.on_speed, qos.RELIABLE, 'wheel speed')
             if not self.lockstep:
                 self.steady_timer(0.002, self.check_deadline)
-                self.create_timer(self.cfg.period, self.check_stale)  # sim time
+                self.create_timer(STALE_WATCH, self.check_stale)  # sim time
                 # [s] wall: the stale limit, for a clock that stops with the link (check_silent)
                 self.stale_wall = self.stale_ns * 1e-9 / self.cfg.params['run.rate']
                 self.steady_timer(self.cfg.period / self.cfg.params['run.rate'],
@@ -168,6 +172,7 @@ class MasterNode(LifecycleNodeMixin, OmpNode):
         # realtime: latest of each
         self.stamps = {'camera': None, 'compass': None, 'wheel speeds': None}
         self.wheel_stamps: dict[str, int] = {}  # realtime: latest stamp of each wheel's speed
+        self.stop_due: int | None = None  # realtime: [ns] the stale stop's next command
 
     def on_time_jump(self, before: int, after: int) -> None:
         """
@@ -324,17 +329,30 @@ class MasterNode(LifecycleNodeMixin, OmpNode):
             self.waiting = (stamp, time.monotonic())
 
     def check_stale(self) -> None:
-        """Realtime: a controlled stop while an input is master.stale_periods periods old."""
+        """
+        Realtime: a controlled stop while an input is master.stale_periods periods old.
+
+        Looked for every STALE_WATCH, so that the stop begins as the input goes stale rather
+        than up to a period later; its commands go out a period apart from then (the brake
+        plans each one for a period), on the grid of its first.
+        """
         now = self.get_clock().now().nanoseconds
         if now == 0 or self.last is None:
             return  # not started
         cause = stale_input(now, self.stamps, self.stale_ns)
-        if cause is not None:
-            fresh = stale_input(now, {'wheel speeds': self.stamps['wheel speeds']},
-                                self.stale_ns) is None
-            speeds = tuple(self.latest[f'w{i}'] for i in (1, 2, 3)) if fresh else None
-            self._publish(now, self.core.stopped(f'{cause} stale', speeds))
-            self._report(now, f'{cause} stale')
+        if cause is None:
+            self.stop_due = None
+            return
+        if self.stop_due is None:
+            self.stop_due = now
+        if now < self.stop_due:
+            return
+        self.stop_due += self.clock_step * (1 + (now - self.stop_due) // self.clock_step)
+        fresh = stale_input(now, {'wheel speeds': self.stamps['wheel speeds']},
+                            self.stale_ns) is None
+        speeds = tuple(self.latest[f'w{i}'] for i in (1, 2, 3)) if fresh else None
+        self._publish(now, self.core.stopped(f'{cause} stale', speeds))
+        self._report(now, f'{cause} stale')
 
     def check_silent(self) -> None:
         """

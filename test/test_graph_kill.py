@@ -66,6 +66,12 @@ def voltages(reader: BagReader, i: int) -> list[tuple[int, float]]:
             for msg in (decode(m) for m in reader.messages([topics.wheel_voltage(i)]))]
 
 
+def applied_after(reader: BagReader, since: int) -> list[list[float]]:
+    """Return each period's three voltages [V] the plant applied stamped after ``since`` [ns]."""
+    return [list(msg.effort) for msg in (decode(m) for m in reader.messages([topics.APPLIED]))
+            if stamp_ns(msg.header.stamp) > since]
+
+
 def applied_after_the_timeout(cfg, reader: BagReader, servo: int) -> list[list[float]]:
     """
     Return what the plant applied [V] once the servo's last voltage was past the driver's timeout.
@@ -75,8 +81,7 @@ def applied_after_the_timeout(cfg, reader: BagReader, servo: int) -> list[list[f
     """
     T = round(cfg.period * 1e9)
     dead_last = max(s for s, _ in voltages(reader, servo))
-    return [list(msg.effort) for msg in (decode(m) for m in reader.messages([topics.APPLIED]))
-            if stamp_ns(msg.header.stamp) > dead_last + cfg.params['servo.stale_periods'] * T]
+    return applied_after(reader, dead_last + cfg.params['servo.stale_periods'] * T)
 
 
 @pytest.fixture(scope='module')
@@ -140,7 +145,19 @@ def test_a_node_killed_mid_run_stops_the_wheels_and_the_run(request, tmp_path, v
 
 @pytest.mark.slow
 def test_a_dead_servo_stops_the_other_wheels_within_4_periods(dead_servo):
-    """The master's stale wheel speeds: 0 V on every wheel 4 periods after the servo's last."""
+    """
+    The master's stale wheel speeds: 0 V on every wheel 4 periods after the servo's last speed.
+
+    master.stale_periods periods after it the controlled stop begins, braking for one period
+    (deadbeat, well within the supply at the paper's speeds), then 0 V. Counted from its last
+    speed, the last the master heard of it, not from its last voltage: a servo killed between
+    answering an encoder reading and the command for it has its last speed a period after its
+    last voltage.
+    """
     cfg, _, _, _, bag = dead_servo
-    after = applied_after_the_timeout(cfg, BagReader(bag), 2)
+    T = round(cfg.period * 1e9)
+    reader = BagReader(bag)
+    last_speed = max(stamp_ns(decode(m).header.stamp)
+                     for m in reader.messages([topics.wheel_speed(2)]))
+    after = applied_after(reader, last_speed + (cfg.params['master.stale_periods'] + 1) * T)
     assert after and all(v == 0.0 for u in after for v in u), after

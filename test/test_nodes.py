@@ -306,6 +306,46 @@ def test_master_stops_when_one_wheel_speed_goes_stale(tmp_path, domain):
         assert all(e == 0.0 for e in commands[-1].effort)
 
 
+def test_the_stale_stop_begins_as_an_input_goes_stale_then_goes_a_period_apart(
+        tmp_path, domain):
+    """
+    Realtime: the stop's first command at the first watch past master.stale_periods periods.
+
+    Not up to a period later, as a watch once a period at its own phase would give; then one
+    command a period (the brake plans each for a period): braking, then 0 V at rest by the
+    model, each on the grid of the first, whichever watch ticks in between see it.
+    """
+    from omp_nodes.backstepping_master import MasterNode, STALE_WATCH
+    from rclpy.time import Time as RosTime
+
+    tick = round(STALE_WATCH * S)  # [ns]
+    with in_process(MasterNode, tmp_path, domain, {'run.mode': 'realtime'}) as (node, out):
+        assert tick in [timer.timer_period_ns for timer in node.timers]  # the watch
+        clock = node.get_clock()
+        last = S + 3 * T_EXP  # [ns] the last period every input came for
+        for k in range(1, 4):
+            t = S + k * T_EXP
+            clock.set_ros_time_override(RosTime(nanoseconds=t))
+            heading = Imu()
+            heading.header.stamp = to_stamp(t)
+            heading.orientation = quaternion(math.pi / 2)
+            node.on_line(vector3_stamped(t, 0.002, 0.0, 0.01))
+            node.on_heading(heading)
+            for i in (1, 2, 3):
+                node.on_speed(i, joint_state(t, [topics.WHEEL_NAMES[i - 1]], velocity=[0.1]))
+        assert [stamp_ns(c.header.stamp) for c in drain(out, topics.COMMANDS)] == [
+            S + k * T_EXP for k in range(1, 4)]
+        for t in range(last + tick, last + 7 * T_EXP, tick):  # nothing comes any more
+            clock.set_ros_time_override(RosTime(nanoseconds=t))
+            node.check_stale()
+        commands = drain(out, topics.COMMANDS)
+        first = last + node.stale_ns + tick  # the first watch past the stale limit
+        assert [stamp_ns(c.header.stamp) for c in commands] == list(
+            range(first, last + 7 * T_EXP, T_EXP))
+        assert any(e != 0.0 for e in commands[0].effort), commands[0]
+        assert all(e == 0.0 for c in commands[1:] for e in c.effort), commands
+
+
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_node_exits_cleanly_on_signals(start_node, probe, sig):
     proc = start_node('compass')
