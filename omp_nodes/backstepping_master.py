@@ -70,7 +70,7 @@ from omp_ros import qos, topics
 from omp_ros.declare import declare
 from omp_ros.msgs import (
     checked_finite, checked_yaw, decode_imu, decode_vector3_stamped, diagnostic, JointStateBytes,
-    odometry_state, period_report, received_stamp, to_stamp, vector3_stamped)
+    odometry_state, period_report, received_stamp, to_stamp, vector3_stamped_bytes)
 from omp_ros.node import OmpNode
 from omp_ros.runner import run
 from rclpy.duration import Duration
@@ -445,13 +445,13 @@ class MasterNode(LifecycleNodeMixin, OmpNode):
             self.pub_twist.publish(twist)
         if out.step is None:
             return
-        self.pub_ep.publish(vector3_stamped(stamp, *out.step.e_p))
-        self.pub_eb.publish(vector3_stamped(stamp, *out.step.e_b))
-        self.pub_v.publish(vector3_stamped(stamp, out.step.V1, out.step.V2, 0.0))
+        self.pub_ep.publish(vector3_stamped_bytes(stamp, *out.step.e_p))
+        self.pub_eb.publish(vector3_stamped_bytes(stamp, *out.step.e_b))
+        self.pub_v.publish(vector3_stamped_bytes(stamp, out.step.V1, out.step.V2, 0.0))
         if self.camera_mode:
             along = self.core.along
             kappa = float(self.cfg.path.sample(along.s).curvature)
-            self.pub_arc.publish(vector3_stamped(stamp, along.s, along.std, kappa))
+            self.pub_arc.publish(vector3_stamped_bytes(stamp, along.s, along.std, kappa))
 
 
 def main(args=None):

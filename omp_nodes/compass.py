@@ -33,8 +33,8 @@ from omp_perception.noise import COMPASS_STREAM, rng_for
 from omp_ros import qos, topics
 from omp_ros.declare import declare
 from omp_ros.msgs import (
-    checked_finite, checked_gravity, checked_orientation, decode_imu, decode_magnetic_field, imu,
-    received_stamp)
+    checked_finite, checked_gravity, checked_orientation, decode_imu, decode_magnetic_field,
+    imu_bytes, received_stamp)
 from omp_ros.node import OmpNode
 from omp_ros.runner import run
 from sensor_msgs.msg import Imu, MagneticField
@@ -102,8 +102,8 @@ class CompassNode(OmpNode):
 
     def publish_heading(self, msg, stamp: int, yaw: float, variance: float) -> None:
         """Publish the heading yaw [rad] with its variance [rad^2], in the input's frame."""
-        self.pub.publish(imu(stamp, msg.header.frame_id, yaw,
-                             (UNKNOWN_VARIANCE, UNKNOWN_VARIANCE, variance)))
+        self.pub.publish(imu_bytes(stamp, msg.header.frame_id, yaw,
+                                   (UNKNOWN_VARIANCE, UNKNOWN_VARIANCE, variance)))
 
 
 def main(args=None):

@@ -34,7 +34,7 @@ from __future__ import annotations
 import math
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import Point, Point32, PolygonStamped, Vector3Stamped
+from geometry_msgs.msg import PolygonStamped, Vector3Stamped
 from omp_control.errors import BadMessage, ConfigError
 from omp_control.parameters import DETECTOR_NODE, read_by
 from omp_perception.camera import CameraParams
@@ -42,13 +42,12 @@ from omp_perception.line_detector import DetectorParams, LineDetector
 from omp_ros import qos, topics
 from omp_ros.declare import declare
 from omp_ros.msgs import (
-    checked_camera_info, compressed_from_msg, diagnostic, image_from_msg, Intrinsics,
-    received_stamp, vector3_stamped)
+    checked_camera_info, compressed_from_msg, diagnostic, image_from_msg, image_marker_bytes,
+    Intrinsics, polygon_bytes, received_stamp, vector3_stamped_bytes)
 from omp_ros.node import OmpNode
 from omp_ros.runner import run
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
-from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import ImageMarker
 
 #: [B] a serialized CameraInfo's stamp ends here: the CDR encapsulation (4 B), then the
@@ -140,36 +139,20 @@ class LineDetectorNode(OmpNode):
             )
             self.pub_diag.publish(
                 diagnostic(stamp, 'line_detector: line', not self.reported_lost, message))
-        points = PolygonStamped()
-        points.header = msg.header
+        frame = msg.header.frame_id
+        points = self.detector.image_points(d) if d.found else []  # [px]
         if d.found:
-            line = vector3_stamped(stamp, d.e1, d.e2, d.e3, msg.header.frame_id)
-            points.polygon.points = [
-                Point32(x=c, y=r) for c, r in self.detector.image_points(d)]
+            line = vector3_stamped_bytes(stamp, d.e1, d.e2, d.e3, frame)
         else:
-            line = vector3_stamped(stamp, math.inf, math.inf, math.inf, msg.header.frame_id)
+            line = vector3_stamped_bytes(stamp, math.inf, math.inf, math.inf, frame)
         if math.isfinite(d.kappa):
-            curvature = vector3_stamped(stamp, d.kappa, float(d.fitted), 0.0, msg.header.frame_id)
+            curvature = vector3_stamped_bytes(stamp, d.kappa, float(d.fitted), 0.0, frame)
         else:
-            curvature = vector3_stamped(
-                stamp, math.inf, math.inf, math.inf, msg.header.frame_id)
+            curvature = vector3_stamped_bytes(stamp, math.inf, math.inf, math.inf, frame)
         self.pub_line.publish(line)
         self.pub_curvature.publish(curvature)
-        self.pub_points.publish(points)
-        self.pub_marker.publish(image_marker(points))
-
-
-def image_marker(points: PolygonStamped) -> ImageMarker:
-    """Return the detected points as an ImageMarker for an image view (none: no line)."""
-    marker = ImageMarker()
-    marker.header = points.header
-    marker.ns, marker.id, marker.type, marker.action = (
-        'line', 0, ImageMarker.POINTS, ImageMarker.ADD)
-    marker.scale = 4.0  # [px]
-    marker.outline_color = ColorRGBA(r=1.0, g=0.2, b=0.1, a=1.0)
-    marker.points = [Point(x=p.x, y=p.y) for p in points.polygon.points]
-    marker.outline_colors = [marker.outline_color] * len(marker.points)
-    return marker
+        self.pub_points.publish(polygon_bytes(stamp, frame, points))  # and as image markers:
+        self.pub_marker.publish(image_marker_bytes(stamp, frame, points))
 
 
 def main(args=None):

@@ -50,8 +50,8 @@ from omp_ros import qos, topics
 from omp_ros.declare import declare
 from omp_ros.markers import PlatformMarkers
 from omp_ros.msgs import (
-    camera_info, checked_finite, checked_stamp, compressed_to_msg, image_to_msg, imu,
-    JointStateBytes, odometry, quaternion, to_stamp)
+    CameraInfoBytes, checked_finite, checked_stamp, clock_bytes, compressed_to_msg, image_bytes,
+    imu_bytes, JointStateBytes, magnetic_field_bytes, odometry_bytes, quaternion)
 from omp_ros.node import OmpNode
 from omp_ros.runner import run
 from omp_sim.floor import G
@@ -104,8 +104,8 @@ class PlantSimNode(OmpNode):
         self._encoding, self._transport = p['camera.encoding'], p['camera.transport']
         check_encoding(self._encoding, self._camera.width)
         self.pub_info = self.create_publisher(CameraInfo, topics.CAMERA_INFO, qos.SENSOR)
-        # the calibration's, made once: each frame sets its stamp (publishing serialises it)
-        self._info = camera_info(self._camera, 0, topics.CAMERA_FRAME)
+        # the calibration's bytes, made once: each frame's has its stamp
+        self._info = CameraInfoBytes(self._camera, topics.CAMERA_FRAME)
         if self._transport != 'raw':
             self.pub_compressed = self.create_publisher(
                 CompressedImage, topics.COMPRESSED, qos.SENSOR)
@@ -223,7 +223,7 @@ class PlantSimNode(OmpNode):
             self.wheel_states.encode(stamp, effort=saturate(u, self.cfg.u_max)))
 
     def publish_clock(self) -> None:
-        self.pub_clock.publish(Clock(clock=to_stamp(self.sim.stamp)))
+        self.pub_clock.publish(clock_bytes(self.sim.stamp))
 
     def publish_frame(self) -> None:
         """
@@ -236,15 +236,12 @@ class PlantSimNode(OmpNode):
         self.publish_clock()
         self.pub_enc.publish(self.wheel_states.encode(f.stamp, position=f.encoder_angles))
         if self.pub_imu is not None:  # level: the gravity straight up
-            self.pub_imu.publish(imu(f.stamp, topics.BASE_FRAME, f.pose[2], (0.0, 0.0, 0.0),
-                                     f.twist[2], (0.0, 0.0, G)))
-        mag = MagneticField()
-        mag.header.stamp, mag.header.frame_id = to_stamp(f.stamp), topics.BASE_FRAME
-        mag.magnetic_field.x, mag.magnetic_field.y, mag.magnetic_field.z = f.field
-        self.pub_mag.publish(mag)
+            self.pub_imu.publish(imu_bytes(f.stamp, topics.BASE_FRAME, f.pose[2],
+                                           (0.0, 0.0, 0.0), f.twist[2], (0.0, 0.0, G)))
+        self.pub_mag.publish(magnetic_field_bytes(f.stamp, topics.BASE_FRAME, f.field))
         self.publish_image(f.image, f.stamp)
-        self.pub_wheel_odom.publish(odometry(f.stamp, f.odom_pose, f.odom_twist))
-        self.pub_odom.publish(odometry(f.stamp, f.pose, f.twist))
+        self.pub_wheel_odom.publish(odometry_bytes(f.stamp, f.odom_pose, f.odom_twist))
+        self.pub_odom.publish(odometry_bytes(f.stamp, f.pose, f.twist))
         if self._markers_every and f.k % self._markers_every == 0:  # run.markers_every
             self.pub_markers.publish(self._markers.array(f.stamp, f.k, f.pose))
         self._sent_at = time.monotonic()
@@ -252,10 +249,9 @@ class PlantSimNode(OmpNode):
     def publish_image(self, image, stamp: int) -> None:
         """Publish the camera's frame in camera.encoding (and compressed), with its camera_info."""
         frame = topics.CAMERA_FRAME
-        self._info.header.stamp = to_stamp(stamp)
-        self.pub_info.publish(self._info)
+        self.pub_info.publish(self._info.encode(stamp))
         self.pub_image.publish(
-            image_to_msg(encoded(image, self._encoding), stamp, frame, self._encoding))
+            image_bytes(encoded(image, self._encoding), stamp, frame, self._encoding))
         if self._transport != 'raw':
             data, fmt = compressed(image, self._encoding, self._transport,
                                    self.cfg.params['camera.jpeg_quality'])

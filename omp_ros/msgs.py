@@ -12,6 +12,7 @@ motor command.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 import importlib
 import math
 import struct
@@ -30,6 +31,7 @@ from omp_perception.compass import roll_pitch
 from omp_ros import topics
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image, Imu, JointState
+from visualization_msgs.msg import ImageMarker
 
 if TYPE_CHECKING:  # a node imports neither mcap nor, unless it handles images, OpenCV
     from omp_bag.reader import BagMessage
@@ -120,21 +122,8 @@ def checked_size(h: int, w: int, shape: tuple[int, int] | None) -> None:
 
 
 def image_to_msg(image: np.ndarray, stamp: int, frame_id: str, encoding: str = 'mono8') -> Image:
-    """
-    Return the Image of an array in ``encoding``'s layout: (height, width[, channels]).
-
-    mono16 little-endian; yuv422_yuy2 as (height, width, 2) bytes.
-    """
-    from omp_perception.line_detector import pixel_bytes  # OpenCV: only here
-    msg = Image()
-    msg.header.stamp = to_stamp(stamp)
-    msg.header.frame_id = frame_id
-    msg.height, msg.width = image.shape[:2]
-    msg.encoding = encoding
-    msg.is_bigendian = 0
-    msg.step = image.shape[1] * pixel_bytes(encoding)
-    msg.data = image.astype(image.dtype.newbyteorder('<'), copy=False).tobytes()
-    return msg
+    """Return the Image of image_bytes (the same arguments) as a message."""
+    return deserialize_message(image_bytes(image, stamp, frame_id, encoding), Image)
 
 
 def compressed_to_msg(data: bytes, fmt: str, stamp: int, frame_id: str) -> CompressedImage:
@@ -148,25 +137,8 @@ def compressed_to_msg(data: bytes, fmt: str, stamp: int, frame_id: str) -> Compr
 
 
 def camera_info(camera: CameraParams, stamp: int, frame_id: str) -> CameraInfo:
-    """
-    Return the CameraInfo of a calibration: its pinhole K and distortion D, no rectification.
-
-    The ideal camera's is a pinhole looking straight down, IDEAL_HEIGHT up (only the ratio
-    of height to focal length is known, metres_per_pixel), so fx = fy = IDEAL_HEIGHT /
-    metres_per_pixel [px], the principal point the image centre, no distortion (plumb_bob).
-    """
-    fx, fy, cx, cy = camera.intrinsics  # [px]
-    msg = CameraInfo()
-    msg.header.stamp = to_stamp(stamp)
-    msg.header.frame_id = frame_id
-    msg.height, msg.width = camera.height, camera.width
-    from omp_perception.camera import DISTORTION_MODELS  # OpenCV: only here
-    msg.distortion_model = DISTORTION_MODELS[len(camera.distortion)]
-    msg.d = [float(v) for v in camera.distortion]
-    msg.k = [fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0]
-    msg.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
-    msg.p = [fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0]
-    return msg
+    """Return the CameraInfo of a calibration (CameraInfoBytes) as a message."""
+    return deserialize_message(CameraInfoBytes(camera, frame_id).encode(stamp), CameraInfo)
 
 
 @dataclass(frozen=True)
@@ -273,28 +245,9 @@ def checked_gravity(msg: Imu) -> tuple[float, float, float]:
 def imu(stamp: int, frame_id: str, yaw: float, orientation_variance: Sequence[float],
         turn_rate: float | None = None,
         acceleration: Sequence[float] | None = None) -> Imu:
-    """
-    Return a sensor_msgs/Imu with the orientation of a heading yaw [rad].
-
-    ``orientation_variance``: roll, pitch and yaw [rad^2] on the covariance's diagonal;
-    ``turn_rate`` [rad/s] about z, ``acceleration`` [m/s^2] x, y, z; a field not given has
-    -1 in element 0 of its covariance (REP 145), one given an unknown (zero) covariance.
-    """
-    msg = Imu()
-    msg.header.stamp, msg.header.frame_id = to_stamp(stamp), frame_id
-    msg.orientation = quaternion(yaw)
-    for i, variance in enumerate(orientation_variance):
-        msg.orientation_covariance[4 * i] = float(variance)
-    if turn_rate is None:
-        msg.angular_velocity_covariance[0] = -1.0
-    else:
-        msg.angular_velocity.z = float(turn_rate)
-    if acceleration is None:
-        msg.linear_acceleration_covariance[0] = -1.0
-    else:
-        a = msg.linear_acceleration
-        a.x, a.y, a.z = (float(v) for v in acceleration)
-    return msg
+    """Return the sensor_msgs/Imu of imu_bytes (the same arguments) as a message."""
+    return deserialize_message(
+        imu_bytes(stamp, frame_id, yaw, orientation_variance, turn_rate, acceleration), Imu)
 
 
 def diagnostic(stamp: int, name: str, ok: bool, message: str,
@@ -576,33 +529,195 @@ def _put_string(out: bytearray, text: str) -> None:
     out += struct.pack('<I', len(raw)) + raw
 
 
-def vector3_stamped(
-    stamp: int, x: float, y: float, z: float, frame_id: str = ''
-) -> Vector3Stamped:
+# --- encoding CDR: the bytes a publisher sends --------------------------------------------------
+#
+# A node publishes what it builds each period as these bytes: rclpy's conversion of a message
+# object and its serialisation cost two to three times the bytes' publishing alone. Each
+# encoder writes what rclpy's serialize_message writes (CDR, little-endian), its padding zeros.
+
+CDR_LE = b'\x00\x01\x00\x00'  # the encapsulation header: CDR, little-endian
+NS = 1_000_000_000  # [ns] a second
+_STAMP = struct.Struct('<iI')  # builtin_interfaces/Time: sec, nanosec
+_ZEROS = (0.0,) * 36  # a covariance not known
+_ODOMETRY = struct.Struct('<85d')  # pose (7), its covariance (36), twist (6), its covariance
+
+
+@lru_cache(maxsize=64)
+def _header_tail(frame_id: str, align: int, child_frame_id: str | None = None) -> bytes:
+    """
+    Return what follows a header's stamp: its frame_id (and a child_frame_id), padded to ``align``.
+
+    The bytes of the strings and the zeros that align the field after them, from the stamp's end.
+    """
+    out = bytearray(CDR_ORIGIN + 8)  # the encapsulation header and the stamp
+    _put_string(out, frame_id)
+    if child_frame_id is not None:
+        _put_string(out, child_frame_id)
+    _put_align(out, align)
+    return bytes(out[CDR_ORIGIN + 8:])
+
+
+def _header(stamp: int, frame_id: str, align: int) -> bytes:
+    """Return a message's bytes up to its header's end, padded to ``align`` for the next field."""
+    return CDR_LE + _STAMP.pack(*divmod(stamp, NS)) + _header_tail(frame_id, align)
+
+
+def clock_bytes(stamp: int) -> bytes:
+    """Return the rosgraph_msgs/Clock of ``stamp`` [ns]."""
+    return CDR_LE + _STAMP.pack(*divmod(stamp, NS))
+
+
+def stamped_doubles_bytes(stamp: int, frame_id: str, values: Sequence[float]) -> bytes:
+    """Return a message that is a std_msgs/Header and float64 ``values`` (no sequence)."""
+    return _header(stamp, frame_id, 8) + struct.pack(f'<{len(values)}d', *values)
+
+
+def vector3_stamped_bytes(stamp: int, x: float, y: float, z: float, frame_id: str = '') -> bytes:
     """Return a Vector3Stamped stamped ``stamp`` [ns]: the camera's line, e_p, e_b, V1 and V2."""
-    msg = Vector3Stamped()
-    msg.header.stamp, msg.header.frame_id = to_stamp(stamp), frame_id
-    msg.vector.x, msg.vector.y, msg.vector.z = float(x), float(y), float(z)
-    return msg
+    return _header(stamp, frame_id, 8) + struct.pack('<3d', x, y, z)
 
 
-def odometry(stamp: int, pose: Sequence[float], twist: Sequence[float]) -> Odometry:
+def magnetic_field_bytes(stamp: int, frame_id: str, field: Sequence[float]) -> bytes:
+    """Return a sensor_msgs/MagneticField of ``field`` [T] x, y, z, its covariance unknown (0)."""
+    return stamped_doubles_bytes(stamp, frame_id, (*field, *_ZEROS[:9]))
+
+
+def imu_bytes(stamp: int, frame_id: str, yaw: float, orientation_variance: Sequence[float],
+              turn_rate: float | None = None,
+              acceleration: Sequence[float] | None = None) -> bytes:
+    """
+    Return a sensor_msgs/Imu with the orientation of a heading yaw [rad].
+
+    ``orientation_variance``: roll, pitch and yaw [rad^2] on the covariance's diagonal;
+    ``turn_rate`` [rad/s] about z, ``acceleration`` [m/s^2] x, y, z; a field not given has
+    -1 in element 0 of its covariance (REP 145), one given an unknown (zero) covariance.
+    """
+    covariance = [0.0] * 9
+    for i, variance in enumerate(orientation_variance):
+        covariance[4 * i] = variance
+    unknown = (-1.0, *_ZEROS[:8])
+    rate = (0.0, 0.0, 0.0 if turn_rate is None else turn_rate)
+    return stamped_doubles_bytes(stamp, frame_id, (
+        *yaw_to_quaternion(yaw), *covariance,
+        *rate, *(unknown if turn_rate is None else _ZEROS[:9]),
+        *((0.0, 0.0, 0.0) if acceleration is None else acceleration),
+        *(unknown if acceleration is None else _ZEROS[:9])))
+
+
+def odometry_bytes(stamp: int, pose: Sequence[float], twist: Sequence[float]) -> bytes:
     """
     Return the nav_msgs/Odometry of a pose and a twist, in the odom frame.
 
     The pose is (x, y, theta) [m, m, rad], the twist (x', y', theta') [m/s, m/s, rad/s] in the
     global frame; the message's twist is in the body frame (REP 105).
     """
-    msg = Odometry()
-    msg.header.stamp, msg.header.frame_id, msg.child_frame_id = (
-        to_stamp(stamp), topics.ODOM_FRAME, topics.BASE_FRAME)
     x, y, theta = pose
-    msg.pose.pose.position.x, msg.pose.pose.position.y = float(x), float(y)
-    msg.pose.pose.orientation = quaternion(theta)
     vx, vy = world_to_body(theta, twist[0], twist[1])
-    msg.twist.twist.linear.x, msg.twist.twist.linear.y, msg.twist.twist.angular.z = (
-        vx, vy, float(twist[2]))
-    return msg
+    return (CDR_LE + _STAMP.pack(*divmod(stamp, NS))
+            + _header_tail(topics.ODOM_FRAME, 8, topics.BASE_FRAME)
+            + _ODOMETRY.pack(x, y, 0.0, *yaw_to_quaternion(theta), *_ZEROS,
+                             vx, vy, 0.0, 0.0, 0.0, twist[2], *_ZEROS))
+
+
+def image_bytes(image: np.ndarray, stamp: int, frame_id: str, encoding: str = 'mono8') -> bytes:
+    """
+    Return the sensor_msgs/Image of an array in ``encoding``'s layout: (height, width[, channels]).
+
+    mono16 little-endian; yuv422_yuy2 as (height, width, 2) bytes. The pixels are copied once,
+    into the bytes.
+    """
+    from omp_perception.line_detector import pixel_bytes  # OpenCV: only here
+    height, width = image.shape[:2]
+    pixels = np.ascontiguousarray(image, dtype=image.dtype.newbyteorder('<'))
+    out = bytearray(_header(stamp, frame_id, 4))
+    out += struct.pack('<II', height, width)
+    _put_string(out, encoding)
+    out.append(0)  # is_bigendian
+    _put_align(out, 4)
+    out += struct.pack('<II', width * pixel_bytes(encoding), pixels.nbytes)  # step, data's size
+    return b''.join((out, pixels.reshape(-1).view(np.uint8)))
+
+
+class CameraInfoBytes:
+    """
+    The sensor_msgs/CameraInfo of a calibration as the bytes a publisher sends: made once, stamped.
+
+    Its pinhole K and distortion D, no rectification. The ideal camera's is a pinhole looking
+    straight down, IDEAL_HEIGHT up (only the ratio of height to focal length is known,
+    metres_per_pixel), so fx = fy = IDEAL_HEIGHT / metres_per_pixel [px], the principal point
+    the image centre, no distortion (plumb_bob).
+    """
+
+    def __init__(self, camera: CameraParams, frame_id: str):
+        from omp_perception.camera import DISTORTION_MODELS  # OpenCV: only here
+        fx, fy, cx, cy = camera.intrinsics  # [px]
+        d = camera.distortion
+        out = bytearray(CDR_ORIGIN + 8)  # the encapsulation header and the stamp
+        _put_string(out, frame_id)
+        _put_align(out, 4)
+        out += struct.pack('<II', camera.height, camera.width)
+        _put_string(out, DISTORTION_MODELS[len(d)])
+        _put_align(out, 4)
+        out += struct.pack('<I', len(d))
+        _put_align(out, 8)
+        out += struct.pack(f'<{len(d)}d', *d)
+        out += struct.pack('<30d', fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0,  # k
+                           1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0,  # r
+                           fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0)  # p
+        out += struct.pack('<6I?', 0, 0, 0, 0, 0, 0, False)  # binning x, y; roi: none
+        self._tail = bytes(out[CDR_ORIGIN + 8:])
+
+    def encode(self, stamp: int) -> bytes:
+        """Return the bytes of the CameraInfo stamped ``stamp`` [ns]."""
+        return CDR_LE + _STAMP.pack(*divmod(stamp, NS)) + self._tail
+
+
+def polygon_bytes(stamp: int, frame_id: str, points: Sequence[tuple[float, float]]) -> bytes:
+    """Return the geometry_msgs/PolygonStamped of image points (x, y) [px] (z 0)."""
+    flat = [v for x, y in points for v in (x, y, 0.0)]
+    return _header(stamp, frame_id, 4) + struct.pack(f'<I{len(flat)}f', len(points), *flat)
+
+
+MARKER_SCALE = 4.0  # [px] an image marker's points
+MARKER_COLOR = (1.0, 0.2, 0.1, 1.0)  # r, g, b, a [1]
+
+
+@lru_cache(maxsize=64)
+def _image_marker_tail(frame_id: str) -> bytes:
+    """Return what follows an ImageMarker's stamp up to its points: all the same but the frame."""
+    out = bytearray(CDR_ORIGIN + 8)  # the encapsulation header and the stamp
+    _put_string(out, frame_id)
+    _put_string(out, 'line')  # ns
+    _put_align(out, 4)
+    out += struct.pack('<3i', 0, ImageMarker.POINTS, ImageMarker.ADD)  # id, type, action
+    _put_align(out, 8)
+    out += struct.pack('<3df4f?', 0.0, 0.0, 0.0, MARKER_SCALE, *MARKER_COLOR, False)  # filled
+    _put_align(out, 4)
+    out += struct.pack('<4fiI', 0.0, 0.0, 0.0, 0.0, 0, 0)  # fill_color, lifetime
+    return bytes(out[CDR_ORIGIN + 8:])
+
+
+def image_marker_bytes(stamp: int, frame_id: str, points: Sequence[tuple[float, float]]) -> bytes:
+    """Return the visualization_msgs/ImageMarker of image points (x, y) [px] (none: no line)."""
+    out = bytearray(CDR_LE + _STAMP.pack(*divmod(stamp, NS)) + _image_marker_tail(frame_id))
+    out += struct.pack('<I', len(points))
+    if points:
+        _put_align(out, 8)
+        out += struct.pack(f'<{3 * len(points)}d', *(v for x, y in points for v in (x, y, 0.0)))
+    out += struct.pack(f'<I{4 * len(points)}f', len(points), *MARKER_COLOR * len(points))
+    return bytes(out)
+
+
+def vector3_stamped(
+    stamp: int, x: float, y: float, z: float, frame_id: str = ''
+) -> Vector3Stamped:
+    """Return the Vector3Stamped of vector3_stamped_bytes (the same arguments) as a message."""
+    return deserialize_message(vector3_stamped_bytes(stamp, x, y, z, frame_id), Vector3Stamped)
+
+
+def odometry(stamp: int, pose: Sequence[float], twist: Sequence[float]) -> Odometry:
+    """Return the nav_msgs/Odometry of odometry_bytes (the same arguments) as a message."""
+    return deserialize_message(odometry_bytes(stamp, pose, twist), Odometry)
 
 
 def odometry_state(msg: Odometry) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
