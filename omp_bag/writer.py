@@ -29,8 +29,13 @@ before it.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from itertools import chain
 from pathlib import Path
+import struct
 
+from mcap._chunk_builder import ChunkBuilder
+from mcap.opcode import Opcode
+from mcap.records import Message, MessageIndex
 from mcap.writer import CompressionType, Writer
 from omp_bag import typesupport
 from omp_bag.errors import BagError
@@ -40,6 +45,9 @@ INFINITE = {'sec': 9223372036, 'nsec': 854775807}  # RMW_DURATION_INFINITE
 COMPRESSION = {'none': CompressionType.NONE, 'lz4': CompressionType.LZ4,
                'zstd': CompressionType.ZSTD}
 ROS_DISTRO = 'jazzy'
+#: an MCAP Message record's opcode, length, channel id, sequence, log and publish time
+MESSAGE_RECORD = struct.Struct('<BQHIQQ')
+MESSAGE_FIELDS = MESSAGE_RECORD.size - 9  # [B] of its content before the data
 
 
 def qos_profile(
@@ -118,6 +126,42 @@ def split_size_problem(max_bytes: int, chunk_size: int) -> str | None:
     return None
 
 
+class _MessageIndex(MessageIndex):
+    """mcap's MessageIndex record, written in one piece (mcap's: two calls a message)."""
+
+    def write(self, stream) -> None:
+        size = 16 * len(self.records)  # [B] a log time and an offset each
+        stream.write(struct.pack(f'<BQHI{size // 8}Q', Opcode.MESSAGE_INDEX, 6 + size,
+                                 self.channel_id, size, *chain.from_iterable(self.records)))
+
+
+class _ChunkBuilder(ChunkBuilder):
+    """
+    mcap's chunk builder, each message record and message index written in one piece.
+
+    mcap's writes a record field by field (seven calls, the length written last, seeking back
+    to it): most of a recorded message's cost. The bytes are the same.
+    """
+
+    def add_message(self, message: Message) -> None:
+        log_time, channel_id = message.log_time, message.channel_id
+        if self.num_messages == 0 or log_time < self.message_start_time:
+            self.message_start_time = log_time
+        if log_time > self.message_end_time:
+            self.message_end_time = log_time
+        stream = self.record_writer._buffer
+        index = self.message_indices.get(channel_id)
+        if index is None:
+            index = self.message_indices[channel_id] = _MessageIndex(channel_id, [])
+        index.records.append((log_time, stream.tell()))
+        self.num_messages += 1
+        data = message.data
+        stream.write(MESSAGE_RECORD.pack(
+            Opcode.MESSAGE, MESSAGE_FIELDS + len(data), channel_id, message.sequence, log_time,
+            message.publish_time))
+        stream.write(data)
+
+
 class BagWriter:
     """A rosbag2 bag folder being written: topics declared, messages added, closed once."""
 
@@ -154,6 +198,7 @@ class BagWriter:
         self._fh = open(self.folder / self.file_name, 'wb')
         self._mcap = Writer(self._fh, chunk_size=self.chunk_size,
                             compression=COMPRESSION[self.compression], enable_data_crcs=True)
+        self._mcap._Writer__chunk_builder = _ChunkBuilder()  # the same bytes, sooner
         self._mcap.start(profile='ros2', library='omp_backstepping')
         self._schemas: dict[str, int] = {}
         self._first = self._last = None
@@ -209,17 +254,19 @@ class BagWriter:
         self, topic: str, data: bytes, log_time: int, publish_time: int | None = None
     ) -> None:
         """One serialized (CDR) message; times in ns since the epoch (or sim time)."""
-        if self._due(log_time):
+        if (self.max_bytes or self.max_duration) and self._due(log_time):
             self._finish()
             self._open()
         t = self.topics[topic]
         self._mcap.add_message(
-            channel_id=t.channel_id, log_time=log_time, data=data,
-            publish_time=log_time if publish_time is None else publish_time, sequence=t.count)
+            t.channel_id, log_time, data, log_time if publish_time is None else publish_time,
+            t.count)
         t.count += 1
         self._count += 1
-        self._first = log_time if self._first is None else min(self._first, log_time)
-        self._last = log_time if self._last is None else max(self._last, log_time)
+        if self._first is None or log_time < self._first:
+            self._first = log_time
+        if self._last is None or log_time > self._last:
+            self._last = log_time
 
     def flush(self) -> None:
         """Close the chunk in progress and push it to the file."""

@@ -26,6 +26,7 @@ holds log times that go back, as rosbag2's would.
 
 from __future__ import annotations
 
+from functools import partial
 import shutil
 import time
 
@@ -106,8 +107,8 @@ class BagRecorderNode(OmpNode):
             type_name = types[0]
             self.bag.add_topic(name, type_name, [offered_profile(q) for q in offers])
             self.create_subscription(message_class(type_name), name,
-                                     lambda data, name=name: self.on_message(name, data),
-                                     request_for(offers), raw=True)
+                                     partial(self.on_message, name), request_for(offers),
+                                     raw=True)
 
     def flush(self) -> None:
         """Push the chunk in progress to the disk, and stop if the disk is nearly full."""
@@ -147,9 +148,10 @@ class BagRecorderNode(OmpNode):
             self.early.append((topic, data))
             return
         try:
-            for early_topic, early_data in self.early:
-                self.bag.write(early_topic, early_data, now)
-            self.early.clear()
+            if self.early:
+                for early_topic, early_data in self.early:
+                    self.bag.write(early_topic, early_data, now)
+                self.early.clear()
             self.bag.write(topic, data, now)
         except OSError as err:  # the disk filled before a flush saw it
             return self.stop(f'cannot write: {err.strerror or err}')
