@@ -42,8 +42,9 @@ from omp_perception.line_detector import DetectorParams, LineDetector
 from omp_ros import qos, topics
 from omp_ros.declare import declare
 from omp_ros.msgs import (
-    checked_camera_info, compressed_from_msg, diagnostic, image_from_msg, image_marker_bytes,
-    Intrinsics, polygon_bytes, received_stamp, vector3_stamped_bytes)
+    checked_camera_info, compressed_from_msg, decode_image, diagnostic, image_from_msg,
+    image_marker_bytes, ImageData, Intrinsics, polygon_bytes, received_stamp,
+    vector3_stamped_bytes)
 from omp_ros.node import OmpNode
 from omp_ros.runner import run
 from rclpy.serialization import deserialize_message
@@ -80,7 +81,8 @@ class LineDetectorNode(OmpNode):
             self.create_subscription(
                 CompressedImage, topics.COMPRESSED, self.on_compressed, qos.SENSOR)
         else:
-            self.create_subscription(Image, topics.IMAGE, self.on_image, qos.SENSOR)
+            self.subscribe_decoded(Image, topics.IMAGE, decode_image, self.on_image, qos.SENSOR,
+                                   'image')
         self.create_subscription(CameraInfo, topics.CAMERA_INFO, self.on_camera_info_data,
                                  qos.SENSOR, raw=True)
 
@@ -114,7 +116,7 @@ class LineDetectorNode(OmpNode):
             self.pub_diag.publish(diagnostic(
                 self.get_clock().now().nanoseconds, 'line_detector: camera_info', True, 'valid'))
 
-    def on_image(self, msg: Image) -> None:
+    def on_image(self, msg: ImageData) -> None:
         self.on_frame(msg, image_from_msg)
 
     def on_compressed(self, msg: CompressedImage) -> None:

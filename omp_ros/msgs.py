@@ -346,6 +346,18 @@ class ImuData(NamedTuple):
     linear_acceleration_covariance: tuple[float, ...]
 
 
+class ImageData(NamedTuple):
+    """sensor_msgs/Image as decoded (decode_image): ``data`` a view of the received bytes."""
+
+    header: Header
+    height: int
+    width: int
+    encoding: str
+    is_bigendian: int
+    step: int
+    data: memoryview
+
+
 #: CDR encapsulation kind (the serialized message's second byte) -> struct byte order
 CDR_ORDER = {0: '>', 1: '<'}  # CDR_BE, CDR_LE
 CDR_ORIGIN = 4  # [B] alignment counts from the end of the encapsulation header
@@ -436,6 +448,31 @@ def decode_imu(data: bytes) -> ImuData:
     header, v = _stamped_doubles(data, 37, 'Imu')
     return ImuData(header, QuaternionData(*v[:4]), v[4:13], Vector3(*v[13:16]), v[16:25],
                    Vector3(*v[25:28]), v[28:])
+
+
+def decode_image(data: bytes) -> ImageData:
+    """
+    Return the fields of a serialized (CDR) sensor_msgs/Image, its pixels not copied.
+
+    rclpy's deserialisation to a message object copies the pixels into an array byte by byte,
+    some twenty times this. BadMessage if the bytes are no Image.
+    """
+    try:
+        order = _cdr_order(data)
+        header, pos = _cdr_header(data, order)
+        pos = _aligned(pos, 4)
+        height, width = struct.unpack_from(order + 'II', data, pos)
+        encoding, pos = _cdr_string(data, pos + 8, order)
+        is_bigendian = data[pos]
+        pos = _aligned(pos + 1, 4)
+        step, size = struct.unpack_from(order + 'II', data, pos)
+        pos += 8
+        if pos + size > len(data):
+            raise BadMessage(f'{size} bytes of pixels at {pos} in {len(data)} bytes')
+    except (struct.error, UnicodeDecodeError, IndexError) as err:
+        raise BadMessage(f'malformed Image ({len(data)} bytes): {err}') from None
+    return ImageData(header, height, width, encoding, is_bigendian, step,
+                     memoryview(data)[pos:pos + size])
 
 
 def decode_joint_state(data: bytes) -> JointStateData:

@@ -1,6 +1,8 @@
 """
 The CDR encoders of omp_ros.msgs: each message's bytes are rclpy's serialize_message's.
 
+(And the Image decoder: the fields rclpy's deserialisation gives.)
+
 rclpy's serialisation leaves its padding bytes as its buffer had them; a plain reference
 encoder here (cdr, over the message's own type description) writes zeros there and says where
 they are: every encoder's bytes are the reference's, and the reference's are rclpy's at every
@@ -14,15 +16,16 @@ import struct
 from geometry_msgs.msg import Point, Point32, PolygonStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 import numpy as np
+from omp_control.errors import BadMessage
 from omp_control.model import world_to_body
 from omp_perception.camera import CameraParams, DISTORTION_MODELS
 from omp_ros import topics
 from omp_ros.msgs import (
-    CameraInfoBytes, clock_bytes, image_bytes, image_marker_bytes, imu_bytes,
-    magnetic_field_bytes, odometry_bytes, polygon_bytes, to_stamp, vector3_stamped_bytes,
-    yaw_to_quaternion)
+    CameraInfoBytes, clock_bytes, decode_image, image_bytes, image_from_msg, image_marker_bytes,
+    imu_bytes, magnetic_field_bytes, odometry_bytes, polygon_bytes, to_stamp,
+    vector3_stamped_bytes, yaw_to_quaternion)
 import pytest
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from rosidl_parser.definition import AbstractSequence, AbstractString, Array, BasicType
 from sensor_msgs.msg import CameraInfo, Image, Imu, MagneticField
@@ -236,3 +239,34 @@ def test_image_marker(frame, points):
     msg.points = [Point(x=x, y=y) for x, y in points]
     msg.outline_colors = [msg.outline_color] * len(points)
     assert_serialized_as_rclpy(image_marker_bytes(75_000_000 * 1979, frame, points), msg)
+
+
+@pytest.mark.parametrize('frame', FRAMES[:5])
+@pytest.mark.parametrize('shape, encoding, size', [
+    ((121, 235), 'mono8', 1), ((7, 3), 'mono8', 1), ((5, 9, 3), 'rgb8', 3),
+    ((3, 5), 'mono16', 2), ((6, 8, 2), 'yuv422_yuy2', 2)])
+def test_an_image_decodes_as_rclpy_deserialises_it(frame, shape, encoding, size):
+    mono16 = encoding == 'mono16'
+    image = RNG.integers(0, 65536 if mono16 else 256, shape).astype(
+        np.uint16 if mono16 else np.uint8)
+    msg = reference_image(image, 1_075_000_000, frame, encoding, size)
+    msg.is_bigendian = int(mono16)  # a flag passed on as it came
+    data = serialize_message(msg)
+    decoded = decode_image(data)
+    reference = deserialize_message(data, Image)
+    assert (decoded.header.stamp.sec, decoded.header.stamp.nanosec, decoded.header.frame_id) == (
+        reference.header.stamp.sec, reference.header.stamp.nanosec, reference.header.frame_id)
+    assert (decoded.height, decoded.width, decoded.encoding, decoded.is_bigendian,
+            decoded.step) == (reference.height, reference.width, reference.encoding,
+                              reference.is_bigendian, reference.step)
+    assert bytes(decoded.data) == bytes(reference.data)
+    np.testing.assert_array_equal(image_from_msg(decoded), image_from_msg(reference))
+
+
+def test_bytes_that_are_no_image_are_bad_messages():
+    data = image_bytes(RNG.integers(0, 256, (4, 6), dtype=np.uint8), 5, 'camera')
+    for end in range(len(data) - 1):  # every cut short of the last pixel
+        with pytest.raises(BadMessage):
+            decode_image(data[:end])
+    with pytest.raises(BadMessage):
+        decode_image(b'\x00\x09' + data[2:])
