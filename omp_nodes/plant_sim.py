@@ -51,7 +51,8 @@ from omp_ros.declare import declare
 from omp_ros.markers import PlatformMarkers
 from omp_ros.msgs import (
     CameraInfoBytes, checked_finite, checked_stamp, clock_bytes, compressed_to_msg, image_bytes,
-    imu_bytes, JointStateBytes, magnetic_field_bytes, odometry_bytes, quaternion)
+    imu_bytes, JointStateBytes, magnetic_field_bytes, marker_array_bytes, odometry_bytes,
+    quaternion)
 from omp_ros.node import OmpNode
 from omp_ros.runner import run
 from omp_sim.floor import G
@@ -243,7 +244,8 @@ class PlantSimNode(OmpNode):
         self.pub_wheel_odom.publish(odometry_bytes(f.stamp, f.odom_pose, f.odom_twist))
         self.pub_odom.publish(odometry_bytes(f.stamp, f.pose, f.twist))
         if self._markers_every and f.k % self._markers_every == 0:  # run.markers_every
-            self.pub_markers.publish(self._markers.array(f.stamp, f.k, f.pose))
+            self.pub_markers.publish(
+                marker_array_bytes(self._markers.array(f.stamp, f.k, f.pose).markers))
         self._sent_at = time.monotonic()
 
     def publish_image(self, image, stamp: int) -> None:

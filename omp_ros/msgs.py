@@ -734,6 +734,56 @@ def _image_marker_tail(frame_id: str) -> bytes:
     return bytes(out[CDR_ORIGIN + 8:])
 
 
+def marker_array_bytes(markers: Sequence) -> bytes:
+    """
+    Return the visualization_msgs/MarkerArray of ``markers`` (visualization_msgs/Marker).
+
+    Every field of each marker, read from it: a tenth of rclpy's conversion and serialisation
+    of the array.
+    """
+    out = bytearray(CDR_LE)
+    out += struct.pack('<I', len(markers))
+    for m in markers:
+        _put_align(out, 4)
+        out += _STAMP.pack(m.header.stamp.sec, m.header.stamp.nanosec)
+        _put_string(out, m.header.frame_id)
+        _put_string(out, m.ns)
+        _put_align(out, 4)
+        out += struct.pack('<3i', m.id, m.type, m.action)
+        _put_align(out, 8)
+        p, q, scale, c = m.pose.position, m.pose.orientation, m.scale, m.color
+        out += struct.pack('<10d4fiI?', p.x, p.y, p.z, q.x, q.y, q.z, q.w, scale.x, scale.y,
+                           scale.z, c.r, c.g, c.b, c.a, m.lifetime.sec, m.lifetime.nanosec,
+                           m.frame_locked)
+        _put_align(out, 4)
+        out += struct.pack('<I', len(m.points))
+        if m.points:
+            _put_align(out, 8)
+            out += struct.pack(f'<{3 * len(m.points)}d',
+                               *(v for pt in m.points for v in (pt.x, pt.y, pt.z)))
+        _put_align(out, 4)
+        out += struct.pack(f'<I{4 * len(m.colors)}f', len(m.colors),
+                           *(v for c in m.colors for v in (c.r, c.g, c.b, c.a)))
+        _put_string(out, m.texture_resource)
+        texture = m.texture
+        _put_align(out, 4)
+        out += _STAMP.pack(texture.header.stamp.sec, texture.header.stamp.nanosec)
+        _put_string(out, texture.header.frame_id)
+        _put_string(out, texture.format)
+        _put_align(out, 4)
+        out += struct.pack('<I', len(texture.data)) + bytes(texture.data)
+        _put_align(out, 4)
+        out += struct.pack(f'<I{2 * len(m.uv_coordinates)}f', len(m.uv_coordinates),
+                           *(v for uv in m.uv_coordinates for v in (uv.u, uv.v)))
+        _put_string(out, m.text)
+        _put_string(out, m.mesh_resource)
+        _put_string(out, m.mesh_file.filename)
+        _put_align(out, 4)
+        out += struct.pack('<I', len(m.mesh_file.data)) + bytes(m.mesh_file.data)
+        out += struct.pack('<?', m.mesh_use_embedded_materials)
+    return bytes(out)
+
+
 def image_marker_bytes(stamp: int, frame_id: str, points: Sequence[tuple[float, float]]) -> bytes:
     """Return the visualization_msgs/ImageMarker of image points (x, y) [px] (none: no line)."""
     out = bytearray(CDR_LE + _STAMP.pack(*divmod(stamp, NS)) + _image_marker_tail(frame_id))

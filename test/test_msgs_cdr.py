@@ -16,21 +16,23 @@ import struct
 from geometry_msgs.msg import Point, Point32, PolygonStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 import numpy as np
+from omp_control.config import load_config
 from omp_control.errors import BadMessage
 from omp_control.model import world_to_body
 from omp_perception.camera import CameraParams, DISTORTION_MODELS
 from omp_ros import topics
+from omp_ros.markers import PlatformMarkers
 from omp_ros.msgs import (
     CameraInfoBytes, clock_bytes, decode_image, image_bytes, image_from_msg, image_marker_bytes,
-    imu_bytes, magnetic_field_bytes, odometry_bytes, polygon_bytes, to_stamp,
-    vector3_stamped_bytes, yaw_to_quaternion)
+    imu_bytes, magnetic_field_bytes, marker_array_bytes, odometry_bytes, polygon_bytes,
+    to_stamp, vector3_stamped_bytes, yaw_to_quaternion)
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from rosidl_parser.definition import AbstractSequence, AbstractString, Array, BasicType
-from sensor_msgs.msg import CameraInfo, Image, Imu, MagneticField
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image, Imu, MagneticField
 from std_msgs.msg import ColorRGBA
-from visualization_msgs.msg import ImageMarker
+from visualization_msgs.msg import ImageMarker, Marker, MarkerArray, MeshFile, UVCoordinate
 
 #: rosidl basic types: struct format, size [B]
 BASIC = {'boolean': '?', 'octet': 'B', 'uint8': 'B', 'int8': 'b', 'char': 'B', 'uint16': 'H',
@@ -270,3 +272,34 @@ def test_bytes_that_are_no_image_are_bad_messages():
             decode_image(data[:end])
     with pytest.raises(BadMessage):
         decode_image(b'\x00\x09' + data[2:])
+
+
+def full_marker() -> Marker:
+    """Return a marker with every field set: colours, a texture, UV coordinates, a mesh."""
+    m = header(Marker(), 123, 'odom')
+    m.ns, m.id, m.type, m.action = 'every_field', -7, Marker.TRIANGLE_LIST, Marker.MODIFY
+    m.pose.position.x, m.pose.orientation.w, m.scale.y = 1.5, 1.0, math.nan
+    m.color = ColorRGBA(r=0.1, g=0.2, b=0.3, a=0.4)
+    m.lifetime.sec, m.lifetime.nanosec, m.frame_locked = 3, 5, True
+    m.points = [Point(x=1.0, y=2.0, z=3.0), Point(x=-1.0, y=math.inf, z=0.0)]
+    m.colors = [ColorRGBA(r=1.0), ColorRGBA(g=0.5, a=1.0)]
+    m.texture_resource = 'embedded://a'
+    m.texture = header(CompressedImage(), 9, 'cam')
+    m.texture.format, m.texture.data = 'png', b'\x89PNG\x01'
+    m.uv_coordinates = [UVCoordinate(u=0.25, v=0.75)]
+    m.text, m.mesh_resource = 'ü text', 'package://mesh.dae'
+    m.mesh_file = MeshFile(filename='mesh.stl', data=b'abc')
+    m.mesh_use_embedded_materials = True
+    return m
+
+
+@pytest.mark.parametrize('k, pose', [(0, (0.3, 0.0, 1.0)), (1, (-0.2, 0.5, -2.5)),
+                                     (40, (0.0, 0.0, 0.0))])
+def test_marker_array(k, pose):
+    cfg = load_config([])
+    msg = PlatformMarkers(cfg.plant_platform, IDEAL, cfg.path).array(
+        75_000_000 * k, k, pose)
+    assert_serialized_as_rclpy(marker_array_bytes(msg.markers), msg)
+    msg.markers.insert(1, full_marker())  # what follows it is aligned anew
+    assert_serialized_as_rclpy(marker_array_bytes(msg.markers), msg)
+    assert_serialized_as_rclpy(marker_array_bytes([]), MarkerArray())
