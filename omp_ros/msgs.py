@@ -538,20 +538,27 @@ class JointStateBytes:
         head += struct.pack('<I', len(names))
         for name in names:
             _put_string(head, name)
-        self._head = bytes(head)
+        self._head = bytes(head[CDR_ORIGIN + 8:])  # after the stamp
+        self._layouts: dict[tuple[int, int, int], struct.Struct] = {}
+
+    def _layout(self, counts: tuple[int, int, int]) -> struct.Struct:
+        """Return the struct of a JointState with ``counts`` positions, velocities and efforts."""
+        fmt, end = f'<4siI{len(self._head)}s', CDR_ORIGIN + 8 + len(self._head)  # [B]
+        for n in counts:  # each sequence: its count (aligned to 4), its numbers (to 8)
+            pad = -(end - CDR_ORIGIN) % 4
+            fmt, end = fmt + f'{pad}xI', end + pad + 4
+            if n:
+                pad = -(end - CDR_ORIGIN) % 8
+                fmt, end = fmt + f'{pad}x{n}d', end + pad + 8 * n
+        return self._layouts.setdefault(counts, struct.Struct(fmt))
 
     def encode(self, stamp: int, position: Sequence[float] = (), velocity: Sequence[float] = (),
                effort: Sequence[float] = ()) -> bytes:
         """Return the bytes of the JointState stamped ``stamp`` [ns] with these numbers."""
-        out = bytearray(self._head)
-        struct.pack_into('<iI', out, CDR_ORIGIN, *divmod(stamp, 1_000_000_000))
-        for values in (position, velocity, effort):
-            _put_align(out, 4)
-            out += struct.pack('<I', len(values))
-            if len(values):
-                _put_align(out, 8)
-                out += struct.pack(f'<{len(values)}d', *values)
-        return bytes(out)
+        counts = (len(position), len(velocity), len(effort))
+        layout = self._layouts.get(counts) or self._layout(counts)
+        return layout.pack(CDR_LE, *divmod(stamp, NS), self._head, counts[0], *position,
+                           counts[1], *velocity, counts[2], *effort)
 
 
 def _put_align(out: bytearray, size: int) -> None:

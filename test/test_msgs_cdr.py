@@ -24,13 +24,13 @@ from omp_ros import topics
 from omp_ros.markers import PlatformMarkers
 from omp_ros.msgs import (
     CameraInfoBytes, clock_bytes, decode_image, image_bytes, image_from_msg, image_marker_bytes,
-    imu_bytes, magnetic_field_bytes, marker_array_bytes, odometry_bytes, polygon_bytes,
-    to_stamp, vector3_stamped_bytes, yaw_to_quaternion)
+    imu_bytes, JointStateBytes, magnetic_field_bytes, marker_array_bytes, odometry_bytes,
+    polygon_bytes, to_stamp, vector3_stamped_bytes, yaw_to_quaternion)
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from rosidl_parser.definition import AbstractSequence, AbstractString, Array, BasicType
-from sensor_msgs.msg import CameraInfo, CompressedImage, Image, Imu, MagneticField
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image, Imu, JointState, MagneticField
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import ImageMarker, Marker, MarkerArray, MeshFile, UVCoordinate
 
@@ -85,7 +85,10 @@ def assert_serialized_as_rclpy(encoded: bytes, msg) -> None:
     reference, padding = cdr(msg)
     assert encoded == reference
     rclpy = serialize_message(msg)
-    assert len(reference) <= len(rclpy) < len(reference) + 8  # rclpy's may end in spare bytes
+    # rclpy's may end in spare bytes (its buffer's: a JointState's empty sequences leave 12)
+    assert len(reference) <= len(rclpy) <= len(reference) + 16
+    assert repr(deserialize_message(encoded, type(msg))) == repr(deserialize_message(
+        rclpy, type(msg)))  # repr: NaN as NaN
     assert [(i, b) for i, b in enumerate(reference) if i not in padding] == [
         (i, b) for i, b in enumerate(rclpy[:len(reference)]) if i not in padding]
 
@@ -303,3 +306,19 @@ def test_marker_array(k, pose):
     msg.markers.insert(1, full_marker())  # what follows it is aligned anew
     assert_serialized_as_rclpy(marker_array_bytes(msg.markers), msg)
     assert_serialized_as_rclpy(marker_array_bytes([]), MarkerArray())
+
+
+@pytest.mark.parametrize('names', [[], ['wheel_2'], list(topics.WHEEL_NAMES), ['j', 'ü_name_1']])
+@pytest.mark.parametrize('stamp', STAMPS)
+@pytest.mark.parametrize('fields', [
+    {}, {'effort': (1.5, -2.5, 3.5)}, {'position': (0.25,), 'velocity': (-4.0,)},
+    {'position': np.array([1.0, 2.0, 3.0])}, {'velocity': [math.nan], 'effort': (1e-300, 2.0)},
+    {'position': (1.0,), 'velocity': (2.0, 3.0), 'effort': (4.0, 5.0, 6.0)}])
+def test_joint_state(names, stamp, fields):
+    msg = header(JointState(), stamp, '')
+    msg.name = list(names)
+    for name, values in fields.items():
+        setattr(msg, name, [float(v) for v in values])
+    encoder = JointStateBytes(names)
+    assert_serialized_as_rclpy(encoder.encode(stamp, **fields), msg)
+    assert_serialized_as_rclpy(encoder.encode(stamp, **fields), msg)  # its layout kept
