@@ -16,12 +16,14 @@ Parameter ``bag.folder`` (required, no default) is the bag folder to create;
 ``bag.compression`` compresses the MCAP chunks (lz4, zstd) and ``bag.max_size`` [B] and
 ``bag.max_duration`` [s] split the bag into files as rosbag2 does (omp_bag.writer). At each
 flush it looks at the disk: with less than ``bag.min_free`` [B] free it finalises the bag,
-says so in its log and on /diagnostics, and records nothing more (it keeps running, so that
-the run goes on); a write the disk refuses (ENOSPC before a flush saw it coming) stops it the
-same way. bag.min_free is the room the bag's summary and the run's own files still need. On
-shutdown it logs what it wrote and the CPU time it took. A clock that jumps (omp_ros.node) is
-logged; messages keep their receive times on the new clock, so a bag of a replay restarted
-holds log times that go back, as rosbag2's would.
+says so in its log and on /diagnostics (the same report, stamped at the stop, again every
+``bag.flush_period`` of wall time, so that a reader that comes later hears it too), and
+records nothing more (it keeps running, so that the run goes on); a write the disk refuses
+(ENOSPC before a flush saw it coming) stops it the same way. bag.min_free is the room the
+bag's summary and the run's own files still need. On shutdown it logs what it wrote and the
+CPU time it took. A clock that jumps (omp_ros.node) is logged; messages keep their receive
+times on the new clock, so a bag of a replay restarted holds log times that go back, as
+rosbag2's would.
 """
 
 from __future__ import annotations
@@ -87,6 +89,7 @@ class BagRecorderNode(OmpNode):
             max_bytes=p['bag.max_size'], max_duration=round(p['bag.max_duration'] * 1e9))
         self.min_free = p['bag.min_free']  # [B]
         self.stopped = ''  # why it stopped recording ('' = recording)
+        self.stop_report = None  # its DiagnosticArray saying so, once stopped
         self.cpu0 = time.process_time()
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
         self.early = []  # messages received before the clock started
@@ -113,6 +116,7 @@ class BagRecorderNode(OmpNode):
     def flush(self) -> None:
         """Push the chunk in progress to the disk, and stop if the disk is nearly full."""
         if self.stopped:
+            self.pub_diag.publish(self.stop_report)  # said again, for readers come since
             return
         try:
             self.bag.flush()
@@ -133,8 +137,9 @@ class BagRecorderNode(OmpNode):
             message = (f'recording stopped, {self.bag.folder} not finalised '
                        f'({err.strerror or err}): {reason}')
         self.get_logger().error(message)
-        self.pub_diag.publish(diagnostic(
-            max(self.get_clock().now().nanoseconds, 1), topics.BAG_STATUS, False, message))
+        self.stop_report = diagnostic(
+            max(self.get_clock().now().nanoseconds, 1), topics.BAG_STATUS, False, message)
+        self.pub_diag.publish(self.stop_report)
 
     def on_time_jump(self, before: int, after: int) -> None:
         """Count the recorded time to the next flush from the new time (log times go on)."""

@@ -105,13 +105,16 @@ def test_a_disk_too_full_stops_the_recording_cleanly(start_node, probe, tmp_path
     reports = probe.collect(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
     proc = start_node('bag_recorder', '-p', f'bag.folder:={bag}', '-p',
                       f'bag.min_free:={2**62}')  # more than any disk has
-    # the diagnostic goes out once, at the first message: not before its reader is matched
-    probe.wait_matched_by('bag_recorder', (topics.DIAGNOSTICS,), kind='pub')
     publish_for(probe, proc, 150)
     wait_until(lambda: (bag / 'metadata.yaml').is_file(), 10, 'the bag finalised')
     wait_until(lambda: reports, 10, 'the diagnostic')
     assert 'recording stopped' in reports[0].status[0].message
     assert 'bag.min_free' in reports[0].status[0].message
+    # a reader that comes after the stop hears it too: the same report, stamped at the stop
+    late = probe.collect(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
+    wait_until(lambda: late, 10, 'the diagnostic said again')
+    assert late[0].header.stamp == reports[0].header.stamp
+    assert late[0].status[0].message == reports[0].status[0].message
     kept = positions(bag)
     assert kept == [float(k) for k in range(len(kept))]  # what it has, intact and in order
     reader = BagReader(bag)
