@@ -15,8 +15,10 @@ camera model or the detector's rows cannot use (a principal point off the image,
 B out of its view) is reported once (log and /diagnostics) and the frames after it are
 dropped until a valid one comes; the valid one is kept (``intrinsics``). A CameraInfo that
 differs from the last one only in its stamp (a driver's, with every frame) is not read
-again: it is taken serialized and compared past the stamp (INFO_STAMP_END), since the answer
-is the last one's. It publishes, with
+again: it is taken serialized and compared past the stamp (INFO_STAMP_END), and its CDR
+encapsulation (in another byte order the same bytes say something else), since the answer
+is the last one's; bytes that are no CameraInfo at all are counted and dropped, the last
+one's answer standing. It publishes, with
 the image's stamp, /camera/line (geometry_msgs/Vector3Stamped: e1 [m], e2 [m], e3 [rad]; all
 three +inf when no line is found, as REP 117 reports "no detection") and /camera/line_points
 (geometry_msgs/PolygonStamped: A, the midpoint and B in the image's pixels; empty when no
@@ -42,11 +44,10 @@ from omp_perception.line_detector import DetectorParams, LineDetector
 from omp_ros import qos, topics
 from omp_ros.declare import declare
 from omp_ros.msgs import (
-    checked_camera_info, compressed_from_msg, diagnostic, image_from_msg, Intrinsics,
-    received_stamp, vector3_stamped)
+    CDR_ORIGIN, checked_camera_info, compressed_from_msg, deserialized, diagnostic, image_from_msg,
+    Intrinsics, received_stamp, vector3_stamped)
 from omp_ros.node import OmpNode
 from omp_ros.runner import run
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import ImageMarker
@@ -76,7 +77,7 @@ class LineDetectorNode(OmpNode):
         self.shape = (self.camera.height, self.camera.width)  # [px]
         self.intrinsics: Intrinsics | None = None  # the last valid camera_info's
         self.info_refused: str | None = None  # why the last camera_info was refused
-        self.info_read = b''  # the last camera_info read, serialized, past its stamp
+        self.info_read = (b'', b'')  # the last camera_info read: its encapsulation, past its stamp
         if p['line_detector.transport'] == 'compressed':
             self.create_subscription(
                 CompressedImage, topics.COMPRESSED, self.on_compressed, qos.SENSOR)
@@ -87,10 +88,15 @@ class LineDetectorNode(OmpNode):
 
     def on_camera_info_data(self, data: bytes) -> None:
         """Read a serialized CameraInfo, unless only its stamp differs from the last one read."""
-        if data[INFO_STAMP_END:] == self.info_read:
+        read = (data[:CDR_ORIGIN], data[INFO_STAMP_END:])  # its encapsulation, past its stamp
+        if read == self.info_read:
             return  # the last one's answer stands: valid and measured with, or refused
-        self.info_read = data[INFO_STAMP_END:]
-        self.on_camera_info(deserialize_message(data, CameraInfo))
+        try:
+            msg = deserialized(data, CameraInfo)
+        except BadMessage as err:
+            return self.drop('camera_info', err)  # no CameraInfo: the last one's answer stands
+        self.info_read = read
+        self.on_camera_info(msg)
 
     def on_camera_info(self, msg: CameraInfo) -> None:
         """Measure with a valid CameraInfo; report a refused one once, until a valid one comes."""

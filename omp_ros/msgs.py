@@ -426,13 +426,21 @@ def _aligned(pos: int, size: int) -> int:
 
 
 def _cdr_string(data: bytes, pos: int, order: str) -> tuple[str, int]:
-    """Return a CDR string at ``pos`` (its length with the NUL, then its bytes) and the end."""
+    """
+    Return a CDR string at ``pos`` (its length with the NUL, then its bytes) and the end.
+
+    BadMessage unless its one NUL ends it (rclpy reads one without its NUL, or with a NUL
+    before its end, as some other string) and the rest is UTF-8 (rclpy: U+FFFD in its place).
+    """
     pos = _aligned(pos, 4)
     (n,) = struct.unpack_from(order + 'I', data, pos)
     pos += 4
     if n == 0 or pos + n > len(data):
         raise BadMessage(f'string of {n} bytes at {pos} in {len(data)} bytes')
-    return data[pos:pos + n - 1].decode(), pos + n
+    text = data[pos:pos + n - 1]
+    if data[pos + n - 1] != 0 or 0 in text:
+        raise BadMessage(f'string of {n} bytes at {pos} not ended by its one NUL')
+    return text.decode(), pos + n
 
 
 def _cdr_doubles(data: bytes, pos: int, order: str) -> tuple[tuple[float, ...], int]:
@@ -464,6 +472,15 @@ def _stamped_doubles(data: bytes, n: int, what: str) -> tuple[Header, tuple[floa
     except (struct.error, UnicodeDecodeError) as err:
         raise BadMessage(f'malformed {what} ({len(data)} bytes): {err}') from None
     return header, values
+
+
+def deserialized(data: bytes, msg_type):
+    """Return rclpy's message of ``msg_type`` from serialized bytes; BadMessage if none."""
+    try:
+        return deserialize_message(data, msg_type)
+    except RuntimeError as err:  # rclpy's RMWError: Fast CDR could not read them
+        reason = str(err).split(', at ')[0]  # without the C source location
+        raise BadMessage(f'malformed {msg_type.__name__} ({len(data)} bytes): {reason}') from None
 
 
 def decode_vector3_stamped(data: bytes) -> Vector3StampedData:
