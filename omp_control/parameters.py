@@ -733,6 +733,27 @@ ALL = CORE + GRAPH + WHEEL + BAG  # every parameter but the path type's keys
 _BY_NAME = {s.name: s for s in ALL} | ALL_PATH_KEYS
 
 
+#: the sections of the table: the first part of its dotted names ('servo', 'master', ...)
+SECTIONS = frozenset(name.split('.')[0] for name in _BY_NAME if '.' in name)
+
+
+def check_known(names) -> None:
+    """
+    Raise ConfigError naming the first of ``names`` in SECTIONS that the table has not.
+
+    A node's parameters (its parameters files' and ``-p``'s): a name of the table, a law's
+    own (built in or registered) or an old name is known, whichever node reads it; a name
+    outside the sections (ROS's own: use_sim_time, qos_overrides.*; one without a dot, a
+    driver's ``controller``) is not the table's to refuse.
+    """
+    for name in names:
+        if '.' not in name or name.split('.')[0] not in SECTIONS or name in _BY_NAME:
+            continue
+        if law_parameter(name) is None and name not in old_names() and name not in {
+                s.name for s in registered_parameters()}:
+            raise ConfigError(name, 'unknown parameter')
+
+
 def spec_of(name: str) -> Spec:
     """Return the spec of parameter ``name``."""
     return _BY_NAME[name]

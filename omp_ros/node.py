@@ -28,6 +28,7 @@ import json
 from typing import Callable
 
 from omp_control.errors import BadMessage
+from omp_control.parameters import check_known
 from omp_ros.msgs import CLOCK_TOLERANCE, decode_joint_state, JointStateData
 from omp_ros.type_support import defer_generator
 from rclpy.clock import Clock, ClockType, JumpThreshold, TimeJump
@@ -52,6 +53,7 @@ class OmpNode(Node):
         """``options``: rclpy Node's keywords (a composed graph's ``cli_args`` per node)."""
         defer_generator()  # its first message type support, without rosidl's generator
         super().__init__(self.NAME, **options)
+        check_known(self._parameter_overrides)  # a misspelt name would be ignored
         self.dropped = 0  # messages refused since the start
         self.time_jumps = 0  # clock jumps noticed since the start
         self.clock_step = 0  # [ns] a step ahead up to this is the node's own timing, no jump
