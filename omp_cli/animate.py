@@ -226,7 +226,9 @@ def frame_times(result: Trajectory, speedup: float, fps: float) -> np.ndarray:
 
 
 def animate(args) -> int:
-    out = checked_file('--out', Path(args.out), args.overwrite)
+    data, run_folder = resolve(Path(args.run))
+    # the video of a run may go into its own folder, not into another's
+    out = checked_file('--out', Path(args.out), args.overwrite, of_run=run_folder)
     writer_name = WRITERS.get(out.suffix.lower())
     if writer_name is None:
         raise ConfigError('--out', f'{out.name}: the video must be .gif or .mp4')
@@ -234,7 +236,6 @@ def animate(args) -> int:
         raise ConfigError('--out', f'{out.suffix} needs {writer_name}, which is not installed')
     if not out.parent.is_dir():
         raise ConfigError('--out', f'{out.parent} is not a folder')
-    data, run_folder = resolve(Path(args.run))
     cfg = load_config(args.config or [run_folder / 'params.yaml'])
     result = load_run(data, cfg, 'omp-animate')
     times = frame_times(result, args.speedup, args.fps)

@@ -12,8 +12,8 @@ START along it (so that an open track is in the whole camera's view from the fir
 ``--offset`` to the left of it and heading along it, the reference there, and one lap's (or
 the rest of the track's) duration at ``--speed``
 (default the paper's v_R, 0.0127 m/s). A file that is not such a list, fewer than two points
-(three when closed), NaN, a ``--speed`` out of reference.v_R's range, an existing ``--out``
-or one through a file: one error line, exit status 2, nothing written.
+(three when closed), NaN, a ``--speed`` out of reference.v_R's range, an existing ``--out``,
+one through a file or inside a run's folder: one error line, exit status 2, nothing written.
 """
 
 from __future__ import annotations

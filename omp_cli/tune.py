@@ -11,9 +11,10 @@ configuration, runs every law with its tuned gains; its opening comments say how
 and the score each law had with the table's gains and reached. Bad options print one line and
 exit with status 2 before anything runs (a --duration out of simulation.duration's range or
 too long to hold in memory, --jobs below 1, a law named twice, an existing FILE.yaml without
---overwrite, or one through a file); FILE.yaml appears only once it is complete. A progress
-bar on stderr counts the laws tuned. A law none of whose runs scored (none converged within
---duration) has no gains to write: one line names it, nothing is written, exit status 1.
+--overwrite, one through a file or inside a run's folder); FILE.yaml appears only once it is
+complete. A progress bar on stderr counts the laws tuned. A law none of whose runs scored
+(none converged within --duration) has no gains to write: one line names it, nothing is
+written, exit status 1.
 """
 
 from __future__ import annotations

@@ -8,15 +8,17 @@ import shutil
 
 from helpers import PAPER, REPO, run
 import numpy as np
-from omp_cli import animate, compare, launch, montecarlo, plot, sim, track, tune
+from omp_cli import animate, calibrate_camera, compare, launch, montecarlo, plot, sim, track, tune
 from omp_cli.api.command import CLAIM
 import pytest
 
 DRAWS = str(REPO / 'config' / 'draws_start.yaml')
 REGION = str(REPO / 'config' / 'draws_region.yaml')  # a grid of 243 points
-MAINS = {'animate': animate.main, 'compare': compare.main, 'launch': launch.main,
-         'montecarlo': montecarlo.main, 'plot': plot.main, 'sim': sim.main, 'track': track.main,
-         'tune': tune.main}
+MAINS = {'animate': animate.main, 'calibrate-camera': calibrate_camera.main,
+         'compare': compare.main, 'launch': launch.main, 'montecarlo': montecarlo.main,
+         'plot': plot.main, 'sim': sim.main, 'track': track.main, 'tune': tune.main}
+CHESSBOARD = ['{in}/board.png', '--board', '8x5', '--square', '0.02', '--board-pose', '0', '0',
+              '0', '--config', str(PAPER)]  # refused for its --out before the image is read
 
 
 @pytest.fixture(scope='module')
@@ -73,11 +75,18 @@ CASES = [
         ('compare', ['--laws', 'backstepping', '--scenarios', 'circle'], '--out', [])]
     for run, sub in [('run', ''), ('run', 'a/'), ('writing', '')]
     if not (name == 'plot' and run == 'run')]  # omp-plot of {in}/run may write into its folder
+CASES += [  # a file written inside another run's folder, written or being written
+    (name, [*before, '--out', f'{{in}}/{run}/{sub}{file}'], '--out')
+    for name, before, file in [
+        ('tune', [], 'gains.yaml'), ('track', ['{in}/points.csv'], 'track.yaml'),
+        ('calibrate-camera', CHESSBOARD, 'camera.yaml'), ('animate', ['{in}/run'], 'a.gif')]
+    for run, sub in [('run', ''), ('run', 'a/'), ('writing', '')]
+    if not (name == 'animate' and run == 'run')]  # the video of {in}/run may go into its folder
 
 
 def _argv(name, argv, inputs, tmp_path) -> list[str]:
     argv = [a.replace('{in}', str(inputs)) for a in argv]
-    if name not in ('track', 'animate', 'plot'):
+    if name not in ('track', 'animate', 'plot', 'calibrate-camera'):
         argv = ['--config', str(PAPER), *argv]
     if '--out' not in argv and name != 'launch':
         argv += ['--out', str(tmp_path / ('new.gif' if name == 'animate' else 'new.yaml'))]
@@ -110,6 +119,15 @@ def test_a_runs_figures_may_go_into_its_own_folder(given, inputs, tmp_path):
     code, _, err = run(plot.main, [str(own / given), '--out', str(own / 'figures')])
     assert code == 0, err
     assert any((own / 'figures').glob('*.png'))
+
+
+def test_a_runs_video_may_go_into_its_own_folder(inputs, tmp_path):
+    """omp-animate RUN --out RUN/run.gif, as omp-plot's figures; another run's is refused."""
+    own = tmp_path / 'run'
+    shutil.copytree(inputs / 'run', own)
+    code, _, err = run(animate.main, [str(own), '--out', str(own / 'run.gif')])
+    assert code == 0, err
+    assert (own / 'run.gif').stat().st_size > 0
 
 
 def test_a_video_of_too_many_frames_is_refused_before_drawing(inputs, tmp_path, monkeypatch):

@@ -180,12 +180,15 @@ def _not_in_a_run(option: str, path: Path, of_run: Path | None) -> None:
                                       f'(it holds {mark})')
 
 
-def checked_file(option: str, path: Path, overwrite: bool | None = None) -> Path:
+def checked_file(option: str, path: Path, overwrite: bool | None = None,
+                 of_run: Path | None = None) -> Path:
     """
     Return ``path``, a file a command will write, else raise ConfigError.
 
     It may not be a folder, nor exist already unless ``overwrite`` (None: the command has no
-    --overwrite); nothing on its way may be a file (its folder is made when it is written).
+    --overwrite); nothing on its way may be a file (its folder is made when it is written),
+    nor another run's folder, as for checked_folder (``of_run``: the run whose folder it may
+    lie in, as omp-animate's video of the run it draws).
     """
     if path.is_dir():
         raise ConfigError(option, f'{path} is a folder, not a file')
@@ -193,6 +196,7 @@ def checked_file(option: str, path: Path, overwrite: bool | None = None) -> Path
         hint = '' if overwrite is None else ' (--overwrite replaces it)'
         raise ConfigError(option, f'{path} exists{hint}')
     _no_file_on_the_way(option, path)
+    _not_in_a_run(option, path, of_run)
     return path
 
 
