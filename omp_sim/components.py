@@ -34,6 +34,7 @@ from omp_perception.compass import CompassParams, heading
 from omp_perception.line_detector import detector_rows, DetectorParams, LineDetector
 from omp_perception.noise import COMPASS_STREAM, rng_for
 from omp_sim.plant import compiled_kernel, PlantSimulator
+from omp_sim.sensors import check_encoding
 from omp_sim.trajectory import (
     MEASURED_COLUMNS, periods, Progress, Trajectory, trajectory, true_errors)
 
@@ -44,10 +45,15 @@ TIMED = ('plant', 'render', 'detector', 'master', 'rest')
 
 
 def graph_config(flat: dict) -> SimConfig:
-    """Return the node graph's configuration, its detector rows checked before any node starts."""
+    """
+    Return the node graph's configuration, checked as its nodes check it, before any starts.
+
+    The detector's rows (line_detector), the camera's encoding for its width (plant_sim).
+    """
     cfg = config_from_parameters(flat)
     p = cfg.params
     detector_rows(p['line_detector.rows'], p['camera.height'], p['line_detector.curvature_rows'])
+    check_encoding(p['camera.encoding'], p['camera.width'])
     return cfg
 
 
