@@ -29,6 +29,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))  # this tree's option types
 
 from omp_cli.api.command import count, Parser, positive  # noqa: E402
+from table import commit  # noqa: E402
 
 BASELINE = '88344cd'
 LAP = """
@@ -90,7 +91,8 @@ def main() -> None:
     parser = Parser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--lap', type=positive, default=148.4, help='lockstep run [s of sim time]')
     parser.add_argument('--rounds', type=count, default=3, help='laps of each form')
-    parser.add_argument('--baseline', default=BASELINE, help='the commit to compare with')
+    parser.add_argument('--baseline', type=commit, default=BASELINE,
+                        help='the commit to compare with')
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix='bench_lap_graph_') as tmp:
         base = Path(tmp) / 'baseline'

@@ -36,7 +36,7 @@ sys.path.insert(0, str(REPO / 'bench'))
 sys.path.insert(0, str(REPO))  # this tree's option types
 
 from omp_cli.api.command import count, Parser, positive  # noqa: E402
-from table import print_table  # noqa: E402
+from table import checkout, print_table  # noqa: E402
 
 NODE_MODULES = ('plant_sim', 'line_detector', 'compass', 'wheel_servo', 'backstepping_master',
                 'bag_recorder')
@@ -96,7 +96,7 @@ def import_cpu(tree: Path, module: str, repeat: int) -> float:
 
 def main() -> None:
     parser = Parser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--baseline', type=Path, required=True, help='the older checkout')
+    parser.add_argument('--baseline', type=checkout, required=True, help='the older checkout')
     parser.add_argument('--duration', type=positive, default=1.0,
                         help='lockstep run [s of sim time]')
     parser.add_argument('--repeat', type=count, default=3, help='rounds')

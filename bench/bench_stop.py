@@ -39,7 +39,7 @@ sys.path.insert(0, str(REPO / 'bench'))
 sys.path.insert(0, str(REPO))  # this tree's option types
 
 from omp_cli.api.command import count, Parser  # noqa: E402
-from table import print_table  # noqa: E402
+from table import checkout, print_table  # noqa: E402
 
 CONFIGS = ['--config', 'config/paper_circle.yaml', '--config', 'config/paper_experiment.yaml']
 VICTIM = 'wheel_servo_2'
@@ -181,7 +181,7 @@ def median(runs: list[dict[str, float]], key: str) -> float | None:
 def main() -> None:
     """Run the rounds and print the table."""
     parser = Parser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--baseline', type=Path, required=True, help='the older checkout')
+    parser.add_argument('--baseline', type=checkout, required=True, help='the older checkout')
     parser.add_argument('--repeat', type=count, default=3, help='rounds')
     args = parser.parse_args()
     forms = {'baseline': (args.baseline, []), 'separate processes': (REPO, ['--timeline']),

@@ -8,21 +8,42 @@ A results block in a docs page is
     measured on <machine>, <UTC date>, by `<command>`
     <!-- /results -->
 
-and ``write_results`` replaces what lies between its markers with a new table and stamp.
+and ``write_results`` replaces what lies between its markers with a new table and stamp. And
+the option types of a benchmark's baseline: an older checkout, or a commit.
 """
 
 from __future__ import annotations
 
+import argparse
 import datetime
 import os
 from pathlib import Path
 import platform
 import re
 import shlex
+import subprocess
 import sys
 
 REPO = Path(__file__).resolve().parents[1]
 DOCS = REPO / 'docs'
+
+
+def checkout(text: str) -> Path:
+    """Return the option's value as a folder holding a tree of this project (its omp-launch)."""
+    path = Path(text)
+    if not (path / 'omp_cli' / 'launch.py').is_file():
+        raise argparse.ArgumentTypeError(
+            f'{text} is no checkout of omp_backstepping (no omp_cli/launch.py in it)')
+    return path
+
+
+def commit(text: str) -> str:
+    """Return the option's value if it names a commit of this repository."""
+    found = subprocess.run(['git', '-C', str(REPO), 'rev-parse', '--verify', '--quiet',
+                            f'{text}^{{commit}}'], capture_output=True)
+    if found.returncode != 0:
+        raise argparse.ArgumentTypeError(f'{text!r} is no commit of {REPO}')
+    return text
 
 
 def print_table(title: str, rows: list[tuple[str, str, str]]) -> None:
