@@ -40,7 +40,8 @@ everything that depends on time over (the synchroniser, the stale watch, the lin
 brake, the along-track estimate: omp_control.master restart), said on /diagnostics.
 Malformed, non-finite or implausible inputs are counted and dropped: a line further than
 LINE_RANGE, an orientation that is no unit quaternion, a stamp that is no time or more than
-omp_ros.msgs.CLOCK_TOLERANCE off the clock.
+omp_ros.msgs.CLOCK_TOLERANCE off the clock; every input is taken as its bytes, so that bytes
+that are no message (an Odometry or a Path too) are counted as well.
 
 A lifecycle (managed) node: with master.managed it drives only once configured and activated
 (~/change_state; omp-launch does both before the plant starts), and while it is not active it
@@ -69,8 +70,8 @@ from omp_control.sync import ExactTimeSync
 from omp_ros import qos, topics
 from omp_ros.declare import declare
 from omp_ros.msgs import (
-    checked_finite, checked_yaw, decode_imu, decode_vector3_stamped, diagnostic, JointStateBytes,
-    odometry_state, period_report, received_stamp, to_stamp, vector3_stamped)
+    checked_finite, checked_yaw, decode_imu, decode_vector3_stamped, deserialized, diagnostic,
+    JointStateBytes, odometry_state, period_report, received_stamp, to_stamp, vector3_stamped)
 from omp_ros.node import OmpNode
 from omp_ros.runner import run
 from rclpy.duration import Duration
@@ -144,9 +145,11 @@ class MasterNode(LifecycleNodeMixin, OmpNode):
                 self.steady_timer(self.cfg.period / self.cfg.params['run.rate'],
                                   self.check_silent)
         else:
-            self.create_subscription(Odometry, topics.pose_input(self.core.error_source),
-                                     self.on_odom, qos.RELIABLE)
-            self.create_subscription(PathMsg, topics.PLAN, self.on_plan, qos.RELIABLE)
+            self.subscribe_decoded(Odometry, topics.pose_input(self.core.error_source),
+                                   lambda data: deserialized(data, Odometry), self.on_odom,
+                                   qos.RELIABLE, 'odometry')
+            self.subscribe_decoded(PathMsg, topics.PLAN, lambda data: deserialized(data, PathMsg),
+                                   self.on_plan, qos.RELIABLE, 'plan')
         self.plans_refused = 0
         # the periods: frames (camera) or poses had, answered, answered after their period
         self.frames = self.answered = self.late = 0

@@ -24,11 +24,11 @@ as it is, and this node passes each /wheel_commands on as one Float64MultiArray 
 servo.command_topic, in servo.joints order (servo.command_interface velocity: the master's
 wheel speeds [rad/s], servo.mode velocity; effort: its voltages u [V], servo.mode voltage),
 and each /joint_states (the joint_state_broadcaster's, read by joint name) back as
-/wheel_<i>/speed with its stamp. A /joint_states that is empty, lacks a joint or its
-velocity, holds a non-finite value or is older than servo.stale_periods periods is counted
-and dropped with its reason on /diagnostics (on each change of reason): no speeds go out for
-it, so the master's wheel speeds go stale and it makes the controlled stop, as for a dead
-servo. Each joint's command keeps the servo's watchdog and checks (omp_control.servo,
+/wheel_<i>/speed with its stamp. A /joint_states that is no JointState, is empty, lacks a
+joint or its velocity, holds a non-finite value or is older than servo.stale_periods periods
+is counted and dropped with its reason on /diagnostics (on each change of reason): no speeds
+go out for it, so the master's wheel speeds go stale and it makes the controlled stop, as for
+a dead servo. Each joint's command keeps the servo's watchdog and checks (omp_control.servo,
 clipped to servo.max_speed or plant.u_max): the commands past their age, zeros go out on
 the command topic, and zeros again on shutdown. A period's command goes out once: the
 master's answer to a frame sent again is not passed on again. A forward command controller
@@ -219,9 +219,10 @@ class ControllerLink:
         self.dropped = 0  # /joint_states dropped
         self.reported = ''  # the reason last reported on /diagnostics ('' = reading)
         self.last_command_stamp = 0
-        node.create_subscription(JointState, topics.JOINT_STATES, self.on_joint_states,
-                                 qos.RELIABLE)
-        node.create_subscription(JointState, topics.COMMANDS, self.on_command, qos.RELIABLE)
+        node.create_subscription(JointState, topics.JOINT_STATES, self.on_joint_states_data,
+                                 qos.RELIABLE, raw=True)
+        node.subscribe_decoded(JointState, topics.COMMANDS, decode_joint_state, self.on_command,
+                               qos.RELIABLE, 'command')
 
     def tick(self, now: int) -> None:
         """Run the watchdogs at ``now`` [ns]: zeros on the command topic once the commands age."""
@@ -234,6 +235,14 @@ class ControllerLink:
         if now > 0:
             self.tick(now)
 
+    def on_joint_states_data(self, data: bytes) -> None:
+        """Read a serialized /joint_states, or drop bytes that are none."""
+        try:
+            msg = decode_joint_state(data)
+        except BadMessage as err:
+            return self.refuse(err)
+        self.on_joint_states(msg)
+
     def on_joint_states(self, msg: JointState) -> None:
         try:
             stamp = received_stamp(self.node, msg)
@@ -241,15 +250,19 @@ class ControllerLink:
             if self.node.get_clock().now().nanoseconds - stamp > self.stale_ns:
                 raise BadMessage(f'stale: more than {self.stale_ns * 1e-9:g} s old')
         except BadMessage as err:
-            self.dropped += 1
-            self.report(self.node.get_clock().now().nanoseconds, str(err))
-            return self.node.drop('joint states', err)
+            return self.refuse(err)
         self.report(stamp, '')
         self.tick(stamp)
         for i, pub in enumerate(self.pub_speed):
             pub.publish(joint_state(stamp, (topics.WHEEL_NAMES[i],),
                                     position=() if positions is None else (positions[i],),
                                     velocity=(velocities[i],)))
+
+    def refuse(self, err: BadMessage) -> None:
+        """Count and drop a /joint_states, its reason on /diagnostics."""
+        self.dropped += 1
+        self.report(self.node.get_clock().now().nanoseconds, str(err))
+        self.node.drop('joint states', err)
 
     def report(self, stamp: int, reason: str) -> None:
         """Say on /diagnostics when why /joint_states are dropped changes ('': they are not)."""

@@ -27,6 +27,7 @@ from helpers import drain, EXPERIMENT, in_process, PAPER, wait_until
 import numpy as np
 from omp_control.config import load_config
 from omp_control.errors import BadMessage
+from omp_control.parameters import default_of
 from omp_nodes.backstepping_master import MasterNode
 from omp_nodes.compass import CompassNode
 from omp_nodes.line_detector import LineDetectorNode
@@ -539,3 +540,36 @@ def test_node_processes_live_on_after_careless_bytes(start_node, probe):
     assert stamp_ns(lines[-1].header.stamp) == T0
     assert all(math.isfinite(q) for m in headings for q in (
         m.orientation.x, m.orientation.y, m.orientation.z, m.orientation.w))
+
+
+# --- the inputs rclpy used to deserialize: bytes that are none dropped by rmw, uncounted -------
+
+ROBOT_LINK = {'servo.interface': 'ros2_control', 'servo.mode': 'velocity',
+              'servo.joints': ['left_wheel_joint', 'back_wheel_joint', 'right_wheel_joint']}
+ODOMETRY = {'master.error_source': 'odometry'}
+
+
+@pytest.mark.parametrize('node_class, overrides, topic, msg', [
+    (MasterNode, ODOMETRY, topics.pose_input('odometry'), None),
+    (MasterNode, ODOMETRY, topics.PLAN, None),
+    (WheelServoNode, ROBOT_LINK, topics.JOINT_STATES,
+     joint_state(T0, ['left_wheel_joint', 'back_wheel_joint', 'right_wheel_joint'],
+                 velocity=[0.1, 0.2, 0.3])),
+    (WheelServoNode, ROBOT_LINK, topics.COMMANDS, joint_state(T0, WHEELS, velocity=[1, 2, 3])),
+], ids=['master_odometry', 'master_plan', 'link_joint_states', 'link_command'])
+def test_bytes_that_are_no_message_are_counted_and_dropped(
+        tmp_path, domain, node_class, overrides, topic, msg):
+    with in_process(node_class, tmp_path, domain, overrides, config=(PAPER,)) as (node, out):
+        fed = Fed(node, out)
+        sub = fed.subs[topic]
+        assert sub.raw  # the node sees the bytes: it can count those that are no message
+        good = serialize_message(msg if msg is not None else sub.msg_type())
+        junk = [b for b in JUNK + careless_bytes(good, 'truncated')
+                if decoded(lambda d: deserialized(d, sub.msg_type), b) is None]
+        assert junk
+        before = node.dropped
+        for b in junk:
+            sub.callback(b)
+        assert node.dropped == before + len(junk)
+        assert not any(drain(out, t) for t in (topics.COMMANDS, topics.CMD_VEL, default_of(
+            'servo.command_topic')))
