@@ -678,6 +678,14 @@ RUN = _read_by((), (
        high=60.0, positive=True, default=0.5),
     _i('run.silent_periods', '1', 'omp-launch: a node that publishes nothing for more than '
        'this many periods of sim time fails the run', 1, 10**6, default=5),
+    _d('run.connect_timeout', 's', 'omp-launch: wall time the start waits for the whole graph '
+       "(every node, here and on the other machines, connected, the master active, the plant's "
+       'start answered) before the run fails, naming what is missing', high=3600.0,
+       positive=True, default=60.0),
+    _d('run.clock_timeout', 's', 'omp-launch: wall time /clock may stand still once the plant '
+       'is started (its first frame or the next) before the run fails, naming the nodes gone '
+       'from the graph; longer than any link outage the run is to ride out', high=3600.0,
+       positive=True, default=30.0),
     _i('run.markers_every', '1', 'plant_sim publishes /markers (the 3D view) with every this '
        'many-th frame (0: never; 1: every frame): by default every 0.3 s at 75 ms, in which the '
        "paper's platform moves 4 mm; each array cost the graph about 0.7 ms of CPU", 0, 10**6,
@@ -686,6 +694,7 @@ RUN = _read_by((), (
    mode=(MASTER_NODE, PLANT_NODE, SERVO_NODE, LAUNCH), rate=(MASTER_NODE, PLANT_NODE, LAUNCH),
    clock_start=(MASTER_NODE, PLANT_NODE, LAUNCH, SIM), clock_period=(PLANT_NODE,),
    autostart=(PLANT_NODE,), resend_timeout=(PLANT_NODE,), silent_periods=(LAUNCH,),
+   connect_timeout=(LAUNCH,), clock_timeout=(LAUNCH,),
    markers_every=(PLANT_NODE,))
 
 BAG = _read_by((RECORDER_NODE,), (

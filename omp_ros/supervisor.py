@@ -16,7 +16,10 @@ own name, parameters and topics, and that process stops them in the same order.
 A graph can span machines (``nodes``: those this run starts; ``discovery``: how far DDS
 looks; the same ``domain`` on every machine): each machine's run waits for the whole graph,
 links to the other machine's nodes included, the one with plant_sim starts the plant, and
-each follows /clock to the end and stops its own nodes.
+each follows /clock to the end and stops its own nodes. Every wait is bounded: the start by
+run.connect_timeout, the run by run.clock_timeout (the longest /clock may stand still); a
+side whose other side never came, or went, fails naming the nodes the graph lacks and since
+when (``elsewhere``: the nodes another machine runs).
 
 Connected means matched: before it starts the plant, every node's ``~/matched_links``
 (omp_ros.node) must show DDS matched to as many endpoints as the graph shows on each of its
@@ -300,6 +303,10 @@ class GraphRun:
         self._clients = {}  # service name -> this run's client of it (GraphRun.client)
         self.clock_ns = 0
         self.clock_wall: float | None = None  # [s] wall: when the latest /clock came
+        self.clock_moved: float | None = None  # [s] wall: when /clock last went on (not resent)
+        self.connect_timeout = self.cfg.params['run.connect_timeout']  # [s] wall: the start's
+        # node of ``elsewhere`` -> [s] wall since the run began: when the graph last showed it
+        self.seen: dict[str, float] = {}
         self.outages: list[Outage] = []
         p = self.cfg.params
         # [s] wall: /clock missing for longer is an outage
@@ -371,6 +378,8 @@ class GraphRun:
                 self.outages.append(
                     Outage(max(0.0, (self.clock_ns - self.start_ns) * 1e-9), gap))
         self.clock_wall = wall
+        if stamp > self.clock_ns:
+            self.clock_moved = wall
         self.clock_ns = max(self.clock_ns, stamp)
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
@@ -425,14 +434,23 @@ class GraphRun:
 
     # --- starting ---------------------------------------------------------------------------
 
-    def start(self, connect_timeout: float = 60.0) -> None:
+    def start(self, connect_timeout: float | None = None) -> None:
         """
         Start every node, activate the master, wait until the graph is connected, start the plant.
 
         The master drives only from the plant's frames: activated while the others come up, it
         has nothing to do until the plant starts. This run's own node (``ros``) is made once
-        the processes are spawned, unless something used it before.
+        the processes are spawned, unless something used it before. All of it ends within
+        ``connect_timeout`` [s] of wall time (None: run.connect_timeout), or NodeFailed.
         """
+        if connect_timeout is not None:
+            self.connect_timeout = connect_timeout
+        deadline = time.monotonic() + self.connect_timeout
+
+        def left() -> float:
+            """Return the seconds of wall time the start has left."""
+            return max(0.0, deadline - time.monotonic())
+
         # overrides go in a parameters file of their own, given last: rcl lets a parameters
         # file win over a -p for a name the file sets, and a later file over an earlier one
         self._overrides_dir = tempfile.TemporaryDirectory(prefix='omp_launch_')
@@ -466,18 +484,17 @@ class GraphRun:
         self.client(GetState, f'/{MASTER}/get_state')
         if 'plant_sim' in self.process_of:
             self.client(Trigger, '/plant_sim/start')
-        self.activate_master(connect_timeout)
-        self.wait_connected(connect_timeout)
-        self.wait_matched(connect_timeout)
+        self.activate_master(left())
+        self.wait_connected(left())
+        self.wait_matched(left())
         if 'plant_sim' not in self.process_of:
-            self.check_agreement(connect_timeout)
+            self.check_agreement(left())
             return  # the machine with the plant starts it
         client = self.client(Trigger, '/plant_sim/start')
         self.spin_until(
-            client.service_is_ready, connect_timeout, lambda: ('plant_sim', 'no ~/start service'))
+            client.service_is_ready, left(), lambda: ('plant_sim', 'no ~/start service'))
         future = client.call_async(Trigger.Request())
-        self.spin_until(
-            future.done, connect_timeout, lambda: ('plant_sim', '~/start did not answer'))
+        self.spin_until(future.done, left(), lambda: ('plant_sim', '~/start did not answer'))
         self._event('graph', 'plant_started')
 
     def client(self, kind: type, service: str):
@@ -518,26 +535,30 @@ class GraphRun:
                      State.PRIMARY_STATE_INACTIVE: Transition.TRANSITION_ACTIVATE}
         while (state := self.master_state(deadline)) != State.PRIMARY_STATE_ACTIVE:
             if time.monotonic() > deadline:
-                raise NodeFailed(MASTER, f'not active after {timeout:g} s (state {state})')
+                raise self.not_ready(MASTER, f'not active (state {state})')
             if MASTER in self.process_of and state in next_step:
                 self.change_master_state(next_step[state], max(0.0, deadline - time.monotonic()),
-                                         self.check_processes, ANSWER_WAIT)
+                                         self.look_around, ANSWER_WAIT)
             else:  # in a transition, or its own side's to activate
-                self.ros.spin_until(lambda: False, ACTIVE_POLL, each=self.check_processes)
+                self.ros.spin_until(lambda: False, ACTIVE_POLL, each=self.look_around)
         self.master_active = MASTER in self.process_of
 
     def master_state(self, deadline: float) -> int:
-        """Return the master's lifecycle state's id, asked again while no answer comes."""
+        """
+        Return the master's lifecycle state's id, asked again while no answer comes.
+
+        NodeFailed once ``deadline`` [s, on time.monotonic()'s clock] has passed.
+        """
         client = self.client(GetState, f'/{MASTER}/get_state')
         while True:
             left = max(0.0, deadline - time.monotonic())
-            if not self.ros.spin_until(client.service_is_ready, left, each=self.check_processes):
-                raise NodeFailed(MASTER, 'no ~/get_state')
+            if not self.ros.spin_until(client.service_is_ready, left, each=self.look_around):
+                raise self.not_ready(MASTER, 'no ~/get_state')
             future = client.call_async(GetState.Request())
-            if self.ros.spin_until(future.done, min(ANSWER_WAIT, left), each=self.check_processes):
+            if self.ros.spin_until(future.done, min(ANSWER_WAIT, left), each=self.look_around):
                 return future.result().current_state.id
             if time.monotonic() > deadline:
-                raise NodeFailed(MASTER, '~/get_state did not answer')
+                raise self.not_ready(MASTER, '~/get_state did not answer')
 
     def change_master_state(self, transition: int, timeout: float, each=None,
                             answer_wait: float | None = None) -> bool:
@@ -635,10 +656,48 @@ class GraphRun:
         After ``timeout``, raise NodeFailed naming describe()'s (node, what is missing); with
         no ``describe``, just return.
         """
-        ready = self.ros.spin_until(done, timeout, each=self.check_processes)
+        ready = self.ros.spin_until(done, timeout, each=self.look_around)
         if not ready and describe is not None:
-            node, what = describe()
-            raise NodeFailed(node, f'graph not ready after {timeout:g} s: {what}')
+            raise self.not_ready(*describe())
+
+    @property
+    def elsewhere(self) -> list[str]:
+        """Return the graph's nodes another machine's run starts (none if all are here)."""
+        return [spec.name for spec in graph_nodes(bool(self.recorded))
+                if spec.name not in self.process_of]
+
+    def look_around(self) -> None:
+        """Check the processes (check_processes); note which of ``elsewhere`` the graph shows."""
+        self.check_processes()
+        away = self.elsewhere
+        if away:
+            shown, now = set(self.node.get_node_names()), time.monotonic() - self.wall0
+            self.seen.update({name: now for name in away if name in shown})
+
+    def absent(self) -> tuple[list[str], str]:
+        """
+        Return the nodes of ``elsewhere`` the graph lacks now, and a line saying since when.
+
+        Since when: the run's wall seconds (the timeline's) at which the graph last showed
+        each (look_around noted it), or never.
+        """
+        shown = set(self.node.get_node_names())
+        gone = [name for name in self.elsewhere if name not in shown]
+        since: dict[str, list[str]] = {}
+        for name in gone:
+            when = (f'gone from the graph since {self.seen[name]:.3f} s of wall time'
+                    if name in self.seen else 'never in the graph')
+            since.setdefault(when, []).append(name)
+        return gone, '; '.join(f'{", ".join(names)} {when} (another machine\'s)'
+                               for when, names in since.items())
+
+    def not_ready(self, node: str, what: str) -> NodeFailed:
+        """Return the NodeFailed of a start's wait that ended: the nodes absent, if some are."""
+        gone, line = self.absent()
+        if gone:
+            node, what = gone[0], line
+        return NodeFailed(node, f'graph not ready after {self.connect_timeout:g} s of wall time '
+                                f'(run.connect_timeout): {what}')
 
     # --- running ---------------------------------------------------------------------------
 
@@ -657,11 +716,34 @@ class GraphRun:
         """
         Spin until /clock reaches the end of the run; NodeFailed if a node dies first.
 
-        Then, for up to END_WAIT of wall time, until the last period's frame and the master's
-        answer to it have come (if not, ``silences`` says so).
+        NodeFailed too once /clock stood still (no frame, or the same sent again) for
+        run.clock_timeout of wall time, or had not come for run.connect_timeout (the plant's
+        side, on another machine, may still be starting): the clock's side is gone (the nodes
+        the graph lacks named) or stuck. Then, for up to END_WAIT of wall time, until the last
+        period's frame and the master's answer to it have come (if not, ``silences`` says so).
         """
+        waited = time.monotonic()
+
         def each() -> None:
             self.check_processes()
+            if self.clock_moved is None:  # [s] wall: how long /clock has stood still
+                still, bound, at = time.monotonic() - waited, 'run.connect_timeout', 'yet'
+                limit = self.connect_timeout
+            else:
+                still = time.monotonic() - max(waited, self.clock_moved)
+                bound, at = 'run.clock_timeout', f'since {self.sim_time:.3f} s of the run'
+                limit = self.cfg.params[bound]
+            if still > limit:
+                # a process killed leaves the graph only once its DDS lease ends
+                gone, line = self.absent()
+                away = self.elsewhere
+                if away and not gone:
+                    line = (f'{", ".join(away)} (another machine\'s) still in the graph, '
+                            'silent since then')
+                raise NodeFailed(
+                    (gone or away or ['plant_sim'])[0],
+                    f'no /clock {at} for {limit:g} s of wall time ({bound})'
+                    + (f': {line}' if away else ''))
             if progress is not None:
                 progress(self.sim_time / self.cfg.duration)
 
