@@ -14,13 +14,17 @@ own ROS node), stops the nodes in order (SIGINT, then SIGTERM
 and SIGKILL after a grace time), finalises the bag, writes DIR/summary.json (the keys of
 omp-sim, from the recorded ground truth), DIR/trajectory.csv and the figures, and prints a
 summary beside the paper's figures. Exit status: 0; 2 for a bad configuration; 1 if a node
-failed, or published nothing for more than run.silent_periods periods (named on stderr), or
-the platform had to stop and never drove again, or the recorder stopped before the end (a
-disk below bag.min_free: the graph runs on to the end, the bag holds the run up to the stop;
-the run folder is written all the same). Each outage (no /clock for a while: the link to the
-platform down) is a line on stderr and an entry of the summary's ``outages``; the silences
-it makes fail the run. The master and each servo count the periods that got no command in
-time (late or never: the summary's ``periods``, a line on stderr when some did);
+failed, or the graph was not up within run.connect_timeout, or /clock stood still for
+run.clock_timeout (both of wall time; one line names the nodes missing, those of another
+machine gone from the graph since when; the folder then holds params.yaml, the logs and a
+summary.json saying why, no trajectory), or a node published nothing for more than
+run.silent_periods periods (named on stderr), or the platform had to stop and never drove
+again, or the recorder stopped before the end (a disk below bag.min_free: the graph runs on to
+the end, the bag holds the run up to the stop; the run folder is written all the same). Each
+outage (no /clock for a while: the link to the platform down) is a line on stderr and an
+entry of the summary's ``outages``; the silences it makes fail the run. The master and each
+servo count the periods that got no command in time (late or never: the summary's
+``periods``, a line on stderr when some did);
 130 if interrupted (Ctrl-C, SIGINT; 143 for SIGTERM, 129 for SIGHUP): the nodes are stopped as
 at the end, and the folder gets what ran (params.yaml, the finalised bag, the trajectory so far
 and a summary.json saying ``interrupted``), so that omp-plot and omp-report read it as any
@@ -35,7 +39,10 @@ whole graph is connected, the one with plant_sim starts the plant, and each stop
 nodes at the end. The one with bag_recorder gives ``--record DIR``, the others
 ``--recorded-elsewhere`` (wait for the recorder) or ``--no-record``. The sides agree on the
 run: a side without plant_sim asks it for its duration, period, mode, rate and clock start,
-and refuses a run that differs (one line naming the parameter, exit 2, nothing kept).
+and refuses a run that differs (one line naming the parameter, exit 2, nothing kept). A side
+whose other side never comes or goes (its config refused, killed) waits no longer than
+run.connect_timeout for the graph and the first /clock, then run.clock_timeout for each next
+one: one line names the nodes the graph lacks and since when, its own nodes stop, exit 1.
 
 On a robot-only install (``pip install .``, without the extra [studies]) the run goes on
 without matplotlib: its folder gets everything but the figures, and one warning line on stderr
@@ -282,7 +289,7 @@ def run_launch(args, started: float) -> int:
     try:
         run.start()
         wall0 = time.monotonic()
-        wall_budget = 60.0 + (
+        wall_budget = cfg.params['run.connect_timeout'] + (
             cfg.duration / cfg.params['run.rate'] * 2 if realtime else cfg.duration * 2)
         run.run_to_end(wall_budget, ProgressBar('omp-launch', delay=0.0) if realtime else None)
         wall = time.monotonic() - wall0
@@ -315,6 +322,8 @@ def run_launch(args, started: float) -> int:
         print(f'omp-launch: error: {failure or bad[0]}', file=sys.stderr)
         for line in bad:
             print(f'omp-launch: {line}', file=sys.stderr)
+        if run_dir is not None:
+            write_failed(run_dir, cfg, info, str(failure or bad[0]))
         return EXIT_FAILED
     print(f'graph run: {cfg.duration:g} s of sim time in {wall:.2f} s of wall time once started '
           f"(real-time factor {cfg.duration / wall:.1f}), {cfg.params['run.mode']}, "
@@ -384,6 +393,19 @@ def lost_periods(result, cfg, outages: bool = False) -> str:
            else 'bag_recorder fell behind the graph')
     return (f"the bag lost {missing} of the run's {cfg.periods} periods (its ground truth "
             f'holds {len(result.t)}): {why}')
+
+
+def write_failed(run_dir: Path, cfg, info: dict, failed: str) -> None:
+    """
+    Write params.yaml and a summary.json that says why the run failed, beside the logs.
+
+    No trajectory and no figures: a run that failed claims nothing of what it drove (its bag,
+    if the recorder wrote one, stays for omp-bag-info).
+    """
+    with staged(run_dir) as tmp:
+        write_parameters(tmp / 'params.yaml', cfg.params)
+        (tmp / 'summary.json').write_text(json.dumps(
+            {'failed': failed, 'run': info}, indent=2) + '\n', encoding='utf-8')
 
 
 def finish_interrupted(run_dir: Path | None, cfg, info: dict, at: float, silences) -> int:

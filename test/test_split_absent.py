@@ -1,0 +1,195 @@
+"""
+The graph across two machines (test_split.py) whose other side fails, or comes late.
+
+The platform side (plant_sim, the servos) refused (its config), killed before it is ready or
+mid-run, or never started: the base station's omp-launch ends within run.connect_timeout (the
+graph, the first /clock) or run.clock_timeout (/clock standing still), each small here, with
+one line naming the nodes the graph lacks and since when, exit 1, its folder saying why and
+claiming no trajectory. A side alone, either one, ends so. A side that comes later than the
+other, within the bound, runs the run as if both came together.
+"""
+
+import json
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+from helpers import EXPERIMENT, PAPER, REPO
+from omp_control.config import write_parameters
+from omp_ros.processes import reserve_domain_id
+import pytest
+from test_split import BASE, namespaces_allowed, PLATFORM, two_machines
+
+CONNECT = 20.0  # [s] wall: run.connect_timeout here (the nodes of a side up on a busy machine)
+STILL = 3.0  # [s] wall: run.clock_timeout here
+DURATION = 60.0  # [s] of sim time: a lockstep run far from its end when the platform is killed
+ENDED = 240  # [s] wall: how long the test waits for a side's exit (far beyond every bound)
+PLATFORM_NODES = PLATFORM.split(',')
+BASE_NODES = BASE.split(',')
+
+pytestmark = [
+    pytest.mark.nodes, pytest.mark.slow,
+    pytest.mark.skipif(not namespaces_allowed(), reason='needs root: network namespaces, veth')]
+
+
+class Sides:
+    """Start either side of the split graph in its namespace, the bounds small."""
+
+    def __init__(self, tmp_path: Path, holders: list[int], domain: int, duration: float):
+        write_parameters(tmp_path / 'run.yaml', {
+            'simulation.duration': duration, 'run.connect_timeout': CONNECT,
+            'run.clock_timeout': STILL})
+        self.tmp_path = tmp_path
+        self.pids = dict(zip(('base', 'platform'), holders))
+        self.common = [a for f in (PAPER, EXPERIMENT, tmp_path / 'run.yaml')
+                       for a in ('--config', str(f))]
+        self.common += ['--domain', str(domain), '--discovery', 'subnet']
+        self.procs: dict[str, subprocess.Popen] = {}
+
+    def start(self, side: str, *extra: str) -> subprocess.Popen:
+        """Start ``side``'s omp-launch (its output in <side>.out, <side>.err)."""
+        options = (['--nodes', BASE, '--record', str(self.tmp_path / 'run')] if side == 'base'
+                   else ['--nodes', PLATFORM, '--recorded-elsewhere'])
+        self.procs[side] = subprocess.Popen(
+            ['nsenter', '-t', str(self.pids[side]), '-n', sys.executable, '-m', 'omp_cli.launch',
+             *self.common, *options, *extra],
+            stdout=open(self.tmp_path / f'{side}.out', 'w'),
+            stderr=open(self.tmp_path / f'{side}.err', 'w'),
+            env={**os.environ, 'PYTHONPATH': str(REPO)}, cwd=REPO)
+        return self.procs[side]
+
+    def wait_for(self, ready, what: str) -> None:
+        """Poll ``ready`` until true; fail if every started side has ended first."""
+        deadline = time.monotonic() + ENDED
+        while not ready():
+            assert time.monotonic() < deadline, what
+            assert any(p.poll() is None for p in self.procs.values()), f'{what}: all ended'
+            time.sleep(0.05)
+
+    def end(self) -> dict[str, int]:
+        """Wait for every started side; its exit status."""
+        try:
+            return {side: p.wait(timeout=ENDED) for side, p in self.procs.items()}
+        finally:
+            for p in self.procs.values():
+                if p.poll() is None:
+                    p.kill()
+                    p.wait()
+
+    def errors(self, side: str) -> list[str]:
+        """Return the error lines ``side`` wrote on stderr."""
+        text = (self.tmp_path / f'{side}.err').read_text()
+        return [line for line in text.splitlines() if line.startswith('omp-launch: error')]
+
+
+def spawned(proc: subprocess.Popen) -> int:
+    """Return how many child processes (nodes) ``proc`` has now."""
+    try:
+        return len(Path(f'/proc/{proc.pid}/task/{proc.pid}/children').read_text().split())
+    except FileNotFoundError:
+        return 0
+
+
+def master_active(tmp_path: Path) -> bool:
+    """Whether the base station's master says it is active (the base waits for the graph)."""
+    log = tmp_path / 'run' / 'logs' / 'backstepping_master.log'
+    return log.is_file() and 'active: the law drives' in log.read_text()
+
+
+def running(tmp_path: Path) -> bool:
+    """Whether the base station's bag holds frames past its header: the plant's clock runs."""
+    mcap = tmp_path / 'run' / 'bag' / 'bag_0.mcap'
+    return mcap.is_file() and mcap.stat().st_size > 20_000
+
+
+def check_failed(sides: Sides, side: str, missing: list[str], bound: str, since: str) -> str:
+    """Check that ``side`` failed naming ``missing`` ``since`` (and ``bound``); its line."""
+    lines = sides.errors(side)
+    assert len(lines) == 1, (sides.tmp_path / f'{side}.err').read_text()[-3000:]
+    line = lines[0]
+    assert bound in line and since in line, line
+    for node in missing:
+        assert node in line, line
+    assert 'graph run:' not in (sides.tmp_path / f'{side}.out').read_text()
+    print(line)
+    return line
+
+
+def check_folder_says_failed(tmp_path: Path, line: str) -> None:
+    """Check the base's folder: a summary that says the run failed, and why; no trajectory."""
+    run = tmp_path / 'run'
+    summary = json.loads((run / 'summary.json').read_text())
+    assert summary['failed'] in line and 'mean_abs_e_x' not in summary, summary
+    assert (run / 'params.yaml').is_file() and not (run / 'trajectory.csv').exists()
+
+
+@pytest.fixture
+def sides(tmp_path):
+    domain, lock = reserve_domain_id()
+    with two_machines() as holders:
+        yield Sides(tmp_path, holders, domain, DURATION)
+    lock.close()
+
+
+@pytest.mark.parametrize('alone', ['base', 'platform'])
+def test_a_side_whose_other_side_never_starts_names_its_nodes_and_exits_1(sides, alone):
+    sides.start(alone)
+    assert sides.end() == {alone: 1}
+    others = PLATFORM_NODES if alone == 'base' else BASE_NODES
+    line = check_failed(sides, alone, others, 'run.connect_timeout', 'never in the graph')
+    if alone == 'base':
+        check_folder_says_failed(sides.tmp_path, line)
+
+
+def test_a_platform_whose_config_is_refused_fails_the_base_station(sides):
+    sides.start('base')
+    sides.wait_for(lambda: master_active(sides.tmp_path), 'the base station did not come up')
+    sides.start('platform', '--rate', '-1')  # refused: exit 2, no node started
+    assert sides.end() == {'base': 1, 'platform': 2}
+    line = check_failed(sides, 'base', PLATFORM_NODES, 'run.connect_timeout',
+                        'never in the graph')
+    check_folder_says_failed(sides.tmp_path, line)
+
+
+def test_a_platform_killed_before_it_is_ready_fails_the_base_station(sides):
+    sides.start('base')
+    sides.wait_for(lambda: master_active(sides.tmp_path), 'the base station did not come up')
+    platform = sides.start('platform')
+    sides.wait_for(lambda: spawned(platform) == len(PLATFORM_NODES), 'no platform nodes')
+    platform.send_signal(signal.SIGKILL)  # its nodes get SIGTERM (no node outlives it)
+    codes = sides.end()
+    assert codes == {'base': 1, 'platform': -signal.SIGKILL}
+    # its nodes went before or after the graph showed them
+    line = check_failed(sides, 'base', PLATFORM_NODES, 'run.connect_timeout', 'graph')
+    check_folder_says_failed(sides.tmp_path, line)
+
+
+def test_a_platform_killed_mid_run_fails_the_base_station_once_the_clock_stands_still(sides):
+    sides.start('base')
+    platform = sides.start('platform')
+    sides.wait_for(lambda: running(sides.tmp_path), 'the run did not start')
+    platform.send_signal(signal.SIGKILL)
+    assert sides.end() == {'base': 1, 'platform': -signal.SIGKILL}
+    # its nodes in the graph until their DDS lease ends, or gone already
+    line = check_failed(sides, 'base', PLATFORM_NODES, 'run.clock_timeout', 'no /clock since')
+    check_folder_says_failed(sides.tmp_path, line)
+
+
+def test_a_platform_that_comes_later_within_the_bound_runs_the_run(tmp_path):
+    domain, lock = reserve_domain_id()
+    with two_machines() as holders:
+        sides = Sides(tmp_path, holders, domain, 5.0)
+        sides.start('base')
+        # the base station waits for the graph already, its own side up and its master active
+        sides.wait_for(lambda: master_active(tmp_path), 'the base station did not come up')
+        sides.start('platform')
+        codes = sides.end()
+    lock.close()
+    for side in ('base', 'platform'):
+        assert codes[side] == 0, (tmp_path / f'{side}.err').read_text()[-3000:]
+    summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
+    assert not summary['failed'], summary
+    assert (tmp_path / 'run' / 'trajectory.csv').is_file()
