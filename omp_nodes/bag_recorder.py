@@ -43,8 +43,6 @@ from omp_ros.node import OmpNode
 from omp_ros.runner import run
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-IGNORED = {'/rosout', '/parameter_events'}
-
 
 def _duration(d) -> dict:
     ns = d.nanoseconds
@@ -102,7 +100,7 @@ class BagRecorderNode(OmpNode):
 
     def discover(self) -> None:
         for name, types in self.get_topic_names_and_types():
-            if name in IGNORED or name in self.bag.topics or len(types) != 1:
+            if name in topics.UNRECORDED or name in self.bag.topics or len(types) != 1:
                 continue
             offers = [info.qos_profile for info in self.get_publishers_info_by_topic(name)]
             if not offers:

@@ -597,8 +597,17 @@ class GraphRun:
                                         'side of the graph must run the same')
 
     def wait_connected(self, timeout: float) -> None:
+        """
+        Wait until every link the run needs has its publisher and subscriber in the graph.
+
+        Recorded, bag_recorder subscribes to every topic it records first (each of one type
+        that a node other than this run's own publishes): those only it reads too (/odom,
+        /plant/applied_voltages, /markers), whose first periods were lost when it found them
+        after the plant had started.
+        """
         links = expected_links(self.cfg)
         recording = self.recorded
+        ours = self.node.get_name()
 
         def missing():
             for topic, pub, sub in links:
@@ -608,7 +617,14 @@ class GraphRun:
                     return pub, f'no publisher on {topic}'
                 if sub not in subs:
                     return sub, f'no subscription to {topic}'
-                if recording and 'bag_recorder' not in subs:
+            if not recording:
+                return None
+            for topic, types in self.node.get_topic_names_and_types():
+                if topic in topics.UNRECORDED or len(types) != 1:
+                    continue
+                pubs = {i.node_name for i in self.node.get_publishers_info_by_topic(topic)}
+                subs = {i.node_name for i in self.node.get_subscriptions_info_by_topic(topic)}
+                if pubs - {ours} and 'bag_recorder' not in subs:
                     return 'bag_recorder', f'not recording {topic}'
             return None
 

@@ -49,6 +49,7 @@ ARC_LENGTH = '/master/arc_length'
 APPLIED = '/plant/applied_voltages'
 # diagnostic_msgs/DiagnosticArray: line lost, stale inputs (on change)
 DIAGNOSTICS = '/diagnostics'
+UNRECORDED = frozenset({'/rosout', '/parameter_events'})  # ROS's own: bag_recorder leaves them
 PLAN_STATUS = 'backstepping_master: plan'  # its status there: a path on /plan taken or refused
 BAG_STATUS = 'bag_recorder: bag'  # its status there: recording stopped (a full disk), and why
 # the joint names of wheels 1, 2, 3 on the graph's own topics (and a robot's, by default)

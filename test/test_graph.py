@@ -65,6 +65,19 @@ def test_a_lockstep_run_has_every_period_to_its_end(camera_lockstep, run_whole):
         assert_allclose(result.t, np.arange(cfg.periods) * cfg.period, atol=1e-9)
 
 
+def test_the_bag_holds_every_topic_of_the_plant_from_the_first_period(camera_lockstep):
+    """Those only the recorder reads too: the plant waits until it records them."""
+    cfg, _, _, bag = camera_lockstep
+    start = round(cfg.params['run.clock_start'] * 1e9)  # [ns]
+    held = [topics.ODOM, topics.WHEEL_ODOM, topics.APPLIED, topics.MARKERS]
+    first = {}
+    for m in BagReader(bag).messages(held):
+        msg = decode(m)
+        header = msg.markers[0].header if m.topic == topics.MARKERS else msg.header
+        first.setdefault(m.topic, stamp_ns(header.stamp))
+    assert first == dict.fromkeys(held, start)
+
+
 @pytest.fixture(scope='module')
 def run_whole(tmp_path_factory):
     """Run in lockstep for a whole number of periods (6 s = 80 of 75 ms)."""
