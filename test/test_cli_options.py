@@ -20,7 +20,8 @@ from omp_ros.processes import executable, node_env
 import pytest
 from rclpy.serialization import serialize_message
 
-pytestmark = pytest.mark.nodes  # omp-replay runs as a process over DDS
+# omp-replay runs as a process over DDS; omp-sim's noise and figure workers fork
+pytestmark = [pytest.mark.nodes, pytest.mark.forks]
 
 OPTIONS = settings(
     max_examples=60, deadline=None, derandomize=True, database=None,

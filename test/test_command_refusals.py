@@ -14,6 +14,8 @@ import pytest
 
 DRAWS = str(REPO / 'config' / 'draws_start.yaml')
 REGION = str(REPO / 'config' / 'draws_region.yaml')  # a grid of 243 points
+pytestmark = pytest.mark.forks  # omp-sim's noise worker forks
+
 MAINS = {'animate': animate.main, 'calibrate-camera': calibrate_camera.main,
          'compare': compare.main, 'launch': launch.main, 'montecarlo': montecarlo.main,
          'plot': plot.main, 'sim': sim.main, 'track': track.main, 'tune': tune.main}

@@ -25,6 +25,8 @@ import sys
 from helpers import REPO, run
 import pytest
 
+pytestmark = pytest.mark.forks  # omp-sim's noise worker forks
+
 ENTRY_POINTS = dict(re.findall(r"'([\w-]+) = (omp_\w+\.\w+):main'",
                                (REPO / 'setup.py').read_text(encoding='utf-8')))
 COMMANDS = {name: module for name, module in ENTRY_POINTS.items() if name.startswith('omp-')}
