@@ -397,7 +397,17 @@ def test_line_detector_survives_generated_compressed_images_and_camera_infos(tmp
                 found.append(math.isfinite(v[0]))
 
         feed()
-        assert node.dropped > 0 and any(found)
+        assert node.dropped > 0
+        # and after all of it, the calibration's camera_info and a whole frame of the line: a line
+        node.on_camera_info(camera_info(CAMERA, CLOCK0, 'camera'))
+        g = CFG.path.sample(0.0)
+        msg = CompressedImage()
+        msg.header.stamp = to_stamp(CLOCK0)
+        msg.data, msg.format = compressed(CameraModel(CAMERA, CFG.path, SCENE).render(
+            (float(g.x), float(g.y), float(g.heading)), 1), 'mono8', 'png', 1)
+        node.on_compressed(msg)
+        [line] = drain(out, topics.LINE)
+        assert math.isfinite(line.vector.x), (found[-20:], node.camera, node.info_refused)
 
 
 def test_compass_survives_generated_fields(tmp_path, domain):
