@@ -52,6 +52,7 @@ says so (omp-plot draws them later, where the extra is installed).
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import ipaddress
 import json
 import os
@@ -237,6 +238,8 @@ def main(argv: list[str] | None = None) -> int:
     # the timeline's zero: the command's start when this process is the command (its own
     # set-up shows), else (a caller's argv) now
     started = process_start() if argv is None else time.monotonic()
+    if argv is None and not faulthandler.is_enabled():  # a crash in C says where, on stderr
+        faulthandler.enable()
     args = parser().parse_args(argv)
     # SIGTERM and SIGHUP stop the graph as Ctrl-C does (the nodes stopped, the folder written)
     code = command('omp-launch', lambda: run_launch(args, started))

@@ -183,6 +183,24 @@ def test_a_launcher_killed_mid_run_leaves_no_node_running(tmp_path):
 
 @pytest.mark.nodes
 @pytest.mark.slow
+def test_a_launcher_that_crashes_says_where_and_leaves_no_node_running(tmp_path):
+    """A fault in C code of omp-launch (a segmentation fault, sent here): its Python stack."""
+    marker = uuid.uuid4().hex
+    out = tmp_path / 'launch.err'
+    proc = launcher(marker, '--no-record', out=out)
+    try:
+        wait_for(lambda: running(out, proc), 120.0, 'the run did not start')
+        proc.send_signal(signal.SIGSEGV)
+        assert proc.wait(timeout=60) == -signal.SIGSEGV
+        wait_for(lambda: not marked(marker), 60.0, f'left running: {marked(marker)}')
+    finally:
+        end_all([proc], marker)
+    err = out.read_text()
+    assert 'Fatal Python error: Segmentation fault' in err and 'omp_cli/launch.py' in err, err
+
+
+@pytest.mark.nodes
+@pytest.mark.slow
 @pytest.mark.parametrize('sig', [signal.SIGTERM, signal.SIGHUP])
 def test_sigterm_and_sighup_stop_the_graph_as_ctrl_c_does(tmp_path, sig):
     """The nodes stopped, the folder written (interrupted), 128 + the signal; no node left."""
