@@ -703,8 +703,10 @@ BAG = _read_by((RECORDER_NODE,), (
     _i('bag.chunk_size', 'B', 'MCAP chunk size', 1024, 64 * 1024 * 1024, default=262144),
     _d('bag.flush_period', 's', 'wall time between flushes: what a killed recorder can lose',
        high=60.0, positive=True, default=0.5),
-    _d('bag.discovery_period', 's', 'wall time between looks for new topics',
-       high=60.0, positive=True, default=0.2),
+    _d('bag.discovery_period', 's', 'wall time between looks for new topics: a recorded '
+       "graph's plant starts once every topic is recorded, so each look the start waits for "
+       'costs it this much (at 0.2 s, half a second of a 1 s lockstep run)',
+       high=60.0, positive=True, default=0.05),
     _s('bag.compression', "MCAP chunk compression (rosbag2's storage presets: zstd, lz4)",
        ('none', 'lz4', 'zstd'), default='zstd'),
     _i('bag.max_size', 'B', "split to a new file once one holds this much (rosbag2's "

@@ -163,5 +163,6 @@ def test_the_file_of_an_earlier_release_configures_as_it_did():
     """Every parameter added since takes the value that file would have had to give."""
     old = read_parameters(FIXTURE)
     params = load_config(FIXTURE).params
-    assert params == load_config(PAPER).params
+    since = {'bag.discovery_period': 0.2}  # defaults changed since: the file keeps its own
+    assert params == {**load_config(PAPER).params, **since}
     assert set(old) - {'use_sim_time'} < set(params)
