@@ -134,7 +134,8 @@ def sides(tmp_path):
     lock.close()
 
 
-@pytest.mark.parametrize('alone', ['base', 'platform'])
+# each waits out run.connect_timeout: make test runs the base station's, make test-all the rest
+@pytest.mark.parametrize('alone', ['base', pytest.param('platform', marks=pytest.mark.long)])
 def test_a_side_whose_other_side_never_starts_names_its_nodes_and_exits_1(sides, alone):
     sides.start(alone)
     assert sides.end() == {alone: 1}
@@ -144,6 +145,7 @@ def test_a_side_whose_other_side_never_starts_names_its_nodes_and_exits_1(sides,
         check_folder_says_failed(sides.tmp_path, line)
 
 
+@pytest.mark.long
 def test_a_platform_whose_config_is_refused_fails_the_base_station(sides):
     sides.start('base')
     sides.wait_for(lambda: master_active(sides.tmp_path), 'the base station did not come up')
@@ -154,6 +156,7 @@ def test_a_platform_whose_config_is_refused_fails_the_base_station(sides):
     check_folder_says_failed(sides.tmp_path, line)
 
 
+@pytest.mark.long
 def test_a_platform_killed_before_it_is_ready_fails_the_base_station(sides):
     sides.start('base')
     sides.wait_for(lambda: master_active(sides.tmp_path), 'the base station did not come up')
