@@ -165,8 +165,14 @@ def running(out: Path, proc: subprocess.Popen) -> bool:
 
 @pytest.mark.nodes
 @pytest.mark.slow
-def test_a_launcher_killed_mid_run_leaves_no_node_running(tmp_path):
-    """SIGKILL of omp-launch mid-run: every node of it ends, the plant too."""
+@pytest.mark.parametrize('sig', [signal.SIGKILL, signal.SIGSEGV])
+def test_a_launcher_killed_mid_run_leaves_no_node_running(tmp_path, sig):
+    """
+    SIGKILL of omp-launch mid-run: every node of it ends, the plant too.
+
+    A fault in its C code (a segmentation fault, sent here) does the same, and prints the
+    Python stack (faulthandler).
+    """
     marker = uuid.uuid4().hex
     out = tmp_path / 'launch.err'
     proc = launcher(marker, '--no-record', out=out)
@@ -174,29 +180,14 @@ def test_a_launcher_killed_mid_run_leaves_no_node_running(tmp_path):
         wait_for(lambda: running(out, proc), 120.0, 'the run did not start')
         argv = list(marked(marker).values())
         assert len(argv) == 8 and any('plant_sim' in a for a in argv), argv  # launcher, 7 nodes
-        proc.kill()
-        proc.wait()
+        proc.send_signal(sig)
+        assert proc.wait(timeout=60) == -sig
         wait_for(lambda: not marked(marker), 60.0, f'left running: {marked(marker)}')
     finally:
         end_all([proc], marker)
-
-
-@pytest.mark.nodes
-@pytest.mark.slow
-def test_a_launcher_that_crashes_says_where_and_leaves_no_node_running(tmp_path):
-    """A fault in C code of omp-launch (a segmentation fault, sent here): its Python stack."""
-    marker = uuid.uuid4().hex
-    out = tmp_path / 'launch.err'
-    proc = launcher(marker, '--no-record', out=out)
-    try:
-        wait_for(lambda: running(out, proc), 120.0, 'the run did not start')
-        proc.send_signal(signal.SIGSEGV)
-        assert proc.wait(timeout=60) == -signal.SIGSEGV
-        wait_for(lambda: not marked(marker), 60.0, f'left running: {marked(marker)}')
-    finally:
-        end_all([proc], marker)
-    err = out.read_text()
-    assert 'Fatal Python error: Segmentation fault' in err and 'omp_cli/launch.py' in err, err
+    if sig == signal.SIGSEGV:
+        err = out.read_text()
+        assert 'Fatal Python error: Segmentation fault' in err and 'omp_cli/launch.py' in err, err
 
 
 @pytest.mark.nodes
