@@ -15,11 +15,11 @@ demo: $(STAMP)
 
 # the test files spread over the cores (each file on one worker: its fixtures computed once)
 test: $(STAMP)
-	tools/isolated $(PY) -m pytest -n auto --dist loadfile -m "not long"
+	tools/isolated $(PY) -m pytest -n auto --dist loadfile --max-worker-restart 0 -m "not long"
 
 # every test, the long graph runs' other cases too (about 20 minutes on the 2-core machine)
 test-all: $(STAMP)
-	tools/isolated $(PY) -m pytest -n auto --dist loadfile
+	tools/isolated $(PY) -m pytest -n auto --dist loadfile --max-worker-restart 0
 
 bench: $(STAMP)
 	$(PY) bench/bench_core.py

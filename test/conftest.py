@@ -13,7 +13,10 @@ pools, omp-sim's figure worker) must come before any that starts DDS threads in 
 process (an rclpy context: a probe, a node built in the process, a GraphRun): a process forked
 while they run inherits their locks and objects without the threads, and its child segfaults
 or hangs. DDS threads outlive their context, so a test that forks in a worker where they run
-fails, naming the fork.
+fails, naming the fork. Dask's distributed scheduler never runs in a worker process either:
+its event-loop threads outlive the cluster, and a worker left with them crashed (a segfault)
+in a later test. Its tests run the command in a process of their own; the test that first
+imports ``distributed`` in a worker fails, naming it.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from __future__ import annotations
 from collections import Counter
 import os
 from pathlib import Path
+import sys
 
 from helpers import PAPER, Probe
 from omp_ros.processes import executable, ManagedProcess, node_env, reserve_domain_id
@@ -31,6 +35,8 @@ WEIGHTS = {'slow': 10, 'nodes': 1}
 
 #: the forks made in this process while DDS threads ran in it, since the test began
 FORKS_AFTER_DDS: list[str] = []
+#: the test that imported Dask's distributed scheduler into this process, once one has
+DASK_IMPORTED_BY: list[str] = []
 
 
 def _dds_threads() -> list[str]:
@@ -93,10 +99,20 @@ def pytest_runtest_setup(item):
     return result
 
 
+def _no_dask(item) -> None:
+    """Fail the test that imported Dask's distributed scheduler into its worker (see above)."""
+    if 'distributed' in sys.modules and not DASK_IMPORTED_BY:
+        DASK_IMPORTED_BY.append(item.nodeid)
+        raise AssertionError(
+            f'{item.nodeid} imported distributed into the test process: run its cluster in '
+            'a process of its own (conftest.py)')
+
+
 @pytest.hookimpl(wrapper=True)
 def pytest_runtest_call(item):
     result = yield
     _no_fork_after_dds(item)
+    _no_dask(item)
     return result
 
 

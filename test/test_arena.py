@@ -8,6 +8,8 @@ and omp-compare writes them or refuses bad input whole.
 import csv
 import json
 import math
+import subprocess
+import sys
 
 from helpers import EXPERIMENT, PAPER, REPO
 import numpy as np
@@ -201,7 +203,11 @@ def test_omp_compare_on_a_dask_cluster_gives_the_same_rows(tmp_path):
     argv = ['--config', str(PAPER), '--config', str(EXPERIMENT), '--laws', 'kinematic_p',
             '--scenarios', 'circle,line', '--duration', '3', '--jobs', '2', '--no-figures']
     assert compare_main([*argv, '--out', str(tmp_path / 'here')]) == 0
-    assert compare_main([*argv, '--cluster', 'local', '--out', str(tmp_path / 'dask')]) == 0
+    # in a process of its own: Dask's threads outlive its cluster (conftest.py)
+    done = subprocess.run(
+        [sys.executable, '-m', 'omp_cli.compare', *argv, '--cluster', 'local', '--out',
+         str(tmp_path / 'dask')], capture_output=True, text=True, cwd=REPO, timeout=240)
+    assert done.returncode == 0, done.stderr
 
     def rows(name):
         with open(tmp_path / name / 'results.csv', encoding='utf-8') as f:

@@ -8,6 +8,8 @@ the runs are shared out, and omp-montecarlo writes its study or refuses bad inpu
 import csv
 import json
 import math
+import subprocess
+import sys
 
 from helpers import EXPERIMENT, PAPER, REPO
 import numpy as np
@@ -88,19 +90,23 @@ def test_the_rows_do_not_depend_on_shards_or_workers():
 
 @pytest.mark.nodes  # Dask's scheduler and workers are processes
 def test_a_dask_cluster_gives_the_same_rows(tmp_path):
-    d = mc.Draws.from_mapping(SPEC)
-    files = [PAPER, EXPERIMENT]
-    here = list(mc.montecarlo(files, d, 5, seed=2, jobs=1, shard=2))
-    assert list(mc.montecarlo(files, d, 5, seed=2, jobs=2, shard=2, cluster='local')) == here
+    # in a process of its own: Dask's threads outlive its cluster (conftest.py)
+    here = list(mc.montecarlo([PAPER, EXPERIMENT], mc.Draws.from_mapping(SPEC), 5, seed=2,
+                              jobs=1, shard=2))
     draws = tmp_path / 'draws.yaml'
     draws.write_text(yaml.safe_dump(SPEC), encoding='utf-8')
     out = tmp_path / 'mc'
-    assert montecarlo_main(['--config', str(PAPER), '--config', str(EXPERIMENT), '--draws',
-                            str(draws), '--runs', '5', '--seed', '2', '--cluster', 'local',
-                            '--jobs', '2', '--no-figures', '--out', str(out)]) == 0
+    done = subprocess.run(
+        [sys.executable, '-m', 'omp_cli.montecarlo', '--config', str(PAPER), '--config',
+         str(EXPERIMENT), '--draws', str(draws), '--runs', '5', '--seed', '2', '--shard', '2',
+         '--cluster', 'local', '--jobs', '2', '--no-figures', '--out', str(out)],
+        capture_output=True, text=True, cwd=REPO, timeout=240)
+    assert done.returncode == 0, done.stderr
     with open(out / 'runs.csv', encoding='utf-8') as f:
-        assert [float(r['start.e_x']) for r in csv.DictReader(f)] == [
-            r['start.e_x'] for r in here]
+        rows = list(csv.DictReader(f))
+    assert [int(r['run']) for r in rows] == [r['run'] for r in here]
+    for column in ('start.e_x', 'plant.scale_m', 'rms_x_m', 'max_theta_rad', 'energy_v2_s'):
+        assert [float(r[column]) for r in rows] == [r[column] for r in here], column
 
 
 def test_a_grid_visits_every_point_and_is_reproducible():
