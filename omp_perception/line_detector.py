@@ -346,9 +346,15 @@ def _beside(run, edges, sums) -> float | None:
 
 
 class LineDetector:
-    """Eq 24 on mono8 frames of one camera, with the count of frames without the line."""
+    """
+    Eq 24 on mono8 frames of one camera, with the count of frames without the line.
 
-    def __init__(self, detector: DetectorParams, camera: CameraParams):
+    ``curvature``: whether to fit the curvature rows' parabola (``Detection.kappa``); without
+    it kappa is NaN, the rows are measured and tracked all the same (a reader that takes the
+    path's curvature, master.curvature_source path, needs no fit).
+    """
+
+    def __init__(self, detector: DetectorParams, camera: CameraParams, curvature: bool = True):
         self.params, self.camera = detector, camera
         if camera.ideal:  # the image is the floor grid
             self._grid = None
@@ -381,7 +387,7 @@ class LineDetector:
         n = detector.curvature_rows
         spread = np.rint(np.linspace(self._rows[0], self._rows[1], n)).astype(int).tolist()
         self._measured_rows = tuple(rows + sorted(set(spread) - set(rows)))
-        self._fit_rows = self._measured_rows if n else ()
+        self._fit_rows = self._measured_rows if n and curvature else ()
         # rows to find the line in afresh, two by two: A and B first, then further apart first
         pairs = [(a, b) for a in self._measured_rows for b in self._measured_rows if a < b]
         self._pairs = sorted(pairs, key=lambda p: (p != self._rows, p[0] - p[1]))

@@ -89,8 +89,10 @@ class Components:
         # (the import, its target, the cache) costs more than one lap's interpreted plant
         kernel = compiled_kernel() if 'numba' in sys.modules else rk4_hold_wheels
         self.plant = PlantSimulator(cfg, kernel)
+        # the line's curvature measured only for a master that reads it
         self.detector = LineDetector(
-            DetectorParams.from_params(cfg.params), CameraParams.from_params(cfg.params))
+            DetectorParams.from_params(cfg.params), CameraParams.from_params(cfg.params),
+            cfg.params['master.curvature_source'] != 'path')
         self.compass = CompassParams.from_params(cfg.params)
         self.servos = [WheelServo(ServoParams.from_params(cfg.params)) for _ in range(3)]
         self.master = BacksteppingMaster(cfg)

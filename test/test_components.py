@@ -10,7 +10,7 @@ from omp_control.config import config_from_parameters, load_config
 from omp_control.master import BacksteppingMaster
 from omp_control.model import drive_acceleration, platform_rates, wheel_rates
 from omp_control.servo import clip_voltage, ServoParams, WheelServo
-from omp_sim.components import simulate_components, TIMED
+from omp_sim.components import Components, simulate_components, TIMED
 from omp_sim.ideal import simulate
 from omp_sim.metrics import trajectory_summary
 from omp_sim.plant import PlantSimulator
@@ -187,6 +187,20 @@ def test_a_timed_run_times_each_part_and_runs_as_an_untimed_one(source):
     assert set(timings) == parts and all(v > 0.0 for v in timings.values())
     for name, column in plain.columns.items():
         assert np.array_equal(timed.columns[name], column, equal_nan=True), name
+
+
+@pytest.mark.parametrize('source', ['path', 'camera', 'fused'])
+def test_the_camera_loop_measures_the_lines_curvature_for_a_master_that_reads_it(source):
+    """The detector fits kappa unless the master takes the path's (curvature_source path)."""
+    cfg = config(('master.curvature_source', source), files=(PAPER_CONFIG, EXPERIMENT))
+    comps = Components(cfg)
+    detections = [comps.step()[2] for _ in range(5)]
+    assert all(d.found for d in detections)
+    kappa = np.array([d.kappa for d in detections])
+    if source == 'path':
+        assert np.isnan(kappa).all()
+    else:
+        assert np.isfinite(kappa).all()  # the noisy start's: not yet the circle's
 
 
 def test_velocity_mode_tracks_alpha_with_the_servo_loops():

@@ -330,6 +330,21 @@ def test_no_curvature_without_its_rows():
         LineDetector(dataclasses.replace(params, curvature_rows=2), CAM)
 
 
+@pytest.mark.parametrize('path', [Circle(0.3), FigureEight(0.5), Line((0.0, 0.0), (1.0, 0.2))],
+                         ids=['circle', 'figure eight', 'line'])
+def test_a_detector_without_the_curvature_fit_finds_the_same_line(path):
+    """Its rows measured and tracked alike, frame after frame: only kappa and fitted differ."""
+    fitting, plain = LineDetector(DetectorParams.from_params(P), CAM), LineDetector(
+        DetectorParams.from_params(P), CAM, curvature=False)
+    s = np.linspace(0.05, min(path.length, 1.5) - 0.05, 30)
+    for _, image in through(path, s, lateral=0.003, dtheta=0.05, seed=4):
+        a, b = fitting.track(image), plain.track(image)
+        assert a.found and a.fitted == 7 and math.isfinite(a.kappa)
+        assert b.fitted == 0 and math.isnan(b.kappa)
+        assert dataclasses.replace(a, kappa=b.kappa, fitted=0) == b
+    assert fitting.missing == plain.missing == 0
+
+
 @pytest.mark.parametrize('name, value', [('line_detector.curvature_rows', 2),
                                          ('line_detector.rows', [0.5, 0.505])])
 def test_detector_rows_that_cannot_work_are_refused_with_the_configuration(name, value):
