@@ -372,8 +372,11 @@ def validate(flat: dict, specs, allowed=()) -> dict:
         specs.update({s.name: s for s in PATH_KEYS[value_of(PATH_TYPE, flat)]})
     if LAW in specs:
         specs.update({s.name: s for s in own_parameters(value_of(specs[LAW], flat))})
-        optional.update({s.name: s for s in registered_parameters() if s.name not in specs})
+    registered = LAW not in specs  # the other laws' looked up, for a name not known without
     for name in flat:
+        if name not in specs and name not in optional and not registered:
+            registered = True  # (the entry points' scan: only then)
+            optional.update({s.name: s for s in registered_parameters() if s.name not in specs})
         if name not in specs and name not in optional:
             other = law_parameter(name)
             if other is None:

@@ -166,3 +166,27 @@ def test_the_file_of_an_earlier_release_configures_as_it_did():
     since = {'bag.discovery_period': 0.2}  # defaults changed since: the file keeps its own
     assert params == {**load_config(PAPER).params, **since}
     assert set(old) - {'use_sim_time'} < set(params)
+
+
+def test_the_registered_laws_are_looked_up_only_for_a_name_the_table_does_not_know(monkeypatch):
+    """
+    The scan (importlib.metadata over sys.path): a start-up cost known names do not pay.
+
+    A registered law's parameter in another law's run is accepted all the same.
+    """
+    import omp_control.parameters as parameters
+
+    looked = []
+    extra = parameters.Spec('controller.theirs.gain', 'double', '1', "a registered law's")
+
+    def registered():
+        looked.append(True)
+        return (extra,)
+
+    monkeypatch.setattr(parameters, 'registered_parameters', registered)
+    params = load_config(PAPER).params
+    assert not looked
+    params = config_from_parameters({**params, 'controller.theirs.gain': 2.0}).params
+    assert looked and params['controller.theirs.gain'] == 2.0
+    with pytest.raises(ConfigError, match='^controller.nosuch: unknown parameter'):
+        config_from_parameters({**params, 'controller.nosuch': 2.0})
