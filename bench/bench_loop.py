@@ -26,9 +26,9 @@ The paper's camera lap against an earlier commit's, and the loop's cost split by
 4. The run folder of this tree's lap (write_run: the figures, the CSV, summary.json) with the
    figures drawn by one worker process and by omp-sim's two shares (FIGURE_SHARES: the
    worker forks a process for the second), interleaved (the median of ``--runs``), the
-   worker given IMPORT_WAIT to import matplotlib first as the lap's loop gives it: the wall
-   time [s] and the CPU time [s] of the process and its workers (their imports too), and one
-   share's over two's.
+   worker given IMPORT_WAIT to import matplotlib and make the empty figures first as the
+   lap's loop gives it: the wall time [s] and the CPU time [s] of the process and its
+   workers (their imports too), and one share's over two's.
 """
 
 from __future__ import annotations
@@ -156,7 +156,7 @@ def run_folder(runs: int, tmp: Path) -> list[tuple[str, str, str]]:
     for i in range(runs):
         for name, shares in ways.items():
             cpu = cpu_seconds()
-            worker = FigureWorker(shares)
+            worker = FigureWorker(shares, cfg.duration)  # as omp-sim's
             time.sleep(IMPORT_WAIT)
             t0 = time.perf_counter()
             write_run(tmp / f'folder-{len(shares)}-{i}', result, summary, cfg.params,

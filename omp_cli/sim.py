@@ -68,7 +68,8 @@ def run_sim(args) -> int:
     worker = None
     try:
         if not args.no_figures:
-            worker = FigureWorker(FIGURE_SHARES)  # importing matplotlib while the run runs
+            # importing matplotlib and making the empty figures while the run runs
+            worker = FigureWorker(FIGURE_SHARES, cfg.duration)
         result = run(cfg, progress=ProgressBar('omp-sim'))
         summary = summary_of(result, cfg, {'config': [str(c) for c in args.config],
                                            'mode': args.mode, 'duration_s': cfg.duration,

@@ -61,12 +61,14 @@ def test_omp_sims_two_shares_of_the_figures_are_every_figure_once():
     assert len(FIGURE_SHARES) == 2  # a process each, one a core
 
 
+@pytest.mark.parametrize('ahead', [False, True], ids=['', 'figures made ahead'])
 @pytest.mark.parametrize('shares', [(None,), FIGURE_SHARES])
 def test_the_worker_draws_every_figure_the_same_as_the_process_itself(
-        lap, tmp_path, children, shares):
+        lap, tmp_path, children, shares, ahead):
     cfg, result, summary = lap
     write_run(tmp_path / 'here', result, summary, cfg.params)
-    write_run(tmp_path / 'worker', result, summary, cfg.params, worker=FigureWorker(shares))
+    worker = FigureWorker(shares, cfg.duration if ahead else None)
+    write_run(tmp_path / 'worker', result, summary, cfg.params, worker=worker)
     assert children() == []  # write_run ended the worker
     names = {f'{name}.png' for name in (*FIGURES, ALONG_TRACK)} | RUN_FILES
     for folder in ('here', 'worker'):
@@ -107,6 +109,32 @@ def test_a_worker_that_dies_before_it_is_done_is_an_error(lap, tmp_path, childre
     assert children() == []
 
 
+@pytest.mark.parametrize('duration', [12.0, 5.0], ids=['steady panels', 'too short for them'])
+def test_figures_made_ahead_are_taken_and_drawn_byte_for_byte_as_new_ones(
+        tmp_path, duration, monkeypatch):
+    """Made for the run's duration, each is its drawing's; made for another, none is taken."""
+    cfg, result = camera_run(**{'simulation.duration': duration})
+    summary = summary_of(result, cfg)
+    names = (*FIGURES, ALONG_TRACK)
+    write_run(tmp_path / 'new', result, summary, cfg.params)
+    made = {}
+    monkeypatch.setattr(figures, '_AHEAD', made)
+    figures.make_ahead(names, 12.0)
+    assert len(made) == len(names)
+    write_run(tmp_path / 'ahead', result, summary, cfg.params)
+    assert len(made) == (0 if duration == 12.0 else 3)  # Figs 13-17's steady panels left
+    for name in names:
+        new, ahead = (tmp_path / folder / f'{name}.png' for folder in ('new', 'ahead'))
+        assert new.read_bytes() == ahead.read_bytes(), name
+
+
+def test_making_figures_ahead_stops_once_the_run_is_done(monkeypatch):
+    made, asked = {}, []
+    monkeypatch.setattr(figures, '_AHEAD', made)
+    figures.make_ahead(FIGURES, 12.0, until=lambda: asked.append(1) or len(asked) > 2)
+    assert len(made) == 2
+
+
 def killed(*args, **kwargs):
     os.kill(os.getpid(), signal.SIGKILL)
 
@@ -117,8 +145,8 @@ def killed(*args, **kwargs):
 def test_a_share_drawn_by_a_process_of_its_own_raises_its_error_or_its_end(
         lap, tmp_path, monkeypatch, children, fails, match):
     cfg, result, summary = lap
-    assert ALONG_TRACK in FIGURE_SHARES[1]  # the second share: a process forked for it
-    monkeypatch.setattr(figures, '_along_track', fails)
+    assert 'wheel_speeds' in FIGURE_SHARES[1]  # the second share: a process forked for it
+    monkeypatch.setattr(figures, '_wheel_speeds', fails)
     with pytest.raises(RuntimeError, match=match):
         write_run(tmp_path / 'run', result, summary, cfg.params,
                   worker=FigureWorker(FIGURE_SHARES))

@@ -47,6 +47,11 @@ LEFT, RIGHT, BOTTOM, TOP, SUPTITLED = 0.9, 0.15, 0.58, 0.37, 0.6  # [in]
 #: axes with no tick labels above them (finding that out measures every tick label first, a
 #: fifth of the drawing); an offset text of the y axis ('1e-3') is not looked for under it
 TITLE_Y = 1.0
+#: Figs 13-17 in panels, the start's and the steady part's: their rows and height [in]
+SPLIT = {'tracking_errors_bands': (3, 7.0), 'linear_velocity': (1, 4.0),
+         'angular_velocity': (1, 4.0)}
+#: the figures made ahead (make_ahead), each by its name and _subplots' arguments
+_AHEAD: dict[str, tuple] = {}
 
 
 def write_figures(
@@ -71,10 +76,11 @@ def write_figures(
         'wheel_speeds': lambda: _wheel_speeds(cols),  # Fig 12
         'tracking_errors_bands': lambda: _tracking_errors_bands(cols, smooth),  # Figs 13-15
         'linear_velocity': lambda: _velocity(  # Fig 16
-            cols['t'], speed, smooth(speed), 'v_C [m/s]', 'linear_velocity_band_m_s',
+            'linear_velocity', cols['t'], speed, smooth(speed), 'v_C [m/s]',
+            'linear_velocity_band_m_s',
             PAPER['steady_linear_velocity_m_s'], 'Linear velocity of the platform'),
         'angular_velocity': lambda: _velocity(  # Fig 17
-            cols['t'], velocity[:, 2], smooth(velocity[:, 2]), 'w_C [rad/s]',
+            'angular_velocity', cols['t'], velocity[:, 2], smooth(velocity[:, 2]), 'w_C [rad/s]',
             'angular_velocity_band_rad_s', PAPER['steady_angular_velocity_rad_s'],
             'Angular velocity of the platform'),
     }
@@ -116,7 +122,7 @@ def _subplots(size: tuple[float, float], rows: int = 1, columns: int = 1, top: f
 
 def _path(cols):
     """Fig 9: the platform's path over the reference (each path it took, from when)."""
-    fig, ax = _subplots((5.5, 5.5), top=0.22, left=0.8)
+    fig, ax = _figure('path', cols['t'])
     index = cols.get('path_index')
     if index is None:
         ax.plot(cols['x_r'], cols['y_r'], 'k--', lw=1, label='reference')
@@ -136,7 +142,7 @@ def _path(cols):
 
 def _posture_error(cols):
     """Fig 10: the posture tracking error e_p, a panel a component."""
-    fig, axes = _subplots((7, 6), 3, 1, sharex=True, hspace=0.13)
+    fig, axes = _figure('posture_error', cols['t'])
     for ax, (name, scale, label) in zip(
         axes,
         [
@@ -153,7 +159,7 @@ def _posture_error(cols):
 
 def _backstepping_error(cols):
     """Fig 11: the backstepping error e_b."""
-    fig, ax = _subplots((7, 4))
+    fig, ax = _figure('backstepping_error', cols['t'])
     for name, label in [('e_b1', 'e_b1 [m/s]'), ('e_b2', 'e_b2 [m/s]'), ('e_b3', 'e_b3 [rad/s]')]:
         ax.plot(cols['t'], cols[name], lw=1, label=label)
     ax.set(xlabel='t [s]', ylabel='e_b [m/s, rad/s]')
@@ -165,7 +171,7 @@ def _backstepping_error(cols):
 
 def _wheel_speeds(cols):
     """Fig 12: the angular velocities of the three wheels."""
-    fig, ax = _subplots((7, 4))
+    fig, ax = _figure('wheel_speeds', cols['t'])
     for name in ('w1', 'w2', 'w3'):
         ax.plot(cols['t'], cols[name], lw=1, label=name)
     ax.set(xlabel='t [s]', ylabel='wheel speed [rad/s]')
@@ -183,21 +189,53 @@ def _smoother(t: np.ndarray, cutoff: float | None):
     return lambda values: zero_phase(values, period, cutoff)
 
 
-def _split_panels(rows: int, t: np.ndarray, height: float):
+def _layout(name: str, t: np.ndarray) -> tuple[tuple, dict]:
     """
-    Return a figure and its axes (rows, 2): the start's transient, then the steady part.
+    Return the arguments of ``_subplots`` for figure ``name`` of a run sampled at ``t`` [s].
 
-    The right-hand panels from LATE_FROM on (none for a run that ends before it: axes (rows, 1)).
+    Figs 13-17 (SPLIT: their rows and height [in]) have their axes (rows, 2): the start's
+    transient, then the steady part from LATE_FROM on (none for a run that ends before it:
+    axes (rows, 1)).
     """
-    steady = t.size and t[-1] > LATE_FROM
-    grid = {'width_ratios': [1, 3], 'wspace': 0.2} if steady else {}
-    return _subplots((9, height), rows, 2 if steady else 1, top=SUPTITLED, squeeze=False,
-                     hspace=0.35, **grid)
+    if name in SPLIT:
+        rows, height = SPLIT[name]
+        steady = bool(t.size and t[-1] > LATE_FROM)
+        grid = {'width_ratios': [1, 3], 'wspace': 0.2} if steady else {}
+        return ((9, height), rows, 2 if steady else 1), {
+            'top': SUPTITLED, 'squeeze': False, 'hspace': 0.35, **grid}
+    if name == 'path':
+        return ((5.5, 5.5),), {'top': 0.22, 'left': 0.8}
+    if name == 'posture_error':
+        return ((7, 6), 3, 1), {'sharex': True, 'hspace': 0.13}
+    return ((7, 4),), {}
+
+
+def _figure(name: str, t: np.ndarray):
+    """Return figure ``name``'s figure and axes (``_layout``): one made ahead, else a new one."""
+    args, options = _layout(name, t)
+    made = _AHEAD.pop(repr((name, args, options)), None)
+    return made if made is not None else _subplots(*args, **options)
+
+
+def make_ahead(names: Collection[str], duration: float, until=lambda: False) -> None:
+    """
+    Make the empty figures (``_figure``'s) of ``names`` for a run of ``duration`` [s] ahead.
+
+    Each as its drawing would make it, which then takes it: a figures' worker makes them while
+    the run runs (a fifth of the drawing). One at a time, until ``until()`` is true (the run
+    is done: its drawing comes first).
+    """
+    t = np.array([duration])  # [s] the last sample's time, for _layout: about
+    for name in names:
+        if until():
+            return
+        args, options = _layout(name, t)
+        _AHEAD[repr((name, args, options))] = _subplots(*args, **options)
 
 
 def _draw(axes, t: np.ndarray, series: list, band: tuple[float, float], reference=None) -> None:
     """
-    Draw ``series`` ((values, style) each) on a row of ``_split_panels`` with the paper's band.
+    Draw ``series`` ((values, style) each) on a row of Figs 13-17 with the paper's band.
 
     The transient panel scales to the data; the steady one fills BAND_MARGIN of the band
     beyond either edge, widened to what the last series (the filtered one, or the raw) spans.
@@ -231,7 +269,7 @@ def _tracking_errors_bands(cols, smooth):
     """Figs 13-15: the errors (measured: raw and filtered) beside the paper's bands."""
     band = PAPER['error_band']
     t = cols['t']
-    fig, axes = _split_panels(3, t, 7.0)
+    fig, axes = _figure('tracking_errors_bands', t)
     for row, (name, scale, label, b) in zip(
         axes,
         [
@@ -257,9 +295,10 @@ def _tracking_errors_bands(cols, smooth):
     return fig
 
 
-def _velocity(t, values, filtered, unit: str, key: str, paper_value: float, title: str):
+def _velocity(name: str, t, values, filtered, unit: str, key: str, paper_value: float,
+              title: str):
     """Figs 16-17: a velocity of the platform (raw, filtered), the paper's value and band."""
-    fig, axes = _split_panels(1, t, 4.0)
+    fig, axes = _figure(name, t)
     series = [(values, {'lw': 0.8 if filtered is not None else 1,
                         'alpha': 0.5 if filtered is not None else 1.0, 'label': 'ours'})]
     if filtered is not None:
@@ -279,7 +318,7 @@ def _along_track(cols, path: ReferencePath):
     err = cols['s_est'] - truth
     if path.closed:
         err = np.mod(err + path.length / 2, path.length) - path.length / 2
-    fig, ax = _subplots((7, 4))
+    fig, ax = _figure(ALONG_TRACK, cols['t'])
     ax.plot(cols['t'], err * 1e3, lw=1)
     ax.axvline(STEADY_WINDOW, color='k', ls=':', lw=1, label='summary from here')
     ax.set(xlabel='t [s]', ylabel='s_est - s [mm]')

@@ -36,9 +36,13 @@ from omp_sim.metrics import EXPERIMENT_FIGURES, is_papers_case, PAPER, trajector
 from omp_sim.trajectory import Trajectory
 
 #: The figures (omp_cli.api.figures' names) in two shares of about the same drawing time, for
-#: a FigureWorker of two processes, one a core: each draws those of its share the run has
-FIGURE_SHARES = (('tracking_errors_bands', 'path', 'posture_error', 'wheel_speeds'),
-                 ('along_track', 'linear_velocity', 'angular_velocity', 'backstepping_error'))
+#: a FigureWorker of two processes, one a core: each draws those of its share the run has. The
+#: paper's camera lap's, each drawn warm (CPU [s]): tracking_errors_bands 0.24, posture_error
+#: 0.10, along_track 0.05; path 0.06, backstepping_error 0.06, wheel_speeds 0.07,
+#: linear_velocity 0.10, angular_velocity 0.11: 0.39 and 0.40 (bench/bench_loop.py times them)
+FIGURE_SHARES = (('tracking_errors_bands', 'posture_error', 'along_track'),
+                 ('path', 'backstepping_error', 'wheel_speeds', 'linear_velocity',
+                  'angular_velocity'))
 
 
 def summary_of(result: Trajectory, cfg: SimConfig, run: dict | None = None,
@@ -151,7 +155,9 @@ class FigureWorker:
 
     ``shares``: the names each process draws (None: all of them), by default one process
     drawing all. Started before the run, so that it imports matplotlib (a third of a second)
-    on the other core while the run runs; given the run, it forks a process for each share
+    on the other core while the run runs, and, given the run's ``duration`` [s], makes the
+    empty figures of every share then (omp_cli.api.figures.make_ahead, until the run is
+    done); given the run, it forks a process for each share
     but the first, which has matplotlib and the run from it (imported once, sent once), and
     draws the first itself. They end with ``stop`` or with the command, whatever ends it
     (omp_studies.engine.worker_start; a share's process with the worker). An error in one is
@@ -159,14 +165,15 @@ class FigureWorker:
     is done (killed, say).
     """
 
-    def __init__(self, shares: tuple[tuple[str, ...] | None, ...] = (None,)):
+    def __init__(self, shares: tuple[tuple[str, ...] | None, ...] = (None,),
+                 duration: float | None = None):
         import multiprocessing  # only for figures
         from omp_studies.engine import held_signals
         ours, theirs = multiprocessing.Pipe()
         with held_signals():  # Ctrl-C meanwhile: once the worker is multiprocessing's to end
             process = multiprocessing.Process(
-                target=_serve_figures, args=(os.getpid(), theirs, shares), name='omp-figures',
-                daemon=True)
+                target=_serve_figures, args=(os.getpid(), theirs, shares, duration),
+                name='omp-figures', daemon=True)
             process.start()
         theirs.close()
         self._workers = [(ours, process)]  # our end of its pipe, the process
@@ -203,12 +210,21 @@ class FigureWorker:
             connection.close()
 
 
-def _serve_figures(parent: int, connection, shares: tuple[tuple[str, ...] | None, ...]) -> None:
-    """In the worker: import the figures' module, then draw the one run's they are sent."""
+def _serve_figures(parent: int, connection, shares: tuple[tuple[str, ...] | None, ...],
+                   duration: float | None) -> None:
+    """
+    In the worker: import the figures' module, then draw the one run's they are sent.
+
+    Meanwhile, for a run of ``duration`` [s], the empty figures of every share made ahead.
+    """
     from omp_studies.engine import worker_start
     worker_start(parent)
     try:
-        import omp_cli.api.figures  # noqa: F401  (matplotlib, while the run runs)
+        from omp_cli.api import figures  # matplotlib, while the run runs
+        if duration is not None:  # the figures of the shares forked later too
+            names = [n for share in shares for n in (share or (*figures.FIGURES,
+                                                               figures.ALONG_TRACK))]
+            figures.make_ahead(names, duration, until=connection.poll)
     except Exception:  # noqa: B902  (drawing raises it again, to the command)
         pass
     try:
