@@ -24,6 +24,9 @@ import pytest
 from test_split import BASE, namespaces_allowed, PLATFORM, two_machines
 
 CONNECT = 20.0  # [s] wall: run.connect_timeout here (the nodes of a side up on a busy machine)
+#: [s] wall: run.connect_timeout of a side whose other side never starts (its nodes up or not,
+#: the other side's are never in the graph when it runs out)
+ALONE = 5.0
 STILL = 3.0  # [s] wall: run.clock_timeout here
 DURATION = 60.0  # [s] of sim time: a lockstep run far from its end when the platform is killed
 ENDED = 240  # [s] wall: how long the test waits for a side's exit (far beyond every bound)
@@ -39,15 +42,19 @@ class Sides:
     """Start either side of the split graph in its namespace, the bounds small."""
 
     def __init__(self, tmp_path: Path, holders: list[int], domain: int, duration: float):
-        write_parameters(tmp_path / 'run.yaml', {
-            'simulation.duration': duration, 'run.connect_timeout': CONNECT,
-            'run.clock_timeout': STILL})
-        self.tmp_path = tmp_path
+        self.tmp_path, self.duration = tmp_path, duration
+        self.bound(CONNECT)
         self.pids = dict(zip(('base', 'platform'), holders))
         self.common = [a for f in (PAPER, EXPERIMENT, tmp_path / 'run.yaml')
                        for a in ('--config', str(f))]
         self.common += ['--domain', str(domain), '--discovery', 'subnet']
         self.procs: dict[str, subprocess.Popen] = {}
+
+    def bound(self, connect: float) -> None:
+        """Write the sides' run.yaml: the duration, run.connect_timeout ``connect`` [s]."""
+        write_parameters(self.tmp_path / 'run.yaml', {
+            'simulation.duration': self.duration, 'run.connect_timeout': connect,
+            'run.clock_timeout': STILL})
 
     def start(self, side: str, *extra: str) -> subprocess.Popen:
         """Start ``side``'s omp-launch (its output in <side>.out, <side>.err)."""
@@ -137,6 +144,7 @@ def sides(tmp_path):
 # each waits out run.connect_timeout: make test runs the base station's, make test-all the rest
 @pytest.mark.parametrize('alone', ['base', pytest.param('platform', marks=pytest.mark.long)])
 def test_a_side_whose_other_side_never_starts_names_its_nodes_and_exits_1(sides, alone):
+    sides.bound(ALONE)
     sides.start(alone)
     assert sides.end() == {alone: 1}
     others = PLATFORM_NODES if alone == 'base' else BASE_NODES
