@@ -38,6 +38,16 @@ def lap():
     return cfg, result, summary_of(result, cfg)
 
 
+@pytest.fixture(scope='module')
+def drawn_here(lap, tmp_path_factory):
+    """Return the lap's run folder as write_run draws it in this process (no staging left)."""
+    cfg, result, summary = lap
+    root = tmp_path_factory.mktemp('here')
+    write_run(root / 'here', result, summary, cfg.params)
+    assert [p.name for p in root.iterdir()] == ['here']  # no staging left
+    return root / 'here'
+
+
 @pytest.fixture
 def children():
     """Return a function listing the processes this test started (and still has)."""
@@ -63,18 +73,17 @@ def test_omp_sims_two_shares_of_the_figures_are_every_figure_once():
 
 @pytest.mark.parametrize('shares', [(None,), FIGURE_SHARES])
 def test_the_worker_draws_every_figure_the_same_as_the_process_itself(
-        lap, tmp_path, children, shares):
+        lap, drawn_here, tmp_path, children, shares):
     cfg, result, summary = lap
-    write_run(tmp_path / 'here', result, summary, cfg.params)
     write_run(tmp_path / 'worker', result, summary, cfg.params, worker=FigureWorker(shares))
     assert children() == []  # write_run ended the worker
     names = {f'{name}.png' for name in (*FIGURES, ALONG_TRACK)} | RUN_FILES
-    for folder in ('here', 'worker'):
-        assert {p.name for p in (tmp_path / folder).iterdir()} == names
+    for folder in (drawn_here, tmp_path / 'worker'):
+        assert {p.name for p in folder.iterdir()} == names
     for name in names:
-        here, worker = (tmp_path / folder / name for folder in ('here', 'worker'))
+        here, worker = (folder / name for folder in (drawn_here, tmp_path / 'worker'))
         assert here.read_bytes() == worker.read_bytes(), name
-    assert sorted(p.name for p in tmp_path.iterdir()) == ['here', 'worker']  # no staging left
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['worker']  # no staging left
 
 
 def failing(*args, **kwargs):
