@@ -213,10 +213,15 @@ def test_omp_bag_tools_on_any_path(data, files, tmp_path):
 
 
 @pytest.mark.slow
-@settings(OPTIONS, max_examples=25)
+@settings(OPTIONS, max_examples=15)
 @given(data=st.data())
 def test_omp_replay_options(data, files, tmp_path, domain):
-    """omp-replay as its own process (it starts rclpy): exit 0 or 2, one line, no traceback."""
+    """
+    omp-replay as its own process (it starts rclpy): exit 0 or 2, one line, no traceback.
+
+    A process an example: 15 examples draw each option, a replay of the bag and paths of each
+    kind; past them the derandomized draws vary one example's values.
+    """
     argv = data.draw(argv_of({
         '--rate': values, '--start': st.one_of(values, st.sampled_from(['0', '1', '1000'])),
         '--duration': values, '--topics': st.sampled_from(['/wheel_commands', '/none']),
