@@ -67,7 +67,8 @@ from omp_cli.api.command import (
     checked_folder, command, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, hold_signals, non_negative,
     Parser)
 from omp_cli.api.progress import ProgressBar
-from omp_cli.api.run_folder import format_summary, staged, summary_of, write_run
+from omp_cli.api.run_folder import (
+    FIGURE_SHARES, FigureWorker, format_summary, staged, summary_of, write_run)
 from omp_control.config import read_parameters, write_parameters
 from omp_control.errors import ConfigError
 from omp_ros.processes import discovery_env, DISCOVERY_RANGES, exit_now
@@ -285,12 +286,14 @@ def run_launch(args, started: float) -> int:
                    nodes=args.nodes, discovery=discovery, composed=args.composed,
                    recorded=run_dir is not None or args.recorded_elsewhere,
                    priority=args.realtime_priority, cpus=args.cpus, wall0=started)
-    failure = refused = None
+    failure = refused = worker = None
     interrupted = False
     wall0 = time.monotonic()
     wall = 0.0
     try:
         run.start()
+        if run_dir is not None:  # it imports matplotlib while the lap runs, then draws
+            worker = FigureWorker(FIGURE_SHARES, fresh=True)
         wall0 = time.monotonic()
         wall_budget = cfg.params['run.connect_timeout'] + (
             cfg.duration / cfg.params['run.rate'] * 2 if realtime else cfg.duration * 2)
@@ -306,6 +309,24 @@ def run_launch(args, started: float) -> int:
     finally:
         hold_signals('omp-launch')  # a second Ctrl-C must not break the stop off half-way
         codes = run.shutdown()
+    try:
+        return conclude(args, cfg, run, run_dir, codes, worker, failure=failure,
+                        refused=refused, interrupted=interrupted, wall=wall)
+    finally:
+        if worker is not None:
+            worker.stop()
+
+
+def conclude(args, cfg, run: GraphRun, run_dir: Path | None, codes: dict[str, int],
+             worker: FigureWorker | None, failure: NodeFailed | None, refused: ConfigError | None,
+             interrupted: bool, wall: float) -> int:
+    """
+    Say how the stopped graph ``run`` ran and write its folder; the exit status.
+
+    ``codes``: each process's exit status; ``worker``: the figures' (None: no folder, or the
+    graph never started); ``failure``, ``refused``, ``interrupted``: how the run ended, after
+    ``wall`` [s] of wall time once started.
+    """
     if refused is not None:
         if run_dir is not None:  # made for this run: nothing of it stays
             shutil.rmtree(run_dir, ignore_errors=True)
@@ -319,7 +340,7 @@ def run_launch(args, started: float) -> int:
     if args.timeline:
         print(format_timeline(timeline))
     if interrupted:
-        return finish_interrupted(run_dir, cfg, info, run.sim_time, run.silences)
+        return finish_interrupted(run_dir, cfg, info, run.sim_time, run.silences, worker)
     bad = [f'{name} exited with status {code}' for name, code in codes.items() if code != 0]
     if failure is not None or bad:
         print(f'omp-launch: error: {failure or bad[0]}', file=sys.stderr)
@@ -357,7 +378,7 @@ def run_launch(args, started: float) -> int:
             summary['lost_periods'] = lost
             summary['failed'] = lost
             print(f'omp-launch: error: {lost}', file=sys.stderr)
-    write_run(run_dir, result, summary, cfg.params)
+    write_run(run_dir, result, summary, cfg.params, worker=worker)
     print(format_summary(summary, cfg))
     print(f'wrote {run_dir}/ (bag, params.yaml, summary.json, trajectory.csv, figures, logs)')
     return EXIT_FAILED if summary['failed'] else 0
@@ -411,13 +432,14 @@ def write_failed(run_dir: Path, cfg, info: dict, failed: str) -> None:
             {'failed': failed, 'run': info}, indent=2) + '\n', encoding='utf-8')
 
 
-def finish_interrupted(run_dir: Path | None, cfg, info: dict, at: float, silences) -> int:
+def finish_interrupted(run_dir: Path | None, cfg, info: dict, at: float, silences,
+                       worker: FigureWorker | None = None) -> int:
     """
     Write what an interrupted run recorded, so that the tools can read its folder; exit 130.
 
     The bag is finalised by the recorder's own stop; beside it go params.yaml, the
     trajectory up to the interrupt and a summary that says the run was interrupted (and so
-    failed) at ``at`` s of sim time.
+    failed) at ``at`` s of sim time (the figures drawn by ``worker`` if given).
     """
     print(f'omp-launch: interrupted at {at:.3f} s of sim time', file=sys.stderr)
     if run_dir is None or not (run_dir / 'bag' / 'metadata.yaml').is_file():
@@ -437,7 +459,7 @@ def finish_interrupted(run_dir: Path | None, cfg, info: dict, at: float, silence
     summary = summary_of(result, cfg, info, silences)
     summary['interrupted'] = True
     summary['failed'] = failed
-    write_run(run_dir, result, summary, cfg.params, figures=len(result.t) > 1)
+    write_run(run_dir, result, summary, cfg.params, figures=len(result.t) > 1, worker=worker)
     print(f'omp-launch: wrote what ran to {run_dir}/ (bag, params.yaml, summary.json, '
           'trajectory.csv, logs)', file=sys.stderr)
     return EXIT_INTERRUPTED

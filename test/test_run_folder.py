@@ -61,12 +61,14 @@ def test_omp_sims_two_shares_of_the_figures_are_every_figure_once():
     assert len(FIGURE_SHARES) == 2  # a process each, one a core
 
 
-@pytest.mark.parametrize('shares', [(None,), FIGURE_SHARES])
+@pytest.mark.parametrize('shares, fresh', [((None,), False), (FIGURE_SHARES, False),
+                                           ((None,), True), (FIGURE_SHARES, True)])
 def test_the_worker_draws_every_figure_the_same_as_the_process_itself(
-        lap, tmp_path, children, shares):
+        lap, tmp_path, children, shares, fresh):
     cfg, result, summary = lap
     write_run(tmp_path / 'here', result, summary, cfg.params)
-    write_run(tmp_path / 'worker', result, summary, cfg.params, worker=FigureWorker(shares))
+    write_run(tmp_path / 'worker', result, summary, cfg.params,
+              worker=FigureWorker(shares, fresh))
     assert children() == []  # write_run ended the worker
     names = {f'{name}.png' for name in (*FIGURES, ALONG_TRACK)} | RUN_FILES
     for folder in ('here', 'worker'):
@@ -94,10 +96,12 @@ def test_an_error_in_a_figure_is_raised_and_leaves_nothing(
     assert children() == []
 
 
+@pytest.mark.parametrize('fresh', [False, True])
 @pytest.mark.parametrize('shares', [(None,), FIGURE_SHARES])
-def test_a_worker_that_dies_before_it_is_done_is_an_error(lap, tmp_path, children, shares):
+def test_a_worker_that_dies_before_it_is_done_is_an_error(lap, tmp_path, children, shares,
+                                                          fresh):
     cfg, result, summary = lap
-    worker = FigureWorker(shares)
+    worker = FigureWorker(shares, fresh)
     processes = children()
     assert len(processes) == 1  # one worker, whatever the shares: forked for them once drawing
     processes[-1].kill()
@@ -105,6 +109,22 @@ def test_a_worker_that_dies_before_it_is_done_is_an_error(lap, tmp_path, childre
         write_run(tmp_path / 'run', result, summary, cfg.params, worker=worker)
     assert list(tmp_path.iterdir()) == []
     assert children() == []
+
+
+@pytest.mark.parametrize('shares', [(None,), FIGURE_SHARES])
+def test_an_error_in_a_fresh_workers_figure_is_raised_with_its_message(
+        lap, tmp_path, children, shares):
+    """A fresh worker imports the figures itself: the error comes of what it is sent."""
+    cfg, result, summary = lap
+    cols = {name: values for name, values in result.columns.items() if name != 'w2'}
+    worker = FigureWorker(shares, fresh=True)
+    try:
+        with pytest.raises(KeyError, match='w2'):
+            worker.draw(cols, result.velocity(), tmp_path, cfg.params, None)()
+    finally:
+        worker.stop()
+    assert children() == []
+    assert [p.name for p in tmp_path.iterdir() if p.suffix != '.png'] == []  # no part left
 
 
 def killed(*args, **kwargs):
@@ -201,6 +221,31 @@ def test_a_worker_signalled_before_it_has_its_own_handlers_dies_of_it_quietly(tm
                           capture_output=True, text=True, timeout=WAIT)
     assert (proc.returncode, proc.stdout) == (0, f'{-signal.SIGTERM}\n'), proc.stderr
     assert 'Traceback' not in proc.stderr, proc.stderr
+
+
+FRESH_HELD = """
+import time
+from omp_cli.api.run_folder import FigureWorker
+worker = FigureWorker(fresh=True)
+print(worker._workers[0][1]._popen.pid, flush=True)
+time.sleep(600)
+"""
+
+
+def test_a_fresh_worker_ends_with_its_command_killed(tmp_path):
+    """SIGKILL of the command: its fresh worker (not a fork of it) ends too."""
+    proc = subprocess.Popen([sys.executable, '-c', FRESH_HELD], env=env(), cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        worker = psutil.Process(int(proc.stdout.readline()))
+        assert worker.ppid() == proc.pid
+        proc.kill()
+        proc.wait(timeout=WAIT)
+        _, alive = psutil.wait_procs([worker], timeout=WAIT)
+        assert alive == []
+    finally:
+        proc.kill()
+        proc.communicate()
 
 
 @pytest.mark.parametrize('how', [signal.SIGINT, signal.SIGTERM, signal.SIGKILL])

@@ -6,9 +6,10 @@ stops and whether the run failed), ``summary_rows`` the table of them beside the
 ``format_summary`` that table on one screen, ``write_run`` the run's files (trajectory.csv,
 params.yaml, summary.json, the PNG figures), for omp-sim and omp-launch alike, through
 ``staged``, which every command writing a folder uses; ``FigureWorker`` draws the figures in
-processes of their own (omp-sim's: two, FIGURE_SHARES; a worker started before its run, so
-that matplotlib is imported meanwhile, once, and forked for the second share once the run is
-done). The figures need matplotlib, of the extra [studies]:
+processes of their own (omp-sim's and omp-launch's: two, FIGURE_SHARES; a worker started
+before its run, so that matplotlib is imported meanwhile, once, and forked for the second
+share once the run is done; omp-launch's a fresh interpreter). The figures need matplotlib,
+of the extra [studies]:
 without it a run's folder gets the rest, and one warning line says the figures were skipped
 (a robot-only install still runs and records).
 """
@@ -156,18 +157,23 @@ class FigureWorker:
     draws the first itself. They end with ``stop`` or with the command, whatever ends it
     (omp_studies.engine.worker_start; a share's process with the worker). An error in one is
     raised here (its own exception, from the worker's traceback), and so is its end before it
-    is done (killed, say).
+    is done (killed, say). ``fresh``: the worker a new interpreter (subprocess) instead of a
+    fork of this process, for a command whose threads (DDS's: omp-launch) a fork must not
+    copy; it imports the figures' modules itself.
     """
 
-    def __init__(self, shares: tuple[tuple[str, ...] | None, ...] = (None,)):
+    def __init__(self, shares: tuple[tuple[str, ...] | None, ...] = (None,), fresh: bool = False):
         import multiprocessing  # only for figures
         from omp_studies.engine import held_signals
         ours, theirs = multiprocessing.Pipe()
-        with held_signals():  # Ctrl-C meanwhile: once the worker is multiprocessing's to end
-            process = multiprocessing.Process(
-                target=_serve_figures, args=(os.getpid(), theirs, shares), name='omp-figures',
-                daemon=True)
-            process.start()
+        with held_signals():  # Ctrl-C meanwhile: once the worker is ours to end
+            if fresh:
+                process = _FreshProcess(theirs.fileno(), shares)
+            else:
+                process = multiprocessing.Process(
+                    target=_serve_figures, args=(os.getpid(), theirs, shares),
+                    name='omp-figures', daemon=True)
+                process.start()
         theirs.close()
         self._workers = [(ours, process)]  # our end of its pipe, the process
 
@@ -201,6 +207,54 @@ class FigureWorker:
                 process.kill()  # at once, whatever it is doing
             process.join()
             connection.close()
+
+
+#: What a fresh worker (FigureWorker(fresh=True)) runs: the command's id, its end of the pipe
+#: and the shares (JSON) follow on its command line
+FRESH = 'from omp_cli.api.run_folder import serve_fresh; serve_fresh()'
+
+
+class _FreshProcess:
+    """
+    A fresh interpreter serving the figures (FigureWorker(fresh=True)), as a Process shows it.
+
+    Started with subprocess (fork and exec at once: nothing of the command's threads is
+    copied), holding SIGINT and SIGTERM as the command's held_signals hold them until its
+    worker_start; ``fd``: its end of the pipe, the one it keeps of the command's.
+    """
+
+    def __init__(self, fd: int, shares: tuple[tuple[str, ...] | None, ...]):
+        import subprocess
+        self._popen = subprocess.Popen(
+            [sys.executable, '-c', FRESH, str(os.getpid()), str(fd), json.dumps(shares)],
+            pass_fds=(fd,), stdin=subprocess.DEVNULL)
+        self.sentinel = os.pidfd_open(self._popen.pid)  # readable once the process has ended
+
+    @property
+    def exitcode(self) -> int | None:
+        """Return the exit status (-N: ended by signal N), None while it runs."""
+        return self._popen.returncode
+
+    def is_alive(self) -> bool:
+        return self._popen.poll() is None
+
+    def kill(self) -> None:
+        self._popen.kill()
+
+    def join(self) -> None:
+        """Wait until the process has ended (its sentinel closed)."""
+        self._popen.wait()
+        if self.sentinel is not None:
+            os.close(self.sentinel)
+            self.sentinel = None
+
+
+def serve_fresh() -> None:
+    """In a fresh worker: serve as a forked one does, its arguments from the command line."""
+    from multiprocessing.connection import Connection
+    parent, fd, shares = int(sys.argv[1]), int(sys.argv[2]), json.loads(sys.argv[3])
+    _serve_figures(parent, Connection(fd),
+                   tuple(None if share is None else tuple(share) for share in shares))
 
 
 def _serve_figures(parent: int, connection, shares: tuple[tuple[str, ...] | None, ...]) -> None:
