@@ -38,6 +38,7 @@ FOOTER_SIZE = PREFIX + 20  # [byte] the footer record: summary start, offset sta
 PRIVATE = 0x80  # opcodes from here up are private records, skipped by the MCAP spec
 # a message record's fields before its data: channel id, sequence, log and publish time [ns]
 _MESSAGE_HEAD = struct.Struct('<HIQQ')
+_INDEX_HEAD = struct.Struct('<HI')  # a message index's channel id, its pairs' length [byte]
 _DATA_END = bytes([Opcode.DATA_END]) + (4).to_bytes(8, 'little')  # opcode, length
 # what a parser raises on bytes that are not the record they claim to be
 # (a compressed chunk's damage: zstandard's ZstdError, lz4's RuntimeError)
@@ -45,8 +46,7 @@ UNREADABLE = (McapError, ValueError, struct.error, OverflowError, UnicodeDecodeE
               KeyError, IndexError, MemoryError, RuntimeError, ZstdError)
 _READERS = {
     Opcode.HEADER: Header.read, Opcode.SCHEMA: Schema.read, Opcode.CHANNEL: Channel.read,
-    Opcode.CHUNK: Chunk.read, Opcode.MESSAGE_INDEX: MessageIndex.read,
-    Opcode.DATA_END: DataEnd.read, Opcode.STATISTICS: Statistics.read,
+    Opcode.CHUNK: Chunk.read, Opcode.DATA_END: DataEnd.read, Opcode.STATISTICS: Statistics.read,
     Opcode.FOOTER: Footer.read}
 
 
@@ -294,10 +294,26 @@ def _chunk_records(chunk: Chunk) -> list:
     return records
 
 
+def _message_index(body: bytes) -> MessageIndex:
+    """
+    Return the message index record of content ``body``, as mcap's MessageIndex.read does.
+
+    Its (log time, offset) pairs unpacked at once: a chunk has one a channel, a pair a
+    message, a third of a bag's reading if taken a number at a time. The same pairs, and
+    struct.error where mcap's reader runs out of bytes (the records' length rounded up to
+    whole pairs, past the body's end).
+    """
+    channel_id, length = _INDEX_HEAD.unpack_from(body)
+    numbers = struct.unpack_from(f'<{-(-length // 16) * 2}Q', body, _INDEX_HEAD.size)
+    return MessageIndex(channel_id, list(zip(numbers[::2], numbers[1::2])))
+
+
 def _parse(op: int, body: bytes):
     """Return the record of opcode op with content body (None for one not needed here)."""
     if op == Opcode.MESSAGE:
         return Message.read(ReadDataStream(BytesIO(body)), len(body))
+    if op == Opcode.MESSAGE_INDEX:
+        return _message_index(body)
     read = _READERS.get(op)
     return read(ReadDataStream(BytesIO(body))) if read else None
 

@@ -6,16 +6,22 @@ one record, the summary or any byte (hypothesis) and know what should come back.
 chunk is comes from the mcap library's own index, not from the reader under test.
 """
 
+from io import BytesIO
 from pathlib import Path
 import shutil
+import struct
 import tempfile
 
 from helpers import BAG_PERIOD, BAG_START, BAG_TOPICS, run, write_bag
 from hypothesis import given, HealthCheck, settings, strategies as st
+from mcap.data_stream import ReadDataStream
+from mcap.opcode import Opcode
 from mcap.reader import make_reader
+from mcap.records import MessageIndex
 from mcap.stream_reader import StreamReader
 from omp_bag.errors import BagError
 from omp_bag.reader import BagReader
+from omp_bag.scan import _message_index, UNREADABLE
 from omp_cli import bag_info, bag_repair
 import pytest
 import yaml
@@ -282,3 +288,46 @@ def test_a_bag_cut_anywhere_reads_a_prefix_and_is_repaired(data, original):
         code, out, _ = run(bag_repair.main, [str(bag)])
         assert code == 0 and 'found: ' in out
         assert keyed(BagReader(bag).messages()) == read and BagReader(bag).problems() == []
+
+
+def index_bodies(mcap: Path) -> list[bytes]:
+    """Return the content of every message index record of a file, walking its records."""
+    data, pos, bodies = mcap.read_bytes(), 8, []
+    while pos + 9 <= len(data) - 8:
+        op, length = data[pos], int.from_bytes(data[pos + 1:pos + 9], 'little')
+        if op == Opcode.MESSAGE_INDEX:
+            bodies.append(data[pos + 9:pos + 9 + length])
+        pos += 9 + length
+    return bodies
+
+
+def index_body(channel: int, length: int, numbers: int, tail: bytes = b'') -> bytes:
+    """Return a message index's content: its head claiming ``length`` bytes, then numbers."""
+    return struct.pack(f'<HI{numbers}Q', channel, length, *range(numbers)) + tail
+
+
+CRAFTED_INDEXES = [
+    b'', b'\x01', b'\x01\x00\x10\x00\x00', index_body(3, 0, 0), index_body(3, 0, 2),
+    index_body(3, 16, 2), index_body(3, 8, 2), index_body(3, 24, 4), index_body(3, 16, 1),
+    index_body(3, 32, 3), index_body(3, 32, 3, b'\x07' * 7), index_body(9, 16, 2, b'\x07'),
+    index_body(65535, 48, 6)]
+
+
+def mcaps_reading(body: bytes):
+    """Return what mcap's own MessageIndex.read makes of ``body``, or the error's kind."""
+    try:
+        return MessageIndex.read(ReadDataStream(BytesIO(body)))
+    except UNREADABLE:
+        return 'unreadable'
+
+
+def test_a_message_index_reads_as_mcaps_own_reader_reads_it(original):
+    """The scan's reader of message indexes: the same records, unreadable where mcap's is."""
+    bodies = index_bodies(next(original.glob('*.mcap')))
+    assert len(bodies) > 10 and any(len(b) > 6 + 16 for b in bodies)
+    for body in bodies + CRAFTED_INDEXES:
+        try:
+            ours = _message_index(body)
+        except UNREADABLE:
+            ours = 'unreadable'
+        assert ours == mcaps_reading(body), body
