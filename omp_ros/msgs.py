@@ -346,6 +346,43 @@ class ImuData(NamedTuple):
     linear_acceleration_covariance: tuple[float, ...]
 
 
+class PoseData(NamedTuple):
+    """geometry_msgs/Pose as decoded."""
+
+    position: Vector3
+    orientation: QuaternionData
+
+
+class PoseWithCovarianceData(NamedTuple):
+    """geometry_msgs/PoseWithCovariance as decoded."""
+
+    pose: PoseData
+    covariance: tuple[float, ...]
+
+
+class TwistData(NamedTuple):
+    """geometry_msgs/Twist as decoded."""
+
+    linear: Vector3
+    angular: Vector3
+
+
+class TwistWithCovarianceData(NamedTuple):
+    """geometry_msgs/TwistWithCovariance as decoded."""
+
+    twist: TwistData
+    covariance: tuple[float, ...]
+
+
+class OdometryData(NamedTuple):
+    """nav_msgs/Odometry as decoded (decode_odometry)."""
+
+    header: Header
+    child_frame_id: str
+    pose: PoseWithCovarianceData
+    twist: TwistWithCovarianceData
+
+
 class ImageData(NamedTuple):
     """sensor_msgs/Image as decoded (decode_image): ``data`` a view of the received bytes."""
 
@@ -465,6 +502,22 @@ def decode_imu(data: bytes) -> ImuData:
     header, v = _stamped_doubles(data, 37, 'Imu')
     return ImuData(header, QuaternionData(*v[:4]), v[4:13], Vector3(*v[13:16]), v[16:25],
                    Vector3(*v[25:28]), v[28:])
+
+
+def decode_odometry(data: bytes) -> OdometryData:
+    """Return the fields of a serialized nav_msgs/Odometry (BadMessage if none)."""
+    try:
+        order = _cdr_order(data)
+        header, pos = _cdr_header(data, order)
+        child_frame_id, pos = _cdr_string(data, pos, order)
+        # the pose, its covariance, the twist, its covariance: 7 + 36 + 6 + 36 float64
+        v = struct.unpack_from(f'{order}85d', data, _aligned(pos, 8))
+    except (struct.error, UnicodeDecodeError) as err:
+        raise BadMessage(f'malformed Odometry ({len(data)} bytes): {err}') from None
+    pose = PoseData(Vector3(*v[:3]), QuaternionData(*v[3:7]))
+    twist = TwistData(Vector3(*v[43:46]), Vector3(*v[46:49]))
+    return OdometryData(header, child_frame_id, PoseWithCovarianceData(pose, v[7:43]),
+                        TwistWithCovarianceData(twist, v[49:]))
 
 
 def decode_image(data: bytes) -> ImageData:
@@ -865,7 +918,8 @@ def decode(message: BagMessage):
 FIELD_DECODERS = {'geometry_msgs/msg/Vector3Stamped': decode_vector3_stamped,
                   'sensor_msgs/msg/MagneticField': decode_magnetic_field,
                   'sensor_msgs/msg/Imu': decode_imu,
-                  'sensor_msgs/msg/JointState': decode_joint_state}
+                  'sensor_msgs/msg/JointState': decode_joint_state,
+                  'nav_msgs/msg/Odometry': decode_odometry}
 
 
 def decode_fields(message: BagMessage):

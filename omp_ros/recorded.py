@@ -15,10 +15,11 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Iterable
 
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
-from omp_bag.reader import BagReader
+from omp_bag.reader import BagMessage, BagReader
 from omp_control.config import SimConfig
 from omp_control.errors import BadMessage
 from omp_control.paths import ReferenceGenerator, ReferencePath
@@ -30,20 +31,26 @@ from omp_sim.trajectory import Trajectory, trajectory, true_errors
 NAN3 = (math.nan,) * 3
 
 
-def followed_paths(reader: BagReader, cfg: SimConfig) -> list[tuple[float, ReferencePath]]:
+def followed_paths(messages: Iterable[BagMessage],
+                   cfg: SimConfig) -> list[tuple[float, ReferencePath]]:
     """
     Return each path the master took from /plan, with the time it took it [s of the run].
 
-    The master answers each /plan message on /diagnostics (topics.PLAN_STATUS), stamped when it
-    took or refused it: the i-th answer is the i-th message's, and the path it took is the
-    one plan_path makes of that message, as the master made it.
+    ``messages``: a bag's /plan and /diagnostics messages, in log-time order. The master
+    answers each /plan message on /diagnostics (topics.PLAN_STATUS), stamped when it took or
+    refused it: the i-th answer is the i-th message's, and the path it took is the one
+    plan_path makes of that message, as the master made it. Without a /plan message nothing
+    is decoded of /diagnostics.
     """
-    plans, answers = [], []
-    for m in reader.messages([topics.PLAN, topics.DIAGNOSTICS]):
-        msg = decode(m)
+    plans, statuses = [], []
+    for m in messages:
         if m.topic == topics.PLAN:
-            plans.append(msg)
-            continue
+            plans.append(decode(m))
+        else:
+            statuses.append(m)
+    answers = []
+    for m in statuses if plans else ():
+        msg = decode(m)
         for status in msg.status:
             if status.name == topics.PLAN_STATUS:
                 answers.append((stamp_ns(msg.header.stamp), status.level == DiagnosticStatus.OK))
@@ -64,9 +71,13 @@ def trajectory_from_bag(bag: BagReader | str | Path, cfg: SimConfig) -> Trajecto
     voltage_topics = {topics.wheel_voltage(i): f'u{i}' for i in (1, 2, 3)}
     wanted = [topics.ODOM, topics.E_P, topics.E_B, topics.LYAPUNOV, topics.COMMANDS,
               topics.ARC_LENGTH, topics.LINE, *voltage_topics]
+    plan_topics = (topics.PLAN, topics.DIAGNOSTICS)  # the paths the master took
     command_field = 'effort' if cfg.params['servo.mode'] == 'voltage' else 'velocity'
-    odom, per_stamp = {}, {}
-    for m in reader.messages(wanted):
+    odom, per_stamp, planned = {}, {}, []
+    for m in reader.messages([*wanted, *plan_topics]):  # the bag read once
+        if m.topic in plan_topics:
+            planned.append(m)
+            continue
         msg = decode_fields(m)
         stamp = stamp_ns(msg.header.stamp)
         if m.topic == topics.ODOM:
@@ -93,7 +104,7 @@ def trajectory_from_bag(bag: BagReader | str | Path, cfg: SimConfig) -> Trajecto
     pose = np.array([odom[s][0] for s in stamps])
     pose[:, 2] = np.unwrap(pose[:, 2])
     twist = np.array([odom[s][1] for s in stamps])
-    taken = followed_paths(reader, cfg)
+    taken = followed_paths(planned, cfg)
     reference = None
     if taken:
         reference = ReferenceGenerator(cfg.path, cfg.v_R, cfg.s0)

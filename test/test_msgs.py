@@ -15,7 +15,8 @@ from omp_control.model import body_to_world, world_to_body
 from omp_ros import topics
 from omp_ros.msgs import (
     checked_finite, checked_stamp, checked_yaw, decode, decode_fields, decode_imu,
-    decode_joint_state, decode_magnetic_field, decode_vector3_stamped, FIELD_DECODERS,
+    decode_joint_state, decode_magnetic_field, decode_odometry, decode_vector3_stamped,
+    FIELD_DECODERS,
     image_from_msg, image_to_msg, imu, joint_state,
     JointStateBytes, odometry, odometry_state, quaternion, quaternion_to_yaw, serialized_stamp_ns,
     stamp_ns, to_stamp, vector3_stamped, yaw_to_quaternion)
@@ -291,6 +292,16 @@ def magnetic_field(stamp: int, frame_id: str, field, variance: float) -> Magneti
     return msg
 
 
+def odometry_message(stamp: int, frames: tuple[str, str] | None, pose, twist) -> Odometry:
+    """Return odometry()'s message with covariances, its frames (parent, child) if given."""
+    msg = odometry(stamp, pose, twist)
+    if frames is not None:
+        msg.header.frame_id, msg.child_frame_id = frames
+    msg.pose.covariance = [0.5 + i for i in range(36)]
+    msg.twist.covariance = [-1.0 - i for i in range(36)]
+    return msg
+
+
 STAMPED = [
     (decode_vector3_stamped, Vector3Stamped, vector3_stamped(stamp, *v, frame))
     for stamp, frame, v in [(0, '', (0.0, 0.0, 0.0)), (1_075_000_001, 'camera', (1.5, -2.0, 3.0)),
@@ -305,7 +316,14 @@ STAMPED = [
 ] + [
     (decode_magnetic_field, MagneticField, magnetic_field(stamp, frame, f, var))
     for stamp, frame, f, var in [(5, 'base_link', (2e-5, -1e-5, 4e-5), 1e-12),
-                                 (0, '', (0.0, 0.0, 0.0), 0.0), (11, 'ab', (1.0, 2.0, 3.0), -1.0)]]
+                                 (0, '', (0.0, 0.0, 0.0), 0.0), (11, 'ab', (1.0, 2.0, 3.0), -1.0)]
+] + [
+    (decode_odometry, Odometry, odometry_message(stamp, frames, pose, twist))
+    for stamp, frames, pose, twist in [
+        (1_075_000_000, None, (0.35, -0.03, 1.761), (0.001, 0.002, 0.01)),
+        (0, ('', ''), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
+        (3, ('a', 'ab'), (-1e300, math.inf, -3.1), (1.5, -2.5, 1e-300)),
+        (2**31 * 1_000_000_000 - 1, ('odometry_frame', 'x'), (1.0, 2.0, 0.5), (3.0, 4.0, 5.0))]]
 
 
 @pytest.mark.parametrize('decode, msg_type, msg', STAMPED)

@@ -61,7 +61,8 @@ def test_errors_are_measured_against_the_path_the_master_follows(tmp_path, monke
     assert launch.main(['--config', str(PAPER), '--config', str(short), '--duration', '25',
                         '--record', str(out)]) == 0
     cfg = load_config([PAPER, short])
-    [(taken_at, path)] = followed_paths(BagReader(out / 'bag'), cfg)
+    [(taken_at, path)] = followed_paths(
+        BagReader(out / 'bag').messages([topics.PLAN, topics.DIAGNOSTICS]), cfg)
     assert PLAN_AT <= taken_at < PLAN_AT + 1.0 and path.closed
     assert path.length == pytest.approx(2 * math.pi * 0.32, rel=1e-3)
     with open(out / 'trajectory.csv', newline='') as f:
