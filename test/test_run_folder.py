@@ -71,12 +71,13 @@ def test_omp_sims_two_shares_of_the_figures_are_every_figure_once():
     assert len(FIGURE_SHARES) == 2  # a process each, one a core
 
 
-@pytest.mark.parametrize('ahead', [False, True], ids=['', 'figures made ahead'])
+@pytest.mark.parametrize('ahead, fresh', [(False, False), (True, False), (True, True)],
+                         ids=['forked', 'forked, figures made ahead', 'fresh, figures made ahead'])
 @pytest.mark.parametrize('shares', [(None,), FIGURE_SHARES])
 def test_the_worker_draws_every_figure_the_same_as_the_process_itself(
-        lap, drawn_here, tmp_path, children, shares, ahead):
+        lap, drawn_here, tmp_path, children, shares, ahead, fresh):
     cfg, result, summary = lap
-    worker = FigureWorker(shares, cfg.duration if ahead else None)
+    worker = FigureWorker(shares, cfg.duration if ahead else None, fresh=fresh)
     write_run(tmp_path / 'worker', result, summary, cfg.params, worker=worker)
     assert children() == []  # write_run ended the worker
     names = {f'{name}.png' for name in (*FIGURES, ALONG_TRACK)} | RUN_FILES
@@ -105,10 +106,12 @@ def test_an_error_in_a_figure_is_raised_and_leaves_nothing(
     assert children() == []
 
 
+@pytest.mark.parametrize('fresh', [False, True])
 @pytest.mark.parametrize('shares', [(None,), FIGURE_SHARES])
-def test_a_worker_that_dies_before_it_is_done_is_an_error(lap, tmp_path, children, shares):
+def test_a_worker_that_dies_before_it_is_done_is_an_error(lap, tmp_path, children, shares,
+                                                          fresh):
     cfg, result, summary = lap
-    worker = FigureWorker(shares)
+    worker = FigureWorker(shares, fresh=fresh)
     processes = children()
     assert len(processes) == 1  # one worker, whatever the shares: forked for them once drawing
     processes[-1].kill()
@@ -142,6 +145,22 @@ def test_making_figures_ahead_stops_once_the_run_is_done(monkeypatch):
     monkeypatch.setattr(figures, '_AHEAD', made)
     figures.make_ahead(FIGURES, 12.0, until=lambda: asked.append(1) or len(asked) > 2)
     assert len(made) == 2
+
+
+@pytest.mark.parametrize('shares', [(None,), FIGURE_SHARES])
+def test_an_error_in_a_fresh_workers_figure_is_raised_with_its_message(
+        lap, tmp_path, children, shares):
+    """A fresh worker imports the figures itself: the error comes of what it is sent."""
+    cfg, result, summary = lap
+    cols = {name: values for name, values in result.columns.items() if name != 'w2'}
+    worker = FigureWorker(shares, fresh=True)
+    try:
+        with pytest.raises(KeyError, match='w2'):
+            worker.draw(cols, result.velocity(), tmp_path, cfg.params, None)()
+    finally:
+        worker.stop()
+    assert children() == []
+    assert [p.name for p in tmp_path.iterdir() if p.suffix != '.png'] == []  # no part left
 
 
 def killed(*args, **kwargs):
@@ -238,6 +257,31 @@ def test_a_worker_signalled_before_it_has_its_own_handlers_dies_of_it_quietly(tm
                           capture_output=True, text=True, timeout=WAIT)
     assert (proc.returncode, proc.stdout) == (0, f'{-signal.SIGTERM}\n'), proc.stderr
     assert 'Traceback' not in proc.stderr, proc.stderr
+
+
+FRESH_HELD = """
+import time
+from omp_cli.api.run_folder import FigureWorker
+worker = FigureWorker(fresh=True)
+print(worker._workers[0][1]._popen.pid, flush=True)
+time.sleep(600)
+"""
+
+
+def test_a_fresh_worker_ends_with_its_command_killed(tmp_path):
+    """SIGKILL of the command: its fresh worker (not a fork of it) ends too."""
+    proc = subprocess.Popen([sys.executable, '-c', FRESH_HELD], env=env(), cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        worker = psutil.Process(int(proc.stdout.readline()))
+        assert worker.ppid() == proc.pid
+        proc.kill()
+        proc.wait(timeout=WAIT)
+        _, alive = psutil.wait_procs([worker], timeout=WAIT)
+        assert alive == []
+    finally:
+        proc.kill()
+        proc.communicate()
 
 
 @pytest.mark.parametrize('how', [signal.SIGINT, signal.SIGTERM, signal.SIGKILL])
