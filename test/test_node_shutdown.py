@@ -12,15 +12,17 @@ loop before the node's publishers go away, or the loop dies on a destroyed handl
 from __future__ import annotations
 
 import signal
+import subprocess
+import sys
 
-from helpers import EXPERIMENT, PAPER, run, wait_until
+from helpers import EXPERIMENT, PAPER, REPO, run, wait_until
 from omp_control.config import write_parameters
 from omp_nodes import wheel_servo
 from omp_ros import topics
-from omp_ros.node import OmpNode
-from omp_ros.runner import RCLError, run as run_node
+from omp_ros.processes import node_env
 import pytest
 from rosgraph_msgs.msg import Clock
+import runner_child
 
 pytestmark = pytest.mark.nodes
 
@@ -51,22 +53,21 @@ def test_a_node_run_in_a_process_gives_back_its_signal_handlers(argv):
     assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
 
 
-class FaultyNode(OmpNode):
-    """A node whose timer raises what rcl raises, once it spins."""
-
-    NAME = 'faulty'
-
-    def __init__(self, **options):
-        super().__init__(**options)
-        self.steady_timer(0.01, self.fail)
-
-    def fail(self) -> None:
-        raise RCLError('Transition is not registered.')
+def child(mode: str, domain: int) -> subprocess.CompletedProcess:
+    """Run test/runner_child.py ``mode`` on ``domain``: a node of the runner, its own process."""
+    return subprocess.run(
+        [sys.executable, str(REPO / 'test' / 'runner_child.py'), mode], capture_output=True,
+        text=True, cwd=REPO, env={**node_env(domain), 'PYTHONPATH': str(REPO)}, timeout=120)
 
 
-def test_an_rcl_error_in_a_callback_is_a_fault_not_arguments_refused(
-        domain, monkeypatch, capfd):
-    monkeypatch.setenv('ROS_DOMAIN_ID', str(domain))
-    with pytest.raises(RuntimeError, match='a callback failed: Transition is not registered'):
-        run_node(FaultyNode, ['--ros-args'])
-    assert 'ros-args' not in capfd.readouterr().err
+def test_an_rcl_error_in_a_callback_is_a_fault_not_arguments_refused(domain):
+    done = child('fault', domain)
+    assert done.returncode == runner_child.EXIT_RAISED, done.stderr
+    assert 'a callback failed: Transition is not registered' in done.stdout, done.stderr
+    assert 'ros-args' not in done.stderr
+
+
+def test_a_stopped_node_is_destroyed_with_its_entities_none_left_to_the_executor(domain):
+    done = child('stop', domain)
+    assert done.returncode == 0, done.stderr
+    assert 'held: 0' in done.stdout.splitlines(), done.stdout + done.stderr
