@@ -3,20 +3,24 @@
 
 Nodes spin with rclpy's events executor (C++; twice the throughput of the Python executor
 here); a node that ``runs_own_thread`` spins with the Python executor instead (the events
-executor keeps the GIL while it waits). The executor spins in slices of SPIN_SLICE, each
-taking every event that comes (not one event a call: a lockstep lap's fifty events a period
-each paid the Python loop around the call). SIGINT and SIGTERM both end spinning: their
-handler sets a flag and completes the future the slice spins on, which ends the slice at
-once when the signal came while a callback ran, and at its end when the executor waited
-(rclpy's own handlers are not installed, since they shut the context down at once; an
-exception raised in a callback would be logged by the executor as a fatal error). Then the
-node's ``stop_safe()`` can still publish (a servo applies 0 V), the node is destroyed, and
-the process ends there with exit status 0 (``exit_now``: without rclpy's shutdown, the
-executor's and the participant's teardown, nor the interpreter's, which took most of a node's
-stop or held it for seconds). An ExternalShutdownException
-(the context shut down from elsewhere) ends it the same way. A configuration error is one
-line on stderr naming the parameter, exit status 2, before the node does anything; an error
-of rcl raised in a callback later is a fault (a traceback, exit status 1), not one of them.
+executor keeps the GIL while it waits). Two patterns crash the events executor of rclpy 7.1.6
+(a segfault, reported upstream): a task that raises while one node is on it, and a publisher or
+subscription with event callbacks destroyed while it spins. Neither occurs here: no callback is
+a coroutine (none makes a task), no node destroys an entity before its stop, and a stop shuts
+the executor down before the nodes are destroyed. The executor spins in slices of SPIN_SLICE,
+each taking every event that comes (not one event a call: a lockstep lap's fifty events a
+period each paid the Python loop around the call). SIGINT and SIGTERM both end spinning: their
+handler sets a flag and completes the future the slice spins on, which ends the slice at once
+when the signal came while a callback ran, and at its end when the executor waited (rclpy's own
+handlers are not installed, since they shut the context down at once; an exception raised in a
+callback would be logged by the executor as a fatal error). Then the node's ``stop_safe()`` can
+still publish (a servo applies 0 V), the node is destroyed, and the process ends there with
+exit status 0 (``exit_now``: without rclpy's shutdown, the executor's and the participant's
+teardown, nor the interpreter's, which took most of a node's stop or held it for seconds). An
+ExternalShutdownException (the context shut down from elsewhere) ends it the same way. A
+configuration error is one line on stderr naming the parameter, exit status 2, before the node
+does anything; an error of rcl raised in a callback later is a fault (a traceback, exit status
+1), not one of them.
 
 ``run_composed`` does the same for several nodes in one process (a composed graph,
 omp_nodes.composed): each its own rclpy node (its name, parameters and topics, through the

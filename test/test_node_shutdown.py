@@ -3,6 +3,8 @@ A node stopped while it works ends cleanly: exit 0 and nothing alarming in its l
 
 An error of rcl raised in a callback while the node spins is a fault of the node, not its
 arguments refused (exit 2, "ros-args: ..."), as an impossible lifecycle transition once was.
+A stopped node goes with its entities: none is left alive to the executor as its process ends.
+Both run the runner in a process of their own (test/runner_child.py).
 
 plant_sim's realtime loop runs on a thread of its own and publishes every clock period; a
 SIGINT while it runs (the launcher stopping the graph at the end of the run) must end that
