@@ -3,20 +3,24 @@
 
 Nodes spin with rclpy's events executor (C++; twice the throughput of the Python executor
 here); a node that ``runs_own_thread`` spins with the Python executor instead (the events
-executor keeps the GIL while it waits). The executor spins in slices of SPIN_SLICE, each
-taking every event that comes (not one event a call: a lockstep lap's fifty events a period
-each paid the Python loop around the call). SIGINT and SIGTERM both end spinning: their
-handler sets a flag and completes the future the slice spins on, which ends the slice at
-once when the signal came while a callback ran, and at its end when the executor waited
-(rclpy's own handlers are not installed, since they shut the context down at once; an
-exception raised in a callback would be logged by the executor as a fatal error). Then the
-node's ``stop_safe()`` can still publish (a servo applies 0 V), the node is destroyed, and
-the process ends there with exit status 0 (``exit_now``: without rclpy's shutdown, the
-executor's and the participant's teardown, nor the interpreter's, which took most of a node's
-stop or held it for seconds). An ExternalShutdownException
-(the context shut down from elsewhere) ends it the same way. A configuration error is one
-line on stderr naming the parameter, exit status 2, before the node does anything; an error
-of rcl raised in a callback later is a fault (a traceback, exit status 1), not one of them.
+executor keeps the GIL while it waits). Two patterns crash the events executor of rclpy 7.1.6
+(a segfault, reported upstream): a task that raises while one node is on it, and a publisher or
+subscription with event callbacks destroyed while it spins. Neither occurs here: no callback is
+a coroutine (none makes a task), no node destroys an entity before its stop, and a stop shuts
+the executor down before the nodes are destroyed. The executor spins in slices of SPIN_SLICE,
+each taking every event that comes (not one event a call: a lockstep lap's fifty events a
+period each paid the Python loop around the call). SIGINT and SIGTERM both end spinning: their
+handler sets a flag and completes the future the slice spins on, which ends the slice at once
+when the signal came while a callback ran, and at its end when the executor waited (rclpy's own
+handlers are not installed, since they shut the context down at once; an exception raised in a
+callback would be logged by the executor as a fatal error). Then the node's ``stop_safe()`` can
+still publish (a servo applies 0 V), the node is destroyed, and the process ends there with
+exit status 0 (``exit_now``: without rclpy's shutdown, the executor's and the participant's
+teardown, nor the interpreter's, which took most of a node's stop or held it for seconds). An
+ExternalShutdownException (the context shut down from elsewhere) ends it the same way. A
+configuration error is one line on stderr naming the parameter, exit status 2, before the node
+does anything; an error of rcl raised in a callback later is a fault (a traceback, exit status
+1), not one of them.
 
 ``run_composed`` does the same for several nodes in one process (a composed graph,
 omp_nodes.composed): each its own rclpy node (its name, parameters and topics, through the
@@ -188,7 +192,11 @@ def _stop(built: dict[str, OmpNode], stop_stages, executor) -> None:
     taken what came (_drain), and are destroyed once the nodes left have taken what they
     said last (a servo's 0 V): a message its publisher's end takes with it unless taken
     before. Their timers end first: a timer of wall time (the realtime master's deadline
-    check, every 2 ms) never let the drain wait DRAIN for nothing.
+    check, every 2 ms) never let the drain wait DRAIN for nothing. The executor is shut down
+    before the last stage is destroyed: the events executor lets go of a removed node's
+    entities only as it next spins (a drain), and held the last stage's past their
+    destruction (their DDS endpoints, and its callbacks set on them), until the executor
+    itself was collected.
     """
     staged = {name for stage in stop_stages for name in stage}
     for stage in [*stop_stages, [name for name in built if name not in staged]]:
@@ -206,6 +214,8 @@ def _stop(built: dict[str, OmpNode], stop_stages, executor) -> None:
                 node.stop_safe()
         if built and executor is not None and rclpy.ok():
             _drain(executor)  # the nodes left take what the stopped ones said last
+        if not built and executor is not None:
+            executor.shutdown()  # it lets go of every entity before they are destroyed
         for node in nodes:
             node.destroy_node()
 
