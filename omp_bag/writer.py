@@ -33,9 +33,8 @@ from itertools import chain
 from pathlib import Path
 import struct
 
-from mcap._chunk_builder import ChunkBuilder
 from mcap.opcode import Opcode
-from mcap.records import Message, MessageIndex
+from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer
 from omp_bag import typesupport
 from omp_bag.errors import BagError
@@ -135,31 +134,42 @@ class _MessageIndex(MessageIndex):
                                  self.channel_id, size, *chain.from_iterable(self.records)))
 
 
-class _ChunkBuilder(ChunkBuilder):
+class _Writer(Writer):
     """
-    mcap's chunk builder, each message record and message index written in one piece.
+    mcap's writer, each message added in one piece: its record, its index entry, the counts.
 
-    mcap's writes a record field by field (seven calls, the length written last, seeking back
-    to it): most of a recorded message's cost. The bytes are the same.
+    mcap's builds a Message record object, then writes it field by field (seven calls, the
+    length written last, seeking back to it) and its index in two calls: most of a recorded
+    message's cost. The bytes are the same; the writer's chunk is its chunk builder's.
     """
 
-    def add_message(self, message: Message) -> None:
-        log_time, channel_id = message.log_time, message.channel_id
-        if self.num_messages == 0 or log_time < self.message_start_time:
-            self.message_start_time = log_time
-        if log_time > self.message_end_time:
-            self.message_end_time = log_time
-        stream = self.record_writer._buffer
-        index = self.message_indices.get(channel_id)
+    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
+                    sequence: int = 0) -> None:
+        stats = self._Writer__statistics
+        if stats.message_count == 0 or log_time < stats.message_start_time:
+            stats.message_start_time = log_time
+        if log_time > stats.message_end_time:
+            stats.message_end_time = log_time
+        stats.channel_message_counts[channel_id] += 1
+        stats.message_count += 1
+        chunk = self._Writer__chunk_builder
+        if chunk.num_messages == 0 or log_time < chunk.message_start_time:
+            chunk.message_start_time = log_time
+        if log_time > chunk.message_end_time:
+            chunk.message_end_time = log_time
+        stream = chunk.record_writer._buffer
+        index = chunk.message_indices.get(channel_id)
         if index is None:
-            index = self.message_indices[channel_id] = _MessageIndex(channel_id, [])
-        index.records.append((log_time, stream.tell()))
-        self.num_messages += 1
-        data = message.data
+            index = chunk.message_indices[channel_id] = _MessageIndex(channel_id, [])
+        offset = stream.tell()  # [B] the record's, in the chunk
+        index.records.append((log_time, offset))
+        chunk.num_messages += 1
         stream.write(MESSAGE_RECORD.pack(
-            Opcode.MESSAGE, MESSAGE_FIELDS + len(data), channel_id, message.sequence, log_time,
-            message.publish_time))
+            Opcode.MESSAGE, MESSAGE_FIELDS + len(data), channel_id, sequence, log_time,
+            publish_time))
         stream.write(data)
+        if offset + MESSAGE_RECORD.size + len(data) > self._Writer__chunk_size:
+            self._Writer__finalize_chunk()
 
 
 class BagWriter:
@@ -196,9 +206,8 @@ class BagWriter:
         """Start the next file, declaring every topic declared so far."""
         self.file_name = self._file_name()
         self._fh = open(self.folder / self.file_name, 'wb')
-        self._mcap = Writer(self._fh, chunk_size=self.chunk_size,
-                            compression=COMPRESSION[self.compression], enable_data_crcs=True)
-        self._mcap._Writer__chunk_builder = _ChunkBuilder()  # the same bytes, sooner
+        self._mcap = _Writer(self._fh, chunk_size=self.chunk_size,
+                             compression=COMPRESSION[self.compression], enable_data_crcs=True)
         self._mcap.start(profile='ros2', library='omp_backstepping')
         self._schemas: dict[str, int] = {}
         self._first = self._last = None

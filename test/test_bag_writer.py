@@ -1,15 +1,15 @@
 """
 BagWriter's message records: the bytes mcap's own writer writes, file by file.
 
-BagWriter writes each message record in one piece (its chunk builder); the same calls through
-mcap's own chunk builder must give the same files, byte for byte: chunks, message indexes,
+BagWriter adds each message in one piece (its writer: record, index entry, counts); the same
+calls through mcap's own writer must give the same files, byte for byte: chunks, message indexes,
 statistics and summary, with every compression, split by size and by duration, with flushes,
 topics declared on the way and log times that go back.
 """
 
 from pathlib import Path
 
-from mcap._chunk_builder import ChunkBuilder
+from mcap.writer import Writer
 from omp_bag import writer
 from omp_bag.reader import BagReader
 from omp_bag.writer import BagWriter, COMPRESSION, qos_profile
@@ -46,11 +46,11 @@ def write(folder: Path, msgs, **options) -> None:
 
 @pytest.mark.parametrize('compression', COMPRESSION)
 @pytest.mark.parametrize('split', [{}, {'max_bytes': 30_000}, {'max_duration': 4_000_000_000}])
-def test_the_files_are_those_of_mcaps_own_chunk_builder(
+def test_the_files_are_those_of_mcaps_own_writer(
         tmp_path, monkeypatch, compression, split):
     msgs = messages(400)
     write(tmp_path / 'ours' / 'bag', msgs, compression=compression, **split)
-    monkeypatch.setattr(writer, '_ChunkBuilder', ChunkBuilder)
+    monkeypatch.setattr(writer, '_Writer', Writer)
     write(tmp_path / 'mcap' / 'bag', msgs, compression=compression, **split)
     names = sorted(p.name for p in (tmp_path / 'mcap' / 'bag').iterdir())
     assert sorted(p.name for p in (tmp_path / 'ours' / 'bag').iterdir()) == names
