@@ -312,7 +312,7 @@ class MasterNode(LifecycleNodeMixin, OmpNode):
             self._count_frame(stamp)
         if self._repeat(stamp) or (self.last is not None and stamp < self.last[0]):
             return
-        if self.clock_step < stamp - self.get_clock().now().nanoseconds and \
+        if self.clock_step < stamp - self.now_ns() and \
                 stamp <= self.before_jump:
             # of the time before the clock went back: answering it would hold the new time off
             return self.drop(key, BadMessage('stamped before the clock went back'))
@@ -444,7 +444,7 @@ class MasterNode(LifecycleNodeMixin, OmpNode):
         if not self.camera_mode:
             self._count_frame(stamp)
         self.answered += 1
-        self.late += self.get_clock().now().nanoseconds - stamp > self.clock_step
+        self.late += self.now_ns() - stamp > self.clock_step
         self.last = (stamp, out)
         self._publish(stamp, out)
         self._report(stamp, out.reason)

@@ -146,7 +146,7 @@ class BagRecorderNode(OmpNode):
     def on_message(self, topic: str, data: bytes) -> None:
         if self.stopped:
             return
-        now = self.get_clock().now().nanoseconds
+        now = self.now_ns()
         if now == 0:  # sim time not started yet: keep it until the first /clock
             self.early.append((topic, data))
             return

@@ -67,8 +67,8 @@ def checked_stamp(stamp: Time, clock_ns: int = 0) -> int:
 
 
 def received_stamp(node, msg) -> int:
-    """checked_stamp of a message's header stamp against the receiving node's clock."""
-    return checked_stamp(msg.header.stamp, node.get_clock().now().nanoseconds)
+    """checked_stamp of a message's header stamp against the receiving node's clock (now_ns)."""
+    return checked_stamp(msg.header.stamp, node.now_ns())
 
 
 def to_stamp(ns: int) -> Time:

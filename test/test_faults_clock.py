@@ -77,12 +77,33 @@ def test_the_master_core_restarts_its_along_track_estimate(back):
     assert core.from_camera(None, 1.6, (0.0, 0.0, 0.0)).reason == 'line lost'
 
 
+@pytest.mark.parametrize('node', ['compass', 'plant_sim'], ids=['sim time', 'system time'])
+def test_now_ns_is_the_time_rclpy_now_gives(tmp_path, domain, node):
+    from omp_nodes.compass import CompassNode
+    from omp_nodes.plant_sim import PlantSimNode
+
+    node_class = CompassNode if node == 'compass' else PlantSimNode
+    with in_process(node_class, tmp_path, domain, {'run.autostart': False}) as (node, _):
+        clock = node.get_clock()
+        if clock.ros_time_is_active:  # sim time: unset (0), then as /clock sets it
+            assert node.now_ns() == clock.now().nanoseconds == 0
+            for t in (S, 2 * S + 5 * T, S + 1):
+                clock.set_ros_time_override(Time(nanoseconds=t, clock_type=ClockType.ROS_TIME))
+                assert node.now_ns() == clock.now().nanoseconds == t
+        else:  # the plant's own clock: the system's, read between two of rclpy's
+            for _ in range(3):
+                before = clock.now().nanoseconds
+                now = node.now_ns()
+                assert before <= now <= clock.now().nanoseconds
+
+
 def test_a_master_node_drops_inputs_stamped_before_the_clock_went_back(tmp_path, domain):
     from omp_nodes.backstepping_master import MasterNode
 
     with in_process(MasterNode, tmp_path, domain, {'run.mode': 'realtime'}) as (node, out):
         node.before_jump = 3 * S
-        node.get_clock().now = lambda: Time(nanoseconds=2 * S, clock_type=ClockType.ROS_TIME)
+        node.get_clock().set_ros_time_override(
+            Time(nanoseconds=2 * S, clock_type=ClockType.ROS_TIME))
         # within the clock's tolerance, but more than a period ahead: of the old time
         node.on_line(vector3_stamped(2 * S + 5 * T, 0.001, 0.002, 0.01))
         assert node.dropped == 1 and len(node.sync) == 0

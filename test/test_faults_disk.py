@@ -101,7 +101,8 @@ def test_the_recorder_stops_on_a_write_the_disk_refuses(tmp_path, domain):
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
         node.bag.write = refuse
-        node.get_clock().now = lambda: Time(nanoseconds=2 * 10**9, clock_type=ClockType.ROS_TIME)
+        node.get_clock().set_ros_time_override(
+            Time(nanoseconds=2 * 10**9, clock_type=ClockType.ROS_TIME))
         node.on_message('/t', b'\x00\x01\x00\x00')
         assert node.stopped == 'cannot write: No space left on device'
         (report,) = out[topics.DIAGNOSTICS]
