@@ -492,13 +492,53 @@ def decode_image(data: bytes) -> ImageData:
                      memoryview(data)[pos:pos + size])
 
 
+class _JointStateLayout(NamedTuple):
+    """Where a serialized JointState's fields are, for one encapsulation, frame_id and names."""
+
+    encapsulation: bytes  # its first CDR_ORIGIN bytes
+    names_bytes: bytes  # from the stamp's end to ``end``: frame_id and the names
+    end: int  # [B] where the names end
+    frame_id: str
+    names: tuple[str, ...]
+    counts: tuple[int, int, int]  # of positions, velocities, efforts
+    stamp: struct.Struct  # the stamp's sec and nanosec, in its byte order
+    numbers: struct.Struct  # from ``end``: each sequence's count, then its numbers
+
+
+#: the JointState layouts read so far, by message size [B] (decode_joint_state)
+_JOINT_STATE_LAYOUTS: dict[int, list[_JointStateLayout]] = {}
+JOINT_STATE_LAYOUTS = 64  # at most this many layouts are kept (bytes of any kind may come)
+
+
 def decode_joint_state(data: bytes) -> JointStateData:
     """
     Return the fields of a serialized (CDR) sensor_msgs/JointState.
 
     For a subscription that reads a few numbers of each message: a quarter of rclpy's
-    deserialisation to a message object. BadMessage if the bytes are no JointState.
+    deserialisation to a message object. BadMessage if the bytes are no JointState. Bytes of
+    a layout read before (the same size, encapsulation, frame_id, names and counts: a
+    publisher's every message) are unpacked at once (_JOINT_STATE_LAYOUTS); any other are
+    read field by field (_read_joint_state: what either gives), and their layout kept.
     """
+    for layout in _JOINT_STATE_LAYOUTS.get(len(data), ()):
+        if data[:CDR_ORIGIN] != layout.encapsulation or \
+                data[CDR_ORIGIN + 8:layout.end] != layout.names_bytes:
+            continue
+        values = layout.numbers.unpack_from(data, layout.end)
+        n_p, n_v, n_e = layout.counts
+        if values[0] == n_p and values[1 + n_p] == n_v and values[2 + n_p + n_v] == n_e:
+            stamp = Stamp(*layout.stamp.unpack_from(data, CDR_ORIGIN))
+            return JointStateData(Header(stamp, layout.frame_id), list(layout.names),
+                                  values[1:1 + n_p], values[2 + n_p:2 + n_p + n_v],
+                                  values[3 + n_p + n_v:])
+    msg, end = _read_joint_state(data)
+    if sum(map(len, _JOINT_STATE_LAYOUTS.values())) < JOINT_STATE_LAYOUTS:
+        _JOINT_STATE_LAYOUTS.setdefault(len(data), []).append(_joint_state_layout(data, msg, end))
+    return msg
+
+
+def _read_joint_state(data: bytes) -> tuple[JointStateData, int]:
+    """Return decode_joint_state of ``data`` read field by field, and where its names end."""
     try:
         order = _cdr_order(data)
         header, pos = _cdr_header(data, order)
@@ -511,12 +551,29 @@ def decode_joint_state(data: bytes) -> JointStateData:
         for _ in range(count):
             name, pos = _cdr_string(data, pos, order)
             names.append(name)
+        end = pos
         position, pos = _cdr_doubles(data, pos, order)
         velocity, pos = _cdr_doubles(data, pos, order)
         effort, pos = _cdr_doubles(data, pos, order)
     except (struct.error, UnicodeDecodeError) as err:
         raise BadMessage(f'malformed JointState ({len(data)} bytes): {err}') from None
-    return JointStateData(header, names, position, velocity, effort)
+    return JointStateData(header, names, position, velocity, effort), end
+
+
+def _joint_state_layout(data: bytes, msg: JointStateData, end: int) -> _JointStateLayout:
+    """Return the layout of the JointState ``msg`` read from ``data``, its names ending at end."""
+    counts = (len(msg.position), len(msg.velocity), len(msg.effort))
+    order = _cdr_order(data)
+    fmt, pos = order, end
+    for n in counts:  # as _cdr_doubles reads them: the count aligned to 4, the numbers to 8
+        pad = -(pos - CDR_ORIGIN) % 4
+        fmt, pos = fmt + f'{pad}xI', pos + pad + 4
+        if n:
+            pad = -(pos - CDR_ORIGIN) % 8
+            fmt, pos = fmt + f'{pad}x{n}d', pos + pad + 8 * n
+    return _JointStateLayout(bytes(data[:CDR_ORIGIN]), bytes(data[CDR_ORIGIN + 8:end]), end,
+                             msg.header.frame_id, tuple(msg.name), counts,
+                             struct.Struct(order + 'iI'), struct.Struct(fmt))
 
 
 # --- builders ---------------------------------------------------------------------------------

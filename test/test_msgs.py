@@ -12,7 +12,7 @@ from numpy.testing import assert_allclose
 from omp_bag.reader import BagMessage
 from omp_control.errors import BadMessage
 from omp_control.model import body_to_world, world_to_body
-from omp_ros import topics
+from omp_ros import msgs, topics
 from omp_ros.msgs import (
     checked_finite, checked_stamp, checked_yaw, decode, decode_fields, decode_imu,
     decode_joint_state, decode_magnetic_field, decode_vector3_stamped, FIELD_DECODERS,
@@ -242,6 +242,44 @@ def test_joint_states_decode_in_either_byte_order(order, frame, names, fields):
     data = cdr_joint_state(msg, order)
     assert joint_state_fields(deserialize_message(data, JointState)) == joint_state_fields(msg)
     assert joint_state_fields(decode_joint_state(data)) == joint_state_fields(msg)
+
+
+@pytest.mark.parametrize('order', ['<', '>'])
+@pytest.mark.parametrize('frame, names, fields', JOINT_STATES[::5])
+def test_joint_states_of_a_layout_read_before_decode_as_read_field_by_field(
+        monkeypatch, order, frame, names, fields):
+    monkeypatch.setattr(msgs, '_JOINT_STATE_LAYOUTS', {})
+    samples = []
+    for k, stamp in enumerate((0, 1, 1_074_999_999, 2**31 * 1_000_000_000 - 1)):
+        numbers = {key: [v * (k + 1) - k for v in values] for key, values in fields.items()}
+        msg = joint_state(stamp, names, **numbers)
+        msg.header.frame_id = frame
+        samples.append(cdr_joint_state(msg, order))
+    for data in samples:
+        decoded = decode_joint_state(data)
+        assert repr(decoded) == repr(msgs._read_joint_state(data)[0])  # repr: -0.0, inf
+    assert [len(v) for v in msgs._JOINT_STATE_LAYOUTS.values()] == [1]  # one layout, kept
+    # the same size, encapsulation, frame_id and names, other counts: read field by field
+    counts = [len(fields.get(key, ())) for key in ('position', 'velocity', 'effort')]
+    if sum(counts) >= 2 and counts[0]:
+        moved = {'position': [2.5] * (counts[0] - 1), 'velocity': [-1.5] * (counts[1] + 1),
+                 'effort': [4.0] * counts[2]}
+        msg = joint_state(7, names, **moved)
+        msg.header.frame_id = frame
+        data = cdr_joint_state(msg, order)
+        if len(data) == len(samples[0]):
+            assert repr(decode_joint_state(data)) == repr(msgs._read_joint_state(data)[0])
+            assert joint_state_fields(decode_joint_state(data)) == joint_state_fields(msg)
+
+
+def test_the_kept_joint_state_layouts_are_few(monkeypatch):
+    monkeypatch.setattr(msgs, '_JOINT_STATE_LAYOUTS', {})
+    for n in range(3 * msgs.JOINT_STATE_LAYOUTS):  # a name of every length: a size each
+        decode_joint_state(cdr_joint_state(joint_state(n, ['j' * n], effort=[1.0])))
+    assert sum(map(len, msgs._JOINT_STATE_LAYOUTS.values())) == msgs.JOINT_STATE_LAYOUTS
+    data = cdr_joint_state(joint_state(5, ['j' * 999], effort=[2.0]))  # none kept for it
+    assert joint_state_fields(decode_joint_state(data)) == (
+        (0, 5), '', ['j' * 999], [], [], [2.0])
 
 
 def test_bytes_that_are_no_joint_state_are_bad_messages():
