@@ -32,13 +32,16 @@ from dataclasses import dataclass, field
 from itertools import chain
 from pathlib import Path
 import struct
+import zlib
 
+import lz4.frame
 from mcap.opcode import Opcode
-from mcap.records import MessageIndex
-from mcap.writer import CompressionType, Writer
+from mcap.records import Chunk, ChunkIndex, MessageIndex
+from mcap.writer import CompressionType, IndexType, Writer
 from omp_bag import typesupport
 from omp_bag.errors import BagError
 import yaml
+import zstandard
 
 INFINITE = {'sec': 9223372036, 'nsec': 854775807}  # RMW_DURATION_INFINITE
 COMPRESSION = {'none': CompressionType.NONE, 'lz4': CompressionType.LZ4,
@@ -47,6 +50,9 @@ ROS_DISTRO = 'jazzy'
 #: an MCAP Message record's opcode, length, channel id, sequence, log and publish time
 MESSAGE_RECORD = struct.Struct('<BQHIQQ')
 MESSAGE_FIELDS = MESSAGE_RECORD.size - 9  # [B] of its content before the data
+#: zstd's compression level of the chunks: on a camera lap's chunks (some 220 KB each, images
+#: mostly) level 1 took a fifth of the CPU of zstd's default 3 and came out 2 % smaller
+ZSTD_LEVEL = 1
 
 
 def qos_profile(
@@ -143,6 +149,10 @@ class _Writer(Writer):
     message's cost. The bytes are the same; the writer's chunk is its chunk builder's.
     """
 
+    def __init__(self, *args, **options):
+        super().__init__(*args, **options)
+        self._zstd = zstandard.ZstdCompressor(level=ZSTD_LEVEL)  # every chunk's
+
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
                     sequence: int = 0) -> None:
         stats = self._Writer__statistics
@@ -170,6 +180,50 @@ class _Writer(Writer):
         stream.write(data)
         if offset + MESSAGE_RECORD.size + len(data) > self._Writer__chunk_size:
             self._Writer__finalize_chunk()
+
+    def _Writer__finalize_chunk(self) -> None:
+        """
+        Write the chunk in progress and its message indexes, as mcap's writer does.
+
+        zstd at ZSTD_LEVEL with one compressor for every chunk (mcap's: zstd's default level
+        3 and a new compressor each chunk).
+        """
+        builder = self._Writer__chunk_builder
+        if builder.num_messages == 0:
+            return
+        self._Writer__statistics.chunk_count += 1
+        chunk_data = builder.end()
+        kind = self._Writer__compression
+        if kind == CompressionType.ZSTD:
+            compression, data = 'zstd', self._zstd.compress(chunk_data)
+        elif kind == CompressionType.LZ4:
+            compression, data = 'lz4', lz4.frame.compress(chunk_data)
+        else:
+            compression, data = '', chunk_data
+        chunk = Chunk(compression=compression, data=data,
+                      message_start_time=builder.message_start_time,
+                      message_end_time=builder.message_end_time,
+                      uncompressed_crc=zlib.crc32(chunk_data) if self._Writer__enable_crcs else 0,
+                      uncompressed_size=len(chunk_data))
+        records = self._Writer__record_builder
+        self._Writer__flush()
+        start = self._Writer__stream.tell()  # [B] the chunk's offset in the file
+        chunk.write(records)
+        index = ChunkIndex(
+            message_start_time=chunk.message_start_time, message_end_time=chunk.message_end_time,
+            chunk_start_offset=start, chunk_length=records.count, message_index_offsets={},
+            message_index_length=0, compression=compression, compressed_size=len(data),
+            uncompressed_size=chunk.uncompressed_size)
+        self._Writer__flush()
+        indexes_start = self._Writer__stream.tell()  # [B] its message indexes' offset
+        if self._Writer__index_types & IndexType.MESSAGE:
+            for channel_id, message_index in builder.message_indices.items():
+                index.message_index_offsets[channel_id] = indexes_start + records.count
+                message_index.write(records)
+        index.message_index_length = records.count
+        self._Writer__flush()
+        self._Writer__chunk_indices.append(index)
+        builder.reset()
 
 
 class BagWriter:

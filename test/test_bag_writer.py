@@ -3,10 +3,11 @@ BagWriter's message records: the bytes mcap's own writer writes, file by file.
 
 BagWriter adds each message in one piece (its writer: record, index entry, counts); the same
 calls through mcap's own writer must give the same files, byte for byte: chunks, message indexes,
-statistics and summary, with every compression, split by size and by duration, with flushes,
-topics declared on the way and log times that go back.
+statistics and summary, with every compression (zstd at BagWriter's level), split by size and
+by duration, with flushes, topics declared on the way and log times that go back.
 """
 
+from functools import partial
 from pathlib import Path
 
 from mcap.writer import Writer
@@ -14,6 +15,7 @@ from omp_bag import writer
 from omp_bag.reader import BagReader
 from omp_bag.writer import BagWriter, COMPRESSION, qos_profile
 import pytest
+import zstandard
 
 TOPICS = [('/clock', 'rosgraph_msgs/msg/Clock'), ('/wheel_commands', 'sensor_msgs/msg/JointState'),
           ('/camera/image_raw', 'sensor_msgs/msg/Image')]
@@ -51,6 +53,8 @@ def test_the_files_are_those_of_mcaps_own_writer(
     msgs = messages(400)
     write(tmp_path / 'ours' / 'bag', msgs, compression=compression, **split)
     monkeypatch.setattr(writer, '_Writer', Writer)
+    level = partial(zstandard.compress, level=writer.ZSTD_LEVEL)  # mcap's: its default level
+    monkeypatch.setattr(zstandard, 'compress', level)
     write(tmp_path / 'mcap' / 'bag', msgs, compression=compression, **split)
     names = sorted(p.name for p in (tmp_path / 'mcap' / 'bag').iterdir())
     assert sorted(p.name for p in (tmp_path / 'ours' / 'bag').iterdir()) == names
