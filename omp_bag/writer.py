@@ -32,14 +32,16 @@ from dataclasses import dataclass, field
 from itertools import chain
 from pathlib import Path
 import struct
+import zlib
 
-from mcap._chunk_builder import ChunkBuilder
+import lz4.frame
 from mcap.opcode import Opcode
-from mcap.records import Message, MessageIndex
-from mcap.writer import CompressionType, Writer
+from mcap.records import Chunk, ChunkIndex, MessageIndex
+from mcap.writer import CompressionType, IndexType, Writer
 from omp_bag import typesupport
 from omp_bag.errors import BagError
 import yaml
+import zstandard
 
 INFINITE = {'sec': 9223372036, 'nsec': 854775807}  # RMW_DURATION_INFINITE
 COMPRESSION = {'none': CompressionType.NONE, 'lz4': CompressionType.LZ4,
@@ -48,6 +50,9 @@ ROS_DISTRO = 'jazzy'
 #: an MCAP Message record's opcode, length, channel id, sequence, log and publish time
 MESSAGE_RECORD = struct.Struct('<BQHIQQ')
 MESSAGE_FIELDS = MESSAGE_RECORD.size - 9  # [B] of its content before the data
+#: zstd's compression level of the chunks: on a camera lap's chunks (some 220 KB each, images
+#: mostly) level 1 took a fifth of the CPU of zstd's default 3 and came out 2 % smaller
+ZSTD_LEVEL = 1
 
 
 def qos_profile(
@@ -135,31 +140,90 @@ class _MessageIndex(MessageIndex):
                                  self.channel_id, size, *chain.from_iterable(self.records)))
 
 
-class _ChunkBuilder(ChunkBuilder):
+class _Writer(Writer):
     """
-    mcap's chunk builder, each message record and message index written in one piece.
+    mcap's writer, each message added in one piece: its record, its index entry, the counts.
 
-    mcap's writes a record field by field (seven calls, the length written last, seeking back
-    to it): most of a recorded message's cost. The bytes are the same.
+    mcap's builds a Message record object, then writes it field by field (seven calls, the
+    length written last, seeking back to it) and its index in two calls: most of a recorded
+    message's cost. The bytes are the same; the writer's chunk is its chunk builder's.
     """
 
-    def add_message(self, message: Message) -> None:
-        log_time, channel_id = message.log_time, message.channel_id
-        if self.num_messages == 0 or log_time < self.message_start_time:
-            self.message_start_time = log_time
-        if log_time > self.message_end_time:
-            self.message_end_time = log_time
-        stream = self.record_writer._buffer
-        index = self.message_indices.get(channel_id)
+    def __init__(self, *args, **options):
+        super().__init__(*args, **options)
+        self._zstd = zstandard.ZstdCompressor(level=ZSTD_LEVEL)  # every chunk's
+
+    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
+                    sequence: int = 0) -> None:
+        stats = self._Writer__statistics
+        if stats.message_count == 0 or log_time < stats.message_start_time:
+            stats.message_start_time = log_time
+        if log_time > stats.message_end_time:
+            stats.message_end_time = log_time
+        stats.channel_message_counts[channel_id] += 1
+        stats.message_count += 1
+        chunk = self._Writer__chunk_builder
+        if chunk.num_messages == 0 or log_time < chunk.message_start_time:
+            chunk.message_start_time = log_time
+        if log_time > chunk.message_end_time:
+            chunk.message_end_time = log_time
+        stream = chunk.record_writer._buffer
+        index = chunk.message_indices.get(channel_id)
         if index is None:
-            index = self.message_indices[channel_id] = _MessageIndex(channel_id, [])
-        index.records.append((log_time, stream.tell()))
-        self.num_messages += 1
-        data = message.data
+            index = chunk.message_indices[channel_id] = _MessageIndex(channel_id, [])
+        offset = stream.tell()  # [B] the record's, in the chunk
+        index.records.append((log_time, offset))
+        chunk.num_messages += 1
         stream.write(MESSAGE_RECORD.pack(
-            Opcode.MESSAGE, MESSAGE_FIELDS + len(data), channel_id, message.sequence, log_time,
-            message.publish_time))
+            Opcode.MESSAGE, MESSAGE_FIELDS + len(data), channel_id, sequence, log_time,
+            publish_time))
         stream.write(data)
+        if offset + MESSAGE_RECORD.size + len(data) > self._Writer__chunk_size:
+            self._Writer__finalize_chunk()
+
+    def _Writer__finalize_chunk(self) -> None:
+        """
+        Write the chunk in progress and its message indexes, as mcap's writer does.
+
+        zstd at ZSTD_LEVEL with one compressor for every chunk (mcap's: zstd's default level
+        3 and a new compressor each chunk).
+        """
+        builder = self._Writer__chunk_builder
+        if builder.num_messages == 0:
+            return
+        self._Writer__statistics.chunk_count += 1
+        chunk_data = builder.end()
+        kind = self._Writer__compression
+        if kind == CompressionType.ZSTD:
+            compression, data = 'zstd', self._zstd.compress(chunk_data)
+        elif kind == CompressionType.LZ4:
+            compression, data = 'lz4', lz4.frame.compress(chunk_data)
+        else:
+            compression, data = '', chunk_data
+        chunk = Chunk(compression=compression, data=data,
+                      message_start_time=builder.message_start_time,
+                      message_end_time=builder.message_end_time,
+                      uncompressed_crc=zlib.crc32(chunk_data) if self._Writer__enable_crcs else 0,
+                      uncompressed_size=len(chunk_data))
+        records = self._Writer__record_builder
+        self._Writer__flush()
+        start = self._Writer__stream.tell()  # [B] the chunk's offset in the file
+        chunk.write(records)
+        index = ChunkIndex(
+            message_start_time=chunk.message_start_time, message_end_time=chunk.message_end_time,
+            chunk_start_offset=start, chunk_length=records.count, message_index_offsets={},
+            message_index_length=0, compression=compression, compressed_size=len(data),
+            uncompressed_size=chunk.uncompressed_size)
+        self._Writer__flush()
+        indexes_start = self._Writer__stream.tell()  # [B] its message indexes' offset
+        if self._Writer__index_types & IndexType.MESSAGE:
+            for channel_id, message_index in builder.message_indices.items():
+                index.message_index_offsets[channel_id] = indexes_start + records.count
+                message_index.write(records)
+        index.message_index_length = records.count
+        self._Writer__flush()
+        self._Writer__chunk_indices.append(index)
+        builder.reset()
 
 
 class BagWriter:
@@ -196,9 +260,8 @@ class BagWriter:
         """Start the next file, declaring every topic declared so far."""
         self.file_name = self._file_name()
         self._fh = open(self.folder / self.file_name, 'wb')
-        self._mcap = Writer(self._fh, chunk_size=self.chunk_size,
-                            compression=COMPRESSION[self.compression], enable_data_crcs=True)
-        self._mcap._Writer__chunk_builder = _ChunkBuilder()  # the same bytes, sooner
+        self._mcap = _Writer(self._fh, chunk_size=self.chunk_size,
+                             compression=COMPRESSION[self.compression], enable_data_crcs=True)
         self._mcap.start(profile='ros2', library='omp_backstepping')
         self._schemas: dict[str, int] = {}
         self._first = self._last = None
