@@ -10,9 +10,12 @@ import os
 import subprocess
 
 from helpers import EXPERIMENT, PAPER, run
+from omp_bag.reader import BagReader
 from omp_cli.launch import main as launch_main
 from omp_control.config import write_parameters
 from omp_control.servo import ServoParams, WheelServo
+from omp_ros import topics
+from omp_ros.msgs import serialized_stamp_ns
 from omp_ros.supervisor import schedule
 import pytest
 
@@ -105,9 +108,25 @@ def test_a_realtime_run_says_each_control_nodes_periods_in_its_summary(tmp_path)
     periods = summary['periods']
     assert set(periods) == {'backstepping_master', 'wheel_servo_1', 'wheel_servo_2',
                             'wheel_servo_3'}, err
+    read = [topics.ODOM, topics.E_P, *(f(i) for f in (topics.wheel_speed, topics.wheel_voltage)
+                                       for i in (1, 2, 3))]
+    bag = {topic: set() for topic in read}  # topic -> the distinct stamps [ns] the bag holds
+    for m in BagReader(tmp_path / 'run' / 'bag').messages(read):
+        bag[m.topic].add(serialized_stamp_ns(m.data))
+    frames = len(bag[topics.ODOM])  # the run's periods: 3 s of 75 ms, and the last frame
     for node, counts in periods.items():
-        # 3 s of 75 ms periods is 40, counted from the node's first frame or command: a
-        # starved machine makes that come a few periods late
-        assert counts['periods'] >= 20, (node, counts)
+        if node == 'backstepping_master':
+            # its periods are the frames it had: at least those it answered with the law,
+            # at most the run's
+            assert len(bag[topics.E_P]) <= counts['periods'] <= frames, (node, counts)
+        else:
+            # a servo's are the encoder readings it took after its first command in time (a
+            # starved machine can make the first ones late); its speeds answer each reading,
+            # its voltages each command, the first one first. Its last word, at the stop, has
+            # them all but the reading its first command may have come after.
+            wheel = int(node[-1])
+            first = min(bag[topics.wheel_voltage(wheel)])
+            after = sum(t > first for t in bag[topics.wheel_speed(wheel)])
+            assert after - 1 <= counts['periods'] <= after, (node, counts, after)
         # a loaded machine may make some late; never more missed than there were
         assert 0 <= counts['missed'] <= counts['periods'] and counts['late'] >= 0
