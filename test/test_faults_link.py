@@ -43,7 +43,9 @@ S = 1e9  # [ns] a second
 RECOVERY = 2.0  # [s] wall: longest the link's return takes DDS to carry messages again
 FOLLOWING = 0.005  # [m] |e_x|, |e_y| the master measures once it follows the line again
 RESUME_STEP = 1.0  # [V] the largest change of a wheel's command from a period to the next, back
-SLACK = 0.1  # [s] wall: how much shorter than scheduled an outage may look (the commands' pace)
+# [s] how much shorter than the drop an outage may look: the last /clock samples of the drop
+# the link carries on its return, the switch's own reading of the clock
+SLACK = 0.1
 
 pytestmark = [
     pytest.mark.nodes, pytest.mark.slow,
@@ -56,12 +58,19 @@ def link(pid: int, state: str) -> None:
 
 
 @contextmanager
-def split_run(tmp_path: Path, duration: float, mode: str = 'realtime'):
+def split_run(tmp_path: Path, duration: float, mode: str = 'realtime',
+              drops: tuple[tuple[float, float], ...] = ()):
     """
-    Start the split realtime graph; yield (platform pid, a function waiting for its start).
+    Start the split graph; yield (platform pid, a function waiting for its start, drops).
 
-    On leaving, wait for both sides; the result in ``tmp_path``: run/ (the base's run
-    folder), platform_bag/, and base.out, platform.out, base.rc, platform.rc.
+    ``drops``: (start, length) [s] of each time the link goes down, switched by
+    test/link_switch.py: the first once the platform's clock reaches its start (sim time of
+    the run), each length and each wait between two drops in wall time, as a link's faults
+    come; ``drops`` yielded is filled on leaving with the drops as the platform's clock saw
+    them when the link went down and up [s of the run's sim time] (a starved plant runs
+    behind the wall clock, and its sim time is what the outages are measured in). On
+    leaving, wait for both sides; the result in ``tmp_path``: run/ (the base's run folder),
+    platform_bag/, and base.out, platform.out, base.rc, platform.rc.
     """
     write_parameters(tmp_path / 'run.yaml', {'simulation.duration': duration, 'run.mode': mode})
     files = [str(PAPER), str(EXPERIMENT), str(tmp_path / 'run.yaml')]
@@ -75,6 +84,16 @@ def split_run(tmp_path: Path, duration: float, mode: str = 'realtime'):
              *[a for f in files for a in ('--params-file', f)],
              '-p', f'bag.folder:={tmp_path / "platform_bag"}', '-r', '__node:=platform_recorder'],
             env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        start = round(CFG.params['run.clock_start'] * S)
+        switches = [f'{start + round(drops[0][0] * S)}:down'] if drops else []
+        for k, (at, length) in enumerate(drops):  # each wait after the first: wall time
+            switches += [*([f'+{at - drops[k - 1][0] - drops[k - 1][1]}:down'] if k else []),
+                         f'+{length}:up']
+        switch = subprocess.Popen(
+            ['nsenter', '-t', str(platform), '-n', sys.executable, str(REPO / 'test' /
+             'link_switch.py'), 'omp_b', *switches], env=env, stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT, text=True) if drops else None
+        measured = []
         sides = {'base': (base, ['--nodes', BASE, '--record', str(tmp_path / 'run')]),
                  'platform': (platform, ['--nodes', PLATFORM, '--recorded-elsewhere'])}
         procs = {name: subprocess.Popen(
@@ -92,11 +111,23 @@ def split_run(tmp_path: Path, duration: float, mode: str = 'realtime'):
                 time.sleep(0.05)
 
         try:
-            yield platform, started
+            yield platform, started, measured
+            if switch is not None:
+                # it ends after its last switch, or with the sides if they end before
+                while switch.poll() is None and any(p.poll() is None for p in procs.values()):
+                    time.sleep(0.1)
+                if switch.poll() is None:
+                    switch.kill()
+                said = switch.communicate()[0]
+                (tmp_path / 'switch.out').write_text(said)
+                assert switch.returncode == 0, (
+                    said, (tmp_path / 'base.out').read_text()[-3000:])
+                stamps = [(int(line.split()[1]) - start) / S for line in said.splitlines()]
+                measured += [(a, b - a) for a, b in zip(stamps[::2], stamps[1::2])]
             for name, p in procs.items():
                 (tmp_path / f'{name}.rc').write_text(str(p.wait(timeout=240)))
         finally:
-            for p in procs.values():
+            for p in [*procs.values(), *([switch] if switch is not None else [])]:
                 if p.poll() is None:
                     p.kill()
             recorder.send_signal(2)
@@ -111,11 +142,19 @@ def messages(bag: Path, topic: str, kind) -> list[tuple[int, object]]:
 
 
 def check_run(tmp_path: Path, outages: list[tuple[float, float]]) -> dict:
-    """Check what every outage test holds; return the figures measured."""
+    """
+    Check what every outage test holds; return the figures measured.
+
+    ``outages``: the link's drops (start, length) [s of the run's sim time, the platform's
+    clock], the time the summary's outages and the bag's gaps are measured in.
+    """
     for side in ('base', 'platform'):
         out = (tmp_path / f'{side}.out').read_text()
         assert 'exited with status' not in out, out[-3000:]
         assert (tmp_path / f'{side}.rc').read_text() in ('0', '1'), out[-3000:]
+    summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
+    # the run went to its end (a machine too slow for realtime ends it at its wall budget)
+    assert 'not finished' not in (summary['failed'] or ''), summary['failed']
     platform, base = tmp_path / 'platform_bag', tmp_path / 'run' / 'bag'
     # at the plant: no wheel keeps a voltage past the stale limit after its last command
     commands = sorted(stamp_ns(m.header.stamp)
@@ -137,7 +176,6 @@ def check_run(tmp_path: Path, outages: list[tuple[float, float]]) -> dict:
                 if cut <= stamp_ns(m.header.stamp) < commands[wait + 1]]
     # the master said the stale inputs, and drove again up to the run's end (its stop after
     # the end, deactivated while the plant stops first, says what it says then)
-    summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
     end = round((CFG.params['run.clock_start'] + summary['run']['duration_s']) * S)
     diags = [m.status[0] for _, m in messages(base, topics.DIAGNOSTICS, DiagnosticArray)
              if m.status[0].name == 'backstepping_master: commands'
@@ -147,16 +185,15 @@ def check_run(tmp_path: Path, outages: list[tuple[float, float]]) -> dict:
     # the summary lists each outage
     listed = summary['outages']
     # the link's drops, DDS's time to carry messages again included: a drop in its own
-    # outage, or drops a second apart merged into longer ones (under load the plant's sim
-    # time also drifts from the wall clock the drops were timed by); a loaded machine's
-    # stalls of /clock may come beside them
+    # outage, or drops a second apart merged into longer ones; a loaded machine's stalls of
+    # /clock may come beside them
     down = sum(length for _, length in outages)
-    long = [o for o in listed if o['length_s'] > outages[0][1] - SLACK]
-    assert long and down - SLACK <= sum(o['length_s'] for o in long), listed
+    long = [o for o in listed if o['length_s'] > min(length for _, length in outages) - SLACK]
+    assert long and down - SLACK <= sum(o['length_s'] for o in long), (listed, outages)
     span = outages[-1][0] + outages[-1][1] - outages[0][0]  # [s] first drop to last return
-    assert all(o['length_s'] <= span + RECOVERY for o in long), listed
+    assert all(o['length_s'] <= span + RECOVERY for o in long), (listed, outages)
     if len(outages) == 1:
-        assert any(o['length_s'] >= down - SLACK for o in long), listed
+        assert any(o['length_s'] >= down - SLACK for o in long), (listed, outages)
     # no period twice, in either bag
     for bag in (platform, base):
         truth = [stamp_ns(m.header.stamp) for _, m in messages(bag, topics.ODOM, Odometry)]
@@ -165,7 +202,7 @@ def check_run(tmp_path: Path, outages: list[tuple[float, float]]) -> dict:
     info = bag_info(base)
     assert not info.damaged
     gaps = [(b - a) / S for a, b in info.gaps()]
-    assert sum(gaps) >= down - SLACK, gaps
+    assert sum(gaps) >= down - SLACK, (gaps, outages)
     shown = subprocess.run([sys.executable, '-m', 'omp_cli.bag_info', str(base)],
                            capture_output=True, text=True, cwd=REPO).stdout
     assert f'Gaps:              {len(gaps)}, no message' in shown
@@ -194,34 +231,25 @@ def check_run(tmp_path: Path, outages: list[tuple[float, float]]) -> dict:
 @pytest.mark.parametrize('down', [
     pytest.param(0.5, marks=pytest.mark.long), pytest.param(2.0, marks=pytest.mark.long), 10.0])
 def test_an_outage_stops_the_platform_and_the_graph_follows_again(tmp_path, down):
-    with split_run(tmp_path, duration=10.0 + down) as (platform, started):
+    with split_run(tmp_path, duration=10.0 + down, drops=((3.0, down),)) as (_, started, drops):
         started()
-        time.sleep(3.0)
-        link(platform, 'down')
-        time.sleep(down)
-        link(platform, 'up')
-    figures = check_run(tmp_path, [(3.0, down)])
-    print(json.dumps(figures))
+    figures = check_run(tmp_path, drops)
+    print(json.dumps({**figures, 'drops': drops}))
 
 
 @pytest.mark.long
 def test_a_flapping_link(tmp_path):
-    with split_run(tmp_path, duration=16.0) as (platform, started):
+    flaps = tuple((3.0 + k, 0.2) for k in range(10))
+    with split_run(tmp_path, duration=16.0, drops=flaps) as (_, started, drops):
         started()
-        time.sleep(3.0)
-        for _ in range(10):
-            link(platform, 'down')
-            time.sleep(0.2)
-            link(platform, 'up')
-            time.sleep(0.8)
-    figures = check_run(tmp_path, [(3.0 + k, 0.2) for k in range(10)])
-    print(json.dumps(figures))
+    figures = check_run(tmp_path, drops)
+    print(json.dumps({**figures, 'drops': drops}))
 
 
 @pytest.mark.long
 def test_a_lockstep_run_across_machines_finishes_with_every_period_once_the_link_is_back(
         tmp_path):
-    with split_run(tmp_path, duration=60.0, mode='lockstep') as (platform, started):
+    with split_run(tmp_path, duration=60.0, mode='lockstep') as (platform, started, _):
         started()
         link(platform, 'down')
         time.sleep(2.0)
