@@ -105,6 +105,7 @@ def test_a_realtime_run_says_each_control_nodes_periods_in_its_summary(tmp_path)
     code, out, err = run(launch_main, [*configs, '--realtime-priority', '10', '--cpus', '0',
                                        '--record', str(tmp_path / 'run')])
     summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
+    assert 'periods' in summary, summary['failed']  # the graph ran
     periods = summary['periods']
     assert set(periods) == {'backstepping_master', 'wheel_servo_1', 'wheel_servo_2',
                             'wheel_servo_3'}, err
