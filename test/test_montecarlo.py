@@ -205,17 +205,18 @@ def test_a_draws_file_that_is_not_text_is_one_line(tmp_path, capsys):
 
 
 @pytest.mark.nodes  # a Dask client
-def test_a_scheduler_that_cannot_be_reached_is_one_line_writing_nothing(
-        tmp_path, capsys, monkeypatch):
-    from omp_studies import engine
-    monkeypatch.setattr(engine, 'CONNECT_TIMEOUT', 2.0)
+def test_a_scheduler_that_cannot_be_reached_is_one_line_writing_nothing(tmp_path):
     out = tmp_path / 'mc'
-    assert montecarlo_main(['--config', str(PAPER), '--draws',
-                            str(REPO / 'config' / 'draws_start.yaml'), '--runs', '2',
-                            '--cluster', 'tcp://127.0.0.1:9', '--out', str(out)]) == 2
-    err = capsys.readouterr().err
-    assert err.startswith('omp-montecarlo: error: cluster: cannot reach a scheduler') and \
-        err.count('\n') == 1
+    argv = ['--config', str(PAPER), '--draws', str(REPO / 'config' / 'draws_start.yaml'),
+            '--runs', '2', '--cluster', 'tcp://127.0.0.1:9', '--out', str(out)]
+    # in a process of its own, as Dask's client is (conftest.py), its wait cut to 2 s
+    program = ('import sys; from omp_studies import engine; engine.CONNECT_TIMEOUT = 2.0; '
+               'from omp_cli.montecarlo import main; sys.exit(main(sys.argv[1:]))')
+    done = subprocess.run([sys.executable, '-c', program, *argv], capture_output=True,
+                          text=True, cwd=REPO, timeout=120)
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.startswith('omp-montecarlo: error: cluster: cannot reach a scheduler') \
+        and done.stderr.count('\n') == 1, done.stderr
     assert not out.exists()
 
 
