@@ -9,6 +9,8 @@ not is refused (success false), and it stays in that state, running.
 
 from __future__ import annotations
 
+import time
+
 from helpers import drain, EXPERIMENT, in_process, PAPER, wait_until
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
@@ -78,11 +80,40 @@ def test_without_master_managed_it_is_active_from_the_start(tmp_path, domain):
         assert said == []  # driving from the first period: no stop to report
 
 
+UNKNOWN = 97  # a transition id no state has: refused, the state kept
+
+
 def call(client, request):
     """Return the answer of the service ``client`` calls to ``request``."""
     future = client.call_async(request)
     wait_until(future.done, 10.0, 'an answer')
     return future.result()
+
+
+def linked(change, get, timeout: float = 30.0) -> None:
+    """
+    Wait until the master's ~/change_state and ~/get_state each answer this probe.
+
+    A service's reply writer may be matched to a client after its request reader was (as
+    omp_ros.supervisor knows): an answer sent meanwhile is lost. So each is asked what changes
+    nothing (its state; a transition no state has) until it answers.
+    """
+    wait_until(lambda: change.service_is_ready() and get.service_is_ready(), timeout, 'services')
+    deadline = time.monotonic() + timeout
+    for client, request in ((get, GetState.Request()),
+                            (change, ChangeState.Request(transition=Transition(id=UNKNOWN)))):
+        while not _answered(client.call_async(request)):
+            if time.monotonic() > deadline:
+                raise AssertionError(f'no answer of {client.srv_name} after {timeout} s')
+
+
+def _answered(future, wait: float = 1.0) -> bool:
+    """Whether ``future`` is done within ``wait`` [s] of wall time."""
+    try:
+        wait_until(future.done, wait, 'an answer')
+    except AssertionError:
+        return False
+    return True
 
 
 def test_change_state_moves_it_over_dds_and_get_state_tells(start_node, probe, tmp_path):
@@ -94,7 +125,7 @@ def test_change_state_moves_it_over_dds_and_get_state_tells(start_node, probe, t
     get = node.create_client(GetState, '/backstepping_master/get_state')
     odom = probe.publisher(Odometry, topics.WHEEL_ODOM, qos.RELIABLE)
     commands = probe.collect(JointState, topics.COMMANDS, qos.RELIABLE)
-    wait_until(lambda: change.service_is_ready() and get.service_is_ready(), 30.0, 'services')
+    linked(change, get)
     probe.wait_for_subscribers(odom)
 
     def state() -> int:
@@ -139,7 +170,7 @@ def test_a_transition_its_state_has_not_is_refused_and_the_master_stays_in_it(
     proc = start_node('backstepping_master', config=(PAPER, tmp_path / 'managed.yaml'))
     change = probe.node.create_client(ChangeState, '/backstepping_master/change_state')
     get = probe.node.create_client(GetState, '/backstepping_master/get_state')
-    wait_until(lambda: change.service_is_ready() and get.service_is_ready(), 30.0, 'services')
+    linked(change, get)
     for transition in taken:
         assert call(change, ChangeState.Request(transition=Transition(id=transition))).success
     state = call(get, GetState.Request()).current_state.id
