@@ -25,7 +25,6 @@ import atexit
 import itertools
 import os
 from pathlib import Path
-import re
 import select
 import shutil
 import signal
@@ -42,10 +41,6 @@ DOMAIN_PORT_BASE = 22100  # a TCP port on loopback held per ROS_DOMAIN_ID in use
 GRACE = 5.0  # [s] wall time between SIGINT, SIGTERM and SIGKILL
 ORPHANED = signal.SIGTERM  # what a managed process gets once its parent is gone
 PARENT_VARIABLE = 'OMP_PARENT_PID'  # the environment's word to a managed process: its parent
-SHARED_MEMORY = Path('/dev/shm')  # where Fast DDS's shared-memory transport keeps its files
-#: the lock file of a Fast DDS shared-memory segment (a participant's) or port (a listener's),
-#: held locked, exclusively, by the one process that owns what it locks
-OWNED_LOCK = re.compile(r'fastrtps_(?:[0-9a-f]{16}|port\d{1,5})_el')
 
 
 _reservations = itertools.count()
@@ -249,45 +244,9 @@ def exit_now(status: int) -> NoReturn:
     For a process that has stopped (a node's, every node destroyed; the launcher's, its
     context destroyed): the interpreter's own teardown at exit, module by module, and the
     middleware's static factories' (a fixed 0.1 s sleep among them) are skipped: 0.3 s or
-    more of a stopping node's process, most of its stop. What the participant's teardown
-    would have freed of the machine's shared memory is freed (release_shared_memory).
+    more of a stopping node's process, most of its stop.
     """
     atexit._run_exitfuncs()
-    release_shared_memory()
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(status)
-
-
-def release_shared_memory(folder: Path = SHARED_MEMORY) -> list[str]:
-    """
-    Remove the shared-memory files of Fast DDS that this process owns; return their names.
-
-    The participant's teardown would remove them, which exit_now skips: its segment (its
-    lock file held open by this process, ``fastrtps_<16 hex digits>`` and ``_el``) and the
-    ports it listens on (``fastrtps_port<N>``, ``_el`` and the semaphore
-    ``sem.fastrtps_port<N>_mutex``). Left, each process's end kept some 0.5 MB of memory until
-    the machine restarted. Only files whose lock this process holds open are touched: those of
-    other processes, and ports listened on by several (a shared lock, ``_sl``), stay. Where
-    the process's open files cannot be listed (no /proc), nothing is removed.
-    """
-    try:
-        fds = os.listdir('/proc/self/fd')
-    except OSError:
-        return []
-    removed = []
-    for fd in fds:
-        try:
-            path = Path(os.readlink(f'/proc/self/fd/{fd}'))
-        except OSError:  # closed meanwhile, or the listing's own
-            continue
-        if path.parent != folder or not OWNED_LOCK.fullmatch(path.name):
-            continue
-        base = path.name[:-len('_el')]
-        for name in (base, path.name, f'sem.{base}_mutex'):
-            try:
-                (folder / name).unlink()
-            except FileNotFoundError:  # a segment has no semaphore
-                continue
-            removed.append(name)
-    return removed
