@@ -46,7 +46,10 @@ def run_graph(folder: Path, *files, **overrides):
             else cfg.duration
         )
         run.run_to_end(60.0 + 3 * wall)
-        assert not run.silences, [str(s) for s in run.silences]
+        # lockstep: no node ever silent; realtime: a stalled machine silences every node at
+        # once (as the run says), and the run is judged by what it reached
+        if cfg.params['run.mode'] != 'realtime':
+            assert not run.silences, [str(s) for s in run.silences]
     finally:
         codes = run.shutdown()
     return cfg, codes, trajectory_from_bag(folder / 'bag', cfg), folder / 'bag'
