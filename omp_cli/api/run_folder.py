@@ -216,7 +216,7 @@ class FigureWorker:
             connection.close()
 
 
-#: What a fresh worker (FigureWorker(fresh=True)) runs: the command's id, its end of the pipe
+#: What a fresh worker (FigureWorker(fresh=True)) runs: the command's id, its end of the pipe,
 #: the shares and the run's duration (JSON) follow on its command line
 FRESH = 'from omp_cli.api.run_folder import serve_fresh; serve_fresh()'
 
