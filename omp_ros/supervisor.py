@@ -683,8 +683,17 @@ class GraphRun:
                 if spec.name not in self.process_of]
 
     def look_around(self) -> None:
-        """Check the processes (check_processes); note which of ``elsewhere`` the graph shows."""
+        """
+        Check the processes and the plant's clock; note which of ``elsewhere`` the graph shows.
+
+        The processes: check_processes; the clock, once it ran: check_clock.
+
+        A side without the plant may still be waiting for its own links when the other side's
+        plant has started; if that side dies then, the clock's standing still says so.
+        """
         self.check_processes()
+        if self.clock_moved is not None:
+            self.check_clock(self.clock_moved)
         away = self.elsewhere
         if away:
             shown, now = set(self.node.get_node_names()), time.monotonic() - self.wall0
@@ -728,6 +737,33 @@ class GraphRun:
                 tail = '\n'.join(proc.lines[-5:])
                 raise NodeFailed(name, f'exited with status {code} during the run\n{tail}')
 
+    def check_clock(self, waited: float) -> None:
+        """
+        Raise NodeFailed once /clock stood still for too long, waited for since ``waited``.
+
+        Too long: run.clock_timeout of wall time since it last went on (not resent), or, if it
+        never came, run.connect_timeout since ``waited`` [s] (time.monotonic). The line names
+        the nodes of ``elsewhere`` the graph lacks, or says they are there but silent.
+        """
+        if self.clock_moved is None:  # [s] wall: how long /clock has stood still
+            still, bound, at = time.monotonic() - waited, 'run.connect_timeout', 'yet'
+            limit = self.connect_timeout
+        else:
+            still = time.monotonic() - max(waited, self.clock_moved)
+            bound, at = 'run.clock_timeout', f'since {self.sim_time:.3f} s of the run'
+            limit = self.cfg.params[bound]
+        if still > limit:
+            # a process killed leaves the graph only once its DDS lease ends
+            gone, line = self.absent()
+            away = self.elsewhere
+            if away and not gone:
+                line = (f'{", ".join(away)} (another machine\'s) still in the graph, '
+                        'silent since then')
+            raise NodeFailed(
+                (gone or away or ['plant_sim'])[0],
+                f'no /clock {at} for {limit:g} s of wall time ({bound})'
+                + (f': {line}' if away else ''))
+
     def run_to_end(self, wall_timeout: float, progress=None) -> None:
         """
         Spin until /clock reaches the end of the run; NodeFailed if a node dies first.
@@ -742,24 +778,7 @@ class GraphRun:
 
         def each() -> None:
             self.check_processes()
-            if self.clock_moved is None:  # [s] wall: how long /clock has stood still
-                still, bound, at = time.monotonic() - waited, 'run.connect_timeout', 'yet'
-                limit = self.connect_timeout
-            else:
-                still = time.monotonic() - max(waited, self.clock_moved)
-                bound, at = 'run.clock_timeout', f'since {self.sim_time:.3f} s of the run'
-                limit = self.cfg.params[bound]
-            if still > limit:
-                # a process killed leaves the graph only once its DDS lease ends
-                gone, line = self.absent()
-                away = self.elsewhere
-                if away and not gone:
-                    line = (f'{", ".join(away)} (another machine\'s) still in the graph, '
-                            'silent since then')
-                raise NodeFailed(
-                    (gone or away or ['plant_sim'])[0],
-                    f'no /clock {at} for {limit:g} s of wall time ({bound})'
-                    + (f': {line}' if away else ''))
+            self.check_clock(waited)
             if progress is not None:
                 progress(self.sim_time / self.cfg.duration)
 

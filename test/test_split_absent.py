@@ -5,8 +5,9 @@ The platform side (plant_sim, the servos) refused (its config), killed before it
 mid-run, or never started: the base station's omp-launch ends within run.connect_timeout (the
 graph, the first /clock) or run.clock_timeout (/clock standing still), each small here, with
 one line naming the nodes the graph lacks and since when, exit 1, its folder saying why and
-claiming no trajectory. A side alone, either one, ends so. A side that comes later than the
-other, within the bound, runs the run as if both came together.
+claiming no trajectory; a platform killed while the base station's start still waits (its
+plant running already) ends it on the clock too. A side alone, either one, ends so. A side
+that comes later than the other, within the bound, runs the run as if both came together.
 """
 
 import json
@@ -30,6 +31,7 @@ ALONE = 5.0
 STILL = 3.0  # [s] wall: run.clock_timeout here
 DURATION = 60.0  # [s] of sim time: a lockstep run far from its end when the platform is killed
 ENDED = 240  # [s] wall: how long the test waits for a side's exit (far beyond every bound)
+HELD = Path(__file__).with_name('held_start.py')
 PLATFORM_NODES = PLATFORM.split(',')
 BASE_NODES = BASE.split(',')
 
@@ -56,12 +58,17 @@ class Sides:
             'simulation.duration': self.duration, 'run.connect_timeout': connect,
             'run.clock_timeout': STILL})
 
-    def start(self, side: str, *extra: str) -> subprocess.Popen:
-        """Start ``side``'s omp-launch (its output in <side>.out, <side>.err)."""
+    def start(self, side: str, *extra: str, held: bool = False) -> subprocess.Popen:
+        """
+        Start ``side``'s omp-launch (its output in <side>.out, <side>.err).
+
+        ``held``: the side's start never ends once its links are matched (test/held_start.py).
+        """
         options = (['--nodes', BASE, '--record', str(self.tmp_path / 'run')] if side == 'base'
                    else ['--nodes', PLATFORM, '--recorded-elsewhere'])
+        launch = [str(HELD)] if held else ['-m', 'omp_cli.launch']
         self.procs[side] = subprocess.Popen(
-            ['nsenter', '-t', str(self.pids[side]), '-n', sys.executable, '-m', 'omp_cli.launch',
+            ['nsenter', '-t', str(self.pids[side]), '-n', sys.executable, *launch,
              *self.common, *options, *extra],
             stdout=open(self.tmp_path / f'{side}.out', 'w'),
             stderr=open(self.tmp_path / f'{side}.err', 'w'),
@@ -185,6 +192,18 @@ def test_a_platform_killed_mid_run_fails_the_base_station_once_the_clock_stands_
     platform.send_signal(signal.SIGKILL)
     assert sides.end() == {'base': 1, 'platform': -signal.SIGKILL}
     # its nodes in the graph until their DDS lease ends, or gone already
+    line = check_failed(sides, 'base', PLATFORM_NODES, 'run.clock_timeout', 'no /clock since')
+    check_folder_says_failed(sides.tmp_path, line)
+
+
+def test_a_platform_killed_while_the_base_station_still_starts_fails_it_on_the_clock(sides):
+    # the base station's start outlasts the platform's: the plant runs before the base's run
+    # does, and the platform dies then; the clock's standing still ends it, not its start's bound
+    sides.start('base', held=True)
+    platform = sides.start('platform')
+    sides.wait_for(lambda: running(sides.tmp_path), 'the plant did not start')
+    platform.send_signal(signal.SIGKILL)
+    assert sides.end() == {'base': 1, 'platform': -signal.SIGKILL}
     line = check_failed(sides, 'base', PLATFORM_NODES, 'run.clock_timeout', 'no /clock since')
     check_folder_says_failed(sides.tmp_path, line)
 
