@@ -218,9 +218,14 @@ def check_run(tmp_path: Path, outages: list[tuple[float, float]]) -> dict:
     assert all(abs(e) <= CFG.u_max for _, u in volts for e in u)
     volts.sort()
     steps = np.abs(np.diff(np.array([u for _, u in volts]), axis=0)).max(axis=1)
-    # no jump on the return: the steps of the 3 s after the longest wait for commands
-    back = int(np.argmax(np.diff([t for t, _ in volts])))
-    resumed = float(steps[back:back + round(3.0 / PERIOD)].max())
+    # no jump on the return: the steps of the law's commands (those with an e_p; a stale
+    # input's controlled stop brakes by its own rule, within the supply) in the 3 s after the
+    # longest wait for commands
+    driven = {t for t, _, _ in e_p}
+    law = [(t, u) for t, u in volts if t in driven]
+    law_steps = np.abs(np.diff(np.array([u for _, u in law]), axis=0)).max(axis=1)
+    back = int(np.argmax(np.diff([t for t, _ in law])))
+    resumed = float(law_steps[back:back + round(3.0 / PERIOD)].max())
     assert resumed <= RESUME_STEP, resumed
     return {'longest_hold_s': longest_hold, 'outages': listed, 'gaps_s': gaps,
             'wheel_speed_1s_after_cut_rad_s': max(coasting, default=None),
