@@ -448,9 +448,9 @@ def test_line_detector_reports_the_line_lost_on_diagnostics(start_node, probe):
     diags = probe.collect(DiagnosticArray, topics.DIAGNOSTICS, qos.RELIABLE)
     pub = probe.publisher(Image, topics.IMAGE, qos.SENSOR)
     probe.wait_for_subscribers(pub)
-    wait_until(
-        lambda: probe.node.count_publishers(topics.DIAGNOSTICS) >= 1, 10,
-        "the detector's diagnostics")
+    # the detector says the line lost once (reliable): its publisher must have matched ours
+    probe.wait_matched_by('line_detector', (topics.DIAGNOSTICS,), kind='pub')
+    probe.wait_matched_by('line_detector', (topics.IMAGE,))
     blank = np.full((121, 235), 200, np.uint8)
     sent = []
     for k in range(1, 200):  # distinct frames without a line until the (reliable) diagnostic comes
