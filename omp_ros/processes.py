@@ -25,6 +25,7 @@ import atexit
 import itertools
 import os
 from pathlib import Path
+import re
 import select
 import shutil
 import signal
@@ -41,6 +42,10 @@ DOMAIN_PORT_BASE = 22100  # a TCP port on loopback held per ROS_DOMAIN_ID in use
 GRACE = 5.0  # [s] wall time between SIGINT, SIGTERM and SIGKILL
 ORPHANED = signal.SIGTERM  # what a managed process gets once its parent is gone
 PARENT_VARIABLE = 'OMP_PARENT_PID'  # the environment's word to a managed process: its parent
+SHARED_MEMORY = Path('/dev/shm')  # where Fast DDS's shared-memory transport keeps its files
+#: the lock file of a Fast DDS shared-memory segment: a participant's, named at random, held
+#: locked, exclusively, by the one process that owns it
+SEGMENT_LOCK = re.compile(r'fastrtps_[0-9a-f]{16}_el')
 
 
 _reservations = itertools.count()
@@ -244,9 +249,46 @@ def exit_now(status: int) -> NoReturn:
     For a process that has stopped (a node's, every node destroyed; the launcher's, its
     context destroyed): the interpreter's own teardown at exit, module by module, and the
     middleware's static factories' (a fixed 0.1 s sleep among them) are skipped: 0.3 s or
-    more of a stopping node's process, most of its stop.
+    more of a stopping node's process, most of its stop. The participant's segment of the
+    machine's shared memory, which its teardown would have freed, is freed
+    (release_shared_memory).
     """
     atexit._run_exitfuncs()
+    release_shared_memory()
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(status)
+
+
+def release_shared_memory(folder: Path = SHARED_MEMORY) -> list[str]:
+    """
+    Remove the shared-memory segments of Fast DDS that this process owns; their files' names.
+
+    The participant's teardown would remove its segment (``fastrtps_<16 hex digits>`` and its
+    lock file ``_el``, held open by this process), which exit_now skips. Each has a name of
+    its own, never used again: left, every process's end kept some 0.5 MB of memory until the
+    machine restarted. A peer that mapped the segment keeps its mapping. The ports
+    (``fastrtps_port<N>``) stay: a port's number comes back with the next participant of the
+    domain, whose peers may still hold the file open, so their count stays bounded. Only
+    segments whose lock this process holds open are touched; where the process's open files
+    cannot be listed (no /proc), nothing is removed.
+    """
+    try:
+        fds = os.listdir('/proc/self/fd')
+    except OSError:
+        return []
+    removed = []
+    for fd in fds:
+        try:
+            path = Path(os.readlink(f'/proc/self/fd/{fd}'))
+        except OSError:  # closed meanwhile, or the listing's own
+            continue
+        if path.parent != folder or not SEGMENT_LOCK.fullmatch(path.name):
+            continue
+        for name in (path.name[:-len('_el')], path.name):
+            try:
+                (folder / name).unlink()
+            except FileNotFoundError:
+                continue
+            removed.append(name)
+    return removed

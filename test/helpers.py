@@ -14,7 +14,10 @@ from functools import partial
 import io
 import json
 import math
+import os
 from pathlib import Path
+import shutil
+import subprocess
 import threading
 import time
 
@@ -261,3 +264,12 @@ def drain(out: dict, topic: str) -> list:
     got = list(box)
     box.clear()
     return got
+
+
+def can_mount() -> bool:
+    """Whether this process may make a mount namespace and mount a tmpfs in it."""
+    if os.geteuid() != 0 or shutil.which('unshare') is None:
+        return False
+    probe = subprocess.run(['unshare', '-m', 'sh', '-c', 'mount -t tmpfs -o size=1m tmpfs /mnt'],
+                           capture_output=True)
+    return probe.returncode == 0

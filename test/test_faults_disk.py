@@ -9,12 +9,11 @@ itself); the run says where the bag ends and why, and exits 1.
 import errno
 import json
 import os
-import shutil
 import subprocess
 import sys
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from helpers import EXPERIMENT, in_process, PAPER, REPO
+from helpers import can_mount, EXPERIMENT, in_process, PAPER, REPO
 from nav_msgs.msg import Odometry
 from omp_bag.reader import BagReader
 from omp_control.config import write_parameters
@@ -29,15 +28,6 @@ from rclpy.time import Time
 DISK = '4m'  # the tmpfs's size
 MIN_FREE = 2 * 2**20  # [B] bag.min_free: half of it
 DURATION = 10.0  # [s] of sim time: some 3 MiB of bag, more than the disk takes
-
-
-def can_mount() -> bool:
-    """Whether this process may make a mount namespace and mount a tmpfs in it."""
-    if os.geteuid() != 0 or shutil.which('unshare') is None:
-        return False
-    probe = subprocess.run(['unshare', '-m', 'sh', '-c', 'mount -t tmpfs -o size=1m tmpfs /mnt'],
-                           capture_output=True)
-    return probe.returncode == 0
 
 
 @pytest.mark.nodes

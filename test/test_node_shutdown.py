@@ -3,7 +3,8 @@ A node stopped while it works ends cleanly: exit 0 and nothing alarming in its l
 
 An error of rcl raised in a callback while the node spins is a fault of the node, not its
 arguments refused (exit 2, "ros-args: ..."), as an impossible lifecycle transition once was.
-A stopped node goes with its entities: none is left alive to the executor as its process ends.
+A stopped node goes with its entities: none is left alive to the executor as its process ends,
+and with the machine's shared memory its participant held (Fast DDS's segment).
 Both run the runner in a process of their own (test/runner_child.py).
 
 plant_sim's realtime loop runs on a thread of its own and publishes every clock period; a
@@ -13,11 +14,13 @@ loop before the node's publishers go away, or the loop dies on a destroyed handl
 
 from __future__ import annotations
 
+import os
+import re
 import signal
 import subprocess
 import sys
 
-from helpers import EXPERIMENT, PAPER, REPO, run, wait_until
+from helpers import can_mount, EXPERIMENT, PAPER, REPO, run, wait_until
 from omp_control.config import write_parameters
 from omp_nodes import wheel_servo
 from omp_ros import topics
@@ -73,3 +76,46 @@ def test_a_stopped_node_is_destroyed_with_its_entities_none_left_to_the_executor
     done = child('stop', domain)
     assert done.returncode == 0, done.stderr
     assert 'held: 0' in done.stdout.splitlines(), done.stdout + done.stderr
+
+
+def test_a_process_releases_the_shared_memory_segments_it_holds_the_locks_of(tmp_path):
+    """Its segment goes; another's, the ports, and what only looks like a lock, stay."""
+    import fcntl
+    from omp_ros.processes import release_shared_memory
+    ours = ['fastrtps_0123456789abcdef', 'fastrtps_0123456789abcdef_el']
+    theirs = ['fastrtps_fedcba9876543210', 'fastrtps_fedcba9876543210_el',  # not held here
+              'fastrtps_port7411', 'fastrtps_port7411_el', 'sem.fastrtps_port7411_mutex',
+              'fastrtps_port7413', 'fastrtps_port7413_sl', 'sem.fastrtps_port7413_mutex',
+              'fastrtps_0123_el', 'unrelated_el']
+    for name in [*ours, *theirs]:
+        (tmp_path / name).write_bytes(b'\0' * 64)
+    held = [open(tmp_path / name, 'rb') for name in (  # noqa: SIM115  (held to the end)
+        'fastrtps_0123456789abcdef_el', 'fastrtps_port7411_el', 'fastrtps_port7413_sl',
+        'fastrtps_0123_el', 'unrelated_el')]
+    try:
+        for f in held:
+            fcntl.flock(f, fcntl.LOCK_SH if f.name.endswith('_sl') else fcntl.LOCK_EX)
+        removed = release_shared_memory(tmp_path)
+    finally:
+        for f in held:
+            f.close()
+    assert sorted(removed) == sorted(ours)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(theirs)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not can_mount(), reason='needs root and unshare -m to mount a tmpfs')
+def test_a_graph_run_leaves_no_participants_shared_memory_segment_behind(tmp_path):
+    """A stopped node's process ends at once, yet its segment of shared memory goes with it."""
+    script = ('mount -t tmpfs -o size=256m tmpfs /dev/shm || exit 99; '
+              '"$PY" -m omp_cli.launch --config "$C1" --config "$C2" --mode lockstep '
+              '--duration 1 --no-record >"$OUT/stdout" 2>"$OUT/stderr" || exit 98; '
+              'ls /dev/shm >"$OUT/left"')
+    env = {**os.environ, 'OUT': str(tmp_path), 'PY': sys.executable, 'C1': str(PAPER),
+           'C2': str(EXPERIMENT), 'PYTHONPATH': str(REPO)}
+    done = subprocess.run(['unshare', '-m', 'sh', '-c', script], env=env, cwd=REPO, timeout=240)
+    assert done.returncode == 0, (tmp_path / 'stderr').read_text() if done.returncode == 98 \
+        else 'the tmpfs could not be mounted'
+    left = (tmp_path / 'left').read_text().split()
+    # a participant's segment and its lock (fastrtps_<16 hex digits>[_el]): 8 before, 0 now
+    assert [name for name in left if re.fullmatch(r'fastrtps_[0-9a-f]{16}(_el)?', name)] == []
