@@ -19,6 +19,9 @@ from rclpy.executors import SingleThreadedExecutor, TimeoutException
 from rclpy.node import Node
 
 
+TAKE_LIMIT = 0.1  # [s] wall: how long one take_ready goes on at most
+
+
 class PrivateNode:
     """``node`` on a context of its own (``context``), with its executor (``executor``)."""
 
@@ -57,10 +60,16 @@ class PrivateNode:
                 self.take_ready()
         return True
 
-    def take_ready(self) -> None:
-        """Run every callback that is ready, without waiting: rounds until one finds none."""
+    def take_ready(self, limit: float = TAKE_LIMIT) -> None:
+        """
+        Run every callback that is ready, without waiting: rounds until one finds none.
+
+        After ``limit`` [s] of wall time no round begins: a stream faster than its callbacks
+        (or one they feed) waits for the next take, and the spin looks around meanwhile.
+        """
+        end = time.monotonic() + limit
         taken = True
-        while taken:
+        while taken and time.monotonic() < end:
             taken = False
             try:
                 while True:  # the callbacks one wait found ready; then TimeoutException

@@ -85,3 +85,30 @@ def test_spin_until_gathers_between_takes(pair):
     assert reader.spin_until(lambda: len(got['/gathered']) == 5, 20.0, gather=gather)
     assert got['/gathered'] == list(range(5))
     assert len(gathered) >= 3
+
+
+def test_take_ready_ends_while_a_stream_goes_on(pair):
+    """A callback that feeds its own topic: take_ready returns, and spin_until by its timeout."""
+    _, reader = pair
+    profile = copy.copy(qos.RELIABLE)
+    profile.depth = DEPTH
+    pub = reader.node.create_publisher(JointState, '/fed', profile)
+    runs = []
+    ENOUGH = 100_000  # [callbacks] where the stream stops by itself: far past any bound
+
+    def feed(msg):
+        runs.append(None)
+        if len(runs) < ENOUGH:
+            pub.publish(msg)
+
+    reader.node.create_subscription(JointState, '/fed', feed, profile)
+    deadline = time.monotonic() + 20.0
+    while pub.get_subscription_count() < 1:
+        assert time.monotonic() < deadline, 'not matched'
+        time.sleep(0.01)
+    pub.publish(joint_state(0, ('wheel_1',), effort=(0.0,)))
+    assert pub.wait_for_all_acked(Duration(seconds=20))
+    reader.take_ready()
+    assert 0 < len(runs) < ENOUGH
+    assert not reader.spin_until(lambda: False, 0.3, gather=lambda: None)
+    assert len(runs) < ENOUGH
