@@ -243,14 +243,18 @@ def main(argv: list[str] | None = None) -> int:
         faulthandler.enable()
     args = parser().parse_args(argv)
     # SIGTERM and SIGHUP stop the graph as Ctrl-C does (the nodes stopped, the folder written)
-    code = command('omp-launch', lambda: run_launch(args, started))
+    code = command('omp-launch', lambda: run_launch(args, started, ends_process=argv is None))
     if argv is None:
         exit_now(code)
     return code
 
 
-def run_launch(args, started: float) -> int:
-    """Run the graph of ``args``; the exit status. ``started``: the timeline's zero [s]."""
+def run_launch(args, started: float, ends_process: bool = False) -> int:
+    """
+    Run the graph of ``args``; the exit status. ``started``: the timeline's zero [s].
+
+    ``ends_process``: the process ends at once after (GraphRun.ends_process).
+    """
     options = {'simulation.duration': args.duration, 'run.mode': args.mode, 'run.rate': args.rate,
                'run.seed': args.seed, 'bag.compression': args.compression,
                'bag.max_size': args.split_size, 'bag.max_duration': args.split_duration}
@@ -285,7 +289,8 @@ def run_launch(args, started: float) -> int:
                    log_dir=run_dir / 'logs' if run_dir else None, domain=args.domain,
                    nodes=args.nodes, discovery=discovery, composed=args.composed,
                    recorded=run_dir is not None or args.recorded_elsewhere,
-                   priority=args.realtime_priority, cpus=args.cpus, wall0=started)
+                   priority=args.realtime_priority, cpus=args.cpus, wall0=started,
+                   ends_process=ends_process)
     failure = refused = worker = None
     interrupted = False
     wall0 = time.monotonic()

@@ -247,11 +247,11 @@ def exit_now(status: int) -> NoReturn:
     End the process with ``status`` at once: its exit handlers run, its output is flushed.
 
     For a process that has stopped (a node's, every node destroyed; the launcher's, its
-    context destroyed): the interpreter's own teardown at exit, module by module, and the
-    middleware's static factories' (a fixed 0.1 s sleep among them) are skipped: 0.3 s or
-    more of a stopping node's process, most of its stop. The participant's segment of the
-    machine's shared memory, which its teardown would have freed, is freed
-    (release_shared_memory).
+    graph stopped, its own participant left as it is): the interpreter's own teardown at
+    exit, module by module, and the middleware's static factories' (a fixed 0.1 s sleep among
+    them) are skipped: 0.3 s or more of a stopping node's process, most of its stop. The
+    participant's segment of the machine's shared memory, which its teardown would have
+    freed, is freed (release_shared_memory).
     """
     atexit._run_exitfuncs()
     release_shared_memory()

@@ -285,6 +285,9 @@ class GraphRun:
     # [s] wall, on time.monotonic()'s clock: the timeline's zero (None: when the run is made;
     # omp-launch gives its own start, so that the timeline shows its set-up too)
     wall0: float | None = None
+    # whether this process ends at once after the stop (omp_ros.processes.exit_now): its own
+    # participant is then left to the process's end, as a node's is (no teardown to hang in)
+    ends_process: bool = False
 
     def __post_init__(self):
         self._lock_socket = None
@@ -815,7 +818,8 @@ class GraphRun:
         processes of a stage stop together; a composed graph's one process stops its nodes so
         itself (omp_ros.runner.run_composed), and its exit status is each of its nodes'. Their
         last words on /diagnostics (the period counts), said before they exit, are waited for
-        up to LAST_WORDS after.
+        up to LAST_WORDS after. Then this run's own node and participant are destroyed, unless
+        the process ends at once after (``ends_process``).
         """
         master = self.process_of.get(MASTER)
         if (self.master_active and master is not None and master.returncode is None
@@ -839,7 +843,8 @@ class GraphRun:
                 self._event(name, 'exit')
         if self._ros is not None:  # else the start ended before it made it
             self.ros.spin_until(lambda: not self.last_words, LAST_WORDS, every=STOP_POLL)
-            self.ros.close()
+            if not self.ends_process:
+                self.ros.close()
         if self._lock_socket is not None:
             self._lock_socket.close()
         if getattr(self, '_overrides_dir', None) is not None:

@@ -7,7 +7,9 @@ holds the signal asked), even a parent killed with SIGKILL, and one whose parent
 it asked ends at once; its exit is told at once (``on_exit``). omp-launch
 killed mid-run (the separate processes, a side of a graph across machines) leaves no process
 of its own running, the plant included; SIGTERM and SIGHUP stop it as Ctrl-C does (the nodes
-stopped, the run folder written), with the status of a process that signal ended.
+stopped, the run folder written), with the status of a process that signal ended. The
+command ends once its nodes are stopped and its folder written, whether or not its own
+participant's teardown would return (test/held_launch.py holds it).
 """
 
 from __future__ import annotations
@@ -208,6 +210,24 @@ def test_sigterm_and_sighup_stop_the_graph_as_ctrl_c_does(tmp_path, sig):
     summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
     assert summary['interrupted'] is True, summary
     assert 'Traceback' not in out.read_text()
+
+
+@pytest.mark.nodes
+@pytest.mark.slow
+def test_the_command_ends_without_its_own_participants_teardown():
+    """That teardown never returning (as rclpy's and Fast DDS's have hung), the run ends, 0."""
+    marker = uuid.uuid4().hex
+    env = {**os.environ, 'PYTHONPATH': str(REPO), MARKER: marker}
+    try:
+        done = subprocess.run(
+            [sys.executable, str(Path(__file__).with_name('held_launch.py')), 'teardown',
+             '--config', str(PAPER), '--config', str(EXPERIMENT), '--mode', 'lockstep',
+             '--duration', '1', '--no-record'],
+            env=env, cwd=REPO, capture_output=True, text=True, timeout=120)
+    finally:
+        end_all([], marker)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert 'graph run:' in done.stdout
 
 
 @pytest.mark.nodes

@@ -31,7 +31,7 @@ ALONE = 5.0
 STILL = 3.0  # [s] wall: run.clock_timeout here
 DURATION = 60.0  # [s] of sim time: a lockstep run far from its end when the platform is killed
 ENDED = 240  # [s] wall: how long the test waits for a side's exit (far beyond every bound)
-HELD = Path(__file__).with_name('held_start.py')
+HELD = Path(__file__).with_name('held_launch.py')
 PLATFORM_NODES = PLATFORM.split(',')
 BASE_NODES = BASE.split(',')
 
@@ -62,11 +62,11 @@ class Sides:
         """
         Start ``side``'s omp-launch (its output in <side>.out, <side>.err).
 
-        ``held``: the side's start never ends once its links are matched (test/held_start.py).
+        ``held``: the side's start never ends once its links are matched (test/held_launch.py).
         """
         options = (['--nodes', BASE, '--record', str(self.tmp_path / 'run')] if side == 'base'
                    else ['--nodes', PLATFORM, '--recorded-elsewhere'])
-        launch = [str(HELD)] if held else ['-m', 'omp_cli.launch']
+        launch = [str(HELD), 'start'] if held else ['-m', 'omp_cli.launch']
         self.procs[side] = subprocess.Popen(
             ['nsenter', '-t', str(self.pids[side]), '-n', sys.executable, *launch,
              *self.common, *options, *extra],
