@@ -71,7 +71,8 @@ from omp_cli.api.run_folder import (
     FIGURE_SHARES, FigureWorker, format_summary, staged, summary_of, write_run)
 from omp_control.config import read_parameters, write_parameters
 from omp_control.errors import ConfigError
-from omp_ros.processes import discovery_env, DISCOVERY_RANGES, exit_now
+from omp_ros.processes import (
+    discovery_env, DISCOVERY_RANGES, exit_now, release_shared_memory)
 from omp_ros.recorded import trajectory_from_bag
 from omp_ros.supervisor import (
     check_imu, check_scheduling, graph_nodes, GraphRun, NodeFailed, TIMELINE)
@@ -245,6 +246,7 @@ def main(argv: list[str] | None = None) -> int:
     # SIGTERM and SIGHUP stop the graph as Ctrl-C does (the nodes stopped, the folder written)
     code = command('omp-launch', lambda: run_launch(args, started, ends_process=argv is None))
     if argv is None:
+        release_shared_memory()  # its own participant's segment, its teardown skipped
         exit_now(code)
     return code
 

@@ -22,6 +22,7 @@ asked (``on_exit``).
 from __future__ import annotations
 
 import atexit
+import fcntl
 import itertools
 import os
 from pathlib import Path
@@ -44,8 +45,11 @@ ORPHANED = signal.SIGTERM  # what a managed process gets once its parent is gone
 PARENT_VARIABLE = 'OMP_PARENT_PID'  # the environment's word to a managed process: its parent
 SHARED_MEMORY = Path('/dev/shm')  # where Fast DDS's shared-memory transport keeps its files
 #: the lock file of a Fast DDS shared-memory segment: a participant's, named at random, held
-#: locked, exclusively, by the one process that owns it
+#: locked, exclusively, by the one process that owns it while it lives
 SEGMENT_LOCK = re.compile(r'fastrtps_[0-9a-f]{16}_el')
+#: [s] how old a segment's lock file must be before it may be taken for a dead process's: a
+#: participant being born creates it a moment before it locks it
+SEGMENT_AGE = 0.1
 
 
 _reservations = itertools.count()
@@ -249,12 +253,12 @@ def exit_now(status: int) -> NoReturn:
     For a process that has stopped (a node's, every node destroyed; the launcher's, its
     graph stopped, its own participant left as it is): the interpreter's own teardown at
     exit, module by module, and the middleware's static factories' (a fixed 0.1 s sleep among
-    them) are skipped: 0.3 s or more of a stopping node's process, most of its stop. The
-    participant's segment of the machine's shared memory, which its teardown would have
-    freed, is freed (release_shared_memory).
+    them) are skipped: 0.3 s or more of a stopping node's process, most of its stop. What
+    the participant's teardown would have freed of the machine's shared memory, its segment,
+    its launcher frees once the process has ended (remove_dead_segments); the launcher's own
+    (release_shared_memory).
     """
     atexit._run_exitfuncs()
-    release_shared_memory()
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(status)
@@ -262,14 +266,12 @@ def exit_now(status: int) -> NoReturn:
 
 def release_shared_memory(folder: Path = SHARED_MEMORY) -> list[str]:
     """
-    Remove the shared-memory segments of Fast DDS that this process owns; their files' names.
+    Remove the shared-memory segment of Fast DDS this process owns; its files' names.
 
-    The participant's teardown would remove its segment (``fastrtps_<16 hex digits>`` and its
-    lock file ``_el``, held open by this process), which exit_now skips. Each has a name of
-    its own, never used again: left, every process's end kept some 0.5 MB of memory until the
-    machine restarted. A peer that mapped the segment keeps its mapping. The ports
-    (``fastrtps_port<N>``) stay: a port's number comes back with the next participant of the
-    domain, whose peers may still hold the file open, so their count stays bounded. Only
+    For a process about to end without its participant's teardown (exit_now), the last of
+    its graph: the teardown would remove its segment (``fastrtps_<16 hex digits>`` and its lock
+    file ``_el``, held open by this process). Each has a name of its own, never used again:
+    left, every process's end kept some 0.5 MB of memory until the machine restarted. Only
     segments whose lock this process holds open are touched; where the process's open files
     cannot be listed (no /proc), nothing is removed.
     """
@@ -291,4 +293,47 @@ def release_shared_memory(folder: Path = SHARED_MEMORY) -> list[str]:
             except FileNotFoundError:
                 continue
             removed.append(name)
+    return removed
+
+
+def segments(folder: Path = SHARED_MEMORY) -> set[str]:
+    """Return the names of the Fast DDS segments' lock files in ``folder`` now."""
+    try:
+        return {name for name in os.listdir(folder) if SEGMENT_LOCK.fullmatch(name)}
+    except OSError:  # no such folder: no shared memory to free
+        return set()
+
+
+def remove_dead_segments(before: set[str], folder: Path = SHARED_MEMORY) -> list[str]:
+    """
+    Remove the Fast DDS segments made since ``before`` whose process is gone; their names.
+
+    A node's process ends without its participant's teardown (exit_now), which would have
+    removed its segment: once the graph's processes have ended, their launcher does. Gone:
+    no process holds its lock file locked (Fast DDS's own test of a dead segment), and it is
+    older than SEGMENT_AGE. The ports (``fastrtps_port<N>``) stay: a port's number comes back
+    with the next participant of the domain, whose peers may still hold the file open, so
+    their count stays bounded. ``before``: segments(), before the graph started.
+    """
+    removed = []
+    for lock in segments(folder) - before:
+        try:
+            fd = os.open(folder / lock, os.O_RDONLY)
+        except OSError:  # removed meanwhile
+            continue
+        try:
+            if time.time() - os.fstat(fd).st_mtime < SEGMENT_AGE:
+                continue  # being made: its participant locks it next
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                continue  # its process lives
+            for name in (lock[:-len('_el')], lock):
+                try:
+                    (folder / name).unlink()
+                except FileNotFoundError:
+                    continue
+                removed.append(name)
+        finally:
+            os.close(fd)
     return removed

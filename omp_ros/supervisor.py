@@ -61,7 +61,8 @@ from omp_ros import qos, topics
 from omp_ros.msgs import PERIODS_STATUS, serialized_stamp_ns, stamp_ns
 from omp_ros.private import PrivateNode
 from omp_ros.processes import (
-    executable, GRACE, ManagedProcess, node_env, reserve_domain_id, stop_together)
+    executable, GRACE, ManagedProcess, node_env, remove_dead_segments, reserve_domain_id,
+    segments, stop_together)
 from rcl_interfaces.srv import GetParameters
 from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.parameter import parameter_value_to_python
@@ -454,6 +455,7 @@ class GraphRun:
             """Return the seconds of wall time the start has left."""
             return max(0.0, deadline - time.monotonic())
 
+        self._segments = segments()  # the machine's, before this run's (remove_dead_segments)
         # overrides go in a parameters file of their own, given last: rcl lets a parameters
         # file win over a -p for a name the file sets, and a later file over an earlier one
         self._overrides_dir = tempfile.TemporaryDirectory(prefix='omp_launch_')
@@ -818,8 +820,10 @@ class GraphRun:
         processes of a stage stop together; a composed graph's one process stops its nodes so
         itself (omp_ros.runner.run_composed), and its exit status is each of its nodes'. Their
         last words on /diagnostics (the period counts), said before they exit, are waited for
-        up to LAST_WORDS after. Then this run's own node and participant are destroyed, unless
-        the process ends at once after (``ends_process``).
+        up to LAST_WORDS after. The shared-memory segments of its processes, which end without
+        their participants' teardown, are removed (omp_ros.processes.remove_dead_segments).
+        Then this run's own node and participant are destroyed, unless the process ends at
+        once after (``ends_process``).
         """
         master = self.process_of.get(MASTER)
         if (self.master_active and master is not None and master.returncode is None
@@ -841,6 +845,8 @@ class GraphRun:
             for name in names:
                 self.exit_codes[name] = codes[id(self.process_of[name])]
                 self._event(name, 'exit')
+        if getattr(self, '_segments', None) is not None:  # its processes' (exit_now skips it)
+            remove_dead_segments(self._segments)
         if self._ros is not None:  # else the start ended before it made it
             self.ros.spin_until(lambda: not self.last_words, LAST_WORDS, every=STOP_POLL)
             if not self.ends_process:

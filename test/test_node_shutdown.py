@@ -3,9 +3,9 @@ A node stopped while it works ends cleanly: exit 0 and nothing alarming in its l
 
 An error of rcl raised in a callback while the node spins is a fault of the node, not its
 arguments refused (exit 2, "ros-args: ..."), as an impossible lifecycle transition once was.
-A stopped node goes with its entities: none is left alive to the executor as its process ends,
-and with the machine's shared memory its participant held (Fast DDS's segment).
-Both run the runner in a process of their own (test/runner_child.py).
+A stopped node goes with its entities: none is left alive to the executor as its process ends
+(run by the runner in a process of its own, test/runner_child.py). The machine's shared memory
+its participant held (Fast DDS's segment) goes once its launcher has seen it end.
 
 plant_sim's realtime loop runs on a thread of its own and publishes every clock period; a
 SIGINT while it runs (the launcher stopping the graph at the end of the run) must end that
@@ -19,6 +19,7 @@ import re
 import signal
 import subprocess
 import sys
+import time
 
 from helpers import can_mount, EXPERIMENT, PAPER, REPO, run, wait_until
 from omp_control.config import write_parameters
@@ -78,7 +79,7 @@ def test_a_stopped_node_is_destroyed_with_its_entities_none_left_to_the_executor
     assert 'held: 0' in done.stdout.splitlines(), done.stdout + done.stderr
 
 
-def test_a_process_releases_the_shared_memory_segments_it_holds_the_locks_of(tmp_path):
+def test_a_process_releases_the_shared_memory_segment_it_holds_the_lock_of(tmp_path):
     """Its segment goes; another's, the ports, and what only looks like a lock, stay."""
     import fcntl
     from omp_ros.processes import release_shared_memory
@@ -101,6 +102,34 @@ def test_a_process_releases_the_shared_memory_segments_it_holds_the_locks_of(tmp
             f.close()
     assert sorted(removed) == sorted(ours)
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(theirs)
+
+
+def test_the_launcher_removes_the_segments_of_processes_gone_since_it_began(tmp_path):
+    """Those made since, unlocked and old enough, go; the rest, and every port, stay."""
+    import fcntl
+    from omp_ros.processes import remove_dead_segments, segments, SEGMENT_AGE
+    old = time.time() - 10 * SEGMENT_AGE
+    before = ['fastrtps_1111111111111111', 'fastrtps_1111111111111111_el']  # a dead one's too
+    dead = ['fastrtps_2222222222222222', 'fastrtps_2222222222222222_el']
+    alive = ['fastrtps_3333333333333333', 'fastrtps_3333333333333333_el']
+    newborn = ['fastrtps_4444444444444444', 'fastrtps_4444444444444444_el']
+    ports = ['fastrtps_port7411', 'fastrtps_port7411_el', 'sem.fastrtps_port7411_mutex']
+    for name in before:
+        (tmp_path / name).write_bytes(b'\0' * 64)
+        os.utime(tmp_path / name, (old, old))
+    taken = segments(tmp_path)
+    assert taken == {'fastrtps_1111111111111111_el'}
+    for name in [*dead, *alive, *ports]:
+        (tmp_path / name).write_bytes(b'\0' * 64)
+        os.utime(tmp_path / name, (old, old))
+    for name in newborn:
+        (tmp_path / name).write_bytes(b'\0' * 64)
+    with open(tmp_path / alive[1], 'rb') as held:  # its process's lock, as Fast DDS holds it
+        fcntl.flock(held, fcntl.LOCK_EX)
+        removed = remove_dead_segments(taken, tmp_path)
+    assert sorted(removed) == sorted(dead)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        [*before, *alive, *newborn, *ports])
 
 
 @pytest.mark.slow
