@@ -192,11 +192,10 @@ def _stop(built: dict[str, OmpNode], stop_stages, executor) -> None:
     taken what came (_drain), and are destroyed once the nodes left have taken what they
     said last (a servo's 0 V): a message its publisher's end takes with it unless taken
     before. Their timers end first: a timer of wall time (the realtime master's deadline
-    check, every 2 ms) never let the drain wait DRAIN for nothing. The executor spins once
-    more, without waiting, before the last stage is destroyed: the events executor lets go
-    of a removed node's entities only as it next spins (a drain), and held the last stage's
-    past their destruction (their DDS endpoints, and its callbacks set on them). It is not
-    shut down: its teardown is where faulthandler found a node's exit hanging before.
+    check, every 2 ms) never let the drain wait DRAIN for nothing. The executor is neither
+    shut down nor spun after the last stage: it holds that stage's entities until the
+    process ends (exit_now), but its teardown is where faulthandler found a node's exit
+    hanging, and a last spin of it hung a process whose peers had all gone.
     """
     staged = {name for stage in stop_stages for name in stage}
     for stage in [*stop_stages, [name for name in built if name not in staged]]:
@@ -214,8 +213,6 @@ def _stop(built: dict[str, OmpNode], stop_stages, executor) -> None:
                 node.stop_safe()
         if built and executor is not None and rclpy.ok():
             _drain(executor)  # the nodes left take what the stopped ones said last
-        if not built and executor is not None:
-            executor.spin_once(timeout_sec=0)  # it lets go of the entities removed
         for node in nodes:
             node.destroy_node()
 

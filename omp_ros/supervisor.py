@@ -748,7 +748,7 @@ class GraphRun:
 
         Too long: run.clock_timeout of wall time since it last went on (not resent), or, if it
         never came, run.connect_timeout since ``waited`` [s] (time.monotonic). The line names
-        the nodes of ``elsewhere`` the graph lacks, or says they are there but silent.
+        the nodes of ``elsewhere`` the graph lacks, and those it still shows, silent.
         """
         if self.clock_moved is None:  # [s] wall: how long /clock has stood still
             still, bound, at = time.monotonic() - waited, 'run.connect_timeout', 'yet'
@@ -761,9 +761,11 @@ class GraphRun:
             # a process killed leaves the graph only once its DDS lease ends
             gone, line = self.absent()
             away = self.elsewhere
-            if away and not gone:
-                line = (f'{", ".join(away)} (another machine\'s) still in the graph, '
-                        'silent since then')
+            silent = [name for name in away if name not in gone]
+            if silent:
+                still = (f'{", ".join(silent)} (another machine\'s) still in the graph, '
+                         'silent since then')
+                line = f'{line}; {still}' if gone else still
             raise NodeFailed(
                 (gone or away or ['plant_sim'])[0],
                 f'no /clock {at} for {limit:g} s of wall time ({bound})'

@@ -3,9 +3,8 @@ A node stopped while it works ends cleanly: exit 0 and nothing alarming in its l
 
 An error of rcl raised in a callback while the node spins is a fault of the node, not its
 arguments refused (exit 2, "ros-args: ..."), as an impossible lifecycle transition once was.
-A stopped node goes with its entities: none is left alive to the executor as its process ends
-(run by the runner in a process of its own, test/runner_child.py). The machine's shared memory
-its participant held (Fast DDS's segment) goes once its launcher has seen it end.
+The runner runs in a process of its own (test/runner_child.py). The machine's shared memory a
+stopped node's participant held (Fast DDS's segment) goes once its launcher has seen it end.
 
 plant_sim's realtime loop runs on a thread of its own and publishes every clock period; a
 SIGINT while it runs (the launcher stopping the graph at the end of the run) must end that
@@ -71,12 +70,6 @@ def test_an_rcl_error_in_a_callback_is_a_fault_not_arguments_refused(domain):
     assert done.returncode == runner_child.EXIT_RAISED, done.stderr
     assert 'a callback failed: Transition is not registered' in done.stdout, done.stderr
     assert 'ros-args' not in done.stderr
-
-
-def test_a_stopped_node_is_destroyed_with_its_entities_none_left_to_the_executor(domain):
-    done = child('stop', domain)
-    assert done.returncode == 0, done.stderr
-    assert 'held: 0' in done.stdout.splitlines(), done.stdout + done.stderr
 
 
 def test_a_process_releases_the_shared_memory_segment_it_holds_the_lock_of(tmp_path):
