@@ -285,14 +285,20 @@ def release_shared_memory(folder: Path = SHARED_MEMORY) -> list[str]:
             path = Path(os.readlink(f'/proc/self/fd/{fd}'))
         except OSError:  # closed meanwhile, or the listing's own
             continue
-        if path.parent != folder or not SEGMENT_LOCK.fullmatch(path.name):
+        if path.parent == folder and SEGMENT_LOCK.fullmatch(path.name):
+            removed += _remove_segment(folder, path.name)
+    return removed
+
+
+def _remove_segment(folder: Path, lock: str) -> list[str]:
+    """Remove the segment of the lock file ``lock`` in ``folder``, and that file; those gone."""
+    removed = []
+    for name in (lock[:-len('_el')], lock):
+        try:
+            (folder / name).unlink()
+        except FileNotFoundError:
             continue
-        for name in (path.name[:-len('_el')], path.name):
-            try:
-                (folder / name).unlink()
-            except FileNotFoundError:
-                continue
-            removed.append(name)
+        removed.append(name)
     return removed
 
 
@@ -328,12 +334,7 @@ def remove_dead_segments(before: set[str], folder: Path = SHARED_MEMORY) -> list
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
                 continue  # its process lives
-            for name in (lock[:-len('_el')], lock):
-                try:
-                    (folder / name).unlink()
-                except FileNotFoundError:
-                    continue
-                removed.append(name)
+            removed += _remove_segment(folder, lock)
         finally:
             os.close(fd)
     return removed
