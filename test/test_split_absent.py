@@ -185,25 +185,17 @@ def test_a_platform_killed_before_it_is_ready_fails_the_base_station(sides):
     check_folder_says_failed(sides.tmp_path, line)
 
 
-def test_a_platform_killed_mid_run_fails_the_base_station_once_the_clock_stands_still(sides):
-    sides.start('base')
+# held: the base station's start outlasts the platform's, so the plant runs before the base's
+# run does, and the platform dies then; the clock's standing still ends it, not its start's bound
+@pytest.mark.parametrize('held', [False, True], ids=['running', 'base_still_starting'])
+def test_a_platform_killed_mid_run_fails_the_base_station_once_the_clock_stands_still(
+        sides, held):
+    sides.start('base', held=held)
     platform = sides.start('platform')
     sides.wait_for(lambda: running(sides.tmp_path), 'the run did not start')
     platform.send_signal(signal.SIGKILL)
     assert sides.end() == {'base': 1, 'platform': -signal.SIGKILL}
     # its nodes in the graph until their DDS lease ends, or gone already
-    line = check_failed(sides, 'base', PLATFORM_NODES, 'run.clock_timeout', 'no /clock since')
-    check_folder_says_failed(sides.tmp_path, line)
-
-
-def test_a_platform_killed_while_the_base_station_still_starts_fails_it_on_the_clock(sides):
-    # the base station's start outlasts the platform's: the plant runs before the base's run
-    # does, and the platform dies then; the clock's standing still ends it, not its start's bound
-    sides.start('base', held=True)
-    platform = sides.start('platform')
-    sides.wait_for(lambda: running(sides.tmp_path), 'the plant did not start')
-    platform.send_signal(signal.SIGKILL)
-    assert sides.end() == {'base': 1, 'platform': -signal.SIGKILL}
     line = check_failed(sides, 'base', PLATFORM_NODES, 'run.clock_timeout', 'no /clock since')
     check_folder_says_failed(sides.tmp_path, line)
 
