@@ -443,9 +443,12 @@ class GraphRun:
         Start every node, activate the master, wait until the graph is connected, start the plant.
 
         The master drives only from the plant's frames: activated while the others come up, it
-        has nothing to do until the plant starts. This run's own node (``ros``) is made once
-        the processes are spawned, unless something used it before. All of it ends within
-        ``connect_timeout`` [s] of wall time (None: run.connect_timeout), or NodeFailed.
+        has nothing to do until the plant starts. A side without the plant checks first that
+        it runs the run plant_sim's side runs (check_agreement): the plant, which runs only
+        once the master is active, has not run a period of a run refused. This run's own node
+        (``ros``) is made once the processes are spawned, unless something used it before. All
+        of it ends within ``connect_timeout`` [s] of wall time (None: run.connect_timeout), or
+        NodeFailed.
         """
         if connect_timeout is not None:
             self.connect_timeout = connect_timeout
@@ -489,11 +492,12 @@ class GraphRun:
         self.client(GetState, f'/{MASTER}/get_state')
         if 'plant_sim' in self.process_of:
             self.client(Trigger, '/plant_sim/start')
+        if 'plant_sim' not in self.process_of:  # refused before the plant can run
+            self.check_agreement(left())
         self.activate_master(left())
         self.wait_connected(left())
         self.wait_matched(left())
         if 'plant_sim' not in self.process_of:
-            self.check_agreement(left())
             return  # the machine with the plant starts it
         client = self.client(Trigger, '/plant_sim/start')
         self.spin_until(

@@ -3,8 +3,8 @@ omp-launch with a part of it held, for the tests: ``python test/held_launch.py P
 
 ``start``: its side (the one without the plant) keeps waiting for its links once they are
 matched, as a slow side would, while the other side's plant runs: the run never leaves its
-start (test_split_absent.py). It looks around as the start's waits do (omp_ros.supervisor
-GraphRun.look_around), so only what they check can end it.
+start (test_split_absent.py, test_split_agreement.py). It looks around as the start's waits
+do (omp_ros.supervisor GraphRun.look_around), so only what they check can end it.
 
 ``teardown``: the destruction of the launcher's own participant never returns, as Fast DDS's
 or rclpy's teardown has hung in a node's process (test_launch_refusals.py). The command (run

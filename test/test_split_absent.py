@@ -107,10 +107,15 @@ def spawned(proc: subprocess.Popen) -> int:
         return 0
 
 
-def master_active(tmp_path: Path) -> bool:
-    """Whether the base station's master says it is active (the base waits for the graph)."""
-    log = tmp_path / 'run' / 'logs' / 'backstepping_master.log'
-    return log.is_file() and 'active: the law drives' in log.read_text()
+def base_up(sides: Sides) -> bool:
+    """
+    Whether the base station's side is up: its nodes spawned, its recorder recording.
+
+    It waits then for plant_sim, on the other machine, to ask it the run it runs.
+    """
+    log = sides.tmp_path / 'run' / 'logs' / 'bag_recorder.log'
+    return (spawned(sides.procs['base']) == len(BASE_NODES) and log.is_file()
+            and 'recording into' in log.read_text())
 
 
 def running(tmp_path: Path) -> bool:
@@ -163,7 +168,7 @@ def test_a_side_whose_other_side_never_starts_names_its_nodes_and_exits_1(sides,
 @pytest.mark.long
 def test_a_platform_whose_config_is_refused_fails_the_base_station(sides):
     sides.start('base')
-    sides.wait_for(lambda: master_active(sides.tmp_path), 'the base station did not come up')
+    sides.wait_for(lambda: base_up(sides), 'the base station did not come up')
     sides.start('platform', '--rate', '-1')  # refused: exit 2, no node started
     assert sides.end() == {'base': 1, 'platform': 2}
     line = check_failed(sides, 'base', PLATFORM_NODES, 'run.connect_timeout',
@@ -174,7 +179,7 @@ def test_a_platform_whose_config_is_refused_fails_the_base_station(sides):
 @pytest.mark.long
 def test_a_platform_killed_before_it_is_ready_fails_the_base_station(sides):
     sides.start('base')
-    sides.wait_for(lambda: master_active(sides.tmp_path), 'the base station did not come up')
+    sides.wait_for(lambda: base_up(sides), 'the base station did not come up')
     platform = sides.start('platform')
     sides.wait_for(lambda: spawned(platform) == len(PLATFORM_NODES), 'no platform nodes')
     platform.send_signal(signal.SIGKILL)  # its nodes get SIGTERM (no node outlives it)
@@ -205,8 +210,8 @@ def test_a_platform_that_comes_later_within_the_bound_runs_the_run(tmp_path):
     with two_machines() as holders:
         sides = Sides(tmp_path, holders, domain, 5.0)
         sides.start('base')
-        # the base station waits for the graph already, its own side up and its master active
-        sides.wait_for(lambda: master_active(tmp_path), 'the base station did not come up')
+        # the base station waits for the other side already, its own side up
+        sides.wait_for(lambda: base_up(sides), 'the base station did not come up')
         sides.start('platform')
         codes = sides.end()
     lock.close()
