@@ -26,11 +26,19 @@ does anything; an error of rcl raised in a callback later is a fault (a tracebac
 omp_nodes.composed): each its own rclpy node (its name, parameters and topics, through the
 middleware as between processes) on one executor, stopped stage by stage in the graph's order.
 Either way a stop first takes what has come (a servo's last 0 V, for the recorder).
+
+A stop is bounded: one still going STOP_LIMIT after it began has hung (in the middleware's C
+code: a shared-memory port whose lock a killed process held, an acknowledgement never coming);
+faulthandler's watchdog, a thread of its own that needs no GIL, prints every thread's stack on
+stderr and ends the process with exit status 1. So a node whose launcher was killed (its
+parent-death SIGTERM, with nobody left to send SIGKILL) ends too, and one whose launcher waits
+says where it hung before the launcher's SIGKILL (2 x GRACE after its SIGINT) would.
 """
 
 from __future__ import annotations
 
 from contextlib import contextmanager
+import faulthandler
 import signal
 import sys
 import threading
@@ -39,7 +47,7 @@ import time
 from omp_control.errors import ConfigError
 from omp_control.parameters_file import ParametersLoader
 from omp_ros.node import OmpNode
-from omp_ros.processes import die_with_parent, exit_now
+from omp_ros.processes import die_with_parent, exit_now, GRACE
 import rclpy
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -54,6 +62,7 @@ RCLError = rclpy_implementation.RCLError  # what rcl raises for arguments it ref
 SPIN_SLICE = 0.02  # [s] wall: the longest the executor waits before Python's signal handlers run
 DRAIN = 0.01  # [s] wall: a stop goes on once the executor has waited this long for nothing
 DRAIN_LIMIT = 1.0  # [s] wall: or once it has taken what came for this long
+STOP_LIMIT = 2 * GRACE - 1.0  # [s] wall: a stop still going after this long has hung
 
 
 def _interrupt(signum, frame):
@@ -106,6 +115,8 @@ def run_composed(nodes: list[tuple[str, type[OmpNode], dict]], stop_stages, args
         reason = str(err).split(', at ')[0]  # without the C source locations
         print(f'{nodes[0][0]}: error: ros-args: {reason}', file=sys.stderr, flush=True)
         return EXIT_CONFIG
+    finally:  # returned or raised, not ended: its stop, if it began, is over
+        faulthandler.cancel_dump_traceback_later()
 
 
 def params_file_problem(argv: list[str]) -> str | None:
@@ -134,7 +145,7 @@ def _parameters_mapping(data) -> bool:
 
 def _run(nodes: list[tuple[str, type[OmpNode], dict]], stop_stages, args) -> int:
     """
-    Build the nodes, spin them until a stop, stop them; then end the process (status 0).
+    Build the nodes, spin them until a stop, stop them (within STOP_LIMIT); end the process.
 
     Returned: only the status of a configuration refused. Once every node is stopped and
     destroyed (its last words taken), the process ends at once (exit_now), with rclpy as it
@@ -180,6 +191,8 @@ def _run(nodes: list[tuple[str, type[OmpNode], dict]], stop_stages, args) -> int
         except ExternalShutdownException:
             pass
         finally:
+            # a stop that hangs ends (on the process's own stderr, whatever replaced sys.stderr)
+            faulthandler.dump_traceback_later(STOP_LIMIT, exit=True, file=sys.__stderr__)
             _stop(built, stop_stages, executor)
         exit_now(0)
 

@@ -3,7 +3,8 @@ A node stopped while it works ends cleanly: exit 0 and nothing alarming in its l
 
 An error of rcl raised in a callback while the node spins is a fault of the node, not its
 arguments refused (exit 2, "ros-args: ..."), as an impossible lifecycle transition once was.
-The runner runs in a process of its own (test/runner_child.py). The machine's shared memory a
+The runner runs in a process of its own (test/runner_child.py); a stop that hangs still ends
+its process within its bound, with every thread's stack. The machine's shared memory a
 stopped node's participant held (Fast DDS's segment) goes once its launcher has seen it end.
 
 plant_sim's realtime loop runs on a thread of its own and publishes every clock period; a
@@ -13,6 +14,7 @@ loop before the node's publishers go away, or the loop dies on a destroyed handl
 
 from __future__ import annotations
 
+from datetime import timedelta
 import os
 import re
 import signal
@@ -25,6 +27,7 @@ from omp_control.config import write_parameters
 from omp_nodes import wheel_servo
 from omp_ros import topics
 from omp_ros.processes import node_env
+from omp_ros.runner import STOP_LIMIT
 import pytest
 from rosgraph_msgs.msg import Clock
 import runner_child
@@ -70,6 +73,25 @@ def test_an_rcl_error_in_a_callback_is_a_fault_not_arguments_refused(domain):
     assert done.returncode == runner_child.EXIT_RAISED, done.stderr
     assert 'a callback failed: Transition is not registered' in done.stdout, done.stderr
     assert 'ros-args' not in done.stderr
+
+
+def test_a_stop_that_hangs_ends_the_process_with_its_stack_and_status_1(domain):
+    """Its stop never returning, the node's process still ends, saying where it hung."""
+    proc = subprocess.Popen(
+        [sys.executable, str(REPO / 'test' / 'runner_child.py'), 'hung_stop'],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO,
+        env={**node_env(domain), 'PYTHONPATH': str(REPO)})
+    try:
+        assert proc.stdout.readline() == 'spinning\n'
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 1, err
+    assert f'Timeout ({timedelta(seconds=STOP_LIMIT)})!' in err, err
+    assert 'in stop_safe' in err and 'in _stop' in err, err
 
 
 def test_a_process_releases_the_shared_memory_segment_it_holds_the_lock_of(tmp_path):

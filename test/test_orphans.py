@@ -9,7 +9,8 @@ killed mid-run (the separate processes, a side of a graph across machines) leave
 of its own running, the plant included; SIGTERM and SIGHUP stop it as Ctrl-C does (the nodes
 stopped, the run folder written), with the status of a process that signal ended. The
 command ends once its nodes are stopped and its folder written, whether or not its own
-participant's teardown would return (test/held_launch.py holds it).
+participant's teardown would return (test/held_launch.py holds it). A node whose stop hangs
+ends all the same, its launcher killed and nobody left to send SIGKILL.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ import time
 import uuid
 
 from helpers import EXPERIMENT, PAPER, REPO
-from omp_ros.processes import ManagedProcess, reserve_domain_id
+from omp_ros.processes import ManagedProcess, node_env, reserve_domain_id
 import pytest
 
 MARKER = 'OMP_TEST_ORPHANS'  # a variable of this test's launcher's environment, its nodes'
@@ -134,6 +135,31 @@ def test_a_managed_process_ends_once_its_parent_is_killed(tmp_path, before, deaf
     finally:
         end_all([parent], marker)
     assert asked.exists() != bool(before)  # a child whose parent had gone went no further
+
+
+HUNG_STOP = """
+import sys
+sys.path.insert(0, sys.argv[1])
+import runner_child
+sys.exit(runner_child.main('hung_stop', sys.argv[2]))
+"""
+
+
+@pytest.mark.nodes
+def test_a_node_whose_stop_hangs_ends_once_its_parent_is_killed(domain, tmp_path):
+    """Its parent-death SIGTERM starts a stop that never returns: nobody is left to SIGKILL it."""
+    marker = uuid.uuid4().hex
+    spinning = tmp_path / 'spinning'
+    env = {**node_env(domain), 'PYTHONPATH': str(REPO), MARKER: marker}
+    parent = subprocess.Popen(
+        [sys.executable, '-c', PARENT, HUNG_STOP, str(REPO / 'test'), str(spinning)], env=env)
+    try:
+        wait_for(spinning.exists, 60.0, 'the node did not spin')
+        parent.kill()
+        parent.wait()
+        wait_for(lambda: not marked(marker), 60.0, f'left running: {marked(marker)}')
+    finally:
+        end_all([parent], marker)
 
 
 def test_a_managed_processs_exit_is_told_at_once_with_its_status():
