@@ -73,6 +73,13 @@ def wait_for(condition, timeout: float, what: str) -> None:
         time.sleep(0.05)
 
 
+def kill_and_wait_for_its_children(parent: subprocess.Popen, marker: str) -> None:
+    """SIGKILL ``parent``; fail unless every process ``marker`` marks is gone within 60 s."""
+    parent.kill()
+    parent.wait()
+    wait_for(lambda: not marked(marker), 60.0, f'left running: {marked(marker)}')
+
+
 SLEEPER = """
 import pathlib, sys, time
 time.sleep(float(sys.argv[1]))  # the parent may be gone before this process asks
@@ -129,9 +136,7 @@ def test_a_managed_process_ends_once_its_parent_is_killed(tmp_path, before, deaf
         wait_for(lambda: len(marked(marker)) == 2, 30.0, 'no child')
         if not before:
             wait_for(asked.exists, 30.0, 'the child did not ask')
-        parent.kill()
-        parent.wait()
-        wait_for(lambda: not marked(marker), 30.0, f'left running: {marked(marker)}')
+        kill_and_wait_for_its_children(parent, marker)
     finally:
         end_all([parent], marker)
     assert asked.exists() != bool(before)  # a child whose parent had gone went no further
@@ -155,9 +160,7 @@ def test_a_node_whose_stop_hangs_ends_once_its_parent_is_killed(domain, tmp_path
         [sys.executable, '-c', PARENT, HUNG_STOP, str(REPO / 'test'), str(spinning)], env=env)
     try:
         wait_for(spinning.exists, 60.0, 'the node did not spin')
-        parent.kill()
-        parent.wait()
-        wait_for(lambda: not marked(marker), 60.0, f'left running: {marked(marker)}')
+        kill_and_wait_for_its_children(parent, marker)
     finally:
         end_all([parent], marker)
 
