@@ -490,14 +490,15 @@ class GraphRun:
         if MASTER in self.process_of:
             self.client(ChangeState, f'/{MASTER}/change_state')
         self.client(GetState, f'/{MASTER}/get_state')
-        if 'plant_sim' in self.process_of:
+        plant_here = 'plant_sim' in self.process_of
+        if plant_here:
             self.client(Trigger, '/plant_sim/start')
-        if 'plant_sim' not in self.process_of:  # refused before the plant can run
+        else:  # refused before the plant can run
             self.check_agreement(left())
         self.activate_master(left())
         self.wait_connected(left())
         self.wait_matched(left())
-        if 'plant_sim' not in self.process_of:
+        if not plant_here:
             return  # the machine with the plant starts it
         client = self.client(Trigger, '/plant_sim/start')
         self.spin_until(
