@@ -61,11 +61,15 @@ def test_a_node_run_in_a_process_gives_back_its_signal_handlers(argv):
     assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
 
 
+def child_process(mode: str, domain: int) -> dict:
+    """Return subprocess's arguments of test/runner_child.py ``mode`` on ``domain``."""
+    return {'args': [sys.executable, str(REPO / 'test' / 'runner_child.py'), mode],
+            'text': True, 'cwd': REPO, 'env': {**node_env(domain), 'PYTHONPATH': str(REPO)}}
+
+
 def child(mode: str, domain: int) -> subprocess.CompletedProcess:
     """Run test/runner_child.py ``mode`` on ``domain``: a node of the runner, its own process."""
-    return subprocess.run(
-        [sys.executable, str(REPO / 'test' / 'runner_child.py'), mode], capture_output=True,
-        text=True, cwd=REPO, env={**node_env(domain), 'PYTHONPATH': str(REPO)}, timeout=120)
+    return subprocess.run(**child_process(mode, domain), capture_output=True, timeout=120)
 
 
 def test_an_rcl_error_in_a_callback_is_a_fault_not_arguments_refused(domain):
@@ -77,10 +81,8 @@ def test_an_rcl_error_in_a_callback_is_a_fault_not_arguments_refused(domain):
 
 def test_a_stop_that_hangs_ends_the_process_with_its_stack_and_status_1(domain):
     """Its stop never returning, the node's process still ends, saying where it hung."""
-    proc = subprocess.Popen(
-        [sys.executable, str(REPO / 'test' / 'runner_child.py'), 'hung_stop'],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO,
-        env={**node_env(domain), 'PYTHONPATH': str(REPO)})
+    proc = subprocess.Popen(**child_process('hung_stop', domain), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
     try:
         assert proc.stdout.readline() == 'spinning\n'
         proc.send_signal(signal.SIGTERM)
