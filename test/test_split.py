@@ -35,11 +35,14 @@ def namespaces_allowed() -> bool:
     """Whether this machine lets the test make network namespaces and a veth pair."""
     if not all(shutil.which(t) for t in ('unshare', 'nsenter', 'ip')) or os.geteuid() != 0:
         return False
-    probe = subprocess.run(['ip', 'link', 'add', 'omp_probe', 'type', 'veth', 'peer', 'name',
-                            'omp_probe_b'], capture_output=True)
+    # named for this process: two test workers probing at once must not take each other's
+    # link for a refusal (their split tests were skipped so)
+    name = f'omp_p{os.getpid()}'
+    probe = subprocess.run(['ip', 'link', 'add', name, 'type', 'veth', 'peer', 'name',
+                            f'omp_q{os.getpid()}'], capture_output=True)
     if probe.returncode != 0:
         return False
-    subprocess.run(['ip', 'link', 'del', 'omp_probe'], capture_output=True)
+    subprocess.run(['ip', 'link', 'del', name], capture_output=True)
     return True
 
 
