@@ -142,19 +142,21 @@ def executable(name: str) -> str:
     raise FileNotFoundError(f'executable {name} not found (is omp_backstepping installed?)')
 
 
-def die_with_parent() -> None:
+def die_with_parent() -> bool:
     """
     Have this process, if a managed one, get ORPHANED once the process that started it is gone.
 
-    A node's process calls it first thing. The parent (PARENT_VARIABLE; removed here, so that
-    a process this one starts is not taken for one of the parent's) is the kernel's: the
-    signal comes when the thread that started this process ends (so the processes of a run
-    are started from the main thread). A parent gone before this is seen as a parent other
-    than the one named: this process ends at once, as the signal would have ended it.
+    Returned: whether it is a managed one (started by a launcher, ManagedProcess), not one run on
+    its own (ros2 run, ros2 launch). A node's process calls it first thing. The parent
+    (PARENT_VARIABLE; removed here, so that a process this one starts is not taken for one of
+    the parent's) is the kernel's: the signal comes when the thread that started this process
+    ends (so the processes of a run are started from the main thread). A parent gone before
+    this is seen as a parent other than the one named: this process ends at once, as the signal
+    would have ended it.
     """
     parent = os.environ.pop(PARENT_VARIABLE, None)
     if parent is None:
-        return
+        return False
     # an ignored or blocked signal is inherited across exec: a launcher started so (by a
     # shell's background job, a process shutting its rclpy down) must not make this one deaf
     signal.signal(ORPHANED, signal.SIG_DFL)
@@ -162,6 +164,7 @@ def die_with_parent() -> None:
     parent_death_signal(ORPHANED)
     if os.getppid() != int(parent):
         os.kill(os.getpid(), ORPHANED)
+    return True
 
 
 class ManagedProcess:
@@ -255,8 +258,8 @@ def exit_now(status: int) -> NoReturn:
     exit, module by module, and the middleware's static factories' (a fixed 0.1 s sleep among
     them) are skipped: 0.3 s or more of a stopping node's process, most of its stop. What
     the participant's teardown would have freed of the machine's shared memory, its segment,
-    its launcher frees once the process has ended (remove_dead_segments); the launcher's own
-    (release_shared_memory).
+    its launcher frees once the process has ended (remove_dead_segments); the launcher, and a
+    node run on its own, free their own (release_shared_memory).
     """
     atexit._run_exitfuncs()
     sys.stdout.flush()
@@ -268,12 +271,13 @@ def release_shared_memory(folder: Path = SHARED_MEMORY) -> list[str]:
     """
     Remove the shared-memory segment of Fast DDS this process owns; its files' names.
 
-    For a process about to end without its participant's teardown (exit_now), the last of
-    its graph: the teardown would remove its segment (``fastrtps_<16 hex digits>`` and its lock
-    file ``_el``, held open by this process). Each has a name of its own, never used again:
-    left, every process's end kept some 0.5 MB of memory until the machine restarted. Only
-    segments whose lock this process holds open are touched; where the process's open files
-    cannot be listed (no /proc), nothing is removed.
+    For a process about to end without its participant's teardown (exit_now) that no launcher
+    outlives (the launcher itself, a node run on its own): the teardown would remove its
+    segment (``fastrtps_<16 hex digits>`` and its lock file ``_el``, held open by this
+    process). Each has a name of its own, never used again: left, every process's end kept some
+    0.5 MB of memory until the machine restarted. Only segments whose lock this process holds
+    open are touched; where the process's open files cannot be listed (no /proc), nothing is
+    removed.
     """
     try:
         fds = os.listdir('/proc/self/fd')

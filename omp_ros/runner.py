@@ -47,7 +47,7 @@ import time
 from omp_control.errors import ConfigError
 from omp_control.parameters_file import ParametersLoader
 from omp_ros.node import OmpNode
-from omp_ros.processes import die_with_parent, exit_now, GRACE
+from omp_ros.processes import die_with_parent, exit_now, GRACE, release_shared_memory
 import rclpy
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -104,13 +104,13 @@ def run_composed(nodes: list[tuple[str, type[OmpNode], dict]], stop_stages, args
     nodes left have taken what came (what the stopped ones said last); then the process ends
     with status 0 (exit_now). Returned: the exit status of a configuration refused.
     """
-    die_with_parent()  # started by a launcher: never outlive it
+    managed = die_with_parent()  # started by a launcher: never outlive it
     problem = params_file_problem(sys.argv[1:] if args is None else list(args))
     if problem is not None:  # said here in one line, before rcl logs its own
         print(f'{nodes[0][0]}: error: --params-file: {problem}', file=sys.stderr, flush=True)
         return EXIT_CONFIG
     try:
-        return _run(nodes, stop_stages, args)  # once stopped, the process ends there
+        return _run(nodes, stop_stages, args, managed)  # once stopped, the process ends there
     except RCLError as err:  # rcl refused the arguments: a params file it cannot parse, ...
         reason = str(err).split(', at ')[0]  # without the C source locations
         print(f'{nodes[0][0]}: error: ros-args: {reason}', file=sys.stderr, flush=True)
@@ -143,9 +143,12 @@ def _parameters_mapping(data) -> bool:
                for key, value in data.items())
 
 
-def _run(nodes: list[tuple[str, type[OmpNode], dict]], stop_stages, args) -> int:
+def _run(nodes: list[tuple[str, type[OmpNode], dict]], stop_stages, args, managed: bool) -> int:
     """
     Build the nodes, spin them until a stop, stop them (within STOP_LIMIT); end the process.
+
+    ``managed``: started by a launcher, which frees the process's shared memory once it has
+    ended; run on its own (ros2 run, ros2 launch), it frees it itself as it ends.
 
     Returned: only the status of a configuration refused. Once every node is stopped and
     destroyed (its last words taken), the process ends at once (exit_now), with rclpy as it
@@ -194,6 +197,8 @@ def _run(nodes: list[tuple[str, type[OmpNode], dict]], stop_stages, args) -> int
             # a stop that hangs ends (on the process's own stderr, whatever replaced sys.stderr)
             faulthandler.dump_traceback_later(STOP_LIMIT, exit=True, file=sys.__stderr__)
             _stop(built, stop_stages, executor)
+        if not managed:  # no launcher of ours frees its participant's segment once it has ended
+            release_shared_memory()
         exit_now(0)
 
 

@@ -5,7 +5,8 @@ An error of rcl raised in a callback while the node spins is a fault of the node
 arguments refused (exit 2, "ros-args: ..."), as an impossible lifecycle transition once was.
 The runner runs in a process of its own (test/runner_child.py); a stop that hangs still ends
 its process within its bound, with every thread's stack. The machine's shared memory a
-stopped node's participant held (Fast DDS's segment) goes once its launcher has seen it end.
+stopped node's participant held (Fast DDS's segment) goes once its launcher has seen it end,
+or, run on its own, as its process ends.
 
 plant_sim's realtime loop runs on a thread of its own and publishes every clock period; a
 SIGINT while it runs (the launcher stopping the graph at the end of the run) must end that
@@ -26,7 +27,7 @@ from helpers import can_mount, EXPERIMENT, PAPER, REPO, run, wait_until
 from omp_control.config import write_parameters
 from omp_nodes import wheel_servo
 from omp_ros import topics
-from omp_ros.processes import node_env
+from omp_ros.processes import executable, node_env
 from omp_ros.runner import STOP_LIMIT
 import pytest
 from rosgraph_msgs.msg import Clock
@@ -165,3 +166,22 @@ def test_a_graph_run_leaves_no_participants_shared_memory_segment_behind(tmp_pat
     left = (tmp_path / 'left').read_text().split()
     # a participant's segment and its lock (fastrtps_<16 hex digits>[_el]): 8 before, 0 now
     assert [name for name in left if re.fullmatch(r'fastrtps_[0-9a-f]{16}(_el)?', name)] == []
+
+
+@pytest.mark.skipif(not can_mount(), reason='needs root and unshare -m to mount a tmpfs')
+def test_a_node_run_on_its_own_leaves_no_shared_memory_segment_behind(tmp_path, domain):
+    """Run by ros2 run, no launcher frees what it held: its process frees its segment itself."""
+    script = ('mount -t tmpfs -o size=64m tmpfs /dev/shm || exit 99; '
+              '"$EXE" --ros-args -p wheel:=1 & node=$!; '
+              'for _ in $(seq 600); do ls /dev/shm | grep -q "^fastrtps_[0-9a-f]*_el$" && break; '
+              'sleep 0.1; done; ls /dev/shm >"$OUT/held"; '
+              'kill -INT $node; wait $node; echo $? >"$OUT/status"; ls /dev/shm >"$OUT/left"')
+    env = {**node_env(domain), 'OUT': str(tmp_path), 'EXE': executable('wheel_servo')}
+    done = subprocess.run(['unshare', '-m', 'sh', '-c', script], env=env, cwd=tmp_path,
+                          timeout=240)
+    assert done.returncode == 0, 'the tmpfs could not be mounted'
+    segment = re.compile(r'fastrtps_[0-9a-f]{16}(_el)?')
+    held = [name for name in (tmp_path / 'held').read_text().split() if segment.fullmatch(name)]
+    assert len(held) == 2, held  # its participant's segment and lock, while it ran
+    assert (tmp_path / 'status').read_text().split() == ['0']
+    assert [n for n in (tmp_path / 'left').read_text().split() if segment.fullmatch(n)] == []
