@@ -5,6 +5,9 @@ launch_testing-style fixtures: node processes on a private ROS domain, and a pro
 own process on it (output collected, stopped at the end with SIGINT -> SIGTERM -> SIGKILL,
 and its exit status checked to be 0 unless the test took it); ``probe`` is an rclpy node of
 the test's own context on the same domain, to publish scripted inputs and await outputs.
+Once a worker's tests are over, the shared memory of the node processes they ended is freed
+(Fast DDS's segments, which a node's process leaves to its launcher: the nodes a test starts
+and those of a launcher it killed have none left to free it).
 
 The files run in this order (for --dist loadfile too: xdist's own sorts them by their count):
 those marked ``forks`` first, then the rest, each group heaviest first, so that a worker's
@@ -27,7 +30,8 @@ from pathlib import Path
 import sys
 
 from helpers import PAPER, Probe
-from omp_ros.processes import executable, ManagedProcess, node_env, reserve_domain_id
+from omp_ros.processes import (
+    executable, ManagedProcess, node_env, remove_dead_segments, reserve_domain_id, segments)
 import pytest
 
 #: what a test of each mark weighs in its file's order (a graph run some 10 times a node test)
@@ -114,6 +118,14 @@ def pytest_runtest_call(item):
     _no_fork_after_dds(item)
     _no_dask(item)
     return result
+
+
+@pytest.fixture(scope='session', autouse=True)
+def _shared_memory_freed():
+    """Remove the segments of the processes gone since the session began, as a launcher does."""
+    before = segments()
+    yield
+    remove_dead_segments(before)
 
 
 @pytest.fixture
