@@ -376,7 +376,8 @@ def test_the_calibration_file_runs_the_graph(tmp_path):
         '--out', str(out)])
     assert code == 0, err
     assert_same_mount(calibrated(out), usb)
-    cfg, codes, r, _ = run_graph(tmp_path, *files, out, **{'simulation.duration': 12.0})
+    cfg, codes, r, _ = run_graph(
+        tmp_path, *files, out, composed=True, **{'simulation.duration': 12.0})
     assert all(c == 0 for c in codes.values()), codes
     assert cfg.params['camera.mount_pose'] == read_parameters(out)['camera.mount_pose']
     assert cfg.params['camera.mount_pose'] != list(usb.pose)

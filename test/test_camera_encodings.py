@@ -490,7 +490,8 @@ GRAPH_DURATION = 10.0  # [s] of sim time
      'compressed'}], ids=['bgr8', 'jpeg'])
 def test_the_lockstep_graph_converges_with_a_real_cameras_images(tmp_path, camera):
     cfg, codes, graph, _ = run_graph(
-        tmp_path, PAPER, EXPERIMENT, **{'simulation.duration': GRAPH_DURATION, **camera})
+        tmp_path, PAPER, EXPERIMENT, composed=True,
+        **{'simulation.duration': GRAPH_DURATION, **camera})
     assert all(code == 0 for code in codes.values()), {n: c for n, c in codes.items() if c}
     assert trajectory_summary(graph, cfg.params)['convergence_time_s'] <= 5.0
     if 'line_detector.transport' not in camera:  # lossless: the offline components' run

@@ -416,7 +416,8 @@ def test_a_lockstep_graph_on_an_imus_heading_converges(tmp_path):
     from test_graph import run_graph
 
     cfg, codes, result, bag = run_graph(
-        tmp_path, PAPER, EXPERIMENT, **{'compass.source': 'imu', 'plant.imu': True})
+        tmp_path, PAPER, EXPERIMENT, composed=True,
+        **{'compass.source': 'imu', 'plant.imu': True})
     assert all(code == 0 for code in codes.values()), codes
     s = trajectory_summary(result, cfg.params)
     assert s['convergence_time_s'] is not None and s['convergence_time_s'] <= 5.0
@@ -442,7 +443,8 @@ def test_a_level_tilt_compensated_graph_reproduces_the_offline_components(tmp_pa
     from test_graph import run_graph
 
     cfg, codes, graph, _ = run_graph(
-        tmp_path, PAPER, EXPERIMENT, **{'compass.tilt_compensation': True, 'plant.imu': True})
+        tmp_path, PAPER, EXPERIMENT, composed=True,
+        **{'compass.tilt_compensation': True, 'plant.imu': True})
     assert all(code == 0 for code in codes.values()), codes
     offline = simulate_components(cfg)
     n = len(offline.t)

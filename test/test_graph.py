@@ -28,16 +28,18 @@ pytestmark = pytest.mark.nodes  # node processes over DDS
 DURATION = 20.0  # [s] of sim time per graph run
 
 
-def run_graph(folder: Path, *files, **overrides):
+def run_graph(folder: Path, *files, composed: bool = False, **overrides):
     """
     One graph run recorded into folder/bag, in which no node fell silent.
 
-    (config, exit codes, Trajectory from the bag, the bag).
+    (config, exit codes, Trajectory from the bag, the bag). ``composed``: the nodes in one
+    process (GraphRun.composed), for what tests a node's behaviour, not the processes.
     """
     overrides = {'simulation.duration': DURATION, **overrides}
     cfg = config_from_parameters({**read_parameters(list(files)), **overrides})
     (folder / 'logs').mkdir(exist_ok=True)
-    run = GraphRun(cfg, list(files), overrides, bag_folder=folder / 'bag', log_dir=folder / 'logs')
+    run = GraphRun(cfg, list(files), overrides, bag_folder=folder / 'bag', log_dir=folder / 'logs',
+                   composed=composed)
     try:
         run.start()
         wall = (

@@ -2,7 +2,8 @@
 The graph on the other error sources and a wrong model: each lockstep run equals the components.
 
 Ground truth, the plant's wheel odometry with /cmd_vel, and a plant heavier than the model with
-late sensors, each its own graph run.
+late sensors, each its own graph run, composed (its nodes in one process: test_composed.py
+checks it equals the graph of a process a node).
 """
 
 from helpers import EXPERIMENT, PAPER
@@ -21,7 +22,7 @@ pytestmark = pytest.mark.nodes  # node processes over DDS
 @pytest.mark.slow
 def test_ground_truth_lockstep_equals_the_offline_simulation(tmp_path):
     cfg, codes, graph, _ = run_graph(
-        tmp_path, PAPER, EXPERIMENT, **{'master.error_source': 'ground_truth'})
+        tmp_path, PAPER, EXPERIMENT, composed=True, **{'master.error_source': 'ground_truth'})
     assert all(c == 0 for c in codes.values())
     assert_like_the_components(cfg, graph)
     assert 2.0 <= trajectory_summary(graph, cfg.params)['convergence_time_s'] <= 5.0
@@ -31,8 +32,9 @@ def test_ground_truth_lockstep_equals_the_offline_simulation(tmp_path):
 def test_wheel_odometry_and_cmd_vel_through_the_graph(tmp_path):
     """plant_sim's /odom feeds the master, which also sends /cmd_vel: as the components do."""
     cfg, codes, graph, bag = run_graph(
-        tmp_path, PAPER, EXPERIMENT, **{'master.error_source': 'odometry',
-                                        'master.cmd_vel': 'reached', 'simulation.duration': 8.0})
+        tmp_path, PAPER, EXPERIMENT, composed=True, **{
+            'master.error_source': 'odometry', 'master.cmd_vel': 'reached',
+            'simulation.duration': 8.0})
     assert all(c == 0 for c in codes.values())
     assert_like_the_components(cfg, graph)
     n = round(cfg.duration / cfg.period)
@@ -60,7 +62,7 @@ def test_graph_runs_a_wrong_model_and_late_sensors_as_the_components_do(tmp_path
     overrides = {
         'plant.scale_m': 1.3, 'plant.scale_r': 0.95, 'sensors.delay_periods': 1,
         'simulation.duration': 15.0}
-    cfg, codes, graph, _ = run_graph(tmp_path, PAPER, EXPERIMENT, **overrides)
+    cfg, codes, graph, _ = run_graph(tmp_path, PAPER, EXPERIMENT, composed=True, **overrides)
     assert all(code == 0 for code in codes.values()), codes
     offline = simulate_components(cfg)
     n = min(len(graph.t), len(offline.t))

@@ -2,7 +2,9 @@
 The graph on other laws, tracks and camera features: each lockstep run equals the components.
 
 A feedback law and the predictive ones, a way-point oval with the curvature fed forward, the
-figure-eight's crossing, and the camera's features with a spur, each its own graph run.
+figure-eight's crossing, and the camera's features with a spur, each its own graph run,
+composed (its nodes in one process: test_composed.py checks it equals the graph of a process
+a node).
 """
 
 import math
@@ -32,7 +34,7 @@ def test_a_track_of_its_own_through_the_graph(tmp_path):
     """
     cfg, codes, graph, bag = run_graph(
         tmp_path, PAPER, EXPERIMENT, REPO / 'config' / 'track_waypoints.yaml',
-        **{'master.curvature_source': 'fused'})
+        composed=True, **{'master.curvature_source': 'fused'})
     assert all(code == 0 for code in codes.values()), codes
     assert cfg.params['path.type'] == 'waypoints'
     kappa = [decode(m).vector.x for m in BagReader(bag).messages([topics.LINE_CURVATURE])]
@@ -53,7 +55,7 @@ def test_the_figure_eights_crossing_through_the_graph(tmp_path):
     s0 = base.path.length - 0.01
     g = base.path.sample(s0)
     cfg, codes, graph, bag = run_graph(
-        tmp_path, PAPER, EXPERIMENT, track, **{
+        tmp_path, PAPER, EXPERIMENT, track, composed=True, **{
             'simulation.duration': 8.0, 'reference.s0': s0,
             'initial.pose': [float(g.x), float(g.y), float(g.heading)]})
     assert all(code == 0 for code in codes.values()), codes
@@ -76,7 +78,8 @@ def test_another_law_through_the_graph(tmp_path, law):
     period; sliding mode and kinematic P go through the same plumbing as computed torque.
     """
     cfg, codes, graph, _ = run_graph(
-        tmp_path, PAPER, EXPERIMENT, **{'simulation.duration': 6.0, 'controller.law': law})
+        tmp_path, PAPER, EXPERIMENT, composed=True,
+        **{'simulation.duration': 6.0, 'controller.law': law})
     assert all(code == 0 for code in codes.values()), codes
     offline = simulate_components(cfg)
     for name in ('x', 'y', 'theta', 'u1', 'u2', 'u3'):
@@ -89,7 +92,7 @@ def test_every_camera_feature_through_the_graph(tmp_path):
     """config/camera_features.yaml and a spur: the nodes render and see what offline does."""
     features = REPO / 'config' / 'camera_features.yaml'
     cfg, codes, graph, _ = run_graph(
-        tmp_path, PAPER, EXPERIMENT, features, **{
+        tmp_path, PAPER, EXPERIMENT, features, composed=True, **{
             'simulation.duration': 6.0, 'track.branch_at': 0.0, 'track.branch_length': 0.15})
     assert all(code == 0 for code in codes.values()), codes
     assert cfg.params['line_detector.contrast'] > 0 and cfg.params['camera.exposure'] > 0

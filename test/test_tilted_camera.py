@@ -5,7 +5,7 @@ The tilted USB camera (config/camera_usb_tilted.yaml): its line measured, and th
 the pose's true errors within 1 mm and 0.5 deg over a grid of poses on the paper's circle and
 the figure-eight (rendered through the camera model, detected on the floor); the camera loop
 on it keeps within the paper's experimental bands on both, through the components and
-through the lockstep graph, which reproduces the components to 1e-9.
+through the lockstep graph (composed), which reproduces the components to 1e-9.
 """
 
 import math
@@ -110,7 +110,8 @@ def test_the_camera_loop_on_the_tilted_camera_keeps_within_the_papers_bands(trac
 @pytest.mark.parametrize('track', ['circle', 'figure_eight'])
 def test_the_lockstep_graph_on_the_tilted_camera_equals_the_components(track, tmp_path):
     """10 s: converged by 5 s, and 640x480 bgr8 frames a period (with a JPEG each)."""
-    cfg, codes, graph, _ = run_graph(tmp_path, *TRACKS[track], **{'simulation.duration': 10.0})
+    cfg, codes, graph, _ = run_graph(
+        tmp_path, *TRACKS[track], composed=True, **{'simulation.duration': 10.0})
     assert all(c == 0 for c in codes.values()), codes
     assert_like_the_components(cfg, graph)
     assert_within_the_papers_bands(cfg, graph)
