@@ -167,13 +167,13 @@ def test_a_damaged_compressed_chunk_is_dropped_and_reading_resumes_at_the_next(t
 
 @pytest.fixture(scope='module')
 def split_run(tmp_path_factory):
-    """Record a lockstep run zstd-compressed (the default) in files of 1.5 s each."""
+    """Record a lockstep run zstd-compressed (the default) in files of 1.5 s each, composed."""
     from helpers import EXPERIMENT, PAPER
     from omp_cli.launch import main as launch_main
 
     out = tmp_path_factory.mktemp('split') / 'run'
     assert launch_main(['--config', str(PAPER), '--config', str(EXPERIMENT), '--duration', '5',
-                        '--split-duration', '1.5', '--record', str(out)]) == 0
+                        '--split-duration', '1.5', '--composed', '--record', str(out)]) == 0
     return out
 
 
