@@ -81,8 +81,15 @@ class PrivateNode:
                 pass
 
     def close(self) -> None:
-        """Destroy the node, shut its context down and destroy it (its DDS participant)."""
-        self.node.destroy_node()
+        """
+        Shut the executor down, destroy the node, shut its context down and destroy it.
+
+        The executor first: the wait it was taking callbacks from (spin_once takes one of
+        those a wait found ready) holds the node's entities until it is dropped. A graph run's
+        node destroyed while so held crashed the process (a segmentation fault in
+        destroy_node, once in a test run).
+        """
         self.executor.shutdown()
+        self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
         self.context.destroy()
