@@ -4,7 +4,9 @@ A run that follows a path from /plan is measured against the path it follows.
 The lockstep graph follows the paper's circle; at 5 s a planner publishes a circle 2 cm over
 and 2 cm larger on /plan, which the master takes. The run's errors (its summary, trajectory.csv
 and figures) are against the reference the master followed, blended onto the new path from the
-time it took it, and the column ``path_index`` says which path each row follows.
+time it took it, and the column ``path_index`` says which path each row follows. The graph
+runs composed (its nodes in one process: test_composed.py checks it equals the graph of a
+process a node).
 """
 
 from __future__ import annotations
@@ -59,7 +61,7 @@ def test_errors_are_measured_against_the_path_the_master_follows(tmp_path, monke
     short = tmp_path / 'run.yaml'
     short.write_text('/**:\n  ros__parameters:\n    controller: {period: 0.075}\n')
     assert launch.main(['--config', str(PAPER), '--config', str(short), '--duration', '25',
-                        '--record', str(out)]) == 0
+                        '--record', str(out), '--composed']) == 0
     cfg = load_config([PAPER, short])
     [(taken_at, path)] = followed_paths(
         BagReader(out / 'bag').messages([topics.PLAN, topics.DIAGNOSTICS]), cfg)
