@@ -6,17 +6,20 @@ here); a node that ``runs_own_thread`` spins with the Python executor instead (t
 executor keeps the GIL while it waits). Two patterns crash the events executor of rclpy 7.1.6
 (a segfault, reported upstream): a task that raises while one node is on it, and a publisher or
 subscription with event callbacks destroyed while it spins. Neither occurs here: no callback is
-a coroutine (none makes a task), no node destroys an entity before its stop, and a stop shuts
-the executor down before the nodes are destroyed. The executor spins in slices of SPIN_SLICE,
+a coroutine (none makes a task), no node destroys an entity before its stop, and a stop takes
+each node off the executor before it is destroyed. The executor spins in slices of SPIN_SLICE,
 each taking every event that comes (not one event a call: a lockstep lap's fifty events a
 period each paid the Python loop around the call). SIGINT and SIGTERM both end spinning: their
-handler sets a flag and completes the future the slice spins on, which ends the slice at once
-when the signal came while a callback ran, and at its end when the executor waited (rclpy's own
-handlers are not installed, since they shut the context down at once; an exception raised in a
-callback would be logged by the executor as a fatal error). Then the node's ``stop_safe()`` can
-still publish (a servo applies 0 V), the node is destroyed, and the process ends there with
-exit status 0 (``exit_now``: without rclpy's shutdown, the executor's and the participant's
-teardown, nor the interpreter's, which took most of a node's stop or held it for seconds). An
+handler only sets a flag, which the loop reads once the slice is over (rclpy's own handlers are
+not installed, since they shut the context down at once; an exception raised in a callback
+would be logged by the executor as a fatal error). The handler takes no lock: a Python handler
+runs between two steps of whatever the main thread was doing, its own handling of the signal
+before too, and one that set a threading.Event or completed a Future (each behind a lock) met
+that lock held by the handler it had interrupted when a second signal came at once, and the
+process waited on itself for good. Then the node's ``stop_safe()`` can still publish (a servo
+applies 0 V), the node is destroyed, and the process ends there with exit status 0
+(``exit_now``: without rclpy's shutdown, the executor's and the participant's teardown, nor the
+interpreter's, which took most of a node's stop or held it for seconds). An
 ExternalShutdownException (the context shut down from elsewhere) ends it the same way. A
 configuration error is one line on stderr naming the parameter, exit status 2, before the node
 does anything; an error of rcl raised in a callback later is a fault (a traceback, exit status
@@ -41,7 +44,6 @@ from contextlib import contextmanager
 import faulthandler
 import signal
 import sys
-import threading
 import time
 
 from omp_control.errors import ConfigError
@@ -158,13 +160,10 @@ def _run(nodes: list[tuple[str, type[OmpNode], dict]], stop_stages, args, manage
     its lease ends, as after any process's end.
     """
     built: dict[str, OmpNode] = {}
-    stop = threading.Event()  # SIGINT or SIGTERM came
-    slice_end = Future()  # the slice spinning ends once it is done
+    caught = [0]  # the SIGINT or SIGTERM that came last (0: none); setting it takes no lock
 
     def on_signal(signum, frame):
-        stop.set()
-        if not slice_end.done():
-            slice_end.set_result(signum)
+        caught[0] = signum
 
     with interruptible(args, handler=on_signal):
         executor = None
@@ -185,10 +184,10 @@ def _run(nodes: list[tuple[str, type[OmpNode], dict]], stop_stages, args, manage
             for node in built.values():
                 executor.add_node(node)
             try:
-                while rclpy.ok() and not stop.is_set():
-                    # a future a slice: the Python executor adds a done callback to it each call
-                    slice_end = Future()
-                    executor.spin_until_future_complete(slice_end, timeout_sec=SPIN_SLICE)
+                while rclpy.ok() and not caught[0]:
+                    # a future a slice, never done: the Python executor adds a done callback to
+                    # it each call
+                    executor.spin_until_future_complete(Future(), timeout_sec=SPIN_SLICE)
             except RCLError as err:  # raised in a callback: a fault, no argument refused
                 raise RuntimeError(f'a callback failed: {err}') from err
         except ExternalShutdownException:

@@ -97,6 +97,17 @@ def test_a_stop_that_hangs_ends_the_process_with_its_stack_and_status_1(domain):
     assert 'in stop_safe' in err and 'in _stop' in err, err
 
 
+def test_a_signal_that_comes_while_the_last_is_handled_still_stops_the_node(domain):
+    """
+    The stop's handler run again at each of its steps, as a burst of signals runs it, ends.
+
+    A handler that took a lock (a threading.Event's set) waited for good on the one its
+    interrupted run held: a node sent a burst of signals was left running.
+    """
+    done = child('signalled', domain)
+    assert (done.returncode, done.stdout) == (0, 'handled\n'), done.stderr
+
+
 def test_a_process_releases_the_shared_memory_segment_it_holds_the_lock_of(tmp_path):
     """Its segment goes; another's, the ports, and what only looks like a lock, stay."""
     import fcntl
