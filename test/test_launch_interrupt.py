@@ -9,13 +9,16 @@ that says the run was interrupted (so failed) and when, in sim time.
 from __future__ import annotations
 
 import csv
+import io
 import json
 import os
 import signal
+import sys
 
 from helpers import EXPERIMENT, PAPER
 from omp_bag.reader import BagReader
 from omp_cli import launch, plot, report
+from omp_cli.api.command import HELD, hold_signals
 import pytest
 
 pytestmark = pytest.mark.nodes
@@ -65,14 +68,14 @@ class InterruptedTwice(Interrupted):
 
 
 @pytest.mark.parametrize('second', [signal.SIGINT, signal.SIGTERM])
-def test_a_second_signal_while_stopping_lets_the_stop_finish(tmp_path, monkeypatch, capsys,
+def test_a_second_signal_while_stopping_lets_the_stop_finish(tmp_path, monkeypatch, capfd,
                                                              second):
     monkeypatch.setattr(InterruptedTwice, 'SECOND', second)
     monkeypatch.setattr(launch, 'GraphRun', InterruptedTwice)
     out = tmp_path / 'run'
     code = launch.main(['--config', str(PAPER), '--config', str(EXPERIMENT), '--duration', '30',
                         '--record', str(out)])
-    err = capsys.readouterr().err
+    err = capfd.readouterr().err
     assert code == 130 and 'Traceback' not in err, err
     assert f'omp-launch: stopping; {second.name} waits until the stop is done' in err
     summary = json.loads((out / 'summary.json').read_text())
@@ -80,6 +83,33 @@ def test_a_second_signal_while_stopping_lets_the_stop_finish(tmp_path, monkeypat
     assert (out / 'params.yaml').is_file() and (out / 'trajectory.csv').is_file()
     assert BagReader(out / 'bag').problems() == []  # finalised, nothing lost
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # given back
+
+
+class SignalledWhileWriting(io.RawIOBase):
+    """A stream whose every write runs SIGINT's handler first, as a signal that came then."""
+
+    def writable(self):
+        return True
+
+    def write(self, data):
+        signal.getsignal(signal.SIGINT)(signal.SIGINT, None)
+        return len(data)
+
+
+def test_a_signal_held_off_during_a_write_to_stderr_says_so_and_raises_nothing(
+        monkeypatch, capfd):
+    """The held-off signal's line, from inside a write whose buffer is held, is said whole."""
+    previous = {sig: signal.getsignal(sig) for sig in HELD}
+    monkeypatch.setattr(sys, 'stderr', io.TextIOWrapper(io.BufferedWriter(
+        SignalledWhileWriting()), line_buffering=True))
+    try:
+        hold_signals('omp-launch')
+        print('stopping the graph', file=sys.stderr, flush=True)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    assert capfd.readouterr().err == (
+        'omp-launch: stopping; SIGINT waits until the stop is done (SIGKILL ends it at once)\n')
 
 
 def test_the_timeline_shows_where_a_runs_wall_time_goes(tmp_path, capsys):

@@ -330,14 +330,21 @@ def hold_signals(prog: str) -> None:
     For a command already ending tidily (a graph being stopped, its folder written): a second
     Ctrl-C would break that off half-way, with a traceback and a folder missing its summary.
     Each such signal is one line on stderr instead; SIGKILL still ends the command at once.
-    ``command`` gives the handlers back when the body returns.
+    ``command`` gives the handlers back when the body returns. The line goes straight to file
+    descriptor 2: the handler can run inside a write to sys.stderr (one to a full pipe that
+    the signal interrupted), whose buffer that write holds, and a print there raised
+    "reentrant call" out of the stop.
     """
     if threading.current_thread() is not threading.main_thread():
         return
 
     def finishing(signum, frame):
-        print(f'{prog}: stopping; {signal.Signals(signum).name} waits until the stop is done '
-              '(SIGKILL ends it at once)', file=sys.stderr, flush=True)
+        line = (f'{prog}: stopping; {signal.Signals(signum).name} waits until the stop is done '
+                '(SIGKILL ends it at once)\n')
+        try:
+            os.write(2, line.encode())
+        except OSError:  # no stderr left to say it on: the stop goes on all the same
+            pass
     for sig in HELD:
         signal.signal(sig, finishing)
 
