@@ -85,9 +85,8 @@ class PrivateNode:
         Shut the executor down, destroy the node, shut its context down and destroy it.
 
         The executor first: the wait it was taking callbacks from (spin_once takes one of
-        those a wait found ready) holds the node's entities until it is dropped. A graph run's
-        node destroyed while so held crashed the process (a segmentation fault in
-        destroy_node, once in a test run).
+        those a wait found ready) holds the node's entities until it is dropped, and the node
+        is not destroyed under it.
         """
         self.executor.shutdown()
         self.node.destroy_node()
