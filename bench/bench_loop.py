@@ -22,7 +22,9 @@ The paper's camera lap against an earlier commit's, and the loop's cost split by
    batches): the plant's period (omp_control.dynamics.rk4_hold_wheels, 75 steps of 1 ms)
    against rk4_hold's single steps with model.wheel_rates between, and a new point of the
    path on floats (ReferencePath.sample_at) against its array form (sample); the master asks
-   for five points a period, two of them new.
+   for five points a period, two of them new; and the calibrated floor's plant period
+   (omp_sim.floor.RoughPlant, config/paper_floor.yaml) against its equations written out
+   plainly (test/reference_plant.py).
 4. The run folder of this tree's lap (write_run: the figures, the CSV, summary.json) with the
    figures drawn by one worker process and by omp-sim's two shares (FIGURE_SHARES: the
    worker forks a process for the second), interleaved (the median of ``--runs``), the
@@ -53,10 +55,12 @@ from omp_cli.api.run_folder import (  # noqa: E402
 from omp_control.config import load_config  # noqa: E402
 from omp_control.dynamics import Plant, rk4_hold_wheels  # noqa: E402
 from omp_sim.components import simulate_components, TIMED  # noqa: E402
-from reference_plant import plain_hold_wheels  # noqa: E402
+from omp_sim.floor import make_plant  # noqa: E402
+from reference_plant import plain_hold_wheels, plain_rough_advance  # noqa: E402
 from table import print_table  # noqa: E402
 
 CONFIGS = ['config/paper_circle.yaml', 'config/paper_experiment.yaml']
+FLOOR_CONFIGS = [*CONFIGS, 'config/camera_features.yaml', 'config/paper_floor.yaml']
 TARGET = 4.0  # [1] the speed-up asked of the lap
 IMPORT_WAIT = 2.0  # [s] a figures' worker's time before the run folder: the lap's loop, about
 PHASES = {  # the lap's phases: from which of lap_phases.py's marks to which
@@ -199,9 +203,19 @@ def hot_paths() -> list[tuple[str, str, str]]:
         return path.sample_at(s[0])
 
     point = interleaved_us({'floats': new_point, 'array': lambda: path.sample(s[0])}, 200)
+    floor = load_config([REPO / c for c in FLOOR_CONFIGS])
+    rough = {name: make_plant(floor) for name in ('bound', 'plain')}
+    u = (0.4, -1.1, 0.7)  # [V]
+    rough_period = interleaved_us({
+        'bound': lambda: rough['bound'].advance(u, floor.substeps),
+        'plain': lambda: plain_rough_advance(rough['plain'], u, floor.substeps)}, 2, 15)
     ratio = period['plain'] / period['fused']
     return [(f"the plant's period ({cfg.substeps} steps): plain / fused",
              f'{period["plain"]:.1f} / {period["fused"]:.1f} us = {ratio:.2f}x', ''),
+            (f"the floor plant's period ({floor.substeps} steps, config/paper_floor.yaml): "
+             'plain / bound',
+             f'{rough_period["plain"]:.0f} / {rough_period["bound"]:.0f} us = '
+             f'{rough_period["plain"] / rough_period["bound"]:.2f}x', ''),
             ('a new path point: sample (arrays) / sample_at (floats)',
              f'{point["array"]:.2f} / {point["floats"]:.2f} us = '
              f'{point["array"] / point["floats"]:.2f}x', '')]

@@ -59,13 +59,18 @@ def saturate(u: Sequence[float], u_max: float) -> tuple[float, float, float]:
     return clip_voltage(u[0], u_max), clip_voltage(u[1], u_max), clip_voltage(u[2], u_max)
 
 
-def rk4_step(f, x: Sequence[float], h: float) -> tuple:
-    """Return x after one classical RK4 step of ``h`` [s] of x' = f(x), any state's length."""
-    k1 = f(x)
-    k2 = f(tuple(a + 0.5 * h * b for a, b in zip(x, k1)))
-    k3 = f(tuple(a + 0.5 * h * b for a, b in zip(x, k2)))
-    k4 = f(tuple(a + h * b for a, b in zip(x, k3)))
-    return tuple(a + h / 6.0 * (b + 2.0 * (c + d) + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4))
+def rk4_step(f, x: Sequence[float], h: float, *args) -> tuple:
+    """
+    Return x after one classical RK4 step of ``h`` [s] of x' = f(x, *args), any state's length.
+
+    The stages' states are lists (f reads them as sequences): cheaper to build than tuples.
+    """
+    h2, h6 = 0.5 * h, h / 6.0
+    k1 = f(x, *args)
+    k2 = f([a + h2 * b for a, b in zip(x, k1)], *args)
+    k3 = f([a + h2 * b for a, b in zip(x, k2)], *args)
+    k4 = f([a + h * b for a, b in zip(x, k3)], *args)
+    return tuple([a + h6 * (b + 2.0 * (c + d) + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4)])
 
 
 def rk4_hold(x, fx: float, fy: float, tau: float, a: float, c: float, h: float, steps: int):

@@ -98,8 +98,9 @@ class HeightField:
     def gradient(self, x: float, y: float) -> tuple[float, float]:
         """Return grad h [1] at x, y [m]."""
         gx = gy = 0.0
+        sin = math.sin
         for kx, ky, phase in self._waves:
-            s = math.sin(kx * x + ky * y + phase)
+            s = sin(kx * x + ky * y + phase)
             gx -= kx * s
             gy -= ky * s
         return self.A * gx, self.A * gy
@@ -121,57 +122,86 @@ class RoughPlant:
                       if floor.floor_slope else None)
         self.traction = floor.mu * platform.m * G / 3.0  # [N] per wheel
         self.steps = 0
+        self.f = self._derivative()
 
     @property
     def encoder_angles(self) -> tuple[float, float, float]:
         """Return the motor shafts' angles at the wheel [rad]: the wheels' plus the gaps."""
         return tuple(self.state[6 + i] + self.gap[i] for i in range(3))
 
-    def f(self, x, push) -> tuple:
-        """Return x' for the state x and the motors' forces at nominal radius ``push`` [N]."""
-        p, fl = self.p, self.floor
-        X, Y, th, vx, vy, w = x[:6]
-        c, s = math.cos(th), math.sin(th)
-        Fx = Fy = torque = 0.0
-        rates = []
-        for i, (dx, dy) in enumerate(_D):
-            ex, ey = c * dx - s * dy, s * dx + c * dy  # drive direction, world frame
-            rim = ex * vx + ey * vy + p.L * w  # [m/s] eq 4 times r
-            radius = p.r * (1.0 + fl.ripple * math.cos(fl.rollers * x[6 + i]))
-            force = push[i] * p.r / radius
-            if fl.coulomb:
-                force -= fl.coulomb * math.tanh(rim / COULOMB_SPEED)
-            if self.traction:
-                force = max(-self.traction, min(self.traction, force))
-            Fx += force * ex
-            Fy += force * ey
-            torque += force
-            rates.append(rim / radius)
-        ax = Fx / p.m + p.a_lin * vx
-        ay = Fy / p.m + p.a_lin * vy
-        if self.field is not None:
-            gx, gy = self.field.gradient(X, Y)
-            ax -= G * gx
-            ay -= G * gy
-        return (vx, vy, w, ax, ay, p.L * torque / p.rot_inertia + p.a_rot * w, *rates)
+    def _derivative(self):
+        """
+        Return f(x, push): x' for the state x and the motors' forces at nominal radius [N].
+
+        The plant's constants bound once (the platform's, the floor's), each term computed as
+        the module's equations write it, in their order.
+        """
+        p, fl, traction = self.p, self.floor, self.traction
+        L, r, m, inertia, a_lin, a_rot = p.L, p.r, p.m, p.rot_inertia, p.a_lin, p.a_rot
+        ripple, rollers, coulomb = fl.ripple, fl.rollers, fl.coulomb
+        gradient = None if self.field is None else self.field.gradient
+        cos, sin, tanh = math.cos, math.sin, math.tanh
+
+        def f(x, push) -> tuple:
+            X, Y, th, vx, vy, w = x[:6]
+            c, s = cos(th), sin(th)
+            Lw = L * w
+            Fx = Fy = torque = 0.0
+            rates = []
+            for (dx, dy), phi, pushed in zip(_D, x[6:], push):
+                ex, ey = c * dx - s * dy, s * dx + c * dy  # drive direction, world frame
+                rim = ex * vx + ey * vy + Lw  # [m/s] eq 4 times r
+                radius = r * (1.0 + ripple * cos(rollers * phi))
+                force = pushed * r / radius
+                if coulomb:
+                    force -= coulomb * tanh(rim / COULOMB_SPEED)
+                if traction:  # within +-traction (a NaN force: +traction)
+                    force = force if force < traction else traction
+                    force = force if force > -traction else -traction
+                Fx += force * ex
+                Fy += force * ey
+                torque += force
+                rates.append(rim / radius)
+            ax = Fx / m + a_lin * vx
+            ay = Fy / m + a_lin * vy
+            if gradient is not None:
+                gx, gy = gradient(X, Y)
+                ax -= G * gx
+                ay -= G * gy
+            return (vx, vy, w, ax, ay, L * torque / inertia + a_rot * w, *rates)
+
+        return f
 
     def advance(self, u, steps: int):
         """Apply voltages u [V] for ``steps`` RK4 steps; returns the pose and twist."""
-        fl, h = self.floor, self.dt
-        drive = [dead_zone(v, fl.dead_zone) for v in u]  # [V]
-        half = 0.5 * fl.backlash
+        f, h = self.f, self.dt
+        drive = [dead_zone(v, self.floor.dead_zone) for v in u]  # [V]
+        state, push, closed = self.state, None, False
         for _ in range(steps):
-            push = []
-            for i in range(3):
-                closed = fl.backlash == 0.0 or (
-                    self.gap[i] >= half if drive[i] > 0.0 else self.gap[i] <= -half)
-                push.append(self.p.delta * drive[i] if closed else 0.0)
-                if not closed:  # the motor turns across the gap, driving nothing
-                    self.gap[i] = max(-half, min(half, self.gap[i]
-                                                 + fl.backlash_speed * drive[i] * h))
-            self.state = rk4_step(lambda x: self.f(x, push), self.state, h)
+            if not closed:  # once every gear is closed, the forces stay for the period
+                push, closed = self._gears(drive, h)
+            state = rk4_step(f, state, h, push)
+        self.state = state
         self.steps += steps
         return self.x
+
+    def _gears(self, drive: list[float], h: float) -> tuple[list[float], bool]:
+        """
+        Return the motors' forces [N] over the next step and whether every gear is closed.
+
+        A motor drives its wheel while the gap is closed on the side it pushes (always without
+        backlash); else it turns across the gap by a step of ``h`` [s], driving nothing.
+        """
+        fl, gap, delta = self.floor, self.gap, self.p.delta
+        half = 0.5 * fl.backlash
+        push, every = [], True
+        for i in range(3):
+            closed = fl.backlash == 0.0 or (gap[i] >= half if drive[i] > 0.0 else gap[i] <= -half)
+            push.append(delta * drive[i] if closed else 0.0)
+            if not closed:  # the motor turns across the gap, driving nothing
+                gap[i] = max(-half, min(half, gap[i] + fl.backlash_speed * drive[i] * h))
+                every = False
+        return push, every
 
     @property
     def x(self) -> tuple:

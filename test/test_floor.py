@@ -21,6 +21,7 @@ from omp_sim.lowpass import CUTOFF
 from omp_sim.metrics import experiment_figures, paper_experiment_figures
 from omp_sim.sensors import magnetic_field
 import pytest
+from reference_plant import plain_rough_advance
 
 CFG = load_config(PAPER)
 P = CFG.platform
@@ -29,6 +30,24 @@ X0 = (0.1, -0.2, 0.7, 0.01, -0.02, 0.05)
 
 def rough(**kw) -> RoughPlant:
     return RoughPlant(P, Floor(**kw), X0, 1e-3, seed=1)
+
+
+EVERY = {'dead_zone': 0.05, 'coulomb': 0.02, 'ripple': 0.04, 'rollers': 12, 'mu': 0.3,
+         'floor_slope': 0.002, 'floor_wavelength': 0.4, 'backlash': 0.03, 'backlash_speed': 3.0}
+
+
+@pytest.mark.parametrize('floor', [
+    EVERY, {'dead_zone': 0.3}, {'coulomb': 0.02}, {'ripple': 0.05, 'rollers': 7},
+    {'mu': 0.01}, {'floor_slope': 0.01}, {'backlash': 0.05, 'backlash_speed': 2.0}])
+def test_each_period_is_the_plain_equations_to_the_bit(floor):
+    """The rough plant's period is its equations written out plainly, operation for operation."""
+    fast, plain = rough(**floor), rough(**floor)
+    rng = np.random.default_rng(3)
+    for k in range(60):  # voltages of either sign, through the dead-zone and the gears' play
+        u = (0.0, -0.0, 0.01) if k % 9 == 0 else tuple(rng.uniform(-6.0, 6.0, 3).tolist())
+        assert fast.advance(u, 75) == plain_rough_advance(plain, u, 75)
+        assert fast.state == plain.state and fast.gap == plain.gap
+        assert fast.encoder_angles == plain.encoder_angles
 
 
 @pytest.mark.parametrize('u', [(0.3, -0.2, 0.5), (0.0, 0.0, 0.0), (-2.0, 1.0, 1.5)])
