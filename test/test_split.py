@@ -10,6 +10,7 @@ result equals the one-machine run's (which equals the components': test_graph.py
 """
 
 from contextlib import contextmanager
+from itertools import count
 import os
 import shutil
 import subprocess
@@ -46,23 +47,35 @@ def namespaces_allowed() -> bool:
     return True
 
 
+_PAIRS = count()  # the veth pairs this process made: their names while in the shared namespace
+
+
 @contextmanager
 def two_machines():
-    """Yield the pids holding two network namespaces joined by a veth pair, then end them."""
+    """
+    Yield the pids holding two network namespaces joined by a veth pair, then end them.
+
+    The pair's ends are omp_a (the first namespace, 10.231.0.1/24) and omp_b (the second,
+    10.231.0.2/24); made under names of this process and call, since the namespace they are
+    made in is every test worker's.
+    """
     holders = [subprocess.Popen(['unshare', '-n', 'sleep', '600']) for _ in range(2)]
     try:
         for proc in holders:  # wait until each has its namespace
             own = os.readlink('/proc/self/ns/net')
             while os.readlink(f'/proc/{proc.pid}/ns/net') == own:
                 time.sleep(0.01)
-        subprocess.run(['ip', 'link', 'add', 'omp_a', 'type', 'veth', 'peer', 'name', 'omp_b'],
+        pair = next(_PAIRS)
+        made = [f'omp{os.getpid()}{side}{pair}' for side in 'ab']  # at most 15 characters
+        subprocess.run(['ip', 'link', 'add', made[0], 'type', 'veth', 'peer', 'name', made[1]],
                        check=True)
-        for end, proc, address in (('omp_a', holders[0], '10.231.0.1/24'),
-                                   ('omp_b', holders[1], '10.231.0.2/24')):
-            subprocess.run(['ip', 'link', 'set', end, 'netns', str(proc.pid)], check=True)
+        for name, end, proc, address in zip(made, ('omp_a', 'omp_b'), holders,
+                                            ('10.231.0.1/24', '10.231.0.2/24')):
+            subprocess.run(['ip', 'link', 'set', name, 'netns', str(proc.pid)], check=True)
             subprocess.run(['nsenter', '-t', str(proc.pid), '-n', 'sh', '-c',
-                            f'ip link set lo up && ip addr add {address} dev {end} && '
-                            f'ip link set {end} up'], check=True)
+                            f'ip link set {name} name {end} && ip link set lo up && '
+                            f'ip addr add {address} dev {end} && ip link set {end} up'],
+                           check=True)
         yield [p.pid for p in holders]
     finally:
         for proc in holders:  # the veth pair goes with its namespaces
