@@ -3,8 +3,9 @@ What the tests share, besides their fixtures (conftest.py).
 
 The shipped configurations, the paper's platform, the reference paths every path test runs on, a
 probe node of the test's own, helpers to wait for and collect what a node publishes, a realtime
-master with its inputs and outputs linked up, to run a command's main, to write a small bag and to
-run the camera loop.
+master with its inputs and outputs linked up, to run a command's main, to write a small bag, to
+run the camera loop and to find the processes a test started (by a variable of their
+environment).
 """
 
 from __future__ import annotations
@@ -168,6 +169,27 @@ class RealtimeMaster:
             while time.monotonic() < end and not any(
                     stamp_ns(c.header.stamp) == t for c in self.cmds):
                 time.sleep(0.01)
+
+
+#: a variable of the environment a test gives a launcher it starts, and so to the launcher's nodes
+MARKER = 'OMP_TEST_MARKER'
+
+
+def marked(marker: str) -> dict[int, str]:
+    """Return pid -> command line of every live process whose environment has MARKER=marker."""
+    found = {}
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            environ = (entry / 'environ').read_bytes().split(b'\0')
+            state = (entry / 'stat').read_text().rpartition(')')[2].split()[0]
+            argv = (entry / 'cmdline').read_bytes().replace(b'\0', b' ').decode()
+        except OSError:
+            continue  # gone meanwhile, or not ours to read
+        if f'{MARKER}={marker}'.encode() in environ and state != 'Z':
+            found[int(entry.name)] = argv
+    return found
 
 
 def wait_until(condition, timeout: float, what: str) -> None:

@@ -25,30 +25,12 @@ import threading
 import time
 import uuid
 
-from helpers import EXPERIMENT, PAPER, REPO
+from helpers import EXPERIMENT, marked, MARKER, PAPER, REPO
 from omp_ros.processes import ManagedProcess, node_env, reserve_domain_id
 import pytest
 
-MARKER = 'OMP_TEST_ORPHANS'  # a variable of this test's launcher's environment, its nodes'
 PLATFORM = 'plant_sim,wheel_servo_1,wheel_servo_2,wheel_servo_3'
 BASE = 'line_detector,compass,backstepping_master,bag_recorder'
-
-
-def marked(marker: str) -> dict[int, str]:
-    """Return pid -> command line of every live process whose environment holds ``marker``."""
-    found = {}
-    for entry in Path('/proc').iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            environ = (entry / 'environ').read_bytes().split(b'\0')
-            state = (entry / 'stat').read_text().rpartition(')')[2].split()[0]
-            argv = (entry / 'cmdline').read_bytes().replace(b'\0', b' ').decode()
-        except OSError:
-            continue  # gone meanwhile, or not ours to read
-        if f'{MARKER}={marker}'.encode() in environ and state != 'Z':
-            found[int(entry.name)] = argv
-    return found
 
 
 def end_all(procs, *markers: str) -> None:

@@ -8,6 +8,7 @@ one line naming the nodes the graph lacks and since when, exit 1, its folder say
 claiming no trajectory; a platform killed while the base station's start still waits (its
 plant running already) ends it on the clock too. A side alone, either one, ends so. A side
 that comes later than the other, within the bound, runs the run as if both came together.
+However a side ends (its launcher killed too), none of its nodes is left running.
 """
 
 import json
@@ -17,8 +18,9 @@ import signal
 import subprocess
 import sys
 import time
+import uuid
 
-from helpers import EXPERIMENT, PAPER, REPO
+from helpers import EXPERIMENT, marked, MARKER, PAPER, REPO
 from omp_control.config import write_parameters
 from omp_ros.processes import reserve_domain_id
 import pytest
@@ -31,6 +33,9 @@ ALONE = 5.0
 STILL = 3.0  # [s] wall: run.clock_timeout here
 DURATION = 60.0  # [s] of sim time: a lockstep run far from its end when the platform is killed
 ENDED = 240  # [s] wall: how long the test waits for a side's exit (far beyond every bound)
+#: [s] wall: how long a side's nodes may outlive its launcher (a killed one's get SIGTERM, and
+#: their stop is bounded by STOP_LIMIT)
+OUTLIVED = 60
 HELD = Path(__file__).with_name('held_launch.py')
 PLATFORM_NODES = PLATFORM.split(',')
 BASE_NODES = BASE.split(',')
@@ -51,6 +56,7 @@ class Sides:
                        for a in ('--config', str(f))]
         self.common += ['--domain', str(domain), '--discovery', 'subnet']
         self.procs: dict[str, subprocess.Popen] = {}
+        self.markers = {side: uuid.uuid4().hex for side in self.pids}  # its processes' MARKER
 
     def bound(self, connect: float) -> None:
         """Write the sides' run.yaml: the duration, run.connect_timeout ``connect`` [s]."""
@@ -72,7 +78,7 @@ class Sides:
              *self.common, *options, *extra],
             stdout=open(self.tmp_path / f'{side}.out', 'w'),
             stderr=open(self.tmp_path / f'{side}.err', 'w'),
-            env={**os.environ, 'PYTHONPATH': str(REPO)}, cwd=REPO)
+            env={**os.environ, 'PYTHONPATH': str(REPO), MARKER: self.markers[side]}, cwd=REPO)
         return self.procs[side]
 
     def wait_for(self, ready, what: str) -> None:
@@ -84,14 +90,35 @@ class Sides:
             time.sleep(0.05)
 
     def end(self) -> dict[str, int]:
-        """Wait for every started side; its exit status."""
+        """
+        Wait for every started side; its exit status.
+
+        Fails unless each side's nodes end with it (within OUTLIVED); what is left is killed.
+        """
         try:
-            return {side: p.wait(timeout=ENDED) for side, p in self.procs.items()}
+            codes = {side: p.wait(timeout=ENDED) for side, p in self.procs.items()}
+            deadline = time.monotonic() + OUTLIVED
+            left = self.left_running()
+            while left and time.monotonic() < deadline:
+                time.sleep(0.05)
+                left = self.left_running()
+            assert not left, f'left running once their launcher ended: {left}'
+            return codes
         finally:
             for p in self.procs.values():
                 if p.poll() is None:
                     p.kill()
                     p.wait()
+            for pid in self.left_running():
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass  # ended meanwhile
+
+    def left_running(self) -> dict[int, str]:
+        """Return pid -> command line of every process of a started side still running."""
+        return {pid: argv for side in self.procs
+                for pid, argv in marked(self.markers[side]).items()}
 
     def errors(self, side: str) -> list[str]:
         """Return the error lines ``side`` wrote on stderr."""
