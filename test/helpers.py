@@ -18,6 +18,7 @@ import math
 import os
 from pathlib import Path
 import shutil
+import signal
 import subprocess
 import threading
 import time
@@ -190,6 +191,15 @@ def marked(marker: str) -> dict[int, str]:
         if f'{MARKER}={marker}'.encode() in environ and state != 'Z':
             found[int(entry.name)] = argv
     return found
+
+
+def kill_marked(marker: str) -> None:
+    """SIGKILL every live process whose environment has MARKER=marker."""
+    for pid in marked(marker):
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass  # ended meanwhile
 
 
 def wait_until(condition, timeout: float, what: str) -> None:

@@ -25,7 +25,7 @@ import threading
 import time
 import uuid
 
-from helpers import EXPERIMENT, marked, MARKER, PAPER, REPO
+from helpers import EXPERIMENT, kill_marked, marked, MARKER, PAPER, REPO
 from omp_ros.processes import ManagedProcess, node_env, reserve_domain_id
 import pytest
 
@@ -40,11 +40,7 @@ def end_all(procs, *markers: str) -> None:
             proc.kill()
             proc.wait()
     for marker in markers:
-        for pid in marked(marker):
-            try:
-                os.kill(pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass  # ended meanwhile
+        kill_marked(marker)
 
 
 def wait_for(condition, timeout: float, what: str) -> None:

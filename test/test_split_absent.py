@@ -20,7 +20,7 @@ import sys
 import time
 import uuid
 
-from helpers import EXPERIMENT, marked, MARKER, PAPER, REPO
+from helpers import EXPERIMENT, kill_marked, marked, MARKER, PAPER, REPO, wait_until
 from omp_control.config import write_parameters
 from omp_ros.processes import reserve_domain_id
 import pytest
@@ -97,23 +97,19 @@ class Sides:
         """
         try:
             codes = {side: p.wait(timeout=ENDED) for side, p in self.procs.items()}
-            deadline = time.monotonic() + OUTLIVED
-            left = self.left_running()
-            while left and time.monotonic() < deadline:
-                time.sleep(0.05)
-                left = self.left_running()
-            assert not left, f'left running once their launcher ended: {left}'
+            try:
+                wait_until(lambda: not self.left_running(), OUTLIVED, 'the nodes to end')
+            except AssertionError:
+                raise AssertionError(
+                    f'left running once their launcher ended: {self.left_running()}') from None
             return codes
         finally:
             for p in self.procs.values():
                 if p.poll() is None:
                     p.kill()
                     p.wait()
-            for pid in self.left_running():
-                try:
-                    os.kill(pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass  # ended meanwhile
+            for marker in self.markers.values():
+                kill_marked(marker)
 
     def left_running(self) -> dict[int, str]:
         """Return pid -> command line of every process of a started side still running."""
