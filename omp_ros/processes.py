@@ -172,18 +172,24 @@ class ManagedProcess:
     A child process whose output is collected on a thread (and written to a log file).
 
     ``on_exit``, if given, is called (on that thread) as soon as the process has exited.
+    ``forker`` (omp_ros.forkserver.Forker), if given, forks it, running ``module``'s main
+    under ``argv``, instead of executing ``argv``.
     """
 
     def __init__(self, name: str, argv: list[str], env: dict, log: Path | None = None,
-                 on_exit=None):
+                 on_exit=None, forker=None, module: str | None = None):
         self.name, self.argv = name, argv
         self.lines: list[str] = []
         self._lock = threading.Lock()
         self._log = open(log, 'w', encoding='utf-8') if log else None
         self._on_exit = on_exit
-        self.proc = subprocess.Popen(
-            argv, env={**env, PARENT_VARIABLE: str(os.getpid())}, stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT, text=True, stdin=subprocess.DEVNULL)
+        env = {**env, PARENT_VARIABLE: str(os.getpid())}
+        if forker is not None:
+            self.proc = forker.start(module, argv, env)
+        else:
+            self.proc = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE,
+                                         stderr=subprocess.STDOUT, text=True,
+                                         stdin=subprocess.DEVNULL)
         self._exited = os.pidfd_open(self.proc.pid)  # readable once the process has exited
         self._reader = threading.Thread(target=self._read, name=f'out-{name}', daemon=True)
         self._reader.start()

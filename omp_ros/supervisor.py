@@ -2,7 +2,8 @@
 The graph supervisor: start the node graph as separate processes, watch it, stop it in order.
 
 ``GraphRun`` is what ``omp-launch`` runs and what the graph tests use: every node is its own
-process (the console scripts) with a private ROS_DOMAIN_ID and discovery on localhost; the
+process (its console script's, forked from a fork server that imported the nodes once:
+omp_ros.forkserver) with a private ROS_DOMAIN_ID and discovery on localhost; the
 run activates the master (a lifecycle node) once it is up, waits until the graph is
 connected, starts the plant, follows /clock to the end of the run, deactivates the master and
 stops the processes in order, each with SIGINT, then SIGTERM and SIGKILL after a grace time
@@ -58,11 +59,12 @@ from nav_msgs.msg import Odometry
 from omp_control.config import SimConfig, write_parameters
 from omp_control.errors import ConfigError
 from omp_ros import qos, topics
+from omp_ros.forkserver import Forker
 from omp_ros.msgs import PERIODS_STATUS, serialized_stamp_ns, stamp_ns
 from omp_ros.private import PrivateNode
 from omp_ros.processes import (
-    executable, GRACE, ManagedProcess, node_env, remove_dead_segments, reserve_domain_id,
-    segments, stop_together)
+    executable, GRACE, ManagedProcess, node_env, PARENT_VARIABLE, remove_dead_segments,
+    reserve_domain_id, segments, stop_together)
 from rcl_interfaces.srv import GetParameters
 from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.parameter import parameter_value_to_python
@@ -92,6 +94,11 @@ class NodeSpec:
     name: str  # node (and process) name
     executable: str
     arguments: tuple[str, ...] = ()
+
+    @property
+    def module(self) -> str:
+        """Return the module whose main the executable (its console script) runs."""
+        return f'omp_nodes.{self.executable}'
 
 
 def graph_nodes(record: bool) -> list[NodeSpec]:
@@ -270,6 +277,9 @@ class GraphRun:
     recorded: bool | None = None
     # every node in one process (omp_nodes.composed), each its own rclpy node, or each its own
     composed: bool = False
+    # each node's process forked from a fork server that imported them (omp_ros.forkserver;
+    # where it can be), or each its console script
+    forked: bool = True
     # process name -> the process: a node's name, or COMPOSED for the composed graph's
     processes: dict[str, ManagedProcess] = field(default_factory=dict)
     # node -> the process it runs in (the nodes this run started)
@@ -477,12 +487,8 @@ class GraphRun:
             argv = [sys.executable, '-m', 'omp_nodes.composed', *(spec.name for spec in specs),
                     '--ros-args', *params, *(folder if self.bag_folder else [])]
             self._spawn(COMPOSED, argv, env, [spec.name for spec in specs])
-        for spec in specs if not self.composed else ():
-            extra = folder if spec.name == 'bag_recorder' else []
-            argv = [executable(spec.executable), '--ros-args', *params, *spec.arguments, *extra]
-            self._spawn(spec.name, argv, env, [spec.name])
-            schedule(self.processes[spec.name].proc.pid,
-                     self.priority if spec.name in REALTIME_NODES else None, self.cpus)
+        else:
+            self._spawn_each(specs, env, params, folder)
         # this run's own node made now (GraphRun.ros), and the services the start calls
         # asked for: found while the nodes come up
         for name in self.process_of:
@@ -513,10 +519,31 @@ class GraphRun:
             self._clients[service] = self.node.create_client(kind, service)
         return self._clients[service]
 
-    def _spawn(self, name: str, argv: list[str], env: dict, nodes: list[str]) -> None:
-        """Start the process ``name`` running ``nodes``."""
+    def _spawn_each(self, specs: list[NodeSpec], env: dict, params: list[str],
+                    folder: list[str]) -> None:
+        """Start a process for each node of ``specs``, forked from a fork server if it can."""
+        forker = None
+        if self.forked and Forker.available():
+            forker = Forker(sorted({spec.module for spec in specs}),
+                            {**env, PARENT_VARIABLE: str(os.getpid())})
+        try:
+            for spec in specs:
+                extra = folder if spec.name == 'bag_recorder' else []
+                argv = [executable(spec.executable), '--ros-args', *params, *spec.arguments,
+                        *extra]
+                self._spawn(spec.name, argv, env, [spec.name], forker, spec.module)
+                schedule(self.processes[spec.name].proc.pid,
+                         self.priority if spec.name in REALTIME_NODES else None, self.cpus)
+        finally:
+            if forker is not None:
+                forker.close()
+
+    def _spawn(self, name: str, argv: list[str], env: dict, nodes: list[str], forker=None,
+               module: str | None = None) -> None:
+        """Start the process ``name`` running ``nodes`` (forked by ``forker``, if given)."""
         log = self.log_dir / f'{name}.log' if self.log_dir else None
-        self.processes[name] = process = ManagedProcess(name, argv, env, log, self._wake)
+        self.processes[name] = process = ManagedProcess(name, argv, env, log, self._wake,
+                                                        forker, module)
         for node in nodes:
             self.process_of[node] = process
             self._event(node, 'spawn')

@@ -3,14 +3,16 @@ The graph composed in one process, and the stop of either form.
 
 A composed lockstep run (omp-launch --composed: every node its own rclpy node in one process)
 records what the graph of a process a node records, period for period, and equals the
-offline components to 1e-9; its nodes stop in the graph's order with exit status 0; a bad
-parameter or node name is one line and exit status 2. A node killed mid-run ends
+offline components to 1e-9, as the graph of processes forked from the fork server (the
+default) equals the graph of console scripts; its nodes stop in the graph's order with exit
+status 0; a bad parameter or node name is one line and exit status 2. A node killed mid-run ends
 omp-launch with exit status 1 once the others have stopped in order, every wheel's last
 word 0 V.
 """
 
 import re
 import signal
+import subprocess
 import sys
 
 from helpers import EXPERIMENT, PAPER
@@ -19,6 +21,7 @@ from omp_bag.reader import BagReader
 from omp_cli import launch
 from omp_control.config import config_from_parameters, read_parameters
 from omp_ros import topics
+from omp_ros.forkserver import AdoptedProcess
 from omp_ros.msgs import decode, stamp_ns
 from omp_ros.processes import ManagedProcess, node_env, reserve_domain_id
 from omp_ros.recorded import trajectory_from_bag
@@ -31,13 +34,17 @@ pytestmark = pytest.mark.nodes  # node processes over DDS
 DURATION = 3.0  # [s] of sim time per run (40 periods of 75 ms)
 
 
-def run_graph(folder, composed: bool):
-    """One lockstep camera run recorded into folder/bag: (cfg, exit codes, trajectory, run)."""
+def run_graph(folder, composed: bool, forked: bool = True):
+    """
+    One lockstep camera run recorded into folder/bag: (cfg, exit codes, trajectory, run).
+
+    ``forked``: the separate processes forked from the fork server, or each its console script.
+    """
     overrides = {'simulation.duration': DURATION}
     cfg = config_from_parameters({**read_parameters([PAPER, EXPERIMENT]), **overrides})
     (folder / 'logs').mkdir()
     run = GraphRun(cfg, [PAPER, EXPERIMENT], overrides, bag_folder=folder / 'bag',
-                   log_dir=folder / 'logs', composed=composed)
+                   log_dir=folder / 'logs', composed=composed, forked=forked)
     try:
         run.start()
         run.run_to_end(60.0 + 3 * DURATION)
@@ -55,6 +62,11 @@ def composed(tmp_path_factory):
 @pytest.fixture(scope='module')
 def separate(tmp_path_factory):
     return run_graph(tmp_path_factory.mktemp('separate'), composed=False)
+
+
+@pytest.fixture(scope='module')
+def scripts(tmp_path_factory):
+    return run_graph(tmp_path_factory.mktemp('scripts'), composed=False, forked=False)
 
 
 def test_a_composed_run_is_one_process_whose_nodes_all_exit_0(composed):
@@ -76,6 +88,19 @@ def test_the_composed_graph_equals_the_components_and_the_separate_processes(
                         err_msg=name)
         assert_allclose(graph.columns[name], offline.columns[name][:len(graph.t)], rtol=0,
                         atol=1e-9, err_msg=name)
+
+
+def test_the_forked_processes_record_the_run_the_console_scripts_record(separate, scripts):
+    """Each node forked from the fork server, a child of the launcher, or each its script."""
+    cfg, codes, forked, run = separate
+    _, script_codes, apart, script_run = scripts
+    assert codes == script_codes == dict.fromkeys((s.name for s in graph_nodes(True)), 0)
+    assert {type(p.proc) for p in run.processes.values()} == {AdoptedProcess}
+    assert {type(p.proc) for p in script_run.processes.values()} == {subprocess.Popen}
+    assert len(forked.t) == len(apart.t) == cfg.periods
+    for name in ('x', 'y', 'theta', 'e_x', 'e_y', 'e_theta', 'u1', 'u2', 'u3'):
+        assert_allclose(forked.columns[name], apart.columns[name], rtol=0, atol=1e-9,
+                        err_msg=name)
 
 
 def stamps(bag: BagReader) -> dict[str, set[int]]:

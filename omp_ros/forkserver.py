@@ -1,0 +1,267 @@
+"""
+The fork server: a run's node processes forked from one interpreter that imported them once.
+
+Each node's process imports rclpy, numpy and its node's module before it does anything (0.4
+to 0.6 s of CPU), and a graph's seven start at once on two cores. ``Forker`` starts one
+server process (``serve``) that imports the modules of the run's nodes, and asks it for each
+node's process (``spawn``): a fork of it that runs the node's ``main`` under the command line,
+environment and output it is given, as its console script would run it. Each is its own
+process and its own DDS participant: the server never initialises rclpy, so no middleware
+thread or state is in what the fork copies, only the imported modules.
+
+A node's process is forked twice, and the first fork ends at once: the node becomes a child
+of the launcher, which is a child subreaper (prctl PR_SET_CHILD_SUBREAPER) while it spawns.
+So the launcher collects its exit status (``AdoptedProcess``), and its parent-death signal
+(omp_ros.processes.die_with_parent, asked for once it is the launcher's) comes with the
+launcher's end, as for a process the launcher started itself. The server itself ends with
+the launcher, or once the launcher has spawned its nodes (``Forker.close``).
+
+Linux only (``Forker.available``); elsewhere each node's process is its console script.
+"""
+
+from __future__ import annotations
+
+import atexit
+import ctypes
+import importlib
+import json
+import os
+import select
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+import traceback
+import weakref
+
+from omp_control.parent_death import child_subreaper
+from omp_ros.processes import die_with_parent, PARENT_VARIABLE
+
+REQUEST_BYTES = 1 << 20  # [bytes] the longest request (a command line and an environment)
+REPARENT_WAIT = 1.0  # [s] wall: the longest a forked node waits to be the launcher's child
+PID_BYTES = 4  # [bytes] a process id in the server's answer (little-endian, signed)
+PR_SET_NAME = 15  # prctl(2): this process's (its thread's) name, as ps and top show it
+TASK_NAME_BYTES = 15  # [bytes] the longest such name (the kernel's 16 with its NUL)
+
+
+class ForkServerGone(RuntimeError):
+    """The fork server ended before it answered (it is killed, or the launcher's end is)."""
+
+
+class Forker:
+    """
+    The launcher's end of a fork server of ``modules`` (the nodes' modules, each with ``main``).
+
+    ``env``: the server's environment (the graph's, naming this process its parent).
+    """
+
+    def __init__(self, modules: list[str], env: dict):
+        ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+        self._sock = ours
+        code = 'import sys; del sys.path[0]; from omp_ros.forkserver import serve; serve()'
+        # the script's folder (here: the working directory) is not on a console script's path
+        self._server = subprocess.Popen(
+            [sys.executable, '-c', code, str(theirs.fileno()), *modules], env=env,
+            pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL)
+        theirs.close()
+
+    @staticmethod
+    def available() -> bool:
+        """Whether node processes can be forked so here (Linux: a subreaper, pidfds)."""
+        return sys.platform.startswith('linux') and hasattr(os, 'pidfd_open')
+
+    def start(self, module: str, argv: list[str], env: dict) -> AdoptedProcess:
+        """
+        Fork a process running ``module``'s main, a child of this process, its output piped.
+
+        ``argv``: its sys.argv (the console script's path first); ``env``: its environment.
+        ForkServerGone if the server ended first.
+        """
+        request = json.dumps({'module': module, 'argv': argv, 'env': env}).encode()
+        read, write = os.pipe()  # its standard output and error
+        try:
+            with child_subreaper():  # the first fork ends before the answer: the node is ours
+                try:
+                    socket.send_fds(self._sock, [request], [write])
+                    answer = self._sock.recv(PID_BYTES)
+                except OSError as err:
+                    raise ForkServerGone(f'the fork server is gone ({err})') from err
+        except BaseException:
+            os.close(read)
+            raise
+        finally:
+            os.close(write)
+        if len(answer) != PID_BYTES:
+            os.close(read)
+            raise ForkServerGone(
+                f'the fork server ended (status {self._server.wait()}) before it forked '
+                f'{module}')
+        pid = int.from_bytes(answer, 'little', signed=True)
+        return AdoptedProcess(pid, open(read, encoding='utf-8', errors='replace'))
+
+    def close(self) -> int:
+        """End the server (it ends once its socket is closed); its exit status."""
+        self._sock.close()
+        try:
+            return self._server.wait(timeout=5.0)
+        except subprocess.TimeoutExpired:
+            self._server.kill()
+            return self._server.wait()
+
+
+class AdoptedProcess:
+    """
+    A child process that subprocess did not start (a forked node): the part of Popen used here.
+
+    ``stdout``: the read end of its output, as text. Its end is waited for on a pidfd.
+    """
+
+    def __init__(self, pid: int, stdout):
+        self.pid, self.stdout, self.args = pid, stdout, [str(pid)]
+        self.returncode: int | None = None
+        self._pidfd = os.pidfd_open(pid)  # readable once it has ended, until this is gone
+        weakref.finalize(self, os.close, self._pidfd)
+        self._lock = threading.Lock()
+
+    def poll(self) -> int | None:
+        """Return the exit status (negative: the signal) if it has ended, else None."""
+        with self._lock:
+            if self.returncode is None:
+                pid, status = os.waitpid(self.pid, os.WNOHANG)
+                if pid:
+                    self.returncode = os.waitstatus_to_exitcode(status)
+            return self.returncode
+
+    def wait(self, timeout: float | None = None) -> int:
+        """Wait for its end; its exit status. subprocess.TimeoutExpired after ``timeout`` [s]."""
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while (code := self.poll()) is None:
+            left = None if deadline is None else deadline - time.monotonic()
+            if left is not None and left <= 0:
+                raise subprocess.TimeoutExpired(self.args, timeout)
+            select.select([self._pidfd], [], [], left)
+        return code
+
+    def send_signal(self, sig: int) -> None:
+        """Send ``sig``, unless it has ended (and been waited for) already."""
+        if self.poll() is None:
+            os.kill(self.pid, sig)
+
+    def kill(self) -> None:
+        self.send_signal(signal.SIGKILL)
+
+
+def serve() -> None:
+    """
+    Run the server's process: import the modules, then fork a node for each request in turn.
+
+    Its arguments: the socket's file descriptor, then the modules. It ends when the socket is
+    closed, or with its parent (SIGTERM, die_with_parent). A module it cannot import is left
+    to the node's process to import again, so that its error is that process's output.
+    """
+    die_with_parent()  # the server is a managed process too
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the launcher's and the nodes'
+    sock = socket.socket(fileno=int(sys.argv[1]))
+    for module in sys.argv[2:]:
+        try:
+            importlib.import_module(module)
+        except BaseException:  # noqa: B036: the node's own process raises it again
+            pass
+    while True:
+        try:
+            request, fds, _, _ = socket.recv_fds(sock, REQUEST_BYTES, 1)
+        except OSError:
+            return
+        if not request:
+            return  # the launcher closed its end
+        try:
+            sock.send(_fork(json.loads(request), fds[0], sock).to_bytes(
+                PID_BYTES, 'little', signed=True))
+        except OSError:
+            return
+        finally:
+            for fd in fds:
+                os.close(fd)
+
+
+def _fork(request: dict, output: int, sock: socket.socket) -> int:
+    """Fork the node of ``request`` twice over; its process id once the first fork has ended."""
+    read_pid, write_pid = os.pipe()
+    first = os.fork()
+    if first == 0:  # ends once it has forked the node
+        os.close(read_pid)
+        node = os.fork()
+        if node == 0:
+            os.close(write_pid)
+            _run_node(request, output, sock)
+        os.write(write_pid, node.to_bytes(PID_BYTES, 'little', signed=True))
+        os._exit(0)
+    os.close(write_pid)
+    with os.fdopen(read_pid, 'rb') as fh:
+        node = int.from_bytes(fh.read(PID_BYTES), 'little', signed=True)
+    os.waitpid(first, 0)  # ended: the node is the launcher's child now
+    return node
+
+
+def _run_node(request: dict, output: int, sock: socket.socket) -> None:
+    """
+    In the node's process: its output, environment and command line, then its main; never returns.
+
+    It ends as the interpreter would end on what main did: its return or SystemExit's code,
+    1 with the traceback of an exception, the signal of a KeyboardInterrupt (SIGINT).
+    """
+    status, interrupted = 1, False
+    try:
+        sock.close()
+        for fd in (1, 2):
+            os.dup2(output, fd)
+        os.close(output)
+        null = os.open(os.devnull, os.O_RDONLY)
+        os.dup2(null, 0)
+        os.close(null)
+        os.environ.clear()
+        os.environ.update(request['env'])
+        sys.argv = request['argv']
+        # ps, top and pgrep name it as its executable (its command line stays the server's)
+        _name_process(os.path.basename(sys.argv[0]))
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        # the first fork's end makes the launcher this one's parent; die_with_parent checks it
+        parent, deadline = os.environ.get(PARENT_VARIABLE), time.monotonic() + REPARENT_WAIT
+        while parent and os.getppid() != int(parent) and time.monotonic() < deadline:
+            time.sleep(0.001)
+        status = _exit_status(importlib.import_module(request['module']).main())
+    except SystemExit as stop:
+        status = _exit_status(stop.code)
+    except BaseException as err:  # noqa: B036: as the interpreter ends on it
+        traceback.print_exc()
+        interrupted = isinstance(err, KeyboardInterrupt)
+    finally:
+        try:
+            atexit._run_exitfuncs()
+            sys.stdout.flush()
+            sys.stderr.flush()
+        finally:
+            if interrupted:  # the interpreter ends so, for its parent to see the signal
+                signal.signal(signal.SIGINT, signal.SIG_DFL)
+                os.kill(os.getpid(), signal.SIGINT)
+            os._exit(status)
+
+
+def _name_process(name: str) -> None:
+    """Give this process ``name`` (its first 15 bytes): prctl(PR_SET_NAME)."""
+    try:
+        ctypes.CDLL(None).prctl(PR_SET_NAME, name.encode()[:TASK_NAME_BYTES], 0, 0, 0)
+    except (OSError, AttributeError):
+        pass  # no prctl: the server's name stays
+
+
+def _exit_status(code) -> int:
+    """Return the process's exit status for ``code``, as the interpreter's SystemExit does."""
+    if code is None:
+        return 0
+    if isinstance(code, int):
+        return code & 0xFF
+    print(code, file=sys.stderr)
+    return 1
