@@ -39,11 +39,14 @@ import weakref
 from omp_control.parent_death import child_subreaper
 from omp_ros.processes import die_with_parent, PARENT_VARIABLE
 
+#: [bytes] the room for a node's command line (as /proc shows it) in its process's memory
+COMMAND_LINE_ROOM = 4096
 REQUEST_BYTES = 1 << 20  # [bytes] the longest request (a command line and an environment)
 REPARENT_WAIT = 1.0  # [s] wall: the longest a forked node waits to be the launcher's child
 PID_BYTES = 4  # [bytes] a process id in the server's answer (little-endian, signed)
 PR_SET_NAME = 15  # prctl(2): this process's (its thread's) name, as ps and top show it
 TASK_NAME_BYTES = 15  # [bytes] the longest such name (the kernel's 16 with its NUL)
+ARG_START, ARG_END = 48, 49  # proc(5): /proc/self/stat's fields, where the arguments are
 
 
 class ForkServerGone(RuntimeError):
@@ -61,10 +64,12 @@ class Forker:
         ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
         self._sock = ours
         code = 'import sys; del sys.path[0]; from omp_ros.forkserver import serve; serve()'
-        # the script's folder (here: the working directory) is not on a console script's path
+        # the script's folder (here: the working directory) is not on a console script's path;
+        # the last argument is the room a node's command line takes in the process's memory
         self._server = subprocess.Popen(
-            [sys.executable, '-c', code, str(theirs.fileno()), *modules], env=env,
-            pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL)
+            [sys.executable, '-c', code, str(theirs.fileno()), *modules,
+             ' ' * COMMAND_LINE_ROOM], env=env, pass_fds=(theirs.fileno(),),
+            stdin=subprocess.DEVNULL)
         theirs.close()
 
     @staticmethod
@@ -164,7 +169,7 @@ def serve() -> None:
     die_with_parent()  # the server is a managed process too
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the launcher's and the nodes'
     sock = socket.socket(fileno=int(sys.argv[1]))
-    for module in sys.argv[2:]:
+    for module in sys.argv[2:-1]:  # the last: the room for the nodes' command lines
         try:
             importlib.import_module(module)
         except BaseException:  # noqa: B036: the node's own process raises it again
@@ -224,8 +229,8 @@ def _run_node(request: dict, output: int, sock: socket.socket) -> None:
         os.environ.clear()
         os.environ.update(request['env'])
         sys.argv = request['argv']
-        # ps, top and pgrep name it as its executable (its command line stays the server's)
-        _name_process(os.path.basename(sys.argv[0]))
+        # ps, top and pgrep show it as its executable and command line
+        _name_process(os.path.basename(sys.argv[0]), sys.argv)
         signal.signal(signal.SIGINT, signal.default_int_handler)
         # the first fork's end makes the launcher this one's parent; die_with_parent checks it
         parent, deadline = os.environ.get(PARENT_VARIABLE), time.monotonic() + REPARENT_WAIT
@@ -249,12 +254,29 @@ def _run_node(request: dict, output: int, sock: socket.socket) -> None:
             os._exit(status)
 
 
-def _name_process(name: str) -> None:
-    """Give this process ``name`` (its first 15 bytes): prctl(PR_SET_NAME)."""
+def _name_process(name: str, argv: list[str]) -> None:
+    """
+    Give this process ``name`` (prctl PR_SET_NAME: its first 15 bytes) and ``argv``, as shown.
+
+    The command line /proc shows is the memory the process's arguments were given in (the
+    server's, the last of them the room for this): ``argv`` is written over it, NUL-padded,
+    where it fits. Either left as it was where the kernel refuses.
+    """
     try:
         ctypes.CDLL(None).prctl(PR_SET_NAME, name.encode()[:TASK_NAME_BYTES], 0, 0, 0)
     except (OSError, AttributeError):
-        pass  # no prctl: the server's name stays
+        pass
+    line = b''.join(arg.encode() + b'\0' for arg in argv)
+    try:
+        with open('/proc/self/stat', 'rb') as fh:
+            fields = fh.read().rpartition(b')')[2].split()
+        start, end = int(fields[ARG_START - 3]), int(fields[ARG_END - 3])
+        if len(line) <= end - start:
+            with open('/proc/self/mem', 'r+b', buffering=0) as mem:
+                mem.seek(start)
+                mem.write(line.ljust(end - start, b'\0'))
+    except (OSError, ValueError, IndexError):
+        pass
 
 
 def _exit_status(code) -> int:

@@ -2,8 +2,9 @@
 A node's stand-in for test_forkserver: it says what its process was given, then ends as asked.
 
 ``main`` prints one JSON line (its command line, the PROBE variable, its parent, whether it
-is a managed process, its name), then, by its first argument: ``return N`` returns N, ``exit N``
-raises SystemExit(N), ``raise`` raises ValueError, ``sleep`` sleeps for 600 s.
+is a managed process, its name and command line as /proc shows them), then, by its first
+argument: ``return N`` returns N, ``exit N`` raises SystemExit(N), ``raise`` raises
+ValueError, ``sleep`` sleeps for 600 s.
 """
 
 import json
@@ -18,8 +19,11 @@ def main():
     managed = die_with_parent()
     with open('/proc/self/comm', encoding='utf-8') as fh:
         name = fh.read().strip()
+    with open('/proc/self/cmdline', 'rb') as fh:  # as ps shows it
+        shown = [arg.decode() for arg in fh.read().rstrip(b'\0').split(b'\0')]
     print(json.dumps({'argv': sys.argv, 'probe': os.environ.get('PROBE'),
-                      'parent': os.getppid(), 'managed': managed, 'name': name}), flush=True)
+                      'parent': os.getppid(), 'managed': managed, 'name': name,
+                      'shown': shown}), flush=True)
     how = sys.argv[1]
     if how == 'return':
         return int(sys.argv[2])

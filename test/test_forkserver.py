@@ -3,11 +3,11 @@ A node's process forked from the fork server is what its console script would ha
 
 The fork server (omp_ros.forkserver) imports the nodes' modules once and forks each node's
 process from itself; the node then runs under its own command line, environment and output,
-a child of the process that asked for it, named as its executable, with the exit status the
-interpreter would have given (a return, SystemExit, an exception's 1, a signal's), and with
-its parent-death signal from that process's end. A server gone is said at the next start.
-test_composed runs the graph of forked processes beside the graph of console scripts: they
-record the same run.
+a child of the process that asked for it, shown (ps) as its executable and command line,
+with the exit status the interpreter would have given (a return, SystemExit, an exception's
+1, a signal's), and with its parent-death signal from that process's end. A server gone is
+said at the next start. test_composed runs the graph of forked processes beside the graph of
+console scripts: they record the same run.
 """
 
 from __future__ import annotations
@@ -60,7 +60,7 @@ def test_a_forked_process_has_its_own_command_line_environment_output_and_status
     assert process.proc.wait(WAIT) == status
     assert process.stop() == status
     assert said(process) == {'argv': argv, 'probe': 'given', 'parent': os.getpid(),
-                             'managed': True, 'name': 'forked_probe'}
+                             'managed': True, 'name': 'forked_probe', 'shown': argv}
     assert ('ValueError: the probe fails as asked' in process.output()) == (args == ['raise'])
 
 
