@@ -50,7 +50,7 @@ ARG_START, ARG_END = 48, 49  # proc(5): /proc/self/stat's fields, where the argu
 
 
 class ForkServerGone(RuntimeError):
-    """The fork server ended before it answered (it is killed, or the launcher's end is)."""
+    """The fork server could not fork a node: it ended (killed), or prctl refused a subreaper."""
 
 
 class Forker:
@@ -82,27 +82,25 @@ class Forker:
         Fork a process running ``module``'s main, a child of this process, its output piped.
 
         ``argv``: its sys.argv (the console script's path first); ``env``: its environment.
-        ForkServerGone if the server ended first.
+        ForkServerGone if the server could not fork it (ended, or no subreaper here).
         """
         request = json.dumps({'module': module, 'argv': argv, 'env': env}).encode()
         read, write = os.pipe()  # its standard output and error
         try:
             with child_subreaper():  # the first fork ends before the answer: the node is ours
-                try:
-                    socket.send_fds(self._sock, [request], [write])
-                    answer = self._sock.recv(PID_BYTES)
-                except OSError as err:
-                    raise ForkServerGone(f'the fork server is gone ({err})') from err
+                socket.send_fds(self._sock, [request], [write])
+                answer = self._sock.recv(PID_BYTES)
+            if len(answer) != PID_BYTES:
+                raise ForkServerGone(f'the fork server ended (status {self._server.wait()}) '
+                                     f'before it forked {module}')
+        except OSError as err:  # the server gone, or no subreaper here
+            os.close(read)
+            raise ForkServerGone(f'the fork server could not fork {module} ({err})') from err
         except BaseException:
             os.close(read)
             raise
         finally:
             os.close(write)
-        if len(answer) != PID_BYTES:
-            os.close(read)
-            raise ForkServerGone(
-                f'the fork server ended (status {self._server.wait()}) before it forked '
-                f'{module}')
         pid = int.from_bytes(answer, 'little', signed=True)
         return AdoptedProcess(pid, open(read, encoding='utf-8', errors='replace'))
 

@@ -181,7 +181,6 @@ class ManagedProcess:
         self.name, self.argv = name, argv
         self.lines: list[str] = []
         self._lock = threading.Lock()
-        self._log = open(log, 'w', encoding='utf-8') if log else None
         self._on_exit = on_exit
         env = {**env, PARENT_VARIABLE: str(os.getpid())}
         if forker is not None:
@@ -190,6 +189,7 @@ class ManagedProcess:
             self.proc = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE,
                                          stderr=subprocess.STDOUT, text=True,
                                          stdin=subprocess.DEVNULL)
+        self._log = open(log, 'w', encoding='utf-8') if log else None
         self._exited = os.pidfd_open(self.proc.pid)  # readable once the process has exited
         self._reader = threading.Thread(target=self._read, name=f'out-{name}', daemon=True)
         self._reader.start()

@@ -59,7 +59,7 @@ from nav_msgs.msg import Odometry
 from omp_control.config import SimConfig, write_parameters
 from omp_control.errors import ConfigError
 from omp_ros import qos, topics
-from omp_ros.forkserver import Forker
+from omp_ros.forkserver import Forker, ForkServerGone
 from omp_ros.msgs import PERIODS_STATUS, serialized_stamp_ns, stamp_ns
 from omp_ros.private import PrivateNode
 from omp_ros.processes import (
@@ -521,7 +521,12 @@ class GraphRun:
 
     def _spawn_each(self, specs: list[NodeSpec], env: dict, params: list[str],
                     folder: list[str]) -> None:
-        """Start a process for each node of ``specs``, forked from a fork server if it can."""
+        """
+        Start a process for each node of ``specs``, forked from a fork server if it can.
+
+        A server that ended (killed) or could not fork (prctl refused) leaves the nodes not yet
+        started to their console scripts.
+        """
         forker = None
         if self.forked and Forker.available():
             forker = Forker(sorted({spec.module for spec in specs}),
@@ -531,7 +536,12 @@ class GraphRun:
                 extra = folder if spec.name == 'bag_recorder' else []
                 argv = [executable(spec.executable), '--ros-args', *params, *spec.arguments,
                         *extra]
-                self._spawn(spec.name, argv, env, [spec.name], forker, spec.module)
+                try:
+                    self._spawn(spec.name, argv, env, [spec.name], forker, spec.module)
+                except ForkServerGone:
+                    forker.close()
+                    forker = None
+                    self._spawn(spec.name, argv, env, [spec.name])
                 schedule(self.processes[spec.name].proc.pid,
                          self.priority if spec.name in REALTIME_NODES else None, self.cpus)
         finally:

@@ -6,7 +6,8 @@ process from itself; the node then runs under its own command line, environment 
 a child of the process that asked for it, shown (ps) as its executable and command line,
 with the exit status the interpreter would have given (a return, SystemExit, an exception's
 1, a signal's), and with its parent-death signal from that process's end. A server gone is
-said at the next start. test_composed runs the graph of forked processes beside the graph of
+said at the next start, and a graph's nodes not yet started then start as their console
+scripts. test_composed runs the graph of forked processes beside the graph of
 console scripts: they record the same run.
 """
 
@@ -20,9 +21,12 @@ import sys
 import threading
 import uuid
 
-from helpers import kill_marked, marked, MARKER, REPO, wait_until
+from helpers import EXPERIMENT, kill_marked, marked, MARKER, PAPER, REPO, wait_until
+from omp_control.config import config_from_parameters, read_parameters
+from omp_ros import supervisor
 from omp_ros.forkserver import AdoptedProcess, Forker, ForkServerGone
 from omp_ros.processes import ManagedProcess, PARENT_VARIABLE
+from omp_ros.supervisor import graph_nodes, GraphRun
 import pytest
 
 PROBE = 'forked_probe'  # test/forked_probe.py
@@ -126,3 +130,27 @@ def test_a_forked_process_ends_once_the_process_that_asked_for_it_is_killed(env)
             parent.kill()
             parent.wait()
         kill_marked(marker)
+
+
+class GoneForker(Forker):
+    """A fork server killed as soon as it is started."""
+
+    def __init__(self, *args):
+        super().__init__(*args)
+        self._server.kill()
+        self._server.wait()
+
+
+@pytest.mark.nodes
+def test_a_graph_whose_fork_server_is_gone_starts_its_nodes_as_console_scripts(monkeypatch):
+    monkeypatch.setattr(supervisor, 'Forker', GoneForker)
+    overrides = {'simulation.duration': 3.0}  # [s] of sim time: 40 periods
+    cfg = config_from_parameters({**read_parameters([PAPER, EXPERIMENT]), **overrides})
+    run = GraphRun(cfg, [PAPER, EXPERIMENT], overrides)
+    try:
+        run.start()
+        run.run_to_end(60.0)
+    finally:
+        codes = run.shutdown()
+    assert codes == dict.fromkeys((s.name for s in graph_nodes(record=False)), 0)
+    assert {type(p.proc) for p in run.processes.values()} == {subprocess.Popen}
