@@ -4,10 +4,13 @@ The fork server: a run's node processes forked from one interpreter that importe
 Each node's process imports rclpy, numpy and its node's module before it does anything (0.4
 to 0.6 s of CPU), and a graph's seven start at once on two cores. ``Forker`` starts one
 server process (``serve``) that imports the modules of the run's nodes, and asks it for each
-node's process (``spawn``): a fork of it that runs the node's ``main`` under the command line,
-environment and output it is given, as its console script would run it. Each is its own
-process and its own DDS participant: the server never initialises rclpy, so no middleware
-thread or state is in what the fork copies, only the imported modules.
+node's process (``Forker.start``): a fork of it that runs the node's ``main`` under the
+command line, environment and output it is given, as its console script would run it. Each
+is its own process and its own DDS participant: the server never initialises rclpy, so no
+participant and none of its threads is in what the fork copies, only the imported modules.
+(The tracing library the middleware loads, LTTng-UST, starts two threads that wait for a
+session daemon; a fork has none, so a forked node is not traced: a node to trace is started
+as its console script, as ``ros2 run`` and ``ros2 launch`` do.)
 
 A node's process is forked twice, and the first fork ends at once: the node becomes a child
 of the launcher, which is a child subreaper (prctl PR_SET_CHILD_SUBREAPER) while it spawns.
