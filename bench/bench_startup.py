@@ -15,10 +15,12 @@ command to its exit (wall) and by the CPU its processes used (user + system of t
 on a machine shared with other work the wall time follows the load, the CPU much less).
 Prints the medians over the rounds and their ratios to the baseline's (target: 0.3x); for
 this tree's forms, where the seconds go, from ``--timeline`` (its events are seconds since
-the command started): the launcher's own start, the nodes' start until every one is matched
+the command started): the launcher's own start (separate processes: and its fork server's
+imports of the nodes, until the first is forked), the nodes' start until every one is matched
 to the graph, the master's activation and the plant's ~/start, the run, the end until the
 stop begins, the stop, and the last exit to the prompt (medians, each of the whole); and the
-CPU seconds to start and import each node's module.
+CPU seconds to start and import each node's module (what each console script pays, and the
+fork server once for all).
 """
 
 from __future__ import annotations
@@ -44,7 +46,8 @@ NODE_MODULES = ('plant_sim', 'line_detector', 'compass', 'wheel_servo', 'backste
 DEMO = ('--config', 'config/paper_circle.yaml', '--config', 'config/paper_experiment.yaml',
         '--mode', 'lockstep')
 #: the phases of a run, from its timeline (phases()), in order
-PHASES = ('command -> spawned (the launcher starts)', 'spawned -> ready (every node matched)',
+PHASES = ('command -> spawned (the launcher starts; the fork server imports)',
+          'spawned -> ready (every node matched)',
           'ready -> plant started (activation, ~/start)', 'running (plant started -> end)',
           'end -> stop (the last period, the deactivation)', 'stop -> exit (the last node)',
           'exit -> prompt (the launcher ends)')
