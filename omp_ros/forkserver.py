@@ -42,7 +42,8 @@ import weakref
 from omp_control.parent_death import child_subreaper
 from omp_ros.processes import die_with_parent, PARENT_VARIABLE
 
-#: [bytes] the room for a node's command line (as /proc shows it) in its process's memory
+#: [bytes] the room for a node's command line (as /proc shows it) in its process's memory,
+#: where the lines to come are not given
 COMMAND_LINE_ROOM = 4096
 REQUEST_BYTES = 1 << 20  # [bytes] the longest request (a command line and an environment)
 REPARENT_WAIT = 1.0  # [s] wall: the longest a forked node waits to be the launcher's child
@@ -60,18 +61,22 @@ class Forker:
     """
     The launcher's end of a fork server of ``modules`` (the nodes' modules, each with ``main``).
 
-    ``env``: the server's environment (the graph's, naming this process its parent).
+    ``env``: the server's environment (the graph's, naming this process its parent);
+    ``lines``: the command lines (argv) of the nodes it will fork, so that the longest is
+    shown whole (by default: up to COMMAND_LINE_ROOM bytes).
     """
 
-    def __init__(self, modules: list[str], env: dict):
+    def __init__(self, modules: list[str], env: dict, lines: list[list[str]] = ()):
         ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
         self._sock = ours
         code = 'import sys; del sys.path[0]; from omp_ros.forkserver import serve; serve()'
         # the script's folder (here: the working directory) is not on a console script's path;
-        # the last argument is the room a node's command line takes in the process's memory
+        # the last argument is the room the nodes' command lines take in the process's memory
+        head = [sys.executable, '-c', code, str(theirs.fileno()), *modules]
+        used = len(command_line(head[1:]))
+        room = max((len(command_line(line)) for line in lines), default=used + COMMAND_LINE_ROOM)
         self._server = subprocess.Popen(
-            [sys.executable, '-c', code, str(theirs.fileno()), *modules,
-             ' ' * COMMAND_LINE_ROOM], env=env, pass_fds=(theirs.fileno(),),
+            [*head, ' ' * max(0, room - used - 1)], env=env, pass_fds=(theirs.fileno(),),
             stdin=subprocess.DEVNULL)
         theirs.close()
 
@@ -169,12 +174,17 @@ def serve() -> None:
     """
     die_with_parent()  # the server is a managed process too
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the launcher's and the nodes'
-    sock = socket.socket(fileno=int(sys.argv[1]))
-    for module in sys.argv[2:-1]:  # the last: the room for the nodes' command lines
-        try:
-            importlib.import_module(module)
-        except BaseException:  # noqa: B036: the node's own process raises it again
-            pass
+    with socket.socket(fileno=int(sys.argv[1])) as sock:
+        for module in sys.argv[2:-1]:  # the last: the room for the nodes' command lines
+            try:
+                importlib.import_module(module)
+            except BaseException:  # noqa: B036: the node's own process raises it again
+                pass
+        _serve(sock)
+
+
+def _serve(sock: socket.socket) -> None:
+    """Fork a node for each request on ``sock``, in turn, until it is closed."""
     while True:
         try:
             request, fds, _, _ = socket.recv_fds(sock, REQUEST_BYTES, 1)
@@ -230,8 +240,8 @@ def _run_node(request: dict, output: int, sock: socket.socket) -> None:
         os.environ.clear()
         os.environ.update(request['env'])
         sys.argv = request['argv']
-        # ps, top and pgrep show it as its executable and command line
-        _name_process(os.path.basename(sys.argv[0]), sys.argv)
+        # ps, top and pgrep show it as its console script's process
+        _name_process(os.path.basename(sys.argv[0]), command_line(sys.argv))
         signal.signal(signal.SIGINT, signal.default_int_handler)
         # the first fork's end makes the launcher this one's parent; die_with_parent checks it
         parent, deadline = os.environ.get(PARENT_VARIABLE), time.monotonic() + REPARENT_WAIT
@@ -255,19 +265,30 @@ def _run_node(request: dict, output: int, sock: socket.socket) -> None:
             os._exit(status)
 
 
-def _name_process(name: str, argv: list[str]) -> None:
+def command_line(argv: list[str]) -> bytes:
     """
-    Give this process ``name`` (prctl PR_SET_NAME: its first 15 bytes) and ``argv``, as shown.
+    Return the command line /proc shows for a console script run with ``argv``.
+
+    The interpreter first, as the script's first line has the kernel run it: each argument
+    with its NUL.
+    """
+    return b''.join(arg.encode() + b'\0' for arg in [sys.executable, *argv])
+
+
+def _name_process(name: str, line: bytes) -> None:
+    """
+    Give this process ``name`` (prctl PR_SET_NAME: its first 15 bytes) and ``line``, as shown.
 
     The command line /proc shows is the memory the process's arguments were given in (the
-    server's, the last of them the room for this): ``argv`` is written over it, NUL-padded,
-    where it fits. Either left as it was where the kernel refuses.
+    server's, the last of them the room for the longest node's): ``line`` is written over it
+    where it fits, NUL-padded, so that a node's shorter line ends in NULs (an argument list
+    read from it, psutil's, ends in empty strings). Either left as it was where the kernel
+    refuses.
     """
     try:
         ctypes.CDLL(None).prctl(PR_SET_NAME, name.encode()[:TASK_NAME_BYTES], 0, 0, 0)
-    except (OSError, AttributeError):
-        pass
-    line = b''.join(arg.encode() + b'\0' for arg in argv)
+    except AttributeError:  # no prctl: not Linux
+        return
     try:
         with open('/proc/self/stat', 'rb') as fh:
             fields = fh.read().rpartition(b')')[2].split()

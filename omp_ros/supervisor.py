@@ -527,15 +527,14 @@ class GraphRun:
         A server that ended (killed) or could not fork (prctl refused) leaves the nodes not yet
         started to their console scripts.
         """
+        argvs = [[executable(spec.executable), '--ros-args', *params, *spec.arguments,
+                  *(folder if spec.name == 'bag_recorder' else [])] for spec in specs]
         forker = None
         if self.forked and Forker.available():
             forker = Forker(sorted({spec.module for spec in specs}),
-                            {**env, PARENT_VARIABLE: str(os.getpid())})
+                            {**env, PARENT_VARIABLE: str(os.getpid())}, argvs)
         try:
-            for spec in specs:
-                extra = folder if spec.name == 'bag_recorder' else []
-                argv = [executable(spec.executable), '--ros-args', *params, *spec.arguments,
-                        *extra]
+            for spec, argv in zip(specs, argvs):
                 try:
                     self._spawn(spec.name, argv, env, [spec.name], forker, spec.module)
                 except ForkServerGone:

@@ -19,8 +19,8 @@ def main():
     managed = die_with_parent()
     with open('/proc/self/comm', encoding='utf-8') as fh:
         name = fh.read().strip()
-    with open('/proc/self/cmdline', 'rb') as fh:  # as ps shows it
-        shown = [arg.decode() for arg in fh.read().rstrip(b'\0').split(b'\0')]
+    with open('/proc/self/cmdline', 'rb') as fh:  # as ps shows it, NULs after it and all
+        shown = fh.read().decode()
     print(json.dumps({'argv': sys.argv, 'probe': os.environ.get('PROBE'),
                       'parent': os.getppid(), 'managed': managed, 'name': name,
                       'shown': shown}), flush=True)

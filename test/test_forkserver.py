@@ -3,7 +3,7 @@ A node's process forked from the fork server is what its console script would ha
 
 The fork server (omp_ros.forkserver) imports the nodes' modules once and forks each node's
 process from itself; the node then runs under its own command line, environment and output,
-a child of the process that asked for it, shown (ps) as its executable and command line,
+a child of the process that asked for it, shown (ps) as its console script's would be,
 with the exit status the interpreter would have given (a return, SystemExit, an exception's
 1, a signal's), and with its parent-death signal from that process's end. A server gone is
 said at the next start, and a graph's nodes not yet started then start as their console
@@ -24,7 +24,8 @@ import uuid
 from helpers import EXPERIMENT, kill_marked, marked, MARKER, PAPER, REPO, wait_until
 from omp_control.config import config_from_parameters, read_parameters
 from omp_ros import supervisor
-from omp_ros.forkserver import AdoptedProcess, Forker, ForkServerGone
+from omp_ros.forkserver import (
+    AdoptedProcess, command_line, COMMAND_LINE_ROOM, Forker, ForkServerGone)
 from omp_ros.processes import ManagedProcess, PARENT_VARIABLE
 from omp_ros.supervisor import graph_nodes, GraphRun
 import pytest
@@ -53,6 +54,12 @@ def said(process: ManagedProcess) -> dict:
     return json.loads(process.output().splitlines()[0])
 
 
+def assert_shown_as(shown: str, argv: list[str]) -> None:
+    """Fail unless /proc's command line ``shown`` is a console script's run with ``argv``."""
+    line = command_line(argv).decode()
+    assert shown.startswith(line) and not shown[len(line):].strip('\0'), shown
+
+
 @pytest.mark.parametrize('args, status', [
     (['return', '0'], 0), (['return', '3'], 3), (['exit', '5'], 5), (['raise'], 1)])
 def test_a_forked_process_has_its_own_command_line_environment_output_and_status(
@@ -63,9 +70,23 @@ def test_a_forked_process_has_its_own_command_line_environment_output_and_status
     assert isinstance(process.proc, AdoptedProcess)
     assert process.proc.wait(WAIT) == status
     assert process.stop() == status
-    assert said(process) == {'argv': argv, 'probe': 'given', 'parent': os.getpid(),
-                             'managed': True, 'name': 'forked_probe', 'shown': argv}
+    probe = said(process)
+    assert_shown_as(probe.pop('shown'), argv)
+    assert probe == {'argv': argv, 'probe': 'given', 'parent': os.getpid(), 'managed': True,
+                     'name': 'forked_probe'}
     assert ('ValueError: the probe fails as asked' in process.output()) == (args == ['raise'])
+
+
+def test_a_command_line_longer_than_the_default_room_is_shown_whole(env):
+    argv = ['forked_probe', 'return', '0', 'x' * 3 * COMMAND_LINE_ROOM]
+    server = Forker([PROBE], {**env, PARENT_VARIABLE: str(os.getpid())}, [argv, argv[:3]])
+    try:
+        process = ManagedProcess('probe', argv, env, forker=server, module=PROBE)
+        assert process.proc.wait(WAIT) == 0
+        assert process.stop() == 0
+        assert_shown_as(said(process)['shown'], argv)
+    finally:
+        server.close()
 
 
 def test_a_forked_processs_end_by_a_signal_is_told_at_once_with_its_status(forker, env):
